@@ -1,0 +1,46 @@
+"""Exceptions raised by mrdesign.
+
+Every error about user input names the file (when there is one), the field and the allowed range, so
+that the command line can print it as is and exit with a non-zero code.
+"""
+
+
+class MrDesignError(Exception):
+    """Base class of all errors mrdesign raises on purpose."""
+
+
+class InputError(MrDesignError, ValueError):
+    """Invalid user input: a geometry file, a material curve, a command-line value.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong and what is allowed.
+    source : str, optional
+        The file (or ``"command line"``) the value came from.
+    field : str, optional
+        The name of the offending field, e.g. ``"piston.gap"`` or ``"row 7"``.
+    """
+
+    def __init__(self, message, source=None, field=None):
+        self.source = source
+        self.field = field
+        where = ": ".join(str(p) for p in (source, field) if p)
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class ConvergenceError(MrDesignError, RuntimeError):
+    """A nonlinear solver did not converge.
+
+    Parameters
+    ----------
+    message : str
+        Summary of the failure.
+    history : list of float
+        The relative residual norm after each iteration, so the failure can be diagnosed.
+    """
+
+    def __init__(self, message, history):
+        self.history = list(history)
+        trail = ", ".join(f"{r:.3e}" for r in self.history)
+        super().__init__(f"{message}; relative residual history: [{trail}]")

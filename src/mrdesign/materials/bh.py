@@ -1,0 +1,250 @@
+"""Soft-magnetic B-H curves as smooth, strictly monotone reluctivities ν(b²).
+
+A curve is read from a CSV table of (H, B) points, validated, and interpolated as H(B) by a monotone
+piecewise-cubic Hermite spline (Fritsch–Carlson slopes), whose slope at the last point is set to 1/μ0
+so that the extension beyond the table, H = H_n + (B − B_n)/μ0, joins it with a continuous slope.
+Everything the solver needs follows from that one C¹ function:
+
+- reluctivity ν(b²) = H(b)/b                             [m/H]
+- its derivative dν/d(b²) = (H′(b) − ν)/(2 b²)           [m/(H T²)]
+- energy density w(b) = ∫₀ᵇ H(b′) db′                    [J/m³]
+
+so the Newton tangent dH/dB = ν I + 2 ν′(b²) B Bᵀ has eigenvalues ν and H′(b), both positive.
+
+References
+----------
+F. N. Fritsch, R. E. Carlson, "Monotone piecewise cubic interpolation", SIAM J. Numer. Anal. 17 (1980) 238-246.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
+
+from ..errors import InputError
+
+MU0 = 4e-7 * np.pi
+"""Vacuum permeability [H/m] (the pre-2019 exact value; the 2019 SI value differs by 1e-10)."""
+
+
+def read_bh_table(path) -> pd.DataFrame:
+    """Read a B-H CSV file with columns ``H_A_per_m,B_T`` (more columns allowed, ``#`` comments allowed).
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table, with at least the columns ``H_A_per_m`` [A/m] and ``B_T`` [T].
+
+    Raises
+    ------
+    InputError
+        If the file is missing, unreadable, lacks a column or holds a non-numeric value.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputError("material file not found", source=str(path)) from None
+    try:
+        table = pd.read_csv(io.StringIO(text), comment="#", skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError(f"not a readable CSV table ({exc})", source=str(path)) from None
+    for column in ("H_A_per_m", "B_T"):
+        if column not in table.columns:
+            raise InputError(f"missing column {column!r} (found {list(table.columns)})", source=str(path))
+        values = pd.to_numeric(table[column], errors="coerce")
+        bad = np.flatnonzero(~np.isfinite(values.to_numpy(dtype=float)))
+        if bad.size:
+            raise InputError(f"{column} is not a finite number: {table[column].iloc[bad[0]]!r}",
+                             source=str(path), field=f"data row {bad[0] + 1}")
+        table[column] = values.astype(float)
+    return table
+
+
+def validate_bh_points(h, b, source="B-H curve"):
+    """Check that (H, B) points start at (0, 0) and increase strictly in both H and B.
+
+    Raises
+    ------
+    InputError
+        Naming the source and the first offending data row (1-based, header excluded).
+    """
+    h = np.asarray(h, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if h.size < 3:
+        raise InputError(f"needs at least 3 points (0,0 and two more), got {h.size}", source=source)
+    if h[0] != 0.0 or b[0] != 0.0:
+        raise InputError(f"must start at H = 0 A/m, B = 0 T, starts at ({h[0]:g}, {b[0]:g})",
+                         source=source, field="data row 1")
+    for name, values in (("H_A_per_m", h), ("B_T", b)):
+        steps = np.diff(values)
+        bad = np.flatnonzero(steps <= 0)
+        if bad.size:
+            row = bad[0] + 2
+            raise InputError(f"{name} must increase strictly: {values[row - 2]:g} then {values[row - 1]:g}",
+                             source=source, field=f"data row {row}")
+
+
+@dataclass(frozen=True, eq=False)
+class BHCurve:
+    """A nonlinear isotropic soft-magnetic material.
+
+    Parameters
+    ----------
+    h : array_like
+        Field strength points [A/m], starting at 0, strictly increasing.
+    b : array_like
+        Flux density points [T], starting at 0, strictly increasing.
+    name : str
+        Name used in messages and outputs.
+    source : str
+        Where the points come from (file path or citation).
+    """
+
+    h: np.ndarray
+    b: np.ndarray
+    name: str = "B-H curve"
+    source: str = ""
+    _h_of_b: CubicHermiteSpline = field(init=False, repr=False)
+    _w_of_b: object = field(init=False, repr=False)
+
+    def __post_init__(self):
+        h = np.asarray(self.h, dtype=float)
+        b = np.asarray(self.b, dtype=float)
+        validate_bh_points(h, b, source=self.source or self.name)
+        slopes = PchipInterpolator(b, h).derivative()(b)
+        # The Fritsch-Carlson limit alpha, beta <= 3 keeps the last segment monotone with slope 1/mu0.
+        secant = (h[-1] - h[-2]) / (b[-1] - b[-2])
+        slopes[-1] = min(1.0 / MU0, 3.0 * secant)
+        spline = CubicHermiteSpline(b, h, slopes, extrapolate=False)
+        object.__setattr__(self, "h", h)
+        object.__setattr__(self, "b", b)
+        object.__setattr__(self, "_h_of_b", spline)
+        object.__setattr__(self, "_w_of_b", spline.antiderivative())
+        fine = np.linspace(0.0, b[-1], 4001)
+        if np.any(spline(fine, 1) <= 0):  # pragma: no cover - guaranteed by Fritsch-Carlson
+            raise InputError("interpolated B-H curve is not strictly monotone", source=self.source or self.name)
+
+    @classmethod
+    def from_csv(cls, path, name=None) -> "BHCurve":
+        """Load a curve from a CSV file with columns ``H_A_per_m,B_T``."""
+        table = read_bh_table(path)
+        return cls(table["H_A_per_m"].to_numpy(), table["B_T"].to_numpy(),
+                   name=name or Path(path).stem, source=str(path))
+
+    # --- the curve and its derivative, with the mu0 extension -------------------------------------------
+    @property
+    def b_max(self) -> float:
+        """Last tabulated flux density [T]."""
+        return float(self.b[-1])
+
+    @property
+    def last_slope(self) -> float:
+        """dH/dB at and beyond the last tabulated point [A/(m T)]."""
+        return float(self._h_of_b(self.b_max, 1))
+
+    def h_of_b(self, b):
+        """Field strength H(b) [A/m] for flux density magnitudes ``b`` ≥ 0 [T]."""
+        b = np.asarray(b, dtype=float)
+        inside = b <= self.b_max
+        return np.where(inside, self._h_of_b(np.minimum(b, self.b_max)),
+                        self.h[-1] + (b - self.b_max) * self.last_slope)
+
+    def dh_db(self, b):
+        """Differential reluctivity dH/dB [A/(m T)] at flux density magnitudes ``b`` [T]."""
+        b = np.asarray(b, dtype=float)
+        return np.where(b <= self.b_max, self._h_of_b(np.minimum(b, self.b_max), 1), self.last_slope)
+
+    def b_of_h(self, h):
+        """Flux density B(h) [T] for field strengths ``h`` ≥ 0 [A/m] (inverse of :meth:`h_of_b`)."""
+        h = np.asarray(h, dtype=float)
+        b_ext = self.b_max + (h - self.h[-1]) / self.last_slope
+        inside = h <= self.h[-1]
+        if not np.any(inside):
+            return b_ext
+        # Invert the monotone spline segment by segment with a few safeguarded Newton steps.
+        hh = np.minimum(h, self.h[-1])
+        b = np.interp(hh, self.h, self.b)
+        for _ in range(30):
+            step = (self._h_of_b(b) - hh) / self._h_of_b(b, 1)
+            b = np.clip(b - step, 0.0, self.b_max)
+            if np.all(np.abs(step) < 1e-13):
+                break
+        return np.where(inside, b, b_ext)
+
+    # --- what the solver uses ---------------------------------------------------------------------------
+    def nu(self, b2):
+        """Reluctivity ν = H/B [m/H] as a function of b² = |B|² [T²]; ν(0) = dH/dB at 0."""
+        b = np.sqrt(np.asarray(b2, dtype=float))
+        small = b < 1e-9
+        safe = np.where(small, 1.0, b)
+        return np.where(small, self.dh_db(0.0), self.h_of_b(safe) / safe)
+
+    def dnu_db2(self, b2):
+        """Derivative dν/d(b²) [m/(H T²)], consistent with :meth:`nu`.
+
+        It behaves like 1/b as b → 0 (H(b) has a quadratic term), but the Newton tangent term
+        2 ν′ B Bᵀ it multiplies stays bounded and tends to zero.
+        """
+        b2 = np.asarray(b2, dtype=float)
+        b = np.sqrt(b2)
+        safe = np.maximum(b, 1e-9)
+        return (self.dh_db(safe) - self.h_of_b(safe) / safe) / (2.0 * safe**2)
+
+    def energy_density(self, b2):
+        """Stored magnetic energy density w = ∫₀ᵇ H db′ [J/m³] as a function of b² [T²]."""
+        b = np.sqrt(np.asarray(b2, dtype=float))
+        inside = b <= self.b_max
+        bi = np.minimum(b, self.b_max)
+        w_in = self._w_of_b(bi) - self._w_of_b(0.0)
+        db = np.maximum(b - self.b_max, 0.0)
+        w_max = self._w_of_b(self.b_max) - self._w_of_b(0.0)
+        w_out = w_max + self.h[-1] * db + 0.5 * self.last_slope * db**2
+        return np.where(inside, w_in, w_out)
+
+
+@dataclass(frozen=True)
+class LinearMaterial:
+    """A linear isotropic material of constant relative permeability.
+
+    Parameters
+    ----------
+    mu_r : float
+        Relative permeability [-], > 0.
+    name : str
+        Name used in messages and outputs.
+    """
+
+    mu_r: float = 1.0
+    name: str = "air"
+
+    def __post_init__(self):
+        if not (np.isfinite(self.mu_r) and self.mu_r > 0):
+            raise InputError(f"relative permeability must be a finite number > 0, got {self.mu_r!r}",
+                             field=f"{self.name}.mu_r")
+
+    def nu(self, b2):
+        """Reluctivity 1/(μr μ0) [m/H], the same at every b² [T²]."""
+        return np.full_like(np.asarray(b2, dtype=float), 1.0 / (self.mu_r * MU0))
+
+    def dnu_db2(self, b2):
+        """Zero: the reluctivity does not depend on the field."""
+        return np.zeros_like(np.asarray(b2, dtype=float))
+
+    def energy_density(self, b2):
+        """Energy density ½ ν b² [J/m³]."""
+        return 0.5 * self.nu(b2) * np.asarray(b2, dtype=float)
+
+    def h_of_b(self, b):
+        """Field strength ν b [A/m]."""
+        return np.asarray(b, dtype=float) / (self.mu_r * MU0)
