@@ -1,0 +1,290 @@
+"""Magnetostatic analysis of an MR piston: from a :class:`~mrdesign.geometry.PistonGeometry` and a coil
+current to the flux density in each pole gap, the flux linkage, inductances and stored energy.
+
+Definitions (DESIGN.md §3.1), per pole of axial extent [z_a, z_b] and mid-gap radius r_m:
+
+- radial flux through the pole face  Φ = 2π r_m (A(r_m, z_a) − A(r_m, z_b))        [Wb]
+- mean radial flux density            B̄_r = Φ / (2π r_m (z_b − z_a))                [T]
+  (from two point values of A: insensitive to the mesh, unlike an average of B itself)
+- mean |B| over the pole-gap region, weighted by r (its volume average)              [T]
+- flux linkage λ = 2π (N/A_coil) ∫_coil A r dr dz; secant L = λ/I; incremental L = dλ/dI from the
+  converged Newton tangent; stored energy W = 2π ∫ w(|B|) r dr dz.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..geometry import PistonGeometry
+from ..materials import BHCurve, MRFluid, magnetic, material
+from ..mesh import PistonMesh, mesh_geometry
+from .solver import FieldSolution, NewtonReport, Solver
+
+MAX_CURRENT = 20.0
+"""Largest coil current accepted [A] (the RD-1005-3 allows 2 A intermittent)."""
+
+STEEL_REGIONS = ("core", "housing", "rod")
+SATURATION_WARNING = 1.6
+"""Default flux density [T] above which steel counts as saturated (knee of AISI 1018: 1.5–1.7 T)."""
+
+
+@dataclass
+class PoleResult:
+    """Field in the gap over one pole.
+
+    Attributes
+    ----------
+    z_span_m : tuple of float
+        Axial extent of the pole [m].
+    flux_Wb : float
+        Radial flux through the pole face at mid-gap radius, outward positive [Wb].
+    mean_Br_T : float
+        Mean radial flux density, from the flux [T] (signed; the two poles have opposite signs).
+    mean_B_T : float
+        Volume-averaged |B| over the pole gap [T].
+    H_A_per_m : float
+        Fluid field strength at ``mean_B_T`` [A/m].
+    tau_y_Pa : float
+        Fluid yield stress at ``mean_B_T`` [Pa].
+    """
+
+    z_span_m: tuple
+    flux_Wb: float
+    mean_Br_T: float
+    mean_B_T: float
+    H_A_per_m: float
+    tau_y_Pa: float
+
+
+@dataclass
+class PistonFieldResult:
+    """Everything one magnetostatic solve of a piston yields (SI units in the names)."""
+
+    current_A: float
+    current_density_A_per_m2: float
+    poles: list
+    steel_B_max_T: float
+    steel_B_max_at_m: tuple
+    steel_B_max_region: str
+    saturation_threshold_T: float
+    flux_linkage_Wb: float
+    inductance_secant_H: float
+    inductance_incremental_H: float
+    energy_J: float
+    core_flux_Wb: float
+    housing_flux_Wb: float
+    newton: NewtonReport
+    n_elements: int
+    n_dofs: int
+    order: int
+    seconds_mesh: float
+    seconds_post: float
+    solution: FieldSolution = field(repr=False)
+
+    @property
+    def saturated(self) -> bool:
+        """True when the steel somewhere exceeds the saturation threshold."""
+        return self.steel_B_max_T > self.saturation_threshold_T
+
+    def summary(self) -> dict:
+        """A JSON-ready dictionary of the scalar results."""
+        return {
+            "current_A": self.current_A,
+            "current_density_A_per_m2": self.current_density_A_per_m2,
+            "poles": [{"pole": i + 1, "z_span_m": list(p.z_span_m), "flux_Wb": p.flux_Wb,
+                       "mean_Br_T": p.mean_Br_T, "mean_B_T": p.mean_B_T, "H_A_per_m": p.H_A_per_m,
+                       "tau_y_Pa": p.tau_y_Pa} for i, p in enumerate(self.poles)],
+            "steel_B_max_T": self.steel_B_max_T,
+            "steel_B_max_at_m": list(self.steel_B_max_at_m),
+            "steel_B_max_region": self.steel_B_max_region,
+            "saturation_threshold_T": self.saturation_threshold_T,
+            "saturated": self.saturated,
+            "flux_linkage_Wb": self.flux_linkage_Wb,
+            "inductance_secant_H": self.inductance_secant_H,
+            "inductance_incremental_H": self.inductance_incremental_H,
+            "energy_J": self.energy_J,
+            "core_flux_Wb": self.core_flux_Wb,
+            "housing_flux_Wb": self.housing_flux_Wb,
+            "newton": {"iterations": self.newton.iterations, "residuals": self.newton.residuals,
+                       "step_lengths": self.newton.step_lengths},
+            "mesh": {"elements": self.n_elements, "dofs": self.n_dofs, "order": self.order},
+            "seconds": {"mesh": self.seconds_mesh, "assembly": self.newton.seconds_assembly,
+                        "linear_solve": self.newton.seconds_linear_solve, "newton": self.newton.seconds_total,
+                        "post": self.seconds_post},
+        }
+
+
+def check_current(current, name="current") -> float:
+    """Validate a coil current [A]: finite and within ±:data:`MAX_CURRENT`."""
+    try:
+        value = float(current)
+    except (TypeError, ValueError):
+        raise InputError(f"must be a number in [-{MAX_CURRENT:g}, {MAX_CURRENT:g}] A, got {current!r}",
+                         field=name) from None
+    if not np.isfinite(value) or abs(value) > MAX_CURRENT:
+        raise InputError(f"must be a finite number in [-{MAX_CURRENT:g}, {MAX_CURRENT:g}] A, got {current!r}",
+                         field=name)
+    return value
+
+
+class PistonModel:
+    """A meshed piston ready to be solved at any coil current.
+
+    Parameters
+    ----------
+    geometry : PistonGeometry
+        The design (materials are resolved relative to its file).
+    order : int
+        Element order, 1 or 2.
+    mesh_scale : float
+        Factor on the target element sizes (< 1 refines) [-].
+    saturation_threshold : float
+        Steel flux density that counts as saturated [T].
+    """
+
+    def __init__(self, geometry: PistonGeometry, order: int = 1, mesh_scale: float = 1.0,
+                 saturation_threshold: float = SATURATION_WARNING):
+        if not (np.isfinite(mesh_scale) and 0.05 <= mesh_scale <= 20):
+            raise InputError(f"must be in [0.05, 20], got {mesh_scale!r}", field="mesh_scale")
+        self.geometry = geometry
+        self.saturation_threshold = float(saturation_threshold)
+        base = _base_folder(geometry)
+        mats = {key: material(spec, base) for key, spec in geometry.materials.items()}
+        if not isinstance(mats["fluid"], MRFluid):
+            raise InputError("must be an MR fluid (a shipped name or a .toml fluid file)",
+                             source=geometry.source or geometry.name, field="materials.fluid")
+        self.fluid: MRFluid = mats["fluid"]
+        for key in STEEL_REGIONS:
+            if not isinstance(magnetic(mats[key]), BHCurve):
+                raise InputError("must be a B-H curve (a steel name or a .csv file)",
+                                 source=geometry.source or geometry.name, field=f"materials.{key}")
+        region_material = {
+            "core": mats["core"], "coil": material("copper"), "flange": mats["flange"],
+            "fluid_gap": mats["fluid"], "fluid_chamber": mats["fluid"], "housing": mats["housing"],
+            "rod": mats["rod"], "air": material("air"),
+        }
+        self.piston_mesh: PistonMesh = mesh_geometry(geometry, mesh_scale)
+        mesh = self.piston_mesh.mesh
+        present = {name: magnetic(m) for name, m in region_material.items() if name in mesh.subdomains}
+        self.solver = Solver(mesh, present, order=order)
+        self.order = order
+        n_el = mesh.t.shape[1]
+        self._coil_indicator = np.zeros(n_el)
+        self._coil_indicator[mesh.subdomains["coil"]] = 1.0
+        self.turns_density = geometry.turns / geometry.coil_area  # [1/m^2]: J = I N / A_coil
+        self._unit_load = self.solver.load_vector(self._coil_indicator * self.turns_density)
+        self._post_points = self._probe_points()
+        self._probes = self.solver.basis.probes(self._post_points)
+
+    # --- solving -----------------------------------------------------------------------------------------
+    def solve(self, current: float, A0=None) -> PistonFieldResult:
+        """Solve at coil current ``current`` [A], optionally warm-started from ``A0`` [Wb/m]."""
+        current = check_current(current)
+        J = self._coil_indicator * self.turns_density * current
+        solution = self.solver.solve(J, A0=A0)
+        return self._post_process(current, solution)
+
+    def sweep(self, currents, progress=None) -> list[PistonFieldResult]:
+        """Solve at each current in turn, warm-starting each solve from the previous one.
+
+        Parameters
+        ----------
+        currents : sequence of float
+            Coil currents [A].
+        progress : callable, optional
+            Called with each result as it is obtained (e.g. to advance a progress bar).
+        """
+        results, previous = [], None
+        for current in currents:
+            current = check_current(current)
+            A0 = None
+            if previous is not None and previous.current_A != 0.0:
+                A0 = previous.solution.A * (current / previous.current_A)
+            result = self.solve(current, A0=A0)
+            results.append(result)
+            previous = result
+            if progress is not None:
+                progress(result)
+        return results
+
+    # --- post-processing ---------------------------------------------------------------------------------
+    def _probe_points(self):
+        g = self.geometry
+        rm = g.mid_gap_radius
+        zc = 0.5 * (g.z_levels()[2] + g.z_levels()[3])
+        points = [(rm, z) for span in g.pole_spans() for z in span]
+        points += [(g.core_radius, zc), (g.housing_inner_radius, zc), (g.housing_outer_radius, zc)]
+        return np.array(points).T
+
+    def _post_process(self, current, solution: FieldSolution) -> PistonFieldResult:
+        start = time.perf_counter()
+        g, solver, mesh = self.geometry, self.solver, self.solver.basis.mesh
+        A = solution.A
+        a = self._probes @ A
+        rm = g.mid_gap_radius
+        br, bz = solution.flux_density()
+        b = np.sqrt(br**2 + bz**2)
+        weight = solver.basis.dx * solver.radius  # r dr dz per quadrature point
+        poles = []
+        for k, (za, zb) in enumerate(g.pole_spans()):
+            flux = 2 * np.pi * rm * (a[2 * k] - a[2 * k + 1])
+            elems = mesh.subdomains[f"pole_gap_{k + 1}"]
+            mean_b = float(np.sum(b[elems] * weight[elems]) / np.sum(weight[elems]))
+            poles.append(PoleResult(z_span_m=(float(za), float(zb)), flux_Wb=float(flux),
+                                    mean_Br_T=float(flux / (2 * np.pi * rm * (zb - za))), mean_B_T=mean_b,
+                                    H_A_per_m=float(self.fluid.field_strength(mean_b)),
+                                    tau_y_Pa=float(self.fluid.yield_stress(mean_b))))
+        # Largest |B| in the steel, and where.
+        steel = np.concatenate([mesh.subdomains[name] for name in STEEL_REGIONS if name in mesh.subdomains])
+        e, q = np.unravel_index(np.argmax(b[steel]), b[steel].shape)
+        elem = steel[e]
+        x = solver.basis.global_coordinates().value
+        region = next(name for name in STEEL_REGIONS if name in mesh.subdomains and elem in mesh.subdomains[name])
+        # Flux linkage and inductances: lambda = 2 pi g.A with g the load per ampere.
+        flux_linkage = 2 * np.pi * float(self._unit_load @ A)
+        if current != 0.0:
+            dA = solver.incremental_response(solution, self._unit_load)
+            l_inc = 2 * np.pi * float(self._unit_load @ dA)
+        else:
+            l_inc = self.linear_inductance()
+        rc, ri, ro = g.core_radius, g.housing_inner_radius, g.housing_outer_radius
+        result = PistonFieldResult(
+            current_A=current,
+            current_density_A_per_m2=float(current * self.turns_density),
+            poles=poles,
+            steel_B_max_T=float(b[steel][e, q]),
+            steel_B_max_at_m=(float(x[0][elem, q]), float(x[1][elem, q])),
+            steel_B_max_region=region,
+            saturation_threshold_T=self.saturation_threshold,
+            flux_linkage_Wb=flux_linkage,
+            inductance_secant_H=flux_linkage / current if current != 0.0 else l_inc,
+            inductance_incremental_H=l_inc,
+            energy_J=float(solver.energy(A)),
+            core_flux_Wb=float(2 * np.pi * rc * a[4]),
+            housing_flux_Wb=float(2 * np.pi * (ro * a[6] - ri * a[5])),
+            newton=solution.report,
+            n_elements=mesh.t.shape[1],
+            n_dofs=solver.n_dofs,
+            order=self.order,
+            seconds_mesh=self.piston_mesh.seconds,
+            seconds_post=0.0,
+            solution=solution,
+        )
+        result.seconds_post = time.perf_counter() - start
+        return result
+
+    def linear_inductance(self) -> float:
+        """Inductance at zero current, with every material at its initial permeability [H]."""
+        zero = self.solver.solve(np.zeros(self.solver.basis.mesh.t.shape[1]))
+        dA = self.solver.incremental_response(zero, self._unit_load)
+        return 2 * np.pi * float(self._unit_load @ dA)
+
+
+def _base_folder(geometry: PistonGeometry):
+    from pathlib import Path
+
+    return Path(geometry.source).parent if geometry.source else Path(".")

@@ -1,0 +1,287 @@
+"""Nonlinear axisymmetric magnetostatics in the A_φ form, on scikit-fem.
+
+The unknown is the azimuthal vector potential A = A_φ(r, z) [Wb/m], with B_r = −∂A/∂z and
+B_z = ∂A/∂r + A/r. With C(v) = (−∂z v, ∂r v + v/r) (the curl of v e_φ), the weak form per radian is
+
+    R(A; v) = ∫ ν(|B|²) B·C(v) r dr dz − ∫ J v r dr dz = 0   for all v,  A = 0 on the axis and far away,
+
+and Newton's tangent is ∫ [ν C(u)·C(v) + 2 ν′(|B|²) (B·C(u)) (B·C(v))] r dr dz. Unlike the scalar
+r-weighted Laplacian it keeps the A/r term, and a uniform axial field (A = B r / 2) is exactly
+representable by first-order elements, so P1 already gives a correct B in saturated steel.
+
+The solver is pure numerics: arrays and scikit-fem objects in, arrays out; no printing or files.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import skfem
+from skfem import BilinearForm, Functional, LinearForm
+
+from ..errors import ConvergenceError, InputError
+from .linalg import SparseFactor
+
+ELEMENTS = {1: skfem.ElementTriP1, 2: skfem.ElementTriP2}
+# Quadrature: 3 points for P1 and the 6-point rule for P2, both with positive weights (a rule with a
+# negative weight can make the discrete tangent indefinite and stall Newton).
+INTORDER = {1: 2, 2: 4}
+
+
+def curl(v, r):
+    """(C_r, C_z) = (−∂z v, ∂r v + v/r): the (r, z) components of curl(v e_φ) [1/m · unit of v]."""
+    return -v.grad[1], v.grad[0] + v / r
+
+
+@BilinearForm
+def _tangent(u, v, w):
+    r = w.x[0]
+    cu, cv = curl(u, r), curl(v, r)
+    b_cu = w.br * cu[0] + w.bz * cu[1]
+    b_cv = w.br * cv[0] + w.bz * cv[1]
+    return (w.nu * (cu[0] * cv[0] + cu[1] * cv[1]) + 2.0 * w.dnu * b_cu * b_cv) * r
+
+
+@LinearForm
+def _internal(v, w):
+    r = w.x[0]
+    cv = curl(v, r)
+    return w.nu * (w.br * cv[0] + w.bz * cv[1]) * r
+
+
+@LinearForm
+def _source(v, w):
+    return w.j * v * w.x[0]
+
+
+@Functional
+def _energy(w):
+    return w.energy * w.x[0]
+
+
+@dataclass
+class NewtonReport:
+    """What the Newton iteration did.
+
+    Attributes
+    ----------
+    residuals : list of float
+        Relative residual norm ‖R‖/‖F‖ before each step, and after the last one [-].
+    step_lengths : list of float
+        Line-search step length of each Newton step [-].
+    seconds_assembly, seconds_linear_solve, seconds_total : float
+        Wall time in assembly, in sparse factorisations/solves, and in all of :meth:`Solver.solve` [s].
+    """
+
+    residuals: list = field(default_factory=list)
+    step_lengths: list = field(default_factory=list)
+    seconds_assembly: float = 0.0
+    seconds_linear_solve: float = 0.0
+    seconds_total: float = 0.0
+
+    @property
+    def iterations(self) -> int:
+        """Number of Newton steps taken."""
+        return len(self.step_lengths)
+
+
+@dataclass
+class FieldSolution:
+    """A converged vector potential and what is needed to evaluate it.
+
+    Attributes
+    ----------
+    basis : skfem.CellBasis
+        The finite-element basis on the (r, z) mesh [m].
+    A : ndarray
+        Degrees of freedom of A_φ [Wb/m].
+    current_density : ndarray
+        Azimuthal current density per element [A/m²].
+    report : NewtonReport
+        Convergence history and timings.
+    solver : Solver
+        The solver that produced it (for tangents, energies and further solves).
+    """
+
+    basis: skfem.CellBasis
+    A: np.ndarray
+    current_density: np.ndarray
+    report: NewtonReport
+    solver: "Solver"
+
+    def flux_density(self):
+        """(B_r, B_z) at the quadrature points, each of shape (elements, points) [T]."""
+        return self.solver.flux_density(self.A)
+
+    def potential_at(self, points):
+        """A_φ [Wb/m] at points given as an array of shape (2, n) of (r, z) [m]."""
+        return self.basis.probes(np.asarray(points, dtype=float)) @ self.A
+
+
+class Solver:
+    """Nonlinear axisymmetric magnetostatic solver on a fixed mesh.
+
+    Parameters
+    ----------
+    mesh : skfem.MeshTri
+        Triangular mesh of the r–z half plane (r ≥ 0) [m], with named ``subdomains`` and ``boundaries``.
+    materials : dict
+        Subdomain name → material with ``nu(b2)``, ``dnu_db2(b2)`` and ``energy_density(b2)``. The named
+        subdomains must cover every element exactly once.
+    dirichlet : sequence of str
+        Boundary names where A = 0 (the axis and the far boundary).
+    order : int
+        Polynomial order of the Lagrange elements, 1 or 2.
+    """
+
+    def __init__(self, mesh, materials, dirichlet=("axis", "far"), order=1):
+        if order not in ELEMENTS:
+            raise InputError(f"must be 1 or 2, got {order!r}", field="order")
+        self.order = order
+        self.basis = skfem.Basis(mesh, ELEMENTS[order](), intorder=INTORDER[order])
+        n_el = mesh.t.shape[1]
+        self.materials = list(materials.values())
+        self.material_index = np.full(n_el, -1)
+        for k, name in enumerate(materials):
+            if name not in mesh.subdomains:
+                raise InputError(f"no subdomain {name!r} in the mesh (has {sorted(mesh.subdomains)})",
+                                 field="materials")
+            elems = mesh.subdomains[name]
+            if np.any(self.material_index[elems] >= 0):
+                raise InputError(f"subdomain {name!r} overlaps another material region", field="materials")
+            self.material_index[elems] = k
+        if np.any(self.material_index < 0):
+            raise InputError(f"{np.sum(self.material_index < 0)} elements have no material", field="materials")
+        self._groups = [np.flatnonzero(self.material_index == k) for k in range(len(self.materials))]
+        missing = [name for name in dirichlet if name not in mesh.boundaries]
+        if missing:
+            raise InputError(f"no boundary {missing} in the mesh", field="dirichlet")
+        self.dirichlet_dofs = self.basis.get_dofs(list(dirichlet)).all()
+        self.free_dofs = self.basis.complement_dofs(self.dirichlet_dofs)
+        self.radius = self.basis.global_coordinates().value[0]
+
+    @property
+    def n_dofs(self) -> int:
+        """Number of degrees of freedom, boundary ones included."""
+        return self.basis.N
+
+    # --- fields and material evaluation ----------------------------------------------------------------
+    def flux_density(self, A):
+        """(B_r, B_z) [T] at quadrature points, arrays of shape (elements, points)."""
+        a = self.basis.interpolate(A)
+        return -a.grad[1], a.grad[0] + a.value / self.radius
+
+    def _material_fields(self, b2, *methods):
+        out = [np.empty_like(b2) for _ in methods]
+        for mat, elems in zip(self.materials, self._groups):
+            for arr, method in zip(out, methods):
+                arr[elems] = getattr(mat, method)(b2[elems])
+        return out
+
+    def load_vector(self, current_density):
+        """Source vector ∫ J v r [A] for a per-element current density [A/m²]."""
+        j = np.broadcast_to(np.asarray(current_density, dtype=float)[:, None], self.radius.shape)
+        return _source.assemble(self.basis, j=j)
+
+    def residual(self, A, load):
+        """Residual R(A) = internal − load of the weak form, per radian."""
+        br, bz = self.flux_density(A)
+        (nu,) = self._material_fields(br**2 + bz**2, "nu")
+        return _internal.assemble(self.basis, nu=nu, br=br, bz=bz) - load
+
+    def tangent(self, A):
+        """Newton tangent matrix at A (sparse, symmetric positive definite for monotone curves)."""
+        br, bz = self.flux_density(A)
+        nu, dnu = self._material_fields(br**2 + bz**2, "nu", "dnu_db2")
+        return _tangent.assemble(self.basis, nu=nu, dnu=dnu, br=br, bz=bz)
+
+    def energy(self, A):
+        """Stored magnetic energy 2π ∫ w(|B|) r dr dz [J]."""
+        br, bz = self.flux_density(A)
+        (w,) = self._material_fields(br**2 + bz**2, "energy_density")
+        return 2 * np.pi * _energy.assemble(self.basis, energy=w)
+
+    def factorize(self, K) -> SparseFactor:
+        """Factors of the free–free block of K."""
+        free = self.free_dofs
+        return SparseFactor(K[free][:, free])
+
+    # --- Newton ------------------------------------------------------------------------------------------
+    def solve(self, current_density, A0=None, rtol=1e-9, max_iter=40) -> FieldSolution:
+        """Solve for A given the per-element azimuthal current density.
+
+        Parameters
+        ----------
+        current_density : ndarray
+            J_φ per element [A/m²].
+        A0 : ndarray, optional
+            Initial guess (warm start), e.g. the solution at a neighbouring current [Wb/m].
+        rtol : float
+            Converged when ‖R‖ ≤ rtol ‖F‖ on the free degrees of freedom [-].
+        max_iter : int
+            Newton steps allowed.
+
+        Raises
+        ------
+        ConvergenceError
+            With the residual history, if ``max_iter`` steps do not reach ``rtol``.
+        """
+        start = time.perf_counter()
+        report = NewtonReport()
+        free = self.free_dofs
+        J = np.asarray(current_density, dtype=float)
+        if J.shape != (self.basis.mesh.t.shape[1],) or not np.all(np.isfinite(J)):
+            raise InputError("must be a finite value per element", field="current_density")
+        load = self.load_vector(J)
+        scale = np.linalg.norm(load[free])
+        A = np.zeros(self.n_dofs) if A0 is None else np.array(A0, dtype=float)
+        A[self.dirichlet_dofs] = 0.0
+        if scale == 0.0:
+            report.residuals.append(0.0)
+            report.seconds_total = time.perf_counter() - start
+            return FieldSolution(self.basis, np.zeros(self.n_dofs), J, report, self)
+
+        t = time.perf_counter()
+        R = self.residual(A, load)
+        report.seconds_assembly += time.perf_counter() - t
+        res = np.linalg.norm(R[free]) / scale
+        report.residuals.append(res)
+        while res > rtol:
+            if report.iterations >= max_iter:
+                raise ConvergenceError(f"Newton did not reach rtol={rtol:g} in {max_iter} steps",
+                                       report.residuals)
+            t = time.perf_counter()
+            K = self.tangent(A)
+            report.seconds_assembly += time.perf_counter() - t
+            t = time.perf_counter()
+            step = np.zeros_like(A)
+            step[free] = self.factorize(K).solve(-R[free])
+            report.seconds_linear_solve += time.perf_counter() - t
+            # Backtracking line search on the residual norm (Armijo form).
+            t = time.perf_counter()
+            alpha = 1.0
+            while True:
+                R_try = self.residual(A + alpha * step, load)
+                res_try = np.linalg.norm(R_try[free]) / scale
+                if res_try <= (1 - 1e-4 * alpha) * res or alpha < 1e-3:
+                    break
+                alpha *= 0.5
+            report.seconds_assembly += time.perf_counter() - t
+            if res_try >= res:
+                report.residuals.append(res_try)
+                raise ConvergenceError("line search found no decrease of the residual (stagnation)",
+                                       report.residuals)
+            A, R, res = A + alpha * step, R_try, res_try
+            report.step_lengths.append(alpha)
+            report.residuals.append(res)
+        report.seconds_total = time.perf_counter() - start
+        return FieldSolution(self.basis, A, J, report, self)
+
+    def incremental_response(self, solution: FieldSolution, dload):
+        """dA for a load increment ``dload`` at the converged state: the linearised problem K dA = dF."""
+        free = self.free_dofs
+        dA = np.zeros(self.n_dofs)
+        dA[free] = self.factorize(self.tangent(solution.A)).solve(dload[free])
+        return dA
