@@ -13,6 +13,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -60,6 +62,42 @@ def write_text(path, text: str) -> Path:
     return Path(path)
 
 
+def write_csv(path, table) -> Path:
+    """Write a pandas DataFrame to ``path`` as CSV (no index) atomically and return the path."""
+    return write_text(path, table.to_csv(index=False))
+
+
+def write_vtu(path, points, triangles, point_data=None, cell_data=None) -> Path:
+    """Write a triangle mesh with fields to a VTU file (ParaView) through meshio, atomically.
+
+    Parameters
+    ----------
+    points : ndarray
+        Vertex coordinates, shape (2, n) or (3, n) [m].
+    triangles : ndarray
+        Vertex indices, shape (3, m).
+    point_data, cell_data : dict of str to ndarray, optional
+        Fields per vertex (length n) and per triangle (length m).
+    """
+    import meshio
+
+    points = np.asarray(points, dtype=float)
+    xyz = np.vstack([points, np.zeros((3 - points.shape[0], points.shape[1]))]).T
+    mesh = meshio.Mesh(xyz, [("triangle", np.asarray(triangles).T)], point_data=point_data or {},
+                       cell_data={k: [np.asarray(v)] for k, v in (cell_data or {}).items()})
+    with atomic_path(path) as tmp:
+        meshio.write(tmp, mesh, file_format="vtu")
+    return Path(path)
+
+
 def write_json(path, data) -> Path:
     """Write ``data`` as indented JSON to ``path`` atomically and return the path."""
-    return write_text(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+    return write_text(path, json.dumps(data, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot write {type(value).__name__} to JSON")

@@ -62,7 +62,12 @@ class PoleResult:
 
 @dataclass
 class PistonFieldResult:
-    """Everything one magnetostatic solve of a piston yields (SI units in the names)."""
+    """Everything one magnetostatic solve of a piston yields (SI units in the names).
+
+    ``steel_B_max_T`` is the largest element-mean |B| in the steel (core, housing, rod); ``core_flux_Wb``
+    and ``housing_flux_Wb`` are the axial fluxes through the core neck and the cylinder wall at the coil
+    mid-plane, and ``core_neck_B_T``, ``housing_B_T`` those fluxes over the cross-sections.
+    """
 
     current_A: float
     current_density_A_per_m2: float
@@ -77,6 +82,8 @@ class PistonFieldResult:
     energy_J: float
     core_flux_Wb: float
     housing_flux_Wb: float
+    core_neck_B_T: float
+    housing_B_T: float
     newton: NewtonReport
     n_elements: int
     n_dofs: int
@@ -84,6 +91,7 @@ class PistonFieldResult:
     seconds_mesh: float
     seconds_post: float
     solution: FieldSolution = field(repr=False)
+    dA_dI: np.ndarray = field(repr=False, default=None)
 
     @property
     def saturated(self) -> bool:
@@ -109,6 +117,8 @@ class PistonFieldResult:
             "energy_J": self.energy_J,
             "core_flux_Wb": self.core_flux_Wb,
             "housing_flux_Wb": self.housing_flux_Wb,
+            "core_neck_B_T": self.core_neck_B_T,
+            "housing_B_T": self.housing_B_T,
             "newton": {"iterations": self.newton.iterations, "residuals": self.newton.residuals,
                        "step_lengths": self.newton.step_lengths},
             "mesh": {"elements": self.n_elements, "dofs": self.n_dofs, "order": self.order},
@@ -191,6 +201,9 @@ class PistonModel:
     def sweep(self, currents, progress=None) -> list[PistonFieldResult]:
         """Solve at each current in turn, warm-starting each solve from the previous one.
 
+        The start is the tangent predictor A(I) ≈ A(I_prev) + (I − I_prev) dA/dI, which leaves Newton only
+        its quadratic tail to do.
+
         Parameters
         ----------
         currents : sequence of float
@@ -202,8 +215,8 @@ class PistonModel:
         for current in currents:
             current = check_current(current)
             A0 = None
-            if previous is not None and previous.current_A != 0.0:
-                A0 = previous.solution.A * (current / previous.current_A)
+            if previous is not None:
+                A0 = previous.solution.A + (current - previous.current_A) * previous.dA_dI
             result = self.solve(current, A0=A0)
             results.append(result)
             previous = result
@@ -238,50 +251,47 @@ class PistonModel:
                                     mean_Br_T=float(flux / (2 * np.pi * rm * (zb - za))), mean_B_T=mean_b,
                                     H_A_per_m=float(self.fluid.field_strength(mean_b)),
                                     tau_y_Pa=float(self.fluid.yield_stress(mean_b))))
-        # Largest |B| in the steel, and where.
+        # Largest element-mean |B| in the steel, and where. (Pointwise values at re-entrant steel corners
+        # grow without bound under refinement; element means grow only slowly.)
         steel = np.concatenate([mesh.subdomains[name] for name in STEEL_REGIONS if name in mesh.subdomains])
-        e, q = np.unravel_index(np.argmax(b[steel]), b[steel].shape)
-        elem = steel[e]
-        x = solver.basis.global_coordinates().value
+        b_elem = np.sum(b[steel] * solver.basis.dx[steel], axis=1) / np.sum(solver.basis.dx[steel], axis=1)
+        elem = steel[np.argmax(b_elem)]
+        centre = mesh.p[:, mesh.t[:, elem]].mean(axis=1)
         region = next(name for name in STEEL_REGIONS if name in mesh.subdomains and elem in mesh.subdomains[name])
         # Flux linkage and inductances: lambda = 2 pi g.A with g the load per ampere.
         flux_linkage = 2 * np.pi * float(self._unit_load @ A)
-        if current != 0.0:
-            dA = solver.incremental_response(solution, self._unit_load)
-            l_inc = 2 * np.pi * float(self._unit_load @ dA)
-        else:
-            l_inc = self.linear_inductance()
+        dA_dI = solver.incremental_response(solution, self._unit_load)
+        l_inc = 2 * np.pi * float(self._unit_load @ dA_dI)
         rc, ri, ro = g.core_radius, g.housing_inner_radius, g.housing_outer_radius
+        core_flux = float(2 * np.pi * rc * a[4])  # axial, through the core neck at the coil mid-plane
+        housing_flux = float(2 * np.pi * (ro * a[6] - ri * a[5]))  # axial, through the cylinder wall there
         result = PistonFieldResult(
             current_A=current,
             current_density_A_per_m2=float(current * self.turns_density),
             poles=poles,
-            steel_B_max_T=float(b[steel][e, q]),
-            steel_B_max_at_m=(float(x[0][elem, q]), float(x[1][elem, q])),
+            steel_B_max_T=float(b_elem.max()),
+            steel_B_max_at_m=(float(centre[0]), float(centre[1])),
             steel_B_max_region=region,
             saturation_threshold_T=self.saturation_threshold,
             flux_linkage_Wb=flux_linkage,
             inductance_secant_H=flux_linkage / current if current != 0.0 else l_inc,
             inductance_incremental_H=l_inc,
             energy_J=float(solver.energy(A)),
-            core_flux_Wb=float(2 * np.pi * rc * a[4]),
-            housing_flux_Wb=float(2 * np.pi * (ro * a[6] - ri * a[5])),
+            core_flux_Wb=core_flux,
+            housing_flux_Wb=housing_flux,
+            core_neck_B_T=abs(core_flux) / (np.pi * rc**2),
+            housing_B_T=abs(housing_flux) / (np.pi * (ro**2 - ri**2)),
             newton=solution.report,
             n_elements=mesh.t.shape[1],
-            n_dofs=solver.n_dofs,
+            n_dofs=int(solver.n_dofs),
             order=self.order,
             seconds_mesh=self.piston_mesh.seconds,
             seconds_post=0.0,
             solution=solution,
+            dA_dI=dA_dI,
         )
         result.seconds_post = time.perf_counter() - start
         return result
-
-    def linear_inductance(self) -> float:
-        """Inductance at zero current, with every material at its initial permeability [H]."""
-        zero = self.solver.solve(np.zeros(self.solver.basis.mesh.t.shape[1]))
-        dA = self.solver.incremental_response(zero, self._unit_load)
-        return 2 * np.pi * float(self._unit_load @ dA)
 
 
 def _base_folder(geometry: PistonGeometry):

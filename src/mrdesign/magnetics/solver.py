@@ -160,7 +160,8 @@ class Solver:
             raise InputError(f"no boundary {missing} in the mesh", field="dirichlet")
         self.dirichlet_dofs = self.basis.get_dofs(list(dirichlet)).all()
         self.free_dofs = self.basis.complement_dofs(self.dirichlet_dofs)
-        self.radius = self.basis.global_coordinates().value[0]
+        # r and z at the quadrature points, shape (elements, points) [m]
+        self.radius, self.height = self.basis.global_coordinates().value
 
     @property
     def n_dofs(self) -> int:
@@ -181,9 +182,12 @@ class Solver:
         return out
 
     def load_vector(self, current_density):
-        """Source vector ∫ J v r [A] for a per-element current density [A/m²]."""
-        j = np.broadcast_to(np.asarray(current_density, dtype=float)[:, None], self.radius.shape)
-        return _source.assemble(self.basis, j=j)
+        """Source vector ∫ J v r [A] for a current density [A/m²] per element, shape (elements,), or at
+        the quadrature points, shape (elements, points)."""
+        j = np.asarray(current_density, dtype=float)
+        if j.ndim == 1:
+            j = j[:, None]
+        return _source.assemble(self.basis, j=np.broadcast_to(j, self.radius.shape))
 
     def residual(self, A, load):
         """Residual R(A) = internal − load of the weak form, per radian."""
@@ -209,13 +213,14 @@ class Solver:
         return SparseFactor(K[free][:, free])
 
     # --- Newton ------------------------------------------------------------------------------------------
-    def solve(self, current_density, A0=None, rtol=1e-9, max_iter=40) -> FieldSolution:
+    def solve(self, current_density, A0=None, rtol=1e-8, max_iter=40) -> FieldSolution:
         """Solve for A given the per-element azimuthal current density.
 
         Parameters
         ----------
         current_density : ndarray
-            J_φ per element [A/m²].
+            J_φ [A/m²] per element, shape (elements,), or at the quadrature points ``solver.radius``
+            refers to, shape (elements, points).
         A0 : ndarray, optional
             Initial guess (warm start), e.g. the solution at a neighbouring current [Wb/m].
         rtol : float
@@ -232,8 +237,9 @@ class Solver:
         report = NewtonReport()
         free = self.free_dofs
         J = np.asarray(current_density, dtype=float)
-        if J.shape != (self.basis.mesh.t.shape[1],) or not np.all(np.isfinite(J)):
-            raise InputError("must be a finite value per element", field="current_density")
+        if J.shape not in (self.radius.shape, self.radius.shape[:1]) or not np.all(np.isfinite(J)):
+            raise InputError(f"must be finite, of shape {self.radius.shape[:1]} or {self.radius.shape}",
+                             field="current_density")
         load = self.load_vector(J)
         scale = np.linalg.norm(load[free])
         A = np.zeros(self.n_dofs) if A0 is None else np.array(A0, dtype=float)

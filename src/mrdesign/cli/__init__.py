@@ -1,0 +1,46 @@
+"""The ``mrdesign`` command line: ``main(argv) -> exit code``, one module per subcommand."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .. import __version__
+from ..errors import ConvergenceError, MrDesignError
+from . import fem
+
+SUBCOMMANDS = {"fem": fem}
+
+EXIT_INPUT, EXIT_CONVERGENCE = 2, 3
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(prog="mrdesign", description="MR-damper design from the piston "
+                                     "drawing to the vibration it removes.")
+    parser.add_argument("--version", action="version", version=f"mrdesign {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, module in SUBCOMMANDS.items():
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the command line; return 0 on success, 2 on bad input, 3 if a solver did not converge."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        return int(exc.code or 0)
+    try:
+        return SUBCOMMANDS[args.command].run(args)
+    except ConvergenceError as exc:
+        print(f"mrdesign {args.command}: solver did not converge: {exc}", file=sys.stderr)
+        return EXIT_CONVERGENCE
+    except MrDesignError as exc:
+        print(f"mrdesign {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""``mrdesign fem``: magnetostatic analysis of a piston at one coil current, or a sweep of currents."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from ..errors import InputError
+from ..geometry import PistonGeometry
+from ..magnetics.piston import MAX_CURRENT, PistonModel, check_current
+from ..outputs import fem_summary, write_fem_outputs, write_sweep_outputs
+
+DEFAULT_GEOMETRY = "geometry/rd1005-like.toml"
+
+
+def add_parser(sub):
+    """Register the ``fem`` subcommand."""
+    p = sub.add_parser("fem", help="flux density in the MR gap from the coil current (axisymmetric FEM)",
+                       description="Solve the nonlinear axisymmetric magnetostatics of a piston and report "
+                       "the gap flux density per pole, the steel peak, flux linkage, inductance and energy.")
+    p.add_argument("--current", type=str, default="1.0",
+                   help=f"coil current [A], |I| <= {MAX_CURRENT:g} (default 1.0)")
+    p.add_argument("--sweep", metavar="START:STOP:STEP",
+                   help="solve at currents START, START+STEP, ..., STOP [A] with warm starts; writes "
+                        "b_vs_current.csv/.png")
+    p.add_argument("--geometry", default=DEFAULT_GEOMETRY, help=f"geometry TOML file (default {DEFAULT_GEOMETRY})")
+    p.add_argument("--order", type=int, choices=(1, 2), default=1, help="element order (default 1)")
+    p.add_argument("--mesh-scale", type=float, default=1.0,
+                   help="factor on all element sizes, < 1 refines (default 1.0)")
+    p.add_argument("--out", default="out/fem", help="output folder (default out/fem)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
+    return p
+
+
+def parse_sweep(text: str) -> np.ndarray:
+    """Currents [A] from ``START:STOP:STEP`` (STOP included when it lies on the grid)."""
+    try:
+        start, stop, step = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise InputError(f"must be START:STOP:STEP in amperes, e.g. 0:2:0.25, got {text!r}",
+                         source="command line", field="--sweep") from None
+    if not (np.isfinite(step) and step > 0):
+        raise InputError(f"STEP must be a finite number > 0 A, got {step!r}", source="command line",
+                         field="--sweep")
+    for value, name in ((start, "START"), (stop, "STOP")):
+        check_current_cli(value, f"--sweep {name}")
+    if stop < start:
+        raise InputError(f"STOP {stop:g} A must be >= START {start:g} A", source="command line", field="--sweep")
+    n = int(np.floor((stop - start) / step + 1e-9)) + 1
+    if n > 1000:
+        raise InputError(f"{n} points: at most 1000 allowed", source="command line", field="--sweep")
+    return start + step * np.arange(n)
+
+
+def check_current_cli(value, name):
+    try:
+        return check_current(value, name)
+    except InputError as exc:
+        raise InputError(str(exc).split(": ", 1)[-1], source="command line", field=name) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit code."""
+    start = time.perf_counter()
+    currents = parse_sweep(args.sweep) if args.sweep else None
+    current = check_current_cli(args.current, "--current") if currents is None else None
+    geometry = PistonGeometry.from_toml(args.geometry)
+    model = PistonModel(geometry, order=args.order, mesh_scale=args.mesh_scale)
+    if currents is None:
+        result = model.solve(current)
+        files = write_fem_outputs(result, geometry, args.out)
+        summary = fem_summary(result, geometry)
+        summary["seconds"]["total"] = time.perf_counter() - start
+        summary["files"] = [str(f) for f in files]
+        print(json.dumps(summary, indent=2, default=float) if args.json else format_solve(summary))
+        return 0
+    progress = None if args.json else (lambda r: print(f"  I = {r.current_A:7.3f} A   |B\u0304r| = "
+                                                      f"{abs(r.poles[0].mean_Br_T):.4f} / {abs(r.poles[1].mean_Br_T):.4f} T"
+                                                      f"   Newton {r.newton.iterations}", file=sys.stderr))
+    results = model.sweep(currents, progress=progress)
+    files = write_sweep_outputs(results, geometry, args.out, fluid_name=model.fluid.name)
+    total = time.perf_counter() - start
+    if args.json:
+        print(json.dumps({"points": [r.summary() for r in results], "seconds_total": total,
+                          "files": [str(f) for f in files]}, indent=2, default=float))
+    else:
+        print(f"mrdesign fem sweep: {geometry.name}, {len(results)} currents, P{args.order}, "
+              f"{results[0].n_elements} elements; {total:.2f} s in all")
+        print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
+def format_solve(s: dict) -> str:
+    """The human summary of one solve."""
+    g, mesh, sec = s["geometry"], s["mesh"], s["seconds"]
+    lines = [f"mrdesign fem: {g['name']}, I = {s['current_A']:g} A (J = {s['current_density_A_per_m2'] / 1e6:.3g} A/mm^2), "
+             f"P{mesh['order']}, {mesh['elements']} elements, {mesh['dofs']} unknowns",
+             "",
+             f"{'pole':>4}  {'z span [mm]':>15}  {'mean Br [T]':>11}  {'mean |B| [T]':>12}  {'H [kA/m]':>9}  {'tau_y [kPa]':>11}"]
+    for p in s["poles"]:
+        za, zb = (1e3 * z for z in p["z_span_m"])
+        lines.append(f"{p['pole']:>4}  {za:7.2f}..{zb:6.2f}  {p['mean_Br_T']:11.4f}  {p['mean_B_T']:12.4f}  "
+                     f"{p['H_A_per_m'] / 1e3:9.1f}  {p['tau_y_Pa'] / 1e3:11.2f}")
+    r, z = (1e3 * x for x in s["steel_B_max_at_m"])
+    flag = "SATURATED: above" if s["saturated"] else "below"
+    lines += ["",
+              f"steel |B| max   {s['steel_B_max_T']:.3f} T in the {s['steel_B_max_region']} at r = {r:.1f} mm, z = {z:.1f} mm "
+              f"({flag} the {s['saturation_threshold_T']:g} T threshold)",
+              f"core neck {s['core_neck_B_T']:.3f} T, housing wall {s['housing_B_T']:.3f} T (flux / cross-section)",
+              f"flux linkage    {s['flux_linkage_Wb']:.4g} Wb;  L secant {1e3 * s['inductance_secant_H']:.1f} mH, "
+              f"incremental {1e3 * s['inductance_incremental_H']:.1f} mH;  energy {1e3 * s['energy_J']:.2f} mJ",
+              f"coil            R = {g['coil_resistance_ohm']:.2f} ohm, L/R = {1e3 * s['coil_time_constant_s']:.1f} ms",
+              f"Newton          {s['newton']['iterations']} iterations, final relative residual {s['newton']['residuals'][-1]:.1e}",
+              f"time            mesh {sec['mesh']:.2f} s, assembly {sec['assembly']:.2f} s, linear solves "
+              f"{sec['linear_solve']:.2f} s, total {sec['total']:.2f} s",
+              ""]
+    lines += [f"wrote {f}" for f in s["files"]]
+    return "\n".join(lines)

@@ -1,0 +1,29 @@
+"""Field arrays of a solved piston on the mesh vertices and elements, for plots and ParaView files."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .solver import FieldSolution
+
+
+def vertex_potential(solution: FieldSolution) -> np.ndarray:
+    """A_φ at the mesh vertices [Wb/m] (for P2, the vertex degrees of freedom)."""
+    return solution.A[solution.basis.nodal_dofs[0]]
+
+
+def element_fields(solution: FieldSolution) -> dict[str, np.ndarray]:
+    """Element means of B_r, B_z and |B| [T] (area-weighted over each triangle)."""
+    br, bz = solution.flux_density()
+    dx = solution.basis.dx
+    mean = lambda f: np.sum(f * dx, axis=1) / np.sum(dx, axis=1)  # noqa: E731
+    return {"B_r_T": mean(br), "B_z_T": mean(bz), "B_abs_T": mean(np.sqrt(br**2 + bz**2))}
+
+
+def region_ids(mesh, names) -> np.ndarray:
+    """Index into ``names`` of the region of every element (-1 where none)."""
+    ids = np.full(mesh.t.shape[1], -1)
+    for k, name in enumerate(names):
+        if name in mesh.subdomains:
+            ids[mesh.subdomains[name]] = k
+    return ids

@@ -1,0 +1,50 @@
+"""Writing the results of the stages to an output folder: JSON summaries, CSV tables, figures, VTU fields.
+
+Every file is written atomically (see :mod:`mrdesign.io`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import plots
+from .geometry import MATERIAL_GROUPS
+from .io import write_csv, write_json, write_vtu
+from .magnetics.fields import element_fields, region_ids, vertex_potential
+from .magnetics.tables import sweep_table
+
+
+def fem_summary(result, geometry) -> dict:
+    """The JSON document of one solve: geometry, coil electrics and field results."""
+    summary = {"geometry": geometry.summary(), **result.summary()}
+    summary["coil_time_constant_s"] = result.inductance_secant_H / geometry.coil_resistance
+    return summary
+
+
+def write_fem_outputs(result, geometry, out) -> list[Path]:
+    """Write ``fem.json``, the flux-line figure ``fem_field.png`` and the ParaView file ``fem_field.vtu``."""
+    out = Path(out)
+    solution = result.solution
+    mesh = solution.basis.mesh
+    A = vertex_potential(solution)
+    fields = element_fields(solution)
+    fields["region"] = region_ids(mesh, MATERIAL_GROUPS)
+    return [
+        write_json(out / "fem.json", fem_summary(result, geometry)),
+        plots.plot_field(result, geometry, out / "fem_field.png"),
+        write_vtu(out / "fem_field.vtu", mesh.p, mesh.t,
+                  point_data={"A_phi_Wb_per_m": A, "flux_function_Wb_per_rad": mesh.p[0] * A},
+                  cell_data=fields),
+    ]
+
+
+def write_sweep_outputs(results, geometry, out, fluid_name="MR fluid") -> list[Path]:
+    """Write ``b_vs_current.csv``, ``b_vs_current.png`` and ``sweep.json`` for a current sweep."""
+    out = Path(out)
+    table = sweep_table(results)
+    return [
+        write_csv(out / "b_vs_current.csv", table),
+        plots.plot_b_vs_current(table, out / "b_vs_current.png", fluid_name=fluid_name),
+        write_json(out / "sweep.json", {"geometry": geometry.summary(),
+                                        "points": [r.summary() for r in results]}),
+    ]

@@ -1,0 +1,73 @@
+"""All matplotlib figures of mrdesign. Each function draws one figure and writes it atomically."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.tri as mtri  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .io import atomic_path  # noqa: E402
+from .magnetics.fields import element_fields, vertex_potential  # noqa: E402
+
+
+def _save(fig, path):
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=150)
+    plt.close(fig)
+    return path
+
+
+def plot_field(result, geometry, path, n_lines=18):
+    """Flux lines (contours of the flux function r·A_φ) over |B| per element, near the piston.
+
+    The classic "flux lines" and "nodal solution" figures in one: lines of constant r·A are flux lines
+    of an axisymmetric field; the colour is the element-mean |B| [T].
+    """
+    solution = result.solution
+    mesh = solution.basis.mesh
+    r, z = mesh.p
+    psi = r * vertex_potential(solution)
+    b = element_fields(solution)["B_abs_T"]
+    tri = mtri.Triangulation(r * 1e3, z * 1e3, mesh.t.T)
+    r_max = 1.4 * geometry.housing_outer_radius * 1e3
+    z_max = (geometry.piston_length / 2 + min(geometry.housing_extension, geometry.piston_length / 2)) * 1e3
+    fig, ax = plt.subplots(figsize=(5.5, 6.5), constrained_layout=True)
+    shade = ax.tripcolor(tri, facecolors=b, cmap="viridis", shading="flat", rasterized=True)
+    fig.colorbar(shade, ax=ax, label="|B| [T]")
+    levels = np.linspace(psi.min(), psi.max(), n_lines + 2)[1:-1]
+    ax.tricontour(tri, psi, levels=levels, colors="black", linewidths=0.5)
+    for name, rects in geometry.rectangles().items():
+        if name.startswith("pole_gap"):
+            continue
+        for r0, r1, z0, z1 in rects:
+            ax.add_patch(plt.Rectangle((r0 * 1e3, z0 * 1e3), (r1 - r0) * 1e3, (z1 - z0) * 1e3, fill=False,
+                                       edgecolor="0.85", linewidth=0.5))
+    ax.set_xlim(0, r_max)
+    ax.set_ylim(-z_max, z_max)
+    ax.set_aspect("equal")
+    ax.set_xlabel("r [mm]")
+    ax.set_ylabel("z [mm]")
+    poles = ", ".join(f"{abs(p.mean_Br_T):.3f} T" for p in result.poles)
+    ax.set_title(f"{geometry.name}: I = {result.current_A:g} A, gap B\u0304r = {poles}", fontsize=9)
+    return _save(fig, path)
+
+
+def plot_b_vs_current(table, path, fluid_name="MR fluid"):
+    """Mean radial gap flux density of each pole and the yield stress versus coil current ("B vs I")."""
+    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    for k in (1, 2):
+        ax.plot(table["current_A"], table[f"pole{k}_mean_Br_abs_T"], "o-", label=f"pole {k}: |B\u0304r|")
+    ax.set_xlabel("coil current I [A]")
+    ax.set_ylabel("mean radial flux density in the gap [T]")
+    ax.grid(alpha=0.3)
+    ax2 = ax.twinx()
+    ax2.plot(table["current_A"], table["pole1_tau_y_Pa"] / 1e3, "s--", color="0.4", ms=3,
+             label=f"{fluid_name} \u03c4y (pole 1)")
+    ax2.set_ylabel("yield stress \u03c4y [kPa]")
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
+    return _save(fig, path)
