@@ -163,7 +163,13 @@ class PistonModel:
         self.geometry = geometry
         self.saturation_threshold = float(saturation_threshold)
         base = _base_folder(geometry)
-        mats = {key: material(spec, base) for key, spec in geometry.materials.items()}
+        mats = {}
+        for key, spec in geometry.materials.items():
+            try:
+                mats[key] = material(spec, base)
+            except InputError as exc:
+                raise InputError(str(exc), source=geometry.source or geometry.name,
+                                 field=f"materials.{key}") from None
         if not isinstance(mats["fluid"], MRFluid):
             raise InputError("must be an MR fluid (a shipped name or a .toml fluid file)",
                              source=geometry.source or geometry.name, field="materials.fluid")

@@ -161,7 +161,7 @@ class Solver:
         self.dirichlet_dofs = self.basis.get_dofs(list(dirichlet)).all()
         self.free_dofs = self.basis.complement_dofs(self.dirichlet_dofs)
         # r and z at the quadrature points, shape (elements, points) [m]
-        self.radius, self.height = self.basis.global_coordinates().value
+        self.radius, self.height = np.asarray(self.basis.global_coordinates())
 
     @property
     def n_dofs(self) -> int:
@@ -172,7 +172,7 @@ class Solver:
     def flux_density(self, A):
         """(B_r, B_z) [T] at quadrature points, arrays of shape (elements, points)."""
         a = self.basis.interpolate(A)
-        return -a.grad[1], a.grad[0] + a.value / self.radius
+        return -a.grad[1], a.grad[0] + np.asarray(a) / self.radius
 
     def _material_fields(self, b2, *methods):
         out = [np.empty_like(b2) for _ in methods]

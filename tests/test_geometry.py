@@ -1,0 +1,87 @@
+"""Piston geometry: reading, validation with named fields, and the meshed physical groups."""
+
+import numpy as np
+import pytest
+
+from mrdesign.errors import InputError
+from mrdesign.geometry import MATERIAL_GROUPS, PistonGeometry
+from mrdesign.mesh import mesh_geometry
+
+from conftest import DEFAULT_GEOMETRY
+
+
+def test_default_fits_the_rd1005_3_envelope(default_geometry):
+    g = default_geometry
+    # LORD RD-1005-3 bulletin: 41.4 mm body diameter, 10 mm shaft
+    assert 2 * g.housing_outer_radius == pytest.approx(0.0414, abs=1e-9)
+    assert 2 * g.rod_radius == pytest.approx(0.010)
+    # datasheet coil resistance 5 ohm at ambient: the reconstruction is within 15 %
+    assert g.coil_resistance == pytest.approx(5.0, rel=0.15)
+    assert 0 < g.fill_factor < 0.9069
+
+
+def test_region_areas_match_the_drawing(default_geometry):
+    g = default_geometry
+    mesh = mesh_geometry(g).mesh
+    p, t = mesh.p, mesh.t
+    d1, d2 = p[:, t[1]] - p[:, t[0]], p[:, t[2]] - p[:, t[0]]
+    area = 0.5 * np.abs(d1[0] * d2[1] - d1[1] * d2[0])
+    expected = {name: sum((r1 - r0) * (z1 - z0) for r0, r1, z0, z1 in rects)
+                for name, rects in g.rectangles().items()}
+    for name in ("core", "coil", "flange", "fluid_gap", "pole_gap_1", "pole_gap_2", "housing", "rod"):
+        assert area[mesh.subdomains[name]].sum() == pytest.approx(expected[name], rel=1e-10), name
+    # material groups partition the domain
+    counts = np.zeros(t.shape[1], int)
+    for name in MATERIAL_GROUPS:
+        counts[mesh.subdomains[name]] += 1
+    assert np.all(counts == 1)
+    assert set(mesh.boundaries) == {"axis", "far"}
+    assert np.all(p[0, mesh.facets[:, mesh.boundaries["axis"]]] == 0.0)
+
+
+def test_at_least_four_elements_across_the_gap(default_geometry):
+    mesh = mesh_geometry(default_geometry).mesh
+    elems = mesh.subdomains["fluid_gap"]
+    edges = np.stack([mesh.p[:, mesh.t[i, elems]] - mesh.p[:, mesh.t[(i + 1) % 3, elems]] for i in range(3)])
+    longest = np.sqrt((edges**2).sum(axis=1)).max(axis=0)
+    assert np.median(longest) <= default_geometry.gap / 4
+
+
+def _write(tmp_path, replace=None, append=""):
+    text = DEFAULT_GEOMETRY.read_text()
+    for old, new in (replace or {}).items():
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "g.toml"
+    path.write_text(text + append)
+    return path
+
+
+@pytest.mark.parametrize("replace, field", [
+    ({"coil_depth = 0.0040": "coil_depth = 0.0170"}, "piston.coil_depth"),   # groove through the axis
+    ({"rod_radius = 0.0050": "rod_radius = 0.0165"}, "piston.rod_radius"),   # rod into the gap
+    ({"height = 0.0010": "height = 0.0200"}, "gap.height"),
+    ({"height = 0.0010": "height = -0.0010"}, "gap.height"),
+    ({"turns = 300": "turns = 900"}, "coil.turns"),                       # does not fit the groove
+    ({"turns = 300": "turns = 30.5"}, "coil.turns"),
+    ({"pole_lengths = [0.0060, 0.0060]": "pole_lengths = [0.0060]"}, "piston.pole_lengths"),
+    ({"wall = 0.0037": "wall = nan"}, "housing.wall"),
+    ({"gap_elements = 5": "gap_elements = 0"}, "mesh.gap_elements"),
+])
+def test_invalid_geometry_names_file_and_field(tmp_path, replace, field):
+    path = _write(tmp_path, replace)
+    with pytest.raises(InputError) as err:
+        PistonGeometry.from_toml(path)
+    assert err.value.field == field and err.value.source == str(path)
+    assert str(path) in str(err.value) and field in str(err.value)
+
+
+def test_unknown_keys_and_sections(tmp_path):
+    with pytest.raises(InputError, match=r"piston\.radiuss: unknown key"):
+        PistonGeometry.from_toml(_write(tmp_path, {"radius = 0.0160": "radiuss = 0.0160"}))
+    with pytest.raises(InputError, match=r"unknown section \[magnet\]"):
+        PistonGeometry.from_toml(_write(tmp_path, append="\n[magnet]\nx = 1\n"))
+    with pytest.raises(InputError, match="not valid TOML"):
+        PistonGeometry.from_toml(_write(tmp_path, append="\n[[[\n"))
+    with pytest.raises(InputError, match="file not found"):
+        PistonGeometry.from_toml(tmp_path / "missing.toml")

@@ -1,0 +1,141 @@
+"""Magnetostatics of the shipped piston: consistency identities, Newton convergence, saturation, refinement."""
+
+import numpy as np
+import pytest
+
+from mrdesign.errors import InputError
+from mrdesign.materials import LinearMaterial
+from mrdesign.magnetics import Solver
+from mrdesign.magnetics.piston import PistonModel
+from mrdesign.mesh import mesh_geometry
+
+
+def _linear_solver(geometry, mu_iron=1000.0, mu_fluid=5.0):
+    mesh = mesh_geometry(geometry).mesh
+    iron, fluid, air = LinearMaterial(mu_iron), LinearMaterial(mu_fluid), LinearMaterial(1.0)
+    materials = {"core": iron, "coil": air, "flange": air, "fluid_gap": fluid, "fluid_chamber": fluid,
+                 "housing": iron, "rod": iron, "air": air}
+    solver = Solver(mesh, materials, order=1)
+    coil = np.zeros(mesh.t.shape[1])
+    coil[mesh.subdomains["coil"]] = geometry.turns / geometry.coil_area  # J per ampere [A/m^2]
+    return solver, coil
+
+
+def _flux_from_b(solution, radii, z):
+    """Axial flux 2*pi*int B_z r dr over r in radii at height z, by Gauss-Legendre from point values of B."""
+    x, w = np.polynomial.legendre.leggauss(200)
+    r0, r1 = radii
+    r = 0.5 * (r1 - r0) * x + 0.5 * (r1 + r0)
+    h = 1e-7  # B_z = (1/r) d(rA)/dr from central differences of the probed potential
+    a_plus = solution.potential_at(np.vstack([r + h, np.full_like(r, z)])) * (r + h)
+    a_minus = solution.potential_at(np.vstack([r - h, np.full_like(r, z)])) * (r - h)
+    bz = (a_plus - a_minus) / (2 * h) / r
+    return 2 * np.pi * 0.5 * (r1 - r0) * np.sum(w * bz * r)
+
+
+def test_linear_energy_equals_half_flux_linkage_times_current(default_geometry):
+    solver, coil = _linear_solver(default_geometry)
+    for current in (0.5, 2.0):
+        sol = solver.solve(coil * current)
+        flux_linkage = 2 * np.pi * (solver.load_vector(coil) @ sol.A)  # lambda = 2 pi (N/A_c) int A r
+        assert solver.energy(sol.A) == pytest.approx(0.5 * flux_linkage * current, rel=1e-8)
+    w1, w2 = (solver.energy(solver.solve(coil * i).A) for i in (1.0, 3.0))
+    assert w2 / w1 == pytest.approx(9.0, rel=1e-8)  # linear: W proportional to I^2
+
+
+def test_linear_flux_continuity_core_gap_housing(default_geometry):
+    g = default_geometry
+    solver, coil = _linear_solver(g)
+    sol = solver.solve(coil)
+    z = g.z_levels()
+    zc, rm = 0.5 * (z[2] + z[3]), g.mid_gap_radius
+    A = lambda r, zz: float(sol.potential_at(np.array([[r], [zz]]))[0])  # noqa: E731
+    core = 2 * np.pi * g.core_radius * A(g.core_radius, zc)
+    # the same flux by integrating B_z over the core neck: the potential-based flux is not a shortcut
+    assert _flux_from_b(sol, (0.0, g.core_radius), zc) == pytest.approx(core, rel=2e-3)
+    # everything that rises in the core crosses the gap cylinder r = r_m above the coil mid-plane
+    gap = 2 * np.pi * rm * (A(rm, zc) - A(rm, z[5] + g.housing_extension))
+    housing = 2 * np.pi * (g.housing_outer_radius * A(g.housing_outer_radius, zc)
+                           - g.housing_inner_radius * A(g.housing_inner_radius, zc))
+    assert abs(gap - core) / core < 0.01
+    # and returns through the cylinder wall; the rest (~1 %) leaks axially through the coil and the
+    # fluid beside it, a parallel path of 10 mm at mu_r 5 against 2 x 1 mm gaps
+    assert 0 < (core + housing) / core < 0.015
+
+
+def test_newton_converges_quadratically(default_model):
+    res = default_model.solve(1.0)
+    r = np.array(res.newton.residuals)
+    assert r[-1] < 1e-8 and res.newton.iterations <= 12
+    tail = [k for k in range(1, len(r)) if r[k - 1] < 1e-2]
+    assert tail, "no iterations in the asymptotic range"
+    orders = [np.log(r[k]) / np.log(r[k - 1]) for k in tail]
+    assert min(orders) > 1.8, f"residual history {r}"
+    assert all(a == 1.0 for a, rr in zip(res.newton.step_lengths, r) if rr < 1e-2)
+
+
+def test_flux_density_rises_monotonically_and_saturates(default_model):
+    currents = np.arange(0.0, 3.01, 0.5)
+    results = default_model.sweep(currents)
+    b = np.array([abs(r.poles[0].mean_Br_T) for r in results])
+    assert b[0] == 0.0 and np.all(np.diff(b) > 0)
+    assert np.all(np.diff(np.diff(b)) < 0)  # each half-ampere adds less
+    l_inc = np.array([r.inductance_incremental_H for r in results])
+    assert np.all(np.diff(l_inc) < 0)
+    assert l_inc[-1] < 0.4 * l_inc[0]
+    assert not results[1].saturated and results[-1].saturated
+    assert results[-1].steel_B_max_T > 1.6
+
+
+def test_warm_started_sweep_equals_cold_solves(default_model):
+    warm = default_model.sweep([0.5, 1.0, 1.5])
+    cold = default_model.solve(1.5)
+    assert warm[-1].poles[0].mean_Br_T == pytest.approx(cold.poles[0].mean_Br_T, rel=1e-6)
+    assert warm[-1].newton.iterations < cold.newton.iterations
+
+
+def test_energy_and_inductance_are_consistent_at_saturation(default_model):
+    i, di = 1.5, 0.01
+    lo, mid, hi = (default_model.solve(x) for x in (i - di, i, i + di))
+    # dW/d(lambda) = I: the stored energy is consistent with the flux linkage in the nonlinear regime
+    assert (hi.energy_J - lo.energy_J) / (hi.flux_linkage_Wb - lo.flux_linkage_Wb) == pytest.approx(i, rel=1e-4)
+    # incremental inductance from the Newton tangent equals d(lambda)/dI by finite differences
+    fd = (hi.flux_linkage_Wb - lo.flux_linkage_Wb) / (2 * di)
+    assert mid.inductance_incremental_H == pytest.approx(fd, rel=1e-4)
+    assert mid.inductance_secant_H == pytest.approx(mid.flux_linkage_Wb / i)
+    assert mid.inductance_incremental_H < mid.inductance_secant_H
+
+
+def test_symmetric_piston_has_equal_poles(default_geometry):
+    symmetric = default_geometry.replace(materials={**default_geometry.materials, "rod": "MRF-132DG"})
+    res = PistonModel(symmetric).solve(1.0)
+    b1, b2 = (p.mean_Br_T for p in res.poles)
+    assert b1 < 0 < b2  # flux leaves through one pole and returns through the other
+    assert abs(b1 + b2) / b2 < 2e-3
+    assert res.poles[0].mean_B_T == pytest.approx(res.poles[1].mean_B_T, rel=2e-3)
+
+
+def test_mesh_refinement_changes_gap_field_by_less_than_half_a_percent(default_geometry):
+    def gap_b(order, scale):
+        return abs(PistonModel(default_geometry, order=order, mesh_scale=scale).solve(1.0).poles[0].mean_Br_T)
+
+    p1 = [gap_b(1, s) for s in (1.0, 0.7, 0.5)]
+    assert abs(p1[2] - p1[1]) / p1[2] < 0.005
+    p2 = [gap_b(2, s) for s in (1.0, 0.7)]
+    assert abs(p2[1] - p2[0]) / p2[1] < 0.001
+    # every P1 mesh (gmsh meshes are not nested, so the change need not shrink monotonically) is within
+    # 0.5 % of the finest P2 value
+    assert max(abs(b - p2[1]) for b in p1) / p2[1] < 0.005
+
+
+@pytest.mark.slow
+def test_deep_refinement_study(default_geometry):
+    values = [abs(PistonModel(default_geometry, order=2, mesh_scale=s).solve(1.0).poles[0].mean_Br_T)
+              for s in (1.0, 0.5, 0.35)]
+    assert abs(values[2] - values[1]) / values[2] < 0.001
+
+
+def test_bad_current_is_rejected(default_model):
+    for bad in (float("nan"), float("inf"), 25.0, "one"):
+        with pytest.raises(InputError, match="current"):
+            default_model.solve(bad)
