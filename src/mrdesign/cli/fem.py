@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import PistonGeometry
-from ..magnetics.piston import MAX_CURRENT, PistonModel, check_current
+from ..magnetics.piston import MAX_CURRENT, SATURATION_WARNING, PistonModel, check_current
 from ..outputs import fem_summary, write_fem_outputs, write_sweep_outputs
 
 DEFAULT_GEOMETRY = "geometry/rd1005-like.toml"
@@ -31,6 +31,8 @@ def add_parser(sub):
     p.add_argument("--order", type=int, choices=(1, 2), default=1, help="element order (default 1)")
     p.add_argument("--mesh-scale", type=float, default=1.0,
                    help="factor on all element sizes, < 1 refines (default 1.0)")
+    p.add_argument("--saturation", type=float, default=SATURATION_WARNING,
+                   help=f"steel flux density that counts as saturated [T] (default {SATURATION_WARNING:g})")
     p.add_argument("--out", default="out/fem", help="output folder (default out/fem)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     return p
@@ -68,8 +70,15 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     currents = parse_sweep(args.sweep) if args.sweep else None
     current = check_current_cli(args.current, "--current") if currents is None else None
+    if not (np.isfinite(args.saturation) and 0 < args.saturation <= 3):
+        raise InputError(f"must be in (0, 3] T, got {args.saturation!r}", source="command line",
+                         field="--saturation")
+    if not (np.isfinite(args.mesh_scale) and 0.05 <= args.mesh_scale <= 20):
+        raise InputError(f"must be in [0.05, 20], got {args.mesh_scale!r}", source="command line",
+                         field="--mesh-scale")
     geometry = PistonGeometry.from_toml(args.geometry)
-    model = PistonModel(geometry, order=args.order, mesh_scale=args.mesh_scale)
+    model = PistonModel(geometry, order=args.order, mesh_scale=args.mesh_scale,
+                        saturation_threshold=args.saturation)
     if currents is None:
         result = model.solve(current)
         files = write_fem_outputs(result, geometry, args.out)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -162,27 +163,7 @@ class PistonModel:
             raise InputError(f"must be in [0.05, 20], got {mesh_scale!r}", field="mesh_scale")
         self.geometry = geometry
         self.saturation_threshold = float(saturation_threshold)
-        base = _base_folder(geometry)
-        mats = {}
-        for key, spec in geometry.materials.items():
-            try:
-                mats[key] = material(spec, base)
-            except InputError as exc:
-                raise InputError(str(exc), source=geometry.source or geometry.name,
-                                 field=f"materials.{key}") from None
-        if not isinstance(mats["fluid"], MRFluid):
-            raise InputError("must be an MR fluid (a shipped name or a .toml fluid file)",
-                             source=geometry.source or geometry.name, field="materials.fluid")
-        self.fluid: MRFluid = mats["fluid"]
-        for key in STEEL_REGIONS:
-            if not isinstance(magnetic(mats[key]), BHCurve):
-                raise InputError("must be a B-H curve (a steel name or a .csv file)",
-                                 source=geometry.source or geometry.name, field=f"materials.{key}")
-        region_material = {
-            "core": mats["core"], "coil": material("copper"), "flange": mats["flange"],
-            "fluid_gap": mats["fluid"], "fluid_chamber": mats["fluid"], "housing": mats["housing"],
-            "rod": mats["rod"], "air": material("air"),
-        }
+        self.fluid, region_material = piston_materials(geometry)
         self.piston_mesh: PistonMesh = mesh_geometry(geometry, mesh_scale)
         mesh = self.piston_mesh.mesh
         present = {name: magnetic(m) for name, m in region_material.items() if name in mesh.subdomains}
@@ -300,7 +281,27 @@ class PistonModel:
         return result
 
 
-def _base_folder(geometry: PistonGeometry):
-    from pathlib import Path
+def piston_materials(geometry: PistonGeometry):
+    """Resolve the materials a geometry names: (its MR fluid, material of every mesh region).
 
-    return Path(geometry.source).parent if geometry.source else Path(".")
+    Relative file names resolve against the geometry file's folder; errors name ``materials.<part>``.
+    """
+    source = geometry.source or geometry.name
+    base = Path(geometry.source).parent if geometry.source else Path(".")
+    mats = {}
+    for key, spec in geometry.materials.items():
+        try:
+            mats[key] = material(spec, base)
+        except InputError as exc:
+            raise InputError(str(exc), source=source, field=f"materials.{key}") from None
+    if not isinstance(mats["fluid"], MRFluid):
+        raise InputError("must be an MR fluid (a shipped name or a .toml fluid file)", source=source,
+                         field="materials.fluid")
+    for key in STEEL_REGIONS:
+        if not isinstance(magnetic(mats[key]), BHCurve):
+            raise InputError("must be a B-H curve (a steel name or a .csv file)", source=source,
+                             field=f"materials.{key}")
+    regions = {"core": mats["core"], "coil": material("copper"), "flange": mats["flange"],
+               "fluid_gap": mats["fluid"], "fluid_chamber": mats["fluid"], "housing": mats["housing"],
+               "rod": mats["rod"], "air": material("air")}
+    return mats["fluid"], regions
