@@ -139,3 +139,30 @@ def test_bad_current_is_rejected(default_model):
     for bad in (float("nan"), float("inf"), 25.0, "one"):
         with pytest.raises(InputError, match="current"):
             default_model.solve(bad)
+
+
+class _BrokenMaterial:
+    """A material that fails above 0.1 T, to check that the solver never reports such a state as solved."""
+
+    def nu(self, b2):
+        return np.where(b2 < 0.01, 1 / (4e-7 * np.pi), np.nan)
+
+    def dnu_db2(self, b2):
+        return np.zeros_like(b2)
+
+    def energy_density(self, b2):
+        return 0.5 * b2 / (4e-7 * np.pi)
+
+
+def test_solver_reports_failure_with_its_residual_history(default_geometry):
+    from mrdesign.errors import ConvergenceError
+
+    solver, coil = _linear_solver(default_geometry)
+    broken = Solver(solver.basis.mesh, {**{k: LinearMaterial(1.0) for k in solver.basis.mesh.subdomains
+                                           if k not in ("pole_gap_1", "pole_gap_2", "core")},
+                                        "core": _BrokenMaterial()}, order=1)
+    with pytest.raises(ConvergenceError, match="relative residual history") as err:
+        broken.solve(coil * 5.0)
+    assert len(err.value.history) >= 2 and err.value.history[0] == 1.0
+    with pytest.raises(ConvergenceError, match="did not reach"):
+        solver.solve(coil, max_iter=0, rtol=1e-30)

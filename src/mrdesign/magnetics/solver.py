@@ -254,7 +254,10 @@ class Solver:
         report.seconds_assembly += time.perf_counter() - t
         res = np.linalg.norm(R[free]) / scale
         report.residuals.append(res)
-        while res > rtol:
+        while not res <= rtol:  # also catches a NaN residual
+            if not np.isfinite(res):
+                raise ConvergenceError("the residual is not finite (a material returned NaN or inf?)",
+                                       report.residuals)
             if report.iterations >= max_iter:
                 raise ConvergenceError(f"Newton did not reach rtol={rtol:g} in {max_iter} steps",
                                        report.residuals)
@@ -275,7 +278,7 @@ class Solver:
                     break
                 alpha *= 0.5
             report.seconds_assembly += time.perf_counter() - t
-            if res_try >= res:
+            if not res_try < res:
                 report.residuals.append(res_try)
                 raise ConvergenceError("line search found no decrease of the residual (stagnation)",
                                        report.residuals)
