@@ -54,9 +54,7 @@ def factorisation_choice(geometry):
     """SuperLU in symmetric mode (what the solver uses) against SuperLU's default, on a P2 tangent."""
     model = PistonModel(geometry, order=2)
     solver = model.solver
-    K = solver.tangent(model.solve(1.0).solution.A)
-    free = solver.free_dofs
-    Kff = K[free][:, free].tocsc()
+    Kff = solver.tangent(model.solve(1.0).solution.A).tocsc()
     timings = {}
     for name, kwargs in (("symmetric mode, MMD(AᵀA+A)", dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                                                            options={"SymmetricMode": True})),

@@ -92,3 +92,11 @@ def test_missing_material_file():
         material("no/such/steel.csv")
     with pytest.raises(InputError, match="unknown material"):
         material("unobtainium")
+
+
+def test_unsaturated_table_is_extended_with_the_vacuum_slope(tmp_path):
+    # a table ending at 1 T with mu_r ~ 1000: beyond it H rises with slope 1/mu0 as documented
+    curve = BHCurve.from_csv(_write(tmp_path, "H_A_per_m,B_T\n0,0\n400,0.5\n800,1.0\n"))
+    assert curve.h_of_b(1.5) == pytest.approx(800 + 0.5 / MU0)
+    b = np.linspace(0, 2, 4001)
+    assert np.all(np.diff(curve.h_of_b(b)) > 0) and np.all(curve.dh_db(b) > 0)

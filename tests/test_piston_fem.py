@@ -166,3 +166,43 @@ def test_solver_reports_failure_with_its_residual_history(default_geometry):
     assert len(err.value.history) >= 2 and err.value.history[0] == 1.0
     with pytest.raises(ConvergenceError, match="did not reach"):
         solver.solve(coil, max_iter=0, rtol=1e-30)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_tangent_is_the_derivative_of_the_residual(default_geometry, order):
+    # Jacobian check in the saturated state: central differences of R along a random direction
+    model = PistonModel(default_geometry, order=order)
+    solver = model.solver
+    state = model.solve(2.0).solution
+    load = solver.load_vector(state.current_density)
+    rng = np.random.default_rng(1)
+    direction = np.zeros(solver.n_dofs)
+    direction[solver.free_dofs] = rng.standard_normal(solver.free_dofs.size) * np.abs(state.A).max() * 1e-2
+    eps = 1e-4
+    fd = (solver.residual(state.A + eps * direction, load) - solver.residual(state.A - eps * direction, load)) / (2 * eps)
+    exact = solver.tangent(state.A) @ direction[solver.free_dofs]
+    assert np.linalg.norm(fd[solver.free_dofs] - exact) / np.linalg.norm(exact) < 1e-6
+
+
+def test_tangent_matches_a_generic_scikit_fem_form(default_geometry):
+    # the hand-vectorised assembly against scikit-fem's own BilinearForm of the same weak form
+    from skfem import BilinearForm
+
+    model = PistonModel(default_geometry, order=2)
+    solver = model.solver
+    A = model.solve(1.5).solution.A
+    br, bz = solver.flux_density(A)
+    nu, dnu = solver._material_fields(br**2 + bz**2, "nu", "dnu_db2")
+
+    @BilinearForm
+    def tangent(u, v, w):
+        r = w.x[0]
+        cu = (-u.grad[1], u.grad[0] + u / r)
+        cv = (-v.grad[1], v.grad[0] + v / r)
+        bcu, bcv = w.br * cu[0] + w.bz * cu[1], w.br * cv[0] + w.bz * cv[1]
+        return (w.nu * (cu[0] * cv[0] + cu[1] * cv[1]) + 2 * w.dnu * bcu * bcv) * r
+
+    K = tangent.assemble(solver.basis, nu=nu, dnu=dnu, br=br, bz=bz)
+    free = solver.free_dofs
+    diff = solver.tangent(A) - K[free][:, free]
+    assert abs(diff).max() < 1e-12 * abs(K).max()

@@ -3,7 +3,9 @@
 A curve is read from a CSV table of (H, B) points, validated, and interpolated as H(B) by a monotone
 piecewise-cubic Hermite spline (Fritsch–Carlson slopes), whose slope at the last point is set to 1/μ0
 so that the extension beyond the table, H = H_n + (B − B_n)/μ0, joins it with a continuous slope.
-Everything the solver needs follows from that one C¹ function:
+(A table that stops short of saturation, whose last secant slope is below 1/(3 μ0), keeps the
+Fritsch–Carlson bound at its end instead, and its slope jumps to 1/μ0 there.)
+Everything the solver needs follows from that one function:
 
 - reluctivity ν(b²) = H(b)/b                             [m/H]
 - its derivative dν/d(b²) = (H′(b) − ν)/(2 b²)           [m/(H T²)]
@@ -123,7 +125,8 @@ class BHCurve:
         b = np.asarray(self.b, dtype=float)
         validate_bh_points(h, b, source=self.source or self.name)
         slopes = PchipInterpolator(b, h).derivative()(b)
-        # The Fritsch-Carlson limit alpha, beta <= 3 keeps the last segment monotone with slope 1/mu0.
+        # End the spline with the slope 1/mu0 of the extension, unless the Fritsch-Carlson bound
+        # (slope <= 3 x secant) forbids it: a table that stops short of saturation then has a kink there.
         secant = (h[-1] - h[-2]) / (b[-1] - b[-2])
         slopes[-1] = min(1.0 / MU0, 3.0 * secant)
         spline = CubicHermiteSpline(b, h, slopes, extrapolate=False)
@@ -148,10 +151,8 @@ class BHCurve:
         """Last tabulated flux density [T]."""
         return float(self.b[-1])
 
-    @property
-    def last_slope(self) -> float:
-        """dH/dB at and beyond the last tabulated point [A/(m T)]."""
-        return float(self._h_of_b(self.b_max, 1))
+    last_slope = 1.0 / MU0
+    """dH/dB beyond the last tabulated point [A/(m T)]: the slope of vacuum."""
 
     def h_of_b(self, b):
         """Field strength H(b) [A/m] for flux density magnitudes ``b`` ≥ 0 [T]."""

@@ -1,0 +1,505 @@
+"""Run GetDP on an mrdesign mesh: an independent axisymmetric magnetostatic solver for cross-checks.
+
+This is test support, not part of the package: it writes a GetDP problem (``.pro``) for an MSH 2.2 mesh
+written by :func:`mrdesign.mesh.mesh_geometry`, runs ``getdp`` in a subprocess and reads back the vector
+potential at given points and the integral of A over the coil, so that the pole flux densities and the
+flux linkage can be formed exactly as :mod:`mrdesign.magnetics.piston` forms them.
+
+What GetDP discretises (and how it differs from mrdesign on the same mesh)
+---------------------------------------------------------------------------
+- The unknown is a ``Form1P`` field (0, 0, a) built on ``BF_PerpendicularEdge``; with an axisymmetric
+  Jacobian GetDP divides the nodal function by c33 = r, so the degrees of freedom are the flux per radian
+  ψ = r·A_φ and ``{a}`` evaluates to ψ/r = A_φ, ``{d a}`` to (B_r, B_z) (up to a sign, below).
+- ``VolAxiSqu`` maps each triangle through (r², z) rather than (r, z): r(u, v)² = Σ r_i² N_i(u, v). So ψ is
+  P1 in (r²/2, z) (a uniform axial field, ψ = B r²/2, is exact) and the element edges are straight in
+  (r², z); edges along r = const or z = const, which carry every material interface of the piston, stay
+  straight. mrdesign's P1 space is A_φ linear in (r, z) instead (also exact for a uniform axial field, through
+  its A/r term). Same mesh, different spaces: the two P1 results differ by a discretisation error of the
+  order of the P1 error itself, not by round-off.
+- GetDP's third axis is e_x × e_y = e_r × e_z = −e_φ. A source js = (0, 0, J) is thus J_φ = −J, and the
+  out-of-plane a = −A_φ(−J) = +A_φ(J): with ``js = +J`` in the file, ``CompZ[{a}]`` is mrdesign's A_φ for
+  J_φ = +J (checked, not assumed, by the signed comparisons of the tests). Integrals with ``VolAxiSqu``
+  carry det = r·|∂(r, z)/∂(u, v)|: they are per radian, like mrdesign's forms.
+- Nonlinear materials: ν(b²) interpolated by GetDP's own ``InterpolationAkima`` (or ``InterpolationLinear``)
+  through the tabulated points (b_i², H_i/b_i), ν(0) = ν(b_1), and the table extended past its last point
+  with slope dH/dB = 1/μ0 (as mrdesign extends it). Newton with ``JacNL`` on the tangent
+  2 dν/db² B⊗B (``GenerateJac``/``SolveJac``), stopped on the relative residual ‖b − A(x)x‖/‖b‖ — the
+  criterion mrdesign uses — rather than on IterativeLoop's increment norm.
+- Quadrature: the 6-point triangle rule (degree 4, positive weights) by default.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+MU0 = 4e-7 * np.pi
+MATERIAL_GROUPS = ("core", "coil", "flange", "fluid_gap", "fluid_chamber", "housing", "rod", "air")
+STEEL_GROUPS = ("core", "housing", "rod")
+FLUID_GROUPS = ("fluid_gap", "fluid_chamber")
+DIRICHLET_GROUPS = ("axis", "far")
+TRIANGLE_RULES = (1, 3, 4, 6, 7, 12, 13, 16)  # point counts GetDP offers for triangles
+
+
+def getdp_executable():
+    """Path of the ``getdp`` program, or None when it is not installed."""
+    return shutil.which("getdp")
+
+
+def getdp_version():
+    """Version string printed by ``getdp --version`` (e.g. '3.2.0'), or None."""
+    exe = getdp_executable()
+    if exe is None:
+        return None
+    out = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=30)
+    return (out.stdout + out.stderr).strip().splitlines()[-1].strip()
+
+
+# --- materials ---------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Linear:
+    """Constant relative permeability μr [-]."""
+
+    mu_r: float
+
+
+@dataclass(frozen=True)
+class BHTable:
+    """A nonlinear material given by its tabulated (H, B) points, starting at (0, 0)."""
+
+    h: tuple
+    b: tuple
+    name: str = "bh"
+
+    def nu_table(self, extend_to=None, n_extend=24):
+        """(b², ν) points [T², m/H] for GetDP's interpolation of ν(b²).
+
+        ν(0) is set to ν(b_1) (the secant of the first segment). Beyond the last point the curve is
+        extended with dH/dB = 1/μ0 up to ``extend_to`` [T] (default 4 × the last B), where ν(b²) is far from
+        linear in b², so GetDP's linear extrapolation past the table only matters above that.
+        """
+        h = np.asarray(self.h, dtype=float)
+        b = np.asarray(self.b, dtype=float)
+        if h[0] != 0 or b[0] != 0 or np.any(np.diff(h) <= 0) or np.any(np.diff(b) <= 0):
+            raise ValueError(f"{self.name}: points must start at (0, 0) and increase strictly")
+        b_top = 4.0 * b[-1] if extend_to is None else float(extend_to)
+        b_ext = b[-1] + (b_top - b[-1]) * np.linspace(0, 1, n_extend + 1)[1:] ** 2
+        h_ext = h[-1] + (b_ext - b[-1]) / MU0
+        hh, bb = np.r_[h[1:], h_ext], np.r_[b[1:], b_ext]
+        nu = hh / bb
+        return np.r_[0.0, bb**2], np.r_[nu[0], nu]
+
+
+def table_from_curve(curve, name="resampled", n=400):
+    """A dense :class:`BHTable` sampled from an object with ``h_of_b`` and ``b_max`` (e.g. mrdesign's
+    :class:`~mrdesign.materials.bh.BHCurve`): GetDP then interpolates (almost) the same curve, which isolates
+    the discretisation difference from the interpolation difference in a nonlinear comparison."""
+    b = curve.b_max * np.linspace(0.0, 1.0, n + 1) ** 1.5  # denser at low B, where ν varies fastest
+    return BHTable(tuple(np.asarray(curve.h_of_b(b), dtype=float)), tuple(b), name=name)
+
+
+def materials_for(geometry, linear=None, resample=False):
+    """Region name → :class:`Linear` or :class:`BHTable` for a :class:`~mrdesign.geometry.PistonGeometry`.
+
+    Parameters
+    ----------
+    geometry : PistonGeometry
+        The design; its ``materials`` name the steels, the fluid and the flange.
+    linear : (float, float), optional
+        (μr of steel, μr of fluid): replace the nonlinear curves by these constants (the linear case).
+    resample : bool
+        Give GetDP mrdesign's interpolated curve densely resampled instead of the raw table points.
+    """
+    from mrdesign.materials import BHCurve, magnetic, material  # resolve names/paths only
+
+    base = Path(geometry.source).parent if geometry.source else Path(".")  # as PistonModel resolves them
+    out = {"coil": Linear(1.0), "air": Linear(1.0)}
+    specs = dict(geometry.materials)
+    for region, key in (("core", "core"), ("housing", "housing"), ("rod", "rod"), ("flange", "flange"),
+                        ("fluid_gap", "fluid"), ("fluid_chamber", "fluid")):
+        mat = magnetic(material(specs[key], base))
+        if isinstance(mat, BHCurve):
+            if linear is not None:
+                out[region] = Linear(linear[0] if key != "fluid" else linear[1])
+            elif resample:
+                out[region] = table_from_curve(mat, name=mat.name)
+            else:
+                out[region] = BHTable(tuple(mat.h), tuple(mat.b), name=mat.name)
+        else:
+            out[region] = Linear(float(mat.mu_r))
+    return out
+
+
+# --- mesh --------------------------------------------------------------------------------------------------
+def physical_names(msh_path):
+    """{name: (dim, tag)} from the ``$PhysicalNames`` section of an MSH 2.2 file."""
+    text = Path(msh_path).read_text()
+    m = re.search(r"\$PhysicalNames\s*\n\s*(\d+)\s*\n(.*?)\$EndPhysicalNames", text, re.S)
+    if m is None:
+        raise ValueError(f"{msh_path}: no $PhysicalNames section")
+    names = {}
+    for line in m.group(2).strip().splitlines():
+        dim, tag, name = line.split(maxsplit=2)
+        names[name.strip().strip('"')] = (int(dim), int(tag))
+    return names
+
+
+# --- the .pro file -----------------------------------------------------------------------------------------
+def _fmt(x):
+    return f"{float(x):.17g}"
+
+
+def _list(values):
+    return ", ".join(_fmt(v) for v in values)
+
+
+def problem_text(tags, materials, current_density, points, order=1, rtol=1e-10, max_iter=50,
+                 quadrature_points=6, interpolation="Akima", out_prefix="out"):
+    """The text of a GetDP problem (see the module docstring for the formulation).
+
+    Parameters
+    ----------
+    tags : dict
+        Physical group name → (dim, tag), from :func:`physical_names`.
+    materials : dict
+        Region name → :class:`Linear` or :class:`BHTable`, for every region of :data:`MATERIAL_GROUPS`
+        present in ``tags``.
+    current_density : dict
+        Region name → azimuthal current density J_φ [A/m²].
+    points : array_like, shape (n, 2)
+        (r, z) points [m] where A_φ is printed.
+    order : int
+        1: nodal functions (``BF_PerpendicularEdge``); 2: plus ``BF_PerpendicularEdge_2E`` on edges.
+    rtol : float
+        Newton stops when ‖b − A(x) x‖ ≤ rtol ‖b‖ (nonlinear problems only).
+    quadrature_points : int
+        Gauss points per triangle.
+    interpolation : str
+        'Akima' or 'Linear': GetDP's interpolation of ν(b²).
+    """
+    if order not in (1, 2):
+        raise ValueError("order must be 1 or 2")
+    if quadrature_points not in TRIANGLE_RULES:
+        raise ValueError(f"quadrature_points must be one of {TRIANGLE_RULES}")
+    if interpolation not in ("Akima", "Linear"):
+        raise ValueError("interpolation must be 'Akima' or 'Linear'")
+    regions = [name for name in MATERIAL_GROUPS if name in tags]
+    missing = [name for name in regions if name not in materials]
+    if missing:
+        raise ValueError(f"no material for regions {missing}")
+    nonlinear = [name for name in regions if isinstance(materials[name], BHTable)]
+    linear = [name for name in regions if name not in nonlinear]
+    sources = {name: j for name, j in current_density.items() if j != 0.0}
+    lines = ["// Written by tests/getdp_support.py: axisymmetric magnetostatics, flux-per-radian unknown.", ""]
+
+    lines.append("Group {")
+    for name in regions:
+        lines.append(f"  R_{name} = Region[{tags[name][1]}];")
+    for name in DIRICHLET_GROUPS:
+        lines.append(f"  B_{name} = Region[{tags[name][1]}];")
+    lines.append(f"  Domain = Region[{{{', '.join('R_' + n for n in regions)}}}];")
+    if nonlinear:
+        lines.append(f"  DomainNL = Region[{{{', '.join('R_' + n for n in nonlinear)}}}];")
+    if sources:
+        lines.append(f"  DomainS = Region[{{{', '.join('R_' + n for n in sources)}}}];")
+    lines.append(f"  Fixed = Region[{{{', '.join('B_' + n for n in DIRICHLET_GROUPS)}}}];")
+    lines.append("}")
+    lines.append("")
+
+    lines.append("Function {")
+    tables = {}
+    for name in nonlinear:
+        mat = materials[name]
+        key = f"m{len(tables)}" if mat not in tables else tables[mat]
+        if mat not in tables:
+            tables[mat] = key
+            b2, nu = mat.nu_table()
+            pairs = _list(np.column_stack([b2, nu]).ravel())
+            lines.append(f"  // {mat.name}: {len(b2)} points (b^2 [T^2], nu [m/H])")
+            lines.append(f"  nu_{key}[] = Interpolation{interpolation}[SquNorm[$1]]{{{pairs}}};")
+            lines.append(f"  dnu_{key}[] = dInterpolation{interpolation}[SquNorm[$1]]{{{pairs}}};")
+        lines.append(f"  nu[R_{name}] = nu_{key}[$1];")
+        lines.append(f"  dhdb_nl[R_{name}] = 2 * dnu_{key}[$1] * SquDyadicProduct[$1];")
+    for name in linear:
+        lines.append(f"  nu[R_{name}] = {_fmt(1.0 / (materials[name].mu_r * MU0))};")
+    for name, j in sources.items():
+        lines.append(f"  js[R_{name}] = Vector[0, 0, {_fmt(j)}];")
+    lines.append("}")
+    lines.append("")
+
+    lines += [
+        "Constraint {",
+        "  { Name Dirichlet_a; Case { { Region Fixed; Value 0; } } }",
+        "}",
+        "",
+        "Jacobian {",
+        "  { Name JVol; Case { { Region All; Jacobian VolAxiSqu; } } }",
+        "}",
+        "",
+        "Integration {",
+        "  { Name Quad; Case { { Type Gauss; Case {",
+        f"    {{ GeoElement Triangle; NumberOfPoints {quadrature_points}; }}",
+        "    { GeoElement Line; NumberOfPoints 4; }",
+        "  } } } }",
+        "}",
+        "",
+        "FunctionSpace {",
+        "  { Name Space_a; Type Form1P;",
+        "    BasisFunction {",
+        "      { Name wn; NameOfCoef psi_n; Function BF_PerpendicularEdge; Support Domain; Entity NodesOf[All]; }",
+    ]
+    if order == 2:
+        lines.append("      { Name we; NameOfCoef psi_e; Function BF_PerpendicularEdge_2E; Support Domain;"
+                     " Entity EdgesOf[All]; }")
+    lines += ["    }", "    Constraint {",
+              "      { NameOfCoef psi_n; EntityType NodesOf; NameOfConstraint Dirichlet_a; }"]
+    if order == 2:
+        lines.append("      { NameOfCoef psi_e; EntityType EdgesOf; NameOfConstraint Dirichlet_a; }")
+    lines += ["    }", "  }", "}", ""]
+
+    q = "Jacobian JVol; Integration Quad;"
+    lines += [
+        "Formulation {",
+        "  { Name MagSta; Type FemEquation;",
+        "    Quantity { { Name a; Type Local; NameOfSpace Space_a; } }",
+        "    Equation {",
+        f"      Integral {{ [ nu[{{d a}}] * Dof{{d a}}, {{d a}} ]; In Domain; {q} }}",
+    ]
+    if nonlinear:
+        lines.append(f"      Integral {{ JacNL[ dhdb_nl[{{d a}}] * Dof{{d a}}, {{d a}} ]; In DomainNL; {q} }}")
+    if sources:
+        lines.append(f"      Integral {{ [ -js[], {{a}} ]; In DomainS; {q} }}")
+    lines += ["    }", "  }", "}", ""]
+
+    # Resolution: one linear solve, or Newton on the relative residual.
+    lines += ["Resolution {", "  { Name Solve;", "    System { { Name S; NameOfFormulation MagSta; } }",
+              "    Operation {", "      InitSolution[S];", "      Evaluate[$t0 = GetWallClockTime[]];"]
+    if nonlinear:
+        lines += [
+            "      GenerateJac[S];",
+            "      GetNormRightHandSide[S, $f];",
+            "      GetNormResidual[S, $r];",
+            "      Evaluate[$res = $r / $f, $it = 0];",
+            '      Print[{$it, $res}, Format "MRD-NEWTON %g %.12e"];',
+            f"      While[$res > {_fmt(rtol)} && $it < {int(max_iter)}] {{",
+            "        SolveJac[S];",
+            "        GenerateJac[S];",
+            "        GetNormResidual[S, $r];",
+            "        Evaluate[$res = $r / $f, $it = $it + 1];",
+            '        Print[{$it, $res}, Format "MRD-NEWTON %g %.12e"];',
+            "      }",
+        ]
+    else:
+        lines += ["      Generate[S];", "      Solve[S];"]
+    lines += [
+        "      Evaluate[$t1 = GetWallClockTime[]];",
+        '      Print[{$t1 - $t0}, Format "MRD-SECONDS %.6f"];',
+        "      SaveSolution[S];",
+        "    }",
+        "  }",
+        "}",
+        "",
+        "PostProcessing {",
+        "  { Name Post; NameOfFormulation MagSta;",
+        "    Quantity {",
+        "      { Name az; Value { Local { [ CompZ[{a}] ]; In Domain; Jacobian JVol; } } }",
+        f"      {{ Name a_coil; Value {{ Integral {{ [ CompZ[{{a}}] ]; In R_coil; {q} }} }} }}",
+        f"      {{ Name area_coil; Value {{ Integral {{ [ 1 ]; In R_coil; {q} }} }} }}",
+    ]
+    if not nonlinear:
+        lines.append(f"      {{ Name energy; Value {{ Integral {{ [ 0.5 * nu[] * SquNorm[{{d a}}] ]; In Domain; {q} }} }} }}")
+    lines += ["    }", "  }", "}", "", "PostOperation {", "  { Name Post; NameOfPostProcessing Post;",
+              "    Operation {"]
+    for k, (r, z) in enumerate(np.asarray(points, dtype=float).reshape(-1, 2)):
+        redirect = ">" if k else ""
+        lines.append(f'      Print[ az, OnPoint {{{_fmt(r)}, {_fmt(z)}, 0}}, Format SimpleTable, '
+                     f'File {redirect} "{out_prefix}_points.txt" ];')
+    lines.append(f'      Print[ a_coil[R_coil], OnGlobal, Format Table, File "{out_prefix}_coil.txt" ];')
+    lines.append(f'      Print[ area_coil[R_coil], OnGlobal, Format Table, File "{out_prefix}_area.txt" ];')
+    if not nonlinear:
+        lines.append(f'      Print[ energy[Domain], OnGlobal, Format Table, File "{out_prefix}_energy.txt" ];')
+    lines += ["    }", "  }", "}", ""]
+    return "\n".join(lines)
+
+
+# --- running -----------------------------------------------------------------------------------------------
+@dataclass
+class GetDPResult:
+    """What one GetDP run returns.
+
+    Attributes
+    ----------
+    A : ndarray
+        A_φ [Wb/m] at the requested points, in mrdesign's sign convention (J_φ > 0 given as positive).
+    coil_integral : float
+        ∫_coil A_φ r dr dz [Wb m], per radian.
+    coil_r_integral : float
+        ∫_coil r dr dz [m³] (per radian): (R² − r_c²) L / 2 for the coil rectangle, a check of the Jacobian.
+    energy : float or None
+        2π ∫ ½ ν |B|² r dr dz [J] (linear problems only).
+    iterations : int
+        Newton steps (0 for a linear problem).
+    residuals : list of float
+        Relative residual before each step and after the last.
+    seconds_solve : float
+        Wall time GetDP spent in its Resolution (assembly + factorisations, no pre/post-processing) [s].
+    seconds_total : float
+        Wall time of the whole ``getdp`` process [s].
+    """
+
+    A: np.ndarray
+    coil_integral: float
+    coil_r_integral: float
+    energy: float | None
+    iterations: int
+    residuals: list = field(default_factory=list)
+    seconds_solve: float = float("nan")
+    seconds_total: float = float("nan")
+    log: str = field(default="", repr=False)
+
+
+class GetDPError(RuntimeError):
+    """getdp failed, timed out or produced no result."""
+
+
+def _read_last_value(path):
+    text = Path(path).read_text().split()
+    if not text:
+        raise GetDPError(f"{path} is empty")
+    return float(text[-1])
+
+
+def solve(msh_path, materials, current_density, points, order=1, rtol=1e-10, max_iter=50,
+          quadrature_points=6, interpolation="Akima", timeout=300, workdir=None, keep=False):
+    """Write the problem for ``msh_path``, run getdp on it and read the results back.
+
+    Parameters are those of :func:`problem_text`, plus ``timeout`` [s] for the getdp process and
+    ``workdir`` (default: a fresh temporary folder, removed afterwards unless ``keep``).
+
+    Returns
+    -------
+    GetDPResult
+    """
+    exe = getdp_executable()
+    if exe is None:
+        raise GetDPError("getdp is not installed (apt-get install -y getdp)")
+    msh_path = Path(msh_path).resolve()
+    tags = physical_names(msh_path)
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    text = problem_text(tags, materials, current_density, points, order=order, rtol=rtol,
+                        max_iter=max_iter, quadrature_points=quadrature_points, interpolation=interpolation)
+    own = workdir is None
+    work = Path(tempfile.mkdtemp(prefix="getdp_")) if own else Path(workdir)
+    work.mkdir(parents=True, exist_ok=True)
+    try:
+        pro = work / "magsta.pro"
+        pro.write_text(text)
+        cmd = [exe, pro.name, "-msh", str(msh_path), "-solve", "Solve", "-pos", "Post", "-v", "4"]
+        start = time.perf_counter()
+        try:
+            run = subprocess.run(cmd, cwd=work, capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired as exc:
+            raise GetDPError(f"getdp timed out after {timeout} s") from exc
+        seconds_total = time.perf_counter() - start
+        log = run.stdout + run.stderr
+        if run.returncode != 0 or re.search(r"^Error", log, re.M):
+            raise GetDPError(f"getdp failed (exit {run.returncode}):\n{log[-4000:]}")
+        values = [float(line.split()[-1]) for line in (work / "out_points.txt").read_text().splitlines()
+                  if line.strip()]
+        if len(values) != len(points):
+            raise GetDPError(f"expected {len(points)} point values, got {len(values)}:\n{log[-2000:]}")
+        residuals = [float(m.group(2)) for m in re.finditer(r"MRD-NEWTON (\d+) (\S+)", log)]
+        any_nl = any(isinstance(m, BHTable) for m in materials.values())
+        if any_nl and (not residuals or residuals[-1] > rtol):
+            raise GetDPError(f"Newton did not reach rtol={rtol:g}: {residuals}")
+        seconds = re.search(r"MRD-SECONDS (\S+)", log)
+        energy = None
+        if (work / "out_energy.txt").exists():
+            energy = 2 * np.pi * _read_last_value(work / "out_energy.txt")
+        return GetDPResult(
+            A=np.array(values),
+            coil_integral=_read_last_value(work / "out_coil.txt"),
+            coil_r_integral=_read_last_value(work / "out_area.txt"),
+            energy=energy,
+            iterations=max(len(residuals) - 1, 0),
+            residuals=residuals,
+            seconds_solve=float(seconds.group(1)) if seconds else float("nan"),
+            seconds_total=seconds_total,
+            log=log,
+        )
+    finally:
+        if own and not keep:
+            shutil.rmtree(work, ignore_errors=True)
+
+
+# --- the quantities mrdesign reports, formed the same way ---------------------------------------------------
+def probe_points(geometry):
+    """(r, z) points [m], shape (4, 2): (r_m, z_a) and (r_m, z_b) of pole 1, then of pole 2."""
+    rm = geometry.mid_gap_radius
+    return np.array([(rm, z) for span in geometry.pole_spans() for z in span])
+
+
+def pole_mean_br(geometry, A):
+    """Mean B_r [T] over each pole from A_φ at :func:`probe_points`:
+    B̄r = (A(r_m, z_a) − A(r_m, z_b)) / (z_b − z_a), as in :mod:`mrdesign.magnetics.piston`."""
+    out = []
+    for k, (za, zb) in enumerate(geometry.pole_spans()):
+        out.append((A[2 * k] - A[2 * k + 1]) / (zb - za))
+    return np.array(out)
+
+
+def flux_linkage(geometry, coil_integral):
+    """λ = 2π (N / A_coil) ∫_coil A r dr dz [Wb] from the per-radian coil integral."""
+    return 2 * np.pi * geometry.turns / geometry.coil_area * coil_integral
+
+
+def run_case(geometry, msh_path, current=1.0, case="nonlinear", order=1, **kwargs):
+    """GetDP on the piston at coil current ``current`` [A].
+
+    ``case`` is 'nonlinear' (the tabulated curves), 'resampled' (mrdesign's interpolated curves, densely
+    sampled) or 'linear' (steel μr 1000, fluid μr 5). Returns (GetDPResult, pole B̄r array [T],
+    flux linkage [Wb]).
+    """
+    if case == "linear":
+        mats = materials_for(geometry, linear=LINEAR_MU)
+    elif case == "resampled":
+        mats = materials_for(geometry, resample=True)
+    elif case == "nonlinear":
+        mats = materials_for(geometry)
+    else:
+        raise ValueError(f"unknown case {case!r}")
+    j = current * geometry.turns / geometry.coil_area
+    res = solve(msh_path, mats, {"coil": j}, probe_points(geometry), order=order, **kwargs)
+    return res, pole_mean_br(geometry, res.A), flux_linkage(geometry, res.coil_integral)
+
+
+LINEAR_MU = (1000.0, 5.0)
+"""(μr of the steels, μr of the fluid) in the linear case."""
+
+
+def mrdesign_linear(geometry, mesh, order=1, current=1.0, mu=LINEAR_MU):
+    """mrdesign's solver on ``mesh`` with every material linear (steel, fluid μr from ``mu``; flange 1.02;
+    coil and air 1). Returns (FieldSolution, pole B̄r array [T], flux linkage [Wb], energy [J])."""
+    from mrdesign.magnetics.solver import Solver
+    from mrdesign.materials import LinearMaterial
+
+    mats = {name: LinearMaterial(1.0, name) for name in ("coil", "air")}
+    mats.update({name: LinearMaterial(mu[0], name) for name in STEEL_GROUPS})
+    mats.update({name: LinearMaterial(mu[1], name) for name in FLUID_GROUPS})
+    flange = materials_for(geometry, linear=mu)["flange"].mu_r
+    mats["flange"] = LinearMaterial(flange, "flange")
+    mats = {name: m for name, m in mats.items() if name in mesh.subdomains}
+    solver = Solver(mesh, mats, order=order)
+    coil = np.zeros(mesh.t.shape[1])
+    coil[mesh.subdomains["coil"]] = geometry.turns / geometry.coil_area
+    sol = solver.solve(coil * current)
+    A = sol.potential_at(probe_points(geometry).T)
+    lam = 2 * np.pi * float(solver.load_vector(coil) @ sol.A)
+    return sol, pole_mean_br(geometry, A), lam, float(solver.energy(sol.A))

@@ -1,0 +1,110 @@
+"""Cross-check of mrdesign's magnetostatic FEM against GetDP on the same gmsh mesh.
+
+GetDP (Debian package ``getdp``) solves the same axisymmetric problem with its own assembly, its own
+function space and its own interpolation of the B-H curves (see tests/getdp_support.py); the tests compare
+the mean radial flux density over each pole and the coil flux linkage, formed the same way from A_φ.
+
+Tolerances, from what was measured on the shipped rd1005-like design (10 097 triangles, 1 A, GetDP 3.2.0):
+
+========================  =========================  ===========================  =========
+case                      pole B̄r, |rel. diff.|      flux linkage, |rel. diff.|   tolerance
+========================  =========================  ===========================  =========
+linear, P1                2.6e-3                     2.4e-3                       5e-3
+linear, P2                4.8e-5                     3.1e-6                       3e-4, 1e-4
+nonlinear (Akima), P1     9.6e-4                     8.9e-4                       5e-3
+nonlinear (Akima), P2     4.5e-5                     5.2e-6                       3e-4, 1e-4
+========================  =========================  ===========================  =========
+
+The P1 differences are discretisation differences, not round-off: mrdesign's P1 space is A_φ linear in
+(r, z), GetDP's (``VolAxiSqu``) is r·A_φ linear in (r², z). They shrink under refinement like a P1 error
+(linear case, pole 1: 2.6e-3, 9.1e-4, 2.6e-4 at mesh_scale 1, 0.5, 0.25), and the two P2 solutions agree to
+~1e-7 on the finer meshes. The interpolation of the curves adds little at 1 A: GetDP's Akima spline of
+ν(b²) through the raw points against the same GetDP run on mrdesign's PCHIP curve resampled densely
+differs by 2e-5 (InterpolationLinear of ν(b²) would shift B̄r by −0.3 %). So 5e-3 for P1 is about twice the
+measured difference, and the P2 tolerances are a few times the measured ones while still 10× tighter than
+the P1 differences: a change of mrdesign's assembly, source, sign or post-processing by more than a few
+parts in 10⁴ fails the P2 checks.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+import getdp_support as gs  # noqa: E402
+
+from mrdesign.geometry import PistonGeometry  # noqa: E402
+from mrdesign.magnetics.piston import PistonModel  # noqa: E402
+from mrdesign.mesh import mesh_geometry  # noqa: E402
+
+pytestmark = pytest.mark.skipif(gs.getdp_executable() is None,
+                                reason="getdp not installed (apt-get install -y getdp)")
+
+GEOMETRY = Path(__file__).resolve().parents[1] / "geometry" / "rd1005-like.toml"
+CURRENT = 1.0  # A
+
+# (order, tolerance on pole B̄r, tolerance on flux linkage), relative
+LINEAR_TOL = [(1, 5e-3, 5e-3), (2, 3e-4, 1e-4)]
+NONLINEAR_TOL = [(1, 5e-3, 5e-3), (2, 3e-4, 1e-4)]
+
+
+@pytest.fixture(scope="module")
+def piston(tmp_path_factory):
+    g = PistonGeometry.from_toml(GEOMETRY)
+    msh = tmp_path_factory.mktemp("getdp") / "piston.msh"
+    pm = mesh_geometry(g, mesh_scale=1.0, msh_path=msh)
+    return g, pm, msh
+
+
+@pytest.fixture(scope="module")
+def models(piston):
+    g, pm, _ = piston
+    return {order: PistonModel(g, order=order) for order in (1, 2)}
+
+
+def rel(a, b):
+    return np.abs(np.asarray(a) / np.asarray(b) - 1.0)
+
+
+def test_same_mesh_and_axisymmetric_measure(piston, models):
+    """Both codes see the same triangles, and GetDP's VolAxiSqu integrals are ∫ r dr dz per radian."""
+    g, pm, msh = piston
+    for model in models.values():
+        mesh = model.piston_mesh.mesh
+        assert np.array_equal(mesh.p, pm.mesh.p) and np.array_equal(mesh.t, pm.mesh.t)
+    tags = gs.physical_names(msh)
+    assert set(gs.MATERIAL_GROUPS) | set(gs.DIRICHLET_GROUPS) <= set(tags)
+    res, _, _ = gs.run_case(g, msh, CURRENT, case="linear")
+    rc, rp = g.core_radius, g.radius
+    expected = 0.5 * (rp**2 - rc**2) * g.coil_length  # coil rectangle r in [rc, rp], length coil_length
+    assert res.coil_r_integral == pytest.approx(expected, rel=1e-12)
+
+
+@pytest.mark.parametrize("order, tol_br, tol_lam", LINEAR_TOL)
+def test_linear_matches_getdp(piston, order, tol_br, tol_lam):
+    """Steel μr = 1000, fluid μr = 5: only the discretisations differ."""
+    g, pm, msh = piston
+    _, br_md, lam_md, energy_md = gs.mrdesign_linear(g, pm.mesh, order=order, current=CURRENT)
+    res, br_gd, lam_gd = gs.run_case(g, msh, CURRENT, case="linear", order=order)
+    assert br_md[0] < 0 < br_md[1]  # the two poles carry the flux in opposite directions
+    assert np.all(rel(br_gd, br_md) < tol_br), (br_md, br_gd)
+    assert rel(lam_gd, lam_md) < tol_lam, (lam_md, lam_gd)
+    # linear: W = λ I / 2 in both codes
+    assert energy_md == pytest.approx(0.5 * lam_md * CURRENT, rel=1e-9)
+    assert res.energy == pytest.approx(0.5 * lam_gd * CURRENT, rel=1e-9)
+
+
+@pytest.mark.parametrize("order, tol_br, tol_lam", NONLINEAR_TOL)
+def test_nonlinear_matches_getdp(piston, models, order, tol_br, tol_lam):
+    """AISI 1018 and MRF-132DG curves at 1 A; GetDP interpolates the raw table points itself."""
+    g, _, msh = piston
+    result = models[order].solve(CURRENT)
+    br_md = np.array([p.mean_Br_T for p in result.poles])
+    res, br_gd, lam_gd = gs.run_case(g, msh, CURRENT, case="nonlinear", order=order)
+    assert res.residuals[-1] <= 1e-10 and res.iterations <= 20
+    assert np.all(rel(br_gd, br_md) < tol_br), (br_md, br_gd)
+    assert rel(lam_gd, result.flux_linkage_Wb) < tol_lam, (result.flux_linkage_Wb, lam_gd)
