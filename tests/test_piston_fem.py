@@ -192,7 +192,7 @@ def test_tangent_matches_a_generic_scikit_fem_form(default_geometry):
     solver = model.solver
     A = model.solve(1.5).solution.A
     br, bz = solver.flux_density(A)
-    nu, dnu = solver._material_fields(br**2 + bz**2, "nu", "dnu_db2")
+    nu, dnu = solver.material_fields(br**2 + bz**2, "nu", "dnu_db2")
 
     @BilinearForm
     def tangent(u, v, w):

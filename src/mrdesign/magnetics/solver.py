@@ -23,8 +23,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import skfem
 import scipy.sparse as sp
+import skfem
 from skfem import Functional, LinearForm
 
 from ..errors import ConvergenceError, InputError
@@ -191,7 +191,8 @@ class Solver:
         br, bz = np.einsum("ie,icen->cen", np.asarray(A)[self._dofs], self._curl)
         return br, bz
 
-    def _material_fields(self, b2, *methods):
+    def material_fields(self, b2, *methods):
+        """Evaluate material methods (e.g. ``"nu"``) on b² [T²] at the quadrature points, region by region."""
         out = [np.empty_like(b2) for _ in methods]
         for mat, elems in zip(self.materials, self._groups):
             for arr, method in zip(out, methods):
@@ -214,14 +215,14 @@ class Solver:
     def residual(self, A, load):
         """Residual R(A) = ∫ ν B·C(φ_i) r − load of the weak form, per radian, on all dofs."""
         b_curl, b2 = self._b_dot_curl(A)
-        (nu,) = self._material_fields(b2, "nu")
+        (nu,) = self.material_fields(b2, "nu")
         local = np.sum(nu * self._weight * b_curl, axis=-1)
         return np.bincount(self._dofs.ravel(), weights=local.ravel(), minlength=self.n_dofs) - load
 
     def tangent(self, A) -> sp.csr_matrix:
         """Newton tangent at A on the free dofs (symmetric positive definite for monotone curves)."""
         b_curl, b2 = self._b_dot_curl(A)
-        nu, dnu = self._material_fields(b2, "nu", "dnu_db2")
+        nu, dnu = self.material_fields(b2, "nu", "dnu_db2")
         a, d = nu * self._weight, 2.0 * dnu * self._weight
         c = self._curl
         nb = c.shape[0]
@@ -236,7 +237,7 @@ class Solver:
     def energy(self, A):
         """Stored magnetic energy 2π ∫ w(|B|) r dr dz [J]."""
         br, bz = self.flux_density(A)
-        (w,) = self._material_fields(br**2 + bz**2, "energy_density")
+        (w,) = self.material_fields(br**2 + bz**2, "energy_density")
         return 2 * np.pi * _energy.assemble(self.basis, energy=w)
 
     def factorize(self, K) -> SparseFactor:
