@@ -4,6 +4,8 @@ Measures, for P1 at the default mesh (gap B within 0.5 % of the refined P2 value
 tests/test_piston_fem.py) and for P2 on the same mesh: gmsh meshing, solver set-up, assembly, sparse
 factorisations/solves, Newton iterations and the total of one cold nonlinear solve at 1 A, then an
 11-point current sweep 0..2 A with warm starts. Each figure is the median of several repetitions.
+For P2, "Newton" includes the P1 solve on the same mesh that starts it; "assembly" and "linear" are the
+P2 iterations' own.
 
     python benchmarks/fem.py [--repeat 5]
 """
@@ -37,7 +39,7 @@ def one_solve(geometry, order):
     end = time.perf_counter()
     return {"mesh": result.seconds_mesh, "setup": built - start - result.seconds_mesh,
             "assembly": result.newton.seconds_assembly, "linear": result.newton.seconds_linear_solve,
-            "newton": result.newton.seconds_total, "post": result.seconds_post,
+            "newton": result.newton.seconds_total + result.seconds_initial_guess, "post": result.seconds_post,
             "iterations": result.newton.iterations, "total": end - start,
             "B1": abs(result.poles[0].mean_Br_T), "elements": result.n_elements, "dofs": result.n_dofs}
 

@@ -206,3 +206,15 @@ def test_tangent_matches_a_generic_scikit_fem_form(default_geometry):
     free = solver.free_dofs
     diff = solver.tangent(A) - K[free][:, free]
     assert abs(diff).max() < 1e-12 * abs(K).max()
+
+
+def test_p1_start_of_p2_is_an_exact_interpolation(default_geometry):
+    # a P1 field is a P2 field: interpolated, it must reproduce the P1 values everywhere
+    from mrdesign.magnetics.piston import _p1_to_p2
+
+    model = PistonModel(default_geometry, order=2)
+    p1, p2 = model._p1, model.solver
+    a1 = p1.solve(model._coil_indicator * model.turns_density).A
+    a2 = _p1_to_p2(p1.basis, p2.basis) @ a1
+    points = np.array([[0.003, 0.0121, 0.0165, 0.019], [0.001, -0.004, 0.007, 0.0]])
+    np.testing.assert_allclose(p2.basis.probes(points) @ a2, p1.basis.probes(points) @ a1, rtol=1e-12)

@@ -123,7 +123,8 @@ def format_solve(s: dict) -> str:
               f"flux linkage    {s['flux_linkage_Wb']:.4g} Wb;  L secant {1e3 * s['inductance_secant_H']:.1f} mH, "
               f"incremental {1e3 * s['inductance_incremental_H']:.1f} mH;  energy {1e3 * s['energy_J']:.2f} mJ",
               f"coil            R = {g['coil_resistance_ohm']:.2f} ohm, L/R = {1e3 * s['coil_time_constant_s']:.1f} ms",
-              f"Newton          {s['newton']['iterations']} iterations, final relative residual {s['newton']['residuals'][-1]:.1e}",
+              f"Newton          {s['newton']['iterations']} iterations, final relative residual {s['newton']['residuals'][-1]:.1e}"
+              + (f" (started from the P1 solution, {sec['initial_guess']:.2f} s)" if mesh["order"] == 2 else ""),
               f"time            mesh {sec['mesh']:.2f} s, assembly {sec['assembly']:.2f} s, linear solves "
               f"{sec['linear_solve']:.2f} s, total {sec['total']:.2f} s",
               ""]

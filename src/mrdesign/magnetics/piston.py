@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..errors import InputError
 from ..geometry import PistonGeometry
@@ -90,6 +91,7 @@ class PistonFieldResult:
     n_dofs: int
     order: int
     seconds_mesh: float
+    seconds_initial_guess: float
     seconds_post: float
     solution: FieldSolution = field(repr=False)
     dA_dI: np.ndarray = field(repr=False, default=None)
@@ -123,7 +125,8 @@ class PistonFieldResult:
             "newton": {"iterations": self.newton.iterations, "residuals": self.newton.residuals,
                        "step_lengths": self.newton.step_lengths},
             "mesh": {"elements": self.n_elements, "dofs": self.n_dofs, "order": self.order},
-            "seconds": {"mesh": self.seconds_mesh, "assembly": self.newton.seconds_assembly,
+            "seconds": {"mesh": self.seconds_mesh, "initial_guess": self.seconds_initial_guess,
+                        "assembly": self.newton.seconds_assembly,
                         "linear_solve": self.newton.seconds_linear_solve, "newton": self.newton.seconds_total,
                         "post": self.seconds_post},
         }
@@ -169,6 +172,9 @@ class PistonModel:
         present = {name: magnetic(m) for name, m in region_material.items() if name in mesh.subdomains}
         self.solver = Solver(mesh, present, order=order)
         self.order = order
+        # P2 starts Newton from the P1 solution on the same mesh: a cheap start that halves its iterations.
+        self._p1 = Solver(mesh, present, order=1) if order == 2 else None
+        self._p1_to_p2 = _p1_to_p2(self._p1.basis, self.solver.basis) if order == 2 else None
         n_el = mesh.t.shape[1]
         self._coil_indicator = np.zeros(n_el)
         self._coil_indicator[mesh.subdomains["coil"]] = 1.0
@@ -182,8 +188,12 @@ class PistonModel:
         """Solve at coil current ``current`` [A], optionally warm-started from ``A0`` [Wb/m]."""
         current = check_current(current)
         J = self._coil_indicator * self.turns_density * current
+        start = time.perf_counter()
+        if A0 is None and self._p1 is not None:
+            A0 = self._p1_to_p2 @ self._p1.solve(J).A
+        seconds_start = time.perf_counter() - start
         solution = self.solver.solve(J, A0=A0)
-        return self._post_process(current, solution)
+        return self._post_process(current, solution, seconds_start)
 
     def sweep(self, currents, progress=None) -> list[PistonFieldResult]:
         """Solve at each current in turn, warm-starting each solve from the previous one.
@@ -220,7 +230,7 @@ class PistonModel:
         points += [(g.core_radius, zc), (g.housing_inner_radius, zc), (g.housing_outer_radius, zc)]
         return np.array(points).T
 
-    def _post_process(self, current, solution: FieldSolution) -> PistonFieldResult:
+    def _post_process(self, current, solution: FieldSolution, seconds_start=0.0) -> PistonFieldResult:
         start = time.perf_counter()
         g, solver, mesh = self.geometry, self.solver, self.solver.basis.mesh
         A = solution.A
@@ -273,12 +283,24 @@ class PistonModel:
             n_dofs=int(solver.n_dofs),
             order=self.order,
             seconds_mesh=self.piston_mesh.seconds,
+            seconds_initial_guess=seconds_start,
             seconds_post=0.0,
             solution=solution,
             dA_dI=dA_dI,
         )
         result.seconds_post = time.perf_counter() - start
         return result
+
+
+def _p1_to_p2(p1, p2) -> sp.csr_matrix:
+    """Interpolation of a P1 field into P2 on the same mesh: vertex values, and edge means at mid-edges."""
+    mesh = p1.mesh
+    vertex = p1.nodal_dofs[0]
+    n_v, n_f = mesh.p.shape[1], mesh.facets.shape[1]
+    rows = np.concatenate([p2.nodal_dofs[0], p2.facet_dofs[0], p2.facet_dofs[0]])
+    cols = np.concatenate([vertex, vertex[mesh.facets[0]], vertex[mesh.facets[1]]])
+    vals = np.concatenate([np.ones(n_v), np.full(2 * n_f, 0.5)])
+    return sp.csr_matrix((vals, (rows, cols)), shape=(p2.N, p1.N))
 
 
 def piston_materials(geometry: PistonGeometry):
