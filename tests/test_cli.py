@@ -20,6 +20,7 @@ def test_fem_writes_summary_figure_and_field_file(tmp_path, capsys):
     # the coil's L/R must be of the order of the RD-1005-3's 25 ms response time (LORD bulletin)
     assert 0.01 < summary["coil_time_constant_s"] < 0.05
     assert (out / "fem_field.png").stat().st_size > 10_000
+    assert len(pd.read_csv(out / "gap_profile.csv")) == 401
     import meshio
 
     field = meshio.read(out / "fem_field.vtu")

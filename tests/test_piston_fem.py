@@ -218,3 +218,14 @@ def test_p1_start_of_p2_is_an_exact_interpolation(default_geometry):
     a2 = _p1_to_p2(p1.basis, p2.basis) @ a1
     points = np.array([[0.003, 0.0121, 0.0165, 0.019], [0.001, -0.004, 0.007, 0.0]])
     np.testing.assert_allclose(p2.basis.probes(points) @ a2, p1.basis.probes(points) @ a1, rtol=1e-12)
+
+
+def test_gap_profile_agrees_with_the_flux_defined_pole_field(default_model):
+    # pointwise B from basis gradients, averaged over each pole face, against the two-point flux definition
+    result = default_model.solve(1.0)
+    profile = default_model.gap_profile(result, n=2001)
+    for k, pole in enumerate(result.poles, start=1):
+        over = profile[profile["pole"] == k]
+        assert over["B_r_T"].mean() == pytest.approx(pole.mean_Br_T, rel=5e-3)
+    outside = profile[profile["pole"] == 0]
+    assert outside["B_abs_T"].max() < 0.9 * min(abs(p.mean_Br_T) for p in result.poles)

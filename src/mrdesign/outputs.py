@@ -21,21 +21,27 @@ def fem_summary(result, geometry) -> dict:
     return summary
 
 
-def write_fem_outputs(result, geometry, out) -> list[Path]:
-    """Write ``fem.json``, the flux-line figure ``fem_field.png`` and the ParaView file ``fem_field.vtu``."""
+def write_fem_outputs(result, geometry, out, gap_profile=None) -> list[Path]:
+    """Write ``fem.json``, the flux-line figure ``fem_field.png``, the ParaView file ``fem_field.vtu`` and,
+    given the table of :meth:`~mrdesign.magnetics.piston.PistonModel.gap_profile`, ``gap_profile.csv``/``.png``.
+    """
     out = Path(out)
     solution = result.solution
     mesh = solution.basis.mesh
     A = vertex_potential(solution)
     fields = element_fields(solution)
     fields["region"] = region_ids(mesh, MATERIAL_GROUPS)
-    return [
+    files = [
         write_json(out / "fem.json", fem_summary(result, geometry)),
         plots.plot_field(result, geometry, out / "fem_field.png"),
         write_vtu(out / "fem_field.vtu", mesh.p, mesh.t,
                   point_data={"A_phi_Wb_per_m": A, "flux_function_Wb_per_rad": mesh.p[0] * A},
                   cell_data=fields),
     ]
+    if gap_profile is not None:
+        files += [write_csv(out / "gap_profile.csv", gap_profile),
+                  plots.plot_gap_profile(gap_profile, geometry, out / "gap_profile.png", result.current_A)]
+    return files
 
 
 def write_sweep_outputs(results, geometry, out, fluid_name="MR fluid") -> list[Path]:

@@ -71,3 +71,21 @@ def plot_b_vs_current(table, path, fluid_name="MR fluid"):
     lines2 = ax2.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
     return _save(fig, path)
+
+
+def plot_gap_profile(profile, geometry, path, current_A):
+    """|B| and B_r along the middle of the gap versus z, with the pole faces shaded ("B along the gap")."""
+    fig, ax = plt.subplots(figsize=(6.5, 3.8), constrained_layout=True)
+    for k, (za, zb) in enumerate(geometry.pole_spans(), start=1):
+        ax.axvspan(za * 1e3, zb * 1e3, color="0.9", zorder=0, label="pole faces" if k == 1 else None)
+    z = profile["z_m"] * 1e3
+    ax.plot(z, profile["B_abs_T"], label="|B|")
+    ax.plot(z, profile["B_r_T"], "--", label="B_r")
+    ax.axhline(0, color="0.5", linewidth=0.5)
+    ax.set_xlabel("z [mm]")
+    ax.set_ylabel("flux density at mid-gap radius [T]")
+    ax.set_title(f"{geometry.name}: I = {current_A:g} A, r = {geometry.mid_gap_radius * 1e3:.2f} mm",
+                 fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)

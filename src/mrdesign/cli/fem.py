@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
                         saturation_threshold=args.saturation)
     if currents is None:
         result = model.solve(current)
-        files = write_fem_outputs(result, geometry, args.out)
+        files = write_fem_outputs(result, geometry, args.out, gap_profile=model.gap_profile(result))
         summary = fem_summary(result, geometry)
         summary["seconds"]["total"] = time.perf_counter() - start
         summary["files"] = [str(f) for f in files]

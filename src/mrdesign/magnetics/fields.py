@@ -20,6 +20,22 @@ def element_fields(solution: FieldSolution) -> dict[str, np.ndarray]:
     return {"B_r_T": mean(br), "B_z_T": mean(bz), "B_abs_T": mean(np.sqrt(br**2 + bz**2))}
 
 
+def flux_density_at(solution: FieldSolution, points) -> tuple[np.ndarray, np.ndarray]:
+    """(B_r, B_z) [T] at arbitrary points, shape (2, n) of (r, z) [m] with r > 0, from the basis gradients
+    in the element that contains each point."""
+    basis = solution.basis
+    points = np.asarray(points, dtype=float)
+    cells = basis.mesh.element_finder(mapping=basis.mapping)(*points)
+    local = basis.mapping.invF(points[:, :, np.newaxis], tind=cells)
+    a = solution.A[basis.element_dofs[:, cells]]  # (basis functions, points)
+    value, grad = 0.0, 0.0
+    for k in range(basis.Nbfun):
+        phi = basis.elem.gbasis(basis.mapping, local, k, tind=cells)[0]
+        value = value + a[k] * np.asarray(phi)[:, 0]
+        grad = grad + a[k] * phi.grad[:, :, 0]
+    return -grad[1], grad[0] + value / points[0]
+
+
 def region_ids(mesh, names) -> np.ndarray:
     """Index into ``names`` of the region of every element (-1 where none)."""
     ids = np.full(mesh.t.shape[1], -1)

@@ -18,12 +18,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import scipy.sparse as sp
 
 from ..errors import InputError
 from ..geometry import PistonGeometry
 from ..materials import BHCurve, MRFluid, magnetic, material
 from ..mesh import PistonMesh, mesh_geometry
+from .fields import flux_density_at
 from .solver import FieldSolution, NewtonReport, Solver
 
 MAX_CURRENT = 20.0
@@ -220,6 +222,23 @@ class PistonModel:
             if progress is not None:
                 progress(result)
         return results
+
+    def gap_profile(self, result: PistonFieldResult, n: int = 401) -> pd.DataFrame:
+        """Flux density along the middle of the gap, from 3 gap heights below the piston to 3 above.
+
+        Returns a table with ``z_m`` [m], ``B_r_T``, ``B_z_T``, ``B_abs_T`` [T], ``tau_y_Pa`` [Pa] and
+        ``pole`` (1 or 2 over a pole face, 0 elsewhere): the classic "B along the gap" figure's data.
+        """
+        g = self.geometry
+        z_levels = g.z_levels()
+        z = np.linspace(z_levels[0] - 3 * g.gap, z_levels[-1] + 3 * g.gap, n)
+        br, bz = flux_density_at(result.solution, np.vstack([np.full(n, g.mid_gap_radius), z]))
+        b = np.hypot(br, bz)
+        pole = np.zeros(n, dtype=int)
+        for k, (za, zb) in enumerate(g.pole_spans(), start=1):
+            pole[(z >= za) & (z <= zb)] = k
+        return pd.DataFrame({"z_m": z, "B_r_T": br, "B_z_T": bz, "B_abs_T": b,
+                             "tau_y_Pa": self.fluid.yield_stress(b), "pole": pole})
 
     # --- post-processing ---------------------------------------------------------------------------------
     def _probe_points(self):
