@@ -26,15 +26,21 @@ MATERIAL_GROUPS = ("core", "coil", "flange", "fluid_gap", "fluid_chamber", "hous
 POST_GROUPS = ("pole_gap_1", "pole_gap_2")
 BOUNDARY_GROUPS = ("axis", "far")
 
-_SCHEMA = {
-    "": {"name"},
-    "piston": {"radius", "pole_lengths", "coil_length", "coil_depth", "flange_length", "rod_radius"},
-    "gap": {"height"},
-    "housing": {"wall", "extension"},
-    "coil": {"turns", "wire_diameter", "resistivity"},
-    "materials": {"core", "housing", "rod", "flange", "fluid"},
-    "mesh": {"gap_elements", "far_factor"},
+# Where each parameter lives in a geometry file: dataclass field -> (TOML section, key).
+_TOML_FIELDS = {
+    "radius": ("piston", "radius"), "pole_lengths": ("piston", "pole_lengths"),
+    "coil_length": ("piston", "coil_length"), "coil_depth": ("piston", "coil_depth"),
+    "flange_length": ("piston", "flange_length"), "rod_radius": ("piston", "rod_radius"),
+    "gap": ("gap", "height"), "housing_wall": ("housing", "wall"), "housing_extension": ("housing", "extension"),
+    "turns": ("coil", "turns"), "wire_diameter": ("coil", "wire_diameter"),
+    "wire_resistivity": ("coil", "resistivity"), "gap_elements": ("mesh", "gap_elements"),
+    "far_factor": ("mesh", "far_factor"),
 }
+DEFAULT_MATERIALS = {"core": "AISI 1018", "housing": "AISI 1018", "rod": "AISI 1018",
+                     "flange": "stainless 316", "fluid": "MRF-132DG"}
+_SECTIONS = {"materials": set(DEFAULT_MATERIALS)}
+for _section, _key in _TOML_FIELDS.values():
+    _SECTIONS.setdefault(_section, set()).add(_key)
 
 # Densest packing of round wires in a rectangle (hexagonal): pi / (2 sqrt 3).
 MAX_FILL_FACTOR = np.pi / (2 * np.sqrt(3))
@@ -94,9 +100,7 @@ class PistonGeometry:
     turns: int = 300
     wire_diameter: float = 0.000321
     wire_resistivity: float = 1.72e-8
-    materials: dict = field(default_factory=lambda: {
-        "core": "AISI 1018", "housing": "AISI 1018", "rod": "AISI 1018",
-        "flange": "stainless 316", "fluid": "MRF-132DG"})
+    materials: dict = field(default_factory=lambda: dict(DEFAULT_MATERIALS))
     gap_elements: int = 5
     far_factor: float = 5.0
     name: str = "piston"
@@ -115,37 +119,19 @@ class PistonGeometry:
         data = read_toml(path)
         src = str(path)
         for section, value in data.items():
-            if section in _SCHEMA[""]:
+            if section == "name":
                 continue
-            if section not in _SCHEMA or not section:
-                if isinstance(value, dict):
-                    raise InputError(f"unknown section [{section}]; allowed: {sorted(k for k in _SCHEMA if k)}",
-                                     source=src, field=section)
-                raise InputError(f"unknown key; allowed top-level keys: {sorted(_SCHEMA[''])}",
+            if section not in _SECTIONS or not isinstance(value, dict):
+                kind = "section [" + section + "]" if isinstance(value, dict) else "key"
+                raise InputError(f"unknown {kind}; allowed: name and the sections {sorted(_SECTIONS)}",
                                  source=src, field=section)
-            if isinstance(value, dict):
-                unknown = set(value) - _SCHEMA[section]
-                if unknown:
-                    key = sorted(unknown)[0]
-                    raise InputError(f"unknown key; allowed in [{section}]: {sorted(_SCHEMA[section])}",
-                                     source=src, field=f"{section}.{key}")
-        sec = {name: data.get(name, {}) for name in _SCHEMA if name}
-        default = cls.__dataclass_fields__
-        mapping = {
-            "radius": ("piston", "radius"), "pole_lengths": ("piston", "pole_lengths"),
-            "coil_length": ("piston", "coil_length"), "coil_depth": ("piston", "coil_depth"),
-            "flange_length": ("piston", "flange_length"), "rod_radius": ("piston", "rod_radius"),
-            "gap": ("gap", "height"), "housing_wall": ("housing", "wall"),
-            "housing_extension": ("housing", "extension"), "turns": ("coil", "turns"),
-            "wire_diameter": ("coil", "wire_diameter"), "wire_resistivity": ("coil", "resistivity"),
-            "gap_elements": ("mesh", "gap_elements"), "far_factor": ("mesh", "far_factor"),
-        }
-        kwargs = {}
-        for attr, (section, key) in mapping.items():
-            if key in sec[section]:
-                kwargs[attr] = sec[section][key]
-        materials = dict(default["materials"].default_factory())
-        materials.update(sec["materials"])
+            unknown = sorted(set(value) - _SECTIONS[section])
+            if unknown:
+                raise InputError(f"unknown key; allowed in [{section}]: {sorted(_SECTIONS[section])}",
+                                 source=src, field=f"{section}.{unknown[0]}")
+        kwargs = {attr: data[section][key] for attr, (section, key) in _TOML_FIELDS.items()
+                  if key in data.get(section, {})}
+        materials = {**DEFAULT_MATERIALS, **data.get("materials", {})}
         return cls(**kwargs, materials=materials, name=data.get("name", path.stem), source=src)
 
     def replace(self, **changes) -> "PistonGeometry":
@@ -195,7 +181,7 @@ class PistonGeometry:
             self._fail("coil.turns", f"{self.turns} turns of {self.wire_diameter * 1e3:g} mm wire need a fill "
                        f"factor {fill:.2f} > {MAX_FILL_FACTOR:.3f} (hexagonal packing) in the "
                        f"{self.coil_area * 1e6:g} mm^2 groove")
-        missing = {"core", "housing", "rod", "flange", "fluid"} - set(self.materials)
+        missing = set(DEFAULT_MATERIALS) - set(self.materials)
         if missing:
             self._fail("materials", f"missing {sorted(missing)}")
 
