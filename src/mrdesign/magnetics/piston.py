@@ -182,8 +182,9 @@ class PistonModel:
         self._coil_indicator[mesh.subdomains["coil"]] = 1.0
         self.turns_density = geometry.turns / geometry.coil_area  # [1/m^2]: J = I N / A_coil
         self._unit_load = self.solver.load_vector(self._coil_indicator * self.turns_density)
-        self._post_points = self._probe_points()
-        self._probes = self.solver.basis.probes(self._post_points)
+        points = self._probe_points()
+        self._probe_names = list(points)
+        self._probes = self.solver.basis.probes(np.array(list(points.values())).T)
 
     # --- solving -----------------------------------------------------------------------------------------
     def solve(self, current: float, A0=None) -> PistonFieldResult:
@@ -241,26 +242,28 @@ class PistonModel:
                              "tau_y_Pa": self.fluid.yield_stress(b), "pole": pole})
 
     # --- post-processing ---------------------------------------------------------------------------------
-    def _probe_points(self):
+    def _probe_points(self) -> dict:
+        """The named (r, z) points [m] where post-processing reads A: pole ends at mid-gap radius, and the
+        core-neck and housing radii in the coil mid-plane."""
         g = self.geometry
-        rm = g.mid_gap_radius
-        zc = 0.5 * (g.z_levels()[2] + g.z_levels()[3])
-        points = [(rm, z) for span in g.pole_spans() for z in span]
-        points += [(g.core_radius, zc), (g.housing_inner_radius, zc), (g.housing_outer_radius, zc)]
-        return np.array(points).T
+        rm, zc = g.mid_gap_radius, 0.5 * (g.z_levels()[2] + g.z_levels()[3])
+        (z1a, z1b), (z2a, z2b) = g.pole_spans()
+        return {"pole1_start": (rm, z1a), "pole1_end": (rm, z1b), "pole2_start": (rm, z2a),
+                "pole2_end": (rm, z2b), "core": (g.core_radius, zc), "housing_in": (g.housing_inner_radius, zc),
+                "housing_out": (g.housing_outer_radius, zc)}
 
     def _post_process(self, current, solution: FieldSolution, seconds_start=0.0) -> PistonFieldResult:
         start = time.perf_counter()
         g, solver, mesh = self.geometry, self.solver, self.solver.basis.mesh
         A = solution.A
-        a = self._probes @ A
+        a = dict(zip(self._probe_names, self._probes @ A))
         rm = g.mid_gap_radius
         br, bz = solution.flux_density()
         b = np.sqrt(br**2 + bz**2)
         weight = solver.basis.dx * solver.radius  # r dr dz per quadrature point
         poles = []
         for k, (za, zb) in enumerate(g.pole_spans()):
-            flux = 2 * np.pi * rm * (a[2 * k] - a[2 * k + 1])
+            flux = 2 * np.pi * rm * (a[f"pole{k + 1}_start"] - a[f"pole{k + 1}_end"])
             elems = mesh.subdomains[f"pole_gap_{k + 1}"]
             mean_b = float(np.sum(b[elems] * weight[elems]) / np.sum(weight[elems]))
             poles.append(PoleResult(z_span_m=(float(za), float(zb)), flux_Wb=float(flux),
@@ -279,8 +282,8 @@ class PistonModel:
         dA_dI = solver.incremental_response(solution, self._unit_load)
         l_inc = 2 * np.pi * float(self._unit_load @ dA_dI)
         rc, ri, ro = g.core_radius, g.housing_inner_radius, g.housing_outer_radius
-        core_flux = float(2 * np.pi * rc * a[4])  # axial, through the core neck at the coil mid-plane
-        housing_flux = float(2 * np.pi * (ro * a[6] - ri * a[5]))  # axial, through the cylinder wall there
+        core_flux = float(2 * np.pi * rc * a["core"])  # axial, through the core neck at the coil mid-plane
+        housing_flux = float(2 * np.pi * (ro * a["housing_out"] - ri * a["housing_in"]))  # through the wall there
         result = PistonFieldResult(
             current_A=current,
             current_density_A_per_m2=float(current * self.turns_density),
