@@ -229,3 +229,22 @@ def test_gap_profile_agrees_with_the_flux_defined_pole_field(default_model):
         assert over["B_r_T"].mean() == pytest.approx(pole.mean_Br_T, rel=5e-3)
     outside = profile[profile["pole"] == 0]
     assert outside["B_abs_T"].max() < 0.9 * min(abs(p.mean_Br_T) for p in result.poles)
+
+
+@pytest.mark.parametrize("changes", [
+    {"gap": 0.0005, "gap_elements": 4},
+    {"gap": 0.002, "pole_lengths": (0.003, 0.009)},
+    {"flange_length": 0.0, "housing_extension": 0.005},
+    {"coil_depth": 0.008, "coil_length": 0.016, "turns": 900, "radius": 0.02, "housing_wall": 0.005},
+])
+def test_varied_designs_mesh_and_solve(default_geometry, changes):
+    geometry = default_geometry.replace(**changes)
+    model = PistonModel(geometry)
+    lo, hi = model.sweep([0.5, 1.5])
+    for res in (lo, hi):
+        assert res.newton.residuals[-1] < 1e-8
+        assert res.poles[0].mean_Br_T < 0 < res.poles[1].mean_Br_T
+        # most of the core flux crosses the poles' gap: a sane magnetic circuit
+        assert abs(res.poles[1].flux_Wb) / abs(res.core_flux_Wb) > 0.5
+    assert abs(hi.poles[0].mean_Br_T) > abs(lo.poles[0].mean_Br_T)
+    assert hi.inductance_incremental_H < lo.inductance_incremental_H
