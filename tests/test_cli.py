@@ -53,8 +53,8 @@ def test_sweep_writes_b_versus_current(tmp_path):
     (["--sweep", "0:2"], "--sweep: must be START:STOP:STEP"),
     (["--sweep", "0:2:0"], "--sweep: STEP must be a finite number > 0"),
     (["--geometry", "no-such-file.toml"], "no-such-file.toml: file not found"),
-    (["--mesh-scale", "0"], "--mesh-scale: must be in [0.05, 20]"),
-    (["--saturation", "-1"], "--saturation: must be in (0, 3] T"),
+    (["--mesh-scale", "0"], "--mesh-scale: must be a number in [0.05, 20]"),
+    (["--saturation", "-1"], "--saturation: must be a number in (0, 3] T"),
 ])
 def test_bad_command_line_values(tmp_path, capsys, args, message):
     assert main(["fem", "--out", str(tmp_path), "--geometry", str(DEFAULT_GEOMETRY), *args]) == 2

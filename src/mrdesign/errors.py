@@ -23,6 +23,7 @@ class InputError(MrDesignError, ValueError):
     """
 
     def __init__(self, message, source=None, field=None):
+        self.message = message
         self.source = source
         self.field = field
         where = ": ".join(str(p) for p in (source, field) if p)

@@ -11,7 +11,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import PistonGeometry
-from ..magnetics.piston import MAX_CURRENT, SATURATION_WARNING, PistonModel, check_current
+from ..magnetics.piston import (MAX_CURRENT, SATURATION_WARNING, PistonModel, check_current, check_mesh_scale,
+                                check_saturation_threshold)
 from ..outputs import fem_summary, write_fem_outputs, write_sweep_outputs
 
 DEFAULT_GEOMETRY = "geometry/rd1005-like.toml"
@@ -49,7 +50,7 @@ def parse_sweep(text: str) -> np.ndarray:
         raise InputError(f"STEP must be a finite number > 0 A, got {step!r}", source="command line",
                          field="--sweep")
     for value, name in ((start, "START"), (stop, "STOP")):
-        check_current_cli(value, f"--sweep {name}")
+        checked(check_current, value, f"--sweep {name}")
     if stop < start:
         raise InputError(f"STOP {stop:g} A must be >= START {start:g} A", source="command line", field="--sweep")
     n = int(np.floor((stop - start) / step + 1e-9)) + 1
@@ -58,27 +59,23 @@ def parse_sweep(text: str) -> np.ndarray:
     return start + step * np.arange(n)
 
 
-def check_current_cli(value, name):
+def checked(check, value, option):
+    """Apply a library validator to a command-line value; errors name the option."""
     try:
-        return check_current(value, name)
+        return check(value)
     except InputError as exc:
-        raise InputError(str(exc).split(": ", 1)[-1], source="command line", field=name) from None
+        raise InputError(exc.message, source="command line", field=option) from None
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     start = time.perf_counter()
     currents = parse_sweep(args.sweep) if args.sweep else None
-    current = check_current_cli(args.current, "--current") if currents is None else None
-    if not (np.isfinite(args.saturation) and 0 < args.saturation <= 3):
-        raise InputError(f"must be in (0, 3] T, got {args.saturation!r}", source="command line",
-                         field="--saturation")
-    if not (np.isfinite(args.mesh_scale) and 0.05 <= args.mesh_scale <= 20):
-        raise InputError(f"must be in [0.05, 20], got {args.mesh_scale!r}", source="command line",
-                         field="--mesh-scale")
+    current = checked(check_current, args.current, "--current") if currents is None else None
+    mesh_scale = checked(check_mesh_scale, args.mesh_scale, "--mesh-scale")
+    saturation = checked(check_saturation_threshold, args.saturation, "--saturation")
     geometry = PistonGeometry.from_toml(args.geometry)
-    model = PistonModel(geometry, order=args.order, mesh_scale=args.mesh_scale,
-                        saturation_threshold=args.saturation)
+    model = PistonModel(geometry, order=args.order, mesh_scale=mesh_scale, saturation_threshold=saturation)
     if currents is None:
         result = model.solve(current)
         files = write_fem_outputs(result, geometry, args.out, gap_profile=model.gap_profile(result))

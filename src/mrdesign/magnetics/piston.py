@@ -147,6 +147,20 @@ def check_current(current, name="current") -> float:
     return value
 
 
+def check_mesh_scale(value, name="mesh_scale") -> float:
+    """Validate a mesh-size factor: finite, in [0.05, 20]."""
+    if not (isinstance(value, (int, float)) and np.isfinite(value) and 0.05 <= value <= 20):
+        raise InputError(f"must be a number in [0.05, 20], got {value!r}", field=name)
+    return float(value)
+
+
+def check_saturation_threshold(value, name="saturation_threshold") -> float:
+    """Validate a saturation flux density [T]: finite, in (0, 3]."""
+    if not (isinstance(value, (int, float)) and np.isfinite(value) and 0 < value <= 3):
+        raise InputError(f"must be a number in (0, 3] T, got {value!r}", field=name)
+    return float(value)
+
+
 class PistonModel:
     """A meshed piston ready to be solved at any coil current.
 
@@ -164,10 +178,9 @@ class PistonModel:
 
     def __init__(self, geometry: PistonGeometry, order: int = 1, mesh_scale: float = 1.0,
                  saturation_threshold: float = SATURATION_WARNING):
-        if not (np.isfinite(mesh_scale) and 0.05 <= mesh_scale <= 20):
-            raise InputError(f"must be in [0.05, 20], got {mesh_scale!r}", field="mesh_scale")
+        mesh_scale = check_mesh_scale(mesh_scale)
         self.geometry = geometry
-        self.saturation_threshold = float(saturation_threshold)
+        self.saturation_threshold = check_saturation_threshold(saturation_threshold)
         self.fluid, region_material = piston_materials(geometry)
         self.piston_mesh: PistonMesh = mesh_geometry(geometry, mesh_scale)
         mesh = self.piston_mesh.mesh
