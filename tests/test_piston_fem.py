@@ -248,3 +248,16 @@ def test_varied_designs_mesh_and_solve(default_geometry, changes):
         assert abs(res.poles[1].flux_Wb) / abs(res.core_flux_Wb) > 0.5
     assert abs(hi.poles[0].mean_Br_T) > abs(lo.poles[0].mean_Br_T)
     assert hi.inductance_incremental_H < lo.inductance_incremental_H
+
+
+def test_reused_factors_give_the_direct_answer(default_geometry):
+    # a sweep solves most Newton systems by CG preconditioned with earlier factors; a fresh model that
+    # factorises every system (CG disabled) must give the same fields
+    warm_model = PistonModel(default_geometry)
+    warm = warm_model.sweep([0.5, 1.0, 1.5])[-1]
+    assert warm.newton.cg_iterations > 0
+    direct_model = PistonModel(default_geometry)
+    direct_model.solver.linear_solver.max_cg_iterations = 0
+    direct = direct_model.solve(1.5)
+    assert direct.newton.cg_iterations == 0 and direct.newton.factorizations == direct.newton.iterations
+    np.testing.assert_allclose(warm.solution.A, direct.solution.A, rtol=0, atol=1e-7 * np.abs(direct.solution.A).max())

@@ -28,7 +28,7 @@ import skfem
 from skfem import Functional, LinearForm
 
 from ..errors import ConvergenceError, InputError
-from .linalg import SparseFactor
+from .linalg import TangentSolver
 
 ELEMENTS = {1: skfem.ElementTriP1, 2: skfem.ElementTriP2}
 # Quadrature: 3 points for P1 and the 6-point rule for P2, both with positive weights (a rule with a
@@ -82,12 +82,16 @@ class NewtonReport:
         Relative residual norm ‖R‖/‖F‖ before each step, and after the last one [-].
     step_lengths : list of float
         Line-search step length of each Newton step [-].
+    factorizations, cg_iterations : int
+        Sparse factorisations, and preconditioned CG iterations that replaced others [-].
     seconds_assembly, seconds_linear_solve, seconds_total : float
         Wall time in assembly, in sparse factorisations/solves, and in all of :meth:`Solver.solve` [s].
     """
 
     residuals: list = field(default_factory=list)
     step_lengths: list = field(default_factory=list)
+    factorizations: int = 0
+    cg_iterations: int = 0
     seconds_assembly: float = 0.0
     seconds_linear_solve: float = 0.0
     seconds_total: float = 0.0
@@ -179,6 +183,7 @@ class Solver:
         self._weight = self.basis.dx * self.radius  # r dr dz of each quadrature point [m^3]
         self._dofs = self.basis.element_dofs
         self._scatter = _FreeScatter(self._dofs, self.free_dofs, self.n_dofs)
+        self.linear_solver = TangentSolver()
 
     @property
     def n_dofs(self) -> int:
@@ -240,9 +245,9 @@ class Solver:
         (w,) = self.material_fields(br**2 + bz**2, "energy_density")
         return 2 * np.pi * _energy.assemble(self.basis, energy=w)
 
-    def factorize(self, K) -> SparseFactor:
-        """Sparse factors of a tangent from :meth:`tangent`."""
-        return SparseFactor(K)
+    def solve_tangent(self, K, rhs) -> np.ndarray:
+        """Solve K x = rhs for a tangent from :meth:`tangent` (reusing earlier factors where they serve)."""
+        return self.linear_solver.solve(K, rhs)
 
     # --- Newton ------------------------------------------------------------------------------------------
     def solve(self, current_density, A0=None, rtol=1e-8, max_iter=40) -> FieldSolution:
@@ -297,8 +302,11 @@ class Solver:
             K = self.tangent(A)
             report.seconds_assembly += time.perf_counter() - t
             t = time.perf_counter()
+            counts = self.linear_solver.factorizations, self.linear_solver.cg_iterations
             step = np.zeros_like(A)
-            step[free] = self.factorize(K).solve(-R[free])
+            step[free] = self.solve_tangent(K, -R[free])
+            report.factorizations += self.linear_solver.factorizations - counts[0]
+            report.cg_iterations += self.linear_solver.cg_iterations - counts[1]
             report.seconds_linear_solve += time.perf_counter() - t
             # Backtracking line search on the residual norm (Armijo form).
             t = time.perf_counter()
@@ -324,5 +332,5 @@ class Solver:
         """dA for a load increment ``dload`` at the converged state: the linearised problem K dA = dF."""
         free = self.free_dofs
         dA = np.zeros(self.n_dofs)
-        dA[free] = self.factorize(self.tangent(solution.A)).solve(dload[free])
+        dA[free] = self.solve_tangent(self.tangent(solution.A), dload[free])
         return dA
