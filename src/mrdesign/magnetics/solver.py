@@ -245,10 +245,6 @@ class Solver:
         (w,) = self.material_fields(br**2 + bz**2, "energy_density")
         return 2 * np.pi * _energy.assemble(self.basis, energy=w)
 
-    def solve_tangent(self, K, rhs) -> np.ndarray:
-        """Solve K x = rhs for a tangent from :meth:`tangent` (reusing earlier factors where they serve)."""
-        return self.linear_solver.solve(K, rhs)
-
     # --- Newton ------------------------------------------------------------------------------------------
     def solve(self, current_density, A0=None, rtol=1e-8, max_iter=40) -> FieldSolution:
         """Solve for A given the per-element azimuthal current density.
@@ -304,7 +300,7 @@ class Solver:
             t = time.perf_counter()
             counts = self.linear_solver.factorizations, self.linear_solver.cg_iterations
             step = np.zeros_like(A)
-            step[free] = self.solve_tangent(K, -R[free])
+            step[free] = self.linear_solver.solve(K, -R[free])
             report.factorizations += self.linear_solver.factorizations - counts[0]
             report.cg_iterations += self.linear_solver.cg_iterations - counts[1]
             report.seconds_linear_solve += time.perf_counter() - t
@@ -332,5 +328,5 @@ class Solver:
         """dA for a load increment ``dload`` at the converged state: the linearised problem K dA = dF."""
         free = self.free_dofs
         dA = np.zeros(self.n_dofs)
-        dA[free] = self.solve_tangent(self.tangent(solution.A), dload[free])
+        dA[free] = self.linear_solver.solve(self.tangent(solution.A), dload[free])
         return dA
