@@ -261,3 +261,10 @@ def test_reused_factors_give_the_direct_answer(default_geometry):
     direct = direct_model.solve(1.5)
     assert direct.newton.cg_iterations == 0 and direct.newton.factorizations == direct.newton.iterations
     np.testing.assert_allclose(warm.solution.A, direct.solution.A, rtol=0, atol=1e-7 * np.abs(direct.solution.A).max())
+
+
+def test_outer_boundary_is_far_enough(default_geometry):
+    # A = 0 at 5x the device size (the default) against 20x: the truncation must not show in the gap field
+    near, far = (PistonModel(default_geometry.replace(far_factor=f)).solve(1.0) for f in (5.0, 20.0))
+    assert near.poles[0].mean_Br_T == pytest.approx(far.poles[0].mean_Br_T, rel=2e-4)  # measured 6e-5
+    assert near.flux_linkage_Wb == pytest.approx(far.flux_linkage_Wb, rel=2e-4)
