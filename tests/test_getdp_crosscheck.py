@@ -4,7 +4,7 @@ GetDP (Debian package ``getdp``) solves the same axisymmetric problem with its o
 function space and its own interpolation of the B-H curves (see tests/getdp_support.py); the tests compare
 the mean radial flux density over each pole and the coil flux linkage, formed the same way from A_φ.
 
-Tolerances, from what was measured on the shipped rd1005-like design (10 097 triangles, 1 A, GetDP 3.2.0):
+Tolerances, from what was measured on the shipped rd1005-like design (10 103 triangles, 1 A, GetDP 3.2.0):
 
 ========================  =========================  ===========================  =========
 case                      pole B̄r, |rel. diff.|      flux linkage, |rel. diff.|   tolerance

@@ -256,7 +256,8 @@ class PistonGeometry:
             "core": [(0, r, z[1], z[2]), (0, rc, z[2], z[3]), (0, r, z[3], z[4])],
             "coil": [(rc, r, z[2], z[3])],
             "flange": [(0, r, z[0], z[1]), (0, r, z[4], z[5])] if self.flange_length > 0 else [],
-            "fluid_gap": [(r, r + g, z[0], z[5])],
+            # the gap in its axial sections (flange, pole, coil, pole, flange): the pole gaps are surfaces
+            "fluid_gap": [(r, r + g, z[i], z[i + 1]) for i in range(5) if z[i + 1] > z[i]],
             "pole_gap_1": [(r, r + g, z[1], z[2])],
             "pole_gap_2": [(r, r + g, z[3], z[4])],
             "housing": [(r_in, r_out, z_lo, z_hi)],
@@ -282,8 +283,8 @@ def build_gmsh_model(geometry: PistonGeometry, mesh_scale: float = 1.0) -> dict[
 
     Creates one surface per region, named 2-D physical groups (:data:`MATERIAL_GROUPS`, which partition
     the domain, and :data:`POST_GROUPS`), 1-D groups ``axis`` (r = 0) and ``far`` (outer boundary), and a
-    background mesh-size field: ``geometry.gap_elements`` elements across the gap, growing geometrically
-    away from it.
+    background mesh-size field: ``geometry.gap_elements`` elements across the gap, growing linearly (by
+    :data:`GROWTH` per unit distance) away from it.
 
     Parameters
     ----------
@@ -302,16 +303,11 @@ def build_gmsh_model(geometry: PistonGeometry, mesh_scale: float = 1.0) -> dict[
     occ = gmsh.model.occ
     r_far, z_far = geometry.far_extent()
     rects = geometry.rectangles()
-    pieces = []  # (group, occ surface tag)
-    for group in ("core", "coil", "flange", "housing", "fluid_chamber", "rod"):
-        pieces += [(group, occ.addRectangle(r0, z0, 0, r1 - r0, z1 - z0)) for r0, r1, z0, z1 in rects[group]]
-    # The gap is cut into its five axial sections so that the pole gaps are surfaces of their own.
-    z = geometry.z_levels()
-    r, g = geometry.radius, geometry.gap
-    gap_parts = [(z[i], z[i + 1]) for i in range(5) if z[i + 1] > z[i]]
-    pieces += [("fluid_gap", occ.addRectangle(r, za, 0, g, zb - za)) for za, zb in gap_parts]
+    solids = [name for name in MATERIAL_GROUPS if name != "air"]  # air is what the solids leave over
+    pieces = [occ.addRectangle(r0, z0, 0, r1 - r0, z1 - z0)
+              for name in solids for r0, r1, z0, z1 in rects[name]]
     outer = occ.addRectangle(0, -z_far, 0, r_far, 2 * z_far)
-    occ.fragment([(2, outer)], [(2, tag) for _, tag in pieces])
+    occ.fragment([(2, outer)], [(2, tag) for tag in pieces])
     occ.synchronize()
 
     # Classify every surface of the fragmented model by a point inside it.
@@ -321,8 +317,7 @@ def build_gmsh_model(geometry: PistonGeometry, mesh_scale: float = 1.0) -> dict[
     groups = {name: [] for name in (*MATERIAL_GROUPS, *POST_GROUPS)}
     for _, tag in gmsh.model.getEntities(2):
         point = occ.getCenterOfMass(2, tag)
-        material = next((name for name in ("core", "coil", "flange", "fluid_gap", "housing", "fluid_chamber", "rod")
-                         if inside(name, point)), "air")
+        material = next((name for name in solids if inside(name, point)), "air")
         groups[material].append(tag)
         for name in POST_GROUPS:
             if inside(name, point):
