@@ -25,7 +25,7 @@ from ..errors import InputError
 from ..geometry import PistonGeometry
 from ..materials import BHCurve, MRFluid, magnetic, material
 from ..mesh import PistonMesh, mesh_geometry
-from .fields import flux_density_at
+from .fields import element_fields, flux_density_at
 from .solver import FieldSolution, NewtonReport, Solver
 
 MAX_CURRENT = 20.0
@@ -274,7 +274,7 @@ class PistonModel:
         rm = g.mid_gap_radius
         br, bz = solution.flux_density()
         b = np.sqrt(br**2 + bz**2)
-        weight = solver.basis.dx * solver.radius  # r dr dz per quadrature point
+        weight = solver.weight  # r dr dz per quadrature point
         poles = []
         for k, (za, zb) in enumerate(g.pole_spans()):
             flux = 2 * np.pi * rm * (a[f"pole{k + 1}_start"] - a[f"pole{k + 1}_end"])
@@ -287,7 +287,7 @@ class PistonModel:
         # Largest element-mean |B| in the steel, and where. (Pointwise values at re-entrant steel corners
         # grow without bound under refinement; element means grow only slowly.)
         steel = np.concatenate([mesh.subdomains[name] for name in STEEL_REGIONS if name in mesh.subdomains])
-        b_elem = np.sum(b[steel] * solver.basis.dx[steel], axis=1) / np.sum(solver.basis.dx[steel], axis=1)
+        b_elem = element_fields(solution)["B_abs_T"][steel]
         elem = steel[np.argmax(b_elem)]
         centre = mesh.p[:, mesh.t[:, elem]].mean(axis=1)
         region = next(name for name in STEEL_REGIONS if name in mesh.subdomains and elem in mesh.subdomains[name])

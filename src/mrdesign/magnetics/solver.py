@@ -180,7 +180,7 @@ class Solver:
         # C(phi_i) = (-d phi_i/dz, d phi_i/dr + phi_i/r) at the quadrature points: (basis, 2, elements, points)
         self._curl = np.array([[-phi.grad[1], phi.grad[0] + np.asarray(phi) / self.radius]
                                for phi, *_ in self.basis.basis])
-        self._weight = self.basis.dx * self.radius  # r dr dz of each quadrature point [m^3]
+        self.weight = self.basis.dx * self.radius  # r dr dz of each quadrature point [m^3]
         self._dofs = self.basis.element_dofs
         self._scatter = _FreeScatter(self._dofs, self.free_dofs, self.n_dofs)
         self.linear_solver = TangentSolver()
@@ -221,14 +221,14 @@ class Solver:
         """Residual R(A) = ∫ ν B·C(φ_i) r − load of the weak form, per radian, on all dofs."""
         b_curl, b2 = self._b_dot_curl(A)
         (nu,) = self.material_fields(b2, "nu")
-        local = np.sum(nu * self._weight * b_curl, axis=-1)
+        local = np.sum(nu * self.weight * b_curl, axis=-1)
         return np.bincount(self._dofs.ravel(), weights=local.ravel(), minlength=self.n_dofs) - load
 
     def tangent(self, A) -> sp.csr_matrix:
         """Newton tangent at A on the free dofs (symmetric positive definite for monotone curves)."""
         b_curl, b2 = self._b_dot_curl(A)
         nu, dnu = self.material_fields(b2, "nu", "dnu_db2")
-        a, d = nu * self._weight, 2.0 * dnu * self._weight
+        a, d = nu * self.weight, 2.0 * dnu * self.weight
         c = self._curl
         nb = c.shape[0]
         local = np.empty((nb, nb, c.shape[2]))

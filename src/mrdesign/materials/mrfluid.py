@@ -45,6 +45,7 @@ class MRFluid:
     density: float
 
     def __post_init__(self):
+        object.__setattr__(self, "_tau_of_b", PchipInterpolator(self.b_points, self.tau_points))
         if np.any(np.diff(self.tau_points) < 0):
             raise InputError("tau_y_Pa must not decrease with H", source=self.magnetic.source)
         for name, value in (("plastic_viscosity", self.plastic_viscosity), ("density", self.density)):
@@ -72,7 +73,7 @@ class MRFluid:
     def yield_stress(self, b):
         """Yield stress τy [Pa] at flux density magnitude ``b`` [T]; constant above the table."""
         b = np.clip(np.abs(np.asarray(b, dtype=float)), 0.0, self.b_points[-1])
-        return PchipInterpolator(self.b_points, self.tau_points)(b)
+        return self._tau_of_b(b)
 
     def field_strength(self, b):
         """Field strength H [A/m] in the fluid at flux density magnitude ``b`` [T]."""
