@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
 from .. import __version__
 from ..errors import ConvergenceError, MrDesignError
-from . import fem
 
-SUBCOMMANDS = {"fem": fem}
+# One module per subcommand, each with add_parser(sub) and run(args) -> exit code.
+SUBCOMMANDS = {name: importlib.import_module(f".{name}", __name__) for name in ("fem",)}
 
 EXIT_INPUT, EXIT_CONVERGENCE = 2, 3
 
