@@ -1,0 +1,456 @@
+"""The modified Bouc–Wen model of an MR damper (Spencer et al. 1997) and its simulation.
+
+The damper force for a piston displacement history x(t) and a command voltage v(t) is
+
+.. math::
+
+    F &= c_1 \\dot y + k_1 (x - x_0) \\\\
+    \\dot y &= \\frac{\\alpha z + c_0 \\dot x + k_0 (x - y)}{c_0 + c_1} \\\\
+    \\dot z &= -\\gamma |\\dot x - \\dot y| z |z|^{n-1} - \\beta (\\dot x - \\dot y) |z|^n + A (\\dot x - \\dot y) \\\\
+    \\dot u &= -\\eta (u - v)
+
+with the linear laws α(u) = α_a + α_b u, c0(u) = c0a + c0b u, c1(u) = c1a + c1b u in the filtered command u.
+Each damper carries three internal states: y [m], z [m] and u [V].
+
+References
+----------
+B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, "Phenomenological model for magnetorheological
+dampers", J. Eng. Mech. 123(3) (1997) 230-238.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicHermiteSpline, CubicSpline
+
+from ..errors import ConvergenceError, InputError
+from ..io import read_toml
+
+THESIS_FILE = Path(__file__).parent / "data" / "spencer1997.toml"
+
+# name: (unit, description); the order is the dataclass field order.
+FIELDS = {
+    "c0a": ("N s/m", "viscous damping at large velocity, at u = 0"),
+    "c0b": ("N s/(m V)", "slope of c0 in the filtered command"),
+    "k0": ("N/m", "stiffness at large velocity"),
+    "c1a": ("N s/m", "viscous damping at low velocity (roll-off), at u = 0"),
+    "c1b": ("N s/(m V)", "slope of c1 in the filtered command"),
+    "k1": ("N/m", "accumulator stiffness"),
+    "x0": ("m", "initial displacement of the accumulator spring"),
+    "alpha_a": ("N/m", "Bouc-Wen force coefficient at u = 0"),
+    "alpha_b": ("N/(m V)", "slope of alpha in the filtered command"),
+    "gamma": ("1/m^2", "Bouc-Wen shape parameter"),
+    "beta": ("1/m^2", "Bouc-Wen shape parameter"),
+    "A": ("-", "Bouc-Wen shape parameter"),
+    "n": ("-", "Bouc-Wen exponent"),
+    "eta": ("1/s", "corner frequency of the first-order command filter"),
+    "v_min": ("V", "lowest command voltage"),
+    "v_max": ("V", "highest command voltage"),
+}
+COMMAND_FIELDS = ("v_min", "v_max")
+MODEL_FIELDS = tuple(k for k in FIELDS if k not in COMMAND_FIELDS)
+# Parameters that multiply a force (scaled by BoucWenParameters.scaled).
+FORCE_FIELDS = ("c0a", "c0b", "k0", "c1a", "c1b", "k1", "alpha_a", "alpha_b")
+# Lower bounds (value, inclusive?) for the sign-constrained fields; the others need only be finite.
+_LOWER = {"c0a": (0.0, False), "c1a": (0.0, False), "c0b": (0.0, True), "c1b": (0.0, True), "k0": (0.0, True),
+          "k1": (0.0, True), "alpha_a": (0.0, True), "alpha_b": (0.0, True), "gamma": (0.0, True),
+          "A": (0.0, False), "eta": (0.0, False), "v_min": (0.0, True)}
+N_RANGE = (1.0, 20.0)  # n < 1 makes the z equation non-Lipschitz at z = 0
+
+
+@dataclass(frozen=True)
+class BoucWenParameters:
+    """Parameters of the modified Bouc–Wen model of Spencer et al. (1997), in SI units.
+
+    Parameters
+    ----------
+    c0a, c0b : float
+        Viscous damping at large velocity c0 = c0a + c0b u [N s/m], [N s/(m V)].
+    k0 : float
+        Stiffness at large velocity [N/m].
+    c1a, c1b : float
+        Viscous damping producing the low-velocity roll-off, c1 = c1a + c1b u [N s/m], [N s/(m V)].
+    k1 : float
+        Accumulator stiffness [N/m].
+    x0 : float
+        Initial displacement of the accumulator spring [m]; k1·x0 is a constant force.
+    alpha_a, alpha_b : float
+        Bouc–Wen force coefficient α = alpha_a + alpha_b u [N/m], [N/(m V)].
+    gamma, beta : float
+        Shape of the hysteresis loop [1/m²] (for n = 2).
+    A : float
+        Shape of the hysteresis loop [-].
+    n : float
+        Bouc–Wen exponent [-], 1 <= n <= 20.
+    eta : float
+        Corner frequency of the command filter u̇ = −η(u − v) [1/s].
+    v_min, v_max : float
+        Range of the command voltage v [V], 0 <= v_min < v_max.
+
+    References
+    ----------
+    B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, J. Eng. Mech. 123(3) (1997) 230-238.
+    """
+
+    c0a: float
+    c0b: float
+    k0: float
+    c1a: float
+    c1b: float
+    k1: float
+    x0: float
+    alpha_a: float
+    alpha_b: float
+    gamma: float
+    beta: float
+    A: float
+    n: float
+    eta: float
+    v_min: float = 0.0
+    v_max: float = 2.25
+
+    def __post_init__(self):
+        for name in FIELDS:
+            value = getattr(self, name)
+            object.__setattr__(self, name, check_parameter(name, value, self._source))
+        if not self.gamma + self.beta > 0:
+            raise InputError(f"gamma + beta must be > 0 1/m^2 for a bounded hysteretic variable z, got "
+                             f"gamma = {self.gamma!r}, beta = {self.beta!r}", source=self._source, field="beta")
+        if not self.v_max > self.v_min:
+            raise InputError(f"must be > v_min = {self.v_min!r} V, got {self.v_max!r}", source=self._source,
+                             field="v_max")
+
+    # dataclasses.replace and the constructor do not know a source; from_toml sets it for messages.
+    _source = None
+
+    @classmethod
+    def from_toml(cls, path) -> "BoucWenParameters":
+        """Read a parameter file: a ``[parameters]`` table with every model field, an optional ``[command]``
+        table (v_min, v_max [V]) and an optional free-form ``[metadata]`` table.
+
+        Raises
+        ------
+        InputError
+            On a missing or unknown section or key, a non-numeric value or a value out of its range.
+        """
+        path = Path(path)
+        source = str(path)
+        data = read_toml(path)
+        unknown = set(data) - {"parameters", "command", "metadata"}
+        if unknown:
+            raise InputError(f"unknown section(s) {sorted(unknown)}; allowed: parameters, command, metadata",
+                             source=source, field=sorted(unknown)[0])
+        if "parameters" not in data:
+            raise InputError("missing section [parameters]", source=source, field="parameters")
+        values = {}
+        for section, names in (("parameters", MODEL_FIELDS), ("command", COMMAND_FIELDS)):
+            table = data.get(section, {})
+            if not isinstance(table, dict):
+                raise InputError("must be a table", source=source, field=section)
+            extra = set(table) - set(names)
+            if extra:
+                raise InputError(f"unknown key; allowed in [{section}]: {', '.join(names)}", source=source,
+                                 field=f"{section}.{sorted(extra)[0]}")
+            for name in names:
+                if name not in table:
+                    if section == "command":
+                        continue  # the command range defaults to 0..2.25 V
+                    raise InputError(f"missing key ({FIELDS[name][1]} [{FIELDS[name][0]}])", source=source,
+                                     field=f"{section}.{name}")
+                values[name] = check_parameter(name, table[name], source, f"{section}.{name}")
+        obj = cls.__new__(cls)
+        object.__setattr__(obj, "_source", source)
+        obj.__init__(**values)
+        return obj
+
+    @classmethod
+    def thesis(cls) -> "BoucWenParameters":
+        """The published parameter set of Spencer et al. (1997), 0…2.25 V (shipped ``data/spencer1997.toml``)."""
+        return cls.from_toml(THESIS_FILE)
+
+    def to_dict(self) -> dict:
+        """All fields as a plain ``{name: float}`` dictionary (SI units, see :data:`FIELDS`)."""
+        return {name: float(getattr(self, name)) for name in FIELDS}
+
+    def replace(self, **changes) -> "BoucWenParameters":
+        """A copy with some fields changed (validated like the constructor)."""
+        return dataclasses.replace(self, **changes)
+
+    def scaled(self, force_factor: float) -> "BoucWenParameters":
+        """A damper whose force is ``force_factor`` times this one's for the same motion and command.
+
+        Multiplies every force-carrying parameter (c0a, c0b, k0, c1a, c1b, k1, alpha_a, alpha_b); x0, gamma, beta,
+        A, n and eta are unchanged, so the internal states and the loop shapes stay the same.
+        """
+        factor = check_parameter("force_factor", force_factor, None)
+        if not factor > 0:
+            raise InputError(f"must be a finite number > 0, got {force_factor!r}", field="force_factor")
+        return self.replace(**{name: getattr(self, name) * factor for name in FORCE_FIELDS})
+
+    def alpha(self, u):
+        """Bouc–Wen force coefficient α [N/m] at filtered command ``u`` [V]."""
+        return self.alpha_a + self.alpha_b * u
+
+    def c0(self, u):
+        """Viscous damping at large velocity c0 [N s/m] at filtered command ``u`` [V]."""
+        return self.c0a + self.c0b * u
+
+    def c1(self, u):
+        """Low-velocity viscous damping c1 [N s/m] at filtered command ``u`` [V]."""
+        return self.c1a + self.c1b * u
+
+    @property
+    def z_max(self) -> float:
+        """Bound of the hysteretic variable |z| <= (A / (gamma + beta))^(1/n) [m]."""
+        return (self.A / (self.gamma + self.beta)) ** (1.0 / self.n)
+
+    @property
+    def accumulator_force(self) -> float:
+        """The constant accumulator force −k1·x0 at x = 0 [N]."""
+        return -self.k1 * self.x0
+
+
+def check_parameter(name, value, source, field=None) -> float:
+    """Validate one parameter value; return it as float or raise :class:`InputError` naming the field."""
+    field = field or name
+    unit = FIELDS.get(name, ("-",))[0]
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InputError(f"must be a number [{unit}], got {value!r}", source=source, field=field)
+    value = float(value)
+    if not np.isfinite(value):
+        raise InputError(f"must be finite [{unit}], got {value!r}", source=source, field=field)
+    if name in _LOWER:
+        low, inclusive = _LOWER[name]
+        if value < low or (value == low and not inclusive):
+            rel = ">=" if inclusive else ">"
+            raise InputError(f"must be {rel} {low:g} {unit}, got {value!r}", source=source, field=field)
+    if name == "n" and not N_RANGE[0] <= value <= N_RANGE[1]:
+        raise InputError(f"must be in [{N_RANGE[0]:g}, {N_RANGE[1]:g}], got {value!r}", source=source, field=field)
+    return value
+
+
+def check_command(p: BoucWenParameters, v) -> None:
+    """Raise :class:`InputError` if a command voltage lies outside [v_min, v_max] (or is NaN).
+
+    The caller clips the command (a controller's saturation is part of the controller, not of the damper).
+    """
+    tol = 1e-12 * max(abs(p.v_max), 1.0)
+    if isinstance(v, numbers.Real):
+        ok = p.v_min - tol <= v <= p.v_max + tol
+    else:
+        v = np.asarray(v, dtype=float)
+        ok = bool(np.all((v >= p.v_min - tol) & (v <= p.v_max + tol)))
+    if not ok:
+        bad = v if isinstance(v, numbers.Real) else v[~((v >= p.v_min - tol) & (v <= p.v_max + tol))].flat[0]
+        raise InputError(f"command voltage must be in [{p.v_min:g}, {p.v_max:g}] V (clip it before calling the "
+                         f"damper model), got {bad!r}", field="v")
+
+
+def state_rates(p: BoucWenParameters, y, z, u, x, xdot, v):
+    """Rates of the internal states and the damper force (Spencer et al. 1997), elementwise.
+
+    Parameters
+    ----------
+    p : BoucWenParameters
+        The damper.
+    y, z, u : float or ndarray
+        Internal states: internal displacement y [m], hysteretic variable z [m], filtered command u [V].
+    x, xdot : float or ndarray
+        Piston displacement [m] and velocity [m/s].
+    v : float or ndarray
+        Command voltage [V], within [p.v_min, p.v_max] (the caller clips it).
+
+    Returns
+    -------
+    ydot : float or ndarray
+        Rate of y [m/s].
+    zdot : float or ndarray
+        Rate of z [m/s].
+    udot : float or ndarray
+        Rate of u [V/s].
+    force : float or ndarray
+        Damper force F [N] in the sign of Spencer et al.: positive when it resists a positive piston velocity,
+        so the damper pushes on whatever drives the piston with −F.
+
+    Raises
+    ------
+    InputError
+        If ``v`` lies outside [v_min, v_max].
+    """
+    check_command(p, v)
+    c0 = p.c0a + p.c0b * u
+    c1 = p.c1a + p.c1b * u
+    ydot = ((p.alpha_a + p.alpha_b * u) * z + c0 * xdot + p.k0 * (x - y)) / (c0 + c1)
+    rel = xdot - ydot
+    az = np.abs(z)
+    zdot = -p.gamma * np.abs(rel) * z * az ** (p.n - 1.0) - p.beta * rel * az ** p.n + p.A * rel
+    udot = -p.eta * (u - v)
+    force = c1 * ydot + p.k1 * (x - p.x0)
+    return ydot, zdot, udot, force
+
+
+def state_jacobian(p: BoucWenParameters, y, z, u, x, xdot):
+    """Jacobian of (ydot, zdot, udot) with respect to the states (y, z, u), for one damper.
+
+    Parameters
+    ----------
+    p : BoucWenParameters
+        The damper.
+    y, z, u, x, xdot : float
+        States [m], [m], [V] and piston displacement [m] and velocity [m/s].
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        ∂(ydot, zdot, udot)/∂(y, z, u) in SI units.
+    """
+    c0 = p.c0a + p.c0b * u
+    c1 = p.c1a + p.c1b * u
+    den = c0 + c1
+    alpha = p.alpha_a + p.alpha_b * u
+    ydot = (alpha * z + c0 * xdot + p.k0 * (x - y)) / den
+    dyd = np.array([-p.k0 / den, alpha / den, (p.alpha_b * z + p.c0b * xdot - ydot * (p.c0b + p.c1b)) / den])
+    rel = xdot - ydot
+    az = np.abs(z)
+    azn1 = az ** (p.n - 1.0)
+    dz_drel = p.A - p.beta * az ** p.n - p.gamma * np.sign(rel) * z * azn1
+    dz_dz = -p.n * azn1 * (p.gamma * np.abs(rel) + p.beta * rel * np.sign(z))
+    jac = np.zeros((3, 3))
+    jac[0] = dyd
+    jac[1] = -dz_drel * dyd
+    jac[1, 1] += dz_dz
+    jac[2, 2] = -p.eta
+    return jac
+
+
+def _as_function(values, t, name):
+    """A callable of time from a callable, a scalar or samples at the times ``t`` (linear in between)."""
+    if callable(values):
+        return values
+    arr = np.asarray(values, dtype=float)
+    if arr.ndim == 0:
+        return lambda s: float(arr)
+    if arr.shape != t.shape:
+        raise InputError(f"must be a scalar, a callable or an array of {t.size} samples (one per time), got shape "
+                         f"{arr.shape}", field=name)
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"must be finite, NaN/inf at sample {int(np.flatnonzero(~np.isfinite(arr))[0])}", field=name)
+    return lambda s: np.interp(s, t, arr)
+
+
+def _motion(t, x, xdot):
+    """Callables x(t) [m] and ẋ(t) [m/s] from arrays (cubic interpolation) or callables."""
+    if callable(x):
+        if xdot is None:
+            h = 1e-7  # central difference; truncation ~h² x''', round-off ~eps·|x|/h, both negligible here
+            return x, lambda s: (x(s + h) - x(s - h)) / (2 * h)
+        return x, _as_function(xdot, t, "xdot")
+    x = np.asarray(x, dtype=float)
+    if x.shape != t.shape:
+        raise InputError(f"must be a callable or an array of {t.size} samples (one per time), got shape {x.shape}",
+                         field="x")
+    if not np.all(np.isfinite(x)):
+        raise InputError(f"must be finite, NaN/inf at sample {int(np.flatnonzero(~np.isfinite(x))[0])}", field="x")
+    if xdot is None:
+        spline = CubicSpline(t, x)
+    elif callable(xdot):
+        return CubicSpline(t, x), xdot
+    else:
+        xd = np.asarray(xdot, dtype=float)
+        if xd.shape != t.shape or not np.all(np.isfinite(xd)):
+            raise InputError(f"must be {t.size} finite samples (one per time)", field="xdot")
+        spline = CubicHermiteSpline(t, x, xd)  # x and ẋ consistent between samples
+    return spline, spline.derivative()
+
+
+def simulate(p: BoucWenParameters, t, x, v, xdot=None, state0=None, method="Radau", rtol=1e-7, atol=None,
+             max_step=None) -> pd.DataFrame:
+    """Force of the damper for a displacement history x(t) and a command history v(t).
+
+    Integrates the internal states with a stiff-capable scipy integrator (Radau by default, with the analytic
+    Jacobian :func:`state_jacobian`).
+
+    Parameters
+    ----------
+    p : BoucWenParameters
+        The damper.
+    t : array_like
+        Output times [s], strictly increasing; the simulation runs from t[0] to t[-1].
+    x : array_like or callable
+        Piston displacement [m]: samples at ``t`` (interpolated by a cubic spline, Hermite if ``xdot`` samples are
+        given) or a function of time.
+    v : float, array_like or callable
+        Command voltage [V] in [v_min, v_max]: a constant, samples at ``t`` (linear in between) or a function of
+        time (use a function for steps).
+    xdot : array_like or callable, optional
+        Piston velocity [m/s]. Default: the derivative of the spline through ``x``, or a central difference of a
+        callable ``x``.
+    state0 : tuple of float, optional
+        Initial (y [m], z [m], u [V]). Default: (x(t0), 0, v(t0)), a damper at rest with a settled command.
+    method : str
+        ``solve_ivp`` method: "Radau", "BDF" or "LSODA" (stiff); explicit methods work with small steps.
+    rtol : float
+        Relative tolerance.
+    atol : float or sequence of 3 floats, optional
+        Absolute tolerances of (y, z, u). Default: rtol times (max |x| or 1 mm, z_max, v_max).
+    max_step : float, optional
+        Largest step [s]; default the largest spacing of ``t`` (so no command feature between outputs is skipped).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns t_s, x_m, xdot_m_s, F_N, y_m, z_m, u_V, v_V at the times ``t``.
+
+    Raises
+    ------
+    InputError
+        On bad times, samples or commands.
+    ConvergenceError
+        If the integrator fails.
+    """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)):
+        raise InputError("must be a 1-D array of at least 2 finite times [s]", field="t")
+    if np.any(np.diff(t) <= 0):
+        raise InputError(f"must increase strictly; not at index {int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1}",
+                         field="t")
+    x_of_t, xdot_of_t = _motion(t, x, xdot)
+    v_of_t = _as_function(v, t, "v")
+    if not callable(v):
+        check_command(p, np.asarray(v, dtype=float))
+    if state0 is None:
+        state0 = (float(x_of_t(t[0])), 0.0, float(v_of_t(t[0])))
+    state0 = np.asarray(state0, dtype=float)
+    if state0.shape != (3,) or not np.all(np.isfinite(state0)):
+        raise InputError("must be three finite numbers (y [m], z [m], u [V])", field="state0")
+    if atol is None:
+        x_scale = float(np.max(np.abs(x_of_t(t)))) or 1e-3
+        atol = rtol * np.array([max(x_scale, 1e-3), p.z_max, max(p.v_max, 1.0)])
+    if max_step is None:
+        max_step = float(np.max(np.diff(t)))
+
+    def rhs(s, q):
+        ydot, zdot, udot, _ = state_rates(p, q[0], q[1], q[2], x_of_t(s), xdot_of_t(s), v_of_t(s))
+        return np.array([ydot, zdot, udot])
+
+    def jac(s, q):
+        return state_jacobian(p, q[0], q[1], q[2], x_of_t(s), xdot_of_t(s))
+
+    options = {"jac": jac} if method in ("Radau", "BDF", "LSODA") else {}
+    sol = solve_ivp(rhs, (t[0], t[-1]), state0, method=method, t_eval=t, rtol=rtol, atol=atol, max_step=max_step,
+                    **options)
+    if not sol.success:
+        raise ConvergenceError(f"Bouc-Wen integration ({method}) failed at t = {sol.t[-1] if sol.t.size else t[0]:g} "
+                               f"s: {sol.message}", history=[])
+    y, z, u = sol.y
+    xs, xds, vs = (np.asarray(f(t), dtype=float) * np.ones_like(t) for f in (x_of_t, xdot_of_t, v_of_t))
+    _, _, _, force = state_rates(p, y, z, u, xs, xds, vs)
+    return pd.DataFrame({"t_s": t, "x_m": xs, "xdot_m_s": xds, "F_N": force, "y_m": y, "z_m": z, "u_V": u,
+                         "v_V": vs})

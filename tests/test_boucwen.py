@@ -1,0 +1,135 @@
+"""The modified Bouc-Wen damper model (Spencer et al. 1997): parameters, state equations and simulation."""
+
+import math
+
+import numpy as np
+import pytest
+
+from mrdesign.damper.boucwen import (FIELDS, BoucWenParameters, simulate, state_jacobian, state_rates)
+from mrdesign.errors import InputError
+
+# Spencer, Dyke, Sain, Carlson, J. Eng. Mech. 123(3) (1997) 230-238, Table 1, in N, cm, s, V.
+SPENCER_TABLE1_CGS = {"c0a": 21.0, "c0b": 3.50, "k0": 46.9, "c1a": 283.0, "c1b": 2.95, "k1": 5.00, "x0": 14.3,
+                      "alpha_a": 140.0, "alpha_b": 695.0, "gamma": 363.0, "beta": 363.0, "A": 301.0, "n": 2.0,
+                      "eta": 190.0}
+CM_TO_SI = {"c0a": 100, "c0b": 100, "k0": 100, "c1a": 100, "c1b": 100, "k1": 100, "x0": 0.01, "alpha_a": 100,
+            "alpha_b": 100, "gamma": 1e4, "beta": 1e4, "A": 1, "n": 1, "eta": 1}
+
+OMEGA, AMPLITUDE = 2 * np.pi * 2.5, 0.015  # the paper's identification test: 2.5 Hz, 1.5 cm
+
+
+def sine(t):
+    return AMPLITUDE * np.sin(OMEGA * t)
+
+
+def sine_rate(t):
+    return AMPLITUDE * OMEGA * np.cos(OMEGA * t)
+
+
+def test_thesis_set_is_spencer_table_1_in_si():
+    p = BoucWenParameters.thesis()
+    for name, value in SPENCER_TABLE1_CGS.items():
+        assert getattr(p, name) == pytest.approx(value * CM_TO_SI[name], rel=1e-12), name
+    assert (p.v_min, p.v_max) == (0.0, 2.25)
+    assert p.k1 * p.x0 == pytest.approx(71.5)  # the constant accumulator force quoted with the set
+
+
+def write_set(tmp_path, text):
+    path = tmp_path / "damper.toml"
+    path.write_text(text)
+    return path
+
+
+def thesis_text(**override):
+    values = {**BoucWenParameters.thesis().to_dict(), **override}
+    lines = ["[parameters]"] + [f"{k} = {v!r}" for k, v in values.items() if k not in ("v_min", "v_max")]
+    lines += ["[command]", f"v_min = {values['v_min']!r}", f"v_max = {values['v_max']!r}"]
+    return "\n".join(lines) + "\n"
+
+
+def test_from_toml_round_trip(tmp_path):
+    p = BoucWenParameters.from_toml(write_set(tmp_path, thesis_text() + "[metadata]\nnote = 'x'\n"))
+    assert p == BoucWenParameters.thesis()
+
+
+@pytest.mark.parametrize("text, field", [
+    (thesis_text().replace("k0 = 4690.0\n", ""), "parameters.k0"),
+    (thesis_text().replace("[command]", "bogus = 1.0\n[command]"), "parameters.bogus"),
+    (thesis_text(c0a=-1.0), "parameters.c0a"),
+    (thesis_text(n=0.5), "parameters.n"),
+    (thesis_text(eta=0.0), "parameters.eta"),
+    (thesis_text().replace("A = 301.0", "A = 'big'"), "parameters.A"),
+    (thesis_text(v_max=-1.0), "v_max"),
+    (thesis_text(gamma=0.0, beta=-1.0), "beta"),
+    (thesis_text() + "[extra]\na = 1\n", "extra"),
+])
+def test_from_toml_rejects_bad_files(tmp_path, text, field):
+    with pytest.raises(InputError) as err:
+        BoucWenParameters.from_toml(write_set(tmp_path, text))
+    assert err.value.field == field
+
+
+def test_scaled_multiplies_the_force_for_the_same_motion():
+    p = BoucWenParameters.thesis()
+    q = p.scaled(0.12)
+    assert (q.x0, q.gamma, q.beta, q.A, q.n, q.eta) == (p.x0, p.gamma, p.beta, p.A, p.n, p.eta)
+    t = np.linspace(0, 0.4, 401)
+    a = simulate(p, t, sine, 1.5, xdot=sine_rate)
+    b = simulate(q, t, sine, 1.5, xdot=sine_rate)
+    np.testing.assert_allclose(b.F_N, 0.12 * a.F_N, rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(b.z_m, a.z_m, rtol=1e-5, atol=1e-9)
+    with pytest.raises(InputError):
+        p.scaled(0.0)
+
+
+def test_state_rates_are_elementwise_and_check_the_command():
+    p = BoucWenParameters.thesis()
+    y, z, u, x, xd, v = (np.array(a) for a in ([0.0, 1e-3], [2e-3, -5e-3], [0.2, 2.0], [4e-3, -1e-2], [0.1, -0.2],
+                                               [0.0, 2.25]))
+    arrays = state_rates(p, y, z, u, x, xd, v)
+    for i in range(2):
+        scalars = state_rates(p, float(y[i]), float(z[i]), float(u[i]), float(x[i]), float(xd[i]), float(v[i]))
+        np.testing.assert_allclose([a[i] for a in arrays], scalars, rtol=1e-14)
+    for bad in (2.3, -0.1, math.nan, np.array([1.0, 2.5])):
+        with pytest.raises(InputError) as err:
+            state_rates(p, 0.0, 0.0, 0.0, 0.0, 0.1, bad)
+        assert err.value.field == "v"
+
+
+@pytest.mark.parametrize("z", [3e-3, -6e-3, 1e-4])
+@pytest.mark.parametrize("xdot", [0.15, -0.05])
+def test_jacobian_matches_central_differences(z, xdot):
+    p = BoucWenParameters.thesis()
+    q0, x, v = np.array([1e-3, z, 1.1]), 4e-3, 1.4
+    jac = state_jacobian(p, *q0, x, xdot)
+    for j in range(3):
+        h = 1e-6 * max(abs(q0[j]), 1e-3)
+        e = np.zeros(3)
+        e[j] = h
+        fd = (np.array(state_rates(p, *(q0 + e), x, xdot, v)[:3]) - np.array(state_rates(p, *(q0 - e), x, xdot, v)[:3]))
+        np.testing.assert_allclose(jac[:, j], fd / (2 * h), rtol=1e-6, atol=1e-6 * np.abs(jac).max())
+
+
+def test_radau_matches_an_independent_explicit_integration():
+    """Production integrator (Radau, analytic Jacobian) against DOP853 at tight tolerance, 2.25 V, one cycle."""
+    p = BoucWenParameters.thesis()
+    t = np.linspace(0, 0.4, 801)
+    prod = simulate(p, t, sine, 2.25, xdot=sine_rate)
+    ref = simulate(p, t, sine, 2.25, xdot=sine_rate, method="DOP853", rtol=1e-11, max_step=1e-4)
+    scale = np.abs(ref.F_N).max()
+    assert np.abs(prod.F_N - ref.F_N).max() < 1e-4 * scale
+
+
+def test_simulate_accepts_sampled_histories_and_rejects_bad_ones():
+    p = BoucWenParameters.thesis()
+    t = np.linspace(0, 0.4, 2001)
+    from_samples = simulate(p, t, sine(t), np.full(t.size, 0.75))
+    from_functions = simulate(p, t, sine, lambda s: 0.75, xdot=sine_rate)
+    assert list(from_samples.columns) == ["t_s", "x_m", "xdot_m_s", "F_N", "y_m", "z_m", "u_V", "v_V"]
+    np.testing.assert_allclose(from_samples.F_N, from_functions.F_N, atol=2e-3 * np.abs(from_functions.F_N).max())
+    with pytest.raises(InputError, match="increase"):
+        simulate(p, t[::-1], sine, 0.0, xdot=sine_rate)
+    with pytest.raises(InputError) as err:
+        simulate(p, t, sine(t), 3.0)
+    assert err.value.field == "v"
+    assert set(FIELDS) == set(p.to_dict())
