@@ -39,6 +39,8 @@ _TOML_FIELDS = {
 DEFAULT_MATERIALS = {"core": "AISI 1018", "housing": "AISI 1018", "rod": "AISI 1018",
                      "flange": "stainless 316", "fluid": "MRF-132DG"}
 _SECTIONS = {"materials": set(DEFAULT_MATERIALS)}
+# Sections of a design file that the rest of the damper owns (read by mrdesign.damper.design).
+DAMPER_SECTIONS = ("damper", "driver")
 for _section, _key in _TOML_FIELDS.values():
     _SECTIONS.setdefault(_section, set()).add(_key)
 
@@ -119,11 +121,12 @@ class PistonGeometry:
         data = read_toml(path)
         src = str(path)
         for section, value in data.items():
-            if section == "name":
+            if section == "name" or section in DAMPER_SECTIONS:
                 continue
             if section not in _SECTIONS or not isinstance(value, dict):
                 kind = "section [" + section + "]" if isinstance(value, dict) else "key"
-                raise InputError(f"unknown {kind}; allowed: name and the sections {sorted(_SECTIONS)}",
+                raise InputError(f"unknown {kind}; allowed: name and the sections "
+                                 f"{sorted(_SECTIONS) + list(DAMPER_SECTIONS)}",
                                  source=src, field=section)
             unknown = sorted(set(value) - _SECTIONS[section])
             if unknown:

@@ -1,0 +1,147 @@
+"""A damper design file: the piston geometry plus the ``[damper]`` and ``[driver]`` sections.
+
+``[damper]`` holds what the magnetostatics does not need: stroke, seal friction, the gas accumulator,
+the fluid's compressibility and the gap-flow model. ``[driver]`` is the current amplifier. Every key has a
+default, so a plain piston file is a complete design; unknown keys are errors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..geometry import PistonGeometry
+from ..io import read_toml
+from .electrics import CurrentDriver
+
+ATMOSPHERE_PA = 101325.0
+FLOW_MODELS = ("bingham", "approximate", "herschel-bulkley")
+
+# The RD-1005-3 accumulator seen through Spencer et al. 1997: k1 x0 = 71.5 N on a 10 mm rod, k1 = 500 N/m.
+_RD1005_ROD_AREA = np.pi * 0.005**2
+_RD1005_GAS_PRESSURE = ATMOSPHERE_PA + 71.5 / _RD1005_ROD_AREA
+_RD1005_GAS_VOLUME = _RD1005_GAS_PRESSURE * _RD1005_ROD_AREA**2 / 500.0  # isothermal: k = p A² / V
+
+
+@dataclass(frozen=True)
+class Hydraulics:
+    """Non-magnetic parameters of a single-rod mono-tube damper with a gas accumulator.
+
+    The defaults reproduce the accumulator of the RD-1005-3 as identified by Spencer et al. 1997: the
+    constant force k1·x0 = 71.5 N is the gas gauge pressure on the 10 mm rod (0.91 MPa) and the stiffness
+    k1 = 500 N/m its isothermal spring κ p0 A_rod² / V_gas, which gives V_gas = 12.5 cm³.
+
+    Parameters
+    ----------
+    stroke_m : float
+        Total stroke [m]; the piston moves ±stroke/2 about mid-stroke (RD-1005-3: 53 mm).
+    dead_length_m : float
+        Fluid column beyond the stroke end in each chamber [m].
+    friction_N : float
+        Coulomb friction of the rod seal and piston [N] (assumed).
+    friction_velocity_m_s : float
+        Velocity over which the friction is smoothed, F_f tanh(v/v_f), in time simulations [m/s].
+    gas_pressure_Pa : float
+        Absolute gas pressure at mid-stroke [Pa].
+    gas_volume_m3 : float
+        Gas volume at mid-stroke [m³].
+    polytropic_index : float
+        Exponent κ of p V^κ = const for the gas [-] (1 isothermal, 1.4 adiabatic).
+    bulk_modulus_Pa : float
+        Effective bulk modulus of the fluid in the rebound chamber [Pa]; ``inf`` for incompressible.
+    vapour_pressure_Pa : float
+        Absolute pressure at which the fluid cavitates [Pa].
+    flow_model : str
+        ``bingham`` (exact plates), ``approximate`` (Yang et al. 2002) or ``herschel-bulkley``.
+    flow_index : float
+        Herschel–Bulkley exponent m [-] (1 is Bingham).
+    consistency_Pa_sm : float or None
+        Herschel–Bulkley consistency K [Pa s^m]; None takes the fluid's plastic viscosity.
+    """
+
+    stroke_m: float = 0.053
+    dead_length_m: float = 0.005
+    friction_N: float = 15.0
+    friction_velocity_m_s: float = 1e-3
+    gas_pressure_Pa: float = _RD1005_GAS_PRESSURE
+    gas_volume_m3: float = _RD1005_GAS_VOLUME
+    polytropic_index: float = 1.0
+    bulk_modulus_Pa: float = 1.0e9
+    vapour_pressure_Pa: float = 0.0
+    flow_model: str = "bingham"
+    flow_index: float = 1.0
+    consistency_Pa_sm: float | None = None
+    source: str = field(default="damper", compare=False)
+
+    def __post_init__(self):
+        positive = ("stroke_m", "gas_pressure_Pa", "gas_volume_m3", "friction_velocity_m_s", "bulk_modulus_Pa")
+        for name in positive:
+            value = getattr(self, name)
+            if not (value > 0 and (np.isfinite(value) or (name == "bulk_modulus_Pa" and value == np.inf))):
+                raise InputError(f"must be a finite number > 0, got {value!r}", source=self.source, field=name)
+        for name in ("dead_length_m", "friction_N", "vapour_pressure_Pa"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise InputError(f"must be a finite number >= 0, got {value!r}", source=self.source, field=name)
+        if not (1.0 <= self.polytropic_index <= 1.67):
+            raise InputError(f"must lie in 1…1.67, got {self.polytropic_index!r}", source=self.source,
+                             field="polytropic_index")
+        if self.flow_model not in FLOW_MODELS:
+            raise InputError(f"must be one of {FLOW_MODELS}, got {self.flow_model!r}", source=self.source,
+                             field="flow_model")
+        if not (0.1 <= self.flow_index <= 2.0):
+            raise InputError(f"must lie in 0.1…2, got {self.flow_index!r}", source=self.source, field="flow_index")
+        if self.consistency_Pa_sm is not None and not (np.isfinite(self.consistency_Pa_sm)
+                                                       and self.consistency_Pa_sm > 0):
+            raise InputError(f"must be a finite number > 0, got {self.consistency_Pa_sm!r}", source=self.source,
+                             field="consistency_Pa_sm")
+        if self.gas_pressure_Pa <= self.vapour_pressure_Pa:
+            raise InputError("must exceed vapour_pressure_Pa", source=self.source, field="gas_pressure_Pa")
+
+
+@dataclass(frozen=True)
+class DamperDesign:
+    """A complete damper: piston (magnetics), hydraulics and driver.
+
+    Parameters
+    ----------
+    piston : PistonGeometry
+        Piston, gap, coil and materials.
+    hydraulics : Hydraulics
+        Stroke, friction, accumulator, compressibility and flow model.
+    driver : CurrentDriver
+        Command voltage → coil current.
+    """
+
+    piston: PistonGeometry
+    hydraulics: Hydraulics = Hydraulics()
+    driver: CurrentDriver = CurrentDriver()
+
+    @classmethod
+    def from_toml(cls, path) -> "DamperDesign":
+        """Read a design file: piston sections plus optional ``[damper]`` and ``[driver]``."""
+        path = Path(path)
+        data = read_toml(path)
+        piston = PistonGeometry.from_toml(path)
+        hydraulics = Hydraulics(**_section(data, "damper", Hydraulics, str(path)), source=f"{path} [damper]")
+        driver = CurrentDriver(**_section(data, "driver", CurrentDriver, str(path)), source=f"{path} [driver]")
+        if piston.rod_radius >= piston.housing_inner_radius:
+            raise InputError("the rod must be thinner than the bore", source=str(path), field="piston.rod_radius")
+        return cls(piston, hydraulics, driver)
+
+
+def _section(data: dict, name: str, cls, source: str) -> dict:
+    """The keys of section ``[name]``, checked against the dataclass fields of ``cls``."""
+    values = data.get(name, {})
+    allowed = sorted(f.name for f in fields(cls) if f.name != "source")
+    if not isinstance(values, dict):
+        raise InputError(f"must be a section [{name}]", source=source, field=name)
+    for key, value in values.items():
+        if key not in allowed:
+            raise InputError(f"unknown key; allowed in [{name}]: {allowed}", source=source, field=f"{name}.{key}")
+        if key != "flow_model" and not isinstance(value, (int, float)):
+            raise InputError(f"must be a number, got {value!r}", source=source, field=f"{name}.{key}")
+    return {k: (float(v) if k != "flow_model" else v) for k, v in values.items()}

@@ -1,0 +1,132 @@
+"""Coil electrics and the current driver that turns a command voltage into coil current.
+
+The coil is a resistance (copper, temperature dependent) in series with the inductance the FEM computes
+from the flux linkage; L/R is the electrical time constant. The driver is a current amplifier with a
+linear transconductance from the command voltage (0…2.25 V, the command range of Spencer et al. 1997)
+to the coil current; its supply voltage limits how fast it can force the current through the inductance.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+COPPER_RESISTIVITY_20C = 1.7241e-8
+"""Resistivity of annealed copper at 20 °C [Ω m] (IEC 60028, 100 % IACS)."""
+
+COPPER_TEMPERATURE_COEFFICIENT = 0.00393
+"""Temperature coefficient of the resistance of annealed copper at 20 °C [1/K] (IEC 60028)."""
+
+
+def awg_diameter(gauge: int) -> float:
+    """Bare diameter of American Wire Gauge ``gauge`` [m]: 0.127 mm · 92^((36 − n)/39) (ASTM B258)."""
+    return 0.127e-3 * 92.0 ** ((36 - gauge) / 39)
+
+
+def copper_resistivity(temperature_C: float = 20.0) -> float:
+    """Resistivity of annealed copper at ``temperature_C`` [°C], linear in temperature [Ω m]."""
+    return COPPER_RESISTIVITY_20C * (1 + COPPER_TEMPERATURE_COEFFICIENT * (temperature_C - 20.0))
+
+
+@dataclass(frozen=True)
+class Coil:
+    """The damper coil as an R–L circuit.
+
+    Parameters
+    ----------
+    resistance_ohm : float
+        DC resistance at ``temperature_C`` [Ω].
+    inductance_H : float
+        Inductance seen by the driver [H] (the FEM's secant value λ/I at the working current).
+    temperature_C : float
+        Coil temperature [°C].
+    """
+
+    resistance_ohm: float
+    inductance_H: float
+    temperature_C: float = 20.0
+
+    @property
+    def time_constant_s(self) -> float:
+        """Electrical time constant L/R [s]."""
+        return self.inductance_H / self.resistance_ohm
+
+    def at_temperature(self, temperature_C: float) -> "Coil":
+        """The same coil at another temperature (copper's resistance law) [°C]."""
+        ratio = copper_resistivity(temperature_C) / copper_resistivity(self.temperature_C)
+        return Coil(self.resistance_ohm * ratio, self.inductance_H, temperature_C)
+
+
+@dataclass(frozen=True)
+class CurrentDriver:
+    """A current amplifier: I = I_max · (v − v_min)/(v_max − v_min) in steady state.
+
+    Parameters
+    ----------
+    current_max_A : float
+        Coil current at the largest command [A].
+    v_min, v_max : float
+        Command voltage range [V] (Spencer et al. 1997: 0…2.25 V).
+    supply_voltage_V : float
+        Supply of the output stage [V]; it bounds the forcing voltage across the coil.
+    source : str
+        Where the values were read from, for messages.
+    """
+
+    current_max_A: float = 2.0
+    v_min: float = 0.0
+    v_max: float = 2.25
+    supply_voltage_V: float = 12.0
+    source: str = "driver"
+
+    def __post_init__(self):
+        for name in ("current_max_A", "supply_voltage_V"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise InputError(f"must be a finite number > 0, got {value!r}", source=self.source, field=name)
+        if not (np.isfinite(self.v_min) and np.isfinite(self.v_max) and self.v_max > self.v_min >= 0):
+            raise InputError(f"need 0 <= v_min < v_max, got {self.v_min!r}, {self.v_max!r}",
+                             source=self.source, field="v_max")
+
+    @property
+    def transconductance_A_per_V(self) -> float:
+        """Steady-state gain dI/dv [A/V]."""
+        return self.current_max_A / (self.v_max - self.v_min)
+
+    def current(self, voltage_V):
+        """Steady coil current [A] for a command voltage in [v_min, v_max] [V]."""
+        v = _within(voltage_V, self.v_min, self.v_max, "command voltage", "V", self.source, "voltage")
+        return (v - self.v_min) * self.transconductance_A_per_V
+
+    def voltage(self, current_A):
+        """Command voltage [V] that gives the coil current ``current_A`` in [0, current_max_A] [A]."""
+        i = _within(current_A, 0.0, self.current_max_A, "coil current (the driver's range)", "A", self.source,
+                    "current")
+        return self.v_min + i / self.transconductance_A_per_V
+
+    def rise_time(self, coil: Coil, current_A: float, fraction: float = 0.9) -> float:
+        """Time for a 0 → ``current_A`` step to reach ``fraction`` of it with the full supply forcing [s].
+
+        With the output stage saturated at the supply V_s, i(t) = (V_s/R)(1 − e^(−t R/L)), so
+        t = −(L/R) ln(1 − f I R / V_s). Raises when the supply cannot drive that current at all.
+        """
+        target = fraction * current_A * coil.resistance_ohm / self.supply_voltage_V
+        if target >= 1:
+            raise InputError(f"the {self.supply_voltage_V:g} V supply drives at most "
+                             f"{self.supply_voltage_V / coil.resistance_ohm:.3g} A through "
+                             f"{coil.resistance_ohm:.3g} ohm, not {fraction * current_A:.3g} A",
+                             source=self.source, field="supply_voltage_V")
+        return -coil.time_constant_s * np.log1p(-target)
+
+
+def _within(values, lo, hi, what, unit, source, field):
+    """``values`` as an array, or an InputError naming the first one outside [lo, hi]."""
+    x = np.asarray(values, dtype=float)
+    bad = ~((x >= lo) & (x <= hi))
+    if np.any(bad):
+        raise InputError(f"{what} must lie in {lo:g}…{hi:g} {unit}, got {np.atleast_1d(x)[np.atleast_1d(bad)][0]!r}",
+                         source=source, field=field)
+    return x

@@ -1,0 +1,195 @@
+"""The physical single-rod mono-tube MR damper: areas, gap pressure drop, accumulator, force.
+
+Sign conventions: x is the rod extension from mid-stroke [m], v = ẋ [m/s]; the force F [N] is what the
+damper resists with, positive in tension (F > 0 when it is pulled out), as in Spencer et al. 1997. The
+rebound chamber (1) lies on the rod side of the piston (annular area A_a = π(R_bore² − r_rod²)); the
+compression chamber (2) on the other side (full area A_f) connects to a floating-piston gas accumulator,
+so p2 is the gas pressure. Extension pushes the fluid of chamber 1 through the gap, Q = A_a v, and
+
+    F = A_a (p1 − p2) − A_rod (p2 − p_atm) + F_f sgn(v)                                     (Yang et al. 2002)
+
+In compression p1 = p2 − ΔP would fall below the vapour pressure when the gap drop exceeds the gas
+pressure: the rebound chamber cavitates and the force saturates; both the steady force and the dynamic
+model say so instead of returning negative absolute pressures.
+
+The dynamic model adds compressibility of the rebound-chamber fluid (bulk modulus β) and the gas volume
+as states, which gives the pre-yield stiffness and the force–velocity hysteresis of real dampers:
+
+    dm1/dt = −Q(p1 − p2),     dV_g/dt = A_f ẋ − Q(p1 − p2),
+    p1 = p_v + β max(m1 − V1(x), 0)/V1(x),     p2 = p_g0 (V_g0/V_g)^κ,
+
+with m1 the fluid volume of chamber 1 relaxed to the vapour pressure p_v and V1 = A_a(stroke/2 + dead − x)
+its geometric volume; m1 < V1 is a vapour cavity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from ..errors import InputError
+from ..materials.mrfluid import MRFluid
+from . import gapflow
+from .design import ATMOSPHERE_PA, DamperDesign
+
+
+@dataclass(frozen=True)
+class SteadyForce:
+    """The steady (incompressible) damper force and its parts, arrays broadcast over x, v and τy [N, Pa].
+
+    Attributes
+    ----------
+    force_N : ndarray
+        Total force.
+    gap_force_N : ndarray
+        A_a (p1 − p2), the part the gap flow makes.
+    gas_force_N : ndarray
+        −A_rod (p2 − p_atm), the accumulator.
+    friction_force_N : ndarray
+        F_f sgn(v).
+    pressure_drop_Pa : ndarray
+        p1 − p2 across the piston.
+    cavitating : ndarray of bool
+        Where the rebound chamber would fall below the vapour pressure.
+    """
+
+    force_N: np.ndarray
+    gap_force_N: np.ndarray
+    gas_force_N: np.ndarray
+    friction_force_N: np.ndarray
+    pressure_drop_Pa: np.ndarray
+    cavitating: np.ndarray
+
+
+class MRDamper:
+    """Hydraulics of a design with a given MR fluid.
+
+    Parameters
+    ----------
+    design : DamperDesign
+        The damper.
+    fluid : MRFluid
+        The fluid in the gap (its plastic viscosity is the Bingham η and the default Herschel–Bulkley K).
+    """
+
+    def __init__(self, design: DamperDesign, fluid: MRFluid):
+        piston, h = design.piston, design.hydraulics
+        self.design, self.fluid, self.hydraulics = design, fluid, h
+        self.bore_radius_m = piston.housing_inner_radius
+        self.rod_area_m2 = np.pi * piston.rod_radius**2
+        self.full_area_m2 = np.pi * self.bore_radius_m**2
+        self.annulus_area_m2 = self.full_area_m2 - self.rod_area_m2
+        self.gap_m = piston.gap
+        self.mean_radius_m = piston.mid_gap_radius
+        self.width_m = 2 * np.pi * self.mean_radius_m
+        self.pole_lengths_m = np.asarray(piston.pole_lengths, dtype=float)
+        self.passive_length_m = piston.piston_length - self.pole_lengths_m.sum()
+        self.viscosity_Pa_s = fluid.plastic_viscosity
+        self.consistency = h.consistency_Pa_sm or fluid.plastic_viscosity
+        self.plate_model_error = gapflow.check_plate_approximation(self.mean_radius_m, self.gap_m,
+                                                                   source=piston.source or piston.name)
+
+    # --- gap ---------------------------------------------------------------------------------------------
+    def pressure_drop(self, Q, tau_poles):
+        """Pressure drop over the whole gap p1 − p2 [Pa] for a flow Q [m³/s] from chamber 1 to 2.
+
+        Parameters
+        ----------
+        Q : array_like
+            Volume flow [m³/s].
+        tau_poles : array_like, shape (..., n_poles)
+            Yield stress of the fluid over each pole [Pa]; the gap between the poles is field free.
+        """
+        Q = np.asarray(Q, dtype=float)
+        tau = np.asarray(tau_poles, dtype=float)
+        eta, w, g, model = self.viscosity_Pa_s, self.width_m, self.gap_m, self.hydraulics.flow_model
+        if model == "bingham":
+            def gradient(tau_y):
+                return gapflow.bingham_gradient(Q, tau_y, eta, w, g)
+        elif model == "herschel-bulkley":
+            def gradient(tau_y):
+                return gapflow.herschel_bulkley_gradient(Q, tau_y, self.consistency, self.hydraulics.flow_index,
+                                                         w, g)
+        else:
+            drop = gapflow.newtonian_gradient(Q, eta, w, g) * self.passive_length_m
+            for i, length in enumerate(self.pole_lengths_m):
+                drop = drop + gapflow.bingham_approximate_drop(Q, tau[..., i], eta, w, g, length, length,
+                                                               self.mean_radius_m)
+            return drop
+        drop = gradient(0.0) * self.passive_length_m
+        for i, length in enumerate(self.pole_lengths_m):
+            drop = drop + gradient(tau[..., i]) * length
+        return drop
+
+    def yield_pressure_drop(self, tau_poles):
+        """The drop below which the fluid does not flow, Σ 2 τy L_a / g [Pa] (exact plates)."""
+        return 2.0 * np.asarray(tau_poles, dtype=float) @ self.pole_lengths_m / self.gap_m
+
+    def flow_law(self, tau_poles, max_flow_m3_s: float):
+        """Q(Δp): the flow through the gap for a pressure difference, by inverting the drop [m³/s].
+
+        Tabulated on a geometric flow grid up to ``max_flow_m3_s`` and interpolated monotonically
+        (PCHIP); zero within the yield band; a drop beyond the table raises.
+        """
+        tau = np.asarray(tau_poles, dtype=float)
+        q = np.concatenate(([0.0], np.geomspace(max_flow_m3_s * 1e-7, max_flow_m3_s, 600)))
+        drop = self.pressure_drop(q, tau)
+        drop[0] = self.yield_pressure_drop(tau) if self.hydraulics.flow_model != "approximate" else 0.0
+        keep = np.concatenate(([True], np.diff(drop) > 0))
+        inverse = PchipInterpolator(drop[keep], q[keep], extrapolate=False)
+        yield_drop, top = drop[0], drop[-1]
+
+        def flow(dp):
+            dp = np.asarray(dp, dtype=float)
+            magnitude = np.abs(dp)
+            if np.any(magnitude > top):
+                raise InputError(f"pressure difference {np.max(magnitude):.4g} Pa exceeds the flow table "
+                                 f"(up to {top:.4g} Pa); raise max_flow_m3_s", source="flow law",
+                                 field="max_flow_m3_s")
+            return np.sign(dp) * np.where(magnitude > yield_drop, inverse(np.maximum(magnitude, yield_drop)), 0.0)
+
+        return flow
+
+    # --- accumulator and force ---------------------------------------------------------------------------
+    def gas_pressure(self, gas_volume_m3):
+        """Absolute gas pressure at a gas volume, p0 (V0/V)^κ [Pa]."""
+        h = self.hydraulics
+        return h.gas_pressure_Pa * (h.gas_volume_m3 / np.asarray(gas_volume_m3, dtype=float)) ** h.polytropic_index
+
+    def gas_volume(self, x):
+        """Gas volume [m³] at extension x [m] with incompressible fluid: the rod leaves, the gas expands."""
+        return self.hydraulics.gas_volume_m3 + self.rod_area_m2 * np.asarray(x, dtype=float)
+
+    def rebound_volume(self, x):
+        """Geometric volume of the rebound (rod-side) chamber at extension x [m³]."""
+        h = self.hydraulics
+        return self.annulus_area_m2 * (h.stroke_m / 2 + h.dead_length_m - np.asarray(x, dtype=float))
+
+    def check_position(self, x, field="displacement"):
+        """Raise unless every |x| stays within half the stroke [m]."""
+        half = self.hydraulics.stroke_m / 2
+        x = np.asarray(x, dtype=float)
+        if not np.all(np.isfinite(x)) or np.any(np.abs(x) > half * (1 + 1e-12)):
+            raise InputError(f"piston position must stay within ±{half:g} m (half the stroke), got up to "
+                             f"{np.nanmax(np.abs(x)):.4g} m", source=self.design.piston.name, field=field)
+
+    def steady_force(self, x, v, tau_poles) -> SteadyForce:
+        """Steady force of the incompressible damper at position x [m] and velocity v [m/s].
+
+        ``tau_poles`` has shape (..., n_poles) and broadcasts with x and v [Pa].
+        """
+        h = self.hydraulics
+        x, v = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(v, dtype=float))
+        self.check_position(x)
+        p2 = self.gas_pressure(self.gas_volume(x))
+        drop = self.pressure_drop(self.annulus_area_m2 * v, tau_poles)
+        floor = h.vapour_pressure_Pa - p2
+        cavitating = drop < floor
+        drop = np.maximum(drop, floor)
+        gap = self.annulus_area_m2 * drop
+        gas = -self.rod_area_m2 * (p2 - ATMOSPHERE_PA)
+        friction = h.friction_N * np.sign(v)
+        return SteadyForce(gap + gas + friction, gap, np.broadcast_to(gas, gap.shape),
+                           np.broadcast_to(friction, gap.shape), drop, cavitating)
