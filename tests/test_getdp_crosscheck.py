@@ -4,7 +4,8 @@ GetDP (Debian package ``getdp``) solves the same axisymmetric problem with its o
 function space and its own interpolation of the B-H curves (see tests/getdp_support.py); the tests compare
 the mean radial flux density over each pole and the coil flux linkage, formed the same way from A_φ.
 
-Tolerances, from what was measured on the shipped rd1005-like design (10 103 triangles, 1 A, GetDP 3.2.0):
+Tolerances, from what was measured on the first rd1005-like design, kept as tests/data/rd1005-1mm-gap.toml
+(10 103 triangles, 1 A, GetDP 3.2.0):
 
 ========================  =========================  ===========================  =========
 case                      pole B̄r, |rel. diff.|      flux linkage, |rel. diff.|   tolerance
@@ -23,7 +24,8 @@ The P1 differences are discretisation differences, not round-off: mrdesign's P1 
 differs by 2e-5 (InterpolationLinear of ν(b²) would shift B̄r by −0.3 %). So 5e-3 for P1 is about twice the
 measured difference, and the P2 tolerances are a few times the measured ones while still 10× tighter than
 the P1 differences: a change of mrdesign's assembly, source, sign or post-processing by more than a few
-parts in 10⁴ fails the P2 checks.
+parts in 10⁴ fails the P2 checks. On the shipped 0.7 mm-gap design the steel reaches 2 T at 1 A, where the
+two codes' interpolations of the 1018 curve part: there P2 differs by 4.4e-4, which is curve, not solver.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from mrdesign.mesh import mesh_geometry  # noqa: E402
 pytestmark = pytest.mark.skipif(gs.getdp_executable() is None,
                                 reason="getdp not installed (apt-get install -y getdp)")
 
-GEOMETRY = Path(__file__).resolve().parents[1] / "geometry" / "rd1005-like.toml"
+GEOMETRY = Path(__file__).resolve().parent / "data" / "rd1005-1mm-gap.toml"
 CURRENT = 1.0  # A
 
 # (order, tolerance on pole B̄r, tolerance on flux linkage), relative

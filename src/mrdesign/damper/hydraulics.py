@@ -131,7 +131,8 @@ class MRDamper:
         """Q(Δp): the flow through the gap for a pressure difference, by inverting the drop [m³/s].
 
         Tabulated on a geometric flow grid up to ``max_flow_m3_s`` and interpolated monotonically
-        (PCHIP); zero within the yield band; a drop beyond the table raises.
+        (PCHIP); zero within the yield band; beyond the table linear with the end slope, where the drop
+        is nearly linear in the flow (viscous dominated).
         """
         tau = np.asarray(tau_poles, dtype=float)
         q = np.concatenate(([0.0], np.geomspace(max_flow_m3_s * 1e-7, max_flow_m3_s, 600)))
@@ -139,16 +140,16 @@ class MRDamper:
         drop[0] = self.yield_pressure_drop(tau) if self.hydraulics.flow_model != "approximate" else 0.0
         keep = np.concatenate(([True], np.diff(drop) > 0))
         inverse = PchipInterpolator(drop[keep], q[keep], extrapolate=False)
-        yield_drop, top = drop[0], drop[-1]
+        yield_drop, top = drop[0], drop[keep][-1]
+        end_slope = float(inverse.derivative()(top))
 
         def flow(dp):
             dp = np.asarray(dp, dtype=float)
             magnitude = np.abs(dp)
-            if np.any(magnitude > top):
-                raise InputError(f"pressure difference {np.max(magnitude):.4g} Pa exceeds the flow table "
-                                 f"(up to {top:.4g} Pa); raise max_flow_m3_s", source="flow law",
-                                 field="max_flow_m3_s")
-            return np.sign(dp) * np.where(magnitude > yield_drop, inverse(np.maximum(magnitude, yield_drop)), 0.0)
+            inside = inverse(np.clip(magnitude, yield_drop, top))
+            beyond = max_flow_m3_s + (magnitude - top) * end_slope
+            q_of_dp = np.where(magnitude > top, beyond, np.where(magnitude > yield_drop, inside, 0.0))
+            return np.sign(dp) * q_of_dp
 
         return flow
 

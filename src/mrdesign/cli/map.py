@@ -1,0 +1,182 @@
+"""``mrdesign map``: force–velocity maps F(v, I) and sinusoidal virtual tests of a damper, FEM included."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..io import atomic_path, write_csv, write_json
+from ..magnetics.piston import piston_materials
+from ..damper.design import DamperDesign
+from ..damper.electrics import Coil
+from ..damper.field_table import gap_field_table, pole_yield_stress
+from ..damper.figures import plot_force_velocity, plot_virtual_tests
+from ..damper.hydraulics import MRDamper
+from ..damper.maps import check_grid, dynamic_range, force_velocity_map
+from ..damper.virtual_tests import virtual_test_table
+from .fem import DEFAULT_GEOMETRY
+
+# The datasheet test points of the RD-1005-3 (LORD product bulletin): peak-to-peak force at 5 cm/s, 1 A and
+# at 20 cm/s, 0 A; reported for every design so that designs compare on the same footing.
+RATING_POINTS = ((0.05, 1.0), (0.20, 0.0))
+
+
+def add_parser(sub):
+    """Register the ``map`` subcommand."""
+    p = sub.add_parser("map", help="force-velocity maps and virtual sinusoidal tests of a damper (FEM included)",
+                       description="Solve the gap field for each current (cached per geometry and materials), "
+                       "then the steady force-velocity map, its dynamic range and sinusoidal virtual tests.")
+    p.add_argument("--geometry", default=DEFAULT_GEOMETRY, help=f"damper design file (default {DEFAULT_GEOMETRY})")
+    p.add_argument("--currents", default="0:2:0.2", help="coil currents [A]: START:STOP:STEP or a,b,c "
+                   "(default 0:2:0.2), within the driver's range")
+    p.add_argument("--velocities", default="-0.25:0.25:0.0125",
+                   help="rod velocities [m/s]: START:STOP:STEP or a,b,c (default -0.25:0.25:0.0125, 41 points)")
+    p.add_argument("--amplitudes", default="0.015", help="virtual-test amplitudes [m] (default 0.015)")
+    p.add_argument("--frequencies", default="2.5", help="virtual-test frequencies [Hz] (default 2.5)")
+    p.add_argument("--test-currents", default="0,0.5,1,1.5,2",
+                   help="currents of the virtual tests [A] (default 0,0.5,1,1.5,2)")
+    p.add_argument("--out", default="out/map", help="output folder (default out/map)")
+    p.add_argument("--cache", default="out/cache", help="FEM cache folder (default out/cache; 'none' disables)")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv", help="table format (default csv)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    return p
+
+
+def parse_grid(text: str, option: str, unit: str) -> np.ndarray:
+    """Values from ``START:STOP:STEP`` (STOP included when on the grid) or a comma-separated list."""
+    try:
+        if ":" in text:
+            start, stop, step = (float(x) for x in text.split(":"))
+            if not (np.isfinite(step) and step > 0) or not stop >= start:
+                raise InputError(f"need STEP > 0 and STOP >= START [{unit}], got {text!r}", source="command line",
+                                 field=option)
+            n = int(np.floor((stop - start) / step + 1e-9)) + 1
+            if n > 10000:
+                raise InputError(f"{n} points: at most 10000 allowed", source="command line", field=option)
+            return start + step * np.arange(n)
+        return np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        raise InputError(f"must be START:STOP:STEP or a,b,c in {unit}, got {text!r}", source="command line",
+                         field=option) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit code."""
+    start = time.perf_counter()
+    design = DamperDesign.from_toml(args.geometry)
+    i_max = design.driver.current_max_A
+    currents = _option_grid(args.currents, "--currents", "A", 0.0, i_max)
+    velocities = _option_grid(args.velocities, "--velocities", "m/s", -10.0, 10.0)
+    test_currents = _option_grid(args.test_currents, "--test-currents", "A", 0.0, i_max)
+    amplitudes = _option_grid(args.amplitudes, "--amplitudes", "m", 1e-6, design.hydraulics.stroke_m / 2)
+    frequencies = _option_grid(args.frequencies, "--frequencies", "Hz", 1e-3, 200.0)
+    if args.format == "parquet":
+        _require_parquet()
+    cache = None if args.cache.lower() == "none" else args.cache
+    rating_currents = [c for _, c in RATING_POINTS if c <= i_max]
+    all_currents = np.unique(np.concatenate([currents, test_currents, rating_currents]))
+    t0 = time.perf_counter()
+    field = gap_field_table(design.piston, all_currents, cache_dir=cache)
+    t_fem = time.perf_counter() - t0
+    solved, tau = pole_yield_stress(field)
+    fluid, _ = piston_materials(design.piston)
+    damper = MRDamper(design, fluid)
+    pick = [int(np.argmin(np.abs(solved - c))) for c in currents]
+    t0 = time.perf_counter()
+    table = force_velocity_map(damper, currents, tau[pick], velocities)
+    ranges = dynamic_range(table)
+    t_map = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    tests = virtual_test_table(design, test_currents, amplitudes, frequencies, cache_dir=cache)
+    t_tests = time.perf_counter() - t0
+
+    out = Path(args.out)
+    files = [_write_table(out / f"force_velocity.{args.format}", table),
+             _write_table(out / f"dynamic_range.{args.format}", ranges),
+             _write_table(out / f"virtual_tests.{args.format}", tests),
+             write_csv(out / "gap_field.csv", field),
+             plot_force_velocity(table, out / "force_velocity.png", title=f"{design.piston.name}: steady force"),
+             plot_virtual_tests(tests, out / "virtual_tests.png", title=f"{design.piston.name}: virtual tests")]
+    summary = _summary(design, damper, field, solved, tau)
+    summary["seconds"] = {"fem": t_fem, "map": t_map, "virtual_tests": t_tests,
+                          "total": time.perf_counter() - start}
+    files.append(write_json(out / "map.json", summary))
+    summary["files"] = [str(f) for f in files]
+    print(json.dumps(summary, indent=2, default=float) if args.json else _format(summary, ranges))
+    return 0
+
+
+def _summary(design, damper, field, solved, tau) -> dict:
+    """Ratings at the datasheet points, coil electrics and the damper's key figures."""
+    ratings = []
+    for velocity, current in RATING_POINTS:
+        if current > design.driver.current_max_A:
+            continue
+        k = int(np.argmin(np.abs(solved - current)))
+        f = damper.steady_force(0.0, np.array([-velocity, velocity]), tau[k])
+        ratings.append({"velocity_m_s": velocity, "current_A": current, "force_pp_N": float(np.ptp(f.force_N)),
+                        "cavitating": bool(f.cavitating.any())})
+    one = field[np.isclose(field["current_A"], min(1.0, design.driver.current_max_A))].iloc[0]
+    coil = Coil(design.piston.coil_resistance, float(one["inductance_secant_H"]))
+    return {
+        "design": design.piston.name,
+        "piston": design.piston.summary(),
+        "areas_m2": {"annulus": damper.annulus_area_m2, "rod": damper.rod_area_m2, "bore": damper.full_area_m2},
+        "gap": {"height_m": damper.gap_m, "mean_radius_m": damper.mean_radius_m,
+                "active_lengths_m": damper.pole_lengths_m.tolist(), "passive_length_m": damper.passive_length_m,
+                "plate_model_error": damper.plate_model_error},
+        "ratings": ratings,
+        "coil": {"resistance_ohm": coil.resistance_ohm, "inductance_at_1A_H": coil.inductance_H,
+                 "time_constant_s": coil.time_constant_s,
+                 "rise_time_90pct_to_1A_s": design.driver.rise_time(coil, float(one["current_A"]))},
+        "driver": {"current_max_A": design.driver.current_max_A, "v_max": design.driver.v_max,
+                   "transconductance_A_per_V": design.driver.transconductance_A_per_V},
+        "gas_force_N": float(-damper.rod_area_m2 * (design.hydraulics.gas_pressure_Pa - 101325.0)),
+    }
+
+
+def _format(s: dict, ranges) -> str:
+    lines = [f"mrdesign map: {s['design']}; annulus {s['areas_m2']['annulus'] * 1e4:.2f} cm^2, gap "
+             f"{s['gap']['height_m'] * 1e3:.2f} mm, poles {', '.join(f'{x * 1e3:g}' for x in s['gap']['active_lengths_m'])} mm",
+             f"coil R = {s['coil']['resistance_ohm']:.2f} ohm, L(1 A) = {s['coil']['inductance_at_1A_H'] * 1e3:.0f} mH, "
+             f"L/R = {s['coil']['time_constant_s'] * 1e3:.1f} ms, 90 % rise to 1 A in "
+             f"{s['coil']['rise_time_90pct_to_1A_s'] * 1e3:.1f} ms at full supply", ""]
+    for r in s["ratings"]:
+        lines.append(f"peak-to-peak force at {r['velocity_m_s'] * 1e2:g} cm/s, {r['current_A']:g} A: "
+                     f"{r['force_pp_N']:.0f} N" + ("  (rebound chamber cavitates)" if r["cavitating"] else ""))
+    fast = ranges.iloc[(ranges["velocity_m_s"] - 0.1).abs().argmin()]
+    lines += [f"dynamic range at {fast['velocity_m_s'] * 1e2:.3g} cm/s: {fast['dynamic_range']:.1f}", "",
+              "time: FEM {fem:.2f} s, map {map:.2f} s, virtual tests {virtual_tests:.2f} s, total {total:.2f} s"
+              .format(**s["seconds"]), ""]
+    lines += [f"wrote {f}" for f in s["files"]]
+    return "\n".join(lines)
+
+
+def _option_grid(text, option, unit, low, high):
+    grid = parse_grid(text, option, unit)
+    try:
+        return check_grid(grid, option, unit, low, high)
+    except InputError as exc:
+        raise InputError(exc.message, source="command line", field=option) from None
+
+
+def _require_parquet():
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        raise InputError("needs the pyarrow package (pip install pyarrow); use --format csv otherwise",
+                         source="command line", field="--format") from None
+
+
+def _write_table(path: Path, table) -> Path:
+    if path.suffix == ".parquet":
+        with atomic_path(path) as tmp:
+            table.to_parquet(tmp, index=False)
+        return path
+    return write_csv(path, table)
+

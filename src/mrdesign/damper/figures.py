@@ -1,0 +1,48 @@
+"""Figures of the damper stage: force–velocity maps and virtual-test loops (written atomically)."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..plots import _save  # noqa: E402
+
+
+def plot_force_velocity(table, path, title=""):
+    """The classic figure: steady force against velocity, one curve per coil current."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    currents = np.sort(table["current_A"].unique())
+    colours = plt.cm.viridis(np.linspace(0, 0.9, currents.size))
+    for current, colour in zip(currents, colours):
+        rows = table[table["current_A"] == current].sort_values("velocity_m_s")
+        ax.plot(rows["velocity_m_s"] * 1e2, rows["force_N"], color=colour, label=f"{current:g} A")
+        cav = rows[rows["cavitating"]]
+        ax.plot(cav["velocity_m_s"] * 1e2, cav["force_N"], "x", color=colour, ms=4)
+    ax.set(xlabel="velocity [cm/s]", ylabel="force [N]", title=title or "steady force–velocity map")
+    ax.grid(alpha=0.3)
+    ax.legend(ncols=2, fontsize=7, title="coil current", title_fontsize=7)
+    if table["cavitating"].any():
+        ax.text(0.01, 0.01, "x: rebound chamber cavitates", transform=ax.transAxes, fontsize=7)
+    return _save(fig, path)
+
+
+def plot_virtual_tests(table, path, title=""):
+    """Force–time, force–displacement and force–velocity loops of sinusoidal tests, one colour per current."""
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    currents = np.sort(table["I_A"].unique())
+    colours = plt.cm.viridis(np.linspace(0, 0.9, currents.size))
+    for current, colour in zip(currents, colours):
+        for k, (name, rows) in enumerate(table[table["I_A"] == current].groupby("test", sort=False)):
+            label = f"{current:g} A" if k == 0 else None
+            axes[0].plot(rows["t_s"], rows["F_N"], color=colour, lw=1, label=label)
+            axes[1].plot(rows["x_m"] * 1e3, rows["F_N"], color=colour, lw=1)
+            axes[2].plot(rows["xdot_m_s"] * 1e2, rows["F_N"], color=colour, lw=1)
+    for ax, xlabel in zip(axes, ("time [s]", "displacement [mm]", "velocity [cm/s]")):
+        ax.set(xlabel=xlabel, ylabel="force [N]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title or "virtual sinusoidal tests")
+    return _save(fig, path)
