@@ -1,0 +1,102 @@
+"""Static equilibrium of the machine at rest (drum not turning, unbalance at its start angle).
+
+The unknowns are the small displacements of every body from the as-drawn geometry (world translation and body-frame
+rotation vector); the case's horizontal position and heading are held, since with no horizontal load they are
+undetermined (friction carries nothing at rest). The residual is the acceleration of every body computed by the
+compiled equations of motion at zero velocity, so the constrained (composite) case needs no separate treatment: zero
+accelerations with Baumgarte stabilisation also imply zero constraint violation. Each damper's internal states are
+set to their static values (y = x, z = 0: the Bouc–Wen force is then k1 (x − x0)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import root
+
+from ..errors import ConvergenceError
+from .model import Model, rhs
+from .rotation import matrices
+
+PINNED_CASE = (0, 2, 4)  # case x, z and rotation about the vertical axis
+
+
+def nominal_state(model: Model, volts=None) -> np.ndarray:
+    """The as-drawn state at rest: case at its centre of mass, tub and drum at the origin, all unrotated."""
+    y = np.zeros(model.n_state)
+    y[0:3] = model.config["cabinet"]["cg"]
+    for b in range(model.n_bodies):
+        y[13 * b + 3] = 1.0
+    volts = np.zeros(model.n_dampers) if volts is None else np.asarray(volts, float)
+    o = model.offsets["damper"]
+    y[o + 2:o + 3 * model.n_dampers:3] = volts
+    return y
+
+
+def displaced(model: Model, base: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """``base`` moved by the generalised displacement ``dq`` (6 per body: Δr world [m], body rotation vector [rad]),
+    with the dampers' internal states at their static values for the new geometry."""
+    from .rotation import quat_rotate_body
+
+    y = base.copy()
+    q = np.empty(4)
+    for b in range(model.n_bodies):
+        o = 13 * b
+        y[o:o + 3] += dq[6 * b:6 * b + 3]
+        quat_rotate_body(base[o + 3:o + 7].copy(), np.ascontiguousarray(dq[6 * b + 3:6 * b + 6]), q)
+        y[o + 3:o + 7] = q
+    strokes = damper_strokes(model, y)
+    o = model.offsets["damper"]
+    y[o:o + 3 * model.n_dampers:3] = strokes
+    y[o + 1:o + 3 * model.n_dampers:3] = 0.0
+    return y
+
+
+def damper_strokes(model: Model, y: np.ndarray) -> np.ndarray:
+    """Stroke x = L − L_installed of each damper [m] in the state ``y``."""
+    dampers = model.par[7]
+    Rc, Rt = matrices(np.vstack([y[3:7], y[16:20]]))
+    pa = y[0:3] + dampers[:, 0:3] @ Rc.T
+    pb = y[13:16] + dampers[:, 3:6] @ Rt.T
+    return np.linalg.norm(pb - pa, axis=1) - dampers[:, 6]
+
+
+def accelerations(model: Model, y: np.ndarray, t=0.0, volts=None) -> np.ndarray:
+    """Generalised accelerations (6 per body: world linear [m/s²], body angular [rad/s²]) at state ``y`` with
+    the drum held at rest (θ = 0)."""
+    volts = np.zeros(model.n_dampers) if volts is None else np.asarray(volts, float)
+    dy, _ = model.derivative(t, y, volts, at_rest=True)
+    out = np.empty(6 * model.n_bodies)
+    for b in range(model.n_bodies):
+        out[6 * b:6 * b + 3] = dy[13 * b + 7:13 * b + 10]
+        out[6 * b + 3:6 * b + 6] = dy[13 * b + 10:13 * b + 13]
+    return out
+
+
+def static_equilibrium(model: Model, volts=None, tol=1e-11) -> np.ndarray:
+    """The state at rest in static equilibrium (zero velocities, t = 0).
+
+    Raises
+    ------
+    ConvergenceError
+        If the residual (largest body acceleration) does not fall below ``tol`` [m/s²].
+    """
+    base = nominal_state(model, volts)
+    n = 6 * model.n_bodies
+    free = np.array([i for i in range(n) if i not in PINNED_CASE])
+    history = []
+
+    def residual(x):
+        dq = np.zeros(n)
+        dq[free] = x
+        r = accelerations(model, displaced(model, base, dq), volts=volts)[free]
+        history.append(float(np.max(np.abs(r))))
+        return r
+
+    sol = root(residual, np.zeros(len(free)), method="hybr", options={"xtol": 1e-14, "maxfev": 4000})
+    final = np.max(np.abs(residual(sol.x)))
+    if not final < tol:
+        raise ConvergenceError(f"static equilibrium not found ({sol.message}); largest acceleration {final:.3e} "
+                               f"m/s^2 > {tol:g}", history[-20:])
+    dq = np.zeros(n)
+    dq[free] = sol.x
+    return displaced(model, base, dq)

@@ -1,0 +1,708 @@
+"""Assembly of the washing-machine model: parameter packing, state layout and the compiled equations of motion.
+
+Bodies: the case (cabinet, index 0, reference point at its centre of mass) and the tub (index 1, reference point at
+the origin of the machine frame, on the drum axis). With the ``revolute`` bearing the drum and its unbalance masses
+belong to the tub body and turn by the prescribed angle θ(t) (minimal coordinates); with the ``composite`` bearing
+the drum is body 2, tied to the tub by constraint equations (:mod:`.bearings`).
+
+State vector: per body r [m] (world), q (unit quaternion), v [m/s] (world), ω [rad/s] (body); then per damper
+y [m], z [m], u [V] (Bouc–Wen internal states; unused by linear dampers); per foot the LuGre bristle deflection in
+the floor plane (x, z) [m]; then four work accumulators [J]: work of the drive, work absorbed by the dampers, by
+the foot friction, and by all other dissipative elements (foot, contact and bearing damping).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from ..damper.boucwen import BoucWenParameters
+from ..errors import InputError
+from .bearings import N_COMPOSITE, composite_constraints, radial_bearing
+from .bodies import solve_dense, spatial_mass
+from .config import MachineConfig, unbalance_masses
+from .forces import BOUCWEN_ORDER, boucwen_rates, foot_normal, hunt_crossley, lugre_rate
+from .rotation import add, cross, dot, mul, quat_rotate_body, rot, scale, sub, tmul
+
+BEARINGS = ("revolute", "composite")
+STANDARD_GRAVITY = 9.80665  # m/s^2 (CGPM 1901)
+BAUMGARTE_RATE = 200.0  # 1/s: well above the tub modes, well below the step-size limit
+
+# indices into the scalar parameter vector P
+(I_G, I_CASE_M, I_CASE_J, I_TUB_M, I_DRUM_JA, I_DRUM_M, I_FLOOR, I_KN, I_CN, I_MUS, I_MUK, I_SIG0, I_SIG1, I_VS,
+ I_DAMPER, I_CLIN, I_CK, I_CEXP, I_CALPHA, I_CMU, I_CLEAR_TC, I_CLEAR_TD, I_TD_Z, I_FRONT_Z, I_REAR_Z, I_KB, I_CB,
+ I_BEARING, I_BAUM, I_DRUM_R, I_CASE_CG) = (0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21,
+                                            22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
+I_DRUM_CGZ = 35
+N_SCALARS = 40
+N_ACC = 4
+ACCUMULATORS = ("work_drive_J", "work_dampers_J", "work_friction_J", "work_other_J")
+
+
+@dataclass
+class Model:
+    """The packed, compiled-ready model of one machine with one bearing model and one damper law.
+
+    Build with :func:`build_model`. ``par`` is the tuple of parameter arrays the compiled functions take;
+    ``layout`` names the offsets of the state vector; ``aux_names`` names the auxiliary outputs.
+    """
+
+    config: MachineConfig
+    bearing: str
+    damper: BoucWenParameters | None
+    par: tuple
+    n_bodies: int
+    n_state: int
+    offsets: dict
+    aux_names: list = field(default_factory=list)
+    scales: np.ndarray = None
+
+    @property
+    def n_dampers(self) -> int:
+        return self.par[7].shape[0]
+
+    @property
+    def n_feet(self) -> int:
+        return self.par[8].shape[0]
+
+    def workspace(self):
+        return make_workspace(self.par[5].shape[0])
+
+    def derivative(self, t, y, volts, want_aux=False, at_rest=False):
+        """(ẏ, aux) at time ``t`` [s] for command voltages ``volts`` [V] (one per damper).
+
+        ``at_rest=True`` evaluates with the drum held still (no spin speed or acceleration), for statics.
+        """
+        dy = np.empty(self.n_state)
+        aux = np.zeros(len(self.aux_names))
+        par = self.par_at_rest() if at_rest else self.par
+        rhs(float(t), np.asarray(y, float), dy, par, np.asarray(volts, float), self.workspace(), aux, want_aux)
+        return dy, aux
+
+    def par_at_rest(self) -> tuple:
+        """The parameters with the spin profile replaced by a drum at rest at θ = 0."""
+        return self.par[:10] + (np.zeros((1, 3)),) + self.par[11:]
+
+    def energy(self, t, y) -> float:
+        """Mechanical energy (kinetic + gravity + elastic) [J]."""
+        return mechanical_energy(float(t), np.asarray(y, float), self.par)
+
+
+def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameters | None = None) -> Model:
+    """Pack a machine into a :class:`Model`.
+
+    Parameters
+    ----------
+    cfg : MachineConfig
+        The machine.
+    bearing : {"revolute", "composite"}
+        Tub–drum bearing model.
+    damper : BoucWenParameters, optional
+        Bouc–Wen damper law (used when ``cfg["dampers"]["model"] == "boucwen"``); default: the shipped Spencer et
+        al. (1997) set scaled by ``dampers.force_scale``.
+    """
+    if bearing not in BEARINGS:
+        raise InputError(f"must be one of {', '.join(BEARINGS)}, got {bearing!r}", field="bearing")
+    composite = bearing == "composite"
+    P = np.zeros(N_SCALARS)
+    P[I_G] = STANDARD_GRAVITY
+    cab, feet, tub, drum, brg = cfg["cabinet"], cfg["feet"], cfg["tub"], cfg["drum"], cfg["bearings"]
+    P[I_CASE_M] = cab["mass"]
+    P[I_CASE_J:I_CASE_J + 3] = cab["inertia"]
+    P[I_CASE_CG:I_CASE_CG + 3] = cab["cg"]
+    unb = unbalance_masses(cfg)
+    # rigid part of the tub body: tub, plus the drum (axisymmetric, centre on the axis) with a revolute bearing
+    Jt = np.diag(tub["inertia"]) + _parallel(tub["mass"], tub["cg"])
+    Ct = tub["mass"] * tub["cg"]
+    Mt = tub["mass"]
+    Jd = np.diag(drum["inertia"]) + _parallel(drum["mass"], drum["cg"])
+    Cd = drum["mass"] * drum["cg"]
+    Md = drum["mass"]
+    if composite:
+        for m, rad, ang, z in unb:  # the unbalance turns with the drum body
+            s = np.array([rad * np.cos(ang), rad * np.sin(ang), z])
+            Jd += _parallel(m, s)
+            Cd = Cd + m * s
+            Md += m
+    else:
+        Jt, Ct, Mt = Jt + Jd, Ct + Cd, Mt + Md
+    P[I_TUB_M], P[I_DRUM_M] = Mt, Md
+    P[I_DRUM_JA] = drum["inertia"][2]
+    P[I_DRUM_R] = drum["radius"]
+    P[I_DRUM_CGZ] = drum["cg"][2]
+    P[I_FLOOR] = float(np.min(feet["positions"][:, 1]))
+    P[I_KN], P[I_CN], P[I_MUS], P[I_MUK] = feet["k_normal"], feet["c_normal"], feet["mu_static"], feet["mu_kinetic"]
+    P[I_SIG0], P[I_SIG1], P[I_VS] = feet["bristle_stiffness"], feet["bristle_damping"], feet["stribeck_velocity"]
+    dmp = cfg["dampers"]
+    P[I_DAMPER] = 1.0 if dmp["model"] == "boucwen" else 0.0
+    P[I_CLIN] = dmp["linear_damping"]
+    con = cfg["contact"]
+    P[I_CK], P[I_CEXP], P[I_CALPHA], P[I_CMU] = con["stiffness"], con["exponent"], con["hc_alpha"], con["friction"]
+    P[I_CLEAR_TC], P[I_CLEAR_TD], P[I_TD_Z] = con["tub_cabinet_clearance"], con["tub_drum_clearance"], con["tub_drum_z"]
+    P[I_FRONT_Z], P[I_REAR_Z], P[I_KB] = brg["front_z"], brg["rear_z"], brg["radial_stiffness"]
+    # bearing damping from the damping ratio of the drum's radial mode on the bearing stiffness
+    P[I_CB] = 2.0 * brg["damping_ratio"] * np.sqrt(brg["radial_stiffness"] * drum["mass"])
+    P[I_BEARING] = 1.0 if composite else 0.0
+    P[I_BAUM] = BAUMGARTE_RATE
+    cg_case = cab["cg"]
+    sp = cfg["springs"]
+    springs = np.column_stack([sp["cabinet_nodes"] - cg_case, sp["tub_nodes"],
+                               np.full(len(sp["tub_nodes"]), sp["stiffness"]),
+                               np.full(len(sp["tub_nodes"]), sp["free_length"])])
+    dampers = np.column_stack([dmp["cabinet_nodes"] - cg_case, dmp["tub_nodes"],
+                               np.linalg.norm(dmp["tub_nodes"] - dmp["cabinet_nodes"], axis=1)])
+    feet_b = feet["positions"] - cg_case
+    stations = np.asarray(con["tub_cabinet_z"], float)
+    spin = spin_table(cfg["spin_profile"]["t"], cfg["spin_profile"]["rpm"])
+    if damper is None and dmp["model"] == "boucwen":
+        damper = BoucWenParameters.thesis().scaled(dmp["force_scale"])
+    bw = (np.array([getattr(damper, k) for k in BOUCWEN_ORDER], float) if damper is not None
+          else np.zeros(len(BOUCWEN_ORDER)))
+    par = (P, Jt, Ct, Jd, Cd, unb if not composite else np.zeros((0, 4)), springs, dampers, feet_b, stations, spin, bw)
+    nb = 3 if composite else 2
+    nd, nf, ns = len(dampers), len(feet_b), len(springs)
+    offsets = {"damper": 13 * nb, "bristle": 13 * nb + 3 * nd, "work": 13 * nb + 3 * nd + 2 * nf}
+    n_state = offsets["work"] + N_ACC
+    aux_names = ([f"spring{i + 1}_force_N" for i in range(ns)]
+                 + [f"damper{i + 1}_{q}" for q in ("stroke_m", "velocity_m_s", "force_N") for i in range(nd)]
+                 + [f"foot{i + 1}_{q}" for q in ("normal_N", "slip_m_s", "friction_N") for i in range(nf)]
+                 + [f"tub_cabinet_contact{i + 1}_N" for i in range(len(stations))]
+                 + ["bearing_force_N", "tub_drum_contact_N", "drive_torque_Nm"]
+                 + [f"case_accel_damper{i + 1}_m_s2" for i in range(nd)]
+                 + ["constraint_violation_m"])
+    scales = state_scales(nb, nd, nf)
+    return Model(cfg, bearing, damper if dmp["model"] == "boucwen" else None, par, nb, n_state, offsets,
+                 aux_names, scales)
+
+
+def _parallel(mass, s):
+    s = np.asarray(s, float)
+    return mass * (np.dot(s, s) * np.eye(3) - np.outer(s, s))
+
+
+def spin_table(t, rpm) -> np.ndarray:
+    """Rows (t [s], Ω [rad/s], θ [rad]) at the knots of a piecewise-linear speed profile (θ integrated exactly)."""
+    t = np.asarray(t, float)
+    w = np.asarray(rpm, float) * (2 * np.pi / 60.0)
+    theta = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))])
+    return np.column_stack([t, w, theta])
+
+
+def state_scales(nb, nd, nf) -> np.ndarray:
+    """Typical magnitude of each state (absolute tolerance = rtol × scale)."""
+    per_body = [0.01] * 3 + [1.0] * 4 + [0.1] * 3 + [1.0] * 3
+    return np.array(per_body * nb + [0.01, 0.01, 1.0] * nd + [1e-3] * (2 * nf) + [100.0] * N_ACC)
+
+
+@njit(cache=True)
+def spin_state(spin, t):
+    """Prescribed spin angle [rad], speed [rad/s] and acceleration [rad/s²] at time ``t`` [s]."""
+    n = spin.shape[0]
+    if t >= spin[n - 1, 0]:
+        tau = t - spin[n - 1, 0]
+        return spin[n - 1, 2] + spin[n - 1, 1] * tau, spin[n - 1, 1], 0.0
+    k = 0
+    while k < n - 2 and t >= spin[k + 1, 0]:
+        k += 1
+    tau = t - spin[k, 0]
+    acc = (spin[k + 1, 1] - spin[k, 1]) / (spin[k + 1, 0] - spin[k, 0])
+    return spin[k, 2] + spin[k, 1] * tau + 0.5 * acc * tau * tau, spin[k, 1] + acc * tau, acc
+
+
+def make_workspace(n_unbalance=0):
+    """Scratch arrays for the compiled right-hand side (allocated once per integration)."""
+    return (np.zeros((16, 16)), np.zeros(16), np.zeros((N_COMPOSITE, 12)), np.zeros(N_COMPOSITE),
+            np.zeros(N_COMPOSITE), np.zeros(N_COMPOSITE), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)),
+            np.zeros((max(n_unbalance, 1), 9)))
+
+
+@njit(cache=True)
+def _vec(y, i):
+    return (y[i], y[i + 1], y[i + 2])
+
+
+@njit(cache=True)
+def _apply(F, Mo, b, rb, point, f):
+    """Add the world force ``f`` acting at world ``point`` to body ``b`` (force and moment about its reference)."""
+    arm = sub(point, rb)
+    m = cross(arm, f)
+    for i in range(3):
+        F[b, i] += f[i]
+        Mo[b, i] += m[i]
+
+
+@njit(cache=True)
+def _unbalance_kinematics(unb, th, thd, thdd, out):
+    """Tub-frame position s, velocity ṡ and acceleration s̈ of each unbalance mass (revolute bearing), rows of 9."""
+    for k in range(unb.shape[0]):
+        rad, ang, z = unb[k, 1], unb[k, 2], unb[k, 3]
+        c, s = np.cos(th + ang), np.sin(th + ang)
+        out[k, 0], out[k, 1], out[k, 2] = rad * c, rad * s, z
+        out[k, 3], out[k, 4], out[k, 5] = -rad * s * thd, rad * c * thd, 0.0
+        out[k, 6], out[k, 7], out[k, 8] = (-rad * s * thdd - rad * c * thd * thd,
+                                           rad * c * thdd - rad * s * thd * thd, 0.0)
+
+
+@njit(cache=True)
+def _tub_mass_properties(P, Jt0, Ct0, unb, ukin, J):
+    """Mass [kg], first moment [kg m] and inertia about the tub origin [kg m²] of the tub body (with unbalance)."""
+    m = P[I_TUB_M]
+    cx, cy, cz = Ct0[0], Ct0[1], Ct0[2]
+    for i in range(3):
+        for j in range(3):
+            J[i, j] = Jt0[i, j]
+    for k in range(unb.shape[0]):
+        mk = unb[k, 0]
+        s0, s1, s2 = ukin[k, 0], ukin[k, 1], ukin[k, 2]
+        m += mk
+        cx += mk * s0
+        cy += mk * s1
+        cz += mk * s2
+        s = (s0, s1, s2)
+        ss = s0 * s0 + s1 * s1 + s2 * s2
+        for i in range(3):
+            for j in range(3):
+                J[i, j] += mk * ((ss if i == j else 0.0) - s[i] * s[j])
+    return m, (cx, cy, cz)
+
+
+@njit(cache=True)
+def _jmul(J, w):
+    return (J[0, 0] * w[0] + J[0, 1] * w[1] + J[0, 2] * w[2], J[1, 0] * w[0] + J[1, 1] * w[1] + J[1, 2] * w[2],
+            J[2, 0] * w[0] + J[2, 1] * w[1] + J[2, 2] * w[2])
+
+
+@njit(cache=True)
+def rhs(t, y, dy, par, volts, ws, aux, want_aux):
+    """Time derivative ``dy`` of the state ``y`` at time ``t`` [s] for damper commands ``volts`` [V].
+
+    When ``want_aux`` is true, also fills ``aux`` with the element forces and sensor signals named by
+    :attr:`Model.aux_names`.
+    """
+    P, Jt0, Ct0, Jd0, Cd0, unb, springs, dampers, feet, stations, spin, bw = par
+    Mbig, bvec, jac, gam, phi, phit, F, Mo, Jtub, ukin = ws
+    composite = P[I_BEARING] > 0.5
+    nb = 3 if composite else 2
+    nd, nf, ns, nst = dampers.shape[0], feet.shape[0], springs.shape[0], stations.shape[0]
+    D0 = 13 * nb
+    B0 = D0 + 3 * nd
+    A0 = B0 + 2 * nf
+    th, thd, thdd = spin_state(spin, t)
+    grav = (0.0, -P[I_G], 0.0)
+    for b in range(3):
+        for i in range(3):
+            F[b, i] = 0.0
+            Mo[b, i] = 0.0
+    # kinematics of the bodies
+    rc, vc, wc = _vec(y, 0), _vec(y, 7), _vec(y, 10)
+    Rc = rot(y[3], y[4], y[5], y[6])
+    Wc = mul(Rc, wc)
+    rt, vt, wt = _vec(y, 13), _vec(y, 20), _vec(y, 23)
+    Rt = rot(y[16], y[17], y[18], y[19])
+    Wt = mul(Rt, wt)
+    rd, vd, wd = rt, vt, wt
+    Rd = Rt
+    if composite:
+        rd, vd, wd = _vec(y, 26), _vec(y, 33), _vec(y, 36)
+        Rd = rot(y[29], y[30], y[31], y[32])
+    Wd = mul(Rd, wd)
+    w_drive = 0.0
+    w_damp = 0.0
+    w_fric = 0.0
+    w_other = 0.0
+    ia = 0  # running index into aux
+    # top springs: tension T = k (L - L0) along the line of action
+    for i in range(ns):
+        a = mul(Rc, (springs[i, 0], springs[i, 1], springs[i, 2]))
+        pb = mul(Rt, (springs[i, 3], springs[i, 4], springs[i, 5]))
+        Pa, Pb = add(rc, a), add(rt, pb)
+        d = sub(Pb, Pa)
+        L = np.sqrt(dot(d, d))
+        e = scale(1.0 / L, d)
+        T = springs[i, 6] * (L - springs[i, 7])
+        _apply(F, Mo, 1, rt, Pb, scale(-T, e))
+        _apply(F, Mo, 0, rc, Pa, scale(T, e))
+        if want_aux:
+            aux[ia + i] = T
+    ia += ns
+    # dampers: stroke x = L - L_installed, force F resisting extension (Spencer sign)
+    boucwen = P[I_DAMPER] > 0.5
+    for i in range(nd):
+        a = mul(Rc, (dampers[i, 0], dampers[i, 1], dampers[i, 2]))
+        pb = mul(Rt, (dampers[i, 3], dampers[i, 4], dampers[i, 5]))
+        Pa, Pb = add(rc, a), add(rt, pb)
+        d = sub(Pb, Pa)
+        L = np.sqrt(dot(d, d))
+        e = scale(1.0 / L, d)
+        va = add(vc, cross(Wc, a))
+        vb = add(vt, cross(Wt, pb))
+        x = L - dampers[i, 6]
+        xdot = dot(e, sub(vb, va))
+        j = D0 + 3 * i
+        if boucwen:
+            ydot, zdot, udot, f = boucwen_rates(bw, y[j], y[j + 1], y[j + 2], x, xdot, volts[i])
+            dy[j], dy[j + 1], dy[j + 2] = ydot, zdot, udot
+        else:
+            f = P[I_CLIN] * xdot
+            dy[j], dy[j + 1], dy[j + 2] = 0.0, 0.0, 0.0
+        _apply(F, Mo, 1, rt, Pb, scale(-f, e))
+        _apply(F, Mo, 0, rc, Pa, scale(f, e))
+        w_damp += f * xdot
+        if want_aux:
+            aux[ia + i], aux[ia + nd + i], aux[ia + 2 * nd + i] = x, xdot, f
+    ia += 3 * nd
+    # feet on the floor: unilateral Kelvin-Voigt normal force, LuGre friction in the floor plane
+    for i in range(nf):
+        a = mul(Rc, (feet[i, 0], feet[i, 1], feet[i, 2]))
+        Pf = add(rc, a)
+        vf = add(vc, cross(Wc, a))
+        delta = P[I_FLOOR] - Pf[1]
+        fn, fel = foot_normal(P[I_KN], P[I_CN], delta, -vf[1])
+        w_other += (fn - fel) * (-vf[1])
+        j = B0 + 2 * i
+        zx, zz = y[j], y[j + 1]
+        dzx, dzz = lugre_rate(P[I_MUS], P[I_MUK], P[I_VS], P[I_SIG0], vf[0], vf[2], zx, zz)
+        dy[j], dy[j + 1] = dzx, dzz
+        ftx = -fn * (P[I_SIG0] * zx + P[I_SIG1] * dzx)
+        ftz = -fn * (P[I_SIG0] * zz + P[I_SIG1] * dzz)
+        if P[I_MUS] <= 0.0:
+            ftx, ftz = 0.0, 0.0
+        _apply(F, Mo, 0, rc, Pf, (ftx, fn, ftz))
+        w_fric -= ftx * vf[0] + ftz * vf[2]
+        if want_aux:
+            aux[ia + i] = fn
+            aux[ia + nf + i] = np.sqrt(vf[0] ** 2 + vf[2] ** 2)
+            aux[ia + 2 * nf + i] = np.sqrt(ftx ** 2 + ftz ** 2)
+    ia += 3 * nf
+    # tub-cabinet stops: the tub axis point at each station may not move radially more than the clearance
+    for i in range(nst):
+        Pt = add(rt, mul(Rt, (0.0, 0.0, stations[i])))
+        sc = (-P[I_CASE_CG], -P[I_CASE_CG + 1], stations[i] - P[I_CASE_CG + 2])
+        u = tmul(Rc, sub(Pt, add(rc, mul(Rc, sc))))
+        rad = np.sqrt(u[0] ** 2 + u[1] ** 2)
+        fc = 0.0
+        if rad > P[I_CLEAR_TC]:
+            e = mul(Rc, (u[0] / rad, u[1] / rad, 0.0))
+            vrel = sub(add(vt, cross(Wt, sub(Pt, rt))), add(vc, cross(Wc, sub(Pt, rc))))
+            ddot = dot(e, vrel)
+            fc, fel = hunt_crossley(P[I_CK], P[I_CEXP], P[I_CALPHA], rad - P[I_CLEAR_TC], ddot)
+            _apply(F, Mo, 1, rt, Pt, scale(-fc, e))
+            _apply(F, Mo, 0, rc, Pt, scale(fc, e))
+            w_other += (fc - fel) * ddot
+        if want_aux:
+            aux[ia + i] = fc
+    ia += nst
+    # tub-drum bearing force and rim contact (composite bearing only)
+    f_bearing = 0.0
+    f_td = 0.0
+    if composite:
+        fb, Pb, eb, db = radial_bearing(rt, Rt, vt, wt, rd, Rd, vd, Wd, P[I_FRONT_Z], P[I_KB], P[I_CB])
+        _apply(F, Mo, 2, rd, Pb, fb)
+        _apply(F, Mo, 1, rt, Pb, scale(-1.0, fb))
+        w_other += db
+        f_bearing = np.sqrt(dot(fb, fb))
+        Pr = add(rd, mul(Rd, (0.0, 0.0, P[I_TD_Z])))
+        u = tmul(Rt, sub(Pr, rt))
+        rad = np.sqrt(u[0] ** 2 + u[1] ** 2)
+        if rad > P[I_CLEAR_TD]:
+            en = mul(Rt, (u[0] / rad, u[1] / rad, 0.0))
+            Pc = add(Pr, scale(P[I_DRUM_R], en))  # contact point on the rim
+            vrel = sub(add(vd, cross(Wd, sub(Pc, rd))), add(vt, cross(Wt, sub(Pc, rt))))
+            ddot = dot(en, vrel)
+            f_td, fel = hunt_crossley(P[I_CK], P[I_CEXP], P[I_CALPHA], rad - P[I_CLEAR_TD], ddot)
+            vtan = sub(vrel, scale(ddot, en))
+            sp = np.sqrt(dot(vtan, vtan) + 1e-6)  # regularised Coulomb friction at the rim (1 mm/s)
+            ftan = scale(-P[I_CMU] * f_td / sp, vtan)
+            fdrum = add(scale(-f_td, en), ftan)
+            _apply(F, Mo, 2, rd, Pc, fdrum)
+            _apply(F, Mo, 1, rt, Pc, scale(-1.0, fdrum))
+            w_other += (f_td - fel) * ddot - dot(ftan, vtan)
+    # gravity and the equations of motion
+    for i in range(3):
+        F[0, i] += P[I_CASE_M] * grav[i]
+    mcase = P[I_CASE_M]
+    Fc = tmul(Rc, (F[0, 0], F[0, 1], F[0, 2]))
+    Mc = tmul(Rc, (Mo[0, 0], Mo[0, 1], Mo[0, 2]))
+    Jc = (P[I_CASE_J], P[I_CASE_J + 1], P[I_CASE_J + 2])
+    Ac = scale(1.0 / mcase, Fc)
+    gc = cross(wc, (Jc[0] * wc[0], Jc[1] * wc[1], Jc[2] * wc[2]))
+    dwc = ((Mc[0] - gc[0]) / Jc[0], (Mc[1] - gc[1]) / Jc[1], (Mc[2] - gc[2]) / Jc[2])
+    if not composite:
+        _unbalance_kinematics(unb, th, thd, thdd, ukin)
+    mt, ct = _tub_mass_properties(P, Jt0, Ct0, unb, ukin, Jtub)
+    Rct = mul(Rt, ct)
+    gt = cross(Rct, grav)
+    for i in range(3):
+        F[1, i] += mt * grav[i]
+        Mo[1, i] += gt[i]
+    Ft = tmul(Rt, (F[1, 0], F[1, 1], F[1, 2]))
+    Mt = tmul(Rt, (Mo[1, 0], Mo[1, 1], Mo[1, 2]))
+    Ft = sub(Ft, cross(wt, cross(wt, ct)))
+    Mt = sub(Mt, cross(wt, _jmul(Jtub, wt)))
+    if not composite:
+        # relative motion of the unbalance and the drum's spin momentum (revolute bearing)
+        for k in range(unb.shape[0]):
+            mk = unb[k, 0]
+            s = (ukin[k, 0], ukin[k, 1], ukin[k, 2])
+            rel = scale(mk, add(scale(2.0, cross(wt, (ukin[k, 3], ukin[k, 4], ukin[k, 5]))),
+                                (ukin[k, 6], ukin[k, 7], ukin[k, 8])))
+            Ft = sub(Ft, rel)
+            Mt = sub(Mt, cross(s, rel))
+        ja = P[I_DRUM_JA]
+        Mt = sub(Mt, add((0.0, 0.0, ja * thdd), cross(wt, (0.0, 0.0, ja * thd))))
+    spatial_mass(mt, ct, Jtub, Mbig, 0)
+    for i in range(3):
+        bvec[i], bvec[3 + i] = Ft[i], Mt[i]
+    n_eq = 6
+    if composite:
+        md = P[I_DRUM_M]
+        cd = (Cd0[0], Cd0[1], Cd0[2])
+        Rcd = mul(Rd, cd)
+        gd = cross(Rcd, grav)
+        for i in range(3):
+            F[2, i] += md * grav[i]
+            Mo[2, i] += gd[i]
+        Fd = sub(tmul(Rd, (F[2, 0], F[2, 1], F[2, 2])), cross(wd, cross(wd, cd)))
+        Md_ = sub(tmul(Rd, (Mo[2, 0], Mo[2, 1], Mo[2, 2])), cross(wd, _jmul(Jd0, wd)))
+        spatial_mass(md, Cd0, Jd0, Mbig, 6)
+        for i in range(6):
+            for j in range(6):
+                Mbig[i, 6 + j] = 0.0
+                Mbig[6 + i, j] = 0.0
+        for i in range(3):
+            bvec[6 + i], bvec[9 + i] = Fd[i], Md_[i]
+        composite_constraints(rt, Rt, vt, Wt, rd, Rd, vd, Wd, P[I_REAR_Z], P[I_FRONT_Z], th, thd, thdd,
+                              jac, gam, phi, phit)
+        nu_ = (tmul(Rt, vt), wt, tmul(Rd, vd), wd)
+        a_b = P[I_BAUM]
+        for k in range(N_COMPOSITE):
+            jv = 0.0
+            for blk in range(4):
+                for i in range(3):
+                    jv += jac[k, 3 * blk + i] * nu_[blk][i]
+            phidot = jv + phit[k]
+            bvec[12 + k] = gam[k] - 2.0 * a_b * phidot - a_b * a_b * phi[k]
+            for j in range(12):
+                Mbig[12 + k, j] = jac[k, j]
+                Mbig[j, 12 + k] = jac[k, j]
+            for j in range(N_COMPOSITE):
+                Mbig[12 + k, 12 + j] = 0.0
+            gam[k] = jv  # keep J ν for the power of the constraint forces
+        n_eq = 12 + N_COMPOSITE
+    solve_dense(Mbig, bvec, n_eq)
+    At = (bvec[0], bvec[1], bvec[2])
+    dwt = (bvec[3], bvec[4], bvec[5])
+    # positions and orientations
+    for b in range(nb):
+        o = 13 * b
+        for i in range(3):
+            dy[o + i] = y[o + 7 + i]
+        q0, q1, q2, q3 = y[o + 3], y[o + 4], y[o + 5], y[o + 6]
+        p, r, s = y[o + 10], y[o + 11], y[o + 12]
+        dy[o + 3] = 0.5 * (-q1 * p - q2 * r - q3 * s)
+        dy[o + 4] = 0.5 * (q0 * p + q2 * s - q3 * r)
+        dy[o + 5] = 0.5 * (q0 * r + q3 * p - q1 * s)
+        dy[o + 6] = 0.5 * (q0 * s + q1 * r - q2 * p)
+    ac = mul(Rc, Ac)
+    at = mul(Rt, At)
+    for i in range(3):
+        dy[7 + i], dy[10 + i] = ac[i], dwc[i]
+        dy[20 + i], dy[23 + i] = at[i], dwt[i]
+    violation = 0.0
+    if composite:
+        ad = mul(Rd, (bvec[6], bvec[7], bvec[8]))
+        for i in range(3):
+            dy[33 + i], dy[36 + i] = ad[i], bvec[9 + i]
+        for k in range(N_COMPOSITE):
+            w_drive -= bvec[12 + k] * gam[k]  # power of the constraint forces: the drive does the work
+            if k < 3:
+                violation = max(violation, abs(phi[k]))
+        violation = max(violation, abs(phi[3]) * P[I_DRUM_R])
+    else:
+        # drive torque: axial moment the drum assembly needs about the tub axis
+        gb = tmul(Rt, grav)
+        tau = P[I_DRUM_JA] * (dwt[2] + thdd)
+        fbx, fby, fbz = 0.0, 0.0, 0.0
+        for k in range(unb.shape[0]):
+            mk = unb[k, 0]
+            s = (ukin[k, 0], ukin[k, 1], ukin[k, 2])
+            acc = add(add(At, cross(dwt, s)), add(cross(wt, cross(wt, s)), add(
+                scale(2.0, cross(wt, (ukin[k, 3], ukin[k, 4], ukin[k, 5]))), (ukin[k, 6], ukin[k, 7], ukin[k, 8]))))
+            f = scale(mk, sub(acc, gb))
+            tau += cross(s, f)[2]
+            fbx += f[0]
+            fby += f[1]
+            fbz += f[2]
+        w_drive = tau * thd
+        if want_aux:
+            # force the tub exerts on the drum assembly: drum (centre on the axis) plus unbalance
+            sd = (0.0, 0.0, P[I_DRUM_CGZ])
+            accd = add(add(At, cross(dwt, sd)), cross(wt, cross(wt, sd)))
+            f = scale(P[I_DRUM_M], sub(accd, gb))
+            f_bearing = np.sqrt((fbx + f[0]) ** 2 + (fby + f[1]) ** 2 + (fbz + f[2]) ** 2)
+            aux[ia + 2] = tau
+    dy[A0], dy[A0 + 1], dy[A0 + 2], dy[A0 + 3] = w_drive, w_damp, w_fric, w_other
+    if want_aux:
+        aux[ia] = f_bearing
+        aux[ia + 1] = f_td
+        if composite:
+            aux[ia + 2] = 0.0
+            if thd != 0.0:
+                aux[ia + 2] = w_drive / thd
+        ia += 3
+        for i in range(nd):
+            a = mul(Rc, (dampers[i, 0], dampers[i, 1], dampers[i, 2]))
+            pb = add(rt, mul(Rt, (dampers[i, 3], dampers[i, 4], dampers[i, 5])))
+            d = sub(pb, add(rc, a))
+            e = scale(1.0 / np.sqrt(dot(d, d)), d)
+            dWc = mul(Rc, dwc)
+            acc = add(ac, add(cross(dWc, a), cross(Wc, cross(Wc, a))))
+            aux[ia + i] = dot(acc, e)
+        ia += nd
+        aux[ia] = violation
+
+
+@njit(cache=True)
+def mechanical_energy(t, y, par):
+    """Kinetic energy + gravity potential + elastic energy of springs, feet, stops and bearing [J]."""
+    P, Jt0, Ct0, Jd0, Cd0, unb, springs, dampers, feet, stations, spin, bw = par
+    composite = P[I_BEARING] > 0.5
+    th, thd, thdd = spin_state(spin, t)
+    G = P[I_G]
+    rc, vc, wc = _vec(y, 0), _vec(y, 7), _vec(y, 10)
+    Rc = rot(y[3], y[4], y[5], y[6])
+    rt, vt, wt = _vec(y, 13), _vec(y, 20), _vec(y, 23)
+    Rt = rot(y[16], y[17], y[18], y[19])
+    e = 0.5 * P[I_CASE_M] * dot(vc, vc)
+    e += 0.5 * (P[I_CASE_J] * wc[0] ** 2 + P[I_CASE_J + 1] * wc[1] ** 2 + P[I_CASE_J + 2] * wc[2] ** 2)
+    e += P[I_CASE_M] * G * rc[1]
+    # rigid part of the tub body
+    Vt = tmul(Rt, vt)
+    ct = (Ct0[0], Ct0[1], Ct0[2])
+    e += 0.5 * P[I_TUB_M] * dot(Vt, Vt) + dot(Vt, cross(wt, ct)) + 0.5 * dot(wt, _jmul(Jt0, wt))
+    e += G * (P[I_TUB_M] * rt[1] + mul(Rt, ct)[1])
+    if composite:
+        rd, vd, wd = _vec(y, 26), _vec(y, 33), _vec(y, 36)
+        Rd = rot(y[29], y[30], y[31], y[32])
+        Vd = tmul(Rd, vd)
+        cd = (Cd0[0], Cd0[1], Cd0[2])
+        e += 0.5 * P[I_DRUM_M] * dot(Vd, Vd) + dot(Vd, cross(wd, cd)) + 0.5 * dot(wd, _jmul(Jd0, wd))
+        e += G * (P[I_DRUM_M] * rd[1] + mul(Rd, cd)[1])
+        Pb = add(rd, mul(Rd, (0.0, 0.0, P[I_FRONT_Z])))
+        w = tmul(Rt, sub(Pb, rt))
+        e += 0.5 * P[I_KB] * (w[0] ** 2 + w[1] ** 2)
+        Pr = add(rd, mul(Rd, (0.0, 0.0, P[I_TD_Z])))
+        u = tmul(Rt, sub(Pr, rt))
+        delta = np.sqrt(u[0] ** 2 + u[1] ** 2) - P[I_CLEAR_TD]
+        if delta > 0.0:
+            e += P[I_CK] * delta ** (P[I_CEXP] + 1.0) / (P[I_CEXP] + 1.0)
+    else:
+        ja = P[I_DRUM_JA]
+        e += ja * thd * wt[2] + 0.5 * ja * thd * thd
+        for k in range(unb.shape[0]):
+            mk, rad, ang, z = unb[k, 0], unb[k, 1], unb[k, 2], unb[k, 3]
+            c, s = np.cos(th + ang), np.sin(th + ang)
+            sk = (rad * c, rad * s, z)
+            vel = add(add(Vt, cross(wt, sk)), (-rad * s * thd, rad * c * thd, 0.0))
+            e += 0.5 * mk * dot(vel, vel) + mk * G * (rt[1] + mul(Rt, sk)[1])
+    for i in range(springs.shape[0]):
+        pa = add(rc, mul(Rc, (springs[i, 0], springs[i, 1], springs[i, 2])))
+        pb = add(rt, mul(Rt, (springs[i, 3], springs[i, 4], springs[i, 5])))
+        d = sub(pb, pa)
+        e += 0.5 * springs[i, 6] * (np.sqrt(dot(d, d)) - springs[i, 7]) ** 2
+    for i in range(feet.shape[0]):
+        pf = add(rc, mul(Rc, (feet[i, 0], feet[i, 1], feet[i, 2])))
+        delta = P[I_FLOOR] - pf[1]
+        if delta > 0.0:
+            e += 0.5 * P[I_KN] * delta * delta
+    for i in range(stations.shape[0]):
+        Pt = add(rt, mul(Rt, (0.0, 0.0, stations[i])))
+        sc = (-P[I_CASE_CG], -P[I_CASE_CG + 1], stations[i] - P[I_CASE_CG + 2])
+        u = tmul(Rc, sub(Pt, add(rc, mul(Rc, sc))))
+        delta = np.sqrt(u[0] ** 2 + u[1] ** 2) - P[I_CLEAR_TC]
+        if delta > 0.0:
+            e += P[I_CK] * delta ** (P[I_CEXP] + 1.0) / (P[I_CEXP] + 1.0)
+    return e
+
+
+@njit(cache=True)
+def project_constraints(t, y, par, ws, iterations):
+    """Project positions and velocities of a composite-bearing state onto the constraint manifold (in place).
+
+    Mass-weighted least-change projection (Δν = −M⁻¹Jᵀ(JM⁻¹Jᵀ)⁻¹Φ), iterated on positions, then one step on the
+    velocities; returns the largest remaining position violation [m]. No-op (returns 0) for the revolute bearing.
+    """
+    P, Jt0, Ct0, Jd0, Cd0, unb, springs, dampers, feet, stations, spin, bw = par
+    if P[I_BEARING] < 0.5:
+        return 0.0
+    Mbig, bvec, jac, gam, phi, phit, F, Mo, Jtub, ukin = ws
+    th, thd, thdd = spin_state(spin, t)
+    qn = np.empty(4)
+    worst = 0.0
+    for it in range(iterations + 1):
+        rt, vt, wt = _vec(y, 13), _vec(y, 20), _vec(y, 23)
+        Rt = rot(y[16], y[17], y[18], y[19])
+        rd, vd, wd = _vec(y, 26), _vec(y, 33), _vec(y, 36)
+        Rd = rot(y[29], y[30], y[31], y[32])
+        composite_constraints(rt, Rt, vt, mul(Rt, wt), rd, Rd, vd, mul(Rd, wd), P[I_REAR_Z], P[I_FRONT_Z],
+                              th, thd, thdd, jac, gam, phi, phit)
+        worst = max(abs(phi[0]), abs(phi[1]), abs(phi[2]), abs(phi[3]) * P[I_DRUM_R])
+        if it == iterations:
+            break
+        _fill_projection(P, Jt0, Ct0, Jd0, Cd0, jac, Mbig, bvec, ukin)
+        for k in range(N_COMPOSITE):
+            bvec[12 + k] = -phi[k]
+        solve_dense(Mbig, bvec, 12 + N_COMPOSITE)
+        dr_t = mul(Rt, (bvec[0], bvec[1], bvec[2]))
+        dr_d = mul(Rd, (bvec[6], bvec[7], bvec[8]))
+        for i in range(3):
+            y[13 + i] += dr_t[i]
+            y[26 + i] += dr_d[i]
+        quat_rotate_body(y[16:20].copy(), bvec[3:6].copy(), qn)
+        y[16:20] = qn
+        quat_rotate_body(y[29:33].copy(), bvec[9:12].copy(), qn)
+        y[29:33] = qn
+    # velocities: remove the component that violates J ν + Φt = 0
+    rt, vt, wt = _vec(y, 13), _vec(y, 20), _vec(y, 23)
+    Rt = rot(y[16], y[17], y[18], y[19])
+    rd, vd, wd = _vec(y, 26), _vec(y, 33), _vec(y, 36)
+    Rd = rot(y[29], y[30], y[31], y[32])
+    composite_constraints(rt, Rt, vt, mul(Rt, wt), rd, Rd, vd, mul(Rd, wd), P[I_REAR_Z], P[I_FRONT_Z],
+                          th, thd, thdd, jac, gam, phi, phit)
+    nu_ = (tmul(Rt, vt), wt, tmul(Rd, vd), wd)
+    _fill_projection(P, Jt0, Ct0, Jd0, Cd0, jac, Mbig, bvec, ukin)
+    for k in range(N_COMPOSITE):
+        jv = phit[k]
+        for blk in range(4):
+            for i in range(3):
+                jv += jac[k, 3 * blk + i] * nu_[blk][i]
+        bvec[12 + k] = -jv
+    solve_dense(Mbig, bvec, 12 + N_COMPOSITE)
+    dvt = mul(Rt, (bvec[0], bvec[1], bvec[2]))
+    dvd = mul(Rd, (bvec[6], bvec[7], bvec[8]))
+    for i in range(3):
+        y[20 + i] += dvt[i]
+        y[23 + i] += bvec[3 + i]
+        y[33 + i] += dvd[i]
+        y[36 + i] += bvec[9 + i]
+    return worst
+
+
+@njit(cache=True)
+def _fill_projection(P, Jt0, Ct0, Jd0, Cd0, jac, Mbig, bvec, ukin):
+    spatial_mass(P[I_TUB_M], Ct0, Jt0, Mbig, 0)
+    spatial_mass(P[I_DRUM_M], Cd0, Jd0, Mbig, 6)
+    for i in range(6):
+        for j in range(6):
+            Mbig[i, 6 + j] = 0.0
+            Mbig[6 + i, j] = 0.0
+    for k in range(N_COMPOSITE):
+        for j in range(12):
+            Mbig[12 + k, j] = jac[k, j]
+            Mbig[j, 12 + k] = jac[k, j]
+        for j in range(N_COMPOSITE):
+            Mbig[12 + k, 12 + j] = 0.0
+    for i in range(12):
+        bvec[i] = 0.0

@@ -1,0 +1,231 @@
+"""Time integration of the machine over its spin profile, with an optional sampled controller.
+
+The run starts from static equilibrium at rest. The dampers' command voltages are held constant between samples
+(zero-order hold); a controller, if given, is called at a fixed rate with the sensor signals of that instant and
+returns the next command. Between samples the compiled adaptive integrator (:mod:`.integrator`) advances the state;
+with the composite bearing the positions and velocities are projected back onto the constraints after each sample.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..errors import ConvergenceError, InputError
+from .equilibrium import static_equilibrium
+from .integrator import STATUS_OK, integrate_interval
+from .model import Model, project_constraints, rhs
+
+DEFAULT_RTOL = 1e-6
+DEFAULT_OUTPUT_RATE = 200.0  # Hz: 12 samples per revolution at 1000 rpm
+DEFAULT_CONTROL_RATE = 1000.0  # Hz
+PROJECTION_ITERATIONS = 2
+
+
+@dataclass
+class Sensors:
+    """Signals a controller may read at a sample instant (all SI; arrays have one entry per damper).
+
+    Attributes
+    ----------
+    t : float
+        Time [s].
+    drum_speed_rpm : float
+        Prescribed drum speed [rpm].
+    stroke_m, stroke_velocity_m_s : ndarray
+        Damper stroke from the installed length [m] and its rate [m/s] (tub relative to case at the damper).
+    tub_displacement_m, tub_velocity_m_s : ndarray (n, 3)
+        World displacement from static equilibrium [m] and velocity [m/s] of the tub attachment of each damper.
+    case_accel_m_s2 : ndarray
+        Acceleration of the case at each damper's cabinet node along the damper axis [m/s²].
+    """
+
+    t: float
+    drum_speed_rpm: float
+    stroke_m: np.ndarray
+    stroke_velocity_m_s: np.ndarray
+    tub_displacement_m: np.ndarray
+    tub_velocity_m_s: np.ndarray
+    case_accel_m_s2: np.ndarray
+
+
+Controller = Callable[[Sensors], np.ndarray]
+
+
+@dataclass
+class SimulationResult:
+    """Time histories of one run: states and auxiliary outputs at the output samples."""
+
+    model: Model
+    t: np.ndarray
+    states: np.ndarray
+    aux: np.ndarray
+    volts: np.ndarray
+    initial_state: np.ndarray
+    rtol: float
+    wall_seconds: float
+    steps: int
+    rejected: int
+    rhs_evaluations: int
+    max_violation_m: float = 0.0
+    energy: np.ndarray = field(default=None)
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return float(self.t[-1] - self.t[0]) / self.wall_seconds if self.wall_seconds > 0 else np.inf
+
+    def aux_column(self, name) -> np.ndarray:
+        return self.aux[:, self.model.aux_names.index(name)]
+
+
+def simulate(model: Model, duration: float, voltage=0.0, controller: Controller | None = None, rtol=DEFAULT_RTOL,
+             output_rate=DEFAULT_OUTPUT_RATE, control_rate=DEFAULT_CONTROL_RATE, initial_state=None,
+             progress: Callable[[float, float], None] | None = None, max_steps_per_interval=200000):
+    """Integrate the machine for ``duration`` [s] from static equilibrium.
+
+    Parameters
+    ----------
+    model : Model
+        From :func:`mrdesign.machine.model.build_model`.
+    duration : float
+        Simulated time [s] > 0.
+    voltage : float or array
+        Constant command voltage of every damper [V] (ignored when a controller is given).
+    controller : callable, optional
+        ``controller(sensors) -> volts`` called at ``control_rate`` [Hz]; the result is held until the next sample.
+    rtol : float
+        Relative tolerance of the integrator (absolute tolerances are rtol × the typical state magnitudes).
+    output_rate : float
+        Sampling rate of the stored histories [Hz]; must divide ``control_rate`` when a controller is used.
+    initial_state : ndarray, optional
+        Start state (default: static equilibrium at the first command).
+    progress : callable, optional
+        ``progress(t, duration)`` called about 100 times during the run.
+
+    Raises
+    ------
+    InputError
+        On a bad duration, rate, tolerance or command voltage.
+    ConvergenceError
+        If the integrator cannot advance (step-size collapse or a non-finite state).
+    """
+    duration = _positive(duration, "duration", "s")
+    output_rate = _positive(output_rate, "output_rate", "Hz")
+    if not 1e-12 <= rtol <= 1e-2:
+        raise InputError(f"must be in [1e-12, 1e-2], got {rtol!r}", field="rtol")
+    nd = model.n_dampers
+    cmd = model.config["command"]
+    volts = _checked_volts(np.broadcast_to(np.asarray(voltage, float), (nd,)).copy(), cmd)
+    n_sub = 1
+    if controller is not None:
+        ratio = _positive(control_rate, "control_rate", "Hz") / output_rate
+        n_sub = int(round(ratio))
+        if n_sub < 1 or abs(ratio - n_sub) > 1e-9:
+            raise InputError(f"must be an integer multiple of output_rate = {output_rate:g} Hz, got {control_rate!r}",
+                             field="control_rate")
+    dt_out = 1.0 / output_rate
+    n_out = int(np.floor(duration * output_rate + 1e-9)) + 1
+    start = time.perf_counter()
+    y = static_equilibrium(model, volts) if initial_state is None else np.array(initial_state, float)
+    y0 = y.copy()
+    ws = model.workspace()
+    atol = rtol * model.scales
+    stats = np.zeros(4, dtype=np.int64)
+    k1 = np.empty(model.n_state)
+    states = np.empty((n_out, model.n_state))
+    aux = np.empty((n_out, len(model.aux_names)))
+    volts_hist = np.empty((n_out, nd))
+    dy = np.empty(model.n_state)
+    h = 1e-5
+    worst = 0.0
+    next_report = 0.0
+    sensor_ref = _SensorReference(model, y0) if controller is not None else None
+    for k in range(n_out):
+        t = k * dt_out
+        rhs(t, y, dy, model.par, volts, ws, aux[k], True)
+        states[k] = y
+        worst = max(worst, aux[k, -1])
+        if k == n_out - 1:
+            volts_hist[k] = volts
+            break
+        for j in range(n_sub):
+            ts = t + j * dt_out / n_sub
+            if controller is not None:
+                volts = _checked_volts(np.asarray(controller(sensor_ref.sensors(ts, y, volts, ws)), float), cmd)
+            if j == 0:
+                volts_hist[k] = volts
+            te = t + (j + 1) * dt_out / n_sub
+            status, h = integrate_interval(ts, te, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
+                                           max_steps_per_interval, k1, stats)
+            if status != STATUS_OK:
+                reason = {1: "too many steps", 2: "step size below 1e-12 s", 3: "non-finite state"}[status]
+                raise ConvergenceError(f"integration failed at t = {ts:.6f} s: {reason} (last step {h:.3e} s)",
+                                       [h])
+            if model.bearing == "composite":
+                worst = max(worst, project_constraints(te, y, model.par, ws, PROJECTION_ITERATIONS))
+        if progress is not None and t >= next_report:
+            progress(t, duration)
+            next_report += duration / 100.0
+    wall = time.perf_counter() - start
+    if progress is not None:
+        progress(duration, duration)
+    t_out = np.arange(n_out) * dt_out
+    result = SimulationResult(model, t_out, states, aux, volts_hist, y0, rtol, wall, int(stats[0]), int(stats[1]),
+                              int(stats[2]), worst)
+    result.energy = np.array([model.energy(ti, yi) for ti, yi in zip(t_out, states)])
+    return result
+
+
+def _positive(value, name, unit):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"must be a number > 0 [{unit}], got {value!r}", field=name) from None
+    if not (np.isfinite(value) and value > 0):
+        raise InputError(f"must be a finite number > 0 [{unit}], got {value!r}", field=name)
+    return value
+
+
+def _checked_volts(volts, cmd):
+    if volts.shape != (len(volts),) or not np.all(np.isfinite(volts)) or np.any(volts < cmd["v_min"] - 1e-12) \
+            or np.any(volts > cmd["v_max"] + 1e-12):
+        raise InputError(f"command voltages must be in [{cmd['v_min']:g}, {cmd['v_max']:g}] V (a controller clips "
+                         f"its own output), got {volts.tolist()!r}", field="voltage")
+    return np.clip(volts, cmd["v_min"], cmd["v_max"])
+
+
+class _SensorReference:
+    """Computes :class:`Sensors` from a state, relative to the start state."""
+
+    def __init__(self, model: Model, y0):
+        from .rotation import matrices
+
+        self.model = model
+        self._matrices = matrices
+        self.nodes = model.par[7][:, 3:6]
+        Rt = matrices(y0[16:20])[0]
+        self.p0 = y0[13:16] + self.nodes @ Rt.T
+        names = model.aux_names
+        nd = model.n_dampers
+        self.i_stroke = names.index("damper1_stroke_m")
+        self.i_acc = names.index("case_accel_damper1_m_s2")
+        self.nd = nd
+        self.aux = np.zeros(len(names))
+        self.dy = np.empty(model.n_state)
+
+    def sensors(self, t, y, volts, ws) -> Sensors:
+        m = self.model
+        rhs(t, y, self.dy, m.par, volts, ws, self.aux, True)
+        Rt = self._matrices(y[16:20])[0]
+        arm = self.nodes @ Rt.T
+        w_world = Rt @ y[23:26]
+        nd, i = self.nd, self.i_stroke
+        return Sensors(t=t, drum_speed_rpm=float(m.config.spin_rpm(t)), stroke_m=self.aux[i:i + nd].copy(),
+                       stroke_velocity_m_s=self.aux[i + nd:i + 2 * nd].copy(),
+                       tub_displacement_m=y[13:16] + arm - self.p0,
+                       tub_velocity_m_s=y[20:23] + np.cross(w_world, arm),
+                       case_accel_m_s2=self.aux[self.i_acc:self.i_acc + nd].copy())
