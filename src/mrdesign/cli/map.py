@@ -35,7 +35,8 @@ def add_parser(sub):
     p.add_argument("--currents", default="0:2:0.2", help="coil currents [A]: START:STOP:STEP or a,b,c "
                    "(default 0:2:0.2), within the driver's range")
     p.add_argument("--velocities", default="-0.25:0.25:0.0125",
-                   help="rod velocities [m/s]: START:STOP:STEP or a,b,c (default -0.25:0.25:0.0125, 41 points)")
+                   help="rod velocities [m/s]: START:STOP:STEP or a,b,c (default -0.25:0.25:0.0125, 41 points); write a "
+                   "negative start as --velocities=-0.1:0.1:0.01")
     p.add_argument("--amplitudes", default="0.015", help="virtual-test amplitudes [m] (default 0.015)")
     p.add_argument("--frequencies", default="2.5", help="virtual-test frequencies [Hz] (default 2.5)")
     p.add_argument("--test-currents", default="0,0.5,1,1.5,2",
