@@ -152,6 +152,16 @@ def test_coil_electrics():
         driver.voltage(-0.1)
     with pytest.raises(InputError, match="supply"):
         driver.rise_time(coil, 3.0)
+    # the step response reaches 90 % at the rise time and then holds the target
+    t90 = driver.rise_time(coil, 1.0)
+    assert driver.step_response(coil, 1.0, t90) == pytest.approx(0.9)
+    assert driver.step_response(coil, 1.0, 1.0) == 1.0
+    # R of a piston from its wire: rho l / a
+    design = DamperDesign.from_toml(DEFAULT_GEOMETRY)
+    g = design.piston
+    hot = Coil.of_piston(g, 0.15, temperature_C=71.0)
+    assert hot.resistance_ohm == pytest.approx(1.2004 * g.wire_resistivity * g.wire_length
+                                               / (np.pi / 4 * g.wire_diameter**2), rel=1e-4)
 
 
 def test_field_table_is_cached_per_geometry_and_material(tmp_path, monkeypatch, rd1005):

@@ -220,10 +220,14 @@ class PistonGeometry:
         return self.turns * np.pi / 4 * self.wire_diameter**2 / self.coil_area
 
     @property
+    def wire_length(self) -> float:
+        """Length of the coil wire [m]: turns times the mean turn at mid-depth of the groove."""
+        return self.turns * 2 * np.pi * (self.radius - self.coil_depth / 2)
+
+    @property
     def coil_resistance(self) -> float:
-        """DC resistance of the coil at the wire's resistivity [Ω] (mean turn at mid-depth)."""
-        mean_turn = 2 * np.pi * (self.radius - self.coil_depth / 2)
-        return self.wire_resistivity * self.turns * mean_turn / (np.pi / 4 * self.wire_diameter**2)
+        """DC resistance of the coil at the wire's resistivity [Ω]."""
+        return self.wire_resistivity * self.wire_length / (np.pi / 4 * self.wire_diameter**2)
 
     def z_levels(self) -> np.ndarray:
         """Axial section boundaries [m]: piston bottom, pole 1 start/end, pole 2 start/end, piston top."""

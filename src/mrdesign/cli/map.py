@@ -123,7 +123,7 @@ def _summary(design, damper, field, solved, tau) -> dict:
         ratings.append({"velocity_m_s": velocity, "current_A": current, "force_pp_N": float(np.ptp(f.force_N)),
                         "cavitating": bool(f.cavitating.any())})
     one = field[np.isclose(field["current_A"], min(1.0, design.driver.current_max_A))].iloc[0]
-    coil = Coil(design.piston.coil_resistance, float(one["inductance_secant_H"]))
+    coil = Coil.of_piston(design.piston, float(one["inductance_secant_H"]), design.hydraulics.temperature_C)
     return {
         "design": design.piston.name,
         "piston": design.piston.summary(),
@@ -132,7 +132,8 @@ def _summary(design, damper, field, solved, tau) -> dict:
                 "active_lengths_m": damper.pole_lengths_m.tolist(), "passive_length_m": damper.passive_length_m,
                 "plate_model_error": damper.plate_model_error},
         "ratings": ratings,
-        "coil": {"resistance_ohm": coil.resistance_ohm, "inductance_at_1A_H": coil.inductance_H,
+        "coil": {"wire_length_m": design.piston.wire_length, "temperature_C": coil.temperature_C,
+                 "resistance_ohm": coil.resistance_ohm, "inductance_at_1A_H": coil.inductance_H,
                  "time_constant_s": coil.time_constant_s,
                  "rise_time_90pct_to_1A_s": design.driver.rise_time(coil, float(one["current_A"]))},
         "driver": {"current_max_A": design.driver.current_max_A, "v_max": design.driver.v_max,
@@ -144,7 +145,8 @@ def _summary(design, damper, field, solved, tau) -> dict:
 def _format(s: dict, ranges) -> str:
     lines = [f"mrdesign map: {s['design']}; annulus {s['areas_m2']['annulus'] * 1e4:.2f} cm^2, gap "
              f"{s['gap']['height_m'] * 1e3:.2f} mm, poles {', '.join(f'{x * 1e3:g}' for x in s['gap']['active_lengths_m'])} mm",
-             f"coil R = {s['coil']['resistance_ohm']:.2f} ohm, L(1 A) = {s['coil']['inductance_at_1A_H'] * 1e3:.0f} mH, "
+             f"coil {s['coil']['wire_length_m']:.1f} m of wire, R = {s['coil']['resistance_ohm']:.2f} ohm at "
+             f"{s['coil']['temperature_C']:g} C, L(1 A) = {s['coil']['inductance_at_1A_H'] * 1e3:.0f} mH, "
              f"L/R = {s['coil']['time_constant_s'] * 1e3:.1f} ms, 90 % rise to 1 A in "
              f"{s['coil']['rise_time_90pct_to_1A_s'] * 1e3:.1f} ms at full supply", ""]
     for r in s["ratings"]:
@@ -170,7 +172,7 @@ def _require_parquet():
     try:
         import pyarrow  # noqa: F401
     except ImportError:
-        raise InputError("needs the pyarrow package (pip install pyarrow); use --format csv otherwise",
+        raise InputError("needs pyarrow: pip install '.[parquet]' (or pyarrow); use --format csv otherwise",
                          source="command line", field="--format") from None
 
 

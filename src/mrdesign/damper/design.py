@@ -60,6 +60,9 @@ class Hydraulics:
         Herschel–Bulkley exponent m [-] (1 is Bingham).
     consistency_Pa_sm : float or None
         Herschel–Bulkley consistency K [Pa s^m]; None takes the fluid's plastic viscosity.
+    temperature_C : float
+        Operating temperature [°C]; sets the coil resistance (the fluid's viscosity is taken at its
+        datasheet value whatever the temperature).
     """
 
     stroke_m: float = 0.053
@@ -74,6 +77,7 @@ class Hydraulics:
     flow_model: str = "bingham"
     flow_index: float = 1.0
     consistency_Pa_sm: float | None = None
+    temperature_C: float = 20.0
     source: str = field(default="damper", compare=False)
 
     def __post_init__(self):
@@ -98,6 +102,9 @@ class Hydraulics:
                                                        and self.consistency_Pa_sm > 0):
             raise InputError(f"must be a finite number > 0, got {self.consistency_Pa_sm!r}", source=self.source,
                              field="consistency_Pa_sm")
+        if not (-40.0 <= self.temperature_C <= 150.0):
+            raise InputError(f"must lie in -40…150 °C, got {self.temperature_C!r}", source=self.source,
+                             field="temperature_C")
         if self.gas_pressure_Pa <= self.vapour_pressure_Pa:
             raise InputError("must exceed vapour_pressure_Pa", source=self.source, field="gas_pressure_Pa")
 

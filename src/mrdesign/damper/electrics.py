@@ -49,6 +49,11 @@ class Coil:
     inductance_H: float
     temperature_C: float = 20.0
 
+    @classmethod
+    def of_piston(cls, geometry, inductance_H: float, temperature_C: float = 20.0) -> "Coil":
+        """The coil of a piston: R from its wire (resistivity given at 20 °C), L from the FEM [H]."""
+        return cls(geometry.coil_resistance, inductance_H, 20.0).at_temperature(temperature_C)
+
     @property
     def time_constant_s(self) -> float:
         """Electrical time constant L/R [s]."""
@@ -120,6 +125,16 @@ class CurrentDriver:
                              f"{coil.resistance_ohm:.3g} ohm, not {fraction * current_A:.3g} A",
                              source=self.source, field="supply_voltage_V")
         return -coil.time_constant_s * np.log1p(-target)
+
+    def step_response(self, coil: Coil, current_A: float, t_s):
+        """Coil current [A] after a 0 → ``current_A`` command step at t = 0, times ``t_s`` [s].
+
+        The output stage forces the full supply until the current reaches its target and then holds it
+        (an ideal current regulator limited by its supply voltage).
+        """
+        t = np.maximum(np.asarray(t_s, dtype=float), 0.0)
+        forced = self.supply_voltage_V / coil.resistance_ohm * -np.expm1(-t / coil.time_constant_s)
+        return np.minimum(forced, current_A)
 
 
 def _within(values, lo, hi, what, unit, source, field):
