@@ -118,6 +118,12 @@ def test_flow_law_inverts_the_pressure_drop(rd1005):
     flow = damper.flow_law(tau[1.0], 2e-4)
     assert np.allclose(flow(damper.pressure_drop(q, tau[1.0])), q, rtol=1e-4)
     assert flow(0.99 * damper.yield_pressure_drop(tau[1.0])) == 0.0
+    for model in ("approximate", "herschel-bulkley"):
+        other = MRDamper(dataclasses.replace(damper.design, hydraulics=dataclasses.replace(
+            damper.hydraulics, flow_model=model)), damper.fluid)
+        flow = other.flow_law(tau[1.0], 2e-4)
+        assert np.allclose(flow(other.pressure_drop(q, tau[1.0])), q, rtol=1e-4)
+        assert flow(0.99 * other.pressure_drop(1e-12, tau[1.0])) == 0.0
 
 
 def test_flow_models_agree_where_they_should(rd1005):

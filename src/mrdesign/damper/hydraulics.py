@@ -137,7 +137,8 @@ class MRDamper:
         tau = np.asarray(tau_poles, dtype=float)
         q = np.concatenate(([0.0], np.geomspace(max_flow_m3_s * 1e-7, max_flow_m3_s, 600)))
         drop = self.pressure_drop(q, tau)
-        drop[0] = self.yield_pressure_drop(tau) if self.hydraulics.flow_model != "approximate" else 0.0
+        # the drop as the flow starts: 2τy L_a/g exactly, 2.07 τy L_a/g by the approximation's c
+        drop[0] = self.yield_pressure_drop(tau) * (2.07 / 2 if self.hydraulics.flow_model == "approximate" else 1)
         keep = np.concatenate(([True], np.diff(drop) > 0))
         inverse = PchipInterpolator(drop[keep], q[keep], extrapolate=False)
         yield_drop, top = drop[0], drop[keep][-1]
