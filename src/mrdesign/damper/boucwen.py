@@ -370,11 +370,11 @@ def _motion(t, x, xdot):
     return spline, spline.derivative()
 
 
-def simulate(p: BoucWenParameters, t, x, v, xdot=None, state0=None, method="Radau", rtol=1e-7, atol=None,
+def simulate(p: BoucWenParameters, t, x, v, xdot=None, state0=None, method="LSODA", rtol=1e-7, atol=None,
              max_step=None) -> pd.DataFrame:
     """Force of the damper for a displacement history x(t) and a command history v(t).
 
-    Integrates the internal states with a stiff-capable scipy integrator (Radau by default, with the analytic
+    Integrates the internal states with a stiff-capable scipy integrator (LSODA by default, with the analytic
     Jacobian :func:`state_jacobian`).
 
     Parameters
@@ -395,7 +395,8 @@ def simulate(p: BoucWenParameters, t, x, v, xdot=None, state0=None, method="Rada
     state0 : tuple of float, optional
         Initial (y [m], z [m], u [V]). Default: (x(t0), 0, v(t0)), a damper at rest with a settled command.
     method : str
-        ``solve_ivp`` method: "Radau", "BDF" or "LSODA" (stiff); explicit methods work with small steps.
+        ``solve_ivp`` method: "LSODA" (default; switches between Adams and BDF as the stiffness requires), "Radau" or
+        "BDF" (stiff); explicit methods work with small steps.
     rtol : float
         Relative tolerance.
     atol : float or sequence of 3 floats, optional

@@ -1,0 +1,1 @@
+"""Identification of Bouc–Wen damper parameters from measured or virtual tests (``mrdesign fit``)."""

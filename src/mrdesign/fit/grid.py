@@ -1,0 +1,100 @@
+"""The tests of one identification on a common number of time steps, so they simulate in one vectorised loop.
+
+Each test gets its own uniform step, chosen so that the piston moves at most a fraction 1/resolution of its
+half stroke per step (the Bouc–Wen loop turns over a small relative displacement, so this is the quantity the
+accuracy depends on), and a geometrically refined first interval, because the model starts at rest (z = 0)
+and its start-up transient is much faster than anything later in the loop. All tests share the largest step
+count. Forces are compared on this grid (the measured force linearly interpolated), with the first
+``settle_fraction`` of every test left out so that the unknown initial state of a measurement does not bias
+the fit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from ..errors import InputError
+from .simulator import simulate_constant_command
+
+START_SUBSTEPS = 24
+MIN_STEPS = 200
+MAX_STEPS = 40000
+
+
+@dataclass(frozen=True, eq=False)
+class TestGrid:
+    """Tests resampled on a common number of steps.
+
+    Attributes
+    ----------
+    t, x, xdot, force : ndarray, shape (steps + 1, tests)
+        Time [s], displacement [m], velocity [m/s] and measured force [N] on each test's grid.
+    h : ndarray, shape (steps, tests)
+        Time steps [s].
+    weight : ndarray, shape (steps + 1, tests)
+        Residual weights: 0 in the settling part, else 1 / (force range · sqrt(points)), so the weighted sum of
+        squares is the sum over tests of NRMSE² (NRMSE = RMS error / peak-to-peak force of the test).
+    voltage : ndarray, shape (tests,)
+        Command of each test [V].
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    xdot: np.ndarray
+    force: np.ndarray
+    h: np.ndarray
+    weight: np.ndarray
+    voltage: np.ndarray
+
+    @property
+    def n_tests(self) -> int:
+        return self.x.shape[1]
+
+    def internal_velocity(self, alpha, c0, c1, k0, gamma, beta, A, n):
+        """ẏ [m/s] on the grid, shape (steps + 1, lanes..., tests), parameters broadcast to (lanes..., tests)."""
+        return simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, self.x, self.xdot, self.h)
+
+
+def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
+    """Resample ``records`` (:class:`~mrdesign.fit.testdata.DamperRecord`) on a common step count.
+
+    Parameters
+    ----------
+    resolution : float
+        Steps per half stroke at the largest velocity of each test (accuracy knob; ~40 gives a few % force
+        error, ~125 about 0.5 %).
+    settle_fraction : float
+        Part of each test left out of the residual, 0 <= settle_fraction < 0.9.
+    """
+    if not 0 <= settle_fraction < 0.9:
+        raise InputError(f"must be in [0, 0.9), got {settle_fraction!r}", field="settle_fraction")
+    counts = []
+    for r in records:
+        half_stroke = 0.5 * float(np.ptp(r.x))
+        peak_velocity = float(np.max(np.abs(r.xdot)))
+        if half_stroke <= 0 or peak_velocity <= 0:
+            raise InputError(f"test {r.name!r}: the piston does not move", field="x_m")
+        counts.append(r.duration * resolution * peak_velocity / half_stroke)
+    steps = int(np.clip(np.ceil(max(counts)), MIN_STEPS, MAX_STEPS))
+    # common normalised time: the first uniform interval split geometrically
+    tau = np.linspace(0.0, 1.0, steps + 1)
+    tau = np.r_[0.0, tau[1] * np.geomspace(1e-3, 1.0, START_SUBSTEPS), tau[2:]]
+    columns = {k: [] for k in ("t", "x", "xdot", "force", "weight")}
+    for r in records:
+        t = r.t[0] + tau * r.duration
+        spline = CubicHermiteSpline(r.t, r.x, r.xdot)  # the same motion the Radau simulation sees
+        force = np.interp(t, r.t, r.force)
+        keep = (t - r.t[0]) >= settle_fraction * r.duration
+        span = float(np.ptp(r.force[(r.t - r.t[0]) >= settle_fraction * r.duration]))
+        if span <= 0:
+            raise InputError(f"test {r.name!r}: the force does not vary", field="F_N")
+        columns["t"].append(t)
+        columns["x"].append(spline(t))
+        columns["xdot"].append(spline(t, 1))
+        columns["force"].append(force)
+        columns["weight"].append(keep / (span * np.sqrt(keep.sum())))
+    arrays = {k: np.column_stack(v) for k, v in columns.items()}
+    return TestGrid(h=np.diff(arrays["t"], axis=0), voltage=np.array([r.voltage for r in records]), **arrays)

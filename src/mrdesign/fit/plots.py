@@ -1,0 +1,48 @@
+"""Overlay figures of an identification: measured tests against the fitted model, one figure per command level."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from ..damper.boucwen import simulate  # noqa: E402
+from ..io import atomic_path  # noqa: E402
+from .identify import group_by_command, settled  # noqa: E402
+
+
+def plot_level(records, parameters, path, settle_fraction, title):
+    """Force–time, force–displacement and force–velocity of a level's tests: measured (dots) vs fit (line)."""
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    for i, r in enumerate(records):
+        colour = f"C{i % 10}"
+        keep = settled(r, settle_fraction)
+        sim = simulate(parameters, r.t, r.x, r.voltage, xdot=r.xdot)
+        model = sim.F_N.to_numpy()
+        for ax, (a, b) in zip(axes, ((r.t, r.force), (1e3 * r.x, r.force), (r.xdot, r.force))):
+            ax.plot(a[keep], b[keep], ".", ms=2, color=colour, alpha=0.35)
+        axes[0].plot(r.t[keep], model[keep], "-", color=colour, lw=1.2, label=r.name)
+        axes[1].plot(1e3 * r.x[keep], model[keep], "-", color=colour, lw=1.2)
+        axes[2].plot(r.xdot[keep], model[keep], "-", color=colour, lw=1.2)
+    for ax, label in zip(axes, ("time [s]", "displacement [mm]", "velocity [m/s]")):
+        ax.set_xlabel(label)
+        ax.set_ylabel("force [N]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"{title}: test (dots) vs fitted Bouc-Wen model (lines)")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def plot_all_levels(records, parameters, folder, settle_fraction, stem="fit"):
+    """One overlay figure per command level; return the paths."""
+    paths = []
+    for group in group_by_command(records):
+        v = group[0].voltage
+        current = group[0].current
+        title = f"v = {v:.4g} V" + (f", I = {current:.4g} A" if current is not None else "")
+        paths.append(plot_level(group, parameters, folder / f"{stem}_{v:.3f}V.png", settle_fraction, title))
+    return paths

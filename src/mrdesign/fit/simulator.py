@@ -1,0 +1,112 @@
+"""A fast fixed-step simulator of the Spencer Bouc–Wen model for many parameter sets and tests at once.
+
+The identification evaluates the model for whole populations of parameter sets (differential evolution,
+finite-difference Jacobians), so one compiled loop runs over all (parameter set, test) lanes. At a constant
+command the filtered command u equals v and the states are (y, z) only. The equations are stiff (local
+eigenvalues ~1e4 1/s), so the step is the L-stable linearly implicit two-stage Rosenbrock method ROS2, which is
+second order for any approximation of the Jacobian (a W-method), so the inputs may be evaluated at the step ends
+without their time derivatives. It is checked against :func:`mrdesign.damper.boucwen.simulate` (Radau) in the
+tests.
+
+References
+----------
+J.G. Verwer, E.J. Spee, J.G. Blom, W. Hundsdorfer, "A second-order Rosenbrock method applied to photochemical
+dispersion problems", SIAM J. Sci. Comput. 20(4) (1999) 1456-1480.
+B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, J. Eng. Mech. 123(3) (1997) 230-238.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+GAMMA_ROS2 = 1.0 + 1.0 / np.sqrt(2.0)
+
+
+@njit(cache=True)
+def internal_rates(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
+    """ẏ [m/s], ż [m/s] and the 2×2 Jacobian ∂(ẏ, ż)/∂(y, z) of one damper at a constant command."""
+    den = c0 + c1
+    ydot = (alpha * z + c0 * xdot + k0 * (x - y)) / den
+    rel = xdot - ydot
+    az = abs(z)
+    azn1 = az if n == 2.0 else az ** (n - 1.0)
+    azn = azn1 * az
+    sr = 1.0 if rel > 0 else (-1.0 if rel < 0 else 0.0)
+    sz = 1.0 if z > 0 else (-1.0 if z < 0 else 0.0)
+    zdot = rel * (A - beta * azn) - gamma * abs(rel) * z * azn1
+    dz_drel = A - beta * azn - gamma * sr * z * azn1
+    j11 = -k0 / den
+    j12 = alpha / den
+    j21 = -dz_drel * j11
+    j22 = -dz_drel * j12 - n * azn1 * (gamma * abs(rel) + beta * rel * sz)
+    return ydot, zdot, j11, j12, j21, j22
+
+
+@njit(cache=True)
+def _ros2_lanes(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0, out):
+    g = 1.0 + 1.0 / np.sqrt(2.0)
+    lanes, tests = alpha.shape
+    steps = h.shape[0]
+    for lane in range(lanes):
+        for j in range(tests):
+            a, b0, b1, s0, gm, bt, aa = (alpha[lane, j], c0[lane, j], c1[lane, j], k0[lane, j], gamma[lane, j],
+                                         beta[lane, j], A[lane, j])
+            y = y0[lane, j]
+            z = 0.0
+            for k in range(steps):
+                hk = h[k, j]
+                gh = g * hk
+                ydot, zdot, j11, j12, j21, j22 = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y, z, x[k, j],
+                                                                xdot[k, j])
+                out[k, lane, j] = ydot
+                # W = I - g h J, solved by Cramer's rule
+                w11, w12, w21, w22 = 1.0 - gh * j11, -gh * j12, -gh * j21, 1.0 - gh * j22
+                inv_det = 1.0 / (w11 * w22 - w12 * w21)
+                k1y = (w22 * ydot - w12 * zdot) * inv_det
+                k1z = (w11 * zdot - w21 * ydot) * inv_det
+                ydot2, zdot2, _, _, _, _ = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y + hk * k1y, z + hk * k1z,
+                                                          x[k + 1, j], xdot[k + 1, j])
+                r2y, r2z = ydot2 - 2.0 * k1y, zdot2 - 2.0 * k1z
+                k2y = (w22 * r2y - w12 * r2z) * inv_det
+                k2z = (w11 * r2z - w21 * r2y) * inv_det
+                y += hk * (1.5 * k1y + 0.5 * k2y)
+                z += hk * (1.5 * k1z + 0.5 * k2z)
+            out[steps, lane, j] = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y, z, x[steps, j],
+                                                 xdot[steps, j])[0]
+
+
+def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0=None):
+    """Internal velocity ẏ on each test's time grid, for arrays of parameter sets.
+
+    Parameters
+    ----------
+    alpha, c0, c1, k0, gamma, beta, A : ndarray or float
+        Bouc–Wen parameters at each test's command [N/m], [N s/m], [N s/m], [N/m], [1/m²], [1/m²], [-];
+        broadcastable to the lane shape (sets, tests) (or (tests,)).
+    n : float
+        Bouc–Wen exponent, common to all lanes.
+    x, xdot : ndarray, shape (steps + 1, tests)
+        Piston displacement [m] and velocity [m/s] on each test's grid.
+    h : ndarray, shape (steps, tests)
+        Time steps of each test's grid [s].
+    y0 : ndarray, optional
+        Initial y [m] per lane; default x at the first grid point (z starts at 0).
+
+    Returns
+    -------
+    ndarray, shape (steps + 1, sets, tests) (or (steps + 1, tests) for parameters of shape (tests,))
+        ẏ [m/s] at every grid point; the force is c1·ẏ + k1·(x − x0).
+    """
+    x = np.ascontiguousarray(x, dtype=float)
+    xdot = np.ascontiguousarray(xdot, dtype=float)
+    tests = x.shape[1]
+    params = [np.asarray(a, dtype=float) for a in (alpha, c0, c1, k0, gamma, beta, A)]
+    shape = np.broadcast_shapes(*(a.shape for a in params), (tests,))
+    flat = [np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, tests)) for a in params]
+    start = x[0] if y0 is None else y0
+    y_init = np.ascontiguousarray(np.broadcast_to(np.asarray(start, dtype=float), shape).reshape(-1, tests))
+    steps = np.ascontiguousarray(np.broadcast_to(np.asarray(h, dtype=float), (x.shape[0] - 1, tests)))
+    out = np.empty((x.shape[0], flat[0].shape[0], tests))
+    _ros2_lanes(*flat, float(n), x, xdot, steps, y_init, out)
+    return out.reshape((x.shape[0],) + shape)

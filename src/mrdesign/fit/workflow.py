@@ -1,0 +1,57 @@
+"""One identification from a test table to its files: records, fit, parameter file, summary, figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..io import write_text
+from .identify import FitOptions, identify
+from .plots import plot_all_levels
+from .report import fit_metadata, format_summary, summary, write_parameter_file, write_summary
+from .testdata import default_driver, table_hash, records_from_table
+
+
+def driver_description(driver, table) -> dict:
+    """How the commands of the tests were obtained, for the metadata."""
+    info = {"v_min_V": driver.v_min, "v_max_V": driver.v_max, "current_max_A": driver.current_max_A,
+            "model": type(driver).__name__}
+    info["command_from"] = "V_V column" if "V_V" in table.columns else "I_A column through the driver"
+    return info
+
+
+def fit_table(table, out, source: dict, driver=None, options: FitOptions = FitOptions(), figures=True,
+              progress=None):
+    """Identify the damper of a validated test table and write its files.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        Tests (see :mod:`mrdesign.fit.testdata`), already validated.
+    out : path
+        Parameter file to write (TOML); the summary (``<stem>_summary.json``, ``<stem>_report.txt``) and the
+        figures (``<stem>_<v>V.png``) go beside it.
+    source : dict
+        Where the tests came from (file and hash, or geometry), recorded in the metadata.
+    driver : CurrentDriver, optional
+        Command voltage ↔ coil current; default the project's default driver.
+
+    Returns
+    -------
+    result : FitResult
+    metadata : dict
+    files : list of Path
+    """
+    out = Path(out)
+    driver = driver or default_driver()
+    name = source.get("file", "test table")
+    records = records_from_table(table, driver=driver, source=name)
+    result = identify(records, options, v_range=(driver.v_min, driver.v_max), progress=progress)
+    source = {**source, "table_sha256": table_hash(table)}
+    metadata = fit_metadata(result, source, driver_description(driver, table), options)
+    files = [write_parameter_file(out, result, metadata)]
+    data = summary(result, metadata)
+    files.append(write_summary(out.with_name(f"{out.stem}_summary.json"), data))
+    files.append(write_text(out.with_name(f"{out.stem}_report.txt"), format_summary(result, metadata) + "\n"))
+    if figures:
+        files += plot_all_levels(records, result.parameters, out.parent, options.settle_fraction, stem=out.stem)
+    return result, metadata, files
