@@ -1,0 +1,1 @@
+"""Semi-active control of the MR dampers: sampled controllers, imperfect sensing, gains files."""
