@@ -93,18 +93,8 @@ def bingham_gradient(Q, tau_y, eta, w, g):
     """Pressure gradient [Pa/m] of Bingham-plastic flow between plates, exact.
 
     From the plug fraction d = δ/g, P′ = 12ηQ/(w g³) / ((1 − d)²(1 + d/2)) (Buckingham's slit relation),
-    which equals 2τy/δ and is the root of the plug cubic of the module docstring.
-
-    Parameters
-    ----------
-    Q : array_like
-        Volume flow [m³/s].
-    tau_y : array_like
-        Yield stress [Pa] (broadcast with ``Q``).
-    eta : float
-        Plastic viscosity [Pa s].
-    w, g : float
-        Gap width (perimeter) and height [m].
+    which equals 2τy/δ and is the root of the plug cubic of the module docstring. The parameters are
+    those of :func:`plug_fraction`.
     """
     d = plug_fraction(Q, tau_y, eta, w, g)
     Q = np.asarray(Q, dtype=float)
