@@ -14,7 +14,7 @@ import numpy as np
 from scipy.optimize import root
 
 from ..errors import ConvergenceError
-from .model import Model, rhs
+from .model import STANDARD_GRAVITY, Model, rhs
 from .rotation import matrices
 
 PINNED_CASE = (0, 2, 4)  # case x, z and rotation about the vertical axis
@@ -32,9 +32,13 @@ def nominal_state(model: Model, volts=None) -> np.ndarray:
     return y
 
 
-def displaced(model: Model, base: np.ndarray, dq: np.ndarray) -> np.ndarray:
+def displaced(model: Model, base: np.ndarray, dq: np.ndarray, bristles_follow=False) -> np.ndarray:
     """``base`` moved by the generalised displacement ``dq`` (6 per body: Δr world [m], body rotation vector [rad]),
-    with the dampers' internal states at their static values for the new geometry."""
+    with the dampers' internal states at their static values for the new geometry.
+
+    ``bristles_follow=True`` sets each foot's LuGre bristle deflection to the foot's floor-plane displacement from
+    ``base`` (feet sticking: the linearised friction is the bristle spring).
+    """
     from .rotation import quat_rotate_body
 
     y = base.copy()
@@ -45,6 +49,10 @@ def displaced(model: Model, base: np.ndarray, dq: np.ndarray) -> np.ndarray:
         quat_rotate_body(base[o + 3:o + 7].copy(), np.ascontiguousarray(dq[6 * b + 3:6 * b + 6]), q)
         y[o + 3:o + 7] = q
     strokes = damper_strokes(model, y)
+    if bristles_follow:
+        o = model.offsets["bristle"]
+        feet = foot_positions(model, y) - foot_positions(model, base)
+        y[o:o + 2 * model.n_feet] = base[o:o + 2 * model.n_feet] + feet[:, [0, 2]].ravel()
     o = model.offsets["damper"]
     y[o:o + 3 * model.n_dampers:3] = strokes
     y[o + 1:o + 3 * model.n_dampers:3] = 0.0
@@ -60,6 +68,12 @@ def damper_strokes(model: Model, y: np.ndarray) -> np.ndarray:
     return np.linalg.norm(pb - pa, axis=1) - dampers[:, 6]
 
 
+def foot_positions(model: Model, y: np.ndarray) -> np.ndarray:
+    """World positions of the feet [m], (n_feet, 3)."""
+    Rc = matrices(y[3:7])[0]
+    return y[0:3] + model.par[8] @ Rc.T
+
+
 def accelerations(model: Model, y: np.ndarray, t=0.0, volts=None) -> np.ndarray:
     """Generalised accelerations (6 per body: world linear [m/s²], body angular [rad/s²]) at state ``y`` with
     the drum held at rest (θ = 0)."""
@@ -72,7 +86,7 @@ def accelerations(model: Model, y: np.ndarray, t=0.0, volts=None) -> np.ndarray:
     return out
 
 
-def static_equilibrium(model: Model, volts=None, tol=1e-11) -> np.ndarray:
+def static_equilibrium(model: Model, volts=None, tol=1e-9) -> np.ndarray:
     """The state at rest in static equilibrium (zero velocities, t = 0).
 
     Raises
@@ -92,7 +106,11 @@ def static_equilibrium(model: Model, volts=None, tol=1e-11) -> np.ndarray:
         history.append(float(np.max(np.abs(r))))
         return r
 
-    sol = root(residual, np.zeros(len(free)), method="hybr", options={"xtol": 1e-14, "maxfev": 4000})
+    # start with the case sunk into the floor by its share of the weight, so that the unilateral foot contacts are
+    # inside their smooth branch from the first Jacobian on
+    x0 = np.zeros(len(free))
+    x0[list(free).index(1)] = -model.config.total_mass * STANDARD_GRAVITY / (model.n_feet * model.config["feet"]["k_normal"])
+    sol = root(residual, x0, method="hybr", options={"xtol": 1e-14, "maxfev": 4000})
     final = np.max(np.abs(residual(sol.x)))
     if not final < tol:
         raise ConvergenceError(f"static equilibrium not found ({sol.message}); largest acceleration {final:.3e} "

@@ -19,7 +19,7 @@ from .equilibrium import static_equilibrium
 from .integrator import STATUS_OK, integrate_interval
 from .model import Model, project_constraints, rhs
 
-DEFAULT_RTOL = 1e-6
+DEFAULT_RTOL = 1e-7
 DEFAULT_OUTPUT_RATE = 200.0  # Hz: 12 samples per revolution at 1000 rpm
 DEFAULT_CONTROL_RATE = 1000.0  # Hz
 PROJECTION_ITERATIONS = 2

@@ -1,0 +1,144 @@
+"""``mrdesign machine``: the washing machine's vibration over its spin profile, or its modes (``--modes``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from ..damper.boucwen import BoucWenParameters
+from ..errors import InputError
+from ..machine.config import REFERENCE_MACHINE, MachineConfig
+from ..machine.equilibrium import static_equilibrium
+from ..machine.model import BEARINGS, build_model
+from ..machine.modes import modal_analysis
+from ..machine.outputs import write_modes, write_run
+from ..machine.simulate import DEFAULT_OUTPUT_RATE, DEFAULT_RTOL, simulate
+from ..machine.summary import summarise, time_history
+
+
+def add_parser(sub):
+    """Register the ``machine`` subcommand."""
+    p = sub.add_parser("machine", help="3-D washing-machine vibration over a spin profile (or its modes)",
+                       description="Simulate the case, tub and drum of a front-loading washing machine on its "
+                       "feet over the spin profile of the machine file, with two dampers at a constant command "
+                       "voltage; write time histories, figures and a summary. --modes does the linearised modal "
+                       "analysis instead.")
+    p.add_argument("--machine", default=None, help="machine TOML file (default: the shipped reference machine)")
+    p.add_argument("--damper", default=None,
+                   help="Bouc-Wen parameter file (default: the shipped Spencer 1997 set x dampers.force_scale)")
+    p.add_argument("--voltage", type=float, default=0.0, help="constant damper command voltage [V] (default 0)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="simulated time [s] (default: to the end of the spin profile)")
+    p.add_argument("--bearing", choices=BEARINGS, default="revolute", help="tub-drum bearing model (default revolute)")
+    p.add_argument("--modes", action="store_true", help="linearised modal analysis about static equilibrium only")
+    p.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help=f"integrator relative tolerance (default "
+                   f"{DEFAULT_RTOL:g})")
+    p.add_argument("--output-rate", type=float, default=DEFAULT_OUTPUT_RATE,
+                   help=f"sampling rate of the time histories [Hz] (default {DEFAULT_OUTPUT_RATE:g})")
+    p.add_argument("--compress", action="store_true", help="write time_history.csv.gz instead of .csv")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--out", default="out/machine", help="output folder (default out/machine)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit code."""
+    cfg = MachineConfig.from_toml(args.machine) if args.machine else MachineConfig.from_toml(REFERENCE_MACHINE)
+    damper = None
+    if args.damper:
+        if cfg["dampers"]["model"] != "boucwen":
+            raise InputError("--damper needs dampers.model = 'boucwen' in the machine file", source="command line",
+                             field="--damper")
+        damper = BoucWenParameters.from_toml(args.damper)
+    model = build_model(cfg, args.bearing, damper)
+    cmd = cfg["command"]
+    if not (np.isfinite(args.voltage) and cmd["v_min"] <= args.voltage <= cmd["v_max"]):
+        raise InputError(f"must be in [{cmd['v_min']:g}, {cmd['v_max']:g}] V, got {args.voltage!r}",
+                         source="command line", field="--voltage")
+    start = time.perf_counter()
+    y_eq = static_equilibrium(model, np.full(model.n_dampers, args.voltage))
+    modes = modal_analysis(model, y_eq)
+    rows = modes.table(cfg["spin_profile"]["t"], cfg["spin_profile"]["rpm"])
+    if args.modes:
+        files = write_modes(rows, args.out)
+        if args.json:
+            print(json.dumps({"modes": rows, "files": [str(f) for f in files]}, indent=2))
+        else:
+            print(format_modes(rows, cfg.source, args.bearing))
+            print("\n".join(f"wrote {f}" for f in files))
+        return 0
+    duration = float(cfg["spin_profile"]["t"][-1]) if args.duration is None else args.duration
+    progress = None if args.json else _progress_line(start)
+    result = simulate(model, duration, voltage=args.voltage, rtol=args.rtol, output_rate=args.output_rate,
+                      initial_state=y_eq, progress=progress)
+    table = time_history(result)
+    summary = summarise(result, table, modes)
+    files = write_run(table, summary, args.out, model.n_dampers, compress=args.compress,
+                      figures=not args.no_figures)
+    files += write_modes(rows, args.out)
+    summary["files"] = [str(f) for f in files]
+    summary["seconds_total"] = time.perf_counter() - start
+    print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
+    return 0
+
+
+def _progress_line(start):
+    """A progress bar on a terminal (redrawn in place), else one line per 10 %."""
+    tty = sys.stderr.isatty()
+    state = {"next": 0.0}
+
+    def report(t, duration):
+        frac = t / duration
+        if not tty and frac < state["next"] and frac < 1.0:
+            return
+        state["next"] = np.floor(frac * 10 + 1e-9) / 10 + 0.1
+        bar = "#" * int(30 * frac)
+        text = (f"  [{bar:<30}] {100 * frac:5.1f} %  {t:6.1f} / {duration:g} s simulated, "
+                f"{time.perf_counter() - start:5.1f} s wall")
+        print(("\r" + text) if tty else text, end="\n" if (frac >= 1.0 or not tty) else "", file=sys.stderr,
+              flush=True)
+    return report
+
+
+def format_modes(rows, source, bearing) -> str:
+    """The human table of the modes."""
+    lines = [f"mrdesign machine --modes: {source}, {bearing} bearing, linearised about static equilibrium", "",
+             f"{'mode':>4}  {'f [Hz]':>8}  {'rpm':>7}  {'f_d [Hz]':>8}  {'zeta':>6}  {'crossed at [s]':>16}  motion"]
+    for r in rows:
+        times = ", ".join(f"{x:.1f}" for x in r.get("crossing_times_s", [])) or "-"
+        lines.append(f"{r['mode']:>4}  {r['frequency_hz']:8.3f}  {r['crossing_rpm']:7.1f}  "
+                     f"{r['damped_frequency_hz']:8.3f}  {r['damping_ratio']:6.3f}  {times:>16}  {r['motion']}")
+    return "\n".join(lines + [""])
+
+
+def format_run(s) -> str:
+    """The human summary of a run."""
+    it = s["integration"]
+    lines = [f"mrdesign machine: {s['machine']}, {s['bearing']} bearing, {s['damper']} at {s['voltage_V']} V, "
+             f"{s['duration_s']:g} s simulated in {it['wall_s']:.1f} s ({it['real_time_factor']:.1f}x real time, "
+             f"{it['steps']} steps, rtol {it['rtol']:g})", ""]
+    for key, block in s["displacements"].items():
+        lines.append(f"{key.replace('_', ' ')} ({block['t_start_s']:.1f}-{block['t_end_s']:.1f} s): peak / RMS [mm]")
+        for body in ("tub", "case"):
+            parts = [f"{n} {block[f'{body}_{n}_peak_mm']:6.2f} / {block[f'{body}_{n}_rms_mm']:5.2f}"
+                     for n in ("lateral", "vertical", "horizontal")]
+            lines.append(f"  {body:4}  " + "   ".join(parts))
+    w, e = s["walking"], s["energy"]
+    lines += ["",
+              f"max damper force {', '.join(f'{f:.1f}' for f in s['max_damper_force_N'])} N; max spring "
+              f"{s['max_spring_force_N']:.1f} N; max bearing {s['max_bearing_force_N']:.1f} N; contacts tub-cabinet "
+              f"{s['max_tub_cabinet_contact_N']:.1f} N, tub-drum {s['max_tub_drum_contact_N']:.1f} N",
+              f"walking: final {w['final_distance_mm']:.2f} mm (max {w['max_distance_mm']:.2f} mm), rotation "
+              f"{w['final_rotation_deg']:.3f} deg (max {w['max_rotation_deg']:.3f} deg); min foot load "
+              f"{s['min_foot_normal_N']:.1f} N",
+              f"energy: drive {e['work_drive_J']:.1f} J = change {e['energy_change_J']:.1f} J + dampers "
+              f"{e['work_dampers_J']:.1f} J + friction {e['work_friction_J']:.2f} J + other {e['work_other_J']:.2f} J"
+              f" (residual {e['balance_relative']:.1e} relative)",
+              f"constraint violation max {s['max_constraint_violation_m']:.1e} m", ""]
+    lines += [f"wrote {f}" for f in s["files"]]
+    return "\n".join(lines)

@@ -1,0 +1,192 @@
+"""Linearised modal analysis about static equilibrium, and the linear response to a rotating unbalance.
+
+The compiled equations of motion are differentiated numerically (central differences) in the generalised
+coordinates q (6 per body: world translation [m], body rotation vector [rad]) and velocities: q̈ ≈ A_k q + A_c q̇.
+With the composite bearing the analysis is restricted to the null space of the constraint Jacobian (in which the
+Baumgarte terms are of second order and drop out of the central differences). Feet are sticking (LuGre bristle
+springs), Bouc–Wen dampers contribute their static stiffness k1 to A_k and their instantaneous viscous part
+c0 c1/(c0 + c1) to A_c; the undamped modes come from A_k alone, the damped ones from the first-order system.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .bearings import composite_constraints
+from .equilibrium import displaced
+from .model import Model, rhs
+from .rotation import matrices
+
+DOF_NAMES = ("x lateral", "y vertical", "z axial", "rot x (pitch)", "rot y (yaw)", "rot z (roll)")
+BODY_NAMES = ("case", "tub", "drum")
+ROTATION_ARM = 0.3  # m: weighs rotations against translations when naming a mode's dominant motion
+
+
+@dataclass
+class Linearisation:
+    """q̈ = A_k q + A_c q̇ in the coordinates ``basis`` @ q_r (all 6 per body when there are no constraints)."""
+
+    stiffness: np.ndarray  # A_k [1/s²]
+    damping: np.ndarray  # A_c [1/s]
+    basis: np.ndarray  # (6 n_bodies, n) orthonormal
+    spin_rpm: float
+
+
+@dataclass
+class ModalResult:
+    """Undamped modes (frequency [Hz], mode shape in the full generalised coordinates) and damped eigenvalues."""
+
+    frequencies_hz: np.ndarray
+    shapes: np.ndarray  # (6 n_bodies, n_modes), largest weighted component = 1
+    labels: list
+    damped_frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
+
+    def table(self, spin_t=None, spin_rpm=None) -> list:
+        """One dict per mode with the spin speed [rpm] and profile times [s] at which the unbalance crosses it."""
+        rows = []
+        for i, f in enumerate(self.frequencies_hz):
+            row = {"mode": i + 1, "frequency_hz": float(f), "crossing_rpm": float(60.0 * f),
+                   "damped_frequency_hz": float(self.damped_frequencies_hz[i]),
+                   "damping_ratio": float(self.damping_ratios[i]), "motion": self.labels[i]}
+            if spin_t is not None:
+                row["crossing_times_s"] = crossing_times(spin_t, spin_rpm, 60.0 * f)
+            rows.append(row)
+        return rows
+
+
+def constant_spin(model: Model, rpm: float, theta0=0.0) -> tuple:
+    """Model parameters with the spin profile replaced by a constant speed ``rpm`` from θ = ``theta0`` at t = 0."""
+    return model.par[:10] + (np.array([[0.0, rpm * np.pi / 30.0, theta0]]),) + model.par[11:]
+
+
+def generalised_accelerations(model: Model, par, y_eq, dq, dv, t=0.0, volts=None) -> np.ndarray:
+    """Accelerations (6 per body) at the state ``y_eq`` displaced by ``dq`` with generalised velocities ``dv``."""
+    y = displaced(model, y_eq, dq, bristles_follow=True)
+    for b in range(model.n_bodies):
+        y[13 * b + 7:13 * b + 10] = dv[6 * b:6 * b + 3]
+        y[13 * b + 10:13 * b + 13] = dv[6 * b + 3:6 * b + 6]
+    dy = np.empty(model.n_state)
+    aux = np.zeros(len(model.aux_names))
+    volts = np.zeros(model.n_dampers) if volts is None else volts
+    rhs(t, y, dy, par, volts, model.workspace(), aux, False)
+    out = np.empty(6 * model.n_bodies)
+    for b in range(model.n_bodies):
+        out[6 * b:6 * b + 3] = dy[13 * b + 7:13 * b + 10]
+        out[6 * b + 3:6 * b + 6] = dy[13 * b + 10:13 * b + 13]
+    return out
+
+
+def constraint_basis(model: Model, y_eq) -> np.ndarray:
+    """Orthonormal basis of the generalised displacements that keep the constraints (identity if none)."""
+    n = 6 * model.n_bodies
+    if model.bearing != "composite":
+        return np.eye(n)
+    P = model.par[0]
+    from .model import I_FRONT_Z, I_REAR_Z
+
+    jac, gam, phi, phit = np.zeros((4, 12)), np.zeros(4), np.zeros(4), np.zeros(4)
+    Rt, Rd = matrices(np.vstack([y_eq[16:20], y_eq[29:33]]))
+    zero = (0.0, 0.0, 0.0)
+    composite_constraints(tuple(y_eq[13:16]), tuple(Rt.ravel()), zero, zero, tuple(y_eq[26:29]), tuple(Rd.ravel()),
+                          zero, zero, P[I_REAR_Z], P[I_FRONT_Z], 0.0, 0.0, 0.0, jac, gam, phi, phit)
+    J = np.zeros((4, n))
+    J[:, 6:9] = jac[:, 0:3] @ Rt.T  # body-frame linear columns to world translations
+    J[:, 9:12] = jac[:, 3:6]
+    J[:, 12:15] = jac[:, 6:9] @ Rd.T
+    J[:, 15:18] = jac[:, 9:12]
+    return scipy.linalg.null_space(J)
+
+
+def linearise(model: Model, y_eq, spin_rpm=0.0, step_q=1e-7, step_v=1e-6) -> Linearisation:
+    """Central-difference linearisation of the accelerations about the equilibrium state ``y_eq``.
+
+    ``spin_rpm`` > 0 linearises with the drum turning at that constant speed (gyroscopic terms of the drum's spin
+    in A_c); the unbalance is part of the model, so for a response analysis pass a model without it.
+    """
+    par = constant_spin(model, spin_rpm)
+    N = constraint_basis(model, y_eq)
+    n = 6 * model.n_bodies
+    zero = np.zeros(n)
+    Ak = np.empty((n, N.shape[1]))
+    Ac = np.empty((n, N.shape[1]))
+    for j in range(N.shape[1]):
+        d = N[:, j]
+        Ak[:, j] = (generalised_accelerations(model, par, y_eq, step_q * d, zero)
+                    - generalised_accelerations(model, par, y_eq, -step_q * d, zero)) / (2 * step_q)
+        Ac[:, j] = (generalised_accelerations(model, par, y_eq, zero, step_v * d)
+                    - generalised_accelerations(model, par, y_eq, zero, -step_v * d)) / (2 * step_v)
+    return Linearisation(N.T @ Ak, N.T @ Ac, N, float(spin_rpm))
+
+
+def modal_analysis(model: Model, y_eq) -> ModalResult:
+    """Undamped natural frequencies and mode shapes, and damped frequencies and damping ratios, at rest."""
+    lin = linearise(model, y_eq)
+    vals, vecs = np.linalg.eig(lin.stiffness)
+    omega2 = -vals.real
+    order = np.argsort(omega2)
+    omega2, vecs = omega2[order], vecs[:, order].real
+    keep = omega2 > 1e-6  # drop rigid-body (zero-frequency) motions, e.g. a case free to slide when mu = 0
+    omega2, vecs = omega2[keep], vecs[:, keep]
+    freqs = np.sqrt(omega2) / (2 * np.pi)
+    shapes = lin.basis @ vecs
+    weights = np.tile(np.r_[np.ones(3), np.full(3, ROTATION_ARM)], model.n_bodies)
+    labels = []
+    for k in range(shapes.shape[1]):
+        w = np.abs(shapes[:, k]) * weights
+        i = int(np.argmax(w))
+        shapes[:, k] /= shapes[i, k] * weights[i]
+        top = [j for j in np.argsort(w)[::-1][:2] if w[j] > 0.3 * w[i]]
+        labels.append(" + ".join(f"{BODY_NAMES[j // 6]} {DOF_NAMES[j % 6]}" for j in top))
+    n = lin.stiffness.shape[0]
+    first_order = np.block([[np.zeros((n, n)), np.eye(n)], [lin.stiffness, lin.damping]])
+    lam = np.linalg.eigvals(first_order)
+    lam = lam[lam.imag > 1e-6]
+    wd = np.abs(lam)
+    damped = []
+    for w in np.sqrt(omega2):  # pair each undamped mode with the damped eigenvalue of nearest natural frequency
+        i = int(np.argmin(np.abs(wd - w))) if len(lam) else -1
+        damped.append((lam[i].imag / (2 * np.pi), -lam[i].real / abs(lam[i])) if i >= 0 else (np.nan, np.nan))
+    damped = np.array(damped).reshape(-1, 2)
+    return ModalResult(freqs, shapes, labels, damped[:, 0], damped[:, 1])
+
+
+def crossing_times(t, rpm, target) -> list:
+    """Times [s] at which the piecewise-linear speed profile (t [s], rpm) passes ``target`` [rpm]."""
+    t, rpm = np.asarray(t, float), np.asarray(rpm, float)
+    out = []
+    for k in range(len(t) - 1):
+        a, b = rpm[k], rpm[k + 1]
+        if a != b and min(a, b) <= target <= max(a, b):
+            out.append(float(t[k] + (target - a) / (b - a) * (t[k + 1] - t[k])))
+    return out
+
+
+def unbalance_forcing(model: Model, model_without: Model, y_eq, rpm) -> np.ndarray:
+    """Complex amplitude F̂ of the generalised acceleration the unbalance adds at constant speed ``rpm``, such that
+    the forcing is Re(F̂ e^{iθ(t)}): evaluated at θ = 0, π/2, π, 3π/2 (exact for the first harmonic)."""
+    n = 6 * model.n_bodies
+    zero = np.zeros(n)
+    f = []
+    for th in (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi):
+        a = generalised_accelerations(model, constant_spin(model, rpm, th), y_eq, zero, zero)
+        b = generalised_accelerations(model_without, constant_spin(model_without, rpm, th), y_eq, zero, zero)
+        f.append(a - b)
+    cos_part = 0.5 * (f[0] - f[2])
+    sin_part = 0.5 * (f[1] - f[3])
+    return cos_part - 1j * sin_part
+
+
+def unbalance_response(model: Model, model_without: Model, y_eq, rpm) -> np.ndarray:
+    """Steady-state complex amplitude of the generalised coordinates (6 per body) under the rotating unbalance of
+    ``model`` at constant speed ``rpm``, from the linearisation of ``model_without`` (same machine, no unbalance)
+    at that speed: X̂ = (−Ω² I − iΩ A_c − A_k)⁻¹ F̂."""
+    lin = linearise(model_without, y_eq, spin_rpm=rpm)
+    omega = rpm * np.pi / 30.0
+    F = lin.basis.T @ unbalance_forcing(model, model_without, y_eq, rpm)
+    n = lin.stiffness.shape[0]
+    X = np.linalg.solve(-omega ** 2 * np.eye(n) - 1j * omega * lin.damping - lin.stiffness, F)
+    return lin.basis @ X
