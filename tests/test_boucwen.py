@@ -110,8 +110,8 @@ def test_jacobian_matches_central_differences(z, xdot):
         np.testing.assert_allclose(jac[:, j], fd / (2 * h), rtol=1e-6, atol=1e-6 * np.abs(jac).max())
 
 
-def test_radau_matches_an_independent_explicit_integration():
-    """Production integrator (Radau, analytic Jacobian) against DOP853 at tight tolerance, 2.25 V, one cycle."""
+def test_production_integrator_matches_an_independent_explicit_integration():
+    """Production integrator (LSODA, analytic Jacobian) against DOP853 at tight tolerance, 2.25 V, one cycle."""
     p = BoucWenParameters.thesis()
     t = np.linspace(0, 0.4, 801)
     prod = simulate(p, t, sine, 2.25, xdot=sine_rate)
@@ -133,3 +133,54 @@ def test_simulate_accepts_sampled_histories_and_rejects_bad_ones():
         simulate(p, t, sine(t), 3.0)
     assert err.value.field == "v"
     assert set(FIELDS) == set(p.to_dict())
+
+
+@pytest.fixture(scope="module")
+def spencer_loops():
+    """The paper's identification test, 2.5 Hz and 1.5 cm, at its four voltages; the third cycle (steady)."""
+    p = BoucWenParameters.thesis()
+    period = 0.4
+    t = np.linspace(0, 3 * period, 3 * 800 + 1)
+    loops = {}
+    for v in (0.0, 0.75, 1.5, 2.25):
+        df = simulate(p, t, sine, v, xdot=sine_rate)
+        loops[v] = df[df.t_s >= 2 * period - 1e-12].reset_index(drop=True)
+    return loops
+
+
+def test_published_identification_test_force_levels(spencer_loops):
+    """Peak forces of the 2.5 Hz, 1.5 cm test rise with the command, from about 0.5 kN at 0 V to about 1.6 kN at
+    2.25 V (half peak-to-peak), the range of the force-time panels of Spencer et al. (1997), which report roughly
+    +-0.7 kN ... +-1.5 kN; the bands here are wide because the levels are read from the paper's figures."""
+    half_range = {v: 0.5 * np.ptp(df.F_N) for v, df in spencer_loops.items()}
+    assert 400 < half_range[0.0] < 800
+    assert 1300 < half_range[2.25] < 1800
+    levels = [half_range[v] for v in (0.0, 0.75, 1.5, 2.25)]
+    assert np.all(np.diff(levels) > 0)
+    # alpha, c0 and c1 are linear in u, so equal voltage steps give nearly equal force steps
+    steps = np.diff(levels)
+    assert steps.max() < 1.1 * steps.min()
+
+
+def test_published_identification_test_loop_shapes(spencer_loops):
+    """Loop features Spencer et al. (1997) describe for the modified model: the accumulator offset, odd
+    symmetry, the roll-off of the force at low velocity, hysteresis in the force-velocity loop, and a nearly
+    rectangular force-displacement loop when energised."""
+    p = BoucWenParameters.thesis()
+    offset = -p.k1 * p.x0  # -71.5 N
+    for v, df in spencer_loops.items():
+        f, x, xd = df.F_N.to_numpy() - offset, df.x_m.to_numpy(), df.xdot_m_s.to_numpy()
+        acc = -OMEGA ** 2 * x  # acceleration of the sine
+        peak = 0.5 * np.ptp(f)
+        assert np.mean(f[:-1]) == pytest.approx(0.0, abs=0.02 * peak)
+        half = (len(f) - 1) // 2  # half a period later the motion is mirrored, so is the force
+        np.testing.assert_allclose(f[half:-1], -f[:half], atol=0.04 * peak)
+        if v >= 0.75:  # roll-off: at the stroke ends (zero velocity) the force has already fallen
+            assert abs(f[np.argmin(np.abs(xd))]) < 0.25 * peak
+        # hysteresis: at +5 cm/s the decelerating branch carries more force than the accelerating one
+        near = np.abs(xd - 0.05)
+        decelerating = f[np.argmin(np.where(acc < 0, near, np.inf))]
+        accelerating = f[np.argmin(np.where(acc > 0, near, np.inf))]
+        assert decelerating - accelerating > 0.05 * peak
+        if v == 2.25:  # flat top: nearly the peak force across the middle of the stroke
+            assert abs(f[np.argmin(np.abs(x))]) > 0.9 * peak
