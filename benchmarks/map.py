@@ -19,11 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from mrdesign.damper.design import DamperDesign
-from mrdesign.damper.field_table import gap_field_table, pole_yield_stress
 from mrdesign.damper.hydraulics import MRDamper
 from mrdesign.damper.maps import force_velocity_map
 from mrdesign.damper.virtual_tests import virtual_test_table
-from mrdesign.magnetics.piston import piston_materials
 
 GEOMETRY = Path(__file__).resolve().parents[1] / "geometry" / "rd1005-like.toml"
 CURRENTS = np.linspace(0.0, 2.0, 11)
@@ -34,14 +32,11 @@ TEST_CURRENTS = [0.0, 0.5, 1.0, 1.5, 2.0]
 def full_map(cache):
     t0 = time.perf_counter()
     design = DamperDesign.from_toml(GEOMETRY)
-    field = gap_field_table(design.piston, np.unique(np.r_[CURRENTS, TEST_CURRENTS]), cache_dir=cache)
+    damper = MRDamper.from_design(design, np.unique(np.r_[CURRENTS, TEST_CURRENTS]), cache_dir=cache)
     t1 = time.perf_counter()
-    currents, tau = pole_yield_stress(field)
-    damper = MRDamper(design, piston_materials(design.piston)[0])
-    on_grid = np.isclose(currents[:, None], CURRENTS[None, :]).any(axis=1)
-    table = force_velocity_map(damper, currents[on_grid], tau[on_grid], VELOCITIES)
+    table = force_velocity_map(damper, CURRENTS, VELOCITIES)
     t2 = time.perf_counter()
-    tests = virtual_test_table(design, TEST_CURRENTS, [0.015], [2.5], cache_dir=cache)
+    tests = virtual_test_table(damper, TEST_CURRENTS, [0.015], [2.5])
     t3 = time.perf_counter()
     assert len(table) == 11 * 41 and tests["test"].nunique() == 5
     return {"fem": t1 - t0, "map": t2 - t1, "virtual_tests": t3 - t2, "total": t3 - t0}

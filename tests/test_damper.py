@@ -11,11 +11,11 @@ from mrdesign.cli import main
 from mrdesign.damper import field_table
 from mrdesign.damper.design import ATMOSPHERE_PA, DamperDesign, Hydraulics
 from mrdesign.damper.electrics import Coil, CurrentDriver, awg_diameter, copper_resistivity
+from mrdesign.damper.field_table import GapField
 from mrdesign.damper.hydraulics import MRDamper
 from mrdesign.damper.maps import force_velocity_map
 from mrdesign.damper.virtual_tests import SineTest, loop_energy, run_sine_test, virtual_test_table
 from mrdesign.errors import InputError
-from mrdesign.magnetics.piston import piston_materials
 
 # LORD RD-1005-3 nominal ratings (product bulletin values, as in ../shared/data/rd1005-3.toml).
 RD1005_PP_1A_5CM_S_MIN = 2224.0   # N peak-to-peak at 5 cm/s, 1 A
@@ -26,17 +26,19 @@ RD1005_RESISTANCE = 5.0           # ohm at ambient temperature
 @pytest.fixture(scope="module")
 def rd1005(tmp_path_factory):
     design = DamperDesign.from_toml(DEFAULT_GEOMETRY)
-    table = field_table.gap_field_table(design.piston, [0.0, 0.5, 1.0, 2.0],
-                                        cache_dir=tmp_path_factory.mktemp("cache"))
-    currents, tau = field_table.pole_yield_stress(table)
-    fluid, _ = piston_materials(design.piston)
-    return design, MRDamper(design, fluid), dict(zip(currents, tau))
+    return design, MRDamper.from_design(design, [0.0, 0.5, 1.0, 2.0], cache_dir=tmp_path_factory.mktemp("cache"))
+
+
+def with_hydraulics(damper, **changes):
+    """The same damper and gap field with other hydraulics."""
+    design = dataclasses.replace(damper.design, hydraulics=dataclasses.replace(damper.hydraulics, **changes))
+    return MRDamper(design, damper.fluid, damper.field)
 
 
 def test_rd1005_like_meets_the_datasheet_ratings(rd1005):
-    design, damper, tau = rd1005
-    on = damper.steady_force(0.0, np.array([-0.05, 0.05]), tau[1.0])
-    off = damper.steady_force(0.0, np.array([-0.20, 0.20]), tau[0.0])
+    design, damper = rd1005
+    on = damper.steady_force(0.0, np.array([-0.05, 0.05]), 1.0)
+    off = damper.steady_force(0.0, np.array([-0.20, 0.20]), 0.0)
     assert np.ptp(on.force_N) > RD1005_PP_1A_5CM_S_MIN and not on.cavitating.any()
     assert np.ptp(off.force_N) < RD1005_PP_0A_20CM_S_MAX
     assert design.piston.coil_resistance == pytest.approx(RD1005_RESISTANCE, rel=0.15)
@@ -45,10 +47,14 @@ def test_rd1005_like_meets_the_datasheet_ratings(rd1005):
 def test_force_is_odd_in_velocity_without_preload(rd1005):
     """Equal poles: the gap and friction forces are odd in v; the accumulator only adds its constant force
     (a gauge pressure of zero would cavitate the rebound chamber, so the preload stays and is removed)."""
-    design, damper, tau = rd1005
+    design, damper = rd1005
     v = np.linspace(0.01, 0.3, 12)
-    equal_poles = np.full(2, tau[1.0].mean())
-    table = force_velocity_map(damper, [0.0, 1.0], np.array([[0.0, 0.0], equal_poles]), np.r_[-v[::-1], v])
+    f = damper.field
+    tau = f.yield_stress(1.0)
+    equal = np.array([[0.0, 0.0, 0.0], [tau[:2].mean(), tau[:2].mean(), 0.0]])
+    symmetric = MRDamper(design, damper.fluid, GapField(np.array([0.0, 1.0]), f.segment_lengths_m, equal, "poles",
+                                                        f.poles))
+    table = force_velocity_map(symmetric, [0.0, 1.0], np.r_[-v[::-1], v])
     for _, rows in table.groupby("current_A"):
         rows = rows.sort_values("velocity_m_s")
         f = (rows["force_N"] - rows["gas_force_N"]).to_numpy()
@@ -62,11 +68,10 @@ def test_energy_per_cycle_equals_loop_area(rd1005):
     compression store and return energy over a periodic cycle. Exact for the incompressible fluid; with
     compressibility the linear bulk law p = β ΔV/V conserves energy only to first order, so the two differ
     by O(p/β) (2.5 MPa / 1 GPa here)."""
-    design, damper, tau = rd1005
-    incompressible = MRDamper(dataclasses.replace(design, hydraulics=dataclasses.replace(
-        design.hydraulics, bulk_modulus_Pa=np.inf)), damper.fluid)
+    design, damper = rd1005
+    incompressible = with_hydraulics(damper, bulk_modulus_Pa=np.inf)
     for model, current in ((incompressible, 0.0), (incompressible, 1.0), (damper, 0.0), (damper, 1.0)):
-        df = run_sine_test(model, tau[current], SineTest(0.015, 2.5, current, samples_per_cycle=4000))
+        df = run_sine_test(model, SineTest(0.015, 2.5, current, samples_per_cycle=4000))
         area = loop_energy(df.x_m, df.F_N)
         dissipated = np.trapezoid(df.flow_m3_s * (df.p1_Pa - df.p2_Pa) + df.friction_N * df.xdot_m_s, df.t_s)
         tolerance = 1e-4 if model is incompressible else 2 * df.p1_Pa.max() / design.hydraulics.bulk_modulus_Pa
@@ -78,15 +83,13 @@ def test_compressibility_delays_the_force_reversal(rd1005):
     """At the start of extension (x = -X, v = 0) the compliant rebound chamber must first be compressed
     by δx = ΔF/k, k = β A_a²/V1, before the force changes sign: F crosses zero at v_c = ω√(X² − (X − δx)²).
     A quasi-steady (incompressible) damper reverses at v = 0."""
-    design, damper, tau = rd1005
+    design, damper = rd1005
     X, f = 0.015, 2.5
     omega = 2 * np.pi * f
 
     def reversal_velocity(beta):
-        d = MRDamper(dataclasses.replace(design, hydraulics=dataclasses.replace(design.hydraulics,
-                                                                                bulk_modulus_Pa=beta)),
-                     damper.fluid)
-        df = run_sine_test(d, tau[1.0], SineTest(X, f, 1.0, samples_per_cycle=20000))
+        d = with_hydraulics(damper, bulk_modulus_Pa=beta)
+        df = run_sine_test(d, SineTest(X, f, 1.0, samples_per_cycle=20000))
         after = df[(df.t_s >= 0.75 / f) & (df.t_s < 0.85 / f)]  # from x = -X into extension
         k = np.argmax(after.F_N.to_numpy() > 0)
         return after.xdot_m_s.iloc[k], after.F_N.iloc[0], d
@@ -102,38 +105,33 @@ def test_compressibility_delays_the_force_reversal(rd1005):
 
 
 def test_cavitation_caps_the_compression_force(rd1005):
-    design, damper, tau = rd1005
-    low = dataclasses.replace(design, hydraulics=dataclasses.replace(
-        design.hydraulics, gas_pressure_Pa=0.5e6, gas_volume_m3=3e-5))
-    weak = MRDamper(low, damper.fluid)
-    f = weak.steady_force(0.0, np.array([-0.05, -0.2]), tau[2.0])
+    _, damper = rd1005
+    weak = with_hydraulics(damper, gas_pressure_Pa=0.5e6, gas_volume_m3=3e-5)
+    f = weak.steady_force(0.0, np.array([-0.05, -0.2]), 2.0)
     assert f.cavitating.all()
     # p1 at the vapour pressure (0): the gap force is -A_a p2, whatever the velocity
     assert np.allclose(f.gap_force_N, -weak.annulus_area_m2 * 0.5e6)
 
 
 def test_flow_law_inverts_the_pressure_drop(rd1005):
-    _, damper, tau = rd1005
+    _, damper = rd1005
     q = np.geomspace(1e-7, 1e-4, 15)
-    flow = damper.flow_law(tau[1.0], 2e-4)
-    assert np.allclose(flow(damper.pressure_drop(q, tau[1.0])), q, rtol=1e-4)
-    assert flow(0.99 * damper.yield_pressure_drop(tau[1.0])) == 0.0
+    flow = damper.flow_law(1.0, 2e-4)
+    assert np.allclose(flow(damper.pressure_drop(q, 1.0)), q, rtol=1e-4)
+    assert flow(0.99 * damper.yield_pressure_drop(1.0)) == 0.0
     for model in ("approximate", "herschel-bulkley"):
-        other = MRDamper(dataclasses.replace(damper.design, hydraulics=dataclasses.replace(
-            damper.hydraulics, flow_model=model)), damper.fluid)
-        flow = other.flow_law(tau[1.0], 2e-4)
-        assert np.allclose(flow(other.pressure_drop(q, tau[1.0])), q, rtol=1e-4)
-        assert flow(0.99 * other.pressure_drop(1e-12, tau[1.0])) == 0.0
+        other = with_hydraulics(damper, flow_model=model)
+        flow = other.flow_law(1.0, 2e-4)
+        assert np.allclose(flow(other.pressure_drop(q, 1.0)), q, rtol=1e-4)
+        assert flow(0.99 * other.pressure_drop(1e-12, 1.0)) == 0.0
 
 
 def test_flow_models_agree_where_they_should(rd1005):
-    design, _, tau = rd1005
-    fluid = piston_materials(design.piston)[0]
+    _, damper = rd1005
     q = np.array([1e-6, 1e-5, 5e-5])
 
     def drop(**kw):
-        d = dataclasses.replace(design, hydraulics=dataclasses.replace(design.hydraulics, **kw))
-        return MRDamper(d, fluid).pressure_drop(q, tau[1.0])
+        return with_hydraulics(damper, **kw).pressure_drop(q, 1.0)
 
     exact = drop()
     assert np.allclose(drop(flow_model="herschel-bulkley", flow_index=1.0), exact, rtol=1e-9)
@@ -172,19 +170,21 @@ def test_coil_electrics():
 
 def test_field_table_is_cached_per_geometry_and_material(tmp_path, monkeypatch, rd1005):
     design = rd1005[0]
-    first = field_table.gap_field_table(design.piston, [0.0, 1.0], cache_dir=tmp_path)
+    first = field_table.gap_field(design.piston, [0.0, 1.0], cache_dir=tmp_path)
 
     class NoFEM:
         def __init__(self, *a, **k):
             raise AssertionError("the FEM ran although the table was cached")
 
     monkeypatch.setattr(field_table, "PistonModel", NoFEM)
-    again = field_table.gap_field_table(design.piston, [1.0, 0.0], cache_dir=tmp_path)
-    pd.testing.assert_frame_equal(first, again)
+    again = field_table.gap_field(design.piston, [1.0, 0.0], cache_dir=tmp_path, yield_model="profile")
+    pd.testing.assert_frame_equal(first.poles, again.poles)
+    assert np.array_equal(first.tau_y_Pa, field_table.gap_field(design.piston, [0, 1], cache_dir=tmp_path).tau_y_Pa)
+    assert again.segment_lengths_m.sum() == pytest.approx(design.piston.piston_length, rel=1e-12)
     other = dataclasses.replace(design.piston, materials={**design.piston.materials, "core": "AISI 1010"})
     assert field_table.field_key(other) != field_table.field_key(design.piston)
     with pytest.raises(AssertionError, match="FEM ran"):
-        field_table.gap_field_table(other, [1.0], cache_dir=tmp_path)
+        field_table.gap_field(other, [1.0], cache_dir=tmp_path)
 
 
 def test_virtual_test_table_format(tmp_path):
@@ -199,11 +199,13 @@ def test_virtual_test_table_format(tmp_path):
 
 
 def test_bad_inputs(tmp_path, rd1005):
-    _, damper, tau = rd1005
+    _, damper = rd1005
     with pytest.raises(InputError, match="velocities"):
-        force_velocity_map(damper, [1.0], [tau[1.0]], [0.1, np.nan])
+        force_velocity_map(damper, [1.0], [0.1, np.nan])
     with pytest.raises(InputError, match="half the stroke"):
-        damper.steady_force(0.03, 0.1, tau[1.0])
+        damper.steady_force(0.03, 0.1, 1.0)
+    with pytest.raises(InputError, match="solved range"):
+        damper.steady_force(0.0, 0.1, 2.5)
     text = DEFAULT_GEOMETRY.read_text()
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace("height = 0.0007", "height = 0.0300"))
@@ -236,3 +238,20 @@ def test_map_command(tmp_path, capsys):
     washer = ROOT / "geometry" / "washer.toml"
     assert main(["map", "--geometry", str(washer), "--currents", "0,1", "--velocities=-0.1,0.1",
                  "--test-currents", "1", "--out", str(tmp_path / "w"), "--cache", str(tmp_path / "cache")]) == 0
+
+
+def test_profile_yield_model_adds_the_fringing_field(rd1005, tmp_path):
+    """τy(z) along the gap: over the pole faces it reproduces the per-pole model (mean of τy(|B|) against τy
+    of the mean |B|, within 3 %); the fringing field beyond the pole edges adds to the yield drop."""
+    design, damper = rd1005
+    profile = MRDamper.from_design(dataclasses.replace(design, hydraulics=dataclasses.replace(
+        design.hydraulics, yield_model="profile")), [0.0, 1.0], cache_dir=tmp_path)
+    f = profile.field
+    z = (np.cumsum(f.segment_lengths_m) - f.segment_lengths_m / 2) + design.piston.z_levels()[0]
+    tau = f.yield_stress(1.0)
+    for (za, zb), tau_pole in zip(design.piston.pole_spans(), damper.field.yield_stress(1.0)[:2]):
+        over = (z > za) & (z < zb)
+        assert tau[over] @ f.segment_lengths_m[over] == pytest.approx(tau_pole * (zb - za), rel=0.03)
+    gain = profile.yield_pressure_drop(1.0) / damper.yield_pressure_drop(1.0) - 1
+    assert 0.05 < gain < 0.4
+    assert np.all(f.yield_stress(0.0) == 0.0)

@@ -11,10 +11,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import atomic_path, write_csv, write_json
-from ..magnetics.piston import piston_materials
 from ..damper.design import DamperDesign
 from ..damper.electrics import Coil
-from ..damper.field_table import gap_field_table, pole_yield_stress
 from ..damper.figures import plot_force_velocity, plot_virtual_tests
 from ..damper.hydraulics import MRDamper
 from ..damper.maps import check_grid, dynamic_range, force_velocity_map
@@ -82,28 +80,24 @@ def run(args: argparse.Namespace) -> int:
     rating_currents = [c for _, c in RATING_POINTS if c <= i_max]
     all_currents = np.unique(np.concatenate([currents, test_currents, rating_currents]))
     t0 = time.perf_counter()
-    field = gap_field_table(design.piston, all_currents, cache_dir=cache)
+    damper = MRDamper.from_design(design, all_currents, cache_dir=cache)
     t_fem = time.perf_counter() - t0
-    solved, tau = pole_yield_stress(field)
-    fluid, _ = piston_materials(design.piston)
-    damper = MRDamper(design, fluid)
-    pick = [int(np.argmin(np.abs(solved - c))) for c in currents]
     t0 = time.perf_counter()
-    table = force_velocity_map(damper, currents, tau[pick], velocities)
+    table = force_velocity_map(damper, currents, velocities)
     ranges = dynamic_range(table)
     t_map = time.perf_counter() - t0
     t0 = time.perf_counter()
-    tests = virtual_test_table(design, test_currents, amplitudes, frequencies, cache_dir=cache)
+    tests = virtual_test_table(damper, test_currents, amplitudes, frequencies)
     t_tests = time.perf_counter() - t0
 
     out = Path(args.out)
     files = [_write_table(out / f"force_velocity.{args.format}", table),
              _write_table(out / f"dynamic_range.{args.format}", ranges),
              _write_table(out / f"virtual_tests.{args.format}", tests),
-             write_csv(out / "gap_field.csv", field),
+             write_csv(out / "gap_field.csv", damper.field.poles),
              plot_force_velocity(table, out / "force_velocity.png", title=f"{design.piston.name}: steady force"),
              plot_virtual_tests(tests, out / "virtual_tests.png", title=f"{design.piston.name}: virtual tests")]
-    summary = _summary(design, damper, field, solved, tau)
+    summary = _summary(design, damper)
     summary["seconds"] = {"fem": t_fem, "map": t_map, "virtual_tests": t_tests,
                           "total": time.perf_counter() - start}
     files.append(write_json(out / "map.json", summary))
@@ -112,25 +106,25 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _summary(design, damper, field, solved, tau) -> dict:
+def _summary(design, damper) -> dict:
     """Ratings at the datasheet points, coil electrics and the damper's key figures."""
     ratings = []
     for velocity, current in RATING_POINTS:
         if current > design.driver.current_max_A:
             continue
-        k = int(np.argmin(np.abs(solved - current)))
-        f = damper.steady_force(0.0, np.array([-velocity, velocity]), tau[k])
+        f = damper.steady_force(0.0, np.array([-velocity, velocity]), current)
         ratings.append({"velocity_m_s": velocity, "current_A": current, "force_pp_N": float(np.ptp(f.force_N)),
                         "cavitating": bool(f.cavitating.any())})
-    one = field[np.isclose(field["current_A"], min(1.0, design.driver.current_max_A))].iloc[0]
+    poles = damper.field.poles
+    one = poles[np.isclose(poles["current_A"], min(1.0, design.driver.current_max_A))].iloc[0]
     coil = Coil.of_piston(design.piston, float(one["inductance_secant_H"]), design.hydraulics.temperature_C)
     return {
         "design": design.piston.name,
         "piston": design.piston.summary(),
         "areas_m2": {"annulus": damper.annulus_area_m2, "rod": damper.rod_area_m2, "bore": damper.full_area_m2},
         "gap": {"height_m": damper.gap_m, "mean_radius_m": damper.mean_radius_m,
-                "active_lengths_m": damper.pole_lengths_m.tolist(), "passive_length_m": damper.passive_length_m,
-                "plate_model_error": damper.plate_model_error},
+                "pole_lengths_m": list(design.piston.pole_lengths), "length_m": design.piston.piston_length,
+                "yield_model": damper.field.yield_model, "plate_model_error": damper.plate_model_error},
         "ratings": ratings,
         "coil": {"wire_length_m": design.piston.wire_length, "temperature_C": coil.temperature_C,
                  "resistance_ohm": coil.resistance_ohm, "inductance_at_1A_H": coil.inductance_H,
@@ -144,7 +138,8 @@ def _summary(design, damper, field, solved, tau) -> dict:
 
 def _format(s: dict, ranges) -> str:
     lines = [f"mrdesign map: {s['design']}; annulus {s['areas_m2']['annulus'] * 1e4:.2f} cm^2, gap "
-             f"{s['gap']['height_m'] * 1e3:.2f} mm, poles {', '.join(f'{x * 1e3:g}' for x in s['gap']['active_lengths_m'])} mm",
+             f"{s['gap']['height_m'] * 1e3:.2f} mm, poles {', '.join(f'{x * 1e3:g}' for x in s['gap']['pole_lengths_m'])} mm, "
+             f"yield model '{s['gap']['yield_model']}'",
              f"coil {s['coil']['wire_length_m']:.1f} m of wire, R = {s['coil']['resistance_ohm']:.2f} ohm at "
              f"{s['coil']['temperature_C']:g} C, L(1 A) = {s['coil']['inductance_at_1A_H'] * 1e3:.0f} mH, "
              f"L/R = {s['coil']['time_constant_s'] * 1e3:.1f} ms, 90 % rise to 1 A in "

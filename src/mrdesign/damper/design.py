@@ -19,6 +19,7 @@ from .electrics import CurrentDriver
 
 ATMOSPHERE_PA = 101325.0
 FLOW_MODELS = ("bingham", "approximate", "herschel-bulkley")
+YIELD_MODELS = ("poles", "profile")
 
 # The RD-1005-3 accumulator seen through Spencer et al. 1997: k1 x0 = 71.5 N on a 10 mm rod, k1 = 500 N/m.
 _RD1005_ROD_AREA = np.pi * 0.005**2
@@ -56,6 +57,9 @@ class Hydraulics:
         Absolute pressure at which the fluid cavitates [Pa].
     flow_model : str
         ``bingham`` (exact plates), ``approximate`` (Yang et al. 2002) or ``herschel-bulkley``.
+    yield_model : str
+        ``poles``: each pole an active length at the τy of its mean |B|, the rest of the gap field free;
+        ``profile``: τy(z) along the whole gap, fringing included (:mod:`.field_table`).
     flow_index : float
         Herschel–Bulkley exponent m [-] (1 is Bingham).
     consistency_Pa_sm : float or None
@@ -75,6 +79,7 @@ class Hydraulics:
     bulk_modulus_Pa: float = 1.0e9
     vapour_pressure_Pa: float = 0.0
     flow_model: str = "bingham"
+    yield_model: str = "poles"
     flow_index: float = 1.0
     consistency_Pa_sm: float | None = None
     temperature_C: float = 20.0
@@ -96,6 +101,9 @@ class Hydraulics:
         if self.flow_model not in FLOW_MODELS:
             raise InputError(f"must be one of {FLOW_MODELS}, got {self.flow_model!r}", source=self.source,
                              field="flow_model")
+        if self.yield_model not in YIELD_MODELS:
+            raise InputError(f"must be one of {YIELD_MODELS}, got {self.yield_model!r}", source=self.source,
+                             field="yield_model")
         if not (0.1 <= self.flow_index <= 2.0):
             raise InputError(f"must lie in 0.1…2, got {self.flow_index!r}", source=self.source, field="flow_index")
         if self.consistency_Pa_sm is not None and not (np.isfinite(self.consistency_Pa_sm)
@@ -140,6 +148,9 @@ class DamperDesign:
         return cls(piston, hydraulics, driver)
 
 
+_TEXT_KEYS = ("flow_model", "yield_model")
+
+
 def _section(data: dict, name: str, cls, source: str) -> dict:
     """The keys of section ``[name]``, checked against the dataclass fields of ``cls``."""
     values = data.get(name, {})
@@ -149,6 +160,6 @@ def _section(data: dict, name: str, cls, source: str) -> dict:
     for key, value in values.items():
         if key not in allowed:
             raise InputError(f"unknown key; allowed in [{name}]: {allowed}", source=source, field=f"{name}.{key}")
-        if key != "flow_model" and not isinstance(value, (int, float)):
+        if key not in _TEXT_KEYS and not isinstance(value, (int, float)):
             raise InputError(f"must be a number, got {value!r}", source=source, field=f"{name}.{key}")
-    return {k: (float(v) if k != "flow_model" else v) for k, v in values.items()}
+    return {k: (v if k in _TEXT_KEYS else float(v)) for k, v in values.items()}

@@ -1,9 +1,16 @@
-"""Gap field per pole against coil current, from the FEM, cached per geometry and material set.
+"""The gap's yield stress against coil current, from the FEM, cached per geometry and material set.
 
-The damper stages need, for each coil current, the mean flux density and the yield stress over each
-pole and the coil's flux linkage. This module runs the magnetostatic sweep once and keeps the table in a
-cache folder under a key that hashes everything that changes the field: the piston dimensions, the
-contents of every material file, the element order, the mesh scale and the package version.
+The damper stages need, for each coil current, the yield stress of the fluid along the gap. The gap is
+described as segments in series, each of a length and a yield stress:
+
+- ``poles`` (the classic model): one segment per pole with τy at the pole's mean |B|, and one field-free
+  segment for the rest of the gap (coil groove and flanges);
+- ``profile``: the whole gap cut into short slices, each with τy averaged over the gap height at its z
+  (three-point Gauss rule across the gap), which counts the fringing field beyond the pole edges.
+
+This module runs the magnetostatic sweep once and keeps its results in a cache folder under a key that
+hashes everything that changes the field: the piston dimensions, the data of every material, the
+element order, the mesh scale and the package version.
 """
 
 from __future__ import annotations
@@ -11,18 +18,75 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy.interpolate import PchipInterpolator
 
 from .. import __version__
+from ..errors import InputError
 from ..geometry import PistonGeometry
 from ..io import write_csv
+from ..magnetics.fields import flux_density_at
 from ..magnetics.piston import PistonModel, piston_materials
 
-COLUMNS = ("current_A", "pole", "mean_B_T", "mean_Br_T", "tau_y_Pa", "flux_linkage_Wb", "inductance_secant_H",
-           "inductance_incremental_H", "steel_B_max_T")
+POLE_COLUMNS = ("current_A", "pole", "mean_B_T", "mean_Br_T", "tau_y_Pa", "flux_linkage_Wb",
+                "inductance_secant_H", "inductance_incremental_H", "steel_B_max_T")
+PROFILE_COLUMNS = ("current_A", "z_m", "length_m", "tau_y_Pa")
+YIELD_MODELS = ("poles", "profile")
+PROFILE_SLICES = 120
+
+
+@dataclass(frozen=True)
+class GapField:
+    """Yield stress of the gap segments against coil current.
+
+    Attributes
+    ----------
+    currents_A : ndarray, shape (n_I,)
+        Currents the FEM solved, increasing [A].
+    segment_lengths_m : ndarray, shape (n_s,)
+        Axial length of each segment of the gap [m]; they add up to the gap length.
+    tau_y_Pa : ndarray, shape (n_I, n_s)
+        Yield stress of each segment at each current [Pa].
+    yield_model : str
+        ``poles`` or ``profile`` (module docstring).
+    poles : DataFrame
+        The per-pole FEM table (``POLE_COLUMNS``), for reports.
+    """
+
+    currents_A: np.ndarray
+    segment_lengths_m: np.ndarray
+    tau_y_Pa: np.ndarray
+    yield_model: str
+    poles: pd.DataFrame
+
+    def __post_init__(self):
+        if self.tau_y_Pa.shape != (self.currents_A.size, self.segment_lengths_m.size):
+            raise ValueError("tau_y_Pa must have one row per current and one column per segment")
+
+    def yield_stress(self, current_A) -> np.ndarray:
+        """Yield stress per segment at ``current_A`` [Pa], shape (*current.shape, n_s).
+
+        Monotone interpolation between the solved currents; a current outside them is an error.
+        """
+        current = np.asarray(current_A, dtype=float)
+        lo, hi = self.currents_A[0], self.currents_A[-1]
+        if np.any(~np.isfinite(current)) or np.any(current < lo - 1e-9) or np.any(current > hi + 1e-9):
+            raise InputError(f"coil current must lie in the solved range {lo:g}…{hi:g} A, got "
+                             f"{np.atleast_1d(current)[0]!r}", source="gap field", field="current")
+        if self.currents_A.size == 1:
+            return np.broadcast_to(self.tau_y_Pa[0], current.shape + self.tau_y_Pa.shape[1:]).copy()
+        return PchipInterpolator(self.currents_A, self.tau_y_Pa, axis=0)(np.clip(current, lo, hi))
+
+    def pole_yield_stress(self, current_A) -> np.ndarray:
+        """τy at each pole's mean |B| [Pa], shape (*current.shape, n_poles), for reports."""
+        wide = self.poles.pivot(index="current_A", columns="pole", values="tau_y_Pa").sort_index()
+        if wide.shape[0] == 1:
+            return np.broadcast_to(wide.to_numpy(float)[0], np.shape(current_A) + (wide.shape[1],)).copy()
+        return PchipInterpolator(wide.index.to_numpy(float), wide.to_numpy(float), axis=0)(current_A)
 
 
 def field_key(geometry: PistonGeometry, order: int = 1, mesh_scale: float = 1.0) -> str:
@@ -33,15 +97,15 @@ def field_key(geometry: PistonGeometry, order: int = 1, mesh_scale: float = 1.0)
                                                                                         "materials")},
         "materials": {region: _material_fingerprint(m) for region, m in sorted(regions.items())},
         "fluid": _material_fingerprint(fluid) + _material_fingerprint(fluid.magnetic),
-        "order": order, "mesh_scale": mesh_scale, "version": __version__,
+        "order": order, "mesh_scale": mesh_scale, "version": __version__, "profile_slices": PROFILE_SLICES,
     }
     text = json.dumps(description, sort_keys=True, default=_jsonable)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def gap_field_table(geometry: PistonGeometry, currents_A, cache_dir=None, order: int = 1,
-                    mesh_scale: float = 1.0, progress=None) -> pd.DataFrame:
-    """Per-pole gap field for each current, one row per (current, pole).
+def gap_field(geometry: PistonGeometry, currents_A, yield_model: str = "poles", cache_dir=None, order: int = 1,
+              mesh_scale: float = 1.0, progress=None) -> GapField:
+    """The gap field at the given currents, from the cache where it has them, else from the FEM.
 
     Parameters
     ----------
@@ -49,6 +113,8 @@ def gap_field_table(geometry: PistonGeometry, currents_A, cache_dir=None, order:
         The piston.
     currents_A : array_like
         Coil currents [A].
+    yield_model : str
+        ``poles`` or ``profile``.
     cache_dir : path or None
         Folder for cached tables; currents already solved for this key are reused, the others solved
         (with warm starts) and added. None disables the cache.
@@ -56,40 +122,77 @@ def gap_field_table(geometry: PistonGeometry, currents_A, cache_dir=None, order:
         FEM element order and mesh scale.
     progress : callable or None
         Called with each solved current [A].
-
-    Returns
-    -------
-    DataFrame with the columns of ``COLUMNS``, sorted by current and pole.
     """
+    if yield_model not in YIELD_MODELS:
+        raise InputError(f"must be one of {YIELD_MODELS}, got {yield_model!r}", source=geometry.source or
+                         geometry.name, field="damper.yield_model")
     currents = np.unique(np.round(np.asarray(currents_A, dtype=float), 12))
-    path = None
-    cached = pd.DataFrame(columns=COLUMNS)
+    poles, profile = _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress)
+    if yield_model == "poles":
+        lengths = np.array([b - a for a, b in geometry.pole_spans()])
+        lengths = np.append(lengths, geometry.piston_length - lengths.sum())
+        wide = poles.pivot(index="current_A", columns="pole", values="tau_y_Pa").sort_index().to_numpy(float)
+        tau = np.column_stack([wide, np.zeros(len(wide))])
+    else:
+        lengths = profile[profile["current_A"] == currents[0]]["length_m"].to_numpy(float)
+        tau = profile.pivot(index="current_A", columns="z_m", values="tau_y_Pa").sort_index().to_numpy(float)
+    return GapField(currents, lengths, tau, yield_model, poles)
+
+
+def _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress):
+    """(per-pole table, profile table) at ``currents``, solving the ones the cache lacks."""
+    paths = None
+    poles = pd.DataFrame(columns=POLE_COLUMNS)
+    profile = pd.DataFrame(columns=PROFILE_COLUMNS)
     if cache_dir is not None:
-        path = Path(cache_dir) / f"gap-field-{geometry.name}-{field_key(geometry, order, mesh_scale)}.csv"
-        if path.exists():
-            cached = pd.read_csv(path)
-    missing = [i for i in currents if not np.isclose(cached["current_A"].to_numpy(float), i, atol=1e-9).any()]
+        stem = Path(cache_dir) / f"gap-field-{geometry.name}-{field_key(geometry, order, mesh_scale)}"
+        paths = stem.with_suffix(".poles.csv"), stem.with_suffix(".profile.csv")
+        if paths[0].exists() and paths[1].exists():
+            poles, profile = pd.read_csv(paths[0]), pd.read_csv(paths[1])
+    known = np.intersect1d(np.round(poles["current_A"].to_numpy(float), 12),
+                           np.round(profile["current_A"].to_numpy(float), 12))
+    missing = [i for i in currents if not np.isclose(known, i, atol=1e-9).any()]
     if missing:
-        model = PistonModel(geometry, order=order, mesh_scale=mesh_scale)
-        rows = []
-        for result in model.sweep(missing, progress=progress):
-            for k, pole in enumerate(result.poles, start=1):
-                rows.append((result.current_A, k, pole.mean_B_T, pole.mean_Br_T, pole.tau_y_Pa,
-                             result.flux_linkage_Wb, result.inductance_secant_H, result.inductance_incremental_H,
-                             result.steel_B_max_T))
-        fresh = pd.DataFrame(rows, columns=COLUMNS)
-        cached = fresh if cached.empty else pd.concat([cached, fresh], ignore_index=True)
-        cached = cached.sort_values(["current_A", "pole"]).reset_index(drop=True)
-        if path is not None:
-            write_csv(path, cached)
-    mask = np.isclose(cached["current_A"].to_numpy(float)[:, None], currents[None, :], atol=1e-9).any(axis=1)
-    return cached[mask].reset_index(drop=True)
+        new_poles, new_profile = _solve(geometry, missing, order, mesh_scale, progress)
+        poles = _merge(poles, new_poles, ["current_A", "pole"])
+        profile = _merge(profile, new_profile, ["current_A", "z_m"])
+        if paths is not None:
+            write_csv(paths[0], poles)
+            write_csv(paths[1], profile)
+    return _select(poles, currents), _select(profile, currents)
 
 
-def pole_yield_stress(table: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """Currents [A] and the yield stress per pole [Pa], shape (n_currents, n_poles), from a field table."""
-    wide = table.pivot(index="current_A", columns="pole", values="tau_y_Pa").sort_index()
-    return wide.index.to_numpy(float), wide.to_numpy(float)
+def _solve(geometry, currents, order, mesh_scale, progress):
+    model = PistonModel(geometry, order=order, mesh_scale=mesh_scale)
+    z_levels = geometry.z_levels()
+    edges = np.linspace(z_levels[0], z_levels[-1], PROFILE_SLICES + 1)
+    z_mid = 0.5 * (edges[1:] + edges[:-1])
+    # three-point Gauss rule across the gap height at each slice's middle
+    r_in, g = geometry.radius, geometry.gap
+    gauss_x, gauss_w = np.polynomial.legendre.leggauss(3)
+    radii = r_in + g / 2 * (1 + gauss_x)
+    points = np.vstack([np.repeat(radii, z_mid.size), np.tile(z_mid, radii.size)])
+    pole_rows, profile_rows = [], []
+    for result in model.sweep(currents, progress=progress):
+        for k, pole in enumerate(result.poles, start=1):
+            pole_rows.append((result.current_A, k, pole.mean_B_T, pole.mean_Br_T, pole.tau_y_Pa,
+                              result.flux_linkage_Wb, result.inductance_secant_H,
+                              result.inductance_incremental_H, result.steel_B_max_T))
+        br, bz = flux_density_at(result.solution, points)
+        tau = model.fluid.yield_stress(np.hypot(br, bz)).reshape(radii.size, z_mid.size)
+        mean_tau = gauss_w @ tau / 2.0
+        profile_rows += [(result.current_A, z, dz, t) for z, dz, t in zip(z_mid, np.diff(edges), mean_tau)]
+    return pd.DataFrame(pole_rows, columns=POLE_COLUMNS), pd.DataFrame(profile_rows, columns=PROFILE_COLUMNS)
+
+
+def _merge(old, new, keys):
+    merged = new if old.empty else pd.concat([old, new], ignore_index=True)
+    return merged.sort_values(keys).reset_index(drop=True)
+
+
+def _select(table, currents):
+    mask = np.isclose(table["current_A"].to_numpy(float)[:, None], currents[None, :], atol=1e-9).any(axis=1)
+    return table[mask].reset_index(drop=True)
 
 
 def _material_fingerprint(material) -> str:

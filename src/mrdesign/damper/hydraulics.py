@@ -30,9 +30,11 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from ..errors import InputError
+from ..magnetics.piston import piston_materials
 from ..materials.mrfluid import MRFluid
 from . import gapflow
 from .design import ATMOSPHERE_PA, DamperDesign
+from .field_table import GapField, gap_field
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,7 @@ class SteadyForce:
 
 
 class MRDamper:
-    """Hydraulics of a design with a given MR fluid.
+    """Hydraulics of a design with a given MR fluid and gap field.
 
     Parameters
     ----------
@@ -72,11 +74,13 @@ class MRDamper:
         The damper.
     fluid : MRFluid
         The fluid in the gap (its plastic viscosity is the Bingham η and the default Herschel–Bulkley K).
+    field : GapField
+        Yield stress of the gap's segments against coil current (:mod:`.field_table`).
     """
 
-    def __init__(self, design: DamperDesign, fluid: MRFluid):
+    def __init__(self, design: DamperDesign, fluid: MRFluid, field: GapField):
         piston, h = design.piston, design.hydraulics
-        self.design, self.fluid, self.hydraulics = design, fluid, h
+        self.design, self.fluid, self.hydraulics, self.field = design, fluid, h, field
         self.bore_radius_m = piston.housing_inner_radius
         self.rod_area_m2 = np.pi * piston.rod_radius**2
         self.full_area_m2 = np.pi * self.bore_radius_m**2
@@ -84,61 +88,65 @@ class MRDamper:
         self.gap_m = piston.gap
         self.mean_radius_m = piston.mid_gap_radius
         self.width_m = 2 * np.pi * self.mean_radius_m
-        self.pole_lengths_m = np.asarray(piston.pole_lengths, dtype=float)
-        self.passive_length_m = piston.piston_length - self.pole_lengths_m.sum()
+        self.segment_lengths_m = field.segment_lengths_m
         self.viscosity_Pa_s = fluid.plastic_viscosity
         self.consistency = h.consistency_Pa_sm or fluid.plastic_viscosity
         self.plate_model_error = gapflow.check_plate_approximation(self.mean_radius_m, self.gap_m,
                                                                    source=piston.source or piston.name)
 
+    @classmethod
+    def from_design(cls, design: DamperDesign, currents_A, cache_dir=None, progress=None) -> "MRDamper":
+        """The damper of a design, with its gap field solved (or read from the cache) at ``currents_A``."""
+        fluid, _ = piston_materials(design.piston)
+        field = gap_field(design.piston, currents_A, yield_model=design.hydraulics.yield_model,
+                          cache_dir=cache_dir, progress=progress)
+        return cls(design, fluid, field)
+
     # --- gap ---------------------------------------------------------------------------------------------
-    def pressure_drop(self, Q, tau_poles):
+    def pressure_drop(self, Q, current_A):
         """Pressure drop over the whole gap p1 − p2 [Pa] for a flow Q [m³/s] from chamber 1 to 2.
 
-        Parameters
-        ----------
-        Q : array_like
-            Volume flow [m³/s].
-        tau_poles : array_like, shape (..., n_poles)
-            Yield stress of the fluid over each pole [Pa]; the gap between the poles is field free.
+        The segments of the gap field are in series, each with its own yield stress at ``current_A`` [A]
+        (broadcast with Q).
         """
+        return self.pressure_drop_at(Q, self.field.yield_stress(current_A))
+
+    def pressure_drop_at(self, Q, tau_segments):
+        """Pressure drop [Pa] for a flow Q [m³/s] and given yield stresses, shape (..., n_segments) [Pa]."""
         Q = np.asarray(Q, dtype=float)
-        tau = np.asarray(tau_poles, dtype=float)
-        eta, w, g, model = self.viscosity_Pa_s, self.width_m, self.gap_m, self.hydraulics.flow_model
-        if model == "bingham":
-            def gradient(tau_y):
-                return gapflow.bingham_gradient(Q, tau_y, eta, w, g)
-        elif model == "herschel-bulkley":
-            def gradient(tau_y):
-                return gapflow.herschel_bulkley_gradient(Q, tau_y, self.consistency, self.hydraulics.flow_index,
-                                                         w, g)
-        else:
-            drop = gapflow.newtonian_gradient(Q, eta, w, g) * self.passive_length_m
-            for i, length in enumerate(self.pole_lengths_m):
-                drop = drop + gapflow.bingham_approximate_drop(Q, tau[..., i], eta, w, g, length, length,
+        tau = np.asarray(tau_segments, dtype=float)
+        eta, w, g, h = self.viscosity_Pa_s, self.width_m, self.gap_m, self.hydraulics
+        drop = 0.0
+        for k, length in enumerate(self.segment_lengths_m):
+            tau_k = tau[..., k]
+            if h.flow_model == "bingham":
+                gradient = gapflow.bingham_gradient(Q, tau_k, eta, w, g)
+            elif h.flow_model == "herschel-bulkley":
+                gradient = gapflow.herschel_bulkley_gradient(Q, tau_k, self.consistency, h.flow_index, w, g)
+            else:
+                drop = drop + gapflow.bingham_approximate_drop(Q, tau_k, eta, w, g, length, length,
                                                                self.mean_radius_m)
-            return drop
-        drop = gradient(0.0) * self.passive_length_m
-        for i, length in enumerate(self.pole_lengths_m):
-            drop = drop + gradient(tau[..., i]) * length
+                continue
+            drop = drop + gradient * length
         return drop
 
-    def yield_pressure_drop(self, tau_poles):
-        """The drop below which the fluid does not flow, Σ 2 τy L_a / g [Pa] (exact plates)."""
-        return 2.0 * np.asarray(tau_poles, dtype=float) @ self.pole_lengths_m / self.gap_m
+    def yield_pressure_drop(self, current_A):
+        """The drop below which the fluid does not flow, Σ 2 τy L / g [Pa] (exact plates)."""
+        return 2.0 * self.field.yield_stress(current_A) @ self.segment_lengths_m / self.gap_m
 
-    def flow_law(self, tau_poles, max_flow_m3_s: float):
-        """Q(Δp): the flow through the gap for a pressure difference, by inverting the drop [m³/s].
+    def flow_law(self, current_A: float, max_flow_m3_s: float):
+        """Q(Δp): the flow through the gap for a pressure difference at a coil current [m³/s].
 
         Tabulated on a geometric flow grid up to ``max_flow_m3_s`` and interpolated monotonically
         (PCHIP); zero within the yield band; beyond the table linear with the end slope, where the drop
         is nearly linear in the flow (viscous dominated).
         """
-        tau = np.asarray(tau_poles, dtype=float)
+        tau = self.field.yield_stress(current_A)
         q = np.concatenate(([0.0], np.geomspace(max_flow_m3_s * 1e-7, max_flow_m3_s, 600)))
-        drop = self.pressure_drop(q, tau)
-        # the drop as the flow starts: 2τy L_a/g exactly, 2.07 τy L_a/g by the approximation's c
-        drop[0] = self.yield_pressure_drop(tau) * (2.07 / 2 if self.hydraulics.flow_model == "approximate" else 1)
+        drop = self.pressure_drop_at(q, tau)
+        # the drop as the flow starts: 2τy L/g exactly, 2.07 τy L/g by the approximation's c
+        start = 2.07 / 2 if self.hydraulics.flow_model == "approximate" else 1.0
+        drop[0] = start * self.yield_pressure_drop(current_A)
         keep = np.concatenate(([True], np.diff(drop) > 0))
         inverse = PchipInterpolator(drop[keep], q[keep], extrapolate=False)
         yield_drop, top = drop[0], drop[keep][-1]
@@ -177,16 +185,14 @@ class MRDamper:
             raise InputError(f"piston position must stay within ±{half:g} m (half the stroke), got up to "
                              f"{np.nanmax(np.abs(x)):.4g} m", source=self.design.piston.name, field=field)
 
-    def steady_force(self, x, v, tau_poles) -> SteadyForce:
-        """Steady force of the incompressible damper at position x [m] and velocity v [m/s].
-
-        ``tau_poles`` has shape (..., n_poles) and broadcasts with x and v [Pa].
-        """
+    def steady_force(self, x, v, current_A) -> SteadyForce:
+        """Steady force of the incompressible damper at position x [m], velocity v [m/s] and coil current
+        [A], all broadcast together."""
         h = self.hydraulics
         x, v = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(v, dtype=float))
         self.check_position(x)
         p2 = self.gas_pressure(self.gas_volume(x))
-        drop = self.pressure_drop(self.annulus_area_m2 * v, tau_poles)
+        drop = self.pressure_drop(self.annulus_area_m2 * v, current_A)
         floor = h.vapour_pressure_Pa - p2
         cavitating = drop < floor
         drop = np.maximum(drop, floor)

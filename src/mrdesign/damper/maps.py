@@ -21,17 +21,15 @@ def check_grid(values, name: str, unit: str, low=-np.inf, high=np.inf) -> np.nda
     return grid
 
 
-def force_velocity_map(damper: MRDamper, currents_A, tau_poles, velocities_m_s, position_m=0.0) -> pd.DataFrame:
+def force_velocity_map(damper: MRDamper, currents_A, velocities_m_s, position_m=0.0) -> pd.DataFrame:
     """The steady force at each (current, velocity), one tidy row per pair.
 
     Parameters
     ----------
     damper : MRDamper
-        The damper hydraulics.
+        The damper, with its gap field.
     currents_A : array_like, shape (n_I,)
-        Coil currents [A].
-    tau_poles : array_like, shape (n_I, n_poles)
-        Yield stress over each pole at those currents, from the FEM [Pa].
+        Coil currents [A], within the solved range of the gap field.
     velocities_m_s : array_like, shape (n_v,)
         Rod velocities [m/s], positive in extension.
     position_m : float
@@ -40,12 +38,11 @@ def force_velocity_map(damper: MRDamper, currents_A, tau_poles, velocities_m_s, 
     Returns
     -------
     DataFrame with current_A, velocity_m_s, force_N, gap_force_N, gas_force_N, friction_force_N,
-    pressure_drop_Pa, cavitating, and tau_y_pole<k>_Pa.
+    pressure_drop_Pa, cavitating, and tau_y_pole<k>_Pa (at each pole's mean |B|).
     """
-    currents = np.asarray(currents_A, dtype=float)
+    currents = check_grid(currents_A, "currents", "A", 0.0, np.inf)
     velocities = check_grid(velocities_m_s, "velocities", "m/s", -10.0, 10.0)
-    tau = np.asarray(tau_poles, dtype=float)
-    f = damper.steady_force(position_m, velocities[None, :], tau[:, None, :])
+    f = damper.steady_force(position_m, velocities[None, :], currents[:, None])
     shape = (currents.size, velocities.size)
     table = pd.DataFrame({
         "current_A": np.repeat(currents, velocities.size),
@@ -57,6 +54,7 @@ def force_velocity_map(damper: MRDamper, currents_A, tau_poles, velocities_m_s, 
         "pressure_drop_Pa": f.pressure_drop_Pa.ravel(),
         "cavitating": f.cavitating.ravel(),
     })
+    tau = damper.field.pole_yield_stress(currents)
     for k in range(tau.shape[1]):
         table[f"tau_y_pole{k + 1}_Pa"] = np.repeat(tau[:, k], velocities.size)
     return table

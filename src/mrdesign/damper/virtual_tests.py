@@ -17,9 +17,7 @@ import pandas as pd
 from scipy.integrate import solve_ivp
 
 from ..errors import ConvergenceError, InputError
-from ..magnetics.piston import piston_materials
 from .design import ATMOSPHERE_PA, DamperDesign
-from .field_table import gap_field_table, pole_yield_stress
 from .hydraulics import MRDamper
 from .maps import check_grid
 
@@ -57,15 +55,13 @@ class SineTest:
         return 2 * np.pi * self.frequency_Hz * self.amplitude_m
 
 
-def run_sine_test(damper: MRDamper, tau_poles, test: SineTest, rtol: float = 1e-8) -> pd.DataFrame:
+def run_sine_test(damper: MRDamper, test: SineTest, rtol: float = 1e-8) -> pd.DataFrame:
     """Simulate one test; return its last ``keep_cycles`` cycles, time from their start.
 
     Parameters
     ----------
     damper : MRDamper
-        The damper.
-    tau_poles : array_like, shape (n_poles,)
-        Yield stress over each pole at the test's current [Pa].
+        The damper, with its gap field.
     test : SineTest
         The test.
     rtol : float
@@ -86,14 +82,14 @@ def run_sine_test(damper: MRDamper, tau_poles, test: SineTest, rtol: float = 1e-
     friction = h.friction_N * np.tanh(xdot / h.friction_velocity_m_s)
 
     if not np.isfinite(h.bulk_modulus_Pa):
-        steady = damper.steady_force(x, np.where(xdot == 0, 0.0, xdot), tau_poles)
+        steady = damper.steady_force(x, xdot, test.current_A)
         p2 = damper.gas_pressure(damper.gas_volume(x))
         p1 = p2 + steady.pressure_drop_Pa
         force = steady.gap_force_N + steady.gas_force_N + friction
         flow = damper.annulus_area_m2 * xdot
     else:
         max_flow = 4 * damper.full_area_m2 * test.peak_velocity_m_s + 1e-9
-        flow_law = damper.flow_law(tau_poles, max_flow)
+        flow_law = damper.flow_law(test.current_A, max_flow)
         v1_0, vg_0 = damper.rebound_volume(0.0), h.gas_volume_m3
         beta, p_v = h.bulk_modulus_Pa, h.vapour_pressure_Pa
 
@@ -133,14 +129,14 @@ def virtual_test_table(design, currents_A, amplitudes_m, frequencies_Hz, cache_d
 
     Parameters
     ----------
-    design : DamperDesign or path
-        The damper, or its design file.
+    design : MRDamper, DamperDesign or path
+        The damper with its gap field (which must cover the currents), or its design (file).
     currents_A : array_like
         Coil currents [A], within the driver's range.
     amplitudes_m, frequencies_Hz : array_like
         Displacement amplitudes [m] and frequencies [Hz].
     cache_dir : path or None
-        FEM cache folder (see :func:`.field_table.gap_field_table`).
+        FEM cache folder (see :func:`.field_table.gap_field`); unused when a damper is given.
     keep_cycles, samples_per_cycle : int
         Cycles kept per test and samples per cycle.
     progress : callable or None
@@ -151,22 +147,23 @@ def virtual_test_table(design, currents_A, amplitudes_m, frequencies_Hz, cache_d
     DataFrame with test, t_s, x_m, xdot_m_s, F_N, I_A, V_V, amplitude_m, frequency_Hz (the measured-test
     format ``mrdesign fit --data`` reads, plus the command voltage the driver needs for each current).
     """
-    if not isinstance(design, DamperDesign):
+    damper = design if isinstance(design, MRDamper) else None
+    if damper is not None:
+        design = damper.design
+    elif not isinstance(design, DamperDesign):
         design = DamperDesign.from_toml(Path(design))
     currents = check_grid(currents_A, "currents", "A", 0.0, design.driver.current_max_A)
     amplitudes = check_grid(amplitudes_m, "amplitudes", "m", 1e-6, design.hydraulics.stroke_m / 2)
     frequencies = check_grid(frequencies_Hz, "frequencies", "Hz", 1e-3, 200.0)
-    fluid, _ = piston_materials(design.piston)
-    damper = MRDamper(design, fluid)
-    solved, tau = pole_yield_stress(gap_field_table(design.piston, currents, cache_dir=cache_dir))
+    if damper is None:
+        damper = MRDamper.from_design(design, currents, cache_dir=cache_dir)
     frames = []
     for current in currents:
-        tau_i = tau[np.argmin(np.abs(solved - current))]
         for amplitude in amplitudes:
             for frequency in frequencies:
                 test = SineTest(amplitude, frequency, current, cycles=keep_cycles + 2, keep_cycles=keep_cycles,
                                 samples_per_cycle=samples_per_cycle)
-                frame = run_sine_test(damper, tau_i, test)
+                frame = run_sine_test(damper, test)
                 name = f"I{current:.3g}A_X{amplitude * 1e3:.3g}mm_f{frequency:.3g}Hz"
                 frames.append(frame[["t_s", "x_m", "xdot_m_s", "F_N"]].assign(
                     test=name, I_A=current, V_V=float(design.driver.voltage(current)), amplitude_m=amplitude,
