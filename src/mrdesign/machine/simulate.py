@@ -41,6 +41,8 @@ class Sensors:
         World displacement from static equilibrium [m] and velocity [m/s] of the tub attachment of each damper.
     case_accel_m_s2 : ndarray
         Acceleration of the case at each damper's cabinet node along the damper axis [m/s²].
+    damper_force_N : ndarray
+        Damper force [N] (> 0 resists extension), as a load cell in the damper's line would read it.
     """
 
     t: float
@@ -50,6 +52,7 @@ class Sensors:
     tub_displacement_m: np.ndarray
     tub_velocity_m_s: np.ndarray
     case_accel_m_s2: np.ndarray
+    damper_force_N: np.ndarray
 
 
 Controller = Callable[[Sensors], np.ndarray]
@@ -228,4 +231,5 @@ class _SensorReference:
                        stroke_velocity_m_s=self.aux[i + nd:i + 2 * nd].copy(),
                        tub_displacement_m=y[13:16] + arm - self.p0,
                        tub_velocity_m_s=y[20:23] + np.cross(w_world, arm),
-                       case_accel_m_s2=self.aux[self.i_acc:self.i_acc + nd].copy())
+                       case_accel_m_s2=self.aux[self.i_acc:self.i_acc + nd].copy(),
+                       damper_force_N=self.aux[i + 2 * nd:i + 3 * nd].copy())

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .config import REFERENCE_MACHINE
 from .equilibrium import foot_positions
 from .model import ACCUMULATORS
 from .rotation import rotation_vector
@@ -84,7 +85,10 @@ def summarise(result, table: pd.DataFrame, modes=None) -> dict:
     m = result.model
     win = windows(m.config, modes)
     t = table["t_s"].to_numpy()
-    summary = {"machine": m.config.source, "bearing": m.bearing,
+    source = m.config.source
+    if source == str(REFERENCE_MACHINE):
+        source = f"{REFERENCE_MACHINE.name} (shipped reference machine)"
+    summary = {"machine": source, "bearing": m.bearing,
                "damper": "linear viscous" if m.config["dampers"]["model"] == "linear" else "Bouc-Wen (Spencer 1997)",
                "duration_s": float(t[-1]), "voltage_V": np.unique(result.volts).tolist()[:8],
                "displacements": {}}
