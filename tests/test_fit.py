@@ -1,5 +1,7 @@
 """Identification of Bouc-Wen parameters (mrdesign.fit) and ``mrdesign fit --data``."""
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -193,3 +195,17 @@ def test_cli_fit_exit_codes(tmp_path, synthetic, capsys):
     assert main(["fit", "--data", str(data), "--out", str(tmp_path / "d.toml"), "--max-nfev", "1",
                  "--no-figures"]) == 3
     assert not (tmp_path / "d.toml").exists()
+
+
+def test_cli_fit_geometry_runs_fem_maps_virtual_tests_and_fit(tmp_path):
+    """``mrdesign fit --geometry``: the shipped design end to end on a small test set (two currents)."""
+    out = tmp_path / "damper.toml"
+    geometry = Path(__file__).resolve().parents[1] / "geometry" / "rd1005-like.toml"
+    code = main(["fit", "--geometry", str(geometry), "--currents", "0,2", "--amplitudes", "0.015",
+                 "--frequencies", "2.5", "--cache", str(tmp_path / "cache"), "--out", str(out), "--no-figures",
+                 "--json"])
+    assert code == 0
+    fitted = BoucWenParameters.from_toml(out)
+    assert fitted.alpha(fitted.v_max) > fitted.alpha(fitted.v_min)  # the energised damper is stronger
+    text = out.read_text()
+    assert "geometry_sha256" in text and "virtual tests" in text

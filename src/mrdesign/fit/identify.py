@@ -360,9 +360,10 @@ def fit_joint(records, levels, options: FitOptions = FitOptions()):
     ls = least_squares(fun, q0, jac=jac, bounds=(lo / scale, hi), max_nfev=options.max_nfev, x_scale=1.0,
                        ftol=options.tolerance, xtol=options.tolerance, gtol=options.tolerance)
     _check_converged(ls, history, "joint Bouc-Wen fit over all command levels")
-    values = dict(zip(JOINT_NAMES, (ls.x * scale).tolist()))
+    q = np.where(ls.x - lo / scale <= 1e-9, lo / scale, ls.x)  # a parameter on its bound sits exactly there
+    values = dict(zip(JOINT_NAMES, (q * scale).tolist()))
     values["k1"] = max(values["k1"], k1_min)
-    jacobian, res = _batched_jacobian(batch, ls.x, 1e-6)
+    jacobian, res = _batched_jacobian(batch, q, 1e-6)
     return values, jacobian / scale[None, :], res, grid, history, ls
 
 

@@ -47,7 +47,7 @@ def internal_rates(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
 def _ros2_lanes(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0, out):
     g = 1.0 + 1.0 / np.sqrt(2.0)
     lanes, tests = alpha.shape
-    steps = h.shape[0]
+    steps = h.shape[1]
     for lane in range(lanes):
         for j in range(tests):
             a, b0, b1, s0, gm, bt, aa = (alpha[lane, j], c0[lane, j], c1[lane, j], k0[lane, j], gamma[lane, j],
@@ -55,25 +55,25 @@ def _ros2_lanes(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0, out):
             y = y0[lane, j]
             z = 0.0
             for k in range(steps):
-                hk = h[k, j]
+                hk = h[j, k]
                 gh = g * hk
-                ydot, zdot, j11, j12, j21, j22 = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y, z, x[k, j],
-                                                                xdot[k, j])
-                out[k, lane, j] = ydot
+                ydot, zdot, j11, j12, j21, j22 = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y, z, x[j, k],
+                                                                xdot[j, k])
+                out[lane, j, k] = ydot
                 # W = I - g h J, solved by Cramer's rule
                 w11, w12, w21, w22 = 1.0 - gh * j11, -gh * j12, -gh * j21, 1.0 - gh * j22
                 inv_det = 1.0 / (w11 * w22 - w12 * w21)
                 k1y = (w22 * ydot - w12 * zdot) * inv_det
                 k1z = (w11 * zdot - w21 * ydot) * inv_det
                 ydot2, zdot2, _, _, _, _ = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y + hk * k1y, z + hk * k1z,
-                                                          x[k + 1, j], xdot[k + 1, j])
+                                                          x[j, k + 1], xdot[j, k + 1])
                 r2y, r2z = ydot2 - 2.0 * k1y, zdot2 - 2.0 * k1z
                 k2y = (w22 * r2y - w12 * r2z) * inv_det
                 k2z = (w11 * r2z - w21 * r2y) * inv_det
                 y += hk * (1.5 * k1y + 0.5 * k2y)
                 z += hk * (1.5 * k1z + 0.5 * k2z)
-            out[steps, lane, j] = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y, z, x[steps, j],
-                                                 xdot[steps, j])[0]
+            out[lane, j, steps] = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y, z, x[j, steps],
+                                                 xdot[j, steps])[0]
 
 
 def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0=None):
@@ -98,15 +98,16 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
     ndarray, shape (steps + 1, sets, tests) (or (steps + 1, tests) for parameters of shape (tests,))
         ẏ [m/s] at every grid point; the force is c1·ẏ + k1·(x − x0).
     """
-    x = np.ascontiguousarray(x, dtype=float)
-    xdot = np.ascontiguousarray(xdot, dtype=float)
+    x = np.asarray(x, dtype=float)
     tests = x.shape[1]
     params = [np.asarray(a, dtype=float) for a in (alpha, c0, c1, k0, gamma, beta, A)]
     shape = np.broadcast_shapes(*(a.shape for a in params), (tests,))
     flat = [np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, tests)) for a in params]
     start = x[0] if y0 is None else y0
     y_init = np.ascontiguousarray(np.broadcast_to(np.asarray(start, dtype=float), shape).reshape(-1, tests))
-    steps = np.ascontiguousarray(np.broadcast_to(np.asarray(h, dtype=float), (x.shape[0] - 1, tests)))
-    out = np.empty((x.shape[0], flat[0].shape[0], tests))
-    _ros2_lanes(*flat, float(n), x, xdot, steps, y_init, out)
-    return out.reshape((x.shape[0],) + shape)
+    steps = np.broadcast_to(np.asarray(h, dtype=float), (x.shape[0] - 1, tests))
+    # time-contiguous per test inside the loop (the loop runs along time)
+    out = np.empty((flat[0].shape[0], tests, x.shape[0]))
+    _ros2_lanes(*flat, float(n), np.ascontiguousarray(x.T), np.ascontiguousarray(np.asarray(xdot, dtype=float).T),
+                np.ascontiguousarray(steps.T), y_init, out)
+    return np.moveaxis(out, 2, 0).reshape((x.shape[0],) + shape)
