@@ -142,6 +142,6 @@ def _within(values, lo, hi, what, unit, source, field):
     x = np.asarray(values, dtype=float)
     bad = ~((x >= lo) & (x <= hi))
     if np.any(bad):
-        raise InputError(f"{what} must lie in {lo:g}…{hi:g} {unit}, got {np.atleast_1d(x)[np.atleast_1d(bad)][0]!r}",
+        raise InputError(f"{what} must lie in {lo:g}…{hi:g} {unit}, got {float(np.atleast_1d(x)[np.atleast_1d(bad)][0]):g}",
                          source=source, field=field)
     return x

@@ -74,9 +74,11 @@ class GapField:
         """
         current = np.asarray(current_A, dtype=float)
         lo, hi = self.currents_A[0], self.currents_A[-1]
-        if np.any(~np.isfinite(current)) or np.any(current < lo - 1e-9) or np.any(current > hi + 1e-9):
+        bad = ~np.isfinite(current) | (current < lo - 1e-9) | (current > hi + 1e-9)
+        if np.any(bad):
             raise InputError(f"coil current must lie in the solved range {lo:g}…{hi:g} A, got "
-                             f"{np.atleast_1d(current)[0]!r}", source="gap field", field="current")
+                             f"{float(np.atleast_1d(current)[np.atleast_1d(bad)][0]):g}", source="gap field",
+                             field="current")
         if self.currents_A.size == 1:
             return np.broadcast_to(self.tau_y_Pa[0], current.shape + self.tau_y_Pa.shape[1:]).copy()
         return PchipInterpolator(self.currents_A, self.tau_y_Pa, axis=0)(np.clip(current, lo, hi))

@@ -17,7 +17,7 @@ def check_grid(values, name: str, unit: str, low=-np.inf, high=np.inf) -> np.nda
     bad = ~np.isfinite(grid) | (grid < low) | (grid > high)
     if np.any(bad):
         raise InputError(f"every value must be a finite number in {low:g}…{high:g} {unit}, got "
-                         f"{grid[bad][0]!r}", source="grid", field=name)
+                         f"{float(grid[bad][0]):g}", source="grid", field=name)
     return grid
 
 
