@@ -4,7 +4,8 @@ Each test gets its own uniform step, chosen so that the piston moves at most a f
 half stroke per step (the Bouc–Wen loop turns over a small relative displacement, so this is the quantity the
 accuracy depends on), and a geometrically refined first interval, because the model starts at rest (z = 0)
 and its start-up transient is much faster than anything later in the loop. All tests share the largest step
-count. Forces are compared on this grid (the measured force linearly interpolated), with the first
+count. Forces are compared on this grid (the measured force linearly interpolated; no more points than the test
+has samples), with the first
 ``settle_fraction`` of every test left out so that the unknown initial state of a measurement does not bias
 the fit.
 """
@@ -82,12 +83,15 @@ def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
     # common normalised time: the first uniform interval split geometrically
     tau = np.linspace(0.0, 1.0, steps + 1)
     tau = np.r_[0.0, tau[1] * np.geomspace(1e-3, 1.0, START_SUBSTEPS), tau[2:]]
+    # residuals no denser than the data: the fine grid is for the integration, not for the comparison
+    stride = max(1, tau.size // max(r.t.size for r in records))
+    on_stride = np.arange(tau.size) % stride == 0
     columns = {k: [] for k in ("t", "x", "xdot", "force", "weight")}
     for r in records:
         t = r.t[0] + tau * r.duration
         spline = CubicHermiteSpline(r.t, r.x, r.xdot)  # the same motion the Radau simulation sees
         force = np.interp(t, r.t, r.force)
-        keep = (t - r.t[0]) >= settle_fraction * r.duration
+        keep = ((t - r.t[0]) >= settle_fraction * r.duration) & on_stride
         span = float(np.ptp(r.force[(r.t - r.t[0]) >= settle_fraction * r.duration]))
         if span <= 0:
             raise InputError(f"test {r.name!r}: the force does not vary", field="F_N")
