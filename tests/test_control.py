@@ -152,3 +152,40 @@ def test_bad_controller_inputs(tmp_path):
     bad.write_text("[pi]\nkp = 1.0\nki = 1.0\ngain = 3.0\n")
     with pytest.raises(InputError, match="bad gains"):
         make_controller("pi", bad)
+
+
+def synthetic_run(amplitude_m, volts, duration=10.0, rate=1000.0):
+    """A time history with a known sinusoidal tub motion and a constant command on two dampers."""
+    import pandas as pd
+
+    from mrdesign.control.compare import QUANTITIES
+
+    t = np.arange(int(duration * rate) + 1) / rate
+    wave = np.sin(2 * np.pi * 5.0 * t)  # 5 Hz: whole periods in each window below
+    cols = {"t_s": t, "drum_speed_rpm": 300.0 * np.ones_like(t), "case_walk_m": 1e-4 * t / duration,
+            "work_dampers_J": 3.0 * t}
+    for c in QUANTITIES:
+        cols[c] = amplitude_m * wave
+    for i in (1, 2):
+        cols[f"case_accel_damper{i}_m_s2"] = 0.5 * wave
+        cols[f"damper{i}_force_N"] = 100.0 * wave
+        cols[f"damper{i}_voltage_V"] = np.full_like(t, volts)
+    windows = {"resonance": {"t_start_s": 2.0, "t_end_s": 6.0}, "top_speed": {"t_start_s": 6.0, "t_end_s": None}}
+    return pd.DataFrame(cols), {"windows": windows}
+
+
+def test_metrics_of_known_signals():
+    from mrdesign.control.compare import markdown, metrics
+
+    runs = {"off": synthetic_run(0.004, 0.0), "on": synthetic_run(0.002, 2.25)}
+    table = metrics(runs, coil_resistance_ohm=5.0)
+    get = table.set_index(["case", "window", "metric"])
+    assert get.loc[("off", "resonance", "tub_vertical_peak_mm"), "value"] == pytest.approx(4.0, rel=1e-6)
+    assert get.loc[("off", "resonance", "tub_vertical_rms_mm"), "value"] == pytest.approx(4.0 / np.sqrt(2), rel=1e-3)
+    assert get.loc[("on", "top_speed", "tub_vertical_peak_mm"), "change_pct"] == pytest.approx(-50.0, rel=1e-6)
+    # 2.25 V -> 2 A in each of two 5-ohm coils for the 4 s of the window: 2 * 5 * 4 * 4 = 160 J
+    assert get.loc[("on", "resonance", "coil_energy_J"), "value"] == pytest.approx(160.0, rel=1e-9)
+    assert get.loc[("off", "resonance", "damper_dissipation_J"), "value"] == pytest.approx(12.0, rel=1e-9)
+    assert get.loc[("on", "resonance", "command_peak_V"), "value"] == 2.25
+    text = markdown(table)
+    assert "### resonance" in text and "| tub_vertical_peak_mm | 4 | 2 (-50 %) |" in text

@@ -1,0 +1,198 @@
+"""Run the washing machine under several controllers and compare them on the case study's metrics.
+
+A case is one controller (or passive command) over the machine's spin profile; cases are independent,
+so they run in parallel processes. The comparison reads each run's tidy time history
+(:func:`mrdesign.machine.summary.time_history`) over the two windows of the summary — the resonance
+passage and top speed — and reports, per case and window, the peak and RMS of the tub and case
+displacements and of the case acceleration along each damper, their change against passive-off, the peak
+damper force and command, the energy the dampers dissipate and the electrical energy of the coils.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..damper.electrics import CurrentDriver
+
+QUANTITIES = {
+    "tub_lateral_m": "tub lateral displacement [mm]", "tub_vertical_m": "tub vertical displacement [mm]",
+    "tub_horizontal_m": "tub horizontal displacement [mm]", "case_lateral_m": "case lateral displacement [mm]",
+    "case_vertical_m": "case vertical displacement [mm]", "case_horizontal_m": "case horizontal displacement [mm]",
+}
+"""Displacement columns of a time history and their labels (plotted in mm)."""
+
+RD1005_COIL_OHM = 5.0
+"""Coil resistance of the Spencer et al. 1997 damper (LORD RD-1005-3 bulletin, ambient) [Ω]."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of the comparison.
+
+    Parameters
+    ----------
+    controller : str
+        A name of :data:`mrdesign.control.library.NAMES`.
+    machine : str or None
+        Machine TOML file (None: the shipped reference machine).
+    damper : str or None
+        Bouc–Wen parameter file (None: the machine file's damper).
+    bearing : str
+        ``revolute`` or ``composite``.
+    duration_s : float or None
+        Simulated time [s] (None: the whole spin profile).
+    gains : str or None
+        Gains file (None: the shipped gains).
+    control_rate_Hz : float
+        Sampling rate of the controller [Hz].
+    noise : dict
+        Sensor noise standard deviations (see :class:`mrdesign.control.sensing.Sensed`).
+    delay_samples : int
+        Sensor delay [samples].
+    seed : int
+        Seed of the sensor noise.
+    rtol : float
+        Integrator tolerance [-].
+    """
+
+    controller: str
+    machine: str | None = None
+    damper: str | None = None
+    bearing: str = "revolute"
+    duration_s: float | None = None
+    gains: str | None = None
+    control_rate_Hz: float = 1000.0
+    noise: dict = field(default_factory=dict)
+    delay_samples: int = 0
+    seed: int = 0
+    rtol: float = 1e-7
+
+
+def run_case(case: Case):
+    """Simulate one case; return (time history, summary) with the controller's name in the summary."""
+    from ..damper.boucwen import BoucWenParameters
+    from ..machine.config import REFERENCE_MACHINE, MachineConfig
+    from ..machine.equilibrium import static_equilibrium
+    from ..machine.model import build_model
+    from ..machine.modes import modal_analysis
+    from ..machine.simulate import Sensors, simulate
+    from ..machine.summary import summarise, time_history
+    from .controllers import Limits
+    from .library import make_controller
+    from .sensing import Sensed
+
+    cfg = MachineConfig.from_toml(case.machine or REFERENCE_MACHINE)
+    damper = BoucWenParameters.from_toml(case.damper) if case.damper else None
+    model = build_model(cfg, case.bearing, damper)
+    cmd = cfg["command"]
+    limits = Limits(cmd["v_min"], cmd["v_max"], 1.0 / case.control_rate_Hz)
+    controller = make_controller(case.controller, case.gains, limits)
+    if case.noise or case.delay_samples:
+        controller = Sensed(controller, case.noise, case.delay_samples, case.seed)
+    duration = float(cfg["spin_profile"]["t"][-1]) if case.duration_s is None else case.duration_s
+    n = model.n_dampers
+    at_rest = Sensors(**{f.name: (0.0 if f.type in ("float", float) else
+                                  np.zeros((n, 3)) if f.name.startswith("tub_") else np.zeros(n))
+                         for f in dataclasses.fields(Sensors)})
+    v0 = controller(at_rest)  # the equilibrium is taken at the controller's first command
+    controller.reset()
+    y_eq = static_equilibrium(model, v0)
+    modes = modal_analysis(model, y_eq)
+    result = simulate(model, duration, controller=controller, rtol=case.rtol, control_rate=case.control_rate_Hz,
+                      initial_state=y_eq)
+    table = time_history(result)
+    summary = summarise(result, table, modes)
+    summary["controller"] = case.controller
+    return table, summary
+
+
+def run_cases(cases, jobs: int = 2) -> dict:
+    """Run cases, ``jobs`` at a time in separate processes; {controller name: (table, summary)}."""
+    cases = list(cases)
+    if jobs <= 1 or len(cases) == 1:
+        outputs = [run_case(c) for c in cases]
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            outputs = list(pool.map(run_case, cases))
+    return {c.controller: out for c, out in zip(cases, outputs)}
+
+
+def metrics(runs: dict, driver: CurrentDriver = CurrentDriver(), coil_resistance_ohm: float = RD1005_COIL_OHM,
+            reference: str = "off") -> pd.DataFrame:
+    """The comparison table: one row per (case, window, metric), with the change against ``reference``.
+
+    Parameters
+    ----------
+    runs : dict
+        {case name: (time history, summary)} from :func:`run_cases`.
+    driver : CurrentDriver
+        Command voltage → coil current, for the electrical energy.
+    coil_resistance_ohm : float
+        Resistance of each damper's coil [Ω]; the electrical energy is Σ ∫ R I(v)² dt.
+    reference : str
+        Case the changes are taken against (passive-off by default).
+
+    Returns
+    -------
+    DataFrame with case, window, metric, value, change_pct.
+    """
+    rows = []
+    for name, (table, summary) in runs.items():
+        t = table["t_s"].to_numpy()
+        dampers = sorted(c for c in table.columns if c.startswith("damper") and c.endswith("_voltage_V"))
+        for window, w in summary["windows"].items():
+            end = t[-1] if w["t_end_s"] is None else min(w["t_end_s"], t[-1])
+            sel = (t >= w["t_start_s"]) & (t <= end)
+            if sel.sum() < 2:
+                continue
+            part = table[sel]
+            values = {}
+            for column in list(QUANTITIES) + [c for c in table.columns if c.startswith("case_accel_damper")]:
+                x = part[column].to_numpy()
+                scale = 1e3 if column.endswith("_m") else 1.0
+                unit = "mm" if column.endswith("_m") else "m_s2"
+                label = column[:-2] if column.endswith("_m") else column[:-5]
+                values[f"{label}_peak_{unit}"] = scale * float(np.max(np.abs(x)))
+                values[f"{label}_rms_{unit}"] = scale * float(np.sqrt(np.mean((x - x.mean()) ** 2)))
+            forces = part.filter(regex=r"^damper\d+_force_N$").to_numpy()
+            volts = part[dampers].to_numpy()
+            values["damper_force_peak_N"] = float(np.max(np.abs(forces)))
+            values["command_peak_V"] = float(volts.max())
+            values["command_mean_V"] = float(volts.mean())
+            values["damper_dissipation_J"] = float(part["work_dampers_J"].iloc[-1] - part["work_dampers_J"].iloc[0])
+            current = driver.current(np.clip(volts, driver.v_min, driver.v_max))
+            values["coil_energy_J"] = float(np.trapezoid(coil_resistance_ohm * np.sum(current**2, axis=1),
+                                                         part["t_s"].to_numpy()))
+            values["walking_mm"] = 1e3 * float(part["case_walk_m"].iloc[-1])
+            rows += [(name, window, k, v) for k, v in values.items()]
+    result = pd.DataFrame(rows, columns=["case", "window", "metric", "value"])
+    base = result[result["case"] == reference].set_index(["window", "metric"])["value"]
+    keys = pd.MultiIndex.from_frame(result[["window", "metric"]])
+    ref = base.reindex(keys).to_numpy() if not base.empty else np.full(len(result), np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        result["change_pct"] = np.where(np.abs(ref) > 0, 100.0 * (result["value"].to_numpy() / ref - 1.0), np.nan)
+    return result
+
+
+def markdown(table: pd.DataFrame) -> str:
+    """The metrics as Markdown, one table per window: metrics down, cases across (value and change)."""
+    parts = []
+    for window, rows in table.groupby("window", sort=False):
+        wide = rows.pivot(index="metric", columns="case", values="value")
+        change = rows.pivot(index="metric", columns="case", values="change_pct")
+        cases = list(dict.fromkeys(rows["case"]))
+        lines = [f"### {window.replace('_', ' ')}", "", "| metric | " + " | ".join(cases) + " |",
+                 "| --- |" + " --- |" * len(cases)]
+        for metric in dict.fromkeys(rows["metric"]):
+            cells = []
+            for case in cases:
+                value, pct = wide.loc[metric, case], change.loc[metric, case]
+                cells.append(f"{value:.4g}" + ("" if not np.isfinite(pct) or case == cases[0] else f" ({pct:+.0f} %)"))
+            lines.append(f"| {metric} | " + " | ".join(cells) + " |")
+        parts.append("\n".join(lines))
+    return "\n\n".join(parts) + "\n"

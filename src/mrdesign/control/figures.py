@@ -1,0 +1,67 @@
+"""Figures of a controller comparison: each quantity with every case on shared axes, and as panels."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..plots import _save  # noqa: E402
+from .compare import QUANTITIES  # noqa: E402
+
+
+def comparison_quantities(table) -> dict:
+    """{column: label} of the compared quantities present in a time history."""
+    accel = {c: f"case acceleration along damper {c[len('case_accel_damper'):-len('_m_s2')]} [m/s²]"
+             for c in table.columns if c.startswith("case_accel_damper")}
+    return {**QUANTITIES, **accel}
+
+
+def _values(table, column):
+    scale = 1e3 if column.endswith("_m") else 1.0
+    return table["t_s"].to_numpy(), scale * table[column].to_numpy()
+
+
+def plot_overlay(runs: dict, column: str, label: str, path):
+    """One quantity against time, all cases on one axis (drum speed on a second axis)."""
+    fig, ax = plt.subplots(figsize=(9, 4), constrained_layout=True)
+    for k, (name, (table, _)) in enumerate(runs.items()):
+        t, y = _values(table, column)
+        ax.plot(t, y, lw=0.6, color=f"C{k}", label=name, alpha=0.85)
+    first = next(iter(runs.values()))[0]
+    speed = ax.twinx()
+    speed.plot(first["t_s"], first["drum_speed_rpm"], color="k", lw=0.8, ls=":")
+    speed.set_ylabel("drum speed [rpm] (dotted)")
+    ax.set(xlabel="time [s]", ylabel=label)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8, ncols=len(runs))
+    return _save(fig, path)
+
+
+def plot_panels(runs: dict, column: str, label: str, path):
+    """One quantity against time, one panel per case, shared axes."""
+    n = len(runs)
+    fig, axes = plt.subplots(n, 1, figsize=(9, 1.8 * n + 0.6), sharex=True, sharey=True, constrained_layout=True)
+    for k, (ax, (name, (table, _))) in enumerate(zip(np.atleast_1d(axes), runs.items())):
+        t, y = _values(table, column)
+        ax.plot(t, y, lw=0.5, color=f"C{k}")
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[-1].set_xlabel("time [s]")
+    fig.suptitle(label)
+    return _save(fig, path)
+
+
+def write_comparison_figures(runs: dict, out) -> list:
+    """Both figures for every compared quantity; returns the files written."""
+    out = Path(out)
+    files = []
+    for column, label in comparison_quantities(next(iter(runs.values()))[0]).items():
+        stem = column[:-2] if column.endswith("_m") else column[:-5]
+        files.append(plot_overlay(runs, column, label, out / f"{stem}.png"))
+        files.append(plot_panels(runs, column, label, out / f"{stem}_panels.png"))
+    return files
