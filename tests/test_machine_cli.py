@@ -48,3 +48,15 @@ def test_machine_bad_inputs_exit_2(tmp_path, capsys):
     assert "spin_profile.rpm" in err and ">= 0" in err
     assert main(["machine", "--duration", "-1", "--out", str(tmp_path)]) == 2
     assert "duration" in capsys.readouterr().err
+
+
+def test_machine_takes_a_damper_file(tmp_path, capsys):
+    # the unscaled Spencer et al. (1997) set is 1/0.12 times the default washer damper: much larger forces
+    from mrdesign.damper.boucwen import THESIS_FILE
+
+    forces = []
+    for extra in ([], ["--damper", str(THESIS_FILE)]):
+        out = tmp_path / str(len(extra))
+        assert main(["machine", "--duration", "3", "--no-figures", "--json", "--out", str(out)] + extra) == 0
+        forces.append(json.loads(capsys.readouterr().out)["max_damper_force_N"][0])
+    assert forces[1] > 3 * forces[0]

@@ -114,3 +114,58 @@ def test_sliding_machine_decelerates_at_mu_g():
     assert slope == pytest.approx(-0.1 * STANDARD_GRAVITY, rel=0.01)
     # the case sticks again about v0 / (mu g) = 0.2 s after the push (the tub swings on)
     assert abs(result.states[-1, 7]) < 0.01
+
+
+def test_balanced_pair_of_masses_cancels_the_unbalance_response():
+    # two equal masses at opposite angles in one plane: no resultant force or moment (static and dynamic balance),
+    # so the tub stays still; the same two masses on one side double the single-mass response (linear, small)
+    base = reference().replace("dampers", model="linear", linear_damping=1000.0)
+    base = base.replace("feet", mu_static=0.0, mu_kinetic=0.0).replace("spin_profile", t=[0.0, 100.0],
+                                                                        rpm=[400.0, 400.0])
+    amplitude = {}
+    for name, angles in (("balanced", [0.0, np.pi]), ("same side", [0.0, 0.0]), ("single", [0.0])):
+        n = len(angles)
+        cfg = base.replace("unbalance", mass=[0.01] * n, radius=[0.25] * n, z=[0.1] * n, angle=angles)
+        result = simulate(build_model(cfg, "revolute"), 12.0)
+        late = result.t >= 8.0
+        amplitude[name] = np.ptp(result.states[late, 13]) / 2
+    assert amplitude["balanced"] < 1e-3 * amplitude["single"]
+    assert amplitude["same side"] == pytest.approx(2 * amplitude["single"], rel=0.02)
+
+
+def test_tub_dropped_on_its_stops_rebounds_like_the_hunt_crossley_oscillator():
+    # the tub hangs on springs of 1 mN/m (so it falls), the case is fixed (1e6 kg on 1e12 N/m feet): the tub drops
+    # the 28 mm clearance onto both stops at v = sqrt(2 g c) and rebounds; the rebound speed must equal that of the
+    # one-degree-of-freedom Hunt-Crossley oscillator m x'' = -m g + 2 K d^n (1 + 3/2 alpha d') solved by scipy
+    from scipy.integrate import solve_ivp
+
+    from mrdesign.machine.equilibrium import nominal_state
+
+    K, alpha, n, clearance = 1e9, 0.2, 1.5, 0.028
+    cfg = reference().replace("unbalance", mass=0.0).replace("springs", stiffness=1e-3)
+    cfg = cfg.replace("dampers", model="linear", linear_damping=0.0)
+    cfg = cfg.replace("cabinet", mass=1e6, inertia=[1e6, 1e6, 1e6]).replace("feet", k_normal=1e12, c_normal=0.0)
+    cfg = cfg.replace("contact", stiffness=K, hc_alpha=alpha, exponent=n, tub_cabinet_clearance=clearance)
+    cfg = cfg.replace("spin_profile", t=[0.0, 10.0], rpm=[0.0, 0.0])
+    model = build_model(cfg, "revolute")
+    y = nominal_state(model)
+    y[1] -= cfg.total_mass * STANDARD_GRAVITY / (4 * 1e12)  # the case at rest on its feet
+    result = simulate(model, 0.12, initial_state=y, output_rate=20000.0)
+    touching = np.nonzero(result.aux_column("tub_cabinet_contact1_N") > 0)[0]
+    v_in, v_out = result.states[touching[0] - 1, 21], result.states[touching[-1] + 1, 21]
+    assert v_in == pytest.approx(-np.sqrt(2 * STANDARD_GRAVITY * clearance), rel=1e-3)
+    mass = cfg["tub"]["mass"] + cfg["drum"]["mass"]
+
+    def oscillator(t, s):
+        d = -s[0] - clearance
+        force = max(K * d ** n * (1 - 1.5 * alpha * s[1]), 0.0) if d > 0 else 0.0
+        return [s[1], -STANDARD_GRAVITY + 2 * force / mass]
+
+    def touch(t, s):
+        return -s[0] - clearance
+
+    ref = solve_ivp(oscillator, (0, 0.12), [0.0, 0.0], method="DOP853", rtol=1e-12, atol=1e-14, events=touch,
+                    max_step=1e-4)
+    v_ref_in, v_ref_out = ref.y_events[0][:2, 1]
+    assert -v_out / v_in == pytest.approx(-v_ref_out / v_ref_in, rel=2e-3)
+    assert 0.8 < -v_out / v_in < 0.95  # a real loss: the coefficient of restitution of this contact law

@@ -112,6 +112,9 @@ def static_equilibrium(model: Model, volts=None, tol=1e-9) -> np.ndarray:
     x0[list(free).index(1)] = -model.config.total_mass * STANDARD_GRAVITY / (model.n_feet * model.config["feet"]["k_normal"])
     sol = root(residual, x0, method="hybr", options={"xtol": 1e-14, "maxfev": 4000})
     final = np.max(np.abs(residual(sol.x)))
+    if not final < tol:  # Powell's hybrid method can stall on large pitch (strong accumulator preloads)
+        sol = root(residual, x0, method="lm", options={"xtol": 1e-15, "ftol": 1e-15, "maxiter": 4000})
+        final = np.max(np.abs(residual(sol.x)))
     if not final < tol:
         raise ConvergenceError(f"static equilibrium not found ({sol.message}); largest acceleration {final:.3e} "
                                f"m/s^2 > {tol:g}", history[-20:])

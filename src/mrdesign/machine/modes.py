@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from ..errors import InputError
 from .bearings import composite_constraints
 from .equilibrium import displaced
 from .model import Model, rhs
@@ -183,7 +184,13 @@ def unbalance_forcing(model: Model, model_without: Model, y_eq, rpm) -> np.ndarr
 def unbalance_response(model: Model, model_without: Model, y_eq, rpm) -> np.ndarray:
     """Steady-state complex amplitude of the generalised coordinates (6 per body) under the rotating unbalance of
     ``model`` at constant speed ``rpm``, from the linearisation of ``model_without`` (same machine, no unbalance)
-    at that speed: X̂ = (−Ω² I − iΩ A_c − A_k)⁻¹ F̂."""
+    at that speed: X̂ = (−Ω² I − iΩ A_c − A_k)⁻¹ F̂.
+
+    Revolute bearing only: with the composite bearing the drum's spin is a state, and the linearisation about the
+    spinning drum needs non-rotating drum coordinates, which this module does not provide.
+    """
+    if model.bearing != "revolute":
+        raise InputError("the unbalance response is linearised for the revolute bearing only", field="bearing")
     lin = linearise(model_without, y_eq, spin_rpm=rpm)
     omega = rpm * np.pi / 30.0
     F = lin.basis.T @ unbalance_forcing(model, model_without, y_eq, rpm)
