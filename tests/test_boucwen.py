@@ -184,3 +184,13 @@ def test_published_identification_test_loop_shapes(spencer_loops):
         assert decelerating - accelerating > 0.05 * peak
         if v == 2.25:  # flat top: nearly the peak force across the middle of the stroke
             assert abs(f[np.argmin(np.abs(x))]) > 0.9 * peak
+
+
+def test_command_filter_follows_its_analytic_step_response():
+    """u' = -eta (u - v): a 0 -> 2.25 V step gives u = 2.25 (1 - exp(-eta t)) whatever the piston does."""
+    p = BoucWenParameters.thesis()
+    t = np.linspace(0, 0.03, 301)
+    df = simulate(p, t, sine, lambda s: 2.25, xdot=sine_rate, state0=(0.0, 0.0, 0.0))
+    np.testing.assert_allclose(df.u_V, 2.25 * (1 - np.exp(-p.eta * t)), atol=1e-5)
+    # the force follows the filtered command: it rises with it over the first few time constants
+    assert df.F_N.iloc[-1] > df.F_N.iloc[10]

@@ -33,6 +33,9 @@ def add_parser(sub):
     p.add_argument("--cache", default="out/cache", help="FEM cache folder (default out/cache; 'none' disables)")
     p.add_argument("--out", default="out/fit/damper.toml", help="parameter file to write (default out/fit/damper.toml); "
                    "summary and figures go beside it")
+    p.add_argument("--current-max", type=float, default=None,
+                   help="--data with I_A: the driver's coil current at v_max [A] (default: the project driver's, "
+                   "2 A at 2.25 V)")
     p.add_argument("--settle", type=float, default=FitOptions.settle_fraction,
                    help=f"part of each test left out of the fit [-], 0..0.9 (default {FitOptions.settle_fraction:g})")
     p.add_argument("--eta", type=float, default=FitOptions.eta,
@@ -90,6 +93,13 @@ def run(args: argparse.Namespace) -> int:
     if args.data:
         table = read_test_table(args.data)
         driver = None
+        if args.current_max is not None:
+            from ..damper.electrics import CurrentDriver
+
+            try:
+                driver = CurrentDriver(current_max_A=args.current_max)
+            except InputError as exc:
+                raise InputError(exc.message, source="command line", field="--current-max") from None
         source = {"kind": "measured tests", "file": str(args.data), "file_sha256": file_hash(args.data)}
     else:
         table, driver, source = virtual_tests(args, say)

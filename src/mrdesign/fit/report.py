@@ -108,16 +108,18 @@ def format_summary(result: FitResult, metadata: dict) -> str:
     lines = [f"mrdesign fit: {len(result.nrmse)} tests at {len(result.levels)} command level(s), "
              f"{result.seconds['total']:.1f} s (per level {result.seconds['per_level']:.1f} s, joint "
              f"{result.seconds['joint']:.1f} s, check {result.seconds['check']:.1f} s)", "",
-             f"{'parameter':>9}  {'value':>12}  {'unit':<10} {'rel. std err':>12}"]
+             f"{'parameter':>9}  {'value':>12}  {'unit':<10} {'rel. std err':>12} {'sensitivity':>12}"]
     for name in JOINT_NAMES:
         value, unit = (-p.k1 * p.x0, "N") if name == "f0" else (getattr(p, name), FIELDS[name][0])
         err = ident["relative_std_error"][name]
         lines.append(f"{name:>9}  {value:12.5g}  {unit:<10} " + (f"{100 * err:11.1f}%" if math.isfinite(err)
-                                                                else f"{'none':>12}"))
+                                                                else f"{'none':>12}")
+                     + f" {100 * ident['sensitivity_per_percent'][name]:11.3f}%")
     lines.append(f"{'x0':>9}  {p.x0:12.5g}  {'m':<10} {'= -f0/k1':>12}")
     for name in ("A", "n", "eta"):
         lines.append(f"{name:>9}  {getattr(p, name):12.5g}  {FIELDS[name][0]:<10} {'fixed':>12}")
-    lines += ["", "f0 = -k1*x0 is the constant accumulator force", "", "level     alpha [N/m]   c0 [N s/m]   "
+    lines += ["", "f0 = -k1*x0 is the constant accumulator force; sensitivity: change of the root of the summed "
+              "squared NRMSE for a 1 % change of the parameter", "", "level     alpha [N/m]   c0 [N s/m]   "
               "c1 [N s/m]  (per-level fit; the laws above are the joint fit)"]
     for lv in result.levels:
         lines.append(f"{lv.voltage:5.3g} V  {lv.values['alpha']:12.5g} {lv.values['c0']:12.5g} "
