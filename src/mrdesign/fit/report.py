@@ -112,8 +112,9 @@ def format_summary(result: FitResult, metadata: dict) -> str:
     for name in JOINT_NAMES:
         value, unit = (-p.k1 * p.x0, "N") if name == "f0" else (getattr(p, name), FIELDS[name][0])
         err = ident["relative_std_error"][name]
-        lines.append(f"{name:>9}  {value:12.5g}  {unit:<10} " + (f"{100 * err:11.1f}%" if math.isfinite(err)
-                                                                else f"{'none':>12}")
+        shown = f"{'at bound':>12}" if value == 0 else (f"{100 * err:11.1f}%" if math.isfinite(err) else
+                                                           f"{'none':>12}")
+        lines.append(f"{name:>9}  {value:12.5g}  {unit:<10} " + shown
                      + f" {100 * ident['sensitivity_per_percent'][name]:11.3f}%")
     lines.append(f"{'x0':>9}  {p.x0:12.5g}  {'m':<10} {'= -f0/k1':>12}")
     for name in ("A", "n", "eta"):
