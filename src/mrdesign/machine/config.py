@@ -27,7 +27,8 @@ SCHEMA = {
     "feet": {"positions": ("vec3list", "m", _ANY), "k_normal": ("num", "N/m", _POS),
              "c_normal": ("num", "N s/m", _NONNEG), "mu_static": ("num", "-", _NONNEG),
              "mu_kinetic": ("num", "-", _NONNEG), "bristle_stiffness": ("num", "1/m", _POS),
-             "bristle_damping": ("num", "s/m", _NONNEG), "stribeck_velocity": ("num", "m/s", _POS)},
+             "bristle_damping": ("num", "s/m", _NONNEG), "stribeck_velocity": ("num", "m/s", _POS),
+             "breakaway_fraction": ("num", "-", _NONNEG)},
     "tub": {"mass": ("num", "kg", _POS), "inertia": ("vec3", "kg m^2", _POS), "cg": ("vec3", "m", _ANY)},
     "drum": {"mass": ("num", "kg", _POS), "inertia": ("vec3", "kg m^2", _POS), "radius": ("num", "m", _POS),
              "cg": ("vec3", "m", _ANY)},
@@ -47,7 +48,7 @@ SCHEMA = {
                 "tub_cabinet_clearance": ("num", "m", _POS), "tub_cabinet_z": ("numlist", "m", _ANY),
                 "tub_drum_clearance": ("num", "m", _POS), "tub_drum_z": ("num", "m", _ANY)},
 }
-OPTIONAL = {("unbalance", "angle"): 0.0, ("dampers", "model"): "boucwen", ("dampers", "force_scale"): 1.0,
+OPTIONAL = {("unbalance", "angle"): 0.0, ("feet", "breakaway_fraction"): 0.5, ("dampers", "model"): "boucwen", ("dampers", "force_scale"): 1.0,
             ("dampers", "linear_damping"): 0.0}
 
 
@@ -213,6 +214,9 @@ def _check_consistency(cfg: MachineConfig):
     if cfg["feet"]["mu_kinetic"] > cfg["feet"]["mu_static"]:
         raise InputError(f"must be <= feet.mu_static = {cfg['feet']['mu_static']:g}", source=src,
                          field="feet.mu_kinetic")
+    if not cfg["feet"]["breakaway_fraction"] < 1.0:
+        raise InputError(f"must be in [0, 1), got {cfg['feet']['breakaway_fraction']!r}", source=src,
+                         field="feet.breakaway_fraction")
     if not cfg["command"]["v_max"] > cfg["command"]["v_min"]:
         raise InputError(f"must be > command.v_min = {cfg['command']['v_min']:g} V", source=src, field="command.v_max")
     if cfg["bearings"]["front_z"] == cfg["bearings"]["rear_z"]:

@@ -1,10 +1,11 @@
-"""Force-element laws (compiled): linear spring, Spencer Bouc–Wen damper, Kelvin–Voigt foot, LuGre friction,
+"""Force-element laws (compiled): linear spring, Spencer Bouc–Wen damper, Kelvin–Voigt foot, elasto-plastic LuGre friction,
 Hunt–Crossley contact. Each returns forces and the elastic part, so the model can book the absorbed power.
 
 References
 ----------
 B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, J. Eng. Mech. 123(3) (1997) 230-238 (modified Bouc–Wen).
-C. Canudas de Wit, H. Olsson, K.J. Åström, P. Lischinsky, IEEE Trans. Autom. Control 40(3) (1995) 419-425 (LuGre).
+C. Canudas de Wit, H. Olsson, K.J. Åström, P. Lischinsky, IEEE Trans. Autom. Control 40(3) (1995) 419-425 (LuGre);
+P. Dupont, V. Hayward, B. Armstrong, F. Altpeter, IEEE Trans. Autom. Control 47(5) (2002) 787-792 (elasto-plastic).
 K.H. Hunt, F.R.E. Crossley, J. Appl. Mech. 42(2) (1975) 440-445; H.M. Lankarani, P.E. Nikravesh, J. Mech. Des.
 112(3) (1990) 369-376 (contact with hysteresis damping).
 """
@@ -62,16 +63,34 @@ def foot_normal(stiffness, damping, delta, delta_dot):
 
 
 @njit(cache=True)
-def lugre_rate(mu_s, mu_k, v_stribeck, sigma0, vx, vz, zx, zz):
-    """LuGre bristle rate ż = v − σ0 |v| z / g(v), g = μk + (μs − μk) exp(−(|v|/vs)²), in the floor plane.
+def lugre_rate(mu_s, mu_k, v_stribeck, sigma0, breakaway, vx, vz, zx, zz):
+    """Elasto-plastic LuGre bristle rate in the floor plane: ż = v − α(z, v) σ0 |v| z / g(v),
+    g = μk + (μs − μk) exp(−(|v|/vs)²).
 
-    Returns (ż_x, ż_z) [m/s]; zero when friction is switched off (μs = 0).
+    α = 0 while the bristle is within its breakaway deflection z_ba = ``breakaway`` · g/σ0 or unloading (z·v ≤ 0),
+    rising smoothly to 1 at the sliding deflection z_ss = g/σ0 (Dupont et al. 2002): below breakaway the contact is a
+    pure spring, so an oscillating load smaller than the friction limit does not make the machine creep (the plain
+    LuGre model, α ≡ 1, drifts under such loads). Returns (ż_x, ż_z) [m/s]; zero when friction is off (μs = 0).
+
+    References
+    ----------
+    P. Dupont, V. Hayward, B. Armstrong, F. Altpeter, "Single state elastoplastic friction models", IEEE Trans.
+    Autom. Control 47(5) (2002) 787-792.
     """
     if mu_s <= 0.0:
         return 0.0, 0.0
     speed = np.sqrt(vx * vx + vz * vz)
     g = mu_k + (mu_s - mu_k) * np.exp(-(speed / v_stribeck) ** 2)
-    k = sigma0 * speed / g
+    z_ss = g / sigma0
+    z_ba = breakaway * z_ss
+    zn = np.sqrt(zx * zx + zz * zz)
+    if zx * vx + zz * vz <= 0.0 or zn <= z_ba:
+        alpha = 0.0
+    elif zn >= z_ss:
+        alpha = 1.0
+    else:
+        alpha = 0.5 * np.sin(np.pi * (zn - 0.5 * (z_ss + z_ba)) / (z_ss - z_ba)) + 0.5
+    k = alpha * sigma0 * speed / g
     return vx - k * zx, vz - k * zz
 
 

@@ -36,6 +36,7 @@ BAUMGARTE_RATE = 200.0  # 1/s: well above the tub modes, well below the step-siz
  I_BEARING, I_BAUM, I_DRUM_R, I_CASE_CG) = (0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21,
                                             22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
 I_DRUM_CGZ = 35
+I_BREAK = 36
 N_SCALARS = 40
 N_ACC = 4
 ACCUMULATORS = ("work_drive_J", "work_dampers_J", "work_friction_J", "work_other_J")
@@ -135,6 +136,7 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     P[I_FLOOR] = float(np.min(feet["positions"][:, 1]))
     P[I_KN], P[I_CN], P[I_MUS], P[I_MUK] = feet["k_normal"], feet["c_normal"], feet["mu_static"], feet["mu_kinetic"]
     P[I_SIG0], P[I_SIG1], P[I_VS] = feet["bristle_stiffness"], feet["bristle_damping"], feet["stribeck_velocity"]
+    P[I_BREAK] = feet["breakaway_fraction"]
     dmp = cfg["dampers"]
     P[I_DAMPER] = 1.0 if dmp["model"] == "boucwen" else 0.0
     P[I_CLIN] = dmp["linear_damping"]
@@ -363,7 +365,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         w_other += (fn - fel) * (-vf[1])
         j = B0 + 2 * i
         zx, zz = y[j], y[j + 1]
-        dzx, dzz = lugre_rate(P[I_MUS], P[I_MUK], P[I_VS], P[I_SIG0], vf[0], vf[2], zx, zz)
+        dzx, dzz = lugre_rate(P[I_MUS], P[I_MUK], P[I_VS], P[I_SIG0], P[I_BREAK], vf[0], vf[2], zx, zz)
         dy[j], dy[j + 1] = dzx, dzz
         ftx = -fn * (P[I_SIG0] * zx + P[I_SIG1] * dzx)
         ftz = -fn * (P[I_SIG0] * zz + P[I_SIG1] * dzz)
