@@ -64,3 +64,19 @@ def test_composite_bearing_constraints_hold_over_a_spin_up():
     angle = np.arctan2(rel[1, 0], rel[0, 0])
     theta = model.par[10][-1, 2] + model.par[10][-1, 1] * (6.0 - 6.0)
     assert np.cos(angle - theta) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_energy_balance_closes_when_the_drum_rubs_on_the_tub():
+    # a front bearing so soft (1e4 N/m) that the drum sags onto the tub (12 mm clearance) and rubs at the rim
+    # (Hunt-Crossley contact with Coulomb friction, mu = 0.1) while it spins up to 300 rpm: the drive must pay for
+    # the rubbing through the driving constraint's multiplier, and the books must still close
+    cfg = spin_profile_fast(reference(), rpm_top=300.0, t_top=2.0, t_end=4.0).replace("bearings",
+                                                                                      radial_stiffness=1e4)
+    model = build_model(cfg, "composite")
+    result = simulate(model, 4.0)
+    work = result.states[-1, model.offsets["work"]:]
+    change = result.energy[-1] - result.energy[0]
+    assert result.aux_column("tub_drum_contact_N").max() > 100.0  # N: the rim does touch
+    assert work[3] > 50.0  # J: contact, friction and bearing damping absorb a good part of the drive's work
+    assert abs(work[0] - change - work[1:].sum()) / work[0] < 1e-4
+    assert result.max_violation_m < 1e-8
