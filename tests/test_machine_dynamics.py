@@ -54,16 +54,19 @@ def test_free_vibration_spectrum_matches_linearised_modes(bearing):
     assert 1.0 < labels["tub x lateral" if bearing == "revolute" else "drum x lateral + tub x lateral"] < 1.4
 
 
-def test_forced_response_matches_linear_frequency_response():
-    # 20 g unbalance, linear dampers, friction off (so that nothing but geometry is nonlinear)
+@pytest.mark.parametrize("bearing, speeds", [("revolute", (45.0, 100.0, 165.0, 250.0, 400.0)),
+                                             ("composite", (100.0, 165.0, 400.0, 1000.0))])
+def test_forced_response_matches_linear_frequency_response(bearing, speeds):
+    # 20 g unbalance, linear dampers, friction off (so that nothing but geometry is nonlinear); the run starts at
+    # speed (with the composite bearing the drum body is already turning)
     base = reference().replace("dampers", model="linear", linear_damping=1000.0)
     base = base.replace("feet", mu_static=0.0, mu_kinetic=0.0).replace("unbalance", mass=0.02)
-    for rpm in (45.0, 100.0, 165.0, 250.0, 400.0):
+    for rpm in speeds:
         cfg = base.replace("spin_profile", t=[0.0, 100.0], rpm=[rpm, rpm])
-        model = build_model(cfg, "revolute")
+        model = build_model(cfg, bearing)
         y_eq = static_equilibrium(model)
-        X = unbalance_response(model, build_model(cfg.replace("unbalance", mass=0.0), "revolute"), y_eq, rpm)
-        result = simulate(model, 40.0)
+        X = unbalance_response(model, build_model(cfg.replace("unbalance", mass=0.0), bearing), y_eq, rpm)
+        result = simulate(model, 40.0, output_rate=200.0 if rpm < 500 else 500.0)
         omega = rpm * np.pi / 30
         late = result.t >= 20.0  # the start transient of the lightly damped roll mode has died out
         t = result.t[late]

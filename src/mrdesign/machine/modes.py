@@ -186,14 +186,106 @@ def unbalance_response(model: Model, model_without: Model, y_eq, rpm) -> np.ndar
     ``model`` at constant speed ``rpm``, from the linearisation of ``model_without`` (same machine, no unbalance)
     at that speed: X̂ = (−Ω² I − iΩ A_c − A_k)⁻¹ F̂.
 
-    Revolute bearing only: with the composite bearing the drum's spin is a state, and the linearisation about the
-    spinning drum needs non-rotating drum coordinates, which this module does not provide.
+    With the composite bearing the drum spins as a free body; its perturbation is then described by a world-frame
+    rotation vector φ (so that the linear system is time-invariant for an axisymmetric drum), with φ̇ = δΩ + Ω₀ × φ,
+    and the constrained first-order system is solved on the null space of the position and velocity constraints.
+    For the composite bearing the drum's rotation entries of the result are world-frame.
     """
-    if model.bearing != "revolute":
-        raise InputError("the unbalance response is linearised for the revolute bearing only", field="bearing")
+    if model.bearing == "composite":
+        return _composite_unbalance_response(model, model_without, y_eq, rpm)
     lin = linearise(model_without, y_eq, spin_rpm=rpm)
     omega = rpm * np.pi / 30.0
     F = lin.basis.T @ unbalance_forcing(model, model_without, y_eq, rpm)
     n = lin.stiffness.shape[0]
     X = np.linalg.solve(-omega ** 2 * np.eye(n) - 1j * omega * lin.damping - lin.stiffness, F)
     return lin.basis @ X
+
+
+def steady_spin_state(model: Model, y_eq, rpm) -> np.ndarray:
+    """The state ``y_eq`` with the drum already turning at ``rpm`` (composite bearing: the drum body's angular
+    velocity; revolute: nothing to change, the spin is prescribed), for runs that start at speed."""
+    if model.bearing != "composite":
+        return np.array(y_eq, float)
+    return _spinning_state(model, y_eq, np.zeros(18), np.zeros(18), rpm)
+
+
+def _spinning_state(model: Model, y_eq, dq, dv, rpm, theta=0.0):
+    """State of a composite-bearing model with the drum spinning steadily at ``rpm`` (angle ``theta``), displaced by
+    ``dq`` and with velocities ``dv`` (drum rotation and angular velocity as world-frame vectors)."""
+    from .rotation import quat_multiply
+
+    base = np.zeros(18)
+    base[:12] = dq[:12]
+    y = displaced(model, y_eq, base, bristles_follow=True)
+    spin = np.array([np.cos(theta / 2), 0.0, 0.0, np.sin(theta / 2)])
+    q_eq = np.empty(4)
+    quat_multiply(y_eq[29:33].copy(), spin, q_eq)
+    phi = dq[15:18]
+    angle = np.linalg.norm(phi)
+    half = np.r_[np.cos(angle / 2), (np.sin(angle / 2) / angle if angle > 0 else 0.5) * phi]
+    q = np.empty(4)
+    quat_multiply(half, q_eq, q)
+    y[26:29] = y_eq[26:29] + dq[12:15]
+    y[29:33] = q / np.linalg.norm(q)
+    for b in range(2):
+        y[13 * b + 7:13 * b + 10] = dv[6 * b:6 * b + 3]
+        y[13 * b + 10:13 * b + 13] = dv[6 * b + 3:6 * b + 6]
+    Rd = matrices(y[29:33])[0]
+    spin_axis = matrices(y_eq[29:33])[0][:, 2]  # the steady spin Ω₀ is about the drum axis at equilibrium
+    y[33:36] = dv[12:15]
+    y[36:39] = Rd.T @ (rpm * np.pi / 30.0 * spin_axis + dv[15:18])
+    return y
+
+
+def _spinning_accelerations(model: Model, par, y):
+    dy = np.empty(model.n_state)
+    rhs(0.0, y, dy, par, np.zeros(model.n_dampers), model.workspace(), np.zeros(len(model.aux_names)), False)
+    Rd = matrices(y[29:33])[0]
+    return np.r_[dy[7:13], dy[20:26], dy[33:36], Rd @ dy[36:39]]
+
+
+def _composite_unbalance_response(model, model_without, y_eq, rpm, step=1e-7):
+    from .model import I_FRONT_Z, I_REAR_Z
+
+    omega = rpm * np.pi / 30.0
+    n = 18
+    Rd_eq = matrices(y_eq[29:33])[0]
+    axis = omega * Rd_eq[:, 2]
+    K1 = np.zeros((n, n))
+    K1[15:18, 15:18] = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    zero = np.zeros(n)
+
+    def constraints(dq):
+        y = _spinning_state(model_without, y_eq, dq, zero, rpm)
+        jac, gam, phi, phit = np.zeros((4, 12)), np.zeros(4), np.zeros(4), np.zeros(4)
+        Rt, Rd = matrices(np.vstack([y[16:20], y[29:33]]))
+        z3 = (0.0, 0.0, 0.0)
+        composite_constraints(tuple(y[13:16]), tuple(Rt.ravel()), z3, z3, tuple(y[26:29]), tuple(Rd.ravel()), z3,
+                              z3, model.par[0][I_REAR_Z], model.par[0][I_FRONT_Z], 0.0, 0.0, 0.0, jac, gam, phi,
+                              phit)
+        return phi
+
+    Jq = np.column_stack([(constraints(step * e) - constraints(-step * e)) / (2 * step) for e in np.eye(n)])
+    C = np.block([[Jq, np.zeros_like(Jq)], [Jq @ K1, Jq]])
+    B = scipy.linalg.null_space(C)
+    par0 = constant_spin(model_without, rpm)
+    G = np.empty((2 * n, B.shape[1]))
+    for j in range(B.shape[1]):
+        d = B[:, j]
+        plus = _spinning_accelerations(model_without, par0, _spinning_state(model_without, y_eq, step * d[:n],
+                                                                            step * d[n:], rpm))
+        minus = _spinning_accelerations(model_without, par0, _spinning_state(model_without, y_eq, -step * d[:n],
+                                                                             -step * d[n:], rpm))
+        G[:n, j] = K1 @ d[:n] + d[n:]
+        G[n:, j] = (plus - minus) / (2 * step)
+    f = []
+    for th in (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi):
+        a = _spinning_accelerations(model, constant_spin(model, rpm, th), _spinning_state(model, y_eq, zero, zero,
+                                                                                           rpm, th))
+        b = _spinning_accelerations(model_without, constant_spin(model_without, rpm, th),
+                                    _spinning_state(model_without, y_eq, zero, zero, rpm, th))
+        f.append(a - b)
+    forcing = 0.5 * (f[0] - f[2]) - 0.5j * (f[1] - f[3])
+    Fr = B.T @ G
+    Z = np.linalg.solve(1j * omega * np.eye(Fr.shape[0]) - Fr, B.T @ np.r_[np.zeros(n), forcing])
+    return (B @ Z)[:n]

@@ -18,6 +18,7 @@ from ..errors import ConvergenceError, InputError
 from .equilibrium import static_equilibrium
 from .integrator import STATUS_OK, integrate_interval
 from .model import Model, project_constraints, rhs
+from .modes import steady_spin_state
 
 DEFAULT_RTOL = 1e-7
 DEFAULT_OUTPUT_RATE = 200.0  # Hz: 12 samples per revolution at 1000 rpm
@@ -133,7 +134,13 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
     dt_out = 1.0 / output_rate
     n_out = int(np.floor(duration * output_rate + 1e-9)) + 1
     start = time.perf_counter()
-    y = static_equilibrium(model, volts) if initial_state is None else np.array(initial_state, float)
+    if initial_state is None:
+        y = static_equilibrium(model, volts)
+        rpm0 = float(model.config.spin_rpm(0.0))
+        if rpm0 > 0:  # a profile that starts at speed: the drum is already turning (no impulsive start)
+            y = steady_spin_state(model, y, rpm0)
+    else:
+        y = np.array(initial_state, float)
     y0 = y.copy()
     ws = model.workspace()
     atol = rtol * model.scales
