@@ -255,3 +255,18 @@ def test_profile_yield_model_adds_the_fringing_field(rd1005, tmp_path):
     gain = profile.yield_pressure_drop(1.0) / damper.yield_pressure_drop(1.0) - 1
     assert 0.05 < gain < 0.4
     assert np.all(f.yield_stress(0.0) == 0.0)
+
+
+def test_calibrated_driver_round_trips_and_linearises():
+    from mrdesign.damper.electrics import linearising_driver
+
+    # forces 0, 600, 900, 1000 N at 0, 0.5, 1, 2 A: equal force steps get equal voltage steps
+    driver = linearising_driver([0.0, 0.5, 1.0, 2.0], [0.0, 600.0, 900.0, 1000.0], CurrentDriver())
+    assert driver.calibration_V == pytest.approx((0.0, 1.35, 2.025, 2.25))
+    i = np.linspace(0.0, 2.0, 17)
+    assert np.allclose(driver.current(driver.voltage(i)), i, atol=1e-12)
+    assert driver.current(1.35) == pytest.approx(0.5)
+    with pytest.raises(InputError, match="grows"):
+        linearising_driver([0.0, 1.0, 2.0], [0.0, 900.0, 800.0], CurrentDriver())
+    with pytest.raises(InputError, match="calibration"):
+        CurrentDriver(calibration_V=(0.0, 1.0, 2.0), calibration_A=(0.0, 1.5, 2.0))  # ends at 2 V, not 2.25 V

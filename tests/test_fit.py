@@ -1,5 +1,6 @@
 """Identification of Bouc-Wen parameters (mrdesign.fit) and ``mrdesign fit --data``."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -209,3 +210,32 @@ def test_cli_fit_geometry_runs_fem_maps_virtual_tests_and_fit(tmp_path):
     assert fitted.alpha(fitted.v_max) > fitted.alpha(fitted.v_min)  # the energised damper is stronger
     text = out.read_text()
     assert "geometry_sha256" in text and "virtual tests" in text
+
+
+def test_linearised_command_recovers_a_saturating_damper():
+    """Truth: the published set driven by u = 2.25 tanh(I/0.8 A)/tanh(2.5), a damper whose field saturates
+    with current. Tests given by current (a linear driver's V = 2.25 I/2 A alongside) cannot be fitted by
+    laws linear in that V, but the linearising calibration maps each current back onto u: the calibrated
+    voltages match u(I) and the fit error drops to the level of the noise-free published set."""
+    currents = (0.0, 0.5, 1.0, 2.0)
+    rng = np.random.default_rng(11)
+    records, true_u = [], {}
+    for current in currents:
+        u = 2.25 * np.tanh(current / 0.8) / np.tanh(2.0 / 0.8)
+        true_u[current] = u
+        for f, amplitude in SINES:
+            sim = sine_test(THESIS, u, f, amplitude)
+            force = sim.F_N.to_numpy()
+            noisy = force + rng.normal(0.0, 0.005 * np.abs(force).max(), force.size)
+            records.append(DamperRecord(f"{current}A_{f}Hz", sim.t_s.to_numpy(), sim.x_m.to_numpy(),
+                                        sim.xdot_m_s.to_numpy(), noisy, 2.25 * current / 2.0, current, "table"))
+    linear = identify(records, FitOptions(command="as-given"))
+    linearised = identify(records, FitOptions(command="linearised"))
+    assert max(linearised.nrmse.values()) < 0.02
+    assert max(linearised.nrmse.values()) < 0.5 * max(linear.nrmse.values())
+    calibration = dict(zip(linearised.driver.calibration_A, linearised.driver.calibration_V))
+    for current, u in true_u.items():
+        assert calibration[current] == pytest.approx(u, abs=0.05 * 2.25)
+    assert {r.voltage for r in linearised.records} == set(calibration.values())
+    with pytest.raises(InputError, match="coil current of every test"):
+        identify([dataclasses.replace(r, current=None) for r in records], FitOptions(command="linearised"))

@@ -42,6 +42,11 @@ def add_parser(sub):
                    help=f"command-filter frequency eta to record [1/s] (not identifiable from constant-command "
                    f"tests; default {FitOptions.eta:g}, Spencer et al. 1997)")
     p.add_argument("--seed", type=int, default=FitOptions.seed, help="seed of the global search (default 0)")
+    p.add_argument("--voltage-law", choices=("linearised", "as-given"), default=None,
+                   help="linearised: map the tests' coil currents onto 0..v_max through a calibrated driver that "
+                   "makes the hysteretic force linear in the command, so Spencer's linear laws hold through "
+                   "saturation (needs I_A); as-given: the commands as they are (default: linearised with "
+                   "--geometry, as-given with --data)")
     p.add_argument("--max-nfev", type=int, default=FitOptions.max_nfev,
                    help=f"residual evaluations per least-squares stage (default {FitOptions.max_nfev})")
     p.add_argument("--no-figures", action="store_true", help="skip the overlay figures")
@@ -57,7 +62,9 @@ def options_from(args) -> FitOptions:
         raise InputError(f"must be a number in (0, 1e7) 1/s, got {args.eta!r}", source="command line", field="--eta")
     if args.max_nfev < 1:
         raise InputError(f"must be >= 1, got {args.max_nfev!r}", source="command line", field="--max-nfev")
-    return FitOptions(settle_fraction=args.settle, eta=args.eta, seed=args.seed, max_nfev=args.max_nfev)
+    command = args.voltage_law or ("as-given" if args.data else "linearised")
+    return FitOptions(settle_fraction=args.settle, eta=args.eta, seed=args.seed, max_nfev=args.max_nfev,
+                      command=command)
 
 
 def virtual_tests(args, say):

@@ -8,6 +8,7 @@ to the coil current; its supply voltage limits how fast it can force the current
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,7 +68,12 @@ class Coil:
 
 @dataclass(frozen=True)
 class CurrentDriver:
-    """A current amplifier: I = I_max · (v − v_min)/(v_max − v_min) in steady state.
+    """A current amplifier: I = I_max · (v − v_min)/(v_max − v_min) in steady state, or a calibrated one.
+
+    A calibration is a monotone table of command voltages and coil currents, interpolated linearly. The
+    fit uses one to *linearise* the command: the currents at which the damper's yield force grows by equal
+    steps get equally spaced voltages, so that Spencer's laws, linear in the command, hold over the whole
+    range although the steel saturates (:func:`linearising_driver`).
 
     Parameters
     ----------
@@ -77,6 +83,9 @@ class CurrentDriver:
         Command voltage range [V] (Spencer et al. 1997: 0…2.25 V).
     supply_voltage_V : float
         Supply of the output stage [V]; it bounds the forcing voltage across the coil.
+    calibration_V, calibration_A : tuple of float
+        Optional calibration: command voltages from v_min to v_max [V] and the coil currents they give,
+        from 0 to current_max_A [A], both strictly increasing; empty for the linear law.
     source : str
         Where the values were read from, for messages.
     """
@@ -85,6 +94,8 @@ class CurrentDriver:
     v_min: float = 0.0
     v_max: float = 2.25
     supply_voltage_V: float = 12.0
+    calibration_V: tuple = ()
+    calibration_A: tuple = ()
     source: str = "driver"
 
     def __post_init__(self):
@@ -95,21 +106,35 @@ class CurrentDriver:
         if not (np.isfinite(self.v_min) and np.isfinite(self.v_max) and self.v_max > self.v_min >= 0):
             raise InputError(f"need 0 <= v_min < v_max, got {self.v_min!r}, {self.v_max!r}",
                              source=self.source, field="v_max")
+        object.__setattr__(self, "calibration_V", tuple(float(v) for v in self.calibration_V))
+        object.__setattr__(self, "calibration_A", tuple(float(i) for i in self.calibration_A))
+        if self.calibration_V or self.calibration_A:
+            v, i = np.array(self.calibration_V), np.array(self.calibration_A)
+            if not (v.size == i.size >= 2 and np.all(np.diff(v) > 0) and np.all(np.diff(i) > 0)
+                    and np.isclose(v[0], self.v_min) and np.isclose(v[-1], self.v_max)
+                    and np.isclose(i[0], 0.0) and np.isclose(i[-1], self.current_max_A)):
+                raise InputError("a calibration needs as many voltages as currents (at least 2), both strictly "
+                                 f"increasing, from {self.v_min:g} V at 0 A to {self.v_max:g} V at "
+                                 f"{self.current_max_A:g} A", source=self.source, field="calibration_V")
 
     @property
     def transconductance_A_per_V(self) -> float:
-        """Steady-state gain dI/dv [A/V]."""
+        """Steady-state gain dI/dv [A/V] (its mean over the range for a calibrated driver)."""
         return self.current_max_A / (self.v_max - self.v_min)
 
     def current(self, voltage_V):
         """Steady coil current [A] for a command voltage in [v_min, v_max] [V]."""
         v = _within(voltage_V, self.v_min, self.v_max, "command voltage", "V", self.source, "voltage")
+        if self.calibration_V:
+            return np.interp(v, self.calibration_V, self.calibration_A)
         return (v - self.v_min) * self.transconductance_A_per_V
 
     def voltage(self, current_A):
         """Command voltage [V] that gives the coil current ``current_A`` in [0, current_max_A] [A]."""
         i = _within(current_A, 0.0, self.current_max_A, "coil current (the driver's range)", "A", self.source,
                     "current")
+        if self.calibration_V:
+            return np.interp(i, self.calibration_A, self.calibration_V)
         return self.v_min + i / self.transconductance_A_per_V
 
     def rise_time(self, coil: Coil, current_A: float, fraction: float = 0.9) -> float:
@@ -135,6 +160,34 @@ class CurrentDriver:
         t = np.maximum(np.asarray(t_s, dtype=float), 0.0)
         forced = self.supply_voltage_V / coil.resistance_ohm * -np.expm1(-t / coil.time_constant_s)
         return np.minimum(forced, current_A)
+
+
+def linearising_driver(currents_A, force_scale_N, driver: CurrentDriver) -> CurrentDriver:
+    """The driver, calibrated so that ``force_scale_N`` grows linearly with the command voltage.
+
+    Parameters
+    ----------
+    currents_A : array_like
+        Coil currents from 0 A up, increasing [A].
+    force_scale_N : array_like
+        A force that measures the damper's field-dependent part at each current (the fit uses the
+        hysteretic force α z_max of its per-level parameters) [N]; must increase with the current.
+    driver : CurrentDriver
+        The driver whose range (v_min, v_max, current_max_A) and supply are kept.
+
+    Returns
+    -------
+    CurrentDriver with the calibration v_k = v_min + (v_max − v_min)(F_k − F_0)/(F_N − F_0) at I_k, whose
+    largest current is the last of ``currents_A``.
+    """
+    i = np.asarray(currents_A, dtype=float)
+    f = np.asarray(force_scale_N, dtype=float)
+    if not (i.size >= 2 and i[0] == 0 and np.all(np.diff(i) > 0) and np.all(np.diff(f) > 0)):
+        raise InputError("a linearised command needs at least two currents from 0 A up, with a force that grows "
+                         f"with the current; got currents {i.tolist()} A and forces {np.round(f, 1).tolist()} N",
+                         source=driver.source, field="calibration_A")
+    v = driver.v_min + (driver.v_max - driver.v_min) * (f - f[0]) / (f[-1] - f[0])
+    return dataclasses.replace(driver, current_max_A=float(i[-1]), calibration_V=tuple(v), calibration_A=tuple(i))
 
 
 def _within(values, lo, hi, what, unit, source, field):

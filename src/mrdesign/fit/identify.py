@@ -29,6 +29,7 @@ R. Storn, K. Price, "Differential evolution", J. Global Optim. 11 (1997) 341-359
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -36,6 +37,7 @@ import numpy as np
 from scipy.optimize import differential_evolution, least_squares
 
 from ..damper.boucwen import BoucWenParameters, simulate
+from ..damper.electrics import CurrentDriver, linearising_driver
 from ..errors import ConvergenceError, InputError
 from .grid import TestGrid, build_grid
 
@@ -72,6 +74,11 @@ class FitOptions:
         ftol, xtol and gtol of the least-squares stages (the data are noisy: tighter buys nothing).
     seed : int
         Seed of the global search (the result is reproducible).
+    command : str
+        ``as-given``: the tests' command voltages as they are; ``linearised``: the tests' coil currents
+        mapped onto 0…v_max through a calibrated driver whose command makes the hysteretic force α z_max of
+        the per-level fits grow linearly (see :func:`mrdesign.damper.electrics.linearising_driver`), so
+        that Spencer's linear laws hold although the steel saturates.
     """
 
     n: float = 2.0
@@ -85,6 +92,7 @@ class FitOptions:
     max_nfev: int = 100
     tolerance: float = 1e-6
     seed: int = 0
+    command: str = "as-given"
 
 
 @dataclass
@@ -112,6 +120,8 @@ class FitResult:
     identifiability: dict
     cost_history: list
     seconds: dict = field(default_factory=dict)
+    records: list = field(default_factory=list)  # the tests as fitted (commands linearised if asked)
+    driver: object = None  # the calibrated driver of a linearised command, else None
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -441,6 +451,25 @@ def nrmse(model, measured) -> float:
     return float(np.sqrt(np.mean((np.asarray(model) - measured) ** 2)) / np.ptp(measured))
 
 
+def linearise_command(records, levels, options: FitOptions, base_driver=None):
+    """Re-command the tests through a linearising driver; return (records, levels, driver).
+
+    Every level must come from tests at one coil current, 0 A among them; the hysteretic force of level k is
+    α_k z_max,k with z_max = (A/(γ + β))^(1/n), the amplitude the evolutionary variable saturates at.
+    """
+    if any(lv.current is None for lv in levels):
+        raise InputError("a linearised command needs the coil current of every test (an I_A column)", field="I_A")
+    driver = base_driver or CurrentDriver()
+    ordered = sorted(levels, key=lambda lv: lv.current)
+    force = [lv.values["alpha"] * (options.A / (lv.values["gamma"] + lv.values["beta"])) ** (1 / options.n)
+             for lv in ordered]
+    driver = linearising_driver([lv.current for lv in ordered], force, driver)
+    command = {round(lv.voltage, 9): float(driver.voltage(lv.current)) for lv in ordered}
+    records = [dataclasses.replace(r, voltage=command[round(r.voltage, 9)]) for r in records]
+    levels = [dataclasses.replace(lv, voltage=command[round(lv.voltage, 9)]) for lv in ordered]
+    return records, levels, driver
+
+
 def group_by_command(records) -> list:
     """Tests grouped by command voltage (within 1e-9 V), in increasing voltage."""
     groups = {}
@@ -454,7 +483,8 @@ def settled(record, settle_fraction):
     return (record.t - record.t[0]) >= settle_fraction * record.duration
 
 
-def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), progress=None) -> FitResult:
+def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), progress=None,
+             base_driver=None) -> FitResult:
     """Identify the Bouc–Wen parameters of a damper from constant-command tests.
 
     Parameters
@@ -467,6 +497,9 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
         Command range (v_min, v_max) [V] of the fitted damper (the driver's).
     progress : callable, optional
         Called with a one-line message after each stage.
+    base_driver : CurrentDriver, optional
+        Range and supply of the driver to calibrate for ``options.command = "linearised"`` (default: the
+        project's driver over ``v_range``).
 
     Returns
     -------
@@ -495,6 +528,13 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
         say(f"level {level.voltage:g} V: {len(group)} test(s), NRMSE "
             f"{', '.join(f'{100 * e:.2f} %' for e in level.nrmse)}, {level.seconds:.1f} s")
     seconds["per_level"] = time.perf_counter() - t0
+    driver = None
+    if options.command == "linearised":
+        records, levels, driver = linearise_command(records, levels, options, base_driver)
+        say("linearised command: " + ", ".join(f"{i:g} A -> {v:.3f} V"
+                                                 for i, v in zip(driver.calibration_A, driver.calibration_V)))
+    elif options.command != "as-given":
+        raise InputError(f"must be 'as-given' or 'linearised', got {options.command!r}", field="command")
     t1 = time.perf_counter()
     values, jacobian, residual, grid, history, _ = fit_joint(records, levels, options)
     seconds["joint"] = time.perf_counter() - t1
@@ -515,4 +555,4 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
     ident = identifiability(values, jacobian, residual, options, k1_floor=1.0001e-9 * force_scale / stroke)
     seconds["total"] = time.perf_counter() - t0
-    return FitResult(parameters, levels, errors, fast, ident, history, seconds)
+    return FitResult(parameters, levels, errors, fast, ident, history, seconds, records, driver)

@@ -11,11 +11,17 @@ from .report import fit_metadata, format_summary, summary, write_parameter_file,
 from .testdata import default_driver, table_hash, records_from_table
 
 
-def driver_description(driver, table) -> dict:
-    """How the commands of the tests were obtained, for the metadata."""
-    info = {"v_min_V": driver.v_min, "v_max_V": driver.v_max, "current_max_A": driver.current_max_A,
-            "model": type(driver).__name__}
-    info["command_from"] = "V_V column" if "V_V" in table.columns else "I_A column through the driver"
+def driver_description(driver, table, calibrated=None) -> dict:
+    """How the commands of the tests were obtained, for the metadata (with the calibration if linearised)."""
+    used = calibrated or driver
+    info = {"v_min_V": used.v_min, "v_max_V": used.v_max, "current_max_A": used.current_max_A,
+            "model": type(used).__name__}
+    if calibrated is not None:
+        info["command_from"] = "I_A column through the linearising calibration"
+        info["calibration_V"] = list(calibrated.calibration_V)
+        info["calibration_A"] = list(calibrated.calibration_A)
+    else:
+        info["command_from"] = "V_V column" if "V_V" in table.columns else "I_A column through the driver"
     return info
 
 
@@ -45,13 +51,14 @@ def fit_table(table, out, source: dict, driver=None, options: FitOptions = FitOp
     driver = driver or default_driver()
     name = source.get("file", "test table")
     records = records_from_table(table, driver=driver, source=name)
-    result = identify(records, options, v_range=(driver.v_min, driver.v_max), progress=progress)
+    result = identify(records, options, v_range=(driver.v_min, driver.v_max), progress=progress, base_driver=driver)
     source = {**source, "table_sha256": table_hash(table)}
-    metadata = fit_metadata(result, source, driver_description(driver, table), options)
+    metadata = fit_metadata(result, source, driver_description(driver, table, result.driver), options)
     files = [write_parameter_file(out, result, metadata)]
     data = summary(result, metadata)
     files.append(write_summary(out.with_name(f"{out.stem}_summary.json"), data))
     files.append(write_text(out.with_name(f"{out.stem}_report.txt"), format_summary(result, metadata) + "\n"))
     if figures:
-        files += plot_all_levels(records, result.parameters, out.parent, options.settle_fraction, stem=out.stem)
+        files += plot_all_levels(result.records, result.parameters, out.parent, options.settle_fraction,
+                                 stem=out.stem)
     return result, metadata, files
