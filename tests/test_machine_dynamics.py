@@ -172,3 +172,36 @@ def test_tub_dropped_on_its_stops_rebounds_like_the_hunt_crossley_oscillator():
     v_ref_in, v_ref_out = ref.y_events[0][:2, 1]
     assert -v_out / v_in == pytest.approx(-v_ref_out / v_ref_in, rel=2e-3)
     assert 0.8 < -v_out / v_in < 0.95  # a real loss: the coefficient of restitution of this contact law
+
+
+def test_small_amplitude_decay_with_boucwen_dampers_matches_damped_eigenvalue():
+    # the lowest damped eigenvalue of the small-amplitude system (dampers' internal states included, pre-yield)
+    # against a 1 um free decay of the nonlinear model started on that complex mode (fitted damped sinusoid)
+    from scipy.optimize import curve_fit
+
+    from mrdesign.machine.modes import constraint_basis, small_amplitude_system
+
+    cfg = reference().replace("spin_profile", t=[0.0, 100.0], rpm=[0.0, 0.0])
+    model = build_model(cfg, "revolute")
+    y_eq = static_equilibrium(model)
+    basis = constraint_basis(model, y_eq)
+    lam, vecs = np.linalg.eig(small_amplitude_system(model, y_eq, basis))
+    k = min(np.nonzero(lam.imag > 0)[0], key=lambda i: lam[i].imag)
+    m, o = basis.shape[1], model.offsets["damper"]
+    v = vecs[:, k].real / np.abs(vecs[:12, k]).max() * 1e-6
+    dq, dv = basis @ v[:m], basis @ v[m:2 * m]
+    y0 = displaced(model, y_eq, dq, bristles_follow=True)
+    for b in range(2):
+        y0[13 * b + 7:13 * b + 13] = dv[6 * b:6 * b + 6]
+    y0[o:o + 6:3] = y_eq[o:o + 6:3] + v[2 * m:2 * m + 2]
+    y0[o + 1:o + 6:3] = y_eq[o + 1:o + 6:3] + v[2 * m + 2:]
+    result = simulate(model, 10.0, initial_state=y0)
+    i = int(np.argmax(np.abs(dq[6:9])))  # the tub's dominant translation
+    x = result.states[:, 13 + i] - y_eq[13 + i]
+
+    def decay(t, s, w, a, b):
+        return np.exp(s * t) * (a * np.cos(w * t) + b * np.sin(w * t))
+
+    s, w, _, _ = curve_fit(decay, result.t, x, p0=[lam[k].real, lam[k].imag, x[0], 0.0])[0]
+    assert w == pytest.approx(lam[k].imag, rel=1e-3) and s == pytest.approx(lam[k].real, rel=1e-2)
+    assert 0.03 < -lam[k].real / abs(lam[k]) < 0.2  # the dampers do damp it

@@ -65,11 +65,12 @@ def run(args: argparse.Namespace) -> int:
     modes = modal_analysis(model, y_eq)
     rows = modes.table(cfg["spin_profile"]["t"], cfg["spin_profile"]["rpm"])
     if args.modes:
-        files = write_modes(rows, args.out)
+        files = write_modes(rows, args.out, modes.damped_table())
         if args.json:
-            print(json.dumps({"modes": rows, "files": [str(f) for f in files]}, indent=2))
+            print(json.dumps({"modes": rows, "damped": modes.damped_table(), "files": [str(f) for f in files]},
+                             indent=2))
         else:
-            print(format_modes(rows, cfg.source, args.bearing))
+            print(format_modes(rows, cfg.source, args.bearing, modes.damped_table()))
             print("\n".join(f"wrote {f}" for f in files))
         return 0
     duration = float(cfg["spin_profile"]["t"][-1]) if args.duration is None else args.duration
@@ -80,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     summary = summarise(result, table, modes)
     files = write_run(table, summary, args.out, model.n_dampers, compress=args.compress,
                       figures=not args.no_figures)
-    files += write_modes(rows, args.out)
+    files += write_modes(rows, args.out, modes.damped_table())
     summary["files"] = [str(f) for f in files]
     summary["seconds_total"] = time.perf_counter() - start
     print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
@@ -105,14 +106,16 @@ def _progress_line(start):
     return report
 
 
-def format_modes(rows, source, bearing) -> str:
-    """The human table of the modes."""
+def format_modes(rows, source, bearing, damped=()) -> str:
+    """The human tables of the undamped modes and of the small-amplitude damped eigenvalues."""
     lines = [f"mrdesign machine --modes: {source}, {bearing} bearing, linearised about static equilibrium", "",
-             f"{'mode':>4}  {'f [Hz]':>8}  {'rpm':>7}  {'f_d [Hz]':>8}  {'zeta':>6}  {'crossed at [s]':>16}  motion"]
+             f"{'mode':>4}  {'f [Hz]':>8}  {'rpm':>7}  {'crossed at [s]':>16}  motion"]
     for r in rows:
         times = ", ".join(f"{x:.1f}" for x in r.get("crossing_times_s", [])) or "-"
-        lines.append(f"{r['mode']:>4}  {r['frequency_hz']:8.3f}  {r['crossing_rpm']:7.1f}  "
-                     f"{r['damped_frequency_hz']:8.3f}  {r['damping_ratio']:6.3f}  {times:>16}  {r['motion']}")
+        lines.append(f"{r['mode']:>4}  {r['frequency_hz']:8.3f}  {r['crossing_rpm']:7.1f}  {times:>16}  {r['motion']}")
+    if damped:
+        lines += ["", "small-amplitude damped eigenvalues (dampers in their pre-yield regime):",
+                  "  " + ", ".join(f"{d['damped_frequency_hz']:.2f} Hz (zeta {d['damping_ratio']:.2f})" for d in damped)]
     return "\n".join(lines + [""])
 
 

@@ -38,25 +38,30 @@ class Linearisation:
 
 @dataclass
 class ModalResult:
-    """Undamped modes (frequency [Hz], mode shape in the full generalised coordinates) and damped eigenvalues."""
+    """Undamped modes (frequency [Hz], mode shape in the full generalised coordinates) and the damped eigenvalues
+    of the complete small-amplitude system (with the dampers' internal states)."""
 
     frequencies_hz: np.ndarray
     shapes: np.ndarray  # (6 n_bodies, n_modes), largest weighted component = 1
     labels: list
-    damped_frequencies_hz: np.ndarray
+    damped_frequencies_hz: np.ndarray  # all oscillatory eigenvalues, ascending
     damping_ratios: np.ndarray
 
     def table(self, spin_t=None, spin_rpm=None) -> list:
-        """One dict per mode with the spin speed [rpm] and profile times [s] at which the unbalance crosses it."""
+        """One dict per undamped mode with the spin speed [rpm] and profile times [s] at which the unbalance
+        crosses it."""
         rows = []
         for i, f in enumerate(self.frequencies_hz):
-            row = {"mode": i + 1, "frequency_hz": float(f), "crossing_rpm": float(60.0 * f),
-                   "damped_frequency_hz": float(self.damped_frequencies_hz[i]),
-                   "damping_ratio": float(self.damping_ratios[i]), "motion": self.labels[i]}
+            row = {"mode": i + 1, "frequency_hz": float(f), "crossing_rpm": float(60.0 * f), "motion": self.labels[i]}
             if spin_t is not None:
                 row["crossing_times_s"] = crossing_times(spin_t, spin_rpm, 60.0 * f)
             rows.append(row)
         return rows
+
+    def damped_table(self) -> list:
+        """The small-amplitude damped eigenvalues: damped frequency [Hz] and damping ratio [-]."""
+        return [{"damped_frequency_hz": float(f), "damping_ratio": float(z)}
+                for f, z in zip(self.damped_frequencies_hz, self.damping_ratios)]
 
 
 def constant_spin(model: Model, rpm: float, theta0=0.0) -> tuple:
@@ -108,6 +113,9 @@ def linearise(model: Model, y_eq, spin_rpm=0.0, step_q=1e-7, step_v=1e-6) -> Lin
     ``spin_rpm`` > 0 linearises with the drum turning at that constant speed (gyroscopic terms of the drum's spin
     in A_c); the unbalance is part of the model, so for a response analysis pass a model without it.
     """
+    if model.bearing == "composite" and spin_rpm != 0.0:
+        raise InputError("the composite bearing is linearised at rest only (the spinning drum needs world-frame "
+                         "rotations: see unbalance_response)", field="spin_rpm")
     par = constant_spin(model, spin_rpm)
     N = constraint_basis(model, y_eq)
     n = 6 * model.n_bodies
@@ -142,17 +150,50 @@ def modal_analysis(model: Model, y_eq) -> ModalResult:
         shapes[:, k] /= shapes[i, k] * weights[i]
         top = [j for j in np.argsort(w)[::-1][:2] if w[j] > 0.3 * w[i]]
         labels.append(" + ".join(f"{BODY_NAMES[j // 6]} {DOF_NAMES[j % 6]}" for j in top))
-    n = lin.stiffness.shape[0]
-    first_order = np.block([[np.zeros((n, n)), np.eye(n)], [lin.stiffness, lin.damping]])
-    lam = np.linalg.eigvals(first_order)
+    lam = np.linalg.eigvals(small_amplitude_system(model, y_eq, lin.basis))
     lam = lam[lam.imag > 1e-6]
-    wd = np.abs(lam)
-    damped = []
-    for w in np.sqrt(omega2):  # pair each undamped mode with the damped eigenvalue of nearest natural frequency
-        i = int(np.argmin(np.abs(wd - w))) if len(lam) else -1
-        damped.append((lam[i].imag / (2 * np.pi), -lam[i].real / abs(lam[i])) if i >= 0 else (np.nan, np.nan))
-    damped = np.array(damped).reshape(-1, 2)
-    return ModalResult(freqs, shapes, labels, damped[:, 0], damped[:, 1])
+    lam = lam[np.argsort(lam.imag)]
+    return ModalResult(freqs, shapes, labels, lam.imag / (2 * np.pi), -lam.real / np.abs(lam))
+
+
+def small_amplitude_system(model: Model, y_eq, basis, step=1e-7) -> np.ndarray:
+    """First-order system matrix of small motions about rest: states (q_r, q̇_r) in ``basis`` plus each Bouc–Wen
+    damper's internal y [m] and z [m] (their linearisation at z = 0: ż = A (ẋ − ẏ), the pre-yield regime).
+
+    Small amplitudes only: a Bouc–Wen damper then acts as a stiff pre-yield spring αA in series with its dashpots,
+    far more damping than at working amplitudes where z saturates.
+    """
+    m = basis.shape[1]
+    boucwen = model.damper is not None
+    nd = model.n_dampers if boucwen else 0
+    o = model.offsets["damper"]
+    size = 2 * m + 2 * nd
+
+    def derivative(s):
+        dq, dv = basis @ s[:m], basis @ s[m:2 * m]
+        y = displaced(model, y_eq, dq, bristles_follow=True)
+        for b in range(model.n_bodies):
+            y[13 * b + 7:13 * b + 10] = dv[6 * b:6 * b + 3]
+            y[13 * b + 10:13 * b + 13] = dv[6 * b + 3:6 * b + 6]
+        if boucwen:
+            y[o:o + 3 * nd:3] = y_eq[o:o + 3 * nd:3] + s[2 * m:2 * m + nd]
+            y[o + 1:o + 3 * nd:3] = y_eq[o + 1:o + 3 * nd:3] + s[2 * m + nd:]
+        dy = np.empty(model.n_state)
+        rhs(0.0, y, dy, model.par_at_rest(), np.zeros(model.n_dampers), model.workspace(),
+            np.zeros(len(model.aux_names)), False)
+        acc = np.concatenate([np.r_[dy[13 * b + 7:13 * b + 10], dy[13 * b + 10:13 * b + 13]]
+                              for b in range(model.n_bodies)])
+        out = np.r_[s[m:2 * m], basis.T @ acc]
+        if boucwen:
+            out = np.r_[out, dy[o:o + 3 * nd:3], dy[o + 1:o + 3 * nd:3]]
+        return out
+
+    A = np.empty((size, size))
+    for j in range(size):
+        e = np.zeros(size)
+        e[j] = step
+        A[:, j] = (derivative(e) - derivative(-e)) / (2 * step)
+    return A
 
 
 def crossing_times(t, rpm, target) -> list:

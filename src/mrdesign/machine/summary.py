@@ -132,5 +132,6 @@ def summarise(result, table: pd.DataFrame, modes=None) -> dict:
                               "real_time_factor": result.real_time_factor}
     if modes is not None:
         summary["modes"] = modes.table(m.config["spin_profile"]["t"], m.config["spin_profile"]["rpm"])
+        summary["damped_modes_small_amplitude"] = modes.damped_table()
     summary["windows"] = win
     return summary
