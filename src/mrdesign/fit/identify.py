@@ -282,12 +282,28 @@ def _check_converged(ls, history, what):
 # stage 2: linear laws in the command voltage
 
 
-def linear_laws(levels) -> dict:
-    """Initial values of the eleven joint parameters from the per-level fits."""
+def linear_laws(levels, options: FitOptions = FitOptions(), rescale: bool = True) -> dict:
+    """Initial values of the eleven joint parameters from the per-level fits.
+
+    The joint set has one γ and β, so one saturation amplitude z_max = (A/(γ + β))^(1/n). With ``rescale``
+    each level's α is first brought to it, α_k z_max,k / z_max, which keeps the level's hysteretic force
+    α z_max (the levels trade α against γ + β freely, so their raw α need not be comparable).
+    """
     v = np.array([lv.voltage for lv in levels])
     start = {}
+    for name in ("k0", "k1", "gamma", "beta"):
+        start[name] = float(np.median([lv.values[name] for lv in levels]))
+
+    def z_max(gamma, beta):
+        return (options.A / (gamma + beta)) ** (1 / options.n)
+
+    common = z_max(start["gamma"], start["beta"])
+    per_level = {"alpha": np.array([lv.values["alpha"] * (z_max(lv.values["gamma"], lv.values["beta"]) / common
+                                                          if rescale else 1.0) for lv in levels])}
+    for name in ("c0", "c1"):
+        per_level[name] = np.array([lv.values[name] for lv in levels])
     for name, (a, b) in {"alpha": ("alpha_a", "alpha_b"), "c0": ("c0a", "c0b"), "c1": ("c1a", "c1b")}.items():
-        values = np.array([lv.values[name] for lv in levels])
+        values = per_level[name]
         if np.ptp(v) > 0:
             slope, intercept = np.polyfit(v, values, 1)
         else:
@@ -295,8 +311,6 @@ def linear_laws(levels) -> dict:
         if slope < 0:  # the laws must not fall with the command (MR yield stress grows with field)
             slope, intercept = 0.0, float(values.mean())
         start[a], start[b] = max(intercept, 0.05 * float(values.min())), float(slope)
-    for name in ("k0", "k1", "gamma", "beta"):
-        start[name] = float(np.median([lv.values[name] for lv in levels]))
     start["f0"] = float(np.median([-lv.values["k1"] * lv.values["x0"] for lv in levels]))
     return start
 
@@ -332,44 +346,63 @@ def fit_joint(records, levels, options: FitOptions = FitOptions()):
     Returns the parameter dictionary, the scaled Jacobian at the optimum, the optimum residuals and the cost
     history.
     """
-    start = linear_laws(levels)
     grid = build_grid(records, options.fine_resolution, options.settle_fraction)
-    scale = np.array([abs(start[k]) or 1.0 for k in JOINT_NAMES])
-    for pair in (("alpha_a", "alpha_b"), ("c0a", "c0b"), ("c1a", "c1b")):  # a zero slope scaled like its law
-        i, j = JOINT_NAMES.index(pair[0]), JOINT_NAMES.index(pair[1])
-        scale[j] = max(scale[j], 0.1 * scale[i])
     stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
     force_scale = max(float(np.ptp(r.force)) for r in records)
     k1_min = 1e-9 * force_scale / stroke
-    start["k1"] = max(start["k1"], 10 * k1_min)
-    scale[JOINT_NAMES.index("k1")] = max(abs(start["k1"]), 1e-3 * force_scale / stroke)
-    scale[JOINT_NAMES.index("f0")] = max(abs(start["f0"]), 1e-2 * force_scale)
-    lo, hi = _joint_bounds(start, k1_min)
-    history = []
 
-    def batch(lanes):
-        res = _joint_residuals(lanes, grid, scale, options)
-        history.append(float(np.sum(res[:, 0] ** 2)))
-        return res
+    def prepare(start):
+        scale = np.array([abs(start[k]) or 1.0 for k in JOINT_NAMES])
+        for pair in (("alpha_a", "alpha_b"), ("c0a", "c0b"), ("c1a", "c1b")):  # a zero slope scaled like its law
+            i, j = JOINT_NAMES.index(pair[0]), JOINT_NAMES.index(pair[1])
+            scale[j] = max(scale[j], 0.1 * scale[i])
+        start["k1"] = max(start["k1"], 10 * k1_min)
+        scale[JOINT_NAMES.index("k1")] = max(abs(start["k1"]), 1e-3 * force_scale / stroke)
+        scale[JOINT_NAMES.index("f0")] = max(abs(start["f0"]), 1e-2 * force_scale)
+        lo, hi = _joint_bounds(start, k1_min)
+        q0 = np.clip(np.array([start[k] for k in JOINT_NAMES]) / scale, lo / scale + 1e-12, hi)
+        cost = float(np.sum(_joint_residuals(q0[:, None], grid, scale, options)[:, 0] ** 2))
+        return cost, q0, scale, lo, hi
 
-    cache = {}
+    def solve(start):
+        _, q0, scale, lo, hi = prepare(start)
+        history = []
 
-    def fun(q):
-        key = q.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = _batched_jacobian(batch, q, 1e-6)
-        return cache[key][1]
+        def batch(lanes):
+            res = _joint_residuals(lanes, grid, scale, options)
+            history.append(float(np.sum(res[:, 0] ** 2)))
+            return res
 
-    def jac(q):
-        fun(q)
-        return cache[q.tobytes()][0]
+        cache = {}
 
-    q0 = np.array([start[k] for k in JOINT_NAMES]) / scale
-    q0 = np.clip(q0, lo / scale + 1e-12, hi)
-    ls = least_squares(fun, q0, jac=jac, bounds=(lo / scale, hi), max_nfev=options.max_nfev, x_scale=1.0,
-                       ftol=options.tolerance, xtol=options.tolerance, gtol=options.tolerance)
-    _check_converged(ls, history, "joint Bouc-Wen fit over all command levels")
+        def fun(q):
+            key = q.tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = _batched_jacobian(batch, q, 1e-6)
+            return cache[key][1]
+
+        def jac(q):
+            fun(q)
+            return cache[q.tobytes()][0]
+
+        ls = least_squares(fun, q0, jac=jac, bounds=(lo / scale, hi), max_nfev=options.max_nfev, x_scale=1.0,
+                           ftol=options.tolerance, xtol=options.tolerance, gtol=options.tolerance)
+        return ls, history, batch, scale, lo
+
+    # two readings of the per-level α (see linear_laws) start two refinements; the better converged one wins
+    runs = [solve(linear_laws(levels, options, rescale)) for rescale in (True, False)]
+    converged = []
+    for run in runs:
+        try:
+            _check_converged(run[0], run[1], "joint Bouc-Wen fit over all command levels")
+            converged.append(run)
+        except ConvergenceError:
+            pass
+    if not converged:  # report the run that came closest
+        best = min(runs, key=lambda run: min(run[1]) if run[1] else np.inf)
+        _check_converged(best[0], best[1], "joint Bouc-Wen fit over all command levels (both starts)")
+    ls, history, batch, scale, lo = min(converged, key=lambda run: run[0].cost)
     q = np.where(ls.x - lo / scale <= 1e-9, lo / scale, ls.x)  # a parameter on its bound sits exactly there
     values = dict(zip(JOINT_NAMES, (q * scale).tolist()))
     values["k1"] = max(values["k1"], k1_min)
