@@ -9,9 +9,10 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
+from ..fit.chain import design_tests
 from ..fit.identify import FitOptions
 from ..fit.report import format_summary
-from ..fit.testdata import file_hash, read_test_table, validate_table
+from ..fit.testdata import file_hash, read_test_table
 from ..fit.workflow import fit_table
 from .fem import DEFAULT_GEOMETRY
 from .map import parse_grid
@@ -27,7 +28,8 @@ def add_parser(sub):
     src = p.add_mutually_exclusive_group()
     src.add_argument("--geometry", help=f"damper design file for virtual tests (default {DEFAULT_GEOMETRY})")
     src.add_argument("--data", help="CSV of measured tests: test, t_s, x_m, F_N, V_V or I_A [, xdot_m_s]")
-    p.add_argument("--currents", default="0,0.5,1,1.5,2", help="virtual-test coil currents [A] (default 0,0.5,1,1.5,2)")
+    p.add_argument("--currents", default=None, help="virtual-test coil currents [A] (default: five from 0 to the "
+                   "driver's largest, 0,0.5,1,1.5,2 for the shipped design)")
     p.add_argument("--amplitudes", default="0.015,0.0075", help="virtual-test amplitudes [m] (default 0.015,0.0075)")
     p.add_argument("--frequencies", default="2.5,1", help="virtual-test frequencies [Hz] (default 2.5,1)")
     p.add_argument("--cache", default="out/cache", help="FEM cache folder (default out/cache; 'none' disables)")
@@ -69,26 +71,14 @@ def options_from(args) -> FitOptions:
 
 def virtual_tests(args, say):
     """FEM -> maps -> virtual tests of a design file: the table, its driver and the source metadata."""
-    from ..damper.design import DamperDesign
-    from ..damper.virtual_tests import virtual_test_table
-
     path = Path(args.geometry or DEFAULT_GEOMETRY)
-    design = DamperDesign.from_toml(path)
-    currents = parse_grid(args.currents, "--currents", "A")
+    currents = parse_grid(args.currents, "--currents", "A") if args.currents else None
     amplitudes = parse_grid(args.amplitudes, "--amplitudes", "m")
     frequencies = parse_grid(args.frequencies, "--frequencies", "Hz")
     cache = None if args.cache == "none" else Path(args.cache)
-    table = virtual_test_table(design, currents, amplitudes, frequencies, cache_dir=cache)
+    table, driver, source = design_tests(path, currents, amplitudes, frequencies, cache_dir=cache)
     say(f"virtual tests: {table['test'].nunique()} tests of {path}")
-    materials = {}
-    for part, spec in design.piston.materials.items():
-        file = path.parent / str(spec)
-        materials[part] = {"name": str(spec), **({"sha256": file_hash(file)} if file.is_file() else {})}
-    source = {"kind": "virtual tests", "geometry": str(path), "geometry_sha256": file_hash(path),
-              "materials": materials, "currents_A": [float(c) for c in currents],
-              "amplitudes_m": [float(a) for a in amplitudes], "frequencies_Hz": [float(f) for f in frequencies]}
-    validate_table(table, source=f"virtual tests of {path}")
-    return table, design.driver, source
+    return table, driver, source
 
 
 def run(args: argparse.Namespace) -> int:

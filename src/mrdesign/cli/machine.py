@@ -6,11 +6,17 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
+from ..control.compare import Case, damper_electrics, markdown, metrics, run_cases
+from ..control.figures import write_comparison_figures
+from ..control.library import NAMES as CONTROLLERS
 from ..damper.boucwen import BoucWenParameters
+from ..fit.chain import fitted_damper
 from ..errors import InputError
+from ..io import write_csv, write_json, write_text
 from ..machine.config import REFERENCE_MACHINE, MachineConfig
 from ..machine.equilibrium import static_equilibrium
 from ..machine.model import BEARINGS, build_model
@@ -28,9 +34,26 @@ def add_parser(sub):
                        "voltage; write time histories, figures and a summary. --modes does the linearised modal "
                        "analysis instead.")
     p.add_argument("--machine", default=None, help="machine TOML file (default: the shipped reference machine)")
-    p.add_argument("--damper", default=None,
-                   help="Bouc-Wen parameter file (default: the shipped Spencer 1997 set x dampers.force_scale)")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--damper", default=None,
+                       help="Bouc-Wen parameter file (default: the shipped Spencer 1997 set x dampers.force_scale)")
+    which.add_argument("--geometry", default=None,
+                       help="damper design file: FEM -> maps -> virtual tests -> fit (reused from --cache when "
+                       "the same design was fitted before), and its dampers in the machine")
+    p.add_argument("--cache", default="out/cache", help="cache of FEM tables and fitted dampers (default out/cache)")
     p.add_argument("--voltage", type=float, default=0.0, help="constant damper command voltage [V] (default 0)")
+    p.add_argument("--controller", choices=CONTROLLERS, default=None,
+                   help="semi-active controller sampled at --control-rate instead of a constant voltage")
+    p.add_argument("--compare", default=None, metavar="A,B,...",
+                   help=f"run these controllers side by side (of {', '.join(CONTROLLERS)}), e.g. off,on,pi,pid; "
+                   "writes the case-study figures and the metrics table")
+    p.add_argument("--gains", default=None, help="controller gains TOML (default: the shipped control/data/gains.toml)")
+    p.add_argument("--control-rate", type=float, default=1000.0, help="controller sampling rate [Hz] (default 1000)")
+    p.add_argument("--noise", default=None, metavar="FIELD=SIGMA,...",
+                   help="sensor noise standard deviations, e.g. stroke_m=1e-4,case_accel_m_s2=0.05 (SI units)")
+    p.add_argument("--delay", type=int, default=0, help="sensor delay [controller samples] (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    p.add_argument("--jobs", type=int, default=2, help="cases run in parallel with --compare (default 2)")
     p.add_argument("--duration", type=float, default=None,
                    help="simulated time [s] (default: to the end of the spin profile)")
     p.add_argument("--bearing", choices=BEARINGS, default="revolute", help="tub-drum bearing model (default revolute)")
@@ -49,6 +72,11 @@ def add_parser(sub):
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     cfg = MachineConfig.from_toml(args.machine) if args.machine else MachineConfig.from_toml(REFERENCE_MACHINE)
+    if args.geometry:
+        say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr))
+        args.damper = str(fitted_damper(args.geometry, args.cache, progress=say))
+    if args.compare or args.controller:
+        return run_controlled(args, cfg)
     damper = None
     if args.damper:
         if cfg["dampers"]["model"] != "boucwen":
@@ -86,6 +114,72 @@ def run(args: argparse.Namespace) -> int:
     summary["seconds_total"] = time.perf_counter() - start
     print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
     return 0
+
+
+def run_controlled(args, cfg) -> int:
+    """``--controller`` (one run) or ``--compare`` (several, side by side, with the metrics table)."""
+    start = time.perf_counter()
+    names = [n.strip() for n in args.compare.split(",")] if args.compare else [args.controller]
+    unknown = [n for n in names if n not in CONTROLLERS]
+    if unknown or len(set(names)) != len(names) or not names:
+        raise InputError(f"must be distinct names of {', '.join(CONTROLLERS)}, got {args.compare!r}",
+                         source="command line", field="--compare")
+    if args.jobs < 1 or args.delay < 0:
+        field = "--jobs" if args.jobs < 1 else "--delay"
+        raise InputError("must be a whole number >= " + ("1" if field == "--jobs" else "0"), source="command line",
+                         field=field)
+    if args.damper and cfg["dampers"]["model"] != "boucwen":
+        raise InputError("--damper needs dampers.model = 'boucwen' in the machine file", source="command line",
+                         field="--damper")
+    cases = [Case(name, machine=args.machine, damper=args.damper, bearing=args.bearing, duration_s=args.duration,
+                  gains=args.gains, control_rate_Hz=args.control_rate, noise=parse_noise(args.noise),
+                  delay_samples=args.delay, seed=args.seed, rtol=args.rtol) for name in names]
+    if not args.json:
+        print(f"  running {', '.join(names)} ({min(args.jobs, len(names))} at a time) ...", file=sys.stderr)
+    runs = run_cases(cases, jobs=args.jobs)
+    out = Path(args.out)
+    files = []
+    if args.compare:
+        driver, resistance, coil_note = damper_electrics(args.damper)
+        table = metrics(runs, driver, resistance, reference=names[0])
+        header = (f"Controllers compared on {cfg.source}, damper {args.damper or 'shipped Spencer 1997 set x '}"
+                  f"{'' if args.damper else cfg['dampers']['force_scale']}, {args.bearing} bearing; coil energy "
+                  f"with the {coil_note}; changes against {names[0]}.\n\n")
+        files += [write_csv(out / "metrics.csv", table), write_text(out / "metrics.md", header + markdown(table))]
+        files += write_comparison_figures(runs, out)
+        for name, (_, summary) in runs.items():
+            files.append(write_json(out / f"summary_{name}.json", summary))
+        seconds = time.perf_counter() - start
+        if args.json:
+            print(json.dumps({"metrics": table.to_dict(orient="records"), "seconds_total": seconds,
+                              "files": [str(f) for f in files]}, indent=2, default=float))
+        else:
+            print(header + markdown(table))
+            print(f"{len(names)} runs in {seconds:.1f} s")
+            print("\n".join(f"wrote {f}" for f in files))
+        return 0
+    table, summary = runs[names[0]]
+    files = write_run(table, summary, out, int(table.filter(regex=r"^damper\d+_voltage_V$").shape[1]),
+                      compress=args.compress, figures=not args.no_figures)
+    summary["files"] = [str(f) for f in files]
+    summary["seconds_total"] = time.perf_counter() - start
+    print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
+    return 0
+
+
+def parse_noise(text):
+    """{sensor field: standard deviation} from ``FIELD=SIGMA,...`` (empty for None)."""
+    if not text:
+        return {}
+    noise = {}
+    for item in text.split(","):
+        key, _, value = item.partition("=")
+        try:
+            noise[key.strip()] = float(value)
+        except ValueError:
+            raise InputError(f"must be FIELD=SIGMA,... with numbers, got {item!r}", source="command line",
+                             field="--noise") from None
+    return noise
 
 
 def _progress_line(start):

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from ..damper.electrics import CurrentDriver
+from ..io import read_toml
 
 QUANTITIES = {
     "tub_lateral_m": "tub lateral displacement [mm]", "tub_vertical_m": "tub vertical displacement [mm]",
@@ -28,6 +29,26 @@ QUANTITIES = {
 
 RD1005_COIL_OHM = 5.0
 """Coil resistance of the Spencer et al. 1997 damper (LORD RD-1005-3 bulletin, ambient) [Ω]."""
+
+
+def damper_electrics(damper_file=None) -> tuple[CurrentDriver, float, str]:
+    """(driver, coil resistance [Ω], where they come from) of a damper parameter file.
+
+    A file written by ``mrdesign fit --geometry`` records its driver (with the linearising calibration)
+    and its coil's resistance; otherwise — the shipped Spencer et al. 1997 damper, or a file without them —
+    the RD-1005-3's: 2 A at 2.25 V and 5 Ω (LORD bulletin).
+    """
+    default = CurrentDriver(), RD1005_COIL_OHM, "RD-1005-3 coil (5 ohm) and a 2 A at 2.25 V driver"
+    if damper_file is None:
+        return default
+    meta = read_toml(damper_file).get("metadata", {})
+    info, source = meta.get("driver", {}), meta.get("source", {})
+    if "coil_resistance_ohm" not in source or "current_max_A" not in info:
+        return default
+    driver = CurrentDriver(current_max_A=info["current_max_A"], v_min=info.get("v_min_V", 0.0),
+                           v_max=info.get("v_max_V", 2.25), calibration_V=tuple(info.get("calibration_V", ())),
+                           calibration_A=tuple(info.get("calibration_A", ())), source=str(damper_file))
+    return driver, float(source["coil_resistance_ohm"]), f"coil and driver recorded in {damper_file}"
 
 
 @dataclass(frozen=True)
@@ -159,6 +180,10 @@ def metrics(runs: dict, driver: CurrentDriver = CurrentDriver(), coil_resistance
                 label = column[:-2] if column.endswith("_m") else column[:-5]
                 values[f"{label}_peak_{unit}"] = scale * float(np.max(np.abs(x)))
                 values[f"{label}_rms_{unit}"] = scale * float(np.sqrt(np.mean((x - x.mean()) ** 2)))
+            for body in ("tub", "case"):  # the magnitude of the displacement vector
+                norm = np.sqrt(sum(part[f"{body}_{d}_m"].to_numpy() ** 2 for d in ("lateral", "vertical",
+                                                                                  "horizontal")))
+                values[f"{body}_total_peak_mm"] = 1e3 * float(norm.max())
             forces = part.filter(regex=r"^damper\d+_force_N$").to_numpy()
             volts = part[dampers].to_numpy()
             values["damper_force_peak_N"] = float(np.max(np.abs(forces)))

@@ -1,0 +1,83 @@
+"""The design chain FEM → maps → virtual tests → fit for a damper design file, cached per design.
+
+``fitted_damper(path)`` returns the Bouc–Wen parameter file of a design, fitting it only when the cache does
+not hold one for the same piston, materials, hydraulics, driver, test set and fit settings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..damper.design import DamperDesign
+from ..damper.field_table import field_key
+from ..damper.virtual_tests import virtual_test_table
+from .identify import FitOptions
+from .testdata import file_hash, validate_table
+from .workflow import fit_table
+
+DEFAULT_AMPLITUDES_M = (0.015, 0.0075)
+DEFAULT_FREQUENCIES_HZ = (2.5, 1.0)
+DEFAULT_LEVELS = 5
+
+
+def default_currents(design: DamperDesign) -> np.ndarray:
+    """Five coil currents from 0 to the driver's largest [A]."""
+    return np.linspace(0.0, design.driver.current_max_A, DEFAULT_LEVELS)
+
+
+def design_tests(path, currents=None, amplitudes=DEFAULT_AMPLITUDES_M, frequencies=DEFAULT_FREQUENCIES_HZ,
+                 cache_dir=None):
+    """Virtual tests of a design file: (table, driver, source metadata for the parameter file)."""
+    path = Path(path)
+    design = DamperDesign.from_toml(path)
+    currents = default_currents(design) if currents is None else np.asarray(currents, dtype=float)
+    table = virtual_test_table(design, currents, amplitudes, frequencies, cache_dir=cache_dir)
+    materials = {}
+    for part, spec in design.piston.materials.items():
+        file = path.parent / str(spec)
+        materials[part] = {"name": str(spec), **({"sha256": file_hash(file)} if file.is_file() else {})}
+    source = {"kind": "virtual tests", "geometry": str(path), "geometry_sha256": file_hash(path),
+              "materials": materials, "coil_resistance_ohm": design.piston.coil_resistance,
+              "currents_A": [float(c) for c in currents], "amplitudes_m": [float(a) for a in amplitudes],
+              "frequencies_Hz": [float(f) for f in frequencies]}
+    validate_table(table, source=f"virtual tests of {path}")
+    return table, design.driver, source
+
+
+def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="linearised"), progress=None) -> Path:
+    """The fitted Bouc–Wen parameter file of a design, from the cache or made now [path].
+
+    Parameters
+    ----------
+    path : path
+        Damper design file.
+    cache_dir : path
+        Cache folder (FEM tables and fitted dampers).
+    options : FitOptions
+        Fit settings (default: linearised command).
+    progress : callable, optional
+        Called with one-line messages.
+    """
+    design = DamperDesign.from_toml(path)
+    description = {
+        "field": field_key(design.piston),
+        "hydraulics": {k: v for k, v in dataclasses.asdict(design.hydraulics).items() if k != "source"},
+        "driver": {k: v for k, v in dataclasses.asdict(design.driver).items() if k != "source"},
+        "currents": default_currents(design).tolist(), "amplitudes": DEFAULT_AMPLITUDES_M,
+        "frequencies": DEFAULT_FREQUENCIES_HZ, "options": dataclasses.asdict(options), "version": __version__,
+    }
+    key = hashlib.sha256(json.dumps(description, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    out = Path(cache_dir) / f"fit-{design.piston.name}-{key}" / "damper.toml"
+    if out.exists():
+        if progress:
+            progress(f"fitted damper of {path} from the cache: {out}")
+        return out
+    table, driver, source = design_tests(path, cache_dir=cache_dir)
+    fit_table(table, out, source, driver=driver, options=options, figures=False, progress=progress)
+    return out

@@ -1,0 +1,95 @@
+"""The controller comparison on the reference machine through the resonance passage, and its command line."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import ROOT
+
+from mrdesign.cli import main
+from mrdesign.control.compare import Case, metrics, run_cases
+
+RESONANCE_END_S = 26.0  # the resonance window of the reference machine ends at 24.9 s (modes 0.58-2.83 Hz)
+
+
+@pytest.fixture(scope="module")
+def resonance_runs():
+    """Passive-off, passive-on and PI over the resonance passage, shipped damper (Spencer 1997 set x 0.12)."""
+    return run_cases([Case(name, duration_s=RESONANCE_END_S) for name in ("off", "on", "pi")], jobs=2)
+
+
+def value(table, case, metric, window="resonance"):
+    rows = table[(table.case == case) & (table.window == window) & (table.metric == metric)]
+    return float(rows["value"].iloc[0])
+
+
+def test_passive_on_reduces_the_tub_motion_through_resonance(resonance_runs):
+    """More damping lowers the tub's RMS motion in every direction and its vertical and horizontal peaks
+    through the resonance passage; it dissipates less, because the energised dampers stick more of the time
+    (which is why the lateral peak, of a mode the stuck dampers stiffen, is not among the checks)."""
+    table = metrics(resonance_runs)
+    for direction in ("lateral", "vertical", "horizontal"):
+        assert value(table, "on", f"tub_{direction}_rms_mm") < value(table, "off", f"tub_{direction}_rms_mm")
+    for direction in ("vertical", "horizontal"):
+        assert value(table, "on", f"tub_{direction}_peak_mm") < 0.8 * value(table, "off", f"tub_{direction}_peak_mm")
+    assert value(table, "on", "damper_dissipation_J") < value(table, "off", "damper_dissipation_J")
+
+
+def test_pi_lies_between_the_passive_cases(resonance_runs):
+    """The PI commands damping only while the stroke exceeds its setpoint: it takes the vertical motion
+    down like passive-on, at a small part of passive-on's coil energy, with its command inside 0..2.25 V."""
+    table = metrics(resonance_runs)
+    off, on, pi = (value(table, c, "tub_vertical_rms_mm") for c in ("off", "on", "pi"))
+    assert pi < 0.6 * off and pi < 1.3 * on
+    assert 0 < value(table, "pi", "coil_energy_J") < 0.2 * value(table, "on", "coil_energy_J")
+    assert 0 < value(table, "pi", "command_peak_V") <= 2.25
+    volts = resonance_runs["pi"][0].filter(regex="_voltage_V$").to_numpy()
+    assert volts.min() >= 0.0 and volts.max() <= 2.25
+    assert len(np.unique(np.round(volts, 6))) > 10  # a varying command, not a passive one
+
+
+def test_sampled_control_with_noise_is_repeatable():
+    """On-off skyhook switches on the signs of measured velocities, so sensor noise changes its commands;
+    with the same seed the whole run repeats exactly."""
+    noise = {"stroke_velocity_m_s": 2e-3, "tub_velocity_m_s": 2e-3}
+    case = Case("skyhook", duration_s=3.0, noise=noise, delay_samples=2, seed=4)
+    first, second = run_cases([case], jobs=1), run_cases([case], jobs=1)
+    pd.testing.assert_frame_equal(first["skyhook"][0], second["skyhook"][0])
+    other = run_cases([Case("skyhook", duration_s=3.0, noise=noise, delay_samples=2, seed=5)], jobs=1)
+    assert not first["skyhook"][0]["damper1_voltage_V"].equals(other["skyhook"][0]["damper1_voltage_V"])
+
+
+def test_machine_compare_command(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    code = main(["machine", "--compare", "off,skyhook", "--duration", "4", "--out", str(out), "--jobs", "1"])
+    assert code == 0
+    assert "| metric | off | skyhook |" in capsys.readouterr().out
+    table = pd.read_csv(out / "metrics.csv")
+    assert set(table["case"]) == {"off", "skyhook"}
+    for name in ("metrics.md", "tub_vertical.png", "tub_vertical_panels.png", "case_accel_damper1.png",
+                 "summary_skyhook.json"):
+        assert (out / name).exists()
+    assert main(["machine", "--compare", "off,fuzzy", "--duration", "2", "--out", str(out)]) == 2
+    assert "--compare" in capsys.readouterr().err
+    assert main(["machine", "--controller", "pi", "--noise", "stroke_m=abc", "--duration", "2",
+                 "--out", str(out)]) == 2
+    assert "--noise" in capsys.readouterr().err
+
+
+def test_design_chain_fits_once_per_design(tmp_path, monkeypatch):
+    """``mrdesign machine --geometry``: FEM -> maps -> virtual tests -> fit, then reused from the cache."""
+    from mrdesign.damper.boucwen import BoucWenParameters
+    from mrdesign.fit import chain
+
+    washer = ROOT / "geometry" / "washer.toml"
+    path = chain.fitted_damper(washer, tmp_path)
+    fitted = BoucWenParameters.from_toml(path)
+    assert fitted.alpha(2.25) > fitted.alpha(0.0)
+
+    def no_fit(*args, **kwargs):
+        raise AssertionError("refitted a design that is in the cache")
+
+    monkeypatch.setattr(chain, "fit_table", no_fit)
+    assert chain.fitted_damper(washer, tmp_path) == path
+    assert main(["machine", "--geometry", str(washer), "--cache", str(tmp_path), "--controller", "on",
+                 "--duration", "1", "--out", str(tmp_path / "run"), "--no-figures"]) == 0
