@@ -1,0 +1,501 @@
+"""Tuning a controller's gains on the resonance passage of the washing machine (``mrdesign tune``).
+
+The cost of a controller C over the resonance window [t_a, t_b] of the run (from
+:func:`mrdesign.machine.summary.windows`, clipped to the simulated time) is
+
+    J(C) = D(C) / D(off) + W · A(C) / A(off)
+
+with D the peak magnitude of the tub reference point's displacement from static equilibrium,
+max_t sqrt(x² + y² + z²) [m], and A the RMS of the case acceleration along the dampers about its window mean,
+pooled over the dampers [m/s²], both read from the tidy time history
+(:func:`mrdesign.machine.summary.time_history`); "off" is passive-off (0 V) on the same model, duration and
+window. So J(off) = 1 + W exactly, and J < 1 + W means the controller beats passive-off on the weighted
+sum. W ≥ 0 sets how much transmitted vibration weighs against tub travel.
+
+The tuned gains and their bounds are in :data:`TUNABLE`. The search runs in normalised log-gain space,
+u = ln(g / g_low) / ln(g_high / g_low) ∈ [0, 1], so a step means the same relative change of every gain and
+the bounds are the box [0, 1]ⁿ. Every cost evaluation is one simulation with a fresh controller made by
+:func:`mrdesign.control.library.make_controller` from a gains file written for it, so the file the
+command writes is the file that was evaluated. The budget counts those simulations (the start point is
+the first); the best point seen is returned, so the final cost never exceeds the start's.
+
+The cost only sees the resonance passage: high damping above it (where it transmits more force to the
+case) is not penalised unless the window reaches there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import re
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConvergenceError, InputError
+from ..io import read_toml
+from .controllers import V_MAX
+
+
+@dataclass(frozen=True)
+class Gain:
+    """One tuned entry of a controller's gains section.
+
+    Parameters
+    ----------
+    key : str
+        Key in the section.
+    low, high : float
+        Bounds of the search, 0 < low < high [unit].
+    unit : str
+        SI unit of the value.
+    index : int or None
+        Element of a list-valued key (``band_rpm``), None for a scalar.
+    """
+
+    key: str
+    low: float
+    high: float
+    unit: str
+    index: int | None = None
+
+    @property
+    def label(self) -> str:
+        return self.key if self.index is None else f"{self.key}[{self.index}]"
+
+
+TUNABLE = {
+    # PI of the stroke amplitude above a setpoint, as the command voltage: 2.25 V at 0.2 mm .. 23 cm for kp
+    "pi": (Gain("kp", 10.0, 1e4, "V/m"), Gain("ki", 1.0, 1e5, "V/(m s)"), Gain("setpoint", 1e-4, 1e-2, "m")),
+    "pid": (Gain("kp", 10.0, 1e4, "V/m"), Gain("ki", 1.0, 1e5, "V/(m s)"), Gain("kd", 1e-2, 100.0, "V s/m"),
+            Gain("setpoint", 1e-4, 1e-2, "m")),
+    # force demand on the stroke velocity and its integral; the reference dampers give 10-300 N
+    "pi-force": (Gain("kp", 50.0, 1e5, "N s/m"), Gain("ki", 100.0, 1e6, "N/m")),
+    # full command from 2 mm/s (1000 V s/m) to 2 m/s (1 V s/m) of absolute tub velocity
+    "skyhook-continuous": (Gain("gain", 1.0, 1000.0, "V s/m"),),
+    # the band edges stay apart (low <= 90 < 100 <= high), so the band is never empty
+    "speed-scheduled": (Gain("band_rpm", 10.0, 90.0, "rpm", 0), Gain("band_rpm", 100.0, 400.0, "rpm", 1),
+                        Gain("v_in", 0.1, V_MAX, "V")),
+    "vibration-scheduled": (Gain("threshold_m", 2e-4, 2e-2, "m"), Gain("decay_s", 0.02, 5.0, "s"),
+                            Gain("v_in", 0.1, V_MAX, "V")),
+}
+"""Tuned gains per controller with their search bounds (every other key of a section is kept as in the file)."""
+
+METHODS = ("nelder-mead", "powell", "differential-evolution")
+COST = ("J = peak|tub displacement| / that of passive-off + W * RMS(case acceleration along the dampers) / that "
+        "of passive-off, over the resonance passage")
+DURATION_MARGIN_S = 0.5
+"""Simulated time beyond the end of the resonance window by default [s]."""
+FAILED_COST = 1e3
+"""Cost of gains whose simulation fails (far above any J of a running machine) [-]."""
+
+
+def passage_measures(table, window) -> dict:
+    """Peak tub displacement and RMS case acceleration along the dampers within ``window``.
+
+    Parameters
+    ----------
+    table : DataFrame
+        Time history of :func:`mrdesign.machine.summary.time_history`.
+    window : dict
+        ``t_start_s`` and ``t_end_s`` [s]; the end is clipped to the table's last time.
+
+    Returns
+    -------
+    dict with ``tub_peak_m`` [m] (max over the window of the tub reference point's displacement magnitude)
+    and ``case_accel_rms_m_s2`` [m/s²] (RMS about the window mean, pooled over the dampers).
+    """
+    t = table["t_s"].to_numpy()
+    sel = (t >= window["t_start_s"]) & (t <= min(window["t_end_s"], t[-1]))
+    if sel.sum() < 2:
+        raise InputError(f"the run ends at {t[-1]:g} s, before the resonance window "
+                         f"({window['t_start_s']:.3g}-{window['t_end_s']:.3g} s) has two samples", field="--duration")
+    d = table[["tub_lateral_m", "tub_vertical_m", "tub_horizontal_m"]].to_numpy()[sel]
+    a = table.filter(regex=r"^case_accel_damper\d+_m_s2$").to_numpy()[sel]
+    return {"tub_peak_m": float(np.max(np.linalg.norm(d, axis=1))),
+            "case_accel_rms_m_s2": float(np.sqrt(np.mean((a - a.mean(axis=0)) ** 2)))}
+
+
+def cost(measures: dict, reference: dict, weight: float) -> float:
+    """J = D / D_off + W · A / A_off [-] (see the module docstring); J(reference) = 1 + W exactly."""
+    return (measures["tub_peak_m"] / reference["tub_peak_m"]
+            + weight * measures["case_accel_rms_m_s2"] / reference["case_accel_rms_m_s2"])
+
+
+def to_unit(values, gains) -> np.ndarray:
+    """Gains [their units] -> normalised log coordinates u ∈ [0, 1] (values clipped into the bounds first)."""
+    return np.array([math.log(min(max(v, g.low), g.high) / g.low) / math.log(g.high / g.low)
+                     for v, g in zip(values, gains)])
+
+
+def from_unit(u, gains) -> np.ndarray:
+    """Normalised log coordinates -> gains [their units]; u is clipped to [0, 1], so the bounds always hold."""
+    u = np.clip(np.asarray(u, float), 0.0, 1.0)
+    return np.array([min(max(g.low * (g.high / g.low) ** x, g.low), g.high) for x, g in zip(u, gains)])
+
+
+def section_values(section: dict, gains) -> list:
+    """The current values of the tuned entries in a gains section (NaN where a key is absent)."""
+    out = []
+    for g in gains:
+        value = section.get(g.key, math.nan)
+        if g.index is not None:
+            value = value[g.index] if isinstance(value, list) and len(value) > g.index else math.nan
+        out.append(float(value))
+    return out
+
+
+def with_values(section: dict, gains, values) -> dict:
+    """A copy of ``section`` with the tuned entries set to ``values`` (plain floats)."""
+    out = {k: (list(v) if isinstance(v, list) else v) for k, v in section.items()}
+    for g, v in zip(gains, values):
+        if g.index is None:
+            out[g.key] = float(v)
+        else:
+            out[g.key][g.index] = float(v)
+    return out
+
+
+# --- the gains file as text: one section replaced, everything else kept byte for byte --------------------------
+
+def toml_value(value) -> str:
+    """A TOML literal for a float, int, bool, string or list of them (floats exact: repr round-trips)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else
+                                                         ("inf" if value > 0 else "-inf"))
+    if isinstance(value, str):
+        return json.dumps(value)  # a basic TOML string for ASCII text
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise InputError(f"cannot write a {type(value).__name__} to a gains file", field="gains")
+
+
+def _header_pattern(name: str):
+    return re.compile(r'^\s*\[\s*(?:"' + re.escape(name) + r'"|' + re.escape(name) + r")\s*\]\s*(#.*)?$")
+
+
+def replace_section(text: str, name: str, section: dict, note: str = "", source: str = "gains file") -> str:
+    """The TOML ``text`` with the keys of section ``[name]`` set to ``section``'s values.
+
+    Lines of keys whose value is unchanged, comments and every other section are kept as they are; a changed
+    key keeps its trailing comment, a key the section lacked is appended. ``note`` (one line) is written as a
+    comment under the header. The result is parsed back and checked.
+    """
+    lines = text.splitlines()
+    header = _header_pattern(name)
+    start = next((i for i, line in enumerate(lines) if header.match(line)), None)
+    if start is None:
+        raise InputError(f"no [{name}] table header to replace (inline or dotted tables are not supported)",
+                         source=source, field=name)
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].lstrip().startswith("[")), len(lines))
+    while end > start + 1 and not lines[end - 1].strip():  # keep the blank lines before the next header
+        end -= 1
+    original = read_toml_text(text, source)[name]
+    body, seen = [], set()
+    for line in lines[start + 1:end]:
+        if line.strip().startswith("# tuned by mrdesign tune"):
+            continue  # the note of an earlier tuning
+        m = re.match(r"^(\s*)([A-Za-z0-9_-]+)(\s*=\s*)(.*)$", line)
+        key = m.group(2) if m else None
+        if key in section and key not in seen:
+            seen.add(key)
+            if section[key] != original.get(key):
+                # only numbers (and lists of them) are tuned, so a '#' in their line starts the comment
+                value, hash_, comment = m.group(4).partition("#")
+                pad = value[len(value.rstrip()):] or "  "
+                line = m.group(1) + key + m.group(3) + toml_value(section[key]) + (pad + hash_ + comment if hash_
+                                                                                    else "")
+        body.append(line)
+    body += [f"{key} = {toml_value(value)}" for key, value in section.items() if key not in seen]
+    head = [lines[start]] + ([f"# tuned by mrdesign tune: {note}"] if note else [])
+    new = "\n".join(lines[:start] + head + body + lines[end:]) + "\n"
+    parsed, before = read_toml_text(new, source), read_toml_text(text, source)
+    if parsed[name] != section or {k: v for k, v in parsed.items() if k != name} != \
+            {k: v for k, v in before.items() if k != name}:
+        raise InputError(f"could not rewrite [{name}] without changing other entries", source=source, field=name)
+    return new
+
+
+def read_toml_text(text: str, source: str) -> dict:
+    """Parse TOML text, a syntax error becoming an :class:`InputError` naming ``source``."""
+    from ..io import tomllib
+
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML ({exc})", source=source) from None
+
+
+# --- the tuning -------------------------------------------------------------------------------------------------
+
+@dataclass
+class TuneResult:
+    """Outcome of :func:`tune`.
+
+    Attributes
+    ----------
+    controller : str
+        Controller name.
+    section : dict
+        The tuned gains section (every key, tuned or not).
+    start, best : dict
+        ``gains`` (tuned entries by label), ``cost`` [-] and the measures of the start point and of the best.
+    reference : dict
+        Measures of passive-off (and passive-on, if asked for, with its cost).
+    evaluations : int
+        Simulations of the tuned controller, the start included.
+    failures : int
+        Simulations that did not complete (scored :data:`FAILED_COST`).
+    history : list
+        (gains by label, cost) per evaluation, in order.
+    """
+
+    controller: str
+    section: dict
+    start: dict
+    best: dict
+    reference: dict
+    weight: float
+    window: dict
+    duration_s: float
+    method: str
+    seed: int
+    budget: int
+    evaluations: int
+    failures: int
+    wall_s: float
+    bounds: dict
+    history: list = field(default_factory=list)
+
+    def summary(self) -> dict:
+        """A JSON-ready summary."""
+        return {"controller": self.controller, "cost": COST, "weight": self.weight, "window": self.window,
+                "duration_s": self.duration_s, "method": self.method, "seed": self.seed, "budget": self.budget,
+                "evaluations": self.evaluations, "failures": self.failures, "wall_s": self.wall_s,
+                "bounds": self.bounds, "reference": self.reference, "start": self.start, "best": self.best,
+                "section": self.section, "history": self.history}
+
+
+class _Budget(Exception):
+    """Raised inside the optimiser when the simulations allowed are used up."""
+
+
+class Plant:
+    """One built model reused for every simulation of a tuning (the compiled kernels, equilibria, window)."""
+
+    def __init__(self, machine=None, damper=None, bearing="revolute", rtol=1e-7, control_rate_Hz=1000.0):
+        from ..damper.boucwen import BoucWenParameters
+        from ..machine.config import REFERENCE_MACHINE, MachineConfig
+        from ..machine.equilibrium import static_equilibrium
+        from ..machine.model import build_model
+        from ..machine.modes import modal_analysis
+        from ..machine.summary import windows
+        from .controllers import Limits
+
+        self.cfg = MachineConfig.from_toml(machine or REFERENCE_MACHINE)
+        params = BoucWenParameters.from_toml(damper) if damper else None
+        self.model = build_model(self.cfg, bearing, params)
+        cmd = self.cfg["command"]
+        self.limits = Limits(cmd["v_min"], cmd["v_max"], 1.0 / control_rate_Hz)
+        self.rtol, self.rate = rtol, control_rate_Hz
+        self._equilibria = {}
+        off = self.equilibrium(np.full(self.model.n_dampers, self.limits.v_min))
+        # one window for every evaluation: that of passive-off, as the comparison's reference case has
+        win = windows(self.cfg, modal_analysis(self.model, off))
+        if "resonance" not in win:
+            raise InputError("the spin profile does not cross the suspension modes: no resonance passage to tune on",
+                             source=str(self.cfg.source), field="spin_profile")
+        self.window = {k: win["resonance"][k] for k in ("t_start_s", "t_end_s", "rpm_band")}
+
+    def equilibrium(self, volts):
+        from ..machine.equilibrium import static_equilibrium
+
+        key = tuple(np.round(volts, 12))
+        if key not in self._equilibria:
+            self._equilibria[key] = static_equilibrium(self.model, np.asarray(volts, float))
+        return self._equilibria[key]
+
+    def measures(self, controller, duration) -> dict:
+        """Simulate ``duration`` [s] under ``controller`` from the equilibrium at its first command."""
+        from ..machine.simulate import Sensors, simulate
+        from ..machine.summary import time_history
+
+        n = self.model.n_dampers
+        at_rest = Sensors(**{f.name: (0.0 if f.type in ("float", float) else
+                                      np.zeros((n, 3)) if f.name.startswith("tub_") else np.zeros(n))
+                             for f in dataclasses.fields(Sensors)})
+        v0 = np.asarray(controller(at_rest), float)  # as run_case: the run starts at rest at the first command
+        controller.reset()
+        result = simulate(self.model, duration, controller=controller, rtol=self.rtol, control_rate=self.rate,
+                          initial_state=self.equilibrium(v0))
+        return passage_measures(time_history(result), self.window)
+
+
+def default_duration(window: dict, profile_end: float) -> float:
+    """End of the resonance window plus :data:`DURATION_MARGIN_S`, within the spin profile [s]."""
+    return min(math.ceil(10 * (window["t_end_s"] + DURATION_MARGIN_S)) / 10, profile_end)
+
+
+def check_options(controller, weight, budget, method) -> None:
+    """Reject an unknown controller or method, a budget below 1 or a negative weight (naming the option)."""
+    if controller not in TUNABLE:
+        raise InputError(f"cannot tune {controller!r}; tunable: {', '.join(TUNABLE)}", source="command line",
+                         field="--controller")
+    if not (isinstance(budget, (int, np.integer)) and budget >= 1):
+        raise InputError(f"must be a whole number >= 1 of simulations, got {budget!r}", source="command line",
+                         field="--budget")
+    if not (np.isfinite(weight) and weight >= 0):
+        raise InputError(f"must be a finite number >= 0, got {weight!r}", source="command line", field="--weight")
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}", source="command line",
+                         field="--method")
+
+
+def tune(controller: str, gains_file=None, machine=None, damper=None, duration=None, weight=1.0, budget=30, seed=0,
+         method="nelder-mead", references=("on",), rtol=1e-7, progress=None) -> TuneResult:
+    """Tune the gains of :data:`TUNABLE` ``[controller]`` to minimise J on the resonance passage.
+
+    J = D/D_off + W·A/A_off (module docstring): D the peak tub displacement magnitude [m], A the RMS case
+    acceleration along the dampers [m/s²], both over the resonance window, "off" passive-off.
+
+    Parameters
+    ----------
+    controller : str
+        A key of :data:`TUNABLE`.
+    gains_file : path, optional
+        Gains file with the start values (default: the shipped ``control/data/gains.toml``).
+    machine, damper : path, optional
+        Machine TOML file and Bouc–Wen parameter file (default: the shipped reference machine and its damper).
+    duration : float, optional
+        Simulated time of every evaluation [s] (default: :func:`default_duration`); the window is clipped to it.
+    weight : float
+        W ≥ 0, the weight of the case acceleration [-].
+    budget : int
+        Simulations of the tuned controller allowed, the start point included (≥ 1).
+    seed : int
+        Seed of the differential evolution (the other methods are deterministic without one).
+    method : str
+        ``nelder-mead`` (default: from the file's values, initial simplex 15 % of each log range),
+        ``powell`` (bounded, from the file's values) or ``differential-evolution`` (population seeded by
+        ``seed``, the file's values as one member).
+    references : tuple of str
+        Further passive cases to report the cost of (``"on"``), one simulation each.
+    rtol : float
+        Integrator tolerance [-].
+    progress : callable, optional
+        ``progress(evaluation, gains, cost, best)`` after each simulation.
+
+    Raises
+    ------
+    InputError
+        On a bad option, a gains file without the controller's section, or a duration that ends before the window.
+    """
+    from scipy import optimize
+
+    from .library import DEFAULT_GAINS, make_controller
+
+    check_options(controller, weight, budget, method)
+    started = time.perf_counter()
+    path = Path(gains_file) if gains_file else DEFAULT_GAINS
+    data = read_toml(path)
+    if controller not in data or not isinstance(data[controller], dict):
+        raise InputError(f"no [{controller}] section to start from (--gains)", source=str(path), field=controller)
+    base = data[controller]
+    gains = TUNABLE[controller]
+    start_values = section_values(base, gains)
+    missing = [g.label for g, v in zip(gains, start_values) if not math.isfinite(v)]
+    if missing:
+        raise InputError(f"no start value for {', '.join(missing)} (--gains)", source=str(path), field=controller)
+
+    plant = Plant(machine, damper, rtol=rtol)
+    profile_end = float(plant.cfg["spin_profile"]["t"][-1])
+    duration = default_duration(plant.window, profile_end) if duration is None else float(duration)
+    if not (math.isfinite(duration) and duration > plant.window["t_start_s"]):
+        raise InputError(f"must end after the resonance window starts ({plant.window['t_start_s']:.3g} s), got "
+                         f"{duration!r}", source="command line", field="--duration")
+    reference = {"off": plant.measures(make_controller("off", limits=plant.limits), duration)}
+    for name in references:
+        m = plant.measures(make_controller(name, limits=plant.limits), duration)
+        reference[name] = {**m, "cost": cost(m, reference["off"], weight)}
+
+    history, memo, state = [], {}, {"failures": 0, "best": None}
+    workdir = tempfile.TemporaryDirectory(prefix="mrdesign-tune-")
+    trial_file = Path(workdir.name) / "gains.toml"
+
+    def evaluate(values):
+        key = tuple(float(v) for v in values)
+        if key in memo:
+            return memo[key][0]
+        if len(history) >= budget:
+            raise _Budget
+        section = with_values(base, gains, key)
+        trial_file.write_text(f"[{json.dumps(controller)}]\n" +
+                              "".join(f"{k} = {toml_value(v)}\n" for k, v in section.items()))
+        try:
+            m = plant.measures(make_controller(controller, trial_file, plant.limits), duration)
+            j = cost(m, reference["off"], weight)
+        except ConvergenceError:
+            state["failures"] += 1
+            m, j = {"tub_peak_m": math.nan, "case_accel_rms_m_s2": math.nan}, FAILED_COST
+        labelled = {g.label: v for g, v in zip(gains, key)}
+        memo[key] = (j, m)
+        history.append((labelled, j))
+        if state["best"] is None or j < state["best"][1]:
+            state["best"] = (key, j, m)
+        if progress is not None:
+            progress(len(history), labelled, j, state["best"][1])
+        return j
+
+    u0 = to_unit(start_values, gains)
+    # the start exactly as in the file (clipped into the bounds), not as exp(log(.)) rounds it
+    start_key = tuple(min(max(v, g.low), g.high) for v, g in zip(start_values, gains))
+
+    def objective(u):
+        return evaluate(start_key if np.array_equal(u, u0) else from_unit(u, gains))
+    n = len(gains)
+    try:
+        objective(u0)
+        if method == "nelder-mead":
+            # the default simplex (5 % of each coordinate) is tiny near a lower bound; 15 % of the log range
+            # spans a factor of 3 for a gain with three decades of range, away from the nearer bound
+            simplex = [u0] + [u0 + np.eye(n)[i] * (0.15 if u0[i] <= 0.5 else -0.15) for i in range(n)]
+            optimize.minimize(objective, u0, method="Nelder-Mead", bounds=[(0, 1)] * n,
+                              options={"initial_simplex": np.array(simplex), "maxfev": 10 * budget,
+                                       "xatol": 1e-3, "fatol": 1e-4})
+        elif method == "powell":
+            optimize.minimize(objective, u0, method="Powell", bounds=[(0, 1)] * n,
+                              options={"maxfev": 10 * budget, "xtol": 1e-3, "ftol": 1e-4})
+        else:
+            optimize.differential_evolution(objective, [(0, 1)] * n, popsize=max(2, min(5, budget // (3 * n))),
+                                            maxiter=budget, seed=seed, x0=u0, polish=False, init="sobol", tol=0)
+    except _Budget:
+        pass
+    finally:
+        workdir.cleanup()
+    best_key, best_cost, best_measures = state["best"]
+    start_cost, start_measures = memo[start_key]
+    label = lambda key: {g.label: v for g, v in zip(gains, key)}  # noqa: E731
+    return TuneResult(controller=controller, section=with_values(base, gains, best_key),
+                      start={"gains": label(start_key), "cost": start_cost, **start_measures},
+                      best={"gains": label(best_key), "cost": best_cost, **best_measures},
+                      reference=reference, weight=float(weight), window=plant.window, duration_s=duration,
+                      method=method, seed=int(seed), budget=int(budget), evaluations=len(history),
+                      failures=state["failures"], wall_s=time.perf_counter() - started,
+                      bounds={g.label: [g.low, g.high, g.unit] for g in gains}, history=history)
+
+
+def tuned_gains_text(result: TuneResult, text: str, source: str = "gains file") -> str:
+    """The gains file ``text`` (the start file's) with the tuned controller's section replaced."""
+    note = (f"J {result.start['cost']:.4g} -> {result.best['cost']:.4g} (W = {result.weight:g}, "
+            f"{result.duration_s:g} s, {result.evaluations} simulations, {result.method})")
+    return replace_section(text, result.controller, result.section, note, source=source)
+
+
+__all__ = ["COST", "METHODS", "TUNABLE", "Gain", "Plant", "TuneResult", "cost", "passage_measures", "replace_section",
+           "tune", "tuned_gains_text"]
