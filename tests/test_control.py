@@ -28,6 +28,12 @@ class FakeSensors:
     damper_force_N: np.ndarray = None
 
 
+def zeroed(controller):
+    """The controller after its first reading, the machine at rest (sensors are zeroed there)."""
+    controller(FakeSensors())
+    return controller
+
+
 def random_sensors(rng, scale):
     return FakeSensors(t=rng.uniform(0, 90), drum_speed_rpm=rng.uniform(0, 1000),
                        stroke_m=scale * rng.standard_normal(2), stroke_velocity_m_s=scale * rng.standard_normal(2),
@@ -49,17 +55,17 @@ def test_every_shipped_controller_stays_within_0_to_2_25_V(name):
 
 def test_the_clip_is_what_keeps_the_command_in_range():
     """The raw law exceeds the range; the controller's output is exactly the clipped value."""
-    pi = PIDVoltage(kp=1000.0, ki=0.0, limits=Limits(dt=DT))
+    pi = zeroed(PIDVoltage(kp=1000.0, ki=0.0, limits=Limits(dt=DT)))
     big = FakeSensors(stroke_m=np.array([0.01, -0.02]))
     assert np.all(pi.command(big) > 2.25)            # 10 V and 20 V asked for
     assert np.array_equal(pi(big), [2.25, 2.25])
-    low = PIDVoltage(kp=1000.0, ki=0.0, setpoint=0.01, limits=Limits(dt=DT))
+    low = zeroed(PIDVoltage(kp=1000.0, ki=0.0, setpoint=0.01, limits=Limits(dt=DT)))
     assert np.all(low.command(FakeSensors()) < 0) and np.array_equal(low(FakeSensors()), [0.0, 0.0])
 
 
 def test_pi_integrates_a_constant_error_exactly_before_saturation():
     kp, ki, e = 100.0, 500.0, 1e-3
-    pi = PIDVoltage(kp=kp, ki=ki, limits=Limits(dt=DT))
+    pi = zeroed(PIDVoltage(kp=kp, ki=ki, limits=Limits(dt=DT)))
     s = FakeSensors(stroke_m=np.array([e, -e]))
     for k in range(200):  # v_k = kp e + ki e k dt (the integral is updated after the output)
         assert pi(s) == pytest.approx(np.full(2, kp * e + ki * e * k * DT), rel=1e-12)
@@ -67,7 +73,7 @@ def test_pi_integrates_a_constant_error_exactly_before_saturation():
 
 def test_anti_windup_bounds_the_integral_and_releases_at_once():
     kp, ki = 100.0, 500.0
-    pi = PIDVoltage(kp=kp, ki=ki, limits=Limits(dt=DT))
+    pi = zeroed(PIDVoltage(kp=kp, ki=ki, limits=Limits(dt=DT)))
     large = FakeSensors(stroke_m=np.full(2, 0.05))       # 5 V proportional part alone: saturated
     for _ in range(10000):                               # 10 s of saturation
         assert np.all(pi(large) == 2.25)
@@ -76,6 +82,16 @@ def test_anti_windup_bounds_the_integral_and_releases_at_once():
     # the vibration stops: a wound-up integrator (0.5 m s * 500 = 250 V) would hold 2.25 V for ~50 s;
     # with anti-windup the integral has not grown while saturated, so the command is below the limit now
     assert np.all(pi(calm) < 2.25)
+
+
+def test_sensors_are_zeroed_at_the_first_reading():
+    """A static stroke offset (the tub sagging on its springs) asks for no damping; motion about it does."""
+    pi = PIDVoltage(kp=1000.0, ki=0.0, limits=Limits(dt=DT))
+    offset = FakeSensors(stroke_m=np.array([0.004, -0.003]))
+    assert np.array_equal(pi(offset), [0.0, 0.0])
+    assert pi(FakeSensors(stroke_m=np.array([0.005, -0.003]))) == pytest.approx([1.0, 0.0])
+    pi.reset()  # a reset zeroes the sensors again
+    assert np.array_equal(pi(FakeSensors(stroke_m=np.array([0.005, -0.003]))), [0.0, 0.0])
 
 
 def test_pid_derivative_follows_a_ramp():
@@ -89,6 +105,7 @@ def test_pid_derivative_follows_a_ramp():
 def test_clipped_optimal_law_table():
     """v = V_max H[(f_c − f) f], f_c = −(kp y + ki ∫y); Dyke et al. 1996."""
     law = PIForceClippedOptimal(kp=1000.0, ki=0.0, limits=Limits(dt=DT))
+    law(FakeSensors(damper_force_N=np.zeros(2)))  # zeroed at rest
     y = np.array([0.1, 0.1])                        # demand f_c = -100 N on both
     cases = np.array([-50.0, -150.0])               # |f| below / above the demand, same sign
     assert np.array_equal(law(FakeSensors(stroke_velocity_m_s=y, damper_force_N=cases)), [2.25, 0.0])
@@ -99,11 +116,11 @@ def test_clipped_optimal_law_table():
 
 
 def test_skyhook_switches_on_equal_signs():
-    on_off = Skyhook(limits=Limits(dt=DT))
+    on_off = zeroed(Skyhook(limits=Limits(dt=DT)))
     s = FakeSensors(stroke_velocity_m_s=np.array([0.1, -0.1]),
                     tub_velocity_m_s=np.array([[0, 0.2, 0], [0, 0.2, 0]]))
     assert np.array_equal(on_off(s), [2.25, 0.0])
-    continuous = Skyhook("continuous", gain=5.0, limits=Limits(dt=DT))
+    continuous = zeroed(Skyhook("continuous", gain=5.0, limits=Limits(dt=DT)))
     assert continuous(s) == pytest.approx([1.0, 0.0])
 
 
@@ -114,7 +131,7 @@ def test_speed_schedule_with_hysteresis():
 
 
 def test_vibration_schedule_envelope():
-    sched = VibrationScheduled(threshold_m=0.004, decay_s=0.1, release=0.5, limits=Limits(dt=DT))
+    sched = zeroed(VibrationScheduled(threshold_m=0.004, decay_s=0.1, release=0.5, limits=Limits(dt=DT)))
     assert sched(FakeSensors(stroke_m=np.array([0.005, 0.001])))[0] == 2.25
     assert sched(FakeSensors())[1] == 0.0
     # after the peak the envelope decays as exp(-t/0.1 s): below 0.5 * 4 mm after 0.1 ln(2.5) = 92 ms

@@ -8,6 +8,8 @@ one command voltage per damper, always within [v_min, v_max] (an MR damper can o
 cannot be negative, and the driver accepts 0…2.25 V).
 
 Controllers keep their internal state (integrators, filters) between calls; ``reset()`` clears it.
+Motion signals are measured from the first reading after a reset, as a displacement sensor is zeroed with
+the machine at rest (its static stroke depends on the load and the accumulator force).
 """
 
 from __future__ import annotations
@@ -71,9 +73,17 @@ class Controller:
 
     def __init__(self, limits: Limits = Limits()):
         self.limits = limits
+        self._zero = {}
 
     def reset(self):
-        """Clear the internal state (integrators, filters, memories)."""
+        """Clear the internal state (integrators, filters, memories, sensor zeros)."""
+        self._zero = {}
+
+    def measure(self, sensors, signal: str) -> np.ndarray:
+        """The motion ``signal`` per damper relative to its first reading since the last reset."""
+        y = motion(sensors, signal)
+        zero = self._zero.setdefault(signal, y.copy())
+        return y - zero
 
     def command(self, sensors) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -138,11 +148,12 @@ class PIDVoltage(Controller):
         self.reset()
 
     def reset(self):
+        super().reset()
         self.integral = None
         self.filtered = None
 
     def command(self, sensors):
-        error = np.abs(motion(sensors, self.signal)) - self.setpoint
+        error = np.abs(self.measure(sensors, self.signal)) - self.setpoint
         dt, lim = self.limits.dt, self.limits
         if self.integral is None:
             self.integral = np.zeros_like(error)
@@ -192,10 +203,11 @@ class PIForceClippedOptimal(Controller):
         self.reset()
 
     def reset(self):
+        super().reset()
         self.integral = None
 
     def command(self, sensors):
-        y = motion(sensors, self.signal)
+        y = self.measure(sensors, self.signal)
         if getattr(sensors, "damper_force_N", None) is None:
             raise InputError("the clipped-optimal law needs the measured damper force (sensors.damper_force_N)",
                              source="controller", field="damper_force_N")
@@ -234,8 +246,8 @@ class Skyhook(Controller):
         self.name = f"skyhook {mode}"
 
     def command(self, sensors):
-        v_abs = motion(sensors, "tub_velocity")
-        v_rel = motion(sensors, "stroke_velocity")
+        v_abs = self.measure(sensors, "tub_velocity")
+        v_rel = self.measure(sensors, "stroke_velocity")
         engaged = v_abs * v_rel > 0
         wanted = self.limits.v_max if self.mode == "on-off" else self.gain * np.abs(v_abs)
         return np.where(engaged, wanted, self.limits.v_min)
@@ -269,6 +281,7 @@ class SpeedScheduled(Controller):
         self.reset()
 
     def reset(self):
+        super().reset()
         self.inside = False
 
     def command(self, sensors):
@@ -310,11 +323,12 @@ class VibrationScheduled(Controller):
         self.reset()
 
     def reset(self):
+        super().reset()
         self.envelope = None
         self.on = None
 
     def command(self, sensors):
-        amplitude = np.abs(motion(sensors, "stroke"))
+        amplitude = np.abs(self.measure(sensors, "stroke"))
         if self.envelope is None:
             self.envelope = amplitude.copy()
             self.on = np.zeros(amplitude.shape, dtype=bool)

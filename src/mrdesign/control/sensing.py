@@ -51,6 +51,7 @@ class Sensed(Controller):
         self.reset()
 
     def reset(self):
+        super().reset()
         self.inner.reset()
         self.rng = np.random.default_rng(self.seed)
         self.line = deque(maxlen=self.delay + 1)
