@@ -287,12 +287,33 @@ class _Budget(Exception):
 
 
 class Plant:
-    """One built model reused for every simulation of a tuning (the compiled kernels, equilibria, window)."""
+    """One built machine reused for every simulation of a tuning (model, static equilibria, resonance window).
+
+    The runs are those of :func:`mrdesign.control.compare.run_case` (same model, start at the static equilibrium
+    of the controller's first command, same integrator settings) without rebuilding the model each time.
+
+    Parameters
+    ----------
+    machine, damper : path, optional
+        Machine TOML file and Bouc–Wen parameter file (default: the shipped reference machine and its damper).
+    bearing : str
+        ``revolute`` or ``composite``.
+    rtol : float
+        Integrator tolerance [-].
+    control_rate_Hz : float
+        Sampling rate of the controller [Hz].
+
+    Attributes
+    ----------
+    window : dict
+        The resonance window of passive-off: ``t_start_s``, ``t_end_s`` [s] and ``rpm_band`` [rpm].
+    limits : Limits
+        Command range of the machine file and the controller's sample period.
+    """
 
     def __init__(self, machine=None, damper=None, bearing="revolute", rtol=1e-7, control_rate_Hz=1000.0):
         from ..damper.boucwen import BoucWenParameters
         from ..machine.config import REFERENCE_MACHINE, MachineConfig
-        from ..machine.equilibrium import static_equilibrium
         from ..machine.model import build_model
         from ..machine.modes import modal_analysis
         from ..machine.summary import windows
@@ -314,6 +335,7 @@ class Plant:
         self.window = {k: win["resonance"][k] for k in ("t_start_s", "t_end_s", "rpm_band")}
 
     def equilibrium(self, volts):
+        """Static equilibrium at rest under the command ``volts`` [V], computed once per command."""
         from ..machine.equilibrium import static_equilibrium
 
         key = tuple(np.round(volts, 12))
@@ -322,7 +344,8 @@ class Plant:
         return self._equilibria[key]
 
     def measures(self, controller, duration) -> dict:
-        """Simulate ``duration`` [s] under ``controller`` from the equilibrium at its first command."""
+        """Simulate ``duration`` [s] under ``controller`` from the equilibrium at its first command; return the
+        :func:`passage_measures` of the run over :attr:`window`."""
         from ..machine.simulate import Sensors, simulate
         from ..machine.summary import time_history
 
