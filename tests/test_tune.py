@@ -61,7 +61,7 @@ def test_tuning_is_deterministic_and_never_ends_above_the_start():
 def test_cli_writes_a_loadable_gains_file_that_reproduces_the_cost(tmp_path, capsys):
     out = tmp_path / "tuned.toml"
     code = main(["tune", "--controller", "pi", "--duration", str(SHORT), "--budget", "4", "--weight", "0.5",
-                 "--out", str(out), "--quiet"])
+                 "--method", "nelder-mead", "--out", str(out), "--quiet"])
     assert code == 0
     summary = json.loads(out.with_suffix(".json").read_text())
     assert summary["evaluations"] == 4 and summary["weight"] == 0.5
@@ -123,6 +123,7 @@ def test_bounds_table_holds_the_shipped_start_and_the_controllers_accept_its_cor
     (["--controller", "pi", "--weight", "nan"], "--weight"),
     (["--controller", "pi", "--method", "annealing"], "--method"),
     (["--controller", "pi", "--out", "gains.txt"], "--out"),
+    (["--controller", "pi", "--duration", "2"], "--duration"),  # ends before the window (3.0 s) starts
 ])
 def test_bad_options_exit_2_naming_the_option(argv, field, tmp_path, capsys):
     assert main(["tune", *argv, "--out", str(tmp_path / "g.toml")] if "--out" not in argv else ["tune", *argv]) == 2

@@ -32,8 +32,8 @@ def add_parser(sub):
                    help="W, the weight of the RMS case acceleration against the peak tub displacement (default 1)")
     p.add_argument("--budget", type=int, default=30,
                    help="simulations of the tuned controller allowed, the start included (default 30)")
-    p.add_argument("--method", default="nelder-mead", help=f"optimiser: {', '.join(METHODS)} (default nelder-mead)")
-    p.add_argument("--seed", type=int, default=0, help="seed of differential-evolution (default 0)")
+    p.add_argument("--method", default=METHODS[0], help=f"optimiser: {', '.join(METHODS)} (default {METHODS[0]})")
+    p.add_argument("--seed", type=int, default=0, help="seed of differential-evolution's population (default 0)")
     p.add_argument("--out", default="out/tune/gains.toml",
                    help="gains file to write (default out/tune/gains.toml); the summary goes beside it as .json")
     p.add_argument("--quiet", action="store_true", help="no progress line per evaluation")

@@ -85,7 +85,12 @@ TUNABLE = {
 }
 """Tuned gains per controller with their search bounds (every other key of a section is kept as in the file)."""
 
-METHODS = ("nelder-mead", "powell", "differential-evolution")
+METHODS = ("differential-evolution", "nelder-mead", "powell")
+"""Optimisers; the first is the default. Measured on the shipped machine (W = 1, 30 simulations each): PI
+1.410 -> 1.230 (differential evolution), 1.244 (Nelder-Mead), 1.249 (Powell: stuck on the passive-on plateau);
+PI clipped-optimal 3.89 -> 2.73 / 2.82; continuous skyhook (one gain) 1.577 -> 1.527 either way (Nelder-Mead in
+16 simulations). The cost has plateaus (a setpoint the motion never reaches is passive-off, saturated gains are
+passive-on), where the local searches stall; a small seeded population does not."""
 COST = ("J = peak|tub displacement| / that of passive-off + W * RMS(case acceleration along the dampers) / that "
         "of passive-off, over the resonance passage")
 DURATION_MARGIN_S = 0.5
@@ -381,7 +386,7 @@ def check_options(controller, weight, budget, method) -> None:
 
 
 def tune(controller: str, gains_file=None, machine=None, damper=None, duration=None, weight=1.0, budget=30, seed=0,
-         method="nelder-mead", references=("on",), rtol=1e-7, progress=None) -> TuneResult:
+         method="differential-evolution", references=("on",), rtol=1e-7, progress=None) -> TuneResult:
     """Tune the gains of :data:`TUNABLE` ``[controller]`` to minimise J on the resonance passage.
 
     J = D/D_off + W·A/A_off (module docstring): D the peak tub displacement magnitude [m], A the RMS case
@@ -402,11 +407,12 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
     budget : int
         Simulations of the tuned controller allowed, the start point included (≥ 1).
     seed : int
-        Seed of the differential evolution (the other methods are deterministic without one).
+        Seed of the differential evolution (the other methods are deterministic without one); the simulations
+        are deterministic, so a fixed seed gives the same result.
     method : str
-        ``nelder-mead`` (default: from the file's values, initial simplex 15 % of each log range),
-        ``powell`` (bounded, from the file's values) or ``differential-evolution`` (population seeded by
-        ``seed``, the file's values as one member).
+        ``differential-evolution`` (default: Sobol population of 2-5 members per gain, seeded by ``seed``,
+        the file's values as one member, no polish), ``nelder-mead`` (from the file's values, initial simplex
+        15 % of each log range) or ``powell`` (bounded, from the file's values); see :data:`METHODS`.
     references : tuple of str
         Further passive cases to report the cost of (``"on"``), one simulation each.
     rtol : float
