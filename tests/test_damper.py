@@ -9,7 +9,7 @@ from conftest import DEFAULT_GEOMETRY, ROOT
 
 from mrdesign.cli import main
 from mrdesign.damper import field_table
-from mrdesign.damper.design import ATMOSPHERE_PA, DamperDesign, Hydraulics
+from mrdesign.damper.design import ATMOSPHERE_PA, DamperDesign
 from mrdesign.damper.electrics import Coil, CurrentDriver, awg_diameter, copper_resistivity
 from mrdesign.damper.field_table import GapField
 from mrdesign.damper.hydraulics import MRDamper

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.optimize import root
 
 from ..errors import ConvergenceError
-from .model import STANDARD_GRAVITY, Model, rhs
+from .model import STANDARD_GRAVITY, Model
 from .rotation import matrices
 
 PINNED_CASE = (0, 2, 4)  # case x, z and rotation about the vertical axis
