@@ -90,6 +90,8 @@ def test_replace_section_keeps_everything_else():
     parsed = tomllib.loads(new)
     assert parsed["b"] == {"x": 2.5, "z": [1.0, 4.0], "w": 0.25} and parsed["a"] == {"x": 1.0, "y": "s#tring"}
     assert replace_section(new, "b", parsed["b"], note="again").count("# tuned by mrdesign tune") == 1
+    relabelled = replace_section(text, "b", {"x": 2.0, "z": [1.0, 5.0]}, comments={"z": "new", "x": "unused"})
+    assert "[b]  # second\nx = 2.0\nz = [1.0, 5.0]  # new\n" in relabelled  # x unchanged: its line stays
     with pytest.raises(InputError, match="no \\[d\\] table"):
         replace_section(text, "d", {"x": 1.0})
 

@@ -31,7 +31,8 @@ def add_parser(sub):
     p.add_argument("--weight", type=float, default=1.0,
                    help="W, the weight of the RMS case acceleration against the peak tub displacement (default 1)")
     p.add_argument("--budget", type=int, default=30,
-                   help="simulations of the tuned controller allowed, the start included (default 30)")
+                   help="simulations of the tuned controller allowed, the start included (default 30); passive-off and "
+                   "passive-on cost one more each")
     p.add_argument("--method", default=METHODS[0], help=f"optimiser: {', '.join(METHODS)} (default {METHODS[0]})")
     p.add_argument("--seed", type=int, default=0, help="seed of differential-evolution's population (default 0)")
     p.add_argument("--out", default="out/tune/gains.toml",

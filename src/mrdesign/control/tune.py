@@ -86,11 +86,12 @@ TUNABLE = {
 """Tuned gains per controller with their search bounds (every other key of a section is kept as in the file)."""
 
 METHODS = ("differential-evolution", "nelder-mead", "powell")
-"""Optimisers; the first is the default. Measured on the shipped machine (W = 1, 30 simulations each): PI
-1.410 -> 1.230 (differential evolution), 1.244 (Nelder-Mead), 1.249 (Powell: stuck on the passive-on plateau);
-PI clipped-optimal 3.89 -> 2.73 / 2.82; continuous skyhook (one gain) 1.577 -> 1.527 either way (Nelder-Mead in
-16 simulations). The cost has plateaus (a setpoint the motion never reaches is passive-off, saturated gains are
-passive-on), where the local searches stall; a small seeded population does not."""
+"""Optimisers; the first is the default. Measured on the shipped machine (W = 1, 30 simulations each, about
+65 s): PI 2.331 -> 1.250 (differential evolution), 1.249 (Nelder-Mead), 2.027 (Powell, stalled near passive-off);
+PI clipped-optimal 3.888 -> 2.729 / 2.816 (Nelder-Mead); continuous skyhook (one gain) 1.577 -> 1.527 either way,
+Nelder-Mead converged in 16 simulations. The cost has plateaus (a setpoint the motion never reaches is
+passive-off, saturated gains are passive-on) where a local search can stall; a small seeded population
+does not."""
 COST = ("J = peak|tub displacement| / that of passive-off + W * RMS(case acceleration along the dampers) / that "
         "of passive-off, over the resonance passage")
 DURATION_MARGIN_S = 0.5
@@ -185,13 +186,16 @@ def _header_pattern(name: str):
     return re.compile(r'^\s*\[\s*(?:"' + re.escape(name) + r'"|' + re.escape(name) + r")\s*\]\s*(#.*)?$")
 
 
-def replace_section(text: str, name: str, section: dict, note: str = "", source: str = "gains file") -> str:
+def replace_section(text: str, name: str, section: dict, note: str = "", source: str = "gains file",
+                    comments=None) -> str:
     """The TOML ``text`` with the keys of section ``[name]`` set to ``section``'s values.
 
-    Lines of keys whose value is unchanged, comments and every other section are kept as they are; a changed
-    key keeps its trailing comment, a key the section lacked is appended. ``note`` (one line) is written as a
-    comment under the header. The result is parsed back and checked.
+    Lines of keys whose value is unchanged, comments and every other section are kept as they are; a key the
+    section lacked is appended. A changed key gets the trailing comment ``comments[key]`` if given (the old
+    comment may describe the old value), else keeps its own. ``note`` (one line) is written as a comment under
+    the header. The result is parsed back and checked.
     """
+    comments = comments or {}
     lines = text.splitlines()
     header = _header_pattern(name)
     start = next((i for i, line in enumerate(lines) if header.match(line)), None)
@@ -214,10 +218,13 @@ def replace_section(text: str, name: str, section: dict, note: str = "", source:
                 # only numbers (and lists of them) are tuned, so a '#' in their line starts the comment
                 value, hash_, comment = m.group(4).partition("#")
                 pad = value[len(value.rstrip()):] or "  "
+                if key in comments:
+                    hash_, comment = "#", " " + comments[key]
                 line = m.group(1) + key + m.group(3) + toml_value(section[key]) + (pad + hash_ + comment if hash_
                                                                                     else "")
         body.append(line)
-    body += [f"{key} = {toml_value(value)}" for key, value in section.items() if key not in seen]
+    body += [f"{key} = {toml_value(value)}" + (f"  # {comments[key]}" if key in comments else "")
+             for key, value in section.items() if key not in seen]
     head = [lines[start]] + ([f"# tuned by mrdesign tune: {note}"] if note else [])
     new = "\n".join(lines[:start] + head + body + lines[end:]) + "\n"
     parsed, before = read_toml_text(new, source), read_toml_text(text, source)
@@ -523,7 +530,10 @@ def tuned_gains_text(result: TuneResult, text: str, source: str = "gains file") 
     """The gains file ``text`` (the start file's) with the tuned controller's section replaced."""
     note = (f"J {result.start['cost']:.4g} -> {result.best['cost']:.4g} (W = {result.weight:g}, "
             f"{result.duration_s:g} s, {result.evaluations} simulations, {result.method})")
-    return replace_section(text, result.controller, result.section, note, source=source)
+    units = {g.key: f"{g.unit}, tuned in {g.low:g}-{g.high:g}" for g in TUNABLE[result.controller]
+             if g.index is None}
+    units.update({g.key: f"{g.unit}, tuned" for g in TUNABLE[result.controller] if g.index is not None})
+    return replace_section(text, result.controller, result.section, note, source=source, comments=units)
 
 
 __all__ = ["COST", "METHODS", "TUNABLE", "Gain", "Plant", "TuneResult", "cost", "passage_measures", "replace_section",
