@@ -79,6 +79,18 @@ def test_cli_writes_a_loadable_gains_file_that_reproduces_the_cost(tmp_path, cap
     assert cost(tuned, off, 0.5) == summary["best"]["cost"]
 
 
+def test_a_list_entry_is_tuned_in_place():
+    """speed-scheduled tunes both band edges of band_rpm; the section written keeps it a two-element list."""
+    r = tune("speed-scheduled", duration=4.0, budget=3, method="nelder-mead", references=())
+    band = r.section["band_rpm"]
+    assert r.evaluations == 3 and len(band) == 2 and 10.0 <= band[0] <= 90.0 < 100.0 <= band[1] <= 400.0
+    assert r.history[0][0] == {"band_rpm[0]": 40.0, "band_rpm[1]": 300.0, "v_in": 2.25}
+    text = tuned_gains_text(r, DEFAULT_GAINS.read_text(), str(DEFAULT_GAINS))
+    import tomllib
+
+    assert tomllib.loads(text)["speed-scheduled"] == {**read_toml(DEFAULT_GAINS)["speed-scheduled"], **r.section}
+
+
 def test_replace_section_keeps_everything_else():
     text = ('# header comment\n[a]\nx = 1.0  # unit\ny = "s#tring"\n\n[b]  # second\nx = 2.0\nz = [1.0, 2.0]  # pair\n'
             '\n[c]\nx = 3\n')

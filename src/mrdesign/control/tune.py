@@ -176,7 +176,7 @@ def toml_value(value) -> str:
         return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else
                                                          ("inf" if value > 0 else "-inf"))
     if isinstance(value, str):
-        return json.dumps(value)  # a basic TOML string for ASCII text
+        return json.dumps(value, ensure_ascii=False)  # JSON's escapes of a BMP string are TOML's
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
     raise InputError(f"cannot write a {type(value).__name__} to a gains file", field="gains")
@@ -456,6 +456,9 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
         raise InputError(f"must end after the resonance window starts ({plant.window['t_start_s']:.3g} s), got "
                          f"{duration!r}", source="command line", field="--duration")
     reference = {"off": plant.measures(make_controller("off", limits=plant.limits), duration)}
+    if not (reference["off"]["tub_peak_m"] > 0 and reference["off"]["case_accel_rms_m_s2"] > 0):
+        raise InputError("passive-off does not move the tub or the case in the resonance window: no cost to "
+                         "normalise by", source=str(plant.cfg.source), field="unbalance")
     for name in references:
         m = plant.measures(make_controller(name, limits=plant.limits), duration)
         reference[name] = {**m, "cost": cost(m, reference["off"], weight)}
