@@ -28,8 +28,10 @@ def add_parser(sub):
                    "control/data/gains.toml); its other sections are copied to --out unchanged")
     p.add_argument("--duration", type=float, default=None,
                    help="simulated time of each evaluation [s] (default: the end of the resonance passage + 0.5 s)")
-    p.add_argument("--weight", type=float, default=1.0,
-                   help="W, the weight of the RMS case acceleration against the peak tub displacement (default 1)")
+    p.add_argument("--weight", type=float, default=0.1,
+                   help="W, the weight of the RMS case acceleration against the peak tub displacement (default "
+                   "0.1: with W = 1 the passage's case acceleration, which full damping removes, makes "
+                   "passive-on the optimum)")
     p.add_argument("--budget", type=int, default=30,
                    help="simulations of the tuned controller allowed, the start included (default 30); passive-off and "
                    "passive-on cost one more each")

@@ -392,7 +392,7 @@ def check_options(controller, weight, budget, method) -> None:
                          field="--method")
 
 
-def tune(controller: str, gains_file=None, machine=None, damper=None, duration=None, weight=1.0, budget=30, seed=0,
+def tune(controller: str, gains_file=None, machine=None, damper=None, duration=None, weight=0.1, budget=30, seed=0,
          method="differential-evolution", references=("on",), rtol=1e-7, progress=None) -> TuneResult:
     """Tune the gains of :data:`TUNABLE` ``[controller]`` to minimise J on the resonance passage.
 
