@@ -84,7 +84,9 @@ def test_a_list_entry_is_tuned_in_place():
     r = tune("speed-scheduled", duration=4.0, budget=3, method="nelder-mead", references=())
     band = r.section["band_rpm"]
     assert r.evaluations == 3 and len(band) == 2 and 10.0 <= band[0] <= 90.0 < 100.0 <= band[1] <= 400.0
-    assert r.history[0][0] == {"band_rpm[0]": 40.0, "band_rpm[1]": 300.0, "v_in": 2.25}
+    start = read_toml(DEFAULT_GAINS)["speed-scheduled"]  # the first evaluation is the file's start
+    assert r.history[0][0] == {"band_rpm[0]": start["band_rpm"][0], "band_rpm[1]": start["band_rpm"][1],
+                               "v_in": start["v_in"]}
     text = tuned_gains_text(r, DEFAULT_GAINS.read_text(), str(DEFAULT_GAINS))
     import tomllib
 
