@@ -142,9 +142,15 @@ def run_controlled(args, cfg) -> int:
     if args.compare:
         driver, resistance, coil_note = damper_electrics(args.damper)
         table = metrics(runs, driver, resistance, reference=names[0])
-        header = (f"Controllers compared on {cfg.source}, damper {args.damper or 'shipped Spencer 1997 set x '}"
-                  f"{'' if args.damper else cfg['dampers']['force_scale']}, {args.bearing} bearing; coil energy "
-                  f"with the {coil_note}; changes against {names[0]}.\n\n")
+        machine = args.machine or "the shipped reference machine"
+        if args.geometry:  # keep the fitted damper beside the results it made
+            files.append(write_text(out / "damper.toml", Path(args.damper).read_text()))
+            damper = f"fitted from {args.geometry} (damper.toml here)"
+            coil_note = f"coil and driver of {args.geometry}"
+        else:
+            damper = args.damper or f"shipped Spencer 1997 set x {cfg['dampers']['force_scale']}"
+        header = (f"Controllers compared on {machine}, damper {damper}, {args.bearing} bearing; coil energy with "
+                  f"the {coil_note}; changes against {names[0]}.\n\n")
         files += [write_csv(out / "metrics.csv", table), write_text(out / "metrics.md", header + markdown(table))]
         files += write_comparison_figures(runs, out)
         for name, (_, summary) in runs.items():

@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 
 from ..plots import _save  # noqa: E402
 from .compare import QUANTITIES  # noqa: E402
@@ -26,19 +27,27 @@ def _values(table, column):
     return table["t_s"].to_numpy(), scale * table[column].to_numpy()
 
 
+COLOURS = ("C0", "C1", "C2", "C3", "C4", "C5", "C6", "C8", "C9")  # tab10 without its grey (C7), which the speed uses
+ENVELOPE_S = 1.0
+"""Window of the running peak that the overlay plots [s]: a whole period down to 1 Hz (60 rpm)."""
+
+
 def plot_overlay(runs: dict, column: str, label: str, path):
-    """One quantity against time, all cases on one axis (drum speed on a second axis)."""
+    """One quantity against time, all cases on one axis: the running peak of |x| over 1 s, since the
+    oscillations themselves (up to 17 Hz) would paint the cases over one another; drum speed on a second axis."""
     fig, ax = plt.subplots(figsize=(9, 4), constrained_layout=True)
     for k, (name, (table, _)) in enumerate(runs.items()):
         t, y = _values(table, column)
-        ax.plot(t, y, lw=0.6, color=f"C{k}", label=name, alpha=0.85)
+        window = max(1, int(round(ENVELOPE_S / np.median(np.diff(t)))))
+        envelope = pd.Series(np.abs(y)).rolling(window, center=True, min_periods=1).max().to_numpy()
+        ax.plot(t, envelope, lw=1.0, color=COLOURS[k % len(COLOURS)], label=name)
     first = next(iter(runs.values()))[0]
     speed = ax.twinx()
     speed.plot(first["t_s"], first["drum_speed_rpm"], color="k", lw=0.8, ls=":")
     speed.set_ylabel("drum speed [rpm] (dotted)")
-    ax.set(xlabel="time [s]", ylabel=label)
+    ax.set(xlabel="time [s]", ylabel=f"{label}\nrunning peak of |x| over {ENVELOPE_S:g} s")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8, ncols=len(runs))
+    fig.legend(loc="outside upper center", fontsize=8, ncols=min(len(runs), 7), frameon=False)
     return _save(fig, path)
 
 
@@ -48,7 +57,7 @@ def plot_panels(runs: dict, column: str, label: str, path):
     fig, axes = plt.subplots(n, 1, figsize=(9, 1.8 * n + 0.6), sharex=True, sharey=True, constrained_layout=True)
     for k, (ax, (name, (table, _))) in enumerate(zip(np.atleast_1d(axes), runs.items())):
         t, y = _values(table, column)
-        ax.plot(t, y, lw=0.5, color=f"C{k}")
+        ax.plot(t, y, lw=0.5, color=COLOURS[k % len(COLOURS)])
         ax.set_ylabel(name)
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[-1].set_xlabel("time [s]")

@@ -226,22 +226,8 @@ def fit_level(records, options: FitOptions = FitOptions()) -> LevelFit:
         history.extend(np.sum(res ** 2, axis=0)[:1].tolist())
         return res
 
-    cache = {}
-
-    def fun(p):
-        key = p.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = _batched_jacobian(batch, p, 1e-6)
-        return cache[key][1]
-
-    def jac(p):
-        fun(p)
-        return cache[p.tobytes()][0]
-
     theta0 = np.clip(de.x, lo + 1e-9, hi - 1e-9)
-    ls = least_squares(fun, theta0, jac=jac, bounds=(lo, hi), max_nfev=options.max_nfev, x_scale=1.0,
-                       ftol=options.tolerance, xtol=options.tolerance, gtol=options.tolerance)
+    ls = _least_squares(batch, theta0, (lo, hi), options)
     _check_converged(ls, history, f"Bouc-Wen fit at {records[0].voltage:g} V")
     res, (c1, k1, f0) = _level_residuals(ls.x[:, None], fine, velocity, stroke, options, k1_min)
     alpha, c0, k0, gamma, beta = (float(np.ravel(a)[0]) for a in _decode(ls.x, velocity, stroke, options.A,
@@ -252,6 +238,22 @@ def fit_level(records, options: FitOptions = FitOptions()) -> LevelFit:
     nrmse = _nrmse_per_test(res[:, 0], fine)
     return LevelFit(records[0].voltage, records[0].current, [r.name for r in records], values, nrmse, de.nit,
                     history, time.perf_counter() - start)
+
+
+def _least_squares(batch, x0, bounds, options: FitOptions):
+    """Bounded least squares whose residual and forward-difference Jacobian come from one batched call."""
+    cache = {}
+
+    def evaluate(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = _batched_jacobian(batch, x, 1e-6)
+        return cache[key]
+
+    return least_squares(lambda x: evaluate(x)[1], x0, jac=lambda x: evaluate(x)[0], bounds=bounds,
+                         max_nfev=options.max_nfev, x_scale=1.0, ftol=options.tolerance, xtol=options.tolerance,
+                         gtol=options.tolerance)
 
 
 def _nrmse_per_test(weighted_residual, grid):
@@ -373,21 +375,7 @@ def fit_joint(records, levels, options: FitOptions = FitOptions()):
             history.append(float(np.sum(res[:, 0] ** 2)))
             return res
 
-        cache = {}
-
-        def fun(q):
-            key = q.tobytes()
-            if key not in cache:
-                cache.clear()
-                cache[key] = _batched_jacobian(batch, q, 1e-6)
-            return cache[key][1]
-
-        def jac(q):
-            fun(q)
-            return cache[q.tobytes()][0]
-
-        ls = least_squares(fun, q0, jac=jac, bounds=(lo / scale, hi), max_nfev=options.max_nfev, x_scale=1.0,
-                           ftol=options.tolerance, xtol=options.tolerance, gtol=options.tolerance)
+        ls = _least_squares(batch, q0, (lo / scale, hi), options)
         return ls, history, batch, scale, lo
 
     # two readings of the per-level α (see linear_laws) start two refinements; the better converged one wins
