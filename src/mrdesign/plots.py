@@ -13,9 +13,10 @@ from .io import atomic_path  # noqa: E402
 from .magnetics.fields import element_fields, vertex_potential  # noqa: E402
 
 
-def _save(fig, path):
+def _save(fig, path, dpi=150):
+    """Write a figure atomically and close it; returns the path."""
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=150)
+        fig.savefig(tmp, dpi=dpi)
     plt.close(fig)
     return path
 

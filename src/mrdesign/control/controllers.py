@@ -14,6 +14,7 @@ the machine at rest (its static stroke depends on the load and the accumulator f
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -66,7 +67,7 @@ def motion(sensors, signal: str) -> np.ndarray:
     raise InputError(f"unknown signal {signal!r}; allowed: {SIGNALS}", source="controller", field="signal")
 
 
-class Controller:
+class Controller(ABC):
     """Base class: a sampled controller with limits; subclasses implement ``command(sensors)``."""
 
     name = "controller"
@@ -85,8 +86,9 @@ class Controller:
         zero = self._zero.setdefault(signal, y.copy())
         return y - zero
 
-    def command(self, sensors) -> np.ndarray:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def command(self, sensors) -> np.ndarray:
+        """The raw command [V] per damper, before the clip to the command range."""
 
     def __call__(self, sensors) -> np.ndarray:
         return self.limits.clip(self.command(sensors))
