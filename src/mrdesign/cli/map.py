@@ -30,15 +30,15 @@ def add_parser(sub):
                        description="Solve the gap field for each current (cached per geometry and materials), "
                        "then the steady force-velocity map, its dynamic range and sinusoidal virtual tests.")
     p.add_argument("--geometry", default=DEFAULT_GEOMETRY, help=f"damper design file (default {DEFAULT_GEOMETRY})")
-    p.add_argument("--currents", default="0:2:0.2", help="coil currents [A]: START:STOP:STEP or a,b,c "
-                   "(default 0:2:0.2), within the driver's range")
+    p.add_argument("--currents", default=None, help="coil currents [A]: START:STOP:STEP or a,b,c, within the "
+                   "driver's range (default: 11 from 0 to the driver's largest, 0:2:0.2 for the shipped design)")
     p.add_argument("--velocities", default="-0.25:0.25:0.0125",
                    help="rod velocities [m/s]: START:STOP:STEP or a,b,c (default -0.25:0.25:0.0125, 41 points); write a "
                    "negative start as --velocities=-0.1:0.1:0.01")
     p.add_argument("--amplitudes", default="0.015", help="virtual-test amplitudes [m] (default 0.015)")
     p.add_argument("--frequencies", default="2.5", help="virtual-test frequencies [Hz] (default 2.5)")
-    p.add_argument("--test-currents", default="0,0.5,1,1.5,2",
-                   help="currents of the virtual tests [A] (default 0,0.5,1,1.5,2)")
+    p.add_argument("--test-currents", default=None,
+                   help="currents of the virtual tests [A] (default: 5 from 0 to the driver's largest)")
     p.add_argument("--out", default="out/map", help="output folder (default out/map)")
     p.add_argument("--cache", default="out/cache", help="FEM cache folder (default out/cache; 'none' disables)")
     p.add_argument("--format", choices=("csv", "parquet"), default="csv", help="table format (default csv)")
@@ -69,9 +69,11 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     design = DamperDesign.from_toml(args.geometry)
     i_max = design.driver.current_max_A
-    currents = _option_grid(args.currents, "--currents", "A", 0.0, i_max)
+    currents = (_option_grid(args.currents, "--currents", "A", 0.0, i_max) if args.currents
+                else np.linspace(0.0, i_max, 11))
     velocities = _option_grid(args.velocities, "--velocities", "m/s", -10.0, 10.0)
-    test_currents = _option_grid(args.test_currents, "--test-currents", "A", 0.0, i_max)
+    test_currents = (_option_grid(args.test_currents, "--test-currents", "A", 0.0, i_max) if args.test_currents
+                     else np.linspace(0.0, i_max, 5))
     amplitudes = _option_grid(args.amplitudes, "--amplitudes", "m", 1e-6, design.hydraulics.stroke_m / 2)
     frequencies = _option_grid(args.frequencies, "--frequencies", "Hz", 1e-3, 200.0)
     if args.format == "parquet":
