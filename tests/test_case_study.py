@@ -94,3 +94,14 @@ def test_design_chain_fits_once_per_design(tmp_path, monkeypatch):
     assert chain.fitted_damper(washer, tmp_path) == path
     assert main(["machine", "--geometry", str(washer), "--cache", str(tmp_path), "--controller", "on",
                  "--duration", "1", "--out", str(tmp_path / "run"), "--no-figures"]) == 0
+
+
+def test_tub_motion_relative_to_the_case(resonance_runs):
+    """Without walking (resonance passage), the tub seen from the case is the difference of the two world-frame
+    displacements up to the case's small rotations (about 1e-4 rad over a 0.05 m lever)."""
+    table = resonance_runs["on"][0]
+    for direction in ("lateral", "vertical", "horizontal"):
+        difference = table[f"tub_{direction}_m"] - table[f"case_{direction}_m"]
+        assert np.max(np.abs(table[f"tub_rel_{direction}_m"] - difference)) < 2e-5
+        assert np.abs(table[f"tub_rel_{direction}_m"]).max() > 1e-4  # and it is not zero
+    assert table["tub_rel_vertical_m"].iloc[0] == 0.0

@@ -24,6 +24,9 @@ QUANTITIES = {
     "tub_lateral_m": "tub lateral displacement [mm]", "tub_vertical_m": "tub vertical displacement [mm]",
     "tub_horizontal_m": "tub horizontal displacement [mm]", "case_lateral_m": "case lateral displacement [mm]",
     "case_vertical_m": "case vertical displacement [mm]", "case_horizontal_m": "case horizontal displacement [mm]",
+    "tub_rel_lateral_m": "tub lateral displacement relative to the case [mm]",
+    "tub_rel_vertical_m": "tub vertical displacement relative to the case [mm]",
+    "tub_rel_horizontal_m": "tub horizontal displacement relative to the case [mm]",
 }
 """Displacement columns of a time history and their labels (plotted in mm)."""
 
@@ -180,7 +183,7 @@ def metrics(runs: dict, driver: CurrentDriver = CurrentDriver(), coil_resistance
                 label = column[:-2] if column.endswith("_m") else column[:-5]
                 values[f"{label}_peak_{unit}"] = scale * float(np.max(np.abs(x)))
                 values[f"{label}_rms_{unit}"] = scale * float(np.sqrt(np.mean((x - x.mean()) ** 2)))
-            for body in ("tub", "case"):  # the magnitude of the displacement vector
+            for body in ("tub", "case", "tub_rel"):  # the magnitude of the displacement vector
                 norm = np.sqrt(sum(part[f"{body}_{d}_m"].to_numpy() ** 2 for d in ("lateral", "vertical",
                                                                                   "horizontal")))
                 values[f"{body}_total_peak_mm"] = 1e3 * float(norm.max())

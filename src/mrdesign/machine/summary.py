@@ -2,7 +2,8 @@
 
 Displacements are those of the tub's reference point (on the drum axis) and of the case's centre of mass from the
 static equilibrium, in the machine frame: lateral = x, vertical = y, horizontal = z (along the drum axis);
-rotations are the rotation vector of the orientation relative to static equilibrium [rad]. The case "walks" when its
+rotations are the rotation vector of the orientation relative to static equilibrium [rad]; ``tub_rel_*`` is the tub's
+reference point relative to the case, in the case's axes (free of the case's walking). The case "walks" when its
 feet slide: the walking distance is the floor-plane displacement of the centroid of the feet, the rotation is the
 heading change about the vertical.
 """
@@ -15,7 +16,7 @@ import pandas as pd
 from .config import REFERENCE_MACHINE
 from .equilibrium import foot_positions
 from .model import ACCUMULATORS
-from .rotation import rotation_vector
+from .rotation import matrices, rotation_vector
 
 DIRECTIONS = (("lateral", 0), ("vertical", 1), ("horizontal", 2))
 SUSPENSION_MODE_LIMIT_HZ = 10.0  # modes below this are the tub's suspension modes (case modes are above 20 Hz)
@@ -44,6 +45,12 @@ def time_history(result) -> pd.DataFrame:
         rv = _relative_rotation(S[:, o + 3:o + 7], y0[o + 3:o + 7])
         for k, axis in enumerate("xyz"):
             cols[f"{body}_rot_{axis}_rad"] = rv[:, k]
+    # the tub's reference point seen from the case, in the case's axes: what the suspension itself does,
+    # free of the case's walking and turning (world-frame displacements include them)
+    R = matrices(S[:, 3:7])
+    rel = np.einsum("nji,nj->ni", R, S[:, 13:16] - S[:, 0:3]) - matrices(y0[3:7])[0].T @ (y0[13:16] - y0[0:3])
+    for name, k in DIRECTIONS:
+        cols[f"tub_rel_{name}_m"] = rel[:, k]
     feet0 = foot_positions(m, y0).mean(axis=0)
     walk = np.array([foot_positions(m, s).mean(axis=0) - feet0 for s in S])
     cols["case_walk_x_m"], cols["case_walk_z_m"] = walk[:, 0], walk[:, 2]
