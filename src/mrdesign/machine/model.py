@@ -226,6 +226,18 @@ def _vec(y, i):
 
 
 @njit(cache=True)
+def _line(row, Rc, rc, Rt, rt):
+    """A cabinet-to-tub element (row: cabinet node, tub node in body axes): the two arms, the two world points,
+    the length and the unit vector from cabinet to tub."""
+    a = mul(Rc, (row[0], row[1], row[2]))
+    pb = mul(Rt, (row[3], row[4], row[5]))
+    Pa, Pb = add(rc, a), add(rt, pb)
+    d = sub(Pb, Pa)
+    L = np.sqrt(dot(d, d))
+    return a, pb, Pa, Pb, L, scale(1.0 / L, d)
+
+
+@njit(cache=True)
 def _apply(F, Mo, b, rb, point, f):
     """Add the world force ``f`` acting at world ``point`` to body ``b`` (force and moment about its reference)."""
     arm = sub(point, rb)
@@ -317,12 +329,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     ia = 0  # running index into aux
     # top springs: tension T = k (L - L0) along the line of action
     for i in range(ns):
-        a = mul(Rc, (springs[i, 0], springs[i, 1], springs[i, 2]))
-        pb = mul(Rt, (springs[i, 3], springs[i, 4], springs[i, 5]))
-        Pa, Pb = add(rc, a), add(rt, pb)
-        d = sub(Pb, Pa)
-        L = np.sqrt(dot(d, d))
-        e = scale(1.0 / L, d)
+        a, pb, Pa, Pb, L, e = _line(springs[i], Rc, rc, Rt, rt)
         T = springs[i, 6] * (L - springs[i, 7])
         _apply(F, Mo, 1, rt, Pb, scale(-T, e))
         _apply(F, Mo, 0, rc, Pa, scale(T, e))
@@ -332,12 +339,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     # dampers: stroke x = L - L_installed, force F resisting extension (Spencer sign)
     boucwen = P[I_DAMPER] > 0.5
     for i in range(nd):
-        a = mul(Rc, (dampers[i, 0], dampers[i, 1], dampers[i, 2]))
-        pb = mul(Rt, (dampers[i, 3], dampers[i, 4], dampers[i, 5]))
-        Pa, Pb = add(rc, a), add(rt, pb)
-        d = sub(Pb, Pa)
-        L = np.sqrt(dot(d, d))
-        e = scale(1.0 / L, d)
+        a, pb, Pa, Pb, L, e = _line(dampers[i], Rc, rc, Rt, rt)
         va = add(vc, cross(Wc, a))
         vb = add(vt, cross(Wt, pb))
         x = L - dampers[i, 6]
@@ -555,10 +557,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
                 aux[ia + 2] = w_drive / thd
         ia += 3
         for i in range(nd):
-            a = mul(Rc, (dampers[i, 0], dampers[i, 1], dampers[i, 2]))
-            pb = add(rt, mul(Rt, (dampers[i, 3], dampers[i, 4], dampers[i, 5])))
-            d = sub(pb, add(rc, a))
-            e = scale(1.0 / np.sqrt(dot(d, d)), d)
+            a, _, _, _, _, e = _line(dampers[i], Rc, rc, Rt, rt)
             dWc = mul(Rc, dwc)
             acc = add(ac, add(cross(dWc, a), cross(Wc, cross(Wc, a))))
             aux[ia + i] = dot(acc, e)
@@ -610,10 +609,8 @@ def mechanical_energy(t, y, par):
             vel = add(add(Vt, cross(wt, sk)), (-rad * s * thd, rad * c * thd, 0.0))
             e += 0.5 * mk * dot(vel, vel) + mk * G * (rt[1] + mul(Rt, sk)[1])
     for i in range(springs.shape[0]):
-        pa = add(rc, mul(Rc, (springs[i, 0], springs[i, 1], springs[i, 2])))
-        pb = add(rt, mul(Rt, (springs[i, 3], springs[i, 4], springs[i, 5])))
-        d = sub(pb, pa)
-        e += 0.5 * springs[i, 6] * (np.sqrt(dot(d, d)) - springs[i, 7]) ** 2
+        length = _line(springs[i], Rc, rc, Rt, rt)[4]
+        e += 0.5 * springs[i, 6] * (length - springs[i, 7]) ** 2
     for i in range(feet.shape[0]):
         pf = add(rc, mul(Rc, (feet[i, 0], feet[i, 1], feet[i, 2])))
         delta = P[I_FLOOR] - pf[1]
