@@ -88,3 +88,83 @@ def point_inertia(mass, s) -> np.ndarray:
     """Inertia [kg m²] of a point mass ``mass`` [kg] at ``s`` [m] about the origin, (3, 3)."""
     s = np.asarray(s, float)
     return mass * (np.dot(s, s) * np.eye(3) - np.outer(s, s))
+
+
+@njit(cache=True)
+def spatial_solve(mass, c, J, f, mo):
+    """Solve the Newton–Euler equations of one body for (A, ω̇) in body coordinates.
+
+    Block elimination of the spatial mass matrix: ω̇ = J_G⁻¹ (M_O − c × f / m) with J_G = J + [c]×[c]× / m the inertia
+    about the centre of mass (symmetric positive definite, solved by cofactors), then A = (f + c × ω̇) / m. The
+    velocity-quadratic terms are already in ``f`` and ``mo``. Same result as the 6×6 system, at a tenth of the cost.
+
+    Parameters
+    ----------
+    mass : float
+        Mass [kg].
+    c : 3-tuple or ndarray
+        First moment about the reference point [kg m].
+    J : ndarray (3, 3)
+        Inertia about the reference point [kg m²].
+    f, mo : 3-tuples
+        Force [N] and moment about the reference point [N m], body frame.
+    """
+    cx, cy, cz = c[0], c[1], c[2]
+    im = 1.0 / mass
+    a00 = J[0, 0] - (cy * cy + cz * cz) * im
+    a11 = J[1, 1] - (cx * cx + cz * cz) * im
+    a22 = J[2, 2] - (cx * cx + cy * cy) * im
+    a01 = J[0, 1] + cx * cy * im
+    a02 = J[0, 2] + cx * cz * im
+    a12 = J[1, 2] + cy * cz * im
+    r0 = mo[0] - (cy * f[2] - cz * f[1]) * im
+    r1 = mo[1] - (cz * f[0] - cx * f[2]) * im
+    r2 = mo[2] - (cx * f[1] - cy * f[0]) * im
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    idet = 1.0 / (a00 * c00 + a01 * c01 + a02 * c02)
+    w0 = (c00 * r0 + c01 * r1 + c02 * r2) * idet
+    w1 = (c01 * r0 + c11 * r1 + c12 * r2) * idet
+    w2 = (c02 * r0 + c12 * r1 + c22 * r2) * idet
+    A = ((f[0] + cy * w2 - cz * w1) * im, (f[1] + cz * w0 - cx * w2) * im, (f[2] + cx * w1 - cy * w0) * im)
+    return A, (w0, w1, w2)
+
+
+@njit(cache=True)
+def constrained_solve(mt, ct, Jt, md, cd, Jd, q, jac, rhs_c, n_c, S, Y, out):
+    """Accelerations and multipliers of two bodies tied by ``n_c`` constraints: [M Jᵀ; J 0][ν̇; λ] = [q; rhs_c].
+
+    Schur complement on the block-diagonal mass matrix (two :func:`spatial_solve` blocks): a0 = M⁻¹q,
+    Y = M⁻¹Jᵀ, (J Y) λ = J a0 − rhs_c, ν̇ = a0 − Y λ. ``q`` holds (f_t, m_t, f_d, m_d) (12,), ``jac`` the rows
+    ∂Φ̇/∂ν (n_c, 12); ``S`` (≥ n_c × n_c) and ``Y`` (≥ 12 × n_c) are scratch; ``out`` receives (ν̇ (12), λ (n_c)).
+    """
+    At, wt = spatial_solve(mt, ct, Jt, (q[0], q[1], q[2]), (q[3], q[4], q[5]))
+    Ad, wd = spatial_solve(md, cd, Jd, (q[6], q[7], q[8]), (q[9], q[10], q[11]))
+    for i in range(3):
+        out[i], out[3 + i], out[6 + i], out[9 + i] = At[i], wt[i], Ad[i], wd[i]
+    for k in range(n_c):
+        a1, w1 = spatial_solve(mt, ct, Jt, (jac[k, 0], jac[k, 1], jac[k, 2]), (jac[k, 3], jac[k, 4], jac[k, 5]))
+        a2, w2 = spatial_solve(md, cd, Jd, (jac[k, 6], jac[k, 7], jac[k, 8]), (jac[k, 9], jac[k, 10], jac[k, 11]))
+        for i in range(3):
+            Y[i, k], Y[3 + i, k], Y[6 + i, k], Y[9 + i, k] = a1[i], w1[i], a2[i], w2[i]
+    lam = out[12:12 + n_c]
+    for k in range(n_c):
+        s = -rhs_c[k]
+        for j in range(12):
+            s += jac[k, j] * out[j]
+        lam[k] = s
+        for m in range(n_c):
+            acc = 0.0
+            for j in range(12):
+                acc += jac[k, j] * Y[j, m]
+            S[k, m] = acc
+    solve_dense(S, lam, n_c)
+    for j in range(12):
+        acc = 0.0
+        for k in range(n_c):
+            acc += Y[j, k] * lam[k]
+        out[j] -= acc

@@ -43,6 +43,45 @@ def boucwen_rates(bw, y, z, u, x, xdot, v):
 
 
 @njit(cache=True)
+def boucwen_zdot(bw, y, z, u, x, xdot):
+    """ż [m/s] of the Spencer et al. (1997) model and its partial derivative ∂ż/∂z [1/s] at fixed x, ẋ, y, u.
+
+    The derivative counts the dependence of the relative velocity ẋ − ẏ on z through ẏ; it is what an implicit
+    treatment of the (stiff) z equation needs (:mod:`.integrator`).
+    """
+    c = bw[0] + bw[1] * u + bw[3] + bw[4] * u
+    alpha = bw[7] + bw[8] * u
+    ydot = (alpha * z + (bw[0] + bw[1] * u) * xdot + bw[2] * (x - y)) / c
+    rel = xdot - ydot
+    drel = -alpha / c
+    az = abs(z)
+    n = bw[12]
+    sr = 1.0 if rel > 0.0 else -1.0 if rel < 0.0 else 0.0
+    sz = 1.0 if z > 0.0 else -1.0 if z < 0.0 else 0.0
+    if n == 2.0:
+        p1, p0 = az, z * az          # |z|^(n-1), z |z|^(n-1)
+        pn = az * az                 # |z|^n
+        dp0, dpn = 2.0 * az, 2.0 * z  # d(z|z|^(n-1))/dz, d(|z|^n)/dz
+    else:
+        p1 = az ** (n - 1.0)
+        p0 = z * p1
+        pn = az * p1
+        dp0 = n * p1
+        dpn = n * p1 * sz
+    zdot = -bw[9] * abs(rel) * p0 - bw[10] * rel * pn + bw[11] * rel
+    dzdot = (-bw[9] * (sr * drel * p0 + abs(rel) * dp0) - bw[10] * (drel * pn + rel * dpn) + bw[11] * drel)
+    return zdot, dzdot
+
+
+@njit(cache=True)
+def boucwen_relative_velocity(bw, y, z, u, x, xdot):
+    """ẋ − ẏ [m/s]: the rate that drives the hysteretic variable z; where it changes sign, ż has a kink."""
+    c0 = bw[0] + bw[1] * u
+    ydot = ((bw[7] + bw[8] * u) * z + c0 * xdot + bw[2] * (x - y)) / (c0 + bw[3] + bw[4] * u)
+    return xdot - ydot
+
+
+@njit(cache=True)
 def hunt_crossley(stiffness, exponent, alpha, delta, delta_dot):
     """Contact force F = K δⁿ (1 + 3/2 α δ̇) for penetration δ > 0 [m], never pulling; returns (F, K δⁿ) [N]."""
     if delta <= 0.0:

@@ -17,7 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .model import rhs
+from .forces import boucwen_relative_velocity, boucwen_zdot
+from .model import I_BEARING, I_DAMPER, damper_motion, project_constraints, rhs
 
 # Dormand-Prince 5(4) tableau
 C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
@@ -128,3 +129,282 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
             if h < 1e-12:
                 return STATUS_STEP_TOO_SMALL, h
     return STATUS_OK, h
+
+
+# Kennedy & Carpenter (2003) ARK5(4)8L[2]SA: explicit (ERK) and L-stable, stiffly accurate ESDIRK tableaux sharing
+# c, b and the embedded b̂ (Appl. Numer. Math. 44, 139-181, Table C; the coefficients as published there). Order
+# conditions of both tableaux to order 5 (b) and 4 (b̂) hold to round-off (checked in tests/test_machine_integrator.py).
+_G = 41.0 / 200.0
+ARK_C = np.array([0.0, 41.0 / 100.0, 2935347310677.0 / 11292855782101.0, 1426016391358.0 / 7196633302097.0,
+                  92.0 / 100.0, 24.0 / 100.0, 3.0 / 5.0, 1.0])
+ARK_AE = np.zeros((8, 8))
+ARK_AI = np.zeros((8, 8))
+ARK_AE[1, 0] = 41.0 / 100.0
+ARK_AE[2, :2] = (367902744464.0 / 2072280473677.0, 677623207551.0 / 8224143866563.0)
+ARK_AE[3, :3] = (1268023523408.0 / 10340822734521.0, 0.0, 1029933939417.0 / 13636558850479.0)
+ARK_AE[4, :4] = (14463281900351.0 / 6315353703477.0, 0.0, 66114435211212.0 / 5879490589093.0,
+                 -54053170152839.0 / 4284798021562.0)
+ARK_AE[5, :5] = (14090043504691.0 / 34967701212078.0, 0.0, 15191511035443.0 / 11219624916014.0,
+                 -18461159152457.0 / 12425892160975.0, -281667163811.0 / 9011619295870.0)
+ARK_AE[6, :6] = (19230459214898.0 / 13134317526959.0, 0.0, 21275331358303.0 / 2942455364971.0,
+                 -38145345988419.0 / 4862620318723.0, -1.0 / 8.0, -1.0 / 8.0)
+ARK_AE[7, :7] = (-19977161125411.0 / 11928030595625.0, 0.0, -40795976796054.0 / 6384907823539.0,
+                 177454434618887.0 / 12078138498510.0, 782672205425.0 / 8267701900261.0,
+                 -69563011059811.0 / 9646580694205.0, 7356628210526.0 / 4942186776405.0)
+ARK_B = np.array([-872700587467.0 / 9133579230613.0, 0.0, 0.0, 22348218063261.0 / 9555858737531.0,
+                  -1143369518992.0 / 8141816002931.0, -39379526789629.0 / 19018526304540.0,
+                  32727382324388.0 / 42900044865799.0, _G])
+ARK_BHAT = np.array([-975461918565.0 / 9796059967033.0, 0.0, 0.0, 78070527104295.0 / 32432590147079.0,
+                     -548382580838.0 / 3424219808633.0, -33438840321285.0 / 15594753105479.0,
+                     3629800801594.0 / 4656183773603.0, 4035322873751.0 / 18575991585200.0])
+ARK_AI[1, :2] = (_G, _G)
+ARK_AI[2, :3] = (41.0 / 400.0, -567603406766.0 / 11931857230679.0, _G)
+ARK_AI[3, :4] = (683785636431.0 / 9252920307686.0, 0.0, -110385047103.0 / 1367015193373.0, _G)
+ARK_AI[4, :5] = (3016520224154.0 / 10081342136671.0, 0.0, 30586259806659.0 / 12414158314087.0,
+                 -22760509404356.0 / 11113319521817.0, _G)
+ARK_AI[5, :6] = (218866479029.0 / 1489978393911.0, 0.0, 638256894668.0 / 5436446318841.0,
+                 -1179710474555.0 / 5321154724896.0, -60928119172.0 / 8023461067671.0, _G)
+ARK_AI[6, :7] = (1020004230633.0 / 5715676835656.0, 0.0, 25762820946817.0 / 25263940353407.0,
+                 -2161375909145.0 / 9755907335909.0, -211217309593.0 / 5846859502534.0,
+                 -4269925059573.0 / 7827059040749.0, _G)
+ARK_AI[7, :] = ARK_B
+ARK_STAGES = 8
+NEWTON_MAX = 25
+
+
+@njit(cache=True)
+def _solve_hysteresis(Yi, base, hg, par, xs, xds, d0, nd, atol):
+    """Solve the implicit stage equations z = base + hγ ż(z) of the dampers' Bouc–Wen z states in place.
+
+    Newton's method on each damper's scalar equation (ż depends on its own z only, at the stage's explicit body
+    and damper states). Returns False if an iteration fails to converge.
+    """
+    bw = par[11]
+    damper_motion(Yi, par, xs, xds)
+    for i in range(nd):
+        j = d0 + 3 * i + 1
+        z = Yi[j]
+        tol = 1e-4 * atol[j]  # Newton converges quadratically: the error left is far smaller
+        ok = False
+        for _ in range(NEWTON_MAX):
+            zd, dzd = boucwen_zdot(bw, Yi[j - 1], z, Yi[j + 1], xs[i], xds[i])
+            g = z - base[i] - hg * zd
+            dg = 1.0 - hg * dzd
+            if not dg > 0.0:
+                return False
+            dz = -g / dg
+            z += dz
+            if abs(dz) <= tol:
+                ok = True
+                break
+        if not ok:
+            return False
+        Yi[j] = z
+    return True
+
+
+EVENT_TIME = 2e-7  # s: a kink of the hysteresis is located to this (its error then is far below the tolerance)
+
+
+@njit(cache=True)
+def _switching_functions(Y, par, xs, xds, d0, nd, out):
+    """Per damper: the relative velocity ẋ − ẏ and z, whose sign changes are kinks of ż (Bouc–Wen's |·| terms)."""
+    bw = par[11]
+    damper_motion(Y, par, xs, xds)
+    for i in range(nd):
+        j = d0 + 3 * i
+        out[2 * i] = boucwen_relative_velocity(bw, Y[j], Y[j + 1], Y[j + 2], xs[i], xds[i])
+        out[2 * i + 1] = Y[j + 1]
+
+
+@njit(cache=True)
+def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats):
+    """Integrate ``y`` in place from ``t0`` to ``t1`` [s]: additive Runge–Kutta, the dampers' z states implicit.
+
+    Same arguments, returns and step control as :func:`integrate_interval`. The right-hand side is split into the
+    stiff part — the Bouc–Wen hysteretic rates ż of the dampers, whose local eigenvalue −∂ż/∂z reaches 2·10⁴ 1/s at
+    top speed — taken by the L-stable ESDIRK tableau, and everything else taken by the explicit tableau of the same
+    pair (Kennedy & Carpenter 2003, ARK5(4)8L[2]SA). The implicit stage equations are scalar per damper (Newton on
+    z with the analytic ∂ż/∂z), so a stage costs one right-hand side as in an explicit method; the step is then
+    set by accuracy, not by the stiff z equation. With linear dampers the split is empty and the pair is explicit.
+
+    References
+    ----------
+    C.A. Kennedy, M.H. Carpenter, "Additive Runge-Kutta schemes for convection-diffusion-reaction equations",
+    Appl. Numer. Math. 44 (2003) 139-181.
+    """
+    n = y.shape[0]
+    aux = np.zeros(1)
+    K = np.empty((ARK_STAGES, n))
+    Yi = np.empty(n)
+    ynew = np.empty(n)
+    est = np.empty(n)
+    P = par[0]
+    nd = par[7].shape[0]
+    d0 = 13 * n_bodies
+    implicit = P[I_DAMPER] > 0.5 and nd > 0
+    base = np.empty(max(nd, 1))
+    xs = np.empty(max(nd, 1))
+    xds = np.empty(max(nd, 1))
+    g0 = np.empty(max(2 * nd, 1))
+    g1 = np.empty(max(2 * nd, 1))
+    aiming = False  # the step was shortened to end on a kink
+    h_free = h
+    have_g0 = False  # g0 holds the switching functions at the step's start
+    t = t0
+    for i in range(n):
+        Yi[i] = y[i]
+    rhs(t, y, k1, par, volts, ws, aux, False)
+    stats[2] += 1
+    err_prev = 1e-4
+    steps = 0
+    while t < t1:
+        if steps >= max_steps:
+            return STATUS_MAX_STEPS, h
+        last = False
+        if not aiming:
+            h_free = h
+        if t + h >= t1 - 1e-14 * max(1.0, abs(t1)):
+            h = t1 - t
+            last = True
+        for i in range(n):
+            K[0, i] = k1[i]
+        if implicit and not have_g0:
+            _switching_functions(y, par, xs, xds, d0, nd, g0)
+            have_g0 = True
+        solved = True
+        for s in range(1, ARK_STAGES):
+            for i in range(n):
+                Yi[i] = y[i]
+            for j in range(s):
+                a = h * ARK_AE[s, j]
+                if a != 0.0:
+                    for i in range(n):
+                        Yi[i] += a * K[j, i]
+            if implicit:
+                for m in range(nd):
+                    jz = d0 + 3 * m + 1
+                    acc = 0.0
+                    for j in range(s):
+                        acc += ARK_AI[s, j] * K[j, jz]
+                    base[m] = y[jz] + h * acc
+                    Yi[jz] = base[m] + h * _G * K[s - 1, jz]  # Newton's start: the last stage's rate
+                if not _solve_hysteresis(Yi, base, h * _G, par, xs, xds, d0, nd, atol):
+                    solved = False
+                    break
+            rhs(t + ARK_C[s] * h, Yi, K[s], par, volts, ws, aux, False)
+            stats[2] += 1
+            if implicit:  # the stage's implicit rate as the stage equation defines it (consistent to round-off)
+                for m in range(nd):
+                    jz = d0 + 3 * m + 1
+                    K[s, jz] = (Yi[jz] - base[m]) / (h * _G)
+        if not solved:
+            stats[1] += 1
+            h *= 0.25
+            if h < 1e-12:
+                return STATUS_STEP_TOO_SMALL, h
+            continue
+        for i in range(n):
+            ynew[i] = y[i]
+            est[i] = 0.0
+        for j in range(ARK_STAGES):
+            a = h * ARK_B[j]
+            d = h * (ARK_B[j] - ARK_BHAT[j])
+            if a != 0.0 or d != 0.0:
+                for i in range(n):
+                    ynew[i] += a * K[j, i]
+                    est[i] += d * K[j, i]
+        err = 0.0
+        for i in range(n):
+            sc = atol[i] + rtol * max(abs(y[i]), abs(ynew[i]))
+            err += (est[i] / sc) ** 2
+        err = np.sqrt(err / n)
+        if not np.isfinite(err):
+            if h < 1e-12:
+                return STATUS_NOT_FINITE, h
+            h *= 0.1
+            stats[1] += 1
+            continue
+        if implicit and h > EVENT_TIME:
+            # a switching function changing sign inside the step: end the step on it instead (secant estimate of
+            # the crossing; repeated until it lies within EVENT_TIME of the step's end)
+            theta = 2.0
+            _switching_functions(ynew, par, xs, xds, d0, nd, g1)
+            for m in range(2 * nd):
+                if g0[m] * g1[m] < 0.0:
+                    theta = min(theta, g0[m] / (g0[m] - g1[m]))
+            if theta < 1.0 and (1.0 - theta) * h > EVENT_TIME:
+                h = theta * h + 0.5 * EVENT_TIME
+                aiming = True
+                stats[3] += 1
+                continue
+        if err <= 1.0:
+            t = t1 if last else t + h
+            for i in range(n):
+                y[i] = ynew[i]
+            if implicit and h > EVENT_TIME:
+                for m in range(2 * nd):
+                    g0[m] = g1[m]
+            else:
+                have_g0 = False
+            for b in range(n_bodies):
+                o = 13 * b + 3
+                q = np.sqrt(y[o] ** 2 + y[o + 1] ** 2 + y[o + 2] ** 2 + y[o + 3] ** 2)
+                for i in range(4):
+                    y[o + i] /= q
+            if not last:  # the next step's first stage (the caller re-evaluates at an interval's start)
+                rhs(t, y, k1, par, volts, ws, aux, False)
+                stats[2] += 1
+            stats[0] += 1
+            steps += 1
+            fac = 0.9 * max(err, 1e-10) ** (-0.14) * err_prev ** 0.08
+            fac = min(4.0, max(0.2, fac))
+            err_prev = max(err, 1e-4)
+            if aiming:  # a step cut short to end on a kink: resume the size the controller had chosen
+                h = h_free
+            elif last:
+                h = h_free if fac >= 1.0 else h * fac
+            else:
+                h = h * fac
+            aiming = False
+        else:
+            stats[1] += 1
+            h *= max(0.2, 0.9 * err ** (-0.2))
+            aiming = False
+            if h < 1e-12:
+                return STATUS_STEP_TOO_SMALL, h
+    return STATUS_OK, h
+
+
+@njit(cache=True)
+def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, states, aux,
+                      implicit_method, projection_iterations):
+    """Advance ``y`` over the output samples k0 … k1_−1 at constant commands, storing each sample's state and aux.
+
+    Sample k is at t = k·dt [s]; its state and auxiliary outputs go to ``states[k]`` and ``aux[k]`` before the step to
+    sample k + 1. Compiled as one loop, so a run without a controller has no per-sample interpreter cost. With the
+    composite bearing the constraints are projected after every sample. Returns (status, index of the failed
+    sample or −1, proposed step, largest constraint violation [m]).
+    """
+    n = y.shape[0]
+    k1 = np.empty(n)
+    dy = np.empty(n)
+    worst = 0.0
+    composite = par[0][I_BEARING] > 0.5
+    for k in range(k0, k1_):
+        t = k * dt
+        rhs(t, y, dy, par, volts, ws, aux[k], True)
+        for i in range(n):
+            states[k, i] = y[i]
+        worst = max(worst, aux[k, aux.shape[1] - 1])
+        if implicit_method:
+            status, h = integrate_interval_imex(t, t + dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1,
+                                                stats)
+        else:
+            status, h = integrate_interval(t, t + dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1,
+                                           stats)
+        if status != STATUS_OK:
+            return status, k, h, worst
+        if composite:
+            worst = max(worst, project_constraints(t + dt, y, par, ws, projection_iterations))
+    return STATUS_OK, -1, h, worst

@@ -21,7 +21,7 @@ from numba import njit
 from ..damper.boucwen import BoucWenParameters
 from ..errors import InputError
 from .bearings import N_COMPOSITE, composite_constraints, radial_bearing
-from .bodies import solve_dense, spatial_mass
+from .bodies import constrained_solve, spatial_solve
 from .config import MachineConfig, unbalance_masses
 from .forces import BOUCWEN_ORDER, boucwen_rates, foot_normal, hunt_crossley, lugre_rate
 from .rotation import add, cross, dot, mul, quat_rotate_body, rot, scale, sub, tmul
@@ -289,6 +289,36 @@ def _jmul(J, w):
 
 
 @njit(cache=True)
+def damper_motion(y, par, x_out, xdot_out):
+    """Stroke x [m] (from the installed length) and stroke rate ẋ [m/s] of each damper in state ``y``."""
+    dampers = par[7]
+    rc, vc, wc = _vec(y, 0), _vec(y, 7), _vec(y, 10)
+    Rc = rot(y[3], y[4], y[5], y[6])
+    Wc = mul(Rc, wc)
+    rt, vt, wt = _vec(y, 13), _vec(y, 20), _vec(y, 23)
+    Rt = rot(y[16], y[17], y[18], y[19])
+    Wt = mul(Rt, wt)
+    for i in range(dampers.shape[0]):
+        a, pb, Pa, Pb, L, e = _line(dampers[i], Rc, rc, Rt, rt)
+        x_out[i] = L - dampers[i, 6]
+        xdot_out[i] = dot(e, sub(add(vt, cross(Wt, pb)), add(vc, cross(Wc, a))))
+
+
+@njit(cache=True)
+def tub_node_motion(y, nodes, p0, disp, vel):
+    """World displacement from ``p0`` [m] and velocity [m/s] of tub-fixed points ``nodes`` (body axes) in state ``y``."""
+    rt, vt, wt = _vec(y, 13), _vec(y, 20), _vec(y, 23)
+    Rt = rot(y[16], y[17], y[18], y[19])
+    Wt = mul(Rt, wt)
+    for i in range(nodes.shape[0]):
+        arm = mul(Rt, (nodes[i, 0], nodes[i, 1], nodes[i, 2]))
+        v = add(vt, cross(Wt, arm))
+        for k in range(3):
+            disp[i, k] = rt[k] + arm[k] - p0[i, k]
+            vel[i, k] = v[k]
+
+
+@njit(cache=True)
 def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     """Time derivative ``dy`` of the state ``y`` at time ``t`` [s] for damper commands ``volts`` [V].
 
@@ -456,10 +486,6 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
             Mt = sub(Mt, cross(s, rel))
         ja = P[I_DRUM_JA]
         Mt = sub(Mt, add((0.0, 0.0, ja * thdd), cross(wt, (0.0, 0.0, ja * thd))))
-    spatial_mass(mt, ct, Jtub, Mbig, 0)
-    for i in range(3):
-        bvec[i], bvec[3 + i] = Ft[i], Mt[i]
-    n_eq = 6
     if composite:
         md = P[I_DRUM_M]
         cd = (Cd0[0], Cd0[1], Cd0[2])
@@ -470,32 +496,28 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
             Mo[2, i] += gd[i]
         Fd = sub(tmul(Rd, (F[2, 0], F[2, 1], F[2, 2])), cross(wd, cross(wd, cd)))
         Md_ = sub(tmul(Rd, (Mo[2, 0], Mo[2, 1], Mo[2, 2])), cross(wd, _jmul(Jd0, wd)))
-        spatial_mass(md, Cd0, Jd0, Mbig, 6)
-        for i in range(6):
-            for j in range(6):
-                Mbig[i, 6 + j] = 0.0
-                Mbig[6 + i, j] = 0.0
-        for i in range(3):
-            bvec[6 + i], bvec[9 + i] = Fd[i], Md_[i]
         composite_constraints(rt, Rt, vt, Wt, rd, Rd, vd, Wd, P[I_REAR_Z], P[I_FRONT_Z], th, thd, thdd,
                               jac, gam, phi, phit)
         nu_ = (tmul(Rt, vt), wt, tmul(Rd, vd), wd)
         a_b = P[I_BAUM]
+        rhs_c = Mbig[0, 12:12 + N_COMPOSITE]
         for k in range(N_COMPOSITE):
             jv = 0.0
             for blk in range(4):
                 for i in range(3):
                     jv += jac[k, 3 * blk + i] * nu_[blk][i]
             phidot = jv + phit[k]
-            bvec[12 + k] = gam[k] - 2.0 * a_b * phidot - a_b * a_b * phi[k]
-            for j in range(12):
-                Mbig[12 + k, j] = jac[k, j]
-                Mbig[j, 12 + k] = jac[k, j]
-            for j in range(N_COMPOSITE):
-                Mbig[12 + k, 12 + j] = 0.0
+            rhs_c[k] = gam[k] - 2.0 * a_b * phidot - a_b * a_b * phi[k]
             gam[k] = jv  # keep J ν for the power of the constraint forces
-        n_eq = 12 + N_COMPOSITE
-    solve_dense(Mbig, bvec, n_eq)
+        q = Mbig[0]
+        for i in range(3):
+            q[i], q[3 + i], q[6 + i], q[9 + i] = Ft[i], Mt[i], Fd[i], Md_[i]
+        constrained_solve(mt, ct, Jtub, md, cd, Jd0, q, jac, rhs_c, N_COMPOSITE, Mbig[1:1 + N_COMPOSITE, :],
+                          Mbig[4:16, 4:8], bvec)
+    else:
+        At_, dwt_ = spatial_solve(mt, ct, Jtub, Ft, Mt)
+        for i in range(3):
+            bvec[i], bvec[3 + i] = At_[i], dwt_[i]
     At = (bvec[0], bvec[1], bvec[2])
     dwt = (bvec[3], bvec[4], bvec[5])
     # positions and orientations
@@ -650,10 +672,9 @@ def project_constraints(t, y, par, ws, iterations):
         worst = max(abs(phi[0]), abs(phi[1]), abs(phi[2]), abs(phi[3]) * P[I_DRUM_R])
         if it == iterations:
             break
-        _fill_projection(P, Jt0, Ct0, Jd0, Cd0, jac, Mbig, bvec, ukin)
         for k in range(N_COMPOSITE):
-            bvec[12 + k] = -phi[k]
-        solve_dense(Mbig, bvec, 12 + N_COMPOSITE)
+            gam[k] = -phi[k]
+        _projection_solve(P, Jt0, Ct0, Jd0, Cd0, jac, gam, Mbig, bvec)
         dr_t = mul(Rt, (bvec[0], bvec[1], bvec[2]))
         dr_d = mul(Rd, (bvec[6], bvec[7], bvec[8]))
         for i in range(3):
@@ -671,14 +692,13 @@ def project_constraints(t, y, par, ws, iterations):
     composite_constraints(rt, Rt, vt, mul(Rt, wt), rd, Rd, vd, mul(Rd, wd), P[I_REAR_Z], P[I_FRONT_Z],
                           th, thd, thdd, jac, gam, phi, phit)
     nu_ = (tmul(Rt, vt), wt, tmul(Rd, vd), wd)
-    _fill_projection(P, Jt0, Ct0, Jd0, Cd0, jac, Mbig, bvec, ukin)
     for k in range(N_COMPOSITE):
         jv = phit[k]
         for blk in range(4):
             for i in range(3):
                 jv += jac[k, 3 * blk + i] * nu_[blk][i]
-        bvec[12 + k] = -jv
-    solve_dense(Mbig, bvec, 12 + N_COMPOSITE)
+        gam[k] = -jv
+    _projection_solve(P, Jt0, Ct0, Jd0, Cd0, jac, gam, Mbig, bvec)
     dvt = mul(Rt, (bvec[0], bvec[1], bvec[2]))
     dvd = mul(Rd, (bvec[6], bvec[7], bvec[8]))
     for i in range(3):
@@ -690,18 +710,10 @@ def project_constraints(t, y, par, ws, iterations):
 
 
 @njit(cache=True)
-def _fill_projection(P, Jt0, Ct0, Jd0, Cd0, jac, Mbig, bvec, ukin):
-    spatial_mass(P[I_TUB_M], Ct0, Jt0, Mbig, 0)
-    spatial_mass(P[I_DRUM_M], Cd0, Jd0, Mbig, 6)
-    for i in range(6):
-        for j in range(6):
-            Mbig[i, 6 + j] = 0.0
-            Mbig[6 + i, j] = 0.0
-    for k in range(N_COMPOSITE):
-        for j in range(12):
-            Mbig[12 + k, j] = jac[k, j]
-            Mbig[j, 12 + k] = jac[k, j]
-        for j in range(N_COMPOSITE):
-            Mbig[12 + k, 12 + j] = 0.0
+def _projection_solve(P, Jt0, Ct0, Jd0, Cd0, jac, rhs_c, Mbig, out):
+    """Least-change correction Δν = −M⁻¹Jᵀ(JM⁻¹Jᵀ)⁻¹(−rhs_c) of tub and drum (body frame) into ``out[:12]``."""
+    q = Mbig[0]
     for i in range(12):
-        bvec[i] = 0.0
+        q[i] = 0.0
+    constrained_solve(P[I_TUB_M], Ct0, Jt0, P[I_DRUM_M], Cd0, Jd0, q, jac, rhs_c, N_COMPOSITE,
+                      Mbig[1:1 + N_COMPOSITE, :], Mbig[4:16, 4:8], out)

@@ -16,11 +16,14 @@ import numpy as np
 
 from ..errors import ConvergenceError, InputError
 from .equilibrium import static_equilibrium
-from .integrator import STATUS_OK, integrate_interval
-from .model import Model, project_constraints, rhs
+from .integrator import STATUS_OK, integrate_interval, integrate_interval_imex, integrate_samples
+from .model import Model, project_constraints, rhs, tub_node_motion
 from .modes import steady_spin_state
 
 DEFAULT_RTOL = 1e-7
+METHODS = ("ark5", "dopri5")
+"""Integrators: ``ark5``, the additive Runge–Kutta pair with the dampers' stiff z states implicit and their kinks
+located (default); ``dopri5``, the explicit Dormand–Prince pair (the integrator of earlier versions)."""
 DEFAULT_OUTPUT_RATE = 200.0  # Hz: 12 samples per revolution at 1000 rpm
 DEFAULT_CONTROL_RATE = 1000.0  # Hz
 PROJECTION_ITERATIONS = 2
@@ -88,7 +91,7 @@ class SimulationResult:
 
 def simulate(model: Model, duration: float, voltage=0.0, controller: Controller | None = None, rtol=DEFAULT_RTOL,
              output_rate=DEFAULT_OUTPUT_RATE, control_rate=DEFAULT_CONTROL_RATE, initial_state=None,
-             progress: Callable[[float, float], None] | None = None, max_steps_per_interval=200000):
+             progress: Callable[[float, float], None] | None = None, max_steps_per_interval=200000, method="ark5"):
     """Integrate the machine for ``duration`` [s] from static equilibrium.
 
     Parameters
@@ -109,6 +112,8 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
         Start state (default: static equilibrium at the first command).
     progress : callable, optional
         ``progress(t, duration)`` called about 100 times during the run.
+    method : {"ark5", "dopri5"}
+        Integrator (:data:`METHODS`).
 
     Raises
     ------
@@ -121,6 +126,9 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
     output_rate = _positive(output_rate, "output_rate", "Hz")
     if not 1e-12 <= rtol <= 1e-2:
         raise InputError(f"must be in [1e-12, 1e-2], got {rtol!r}", field="rtol")
+    if method not in METHODS:
+        raise InputError(f"must be one of {', '.join(METHODS)}, got {method!r}", field="method")
+    step = integrate_interval_imex if method == "ark5" else integrate_interval
     nd = model.n_dampers
     cmd = model.config["command"]
     volts = _checked_volts(np.broadcast_to(np.asarray(voltage, float), (nd,)).copy(), cmd)
@@ -154,7 +162,24 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
     worst = 0.0
     next_report = 0.0
     sensor_ref = _SensorReference(model, y0) if controller is not None else None
-    for k in range(n_out):
+    if controller is None:
+        # one compiled loop per chunk of samples (chunks only to report progress)
+        chunks = np.linspace(0, n_out - 1, 101 if progress is not None else 2).round().astype(int)
+        for k0, k1_ in zip(chunks[:-1], chunks[1:]):
+            if progress is not None:
+                progress(k0 * dt_out, duration)
+            status, k_fail, h, w = integrate_samples(int(k0), int(k1_), dt_out, y, h, model.par, volts, ws, atol,
+                                                     rtol, model.n_bodies, max_steps_per_interval, stats, states, aux,
+                                                     method == "ark5", PROJECTION_ITERATIONS)
+            worst = max(worst, w)
+            if status != STATUS_OK:
+                _failed(status, k_fail * dt_out, h)
+        k = n_out - 1
+        rhs(k * dt_out, y, dy, model.par, volts, ws, aux[k], True)
+        states[k] = y
+        worst = max(worst, aux[k, -1])
+        volts_hist[:] = volts
+    for k in range(n_out if controller is not None else 0):
         t = k * dt_out
         rhs(t, y, dy, model.par, volts, ws, aux[k], True)
         states[k] = y
@@ -164,17 +189,14 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
             break
         for j in range(n_sub):
             ts = t + j * dt_out / n_sub
-            if controller is not None:
-                volts = _checked_volts(np.asarray(controller(sensor_ref.sensors(ts, y, volts, ws)), float), cmd)
+            volts = _checked_volts(np.asarray(controller(sensor_ref.sensors(ts, y, volts, ws)), float), cmd)
             if j == 0:
                 volts_hist[k] = volts
             te = t + (j + 1) * dt_out / n_sub
-            status, h = integrate_interval(ts, te, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
-                                           max_steps_per_interval, k1, stats)
+            status, h = step(ts, te, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
+                             max_steps_per_interval, k1, stats)
             if status != STATUS_OK:
-                reason = {1: "too many steps", 2: "step size below 1e-12 s", 3: "non-finite state"}[status]
-                raise ConvergenceError(f"integration failed at t = {ts:.6f} s: {reason} (last step {h:.3e} s)",
-                                       [h])
+                _failed(status, ts, h)
             if model.bearing == "composite":
                 worst = max(worst, project_constraints(te, y, model.par, ws, PROJECTION_ITERATIONS))
         if progress is not None and t >= next_report:
@@ -190,6 +212,11 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
     return result
 
 
+def _failed(status, t, h):
+    reason = {1: "too many steps", 2: "step size below 1e-12 s", 3: "non-finite state"}[status]
+    raise ConvergenceError(f"integration failed at t = {t:.6f} s: {reason} (last step {h:.3e} s)", [h])
+
+
 def _positive(value, name, unit):
     try:
         value = float(value)
@@ -201,11 +228,13 @@ def _positive(value, name, unit):
 
 
 def _checked_volts(volts, cmd):
-    if volts.shape != (len(volts),) or not np.all(np.isfinite(volts)) or np.any(volts < cmd["v_min"] - 1e-12) \
-            or np.any(volts > cmd["v_max"] + 1e-12):
-        raise InputError(f"command voltages must be in [{cmd['v_min']:g}, {cmd['v_max']:g}] V (a controller clips "
+    lo, hi = cmd["v_min"], cmd["v_max"]
+    values = volts.tolist() if volts.ndim == 1 else None
+    # plain comparisons (NaN fails them): this runs at the control rate, where numpy's per-call cost would dominate
+    if values is None or not all(lo - 1e-12 <= v <= hi + 1e-12 for v in values):
+        raise InputError(f"command voltages must be in [{lo:g}, {hi:g}] V (a controller clips "
                          f"its own output), got {volts.tolist()!r}", field="voltage")
-    return np.clip(volts, cmd["v_min"], cmd["v_max"])
+    return np.array([min(max(v, lo), hi) for v in values])
 
 
 class _SensorReference:
@@ -216,7 +245,7 @@ class _SensorReference:
 
         self.model = model
         self._matrices = matrices
-        self.nodes = model.par[7][:, 3:6]
+        self.nodes = np.ascontiguousarray(model.par[7][:, 3:6])
         Rt = matrices(y0[16:20])[0]
         self.p0 = y0[13:16] + self.nodes @ Rt.T
         names = model.aux_names
@@ -226,17 +255,18 @@ class _SensorReference:
         self.nd = nd
         self.aux = np.zeros(len(names))
         self.dy = np.empty(model.n_state)
+        self.disp = np.empty((nd, 3))
+        self.vel = np.empty((nd, 3))
+        sp = model.config["spin_profile"]
+        self.spin_t, self.spin_rpm = np.asarray(sp["t"], float), np.asarray(sp["rpm"], float)
 
     def sensors(self, t, y, volts, ws) -> Sensors:
         m = self.model
         rhs(t, y, self.dy, m.par, volts, ws, self.aux, True)
-        Rt = self._matrices(y[16:20])[0]
-        arm = self.nodes @ Rt.T
-        w_world = Rt @ y[23:26]
+        tub_node_motion(y, self.nodes, self.p0, self.disp, self.vel)
         nd, i = self.nd, self.i_stroke
-        return Sensors(t=t, drum_speed_rpm=float(m.config.spin_rpm(t)), stroke_m=self.aux[i:i + nd].copy(),
-                       stroke_velocity_m_s=self.aux[i + nd:i + 2 * nd].copy(),
-                       tub_displacement_m=y[13:16] + arm - self.p0,
-                       tub_velocity_m_s=y[20:23] + np.cross(w_world, arm),
-                       case_accel_m_s2=self.aux[self.i_acc:self.i_acc + nd].copy(),
-                       damper_force_N=self.aux[i + 2 * nd:i + 3 * nd].copy())
+        a = self.aux
+        return Sensors(t=t, drum_speed_rpm=float(np.interp(t, self.spin_t, self.spin_rpm)),
+                       stroke_m=a[i:i + nd].copy(), stroke_velocity_m_s=a[i + nd:i + 2 * nd].copy(),
+                       tub_displacement_m=self.disp.copy(), tub_velocity_m_s=self.vel.copy(),
+                       case_accel_m_s2=a[self.i_acc:self.i_acc + nd].copy(), damper_force_N=a[i + 2 * nd:i + 3 * nd].copy())
