@@ -1,18 +1,31 @@
-"""Real-time factor of the washing-machine simulator and the error of coarse runs (prints figures).
+"""Real-time factor of the washing-machine simulator, its error against a tight-tolerance run, and the speed-up over
+an earlier version measured in the same run (prints figures).
 
 For each bearing model: the default run (the reference machine's 90 s spin profile to 1000 rpm, Bouc–Wen dampers at
-0 V, default tolerance) timed after a warm-up that compiles the kernel; then the same run at a coarse tolerance
-and a tight-tolerance reference run, and the error of each against the reference: the largest difference of the
-tub and case displacement histories, and of the summary's peak and RMS tub displacements.
+0 V, default integrator and tolerance) timed after a warm-up that compiles the kernel; a coarse run; and a
+tight-tolerance reference run with the other integrator (explicit Dormand–Prince at rtol 1e-10), against which each
+run's error is given: the largest difference of the tub and case displacement histories, and of the summary's peak
+and RMS tub displacements. Then the four-case comparison ``mrdesign machine --compare off,on,pi,pid`` (two at a
+time, as the command runs it) without its figures, and with them.
 
-    python benchmarks/machine.py [--repeat 3] [--duration 90]
+``--before SRC`` times the same runs with another source tree of mrdesign (its ``src`` folder, e.g. an older
+checkout: ``git archive <commit> src | tar -x -C /tmp/old``) in subprocesses, interleaved with this version's runs
+so that the load of a shared machine falls on both alike, and reports the ratios.
+
+    python benchmarks/machine.py [--repeat 3] [--duration 90] [--before /tmp/old/src]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
 
 import numpy as np
 
@@ -23,11 +36,31 @@ from mrdesign.machine.modes import modal_analysis
 from mrdesign.machine.simulate import DEFAULT_RTOL, simulate
 from mrdesign.machine.summary import summarise, time_history
 
-COARSE_RTOL, TIGHT_RTOL = 1e-5, 1e-9
+COARSE_RTOL, TIGHT_RTOL = 1e-5, 1e-10
 
+# run in a subprocess with the other source tree first on the path: the default run of one bearing, timed
+_BEFORE_RUN = """
+import json, sys, time, numpy as np
+from mrdesign.machine.config import MachineConfig
+from mrdesign.machine.equilibrium import static_equilibrium
+from mrdesign.machine.model import build_model
+from mrdesign.machine.simulate import simulate
+bearing, duration, out = sys.argv[1], float(sys.argv[2]), sys.argv[3]
+model = build_model(MachineConfig.reference(), bearing)
+y = static_equilibrium(model)
+simulate(model, 0.5, initial_state=y)
+r = simulate(model, duration, initial_state=y)
+np.save(out, r.states)
+print(json.dumps({"wall": r.wall_seconds, "steps": r.steps, "rhs": r.rhs_evaluations}))
+"""
 
-def run(model, y_eq, duration, rtol):
-    return simulate(model, duration, rtol=rtol, initial_state=y_eq)
+_COMPARE = """
+import sys, time
+from mrdesign.cli import main
+t = time.perf_counter()
+code = main(["machine", "--compare", "off,on,pi,pid", "--out", sys.argv[1]] + sys.argv[2:])
+print("WALL", time.perf_counter() - t)
+"""
 
 
 def errors(result, reference, modes):
@@ -40,35 +73,94 @@ def errors(result, reference, modes):
     return tub, case, summary
 
 
+def _python(src, code, *args):
+    env = dict(os.environ)
+    if src is not None:
+        env["PYTHONPATH"] = str(Path(src).resolve()) + os.pathsep + env.get("PYTHONPATH", "")
+    done = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, env=env,
+                          check=True)
+    return done.stdout
+
+
+def before_run(src, bearing, duration, tmp):
+    path = Path(tmp) / f"before_{bearing}.npy"
+    info = json.loads(_python(src, _BEFORE_RUN, bearing, duration, path).strip().splitlines()[-1])
+    info["states"] = np.load(path)
+    return info
+
+
+def compare_wall(src, tmp, figures=True):
+    out = Path(tmp) / f"compare_{'old' if src else 'new'}_{figures}"
+    extra = [] if figures else ["--no-figures"]
+    text = _python(src, _COMPARE, out, *extra)
+    return float([line for line in text.splitlines() if line.startswith("WALL")][-1].split()[1])
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--duration", type=float, default=90.0)
+    parser.add_argument("--before", default=None, metavar="SRC",
+                        help="source folder of another mrdesign version to time in the same run")
+    parser.add_argument("--no-compare", action="store_true", help="skip the four-case comparison")
     args = parser.parse_args()
     cfg = MachineConfig.reference()
     print(f"machine simulator benchmark: {cfg.source}, {args.duration:g} s of the spin profile, "
-          f"{os.cpu_count()} cores")
-    print(f"{'bearing':>10} {'rtol':>7} {'wall [s]':>9} {'x real time':>11} {'steps':>8} {'rhs evals':>10} "
-          f"{'us/rhs':>7} {'tub err [m]':>12} {'case err [m]':>12} {'peak/RMS err [mm]':>17} {'violation [m]':>13}")
-    for bearing in ("revolute", "composite"):
-        model = build_model(cfg, bearing)
-        y_eq = static_equilibrium(model)
-        modes = modal_analysis(model, y_eq)
-        simulate(model, 0.5, initial_state=y_eq)  # compile (numba caches it on disk after the first run)
-        walls = []
-        for _ in range(args.repeat):
-            default = run(model, y_eq, args.duration, DEFAULT_RTOL)
-            walls.append(default.wall_seconds)
-        wall = statistics.median(walls)
-        reference = run(model, y_eq, args.duration, TIGHT_RTOL)
-        coarse = run(model, y_eq, args.duration, COARSE_RTOL)
-        for label, res, w in (("default", default, wall), ("coarse", coarse, coarse.wall_seconds),
-                              ("reference", reference, reference.wall_seconds)):
-            tub, case, summ = errors(res, reference, modes) if res is not reference else (0.0, 0.0, 0.0)
-            print(f"{bearing:>10} {res.rtol:7.0e} {w:9.2f} {args.duration / w:11.1f} {res.steps:8d} "
-                  f"{res.rhs_evaluations:10d} {1e6 * w / res.rhs_evaluations:7.2f} {tub:12.2e} {case:12.2e} "
-                  f"{summ:17.2e} {res.max_violation_m:13.1e}   {label}")
-    print(f"target: >= 5x real time for both bearings at the default tolerance rtol = {DEFAULT_RTOL:g}")
+          f"{os.cpu_count()} cores, load average at start {os.getloadavg()[0]:.1f}")
+    if args.before:
+        print(f"before: {args.before} (timed in subprocesses, interleaved with this version's runs)")
+    print(f"{'bearing':>10} {'method':>7} {'rtol':>7} {'wall [s]':>9} {'x real time':>11} {'steps':>8} "
+          f"{'rhs evals':>10} {'us/rhs':>7} {'tub err [m]':>12} {'case err [m]':>12} {'peak/RMS err [mm]':>17} "
+          f"{'violation [m]':>13}")
+    ratios = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for bearing in ("revolute", "composite"):
+            model = build_model(cfg, bearing)
+            y_eq = static_equilibrium(model)
+            modes = modal_analysis(model, y_eq)
+            simulate(model, 0.5, initial_state=y_eq)  # compile (numba caches it on disk after the first run)
+            simulate(model, 0.5, initial_state=y_eq, method="dopri5")
+            walls, old_walls = [], []
+            old = None
+            for _ in range(args.repeat):
+                default = simulate(model, args.duration, initial_state=y_eq)
+                walls.append(default.wall_seconds)
+                if args.before:
+                    old = before_run(args.before, bearing, args.duration, tmp)
+                    old_walls.append(old["wall"])
+            wall = statistics.median(walls)
+            reference = simulate(model, args.duration, rtol=TIGHT_RTOL, initial_state=y_eq, method="dopri5")
+            coarse = simulate(model, args.duration, rtol=COARSE_RTOL, initial_state=y_eq)
+            rows = [("default", default, wall), ("coarse", coarse, coarse.wall_seconds),
+                    ("reference", reference, reference.wall_seconds)]
+            for label, res, w in rows:
+                tub, case, summ = errors(res, reference, modes) if res is not reference else (0.0, 0.0, 0.0)
+                print(f"{bearing:>10} {('ark5' if res is not reference else 'dopri5'):>7} {res.rtol:7.0e} {w:9.2f} "
+                      f"{args.duration / w:11.1f} {res.steps:8d} {res.rhs_evaluations:10d} "
+                      f"{1e6 * w / res.rhs_evaluations:7.2f} {tub:12.2e} {case:12.2e} {summ:17.2e} "
+                      f"{res.max_violation_m:13.1e}   {label}")
+            if old is not None:
+                w_old = statistics.median(old_walls)
+                tub = np.max(np.abs(old["states"][:, 13:16] - reference.states[:, 13:16]))
+                case = np.max(np.abs(old["states"][:, 0:3] - reference.states[:, 0:3]))
+                print(f"{bearing:>10} {'before':>7} {DEFAULT_RTOL:7.0e} {w_old:9.2f} {args.duration / w_old:11.1f} "
+                      f"{old['steps']:8d} {old['rhs']:10d} {1e6 * w_old / old['rhs']:7.2f} {tub:12.2e} "
+                      f"{case:12.2e} {'':>17} {'':>13}   before (default of that version)")
+                ratios.append(f"{bearing}: {w_old / wall:.2f}x faster than before (median walls {w_old:.2f} s -> "
+                              f"{wall:.2f} s)")
+        if not args.no_compare:
+            for figures in (False, True):
+                new = compare_wall(None, tmp, figures)
+                line = f"four-case comparison {'with' if figures else 'without'} figures: {new:.1f} s wall"
+                if args.before:
+                    old = compare_wall(args.before, tmp, figures)
+                    line += f" (before: {old:.1f} s, {old / new:.2f}x)"
+                print(line)
+    for r in ratios:
+        print(r)
+    print(f"load average at end {os.getloadavg()[0]:.1f}")
+    print(f"targets: >= 100x real time (revolute) and >= 50x (composite) at rtol = {DEFAULT_RTOL:g}, today's accuracy; "
+          "four-case comparison <= 10 s")
 
 
 if __name__ == "__main__":

@@ -106,7 +106,7 @@ def run_case(case: Case):
     from ..machine.modes import modal_analysis
     from ..machine.simulate import Sensors, simulate
     from ..machine.summary import summarise, time_history
-    from .controllers import Limits
+    from .controllers import Limits, Passive
     from .library import make_controller
     from .sensing import Sensed
 
@@ -127,8 +127,11 @@ def run_case(case: Case):
     controller.reset()
     y_eq = static_equilibrium(model, v0)
     modes = modal_analysis(model, y_eq)
-    result = simulate(model, duration, controller=controller, rtol=case.rtol, control_rate=case.control_rate_Hz,
-                      initial_state=y_eq)
+    if isinstance(controller, Passive):  # a constant command needs no sampled controller: one compiled loop
+        result = simulate(model, duration, voltage=v0, rtol=case.rtol, initial_state=y_eq)
+    else:
+        result = simulate(model, duration, controller=controller, rtol=case.rtol,
+                          control_rate=case.control_rate_Hz, initial_state=y_eq)
     table = time_history(result)
     summary = summarise(result, table, modes)
     summary["controller"] = case.controller

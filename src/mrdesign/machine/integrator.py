@@ -63,6 +63,7 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
     yt = np.empty(n)
     ynew = np.empty(n)
     t = t0
+    t_end = t1 - 1e-12 * max(1.0, abs(t1))  # rates at the interval's end are its left limits (see integrate_span)
     rhs(t, y, k1, par, volts, ws, aux, False)
     stats[2] += 1
     err_prev = 1e-4
@@ -86,13 +87,13 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
         rhs(t + C4 * h, yt, k4, par, volts, ws, aux, False)
         for i in range(n):
             yt[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i])
-        rhs(t + C5 * h, yt, k5, par, volts, ws, aux, False)
+        rhs(min(t + C5 * h, t_end), yt, k5, par, volts, ws, aux, False)
         for i in range(n):
             yt[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i])
-        rhs(t + h, yt, k6, par, volts, ws, aux, False)
+        rhs(min(t + h, t_end), yt, k6, par, volts, ws, aux, False)
         for i in range(n):
             ynew[i] = y[i] + h * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i])
-        rhs(t + h, ynew, k7, par, volts, ws, aux, False)
+        rhs(min(t + h, t_end), ynew, k7, par, volts, ws, aux, False)
         stats[2] += 6
         err = 0.0
         for i in range(n):
@@ -173,14 +174,13 @@ NEWTON_MAX = 25
 
 
 @njit(cache=True)
-def _solve_hysteresis(Yi, base, hg, par, xs, xds, d0, nd, atol):
+def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol):
     """Solve the implicit stage equations z = base + hγ ż(z) of the dampers' Bouc–Wen z states in place.
 
     Newton's method on each damper's scalar equation (ż depends on its own z only, at the stage's explicit body
     and damper states). Returns False if an iteration fails to converge.
     """
-    bw = par[11]
-    damper_motion(Yi, par, xs, xds)
+    damper_motion(Yi, dampers, xs, xds)
     for i in range(nd):
         j = d0 + 3 * i + 1
         z = Yi[j]
@@ -206,11 +206,17 @@ def _solve_hysteresis(Yi, base, hg, par, xs, xds, d0, nd, atol):
 EVENT_TIME = 2e-7  # s: a kink of the hysteresis is located to this (its error then is far below the tolerance)
 
 
+ARK_ORDER = np.argsort(ARK_C, kind="stable")  # stages by their abscissa (0, 0.198, 0.24, 0.26, 0.41, 0.6, 0.92, 1)
+
+
 @njit(cache=True)
-def _switching_functions(Y, par, xs, xds, d0, nd, out):
-    """Per damper: the relative velocity ẋ − ẏ and z, whose sign changes are kinks of ż (Bouc–Wen's |·| terms)."""
-    bw = par[11]
-    damper_motion(Y, par, xs, xds)
+def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out, known_motion=False):
+    """Per damper: the relative velocity ẋ − ẏ and z, whose sign changes are kinks of ż (Bouc–Wen's |·| terms).
+
+    ``known_motion``: the strokes and rates of ``Y`` are already in ``xs``, ``xds``.
+    """
+    if not known_motion:
+        damper_motion(Y, dampers, xs, xds)
     for i in range(nd):
         j = d0 + 3 * i
         out[2 * i] = boucwen_relative_velocity(bw, Y[j], Y[j + 1], Y[j + 2], xs[i], xds[i])
@@ -240,7 +246,8 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
     ynew = np.empty(n)
     est = np.empty(n)
     P = par[0]
-    nd = par[7].shape[0]
+    dampers, bw = par[7], par[11]
+    nd = dampers.shape[0]
     d0 = 13 * n_bodies
     implicit = P[I_DAMPER] > 0.5 and nd > 0
     base = np.empty(max(nd, 1))
@@ -248,10 +255,12 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
     xds = np.empty(max(nd, 1))
     g0 = np.empty(max(2 * nd, 1))
     g1 = np.empty(max(2 * nd, 1))
+    G = np.empty((ARK_STAGES, max(2 * nd, 1)))  # switching functions at the stages
     aiming = False  # the step was shortened to end on a kink
     h_free = h
     have_g0 = False  # g0 holds the switching functions at the step's start
     t = t0
+    t_end = t1 - 1e-12 * max(1.0, abs(t1))  # rates at the interval's end are its left limits (see integrate_span)
     for i in range(n):
         Yi[i] = y[i]
     rhs(t, y, k1, par, volts, ws, aux, False)
@@ -270,7 +279,7 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
         for i in range(n):
             K[0, i] = k1[i]
         if implicit and not have_g0:
-            _switching_functions(y, par, xs, xds, d0, nd, g0)
+            _switching_functions(y, dampers, bw, xs, xds, d0, nd, g0)
             have_g0 = True
         solved = True
         for s in range(1, ARK_STAGES):
@@ -289,10 +298,11 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                         acc += ARK_AI[s, j] * K[j, jz]
                     base[m] = y[jz] + h * acc
                     Yi[jz] = base[m] + h * _G * K[s - 1, jz]  # Newton's start: the last stage's rate
-                if not _solve_hysteresis(Yi, base, h * _G, par, xs, xds, d0, nd, atol):
+                if not _solve_hysteresis(Yi, base, h * _G, dampers, bw, xs, xds, d0, nd, atol):
                     solved = False
                     break
-            rhs(t + ARK_C[s] * h, Yi, K[s], par, volts, ws, aux, False)
+                _switching_functions(Yi, dampers, bw, xs, xds, d0, nd, G[s], True)
+            rhs(min(t + ARK_C[s] * h, t_end), Yi, K[s], par, volts, ws, aux, False)
             stats[2] += 1
             if implicit:  # the stage's implicit rate as the stage equation defines it (consistent to round-off)
                 for m in range(nd):
@@ -326,13 +336,26 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
             stats[1] += 1
             continue
         if implicit and h > EVENT_TIME:
-            # a switching function changing sign inside the step: end the step on it instead (secant estimate of
-            # the crossing; repeated until it lies within EVENT_TIME of the step's end)
+            # a switching function changing sign inside the step: end the step on its first crossing instead. The
+            # crossing is bracketed by the stage values in the order of their abscissae (which also finds a pair
+            # of crossings that leaves the end sign unchanged), located by linear interpolation, and the step is
+            # repeated until the crossing lies within EVENT_TIME of the step's end.
+            _switching_functions(ynew, dampers, bw, xs, xds, d0, nd, g1)
             theta = 2.0
-            _switching_functions(ynew, par, xs, xds, d0, nd, g1)
             for m in range(2 * nd):
-                if g0[m] * g1[m] < 0.0:
-                    theta = min(theta, g0[m] / (g0[m] - g1[m]))
+                c_prev, g_prev = 0.0, g0[m]
+                for q in range(1, ARK_STAGES + 1):
+                    if q < ARK_STAGES:
+                        c_q, g_q = ARK_C[ARK_ORDER[q]], G[ARK_ORDER[q], m]
+                    else:
+                        c_q, g_q = 1.0, g1[m]
+                    if g_prev * g_q < 0.0:
+                        th = c_prev + (c_q - c_prev) * g_prev / (g_prev - g_q)
+                        if th * h > EVENT_TIME:
+                            theta = min(theta, th)
+                            break
+                    if g_q != 0.0:
+                        c_prev, g_prev = c_q, g_q
             if theta < 1.0 and (1.0 - theta) * h > EVENT_TIME:
                 h = theta * h + 0.5 * EVENT_TIME
                 aiming = True
@@ -353,7 +376,7 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                 for i in range(4):
                     y[o + i] /= q
             if not last:  # the next step's first stage (the caller re-evaluates at an interval's start)
-                rhs(t, y, k1, par, volts, ws, aux, False)
+                rhs(min(t, t_end), y, k1, par, volts, ws, aux, False)
                 stats[2] += 1
             stats[0] += 1
             steps += 1
@@ -377,6 +400,34 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
 
 
 @njit(cache=True)
+def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, implicit_method):
+    """Integrate from ``t0`` to ``t1`` [s] with the chosen method, split at the knots of the spin profile.
+
+    The drive's acceleration jumps at a knot; a step across one would see the jump inside its stages and lose its
+    order (the error control then shrinks the step onto it at the cost of rejected steps). Splitting there makes the
+    forcing smooth within every step: each part evaluates its end-point rates as left limits, and the next part starts
+    with the right limit. Returns (status, proposed step).
+    """
+    spin = par[10]
+    status = STATUS_OK
+    a = t0
+    while True:
+        b = t1
+        for k in range(spin.shape[0]):
+            knot = spin[k, 0]
+            if a + 1e-12 * max(1.0, abs(a)) < knot < b - 1e-12 * max(1.0, abs(b)):
+                b = knot
+                break
+        if implicit_method:
+            status, h = integrate_interval_imex(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats)
+        else:
+            status, h = integrate_interval(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats)
+        if status != STATUS_OK or b >= t1:
+            return status, h
+        a = b
+
+
+@njit(cache=True)
 def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, states, aux,
                       implicit_method, projection_iterations):
     """Advance ``y`` over the output samples k0 … k1_−1 at constant commands, storing each sample's state and aux.
@@ -397,12 +448,8 @@ def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, m
         for i in range(n):
             states[k, i] = y[i]
         worst = max(worst, aux[k, aux.shape[1] - 1])
-        if implicit_method:
-            status, h = integrate_interval_imex(t, t + dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1,
-                                                stats)
-        else:
-            status, h = integrate_interval(t, t + dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1,
-                                           stats)
+        status, h = integrate_span(t, t + dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
+                                   implicit_method)
         if status != STATUS_OK:
             return status, k, h, worst
         if composite:

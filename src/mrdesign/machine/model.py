@@ -289,9 +289,9 @@ def _jmul(J, w):
 
 
 @njit(cache=True)
-def damper_motion(y, par, x_out, xdot_out):
-    """Stroke x [m] (from the installed length) and stroke rate ẋ [m/s] of each damper in state ``y``."""
-    dampers = par[7]
+def damper_motion(y, dampers, x_out, xdot_out):
+    """Stroke x [m] (from the installed length) and stroke rate ẋ [m/s] of each damper (rows of ``dampers``, as
+    packed by :func:`build_model`) in state ``y``."""
     rc, vc, wc = _vec(y, 0), _vec(y, 7), _vec(y, 10)
     Rc = rot(y[3], y[4], y[5], y[6])
     Wc = mul(Rc, wc)

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, InputError
 from .equilibrium import static_equilibrium
-from .integrator import STATUS_OK, integrate_interval, integrate_interval_imex, integrate_samples
+from .integrator import STATUS_OK, integrate_samples, integrate_span
 from .model import Model, project_constraints, rhs, tub_node_motion
 from .modes import steady_spin_state
 
@@ -128,7 +128,6 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
         raise InputError(f"must be in [1e-12, 1e-2], got {rtol!r}", field="rtol")
     if method not in METHODS:
         raise InputError(f"must be one of {', '.join(METHODS)}, got {method!r}", field="method")
-    step = integrate_interval_imex if method == "ark5" else integrate_interval
     nd = model.n_dampers
     cmd = model.config["command"]
     volts = _checked_volts(np.broadcast_to(np.asarray(voltage, float), (nd,)).copy(), cmd)
@@ -193,8 +192,8 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
             if j == 0:
                 volts_hist[k] = volts
             te = t + (j + 1) * dt_out / n_sub
-            status, h = step(ts, te, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
-                             max_steps_per_interval, k1, stats)
+            status, h = integrate_span(ts, te, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
+                                       max_steps_per_interval, k1, stats, method == "ark5")
             if status != STATUS_OK:
                 _failed(status, ts, h)
             if model.bearing == "composite":
