@@ -128,7 +128,8 @@ def run_case(case: Case):
     y_eq = static_equilibrium(model, v0)
     modes = modal_analysis(model, y_eq)
     if isinstance(controller, Passive):  # a constant command needs no sampled controller: one compiled loop
-        result = simulate(model, duration, voltage=v0, rtol=case.rtol, initial_state=y_eq)
+        result = simulate(model, duration, voltage=v0, rtol=case.rtol, initial_state=y_eq,
+                          restart_rate=case.control_rate_Hz)
     else:
         result = simulate(model, duration, controller=controller, rtol=case.rtol,
                           control_rate=case.control_rate_Hz, initial_state=y_eq)

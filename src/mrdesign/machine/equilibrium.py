@@ -96,7 +96,8 @@ def static_equilibrium(model: Model, volts=None, tol=1e-9) -> np.ndarray:
     """
     base = nominal_state(model, volts)
     n = 6 * model.n_bodies
-    free = np.array([i for i in range(n) if i not in PINNED_CASE])
+    pinned = range(6) if model.fixed_cabinet else PINNED_CASE
+    free = np.array([i for i in range(n) if i not in pinned])
     history = []
 
     def residual(x):
@@ -109,7 +110,9 @@ def static_equilibrium(model: Model, volts=None, tol=1e-9) -> np.ndarray:
     # start with the case sunk into the floor by its share of the weight, so that the unilateral foot contacts are
     # inside their smooth branch from the first Jacobian on
     x0 = np.zeros(len(free))
-    x0[list(free).index(1)] = -model.config.total_mass * STANDARD_GRAVITY / (model.n_feet * model.config["feet"]["k_normal"])
+    if not model.fixed_cabinet:
+        x0[list(free).index(1)] = -model.config.total_mass * STANDARD_GRAVITY / (model.n_feet
+                                                                                 * model.config["feet"]["k_normal"])
     sol = root(residual, x0, method="hybr", options={"xtol": 1e-14, "maxfev": 4000})
     final = np.max(np.abs(residual(sol.x)))
     if not final < tol:  # Powell's hybrid method can stall on large pitch (strong accumulator preloads)

@@ -429,12 +429,14 @@ def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps
 
 @njit(cache=True)
 def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, states, aux,
-                      implicit_method, projection_iterations):
+                      implicit_method, projection_iterations, n_sub=1):
     """Advance ``y`` over the output samples k0 … k1_−1 at constant commands, storing each sample's state and aux.
 
     Sample k is at t = k·dt [s]; its state and auxiliary outputs go to ``states[k]`` and ``aux[k]`` before the step to
-    sample k + 1. Compiled as one loop, so a run without a controller has no per-sample interpreter cost. With the
-    composite bearing the constraints are projected after every sample. Returns (status, index of the failed
+    sample k + 1. Compiled as one loop, so a run without a controller has no per-sample interpreter cost. Each sample
+    interval is integrated in ``n_sub`` parts, as a controller sampled ``n_sub`` times per output sample would split
+    it (so a constant controller's run is reproduced bit for bit). With the composite bearing the constraints are
+    projected after every part. Returns (status, index of the failed
     sample or −1, proposed step, largest constraint violation [m]).
     """
     n = y.shape[0]
@@ -448,10 +450,13 @@ def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, m
         for i in range(n):
             states[k, i] = y[i]
         worst = max(worst, aux[k, aux.shape[1] - 1])
-        status, h = integrate_span(t, t + dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
-                                   implicit_method)
-        if status != STATUS_OK:
-            return status, k, h, worst
-        if composite:
-            worst = max(worst, project_constraints(t + dt, y, par, ws, projection_iterations))
+        for j in range(n_sub):
+            ts = t + j * dt / n_sub
+            te = t + (j + 1) * dt / n_sub
+            status, h = integrate_span(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
+                                       implicit_method)
+            if status != STATUS_OK:
+                return status, k, h, worst
+            if composite:
+                worst = max(worst, project_constraints(te, y, par, ws, projection_iterations))
     return STATUS_OK, -1, h, worst

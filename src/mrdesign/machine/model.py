@@ -37,6 +37,8 @@ BAUMGARTE_RATE = 200.0  # 1/s: well above the tub modes, well below the step-siz
                                             22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
 I_DRUM_CGZ = 35
 I_BREAK = 36
+I_FIXED = 37
+I_PUSH = 38
 N_SCALARS = 40
 N_ACC = 4
 ACCUMULATORS = ("work_drive_J", "work_dampers_J", "work_friction_J", "work_other_J")
@@ -68,6 +70,11 @@ class Model:
     def n_feet(self) -> int:
         return self.par[8].shape[0]
 
+    @property
+    def fixed_cabinet(self) -> bool:
+        """True when the cabinet is held still (a rigid rig instead of feet on the floor)."""
+        return bool(self.par[0][I_FIXED] > 0.5)
+
     def workspace(self):
         return make_workspace(self.par[5].shape[0])
 
@@ -91,7 +98,8 @@ class Model:
         return mechanical_energy(float(t), np.asarray(y, float), self.par)
 
 
-def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameters | None = None) -> Model:
+def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameters | None = None,
+                fixed_cabinet=False, push_rate=0.0) -> Model:
     """Pack a machine into a :class:`Model`.
 
     Parameters
@@ -103,6 +111,12 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     damper : BoucWenParameters, optional
         Bouc–Wen damper law (used when ``cfg["dampers"]["model"] == "boucwen"``); default: the shipped Spencer et
         al. (1997) set scaled by ``dampers.force_scale``.
+    fixed_cabinet : bool
+        Hold the cabinet still at its drawn position (a rigid test rig; the feet carry nothing), e.g. to compare
+        the suspension alone with another code.
+    push_rate : float
+        A horizontal push on the cabinet's centre of mass along +x growing as F = push_rate · t [N/s] (a pull test
+        of the foot friction; its work is booked with the drive's).
     """
     if bearing not in BEARINGS:
         raise InputError(f"must be one of {', '.join(BEARINGS)}, got {bearing!r}", field="bearing")
@@ -148,6 +162,8 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     P[I_CB] = 2.0 * brg["damping_ratio"] * np.sqrt(brg["radial_stiffness"] * drum["mass"])
     P[I_BEARING] = 1.0 if composite else 0.0
     P[I_BAUM] = BAUMGARTE_RATE
+    P[I_FIXED] = 1.0 if fixed_cabinet else 0.0
+    P[I_PUSH] = float(push_rate)
     cg_case = cab["cg"]
     sp = cfg["springs"]
     springs = np.column_stack([sp["cabinet_nodes"] - cg_case, sp["tub_nodes"],
@@ -456,6 +472,9 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     # gravity and the equations of motion
     for i in range(3):
         F[0, i] += P[I_CASE_M] * grav[i]
+    if P[I_PUSH] != 0.0:
+        F[0, 0] += P[I_PUSH] * t
+        w_drive += P[I_PUSH] * t * vc[0]
     mcase = P[I_CASE_M]
     Fc = tmul(Rc, (F[0, 0], F[0, 1], F[0, 2]))
     Mc = tmul(Rc, (Mo[0, 0], Mo[0, 1], Mo[0, 2]))
@@ -463,6 +482,9 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     Ac = scale(1.0 / mcase, Fc)
     gc = cross(wc, (Jc[0] * wc[0], Jc[1] * wc[1], Jc[2] * wc[2]))
     dwc = ((Mc[0] - gc[0]) / Jc[0], (Mc[1] - gc[1]) / Jc[1], (Mc[2] - gc[2]) / Jc[2])
+    if P[I_FIXED] > 0.5:  # a rigid rig holds the cabinet
+        Ac = (0.0, 0.0, 0.0)
+        dwc = (0.0, 0.0, 0.0)
     if not composite:
         _unbalance_kinematics(unb, th, thd, thdd, ukin)
     mt, ct = _tub_mass_properties(P, Jt0, Ct0, unb, ukin, Jtub)
@@ -561,7 +583,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
             fbx += f[0]
             fby += f[1]
             fbz += f[2]
-        w_drive = tau * thd
+        w_drive += tau * thd
         if want_aux:
             # force the tub exerts on the drum assembly: drum (centre on the axis) plus unbalance
             sd = (0.0, 0.0, P[I_DRUM_CGZ])

@@ -91,7 +91,8 @@ class SimulationResult:
 
 def simulate(model: Model, duration: float, voltage=0.0, controller: Controller | None = None, rtol=DEFAULT_RTOL,
              output_rate=DEFAULT_OUTPUT_RATE, control_rate=DEFAULT_CONTROL_RATE, initial_state=None,
-             progress: Callable[[float, float], None] | None = None, max_steps_per_interval=200000, method="ark5"):
+             progress: Callable[[float, float], None] | None = None, max_steps_per_interval=200000, method="ark5",
+             restart_rate=None):
     """Integrate the machine for ``duration`` [s] from static equilibrium.
 
     Parameters
@@ -114,6 +115,9 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
         ``progress(t, duration)`` called about 100 times during the run.
     method : {"ark5", "dopri5"}
         Integrator (:data:`METHODS`).
+    restart_rate : float, optional
+        Without a controller: end the integration intervals at this rate [Hz] (a multiple of ``output_rate``), as a
+        controller sampled at that rate would; the run then equals a constant controller's bit for bit.
 
     Raises
     ------
@@ -132,8 +136,9 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
     cmd = model.config["command"]
     volts = _checked_volts(np.broadcast_to(np.asarray(voltage, float), (nd,)).copy(), cmd)
     n_sub = 1
-    if controller is not None:
-        ratio = _positive(control_rate, "control_rate", "Hz") / output_rate
+    if controller is not None or restart_rate is not None:
+        rate = control_rate if controller is not None else restart_rate
+        ratio = _positive(rate, "control_rate", "Hz") / output_rate
         n_sub = int(round(ratio))
         if n_sub < 1 or abs(ratio - n_sub) > 1e-9:
             raise InputError(f"must be an integer multiple of output_rate = {output_rate:g} Hz, got {control_rate!r}",
@@ -169,7 +174,7 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
                 progress(k0 * dt_out, duration)
             status, k_fail, h, w = integrate_samples(int(k0), int(k1_), dt_out, y, h, model.par, volts, ws, atol,
                                                      rtol, model.n_bodies, max_steps_per_interval, stats, states, aux,
-                                                     method == "ark5", PROJECTION_ITERATIONS)
+                                                     method == "ark5", PROJECTION_ITERATIONS, n_sub)
             worst = max(worst, w)
             if status != STATUS_OK:
                 _failed(status, k_fail * dt_out, h)
