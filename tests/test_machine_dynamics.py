@@ -205,3 +205,29 @@ def test_small_amplitude_decay_with_boucwen_dampers_matches_damped_eigenvalue():
     s, w, _, _ = curve_fit(decay, result.t, x, p0=[lam[k].real, lam[k].imag, x[0], 0.0])[0]
     assert w == pytest.approx(lam[k].imag, rel=1e-3) and s == pytest.approx(lam[k].real, rel=1e-2)
     assert 0.03 < -lam[k].real / abs(lam[k]) < 0.2  # the dampers do damp it
+
+
+def test_tub_thrown_at_the_back_panel_rebounds_and_the_stop_friction_takes_its_impulse():
+    """Axial stop with friction: the tub, hanging in equilibrium on its springs (cabinet held), is thrown at the back
+    panel at 0.5 m/s with 0.1 m/s sideways; the run without friction is the baseline for the sideways change. An elastic contact (alpha = 0) returns the axial speed exactly (energy); Coulomb friction
+    takes mu times the normal impulse 2 m v_n from the sideways momentum while the contact slides throughout
+    (Stronge, Impact Mechanics, 2000, ch. 4): the sideways speed drops by 2 mu v_n."""
+    v_n, v_t, mu = 0.5, 0.1, 0.05
+    runs = {}
+    for friction in (0.0, mu):
+        cfg = reference().replace("unbalance", mass=0.0).replace("dampers", model="linear", linear_damping=0.0)
+        cfg = cfg.replace("contact", stiffness=1e8, hc_alpha=0.0, friction=friction, tub_cabinet_axial_clearance=0.01)
+        cfg = cfg.replace("spin_profile", t=[0.0, 10.0], rpm=[0.0, 0.0])
+        model = build_model(cfg, "revolute", fixed_cabinet=True)
+        y = static_equilibrium(model)
+        y[20], y[22] = v_t, -v_n
+        result = simulate(model, 0.045, initial_state=y, output_rate=50000.0)
+        touching = np.nonzero(result.aux_column("tub_cabinet_contact_axial_N") > 0)[0]
+        assert len(touching) > 10 and touching[-1] < len(result.t) - 2
+        before, after = result.states[touching[0] - 1], result.states[touching[-1] + 1]
+        runs[friction] = (before, after)
+    (b0, a0), (b1, a1) = runs[0.0], runs[mu]
+    assert a0[22] == pytest.approx(-b0[22], rel=1e-4)  # elastic: the axial speed comes back
+    assert a1[22] == pytest.approx(-b1[22], rel=1e-3)
+    loss = (b1[20] - a1[20]) - (b0[20] - a0[20])  # the sideways loss friction adds
+    assert loss == pytest.approx(2 * mu * v_n, rel=0.02)

@@ -46,10 +46,11 @@ SCHEMA = {
     "contact": {"stiffness": ("num", "N/m^exponent", _POS), "exponent": ("num", "-", _POS),
                 "hc_alpha": ("num", "s/m", _NONNEG), "friction": ("num", "-", _NONNEG),
                 "tub_cabinet_clearance": ("num", "m", _POS), "tub_cabinet_z": ("numlist", "m", _ANY),
+                "tub_cabinet_axial_clearance": ("num", "m", _POS),
                 "tub_drum_clearance": ("num", "m", _POS), "tub_drum_z": ("num", "m", _ANY)},
 }
 OPTIONAL = {("unbalance", "angle"): 0.0, ("feet", "breakaway_fraction"): 0.5, ("dampers", "model"): "boucwen", ("dampers", "force_scale"): 1.0,
-            ("dampers", "linear_damping"): 0.0}
+            ("dampers", "linear_damping"): 0.0, ("contact", "tub_cabinet_axial_clearance"): 0.02}
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ I_DRUM_CGZ = 35
 I_BREAK = 36
 I_FIXED = 37
 I_PUSH = 38
+I_CLEAR_AX = 39
 N_SCALARS = 40
 N_ACC = 4
 ACCUMULATORS = ("work_drive_J", "work_dampers_J", "work_friction_J", "work_other_J")
@@ -157,6 +158,7 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     con = cfg["contact"]
     P[I_CK], P[I_CEXP], P[I_CALPHA], P[I_CMU] = con["stiffness"], con["exponent"], con["hc_alpha"], con["friction"]
     P[I_CLEAR_TC], P[I_CLEAR_TD], P[I_TD_Z] = con["tub_cabinet_clearance"], con["tub_drum_clearance"], con["tub_drum_z"]
+    P[I_CLEAR_AX] = con["tub_cabinet_axial_clearance"]
     P[I_FRONT_Z], P[I_REAR_Z], P[I_KB] = brg["front_z"], brg["rear_z"], brg["radial_stiffness"]
     # bearing damping from the damping ratio of the drum's radial mode on the bearing stiffness
     P[I_CB] = 2.0 * brg["damping_ratio"] * np.sqrt(brg["radial_stiffness"] * drum["mass"])
@@ -186,7 +188,7 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     aux_names = ([f"spring{i + 1}_force_N" for i in range(ns)]
                  + [f"damper{i + 1}_{q}" for q in ("stroke_m", "velocity_m_s", "force_N") for i in range(nd)]
                  + [f"foot{i + 1}_{q}" for q in ("normal_N", "slip_m_s", "friction_N") for i in range(nf)]
-                 + [f"tub_cabinet_contact{i + 1}_N" for i in range(len(stations))]
+                 + [f"tub_cabinet_contact{i + 1}_N" for i in range(len(stations))] + ["tub_cabinet_contact_axial_N"]
                  + ["bearing_force_N", "tub_drum_contact_N", "drive_torque_Nm"]
                  + [f"case_accel_damper{i + 1}_m_s2" for i in range(nd)]
                  + ["constraint_violation_m"])
@@ -261,6 +263,14 @@ def _apply(F, Mo, b, rb, point, f):
     for i in range(3):
         F[b, i] += f[i]
         Mo[b, i] += m[i]
+
+
+@njit(cache=True)
+def _stop_friction(mu, fn, vrel, ddot, e):
+    """Coulomb friction at a contact, regularised below 1 mm/s of slip: (force on the moving side, slip velocity)."""
+    slip = sub(vrel, scale(ddot, e))
+    speed = np.sqrt(dot(slip, slip) + 1e-6)
+    return scale(-mu * fn / speed, slip), slip
 
 
 @njit(cache=True)
@@ -426,24 +436,32 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
             aux[ia + nf + i] = np.sqrt(vf[0] ** 2 + vf[2] ** 2)
             aux[ia + 2 * nf + i] = np.sqrt(ftx ** 2 + ftz ** 2)
     ia += 3 * nf
-    # tub-cabinet stops: the tub axis point at each station may not move radially more than the clearance
-    for i in range(nst):
-        Pt = add(rt, mul(Rt, (0.0, 0.0, stations[i])))
-        sc = (-P[I_CASE_CG], -P[I_CASE_CG + 1], stations[i] - P[I_CASE_CG + 2])
+    # tub-cabinet stops: the tub axis point at each station may not move radially more than the clearance, the tub
+    # origin not axially more than the axial clearance (Hunt-Crossley normal force, regularised Coulomb friction)
+    for i in range(nst + 1):
+        axial = i == nst
+        z_st = 0.0 if axial else stations[i]
+        Pt = add(rt, mul(Rt, (0.0, 0.0, z_st)))
+        sc = (-P[I_CASE_CG], -P[I_CASE_CG + 1], z_st - P[I_CASE_CG + 2])
         u = tmul(Rc, sub(Pt, add(rc, mul(Rc, sc))))
-        rad = np.sqrt(u[0] ** 2 + u[1] ** 2)
+        if axial:
+            dist, clear = abs(u[2]), P[I_CLEAR_AX]
+        else:
+            dist, clear = np.sqrt(u[0] ** 2 + u[1] ** 2), P[I_CLEAR_TC]
         fc = 0.0
-        if rad > P[I_CLEAR_TC]:
-            e = mul(Rc, (u[0] / rad, u[1] / rad, 0.0))
+        if dist > clear:
+            e = mul(Rc, (0.0, 0.0, 1.0 if u[2] > 0.0 else -1.0) if axial else (u[0] / dist, u[1] / dist, 0.0))
             vrel = sub(add(vt, cross(Wt, sub(Pt, rt))), add(vc, cross(Wc, sub(Pt, rc))))
             ddot = dot(e, vrel)
-            fc, fel = hunt_crossley(P[I_CK], P[I_CEXP], P[I_CALPHA], rad - P[I_CLEAR_TC], ddot)
-            _apply(F, Mo, 1, rt, Pt, scale(-fc, e))
-            _apply(F, Mo, 0, rc, Pt, scale(fc, e))
-            w_other += (fc - fel) * ddot
+            fc, fel = hunt_crossley(P[I_CK], P[I_CEXP], P[I_CALPHA], dist - clear, ddot)
+            ftan, slip = _stop_friction(P[I_CMU], fc, vrel, ddot, e)
+            f_tub = add(scale(-fc, e), ftan)
+            _apply(F, Mo, 1, rt, Pt, f_tub)
+            _apply(F, Mo, 0, rc, Pt, scale(-1.0, f_tub))
+            w_other += (fc - fel) * ddot - dot(ftan, slip)
         if want_aux:
             aux[ia + i] = fc
-    ia += nst
+    ia += nst + 1
     # tub-drum bearing force and rim contact (composite bearing only)
     f_bearing = 0.0
     f_td = 0.0
@@ -660,11 +678,13 @@ def mechanical_energy(t, y, par):
         delta = P[I_FLOOR] - pf[1]
         if delta > 0.0:
             e += 0.5 * P[I_KN] * delta * delta
-    for i in range(stations.shape[0]):
-        Pt = add(rt, mul(Rt, (0.0, 0.0, stations[i])))
-        sc = (-P[I_CASE_CG], -P[I_CASE_CG + 1], stations[i] - P[I_CASE_CG + 2])
+    for i in range(stations.shape[0] + 1):
+        axial = i == stations.shape[0]
+        z_st = 0.0 if axial else stations[i]
+        Pt = add(rt, mul(Rt, (0.0, 0.0, z_st)))
+        sc = (-P[I_CASE_CG], -P[I_CASE_CG + 1], z_st - P[I_CASE_CG + 2])
         u = tmul(Rc, sub(Pt, add(rc, mul(Rc, sc))))
-        delta = np.sqrt(u[0] ** 2 + u[1] ** 2) - P[I_CLEAR_TC]
+        delta = abs(u[2]) - P[I_CLEAR_AX] if axial else np.sqrt(u[0] ** 2 + u[1] ** 2) - P[I_CLEAR_TC]
         if delta > 0.0:
             e += P[I_CK] * delta ** (P[I_CEXP] + 1.0) / (P[I_CEXP] + 1.0)
     return e
