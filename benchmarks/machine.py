@@ -2,7 +2,7 @@
 an earlier version measured in the same run (prints figures).
 
 For each bearing model: the default run (the reference machine's 90 s spin profile to 1000 rpm, Bouc–Wen dampers at
-0 V, default integrator and tolerance) timed after a warm-up that compiles the kernel; a coarse run; and a
+0 V, default integrator and tolerance) timed after a warm-up that compiles the kernel; runs at rtol 1e-6 and 1e-5; and a
 tight-tolerance reference run with the other integrator (explicit Dormand–Prince at rtol 1e-10), against which each
 run's error is given: the largest difference of the tub and case displacement histories, and of the summary's peak
 and RMS tub displacements. Then the four-case comparison ``mrdesign machine --compare off,on,pi,pid`` (two at a
@@ -36,7 +36,7 @@ from mrdesign.machine.modes import modal_analysis
 from mrdesign.machine.simulate import DEFAULT_RTOL, simulate
 from mrdesign.machine.summary import summarise, time_history
 
-COARSE_RTOL, TIGHT_RTOL = 1e-5, 1e-10
+LOOSE_RTOL, COARSE_RTOL, TIGHT_RTOL = 1e-6, 1e-5, 1e-10
 
 # run in a subprocess with the other source tree first on the path: the default run of one bearing, timed
 _BEFORE_RUN = """
@@ -49,9 +49,11 @@ bearing, duration, out = sys.argv[1], float(sys.argv[2]), sys.argv[3]
 model = build_model(MachineConfig.reference(), bearing)
 y = static_equilibrium(model)
 simulate(model, 0.5, initial_state=y)
+cpu = time.process_time()
 r = simulate(model, duration, initial_state=y)
+cpu = time.process_time() - cpu
 np.save(out, r.states)
-print(json.dumps({"wall": r.wall_seconds, "steps": r.steps, "rhs": r.rhs_evaluations}))
+print(json.dumps({"wall": r.wall_seconds, "cpu": cpu, "steps": r.steps, "rhs": r.rhs_evaluations}))
 """
 
 _COMPARE = """
@@ -61,6 +63,14 @@ t = time.perf_counter()
 code = main(["machine", "--compare", "off,on,pi,pid", "--out", sys.argv[1]] + sys.argv[2:])
 print("WALL", time.perf_counter() - t)
 """
+
+
+def timed(*args, **kwargs):
+    """simulate(...) and the process CPU time it took [s] (on a shared machine CPU time is what the code costs;
+    wall time also counts the other processes' share)."""
+    cpu = time.process_time()
+    result = simulate(*args, **kwargs)
+    return result, time.process_time() - cpu
 
 
 def errors(result, reference, modes):
@@ -109,7 +119,8 @@ def main():
           f"{os.cpu_count()} cores, load average at start {os.getloadavg()[0]:.1f}")
     if args.before:
         print(f"before: {args.before} (timed in subprocesses, interleaved with this version's runs)")
-    print(f"{'bearing':>10} {'method':>7} {'rtol':>7} {'wall [s]':>9} {'x real time':>11} {'steps':>8} "
+    print("x real time and us/rhs from CPU time (the load of other processes does not count); wall time beside")
+    print(f"{'bearing':>10} {'method':>7} {'rtol':>7} {'cpu [s]':>8} {'wall [s]':>9} {'x real time':>11} {'steps':>8} "
           f"{'rhs evals':>10} {'us/rhs':>7} {'tub err [m]':>12} {'case err [m]':>12} {'peak/RMS err [mm]':>17} "
           f"{'violation [m]':>13}")
     ratios = []
@@ -120,42 +131,48 @@ def main():
             modes = modal_analysis(model, y_eq)
             simulate(model, 0.5, initial_state=y_eq)  # compile (numba caches it on disk after the first run)
             simulate(model, 0.5, initial_state=y_eq, method="dopri5")
-            walls, old_walls = [], []
+            cpus, walls, old_cpus, old_walls = [], [], [], []
             old = None
             for _ in range(args.repeat):
-                default = simulate(model, args.duration, initial_state=y_eq)
+                default, cpu = timed(model, args.duration, initial_state=y_eq)
+                cpus.append(cpu)
                 walls.append(default.wall_seconds)
                 if args.before:
                     old = before_run(args.before, bearing, args.duration, tmp)
+                    old_cpus.append(old["cpu"])
                     old_walls.append(old["wall"])
-            wall = statistics.median(walls)
-            reference = simulate(model, args.duration, rtol=TIGHT_RTOL, initial_state=y_eq, method="dopri5")
-            coarse = simulate(model, args.duration, rtol=COARSE_RTOL, initial_state=y_eq)
-            rows = [("default", default, wall), ("coarse", coarse, coarse.wall_seconds),
-                    ("reference", reference, reference.wall_seconds)]
-            for label, res, w in rows:
+            cpu, wall = statistics.median(cpus), statistics.median(walls)
+            reference, ref_cpu = timed(model, args.duration, rtol=TIGHT_RTOL, initial_state=y_eq, method="dopri5")
+            loose, loose_cpu = timed(model, args.duration, rtol=LOOSE_RTOL, initial_state=y_eq)
+            coarse, coarse_cpu = timed(model, args.duration, rtol=COARSE_RTOL, initial_state=y_eq)
+            rows = [("default", default, cpu, wall), ("loose", loose, loose_cpu, loose.wall_seconds),
+                    ("coarse", coarse, coarse_cpu, coarse.wall_seconds),
+                    ("reference", reference, ref_cpu, reference.wall_seconds)]
+            for label, res, c, w in rows:
                 tub, case, summ = errors(res, reference, modes) if res is not reference else (0.0, 0.0, 0.0)
-                print(f"{bearing:>10} {('ark5' if res is not reference else 'dopri5'):>7} {res.rtol:7.0e} {w:9.2f} "
-                      f"{args.duration / w:11.1f} {res.steps:8d} {res.rhs_evaluations:10d} "
-                      f"{1e6 * w / res.rhs_evaluations:7.2f} {tub:12.2e} {case:12.2e} {summ:17.2e} "
+                print(f"{bearing:>10} {('ark5' if res is not reference else 'dopri5'):>7} {res.rtol:7.0e} {c:8.2f} "
+                      f"{w:9.2f} {args.duration / c:11.1f} {res.steps:8d} {res.rhs_evaluations:10d} "
+                      f"{1e6 * c / res.rhs_evaluations:7.2f} {tub:12.2e} {case:12.2e} {summ:17.2e} "
                       f"{res.max_violation_m:13.1e}   {label}")
             if old is not None:
-                w_old = statistics.median(old_walls)
+                c_old, w_old = statistics.median(old_cpus), statistics.median(old_walls)
                 tub = np.max(np.abs(old["states"][:, 13:16] - reference.states[:, 13:16]))
                 case = np.max(np.abs(old["states"][:, 0:3] - reference.states[:, 0:3]))
-                print(f"{bearing:>10} {'before':>7} {DEFAULT_RTOL:7.0e} {w_old:9.2f} {args.duration / w_old:11.1f} "
-                      f"{old['steps']:8d} {old['rhs']:10d} {1e6 * w_old / old['rhs']:7.2f} {tub:12.2e} "
-                      f"{case:12.2e} {'':>17} {'':>13}   before (default of that version)")
-                ratios.append(f"{bearing}: {w_old / wall:.2f}x faster than before (median walls {w_old:.2f} s -> "
-                              f"{wall:.2f} s)")
+                print(f"{bearing:>10} {'before':>7} {DEFAULT_RTOL:7.0e} {c_old:8.2f} {w_old:9.2f} "
+                      f"{args.duration / c_old:11.1f} {old['steps']:8d} {old['rhs']:10d} "
+                      f"{1e6 * c_old / old['rhs']:7.2f} {tub:12.2e} {case:12.2e} {'':>17} {'':>13}   "
+                      "before (default of that version)")
+                ratios.append(f"{bearing}: {c_old / cpu:.2f}x less CPU time than before ({c_old:.2f} s -> {cpu:.2f} s; "
+                              f"median walls {w_old:.2f} s -> {wall:.2f} s)")
         if not args.no_compare:
             for figures in (False, True):
+                load = os.getloadavg()[0]
                 new = compare_wall(None, tmp, figures)
                 line = f"four-case comparison {'with' if figures else 'without'} figures: {new:.1f} s wall"
-                if args.before:
+                if args.before and figures:  # the earlier version writes its figures in any case
                     old = compare_wall(args.before, tmp, figures)
                     line += f" (before: {old:.1f} s, {old / new:.2f}x)"
-                print(line)
+                print(line + f", load average {load:.1f} at its start")
     for r in ratios:
         print(r)
     print(f"load average at end {os.getloadavg()[0]:.1f}")

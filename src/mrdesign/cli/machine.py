@@ -152,7 +152,8 @@ def run_controlled(args, cfg) -> int:
         header = (f"Controllers compared on {machine}, damper {damper}, {args.bearing} bearing; coil energy with "
                   f"the {coil_note}; changes against {names[0]}.\n\n")
         files += [write_csv(out / "metrics.csv", table), write_text(out / "metrics.md", header + markdown(table))]
-        files += write_comparison_figures(runs, out)
+        if not args.no_figures:
+            files += write_comparison_figures(runs, out)
         for name, (_, summary) in runs.items():
             files.append(write_json(out / f"summary_{name}.json", summary))
         seconds = time.perf_counter() - start
