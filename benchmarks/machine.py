@@ -2,7 +2,7 @@
 an earlier version measured in the same run (prints figures).
 
 For each bearing model: the default run (the reference machine's 90 s spin profile to 1000 rpm, Bouc–Wen dampers at
-0 V, default integrator and tolerance) timed after a warm-up that compiles the kernel; runs at rtol 1e-6 and 1e-5; and a
+0 V, default integrator and tolerance) timed after a warm-up that compiles the kernel; runs at rtol 1e-7 and 1e-5; and a
 tight-tolerance reference run with the other integrator (explicit Dormand–Prince at rtol 1e-10), against which each
 run's error is given: the largest difference of the tub and case displacement histories, and of the summary's peak
 and RMS tub displacements. Then the four-case comparison ``mrdesign machine --compare off,on,pi,pid`` (two at a
@@ -36,7 +36,7 @@ from mrdesign.machine.modes import modal_analysis
 from mrdesign.machine.simulate import DEFAULT_RTOL, simulate
 from mrdesign.machine.summary import summarise, time_history
 
-LOOSE_RTOL, COARSE_RTOL, TIGHT_RTOL = 1e-6, 1e-5, 1e-10
+FINE_RTOL, COARSE_RTOL, TIGHT_RTOL = 1e-7, 1e-5, 1e-10
 
 # run in a subprocess with the other source tree first on the path: the default run of one bearing, timed
 _BEFORE_RUN = """
@@ -143,9 +143,9 @@ def main():
                     old_walls.append(old["wall"])
             cpu, wall = statistics.median(cpus), statistics.median(walls)
             reference, ref_cpu = timed(model, args.duration, rtol=TIGHT_RTOL, initial_state=y_eq, method="dopri5")
-            loose, loose_cpu = timed(model, args.duration, rtol=LOOSE_RTOL, initial_state=y_eq)
+            fine, fine_cpu = timed(model, args.duration, rtol=FINE_RTOL, initial_state=y_eq)
             coarse, coarse_cpu = timed(model, args.duration, rtol=COARSE_RTOL, initial_state=y_eq)
-            rows = [("default", default, cpu, wall), ("loose", loose, loose_cpu, loose.wall_seconds),
+            rows = [("default", default, cpu, wall), ("finer", fine, fine_cpu, fine.wall_seconds),
                     ("coarse", coarse, coarse_cpu, coarse.wall_seconds),
                     ("reference", reference, ref_cpu, reference.wall_seconds)]
             for label, res, c, w in rows:

@@ -1,14 +1,22 @@
-"""Adaptive explicit Runge–Kutta integration of the compiled model (Dormand–Prince 5(4), PI step control).
+"""Adaptive Runge–Kutta integration of the compiled model, one controller sample interval per call.
 
-The whole step loop is compiled together with the right-hand side, so a call integrates one controller sample
-interval (typically 1 ms, tens of steps) with no Python overhead. The Bouc–Wen states are stiff (local eigenvalues
-up to about 2·10⁴ s⁻¹ at top speed) but not enough to pay for an implicit method: the explicit pair simply runs at
-its stability limit there (step ≈ 1.5·10⁻⁴ s), which the error controller finds by itself, and accurately resolves
-the 16.7 Hz unbalance and the 40-110 Hz contact and bearing modes everywhere else.
+Two methods, both with PI step control (Hairer & Wanner II, §IV.2) and the step loop compiled together with the
+right-hand side, so a call integrates one sample interval (tens of steps) with no Python overhead:
+
+* :func:`integrate_interval_imex` (default, ``method="ark5"``): the additive pair ARK5(4)8L[2]SA of Kennedy &
+  Carpenter (2003), the dampers' Bouc–Wen z states implicit. Those states are stiff — the local eigenvalue −∂ż/∂z
+  grows with the stroke rate to about 2.4·10⁴ 1/s at 1000 rpm — so an explicit method runs at its stability limit
+  there (h ≈ 1.5·10⁻⁴ s). Taken implicitly (a scalar Newton iteration per damper and stage), the step is set by
+  accuracy. The |·| terms of the hysteresis make ż kink where ẋ − ẏ or z change sign; the steps are ended there.
+* :func:`integrate_interval` (``method="dopri5"``): the explicit Dormand–Prince 5(4) pair of earlier versions.
+
+:func:`integrate_span` splits an interval at the knots of the spin profile (the drive's acceleration jumps there).
 
 References
 ----------
 J.R. Dormand, P.J. Prince, "A family of embedded Runge-Kutta formulae", J. Comput. Appl. Math. 6 (1980) 19-26.
+C.A. Kennedy, M.H. Carpenter, "Additive Runge-Kutta schemes for convection-diffusion-reaction equations",
+Appl. Numer. Math. 44 (2003) 139-181.
 E. Hairer, G. Wanner, Solving Ordinary Differential Equations II, Springer (1996), §IV.2 (PI step control).
 """
 

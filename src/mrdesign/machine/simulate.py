@@ -20,7 +20,7 @@ from .integrator import STATUS_OK, integrate_samples, integrate_span
 from .model import Model, project_constraints, rhs, tub_node_motion
 from .modes import steady_spin_state
 
-DEFAULT_RTOL = 1e-7
+DEFAULT_RTOL = 1e-6  # errors against a tight run below those of rtol 1e-7 with the earlier explicit integrator (benchmarks/machine.py)
 METHODS = ("ark5", "dopri5")
 """Integrators: ``ark5``, the additive Runge–Kutta pair with the dampers' stiff z states implicit and their kinks
 located (default); ``dopri5``, the explicit Dormand–Prince pair (the integrator of earlier versions)."""
