@@ -53,7 +53,7 @@ cpu = time.process_time()
 r = simulate(model, duration, initial_state=y)
 cpu = time.process_time() - cpu
 np.save(out, r.states)
-print(json.dumps({"wall": r.wall_seconds, "cpu": cpu, "steps": r.steps, "rhs": r.rhs_evaluations}))
+print(json.dumps({"wall": r.wall_seconds, "cpu": cpu, "steps": r.steps, "rhs": r.rhs_evaluations, "rtol": r.rtol}))
 """
 
 _COMPARE = """
@@ -158,7 +158,7 @@ def main():
                 c_old, w_old = statistics.median(old_cpus), statistics.median(old_walls)
                 tub = np.max(np.abs(old["states"][:, 13:16] - reference.states[:, 13:16]))
                 case = np.max(np.abs(old["states"][:, 0:3] - reference.states[:, 0:3]))
-                print(f"{bearing:>10} {'before':>7} {DEFAULT_RTOL:7.0e} {c_old:8.2f} {w_old:9.2f} "
+                print(f"{bearing:>10} {'before':>7} {old['rtol']:7.0e} {c_old:8.2f} {w_old:9.2f} "
                       f"{args.duration / c_old:11.1f} {old['steps']:8d} {old['rhs']:10d} "
                       f"{1e6 * c_old / old['rhs']:7.2f} {tub:12.2e} {case:12.2e} {'':>17} {'':>13}   "
                       "before (default of that version)")
