@@ -14,7 +14,7 @@ def test_fem_writes_summary_figure_and_field_file(tmp_path, capsys):
     out = tmp_path / "fem"
     assert main(["fem", "--current", "1.0", "--geometry", str(DEFAULT_GEOMETRY), "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "mean Br" in text and "Newton" in text and "steel |B| max" in text
+    assert "mean |B|" in text and "Newton" in text and "steel |B| max" in text
     summary = json.loads((out / "fem.json").read_text())
     assert summary["current_A"] == 1.0 and len(summary["poles"]) == 2
     # the coil's L/R must be of the order of the RD-1005-3's 25 ms response time (LORD bulletin)
@@ -26,23 +26,41 @@ def test_fem_writes_summary_figure_and_field_file(tmp_path, capsys):
     field = meshio.read(out / "fem_field.vtu")
     assert field.cells[0].data.shape[0] == summary["mesh"]["elements"]
     assert {"B_abs_T", "region"} <= set(field.cell_data)
-    # the table's gap field equals the JSON value
-    assert f"{summary['poles'][0]['mean_Br_T']:.4f}" in text
+    # the table's gap field equals the JSON value, with its error estimate (the P3 solve), which is small
+    pole = summary["poles"][0]
+    assert f"{pole['mean_B_T']:.4f}" in text and f"{pole['flux_Br_T']:.4f}" in text
+    assert 0 < pole["mean_B_error_estimate_T"] < 2e-3 * pole["mean_B_T"]
+
+
+def test_fem_runs_from_any_folder_on_the_shipped_default(tmp_path, monkeypatch):
+    # the shipped designs are package data: no checkout needed (this failed with "file not found")
+    monkeypatch.chdir(tmp_path)
+    assert main(["fem", "--current", "0.5", "--out", "o", "--no-error-estimate", "--order", "1"]) == 0
+    assert json.loads((tmp_path / "o" / "fem.json").read_text())["geometry"]["name"] == "rd1005-like"
+
+
+def test_fem_off_state_writes_every_output(tmp_path):
+    # I = 0 (the off state): a field-free solution; the flux plot used to crash on its empty contours
+    assert main(["fem", "--current", "0", "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path),
+                 "--order", "1"]) == 0
+    summary = json.loads((tmp_path / "fem.json").read_text())
+    assert all(p["mean_B_T"] == 0.0 for p in summary["poles"])
+    assert (tmp_path / "fem_field.png").stat().st_size > 5_000
 
 
 def test_fem_json_flag_prints_machine_readable_summary(tmp_path, capsys):
     assert main(["fem", "--current", "0.5", "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path),
                  "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
-    assert printed["poles"][1]["mean_Br_T"] == pytest.approx(
-        json.loads((tmp_path / "fem.json").read_text())["poles"][1]["mean_Br_T"])
+    assert printed["poles"][1]["flux_Br_T"] == pytest.approx(
+        json.loads((tmp_path / "fem.json").read_text())["poles"][1]["flux_Br_T"])
 
 
 def test_sweep_writes_b_versus_current(tmp_path):
     assert main(["fem", "--sweep", "0:1:0.25", "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path)]) == 0
     table = pd.read_csv(tmp_path / "b_vs_current.csv")
     assert list(table["current_A"]) == [0.0, 0.25, 0.5, 0.75, 1.0]
-    assert table["pole1_mean_Br_abs_T"].is_monotonic_increasing
+    assert table["pole1_mean_B_T"].is_monotonic_increasing
     assert (tmp_path / "b_vs_current.png").exists()
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mrdesign.errors import InputError
-from mrdesign.geometry import MATERIAL_GROUPS, PistonGeometry
+from mrdesign.geometry import PistonGeometry
 from mrdesign.mesh import mesh_geometry
 
 from conftest import DEFAULT_GEOMETRY
@@ -26,17 +26,22 @@ def test_region_areas_match_the_drawing(default_geometry):
     p, t = mesh.p, mesh.t
     d1, d2 = p[:, t[1]] - p[:, t[0]], p[:, t[2]] - p[:, t[0]]
     area = 0.5 * np.abs(d1[0] * d2[1] - d1[1] * d2[0])
-    expected = {name: sum((r1 - r0) * (z1 - z0) for r0, r1, z0, z1 in rects)
-                for name, rects in g.rectangles().items()}
-    for name in ("core", "coil", "flange", "fluid_gap", "pole_gap_1", "pole_gap_2", "housing", "rod"):
+    expected = {name: sum(_shoelace(poly) for poly in polys) for name, polys in g.polygons().items()}
+    for name in ("core", "coil_1", "flange", "fluid_gap", "pole_gap_1", "pole_gap_2", "housing", "rod"):
         assert area[mesh.subdomains[name]].sum() == pytest.approx(expected[name], rel=1e-10), name
     # material groups partition the domain
     counts = np.zeros(t.shape[1], int)
-    for name in MATERIAL_GROUPS:
+    for name in g.region_materials():
         counts[mesh.subdomains[name]] += 1
     assert np.all(counts == 1)
     assert set(mesh.boundaries) == {"axis", "far"}
     assert np.all(p[0, mesh.facets[:, mesh.boundaries["axis"]]] == 0.0)
+
+
+def _shoelace(polygon):
+    """Area of a polygon [(r, z), ...] [m^2] (an independent check of the meshed region areas)."""
+    r, z = np.array(polygon).T
+    return 0.5 * abs(np.dot(r, np.roll(z, -1)) - np.dot(z, np.roll(r, -1)))
 
 
 def test_at_least_four_elements_across_the_gap(default_geometry):
@@ -85,3 +90,15 @@ def test_unknown_keys_and_sections(tmp_path):
         PistonGeometry.from_toml(_write(tmp_path, append="\n[[[\n"))
     with pytest.raises(InputError, match="file not found"):
         PistonGeometry.from_toml(tmp_path / "missing.toml")
+
+
+def test_zero_flange_length_meshes_without_slivers(default_geometry):
+    # flange_length = 0 (allowed): the section sums used to leave a 1.7e-18 m flange of the gap that
+    # crashed gmsh
+    g = default_geometry.replace(flange_length=0.0)
+    kinds = [kind for kind, *_ in g.sections()]
+    assert kinds == ["pole", "coil", "pole"]
+    z0, z1 = g.gap_extent()
+    assert z1 - z0 == pytest.approx(sum(g.pole_lengths) + g.coil_length, rel=1e-12)
+    mesh = mesh_geometry(g).mesh
+    assert "flange" not in mesh.subdomains and mesh.subdomains["pole_gap_1"].size > 0

@@ -105,7 +105,7 @@ def test_nonlinear_matches_getdp(piston, models, order, tol_br, tol_lam):
     """AISI 1018 and MRF-132DG curves at 1 A; GetDP interpolates the raw table points itself."""
     g, _, msh = piston
     result = models[order].solve(CURRENT)
-    br_md = np.array([p.mean_Br_T for p in result.poles])
+    br_md = np.array([p.flux_Br_T for p in result.poles])
     res, br_gd, lam_gd = gs.run_case(g, msh, CURRENT, case="nonlinear", order=order)
     assert res.residuals[-1] <= 1e-10 and res.iterations <= 20
     assert np.all(rel(br_gd, br_md) < tol_br), (br_md, br_gd)

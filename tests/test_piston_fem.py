@@ -13,11 +13,11 @@ from mrdesign.mesh import mesh_geometry
 def _linear_solver(geometry, mu_iron=1000.0, mu_fluid=5.0):
     mesh = mesh_geometry(geometry).mesh
     iron, fluid, air = LinearMaterial(mu_iron), LinearMaterial(mu_fluid), LinearMaterial(1.0)
-    materials = {"core": iron, "coil": air, "flange": air, "fluid_gap": fluid, "fluid_chamber": fluid,
+    materials = {"core": iron, "coil_1": air, "flange": air, "fluid_gap": fluid, "fluid_chamber": fluid,
                  "housing": iron, "rod": iron, "air": air}
     solver = Solver(mesh, materials, order=1)
     coil = np.zeros(mesh.t.shape[1])
-    coil[mesh.subdomains["coil"]] = geometry.turns / geometry.coil_area  # J per ampere [A/m^2]
+    coil[mesh.subdomains["coil_1"]] = geometry.turns / geometry.coil_area  # J per ampere [A/m^2]
     return solver, coil
 
 
@@ -80,7 +80,7 @@ def test_newton_converges_quadratically(default_model):
 def test_flux_density_rises_monotonically_and_saturates(default_model):
     currents = np.arange(0.0, 3.01, 0.5)
     results = default_model.sweep(currents)
-    b = np.array([abs(r.poles[0].mean_Br_T) for r in results])
+    b = np.array([abs(r.poles[0].flux_Br_T) for r in results])
     assert b[0] == 0.0 and np.all(np.diff(b) > 0)
     assert np.all(np.diff(np.diff(b)) < 0)  # each half-ampere adds less
     l_inc = np.array([r.inductance_incremental_H for r in results])
@@ -93,7 +93,7 @@ def test_flux_density_rises_monotonically_and_saturates(default_model):
 def test_warm_started_sweep_equals_cold_solves(default_model):
     warm = default_model.sweep([0.5, 1.0, 1.5])
     cold = default_model.solve(1.5)
-    assert warm[-1].poles[0].mean_Br_T == pytest.approx(cold.poles[0].mean_Br_T, rel=1e-6)
+    assert warm[-1].poles[0].flux_Br_T == pytest.approx(cold.poles[0].flux_Br_T, rel=1e-6)
     assert warm[-1].newton.iterations < cold.newton.iterations
 
 
@@ -112,7 +112,7 @@ def test_energy_and_inductance_are_consistent_at_saturation(default_model):
 def test_symmetric_piston_has_equal_poles(default_geometry):
     symmetric = default_geometry.replace(materials={**default_geometry.materials, "rod": "MRF-132DG"})
     res = PistonModel(symmetric).solve(1.0)
-    b1, b2 = (p.mean_Br_T for p in res.poles)
+    b1, b2 = (p.flux_Br_T for p in res.poles)
     assert b1 < 0 < b2  # flux leaves through one pole and returns through the other
     assert abs(b1 + b2) / b2 < 2e-3
     assert res.poles[0].mean_B_T == pytest.approx(res.poles[1].mean_B_T, rel=2e-3)
@@ -120,7 +120,7 @@ def test_symmetric_piston_has_equal_poles(default_geometry):
 
 def test_mesh_refinement_changes_gap_field_by_less_than_half_a_percent(default_geometry):
     def gap_b(order, scale):
-        return abs(PistonModel(default_geometry, order=order, mesh_scale=scale).solve(1.0).poles[0].mean_Br_T)
+        return abs(PistonModel(default_geometry, order=order, mesh_scale=scale).solve(1.0).poles[0].flux_Br_T)
 
     p1 = [gap_b(1, s) for s in (1.0, 0.7, 0.5)]
     assert abs(p1[2] - p1[1]) / p1[2] < 0.005
@@ -133,7 +133,7 @@ def test_mesh_refinement_changes_gap_field_by_less_than_half_a_percent(default_g
 
 @pytest.mark.slow
 def test_deep_refinement_study(default_geometry):
-    values = [abs(PistonModel(default_geometry, order=2, mesh_scale=s).solve(1.0).poles[0].mean_Br_T)
+    values = [abs(PistonModel(default_geometry, order=2, mesh_scale=s).solve(1.0).poles[0].flux_Br_T)
               for s in (1.0, 0.5, 0.35)]
     assert abs(values[2] - values[1]) / values[2] < 0.001
 
@@ -211,27 +211,15 @@ def test_tangent_matches_a_generic_scikit_fem_form(default_geometry):
     assert abs(diff).max() < 1e-12 * abs(K).max()
 
 
-def test_p1_start_of_p2_is_an_exact_interpolation(default_geometry):
-    # a P1 field is a P2 field: interpolated, it must reproduce the P1 values everywhere
-    from mrdesign.magnetics.piston import _p1_to_p2
-
-    model = PistonModel(default_geometry, order=2)
-    p1, p2 = model._p1, model.solver
-    a1 = p1.solve(model._coil_indicator * model.turns_density).A
-    a2 = _p1_to_p2(p1.basis, p2.basis) @ a1
-    points = np.array([[0.003, 0.0121, 0.0165, 0.019], [0.001, -0.004, 0.007, 0.0]])
-    np.testing.assert_allclose(p2.basis.probes(points) @ a2, p1.basis.probes(points) @ a1, rtol=1e-12)
-
-
 def test_gap_profile_agrees_with_the_flux_defined_pole_field(default_model):
     # pointwise B from basis gradients, averaged over each pole face, against the two-point flux definition
     result = default_model.solve(1.0)
     profile = default_model.gap_profile(result, n=2001)
     for k, pole in enumerate(result.poles, start=1):
         over = profile[profile["pole"] == k]
-        assert over["B_r_T"].mean() == pytest.approx(pole.mean_Br_T, rel=5e-3)
+        assert over["B_r_T"].mean() == pytest.approx(pole.flux_Br_T, rel=5e-3)
     outside = profile[profile["pole"] == 0]
-    assert outside["B_abs_T"].max() < 0.9 * min(abs(p.mean_Br_T) for p in result.poles)
+    assert outside["B_abs_T"].max() < 0.9 * min(abs(p.flux_Br_T) for p in result.poles)
 
 
 @pytest.mark.parametrize("changes", [
@@ -246,10 +234,10 @@ def test_varied_designs_mesh_and_solve(default_geometry, changes):
     lo, hi = model.sweep([0.5, 1.5])
     for res in (lo, hi):
         assert res.newton.residuals[-1] < 1e-8
-        assert res.poles[0].mean_Br_T < 0 < res.poles[1].mean_Br_T
+        assert res.poles[0].flux_Br_T < 0 < res.poles[1].flux_Br_T
         # most of the core flux crosses the poles' gap: a sane magnetic circuit
         assert abs(res.poles[1].flux_Wb) / abs(res.core_flux_Wb) > 0.5
-    assert abs(hi.poles[0].mean_Br_T) > abs(lo.poles[0].mean_Br_T)
+    assert abs(hi.poles[0].flux_Br_T) > abs(lo.poles[0].flux_Br_T)
     assert hi.inductance_incremental_H < lo.inductance_incremental_H
 
 
@@ -269,5 +257,5 @@ def test_reused_factors_give_the_direct_answer(default_geometry):
 def test_outer_boundary_is_far_enough(default_geometry):
     # A = 0 at 5x the device size (the default) against 20x: the truncation must not show in the gap field
     near, far = (PistonModel(default_geometry.replace(far_factor=f)).solve(1.0) for f in (5.0, 20.0))
-    assert near.poles[0].mean_Br_T == pytest.approx(far.poles[0].mean_Br_T, rel=2e-4)  # measured 6e-5
+    assert near.poles[0].flux_Br_T == pytest.approx(far.poles[0].flux_Br_T, rel=2e-4)  # measured 6e-5
     assert near.flux_linkage_Wb == pytest.approx(far.flux_linkage_Wb, rel=2e-4)

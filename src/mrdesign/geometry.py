@@ -1,44 +1,51 @@
 """Parametric MR-damper piston geometry: parameters, validation and the gmsh model of its r–z half plane.
 
-The piston is a steel bobbin: a core of radius ``radius - coil_depth`` carries a coil groove between two
-poles; non-magnetic end flanges close it axially. It moves inside a steel cylinder (the housing) with an
-annular MR-fluid gap between pole faces and cylinder. The rod leaves the piston on its upper side (z > 0).
+The piston is a steel bobbin: a core carries N ≥ 1 coil grooves between N + 1 poles (coils in series with
+alternating winding sense, so neighbouring poles carry opposite radial flux); optional end flanges close it
+axially. A groove may be covered by a steel flux bridge of given thickness between the coil and the gap
+(0: open groove), and the pole-face edges may be chamfered. The piston moves inside a steel cylinder (the
+housing) with an annular MR-fluid gap between pole faces and cylinder; a rod leaves it on the upper side,
+both sides or neither, and the bore beyond it holds a chosen material (fluid by default).
 Coordinates: r radial, z axial, origin on the axis at the middle of the piston; all lengths in metres.
 
-Nothing here solves anything: :func:`build_gmsh_model` only adds geometry, named physical groups and a
-mesh-size field to the current gmsh model (see :mod:`mrdesign.mesh` to mesh it).
+Nothing here solves anything: :meth:`PistonGeometry.build_gmsh_model` only adds geometry, named physical
+groups and a mesh-size field to the current gmsh model (see :mod:`mrdesign.mesh` to mesh it). A piston
+drawn in CAD instead is a :class:`mrdesign.cad.CadPiston`; both offer the interface of :class:`Piston`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from .errors import InputError
 from .io import read_toml
 
-# Physical groups of the model. MATERIAL_GROUPS partition the domain; the pole gaps are subsets of the
-# fluid gap, kept for post-processing.
-MATERIAL_GROUPS = ("core", "coil", "flange", "fluid_gap", "fluid_chamber", "housing", "rod", "air")
-POST_GROUPS = ("pole_gap_1", "pole_gap_2")
 BOUNDARY_GROUPS = ("axis", "far")
+DEFAULT_MATERIALS = {"core": "AISI 1018", "housing": "AISI 1018", "rod": "AISI 1018",
+                     "flange": "stainless 316", "fluid": "MRF-132DG"}
+# Optional material keys: the bridge defaults to the core's steel, the bore beyond the piston to the fluid.
+OPTIONAL_MATERIALS = ("bridge", "chamber")
+ROD_SIDES = ("upper", "both", "none")
 
 # Where each parameter lives in a geometry file: dataclass field -> (TOML section, key).
 _TOML_FIELDS = {
     "radius": ("piston", "radius"), "pole_lengths": ("piston", "pole_lengths"),
     "coil_length": ("piston", "coil_length"), "coil_depth": ("piston", "coil_depth"),
     "flange_length": ("piston", "flange_length"), "rod_radius": ("piston", "rod_radius"),
+    "rod_sides": ("piston", "rod"), "bridge_thickness": ("piston", "bridge_thickness"),
+    "chamfer": ("piston", "chamfer"),
     "gap": ("gap", "height"), "housing_wall": ("housing", "wall"), "housing_extension": ("housing", "extension"),
     "turns": ("coil", "turns"), "wire_diameter": ("coil", "wire_diameter"),
     "wire_resistivity": ("coil", "resistivity"), "gap_elements": ("mesh", "gap_elements"),
     "far_factor": ("mesh", "far_factor"),
 }
-DEFAULT_MATERIALS = {"core": "AISI 1018", "housing": "AISI 1018", "rod": "AISI 1018",
-                     "flange": "stainless 316", "fluid": "MRF-132DG"}
-_SECTIONS = {"materials": set(DEFAULT_MATERIALS)}
+_SECTIONS = {"materials": set(DEFAULT_MATERIALS) | set(OPTIONAL_MATERIALS)}
 # Sections of a design file that the rest of the damper owns (read by mrdesign.damper.design).
 DAMPER_SECTIONS = ("damper", "driver")
 for _section, _key in _TOML_FIELDS.values():
@@ -46,11 +53,58 @@ for _section, _key in _TOML_FIELDS.values():
 
 # Densest packing of round wires in a rectangle (hexagonal): pi / (2 sqrt 3).
 MAX_FILL_FACTOR = np.pi / (2 * np.sqrt(3))
+# Largest size of a piston part [m]: a unit typo (mm given as m) should fail, not mesh for minutes.
+MAX_LENGTH = 2.0
+
+DESIGNS = Path(__file__).parent / "data" / "designs"
+"""The shipped designs (package data; ``geometry/`` in the source tree points here)."""
+
+GROWTH = 0.25
+"""Largest growth of the element size per unit distance away from the gap and the body [-]."""
+
+
+@dataclass(frozen=True)
+class CoilRegion:
+    """One coil of a piston: its mesh region, turns and winding sense (+1: current along +e_φ)."""
+
+    group: str
+    turns: int
+    direction: int
+
+
+class Piston(Protocol):
+    """What the magnetic stage and the damper need of a piston, however it was drawn.
+
+    Implemented by :class:`PistonGeometry` (parametric) and :class:`mrdesign.cad.CadPiston` (a gmsh
+    model). Lengths in metres; pole spans and the gap from the drawing, in z order.
+    """
+
+    name: str
+    source: str
+    materials: dict
+    gap_elements: int
+
+    def region_materials(self) -> dict: ...
+    def coils(self) -> list: ...
+    def pole_groups(self) -> list: ...
+    def pole_spans(self) -> list: ...
+    def gap_extent(self) -> tuple: ...
+    def build_gmsh_model(self, mesh_scale: float = 1.0) -> dict: ...
+    def fingerprint(self) -> dict: ...
+    def summary(self) -> dict: ...
+
+
+def _rect(r0, r1, z0, z1):
+    return [(r0, z0), (r1, z0), (r1, z1), (r0, z1)]
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass(frozen=True)
 class PistonGeometry:
-    """Dimensions, coil and materials of a single-coil, two-pole MR piston in its cylinder.
+    """Dimensions, coils and materials of a parametric MR piston in its cylinder.
 
     Parameters
     ----------
@@ -59,27 +113,34 @@ class PistonGeometry:
     gap : float
         Radial height of the annular MR-fluid gap [m].
     pole_lengths : tuple of float
-        Axial lengths of pole 1 (lower) and pole 2 (upper) [m].
-    coil_length : float
-        Axial length of the coil groove [m].
-    coil_depth : float
-        Radial depth of the coil groove [m].
+        Axial lengths of the N + 1 poles, from the lowest (z < 0) up [m]; N = len − 1 coils.
+    coil_length, coil_depth : float or tuple of float
+        Axial length and radial depth (from the pole radius inwards, bridge included) of each coil
+        groove, one value for all or one per coil [m].
     flange_length : float
-        Axial length of each non-magnetic end flange [m]; 0 for none.
+        Axial length of each end flange [m]; 0 for none. Magnetic or not by ``materials["flange"]``.
     rod_radius : float
         Radius of the piston rod [m].
+    rod_sides : str
+        Where the rod leaves the piston: ``upper``, ``both`` (through-rod) or ``none``.
+    bridge_thickness : float
+        Radial thickness of the steel cover of every coil groove at the gap [m]; 0 for open grooves.
+    chamfer : float
+        Leg of the 45° chamfer cut from each pole-face edge that borders an open groove or a piston end
+        [m]; 0 for sharp edges. The pole's gap figures cover its flat face.
     housing_wall : float
         Radial thickness of the cylinder wall [m].
     housing_extension : float
         Length of the cylinder beyond each end of the piston [m].
-    turns : int
-        Number of coil turns [-].
+    turns : int or tuple of int
+        Turns of each coil, one value for all or one per coil [-].
     wire_diameter : float
         Bare diameter of the coil wire [m].
     wire_resistivity : float
         Electrical resistivity of the wire [Ω m].
     materials : dict
-        Material name or file for ``core``, ``housing``, ``rod``, ``flange`` and ``fluid``.
+        Material name or file for ``core``, ``housing``, ``rod``, ``flange``, ``fluid`` and optionally
+        ``bridge`` (default: the core's) and ``chamber`` (the bore beyond the piston; default: the fluid).
     gap_elements : int
         Mesh elements across the gap height [-].
     far_factor : float
@@ -93,13 +154,16 @@ class PistonGeometry:
     radius: float = 0.016
     gap: float = 0.001
     pole_lengths: tuple = (0.006, 0.006)
-    coil_length: float = 0.010
-    coil_depth: float = 0.004
+    coil_length: float | tuple = 0.010
+    coil_depth: float | tuple = 0.004
     flange_length: float = 0.002
     rod_radius: float = 0.005
+    rod_sides: str = "upper"
+    bridge_thickness: float = 0.0
+    chamfer: float = 0.0
     housing_wall: float = 0.0037
     housing_extension: float = 0.025
-    turns: int = 300
+    turns: int | tuple = 300
     wire_diameter: float = 0.000321
     wire_resistivity: float = 1.72e-8
     materials: dict = field(default_factory=lambda: dict(DEFAULT_MATERIALS))
@@ -109,7 +173,10 @@ class PistonGeometry:
     source: str = ""
 
     def __post_init__(self):
-        object.__setattr__(self, "pole_lengths", tuple(self.pole_lengths))
+        for name in ("pole_lengths", "coil_length", "coil_depth", "turns"):
+            value = getattr(self, name)
+            if isinstance(value, (list, tuple)):
+                object.__setattr__(self, name, tuple(value))
         object.__setattr__(self, "materials", dict(self.materials))
         self.validate()
 
@@ -118,8 +185,11 @@ class PistonGeometry:
     def from_toml(cls, path) -> "PistonGeometry":
         """Read a geometry file (see ``geometry/rd1005-like.toml`` for the format); unknown keys are errors."""
         path = Path(path)
-        data = read_toml(path)
-        src = str(path)
+        return cls.from_dict(read_toml(path), source=str(path), default_name=path.stem)
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "", default_name: str = "piston") -> "PistonGeometry":
+        """Build from the contents of a geometry file (sections as nested dictionaries)."""
         for section, value in data.items():
             if section == "name" or section in DAMPER_SECTIONS:
                 continue
@@ -127,15 +197,18 @@ class PistonGeometry:
                 kind = "section [" + section + "]" if isinstance(value, dict) else "key"
                 raise InputError(f"unknown {kind}; allowed: name and the sections "
                                  f"{sorted(_SECTIONS) + list(DAMPER_SECTIONS)}",
-                                 source=src, field=section)
+                                 source=source, field=section)
             unknown = sorted(set(value) - _SECTIONS[section])
             if unknown:
                 raise InputError(f"unknown key; allowed in [{section}]: {sorted(_SECTIONS[section])}",
-                                 source=src, field=f"{section}.{unknown[0]}")
+                                 source=source, field=f"{section}.{unknown[0]}")
         kwargs = {attr: data[section][key] for attr, (section, key) in _TOML_FIELDS.items()
                   if key in data.get(section, {})}
         materials = {**DEFAULT_MATERIALS, **data.get("materials", {})}
-        return cls(**kwargs, materials=materials, name=data.get("name", path.stem), source=src)
+        name = data.get("name", default_name)
+        if not isinstance(name, str) or not name:
+            raise InputError(f"must be a non-empty text, got {name!r}", source=source, field="name")
+        return cls(**kwargs, materials=materials, name=name, source=source)
 
     def replace(self, **changes) -> "PistonGeometry":
         """A copy with some parameters changed (validated again)."""
@@ -145,54 +218,105 @@ class PistonGeometry:
     def _fail(self, field_name, message):
         raise InputError(message, source=self.source or self.name, field=field_name)
 
+    def _per_coil(self, name, value, kind=float):
+        """A per-coil parameter as a tuple of N values (a single value applies to every coil)."""
+        n = self.n_coils
+        values = value if isinstance(value, tuple) else (value,) * n
+        if len(values) != n:
+            self._fail(name, f"must be one value or a list of {n} (one per coil), got {len(values)}")
+        return values
+
     def validate(self):
         """Check every parameter; raise :class:`InputError` naming the field and its allowed range."""
-        lengths = {
-            "piston.radius": self.radius, "gap.height": self.gap, "piston.coil_length": self.coil_length,
-            "piston.coil_depth": self.coil_depth, "piston.rod_radius": self.rod_radius,
-            "housing.wall": self.housing_wall, "coil.wire_diameter": self.wire_diameter,
-            "coil.resistivity": self.wire_resistivity, "mesh.far_factor": self.far_factor,
-        }
-        if len(self.pole_lengths) != 2:
-            self._fail("piston.pole_lengths", f"must list 2 pole lengths [m], got {len(self.pole_lengths)}")
+        if not isinstance(self.pole_lengths, tuple) or not 2 <= len(self.pole_lengths) <= 11:
+            self._fail("piston.pole_lengths", "must list 2 to 11 pole lengths [m] (N + 1 poles for N coils), "
+                       f"got {self.pole_lengths!r}")
+        lengths = {"piston.radius": self.radius, "gap.height": self.gap, "piston.rod_radius": self.rod_radius,
+                   "housing.wall": self.housing_wall, "coil.wire_diameter": self.wire_diameter}
         for i, value in enumerate(self.pole_lengths):
             lengths[f"piston.pole_lengths[{i}]"] = value
+        for key, attr in (("coil_length", self.coil_length), ("coil_depth", self.coil_depth)):
+            for i, value in enumerate(self._per_coil(f"piston.{key}", attr)):
+                lengths[f"piston.{key}" + (f"[{i}]" if isinstance(attr, tuple) else "")] = value
         for name, value in lengths.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
-                self._fail(name, f"must be a finite number > 0, got {value!r}")
+            if not _is_number(value) or not 0 < value <= MAX_LENGTH:
+                self._fail(name, f"must be a length in (0, {MAX_LENGTH:g}] m, got {value!r}")
         for name, value in (("piston.flange_length", self.flange_length),
-                            ("housing.extension", self.housing_extension)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
-                self._fail(name, f"must be a finite number >= 0, got {value!r}")
-        if not isinstance(self.turns, int) or isinstance(self.turns, bool) or self.turns < 1:
-            self._fail("coil.turns", f"must be a whole number >= 1, got {self.turns!r}")
+                            ("housing.extension", self.housing_extension),
+                            ("piston.bridge_thickness", self.bridge_thickness), ("piston.chamfer", self.chamfer)):
+            if not _is_number(value) or not 0 <= value <= MAX_LENGTH:
+                self._fail(name, f"must be a length in [0, {MAX_LENGTH:g}] m, got {value!r}")
+        if not _is_number(self.wire_resistivity) or not 1e-9 <= self.wire_resistivity <= 1e-5:
+            self._fail("coil.resistivity", f"must be a resistivity in [1e-9, 1e-5] ohm m (copper: 1.72e-8), "
+                       f"got {self.wire_resistivity!r}")
+        if self.rod_sides not in ROD_SIDES:
+            self._fail("piston.rod", f"must be one of {ROD_SIDES}, got {self.rod_sides!r}")
+        for i, turns in enumerate(self._per_coil("coil.turns", self.turns)):
+            if not isinstance(turns, int) or isinstance(turns, bool) or not 1 <= turns <= 100_000:
+                self._fail("coil.turns", f"must be a whole number in 1..100000, got {turns!r}")
         if not isinstance(self.gap_elements, int) or isinstance(self.gap_elements, bool) or not 1 <= self.gap_elements <= 50:
             self._fail("mesh.gap_elements", f"must be a whole number in 1..50, got {self.gap_elements!r}")
-        if self.far_factor < 2:
-            self._fail("mesh.far_factor", f"must be >= 2 (outer boundary well away from the housing), got {self.far_factor}")
-        if self.coil_depth >= self.radius:
-            self._fail("piston.coil_depth", f"coil groove overlaps the axis: depth {self.coil_depth} m must be "
-                       f"< piston.radius {self.radius} m")
+        if not _is_number(self.far_factor) or not 2 <= self.far_factor <= 50:
+            self._fail("mesh.far_factor", f"must be a number in [2, 50] (outer boundary well away from the "
+                       f"housing), got {self.far_factor!r}")
         if self.gap >= self.radius:
             self._fail("gap.height", f"must be smaller than piston.radius {self.radius} m, got {self.gap} m")
+        if self.gap < 1e-5:
+            self._fail("gap.height", f"must be at least 1e-5 m (10 um), got {self.gap} m")
         if self.rod_radius >= self.radius:
             self._fail("piston.rod_radius", f"rod overlaps the gap: must be < piston.radius {self.radius} m, "
                        f"got {self.rod_radius} m")
+        for depth in self.coil_depths:
+            if depth >= self.radius:
+                self._fail("piston.coil_depth", f"coil groove overlaps the axis: depth {depth} m must be "
+                           f"< piston.radius {self.radius} m")
+            if self.bridge_thickness >= depth:
+                self._fail("piston.bridge_thickness", f"must be smaller than the groove depth {depth} m, got "
+                           f"{self.bridge_thickness} m")
+        if self.chamfer > 0:
+            limit = min(min(self.pole_lengths) / 2, min(self.coil_depths) - self.bridge_thickness)
+            if self.chamfer >= limit:
+                self._fail("piston.chamfer", f"must be smaller than half the shortest pole and the coil depth "
+                           f"({limit:g} m), got {self.chamfer} m")
         wire_area = np.pi / 4 * self.wire_diameter**2
-        fill = self.turns * wire_area / self.coil_area
-        if fill > MAX_FILL_FACTOR:
-            self._fail("coil.turns", f"{self.turns} turns of {self.wire_diameter * 1e3:g} mm wire need a fill "
-                       f"factor {fill:.2f} > {MAX_FILL_FACTOR:.3f} (hexagonal packing) in the "
-                       f"{self.coil_area * 1e6:g} mm^2 groove")
+        for turns, area in zip(self.coil_turns, self.coil_areas):
+            fill = turns * wire_area / area
+            if fill > MAX_FILL_FACTOR:
+                self._fail("coil.turns", f"{turns} turns of {self.wire_diameter * 1e3:g} mm wire need a fill "
+                           f"factor {fill:.2f} > {MAX_FILL_FACTOR:.3f} (hexagonal packing) in the "
+                           f"{area * 1e6:g} mm^2 groove")
         missing = set(DEFAULT_MATERIALS) - set(self.materials)
         if missing:
             self._fail("materials", f"missing {sorted(missing)}")
+        for key, spec in self.materials.items():
+            if not isinstance(spec, str) or not spec:
+                self._fail(f"materials.{key}", f"must be a material name or file path, got {spec!r}")
 
     # --- derived quantities --------------------------------------------------------------------------
     @property
+    def n_coils(self) -> int:
+        """Number of coils N [-]."""
+        return len(self.pole_lengths) - 1
+
+    @property
+    def coil_lengths(self) -> tuple:
+        """Axial length of each coil groove [m]."""
+        return self._per_coil("piston.coil_length", self.coil_length)
+
+    @property
+    def coil_depths(self) -> tuple:
+        """Radial depth of each coil groove, bridge included [m]."""
+        return self._per_coil("piston.coil_depth", self.coil_depth)
+
+    @property
+    def coil_turns(self) -> tuple:
+        """Turns of each coil [-]."""
+        return self._per_coil("coil.turns", self.turns)
+
+    @property
     def core_radius(self) -> float:
-        """Radius of the core under the coil (the core neck) [m]."""
-        return self.radius - self.coil_depth
+        """Radius of the core under the (first) coil, the core neck [m]."""
+        return self.radius - self.coil_depths[0]
 
     @property
     def housing_inner_radius(self) -> float:
@@ -207,175 +331,306 @@ class PistonGeometry:
     @property
     def piston_length(self) -> float:
         """Axial length of the piston, flanges included (the total gap length) [m]."""
-        return 2 * self.flange_length + sum(self.pole_lengths) + self.coil_length
+        z0, z1 = self.gap_extent()
+        return z1 - z0
+
+    @property
+    def coil_areas(self) -> tuple:
+        """Cross-section of the winding of each coil in the r–z plane [m²] (groove minus bridge)."""
+        return tuple(length * (depth - self.bridge_thickness)
+                     for length, depth in zip(self.coil_lengths, self.coil_depths))
 
     @property
     def coil_area(self) -> float:
-        """Cross-section of the coil groove in the r–z plane [m²]."""
-        return self.coil_length * self.coil_depth
+        """Cross-section of the first coil's winding [m²]."""
+        return self.coil_areas[0]
 
     @property
     def fill_factor(self) -> float:
-        """Copper area over groove area [-]."""
-        return self.turns * np.pi / 4 * self.wire_diameter**2 / self.coil_area
+        """Copper area over winding area of the fullest coil [-]."""
+        wire = np.pi / 4 * self.wire_diameter**2
+        return max(n * wire / a for n, a in zip(self.coil_turns, self.coil_areas))
 
     @property
     def wire_length(self) -> float:
-        """Length of the coil wire [m]: turns times the mean turn at mid-depth of the groove."""
-        return self.turns * 2 * np.pi * (self.radius - self.coil_depth / 2)
+        """Length of the coil wire, all coils in series [m]: turns times the mean turn of each winding."""
+        return sum(n * 2 * np.pi * (self.radius - (depth + self.bridge_thickness) / 2)
+                   for n, depth in zip(self.coil_turns, self.coil_depths))
 
     @property
     def coil_resistance(self) -> float:
-        """DC resistance of the coil at the wire's resistivity [Ω]."""
+        """DC resistance of the coils in series at the wire's resistivity [Ω]."""
         return self.wire_resistivity * self.wire_length / (np.pi / 4 * self.wire_diameter**2)
-
-    def z_levels(self) -> np.ndarray:
-        """Axial section boundaries [m]: piston bottom, pole 1 start/end, pole 2 start/end, piston top."""
-        f, (l1, l2), lc = self.flange_length, self.pole_lengths, self.coil_length
-        z0 = -self.piston_length / 2
-        return np.array([z0, z0 + f, z0 + f + l1, z0 + f + l1 + lc, z0 + f + l1 + lc + l2, -z0])
-
-    def pole_spans(self) -> list[tuple[float, float]]:
-        """Axial extent (z_start, z_end) of pole 1 and pole 2 [m]."""
-        z = self.z_levels()
-        return [(z[1], z[2]), (z[3], z[4])]
 
     @property
     def mid_gap_radius(self) -> float:
         """Radius of the middle of the gap [m]."""
         return self.radius + self.gap / 2
 
+    def sections(self) -> list[tuple[str, int, float, float]]:
+        """The axial sections of the piston, bottom up: (kind, index, z_start, z_end) [m].
+
+        ``kind`` is ``flange``, ``pole`` or ``coil``; zero-length flanges are left out.
+        """
+        parts = [("flange", 0, self.flange_length)] if self.flange_length > 0 else []
+        for k, pole in enumerate(self.pole_lengths):
+            parts.append(("pole", k, pole))
+            if k < self.n_coils:
+                parts.append(("coil", k, self.coil_lengths[k]))
+        if self.flange_length > 0:
+            parts.append(("flange", 1, self.flange_length))
+        edges = np.concatenate([[0.0], np.cumsum([p[2] for p in parts])])
+        edges -= edges[-1] / 2  # centred on z = 0; each edge computed once, so neighbours share it exactly
+        return [(kind, k, float(edges[i]), float(edges[i + 1])) for i, (kind, k, _) in enumerate(parts)]
+
+    def gap_extent(self) -> tuple[float, float]:
+        """(z_start, z_end) of the gap, the piston's ends [m]."""
+        sections = self.sections()
+        return sections[0][2], sections[-1][3]
+
+    def z_levels(self) -> np.ndarray:
+        """Axial section boundaries, bottom up [m]."""
+        sections = self.sections()
+        return np.array([s[2] for s in sections] + [sections[-1][3]])
+
+    def _chamfered(self) -> list[tuple[bool, bool]]:
+        """Whether each pole's lower and upper face edge is chamfered (open groove or piston end there)."""
+        if self.chamfer <= 0:
+            return [(False, False)] * len(self.pole_lengths)
+        open_groove = self.bridge_thickness <= 0
+        last = len(self.pole_lengths) - 1
+        return [(k == 0 or open_groove, k == last or open_groove) for k in range(last + 1)]
+
+    def pole_spans(self) -> list[tuple[float, float]]:
+        """Axial extent (z_start, z_end) of each pole's flat face, bottom up [m]."""
+        poles = [(z0, z1) for kind, _, z0, z1 in self.sections() if kind == "pole"]
+        return [(z0 + self.chamfer * lo, z1 - self.chamfer * hi)
+                for (z0, z1), (lo, hi) in zip(poles, self._chamfered())]
+
     def far_extent(self) -> tuple[float, float]:
         """Outer boundary of the model: (r_max, half height z_max) [m]."""
         size = max(self.housing_outer_radius, self.piston_length / 2 + self.housing_extension)
         return self.far_factor * size, self.far_factor * size
 
-    def rectangles(self) -> dict[str, list[tuple[float, float, float, float]]]:
-        """The regions of the r–z half plane as rectangles (r0, r1, z0, z1) [m], by physical group.
+    def coils(self) -> list[CoilRegion]:
+        """The coils in series, bottom up, with alternating winding sense (the lowest one +1)."""
+        return [CoilRegion(f"coil_{k + 1}", n, 1 if k % 2 == 0 else -1) for k, n in enumerate(self.coil_turns)]
 
-        The core is given as its two pole/neck rectangles around the coil; air is whatever is left.
+    def pole_groups(self) -> list[str]:
+        """Mesh groups of the gap over each pole face, bottom up."""
+        return [f"pole_gap_{k + 1}" for k in range(len(self.pole_lengths))]
+
+    def polygons(self) -> dict[str, list[list[tuple[float, float]]]]:
+        """The regions of the r–z half plane as disjoint polygons [(r, z), ...] [m], by mesh group.
+
+        Material regions partition the device; the pole gaps (``pole_gap_k``) repeat parts of the fluid
+        gap for post-processing. The air is what the polygons leave of the outer rectangle.
         """
-        z = self.z_levels()
-        r, g, rc = self.radius, self.gap, self.core_radius
+        R, g, c, t = self.radius, self.gap, self.chamfer, self.bridge_thickness
         r_in, r_out = self.housing_inner_radius, self.housing_outer_radius
-        z_lo, z_hi = z[0] - self.housing_extension, z[5] + self.housing_extension
-        rect = {
-            "core": [(0, r, z[1], z[2]), (0, rc, z[2], z[3]), (0, r, z[3], z[4])],
-            "coil": [(rc, r, z[2], z[3])],
-            "flange": [(0, r, z[0], z[1]), (0, r, z[4], z[5])] if self.flange_length > 0 else [],
-            # the gap in its axial sections (flange, pole, coil, pole, flange): the pole gaps are surfaces
-            "fluid_gap": [(r, r + g, z[i], z[i + 1]) for i in range(5) if z[i + 1] > z[i]],
-            "pole_gap_1": [(r, r + g, z[1], z[2])],
-            "pole_gap_2": [(r, r + g, z[3], z[4])],
-            "housing": [(r_in, r_out, z_lo, z_hi)],
-            "fluid_chamber": [(0, r_in, z_lo, z[0]), (self.rod_radius, r_in, z[5], z_hi)] if self.housing_extension > 0 else [],
-            "rod": [(0, self.rod_radius, z[5], z_hi)] if self.housing_extension > 0 else [],
-        }
-        return rect
+        z_bot, z_top = self.gap_extent()
+        z_lo, z_hi = z_bot - self.housing_extension, z_top + self.housing_extension
+        regions = {name: [] for name in ("core", "bridge", "flange", "fluid_gap", "fluid_pocket", "housing",
+                                         "rod", "fluid_chamber")}
+        regions.update({coil.group: [] for coil in self.coils()})
+        gap_levels = {z_bot, z_top}
+        chamfers = iter(self._chamfered())
+        for kind, k, z0, z1 in self.sections():
+            gap_levels.update((z0, z1))
+            if kind == "flange":
+                regions["flange"].append(_rect(0, R, z0, z1))
+            elif kind == "coil":
+                rc = R - self.coil_depths[k]
+                regions["core"].append(_rect(0, rc, z0, z1))
+                regions[f"coil_{k + 1}"].append(_rect(rc, R - t, z0, z1))
+                if t > 0:
+                    regions["bridge"].append(_rect(R - t, R, z0, z1))
+            else:
+                lo, hi = next(chamfers)
+                outline = [(0, z0), (R - c, z0) if lo else (R, z0)]
+                outline += [(R, z0 + c)] if lo else []
+                outline += [(R, z1 - c), (R - c, z1)] if hi else [(R, z1)]
+                outline += [(0, z1)]
+                regions["core"].append(outline)
+                for zc, s, cut in ((z0, 1, lo), (z1, -1, hi)):
+                    if cut:
+                        regions["fluid_pocket"].append([(R - c, zc), (R, zc), (R, zc + s * c)])
+                        gap_levels.add(zc + s * c)
+        levels = sorted(gap_levels)
+        regions["fluid_gap"] = [_rect(R, r_in, a, b) for a, b in zip(levels[:-1], levels[1:])]
+        for group, (za, zb) in zip(self.pole_groups(), self.pole_spans()):
+            regions[group] = [_rect(R, r_in, za, zb)]
+        if self.housing_extension > 0:
+            regions["housing"].append(_rect(r_in, r_out, z_lo, z_hi))
+            rr = self.rod_radius
+            for lower, (z0, z1) in ((True, (z_lo, z_bot)), (False, (z_top, z_hi))):
+                rod = self.rod_sides == "both" or (self.rod_sides == "upper" and not lower)
+                if rod:
+                    regions["rod"].append(_rect(0, rr, z0, z1))
+                regions["fluid_chamber"].append(_rect(rr if rod else 0, r_in, z0, z1))
+        else:
+            regions["housing"].append(_rect(r_in, r_out, z_bot, z_top))
+        return {name: polys for name, polys in regions.items() if polys}
+
+    def region_materials(self) -> dict[str, str]:
+        """Material name or file of every material region of :meth:`polygons` (and ``air``)."""
+        m = self.materials
+        specs = {"core": m["core"], "bridge": m.get("bridge", m["core"]), "flange": m["flange"],
+                 "fluid_gap": m["fluid"], "fluid_pocket": m["fluid"], "housing": m["housing"], "rod": m["rod"],
+                 "fluid_chamber": m.get("chamber", m["fluid"]), "air": "air"}
+        specs.update({coil.group: "copper" for coil in self.coils()})
+        present = set(self.polygons()) | {"air"}
+        return {name: spec for name, spec in specs.items() if name in present}
+
+    def material_field(self, region: str) -> str:
+        """The design-file key that sets the material of a mesh region (for messages)."""
+        return "materials." + {"fluid_gap": "fluid", "fluid_pocket": "fluid", "fluid_chamber": "chamber"}.get(region, region)
+
+    def probe_points(self) -> dict:
+        """Points (r, z) [m] of the first coil's mid-plane at the core neck and the housing wall, where
+        the analysis reads the axial fluxes."""
+        kind_k = [(z0, z1) for kind, k, z0, z1 in self.sections() if kind == "coil"][0]
+        zc = 0.5 * sum(kind_k)
+        return {"core": (self.core_radius, zc), "housing_in": (self.housing_inner_radius, zc),
+                "housing_out": (self.housing_outer_radius, zc)}
+
+    def fingerprint(self) -> dict:
+        """Everything of the drawing that determines the field (for cache keys)."""
+        return {k: v for k, v in dataclasses.asdict(self).items() if k not in ("name", "source", "materials")}
 
     def summary(self) -> dict:
         """Key dimensions and coil data, SI units in the key names."""
         return {
-            "name": self.name, "piston_radius_m": self.radius, "gap_m": self.gap,
-            "pole_lengths_m": list(self.pole_lengths), "coil_length_m": self.coil_length,
-            "coil_depth_m": self.coil_depth, "core_radius_m": self.core_radius,
-            "housing_outer_diameter_m": 2 * self.housing_outer_radius, "piston_length_m": self.piston_length,
-            "turns": self.turns, "fill_factor": round(self.fill_factor, 4),
-            "coil_resistance_ohm": self.coil_resistance, "materials": self.materials,
+            "name": self.name, "kind": "parametric", "piston_radius_m": self.radius, "gap_m": self.gap,
+            "pole_lengths_m": list(self.pole_lengths), "coils": self.n_coils,
+            "coil_lengths_m": list(self.coil_lengths), "coil_depths_m": list(self.coil_depths),
+            "bridge_thickness_m": self.bridge_thickness, "chamfer_m": self.chamfer, "rod": self.rod_sides,
+            "core_radius_m": self.core_radius, "housing_outer_diameter_m": 2 * self.housing_outer_radius,
+            "piston_length_m": self.piston_length, "turns": list(self.coil_turns),
+            "fill_factor": round(self.fill_factor, 4), "coil_resistance_ohm": self.coil_resistance,
+            "materials": self.materials,
         }
 
+    # --- gmsh ----------------------------------------------------------------------------------------
+    def build_gmsh_model(self, mesh_scale: float = 1.0) -> dict[str, int]:
+        """Add the r–z half plane to the current gmsh model (gmsh must be initialised).
 
-def build_gmsh_model(geometry: PistonGeometry, mesh_scale: float = 1.0) -> dict[str, int]:
-    """Add the r–z half plane of ``geometry`` to the current gmsh model (gmsh must be initialised).
+        Creates one surface per polygon, named 2-D physical groups (the material regions, which partition
+        the domain, and the pole gaps), 1-D groups ``axis`` (r = 0) and ``far`` (outer boundary), and a
+        background mesh-size field (:func:`add_size_field`).
 
-    Creates one surface per region, named 2-D physical groups (:data:`MATERIAL_GROUPS`, which partition
-    the domain, and :data:`POST_GROUPS`), 1-D groups ``axis`` (r = 0) and ``far`` (outer boundary), and a
-    background mesh-size field: ``geometry.gap_elements`` elements across the gap, growing linearly (by
-    :data:`GROWTH` per unit distance) away from it.
+        Parameters
+        ----------
+        mesh_scale : float
+            Multiplies every target element size (< 1 refines), for refinement studies [-].
 
-    Parameters
-    ----------
-    geometry : PistonGeometry
-        The design.
-    mesh_scale : float
-        Multiplies every target element size (< 1 refines), for refinement studies [-].
+        Returns
+        -------
+        dict
+            Physical group name → gmsh physical tag.
+        """
+        import gmsh
 
-    Returns
-    -------
-    dict
-        Physical group name → gmsh physical tag.
-    """
+        occ = gmsh.model.occ
+        r_far, z_far = self.far_extent()
+        polygons = self.polygons()
+        materials = [name for name in polygons if not name.startswith("pole_gap")]
+        owners, pieces = [], []
+        for name in materials:
+            for poly in polygons[name]:
+                points = [occ.addPoint(r, z, 0) for r, z in poly]
+                lines = [occ.addLine(a, b) for a, b in zip(points, points[1:] + points[:1])]
+                pieces.append(occ.addPlaneSurface([occ.addCurveLoop(lines)]))
+                owners.append(name)
+        outer = occ.addRectangle(0, -z_far, 0, r_far, 2 * z_far)
+        _, children = occ.fragment([(2, outer)], [(2, tag) for tag in pieces])
+        occ.synchronize()
+        groups = {name: [] for name in (*materials, "air", *self.pole_groups())}
+        owned = set()
+        for name, kids in zip(owners, children[1:]):
+            groups[name] += [tag for _, tag in kids]
+            owned.update(tag for _, tag in kids)
+        groups["air"] = [tag for _, tag in children[0] if tag not in owned]
+        # The pole gaps are pieces of the fluid gap: find them by a point inside.
+        for group, (za, zb) in zip(self.pole_groups(), self.pole_spans()):
+            groups[group] = [tag for tag in groups["fluid_gap"]
+                             if za < occ.getCenterOfMass(2, tag)[1] < zb]
+        tags = {name: gmsh.model.addPhysicalGroup(2, surfaces, name=name)
+                for name, surfaces in groups.items() if surfaces}
+        tags.update(add_boundary_groups(1e-6 * r_far))
+        h_gap = self.gap / self.gap_elements
+        h_body = min(self.core_radius, self.housing_wall, min(self.pole_lengths)) / 4
+        z0, z1 = self.gap_extent()
+        ext = self.housing_extension
+        add_size_field(mesh_scale, h_gap, [(self.radius, self.housing_inner_radius, z0, z1)], h_body,
+                       (0, self.housing_outer_radius, z0 - ext, z1 + ext), r_far / 10)
+        return tags
+
+
+def shipped_designs() -> list[str]:
+    """Names of the shipped design files (usable wherever a design path is asked for)."""
+    return sorted(p.stem for p in DESIGNS.glob("*.toml"))
+
+
+def design_path(spec) -> Path:
+    """The design file ``spec`` names: an existing path, else a shipped design by name (``washer``,
+    ``rd1005-like``; also ``geometry/washer.toml`` outside a checkout)."""
+    path = Path(spec)
+    if path.exists():
+        if path.is_dir():
+            raise InputError("is a folder, not a design file", source=str(spec))
+        return path
+    shipped = DESIGNS / (path.stem + ".toml")
+    if path.suffix in ("", ".toml") and shipped.exists():
+        return shipped
+    raise InputError(f"file not found (shipped designs, usable by name: {shipped_designs()})", source=str(spec))
+
+
+def load_piston(spec):
+    """Read a piston from a design file or shipped name: parametric, or a CAD model if it has a
+    ``[model]`` section (:class:`mrdesign.cad.CadPiston`)."""
+    path = design_path(spec)
+    data = read_toml(path)
+    if "model" in data:
+        from .cad import CadPiston
+
+        return CadPiston.from_dict(data, source=str(path), default_name=path.stem)
+    return PistonGeometry.from_dict(data, source=str(path), default_name=path.stem)
+
+
+def add_boundary_groups(axis_tolerance: float) -> dict[str, int]:
+    """Name the curves of the model's outline: on r = 0 (within the tolerance [m]) ``axis``, the others
+    ``far``. Returns their physical tags."""
     import gmsh
 
-    occ = gmsh.model.occ
-    r_far, z_far = geometry.far_extent()
-    rects = geometry.rectangles()
-    solids = [name for name in MATERIAL_GROUPS if name != "air"]  # air is what the solids leave over
-    pieces = [occ.addRectangle(r0, z0, 0, r1 - r0, z1 - z0)
-              for name in solids for r0, r1, z0, z1 in rects[name]]
-    outer = occ.addRectangle(0, -z_far, 0, r_far, 2 * z_far)
-    occ.fragment([(2, outer)], [(2, tag) for tag in pieces])
-    occ.synchronize()
-
-    # Classify every surface of the fragmented model by a point inside it.
-    def inside(group, point):
-        return any(r0 < point[0] < r1 and z0 < point[1] < z1 for r0, r1, z0, z1 in rects[group])
-
-    groups = {name: [] for name in (*MATERIAL_GROUPS, *POST_GROUPS)}
-    for _, tag in gmsh.model.getEntities(2):
-        point = occ.getCenterOfMass(2, tag)
-        material = next((name for name in solids if inside(name, point)), "air")
-        groups[material].append(tag)
-        for name in POST_GROUPS:
-            if inside(name, point):
-                groups[name].append(tag)
-    tags = {}
-    for name, surfaces in groups.items():
-        if surfaces:
-            tags[name] = gmsh.model.addPhysicalGroup(2, surfaces, name=name)
-
-    # The outer boundary of the half plane: curves on r = 0 form the axis, the others the far boundary.
     outline = gmsh.model.getBoundary(gmsh.model.getEntities(2), combined=True, oriented=False)
     axis, far = [], []
     for _, tag in outline:
-        (axis if occ.getCenterOfMass(1, abs(tag))[0] < 1e-9 * r_far else far).append(abs(tag))
-    tags["axis"] = gmsh.model.addPhysicalGroup(1, axis, name="axis")
-    tags["far"] = gmsh.model.addPhysicalGroup(1, far, name="far")
-
-    _add_size_field(geometry, mesh_scale)
-    return tags
+        r_min, _, _, r_max, _, _ = gmsh.model.getBoundingBox(1, abs(tag))
+        (axis if r_max < axis_tolerance else far).append(abs(tag))
+    return {"axis": gmsh.model.addPhysicalGroup(1, axis, name="axis"),
+            "far": gmsh.model.addPhysicalGroup(1, far, name="far")}
 
 
-GROWTH = 0.25
-"""Largest growth of the element size per unit distance away from the gap and the body [-]."""
-
-
-def _add_size_field(geometry: PistonGeometry, mesh_scale: float):
-    """Background size: gap_elements across the gap, a moderate size in the steel, coarse far away."""
+def add_size_field(mesh_scale, h_gap, gap_boxes, h_body, body_box, h_far):
+    """Background mesh size: ``h_gap`` in the gap boxes, ``h_body`` in the body box, growing linearly by
+    :data:`GROWTH` per unit distance away from them up to ``h_far`` [m]; boxes are (r0, r1, z0, z1) [m]."""
     import gmsh
 
     field_ = gmsh.model.mesh.field
-    h_gap = mesh_scale * geometry.gap / geometry.gap_elements
-    r_far, _ = geometry.far_extent()
-    h_body = mesh_scale * min(geometry.core_radius, geometry.housing_wall, min(geometry.pole_lengths)) / 4
-    h_far = mesh_scale * r_far / 10
-    z = geometry.z_levels()
 
-    def box(size_in, r0, r1, z0, z1, size_out=h_far):
-        # Sizes grow linearly away from the box with a gradient of GROWTH (element size per distance).
+    def box(size_in, r0, r1, z0, z1):
         tag = field_.add("Box")
+        size_in, size_out = mesh_scale * size_in, mesh_scale * h_far
         for key, value in (("VIn", size_in), ("VOut", size_out), ("XMin", r0), ("XMax", r1), ("YMin", z0),
                            ("YMax", z1), ("ZMin", -1), ("ZMax", 1),
-                           ("Thickness", (size_out - size_in) / GROWTH)):
+                           ("Thickness", max(size_out - size_in, 0.0) / GROWTH)):
             field_.setNumber(tag, key, value)
         return tag
 
-    r_in, r_out = geometry.housing_inner_radius, geometry.housing_outer_radius
-    ext = geometry.housing_extension
-    gap_box = box(h_gap, geometry.radius, r_in, z[0], z[5])
-    body_box = box(h_body, 0, r_out, z[0] - ext, z[5] + ext)
+    boxes = [box(h_gap, *b) for b in gap_boxes] + [box(h_body, *body_box)]
     smallest = field_.add("Min")
-    field_.setNumbers(smallest, "FieldsList", [gap_box, body_box])
+    field_.setNumbers(smallest, "FieldsList", boxes)
     field_.setAsBackgroundMesh(smallest)
     gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
     gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)

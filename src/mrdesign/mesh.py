@@ -1,4 +1,4 @@
-"""Meshing a :class:`~mrdesign.geometry.PistonGeometry` with gmsh and handing it to scikit-fem.
+"""Meshing a piston (:class:`~mrdesign.geometry.Piston`) with gmsh and handing it to scikit-fem.
 
 The result is a :class:`skfem.MeshTri` in (r, z) [m] whose ``subdomains`` and ``boundaries`` carry the
 gmsh physical groups by name.
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import skfem
 
-from .geometry import PistonGeometry, build_gmsh_model
+from .geometry import Piston
 
 
 @dataclass
@@ -52,13 +52,13 @@ def gmsh_session():
         gmsh.finalize()
 
 
-def mesh_geometry(geometry: PistonGeometry, mesh_scale: float = 1.0, msh_path=None) -> PistonMesh:
+def mesh_geometry(geometry: Piston, mesh_scale: float = 1.0, msh_path=None) -> PistonMesh:
     """Mesh ``geometry`` with first-order triangles.
 
     Parameters
     ----------
-    geometry : PistonGeometry
-        The design.
+    geometry : Piston
+        The design, parametric or from CAD.
     mesh_scale : float
         Factor on all target element sizes (< 1 refines) [-].
     msh_path : str or Path, optional
@@ -71,7 +71,7 @@ def mesh_geometry(geometry: PistonGeometry, mesh_scale: float = 1.0, msh_path=No
     start = time.perf_counter()
     with gmsh_session() as gmsh:
         gmsh.option.setNumber("Mesh.Algorithm", 6)  # Frontal-Delaunay: well-shaped triangles
-        build_gmsh_model(geometry, mesh_scale)
+        geometry.build_gmsh_model(mesh_scale)
         gmsh.model.mesh.generate(2)
         mesh = _to_skfem(gmsh)
         if msh_path is not None:
@@ -119,4 +119,4 @@ def _to_skfem(gmsh) -> skfem.MeshTri:
     facet_id = {tuple(f): i for i, f in enumerate(np.sort(mesh.facets, axis=0).T)}
     boundaries = {name: np.array([facet_id[tuple(sorted(e))] for e in edges], dtype=np.int64)
                   for name, edges in boundary_edges.items()}
-    return skfem.MeshTri(p, t, _subdomains=subdomains, _boundaries=boundaries)
+    return mesh.with_subdomains(subdomains).with_boundaries(boundaries)

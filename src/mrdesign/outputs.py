@@ -8,7 +8,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import plots
-from .geometry import MATERIAL_GROUPS
 from .io import write_csv, write_json, write_vtu
 from .magnetics.fields import element_fields, region_ids, vertex_potential
 from .magnetics.tables import sweep_table
@@ -18,6 +17,7 @@ def fem_summary(result, geometry) -> dict:
     """The JSON document of one solve: geometry, coil electrics and field results."""
     summary = {"geometry": geometry.summary(), **result.summary()}
     summary["coil_time_constant_s"] = result.inductance_secant_H / geometry.coil_resistance
+    summary["regions"] = list(result.region_names)
     return summary
 
 
@@ -30,7 +30,7 @@ def write_fem_outputs(result, geometry, out, gap_profile=None) -> list[Path]:
     mesh = solution.basis.mesh
     A = vertex_potential(solution)
     fields = element_fields(solution)
-    fields["region"] = region_ids(mesh, MATERIAL_GROUPS)
+    fields["region"] = region_ids(mesh, result.region_names)
     files = [
         write_json(out / "fem.json", fem_summary(result, geometry)),
         plots.plot_field(result, geometry, out / "fem_field.png"),

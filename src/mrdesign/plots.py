@@ -10,7 +10,9 @@ import matplotlib.tri as mtri  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .io import atomic_path  # noqa: E402
-from .magnetics.fields import element_fields, vertex_potential  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+
+from .magnetics.fields import element_fields, region_boundaries, vertex_potential  # noqa: E402
 
 
 def _save(fig, path, dpi=150):
@@ -25,7 +27,8 @@ def plot_field(result, geometry, path, n_lines=18):
     """Flux lines (contours of the flux function r·A_φ) over |B| per element, near the piston.
 
     The classic "flux lines" and "nodal solution" figures in one: lines of constant r·A are flux lines
-    of an axisymmetric field; the colour is the element-mean |B| [T].
+    of an axisymmetric field; the colour is the element-mean |B| [T]; thin grey lines are the region
+    boundaries. With no current (a field-free solution) only the regions are drawn.
     """
     solution = result.solution
     mesh = solution.basis.mesh
@@ -33,36 +36,38 @@ def plot_field(result, geometry, path, n_lines=18):
     psi = r * vertex_potential(solution)
     b = element_fields(solution)["B_abs_T"]
     tri = mtri.Triangulation(r * 1e3, z * 1e3, mesh.t.T)
-    r_max = 1.4 * geometry.housing_outer_radius * 1e3
-    z_max = (geometry.piston_length / 2 + min(geometry.housing_extension, geometry.piston_length / 2)) * 1e3
+    z0, z1 = geometry.gap_extent()
+    margin = 0.6 * (z1 - z0)
+    window = ((mesh.p[1, mesh.t].min(axis=0) < z1 + margin) & (mesh.p[1, mesh.t].max(axis=0) > z0 - margin))
+    solid = np.ones(mesh.t.shape[1], bool)
+    solid[mesh.subdomains.get("air", [])] = False
+    r_max = 1.25 * mesh.p[0, mesh.t[:, solid & window]].max() * 1e3
     fig, ax = plt.subplots(figsize=(5.5, 6.5), constrained_layout=True)
     shade = ax.tripcolor(tri, facecolors=b, cmap="viridis", shading="flat", rasterized=True)
     fig.colorbar(shade, ax=ax, label="|B| [T]")
-    levels = np.linspace(psi.min(), psi.max(), n_lines + 2)[1:-1]
-    ax.tricontour(tri, psi, levels=levels, colors="black", linewidths=0.5)
-    for name, rects in geometry.rectangles().items():
-        if name.startswith("pole_gap"):
-            continue
-        for r0, r1, z0, z1 in rects:
-            ax.add_patch(plt.Rectangle((r0 * 1e3, z0 * 1e3), (r1 - r0) * 1e3, (z1 - z0) * 1e3, fill=False,
-                                       edgecolor="0.85", linewidth=0.5))
+    if np.ptp(psi) > 0:
+        levels = np.linspace(psi.min(), psi.max(), n_lines + 2)[1:-1]
+        ax.tricontour(tri, psi, levels=levels, colors="black", linewidths=0.5)
+    ax.add_collection(LineCollection(region_boundaries(mesh, result.region_names) * 1e3, colors="0.85",
+                                     linewidths=0.5))
     ax.set_xlim(0, r_max)
-    ax.set_ylim(-z_max, z_max)
+    ax.set_ylim((z0 - margin) * 1e3, (z1 + margin) * 1e3)
     ax.set_aspect("equal")
     ax.set_xlabel("r [mm]")
     ax.set_ylabel("z [mm]")
-    poles = ", ".join(f"{abs(p.mean_Br_T):.3f} T" for p in result.poles)
-    ax.set_title(f"{geometry.name}: I = {result.current_A:g} A, gap B\u0304r = {poles}", fontsize=9)
+    poles = ", ".join(f"{p.mean_B_T:.3f}" for p in result.poles)
+    ax.set_title(f"{geometry.name}: I = {result.current_A:g} A, gap mean |B| = {poles} T", fontsize=9)
     return _save(fig, path)
 
 
 def plot_b_vs_current(table, path, fluid_name="MR fluid"):
     """Mean radial gap flux density of each pole and the yield stress versus coil current ("B vs I")."""
     fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
-    for k in (1, 2):
-        ax.plot(table["current_A"], table[f"pole{k}_mean_Br_abs_T"], "o-", label=f"pole {k}: |B\u0304r|")
+    poles = sorted(int(c[4:-9]) for c in table.columns if c.startswith("pole") and c.endswith("_mean_B_T"))
+    for k in poles:
+        ax.plot(table["current_A"], table[f"pole{k}_mean_B_T"], "o-", label=f"pole {k}: mean |B|")
     ax.set_xlabel("coil current I [A]")
-    ax.set_ylabel("mean radial flux density in the gap [T]")
+    ax.set_ylabel("mean flux density in the pole gap [T]")
     ax.grid(alpha=0.3)
     ax2 = ax.twinx()
     ax2.plot(table["current_A"], table["pole1_tau_y_Pa"] / 1e3, "s--", color="0.4", ms=3,

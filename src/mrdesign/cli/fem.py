@@ -10,12 +10,13 @@ import time
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import PistonGeometry
-from ..magnetics.piston import (MAX_CURRENT, SATURATION_WARNING, PistonModel, check_current, check_mesh_scale,
-                                check_saturation_threshold)
+from ..geometry import load_piston, shipped_designs
+from ..magnetics.piston import (DEFAULT_ORDER, MAX_CURRENT, SATURATION_WARNING, PistonModel, check_current,
+                                check_mesh_scale, check_saturation_threshold)
 from ..outputs import fem_summary, write_fem_outputs, write_sweep_outputs
 
-DEFAULT_GEOMETRY = "geometry/rd1005-like.toml"
+DEFAULT_GEOMETRY = "rd1005-like"
+"""The shipped default design (package data, found from any folder)."""
 
 
 def add_parser(sub):
@@ -28,8 +29,13 @@ def add_parser(sub):
     p.add_argument("--sweep", metavar="START:STOP:STEP",
                    help="solve at currents START, START+STEP, ..., STOP [A] with warm starts; writes "
                         "b_vs_current.csv/.png")
-    p.add_argument("--geometry", default=DEFAULT_GEOMETRY, help=f"geometry TOML file (default {DEFAULT_GEOMETRY})")
-    p.add_argument("--order", type=int, choices=(1, 2), default=1, help="element order (default 1)")
+    p.add_argument("--geometry", default=DEFAULT_GEOMETRY,
+                   help=f"design TOML file, parametric or [model] from CAD, or a shipped design by name "
+                        f"({', '.join(shipped_designs())}; default {DEFAULT_GEOMETRY})")
+    p.add_argument("--order", type=int, choices=(1, 2), default=DEFAULT_ORDER,
+                   help=f"element order (default {DEFAULT_ORDER})")
+    p.add_argument("--no-error-estimate", dest="error_estimate", action="store_false",
+                   help="skip the estimate of the gap field's discretisation error (a solve one order up)")
     p.add_argument("--mesh-scale", type=float, default=1.0,
                    help="factor on all element sizes, < 1 refines (default 1.0)")
     p.add_argument("--saturation", type=float, default=SATURATION_WARNING,
@@ -74,19 +80,19 @@ def run(args: argparse.Namespace) -> int:
     current = checked(check_current, args.current, "--current") if currents is None else None
     mesh_scale = checked(check_mesh_scale, args.mesh_scale, "--mesh-scale")
     saturation = checked(check_saturation_threshold, args.saturation, "--saturation")
-    geometry = PistonGeometry.from_toml(args.geometry)
+    geometry = load_piston(args.geometry)
     model = PistonModel(geometry, order=args.order, mesh_scale=mesh_scale, saturation_threshold=saturation)
     if currents is None:
-        result = model.solve(current)
+        result = model.solve(current, error_estimate=args.error_estimate)
         files = write_fem_outputs(result, geometry, args.out, gap_profile=model.gap_profile(result))
         summary = fem_summary(result, geometry)
         summary["seconds"]["total"] = time.perf_counter() - start
         summary["files"] = [str(f) for f in files]
         print(json.dumps(summary, indent=2, default=float) if args.json else format_solve(summary))
         return 0
-    progress = None if args.json else (lambda r: print(f"  I = {r.current_A:7.3f} A   |B\u0304r| = "
-                                                      f"{abs(r.poles[0].mean_Br_T):.4f} / {abs(r.poles[1].mean_Br_T):.4f} T"
-                                                      f"   Newton {r.newton.iterations}", file=sys.stderr))
+    progress = None if args.json else (lambda r: print(f"  I = {r.current_A:7.3f} A   mean |B| = "
+                                                      + " / ".join(f"{p.mean_B_T:.4f}" for p in r.poles)
+                                                      + f" T   Newton {r.newton.iterations}", file=sys.stderr))
     results = model.sweep(currents, progress=progress)
     files = write_sweep_outputs(results, geometry, args.out, fluid_name=model.fluid.name)
     total = time.perf_counter() - start
@@ -103,27 +109,30 @@ def run(args: argparse.Namespace) -> int:
 def format_solve(s: dict) -> str:
     """The human summary of one solve."""
     g, mesh, sec = s["geometry"], s["mesh"], s["seconds"]
-    lines = [f"mrdesign fem: {g['name']}, I = {s['current_A']:g} A (J = {s['current_density_A_per_m2'] / 1e6:.3g} A/mm^2), "
+    lines = [f"mrdesign fem: {g['name']}, I = {s['current_A']:g} A ({s['ampere_turns_A']:g} ampere-turns), "
              f"P{mesh['order']}, {mesh['elements']} elements, {mesh['dofs']} unknowns",
              "",
-             f"{'pole':>4}  {'z span [mm]':>15}  {'mean Br [T]':>11}  {'mean |B| [T]':>12}  {'H [kA/m]':>9}  {'tau_y [kPa]':>11}"]
+             f"{'pole':>4}  {'z span [mm]':>15}  {'mean |B| [T]':>12}  {'est. error':>10}  {'flux Br [T]':>11}  "
+             f"{'H [kA/m]':>9}  {'tau_y [kPa]':>11}"]
     for p in s["poles"]:
         za, zb = (1e3 * z for z in p["z_span_m"])
-        lines.append(f"{p['pole']:>4}  {za:7.2f}..{zb:6.2f}  {p['mean_Br_T']:11.4f}  {p['mean_B_T']:12.4f}  "
+        err = p["mean_B_error_estimate_T"]
+        err = "-" if err is None else f"{100 * err / p['mean_B_T']:.3f} %" if p["mean_B_T"] > 0 else "0"
+        lines.append(f"{p['pole']:>4}  {za:7.2f}..{zb:6.2f}  {p['mean_B_T']:12.4f}  {err:>10}  {p['flux_Br_T']:11.4f}  "
                      f"{p['H_A_per_m'] / 1e3:9.1f}  {p['tau_y_Pa'] / 1e3:11.2f}")
     r, z = (1e3 * x for x in s["steel_B_max_at_m"])
     flag = "SATURATED: above" if s["saturated"] else "below"
     lines += ["",
               f"steel |B| max   {s['steel_B_max_T']:.3f} T in the {s['steel_B_max_region']} at r = {r:.1f} mm, z = {z:.1f} mm "
               f"({flag} the {s['saturation_threshold_T']:g} T threshold)",
-              f"core neck {s['core_neck_B_T']:.3f} T, housing wall {s['housing_B_T']:.3f} T (flux / cross-section)",
+              *([f"core neck {s['core_neck_B_T']:.3f} T, housing wall {s['housing_B_T']:.3f} T (flux / cross-section)"]
+                if s["core_neck_B_T"] is not None else []),
               f"flux linkage    {s['flux_linkage_Wb']:.4g} Wb;  L secant {1e3 * s['inductance_secant_H']:.1f} mH, "
               f"incremental {1e3 * s['inductance_incremental_H']:.1f} mH;  energy {1e3 * s['energy_J']:.2f} mJ",
               f"coil            R = {g['coil_resistance_ohm']:.2f} ohm, L/R = {1e3 * s['coil_time_constant_s']:.1f} ms",
-              f"Newton          {s['newton']['iterations']} iterations, final relative residual {s['newton']['residuals'][-1]:.1e}"
-              + (f" (started from the P1 solution, {sec['initial_guess']:.2f} s)" if mesh["order"] == 2 else ""),
+              f"Newton          {s['newton']['iterations']} iterations, final relative residual {s['newton']['residuals'][-1]:.1e}",
               f"time            mesh {sec['mesh']:.2f} s, assembly {sec['assembly']:.2f} s, linear solves "
-              f"{sec['linear_solve']:.2f} s, total {sec['total']:.2f} s",
+              f"{sec['linear_solve']:.2f} s, error estimate {sec['error_estimate']:.2f} s, total {sec['total']:.2f} s",
               ""]
     lines += [f"wrote {f}" for f in s["files"]]
     return "\n".join(lines)

@@ -15,7 +15,6 @@ element order, the mesh scale and the package version.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 from dataclasses import dataclass
@@ -27,12 +26,11 @@ from scipy.interpolate import PchipInterpolator
 
 from .. import __version__
 from ..errors import InputError
-from ..geometry import PistonGeometry
 from ..io import write_csv
 from ..magnetics.fields import flux_density_at
-from ..magnetics.piston import PistonModel, piston_materials
+from ..magnetics.piston import DEFAULT_ORDER, PistonModel, piston_materials
 
-POLE_COLUMNS = ("current_A", "pole", "mean_B_T", "mean_Br_T", "tau_y_Pa", "flux_linkage_Wb",
+POLE_COLUMNS = ("current_A", "pole", "mean_B_T", "flux_Br_T", "tau_y_Pa", "flux_linkage_Wb",
                 "inductance_secant_H", "inductance_incremental_H", "steel_B_max_T")
 PROFILE_COLUMNS = ("current_A", "z_m", "length_m", "tau_y_Pa")
 YIELD_MODELS = ("poles", "profile")
@@ -91,12 +89,11 @@ class GapField:
         return PchipInterpolator(wide.index.to_numpy(float), wide.to_numpy(float), axis=0)(current_A)
 
 
-def field_key(geometry: PistonGeometry, order: int = 1, mesh_scale: float = 1.0) -> str:
+def field_key(geometry, order: int = DEFAULT_ORDER, mesh_scale: float = 1.0) -> str:
     """A short hash of everything that determines the gap field [-]."""
     fluid, regions = piston_materials(geometry)
     description = {
-        "geometry": {k: v for k, v in dataclasses.asdict(geometry).items() if k not in ("name", "source",
-                                                                                        "materials")},
+        "geometry": geometry.fingerprint(),
         "materials": {region: _material_fingerprint(m) for region, m in sorted(regions.items())},
         "fluid": _material_fingerprint(fluid) + _material_fingerprint(fluid.magnetic),
         "order": order, "mesh_scale": mesh_scale, "version": __version__, "profile_slices": PROFILE_SLICES,
@@ -105,14 +102,14 @@ def field_key(geometry: PistonGeometry, order: int = 1, mesh_scale: float = 1.0)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def gap_field(geometry: PistonGeometry, currents_A, yield_model: str = "poles", cache_dir=None, order: int = 1,
+def gap_field(geometry, currents_A, yield_model: str = "poles", cache_dir=None, order: int = DEFAULT_ORDER,
               mesh_scale: float = 1.0, progress=None) -> GapField:
     """The gap field at the given currents, from the cache where it has them, else from the FEM.
 
     Parameters
     ----------
-    geometry : PistonGeometry
-        The piston.
+    geometry : Piston
+        The piston, parametric or from CAD.
     currents_A : array_like
         Coil currents [A].
     yield_model : str
@@ -166,8 +163,7 @@ def _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress):
 
 def _solve(geometry, currents, order, mesh_scale, progress):
     model = PistonModel(geometry, order=order, mesh_scale=mesh_scale)
-    z_levels = geometry.z_levels()
-    edges = np.linspace(z_levels[0], z_levels[-1], PROFILE_SLICES + 1)
+    edges = np.linspace(*geometry.gap_extent(), PROFILE_SLICES + 1)
     z_mid = 0.5 * (edges[1:] + edges[:-1])
     # three-point Gauss rule across the gap height at each slice's middle
     r_in, g = geometry.radius, geometry.gap
@@ -177,7 +173,7 @@ def _solve(geometry, currents, order, mesh_scale, progress):
     pole_rows, profile_rows = [], []
     for result in model.sweep(currents, progress=progress):
         for k, pole in enumerate(result.poles, start=1):
-            pole_rows.append((result.current_A, k, pole.mean_B_T, pole.mean_Br_T, pole.tau_y_Pa,
+            pole_rows.append((result.current_A, k, pole.mean_B_T, pole.flux_Br_T, pole.tau_y_Pa,
                               result.flux_linkage_Wb, result.inductance_secant_H,
                               result.inductance_incremental_H, result.steel_B_max_T))
         br, bz = flux_density_at(result.solution, points)

@@ -36,6 +36,17 @@ def flux_density_at(solution: FieldSolution, points) -> tuple[np.ndarray, np.nda
     return -grad[1], grad[0] + value / points[0]
 
 
+def region_boundaries(mesh, names) -> np.ndarray:
+    """Segments between elements of different regions (and on the domain's outline), shape (n, 2, 2)
+    of ((r, z), (r, z)) [m], for drawing the regions of ``names``."""
+    ids = region_ids(mesh, names)
+    left, right = mesh.f2t
+    inner = right >= 0
+    differ = np.ones(left.size, bool)
+    differ[inner] = ids[left[inner]] != ids[right[inner]]
+    return np.transpose(mesh.p[:, mesh.facets[:, differ]], (2, 1, 0))
+
+
 def region_ids(mesh, names) -> np.ndarray:
     """Index into ``names`` of the region of every element (-1 where none)."""
     ids = np.full(mesh.t.shape[1], -1)

@@ -1,14 +1,20 @@
-"""Magnetostatic analysis of an MR piston: from a :class:`~mrdesign.geometry.PistonGeometry` and a coil
-current to the flux density in each pole gap, the flux linkage, inductances and stored energy.
+"""Magnetostatic analysis of an MR piston: from a piston (parametric :class:`~mrdesign.geometry.PistonGeometry`
+or a CAD model, :class:`~mrdesign.cad.CadPiston`) and a coil current to the flux density in each pole gap,
+the flux linkage, inductances and stored energy.
 
-Definitions (DESIGN.md §3.1), per pole of axial extent [z_a, z_b] and mid-gap radius r_m:
+Definitions (DESIGN.md §3.1), per pole gap of axial extent [z_a, z_b] and mid-gap radius r_m:
 
-- radial flux through the pole face  Φ = 2π r_m (A(r_m, z_a) − A(r_m, z_b))        [Wb]
-- mean radial flux density            B̄_r = Φ / (2π r_m (z_b − z_a))                [T]
-  (from two point values of A: insensitive to the mesh, unlike an average of B itself)
-- mean |B| over the pole-gap region, weighted by r (its volume average)              [T]
-- flux linkage λ = 2π (N/A_coil) ∫_coil A r dr dz; secant L = λ/I; incremental L = dλ/dI from the
-  converged Newton tangent; stored energy W = 2π ∫ w(|B|) r dr dz.
+- mean |B| over the pole gap, weighted by r (its volume average): the headline figure, ``mean_B_T``  [T]
+- radial flux through the mid-gap cylinder  Φ = 2π r_m (A(r_m, z_a) − A(r_m, z_b))                  [Wb]
+- flux-defined radial flux density  B̄_r = Φ / (2π r_m (z_b − z_a)), ``flux_Br_T`` (signed; neighbouring
+  poles have opposite signs). It sits about 1 % below the volume mean of |B_r| because flux leaks out of
+  the gap at the pole edges.
+- flux linkage λ = 2π Σ_k (d_k N_k / A_k) ∫_coil k A r dr dz (d_k = ±1 the winding sense); secant
+  L = λ/I; incremental L = dλ/dI from the converged Newton tangent; stored energy W = 2π ∫ w(|B|) r dr dz.
+
+Discretisation error: with ``error_estimate=True`` the solve is repeated one element order up (P3 on the
+same mesh, started from the solution) and the difference of each pole's mean |B| is reported as the
+estimated error of the lower-order value.
 """
 
 from __future__ import annotations
@@ -19,10 +25,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import scipy.sparse as sp
 
 from ..errors import InputError
-from ..geometry import PistonGeometry
 from ..materials import BHCurve, MRFluid, magnetic, material
 from ..mesh import PistonMesh, mesh_geometry
 from .fields import element_fields, flux_density_at
@@ -31,50 +35,57 @@ from .solver import FieldSolution, NewtonReport, Solver
 MAX_CURRENT = 20.0
 """Largest coil current accepted [A] (the RD-1005-3 allows 2 A intermittent)."""
 
-STEEL_REGIONS = ("core", "housing", "rod")
+DEFAULT_ORDER = 2
+"""Element order of the default solve: P2 gives the pole-gap |B| to about 0.1 % on the default mesh rule,
+where P1 is 1–2 % off on pistons with steep fields (see results/fem/accuracy.md)."""
+
 SATURATION_WARNING = 1.6
 """Default flux density [T] above which steel counts as saturated (knee of AISI 1018: 1.5–1.7 T)."""
 
 
 @dataclass
 class PoleResult:
-    """Field in the gap over one pole.
+    """Field in the gap over one pole face.
 
     Attributes
     ----------
     z_span_m : tuple of float
-        Axial extent of the pole [m].
-    flux_Wb : float
-        Radial flux through the pole face at mid-gap radius, outward positive [Wb].
-    mean_Br_T : float
-        Mean radial flux density, from the flux [T] (signed; the two poles have opposite signs).
+        Axial extent of the pole face [m].
     mean_B_T : float
-        Volume-averaged |B| over the pole gap [T].
+        Volume-averaged (r dr dz) |B| over the pole gap [T].
+    flux_Wb : float
+        Radial flux through the mid-gap cylinder over the pole face, outward positive [Wb].
+    flux_Br_T : float
+        Flux-defined mean radial flux density, flux / face area at mid-gap radius [T] (signed).
     H_A_per_m : float
         Fluid field strength at ``mean_B_T`` [A/m].
     tau_y_Pa : float
         Fluid yield stress at ``mean_B_T`` [Pa].
+    mean_B_error_T : float or None
+        Estimated discretisation error of ``mean_B_T`` (difference to one order up) [T], if computed.
     """
 
     z_span_m: tuple
-    flux_Wb: float
-    mean_Br_T: float
     mean_B_T: float
+    flux_Wb: float
+    flux_Br_T: float
     H_A_per_m: float
     tau_y_Pa: float
+    mean_B_error_T: float | None = None
 
 
 @dataclass
 class PistonFieldResult:
     """Everything one magnetostatic solve of a piston yields (SI units in the names).
 
-    ``steel_B_max_T`` is the largest element-mean |B| in the steel (core, housing, rod); ``core_flux_Wb``
-    and ``housing_flux_Wb`` are the axial fluxes through the core neck and the cylinder wall at the coil
-    mid-plane, and ``core_neck_B_T``, ``housing_B_T`` those fluxes over the cross-sections.
+    ``steel_B_max_T`` is the largest element-mean |B| in the ferromagnetic regions other than the fluid.
+    For parametric pistons ``core_flux_Wb`` and ``housing_flux_Wb`` are the axial fluxes through the core
+    neck and the cylinder wall at the first coil's mid-plane, and ``core_neck_B_T``, ``housing_B_T`` those
+    fluxes over the cross-sections (None for CAD models).
     """
 
     current_A: float
-    current_density_A_per_m2: float
+    ampere_turns_A: float
     poles: list
     steel_B_max_T: float
     steel_B_max_at_m: tuple
@@ -84,18 +95,19 @@ class PistonFieldResult:
     inductance_secant_H: float
     inductance_incremental_H: float
     energy_J: float
-    core_flux_Wb: float
-    housing_flux_Wb: float
-    core_neck_B_T: float
-    housing_B_T: float
+    core_flux_Wb: float | None
+    housing_flux_Wb: float | None
+    core_neck_B_T: float | None
+    housing_B_T: float | None
     newton: NewtonReport
     n_elements: int
     n_dofs: int
     order: int
     seconds_mesh: float
-    seconds_initial_guess: float
     seconds_post: float
-    solution: FieldSolution = field(repr=False)
+    seconds_error_estimate: float = 0.0
+    region_names: list = field(default_factory=list)
+    solution: FieldSolution = field(repr=False, default=None)
     dA_dI: np.ndarray = field(repr=False, default=None)
 
     @property
@@ -107,10 +119,11 @@ class PistonFieldResult:
         """A JSON-ready dictionary of the scalar results."""
         return {
             "current_A": self.current_A,
-            "current_density_A_per_m2": self.current_density_A_per_m2,
-            "poles": [{"pole": i + 1, "z_span_m": list(p.z_span_m), "flux_Wb": p.flux_Wb,
-                       "mean_Br_T": p.mean_Br_T, "mean_B_T": p.mean_B_T, "H_A_per_m": p.H_A_per_m,
-                       "tau_y_Pa": p.tau_y_Pa} for i, p in enumerate(self.poles)],
+            "ampere_turns_A": self.ampere_turns_A,
+            "poles": [{"pole": i + 1, "z_span_m": list(p.z_span_m), "mean_B_T": p.mean_B_T,
+                       "mean_B_error_estimate_T": p.mean_B_error_T, "flux_Wb": p.flux_Wb,
+                       "flux_Br_T": p.flux_Br_T, "H_A_per_m": p.H_A_per_m, "tau_y_Pa": p.tau_y_Pa}
+                      for i, p in enumerate(self.poles)],
             "steel_B_max_T": self.steel_B_max_T,
             "steel_B_max_at_m": list(self.steel_B_max_at_m),
             "steel_B_max_region": self.steel_B_max_region,
@@ -128,10 +141,9 @@ class PistonFieldResult:
                        "step_lengths": self.newton.step_lengths, "factorizations": self.newton.factorizations,
                        "cg_iterations": self.newton.cg_iterations},
             "mesh": {"elements": self.n_elements, "dofs": self.n_dofs, "order": self.order},
-            "seconds": {"mesh": self.seconds_mesh, "initial_guess": self.seconds_initial_guess,
-                        "assembly": self.newton.seconds_assembly,
+            "seconds": {"mesh": self.seconds_mesh, "assembly": self.newton.seconds_assembly,
                         "linear_solve": self.newton.seconds_linear_solve, "newton": self.newton.seconds_total,
-                        "post": self.seconds_post},
+                        "post": self.seconds_post, "error_estimate": self.seconds_error_estimate},
         }
 
 
@@ -167,17 +179,17 @@ class PistonModel:
 
     Parameters
     ----------
-    geometry : PistonGeometry
-        The design (materials are resolved relative to its file).
+    geometry : Piston
+        The design, parametric or from CAD (materials are resolved relative to its file).
     order : int
-        Element order, 1 or 2.
+        Element order, 1 or 2 (default :data:`DEFAULT_ORDER`).
     mesh_scale : float
         Factor on the target element sizes (< 1 refines) [-].
     saturation_threshold : float
         Steel flux density that counts as saturated [T].
     """
 
-    def __init__(self, geometry: PistonGeometry, order: int = 1, mesh_scale: float = 1.0,
+    def __init__(self, geometry, order: int = DEFAULT_ORDER, mesh_scale: float = 1.0,
                  saturation_threshold: float = SATURATION_WARNING):
         mesh_scale = check_mesh_scale(mesh_scale)
         self.geometry = geometry
@@ -185,32 +197,48 @@ class PistonModel:
         self.fluid, region_material = piston_materials(geometry)
         self.piston_mesh: PistonMesh = mesh_geometry(geometry, mesh_scale)
         mesh = self.piston_mesh.mesh
-        present = {name: magnetic(m) for name, m in region_material.items() if name in mesh.subdomains}
-        self.solver = Solver(mesh, present, order=order)
+        self.region_names = [name for name in region_material if name in mesh.subdomains]
+        self._magnetic = {name: magnetic(region_material[name]) for name in self.region_names}
+        self.steel_regions = [name for name in self.region_names
+                              if isinstance(self._magnetic[name], BHCurve)
+                              and region_material[name] is not self.fluid]
+        self.solver = Solver(mesh, self._magnetic, order=order)
         self.order = order
-        # P2 starts Newton from the P1 solution on the same mesh: a cheap start that halves its iterations.
-        self._p1 = Solver(mesh, present, order=1) if order == 2 else None
-        self._p1_to_p2 = _p1_to_p2(self._p1.basis, self.solver.basis) if order == 2 else None
-        n_el = mesh.t.shape[1]
-        self._coil_indicator = np.zeros(n_el)
-        self._coil_indicator[mesh.subdomains["coil"]] = 1.0
-        self.turns_density = geometry.turns / geometry.coil_area  # [1/m^2]: J = I N / A_coil
-        self._unit_load = self.solver.load_vector(self._coil_indicator * self.turns_density)
-        points = self._probe_points()
+        self._higher = None  # the solver one order up, built when an error estimate is first asked for
+        # Current density per ampere of each element [1/m²]: d_k N_k / A_k in coil k (A_k its meshed area,
+        # so the discrete ampere-turns are exact).
+        area = _element_areas(mesh)
+        self.turns_density = np.zeros(mesh.t.shape[1])
+        self.ampere_turns_per_A = 0.0
+        for coil in geometry.coils():
+            if coil.group not in mesh.subdomains:
+                raise InputError("no such region in the mesh", source=geometry.source or geometry.name,
+                                 field=f"coils.{coil.group}")
+            elems = mesh.subdomains[coil.group]
+            self.turns_density[elems] += coil.direction * coil.turns / area[elems].sum()
+            self.ampere_turns_per_A += coil.turns
+        self._unit_load = self.solver.load_vector(self.turns_density)
+        self.mid_gap_radius = geometry.mid_gap_radius
+        points = {}
+        for k, (za, zb) in enumerate(geometry.pole_spans()):
+            points[f"pole{k}_start"], points[f"pole{k}_end"] = (self.mid_gap_radius, za), (self.mid_gap_radius, zb)
+        probe = getattr(geometry, "probe_points", None)
+        points.update(probe() if probe is not None else {})
         self._probe_names = list(points)
         self._probes = self.solver.basis.probes(np.array(list(points.values())).T)
 
     # --- solving -----------------------------------------------------------------------------------------
-    def solve(self, current: float, A0=None) -> PistonFieldResult:
-        """Solve at coil current ``current`` [A], optionally warm-started from ``A0`` [Wb/m]."""
+    def solve(self, current: float, A0=None, error_estimate: bool = False) -> PistonFieldResult:
+        """Solve at coil current ``current`` [A], optionally warm-started from ``A0`` [Wb/m].
+
+        With ``error_estimate`` the pole figures carry the difference to a solve one order up.
+        """
         current = check_current(current)
-        J = self._coil_indicator * self.turns_density * current
-        start = time.perf_counter()
-        if A0 is None and self._p1 is not None:
-            A0 = self._p1_to_p2 @ self._p1.solve(J).A
-        seconds_start = time.perf_counter() - start
-        solution = self.solver.solve(J, A0=A0)
-        return self._post_process(current, solution, seconds_start)
+        solution = self.solver.solve(self.turns_density * current, A0=A0)
+        result = self._post_process(current, solution)
+        if error_estimate:
+            self.estimate_error(result)
+        return result
 
     def sweep(self, currents, progress=None) -> list[PistonFieldResult]:
         """Solve at each current in turn, warm-starting each solve from the previous one.
@@ -238,16 +266,32 @@ class PistonModel:
                 progress(result)
         return results
 
+    def estimate_error(self, result: PistonFieldResult) -> PistonFieldResult:
+        """Fill each pole's ``mean_B_error_T`` with |mean |B| one order up − mean |B|| [T] (in place).
+
+        The higher-order problem is solved on the same mesh, started from the lower-order field (which it
+        represents exactly), to a relative residual of 1e-6.
+        """
+        start = time.perf_counter()
+        if self._higher is None:
+            self._higher = Solver(self.solver.basis.mesh, self._magnetic, order=self.order + 1)
+        fine = self._higher.solve(self.turns_density * result.current_A, rtol=1e-6,
+                                  A0=_interpolate_up(self.solver.basis, self._higher.basis, result.solution.A))
+        for pole, b in zip(result.poles, self._mean_b(fine)):
+            pole.mean_B_error_T = abs(b - pole.mean_B_T)
+        result.seconds_error_estimate = time.perf_counter() - start
+        return result
+
     def gap_profile(self, result: PistonFieldResult, n: int = 401) -> pd.DataFrame:
         """Flux density along the middle of the gap, from 3 gap heights below the piston to 3 above.
 
         Returns a table with ``z_m`` [m], ``B_r_T``, ``B_z_T``, ``B_abs_T`` [T], ``tau_y_Pa`` [Pa] and
-        ``pole`` (1 or 2 over a pole face, 0 elsewhere): the classic "B along the gap" figure's data.
+        ``pole`` (the pole number over a pole face, 0 elsewhere): the classic "B along the gap" data.
         """
         g = self.geometry
-        z_levels = g.z_levels()
-        z = np.linspace(z_levels[0] - 3 * g.gap, z_levels[-1] + 3 * g.gap, n)
-        br, bz = flux_density_at(result.solution, np.vstack([np.full(n, g.mid_gap_radius), z]))
+        z0, z1 = g.gap_extent()
+        z = np.linspace(z0 - 3 * g.gap, z1 + 3 * g.gap, n)
+        br, bz = flux_density_at(result.solution, np.vstack([np.full(n, self.mid_gap_radius), z]))
         b = np.hypot(br, bz)
         pole = np.zeros(n, dtype=int)
         for k, (za, zb) in enumerate(g.pole_spans(), start=1):
@@ -256,54 +300,56 @@ class PistonModel:
                              "tau_y_Pa": self.fluid.yield_stress(b), "pole": pole})
 
     # --- post-processing ---------------------------------------------------------------------------------
-    def _probe_points(self) -> dict:
-        """The named (r, z) points [m] where post-processing reads A: pole ends at mid-gap radius, and the
-        core-neck and housing radii in the coil mid-plane."""
-        g = self.geometry
-        rm, zc = g.mid_gap_radius, 0.5 * (g.z_levels()[2] + g.z_levels()[3])
-        (z1a, z1b), (z2a, z2b) = g.pole_spans()
-        return {"pole1_start": (rm, z1a), "pole1_end": (rm, z1b), "pole2_start": (rm, z2a),
-                "pole2_end": (rm, z2b), "core": (g.core_radius, zc), "housing_in": (g.housing_inner_radius, zc),
-                "housing_out": (g.housing_outer_radius, zc)}
+    def _mean_b(self, solution: FieldSolution) -> list[float]:
+        """Volume-averaged |B| over each pole gap [T]."""
+        br, bz = solution.flux_density()
+        b = np.sqrt(br**2 + bz**2)
+        weight, subdomains = solution.solver.weight, solution.basis.mesh.subdomains
+        means = []
+        for group in self.geometry.pole_groups():
+            elems = subdomains[group]
+            means.append(float(np.sum(b[elems] * weight[elems]) / np.sum(weight[elems])))
+        return means
 
-    def _post_process(self, current, solution: FieldSolution, seconds_start=0.0) -> PistonFieldResult:
+    def _post_process(self, current, solution: FieldSolution) -> PistonFieldResult:
         start = time.perf_counter()
         g, solver, mesh = self.geometry, self.solver, self.solver.basis.mesh
         A = solution.A
         a = dict(zip(self._probe_names, self._probes @ A))
-        rm = g.mid_gap_radius
-        br, bz = solution.flux_density()
-        b = np.sqrt(br**2 + bz**2)
-        weight = solver.weight  # r dr dz per quadrature point
+        rm = self.mid_gap_radius
         poles = []
-        for k, (za, zb) in enumerate(g.pole_spans()):
-            flux = 2 * np.pi * rm * (a[f"pole{k + 1}_start"] - a[f"pole{k + 1}_end"])
-            elems = mesh.subdomains[f"pole_gap_{k + 1}"]
-            mean_b = float(np.sum(b[elems] * weight[elems]) / np.sum(weight[elems]))
-            poles.append(PoleResult(z_span_m=(float(za), float(zb)), flux_Wb=float(flux),
-                                    mean_Br_T=float(flux / (2 * np.pi * rm * (zb - za))), mean_B_T=mean_b,
+        for k, ((za, zb), mean_b) in enumerate(zip(g.pole_spans(), self._mean_b(solution))):
+            flux = 2 * np.pi * rm * (a[f"pole{k}_start"] - a[f"pole{k}_end"])
+            poles.append(PoleResult(z_span_m=(float(za), float(zb)), mean_B_T=mean_b, flux_Wb=float(flux),
+                                    flux_Br_T=float(flux / (2 * np.pi * rm * (zb - za))),
                                     H_A_per_m=float(self.fluid.field_strength(mean_b)),
                                     tau_y_Pa=float(self.fluid.yield_stress(mean_b))))
         # Largest element-mean |B| in the steel, and where. (Pointwise values at re-entrant steel corners
         # grow without bound under refinement; element means grow only slowly.)
-        steel = np.concatenate([mesh.subdomains[name] for name in STEEL_REGIONS if name in mesh.subdomains])
-        b_elem = element_fields(solution)["B_abs_T"][steel]
-        elem = steel[np.argmax(b_elem)]
-        centre = mesh.p[:, mesh.t[:, elem]].mean(axis=1)
-        region = next(name for name in STEEL_REGIONS if name in mesh.subdomains and elem in mesh.subdomains[name])
+        b_elem = element_fields(solution)["B_abs_T"]
+        steel_max, where, region = -1.0, (float("nan"), float("nan")), "none"
+        for name in self.steel_regions:
+            elems = mesh.subdomains[name]
+            i = elems[np.argmax(b_elem[elems])]
+            if b_elem[i] > steel_max:
+                steel_max, region = float(b_elem[i]), name
+                where = tuple(float(x) for x in mesh.p[:, mesh.t[:, i]].mean(axis=1))
         # Flux linkage and inductances: lambda = 2 pi g.A with g the load per ampere.
         flux_linkage = 2 * np.pi * float(self._unit_load @ A)
         dA_dI = solver.incremental_response(solution, self._unit_load)
         l_inc = 2 * np.pi * float(self._unit_load @ dA_dI)
-        rc, ri, ro = g.core_radius, g.housing_inner_radius, g.housing_outer_radius
-        core_flux = float(2 * np.pi * rc * a["core"])  # axial, through the core neck at the coil mid-plane
-        housing_flux = float(2 * np.pi * (ro * a["housing_out"] - ri * a["housing_in"]))  # through the wall there
+        core_flux = housing_flux = core_b = housing_b = None
+        if "core" in a:
+            rc, ri, ro = g.core_radius, g.housing_inner_radius, g.housing_outer_radius
+            core_flux = float(2 * np.pi * rc * a["core"])  # axial, through the core neck at the coil mid-plane
+            housing_flux = float(2 * np.pi * (ro * a["housing_out"] - ri * a["housing_in"]))  # through the wall
+            core_b, housing_b = abs(core_flux) / (np.pi * rc**2), abs(housing_flux) / (np.pi * (ro**2 - ri**2))
         result = PistonFieldResult(
             current_A=current,
-            current_density_A_per_m2=float(current * self.turns_density),
+            ampere_turns_A=current * self.ampere_turns_per_A,
             poles=poles,
-            steel_B_max_T=float(b_elem.max()),
-            steel_B_max_at_m=(float(centre[0]), float(centre[1])),
+            steel_B_max_T=steel_max,
+            steel_B_max_at_m=where,
             steel_B_max_region=region,
             saturation_threshold_T=self.saturation_threshold,
             flux_linkage_Wb=flux_linkage,
@@ -312,54 +358,66 @@ class PistonModel:
             energy_J=float(solver.energy(A)),
             core_flux_Wb=core_flux,
             housing_flux_Wb=housing_flux,
-            core_neck_B_T=abs(core_flux) / (np.pi * rc**2),
-            housing_B_T=abs(housing_flux) / (np.pi * (ro**2 - ri**2)),
+            core_neck_B_T=core_b,
+            housing_B_T=housing_b,
             newton=solution.report,
             n_elements=mesh.t.shape[1],
             n_dofs=int(solver.n_dofs),
             order=self.order,
             seconds_mesh=self.piston_mesh.seconds,
-            seconds_initial_guess=seconds_start,
             seconds_post=0.0,
             solution=solution,
             dA_dI=dA_dI,
+            region_names=self.region_names,
         )
         result.seconds_post = time.perf_counter() - start
         return result
 
 
-def _p1_to_p2(p1, p2) -> sp.csr_matrix:
-    """Interpolation of a P1 field into P2 on the same mesh: vertex values, and edge means at mid-edges."""
-    mesh = p1.mesh
-    vertex = p1.nodal_dofs[0]
-    n_v, n_f = mesh.p.shape[1], mesh.facets.shape[1]
-    rows = np.concatenate([p2.nodal_dofs[0], p2.facet_dofs[0], p2.facet_dofs[0]])
-    cols = np.concatenate([vertex, vertex[mesh.facets[0]], vertex[mesh.facets[1]]])
-    vals = np.concatenate([np.ones(n_v), np.full(2 * n_f, 0.5)])
-    return sp.csr_matrix((vals, (rows, cols)), shape=(p2.N, p1.N))
+def _interpolate_up(basis, higher, A) -> np.ndarray:
+    """Degrees of freedom in the higher-order Lagrange basis ``higher`` of the field ``A`` of ``basis``
+    (same mesh): the lower-order polynomials evaluated at the higher-order element's nodes (exact)."""
+    nodes = higher.elem.doflocs.T  # reference coordinates of the higher-order nodes
+    values = np.array([basis.elem.lbasis(nodes, j)[0] for j in range(basis.Nbfun)])
+    out = np.zeros(higher.N)
+    out[higher.element_dofs] = np.einsum("je,ji->ie", A[basis.element_dofs], values)
+    return out
 
 
-def piston_materials(geometry: PistonGeometry):
-    """Resolve the materials a geometry names: (its MR fluid, material of every mesh region).
+def _element_areas(mesh) -> np.ndarray:
+    """Area of every triangle [m²]."""
+    p, t = mesh.p, mesh.t
+    d1, d2 = p[:, t[1]] - p[:, t[0]], p[:, t[2]] - p[:, t[0]]
+    return 0.5 * np.abs(d1[0] * d2[1] - d1[1] * d2[0])
 
-    Relative file names resolve against the geometry file's folder; errors name ``materials.<part>``.
+
+def piston_materials(geometry):
+    """Resolve the materials a piston names: (its MR fluid, material of every mesh region).
+
+    Relative file names resolve against the geometry file's folder; errors name ``materials.<part>``
+    (or ``regions.<name>`` for a CAD model).
     """
     source = geometry.source or geometry.name
     base = Path(geometry.source).parent if geometry.source else Path(".")
-    mats = {}
-    for key, spec in geometry.materials.items():
-        try:
-            mats[key] = material(spec, base)
-        except InputError as exc:
-            raise InputError(str(exc), source=source, field=f"materials.{key}") from None
-    if not isinstance(mats["fluid"], MRFluid):
+    resolved = {}
+
+    def load(spec, field_name):
+        if spec not in resolved:
+            try:
+                resolved[spec] = material(spec, base)
+            except InputError as exc:
+                raise InputError(exc.message, source=source, field=field_name) from None
+        return resolved[spec]
+
+    fluid = load(geometry.materials["fluid"], "materials.fluid")
+    if not isinstance(fluid, MRFluid):
         raise InputError("must be an MR fluid (a shipped name or a .toml fluid file)", source=source,
                          field="materials.fluid")
-    for key in STEEL_REGIONS:
-        if not isinstance(magnetic(mats[key]), BHCurve):
+    for key in ("core", "housing", "rod"):
+        if key in geometry.materials and not isinstance(magnetic(load(geometry.materials[key],
+                                                                      f"materials.{key}")), BHCurve):
             raise InputError("must be a B-H curve (a steel name or a .csv file)", source=source,
                              field=f"materials.{key}")
-    regions = {"core": mats["core"], "coil": material("copper"), "flange": mats["flange"],
-               "fluid_gap": mats["fluid"], "fluid_chamber": mats["fluid"], "housing": mats["housing"],
-               "rod": mats["rod"], "air": material("air")}
-    return mats["fluid"], regions
+    field_of = getattr(geometry, "material_field", lambda region: f"materials.{region}")
+    regions = {name: load(spec, field_of(name)) for name, spec in geometry.region_materials().items()}
+    return fluid, regions

@@ -30,10 +30,10 @@ from skfem import Functional, LinearForm
 from ..errors import ConvergenceError, InputError
 from .linalg import TangentSolver
 
-ELEMENTS = {1: skfem.ElementTriP1, 2: skfem.ElementTriP2}
-# Quadrature: 3 points for P1 and the 6-point rule for P2, both with positive weights (a rule with a
-# negative weight can make the discrete tangent indefinite and stall Newton).
-INTORDER = {1: 2, 2: 4}
+ELEMENTS = {1: skfem.ElementTriP1, 2: skfem.ElementTriP2, 3: skfem.ElementTriP3}
+# Quadrature: 3 points for P1, 6 for P2 and 12 for P3 (used for error estimates), all with positive
+# weights (a rule with a negative weight can make the discrete tangent indefinite and stall Newton).
+INTORDER = {1: 2, 2: 4, 3: 6}
 
 
 @LinearForm
@@ -153,7 +153,7 @@ class Solver:
 
     def __init__(self, mesh, materials, dirichlet=("axis", "far"), order=1):
         if order not in ELEMENTS:
-            raise InputError(f"must be 1 or 2, got {order!r}", field="order")
+            raise InputError(f"must be one of {sorted(ELEMENTS)}, got {order!r}", field="order")
         self.order = order
         self.basis = skfem.Basis(mesh, ELEMENTS[order](), intorder=INTORDER[order])
         n_el = mesh.t.shape[1]

@@ -14,8 +14,8 @@ def sweep_table(results) -> pd.DataFrame:
     for res in results:
         row = {"current_A": res.current_A}
         for k, pole in enumerate(res.poles, start=1):
-            row[f"pole{k}_mean_Br_abs_T"] = abs(pole.mean_Br_T)
             row[f"pole{k}_mean_B_T"] = pole.mean_B_T
+            row[f"pole{k}_flux_Br_T"] = pole.flux_Br_T
             row[f"pole{k}_H_A_per_m"] = pole.H_A_per_m
             row[f"pole{k}_tau_y_Pa"] = pole.tau_y_Pa
         row.update(steel_B_max_T=res.steel_B_max_T, core_neck_B_T=res.core_neck_B_T,
