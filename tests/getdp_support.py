@@ -2,8 +2,14 @@
 
 This is test support, not part of the package: it writes a GetDP problem (``.pro``) for an MSH 2.2 mesh
 written by :func:`mrdesign.mesh.mesh_geometry`, runs ``getdp`` in a subprocess and reads back the vector
-potential at given points and the integral of A over the coil, so that the pole flux densities and the
-flux linkage can be formed exactly as :mod:`mrdesign.magnetics.piston` forms them.
+potential at given points, the integral of A over each coil and the integrals of |B| over each pole gap,
+so that the pole figures (flux-defined B̄r, volume-mean |B|) and the flux linkage can be formed exactly as
+:mod:`mrdesign.magnetics.piston` forms them.
+
+Any piston works (any :class:`~mrdesign.geometry.Piston`): the material regions and their materials come from
+``region_materials()``, one source per coil of ``coils()`` with its winding sense and turns over the coil's
+meshed area (read from the mesh file here, independently of mrdesign), the pole probes from ``pole_spans()``
+and ``mid_gap_radius`` and the pole-gap integrals over the groups of ``pole_groups()``.
 
 What GetDP discretises (and how it differs from mrdesign on the same mesh)
 ---------------------------------------------------------------------------
@@ -41,11 +47,10 @@ from pathlib import Path
 import numpy as np
 
 MU0 = 4e-7 * np.pi
-MATERIAL_GROUPS = ("core", "coil", "flange", "fluid_gap", "fluid_chamber", "housing", "rod", "air")
-STEEL_GROUPS = ("core", "housing", "rod")
-FLUID_GROUPS = ("fluid_gap", "fluid_chamber")
 DIRICHLET_GROUPS = ("axis", "far")
 TRIANGLE_RULES = (1, 3, 4, 6, 7, 12, 13, 16)  # point counts GetDP offers for triangles
+LINEAR_MU = (1000.0, 5.0)
+"""(μr of the steels, μr of the fluid) in the linear case."""
 
 
 def getdp_executable():
@@ -105,29 +110,39 @@ def table_from_curve(curve, name="resampled", n=400):
     return BHTable(tuple(np.asarray(curve.h_of_b(b), dtype=float)), tuple(b), name=name)
 
 
+def _resolve(geometry, spec):
+    """The mrdesign material object a piston's material spec names (resolved as PistonModel does)."""
+    from mrdesign.materials import material
+
+    base = Path(geometry.source).parent if geometry.source else Path(".")
+    return material(spec, base)
+
+
 def materials_for(geometry, linear=None, resample=False):
-    """Region name → :class:`Linear` or :class:`BHTable` for a :class:`~mrdesign.geometry.PistonGeometry`.
+    """Region name → :class:`Linear` or :class:`BHTable` for every material region of a piston.
+
+    The regions and their material names are ``geometry.region_materials()`` (every region the mesh has:
+    core, bridge, coils, flange, fluid gap and pockets, housing, rod, chamber, air, ...).
 
     Parameters
     ----------
-    geometry : PistonGeometry
-        The design; its ``materials`` name the steels, the fluid and the flange.
+    geometry : Piston
+        The design (parametric or CAD).
     linear : (float, float), optional
-        (μr of steel, μr of fluid): replace the nonlinear curves by these constants (the linear case).
+        (μr of steel, μr of fluid): replace every nonlinear steel curve and the MR fluid by these constants
+        (the linear case); linear materials (air, copper, stainless) keep their μr.
     resample : bool
         Give GetDP mrdesign's interpolated curve densely resampled instead of the raw table points.
     """
-    from mrdesign.materials import BHCurve, magnetic, material  # resolve names/paths only
+    from mrdesign.materials import BHCurve, MRFluid, magnetic
 
-    base = Path(geometry.source).parent if geometry.source else Path(".")  # as PistonModel resolves them
-    out = {"coil": Linear(1.0), "air": Linear(1.0)}
-    specs = dict(geometry.materials)
-    for region, key in (("core", "core"), ("housing", "housing"), ("rod", "rod"), ("flange", "flange"),
-                        ("fluid_gap", "fluid"), ("fluid_chamber", "fluid")):
-        mat = magnetic(material(specs[key], base))
+    out = {}
+    for region, spec in geometry.region_materials().items():
+        obj = _resolve(geometry, spec)
+        mat = magnetic(obj)
         if isinstance(mat, BHCurve):
             if linear is not None:
-                out[region] = Linear(linear[0] if key != "fluid" else linear[1])
+                out[region] = Linear(linear[1] if isinstance(obj, MRFluid) else linear[0])
             elif resample:
                 out[region] = table_from_curve(mat, name=mat.name)
             else:
@@ -135,6 +150,39 @@ def materials_for(geometry, linear=None, resample=False):
         else:
             out[region] = Linear(float(mat.mu_r))
     return out
+
+
+def linear_geometry(geometry, folder, mu=LINEAR_MU):
+    """A copy of a parametric piston whose steels and fluid are exactly linear, as material *files*
+    (a steel CSV B = μ_s μ0 H, a fluid TOML with B = μ_f μ0 H) written into ``folder``.
+
+    mrdesign then solves the linear case through its public path (``PistonModel``), with the same mesh (only
+    materials change). The tables run to 4e6 T, so the spline is the straight line wherever it is
+    evaluated (only the last segment, 2e6-4e6 T, is bent by mrdesign's end slope): a linear bridge of high μr
+    short-circuits the coil and carries fields of 100 T and more.
+    """
+    from mrdesign.materials import BHCurve, MRFluid, magnetic
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    b = np.array([0.0, 1e6, 2e6, 4e6])
+    steel, fluid_csv, fluid = (folder / name for name in ("linear_steel.csv", "linear_fluid.csv",
+                                                          "linear_fluid.toml"))
+    steel.write_text("H_A_per_m,B_T\n" + "".join(f"{x / (mu[0] * MU0):.17g},{x:.17g}\n" for x in b))
+    fluid_csv.write_text("H_A_per_m,B_T,tau_y_Pa\n"
+                         + "".join(f"{x / (mu[1] * MU0):.17g},{x:.17g},{k:.1f}\n" for k, x in enumerate(b)))
+    fluid.write_text(f'name = "linear fluid"\ncurves = "{fluid_csv.name}"\nplastic_viscosity = 0.1\n'
+                     "density = 3000.0\n")
+    materials = {}
+    for key, spec in geometry.materials.items():
+        obj = _resolve(geometry, spec)
+        if isinstance(obj, MRFluid):
+            materials[key] = str(fluid)
+        elif isinstance(magnetic(obj), BHCurve):
+            materials[key] = str(steel)
+        else:
+            materials[key] = spec
+    return geometry.replace(materials=materials, name=geometry.name + "-linear")
 
 
 # --- mesh --------------------------------------------------------------------------------------------------
@@ -151,6 +199,35 @@ def physical_names(msh_path):
     return names
 
 
+def region_areas(msh_path):
+    """{physical name: area [m²]} of the 2-D groups of an MSH 2.2 file, summed over its triangles in the
+    (r, z) plane. Read from the file, not from mrdesign: the coil current density N/A of the GetDP source."""
+    text = Path(msh_path).read_text()
+    nodes_block = re.search(r"\$Nodes\s*\n\s*\d+\s*\n(.*?)\$EndNodes", text, re.S).group(1)
+    nodes = np.array(nodes_block.split(), dtype=float).reshape(-1, 4)
+    index = np.full(int(nodes[:, 0].max()) + 1, -1)
+    index[nodes[:, 0].astype(int)] = np.arange(len(nodes))
+    xy = nodes[:, 1:3]
+    elems_block = re.search(r"\$Elements\s*\n\s*\d+\s*\n(.*?)\$EndElements", text, re.S).group(1)
+    by_tag = {}
+    for line in elems_block.splitlines():
+        f = line.split()
+        if len(f) < 3 or f[1] != "2":  # triangles only
+            continue
+        n_tags = int(f[2])
+        phys = int(f[3])
+        v = index[np.array(f[3 + n_tags:6 + n_tags], dtype=int)]
+        (x0, y0), (x1, y1), (x2, y2) = xy[v]
+        by_tag[phys] = by_tag.get(phys, 0.0) + 0.5 * abs((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0))
+    return {name: by_tag.get(tag, 0.0) for name, (dim, tag) in physical_names(msh_path).items() if dim == 2}
+
+
+def coil_sources(geometry, msh_path):
+    """{coil group: J_φ per ampere [1/m²]} = direction × turns / meshed area of the coil, for every coil."""
+    areas = region_areas(msh_path)
+    return {c.group: c.direction * c.turns / areas[c.group] for c in geometry.coils()}
+
+
 # --- the .pro file -----------------------------------------------------------------------------------------
 def _fmt(x):
     return f"{float(x):.17g}"
@@ -160,7 +237,7 @@ def _list(values):
     return ", ".join(_fmt(v) for v in values)
 
 
-def problem_text(tags, materials, current_density, points, order=1, rtol=1e-10, max_iter=50,
+def problem_text(tags, materials, current_density, points, integrals=(), order=1, rtol=1e-10, max_iter=50,
                  quadrature_points=6, interpolation="Akima", out_prefix="out"):
     """The text of a GetDP problem (see the module docstring for the formulation).
 
@@ -169,12 +246,14 @@ def problem_text(tags, materials, current_density, points, order=1, rtol=1e-10, 
     tags : dict
         Physical group name → (dim, tag), from :func:`physical_names`.
     materials : dict
-        Region name → :class:`Linear` or :class:`BHTable`, for every region of :data:`MATERIAL_GROUPS`
-        present in ``tags``.
+        Material region name → :class:`Linear` or :class:`BHTable`. These regions must partition the mesh
+        (they form the ``Domain``); other 2-D groups of ``tags`` (the pole gaps) are for post-processing.
     current_density : dict
         Region name → azimuthal current density J_φ [A/m²].
     points : array_like, shape (n, 2)
         (r, z) points [m] where A_φ is printed.
+    integrals : sequence of str
+        2-D groups over which ∫ A r dr dz, ∫ |B| r dr dz and ∫ r dr dz are printed (per radian).
     order : int
         1: nodal functions (``BF_PerpendicularEdge``); 2: plus ``BF_PerpendicularEdge_2E`` on edges.
     rtol : float
@@ -190,17 +269,21 @@ def problem_text(tags, materials, current_density, points, order=1, rtol=1e-10, 
         raise ValueError(f"quadrature_points must be one of {TRIANGLE_RULES}")
     if interpolation not in ("Akima", "Linear"):
         raise ValueError("interpolation must be 'Akima' or 'Linear'")
-    regions = [name for name in MATERIAL_GROUPS if name in tags]
-    missing = [name for name in regions if name not in materials]
+    regions = list(materials)
+    missing = [name for name in list(regions) + list(current_density) + list(integrals) if name not in tags]
     if missing:
-        raise ValueError(f"no material for regions {missing}")
+        raise ValueError(f"no physical group for {missing} in the mesh (has {sorted(tags)})")
+    extra = [name for name, (dim, _) in tags.items() if dim == 2 and name not in regions
+             and not name.startswith("pole_gap")]
+    if extra:
+        raise ValueError(f"no material for the mesh regions {extra}")
     nonlinear = [name for name in regions if isinstance(materials[name], BHTable)]
     linear = [name for name in regions if name not in nonlinear]
     sources = {name: j for name, j in current_density.items() if j != 0.0}
     lines = ["// Written by tests/getdp_support.py: axisymmetric magnetostatics, flux-per-radian unknown.", ""]
 
     lines.append("Group {")
-    for name in regions:
+    for name in dict.fromkeys([*regions, *integrals]):
         lines.append(f"  R_{name} = Region[{tags[name][1]}];")
     for name in DIRICHLET_GROUPS:
         lines.append(f"  B_{name} = Region[{tags[name][1]}];")
@@ -209,6 +292,8 @@ def problem_text(tags, materials, current_density, points, order=1, rtol=1e-10, 
         lines.append(f"  DomainNL = Region[{{{', '.join('R_' + n for n in nonlinear)}}}];")
     if sources:
         lines.append(f"  DomainS = Region[{{{', '.join('R_' + n for n in sources)}}}];")
+    if integrals:
+        lines.append(f"  DomainP = Region[{{{', '.join('R_' + n for n in integrals)}}}];")
     lines.append(f"  Fixed = Region[{{{', '.join('B_' + n for n in DIRICHLET_GROUPS)}}}];")
     lines.append("}")
     lines.append("")
@@ -234,6 +319,10 @@ def problem_text(tags, materials, current_density, points, order=1, rtol=1e-10, 
     lines.append("}")
     lines.append("")
 
+    # The pole gaps repeat elements of the fluid gap (the MSH file lists such an element once per group): the
+    # basis functions must be supported there too for {d a} to be evaluated on them; the dofs are those of
+    # the shared nodes and edges, and the equations are integrated over Domain only.
+    support = "Region[{Domain, DomainP}]" if integrals else "Domain"
     lines += [
         "Constraint {",
         "  { Name Dirichlet_a; Case { { Region Fixed; Value 0; } } }",
@@ -253,10 +342,11 @@ def problem_text(tags, materials, current_density, points, order=1, rtol=1e-10, 
         "FunctionSpace {",
         "  { Name Space_a; Type Form1P;",
         "    BasisFunction {",
-        "      { Name wn; NameOfCoef psi_n; Function BF_PerpendicularEdge; Support Domain; Entity NodesOf[All]; }",
+        f"      {{ Name wn; NameOfCoef psi_n; Function BF_PerpendicularEdge; Support {support};"
+        " Entity NodesOf[All]; }",
     ]
     if order == 2:
-        lines.append("      { Name we; NameOfCoef psi_e; Function BF_PerpendicularEdge_2E; Support Domain;"
+        lines.append(f"      {{ Name we; NameOfCoef psi_e; Function BF_PerpendicularEdge_2E; Support {support};"
                      " Entity EdgesOf[All]; }")
     lines += ["    }", "    Constraint {",
               "      { NameOfCoef psi_n; EntityType NodesOf; NameOfConstraint Dirichlet_a; }"]
@@ -310,9 +400,13 @@ def problem_text(tags, materials, current_density, points, order=1, rtol=1e-10, 
         "  { Name Post; NameOfFormulation MagSta;",
         "    Quantity {",
         "      { Name az; Value { Local { [ CompZ[{a}] ]; In Domain; Jacobian JVol; } } }",
-        f"      {{ Name a_coil; Value {{ Integral {{ [ CompZ[{{a}}] ]; In R_coil; {q} }} }} }}",
-        f"      {{ Name area_coil; Value {{ Integral {{ [ 1 ]; In R_coil; {q} }} }} }}",
     ]
+    if integrals:
+        lines += [
+            f"      {{ Name int_a; Value {{ Integral {{ [ CompZ[{{a}}] ]; In DomainP; {q} }} }} }}",
+            f"      {{ Name int_b; Value {{ Integral {{ [ Norm[{{d a}}] ]; In DomainP; {q} }} }} }}",
+            f"      {{ Name int_1; Value {{ Integral {{ [ 1 ]; In DomainP; {q} }} }} }}",
+        ]
     if not nonlinear:
         lines.append(f"      {{ Name energy; Value {{ Integral {{ [ 0.5 * nu[] * SquNorm[{{d a}}] ]; In Domain; {q} }} }} }}")
     lines += ["    }", "  }", "}", "", "PostOperation {", "  { Name Post; NameOfPostProcessing Post;",
@@ -321,8 +415,10 @@ def problem_text(tags, materials, current_density, points, order=1, rtol=1e-10, 
         redirect = ">" if k else ""
         lines.append(f'      Print[ az, OnPoint {{{_fmt(r)}, {_fmt(z)}, 0}}, Format SimpleTable, '
                      f'File {redirect} "{out_prefix}_points.txt" ];')
-    lines.append(f'      Print[ a_coil[R_coil], OnGlobal, Format Table, File "{out_prefix}_coil.txt" ];')
-    lines.append(f'      Print[ area_coil[R_coil], OnGlobal, Format Table, File "{out_prefix}_area.txt" ];')
+    for name in integrals:
+        for quantity in ("int_a", "int_b", "int_1"):
+            lines.append(f'      Print[ {quantity}[R_{name}], OnGlobal, Format Table, '
+                         f'File "{out_prefix}_{quantity}_{name}.txt" ];')
     if not nonlinear:
         lines.append(f'      Print[ energy[Domain], OnGlobal, Format Table, File "{out_prefix}_energy.txt" ];')
     lines += ["    }", "  }", "}", ""]
@@ -338,10 +434,8 @@ class GetDPResult:
     ----------
     A : ndarray
         A_φ [Wb/m] at the requested points, in mrdesign's sign convention (J_φ > 0 given as positive).
-    coil_integral : float
-        ∫_coil A_φ r dr dz [Wb m], per radian.
-    coil_r_integral : float
-        ∫_coil r dr dz [m³] (per radian): (R² − r_c²) L / 2 for the coil rectangle, a check of the Jacobian.
+    a_integral, b_integral, r_integral : dict
+        Per group of ``integrals``: ∫ A_φ r dr dz [Wb m], ∫ |B| r dr dz [T m³] and ∫ r dr dz [m³], per radian.
     energy : float or None
         2π ∫ ½ ν |B|² r dr dz [J] (linear problems only).
     iterations : int
@@ -355,8 +449,9 @@ class GetDPResult:
     """
 
     A: np.ndarray
-    coil_integral: float
-    coil_r_integral: float
+    a_integral: dict
+    b_integral: dict
+    r_integral: dict
     energy: float | None
     iterations: int
     residuals: list = field(default_factory=list)
@@ -376,7 +471,7 @@ def _read_last_value(path):
     return float(text[-1])
 
 
-def solve(msh_path, materials, current_density, points, order=1, rtol=1e-10, max_iter=50,
+def solve(msh_path, materials, current_density, points, integrals=(), order=1, rtol=1e-10, max_iter=50,
           quadrature_points=6, interpolation="Akima", timeout=300, workdir=None, keep=False):
     """Write the problem for ``msh_path``, run getdp on it and read the results back.
 
@@ -393,7 +488,8 @@ def solve(msh_path, materials, current_density, points, order=1, rtol=1e-10, max
     msh_path = Path(msh_path).resolve()
     tags = physical_names(msh_path)
     points = np.asarray(points, dtype=float).reshape(-1, 2)
-    text = problem_text(tags, materials, current_density, points, order=order, rtol=rtol,
+    integrals = list(dict.fromkeys(integrals))
+    text = problem_text(tags, materials, current_density, points, integrals=integrals, order=order, rtol=rtol,
                         max_iter=max_iter, quadrature_points=quadrature_points, interpolation=interpolation)
     own = workdir is None
     work = Path(tempfile.mkdtemp(prefix="getdp_")) if own else Path(workdir)
@@ -423,10 +519,13 @@ def solve(msh_path, materials, current_density, points, order=1, rtol=1e-10, max
         energy = None
         if (work / "out_energy.txt").exists():
             energy = 2 * np.pi * _read_last_value(work / "out_energy.txt")
+        read = {q: {name: _read_last_value(work / f"out_{q}_{name}.txt") for name in integrals}
+                for q in ("int_a", "int_b", "int_1")}
         return GetDPResult(
             A=np.array(values),
-            coil_integral=_read_last_value(work / "out_coil.txt"),
-            coil_r_integral=_read_last_value(work / "out_area.txt"),
+            a_integral=read["int_a"],
+            b_integral=read["int_b"],
+            r_integral=read["int_1"],
             energy=energy,
             iterations=max(len(residuals) - 1, 0),
             residuals=residuals,
@@ -441,65 +540,108 @@ def solve(msh_path, materials, current_density, points, order=1, rtol=1e-10, max
 
 # --- the quantities mrdesign reports, formed the same way ---------------------------------------------------
 def probe_points(geometry):
-    """(r, z) points [m], shape (4, 2): (r_m, z_a) and (r_m, z_b) of pole 1, then of pole 2."""
+    """(r, z) points [m], shape (2 n_poles, 2): (r_m, z_a) and (r_m, z_b) of each pole face, bottom up."""
     rm = geometry.mid_gap_radius
     return np.array([(rm, z) for span in geometry.pole_spans() for z in span])
 
 
-def pole_mean_br(geometry, A):
-    """Mean B_r [T] over each pole from A_φ at :func:`probe_points`:
-    B̄r = (A(r_m, z_a) − A(r_m, z_b)) / (z_b − z_a), as in :mod:`mrdesign.magnetics.piston`."""
-    out = []
-    for k, (za, zb) in enumerate(geometry.pole_spans()):
-        out.append((A[2 * k] - A[2 * k + 1]) / (zb - za))
-    return np.array(out)
+def pole_flux_br(geometry, A):
+    """Flux-defined mean B_r [T] over each pole from A_φ at :func:`probe_points`:
+    B̄r = (A(r_m, z_a) − A(r_m, z_b)) / (z_b − z_a), as in :mod:`mrdesign.magnetics.piston` (signed)."""
+    return np.array([(A[2 * k] - A[2 * k + 1]) / (zb - za) for k, (za, zb) in enumerate(geometry.pole_spans())])
 
 
-def flux_linkage(geometry, coil_integral):
-    """λ = 2π (N / A_coil) ∫_coil A r dr dz [Wb] from the per-radian coil integral."""
-    return 2 * np.pi * geometry.turns / geometry.coil_area * coil_integral
+pole_mean_br = pole_flux_br  # the former name
+
+
+@dataclass
+class PistonGetDP:
+    """GetDP's figures for a piston, formed as mrdesign forms them.
+
+    Attributes
+    ----------
+    flux_Br_T : ndarray
+        Flux-defined B̄r of each pole, signed [T].
+    flux_Wb : ndarray
+        Radial flux through the mid-gap cylinder over each pole face, outward positive [Wb].
+    mean_B_T : ndarray
+        Volume-weighted (r dr dz) mean |B| over each pole gap [T].
+    flux_linkage_Wb : float
+        λ = 2π Σ_k d_k N_k / A_k ∫_coil k A r dr dz [Wb].
+    energy_J : float or None
+        Stored energy (linear cases) [J].
+    coil_r_integral : dict
+        ∫ r dr dz per coil [m³] (check of the axisymmetric measure).
+    raw : GetDPResult
+    """
+
+    flux_Br_T: np.ndarray
+    flux_Wb: np.ndarray
+    mean_B_T: np.ndarray
+    flux_linkage_Wb: float
+    energy_J: float | None
+    coil_r_integral: dict
+    raw: GetDPResult = field(repr=False)
+
+
+def case_materials(geometry, case):
+    """GetDP materials for ``case``: 'nonlinear' (the raw tabulated curves), 'resampled' (mrdesign's
+    interpolated curves, densely sampled) or 'linear' (steels μr 1000, fluid μr 5, :data:`LINEAR_MU`)."""
+    if case == "linear":
+        return materials_for(geometry, linear=LINEAR_MU)
+    if case == "resampled":
+        return materials_for(geometry, resample=True)
+    if case == "nonlinear":
+        return materials_for(geometry)
+    raise ValueError(f"unknown case {case!r}")
+
+
+def run_piston(geometry, msh_path, current=1.0, case="nonlinear", order=1, **kwargs) -> PistonGetDP:
+    """GetDP on any piston at coil current ``current`` [A] (all coils in series, each with its sense).
+
+    ``case`` as in :func:`case_materials`; further keyword arguments go to :func:`solve`.
+    """
+    per_amp = coil_sources(geometry, msh_path)
+    coils = list(per_amp)
+    poles = list(geometry.pole_groups())
+    res = solve(msh_path, case_materials(geometry, case), {g: j * current for g, j in per_amp.items()},
+                probe_points(geometry), integrals=coils + poles, order=order, **kwargs)
+    br = pole_flux_br(geometry, res.A)
+    rm = geometry.mid_gap_radius
+    flux = np.array([2 * np.pi * rm * (zb - za) * b for b, (za, zb) in zip(br, geometry.pole_spans())])
+    mean_b = np.array([res.b_integral[p] / res.r_integral[p] for p in poles])
+    lam = 2 * np.pi * sum(per_amp[c] * res.a_integral[c] for c in coils)
+    return PistonGetDP(flux_Br_T=br, flux_Wb=flux, mean_B_T=mean_b, flux_linkage_Wb=float(lam),
+                       energy_J=res.energy, coil_r_integral={c: res.r_integral[c] for c in coils}, raw=res)
 
 
 def run_case(geometry, msh_path, current=1.0, case="nonlinear", order=1, **kwargs):
-    """GetDP on the piston at coil current ``current`` [A].
-
-    ``case`` is 'nonlinear' (the tabulated curves), 'resampled' (mrdesign's interpolated curves, densely
-    sampled) or 'linear' (steel μr 1000, fluid μr 5). Returns (GetDPResult, pole B̄r array [T],
-    flux linkage [Wb]).
-    """
-    if case == "linear":
-        mats = materials_for(geometry, linear=LINEAR_MU)
-    elif case == "resampled":
-        mats = materials_for(geometry, resample=True)
-    elif case == "nonlinear":
-        mats = materials_for(geometry)
-    else:
-        raise ValueError(f"unknown case {case!r}")
-    j = current * geometry.turns / geometry.coil_area
-    res = solve(msh_path, mats, {"coil": j}, probe_points(geometry), order=order, **kwargs)
-    return res, pole_mean_br(geometry, res.A), flux_linkage(geometry, res.coil_integral)
-
-
-LINEAR_MU = (1000.0, 5.0)
-"""(μr of the steels, μr of the fluid) in the linear case."""
+    """The former interface: (GetDPResult, pole B̄r array [T], flux linkage [Wb])."""
+    out = run_piston(geometry, msh_path, current, case=case, order=order, **kwargs)
+    return out.raw, out.flux_Br_T, out.flux_linkage_Wb
 
 
 def mrdesign_linear(geometry, mesh, order=1, current=1.0, mu=LINEAR_MU):
-    """mrdesign's solver on ``mesh`` with every material linear (steel, fluid μr from ``mu``; flange 1.02;
-    coil and air 1). Returns (FieldSolution, pole B̄r array [T], flux linkage [Wb], energy [J])."""
+    """mrdesign's solver on ``mesh`` with every material linear (steels and fluid μr from ``mu``, the linear
+    materials as they are): (FieldSolution, pole B̄r array [T], flux linkage [Wb], energy [J]).
+
+    A low-level path (``Solver`` directly, the coil source formed here); the tests of whole pistons use
+    :func:`linear_geometry` with ``PistonModel`` instead.
+    """
     from mrdesign.magnetics.solver import Solver
     from mrdesign.materials import LinearMaterial
 
-    mats = {name: LinearMaterial(1.0, name) for name in ("coil", "air")}
-    mats.update({name: LinearMaterial(mu[0], name) for name in STEEL_GROUPS})
-    mats.update({name: LinearMaterial(mu[1], name) for name in FLUID_GROUPS})
-    flange = materials_for(geometry, linear=mu)["flange"].mu_r
-    mats["flange"] = LinearMaterial(flange, "flange")
-    mats = {name: m for name, m in mats.items() if name in mesh.subdomains}
+    mats = {name: LinearMaterial(m.mu_r, name) for name, m in materials_for(geometry, linear=mu).items()
+            if name in mesh.subdomains}
     solver = Solver(mesh, mats, order=order)
-    coil = np.zeros(mesh.t.shape[1])
-    coil[mesh.subdomains["coil"]] = geometry.turns / geometry.coil_area
+    p, t = mesh.p, mesh.t
+    d1, d2 = p[:, t[1]] - p[:, t[0]], p[:, t[2]] - p[:, t[0]]
+    area = 0.5 * np.abs(d1[0] * d2[1] - d1[1] * d2[0])
+    coil = np.zeros(t.shape[1])
+    for c in geometry.coils():
+        elems = mesh.subdomains[c.group]
+        coil[elems] += c.direction * c.turns / area[elems].sum()
     sol = solver.solve(coil * current)
     A = sol.potential_at(probe_points(geometry).T)
     lam = 2 * np.pi * float(solver.load_vector(coil) @ sol.A)
-    return sol, pole_mean_br(geometry, A), lam, float(solver.energy(sol.A))
+    return sol, pole_flux_br(geometry, A), lam, float(solver.energy(sol.A))

@@ -2,19 +2,22 @@
 
 GetDP (Debian package ``getdp``) solves the same axisymmetric problem with its own assembly, its own
 function space and its own interpolation of the B-H curves (see tests/getdp_support.py); the tests compare
-the mean radial flux density over each pole and the coil flux linkage, formed the same way from A_φ.
+the flux-defined mean radial flux density over each pole, the volume-mean |B| over each pole gap and the
+coil flux linkage, formed the same way from A_φ. (Every other topology of the parametric family is
+cross-checked in test_fem_topologies.py.)
 
 Tolerances, from what was measured on the first rd1005-like design, kept as tests/data/rd1005-1mm-gap.toml
-(10 103 triangles, 1 A, GetDP 3.2.0):
+(10 077 triangles since the family was widened, 10 103 before; 1 A, GetDP 3.2.0):
 
-========================  =========================  ===========================  =========
-case                      pole B̄r, |rel. diff.|      flux linkage, |rel. diff.|   tolerance
-========================  =========================  ===========================  =========
-linear, P1                2.6e-3                     2.4e-3                       5e-3
-linear, P2                4.8e-5                     3.1e-6                       3e-4, 1e-4
-nonlinear (Akima), P1     9.6e-4                     8.9e-4                       5e-3
-nonlinear (Akima), P2     4.5e-5                     5.2e-6                       3e-4, 1e-4
-========================  =========================  ===========================  =========
+========================  =================  ====================  ===================  =========
+case                      pole B̄r            pole mean |B|         flux linkage         tolerance
+                          |rel. diff.|       |rel. diff.|          |rel. diff.|
+========================  =================  ====================  ===================  =========
+linear, P1                2.6e-3             2.7e-3                2.4e-3               5e-3
+linear, P2                4.8e-5             1.4e-6                3.1e-6               3e-4, 1e-4
+nonlinear (Akima), P1     9.6e-4             1.1e-3                8.9e-4               5e-3
+nonlinear (Akima), P2     4.5e-5             2.2e-5                5.2e-6               3e-4, 1e-4
+========================  =================  ====================  ===================  =========
 
 The P1 differences are discretisation differences, not round-off: mrdesign's P1 space is A_φ linear in
 (r, z), GetDP's (``VolAxiSqu``) is r·A_φ linear in (r², z). They shrink under refinement like a P1 error
@@ -79,25 +82,34 @@ def test_same_mesh_and_axisymmetric_measure(piston, models):
         mesh = model.piston_mesh.mesh
         assert np.array_equal(mesh.p, pm.mesh.p) and np.array_equal(mesh.t, pm.mesh.t)
     tags = gs.physical_names(msh)
-    assert set(gs.MATERIAL_GROUPS) | set(gs.DIRICHLET_GROUPS) <= set(tags)
-    res, _, _ = gs.run_case(g, msh, CURRENT, case="linear")
+    assert set(g.region_materials()) | set(g.pole_groups()) | set(gs.DIRICHLET_GROUPS) <= set(tags)
+    assert gs.region_areas(msh)["coil_1"] == pytest.approx(g.coil_area, rel=1e-12)
+    res = gs.run_piston(g, msh, CURRENT, case="linear")
     rc, rp = g.core_radius, g.radius
     expected = 0.5 * (rp**2 - rc**2) * g.coil_length  # coil rectangle r in [rc, rp], length coil_length
-    assert res.coil_r_integral == pytest.approx(expected, rel=1e-12)
+    assert res.coil_r_integral["coil_1"] == pytest.approx(expected, rel=1e-12)
 
 
 @pytest.mark.parametrize("order, tol_br, tol_lam", LINEAR_TOL)
-def test_linear_matches_getdp(piston, order, tol_br, tol_lam):
+def test_linear_matches_getdp(piston, tmp_path, order, tol_br, tol_lam):
     """Steel μr = 1000, fluid μr = 5: only the discretisations differ."""
     g, pm, msh = piston
     _, br_md, lam_md, energy_md = gs.mrdesign_linear(g, pm.mesh, order=order, current=CURRENT)
-    res, br_gd, lam_gd = gs.run_case(g, msh, CURRENT, case="linear", order=order)
+    # the same through PistonModel, with linear material files
+    model = PistonModel(gs.linear_geometry(g, tmp_path), order=order)
+    result = model.solve(CURRENT)
+    np.testing.assert_allclose([p.flux_Br_T for p in result.poles], br_md, rtol=1e-9)
+    assert result.flux_linkage_Wb == pytest.approx(lam_md, rel=1e-9)
+    gd = gs.run_piston(g, msh, CURRENT, case="linear", order=order)
+    br_gd, lam_gd = gd.flux_Br_T, gd.flux_linkage_Wb
     assert br_md[0] < 0 < br_md[1]  # the two poles carry the flux in opposite directions
     assert np.all(rel(br_gd, br_md) < tol_br), (br_md, br_gd)
+    mean_b = [p.mean_B_T for p in result.poles]
+    assert np.all(rel(gd.mean_B_T, mean_b) < tol_br), (mean_b, gd.mean_B_T)
     assert rel(lam_gd, lam_md) < tol_lam, (lam_md, lam_gd)
     # linear: W = λ I / 2 in both codes
     assert energy_md == pytest.approx(0.5 * lam_md * CURRENT, rel=1e-9)
-    assert res.energy == pytest.approx(0.5 * lam_gd * CURRENT, rel=1e-9)
+    assert gd.energy_J == pytest.approx(0.5 * lam_gd * CURRENT, rel=1e-9)
 
 
 @pytest.mark.parametrize("order, tol_br, tol_lam", NONLINEAR_TOL)
@@ -106,7 +118,9 @@ def test_nonlinear_matches_getdp(piston, models, order, tol_br, tol_lam):
     g, _, msh = piston
     result = models[order].solve(CURRENT)
     br_md = np.array([p.flux_Br_T for p in result.poles])
-    res, br_gd, lam_gd = gs.run_case(g, msh, CURRENT, case="nonlinear", order=order)
-    assert res.residuals[-1] <= 1e-10 and res.iterations <= 20
-    assert np.all(rel(br_gd, br_md) < tol_br), (br_md, br_gd)
-    assert rel(lam_gd, result.flux_linkage_Wb) < tol_lam, (result.flux_linkage_Wb, lam_gd)
+    gd = gs.run_piston(g, msh, CURRENT, case="nonlinear", order=order)
+    assert gd.raw.residuals[-1] <= 1e-10 and gd.raw.iterations <= 20
+    assert np.all(rel(gd.flux_Br_T, br_md) < tol_br), (br_md, gd.flux_Br_T)
+    mean_b = [p.mean_B_T for p in result.poles]
+    assert np.all(rel(gd.mean_B_T, mean_b) < tol_br), (mean_b, gd.mean_B_T)
+    assert rel(gd.flux_linkage_Wb, result.flux_linkage_Wb) < tol_lam, (result.flux_linkage_Wb, gd.flux_linkage_Wb)
