@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import PistonGeometry
+from ..geometry import design_path, load_piston
 from ..io import read_toml
 from .electrics import CurrentDriver
 
@@ -123,24 +123,26 @@ class DamperDesign:
 
     Parameters
     ----------
-    piston : PistonGeometry
-        Piston, gap, coil and materials.
+    piston : Piston
+        Piston, gap, coil and materials: parametric (:class:`~mrdesign.geometry.PistonGeometry`) or from
+        CAD (:class:`~mrdesign.cad.CadPiston`).
     hydraulics : Hydraulics
         Stroke, friction, accumulator, compressibility and flow model.
     driver : CurrentDriver
         Command voltage → coil current.
     """
 
-    piston: PistonGeometry
+    piston: object
     hydraulics: Hydraulics = Hydraulics()
     driver: CurrentDriver = CurrentDriver()
 
     @classmethod
     def from_toml(cls, path) -> "DamperDesign":
-        """Read a design file: piston sections plus optional ``[damper]`` and ``[driver]``."""
-        path = Path(path)
+        """Read a design file (or a shipped design by name): piston sections, or a CAD ``[model]``, plus
+        optional ``[damper]`` and ``[driver]``."""
+        path = design_path(path)
         data = read_toml(path)
-        piston = PistonGeometry.from_toml(path)
+        piston = load_piston(path)
         hydraulics = Hydraulics(**_section(data, "damper", Hydraulics, str(path)), source=f"{path} [damper]")
         driver = CurrentDriver(**_section(data, "driver", CurrentDriver, str(path)), source=f"{path} [driver]")
         if piston.rod_radius >= piston.housing_inner_radius:

@@ -17,6 +17,7 @@ from .. import __version__
 from ..damper.design import DamperDesign
 from ..damper.field_table import field_key
 from ..damper.virtual_tests import virtual_test_table
+from ..geometry import design_path
 from .identify import FitOptions
 from .testdata import file_hash, validate_table
 from .workflow import fit_table
@@ -34,7 +35,7 @@ def default_currents(design: DamperDesign) -> np.ndarray:
 def design_tests(path, currents=None, amplitudes=DEFAULT_AMPLITUDES_M, frequencies=DEFAULT_FREQUENCIES_HZ,
                  cache_dir=None):
     """Virtual tests of a design file: (table, driver, source metadata for the parameter file)."""
-    path = Path(path)
+    path = design_path(path)
     design = DamperDesign.from_toml(path)
     currents = default_currents(design) if currents is None else np.asarray(currents, dtype=float)
     table = virtual_test_table(design, currents, amplitudes, frequencies, cache_dir=cache_dir)
@@ -64,6 +65,7 @@ def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="lin
     progress : callable, optional
         Called with one-line messages.
     """
+    path = design_path(path)
     design = DamperDesign.from_toml(path)
     description = {
         "field": field_key(design.piston),

@@ -1,0 +1,395 @@
+"""A piston drawn in CAD: a gmsh model of the r–z half plane with named surfaces, and what they are made of.
+
+A design file names the model and maps its surfaces to materials::
+
+    name = "my-piston"
+    [model]
+    file = "piston.geo"            # gmsh .geo (metres), or .step/.stp/.brep (read by OpenCASCADE)
+    [regions]                      # every named physical surface (or STEP label) -> a material
+    core = "AISI 1018"
+    housing = "my-steel.csv"
+    gap_lower = "MRF-132DG"
+    ...
+    [coils.winding]                # one table per coil surface (default material: copper)
+    turns = 300
+    direction = 1                  # winding sense: +1 current along +e_phi, -1 the other way
+    [coil]
+    wire_diameter = 0.000321       # m, bare wire, for the coil resistance
+    resistivity = 1.72e-8          # ohm m
+    [gap]
+    regions = ["gap_lower", "gap_upper"]   # the pole gaps, in order along z
+    [piston]
+    rod_radius = 0.005             # m, for the damper's rod area (default: the outer radius of a `rod` region)
+
+Curves named ``axis`` (r = 0) and ``far`` (A = 0) close the problem; without them the curves on r = 0
+are the axis and the rest of the outline is far. The gap regions must be annuli r ∈ [r_i, r_o] of one
+inner and outer radius (the damper's flow gap). mrdesign meshes the model with its own size rules
+(:func:`mrdesign.geometry.add_size_field`): ``gap_elements`` elements across the gap height in the gap
+regions, growing away from them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .geometry import CoilRegion, add_boundary_groups, add_size_field
+
+SUFFIXES = (".geo", ".step", ".stp", ".brep")
+_SECTIONS = {"name": None, "model": {"file"}, "regions": None, "coils": None, "coil": {"wire_diameter", "resistivity"},
+             "gap": {"regions", "extent"}, "piston": {"rod_radius"}, "mesh": {"gap_elements"},
+             "damper": None, "driver": None}
+
+
+@dataclass(frozen=True)
+class _Surface:
+    """What the survey of a model found about one named region: bounding box [m], area [m²] and the
+    mean radius of its area (its centroid's r) [m]."""
+
+    box: tuple
+    area: float
+    mean_radius: float
+
+
+def _load_into_gmsh(path: Path):
+    """Read the model file into the current gmsh model."""
+    import gmsh
+
+    if path.suffix.lower() == ".geo":
+        gmsh.merge(str(path))
+    else:
+        gmsh.option.setNumber("Geometry.OCCImportLabels", 1)
+        gmsh.option.setString("Geometry.OCCTargetUnit", "M")
+        gmsh.model.occ.importShapes(str(path))
+        gmsh.model.occ.synchronize()
+
+
+def _named_surfaces(gmsh) -> dict[str, list[int]]:
+    """Surface tags by name: the model's 2-D physical groups, else the names of its surfaces (STEP labels)."""
+    named = {}
+    for dim, tag in gmsh.model.getPhysicalGroups(2):
+        named[gmsh.model.getPhysicalName(dim, tag)] = [int(t) for t in gmsh.model.getEntitiesForPhysicalGroup(dim, tag)]
+    if not named:
+        for _, tag in gmsh.model.getEntities(2):
+            label = gmsh.model.getEntityName(2, tag).split("/")[-1]
+            if label:
+                named.setdefault(label, []).append(tag)
+    return named
+
+
+@dataclass(frozen=True)
+class CadPiston:
+    """A piston from a gmsh model file with named regions (module docstring for the design file).
+
+    Parameters
+    ----------
+    model_file : str
+        Path of the .geo/.step/.stp/.brep file.
+    regions : dict
+        Surface name → material name or file (relative paths against the design file's folder).
+    coil_specs : dict
+        Coil surface name → (turns, direction).
+    gap_regions : tuple of str
+        The pole-gap surfaces in order along z.
+    wire_diameter, wire_resistivity : float
+        Bare wire diameter [m] and resistivity [Ω m], for the coil resistance.
+    rod_radius : float or None
+        Rod radius [m] for the damper; None takes the outer radius of a ``rod`` region (0 if none).
+    gap_extent_m : tuple or None
+        (z_start, z_end) of the flow gap [m]; None spans the gap regions.
+    gap_elements : int
+        Elements across the gap height [-].
+    name, source : str
+        Design name, and the design file it came from.
+    """
+
+    model_file: str
+    regions: dict
+    coil_specs: dict
+    gap_regions: tuple
+    wire_diameter: float = 0.000321
+    wire_resistivity: float = 1.72e-8
+    rod_radius_m: float | None = None
+    gap_extent_m: tuple | None = None
+    gap_elements: int = 5
+    name: str = "cad-piston"
+    source: str = ""
+    _survey: dict = field(default=None, repr=False, compare=False)
+
+    # --- reading -------------------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "", default_name: str = "cad-piston") -> "CadPiston":
+        """Build from the contents of a design file with a ``[model]`` section."""
+        def fail(where, message):
+            raise InputError(message, source=source, field=where)
+
+        for section, value in data.items():
+            if section not in _SECTIONS:
+                fail(section, f"unknown section or key; allowed in a CAD design: {sorted(_SECTIONS)}")
+            allowed = _SECTIONS[section]
+            if allowed is not None:
+                if not isinstance(value, dict):
+                    fail(section, "must be a section")
+                for key in value:
+                    if key not in allowed:
+                        fail(f"{section}.{key}", f"unknown key; allowed in [{section}]: {sorted(allowed)}")
+        base = Path(source).parent if source else Path(".")
+        model = data["model"]
+        if "file" not in model or not isinstance(model["file"], str):
+            fail("model.file", "must name the gmsh model file (.geo, .step, .stp or .brep)")
+        path = Path(model["file"])
+        path = path if path.is_absolute() else base / path
+        if path.suffix.lower() not in SUFFIXES:
+            fail("model.file", f"must be one of {SUFFIXES}, got {path.name!r}")
+        if not path.is_file():
+            fail("model.file", f"file not found: {path}")
+        regions = data.get("regions", {})
+        if not isinstance(regions, dict) or not regions:
+            fail("regions", "must map each named surface of the model to a material")
+        for key, spec in regions.items():
+            if not isinstance(spec, str) or not spec:
+                fail(f"regions.{key}", f"must be a material name or file, got {spec!r}")
+        coils = {}
+        for surface, spec in data.get("coils", {}).items():
+            if not isinstance(spec, dict) or set(spec) - {"turns", "direction"} or "turns" not in spec:
+                fail(f"coils.{surface}", "must be a table with turns (and direction = 1 or -1)")
+            turns, direction = spec["turns"], spec.get("direction", 1)
+            if not isinstance(turns, int) or isinstance(turns, bool) or not 1 <= turns <= 100_000:
+                fail(f"coils.{surface}.turns", f"must be a whole number in 1..100000, got {turns!r}")
+            if direction not in (1, -1) or isinstance(direction, bool):
+                fail(f"coils.{surface}.direction", f"must be 1 or -1, got {direction!r}")
+            coils[surface] = (turns, direction)
+        if not coils:
+            fail("coils", "at least one coil surface is needed: [coils.<surface>] with turns")
+        gap = data.get("gap", {})
+        gap_regions = gap.get("regions")
+        if not isinstance(gap_regions, list) or not gap_regions or not all(isinstance(g, str) for g in gap_regions):
+            fail("gap.regions", "must list the pole-gap surfaces in order along z")
+        extent = gap.get("extent")
+        if extent is not None and not (isinstance(extent, list) and len(extent) == 2
+                                       and all(_number(x) for x in extent) and extent[0] < extent[1]):
+            fail("gap.extent", f"must be [z_start, z_end] in metres with z_start < z_end, got {extent!r}")
+        wire = data.get("coil", {})
+        kwargs = {}
+        for key, attr, lo, hi in (("wire_diameter", "wire_diameter", 1e-6, 0.01),
+                                  ("resistivity", "wire_resistivity", 1e-9, 1e-5)):
+            if key in wire:
+                if not _number(wire[key]) or not lo <= wire[key] <= hi:
+                    fail(f"coil.{key}", f"must be a number in [{lo:g}, {hi:g}], got {wire[key]!r}")
+                kwargs[attr] = float(wire[key])
+        rod = data.get("piston", {}).get("rod_radius")
+        if rod is not None and (not _number(rod) or not 0 <= rod <= 2.0):
+            fail("piston.rod_radius", f"must be a length in [0, 2] m, got {rod!r}")
+        elements = data.get("mesh", {}).get("gap_elements", 5)
+        if not isinstance(elements, int) or isinstance(elements, bool) or not 1 <= elements <= 50:
+            fail("mesh.gap_elements", f"must be a whole number in 1..50, got {elements!r}")
+        name = data.get("name", default_name)
+        if not isinstance(name, str) or not name:
+            fail("name", f"must be a non-empty text, got {name!r}")
+        piston = cls(model_file=str(path), regions=dict(regions), coil_specs=coils, gap_regions=tuple(gap_regions),
+                     rod_radius_m=rod, gap_extent_m=tuple(extent) if extent else None, gap_elements=elements,
+                     name=name, source=source, **kwargs)
+        piston._check()
+        return piston
+
+    # --- the survey of the model (done once, without meshing it for the solver) ---------------------
+    def survey(self) -> dict:
+        """Named surfaces of the model with their bounding box, area and mean radius."""
+        if self._survey is None:
+            from .mesh import gmsh_session
+
+            with gmsh_session() as gmsh:
+                _load_into_gmsh(Path(self.model_file))
+                named = _named_surfaces(gmsh)
+                gmsh.model.mesh.generate(2)  # a coarse default mesh, only to measure the areas
+                found = {name: self._measure(gmsh, tags) for name, tags in named.items()}
+            object.__setattr__(self, "_survey", found)
+        return self._survey
+
+    @staticmethod
+    def _measure(gmsh, tags) -> _Surface:
+        node_tags, xyz, _ = gmsh.model.mesh.getNodes()
+        index = np.zeros(int(node_tags.max()) + 1, dtype=np.int64)
+        index[node_tags] = np.arange(node_tags.size)
+        xy = xyz.reshape(-1, 3)[:, :2]
+        area = moment = 0.0
+        corners = []
+        for tag in tags:
+            for etype, nodes in zip(*gmsh.model.mesh.getElements(2, tag)[::2]):
+                n = gmsh.model.mesh.getElementProperties(etype)[3]
+                p = xy[index[nodes.astype(np.int64)].reshape(-1, n)[:, :3]]  # corners of each triangle
+                d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+                a = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+                area += a.sum()
+                moment += (a * p[:, :, 0].mean(axis=1)).sum()
+                corners.append(p.reshape(-1, 2))
+        # the box from the mesh vertices: exact for straight edges (OCC's own boxes carry a tolerance)
+        lo, hi = np.concatenate(corners).min(axis=0), np.concatenate(corners).max(axis=0)
+        box = (lo[0], hi[0], lo[1], hi[1])  # r0, r1, z0, z1
+        return _Surface(box=tuple(float(x) for x in box), area=float(area), mean_radius=float(moment / area))
+
+    def _fail(self, where, message):
+        raise InputError(message, source=self.source or self.model_file, field=where)
+
+    def _check(self):
+        """Every named region has a material, every named key exists, the gap regions form one annulus."""
+        found = self.survey()
+        names = sorted(found)
+        for key in (*self.regions, *self.coil_specs, *self.gap_regions):
+            if key not in found:
+                section = "regions" if key in self.regions else "coils" if key in self.coil_specs else "gap.regions"
+                self._fail(f"{section}.{key}" if section != "gap.regions" else section,
+                           f"no surface named {key!r} in {Path(self.model_file).name}; it has {names}")
+        unassigned = [n for n in names if n not in self.regions and n not in self.coil_specs]
+        if unassigned:
+            self._fail("regions", f"surfaces without a material: {unassigned} (add them to [regions])")
+        inner = [found[g].box[0] for g in self.gap_regions]
+        outer = [found[g].box[1] for g in self.gap_regions]
+        tol = 1e-6 * max(outer)
+        if np.ptp(inner) > tol or np.ptp(outer) > tol:
+            self._fail("gap.regions", "the gap regions must be annuli of one inner and one outer radius; found "
+                       f"inner radii {inner} m and outer radii {outer} m")
+        spans = self.pole_spans()
+        if any(b[0] < a[1] - tol for a, b in zip(spans, spans[1:])):
+            self._fail("gap.regions", f"must be listed in order along z without overlap, got spans {spans} m")
+
+    # --- the Piston interface --------------------------------------------------------------------------
+    @property
+    def radius(self) -> float:
+        """Inner radius of the gap (the pole faces) [m]."""
+        return self.survey()[self.gap_regions[0]].box[0]
+
+    @property
+    def gap(self) -> float:
+        """Radial height of the gap [m]."""
+        r0, r1, _, _ = self.survey()[self.gap_regions[0]].box
+        return r1 - r0
+
+    @property
+    def mid_gap_radius(self) -> float:
+        """Radius of the middle of the gap [m]."""
+        return self.radius + self.gap / 2
+
+    @property
+    def housing_inner_radius(self) -> float:
+        """Outer radius of the gap, the bore [m]."""
+        return self.radius + self.gap
+
+    @property
+    def rod_radius(self) -> float:
+        """Rod radius for the damper's rod area [m]."""
+        if self.rod_radius_m is not None:
+            return float(self.rod_radius_m)
+        rod = self.survey().get("rod")
+        return rod.box[1] if rod is not None else 0.0
+
+    @property
+    def materials(self) -> dict:
+        """``fluid`` (the material of the gap regions) and each region's material."""
+        return {"fluid": self.regions[self.gap_regions[0]], **self.regions}
+
+    @property
+    def piston_length(self) -> float:
+        """Length of the flow gap [m]."""
+        z0, z1 = self.gap_extent()
+        return z1 - z0
+
+    @property
+    def pole_lengths(self) -> tuple:
+        """Axial length of each pole gap [m]."""
+        return tuple(b - a for a, b in self.pole_spans())
+
+    def gap_extent(self) -> tuple[float, float]:
+        """(z_start, z_end) of the flow gap [m]: ``[gap] extent`` if given, else the span of the fluid
+        regions that lie within the gap's radii (the pole gaps and the gap between and beyond them)."""
+        if self.gap_extent_m is not None:
+            return self.gap_extent_m
+        found, fluid = self.survey(), self.materials["fluid"]
+        r0, r1, tol = self.radius, self.housing_inner_radius, 1e-6 * self.housing_inner_radius
+        boxes = [found[n].box for n, spec in self.regions.items()
+                 if spec == fluid and found[n].box[0] >= r0 - tol and found[n].box[1] <= r1 + tol]
+        return min(b[2] for b in boxes), max(b[3] for b in boxes)
+
+    def pole_spans(self) -> list[tuple[float, float]]:
+        """Axial extent of each gap region [m], in the order given."""
+        return [self.survey()[g].box[2:] for g in self.gap_regions]
+
+    def pole_groups(self) -> list[str]:
+        """The gap regions, in order along z."""
+        return list(self.gap_regions)
+
+    def coils(self) -> list[CoilRegion]:
+        """The coil surfaces with their turns and winding sense."""
+        return [CoilRegion(name, turns, direction) for name, (turns, direction) in self.coil_specs.items()]
+
+    def region_materials(self) -> dict[str, str]:
+        """Material of every named surface (coils default to copper)."""
+        return {**{name: "copper" for name in self.coil_specs}, **self.regions}
+
+    def material_field(self, region: str) -> str:
+        """The design-file key that sets the material of a region (for messages)."""
+        return f"regions.{region}"
+
+    @property
+    def wire_length(self) -> float:
+        """Wire length of all coils [m]: turns times the circumference at each coil's mean radius."""
+        found = self.survey()
+        return sum(turns * 2 * np.pi * found[name].mean_radius for name, (turns, _) in self.coil_specs.items())
+
+    @property
+    def coil_resistance(self) -> float:
+        """DC resistance of the coils in series [Ω]."""
+        return self.wire_resistivity * self.wire_length / (np.pi / 4 * self.wire_diameter**2)
+
+    def fingerprint(self) -> dict:
+        """The model file's contents and every setting that changes the field (for cache keys)."""
+        digest = hashlib.sha256(Path(self.model_file).read_bytes()).hexdigest()
+        return {"model_sha256": digest, "regions": self.regions, "coils": self.coil_specs,
+                "gap_regions": self.gap_regions, "gap_elements": self.gap_elements}
+
+    def summary(self) -> dict:
+        """Key data of the design, SI units in the key names."""
+        return {"name": self.name, "kind": "cad", "model_file": self.model_file,
+                "model_sha256": self.fingerprint()["model_sha256"], "gap_inner_radius_m": self.radius,
+                "gap_m": self.gap, "pole_spans_m": [list(s) for s in self.pole_spans()],
+                "coils": {name: {"turns": t, "direction": d} for name, (t, d) in self.coil_specs.items()},
+                "coil_resistance_ohm": self.coil_resistance, "regions": self.regions}
+
+    def build_gmsh_model(self, mesh_scale: float = 1.0) -> dict[str, int]:
+        """Load the model into the current gmsh model, name its regions and set mrdesign's size field."""
+        import gmsh
+
+        _load_into_gmsh(Path(self.model_file))
+        named = _named_surfaces(gmsh)
+        if not gmsh.model.getPhysicalGroups(2):  # STEP labels: make the named surfaces physical groups
+            for name, tags in named.items():
+                gmsh.model.addPhysicalGroup(2, tags, name=name)
+        curves = {gmsh.model.getPhysicalName(1, t) for _, t in gmsh.model.getPhysicalGroups(1)}
+        boxes = np.array([gmsh.model.getBoundingBox(2, t)[:5] for _, t in gmsh.model.getEntities(2)])
+        r_far = boxes[:, 3].max()
+        if not {"axis", "far"} <= curves:
+            add_boundary_groups(1e-6 * r_far)
+        found = self.survey()
+        gap_boxes = [found[g].box for g in self.gap_regions]
+        h_gap = self.gap / self.gap_elements
+        solid = [found[n].box for n in self.regions if self.regions[n] != "air"]
+        solid += [found[n].box for n in self.coil_specs]
+        body = (0.0, max(b[1] for b in solid), min(b[2] for b in solid), max(b[3] for b in solid))
+        # as for the parametric pistons: a quarter of the thinnest solid part (a pole, or a region that is
+        # neither air nor fluid, its thickness taken as area / longest side) in the body
+        fluid = self.materials["fluid"]
+        parts = [n for n, spec in self.region_materials().items() if spec not in ("air", fluid)]
+        thickness = [found[n].area / max(found[n].box[1] - found[n].box[0], found[n].box[3] - found[n].box[2])
+                     for n in parts]
+        h_body = max(h_gap, min(min(self.pole_lengths), *thickness) / 4)
+        add_size_field(mesh_scale, h_gap, gap_boxes, h_body, body, (boxes[:, 4].max() - boxes[:, 1].min()) / 20)
+        return {}
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
