@@ -109,10 +109,11 @@ def manufactured_errors(sol, order):
     return l2, energy
 
 
-def refinement_study(material, source, order, levels):
+def refinement_study(material, source, order, levels, chord=True):
     errors, solutions = [], []
     for level in levels:
         solver = Solver(unit_square(level), {"all": material}, dirichlet=("axis", "far"), order=order)
+        solver.chord = chord  # False: plain Newton, a factorisation at every step
         sol = solver.solve(source(solver.radius, solver.height), rtol=1e-12)
         errors.append(manufactured_errors(sol, order))
         solutions.append(sol)
@@ -158,24 +159,26 @@ def test_nonlinear_source_matches_finite_differences():
 def test_manufactured_nonlinear_rates_and_quadratic_newton(order):
     nu0, c = 1.0, 1.0  # |B| reaches 2 on the axis, so ν varies between 1 and 5 over the domain
     errors, rates, solutions = refinement_study(
-        QuadraticReluctivity(nu0, c), lambda r, z: source_nonlinear(r, z, nu0, c), order, LEVELS[order])
+        QuadraticReluctivity(nu0, c), lambda r, z: source_nonlinear(r, z, nu0, c), order, LEVELS[order],
+        chord=False)
     # measured: P1 rates L2 1.97 1.99 2.00, energy 0.99 1.00 1.00; P2 L2 2.95 2.99 2.99, energy 2.00 2.00 2.00
     assert rates[-1, 0] == pytest.approx(order + 1, abs=0.15)
     assert rates[-1, 1] == pytest.approx(order, abs=0.15)
 
-    # Newton on the finest mesh; measured P2: 1, 0.92, 0.64, 0.12, 8.5e-3, 5.5e-5, 2.4e-9, 6.5e-14
-    # (P1: 1, 0.89, 0.65, 0.12, 8.7e-3, 5.6e-5, 2.5e-9, 4.7e-14), 7 steps, first step length 0.25
+    # Newton on the finest mesh; measured P1 from zero: 1, 2.9, 0.68, 6.9e-2, 1.0e-3, 5.9e-7, 3.5e-13
+    # (6 steps, first step length 0.34 from the energy line search); P2 from the P1 start on the same
+    # mesh: 0.86, 1.5e-3, 1.3e-6, 1.4e-12, 6.3e-14
     report = solutions[-1].report
     res = np.array(report.residuals)
     assert res[-1] <= 1e-12
     assert report.iterations <= 12
-    # asymptotic pairs: r_k already small, r_{k+1} still above the round-off floor (~1e-13 here)
-    pairs = [(a, b) for a, b in zip(res[:-1], res[1:]) if a < 1e-2 and b > 1e-11]
+    # asymptotic pairs: r_k already small, r_{k+1} still above the round-off floor (~6e-14 here)
+    pairs = [(a, b) for a, b in zip(res[:-1], res[1:]) if a < 1e-2 and b > 2e-13]
     assert len(pairs) >= 2
     for a, b in pairs:
-        assert b <= 10.0 * a**2  # measured C = r_{k+1}/r_k² ≈ 0.75–0.80
-    a, b = pairs[-1]
-    assert np.log(b) / np.log(a) >= 1.8  # measured 2.02
+        assert b <= 10.0 * a**2  # measured C = r_{k+1}/r_k² ≈ 0.55–1.0
+    a, b = pairs[0]
+    assert np.log(b) / np.log(a) >= 1.8  # measured 1.99 (P1), 1.98 (P2)
 
 
 # ------------------------------------------------------------------------------------------------------

@@ -67,7 +67,11 @@ def test_newton_converges_quadratically(default_model):
     """Order log r_k / log r_(k-1) over the asymptotic range. The monotone B-H splines are C¹, not C²,
     so elements whose |B| crosses a knot (many, with the steel at 2 T) keep it slightly below 2:
     measured 1.67–1.75 on the shipped 0.7 mm-gap design at 1 A, 2.0–2.8 on the 1 mm one."""
-    res = default_model.solve(1.0)
+    default_model.solver.chord = False  # plain Newton: a factorisation at every step
+    try:
+        res = default_model.solve(1.0)
+    finally:
+        default_model.solver.chord = True
     r = np.array(res.newton.residuals)
     assert r[-1] < 1e-8 and res.newton.iterations <= 12
     tail = [k for k in range(1, len(r)) if r[k - 1] < 1e-2]
@@ -254,16 +258,20 @@ def test_varied_designs_mesh_and_solve(default_geometry, changes):
 
 
 def test_reused_factors_give_the_direct_answer(default_geometry):
-    # a sweep solves most Newton systems by CG preconditioned with earlier factors; a fresh model that
-    # factorises every system (CG disabled) must give the same fields
+    # a sweep reuses one Cholesky analysis over all Newton steps and currents, and solves dA/dI by CG
+    # preconditioned with the last Newton factor; a fresh model's cold solve and SuperLU on the tangent
+    # must give the same fields
+    import scipy.sparse.linalg as spla
+
     warm_model = PistonModel(default_geometry)
     warm = warm_model.sweep([0.5, 1.0, 1.5])[-1]
-    assert warm.newton.cg_iterations > 0
-    direct_model = PistonModel(default_geometry)
-    direct_model.solver.linear_solver.max_cg_iterations = 0
-    direct = direct_model.solve(1.5)
-    assert direct.newton.cg_iterations == 0 and direct.newton.factorizations == direct.newton.iterations
+    assert warm.newton.start == "given" and warm_model.solver.linear_solver.cg_iterations > 0
+    direct = PistonModel(default_geometry).solve(1.5)
     np.testing.assert_allclose(warm.solution.A, direct.solution.A, rtol=0, atol=1e-7 * np.abs(direct.solution.A).max())
+    solver = warm_model.solver
+    free = solver.free_dofs
+    reference = spla.spsolve(solver.tangent(warm.solution.A).tocsc(), warm_model._unit_load[free])
+    np.testing.assert_allclose(warm.dA_dI[free], reference, rtol=0, atol=1e-9 * np.abs(reference).max())
 
 
 def test_outer_boundary_is_far_enough(default_geometry):

@@ -1,30 +1,56 @@
-"""Solution of the Newton systems K x = b, K the symmetric positive definite tangent.
+"""Solution of the Newton systems K x = b, K the symmetric positive definite tangent on a fixed pattern.
 
-Direct: SciPy's SuperLU in symmetric mode (diagonal pivots, minimum-degree ordering of Kᵀ+K), which
-halves the fill of its default (COLAMD, partial pivoting). Measured on a 20 000-unknown P2 piston
-(2-core machine): 0.13–0.17 s per factorisation, against 0.18–0.22 s for MKL PARDISO through pypardiso
-(unsymmetric mode) — not worth its 700 MB of libraries.
+Every tangent of a mesh has the same sparsity pattern, so the symbolic analysis of a sparse Cholesky
+factorisation (fill-reducing ordering, elimination tree, supernodes) is done once per solver and only
+the numeric factorisation is repeated for each Newton step and each current. :class:`CholeskyFactor` is
+CHOLMOD's supernodal LLᵀ (through CVXOPT, whose wheels bundle SuiteSparse and OpenBLAS for Linux,
+macOS and Windows) with that reuse; the matrix values are passed in place as the lower triangle in
+compressed-column order.
 
-Reuse: successive tangents of one Newton iteration, or of a current sweep, differ little, so
-:class:`TangentSolver` keeps the last factors and solves a new system by conjugate gradients
-preconditioned with them — a few triangular solves instead of a factorisation. When CG does not reach
-its tolerance within a few iterations, the new tangent is factorised and becomes the preconditioner.
-The answer is the same to the CG tolerance, far below Newton's.
+Measured on the shipped piston (P2, 22 369 unknowns, 255 353 nonzeros; 2-core x86_64, see
+``benchmarks/fem.py``): numeric factorisation 0.016 s after a 0.017 s analysis, against 0.031 s for
+QDLDL's numeric refactorisation (non-supernodal LDLᵀ) and 0.090 s for SciPy's SuperLU in symmetric mode,
+which redoes its ordering and symbolic work at every call. Solves take 1–2 ms with any of them.
+
+A tangent that is not positive definite (a material whose ν(b²) is not monotone enough, passed through
+the API) makes CHOLMOD stop; :class:`TangentSolver` then falls back to an LU factorisation (SuperLU)
+for that system rather than failing, and counts it.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from cvxopt import cholmod, matrix, spmatrix
+from threadpoolctl import ThreadpoolController
+
+_blas_threads = None
+
+
+def serial_blas():
+    """A context in which BLAS libraries run on one thread.
+
+    The solver's BLAS calls are small (vector products, the dense blocks of a 2-D supernodal
+    factorisation) and gain nothing from threads; but on a busy machine a multi-threaded BLAS waits for
+    its sleeping threads at every call, which measured 6 ms per dot product of 22 000 numbers and more
+    than doubled a P2 sweep. The controller is created once (after CVXOPT's own OpenBLAS is loaded).
+    """
+    global _blas_threads
+    if _blas_threads is None:
+        _blas_threads = ThreadpoolController()
+    return _blas_threads.limit(limits=1, user_api="blas")
 
 
 class SparseFactor:
-    """LU factors of a sparse symmetric positive definite matrix, reusable for several right-hand sides.
+    """LU factors (SuperLU, symmetric mode) of a sparse matrix, reusable for several right-hand sides.
+
+    The fallback of :class:`TangentSolver` for a tangent that is not positive definite.
 
     Parameters
     ----------
     matrix : scipy.sparse matrix
-        Square, symmetric positive definite.
+        Square and non-singular (symmetric positive definite in normal use).
     """
 
     def __init__(self, matrix):
@@ -37,45 +63,212 @@ class SparseFactor:
         return self._lu.solve(np.asarray(rhs, dtype=float))
 
 
-class TangentSolver:
-    """Solves successive SPD systems, reusing the last factorisation as a CG preconditioner.
+class NotPositiveDefinite(ArithmeticError):
+    """A numeric Cholesky factorisation met a non-positive pivot."""
+
+
+class CholeskyFactor:
+    """Sparse Cholesky factorisation (CHOLMOD) of SPD matrices that share one sparsity pattern.
 
     Parameters
     ----------
-    rtol : float
-        Relative residual ‖b − K x‖/‖b‖ that a CG solve must reach [-].
-    max_cg_iterations : int
-        CG iterations allowed before the matrix is factorised instead.
+    indptr, indices : ndarray of int
+        The lower triangle of the pattern in compressed-column form (row indices sorted within each
+        column; the diagonal present in every column), of an n × n matrix.
+
+    Notes
+    -----
+    The symbolic analysis runs at the first :meth:`factorize`, on the pattern alone, and is kept.
+    """
+
+    def __init__(self, indptr, indices):
+        indptr = np.asarray(indptr, dtype=np.int64)
+        self.n = indptr.size - 1
+        self.nnz = int(indptr[-1])
+        cols = np.repeat(np.arange(self.n), np.diff(indptr))
+        # CVXOPT stores an spmatrix in compressed-column order, the order of ``values`` in factorize()
+        self._lower = spmatrix(np.ones(self.nnz), np.asarray(indices, dtype=int).tolist(), cols.tolist(),
+                               (self.n, self.n))
+        self._symbolic = None
+        self.shape = (self.n, self.n)
+
+    def factorize(self, values) -> None:
+        """Numeric factorisation for new values of the lower triangle (compressed-column order).
+
+        Raises
+        ------
+        NotPositiveDefinite
+            If the matrix is not (numerically) positive definite; the previous factors are then invalid.
+        """
+        values = np.ascontiguousarray(values, dtype=float)
+        if values.shape != (self.nnz,):
+            raise ValueError(f"expected {self.nnz} values, got {values.shape}")
+        self._lower.V = matrix(values)
+        if self._symbolic is None:
+            self._symbolic = cholmod.symbolic(self._lower)
+        try:
+            cholmod.numeric(self._lower, self._symbolic)
+        except ArithmeticError as exc:
+            self._valid = False
+            raise NotPositiveDefinite(f"Cholesky factorisation failed at column {exc}") from None
+        self._valid = True
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """Solve K x = rhs with the current factors (one right-hand side or several as columns)."""
+        if self._symbolic is None or not self._valid:
+            raise RuntimeError("no valid factorisation")
+        rhs = np.asarray(rhs, dtype=float)
+        b = matrix(rhs.reshape(self.n, -1))
+        cholmod.solve(self._symbolic, b)
+        return np.array(b).reshape(rhs.shape)
+
+
+class TangentSolver:
+    """Factorises and solves the successive SPD tangents of one mesh, on their fixed pattern.
+
+    Parameters
+    ----------
+    upper : UpperPattern
+        The pattern of the tangents (from the solver's scatter).
 
     Attributes
     ----------
-    factorizations, cg_iterations : int
-        Counters, for reports and benchmarks.
+    factorizations : int
+        Numeric factorisations so far (Cholesky or LU fallback) [-].
+    lu_fallbacks : int
+        Of those, LU factorisations of tangents that were not positive definite [-].
+    cg_iterations : int
+        Conjugate-gradient iterations (only in :meth:`refine_solve`) [-].
     """
 
-    def __init__(self, rtol: float = 1e-11, max_cg_iterations: int = 12):
-        self.rtol = rtol
-        self.max_cg_iterations = max_cg_iterations
+    def __init__(self, upper):
+        self.upper = upper
+        self._cholesky = CholeskyFactor(upper.indptr, upper.indices)
+        self._lu = None
         self.factorizations = 0
+        self.lu_fallbacks = 0
         self.cg_iterations = 0
-        self._factor = None
+        self.has_factor = False
 
-    def solve(self, matrix, rhs: np.ndarray) -> np.ndarray:
-        """Solve ``matrix @ x = rhs``."""
-        rhs = np.asarray(rhs, dtype=float)
-        if self._factor is not None and self._factor.shape == matrix.shape and self.max_cg_iterations > 0:
-            count = [0]
-
-            def counted(_):
-                count[0] += 1
-
-            preconditioner = spla.LinearOperator(matrix.shape, matvec=self._factor.solve, dtype=float)
-            x, info = spla.cg(matrix, rhs, rtol=self.rtol, atol=0.0, maxiter=self.max_cg_iterations,
-                              M=preconditioner, callback=counted)
-            self.cg_iterations += count[0]
-            # accept only a verified answer (one matrix product), whatever CG's flag says
-            if info == 0 and np.linalg.norm(rhs - matrix @ x) <= 10 * self.rtol * np.linalg.norm(rhs):
-                return x
-        self._factor = SparseFactor(matrix)
+    def factorize(self, upper_values) -> None:
+        """Factorise the tangent given by the values of its upper triangle (row-compressed order)."""
         self.factorizations += 1
-        return self._factor.solve(rhs)
+        self.has_factor = False
+        try:
+            # the upper triangle row by row is the lower triangle column by column
+            self._cholesky.factorize(upper_values)
+            self._lu = None
+        except NotPositiveDefinite:
+            self.lu_fallbacks += 1
+            self._lu = SparseFactor(self.upper.full(upper_values))
+        self.has_factor = True
+
+    def solve(self, rhs) -> np.ndarray:
+        """Solve with the last factorisation."""
+        if not self.has_factor:
+            raise RuntimeError("no factorisation")
+        return self._lu.solve(rhs) if self._lu is not None else self._cholesky.solve(rhs)
+
+    def refine_solve(self, matrix, rhs, rtol=1e-10, max_iterations=10) -> np.ndarray:
+        """Solve ``matrix @ x = rhs`` for a matrix close to the factorised one, by conjugate gradients
+        preconditioned with the last factors; the answer is verified, else the matrix is factorised.
+
+        Parameters
+        ----------
+        matrix : UpperMatrix
+            The matrix (its upper-triangle values on the pattern).
+        rhs : ndarray
+            Right-hand side.
+        rtol : float
+            Relative residual ‖rhs − K x‖/‖rhs‖ to reach [-].
+        max_iterations : int
+            CG iterations before the matrix is factorised instead.
+        """
+        rhs = np.asarray(rhs, dtype=float)
+        norm = np.linalg.norm(rhs)
+        if norm == 0.0:
+            return np.zeros_like(rhs)
+        if self.has_factor:
+            x = self.solve(rhs)
+            r = rhs - matrix @ x
+            z = self.solve(r)
+            p = z.copy()
+            rz = r @ z
+            for _ in range(max_iterations):
+                if np.linalg.norm(r) <= rtol * norm:
+                    return x
+                self.cg_iterations += 1
+                q = matrix @ p
+                step = rz / (p @ q)
+                x += step * p
+                r -= step * q
+                z = self.solve(r)
+                rz, rz_old = r @ z, rz
+                p = z + (rz / rz_old) * p
+            if np.linalg.norm(r) <= rtol * norm:
+                return x
+        self.factorize(matrix.values)
+        return self.solve(rhs)
+
+
+class UpperPattern:
+    """The upper triangle of a symmetric sparsity pattern, row-compressed, and the element scatter into it.
+
+    Parameters
+    ----------
+    element_dofs : ndarray of int, shape (n_basis, elements)
+        Global degrees of freedom of each element.
+    free_dofs : ndarray of int
+        The unknowns kept (the others are Dirichlet values, dropped).
+    n_dofs : int
+        Number of global degrees of freedom.
+
+    Notes
+    -----
+    Element matrices are given for the basis pairs i ≤ j (:attr:`pairs`) only: the entry (i, j) of an
+    element lands on the upper-triangle slot of its two global unknowns, whatever their order.
+    """
+
+    def __init__(self, element_dofs, free_dofs, n_dofs):
+        nb, ne = element_dofs.shape
+        index = np.full(n_dofs, -1, dtype=np.int64)
+        index[free_dofs] = np.arange(free_dofs.size)
+        local = index[element_dofs]
+        self.pairs = np.array([(i, j) for i in range(nb) for j in range(i, nb)])
+        a, b = local[self.pairs[:, 0]], local[self.pairs[:, 1]]  # (pairs, elements)
+        self._keep = ((a >= 0) & (b >= 0)).ravel()
+        n = free_dofs.size
+        row, col = np.minimum(a, b).ravel()[self._keep], np.maximum(a, b).ravel()[self._keep]
+        keys, self._slot = np.unique(row * n + col, return_inverse=True)
+        self.n = n
+        self.rows = (keys // n).astype(np.int64)
+        self.indices = (keys % n).astype(np.int32)
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.rows, minlength=n))]).astype(np.int32)
+        self.diagonal = self.rows == self.indices
+        self.nnz = keys.size
+
+    def assemble(self, pair_matrices) -> np.ndarray:
+        """Upper-triangle values from element entries of shape (pairs, elements)."""
+        return np.bincount(self._slot, weights=np.asarray(pair_matrices).ravel()[self._keep],
+                           minlength=self.nnz)
+
+    def full(self, values) -> sp.csr_matrix:
+        """The full symmetric matrix from upper-triangle values."""
+        upper = sp.csr_matrix((values, self.indices, self.indptr), shape=(self.n, self.n))
+        strict = sp.csr_matrix((np.where(self.diagonal, 0.0, values), self.indices, self.indptr),
+                               shape=(self.n, self.n))
+        return (upper + strict.T).tocsr()
+
+
+class UpperMatrix:
+    """A symmetric matrix held as its upper-triangle values on an :class:`UpperPattern`; ``@`` multiplies."""
+
+    def __init__(self, pattern: UpperPattern, values):
+        self.pattern, self.values = pattern, values
+        self._upper = sp.csr_matrix((values, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
+        self._diag = np.zeros(pattern.n)
+        self._diag[pattern.rows[pattern.diagonal]] = values[pattern.diagonal]
+
+    def __matmul__(self, x):
+        # K x = U x + Uᵀ x − diag(U) x
+        return self._upper @ x + self._upper.T @ x - self._diag * x

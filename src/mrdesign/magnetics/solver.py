@@ -9,10 +9,21 @@ and Newton's tangent is ∫ [ν C(u)·C(v) + 2 ν′(|B|²) (B·C(u)) (B·C(v))]
 r-weighted Laplacian it keeps the A/r term, and a uniform axial field (A = B r / 2) is exactly
 representable by first-order elements, so P1 already gives a correct B in saturated steel.
 
-scikit-fem supplies the mesh, the Lagrange basis and the quadrature. The nonlinear operator is assembled
-here from the basis curls C(φ_i) at the quadrature points, kept from the start, with one vectorised
-pass over all elements per Newton step and a precomputed scatter into the free–free CSR matrix: five
-times faster than a generic form assembly for P2, and the operator that Newton calls most.
+R is the gradient of the energy functional Π(A) = ∫ w(|B|²) r dr dz − ∫ J A r dr dz, which is strictly
+convex for monotone B-H curves; the tangent, its Hessian, is symmetric positive definite. Newton's step
+is therefore a descent direction of Π, and the line search looks for the minimum of Π along it (a zero
+of the directional derivative R·d) instead of backtracking on ‖R‖, whose long tails of halved steps are
+what slowed saturating designs from a zero start.
+
+scikit-fem supplies the mesh, the Lagrange basis and the quadrature. The operators are assembled here
+from the basis curls C(φ_i) at the quadrature points, kept from the start: B at the quadrature points
+is one sparse product with A, the residual one with its transpose, and the tangent's element matrices
+one batched matrix product per Newton step, summed into the upper triangle of a pattern fixed once
+(:class:`~mrdesign.magnetics.linalg.UpperPattern`), on which the Cholesky analysis is reused.
+
+A P2 solve without a starting guess first solves P1 on the same mesh (a fifth of the unknowns, several
+times cheaper per Newton step), which does the damped global phase of Newton; P2 then only needs its
+quadratic tail (``benchmarks/fem.py``).
 
 The solver is pure numerics: arrays and scikit-fem objects in, arrays out; no printing or files.
 """
@@ -25,51 +36,41 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 import skfem
-from skfem import Functional, LinearForm
+from skfem import LinearForm
 
 from ..errors import ConvergenceError, InputError
-from .linalg import TangentSolver
+from .linalg import TangentSolver, UpperMatrix, UpperPattern, serial_blas
 
 ELEMENTS = {1: skfem.ElementTriP1, 2: skfem.ElementTriP2}
 # Quadrature: 3 points for P1 and the 6-point rule for P2, both with positive weights (a rule with a
 # negative weight can make the discrete tangent indefinite and stall Newton).
 INTORDER = {1: 2, 2: 4}
 
+START_STRATEGIES = ("auto", "zero", "p1")
+# Line search: accept a step length α once |R(A + α d)·d| ≤ LINE_SEARCH_TOL |R(A)·d| (a strong-Wolfe
+# curvature condition on Π); at most LINE_SEARCH_TRIALS residuals per Newton step; steps up to
+# MAX_STEP_LENGTH (the first tangent from a zero field can undershoot as well as overshoot).
+LINE_SEARCH_TOL = 0.25
+LINE_SEARCH_TRIALS = 10
+MAX_STEP_LENGTH = 8.0
+# Tolerance of the P1 solve that starts P2: its answer differs from P2's by the P1 discretisation error
+# (~1 %), so a tighter one buys nothing.
+P1_START_RTOL = 1e-4
+# Chord steps: after a full step that cut the residual by a factor CHORD_CONTRACTION or more, below
+# CHORD_BELOW, the next step reuses the last factorisation (one solve and one residual instead of a
+# tangent assembly and a factorisation, about a sixth of the cost for P2); the tangent is factorised
+# afresh as soon as a step contracts less. Measured on the shipped piston (P2, CPU time): 0.1 saves
+# 14 % of a solve at 1 A and 6 % of a sweep against none; 0.25 saves less (long chord tails).
+CHORD_CONTRACTION = 0.1
+CHORD_BELOW = 1e-2
+# CG iterations preconditioned with the last Newton factorisation for dA/dI before K itself is factorised:
+# past about four, a fresh factorisation (0.016 s for P2) costs less than the iterations (0.003 s each).
+INCREMENTAL_CG_ITERATIONS = 4
+
 
 @LinearForm
 def _source(v, w):
     return w.j * v * w.x[0]
-
-
-@Functional
-def _energy(w):
-    return w.energy * w.x[0]
-
-
-class _FreeScatter:
-    """Sums element matrices of shape (n_basis, n_basis, elements) into a CSR matrix on the free dofs.
-
-    The sparsity pattern and the slot of every element entry are computed once.
-    """
-
-    def __init__(self, element_dofs, free_dofs, n_dofs):
-        nb, ne = element_dofs.shape
-        index = np.full(n_dofs, -1, dtype=np.int64)
-        index[free_dofs] = np.arange(free_dofs.size)
-        local = index[element_dofs]
-        rows = np.broadcast_to(local[:, None, :], (nb, nb, ne)).ravel()
-        cols = np.broadcast_to(local[None, :, :], (nb, nb, ne)).ravel()
-        self._keep = (rows >= 0) & (cols >= 0)
-        n = free_dofs.size
-        keys, self._slot = np.unique(rows[self._keep] * n + cols[self._keep], return_inverse=True)
-        self._indices = (keys % n).astype(np.int32)
-        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(keys // n, minlength=n))]).astype(np.int32)
-        self.shape = (n, n)
-
-    def __call__(self, element_matrices) -> sp.csr_matrix:
-        data = np.bincount(self._slot, weights=element_matrices.ravel()[self._keep],
-                           minlength=self._indices.size)
-        return sp.csr_matrix((data, self._indices, self._indptr), shape=self.shape)
 
 
 @dataclass
@@ -82,16 +83,33 @@ class NewtonReport:
         Relative residual norm ‖R‖/‖F‖ before each step, and after the last one [-].
     step_lengths : list of float
         Line-search step length of each Newton step [-].
+    newton_steps : list of bool
+        For each step, True if it factorised the tangent at the current iterate (a Newton step), False
+        for a chord step with the previous factorisation.
     factorizations, cg_iterations : int
-        Sparse factorisations, and preconditioned CG iterations that replaced others [-].
+        Numeric factorisations of the tangent, and preconditioned CG iterations [-].
+    residual_evaluations : int
+        Residual assemblies, line-search trials included [-].
+    start : str
+        Where Newton started: ``"given"`` (``A0``), ``"zero"`` or ``"p1"`` (a P1 solve on the same mesh).
+    start_iterations : int
+        Newton steps of that P1 solve [-].
+    seconds_start : float
+        Wall time of the P1 start [s] (part of ``seconds_total``).
     seconds_assembly, seconds_linear_solve, seconds_total : float
-        Wall time in assembly, in sparse factorisations/solves, and in all of :meth:`Solver.solve` [s].
+        Wall time in assembly (tangents and residuals), in sparse factorisations/solves, and in all of
+        :meth:`Solver.solve` [s].
     """
 
     residuals: list = field(default_factory=list)
     step_lengths: list = field(default_factory=list)
+    newton_steps: list = field(default_factory=list)
     factorizations: int = 0
     cg_iterations: int = 0
+    residual_evaluations: int = 0
+    start: str = "zero"
+    start_iterations: int = 0
+    seconds_start: float = 0.0
     seconds_assembly: float = 0.0
     seconds_linear_solve: float = 0.0
     seconds_total: float = 0.0
@@ -118,6 +136,10 @@ class FieldSolution:
         Convergence history and timings.
     solver : Solver
         The solver that produced it (for tangents, energies and further solves).
+    factorization : int, optional
+        Serial number of the solver's last factorisation when this solve ended (that of the tangent one
+        Newton step before convergence), which :meth:`Solver.incremental_response` reuses while it is
+        still the current one.
     """
 
     basis: skfem.CellBasis
@@ -125,6 +147,7 @@ class FieldSolution:
     current_density: np.ndarray
     report: NewtonReport
     solver: "Solver"
+    factorization: int | None = None
 
     def flux_density(self):
         """(B_r, B_z) at the quadrature points, each of shape (elements, points) [T]."""
@@ -149,6 +172,12 @@ class Solver:
         Boundary names where A = 0 (the axis and the far boundary).
     order : int
         Polynomial order of the Lagrange elements, 1 or 2.
+
+    Attributes
+    ----------
+    chord : bool
+        Allow chord steps (reuse of the last factorisation once Newton contracts fast); False gives
+        plain Newton with a factorisation at every step, e.g. to observe its quadratic convergence.
     """
 
     def __init__(self, mesh, materials, dirichlet=("axis", "far"), order=1):
@@ -157,6 +186,8 @@ class Solver:
         self.order = order
         self.basis = skfem.Basis(mesh, ELEMENTS[order](), intorder=INTORDER[order])
         n_el = mesh.t.shape[1]
+        self._material_map = dict(materials)
+        self._dirichlet_names = tuple(dirichlet)
         self.materials = list(materials.values())
         self.material_index = np.full(n_el, -1)
         for k, name in enumerate(materials):
@@ -182,8 +213,20 @@ class Solver:
                                for phi, *_ in self.basis.basis])
         self.weight = self.basis.dx * self.radius  # r dr dz of each quadrature point [m^3]
         self._dofs = self.basis.element_dofs
-        self._scatter = _FreeScatter(self._dofs, self.free_dofs, self.n_dofs)
-        self.linear_solver = TangentSolver()
+        nb, _, ne, nq = self._curl.shape
+        # B at the quadrature points as one sparse product: rows (component, element, point), columns dofs
+        self._to_b = sp.csr_matrix(
+            (self._curl.transpose(1, 2, 3, 0).ravel(),
+             np.broadcast_to(self._dofs.T[None, :, None, :], (2, ne, nq, nb)).ravel(),
+             np.arange(0, 2 * ne * nq * nb + 1, nb)), shape=(2 * ne * nq, self.n_dofs))
+        self._from_b = self._to_b.T.tocsr()
+        # the curls of each element as a (basis) x (component, point) matrix, for batched element matrices
+        self._curl_rows = np.ascontiguousarray(
+            np.concatenate([self._curl[:, 0], self._curl[:, 1]], axis=-1).transpose(1, 0, 2))
+        self._pattern = UpperPattern(self._dofs, self.free_dofs, self.n_dofs)
+        self.linear_solver = TangentSolver(self._pattern)
+        self._p1 = None  # P1 solver on the same mesh, built at the first P2 solve that starts from it
+        self.chord = True
 
     @property
     def n_dofs(self) -> int:
@@ -193,8 +236,8 @@ class Solver:
     # --- fields and material evaluation ----------------------------------------------------------------
     def flux_density(self, A):
         """(B_r, B_z) [T] at quadrature points, arrays of shape (elements, points)."""
-        br, bz = np.einsum("ie,icen->cen", np.asarray(A)[self._dofs], self._curl)
-        return br, bz
+        b = (self._to_b @ np.asarray(A, dtype=float)).reshape(2, *self.radius.shape)
+        return b[0], b[1]
 
     def material_fields(self, b2, *methods):
         """Evaluate material methods (e.g. ``"nu"``) on b² [T²] at the quadrature points, region by region."""
@@ -212,41 +255,38 @@ class Solver:
             j = j[:, None]
         return _source.assemble(self.basis, j=np.broadcast_to(j, self.radius.shape))
 
-    def _b_dot_curl(self, A):
-        """B·C(φ_i) at the quadrature points, (basis, elements, points), and b² [T²]."""
-        br, bz = self.flux_density(A)
-        return br * self._curl[:, 0] + bz * self._curl[:, 1], br**2 + bz**2
-
     def residual(self, A, load):
         """Residual R(A) = ∫ ν B·C(φ_i) r − load of the weak form, per radian, on all dofs."""
-        b_curl, b2 = self._b_dot_curl(A)
-        (nu,) = self.material_fields(b2, "nu")
-        local = np.sum(nu * self.weight * b_curl, axis=-1)
-        return np.bincount(self._dofs.ravel(), weights=local.ravel(), minlength=self.n_dofs) - load
+        br, bz = self.flux_density(A)
+        (nu,) = self.material_fields(br**2 + bz**2, "nu")
+        h = nu * self.weight  # ν r dr dz: R = Σ_q h B·C(φ_i)
+        return self._from_b @ np.concatenate([(h * br).ravel(), (h * bz).ravel()]) - load
+
+    def _tangent_values(self, A) -> np.ndarray:
+        """The tangent at A as the values of its upper triangle on the fixed pattern."""
+        br, bz = self.flux_density(A)
+        nu, dnu = self.material_fields(br**2 + bz**2, "nu", "dnu_db2")
+        a, d = nu * self.weight, 2.0 * dnu * self.weight
+        # per quadrature point the 2x2 matrix M = a I + d B Bᵀ; element entry (i, j) = Σ_q C_i·M C_j
+        m00, m01, m11 = a + d * br * br, d * br * bz, a + d * bz * bz
+        c0, c1 = self._curl[:, 0], self._curl[:, 1]
+        mc = np.concatenate([m00 * c0 + m01 * c1, m01 * c0 + m11 * c1], axis=-1).transpose(1, 2, 0)
+        element = self._curl_rows @ mc  # (elements, basis, basis)
+        pairs = self._pattern.pairs
+        return self._pattern.assemble(element[:, pairs[:, 0], pairs[:, 1]].T)
 
     def tangent(self, A) -> sp.csr_matrix:
         """Newton tangent at A on the free dofs (symmetric positive definite for monotone curves)."""
-        b_curl, b2 = self._b_dot_curl(A)
-        nu, dnu = self.material_fields(b2, "nu", "dnu_db2")
-        a, d = nu * self.weight, 2.0 * dnu * self.weight
-        c = self._curl
-        nb = c.shape[0]
-        local = np.empty((nb, nb, c.shape[2]))
-        for i in range(nb):
-            for j in range(i, nb):
-                local[i, j] = np.sum(a * (c[i, 0] * c[j, 0] + c[i, 1] * c[j, 1]) + d * b_curl[i] * b_curl[j],
-                                     axis=-1)
-                local[j, i] = local[i, j]
-        return self._scatter(local)
+        return self._pattern.full(self._tangent_values(A))
 
     def energy(self, A):
         """Stored magnetic energy 2π ∫ w(|B|) r dr dz [J]."""
         br, bz = self.flux_density(A)
         (w,) = self.material_fields(br**2 + bz**2, "energy_density")
-        return 2 * np.pi * _energy.assemble(self.basis, energy=w)
+        return 2 * np.pi * float(np.sum(w * self.weight))
 
     # --- Newton ------------------------------------------------------------------------------------------
-    def solve(self, current_density, A0=None, rtol=1e-8, max_iter=40) -> FieldSolution:
+    def solve(self, current_density, A0=None, rtol=1e-8, max_iter=40, start="auto") -> FieldSolution:
         """Solve for A given the per-element azimuthal current density.
 
         Parameters
@@ -260,33 +300,52 @@ class Solver:
             Converged when ‖R‖ ≤ rtol ‖F‖ on the free degrees of freedom [-].
         max_iter : int
             Newton steps allowed.
+        start : {"auto", "zero", "p1"}
+            Without ``A0``: start from A = 0, or (P2 only) from the P1 solution on the same mesh;
+            ``"auto"`` is ``"p1"`` for P2 and ``"zero"`` for P1.
 
         Raises
         ------
         ConvergenceError
-            With the residual history, if ``max_iter`` steps do not reach ``rtol``.
+            With the residual history, if ``max_iter`` steps do not reach ``rtol``, or the line search
+            finds no lower energy, or the residual is not finite.
         """
-        start = time.perf_counter()
+        with serial_blas():
+            return self._solve(current_density, A0, rtol, max_iter, start)
+
+    def _solve(self, current_density, A0, rtol, max_iter, start) -> FieldSolution:
+        clock = time.perf_counter()
         report = NewtonReport()
         free = self.free_dofs
         J = np.asarray(current_density, dtype=float)
         if J.shape not in (self.radius.shape, self.radius.shape[:1]) or not np.all(np.isfinite(J)):
             raise InputError(f"must be finite, of shape {self.radius.shape[:1]} or {self.radius.shape}",
                              field="current_density")
+        if start not in START_STRATEGIES:
+            raise InputError(f"must be one of {START_STRATEGIES}, got {start!r}", field="start")
         load = self.load_vector(J)
         scale = np.linalg.norm(load[free])
-        A = np.zeros(self.n_dofs) if A0 is None else np.array(A0, dtype=float)
-        A[self.dirichlet_dofs] = 0.0
         if scale == 0.0:
             report.residuals.append(0.0)
-            report.seconds_total = time.perf_counter() - start
+            report.start = "given" if A0 is not None else "zero"
+            report.seconds_total = time.perf_counter() - clock
             return FieldSolution(self.basis, np.zeros(self.n_dofs), J, report, self)
+        if A0 is not None:
+            A, report.start = np.array(A0, dtype=float), "given"
+        elif self.order == 2 and start in ("auto", "p1"):
+            A = self._p1_start(J, report)
+        else:
+            A, report.start = np.zeros(self.n_dofs), "zero"
+        A[self.dirichlet_dofs] = 0.0
+        factorizations, cg = self.linear_solver.factorizations, self.linear_solver.cg_iterations
 
         t = time.perf_counter()
         R = self.residual(A, load)
+        report.residual_evaluations += 1
         report.seconds_assembly += time.perf_counter() - t
         res = np.linalg.norm(R[free]) / scale
         report.residuals.append(res)
+        reuse = False  # a chord step next (the last factorisation reused); see CHORD_CONTRACTION
         while not res <= rtol:  # also catches a NaN residual
             if not np.isfinite(res):
                 raise ConvergenceError("the residual is not finite (a material returned NaN or inf?)",
@@ -294,39 +353,137 @@ class Solver:
             if report.iterations >= max_iter:
                 raise ConvergenceError(f"Newton did not reach rtol={rtol:g} in {max_iter} steps",
                                        report.residuals)
+            chord = reuse and self.linear_solver.has_factor
+            if not chord:
+                t = time.perf_counter()
+                values = self._tangent_values(A)
+                report.seconds_assembly += time.perf_counter() - t
             t = time.perf_counter()
-            K = self.tangent(A)
-            report.seconds_assembly += time.perf_counter() - t
-            t = time.perf_counter()
-            counts = self.linear_solver.factorizations, self.linear_solver.cg_iterations
+            if not chord:
+                self.linear_solver.factorize(values)
             step = np.zeros_like(A)
-            step[free] = self.linear_solver.solve(K, -R[free])
-            report.factorizations += self.linear_solver.factorizations - counts[0]
-            report.cg_iterations += self.linear_solver.cg_iterations - counts[1]
+            step[free] = self.linear_solver.solve(-R[free])
             report.seconds_linear_solve += time.perf_counter() - t
-            # Backtracking line search on the residual norm (Armijo form).
             t = time.perf_counter()
-            alpha = 1.0
-            while True:
-                R_try = self.residual(A + alpha * step, load)
-                res_try = np.linalg.norm(R_try[free]) / scale
-                if res_try <= (1 - 1e-4 * alpha) * res or alpha < 1e-3:
-                    break
-                alpha *= 0.5
+            alpha, R = self._line_search(A, step, R, res * scale, load, report)
             report.seconds_assembly += time.perf_counter() - t
-            if not res_try < res:
-                report.residuals.append(res_try)
-                raise ConvergenceError("line search found no decrease of the residual (stagnation)",
-                                       report.residuals)
-            A, R, res = A + alpha * step, R_try, res_try
+            A = A + alpha * step
+            res, previous = np.linalg.norm(R[free]) / scale, res
             report.step_lengths.append(alpha)
             report.residuals.append(res)
-        report.seconds_total = time.perf_counter() - start
-        return FieldSolution(self.basis, A, J, report, self)
+            report.newton_steps.append(not chord)
+            reuse = self.chord and alpha == 1.0 and res <= CHORD_CONTRACTION * previous and res <= CHORD_BELOW
+        report.factorizations = self.linear_solver.factorizations - factorizations
+        report.cg_iterations = self.linear_solver.cg_iterations - cg
+        report.seconds_total = time.perf_counter() - clock
+        return FieldSolution(self.basis, A, J, report, self, factorization=self.linear_solver.factorizations)
+
+    def _line_search(self, A, step, R, norm, load, report):
+        """Step length α along the Newton direction ``step`` and the residual there.
+
+        Looks for the minimum of the energy Π along the step, where the directional derivative
+        g(α) = R(A + α step)·step, negative at 0, changes sign: α = 1 first, then secant steps on g,
+        bracketing once a positive g is seen (g increases with α: Π is convex). Non-finite residuals
+        count as overshoot. When the tangent is not positive definite (g(0) ≥ 0, possible only with a
+        non-monotone material), it backtracks on ‖R‖ instead.
+        """
+        free = self.free_dofs
+        d = step[free]
+        g0 = R[free] @ d
+
+        def evaluate(alpha):
+            R_try = self.residual(A + alpha * step, load)
+            report.residual_evaluations += 1
+            return R_try, R_try[free] @ d
+
+        if not g0 < 0:  # not a descent direction of Π: backtrack on the residual norm
+            alpha = 1.0
+            while True:
+                R_try, _ = evaluate(alpha)
+                norm_try = np.linalg.norm(R_try[free])
+                if norm_try <= (1 - 1e-4 * alpha) * norm or alpha < 1e-3:
+                    break
+                alpha *= 0.5
+            if not norm_try < norm:
+                report.residuals.append(norm_try / np.linalg.norm(load[free]))
+                raise ConvergenceError("line search found no decrease of the residual (stagnation)",
+                                       report.residuals)
+            return alpha, R_try
+
+        lo, g_lo, R_lo = 0.0, g0, None  # largest α known to be short of the minimum
+        hi, g_hi = None, None  # smallest α known to be past it (g > 0, or not finite)
+        alpha = 1.0
+        for _ in range(LINE_SEARCH_TRIALS):
+            R_try, g = evaluate(alpha)
+            if np.isfinite(g) and abs(g) <= LINE_SEARCH_TOL * abs(g0):
+                return alpha, R_try
+            if np.isfinite(g) and g < 0:
+                lo, g_lo, R_lo = alpha, g, R_try
+            else:
+                hi, g_hi = alpha, (g if np.isfinite(g) else None)
+            if hi is None:  # still short of the minimum: extrapolate by the secant, at most 4x
+                slope = (g_lo - g0) / lo
+                guess = lo - g_lo / slope if slope > 0 else 4 * lo
+                alpha = min(max(guess, 1.5 * lo), 4 * lo, MAX_STEP_LENGTH)
+                if alpha <= lo:  # at the largest step allowed
+                    return lo, R_lo
+            elif g_hi is None:  # past a non-finite point: bisect
+                alpha = 0.5 * (lo + hi)
+            else:  # bracketed: secant (regula falsi), kept off the ends
+                guess = lo - g_lo * (hi - lo) / (g_hi - g_lo)
+                alpha = min(max(guess, lo + 0.1 * (hi - lo)), hi - 0.1 * (hi - lo))
+        if R_lo is not None:  # the longest step known to lower the energy
+            return lo, R_lo
+        report.residuals.append(np.linalg.norm(R_try[free]) / np.linalg.norm(load[free]))
+        reason = "the residual is not finite (a material returned NaN or inf?)" if not np.isfinite(g) else \
+            "no lower energy along the Newton step (stagnation)"
+        raise ConvergenceError(f"line search failed: {reason}", report.residuals)
+
+    def _p1_start(self, J, report) -> np.ndarray:
+        """P2 starting guess: the P1 solution on the same mesh (to a loose tolerance), as a P2 field."""
+        t = time.perf_counter()
+        if self._p1 is None:
+            self._p1 = Solver(self.basis.mesh, self._material_map, self._dirichlet_names, order=1)
+            self._p1_to_p2 = p1_to_p2(self._p1.basis, self.basis)
+        j = J if J.ndim == 1 else np.sum(J * self.weight, axis=1) / np.sum(self.weight, axis=1)
+        try:
+            p1 = self._p1.solve(j, rtol=P1_START_RTOL)
+        except ConvergenceError:  # P2 from zero can still succeed
+            report.start, report.seconds_start = "zero", time.perf_counter() - t
+            return np.zeros(self.n_dofs)
+        report.start, report.start_iterations = "p1", p1.report.iterations
+        report.seconds_start = time.perf_counter() - t
+        return self._p1_to_p2 @ p1.A
 
     def incremental_response(self, solution: FieldSolution, dload):
-        """dA for a load increment ``dload`` at the converged state: the linearised problem K dA = dF."""
+        """dA for a load increment ``dload`` at the converged state: the linearised problem K dA = dF.
+
+        K is the tangent at ``solution.A``. It is solved by conjugate gradients preconditioned with the
+        solver's last factorisation (that of the last Newton step, one step before convergence, when
+        nothing was solved in between: one or two iterations), to a verified relative residual of 1e-10;
+        with no usable factorisation, K itself is factorised.
+        """
         free = self.free_dofs
-        dA = np.zeros(self.n_dofs)
-        dA[free] = self.linear_solver.solve(self.tangent(solution.A), dload[free])
+        with serial_blas():
+            K = UpperMatrix(self._pattern, self._tangent_values(solution.A))
+            dA = np.zeros(self.n_dofs)
+            dA[free] = self.linear_solver.refine_solve(K, np.asarray(dload, dtype=float)[free],
+                                                       max_iterations=INCREMENTAL_CG_ITERATIONS)
         return dA
+
+
+def p1_to_p2(p1, p2) -> sp.csr_matrix:
+    """Interpolation of a P1 field into P2 on the same mesh: vertex values, and edge means at mid-edges.
+
+    Parameters
+    ----------
+    p1, p2 : skfem.CellBasis
+        Lagrange P1 and P2 bases on one mesh.
+    """
+    mesh = p1.mesh
+    vertex = p1.nodal_dofs[0]
+    n_v, n_f = mesh.p.shape[1], mesh.facets.shape[1]
+    rows = np.concatenate([p2.nodal_dofs[0], p2.facet_dofs[0], p2.facet_dofs[0]])
+    cols = np.concatenate([vertex, vertex[mesh.facets[0]], vertex[mesh.facets[1]]])
+    vals = np.concatenate([np.ones(n_v), np.full(2 * n_f, 0.5)])
+    return sp.csr_matrix((vals, (rows, cols)), shape=(p2.N, p1.N))
