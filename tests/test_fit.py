@@ -144,7 +144,6 @@ def good_table():
     (lambda d: d.drop(columns="V_V"), "V_V", "missing the command column"),
     (lambda d: d.assign(x_m=d.x_m.where(d.index != 5, np.nan)), "x_m", "data row 6"),
     (lambda d: d.assign(t_s=d.t_s.where(d.index != 9, 0.0)), "t_s", "data row 10"),
-    (lambda d: d.assign(V_V=np.linspace(0, 1, len(d))), "V_V", "constant"),
     (lambda d: d.assign(test=["a"] * 20 + ["b"] * 10 + ["a"] * 11), "test", "contiguous"),
 ])
 def test_bad_tables_are_rejected_naming_column_and_row(tmp_path, edit, field, message):
@@ -165,7 +164,7 @@ def test_currents_become_commands_through_the_driver():
     (record,) = records_from_table(table, driver=driver)
     assert record.voltage == pytest.approx(float(driver.voltage(0.8)))
     assert record.current == 0.8
-    assert record.velocity_source.startswith("Savitzky")
+    assert "Savitzky" in record.velocity_source
     # the derived velocity of a sampled sine (Savitzky-Golay) against the analytic one
     w = 2 * np.pi * 2.5
     np.testing.assert_allclose(record.xdot[5:-5], 0.01 * w * np.cos(w * record.t[5:-5]), rtol=0, atol=2e-3 * 0.01 * w)

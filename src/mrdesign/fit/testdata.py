@@ -6,16 +6,24 @@ A test table has one row per sample and the columns
 - ``t_s``       time [s], strictly increasing within a test,
 - ``x_m``       piston displacement [m],
 - ``F_N``       measured damper force [N],
-- ``V_V`` or ``I_A``  the command voltage [V] or the coil current [A], constant within a test,
-- ``xdot_m_s``  (optional) piston velocity [m/s]; without it the velocity is the Savitzky–Golay derivative of x.
+- ``V_V`` or ``I_A``  the command voltage [V] or the coil current [A]; constant within a test, or varying
+  (steps, ramps: the command filter η is then identified),
+- ``xdot_m_s``  (optional) piston velocity [m/s], only checked against the motion estimated from x.
 
-Other columns are ignored. The identification needs a constant command per test: the command filter of the
-model (η) is not identifiable from such tests and is kept from the prior parameter set.
+Other columns are ignored. The separator (``,``, ``;``, tab) is detected, and with ``;`` a decimal comma too.
+Units other than SI are stated in one of three ways: a column name with another unit suffix (``t_ms``, ``x_mm``,
+``x_cm``, ``F_kN``, ``xdot_mm_s``, ``xdot_cm_s``, ``I_mA``, ``V_mV``), a unit row under the header (``s, mm, kN,
+…``) or ``units={"x": "mm", …}`` (``mrdesign fit --units x=mm,F=kN``). Columns whose unit is not stated are
+checked for plausibility (sampling interval, stroke, force level, velocity against the derivative of x, current)
+and a table that looks like ms, mm, cm, kN, cm/s or mm/s is refused naming the file, the column and the likely
+unit. Each test's motion is then estimated from its displacement (:mod:`mrdesign.fit.motion`).
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,11 +32,60 @@ import pandas as pd
 from scipy.signal import savgol_filter
 
 from ..errors import InputError
+from .motion import estimate_motion
 
 REQUIRED = ("test", "t_s", "x_m", "F_N")
 COMMANDS = ("V_V", "I_A")
 MIN_SAMPLES = 20
-COMMAND_TOLERANCE = 1e-6  # relative spread of the command allowed within one test
+COMMAND_TOLERANCE = 1e-6  # relative spread below which a test's command counts as constant
+
+# quantity -> canonical column, SI unit and the units accepted for it (factor to SI)
+QUANTITIES = {
+    "t": ("t_s", "s", {"s": 1.0, "ms": 1e-3}),
+    "x": ("x_m", "m", {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6}),
+    "xdot": ("xdot_m_s", "m/s", {"m/s": 1.0, "cm/s": 1e-2, "mm/s": 1e-3}),
+    "F": ("F_N", "N", {"N": 1.0, "kN": 1e3}),
+    "V": ("V_V", "V", {"V": 1.0, "mV": 1e-3}),
+    "I": ("I_A", "A", {"A": 1.0, "mA": 1e-3}),
+}
+CANONICAL = {col: q for q, (col, _, _) in QUANTITIES.items()}
+# plausibility limits of a damper test in SI (outside them a unit is probably wrong)
+MAX_SAMPLE_INTERVAL_S = 0.02  # a rig samples at 50 Hz or faster
+MAX_HALF_STROKE_M = 0.25
+MIN_PEAK_FORCE_N = 5.0
+MAX_CURRENT_A = 20.0
+VELOCITY_RATIO_TOLERANCE = 0.25  # |RMS(xdot column) / RMS(derivative of x) - 1| allowed
+
+
+def _unit_key(unit: str) -> str:
+    return unit.strip().replace("µ", "u").replace("_", "/") if unit is not None else unit
+
+
+def parse_units(text, source="command line", field="--units") -> dict:
+    """``"x=mm,F=kN"`` -> ``{"x": "mm", "F": "kN"}``, checked against :data:`QUANTITIES`."""
+    units = {}
+    for item in filter(None, (p.strip() for p in str(text).split(","))):
+        if "=" not in item:
+            raise InputError(f"expected quantity=unit items like x=mm,F=kN, got {item!r}", source=source,
+                             field=field)
+        q, u = (p.strip() for p in item.split("=", 1))
+        units[q] = u
+    return check_units(units, source, field)
+
+
+def check_units(units: dict, source="command line", field="--units") -> dict:
+    out = {}
+    for q, u in (units or {}).items():
+        q = {"xd": "xdot", "v": "xdot", "f": "F", "I_A": "I", "V_V": "V"}.get(q, q)
+        if q not in QUANTITIES:
+            raise InputError(f"unknown quantity {q!r}; allowed: {', '.join(QUANTITIES)}", source=source, field=field)
+        key = _unit_key(u)
+        allowed = QUANTITIES[q][2]
+        match = [k for k in allowed if k.lower() == key.lower()] if key not in allowed else [key]
+        if not match:
+            raise InputError(f"unknown unit {u!r} for {q}; allowed: {', '.join(allowed)}", source=source, field=field)
+        out[q] = match[0]
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,12 +98,18 @@ class DamperRecord:
         Test id.
     t, x, xdot, force : ndarray
         Time [s], displacement [m], velocity [m/s] and measured force [N] per sample.
+        ``x`` and ``xdot`` are what the model is driven with: the motion estimated from the measured
+        displacement (see :mod:`mrdesign.fit.motion`), or the table's columns as recorded.
     voltage : float
-        Command voltage [V].
+        Command voltage [V] (a varying command: its time average, used only to group tests).
     current : float or None
-        Coil current [A] if the table gives it.
+        Coil current [A] if the table gives it (a varying current: its time average).
     velocity_source : str
-        ``"table"`` or ``"Savitzky-Golay derivative of x"``.
+        How ``x`` and ``xdot`` were obtained.
+    command : ndarray or None
+        Command voltage per sample [V] if it varies within the test (steps, ramps), else None.
+    x_measured : ndarray or None
+        The displacement as recorded [m] if ``x`` is an estimate.
     """
 
     name: str
@@ -57,23 +120,106 @@ class DamperRecord:
     voltage: float
     current: float | None
     velocity_source: str
+    command: np.ndarray | None = None
+    x_measured: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
         """Length of the record [s]."""
         return float(self.t[-1] - self.t[0])
 
+    @property
+    def varying(self) -> bool:
+        """True if the command changes within the test."""
+        return self.command is not None
 
-def read_test_table(path) -> pd.DataFrame:
-    """Read a test table from CSV (``#`` starts a comment line) and validate it; see :func:`validate_table`."""
+    def command_samples(self) -> np.ndarray:
+        """Command voltage at every sample [V]."""
+        return self.command if self.command is not None else np.full(self.t.shape, self.voltage)
+
+
+def _separator(text: str) -> str:
+    """The field separator of a CSV text: the most frequent of tab, ``;`` and ``,`` in its header line."""
+    for line in text.splitlines():
+        if line.strip() and not line.lstrip().startswith("#"):
+            counts = {sep: line.count(sep) for sep in ("\t", ";", ",")}
+            best = max(counts, key=counts.get)
+            return best if counts[best] else ","
+    return ","
+
+
+_SUFFIX = re.compile(r"^(t|x|xdot|F|V|I)_(.+)$")
+
+
+def _column_units(table: pd.DataFrame, source: str) -> dict:
+    """Units stated by the column names (``x_mm``) or a unit row; renames the columns to the SI names and
+    returns ``{quantity: unit}`` of the stated ones. The unit row (if any) is removed."""
+    stated = {}
+    first = table.iloc[0] if len(table) else None
+    unit_row = (first is not None and any(isinstance(v, str) and v.strip() in {u for _, _, us in QUANTITIES.values()
+                                                                              for u in us} | {"um/s", "µm"}
+                                          for v in first.to_numpy()))
+    rename = {}
+    for col in table.columns:
+        if col in CANONICAL:
+            q = CANONICAL[col]
+            if unit_row and isinstance(first[col], str) and first[col].strip():
+                stated[q] = check_units({q: first[col]}, source, f"{col} (unit row)")[q]
+            continue
+        m = _SUFFIX.match(col)
+        if not m:
+            continue
+        q, unit = m.group(1), _unit_key(m.group(2))
+        allowed = QUANTITIES[q][2]
+        found = [k for k in allowed if k.lower() == unit.lower()]
+        if found and QUANTITIES[q][0] not in table.columns:
+            rename[col] = QUANTITIES[q][0]
+            stated[q] = found[0]
+    table.columns = [rename.get(c, c) for c in table.columns]
+    return stated, unit_row
+
+
+def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
+    """Read a test table from CSV and validate it (see the module docstring and :func:`validate_table`).
+
+    Parameters
+    ----------
+    path : path
+        CSV file; ``#`` starts a comment line; ``,``, ``;`` or tab separated (detected).
+    units : dict, optional
+        Units of quantities (``{"x": "mm", "F": "kN", "t": "ms"}``) stated by the caller; they override the
+        file's and switch that column's plausibility check off.
+    check_plausibility : bool
+        Refuse tables whose values look like another unit than the one stated or implied.
+
+    Returns
+    -------
+    pandas.DataFrame in SI units with the canonical column names; ``table.attrs["units"]`` holds the units the
+    file was read in and ``table.attrs["separator"]`` the separator.
+    """
     path = Path(path)
     try:
-        table = pd.read_csv(path, comment="#")
+        text = path.read_text()
     except FileNotFoundError:
         raise InputError("file not found", source=str(path)) from None
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
         raise InputError(f"not a readable CSV table ({exc})", source=str(path)) from None
-    validate_table(table, source=str(path))
+    sep = _separator(text)
+    try:
+        table = pd.read_csv(io.StringIO(text), comment="#", sep=sep, skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError(f"not a readable CSV table ({exc})", source=str(path)) from None
+    table.columns = [str(c).strip() for c in table.columns]
+    if sep == ";":  # a decimal comma goes with the semicolon
+        for col in table.columns:
+            if table[col].dtype == object and table[col].astype(str).str.match(r"^\s*-?\d+,\d*([eE][-+]?\d+)?\s*$").any():
+                table[col] = table[col].astype(str).str.replace(",", ".", regex=False)
+    stated, unit_row = _column_units(table, str(path)) if len(table) else ({}, False)
+    if unit_row:
+        table = table.iloc[1:].reset_index(drop=True)
+    stated.update(check_units(units or {}, "command line", "--units"))
+    table.attrs["separator"] = {"\t": "tab"}.get(sep, sep)
+    validate_table(table, source=str(path), units=stated, check_plausibility=check_plausibility)
     return table
 
 
@@ -87,19 +233,31 @@ def table_hash(table: pd.DataFrame) -> str:
     return hashlib.sha256(table.to_csv(index=False).encode()).hexdigest()
 
 
-def validate_table(table: pd.DataFrame, source: str = "test table") -> None:
-    """Check columns, numbers and time order; raise :class:`InputError` naming the column and data row.
+def validate_table(table: pd.DataFrame, source: str = "test table", units=None, check_plausibility=False) -> None:
+    """Check columns, numbers and time order; convert stated units to SI; raise :class:`InputError` naming the
+    column and data row (data rows are numbered from 1, the first row after the header).
 
-    Data rows are numbered from 1 (the first row after the header).
+    Parameters
+    ----------
+    units : dict, optional
+        ``{quantity: unit}`` the values are in (see :data:`QUANTITIES`); they are converted to SI in place.
+    check_plausibility : bool
+        Check the columns whose unit is not stated for values that look like another unit
+        (:func:`check_plausibility`).
     """
     table.columns = [str(c).strip() for c in table.columns]
+    units = dict(units or {})
     missing = [c for c in REQUIRED if c not in table.columns]
     if missing:
+        hint = ""
+        if len(table.columns) == 1 and any(s in table.columns[0] for s in (";", "\t", ",", " ")):
+            hint = " (the header is one field: is the separator something other than , ; or tab?)"
         raise InputError(f"missing column(s) {', '.join(missing)}; a test table needs test, t_s, x_m, F_N and "
-                         "V_V or I_A (optional xdot_m_s)", source=source, field=missing[0])
+                         f"V_V or I_A (optional xdot_m_s), or the same quantities with a unit suffix (t_ms, x_mm, "
+                         f"F_kN, ...); found {list(table.columns)}{hint}", source=source, field=missing[0])
     if not any(c in table.columns for c in COMMANDS):
-        raise InputError("missing the command column: give V_V (command voltage) or I_A (coil current)",
-                         source=source, field="V_V")
+        raise InputError("missing the command column: give V_V (command voltage) or I_A (coil current); found "
+                         f"{list(table.columns)}", source=source, field="V_V")
     if len(table) == 0:
         raise InputError("the table has no data rows", source=source)
     numeric = [c for c in ("t_s", "x_m", "F_N", "xdot_m_s") + COMMANDS if c in table.columns]
@@ -110,7 +268,8 @@ def validate_table(table: pd.DataFrame, source: str = "test table") -> None:
             row = int(np.flatnonzero(bad)[0])
             raise InputError(f"not a finite number in data row {row + 1}: {table[column].iloc[row]!r}",
                              source=source, field=column)
-        table[column] = values.astype(float)
+        factor = QUANTITIES[CANONICAL[column]][2].get(units.get(CANONICAL[column], ""), 1.0)
+        table[column] = values.astype(float) * factor
     if table["test"].isna().any():
         row = int(np.flatnonzero(table["test"].isna().to_numpy())[0])
         raise InputError(f"empty test id in data row {row + 1}", source=source, field="test")
@@ -133,13 +292,67 @@ def validate_table(table: pd.DataFrame, source: str = "test table") -> None:
         for column in COMMANDS:
             if column in table.columns:
                 values = table[column].to_numpy()[rows]
-                spread = values.max() - values.min()
-                if spread > COMMAND_TOLERANCE * max(abs(values).max(), 1.0):
-                    raise InputError(f"must be constant within test {name!r} (it varies by {spread:.3g}); the "
-                                     "identification uses constant-command tests", source=source, field=column)
                 if values.min() < 0:
                     raise InputError(f"must be >= 0 in test {name!r}, got {values.min()!r}", source=source,
                                      field=column)
+    table.attrs["units"] = {q: units.get(q, QUANTITIES[q][1]) for q in QUANTITIES
+                            if QUANTITIES[q][0] in table.columns}
+    if check_plausibility:
+        check_plausibility_of(table, source, stated=set(units))
+
+
+def _unit_error(source, column, message, likely, quantity):
+    raise InputError(f"{message}; likely {likely}. State the unit with --units {quantity}=<unit> (or a unit "
+                     f"suffix such as {QUANTITIES[quantity][0].split('_')[0]}_{likely.split(' ')[0]}), or "
+                     f"--units {quantity}={QUANTITIES[quantity][1]} to accept the values as they are",
+                     source=source, field=column)
+
+
+def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
+    """Refuse SI columns whose values look like another unit (ms, mm, cm, kN, cm/s, mm/s, mA), naming the file,
+    column and the likely unit. Quantities in ``stated`` (their unit was given explicitly) are not checked."""
+    groups = [np.asarray(rows) for rows in table.groupby("test", sort=False).groups.values()]
+    if "t" not in stated:
+        dt = float(np.median(np.concatenate([np.diff(table["t_s"].to_numpy()[r]) for r in groups])))
+        if dt > MAX_SAMPLE_INTERVAL_S:
+            rate = 1.0 / dt
+            _unit_error(source, "t_s", f"the median sampling interval is {dt:.4g} s ({rate:.3g} Hz), implausible "
+                        f"for a damper test (rigs sample at {1 / MAX_SAMPLE_INTERVAL_S:g} Hz or faster); in "
+                        f"milliseconds it would be {1e3 * rate:.4g} Hz", "ms (milliseconds)", "t")
+    x = table["x_m"].to_numpy()
+    half = max(0.5 * float(np.ptp(x[r])) for r in groups)
+    if "x" not in stated and half > MAX_HALF_STROKE_M:
+        likely = "mm (millimetres; or cm)" if half / 1e3 <= MAX_HALF_STROKE_M else "um (micrometres)"
+        _unit_error(source, "x_m", f"the largest half stroke is {half:.4g} m, implausible for a damper (at most "
+                    f"{MAX_HALF_STROKE_M:g} m); in millimetres it is {half:.4g} mm", likely, "x")
+    force = table["F_N"].to_numpy()
+    peak = float(np.max(np.abs(force)))
+    if "F" not in stated and peak < MIN_PEAK_FORCE_N:
+        _unit_error(source, "F_N", f"the largest force of all tests is {peak:.4g} N, implausible for an MR damper "
+                    f"(expected tens to thousands of N); in kN it is {1e3 * peak:.4g} N", "kN (kilonewtons)", "F")
+    if "xdot_m_s" in table.columns and "xdot" not in stated:
+        ratios = []
+        for r in groups:
+            t, xr, vr = (table[c].to_numpy()[r] for c in ("t_s", "x_m", "xdot_m_s"))
+            d = np.gradient(xr, t)
+            keep = slice(len(r) // 10, None)
+            ratios.append(np.sqrt(np.mean(vr[keep] ** 2)) / max(np.sqrt(np.mean(d[keep] ** 2)), 1e-300))
+        ratio = float(np.median(ratios))
+        if abs(ratio - 1) > VELOCITY_RATIO_TOLERANCE:
+            likely = {1e2: "cm/s", 1e3: "mm/s"}
+            guess = [u for f, u in likely.items() if abs(ratio / f - 1) < VELOCITY_RATIO_TOLERANCE]
+            if guess:
+                _unit_error(source, "xdot_m_s", f"the velocity column is {ratio:.4g} times the derivative of x_m",
+                            f"{guess[0]}", "xdot")
+            raise InputError(f"the velocity column is {ratio:.4g} times the derivative of x_m (expected 1): are the "
+                             "two columns in consistent units and of the same signal? State --units xdot=<unit>, "
+                             "or drop the column (the velocity is estimated from x)", source=source,
+                             field="xdot_m_s")
+    if "I_A" in table.columns and "I" not in stated:
+        peak_i = float(table["I_A"].max())
+        if peak_i > MAX_CURRENT_A:
+            _unit_error(source, "I_A", f"the largest coil current is {peak_i:.4g} A, implausible for an MR damper "
+                        f"coil (at most {MAX_CURRENT_A:g} A)", "mA (milliamperes)", "I")
 
 
 def velocity_from_displacement(t, x) -> np.ndarray:
@@ -155,7 +368,8 @@ def velocity_from_displacement(t, x) -> np.ndarray:
     return savgol_filter(x, window, polyorder=3, deriv=1, delta=float(dt.mean()))
 
 
-def records_from_table(table: pd.DataFrame, driver=None, source: str = "test table") -> list[DamperRecord]:
+def records_from_table(table: pd.DataFrame, driver=None, source: str = "test table", motion: str = "estimated",
+                       v_range=None) -> list[DamperRecord]:
     """Split a validated table into :class:`DamperRecord` objects, converting currents to commands.
 
     Parameters
@@ -165,26 +379,55 @@ def records_from_table(table: pd.DataFrame, driver=None, source: str = "test tab
     driver : object, optional
         The current driver (``voltage(I_A)`` and ``current(V_V)``), used when the table gives ``I_A`` but not
         ``V_V``. Default: :class:`mrdesign.damper.electrics.CurrentDriver` with its defaults.
+    motion : str
+        ``"estimated"`` (default): x and ẋ from the motion estimated from the measured x
+        (:func:`mrdesign.fit.motion.estimate_motion`); ``"as-recorded"``: x as recorded and ẋ from the table (or
+        the Savitzky–Golay derivative of x).
+    v_range : tuple of float, optional
+        Command range (v_min, v_max) [V]; a V_V outside it is an input error naming the file and column.
     """
+    if motion not in ("estimated", "as-recorded"):
+        raise InputError(f"must be 'estimated' or 'as-recorded', got {motion!r}", field="motion")
     if "V_V" not in table.columns and driver is None:
         driver = default_driver()
+    if v_range is None and driver is not None:
+        v_range = (driver.v_min, driver.v_max)
     records = []
     for name, rows in table.groupby("test", sort=False):
         t = rows["t_s"].to_numpy(dtype=float)
         x = rows["x_m"].to_numpy(dtype=float)
-        if "xdot_m_s" in rows.columns:
+        x_measured = None
+        if motion == "estimated":
+            est = estimate_motion(t, x)
+            x_measured, x, xdot, how = x, est.x, est.xdot, est.method
+        elif "xdot_m_s" in rows.columns:
             xdot, how = rows["xdot_m_s"].to_numpy(dtype=float), "table"
         else:
             xdot, how = velocity_from_displacement(t, x), "Savitzky-Golay derivative of x"
-        current = float(rows["I_A"].iloc[0]) if "I_A" in rows.columns else None
+        currents = rows["I_A"].to_numpy(dtype=float) if "I_A" in rows.columns else None
         if "V_V" in rows.columns:
-            voltage = float(rows["V_V"].iloc[0])
+            command = rows["V_V"].to_numpy(dtype=float)
+            if v_range is not None:
+                lo, hi = v_range
+                tol = 1e-9 * max(abs(hi), 1.0)
+                out = (command < lo - tol) | (command > hi + tol)
+                if out.any():
+                    raise InputError(f"test {name!r}: command {command[out][0]:g} V outside the driver range "
+                                     f"{lo:g}..{hi:g} V (state another range with --command-range, e.g. "
+                                     f"--command-range 0:{max(5.0, float(np.ceil(command.max()))):g})",
+                                     source=source, field="V_V")
         else:
             try:
-                voltage = float(driver.voltage(current))
+                command = np.asarray(driver.voltage(currents), dtype=float) * np.ones_like(t)
             except InputError as exc:
-                raise InputError(f"test {name!r}: {exc.message}", source=source, field="I_A") from None
-        records.append(DamperRecord(str(name), t, x, xdot, rows["F_N"].to_numpy(dtype=float), voltage, current, how))
+                raise InputError(f"test {name!r}: {exc.message} (state the driver's largest current with "
+                                 "--current-max)", source=source, field="I_A") from None
+        spread = float(np.ptp(command))
+        varying = spread > COMMAND_TOLERANCE * max(float(np.abs(command).max()), 1.0)
+        voltage = float(np.sum(0.5 * (command[1:] + command[:-1]) * np.diff(t)) / (t[-1] - t[0])) if varying else float(command[0])
+        current = None if currents is None else (float(np.mean(currents)) if varying else float(currents[0]))
+        records.append(DamperRecord(str(name), t, x, xdot, rows["F_N"].to_numpy(dtype=float), voltage, current, how,
+                                    command if varying else None, x_measured))
     return records
 
 
