@@ -84,15 +84,17 @@ def test_identifies_the_published_set_from_noisy_tests(synthetic, identified):
     assert -q.k1 * q.x0 == pytest.approx(-THESIS.k1 * THESIS.x0, rel=0.05)  # the accumulator force
     poor = {d["parameter"] for d in identified.identifiability["poorly_identifiable"]}
     assert {"alpha_a", "alpha_b", "c0a", "c1a", "f0"}.isdisjoint(poor)
-    assert set(identified.identifiability["fixed"]) == {"A", "n", "eta"}
+    assert set(identified.identifiability["fixed"]) == {"A", "n", "eta"}  # no command steps: eta not seen
 
 
 def test_a_single_command_level_leaves_the_voltage_slopes_unidentifiable(synthetic):
-    """With one command level the slopes of the laws carry no information: the output must say so."""
+    """With one command level the slopes of the laws carry no information: they are fixed at 0 and the output
+    says so (fixed, with a warning naming them)."""
     records, _ = synthetic
     result = identify([r for r in records if r.voltage == 1.5], FitOptions())
-    poor = {d["parameter"] for d in result.identifiability["poorly_identifiable"]}
-    assert {"alpha_b", "c0b", "c1b"} <= poor
+    assert {"alpha_b", "c0b", "c1b"} <= set(result.identifiability["fixed"])
+    assert (result.parameters.alpha_b, result.parameters.c0b, result.parameters.c1b) == (0.0, 0.0, 0.0)
+    assert any("command dependence" in w and "unidentified" in w for w in result.warnings)
     assert max(result.nrmse.values()) < 0.02
 
 
@@ -108,7 +110,8 @@ def test_the_fixed_a_is_structurally_unidentifiable():
 
 def test_identifiability_correlation_matrix_is_consistent(identified):
     corr = np.array(identified.identifiability["correlation"])
-    assert corr.shape == (11, 11)
+    n = len(identified.identifiability["parameters"])  # 9 nonlinear, k1 and one force constant per test
+    assert corr.shape == (n, n) == (10 + len(identified.records), 10 + len(identified.records))
     np.testing.assert_allclose(np.diag(corr), 1.0, atol=1e-9)
     np.testing.assert_allclose(corr, corr.T, atol=1e-12)
     assert np.all(np.abs(corr) <= 1 + 1e-9)

@@ -133,7 +133,8 @@ class BoucWenParameters:
     @classmethod
     def from_toml(cls, path) -> "BoucWenParameters":
         """Read a parameter file: a ``[parameters]`` table with every model field, an optional ``[command]``
-        table (v_min, v_max [V]) and an optional free-form ``[metadata]`` table.
+        table (v_min, v_max [V]) and an optional free-form ``[metadata]`` table. Instead of ``x0`` the table may
+        give the accumulator preload ``f0 = k1·x0`` [N] (with k1 > 0), the combination a fit identifies.
 
         Raises
         ------
@@ -150,6 +151,16 @@ class BoucWenParameters:
         if "parameters" not in data:
             raise InputError("missing section [parameters]", source=source, field="parameters")
         values = {}
+        table = data["parameters"]
+        if isinstance(table, dict) and "f0" in table:  # the preload k1*x0 [N] instead of x0 (mrdesign fit writes it)
+            if "x0" in table:
+                raise InputError("give x0 or the preload f0 = k1*x0, not both", source=source, field="parameters.f0")
+            f0 = check_parameter("f0", table["f0"], source, "parameters.f0")
+            k1 = check_parameter("k1", table.get("k1", 0.0), source, "parameters.k1")
+            if k1 <= 0 and f0 != 0:
+                raise InputError("a preload f0 needs k1 > 0 N/m (x0 = f0/k1)", source=source, field="parameters.k1")
+            data = {**data, "parameters": {**{k: v for k, v in table.items() if k != "f0"},
+                                           "x0": f0 / k1 if k1 > 0 else 0.0}}
         for section, names in (("parameters", MODEL_FIELDS), ("command", COMMAND_FIELDS)):
             table = data.get(section, {})
             if not isinstance(table, dict):

@@ -39,7 +39,9 @@ class TestGrid:
         Residual weights: 0 in the settling part, else 1 / (force range · sqrt(points)), so the weighted sum of
         squares is the sum over tests of NRMSE² (NRMSE = RMS error / peak-to-peak force of the test).
     voltage : ndarray, shape (tests,)
-        Command of each test [V].
+        Command of each test [V] (a varying command: its time average).
+    command : ndarray, shape (steps + 1, tests)
+        Command voltage on each test's grid [V] (linear between the samples).
     """
 
     t: np.ndarray
@@ -49,6 +51,7 @@ class TestGrid:
     h: np.ndarray
     weight: np.ndarray
     voltage: np.ndarray
+    command: np.ndarray = None
 
     @property
     def n_tests(self) -> int:
@@ -86,7 +89,7 @@ def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
     # residuals no denser than the data: the fine grid is for the integration, not for the comparison
     stride = max(1, tau.size // max(r.t.size for r in records))
     on_stride = np.arange(tau.size) % stride == 0
-    columns = {k: [] for k in ("t", "x", "xdot", "force", "weight")}
+    columns = {k: [] for k in ("t", "x", "xdot", "force", "weight", "command")}
     for r in records:
         t = r.t[0] + tau * r.duration
         spline = CubicHermiteSpline(r.t, r.x, r.xdot)  # the same motion the Radau simulation sees
@@ -99,6 +102,7 @@ def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
         columns["x"].append(spline(t))
         columns["xdot"].append(spline(t, 1))
         columns["force"].append(force)
+        columns["command"].append(np.interp(t, r.t, r.command_samples()))
         columns["weight"].append(keep / (span * np.sqrt(keep.sum())))
     arrays = {k: np.column_stack(v) for k, v in columns.items()}
     return TestGrid(h=np.diff(arrays["t"], axis=0), voltage=np.array([r.voltage for r in records]), **arrays)

@@ -40,6 +40,7 @@ from ..damper.boucwen import BoucWenParameters, simulate
 from ..damper.electrics import CurrentDriver, linearising_driver
 from ..errors import ConvergenceError, InputError
 from .grid import TestGrid, build_grid
+from .simulator import LAW_ORDER, simulate_command
 
 # Parameters the joint stage identifies, in this order: Spencer's, except that the accumulator enters as its
 # stiffness k1 and its force f0 = -k1*x0 (x0 = -f0/k1 afterwards), because a small k1 would otherwise need a
@@ -50,7 +51,8 @@ FIXED_NOTES = {
     "A": "fixed: only alpha*z enters the force, and z -> s z, alpha -> alpha/s, A -> s A, gamma, beta -> "
          "gamma/s^(n-1), beta/s^(n-1) leaves every force unchanged (structurally non-identifiable)",
     "n": "fixed (Spencer et al. 1997 use n = 2)",
-    "eta": "not identifiable from constant-command tests; kept from the prior parameter set",
+    "eta": "not identifiable from constant-command tests; kept from the prior parameter set (tests with command "
+           "steps identify it)",
 }
 
 
@@ -86,13 +88,16 @@ class FitOptions:
     eta: float = 190.0
     settle_fraction: float = 0.1
     coarse_resolution: float = 40.0
-    fine_resolution: float = 250.0
+    fine_resolution: float = 600.0
     popsize: int = 10
     maxiter: int = 40
     max_nfev: int = 100
     tolerance: float = 1e-6
     seed: int = 0
     command: str = "as-given"
+    offsets: str = "per-test"
+    identify_eta: bool = True
+    check_factor: float = 2.0
 
 
 @dataclass
@@ -115,13 +120,19 @@ class FitResult:
 
     parameters: BoucWenParameters
     levels: list
-    nrmse: dict  # test -> NRMSE of the final parameters (Radau simulation at the data samples)
-    nrmse_fast: dict  # test -> NRMSE of the final parameters with the fast fixed-step simulator
+    nrmse: dict  # test -> NRMSE of the final parameters (fast simulator on the check grid, 2x finer than the fit's)
+    nrmse_fast: dict  # test -> NRMSE of the final parameters on the fit's grid
     identifiability: dict
     cost_history: list
     seconds: dict = field(default_factory=dict)
     records: list = field(default_factory=list)  # the tests as fitted (commands linearised if asked)
     driver: object = None  # the calibrated driver of a linearised command, else None
+    intervals: dict = field(default_factory=dict)  # 95 % intervals (per-test jackknife), see identify()
+    integration_error: dict = field(default_factory=dict)  # test -> NRMSE between the fit grid and a 2x finer one
+    warnings: list = field(default_factory=list)
+    curves: dict = field(default_factory=dict)  # test -> (t [s], model force [N]) on the check grid
+    force: dict = field(default_factory=dict)  # preload, sensor offset, per-test constants
+    eta_identified: bool = False
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -318,68 +329,126 @@ def linear_laws(levels, options: FitOptions = FitOptions(), rescale: bool = True
 
 
 # --------------------------------------------------------------------------------------------------------------
-# stage 3: joint refinement
+# stage 3: joint refinement (output error over all tests, command filter and force constants included)
+
+NONLINEAR_NAMES = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta")
+SLOPES = ("alpha_b", "c0b", "c1b")
 
 
-def _joint_bounds(start, k1_min):
-    lo = {k: 0.0 for k in JOINT_NAMES}
-    lo["f0"] = -np.inf
-    lo["k1"] = k1_min
-    lo["c0a"] = lo["c1a"] = 1e-6 * max(start["c1a"], 1.0)
-    return np.array([lo[k] for k in JOINT_NAMES]), np.full(len(JOINT_NAMES), np.inf)
+@dataclass
+class JointProblem:
+    """The joint least-squares problem: which parameters are free, their scales and bounds, the grid."""
+
+    grid: TestGrid
+    names: tuple  # free nonlinear parameters, in NONLINEAR_NAMES order
+    fixed: dict  # nonlinear parameters held fixed (name -> value)
+    scale: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    k1_min: float
+    groups: np.ndarray  # force-constant group of every test (per test: 0..tests-1; common: all 0)
+    options: FitOptions
+
+    def laws(self, lanes):
+        """(lanes, 10) parameter rows in :data:`LAW_ORDER` from scaled free parameters (free, lanes)."""
+        rows = np.empty((lanes.shape[1], len(LAW_ORDER)))
+        for k, name in enumerate(LAW_ORDER):
+            if name in self.names:
+                i = self.names.index(name)
+                rows[:, k] = lanes[i] * self.scale[i]
+            else:
+                rows[:, k] = self.fixed[name]
+        return rows
+
+    def dynamic_force(self, lanes, grid=None):
+        """c1(u)·ẏ on the grid, (points, lanes, tests), and u."""
+        grid = grid or self.grid
+        laws = self.laws(lanes)
+        ydot, u = simulate_command(laws, self.options.A, self.options.n, grid.x, grid.xdot, grid.command, grid.h)
+        c1 = laws[:, 4][None, :, None] + laws[:, 5][None, :, None] * u
+        return c1 * ydot, u
+
+    def project(self, dyn, grid=None):
+        """The linear parameters k1 (>= k1_min) and the force constant of each group, per lane, by weighted least
+        squares of F − c1(u)·ẏ ≈ k1·x + c_group (variable projection); returns k1 (lanes,), c (lanes, groups)."""
+        grid = grid or self.grid
+        w2 = grid.weight ** 2
+        target = grid.force[:, None, :] - dyn
+        g = self.groups
+        ngroups = int(g.max()) + 1
+        member = (g[None, :] == np.arange(ngroups)[:, None]).astype(float)  # (groups, tests)
+        sw = member @ np.sum(w2, axis=0)  # (groups,)
+        xbar = member @ np.sum(w2 * grid.x, axis=0) / sw  # (groups,)
+        tbar = np.einsum("kt,klt->lt", w2, target) @ member.T / sw  # (lanes, groups)
+        xc = grid.x - xbar[g][None, :]
+        sxx = float(np.sum(w2 * xc ** 2))
+        sxt = np.einsum("kt,klt->l", w2 * xc, target - tbar[:, g][None, :, :])
+        k1 = np.maximum(sxt / sxx if sxx > 0 else np.zeros_like(sxt), self.k1_min)
+        c = tbar - k1[:, None] * xbar[None, :]
+        return k1, c
+
+    def residuals(self, lanes, linear=None, grid=None):
+        """Weighted residuals (points, lanes); ``linear`` = (k1, c) fixes the linear parameters (else projected)."""
+        grid = grid or self.grid
+        dyn, _ = self.dynamic_force(lanes, grid)
+        if linear is None:
+            k1, c = self.project(dyn, grid)
+        else:
+            k1 = np.full(lanes.shape[1], linear[0])
+            c = np.broadcast_to(np.asarray(linear[1], dtype=float), (lanes.shape[1], int(self.groups.max()) + 1))
+        model = dyn + k1[None, :, None] * grid.x[:, None, :] + c[:, self.groups][None, :, :]
+        res = (model - grid.force[:, None, :]) * grid.weight[:, None, :]
+        res = np.where(np.isfinite(res), res, 1e3)
+        return np.moveaxis(res, 1, 2)[grid.weight > 0], (k1, c)
 
 
-def _joint_residuals(lanes, grid, scale, options):
-    """Weighted residuals (points, lanes) for scaled joint parameter vectors (11, lanes)."""
-    p = {k: (lanes[i] * scale[i])[:, None] for i, k in enumerate(JOINT_NAMES)}
-    v = grid.voltage[None, :]
-    c1 = p["c1a"] + p["c1b"] * v
-    ydot = grid.internal_velocity(p["alpha_a"] + p["alpha_b"] * v, p["c0a"] + p["c0b"] * v, c1, p["k0"],
-                                  p["gamma"], p["beta"], options.A, options.n)
-    force = c1 * ydot + p["k1"] * grid.x[:, None, :] + p["f0"]
-    res = (force - grid.force[:, None, :]) * grid.weight[:, None, :]
-    res = np.where(np.isfinite(res), res, 1e3)
-    return np.moveaxis(res, 1, 2)[grid.weight > 0]
-
-
-def fit_joint(records, levels, options: FitOptions = FitOptions()):
-    """Stage 3: all parameters over all tests, from the linear laws of stage 2.
-
-    Returns the parameter dictionary, the scaled Jacobian at the optimum, the optimum residuals and the cost
-    history.
-    """
+def joint_problem(records, start, options: FitOptions, free_eta: bool, free_slopes: bool,
+                  per_test_offsets: bool) -> tuple:
     grid = build_grid(records, options.fine_resolution, options.settle_fraction)
     stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
     force_scale = max(float(np.ptp(r.force)) for r in records)
     k1_min = 1e-9 * force_scale / stroke
+    names = tuple(n for n in NONLINEAR_NAMES if (n != "eta" or free_eta) and (n not in SLOPES or free_slopes))
+    fixed = {"eta": options.eta, **{n: 0.0 for n in SLOPES}}
+    fixed = {k: v for k, v in fixed.items() if k not in names}
+    values = {**start, "eta": start.get("eta", options.eta)}
+    scale = np.array([abs(values[k]) or 1.0 for k in names])
+    for a, b in (("alpha_a", "alpha_b"), ("c0a", "c0b"), ("c1a", "c1b")):  # a zero slope scaled like its law
+        if b in names:
+            scale[names.index(b)] = max(scale[names.index(b)], 0.1 * scale[names.index(a)])
+    lower = np.array([0.0] * len(names))
+    upper = np.full(len(names), np.inf)
+    for k, name in enumerate(names):
+        if name in ("c0a", "c1a"):
+            lower[k] = 1e-6 * max(values["c1a"], 1.0)
+        if name == "eta":
+            lower[k], upper[k] = 1.0, 1e5
+    groups = np.arange(len(records)) if per_test_offsets else np.zeros(len(records), dtype=int)
+    problem = JointProblem(grid, names, fixed, scale, lower, upper, k1_min, groups, options)
+    q0 = np.clip(np.array([values[k] for k in names]) / scale, lower / scale + 1e-12, upper / scale - 1e-12)
+    return problem, q0
 
-    def prepare(start):
-        scale = np.array([abs(start[k]) or 1.0 for k in JOINT_NAMES])
-        for pair in (("alpha_a", "alpha_b"), ("c0a", "c0b"), ("c1a", "c1b")):  # a zero slope scaled like its law
-            i, j = JOINT_NAMES.index(pair[0]), JOINT_NAMES.index(pair[1])
-            scale[j] = max(scale[j], 0.1 * scale[i])
-        start["k1"] = max(start["k1"], 10 * k1_min)
-        scale[JOINT_NAMES.index("k1")] = max(abs(start["k1"]), 1e-3 * force_scale / stroke)
-        scale[JOINT_NAMES.index("f0")] = max(abs(start["f0"]), 1e-2 * force_scale)
-        lo, hi = _joint_bounds(start, k1_min)
-        q0 = np.clip(np.array([start[k] for k in JOINT_NAMES]) / scale, lo / scale + 1e-12, hi)
-        cost = float(np.sum(_joint_residuals(q0[:, None], grid, scale, options)[:, 0] ** 2))
-        return cost, q0, scale, lo, hi
 
-    def solve(start):
-        _, q0, scale, lo, hi = prepare(start)
+def fit_joint(records, levels, options: FitOptions = FitOptions(), free_eta=False, free_slopes=True,
+              per_test_offsets=True):
+    """Stage 3: all parameters over all tests, from the linear laws of stage 2 (two starts, the better wins).
+
+    Returns the problem, the scaled optimum q, the linear parameters (k1, constants) and the cost history.
+    """
+    runs = []
+    for rescale in (True, False):  # two readings of the per-level α (see linear_laws)
+        start = linear_laws(levels, options, rescale)
+        problem, q0 = joint_problem(records, start, options, free_eta, free_slopes, per_test_offsets)
         history = []
 
-        def batch(lanes):
-            res = _joint_residuals(lanes, grid, scale, options)
+        def batch(lanes, problem=problem, history=history):
+            res, _ = problem.residuals(lanes)
             history.append(float(np.sum(res[:, 0] ** 2)))
             return res
 
-        ls = _least_squares(batch, q0, (lo / scale, hi), options)
-        return ls, history, batch, scale, lo
-
-    # two readings of the per-level α (see linear_laws) start two refinements; the better converged one wins
-    runs = [solve(linear_laws(levels, options, rescale)) for rescale in (True, False)]
+        lo, hi = problem.lower / problem.scale, problem.upper / problem.scale
+        ls = _least_squares(batch, q0, (lo, hi), options)
+        runs.append((ls, history, problem))
     converged = []
     for run in runs:
         try:
@@ -390,22 +459,65 @@ def fit_joint(records, levels, options: FitOptions = FitOptions()):
     if not converged:  # report the run that came closest
         best = min(runs, key=lambda run: min(run[1]) if run[1] else np.inf)
         _check_converged(best[0], best[1], "joint Bouc-Wen fit over all command levels (both starts)")
-    ls, history, batch, scale, lo = min(converged, key=lambda run: run[0].cost)
-    q = np.where(ls.x - lo / scale <= 1e-9, lo / scale, ls.x)  # a parameter on its bound sits exactly there
-    values = dict(zip(JOINT_NAMES, (q * scale).tolist()))
-    values["k1"] = max(values["k1"], k1_min)
-    jacobian, res = _batched_jacobian(batch, q, 1e-6)
-    return values, jacobian / scale[None, :], res, grid, history, ls
+    ls, history, problem = min(converged, key=lambda run: run[0].cost)
+    lo = problem.lower / problem.scale
+    q = np.where(ls.x - lo <= 1e-9, lo, ls.x)  # a parameter on its bound sits exactly there
+    _, (k1, c) = problem.residuals(q[:, None])
+    return problem, q, (float(k1[0]), c[0].copy()), history
 
 
-def identifiability(values, jacobian, residual, options: FitOptions, k1_floor: float = 0.0) -> dict:
-    """Sensitivities, standard errors and correlations of the joint parameters at the optimum.
+def full_jacobian(problem: JointProblem, q, linear):
+    """Jacobian of the weighted residuals in SI units with respect to (free nonlinear..., k1, constants...) at
+    the optimum, the linear parameters held (forward differences in the nonlinear ones, analytic in the linear)."""
+    k1, c = linear
+    lanes = np.repeat(q[:, None], q.size + 1, axis=1)
+    h = 1e-6 * np.maximum(1.0, np.abs(q))
+    lanes[np.arange(q.size), np.arange(1, q.size + 1)] += h
+    res, _ = problem.residuals(lanes, linear=(k1, c))
+    jac_n = (res[:, 1:] - res[:, :1]) / h[None, :] / problem.scale[None, :]
+    grid = problem.grid
+    keep = grid.weight > 0
+    col_k1 = (grid.weight * grid.x)[keep]
+    ngroups = int(problem.groups.max()) + 1
+    test_of_row = np.broadcast_to(np.arange(grid.n_tests)[None, :], grid.weight.shape)[keep]
+    cols_c = np.zeros((col_k1.size, ngroups))
+    cols_c[np.arange(col_k1.size), problem.groups[test_of_row]] = grid.weight[keep]
+    return np.column_stack([jac_n, col_k1, cols_c]), res[:, 0], test_of_row
+
+
+def jackknife(jacobian, residual, test_of_row, groups, n_theta_nonlinear):
+    """Linearised per-test jackknife: the Gauss–Newton step from the optimum without each test's rows.
+
+    Returns the leave-one-out parameter vectors (tests, parameters) in SI, NaN for a constant of the left-out
+    test's own group when that group has no other test.
+    """
+    tests = int(test_of_row.max()) + 1
+    out = np.full((tests, jacobian.shape[1]), np.nan)
+    for j in range(tests):
+        rows = test_of_row != j
+        cols = np.ones(jacobian.shape[1], dtype=bool)
+        g = groups[j]
+        if np.sum(groups == g) == 1:  # its constant has no other test
+            cols[n_theta_nonlinear + 1 + g] = False
+        jj = jacobian[rows][:, cols]
+        norm = np.linalg.norm(jj, axis=0)
+        norm[norm == 0] = 1.0
+        step, *_ = np.linalg.lstsq(jj / norm, -residual[rows], rcond=1e-10)
+        out[j, cols] = step / norm
+    return out
+
+
+def identifiability(names, values, jacobian, residual, options: FitOptions, k1_floor: float = 0.0,
+                    fixed_notes=None) -> dict:
+    """Sensitivities, Jacobian standard errors and correlations of the joint parameters at the optimum.
 
     Parameters
     ----------
+    names : sequence of str
+        Parameter names of the Jacobian's columns.
     values : dict
-        Joint parameters (SI).
-    jacobian : ndarray, shape (points, 11)
+        Parameters (SI).
+    jacobian : ndarray, shape (points, parameters)
         ∂(weighted residual)/∂(parameter) in SI units.
     residual : ndarray
         Weighted residuals at the optimum.
@@ -415,13 +527,15 @@ def identifiability(values, jacobian, residual, options: FitOptions, k1_floor: f
     Returns
     -------
     dict
-        ``sensitivity`` (change of the root of the cost per 1 % change of each parameter), ``relative_std_error``
-        (from σ²(JᵀJ)⁻¹ with σ² the residual variance), ``correlation`` (matrix, in JOINT_NAMES order), the list
-        ``poorly_identifiable`` (relative standard error > 10 % or on a bound) with a reason for each, the
-        ``correlated_pairs`` (|correlation| > 0.95) and the notes on the fixed parameters.
+        ``sensitivity_per_percent`` (change of the root of the cost per 1 % change of each parameter),
+        ``relative_std_error`` (from σ²(JᵀJ)⁻¹ with σ² the residual variance: it assumes independent residuals and
+        understates the uncertainty when they are correlated; the jackknife intervals do not), ``correlation``
+        (matrix, in ``names`` order), the list ``poorly_identifiable`` (relative standard error > 10 % or on a
+        bound) with a reason for each, the ``correlated_pairs`` (|correlation| > 0.95) and the notes on the fixed
+        parameters.
     """
-    p = np.array([values[k] for k in JOINT_NAMES])
-    # relative parameters where the value is not zero; a parameter at zero is perturbed by its own unit
+    names = list(names)
+    p = np.array([values[k] for k in names])
     magnitude = np.where(np.abs(p) > 0, np.abs(p), 1.0)
     jr = jacobian * magnitude[None, :]
     dof = max(residual.size - p.size, 1)
@@ -440,25 +554,29 @@ def identifiability(values, jacobian, residual, options: FitOptions, k1_floor: f
     corr = np.clip(cov / np.outer(d, d), -1.0, 1.0)
     sensitivity = 0.01 * np.linalg.norm(jr, axis=0)
     poor, pairs = [], []
-    for i, name in enumerate(JOINT_NAMES):
-        if p[i] == 0.0 or (name == "k1" and p[i] <= k1_floor):
+    for i, name in enumerate(names):
+        if name.startswith("constant"):
+            continue
+        if (p[i] == 0.0 and name != "f0") or (name == "k1" and p[i] <= k1_floor):
             poor.append({"parameter": name, "reason": "at its lower bound (no evidence for a larger value)"})
         elif not std[i] <= 0.1:
             j = int(np.argmax(np.where(np.arange(p.size) == i, 0.0, np.abs(corr[i]))))
             poor.append({"parameter": name, "reason": f"relative standard error {100 * std[i]:.3g} % (largest "
-                                                      f"|correlation| {abs(corr[i, j]):.3f}, with {JOINT_NAMES[j]})"})
+                                                      f"|correlation| {abs(corr[i, j]):.3f}, with {names[j]})"})
         for j in range(i + 1, p.size):
-            if abs(corr[i, j]) > 0.95:
-                pairs.append({"parameters": [name, JOINT_NAMES[j]], "correlation": float(corr[i, j])})
+            if abs(corr[i, j]) > 0.95 and not names[j].startswith("constant"):
+                pairs.append({"parameters": [name, names[j]], "correlation": float(corr[i, j])})
+    notes = dict(FIXED_NOTES if fixed_notes is None else fixed_notes)
     return {
-        "parameters": list(JOINT_NAMES),
-        "sensitivity_per_percent": dict(zip(JOINT_NAMES, sensitivity.tolist())),
-        "relative_std_error": dict(zip(JOINT_NAMES, std.tolist())),
+        "parameters": names,
+        "sensitivity_per_percent": dict(zip(names, sensitivity.tolist())),
+        "relative_std_error": dict(zip(names, std.tolist())),
         "correlation": corr.tolist(),
         "collinearity_index": float(1.0 / np.sqrt(max(w.min(), 1e-300))),
         "poorly_identifiable": poor,
         "correlated_pairs": pairs,
-        "fixed": {k: {"value": getattr(options, k), "note": v} for k, v in FIXED_NOTES.items()},
+        "fixed": {k: {"value": getattr(options, k) if k in ("A", "n", "eta") else 0.0, "note": v}
+                  for k, v in notes.items()},
     }
 
 
@@ -480,6 +598,9 @@ def linearise_command(records, levels, options: FitOptions, base_driver=None):
     """
     if any(lv.current is None for lv in levels):
         raise InputError("a linearised command needs the coil current of every test (an I_A column)", field="I_A")
+    if any(r.varying for r in records):
+        raise InputError("a linearised command needs constant-current tests (a test's current varies); use "
+                         "--voltage-law as-given", field="I_A")
     driver = base_driver or CurrentDriver()
     ordered = sorted(levels, key=lambda lv: lv.current)
     force = [lv.values["alpha"] * (options.A / (lv.values["gamma"] + lv.values["beta"])) ** (1 / options.n)
@@ -492,10 +613,12 @@ def linearise_command(records, levels, options: FitOptions, base_driver=None):
 
 
 def group_by_command(records) -> list:
-    """Tests grouped by command voltage (within 1e-9 V), in increasing voltage."""
+    """Tests grouped by command voltage (within 1e-9 V), in increasing voltage; a varying-command test is a
+    group of its own."""
     groups = {}
     for r in records:
-        groups.setdefault(round(r.voltage, 9), []).append(r)
+        key = (round(r.voltage, 9), r.name if r.varying else "")
+        groups.setdefault(key, []).append(r)
     return [groups[k] for k in sorted(groups)]
 
 
@@ -504,9 +627,15 @@ def settled(record, settle_fraction):
     return (record.t - record.t[0]) >= settle_fraction * record.duration
 
 
+def _t_quantile(dof):
+    from scipy.stats import t as student
+
+    return float(student.ppf(0.975, max(dof, 1)))
+
+
 def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), progress=None,
-             base_driver=None) -> FitResult:
-    """Identify the Bouc–Wen parameters of a damper from constant-command tests.
+             base_driver=None, force_offset=None, per_test_offsets=None) -> FitResult:
+    """Identify the Bouc–Wen parameters of a damper from its tests (constant commands, steps or ramps).
 
     Parameters
     ----------
@@ -521,6 +650,13 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     base_driver : CurrentDriver, optional
         Range and supply of the driver to calibrate for ``options.command = "linearised"`` (default: the
         project's driver over ``v_range``).
+    force_offset : float, optional
+        The force sensor's offset [N] if known (a tare reading): it is subtracted from the fitted constant
+        force to give the preload. Without it the preload is the fitted constant itself and the report says
+        that a sensor offset would be in it (the two are one constant force: no test can separate them).
+    per_test_offsets : bool, optional
+        Fit one force constant per test (a force cell re-zeroed or drifting between tests; the preload is
+        then their mean) or one for all; default ``options.offsets``.
 
     Returns
     -------
@@ -536,14 +672,20 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     if not records:
         raise InputError("no tests to fit", field="test")
     for r in records:
-        if not v_range[0] <= r.voltage <= v_range[1]:
+        command = r.command_samples()
+        if not (v_range[0] - 1e-9 <= command.min() and command.max() <= v_range[1] + 1e-9):
             raise InputError(f"test {r.name!r}: command {r.voltage:g} V outside the driver range "
                              f"{v_range[0]:g}..{v_range[1]:g} V", field="V_V")
+    per_test = options.offsets == "per-test" if per_test_offsets is None else bool(per_test_offsets)
     say = progress or (lambda message: None)
+    warnings = []
     seconds = {}
     t0 = time.perf_counter()
+    constant = [r for r in records if not r.varying]
+    varying = [r for r in records if r.varying]
     levels = []
-    for group in group_by_command(records):
+    stage1 = constant or [dataclasses.replace(r, command=None) for r in varying]  # rough start from mean commands
+    for group in group_by_command(stage1):
         level = fit_level(group, options)
         levels.append(level)
         say(f"level {level.voltage:g} V: {len(group)} test(s), NRMSE "
@@ -556,24 +698,131 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
                                                  for i, v in zip(driver.calibration_A, driver.calibration_V)))
     elif options.command != "as-given":
         raise InputError(f"must be 'as-given' or 'linearised', got {options.command!r}", field="command")
+    commands = np.concatenate([r.command_samples() for r in records])
+    free_slopes = bool(np.ptp(commands) > 1e-6 * max(v_range[1], 1.0))
+    free_eta = bool(varying) and options.identify_eta
+    notes = dict(FIXED_NOTES)
+    if free_eta:
+        notes.pop("eta")
+    if not free_slopes:
+        for name in SLOPES:
+            notes[name] = "fixed at 0: every test has the same command, so the command dependence is unidentified"
+        warnings.append(f"all {len(records)} test(s) at one command ({commands[0]:g} V): the command dependence of "
+                        "the damper (alpha_b, c0b, c1b) is unidentified; the file holds flat laws (slopes 0) valid "
+                        "at that command only")
+    if len(records) == 1:
+        warnings.append("a single test: no held-out check of the model is possible, and the interval estimates "
+                        "need at least three tests (Jacobian standard errors only)")
     t1 = time.perf_counter()
-    values, jacobian, residual, grid, history, _ = fit_joint(records, levels, options)
+    problem, q, (k1, constants), history = fit_joint(records, levels, options, free_eta, free_slopes, per_test)
     seconds["joint"] = time.perf_counter() - t1
-    spencer = {k: v for k, v in values.items() if k != "f0"}
-    spencer["x0"] = -values["f0"] / values["k1"]
-    parameters = BoucWenParameters(**spencer, A=options.A, n=options.n, eta=options.eta, v_min=v_range[0],
-                                   v_max=v_range[1])
-    fast = dict(zip((r.name for r in records), _nrmse_per_test(residual, grid).tolist()))
-    say(f"joint fit: {len(JOINT_NAMES)} parameters over {len(records)} tests, {seconds['joint']:.1f} s")
+    values = dict(problem.fixed)
+    values.update({name: float(q[i] * problem.scale[i]) for i, name in enumerate(problem.names)})
+    offset_stated = force_offset is not None
+    offset = float(force_offset) if offset_stated else 0.0
+    f0 = offset - float(np.mean(constants))  # preload k1*x0 (the force at x = 0 is -f0 plus the sensor offset)
+    if not offset_stated:
+        warnings.append(f"the fitted constant force ({-f0:+.4g} N at x = 0) is the accumulator preload plus any "
+                        "force-sensor offset: no motion can separate the two. It is written as the preload "
+                        "f0 = k1*x0 assuming a tared sensor; give the sensor's offset (--force-offset) if it is not")
+    spencer = {k: values[k] for k in ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta")}
+    parameters = BoucWenParameters(**spencer, k1=k1, x0=f0 / k1, A=options.A, n=options.n, eta=values["eta"],
+                                   v_min=v_range[0], v_max=v_range[1])
+    say(f"joint fit: {len(problem.names) + 1 + constants.size} parameters over {len(records)} tests, "
+        f"{seconds['joint']:.1f} s")
+
+    # uncertainty: Jacobian at the optimum, per-test jackknife
     t2 = time.perf_counter()
-    errors = {}
-    for r in records:
-        sim = simulate(parameters, r.t, r.x, r.voltage, xdot=r.xdot)
-        keep = settled(r, options.settle_fraction)
-        errors[r.name] = nrmse(sim.F_N.to_numpy()[keep], r.force[keep])
-    seconds["check"] = time.perf_counter() - t2
-    force_scale = max(float(np.ptp(r.force)) for r in records)
+    jac, res0, test_of_row = full_jacobian(problem, q, (k1, constants))
+    names = list(problem.names) + ["k1"] + [f"constant[{i}]" for i in range(constants.size)]
+    theta = np.r_[[values[n] for n in problem.names], k1, constants]
     stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
-    ident = identifiability(values, jacobian, residual, options, k1_floor=1.0001e-9 * force_scale / stroke)
+    force_scale = max(float(np.ptp(r.force)) for r in records)
+    ident_values = dict(zip(names, theta.tolist()))
+    ident = identifiability(names, ident_values, jac, res0, options, k1_floor=1.0001e-9 * force_scale / stroke,
+                            fixed_notes=notes)
+    intervals = _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset)
+    seconds["uncertainty"] = time.perf_counter() - t2
+
+    # check: the same model on a grid twice as fine (the error of the fast integrator) at every test
+    t3 = time.perf_counter()
+    check_grid = build_grid(records, options.check_factor * options.fine_resolution, options.settle_fraction)
+    dyn_fine, _ = problem.dynamic_force(q[:, None])
+    dyn_check, u_check = problem.dynamic_force(q[:, None], check_grid)
+    model_check = dyn_check[:, 0] + k1 * check_grid.x + constants[problem.groups][None, :]
+    model_fine = dyn_fine[:, 0] + k1 * problem.grid.x + constants[problem.groups][None, :]
+    errors, fast, integration, curves = {}, {}, {}, {}
+    for j, r in enumerate(records):
+        keep_c = check_grid.weight[:, j] > 0
+        keep_f = problem.grid.weight[:, j] > 0
+        errors[r.name] = nrmse(model_check[keep_c, j], check_grid.force[keep_c, j])
+        fast[r.name] = nrmse(model_fine[keep_f, j], problem.grid.force[keep_f, j])
+        ref = np.interp(problem.grid.t[keep_f, j], check_grid.t[:, j], model_check[:, j])
+        integration[r.name] = float(np.sqrt(np.mean((model_fine[keep_f, j] - ref) ** 2))
+                                    / np.ptp(problem.grid.force[keep_f, j]))
+        curves[r.name] = (check_grid.t[:, j], model_check[:, j])
+    seconds["check"] = time.perf_counter() - t3
     seconds["total"] = time.perf_counter() - t0
-    return FitResult(parameters, levels, errors, fast, ident, history, seconds, records, driver)
+    result = FitResult(parameters, levels, errors, fast, ident, history, seconds, records, driver)
+    result.intervals = intervals
+    result.integration_error = integration
+    result.warnings = warnings
+    result.curves = curves
+    result.force = {"preload_f0_N": f0, "force_offset_N": offset, "force_offset_stated": offset_stated,
+                    "per_test_constants": per_test,
+                    "constant_N": dict(zip((r.name for r in records), constants[problem.groups].tolist()))}
+    result.eta_identified = free_eta
+    for w in warnings:
+        say("warning: " + w)
+    return result
+
+
+def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset):
+    """95 % intervals of the parameters, the preload and the laws at v_min/v_max from the per-test jackknife.
+
+    The jackknife replaces the residual-variance standard errors, which assume independent residuals: here the
+    residuals of a test are correlated (model error, the noise of the motion estimate), and tests are the
+    independent units of a programme.
+    """
+    n_tests = len(records)
+    nn = len(problem.names)
+    voltage_span = (min(r.command_samples().min() for r in records), max(r.command_samples().max() for r in records))
+
+    def derived(vec):
+        p = dict(problem.fixed)
+        p.update(dict(zip(problem.names, vec[:nn])))
+        c = vec[nn + 1:]
+        out = dict(zip(problem.names, vec[:nn]))
+        out["k1"] = vec[nn]
+        out["f0"] = offset - float(np.nanmean(c))
+        for v, tag in zip(voltage_span, ("min", "max")):
+            out[f"alpha(v_{tag})"] = p["alpha_a"] + p["alpha_b"] * v
+            out[f"c0(v_{tag})"] = p["c0a"] + p["c0b"] * v
+            out[f"c1(v_{tag})"] = p["c1a"] + p["c1b"] * v
+        return out
+
+    estimate = derived(theta)
+    result = {"method": None, "level": 0.95, "commands_V": list(map(float, voltage_span)), "values": {}}
+    if n_tests >= 3:
+        steps = jackknife(jac, res0, test_of_row, problem.groups, nn)
+        loo = [derived(theta + np.nan_to_num(s)) for s in steps]
+        t = _t_quantile(n_tests - 1)
+        result["method"] = (f"per-test jackknife (linearised: one Gauss-Newton step from the optimum without each "
+                            f"test), {n_tests} tests, Student t with {n_tests - 1} degrees of freedom")
+        for name, value in estimate.items():
+            samples = np.array([d[name] for d in loo])
+            se = float(np.sqrt((n_tests - 1) / n_tests * np.sum((samples - samples.mean()) ** 2)))
+            result["values"][name] = {"value": float(value), "std_error": se, "low": float(value - t * se),
+                                      "high": float(value + t * se)}
+    else:
+        gram = jac.T @ jac
+        sigma2 = float(res0 @ res0) / max(res0.size - theta.size, 1)
+        cov = sigma2 * np.linalg.pinv(gram)
+        result["method"] = "Jacobian standard errors (fewer than 3 tests: no jackknife); they assume independent " \
+                           "residuals and are optimistic"
+        for i, name in enumerate(problem.names + ("k1",)):
+            se = float(np.sqrt(max(cov[i, i], 0.0)))
+            value = estimate[name]
+            result["values"][name] = {"value": float(value), "std_error": se, "low": float(value - 1.96 * se),
+                                      "high": float(value + 1.96 * se)}
+    return result

@@ -6,20 +6,27 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
 from ..damper.boucwen import simulate  # noqa: E402
 from ..io import atomic_path  # noqa: E402
 from .identify import group_by_command, settled  # noqa: E402
 
 
-def plot_level(records, parameters, path, settle_fraction, title):
-    """Force–time, force–displacement and force–velocity of a level's tests: measured (dots) vs fit (line)."""
+def plot_level(records, parameters, path, settle_fraction, title, curves=None):
+    """Force–time, force–displacement and force–velocity of a level's tests: measured (dots) vs fit (line).
+
+    ``curves`` maps a test name to the fit's model force (t [s], F [N]) (from the fast simulator, interpolated to
+    the samples); without it each test is simulated with LSODA.
+    """
     fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
     for i, r in enumerate(records):
         colour = f"C{i % 10}"
         keep = settled(r, settle_fraction)
-        sim = simulate(parameters, r.t, r.x, r.voltage, xdot=r.xdot)
-        model = sim.F_N.to_numpy()
+        if curves and r.name in curves:
+            model = np.interp(r.t, *curves[r.name])
+        else:
+            model = simulate(parameters, r.t, r.x, r.command_samples(), xdot=r.xdot).F_N.to_numpy()
         for ax, (a, b) in zip(axes, ((r.t, r.force), (1e3 * r.x, r.force), (r.xdot, r.force))):
             ax.plot(a[keep], b[keep], ".", ms=2, color=colour, alpha=0.35)
         axes[0].plot(r.t[keep], model[keep], "-", color=colour, lw=1.2, label=r.name)
@@ -37,12 +44,17 @@ def plot_level(records, parameters, path, settle_fraction, title):
     return path
 
 
-def plot_all_levels(records, parameters, folder, settle_fraction, stem="fit"):
-    """One overlay figure per command level; return the paths."""
+def plot_all_levels(records, parameters, folder, settle_fraction, stem="fit", curves=None):
+    """One overlay figure per command level (and per varying-command test); return the paths."""
     paths = []
     for group in group_by_command(records):
         v = group[0].voltage
         current = group[0].current
-        title = f"v = {v:.4g} V" + (f", I = {current:.4g} A" if current is not None else "")
-        paths.append(plot_level(group, parameters, folder / f"{stem}_{v:.3f}V.png", settle_fraction, title))
+        if group[0].varying:
+            title = f"{group[0].name}: varying command {group[0].command.min():.4g}..{group[0].command.max():.4g} V"
+            name = f"{stem}_{''.join(c if c.isalnum() or c in '-_.' else '_' for c in group[0].name)}.png"
+        else:
+            title = f"v = {v:.4g} V" + (f", I = {current:.4g} A" if current is not None else "")
+            name = f"{stem}_{v:.3f}V.png"
+        paths.append(plot_level(group, parameters, folder / name, settle_fraction, title, curves))
     return paths

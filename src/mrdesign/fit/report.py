@@ -8,7 +8,7 @@ import math
 from .. import __version__
 from ..damper.boucwen import FIELDS, MODEL_FIELDS
 from ..io import write_json, write_text
-from .identify import JOINT_NAMES, FitResult
+from .identify import FitResult
 
 
 def _toml_value(value) -> str:
@@ -41,14 +41,30 @@ def _key(key) -> str:
 
 
 def parameter_file_text(result: FitResult, metadata: dict) -> str:
-    """The fitted damper as a TOML parameter file that :meth:`BoucWenParameters.from_toml` reads back."""
+    """The fitted damper as a TOML parameter file that :meth:`BoucWenParameters.from_toml` reads back.
+
+    The accumulator is written as its stiffness k1 and preload f0 = k1·x0, the combination the tests identify
+    (x0 = f0/k1 alone is meaningless when k1 is poorly identified).
+    """
     p = result.parameters.to_dict()
+    f0 = p["k1"] * p["x0"]
+    ident = result.identifiability
+    k1_poor = any(d["parameter"] == "k1" for d in ident["poorly_identifiable"])
     lines = ["# Modified Bouc-Wen damper model (Spencer et al., J. Eng. Mech. 123(3) (1997) 230-238),",
              "# identified by mrdesign fit. Units: SI (see the comment on each value).", "", "[parameters]"]
-    lines += [f"{k} = {p[k]!r}  # {FIELDS[k][0]}" for k in MODEL_FIELDS]
+    for k in MODEL_FIELDS:
+        if k == "x0":
+            lines.append(f"f0 = {f0!r}  # N, accumulator preload k1*x0 (the force at x = 0 is -f0); x0 = f0/k1 = "
+                         f"{p['x0']:.6g} m" + (" (k1 poorly identified: x0 alone means nothing)" if k1_poor else ""))
+        else:
+            lines.append(f"{k} = {p[k]!r}  # {FIELDS[k][0]}")
     lines += ["", "[command]", f"v_min = {p['v_min']!r}  # V", f"v_max = {p['v_max']!r}  # V"]
     _toml_table(lines, "metadata", metadata)
     return "\n".join(lines) + "\n"
+
+
+def _key_name(name: str) -> str:
+    return name.replace("[", "_").replace("]", "")
 
 
 def _number(value):
@@ -69,17 +85,32 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
         "nrmse": dict(result.nrmse),
         "nrmse_max": max(result.nrmse.values()),
         "accumulator_force_N": -result.parameters.k1 * result.parameters.x0,
+        "preload_f0_N": result.parameters.k1 * result.parameters.x0,
+        "force_offset_N": result.force.get("force_offset_N", 0.0),
+        "force_offset_note": ("stated (--force-offset)" if result.force.get("force_offset_stated") else
+                              "assumed 0 N: a force-sensor offset cannot be told from the preload by any motion "
+                              "(both are one constant force); the preload holds any offset of a sensor that was "
+                              "not tared"),
+        "force_constants_N": result.force.get("constant_N", {}),
+        "force_constants": "per test" if result.force.get("per_test_constants") else "common",
+        "eta_identified": bool(result.eta_identified),
+        "warnings": list(result.warnings),
+        "motion": {r.name: r.velocity_source for r in result.records},
+        "intervals_method": result.intervals.get("method") or "none",
+        "intervals_95": {k: [v["low"], v["high"]] for k, v in result.intervals.get("values", {}).items()},
+        "integration_error_nrmse": dict(result.integration_error),
         "fixed": {k: v["note"] for k, v in ident["fixed"].items()},
         "poorly_identifiable": [f"{d['parameter']}: {d['reason']}" for d in ident["poorly_identifiable"]],
         "correlated_pairs": [f"{a}/{b}: {r['correlation']:+.3f}" for r in ident["correlated_pairs"]
                              for a, b in [r["parameters"]]],
-        "relative_std_error": {k: _number(v) for k, v in ident["relative_std_error"].items()},
+        "relative_std_error": {_key_name(k): _number(v) for k, v in ident["relative_std_error"].items()},
         "levels": {f"{lv.voltage:.6g} V": {**{k: float(v) for k, v in lv.values.items()},
                                            "current_A": lv.current if lv.current is not None else "n/a",
                                            "tests": lv.tests}
                    for lv in result.levels},
         "options": {k: getattr(options, k) for k in ("settle_fraction", "coarse_resolution", "fine_resolution",
-                                                     "popsize", "maxiter", "max_nfev", "tolerance", "seed")},
+                                                     "popsize", "maxiter", "max_nfev", "tolerance", "seed",
+                                                     "offsets", "check_factor")},
     }
 
 
@@ -92,9 +123,12 @@ def summary(result: FitResult, metadata: dict) -> dict:
     """The machine-readable summary (what ``--json`` prints and ``fit_summary.json`` holds)."""
     ident = result.identifiability
     ident = {**ident, "relative_std_error": {k: _number(v) for k, v in ident["relative_std_error"].items()}}
-    return {"parameters": result.parameters.to_dict(), "nrmse": result.nrmse, "nrmse_fast_simulator":
-            result.nrmse_fast, "levels": metadata["levels"], "identifiability": ident,
-            "seconds": result.seconds, "source": metadata["source"], "driver": metadata["driver"]}
+    return {"parameters": result.parameters.to_dict(), "preload_f0_N": metadata["preload_f0_N"],
+            "force_offset_N": metadata["force_offset_N"], "intervals": result.intervals, "warnings": result.warnings,
+            "nrmse": result.nrmse, "nrmse_fit_grid": result.nrmse_fast,
+            "integration_error_nrmse": result.integration_error, "levels": metadata["levels"],
+            "identifiability": ident, "seconds": result.seconds, "source": metadata["source"],
+            "driver": metadata["driver"], "motion": metadata["motion"]}
 
 
 def write_summary(path, data: dict):
@@ -105,27 +139,43 @@ def format_summary(result: FitResult, metadata: dict) -> str:
     """The human summary printed by ``mrdesign fit``."""
     p = result.parameters
     ident = result.identifiability
+    s = result.seconds
+    intervals = result.intervals.get("values", {})
     lines = [f"mrdesign fit: {len(result.nrmse)} tests at {len(result.levels)} command level(s), "
-             f"{result.seconds['total']:.1f} s (per level {result.seconds['per_level']:.1f} s, joint "
-             f"{result.seconds['joint']:.1f} s, check {result.seconds['check']:.1f} s)", "",
-             f"{'parameter':>9}  {'value':>12}  {'unit':<10} {'rel. std err':>12} {'sensitivity':>12}"]
-    for name in JOINT_NAMES:
-        value, unit = (-p.k1 * p.x0, "N") if name == "f0" else (getattr(p, name), FIELDS[name][0])
-        err = ident["relative_std_error"][name]
-        shown = f"{'at bound':>12}" if value == 0 else (f"{100 * err:11.1f}%" if math.isfinite(err) else
-                                                           f"{'none':>12}")
-        lines.append(f"{name:>9}  {value:12.5g}  {unit:<10} " + shown
-                     + f" {100 * ident['sensitivity_per_percent'][name]:11.3f}%")
-    lines.append(f"{'x0':>9}  {p.x0:12.5g}  {'m':<10} {'= -f0/k1':>12}")
-    for name in ("A", "n", "eta"):
-        lines.append(f"{name:>9}  {getattr(p, name):12.5g}  {FIELDS[name][0]:<10} {'fixed':>12}")
-    lines += ["", "f0 = -k1*x0 is the constant accumulator force; sensitivity: change of the root of the summed "
-              "squared NRMSE for a 1 % change of the parameter", "", "level     alpha [N/m]   c0 [N s/m]   "
-              "c1 [N s/m]  (per-level fit; the laws above are the joint fit)"]
+             f"{s['total']:.1f} s (per level {s['per_level']:.1f} s, joint {s['joint']:.1f} s, uncertainty "
+             f"{s.get('uncertainty', 0.0):.1f} s, check {s['check']:.1f} s)", "",
+             f"{'parameter':>10}  {'value':>12}  {'unit':<10} {'95 % interval':>27} {'rel. std err':>12} "
+             f"{'sensitivity':>11}"]
+    shown = [n for n in ident["parameters"] if not n.startswith("constant")]
+    for name in shown + ["f0"]:
+        value, unit = (p.k1 * p.x0, "N") if name == "f0" else (getattr(p, name), FIELDS[name][0])
+        err = ident["relative_std_error"].get(name, float("nan"))
+        box = intervals.get(name)
+        interval = f"[{box['low']:11.5g}, {box['high']:11.5g}]" if box else f"{'':27}"
+        rel = (f"{'at bound':>12}" if value == 0 and name != "f0" else (f"{100 * err:11.1f}%" if math.isfinite(err)
+                                                                       else f"{'none':>12}"))
+        sens = ident["sensitivity_per_percent"].get(name)
+        lines.append(f"{name:>10}  {value:12.5g}  {unit:<10} {interval:>27} " + rel
+                     + (f" {100 * sens:10.3f}%" if sens is not None else ""))
+    lines.append(f"{'x0':>10}  {p.x0:12.5g}  {'m':<10} {'= f0/k1':>27}")
+    for name, note in ident["fixed"].items():
+        lines.append(f"{name:>10}  {getattr(p, name):12.5g}  {FIELDS[name][0]:<10} {'fixed':>27}")
+    for name in ("alpha(v_min)", "alpha(v_max)", "c0(v_min)", "c0(v_max)", "c1(v_min)", "c1(v_max)"):
+        if name in intervals:
+            box = intervals[name]
+            lines.append(f"{name:>12}{box['value']:12.5g}  {'':<10}[{box['low']:11.5g}, {box['high']:11.5g}]")
+    lines += ["", f"intervals: {result.intervals.get('method')}",
+              f"f0 = k1*x0 is the accumulator preload; force-sensor offset {metadata['force_offset_N']:g} N "
+              f"({metadata['force_offset_note']})",
+              "sensitivity: change of the root of the summed squared NRMSE for a 1 % change of the parameter", "",
+              "level     alpha [N/m]   c0 [N s/m]   c1 [N s/m]  (per-level fit; the laws above are the joint fit)"]
     for lv in result.levels:
         lines.append(f"{lv.voltage:5.3g} V  {lv.values['alpha']:12.5g} {lv.values['c0']:12.5g} "
                      f"{lv.values['c1']:12.5g}")
-    lines += ["", "test NRMSE (RMS error / peak-to-peak force, LSODA simulation at the data samples):"]
+    worst = max(result.integration_error.values()) if result.integration_error else float("nan")
+    lines += ["", "test NRMSE (RMS error / peak-to-peak force after the settling part; fast simulator on a grid "
+              f"{result_factor(metadata):g}x finer than the fit's, whose integration error is at most "
+              f"{100 * worst:.2f} %):"]
     lines += [f"  {name:<32} {100 * e:6.2f} %" for name, e in result.nrmse.items()]
     lines += ["", "poorly identifiable from these tests:"]
     lines += [f"  {d['parameter']}: {d['reason']}" for d in ident["poorly_identifiable"]] or ["  none"]
@@ -133,4 +183,10 @@ def format_summary(result: FitResult, metadata: dict) -> str:
     if ident["correlated_pairs"]:
         lines += ["", "strongly correlated (|r| > 0.95): " + ", ".join(
             f"{a}/{b} {r['correlation']:+.3f}" for r in ident["correlated_pairs"] for a, b in [r["parameters"]])]
+    if result.warnings:
+        lines += [""] + [f"warning: {w}" for w in result.warnings]
     return "\n".join(lines)
+
+
+def result_factor(metadata) -> float:
+    return float(metadata.get("options", {}).get("check_factor", 2.0))

@@ -2,7 +2,9 @@
 
 The identification evaluates the model for whole populations of parameter sets (differential evolution,
 finite-difference Jacobians), so one compiled loop runs over all (parameter set, test) lanes. At a constant
-command the filtered command u equals v and the states are (y, z) only. The equations are stiff (local
+command the filtered command u equals v and the states are (y, z) only (:func:`simulate_constant_command`); with a
+varying command (steps, ramps) u is integrated exactly for a command linear over each step and enters the (y, z)
+step as an input (:func:`simulate_command`). The equations are stiff (local
 eigenvalues ~1e4 1/s), so the step is the L-stable linearly implicit two-stage Rosenbrock method ROS2, which is
 second order for any approximation of the Jacobian (a W-method), so the inputs may be evaluated at the step ends
 without their time derivatives. It is checked against :func:`mrdesign.damper.boucwen.simulate` (Radau) in the
@@ -111,3 +113,88 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
     _ros2_lanes(*flat, float(n), np.ascontiguousarray(x.T), np.ascontiguousarray(np.asarray(xdot, dtype=float).T),
                 np.ascontiguousarray(steps.T), y_init, out)
     return np.moveaxis(out, 2, 0).reshape((x.shape[0],) + shape)
+
+
+@njit(cache=True)
+def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
+    """ROS2 over (lane, test) with a time-varying command filtered exactly: u̇ = −η (u − v), v linear per step.
+
+    ``laws`` has shape (lanes, 10): alpha_a, alpha_b, c0a, c0b, c1a, c1b, k0, gamma, beta, eta.
+    """
+    g = 1.0 + 1.0 / np.sqrt(2.0)
+    lanes = laws.shape[0]
+    tests, steps = h.shape
+    for lane in range(lanes):
+        aa, ab, c0a, c0b, c1a, c1b, k0, gm, bt, eta = (laws[lane, 0], laws[lane, 1], laws[lane, 2], laws[lane, 3],
+                                                        laws[lane, 4], laws[lane, 5], laws[lane, 6], laws[lane, 7],
+                                                        laws[lane, 8], laws[lane, 9])
+        for j in range(tests):
+            y = y0[j]
+            z = 0.0
+            u = u0[j]
+            for k in range(steps):
+                hk = h[j, k]
+                gh = g * hk
+                # the filter, exact for a command linear over the step
+                slope = (v[j, k + 1] - v[j, k]) / hk
+                decay = np.exp(-eta * hk)
+                u_next = v[j, k + 1] - slope / eta + (u - v[j, k] + slope / eta) * decay
+                ydot, zdot, j11, j12, j21, j22 = internal_rates(aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt,
+                                                                A, n, y, z, x[j, k], xdot[j, k])
+                out_ydot[lane, j, k] = ydot
+                out_u[lane, j, k] = u
+                w11, w12, w21, w22 = 1.0 - gh * j11, -gh * j12, -gh * j21, 1.0 - gh * j22
+                inv_det = 1.0 / (w11 * w22 - w12 * w21)
+                k1y = (w22 * ydot - w12 * zdot) * inv_det
+                k1z = (w11 * zdot - w21 * ydot) * inv_det
+                ydot2, zdot2, _, _, _, _ = internal_rates(aa + ab * u_next, c0a + c0b * u_next, c1a + c1b * u_next,
+                                                          k0, gm, bt, A, n, y + hk * k1y, z + hk * k1z,
+                                                          x[j, k + 1], xdot[j, k + 1])
+                r2y, r2z = ydot2 - 2.0 * k1y, zdot2 - 2.0 * k1z
+                k2y = (w22 * r2y - w12 * r2z) * inv_det
+                k2z = (w11 * r2z - w21 * r2y) * inv_det
+                y += hk * (1.5 * k1y + 0.5 * k2y)
+                z += hk * (1.5 * k1z + 0.5 * k2z)
+                u = u_next
+            out_ydot[lane, j, steps] = internal_rates(aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt, A, n, y,
+                                                      z, x[j, steps], xdot[j, steps])[0]
+            out_u[lane, j, steps] = u
+
+
+LAW_ORDER = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta")
+
+
+def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
+    """Internal velocity ẏ and filtered command u on each test's grid, for many parameter sets at once.
+
+    Parameters
+    ----------
+    laws : ndarray, shape (sets, 10)
+        Per set: alpha_a [N/m], alpha_b [N/(m V)], c0a [N s/m], c0b [N s/(m V)], c1a [N s/m], c1b [N s/(m V)],
+        k0 [N/m], gamma [1/m²], beta [1/m²], eta [1/s] (:data:`LAW_ORDER`).
+    A, n : float
+        Bouc–Wen shape parameter [-] and exponent [-].
+    x, xdot, v : ndarray, shape (steps + 1, tests)
+        Piston displacement [m], velocity [m/s] and command voltage [V] on each test's grid (the command
+        linear between grid points).
+    h : ndarray, shape (steps, tests)
+        Time steps [s].
+    u0 : ndarray, optional
+        Initial filtered command per test [V]; default the command at the first grid point (settled).
+
+    Returns
+    -------
+    ydot, u : ndarray, shape (steps + 1, sets, tests)
+        ẏ [m/s] and u [V]; the force is (c1a + c1b u)·ẏ + k1·(x − x0).
+    """
+    laws = np.ascontiguousarray(np.atleast_2d(np.asarray(laws, dtype=float)))
+    x = np.asarray(x, dtype=float)
+    steps, tests = x.shape[0] - 1, x.shape[1]
+    v = np.asarray(v, dtype=float)
+    u_init = np.ascontiguousarray(v[0] if u0 is None else np.broadcast_to(u0, (tests,)), dtype=float)
+    hh = np.ascontiguousarray(np.broadcast_to(np.asarray(h, dtype=float), (steps, tests)).T)
+    out_y = np.empty((laws.shape[0], tests, steps + 1))
+    out_u = np.empty_like(out_y)
+    _ros2_command_lanes(laws, float(A), float(n), np.ascontiguousarray(x.T), np.ascontiguousarray(np.asarray(
+        xdot, dtype=float).T), np.ascontiguousarray(v.T), hh, np.ascontiguousarray(x[0]), u_init, out_y, out_u)
+    return np.moveaxis(out_y, 2, 0), np.moveaxis(out_u, 2, 0)

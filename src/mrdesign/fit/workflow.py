@@ -26,7 +26,7 @@ def driver_description(driver, table, calibrated=None) -> dict:
 
 
 def fit_table(table, out, source: dict, driver=None, options: FitOptions = FitOptions(), figures=True,
-              progress=None):
+              progress=None, force_offset=None, motion="estimated"):
     """Identify the damper of a validated test table and write its files.
 
     Parameters
@@ -39,7 +39,11 @@ def fit_table(table, out, source: dict, driver=None, options: FitOptions = FitOp
     source : dict
         Where the tests came from (file and hash, or geometry), recorded in the metadata.
     driver : CurrentDriver, optional
-        Command voltage ↔ coil current; default the project's default driver.
+        Command voltage ↔ coil current and the command range; default the project's default driver.
+    force_offset : float, optional
+        Known force-sensor offset [N] (see :func:`mrdesign.fit.identify.identify`).
+    motion : str
+        ``estimated`` (default) or ``as-recorded`` (see :func:`mrdesign.fit.testdata.records_from_table`).
 
     Returns
     -------
@@ -50,8 +54,9 @@ def fit_table(table, out, source: dict, driver=None, options: FitOptions = FitOp
     out = Path(out)
     driver = driver or default_driver()
     name = source.get("file", "test table")
-    records = records_from_table(table, driver=driver, source=name)
-    result = identify(records, options, v_range=(driver.v_min, driver.v_max), progress=progress, base_driver=driver)
+    records = records_from_table(table, driver=driver, source=name, motion=motion)
+    result = identify(records, options, v_range=(driver.v_min, driver.v_max), progress=progress, base_driver=driver,
+                      force_offset=force_offset)
     source = {**source, "table_sha256": table_hash(table)}
     metadata = fit_metadata(result, source, driver_description(driver, table, result.driver), options)
     files = [write_parameter_file(out, result, metadata)]
@@ -60,5 +65,5 @@ def fit_table(table, out, source: dict, driver=None, options: FitOptions = FitOp
     files.append(write_text(out.with_name(f"{out.stem}_report.txt"), format_summary(result, metadata) + "\n"))
     if figures:
         files += plot_all_levels(result.records, result.parameters, out.parent, options.settle_fraction,
-                                 stem=out.stem)
+                                 stem=out.stem, curves=result.curves)
     return result, metadata, files
