@@ -184,6 +184,7 @@ def held_out_programme(cycles=3.0):
 
 def step_programme():
     """Command steps within a 2.5 Hz, 1 cm test (how labs measure response time): 0 -> 2.25 -> 0.75 V, and
-    2.25 -> 0 -> 1.5 V, steps placed at different phases of the stroke."""
-    return [LabTest("step_up_down", 2.5, 0.010, 0.0, 3.0, steps=[(0.53, 2.25), (0.93, 0.75)]),
-            LabTest("step_down_up", 2.5, 0.010, 2.25, 3.0, steps=[(0.47, 0.0), (0.87, 1.5)])]
+    2.25 -> 0 -> 1.5 V, steps placed at different phases of the stroke and between samples (a recorded step is
+    located only to within a sample interval: 0.5 ms at 2 kHz is ~10 % of 1/η)."""
+    return [LabTest("step_up_down", 2.5, 0.010, 0.0, 3.0, steps=[(0.53037, 2.25), (0.93021, 0.75)]),
+            LabTest("step_down_up", 2.5, 0.010, 2.25, 3.0, steps=[(0.47011, 0.0), (0.87029, 1.5)])]

@@ -8,11 +8,13 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import InputError
 from ..fit.chain import design_tests
 from ..fit.identify import FitOptions
 from ..fit.report import format_summary
-from ..fit.testdata import file_hash, read_test_table
+from ..fit.testdata import file_hash, parse_units, read_test_table
 from ..fit.workflow import fit_table
 from .fem import DEFAULT_GEOMETRY
 from .map import parse_grid
@@ -27,7 +29,9 @@ def add_parser(sub):
                        "(FEM -> maps -> virtual tests, --geometry) or from a measured-test table (--data).")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--geometry", help=f"damper design file for virtual tests (default {DEFAULT_GEOMETRY})")
-    src.add_argument("--data", help="CSV of measured tests: test, t_s, x_m, F_N, V_V or I_A [, xdot_m_s]")
+    src.add_argument("--data", help="CSV of measured tests: test, t_s, x_m, F_N, V_V or I_A [, xdot_m_s]; "
+                     "separator , ; or tab (detected); units other than SI by column suffix (x_mm, F_kN, t_ms, ...), "
+                     "a unit row under the header, or --units")
     p.add_argument("--currents", default=None, help="virtual-test coil currents [A] (default: five from 0 to the "
                    "driver's largest, 0,0.5,1,1.5,2 for the shipped design)")
     p.add_argument("--amplitudes", default="0.015,0.0075", help="virtual-test amplitudes [m] (default 0.015,0.0075)")
@@ -38,11 +42,27 @@ def add_parser(sub):
     p.add_argument("--current-max", type=float, default=None,
                    help="--data with I_A: the driver's coil current at v_max [A] (default: the project driver's, "
                    "2 A at 2.25 V)")
+    p.add_argument("--units", default=None,
+                   help="--data: units of the table's quantities, e.g. t=ms,x=mm,xdot=mm/s,F=kN,I=mA (t: s, ms; x: m, "
+                   "cm, mm, um; xdot: m/s, cm/s, mm/s; F: N, kN; V: V, mV; I: A, mA). A stated unit also switches "
+                   "off the plausibility check of that column")
+    p.add_argument("--command-range", default=None,
+                   help="--data: the driver's command range v_min:v_max [V] (default 0:2.25, Spencer et al. 1997)")
+    p.add_argument("--force-offset", type=float, default=None,
+                   help="--data: the force sensor's known offset [N] (a tare reading), taken out of the preload; "
+                   "without it the fitted constant force counts as preload (the two cannot be told apart)")
+    p.add_argument("--offsets", choices=("per-test", "common"), default=FitOptions.offsets,
+                   help="one force constant per test (a load cell re-zeroed between tests) or one for all "
+                   f"(default {FitOptions.offsets})")
+    p.add_argument("--motion", choices=("estimated", "as-recorded"), default="estimated",
+                   help="estimated (default): each test's motion estimated from x (harmonic model, consistent x and "
+                   "xdot: noisy x/xdot do not bias the fit); as-recorded: the table's x and xdot as they are")
     p.add_argument("--settle", type=float, default=FitOptions.settle_fraction,
                    help=f"part of each test left out of the fit [-], 0..0.9 (default {FitOptions.settle_fraction:g})")
     p.add_argument("--eta", type=float, default=FitOptions.eta,
-                   help=f"command-filter frequency eta to record [1/s] (not identifiable from constant-command "
-                   f"tests; default {FitOptions.eta:g}, Spencer et al. 1997)")
+                   help=f"command-filter frequency eta [1/s]: recorded when all tests have a constant command, the "
+                   f"start of its identification when some have steps or ramps (default {FitOptions.eta:g}, "
+                   "Spencer et al. 1997)")
     p.add_argument("--seed", type=int, default=FitOptions.seed, help="seed of the global search (default 0)")
     p.add_argument("--voltage-law", choices=("linearised", "as-given"), default=None,
                    help="linearised: map the tests' coil currents onto 0..v_max through a calibrated driver that "
@@ -66,7 +86,20 @@ def options_from(args) -> FitOptions:
         raise InputError(f"must be >= 1, got {args.max_nfev!r}", source="command line", field="--max-nfev")
     command = args.voltage_law or ("as-given" if args.data else "linearised")
     return FitOptions(settle_fraction=args.settle, eta=args.eta, seed=args.seed, max_nfev=args.max_nfev,
-                      command=command)
+                      command=command, offsets=args.offsets)
+
+
+def command_range(text):
+    """``"0:5"`` -> (0.0, 5.0) [V], or an InputError naming --command-range."""
+    try:
+        lo, hi = (float(p) for p in str(text).split(":"))
+    except ValueError:
+        raise InputError(f"expected v_min:v_max in volts, e.g. 0:5, got {text!r}", source="command line",
+                         field="--command-range") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+        raise InputError(f"need 0 <= v_min < v_max, finite, got {text!r}", source="command line",
+                         field="--command-range")
+    return lo, hi
 
 
 def virtual_tests(args, say):
@@ -88,25 +121,40 @@ def run(args: argparse.Namespace) -> int:
     say = (lambda m: None) if args.json else (lambda m: print(f"  {m}", file=sys.stderr))
     stages = {}
     if args.data:
-        table = read_test_table(args.data)
+        units = parse_units(args.units) if args.units else None
+        table = read_test_table(args.data, units=units)
         driver = None
-        if args.current_max is not None:
+        if args.current_max is not None or args.command_range is not None:
             from ..damper.electrics import CurrentDriver
 
+            lo, hi = command_range(args.command_range) if args.command_range else (0.0, 2.25)
             try:
-                driver = CurrentDriver(current_max_A=args.current_max)
+                driver = CurrentDriver(current_max_A=args.current_max or CurrentDriver.current_max_A, v_min=lo,
+                                       v_max=hi)
             except InputError as exc:
                 raise InputError(exc.message, source="command line", field="--current-max") from None
-        source = {"kind": "measured tests", "file": str(args.data), "file_sha256": file_hash(args.data)}
+        source = {"kind": "measured tests", "file": str(args.data), "file_sha256": file_hash(args.data),
+                  "units": table.attrs.get("units", {}), "separator": table.attrs.get("separator", ",")}
     else:
+        for option in ("units", "command_range", "force_offset"):
+            if getattr(args, option) is not None:
+                raise InputError("only with --data", source="command line", field="--" + option.replace("_", "-"))
         table, driver, source = virtual_tests(args, say)
     stages["tests"] = time.perf_counter() - start
+    if args.force_offset is not None and not np.isfinite(args.force_offset):
+        raise InputError(f"must be a finite force [N], got {args.force_offset!r}", source="command line",
+                         field="--force-offset")
     result, metadata, files = fit_table(table, args.out, source, driver=driver, options=options,
-                                        figures=not args.no_figures, progress=say)
+                                        figures=not args.no_figures, progress=say, force_offset=args.force_offset,
+                                        motion=args.motion)
+    for warning in result.warnings:
+        print(f"mrdesign fit: warning: {warning}", file=sys.stderr)
     stages["fit"] = result.seconds["total"]
     stages["total"] = time.perf_counter() - start
     if args.json:
-        print(json.dumps({"parameters": result.parameters.to_dict(), "nrmse": result.nrmse,
+        print(json.dumps({"parameters": result.parameters.to_dict(), "preload_f0_N": metadata["preload_f0_N"],
+                          "force_offset_N": metadata["force_offset_N"], "nrmse": result.nrmse,
+                          "intervals_95": metadata["intervals_95"], "warnings": result.warnings,
                           "poorly_identifiable": metadata["poorly_identifiable"], "seconds": stages,
                           "files": [str(f) for f in files]}, indent=2, default=float))
     else:

@@ -66,8 +66,9 @@ class FitOptions:
         Fixed Bouc–Wen exponent [-], shape parameter A [-] and command-filter frequency η [1/s].
     settle_fraction : float
         Part of each test left out of the residual (unknown initial state of the measurement) [-].
-    coarse_resolution, fine_resolution : float
-        Time steps per half stroke at peak velocity for the global search and the polish / joint fit.
+    coarse_resolution, level_resolution, fine_resolution : float
+        Time steps per half stroke at peak velocity for the global search, the per-level polish and the joint
+        fit (the joint fit needs the finest: at 250 its integration error biased α by 2 %, at 600 by 0.5 %).
     popsize, maxiter : int
         Differential-evolution population factor and generations.
     max_nfev : int
@@ -89,6 +90,7 @@ class FitOptions:
     settle_fraction: float = 0.1
     coarse_resolution: float = 40.0
     fine_resolution: float = 600.0
+    level_resolution: float = 250.0
     popsize: int = 10
     maxiter: int = 40
     max_nfev: int = 100
@@ -228,7 +230,7 @@ def fit_level(records, options: FitOptions = FitOptions()) -> LevelFit:
     de = differential_evolution(cost, THETA_BOUNDS, popsize=options.popsize, maxiter=options.maxiter, tol=1e-3,
                                 seed=options.seed, polish=False, vectorized=True, updating="deferred",
                                 init="sobol")
-    fine = build_grid(records, options.fine_resolution, options.settle_fraction)
+    fine = build_grid(records, options.level_resolution, options.settle_fraction)
     history = []
     lo, hi = np.array(THETA_BOUNDS).T
 
@@ -488,22 +490,25 @@ def full_jacobian(problem: JointProblem, q, linear):
 def jackknife(jacobian, residual, test_of_row, groups, n_theta_nonlinear):
     """Linearised per-test jackknife: the Gauss–Newton step from the optimum without each test's rows.
 
-    Returns the leave-one-out parameter vectors (tests, parameters) in SI, NaN for a constant of the left-out
-    test's own group when that group has no other test.
+    Returns the leave-one-out parameter steps (tests, parameters) in SI, NaN for the constant of the left-out
+    test's own group when that group has no other test. Normal equations per test (einsum, no threaded BLAS).
     """
     tests = int(test_of_row.max()) + 1
     out = np.full((tests, jacobian.shape[1]), np.nan)
+    grams = np.stack([np.einsum("ij,ik->jk", jacobian[test_of_row == j], jacobian[test_of_row == j])
+                      for j in range(tests)])
+    grads = np.stack([np.einsum("ij,i->j", jacobian[test_of_row == j], residual[test_of_row == j])
+                      for j in range(tests)])
+    gram, grad = grams.sum(axis=0), grads.sum(axis=0)
     for j in range(tests):
-        rows = test_of_row != j
         cols = np.ones(jacobian.shape[1], dtype=bool)
         g = groups[j]
         if np.sum(groups == g) == 1:  # its constant has no other test
             cols[n_theta_nonlinear + 1 + g] = False
-        jj = jacobian[rows][:, cols]
-        norm = np.linalg.norm(jj, axis=0)
-        norm[norm == 0] = 1.0
-        step, *_ = np.linalg.lstsq(jj / norm, -residual[rows], rcond=1e-10)
-        out[j, cols] = step / norm
+        gj = (gram - grams[j])[np.ix_(cols, cols)]
+        bj = (grad - grads[j])[cols]
+        norm = np.sqrt(np.clip(np.diag(gj), 1e-300, None))
+        out[j, cols] = -(np.linalg.pinv(gj / np.outer(norm, norm), rcond=1e-12, hermitian=True) @ (bj / norm)) / norm
     return out
 
 
@@ -540,7 +545,7 @@ def identifiability(names, values, jacobian, residual, options: FitOptions, k1_f
     jr = jacobian * magnitude[None, :]
     dof = max(residual.size - p.size, 1)
     sigma2 = float(np.sum(residual ** 2)) / dof
-    gram = jr.T @ jr
+    gram = np.einsum("ij,ik->jk", jr, jr)
     # normalise the columns so the eigen-analysis sees directions, not units; a (near-)null direction makes
     # every parameter that takes part in it unidentifiable (infinite variance), which a pseudo-inverse would hide
     norm = np.sqrt(np.clip(np.diag(gram), 1e-300, None))
@@ -552,7 +557,7 @@ def identifiability(names, values, jacobian, residual, options: FitOptions, k1_f
     std[np.any(np.abs(vec[:, null]) > 0.1, axis=1)] = np.inf
     d = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
     corr = np.clip(cov / np.outer(d, d), -1.0, 1.0)
-    sensitivity = 0.01 * np.linalg.norm(jr, axis=0)
+    sensitivity = 0.01 * np.sqrt(np.diag(gram))
     poor, pairs = [], []
     for i, name in enumerate(names):
         if name.startswith("constant"):
@@ -815,7 +820,7 @@ def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, cons
             result["values"][name] = {"value": float(value), "std_error": se, "low": float(value - t * se),
                                       "high": float(value + t * se)}
     else:
-        gram = jac.T @ jac
+        gram = np.einsum("ij,ik->jk", jac, jac)
         sigma2 = float(res0 @ res0) / max(res0.size - theta.size, 1)
         cov = sigma2 * np.linalg.pinv(gram)
         result["method"] = "Jacobian standard errors (fewer than 3 tests: no jackknife); they assume independent " \

@@ -89,12 +89,20 @@ def _design(t, omega, k):
     return np.column_stack(cols)
 
 
+def _normal(a, x):
+    """Gram matrix and right-hand side of a least-squares problem (einsum: no multithreaded BLAS, which is slow
+    for these tall, narrow matrices on a loaded machine)."""
+    return np.einsum("ij,ik->jk", a, a), np.einsum("ij,i->j", a, x)
+
+
 def _harmonic_fit(t, x, omega, k):
     """Least-squares coefficients and residual sum of squares of the mean plus k harmonics of omega."""
     a = _design(t, omega, k)
-    coef, *_ = np.linalg.lstsq(a, x, rcond=None)
-    r = x - a @ coef
-    return coef, float(r @ r)
+    gram, rhs = _normal(a, x)
+    norm = np.sqrt(np.diag(gram))
+    coef = np.linalg.solve(gram / np.outer(norm, norm), rhs / norm) / norm
+    r = x - np.einsum("ij,j->i", a, coef)
+    return coef, float(np.einsum("i,i->", r, r))
 
 
 def _harmonic_eval(t, omega, coef):
@@ -173,10 +181,13 @@ def estimate_motion(t, x) -> MotionEstimate:
                              options={"xatol": 1e-7 * omega0})
     omega = float(search.x)
     m = int(region.sum())
-    # nested models: one QR of the largest design gives the residual of every smaller one
-    q, _ = np.linalg.qr(_design(tau[region], omega, kmax))
-    proj = (q.T @ x[region]) ** 2
-    total = float(x[region] @ x[region])
+    # nested models: one Cholesky factor of the largest design's Gram matrix gives the residual of every smaller
+    # one (the squared entries of L^-1 A^T x are the successive reductions of the residual)
+    gram, rhs = _normal(_design(tau[region], omega, kmax), x[region])
+    norm = np.sqrt(np.diag(gram))
+    chol = np.linalg.cholesky(gram / np.outer(norm, norm) + 1e-13 * np.eye(norm.size))
+    proj = np.linalg.solve(chol, rhs / norm) ** 2
+    total = float(np.einsum("i,i->", x[region], x[region]))
     best = None
     for k in range(1, kmax + 1):
         r = max(total - float(np.sum(proj[:2 * k + 1])), 1e-300)

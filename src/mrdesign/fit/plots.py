@@ -13,6 +13,9 @@ from ..io import atomic_path  # noqa: E402
 from .identify import group_by_command, settled  # noqa: E402
 
 
+MAX_POINTS = 1200  # per test and panel
+
+
 def plot_level(records, parameters, path, settle_fraction, title, curves=None):
     """Force–time, force–displacement and force–velocity of a level's tests: measured (dots) vs fit (line).
 
@@ -27,6 +30,8 @@ def plot_level(records, parameters, path, settle_fraction, title, curves=None):
             model = np.interp(r.t, *curves[r.name])
         else:
             model = simulate(parameters, r.t, r.x, r.command_samples(), xdot=r.xdot).F_N.to_numpy()
+        keep = np.flatnonzero(keep)
+        keep = keep[::max(1, keep.size // MAX_POINTS)]  # the figure needs no more points than it has pixels
         for ax, (a, b) in zip(axes, ((r.t, r.force), (1e3 * r.x, r.force), (r.xdot, r.force))):
             ax.plot(a[keep], b[keep], ".", ms=2, color=colour, alpha=0.35)
         axes[0].plot(r.t[keep], model[keep], "-", color=colour, lw=1.2, label=r.name)
