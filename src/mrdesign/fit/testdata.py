@@ -212,7 +212,8 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
     table.columns = [str(c).strip() for c in table.columns]
     if sep == ";":  # a decimal comma goes with the semicolon
         for col in table.columns:
-            if table[col].dtype == object and table[col].astype(str).str.match(r"^\s*-?\d+,\d*([eE][-+]?\d+)?\s*$").any():
+            text_column = not pd.api.types.is_numeric_dtype(table[col])
+            if text_column and table[col].astype(str).str.match(r"^\s*-?\d+,\d*([eE][-+]?\d+)?\s*$").any():
                 table[col] = table[col].astype(str).str.replace(",", ".", regex=False)
     stated, unit_row = _column_units(table, str(path)) if len(table) else ({}, False)
     if unit_row:

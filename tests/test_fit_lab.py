@@ -1,0 +1,256 @@
+"""Identification from laboratory-like data (issue 12): noisy motion, command steps, units, offsets, intervals.
+
+Reference data come from ``lab_generator`` (an independent implementation of Spencer et al. 1997, integrated
+by Radau, with the rig's sensors), never from the code under test; the analytic references are named next to
+each tolerance.
+"""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import lab_generator as lab
+from mrdesign.cli import main
+from mrdesign.damper.boucwen import BoucWenParameters, simulate
+from mrdesign.errors import InputError
+from mrdesign.fit.grid import build_grid
+from mrdesign.fit.identify import FitOptions, identify, jackknife, nrmse
+from mrdesign.fit.motion import estimate_motion
+from mrdesign.fit.simulator import simulate_command
+from mrdesign.fit.testdata import read_test_table, records_from_table, validate_table
+
+TRUE = lab.SPENCER_SI
+THESIS = BoucWenParameters.thesis()
+
+
+def law(p, name, v):
+    a, b = {"alpha": ("alpha_a", "alpha_b"), "c0": ("c0a", "c0b"), "c1": ("c1a", "c1b")}[name]
+    return p[a] + p[b] * v
+
+
+def small_programme(cycles=2.0):
+    """Four tests: 0 and 2.25 V x (2.5 Hz, 10 mm) and (5 Hz, 5 mm), faded in, damper starting at rest."""
+    return [lab.LabTest(f"{v:g}V_{f:g}Hz", f, a, v, cycles) for v in (0.0, 2.25) for f, a in ((2.5, 0.010),
+                                                                                               (5.0, 0.005))]
+
+
+@pytest.fixture(scope="module")
+def noisy_table():
+    """The issue's sensors: 5 µm x noise, 1 µm quantisation, 0.3 % velocity noise, 1.5 % force noise, +20 N."""
+    table, truth = lab.run_programme(small_programme(), lab.Sensors(f_offset=20.0), seed=3)
+    return table, truth
+
+
+def test_generator_agrees_with_the_production_model():
+    """Two independent implementations of the same equations (lab_generator: Radau on its own right-hand side;
+    mrdesign: LSODA with the analytic Jacobian), exact motion, a command step: agree to 1e-5 of the force range."""
+    test = lab.LabTest("step", 2.5, 0.010, 0.0, 1.0, steps=[(0.21037, 2.25)])
+    t = np.arange(801) / 2000.0
+    reference = lab.true_force(test, t)
+    sim = simulate(THESIS, t, lambda s: test.motion(s)[0], lambda s: test.command(s), xdot=lambda s: test.motion(s)[1],
+                   rtol=1e-9, max_step=2e-4)
+    assert np.max(np.abs(sim.F_N.to_numpy() - reference)) < 1e-5 * np.ptp(reference)
+
+
+def test_motion_estimate_of_a_noisy_quantised_sine():
+    """A 2.5 Hz, 10 mm sine with 5 µm noise and 1 µm quantisation: the periodic model recovers the analytic
+    x and ẋ = Xω cos ωt to far below the noise (5 µm, and the 0.3 % velocity noise a rig would add)."""
+    rng = np.random.default_rng(1)
+    t = np.arange(2401) / 2000.0
+    w = 2 * np.pi * 2.5
+    x = 1e-6 * np.round((0.010 * np.sin(w * t) + rng.normal(0, 5e-6, t.size)) / 1e-6)
+    est = estimate_motion(t, x)
+    assert "periodic" in est.method and est.frequency == pytest.approx(2.5, rel=1e-4)
+    assert np.max(np.abs(est.x - 0.010 * np.sin(w * t))) < 1.5e-6
+    assert np.max(np.abs(est.xdot - 0.010 * w * np.cos(w * t))) < 1e-3 * 0.010 * w
+    assert est.noise_rms == pytest.approx(5e-6, rel=0.15)  # from the MAD of second differences
+
+
+def test_motion_estimate_with_a_fade_in_and_a_non_periodic_motion():
+    """Fade-in: the periodic model is used only after it, the local polynomial before (error within 1 % of the
+    peak velocity everywhere). A chirp is not periodic: the local polynomial alone, still accurate."""
+    test = lab.LabTest("fade", 2.5, 0.010, 0.0, 3.0)
+    t = np.arange(2401) / 2000.0
+    x, xd = test.motion(t)
+    est = estimate_motion(t, x + np.random.default_rng(2).normal(0, 2e-6, t.size))
+    assert 0.15 < est.periodic_from <= 0.5  # the fade lasts 0.2 s
+    assert np.max(np.abs(est.xdot - xd)) < 0.01 * np.abs(xd).max()
+    phase = 2 * np.pi * (1.0 * t + 2.0 * t ** 2)  # 1 Hz rising at 4 Hz/s
+    chirp, chirp_rate = 0.01 * np.sin(phase), 0.01 * np.cos(phase) * 2 * np.pi * (1.0 + 4.0 * t)
+    est = estimate_motion(t, chirp)
+    assert "local polynomial" in est.method and "periodic model" not in est.method
+    assert np.max(np.abs(est.xdot - chirp_rate)[20:-20]) < 2e-3 * np.abs(chirp_rate).max()
+
+
+@pytest.mark.parametrize("v", [0.0, 2.25])
+def test_fast_simulator_with_a_command_step_against_lsoda(v):
+    """The ROS2 simulator with the exactly filtered command against LSODA at rtol 1e-9 through a command step."""
+    test = lab.LabTest("s", 2.5, 0.010, v, 1.0, steps=[(0.2103, 2.25 - v)], fade_in=False)
+    t = np.arange(801) / 2000.0
+    x, xd = test.motion(t)
+    record = records_from_table(pd.DataFrame({"test": "s", "t_s": t, "x_m": x, "xdot_m_s": xd, "F_N": np.cos(t),
+                                              "V_V": test.command(t)}), motion="as-recorded")[0]
+    grid = build_grid([record], 600, 0.0)
+    laws = [[THESIS.alpha_a, THESIS.alpha_b, THESIS.c0a, THESIS.c0b, THESIS.c1a, THESIS.c1b, THESIS.k0, THESIS.gamma,
+             THESIS.beta, THESIS.eta]]
+    ydot, u = simulate_command(laws, THESIS.A, THESIS.n, grid.x, grid.xdot, grid.command, grid.h)
+    force = (THESIS.c1a + THESIS.c1b * u[:, 0, 0]) * ydot[:, 0, 0] + THESIS.k1 * (grid.x[:, 0] - THESIS.x0)
+    ref = simulate(THESIS, grid.t[:, 0], lambda s: test.motion(s)[0], lambda s: np.interp(s, t, test.command(t)),
+                   xdot=lambda s: test.motion(s)[1], rtol=1e-9, max_step=2e-4).F_N.to_numpy()
+    assert nrmse(force, ref) < 1e-3
+
+
+def test_noisy_motion_no_longer_biases_the_fit(noisy_table):
+    """Errors in variables: with the issue's sensor noise, fitting the recorded x, ẋ biases α by tens of % (this
+    is the failure the test guards against: it must show here), the estimated motion brings α, c0, c1 within
+    10 % of the generator's set (Spencer et al. 1997 Table 1). The +20 N sensor offset, stated, is kept out
+    of the preload k1·x0 = 71.5 N."""
+    table, truth = noisy_table
+    validate_table(table)
+    options = FitOptions(maxiter=25)
+    raw = identify(records_from_table(table, motion="as-recorded"), options, force_offset=20.0)
+    est = identify(records_from_table(table), options, force_offset=20.0)
+    p_raw, p_est = raw.parameters.to_dict(), est.parameters.to_dict()
+    worst_raw = max(abs(law(p_raw, n, v) / law(TRUE, n, v) - 1) for n in ("alpha", "c0", "c1") for v in (0, 2.25))
+    assert worst_raw > 0.15
+    for name in ("alpha", "c0", "c1"):
+        for v in (0.0, 2.25):
+            assert law(p_est, name, v) == pytest.approx(law(TRUE, name, v), rel=0.10), (name, v)
+    assert est.force["preload_f0_N"] == pytest.approx(TRUE["k1"] * TRUE["x0"], abs=3.0)
+    assert max(est.nrmse.values()) < 0.02
+    # the intervals are reported for the laws and the preload, and contain their estimate
+    for name in ("alpha(v_max)", "c0(v_max)", "c1(v_max)", "f0", "k1"):
+        box = est.intervals["values"][name]
+        assert box["low"] <= box["value"] <= box["high"]
+
+
+def test_command_steps_identify_eta():
+    """Two step tests (0 -> 2.25 -> 0.75 V, 2.25 -> 0 -> 1.5 V) beside constant tests at 0 and 2.25 V identify
+    the command filter (generator: η = 190 1/s) within 10 %, from a start at 60 1/s."""
+    tests = [lab.LabTest(f"{v:g}V", 2.5, 0.010, v, 2.0) for v in (0.0, 2.25)] + lab.step_programme()
+    table, _ = lab.run_programme(tests, lab.Sensors(), seed=4)
+    result = identify(records_from_table(table), FitOptions(eta=60.0, maxiter=25))
+    assert result.eta_identified
+    assert result.parameters.eta == pytest.approx(TRUE["eta"], rel=0.10)
+    assert "eta" not in result.identifiability["fixed"]
+    assert max(result.nrmse.values()) < 0.02
+
+
+def test_jackknife_step_is_the_exact_leave_one_test_out_solution_of_a_linear_problem():
+    """For a linear least-squares problem the Gauss–Newton step from the optimum is exact: the linearised per-test
+    jackknife must equal refitting without each test (ordinary least squares)."""
+    rng = np.random.default_rng(5)
+    tests, rows = 5, 40
+    test_of_row = np.repeat(np.arange(tests), rows)
+    a = np.column_stack([rng.normal(size=tests * rows), rng.normal(size=tests * rows), np.ones(tests * rows)])
+    y = a @ np.array([1.0, -2.0, 0.5]) + rng.normal(0, 0.1, tests * rows)
+    theta = np.linalg.lstsq(a, y, rcond=None)[0]
+    steps = jackknife(a, a @ theta - y, test_of_row, groups=np.zeros(tests, dtype=int), n_theta_nonlinear=1)
+    for j in range(tests):
+        keep = test_of_row != j
+        exact = np.linalg.lstsq(a[keep], y[keep], rcond=None)[0]
+        np.testing.assert_allclose(theta + steps[j], exact, rtol=1e-9, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# units and formats
+
+
+def sine_table(**scale):
+    """One SI test table (2.5 Hz, 10 mm; force of a few hundred N; 1.2 A command)."""
+    t = np.arange(1001) / 2000.0
+    w = 2 * np.pi * 2.5
+    return pd.DataFrame({"test": "a", "t_s": t, "x_m": 0.01 * np.sin(w * t), "xdot_m_s": 0.01 * w * np.cos(w * t),
+                         "F_N": 800 * np.tanh(np.cos(w * t) / 0.1), "I_A": 1.2})
+
+
+@pytest.mark.parametrize("column, factor, likely", [
+    ("x_m", 1e3, "mm"), ("F_N", 1e-3, "kN"), ("t_s", 1e3, "ms"), ("xdot_m_s", 1e2, "cm/s"), ("xdot_m_s", 1e3, "mm/s"),
+    ("I_A", 1e3, "mA"),
+])
+def test_data_in_other_units_exit_2_naming_file_column_and_unit(tmp_path, capsys, column, factor, likely):
+    table = sine_table()
+    table[column] *= factor
+    if column == "x_m":
+        table["xdot_m_s"] *= factor  # a file in mm throughout
+    path = tmp_path / "tests.csv"
+    table.to_csv(path, index=False)
+    assert main(["fit", "--data", str(path), "--out", str(tmp_path / "d.toml")]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and column in err and likely in err and "--units" in err
+    assert not (tmp_path / "d.toml").exists()
+
+
+def test_stated_units_suffixes_and_a_unit_row_convert_to_si(tmp_path):
+    """mm/kN/ms/mm/s/mA stated three ways read back as the SI table (factors exact powers of ten)."""
+    si = sine_table()
+    scaled = si.assign(t_s=si.t_s * 1e3, x_m=si.x_m * 1e3, xdot_m_s=si.xdot_m_s * 1e3, F_N=si.F_N * 1e-3,
+                       I_A=si.I_A * 1e3)
+    a = tmp_path / "a.csv"
+    scaled.to_csv(a, index=False)
+    by_option = read_test_table(a, units={"t": "ms", "x": "mm", "xdot": "mm/s", "F": "kN", "I": "mA"})
+    b = tmp_path / "b.csv"
+    scaled.rename(columns={"t_s": "t_ms", "x_m": "x_mm", "xdot_m_s": "xdot_mm_s", "F_N": "F_kN", "I_A": "I_mA"}
+                  ).to_csv(b, index=False)
+    by_suffix = read_test_table(b)
+    c = tmp_path / "c.csv"
+    c.write_text("test,t_s,x_m,xdot_m_s,F_N,I_A\n-,ms,mm,mm/s,kN,mA\n" + scaled.to_csv(index=False, header=False))
+    by_row = read_test_table(c)
+    for table in (by_option, by_suffix, by_row):
+        for col in ("t_s", "x_m", "xdot_m_s", "F_N", "I_A"):
+            np.testing.assert_allclose(table[col].to_numpy(), si[col].to_numpy(), rtol=1e-12, atol=1e-15)
+    assert by_row.attrs["units"]["x"] == "mm"
+
+
+@pytest.mark.parametrize("sep, decimal", [(";", ","), ("\t", "."), (";", ".")])
+def test_separators_are_detected(tmp_path, sep, decimal):
+    si = sine_table()
+    path = tmp_path / "tests.csv"
+    si.to_csv(path, index=False, sep=sep, decimal=decimal)
+    table = read_test_table(path)
+    np.testing.assert_allclose(table["F_N"].to_numpy(), si["F_N"].to_numpy(), rtol=1e-12)
+
+
+def test_a_command_outside_the_range_names_the_option_and_a_single_test_fits_with_a_warning(tmp_path, capsys):
+    """A 0-5 V driver: refused without --command-range (file, column, option named), fitted with it; one test
+    leaves the command dependence unidentified, which the run says."""
+    test = lab.LabTest("one", 2.5, 0.010, 4.0, 2.0)
+    table, _ = lab.run_programme([test], lab.Sensors(), seed=6)
+    path = tmp_path / "five_volt.csv"
+    table.to_csv(path, index=False)
+    out = tmp_path / "d.toml"
+    assert main(["fit", "--data", str(path), "--out", str(out), "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "V_V" in err and "--command-range" in err
+    assert main(["fit", "--data", str(path), "--out", str(out), "--no-figures", "--command-range", "0:5",
+                 "--json"]) == 0
+    err = capsys.readouterr().err
+    assert "command dependence" in err and "unidentified" in err
+    fitted = BoucWenParameters.from_toml(out)
+    assert (fitted.v_min, fitted.v_max) == (0.0, 5.0)
+    assert fitted.alpha_b == 0.0
+    assert "f0 = " in out.read_text() and "\nx0 = " not in out.read_text()
+    assert main(["fit", "--data", str(path), "--out", str(out), "--command-range", "5:0"]) == 2
+
+
+def test_parameter_file_preload_is_backward_compatible(tmp_path):
+    """Files with x0 (every earlier file) still read; f0 = k1·x0 is the alternative; both, or f0 with k1 = 0,
+    are refused naming the key."""
+    p = THESIS.to_dict()
+    body = "\n".join(f"{k} = {v!r}" for k, v in p.items() if k not in ("v_min", "v_max", "x0"))
+    old = tmp_path / "old.toml"
+    old.write_text(f"[parameters]\n{body}\nx0 = {p['x0']!r}\n")
+    new = tmp_path / "new.toml"
+    new.write_text(f"[parameters]\n{body}\nf0 = 71.5\n")
+    assert BoucWenParameters.from_toml(old) == THESIS
+    q = BoucWenParameters.from_toml(new)
+    assert q.k1 * q.x0 == pytest.approx(71.5, rel=1e-12) and q.x0 == pytest.approx(0.143, rel=1e-12)
+    both = tmp_path / "both.toml"
+    both.write_text(f"[parameters]\n{body}\nf0 = 71.5\nx0 = 0.1\n")
+    with pytest.raises(InputError, match="not both"):
+        BoucWenParameters.from_toml(both)
+    zero = tmp_path / "zero.toml"
+    zero.write_text(f"[parameters]\n{body.replace('k1 = 500.0', 'k1 = 0.0')}\nf0 = 71.5\n")
+    with pytest.raises(InputError, match="k1 > 0") as err:
+        BoucWenParameters.from_toml(zero)
+    assert err.value.field == "parameters.k1"
