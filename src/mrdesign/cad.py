@@ -380,14 +380,17 @@ class CadPiston:
         solid = [found[n].box for n in self.regions if self.regions[n] != "air"]
         solid += [found[n].box for n in self.coil_specs]
         body = (0.0, max(b[1] for b in solid), min(b[2] for b in solid), max(b[3] for b in solid))
-        # as for the parametric pistons: a quarter of the thinnest solid part (a pole, or a region that is
-        # neither air nor fluid, its thickness taken as area / longest side) in the body
+        # a quarter of the shortest pole in the body; a thin solid part (thickness, taken as area / longest
+        # side, below two body sizes: a flux bridge, a thin wall) gets two elements across
+        h_body = max(h_gap, min(self.pole_lengths) / 4)
+        sizes = [(h_gap, b) for b in gap_boxes] + [(h_body, body)]
         fluid = self.materials["fluid"]
-        parts = [n for n, spec in self.region_materials().items() if spec not in ("air", fluid)]
-        thickness = [found[n].area / max(found[n].box[1] - found[n].box[0], found[n].box[3] - found[n].box[2])
-                     for n in parts]
-        h_body = max(h_gap, min(min(self.pole_lengths), *thickness) / 4)
-        add_size_field(mesh_scale, h_gap, gap_boxes, h_body, body, (boxes[:, 4].max() - boxes[:, 1].min()) / 20)
+        for name, spec in self.region_materials().items():
+            r0, r1, z0, z1 = found[name].box
+            thickness = found[name].area / max(r1 - r0, z1 - z0)
+            if spec not in ("air", fluid) and thickness < 2 * h_body:
+                sizes.append((max(h_gap, thickness / 2), found[name].box))
+        add_size_field(mesh_scale, sizes, (boxes[:, 4].max() - boxes[:, 1].min()) / 20)
         return {}
 
 

@@ -562,8 +562,8 @@ class PistonGeometry:
         h_body = min(self.core_radius, self.housing_wall, min(self.pole_lengths)) / 4
         z0, z1 = self.gap_extent()
         ext = self.housing_extension
-        add_size_field(mesh_scale, h_gap, [(self.radius, self.housing_inner_radius, z0, z1)], h_body,
-                       (0, self.housing_outer_radius, z0 - ext, z1 + ext), r_far / 10)
+        add_size_field(mesh_scale, [(h_gap, (self.radius, self.housing_inner_radius, z0, z1)),
+                                    (h_body, (0, self.housing_outer_radius, z0 - ext, z1 + ext))], r_far / 10)
         return tags
 
 
@@ -612,9 +612,10 @@ def add_boundary_groups(axis_tolerance: float) -> dict[str, int]:
             "far": gmsh.model.addPhysicalGroup(1, far, name="far")}
 
 
-def add_size_field(mesh_scale, h_gap, gap_boxes, h_body, body_box, h_far):
-    """Background mesh size: ``h_gap`` in the gap boxes, ``h_body`` in the body box, growing linearly by
-    :data:`GROWTH` per unit distance away from them up to ``h_far`` [m]; boxes are (r0, r1, z0, z1) [m]."""
+def add_size_field(mesh_scale, sizes, h_far):
+    """Background mesh size: in each box of ``sizes``, a list of (size [m], (r0, r1, z0, z1) [m]), its size,
+    growing linearly by :data:`GROWTH` per unit distance away from it, up to ``h_far`` [m]; the smallest
+    wins; every size is multiplied by ``mesh_scale``."""
     import gmsh
 
     field_ = gmsh.model.mesh.field
@@ -628,7 +629,7 @@ def add_size_field(mesh_scale, h_gap, gap_boxes, h_body, body_box, h_far):
             field_.setNumber(tag, key, value)
         return tag
 
-    boxes = [box(h_gap, *b) for b in gap_boxes] + [box(h_body, *body_box)]
+    boxes = [box(size, *b) for size, b in sizes]
     smallest = field_.add("Min")
     field_.setNumbers(smallest, "FieldsList", boxes)
     field_.setAsBackgroundMesh(smallest)
