@@ -406,7 +406,7 @@ def piston_materials(geometry):
             try:
                 resolved[spec] = material(spec, base)
             except InputError as exc:
-                raise InputError(exc.message, source=source, field=field_name) from None
+                raise InputError(str(exc), source=source, field=field_name) from None
         return resolved[spec]
 
     fluid = load(geometry.materials["fluid"], "materials.fluid")
