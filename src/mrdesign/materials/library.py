@@ -16,6 +16,20 @@ FLUIDS = {"MRF-132DG": "mrf132dg.toml"}
 LINEAR = {"air": 1.0, "copper": 1.0, "aluminium": 1.0, "stainless 316": 1.02}
 
 
+@lru_cache(maxsize=None)
+def _conductivities() -> dict[str, float]:
+    import pandas as pd
+
+    table = pd.read_csv(DATA / "conductivity.csv", comment="#")
+    return dict(zip(table["material"], table["conductivity_S_per_m"].astype(float)))
+
+
+def conductivity(spec: str) -> float | None:
+    """Electrical conductivity [S/m] of a shipped material (``data/conductivity.csv``, with sources);
+    None for a material given by a file, whose conductivity the design must state."""
+    return _conductivities().get(str(spec))
+
+
 def names() -> list[str]:
     """All material names known without a file."""
     return [*STEELS, *FLUIDS, *LINEAR]

@@ -1,0 +1,106 @@
+"""Transient magnetics: eddy-current diffusion against the Bessel series, the σ → 0 limit, the energy
+balance of a piston's step response, and rise times."""
+
+import numpy as np
+import pytest
+import skfem
+from scipy.special import jn_zeros
+
+from mrdesign.errors import InputError
+from mrdesign.magnetics.piston import PistonModel
+from mrdesign.magnetics.solver import Solver
+from mrdesign.magnetics.transient import Drive, TransientSolver, rise_time, step_response, time_grid
+from mrdesign.materials import LinearMaterial
+
+
+def test_diffusion_into_a_conducting_cylinder_follows_the_bessel_series():
+    # A long solid cylinder (radius a, mu_r, sigma) inside a long solenoid whose current steps at t = 0:
+    # natural boundaries at the z ends and outside the winding (H_t = 0) make the problem the infinite one.
+    # Mean flux density B/B_inf = 1 - sum 4/alpha_n^2 exp(-alpha_n^2 t/tau), alpha_n the zeros of J0,
+    # tau = mu0 mu_r sigma a^2 (Carslaw & Jaeger, Conduction of Heat in Solids, 2nd ed., §7.4).
+    a, mu_r, sigma, r1, r2, outer = 0.01, 100.0, 5e6, 0.012, 0.014, 0.03
+    rn = np.unique(np.concatenate([a * (1 - np.geomspace(1, 1e-3, 25)), np.linspace(0, a, 6), np.linspace(a, r1, 4),
+                                   np.linspace(r1, r2, 4), np.linspace(r2, outer, 6)]))
+    mesh = skfem.MeshTri.init_tensor(rn, np.linspace(0, 0.002, 3))
+    r_mid = mesh.p[0, mesh.t].mean(axis=0)
+    mesh = mesh.with_subdomains({"cylinder": np.flatnonzero(r_mid < a), "gap": np.flatnonzero((r_mid > a) & (r_mid < r1)),
+                                 "winding": np.flatnonzero((r_mid > r1) & (r_mid < r2)),
+                                 "outside": np.flatnonzero(r_mid > r2)})
+    mesh = mesh.with_boundaries({"axis": lambda x: x[0] < 1e-12})
+    air = LinearMaterial(1.0)
+    solver = Solver(mesh, {"cylinder": LinearMaterial(mu_r), "gap": air, "winding": air, "outside": air},
+                    dirichlet=("axis",), order=2)
+    sheet = 1000.0  # surface current of the winding per ampere [A/m]
+    density = np.zeros(mesh.t.shape[1])
+    density[mesh.subdomains["winding"]] = sheet / (r2 - r1)
+    sig = np.zeros(mesh.t.shape[1])
+    sig[mesh.subdomains["cylinder"]] = sigma
+    tau = 4e-7 * np.pi * mu_r * sigma * a**2
+    t = time_grid(tau, 200, 1e-5 * tau)
+    history = TransientSolver(solver, density, sig).run(Drive("current", current_A=1.0), t)
+    b_inf = 4e-7 * np.pi * mu_r * sheet
+    probe = solver.basis.probes(np.array([[a], [0.001]]))
+    mean_b = np.array([2 * np.pi * a * (probe @ A)[0] / (np.pi * a**2) for A in history.potentials])
+    alpha = jn_zeros(0, 2000)[:, None]
+    exact = 1 - np.sum(4 / alpha**2 * np.exp(-alpha**2 * t[None, :] / tau), axis=0)
+    assert np.max(np.abs(mean_b / b_inf - exact)) < 5e-3  # measured 8e-4 (at the first step)
+    # the current source supplies the eddy-current loss and the stored energy (measured 0.14 %)
+    balance = history.energy_balance()
+    assert balance["supplied_J"] == pytest.approx(balance["eddy_J"] + balance["stored_J"], rel=0.01)
+
+
+@pytest.fixture(scope="module")
+def coarse_model(default_geometry):
+    return PistonModel(default_geometry, order=1, mesh_scale=2.0)
+
+
+def test_without_conductivity_the_field_is_the_magnetostatic_one_at_each_current(coarse_model, default_geometry):
+    # sigma -> 0: the voltage step charges a nonlinear inductance; at every instant the field must be the
+    # magnetostatic field of the instantaneous current
+    R = default_geometry.coil_resistance
+    response = step_response(coarse_model, Drive("voltage", voltage_V=1.5 * R, resistance_ohm=R), 0.1, steps=80,
+                             conductivity={"core": 0.0, "housing": 0.0, "rod": 0.0, "flange": 0.0})
+    h = response.history
+    assert h.eddy_loss_W.max() == 0.0
+    for k in (10, 40, 80):
+        static = coarse_model.solve(float(h.current_A[k]))
+        assert response.pole_mean_B_T[k, 0] == pytest.approx(static.poles[0].mean_B_T, rel=1e-6)
+    # the current rises monotonically towards V/R (BDF2 on 30 steps overshot by 0.8 %: the time grid
+    # must resolve L/R) and the supplied energy is the ohmic loss plus the field's
+    assert np.all(np.diff(h.current_A) > 0) and h.current_A[-1] < 1.5
+    balance = h.energy_balance()
+    assert balance["supplied_J"] == pytest.approx(balance["ohmic_J"] + balance["stored_J"], rel=0.01)
+
+
+def test_eddy_currents_slow_a_forced_step_and_balance_the_energy(coarse_model, default_geometry):
+    R = default_geometry.coil_resistance
+    drive = Drive("regulator", current_A=1.0, supply_voltage_V=24.0, resistance_ohm=R)
+    solid = step_response(coarse_model, drive, 0.06, steps=60)
+    ideal = step_response(coarse_model, drive, 0.06, steps=60,
+                          conductivity={"core": 0.0, "housing": 0.0, "rod": 0.0, "flange": 0.0})
+    t_solid, t_ideal = solid.rise_times(), ideal.rise_times()
+    # eddy currents in the solid steel delay the gap field behind the coil current (the regulator holds
+    # the current; the flux diffuses in), and more than without them
+    assert t_solid["pole1_mean_B_t90_s"] > t_solid["current_t90_s"]
+    assert t_solid["pole1_mean_B_t90_s"] > 1.2 * t_ideal["pole1_mean_B_t90_s"]
+    balance = solid.history.energy_balance()
+    parts = balance["ohmic_J"] + balance["eddy_J"] + balance["stored_J"]
+    assert balance["eddy_J"] > 0 and balance["supplied_J"] == pytest.approx(parts, rel=0.01)
+    # the regulator never exceeds its supply
+    assert np.all(np.abs(solid.history.voltage_V) <= 24.0 + 1e-9)
+
+
+def test_rise_time_of_a_first_order_lag():
+    t = np.linspace(0, 1, 20001)
+    # the change is measured to the last sample (here 1 - e^-10 of the final value)
+    assert rise_time(t, 1 - np.exp(-t / 0.1), 0.63) == pytest.approx(-0.1 * np.log(0.37), rel=1e-4)
+    assert np.isnan(rise_time(t, np.zeros_like(t), 0.9))
+
+
+def test_bad_transient_inputs():
+    with pytest.raises(InputError, match="drive"):
+        Drive("pulse")
+    with pytest.raises(InputError, match="resistance_ohm"):
+        Drive("voltage", voltage_V=1.0, resistance_ohm=0.0)
+    with pytest.raises(InputError, match="duration"):
+        time_grid(-1.0)
