@@ -171,6 +171,27 @@ def test_nonlinear_matches_getdp(name, getdp_mesh):
         assert np.sum(b[elems] * w[elems]) / np.sum(w[elems]) > 1.6 and b[elems].max() > 2.0
 
 
+@needs_getdp
+def test_cad_piston_matches_getdp(folder):
+    """The harness takes any piston: the shipped CAD design (bridge-cad.geo, named surfaces, a coil surface
+    'winding', pole gaps 'gap_lower'/'gap_upper' that are material regions themselves). Measured at mesh
+    scale 3 (1 841 triangles), 1 A: mean |B| 4.4e-5, B̄r 3.5e-5, λ 8.1e-6."""
+    from mrdesign.geometry import load_piston
+
+    g = load_piston("bridge-cad")
+    msh = folder / "bridge-cad.msh"
+    pm = mesh_geometry(g, mesh_scale=GETDP_SCALE, msh_path=msh)
+    model = PistonModel(g, order=2, mesh_scale=GETDP_SCALE)
+    check_same_mesh(model, pm)
+    md = model.solve(CURRENT)
+    gd = gs.run_piston(g, msh, CURRENT, case="resampled", order=2)
+    mean_b, flux_br, _ = pole_arrays(md)
+    assert alternating(flux_br) and alternating(gd.flux_Br_T)
+    assert np.all(rel(gd.mean_B_T, mean_b) < GETDP_TOL["mean_B"]), (mean_b, gd.mean_B_T)
+    assert np.all(rel(gd.flux_Br_T, flux_br) < GETDP_TOL["flux_Br"]), (flux_br, gd.flux_Br_T)
+    assert rel(gd.flux_linkage_Wb, md.flux_linkage_Wb) < GETDP_TOL["lambda"]
+
+
 # --- (b) signs and symmetry ----------------------------------------------------------------------------------
 @pytest.mark.parametrize("geometry", [TOPOLOGIES["bridge"], TOPOLOGIES["two_coils"], THREE_COILS],
                          ids=["one", "two", "three"])
