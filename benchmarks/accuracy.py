@@ -6,12 +6,11 @@ the volume-weighted mean |B| over each pole gap (``PoleResult.mean_B_T``) of
 - the default solve: ``PistonModel(geometry)`` (P2, mesh_scale 1), with ``error_estimate=True``
   (its ``mean_B_error_T``: |P3 on the same mesh − P2|);
 - P1 on the same mesh, for comparison;
-- the reference: P3 at mesh_scale 0.5 (about 4x the elements, 9x the unknowns of the default);
-- a check of the reference: P3 at mesh_scale 0.7. |P3(0.7) − P3(0.5)| bounds the reference's own error:
-  if the error falls like h^p with p >= 1 from scale 0.7 to 0.5, the error left at 0.5 is at most
-  r^p / (1 − r^p) <= 2.5x that difference (r = 0.5/0.7); the table reports this bound ("ref_bound").
-  (On bridge-16 at 1 A, P3 at mesh_scale 0.35 was also solved once: 0.576731 / 0.572750 T against
-  0.576725 / 0.572746 T at 0.5, 1e-5 apart.)
+- the reference: P3 at mesh_scale 0.35 (about 6x the elements, 13x the unknowns of the default);
+- a check of the reference: P3 at mesh_scale 0.5. |P3(0.5) − P3(0.35)| bounds the reference's own error:
+  if the error falls like h^p with p >= 1 from scale 0.5 to 0.35, the error left at 0.35 is at most
+  r^p / (1 − r^p) <= 2.33x that difference (r = 0.7); the table reports this bound ("ref_bound").
+  P3 at mesh_scale 0.7 is solved too and reported (``p3_07_rel``), showing the P3 sequence settle.
 
 Every sweep is warm-started from the tangent prediction of the previous current; the answers are those of
 a solve from zero to Newton's tolerance (relative residual 1e-8). The machine this ran on was shared
@@ -41,9 +40,9 @@ from mrdesign.magnetics.piston import PistonModel
 ROOT = Path(__file__).resolve().parents[1]
 CURRENTS = (0.1, 0.25, 0.5, 1.0, 2.0)  # A
 TARGET = 0.002  # the issue's 0.2 %
-REFERENCE = (3, 0.5)  # (order, mesh_scale)
-CHECK = (3, 0.7)
-BOUND = 0.714 / (1 - 0.714)  # error left at 0.5 <= BOUND x |P3(0.7) - P3(0.5)| if it falls at least like h
+REFERENCE = (3, 0.35)  # (order, mesh_scale)
+CHECK = (3, 0.5)
+BOUND = 0.7 / (1 - 0.7)  # error left at 0.35 <= BOUND x |P3(0.5) - P3(0.35)| if it falls at least like h
 
 STEELS = {"core": "AISI 1018", "housing": "AISI 1018", "rod": "AISI 1018", "flange": "stainless 316",
           "fluid": "MRF-132DG"}
@@ -57,10 +56,10 @@ PISTONS = {
     "two-coil-12": PistonGeometry(radius=0.012, gap=0.0008, pole_lengths=(0.004, 0.007, 0.004),
                                   coil_length=0.007, coil_depth=0.0035, flange_length=0.0015, rod_radius=0.004,
                                   housing_wall=0.003, turns=320, wire_diameter=0.00025, name="two-coil-12"),
-    # A big piston: R 25 mm, gap 1.5 mm, 10 mm poles with 1 mm chamfers, a through-rod, 800 turns.
+    # A big piston: R 25 mm, gap 1.5 mm, 10 mm poles with 1 mm chamfers, a through-rod, 1000 turns.
     "big-25": PistonGeometry(radius=0.025, gap=0.0015, pole_lengths=(0.010, 0.010), coil_length=0.014,
                              coil_depth=0.006, chamfer=0.001, flange_length=0.003, rod_radius=0.008,
-                             rod_sides="both", housing_wall=0.005, housing_extension=0.03, turns=800,
+                             rod_sides="both", housing_wall=0.005, housing_extension=0.03, turns=1000,
                              wire_diameter=0.0003, name="big-25"),
     # Two bridged coils, steel end flanges, no rod: every option at once.
     "two-bridge-14": PistonGeometry(radius=0.014, gap=0.0009, pole_lengths=(0.005, 0.009, 0.005),
@@ -85,7 +84,12 @@ def describe(g) -> str:
     return ", ".join(parts)
 
 
-KINDS = {"default": (2, 1.0), "p1": (1, 1.0), "reference": REFERENCE, "check": CHECK}
+KINDS = {"default": (2, 1.0), "p1": (1, 1.0), "reference": REFERENCE, "check": CHECK, "p3_07": (3, 0.7)}
+
+
+def cache_key(kind) -> str:
+    order, scale = KINDS[kind]
+    return f"P{order}-scale{scale:g}" + ("-estimate" if kind == "default" else "")
 
 
 def run_task(task):
@@ -118,7 +122,7 @@ def rows_of(name, runs):
     """Table rows of one piston from its four sweeps."""
     rows = []
     for k, current in enumerate(CURRENTS):
-        d, q, ref, chk = (runs[kind][k] for kind in ("default", "p1", "reference", "check"))
+        d, q, ref, chk, p3 = (runs[kind][k] for kind in ("default", "p1", "reference", "check", "p3_07"))
         for j, b in enumerate(d["mean_B_T"]):
             b_ref, b_chk = ref["mean_B_T"][j], chk["mean_B_T"][j]
             true, est = b - b_ref, d["estimate_T"][j]
@@ -128,6 +132,7 @@ def rows_of(name, runs):
                 "bridge_B_max_T": d["bridge_B_max_T"],
                 "ref_mean_B_T": b_ref, "ref_check_rel": (b_chk - b_ref) / b_ref,
                 "ref_bound_rel": BOUND * abs(b_chk - b_ref) / b_ref,
+                "p3_07_rel": (p3["mean_B_T"][j] - b_ref) / b_ref,
                 "default_mean_B_T": b, "default_error_rel": true / b_ref,
                 "p1_mean_B_T": q["mean_B_T"][j], "p1_error_rel": (q["mean_B_T"][j] - b_ref) / b_ref,
                 "estimate_T": est, "true_error_T": true,
@@ -142,9 +147,9 @@ def markdown(table, seconds) -> str:
     lines = ["# Accuracy of the default FEM solve (P2, mesh_scale 1) on pistons not among the shipped designs", "",
              "Written by `benchmarks/accuracy.py`. Quantity: the volume-weighted (r dr dz) mean |B| over each pole",
              f"gap (`mean_B_T`). Reference: P3 at mesh_scale {REFERENCE[1]}; its check: P3 at mesh_scale {CHECK[1]} "
-             "(`ref Δ` = P3(0.7)/P3(0.5) − 1; if the error falls at least like h from 0.7 to 0.5, the reference's "
-             "own error is below 2.5 |ref Δ|, the `ref bound`). Errors are signed, relative to the reference. "
-             "`estimate` is the default solve's `mean_B_error_T` (|P3 − P2| on the same mesh); `true/est` the "
+             "(`ref Δ` = P3(0.5)/P3(0.35) − 1; if the error falls at least like h from 0.5 to 0.35, the reference's "
+             "own error is below 2.33 |ref Δ|, the `ref bound`). Errors are signed, relative to the reference. "
+             "`P3 0.7 Δ` = P3(0.7)/P3(0.35) − 1. `estimate` is the default solve's `mean_B_error_T` (|P3 − P2| on the same mesh); `true/est` the "
              "ratio of the true error to it (< 1: the estimate is conservative).", "", "## Pistons", ""]
     for name in table["piston"].unique():
         g = PISTONS[name]
@@ -159,18 +164,18 @@ def markdown(table, seconds) -> str:
               + ("**within the 0.2 % target at every current and pole.**" if ok else
                  f"**misses the 0.2 % target at {int((table.default_error_rel.abs() >= TARGET).sum())} of {len(table)} points.**"),
               f"- P1 on the same mesh: largest |error| {table.p1_error_rel.abs().max() * 100:.3f} %.",
-              f"- Reference: largest |P3(0.7)/P3(0.5) − 1| = {table.ref_check_rel.abs().max():.1e}, "
+              f"- Reference: largest |P3(0.5)/P3(0.35) − 1| = {table.ref_check_rel.abs().max():.1e}, "
               f"bound on its own error {table.ref_bound_rel.max():.1e} (vs the 2e-3 target).",
               f"- Error estimate: true/estimate from {table.true_over_estimate.min():.2f} to "
               f"{table.true_over_estimate.max():.2f} (median {table.true_over_estimate.median():.2f}).",
               "", "## Table", "",
-              "| piston | I [A] | pole | steel max [T] | ref mean B [T] | ref Δ | default err % | P1 err % | "
+              "| piston | I [A] | pole | steel max [T] | ref mean B [T] | P3 0.7 Δ | ref Δ | default err % | P1 err % | "
               "estimate [T] | true err [T] | true/est |",
-              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for _, r in table.iterrows():
         steel = f"{r.steel_B_max_T:.2f}" + (f" (bridge {r.bridge_B_max_T:.2f})" if pd.notna(r.bridge_B_max_T) else "")
         lines.append(f"| {r.piston} | {r.current_A:g} | {int(r.pole)} | {steel} | {r.ref_mean_B_T:.5f} | "
-                     f"{r.ref_check_rel:+.1e} | {r.default_error_rel * 100:+.4f} | {r.p1_error_rel * 100:+.3f} | "
+                     f"{r.p3_07_rel:+.1e} | {r.ref_check_rel:+.1e} | {r.default_error_rel * 100:+.4f} | {r.p1_error_rel * 100:+.3f} | "
                      f"{r.estimate_T:.2e} | {r.true_error_T:+.2e} | {r.true_over_estimate:.2f} |")
     return "\n".join(lines) + "\n"
 
@@ -186,9 +191,9 @@ def main(argv=None):
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
     runs, seconds, todo = {name: {} for name in names}, {name: 0.0 for name in names}, []
-    for kind in ("reference", "check", "default", "p1"):  # longest first
+    for kind in ("reference", "check", "p3_07", "default", "p1"):  # longest first
         for name in names:
-            f = cache / f"{name}.{kind}.json"
+            f = cache / f"{name}.{cache_key(kind)}.json"
             if f.exists():
                 data = json.loads(f.read_text())
                 runs[name][kind] = data["records"]
@@ -199,7 +204,7 @@ def main(argv=None):
         for name, kind, records, s in pool.map(run_task, todo):
             runs[name][kind] = records
             seconds[name] += s
-            (cache / f"{name}.{kind}.json").write_text(json.dumps({"records": records, "seconds": s}))
+            (cache / f"{name}.{cache_key(kind)}.json").write_text(json.dumps({"records": records, "seconds": s}))
             print(f"{name} {kind}: {s:.0f} s", flush=True)
     table = pd.DataFrame([r for name in names for r in rows_of(name, runs[name])])
     show = table[["piston", "current_A", "pole", "steel_B_max_T", "ref_mean_B_T", "ref_check_rel",
