@@ -44,6 +44,11 @@ steel-filled bore (AISI 1010 beyond the piston); three coils (200/300/250 turns)
     P1, mesh scale 2): |Σ Φ_k| / max |Φ_k| measured 6.7e-3 (bridge), 7.0e-3 (chamfer; both: the rod on one
     side only), 6.8e-2 (steel flanges: flux leaves by the flanges), 6e-6 and 1.4e-4 for the mirror-symmetric
     through-rod and steel-bore pistons; tolerances 1.5e-2, 1.5e-2, 0.1, 1e-3, 1e-3.
+
+(d) Accuracy of the default solve (P2, mesh_scale 1): its error estimate, times 2.5, within the issue's 0.2 %
+    for every topology at 1 A (fast); under ``-m slow``, the refinement study itself: the default against P3
+    at mesh_scale 0.5, within 0.2 %, and the true error within 2.5x the estimate. The full study, four other
+    pistons at five currents, is benchmarks/accuracy.py (results/fem/accuracy.md).
 """
 
 from __future__ import annotations
@@ -291,6 +296,37 @@ def test_pole_flux_balance(name):
     res = PistonModel(TOPOLOGIES[name], order=1, mesh_scale=2.0).solve(CURRENT)
     _, _, flux = pole_arrays(res)
     assert abs(flux.sum()) / np.abs(flux).max() < BALANCE[name][1], flux
+
+
+# --- (d) accuracy of the default solve -------------------------------------------------------------------------
+# The issue's target: the default solve (P2, mesh_scale 1) within 0.2 % of a converged mean |B| per pole.
+# benchmarks/accuracy.py measures it on four other pistons at 0.1-2 A (results/fem/accuracy.md): largest
+# error 0.11 %, and the true error 0.46-2.2x the estimate mean_B_error_T (median 1.46; larger ratios only
+# where both are below 1e-5 relative). ESTIMATE_FACTOR covers that ratio.
+TARGET, ESTIMATE_FACTOR = 2e-3, 2.5
+
+
+@pytest.mark.parametrize("name", TOPOLOGIES)
+def test_default_error_estimate_within_target(name):
+    """Every topology at 1 A (the bridge saturated): the default's own error estimate, times the factor that
+    makes it conservative, is within the target. Measured estimates: 4e-5 to 3.7e-4 of mean |B|."""
+    res = PistonModel(TOPOLOGIES[name]).solve(CURRENT, error_estimate=True)
+    for pole in res.poles:
+        assert ESTIMATE_FACTOR * pole.mean_B_error_T < TARGET * pole.mean_B_T, (pole.mean_B_T, pole.mean_B_error_T)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", TOPOLOGIES)
+def test_default_within_target_of_a_converged_solution(name):
+    """Refinement study: the default against P3 at mesh_scale 0.5 (the reference's own error is below 1e-4,
+    results/fem/accuracy.md), and the true error against the estimate."""
+    g = TOPOLOGIES[name]
+    default = PistonModel(g).solve(CURRENT, error_estimate=True)
+    reference = PistonModel(g, order=3, mesh_scale=0.5).solve(CURRENT)
+    for pole, ref in zip(default.poles, reference.poles):
+        true = abs(pole.mean_B_T - ref.mean_B_T)
+        assert true < TARGET * ref.mean_B_T, (name, pole.mean_B_T, ref.mean_B_T)
+        assert true <= ESTIMATE_FACTOR * pole.mean_B_error_T + 2e-5 * ref.mean_B_T, (name, true, pole.mean_B_error_T)
 
 
 # --- the measured values of the docstring: python tests/test_fem_topologies.py --------------------------------
