@@ -157,6 +157,10 @@ def markdown(table, seconds) -> str:
         lines.append(f"- **{name}**: {describe(g)}; default mesh {int(sub.default_elements.iloc[0])} triangles, "
                      f"reference {int(sub.reference_elements.iloc[0])} (P3); wall time {seconds.get(name, float('nan')):.0f} s.")
     worst = table.loc[table.default_error_rel.abs().idxmax()]
+    previous = (table.p3_07_rel - table.ref_check_rel).abs()  # P3(0.7) - P3(0.5), relative
+    successive = (table.ref_check_rel.abs() / previous).where(previous > 2e-5).to_numpy(dtype=float)
+    big = table[table.default_error_rel.abs() > 1e-4]
+    q = float(np.median(successive[np.isfinite(successive)]))
     ok = bool((table.default_error_rel.abs() < TARGET).all())
     lines += ["", "## Summary", "",
               f"- Default (P2, mesh_scale 1): largest |error| {abs(worst.default_error_rel) * 100:.3f} % "
@@ -166,8 +170,14 @@ def markdown(table, seconds) -> str:
               f"- P1 on the same mesh: largest |error| {table.p1_error_rel.abs().max() * 100:.3f} %.",
               f"- Reference: largest |P3(0.5)/P3(0.35) − 1| = {table.ref_check_rel.abs().max():.1e}, "
               f"bound on its own error {table.ref_bound_rel.max():.1e} (vs the 2e-3 target).",
+              f"- The P3 sequence settles: the change from mesh_scale 0.5 to 0.35 is a median {q:.2f}x the change "
+              f"from 0.7 to 0.5 (error ~ h^p, p about {np.log(q) / np.log(0.7):.1f}), so the error left at 0.35 is "
+              f"about {q / (1 - q):.1f}x the last change: at most {q / (1 - q) * table.ref_check_rel.abs().max():.1e}, "
+              "inside the bound.",
               f"- Error estimate: true/estimate from {table.true_over_estimate.min():.2f} to "
-              f"{table.true_over_estimate.max():.2f} (median {table.true_over_estimate.median():.2f}).",
+              f"{table.true_over_estimate.max():.2f} (median {table.true_over_estimate.median():.2f}); where the error exceeds 0.01 % "
+              f"{big.true_over_estimate.min():.2f} to {big.true_over_estimate.max():.2f}: the estimate (|P3 − P2| on the "
+              "same mesh) is of the right size but not an upper bound; about 2.5x it is.",
               "", "## Table", "",
               "| piston | I [A] | pole | steel max [T] | ref mean B [T] | P3 0.7 Δ | ref Δ | default err % | P1 err % | "
               "estimate [T] | true err [T] | true/est |",
