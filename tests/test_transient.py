@@ -104,3 +104,25 @@ def test_bad_transient_inputs():
         Drive("voltage", voltage_V=1.0, resistance_ohm=0.0)
     with pytest.raises(InputError, match="duration"):
         time_grid(-1.0)
+
+
+def test_fem_step_command_writes_histories_and_figures(tmp_path, capsys):
+    from mrdesign.cli import main
+    from conftest import DEFAULT_GEOMETRY
+
+    assert main(["fem", "--geometry", str(DEFAULT_GEOMETRY), "--step", "1.0", "--order", "1", "--mesh-scale", "2",
+                 "--duration", "0.04", "--steps", "30", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "pole1_mean_B" in text and "L_over_R" in text
+    import json
+
+    import pandas as pd
+
+    table = pd.read_csv(tmp_path / "step_response.csv")
+    assert len(table) == 31 and table["current_A"].iloc[-1] == pytest.approx(1.0, rel=1e-9)
+    summary = json.loads((tmp_path / "step_response.json").read_text())
+    assert summary["drive"]["kind"] == "regulator" and summary["drive"]["supply_voltage_V"] == 12.0  # [driver]
+    assert (tmp_path / "eddy_currents.png").stat().st_size > 10_000
+    assert main(["fem", "--geometry", str(DEFAULT_GEOMETRY), "--step", "1.0", "--conductivity", "core=abc",
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "--conductivity" in capsys.readouterr().err and not (tmp_path / "bad").exists()

@@ -44,6 +44,21 @@ def write_fem_outputs(result, geometry, out, gap_profile=None) -> list[Path]:
     return files
 
 
+def write_step_outputs(response, model, geometry, out, drive) -> list[Path]:
+    """Write ``step_response.csv`` (time histories), ``step_response.json`` (rise times, energy balance,
+    drive), ``step_response.png`` and ``eddy_currents.png`` for a transient step response."""
+    from dataclasses import asdict
+
+    out = Path(out)
+    summary = {"geometry": geometry.summary(), "drive": asdict(drive), **response.summary()}
+    return [
+        write_csv(out / "step_response.csv", response.to_frame()),
+        write_json(out / "step_response.json", summary),
+        plots.plot_step_response(response, out / "step_response.png", title=f"{geometry.name}: {drive.kind} step"),
+        plots.plot_eddy_currents(response, model, geometry, out / "eddy_currents.png"),
+    ]
+
+
 def write_sweep_outputs(results, geometry, out, fluid_name="MR fluid") -> list[Path]:
     """Write ``b_vs_current.csv``, ``b_vs_current.png`` and ``sweep.json`` for a current sweep."""
     out = Path(out)

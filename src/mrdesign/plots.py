@@ -95,3 +95,61 @@ def plot_gap_profile(profile, geometry, path, current_A):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)
+
+
+def plot_step_response(response, path, title="step response"):
+    """Coil current and voltage, gap |B| and τy per pole against time after a command step, with the
+    first-order lag of time constant L/R for comparison."""
+    h = response.history
+    t = h.t_s * 1e3
+    fig, axes = plt.subplots(3, 1, figsize=(6.5, 7.5), sharex=True, constrained_layout=True)
+    axes[0].plot(t, h.current_A, label="coil current")
+    if response.time_constant_L_over_R_s:
+        lag = h.current_A[-1] * -np.expm1(-h.t_s / response.time_constant_L_over_R_s)
+        axes[0].plot(t, lag, ":", color="0.4", label="L/R lag to the same current")
+    axes[0].set_ylabel("current [A]")
+    twin = axes[0].twinx()
+    twin.plot(t, h.voltage_V, color="0.6", linewidth=0.8)
+    twin.set_ylabel("coil voltage [V]", color="0.5")
+    for k in range(response.pole_mean_B_T.shape[1]):
+        axes[1].plot(t, response.pole_mean_B_T[:, k], label=f"pole {k + 1}")
+        axes[2].plot(t, response.pole_tau_y_Pa[:, k] / 1e3, label=f"pole {k + 1}")
+    axes[1].set_ylabel("gap mean |B| [T]")
+    axes[2].set_ylabel("yield stress τy [kPa]")
+    axes[2].set_xlabel("time [ms]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+    axes[0].set_title(title, fontsize=9)
+    return _save(fig, path)
+
+
+def plot_eddy_currents(response, model, geometry, path, fractions=(0.02, 0.1, 0.4)):
+    """The eddy-current density |σ ∂A/∂t| in the conductors (element means) at a few instants."""
+    from .magnetics.transient import element_conductivity
+
+    h = response.history
+    basis = model.solver.basis
+    mesh = basis.mesh
+    sigma = element_conductivity(model)
+    tri = mtri.Triangulation(mesh.p[0] * 1e3, mesh.p[1] * 1e3, mesh.t.T)
+    z0, z1 = geometry.gap_extent()
+    margin = 0.6 * (z1 - z0)
+    solid = sigma > 0
+    r_max = 1.25 * mesh.p[0, mesh.t[:, solid]].max() * 1e3 if solid.any() else 1e3 * geometry.housing_inner_radius
+    fig, axes = plt.subplots(1, len(fractions), figsize=(3.2 * len(fractions), 5.5), constrained_layout=True)
+    for ax, fraction in zip(np.atleast_1d(axes), fractions):
+        k = max(1, int(np.searchsorted(h.t_s, fraction * h.t_s[-1])))
+        a_dot = basis.interpolate((h.potentials[k] - h.potentials[k - 1]) / (h.t_s[k] - h.t_s[k - 1]))
+        density = sigma * np.abs(np.sum(np.asarray(a_dot) * basis.dx, axis=1) / np.sum(basis.dx, axis=1))
+        shade = ax.tripcolor(tri, facecolors=density / 1e6, cmap="magma", shading="flat", rasterized=True)
+        ax.add_collection(LineCollection(region_boundaries(mesh, model.region_names) * 1e3, colors="0.6",
+                                         linewidths=0.4))
+        ax.set_xlim(0, r_max)
+        ax.set_ylim((z0 - margin) * 1e3, (z1 + margin) * 1e3)
+        ax.set_aspect("equal")
+        ax.set_xlabel("r [mm]")
+        ax.set_title(f"t = {1e3 * h.t_s[k]:.2f} ms", fontsize=9)
+        fig.colorbar(shade, ax=ax, label="eddy current density [A/mm²]", shrink=0.8)
+    np.atleast_1d(axes)[0].set_ylabel("z [mm]")
+    return _save(fig, path)

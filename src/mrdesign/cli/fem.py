@@ -40,6 +40,19 @@ def add_parser(sub):
                    help="factor on all element sizes, < 1 refines (default 1.0)")
     p.add_argument("--saturation", type=float, default=SATURATION_WARNING,
                    help=f"steel flux density that counts as saturated [T] (default {SATURATION_WARNING:g})")
+    step = p.add_argument_group("step response (transient magnetics: eddy currents and the coil circuit)")
+    step.add_argument("--step", metavar="CURRENT", help="command a current step 0 -> CURRENT [A] at t = 0 and "
+                      "write the time histories (step_response.csv/.json/.png, eddy_currents.png)")
+    step.add_argument("--drive", choices=("regulator", "voltage", "current"), default="regulator",
+                      help="regulator: current driver limited by its supply (default); voltage: a step of "
+                           "CURRENT x R across the coil; current: an ideal current source")
+    step.add_argument("--supply", type=float, help="supply voltage of the regulator [V] (default: the "
+                      "design's [driver] supply_voltage_V)")
+    step.add_argument("--duration", type=float, default=0.1, help="time simulated [s] (default 0.1)")
+    step.add_argument("--steps", type=int, default=60, help="time steps, growing geometrically (default 60)")
+    step.add_argument("--conductivity", metavar="KEY=S_PER_M,...",
+                      help="override conductivities [S/m] by material key or region, e.g. core=1e5 for "
+                           "a laminated core (shipped steels have datasheet values)")
     p.add_argument("--out", default="out/fem", help="output folder (default out/fem)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     return p
@@ -82,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
     saturation = checked(check_saturation_threshold, args.saturation, "--saturation")
     geometry = load_piston(args.geometry)
     model = PistonModel(geometry, order=args.order, mesh_scale=mesh_scale, saturation_threshold=saturation)
+    if args.step is not None:
+        return run_step(args, geometry, model, start)
     if currents is None:
         result = model.solve(current, error_estimate=args.error_estimate)
         files = write_fem_outputs(result, geometry, args.out, gap_profile=model.gap_profile(result))
@@ -102,6 +117,63 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"mrdesign fem sweep: {geometry.name}, {len(results)} currents, P{args.order}, "
               f"{results[0].n_elements} elements; {total:.2f} s in all")
+        print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
+def parse_conductivity(text) -> dict:
+    """``key=value,...`` → {key: conductivity [S/m]}."""
+    out = {}
+    for item in filter(None, (text or "").split(",")):
+        key, _, value = item.partition("=")
+        try:
+            out[key.strip()] = float(value)
+        except ValueError:
+            raise InputError(f"must be KEY=S_PER_M pairs separated by commas, got {item!r}",
+                             source="command line", field="--conductivity") from None
+    return out
+
+
+def run_step(args, geometry, model, start) -> int:
+    """``--step``: the transient response to a coil command step."""
+    from ..damper.design import DamperDesign
+    from ..magnetics.transient import Drive, step_response
+    from ..outputs import write_step_outputs
+
+    target = checked(check_current, args.step, "--step")
+    supply = args.supply if args.supply is not None else DamperDesign.from_toml(args.geometry).driver.supply_voltage_V
+    resistance = geometry.coil_resistance
+    try:
+        drive = Drive(args.drive, current_A=target, voltage_V=target * resistance, supply_voltage_V=supply,
+                      resistance_ohm=resistance)
+    except InputError as exc:
+        raise InputError(exc.message, source="command line", field=f"--{exc.field.split('_')[0]}") from None
+    if not (isinstance(args.steps, int) and 2 <= args.steps <= 100_000):
+        raise InputError(f"must be a whole number in 2..100000, got {args.steps}", source="command line",
+                         field="--steps")
+    if not (np.isfinite(args.duration) and 0 < args.duration <= 100):
+        raise InputError(f"must be a number in (0, 100] s, got {args.duration}", source="command line",
+                         field="--duration")
+    response = step_response(model, drive, args.duration, steps=args.steps,
+                             conductivity=parse_conductivity(args.conductivity))
+    files = write_step_outputs(response, model, geometry, args.out, drive)
+    summary = response.summary()
+    summary["seconds_total"] = time.perf_counter() - start
+    if args.json:
+        print(json.dumps(summary, indent=2, default=float))
+    else:
+        rt = summary["rise_times_s"]
+        print(f"mrdesign fem --step: {geometry.name}, 0 -> {target:g} A, {args.drive} drive"
+              + (f" ({supply:g} V supply)" if args.drive == "regulator" else "")
+              + f", P{model.order}, {summary['steps']} steps, {summary['seconds']:.1f} s")
+        print(f"{'quantity':>16}  {'t63 [ms]':>9}  {'t90 [ms]':>9}")
+        names = ["current", "flux_linkage"] + [f"pole{k + 1}_{q}" for k in range(len(geometry.pole_spans()))
+                                               for q in ("mean_B", "tau_y")]
+        for name in names + (["L_over_R"] if "L_over_R_t63_s" in rt else []):
+            print(f"{name:>16}  {1e3 * rt[name + '_t63_s']:9.2f}  {1e3 * rt[name + '_t90_s']:9.2f}")
+        e = summary["energy_balance_J"]
+        print(f"energy: supplied {e['supplied_J']:.4g} J = ohmic {e['ohmic_J']:.4g} + eddy {e['eddy_J']:.4g} "
+              f"+ stored {e['stored_J']:.4g} J")
         print("\n".join(f"wrote {f}" for f in files))
     return 0
 

@@ -27,16 +27,9 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.sparse.linalg as spla
-import skfem
-from skfem import BilinearForm
 
 from ..errors import ConvergenceError, InputError
-
-
-@BilinearForm
-def _conducting_mass(u, v, w):
-    return w.sigma * u * v * w.x[0]
+from .linalg import TangentSolver, UpperMatrix
 
 
 @dataclass(frozen=True)
@@ -140,6 +133,10 @@ def time_grid(duration_s: float, steps: int = 200, first_step_s: float | None = 
     return t * (duration_s / t[-1])
 
 
+CHORD_CONTRACTION = 0.1
+"""A Newton iteration that reduces the residual by less than this factor gets a fresh factorisation [-]."""
+
+
 class TransientSolver:
     """Time stepping of the magnetodynamic problem on a magnetostatic solver's mesh and basis.
 
@@ -162,8 +159,16 @@ class TransientSolver:
         self.turns_density = np.asarray(turns_density, dtype=float)
         self.g = solver.load_vector(self.turns_density)  # the load of one ampere, per radian
         self.free = solver.free_dofs
-        mass = _conducting_mass.assemble(solver.basis, sigma=np.broadcast_to(sigma[:, None], solver.radius.shape))
-        self.mass = mass[self.free][:, self.free].tocsc()  # per radian [S m]
+        # M = ∫ σ φ_i φ_j r dr dz on the free dofs, as upper-triangle values on the tangent's fixed pattern,
+        # so that tangent + (a0/h) M is factorised by the same Cholesky analysis
+        phi = np.array([np.asarray(p) for p, *_ in solver.basis.basis])  # (basis, elements, points)
+        sw = sigma[:, None] * solver.weight
+        pairs = solver._pattern.pairs
+        self.mass_values = solver._pattern.assemble(np.sum(phi[pairs[:, 0]] * phi[pairs[:, 1]] * sw, axis=-1))
+        self.mass = UpperMatrix(solver._pattern, self.mass_values)  # per radian [S m]
+        self._factor = TangentSolver(solver._pattern)
+        self._factor_stale = True
+        self.factorizations = 0
 
     def flux_linkage(self, A) -> float:
         """ψ = 2π gᵀA [Wb]."""
@@ -196,6 +201,8 @@ class TransientSolver:
                                                           if drive.kind != "current" else 0.0],
                    "loss": [0.0], "iters": [0]}
         A_older = None
+        # the regulator forces its supply (sign +1/-1) until the current reaches the command, then holds it
+        limited = int(np.sign(drive.current_A - i_prev)) if drive.kind == "regulator" else 0
         for n in range(1, t.size):
             h = t[n] - t[n - 1]
             if A_older is None:  # backward Euler
@@ -206,20 +213,29 @@ class TransientSolver:
             past = a1 * A - (a2 * A_older if A_older is not None else 0.0)  # dA/dt = (a0 A_new - past)/h
             psi_past = 2 * np.pi * float(g @ past)
             resistance = 0.0 if drive.kind == "current" else drive.resistance_ohm
-            if drive.kind == "voltage":
-                A_new, i_new, iters = self._step(A, i_prev, h, a0, past, psi_past, resistance, drive.voltage_V,
+            # start Newton from the linear extrapolation of the last two states
+            guess = A if A_older is None else A + (h / (t[n - 1] - t[n - 2])) * (A - A_older)
+            forcing = drive.kind == "voltage" or (drive.kind == "regulator" and limited)
+            if forcing:
+                volts = drive.voltage_V if drive.kind == "voltage" else limited * drive.supply_voltage_V
+                A_new, i_new, iters = self._step(guess, i_prev, h, a0, past, psi_past, resistance, volts,
                                                  rtol, max_iter, scale)
-            else:
-                A_new, i_new, iters = self._step(A, drive.current_A, h, a0, past, psi_past, resistance, None,
+                if drive.kind == "regulator" and (i_new - drive.current_A) * limited >= 0:
+                    forcing, limited = False, 0  # the current has reached the command: regulate it
+            if not forcing:
+                A_new, i_new, iters = self._step(guess, drive.current_A, h, a0, past, psi_past, resistance, None,
                                                  rtol, max_iter, scale)
             # the terminal voltage R i + dψ/dt (for a current source, the voltage it must apply)
             v_new = resistance * i_new + (2 * np.pi * float(g @ (a0 * A_new - past))) / h
-            if drive.kind == "regulator" and abs(v_new) > drive.supply_voltage_V:
+            if drive.kind == "regulator" and not forcing and abs(v_new) > drive.supply_voltage_V:
                 # the supply cannot hold the commanded current: the regulator forces ±V_s
-                v_new = float(np.sign(v_new) * drive.supply_voltage_V)
-                A_new, i_new, more = self._step(A, i_prev, h, a0, past, psi_past, resistance, v_new,
+                limited = int(np.sign(v_new))
+                v_new = limited * drive.supply_voltage_V
+                A_new, i_new, more = self._step(guess, i_prev, h, a0, past, psi_past, resistance, v_new,
                                                 rtol, max_iter, scale)
                 iters += more
+            elif forcing:
+                v_new = volts
             A_dot = (a0 * A_new - past)[free] / h
             history["A"].append(A_new.copy())
             history["i"].append(i_new)
@@ -256,13 +272,18 @@ class TransientSolver:
                 return A, i, iteration
             if iteration == max_iter or not np.isfinite(norm):
                 break
-            K = (solver.tangent(A) + M * (a0 / h)).tocsc()
-            lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-            x = lu.solve(-F)
+            # chord steps: keep the factors (of an earlier tangent and step size) while Newton contracts
+            # fast; refactorise when it slows down
+            slow = len(residuals) > 1 and norm > CHORD_CONTRACTION * residuals[-2]
+            if self._factor_stale or slow or not self._factor.has_factor:
+                self._factor.factorize(solver._tangent_values(A) + (a0 / h) * self.mass_values)
+                self._factor_stale = False
+                self.factorizations += 1
+            x = self._factor.solve(-F)
             if voltage is None:
                 A[free] += x
                 continue
-            y = lu.solve(g[free])
+            y = self._factor.solve(g[free])
             c = 2 * np.pi * a0 / h
             di = (-C - c * float(g[free] @ x)) / (c * float(g[free] @ y) + resistance)
             A[free] += x + di * y
