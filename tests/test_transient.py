@@ -126,3 +126,27 @@ def test_fem_step_command_writes_histories_and_figures(tmp_path, capsys):
     assert main(["fem", "--geometry", str(DEFAULT_GEOMETRY), "--step", "1.0", "--conductivity", "core=abc",
                  "--out", str(tmp_path / "bad")]) == 2
     assert "--conductivity" in capsys.readouterr().err and not (tmp_path / "bad").exists()
+
+
+def test_command_filter_fit_recovers_a_first_order_lag():
+    from mrdesign.damper.response import fit_command_filter
+
+    t = np.linspace(0, 0.1, 201)
+    eta, misfit = fit_command_filter(t, 50.0 + 800.0 * -np.expm1(-190.0 * t))  # Spencer et al. 1997: 190 1/s
+    assert eta == pytest.approx(190.0, rel=1e-6) and misfit < 1e-8
+
+
+def test_force_step_of_the_washer_damper_is_slower_than_its_current():
+    # the washer design's coil reaches its current within ~1 ms (3.4 ohm, 12 V on 1 A), but the force
+    # follows the flux, which eddy currents in the solid core delay
+    from mrdesign.damper.design import DamperDesign
+    from mrdesign.damper.response import force_step
+
+    design = DamperDesign.from_toml("washer")
+    step = force_step(design, PistonModel(design.piston, order=1, mesh_scale=2.0), steps=40)
+    rt = step.rise_times_s
+    assert rt["force_t90_s"] > 3 * rt["current_t90_s"]
+    # rises monotonically up to the time-discretisation error of BDF2 on 40 steps (measured 3e-5)
+    assert step.force_N[-1] > 0 and np.all(np.diff(step.force_N) >= -1e-4 * step.force_N[-1])
+    # the fitted filter reproduces the 63 % time it is fitted to within the S-shape's misfit
+    assert rt["filter_t63_s"] == pytest.approx(rt["force_t63_s"], rel=0.3) and step.eta_residual < 0.1

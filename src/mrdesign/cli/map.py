@@ -16,6 +16,7 @@ from ..damper.electrics import Coil
 from ..damper.figures import plot_force_velocity, plot_virtual_tests
 from ..damper.hydraulics import MRDamper
 from ..damper.maps import check_grid, dynamic_range, force_velocity_map
+from ..damper.response import force_step
 from ..damper.virtual_tests import virtual_test_table
 from .fem import DEFAULT_GEOMETRY
 
@@ -42,6 +43,9 @@ def add_parser(sub):
     p.add_argument("--out", default="out/map", help="output folder (default out/map)")
     p.add_argument("--cache", default="out/cache", help="FEM cache folder (default out/cache; 'none' disables)")
     p.add_argument("--format", choices=("csv", "parquet"), default="csv", help="table format (default csv)")
+    p.add_argument("--no-response-time", dest="response_time", action="store_false",
+                   help="skip the response-time rating (the transient step of the driver to full current, eddy "
+                        "currents included; writes force_step.csv)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
@@ -100,7 +104,13 @@ def run(args: argparse.Namespace) -> int:
              plot_force_velocity(table, out / "force_velocity.png", title=f"{design.piston.name}: steady force"),
              plot_virtual_tests(tests, out / "virtual_tests.png", title=f"{design.piston.name}: virtual tests")]
     summary = _summary(design, damper)
-    summary["seconds"] = {"fem": t_fem, "map": t_map, "virtual_tests": t_tests,
+    t_step = time.perf_counter()
+    if args.response_time:
+        step = force_step(design)
+        summary["response_time"] = step.summary()
+        files.append(write_csv(out / "force_step.csv", step.to_frame()))
+    t_step = time.perf_counter() - t_step
+    summary["seconds"] = {"fem": t_fem, "map": t_map, "virtual_tests": t_tests, "response_time": t_step,
                           "total": time.perf_counter() - start}
     files.append(write_json(out / "map.json", summary))
     summary["files"] = [str(f) for f in files]
@@ -150,8 +160,16 @@ def _format(s: dict, ranges) -> str:
         lines.append(f"peak-to-peak force at {r['velocity_m_s'] * 1e2:g} cm/s, {r['current_A']:g} A: "
                      f"{r['force_pp_N']:.0f} N" + ("  (rebound chamber cavitates)" if r["cavitating"] else ""))
     fast = ranges.iloc[(ranges["velocity_m_s"] - 0.1).abs().argmin()]
-    lines += [f"dynamic range at {fast['velocity_m_s'] * 1e2:.3g} cm/s: {fast['dynamic_range']:.1f}", "",
-              "time: FEM {fem:.2f} s, map {map:.2f} s, virtual tests {virtual_tests:.2f} s, total {total:.2f} s"
+    lines += [f"dynamic range at {fast['velocity_m_s'] * 1e2:.3g} cm/s: {fast['dynamic_range']:.1f}"]
+    if "response_time" in s:
+        r = s["response_time"]
+        lines.append(f"response to a full-current command at {r['velocity_m_s'] * 1e2:g} cm/s (eddy currents "
+                     f"included): force 63 % in {r['rise_times_s']['force_t63_s'] * 1e3:.1f} ms, 90 % in "
+                     f"{r['rise_times_s']['force_t90_s'] * 1e3:.1f} ms; command filter eta = {r['eta_per_s']:.0f} 1/s "
+                     f"(RMS misfit {100 * r['eta_residual']:.1f} %)")
+    lines += ["",
+              "time: FEM {fem:.2f} s, map {map:.2f} s, virtual tests {virtual_tests:.2f} s, response time "
+              "{response_time:.2f} s, total {total:.2f} s"
               .format(**s["seconds"]), ""]
     lines += [f"wrote {f}" for f in s["files"]]
     return "\n".join(lines)
