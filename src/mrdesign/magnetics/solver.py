@@ -39,6 +39,7 @@ import skfem
 from skfem import LinearForm
 
 from ..errors import ConvergenceError, InputError
+from ..materials import LinearMaterial
 from .linalg import TangentSolver, UpperMatrix, UpperPattern, serial_blas
 
 ELEMENTS = {1: skfem.ElementTriP1, 2: skfem.ElementTriP2, 3: skfem.ElementTriP3}
@@ -201,6 +202,16 @@ class Solver:
         if np.any(self.material_index < 0):
             raise InputError(f"{np.sum(self.material_index < 0)} elements have no material", field="materials")
         self._groups = [np.flatnonzero(self.material_index == k) for k in range(len(self.materials))]
+        # For Newton: the reluctivity of linear materials once, and the regions of each nonlinear
+        # material object merged (one curve evaluation per steel, however many regions it fills).
+        self._linear_nu = np.zeros(n_el)
+        merged = {}
+        for mat, elems in zip(self.materials, self._groups):
+            if isinstance(mat, LinearMaterial):
+                self._linear_nu[elems] = mat.nu(np.zeros(1))[0]
+            else:
+                merged.setdefault(id(mat), (mat, []))[1].append(elems)
+        self._nonlinear = [(mat, np.sort(np.concatenate(parts))) for mat, parts in merged.values()]
         missing = [name for name in dirichlet if name not in mesh.boundaries]
         if missing:
             raise InputError(f"no boundary {missing} in the mesh", field="dirichlet")
@@ -247,6 +258,17 @@ class Solver:
                 arr[elems] = getattr(mat, method)(b2[elems])
         return out
 
+    def _nu(self, b2, derivative=False):
+        """ν(b²) at the quadrature points [m/H], and dν/d(b²) with ``derivative`` (as material_fields)."""
+        nu = np.repeat(self._linear_nu[:, None], b2.shape[1], axis=1)
+        dnu = np.zeros_like(b2) if derivative else None
+        for mat, elems in self._nonlinear:
+            part = b2[elems]
+            nu[elems] = mat.nu(part)
+            if derivative:
+                dnu[elems] = mat.dnu_db2(part)
+        return (nu, dnu) if derivative else nu
+
     def load_vector(self, current_density):
         """Source vector ∫ J v r [A] for a current density [A/m²] per element, shape (elements,), or at
         the quadrature points, shape (elements, points)."""
@@ -258,14 +280,13 @@ class Solver:
     def residual(self, A, load):
         """Residual R(A) = ∫ ν B·C(φ_i) r − load of the weak form, per radian, on all dofs."""
         br, bz = self.flux_density(A)
-        (nu,) = self.material_fields(br**2 + bz**2, "nu")
-        h = nu * self.weight  # ν r dr dz: R = Σ_q h B·C(φ_i)
+        h = self._nu(br**2 + bz**2) * self.weight  # ν r dr dz: R = Σ_q h B·C(φ_i)
         return self._from_b @ np.concatenate([(h * br).ravel(), (h * bz).ravel()]) - load
 
     def _tangent_values(self, A) -> np.ndarray:
         """The tangent at A as the values of its upper triangle on the fixed pattern."""
         br, bz = self.flux_density(A)
-        nu, dnu = self.material_fields(br**2 + bz**2, "nu", "dnu_db2")
+        nu, dnu = self._nu(br**2 + bz**2, derivative=True)
         a, d = nu * self.weight, 2.0 * dnu * self.weight
         # per quadrature point the 2x2 matrix M = a I + d B Bᵀ; element entry (i, j) = Σ_q C_i·M C_j
         m00, m01, m11 = a + d * br * br, d * br * bz, a + d * bz * bz
