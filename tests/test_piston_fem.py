@@ -253,7 +253,8 @@ def test_reused_factors_give_the_direct_answer(default_geometry):
 
     warm_model = PistonModel(default_geometry)
     warm = warm_model.sweep([0.5, 1.0, 1.5])[-1]
-    assert warm.newton.start == "given" and warm_model.solver.linear_solver.cg_iterations > 0
+    linear = warm_model.solver.linear_solver
+    assert warm.newton.start == "given" and linear.factorizations > 3 and linear._cholesky.analyses == 1
     direct = PistonModel(default_geometry).solve(1.5)
     np.testing.assert_allclose(warm.solution.A, direct.solution.A, rtol=0, atol=1e-7 * np.abs(direct.solution.A).max())
     solver = warm_model.solver

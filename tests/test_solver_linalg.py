@@ -20,6 +20,23 @@ from mrdesign.magnetics.linalg import (CholeskyFactor, NotPositiveDefinite, Tang
 from test_magnetics_analytic import QuadraticReluctivity, source_nonlinear, unit_square
 
 
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_load_vector_matches_a_scikit_fem_linear_form(order):
+    # the precomputed source map against scikit-fem's own assembly of ∫ J v r dr dz
+    from skfem import LinearForm
+
+    @LinearForm
+    def source(v, w):
+        return w.j * v * w.x[0]
+
+    solver = Solver(unit_square(2), {"all": QuadraticReluctivity(1.0, 1.0)}, order=order)
+    j_points = source_nonlinear(solver.radius, solver.height, 1.0, 1.0)
+    j_elements = np.random.default_rng(6).uniform(-1, 1, j_points.shape[0])
+    for j, full in ((j_points, j_points), (j_elements, np.broadcast_to(j_elements[:, None], j_points.shape))):
+        reference = source.assemble(solver.basis, j=full)
+        np.testing.assert_allclose(solver.load_vector(j), reference, rtol=0, atol=1e-14 * np.abs(reference).max())
+
+
 def _pattern_and_matrix(shift, seed=0):
     """A P1 stiffness-like pattern on a small mesh and an SPD matrix on it: graph Laplacian + shift·I
     with random positive edge weights (symmetric; SPD for shift > 0)."""
@@ -58,6 +75,7 @@ def test_cholesky_with_a_kept_analysis_matches_lu_for_new_values():
         factor.factorize(new)
         reference = spla.spsolve(pattern.full(new).tocsc(), rhs)
         np.testing.assert_allclose(factor.solve(rhs), reference, rtol=1e-10, atol=1e-12)
+    assert factor.analyses == 1
     # several right-hand sides as columns
     block = np.column_stack([rhs, 2 * rhs])
     np.testing.assert_allclose(factor.solve(block)[:, 1], 2 * factor.solve(rhs), rtol=1e-12)

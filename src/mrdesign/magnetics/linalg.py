@@ -91,6 +91,7 @@ class CholeskyFactor:
                                (self.n, self.n))
         self._symbolic = None
         self.shape = (self.n, self.n)
+        self.analyses = 0  # symbolic analyses done (1 after the first factorisation, and it stays 1)
 
     def factorize(self, values) -> None:
         """Numeric factorisation for new values of the lower triangle (compressed-column order).
@@ -106,6 +107,7 @@ class CholeskyFactor:
         self._lower.V = matrix(values)
         if self._symbolic is None:
             self._symbolic = cholmod.symbolic(self._lower)
+            self.analyses += 1
         try:
             cholmod.numeric(self._lower, self._symbolic)
         except ArithmeticError as exc:

@@ -36,7 +36,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 import skfem
-from skfem import LinearForm
 
 from ..errors import ConvergenceError, InputError
 from ..materials import LinearMaterial
@@ -67,11 +66,6 @@ CHORD_BELOW = 1e-2
 # CG iterations preconditioned with the last Newton factorisation for dA/dI before K itself is factorised:
 # past about four, a fresh factorisation (0.016 s for P2) costs less than the iterations (0.003 s each).
 INCREMENTAL_CG_ITERATIONS = 4
-
-
-@LinearForm
-def _source(v, w):
-    return w.j * v * w.x[0]
 
 
 @dataclass
@@ -234,7 +228,15 @@ class Solver:
         # the curls of each element as a (basis) x (component, point) matrix, for batched element matrices
         self._curl_rows = np.ascontiguousarray(
             np.concatenate([self._curl[:, 0], self._curl[:, 1]], axis=-1).transpose(1, 0, 2))
+        # the source ∫ J φ_i r dr dz as one sparse product with J at the quadrature points
+        values = np.array([np.asarray(phi) * self.weight for phi, *_ in self.basis.basis])  # (basis, el, pt)
+        self._source = sp.csr_matrix(
+            (values.ravel(), (np.broadcast_to(self._dofs[:, :, None], values.shape).ravel(),
+                              np.broadcast_to(np.arange(ne * nq).reshape(ne, nq), values.shape).ravel())),
+            shape=(self.n_dofs, ne * nq))
         self._pattern = UpperPattern(self._dofs, self.free_dofs, self.n_dofs)
+        self._curl_cols = tuple(np.ascontiguousarray(self._curl[:, k].transpose(1, 2, 0)) for k in range(2))
+        self._pair_index = self._pattern.pairs[:, 0] * nb + self._pattern.pairs[:, 1]
         self.linear_solver = TangentSolver(self._pattern)
         self._p1 = None  # P1 solver on the same mesh, built at the first P2 solve that starts from it
         self.chord = True
@@ -275,7 +277,7 @@ class Solver:
         j = np.asarray(current_density, dtype=float)
         if j.ndim == 1:
             j = j[:, None]
-        return _source.assemble(self.basis, j=np.broadcast_to(j, self.radius.shape))
+        return self._source @ np.broadcast_to(j, self.radius.shape).ravel()
 
     def residual(self, A, load):
         """Residual R(A) = ∫ ν B·C(φ_i) r − load of the weak form, per radian, on all dofs."""
@@ -288,13 +290,19 @@ class Solver:
         br, bz = self.flux_density(A)
         nu, dnu = self._nu(br**2 + bz**2, derivative=True)
         a, d = nu * self.weight, 2.0 * dnu * self.weight
-        # per quadrature point the 2x2 matrix M = a I + d B Bᵀ; element entry (i, j) = Σ_q C_i·M C_j
-        m00, m01, m11 = a + d * br * br, d * br * bz, a + d * bz * bz
-        c0, c1 = self._curl[:, 0], self._curl[:, 1]
-        mc = np.concatenate([m00 * c0 + m01 * c1, m01 * c0 + m11 * c1], axis=-1).transpose(1, 2, 0)
-        element = self._curl_rows @ mc  # (elements, basis, basis)
-        pairs = self._pattern.pairs
-        return self._pattern.assemble(element[:, pairs[:, 0], pairs[:, 1]].T)
+        # per quadrature point the 2x2 matrix M = a I + d B Bᵀ; element entry (i, j) = Σ_q C_i·M C_j,
+        # the product of the (basis x component·point) curl matrix with M C, batched over the elements
+        db_r, db_z = d * br, d * bz
+        m00, m01, m11 = (a + db_r * br)[..., None], (db_r * bz)[..., None], (a + db_z * bz)[..., None]
+        c0, c1 = self._curl_cols
+        nq = c0.shape[1]
+        mc = np.empty((c0.shape[0], 2 * nq, c0.shape[2]))
+        np.multiply(m00, c0, out=mc[:, :nq])
+        mc[:, :nq] += m01 * c1
+        np.multiply(m01, c0, out=mc[:, nq:])
+        mc[:, nq:] += m11 * c1
+        element = np.matmul(self._curl_rows, mc).reshape(c0.shape[0], -1)  # (elements, basis²)
+        return self._pattern.assemble(element[:, self._pair_index].T)
 
     def tangent(self, A) -> sp.csr_matrix:
         """Newton tangent at A on the free dofs (symmetric positive definite for monotone curves)."""
@@ -485,11 +493,17 @@ class Solver:
         with no usable factorisation, K itself is factorised.
         """
         free = self.free_dofs
+        linear = self.linear_solver
+        # the last factorisation is one Newton step old only if this solve made it and ended on it
+        fresh = (solution.factorization == linear.factorizations and bool(solution.report.newton_steps)
+                 and solution.report.newton_steps[-1])
         with serial_blas():
             K = UpperMatrix(self._pattern, self._tangent_values(solution.A))
             dA = np.zeros(self.n_dofs)
-            dA[free] = self.linear_solver.refine_solve(K, np.asarray(dload, dtype=float)[free],
-                                                       max_iterations=INCREMENTAL_CG_ITERATIONS)
+            if not fresh:  # stale (chord steps since, or another solve): the exact tangent, factorised
+                linear.factorize(K.values)
+            dA[free] = linear.refine_solve(K, np.asarray(dload, dtype=float)[free],
+                                           max_iterations=INCREMENTAL_CG_ITERATIONS)
         return dA
 
 
