@@ -53,29 +53,35 @@ def one_solve(geometry, order, repeat, current=1.0):
     model = PistonModel(geometry, order=order)
     built = time.perf_counter() - start
     model.solve(current)  # first call: lazy set-up (e.g. the P1 solver of the P2 start)
-    newton, post, total = [], [], []
+    newton, post, total, cpu = [], [], [], []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         res = model.solve(current)
         total.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
         # the Newton loop, plus a P1 pre-solve that an older PistonModel did outside the solver
         newton.append(res.newton.seconds_total + getattr(res, "seconds_initial_guess", 0.0))
         post.append(res.seconds_post)
     n = res.newton
     p1_steps = getattr(n, "start_iterations", 0)
     return {"mesh": model.piston_mesh.seconds, "setup": built - model.piston_mesh.seconds,
-            "newton": stats(newton), "post": stats(post), "total": stats(total),
+            "newton": stats(newton), "post": stats(post), "total": stats(total), "cpu": stats(cpu),
             "iterations": n.iterations, "p1_steps": p1_steps, "factorizations": n.factorizations,
             "residuals": getattr(n, "residual_evaluations", None), "elements": res.n_elements,
             "dofs": res.n_dofs, "mean_B": res.poles[0].mean_B_T}
 
 
 def sweep(geometry, order, repeat):
+    cpu = []
+
     def run():
+        c = time.process_time()
         model = PistonModel(geometry, order=order)
-        return model.sweep(np.linspace(0.0, 2.0, 11))
+        out = model.sweep(np.linspace(0.0, 2.0, 11))
+        cpu.append(time.process_time() - c)
+        return out
     times, results = timed(repeat, run)
-    return {"total": stats(times), "iterations": sum(r.newton.iterations for r in results),
+    return {"total": stats(times), "cpu": stats(cpu), "iterations": sum(r.newton.iterations for r in results),
             "factorizations": sum(r.newton.factorizations for r in results),
             "newton": sum(r.newton.seconds_total for r in results), "post": sum(r.seconds_post for r in results)}
 
@@ -84,7 +90,7 @@ def bridge_geometry(geometry):
     """The default with a 1 mm gap and a 0.5 mm steel cover over the coil (None if not expressible)."""
     try:
         return geometry.replace(gap=0.001, bridge_thickness=0.0005, name="bridge-0.5mm")
-    except TypeError:  # an older geometry schema without bridges
+    except Exception:  # an older geometry schema without bridges
         return None
 
 
@@ -142,17 +148,18 @@ def main():
     print(f"mrdesign from {Path(mrdesign.__file__).parent}")
     print(f"shipped default {geometry.name}, I = 1 A from A = 0; [s] as min / median of {args.repeat}\n")
     print(f"{'':4}{'elements':>9}{'unknowns':>9}{'mesh':>7}{'setup':>7}{'Newton min/med':>16}{'steps':>6}"
-          f"{'(P1)':>5}{'fact':>5}{'resid':>6}{'post':>7}{'solve+post':>12}{'pole-1 |B| [T]':>15}")
+          f"{'(P1)':>5}{'fact':>5}{'resid':>6}{'post':>7}{'solve+post':>12}{'(CPU)':>8}{'pole-1 |B| [T]':>15}")
     for order in (1, 2):
         m = one_solve(geometry, order, args.repeat)
         print(f"P{order:<3}{m['elements']:9d}{m['dofs']:9d}{m['mesh']:7.3f}{m['setup']:7.3f}"
               f"{m['newton'][0]:8.3f}/{m['newton'][1]:.3f}{m['iterations']:6d}{m['p1_steps']:5d}"
               f"{m['factorizations']:5d}{m['residuals'] if m['residuals'] is not None else '-':>6}"
-              f"{m['post'][0]:7.3f}{m['total'][0]:12.3f}{m['mean_B']:15.5f}")
+              f"{m['post'][0]:7.3f}{m['total'][0]:12.3f}{m['cpu'][0]:8.3f}{m['mean_B']:15.5f}")
     print("\n11-current sweep 0..2 A, warm starts, mesh and model set-up included:")
     for order in (1, 2):
         s = sweep(geometry, order, max(1, args.repeat // 2))
-        print(f"  P{order}: {s['total'][0]:.2f} s (median {s['total'][1]:.2f}); {s['iterations']} Newton steps, "
+        print(f"  P{order}: {s['total'][0]:.2f} s (median {s['total'][1]:.2f}, CPU {s['cpu'][0]:.2f}); "
+              f"{s['iterations']} Newton steps, "
               f"{s['factorizations']} factorisations; Newton {s['newton']:.2f} s, post {s['post']:.2f} s")
 
     bridge = None if args.skip_bridge else bridge_geometry(geometry)
@@ -162,9 +169,11 @@ def main():
             model = PistonModel(bridge, order=order)
             model.solve(0.1)
             for current in (0.25, 0.5, 1.0, 2.0):
+                c = time.process_time()
                 times, res = timed(max(1, args.repeat // 2), lambda: model.solve(current))
+                c = (time.process_time() - c) / max(1, args.repeat // 2)
                 n = res.newton
-                print(f"  P{order} {current:4.2f} A: {min(times):.3f} s, {n.iterations} steps "
+                print(f"  P{order} {current:4.2f} A: {min(times):.3f} s (CPU {c:.3f}), {n.iterations} steps "
                       f"(+{getattr(n, 'start_iterations', 0)} P1), {n.factorizations} factorisations, "
                       f"pole-1 |B| {res.poles[0].mean_B_T:.4f} T")
 

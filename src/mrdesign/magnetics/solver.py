@@ -21,9 +21,11 @@ is one sparse product with A, the residual one with its transpose, and the tange
 one batched matrix product per Newton step, summed into the upper triangle of a pattern fixed once
 (:class:`~mrdesign.magnetics.linalg.UpperPattern`), on which the Cholesky analysis is reused.
 
-A P2 solve without a starting guess first solves P1 on the same mesh (a fifth of the unknowns, several
-times cheaper per Newton step), which does the damped global phase of Newton; P2 then only needs its
-quadratic tail (``benchmarks/fem.py``).
+A P2 solve without a starting guess first solves P1 on the same mesh (a quarter of the unknowns, about
+four times cheaper per Newton step), which does the damped global phase of Newton; P2 then mostly needs
+its fast tail. There, once a step has cut the residual tenfold, chord steps reuse the last factorisation
+(a solve and a residual instead of a tangent and a factorisation) for as long as they keep doing so.
+Measured in ``benchmarks/fem.py``.
 
 The solver is pure numerics: arrays and scikit-fem objects in, arrays out; no printing or files.
 """
@@ -487,10 +489,24 @@ class Solver:
     def incremental_response(self, solution: FieldSolution, dload):
         """dA for a load increment ``dload`` at the converged state: the linearised problem K dA = dF.
 
-        K is the tangent at ``solution.A``. It is solved by conjugate gradients preconditioned with the
-        solver's last factorisation (that of the last Newton step, one step before convergence, when
-        nothing was solved in between: one or two iterations), to a verified relative residual of 1e-10;
-        with no usable factorisation, K itself is factorised.
+        K is the tangent at ``solution.A``. When the solve ended on a Newton step and nothing was
+        factorised since, its factorisation (of the tangent one step before convergence) preconditions
+        conjugate gradients on K (one to three iterations); otherwise (a chord step last, another solve
+        in between, no Newton step) K itself is factorised, which also leaves the exact tangent for the
+        next solve. Either way the answer is verified to a relative residual of 1e-10, CG falling back
+        to a factorisation after :data:`INCREMENTAL_CG_ITERATIONS`.
+
+        Parameters
+        ----------
+        solution : FieldSolution
+            A converged state of this solver.
+        dload : ndarray
+            Load increment on all dofs, e.g. :meth:`load_vector` of the current density per ampere [A].
+
+        Returns
+        -------
+        ndarray
+            dA on all dofs (zero on the Dirichlet ones) [Wb/m per unit of the load increment].
         """
         free = self.free_dofs
         linear = self.linear_solver
