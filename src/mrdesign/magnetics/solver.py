@@ -227,9 +227,6 @@ class Solver:
              np.broadcast_to(self._dofs.T[None, :, None, :], (2, ne, nq, nb)).ravel(),
              np.arange(0, 2 * ne * nq * nb + 1, nb)), shape=(2 * ne * nq, self.n_dofs))
         self._from_b = self._to_b.T.tocsr()
-        # the curls of each element as a (basis) x (component, point) matrix, for batched element matrices
-        self._curl_rows = np.ascontiguousarray(
-            np.concatenate([self._curl[:, 0], self._curl[:, 1]], axis=-1).transpose(1, 0, 2))
         # the source ∫ J φ_i r dr dz as one sparse product with J at the quadrature points
         values = np.array([np.asarray(phi) * self.weight for phi, *_ in self.basis.basis])  # (basis, el, pt)
         self._source = sp.csr_matrix(
@@ -239,6 +236,9 @@ class Solver:
         self._pattern = UpperPattern(self._dofs, self.free_dofs, self.n_dofs)
         self._curl_cols = tuple(np.ascontiguousarray(self._curl[:, k].transpose(1, 2, 0)) for k in range(2))
         self._pair_index = self._pattern.pairs[:, 0] * nb + self._pattern.pairs[:, 1]
+        i, j = self._pattern.pairs.T  # C_i·C_j per element, pair and point: (elements, pairs, points)
+        self._curl_products = np.ascontiguousarray(
+            (self._curl[i, 0] * self._curl[j, 0] + self._curl[i, 1] * self._curl[j, 1]).transpose(1, 0, 2))
         self.linear_solver = TangentSolver(self._pattern)
         self._p1 = None  # P1 solver on the same mesh, built at the first P2 solve that starts from it
         self.chord = True
@@ -292,19 +292,14 @@ class Solver:
         br, bz = self.flux_density(A)
         nu, dnu = self._nu(br**2 + bz**2, derivative=True)
         a, d = nu * self.weight, 2.0 * dnu * self.weight
-        # per quadrature point the 2x2 matrix M = a I + d B Bᵀ; element entry (i, j) = Σ_q C_i·M C_j,
-        # the product of the (basis x component·point) curl matrix with M C, batched over the elements
-        db_r, db_z = d * br, d * bz
-        m00, m01, m11 = (a + db_r * br)[..., None], (db_r * bz)[..., None], (a + db_z * bz)[..., None]
+        # element entry (i, j) = Σ_q a (C_i·C_j) + d (B·C_i)(B·C_j), the first with the products C_i·C_j
+        # kept per point, the second as a small matrix product per element; both batched over elements
+        ne = a.shape[0]
+        local = np.matmul(self._curl_products, a[:, :, None])[:, :, 0]  # (elements, pairs)
         c0, c1 = self._curl_cols
-        nq = c0.shape[1]
-        mc = np.empty((c0.shape[0], 2 * nq, c0.shape[2]))
-        np.multiply(m00, c0, out=mc[:, :nq])
-        mc[:, :nq] += m01 * c1
-        np.multiply(m01, c0, out=mc[:, nq:])
-        mc[:, nq:] += m11 * c1
-        element = np.matmul(self._curl_rows, mc).reshape(c0.shape[0], -1)  # (elements, basis²)
-        return self._pattern.assemble(element[:, self._pair_index].T)
+        bc = br[:, :, None] * c0 + bz[:, :, None] * c1  # B·C_j, (elements, points, basis)
+        local += np.matmul(bc.transpose(0, 2, 1), d[:, :, None] * bc).reshape(ne, -1)[:, self._pair_index]
+        return self._pattern.assemble(local.T)
 
     def tangent(self, A) -> sp.csr_matrix:
         """Newton tangent at A on the free dofs (symmetric positive definite for monotone curves)."""
