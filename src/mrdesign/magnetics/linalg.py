@@ -87,8 +87,8 @@ class CholeskyFactor:
         self.nnz = int(indptr[-1])
         cols = np.repeat(np.arange(self.n), np.diff(indptr))
         # CVXOPT stores an spmatrix in compressed-column order, the order of ``values`` in factorize()
-        self._lower = spmatrix(np.ones(self.nnz), np.asarray(indices, dtype=int).tolist(), cols.tolist(),
-                               (self.n, self.n))
+        self._lower = spmatrix(matrix(np.ones(self.nnz)), matrix(np.asarray(indices, dtype=np.int64)),
+                               matrix(cols.astype(np.int64)), (self.n, self.n))
         self._symbolic = None
         self.shape = (self.n, self.n)
         self.analyses = 0  # symbolic analyses done (1 after the first factorisation, and it stays 1)

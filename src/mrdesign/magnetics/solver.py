@@ -226,7 +226,6 @@ class Solver:
             (self._curl.transpose(1, 2, 3, 0).ravel(),
              np.broadcast_to(self._dofs.T[None, :, None, :], (2, ne, nq, nb)).ravel(),
              np.arange(0, 2 * ne * nq * nb + 1, nb)), shape=(2 * ne * nq, self.n_dofs))
-        self._from_b = self._to_b.T.tocsr()
         # the source ∫ J φ_i r dr dz as one sparse product with J at the quadrature points
         values = np.array([np.asarray(phi) * self.weight for phi, *_ in self.basis.basis])  # (basis, el, pt)
         self._source = sp.csr_matrix(
@@ -285,7 +284,7 @@ class Solver:
         """Residual R(A) = ∫ ν B·C(φ_i) r − load of the weak form, per radian, on all dofs."""
         br, bz = self.flux_density(A)
         h = self._nu(br**2 + bz**2) * self.weight  # ν r dr dz: R = Σ_q h B·C(φ_i)
-        return self._from_b @ np.concatenate([(h * br).ravel(), (h * bz).ravel()]) - load
+        return self._to_b.T @ np.concatenate([(h * br).ravel(), (h * bz).ravel()]) - load
 
     def _tangent_values(self, A) -> np.ndarray:
         """The tangent at A as the values of its upper triangle on the fixed pattern."""
