@@ -16,6 +16,7 @@ import numpy as np
 from .. import __version__
 from ..damper.design import DamperDesign
 from ..damper.field_table import field_key
+from ..damper.response import force_step
 from ..damper.virtual_tests import virtual_test_table
 from ..geometry import design_path
 from .identify import FitOptions
@@ -54,6 +55,9 @@ def design_tests(path, currents=None, amplitudes=DEFAULT_AMPLITUDES_M, frequenci
 def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="linearised"), progress=None) -> Path:
     """The fitted Bouc–Wen parameter file of a design, from the cache or made now [path].
 
+    Its command filter η comes from the damper's transient step response (:mod:`mrdesign.damper.response`),
+    which the constant-command virtual tests cannot show.
+
     Parameters
     ----------
     path : path
@@ -81,5 +85,15 @@ def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="lin
             progress(f"fitted damper of {path} from the cache: {out}")
         return out
     table, driver, source = design_tests(path, cache_dir=cache_dir)
+    # constant-command virtual tests cannot show the command filter: take eta from the damper's own step
+    # response (transient magnetics, eddy currents included) so the machine sees the damper's real lag
+    if progress:
+        progress(f"response time of {path}: transient step of the driver to full current")
+    step = force_step(design)
+    options = dataclasses.replace(options, eta=step.eta_per_s)
+    source["command_filter"] = {"method": "first-order lag fitted to the force after a full-current step "
+                                "(mrdesign.damper.response)", "eta_per_s": step.eta_per_s,
+                                "rms_misfit": step.eta_residual, "force_t63_s": step.rise_times_s["force_t63_s"],
+                                "force_t90_s": step.rise_times_s["force_t90_s"]}
     fit_table(table, out, source, driver=driver, options=options, figures=False, progress=progress)
     return out
