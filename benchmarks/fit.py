@@ -1,11 +1,16 @@
 """Timing of the Bouc-Wen identification stages (prints figures; not part of the test run).
 
 1. Synthetic: the published Spencer et al. (1997) set, 0/0.75/1.5/2.25 V x (2.5 Hz 1.5 cm, 1 Hz 1 cm), 2 % noise.
-2. The full ``mrdesign fit`` of the default geometry: FEM -> maps -> virtual tests -> fit (target <= 60 s).
+2. ``mrdesign fit --data`` end to end on a laboratory programme (issue 12: 12 tests, 0-2.25 V, 0.5-1.5 cm,
+   1-5 Hz, 3 cycles, 2 kHz, x/xdot/force noise, from the independent generator tests/lab_generator.py;
+   target <= 15 s), and with ``--old PATH`` the same command of an earlier source tree in the same run.
+3. The full ``mrdesign fit`` of the default geometry: FEM -> maps -> virtual tests -> fit (target <= 60 s).
 
-Run: python benchmarks/fit.py
+Run: python benchmarks/fit.py [--old PATH] [--repeat 3] [--skip-geometry]
 """
 
+import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -38,7 +43,38 @@ def synthetic_records():
     return records
 
 
+def lab_programme(folder):
+    sys.path.insert(0, str(ROOT / "tests"))
+    import lab_generator as lab
+
+    table, _ = lab.run_programme(lab.fit_programme(), lab.Sensors(), seed=1)
+    path = Path(folder) / "lab_tests.csv"
+    table.to_csv(path, index=False)
+    return path, len(table)
+
+
+def time_cli(tree, data, out, repeat):
+    """Wall-clock seconds of ``python -m mrdesign fit --data`` (figures included) from a source tree."""
+    env = {**os.environ, "PYTHONPATH": str(Path(tree) / "src")}
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        run = subprocess.run([sys.executable, "-m", "mrdesign", "fit", "--data", str(data), "--out", str(out)],
+                             cwd=tree, capture_output=True, text=True, env=env)
+        times.append(time.perf_counter() - start)
+        if run.returncode:
+            print(run.stderr[-1500:])
+            break
+    stage = [line for line in run.stdout.splitlines() if line.startswith("mrdesign fit:")]
+    return times, stage[0] if stage else ""
+
+
 def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--old", default=None, help="source tree of an earlier mrdesign to time on the same data")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--skip-geometry", action="store_true")
+    args = parser.parse_args()
     p = BoucWenParameters.thesis()
     steps, lanes, tests = 2000, 75, 8
     x = np.tile(0.015 * np.sin(np.linspace(0, 5 * np.pi, steps + 1))[:, None], (1, tests))
@@ -60,6 +96,20 @@ def main():
           f"LSODA check {s['check']:.2f} s, total {s['total']:.2f} s; max NRMSE {100 * max(result.nrmse.values()):.2f} %")
 
     with tempfile.TemporaryDirectory() as tmp:
+        data, rows = lab_programme(tmp)
+        print(f"lab programme: 12 tests, {rows} samples at 2 kHz (x, xdot and force noise)")
+        results = {}
+        for tag, tree in (("new", ROOT), ("old", args.old)):
+            if tree is None:
+                continue
+            times, stage = time_cli(tree, data, Path(tmp) / tag / "damper.toml", args.repeat)
+            results[tag] = float(np.median(times))
+            print(f"  {tag}: mrdesign fit --data end to end (figures included) median {results[tag]:.1f} s of "
+                  f"{', '.join(f'{t:.1f}' for t in times)} s\n    {stage}")
+        if len(results) == 2:
+            print(f"  new / old = {results['new'] / results['old']:.2f}")
+        if args.skip_geometry:
+            return
         start = time.perf_counter()
         cmd = [sys.executable, "-m", "mrdesign", "fit", "--out", f"{tmp}/damper.toml", "--cache", f"{tmp}/cache"]
         run = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)

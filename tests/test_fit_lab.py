@@ -229,7 +229,8 @@ def test_a_command_outside_the_range_names_the_option_and_a_single_test_fits_wit
     fitted = BoucWenParameters.from_toml(out)
     assert (fitted.v_min, fitted.v_max) == (0.0, 5.0)
     assert fitted.alpha_b == 0.0
-    assert "f0 = " in out.read_text() and "\nx0 = " not in out.read_text()
+    section = out.read_text().split("[parameters]")[1].split("[command]")[0]
+    assert "\nf0 = " in section and "\nx0 = " not in section
     assert main(["fit", "--data", str(path), "--out", str(out), "--command-range", "5:0"]) == 2
 
 

@@ -1,20 +1,30 @@
-"""Identification of the modified Bouc–Wen parameters (Spencer et al. 1997) from constant-command tests.
+"""Identification of the modified Bouc–Wen parameters (Spencer et al. 1997) from damper tests.
 
 Stages
 ------
-1. Per command level (per coil current), a global search (scipy differential evolution, vectorised over the
-   population) over the five parameters that shape the loop, with the force scale, accumulator stiffness and
+0. (:mod:`mrdesign.fit.testdata`, :mod:`mrdesign.fit.motion`) Each test's imposed motion is estimated from its
+   measured displacement, so that the model is driven by one smooth, consistent x(t), ẋ(t) and the force is
+   fitted as its output (output error): noise in the recorded x and ẋ no longer biases the parameters.
+1. Per command level (constant-command tests), a global search (scipy differential evolution, vectorised over
+   the population) over the five parameters that shape the loop, with the force scale, accumulator stiffness and
    force offset solved by linear least squares inside the objective (variable projection: at a constant
    command, multiplying α, c0, c1 and k0 by one factor multiplies c1·ẏ by it and leaves ẏ unchanged). Then a
-   bounded nonlinear least-squares polish (scipy.optimize.least_squares) on a finer time grid.
+   bounded nonlinear least-squares polish (scipy.optimize.least_squares).
 2. The linear laws α(u), c0(u), c1(u) in the command voltage from the per-level values (the command of a test
    given as a coil current comes through the driver model), the shared parameters from the per-level medians.
-3. A joint bounded least-squares refinement of all eleven parameters over all tests, the Jacobian at its
-   optimum giving sensitivities, standard errors and correlations.
+3. A joint bounded least-squares refinement over all tests, constant-command and varying (steps, ramps), of
+   α_a, α_b, c0a, c0b, c1a, c1b, k0, γ, β and, when some test's command varies, the command filter η; the
+   accumulator stiffness k1 and the force constants (one per test by default, or one for all) are projected
+   out linearly. The preload f0 = k1·x0 is minus the mean constant, plus a sensor offset when one is stated.
+4. Uncertainty: 95 % intervals from a per-test jackknife (the linearised leave-one-test-out solutions from the
+   Jacobian at the optimum, Student t), and the Jacobian's standard errors, correlations and sensitivities.
+5. A check of the fast integrator on a grid twice as fine (it replaces the LSODA simulation of every test,
+   which took 36–75 % of the time).
 
 What the tests cannot determine is fixed and reported: A (the force depends on α z only, and the scaling
-z → s z, α → α/s, A → s A, γ, β → γ/s^(n−1), β/s^(n−1) leaves it unchanged), the exponent n, and the filter η (no
-information in constant-command tests).
+z → s z, α → α/s, A → s A, γ, β → γ/s^(n−1), β/s^(n−1) leaves it unchanged), the exponent n, the filter η
+without command steps, the slopes of the laws when every test has the same command, and the split of the
+constant force into preload and force-sensor offset (both are one constant: no motion separates them).
 
 Residuals are weighted per test by 1 / (peak-to-peak force · sqrt(points)), so the cost is the sum of the tests'
 squared NRMSE and every test counts alike whatever its force level.
@@ -25,6 +35,7 @@ B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, J. Eng. Mech. 123(3) (1997
 G.H. Golub, V. Pereyra, "Separable nonlinear least squares: the variable projection method and its
 applications", Inverse Problems 19 (2003) R1-R26.
 R. Storn, K. Price, "Differential evolution", J. Global Optim. 11 (1997) 341-359.
+B. Efron, C. Stein, "The jackknife estimate of variance", Ann. Statist. 9(3) (1981) 586-596.
 """
 
 from __future__ import annotations
@@ -36,16 +47,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution, least_squares
 
-from ..damper.boucwen import BoucWenParameters, simulate
+from ..damper.boucwen import BoucWenParameters
 from ..damper.electrics import CurrentDriver, linearising_driver
 from ..errors import ConvergenceError, InputError
 from .grid import TestGrid, build_grid
 from .simulator import LAW_ORDER, simulate_command
 
-# Parameters the joint stage identifies, in this order: Spencer's, except that the accumulator enters as its
-# stiffness k1 and its force f0 = -k1*x0 (x0 = -f0/k1 afterwards), because a small k1 would otherwise need a
-# huge x0 for the same force offset and the two would be hopelessly ill-conditioned.
-JOINT_NAMES = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "k1", "f0", "gamma", "beta")
 LEVEL_NAMES = ("alpha", "c0", "c1", "k0", "k1", "x0", "gamma", "beta")
 FIXED_NOTES = {
     "A": "fixed: only alpha*z enters the force, and z -> s z, alpha -> alpha/s, A -> s A, gamma, beta -> "
@@ -431,14 +438,28 @@ def joint_problem(records, start, options: FitOptions, free_eta: bool, free_slop
     return problem, q0
 
 
+def _good_enough(run, limit=0.02):
+    """A converged joint run whose worst test NRMSE is below ``limit``."""
+    ls, history, problem = run
+    try:
+        _check_converged(ls, history, "")
+    except ConvergenceError:
+        return False
+    res, _ = problem.residuals(ls.x[:, None])
+    return float(np.max(_nrmse_per_test(res[:, 0], problem.grid))) < limit
+
+
 def fit_joint(records, levels, options: FitOptions = FitOptions(), free_eta=False, free_slopes=True,
               per_test_offsets=True):
-    """Stage 3: all parameters over all tests, from the linear laws of stage 2 (two starts, the better wins).
+    """Stage 3: all parameters over all tests, from the linear laws of stage 2 (from the rescaled per-level α;
+    if that does not converge to every test within 2 % NRMSE, also from the raw one, and the better wins).
 
     Returns the problem, the scaled optimum q, the linear parameters (k1, constants) and the cost history.
     """
     runs = []
     for rescale in (True, False):  # two readings of the per-level α (see linear_laws)
+        if runs and _good_enough(runs[0]):
+            break  # the rescaled start converged to a fit at the level of the per-level fits: no second start
         start = linear_laws(levels, options, rescale)
         problem, q0 = joint_problem(records, start, options, free_eta, free_slopes, per_test_offsets)
         history = []

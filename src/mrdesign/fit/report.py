@@ -104,7 +104,8 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
         "correlated_pairs": [f"{a}/{b}: {r['correlation']:+.3f}" for r in ident["correlated_pairs"]
                              for a, b in [r["parameters"]]],
         "relative_std_error": {_key_name(k): _number(v) for k, v in ident["relative_std_error"].items()},
-        "levels": {f"{lv.voltage:.6g} V": {**{k: float(v) for k, v in lv.values.items()},
+        "levels": {f"{lv.voltage:.6g} V": {**{k: float(v) for k, v in lv.values.items() if k != "x0"},
+                                           "f0": float(lv.values["k1"] * lv.values["x0"]),
                                            "current_A": lv.current if lv.current is not None else "n/a",
                                            "tests": lv.tests}
                    for lv in result.levels},
