@@ -660,7 +660,7 @@ def _t_quantile(dof):
 
 
 def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), progress=None,
-             base_driver=None, force_offset=None, per_test_offsets=None) -> FitResult:
+             base_driver=None, force_offset=None, per_test_offsets=None, sensor_offset_warning=True) -> FitResult:
     """Identify the Bouc–Wen parameters of a damper from its tests (constant commands, steps or ramps).
 
     Parameters
@@ -683,6 +683,8 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     per_test_offsets : bool, optional
         Fit one force constant per test (a force cell re-zeroed or drifting between tests; the preload is
         then their mean) or one for all; default ``options.offsets``.
+    sensor_offset_warning : bool
+        Warn that an unstated sensor offset is in the preload (measured tests; not for virtual ones).
 
     Returns
     -------
@@ -747,7 +749,7 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     offset_stated = force_offset is not None
     offset = float(force_offset) if offset_stated else 0.0
     f0 = offset - float(np.mean(constants))  # preload k1*x0 (the force at x = 0 is -f0 plus the sensor offset)
-    if not offset_stated:
+    if not offset_stated and sensor_offset_warning:
         warnings.append(f"the fitted constant force ({-f0:+.4g} N at x = 0) is the accumulator preload plus any "
                         "force-sensor offset: no motion can separate the two. It is written as the preload "
                         "f0 = k1*x0 assuming a tared sensor; give the sensor's offset (--force-offset) if it is not")
@@ -798,8 +800,6 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
                     "per_test_constants": per_test,
                     "constant_N": dict(zip((r.name for r in records), constants[problem.groups].tolist()))}
     result.eta_identified = free_eta
-    for w in warnings:
-        say("warning: " + w)
     return result
 
 

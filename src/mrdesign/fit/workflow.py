@@ -56,7 +56,7 @@ def fit_table(table, out, source: dict, driver=None, options: FitOptions = FitOp
     name = source.get("file", "test table")
     records = records_from_table(table, driver=driver, source=name, motion=motion)
     result = identify(records, options, v_range=(driver.v_min, driver.v_max), progress=progress, base_driver=driver,
-                      force_offset=force_offset)
+                      force_offset=force_offset, sensor_offset_warning=source.get("kind") != "virtual tests")
     source = {**source, "table_sha256": table_hash(table)}
     metadata = fit_metadata(result, source, driver_description(driver, table, result.driver), options)
     files = [write_parameter_file(out, result, metadata)]
