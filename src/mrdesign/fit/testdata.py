@@ -139,12 +139,15 @@ class DamperRecord:
 
 
 def _separator(text: str) -> str:
-    """The field separator of a CSV text: the most frequent of tab, ``;`` and ``,`` in its header line."""
+    """The field separator of a CSV text: the most frequent of tab, ``;`` and ``,`` in its header line, else
+    whitespace."""
     for line in text.splitlines():
         if line.strip() and not line.lstrip().startswith("#"):
             counts = {sep: line.count(sep) for sep in ("\t", ";", ",")}
             best = max(counts, key=counts.get)
-            return best if counts[best] else ","
+            if counts[best]:
+                return best
+            return r"\s+" if len(line.split()) > 1 else ","  # whitespace-aligned columns
     return ","
 
 
@@ -219,7 +222,7 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
     if unit_row:
         table = table.iloc[1:].reset_index(drop=True)
     stated.update(check_units(units or {}, "command line", "--units"))
-    table.attrs["separator"] = {"\t": "tab"}.get(sep, sep)
+    table.attrs["separator"] = {"\t": "tab", r"\s+": "whitespace"}.get(sep, sep)
     validate_table(table, source=str(path), units=stated, check_plausibility=check_plausibility)
     return table
 
