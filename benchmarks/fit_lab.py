@@ -9,6 +9,8 @@ force-cell offset.
 
     python benchmarks/fit_lab.py [--seeds 20] [--old PATH]   # writes results/fit/lab/
 
+In the offset scenario the new code is told the offset (``--force-offset 20``, a tare reading) and the held-out
+prediction adds it; the old code had no such option (its preload absorbed the offset).
 ``--old PATH`` names a source tree of an earlier mrdesign (e.g. ``git worktree add /tmp/old f362bf6``) whose
 ``mrdesign fit --data`` runs on the same files for the before/after table.
 """
@@ -53,7 +55,7 @@ def law_errors(p: dict) -> dict:
     return out
 
 
-def held_out_nrmse(parameter_file, sensors, seed):
+def held_out_nrmse(parameter_file, sensors, seed, stated_offset=0.0):
     """NRMSE of the fitted file on the held-out tests (mrdesign's LSODA simulation of the exact rig motion)
     against the measured force (noise included) and against the true force."""
     from mrdesign.damper.boucwen import BoucWenParameters, simulate
@@ -66,7 +68,7 @@ def held_out_nrmse(parameter_file, sensors, seed):
         t = rows.t_s.to_numpy()
         sim = simulate(p, t, lambda s: test.motion(s)[0], test.voltage, xdot=lambda s: test.motion(s)[1])
         keep = t >= 0.1 * t[-1]
-        model = sim.F_N.to_numpy()[keep] + sensors.f_offset
+        model = sim.F_N.to_numpy()[keep] + stated_offset  # the rig's offset, when the fit was told it
         f = rows.F_N.to_numpy()[keep]
         measured.append(float(np.sqrt(np.mean((model - f) ** 2)) / np.ptp(f)))
         ft = truth[test.name].F_N.to_numpy()[keep] + sensors.f_offset
@@ -94,8 +96,10 @@ def one(args):
                 continue
             out = Path(tmp) / tag / "damper.toml"
             env = {**os.environ, "PYTHONPATH": str(Path(tree) / "src")}
+            stated = sensors.f_offset if (tag == "new" and sensors.f_offset) else 0.0
+            extra = ["--force-offset", repr(stated)] if stated else []
             run, seconds = run_fit([sys.executable, "-m", "mrdesign", "fit", "--data", str(data), "--out", str(out),
-                                    "--json", "--no-figures"], tree, env)
+                                    "--json", "--no-figures"] + extra, tree, env)
             row[f"{tag}_exit"] = run.returncode
             row[f"{tag}_seconds"] = seconds
             if run.returncode:
@@ -108,7 +112,7 @@ def one(args):
             row[f"{tag}_preload_N"] = p["k1"] * p["x0"]
             row[f"{tag}_x0_m"] = p["x0"]
             row[f"{tag}_k1"] = p["k1"]
-            measured, exact = held_out_nrmse(out, sensors, seed)
+            measured, exact = held_out_nrmse(out, sensors, seed, stated)
             row[f"{tag}_heldout_max"] = max(measured)
             row[f"{tag}_heldout_true_max"] = max(exact)
             row[f"{tag}_heldout_above_2pct"] = int(sum(m > 0.02 for m in measured))
@@ -139,13 +143,15 @@ def main():
     parser.add_argument("--seeds", type=int, default=20, help="programmes of the coverage scenario (default 20)")
     parser.add_argument("--old", default=None, help="source tree of an earlier mrdesign for the before/after table")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--coverage-only", action="store_true", help="only the coverage scenario")
     args = parser.parse_args()
-    jobs = [(s, 1, args.old) for s in SCENARIOS] + [("x, xdot noise", seed, None) for seed in range(2, args.seeds + 1)]
+    jobs = [] if args.coverage_only else [(s, 1, args.old) for s in SCENARIOS]
+    jobs += [("x, xdot noise", seed, None) for seed in range(1 if args.coverage_only else 2, args.seeds + 1)]
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(one, jobs))
     frame = pd.DataFrame(rows)
     OUT.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(OUT / "study.csv", index=False)
+    frame.to_csv(OUT / ("coverage.csv" if args.coverage_only else "study.csv"), index=False)
     # before/after table (seed 1 of each scenario)
     lines = ["| scenario | code | α err | c0 err | c1 err | preload k1·x0 [N] | x0 [m] | held-out NRMSE max | "
              "held-out > 2 % | fit time [s] |", "|---|---|---|---|---|---|---|---|---|---|"]
@@ -173,7 +179,7 @@ def main():
               f"{100 * cover.new_c1_err.max():.2f} %; held-out NRMSE (measured force) at most "
               f"{100 * cover.new_heldout_max.max():.2f} %, against the true force {100 * cover.new_heldout_true_max.max():.2f} %"]
     text = "\n".join(lines) + "\n"
-    (OUT / "study.md").write_text(text)
+    (OUT / ("coverage.md" if args.coverage_only else "study.md")).write_text(text)
     print(text)
 
 

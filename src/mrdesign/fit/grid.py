@@ -62,7 +62,7 @@ class TestGrid:
         return simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, self.x, self.xdot, self.h)
 
 
-def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
+def build_grid(records, resolution: float, settle_fraction: float, steps: int | None = None) -> TestGrid:
     """Resample ``records`` (:class:`~mrdesign.fit.testdata.DamperRecord`) on a common step count.
 
     Parameters
@@ -72,6 +72,9 @@ def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
         error, ~125 about 0.5 %).
     settle_fraction : float
         Part of each test left out of the residual, 0 <= settle_fraction < 0.9.
+    steps : int, optional
+        Number of uniform steps instead of the one ``resolution`` gives (a grid exactly twice as fine as another
+        one, whose uniform points it then contains).
     """
     if not 0 <= settle_fraction < 0.9:
         raise InputError(f"must be in [0, 0.9), got {settle_fraction!r}", field="settle_fraction")
@@ -82,7 +85,8 @@ def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
         if half_stroke <= 0 or peak_velocity <= 0:
             raise InputError(f"test {r.name!r}: the piston does not move", field="x_m")
         counts.append(r.duration * resolution * peak_velocity / half_stroke)
-    steps = int(np.clip(np.ceil(max(counts)), MIN_STEPS, MAX_STEPS))
+    if steps is None:
+        steps = int(np.clip(np.ceil(max(counts)), MIN_STEPS, MAX_STEPS))
     # common normalised time: the first uniform interval split geometrically
     tau = np.linspace(0.0, 1.0, steps + 1)
     tau = np.r_[0.0, tau[1] * np.geomspace(1e-3, 1.0, START_SUBSTEPS), tau[2:]]

@@ -50,7 +50,7 @@ from scipy.optimize import differential_evolution, least_squares
 from ..damper.boucwen import BoucWenParameters
 from ..damper.electrics import CurrentDriver, linearising_driver
 from ..errors import ConvergenceError, InputError
-from .grid import TestGrid, build_grid
+from .grid import START_SUBSTEPS, TestGrid, build_grid
 from .simulator import LAW_ORDER, simulate_command
 
 LEVEL_NAMES = ("alpha", "c0", "c1", "k0", "k1", "x0", "gamma", "beta")
@@ -759,22 +759,10 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     say(f"joint fit: {len(problem.names) + 1 + constants.size} parameters over {len(records)} tests, "
         f"{seconds['joint']:.1f} s")
 
-    # uncertainty: Jacobian at the optimum, per-test jackknife
-    t2 = time.perf_counter()
-    jac, res0, test_of_row = full_jacobian(problem, q, (k1, constants))
-    names = list(problem.names) + ["k1"] + [f"constant[{i}]" for i in range(constants.size)]
-    theta = np.r_[[values[n] for n in problem.names], k1, constants]
-    stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
-    force_scale = max(float(np.ptp(r.force)) for r in records)
-    ident_values = dict(zip(names, theta.tolist()))
-    ident = identifiability(names, ident_values, jac, res0, options, k1_floor=1.0001e-9 * force_scale / stroke,
-                            fixed_notes=notes)
-    intervals = _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset)
-    seconds["uncertainty"] = time.perf_counter() - t2
-
     # check: the same model on a grid twice as fine (the error of the fast integrator) at every test
     t3 = time.perf_counter()
-    check_grid = build_grid(records, options.check_factor * options.fine_resolution, options.settle_fraction)
+    fine_steps = problem.grid.x.shape[0] - START_SUBSTEPS
+    check_grid = build_grid(records, 0.0, options.settle_fraction, steps=2 * fine_steps)
     dyn_fine, _ = problem.dynamic_force(q[:, None])
     dyn_check, u_check = problem.dynamic_force(q[:, None], check_grid)
     model_check = dyn_check[:, 0] + k1 * check_grid.x + constants[problem.groups][None, :]
@@ -789,7 +777,27 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
         integration[r.name] = float(np.sqrt(np.mean((model_fine[keep_f, j] - ref) ** 2))
                                     / np.ptp(problem.grid.force[keep_f, j]))
         curves[r.name] = (check_grid.t[:, j], model_check[:, j])
+    # the integration error of the fit's grid (Richardson, second order: 4/3 of its difference to the grid
+    # twice as fine) at the fit's uniform points, which the finer grid contains
+    idx = np.arange(START_SUBSTEPS + 1, problem.grid.x.shape[0])
+    disc = np.zeros_like(problem.grid.x)
+    disc[idx] = 4.0 / 3.0 * (model_fine[idx] - model_check[2 * idx - (START_SUBSTEPS - 1)])
     seconds["check"] = time.perf_counter() - t3
+    # uncertainty: Jacobian at the optimum, per-test jackknife
+    t2 = time.perf_counter()
+    jac, res0, test_of_row = full_jacobian(problem, q, (k1, constants))
+    names = list(problem.names) + ["k1"] + [f"constant[{i}]" for i in range(constants.size)]
+    theta = np.r_[[values[n] for n in problem.names], k1, constants]
+    stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
+    force_scale = max(float(np.ptp(r.force)) for r in records)
+    ident_values = dict(zip(names, theta.tolist()))
+    ident = identifiability(names, ident_values, jac, res0, options, k1_floor=1.0001e-9 * force_scale / stroke,
+                            fixed_notes=notes)
+    disc_residual = (disc * problem.grid.weight)[problem.grid.weight > 0]
+    intervals = _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset,
+                           disc_residual)
+    seconds["uncertainty"] = time.perf_counter() - t2
+
     seconds["total"] = time.perf_counter() - t0
     result = FitResult(parameters, levels, errors, fast, ident, history, seconds, records, driver)
     result.intervals = intervals
@@ -803,12 +811,16 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     return result
 
 
-def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset):
+def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset, disc_residual):
     """95 % intervals of the parameters, the preload and the laws at v_min/v_max from the per-test jackknife.
 
     The jackknife replaces the residual-variance standard errors, which assume independent residuals: here the
     residuals of a test are correlated (model error, the noise of the motion estimate), and tests are the
-    independent units of a programme.
+    independent units of a programme. The fast integrator's own error biases the weakly identified parameters
+    (k0, k1, the preload: by 1.7 %, 13 % and 0.05 % on noise-free data): its Richardson estimate
+    (``disc_residual``, the weighted residual change on an exact integrator) moves the parameters by one
+    Gauss–Newton step Δ; an interval is centred on θ̂ + Δ with half-width hypot(t·se, |Δ|), so it holds θ̂ and
+    allows for a correction that is itself only an estimate.
     """
     n_tests = len(records)
     nn = len(problem.names)
@@ -828,18 +840,29 @@ def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, cons
         return out
 
     estimate = derived(theta)
+    # the parameter change the integration error of the fit's grid causes: one Gauss-Newton step on it
+    gram = np.einsum("ij,ik->jk", jac, jac)
+    norm = np.sqrt(np.clip(np.diag(gram), 1e-300, None))
+    shift = (np.linalg.pinv(gram / np.outer(norm, norm), rcond=1e-12, hermitian=True)
+             @ (np.einsum("ij,i->j", jac, disc_residual) / norm)) / norm
+    moved = derived(theta + shift)
+    allowance = {name: abs(moved[name] - estimate[name]) for name in estimate}
     result = {"method": None, "level": 0.95, "commands_V": list(map(float, voltage_span)), "values": {}}
     if n_tests >= 3:
         steps = jackknife(jac, res0, test_of_row, problem.groups, nn)
         loo = [derived(theta + np.nan_to_num(s)) for s in steps]
         t = _t_quantile(n_tests - 1)
         result["method"] = (f"per-test jackknife (linearised: one Gauss-Newton step from the optimum without each "
-                            f"test), {n_tests} tests, Student t with {n_tests - 1} degrees of freedom")
+                            f"test), {n_tests} tests, Student t with {n_tests - 1} degrees of freedom; centred on the "
+                            "estimate corrected for the fast integrator's error (Richardson) and widened by that "
+                            "correction")
         for name, value in estimate.items():
             samples = np.array([d[name] for d in loo])
             se = float(np.sqrt((n_tests - 1) / n_tests * np.sum((samples - samples.mean()) ** 2)))
-            result["values"][name] = {"value": float(value), "std_error": se, "low": float(value - t * se),
-                                      "high": float(value + t * se)}
+            half = float(np.hypot(t * se, allowance[name]))
+            centre = float(moved[name])
+            result["values"][name] = {"value": float(value), "std_error": se, "low": centre - half,
+                                      "high": centre + half, "integration_shift": centre - float(value)}
     else:
         gram = np.einsum("ij,ik->jk", jac, jac)
         sigma2 = float(res0 @ res0) / max(res0.size - theta.size, 1)
@@ -849,6 +872,8 @@ def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, cons
         for i, name in enumerate(problem.names + ("k1",)):
             se = float(np.sqrt(max(cov[i, i], 0.0)))
             value = estimate[name]
-            result["values"][name] = {"value": float(value), "std_error": se, "low": float(value - 1.96 * se),
-                                      "high": float(value + 1.96 * se)}
+            half = float(np.hypot(1.96 * se, allowance[name]))
+            centre = float(moved[name])
+            result["values"][name] = {"value": float(value), "std_error": se, "low": centre - half,
+                                      "high": centre + half, "integration_shift": centre - float(value)}
     return result
