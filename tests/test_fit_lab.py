@@ -118,10 +118,16 @@ def test_noisy_motion_no_longer_biases_the_fit(noisy_table):
             assert law(p_est, name, v) == pytest.approx(law(TRUE, name, v), rel=0.10), (name, v)
     assert est.force["preload_f0_N"] == pytest.approx(TRUE["k1"] * TRUE["x0"], abs=3.0)
     assert max(est.nrmse.values()) < 0.02
-    # the intervals are reported for the laws and the preload, and contain their estimate
-    for name in ("alpha(v_max)", "c0(v_max)", "c1(v_max)", "f0", "k1"):
+    # the intervals hold their estimate (their coverage of the truth is measured on 20 programmes of 12 tests by
+    # benchmarks/fit_lab.py; four tests are too few for it)
+    truth = {"alpha(v_max)": law(TRUE, "alpha", 2.25), "c0(v_max)": law(TRUE, "c0", 2.25),
+             "c1(v_max)": law(TRUE, "c1", 2.25), "alpha(v_min)": law(TRUE, "alpha", 0.0),
+             "f0": TRUE["k1"] * TRUE["x0"], "k1": TRUE["k1"]}
+    for name, value in truth.items():
         box = est.intervals["values"][name]
         assert box["low"] <= box["value"] <= box["high"]
+        if name != "k1":  # k1 (7.5 N over the stroke) is not identified by four tests: its interval says so
+            assert box["high"] - box["low"] < 0.2 * abs(value), (name, box)  # the others are not vacuous
 
 
 def test_command_steps_identify_eta():

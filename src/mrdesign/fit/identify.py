@@ -106,7 +106,6 @@ class FitOptions:
     command: str = "as-given"
     offsets: str = "per-test"
     identify_eta: bool = True
-    check_factor: float = 2.0
 
 
 @dataclass

@@ -111,7 +111,7 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
                    for lv in result.levels},
         "options": {k: getattr(options, k) for k in ("settle_fraction", "coarse_resolution", "fine_resolution",
                                                      "popsize", "maxiter", "max_nfev", "tolerance", "seed",
-                                                     "offsets", "check_factor")},
+                                                     "offsets", "level_resolution")},
     }
 
 
@@ -175,7 +175,7 @@ def format_summary(result: FitResult, metadata: dict) -> str:
                      f"{lv.values['c1']:12.5g}")
     worst = max(result.integration_error.values()) if result.integration_error else float("nan")
     lines += ["", "test NRMSE (RMS error / peak-to-peak force after the settling part; fast simulator on a grid "
-              f"{result_factor(metadata):g}x finer than the fit's, whose integration error is at most "
+              f"twice as fine as the fit's, whose integration error is at most "
               f"{100 * worst:.2f} %):"]
     lines += [f"  {name:<32} {100 * e:6.2f} %" for name, e in result.nrmse.items()]
     lines += ["", "poorly identifiable from these tests:"]
@@ -188,6 +188,3 @@ def format_summary(result: FitResult, metadata: dict) -> str:
         lines += [""] + [f"warning: {w}" for w in result.warnings]
     return "\n".join(lines)
 
-
-def result_factor(metadata) -> float:
-    return float(metadata.get("options", {}).get("check_factor", 2.0))
