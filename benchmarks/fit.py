@@ -93,7 +93,7 @@ def main():
     result = identify(records, FitOptions(), progress=lambda m: print("  " + m))
     s = result.seconds
     print(f"synthetic identification: per level {s['per_level']:.2f} s, joint {s['joint']:.2f} s, "
-          f"LSODA check {s['check']:.2f} s, total {s['total']:.2f} s; max NRMSE {100 * max(result.nrmse.values()):.2f} %")
+          f"check {s['check']:.2f} s, total {s['total']:.2f} s; max NRMSE {100 * max(result.nrmse.values()):.2f} %")
 
     with tempfile.TemporaryDirectory() as tmp:
         data, rows = lab_programme(tmp)

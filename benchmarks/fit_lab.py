@@ -177,7 +177,8 @@ def main():
     lines += ["", f"Largest α, c0, c1 error over the {len(cover)} programmes: "
               f"{100 * cover.new_alpha_err.max():.2f} %, {100 * cover.new_c0_err.max():.2f} %, "
               f"{100 * cover.new_c1_err.max():.2f} %; held-out NRMSE (measured force) at most "
-              f"{100 * cover.new_heldout_max.max():.2f} %, against the true force {100 * cover.new_heldout_true_max.max():.2f} %"]
+              f"{100 * cover.new_heldout_max.max():.2f} %, against the true force "
+              f"{100 * cover.new_heldout_true_max.max():.2f} %"]
     text = "\n".join(lines) + "\n"
     (OUT / ("coverage.md" if args.coverage_only else "study.md")).write_text(text)
     print(text)

@@ -216,7 +216,8 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
     if sep == ";":  # a decimal comma goes with the semicolon
         for col in table.columns:
             text_column = not pd.api.types.is_numeric_dtype(table[col])
-            if text_column and table[col].astype(str).str.match(r"^\s*-?\d+,\d*([eE][-+]?\d+)?\s*$").any():
+            decimal_comma = r"^\s*-?\d+,\d*([eE][-+]?\d+)?\s*$"
+            if text_column and table[col].astype(str).str.match(decimal_comma).any():
                 table[col] = table[col].astype(str).str.replace(",", ".", regex=False)
     stated, unit_row = _column_units(table, str(path)) if len(table) else ({}, False)
     if unit_row:
@@ -306,8 +307,9 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
 
 
 def _unit_error(source, column, message, likely, quantity):
+    suffix = f"{QUANTITIES[quantity][0].split('_')[0]}_{likely.split(' ')[0].replace('/', '_')}"
     raise InputError(f"{message}; likely {likely}. State the unit with --units {quantity}=<unit> (or a unit "
-                     f"suffix such as {QUANTITIES[quantity][0].split('_')[0]}_{likely.split(' ')[0]}), or "
+                     f"suffix such as {suffix}), or "
                      f"--units {quantity}={QUANTITIES[quantity][1]} to accept the values as they are",
                      source=source, field=column)
 
@@ -328,12 +330,13 @@ def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
     if "x" not in stated and half > MAX_HALF_STROKE_M:
         likely = "mm (millimetres; or cm)" if half / 1e3 <= MAX_HALF_STROKE_M else "um (micrometres)"
         _unit_error(source, "x_m", f"the largest half stroke is {half:.4g} m, implausible for a damper (at most "
-                    f"{MAX_HALF_STROKE_M:g} m); in millimetres it is {half:.4g} mm", likely, "x")
+                    f"{MAX_HALF_STROKE_M:g} m); read as millimetres it would be {half / 1e3:.4g} m", likely, "x")
     force = table["F_N"].to_numpy()
     peak = float(np.max(np.abs(force)))
     if "F" not in stated and peak < MIN_PEAK_FORCE_N:
         _unit_error(source, "F_N", f"the largest force of all tests is {peak:.4g} N, implausible for an MR damper "
-                    f"(expected tens to thousands of N); in kN it is {1e3 * peak:.4g} N", "kN (kilonewtons)", "F")
+                    f"(expected tens to thousands of N); read as kN it would be {1e3 * peak:.4g} N",
+                    "kN (kilonewtons)", "F")
     if "xdot_m_s" in table.columns and "xdot" not in stated:
         ratios = []
         for r in groups:
@@ -428,10 +431,11 @@ def records_from_table(table: pd.DataFrame, driver=None, source: str = "test tab
                                  "--current-max)", source=source, field="I_A") from None
         spread = float(np.ptp(command))
         varying = spread > COMMAND_TOLERANCE * max(float(np.abs(command).max()), 1.0)
-        voltage = float(np.sum(0.5 * (command[1:] + command[:-1]) * np.diff(t)) / (t[-1] - t[0])) if varying else float(command[0])
+        mean = float(np.sum(0.5 * (command[1:] + command[:-1]) * np.diff(t)) / (t[-1] - t[0]))
+        voltage = mean if varying else float(command[0])
         current = None if currents is None else (float(np.mean(currents)) if varying else float(currents[0]))
-        records.append(DamperRecord(str(name), t, x, xdot, rows["F_N"].to_numpy(dtype=float), voltage, current, how,
-                                    command if varying else None, x_measured))
+        records.append(DamperRecord(str(name), t, x, xdot, rows["F_N"].to_numpy(dtype=float), voltage, current,
+                                    how, command if varying else None, x_measured))
     return records
 
 
