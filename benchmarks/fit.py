@@ -11,6 +11,7 @@ Run: python benchmarks/fit.py [--old PATH] [--repeat 3] [--skip-geometry]
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -54,19 +55,26 @@ def lab_programme(folder):
 
 
 def time_cli(tree, data, out, repeat):
-    """Wall-clock seconds of ``python -m mrdesign fit --data`` (figures included) from a source tree."""
+    """Wall-clock and CPU seconds of ``python -m mrdesign fit --data`` (figures included) from a source tree.
+
+    The CPU time (user + system of the child) is the better figure on a shared, loaded machine, where the wall
+    clock also counts the time other processes hold the cores.
+    """
     env = {**os.environ, "PYTHONPATH": str(Path(tree) / "src")}
-    times = []
+    times, cpu = [], []
     for _ in range(repeat):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         run = subprocess.run([sys.executable, "-m", "mrdesign", "fit", "--data", str(data), "--out", str(out)],
                              cwd=tree, capture_output=True, text=True, env=env)
         times.append(time.perf_counter() - start)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
         if run.returncode:
             print(run.stderr[-1500:])
             break
     stage = [line for line in run.stdout.splitlines() if line.startswith("mrdesign fit:")]
-    return times, stage[0] if stage else ""
+    return times, cpu, stage[0] if stage else ""
 
 
 def main():
@@ -102,12 +110,15 @@ def main():
         for tag, tree in (("new", ROOT), ("old", args.old)):
             if tree is None:
                 continue
-            times, stage = time_cli(tree, data, Path(tmp) / tag / "damper.toml", args.repeat)
-            results[tag] = float(np.median(times))
-            print(f"  {tag}: mrdesign fit --data end to end (figures included) median {results[tag]:.1f} s of "
-                  f"{', '.join(f'{t:.1f}' for t in times)} s\n    {stage}")
+            times, cpu, stage = time_cli(tree, data, Path(tmp) / tag / "damper.toml", args.repeat)
+            results[tag] = (float(np.median(times)), float(np.median(cpu)))
+            print(f"  {tag}: mrdesign fit --data end to end (figures included): wall median {results[tag][0]:.1f} s "
+                  f"of {', '.join(f'{t:.1f}' for t in times)} s; CPU median {results[tag][1]:.1f} s of "
+                  f"{', '.join(f'{t:.1f}' for t in cpu)} s; load average {os.getloadavg()[0]:.1f} on "
+                  f"{os.cpu_count()} cores\n    {stage}")
         if len(results) == 2:
-            print(f"  new / old = {results['new'] / results['old']:.2f}")
+            print(f"  new / old = {results['new'][0] / results['old'][0]:.2f} (wall), "
+                  f"{results['new'][1] / results['old'][1]:.2f} (CPU)")
         if args.skip_geometry:
             return
         start = time.perf_counter()
