@@ -37,6 +37,9 @@ BAUMGARTE_RATE = 200.0  # 1/s: well above the tub modes, well below the step-siz
                                             22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
 I_DRUM_CGZ = 35
 I_BREAK = 36
+I_FIXED = 37
+I_PUSH = 38
+I_CLEAR_AX = 39
 N_SCALARS = 40
 N_ACC = 4
 ACCUMULATORS = ("work_drive_J", "work_dampers_J", "work_friction_J", "work_other_J")
@@ -68,6 +71,11 @@ class Model:
     def n_feet(self) -> int:
         return self.par[8].shape[0]
 
+    @property
+    def fixed_cabinet(self) -> bool:
+        """True when the cabinet is held still (a rigid rig instead of feet on the floor)."""
+        return bool(self.par[0][I_FIXED] > 0.5)
+
     def workspace(self):
         return make_workspace(self.par[5].shape[0])
 
@@ -91,7 +99,8 @@ class Model:
         return mechanical_energy(float(t), np.asarray(y, float), self.par)
 
 
-def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameters | None = None) -> Model:
+def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameters | None = None,
+                fixed_cabinet=False, push_rate=0.0) -> Model:
     """Pack a machine into a :class:`Model`.
 
     Parameters
@@ -103,6 +112,12 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     damper : BoucWenParameters, optional
         Bouc–Wen damper law (used when ``cfg["dampers"]["model"] == "boucwen"``); default: the shipped Spencer et
         al. (1997) set scaled by ``dampers.force_scale``.
+    fixed_cabinet : bool
+        Hold the cabinet still at its drawn position (a rigid test rig; the feet carry nothing), e.g. to compare
+        the suspension alone with another code.
+    push_rate : float
+        A horizontal push on the cabinet's centre of mass along +x growing as F = push_rate · t [N/s] (a pull test
+        of the foot friction; its work is booked with the drive's).
     """
     if bearing not in BEARINGS:
         raise InputError(f"must be one of {', '.join(BEARINGS)}, got {bearing!r}", field="bearing")
@@ -143,11 +158,14 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     con = cfg["contact"]
     P[I_CK], P[I_CEXP], P[I_CALPHA], P[I_CMU] = con["stiffness"], con["exponent"], con["hc_alpha"], con["friction"]
     P[I_CLEAR_TC], P[I_CLEAR_TD], P[I_TD_Z] = con["tub_cabinet_clearance"], con["tub_drum_clearance"], con["tub_drum_z"]
+    P[I_CLEAR_AX] = con["tub_cabinet_axial_clearance"]
     P[I_FRONT_Z], P[I_REAR_Z], P[I_KB] = brg["front_z"], brg["rear_z"], brg["radial_stiffness"]
     # bearing damping from the damping ratio of the drum's radial mode on the bearing stiffness
     P[I_CB] = 2.0 * brg["damping_ratio"] * np.sqrt(brg["radial_stiffness"] * drum["mass"])
     P[I_BEARING] = 1.0 if composite else 0.0
     P[I_BAUM] = BAUMGARTE_RATE
+    P[I_FIXED] = 1.0 if fixed_cabinet else 0.0
+    P[I_PUSH] = float(push_rate)
     cg_case = cab["cg"]
     sp = cfg["springs"]
     springs = np.column_stack([sp["cabinet_nodes"] - cg_case, sp["tub_nodes"],
@@ -170,7 +188,7 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     aux_names = ([f"spring{i + 1}_force_N" for i in range(ns)]
                  + [f"damper{i + 1}_{q}" for q in ("stroke_m", "velocity_m_s", "force_N") for i in range(nd)]
                  + [f"foot{i + 1}_{q}" for q in ("normal_N", "slip_m_s", "friction_N") for i in range(nf)]
-                 + [f"tub_cabinet_contact{i + 1}_N" for i in range(len(stations))]
+                 + [f"tub_cabinet_contact{i + 1}_N" for i in range(len(stations))] + ["tub_cabinet_contact_axial_N"]
                  + ["bearing_force_N", "tub_drum_contact_N", "drive_torque_Nm"]
                  + [f"case_accel_damper{i + 1}_m_s2" for i in range(nd)]
                  + ["constraint_violation_m"])
@@ -248,6 +266,14 @@ def _apply(F, Mo, b, rb, point, f):
 
 
 @njit(cache=True)
+def _stop_friction(mu, fn, vrel, ddot, e):
+    """Coulomb friction at a contact, regularised below 1 mm/s of slip: (force on the moving side, slip velocity)."""
+    slip = sub(vrel, scale(ddot, e))
+    speed = np.sqrt(dot(slip, slip) + 1e-6)
+    return scale(-mu * fn / speed, slip), slip
+
+
+@njit(cache=True)
 def _unbalance_kinematics(unb, th, thd, thdd, out):
     """Tub-frame position s, velocity ṡ and acceleration s̈ of each unbalance mass (revolute bearing), rows of 9."""
     for k in range(unb.shape[0]):
@@ -289,9 +315,9 @@ def _jmul(J, w):
 
 
 @njit(cache=True)
-def damper_motion(y, par, x_out, xdot_out):
-    """Stroke x [m] (from the installed length) and stroke rate ẋ [m/s] of each damper in state ``y``."""
-    dampers = par[7]
+def damper_motion(y, dampers, x_out, xdot_out):
+    """Stroke x [m] (from the installed length) and stroke rate ẋ [m/s] of each damper (rows of ``dampers``, as
+    packed by :func:`build_model`) in state ``y``."""
     rc, vc, wc = _vec(y, 0), _vec(y, 7), _vec(y, 10)
     Rc = rot(y[3], y[4], y[5], y[6])
     Wc = mul(Rc, wc)
@@ -410,24 +436,32 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
             aux[ia + nf + i] = np.sqrt(vf[0] ** 2 + vf[2] ** 2)
             aux[ia + 2 * nf + i] = np.sqrt(ftx ** 2 + ftz ** 2)
     ia += 3 * nf
-    # tub-cabinet stops: the tub axis point at each station may not move radially more than the clearance
-    for i in range(nst):
-        Pt = add(rt, mul(Rt, (0.0, 0.0, stations[i])))
-        sc = (-P[I_CASE_CG], -P[I_CASE_CG + 1], stations[i] - P[I_CASE_CG + 2])
+    # tub-cabinet stops: the tub axis point at each station may not move radially more than the clearance, the tub
+    # origin not axially more than the axial clearance (Hunt-Crossley normal force, regularised Coulomb friction)
+    for i in range(nst + 1):
+        axial = i == nst
+        z_st = 0.0 if axial else stations[i]
+        Pt = add(rt, mul(Rt, (0.0, 0.0, z_st)))
+        sc = (-P[I_CASE_CG], -P[I_CASE_CG + 1], z_st - P[I_CASE_CG + 2])
         u = tmul(Rc, sub(Pt, add(rc, mul(Rc, sc))))
-        rad = np.sqrt(u[0] ** 2 + u[1] ** 2)
+        if axial:
+            dist, clear = abs(u[2]), P[I_CLEAR_AX]
+        else:
+            dist, clear = np.sqrt(u[0] ** 2 + u[1] ** 2), P[I_CLEAR_TC]
         fc = 0.0
-        if rad > P[I_CLEAR_TC]:
-            e = mul(Rc, (u[0] / rad, u[1] / rad, 0.0))
+        if dist > clear:
+            e = mul(Rc, (0.0, 0.0, 1.0 if u[2] > 0.0 else -1.0) if axial else (u[0] / dist, u[1] / dist, 0.0))
             vrel = sub(add(vt, cross(Wt, sub(Pt, rt))), add(vc, cross(Wc, sub(Pt, rc))))
             ddot = dot(e, vrel)
-            fc, fel = hunt_crossley(P[I_CK], P[I_CEXP], P[I_CALPHA], rad - P[I_CLEAR_TC], ddot)
-            _apply(F, Mo, 1, rt, Pt, scale(-fc, e))
-            _apply(F, Mo, 0, rc, Pt, scale(fc, e))
-            w_other += (fc - fel) * ddot
+            fc, fel = hunt_crossley(P[I_CK], P[I_CEXP], P[I_CALPHA], dist - clear, ddot)
+            ftan, slip = _stop_friction(P[I_CMU], fc, vrel, ddot, e)
+            f_tub = add(scale(-fc, e), ftan)
+            _apply(F, Mo, 1, rt, Pt, f_tub)
+            _apply(F, Mo, 0, rc, Pt, scale(-1.0, f_tub))
+            w_other += (fc - fel) * ddot - dot(ftan, slip)
         if want_aux:
             aux[ia + i] = fc
-    ia += nst
+    ia += nst + 1
     # tub-drum bearing force and rim contact (composite bearing only)
     f_bearing = 0.0
     f_td = 0.0
@@ -456,6 +490,9 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     # gravity and the equations of motion
     for i in range(3):
         F[0, i] += P[I_CASE_M] * grav[i]
+    if P[I_PUSH] != 0.0:
+        F[0, 0] += P[I_PUSH] * t
+        w_drive += P[I_PUSH] * t * vc[0]
     mcase = P[I_CASE_M]
     Fc = tmul(Rc, (F[0, 0], F[0, 1], F[0, 2]))
     Mc = tmul(Rc, (Mo[0, 0], Mo[0, 1], Mo[0, 2]))
@@ -463,6 +500,9 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     Ac = scale(1.0 / mcase, Fc)
     gc = cross(wc, (Jc[0] * wc[0], Jc[1] * wc[1], Jc[2] * wc[2]))
     dwc = ((Mc[0] - gc[0]) / Jc[0], (Mc[1] - gc[1]) / Jc[1], (Mc[2] - gc[2]) / Jc[2])
+    if P[I_FIXED] > 0.5:  # a rigid rig holds the cabinet
+        Ac = (0.0, 0.0, 0.0)
+        dwc = (0.0, 0.0, 0.0)
     if not composite:
         _unbalance_kinematics(unb, th, thd, thdd, ukin)
     mt, ct = _tub_mass_properties(P, Jt0, Ct0, unb, ukin, Jtub)
@@ -561,7 +601,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
             fbx += f[0]
             fby += f[1]
             fbz += f[2]
-        w_drive = tau * thd
+        w_drive += tau * thd
         if want_aux:
             # force the tub exerts on the drum assembly: drum (centre on the axis) plus unbalance
             sd = (0.0, 0.0, P[I_DRUM_CGZ])
@@ -638,11 +678,13 @@ def mechanical_energy(t, y, par):
         delta = P[I_FLOOR] - pf[1]
         if delta > 0.0:
             e += 0.5 * P[I_KN] * delta * delta
-    for i in range(stations.shape[0]):
-        Pt = add(rt, mul(Rt, (0.0, 0.0, stations[i])))
-        sc = (-P[I_CASE_CG], -P[I_CASE_CG + 1], stations[i] - P[I_CASE_CG + 2])
+    for i in range(stations.shape[0] + 1):
+        axial = i == stations.shape[0]
+        z_st = 0.0 if axial else stations[i]
+        Pt = add(rt, mul(Rt, (0.0, 0.0, z_st)))
+        sc = (-P[I_CASE_CG], -P[I_CASE_CG + 1], z_st - P[I_CASE_CG + 2])
         u = tmul(Rc, sub(Pt, add(rc, mul(Rc, sc))))
-        delta = np.sqrt(u[0] ** 2 + u[1] ** 2) - P[I_CLEAR_TC]
+        delta = abs(u[2]) - P[I_CLEAR_AX] if axial else np.sqrt(u[0] ** 2 + u[1] ** 2) - P[I_CLEAR_TC]
         if delta > 0.0:
             e += P[I_CK] * delta ** (P[I_CEXP] + 1.0) / (P[I_CEXP] + 1.0)
     return e
