@@ -1,0 +1,56 @@
+"""``mrdesign run``: the whole chain of a pipeline file, each stage cached under a hash of its inputs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from ..pipeline import ORDER, Pipeline, plan, run_pipeline
+
+
+def add_parser(sub):
+    """Register the ``run`` subcommand."""
+    p = sub.add_parser("run", help="run a pipeline file: FEM -> maps -> fit -> machine -> report.html, cached "
+                       "per stage", description="Run the stages of a pipeline file (pipelines/*.toml). Each "
+                       "stage's result is kept under a hash of its inputs (settings, file contents, version, "
+                       "earlier stages), so a re-run recomputes only what changed and an interrupted run resumes.")
+    p.add_argument("pipeline", help="pipeline TOML file, e.g. pipelines/washer-case-study.toml")
+    p.add_argument("--out", default=None, help="output folder (default out/<pipeline name>)")
+    p.add_argument("--force", choices=ORDER, default=None, metavar="STAGE",
+                   help=f"recompute this stage and all after it ({', '.join(ORDER)})")
+    p.add_argument("--dry-run", action="store_true", help="print what would run and why, compute nothing")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit code."""
+    start = time.perf_counter()
+    pipe = Pipeline.from_toml(args.pipeline)
+    out = Path(args.out or Path("out") / pipe.name)
+    if args.dry_run:
+        plans = plan(pipe, out, args.force)
+        if args.json:
+            print(json.dumps([{"stage": p.stage, "run": p.run, "reason": p.reason, "key": p.key} for p in plans],
+                             indent=2))
+        else:
+            print(f"mrdesign run --dry-run: {pipe.name} -> {out}")
+            for p in plans:
+                print(f"  {p.stage:8} {'RUN ' if p.run else 'skip'}  {p.reason}  [{p.key[:12]}]")
+        return 0
+    say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
+    result = run_pipeline(pipe, out, force=args.force, progress=say)
+    total = time.perf_counter() - start
+    if args.json:
+        print(json.dumps({"out": str(out), "status": result.status, "seconds": result.seconds,
+                          "seconds_total": total, "report": str(result.report)}, indent=2))
+    else:
+        ran = [s for s, v in result.status.items() if v == "ran"]
+        print(f"mrdesign run: {pipe.name}: ran {', '.join(ran) or 'nothing'}; cached "
+              f"{', '.join(s for s, v in result.status.items() if v == 'cached') or 'nothing'}; {total:.1f} s")
+        if result.report:
+            print(f"wrote {result.report}")
+    return 0

@@ -1,0 +1,415 @@
+"""Declared, reproducible runs of the whole chain FEM → maps → fit → machine → report, cached per stage.
+
+A pipeline file (TOML, see ``pipelines/washer-case-study.toml``) names the design and the settings of each
+stage. Every stage's result lives in its own folder ``<out>/<stage>/`` with a ``stage.json`` that records the
+*key* of the inputs it was made from: a SHA-256 over the stage's settings, the contents of the files it reads
+(design file, material curves, CAD model, machine and gains files), the package version and the keys of the
+stages before it. A stage runs only when no folder with its key exists (or when forced); so a re-run
+recomputes only what changed, and an interrupted run resumes after the last finished stage. A stage is built
+in a hidden folder beside its target and renamed into place when complete, so a folder with a ``stage.json``
+is always whole.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import shutil
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import InputError
+from .io import read_toml, write_json
+
+ORDER = ("fem", "map", "fit", "machine", "report")
+"""The stages, in order; forcing one forces all after it."""
+
+_DEFAULTS = {
+    "fem": {"currents_A": None, "field_current_A": None},
+    "map": {"currents_A": None, "velocities_m_s": "-0.25:0.25:0.0125", "test_currents_A": None,
+            "amplitudes_m": [0.015], "frequencies_Hz": [2.5], "reference_velocity_m_s": 0.1},
+    "fit": {"currents_A": None, "amplitudes_m": [0.015, 0.0075], "frequencies_Hz": [2.5, 1.0],
+            "command": "linearised", "seed": 0, "max_nfev": 100},
+    "machine": {"cases": ["off", "on", "pi", "pid"], "duration_s": None, "bearing": "revolute", "machine": None,
+                "gains": None, "control_rate_Hz": 1000.0, "rtol": 1e-7, "jobs": 2},
+    "report": {"title": None},
+}
+_GRIDS = {("fem", "currents_A"), ("fem", "field_current_A"), ("map", "currents_A"), ("map", "velocities_m_s"),
+          ("map", "test_currents_A"), ("map", "amplitudes_m"), ("map", "frequencies_Hz"), ("fit", "currents_A"),
+          ("fit", "amplitudes_m"), ("fit", "frequencies_Hz")}
+_FILES = {("machine", "machine"), ("machine", "gains")}
+
+
+@dataclass
+class Pipeline:
+    """A parsed pipeline file.
+
+    Attributes
+    ----------
+    path : Path
+        The pipeline file.
+    name : str
+        Name of the run (default: the file's stem).
+    design_file : Path
+        The damper design file (parametric or CAD).
+    settings : dict
+        Stage name -> its settings, defaults filled in, grids as lists of floats, files as absolute paths.
+    stages : tuple of str
+        The stages this pipeline runs, in order (``machine`` only with a ``[machine]`` section).
+    """
+
+    path: Path
+    name: str
+    design_file: Path
+    settings: dict
+    stages: tuple
+
+    @classmethod
+    def from_toml(cls, path) -> "Pipeline":
+        """Read and check a pipeline file; errors name the file, the field and what is allowed."""
+        path = Path(path)
+        data = read_toml(path)
+        src = str(path)
+        allowed = {"name", "design", *_DEFAULTS}
+        for key in data:
+            if key not in allowed:
+                raise InputError(f"unknown key; allowed: {sorted(allowed)}", source=src, field=key)
+        design = data.get("design", {})
+        if not isinstance(design, dict) or set(design) - {"geometry"} or "geometry" not in design:
+            raise InputError("must be a section [design] with one key: geometry (a design file relative to this "
+                             "file, or a shipped design name)", source=src, field="design")
+        design_file = _design_file(design["geometry"], path)
+        from .damper.design import DamperDesign
+
+        dd = DamperDesign.from_toml(design_file)
+        i_max = dd.driver.current_max_A
+        settings = {}
+        for stage, defaults in _DEFAULTS.items():
+            given = data.get(stage, {})
+            if not isinstance(given, dict):
+                raise InputError(f"must be a section [{stage}]", source=src, field=stage)
+            for key in given:
+                if key not in defaults:
+                    raise InputError(f"unknown key; allowed in [{stage}]: {sorted(defaults)}", source=src,
+                                     field=f"{stage}.{key}")
+            s = {**defaults, **given}
+            for key, value in s.items():
+                if (stage, key) in _GRIDS and value is not None:
+                    s[key] = _grid(value, src, f"{stage}.{key}")
+                if (stage, key) in _FILES and value is not None:
+                    file = (path.parent / value).resolve()
+                    if not file.is_file():
+                        raise InputError(f"file not found: {file}", source=src, field=f"{stage}.{key}")
+                    s[key] = str(file)
+            settings[stage] = s
+        _fill_currents(settings, i_max, src, stage_currents=[("fem", "currents_A"), ("map", "currents_A"),
+                                                             ("map", "test_currents_A"), ("fit", "currents_A")])
+        _check(settings, dd, src)
+        stages = tuple(s for s in ORDER if s != "machine" or "machine" in data)
+        return cls(path, str(data.get("name", path.stem)), design_file, settings, stages)
+
+
+def _design_file(spec, pipeline_path: Path) -> Path:
+    from .geometry import design_path
+
+    if not isinstance(spec, str):
+        raise InputError(f"must be a file name or a shipped design name, got {spec!r}", source=str(pipeline_path),
+                         field="design.geometry")
+    local = pipeline_path.parent / spec
+    if local.is_file():
+        return local.resolve()
+    try:
+        return design_path(spec).resolve()
+    except InputError as exc:
+        raise InputError(exc.message, source=str(pipeline_path), field="design.geometry") from None
+
+
+def _grid(value, source, name) -> list:
+    """A grid from a number, a list of numbers or ``"START:STOP:STEP"`` (STOP included when on the grid)."""
+    try:
+        if isinstance(value, str):
+            start, stop, step = (float(x) for x in value.split(":"))
+            if not (step > 0 and stop >= start) or (stop - start) / step > 10000:
+                raise ValueError
+            values = start + step * np.arange(int(np.floor((stop - start) / step + 1e-9)) + 1)
+        else:
+            values = np.atleast_1d(np.asarray(value, dtype=float))
+    except (ValueError, TypeError):
+        raise InputError(f"must be a number, a list of numbers or 'START:STOP:STEP' (STEP > 0, at most 10000 "
+                         f"points), got {value!r}", source=source, field=name) from None
+    if values.size == 0 or not np.all(np.isfinite(values)):
+        raise InputError(f"must be finite numbers, got {value!r}", source=source, field=name)
+    return [float(v) for v in np.round(values, 12)]
+
+
+def _fill_currents(settings, i_max, source, stage_currents):
+    if settings["fem"]["currents_A"] is None:
+        settings["fem"]["currents_A"] = _grid(list(np.linspace(0.0, i_max, 11)), source, "fem.currents_A")
+    if settings["map"]["currents_A"] is None:
+        settings["map"]["currents_A"] = list(settings["fem"]["currents_A"])
+    if settings["map"]["test_currents_A"] is None:
+        settings["map"]["test_currents_A"] = _grid(list(np.linspace(0.0, i_max, 5)), source, "map.test_currents_A")
+    if settings["fit"]["currents_A"] is None:
+        settings["fit"]["currents_A"] = _grid(list(np.linspace(0.0, i_max, 5)), source, "fit.currents_A")
+    if settings["fem"]["field_current_A"] is None:
+        settings["fem"]["field_current_A"] = [float(max(settings["fem"]["currents_A"]))]
+    for stage, key in stage_currents + [("fem", "field_current_A")]:
+        values = settings[stage][key]
+        if min(values) < 0 or max(values) > i_max + 1e-9:
+            raise InputError(f"currents must lie in [0, {i_max:g}] A (the design's driver range), got "
+                             f"{min(values):g}..{max(values):g}", source=source, field=f"{stage}.{key}")
+    if len(settings["fem"]["field_current_A"]) != 1:
+        raise InputError("must be one current [A]", source=source, field="fem.field_current_A")
+    settings["fem"]["field_current_A"] = settings["fem"]["field_current_A"][0]
+
+
+def _check(settings, design, source):
+    """Ranges of the remaining settings."""
+    from .control.library import NAMES
+
+    m, f, mc = settings["map"], settings["fit"], settings["machine"]
+    half_stroke = design.hydraulics.stroke_m / 2
+    for stage, key, lo, hi, unit in (("map", "velocities_m_s", -10.0, 10.0, "m/s"),
+                                     ("map", "amplitudes_m", 1e-6, half_stroke, "m"),
+                                     ("map", "frequencies_Hz", 1e-3, 200.0, "Hz"),
+                                     ("fit", "amplitudes_m", 1e-6, half_stroke, "m"),
+                                     ("fit", "frequencies_Hz", 1e-3, 200.0, "Hz")):
+        values = settings[stage][key]
+        if min(values) < lo or max(values) > hi:
+            raise InputError(f"must lie in [{lo:g}, {hi:g}] {unit}, got {min(values):g}..{max(values):g}",
+                             source=source, field=f"{stage}.{key}")
+    if not (isinstance(m["reference_velocity_m_s"], (int, float)) and 0 < m["reference_velocity_m_s"] <= 10):
+        raise InputError("must be a velocity in (0, 10] m/s", source=source, field="map.reference_velocity_m_s")
+    if f["command"] not in ("linearised", "as-given"):
+        raise InputError("must be 'linearised' or 'as-given'", source=source, field="fit.command")
+    if not (isinstance(f["max_nfev"], int) and f["max_nfev"] >= 1):
+        raise InputError("must be a whole number >= 1", source=source, field="fit.max_nfev")
+    if not isinstance(f["seed"], int):
+        raise InputError("must be a whole number", source=source, field="fit.seed")
+    cases = mc["cases"]
+    if (not isinstance(cases, list) or not cases or len(set(cases)) != len(cases)
+            or any(c not in NAMES for c in cases)):
+        raise InputError(f"must be a list of distinct controller names of {list(NAMES)}, got {cases!r}",
+                         source=source, field="machine.cases")
+    if mc["bearing"] not in ("revolute", "composite"):
+        raise InputError("must be 'revolute' or 'composite'", source=source, field="machine.bearing")
+    if mc["duration_s"] is not None and not (isinstance(mc["duration_s"], (int, float)) and
+                                             0 < mc["duration_s"] <= 3600):
+        raise InputError("must be a simulated time in (0, 3600] s", source=source, field="machine.duration_s")
+    if not (isinstance(mc["jobs"], int) and mc["jobs"] >= 1):
+        raise InputError("must be a whole number >= 1", source=source, field="machine.jobs")
+
+
+# --- keys ------------------------------------------------------------------------------------------------
+
+def file_sha256(path) -> str:
+    """SHA-256 of a file's contents (hex)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def material_files(design_file: Path, piston) -> dict:
+    """{part: file} of every material read from a file: user curves and the shipped tables alike."""
+    from .materials.library import DATA, FLUIDS, STEELS
+
+    files = {}
+    for part, spec in sorted(piston.materials.items()):
+        spec = str(spec)
+        if spec in STEELS:
+            files[part] = DATA / STEELS[spec]
+        elif spec in FLUIDS:
+            files[part] = DATA / FLUIDS[spec]
+        elif (design_file.parent / spec).is_file():
+            files[part] = (design_file.parent / spec).resolve()
+    return files
+
+
+def stage_inputs(pipe: Pipeline) -> dict:
+    """{stage: {component: value}}: what each stage's key is made of, before the upstream keys."""
+    from .damper.design import DamperDesign
+    from .damper.field_table import field_key
+
+    design = DamperDesign.from_toml(pipe.design_file)
+    s = pipe.settings
+    fem_inputs = {"settings": s["fem"], "field": field_key(design.piston),
+                  "later currents": {"map": [s["map"]["currents_A"], s["map"]["test_currents_A"]],
+                                     "fit": s["fit"]["currents_A"]},
+                  **{f"material file {part}": file_sha256(f)
+                     for part, f in material_files(pipe.design_file, design.piston).items()}}
+    model_file = getattr(design.piston, "model_file", None)
+    if model_file:
+        fem_inputs["CAD model file"] = file_sha256(model_file)
+    design_hash = file_sha256(pipe.design_file)
+    machine = {"settings": s["machine"]}
+    for key in ("machine", "gains"):
+        if s["machine"][key]:
+            machine[f"{key} file"] = file_sha256(s["machine"][key])
+    return {"fem": fem_inputs, "map": {"settings": s["map"], "design file": design_hash},
+            "fit": {"settings": s["fit"], "design file": design_hash}, "machine": machine,
+            "report": {"settings": s["report"], "name": pipe.name}}
+
+
+def stage_keys(pipe: Pipeline) -> tuple[dict, dict]:
+    """({stage: key}, {stage: components}); each key also covers the version and the previous stage's key."""
+    inputs = stage_inputs(pipe)
+    keys, components, previous = {}, {}, None
+    for stage in pipe.stages:
+        comp = {**inputs[stage], "mrdesign version": __version__}
+        if previous:
+            comp[f"{previous} stage"] = keys[previous]
+        if stage == "report":
+            comp.update({f"{s} stage": keys[s] for s in pipe.stages if s != "report"})
+        components[stage] = {k: _digest(v) for k, v in comp.items()}
+        keys[stage] = _digest(components[stage])
+        previous = stage
+    return keys, components
+
+
+def _digest(value) -> str:
+    text = value if isinstance(value, str) and len(value) == 64 else json.dumps(value, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+# --- plan and run ----------------------------------------------------------------------------------------
+
+@dataclass
+class StagePlan:
+    """Whether a stage runs, and why."""
+
+    stage: str
+    key: str
+    run: bool
+    reason: str
+
+
+def plan(pipe: Pipeline, out, force=None) -> list[StagePlan]:
+    """What a run would do: for every stage whether it runs and why (nothing is computed)."""
+    out = Path(out)
+    if force is not None and force not in pipe.stages:
+        raise InputError(f"must be one of this pipeline's stages {list(pipe.stages)}, got {force!r}",
+                         source="command line", field="--force")
+    keys, components = stage_keys(pipe)
+    forced = set(pipe.stages[pipe.stages.index(force):]) if force else set()
+    plans, upstream_runs = [], False
+    for stage in pipe.stages:
+        record = read_record(out / stage)
+        if stage in forced:
+            reason = "forced" if stage == force else f"forced (after {force})"
+        elif record is None:
+            reason = "no finished result"
+        elif record.get("key") != keys[stage]:
+            old = record.get("components", {})
+            changed = [k for k, v in components[stage].items() if old.get(k) != v]
+            reason = "changed: " + ", ".join(changed or ["key"])
+        elif stage == "report" and not (out / "report.html").is_file():
+            reason = "report.html missing"
+        else:
+            reason = "cached"
+        run = reason != "cached"
+        plans.append(StagePlan(stage, keys[stage], run, reason))
+        upstream_runs = upstream_runs or run
+    return plans
+
+
+def read_record(folder: Path):
+    """The ``stage.json`` of a finished stage folder, or None."""
+    try:
+        return json.loads((Path(folder) / "stage.json").read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
+@dataclass
+class RunResult:
+    """What a run did: {stage: "ran" | "cached"}, seconds per stage, the report file."""
+
+    out: Path
+    status: dict = field(default_factory=dict)
+    seconds: dict = field(default_factory=dict)
+    report: Path | None = None
+
+
+def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
+    """Run the stages that need it (see :func:`plan`) and publish each folder atomically.
+
+    Parameters
+    ----------
+    pipe : Pipeline
+    out : path
+        Output folder: one sub-folder per stage and ``report.html``.
+    force : str, optional
+        Recompute this stage and all after it.
+    progress : callable, optional
+        Called with one-line messages.
+    """
+    from .stages import STAGES, Context
+
+    out = Path(out)
+    say = progress or (lambda m: None)
+    dirs = {s: out / s for s in pipe.stages}
+    result = RunResult(out)
+    _, components = stage_keys(pipe)
+    for p in plan(pipe, out, force):
+        if not p.run:
+            result.status[p.stage] = "cached"
+            say(f"{p.stage}: cached ({p.key[:12]})")
+            continue
+        say(f"{p.stage}: running ({p.reason})")
+        tmp = out / f".{p.stage}.partial"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        start = time.perf_counter()
+        if p.stage == "report":
+            from .report import write_report
+
+            write_report(out, pipe, dirs, tmp)
+            found = None
+        else:
+            found = STAGES[p.stage](Context(pipe.design_file, dirs), pipe.settings, tmp)
+        seconds = time.perf_counter() - start
+        record = {"stage": p.stage, "key": p.key, "components": components[p.stage], "reason": p.reason,
+                  "seconds": seconds, "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                  "versions": versions(), "settings": pipe.settings.get(p.stage, {})}
+        if found is not None:
+            record.update(metrics=found.metrics, warnings=found.warnings, figures=found.figures,
+                          tables=found.tables)
+        write_json(tmp / "stage.json", record)
+        _publish(tmp, dirs[p.stage])
+        if p.stage == "report":
+            (out / "report.html").unlink(missing_ok=True)
+            (dirs["report"] / "report.html").replace(out / "report.html")
+        result.status[p.stage] = "ran"
+        result.seconds[p.stage] = seconds
+        say(f"{p.stage}: done in {seconds:.1f} s")
+    if "report" in pipe.stages:
+        result.report = out / "report.html"
+    return result
+
+
+def _publish(tmp: Path, target: Path):
+    """Put a finished stage folder in place of the old one (renames only; the old one removed after)."""
+    old = target.with_name(f".{target.name}.old")
+    shutil.rmtree(old, ignore_errors=True)
+    if target.exists():
+        target.replace(old)
+    tmp.replace(target)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def versions() -> dict:
+    """Versions of Python, mrdesign and the libraries the results depend on."""
+    from importlib import metadata
+
+    found = {"python": platform.python_version(), "mrdesign": __version__}
+    for dist in ("numpy", "scipy", "scikit-fem", "gmsh", "numba", "pandas", "matplotlib", "dask", "distributed",
+                 "pyarrow"):
+        try:
+            found[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    return found
