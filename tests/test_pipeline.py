@@ -1,0 +1,219 @@
+"""``mrdesign run``: per-stage caching checked by counting what actually executes, not by timings.
+
+The counters wrap the library functions the stages call (every FEM solve goes through
+``PistonModel.solve``, every identification through ``fit.workflow.fit_table``, every machine case through
+``control.compare.run_case``), so a stage that claims to be cached but computes is caught.
+"""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+import mrdesign.control.compare as compare
+import mrdesign.fit.workflow as workflow
+import mrdesign.stages as stages
+from mrdesign.cli import main
+from mrdesign.errors import InputError
+from mrdesign.magnetics.piston import PistonModel
+from mrdesign.materials.library import DATA
+from mrdesign.pipeline import Pipeline, plan, run_pipeline
+
+ROOT = Path(__file__).resolve().parents[1]
+
+PIPELINE = """
+name = "tiny"
+[design]
+geometry = "design.toml"
+[fem]
+currents_A = [0.0, 1.0]
+[map]
+currents_A = [0.0, 1.0]
+velocities_m_s = "-0.1:0.1:0.05"
+test_currents_A = [1.0]
+[fit]
+currents_A = [0.0, 1.0]
+amplitudes_m = [0.015]
+frequencies_Hz = [2.5]
+max_nfev = 100
+[machine]
+cases = ["off"]
+duration_s = 0.3
+jobs = 1
+"""
+
+
+def make_project(tmp_path: Path) -> Path:
+    """A copy of the washer design on a coarse mesh, its core and housing from a local B-H file."""
+    text = (ROOT / "geometry" / "washer.toml").read_text()
+    text = text.replace('core = "AISI 1018"', 'core = "core-steel.csv"').replace("gap_elements = 5",
+                                                                                 "gap_elements = 2")
+    assert "core-steel.csv" in text and "gap_elements = 2" in text
+    (tmp_path / "design.toml").write_text(text)
+    shutil.copyfile(DATA / "steel_1018.csv", tmp_path / "core-steel.csv")
+    (tmp_path / "tiny.toml").write_text(PIPELINE)
+    return tmp_path / "tiny.toml"
+
+
+class Counters(dict):
+    """Counts of FEM solves, fits and machine cases as they really happen (wrapping the library calls)."""
+
+    def __init__(self, monkeypatch):
+        super().__init__(fem_solves=0, fits=0, machine_cases=0)
+        monkeypatch.setattr(PistonModel, "solve", self._counting("fem_solves", PistonModel.solve))
+        monkeypatch.setattr(workflow, "fit_table", self._counting("fits", workflow.fit_table))
+        monkeypatch.setattr(compare, "run_case", self._counting("machine_cases", compare.run_case))
+
+    def _counting(self, name, fn):
+        def wrapper(*args, **kwargs):
+            self[name] += 1
+            return fn(*args, **kwargs)
+        return wrapper
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory):
+    """The tiny pipeline run once from nothing (shared: FEM, map, fit, machine, report)."""
+    tmp = tmp_path_factory.mktemp("pipeline")
+    path = make_project(tmp)
+    with pytest.MonkeyPatch.context() as mp:
+        counts = Counters(mp)
+        result = run_pipeline(Pipeline.from_toml(path), tmp / "out")
+    return path, result, dict(counts)
+
+
+def test_first_run_then_nothing(first_run, monkeypatch):
+    path, result, counts = first_run
+    assert Pipeline.from_toml(path).stages == ("fem", "map", "fit", "machine", "report")
+    assert set(result.status.values()) == {"ran"}
+    # FEM: each current of the run (0 and 1 A) once, plus the flux plot at 1 A; later stages read its table
+    assert counts == {"fem_solves": 3, "fits": 1, "machine_cases": 1}
+    out = result.out
+    assert (out / "report.html").is_file() and (out / "fit" / "damper.toml").is_file()
+    assert (out / "machine" / "damper.toml").read_text() == (out / "fit" / "damper.toml").read_text()
+    assert not list(out.glob(".*"))  # no partial or old folders left
+
+    counters = Counters(monkeypatch)
+    second = run_pipeline(Pipeline.from_toml(path), out)
+    assert set(second.status.values()) == {"cached"} and counters == {"fem_solves": 0, "fits": 0, "machine_cases": 0}
+
+
+def test_changes_recompute_what_follows(first_run, tmp_path, monkeypatch):
+    src, _, _ = first_run
+    for name in ("design.toml", "core-steel.csv"):
+        shutil.copyfile(src.parent / name, tmp_path / name)
+    shutil.copytree(src.parent / "out", tmp_path / "out")
+    path, out = tmp_path / "tiny.toml", tmp_path / "out"
+    path.write_text(PIPELINE[:PIPELINE.index("[machine]")])  # without the machine: fem, map, fit, report
+    counters = Counters(monkeypatch)
+    assert [p.run for p in plan(Pipeline.from_toml(path), out)] == [False, False, False, True]  # report lists stages
+
+    # only the hydraulics change (friction): the FEM stays, everything after it runs
+    design = tmp_path / "design.toml"
+    design.write_text(design.read_text().replace("friction_N = 5.0", "friction_N = 6.0"))
+    dry = {p.stage: p for p in plan(Pipeline.from_toml(path), out)}
+    assert not dry["fem"].run and dry["map"].run and "design file" in dry["map"].reason
+    run = run_pipeline(Pipeline.from_toml(path), out)
+    assert run.status == {"fem": "cached", "map": "ran", "fit": "ran", "report": "ran"}
+    assert counters == {"fem_solves": 0, "fits": 1, "machine_cases": 0}
+
+    # one material file changes (a point of its B-H curve): FEM and everything after it must run ...
+    steel = tmp_path / "core-steel.csv"
+    lines = steel.read_text().splitlines()
+    h, b = lines[-1].split(",")
+    lines[-1] = f"{h},{float(b) * 1.01:.6g}"
+    steel.write_text("\n".join(lines) + "\n")
+    dry = plan(Pipeline.from_toml(path), out)
+    assert all(p.run for p in dry) and "material file core" in dry[0].reason
+    # ... and a run killed in the fit resumes there: FEM and map are not computed again
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(stages.STAGES, "fit", killed)
+    with pytest.raises(KeyboardInterrupt):
+        run_pipeline(Pipeline.from_toml(path), out)
+    assert counters == {"fem_solves": 3, "fits": 1, "machine_cases": 0}
+    monkeypatch.setitem(stages.STAGES, "fit", stages.fit_stage)
+    resumed = run_pipeline(Pipeline.from_toml(path), out)
+    assert resumed.status == {"fem": "cached", "map": "cached", "fit": "ran", "report": "ran"}
+    assert counters == {"fem_solves": 3, "fits": 2, "machine_cases": 0}
+    assert not list(out.glob(".*"))  # the half-built fit folder is gone
+
+    # --force fit: the fit and what follows, nothing before
+    forced = run_pipeline(Pipeline.from_toml(path), out, force="fit")
+    assert forced.status == {"fem": "cached", "map": "cached", "fit": "ran", "report": "ran"}
+    assert counters == {"fem_solves": 3, "fits": 3, "machine_cases": 0}
+    assert json.loads((out / "fit" / "stage.json").read_text())["reason"] == "forced"
+    assert not any(p.run for p in plan(Pipeline.from_toml(path), out))
+
+
+def test_cli_dry_run_and_bad_input(tmp_path, capsys):
+    path = make_project(tmp_path)
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    assert all(f"{s}" in text for s in ("fem", "map", "fit", "machine", "report")) and "no finished result" in text
+    assert not (tmp_path / "out").exists()  # a dry run writes nothing
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text(PIPELINE.replace("currents_A = [0.0, 1.0]\n[map]", "currents_A = [0.0, 1.5]\n[map]"))
+    with pytest.raises(InputError) as err:
+        Pipeline.from_toml(bad)
+    assert err.value.field == "fem.currents_A" and "[0, 1] A" in err.value.message
+    assert main(["run", str(bad), "--dry-run"]) == 2
+    assert "bad.toml: fem.currents_A" in capsys.readouterr().err
+    bad.write_text(PIPELINE.replace("jobs = 1", "jobs = 1\nspeed = 3"))
+    assert main(["run", str(bad), "--dry-run"]) == 2
+    assert "machine.speed" in capsys.readouterr().err
+
+
+def test_shipped_pipeline_parses():
+    pipe = Pipeline.from_toml(ROOT / "pipelines" / "washer-case-study.toml")
+    assert pipe.design_file.name == "washer.toml"
+    assert pipe.settings["machine"]["cases"] == ["off", "on", "pi", "pid"]
+    assert pipe.settings["fem"]["currents_A"][-1] == 1.0 and len(pipe.settings["fem"]["currents_A"]) == 11
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+# appended to a copy of the report only (the report itself has no script): after the load event, write each
+# image's decoded size and each section's id into the DOM, which --dump-dom then prints
+PROBE = """<script>window.addEventListener('load', function () {
+  var out = document.createElement('pre'); out.id = 'probe';
+  var lines = [];
+  document.querySelectorAll('img').forEach(function (im) {
+    lines.push('img ' + im.alt + ' ' + (im.complete ? im.naturalWidth : -1) + 'x' + im.naturalHeight); });
+  document.querySelectorAll('section').forEach(function (s) { lines.push('section ' + s.id); });
+  out.textContent = '\\n' + lines.join('\\n') + '\\n'; document.body.appendChild(out); });</script>"""
+
+
+def test_report_renders_in_headless_chromium(first_run, tmp_path):
+    import re
+    import subprocess
+
+    out = first_run[1].out
+    html = (out / "report.html").read_text()
+    assert "http://" not in html and "https://" not in html and "<script" not in html  # offline, self-contained
+    figures = []
+    for stage in ("fem", "map", "fit", "machine"):
+        record = json.loads((out / stage / "stage.json").read_text())
+        assert record["figures"] and f"id='stage-{stage}'" in html
+        figures += record["figures"]
+    if CHROMIUM is None:
+        pytest.skip("no chromium on the PATH (Debian: apt-get install -y chromium)")
+    probe = tmp_path / "probe.html"
+    probe.write_text(html.replace("</body>", PROBE + "</body>"))
+    flags = CHROMIUM_FLAGS + [f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000"]
+    dom = subprocess.run([CHROMIUM, *flags, "--dump-dom", probe.as_uri()], capture_output=True, text=True,
+                         timeout=120).stdout
+    images = re.findall(r"^img (\S+) (-?\d+)x(\d+)$", dom, flags=re.M)
+    sections = re.findall(r"^section (\S+)$", dom, flags=re.M)
+    assert sorted(name for name, _, _ in images) == sorted(figures)
+    assert all(int(w) > 100 and int(h) > 100 for _, w, h in images)  # every PNG decoded to its real size
+    assert {"summary", "inputs", "versions", *(f"stage-{s}" for s in ("fem", "map", "fit", "machine"))} <= set(sections)
+    shot = tmp_path / "report.png"
+    subprocess.run([CHROMIUM, *flags, "--window-size=1280,2400", f"--screenshot={shot}", (out / "report.html").as_uri()],
+                   capture_output=True, timeout=120)
+    assert shot.stat().st_size > 20000
+    shutil.copyfile(shot, out.parent / "report-screenshot.png")  # kept beside the run for a person to look at
