@@ -1,0 +1,376 @@
+"""Parameter studies of a damper design on dask.distributed: one tidy table of every point.
+
+A sweep file (TOML, see ``pipelines/washer-gap-turns.toml``) names a base design file, the design-file keys to
+vary (``"gap.height" = [...]``, ``"coil.turns" = [...]``; every combination, or paired with ``combine =
+"zip"``) and what to evaluate at each point: the FEM at the currents given, the steady force at a reference
+velocity off and at full current, the dynamic range, the coil's resistance, inductance and L/R, and
+optionally the full force–velocity map.
+
+Each point is a pure function of its inputs (:func:`evaluate_point`), so the points run as tasks on a Dask
+cluster: a ``LocalCluster`` of processes (one per core) by default, or any scheduler by its address. A point
+that fails records its error and the sweep goes on. Every finished point is written at once to
+``<out>/points/<key>.json`` (its key a hash of the design file's and materials' contents, the point's values,
+the evaluation settings and the version), so a killed sweep resumes from the points it had.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import os
+import tempfile
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+from .errors import InputError
+from .io import atomic_path, read_toml, write_json
+
+_EVALUATE = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None}
+
+
+@dataclass
+class Sweep:
+    """A parsed sweep file.
+
+    Attributes
+    ----------
+    path : Path
+    name : str
+    design_file : Path
+        The base design file.
+    parameters : dict
+        Design-file key (``section.key``) -> list of values.
+    combine : str
+        ``grid`` (every combination) or ``zip`` (the i-th value of each).
+    evaluate : dict
+        ``currents_A`` (FEM currents, default 0 and the driver's largest), ``reference_velocity_m_s``,
+        ``map_velocities_m_s`` (optional: a force–velocity map at every current per point).
+    """
+
+    path: Path
+    name: str
+    design_file: Path
+    parameters: dict
+    combine: str = "grid"
+    evaluate: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_toml(cls, path) -> "Sweep":
+        """Read and check a sweep file; errors name the file and field."""
+        from .damper.design import DamperDesign
+        from .pipeline import _design_file, _grid
+
+        path = Path(path)
+        data = read_toml(path)
+        src = str(path)
+        allowed = {"name", "design", "parameters", "combine", "evaluate"}
+        for key in data:
+            if key not in allowed:
+                raise InputError(f"unknown key; allowed: {sorted(allowed)}", source=src, field=key)
+        design = data.get("design", {})
+        if not isinstance(design, dict) or "geometry" not in design or set(design) - {"geometry"}:
+            raise InputError("must be a section [design] with one key: geometry", source=src, field="design")
+        design_file = _design_file(design["geometry"], path)
+        base = read_toml(design_file)
+        dd = DamperDesign.from_toml(design_file)
+        params = data.get("parameters", {})
+        if not isinstance(params, dict) or not params:
+            raise InputError("needs a section [parameters] of design-file keys, e.g. \"gap.height\" = [0.7e-3, "
+                             "0.9e-3]", source=src, field="parameters")
+        for key, values in params.items():
+            section, _, name = key.partition(".")
+            if not name or not isinstance(base.get(section, {}), dict):
+                raise InputError("must be 'section.key' of the design file, e.g. 'gap.height'", source=src,
+                                 field=f"parameters.{key}")
+            if not isinstance(values, list) or not values:
+                raise InputError("must be a non-empty list of values", source=src, field=f"parameters.{key}")
+        combine = data.get("combine", "grid")
+        if combine not in ("grid", "zip"):
+            raise InputError("must be 'grid' or 'zip'", source=src, field="combine")
+        if combine == "zip" and len({len(v) for v in params.values()}) != 1:
+            raise InputError("with combine = 'zip' every parameter needs as many values", source=src,
+                             field="parameters")
+        ev = data.get("evaluate", {})
+        for key in ev:
+            if key not in _EVALUATE:
+                raise InputError(f"unknown key; allowed in [evaluate]: {sorted(_EVALUATE)}", source=src,
+                                 field=f"evaluate.{key}")
+        ev = {**_EVALUATE, **ev}
+        i_max = dd.driver.current_max_A
+        ev["currents_A"] = _grid(ev["currents_A"] if ev["currents_A"] is not None else [0.0, i_max], src,
+                                 "evaluate.currents_A")
+        if min(ev["currents_A"]) < 0 or len(ev["currents_A"]) < 2:
+            raise InputError("needs at least two currents >= 0 A (the lowest is the off state, the highest full "
+                             "current)", source=src, field="evaluate.currents_A")
+        if ev["map_velocities_m_s"] is not None:
+            ev["map_velocities_m_s"] = _grid(ev["map_velocities_m_s"], src, "evaluate.map_velocities_m_s")
+        v = ev["reference_velocity_m_s"]
+        if not (isinstance(v, (int, float)) and 0 < v <= 10):
+            raise InputError("must be a velocity in (0, 10] m/s", source=src, field="evaluate.reference_velocity_m_s")
+        return cls(path, str(data.get("name", path.stem)), design_file, dict(params), combine, ev)
+
+    def points(self) -> list[dict]:
+        """Every point as {parameter: value}, in order."""
+        names = list(self.parameters)
+        if self.combine == "zip":
+            combos = zip(*self.parameters.values())
+        else:
+            combos = itertools.product(*self.parameters.values())
+        return [dict(zip(names, c)) for c in combos]
+
+
+# --- one point ---------------------------------------------------------------------------------------------
+
+def point_design(base: dict, values: dict, base_dir: Path) -> dict:
+    """The design-file contents of one point: ``base`` with ``values`` set; relative material and CAD files
+    made absolute (the point's file is written elsewhere)."""
+    data = json.loads(json.dumps(base))
+    for section in ("materials", "regions"):
+        for key, spec in data.get(section, {}).items():
+            if isinstance(spec, str) and (base_dir / spec).is_file():
+                data[section][key] = str((base_dir / spec).resolve())
+    if "model" in data and "file" in data["model"]:
+        data["model"]["file"] = str((base_dir / data["model"]["file"]).resolve())
+    for key, value in values.items():
+        section, _, name = key.partition(".")
+        data.setdefault(section, {})[name] = value
+    return data
+
+
+def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point") -> dict:
+    """FEM and steady force of one design; a dict of results, or of the error if it failed.
+
+    Parameters
+    ----------
+    design : dict
+        Design-file contents (see :func:`point_design`).
+    evaluate : dict
+        ``currents_A`` [A], ``reference_velocity_m_s`` [m/s], ``map_velocities_m_s`` [m/s] or None.
+
+    Returns
+    -------
+    dict with ``status`` (``ok`` or ``error``), ``error``, ``seconds`` and, when ok: ``force_on_N`` and
+    ``force_off_N`` (extension, at the reference velocity, highest and lowest current), ``force_on_compression_N``,
+    ``dynamic_range`` ((F_on - F_gas)/(F_off - F_gas)), ``gas_force_N``, ``mean_B_on_T`` (pole 1),
+    ``steel_B_max_T``, ``coil_resistance_ohm``, ``inductance_on_H``, ``time_constant_s``, ``coil_power_on_W``
+    (R I_max^2) and, with map velocities, ``map`` (list of rows).
+    """
+    start = time.perf_counter()
+    try:
+        from .damper.design import DamperDesign
+        from .damper.hydraulics import MRDamper
+        from .damper.maps import force_velocity_map
+
+        with tempfile.TemporaryDirectory(prefix="mrdesign-point-") as tmp:
+            file = Path(tmp) / f"{design.get('name', 'point')}.toml"
+            file.write_text(toml_text(design))
+            dd = DamperDesign.from_toml(file)
+            currents = np.asarray(evaluate["currents_A"], float)
+            damper = MRDamper.from_design(dd, currents, cache_dir=None)
+        v = float(evaluate["reference_velocity_m_s"])
+        i_on, i_off = float(currents.max()), float(currents.min())
+        on = damper.steady_force(0.0, np.array([-v, v]), i_on)
+        off = damper.steady_force(0.0, np.array([-v, v]), i_off)
+        gas = float(-damper.rod_area_m2 * (dd.hydraulics.gas_pressure_Pa - 101325.0))
+        poles = damper.field.poles
+        top = poles[np.isclose(poles["current_A"], i_on)]
+        resistance = float(dd.piston.coil_resistance)
+        inductance = float(top["inductance_secant_H"].iloc[0])
+        row = {"status": "ok", "error": "", "force_on_N": float(on.force_N[1]),
+               "force_on_compression_N": float(on.force_N[0]), "force_off_N": float(off.force_N[1]),
+               "gas_force_N": gas, "dynamic_range": float((on.force_N[1] - gas) / (off.force_N[1] - gas)),
+               "cavitating_on": bool(on.cavitating.any()), "mean_B_on_T": float(top["mean_B_T"].iloc[0]),
+               "steel_B_max_T": float(poles["steel_B_max_T"].max()), "coil_resistance_ohm": resistance,
+               "inductance_on_H": inductance, "time_constant_s": inductance / resistance,
+               "coil_power_on_W": resistance * i_on ** 2, "outer_radius_m": float(dd.piston.housing_outer_radius)
+               if hasattr(dd.piston, "housing_outer_radius") else float("nan")}
+        if evaluate.get("map_velocities_m_s"):
+            table = force_velocity_map(damper, currents, evaluate["map_velocities_m_s"])
+            row["map_points"] = int(len(table))
+    except Exception as exc:  # a failing point records why and the sweep goes on
+        message = str(exc).replace(str(file), label) if "file" in locals() else str(exc)
+        row = {"status": "error", "error": f"{type(exc).__name__}: {message}",
+               "traceback": traceback.format_exc(limit=3)}
+    row["seconds"] = time.perf_counter() - start
+    return row
+
+
+def toml_text(data: dict) -> str:
+    """TOML for a design file's contents: top-level values, then sections (and their sub-sections)."""
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float, np.integer, np.floating)):
+            v = v.item() if isinstance(v, np.generic) else v
+            return repr(v) if isinstance(v, int) or np.isfinite(v) else ("inf" if v > 0 else "-inf" if v < 0 else "nan")
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+    def table(prefix, d, lines):
+        plain = {k: v for k, v in d.items() if not isinstance(v, dict)}
+        if prefix:
+            lines.append(f"[{prefix}]")
+        lines += [f"{json.dumps(k)} = {value(v)}" for k, v in plain.items()]
+        for k, v in d.items():
+            if isinstance(v, dict):
+                table(f"{prefix}.{json.dumps(k)}" if prefix else json.dumps(k), v, lines)
+        return lines
+
+    return "\n".join(table("", data, [])) + "\n"
+
+
+# --- the sweep --------------------------------------------------------------------------------------------
+
+def point_key(design: dict, evaluate: dict, material_hashes: dict) -> str:
+    """Hash of a point's inputs: its design contents, the material files' contents, settings, version."""
+    text = json.dumps({"design": design, "evaluate": evaluate, "materials": material_hashes,
+                       "version": __version__}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+@dataclass
+class SweepResult:
+    """The table of a sweep and what the run did."""
+
+    table: pd.DataFrame
+    computed: int
+    cached: int
+    failed: int
+    seconds: float
+    files: list = field(default_factory=list)
+
+
+def run_sweep(sweep: Sweep, out, scheduler=None, n_workers=None, progress=None, figures=True) -> SweepResult:
+    """Evaluate every point not already in ``<out>/points`` and write the table and figures.
+
+    Parameters
+    ----------
+    sweep : Sweep
+    out : path
+        Output folder: ``points/``, ``sweep.parquet``, ``sweep.json`` and the summary figures.
+    scheduler : str, distributed.Client or None
+        None: a ``LocalCluster`` of ``n_workers`` processes (default one per core, one thread each);
+        ``"in-process"``: the points one after the other in this process, no Dask; an address
+        (``tcp://host:port``): that cluster's scheduler; or a connected ``Client``.
+    n_workers : int, optional
+        Workers of the local cluster.
+    progress : callable, optional
+        Called with one line per finished point.
+    """
+    from .pipeline import file_sha256, material_files
+
+    start = time.perf_counter()
+    out = Path(out)
+    say = progress or (lambda m: None)
+    base = read_toml(sweep.design_file)
+    from .damper.design import DamperDesign
+
+    materials = {k: file_sha256(f) for k, f in material_files(sweep.design_file,
+                                                               DamperDesign.from_toml(sweep.design_file).piston).items()}
+    points = sweep.points()
+    designs = [point_design(base, p, sweep.design_file.parent) for p in points]
+    keys = [point_key(d, sweep.evaluate, materials) for d in designs]
+    folder = out / "points"
+    results, todo = {}, []
+    for i, key in enumerate(keys):
+        try:
+            results[i] = json.loads((folder / f"{key}.json").read_text())["result"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            todo.append(i)
+    cached = len(results)
+    if cached:
+        say(f"{cached} of {len(points)} points from {folder}")
+
+    def finished(i, row):
+        results[i] = row
+        write_json(folder / f"{keys[i]}.json", {"point": points[i], "result": row})
+        state = "ok" if row["status"] == "ok" else f"FAILED ({row['error']})"
+        values = ", ".join(f"{k}={v}" for k, v in points[i].items())
+        say(f"[{len(results)}/{len(points)}] {values}: {state}, {row['seconds']:.1f} s")
+
+    if todo:
+        if scheduler == "in-process":
+            for i in todo:
+                finished(i, evaluate_point(designs[i], sweep.evaluate, _label(points[i])))
+        else:
+            _run_distributed(scheduler, n_workers, [(i, designs[i], _label(points[i])) for i in todo], sweep.evaluate, finished)
+    table = sweep_table(points, [results[i] for i in range(len(points))], keys)
+    files = write_sweep(table, out, sweep, figures=figures)
+    failed = int((table["status"] != "ok").sum())
+    return SweepResult(table, len(todo), cached, failed, time.perf_counter() - start, files)
+
+
+def _run_distributed(scheduler, n_workers, tasks, evaluate, finished):
+    """Submit the points to a Dask cluster and hand each result to ``finished`` as it arrives."""
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=None, host="127.0.0.1")
+        client = Client(cluster)
+    elif isinstance(scheduler, str):
+        client = Client(scheduler)
+    else:
+        client = scheduler
+    try:
+        futures = {client.submit(evaluate_point, design, evaluate, label, pure=False,
+                                 key=f"mrdesign-point-{i}-{time.time_ns()}"): i for i, design, label in tasks}
+        for future in as_completed(futures):
+            i = futures[future]
+            try:
+                row = future.result()
+            except Exception as exc:  # a worker died or the task could not run: record it, go on
+                row = {"status": "error", "error": f"{type(exc).__name__}: {exc}", "seconds": float("nan")}
+            finished(i, row)
+    finally:
+        if client is not scheduler:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _label(point: dict) -> str:
+    return "sweep point (" + ", ".join(f"{k} = {v}" for k, v in point.items()) + ")"
+
+
+def sweep_table(points, rows, keys) -> pd.DataFrame:
+    """One tidy row per point: ``point``, the parameters, ``status``, ``error``, the results, ``key``."""
+    records = []
+    for i, (p, r, k) in enumerate(zip(points, rows, keys)):
+        rec = {"point": i, **p, **{c: v for c, v in r.items() if c != "traceback"}, "key": k}
+        records.append(rec)
+    table = pd.DataFrame.from_records(records)
+    table["error"] = table["error"].fillna("") if "error" in table else ""
+    return table
+
+
+def write_sweep(table: pd.DataFrame, out, sweep: Sweep, figures=True) -> list:
+    """``sweep.parquet`` (pyarrow), ``sweep.json`` (the failures and the best points) and the figures."""
+    out = Path(out)
+    with atomic_path(out / "sweep.parquet") as tmp:
+        table.to_parquet(tmp, index=False, engine="pyarrow")
+    ok = table[table["status"] == "ok"]
+    summary = {"name": sweep.name, "design": str(sweep.design_file), "points": int(len(table)),
+               "failed": [{"point": int(r.point), "error": r.error} for r in table[table["status"] != "ok"].itertuples()],
+               "parameters": sweep.parameters, "evaluate": sweep.evaluate}
+    if len(ok):
+        best = ok.loc[ok["dynamic_range"].idxmax()]
+        summary["largest_dynamic_range"] = {"point": int(best["point"]), "dynamic_range": float(best["dynamic_range"]),
+                                            **{k: best[k] for k in sweep.parameters}}
+    files = [out / "sweep.parquet", write_json(out / "sweep.json", summary)]
+    if figures and len(ok):
+        from .plots_sweep import plot_sweep
+
+        files += plot_sweep(ok, list(sweep.parameters), out)
+    return files

@@ -1,0 +1,135 @@
+"""``mrdesign sweep``: the same table in-process and on a real dask.distributed cluster started on loopback;
+a failing point recorded while the others go on; a sweep resumes from the points it had."""
+
+import json
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import mrdesign.sweep as sweep_module
+from mrdesign.cli import main
+from mrdesign.errors import InputError
+from mrdesign.sweep import Sweep, point_design, run_sweep, toml_text
+from mrdesign.io import read_toml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SWEEP = """
+name = "tiny-sweep"
+[design]
+geometry = "design.toml"
+[parameters]
+"gap.height" = [0.0008, -0.001, 0.0010]   # the second is not a length: that point must fail alone
+[evaluate]
+currents_A = [0.0, 1.0]
+"""
+
+
+def make_sweep(tmp_path: Path) -> Path:
+    text = (ROOT / "geometry" / "washer.toml").read_text().replace("gap_elements = 5", "gap_elements = 2")
+    (tmp_path / "design.toml").write_text(text)
+    (tmp_path / "sweep.toml").write_text(SWEEP)
+    return tmp_path / "sweep.toml"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def in_process(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    path = make_sweep(tmp)
+    return path, run_sweep(Sweep.from_toml(path), tmp / "serial", scheduler="in-process", figures=False)
+
+
+def test_in_process_table(in_process):
+    _, result = in_process
+    t = result.table
+    assert list(t["status"]) == ["ok", "error", "ok"] and result.failed == 1 and result.computed == 3
+    assert "gap.height" in t.loc[1, "error"] and "(0, 2] m" in t.loc[1, "error"]
+    ok = t[t["status"] == "ok"]
+    # a wider gap lowers the yield force (tau_y L_a / g, with less field): monotone, and the range is as defined
+    assert ok["force_on_N"].iloc[0] > ok["force_on_N"].iloc[1] > 0
+    gas = ok["gas_force_N"]
+    np.testing.assert_allclose(ok["dynamic_range"], (ok["force_on_N"] - gas) / (ok["force_off_N"] - gas), rtol=1e-12)
+    np.testing.assert_allclose(ok["time_constant_s"], ok["inductance_on_H"] / ok["coil_resistance_ohm"], rtol=1e-12)
+
+
+def test_resumes_from_finished_points(in_process, tmp_path, monkeypatch):
+    path, first = in_process
+    out = tmp_path / "resume"
+    shutil.copytree(path.parent / "serial", out)
+    (out / "points" / f"{first.table.loc[2, 'key']}.json").unlink()  # as if killed before the last point
+    calls = []
+    real = sweep_module.evaluate_point
+    monkeypatch.setattr(sweep_module, "evaluate_point", lambda *a, **k: calls.append(a) or real(*a, **k))
+    again = run_sweep(Sweep.from_toml(path), out, scheduler="in-process", figures=False)
+    assert (again.computed, again.cached, len(calls)) == (1, 2, 1)
+    pd.testing.assert_frame_equal(again.table.drop(columns="seconds"), first.table.drop(columns="seconds"))
+
+
+def test_same_table_on_a_real_cluster(in_process, tmp_path):
+    path, serial = in_process
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    bindir = Path(sys.executable).parent
+    procs = [subprocess.Popen([str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        procs.append(subprocess.Popen([str(bindir / "dask"), "worker", address, "--nworkers", "2", "--nthreads", "1",
+                                       "--no-dashboard", "--host", "127.0.0.1"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=120)
+            workers = client.scheduler_info()["workers"]
+            assert len(workers) == 2 and all(w.startswith("tcp://127.0.0.1:") for w in workers)
+        out = tmp_path / "cluster"
+        assert main(["sweep", str(path), "--out", str(out), "--scheduler", address, "--no-figures"]) == 0
+        table = pd.read_parquet(out / "sweep.parquet")
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    assert list(table["status"]) == ["ok", "error", "ok"]
+    columns = [c for c in serial.table.columns if c != "seconds"]
+    numeric = [c for c in columns if pd.api.types.is_float_dtype(serial.table[c])]
+    np.testing.assert_allclose(table[numeric].to_numpy(float), serial.table[numeric].to_numpy(float), rtol=1e-9)
+    assert list(table["key"]) == list(serial.table["key"]) and list(table["error"]) == list(serial.table["error"])
+
+
+def test_bad_sweep_files(tmp_path, capsys):
+    path = make_sweep(tmp_path)
+    for text, field in ((SWEEP.replace('"gap.height"', '"gapheight"'), "parameters.gapheight"),
+                        (SWEEP.replace("[evaluate]", "[evaluate]\nspeed = 2"), "evaluate.speed"),
+                        (SWEEP.replace("[0.0008, -0.001, 0.0010]", "[]"), "parameters.gap.height")):
+        path.write_text(text)
+        with pytest.raises(InputError) as err:
+            Sweep.from_toml(path)
+        assert err.value.field == field and err.value.source == str(path)
+    assert main(["sweep", str(path), "--scheduler", "localhost:8786"]) == 2
+    assert "--scheduler" in capsys.readouterr().err
+
+
+def test_point_design_round_trips(tmp_path):
+    base = read_toml(ROOT / "geometry" / "washer.toml")
+    data = point_design(base, {"gap.height": 0.001, "coil.turns": 250}, ROOT / "geometry")
+    (tmp_path / "p.toml").write_text(toml_text(data))
+    back = read_toml(tmp_path / "p.toml")
+    assert back["gap"]["height"] == 0.001 and back["coil"]["turns"] == 250 and back["piston"] == base["piston"]
+    assert base["gap"]["height"] == 0.0009  # the base is not changed
