@@ -10,7 +10,7 @@ from .. import __version__
 from ..errors import ConvergenceError, MrDesignError
 
 # One module per subcommand, each with add_parser(sub) and run(args) -> exit code.
-SUBCOMMANDS = {name: importlib.import_module(f".{name}", __name__) for name in ("fem", "map", "machine", "fit", "tune", "run", "sweep")}
+SUBCOMMANDS = {name: importlib.import_module(f".{name}", __name__) for name in ("fem", "map", "machine", "fit", "tune", "run", "sweep", "optimize")}
 
 EXIT_INPUT, EXIT_CONVERGENCE = 2, 3
 

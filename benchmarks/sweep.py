@@ -1,0 +1,67 @@
+"""Parallel efficiency of ``mrdesign sweep``: a 24-point geometry sweep (FEM + force-velocity map per point) of
+the washer damper (gap height x coil turns, ``pipelines/washer-gap-turns.toml`` with a map of 21 velocities at
+each of 3 currents) on a dask.distributed LocalCluster of 1 and of 2 worker processes (one thread each).
+
+Each run starts from an empty output folder (no cached points). Reported: the wall time of the sweep with the
+cluster already up (the points only), the cluster's start-up time, the sum of the points' own times, and the
+parallel efficiency E = T1 / (n T_n) on the points' wall time.
+
+    python benchmarks/sweep.py [--workers 1,2] [--out results/sweep/benchmark.txt]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from distributed import Client, LocalCluster
+
+from mrdesign.io import write_text
+from mrdesign.sweep import Sweep, run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workers", default="1,2")
+    parser.add_argument("--out", default=str(ROOT / "results" / "sweep" / "benchmark.txt"))
+    args = parser.parse_args()
+    sweep = Sweep.from_toml(ROOT / "pipelines" / "washer-gap-turns.toml")
+    sweep.evaluate["currents_A"] = [0.0, 0.5, 1.0]
+    sweep.evaluate["map_velocities_m_s"] = [round(-0.25 + 0.025 * k, 12) for k in range(21)]
+    lines = [f"benchmarks/sweep.py: {len(sweep.points())}-point sweep of {sweep.design_file.name} "
+             f"({', '.join(sweep.parameters)}), FEM at {sweep.evaluate['currents_A']} A + a 21-velocity map per point; "
+             f"{os.cpu_count()} cores, load average before: {os.getloadavg()[0]:.1f}"]
+    times = {}
+    for n in (int(x) for x in args.workers.split(",")):
+        t0 = time.perf_counter()
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               host="127.0.0.1")
+        client = Client(cluster)
+        startup = time.perf_counter() - t0
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            result = run_sweep(sweep, tmp, scheduler=client, figures=False)
+            wall = time.perf_counter() - t0
+        client.close()
+        cluster.close()
+        work = float(result.table["seconds"].sum())
+        times[n] = wall
+        lines.append(f"{n} worker(s): {wall:6.1f} s for the points (cluster start-up {startup:.1f} s); sum of point "
+                     f"times {work:.1f} s; {result.failed} failed; load average after {os.getloadavg()[0]:.1f}")
+    if 1 in times:
+        for n, t in times.items():
+            if n > 1:
+                lines.append(f"parallel efficiency on {n} workers: T1 / ({n} T{n}) = {times[1] / (n * t):.2f} "
+                             f"(speed-up {times[1] / t:.2f})")
+    text = "\n".join(lines) + "\n"
+    print(text, end="")
+    write_text(args.out, text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,57 @@
+"""``mrdesign optimize``: damper dimensions that meet force and envelope constraints, best in an objective."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+from ..optimize import Study, optimise, write_optimum
+
+
+def add_parser(sub):
+    """Register the ``optimize`` subcommand."""
+    p = sub.add_parser("optimize", help="optimal damper design (differential evolution, each generation a batch "
+                       "of Dask tasks)", description="Find the design-file values within their bounds that meet "
+                       "the study's constraints (force at full current, off-state force, envelope, L/R ...) and "
+                       "minimise or maximise its objective (dynamic range, coil power ...); report the optimum "
+                       "and each constraint's margin.")
+    p.add_argument("study", help="study TOML file, e.g. pipelines/washer-optimize.toml")
+    p.add_argument("--out", default=None, help="output folder (default out/<study name>)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="address of a running Dask scheduler, or 'in-process' (default: a local cluster, one "
+                   "worker per core)")
+    p.add_argument("--workers", type=int, default=None, help="workers of the local cluster (default one per core)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit code."""
+    if args.workers is not None and args.workers < 1:
+        raise InputError("must be a whole number >= 1", source="command line", field="--workers")
+    if args.scheduler not in (None, "in-process") and "://" not in args.scheduler:
+        raise InputError(f"must be an address like tcp://127.0.0.1:8786 or 'in-process', got {args.scheduler!r}",
+                         source="command line", field="--scheduler")
+    study = Study.from_toml(args.study)
+    out = Path(args.out or Path("out") / study.name)
+    say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
+    result = optimise(study, scheduler=args.scheduler, n_workers=args.workers, progress=say)
+    files = write_optimum(result, study, out)
+    if args.json:
+        print(json.dumps({"optimum": result.values, "objective": result.row[study.objective],
+                          "margins": result.margins, "evaluations": len(result.evaluations),
+                          "seconds": result.seconds, "files": [str(f) for f in files]}, indent=2, default=float))
+        return 0
+    sense = "minimised" if study.sense > 0 else "maximised"
+    print(f"mrdesign optimize: {study.name}: {len(result.evaluations)} designs in {result.generations} generations, "
+          f"{result.seconds:.1f} s; {study.objective} {sense}: {result.row[study.objective]:.4g}")
+    for k, v in result.values.items():
+        print(f"  {k} = {v:.6g}")
+    print("constraint margins (relative to the limit; 0 = active):")
+    for k, v in result.margins.items():
+        print(f"  {k}: {100 * v:+.2f} %")
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0

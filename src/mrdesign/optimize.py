@@ -1,0 +1,304 @@
+"""Optimal damper design on the sweep machinery: piston and coil dimensions that meet a force target at full
+current and an off-state limit inside an envelope, maximising dynamic range (or minimising coil power, ...).
+
+A study file (TOML, see ``pipelines/washer-optimize.toml``) names the base design, the design-file keys to vary
+with their bounds (``"gap.height" = [0.6e-3, 1.2e-3]``; ``integer = ["coil.turns"]`` for whole numbers), the
+objective (``maximise = "dynamic_range"`` or ``minimise = "coil_power_on_W"``, any result of
+:func:`mrdesign.sweep.evaluate_point`) and constraints on those results (``force_on_N = {min = 150}``,
+``force_off_N = {max = 15}``, ``outer_radius_m = {max = 0.013}``, ``time_constant_s = {max = 0.015}``).
+
+The search is SciPy's differential evolution with its population evaluated as one batch of Dask tasks per
+generation (``workers=`` a mapper that submits every candidate of a generation to the cluster, so the design
+points run in parallel like a sweep's). Constraints enter by the feasibility rule: a point that violates any
+constraint scores worse than every feasible point, by its summed relative violation. The result reports the
+optimum, its results, and each constraint's margin (relative to its limit).
+
+References
+----------
+Storn, R. & Price, K. (1997) Differential evolution – a simple and efficient heuristic for global
+optimization over continuous spaces. J. Global Optim. 11, 341–359.
+Deb, K. (2000) An efficient constraint handling method for genetic algorithms. Comput. Methods Appl. Mech.
+Eng. 186, 311–338.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .errors import InputError
+from .io import atomic_path, read_toml, write_json
+
+INFEASIBLE = 1e6
+"""Score offset of an infeasible point (above any feasible objective, which is scaled to about 1)."""
+
+
+@dataclass
+class Study:
+    """A parsed optimisation study (see the module docstring)."""
+
+    path: Path
+    name: str
+    design_file: Path
+    variables: dict  # key -> (low, high)
+    integer: tuple
+    objective: str
+    sense: int  # +1 minimise, -1 maximise
+    constraints: dict  # result -> {"min": x} and/or {"max": y}
+    evaluate: dict
+    search: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_toml(cls, path) -> "Study":
+        """Read and check a study file; errors name the file and field."""
+        from .pipeline import _design_file, _grid
+
+        path = Path(path)
+        data = read_toml(path)
+        src = str(path)
+        allowed = {"name", "design", "variables", "integer", "objective", "constraints", "evaluate", "search"}
+        for key in data:
+            if key not in allowed:
+                raise InputError(f"unknown key; allowed: {sorted(allowed)}", source=src, field=key)
+        design = data.get("design", {})
+        if not isinstance(design, dict) or "geometry" not in design:
+            raise InputError("must be a section [design] with geometry", source=src, field="design")
+        design_file = _design_file(design["geometry"], path)
+        variables = {}
+        for key, bounds in data.get("variables", {}).items():
+            ok = isinstance(bounds, list) and len(bounds) == 2 and all(isinstance(b, (int, float)) for b in bounds)
+            if not ok or not bounds[0] < bounds[1] or "." not in key:
+                raise InputError("must be 'section.key' = [low, high] with low < high", source=src,
+                                 field=f"variables.{key}")
+            variables[key] = (float(bounds[0]), float(bounds[1]))
+        if not variables:
+            raise InputError("needs at least one variable", source=src, field="variables")
+        integer = tuple(data.get("integer", []))
+        if any(k not in variables for k in integer):
+            raise InputError(f"must name variables of {list(variables)}", source=src, field="integer")
+        obj = data.get("objective", {})
+        if not isinstance(obj, dict) or len(obj) != 1 or next(iter(obj)) not in ("minimise", "maximise"):
+            raise InputError("must be a section [objective] with one key: minimise or maximise = 'result name'",
+                             source=src, field="objective")
+        sense_name, objective = next(iter(obj.items()))
+        constraints = {}
+        for name, limits in data.get("constraints", {}).items():
+            if not isinstance(limits, dict) or not limits or set(limits) - {"min", "max"} or not all(
+                    isinstance(v, (int, float)) and np.isfinite(v) and v != 0 for v in limits.values()):
+                raise InputError("must be {min = x} and/or {max = y}, non-zero finite numbers", source=src,
+                                 field=f"constraints.{name}")
+            constraints[name] = {k: float(v) for k, v in limits.items()}
+        ev = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None,
+              **data.get("evaluate", {})}
+        if ev["currents_A"] is not None:
+            ev["currents_A"] = _grid(ev["currents_A"], src, "evaluate.currents_A")
+        else:
+            from .damper.design import DamperDesign
+
+            ev["currents_A"] = [0.0, DamperDesign.from_toml(design_file).driver.current_max_A]
+        search = {"popsize": 6, "maxiter": 12, "seed": 0, "tol": 1e-3, **data.get("search", {})}
+        for key in search:
+            if key not in ("popsize", "maxiter", "seed", "tol"):
+                raise InputError("allowed in [search]: popsize, maxiter, seed, tol", source=src, field=f"search.{key}")
+        return cls(path, str(data.get("name", path.stem)), design_file, variables, integer, objective,
+                   1 if sense_name == "minimise" else -1, constraints, ev, search)
+
+
+def violation(row: dict, constraints: dict) -> float:
+    """Summed relative violation of the constraints [-] (0 when all hold; inf for a failed point)."""
+    if row.get("status") != "ok":
+        return np.inf
+    total = 0.0
+    for name, limits in constraints.items():
+        value = row.get(name, np.nan)
+        if not np.isfinite(value):
+            return np.inf
+        if "min" in limits:
+            total += max(0.0, (limits["min"] - value) / abs(limits["min"]))
+        if "max" in limits:
+            total += max(0.0, (value - limits["max"]) / abs(limits["max"]))
+    return total
+
+
+def margins(row: dict, constraints: dict) -> dict:
+    """{constraint: relative margin} (>= 0 holds; 0 is active): (value - min)/|min|, (max - value)/|max|."""
+    out = {}
+    for name, limits in constraints.items():
+        if "min" in limits:
+            out[f"{name} >= {limits['min']:g}"] = (row[name] - limits["min"]) / abs(limits["min"])
+        if "max" in limits:
+            out[f"{name} <= {limits['max']:g}"] = (limits["max"] - row[name]) / abs(limits["max"])
+    return out
+
+
+@dataclass
+class OptimumResult:
+    """The optimum, its results and margins, and every evaluated point."""
+
+    values: dict
+    row: dict
+    margins: dict
+    evaluations: pd.DataFrame
+    generations: int
+    seconds: float
+    files: list = field(default_factory=list)
+
+
+def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progress=None) -> OptimumResult:
+    """Differential evolution over the study's variables, each generation a batch of Dask tasks.
+
+    Parameters
+    ----------
+    study : Study
+    scheduler : str, distributed.Client or None
+        As :func:`mrdesign.sweep.run_sweep`: None for a local cluster, ``"in-process"``, an address or a Client.
+    n_workers : int, optional
+        Workers of the local cluster.
+    evaluator : callable, optional
+        ``evaluator(design_dict, evaluate, label) -> row``; default :func:`mrdesign.sweep.evaluate_point`
+        (a test may pass a surrogate with a known optimum).
+    progress : callable, optional
+        Called with one line per generation.
+    """
+    from scipy.optimize import differential_evolution
+
+    from .sweep import evaluate_point, point_design
+
+    start = time.perf_counter()
+    evaluator = evaluator or evaluate_point
+    say = progress or (lambda m: None)
+    base = read_toml(study.design_file)
+    names = list(study.variables)
+    bounds = [study.variables[k] for k in names]
+    integrality = [k in study.integer for k in names]
+    scale = {"value": None}
+    memo, rows = {}, []
+
+    def values_of(x):
+        return {k: (int(round(v)) if k in study.integer else float(v)) for k, v in zip(names, x)}
+
+    def score(x):
+        row = memo[_key(values_of(x))]
+        v = violation(row, study.constraints)
+        if v > 0:
+            return INFEASIBLE * (1 + min(v, 1e3))
+        if scale["value"] is None:
+            scale["value"] = max(abs(row[study.objective]), 1e-300)
+        return study.sense * row[study.objective] / scale["value"]
+
+    client, cleanup = _client(scheduler, n_workers)
+    generation = {"n": 0}
+
+    def mapper(func, population):
+        population = [np.asarray(x, float) for x in population]
+        todo = {}
+        for x in population:
+            vals = values_of(x)
+            if _key(vals) not in memo and _key(vals) not in todo:
+                todo[_key(vals)] = vals
+        designs = [(k, point_design(base, vals, study.design_file.parent)) for k, vals in todo.items()]
+        labels = {k: "design point (" + ", ".join(f"{n} = {v}" for n, v in todo[k].items()) + ")" for k in todo}
+        if client is None:
+            results = [evaluator(d, study.evaluate, labels[k]) for k, d in designs]
+        else:
+            futures = [client.submit(evaluator, d, study.evaluate, labels[k], pure=False) for k, d in designs]
+            results = client.gather(futures)
+        for (k, _), row in zip(designs, results):
+            memo[k] = row
+            rows.append({"generation": generation["n"], **todo[k], **{c: v for c, v in row.items()
+                                                                       if c != "traceback"}})
+        generation["n"] += 1
+        feasible = [r for r in memo.values() if violation(r, study.constraints) == 0]
+        best = (min(feasible, key=lambda r: study.sense * r[study.objective])[study.objective] if feasible
+                else float("nan"))
+        say(f"generation {generation['n']}: {len(designs)} new points, {len(feasible)} feasible so far, best "
+            f"{study.objective} = {best:.4g}")
+        return [func(x) for x in population]
+
+    try:
+        res = differential_evolution(score, bounds, workers=mapper, updating="deferred", polish=False,
+                                     integrality=integrality, popsize=int(study.search["popsize"]),
+                                     maxiter=int(study.search["maxiter"]), seed=int(study.search["seed"]),
+                                     tol=float(study.search["tol"]), init="sobol")
+    finally:
+        cleanup()
+    table = pd.DataFrame(rows)
+    feasible = table[[violation(r, study.constraints) == 0 for r in table.to_dict(orient="records")]]
+    if feasible.empty:
+        raise InputError("no evaluated design meets the constraints; widen the bounds or relax a limit",
+                         source=str(study.path), field="constraints")
+    best = feasible.loc[(study.sense * feasible[study.objective]).idxmin()].to_dict()
+    values = {k: best[k] for k in names}
+    assert _key(values_of(res.x)) in memo  # the optimiser's own answer was evaluated too
+    return OptimumResult(values, best, margins(best, study.constraints), table, generation["n"],
+                         time.perf_counter() - start)
+
+
+def _key(values: dict) -> str:
+    return json.dumps(values, sort_keys=True)
+
+
+def _client(scheduler, n_workers):
+    """(client or None, cleanup) for a scheduler spec as in :func:`mrdesign.sweep.run_sweep`."""
+    if scheduler == "in-process":
+        return None, lambda: None
+    from distributed import Client, LocalCluster
+
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               dashboard_address=None, host="127.0.0.1")
+        client = Client(cluster)
+        return client, lambda: (client.close(), cluster.close())
+    if isinstance(scheduler, str):
+        client = Client(scheduler)
+        return client, client.close
+    return scheduler, lambda: None
+
+
+def write_optimum(result: OptimumResult, study: Study, out) -> list:
+    """``optimum.json`` (values, results, margins), ``evaluations.parquet`` and ``optimize.png``."""
+    out = Path(out)
+    with atomic_path(out / "evaluations.parquet") as tmp:
+        result.evaluations.to_parquet(tmp, index=False, engine="pyarrow")
+    data = {"name": study.name, "design": str(study.design_file), "objective": study.objective,
+            "sense": "minimise" if study.sense > 0 else "maximise", "constraints": study.constraints,
+            "variables": {k: list(v) for k, v in study.variables.items()}, "optimum": result.values,
+            "results": {k: v for k, v in result.row.items() if isinstance(v, (int, float, str, bool))},
+            "margins": result.margins, "evaluations": int(len(result.evaluations)),
+            "generations": result.generations, "seconds": result.seconds}
+    files = [out / "evaluations.parquet", write_json(out / "optimum.json", data)]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = result.evaluations
+    ok = np.array([violation(r, study.constraints) == 0 for r in t.to_dict(orient="records")])
+    names = list(study.variables)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    x = names[0]
+    y = names[1] if len(names) > 1 else study.objective
+    axes[0].scatter(t[x][~ok], t[y][~ok], s=12, c="0.7", label="infeasible")
+    sc = axes[0].scatter(t[x][ok], t[y][ok], s=16, c=t[study.objective][ok], label="feasible")
+    axes[0].plot([result.values[x]], [result.values.get(y, result.row[study.objective])], "r*", ms=14,
+                 label="optimum")
+    fig.colorbar(sc, ax=axes[0], label=study.objective)
+    axes[0].set(xlabel=x, ylabel=y)
+    axes[0].legend(fontsize=7)
+    best = t[ok].groupby("generation")[study.objective].agg("max" if study.sense < 0 else "min").cummax() \
+        if study.sense < 0 else t[ok].groupby("generation")[study.objective].min().cummin()
+    axes[1].plot(best.index + 1, best.values, "o-")
+    axes[1].set(xlabel="generation", ylabel=f"best feasible {study.objective}")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    with atomic_path(out / "optimize.png") as tmp:
+        fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    files.append(out / "optimize.png")
+    return files
