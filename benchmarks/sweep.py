@@ -3,8 +3,10 @@ the washer damper (gap height x coil turns, ``pipelines/washer-gap-turns.toml`` 
 each of 3 currents) on a dask.distributed LocalCluster of 1 and of 2 worker processes (one thread each).
 
 Each run starts from an empty output folder (no cached points). Reported: the wall time of the sweep with the
-cluster already up (the points only), the cluster's start-up time, the sum of the points' own times, and the
-parallel efficiency E = T1 / (n T_n) on the points' wall time.
+cluster already up (the points only), the cluster's start-up time, the sums of the points' own wall and CPU
+times, the workers' occupancy (sum of point wall times / (n T_n): what Dask's scheduling loses) and the
+parallel efficiency E = T1 / (n T_n). On a machine shared with other jobs E also contains their load (the
+points' own wall times grow while their CPU times do not); the occupancy does not.
 
     python benchmarks/sweep.py [--workers 1,2] [--out results/sweep/benchmark.txt]
 """
@@ -36,7 +38,7 @@ def main():
     lines = [f"benchmarks/sweep.py: {len(sweep.points())}-point sweep of {sweep.design_file.name} "
              f"({', '.join(sweep.parameters)}), FEM at {sweep.evaluate['currents_A']} A + a 21-velocity map per point; "
              f"{os.cpu_count()} cores, load average before: {os.getloadavg()[0]:.1f}"]
-    times = {}
+    times, cpu_times = {}, {}
     for n in (int(x) for x in args.workers.split(",")):
         t0 = time.perf_counter()
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
@@ -50,14 +52,18 @@ def main():
         client.close()
         cluster.close()
         work = float(result.table["seconds"].sum())
+        cpu = float(result.table["cpu_seconds"].sum())
         times[n] = wall
+        cpu_times[n] = cpu / (work / (n * wall))  # CPU seconds the points needed, per busy fraction
         lines.append(f"{n} worker(s): {wall:6.1f} s for the points (cluster start-up {startup:.1f} s); sum of point "
-                     f"times {work:.1f} s; {result.failed} failed; load average after {os.getloadavg()[0]:.1f}")
+                     f"wall times {work:.1f} s, of their CPU times {cpu:.1f} s; workers busy {work / (n * wall):.0%} "
+                     f"of the time; {result.failed} failed; load average after {os.getloadavg()[0]:.1f}")
     if 1 in times:
         for n, t in times.items():
             if n > 1:
                 lines.append(f"parallel efficiency on {n} workers: T1 / ({n} T{n}) = {times[1] / (n * t):.2f} "
-                             f"(speed-up {times[1] / t:.2f})")
+                             f"(speed-up {times[1] / t:.2f}); from the points' CPU times and the occupancy (what "
+                             f"it would be with a core per worker): {cpu_times[1] / cpu_times[n]:.2f}")
     text = "\n".join(lines) + "\n"
     print(text, end="")
     write_text(args.out, text)

@@ -1,12 +1,10 @@
 """``mrdesign sweep``: the same table in-process and on a real dask.distributed cluster started on loopback;
 a failing point recorded while the others go on; a sweep resumes from the points it had."""
 
-import json
 import shutil
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +18,7 @@ from mrdesign.sweep import Sweep, point_design, run_sweep, toml_text
 from mrdesign.io import read_toml
 
 ROOT = Path(__file__).resolve().parents[1]
+TIMES = ["seconds", "cpu_seconds"]  # wall and CPU time of each point: the only columns that may differ
 
 SWEEP = """
 name = "tiny-sweep"
@@ -75,7 +74,7 @@ def test_resumes_from_finished_points(in_process, tmp_path, monkeypatch):
     monkeypatch.setattr(sweep_module, "evaluate_point", lambda *a, **k: calls.append(a) or real(*a, **k))
     again = run_sweep(Sweep.from_toml(path), out, scheduler="in-process", figures=False)
     assert (again.computed, again.cached, len(calls)) == (1, 2, 1)
-    pd.testing.assert_frame_equal(again.table.drop(columns="seconds"), first.table.drop(columns="seconds"))
+    pd.testing.assert_frame_equal(again.table.drop(columns=TIMES), first.table.drop(columns=TIMES))
 
 
 def test_same_table_on_a_real_cluster(in_process, tmp_path):
@@ -107,10 +106,11 @@ def test_same_table_on_a_real_cluster(in_process, tmp_path):
             except subprocess.TimeoutExpired:
                 p.kill()
     assert list(table["status"]) == ["ok", "error", "ok"]
-    columns = [c for c in serial.table.columns if c != "seconds"]
+    columns = [c for c in serial.table.columns if c not in TIMES]
     numeric = [c for c in columns if pd.api.types.is_float_dtype(serial.table[c])]
     np.testing.assert_allclose(table[numeric].to_numpy(float), serial.table[numeric].to_numpy(float), rtol=1e-9)
-    assert list(table["key"]) == list(serial.table["key"]) and list(table["error"]) == list(serial.table["error"])
+    for column in ("key", "error", "warnings"):
+        assert list(table[column]) == list(serial.table[column])
 
 
 def test_bad_sweep_files(tmp_path, capsys):

@@ -17,6 +17,7 @@ import json
 import platform
 import shutil
 import time
+import warnings
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -254,6 +255,20 @@ def stage_inputs(pipe: Pipeline) -> dict:
             "report": {"settings": s["report"], "name": pipe.name}}
 
 
+def input_files(pipe: Pipeline) -> dict:
+    """{stage: {component: file path}} of the files each stage's key hashes (for the report)."""
+    from .damper.design import DamperDesign
+
+    design = DamperDesign.from_toml(pipe.design_file)
+    fem = {f"material file {part}": str(f) for part, f in material_files(pipe.design_file, design.piston).items()}
+    if getattr(design.piston, "model_file", None):
+        fem["CAD model file"] = str(design.piston.model_file)
+    machine = {f"{key} file": pipe.settings["machine"][key] for key in ("machine", "gains")
+               if pipe.settings["machine"][key]}
+    return {"fem": fem, "map": {"design file": str(pipe.design_file)}, "fit": {"design file": str(pipe.design_file)},
+            "machine": machine, "report": {}}
+
+
 def stage_keys(pipe: Pipeline) -> tuple[dict, dict]:
     """({stage: key}, {stage: components}); each key also covers the version and the previous stage's key."""
     inputs = stage_inputs(pipe)
@@ -264,15 +279,19 @@ def stage_keys(pipe: Pipeline) -> tuple[dict, dict]:
             comp[f"{previous} stage"] = keys[previous]
         if stage == "report":
             comp.update({f"{s} stage": keys[s] for s in pipe.stages if s != "report"})
-        components[stage] = {k: _digest(v) for k, v in comp.items()}
+        # file contents and earlier keys are SHA-256 digests already (so the report shows what sha256sum prints)
+        components[stage] = {k: v if _is_digest(v) else _digest(v) for k, v in comp.items()}
         keys[stage] = _digest(components[stage])
         previous = stage
     return keys, components
 
 
+def _is_digest(value) -> bool:
+    return isinstance(value, str) and len(value) == 64 and all(c in "0123456789abcdef" for c in value)
+
+
 def _digest(value) -> str:
-    text = value if isinstance(value, str) and len(value) == 64 else json.dumps(value, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()
+    return hashlib.sha256(json.dumps(value, sort_keys=True, default=str).encode()).hexdigest()
 
 
 # --- plan and run ----------------------------------------------------------------------------------------
@@ -295,7 +314,7 @@ def plan(pipe: Pipeline, out, force=None) -> list[StagePlan]:
                          source="command line", field="--force")
     keys, components = stage_keys(pipe)
     forced = set(pipe.stages[pipe.stages.index(force):]) if force else set()
-    plans, upstream_runs = [], False
+    plans = []
     for stage in pipe.stages:
         record = read_record(out / stage)
         if stage in forced:
@@ -312,7 +331,6 @@ def plan(pipe: Pipeline, out, force=None) -> list[StagePlan]:
             reason = "cached"
         run = reason != "cached"
         plans.append(StagePlan(stage, keys[stage], run, reason))
-        upstream_runs = upstream_runs or run
     return plans
 
 
@@ -354,6 +372,7 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
     dirs = {s: out / s for s in pipe.stages}
     result = RunResult(out)
     _, components = stage_keys(pipe)
+    files = input_files(pipe)
     for p in plan(pipe, out, force):
         if not p.run:
             result.status[p.stage] = "cached"
@@ -370,9 +389,15 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
             write_report(out, pipe, dirs, tmp)
             found = None
         else:
-            found = STAGES[p.stage](Context(pipe.design_file, dirs), pipe.settings, tmp)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                found = STAGES[p.stage](Context(pipe.design_file, dirs), pipe.settings, tmp)
+            found.warnings += [m for m in dict.fromkeys(str(w.message) for w in caught
+                                                        if not issubclass(w.category, DeprecationWarning))
+                               if m not in found.warnings]
         seconds = time.perf_counter() - start
-        record = {"stage": p.stage, "key": p.key, "components": components[p.stage], "reason": p.reason,
+        record = {"stage": p.stage, "key": p.key, "components": components[p.stage], "files": files[p.stage],
+                  "reason": p.reason,
                   "seconds": seconds, "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                   "versions": versions(), "settings": pipe.settings.get(p.stage, {})}
         if found is not None:

@@ -66,8 +66,10 @@ def write_report(out, pipe, stage_dirs: dict, folder) -> Path:
                  "these components (settings, file contents, version, the previous stage's key).</p>")
     for s, r in records.items():
         if r:
-            parts.append(f"<h3>{_e(s)}</h3>" + _table(["component", "sha256"],
-                                                      [[k, v[:16]] for k, v in r["components"].items()], left=2))
+            files = r.get("files", {})
+            parts.append(f"<h3>{_e(s)}</h3>" + _table(["component", "sha256", "file"],
+                                                      [[k, v, files.get(k, "")]
+                                                       for k, v in r["components"].items()], left=3))
     parts.append("</section>")
     for stage, record in records.items():
         parts.append(_stage_section(stage, record, Path(stage_dirs[stage])))

@@ -22,6 +22,7 @@ import os
 import tempfile
 import time
 import traceback
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -160,9 +161,25 @@ def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point") -> 
     ``force_off_N`` (extension, at the reference velocity, highest and lowest current), ``force_on_compression_N``,
     ``dynamic_range`` ((F_on - F_gas)/(F_off - F_gas)), ``gas_force_N``, ``mean_B_on_T`` (pole 1),
     ``steel_B_max_T``, ``coil_resistance_ohm``, ``inductance_on_H``, ``time_constant_s``, ``coil_power_on_W``
-    (R I_max^2) and, with map velocities, ``map`` (list of rows).
+    (R I_max^2), ``outer_radius_m`` (housing, parametric pistons) and, with map velocities, ``map_points``;
+    ``warnings``: the library's warnings for this design, joined; ``seconds``, ``cpu_seconds``: its wall and
+    CPU time [s].
     """
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        row, file = _evaluate(design, evaluate, label)
+    texts = dict.fromkeys(str(w.message).replace(str(file), label) if file else str(w.message) for w in seen
+                          if not issubclass(w.category, DeprecationWarning))
+    row["warnings"] = "; ".join(texts)
+    row["seconds"] = time.perf_counter() - start
+    row["cpu_seconds"] = time.process_time() - cpu
+    return row
+
+
+def _evaluate(design, evaluate, label):
+    """(row, temporary design file) of :func:`evaluate_point`, errors caught into the row."""
+    file = None
     try:
         from .damper.design import DamperDesign
         from .damper.hydraulics import MRDamper
@@ -195,11 +212,10 @@ def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point") -> 
             table = force_velocity_map(damper, currents, evaluate["map_velocities_m_s"])
             row["map_points"] = int(len(table))
     except Exception as exc:  # a failing point records why and the sweep goes on
-        message = str(exc).replace(str(file), label) if "file" in locals() else str(exc)
+        message = str(exc).replace(str(file), label) if file else str(exc)
         row = {"status": "error", "error": f"{type(exc).__name__}: {message}",
                "traceback": traceback.format_exc(limit=3)}
-    row["seconds"] = time.perf_counter() - start
-    return row
+    return row, file
 
 
 def toml_text(data: dict) -> str:
