@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, InputError
 from .equilibrium import static_equilibrium
-from .integrator import STATUS_OK, integrate_interval, integrate_interval_imex, integrate_samples
+from .integrator import STATUS_OK, integrate_samples, integrate_span
 from .model import Model, project_constraints, rhs, tub_node_motion
 from .modes import steady_spin_state
 
@@ -91,7 +91,8 @@ class SimulationResult:
 
 def simulate(model: Model, duration: float, voltage=0.0, controller: Controller | None = None, rtol=DEFAULT_RTOL,
              output_rate=DEFAULT_OUTPUT_RATE, control_rate=DEFAULT_CONTROL_RATE, initial_state=None,
-             progress: Callable[[float, float], None] | None = None, max_steps_per_interval=200000, method="ark5"):
+             progress: Callable[[float, float], None] | None = None, max_steps_per_interval=200000, method="ark5",
+             restart_rate=None):
     """Integrate the machine for ``duration`` [s] from static equilibrium.
 
     Parameters
@@ -114,6 +115,9 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
         ``progress(t, duration)`` called about 100 times during the run.
     method : {"ark5", "dopri5"}
         Integrator (:data:`METHODS`).
+    restart_rate : float, optional
+        Without a controller: end the integration intervals at this rate [Hz] (a multiple of ``output_rate``), as a
+        controller sampled at that rate would; the run then equals a constant controller's bit for bit.
 
     Raises
     ------
@@ -128,13 +132,13 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
         raise InputError(f"must be in [1e-12, 1e-2], got {rtol!r}", field="rtol")
     if method not in METHODS:
         raise InputError(f"must be one of {', '.join(METHODS)}, got {method!r}", field="method")
-    step = integrate_interval_imex if method == "ark5" else integrate_interval
     nd = model.n_dampers
     cmd = model.config["command"]
     volts = _checked_volts(np.broadcast_to(np.asarray(voltage, float), (nd,)).copy(), cmd)
     n_sub = 1
-    if controller is not None:
-        ratio = _positive(control_rate, "control_rate", "Hz") / output_rate
+    if controller is not None or restart_rate is not None:
+        rate = control_rate if controller is not None else restart_rate
+        ratio = _positive(rate, "control_rate", "Hz") / output_rate
         n_sub = int(round(ratio))
         if n_sub < 1 or abs(ratio - n_sub) > 1e-9:
             raise InputError(f"must be an integer multiple of output_rate = {output_rate:g} Hz, got {control_rate!r}",
@@ -170,7 +174,7 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
                 progress(k0 * dt_out, duration)
             status, k_fail, h, w = integrate_samples(int(k0), int(k1_), dt_out, y, h, model.par, volts, ws, atol,
                                                      rtol, model.n_bodies, max_steps_per_interval, stats, states, aux,
-                                                     method == "ark5", PROJECTION_ITERATIONS)
+                                                     method == "ark5", PROJECTION_ITERATIONS, n_sub)
             worst = max(worst, w)
             if status != STATUS_OK:
                 _failed(status, k_fail * dt_out, h)
@@ -193,8 +197,8 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
             if j == 0:
                 volts_hist[k] = volts
             te = t + (j + 1) * dt_out / n_sub
-            status, h = step(ts, te, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
-                             max_steps_per_interval, k1, stats)
+            status, h = integrate_span(ts, te, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
+                                       max_steps_per_interval, k1, stats, method == "ark5")
             if status != STATUS_OK:
                 _failed(status, ts, h)
             if model.bearing == "composite":
