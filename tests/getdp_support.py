@@ -9,7 +9,9 @@ so that the pole figures (flux-defined B̄r, volume-mean |B|) and the flux linka
 Any piston works (any :class:`~mrdesign.geometry.Piston`): the material regions and their materials come from
 ``region_materials()``, one source per coil of ``coils()`` with its winding sense and turns over the coil's
 meshed area (read from the mesh file here, independently of mrdesign), the pole probes from ``pole_spans()``
-and ``mid_gap_radius`` and the pole-gap integrals over the groups of ``pole_groups()``.
+and ``mid_gap_radius`` and the pole-gap integrals over the groups of ``pole_groups()`` (for a parametric
+piston, groups that repeat elements of the fluid gap; for a CAD piston, material regions themselves). The
+linear case for mrdesign (:func:`linear_geometry`, linear material files) needs a parametric piston.
 
 What GetDP discretises (and how it differs from mrdesign on the same mesh)
 ---------------------------------------------------------------------------
