@@ -4,7 +4,7 @@ For each piston below (none of them a shipped design) and each of 5 currents fro
 the volume-weighted mean |B| over each pole gap (``PoleResult.mean_B_T``) of
 
 - the default solve: ``PistonModel(geometry)`` (P2, mesh_scale 1), with ``error_estimate=True``
-  (its ``mean_B_error_T``: |P3 on the same mesh − P2|);
+  (its ``mean_B_error_T``: ERROR_SAFETY_FACTOR × |P3 on the same mesh − P2|);
 - P1 on the same mesh, for comparison;
 - the reference: P3 at mesh_scale 0.35 (about 6x the elements, 13x the unknowns of the default);
 - a check of the reference: P3 at mesh_scale 0.5. |P3(0.5) − P3(0.35)| bounds the reference's own error:
@@ -149,7 +149,7 @@ def markdown(table, seconds) -> str:
              f"gap (`mean_B_T`). Reference: P3 at mesh_scale {REFERENCE[1]}; its check: P3 at mesh_scale {CHECK[1]} "
              "(`ref Δ` = P3(0.5)/P3(0.35) − 1; if the error falls at least like h from 0.5 to 0.35, the reference's "
              "own error is below 2.33 |ref Δ|, the `ref bound`). Errors are signed, relative to the reference. "
-             "`P3 0.7 Δ` = P3(0.7)/P3(0.35) − 1. `estimate` is the default solve's `mean_B_error_T` (|P3 − P2| on the same mesh); `true/est` the "
+             "`P3 0.7 Δ` = P3(0.7)/P3(0.35) − 1. `estimate` is the default solve's `mean_B_error_T` (2.5 × |P3 − P2| on the same mesh); `true/est` the "
              "ratio of the true error to it (< 1: the estimate is conservative).", "", "## Pistons", ""]
     for name in table["piston"].unique():
         g = PISTONS[name]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from mrdesign.geometry import PistonGeometry
+from mrdesign.geometry import load_piston
 from mrdesign.io import write_csv
 from mrdesign.magnetics.piston import PistonModel
 
@@ -26,20 +26,19 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(ROOT / "results" / "fem" / "refinement.csv"))
     args = parser.parse_args()
-    geometry = PistonGeometry.from_toml(ROOT / "geometry" / "rd1005-like.toml")
+    geometry = load_piston("rd1005-like")
     rows = []
     for order in (1, 2):
         for scale in (1.0, 0.7, 0.5, 0.35):
             start = time.perf_counter()
             res = PistonModel(geometry, order=order, mesh_scale=scale).solve(1.0)
             rows.append({"order": order, "mesh_scale": scale, "elements": res.n_elements, "dofs": res.n_dofs,
-                         "pole1_mean_Br_abs_T": abs(res.poles[0].mean_Br_T),
-                         "pole2_mean_Br_abs_T": abs(res.poles[1].mean_Br_T),
+                         "pole1_mean_B_T": res.poles[0].mean_B_T, "pole2_mean_B_T": res.poles[1].mean_B_T,
                          "flux_linkage_Wb": res.flux_linkage_Wb, "newton_iterations": res.newton.iterations,
                          "seconds": time.perf_counter() - start})
     table = pd.DataFrame(rows)
-    reference = table["pole1_mean_Br_abs_T"].iloc[-1]
-    table["pole1_change_vs_finest_P2"] = table["pole1_mean_Br_abs_T"] / reference - 1
+    reference = table["pole1_mean_B_T"].iloc[-1]
+    table["pole1_change_vs_finest_P2"] = table["pole1_mean_B_T"] / reference - 1
     print(table.to_string(index=False, float_format=lambda x: f"{x:.6g}"))
     write_csv(args.out, table)
     print(f"\nwrote {args.out}")

@@ -301,15 +301,16 @@ def test_pole_flux_balance(name):
 # --- (d) accuracy of the default solve -------------------------------------------------------------------------
 # The issue's target: the default solve (P2, mesh_scale 1) within 0.2 % of a converged mean |B| per pole.
 # benchmarks/accuracy.py measures it on four other pistons at 0.1-2 A (results/fem/accuracy.md): largest
-# error 0.11 %, and the true error 0.46-2.2x the estimate mean_B_error_T (median 1.46; larger ratios only
-# where both are below 1e-5 relative). ESTIMATE_FACTOR covers that ratio.
-TARGET, ESTIMATE_FACTOR = 2e-3, 2.5
+# error 0.11 %, and the true error 0.46-2.2x |P3 - P2| on the same mesh (median 1.46; larger ratios only
+# where both are below 1e-5 relative). The library's estimate mean_B_error_T is ERROR_SAFETY_FACTOR (2.5)
+# times that change, which covers the ratio.
+TARGET, ESTIMATE_FACTOR = 2e-3, 1.0
 
 
 @pytest.mark.parametrize("name", TOPOLOGIES)
 def test_default_error_estimate_within_target(name):
-    """Every topology at 1 A (the bridge saturated): the default's own error estimate, times the factor that
-    makes it conservative, is within the target. Measured estimates: 4e-5 to 3.7e-4 of mean |B|."""
+    """Every topology at 1 A (the bridge saturated): the default's own (conservative) error estimate is within
+    the target. Measured |P3 - P2|: 4e-5 to 3.7e-4 of mean |B| (estimates 2.5x that)."""
     res = PistonModel(TOPOLOGIES[name]).solve(CURRENT, error_estimate=True)
     for pole in res.poles:
         assert ESTIMATE_FACTOR * pole.mean_B_error_T < TARGET * pole.mean_B_T, (pole.mean_B_T, pole.mean_B_error_T)

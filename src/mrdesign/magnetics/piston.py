@@ -13,8 +13,8 @@ Definitions (DESIGN.md §3.1), per pole gap of axial extent [z_a, z_b] and mid-g
   L = λ/I; incremental L = dλ/dI from the converged Newton tangent; stored energy W = 2π ∫ w(|B|) r dr dz.
 
 Discretisation error: with ``error_estimate=True`` the solve is repeated one element order up (P3 on the
-same mesh, started from the solution) and the difference of each pole's mean |B| is reported as the
-estimated error of the lower-order value.
+same mesh, started from the solution) and :data:`ERROR_SAFETY_FACTOR` times the change of each pole's
+mean |B| is reported as the estimated error of the lower-order value.
 """
 
 from __future__ import annotations
@@ -39,6 +39,12 @@ DEFAULT_ORDER = 2
 """Element order of the default solve: P2 gives the pole-gap |B| to about 0.1 % on the default mesh rule,
 where P1 is 1–2 % off on pistons with steep fields (see results/fem/accuracy.md)."""
 
+ERROR_SAFETY_FACTOR = 2.5
+"""Factor on |mean |B|(P3) − mean |B|(P2)| in the error estimate [-]: P3 on the same mesh keeps part of
+the corner-limited error, and the true error of P2 was 0.5–2.2× that change on four non-shipped pistons
+at 0.1–2 A wherever it exceeded 1e-5 of the field (results/fem/accuracy.md), like the safety factor of
+a grid-convergence index (Roache 1994)."""
+
 SATURATION_WARNING = 1.6
 """Default flux density [T] above which steel counts as saturated (knee of AISI 1018: 1.5–1.7 T)."""
 
@@ -62,7 +68,8 @@ class PoleResult:
     tau_y_Pa : float
         Fluid yield stress at ``mean_B_T`` [Pa].
     mean_B_error_T : float or None
-        Estimated discretisation error of ``mean_B_T`` (difference to one order up) [T], if computed.
+        Estimated discretisation error of ``mean_B_T`` (:data:`ERROR_SAFETY_FACTOR` × the difference to
+        one order up) [T], if computed.
     """
 
     z_span_m: tuple
@@ -267,7 +274,8 @@ class PistonModel:
         return results
 
     def estimate_error(self, result: PistonFieldResult) -> PistonFieldResult:
-        """Fill each pole's ``mean_B_error_T`` with |mean |B| one order up − mean |B|| [T] (in place).
+        """Fill each pole's ``mean_B_error_T`` with :data:`ERROR_SAFETY_FACTOR` × |mean |B| one order up −
+        mean |B|| [T] (in place).
 
         The higher-order problem is solved on the same mesh, started from the lower-order field (which it
         represents exactly), to a relative residual of 1e-6.
@@ -278,7 +286,7 @@ class PistonModel:
         fine = self._higher.solve(self.turns_density * result.current_A, rtol=1e-6,
                                   A0=_interpolate_up(self.solver.basis, self._higher.basis, result.solution.A))
         for pole, b in zip(result.poles, self._mean_b(fine)):
-            pole.mean_B_error_T = abs(b - pole.mean_B_T)
+            pole.mean_B_error_T = ERROR_SAFETY_FACTOR * abs(b - pole.mean_B_T)
         result.seconds_error_estimate = time.perf_counter() - start
         return result
 

@@ -168,7 +168,7 @@ class Solver:
     dirichlet : sequence of str
         Boundary names where A = 0 (the axis and the far boundary).
     order : int
-        Polynomial order of the Lagrange elements, 1 or 2.
+        Polynomial order of the Lagrange elements: 1, 2, or 3 (used for error estimates).
 
     Attributes
     ----------
