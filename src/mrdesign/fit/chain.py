@@ -77,6 +77,7 @@ def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="lin
         "driver": {k: v for k, v in dataclasses.asdict(design.driver).items() if k != "source"},
         "currents": default_currents(design).tolist(), "amplitudes": DEFAULT_AMPLITUDES_M,
         "frequencies": DEFAULT_FREQUENCIES_HZ, "options": dataclasses.asdict(options), "version": __version__,
+        "command_filter": "eta from the transient step response",  # fits cached before it are not reused
     }
     key = hashlib.sha256(json.dumps(description, sort_keys=True, default=str).encode()).hexdigest()[:16]
     out = Path(cache_dir) / f"fit-{design.piston.name}-{key}" / "damper.toml"
