@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .geometry import CoilRegion, add_boundary_groups, add_size_field
+from .geometry import CoilRegion, add_boundary_groups, add_size_field, check_design_name, default_design_name
 
 SUFFIXES = (".geo", ".step", ".stp", ".brep")
 _SECTIONS = {"name": None, "model": {"file"}, "regions": None, "coils": None, "coil": {"wire_diameter", "resistivity"},
@@ -188,9 +188,7 @@ class CadPiston:
         elements = data.get("mesh", {}).get("gap_elements", 5)
         if not isinstance(elements, int) or isinstance(elements, bool) or not 1 <= elements <= 50:
             fail("mesh.gap_elements", f"must be a whole number in 1..50, got {elements!r}")
-        name = data.get("name", default_name)
-        if not isinstance(name, str) or not name:
-            fail("name", f"must be a non-empty text, got {name!r}")
+        name = check_design_name(data.get("name", default_design_name(default_name)), source)
         piston = cls(model_file=str(path), regions=dict(regions), coil_specs=coils, gap_regions=tuple(gap_regions),
                      rod_radius_m=rod, gap_extent_m=tuple(extent) if extent else None, gap_elements=elements,
                      name=name, source=source, **kwargs)

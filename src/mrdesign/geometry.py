@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -92,6 +93,24 @@ class Piston(Protocol):
     def build_gmsh_model(self, mesh_scale: float = 1.0) -> dict: ...
     def fingerprint(self) -> dict: ...
     def summary(self) -> dict: ...
+
+
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,79}")
+"""Design names: a safe slug, since cache and output file names are made from them."""
+
+
+def check_design_name(name, source="") -> str:
+    """Validate a design name (letters, digits, ``.``, ``_``, ``-``; 1–80 characters, no leading dot)."""
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or ".." in name:
+        raise InputError(f"must be 1-80 letters, digits, '.', '_' or '-' (starting with a letter or digit, "
+                         f"no '..'), got {name!r}", source=source or None, field="name")
+    return name
+
+
+def default_design_name(stem: str) -> str:
+    """A safe design name from a file name (other characters become ``-``)."""
+    slug = re.sub(r"[^A-Za-z0-9._-]+", "-", stem).strip("-.").replace("..", ".")
+    return slug[:80] or "design"
 
 
 def _rect(r0, r1, z0, z1):
@@ -205,9 +224,7 @@ class PistonGeometry:
         kwargs = {attr: data[section][key] for attr, (section, key) in _TOML_FIELDS.items()
                   if key in data.get(section, {})}
         materials = {**DEFAULT_MATERIALS, **data.get("materials", {})}
-        name = data.get("name", default_name)
-        if not isinstance(name, str) or not name:
-            raise InputError(f"must be a non-empty text, got {name!r}", source=source, field="name")
+        name = check_design_name(data.get("name", default_design_name(default_name)), source)
         return cls(**kwargs, materials=materials, name=name, source=source)
 
     def replace(self, **changes) -> "PistonGeometry":
@@ -285,6 +302,7 @@ class PistonGeometry:
                 self._fail("coil.turns", f"{turns} turns of {self.wire_diameter * 1e3:g} mm wire need a fill "
                            f"factor {fill:.2f} > {MAX_FILL_FACTOR:.3f} (hexagonal packing) in the "
                            f"{area * 1e6:g} mm^2 groove")
+        check_design_name(self.name, self.source)
         missing = set(DEFAULT_MATERIALS) - set(self.materials)
         if missing:
             self._fail("materials", f"missing {sorted(missing)}")

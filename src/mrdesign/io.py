@@ -23,14 +23,47 @@ else:  # pragma: no cover
 from .errors import InputError
 
 
-def read_toml(path) -> dict:
-    """Read a TOML file, turning a missing file or a syntax error into an :class:`InputError`."""
+MAX_INPUT_BYTES = 64 * 2**20
+"""Largest text input file read [bytes] (a design, material or table file is far smaller)."""
+
+
+def read_text(path, missing="file not found") -> str:
+    """The text of a user's file, UTF-8 (a byte-order mark allowed).
+
+    A missing path, a folder, a special file, an oversized file or one that is not UTF-8 text is an
+    :class:`InputError` naming the file; its content is never quoted in the message.
+    """
     path = Path(path)
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError("file not found", source=str(path)) from None
+        if not path.exists():
+            raise InputError(missing, source=str(path))
+        if path.is_dir():
+            raise InputError("is a folder, not a file", source=str(path))
+        if not path.is_file():
+            raise InputError("is not a regular file", source=str(path))
+        if path.stat().st_size > MAX_INPUT_BYTES:
+            raise InputError(f"is larger than {MAX_INPUT_BYTES // 2**20} MiB: not an input file", source=str(path))
+        data = path.read_bytes()
+    except PermissionError:
+        raise InputError("cannot be read (permission denied)", source=str(path)) from None
+    except OSError as exc:
+        raise InputError(f"cannot be read ({exc.strerror})", source=str(path)) from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"is not UTF-8 text (undecodable byte at offset {exc.start}); save it as UTF-8",
+                         source=str(path)) from None
+    if "\x00" in text:
+        raise InputError("is not a text file (it contains NUL bytes)", source=str(path))
+    return text
+
+
+def read_toml(path) -> dict:
+    """Read a TOML file, turning a missing file, a non-text file or a syntax error into an :class:`InputError`."""
+    path = Path(path)
+    text = read_text(path)
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML ({exc})", source=str(path)) from None
 

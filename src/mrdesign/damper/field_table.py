@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +27,7 @@ from scipy.interpolate import PchipInterpolator
 
 from .. import __version__
 from ..errors import InputError
-from ..io import write_csv
+from ..io import write_csv, write_json
 from ..magnetics.fields import flux_density_at
 from ..magnetics.piston import DEFAULT_ORDER, PistonModel, piston_materials
 
@@ -144,10 +145,16 @@ def _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress):
     poles = pd.DataFrame(columns=POLE_COLUMNS)
     profile = pd.DataFrame(columns=PROFILE_COLUMNS)
     if cache_dir is not None:
-        stem = Path(cache_dir) / f"gap-field-{geometry.name}-{field_key(geometry, order, mesh_scale)}"
-        paths = stem.with_suffix(".poles.csv"), stem.with_suffix(".profile.csv")
-        if paths[0].exists() and paths[1].exists():
-            poles, profile = pd.read_csv(paths[0]), pd.read_csv(paths[1])
+        key = field_key(geometry, order, mesh_scale)
+        folder = Path(cache_dir).resolve()
+        stem = folder / f"gap-field-{geometry.name}-{key}"
+        if stem.parent != folder:  # design names are slugs; never write outside the cache all the same
+            raise InputError("the cache entry would leave the cache folder", source=str(cache_dir), field="name")
+        paths = stem.with_suffix(".poles.csv"), stem.with_suffix(".profile.csv"), stem.with_suffix(".sha256")
+        if all(p.exists() for p in paths):
+            cached = _read_checked(paths, key)
+            if cached is not None:
+                poles, profile = cached
     known = np.intersect1d(np.round(poles["current_A"].to_numpy(float), 12),
                            np.round(profile["current_A"].to_numpy(float), 12))
     missing = [i for i in currents if not np.isclose(known, i, atol=1e-9).any()]
@@ -158,7 +165,37 @@ def _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress):
         if paths is not None:
             write_csv(paths[0], poles)
             write_csv(paths[1], profile)
+            # the checksum last: an entry is trusted only when both tables match what was written
+            write_json(paths[2], {"key": key, "poles_sha256": file_sha256(paths[0]),
+                                  "profile_sha256": file_sha256(paths[1])})
     return _select(poles, currents), _select(profile, currents)
+
+
+def file_sha256(path) -> str:
+    """SHA-256 of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _read_checked(paths, key):
+    """The cached (poles, profile) tables if their checksums, key and columns hold, else None (with a
+    warning: the entry is then solved again and rewritten)."""
+    poles_path, profile_path, sums_path = paths
+    try:
+        sums = json.loads(sums_path.read_text())
+        ok = (isinstance(sums, dict) and sums.get("key") == key
+              and sums.get("poles_sha256") == file_sha256(poles_path)
+              and sums.get("profile_sha256") == file_sha256(profile_path))
+        if ok:
+            poles, profile = pd.read_csv(poles_path), pd.read_csv(profile_path)
+            ok = (list(poles.columns) == list(POLE_COLUMNS) and list(profile.columns) == list(PROFILE_COLUMNS)
+                  and np.isfinite(poles.to_numpy(float)).all() and np.isfinite(profile.to_numpy(float)).all())
+    except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError):
+        ok = False
+    if not ok:
+        warnings.warn(f"FEM cache entry {poles_path.name} is corrupt or was edited: solving it again",
+                      stacklevel=3)
+        return None
+    return poles, profile
 
 
 def _solve(geometry, currents, order, mesh_scale, progress):

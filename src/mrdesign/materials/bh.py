@@ -29,9 +29,14 @@ import pandas as pd
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
 from ..errors import InputError
+from ..io import read_text
 
 MU0 = 4e-7 * np.pi
 """Vacuum permeability [H/m] (the pre-2019 exact value; the 2019 SI value differs by 1e-10)."""
+
+MAX_FLUX_DENSITY = 5.0
+"""Largest flux density a B-H table may reach [T]: its points past saturation lie near B = Js + μ0 H,
+with Js ≤ 2.45 T for any known material (Fe-Co alloys); 5 T allows the μ0 H tail of a measured curve."""
 
 
 def read_bh_table(path) -> pd.DataFrame:
@@ -53,22 +58,21 @@ def read_bh_table(path) -> pd.DataFrame:
         If the file is missing, unreadable, lacks a column or holds a non-numeric value.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError("material file not found", source=str(path)) from None
+    text = read_text(path, missing="material file not found")
     try:
         table = pd.read_csv(io.StringIO(text), comment="#", skipinitialspace=True)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise InputError(f"not a readable CSV table ({exc})", source=str(path)) from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError):
+        raise InputError("not a readable CSV table (expected a header line H_A_per_m,B_T and rows of numbers)",
+                         source=str(path)) from None
     for column in ("H_A_per_m", "B_T"):
         if column not in table.columns:
-            raise InputError(f"missing column {column!r} (found {list(table.columns)})", source=str(path))
+            # the header is not quoted: the path may point at a file that is not a material at all
+            raise InputError(f"missing column {column!r}: the header must name H_A_per_m and B_T "
+                             f"({len(table.columns)} columns found)", source=str(path))
         values = pd.to_numeric(table[column], errors="coerce")
         bad = np.flatnonzero(~np.isfinite(values.to_numpy(dtype=float)))
         if bad.size:
-            raise InputError(f"{column} is not a finite number: {table[column].iloc[bad[0]]!r}",
-                             source=str(path), field=f"data row {bad[0] + 1}")
+            raise InputError(f"{column} is not a finite number", source=str(path), field=f"data row {bad[0] + 1}")
         table[column] = values.astype(float)
     return table
 
@@ -95,6 +99,17 @@ def validate_bh_points(h, b, source="B-H curve"):
             row = bad[0] + 2
             raise InputError(f"{name} must increase strictly: {values[row - 2]:g} then {values[row - 1]:g}",
                              source=source, field=f"data row {row}")
+    # physical plausibility: a magnetisable material (mu_r >= 1 at every point) of credible saturation
+    below = np.flatnonzero(b[1:] < MU0 * h[1:] * (1 - 1e-9))
+    if below.size:
+        row = below[0] + 2
+        raise InputError(f"B = {b[row - 1]:g} T at H = {h[row - 1]:g} A/m is below mu0 H (relative permeability "
+                         "< 1): not a steel or an MR fluid; check the columns' order and units",
+                         source=source, field=f"data row {row}")
+    if b[-1] > MAX_FLUX_DENSITY:
+        raise InputError(f"B reaches {b[-1]:g} T: no magnetic material saturates above {MAX_FLUX_DENSITY:g} T "
+                         "(pure iron 2.15 T, FeCo alloys 2.4 T); check the units (T, not mT or gauss)",
+                         source=source, field=f"data row {b.size}")
 
 
 @dataclass(frozen=True, eq=False)

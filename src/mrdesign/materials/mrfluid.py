@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from scipy.interpolate import PchipInterpolator
 
 from ..errors import InputError
@@ -45,9 +46,12 @@ class MRFluid:
     density: float
 
     def __post_init__(self):
-        object.__setattr__(self, "_tau_of_b", PchipInterpolator(self.b_points, self.tau_points))
-        if np.any(np.diff(self.tau_points) < 0):
+        tau = np.asarray(self.tau_points, dtype=float)
+        if not np.all(np.isfinite(tau)) or np.any(tau < 0):
+            raise InputError("tau_y_Pa must be finite and >= 0", source=self.magnetic.source)
+        if np.any(np.diff(tau) < 0):
             raise InputError("tau_y_Pa must not decrease with H", source=self.magnetic.source)
+        object.__setattr__(self, "_tau_of_b", PchipInterpolator(self.b_points, tau))
         for name, value in (("plastic_viscosity", self.plastic_viscosity), ("density", self.density)):
             if not (np.isfinite(value) and value > 0):
                 raise InputError(f"must be a finite number > 0, got {value!r}", source=self.name, field=name)
@@ -60,10 +64,16 @@ class MRFluid:
         for key in ("name", "curves", "plastic_viscosity", "density"):
             if key not in data:
                 raise InputError("missing key", source=str(path), field=key)
+        for key in ("plastic_viscosity", "density"):
+            if isinstance(data[key], bool) or not isinstance(data[key], (int, float)):
+                raise InputError(f"must be a number, got {data[key]!r}", source=str(path), field=key)
+        if not isinstance(data["name"], str) or not isinstance(data["curves"], str):
+            raise InputError("name and curves must be text", source=str(path), field="curves")
         curves = path.parent / data["curves"]
         table = read_bh_table(curves)
         if "tau_y_Pa" not in table.columns:
             raise InputError("missing column 'tau_y_Pa'", source=str(curves))
+        table["tau_y_Pa"] = pd.to_numeric(table["tau_y_Pa"], errors="coerce")
         magnetic = BHCurve(table["H_A_per_m"].to_numpy(), table["B_T"].to_numpy(),
                            name=data["name"], source=str(curves))
         return cls(name=data["name"], magnetic=magnetic, b_points=magnetic.b,
