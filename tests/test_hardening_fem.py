@@ -119,3 +119,31 @@ def test_a_corrupt_or_edited_cache_entry_is_recomputed(cached, corrupt):
     with warnings.catch_warnings():  # rewritten: trusted again without a warning
         warnings.simplefilter("error")
         gap_field(geometry, [0.5, 1.0], cache_dir=folder, order=1, mesh_scale=2.0)
+
+
+def test_an_existing_file_as_output_folder_is_refused_before_any_work(tmp_path, capsys):
+    target = tmp_path / "taken"
+    target.write_text("keep me")
+    assert main(["fem", "--geometry", str(DEFAULT_GEOMETRY), "--out", str(target)]) == 2
+    assert main(["map", "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path / "m"), "--cache", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "--cache" in err and "existing file" in err
+    assert target.read_text() == "keep me"
+
+
+def test_sigterm_becomes_a_clean_interrupt(tmp_path):
+    # SIGTERM during a run: one line, exit 130, no hidden temporary file left in --out
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "mrdesign", "fem", "--sweep", "0:2:0.01", "--order", "1",
+                             "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path)],
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(6)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

@@ -58,6 +58,21 @@ def read_text(path, missing="file not found") -> str:
     return text
 
 
+def check_output_folder(path, option="--out") -> Path:
+    """Check before any work that ``path`` can be an output folder: not an existing file, and writable
+    (created if missing). Raises :class:`InputError` naming the option."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{path} is an existing file: give a folder", source="command line", field=option)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".write-check-"):
+            pass
+    except OSError as exc:
+        raise InputError(f"cannot write into {path} ({exc.strerror})", source="command line", field=option) from None
+    return path
+
+
 def read_toml(path) -> dict:
     """Read a TOML file, turning a missing file, a non-text file or a syntax error into an :class:`InputError`."""
     path = Path(path)

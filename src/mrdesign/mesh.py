@@ -7,6 +7,8 @@ gmsh physical groups by name.
 from __future__ import annotations
 
 import contextlib
+import signal
+import threading
 import time
 from dataclasses import dataclass
 
@@ -43,6 +45,7 @@ def gmsh_session():
     """Initialise gmsh quietly for the duration of a block and finalise it afterwards."""
     import gmsh
 
+    handlers = _signal_handlers()
     gmsh.initialize(interruptible=False)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
@@ -50,6 +53,16 @@ def gmsh_session():
         yield gmsh
     finally:
         gmsh.finalize()
+        # gmsh installs C-level handlers of its own for SIGTERM and others: give Python's back
+        for signum, handler in handlers.items():
+            signal.signal(signum, handler)
+
+
+def _signal_handlers() -> dict:
+    """Python's handlers of the termination signals (empty outside the main thread)."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT) if signal.getsignal(s) is not None}
 
 
 def mesh_geometry(geometry: Piston, mesh_scale: float = 1.0, msh_path=None) -> PistonMesh:

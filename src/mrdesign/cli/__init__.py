@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 from .. import __version__
@@ -12,7 +13,7 @@ from ..errors import ConvergenceError, MrDesignError
 # One module per subcommand, each with add_parser(sub) and run(args) -> exit code.
 SUBCOMMANDS = {name: importlib.import_module(f".{name}", __name__) for name in ("fem", "map", "machine", "fit", "tune", "run", "sweep", "optimize")}
 
-EXIT_INPUT, EXIT_CONVERGENCE = 2, 3
+EXIT_INPUT, EXIT_CONVERGENCE, EXIT_INTERRUPTED = 2, 3, 130
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,14 +34,34 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code or 0)
+    previous = _terminate_as_interrupt()
     try:
         return SUBCOMMANDS[args.command].run(args)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: atomic writers have removed their temporary files
+        print(f"mrdesign {args.command}: interrupted; outputs already written are complete, the rest not written",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     except ConvergenceError as exc:
         print(f"mrdesign {args.command}: solver did not converge: {exc}", file=sys.stderr)
         return EXIT_CONVERGENCE
     except MrDesignError as exc:
         print(f"mrdesign {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate_as_interrupt():
+    """Make SIGTERM raise KeyboardInterrupt (so ``finally`` blocks and atomic writers clean up) while a
+    command runs in the main thread; returns the previous handler (None if it could not be set)."""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread (e.g. called from a worker)
+        return None
 
 
 if __name__ == "__main__":  # pragma: no cover

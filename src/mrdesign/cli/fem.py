@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry import load_piston, shipped_designs
+from ..io import check_output_folder
 from ..magnetics.piston import (DEFAULT_ORDER, MAX_CURRENT, SATURATION_WARNING, PistonModel, check_current,
                                 check_mesh_scale, check_saturation_threshold)
 from ..outputs import fem_summary, write_fem_outputs, write_sweep_outputs
@@ -93,10 +94,12 @@ def run(args: argparse.Namespace) -> int:
     current = checked(check_current, args.current, "--current") if currents is None else None
     mesh_scale = checked(check_mesh_scale, args.mesh_scale, "--mesh-scale")
     saturation = checked(check_saturation_threshold, args.saturation, "--saturation")
+    step = step_options(args) if args.step is not None else None
     geometry = load_piston(args.geometry)
+    check_output_folder(args.out)
     model = PistonModel(geometry, order=args.order, mesh_scale=mesh_scale, saturation_threshold=saturation)
-    if args.step is not None:
-        return run_step(args, geometry, model, start)
+    if step is not None:
+        return run_step(args, step, geometry, model, start)
     if currents is None:
         result = model.solve(current, error_estimate=args.error_estimate)
         files = write_fem_outputs(result, geometry, args.out, gap_profile=model.gap_profile(result))
@@ -128,19 +131,36 @@ def parse_conductivity(text) -> dict:
         key, _, value = item.partition("=")
         try:
             out[key.strip()] = float(value)
+            if not (np.isfinite(out[key.strip()]) and 0 <= out[key.strip()] <= 1e9):
+                raise ValueError
         except ValueError:
-            raise InputError(f"must be KEY=S_PER_M pairs separated by commas, got {item!r}",
+            raise InputError(f"must be KEY=S_PER_M pairs (0 to 1e9 S/m) separated by commas, got {item!r}",
                              source="command line", field="--conductivity") from None
     return out
 
 
-def run_step(args, geometry, model, start) -> int:
+def step_options(args) -> dict:
+    """The ``--step`` options, validated before any work: target current [A], conductivities [S/m]."""
+    target = checked(check_current, args.step, "--step")
+    if not (isinstance(args.steps, int) and 2 <= args.steps <= 100_000):
+        raise InputError(f"must be a whole number in 2..100000, got {args.steps}", source="command line",
+                         field="--steps")
+    if not (np.isfinite(args.duration) and 0 < args.duration <= 100):
+        raise InputError(f"must be a number in (0, 100] s, got {args.duration}", source="command line",
+                         field="--duration")
+    if args.supply is not None and not (np.isfinite(args.supply) and 0 < args.supply <= 1000):
+        raise InputError(f"must be a number in (0, 1000] V, got {args.supply}", source="command line",
+                         field="--supply")
+    return {"current_A": target, "conductivity": parse_conductivity(args.conductivity)}
+
+
+def run_step(args, step, geometry, model, start) -> int:
     """``--step``: the transient response to a coil command step."""
     from ..damper.design import DamperDesign
     from ..magnetics.transient import Drive, step_response
     from ..outputs import write_step_outputs
 
-    target = checked(check_current, args.step, "--step")
+    target = step["current_A"]
     supply = args.supply if args.supply is not None else DamperDesign.from_toml(args.geometry).driver.supply_voltage_V
     resistance = geometry.coil_resistance
     try:
@@ -148,14 +168,7 @@ def run_step(args, geometry, model, start) -> int:
                       resistance_ohm=resistance)
     except InputError as exc:
         raise InputError(exc.message, source="command line", field=f"--{exc.field.split('_')[0]}") from None
-    if not (isinstance(args.steps, int) and 2 <= args.steps <= 100_000):
-        raise InputError(f"must be a whole number in 2..100000, got {args.steps}", source="command line",
-                         field="--steps")
-    if not (np.isfinite(args.duration) and 0 < args.duration <= 100):
-        raise InputError(f"must be a number in (0, 100] s, got {args.duration}", source="command line",
-                         field="--duration")
-    response = step_response(model, drive, args.duration, steps=args.steps,
-                             conductivity=parse_conductivity(args.conductivity))
+    response = step_response(model, drive, args.duration, steps=args.steps, conductivity=step["conductivity"])
     files = write_step_outputs(response, model, geometry, args.out, drive)
     summary = response.summary()
     summary["seconds_total"] = time.perf_counter() - start

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import atomic_path, write_csv, write_json
+from ..io import atomic_path, check_output_folder, write_csv, write_json
 from ..damper.design import DamperDesign
 from ..damper.electrics import Coil
 from ..damper.figures import plot_force_velocity, plot_virtual_tests
@@ -82,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
     frequencies = _option_grid(args.frequencies, "--frequencies", "Hz", 1e-3, 200.0)
     if args.format == "parquet":
         _require_parquet()
-    cache = None if args.cache.lower() == "none" else args.cache
+    cache = None if args.cache.lower() == "none" else check_output_folder(args.cache, "--cache")
+    check_output_folder(args.out)
     rating_currents = [c for _, c in RATING_POINTS if c <= i_max]
     all_currents = np.unique(np.concatenate([currents, test_currents, rating_currents]))
     t0 = time.perf_counter()
