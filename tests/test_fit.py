@@ -84,15 +84,17 @@ def test_identifies_the_published_set_from_noisy_tests(synthetic, identified):
     assert -q.k1 * q.x0 == pytest.approx(-THESIS.k1 * THESIS.x0, rel=0.05)  # the accumulator force
     poor = {d["parameter"] for d in identified.identifiability["poorly_identifiable"]}
     assert {"alpha_a", "alpha_b", "c0a", "c1a", "f0"}.isdisjoint(poor)
-    assert set(identified.identifiability["fixed"]) == {"A", "n", "eta"}
+    assert set(identified.identifiability["fixed"]) == {"A", "n", "eta"}  # no command steps: eta not seen
 
 
 def test_a_single_command_level_leaves_the_voltage_slopes_unidentifiable(synthetic):
-    """With one command level the slopes of the laws carry no information: the output must say so."""
+    """With one command level the slopes of the laws carry no information: they are fixed at 0 and the output
+    says so (fixed, with a warning naming them)."""
     records, _ = synthetic
     result = identify([r for r in records if r.voltage == 1.5], FitOptions())
-    poor = {d["parameter"] for d in result.identifiability["poorly_identifiable"]}
-    assert {"alpha_b", "c0b", "c1b"} <= poor
+    assert {"alpha_b", "c0b", "c1b"} <= set(result.identifiability["fixed"])
+    assert (result.parameters.alpha_b, result.parameters.c0b, result.parameters.c1b) == (0.0, 0.0, 0.0)
+    assert any("command dependence" in w and "unidentified" in w for w in result.warnings)
     assert max(result.nrmse.values()) < 0.02
 
 
@@ -108,7 +110,8 @@ def test_the_fixed_a_is_structurally_unidentifiable():
 
 def test_identifiability_correlation_matrix_is_consistent(identified):
     corr = np.array(identified.identifiability["correlation"])
-    assert corr.shape == (11, 11)
+    n = len(identified.identifiability["parameters"])  # 9 nonlinear, k1 and one force constant per test
+    assert corr.shape == (n, n) == (10 + len(identified.records), 10 + len(identified.records))
     np.testing.assert_allclose(np.diag(corr), 1.0, atol=1e-9)
     np.testing.assert_allclose(corr, corr.T, atol=1e-12)
     assert np.all(np.abs(corr) <= 1 + 1e-9)
@@ -144,7 +147,6 @@ def good_table():
     (lambda d: d.drop(columns="V_V"), "V_V", "missing the command column"),
     (lambda d: d.assign(x_m=d.x_m.where(d.index != 5, np.nan)), "x_m", "data row 6"),
     (lambda d: d.assign(t_s=d.t_s.where(d.index != 9, 0.0)), "t_s", "data row 10"),
-    (lambda d: d.assign(V_V=np.linspace(0, 1, len(d))), "V_V", "constant"),
     (lambda d: d.assign(test=["a"] * 20 + ["b"] * 10 + ["a"] * 11), "test", "contiguous"),
 ])
 def test_bad_tables_are_rejected_naming_column_and_row(tmp_path, edit, field, message):
@@ -165,7 +167,7 @@ def test_currents_become_commands_through_the_driver():
     (record,) = records_from_table(table, driver=driver)
     assert record.voltage == pytest.approx(float(driver.voltage(0.8)))
     assert record.current == 0.8
-    assert record.velocity_source.startswith("Savitzky")
+    assert "Savitzky" in record.velocity_source
     # the derived velocity of a sampled sine (Savitzky-Golay) against the analytic one
     w = 2 * np.pi * 2.5
     np.testing.assert_allclose(record.xdot[5:-5], 0.01 * w * np.cos(w * record.t[5:-5]), rtol=0, atol=2e-3 * 0.01 * w)

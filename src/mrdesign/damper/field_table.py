@@ -15,9 +15,9 @@ element order, the mesh scale and the package version.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,12 +27,11 @@ from scipy.interpolate import PchipInterpolator
 
 from .. import __version__
 from ..errors import InputError
-from ..geometry import PistonGeometry
-from ..io import write_csv
+from ..io import write_csv, write_json
 from ..magnetics.fields import flux_density_at
-from ..magnetics.piston import PistonModel, piston_materials
+from ..magnetics.piston import DEFAULT_ORDER, PistonModel, piston_materials
 
-POLE_COLUMNS = ("current_A", "pole", "mean_B_T", "mean_Br_T", "tau_y_Pa", "flux_linkage_Wb",
+POLE_COLUMNS = ("current_A", "pole", "mean_B_T", "flux_Br_T", "tau_y_Pa", "flux_linkage_Wb",
                 "inductance_secant_H", "inductance_incremental_H", "steel_B_max_T")
 PROFILE_COLUMNS = ("current_A", "z_m", "length_m", "tau_y_Pa")
 YIELD_MODELS = ("poles", "profile")
@@ -91,12 +90,11 @@ class GapField:
         return PchipInterpolator(wide.index.to_numpy(float), wide.to_numpy(float), axis=0)(current_A)
 
 
-def field_key(geometry: PistonGeometry, order: int = 1, mesh_scale: float = 1.0) -> str:
+def field_key(geometry, order: int = DEFAULT_ORDER, mesh_scale: float = 1.0) -> str:
     """A short hash of everything that determines the gap field [-]."""
     fluid, regions = piston_materials(geometry)
     description = {
-        "geometry": {k: v for k, v in dataclasses.asdict(geometry).items() if k not in ("name", "source",
-                                                                                        "materials")},
+        "geometry": geometry.fingerprint(),
         "materials": {region: _material_fingerprint(m) for region, m in sorted(regions.items())},
         "fluid": _material_fingerprint(fluid) + _material_fingerprint(fluid.magnetic),
         "order": order, "mesh_scale": mesh_scale, "version": __version__, "profile_slices": PROFILE_SLICES,
@@ -105,14 +103,14 @@ def field_key(geometry: PistonGeometry, order: int = 1, mesh_scale: float = 1.0)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def gap_field(geometry: PistonGeometry, currents_A, yield_model: str = "poles", cache_dir=None, order: int = 1,
+def gap_field(geometry, currents_A, yield_model: str = "poles", cache_dir=None, order: int = DEFAULT_ORDER,
               mesh_scale: float = 1.0, progress=None) -> GapField:
     """The gap field at the given currents, from the cache where it has them, else from the FEM.
 
     Parameters
     ----------
-    geometry : PistonGeometry
-        The piston.
+    geometry : Piston
+        The piston, parametric or from CAD.
     currents_A : array_like
         Coil currents [A].
     yield_model : str
@@ -147,10 +145,16 @@ def _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress):
     poles = pd.DataFrame(columns=POLE_COLUMNS)
     profile = pd.DataFrame(columns=PROFILE_COLUMNS)
     if cache_dir is not None:
-        stem = Path(cache_dir) / f"gap-field-{geometry.name}-{field_key(geometry, order, mesh_scale)}"
-        paths = stem.with_suffix(".poles.csv"), stem.with_suffix(".profile.csv")
-        if paths[0].exists() and paths[1].exists():
-            poles, profile = pd.read_csv(paths[0]), pd.read_csv(paths[1])
+        key = field_key(geometry, order, mesh_scale)
+        folder = Path(cache_dir).resolve()
+        stem = folder / f"gap-field-{geometry.name}-{key}"
+        if stem.parent != folder:  # design names are slugs; never write outside the cache all the same
+            raise InputError("the cache entry would leave the cache folder", source=str(cache_dir), field="name")
+        paths = stem.with_suffix(".poles.csv"), stem.with_suffix(".profile.csv"), stem.with_suffix(".sha256")
+        if all(p.exists() for p in paths):
+            cached = _read_checked(paths, key)
+            if cached is not None:
+                poles, profile = cached
     known = np.intersect1d(np.round(poles["current_A"].to_numpy(float), 12),
                            np.round(profile["current_A"].to_numpy(float), 12))
     missing = [i for i in currents if not np.isclose(known, i, atol=1e-9).any()]
@@ -161,13 +165,42 @@ def _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress):
         if paths is not None:
             write_csv(paths[0], poles)
             write_csv(paths[1], profile)
+            # the checksum last: an entry is trusted only when both tables match what was written
+            write_json(paths[2], {"key": key, "poles_sha256": file_sha256(paths[0]),
+                                  "profile_sha256": file_sha256(paths[1])})
     return _select(poles, currents), _select(profile, currents)
+
+
+def file_sha256(path) -> str:
+    """SHA-256 of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _read_checked(paths, key):
+    """The cached (poles, profile) tables if their checksums, key and columns hold, else None (with a
+    warning: the entry is then solved again and rewritten)."""
+    poles_path, profile_path, sums_path = paths
+    try:
+        sums = json.loads(sums_path.read_text())
+        ok = (isinstance(sums, dict) and sums.get("key") == key
+              and sums.get("poles_sha256") == file_sha256(poles_path)
+              and sums.get("profile_sha256") == file_sha256(profile_path))
+        if ok:
+            poles, profile = pd.read_csv(poles_path), pd.read_csv(profile_path)
+            ok = (list(poles.columns) == list(POLE_COLUMNS) and list(profile.columns) == list(PROFILE_COLUMNS)
+                  and np.isfinite(poles.to_numpy(float)).all() and np.isfinite(profile.to_numpy(float)).all())
+    except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError):
+        ok = False
+    if not ok:
+        warnings.warn(f"FEM cache entry {poles_path.name} is corrupt or was edited: solving it again",
+                      stacklevel=3)
+        return None
+    return poles, profile
 
 
 def _solve(geometry, currents, order, mesh_scale, progress):
     model = PistonModel(geometry, order=order, mesh_scale=mesh_scale)
-    z_levels = geometry.z_levels()
-    edges = np.linspace(z_levels[0], z_levels[-1], PROFILE_SLICES + 1)
+    edges = np.linspace(*geometry.gap_extent(), PROFILE_SLICES + 1)
     z_mid = 0.5 * (edges[1:] + edges[:-1])
     # three-point Gauss rule across the gap height at each slice's middle
     r_in, g = geometry.radius, geometry.gap
@@ -177,7 +210,7 @@ def _solve(geometry, currents, order, mesh_scale, progress):
     pole_rows, profile_rows = [], []
     for result in model.sweep(currents, progress=progress):
         for k, pole in enumerate(result.poles, start=1):
-            pole_rows.append((result.current_A, k, pole.mean_B_T, pole.mean_Br_T, pole.tau_y_Pa,
+            pole_rows.append((result.current_A, k, pole.mean_B_T, pole.flux_Br_T, pole.tau_y_Pa,
                               result.flux_linkage_Wb, result.inductance_secant_H,
                               result.inductance_incremental_H, result.steel_B_max_T))
         br, bz = flux_density_at(result.solution, points)

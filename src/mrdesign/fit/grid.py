@@ -39,7 +39,9 @@ class TestGrid:
         Residual weights: 0 in the settling part, else 1 / (force range · sqrt(points)), so the weighted sum of
         squares is the sum over tests of NRMSE² (NRMSE = RMS error / peak-to-peak force of the test).
     voltage : ndarray, shape (tests,)
-        Command of each test [V].
+        Command of each test [V] (a varying command: its time average).
+    command : ndarray, shape (steps + 1, tests)
+        Command voltage on each test's grid [V] (linear between the samples).
     """
 
     t: np.ndarray
@@ -49,6 +51,7 @@ class TestGrid:
     h: np.ndarray
     weight: np.ndarray
     voltage: np.ndarray
+    command: np.ndarray = None
 
     @property
     def n_tests(self) -> int:
@@ -59,7 +62,7 @@ class TestGrid:
         return simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, self.x, self.xdot, self.h)
 
 
-def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
+def build_grid(records, resolution: float, settle_fraction: float, steps: int | None = None) -> TestGrid:
     """Resample ``records`` (:class:`~mrdesign.fit.testdata.DamperRecord`) on a common step count.
 
     Parameters
@@ -69,6 +72,9 @@ def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
         error, ~125 about 0.5 %).
     settle_fraction : float
         Part of each test left out of the residual, 0 <= settle_fraction < 0.9.
+    steps : int, optional
+        Number of uniform steps instead of the one ``resolution`` gives (a grid exactly twice as fine as another
+        one, whose uniform points it then contains).
     """
     if not 0 <= settle_fraction < 0.9:
         raise InputError(f"must be in [0, 0.9), got {settle_fraction!r}", field="settle_fraction")
@@ -79,14 +85,15 @@ def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
         if half_stroke <= 0 or peak_velocity <= 0:
             raise InputError(f"test {r.name!r}: the piston does not move", field="x_m")
         counts.append(r.duration * resolution * peak_velocity / half_stroke)
-    steps = int(np.clip(np.ceil(max(counts)), MIN_STEPS, MAX_STEPS))
+    if steps is None:
+        steps = int(np.clip(np.ceil(max(counts)), MIN_STEPS, MAX_STEPS))
     # common normalised time: the first uniform interval split geometrically
     tau = np.linspace(0.0, 1.0, steps + 1)
     tau = np.r_[0.0, tau[1] * np.geomspace(1e-3, 1.0, START_SUBSTEPS), tau[2:]]
     # residuals no denser than the data: the fine grid is for the integration, not for the comparison
     stride = max(1, tau.size // max(r.t.size for r in records))
     on_stride = np.arange(tau.size) % stride == 0
-    columns = {k: [] for k in ("t", "x", "xdot", "force", "weight")}
+    columns = {k: [] for k in ("t", "x", "xdot", "force", "weight", "command")}
     for r in records:
         t = r.t[0] + tau * r.duration
         spline = CubicHermiteSpline(r.t, r.x, r.xdot)  # the same motion the Radau simulation sees
@@ -99,6 +106,7 @@ def build_grid(records, resolution: float, settle_fraction: float) -> TestGrid:
         columns["x"].append(spline(t))
         columns["xdot"].append(spline(t, 1))
         columns["force"].append(force)
+        columns["command"].append(np.interp(t, r.t, r.command_samples()))
         columns["weight"].append(keep / (span * np.sqrt(keep.sum())))
     arrays = {k: np.column_stack(v) for k, v in columns.items()}
     return TestGrid(h=np.diff(arrays["t"], axis=0), voltage=np.array([r.voltage for r in records]), **arrays)
