@@ -371,7 +371,7 @@ class CadPiston:
         boxes = np.array([gmsh.model.getBoundingBox(2, t)[:5] for _, t in gmsh.model.getEntities(2)])
         r_far = boxes[:, 3].max()
         if not {"axis", "far"} <= curves:
-            add_boundary_groups(1e-6 * r_far)
+            add_boundary_groups(1e-9 * r_far)
         found = self.survey()
         gap_boxes = [found[g].box for g in self.gap_regions]
         h_gap = self.gap / self.gap_elements

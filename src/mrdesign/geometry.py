@@ -56,6 +56,8 @@ for _section, _key in _TOML_FIELDS.values():
 MAX_FILL_FACTOR = np.pi / (2 * np.sqrt(3))
 # Largest size of a piston part [m]: a unit typo (mm given as m) should fail, not mesh for minutes.
 MAX_LENGTH = 2.0
+# Smallest non-zero size of a piston part [m]: far above the CAD kernel's tolerance (1e-7 m).
+MIN_LENGTH = 1e-5
 
 DESIGNS = Path(__file__).parent / "data" / "designs"
 """The shipped designs (package data; ``geometry/`` in the source tree points here)."""
@@ -256,13 +258,13 @@ class PistonGeometry:
             for i, value in enumerate(self._per_coil(f"piston.{key}", attr)):
                 lengths[f"piston.{key}" + (f"[{i}]" if isinstance(attr, tuple) else "")] = value
         for name, value in lengths.items():
-            if not _is_number(value) or not 0 < value <= MAX_LENGTH:
-                self._fail(name, f"must be a length in (0, {MAX_LENGTH:g}] m, got {value!r}")
+            if not _is_number(value) or not MIN_LENGTH <= value <= MAX_LENGTH:
+                self._fail(name, f"must be a length in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m, got {value!r}")
         for name, value in (("piston.flange_length", self.flange_length),
                             ("housing.extension", self.housing_extension),
                             ("piston.bridge_thickness", self.bridge_thickness), ("piston.chamfer", self.chamfer)):
-            if not _is_number(value) or not 0 <= value <= MAX_LENGTH:
-                self._fail(name, f"must be a length in [0, {MAX_LENGTH:g}] m, got {value!r}")
+            if not _is_number(value) or not (value == 0 or MIN_LENGTH <= value <= MAX_LENGTH):
+                self._fail(name, f"must be 0 or a length in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m, got {value!r}")
         if not _is_number(self.wire_resistivity) or not 1e-9 <= self.wire_resistivity <= 1e-5:
             self._fail("coil.resistivity", f"must be a resistivity in [1e-9, 1e-5] ohm m (copper: 1.72e-8), "
                        f"got {self.wire_resistivity!r}")
@@ -276,25 +278,26 @@ class PistonGeometry:
         if not _is_number(self.far_factor) or not 2 <= self.far_factor <= 50:
             self._fail("mesh.far_factor", f"must be a number in [2, 50] (outer boundary well away from the "
                        f"housing), got {self.far_factor!r}")
-        if self.gap >= self.radius:
+        if self.gap >= self.radius - MIN_LENGTH:
             self._fail("gap.height", f"must be smaller than piston.radius {self.radius} m, got {self.gap} m")
         if self.gap < 1e-5:
             self._fail("gap.height", f"must be at least 1e-5 m (10 um), got {self.gap} m")
-        if self.rod_radius >= self.radius:
+        if self.rod_radius >= self.radius - MIN_LENGTH:
             self._fail("piston.rod_radius", f"rod overlaps the gap: must be < piston.radius {self.radius} m, "
                        f"got {self.rod_radius} m")
         for depth in self.coil_depths:
-            if depth >= self.radius:
+            if depth >= self.radius - MIN_LENGTH:
                 self._fail("piston.coil_depth", f"coil groove overlaps the axis: depth {depth} m must be "
                            f"< piston.radius {self.radius} m")
-            if self.bridge_thickness >= depth:
+            if self.bridge_thickness >= depth - MIN_LENGTH:
                 self._fail("piston.bridge_thickness", f"must be smaller than the groove depth {depth} m, got "
                            f"{self.bridge_thickness} m")
         if self.chamfer > 0:
-            limit = min(min(self.pole_lengths) / 2, min(self.coil_depths) - self.bridge_thickness)
-            if self.chamfer >= limit:
-                self._fail("piston.chamfer", f"must be smaller than half the shortest pole and the coil depth "
-                           f"({limit:g} m), got {self.chamfer} m")
+            # a flat face of at least a fifth of the pole, and a chamfer within the groove's depth
+            limit = min(0.4 * min(self.pole_lengths), 0.9 * (min(self.coil_depths) - self.bridge_thickness))
+            if self.chamfer > limit:
+                self._fail("piston.chamfer", f"must be at most 0.4 x the shortest pole and 0.9 x the groove depth "
+                           f"below the bridge ({limit:g} m), got {self.chamfer} m")
         wire_area = np.pi / 4 * self.wire_diameter**2
         for turns, area in zip(self.coil_turns, self.coil_areas):
             fill = turns * wire_area / area
@@ -575,7 +578,7 @@ class PistonGeometry:
                              if za < occ.getCenterOfMass(2, tag)[1] < zb]
         tags = {name: gmsh.model.addPhysicalGroup(2, surfaces, name=name)
                 for name, surfaces in groups.items() if surfaces}
-        tags.update(add_boundary_groups(1e-6 * r_far))
+        tags.update(add_boundary_groups(1e-9 * r_far))
         h_gap = self.gap / self.gap_elements
         h_body = min(self.core_radius, self.housing_wall, min(self.pole_lengths)) / 4
         z0, z1 = self.gap_extent()
@@ -624,8 +627,10 @@ def add_boundary_groups(axis_tolerance: float) -> dict[str, int]:
     outline = gmsh.model.getBoundary(gmsh.model.getEntities(2), combined=True, oriented=False)
     axis, far = [], []
     for _, tag in outline:
-        r_min, _, _, r_max, _, _ = gmsh.model.getBoundingBox(1, abs(tag))
-        (axis if r_max < axis_tolerance else far).append(abs(tag))
+        # by the curve's end points (exact; OCC's bounding boxes are padded by its tolerance)
+        ends = gmsh.model.getBoundary([(1, abs(tag))], combined=False, oriented=False)
+        on_axis = all(abs(gmsh.model.getValue(0, abs(p), [])[0]) < axis_tolerance for _, p in ends)
+        (axis if on_axis else far).append(abs(tag))
     return {"axis": gmsh.model.addPhysicalGroup(1, axis, name="axis"),
             "far": gmsh.model.addPhysicalGroup(1, far, name="far")}
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import skfem
 
+from .errors import InputError
 from .geometry import Piston
 
 
@@ -84,8 +85,12 @@ def mesh_geometry(geometry: Piston, mesh_scale: float = 1.0, msh_path=None) -> P
     start = time.perf_counter()
     with gmsh_session() as gmsh:
         gmsh.option.setNumber("Mesh.Algorithm", 6)  # Frontal-Delaunay: well-shaped triangles
-        geometry.build_gmsh_model(mesh_scale)
-        gmsh.model.mesh.generate(2)
+        try:
+            geometry.build_gmsh_model(mesh_scale)
+            gmsh.model.mesh.generate(2)
+        except Exception as exc:  # gmsh raises plain Exceptions with its last error
+            raise InputError(f"gmsh could not build or mesh the design ({exc}); check for parts far thinner "
+                             "than the others", source=geometry.source or geometry.name) from None
         mesh = _to_skfem(gmsh)
         if msh_path is not None:
             gmsh.option.setNumber("Mesh.MshFileVersion", 2.2)
