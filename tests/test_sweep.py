@@ -133,3 +133,29 @@ def test_point_design_round_trips(tmp_path):
     back = read_toml(tmp_path / "p.toml")
     assert back["gap"]["height"] == 0.001 and back["coil"]["turns"] == 250 and back["piston"] == base["piston"]
     assert base["gap"]["height"] == 0.0009  # the base is not changed
+
+
+MACHINE_SWEEP = """
+name = "unbalance"
+kind = "machine"
+[machine]
+duration_s = 0.3
+[parameters]
+controller = ["off"]
+"unbalance.mass" = [0.5, -1.0]   # the reference machine's 0.5 kg, and a mass that must fail alone
+"""
+
+
+def test_machine_scenario_sweep(tmp_path):
+    from mrdesign.control.compare import Case, run_case
+
+    (tmp_path / "machine.toml").write_text(MACHINE_SWEEP)
+    result = run_sweep(Sweep.from_toml(tmp_path / "machine.toml"), tmp_path / "out", scheduler="in-process")
+    t = result.table
+    assert list(t["status"]) == ["ok", "error"] and "unbalance.mass" in t.loc[1, "error"]
+    # the point at the shipped value is the shipped machine: the same as running it directly
+    table, summary = run_case(Case("off", duration_s=0.3))
+    assert t.loc[0, "tub_rel_vertical_peak_mm"] == pytest.approx(1e3 * np.abs(table["tub_rel_vertical_m"]).max(),
+                                                                 rel=1e-9)
+    assert t.loc[0, "walking_final_mm"] == pytest.approx(summary["walking"]["final_distance_mm"], rel=1e-9)
+    assert (tmp_path / "out" / "sweep.png").is_file()

@@ -1,10 +1,12 @@
 """Parameter studies of a damper design on dask.distributed: one tidy table of every point.
 
-A sweep file (TOML, see ``pipelines/washer-gap-turns.toml``) names a base design file, the design-file keys to
-vary (``"gap.height" = [...]``, ``"coil.turns" = [...]``; every combination, or paired with ``combine =
+A design sweep file (TOML, see ``pipelines/washer-gap-turns.toml``) names a base design file, the design-file keys
+to vary (``"gap.height" = [...]``, ``"coil.turns" = [...]``; every combination, or paired with ``combine =
 "zip"``) and what to evaluate at each point: the FEM at the currents given, the steady force at a reference
 velocity off and at full current, the dynamic range, the coil's resistance, inductance and L/R, and
-optionally the full force–velocity map.
+optionally the full force–velocity map. A machine sweep (``kind = "machine"``, see
+``pipelines/unbalance-sweep.toml``) varies ``controller`` and machine-file keys (``"unbalance.mass"``, ...) and runs
+the machine at each point (:func:`evaluate_machine_point`).
 
 Each point is a pure function of its inputs (:func:`evaluate_point`), so the points run as tasks on a Dask
 cluster: a ``LocalCluster`` of processes (one per core) by default, or any scheduler by its address. A point
@@ -57,10 +59,12 @@ class Sweep:
 
     path: Path
     name: str
-    design_file: Path
+    design_file: Path | None
     parameters: dict
     combine: str = "grid"
     evaluate: dict = field(default_factory=dict)
+    kind: str = "design"
+    machine: dict = field(default_factory=dict)
 
     @classmethod
     def from_toml(cls, path) -> "Sweep":
@@ -71,10 +75,16 @@ class Sweep:
         path = Path(path)
         data = read_toml(path)
         src = str(path)
-        allowed = {"name", "design", "parameters", "combine", "evaluate"}
+        allowed = {"name", "kind", "design", "parameters", "combine", "evaluate", "machine"}
         for key in data:
             if key not in allowed:
                 raise InputError(f"unknown key; allowed: {sorted(allowed)}", source=src, field=key)
+        kind = data.get("kind", "design")
+        if kind not in ("design", "machine"):
+            raise InputError("must be 'design' (FEM and force per point) or 'machine' (a machine run per point)",
+                             source=src, field="kind")
+        if kind == "machine":
+            return cls._machine_sweep(path, data)
         design = data.get("design", {})
         if not isinstance(design, dict) or "geometry" not in design or set(design) - {"geometry"}:
             raise InputError("must be a section [design] with one key: geometry", source=src, field="design")
@@ -116,6 +126,53 @@ class Sweep:
         if not (isinstance(v, (int, float)) and 0 < v <= 10):
             raise InputError("must be a velocity in (0, 10] m/s", source=src, field="evaluate.reference_velocity_m_s")
         return cls(path, str(data.get("name", path.stem)), design_file, dict(params), combine, ev)
+
+    @classmethod
+    def _machine_sweep(cls, path: Path, data: dict) -> "Sweep":
+        """A sweep of machine scenarios: ``controller`` and machine-file keys (``unbalance.mass`` ...)."""
+        from .control.library import NAMES
+        from .machine.config import REFERENCE_MACHINE
+
+        src = str(path)
+        settings = {"file": None, "damper": None, "duration_s": None, "bearing": "revolute", "rtol": 1e-7,
+                    **data.get("machine", {})}
+        for key in settings:
+            if key not in ("file", "damper", "duration_s", "bearing", "rtol"):
+                raise InputError("allowed in [machine]: file, damper, duration_s, bearing, rtol", source=src,
+                                 field=f"machine.{key}")
+        for key in ("file", "damper"):
+            if settings[key] is not None:
+                file = (path.parent / settings[key]).resolve()
+                if not file.is_file():
+                    raise InputError(f"file not found: {file}", source=src, field=f"machine.{key}")
+                settings[key] = str(file)
+        settings["file"] = settings["file"] or str(REFERENCE_MACHINE)
+        d = settings["duration_s"]
+        if d is not None and not (isinstance(d, (int, float)) and 0 < d <= 3600):
+            raise InputError("must be a simulated time in (0, 3600] s", source=src, field="machine.duration_s")
+        if settings["bearing"] not in ("revolute", "composite"):
+            raise InputError("must be 'revolute' or 'composite'", source=src, field="machine.bearing")
+        base = read_toml(settings["file"])
+        params = data.get("parameters", {})
+        if not isinstance(params, dict) or not params:
+            raise InputError("needs a section [parameters]: controller and/or machine-file keys", source=src,
+                             field="parameters")
+        for key, values in params.items():
+            if not isinstance(values, list) or not values:
+                raise InputError("must be a non-empty list of values", source=src, field=f"parameters.{key}")
+            if key == "controller":
+                if any(v not in NAMES for v in values):
+                    raise InputError(f"must be names of {list(NAMES)}", source=src, field="parameters.controller")
+                continue
+            section, _, name = key.partition(".")
+            if not isinstance(base.get(section), dict) or name not in base[section]:
+                raise InputError("must be 'controller' or 'section.key' of the machine file, e.g. 'unbalance.mass'",
+                                 source=src, field=f"parameters.{key}")
+        combine = data.get("combine", "grid")
+        if combine not in ("grid", "zip") or (combine == "zip" and len({len(v) for v in params.values()}) != 1):
+            raise InputError("must be 'grid', or 'zip' with as many values for every parameter", source=src,
+                             field="combine")
+        return cls(path, str(data.get("name", path.stem)), None, dict(params), combine, {}, "machine", settings)
 
     def points(self) -> list[dict]:
         """Every point as {parameter: value}, in order."""
@@ -218,6 +275,52 @@ def _evaluate(design, evaluate, label):
     return row, file
 
 
+def evaluate_machine_point(machine: dict, controller: str, settings: dict, label: str = "sweep point") -> dict:
+    """One machine run (:func:`mrdesign.control.compare.run_case`); its key results, or its error.
+
+    Parameters
+    ----------
+    machine : dict
+        Machine-file contents.
+    controller : str
+        Controller name.
+    settings : dict
+        ``damper`` (Bouc–Wen file or None), ``duration_s``, ``bearing``, ``rtol``.
+
+    Returns
+    -------
+    dict with ``status``, ``error``, per direction the peak tub displacement relative to the case over the run
+    (``tub_rel_<dir>_peak_mm``) and through the resonance passage if the run reaches it
+    (``resonance_tub_<dir>_peak_mm``, as the machine summary gives it), ``walking_final_mm``,
+    ``walking_max_mm``, ``max_damper_force_N``, ``seconds``, ``cpu_seconds``.
+    """
+    from .control.compare import Case, run_case
+
+    start, cpu = time.perf_counter(), time.process_time()
+    file = None
+    try:
+        with tempfile.TemporaryDirectory(prefix="mrdesign-machine-") as tmp:
+            file = Path(tmp) / "machine.toml"
+            file.write_text(toml_text(machine))
+            table, summary = run_case(Case(controller, machine=str(file), damper=settings["damper"],
+                                           bearing=settings["bearing"], duration_s=settings["duration_s"],
+                                           rtol=float(settings["rtol"])))
+        row = {"status": "ok", "error": ""}
+        for d in ("lateral", "vertical", "horizontal"):
+            row[f"tub_rel_{d}_peak_mm"] = float(1e3 * np.abs(table[f"tub_rel_{d}_m"]).max())
+            block = summary["displacements"].get("resonance")
+            row[f"resonance_tub_{d}_peak_mm"] = float(block[f"tub_{d}_peak_mm"]) if block else float("nan")
+        row.update(walking_final_mm=float(summary["walking"]["final_distance_mm"]),
+                   walking_max_mm=float(summary["walking"]["max_distance_mm"]),
+                   max_damper_force_N=float(max(summary["max_damper_force_N"])))
+    except Exception as exc:  # a failing point records why and the sweep goes on
+        message = str(exc).replace(str(file), label) if file else str(exc)
+        row = {"status": "error", "error": f"{type(exc).__name__}: {message}"}
+    row["seconds"] = time.perf_counter() - start
+    row["cpu_seconds"] = time.process_time() - cpu
+    return row
+
+
 def toml_text(data: dict) -> str:
     """TOML for a design file's contents: top-level values, then sections (and their sub-sections)."""
     def value(v):
@@ -283,19 +386,11 @@ def run_sweep(sweep: Sweep, out, scheduler=None, n_workers=None, progress=None, 
     progress : callable, optional
         Called with one line per finished point.
     """
-    from .pipeline import file_sha256, material_files
-
     start = time.perf_counter()
     out = Path(out)
     say = progress or (lambda m: None)
-    base = read_toml(sweep.design_file)
-    from .damper.design import DamperDesign
-
-    materials = {k: file_sha256(f) for k, f in material_files(sweep.design_file,
-                                                               DamperDesign.from_toml(sweep.design_file).piston).items()}
     points = sweep.points()
-    designs = [point_design(base, p, sweep.design_file.parent) for p in points]
-    keys = [point_key(d, sweep.evaluate, materials) for d in designs]
+    tasks, keys = _tasks(sweep, points)
     folder = out / "points"
     results, todo = {}, []
     for i, key in enumerate(keys):
@@ -317,16 +412,42 @@ def run_sweep(sweep: Sweep, out, scheduler=None, n_workers=None, progress=None, 
     if todo:
         if scheduler == "in-process":
             for i in todo:
-                finished(i, evaluate_point(designs[i], sweep.evaluate, _label(points[i])))
+                function, args = tasks[i]
+                finished(i, function(*args))
         else:
-            _run_distributed(scheduler, n_workers, [(i, designs[i], _label(points[i])) for i in todo], sweep.evaluate, finished)
+            _run_distributed(scheduler, n_workers, [(i, *tasks[i]) for i in todo], finished)
     table = sweep_table(points, [results[i] for i in range(len(points))], keys)
     files = write_sweep(table, out, sweep, figures=figures)
     failed = int((table["status"] != "ok").sum())
     return SweepResult(table, len(todo), cached, failed, time.perf_counter() - start, files)
 
 
-def _run_distributed(scheduler, n_workers, tasks, evaluate, finished):
+def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
+    """([(function, args)] and [key] per point): what each point runs, and the hash of its inputs."""
+    from .pipeline import file_sha256, material_files
+
+    if sweep.kind == "machine":
+        base = read_toml(sweep.machine["file"])
+        damper = {"damper": file_sha256(sweep.machine["damper"])} if sweep.machine["damper"] else {}
+        tasks, keys = [], []
+        for p in points:
+            values = {k: v for k, v in p.items() if k != "controller"}
+            machine = point_design(base, values, Path(sweep.machine["file"]).parent)
+            controller = p.get("controller", "off")
+            tasks.append((evaluate_machine_point, (machine, controller, sweep.machine, _label(p))))
+            keys.append(point_key(machine, {**sweep.machine, "controller": controller}, damper))
+        return tasks, keys
+    from .damper.design import DamperDesign
+
+    base = read_toml(sweep.design_file)
+    materials = {k: file_sha256(f) for k, f in material_files(sweep.design_file,
+                                                               DamperDesign.from_toml(sweep.design_file).piston).items()}
+    designs = [point_design(base, p, sweep.design_file.parent) for p in points]
+    tasks = [(evaluate_point, (d, sweep.evaluate, _label(p))) for d, p in zip(designs, points)]
+    return tasks, [point_key(d, sweep.evaluate, materials) for d in designs]
+
+
+def _run_distributed(scheduler, n_workers, tasks, finished):
     """Submit the points to a Dask cluster and hand each result to ``finished`` as it arrives."""
     from distributed import Client, LocalCluster, as_completed
 
@@ -340,8 +461,8 @@ def _run_distributed(scheduler, n_workers, tasks, evaluate, finished):
     else:
         client = scheduler
     try:
-        futures = {client.submit(evaluate_point, design, evaluate, label, pure=False,
-                                 key=f"mrdesign-point-{i}-{time.time_ns()}"): i for i, design, label in tasks}
+        futures = {client.submit(function, *args, pure=False, key=f"mrdesign-point-{i}-{time.time_ns()}"): i
+                   for i, function, args in tasks}
         for future in as_completed(futures):
             i = futures[future]
             try:
@@ -377,10 +498,11 @@ def write_sweep(table: pd.DataFrame, out, sweep: Sweep, figures=True) -> list:
     with atomic_path(out / "sweep.parquet") as tmp:
         table.to_parquet(tmp, index=False, engine="pyarrow")
     ok = table[table["status"] == "ok"]
-    summary = {"name": sweep.name, "design": str(sweep.design_file), "points": int(len(table)),
+    summary = {"name": sweep.name, "kind": sweep.kind, "design": str(sweep.design_file), "machine": sweep.machine,
+               "points": int(len(table)),
                "failed": [{"point": int(r.point), "error": r.error} for r in table[table["status"] != "ok"].itertuples()],
                "parameters": sweep.parameters, "evaluate": sweep.evaluate}
-    if len(ok):
+    if len(ok) and sweep.kind == "design":
         best = ok.loc[ok["dynamic_range"].idxmax()]
         summary["largest_dynamic_range"] = {"point": int(best["point"]), "dynamic_range": float(best["dynamic_range"]),
                                             **{k: best[k] for k in sweep.parameters}}
@@ -388,5 +510,5 @@ def write_sweep(table: pd.DataFrame, out, sweep: Sweep, figures=True) -> list:
     if figures and len(ok):
         from .plots_sweep import plot_sweep
 
-        files += plot_sweep(ok, list(sweep.parameters), out)
+        files += plot_sweep(ok, list(sweep.parameters), out, kind=sweep.kind)
     return files
