@@ -1,20 +1,30 @@
-"""Identification of the modified Bouc–Wen parameters (Spencer et al. 1997) from constant-command tests.
+"""Identification of the modified Bouc–Wen parameters (Spencer et al. 1997) from damper tests.
 
 Stages
 ------
-1. Per command level (per coil current), a global search (scipy differential evolution, vectorised over the
-   population) over the five parameters that shape the loop, with the force scale, accumulator stiffness and
+0. (:mod:`mrdesign.fit.testdata`, :mod:`mrdesign.fit.motion`) Each test's imposed motion is estimated from its
+   measured displacement, so that the model is driven by one smooth, consistent x(t), ẋ(t) and the force is
+   fitted as its output (output error): noise in the recorded x and ẋ no longer biases the parameters.
+1. Per command level (constant-command tests), a global search (scipy differential evolution, vectorised over
+   the population) over the five parameters that shape the loop, with the force scale, accumulator stiffness and
    force offset solved by linear least squares inside the objective (variable projection: at a constant
    command, multiplying α, c0, c1 and k0 by one factor multiplies c1·ẏ by it and leaves ẏ unchanged). Then a
-   bounded nonlinear least-squares polish (scipy.optimize.least_squares) on a finer time grid.
+   bounded nonlinear least-squares polish (scipy.optimize.least_squares).
 2. The linear laws α(u), c0(u), c1(u) in the command voltage from the per-level values (the command of a test
    given as a coil current comes through the driver model), the shared parameters from the per-level medians.
-3. A joint bounded least-squares refinement of all eleven parameters over all tests, the Jacobian at its
-   optimum giving sensitivities, standard errors and correlations.
+3. A joint bounded least-squares refinement over all tests, constant-command and varying (steps, ramps), of
+   α_a, α_b, c0a, c0b, c1a, c1b, k0, γ, β and, when some test's command varies, the command filter η; the
+   accumulator stiffness k1 and the force constants (one per test by default, or one for all) are projected
+   out linearly. The preload f0 = k1·x0 is minus the mean constant, plus a sensor offset when one is stated.
+4. Uncertainty: 95 % intervals from a per-test jackknife (the linearised leave-one-test-out solutions from the
+   Jacobian at the optimum, Student t), and the Jacobian's standard errors, correlations and sensitivities.
+5. A check of the fast integrator on a grid twice as fine (it replaces the LSODA simulation of every test,
+   which took 36–75 % of the time).
 
 What the tests cannot determine is fixed and reported: A (the force depends on α z only, and the scaling
-z → s z, α → α/s, A → s A, γ, β → γ/s^(n−1), β/s^(n−1) leaves it unchanged), the exponent n, and the filter η (no
-information in constant-command tests).
+z → s z, α → α/s, A → s A, γ, β → γ/s^(n−1), β/s^(n−1) leaves it unchanged), the exponent n, the filter η
+without command steps, the slopes of the laws when every test has the same command, and the split of the
+constant force into preload and force-sensor offset (both are one constant: no motion separates them).
 
 Residuals are weighted per test by 1 / (peak-to-peak force · sqrt(points)), so the cost is the sum of the tests'
 squared NRMSE and every test counts alike whatever its force level.
@@ -25,6 +35,7 @@ B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, J. Eng. Mech. 123(3) (1997
 G.H. Golub, V. Pereyra, "Separable nonlinear least squares: the variable projection method and its
 applications", Inverse Problems 19 (2003) R1-R26.
 R. Storn, K. Price, "Differential evolution", J. Global Optim. 11 (1997) 341-359.
+B. Efron, C. Stein, "The jackknife estimate of variance", Ann. Statist. 9(3) (1981) 586-596.
 """
 
 from __future__ import annotations
@@ -36,16 +47,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution, least_squares
 
-from ..damper.boucwen import BoucWenParameters, simulate
+from ..damper.boucwen import BoucWenParameters
 from ..damper.electrics import CurrentDriver, linearising_driver
 from ..errors import ConvergenceError, InputError
-from .grid import TestGrid, build_grid
+from .grid import START_SUBSTEPS, TestGrid, build_grid
 from .simulator import LAW_ORDER, simulate_command
 
-# Parameters the joint stage identifies, in this order: Spencer's, except that the accumulator enters as its
-# stiffness k1 and its force f0 = -k1*x0 (x0 = -f0/k1 afterwards), because a small k1 would otherwise need a
-# huge x0 for the same force offset and the two would be hopelessly ill-conditioned.
-JOINT_NAMES = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "k1", "f0", "gamma", "beta")
 LEVEL_NAMES = ("alpha", "c0", "c1", "k0", "k1", "x0", "gamma", "beta")
 FIXED_NOTES = {
     "A": "fixed: only alpha*z enters the force, and z -> s z, alpha -> alpha/s, A -> s A, gamma, beta -> "
@@ -99,7 +106,6 @@ class FitOptions:
     command: str = "as-given"
     offsets: str = "per-test"
     identify_eta: bool = True
-    check_factor: float = 2.0
 
 
 @dataclass
@@ -431,14 +437,28 @@ def joint_problem(records, start, options: FitOptions, free_eta: bool, free_slop
     return problem, q0
 
 
+def _good_enough(run, limit=0.02):
+    """A converged joint run whose worst test NRMSE is below ``limit``."""
+    ls, history, problem = run
+    try:
+        _check_converged(ls, history, "")
+    except ConvergenceError:
+        return False
+    res, _ = problem.residuals(ls.x[:, None])
+    return float(np.max(_nrmse_per_test(res[:, 0], problem.grid))) < limit
+
+
 def fit_joint(records, levels, options: FitOptions = FitOptions(), free_eta=False, free_slopes=True,
               per_test_offsets=True):
-    """Stage 3: all parameters over all tests, from the linear laws of stage 2 (two starts, the better wins).
+    """Stage 3: all parameters over all tests, from the linear laws of stage 2 (from the rescaled per-level α;
+    if that does not converge to every test within 2 % NRMSE, also from the raw one, and the better wins).
 
     Returns the problem, the scaled optimum q, the linear parameters (k1, constants) and the cost history.
     """
     runs = []
     for rescale in (True, False):  # two readings of the per-level α (see linear_laws)
+        if runs and _good_enough(runs[0]):
+            break  # the rescaled start converged to a fit at the level of the per-level fits: no second start
         start = linear_laws(levels, options, rescale)
         problem, q0 = joint_problem(records, start, options, free_eta, free_slopes, per_test_offsets)
         history = []
@@ -639,7 +659,7 @@ def _t_quantile(dof):
 
 
 def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), progress=None,
-             base_driver=None, force_offset=None, per_test_offsets=None) -> FitResult:
+             base_driver=None, force_offset=None, per_test_offsets=None, sensor_offset_warning=True) -> FitResult:
     """Identify the Bouc–Wen parameters of a damper from its tests (constant commands, steps or ramps).
 
     Parameters
@@ -662,6 +682,8 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     per_test_offsets : bool, optional
         Fit one force constant per test (a force cell re-zeroed or drifting between tests; the preload is
         then their mean) or one for all; default ``options.offsets``.
+    sensor_offset_warning : bool
+        Warn that an unstated sensor offset is in the preload (measured tests; not for virtual ones).
 
     Returns
     -------
@@ -726,7 +748,7 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     offset_stated = force_offset is not None
     offset = float(force_offset) if offset_stated else 0.0
     f0 = offset - float(np.mean(constants))  # preload k1*x0 (the force at x = 0 is -f0 plus the sensor offset)
-    if not offset_stated:
+    if not offset_stated and sensor_offset_warning:
         warnings.append(f"the fitted constant force ({-f0:+.4g} N at x = 0) is the accumulator preload plus any "
                         "force-sensor offset: no motion can separate the two. It is written as the preload "
                         "f0 = k1*x0 assuming a tared sensor; give the sensor's offset (--force-offset) if it is not")
@@ -736,22 +758,10 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     say(f"joint fit: {len(problem.names) + 1 + constants.size} parameters over {len(records)} tests, "
         f"{seconds['joint']:.1f} s")
 
-    # uncertainty: Jacobian at the optimum, per-test jackknife
-    t2 = time.perf_counter()
-    jac, res0, test_of_row = full_jacobian(problem, q, (k1, constants))
-    names = list(problem.names) + ["k1"] + [f"constant[{i}]" for i in range(constants.size)]
-    theta = np.r_[[values[n] for n in problem.names], k1, constants]
-    stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
-    force_scale = max(float(np.ptp(r.force)) for r in records)
-    ident_values = dict(zip(names, theta.tolist()))
-    ident = identifiability(names, ident_values, jac, res0, options, k1_floor=1.0001e-9 * force_scale / stroke,
-                            fixed_notes=notes)
-    intervals = _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset)
-    seconds["uncertainty"] = time.perf_counter() - t2
-
     # check: the same model on a grid twice as fine (the error of the fast integrator) at every test
     t3 = time.perf_counter()
-    check_grid = build_grid(records, options.check_factor * options.fine_resolution, options.settle_fraction)
+    fine_steps = problem.grid.x.shape[0] - START_SUBSTEPS
+    check_grid = build_grid(records, 0.0, options.settle_fraction, steps=2 * fine_steps)
     dyn_fine, _ = problem.dynamic_force(q[:, None])
     dyn_check, u_check = problem.dynamic_force(q[:, None], check_grid)
     model_check = dyn_check[:, 0] + k1 * check_grid.x + constants[problem.groups][None, :]
@@ -766,7 +776,27 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
         integration[r.name] = float(np.sqrt(np.mean((model_fine[keep_f, j] - ref) ** 2))
                                     / np.ptp(problem.grid.force[keep_f, j]))
         curves[r.name] = (check_grid.t[:, j], model_check[:, j])
+    # the integration error of the fit's grid (Richardson, second order: 4/3 of its difference to the grid
+    # twice as fine) at the fit's uniform points, which the finer grid contains
+    idx = np.arange(START_SUBSTEPS + 1, problem.grid.x.shape[0])
+    disc = np.zeros_like(problem.grid.x)
+    disc[idx] = 4.0 / 3.0 * (model_fine[idx] - model_check[2 * idx - (START_SUBSTEPS - 1)])
     seconds["check"] = time.perf_counter() - t3
+    # uncertainty: Jacobian at the optimum, per-test jackknife
+    t2 = time.perf_counter()
+    jac, res0, test_of_row = full_jacobian(problem, q, (k1, constants))
+    names = list(problem.names) + ["k1"] + [f"constant[{i}]" for i in range(constants.size)]
+    theta = np.r_[[values[n] for n in problem.names], k1, constants]
+    stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
+    force_scale = max(float(np.ptp(r.force)) for r in records)
+    ident_values = dict(zip(names, theta.tolist()))
+    ident = identifiability(names, ident_values, jac, res0, options, k1_floor=1.0001e-9 * force_scale / stroke,
+                            fixed_notes=notes)
+    disc_residual = (disc * problem.grid.weight)[problem.grid.weight > 0]
+    intervals = _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset,
+                           disc_residual)
+    seconds["uncertainty"] = time.perf_counter() - t2
+
     seconds["total"] = time.perf_counter() - t0
     result = FitResult(parameters, levels, errors, fast, ident, history, seconds, records, driver)
     result.intervals = intervals
@@ -777,17 +807,19 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
                     "per_test_constants": per_test,
                     "constant_N": dict(zip((r.name for r in records), constants[problem.groups].tolist()))}
     result.eta_identified = free_eta
-    for w in warnings:
-        say("warning: " + w)
     return result
 
 
-def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset):
+def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset, disc_residual):
     """95 % intervals of the parameters, the preload and the laws at v_min/v_max from the per-test jackknife.
 
     The jackknife replaces the residual-variance standard errors, which assume independent residuals: here the
     residuals of a test are correlated (model error, the noise of the motion estimate), and tests are the
-    independent units of a programme.
+    independent units of a programme. The fast integrator's own error biases the weakly identified parameters
+    (k0, k1, the preload: by 1.7 %, 13 % and 0.05 % on noise-free data): its Richardson estimate
+    (``disc_residual``, the weighted residual change on an exact integrator) moves the parameters by one
+    Gauss–Newton step Δ; an interval is centred on θ̂ + Δ with half-width hypot(t·se, |Δ|), so it holds θ̂ and
+    allows for a correction that is itself only an estimate.
     """
     n_tests = len(records)
     nn = len(problem.names)
@@ -807,18 +839,29 @@ def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, cons
         return out
 
     estimate = derived(theta)
+    # the parameter change the integration error of the fit's grid causes: one Gauss-Newton step on it
+    gram = np.einsum("ij,ik->jk", jac, jac)
+    norm = np.sqrt(np.clip(np.diag(gram), 1e-300, None))
+    shift = (np.linalg.pinv(gram / np.outer(norm, norm), rcond=1e-12, hermitian=True)
+             @ (np.einsum("ij,i->j", jac, disc_residual) / norm)) / norm
+    moved = derived(theta + shift)
+    allowance = {name: abs(moved[name] - estimate[name]) for name in estimate}
     result = {"method": None, "level": 0.95, "commands_V": list(map(float, voltage_span)), "values": {}}
     if n_tests >= 3:
         steps = jackknife(jac, res0, test_of_row, problem.groups, nn)
         loo = [derived(theta + np.nan_to_num(s)) for s in steps]
         t = _t_quantile(n_tests - 1)
         result["method"] = (f"per-test jackknife (linearised: one Gauss-Newton step from the optimum without each "
-                            f"test), {n_tests} tests, Student t with {n_tests - 1} degrees of freedom")
+                            f"test), {n_tests} tests, Student t with {n_tests - 1} degrees of freedom; centred on the "
+                            "estimate corrected for the fast integrator's error (Richardson) and widened by that "
+                            "correction")
         for name, value in estimate.items():
             samples = np.array([d[name] for d in loo])
             se = float(np.sqrt((n_tests - 1) / n_tests * np.sum((samples - samples.mean()) ** 2)))
-            result["values"][name] = {"value": float(value), "std_error": se, "low": float(value - t * se),
-                                      "high": float(value + t * se)}
+            half = float(np.hypot(t * se, allowance[name]))
+            centre = float(moved[name])
+            result["values"][name] = {"value": float(value), "std_error": se, "low": centre - half,
+                                      "high": centre + half, "integration_shift": centre - float(value)}
     else:
         gram = np.einsum("ij,ik->jk", jac, jac)
         sigma2 = float(res0 @ res0) / max(res0.size - theta.size, 1)
@@ -828,6 +871,8 @@ def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, cons
         for i, name in enumerate(problem.names + ("k1",)):
             se = float(np.sqrt(max(cov[i, i], 0.0)))
             value = estimate[name]
-            result["values"][name] = {"value": float(value), "std_error": se, "low": float(value - 1.96 * se),
-                                      "high": float(value + 1.96 * se)}
+            half = float(np.hypot(1.96 * se, allowance[name]))
+            centre = float(moved[name])
+            result["values"][name] = {"value": float(value), "std_error": se, "low": centre - half,
+                                      "high": centre + half, "integration_shift": centre - float(value)}
     return result

@@ -87,10 +87,11 @@ class CholeskyFactor:
         self.nnz = int(indptr[-1])
         cols = np.repeat(np.arange(self.n), np.diff(indptr))
         # CVXOPT stores an spmatrix in compressed-column order, the order of ``values`` in factorize()
-        self._lower = spmatrix(np.ones(self.nnz), np.asarray(indices, dtype=int).tolist(), cols.tolist(),
-                               (self.n, self.n))
+        self._lower = spmatrix(matrix(np.ones(self.nnz)), matrix(np.asarray(indices, dtype=np.int64)),
+                               matrix(cols.astype(np.int64)), (self.n, self.n))
         self._symbolic = None
         self.shape = (self.n, self.n)
+        self.analyses = 0  # symbolic analyses done (1 after the first factorisation, and it stays 1)
 
     def factorize(self, values) -> None:
         """Numeric factorisation for new values of the lower triangle (compressed-column order).
@@ -106,6 +107,7 @@ class CholeskyFactor:
         self._lower.V = matrix(values)
         if self._symbolic is None:
             self._symbolic = cholmod.symbolic(self._lower)
+            self.analyses += 1
         try:
             cholmod.numeric(self._lower, self._symbolic)
         except ArithmeticError as exc:

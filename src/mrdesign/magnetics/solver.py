@@ -21,9 +21,11 @@ is one sparse product with A, the residual one with its transpose, and the tange
 one batched matrix product per Newton step, summed into the upper triangle of a pattern fixed once
 (:class:`~mrdesign.magnetics.linalg.UpperPattern`), on which the Cholesky analysis is reused.
 
-A P2 solve without a starting guess first solves P1 on the same mesh (a fifth of the unknowns, several
-times cheaper per Newton step), which does the damped global phase of Newton; P2 then only needs its
-quadratic tail (``benchmarks/fem.py``).
+A P2 solve without a starting guess first solves P1 on the same mesh (a quarter of the unknowns, about
+four times cheaper per Newton step), which does the damped global phase of Newton; P2 then mostly needs
+its fast tail. There, once a step has cut the residual tenfold, chord steps reuse the last factorisation
+(a solve and a residual instead of a tangent and a factorisation) for as long as they keep doing so.
+Measured in ``benchmarks/fem.py``.
 
 The solver is pure numerics: arrays and scikit-fem objects in, arrays out; no printing or files.
 """
@@ -36,9 +38,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 import skfem
-from skfem import LinearForm
 
 from ..errors import ConvergenceError, InputError
+from ..materials import LinearMaterial
 from .linalg import TangentSolver, UpperMatrix, UpperPattern, serial_blas
 
 ELEMENTS = {1: skfem.ElementTriP1, 2: skfem.ElementTriP2, 3: skfem.ElementTriP3}
@@ -66,11 +68,6 @@ CHORD_BELOW = 1e-2
 # CG iterations preconditioned with the last Newton factorisation for dA/dI before K itself is factorised:
 # past about four, a fresh factorisation (0.016 s for P2) costs less than the iterations (0.003 s each).
 INCREMENTAL_CG_ITERATIONS = 4
-
-
-@LinearForm
-def _source(v, w):
-    return w.j * v * w.x[0]
 
 
 @dataclass
@@ -171,7 +168,7 @@ class Solver:
     dirichlet : sequence of str
         Boundary names where A = 0 (the axis and the far boundary).
     order : int
-        Polynomial order of the Lagrange elements, 1 or 2.
+        Polynomial order of the Lagrange elements: 1, 2, or 3 (used for error estimates).
 
     Attributes
     ----------
@@ -201,6 +198,16 @@ class Solver:
         if np.any(self.material_index < 0):
             raise InputError(f"{np.sum(self.material_index < 0)} elements have no material", field="materials")
         self._groups = [np.flatnonzero(self.material_index == k) for k in range(len(self.materials))]
+        # For Newton: the reluctivity of linear materials once, and the regions of each nonlinear
+        # material object merged (one curve evaluation per steel, however many regions it fills).
+        self._linear_nu = np.zeros(n_el)
+        merged = {}
+        for mat, elems in zip(self.materials, self._groups):
+            if isinstance(mat, LinearMaterial):
+                self._linear_nu[elems] = mat.nu(np.zeros(1))[0]
+            else:
+                merged.setdefault(id(mat), (mat, []))[1].append(elems)
+        self._nonlinear = [(mat, np.sort(np.concatenate(parts))) for mat, parts in merged.values()]
         missing = [name for name in dirichlet if name not in mesh.boundaries]
         if missing:
             raise InputError(f"no boundary {missing} in the mesh", field="dirichlet")
@@ -219,11 +226,18 @@ class Solver:
             (self._curl.transpose(1, 2, 3, 0).ravel(),
              np.broadcast_to(self._dofs.T[None, :, None, :], (2, ne, nq, nb)).ravel(),
              np.arange(0, 2 * ne * nq * nb + 1, nb)), shape=(2 * ne * nq, self.n_dofs))
-        self._from_b = self._to_b.T.tocsr()
-        # the curls of each element as a (basis) x (component, point) matrix, for batched element matrices
-        self._curl_rows = np.ascontiguousarray(
-            np.concatenate([self._curl[:, 0], self._curl[:, 1]], axis=-1).transpose(1, 0, 2))
+        # the source ∫ J φ_i r dr dz as one sparse product with J at the quadrature points
+        values = np.array([np.asarray(phi) * self.weight for phi, *_ in self.basis.basis])  # (basis, el, pt)
+        self._source = sp.csr_matrix(
+            (values.ravel(), (np.broadcast_to(self._dofs[:, :, None], values.shape).ravel(),
+                              np.broadcast_to(np.arange(ne * nq).reshape(ne, nq), values.shape).ravel())),
+            shape=(self.n_dofs, ne * nq))
         self._pattern = UpperPattern(self._dofs, self.free_dofs, self.n_dofs)
+        self._curl_cols = tuple(np.ascontiguousarray(self._curl[:, k].transpose(1, 2, 0)) for k in range(2))
+        self._pair_index = self._pattern.pairs[:, 0] * nb + self._pattern.pairs[:, 1]
+        i, j = self._pattern.pairs.T  # C_i·C_j per element, pair and point: (elements, pairs, points)
+        self._curl_products = np.ascontiguousarray(
+            (self._curl[i, 0] * self._curl[j, 0] + self._curl[i, 1] * self._curl[j, 1]).transpose(1, 0, 2))
         self.linear_solver = TangentSolver(self._pattern)
         self._p1 = None  # P1 solver on the same mesh, built at the first P2 solve that starts from it
         self.chord = True
@@ -247,33 +261,44 @@ class Solver:
                 arr[elems] = getattr(mat, method)(b2[elems])
         return out
 
+    def _nu(self, b2, derivative=False):
+        """ν(b²) at the quadrature points [m/H], and dν/d(b²) with ``derivative`` (as material_fields)."""
+        nu = np.repeat(self._linear_nu[:, None], b2.shape[1], axis=1)
+        dnu = np.zeros_like(b2) if derivative else None
+        for mat, elems in self._nonlinear:
+            part = b2[elems]
+            nu[elems] = mat.nu(part)
+            if derivative:
+                dnu[elems] = mat.dnu_db2(part)
+        return (nu, dnu) if derivative else nu
+
     def load_vector(self, current_density):
         """Source vector ∫ J v r [A] for a current density [A/m²] per element, shape (elements,), or at
         the quadrature points, shape (elements, points)."""
         j = np.asarray(current_density, dtype=float)
         if j.ndim == 1:
             j = j[:, None]
-        return _source.assemble(self.basis, j=np.broadcast_to(j, self.radius.shape))
+        return self._source @ np.broadcast_to(j, self.radius.shape).ravel()
 
     def residual(self, A, load):
         """Residual R(A) = ∫ ν B·C(φ_i) r − load of the weak form, per radian, on all dofs."""
         br, bz = self.flux_density(A)
-        (nu,) = self.material_fields(br**2 + bz**2, "nu")
-        h = nu * self.weight  # ν r dr dz: R = Σ_q h B·C(φ_i)
-        return self._from_b @ np.concatenate([(h * br).ravel(), (h * bz).ravel()]) - load
+        h = self._nu(br**2 + bz**2) * self.weight  # ν r dr dz: R = Σ_q h B·C(φ_i)
+        return self._to_b.T @ np.concatenate([(h * br).ravel(), (h * bz).ravel()]) - load
 
     def _tangent_values(self, A) -> np.ndarray:
         """The tangent at A as the values of its upper triangle on the fixed pattern."""
         br, bz = self.flux_density(A)
-        nu, dnu = self.material_fields(br**2 + bz**2, "nu", "dnu_db2")
+        nu, dnu = self._nu(br**2 + bz**2, derivative=True)
         a, d = nu * self.weight, 2.0 * dnu * self.weight
-        # per quadrature point the 2x2 matrix M = a I + d B Bᵀ; element entry (i, j) = Σ_q C_i·M C_j
-        m00, m01, m11 = a + d * br * br, d * br * bz, a + d * bz * bz
-        c0, c1 = self._curl[:, 0], self._curl[:, 1]
-        mc = np.concatenate([m00 * c0 + m01 * c1, m01 * c0 + m11 * c1], axis=-1).transpose(1, 2, 0)
-        element = self._curl_rows @ mc  # (elements, basis, basis)
-        pairs = self._pattern.pairs
-        return self._pattern.assemble(element[:, pairs[:, 0], pairs[:, 1]].T)
+        # element entry (i, j) = Σ_q a (C_i·C_j) + d (B·C_i)(B·C_j), the first with the products C_i·C_j
+        # kept per point, the second as a small matrix product per element; both batched over elements
+        ne = a.shape[0]
+        local = np.matmul(self._curl_products, a[:, :, None])[:, :, 0]  # (elements, pairs)
+        c0, c1 = self._curl_cols
+        bc = br[:, :, None] * c0 + bz[:, :, None] * c1  # B·C_j, (elements, points, basis)
+        local += np.matmul(bc.transpose(0, 2, 1), d[:, :, None] * bc).reshape(ne, -1)[:, self._pair_index]
+        return self._pattern.assemble(local.T)
 
     def tangent(self, A) -> sp.csr_matrix:
         """Newton tangent at A on the free dofs (symmetric positive definite for monotone curves)."""
@@ -458,17 +483,37 @@ class Solver:
     def incremental_response(self, solution: FieldSolution, dload):
         """dA for a load increment ``dload`` at the converged state: the linearised problem K dA = dF.
 
-        K is the tangent at ``solution.A``. It is solved by conjugate gradients preconditioned with the
-        solver's last factorisation (that of the last Newton step, one step before convergence, when
-        nothing was solved in between: one or two iterations), to a verified relative residual of 1e-10;
-        with no usable factorisation, K itself is factorised.
+        K is the tangent at ``solution.A``. When the solve ended on a Newton step and nothing was
+        factorised since, its factorisation (of the tangent one step before convergence) preconditions
+        conjugate gradients on K (one to three iterations); otherwise (a chord step last, another solve
+        in between, no Newton step) K itself is factorised, which also leaves the exact tangent for the
+        next solve. Either way the answer is verified to a relative residual of 1e-10, CG falling back
+        to a factorisation after :data:`INCREMENTAL_CG_ITERATIONS`.
+
+        Parameters
+        ----------
+        solution : FieldSolution
+            A converged state of this solver.
+        dload : ndarray
+            Load increment on all dofs, e.g. :meth:`load_vector` of the current density per ampere [A].
+
+        Returns
+        -------
+        ndarray
+            dA on all dofs (zero on the Dirichlet ones) [Wb/m per unit of the load increment].
         """
         free = self.free_dofs
+        linear = self.linear_solver
+        # the last factorisation is one Newton step old only if this solve made it and ended on it
+        fresh = (solution.factorization == linear.factorizations and bool(solution.report.newton_steps)
+                 and solution.report.newton_steps[-1])
         with serial_blas():
             K = UpperMatrix(self._pattern, self._tangent_values(solution.A))
             dA = np.zeros(self.n_dofs)
-            dA[free] = self.linear_solver.refine_solve(K, np.asarray(dload, dtype=float)[free],
-                                                       max_iterations=INCREMENTAL_CG_ITERATIONS)
+            if not fresh:  # stale (chord steps since, or another solve): the exact tangent, factorised
+                linear.factorize(K.values)
+            dA[free] = linear.refine_solve(K, np.asarray(dload, dtype=float)[free],
+                                           max_iterations=INCREMENTAL_CG_ITERATIONS)
         return dA
 
 
