@@ -192,8 +192,9 @@ def machine_stage(ctx: Context, settings: dict, folder: Path, design=None) -> St
     figures = write_comparison_figures(runs, folder)
     for name, (_, summary) in runs.items():
         write_json(folder / f"summary_{name}.json", summary)
+    # the report shows the overlays (all cases on shared axes); the per-case panels stay in the folder
     out = StageOutput(figures=[Path(p).relative_to(folder).as_posix() for p in figures
-                               if str(p).endswith(".png")])
+                               if str(p).endswith(".png") and not str(p).endswith("_panels.png")])
     out.tables["metrics"] = _rows(table)
     for name, (_, summary) in runs.items():
         out.metrics[f"{name}_walking_final_mm"] = float(summary["walking"]["final_distance_mm"])
