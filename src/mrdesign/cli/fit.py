@@ -51,9 +51,9 @@ def add_parser(sub):
     p.add_argument("--force-offset", type=float, default=None,
                    help="--data: the force sensor's known offset [N] (a tare reading), taken out of the preload; "
                    "without it the fitted constant force counts as preload (the two cannot be told apart)")
-    p.add_argument("--offsets", choices=("per-test", "common"), default=FitOptions.offsets,
+    p.add_argument("--offsets", choices=("per-test", "common"), default=None,
                    help="one force constant per test (a load cell re-zeroed between tests) or one for all "
-                   f"(default {FitOptions.offsets})")
+                   "(default: per-test with --data, common for virtual tests, which have no sensor)")
     p.add_argument("--motion", choices=("estimated", "as-recorded"), default="estimated",
                    help="estimated (default): each test's motion estimated from x (harmonic model, consistent x and "
                    "xdot: noisy x/xdot do not bias the fit); as-recorded: the table's x and xdot as they are")
@@ -86,7 +86,7 @@ def options_from(args) -> FitOptions:
         raise InputError(f"must be >= 1, got {args.max_nfev!r}", source="command line", field="--max-nfev")
     command = args.voltage_law or ("as-given" if args.data else "linearised")
     return FitOptions(settle_fraction=args.settle, eta=args.eta, seed=args.seed, max_nfev=args.max_nfev,
-                      command=command, offsets=args.offsets)
+                      command=command, offsets=args.offsets or ("per-test" if args.data else "common"))
 
 
 def command_range(text):

@@ -50,7 +50,8 @@ def design_tests(path, currents=None, amplitudes=DEFAULT_AMPLITUDES_M, frequenci
     return table, design.driver, source
 
 
-def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="linearised"), progress=None) -> Path:
+def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="linearised", offsets="common"),
+                  progress=None) -> Path:
     """The fitted Bouc–Wen parameter file of a design, from the cache or made now [path].
 
     Parameters
@@ -60,7 +61,7 @@ def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="lin
     cache_dir : path
         Cache folder (FEM tables and fitted dampers).
     options : FitOptions
-        Fit settings (default: linearised command).
+        Fit settings (default: linearised command, one force constant: virtual tests have no sensor offset).
     progress : callable, optional
         Called with one-line messages.
     """
