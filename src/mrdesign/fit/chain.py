@@ -52,7 +52,8 @@ def design_tests(path, currents=None, amplitudes=DEFAULT_AMPLITUDES_M, frequenci
     return table, design.driver, source
 
 
-def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="linearised"), progress=None) -> Path:
+def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="linearised", offsets="common"),
+                  progress=None) -> Path:
     """The fitted Bouc–Wen parameter file of a design, from the cache or made now [path].
 
     Its command filter η comes from the damper's transient step response (:mod:`mrdesign.damper.response`),
@@ -65,7 +66,7 @@ def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="lin
     cache_dir : path
         Cache folder (FEM tables and fitted dampers).
     options : FitOptions
-        Fit settings (default: linearised command).
+        Fit settings (default: linearised command, one force constant: virtual tests have no sensor offset).
     progress : callable, optional
         Called with one-line messages.
     """
