@@ -38,6 +38,8 @@ What GetDP discretises (and how it differs from mrdesign on the same mesh)
 
 from __future__ import annotations
 
+import contextlib
+
 import re
 import shutil
 import subprocess
@@ -47,6 +49,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 MU0 = 4e-7 * np.pi
 DIRICHLET_GROUPS = ("axis", "far")
@@ -152,6 +155,17 @@ def materials_for(geometry, linear=None, resample=False):
         else:
             out[region] = Linear(float(mat.mu_r))
     return out
+
+
+@contextlib.contextmanager
+def unphysical_linear_materials():
+    """Allow the linear test materials of :func:`linear_geometry` (tables to 4e6 T, far beyond any real
+    saturation, which mrdesign refuses in user files) while the block runs."""
+    from mrdesign.materials import bh
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(bh, "MAX_FLUX_DENSITY", float("inf"))
+        yield
 
 
 def linear_geometry(geometry, folder, mu=LINEAR_MU):

@@ -105,6 +105,13 @@ def alternating(values):
     return all(np.sign(v) == (-1) ** (k + 1) for k, v in enumerate(values))
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _linear_test_materials():
+    # the linear reference materials are unphysical on purpose (see getdp_support.linear_geometry)
+    with gs.unphysical_linear_materials():
+        yield
+
+
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):
     return tmp_path_factory.mktemp("topologies")

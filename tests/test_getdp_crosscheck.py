@@ -57,6 +57,13 @@ LINEAR_TOL = [(1, 5e-3, 5e-3), (2, 3e-4, 1e-4)]
 NONLINEAR_TOL = [(1, 5e-3, 5e-3), (2, 3e-4, 1e-4)]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _linear_test_materials():
+    # the linear reference materials are unphysical on purpose (see getdp_support.linear_geometry)
+    with gs.unphysical_linear_materials():
+        yield
+
+
 @pytest.fixture(scope="module")
 def piston(tmp_path_factory):
     g = PistonGeometry.from_toml(GEOMETRY)
