@@ -55,7 +55,7 @@ def test_in_process_table(in_process):
     _, result = in_process
     t = result.table
     assert list(t["status"]) == ["ok", "error", "ok"] and result.failed == 1 and result.computed == 3
-    assert "gap.height" in t.loc[1, "error"] and "(0, 2] m" in t.loc[1, "error"]
+    assert "gap.height" in t.loc[1, "error"] and "must be a length in [1e-05, 2] m" in t.loc[1, "error"]
     ok = t[t["status"] == "ok"]
     # a wider gap lowers the yield force (tau_y L_a / g, with less field): monotone, and the range is as defined
     assert ok["force_on_N"].iloc[0] > ok["force_on_N"].iloc[1] > 0
