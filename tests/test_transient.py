@@ -150,3 +150,25 @@ def test_force_step_of_the_washer_damper_is_slower_than_its_current():
     assert step.force_N[-1] > 0 and np.all(np.diff(step.force_N) >= -1e-4 * step.force_N[-1])
     # the fitted filter reproduces the 63 % time it is fitted to within the S-shape's misfit
     assert rt["filter_t63_s"] == pytest.approx(rt["force_t63_s"], rel=0.3) and step.eta_residual < 0.1
+
+
+def test_a_steel_from_a_file_needs_its_conductivity(tmp_path, default_geometry):
+    from conftest import DEFAULT_GEOMETRY
+    from mrdesign.geometry import load_piston
+    from mrdesign.magnetics.transient import element_conductivity
+    from mrdesign.materials.library import DATA
+
+    (tmp_path / "steel.csv").write_text((DATA / "steel_1018.csv").read_text())
+    text = DEFAULT_GEOMETRY.read_text().replace('core = "AISI 1018"', 'core = "steel.csv"')
+    (tmp_path / "a.toml").write_text(text)
+    model = PistonModel(load_piston(tmp_path / "a.toml"), order=1, mesh_scale=3.0)
+    with pytest.raises(InputError, match=r"\[conductivity\] core") as err:
+        element_conductivity(model)
+    assert err.value.field == "conductivity.core"
+    (tmp_path / "b.toml").write_text(text + "\n[conductivity]\ncore = 5.0e6\n")
+    model = PistonModel(load_piston(tmp_path / "b.toml"), order=1, mesh_scale=3.0)
+    sigma = element_conductivity(model)
+    assert set(np.unique(sigma[model.solver.basis.mesh.subdomains["core"]])) == {5.0e6}
+    (tmp_path / "c.toml").write_text(text + "\n[conductivity]\ncore = -1\n")
+    with pytest.raises(InputError, match="conductivity.core"):
+        load_piston(tmp_path / "c.toml")

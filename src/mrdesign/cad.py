@@ -38,10 +38,11 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .geometry import CoilRegion, add_boundary_groups, add_size_field, check_design_name, default_design_name
+from .geometry import (CoilRegion, add_boundary_groups, add_size_field, check_conductivities, check_design_name,
+                       default_design_name)
 
 SUFFIXES = (".geo", ".step", ".stp", ".brep")
-_SECTIONS = {"name": None, "model": {"file"}, "regions": None, "coils": None, "coil": {"wire_diameter", "resistivity"},
+_SECTIONS = {"name": None, "model": {"file"}, "regions": None, "conductivity": None, "coils": None, "coil": {"wire_diameter", "resistivity"},
              "gap": {"regions", "extent"}, "piston": {"rod_radius"}, "mesh": {"gap_elements"},
              "damper": None, "driver": None}
 
@@ -117,6 +118,7 @@ class CadPiston:
     rod_radius_m: float | None = None
     gap_extent_m: tuple | None = None
     gap_elements: int = 5
+    conductivity: dict = field(default_factory=dict)
     name: str = "cad-piston"
     source: str = ""
     _survey: dict = field(default=None, repr=False, compare=False)
@@ -189,7 +191,15 @@ class CadPiston:
         if not isinstance(elements, int) or isinstance(elements, bool) or not 1 <= elements <= 50:
             fail("mesh.gap_elements", f"must be a whole number in 1..50, got {elements!r}")
         name = check_design_name(data.get("name", default_design_name(default_name)), source)
+        conductivity = data.get("conductivity", {})
+        if not isinstance(conductivity, dict):
+            fail("conductivity", "must be a section: region = conductivity [S/m]")
+        for key in conductivity:
+            if key not in regions:
+                fail(f"conductivity.{key}", f"no such region in [regions]: {sorted(regions)}")
+        check_conductivities(conductivity, source)
         piston = cls(model_file=str(path), regions=dict(regions), coil_specs=coils, gap_regions=tuple(gap_regions),
+                     conductivity=dict(conductivity),
                      rod_radius_m=rod, gap_extent_m=tuple(extent) if extent else None, gap_elements=elements,
                      name=name, source=source, **kwargs)
         piston._check()

@@ -46,7 +46,8 @@ _TOML_FIELDS = {
     "wire_resistivity": ("coil", "resistivity"), "gap_elements": ("mesh", "gap_elements"),
     "far_factor": ("mesh", "far_factor"),
 }
-_SECTIONS = {"materials": set(DEFAULT_MATERIALS) | set(OPTIONAL_MATERIALS)}
+_SECTIONS = {"materials": set(DEFAULT_MATERIALS) | set(OPTIONAL_MATERIALS),
+             "conductivity": set(DEFAULT_MATERIALS) | set(OPTIONAL_MATERIALS)}
 # Sections of a design file that the rest of the damper owns (read by mrdesign.damper.design).
 DAMPER_SECTIONS = ("damper", "driver")
 for _section, _key in _TOML_FIELDS.values():
@@ -109,6 +110,15 @@ def check_design_name(name, source="") -> str:
     return name
 
 
+def check_conductivities(values: dict, source="") -> dict:
+    """Validate a ``[conductivity]`` table: key → a number in [0, 1e9] S/m."""
+    for key, value in values.items():
+        if not _is_number(value) or not 0 <= value <= 1e9:
+            raise InputError(f"must be a conductivity in [0, 1e9] S/m (AISI 1018: 6.29e6), got {value!r}",
+                             source=source or None, field=f"conductivity.{key}")
+    return values
+
+
 def default_design_name(stem: str) -> str:
     """A safe design name from a file name (other characters become ``-``)."""
     slug = re.sub(r"[^A-Za-z0-9._-]+", "-", stem).strip("-.").replace("..", ".")
@@ -162,6 +172,9 @@ class PistonGeometry:
     materials : dict
         Material name or file for ``core``, ``housing``, ``rod``, ``flange``, ``fluid`` and optionally
         ``bridge`` (default: the core's) and ``chamber`` (the bore beyond the piston; default: the fluid).
+    conductivity : dict
+        Electrical conductivity [S/m] by material key, for transient magnetics: required for a steel given
+        by a file, an override for a shipped one (e.g. an effective value for a laminated part).
     gap_elements : int
         Mesh elements across the gap height [-].
     far_factor : float
@@ -188,6 +201,7 @@ class PistonGeometry:
     wire_diameter: float = 0.000321
     wire_resistivity: float = 1.72e-8
     materials: dict = field(default_factory=lambda: dict(DEFAULT_MATERIALS))
+    conductivity: dict = field(default_factory=dict)
     gap_elements: int = 5
     far_factor: float = 5.0
     name: str = "piston"
@@ -199,6 +213,7 @@ class PistonGeometry:
             if isinstance(value, (list, tuple)):
                 object.__setattr__(self, name, tuple(value))
         object.__setattr__(self, "materials", dict(self.materials))
+        object.__setattr__(self, "conductivity", dict(self.conductivity))
         self.validate()
 
     # --- reading -------------------------------------------------------------------------------------
@@ -227,7 +242,8 @@ class PistonGeometry:
                   if key in data.get(section, {})}
         materials = {**DEFAULT_MATERIALS, **data.get("materials", {})}
         name = check_design_name(data.get("name", default_design_name(default_name)), source)
-        return cls(**kwargs, materials=materials, name=name, source=source)
+        return cls(**kwargs, materials=materials, conductivity=data.get("conductivity", {}), name=name,
+                   source=source)
 
     def replace(self, **changes) -> "PistonGeometry":
         """A copy with some parameters changed (validated again)."""
@@ -306,6 +322,7 @@ class PistonGeometry:
                            f"factor {fill:.2f} > {MAX_FILL_FACTOR:.3f} (hexagonal packing) in the "
                            f"{area * 1e6:g} mm^2 groove")
         check_design_name(self.name, self.source)
+        check_conductivities(self.conductivity, self.source or self.name)
         missing = set(DEFAULT_MATERIALS) - set(self.materials)
         if missing:
             self._fail("materials", f"missing {sorted(missing)}")
@@ -516,8 +533,9 @@ class PistonGeometry:
                 "housing_out": (self.housing_outer_radius, zc)}
 
     def fingerprint(self) -> dict:
-        """Everything of the drawing that determines the field (for cache keys)."""
-        return {k: v for k, v in dataclasses.asdict(self).items() if k not in ("name", "source", "materials")}
+        """Everything of the drawing that determines the (magnetostatic) field, for cache keys."""
+        return {k: v for k, v in dataclasses.asdict(self).items()
+                if k not in ("name", "source", "materials", "conductivity")}
 
     def summary(self) -> dict:
         """Key dimensions and coil data, SI units in the key names."""

@@ -150,7 +150,8 @@ def map_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
 
 def fit_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageOutput:
     """Fit: the modified Bouc–Wen parameters from the design's virtual tests (``damper.toml``)."""
-    from .fit.chain import design_tests
+    from .damper.design import DamperDesign
+    from .fit.chain import command_filter_from_step, design_tests
     from .fit.identify import FitOptions
     from .fit.workflow import fit_table
 
@@ -158,13 +159,16 @@ def fit_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
     table, driver, source = design_tests(ctx.design_file, f["currents_A"], f["amplitudes_m"], f["frequencies_Hz"],
                                          cache_dir=ctx.stage_dirs["fem"])
     options = FitOptions(command=f["command"], seed=int(f["seed"]), max_nfev=int(f["max_nfev"]))
+    options, source["command_filter"] = command_filter_from_step(DamperDesign.from_toml(ctx.design_file), options)
     result, metadata, files = fit_table(table, folder / "damper.toml", source, driver=driver, options=options,
                                         figures=True)
     out = StageOutput(warnings=list(result.warnings))
     out.figures = [Path(p).name for p in files if str(p).endswith(".png")]
     nrmse = {str(k): float(v) for k, v in result.nrmse.items()}
     out.metrics = {"nrmse_max": max(nrmse.values()), "nrmse_mean": float(np.mean(list(nrmse.values()))),
-                   "tests": len(nrmse), "fit_seconds": float(result.seconds["total"])}
+                   "tests": len(nrmse), "fit_seconds": float(result.seconds["total"]),
+                   "eta_from_step_response_per_s": source["command_filter"]["eta_per_s"],
+                   "force_t90_after_command_step_s": source["command_filter"].get("force_t90_s")}
     out.tables["fitted parameters"] = [{"parameter": k, "value": v}
                                        for k, v in result.parameters.to_dict().items()]
     out.tables["NRMSE per test"] = [{"test": k, "nrmse_pct": 100 * v} for k, v in nrmse.items()]

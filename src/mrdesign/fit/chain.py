@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from ..damper.design import DamperDesign
 from ..damper.field_table import field_key
 from ..damper.response import force_step
 from ..damper.virtual_tests import virtual_test_table
+from ..errors import InputError
 from ..geometry import design_path
 from .identify import FitOptions
 from .testdata import file_hash, validate_table
@@ -87,15 +89,28 @@ def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="lin
             progress(f"fitted damper of {path} from the cache: {out}")
         return out
     table, driver, source = design_tests(path, cache_dir=cache_dir)
-    # constant-command virtual tests cannot show the command filter: take eta from the damper's own step
-    # response (transient magnetics, eddy currents included) so the machine sees the damper's real lag
     if progress:
         progress(f"response time of {path}: transient step of the driver to full current")
-    step = force_step(design)
-    options = dataclasses.replace(options, eta=step.eta_per_s)
-    source["command_filter"] = {"method": "first-order lag fitted to the force after a full-current step "
-                                "(mrdesign.damper.response)", "eta_per_s": step.eta_per_s,
-                                "rms_misfit": step.eta_residual, "force_t63_s": step.rise_times_s["force_t63_s"],
-                                "force_t90_s": step.rise_times_s["force_t90_s"]}
+    options, source["command_filter"] = command_filter_from_step(design, options)
     fit_table(table, out, source, driver=driver, options=options, figures=False, progress=progress)
     return out
+
+
+def command_filter_from_step(design, options: FitOptions):
+    """Fit options whose command filter η is the damper's own, and the record of how it was found.
+
+    Constant-command virtual tests cannot show the command filter: η comes from the damper's step response
+    (transient magnetics, eddy currents included; :mod:`mrdesign.damper.response`), so the machine and
+    its controllers see the damper's real lag.
+    """
+    try:
+        step = force_step(design)
+    except InputError as exc:
+        if not str(exc.field or "").startswith("conductivity."):
+            raise
+        warnings.warn(f"{exc}; the command filter keeps eta = {options.eta:g} 1/s", stacklevel=2)
+        return options, {"method": f"not computed ({exc.message})", "eta_per_s": options.eta}
+    record = {"method": "first-order lag fitted to the force after a full-current step (mrdesign.damper.response)",
+              "eta_per_s": step.eta_per_s, "rms_misfit": step.eta_residual,
+              "force_t63_s": step.rise_times_s["force_t63_s"], "force_t90_s": step.rise_times_s["force_t90_s"]}
+    return dataclasses.replace(options, eta=step.eta_per_s), record

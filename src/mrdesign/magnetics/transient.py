@@ -381,10 +381,10 @@ def element_conductivity(model, overrides=None) -> np.ndarray:
     """Conductivity of every element of a :class:`~mrdesign.magnetics.piston.PistonModel` [S/m]: the
     shipped materials' values (``materials/data/conductivity.csv``), coils and fluid non-conducting, a
     region or material key in ``overrides`` (S/m) taking precedence (e.g. an effective value for a
-    laminated or slit part)."""
+    laminated or slit part), after the design's own ``[conductivity]`` table."""
     from ..materials import conductivity
 
-    overrides = dict(overrides or {})
+    overrides = {**getattr(model.geometry, "conductivity", {}), **(overrides or {})}
     geometry, mesh = model.geometry, model.solver.basis.mesh
     specs = geometry.region_materials()
     coils = {c.group for c in geometry.coils()}
