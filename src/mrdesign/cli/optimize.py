@@ -7,8 +7,8 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import InputError
 from ..optimize import Study, optimise, write_optimum
+from .sweep import add_cluster_options, check_cluster_options
 
 
 def add_parser(sub):
@@ -20,21 +20,14 @@ def add_parser(sub):
                        "and each constraint's margin.")
     p.add_argument("study", help="study TOML file, e.g. pipelines/washer-optimize.toml")
     p.add_argument("--out", default=None, help="output folder (default out/<study name>)")
-    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="address of a running Dask scheduler, or 'in-process' (default: a local cluster, one "
-                   "worker per core)")
-    p.add_argument("--workers", type=int, default=None, help="workers of the local cluster (default one per core)")
+    add_cluster_options(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
-    if args.workers is not None and args.workers < 1:
-        raise InputError("must be a whole number >= 1", source="command line", field="--workers")
-    if args.scheduler not in (None, "in-process") and "://" not in args.scheduler:
-        raise InputError(f"must be an address like tcp://127.0.0.1:8786 or 'in-process', got {args.scheduler!r}",
-                         source="command line", field="--scheduler")
+    check_cluster_options(args)
     study = Study.from_toml(args.study)
     out = Path(args.out or Path("out") / study.name)
     say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))

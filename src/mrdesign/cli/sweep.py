@@ -20,22 +20,32 @@ def add_parser(sub):
                        "finished points are kept, so a killed sweep resumes.")
     p.add_argument("sweep", help="sweep TOML file")
     p.add_argument("--out", default=None, help="output folder (default out/<sweep name>)")
-    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                   help="address of a running Dask scheduler, or 'in-process' for no Dask (default: a local "
-                   "cluster of processes, one per core)")
-    p.add_argument("--workers", type=int, default=None, help="workers of the local cluster (default one per core)")
+    add_cluster_options(p)
     p.add_argument("--no-figures", action="store_true", help="skip the summary figures")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run the subcommand; return the exit code."""
+def add_cluster_options(p):
+    """``--scheduler`` and ``--workers``, shared by the commands that run on Dask."""
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="address of a running Dask scheduler, or 'in-process' for no Dask (default: a local "
+                   "cluster of processes, one per core)")
+    p.add_argument("--workers", type=int, default=None, help="workers of the local cluster (default one per core)")
+
+
+def check_cluster_options(args):
+    """Validate ``--scheduler`` and ``--workers`` before any work."""
     if args.workers is not None and args.workers < 1:
         raise InputError("must be a whole number >= 1", source="command line", field="--workers")
     if args.scheduler not in (None, "in-process") and "://" not in args.scheduler:
         raise InputError(f"must be an address like tcp://127.0.0.1:8786 or 'in-process', got {args.scheduler!r}",
                          source="command line", field="--scheduler")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the subcommand; return the exit code."""
+    check_cluster_options(args)
     sweep = Sweep.from_toml(args.sweep)
     out = Path(args.out or Path("out") / sweep.name)
     say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
