@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 from .io import atomic_path  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from .magnetics.fields import element_fields, region_boundaries, vertex_potential  # noqa: E402
+from .magnetics.fields import element_fields, element_mean, region_boundaries, vertex_potential  # noqa: E402
 
 
 def _save(fig, path, dpi=150):
@@ -36,28 +36,32 @@ def plot_field(result, geometry, path, n_lines=18):
     psi = r * vertex_potential(solution)
     b = element_fields(solution)["B_abs_T"]
     tri = mtri.Triangulation(r * 1e3, z * 1e3, mesh.t.T)
-    z0, z1 = geometry.gap_extent()
-    margin = 0.6 * (z1 - z0)
-    window = ((mesh.p[1, mesh.t].min(axis=0) < z1 + margin) & (mesh.p[1, mesh.t].max(axis=0) > z0 - margin))
-    solid = np.ones(mesh.t.shape[1], bool)
-    solid[mesh.subdomains.get("air", [])] = False
-    r_max = 1.25 * mesh.p[0, mesh.t[:, solid & window]].max() * 1e3
     fig, ax = plt.subplots(figsize=(5.5, 6.5), constrained_layout=True)
     shade = ax.tripcolor(tri, facecolors=b, cmap="viridis", shading="flat", rasterized=True)
     fig.colorbar(shade, ax=ax, label="|B| [T]")
     if np.ptp(psi) > 0:
         levels = np.linspace(psi.min(), psi.max(), n_lines + 2)[1:-1]
         ax.tricontour(tri, psi, levels=levels, colors="black", linewidths=0.5)
-    ax.add_collection(LineCollection(region_boundaries(mesh, result.region_names) * 1e3, colors="0.85",
-                                     linewidths=0.5))
-    ax.set_xlim(0, r_max)
-    ax.set_ylim((z0 - margin) * 1e3, (z1 + margin) * 1e3)
-    ax.set_aspect("equal")
-    ax.set_xlabel("r [mm]")
+    _piston_frame(ax, mesh, geometry, result.region_names, color="0.85")
     ax.set_ylabel("z [mm]")
     poles = ", ".join(f"{p.mean_B_T:.3f}" for p in result.poles)
     ax.set_title(f"{geometry.name}: I = {result.current_A:g} A, gap mean |B| = {poles} T", fontsize=9)
     return _save(fig, path)
+
+
+def _piston_frame(ax, mesh, geometry, region_names, color):
+    """Region boundaries, and the view of the piston: the gap's length and 60 % of it beyond each end,
+    radially 1.25 times the outermost solid (non-air) part within that span [mm]."""
+    z0, z1 = geometry.gap_extent()
+    margin = 0.6 * (z1 - z0)
+    z_of = mesh.p[1, mesh.t]
+    window = (z_of.min(axis=0) < z1 + margin) & (z_of.max(axis=0) > z0 - margin)
+    window[mesh.subdomains.get("air", [])] = False
+    ax.add_collection(LineCollection(region_boundaries(mesh, region_names) * 1e3, colors=color, linewidths=0.5))
+    ax.set_xlim(0, 1.25 * mesh.p[0, mesh.t[:, window]].max() * 1e3)
+    ax.set_ylim((z0 - margin) * 1e3, (z1 + margin) * 1e3)
+    ax.set_aspect("equal")
+    ax.set_xlabel("r [mm]")
 
 
 def plot_b_vs_current(table, path, fluid_name="MR fluid"):
@@ -133,22 +137,13 @@ def plot_eddy_currents(response, model, geometry, path, fractions=(0.02, 0.1, 0.
     mesh = basis.mesh
     sigma = element_conductivity(model)
     tri = mtri.Triangulation(mesh.p[0] * 1e3, mesh.p[1] * 1e3, mesh.t.T)
-    z0, z1 = geometry.gap_extent()
-    margin = 0.6 * (z1 - z0)
-    solid = sigma > 0
-    r_max = 1.25 * mesh.p[0, mesh.t[:, solid]].max() * 1e3 if solid.any() else 1e3 * geometry.housing_inner_radius
     fig, axes = plt.subplots(1, len(fractions), figsize=(3.2 * len(fractions), 5.5), constrained_layout=True)
     for ax, fraction in zip(np.atleast_1d(axes), fractions):
         k = max(1, int(np.searchsorted(h.t_s, fraction * h.t_s[-1])))
         a_dot = basis.interpolate((h.potentials[k] - h.potentials[k - 1]) / (h.t_s[k] - h.t_s[k - 1]))
-        density = sigma * np.abs(np.sum(np.asarray(a_dot) * basis.dx, axis=1) / np.sum(basis.dx, axis=1))
+        density = sigma * np.abs(element_mean(basis, a_dot))
         shade = ax.tripcolor(tri, facecolors=density / 1e6, cmap="magma", shading="flat", rasterized=True)
-        ax.add_collection(LineCollection(region_boundaries(mesh, model.region_names) * 1e3, colors="0.6",
-                                         linewidths=0.4))
-        ax.set_xlim(0, r_max)
-        ax.set_ylim((z0 - margin) * 1e3, (z1 + margin) * 1e3)
-        ax.set_aspect("equal")
-        ax.set_xlabel("r [mm]")
+        _piston_frame(ax, mesh, geometry, model.region_names, color="0.6")
         ax.set_title(f"t = {1e3 * h.t_s[k]:.2f} ms", fontsize=9)
         fig.colorbar(shade, ax=ax, label="eddy current density [A/mm²]", shrink=0.8)
     np.atleast_1d(axes)[0].set_ylabel("z [mm]")

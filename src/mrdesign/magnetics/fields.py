@@ -12,12 +12,17 @@ def vertex_potential(solution: FieldSolution) -> np.ndarray:
     return solution.A[solution.basis.nodal_dofs[0]]
 
 
+def element_mean(basis, values) -> np.ndarray:
+    """Area-weighted mean over each triangle of values at the quadrature points, shape (elements, points)."""
+    return np.sum(np.asarray(values) * basis.dx, axis=1) / np.sum(basis.dx, axis=1)
+
+
 def element_fields(solution: FieldSolution) -> dict[str, np.ndarray]:
     """Element means of B_r, B_z and |B| [T] (area-weighted over each triangle)."""
     br, bz = solution.flux_density()
-    dx = solution.basis.dx
-    mean = lambda f: np.sum(f * dx, axis=1) / np.sum(dx, axis=1)  # noqa: E731
-    return {"B_r_T": mean(br), "B_z_T": mean(bz), "B_abs_T": mean(np.sqrt(br**2 + bz**2))}
+    basis = solution.basis
+    return {"B_r_T": element_mean(basis, br), "B_z_T": element_mean(basis, bz),
+            "B_abs_T": element_mean(basis, np.sqrt(br**2 + bz**2))}
 
 
 def flux_density_at(solution: FieldSolution, points) -> tuple[np.ndarray, np.ndarray]:
