@@ -244,6 +244,17 @@ def _vec(y, i):
 
 
 @njit(cache=True)
+def _case_and_tub(y):
+    """Case and tub kinematics from the state: position, velocity, body-frame angular velocity, rotation
+    matrix and world angular velocity of each."""
+    rc, vc, wc = _vec(y, 0), _vec(y, 7), _vec(y, 10)
+    Rc = rot(y[3], y[4], y[5], y[6])
+    rt, vt, wt = _vec(y, 13), _vec(y, 20), _vec(y, 23)
+    Rt = rot(y[16], y[17], y[18], y[19])
+    return rc, vc, wc, Rc, mul(Rc, wc), rt, vt, wt, Rt, mul(Rt, wt)
+
+
+@njit(cache=True)
 def _line(row, Rc, rc, Rt, rt):
     """A cabinet-to-tub element (row: cabinet node, tub node in body axes): the two arms, the two world points,
     the length and the unit vector from cabinet to tub."""
@@ -318,12 +329,7 @@ def _jmul(J, w):
 def damper_motion(y, dampers, x_out, xdot_out):
     """Stroke x [m] (from the installed length) and stroke rate ẋ [m/s] of each damper (rows of ``dampers``, as
     packed by :func:`build_model`) in state ``y``."""
-    rc, vc, wc = _vec(y, 0), _vec(y, 7), _vec(y, 10)
-    Rc = rot(y[3], y[4], y[5], y[6])
-    Wc = mul(Rc, wc)
-    rt, vt, wt = _vec(y, 13), _vec(y, 20), _vec(y, 23)
-    Rt = rot(y[16], y[17], y[18], y[19])
-    Wt = mul(Rt, wt)
+    rc, vc, wc, Rc, Wc, rt, vt, wt, Rt, Wt = _case_and_tub(y)
     for i in range(dampers.shape[0]):
         a, pb, Pa, Pb, L, e = _line(dampers[i], Rc, rc, Rt, rt)
         x_out[i] = L - dampers[i, 6]
@@ -366,12 +372,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
             F[b, i] = 0.0
             Mo[b, i] = 0.0
     # kinematics of the bodies
-    rc, vc, wc = _vec(y, 0), _vec(y, 7), _vec(y, 10)
-    Rc = rot(y[3], y[4], y[5], y[6])
-    Wc = mul(Rc, wc)
-    rt, vt, wt = _vec(y, 13), _vec(y, 20), _vec(y, 23)
-    Rt = rot(y[16], y[17], y[18], y[19])
-    Wt = mul(Rt, wt)
+    rc, vc, wc, Rc, Wc, rt, vt, wt, Rt, Wt = _case_and_tub(y)
     rd, vd, wd = rt, vt, wt
     Rd = Rt
     if composite:

@@ -285,7 +285,7 @@ class PistonModel:
             self._higher = Solver(self.solver.basis.mesh, self._magnetic, order=self.order + 1)
         fine = self._higher.solve(self.turns_density * result.current_A, rtol=1e-6,
                                   A0=_interpolate_up(self.solver.basis, self._higher.basis, result.solution.A))
-        for pole, b in zip(result.poles, self._mean_b(fine)):
+        for pole, b in zip(result.poles, self.pole_mean_b(fine)):
             pole.mean_B_error_T = ERROR_SAFETY_FACTOR * abs(b - pole.mean_B_T)
         result.seconds_error_estimate = time.perf_counter() - start
         return result
@@ -308,7 +308,7 @@ class PistonModel:
                              "tau_y_Pa": self.fluid.yield_stress(b), "pole": pole})
 
     # --- post-processing ---------------------------------------------------------------------------------
-    def _mean_b(self, solution: FieldSolution) -> list[float]:
+    def pole_mean_b(self, solution: FieldSolution) -> list[float]:
         """Volume-averaged |B| over each pole gap [T]."""
         br, bz = solution.flux_density()
         b = np.sqrt(br**2 + bz**2)
@@ -326,7 +326,7 @@ class PistonModel:
         a = dict(zip(self._probe_names, self._probes @ A))
         rm = self.mid_gap_radius
         poles = []
-        for k, ((za, zb), mean_b) in enumerate(zip(g.pole_spans(), self._mean_b(solution))):
+        for k, ((za, zb), mean_b) in enumerate(zip(g.pole_spans(), self.pole_mean_b(solution))):
             flux = 2 * np.pi * rm * (a[f"pole{k}_start"] - a[f"pole{k}_end"])
             poles.append(PoleResult(z_span_m=(float(za), float(zb)), mean_B_T=mean_b, flux_Wb=float(flux),
                                     flux_Br_T=float(flux / (2 * np.pi * rm * (zb - za))),

@@ -428,7 +428,7 @@ def step_response(model, drive: Drive, duration_s: float, steps: int = 120, cond
     times = time_grid(duration_s, steps, first_step_s)
     solver = TransientSolver(model.solver, model.turns_density, element_conductivity(model, conductivity))
     history = solver.run(drive, times, progress=progress)
-    means = np.array([model._mean_b(FieldSolution(model.solver.basis, A, None, None, model.solver))
+    means = np.array([model.pole_mean_b(FieldSolution(model.solver.basis, A, None, None, model.solver))
                       for A in history.potentials])
     tau = model.fluid.yield_stress(means)
     l_over_r = None
