@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mrdesign.geometry import PistonGeometry
+from mrdesign.magnetics.geometry import PistonGeometry
 from mrdesign.magnetics.fields import element_fields
 from mrdesign.magnetics.piston import PistonModel
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mrdesign.geometry import PistonGeometry
+from mrdesign.magnetics.geometry import PistonGeometry
 from mrdesign.magnetics.piston import PistonModel
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -33,9 +33,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 import getdp_support as gs  # noqa: E402
 
-from mrdesign.geometry import PistonGeometry  # noqa: E402
+from mrdesign.magnetics.geometry import PistonGeometry  # noqa: E402
 from mrdesign.magnetics.piston import PistonModel  # noqa: E402
-from mrdesign.mesh import mesh_geometry  # noqa: E402
+from mrdesign.magnetics.mesh import mesh_geometry  # noqa: E402
 
 RTOL = 1e-8
 

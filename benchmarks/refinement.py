@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from mrdesign.geometry import load_piston
+from mrdesign.magnetics.geometry import load_piston
 from mrdesign.io import write_csv
 from mrdesign.magnetics.piston import PistonModel
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from distributed import Client, LocalCluster
 
 from mrdesign.io import write_text
-from mrdesign.sweep import Sweep, run_sweep
+from mrdesign.pipeline.sweep import Sweep, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 
-from mrdesign.geometry import load_piston
+from mrdesign.magnetics.geometry import load_piston
 from mrdesign.magnetics.piston import PistonModel
 from mrdesign.magnetics.transient import Drive, TransientSolver, element_conductivity, step_response
 

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from mrdesign.geometry import PistonGeometry
+from mrdesign.magnetics.geometry import PistonGeometry
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_GEOMETRY = ROOT / "geometry" / "rd1005-like.toml"

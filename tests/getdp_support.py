@@ -1,12 +1,12 @@
 """Run GetDP on an mrdesign mesh: an independent axisymmetric magnetostatic solver for cross-checks.
 
 This is test support, not part of the package: it writes a GetDP problem (``.pro``) for an MSH 2.2 mesh
-written by :func:`mrdesign.mesh.mesh_geometry`, runs ``getdp`` in a subprocess and reads back the vector
+written by :func:`mrdesign.magnetics.mesh.mesh_geometry`, runs ``getdp`` in a subprocess and reads back the vector
 potential at given points, the integral of A over each coil and the integrals of |B| over each pole gap,
 so that the pole figures (flux-defined B̄r, volume-mean |B|) and the flux linkage can be formed exactly as
 :mod:`mrdesign.magnetics.piston` forms them.
 
-Any piston works (any :class:`~mrdesign.geometry.Piston`): the material regions and their materials come from
+Any piston works (any :class:`~mrdesign.magnetics.geometry.Piston`): the material regions and their materials come from
 ``region_materials()``, one source per coil of ``coils()`` with its winding sense and turns over the coil's
 meshed area (read from the mesh file here, independently of mrdesign), the pole probes from ``pole_spans()``
 and ``mid_gap_radius`` and the pole-gap integrals over the groups of ``pole_groups()`` (for a parametric

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mrdesign.errors import InputError
-from mrdesign.geometry import load_piston
+from mrdesign.magnetics.geometry import load_piston
 from mrdesign.magnetics.piston import PistonModel
 
 from cad_support import write_geo

@@ -8,10 +8,10 @@ import pytest
 from conftest import DEFAULT_GEOMETRY, ROOT
 
 from mrdesign.cli import main
-from mrdesign.damper import field_table
+from mrdesign import gapfield
 from mrdesign.damper.design import ATMOSPHERE_PA, DamperDesign
 from mrdesign.damper.electrics import Coil, CurrentDriver, awg_diameter, copper_resistivity
-from mrdesign.damper.field_table import GapField
+from mrdesign.gapfield import GapField
 from mrdesign.damper.hydraulics import MRDamper
 from mrdesign.damper.maps import force_velocity_map
 from mrdesign.damper.virtual_tests import SineTest, loop_energy, run_sine_test, virtual_test_table
@@ -170,21 +170,21 @@ def test_coil_electrics():
 
 def test_field_table_is_cached_per_geometry_and_material(tmp_path, monkeypatch, rd1005):
     design = rd1005[0]
-    first = field_table.gap_field(design.piston, [0.0, 1.0], cache_dir=tmp_path)
+    first = gapfield.gap_field(design.piston, [0.0, 1.0], cache_dir=tmp_path)
 
     class NoFEM:
         def __init__(self, *a, **k):
             raise AssertionError("the FEM ran although the table was cached")
 
-    monkeypatch.setattr(field_table, "PistonModel", NoFEM)
-    again = field_table.gap_field(design.piston, [1.0, 0.0], cache_dir=tmp_path, yield_model="profile")
+    monkeypatch.setattr(gapfield, "PistonModel", NoFEM)
+    again = gapfield.gap_field(design.piston, [1.0, 0.0], cache_dir=tmp_path, yield_model="profile")
     pd.testing.assert_frame_equal(first.poles, again.poles)
-    assert np.array_equal(first.tau_y_Pa, field_table.gap_field(design.piston, [0, 1], cache_dir=tmp_path).tau_y_Pa)
+    assert np.array_equal(first.tau_y_Pa, gapfield.gap_field(design.piston, [0, 1], cache_dir=tmp_path).tau_y_Pa)
     assert again.segment_lengths_m.sum() == pytest.approx(design.piston.piston_length, rel=1e-12)
     other = dataclasses.replace(design.piston, materials={**design.piston.materials, "core": "AISI 1010"})
-    assert field_table.field_key(other) != field_table.field_key(design.piston)
+    assert gapfield.field_key(other) != gapfield.field_key(design.piston)
     with pytest.raises(AssertionError, match="FEM ran"):
-        field_table.gap_field(other, [1.0], cache_dir=tmp_path)
+        gapfield.gap_field(other, [1.0], cache_dir=tmp_path)
 
 
 def test_virtual_test_table_format(tmp_path):

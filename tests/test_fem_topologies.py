@@ -62,10 +62,10 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 import getdp_support as gs  # noqa: E402
 
-from mrdesign.geometry import PistonGeometry  # noqa: E402
+from mrdesign.magnetics.geometry import PistonGeometry  # noqa: E402
 from mrdesign.magnetics.fields import element_fields, flux_density_at  # noqa: E402
 from mrdesign.magnetics.piston import PistonModel  # noqa: E402
-from mrdesign.mesh import mesh_geometry  # noqa: E402
+from mrdesign.magnetics.mesh import mesh_geometry  # noqa: E402
 
 MU0 = 4e-7 * np.pi
 STEELS = {**PistonGeometry().materials}
@@ -188,7 +188,7 @@ def test_cad_piston_matches_getdp(folder):
     """The harness takes any piston: the shipped CAD design (bridge-cad.geo, named surfaces, a coil surface
     'winding', pole gaps 'gap_lower'/'gap_upper' that are material regions themselves). Measured at mesh
     scale 3 (1 841 triangles), 1 A: mean |B| 4.4e-5, B̄r 3.5e-5, λ 8.1e-6."""
-    from mrdesign.geometry import load_piston
+    from mrdesign.magnetics.geometry import load_piston
 
     g = load_piston("bridge-cad")
     msh = folder / "bridge-cad.msh"

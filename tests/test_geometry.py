@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from mrdesign.errors import InputError
-from mrdesign.geometry import PistonGeometry
-from mrdesign.mesh import mesh_geometry
+from mrdesign.magnetics.geometry import PistonGeometry
+from mrdesign.magnetics.mesh import mesh_geometry
 
 from conftest import DEFAULT_GEOMETRY
 

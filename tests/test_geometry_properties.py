@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from mrdesign.errors import InputError
-from mrdesign.geometry import PistonGeometry
+from mrdesign.magnetics.geometry import PistonGeometry
 from mrdesign.magnetics.piston import PistonModel
 
 @st.composite

@@ -42,9 +42,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 import getdp_support as gs  # noqa: E402
 
-from mrdesign.geometry import PistonGeometry  # noqa: E402
+from mrdesign.magnetics.geometry import PistonGeometry  # noqa: E402
 from mrdesign.magnetics.piston import PistonModel  # noqa: E402
-from mrdesign.mesh import mesh_geometry  # noqa: E402
+from mrdesign.magnetics.mesh import mesh_geometry  # noqa: E402
 
 pytestmark = pytest.mark.skipif(gs.getdp_executable() is None,
                                 reason="getdp not installed (apt-get install -y getdp)")

@@ -8,9 +8,9 @@ import pandas as pd
 import pytest
 
 from mrdesign.cli import main
-from mrdesign.damper.field_table import gap_field
+from mrdesign.gapfield import gap_field
 from mrdesign.errors import InputError
-from mrdesign.geometry import load_piston
+from mrdesign.magnetics.geometry import load_piston
 from mrdesign.magnetics.piston import piston_materials
 
 from conftest import DEFAULT_GEOMETRY

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mrdesign.errors import InputError
-from mrdesign.optimize import Study, margins, optimise, violation
+from mrdesign.pipeline.optimize import Study, margins, optimise, violation
 
 MU0 = 4e-7 * np.pi
 A_A, KAPPA, L_A, I_MAX = 3.1e-4, 2e5, 8e-3, 1.0  # m^2, Pa/T, m, A

@@ -13,12 +13,12 @@ import pytest
 
 import mrdesign.control.compare as compare
 import mrdesign.fit.workflow as workflow
-import mrdesign.stages as stages
+import mrdesign.pipeline.stages as stages
 from mrdesign.cli import main
 from mrdesign.errors import InputError
 from mrdesign.magnetics.piston import PistonModel
 from mrdesign.materials.library import DATA
-from mrdesign.pipeline import Pipeline, plan, run_pipeline
+from mrdesign.pipeline.run import Pipeline, plan, run_pipeline
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -7,7 +7,7 @@ from mrdesign.errors import InputError
 from mrdesign.materials import LinearMaterial
 from mrdesign.magnetics import Solver
 from mrdesign.magnetics.piston import PistonModel
-from mrdesign.mesh import mesh_geometry
+from mrdesign.magnetics.mesh import mesh_geometry
 
 
 def _linear_solver(geometry, mu_iron=1000.0, mu_fluid=5.0):

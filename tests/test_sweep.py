@@ -11,10 +11,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import mrdesign.sweep as sweep_module
+import mrdesign.pipeline.sweep as sweep_module
 from mrdesign.cli import main
 from mrdesign.errors import InputError
-from mrdesign.sweep import Sweep, point_design, run_sweep, toml_text
+from mrdesign.pipeline.sweep import Sweep, point_design, run_sweep, toml_text
 from mrdesign.io import read_toml
 
 ROOT = Path(__file__).resolve().parents[1]

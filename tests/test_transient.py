@@ -154,7 +154,7 @@ def test_force_step_of_the_washer_damper_is_slower_than_its_current():
 
 def test_a_steel_from_a_file_needs_its_conductivity(tmp_path, default_geometry):
     from conftest import DEFAULT_GEOMETRY
-    from mrdesign.geometry import load_piston
+    from mrdesign.magnetics.geometry import load_piston
     from mrdesign.magnetics.transient import element_conductivity
     from mrdesign.materials.library import DATA
 

@@ -3,7 +3,7 @@
 Stages (each a sub-package or module with no I/O in its numerics):
 
 - :mod:`mrdesign.materials`  B-H curves, MR-fluid yield stress and viscosity
-- :mod:`mrdesign.geometry`   parametric piston geometry and its gmsh model
+- :mod:`mrdesign.magnetics.geometry`   parametric piston geometry and its gmsh model
 - :mod:`mrdesign.magnetics`  axisymmetric nonlinear magnetostatics (scikit-fem) and post-processing
 """
 

@@ -10,11 +10,11 @@ import time
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import load_piston, shipped_designs
+from ..magnetics.geometry import load_piston, shipped_designs
 from ..io import check_output_folder
 from ..magnetics.piston import (DEFAULT_ORDER, MAX_CURRENT, SATURATION_WARNING, PistonModel, check_current,
                                 check_mesh_scale, check_saturation_threshold)
-from ..outputs import fem_summary, write_fem_outputs, write_sweep_outputs
+from ..magnetics.outputs import fem_summary, write_fem_outputs, write_sweep_outputs
 
 DEFAULT_GEOMETRY = "rd1005-like"
 """The shipped default design (package data, found from any folder)."""
@@ -158,7 +158,7 @@ def run_step(args, step, geometry, model, start) -> int:
     """``--step``: the transient response to a coil command step."""
     from ..damper.design import DamperDesign
     from ..magnetics.transient import Drive, step_response
-    from ..outputs import write_step_outputs
+    from ..magnetics.outputs import write_step_outputs
 
     target = step["current_A"]
     supply = args.supply if args.supply is not None else DamperDesign.from_toml(args.geometry).driver.supply_voltage_V

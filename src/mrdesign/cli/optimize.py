@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..optimize import Study, optimise, write_optimum
+from ..pipeline.optimize import Study, optimise, write_optimum
 from .sweep import add_cluster_options, check_cluster_options
 
 

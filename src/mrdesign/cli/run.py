@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..pipeline import ORDER, Pipeline, plan, run_pipeline
+from ..pipeline.run import ORDER, Pipeline, plan, run_pipeline
 
 
 def add_parser(sub):

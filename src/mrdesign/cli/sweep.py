@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ..sweep import Sweep, run_sweep
+from ..pipeline.sweep import Sweep, run_sweep
 
 
 def add_parser(sub):

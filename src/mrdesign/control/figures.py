@@ -4,15 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from ..plots import _save  # noqa: E402
-from .compare import QUANTITIES  # noqa: E402
+from ..plotting import save_figure as _save, subplots
+from .compare import QUANTITIES
 
 
 def comparison_quantities(table) -> dict:
@@ -35,7 +31,7 @@ ENVELOPE_S = 1.0
 def plot_overlay(runs: dict, column: str, label: str, path):
     """One quantity against time, all cases on one axis: the running peak of |x| over 1 s, since the
     oscillations themselves (up to 17 Hz) would paint the cases over one another; drum speed on a second axis."""
-    fig, ax = plt.subplots(figsize=(9, 4), constrained_layout=True)
+    fig, ax = subplots(figsize=(9, 4))
     for k, (name, (table, _)) in enumerate(runs.items()):
         t, y = _values(table, column)
         window = max(1, int(round(ENVELOPE_S / np.median(np.diff(t)))))
@@ -54,7 +50,7 @@ def plot_overlay(runs: dict, column: str, label: str, path):
 def plot_panels(runs: dict, column: str, label: str, path):
     """One quantity against time, one panel per case, shared axes."""
     n = len(runs)
-    fig, axes = plt.subplots(n, 1, figsize=(9, 1.8 * n + 0.6), sharex=True, sharey=True, constrained_layout=True)
+    fig, axes = subplots(n, 1, figsize=(9, 1.8 * n + 0.6), sharex=True, sharey=True)
     for k, (ax, (name, (table, _))) in enumerate(zip(np.atleast_1d(axes), runs.items())):
         t, y = _values(table, column)
         ax.plot(t, y, lw=0.5, color=COLOURS[k % len(COLOURS)])

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import design_path, load_piston
+from ..magnetics.geometry import design_path, load_piston
 from ..io import read_toml
 from .electrics import CurrentDriver
 
@@ -59,7 +59,7 @@ class Hydraulics:
         ``bingham`` (exact plates), ``approximate`` (Yang et al. 2002) or ``herschel-bulkley``.
     yield_model : str
         ``poles``: each pole an active length at the τy of its mean |B|, the rest of the gap field free;
-        ``profile``: τy(z) along the whole gap, fringing included (:mod:`.field_table`).
+        ``profile``: τy(z) along the whole gap, fringing included (:mod:`mrdesign.gapfield`).
     flow_index : float
         Herschel–Bulkley exponent m [-] (1 is Bingham).
     consistency_Pa_sm : float or None
@@ -124,8 +124,8 @@ class DamperDesign:
     Parameters
     ----------
     piston : Piston
-        Piston, gap, coil and materials: parametric (:class:`~mrdesign.geometry.PistonGeometry`) or from
-        CAD (:class:`~mrdesign.cad.CadPiston`).
+        Piston, gap, coil and materials: parametric (:class:`~mrdesign.magnetics.geometry.PistonGeometry`) or from
+        CAD (:class:`~mrdesign.magnetics.cad.CadPiston`).
     hydraulics : Hydraulics
         Stroke, friction, accumulator, compressibility and flow model.
     driver : CurrentDriver

@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
+from matplotlib import colormaps
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..plots import _save  # noqa: E402
+from ..plotting import save_figure as _save, subplots
 
 
 def plot_force_velocity(table, path, title=""):
     """The classic figure: steady force against velocity, one curve per coil current."""
-    fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    fig, ax = subplots(figsize=(6.5, 4.5))
     currents = np.sort(table["current_A"].unique())
-    colours = plt.cm.viridis(np.linspace(0, 0.9, currents.size))
+    colours = colormaps["viridis"](np.linspace(0, 0.9, currents.size))
     for current, colour in zip(currents, colours):
         rows = table[table["current_A"] == current].sort_values("velocity_m_s")
         ax.plot(rows["velocity_m_s"] * 1e2, rows["force_N"], color=colour, label=f"{current:g} A")
@@ -31,9 +28,9 @@ def plot_force_velocity(table, path, title=""):
 
 def plot_virtual_tests(table, path, title=""):
     """Force–time, force–displacement and force–velocity loops of sinusoidal tests, one colour per current."""
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    fig, axes = subplots(1, 3, figsize=(13, 4))
     currents = np.sort(table["I_A"].unique())
-    colours = plt.cm.viridis(np.linspace(0, 0.9, currents.size))
+    colours = colormaps["viridis"](np.linspace(0, 0.9, currents.size))
     for current, colour in zip(currents, colours):
         for k, (name, rows) in enumerate(table[table["I_A"] == current].groupby("test", sort=False)):
             label = f"{current:g} A" if k == 0 else None

@@ -34,7 +34,7 @@ from ..magnetics.piston import piston_materials
 from ..materials.mrfluid import MRFluid
 from . import gapflow
 from .design import ATMOSPHERE_PA, DamperDesign
-from .field_table import GapField, gap_field
+from ..gapfield import GapField, gap_field
 
 
 @dataclass(frozen=True)
@@ -75,7 +75,7 @@ class MRDamper:
     fluid : MRFluid
         The fluid in the gap (its plastic viscosity is the Bingham η and the default Herschel–Bulkley K).
     field : GapField
-        Yield stress of the gap's segments against coil current (:mod:`.field_table`).
+        Yield stress of the gap's segments against coil current (:mod:`mrdesign.gapfield`).
     """
 
     def __init__(self, design: DamperDesign, fluid: MRFluid, field: GapField):

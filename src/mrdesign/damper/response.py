@@ -21,7 +21,7 @@ from scipy.optimize import least_squares
 from ..magnetics.piston import PistonModel, piston_materials
 from ..magnetics.transient import Drive, rise_time, step_response
 from .design import DamperDesign
-from .field_table import GapField
+from ..gapfield import GapField
 from .hydraulics import MRDamper
 
 TEST_VELOCITY = 0.05

@@ -136,7 +136,7 @@ def virtual_test_table(design, currents_A, amplitudes_m, frequencies_Hz, cache_d
     amplitudes_m, frequencies_Hz : array_like
         Displacement amplitudes [m] and frequencies [Hz].
     cache_dir : path or None
-        FEM cache folder (see :func:`.field_table.gap_field`); unused when a damper is given.
+        FEM cache folder (see :func:`mrdesign.gapfield.gap_field`); unused when a damper is given.
     keep_cycles, samples_per_cycle : int
         Cycles kept per test and samples per cycle.
     progress : callable or None

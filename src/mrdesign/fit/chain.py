@@ -16,11 +16,11 @@ import numpy as np
 
 from .. import __version__
 from ..damper.design import DamperDesign
-from ..damper.field_table import field_key
+from ..gapfield import field_key
 from ..damper.response import force_step
 from ..damper.virtual_tests import virtual_test_table
 from ..errors import InputError
-from ..geometry import design_path
+from ..magnetics.geometry import design_path
 from .identify import FitOptions
 from .testdata import file_hash, validate_table
 from .workflow import fit_table

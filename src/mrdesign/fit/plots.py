@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..damper.boucwen import simulate  # noqa: E402
-from ..io import atomic_path  # noqa: E402
-from .identify import group_by_command, settled  # noqa: E402
+from ..damper.boucwen import simulate
+from ..io import atomic_path
+from ..plotting import subplots
+from .identify import group_by_command, settled
 
 
 MAX_POINTS = 1200  # per test and panel
@@ -22,7 +19,7 @@ def plot_level(records, parameters, path, settle_fraction, title, curves=None):
     ``curves`` maps a test name to the fit's model force (t [s], F [N]) (from the fast simulator, interpolated to
     the samples); without it each test is simulated with LSODA.
     """
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4), constrained_layout=True)
+    fig, axes = subplots(1, 3, figsize=(13, 4))
     for i, r in enumerate(records):
         colour = f"C{i % 10}"
         keep = settled(r, settle_fraction)
@@ -45,7 +42,6 @@ def plot_level(records, parameters, path, settle_fraction, title, curves=None):
     fig.suptitle(f"{title}: test (dots) vs fitted Bouc-Wen model (lines)")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=130)
-    plt.close(fig)
     return path
 
 

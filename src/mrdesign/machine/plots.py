@@ -3,14 +3,10 @@ along the dampers, damper behaviour, forces, energy balance and walking."""
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..plots import _save as save_figure  # noqa: E402
-from .summary import DIRECTIONS  # noqa: E402
+from ..plotting import save_figure, subplots
+from .summary import DIRECTIONS
 
 
 def _save(fig, path):
@@ -26,7 +22,7 @@ def _speed_axis(ax, table):
 
 def plot_displacements(table, path, title=""):
     """Tub and case displacement (lateral, vertical, horizontal) from static equilibrium vs time."""
-    fig, axes = plt.subplots(3, 2, figsize=(11, 7.5), sharex=True, constrained_layout=True)
+    fig, axes = subplots(3, 2, figsize=(11, 7.5), sharex=True)
     for col, body in enumerate(("tub", "case")):
         for row, (name, _) in enumerate(DIRECTIONS):
             ax = axes[row, col]
@@ -42,7 +38,7 @@ def plot_displacements(table, path, title=""):
 
 def plot_case_acceleration(table, path, n_dampers):
     """Case acceleration at each damper's cabinet node along the damper axis."""
-    fig, axes = plt.subplots(n_dampers, 1, figsize=(10, 2.6 * n_dampers), sharex=True, constrained_layout=True,
+    fig, axes = subplots(n_dampers, 1, figsize=(10, 2.6 * n_dampers), sharex=True,
                              squeeze=False)
     for i in range(n_dampers):
         ax = axes[i, 0]
@@ -56,7 +52,7 @@ def plot_case_acceleration(table, path, n_dampers):
 
 def plot_dampers(table, path, n_dampers):
     """Damper force vs stroke velocity (the hysteresis loops) and force vs time."""
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
+    fig, (a, b) = subplots(1, 2, figsize=(11, 4.2))
     for i in range(n_dampers):
         a.plot(table[f"damper{i + 1}_velocity_m_s"], table[f"damper{i + 1}_force_N"], lw=0.3, label=f"damper {i + 1}")
         b.plot(table["t_s"], table[f"damper{i + 1}_force_N"], lw=0.4, label=f"damper {i + 1}")
@@ -72,7 +68,7 @@ def plot_dampers(table, path, n_dampers):
 
 def plot_forces(table, path):
     """Spring, bearing, contact and foot normal forces vs time."""
-    fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True, constrained_layout=True)
+    fig, axes = subplots(3, 1, figsize=(10, 7.5), sharex=True)
     for name in table.filter(regex=r"^spring\d+_force_N$").columns:
         axes[0].plot(table["t_s"], table[name], lw=0.5, label=name)
     axes[0].set_ylabel("spring tension [N]")
@@ -93,7 +89,7 @@ def plot_forces(table, path):
 
 def plot_energy(table, path):
     """Work of the drive against the change of mechanical energy plus the absorbed work."""
-    fig, ax = plt.subplots(figsize=(9, 4.5), constrained_layout=True)
+    fig, ax = subplots(figsize=(9, 4.5))
     t = table["t_s"]
     absorbed = table["work_dampers_J"] + table["work_friction_J"] + table["work_other_J"]
     ax.plot(t, table["work_drive_J"], label="work of the drive")
@@ -110,7 +106,7 @@ def plot_energy(table, path):
 
 def plot_walking(table, path):
     """The case's floor-plane track (feet centroid) and heading."""
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4.2), constrained_layout=True)
+    fig, (a, b) = subplots(1, 2, figsize=(10, 4.2))
     a.plot(1e3 * table["case_walk_x_m"], 1e3 * table["case_walk_z_m"], lw=0.6)
     a.set_xlabel("lateral x [mm]")
     a.set_ylabel("horizontal z [mm]")

@@ -1,5 +1,5 @@
-"""Magnetostatic analysis of an MR piston: from a piston (parametric :class:`~mrdesign.geometry.PistonGeometry`
-or a CAD model, :class:`~mrdesign.cad.CadPiston`) and a coil current to the flux density in each pole gap,
+"""Magnetostatic analysis of an MR piston: from a piston (parametric :class:`~mrdesign.magnetics.geometry.PistonGeometry`
+or a CAD model, :class:`~mrdesign.magnetics.cad.CadPiston`) and a coil current to the flux density in each pole gap,
 the flux linkage, inductances and stored energy.
 
 Definitions (DESIGN.md §3.1), per pole gap of axial extent [z_a, z_b] and mid-gap radius r_m:
@@ -28,7 +28,7 @@ import pandas as pd
 
 from ..errors import InputError
 from ..materials import BHCurve, MRFluid, magnetic, material
-from ..mesh import PistonMesh, mesh_geometry
+from .mesh import PistonMesh, mesh_geometry
 from .fields import element_fields, flux_density_at
 from .solver import FieldSolution, NewtonReport, Solver
 

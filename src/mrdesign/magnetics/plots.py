@@ -1,26 +1,13 @@
-"""All matplotlib figures of mrdesign. Each function draws one figure and writes it atomically."""
+"""The figures of the magnetostatic stage. Each function draws one figure and writes it atomically."""
 
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.tri as mtri
+import numpy as np
+from matplotlib.collections import LineCollection
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import matplotlib.tri as mtri  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .io import atomic_path  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-
-from .magnetics.fields import element_fields, element_mean, region_boundaries, vertex_potential  # noqa: E402
-
-
-def _save(fig, path, dpi=150):
-    """Write a figure atomically and close it; returns the path."""
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    return path
+from ..plotting import save_figure as _save, subplots
+from .fields import element_fields, element_mean, region_boundaries, vertex_potential
 
 
 def plot_field(result, geometry, path, n_lines=18):
@@ -36,7 +23,7 @@ def plot_field(result, geometry, path, n_lines=18):
     psi = r * vertex_potential(solution)
     b = element_fields(solution)["B_abs_T"]
     tri = mtri.Triangulation(r * 1e3, z * 1e3, mesh.t.T)
-    fig, ax = plt.subplots(figsize=(5.5, 6.5), constrained_layout=True)
+    fig, ax = subplots(figsize=(5.5, 6.5))
     shade = ax.tripcolor(tri, facecolors=b, cmap="viridis", shading="flat", rasterized=True)
     fig.colorbar(shade, ax=ax, label="|B| [T]")
     if np.ptp(psi) > 0:
@@ -66,7 +53,7 @@ def _piston_frame(ax, mesh, geometry, region_names, color):
 
 def plot_b_vs_current(table, path, fluid_name="MR fluid"):
     """Mean radial gap flux density of each pole and the yield stress versus coil current ("B vs I")."""
-    fig, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    fig, ax = subplots(figsize=(6, 4))
     poles = sorted(int(c[4:-9]) for c in table.columns if c.startswith("pole") and c.endswith("_mean_B_T"))
     for k in poles:
         ax.plot(table["current_A"], table[f"pole{k}_mean_B_T"], "o-", label=f"pole {k}: mean |B|")
@@ -85,7 +72,7 @@ def plot_b_vs_current(table, path, fluid_name="MR fluid"):
 
 def plot_gap_profile(profile, geometry, path, current_A):
     """|B| and B_r along the middle of the gap versus z, with the pole faces shaded ("B along the gap")."""
-    fig, ax = plt.subplots(figsize=(6.5, 3.8), constrained_layout=True)
+    fig, ax = subplots(figsize=(6.5, 3.8))
     for k, (za, zb) in enumerate(geometry.pole_spans(), start=1):
         ax.axvspan(za * 1e3, zb * 1e3, color="0.9", zorder=0, label="pole faces" if k == 1 else None)
     z = profile["z_m"] * 1e3
@@ -106,7 +93,7 @@ def plot_step_response(response, path, title="step response"):
     first-order lag of time constant L/R for comparison."""
     h = response.history
     t = h.t_s * 1e3
-    fig, axes = plt.subplots(3, 1, figsize=(6.5, 7.5), sharex=True, constrained_layout=True)
+    fig, axes = subplots(3, 1, figsize=(6.5, 7.5), sharex=True)
     axes[0].plot(t, h.current_A, label="coil current")
     if response.time_constant_L_over_R_s:
         lag = h.current_A[-1] * -np.expm1(-h.t_s / response.time_constant_L_over_R_s)
@@ -130,14 +117,14 @@ def plot_step_response(response, path, title="step response"):
 
 def plot_eddy_currents(response, model, geometry, path, fractions=(0.02, 0.1, 0.4)):
     """The eddy-current density |σ ∂A/∂t| in the conductors (element means) at a few instants."""
-    from .magnetics.transient import element_conductivity
+    from .transient import element_conductivity
 
     h = response.history
     basis = model.solver.basis
     mesh = basis.mesh
     sigma = element_conductivity(model)
     tri = mtri.Triangulation(mesh.p[0] * 1e3, mesh.p[1] * 1e3, mesh.t.T)
-    fig, axes = plt.subplots(1, len(fractions), figsize=(3.2 * len(fractions), 5.5), constrained_layout=True)
+    fig, axes = subplots(1, len(fractions), figsize=(3.2 * len(fractions), 5.5))
     for ax, fraction in zip(np.atleast_1d(axes), fractions):
         k = max(1, int(np.searchsorted(h.t_s, fraction * h.t_s[-1])))
         a_dot = basis.interpolate((h.potentials[k] - h.potentials[k - 1]) / (h.t_s[k] - h.t_s[k - 1]))

@@ -24,7 +24,7 @@ A design file names the model and maps its surfaces to materials::
 Curves named ``axis`` (r = 0) and ``far`` (A = 0) close the problem; without them the curves on r = 0
 are the axis and the rest of the outline is far. The gap regions must be annuli r ∈ [r_i, r_o] of one
 inner and outer radius (the damper's flow gap). mrdesign meshes the model with its own size rules
-(:func:`mrdesign.geometry.add_size_field`): ``gap_elements`` elements across the gap height in the gap
+(:func:`mrdesign.magnetics.geometry.add_size_field`): ``gap_elements`` elements across the gap height in the gap
 regions, growing away from them.
 """
 
@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 from .geometry import (CoilRegion, add_boundary_groups, add_size_field, check_conductivities, check_design_name,
                        default_design_name)
 

@@ -8,9 +8,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from . import plots
-from .io import write_csv, write_json, write_vtu
-from .magnetics.fields import element_fields, region_ids, vertex_potential
-from .magnetics.tables import sweep_table
+from ..io import write_csv, write_json, write_vtu
+from .fields import element_fields, region_ids, vertex_potential
+from .tables import sweep_table
 
 
 def fem_summary(result, geometry) -> dict:

@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .errors import InputError
-from .io import read_toml, write_json
+from .. import __version__
+from ..errors import InputError
+from ..io import read_toml, write_json
 
 ORDER = ("fem", "map", "fit", "machine", "report")
 """The stages, in order; forcing one forces all after it."""
@@ -86,7 +86,7 @@ class Pipeline:
             raise InputError("must be a section [design] with one key: geometry (a design file relative to this "
                              "file, or a shipped design name)", source=src, field="design")
         design_file = _design_file(design["geometry"], path)
-        from .damper.design import DamperDesign
+        from ..damper.design import DamperDesign
 
         dd = DamperDesign.from_toml(design_file)
         i_max = dd.driver.current_max_A
@@ -117,7 +117,7 @@ class Pipeline:
 
 
 def _design_file(spec, pipeline_path: Path) -> Path:
-    from .geometry import design_path
+    from ..magnetics.geometry import design_path
 
     if not isinstance(spec, str):
         raise InputError(f"must be a file name or a shipped design name, got {spec!r}", source=str(pipeline_path),
@@ -172,7 +172,7 @@ def _fill_currents(settings, i_max, source, stage_currents):
 
 def _check(settings, design, source):
     """Ranges of the remaining settings."""
-    from .control.library import NAMES
+    from ..control.library import NAMES
 
     m, f, mc = settings["map"], settings["fit"], settings["machine"]
     half_stroke = design.hydraulics.stroke_m / 2
@@ -216,7 +216,7 @@ def file_sha256(path) -> str:
 
 def material_files(design_file: Path, piston) -> dict:
     """{part: file} of every material read from a file: user curves and the shipped tables alike."""
-    from .materials.library import DATA, FLUIDS, STEELS
+    from ..materials.library import DATA, FLUIDS, STEELS
 
     files = {}
     for part, spec in sorted(piston.materials.items()):
@@ -232,8 +232,8 @@ def material_files(design_file: Path, piston) -> dict:
 
 def stage_inputs(pipe: Pipeline) -> dict:
     """{stage: {component: value}}: what each stage's key is made of, before the upstream keys."""
-    from .damper.design import DamperDesign
-    from .damper.field_table import field_key
+    from ..damper.design import DamperDesign
+    from ..gapfield import field_key
 
     design = DamperDesign.from_toml(pipe.design_file)
     s = pipe.settings
@@ -257,7 +257,7 @@ def stage_inputs(pipe: Pipeline) -> dict:
 
 def input_files(pipe: Pipeline) -> dict:
     """{stage: {component: file path}} of the files each stage's key hashes (for the report)."""
-    from .damper.design import DamperDesign
+    from ..damper.design import DamperDesign
 
     design = DamperDesign.from_toml(pipe.design_file)
     fem = {f"material file {part}": str(f) for part, f in material_files(pipe.design_file, design.piston).items()}

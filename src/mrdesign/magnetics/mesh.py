@@ -1,4 +1,4 @@
-"""Meshing a piston (:class:`~mrdesign.geometry.Piston`) with gmsh and handing it to scikit-fem.
+"""Meshing a piston (:class:`~mrdesign.magnetics.geometry.Piston`) with gmsh and handing it to scikit-fem.
 
 The result is a :class:`skfem.MeshTri` in (r, z) [m] whose ``subdomains`` and ``boundaries`` carry the
 gmsh physical groups by name.
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import skfem
 
-from .errors import InputError
+from ..errors import InputError
 from .geometry import Piston
 
 

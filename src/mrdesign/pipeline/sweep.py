@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import __version__
-from .errors import InputError
-from .io import atomic_path, read_toml, write_json
+from .. import __version__
+from ..errors import InputError
+from ..io import atomic_path, read_toml, write_json
 
 _EVALUATE = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None}
 
@@ -69,8 +69,8 @@ class Sweep:
     @classmethod
     def from_toml(cls, path) -> "Sweep":
         """Read and check a sweep file; errors name the file and field."""
-        from .damper.design import DamperDesign
-        from .pipeline import _design_file, _grid
+        from ..damper.design import DamperDesign
+        from .run import _design_file, _grid
 
         path = Path(path)
         data = read_toml(path)
@@ -130,8 +130,8 @@ class Sweep:
     @classmethod
     def _machine_sweep(cls, path: Path, data: dict) -> "Sweep":
         """A sweep of machine scenarios: ``controller`` and machine-file keys (``unbalance.mass`` ...)."""
-        from .control.library import NAMES
-        from .machine.config import REFERENCE_MACHINE
+        from ..control.library import NAMES
+        from ..machine.config import REFERENCE_MACHINE
 
         src = str(path)
         settings = {"file": None, "damper": None, "duration_s": None, "bearing": "revolute", "rtol": 1e-7,
@@ -238,9 +238,9 @@ def _evaluate(design, evaluate, label):
     """(row, temporary design file) of :func:`evaluate_point`, errors caught into the row."""
     file = None
     try:
-        from .damper.design import DamperDesign
-        from .damper.hydraulics import MRDamper
-        from .damper.maps import force_velocity_map
+        from ..damper.design import DamperDesign
+        from ..damper.hydraulics import MRDamper
+        from ..damper.maps import force_velocity_map
 
         with tempfile.TemporaryDirectory(prefix="mrdesign-point-") as tmp:
             file = Path(tmp) / f"{design.get('name', 'point')}.toml"
@@ -294,7 +294,7 @@ def evaluate_machine_point(machine: dict, controller: str, settings: dict, label
     (``resonance_tub_<dir>_peak_mm``, as the machine summary gives it), ``walking_final_mm``,
     ``walking_max_mm``, ``max_damper_force_N``, ``seconds``, ``cpu_seconds``.
     """
-    from .control.compare import Case, run_case
+    from ..control.compare import Case, run_case
 
     start, cpu = time.perf_counter(), time.process_time()
     file = None
@@ -424,7 +424,7 @@ def run_sweep(sweep: Sweep, out, scheduler=None, n_workers=None, progress=None, 
 
 def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
     """([(function, args)] and [key] per point): what each point runs, and the hash of its inputs."""
-    from .pipeline import file_sha256, material_files
+    from .run import file_sha256, material_files
 
     if sweep.kind == "machine":
         base = read_toml(sweep.machine["file"])
@@ -437,7 +437,7 @@ def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
             tasks.append((evaluate_machine_point, (machine, controller, sweep.machine, _label(p))))
             keys.append(point_key(machine, {**sweep.machine, "controller": controller}, damper))
         return tasks, keys
-    from .damper.design import DamperDesign
+    from ..damper.design import DamperDesign
 
     base = read_toml(sweep.design_file)
     materials = {k: file_sha256(f) for k, f in material_files(sweep.design_file,
@@ -508,7 +508,7 @@ def write_sweep(table: pd.DataFrame, out, sweep: Sweep, figures=True) -> list:
                                             **{k: best[k] for k in sweep.parameters}}
     files = [out / "sweep.parquet", write_json(out / "sweep.json", summary)]
     if figures and len(ok):
-        from .plots_sweep import plot_sweep
+        from .sweep_plots import plot_sweep
 
         files += plot_sweep(ok, list(sweep.parameters), out, kind=sweep.kind)
     return files

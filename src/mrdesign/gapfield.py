@@ -25,11 +25,11 @@ import numpy as np
 import pandas as pd
 from scipy.interpolate import PchipInterpolator
 
-from .. import __version__
-from ..errors import InputError
-from ..io import write_csv, write_json
-from ..magnetics.fields import flux_density_at
-from ..magnetics.piston import DEFAULT_ORDER, PistonModel, piston_materials
+from . import __version__
+from .errors import InputError
+from .io import write_csv, write_json
+from .magnetics.fields import flux_density_at
+from .magnetics.piston import DEFAULT_ORDER, PistonModel, piston_materials
 
 POLE_COLUMNS = ("current_A", "pole", "mean_B_T", "flux_Br_T", "tau_y_Pa", "flux_linkage_Wb",
                 "inductance_secant_H", "inductance_incremental_H", "steel_B_max_T")

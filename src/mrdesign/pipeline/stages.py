@@ -2,7 +2,7 @@
 
 Every stage is a function ``stage(ctx, settings, folder) -> StageOutput`` that calls the library as the
 subcommands do (``mrdesign fem``, ``map``, ``fit``, ``machine --compare``) and writes its files into
-``folder``; :mod:`mrdesign.pipeline` decides whether it runs, hashes its inputs and publishes the folder
+``folder``; :mod:`mrdesign.pipeline.run` decides whether it runs, hashes its inputs and publishes the folder
 atomically. Nothing here prints.
 """
 
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .io import write_csv, write_json, write_text
+from ..io import write_csv, write_json, write_text
 
 SATURATION_T = 1.6
 """Steel flux density reported as saturated [T] (the ``mrdesign fem`` default)."""
@@ -61,11 +61,11 @@ def all_fem_currents(design, settings: dict) -> np.ndarray:
 def fem_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageOutput:
     """FEM: the gap-field table at every current of the run (the cache later stages read), B vs I and the
     flux plot at one current."""
-    from .damper.design import DamperDesign
-    from .damper.field_table import gap_field
-    from .magnetics.piston import PistonModel
-    from .outputs import write_fem_outputs
-    from .plots import plot_b_vs_current
+    from ..damper.design import DamperDesign
+    from ..gapfield import gap_field
+    from ..magnetics.piston import PistonModel
+    from ..magnetics.outputs import write_fem_outputs
+    from ..magnetics.plots import plot_b_vs_current
 
     design = design or DamperDesign.from_toml(ctx.design_file)
     fem = settings["fem"]
@@ -110,11 +110,11 @@ def b_vs_current_table(poles: pd.DataFrame, currents_A) -> pd.DataFrame:
 
 def map_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageOutput:
     """Maps: steady F(v, I), the dynamic range and the sinusoidal virtual tests, the FEM from its stage."""
-    from .damper.design import DamperDesign
-    from .damper.figures import plot_force_velocity, plot_virtual_tests
-    from .damper.hydraulics import MRDamper
-    from .damper.maps import dynamic_range, force_velocity_map
-    from .damper.virtual_tests import virtual_test_table
+    from ..damper.design import DamperDesign
+    from ..damper.figures import plot_force_velocity, plot_virtual_tests
+    from ..damper.hydraulics import MRDamper
+    from ..damper.maps import dynamic_range, force_velocity_map
+    from ..damper.virtual_tests import virtual_test_table
 
     design = design or DamperDesign.from_toml(ctx.design_file)
     m = settings["map"]
@@ -150,10 +150,10 @@ def map_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
 
 def fit_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageOutput:
     """Fit: the modified Bouc–Wen parameters from the design's virtual tests (``damper.toml``)."""
-    from .damper.design import DamperDesign
-    from .fit.chain import command_filter_from_step, design_tests
-    from .fit.identify import FitOptions
-    from .fit.workflow import fit_table
+    from ..damper.design import DamperDesign
+    from ..fit.chain import command_filter_from_step, design_tests
+    from ..fit.identify import FitOptions
+    from ..fit.workflow import fit_table
 
     f = settings["fit"]
     table, driver, source = design_tests(ctx.design_file, f["currents_A"], f["amplitudes_m"], f["frequencies_Hz"],
@@ -177,8 +177,8 @@ def fit_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
 
 def machine_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageOutput:
     """Machine: the controller comparison with the fitted damper (``mrdesign machine --compare``)."""
-    from .control.compare import Case, damper_electrics, markdown, metrics, run_cases
-    from .control.figures import write_comparison_figures
+    from ..control.compare import Case, damper_electrics, markdown, metrics, run_cases
+    from ..control.figures import write_comparison_figures
 
     mc = settings["machine"]
     damper = Path(ctx.stage_dirs["fit"]) / "damper.toml"  # the published fit (this folder is renamed later)
@@ -213,4 +213,4 @@ def _rows(table: pd.DataFrame) -> list:
 
 
 STAGES = {"fem": fem_stage, "map": map_stage, "fit": fit_stage, "machine": machine_stage}
-"""The computing stages in order; ``report`` follows them (:mod:`mrdesign.report`)."""
+"""The computing stages in order; ``report`` follows them (:mod:`mrdesign.pipeline.report`)."""

@@ -10,7 +10,7 @@ import json
 from datetime import datetime, timezone
 from pathlib import Path
 
-from .io import write_text
+from ..io import write_text
 
 TITLES = {"fem": "Magnetostatics (FEM)", "map": "Damper maps and virtual tests", "fit": "Bouc–Wen fit",
           "machine": "Washing machine and control"}
@@ -34,13 +34,13 @@ def write_report(out, pipe, stage_dirs: dict, folder) -> Path:
     ----------
     out : path
         The run's output folder (for relative names only).
-    pipe : mrdesign.pipeline.Pipeline
+    pipe : mrdesign.pipeline.run.Pipeline
     stage_dirs : dict
         Stage -> its published folder (with ``stage.json``).
     folder : path
         Where to write ``report.html``.
     """
-    from .pipeline import read_record, versions
+    from .run import read_record, versions
 
     records = {s: read_record(d) for s, d in stage_dirs.items() if s != "report"}
     title = pipe.settings["report"]["title"] or f"mrdesign run: {pipe.name}"

@@ -3,12 +3,8 @@ second (the others fixed at each combination, drawn as separate lines)."""
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from .io import atomic_path  # noqa: E402
+from ..io import atomic_path
+from ..plotting import subplots
 
 PANELS = (("force_on_N", "force at full current [N]"), ("force_off_N", "off-state force [N]"),
           ("dynamic_range", "dynamic range [-]"), ("time_constant_s", "coil L/R [ms]"))
@@ -24,7 +20,7 @@ def plot_sweep(table, parameters, out, kind="design") -> list:
     x = numeric[0] if numeric else parameters[0]
     parameters = [x] + [p for p in parameters if p != x]
     groups = [c for c in parameters[1:] if table[c].nunique() > 1]
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), constrained_layout=True)
+    fig, axes = subplots(2, 2, figsize=(10, 7))
     for ax, (column, label) in zip(axes.flat, MACHINE_PANELS if kind == "machine" else PANELS):
         scale = 1e3 if column == "time_constant_s" else 1.0
         parts = table.groupby(groups) if groups else [((), table)]
@@ -42,5 +38,4 @@ def plot_sweep(table, parameters, out, kind="design") -> list:
     path = out / "sweep.png"
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
-    plt.close(fig)
     return [path]

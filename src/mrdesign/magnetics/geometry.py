@@ -9,8 +9,8 @@ both sides or neither, and the bore beyond it holds a chosen material (fluid by 
 Coordinates: r radial, z axial, origin on the axis at the middle of the piston; all lengths in metres.
 
 Nothing here solves anything: :meth:`PistonGeometry.build_gmsh_model` only adds geometry, named physical
-groups and a mesh-size field to the current gmsh model (see :mod:`mrdesign.mesh` to mesh it). A piston
-drawn in CAD instead is a :class:`mrdesign.cad.CadPiston`; both offer the interface of :class:`Piston`.
+groups and a mesh-size field to the current gmsh model (see :mod:`mrdesign.magnetics.mesh` to mesh it). A piston
+drawn in CAD instead is a :class:`mrdesign.magnetics.cad.CadPiston`; both offer the interface of :class:`Piston`.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from typing import Protocol
 
 import numpy as np
 
-from .errors import InputError
-from .io import read_toml
+from ..errors import InputError
+from ..io import read_toml
 
 BOUNDARY_GROUPS = ("axis", "far")
 DEFAULT_MATERIALS = {"core": "AISI 1018", "housing": "AISI 1018", "rod": "AISI 1018",
@@ -60,7 +60,7 @@ MAX_LENGTH = 2.0
 # Smallest non-zero size of a piston part [m]: far above the CAD kernel's tolerance (1e-7 m).
 MIN_LENGTH = 1e-5
 
-DESIGNS = Path(__file__).parent / "data" / "designs"
+DESIGNS = Path(__file__).parent.parent / "data" / "designs"
 """The shipped designs (package data; ``geometry/`` in the source tree points here)."""
 
 GROWTH = 0.25
@@ -79,7 +79,7 @@ class CoilRegion:
 class Piston(Protocol):
     """What the magnetic stage and the damper need of a piston, however it was drawn.
 
-    Implemented by :class:`PistonGeometry` (parametric) and :class:`mrdesign.cad.CadPiston` (a gmsh
+    Implemented by :class:`PistonGeometry` (parametric) and :class:`mrdesign.magnetics.cad.CadPiston` (a gmsh
     model). Lengths in metres; pole spans and the gap from the drawing, in z order.
     """
 
@@ -627,7 +627,7 @@ def design_path(spec) -> Path:
 
 def load_piston(spec):
     """Read a piston from a design file or shipped name: parametric, or a CAD model if it has a
-    ``[model]`` section (:class:`mrdesign.cad.CadPiston`)."""
+    ``[model]`` section (:class:`mrdesign.magnetics.cad.CadPiston`)."""
     path = design_path(spec)
     data = read_toml(path)
     if "model" in data:

@@ -4,7 +4,7 @@ current and an off-state limit inside an envelope, maximising dynamic range (or 
 A study file (TOML, see ``pipelines/washer-optimize.toml``) names the base design, the design-file keys to vary
 with their bounds (``"gap.height" = [0.6e-3, 1.2e-3]``; ``integer = ["coil.turns"]`` for whole numbers), the
 objective (``maximise = "dynamic_range"`` or ``minimise = "coil_power_on_W"``, any result of
-:func:`mrdesign.sweep.evaluate_point`) and constraints on those results (``force_on_N = {min = 150}``,
+:func:`mrdesign.pipeline.sweep.evaluate_point`) and constraints on those results (``force_on_N = {min = 150}``,
 ``force_off_N = {max = 15}``, ``outer_radius_m = {max = 0.013}``, ``time_constant_s = {max = 0.015}``).
 
 The search is SciPy's differential evolution with its population evaluated as one batch of Dask tasks per
@@ -32,8 +32,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .errors import InputError
-from .io import atomic_path, read_toml, write_json
+from ..errors import InputError
+from ..io import atomic_path, read_toml, write_json
+from ..plotting import subplots
 
 INFEASIBLE = 1e6
 """Score offset of an infeasible point (above any feasible objective, which is scaled to about 1)."""
@@ -57,7 +58,7 @@ class Study:
     @classmethod
     def from_toml(cls, path) -> "Study":
         """Read and check a study file; errors name the file and field."""
-        from .pipeline import _design_file, _grid
+        from .run import _design_file, _grid
 
         path = Path(path)
         data = read_toml(path)
@@ -99,7 +100,7 @@ class Study:
         if ev["currents_A"] is not None:
             ev["currents_A"] = _grid(ev["currents_A"], src, "evaluate.currents_A")
         else:
-            from .damper.design import DamperDesign
+            from ..damper.design import DamperDesign
 
             ev["currents_A"] = [0.0, DamperDesign.from_toml(design_file).driver.current_max_A]
         search = {"popsize": 6, "maxiter": 12, "seed": 0, "tol": 1e-3, **data.get("search", {})}
@@ -157,11 +158,11 @@ def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progr
     ----------
     study : Study
     scheduler : str, distributed.Client or None
-        As :func:`mrdesign.sweep.run_sweep`: None for a local cluster, ``"in-process"``, an address or a Client.
+        As :func:`mrdesign.pipeline.sweep.run_sweep`: None for a local cluster, ``"in-process"``, an address or a Client.
     n_workers : int, optional
         Workers of the local cluster.
     evaluator : callable, optional
-        ``evaluator(design_dict, evaluate, label) -> row``; default :func:`mrdesign.sweep.evaluate_point`
+        ``evaluator(design_dict, evaluate, label) -> row``; default :func:`mrdesign.pipeline.sweep.evaluate_point`
         (a test may pass a surrogate with a known optimum).
     progress : callable, optional
         Called with one line per generation.
@@ -245,7 +246,7 @@ def _key(values: dict) -> str:
 
 
 def _client(scheduler, n_workers):
-    """(client or None, cleanup) for a scheduler spec as in :func:`mrdesign.sweep.run_sweep`."""
+    """(client or None, cleanup) for a scheduler spec as in :func:`mrdesign.pipeline.sweep.run_sweep`."""
     if scheduler == "in-process":
         return None, lambda: None
     from distributed import Client, LocalCluster
@@ -273,15 +274,11 @@ def write_optimum(result: OptimumResult, study: Study, out) -> list:
             "margins": result.margins, "evaluations": int(len(result.evaluations)),
             "generations": result.generations, "seconds": result.seconds}
     files = [out / "evaluations.parquet", write_json(out / "optimum.json", data)]
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     t = result.evaluations
     ok = np.array([violation(r, study.constraints) == 0 for r in t.to_dict(orient="records")])
     names = list(study.variables)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    fig, axes = subplots(1, 2, figsize=(10, 4))
     x = names[0]
     y = names[1] if len(names) > 1 else study.objective
     axes[0].scatter(t[x][~ok], t[y][~ok], s=12, c="0.7", label="infeasible")
@@ -299,6 +296,5 @@ def write_optimum(result: OptimumResult, study: Study, out) -> list:
         ax.grid(alpha=0.3)
     with atomic_path(out / "optimize.png") as tmp:
         fig.savefig(tmp, dpi=110)
-    plt.close(fig)
     files.append(out / "optimize.png")
     return files
