@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "mrdesign"
-ORDER = ["errors", "io", "plotting", "materials", "magnetics", "gapfield", "damper", "fit", "machine", "control",
+ORDER = ["errors", "io", "schema", "plotting", "materials", "magnetics", "gapfield", "damper", "fit", "machine", "control",
          "pipeline", "api", "cli", "__main__"]
-SHARED = {"errors", "io", "plotting"}
+SHARED = {"errors", "io", "schema", "plotting"}
 
 
 def stage_of(module: str) -> str:

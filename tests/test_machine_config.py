@@ -49,7 +49,7 @@ def test_speed_profile_with_decreasing_time_is_rejected(tmp_path):
 
 
 @pytest.mark.parametrize("section, key, value, message", [
-    ("springs", "stiffness", -1.0, "must be > 0 N/m"),
+    ("springs", "stiffness", -1.0, r"must be a number in \(0, 1e\+08\] N/m"),
     ("feet", "mu_kinetic", 0.5, "must be <= feet.mu_static"),
     ("unbalance", "radius", 0.3, "must be <= drum.radius"),
     ("cabinet", "inertia", [1.0, 1.0, 3.0], "triangle inequality"),

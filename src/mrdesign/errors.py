@@ -20,12 +20,19 @@ class InputError(MrDesignError, ValueError):
         The file (or ``"command line"``) the value came from.
     field : str, optional
         The name of the offending field, e.g. ``"piston.gap"`` or ``"row 7"``.
+
+    Attributes
+    ----------
+    problems : list of (str or None, str)
+        Every (field, message) of the file when several were found at once (:mod:`mrdesign.schema`);
+        ``[(field, message)]`` otherwise.
     """
 
     def __init__(self, message, source=None, field=None):
         self.message = message
         self.source = source
         self.field = field
+        self.problems = [(field, message)]
         where = ": ".join(str(p) for p in (source, field) if p)
         super().__init__(f"{where}: {message}" if where else message)
 

@@ -7,7 +7,6 @@ nominal (as-drawn) position; the tub's reference point is the origin and the dru
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,42 +14,49 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import read_toml
+from ..schema import REQUIRED, Choice, Number, Problems, check_table
 
 REFERENCE_MACHINE = Path(__file__).parent / "data" / "reference-machine.toml"
 
-# section -> key -> (kind, unit, check); kind: "num", "vec3", "vec3list", "numlist", "str", "numorlist".
-# check: ">0", ">=0", "any", or a tuple of allowed strings. Keys marked optional carry a default.
-_POS, _NONNEG, _ANY = ">0", ">=0", "any"
+def _num(unit, low=None, high=None, low_open=False, shape="scalar", default=REQUIRED, high_open=False):
+    return Number(unit, low=low, high=high, low_open=low_open, high_open=high_open, shape=shape, default=default)
+
+
+# Every value has a physical upper bound well beyond any household or laboratory machine, so that a unit typo
+# (mm for m, g for kg) is caught; coordinates lie within 5 m of the tub centre.
+_L, _M, _I = 5.0, 1000.0, 1000.0  # largest length [m], mass [kg], principal inertia [kg m^2]
 SCHEMA = {
-    "cabinet": {"size": ("vec3", "m", _POS), "mass": ("num", "kg", _POS), "inertia": ("vec3", "kg m^2", _POS),
-                "cg": ("vec3", "m", _ANY)},
-    "feet": {"positions": ("vec3list", "m", _ANY), "k_normal": ("num", "N/m", _POS),
-             "c_normal": ("num", "N s/m", _NONNEG), "mu_static": ("num", "-", _NONNEG),
-             "mu_kinetic": ("num", "-", _NONNEG), "bristle_stiffness": ("num", "1/m", _POS),
-             "bristle_damping": ("num", "s/m", _NONNEG), "stribeck_velocity": ("num", "m/s", _POS),
-             "breakaway_fraction": ("num", "-", _NONNEG)},
-    "tub": {"mass": ("num", "kg", _POS), "inertia": ("vec3", "kg m^2", _POS), "cg": ("vec3", "m", _ANY)},
-    "drum": {"mass": ("num", "kg", _POS), "inertia": ("vec3", "kg m^2", _POS), "radius": ("num", "m", _POS),
-             "cg": ("vec3", "m", _ANY)},
-    "bearings": {"front_z": ("num", "m", _ANY), "rear_z": ("num", "m", _ANY),
-                 "radial_stiffness": ("num", "N/m", _POS), "damping_ratio": ("num", "-", _NONNEG)},
-    "unbalance": {"mass": ("numorlist", "kg", _NONNEG), "radius": ("numorlist", "m", _NONNEG),
-                  "z": ("numorlist", "m", _ANY), "angle": ("numorlist", "rad", _ANY)},
-    "springs": {"stiffness": ("num", "N/m", _POS), "free_length": ("num", "m", _POS),
-                "cabinet_nodes": ("vec3list", "m", _ANY), "tub_nodes": ("vec3list", "m", _ANY)},
-    "dampers": {"cabinet_nodes": ("vec3list", "m", _ANY), "tub_nodes": ("vec3list", "m", _ANY),
-                "model": ("str", "", ("boucwen", "linear")), "force_scale": ("num", "-", _POS),
-                "linear_damping": ("num", "N s/m", _NONNEG)},
-    "command": {"v_min": ("num", "V", _NONNEG), "v_max": ("num", "V", _NONNEG)},
-    "spin_profile": {"t": ("numlist", "s", _NONNEG), "rpm": ("numlist", "rpm", _NONNEG)},
-    "contact": {"stiffness": ("num", "N/m^exponent", _POS), "exponent": ("num", "-", _POS),
-                "hc_alpha": ("num", "s/m", _NONNEG), "friction": ("num", "-", _NONNEG),
-                "tub_cabinet_clearance": ("num", "m", _POS), "tub_cabinet_z": ("numlist", "m", _ANY),
-                "tub_cabinet_axial_clearance": ("num", "m", _POS),
-                "tub_drum_clearance": ("num", "m", _POS), "tub_drum_z": ("num", "m", _ANY)},
+    "cabinet": {"size": _num("m", 0, _L, True, "vec3"), "mass": _num("kg", 0, _M, True),
+                "inertia": _num("kg m^2", 0, _I, True, "vec3"), "cg": _num("m", -_L, _L, shape="vec3")},
+    "feet": {"positions": _num("m", -_L, _L, shape="points"), "k_normal": _num("N/m", 0, 1e10, True),
+             "c_normal": _num("N s/m", 0, 1e7), "mu_static": _num("-", 0, 5), "mu_kinetic": _num("-", 0, 5),
+             "bristle_stiffness": _num("1/m", 0, 1e9, True), "bristle_damping": _num("s/m", 0, 1e6),
+             "stribeck_velocity": _num("m/s", 0, 10, True),
+             "breakaway_fraction": _num("-", 0, 1, default=0.5, high_open=True)},
+    "tub": {"mass": _num("kg", 0, _M, True), "inertia": _num("kg m^2", 0, _I, True, "vec3"),
+            "cg": _num("m", -_L, _L, shape="vec3")},
+    "drum": {"mass": _num("kg", 0, _M, True), "inertia": _num("kg m^2", 0, _I, True, "vec3"),
+             "radius": _num("m", 0, 2, True), "cg": _num("m", -_L, _L, shape="vec3")},
+    "bearings": {"front_z": _num("m", -_L, _L), "rear_z": _num("m", -_L, _L),
+                 "radial_stiffness": _num("N/m", 0, 1e12, True), "damping_ratio": _num("-", 0, 10)},
+    "unbalance": {"mass": _num("kg", 0, 100, shape="scalar-or-list"), "radius": _num("m", 0, 2, shape="scalar-or-list"),
+                  "z": _num("m", -_L, _L, shape="scalar-or-list"),
+                  "angle": _num("rad", -1e3, 1e3, shape="scalar-or-list", default=0.0)},
+    "springs": {"stiffness": _num("N/m", 0, 1e8, True), "free_length": _num("m", 0, _L, True),
+                "cabinet_nodes": _num("m", -_L, _L, shape="points"), "tub_nodes": _num("m", -_L, _L, shape="points")},
+    "dampers": {"cabinet_nodes": _num("m", -_L, _L, shape="points"), "tub_nodes": _num("m", -_L, _L, shape="points"),
+                "model": Choice(options=("boucwen", "linear"), default="boucwen"),
+                "force_scale": _num("-", 0, 1e3, True, default=1.0),
+                "linear_damping": _num("N s/m", 0, 1e7, default=0.0)},
+    "command": {"v_min": _num("V", 0, 1000), "v_max": _num("V", 0, 1000)},
+    "spin_profile": {"t": _num("s", 0, 1e5, shape="list"), "rpm": _num("rpm", 0, 1e4, shape="list")},
+    "contact": {"stiffness": _num("N/m^exponent", 0, 1e12, True), "exponent": _num("-", 0, 5, True),
+                "hc_alpha": _num("s/m", 0, 100), "friction": _num("-", 0, 5),
+                "tub_cabinet_clearance": _num("m", 0, 1, True), "tub_cabinet_z": _num("m", -_L, _L, shape="list"),
+                "tub_cabinet_axial_clearance": _num("m", 0, 1, True, default=0.02),
+                "tub_drum_clearance": _num("m", 0, 1, True), "tub_drum_z": _num("m", -_L, _L)},
 }
-OPTIONAL = {("unbalance", "angle"): 0.0, ("feet", "breakaway_fraction"): 0.5, ("dampers", "model"): "boucwen", ("dampers", "force_scale"): 1.0,
-            ("dampers", "linear_damping"): 0.0, ("contact", "tub_cabinet_axial_clearance"): 0.02}
+"""section -> key -> :class:`~mrdesign.schema.Field`: type, unit, range and default of every machine-file key."""
 
 
 @dataclass(frozen=True)
@@ -66,13 +72,23 @@ class MachineConfig:
     source: str = "<memory>"
 
     def __post_init__(self):
-        checked = {name: _check_section(self.sections, name, self.source) for name in SCHEMA}
-        unknown = set(self.sections) - set(SCHEMA)
-        if unknown:
-            raise InputError(f"unknown section; allowed: {', '.join(SCHEMA)}", source=self.source,
-                             field=sorted(unknown)[0])
+        problems = Problems(self.source)
+        data = self.sections
+        if not isinstance(data, dict):
+            problems.add(None, "must be a table of sections")
+            problems.raise_if_any()
+        for name in sorted(set(data) - set(SCHEMA)):
+            problems.add(name, f"unknown section; allowed: {', '.join(SCHEMA)}")
+        checked = {}
+        for name, spec in SCHEMA.items():
+            if name not in data:
+                problems.add(name, f"missing section [{name}] (keys: {', '.join(spec)})")
+                continue
+            checked[name] = check_table(data[name], spec, problems, section=name)
+        problems.raise_if_any()  # the consistency checks below need every value
         object.__setattr__(self, "sections", checked)
-        _check_consistency(self)
+        _check_consistency(self, problems)
+        problems.raise_if_any()
 
     def __getitem__(self, section) -> dict:
         return self.sections[section]
@@ -109,120 +125,56 @@ class MachineConfig:
         return np.interp(t, sp["t"], sp["rpm"])
 
 
-def _check_section(data, name, source):
-    if name not in data:
-        raise InputError(f"missing section [{name}] (keys: {', '.join(SCHEMA[name])})", source=source, field=name)
-    table = data[name]
-    if not isinstance(table, dict):
-        raise InputError("must be a table", source=source, field=name)
-    extra = set(table) - set(SCHEMA[name])
-    if extra:
-        raise InputError(f"unknown key; allowed in [{name}]: {', '.join(SCHEMA[name])}", source=source,
-                         field=f"{name}.{sorted(extra)[0]}")
-    out = {}
-    for key, (kind, unit, check) in SCHEMA[name].items():
-        field = f"{name}.{key}"
-        if key not in table:
-            if (name, key) in OPTIONAL:
-                value = OPTIONAL[(name, key)]
-            else:
-                raise InputError(f"missing key [{unit}]", source=source, field=field)
-        else:
-            value = table[key]
-        out[key] = _check_value(value, kind, unit, check, source, field)
-    return out
-
-
-def _check_value(value, kind, unit, check, source, field):
-    if kind == "str":
-        if value not in check:
-            raise InputError(f"must be one of {', '.join(repr(c) for c in check)}, got {value!r}", source=source,
-                             field=field)
-        return value
-    shape = {"num": (), "vec3": (3,), "vec3list": (-1, 3), "numlist": (-1,), "numorlist": None}[kind]
-    if isinstance(value, (bool, str)) or (isinstance(value, numbers.Real) and shape not in ((), None)):
-        raise InputError(f"must be {_describe(kind)} [{unit}], got {value!r}", source=source, field=field)
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"must be {_describe(kind)} [{unit}], got {value!r}", source=source, field=field) from None
-    ok_shape = (arr.ndim == 0 if shape == () else arr.ndim <= 1 if shape is None
-                else arr.ndim == len(shape) and all(s in (-1, n) for s, n in zip(shape, arr.shape)))
-    if not ok_shape or (arr.ndim > 0 and arr.size == 0):
-        raise InputError(f"must be {_describe(kind)} [{unit}], got {value!r}", source=source, field=field)
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"must be finite [{unit}], got {value!r}", source=source, field=field)
-    if check == _POS and not np.all(arr > 0):
-        raise InputError(f"must be > 0 {unit}, got {value!r}", source=source, field=field)
-    if check == _NONNEG and not np.all(arr >= 0):
-        raise InputError(f"must be >= 0 {unit}, got {value!r}", source=source, field=field)
-    return float(arr) if arr.ndim == 0 else arr
-
-
-def _describe(kind):
-    return {"num": "a number", "vec3": "a list of 3 numbers", "vec3list": "a list of [x, y, z] points",
-            "numlist": "a non-empty list of numbers", "numorlist": "a number or a list of numbers"}[kind]
-
-
-def _check_consistency(cfg: MachineConfig):
-    src = cfg.source
+def _check_consistency(cfg: MachineConfig, problems: Problems):
+    """Relations between keys (each key's own range is checked by :data:`SCHEMA`); problems are collected."""
+    add = problems.add
     sp = cfg["spin_profile"]
     if sp["t"].shape != sp["rpm"].shape:
-        raise InputError(f"must have as many entries as spin_profile.t ({sp['t'].size}), got {sp['rpm'].size}",
-                         source=src, field="spin_profile.rpm")
+        add("spin_profile.rpm", f"must have as many entries as spin_profile.t ({sp['t'].size}), got {sp['rpm'].size}")
     if sp["t"][0] != 0.0:
-        raise InputError(f"must start at 0 s, got {sp['t'][0]!r}", source=src, field="spin_profile.t")
+        add("spin_profile.t", f"must start at 0 s, got {sp['t'][0]!r}")
     steps = np.diff(sp["t"])
     if np.any(steps <= 0):
         i = int(np.argmax(steps <= 0)) + 1
-        raise InputError(f"times must be strictly increasing [s]; entry {i} ({sp['t'][i]!r} s) is not after "
-                         f"entry {i - 1} ({sp['t'][i - 1]!r} s)", source=src, field="spin_profile.t")
+        add("spin_profile.t", f"times must be strictly increasing [s]; entry {i} ({sp['t'][i]!r} s) is not after "
+                              f"entry {i - 1} ({sp['t'][i - 1]!r} s)")
     for section in ("springs", "dampers"):
         a, b = cfg[section]["cabinet_nodes"], cfg[section]["tub_nodes"]
         if a.shape != b.shape:
-            raise InputError(f"must have as many nodes as {section}.cabinet_nodes ({len(a)}), got {len(b)}",
-                             source=src, field=f"{section}.tub_nodes")
-        lengths = np.linalg.norm(b - a, axis=1)
-        if np.any(lengths < 1e-3):
-            raise InputError("cabinet and tub nodes must be at least 1 mm apart", source=src,
-                             field=f"{section}.tub_nodes")
-    installed = np.linalg.norm(cfg["springs"]["tub_nodes"] - cfg["springs"]["cabinet_nodes"], axis=1)
-    free = cfg["springs"]["free_length"]
-    if np.any(installed <= free):
-        i = int(np.argmax(installed <= free))
-        raise InputError(f"must be shorter than the installed length of every spring (spring {i}: "
-                         f"{installed[i]:.4g} m), or the tension spring would push; got {free!r} m", source=src,
-                         field="springs.free_length")
+            add(f"{section}.tub_nodes", f"must have as many nodes as {section}.cabinet_nodes ({len(a)}), got {len(b)}")
+        elif np.any(np.linalg.norm(b - a, axis=1) < 1e-3):
+            add(f"{section}.tub_nodes", "cabinet and tub nodes must be at least 1 mm apart")
+    if cfg["springs"]["tub_nodes"].shape == cfg["springs"]["cabinet_nodes"].shape:
+        installed = np.linalg.norm(cfg["springs"]["tub_nodes"] - cfg["springs"]["cabinet_nodes"], axis=1)
+        free = cfg["springs"]["free_length"]
+        if np.any(installed <= free):
+            i = int(np.argmax(installed <= free))
+            add("springs.free_length", f"must be shorter than the installed length of every spring (spring {i}: "
+                                       f"{installed[i]:.4g} m), or the tension spring would push; got {free!r} m")
     ub = cfg["unbalance"]
     n = max(np.size(ub[k]) for k in ub)
+    sizes_ok = True
     for k in ub:
         if np.size(ub[k]) not in (1, n):
-            raise InputError(f"must have 1 or {n} entries like the other unbalance keys, got {np.size(ub[k])}",
-                             source=src, field=f"unbalance.{k}")
-    if np.any(np.broadcast_to(ub["radius"], (n,)) > cfg["drum"]["radius"]):
-        raise InputError(f"must be <= drum.radius = {cfg['drum']['radius']:g} m", source=src, field="unbalance.radius")
+            sizes_ok = False
+            add(f"unbalance.{k}", f"must have 1 or {n} entries like the other unbalance keys, got {np.size(ub[k])}")
+    if sizes_ok and np.any(np.broadcast_to(ub["radius"], (n,)) > cfg["drum"]["radius"]):
+        add("unbalance.radius", f"must be <= drum.radius = {cfg['drum']['radius']:g} m")
     if abs(cfg["drum"]["cg"][0]) > 0 or abs(cfg["drum"]["cg"][1]) > 0:
-        raise InputError("the drum's centre of mass must lie on its axis (x = y = 0) [m]", source=src, field="drum.cg")
+        add("drum.cg", "the drum's centre of mass must lie on its axis (x = y = 0) [m]")
     dr, ti = cfg["drum"]["inertia"], cfg["tub"]["inertia"]
     if dr[0] != dr[1]:
-        raise InputError("the drum must be axisymmetric: the two transverse inertias must be equal [kg m^2]",
-                         source=src, field="drum.inertia")
+        add("drum.inertia", "the drum must be axisymmetric: the two transverse inertias must be equal [kg m^2]")
     for name, inertia in (("cabinet", cfg["cabinet"]["inertia"]), ("tub", ti), ("drum", dr)):
         a, b, c = inertia
         if a + b < c or b + c < a or a + c < b:
-            raise InputError("principal inertias must satisfy the triangle inequality [kg m^2]", source=src,
-                             field=f"{name}.inertia")
+            add(f"{name}.inertia", "principal inertias must satisfy the triangle inequality [kg m^2]")
     if cfg["feet"]["mu_kinetic"] > cfg["feet"]["mu_static"]:
-        raise InputError(f"must be <= feet.mu_static = {cfg['feet']['mu_static']:g}", source=src,
-                         field="feet.mu_kinetic")
-    if not cfg["feet"]["breakaway_fraction"] < 1.0:
-        raise InputError(f"must be in [0, 1), got {cfg['feet']['breakaway_fraction']!r}", source=src,
-                         field="feet.breakaway_fraction")
+        add("feet.mu_kinetic", f"must be <= feet.mu_static = {cfg['feet']['mu_static']:g}")
     if not cfg["command"]["v_max"] > cfg["command"]["v_min"]:
-        raise InputError(f"must be > command.v_min = {cfg['command']['v_min']:g} V", source=src, field="command.v_max")
+        add("command.v_max", f"must be > command.v_min = {cfg['command']['v_min']:g} V")
     if cfg["bearings"]["front_z"] == cfg["bearings"]["rear_z"]:
-        raise InputError("front and rear bearings must be at different axial positions [m]", source=src,
-                         field="bearings.front_z")
+        add("bearings.front_z", "front and rear bearings must be at different axial positions [m]")
 
 
 def unbalance_masses(cfg: MachineConfig) -> np.ndarray:

@@ -1,0 +1,296 @@
+"""One validation layer for the TOML files a user gives: declarative field specifications, every problem of a
+file collected and reported at once.
+
+A loader describes each table as ``{key: Field}`` and calls :func:`check_table`, which checks the types, the
+ranges (with physical upper bounds, so a unit typo is caught), finiteness, unknown and missing keys, and adds
+each problem to a :class:`Problems` collector instead of stopping at the first. ``Problems.raise_if_any``
+then raises one :class:`~mrdesign.errors.InputError` that lists every problem, each naming the key, the value
+found and what is allowed. The module is shared by all stages: it imports only :mod:`mrdesign.errors` (and
+NumPy), so importing it costs nothing at start-up.
+
+Examples
+--------
+>>> spec = {"mass": Number("kg", low=0, low_open=True, high=1e3)}
+>>> problems = Problems("machine.toml")
+>>> check_table({"mass": -1, "colour": "red"}, spec, problems, section="tub")
+{}
+>>> [field for field, _ in problems.items]
+['tub.colour', 'tub.mass']
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+
+REQUIRED = object()
+"""Marker of a field without a default (a missing key is a problem)."""
+
+
+class Problems:
+    """Collects the problems of one input file and raises them together.
+
+    Parameters
+    ----------
+    source : str
+        The file (or ``"command line"``) the values came from; every message names it.
+    """
+
+    def __init__(self, source):
+        self.source = str(source) if source is not None else None
+        self.items: list[tuple[str | None, str]] = []
+
+    def add(self, field, message) -> None:
+        """Record that ``field`` (``"section.key"``, ``"row 7"``, or None for the whole file) is wrong."""
+        self.items.append((field, message))
+
+    def extend(self, error: InputError) -> None:
+        """Record the problems of an :class:`InputError` raised by a lower-level check."""
+        self.items.extend(error.problems)
+
+    def __bool__(self) -> bool:
+        return bool(self.items)
+
+    def raise_if_any(self) -> None:
+        """Raise one :class:`InputError` with every problem recorded (nothing when there is none)."""
+        if not self.items:
+            return
+        if len(self.items) == 1:
+            (field, message), = self.items
+            raise InputError(message, source=self.source, field=field)
+        lines = "\n".join(f"  {f}: {m}" if f else f"  {m}" for f, m in self.items)
+        error = InputError(f"{len(self.items)} problems:\n{lines}", source=self.source)
+        error.problems = list(self.items)
+        raise error
+
+
+class Field:
+    """Base of the field specifications; each has a ``default``, :data:`REQUIRED` when the key must be given."""
+
+    default = REQUIRED
+
+    def check(self, value, name, problems: Problems):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+_SHAPES = {"scalar": "a number", "vec3": "a list of 3 numbers", "points": "a list of [x, y, z] points",
+           "list": "a non-empty list of numbers", "scalar-or-list": "a number or a list of numbers"}
+
+
+@dataclass(frozen=True)
+class Number(Field):
+    """A real number, or an array of them, in a range.
+
+    Parameters
+    ----------
+    unit : str
+        Unit for the messages (SI).
+    low, high : float, optional
+        Bounds; ``None`` for none. Every file number has an upper bound in practice: give a physical one.
+    low_open, high_open : bool
+        Whether the bound itself is excluded.
+    integer : bool
+        Whole numbers only (returned as int for a scalar).
+    shape : str
+        ``scalar``, ``vec3``, ``points`` (rows of 3), ``list`` (non-empty 1-D), ``scalar-or-list``.
+    max_length : int
+        Largest number of entries of a list.
+    """
+
+    unit: str = "-"
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    integer: bool = False
+    shape: str = "scalar"
+    max_length: int = 10000
+    default: object = REQUIRED
+
+    def describe(self) -> str:
+        """The allowed range as text, e.g. ``in (0, 1000] kg``."""
+        unit = f" {self.unit}" if self.unit not in ("", "-") else ""
+        if self.low is not None and self.high is not None:
+            return (f"in {'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
+                    f"{unit}")
+        if self.low is not None:
+            return f"{'>' if self.low_open else '>='} {self.low:g}{unit}"
+        if self.high is not None:
+            return f"{'<' if self.high_open else '<='} {self.high:g}{unit}"
+        return f"finite{unit}"
+
+    def check(self, value, name, problems):
+        kind = ("a whole number" if self.integer else _SHAPES[self.shape]) if self.shape == "scalar" else \
+            _SHAPES[self.shape]
+        wanted = f"must be {kind} {self.describe()}"
+        scalar_only = self.shape == "scalar"
+        if isinstance(value, (bool, str, dict)) or value is None or (
+                isinstance(value, numbers.Real) and self.shape not in ("scalar", "scalar-or-list")) or (
+                scalar_only and not isinstance(value, numbers.Real)):
+            problems.add(name, f"{wanted}, got {_show(value)}")
+            return None
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            problems.add(name, f"{wanted}, got {_show(value)}")
+            return None
+        if isinstance(value, list) and any(isinstance(v, (bool, str)) for v in np.array(value, dtype=object).flat):
+            problems.add(name, f"{wanted}, got {_show(value)}")
+            return None
+        ok = {"scalar": arr.ndim == 0, "vec3": arr.shape == (3,), "points": arr.ndim == 2 and arr.shape[1:] == (3,),
+              "list": arr.ndim == 1, "scalar-or-list": arr.ndim <= 1}[self.shape]
+        if not ok or (arr.ndim > 0 and not 0 < arr.shape[0] <= self.max_length):
+            more = f" (at most {self.max_length} entries)" if arr.ndim > 0 and arr.shape[0] > self.max_length else ""
+            problems.add(name, f"{wanted}{more}, got {_show(value)}")
+            return None
+        if not np.all(np.isfinite(arr)):
+            problems.add(name, f"must be finite [{self.unit}] and {self.describe()}, got {_show(value)}")
+            return None
+        bad = np.zeros(arr.shape, dtype=bool)
+        if self.low is not None:
+            bad |= (arr <= self.low) if self.low_open else (arr < self.low)
+        if self.high is not None:
+            bad |= (arr >= self.high) if self.high_open else (arr > self.high)
+        if self.integer:
+            bad |= arr != np.round(arr)
+        if np.any(bad):
+            problems.add(name, f"{wanted}, got {_show(value)}")
+            return None
+        if arr.ndim == 0:
+            return int(arr) if self.integer else float(arr)
+        return arr
+
+
+@dataclass(frozen=True)
+class Choice(Field):
+    """One of a fixed set of strings."""
+
+    options: tuple = ()
+    default: object = REQUIRED
+
+    def check(self, value, name, problems):
+        if not isinstance(value, str) or value not in self.options:
+            problems.add(name, f"must be one of {', '.join(repr(o) for o in self.options)}, got {_show(value)}")
+            return None
+        return value
+
+
+@dataclass(frozen=True)
+class Text(Field):
+    """A string (short, printable)."""
+
+    max_length: int = 200
+    default: object = REQUIRED
+
+    def check(self, value, name, problems):
+        if not isinstance(value, str) or not value.isprintable() or not 0 < len(value) <= self.max_length:
+            problems.add(name, f"must be a printable text of 1 to {self.max_length} characters, got {_show(value)}")
+            return None
+        return value
+
+
+@dataclass(frozen=True)
+class Flag(Field):
+    """``true`` or ``false``."""
+
+    default: object = REQUIRED
+
+    def check(self, value, name, problems):
+        if not isinstance(value, bool):
+            problems.add(name, f"must be true or false, got {_show(value)}")
+            return None
+        return value
+
+
+@dataclass(frozen=True)
+class Custom(Field):
+    """A value checked by a function ``check(value) -> cleaned`` that raises :class:`InputError` (or
+    ``ValueError``/``TypeError`` with a message saying what is allowed)."""
+
+    function: object = None
+    default: object = REQUIRED
+
+    def check(self, value, name, problems):
+        try:
+            return self.function(value)
+        except InputError as exc:
+            problems.add(name, exc.message)
+        except (ValueError, TypeError) as exc:
+            problems.add(name, f"{exc}, got {_show(value)}")
+        return None
+
+
+@dataclass(frozen=True)
+class Table(Field):
+    """A sub-table with its own specification."""
+
+    fields: dict = field(default_factory=dict)
+    default: object = REQUIRED
+
+    def check(self, value, name, problems):
+        return check_table(value, self.fields, problems, section=name)
+
+
+def check_table(table, spec: dict, problems: Problems, section: str | None = None, allow_unknown=False) -> dict:
+    """Check the keys and values of one TOML table against ``spec`` (``{key: Field}``).
+
+    Every problem (not a table, unknown key, missing key, wrong type, out of range, non-finite) goes to
+    ``problems``; a key with a problem is left out of the result, a missing optional key takes its default.
+
+    Parameters
+    ----------
+    table : object
+        The parsed TOML table (anything: a non-table is itself a problem).
+    spec : dict of str to Field
+    problems : Problems
+    section : str, optional
+        The table's dotted name, for the messages (``None`` for the top level of a file).
+    allow_unknown : bool
+        Leave keys that are not in ``spec`` alone (the caller checks them).
+
+    Returns
+    -------
+    dict
+        The cleaned values by key.
+    """
+    where = f"[{section}]" if section else "the file"
+    if not isinstance(table, dict):
+        problems.add(section, f"must be a table (keys: {', '.join(spec)}), got {_show(table)}")
+        return {}
+    if not allow_unknown:
+        for key in sorted(set(table) - set(spec)):
+            problems.add(_join(section, key), f"unknown key; allowed in {where}: {', '.join(spec)}")
+    out = {}
+    for key, fld in spec.items():
+        name = _join(section, key)
+        if key not in table:
+            if fld.default is REQUIRED:
+                unit = f" [{fld.unit}]" if isinstance(fld, Number) else ""
+                problems.add(name, f"missing key{unit}")
+            else:
+                out[key] = fld.default
+            continue
+        value = fld.check(table[key], name, problems)
+        if value is not None:
+            out[key] = value
+    return out
+
+
+def _join(section, key) -> str:
+    return f"{section}.{key}" if section else str(key)
+
+
+def _show(value) -> str:
+    """A value for a message, cut short (a file's value is the user's own; never a whole file)."""
+    if isinstance(value, float) and math.isnan(value):
+        return "nan"
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+__all__ = ["REQUIRED", "Choice", "Custom", "Field", "Flag", "Number", "Problems", "Table", "Text", "check_table"]
