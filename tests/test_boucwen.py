@@ -59,7 +59,7 @@ def test_from_toml_round_trip(tmp_path):
     (thesis_text(n=0.5), "parameters.n"),
     (thesis_text(eta=0.0), "parameters.eta"),
     (thesis_text().replace("A = 301.0", "A = 'big'"), "parameters.A"),
-    (thesis_text(v_max=-1.0), "v_max"),
+    (thesis_text(v_max=-1.0), "command.v_max"),
     (thesis_text(gamma=0.0, beta=-1.0), "beta"),
     (thesis_text() + "[extra]\na = 1\n", "extra"),
 ])

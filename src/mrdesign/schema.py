@@ -236,6 +236,19 @@ class Table(Field):
         return check_table(value, self.fields, problems, section=name)
 
 
+@dataclass(frozen=True)
+class AnyTable(Field):
+    """A table whose keys the caller checks (or free-form, like ``[metadata]``)."""
+
+    default: object = REQUIRED
+
+    def check(self, value, name, problems):
+        if not isinstance(value, dict):
+            problems.add(name, f"must be a table [{name}], got {_show(value)}")
+            return None
+        return value
+
+
 def check_table(table, spec: dict, problems: Problems, section: str | None = None, allow_unknown=False) -> dict:
     """Check the keys and values of one TOML table against ``spec`` (``{key: Field}``).
 
@@ -293,4 +306,4 @@ def _show(value) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-__all__ = ["REQUIRED", "Choice", "Custom", "Field", "Flag", "Number", "Problems", "Table", "Text", "check_table"]
+__all__ = ["REQUIRED", "AnyTable", "Choice", "Custom", "Field", "Flag", "Number", "Problems", "Table", "Text", "check_table"]

@@ -32,6 +32,7 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from ..errors import ConvergenceError, InputError
 from ..io import read_toml
+from ..schema import AnyTable, Number, Problems, check_table
 
 THESIS_FILE = Path(__file__).parent / "data" / "spencer1997.toml"
 
@@ -63,6 +64,22 @@ _LOWER = {"c0a": (0.0, False), "c1a": (0.0, False), "c0b": (0.0, True), "c1b": (
           "k1": (0.0, True), "alpha_a": (0.0, True), "alpha_b": (0.0, True), "gamma": (0.0, True),
           "A": (0.0, False), "eta": (0.0, False), "v_min": (0.0, True)}
 N_RANGE = (1.0, 20.0)  # n < 1 makes the z equation non-Lipschitz at z = 0
+
+# Ranges of a parameter file: the lower bounds above and upper bounds far beyond any MR damper built (Spencer's
+# 1997 damper: c1a 2.8e4 N s/m, alpha_b 7e4 N/(m V), gamma 3.6e6 1/m^2), so a unit typo in a file is caught.
+_C_MAX, _K_MAX, _SHAPE_MAX, F0_MAX = 1e8, 1e9, 1e12, 1e7
+_FILE_RANGES = {"c0a": (0, _C_MAX, True), "c0b": (0, _C_MAX, False), "k0": (0, _K_MAX, False),
+                "c1a": (0, _C_MAX, True), "c1b": (0, _C_MAX, False), "k1": (0, _K_MAX, False),
+                "x0": (-100.0, 100.0, False), "alpha_a": (0, _K_MAX, False), "alpha_b": (0, _K_MAX, False),
+                "gamma": (0, _SHAPE_MAX, False), "beta": (-_SHAPE_MAX, _SHAPE_MAX, False), "A": (0, 1e8, True),
+                "n": (*N_RANGE, False), "eta": (0, 1e6, True), "v_min": (0, 1000.0, False),
+                "v_max": (0, 1000.0, True)}
+FILE_SCHEMA = {k: Number(FIELDS[k][0], low=lo, high=hi, low_open=open_) for k, (lo, hi, open_) in
+               _FILE_RANGES.items() if k in MODEL_FIELDS}
+"""The ``[parameters]`` table of a parameter file: unit and allowed range of every model field."""
+COMMAND_SCHEMA = {k: Number("V", low=lo, high=hi, low_open=open_, default=d) for (k, (lo, hi, open_)), d in
+                  zip(((k, _FILE_RANGES[k]) for k in COMMAND_FIELDS), (0.0, 2.25))}
+"""The optional ``[command]`` table: the command voltage range [V] (default 0…2.25 V)."""
 
 
 @dataclass(frozen=True)
@@ -136,6 +153,9 @@ class BoucWenParameters:
         table (v_min, v_max [V]) and an optional free-form ``[metadata]`` table. Instead of ``x0`` the table may
         give the accumulator preload ``f0 = k1·x0`` [N] (with k1 > 0), the combination a fit identifies.
 
+        Every value has a physical upper bound (:data:`FILE_SCHEMA`, beyond any damper built, so a unit typo
+        is caught); all problems of the file are reported at once.
+
         Raises
         ------
         InputError
@@ -144,38 +164,25 @@ class BoucWenParameters:
         path = Path(path)
         source = str(path)
         data = read_toml(path)
-        unknown = set(data) - {"parameters", "command", "metadata"}
-        if unknown:
-            raise InputError(f"unknown section(s) {sorted(unknown)}; allowed: parameters, command, metadata",
-                             source=source, field=sorted(unknown)[0])
-        if "parameters" not in data:
-            raise InputError("missing section [parameters]", source=source, field="parameters")
-        values = {}
-        table = data["parameters"]
-        if isinstance(table, dict) and "f0" in table:  # the preload k1*x0 [N] instead of x0 (mrdesign fit writes it)
+        problems = Problems(source)
+        top = check_table(data, {"parameters": AnyTable(), "command": AnyTable(default={}),
+                                 "metadata": AnyTable(default={})}, problems)
+        table = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}
+        spec = dict(FILE_SCHEMA)
+        if "f0" in table:  # the preload k1*x0 [N] instead of x0 (mrdesign fit writes it)
+            spec.pop("x0")
+            spec["f0"] = Number("N", -F0_MAX, F0_MAX)
             if "x0" in table:
-                raise InputError("give x0 or the preload f0 = k1*x0, not both", source=source, field="parameters.f0")
-            f0 = check_parameter("f0", table["f0"], source, "parameters.f0")
-            k1 = check_parameter("k1", table.get("k1", 0.0), source, "parameters.k1")
+                problems.add("parameters.f0", "give x0 or the preload f0 = k1*x0, not both")
+        values = check_table(table, spec, problems, section="parameters") if "parameters" in top else {}
+        if "command" in top:
+            values.update(check_table(top["command"], COMMAND_SCHEMA, problems, section="command"))
+        if "f0" in values and "k1" in values:
+            f0, k1 = values.pop("f0"), values["k1"]
             if k1 <= 0 and f0 != 0:
-                raise InputError("a preload f0 needs k1 > 0 N/m (x0 = f0/k1)", source=source, field="parameters.k1")
-            data = {**data, "parameters": {**{k: v for k, v in table.items() if k != "f0"},
-                                           "x0": f0 / k1 if k1 > 0 else 0.0}}
-        for section, names in (("parameters", MODEL_FIELDS), ("command", COMMAND_FIELDS)):
-            table = data.get(section, {})
-            if not isinstance(table, dict):
-                raise InputError("must be a table", source=source, field=section)
-            extra = set(table) - set(names)
-            if extra:
-                raise InputError(f"unknown key; allowed in [{section}]: {', '.join(names)}", source=source,
-                                 field=f"{section}.{sorted(extra)[0]}")
-            for name in names:
-                if name not in table:
-                    if section == "command":
-                        continue  # the command range defaults to 0..2.25 V
-                    raise InputError(f"missing key ({FIELDS[name][1]} [{FIELDS[name][0]}])", source=source,
-                                     field=f"{section}.{name}")
-                values[name] = check_parameter(name, table[name], source, f"{section}.{name}")
+                problems.add("parameters.k1", f"a preload f0 needs k1 > 0 N/m (x0 = f0/k1), got k1 = {k1!r}")
+            values["x0"] = f0 / k1 if k1 > 0 else 0.0
+        problems.raise_if_any()
         obj = cls.__new__(cls)
         object.__setattr__(obj, "_source", source)
         obj.__init__(**values)
