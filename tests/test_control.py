@@ -159,7 +159,7 @@ def test_sensed_is_deterministic_and_delays_by_whole_samples():
 
 
 def test_bad_controller_inputs(tmp_path):
-    with pytest.raises(InputError, match="--controller"):
+    with pytest.raises(InputError, match="unknown controller 'fuzzy'"):
         make_controller("fuzzy")
     with pytest.raises(InputError, match="voltage"):
         Passive(3.0)
@@ -167,8 +167,9 @@ def test_bad_controller_inputs(tmp_path):
         PIDVoltage(kp=-1.0, ki=0.0)
     bad = tmp_path / "gains.toml"
     bad.write_text("[pi]\nkp = 1.0\nki = 1.0\ngain = 3.0\n")
-    with pytest.raises(InputError, match="bad gains"):
+    with pytest.raises(InputError, match="unknown key; allowed in \\[pi\\]") as err:
         make_controller("pi", bad)
+    assert err.value.field == "pi.gain" and err.value.source == str(bad)
 
 
 def synthetic_run(amplitude_m, volts, duration=10.0, rate=1000.0):

@@ -30,6 +30,8 @@ from .errors import InputError
 
 REQUIRED = object()
 """Marker of a field without a default (a missing key is a problem)."""
+OMIT = object()
+"""Marker of an optional field left out of the result when missing (the consumer has its own default)."""
 
 
 class Problems:
@@ -285,7 +287,7 @@ def check_table(table, spec: dict, problems: Problems, section: str | None = Non
             if fld.default is REQUIRED:
                 unit = f" [{fld.unit}]" if isinstance(fld, Number) else ""
                 problems.add(name, f"missing key{unit}")
-            else:
+            elif fld.default is not OMIT:
                 out[key] = fld.default
             continue
         value = fld.check(table[key], name, problems)
@@ -306,4 +308,4 @@ def _show(value) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-__all__ = ["REQUIRED", "AnyTable", "Choice", "Custom", "Field", "Flag", "Number", "Problems", "Table", "Text", "check_table"]
+__all__ = ["OMIT", "REQUIRED", "AnyTable", "Choice", "Custom", "Field", "Flag", "Number", "Problems", "Table", "Text", "check_table"]

@@ -6,7 +6,8 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..io import read_toml
-from .controllers import (V_MAX, Limits, Passive, PIDVoltage, PIForceClippedOptimal, Skyhook, SpeedScheduled,
+from ..schema import OMIT, AnyTable, Choice, Number, Problems, check_table
+from .controllers import (SIGNALS, V_MAX, Limits, Passive, PIDVoltage, PIForceClippedOptimal, Skyhook, SpeedScheduled,
                           VibrationScheduled)
 
 DEFAULT_GAINS = Path(__file__).parent / "data" / "gains.toml"
@@ -15,6 +16,49 @@ _CLASSES = {"pi": PIDVoltage, "pid": PIDVoltage, "pi-force": PIForceClippedOptim
             "skyhook-continuous": Skyhook, "speed-scheduled": SpeedScheduled,
             "vibration-scheduled": VibrationScheduled}
 NAMES = ("off", "on") + tuple(_CLASSES)
+
+
+def _gain(unit, high, low=0.0, low_open=False, shape="scalar"):
+    return Number(unit, low=low, high=high, low_open=low_open, shape=shape, default=OMIT)
+
+
+_PID = {"kp": _gain("V/unit", 1e8), "ki": _gain("V/(unit s)", 1e10), "kd": _gain("V s/unit", 1e8),
+        "signal": Choice(options=SIGNALS, default=OMIT), "setpoint": _gain("unit", 10.0),
+        "derivative_filter_s": _gain("s", 100.0, low_open=True)}
+_SKYHOOK = {"mode": Choice(options=("on-off", "continuous"), default=OMIT), "gain": _gain("V s/m", 1e8, low_open=True)}
+GAINS_SCHEMA = {
+    "pi": _PID, "pid": _PID,
+    "pi-force": {"kp": _gain("N s/m", 1e9), "ki": _gain("N/m", 1e10), "signal": Choice(options=SIGNALS, default=OMIT),
+                 "leak_s": _gain("s", 1e4, low_open=True), "integral_limit": _gain("unit s", 1e3, low_open=True)},
+    "skyhook": _SKYHOOK, "skyhook-continuous": _SKYHOOK,
+    "speed-scheduled": {"band_rpm": Number("rpm", low=0, high=1e5, shape="list", max_length=2, default=OMIT),
+                        "v_in": _gain("V", 1000.0), "v_out": _gain("V", 1000.0), "hysteresis_rpm": _gain("rpm", 1e4)},
+    "vibration-scheduled": {"threshold_m": _gain("m", 1.0, low_open=True), "v_in": _gain("V", 1000.0),
+                            "v_out": _gain("V", 1000.0), "decay_s": _gain("s", 1e4, low_open=True),
+                            "release": Number("-", low=0, high=1, low_open=True, default=OMIT)},
+}
+"""Controller section -> key -> :class:`~mrdesign.schema.Field`: the keys, units and ranges of a gains file
+(a missing key takes the controller's default)."""
+
+
+def read_gains(path) -> dict:
+    """Read and check a gains file: every section a controller name, every gain of its type and range.
+
+    Returns ``{section: {key: value}}``, lists as lists; raises one :class:`InputError` with every problem.
+    """
+    source = str(path)
+    data = read_toml(path)
+    problems = Problems(source)
+    sections = check_table(data, {name: AnyTable(default=OMIT) for name in GAINS_SCHEMA}, problems)
+    gains = {}
+    for name, table in sections.items():
+        values = check_table(table, GAINS_SCHEMA[name], problems, section=name)
+        gains[name] = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in values.items()}
+        band = gains[name].get("band_rpm")
+        if band is not None and (len(band) != 2 or not band[0] < band[1]):
+            problems.add(f"{name}.band_rpm", f"must be [low, high] with 0 <= low < high [rpm], got {band!r}")
+    problems.raise_if_any()
+    return gains
 
 
 def make_controller(name: str, gains_file=None, limits: Limits = Limits()):
@@ -27,10 +71,9 @@ def make_controller(name: str, gains_file=None, limits: Limits = Limits()):
     if name == "on":
         return Passive(limits.v_max, limits)
     if name not in _CLASSES:
-        raise InputError(f"unknown controller; allowed: {', '.join(NAMES)}", source="command line",
-                         field="--controller")
+        raise InputError(f"unknown controller {name!r}; allowed: {', '.join(NAMES)}", field="controller")
     path = Path(gains_file) if gains_file else DEFAULT_GAINS
-    gains = read_toml(path)
+    gains = read_gains(path)
     if name not in gains:
         raise InputError(f"no [{name}] section", source=str(path), field=name)
     try:
@@ -41,4 +84,4 @@ def make_controller(name: str, gains_file=None, limits: Limits = Limits()):
     return controller
 
 
-__all__ = ["NAMES", "V_MAX", "make_controller"]
+__all__ = ["GAINS_SCHEMA", "NAMES", "V_MAX", "make_controller", "read_gains"]
