@@ -65,8 +65,9 @@ class Problems:
         if len(self.items) == 1:
             (field, message), = self.items
             raise InputError(message, source=self.source, field=field)
-        lines = "\n".join(f"  {f}: {m}" if f else f"  {m}" for f, m in self.items)
+        lines = "\n".join("  " + ": ".join(str(p) for p in (self.source, f, m) if p) for f, m in self.items)
         error = InputError(f"{len(self.items)} problems:\n{lines}", source=self.source)
+        error.field = self.items[0][0]  # the first problem's, for callers that look at one field
         error.problems = list(self.items)
         raise error
 

@@ -27,6 +27,7 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..io import read_toml, write_json
+from ..schema import OMIT, Choice, Custom, Number, Problems, Table, Text, check_table
 
 ORDER = ("fem", "map", "fit", "machine", "report")
 """The stages, in order; forcing one forces all after it."""
@@ -73,47 +74,89 @@ class Pipeline:
 
     @classmethod
     def from_toml(cls, path) -> "Pipeline":
-        """Read and check a pipeline file; errors name the file, the field and what is allowed."""
+        """Read and check a pipeline file; every problem is reported at once, naming the file, the field and
+        what is allowed (:data:`PIPELINE_SCHEMA`)."""
         path = Path(path)
         data = read_toml(path)
         src = str(path)
-        allowed = {"name", "design", *_DEFAULTS}
-        for key in data:
-            if key not in allowed:
-                raise InputError(f"unknown key; allowed: {sorted(allowed)}", source=src, field=key)
-        design = data.get("design", {})
-        if not isinstance(design, dict) or set(design) - {"geometry"} or "geometry" not in design:
-            raise InputError("must be a section [design] with one key: geometry (a design file relative to this "
-                             "file, or a shipped design name)", source=src, field="design")
-        design_file = _design_file(design["geometry"], path)
+        problems = Problems(src)
+        spec = {"name": Text(default=path.stem), "design": Table(fields={"geometry": Text()}),
+                **{stage: Table(fields=fields(path), default={}) for stage, fields in PIPELINE_SCHEMA.items()}}
+        checked = check_table(data, spec, problems)
+        design_file = None
+        if "geometry" in checked.get("design", {}):
+            try:
+                design_file = _design_file(checked["design"]["geometry"], path)
+            except InputError as exc:
+                problems.extend(exc)
+        if design_file is None:  # the checks below need the design
+            problems.raise_if_any()
         from ..damper.design import DamperDesign
 
         dd = DamperDesign.from_toml(design_file)
-        i_max = dd.driver.current_max_A
         settings = {}
         for stage, defaults in _DEFAULTS.items():
-            given = data.get(stage, {})
-            if not isinstance(given, dict):
-                raise InputError(f"must be a section [{stage}]", source=src, field=stage)
-            for key in given:
-                if key not in defaults:
-                    raise InputError(f"unknown key; allowed in [{stage}]: {sorted(defaults)}", source=src,
-                                     field=f"{stage}.{key}")
-            s = {**defaults, **given}
-            for key, value in s.items():
-                if (stage, key) in _GRIDS and value is not None:
-                    s[key] = _grid(value, src, f"{stage}.{key}")
-                if (stage, key) in _FILES and value is not None:
-                    file = (path.parent / value).resolve()
-                    if not file.is_file():
-                        raise InputError(f"file not found: {file}", source=src, field=f"{stage}.{key}")
-                    s[key] = str(file)
-            settings[stage] = s
-        _fill_currents(settings, i_max, src, stage_currents=[("fem", "currents_A"), ("map", "currents_A"),
-                                                             ("map", "test_currents_A"), ("fit", "currents_A")])
-        _check(settings, dd, src)
+            given = checked.get(stage, {})
+            settings[stage] = {k: given[k] if k in given else _grid(v, src, f"{stage}.{k}")
+                               if (stage, k) in _GRIDS and v is not None else v for k, v in defaults.items()}
+        _fill_currents(settings, dd.driver.current_max_A, problems,
+                       stage_currents=[("fem", "currents_A"), ("map", "currents_A"), ("map", "test_currents_A"),
+                                       ("fit", "currents_A")])
+        _check(settings, dd, problems)
+        problems.raise_if_any()
         stages = tuple(s for s in ORDER if s != "machine" or "machine" in data)
-        return cls(path, str(data.get("name", path.stem)), design_file, settings, stages)
+        return cls(path, checked["name"], design_file, settings, stages)
+
+
+def _grid_field(source, name):
+    return Custom(function=lambda value: _grid(value, source, name), default=OMIT)
+
+
+def _file_field(pipeline_path: Path):
+    def check(value):
+        if not isinstance(value, str):
+            raise InputError(f"must be a file name (relative to this file), got {value!r}")
+        file = (pipeline_path.parent / value).resolve()
+        if not file.is_file():
+            raise InputError(f"file not found: {file}")
+        return str(file)
+    return Custom(function=check, default=OMIT)
+
+
+def _cases(value):
+    from ..control.library import NAMES
+
+    if (not isinstance(value, list) or not value or len(set(map(str, value))) != len(value)
+            or any(c not in NAMES for c in value)):
+        raise InputError(f"must be a list of distinct controller names of {list(NAMES)}, got {value!r}")
+    return value
+
+
+def _stage_fields(stage):
+    """The specification of one stage's table; a function of the pipeline file (grids and files name it)."""
+    def build(path):
+        src = str(path)
+        grids = {key: _grid_field(src, f"{stage}.{key}") for s, key in _GRIDS if s == stage}
+        files = {key: _file_field(path) for s, key in _FILES if s == stage}
+        return {**grids, **files, **_SCALARS.get(stage, {})}
+    return build
+
+
+_SCALARS = {
+    "map": {"reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1)},
+    "fit": {"command": Choice(options=("linearised", "as-given"), default="linearised"),
+            "seed": Number("-", low=0, high=2**32 - 1, integer=True, default=0),
+            "max_nfev": Number("-", low=1, high=100000, integer=True, default=100)},
+    "machine": {"cases": Custom(function=_cases, default=["off", "on", "pi", "pid"]),
+                "duration_s": Number("s", low=0, high=3600, low_open=True, default=None),
+                "bearing": Choice(options=("revolute", "composite"), default="revolute"),
+                "control_rate_Hz": Number("Hz", low=1, high=1e5, default=1000.0),
+                "rtol": Number("-", low=1e-12, high=1e-2, default=1e-7),
+                "jobs": Number("-", low=1, high=256, integer=True, default=2)},
+    "report": {"title": Text(default=None)},
+}
+PIPELINE_SCHEMA = {stage: _stage_fields(stage) for stage in _DEFAULTS}
+"""Stage -> a function of the pipeline file's path giving that stage's ``{key: Field}`` (types, units, ranges)."""
 
 
 def _design_file(spec, pipeline_path: Path) -> Path:
@@ -149,7 +192,8 @@ def _grid(value, source, name) -> list:
     return [float(v) for v in np.round(values, 12)]
 
 
-def _fill_currents(settings, i_max, source, stage_currents):
+def _fill_currents(settings, i_max, problems, stage_currents):
+    source = problems.source
     if settings["fem"]["currents_A"] is None:
         settings["fem"]["currents_A"] = _grid(list(np.linspace(0.0, i_max, 11)), source, "fem.currents_A")
     if settings["map"]["currents_A"] is None:
@@ -163,18 +207,15 @@ def _fill_currents(settings, i_max, source, stage_currents):
     for stage, key in stage_currents + [("fem", "field_current_A")]:
         values = settings[stage][key]
         if min(values) < 0 or max(values) > i_max + 1e-9:
-            raise InputError(f"currents must lie in [0, {i_max:g}] A (the design's driver range), got "
-                             f"{min(values):g}..{max(values):g}", source=source, field=f"{stage}.{key}")
+            problems.add(f"{stage}.{key}", f"currents must lie in [0, {i_max:g}] A (the design's driver range), "
+                                           f"got {min(values):g}..{max(values):g}")
     if len(settings["fem"]["field_current_A"]) != 1:
-        raise InputError("must be one current [A]", source=source, field="fem.field_current_A")
+        problems.add("fem.field_current_A", f"must be one current [A], got {settings['fem']['field_current_A']!r}")
     settings["fem"]["field_current_A"] = settings["fem"]["field_current_A"][0]
 
 
-def _check(settings, design, source):
-    """Ranges of the remaining settings."""
-    from ..control.library import NAMES
-
-    m, f, mc = settings["map"], settings["fit"], settings["machine"]
+def _check(settings, design, problems):
+    """Ranges of the grids that depend on the design (the stroke)."""
     half_stroke = design.hydraulics.stroke_m / 2
     for stage, key, lo, hi, unit in (("map", "velocities_m_s", -10.0, 10.0, "m/s"),
                                      ("map", "amplitudes_m", 1e-6, half_stroke, "m"),
@@ -183,28 +224,7 @@ def _check(settings, design, source):
                                      ("fit", "frequencies_Hz", 1e-3, 200.0, "Hz")):
         values = settings[stage][key]
         if min(values) < lo or max(values) > hi:
-            raise InputError(f"must lie in [{lo:g}, {hi:g}] {unit}, got {min(values):g}..{max(values):g}",
-                             source=source, field=f"{stage}.{key}")
-    if not (isinstance(m["reference_velocity_m_s"], (int, float)) and 0 < m["reference_velocity_m_s"] <= 10):
-        raise InputError("must be a velocity in (0, 10] m/s", source=source, field="map.reference_velocity_m_s")
-    if f["command"] not in ("linearised", "as-given"):
-        raise InputError("must be 'linearised' or 'as-given'", source=source, field="fit.command")
-    if not (isinstance(f["max_nfev"], int) and f["max_nfev"] >= 1):
-        raise InputError("must be a whole number >= 1", source=source, field="fit.max_nfev")
-    if not isinstance(f["seed"], int):
-        raise InputError("must be a whole number", source=source, field="fit.seed")
-    cases = mc["cases"]
-    if (not isinstance(cases, list) or not cases or len(set(cases)) != len(cases)
-            or any(c not in NAMES for c in cases)):
-        raise InputError(f"must be a list of distinct controller names of {list(NAMES)}, got {cases!r}",
-                         source=source, field="machine.cases")
-    if mc["bearing"] not in ("revolute", "composite"):
-        raise InputError("must be 'revolute' or 'composite'", source=source, field="machine.bearing")
-    if mc["duration_s"] is not None and not (isinstance(mc["duration_s"], (int, float)) and
-                                             0 < mc["duration_s"] <= 3600):
-        raise InputError("must be a simulated time in (0, 3600] s", source=source, field="machine.duration_s")
-    if not (isinstance(mc["jobs"], int) and mc["jobs"] >= 1):
-        raise InputError("must be a whole number >= 1", source=source, field="machine.jobs")
+            problems.add(f"{stage}.{key}", f"must lie in [{lo:g}, {hi:g}] {unit}, got {min(values):g}..{max(values):g}")
 
 
 # --- keys ------------------------------------------------------------------------------------------------
