@@ -35,6 +35,7 @@ import pandas as pd
 from ..errors import InputError
 from ..io import atomic_path, read_toml, write_json
 from ..plotting import subplots
+from ..schema import AnyTable, Custom, Number, Problems, Table, Text, check_table
 
 INFEASIBLE = 1e6
 """Score offset of an infeasible point (above any feasible objective, which is scaled to about 1)."""
@@ -57,58 +58,83 @@ class Study:
 
     @classmethod
     def from_toml(cls, path) -> "Study":
-        """Read and check a study file; errors name the file and field."""
+        """Read and check a study file; every problem is reported at once, naming the file and field."""
         from .run import _design_file, _grid
 
         path = Path(path)
         data = read_toml(path)
         src = str(path)
-        allowed = {"name", "design", "variables", "integer", "objective", "constraints", "evaluate", "search"}
-        for key in data:
-            if key not in allowed:
-                raise InputError(f"unknown key; allowed: {sorted(allowed)}", source=src, field=key)
-        design = data.get("design", {})
-        if not isinstance(design, dict) or "geometry" not in design:
-            raise InputError("must be a section [design] with geometry", source=src, field="design")
-        design_file = _design_file(design["geometry"], path)
+        problems = Problems(src)
+        spec = {"name": Text(default=path.stem), "design": Table(fields={"geometry": Text()}),
+                "variables": AnyTable(), "integer": Custom(function=_names, default=()),
+                "objective": AnyTable(), "constraints": AnyTable(default={}),
+                "evaluate": Table(fields={
+                    "currents_A": Custom(function=lambda v: _grid(v, src, "evaluate.currents_A"), default=None),
+                    "reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1),
+                    "map_velocities_m_s": Custom(function=lambda v: _grid(v, src, "evaluate.map_velocities_m_s"),
+                                                 default=None)}, default={}),
+                "search": Table(fields=SEARCH_SCHEMA, default={})}
+        checked = check_table(data, spec, problems)
+        design_file = None
+        if "geometry" in checked.get("design", {}):
+            try:
+                design_file = _design_file(checked["design"]["geometry"], path)
+            except InputError as exc:
+                problems.extend(exc)
         variables = {}
-        for key, bounds in data.get("variables", {}).items():
-            ok = isinstance(bounds, list) and len(bounds) == 2 and all(isinstance(b, (int, float)) for b in bounds)
+        for key, bounds in checked.get("variables", {}).items():
+            ok = (isinstance(bounds, list) and len(bounds) == 2 and all(
+                isinstance(b, (int, float)) and not isinstance(b, bool) and np.isfinite(b) for b in bounds))
             if not ok or not bounds[0] < bounds[1] or "." not in key:
-                raise InputError("must be 'section.key' = [low, high] with low < high", source=src,
-                                 field=f"variables.{key}")
+                problems.add(f"variables.{key}", f"must be 'section.key' = [low, high] with low < high finite "
+                                                 f"numbers, got {bounds!r}")
+                continue
             variables[key] = (float(bounds[0]), float(bounds[1]))
-        if not variables:
-            raise InputError("needs at least one variable", source=src, field="variables")
-        integer = tuple(data.get("integer", []))
-        if any(k not in variables for k in integer):
-            raise InputError(f"must name variables of {list(variables)}", source=src, field="integer")
-        obj = data.get("objective", {})
-        if not isinstance(obj, dict) or len(obj) != 1 or next(iter(obj)) not in ("minimise", "maximise"):
-            raise InputError("must be a section [objective] with one key: minimise or maximise = 'result name'",
-                             source=src, field="objective")
-        sense_name, objective = next(iter(obj.items()))
+        if "variables" in checked and not checked["variables"]:
+            problems.add("variables", "needs at least one variable")
+        integer = tuple(checked.get("integer", ()))
+        if variables and any(k not in variables for k in integer):
+            problems.add("integer", f"must name variables of {list(variables)}, got {list(integer)!r}")
+        obj = checked.get("objective")
+        sense_name = objective = None
+        if obj is not None:
+            if (len(obj) != 1 or next(iter(obj)) not in ("minimise", "maximise")
+                    or not isinstance(next(iter(obj.values())), str)):
+                problems.add("objective", "must be a section [objective] with one key: minimise or maximise = "
+                                          "'result name'")
+            else:
+                sense_name, objective = next(iter(obj.items()))
         constraints = {}
-        for name, limits in data.get("constraints", {}).items():
+        for name, limits in checked.get("constraints", {}).items():
             if not isinstance(limits, dict) or not limits or set(limits) - {"min", "max"} or not all(
-                    isinstance(v, (int, float)) and np.isfinite(v) and v != 0 for v in limits.values()):
-                raise InputError("must be {min = x} and/or {max = y}, non-zero finite numbers", source=src,
-                                 field=f"constraints.{name}")
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v != 0
+                    for v in limits.values()):
+                problems.add(f"constraints.{name}", f"must be {{min = x}} and/or {{max = y}}, non-zero finite "
+                                                    f"numbers, got {limits!r}")
+                continue
             constraints[name] = {k: float(v) for k, v in limits.items()}
-        ev = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None,
-              **data.get("evaluate", {})}
-        if ev["currents_A"] is not None:
-            ev["currents_A"] = _grid(ev["currents_A"], src, "evaluate.currents_A")
-        else:
+        problems.raise_if_any()
+        ev = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None, **checked["evaluate"]}
+        if ev["currents_A"] is None:
             from ..damper.design import DamperDesign
 
             ev["currents_A"] = [0.0, DamperDesign.from_toml(design_file).driver.current_max_A]
-        search = {"popsize": 6, "maxiter": 12, "seed": 0, "tol": 1e-3, **data.get("search", {})}
-        for key in search:
-            if key not in ("popsize", "maxiter", "seed", "tol"):
-                raise InputError("allowed in [search]: popsize, maxiter, seed, tol", source=src, field=f"search.{key}")
-        return cls(path, str(data.get("name", path.stem)), design_file, variables, integer, objective,
+        search = {"popsize": 6, "maxiter": 12, "seed": 0, "tol": 1e-3, **checked["search"]}
+        return cls(path, checked["name"], design_file, variables, integer, objective,
                    1 if sense_name == "minimise" else -1, constraints, ev, search)
+
+
+SEARCH_SCHEMA = {"popsize": Number("-", low=1, high=1000, integer=True, default=6),
+                 "maxiter": Number("-", low=1, high=10000, integer=True, default=12),
+                 "seed": Number("-", low=0, high=2**32 - 1, integer=True, default=0),
+                 "tol": Number("-", low=0, high=1, low_open=True, default=1e-3)}
+"""The ``[search]`` table of a study: differential-evolution settings."""
+
+
+def _names(value):
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise InputError(f"must be a list of variable names, got {value!r}")
+    return tuple(value)
 
 
 def violation(row: dict, constraints: dict) -> float:

@@ -34,8 +34,27 @@ import pandas as pd
 from .. import __version__
 from ..errors import InputError
 from ..io import atomic_path, read_toml, write_json
+from ..schema import AnyTable, Choice, Custom, Number, Problems, Table, Text, check_table
 
 _EVALUATE = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None}
+MAX_POINTS = 100000
+"""Largest number of points of a sweep grid."""
+
+
+def _machine_fields(sweep_path: Path) -> dict:
+    """The ``[machine]`` table of a machine sweep: files relative to the sweep file, run settings."""
+    def file(value):
+        if not isinstance(value, str):
+            raise InputError(f"must be a file name (relative to this file), got {value!r}")
+        resolved = (sweep_path.parent / value).resolve()
+        if not resolved.is_file():
+            raise InputError(f"file not found: {resolved}")
+        return str(resolved)
+
+    return {"file": Custom(function=file, default=None), "damper": Custom(function=file, default=None),
+            "duration_s": Number("s", low=0, high=3600, low_open=True, default=None),
+            "bearing": Choice(options=("revolute", "composite"), default="revolute"),
+            "rtol": Number("-", low=1e-12, high=1e-2, default=1e-7)}
 
 
 @dataclass
@@ -68,111 +87,91 @@ class Sweep:
 
     @classmethod
     def from_toml(cls, path) -> "Sweep":
-        """Read and check a sweep file; errors name the file and field."""
-        from ..damper.design import DamperDesign
+        """Read and check a sweep file; every problem is reported at once, naming the file and field."""
         from .run import _design_file, _grid
 
         path = Path(path)
         data = read_toml(path)
         src = str(path)
-        allowed = {"name", "kind", "design", "parameters", "combine", "evaluate", "machine"}
-        for key in data:
-            if key not in allowed:
-                raise InputError(f"unknown key; allowed: {sorted(allowed)}", source=src, field=key)
+        problems = Problems(src)
         kind = data.get("kind", "design")
-        if kind not in ("design", "machine"):
-            raise InputError("must be 'design' (FEM and force per point) or 'machine' (a machine run per point)",
-                             source=src, field="kind")
+        spec = {"name": Text(default=path.stem), "kind": Choice(options=("design", "machine"), default="design"),
+                "parameters": AnyTable(), "combine": Choice(options=("grid", "zip"), default="grid")}
         if kind == "machine":
-            return cls._machine_sweep(path, data)
-        design = data.get("design", {})
-        if not isinstance(design, dict) or "geometry" not in design or set(design) - {"geometry"}:
-            raise InputError("must be a section [design] with one key: geometry", source=src, field="design")
-        design_file = _design_file(design["geometry"], path)
+            spec["machine"] = Table(fields=_machine_fields(path), default={})
+        else:
+            spec["design"] = Table(fields={"geometry": Text()})
+            spec["evaluate"] = Table(fields={
+                "currents_A": Custom(function=lambda v: _grid(v, src, "evaluate.currents_A"), default=None),
+                "reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1),
+                "map_velocities_m_s": Custom(function=lambda v: _grid(v, src, "evaluate.map_velocities_m_s"),
+                                             default=None)}, default={})
+        checked = check_table(data, spec, problems)
+        params = checked.get("parameters")
+        if params is not None and not params:
+            problems.add("parameters", "needs a section [parameters] of keys to vary, e.g. \"gap.height\" = "
+                                       "[0.7e-3, 0.9e-3]")
+        params = params or {}
+        for key, values in params.items():
+            if not isinstance(values, list) or not values:
+                problems.add(f"parameters.{key}", f"must be a non-empty list of values, got {values!r}")
+        lists = [v for v in params.values() if isinstance(v, list) and v]
+        combine = checked.get("combine", "grid")
+        if combine == "zip" and len({len(v) for v in lists}) > 1:
+            problems.add("combine", "with combine = 'zip' every parameter needs as many values")
+        elif combine == "grid" and lists and np.prod([float(len(v)) for v in lists]) > MAX_POINTS:
+            problems.add("parameters", f"the grid has {np.prod([float(len(v)) for v in lists]):.3g} points; at most "
+                                       f"{MAX_POINTS} (use combine = 'zip' or fewer values)")
+        if kind == "machine":
+            return cls._machine_sweep(path, checked, params, problems)
+        design_file = None
+        if "geometry" in checked.get("design", {}):
+            try:
+                design_file = _design_file(checked["design"]["geometry"], path)
+            except InputError as exc:
+                problems.extend(exc)
+        if design_file is None:
+            problems.raise_if_any()
+        from ..damper.design import DamperDesign
+
         base = read_toml(design_file)
         dd = DamperDesign.from_toml(design_file)
-        params = data.get("parameters", {})
-        if not isinstance(params, dict) or not params:
-            raise InputError("needs a section [parameters] of design-file keys, e.g. \"gap.height\" = [0.7e-3, "
-                             "0.9e-3]", source=src, field="parameters")
-        for key, values in params.items():
+        for key in params:
             section, _, name = key.partition(".")
             if not name or not isinstance(base.get(section, {}), dict):
-                raise InputError("must be 'section.key' of the design file, e.g. 'gap.height'", source=src,
-                                 field=f"parameters.{key}")
-            if not isinstance(values, list) or not values:
-                raise InputError("must be a non-empty list of values", source=src, field=f"parameters.{key}")
-        combine = data.get("combine", "grid")
-        if combine not in ("grid", "zip"):
-            raise InputError("must be 'grid' or 'zip'", source=src, field="combine")
-        if combine == "zip" and len({len(v) for v in params.values()}) != 1:
-            raise InputError("with combine = 'zip' every parameter needs as many values", source=src,
-                             field="parameters")
-        ev = data.get("evaluate", {})
-        for key in ev:
-            if key not in _EVALUATE:
-                raise InputError(f"unknown key; allowed in [evaluate]: {sorted(_EVALUATE)}", source=src,
-                                 field=f"evaluate.{key}")
-        ev = {**_EVALUATE, **ev}
+                problems.add(f"parameters.{key}", "must be 'section.key' of the design file, e.g. 'gap.height'")
+        ev = {**_EVALUATE, **checked.get("evaluate", {})}
         i_max = dd.driver.current_max_A
-        ev["currents_A"] = _grid(ev["currents_A"] if ev["currents_A"] is not None else [0.0, i_max], src,
-                                 "evaluate.currents_A")
-        if min(ev["currents_A"]) < 0 or len(ev["currents_A"]) < 2:
-            raise InputError("needs at least two currents >= 0 A (the lowest is the off state, the highest full "
-                             "current)", source=src, field="evaluate.currents_A")
-        if ev["map_velocities_m_s"] is not None:
-            ev["map_velocities_m_s"] = _grid(ev["map_velocities_m_s"], src, "evaluate.map_velocities_m_s")
-        v = ev["reference_velocity_m_s"]
-        if not (isinstance(v, (int, float)) and 0 < v <= 10):
-            raise InputError("must be a velocity in (0, 10] m/s", source=src, field="evaluate.reference_velocity_m_s")
-        return cls(path, str(data.get("name", path.stem)), design_file, dict(params), combine, ev)
+        if ev["currents_A"] is None:
+            ev["currents_A"] = [0.0, float(i_max)]
+        if min(ev["currents_A"]) < 0 or len(ev["currents_A"]) < 2 or max(ev["currents_A"]) > i_max + 1e-9:
+            problems.add("evaluate.currents_A", f"needs at least two currents in [0, {i_max:g}] A (the lowest is the "
+                                                f"off state, the highest full current), got {ev['currents_A']!r}")
+        problems.raise_if_any()
+        return cls(path, checked["name"], design_file, dict(params), combine, ev)
 
     @classmethod
-    def _machine_sweep(cls, path: Path, data: dict) -> "Sweep":
+    def _machine_sweep(cls, path: Path, checked: dict, params: dict, problems: Problems) -> "Sweep":
         """A sweep of machine scenarios: ``controller`` and machine-file keys (``unbalance.mass`` ...)."""
         from ..control.library import NAMES
         from ..machine.config import REFERENCE_MACHINE
 
-        src = str(path)
         settings = {"file": None, "damper": None, "duration_s": None, "bearing": "revolute", "rtol": 1e-7,
-                    **data.get("machine", {})}
-        for key in settings:
-            if key not in ("file", "damper", "duration_s", "bearing", "rtol"):
-                raise InputError("allowed in [machine]: file, damper, duration_s, bearing, rtol", source=src,
-                                 field=f"machine.{key}")
-        for key in ("file", "damper"):
-            if settings[key] is not None:
-                file = (path.parent / settings[key]).resolve()
-                if not file.is_file():
-                    raise InputError(f"file not found: {file}", source=src, field=f"machine.{key}")
-                settings[key] = str(file)
+                    **checked.get("machine", {})}
         settings["file"] = settings["file"] or str(REFERENCE_MACHINE)
-        d = settings["duration_s"]
-        if d is not None and not (isinstance(d, (int, float)) and 0 < d <= 3600):
-            raise InputError("must be a simulated time in (0, 3600] s", source=src, field="machine.duration_s")
-        if settings["bearing"] not in ("revolute", "composite"):
-            raise InputError("must be 'revolute' or 'composite'", source=src, field="machine.bearing")
         base = read_toml(settings["file"])
-        params = data.get("parameters", {})
-        if not isinstance(params, dict) or not params:
-            raise InputError("needs a section [parameters]: controller and/or machine-file keys", source=src,
-                             field="parameters")
         for key, values in params.items():
-            if not isinstance(values, list) or not values:
-                raise InputError("must be a non-empty list of values", source=src, field=f"parameters.{key}")
             if key == "controller":
-                if any(v not in NAMES for v in values):
-                    raise InputError(f"must be names of {list(NAMES)}", source=src, field="parameters.controller")
+                if not isinstance(values, list) or any(v not in NAMES for v in values):
+                    problems.add("parameters.controller", f"must be names of {list(NAMES)}, got {values!r}")
                 continue
             section, _, name = key.partition(".")
             if not isinstance(base.get(section), dict) or name not in base[section]:
-                raise InputError("must be 'controller' or 'section.key' of the machine file, e.g. 'unbalance.mass'",
-                                 source=src, field=f"parameters.{key}")
-        combine = data.get("combine", "grid")
-        if combine not in ("grid", "zip") or (combine == "zip" and len({len(v) for v in params.values()}) != 1):
-            raise InputError("must be 'grid', or 'zip' with as many values for every parameter", source=src,
-                             field="combine")
-        return cls(path, str(data.get("name", path.stem)), None, dict(params), combine, {}, "machine", settings)
+                problems.add(f"parameters.{key}", "must be 'controller' or 'section.key' of the machine file, e.g. "
+                                                  "'unbalance.mass'")
+        problems.raise_if_any()
+        return cls(path, checked["name"], None, dict(params), checked.get("combine", "grid"), {}, "machine",
+                   settings)
 
     def points(self) -> list[dict]:
         """Every point as {parameter: value}, in order."""
