@@ -32,6 +32,8 @@ import pandas as pd
 from scipy.signal import savgol_filter
 
 from ..errors import InputError
+from ..io import read_text
+from ..schema import Problems
 from .motion import estimate_motion
 
 REQUIRED = ("test", "t_s", "x_m", "F_N")
@@ -201,12 +203,7 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
     file was read in and ``table.attrs["separator"]`` the separator.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError("file not found", source=str(path)) from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"not a readable CSV table ({exc})", source=str(path)) from None
+    text = read_text(path)  # UTF-8, a regular file, not binary; never echoed
     sep = _separator(text)
     try:
         table = pd.read_csv(io.StringIO(text), comment="#", sep=sep, skipinitialspace=True)
@@ -265,45 +262,66 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
                          f"{list(table.columns)}", source=source, field="V_V")
     if len(table) == 0:
         raise InputError("the table has no data rows", source=source)
+    problems = Problems(source)
     numeric = [c for c in ("t_s", "x_m", "F_N", "xdot_m_s") + COMMANDS if c in table.columns]
     for column in numeric:
         values = pd.to_numeric(table[column], errors="coerce")
         bad = ~np.isfinite(values.to_numpy(dtype=float))
         if bad.any():
-            row = int(np.flatnonzero(bad)[0])
-            raise InputError(f"not a finite number in data row {row + 1}: {table[column].iloc[row]!r}",
-                             source=source, field=column)
+            rows = np.flatnonzero(bad)
+            problems.add(column, f"not a finite number in data row{'s' if rows.size > 1 else ''} "
+                                 f"{_rows(rows)}: {table[column].iloc[rows[0]]!r}")
+            continue
         factor = QUANTITIES[CANONICAL[column]][2].get(units.get(CANONICAL[column], ""), 1.0)
         table[column] = values.astype(float) * factor
     if table["test"].isna().any():
-        row = int(np.flatnonzero(table["test"].isna().to_numpy())[0])
-        raise InputError(f"empty test id in data row {row + 1}", source=source, field="test")
+        problems.add("test", f"empty test id in data rows {_rows(np.flatnonzero(table['test'].isna().to_numpy()))}")
+    problems.raise_if_any()  # the per-test checks need numbers and test ids
     table["test"] = table["test"].astype(str)
     ids = table["test"].to_numpy()
     starts = np.r_[True, ids[1:] != ids[:-1]]
     if len(set(ids[starts])) != int(starts.sum()):
         name = pd.Series(ids[starts]).loc[lambda s: s.duplicated()].iloc[0]
-        raise InputError(f"the rows of test {name!r} are not contiguous", source=source, field="test")
+        problems.add("test", f"the rows of test {name!r} are not contiguous")
     for name, rows in table.groupby("test", sort=False).groups.items():
         rows = np.asarray(rows)
         if rows.size < MIN_SAMPLES:
-            raise InputError(f"test {name!r} has {rows.size} samples, at least {MIN_SAMPLES} are needed",
-                             source=source, field="test")
+            problems.add("test", f"test {name!r} has {rows.size} samples, at least {MIN_SAMPLES} are needed")
+            continue
         dt = np.diff(table["t_s"].to_numpy()[rows])
         if np.any(dt <= 0):
             row = int(rows[np.flatnonzero(dt <= 0)[0] + 1])
-            raise InputError(f"time must increase strictly within test {name!r}; it does not at data row "
-                             f"{row + 1}", source=source, field="t_s")
+            problems.add("t_s", f"time must increase strictly within test {name!r}; it does not at data row "
+                                f"{row + 1}")
         for column in COMMANDS:
             if column in table.columns:
                 values = table[column].to_numpy()[rows]
                 if values.min() < 0:
-                    raise InputError(f"must be >= 0 in test {name!r}, got {values.min()!r}", source=source,
-                                     field=column)
+                    problems.add(column, f"must be >= 0 in test {name!r}, got {values.min()!r}")
+    problems.raise_if_any()
     table.attrs["units"] = {q: units.get(q, QUANTITIES[q][1]) for q in QUANTITIES
                             if QUANTITIES[q][0] in table.columns}
-    if check_plausibility:
+    if check_plausibility:  # first: it names the likely unit of a column off by a unit factor
         check_plausibility_of(table, source, stated=set(units))
+    for column in numeric:
+        bound, unit = DATA_BOUNDS[column]
+        too_big = np.flatnonzero(np.abs(table[column].to_numpy()) > bound)
+        if too_big.size:
+            problems.add(column, f"must be within +-{bound:g} {unit} (in SI units), got "
+                                 f"{table[column].iloc[too_big[0]]:g} in data row{'s' if too_big.size > 1 else ''} "
+                                 f"{_rows(too_big)}")
+    problems.raise_if_any()
+
+
+DATA_BOUNDS = {"t_s": (1e6, "s"), "x_m": (10.0, "m"), "F_N": (1e7, "N"), "xdot_m_s": (100.0, "m/s"),
+               "V_V": (1000.0, "V"), "I_A": (1000.0, "A")}
+"""Largest magnitude of each column of a test table in SI units (beyond any damper test rig)."""
+
+
+def _rows(rows, shown=5) -> str:
+    """Data-row numbers (from 1) for a message: the first few and how many more."""
+    text = ", ".join(str(int(r) + 1) for r in rows[:shown])
+    return text + (f" (and {len(rows) - shown} more)" if len(rows) > shown else "")
 
 
 def _unit_error(source, column, message, likely, quantity):
