@@ -118,13 +118,13 @@ class Number(Field):
     def describe(self) -> str:
         """The allowed range as text, e.g. ``in (0, 1000] kg``."""
         unit = f" {self.unit}" if self.unit not in ("", "-") else ""
-        if self.low is not None and self.high is not None:
-            return (f"in {'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
-                    f"{unit}")
-        if self.low is not None:
-            return f"{'>' if self.low_open else '>='} {self.low:g}{unit}"
-        if self.high is not None:
-            return f"{'<' if self.high_open else '<='} {self.high:g}{unit}"
+        low, high = (None if b is None else f"{int(b)}" if self.integer else f"{b:g}" for b in (self.low, self.high))
+        if low is not None and high is not None:
+            return f"in {'(' if self.low_open else '['}{low}, {high}{')' if self.high_open else ']'}{unit}"
+        if low is not None:
+            return f"{'>' if self.low_open else '>='} {low}{unit}"
+        if high is not None:
+            return f"{'<' if self.high_open else '<='} {high}{unit}"
         return f"finite{unit}"
 
     def check(self, value, name, problems):
@@ -193,6 +193,23 @@ class Text(Field):
     def check(self, value, name, problems):
         if not isinstance(value, str) or not value.isprintable() or not 0 < len(value) <= self.max_length:
             problems.add(name, f"must be a printable text of 1 to {self.max_length} characters, got {_show(value)}")
+            return None
+        return value
+
+
+@dataclass(frozen=True)
+class Slug(Field):
+    """A name safe to become a file or folder name: letters, digits, ``.``, ``_``, ``-``, not starting with a dot
+    (so a name can never climb out of the folder it names a file in)."""
+
+    max_length: int = 80
+    default: object = REQUIRED
+
+    def check(self, value, name, problems):
+        if (not isinstance(value, str) or not 0 < len(value) <= self.max_length or value.startswith(".")
+                or not all(c.isascii() and (c.isalnum() or c in "._-") for c in value)):
+            problems.add(name, f"must be a name of 1 to {self.max_length} letters, digits, '.', '_' or '-' (not "
+                               f"starting with '.'), got {_show(value)}")
             return None
         return value
 
@@ -297,6 +314,19 @@ def check_table(table, spec: dict, problems: Problems, section: str | None = Non
     return out
 
 
+def check_values(values: dict, spec: dict, source="arguments") -> dict:
+    """Check keyword values of a library function against ``spec`` (``{name: Field}``); ``None`` means "not
+    given" and is skipped. Raises one :class:`InputError` naming every bad value by its parameter name (a
+    command line maps those names to its options)."""
+    problems = Problems(source)
+    out = {}
+    for key, value in values.items():
+        if value is not None:
+            out[key] = spec[key].check(value, key, problems)
+    problems.raise_if_any()
+    return out
+
+
 def _join(section, key) -> str:
     return f"{section}.{key}" if section else str(key)
 
@@ -309,4 +339,5 @@ def _show(value) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-__all__ = ["OMIT", "REQUIRED", "AnyTable", "Choice", "Custom", "Field", "Flag", "Number", "Problems", "Table", "Text", "check_table"]
+__all__ = ["OMIT", "REQUIRED", "AnyTable", "Choice", "Custom", "Field", "Flag", "Number", "Problems", "Slug", "Table", "Text",
+           "check_table", "check_values"]

@@ -15,9 +15,10 @@ from ..fit.chain import design_tests
 from ..fit.identify import FitOptions
 from ..fit.report import format_summary
 from ..fit.testdata import file_hash, parse_units, read_test_table
-from ..fit.workflow import fit_table
+from ..fit.workflow import check_fit_options, fit_table
 from .fem import DEFAULT_GEOMETRY
 from .map import parse_grid
+from .options import as_options, check_outputs
 
 
 def add_parser(sub):
@@ -78,12 +79,10 @@ def add_parser(sub):
 
 def options_from(args) -> FitOptions:
     """Fit options from the command line; errors name the option."""
-    if not 0 <= args.settle < 0.9:
-        raise InputError(f"must be in [0, 0.9), got {args.settle!r}", source="command line", field="--settle")
-    if not (args.eta > 0 and args.eta < 1e7):
-        raise InputError(f"must be a number in (0, 1e7) 1/s, got {args.eta!r}", source="command line", field="--eta")
-    if args.max_nfev < 1:
-        raise InputError(f"must be >= 1, got {args.max_nfev!r}", source="command line", field="--max-nfev")
+    with as_options({"settle_fraction": "--settle", "current_max_A": "--current-max",
+                     "force_offset_N": "--force-offset"}):
+        check_fit_options(settle_fraction=args.settle, eta=args.eta, seed=args.seed, max_nfev=args.max_nfev,
+                          current_max_A=args.current_max, force_offset_N=args.force_offset)
     command = args.voltage_law or ("as-given" if args.data else "linearised")
     return FitOptions(settle_fraction=args.settle, eta=args.eta, seed=args.seed, max_nfev=args.max_nfev,
                       command=command, offsets=args.offsets or ("per-test" if args.data else "common"))
@@ -118,6 +117,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     start = time.perf_counter()
     options = options_from(args)
+    check_outputs(folders=[(None if args.data or args.cache == "none" else args.cache, "--cache")],
+                  files=[(args.out, "--out")])
     say = (lambda m: None) if args.json else (lambda m: print(f"  {m}", file=sys.stderr))
     stages = {}
     if args.data:

@@ -17,13 +17,14 @@ from ..damper.boucwen import BoucWenParameters
 from ..fit.chain import fitted_damper
 from ..errors import InputError
 from ..io import write_csv, write_json, write_text
-from ..machine.config import REFERENCE_MACHINE, MachineConfig
+from ..machine.config import REFERENCE_MACHINE, MachineConfig, check_run_options
 from ..machine.equilibrium import static_equilibrium
 from ..machine.model import BEARINGS, build_model
 from ..machine.modes import modal_analysis
 from ..machine.outputs import write_modes, write_run
 from ..machine.simulate import DEFAULT_OUTPUT_RATE, DEFAULT_RTOL, simulate
 from ..machine.summary import summarise, time_history
+from .options import as_options, check_outputs
 
 
 def add_parser(sub):
@@ -72,6 +73,14 @@ def add_parser(sub):
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     cfg = MachineConfig.from_toml(args.machine) if args.machine else MachineConfig.from_toml(REFERENCE_MACHINE)
+    controlled = bool(args.compare or args.controller)
+    with as_options({"duration_s": "--duration", "output_rate_Hz": "--output-rate", "control_rate_Hz": "--control-rate",
+                     "delay_samples": "--delay", "voltage_V": "--voltage"}):
+        check_run_options(duration_s=float(cfg["spin_profile"]["t"][-1]) if args.duration is None else args.duration,
+                          output_rate_Hz=args.output_rate, rtol=args.rtol, voltage_V=args.voltage,
+                          **(dict(control_rate_Hz=args.control_rate, seed=args.seed, delay_samples=args.delay,
+                                  jobs=args.jobs) if controlled else {}))
+    check_outputs(folders=[(args.out, "--out"), (args.cache if args.geometry else None, "--cache")])
     if args.geometry:
         say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr))
         args.damper = str(fitted_damper(args.geometry, args.cache, progress=say))

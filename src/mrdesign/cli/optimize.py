@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ..pipeline.optimize import Study, optimise, write_optimum
+from .options import check_outputs
 from .sweep import add_cluster_options, check_cluster_options
 
 
@@ -30,6 +31,7 @@ def run(args: argparse.Namespace) -> int:
     check_cluster_options(args)
     study = Study.from_toml(args.study)
     out = Path(args.out or Path("out") / study.name)
+    check_outputs(folders=[(out, "--out")])
     say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
     result = optimise(study, scheduler=args.scheduler, n_workers=args.workers, progress=say)
     files = write_optimum(result, study, out)

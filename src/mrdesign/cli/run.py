@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from ..pipeline.run import ORDER, Pipeline, plan, run_pipeline
+from .options import check_outputs
 
 
 def add_parser(sub):
@@ -31,6 +32,8 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     pipe = Pipeline.from_toml(args.pipeline)
     out = Path(args.out or Path("out") / pipe.name)
+    if not args.dry_run:
+        check_outputs(folders=[(out, "--out")])
     if args.dry_run:
         plans = plan(pipe, out, args.force)
         if args.json:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..pipeline.sweep import Sweep, run_sweep
+from .options import check_outputs
 
 
 def add_parser(sub):
@@ -36,8 +37,9 @@ def add_cluster_options(p):
 
 def check_cluster_options(args):
     """Validate ``--scheduler`` and ``--workers`` before any work."""
-    if args.workers is not None and args.workers < 1:
-        raise InputError("must be a whole number >= 1", source="command line", field="--workers")
+    if args.workers is not None and not 1 <= args.workers <= 1024:
+        raise InputError(f"must be a whole number in [1, 1024], got {args.workers!r}", source="command line",
+                         field="--workers")
     if args.scheduler not in (None, "in-process") and "://" not in args.scheduler:
         raise InputError(f"must be an address like tcp://127.0.0.1:8786 or 'in-process', got {args.scheduler!r}",
                          source="command line", field="--scheduler")
@@ -48,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
     check_cluster_options(args)
     sweep = Sweep.from_toml(args.sweep)
     out = Path(args.out or Path("out") / sweep.name)
+    check_outputs(folders=[(out, "--out")])
     say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
     result = run_sweep(sweep, out, scheduler=args.scheduler, n_workers=args.workers, progress=say,
                        figures=not args.no_figures)

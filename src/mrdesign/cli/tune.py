@@ -7,9 +7,10 @@ import json
 import sys
 from pathlib import Path
 
-from ..control.tune import COST, METHODS, TUNABLE, tune, tuned_gains_text
+from ..control.tune import COST, METHODS, TUNABLE, check_options, tune, tuned_gains_text
 from ..errors import InputError
 from ..io import write_json, write_text
+from .options import as_options, check_outputs
 
 
 def add_parser(sub):
@@ -54,6 +55,9 @@ def run(args: argparse.Namespace) -> int:
     if args.gains and not Path(args.gains).is_file():
         raise InputError("file not found", source=str(args.gains), field="--gains")
     gains_path = Path(args.gains) if args.gains else DEFAULT_GAINS
+    with as_options({}):
+        check_options(args.controller, args.weight, args.budget, args.method, args.seed, args.duration)
+    check_outputs(files=[(out, "--out")])
 
     def say(k, gains, cost, best):
         values = ", ".join(f"{key} {value:.4g}" for key, value in gains.items())
@@ -62,9 +66,10 @@ def run(args: argparse.Namespace) -> int:
     quiet = args.quiet or args.json
     if not quiet:
         print(f"mrdesign tune {args.controller}: {COST}, W = {args.weight:g}", file=sys.stderr)
-    result = tune(args.controller, gains_path, machine=args.machine, damper=args.damper, duration=args.duration,
-                  weight=args.weight, budget=args.budget, seed=args.seed, method=args.method,
-                  progress=None if quiet else say)
+    with as_options({}):  # the library names its parameters: controller -> --controller, ...
+        result = tune(args.controller, gains_path, machine=args.machine, damper=args.damper, duration=args.duration,
+                      weight=args.weight, budget=args.budget, seed=args.seed, method=args.method,
+                      progress=None if quiet else say)
     files = [write_text(out, tuned_gains_text(result, gains_path.read_text(), str(gains_path))),
              write_json(out.with_suffix(".json"), {**result.summary(), "gains_file": str(gains_path),
                                                    "machine": args.machine, "damper": args.damper})]

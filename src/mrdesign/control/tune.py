@@ -38,6 +38,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, InputError
 from ..io import read_toml
+from ..schema import Choice, Number, check_values
 from .controllers import V_MAX
 
 
@@ -377,19 +378,19 @@ def default_duration(window: dict, profile_end: float) -> float:
     return min(math.ceil(10 * (window["t_end_s"] + DURATION_MARGIN_S)) / 10, profile_end)
 
 
-def check_options(controller, weight, budget, method) -> None:
-    """Reject an unknown controller or method, a budget below 1 or a negative weight (naming the option)."""
-    if controller not in TUNABLE:
-        raise InputError(f"cannot tune {controller!r}; tunable: {', '.join(TUNABLE)}", source="command line",
-                         field="--controller")
-    if not (isinstance(budget, (int, np.integer)) and budget >= 1):
-        raise InputError(f"must be a whole number >= 1 of simulations, got {budget!r}", source="command line",
-                         field="--budget")
-    if not (np.isfinite(weight) and weight >= 0):
-        raise InputError(f"must be a finite number >= 0, got {weight!r}", source="command line", field="--weight")
-    if method not in METHODS:
-        raise InputError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}", source="command line",
-                         field="--method")
+def check_options(controller, weight, budget, method, seed=None, duration=None) -> None:
+    """Check the settings of :func:`tune` before any work (an unknown controller or method, a budget, weight,
+    seed or duration out of range); raises one :class:`InputError` (source ``"arguments"``) naming every bad
+    parameter."""
+    check_values(dict(controller=controller, weight=weight, budget=budget, method=method, seed=seed,
+                      duration=duration), TUNE_OPTIONS)
+
+
+TUNE_OPTIONS = {"controller": Choice(options=tuple(TUNABLE)), "weight": Number("-", low=0, high=1e3),
+                "budget": Number("-", low=1, high=1e5, integer=True), "method": Choice(options=METHODS),
+                "seed": Number("-", low=0, high=2**32 - 1, integer=True),
+                "duration": Number("s", low=0, high=1e5, low_open=True)}
+"""Settings of :func:`tune`: the controller, W, the number of simulations, the optimiser, its seed, the time [s]."""
 
 
 def tune(controller: str, gains_file=None, machine=None, damper=None, duration=None, weight=0.1, budget=30, seed=0,
@@ -436,7 +437,7 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
 
     from .library import DEFAULT_GAINS, make_controller
 
-    check_options(controller, weight, budget, method)
+    check_options(controller, weight, budget, method, seed, duration)
     started = time.perf_counter()
     path = Path(gains_file) if gains_file else DEFAULT_GAINS
     data = read_toml(path)
@@ -454,7 +455,7 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
     duration = default_duration(plant.window, profile_end) if duration is None else float(duration)
     if not (math.isfinite(duration) and duration > plant.window["t_start_s"]):
         raise InputError(f"must end after the resonance window starts ({plant.window['t_start_s']:.3g} s), got "
-                         f"{duration!r}", source="command line", field="--duration")
+                         f"{duration!r}", source="arguments", field="duration")
     reference = {"off": plant.measures(make_controller("off", limits=plant.limits), duration)}
     if not (reference["off"]["tub_peak_m"] > 0 and reference["off"]["case_accel_rms_m_s2"] > 0):
         raise InputError("passive-off does not move the tub or the case in the resonance window: no cost to "

@@ -5,10 +5,27 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..io import write_text
+from ..schema import Choice, Number, check_values
 from .identify import FitOptions, identify
 from .plots import plot_all_levels
 from .report import fit_metadata, format_summary, summary, write_parameter_file, write_summary
 from .testdata import default_driver, table_hash, records_from_table
+
+
+FIT_OPTIONS = {"settle_fraction": Number("-", low=0, high=0.9, high_open=True),
+               "eta": Number("1/s", low=0, high=1e7, low_open=True, high_open=True),
+               "seed": Number("-", low=0, high=2**32 - 1, integer=True),
+               "max_nfev": Number("-", low=1, high=1e6, integer=True),
+               "current_max_A": Number("A", low=0, high=1000, low_open=True),
+               "force_offset_N": Number("N", low=-1e7, high=1e7),
+               "motion": Choice(options=("estimated", "as-recorded"))}
+"""Settings of an identification (see :class:`~mrdesign.fit.identify.FitOptions` and :func:`fit_table`)."""
+
+
+def check_fit_options(**values) -> dict:
+    """Check identification settings (:data:`FIT_OPTIONS`; ``None`` = not given) before any work; raises one
+    :class:`~mrdesign.errors.InputError` (source ``"arguments"``) naming every bad parameter."""
+    return check_values(values, FIT_OPTIONS)
 
 
 def driver_description(driver, table, calibrated=None) -> dict:

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import read_toml
-from ..schema import REQUIRED, Choice, Number, Problems, check_table
+from ..schema import REQUIRED, Choice, Number, Problems, check_table, check_values
 
 REFERENCE_MACHINE = Path(__file__).parent / "data" / "reference-machine.toml"
 
@@ -177,6 +177,40 @@ def _check_consistency(cfg: MachineConfig, problems: Problems):
         add("bearings.front_z", "front and rear bearings must be at different axial positions [m]")
 
 
+RUN_OPTIONS = {"duration_s": Number("s", low=0, high=1e5, low_open=True),
+               "output_rate_Hz": Number("Hz", low=0, high=1e5, low_open=True),
+               "control_rate_Hz": Number("Hz", low=1, high=1e5),
+               "rtol": Number("-", low=1e-12, high=1e-2),
+               "seed": Number("-", low=0, high=2**32 - 1, integer=True),
+               "delay_samples": Number("-", low=0, high=1e5, integer=True),
+               "jobs": Number("-", low=1, high=256, integer=True),
+               "voltage_V": Number("V", low=0, high=1000)}
+"""Settings of a machine run: simulated time, sampling rates, tolerance, sensor seed and delay, parallel cases."""
+MAX_OUTPUT_SAMPLES = 2_000_000
+"""Largest number of time-history samples of a run (duration × output rate): about 1 GB of table."""
+MAX_CONTROL_STEPS = 20_000_000
+"""Largest number of controller samples of a run (duration × control rate)."""
+
+
+def check_run_options(**values) -> dict:
+    """Check the settings of a machine run (:data:`RUN_OPTIONS`; ``None`` = not given) before any work.
+
+    Besides each value's range, the time history (duration × output rate) and the controller samples
+    (duration × control rate) must stay within :data:`MAX_OUTPUT_SAMPLES` and :data:`MAX_CONTROL_STEPS`.
+    Raises one :class:`InputError` (source ``"arguments"``) naming every bad parameter.
+    """
+    checked = check_values(values, RUN_OPTIONS)
+    problems = Problems("arguments")
+    duration = checked.get("duration_s")
+    for key, limit, what in (("output_rate_Hz", MAX_OUTPUT_SAMPLES, "time-history samples"),
+                             ("control_rate_Hz", MAX_CONTROL_STEPS, "controller samples")):
+        if duration is not None and checked.get(key) is not None and duration * checked[key] > limit:
+            problems.add(key, f"{duration:g} s at {checked[key]:g} Hz makes {duration * checked[key]:.3g} {what}; "
+                              f"at most {limit:.3g} (a shorter duration or a lower rate)")
+    problems.raise_if_any()
+    return checked
+
+
 def unbalance_masses(cfg: MachineConfig) -> np.ndarray:
     """The unbalance point masses as rows (mass [kg], radius [m], angle [rad], z [m]) in the drum frame."""
     ub = cfg["unbalance"]
@@ -192,4 +226,5 @@ def with_unbalance(cfg: MachineConfig, mass, radius=None, z=None) -> MachineConf
                        z=float(np.atleast_1d(ub["z"])[0] if z is None else z), angle=0.0)
 
 
-__all__ = ["MachineConfig", "REFERENCE_MACHINE", "SCHEMA", "unbalance_masses", "with_unbalance"]
+__all__ = ["MachineConfig", "REFERENCE_MACHINE", "RUN_OPTIONS", "SCHEMA", "check_run_options", "unbalance_masses",
+           "with_unbalance"]

@@ -35,7 +35,7 @@ import pandas as pd
 from ..errors import InputError
 from ..io import atomic_path, read_toml, write_json
 from ..plotting import subplots
-from ..schema import AnyTable, Custom, Number, Problems, Table, Text, check_table
+from ..schema import AnyTable, Custom, Number, Problems, Slug, Table, Text, check_table
 
 INFEASIBLE = 1e6
 """Score offset of an infeasible point (above any feasible objective, which is scaled to about 1)."""
@@ -59,13 +59,13 @@ class Study:
     @classmethod
     def from_toml(cls, path) -> "Study":
         """Read and check a study file; every problem is reported at once, naming the file and field."""
-        from .run import _design_file, _grid
+        from .run import _design_file, _grid, _safe_stem
 
         path = Path(path)
         data = read_toml(path)
         src = str(path)
         problems = Problems(src)
-        spec = {"name": Text(default=path.stem), "design": Table(fields={"geometry": Text()}),
+        spec = {"name": Slug(default=_safe_stem(path)), "design": Table(fields={"geometry": Text()}),
                 "variables": AnyTable(), "integer": Custom(function=_names, default=()),
                 "objective": AnyTable(), "constraints": AnyTable(default={}),
                 "evaluate": Table(fields={

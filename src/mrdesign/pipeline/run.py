@@ -27,7 +27,7 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..io import read_toml, write_json
-from ..schema import OMIT, Choice, Custom, Number, Problems, Table, Text, check_table
+from ..schema import OMIT, Choice, Custom, Number, Problems, Slug, Table, Text, check_table
 
 ORDER = ("fem", "map", "fit", "machine", "report")
 """The stages, in order; forcing one forces all after it."""
@@ -80,7 +80,7 @@ class Pipeline:
         data = read_toml(path)
         src = str(path)
         problems = Problems(src)
-        spec = {"name": Text(default=path.stem), "design": Table(fields={"geometry": Text()}),
+        spec = {"name": Slug(default=_safe_stem(path)), "design": Table(fields={"geometry": Text()}),
                 **{stage: Table(fields=fields(path), default={}) for stage, fields in PIPELINE_SCHEMA.items()}}
         checked = check_table(data, spec, problems)
         design_file = None
@@ -106,6 +106,12 @@ class Pipeline:
         problems.raise_if_any()
         stages = tuple(s for s in ORDER if s != "machine" or "machine" in data)
         return cls(path, checked["name"], design_file, settings, stages)
+
+
+def _safe_stem(path: Path) -> str:
+    """A file's stem as a safe default run name (what :class:`~mrdesign.schema.Slug` allows)."""
+    slug = "".join(c if c.isascii() and (c.isalnum() or c in "._-") else "-" for c in path.stem).strip("-.")
+    return slug[:80] or "run"
 
 
 def _grid_field(source, name):

@@ -34,7 +34,7 @@ import pandas as pd
 from .. import __version__
 from ..errors import InputError
 from ..io import atomic_path, read_toml, write_json
-from ..schema import AnyTable, Choice, Custom, Number, Problems, Table, Text, check_table
+from ..schema import AnyTable, Choice, Custom, Number, Problems, Slug, Table, Text, check_table
 
 _EVALUATE = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None}
 MAX_POINTS = 100000
@@ -88,14 +88,15 @@ class Sweep:
     @classmethod
     def from_toml(cls, path) -> "Sweep":
         """Read and check a sweep file; every problem is reported at once, naming the file and field."""
-        from .run import _design_file, _grid
+        from .run import _design_file, _grid, _safe_stem
 
         path = Path(path)
         data = read_toml(path)
         src = str(path)
         problems = Problems(src)
         kind = data.get("kind", "design")
-        spec = {"name": Text(default=path.stem), "kind": Choice(options=("design", "machine"), default="design"),
+        spec = {"name": Slug(default=_safe_stem(path)),
+                "kind": Choice(options=("design", "machine"), default="design"),
                 "parameters": AnyTable(), "combine": Choice(options=("grid", "zip"), default="grid")}
         if kind == "machine":
             spec["machine"] = Table(fields=_machine_fields(path), default={})
