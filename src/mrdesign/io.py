@@ -1,7 +1,9 @@
 """File input and output: TOML reading and atomic writing of text, JSON and figures.
 
 Outputs are written to a temporary file in the target folder and renamed into place, so an interrupted
-or failed run never leaves a half-written or corrupted file where a good one was.
+or failed run never leaves a half-written or corrupted file where a good one was. A command's outputs as a
+whole are published by :func:`output_set`: written into a hidden staging folder beside the output folder and
+moved in together at the end, so a failed or interrupted run leaves the previous set intact and complete.
 """
 
 from __future__ import annotations
@@ -9,8 +11,11 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
+import signal
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -156,3 +161,142 @@ def _json_default(value):
     if isinstance(value, np.ndarray):
         return value.tolist()
     raise TypeError(f"cannot write {type(value).__name__} to JSON")
+
+
+MANIFEST = ".mrdesign-outputs.json"
+"""The manifest of a published output set in its folder: the files of the set, written last."""
+
+
+class OutputSet:
+    """A set of outputs being written into :attr:`staging` and published into :attr:`folder` by
+    :func:`output_set`.
+
+    Attributes
+    ----------
+    folder : Path
+        Where the outputs are published.
+    staging : Path
+        The hidden folder beside it that the command writes into.
+    """
+
+    def __init__(self, folder: Path, staging: Path):
+        self.folder, self.staging = folder, staging
+
+    def final(self, paths):
+        """The published path of each staged path (others unchanged), for messages and summaries."""
+        out = []
+        for p in paths:
+            p = Path(p)
+            try:
+                out.append(self.folder / p.relative_to(self.staging))
+            except ValueError:
+                out.append(p)
+        return out
+
+
+@contextlib.contextmanager
+def output_set(folder, name=None, replace=False):
+    """Write a command's outputs as one set: yield an :class:`OutputSet` whose ``staging`` folder (hidden, beside
+    ``folder``) receives every output; when the block succeeds, move them all into ``folder`` at once (signals
+    held back meanwhile), remove the files of the previous set that the new one no longer has, and write the
+    manifest :data:`MANIFEST` last. When the block fails or is interrupted (Ctrl-C, SIGTERM), the staging folder
+    is removed and ``folder`` keeps its previous set untouched. Files in ``folder`` that no set wrote are left
+    alone. Staging folders left by a killed run (its process gone) are removed on the next call.
+
+    Parameters
+    ----------
+    folder : path
+        The output folder.
+    name : str, optional
+        The set's name when several sets share a folder (``mrdesign fit --out my.toml`` writes the set ``my``
+        beside other files): its manifest is ``.<name>.outputs.json`` instead of :data:`MANIFEST`.
+    replace : bool
+        The folder belongs to the set alone (a pipeline stage's folder): it is replaced as a whole by renames.
+    """
+    folder = Path(folder)
+    where = folder.absolute()
+    tag = name or where.name
+    manifest = f".{name}.outputs.json" if name else MANIFEST
+    (where if name else where.parent).mkdir(parents=True, exist_ok=True)
+    _remove_stale_staging(where, tag)
+    staging = Path(tempfile.mkdtemp(dir=where, prefix=f".{tag}.staging-{os.getpid()}-")) if name else \
+        Path(tempfile.mkdtemp(dir=where.parent, prefix=f".{tag}.staging-{os.getpid()}-"))
+    try:
+        yield OutputSet(folder, staging)
+        with _signals_held():
+            if replace:
+                _replace(staging, where)
+            else:
+                _publish(staging, where, manifest)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _replace(staging: Path, folder: Path) -> None:
+    """Put a whole staged folder in place of ``folder`` (renames only; the old one removed after)."""
+    write_json(staging / MANIFEST, {"files": sorted(p.name for p in staging.iterdir()), "complete": True})
+    old = None
+    if folder.exists():
+        old = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.old-"))
+        os.replace(folder, old / folder.name)
+    os.replace(staging, folder)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _publish(staging: Path, folder: Path, manifest: str) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    previous = []
+    with contextlib.suppress(OSError, ValueError, TypeError, AttributeError):
+        previous = list(json.loads((folder / manifest).read_text())["files"])
+    (folder / manifest).unlink(missing_ok=True)  # the set is not whole while it changes
+    names = sorted(p.name for p in staging.iterdir())
+    for name in names:
+        target = folder / name
+        if target.is_dir() and not target.is_symlink():
+            old = Path(tempfile.mkdtemp(dir=folder, prefix=f".{name}.old-"))
+            os.replace(target, old / name)
+            os.replace(staging / name, target)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(staging / name, target)
+    for name in set(map(str, previous)) - set(names):
+        stale = folder / name
+        if name and "/" not in name and not name.startswith(".") and stale.parent == folder:
+            if stale.is_dir() and not stale.is_symlink():
+                shutil.rmtree(stale, ignore_errors=True)
+            else:
+                stale.unlink(missing_ok=True)
+    write_json(folder / manifest, {"files": names, "complete": True})
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """Hold SIGINT and SIGTERM back while a set is moved into place (main thread only); they arrive after."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _remove_stale_staging(folder: Path, tag: str) -> None:
+    """Remove the staging folders of a set whose process is gone (a run killed with SIGKILL)."""
+    for path in [*folder.parent.glob(f".{tag}.staging-*"), *folder.glob(f".{tag}.staging-*")]:
+        pid = path.name[len(f".{tag}.staging-"):].split("-")[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..magnetics.geometry import load_piston, shipped_designs
-from ..io import check_output_folder
+from ..io import check_output_folder, output_set
 from ..magnetics.piston import (DEFAULT_ORDER, MAX_CURRENT, SATURATION_WARNING, PistonModel, check_current,
                                 check_mesh_scale, check_saturation_threshold)
 from ..magnetics.outputs import fem_summary, write_fem_outputs, write_sweep_outputs
@@ -102,7 +102,9 @@ def run(args: argparse.Namespace) -> int:
         return run_step(args, step, geometry, model, start)
     if currents is None:
         result = model.solve(current, error_estimate=args.error_estimate)
-        files = write_fem_outputs(result, geometry, args.out, gap_profile=model.gap_profile(result))
+        with output_set(args.out) as outputs:
+            files = outputs.final(write_fem_outputs(result, geometry, outputs.staging,
+                                                    gap_profile=model.gap_profile(result)))
         summary = fem_summary(result, geometry)
         summary["seconds"]["total"] = time.perf_counter() - start
         summary["files"] = [str(f) for f in files]
@@ -112,7 +114,8 @@ def run(args: argparse.Namespace) -> int:
                                                       + " / ".join(f"{p.mean_B_T:.4f}" for p in r.poles)
                                                       + f" T   Newton {r.newton.iterations}", file=sys.stderr))
     results = model.sweep(currents, progress=progress)
-    files = write_sweep_outputs(results, geometry, args.out, fluid_name=model.fluid.name)
+    with output_set(args.out) as outputs:
+        files = outputs.final(write_sweep_outputs(results, geometry, outputs.staging, fluid_name=model.fluid.name))
     total = time.perf_counter() - start
     if args.json:
         print(json.dumps({"points": [r.summary() for r in results], "seconds_total": total,
@@ -169,7 +172,8 @@ def run_step(args, step, geometry, model, start) -> int:
     except InputError as exc:
         raise InputError(exc.message, source="command line", field=f"--{exc.field.split('_')[0]}") from None
     response = step_response(model, drive, args.duration, steps=args.steps, conductivity=step["conductivity"])
-    files = write_step_outputs(response, model, geometry, args.out, drive)
+    with output_set(args.out) as outputs:
+        files = outputs.final(write_step_outputs(response, model, geometry, outputs.staging, drive))
     summary = response.summary()
     summary["seconds_total"] = time.perf_counter() - start
     if args.json:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..io import output_set
 from ..fit.chain import design_tests
 from ..fit.identify import FitOptions
 from ..fit.report import format_summary
@@ -145,9 +146,12 @@ def run(args: argparse.Namespace) -> int:
     if args.force_offset is not None and not np.isfinite(args.force_offset):
         raise InputError(f"must be a finite force [N], got {args.force_offset!r}", source="command line",
                          field="--force-offset")
-    result, metadata, files = fit_table(table, args.out, source, driver=driver, options=options,
-                                        figures=not args.no_figures, progress=say, force_offset=args.force_offset,
-                                        motion=args.motion)
+    out = Path(args.out)
+    with output_set(out.parent, name=out.stem) as outputs:  # the file and those beside it, as one set
+        result, metadata, files = fit_table(table, outputs.staging / out.name, source, driver=driver,
+                                            options=options, figures=not args.no_figures, progress=say,
+                                            force_offset=args.force_offset, motion=args.motion)
+    files = outputs.final(files)
     for warning in result.warnings:
         print(f"mrdesign fit: warning: {warning}", file=sys.stderr)
     stages["fit"] = result.seconds["total"]

@@ -16,7 +16,7 @@ from ..control.library import NAMES as CONTROLLERS
 from ..damper.boucwen import BoucWenParameters
 from ..fit.chain import fitted_damper
 from ..errors import InputError
-from ..io import write_csv, write_json, write_text
+from ..io import output_set, write_csv, write_json, write_text
 from ..machine.config import REFERENCE_MACHINE, MachineConfig, check_run_options
 from ..machine.equilibrium import static_equilibrium
 from ..machine.model import BEARINGS, build_model
@@ -102,7 +102,8 @@ def run(args: argparse.Namespace) -> int:
     modes = modal_analysis(model, y_eq)
     rows = modes.table(cfg["spin_profile"]["t"], cfg["spin_profile"]["rpm"])
     if args.modes:
-        files = write_modes(rows, args.out, modes.damped_table())
+        with output_set(args.out) as outputs:
+            files = outputs.final(write_modes(rows, outputs.staging, modes.damped_table()))
         if args.json:
             print(json.dumps({"modes": rows, "damped": modes.damped_table(), "files": [str(f) for f in files]},
                              indent=2))
@@ -116,9 +117,10 @@ def run(args: argparse.Namespace) -> int:
                       initial_state=y_eq, progress=progress)
     table = time_history(result)
     summary = summarise(result, table, modes)
-    files = write_run(table, summary, args.out, model.n_dampers, compress=args.compress,
-                      figures=not args.no_figures)
-    files += write_modes(rows, args.out, modes.damped_table())
+    with output_set(args.out) as outputs:
+        files = write_run(table, summary, outputs.staging, model.n_dampers, compress=args.compress,
+                          figures=not args.no_figures)
+        files = outputs.final(files + write_modes(rows, outputs.staging, modes.damped_table()))
     summary["files"] = [str(f) for f in files]
     summary["seconds_total"] = time.perf_counter() - start
     print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
@@ -146,7 +148,13 @@ def run_controlled(args, cfg) -> int:
     if not args.json:
         print(f"  running {', '.join(names)} ({min(args.jobs, len(names))} at a time) ...", file=sys.stderr)
     runs = run_cases(cases, jobs=args.jobs)
-    out = Path(args.out)
+    with output_set(args.out) as outputs:
+        return _write_controlled(args, cfg, names, runs, outputs, start)
+
+
+def _write_controlled(args, cfg, names, runs, outputs, start) -> int:
+    """Write the outputs of ``--controller`` or ``--compare`` into the staging folder of ``outputs``."""
+    out = outputs.staging
     files = []
     if args.compare:
         driver, resistance, coil_note = damper_electrics(args.damper)
@@ -166,6 +174,7 @@ def run_controlled(args, cfg) -> int:
         for name, (_, summary) in runs.items():
             files.append(write_json(out / f"summary_{name}.json", summary))
         seconds = time.perf_counter() - start
+        files = outputs.final(files)
         if args.json:
             print(json.dumps({"metrics": table.to_dict(orient="records"), "seconds_total": seconds,
                               "files": [str(f) for f in files]}, indent=2, default=float))
@@ -175,8 +184,8 @@ def run_controlled(args, cfg) -> int:
             print("\n".join(f"wrote {f}" for f in files))
         return 0
     table, summary = runs[names[0]]
-    files = write_run(table, summary, out, int(table.filter(regex=r"^damper\d+_voltage_V$").shape[1]),
-                      compress=args.compress, figures=not args.no_figures)
+    files = outputs.final(write_run(table, summary, out, int(table.filter(regex=r"^damper\d+_voltage_V$").shape[1]),
+                                    compress=args.compress, figures=not args.no_figures))
     summary["files"] = [str(f) for f in files]
     summary["seconds_total"] = time.perf_counter() - start
     print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))

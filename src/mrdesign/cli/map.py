@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..io import atomic_path, check_output_folder, write_csv, write_json
+from ..io import atomic_path, check_output_folder, output_set, write_csv, write_json
 from ..damper.design import DamperDesign
 from ..damper.electrics import Coil
 from ..damper.figures import plot_force_velocity, plot_virtual_tests
@@ -97,23 +97,25 @@ def run(args: argparse.Namespace) -> int:
     tests = virtual_test_table(damper, test_currents, amplitudes, frequencies)
     t_tests = time.perf_counter() - t0
 
-    out = Path(args.out)
-    files = [_write_table(out / f"force_velocity.{args.format}", table),
-             _write_table(out / f"dynamic_range.{args.format}", ranges),
-             _write_table(out / f"virtual_tests.{args.format}", tests),
-             write_csv(out / "gap_field.csv", damper.field.poles),
-             plot_force_velocity(table, out / "force_velocity.png", title=f"{design.piston.name}: steady force"),
-             plot_virtual_tests(tests, out / "virtual_tests.png", title=f"{design.piston.name}: virtual tests")]
-    summary = _summary(design, damper)
-    t_step = time.perf_counter()
-    if args.response_time:
-        step = force_step(design)
-        summary["response_time"] = step.summary()
-        files.append(write_csv(out / "force_step.csv", step.to_frame()))
-    t_step = time.perf_counter() - t_step
-    summary["seconds"] = {"fem": t_fem, "map": t_map, "virtual_tests": t_tests, "response_time": t_step,
-                          "total": time.perf_counter() - start}
-    files.append(write_json(out / "map.json", summary))
+    with output_set(args.out) as outputs:  # published as one set when all is written
+        out = outputs.staging
+        files = [_write_table(out / f"force_velocity.{args.format}", table),
+                 _write_table(out / f"dynamic_range.{args.format}", ranges),
+                 _write_table(out / f"virtual_tests.{args.format}", tests),
+                 write_csv(out / "gap_field.csv", damper.field.poles),
+                 plot_force_velocity(table, out / "force_velocity.png", title=f"{design.piston.name}: steady force"),
+                 plot_virtual_tests(tests, out / "virtual_tests.png", title=f"{design.piston.name}: virtual tests")]
+        summary = _summary(design, damper)
+        t_step = time.perf_counter()
+        if args.response_time:
+            step = force_step(design)
+            summary["response_time"] = step.summary()
+            files.append(write_csv(out / "force_step.csv", step.to_frame()))
+        t_step = time.perf_counter() - t_step
+        summary["seconds"] = {"fem": t_fem, "map": t_map, "virtual_tests": t_tests, "response_time": t_step,
+                              "total": time.perf_counter() - start}
+        files.append(write_json(out / "map.json", summary))
+    files = outputs.final(files)
     summary["files"] = [str(f) for f in files]
     print(json.dumps(summary, indent=2, default=float) if args.json else _format(summary, ranges))
     return 0

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ..pipeline.optimize import Study, optimise, write_optimum
+from ..io import output_set
 from .options import check_outputs
 from .sweep import add_cluster_options, check_cluster_options
 
@@ -34,7 +35,8 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(folders=[(out, "--out")])
     say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
     result = optimise(study, scheduler=args.scheduler, n_workers=args.workers, progress=say)
-    files = write_optimum(result, study, out)
+    with output_set(out) as outputs:
+        files = outputs.final(write_optimum(result, study, outputs.staging))
     if args.json:
         print(json.dumps({"optimum": result.values, "objective": result.row[study.objective],
                           "margins": result.margins, "evaluations": len(result.evaluations),

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..control.tune import COST, METHODS, TUNABLE, check_options, tune, tuned_gains_text
 from ..errors import InputError
-from ..io import write_json, write_text
+from ..io import output_set, write_json, write_text
 from .options import as_options, check_outputs
 
 
@@ -70,9 +70,12 @@ def run(args: argparse.Namespace) -> int:
         result = tune(args.controller, gains_path, machine=args.machine, damper=args.damper, duration=args.duration,
                       weight=args.weight, budget=args.budget, seed=args.seed, method=args.method,
                       progress=None if quiet else say)
-    files = [write_text(out, tuned_gains_text(result, gains_path.read_text(), str(gains_path))),
-             write_json(out.with_suffix(".json"), {**result.summary(), "gains_file": str(gains_path),
-                                                   "machine": args.machine, "damper": args.damper})]
+    with output_set(out.parent, name=out.stem) as outputs:
+        staged = outputs.staging / out.name
+        files = outputs.final([write_text(staged, tuned_gains_text(result, gains_path.read_text(), str(gains_path))),
+                               write_json(staged.with_suffix(".json"),
+                                          {**result.summary(), "gains_file": str(gains_path),
+                                           "machine": args.machine, "damper": args.damper})])
     if args.json:
         print(json.dumps({**result.summary(), "files": [str(f) for f in files]}, indent=2, default=float))
     else:

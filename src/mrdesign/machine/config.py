@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
 from ..io import read_toml
 from ..schema import REQUIRED, Choice, Number, Problems, check_table, check_values
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 import hashlib
 import json
 import platform
-import shutil
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -26,7 +25,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from ..io import read_toml, write_json
+from ..io import output_set, read_toml, write_json
 from ..schema import OMIT, Choice, Custom, Number, Problems, Slug, Table, Text, check_table
 
 ORDER = ("fem", "map", "fit", "machine", "report")
@@ -405,32 +404,31 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
             say(f"{p.stage}: cached ({p.key[:12]})")
             continue
         say(f"{p.stage}: running ({p.reason})")
-        tmp = out / f".{p.stage}.partial"
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir(parents=True)
         start = time.perf_counter()
-        if p.stage == "report":
-            from .report import write_report
+        out.mkdir(parents=True, exist_ok=True)
+        with output_set(dirs[p.stage], replace=True) as outputs:  # removed if the stage fails or is interrupted
+            tmp = outputs.staging
+            if p.stage == "report":
+                from .report import write_report
 
-            write_report(out, pipe, dirs, tmp)
-            found = None
-        else:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                found = STAGES[p.stage](Context(pipe.design_file, dirs), pipe.settings, tmp)
-            found.warnings += [m for m in dict.fromkeys(str(w.message) for w in caught
-                                                        if not issubclass(w.category, DeprecationWarning))
-                               if m not in found.warnings]
-        seconds = time.perf_counter() - start
-        record = {"stage": p.stage, "key": p.key, "components": components[p.stage], "files": files[p.stage],
-                  "reason": p.reason,
-                  "seconds": seconds, "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                  "versions": versions(), "settings": pipe.settings.get(p.stage, {})}
-        if found is not None:
-            record.update(metrics=found.metrics, warnings=found.warnings, figures=found.figures,
-                          tables=found.tables)
-        write_json(tmp / "stage.json", record)
-        _publish(tmp, dirs[p.stage])
+                write_report(out, pipe, dirs, tmp)
+                found = None
+            else:
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always")
+                    found = STAGES[p.stage](Context(pipe.design_file, dirs), pipe.settings, tmp)
+                found.warnings += [m for m in dict.fromkeys(str(w.message) for w in caught
+                                                            if not issubclass(w.category, DeprecationWarning))
+                                   if m not in found.warnings]
+            seconds = time.perf_counter() - start
+            record = {"stage": p.stage, "key": p.key, "components": components[p.stage], "files": files[p.stage],
+                      "reason": p.reason,
+                      "seconds": seconds, "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                      "versions": versions(), "settings": pipe.settings.get(p.stage, {})}
+            if found is not None:
+                record.update(metrics=found.metrics, warnings=found.warnings, figures=found.figures,
+                              tables=found.tables)
+            write_json(tmp / "stage.json", record)
         if p.stage == "report":
             (out / "report.html").unlink(missing_ok=True)
             (dirs["report"] / "report.html").replace(out / "report.html")
@@ -440,16 +438,6 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
     if "report" in pipe.stages:
         result.report = out / "report.html"
     return result
-
-
-def _publish(tmp: Path, target: Path):
-    """Put a finished stage folder in place of the old one (renames only; the old one removed after)."""
-    old = target.with_name(f".{target.name}.old")
-    shutil.rmtree(old, ignore_errors=True)
-    if target.exists():
-        target.replace(old)
-    tmp.replace(target)
-    shutil.rmtree(old, ignore_errors=True)
 
 
 def versions() -> dict:

@@ -33,7 +33,7 @@ import pandas as pd
 
 from .. import __version__
 from ..errors import InputError
-from ..io import atomic_path, read_toml, write_json
+from ..io import atomic_path, output_set, read_toml, write_json
 from ..schema import AnyTable, Choice, Custom, Number, Problems, Slug, Table, Text, check_table
 
 _EVALUATE = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None}
@@ -417,7 +417,8 @@ def run_sweep(sweep: Sweep, out, scheduler=None, n_workers=None, progress=None, 
         else:
             _run_distributed(scheduler, n_workers, [(i, *tasks[i]) for i in todo], finished)
     table = sweep_table(points, [results[i] for i in range(len(points))], keys)
-    files = write_sweep(table, out, sweep, figures=figures)
+    with output_set(out) as outputs:  # the table, summary and figures as one set (points/ stays for resumes)
+        files = outputs.final(write_sweep(table, outputs.staging, sweep, figures=figures))
     failed = int((table["status"] != "ok").sum())
     return SweepResult(table, len(todo), cached, failed, time.perf_counter() - start, files)
 
