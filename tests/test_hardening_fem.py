@@ -141,7 +141,9 @@ def test_sigterm_becomes_a_clean_interrupt(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "mrdesign", "fem", "--sweep", "0:2:0.01", "--order", "1",
                              "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path)],
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(6)
+    first = proc.stderr.readline()  # the first solved current: the run is under way (not still importing)
+    assert "I =" in first, first
+    time.sleep(1)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

@@ -45,7 +45,7 @@ def test_machine_bad_inputs_exit_2(tmp_path, capsys):
                                                           "rpm = [0.0, 93.0, -93.0, 1000.0, 1000.0]"))
     assert main(["machine", "--machine", str(bad), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert "spin_profile.rpm" in err and ">= 0" in err
+    assert "spin_profile.rpm" in err and "in [0, 10000] rpm" in err
     assert main(["machine", "--duration", "-1", "--out", str(tmp_path)]) == 2
     assert "duration" in capsys.readouterr().err
 

@@ -7,6 +7,7 @@ nominal (as-drawn) position; the tub's reference point is the origin and the dru
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,6 +57,8 @@ SCHEMA = {
                 "tub_drum_clearance": _num("m", 0, 1, True), "tub_drum_z": _num("m", -_L, _L)},
 }
 """section -> key -> :class:`~mrdesign.schema.Field`: type, unit, range and default of every machine-file key."""
+_UNBOUNDED = {name: {k: dataclasses.replace(f, high=None) if isinstance(f, Number) else f for k, f in spec.items()}
+              for name, spec in SCHEMA.items()}
 
 
 @dataclass(frozen=True)
@@ -64,11 +67,13 @@ class MachineConfig:
 
     All arrays are float64 in SI units ([m], [kg], [kg m^2], [N/m], [N s/m], [s], [rpm], [rad], [V]) in the
     machine frame described in the module docstring. Build it with :meth:`from_toml` or :meth:`reference`,
-    and derive variants with :meth:`replace` (``cfg.replace("feet", mu_static=0.0)``).
+    and derive variants with :meth:`replace` (``cfg.replace("feet", mu_static=0.0)``). ``bounded`` applies the
+    physical upper bounds of :data:`SCHEMA` (files always; :meth:`replace` checks without them).
     """
 
     sections: dict
     source: str = "<memory>"
+    bounded: bool = True
 
     def __post_init__(self):
         problems = Problems(self.source)
@@ -83,7 +88,8 @@ class MachineConfig:
             if name not in data:
                 problems.add(name, f"missing section [{name}] (keys: {', '.join(spec)})")
                 continue
-            checked[name] = check_table(data[name], spec, problems, section=name)
+            checked[name] = check_table(data[name], spec if self.bounded else _UNBOUNDED[name], problems,
+                                        section=name)
         problems.raise_if_any()  # the consistency checks below need every value
         object.__setattr__(self, "sections", checked)
         _check_consistency(self, problems)
@@ -103,10 +109,11 @@ class MachineConfig:
         return cls.from_toml(REFERENCE_MACHINE)
 
     def replace(self, section, **values) -> "MachineConfig":
-        """A copy with some keys of one section changed, validated again."""
+        """A copy with some keys of one section changed, validated again (types, signs and consistency, without
+        the upper bounds of a file: a 1e6 kg cabinet stands for one fixed to the floor)."""
         sections = {k: dict(v) for k, v in self.sections.items()}
         sections[section].update(values)
-        return MachineConfig(sections, source=self.source)
+        return MachineConfig(sections, source=self.source, bounded=False)
 
     @property
     def n_dampers(self) -> int:
