@@ -7,7 +7,7 @@ default, so a plain piston file is a complete design; unknown keys are errors.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +15,7 @@ import numpy as np
 from ..errors import InputError
 from ..magnetics.geometry import design_path, load_piston
 from ..io import read_toml
+from ..schema import OMIT, Choice, Custom, Number, Problems, check_table
 from .electrics import CurrentDriver
 
 ATMOSPHERE_PA = 101325.0
@@ -143,25 +144,38 @@ class DamperDesign:
         path = design_path(path)
         data = read_toml(path)
         piston = load_piston(path)
-        hydraulics = Hydraulics(**_section(data, "damper", Hydraulics, str(path)), source=f"{path} [damper]")
-        driver = CurrentDriver(**_section(data, "driver", CurrentDriver, str(path)), source=f"{path} [driver]")
+        problems = Problems(str(path))
+        sections = {name: check_table(data.get(name, {}), spec, problems, section=name)
+                    for name, spec in SECTIONS.items()}
+        problems.raise_if_any()
+        hydraulics = Hydraulics(**sections["damper"], source=f"{path} [damper]")
+        driver = CurrentDriver(**sections["driver"], source=f"{path} [driver]")
         if piston.rod_radius >= piston.housing_inner_radius:
             raise InputError("the rod must be thinner than the bore", source=str(path), field="piston.rod_radius")
         return cls(piston, hydraulics, driver)
 
 
-_TEXT_KEYS = ("flow_model", "yield_model")
+def _bulk_modulus(value) -> float:
+    if (isinstance(value, bool) or not isinstance(value, (int, float))
+            or not (value == np.inf or 0 < value <= 1e12)):
+        raise InputError(f"must be a number in (0, 1e+12] Pa, or inf (incompressible), got {value!r}")
+    return float(value)
 
 
-def _section(data: dict, name: str, cls, source: str) -> dict:
-    """The keys of section ``[name]``, checked against the dataclass fields of ``cls``."""
-    values = data.get(name, {})
-    allowed = sorted(f.name for f in fields(cls) if f.name != "source")
-    if not isinstance(values, dict):
-        raise InputError(f"must be a section [{name}]", source=source, field=name)
-    for key, value in values.items():
-        if key not in allowed:
-            raise InputError(f"unknown key; allowed in [{name}]: {allowed}", source=source, field=f"{name}.{key}")
-        if key not in _TEXT_KEYS and not isinstance(value, (int, float)):
-            raise InputError(f"must be a number, got {value!r}", source=source, field=f"{name}.{key}")
-    return {k: (v if k in _TEXT_KEYS else float(v)) for k, v in values.items()}
+def _n(unit, low, high, low_open=False):
+    return Number(unit, low=low, high=high, low_open=low_open, default=OMIT)
+
+
+SECTIONS = {
+    "damper": {"stroke_m": _n("m", 0, 2, True), "dead_length_m": _n("m", 0, 1), "friction_N": _n("N", 0, 1e5),
+               "friction_velocity_m_s": _n("m/s", 0, 10, True), "gas_pressure_Pa": _n("Pa", 0, 1e8, True),
+               "gas_volume_m3": _n("m^3", 0, 1, True), "polytropic_index": _n("-", 1, 1.67),
+               "bulk_modulus_Pa": Custom(function=_bulk_modulus, default=OMIT),
+               "vapour_pressure_Pa": _n("Pa", 0, 1e7), "flow_model": Choice(options=FLOW_MODELS, default=OMIT),
+               "yield_model": Choice(options=YIELD_MODELS, default=OMIT), "flow_index": _n("-", 0.1, 2),
+               "consistency_Pa_sm": _n("Pa s^m", 0, 1e6, True), "temperature_C": _n("degC", -40, 150)},
+    "driver": {"current_max_A": _n("A", 0, 100, True), "v_min": _n("V", 0, 1000), "v_max": _n("V", 0, 1000, True),
+               "supply_voltage_V": _n("V", 0, 1000, True)},
+}
+"""The optional ``[damper]`` and ``[driver]`` sections of a design file: unit and range of every key (a missing
+key takes the default of :class:`Hydraulics` or :class:`~mrdesign.damper.electrics.CurrentDriver`)."""
