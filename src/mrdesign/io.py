@@ -88,6 +88,31 @@ def read_toml(path) -> dict:
         raise InputError(f"not valid TOML ({exc})", source=str(path)) from None
 
 
+def toml_text(data: dict) -> str:
+    """TOML for a dict of TOML-able values (tomli-w); NumPy scalars and arrays become Python numbers and lists.
+
+    Non-finite floats are written as TOML's ``inf``, ``-inf`` and ``nan``.
+    """
+    import tomli_w
+
+    return tomli_w.dumps(_plain(data))
+
+
+def write_toml(path, data: dict) -> Path:
+    """Write ``data`` as TOML (:func:`toml_text`) to ``path`` atomically and return the path."""
+    return write_text(path, toml_text(data))
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
 @contextlib.contextmanager
 def atomic_path(path):
     """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds.

@@ -7,37 +7,8 @@ import math
 
 from .. import __version__
 from ..damper.boucwen import FIELDS, MODEL_FIELDS
-from ..io import write_json, write_text
+from ..io import toml_text, write_json, write_text
 from .identify import FitResult
-
-
-def _toml_value(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        value = float(value)
-        if not math.isfinite(value):
-            return '"nan"' if math.isnan(value) else ('"inf"' if value > 0 else '"-inf"')
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise TypeError(f"cannot write {type(value).__name__} to TOML")
-
-
-def _toml_table(lines, name, table):
-    scalars = {k: v for k, v in table.items() if not isinstance(v, dict)}
-    lines.append(f"\n[{name}]")
-    lines.extend(f"{_key(k)} = {_toml_value(v)}" for k, v in scalars.items())
-    for key, sub in table.items():
-        if isinstance(sub, dict):
-            _toml_table(lines, f"{name}.{_key(key)}", sub)
-
-
-def _key(key) -> str:
-    key = str(key)
-    return key if key.replace("_", "").replace("-", "").isalnum() else _toml_value(key)
 
 
 def parameter_file_text(result: FitResult, metadata: dict) -> str:
@@ -59,7 +30,7 @@ def parameter_file_text(result: FitResult, metadata: dict) -> str:
         else:
             lines.append(f"{k} = {p[k]!r}  # {FIELDS[k][0]}")
     lines += ["", "[command]", f"v_min = {p['v_min']!r}  # V", f"v_max = {p['v_max']!r}  # V"]
-    _toml_table(lines, "metadata", metadata)
+    lines += ["", toml_text({"metadata": metadata}).rstrip("\n")]
     return "\n".join(lines) + "\n"
 
 

@@ -33,7 +33,7 @@ import pandas as pd
 
 from .. import __version__
 from ..errors import InputError
-from ..io import atomic_path, output_set, read_toml, write_json
+from ..io import atomic_path, output_set, read_toml, toml_text, write_json
 from ..schema import AnyTable, Choice, Custom, Number, Problems, Slug, Table, Text, check_table
 
 _EVALUATE = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None}
@@ -319,33 +319,6 @@ def evaluate_machine_point(machine: dict, controller: str, settings: dict, label
     row["seconds"] = time.perf_counter() - start
     row["cpu_seconds"] = time.process_time() - cpu
     return row
-
-
-def toml_text(data: dict) -> str:
-    """TOML for a design file's contents: top-level values, then sections (and their sub-sections)."""
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, (int, float, np.integer, np.floating)):
-            v = v.item() if isinstance(v, np.generic) else v
-            return repr(v) if isinstance(v, int) or np.isfinite(v) else ("inf" if v > 0 else "-inf" if v < 0 else "nan")
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-    def table(prefix, d, lines):
-        plain = {k: v for k, v in d.items() if not isinstance(v, dict)}
-        if prefix:
-            lines.append(f"[{prefix}]")
-        lines += [f"{json.dumps(k)} = {value(v)}" for k, v in plain.items()]
-        for k, v in d.items():
-            if isinstance(v, dict):
-                table(f"{prefix}.{json.dumps(k)}" if prefix else json.dumps(k), v, lines)
-        return lines
-
-    return "\n".join(table("", data, [])) + "\n"
 
 
 # --- the sweep --------------------------------------------------------------------------------------------
