@@ -122,7 +122,7 @@ def true_force(test: LabTest, t, p=SPENCER_SI, rtol=1e-8):
     return force
 
 
-@dataclass
+@dataclass(frozen=True)
 class Sensors:
     """What the rig's sensors add. Noise levels as in the issue: 5 µm displacement noise, 1 µm quantisation,
     0.3 % velocity noise (of the test's peak velocity), 1.5 % force noise (of the test's peak force)."""

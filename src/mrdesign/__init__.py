@@ -7,4 +7,4 @@ Stages (each a sub-package or module with no I/O in its numerics):
 - :mod:`mrdesign.magnetics`  axisymmetric nonlinear magnetostatics (scikit-fem) and post-processing
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

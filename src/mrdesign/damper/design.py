@@ -8,7 +8,6 @@ default, so a plain piston file is a complete design; unknown keys are errors.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 
 import numpy as np
 

@@ -32,7 +32,7 @@ def plot_virtual_tests(table, path, title=""):
     currents = np.sort(table["I_A"].unique())
     colours = colormaps["viridis"](np.linspace(0, 0.9, currents.size))
     for current, colour in zip(currents, colours):
-        for k, (name, rows) in enumerate(table[table["I_A"] == current].groupby("test", sort=False)):
+        for k, (_, rows) in enumerate(table[table["I_A"] == current].groupby("test", sort=False)):
             label = f"{current:g} A" if k == 0 else None
             axes[0].plot(rows["t_s"], rows["F_N"], color=colour, lw=1, label=label)
             axes[1].plot(rows["x_m"] * 1e3, rows["F_N"], color=colour, lw=1)

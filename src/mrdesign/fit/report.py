@@ -159,7 +159,7 @@ def format_summary(result: FitResult, metadata: dict) -> str:
         lines.append(f"{name:>10}  {value:12.5g}  {unit:<10} {interval:>27} " + rel
                      + (f" {100 * sens:10.3f}%" if sens is not None else ""))
     lines.append(f"{'x0':>10}  {p.x0:12.5g}  {'m':<10} {'= f0/k1':>27}")
-    for name, note in ident["fixed"].items():
+    for name in ident["fixed"]:
         lines.append(f"{name:>10}  {getattr(p, name):12.5g}  {FIELDS[name][0]:<10} {'fixed':>27}")
     for name in ("alpha(v_min)", "alpha(v_max)", "c0(v_min)", "c0(v_max)", "c1(v_min)", "c1(v_max)"):
         if name in intervals:

@@ -286,7 +286,7 @@ class PistonGeometry:
                        f"got {self.wire_resistivity!r}")
         if self.rod_sides not in ROD_SIDES:
             self._fail("piston.rod", f"must be one of {ROD_SIDES}, got {self.rod_sides!r}")
-        for i, turns in enumerate(self._per_coil("coil.turns", self.turns)):
+        for turns in self._per_coil("coil.turns", self.turns):
             if not isinstance(turns, int) or isinstance(turns, bool) or not 1 <= turns <= 100_000:
                 self._fail("coil.turns", f"must be a whole number in 1..100000, got {turns!r}")
         if not isinstance(self.gap_elements, int) or isinstance(self.gap_elements, bool) or not 1 <= self.gap_elements <= 50:
@@ -464,7 +464,7 @@ class PistonGeometry:
         Material regions partition the device; the pole gaps (``pole_gap_k``) repeat parts of the fluid
         gap for post-processing. The air is what the polygons leave of the outer rectangle.
         """
-        R, g, c, t = self.radius, self.gap, self.chamfer, self.bridge_thickness
+        R, c, t = self.radius, self.chamfer, self.bridge_thickness
         r_in, r_out = self.housing_inner_radius, self.housing_outer_radius
         z_bot, z_top = self.gap_extent()
         z_lo, z_hi = z_bot - self.housing_extension, z_top + self.housing_extension

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 from ..errors import InputError
@@ -16,7 +16,7 @@ FLUIDS = {"MRF-132DG": "mrf132dg.toml"}
 LINEAR = {"air": 1.0, "copper": 1.0, "aluminium": 1.0, "stainless 316": 1.02}
 
 
-@lru_cache(maxsize=None)
+@cache
 def _conductivities() -> dict[str, float]:
     import pandas as pd
 
@@ -35,7 +35,7 @@ def names() -> list[str]:
     return [*STEELS, *FLUIDS, *LINEAR]
 
 
-@lru_cache(maxsize=None)
+@cache
 def _load(spec: str, base: str):
     if spec in STEELS:
         return BHCurve.from_csv(DATA / STEELS[spec], name=spec)
