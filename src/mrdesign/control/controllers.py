@@ -46,7 +46,7 @@ class Limits:
                              field="dt")
 
     def clip(self, volts):
-        """The command limited to [v_min, v_max] [V]."""
+        """The command clipped to the range v_min…v_max [V]."""
         return np.clip(volts, self.v_min, self.v_max)
 
 

@@ -123,14 +123,14 @@ class CurrentDriver:
         return self.current_max_A / (self.v_max - self.v_min)
 
     def current(self, voltage_V):
-        """Steady coil current [A] for a command voltage in [v_min, v_max] [V]."""
+        """Steady coil current [A] for a command voltage [V] in the range v_min…v_max."""
         v = _within(voltage_V, self.v_min, self.v_max, "command voltage", "V", self.source, "voltage")
         if self.calibration_V:
             return np.interp(v, self.calibration_V, self.calibration_A)
         return (v - self.v_min) * self.transconductance_A_per_V
 
     def voltage(self, current_A):
-        """Command voltage [V] that gives the coil current ``current_A`` in [0, current_max_A] [A]."""
+        """Command voltage [V] that gives the coil current ``current_A`` [A], in the range 0…current_max_A."""
         i = _within(current_A, 0.0, self.current_max_A, "coil current (the driver's range)", "A", self.source,
                     "current")
         if self.calibration_V:

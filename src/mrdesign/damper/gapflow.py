@@ -12,7 +12,8 @@ Models
   P′³ − (12ηQ/(w g³) + 3τy/g) P′² + 4τy³/g³ = 0 with 0 < δ ≤ g (Phillips 1969; Wereley & Pang 1998,
   Smart Mater. Struct. 7, 732–743, eq. 10).
 - Engineering approximation: ΔP = 12ηQL/(w g³) + c τy L_a/g, c = 2.07 + 12Qη/(12Qη + 0.8πR_m g² τy)
-  (Yang, Spencer, Carlson & Sain 2002, Smart Mater. Struct. 11, 156–164, eq. 6).
+  (Yang, Spencer, Carlson & Sain 2002, "Large-scale MR fluid dampers: modeling and dynamic performance
+  considerations", Eng. Struct. 24, 309–323).
 - Herschel–Bulkley, τ = τy + K|γ̇|^m (shear thinning for m < 1; Bingham at m = 1, K = η). The flow rate
   per unit width at a gradient G follows in closed form by integrating the wall-to-plug shear rate
   (Wang & Gordaninejad 1999, J. Intell. Mater. Syst. Struct. 10, 601–608, in the slit limit):

@@ -99,7 +99,7 @@ class CadPiston:
         The pole-gap surfaces in order along z.
     wire_diameter, wire_resistivity : float
         Bare wire diameter [m] and resistivity [Ω m], for the coil resistance.
-    rod_radius : float or None
+    rod_radius_m : float or None
         Rod radius [m] for the damper; None takes the outer radius of a ``rod`` region (0 if none).
     gap_extent_m : tuple or None
         (z_start, z_end) of the flow gap [m]; None spans the gap regions.

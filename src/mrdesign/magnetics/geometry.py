@@ -459,7 +459,7 @@ class PistonGeometry:
         return [f"pole_gap_{k + 1}" for k in range(len(self.pole_lengths))]
 
     def polygons(self) -> dict[str, list[list[tuple[float, float]]]]:
-        """The regions of the r–z half plane as disjoint polygons [(r, z), ...] [m], by mesh group.
+        """The regions of the r–z half plane as disjoint polygons, lists of (r, z) vertices [m], by mesh group.
 
         Material regions partition the device; the pole gaps (``pole_gap_k``) repeat parts of the fluid
         gap for post-processing. The air is what the polygons leave of the outer rectangle.

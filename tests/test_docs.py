@@ -1,0 +1,82 @@
+"""The documentation: the code in its pages runs, and the site builds with warnings as errors.
+
+Every fenced block whose info string starts with ``python`` in ``docs/**/*.md`` and ``README.md`` is executed,
+the blocks of one page in order in one namespace (as a reader would run them), in a fresh temporary folder.
+A block marked ``python no-run`` is shown but not run (for code that needs a long run or another machine).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+FENCE = re.compile(r"^(?P<indent>[ \t]*)```(?P<info>[^\n`]*)\n(?P<code>.*?)^(?P=indent)```[ \t]*$", re.M | re.S)
+
+
+def code_blocks(text: str) -> list[tuple[int, str, str]]:
+    """The fenced code blocks of a Markdown text: (line of the opening fence, info string, dedented code)."""
+    return [(text.count("\n", 0, m.start()) + 1, m["info"].strip(), textwrap.dedent(m["code"]))
+            for m in FENCE.finditer(text)]
+
+
+def runnable(info: str) -> bool:
+    """Whether a block with this info string runs as a test: ``python`` without ``no-run``."""
+    words = info.split()
+    return bool(words) and words[0] == "python" and "no-run" not in words[1:]
+
+
+def pages() -> list[Path]:
+    """The Markdown pages whose code must run: the docs' own pages (not the linked results) and the README."""
+    own = [p for p in sorted(DOCS.rglob("*.md")) if "results" not in p.relative_to(DOCS).parts and not p.is_symlink()]
+    return [*own, ROOT / "README.md"]
+
+
+PAGES_WITH_CODE = [p for p in pages() if any(runnable(info) for _, info, _ in code_blocks(p.read_text("utf-8")))]
+
+
+def test_the_block_finder_runs_python_skips_no_run_and_other_languages():
+    text = ("intro\n```python\nx = 1\n```\n\n```python no-run\nraise SystemExit\n```\n"
+            "```bash\nexit 1\n```\n- a list item\n\n    ```python\n    y = x + 1\n    ```\n")
+    blocks = code_blocks(text)
+    assert [(line, info) for line, info, _ in blocks] == [(2, "python"), (6, "python no-run"), (9, "bash"),
+                                                        (14, "python")]
+    assert [code for _, info, code in blocks if runnable(info)] == ["x = 1\n", "y = x + 1\n"]
+
+
+def test_every_tutorial_has_code_that_runs():
+    tutorials = sorted((DOCS / "tutorials").glob("*.md"))
+    assert tutorials, "no tutorial pages"
+    assert set(tutorials) <= set(PAGES_WITH_CODE), "a tutorial without a runnable python block"
+    assert DOCS / "getting-started.md" in PAGES_WITH_CODE
+
+
+@pytest.mark.parametrize("page", PAGES_WITH_CODE, ids=lambda p: str(p.relative_to(ROOT)))
+def test_page_code_runs(page, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    namespace = {"__name__": "__docs__"}
+    for line, info, code in code_blocks(page.read_text("utf-8")):
+        if runnable(info):
+            exec(compile(code, f"{page.relative_to(ROOT)}:{line + 1}", "exec"), namespace)  # noqa: S102
+
+
+def test_site_builds_with_warnings_as_errors(tmp_path):
+    for module in ("mkdocs", "mkdocstrings", "mkdocstrings_handlers.python", "material"):
+        pytest.importorskip(module, reason='the docs extra is not installed (pip install ".[docs]")')
+    site = tmp_path / "site"
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--config-file",
+                           str(ROOT / "mkdocs.yml"), "--site-dir", str(site)], cwd=ROOT, capture_output=True,
+                          text=True, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"}, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    for page in ("index.html", "tutorials/chain/index.html", "theory/bouc-wen/index.html", "api/damper/index.html"):
+        assert (site / page).is_file(), page
+    # the API reference is generated from the docstrings, not left empty
+    api = (site / "api" / "damper" / "index.html").read_text("utf-8")
+    assert "force_velocity_map" in api and "Bouc" in api
