@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import logging
 import warnings
 from pathlib import Path
 
@@ -24,6 +25,8 @@ from ..magnetics.geometry import design_path
 from .identify import FitOptions
 from .testdata import file_hash, validate_table
 from .workflow import fit_table
+
+log = logging.getLogger(__name__)
 
 DEFAULT_AMPLITUDES_M = (0.015, 0.0075)
 DEFAULT_FREQUENCIES_HZ = (2.5, 1.0)
@@ -71,6 +74,7 @@ def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="lin
         Fit settings (default: linearised command, one force constant: virtual tests have no sensor offset).
     progress : callable, optional
         Called with one-line messages.
+        The same messages go to the logger ``mrdesign.fit.chain`` at level INFO.
     """
     path = design_path(path)
     design = DamperDesign.from_toml(path)
@@ -84,13 +88,16 @@ def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="lin
     }
     key = hashlib.sha256(json.dumps(description, sort_keys=True, default=str).encode()).hexdigest()[:16]
     out = Path(cache_dir) / f"fit-{design.piston.name}-{key}" / "damper.toml"
+    def say(message):  # every message is logged; the caller's callback sees it too
+        log.info(message)
+        if progress is not None:
+            progress(message)
+
     if out.exists():
-        if progress:
-            progress(f"fitted damper of {path} from the cache: {out}")
+        say(f"fitted damper of {path} from the cache: {out}")
         return out
     table, driver, source = design_tests(path, cache_dir=cache_dir)
-    if progress:
-        progress(f"response time of {path}: transient step of the driver to full current")
+    say(f"response time of {path}: transient step of the driver to full current")
     options, source["command_filter"] = command_filter_from_step(design, options)
     fit_table(table, out, source, driver=driver, options=options, figures=False, progress=progress)
     return out

@@ -41,6 +41,7 @@ B. Efron, C. Stein, "The jackknife estimate of variance", Ann. Statist. 9(3) (19
 from __future__ import annotations
 
 import dataclasses
+import logging
 import time
 from dataclasses import dataclass, field
 
@@ -52,6 +53,8 @@ from ..damper.electrics import CurrentDriver, linearising_driver
 from ..errors import ConvergenceError, InputError
 from .grid import START_SUBSTEPS, TestGrid, build_grid
 from .simulator import LAW_ORDER, simulate_command
+
+log = logging.getLogger(__name__)
 
 LEVEL_NAMES = ("alpha", "c0", "c1", "k0", "k1", "x0", "gamma", "beta")
 FIXED_NOTES = {
@@ -672,6 +675,7 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
         Command range (v_min, v_max) [V] of the fitted damper (the driver's).
     progress : callable, optional
         Called with a one-line message after each stage.
+        The same messages go to the logger ``mrdesign.fit.identify`` at level INFO.
     base_driver : CurrentDriver, optional
         Range and supply of the driver to calibrate for ``options.command = "linearised"`` (default: the
         project's driver over ``v_range``).
@@ -704,7 +708,10 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
             raise InputError(f"test {r.name!r}: command {r.voltage:g} V outside the driver range "
                              f"{v_range[0]:g}..{v_range[1]:g} V", field="V_V")
     per_test = options.offsets == "per-test" if per_test_offsets is None else bool(per_test_offsets)
-    say = progress or (lambda message: None)
+    def say(message):  # every message is logged; the caller's callback sees it too
+        log.info(message)
+        if progress is not None:
+            progress(message)
     warnings = []
     seconds = {}
     t0 = time.perf_counter()

@@ -24,6 +24,7 @@ Eng. 186, 311–338.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import time
 from dataclasses import dataclass, field
@@ -35,6 +36,8 @@ import pandas as pd
 from ..errors import InputError
 from ..io import atomic_path, read_toml, write_json
 from ..plotting import subplots
+
+log = logging.getLogger(__name__)
 
 INFEASIBLE = 1e6
 """Score offset of an infeasible point (above any feasible objective, which is scaled to about 1)."""
@@ -166,6 +169,7 @@ def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progr
         (a test may pass a surrogate with a known optimum).
     progress : callable, optional
         Called with one line per generation.
+        The same messages go to the logger ``mrdesign.pipeline.optimize`` at level INFO.
     """
     from scipy.optimize import differential_evolution
 
@@ -173,7 +177,10 @@ def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progr
 
     start = time.perf_counter()
     evaluator = evaluator or evaluate_point
-    say = progress or (lambda m: None)
+    def say(message):  # every message is logged; the caller's callback sees it too
+        log.info(message)
+        if progress is not None:
+            progress(message)
     base = read_toml(study.design_file)
     names = list(study.variables)
     bounds = [study.variables[k] for k in names]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import platform
 import shutil
 import time
@@ -27,6 +28,8 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..io import read_toml, write_json
+
+log = logging.getLogger(__name__)
 
 ORDER = ("fem", "map", "fit", "machine", "report")
 """The stages, in order; forcing one forces all after it."""
@@ -364,11 +367,15 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
         Recompute this stage and all after it.
     progress : callable, optional
         Called with one-line messages.
+        The same messages go to the logger ``mrdesign.pipeline.run`` at level INFO.
     """
     from .stages import STAGES, Context
 
     out = Path(out)
-    say = progress or (lambda m: None)
+    def say(message):  # every message is logged; the caller's callback sees it too
+        log.info(message)
+        if progress is not None:
+            progress(message)
     dirs = {s: out / s for s in pipe.stages}
     result = RunResult(out)
     _, components = stage_keys(pipe)

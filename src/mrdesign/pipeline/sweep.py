@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import logging
 import os
 import tempfile
 import time
@@ -34,6 +35,8 @@ import pandas as pd
 from .. import __version__
 from ..errors import InputError
 from ..io import atomic_path, read_toml, write_json
+
+log = logging.getLogger(__name__)
 
 _EVALUATE = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None}
 
@@ -385,10 +388,14 @@ def run_sweep(sweep: Sweep, out, scheduler=None, n_workers=None, progress=None, 
         Workers of the local cluster.
     progress : callable, optional
         Called with one line per finished point.
+        The same messages go to the logger ``mrdesign.pipeline.sweep`` at level INFO.
     """
     start = time.perf_counter()
     out = Path(out)
-    say = progress or (lambda m: None)
+    def say(message):  # every message is logged; the caller's callback sees it too
+        log.info(message)
+        if progress is not None:
+            progress(message)
     points = sweep.points()
     tasks, keys = _tasks(sweep, points)
     folder = out / "points"
