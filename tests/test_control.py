@@ -159,7 +159,7 @@ def test_sensed_is_deterministic_and_delays_by_whole_samples():
 
 
 def test_bad_controller_inputs(tmp_path):
-    with pytest.raises(InputError, match="--controller"):
+    with pytest.raises(InputError, match="unknown controller .fuzzy."):
         make_controller("fuzzy")
     with pytest.raises(InputError, match="voltage"):
         Passive(3.0)

@@ -154,7 +154,7 @@ def test_a_gains_file_without_the_section_is_an_input_error(tmp_path, capsys):
         tune("pi", gains, budget=1)
     assert info.value.source == str(gains) and info.value.field == "pi"
     assert main(["tune", "--controller", "pi", "--gains", str(gains), "--out", str(tmp_path / "o.toml")]) == 2
-    assert "--gains" in capsys.readouterr().err
+    assert str(gains) in capsys.readouterr().err  # the file, not a flag: library errors name no CLI option
     gains.write_text("[pi]\nkp = 1.0\n")  # no start for ki and setpoint
     with pytest.raises(InputError, match="ki, setpoint"):
         tune("pi", gains, budget=1)

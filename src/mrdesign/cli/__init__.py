@@ -8,7 +8,7 @@ import signal
 import sys
 
 from .. import __version__
-from ..errors import ConvergenceError, MrDesignError
+from ..errors import ConvergenceError, InputError, MrDesignError
 
 # One module per subcommand, each with add_parser(sub) and run(args) -> exit code.
 SUBCOMMANDS = {name: importlib.import_module(f".{name}", __name__) for name in ("fem", "map", "machine", "fit", "tune", "run", "sweep", "optimize")}
@@ -44,12 +44,27 @@ def main(argv=None) -> int:
     except ConvergenceError as exc:
         print(f"mrdesign {args.command}: solver did not converge: {exc}", file=sys.stderr)
         return EXIT_CONVERGENCE
+    except InputError as exc:
+        print(f"mrdesign {args.command}: error: {_as_option(exc, parser, args.command)}", file=sys.stderr)
+        return EXIT_INPUT
     except MrDesignError as exc:
         print(f"mrdesign {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _as_option(exc: InputError, parser, command: str) -> InputError:
+    """A library error about a call argument (no file, field ``duration``) as the option that gave it
+    (``command line: --duration``); any other error as it is."""
+    if exc.source is not None or not exc.field:
+        return exc
+    option = "--" + str(exc.field).replace("_", "-")
+    sub = next(a for a in parser._subparsers._group_actions if a.dest == "command").choices[command]
+    if option not in sub._option_string_actions:
+        return exc
+    return InputError(exc.message, source="command line", field=option)
 
 
 def _terminate_as_interrupt():

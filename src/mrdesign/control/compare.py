@@ -54,6 +54,21 @@ def damper_electrics(damper_file=None) -> tuple[CurrentDriver, float, str]:
     return driver, float(source["coil_resistance_ohm"]), f"coil and driver recorded in {damper_file}"
 
 
+def machine_of(spec):
+    """A :class:`~mrdesign.machine.config.MachineConfig` from itself, a machine TOML file or None (the shipped
+    reference machine)."""
+    from ..machine.config import REFERENCE_MACHINE, MachineConfig
+
+    return spec if isinstance(spec, MachineConfig) else MachineConfig.from_toml(spec or REFERENCE_MACHINE)
+
+
+def damper_of(spec):
+    """Bouc–Wen parameters from themselves, a parameter file, or None (the machine file's damper)."""
+    from ..damper.boucwen import BoucWenParameters
+
+    return spec if spec is None or isinstance(spec, BoucWenParameters) else BoucWenParameters.from_toml(spec)
+
+
 @dataclass(frozen=True)
 class Case:
     """One run of the comparison.
@@ -62,16 +77,16 @@ class Case:
     ----------
     controller : str
         A name of :data:`mrdesign.control.library.NAMES`.
-    machine : str or None
-        Machine TOML file (None: the shipped reference machine).
-    damper : str or None
-        Bouc–Wen parameter file (None: the machine file's damper).
+    machine : MachineConfig, path or None
+        The machine, or its TOML file (None: the shipped reference machine).
+    damper : BoucWenParameters, path or None
+        The damper, or its Bouc–Wen parameter file (None: the machine file's damper).
     bearing : str
         ``revolute`` or ``composite``.
     duration_s : float or None
         Simulated time [s] (None: the whole spin profile).
-    gains : str or None
-        Gains file (None: the shipped gains).
+    gains : path, mapping or None
+        Gains file or its content ``{controller: {gain: value}}`` (None: the shipped gains).
     control_rate_Hz : float
         Sampling rate of the controller [Hz].
     noise : dict
@@ -85,11 +100,11 @@ class Case:
     """
 
     controller: str
-    machine: str | None = None
-    damper: str | None = None
+    machine: object = None
+    damper: object = None
     bearing: str = "revolute"
     duration_s: float | None = None
-    gains: str | None = None
+    gains: object = None
     control_rate_Hz: float = 1000.0
     noise: dict = field(default_factory=dict)
     delay_samples: int = 0
@@ -99,8 +114,6 @@ class Case:
 
 def run_case(case: Case):
     """Simulate one case; return (time history, summary) with the controller's name in the summary."""
-    from ..damper.boucwen import BoucWenParameters
-    from ..machine.config import REFERENCE_MACHINE, MachineConfig
     from ..machine.equilibrium import static_equilibrium
     from ..machine.model import build_model
     from ..machine.modes import modal_analysis
@@ -110,9 +123,8 @@ def run_case(case: Case):
     from .library import make_controller
     from .sensing import Sensed
 
-    cfg = MachineConfig.from_toml(case.machine or REFERENCE_MACHINE)
-    damper = BoucWenParameters.from_toml(case.damper) if case.damper else None
-    model = build_model(cfg, case.bearing, damper)
+    cfg = machine_of(case.machine)
+    model = build_model(cfg, case.bearing, damper_of(case.damper))
     cmd = cfg["command"]
     limits = Limits(cmd["v_min"], cmd["v_max"], 1.0 / case.control_rate_Hz)
     controller = make_controller(case.controller, case.gains, limits)

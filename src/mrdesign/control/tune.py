@@ -29,7 +29,6 @@ import dataclasses
 import json
 import math
 import re
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -119,7 +118,7 @@ def passage_measures(table, window) -> dict:
     sel = (t >= window["t_start_s"]) & (t <= min(window["t_end_s"], t[-1]))
     if sel.sum() < 2:
         raise InputError(f"the run ends at {t[-1]:g} s, before the resonance window "
-                         f"({window['t_start_s']:.3g}-{window['t_end_s']:.3g} s) has two samples", field="--duration")
+                         f"({window['t_start_s']:.3g}-{window['t_end_s']:.3g} s) has two samples", field="duration")
     d = table[["tub_lateral_m", "tub_vertical_m", "tub_horizontal_m"]].to_numpy()[sel]
     a = table.filter(regex=r"^case_accel_damper\d+_m_s2$").to_numpy()[sel]
     return {"tub_peak_m": float(np.max(np.linalg.norm(d, axis=1))),
@@ -306,8 +305,9 @@ class Plant:
 
     Parameters
     ----------
-    machine, damper : path, optional
-        Machine TOML file and Bouc–Wen parameter file (default: the shipped reference machine and its damper).
+    machine, damper : optional
+        The machine (MachineConfig or TOML file) and the damper (BoucWenParameters or parameter file); default
+        the shipped reference machine and its damper.
     bearing : str
         ``revolute`` or ``composite``.
     rtol : float
@@ -324,16 +324,15 @@ class Plant:
     """
 
     def __init__(self, machine=None, damper=None, bearing="revolute", rtol=1e-7, control_rate_Hz=1000.0):
-        from ..damper.boucwen import BoucWenParameters
-        from ..machine.config import REFERENCE_MACHINE, MachineConfig
         from ..machine.model import build_model
         from ..machine.modes import modal_analysis
         from ..machine.summary import windows
         from .controllers import Limits
 
-        self.cfg = MachineConfig.from_toml(machine or REFERENCE_MACHINE)
-        params = BoucWenParameters.from_toml(damper) if damper else None
-        self.model = build_model(self.cfg, bearing, params)
+        from .compare import damper_of, machine_of
+
+        self.cfg = machine_of(machine)
+        self.model = build_model(self.cfg, bearing, damper_of(damper))
         cmd = self.cfg["command"]
         self.limits = Limits(cmd["v_min"], cmd["v_max"], 1.0 / control_rate_Hz)
         self.rtol, self.rate = rtol, control_rate_Hz
@@ -380,16 +379,13 @@ def default_duration(window: dict, profile_end: float) -> float:
 def check_options(controller, weight, budget, method) -> None:
     """Reject an unknown controller or method, a budget below 1 or a negative weight (naming the option)."""
     if controller not in TUNABLE:
-        raise InputError(f"cannot tune {controller!r}; tunable: {', '.join(TUNABLE)}", source="command line",
-                         field="--controller")
+        raise InputError(f"cannot tune {controller!r}; tunable: {', '.join(TUNABLE)}", field="controller")
     if not (isinstance(budget, (int, np.integer)) and budget >= 1):
-        raise InputError(f"must be a whole number >= 1 of simulations, got {budget!r}", source="command line",
-                         field="--budget")
+        raise InputError(f"must be a whole number >= 1 of simulations, got {budget!r}", field="budget")
     if not (np.isfinite(weight) and weight >= 0):
-        raise InputError(f"must be a finite number >= 0, got {weight!r}", source="command line", field="--weight")
+        raise InputError(f"must be a finite number >= 0, got {weight!r}", field="weight")
     if method not in METHODS:
-        raise InputError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}", source="command line",
-                         field="--method")
+        raise InputError(f"unknown method {method!r}; allowed: {', '.join(METHODS)}", field="method")
 
 
 def tune(controller: str, gains_file=None, machine=None, damper=None, duration=None, weight=0.1, budget=30, seed=0,
@@ -405,8 +401,8 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
         A key of :data:`TUNABLE`.
     gains_file : path, optional
         Gains file with the start values (default: the shipped ``control/data/gains.toml``).
-    machine, damper : path, optional
-        Machine TOML file and Bouc–Wen parameter file (default: the shipped reference machine and its damper).
+    machine, damper : optional
+        As :class:`Plant`: objects or files (default: the shipped reference machine and its damper).
     duration : float, optional
         Simulated time of every evaluation [s] (default: :func:`default_duration`); the window is clipped to it.
     weight : float
@@ -441,20 +437,20 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
     path = Path(gains_file) if gains_file else DEFAULT_GAINS
     data = read_toml(path)
     if controller not in data or not isinstance(data[controller], dict):
-        raise InputError(f"no [{controller}] section to start from (--gains)", source=str(path), field=controller)
+        raise InputError(f"no [{controller}] section to start from in the gains file", source=str(path), field=controller)
     base = data[controller]
     gains = TUNABLE[controller]
     start_values = section_values(base, gains)
     missing = [g.label for g, v in zip(gains, start_values) if not math.isfinite(v)]
     if missing:
-        raise InputError(f"no start value for {', '.join(missing)} (--gains)", source=str(path), field=controller)
+        raise InputError(f"no start value for {', '.join(missing)} in the gains file", source=str(path), field=controller)
 
     plant = Plant(machine, damper, rtol=rtol)
     profile_end = float(plant.cfg["spin_profile"]["t"][-1])
     duration = default_duration(plant.window, profile_end) if duration is None else float(duration)
     if not (math.isfinite(duration) and duration > plant.window["t_start_s"]):
         raise InputError(f"must end after the resonance window starts ({plant.window['t_start_s']:.3g} s), got "
-                         f"{duration!r}", source="command line", field="--duration")
+                         f"{duration!r}", field="duration")
     reference = {"off": plant.measures(make_controller("off", limits=plant.limits), duration)}
     if not (reference["off"]["tub_peak_m"] > 0 and reference["off"]["case_accel_rms_m_s2"] > 0):
         raise InputError("passive-off does not move the tub or the case in the resonance window: no cost to "
@@ -464,8 +460,6 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
         reference[name] = {**m, "cost": cost(m, reference["off"], weight)}
 
     history, memo, state = [], {}, {"failures": 0, "best": None}
-    workdir = tempfile.TemporaryDirectory(prefix="mrdesign-tune-")
-    trial_file = Path(workdir.name) / "gains.toml"
 
     def evaluate(values):
         key = tuple(float(v) for v in values)
@@ -473,11 +467,9 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
             return memo[key][0]
         if len(history) >= budget:
             raise _Budget
-        section = with_values(base, gains, key)
-        trial_file.write_text(f"[{json.dumps(controller)}]\n" +
-                              "".join(f"{k} = {toml_value(v)}\n" for k, v in section.items()))
+        trial = {controller: with_values(base, gains, key)}
         try:
-            m = plant.measures(make_controller(controller, trial_file, plant.limits), duration)
+            m = plant.measures(make_controller(controller, trial, plant.limits), duration)
             j = cost(m, reference["off"], weight)
         except ConvergenceError:
             state["failures"] += 1
@@ -515,8 +507,6 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
                                             maxiter=budget, seed=seed, x0=u0, polish=False, init="sobol", tol=0)
     except _Budget:
         pass
-    finally:
-        workdir.cleanup()
     best_key, best_cost, best_measures = state["best"]
     start_cost, start_measures = memo[start_key]
     label = lambda key: {g.label: v for g, v in zip(gains, key)}  # noqa: E731
