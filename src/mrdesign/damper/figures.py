@@ -9,8 +9,17 @@ from ..plotting import save_figure as _save, subplots
 
 
 def plot_force_velocity(table, path, title=""):
-    """The classic figure: steady force against velocity, one curve per coil current."""
+    """The classic figure: steady force against velocity, one curve per coil current; written to ``path``."""
     fig, ax = subplots(figsize=(6.5, 4.5))
+    draw_force_velocity(ax, table, title)
+    return _save(fig, path)
+
+
+def draw_force_velocity(ax, table, title=""):
+    """Draw a force–velocity map (:func:`mrdesign.damper.maps.force_velocity_map`) on ``ax``; returns ``ax``.
+
+    Velocity in [cm/s], force in [N], one curve per coil current; crosses mark a cavitating rebound chamber.
+    """
     currents = np.sort(table["current_A"].unique())
     colours = colormaps["viridis"](np.linspace(0, 0.9, currents.size))
     for current, colour in zip(currents, colours):
@@ -23,7 +32,7 @@ def plot_force_velocity(table, path, title=""):
     ax.legend(ncols=2, fontsize=7, title="coil current", title_fontsize=7)
     if table["cavitating"].any():
         ax.text(0.01, 0.01, "x: rebound chamber cavitates", transform=ax.transAxes, fontsize=7)
-    return _save(fig, path)
+    return ax
 
 
 def plot_virtual_tests(table, path, title=""):

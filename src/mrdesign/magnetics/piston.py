@@ -89,6 +89,37 @@ class PistonFieldResult:
     For parametric pistons ``core_flux_Wb`` and ``housing_flux_Wb`` are the axial fluxes through the core
     neck and the cylinder wall at the first coil's mid-plane, and ``core_neck_B_T``, ``housing_B_T`` those
     fluxes over the cross-sections (None for CAD models).
+
+    Attributes
+    ----------
+    current_A, ampere_turns_A : float
+        Coil current [A] and total ampere-turns of the coils [A].
+    poles : list of PoleResult
+        The field over each pole face, bottom up.
+    steel_B_max_T : float
+        Largest element-mean |B| in the steel [T].
+    steel_B_max_at_m : tuple of float
+        Where it is: (r, z) [m].
+    steel_B_max_region : str
+        The region it is in.
+    saturation_threshold_T : float
+        |B| that counts as saturated [T]; :attr:`saturated` compares the steel peak with it.
+    flux_linkage_Wb, inductance_secant_H, inductance_incremental_H, energy_J : float
+        Flux linkage of the coil [Wb], secant and incremental inductance [H], stored magnetic energy [J].
+    core_flux_Wb, housing_flux_Wb, core_neck_B_T, housing_B_T : float or None
+        Axial fluxes [Wb] and mean flux densities [T] of the core neck and cylinder wall (parametric pistons).
+    newton : NewtonReport
+        Iterations, residual history [-] and timings [s] of the Newton solve.
+    n_elements, n_dofs, order : int
+        Mesh size [-], unknowns [-] and element order [-].
+    seconds_mesh, seconds_post, seconds_error_estimate : float
+        Wall time of meshing, post-processing and the error estimate [s].
+    region_names : list of str
+        Names of the mesh regions, by region id.
+    solution : FieldSolution
+        The FE solution A_φ [Wb/m] on its basis, for plots and further post-processing.
+    dA_dI : ndarray
+        Sensitivity of the solution to the current [Wb/(m A)], for the incremental inductance.
     """
 
     current_A: float
@@ -121,6 +152,18 @@ class PistonFieldResult:
     def saturated(self) -> bool:
         """True when the steel somewhere exceeds the saturation threshold."""
         return self.steel_B_max_T > self.saturation_threshold_T
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per pole: ``pole``, ``z_start_m``, ``z_end_m``, ``mean_B_T``, ``mean_B_error_T``, ``flux_Wb``,
+        ``flux_Br_T``, ``H_A_per_m``, ``tau_y_Pa``."""
+        return pd.DataFrame([{"pole": i + 1, "z_start_m": p.z_span_m[0], "z_end_m": p.z_span_m[1],
+                              "mean_B_T": p.mean_B_T, "mean_B_error_T": p.mean_B_error_T, "flux_Wb": p.flux_Wb,
+                              "flux_Br_T": p.flux_Br_T, "H_A_per_m": p.H_A_per_m, "tau_y_Pa": p.tau_y_Pa}
+                             for i, p in enumerate(self.poles)])
+
+    def to_dict(self) -> dict:
+        """The scalar results, JSON-ready (as :meth:`summary`)."""
+        return self.summary()
 
     def summary(self) -> dict:
         """A JSON-ready dictionary of the scalar results."""

@@ -54,6 +54,13 @@ def _piston_frame(ax, mesh, geometry, region_names, color):
 def plot_b_vs_current(table, path, fluid_name="MR fluid"):
     """Mean radial gap flux density of each pole and the yield stress versus coil current ("B vs I")."""
     fig, ax = subplots(figsize=(6, 4))
+    draw_b_vs_current(ax, table, fluid_name)
+    return _save(fig, path)
+
+
+def draw_b_vs_current(ax, table, fluid_name="MR fluid"):
+    """Draw "B vs I" of a sweep table (:func:`mrdesign.magnetics.tables.sweep_table`) on ``ax``: mean |B| per
+    pole [T] and the fluid's yield stress at pole 1 [kPa] (right axis) against coil current [A]; returns ``ax``."""
     poles = sorted(int(c[4:-9]) for c in table.columns if c.startswith("pole") and c.endswith("_mean_B_T"))
     for k in poles:
         ax.plot(table["current_A"], table[f"pole{k}_mean_B_T"], "o-", label=f"pole {k}: mean |B|")
@@ -67,7 +74,7 @@ def plot_b_vs_current(table, path, fluid_name="MR fluid"):
     lines = ax.get_legend_handles_labels()
     lines2 = ax2.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="lower right", fontsize=8)
-    return _save(fig, path)
+    return ax
 
 
 def plot_gap_profile(profile, geometry, path, current_A):
