@@ -11,13 +11,11 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import atomic_path, check_output_folder, write_csv, write_json
+from ..api import force_velocity_map, virtual_tests
 from ..damper.design import DamperDesign
-from ..damper.electrics import Coil
 from ..damper.figures import plot_force_velocity, plot_virtual_tests
-from ..damper.hydraulics import MRDamper
-from ..damper.maps import check_grid, dynamic_range, force_velocity_map
+from ..damper.maps import check_grid
 from ..damper.response import force_step
-from ..damper.virtual_tests import virtual_test_table
 from .fem import DEFAULT_GEOMETRY
 
 # The datasheet test points of the RD-1005-3 (LORD product bulletin): peak-to-peak force at 5 cm/s, 1 A and
@@ -84,69 +82,33 @@ def run(args: argparse.Namespace) -> int:
         _require_parquet()
     cache = None if args.cache.lower() == "none" else check_output_folder(args.cache, "--cache")
     check_output_folder(args.out)
-    rating_currents = [c for _, c in RATING_POINTS if c <= i_max]
-    all_currents = np.unique(np.concatenate([currents, test_currents, rating_currents]))
     t0 = time.perf_counter()
-    damper = MRDamper.from_design(design, all_currents, cache_dir=cache)
-    t_fem = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    table = force_velocity_map(damper, currents, velocities)
-    ranges = dynamic_range(table)
+    dmap = force_velocity_map(design, currents, velocities, extra_currents_A=test_currents, cache_dir=cache)
     t_map = time.perf_counter() - t0
     t0 = time.perf_counter()
-    tests = virtual_test_table(damper, test_currents, amplitudes, frequencies)
+    tests = virtual_tests(dmap.damper, test_currents, amplitudes, frequencies)
     t_tests = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    step = force_step(design) if args.response_time else None
+    t_step = time.perf_counter() - t0
 
-    out = Path(args.out)
+    out, table, ranges = Path(args.out), dmap.table, dmap.dynamic_range
     files = [_write_table(out / f"force_velocity.{args.format}", table),
              _write_table(out / f"dynamic_range.{args.format}", ranges),
              _write_table(out / f"virtual_tests.{args.format}", tests),
-             write_csv(out / "gap_field.csv", damper.field.poles),
+             write_csv(out / "gap_field.csv", dmap.damper.field.poles),
              plot_force_velocity(table, out / "force_velocity.png", title=f"{design.piston.name}: steady force"),
              plot_virtual_tests(tests, out / "virtual_tests.png", title=f"{design.piston.name}: virtual tests")]
-    summary = _summary(design, damper)
-    t_step = time.perf_counter()
-    if args.response_time:
-        step = force_step(design)
+    summary = dict(dmap.ratings)
+    if step is not None:
         summary["response_time"] = step.summary()
         files.append(write_csv(out / "force_step.csv", step.to_frame()))
-    t_step = time.perf_counter() - t_step
-    summary["seconds"] = {"fem": t_fem, "map": t_map, "virtual_tests": t_tests, "response_time": t_step,
+    summary["seconds"] = {"fem_and_map": t_map, "virtual_tests": t_tests, "response_time": t_step,
                           "total": time.perf_counter() - start}
     files.append(write_json(out / "map.json", summary))
     summary["files"] = [str(f) for f in files]
     print(json.dumps(summary, indent=2, default=float) if args.json else _format(summary, ranges))
     return 0
-
-
-def _summary(design, damper) -> dict:
-    """Ratings at the datasheet points, coil electrics and the damper's key figures."""
-    ratings = []
-    for velocity, current in RATING_POINTS:
-        if current > design.driver.current_max_A:
-            continue
-        f = damper.steady_force(0.0, np.array([-velocity, velocity]), current)
-        ratings.append({"velocity_m_s": velocity, "current_A": current, "force_pp_N": float(np.ptp(f.force_N)),
-                        "cavitating": bool(f.cavitating.any())})
-    poles = damper.field.poles
-    one = poles[np.isclose(poles["current_A"], min(1.0, design.driver.current_max_A))].iloc[0]
-    coil = Coil.of_piston(design.piston, float(one["inductance_secant_H"]), design.hydraulics.temperature_C)
-    return {
-        "design": design.piston.name,
-        "piston": design.piston.summary(),
-        "areas_m2": {"annulus": damper.annulus_area_m2, "rod": damper.rod_area_m2, "bore": damper.full_area_m2},
-        "gap": {"height_m": damper.gap_m, "mean_radius_m": damper.mean_radius_m,
-                "pole_lengths_m": list(design.piston.pole_lengths), "length_m": design.piston.piston_length,
-                "yield_model": damper.field.yield_model, "plate_model_error": damper.plate_model_error},
-        "ratings": ratings,
-        "coil": {"wire_length_m": design.piston.wire_length, "temperature_C": coil.temperature_C,
-                 "resistance_ohm": coil.resistance_ohm, "inductance_at_1A_H": coil.inductance_H,
-                 "time_constant_s": coil.time_constant_s,
-                 "rise_time_90pct_to_1A_s": design.driver.rise_time(coil, float(one["current_A"]))},
-        "driver": {"current_max_A": design.driver.current_max_A, "v_max": design.driver.v_max,
-                   "transconductance_A_per_V": design.driver.transconductance_A_per_V},
-        "gas_force_N": float(-damper.rod_area_m2 * (design.hydraulics.gas_pressure_Pa - 101325.0)),
-    }
 
 
 def _format(s: dict, ranges) -> str:
@@ -169,7 +131,7 @@ def _format(s: dict, ranges) -> str:
                      f"{r['rise_times_s']['force_t90_s'] * 1e3:.1f} ms; command filter eta = {r['eta_per_s']:.0f} 1/s "
                      f"(RMS misfit {100 * r['eta_residual']:.1f} %)")
     lines += ["",
-              "time: FEM {fem:.2f} s, map {map:.2f} s, virtual tests {virtual_tests:.2f} s, response time "
+              "time: FEM and map {fem_and_map:.2f} s, virtual tests {virtual_tests:.2f} s, response time "
               "{response_time:.2f} s, total {total:.2f} s"
               .format(**s["seconds"]), ""]
     lines += [f"wrote {f}" for f in s["files"]]
