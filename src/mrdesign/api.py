@@ -194,9 +194,9 @@ def step_response(design, current_A: float | None = None, drive: str = "regulato
     target = design.driver.current_max_A if current_A is None else float(current_A)
     resistance = design.piston.coil_resistance
     supply = design.driver.supply_voltage_V if supply_voltage_V is None else supply_voltage_V
-    drive = Drive(drive, current_A=target, voltage_V=target * resistance, supply_voltage_V=supply,
-                  resistance_ohm=resistance)
-    return _step(PistonModel(design.piston), drive, duration_s, steps=steps, conductivity=conductivity or {})
+    source = Drive(drive, current_A=target, voltage_V=target * resistance, supply_voltage_V=supply,
+                   resistance_ohm=resistance)
+    return _step(PistonModel(design.piston), source, duration_s, steps=steps, conductivity=conductivity or {})
 
 
 # --- damper --------------------------------------------------------------------------------------------------
@@ -275,7 +275,7 @@ def force_velocity_map(design, currents_A=None, velocities_m_s=None, response_ti
                                                                                  0.0, i_max)
     velocities = DEFAULT_VELOCITIES_M_S if velocities_m_s is None else check_grid(velocities_m_s, "velocities_m_s",
                                                                                   "m/s", -10.0, 10.0)
-    extra = check_grid(extra_currents_A, "extra_currents_A", "A", 0.0, i_max) if len(extra_currents_A) else []
+    extra = check_grid(extra_currents_A, "extra_currents_A", "A", 0.0, i_max) if len(extra_currents_A) else np.empty(0)
     solved = np.unique(np.concatenate([currents, extra, rating_currents(design), [min(1.0, i_max)]]))
     damper = MRDamper.from_design(design, solved, cache_dir=cache_dir)
     table = _map_table(damper, currents, velocities)

@@ -12,7 +12,8 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from ..errors import InputError
-from ..magnetics.geometry import design_path, load_piston
+from ..magnetics.cad import CadPiston
+from ..magnetics.geometry import PistonGeometry, design_path, load_piston
 from ..io import read_toml
 from .electrics import CurrentDriver
 
@@ -131,7 +132,7 @@ class DamperDesign:
         Command voltage → coil current.
     """
 
-    piston: object
+    piston: PistonGeometry | CadPiston
     hydraulics: Hydraulics = Hydraulics()
     driver: CurrentDriver = CurrentDriver()
 
