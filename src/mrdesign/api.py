@@ -275,7 +275,8 @@ def force_velocity_map(design, currents_A=None, velocities_m_s=None, response_ti
                                                                                  0.0, i_max)
     velocities = DEFAULT_VELOCITIES_M_S if velocities_m_s is None else check_grid(velocities_m_s, "velocities_m_s",
                                                                                   "m/s", -10.0, 10.0)
-    extra = check_grid(extra_currents_A, "extra_currents_A", "A", 0.0, i_max) if len(extra_currents_A) else np.empty(0)
+    extra = (check_grid(extra_currents_A, "extra_currents_A", "A", 0.0, i_max) if len(extra_currents_A)
+             else np.empty(0))
     solved = np.unique(np.concatenate([currents, extra, rating_currents(design), [min(1.0, i_max)]]))
     damper = MRDamper.from_design(design, solved, cache_dir=cache_dir)
     table = _map_table(damper, currents, velocities)
