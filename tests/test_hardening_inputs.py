@@ -136,7 +136,7 @@ def test_run_options_have_sample_budgets():
     with pytest.raises(InputError) as err:
         check_run_options(duration_s=1e4, output_rate_Hz=1e4, control_rate_Hz=1e4)
     assert {f for f, _ in err.value.problems} == {"output_rate_Hz", "control_rate_Hz"}
-    assert err.value.source == "arguments" and "--" not in str(err.value)  # the library names no flag
+    assert err.value.source is None and "--" not in str(err.value)  # the library names no flag
 
 
 @pytest.mark.parametrize("argv, option", [

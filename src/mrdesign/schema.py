@@ -314,10 +314,10 @@ def check_table(table, spec: dict, problems: Problems, section: str | None = Non
     return out
 
 
-def check_values(values: dict, spec: dict, source="arguments") -> dict:
+def check_values(values: dict, spec: dict, source=None) -> dict:
     """Check keyword values of a library function against ``spec`` (``{name: Field}``); ``None`` means "not
-    given" and is skipped. Raises one :class:`InputError` naming every bad value by its parameter name (a
-    command line maps those names to its options)."""
+    given" and is skipped. Raises one :class:`InputError` naming every bad value by its parameter name, with no
+    source (a call's arguments: the command line maps those names to its options)."""
     problems = Problems(source)
     out = {}
     for key, value in values.items():

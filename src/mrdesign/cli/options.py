@@ -1,8 +1,9 @@
 """Command-line options checked by the library's own specifications, before any work starts.
 
 The library validates the values of its functions under their parameter names (``duration_s``,
-``output_rate_Hz``; source ``"arguments"``, see :func:`mrdesign.schema.check_values`) and never names a
-command-line flag; :func:`as_options` turns such an error into one about the options that carried the values.
+``output_rate_Hz``; no source, see :func:`mrdesign.schema.check_values`) and never names a command-line flag;
+:func:`as_options` turns such an error, with all its problems, into one about the options that carried the
+values (``mrdesign.cli.main`` maps a single one whose name is an option's).
 """
 
 from __future__ import annotations
@@ -14,10 +15,6 @@ from ..errors import InputError
 from ..io import check_output_folder
 from ..schema import Problems
 
-ARGUMENTS = "arguments"
-"""The ``source`` of a library error about the arguments of a function call (:func:`mrdesign.schema.check_values`)."""
-
-
 @contextlib.contextmanager
 def as_options(flags: dict):
     """Re-raise a library error about arguments as one about options: ``flags`` maps a parameter name to its
@@ -25,7 +22,7 @@ def as_options(flags: dict):
     try:
         yield
     except InputError as exc:
-        if exc.source != ARGUMENTS:
+        if exc.source is not None:  # a file's error, not the arguments'
             raise
         problems = Problems("command line")
         for field, message in exc.problems:

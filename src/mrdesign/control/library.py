@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 from ..errors import InputError
@@ -42,12 +43,15 @@ GAINS_SCHEMA = {
 
 
 def read_gains(path) -> dict:
-    """Read and check a gains file: every section a controller name, every gain of its type and range.
+    """Read and check a gains file (:func:`check_gains`)."""
+    return check_gains(read_toml(path), str(path))
+
+
+def check_gains(data, source="gains") -> dict:
+    """Check gains: every section a controller name, every gain of its type and range (:data:`GAINS_SCHEMA`).
 
     Returns ``{section: {key: value}}``, lists as lists; raises one :class:`InputError` with every problem.
     """
-    source = str(path)
-    data = read_toml(path)
     problems = Problems(source)
     sections = check_table(data, {name: AnyTable(default=OMIT) for name in GAINS_SCHEMA}, problems)
     gains = {}
@@ -61,10 +65,18 @@ def read_gains(path) -> dict:
     return gains
 
 
-def make_controller(name: str, gains_file=None, limits: Limits = Limits()):
-    """The controller ``name`` (one of :data:`NAMES`) with the gains of its section in ``gains_file``.
+def make_controller(name: str, gains=None, limits: Limits = Limits()):
+    """The controller ``name`` (one of :data:`NAMES`) with the gains of its section in ``gains``.
 
-    ``off`` and ``on`` are the passive commands v_min and v_max.
+    Parameters
+    ----------
+    name : str
+        A controller name; ``off`` and ``on`` are the passive commands v_min and v_max [V].
+    gains : path or mapping, optional
+        A gains TOML file, or its content as ``{controller name: {gain: value}}`` (SI units, as in the
+        shipped ``data/gains.toml``); default the shipped file.
+    limits : Limits
+        Command range [V] and sample period [s].
     """
     if name == "off":
         return Passive(limits.v_min, limits)
@@ -72,16 +84,19 @@ def make_controller(name: str, gains_file=None, limits: Limits = Limits()):
         return Passive(limits.v_max, limits)
     if name not in _CLASSES:
         raise InputError(f"unknown controller {name!r}; allowed: {', '.join(NAMES)}", field="controller")
-    path = Path(gains_file) if gains_file else DEFAULT_GAINS
-    gains = read_gains(path)
-    if name not in gains:
-        raise InputError(f"no [{name}] section", source=str(path), field=name)
+    if isinstance(gains, Mapping):
+        source, gains = "gains", check_gains(gains)
+    else:
+        path = Path(gains) if gains else DEFAULT_GAINS
+        source, gains = str(path), read_gains(path)
+    if not isinstance(gains.get(name), Mapping):
+        raise InputError(f"no [{name}] section", source=source, field=name)
     try:
         controller = _CLASSES[name](**gains[name], limits=limits)
     except TypeError as exc:
-        raise InputError(f"bad gains: {exc}", source=str(path), field=name) from None
+        raise InputError(f"bad gains: {exc}", source=source, field=name) from None
     controller.name = name
     return controller
 
 
-__all__ = ["GAINS_SCHEMA", "NAMES", "V_MAX", "make_controller", "read_gains"]
+__all__ = ["GAINS_SCHEMA", "NAMES", "V_MAX", "check_gains", "make_controller", "read_gains"]

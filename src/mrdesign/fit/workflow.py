@@ -24,7 +24,7 @@ FIT_OPTIONS = {"settle_fraction": Number("-", low=0, high=0.9, high_open=True),
 
 def check_fit_options(**values) -> dict:
     """Check identification settings (:data:`FIT_OPTIONS`; ``None`` = not given) before any work; raises one
-    :class:`~mrdesign.errors.InputError` (source ``"arguments"``) naming every bad parameter."""
+    :class:`~mrdesign.errors.InputError` (no source: the call's arguments) naming every bad parameter."""
     return check_values(values, FIT_OPTIONS)
 
 

@@ -203,10 +203,10 @@ def check_run_options(**values) -> dict:
 
     Besides each value's range, the time history (duration × output rate) and the controller samples
     (duration × control rate) must stay within :data:`MAX_OUTPUT_SAMPLES` and :data:`MAX_CONTROL_STEPS`.
-    Raises one :class:`InputError` (source ``"arguments"``) naming every bad parameter.
+    Raises one :class:`InputError` (no source: the call's arguments) naming every bad parameter.
     """
     checked = check_values(values, RUN_OPTIONS)
-    problems = Problems("arguments")
+    problems = Problems(None)
     duration = checked.get("duration_s")
     for key, limit, what in (("output_rate_Hz", MAX_OUTPUT_SAMPLES, "time-history samples"),
                              ("control_rate_Hz", MAX_CONTROL_STEPS, "controller samples")):
