@@ -70,7 +70,8 @@ N_RANGE = (1.0, 20.0)  # n < 1 makes the z equation non-Lipschitz at z = 0
 _C_MAX, _K_MAX, _SHAPE_MAX, F0_MAX = 1e8, 1e9, 1e12, 1e7
 _FILE_RANGES = {"c0a": (0, _C_MAX, True), "c0b": (0, _C_MAX, False), "k0": (0, _K_MAX, False),
                 "c1a": (0, _C_MAX, True), "c1b": (0, _C_MAX, False), "k1": (0, _K_MAX, False),
-                "x0": (-100.0, 100.0, False), "alpha_a": (0, _K_MAX, False), "alpha_b": (0, _K_MAX, False),
+                "x0": (None, None, False),  # meaningless alone when k1 is small: the preload k1*x0 is bounded
+                "alpha_a": (0, _K_MAX, False), "alpha_b": (0, _K_MAX, False),
                 "gamma": (0, _SHAPE_MAX, False), "beta": (-_SHAPE_MAX, _SHAPE_MAX, False), "A": (0, 1e8, True),
                 "n": (*N_RANGE, False), "eta": (0, 1e6, True), "v_min": (0, 1000.0, False),
                 "v_max": (0, 1000.0, True)}
@@ -182,6 +183,9 @@ class BoucWenParameters:
             if k1 <= 0 and f0 != 0:
                 problems.add("parameters.k1", f"a preload f0 needs k1 > 0 N/m (x0 = f0/k1), got k1 = {k1!r}")
             values["x0"] = f0 / k1 if k1 > 0 else 0.0
+        elif "x0" in values and "k1" in values and abs(values["k1"] * values["x0"]) > F0_MAX:
+            problems.add("parameters.x0", f"the preload k1*x0 = {values['k1'] * values['x0']:.4g} N must be within "
+                                          f"+-{F0_MAX:g} N, got x0 = {values['x0']!r} m")
         problems.raise_if_any()
         obj = cls.__new__(cls)
         object.__setattr__(obj, "_source", source)
