@@ -218,7 +218,8 @@ def _cell(row, column, value):
 
 
 CSV_EDITS = {
-    "missing column": lambda t: "\n".join(",".join(l.split(",")[:3] + l.split(",")[4:]) for l in t.splitlines()) + "\n",
+    "missing column": lambda t: "\n".join(",".join(row.split(",")[:3] + row.split(",")[4:])
+                                          for row in t.splitlines()) + "\n",
     "text in F_N": _cell(5, "F_N", "abc"),
     "NaN force": _cell(7, "F_N", "nan"),
     "inf time": _cell(3, "t_s", "inf"),
