@@ -627,8 +627,8 @@ def linearise_command(records, levels, options: FitOptions, base_driver=None):
     if any(lv.current is None for lv in levels):
         raise InputError("a linearised command needs the coil current of every test (an I_A column)", field="I_A")
     if any(r.varying for r in records):
-        raise InputError("a linearised command needs constant-current tests (a test's current varies); use "
-                         "--voltage-law as-given", field="I_A")
+        raise InputError("a linearised command needs constant-current tests (a test's current varies); fit the "
+                         "commands as given instead (FitOptions.command = 'as-given')", field="I_A")
     driver = base_driver or CurrentDriver()
     ordered = sorted(levels, key=lambda lv: lv.current)
     force = [lv.values["alpha"] * (options.A / (lv.values["gamma"] + lv.values["beta"])) ** (1 / options.n)
@@ -758,7 +758,7 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     if not offset_stated and sensor_offset_warning:
         warnings.append(f"the fitted constant force ({-f0:+.4g} N at x = 0) is the accumulator preload plus any "
                         "force-sensor offset: no motion can separate the two. It is written as the preload "
-                        "f0 = k1*x0 assuming a tared sensor; give the sensor's offset (--force-offset) if it is not")
+                        "f0 = k1*x0 assuming a tared sensor; state the sensor's offset (force_offset) if it is not")
     spencer = {k: values[k] for k in ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta")}
     parameters = BoucWenParameters(**spencer, k1=k1, x0=f0 / k1, A=options.A, n=options.n, eta=values["eta"],
                                    v_min=v_range[0], v_max=v_range[1])

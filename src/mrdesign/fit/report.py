@@ -87,7 +87,7 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
         "accumulator_force_N": -result.parameters.k1 * result.parameters.x0,
         "preload_f0_N": result.parameters.k1 * result.parameters.x0,
         "force_offset_N": result.force.get("force_offset_N", 0.0),
-        "force_offset_note": ("stated (--force-offset)" if result.force.get("force_offset_stated") else
+        "force_offset_note": ("stated (force_offset)" if result.force.get("force_offset_stated") else
                               "assumed 0 N: a force-sensor offset cannot be told from the preload by any motion "
                               "(both are one constant force); the preload holds any offset of a sensor that was "
                               "not tared"),
