@@ -99,6 +99,53 @@ def test_first_run_then_nothing(first_run, monkeypatch):
     assert set(second.status.values()) == {"cached"} and counters == {"fem_solves": 0, "fits": 0, "machine_cases": 0}
 
 
+HEAVY = ("numpy", "pandas", "scipy", "skfem", "numba", "matplotlib", "gmsh", "dask", "distributed", "pyarrow")
+
+
+def test_no_change_rerun_checks_keys_without_numerics(first_run, tmp_path):
+    """A second ``mrdesign run`` with nothing changed decides from file digests alone (no numerical import);
+    any changed byte of a file the keys read, or a stage folder under another key, sends it to the full check."""
+    import subprocess
+    import sys
+
+    from mrdesign.pipeline.memo import consulted_files, unchanged_run
+
+    path, result, _ = first_run
+    out = result.out
+    probe = ("import sys; from mrdesign.cli import main; code = main(['run', sys.argv[1], '--out', sys.argv[2]]); "
+             f"print('HEAVY', sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r})); sys.exit(code)")
+    done = subprocess.run([sys.executable, "-c", probe, str(path), str(out)], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "ran nothing" in done.stdout and "HEAVY []" in done.stdout, done.stdout
+    assert unchanged_run(path, out)[2] == {s: json.loads((out / s / "stage.json").read_text())["key"]
+                                           for s in Pipeline.from_toml(path).stages}
+    files = consulted_files(Pipeline.from_toml(path))
+    assert {"core-steel.csv", "design.toml", "tiny.toml", "mrf132dg.toml", "mrf132dg.csv"} <= {Path(f).name
+                                                                                              for f in files}
+
+    # a copy elsewhere with one changed byte in the B-H file: the record no longer vouches for the keys
+    for name in ("design.toml", "core-steel.csv", "tiny.toml"):
+        shutil.copyfile(path.parent / name, tmp_path / name)
+    shutil.copytree(out, tmp_path / "out")
+    copy, copy_out = tmp_path / "tiny.toml", tmp_path / "out"
+    memo = json.loads((copy_out / "stage-keys.json").read_text())
+    memo["pipeline"] = str(copy.resolve())
+    memo["files"] = {f.replace(str(path.parent), str(tmp_path)): d for f, d in memo["files"].items()}
+    (copy_out / "stage-keys.json").write_text(json.dumps(memo))
+    assert unchanged_run(copy, copy_out) is not None  # the relocated record holds for identical bytes
+    steel = tmp_path / "core-steel.csv"
+    steel.write_text(steel.read_text() + "\n")
+    assert unchanged_run(copy, copy_out) is None
+    shutil.copyfile(path.parent / "core-steel.csv", steel)
+    record = json.loads((copy_out / "fit" / "stage.json").read_text())
+    (copy_out / "fit" / "stage.json").write_text(json.dumps({**record, "key": "0" * 64}))
+    assert unchanged_run(copy, copy_out) is None  # a stage folder from another run
+    (copy_out / "fit" / "stage.json").write_text(json.dumps(record))
+    (copy_out / "report.html").unlink()
+    assert unchanged_run(copy, copy_out) is None
+
+
 def test_changes_recompute_what_follows(first_run, tmp_path, monkeypatch):
     src, _, _ = first_run
     for name in ("design.toml", "core-steel.csv"):

@@ -10,33 +10,47 @@ import sys
 from .. import __version__
 from ..errors import ConvergenceError, MrDesignError
 
-# One module per subcommand, each with add_parser(sub) and run(args) -> exit code.
-SUBCOMMANDS = {name: importlib.import_module(f".{name}", __name__) for name in ("fem", "map", "machine", "fit", "tune", "run", "sweep", "optimize")}
+SUBCOMMANDS = ("fem", "map", "machine", "fit", "tune", "run", "sweep", "optimize")
+"""One module per subcommand, each with add_parser(sub) and run(args) -> exit code. A module is imported only
+when its subcommand is parsed (all of them for ``--help`` or a bad command), so a command does not pay for
+the numerical libraries of the others."""
 
 EXIT_INPUT, EXIT_CONVERGENCE, EXIT_INTERRUPTED = 2, 3, 130
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand."""
+def subcommand(name: str):
+    """The module of the subcommand ``name`` (imported now)."""
+    return importlib.import_module(f".{name}", __name__)
+
+
+def build_parser(only=None) -> argparse.ArgumentParser:
+    """The argument parser with every subcommand, or only with the subcommand ``only``."""
     parser = argparse.ArgumentParser(prog="mrdesign", description="MR-damper design from the piston "
                                      "drawing to the vibration it removes.")
     parser.add_argument("--version", action="version", version=f"mrdesign {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, module in SUBCOMMANDS.items():
-        module.add_parser(sub)
+    for name in SUBCOMMANDS:
+        if only is None or name == only:
+            subcommand(name).add_parser(sub)
     return parser
+
+
+def _command_in(argv) -> str | None:
+    """The subcommand named by ``argv`` if its first word is one (options before it: None, parse them all)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    return argv[0] if argv and argv[0] in SUBCOMMANDS else None
 
 
 def main(argv=None) -> int:
     """Run the command line; return 0 on success, 2 on bad input, 3 if a solver did not converge."""
-    parser = build_parser()
+    parser = build_parser(only=_command_in(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code or 0)
     previous = _terminate_as_interrupt()
     try:
-        return SUBCOMMANDS[args.command].run(args)
+        return subcommand(args.command).run(args)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: atomic writers have removed their temporary files
         print(f"mrdesign {args.command}: interrupted; outputs already written are complete, the rest not written",
               file=sys.stderr)

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..pipeline.run import ORDER, Pipeline, plan, run_pipeline
+from ..pipeline.memo import ORDER, unchanged_run
 
 
 def add_parser(sub):
@@ -29,6 +29,12 @@ def add_parser(sub):
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     start = time.perf_counter()
+    if args.force is None:
+        found = unchanged_run(args.pipeline, args.out)  # standard library only: no numerics imported
+        if found is not None:
+            return _print_unchanged(args, *found, start)
+    from ..pipeline.run import Pipeline, plan, run_pipeline
+
     pipe = Pipeline.from_toml(args.pipeline)
     out = Path(args.out or Path("out") / pipe.name)
     if args.dry_run:
@@ -53,4 +59,29 @@ def run(args: argparse.Namespace) -> int:
               f"{', '.join(s for s, v in result.status.items() if v == 'cached') or 'nothing'}; {total:.1f} s")
         if result.report:
             print(f"wrote {result.report}")
+    return 0
+
+
+def _print_unchanged(args, out: Path, name: str, keys: dict, start: float) -> int:
+    """What a run or a dry run prints when every stage is finished under its current key."""
+    if args.dry_run:
+        if args.json:
+            print(json.dumps([{"stage": s, "run": False, "reason": "cached", "key": k} for s, k in keys.items()],
+                             indent=2))
+        else:
+            print(f"mrdesign run --dry-run: {name} -> {out}")
+            for stage, key in keys.items():
+                print(f"  {stage:8} skip  cached  [{key[:12]}]")
+        return 0
+    report = out / "report.html" if "report" in keys else None
+    total = time.perf_counter() - start
+    if args.json:
+        print(json.dumps({"out": str(out), "status": {s: "cached" for s in keys}, "seconds": {},
+                          "seconds_total": total, "report": str(report)}, indent=2))
+        return 0
+    for stage, key in keys.items():
+        print(f"  {stage}: cached ({key[:12]})", file=sys.stderr, flush=True)
+    print(f"mrdesign run: {name}: ran nothing; cached {', '.join(keys)}; {total:.1f} s")
+    if report:
+        print(f"wrote {report}")
     return 0

@@ -27,9 +27,8 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..io import read_toml, write_json
+from .memo import ORDER  # the stages, in order; forcing one forces all after it
 
-ORDER = ("fem", "map", "fit", "machine", "report")
-"""The stages, in order; forcing one forces all after it."""
 
 _DEFAULTS = {
     "fem": {"currents_A": None, "field_current_A": None},
@@ -371,7 +370,7 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
     say = progress or (lambda m: None)
     dirs = {s: out / s for s in pipe.stages}
     result = RunResult(out)
-    _, components = stage_keys(pipe)
+    keys, components = stage_keys(pipe)
     files = input_files(pipe)
     for p in plan(pipe, out, force):
         if not p.run:
@@ -413,6 +412,9 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
         say(f"{p.stage}: done in {seconds:.1f} s")
     if "report" in pipe.stages:
         result.report = out / "report.html"
+    from .memo import record
+
+    record(pipe, out, keys)  # lets the next no-change run check its keys without the numerics
     return result
 
 
