@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..pipeline.optimize import Study, optimise, write_optimum
+from ..io import read_toml
 from .sweep import add_cluster_options, check_cluster_options
 
 
@@ -28,6 +28,10 @@ def add_parser(sub):
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     check_cluster_options(args)
+    if read_toml(args.study).get("kind") == "chain":
+        return _run_chain(args)
+    from ..pipeline.optimize import Study, optimise, write_optimum
+
     study = Study.from_toml(args.study)
     out = Path(args.out or Path("out") / study.name)
     say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
@@ -44,6 +48,32 @@ def run(args: argparse.Namespace) -> int:
     for k, v in result.values.items():
         print(f"  {k} = {v:.6g}")
     print("constraint margins (relative to the limit; 0 = active):")
+    for k, v in result.margins.items():
+        print(f"  {k}: {100 * v:+.2f} %")
+    print("\n".join(f"wrote {f}" for f in files))
+    return 0
+
+
+def _run_chain(args) -> int:
+    """A chain study: design and controller gains together, scored on the machine."""
+    from ..pipeline.chain import ChainStudy, chain_optimise, write_chain_optimum
+
+    study = ChainStudy.from_toml(args.study)
+    out = Path(args.out or Path("out") / study.name)
+    say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
+    result = chain_optimise(study, out, scheduler=args.scheduler, n_workers=args.workers, progress=say)
+    files = write_chain_optimum(result, study, out)
+    if args.json:
+        print(json.dumps({"optimum": result.values, "J": result.objective, "margins": result.margins,
+                          "evaluations": len(result.evaluations), "seconds": result.seconds,
+                          "files": [str(f) for f in files]}, indent=2, default=float))
+        return 0
+    print(f"mrdesign optimize: {study.name}: {len(result.evaluations)} points in {result.generations} generations, "
+          f"{result.seconds:.1f} s ({result.cpu_seconds:.0f} s CPU in the points); J = {result.objective:.4g} "
+          f"(baseline {sum(t['weight'] for t in study.terms.values()):g})")
+    for k, v in result.values.items():
+        print(f"  {k} = {v:.6g}")
+    print("constraint margins of the optimum, re-evaluated without the cache (0 = active):")
     for k, v in result.margins.items():
         print(f"  {k}: {100 * v:+.2f} %")
     print("\n".join(f"wrote {f}" for f in files))

@@ -58,10 +58,13 @@ class Study:
     @classmethod
     def from_toml(cls, path) -> "Study":
         """Read and check a study file; errors name the file and field."""
+        return cls.from_data(read_toml(path), Path(path))
+
+    @classmethod
+    def from_data(cls, data: dict, path: Path) -> "Study":
+        """Check the contents ``data`` of the study file ``path`` (files in it are relative to its folder)."""
         from .run import _design_file, _grid
 
-        path = Path(path)
-        data = read_toml(path)
         src = str(path)
         allowed = {"name", "design", "variables", "integer", "objective", "constraints", "evaluate", "search"}
         for key in data:
@@ -167,34 +170,88 @@ def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progr
     progress : callable, optional
         Called with one line per generation.
     """
-    from scipy.optimize import differential_evolution
-
     from .sweep import evaluate_point, point_design
 
     start = time.perf_counter()
     evaluator = evaluator or evaluate_point
-    say = progress or (lambda m: None)
     base = read_toml(study.design_file)
     names = list(study.variables)
-    bounds = [study.variables[k] for k in names]
-    integrality = [k in study.integer for k in names]
-    scale = {"value": None}
-    memo, rows = {}, []
 
     def values_of(x):
         return {k: (int(round(v)) if k in study.integer else float(v)) for k, v in zip(names, x)}
 
+    client, cleanup = _client(scheduler, n_workers)
+
+    def run_batch(todo):
+        tasks = [(evaluator, (point_design(base, vals, study.design_file.parent), study.evaluate,
+                              "design point (" + ", ".join(f"{n} = {v}" for n, v in vals.items()) + ")"))
+                 for vals in todo]
+        return run_tasks(client, tasks)
+
+    try:
+        search = evolve([study.variables[k] for k in names], [k in study.integer for k in names], values_of, run_batch,
+                        lambda row: row[study.objective], study.sense, study.constraints, study.search,
+                        study.objective, progress)
+    finally:
+        cleanup()
+    best, table = best_feasible(search, study.constraints, lambda row: study.sense * row[study.objective],
+                                study.path)
+    values = {k: best[k] for k in names}
+    return OptimumResult(values, best, margins(best, study.constraints), table, search.generations,
+                         time.perf_counter() - start)
+
+
+@dataclass
+class Search:
+    """What :func:`evolve` evaluated: {point key: row}, one record per new point, generations, SciPy's answer."""
+
+    memo: dict
+    rows: list
+    generations: int
+    x: dict
+
+
+def evolve(bounds, integrality, values_of, run_batch, objective_of, sense, constraints, search, label="objective",
+           progress=None) -> Search:
+    """Differential evolution (Storn & Price 1997) with the feasibility rule (Deb 2000), a generation per batch.
+
+    Parameters
+    ----------
+    bounds : list of (low, high)
+        Search coordinates.
+    integrality : list of bool
+        Whole-number coordinates.
+    values_of : callable
+        Coordinates -> {variable: value} (the point; equal points are evaluated once).
+    run_batch : callable
+        List of points -> list of result rows (dicts with ``status``), e.g. one Dask task per point.
+    objective_of : callable
+        Row -> the objective value (only asked of feasible rows).
+    sense : int
+        +1 to minimise, -1 to maximise.
+    constraints : dict
+        As :attr:`Study.constraints`, checked on the rows by :func:`violation`.
+    search : dict
+        ``popsize``, ``maxiter``, ``seed``, ``tol`` of SciPy's ``differential_evolution``.
+    label : str
+        Name of the objective in the progress lines.
+    progress : callable, optional
+        Called with one line per generation.
+    """
+    from scipy.optimize import differential_evolution
+
+    say = progress or (lambda m: None)
+    scale = {"value": None}
+    memo, rows, generation = {}, [], {"n": 0}
+
     def score(x):
         row = memo[_key(values_of(x))]
-        v = violation(row, study.constraints)
+        v = violation(row, constraints)
         if v > 0:
             return INFEASIBLE * (1 + min(v, 1e3))
         if scale["value"] is None:
-            scale["value"] = max(abs(row[study.objective]), 1e-300)
-        return study.sense * row[study.objective] / scale["value"]
-
-    client, cleanup = _client(scheduler, n_workers)
-    generation = {"n": 0}
+            scale["value"] = max(abs(objective_of(row)), 1e-300)
+        return sense * objective_of(row) / scale["value"]
 
     def mapper(func, population):
         population = [np.asarray(x, float) for x in population]
@@ -203,42 +260,40 @@ def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progr
             vals = values_of(x)
             if _key(vals) not in memo and _key(vals) not in todo:
                 todo[_key(vals)] = vals
-        designs = [(k, point_design(base, vals, study.design_file.parent)) for k, vals in todo.items()]
-        labels = {k: "design point (" + ", ".join(f"{n} = {v}" for n, v in todo[k].items()) + ")" for k in todo}
-        if client is None:
-            results = [evaluator(d, study.evaluate, labels[k]) for k, d in designs]
-        else:
-            futures = [client.submit(evaluator, d, study.evaluate, labels[k], pure=False) for k, d in designs]
-            results = client.gather(futures)
-        for (k, _), row in zip(designs, results):
+        for (k, vals), row in zip(todo.items(), run_batch(list(todo.values()))):
             memo[k] = row
-            rows.append({"generation": generation["n"], **todo[k], **{c: v for c, v in row.items()
-                                                                       if c != "traceback"}})
+            rows.append({"generation": generation["n"], **vals, **{c: v for c, v in row.items() if c != "traceback"}})
         generation["n"] += 1
-        feasible = [r for r in memo.values() if violation(r, study.constraints) == 0]
-        best = (min(feasible, key=lambda r: study.sense * r[study.objective])[study.objective] if feasible
-                else float("nan"))
-        say(f"generation {generation['n']}: {len(designs)} new points, {len(feasible)} feasible so far, best "
-            f"{study.objective} = {best:.4g}")
+        feasible = [r for r in memo.values() if violation(r, constraints) == 0]
+        best = min((sense * objective_of(r) for r in feasible), default=float("nan")) * sense
+        say(f"generation {generation['n']}: {len(todo)} new points, {len(feasible)} feasible so far, best "
+            f"{label} = {best:.4g}")
         return [func(x) for x in population]
 
-    try:
-        res = differential_evolution(score, bounds, workers=mapper, updating="deferred", polish=False,
-                                     integrality=integrality, popsize=int(study.search["popsize"]),
-                                     maxiter=int(study.search["maxiter"]), seed=int(study.search["seed"]),
-                                     tol=float(study.search["tol"]), init="sobol")
-    finally:
-        cleanup()
-    table = pd.DataFrame(rows)
-    feasible = table[[violation(r, study.constraints) == 0 for r in table.to_dict(orient="records")]]
+    res = differential_evolution(score, bounds, workers=mapper, updating="deferred", polish=False,
+                                 integrality=integrality, popsize=int(search["popsize"]),
+                                 maxiter=int(search["maxiter"]), seed=int(search["seed"]), tol=float(search["tol"]),
+                                 init="sobol")
+    assert _key(values_of(res.x)) in memo  # the optimiser's own answer was evaluated too
+    return Search(memo, rows, generation["n"], values_of(res.x))
+
+
+def best_feasible(search: Search, constraints: dict, rank, source) -> tuple[dict, pd.DataFrame]:
+    """(the feasible record of least ``rank(row)``, the table of every record); an error if none is feasible."""
+    table = pd.DataFrame(search.rows)
+    feasible = table[[violation(r, constraints) == 0 for r in table.to_dict(orient="records")]]
     if feasible.empty:
         raise InputError("no evaluated design meets the constraints; widen the bounds or relax a limit",
-                         source=str(study.path), field="constraints")
-    best = feasible.loc[(study.sense * feasible[study.objective]).idxmin()].to_dict()
-    values = {k: best[k] for k in names}
-    assert _key(values_of(res.x)) in memo  # the optimiser's own answer was evaluated too
-    return OptimumResult(values, best, margins(best, study.constraints), table, generation["n"],
-                         time.perf_counter() - start)
+                         source=str(source), field="constraints")
+    ranks = [rank(r) for r in feasible.to_dict(orient="records")]
+    return feasible.iloc[int(np.argmin(ranks))].to_dict(), table
+
+
+def run_tasks(client, tasks: list) -> list:
+    """Results of ``[(function, args)]``: here one after the other (client None), or as Dask tasks."""
+    if client is None:
+        return [function(*args) for function, args in tasks]
+    return client.gather([client.submit(function, *args, pure=False) for function, args in tasks])
 
 
 def _key(values: dict) -> str:

@@ -202,7 +202,7 @@ def point_design(base: dict, values: dict, base_dir: Path) -> dict:
     return data
 
 
-def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point") -> dict:
+def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point", cache_dir=None) -> dict:
     """FEM and steady force of one design; a dict of results, or of the error if it failed.
 
     Parameters
@@ -211,6 +211,10 @@ def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point") -> 
         Design-file contents (see :func:`point_design`).
     evaluate : dict
         ``currents_A`` [A], ``reference_velocity_m_s`` [m/s], ``map_velocities_m_s`` [m/s] or None.
+    label : str
+        Names the point in errors and warnings (instead of its temporary file).
+    cache_dir : path, optional
+        FEM cache folder (:func:`mrdesign.gapfield.gap_field`); None solves every current afresh.
 
     Returns
     -------
@@ -218,14 +222,15 @@ def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point") -> 
     ``force_off_N`` (extension, at the reference velocity, highest and lowest current), ``force_on_compression_N``,
     ``dynamic_range`` ((F_on - F_gas)/(F_off - F_gas)), ``gas_force_N``, ``mean_B_on_T`` (pole 1),
     ``steel_B_max_T``, ``coil_resistance_ohm``, ``inductance_on_H``, ``time_constant_s``, ``coil_power_on_W``
-    (R I_max^2), ``outer_radius_m`` (housing, parametric pistons) and, with map velocities, ``map_points``;
+    (R I_max^2), ``outer_radius_m`` (housing) and ``piston_length_m`` (flanges included; parametric pistons)
+    and, with map velocities, ``map_points``;
     ``warnings``: the library's warnings for this design, joined; ``seconds``, ``cpu_seconds``: its wall and
     CPU time [s].
     """
     start, cpu = time.perf_counter(), time.process_time()
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
-        row, file = _evaluate(design, evaluate, label)
+        row, file = _evaluate(design, evaluate, label, cache_dir)
     texts = dict.fromkeys(str(w.message).replace(str(file), label) if file else str(w.message) for w in seen
                           if not issubclass(w.category, DeprecationWarning))
     row["warnings"] = "; ".join(texts)
@@ -234,7 +239,7 @@ def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point") -> 
     return row
 
 
-def _evaluate(design, evaluate, label):
+def _evaluate(design, evaluate, label, cache_dir=None):
     """(row, temporary design file) of :func:`evaluate_point`, errors caught into the row."""
     file = None
     try:
@@ -247,7 +252,7 @@ def _evaluate(design, evaluate, label):
             file.write_text(toml_text(design))
             dd = DamperDesign.from_toml(file)
             currents = np.asarray(evaluate["currents_A"], float)
-            damper = MRDamper.from_design(dd, currents, cache_dir=None)
+            damper = MRDamper.from_design(dd, currents, cache_dir=cache_dir)
         v = float(evaluate["reference_velocity_m_s"])
         i_on, i_off = float(currents.max()), float(currents.min())
         on = damper.steady_force(0.0, np.array([-v, v]), i_on)
@@ -264,7 +269,8 @@ def _evaluate(design, evaluate, label):
                "steel_B_max_T": float(poles["steel_B_max_T"].max()), "coil_resistance_ohm": resistance,
                "inductance_on_H": inductance, "time_constant_s": inductance / resistance,
                "coil_power_on_W": resistance * i_on ** 2, "outer_radius_m": float(dd.piston.housing_outer_radius)
-               if hasattr(dd.piston, "housing_outer_radius") else float("nan")}
+               if hasattr(dd.piston, "housing_outer_radius") else float("nan"),
+               "piston_length_m": float(getattr(dd.piston, "piston_length", float("nan")))}
         if evaluate.get("map_velocities_m_s"):
             table = force_velocity_map(damper, currents, evaluate["map_velocities_m_s"])
             row["map_points"] = int(len(table))

@@ -1,0 +1,533 @@
+"""Whole-chain optimisation: the damper's design and its controller's gains together, scored on the machine.
+
+A chain study file (TOML, ``kind = "chain"``, see ``pipelines/washer-chain-optimize.toml``) names a base design
+file and its variables, split by name: design-file keys (``"gap.height"``, ``"coil.turns"``; a list-valued key
+such as ``"piston.pole_lengths"`` given one number sets every entry) and gains of one controller
+(``"gains.kp"``, ``"gains.ki"`` of the ``[gains] controller`` section of a gains file). Each point is
+
+1. the design's own results (:func:`mrdesign.pipeline.sweep.evaluate_point`: FEM at the study's currents, steady
+   force off and on, coil, envelope), checked against the ``[constraints]``; a design that violates one stops
+   here (the feasibility rule ranks it by its violation alone, so the chain below is never needed for it);
+2. the design chain FEM → maps → virtual tests → Bouc–Wen fit (:func:`mrdesign.fit.chain.fitted_damper`), cached
+   under a key of the design alone (piston, materials, hydraulics, driver, fit settings), so every gain setting
+   of one design reuses the same fit and FEM;
+3. the washing machine with those dampers under the controller with the point's gains, over the study's spin
+   profile (:func:`mrdesign.control.compare.run_case`), and the comparison metrics of
+   :func:`mrdesign.control.compare.metrics` per window (``resonance``, ``top_speed`` and the whole ``run``).
+
+The objective is a weighted sum of machine metrics, each divided by its scale,
+
+    J = sum_k w_k m_k / s_k,
+
+with ``[objective.terms]`` giving for each term the metric (``"<window>_<metric>"``, e.g.
+``resonance_tub_rel_total_peak_mm``), its weight w_k [-] and its scale s_k in the metric's unit, or
+``"baseline"`` for the value of the baseline (the base design with the gains file's own gains) on the same
+profile, so that J(baseline) = sum_k w_k. The search is that of :mod:`mrdesign.pipeline.optimize` (differential
+evolution, one batch of Dask tasks per generation, Deb's feasibility rule). Gains may be searched in log
+coordinates (``log = ["gains.kp", ...]``).
+
+After the search the optimum's design results are computed again from nothing (FEM solved anew, no cache) and
+its constraint margins taken from that independent evaluation; then the optimum and the baseline run the
+machine file's own (full) spin profile and are compared on the same metrics.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..errors import InputError
+from ..io import atomic_path, read_toml, write_csv, write_json, write_text
+from ..plotting import subplots
+from .optimize import _client, best_feasible, evolve, margins, run_tasks, violation
+
+GAIN_PREFIX = "gains."
+"""Variables named ``gains.<key>`` are gains of the controller; all others are design-file keys."""
+WINDOWS = ("resonance", "top_speed", "run")
+"""Windows of the machine metrics: the summary's two and the whole run."""
+MACHINE_KEYS = {"file": None, "spin_profile": None, "bearing": "revolute", "rtol": 1e-6, "control_rate_Hz": 1000.0}
+
+
+@dataclass
+class ChainStudy:
+    """A parsed chain study (see the module docstring).
+
+    Attributes
+    ----------
+    design_variables, gain_variables : dict
+        ``key -> (low, high)`` in the variable's unit; gain keys without the ``gains.`` prefix.
+    log : tuple
+        Variables searched in log coordinates (full names).
+    controller : str
+        The controller whose gains are varied.
+    gains_file : Path
+        The gains file of the baseline and of every gain not varied.
+    terms : dict
+        ``metric -> {"weight": w, "scale": s or "baseline"}``.
+    machine : dict
+        ``file`` (machine TOML), ``spin_profile`` (``{"t": [...], "rpm": [...]}`` for the search, or None for
+        the file's own), ``bearing``, ``rtol``, ``control_rate_Hz``.
+    """
+
+    path: Path
+    name: str
+    design_file: Path
+    design_variables: dict
+    gain_variables: dict
+    integer: tuple
+    log: tuple
+    controller: str
+    gains_file: Path
+    terms: dict
+    constraints: dict
+    evaluate: dict
+    machine: dict
+    search: dict = field(default_factory=dict)
+
+    @property
+    def variables(self) -> dict:
+        """Every variable by its full name (gains with the ``gains.`` prefix), design first."""
+        return {**self.design_variables, **{GAIN_PREFIX + k: v for k, v in self.gain_variables.items()}}
+
+    @classmethod
+    def from_toml(cls, path) -> "ChainStudy":
+        """Read and check a chain study file; errors name the file and field."""
+        from ..control.library import DEFAULT_GAINS, NAMES
+        from ..machine.config import REFERENCE_MACHINE
+        from .optimize import Study
+
+        path = Path(path)
+        data = read_toml(path)
+        src = str(path)
+        allowed = {"name", "kind", "design", "variables", "integer", "log", "gains", "objective", "constraints",
+                   "evaluate", "machine", "search"}
+        for key in data:
+            if key not in allowed:
+                raise InputError(f"unknown key; allowed: {sorted(allowed)}", source=src, field=key)
+        if data.get("kind") != "chain":
+            raise InputError("a chain study has kind = 'chain'", source=src, field="kind")
+        # the design part (design file, variables, constraints, evaluation, search) as an ordinary study reads it
+        plain = {k: v for k, v in data.items() if k in ("name", "design", "constraints", "evaluate", "search")}
+        plain["variables"] = {k: v for k, v in data.get("variables", {}).items() if not k.startswith(GAIN_PREFIX)}
+        plain["objective"] = {"minimise": "chain_cost"}
+        gains_given = {k[len(GAIN_PREFIX):]: v for k, v in data.get("variables", {}).items()
+                       if k.startswith(GAIN_PREFIX)}
+        if not plain["variables"] or not gains_given:
+            raise InputError("needs design variables ('gap.height' = [low, high], ...) and gain variables "
+                             "('gains.kp' = [low, high], ...)", source=src, field="variables")
+        study = Study.from_data(plain, path)
+        gains_spec = data.get("gains", {})
+        if not isinstance(gains_spec, dict) or set(gains_spec) - {"controller", "file"}:
+            raise InputError("must be a section [gains] with controller and optionally file", source=src,
+                             field="gains")
+        controller = gains_spec.get("controller", "pi")
+        if controller not in NAMES or controller in ("off", "on"):
+            raise InputError(f"must be a controller with gains of {list(NAMES[2:])}", source=src,
+                             field="gains.controller")
+        gains_file = (path.parent / gains_spec["file"]).resolve() if "file" in gains_spec else DEFAULT_GAINS
+        if not gains_file.is_file():
+            raise InputError(f"file not found: {gains_file}", source=src, field="gains.file")
+        section = read_toml(gains_file).get(controller)
+        if not isinstance(section, dict):
+            raise InputError(f"no [{controller}] section", source=str(gains_file), field=controller)
+        gain_variables = {}
+        for key, bounds in gains_given.items():
+            ok = isinstance(bounds, list) and len(bounds) == 2 and all(isinstance(b, (int, float)) for b in bounds)
+            if not ok or not bounds[0] < bounds[1] or key not in section:
+                raise InputError(f"must be [low, high] with low < high, for a key of [{controller}] in "
+                                 f"{gains_file.name} ({sorted(section)})", source=src,
+                                 field=f"variables.{GAIN_PREFIX}{key}")
+            gain_variables[key] = (float(bounds[0]), float(bounds[1]))
+        variables = {**study.variables, **{GAIN_PREFIX + k: v for k, v in gain_variables.items()}}
+        integer = tuple(data.get("integer", []))
+        log = tuple(data.get("log", []))
+        for name, chosen in (("integer", integer), ("log", log)):
+            if any(k not in variables for k in chosen):
+                raise InputError(f"must name variables of {list(variables)}", source=src, field=name)
+        if any(variables[k][0] <= 0 for k in log):
+            raise InputError("log coordinates need bounds > 0", source=src, field="log")
+        terms = {}
+        objective = data.get("objective", {})
+        given = objective.get("terms", {}) if isinstance(objective, dict) else {}
+        if not isinstance(objective, dict) or set(objective) - {"terms"} or not given:
+            raise InputError("must be a section [objective.terms]: metric = {weight = w, scale = s or 'baseline'}",
+                             source=src, field="objective")
+        for metric, spec in given.items():
+            window = next((w for w in WINDOWS if metric.startswith(w + "_")), None)
+            weight, scale = (spec.get("weight"), spec.get("scale", "baseline")) if isinstance(spec, dict) else (None,)*2
+            ok = (window is not None and isinstance(spec, dict) and not set(spec) - {"weight", "scale"}
+                  and isinstance(weight, (int, float)) and math.isfinite(weight) and weight > 0
+                  and (scale == "baseline" or isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0))
+            if not ok:
+                raise InputError(f"must be '<window>_<metric>' with a window of {list(WINDOWS)} = {{weight = w > 0, "
+                                 "scale = s > 0 or 'baseline'}", source=src, field=f"objective.terms.{metric}")
+            terms[metric] = {"weight": float(weight), "scale": scale if scale == "baseline" else float(scale)}
+        machine = {**MACHINE_KEYS, **data.get("machine", {})}
+        for key in machine:
+            if key not in MACHINE_KEYS:
+                raise InputError(f"allowed in [machine]: {', '.join(MACHINE_KEYS)}", source=src, field=f"machine.{key}")
+        machine["file"] = str((path.parent / machine["file"]).resolve()) if machine["file"] else str(REFERENCE_MACHINE)
+        if not Path(machine["file"]).is_file():
+            raise InputError(f"file not found: {machine['file']}", source=src, field="machine.file")
+        profile = machine["spin_profile"]
+        if profile is not None:
+            t, rpm = (profile.get(k) if isinstance(profile, dict) else None for k in ("t", "rpm"))
+            if not (isinstance(t, list) and isinstance(rpm, list) and len(t) == len(rpm) >= 2
+                    and all(b > a for a, b in zip(t, t[1:])) and min(rpm) >= 0 and t[0] == 0):
+                raise InputError("must be {t = [0, ...] increasing [s], rpm = [...] >= 0 [rpm]} of equal length",
+                                 source=src, field="machine.spin_profile")
+        if machine["bearing"] not in ("revolute", "composite"):
+            raise InputError("must be 'revolute' or 'composite'", source=src, field="machine.bearing")
+        return cls(path, study.name, study.design_file, study.variables, gain_variables, integer, log, controller,
+                   gains_file, terms, study.constraints, study.evaluate, machine, study.search)
+
+    def split(self, values: dict) -> tuple[dict, dict]:
+        """({design key: value}, {gain key: value}) of a point's values by full name."""
+        design = {k: v for k, v in values.items() if not k.startswith(GAIN_PREFIX)}
+        gains = {k[len(GAIN_PREFIX):]: v for k, v in values.items() if k.startswith(GAIN_PREFIX)}
+        return design, gains
+
+
+def apply_design(base: dict, values: dict, base_dir: Path) -> dict:
+    """The design-file contents of a point (:func:`mrdesign.pipeline.sweep.point_design`); a list-valued key
+    given one number sets every entry (``piston.pole_lengths = 0.004``: both poles 4 mm)."""
+    from .sweep import point_design
+
+    expanded = {}
+    for key, value in values.items():
+        section, _, name = key.partition(".")
+        old = base.get(section, {}).get(name)
+        expanded[key] = [value] * len(old) if isinstance(old, list) and not isinstance(value, list) else value
+    return point_design(base, expanded, base_dir)
+
+
+def gains_section(gains_file, controller: str, values: dict) -> dict:
+    """The controller's section of ``gains_file`` with ``values`` set (plain numbers)."""
+    section = dict(read_toml(gains_file)[controller])
+    section.update({k: float(v) for k, v in values.items()})
+    return section
+
+
+def objective_value(row: dict, terms: dict, scales: dict) -> float:
+    """J = sum_k w_k m_k / s_k [-] of a row of machine metrics; ``scales`` gives s_k for every term."""
+    return float(sum(spec["weight"] * row[metric] / scales[metric] for metric, spec in terms.items()))
+
+
+def machine_metrics(damper_file, controller: str, gains: dict, settings: dict) -> dict:
+    """Machine metrics of one damper file and one gains section: ``<window>_<metric>`` for the windows of
+    :data:`WINDOWS` and the metrics of :func:`mrdesign.control.compare.metrics` (``tub_rel_total_peak_mm``,
+    ``damper_force_peak_N``, ``walking_mm``, ``coil_energy_J``, ...), over ``settings["machine"]`` (the study's
+    spin profile unless ``settings["full_profile"]``)."""
+    from ..control.compare import Case, damper_electrics, metrics, run_case
+    from .sweep import point_design, toml_text
+
+    mc = settings["machine"]
+    base = read_toml(mc["file"])
+    profile = None if settings.get("full_profile") else mc["spin_profile"]
+    values = {} if profile is None else {"spin_profile.t": list(profile["t"]), "spin_profile.rpm": list(profile["rpm"])}
+    with tempfile.TemporaryDirectory(prefix="mrdesign-chain-") as tmp:
+        machine = Path(tmp) / "machine.toml"
+        machine.write_text(toml_text(point_design(base, values, Path(mc["file"]).parent)))
+        gains_file = Path(tmp) / "gains.toml"
+        gains_file.write_text(toml_text({controller: gains}))
+        table, summary = run_case(Case(controller, machine=str(machine), damper=str(damper_file),
+                                       gains=str(gains_file), bearing=mc["bearing"], rtol=float(mc["rtol"]),
+                                       control_rate_Hz=float(mc["control_rate_Hz"])))
+    summary = {**summary, "windows": {**summary["windows"], "run": {"t_start_s": 0.0, "t_end_s": None}}}
+    driver, resistance, _ = damper_electrics(str(damper_file))
+    table_m = metrics({"case": (table, summary)}, driver, resistance)
+    row = {f"{r.window}_{r.metric}": float(r.value) for r in table_m.itertuples()}
+    row["duration_s"] = float(table["t_s"].iloc[-1])
+    if settings.get("keep_history"):
+        row["history"] = table[["t_s", "drum_speed_rpm", "tub_rel_lateral_m", "tub_rel_vertical_m",
+                                "tub_rel_horizontal_m", "case_walk_m",
+                                *[c for c in table.columns if c.endswith("_voltage_V")]]]
+    return row
+
+
+def chain_point(design: dict, gains: dict, settings: dict, label: str = "chain point") -> dict:
+    """One point of the chain: the design's results, and if it meets the constraints its machine metrics.
+
+    Parameters
+    ----------
+    design : dict
+        Design-file contents (:func:`apply_design`).
+    gains : dict
+        The controller's gains section (:func:`gains_section`).
+    settings : dict
+        ``evaluate`` (as :func:`mrdesign.pipeline.sweep.evaluate_point`), ``constraints``, ``controller``,
+        ``machine`` (:attr:`ChainStudy.machine`), ``cache_dir`` (FEM and fits, shared by all points).
+
+    Returns
+    -------
+    dict: the design results (``force_on_N``, ``outer_radius_m``, ...), ``machine_run`` (whether the machine
+    ran), ``fit_from_cache``, the machine metrics ``<window>_<metric>`` when it ran, ``status``, ``error``,
+    ``seconds``, ``cpu_seconds`` (the whole point) [s].
+    """
+    import traceback
+
+    from ..fit.chain import fitted_damper
+    from .sweep import evaluate_point, toml_text
+
+    start, cpu = time.perf_counter(), time.process_time()
+    row = evaluate_point(design, settings["evaluate"], label, cache_dir=settings["cache_dir"])
+    row["machine_run"], row["fit_from_cache"] = False, False
+    if row["status"] == "ok" and violation(row, settings["constraints"]) == 0:
+        try:
+            with tempfile.TemporaryDirectory(prefix="mrdesign-chain-") as tmp:
+                file = Path(tmp) / f"{design.get('name', 'point')}.toml"
+                file.write_text(toml_text(design))
+                said = []
+                damper = fitted_damper(file, settings["cache_dir"], progress=said.append)
+            row["fit_from_cache"] = any("from the cache" in m for m in said)
+            row["damper_file"] = str(damper)
+            row.update(machine_metrics(damper, settings["controller"], gains, settings))
+            row["machine_run"] = True
+        except Exception as exc:  # a failing point records why and the search goes on
+            row.update(status="error", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(limit=3))
+    row["seconds"] = time.perf_counter() - start
+    row["cpu_seconds"] = time.process_time() - cpu
+    return row
+
+
+@dataclass
+class ChainResult:
+    """The optimum of a chain study, its independent re-check, the baseline, and every evaluated point."""
+
+    values: dict
+    row: dict
+    objective: float
+    terms: dict
+    scales: dict
+    baseline: dict
+    recheck: dict
+    margins: dict
+    margins_search: dict
+    evaluations: pd.DataFrame
+    generations: int
+    seconds: float
+    cpu_seconds: float
+    comparison: pd.DataFrame | None = None
+    histories: dict = field(default_factory=dict)
+
+
+def chain_optimise(study: ChainStudy, out, scheduler=None, n_workers=None, evaluator=None, recheck=None,
+                   compare=True, progress=None) -> ChainResult:
+    """Optimise the design and gains of ``study`` together; see the module docstring.
+
+    Parameters
+    ----------
+    study : ChainStudy
+    out : path
+        Output folder; ``cache/`` there holds the FEM tables and fitted dampers of every design.
+    scheduler, n_workers
+        As :func:`mrdesign.pipeline.optimize.optimise`.
+    evaluator : callable, optional
+        ``evaluator(design_dict, gains_section, settings, label) -> row``; default :func:`chain_point`.
+    recheck : callable, optional
+        ``recheck(design_dict, evaluate, label) -> row`` of the optimum's design results for its margins,
+        computed again from nothing; default :func:`mrdesign.pipeline.sweep.evaluate_point` without a cache.
+    compare : bool
+        Run the optimum and the baseline on the machine file's full spin profile and compare them.
+    progress : callable, optional
+        Called with one-line messages.
+    """
+    from .sweep import evaluate_point
+
+    start = time.perf_counter()
+    say = progress or (lambda m: None)
+    evaluator = evaluator or chain_point
+    recheck = recheck or evaluate_point
+    out = Path(out)
+    base = read_toml(study.design_file)
+    names = list(study.variables)
+    settings = {"evaluate": study.evaluate, "constraints": study.constraints, "controller": study.controller,
+                "machine": study.machine, "cache_dir": str((out / "cache").resolve())}
+
+    def values_of(x):
+        vals = {}
+        for k, v in zip(names, x):
+            v = math.exp(v) if k in study.log else v
+            vals[k] = int(round(v)) if k in study.integer else float(v)
+        return vals
+
+    def task(values, label):
+        design_values, gain_values = study.split(values)
+        return (evaluator, (apply_design(base, design_values, study.design_file.parent),
+                            gains_section(study.gains_file, study.controller, gain_values), settings, label))
+
+    client, cleanup = _client(scheduler, n_workers)
+    try:
+        base_gains = {k: float(read_toml(study.gains_file)[study.controller][k]) for k in study.gain_variables}
+        base_values = {**{k: _base_value(base, k) for k in study.design_variables},
+                       **{GAIN_PREFIX + k: v for k, v in base_gains.items()}}
+        say(f"baseline: {study.design_file.name} with the gains of {study.gains_file.name} [{study.controller}]")
+        baseline = run_tasks(client, [task(base_values, "baseline")])[0]
+        if baseline["status"] != "ok" or not baseline["machine_run"]:
+            raise InputError(f"the baseline does not evaluate or violates the constraints ({baseline.get('error') or ''}"
+                             f"{margins(baseline, study.constraints) if baseline['status'] == 'ok' else ''})",
+                             source=str(study.path), field="design")
+        scales = {m: (baseline[m] if spec["scale"] == "baseline" else spec["scale"]) for m, spec in study.terms.items()}
+        if not all(np.isfinite(s) and s > 0 for s in scales.values()):
+            raise InputError(f"a baseline scale is not > 0: {scales}; give a number instead", source=str(study.path),
+                             field="objective.terms")
+
+        def run_batch(todo):
+            labels = ["chain point (" + ", ".join(f"{n} = {v:.6g}" for n, v in vals.items()) + ")" for vals in todo]
+            rows = run_tasks(client, [task(vals, label) for vals, label in zip(todo, labels)])
+            for r in rows:
+                if r.get("machine_run"):
+                    r["chain_cost"] = objective_value(r, study.terms, scales)
+            return rows
+
+        bounds = [tuple(math.log(b) for b in study.variables[k]) if k in study.log else study.variables[k]
+                  for k in names]
+        search = evolve(bounds, [k in study.integer for k in names], values_of, run_batch,
+                        lambda row: row["chain_cost"], 1, study.constraints, study.search, "J", progress)
+        best, table = best_feasible(search, study.constraints, lambda row: row["chain_cost"], study.path)
+        values = {k: best[k] for k in names}
+        design_values, gain_values = study.split(values)
+        optimum_design = apply_design(base, design_values, study.design_file.parent)
+        say("optimum: design results computed again without the cache, for the margins")
+        fresh = recheck(optimum_design, study.evaluate, "optimum (re-check)")
+        comparison, histories = None, {}
+        if compare:
+            say("the optimum and the baseline on the full spin profile")
+            full = {**settings, "full_profile": True, "keep_history": True}
+            tasks = [(machine_metrics, (baseline["damper_file"], study.controller,
+                                        gains_section(study.gains_file, study.controller, {}), full)),
+                     (machine_metrics, (best["damper_file"], study.controller,
+                                        gains_section(study.gains_file, study.controller, gain_values), full))]
+            runs = dict(zip(("baseline", "optimum"), run_tasks(client, tasks)))
+            histories = {k: r.pop("history") for k, r in runs.items()}
+            comparison = comparison_table(runs, study, scales)
+    finally:
+        cleanup()
+    rows = [baseline, *search.memo.values()]
+    return ChainResult(values=values, row=best, objective=float(best["chain_cost"]),
+                       terms={m: best[m] for m in study.terms}, scales=scales, baseline=baseline, recheck=fresh,
+                       margins=margins(fresh, study.constraints) if fresh.get("status") == "ok" else {},
+                       margins_search=margins(best, study.constraints), evaluations=table,
+                       generations=search.generations, seconds=time.perf_counter() - start,
+                       cpu_seconds=float(sum(r.get("cpu_seconds", 0.0) for r in rows)), comparison=comparison,
+                       histories=histories)
+
+
+def _base_value(base: dict, key: str):
+    section, _, name = key.partition(".")
+    value = base.get(section, {}).get(name)
+    if isinstance(value, list):  # one number for all entries: the base value when they are equal
+        if len(set(value)) != 1:
+            raise InputError(f"the base design's entries differ ({value}); one variable sets all of them",
+                             field=f"variables.{key}")
+        value = value[0]
+    return value
+
+
+COMPARED = ("resonance_tub_rel_total_peak_mm", "resonance_tub_total_peak_mm", "resonance_case_accel_damper1_rms_m_s2",
+            "top_speed_damper_force_peak_N", "top_speed_case_accel_damper1_rms_m_s2", "top_speed_walking_mm",
+            "top_speed_tub_rel_total_peak_mm", "run_coil_energy_J", "run_damper_force_peak_N", "run_walking_mm")
+
+
+def comparison_table(runs: dict, study: ChainStudy, scales: dict) -> pd.DataFrame:
+    """Baseline and optimum on the full profile: one row per metric (the objective's terms first), the change,
+    and J on the full profile with the search's scales."""
+    metrics_ = list(dict.fromkeys([*study.terms, *COMPARED]))
+    rows = []
+    for m in metrics_:
+        b, o = runs["baseline"].get(m, np.nan), runs["optimum"].get(m, np.nan)
+        rows.append({"metric": m, "baseline": b, "optimum": o,
+                     "change_pct": 100 * (o / b - 1) if np.isfinite(b) and b != 0 else np.nan,
+                     "in_objective": m in study.terms,
+                     "weight": study.terms.get(m, {}).get("weight", np.nan)})
+    rows.append({"metric": "J (search scales)", "baseline": objective_value(runs["baseline"], study.terms, scales),
+                 "optimum": objective_value(runs["optimum"], study.terms, scales), "in_objective": False,
+                 "weight": np.nan})
+    rows[-1]["change_pct"] = 100 * (rows[-1]["optimum"] / rows[-1]["baseline"] - 1)
+    return pd.DataFrame(rows)
+
+
+def write_chain_optimum(result: ChainResult, study: ChainStudy, out) -> list:
+    """``optimum.json``, ``evaluations.parquet``, ``comparison.csv``/``.md`` and ``chain-optimize.png``."""
+    out = Path(out)
+    table = result.evaluations.drop(columns=[c for c in ("traceback",) if c in result.evaluations])
+    with atomic_path(out / "evaluations.parquet") as tmp:
+        table.to_parquet(tmp, index=False, engine="pyarrow")
+    plain = lambda d: {k: (v.item() if isinstance(v, np.generic) else v) for k, v in d.items()  # noqa: E731
+                       if isinstance(v, (int, float, str, bool, np.generic))}
+    fits = table[table["machine_run"]]
+    data = {"name": study.name, "design": str(study.design_file), "controller": study.controller,
+            "gains_file": str(study.gains_file), "variables": {k: list(v) for k, v in study.variables.items()},
+            "log": list(study.log), "integer": list(study.integer),
+            "objective": {"J": "sum of weight * metric / scale", "terms": study.terms, "scales": result.scales},
+            "constraints": study.constraints, "machine": study.machine, "search": study.search,
+            "optimum": result.values, "J_optimum": result.objective, "terms_optimum": result.terms,
+            "J_baseline": objective_value(result.baseline, study.terms, result.scales),
+            "margins": result.margins, "margins_recheck_minus_search": {
+                k: result.margins[k] - result.margins_search[k] for k in result.margins},
+            "margins_search": result.margins_search, "results": plain(result.row), "recheck": plain(result.recheck),
+            "baseline": plain(result.baseline), "evaluations": int(len(table)),
+            "designs_fitted": int(fits["damper_file"].nunique()) if "damper_file" in fits else 0,
+            "machine_runs": int(len(fits)), "fits_from_cache": int(fits["fit_from_cache"].sum()) if "fit_from_cache" in fits else 0,
+            "generations": result.generations, "seconds": result.seconds,
+            "cpu_seconds_points": result.cpu_seconds}
+    files = [out / "evaluations.parquet", write_json(out / "optimum.json", data)]
+    if result.comparison is not None:
+        files.append(write_csv(out / "comparison.csv", result.comparison))
+        files.append(write_text(out / "comparison.md", comparison_markdown(result.comparison)))
+        files.append(plot_comparison(result, study, out / "chain-optimize.png"))
+    return files
+
+
+def comparison_markdown(table: pd.DataFrame) -> str:
+    """The full-profile comparison as a Markdown table."""
+    lines = ["| metric | hand-sized washer, shipped gains | optimum | change | weight in J |",
+             "| --- | --- | --- | --- | --- |"]
+    for r in table.itertuples():
+        change = f"{r.change_pct:+.0f} %" if np.isfinite(r.change_pct) else ""
+        weight = f"{r.weight:g}" if np.isfinite(r.weight) else ""
+        lines.append(f"| {r.metric} | {r.baseline:.4g} | {r.optimum:.4g} | {change} | {weight} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_comparison(result: ChainResult, study: ChainStudy, path) -> Path:
+    """Tub excursion, walking and command over the full profile, the objective's terms, and J per generation."""
+    fig, axes = subplots(2, 2, figsize=(12, 7.5))
+    for name, color in (("baseline", "0.45"), ("optimum", "C3")):
+        h = result.histories.get(name)
+        if h is None:
+            continue
+        rel = 1e3 * np.sqrt(sum(h[f"tub_rel_{d}_m"] ** 2 for d in ("lateral", "vertical", "horizontal")))
+        axes[0, 0].plot(h["t_s"], rel, color=color, lw=0.5, label=name)
+        axes[0, 1].plot(h["t_s"], 1e3 * h["case_walk_m"], color=color, label=name)
+        volts = h.filter(regex=r"_voltage_V$").mean(axis=1)
+        axes[1, 0].plot(h["t_s"], volts, color=color, lw=0.5, label=name)
+    axes[0, 0].set(xlabel="t [s]", ylabel="|tub displacement relative to the case| [mm]")
+    axes[0, 1].set(xlabel="t [s]", ylabel="walking [mm]")
+    axes[1, 0].set(xlabel="t [s]", ylabel="mean damper command [V]")
+    c = result.comparison
+    if c is not None:
+        terms = c[c["in_objective"]]
+        x = np.arange(len(terms))
+        axes[1, 1].bar(x - 0.2, terms["baseline"] / terms["baseline"], 0.4, color="0.6", label="baseline")
+        axes[1, 1].bar(x + 0.2, terms["optimum"] / terms["baseline"], 0.4, color="C3", label="optimum")
+        axes[1, 1].set_xticks(x, [m.replace("_", " ") for m in terms["metric"]], rotation=20, ha="right", fontsize=7)
+        axes[1, 1].set(ylabel="full profile, relative to the baseline")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{study.name}: optimum against the hand-sized design (full spin profile)", fontsize=10)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+    return Path(path)
+
+
+__all__ = ["ChainResult", "ChainStudy", "apply_design", "chain_optimise", "chain_point", "comparison_table",
+           "gains_section", "machine_metrics", "objective_value", "write_chain_optimum"]

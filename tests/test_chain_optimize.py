@@ -1,0 +1,171 @@
+"""Whole-chain optimisation (design and controller gains together, scored on the machine).
+
+1. A surrogate chain with a known optimum: the design results are a force that falls with the gap,
+   F_on = a / g^2 (the yield force over the gap, as the README's sizing formula scales), so F_on >= F_t bounds
+   the gap by g* = sqrt(a / F_t); the machine metrics are the resonance excursion R = R0 (1 + ln(kp / kp0)^2),
+   minimal at the gain kp0, the walking W = W0 g0 / g, which falls with the gap (less off-state force), and a
+   constant coil energy. So the optimum is g = g* (the force constraint active by construction) and kp = kp0,
+   and J = sum w m / s composed by hand must equal the reported one.
+2. The real design chain's cache: two points with one design and different gains fit once and solve the FEM
+   once (execution counts of the real FEM and of the fit), a second design fits again.
+"""
+
+import math
+import shutil
+from pathlib import Path
+
+import pytest
+
+import mrdesign.fit.chain as fit_chain
+import mrdesign.pipeline.chain as chain
+from mrdesign.errors import InputError
+from mrdesign.io import read_toml
+from mrdesign.magnetics.piston import PistonModel
+from mrdesign.pipeline.chain import ChainStudy, apply_design, chain_optimise, chain_point, gains_section
+
+ROOT = Path(__file__).resolve().parents[1]
+F_T, G_STAR = 150.0, 1.0e-3          # N, m
+A_F = F_T * G_STAR ** 2              # N m^2
+KP0, R0, W0, G0 = 100.0, 8.0, 20.0, 0.9e-3  # V/m, mm, mm, m
+WEIGHTS = {"resonance_tub_rel_total_peak_mm": 1.0, "top_speed_walking_mm": 0.5, "run_coil_energy_J": 0.25}
+
+STUDY = """
+name = "surrogate-chain"
+kind = "chain"
+log = ["gains.kp"]
+[design]
+geometry = "washer"
+[variables]
+"gap.height" = [0.0006, 0.0015]
+"gains.kp" = [10.0, 1000.0]
+[gains]
+controller = "pi"
+[objective.terms]
+resonance_tub_rel_total_peak_mm = {weight = 1.0, scale = "baseline"}
+top_speed_walking_mm = {weight = 0.5, scale = "baseline"}
+run_coil_energy_J = {weight = 0.25, scale = 4.0}
+[constraints]
+force_on_N = {min = 150.0}
+[search]
+popsize = 12
+maxiter = 80
+seed = 3
+tol = 1e-9
+"""
+
+
+def design_results(design):
+    g = design["gap"]["height"]
+    return {"status": "ok", "error": "", "force_on_N": A_F / g ** 2}
+
+
+def machine(g, kp):
+    return {"resonance_tub_rel_total_peak_mm": R0 * (1 + math.log(kp / KP0) ** 2),
+            "top_speed_walking_mm": W0 * G0 / g, "run_coil_energy_J": 3.0}
+
+
+def surrogate(design, gains, settings, label):
+    # the split: the design file gets the design keys only, the gains section the gains only
+    assert "gains" not in design and set(gains) >= {"kp", "ki", "setpoint"} and "gap" not in gains
+    assert gains["ki"] == read_toml(ROOT / "src/mrdesign/control/data/gains.toml")["pi"]["ki"]  # not varied: kept
+    row = design_results(design)
+    row["machine_run"] = row["force_on_N"] >= settings["constraints"]["force_on_N"]["min"]
+    if row["machine_run"]:
+        row.update(machine(design["gap"]["height"], gains["kp"]))
+    return row
+
+
+def test_surrogate_chain_finds_the_known_optimum(tmp_path):
+    (tmp_path / "study.toml").write_text(STUDY)
+    study = ChainStudy.from_toml(tmp_path / "study.toml")
+    assert study.design_variables == {"gap.height": (0.0006, 0.0015)} and study.gain_variables == {"kp": (10.0, 1000.0)}
+    rechecked = []
+
+    def recheck(design, evaluate, label):
+        rechecked.append(design["gap"]["height"])
+        return {**design_results(design), "rechecked": True}
+
+    result = chain_optimise(study, tmp_path / "out", scheduler="in-process", evaluator=surrogate, recheck=recheck,
+                            compare=False)
+    g, kp = result.values["gap.height"], result.values["gains.kp"]
+    assert g == pytest.approx(G_STAR, rel=2e-3) and kp == pytest.approx(KP0, rel=2e-2)
+    # objective composition by hand: baseline scales (the washer's 0.9 mm gap, the shipped kp = 314) and a fixed one
+    base = machine(0.9e-3, 314.0)
+    expected = (machine(g, kp)["resonance_tub_rel_total_peak_mm"] / base["resonance_tub_rel_total_peak_mm"]
+                + 0.5 * machine(g, kp)["top_speed_walking_mm"] / base["top_speed_walking_mm"] + 0.25 * 3.0 / 4.0)
+    assert result.objective == pytest.approx(expected, rel=1e-12)
+    assert result.scales == pytest.approx({**{k: base[k] for k in WEIGHTS if k != "run_coil_energy_J"},
+                                           "run_coil_energy_J": 4.0})
+    assert chain.objective_value(result.baseline, study.terms, result.scales) == pytest.approx(1 + 0.5 + 0.25 * 0.75)
+    # the margins come from the independent re-evaluation of the optimum's design, not from the search's row
+    assert rechecked == [g] and result.recheck["rechecked"]
+    assert result.margins == pytest.approx({"force_on_N >= 150": (A_F / g ** 2 - F_T) / F_T}, abs=1e-12)
+    assert 0 <= result.margins["force_on_N >= 150"] < 5e-3  # active by construction
+    assert result.margins == pytest.approx(result.margins_search, abs=1e-12)
+    # infeasible points never ran the machine; every feasible one did
+    table = result.evaluations
+    assert (table["machine_run"] == (table["force_on_N"] >= F_T)).all() and (~table["machine_run"]).any()
+    files = chain.write_chain_optimum(result, study, tmp_path / "out")
+    assert {f.name for f in files} == {"optimum.json", "evaluations.parquet"}
+
+
+def test_bad_chain_study_files(tmp_path):
+    path = tmp_path / "study.toml"
+    for change, field in ((('"gains.kp" = [10.0, 1000.0]', ""), "variables"),
+                          (('"gains.kp"', '"gains.kq"'), "variables.gains.kq"),
+                          (("resonance_tub_rel", "middle_tub_rel"), "objective.terms.middle_tub_rel_total_peak_mm"),
+                          (("weight = 0.5", "weight = -1"), "objective.terms.top_speed_walking_mm"),
+                          (('controller = "pi"', 'controller = "on"'), "gains.controller"),
+                          (('kind = "chain"', 'kind = "design"'), "kind")):
+        path.write_text(STUDY.replace(*change))
+        with pytest.raises(InputError) as err:
+            ChainStudy.from_toml(path)
+        assert err.value.field == field, (change, err.value)
+
+
+def test_design_chain_cache_is_reused_across_gains(tmp_path, monkeypatch):
+    """Execution counts: the real FEM (PistonModel.solve) and the fit (fit_table, the virtual tests and the step
+    response replaced by cheap stand-ins) run once per design, the machine once per point."""
+    counts = {"fem": 0, "tests": 0, "fits": 0, "machine": []}
+    solve = PistonModel.solve
+
+    def counting_solve(self, *args, **kwargs):
+        counts["fem"] += 1
+        return solve(self, *args, **kwargs)
+
+    def fake_tests(path, cache_dir=None):
+        counts["tests"] += 1
+        return None, None, {}
+
+    def fake_fit(table, out, source, **kwargs):
+        counts["fits"] += 1
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(ROOT / "results" / "fit" / "washer.toml", out)
+
+    def fake_machine(damper_file, controller, gains, settings):
+        counts["machine"].append((str(damper_file), gains["kp"]))
+        return {"resonance_tub_rel_total_peak_mm": gains["kp"]}
+
+    monkeypatch.setattr(PistonModel, "solve", counting_solve)
+    monkeypatch.setattr(fit_chain, "design_tests", fake_tests)
+    monkeypatch.setattr(fit_chain, "fit_table", fake_fit)
+    monkeypatch.setattr(fit_chain, "command_filter_from_step", lambda design, options: (options, {}))
+    monkeypatch.setattr(chain, "machine_metrics", fake_machine)
+    base = read_toml(ROOT / "geometry" / "washer.toml")
+    base["mesh"]["gap_elements"] = 2  # a coarse mesh: the counts, not the field, are tested
+    design = apply_design(base, {"gap.height": 0.0008}, ROOT / "geometry")
+    settings = {"evaluate": {"currents_A": [0.0, 1.0], "reference_velocity_m_s": 0.1, "map_velocities_m_s": None},
+                "constraints": {"force_on_N": {"min": 50.0}}, "controller": "pi", "machine": {},
+                "cache_dir": str(tmp_path / "cache")}
+    gains = read_toml(ROOT / "src/mrdesign/control/data/gains.toml")["pi"]
+    rows = [chain_point(design, {**gains, "kp": kp}, settings) for kp in (100.0, 300.0)]
+    assert all(r["status"] == "ok" and r["machine_run"] for r in rows), rows
+    assert counts["fem"] == 2 and counts["tests"] == 1 and counts["fits"] == 1  # FEM at 0 and 1 A, one fit
+    assert [r["fit_from_cache"] for r in rows] == [False, True]
+    assert counts["machine"] == [(rows[0]["damper_file"], 100.0), (rows[0]["damper_file"], 300.0)]
+    other = chain_point(apply_design(base, {"gap.height": 0.00085}, ROOT / "geometry"), gains, settings)
+    assert counts["fem"] == 4 and counts["fits"] == 2 and other["damper_file"] != rows[0]["damper_file"]
+    # a design that misses a constraint stops before the chain: no fit, no machine
+    weak = chain_point(design, gains, {**settings, "constraints": {"force_on_N": {"min": 1e4}}})
+    assert not weak["machine_run"] and counts["fits"] == 2 and len(counts["machine"]) == 3
+    assert gains_section(ROOT / "src/mrdesign/control/data/gains.toml", "pi", {"kp": 5})["kp"] == 5.0
