@@ -446,10 +446,12 @@ def comparison_table(runs: dict, study: ChainStudy, scales: dict) -> pd.DataFram
                      "change_pct": 100 * (o / b - 1) if np.isfinite(b) and b != 0 else np.nan,
                      "in_objective": m in study.terms,
                      "weight": study.terms.get(m, {}).get("weight", np.nan)})
-    rows.append({"metric": "J (search scales)", "baseline": objective_value(runs["baseline"], study.terms, scales),
-                 "optimum": objective_value(runs["optimum"], study.terms, scales), "in_objective": False,
-                 "weight": np.nan})
-    rows[-1]["change_pct"] = 100 * (rows[-1]["optimum"] / rows[-1]["baseline"] - 1)
+    full = {m: (runs["baseline"][m] if spec["scale"] == "baseline" else spec["scale"]) for m, spec in study.terms.items()}
+    for label, s in (("J, scales of the search (reduced profile)", scales),
+                     ("J, scales of the baseline on the full profile", full)):
+        b, o = objective_value(runs["baseline"], study.terms, s), objective_value(runs["optimum"], study.terms, s)
+        rows.append({"metric": label, "baseline": b, "optimum": o, "change_pct": 100 * (o / b - 1),
+                     "in_objective": False, "weight": np.nan})
     return pd.DataFrame(rows)
 
 
@@ -523,7 +525,6 @@ def plot_comparison(result: ChainResult, study: ChainStudy, path) -> Path:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(f"{study.name}: optimum against the hand-sized design (full spin profile)", fontsize=10)
-    fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
     return Path(path)

@@ -106,10 +106,13 @@ class Study:
             from ..damper.design import DamperDesign
 
             ev["currents_A"] = [0.0, DamperDesign.from_toml(design_file).driver.current_max_A]
-        search = {"popsize": 6, "maxiter": 12, "seed": 0, "tol": 1e-3, **data.get("search", {})}
+        search = {"popsize": 6, "maxiter": 12, "seed": 0, "tol": 1e-3, "recombination": 0.7, **data.get("search", {})}
         for key in search:
-            if key not in ("popsize", "maxiter", "seed", "tol"):
-                raise InputError("allowed in [search]: popsize, maxiter, seed, tol", source=src, field=f"search.{key}")
+            if key not in ("popsize", "maxiter", "seed", "tol", "recombination"):
+                raise InputError("allowed in [search]: popsize, maxiter, seed, tol, recombination", source=src,
+                                 field=f"search.{key}")
+        if not (isinstance(search["recombination"], (int, float)) and 0 <= search["recombination"] <= 1):
+            raise InputError("must be a crossover probability in [0, 1]", source=src, field="search.recombination")
         return cls(path, str(data.get("name", path.stem)), design_file, variables, integer, objective,
                    1 if sense_name == "minimise" else -1, constraints, ev, search)
 
@@ -232,7 +235,8 @@ def evolve(bounds, integrality, values_of, run_batch, objective_of, sense, const
     constraints : dict
         As :attr:`Study.constraints`, checked on the rows by :func:`violation`.
     search : dict
-        ``popsize``, ``maxiter``, ``seed``, ``tol`` of SciPy's ``differential_evolution``.
+        ``popsize``, ``maxiter``, ``seed``, ``tol`` and ``recombination`` (the crossover probability) of SciPy's
+        ``differential_evolution``.
     label : str
         Name of the objective in the progress lines.
     progress : callable, optional
@@ -273,7 +277,7 @@ def evolve(bounds, integrality, values_of, run_batch, objective_of, sense, const
     res = differential_evolution(score, bounds, workers=mapper, updating="deferred", polish=False,
                                  integrality=integrality, popsize=int(search["popsize"]),
                                  maxiter=int(search["maxiter"]), seed=int(search["seed"]), tol=float(search["tol"]),
-                                 init="sobol")
+                                 recombination=float(search.get("recombination", 0.7)), init="sobol")
     assert _key(values_of(res.x)) in memo  # the optimiser's own answer was evaluated too
     return Search(memo, rows, generation["n"], values_of(res.x))
 
