@@ -169,3 +169,29 @@ def test_design_chain_cache_is_reused_across_gains(tmp_path, monkeypatch):
     weak = chain_point(design, gains, {**settings, "constraints": {"force_on_N": {"min": 1e4}}})
     assert not weak["machine_run"] and counts["fits"] == 2 and len(counts["machine"]) == 3
     assert gains_section(ROOT / "src/mrdesign/control/data/gains.toml", "pi", {"kp": 5})["kp"] == 5.0
+
+
+@pytest.mark.slow
+def test_one_real_chain_point_and_its_cached_gain_change(tmp_path):
+    """The real chain on the washer design (coarse mesh, a 3 s spin-up): FEM, maps, virtual tests, step response,
+    fit, machine with PI; then other gains on the same design: the fit from the cache, the machine again.
+    About 30-60 s on two cores, so left out of the default run (``python -m pytest -m slow``)."""
+    base = read_toml(ROOT / "geometry" / "washer.toml")
+    base["mesh"]["gap_elements"] = 2
+    design = apply_design(base, {"gap.height": 0.0008}, ROOT / "geometry")
+    from mrdesign.machine.config import REFERENCE_MACHINE
+
+    settings = {"evaluate": {"currents_A": [0.0, 1.0], "reference_velocity_m_s": 0.1, "map_velocities_m_s": None},
+                "constraints": {"force_on_N": {"min": 100.0}}, "controller": "pi", "cache_dir": str(tmp_path),
+                "machine": {"file": str(REFERENCE_MACHINE), "spin_profile": {"t": [0.0, 3.0], "rpm": [0.0, 60.0]},
+                            "bearing": "revolute", "rtol": 1e-6, "control_rate_Hz": 1000.0}}
+    gains = read_toml(ROOT / "src/mrdesign/control/data/gains.toml")["pi"]
+    first = chain_point(design, gains, settings)
+    second = chain_point(design, {**gains, "kp": 3 * gains["kp"]}, settings)
+    for row in (first, second):
+        assert row["status"] == "ok" and row["machine_run"], row.get("error")
+        assert row["duration_s"] == pytest.approx(3.0) and row["run_tub_rel_total_peak_mm"] > 0
+        assert math.isfinite(row["run_coil_energy_J"]) and row["run_damper_force_peak_N"] > 0
+    assert not first["fit_from_cache"] and second["fit_from_cache"] and second["damper_file"] == first["damper_file"]
+    assert second["cpu_seconds"] < 0.5 * first["cpu_seconds"]  # the gain change costs the machine run alone
+    assert second["run_coil_energy_J"] != first["run_coil_energy_J"]  # the gains reached the controller
