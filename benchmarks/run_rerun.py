@@ -6,7 +6,10 @@ The pipeline's output folder must be complete already (run it once). Each repeti
 packages. ``--old PATH`` times the same command of another source tree (its ``src/`` on ``PYTHONPATH``) in the
 same session, interleaved, so both see the same machine load.
 
-Run: python benchmarks/run_rerun.py [--old PATH] [--repeat 5] [--pipeline pipelines/washer-case-study.toml]
+``--full-check`` removes the run's ``stage-keys.json`` before each run, so the keys are computed from the parsed
+design and materials (what the first re-run after an edit of the package does).
+
+Run: python benchmarks/run_rerun.py [--old PATH] [--repeat 5] [--full-check] [--pipeline pipelines/washer-case-study.toml]
 """
 
 import argparse
@@ -22,8 +25,11 @@ ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("numpy", "pandas", "scipy", "skfem", "numba", "matplotlib", "gmsh", "dask", "distributed", "pyarrow")
 
 
-def one_run(src: Path, pipeline: str, importtime: bool = False):
+def one_run(src: Path, pipeline: str, importtime: bool = False, full_check: bool = False):
     """(wall s, CPU s, stderr) of one fresh ``python -m mrdesign run`` with ``src`` first on the path."""
+    if full_check:
+        for memo in (ROOT / "out").glob("*/stage-keys.json"):
+            memo.unlink()
     env = {**os.environ, "PYTHONPATH": str(src)}
     cmd = [sys.executable, *(["-X", "importtime"] if importtime else []), "-m", "mrdesign", "run", pipeline]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -58,6 +64,7 @@ def main():
     parser.add_argument("--old", type=Path, default=None, help="another source tree to time in the same session")
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--pipeline", default="pipelines/washer-case-study.toml")
+    parser.add_argument("--full-check", action="store_true", help="remove the key record before each run")
     args = parser.parse_args()
     trees = {"this tree": ROOT / "src"}
     if args.old:
@@ -65,14 +72,15 @@ def main():
     times = {name: [] for name in trees}
     for _ in range(args.repeat):
         for name, src in trees.items():
-            wall, cpu, _ = one_run(src, args.pipeline)
+            wall, cpu, _ = one_run(src, args.pipeline, full_check=args.full_check)
             times[name].append((wall, cpu))
     load = os.getloadavg()[0]
-    print(f"no-change re-run of mrdesign run {args.pipeline}; median of {args.repeat}; load average {load:.1f}")
+    print(f"no-change re-run of mrdesign run {args.pipeline}{' (full key check)' if args.full_check else ''}; "
+          f"median of {args.repeat}; load average {load:.1f}")
     for name, src in trees.items():
         wall = statistics.median(w for w, _ in times[name])
         cpu = statistics.median(c for _, c in times[name])
-        found, total = imports(one_run(src, args.pipeline, importtime=True)[2])
+        found, total = imports(one_run(src, args.pipeline, importtime=True, full_check=args.full_check)[2])
         heavy = {k: v for k, v in found.items() if k in HEAVY and v > 0}
         print(f"{name} ({src}): wall {wall:.2f} s, CPU {cpu:.2f} s (runs: "
               + ", ".join(f"{w:.2f}" for w, _ in times[name]) + f" s); imports {total:.2f} s")

@@ -116,7 +116,10 @@ def test_bad_chain_study_files(tmp_path):
                           (("resonance_tub_rel", "middle_tub_rel"), "objective.terms.middle_tub_rel_total_peak_mm"),
                           (("weight = 0.5", "weight = -1"), "objective.terms.top_speed_walking_mm"),
                           (('controller = "pi"', 'controller = "on"'), "gains.controller"),
-                          (('kind = "chain"', 'kind = "design"'), "kind")):
+                          (('kind = "chain"', 'kind = "design"'), "kind"),
+                          (("[search]", "[machine]\nrtol = 1.0\n[search]"), "machine.rtol"),
+                          (("[search]", "[machine]\nspin_profile = {t = [0, 5, 4], rpm = [0, 9, 9]}\n[search]"),
+                           "machine.spin_profile")):
         path.write_text(STUDY.replace(*change))
         with pytest.raises(InputError) as err:
             ChainStudy.from_toml(path)

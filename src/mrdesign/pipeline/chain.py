@@ -45,7 +45,7 @@ import pandas as pd
 from ..errors import InputError
 from ..io import atomic_path, read_toml, write_csv, write_json, write_text
 from ..plotting import subplots
-from .optimize import _client, best_feasible, evolve, margins, run_tasks, violation
+from .optimize import _client, best_feasible, evolve, margins, run_tasks, valid_bounds, violation
 
 GAIN_PREFIX = "gains."
 """Variables named ``gains.<key>`` are gains of the controller; all others are design-file keys."""
@@ -138,8 +138,7 @@ class ChainStudy:
             raise InputError(f"no [{controller}] section", source=str(gains_file), field=controller)
         gain_variables = {}
         for key, bounds in gains_given.items():
-            ok = isinstance(bounds, list) and len(bounds) == 2 and all(isinstance(b, (int, float)) for b in bounds)
-            if not ok or not bounds[0] < bounds[1] or key not in section:
+            if not valid_bounds(bounds) or key not in section:
                 raise InputError(f"must be [low, high] with low < high, for a key of [{controller}] in "
                                  f"{gains_file.name} ({sorted(section)})", source=src,
                                  field=f"variables.{GAIN_PREFIX}{key}")
@@ -160,7 +159,7 @@ class ChainStudy:
                              source=src, field="objective")
         for metric, spec in given.items():
             window = next((w for w in WINDOWS if metric.startswith(w + "_")), None)
-            weight, scale = (spec.get("weight"), spec.get("scale", "baseline")) if isinstance(spec, dict) else (None,)*2
+            weight, scale = (spec.get("weight"), spec.get("scale", "baseline")) if isinstance(spec, dict) else (None, None)
             ok = (window is not None and isinstance(spec, dict) and not set(spec) - {"weight", "scale"}
                   and isinstance(weight, (int, float)) and math.isfinite(weight) and weight > 0
                   and (scale == "baseline" or isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0))
@@ -178,12 +177,16 @@ class ChainStudy:
         profile = machine["spin_profile"]
         if profile is not None:
             t, rpm = (profile.get(k) if isinstance(profile, dict) else None for k in ("t", "rpm"))
-            if not (isinstance(t, list) and isinstance(rpm, list) and len(t) == len(rpm) >= 2
+            numbers = all(isinstance(v, (int, float)) and math.isfinite(v) for v in [*(t or []), *(rpm or [])])
+            if not (isinstance(t, list) and isinstance(rpm, list) and numbers and len(t) == len(rpm) >= 2
                     and all(b > a for a, b in zip(t, t[1:])) and min(rpm) >= 0 and t[0] == 0):
                 raise InputError("must be {t = [0, ...] increasing [s], rpm = [...] >= 0 [rpm]} of equal length",
                                  source=src, field="machine.spin_profile")
         if machine["bearing"] not in ("revolute", "composite"):
             raise InputError("must be 'revolute' or 'composite'", source=src, field="machine.bearing")
+        for key, lo, hi in (("rtol", 1e-12, 1e-2), ("control_rate_Hz", 1.0, 1e5)):
+            if not (isinstance(machine[key], (int, float)) and lo <= machine[key] <= hi):
+                raise InputError(f"must be a number in [{lo:g}, {hi:g}]", source=src, field=f"machine.{key}")
         return cls(path, study.name, study.design_file, study.variables, gain_variables, integer, log, controller,
                    gains_file, terms, study.constraints, study.evaluate, machine, study.search)
 

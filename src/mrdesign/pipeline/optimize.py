@@ -76,8 +76,7 @@ class Study:
         design_file = _design_file(design["geometry"], path)
         variables = {}
         for key, bounds in data.get("variables", {}).items():
-            ok = isinstance(bounds, list) and len(bounds) == 2 and all(isinstance(b, (int, float)) for b in bounds)
-            if not ok or not bounds[0] < bounds[1] or "." not in key:
+            if not valid_bounds(bounds) or "." not in key:
                 raise InputError("must be 'section.key' = [low, high] with low < high", source=src,
                                  field=f"variables.{key}")
             variables[key] = (float(bounds[0]), float(bounds[1]))
@@ -115,6 +114,13 @@ class Study:
             raise InputError("must be a crossover probability in [0, 1]", source=src, field="search.recombination")
         return cls(path, str(data.get("name", path.stem)), design_file, variables, integer, objective,
                    1 if sense_name == "minimise" else -1, constraints, ev, search)
+
+
+def valid_bounds(bounds) -> bool:
+    """Whether ``bounds`` is ``[low, high]``, two finite numbers with low < high."""
+    return (isinstance(bounds, list) and len(bounds) == 2
+            and all(isinstance(b, (int, float)) and not isinstance(b, bool) and np.isfinite(b) for b in bounds)
+            and bounds[0] < bounds[1])
 
 
 def violation(row: dict, constraints: dict) -> float:
