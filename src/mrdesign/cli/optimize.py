@@ -45,12 +45,7 @@ def run(args: argparse.Namespace) -> int:
     sense = "minimised" if study.sense > 0 else "maximised"
     print(f"mrdesign optimize: {study.name}: {len(result.evaluations)} designs in {result.generations} generations, "
           f"{result.seconds:.1f} s; {study.objective} {sense}: {result.row[study.objective]:.4g}")
-    for k, v in result.values.items():
-        print(f"  {k} = {v:.6g}")
-    print("constraint margins (relative to the limit; 0 = active):")
-    for k, v in result.margins.items():
-        print(f"  {k}: {100 * v:+.2f} %")
-    print("\n".join(f"wrote {f}" for f in files))
+    _print_optimum(result.values, "constraint margins (relative to the limit; 0 = active):", result.margins, files)
     return 0
 
 
@@ -71,10 +66,16 @@ def _run_chain(args) -> int:
     print(f"mrdesign optimize: {study.name}: {len(result.evaluations)} points in {result.generations} generations, "
           f"{result.seconds:.1f} s ({result.cpu_seconds:.0f} s CPU in the points); J = {result.objective:.4g} "
           f"(baseline {sum(t['weight'] for t in study.terms.values()):g})")
-    for k, v in result.values.items():
+    _print_optimum(result.values, "constraint margins of the optimum, re-evaluated without the cache (0 = active):",
+                   result.margins, files)
+    return 0
+
+
+def _print_optimum(values: dict, title: str, margins: dict, files: list) -> None:
+    """The optimum's values, its constraint margins [%] under ``title`` and the files written."""
+    for k, v in values.items():
         print(f"  {k} = {v:.6g}")
-    print("constraint margins of the optimum, re-evaluated without the cache (0 = active):")
-    for k, v in result.margins.items():
+    print(title)
+    for k, v in margins.items():
         print(f"  {k}: {100 * v:+.2f} %")
     print("\n".join(f"wrote {f}" for f in files))
-    return 0
