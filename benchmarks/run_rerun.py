@@ -9,7 +9,8 @@ same session, interleaved, so both see the same machine load.
 ``--full-check`` removes the run's ``stage-keys.json`` before each run, so the keys are computed from the parsed
 design and materials (what the first re-run after an edit of the package does).
 
-Run: python benchmarks/run_rerun.py [--old PATH] [--repeat 5] [--full-check] [--pipeline pipelines/washer-case-study.toml]
+Run: python benchmarks/run_rerun.py [--old PATH] [--repeat 5] [--full-check]
+                                     [--pipeline pipelines/washer-case-study.toml]
 """
 
 import argparse

@@ -13,7 +13,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from mrdesign.io import write_text
-from mrdesign.pipeline.chain import ChainStudy, gains_section, machine_metrics, objective_value
+from mrdesign.pipeline.chain import ChainStudy, gains_section, machine_metrics, objective_value, term_scales
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,7 +40,7 @@ def main():
     with ProcessPoolExecutor(max_workers=2) as pool:
         rows = dict(zip(cases, pool.map(run, [(d, g, full) for d, g in cases.values()])))
     base = rows["hand-sized damper, shipped gains"][0]
-    scales = {m: base[m] for m in study.terms}  # the baseline's full-profile values: J(baseline) = sum of weights
+    scales = term_scales(study.terms, base)  # the full-profile baseline: J(baseline) = sum of weights
     lines = [f"Full spin profile of {Path(study.machine['file']).name}; J = sum of weight * metric / (hand-sized "
              "design with shipped gains, full profile); weights " + ", ".join(f"{m} {t['weight']:g}"
                                                                             for m, t in study.terms.items()) + ".", "",

@@ -159,7 +159,8 @@ class ChainStudy:
                              source=src, field="objective")
         for metric, spec in given.items():
             window = next((w for w in WINDOWS if metric.startswith(w + "_")), None)
-            weight, scale = (spec.get("weight"), spec.get("scale", "baseline")) if isinstance(spec, dict) else (None, None)
+            weight, scale = ((spec.get("weight"), spec.get("scale", "baseline")) if isinstance(spec, dict)
+                             else (None, None))
             ok = (window is not None and isinstance(spec, dict) and not set(spec) - {"weight", "scale"}
                   and isinstance(weight, (int, float)) and math.isfinite(weight) and weight > 0
                   and (scale == "baseline" or isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0))
@@ -215,6 +216,11 @@ def gains_section(gains_file, controller: str, values: dict) -> dict:
     section = dict(read_toml(gains_file)[controller])
     section.update({k: float(v) for k, v in values.items()})
     return section
+
+
+def term_scales(terms: dict, baseline: dict) -> dict:
+    """The scale s_k of every term: its number, or the baseline row's value where it says ``"baseline"``."""
+    return {m: (baseline[m] if spec["scale"] == "baseline" else spec["scale"]) for m, spec in terms.items()}
 
 
 def objective_value(row: dict, terms: dict, scales: dict) -> float:
@@ -279,6 +285,7 @@ def chain_point(design: dict, gains: dict, settings: dict, label: str = "chain p
     from .sweep import evaluate_point, toml_text
 
     start, cpu = time.perf_counter(), time.process_time()
+    file = None
     row = evaluate_point(design, settings["evaluate"], label, cache_dir=settings["cache_dir"])
     row["machine_run"], row["fit_from_cache"] = False, False
     if row["status"] == "ok" and violation(row, settings["constraints"]) == 0:
@@ -292,8 +299,10 @@ def chain_point(design: dict, gains: dict, settings: dict, label: str = "chain p
             row["damper_file"] = str(damper)
             row.update(machine_metrics(damper, settings["controller"], gains, settings))
             row["machine_run"] = True
-        except Exception as exc:  # a failing point records why and the search goes on
-            row.update(status="error", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc(limit=3))
+        except Exception as exc:  # a failing point records why (its temporary file named by its label), and goes on
+            message = str(exc).replace(str(file), label) if file else str(exc)
+            row.update(status="error", error=f"{type(exc).__name__}: {message}",
+                       traceback=traceback.format_exc(limit=3))
     row["seconds"] = time.perf_counter() - start
     row["cpu_seconds"] = time.process_time() - cpu
     return row
@@ -373,10 +382,10 @@ def chain_optimise(study: ChainStudy, out, scheduler=None, n_workers=None, evalu
         say(f"baseline: {study.design_file.name} with the gains of {study.gains_file.name} [{study.controller}]")
         baseline = run_tasks(client, [task(base_values, "baseline")])[0]
         if baseline["status"] != "ok" or not baseline["machine_run"]:
-            raise InputError(f"the baseline does not evaluate or violates the constraints ({baseline.get('error') or ''}"
-                             f"{margins(baseline, study.constraints) if baseline['status'] == 'ok' else ''})",
+            why = baseline.get("error") or margins(baseline, study.constraints)
+            raise InputError(f"the baseline does not evaluate or violates the constraints ({why})",
                              source=str(study.path), field="design")
-        scales = {m: (baseline[m] if spec["scale"] == "baseline" else spec["scale"]) for m, spec in study.terms.items()}
+        scales = term_scales(study.terms, baseline)
         if not all(np.isfinite(s) and s > 0 for s in scales.values()):
             raise InputError(f"a baseline scale is not > 0: {scales}; give a number instead", source=str(study.path),
                              field="objective.terms")
@@ -449,7 +458,7 @@ def comparison_table(runs: dict, study: ChainStudy, scales: dict) -> pd.DataFram
                      "change_pct": 100 * (o / b - 1) if np.isfinite(b) and b != 0 else np.nan,
                      "in_objective": m in study.terms,
                      "weight": study.terms.get(m, {}).get("weight", np.nan)})
-    full = {m: (runs["baseline"][m] if spec["scale"] == "baseline" else spec["scale"]) for m, spec in study.terms.items()}
+    full = term_scales(study.terms, runs["baseline"])
     for label, s in (("J, scales of the search (reduced profile)", scales),
                      ("J, scales of the baseline on the full profile", full)):
         b, o = objective_value(runs["baseline"], study.terms, s), objective_value(runs["optimum"], study.terms, s)
@@ -479,7 +488,8 @@ def write_chain_optimum(result: ChainResult, study: ChainStudy, out) -> list:
             "margins_search": result.margins_search, "results": plain(result.row), "recheck": plain(result.recheck),
             "baseline": plain(result.baseline), "evaluations": int(len(table)),
             "designs_fitted": int(fits["damper_file"].nunique()) if "damper_file" in fits else 0,
-            "machine_runs": int(len(fits)), "fits_from_cache": int(fits["fit_from_cache"].sum()) if "fit_from_cache" in fits else 0,
+            "machine_runs": int(len(fits)),
+            "fits_from_cache": int(fits["fit_from_cache"].sum()) if "fit_from_cache" in fits else 0,
             "generations": result.generations, "seconds": result.seconds,
             "cpu_seconds_points": result.cpu_seconds}
     files = [out / "evaluations.parquet", write_json(out / "optimum.json", data)]
@@ -534,4 +544,4 @@ def plot_comparison(result: ChainResult, study: ChainStudy, path) -> Path:
 
 
 __all__ = ["ChainResult", "ChainStudy", "apply_design", "chain_optimise", "chain_point", "comparison_table",
-           "gains_section", "machine_metrics", "objective_value", "write_chain_optimum"]
+           "gains_section", "machine_metrics", "objective_value", "term_scales", "write_chain_optimum"]

@@ -88,14 +88,16 @@ def record(pipe, out, keys: dict) -> Path:
     """Write ``<out>/stage-keys.json`` for a pipeline whose stages are now finished under ``keys``."""
     from ..io import write_json
 
-    data = {"pipeline": str(Path(pipe.path).resolve()), "name": pipe.name, "version": __version__, "source": source_digest(),
+    data = {"pipeline": str(Path(pipe.path).resolve()), "name": pipe.name, "version": __version__,
+            "source": source_digest(),
             "stages": list(pipe.stages), "keys": {s: keys[s] for s in pipe.stages},
             "files": {f: file_digest(f) for f in consulted_files(pipe)}}
     return write_json(Path(out) / MEMO, data)
 
 
 def unchanged_run(pipeline_path, out=None):
-    """(output folder, the run's name, recorded keys by stage) if a run of ``pipeline_path`` would compute nothing, else None.
+    """(output folder, the run's name, recorded keys by stage) if a run of ``pipeline_path`` would compute nothing,
+    else None.
 
     True only when the record of the last run matches: same pipeline file (path and bytes), the same bytes of
     every file it consulted, the same package source and version, every stage's finished folder holding the
