@@ -33,10 +33,9 @@ def main():
     shipped = gains_section(study.gains_file, "pi", {})
     tuned = gains_section(study.gains_file, "pi", gain_values)
     full = {"machine": study.machine, "full_profile": True}
-    cases = {"hand-sized damper, shipped gains": (found["baseline"]["damper_file"], shipped),
-             "hand-sized damper, optimum gains": (found["baseline"]["damper_file"], tuned),
-             "optimum damper, shipped gains": (found["results"]["damper_file"], shipped),
-             "optimum damper, optimum gains": (found["results"]["damper_file"], tuned)}
+    hand, best = (ROOT / found[k]["damper_file"] for k in ("baseline", "results"))  # repo-relative or absolute
+    cases = {"hand-sized damper, shipped gains": (hand, shipped), "hand-sized damper, optimum gains": (hand, tuned),
+             "optimum damper, shipped gains": (best, shipped), "optimum damper, optimum gains": (best, tuned)}
     with ProcessPoolExecutor(max_workers=2) as pool:
         rows = dict(zip(cases, pool.map(run, [(d, g, full) for d, g in cases.values()])))
     base = rows["hand-sized damper, shipped gains"][0]

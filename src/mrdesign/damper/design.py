@@ -8,12 +8,12 @@ default, so a plain piston file is a complete design; unknown keys are errors.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
-from ..magnetics.geometry import design_path, load_piston
+from ..magnetics.cad import CadPiston
+from ..magnetics.geometry import PistonGeometry, design_path, load_piston
 from ..io import read_toml
 from .electrics import CurrentDriver
 
@@ -132,7 +132,7 @@ class DamperDesign:
         Command voltage → coil current.
     """
 
-    piston: object
+    piston: PistonGeometry | CadPiston
     hydraulics: Hydraulics = Hydraulics()
     driver: CurrentDriver = CurrentDriver()
 

@@ -33,6 +33,7 @@ machine file's own (full) spin profile and are compared on the same metrics.
 
 from __future__ import annotations
 
+import logging
 import math
 import tempfile
 import time
@@ -46,6 +47,8 @@ from ..errors import InputError
 from ..io import atomic_path, read_toml, write_csv, write_json, write_text
 from ..plotting import subplots
 from .optimize import _client, best_feasible, evolve, margins, run_tasks, valid_bounds, violation
+
+log = logging.getLogger(__name__)
 
 GAIN_PREFIX = "gains."
 """Variables named ``gains.<key>`` are gains of the controller; all others are design-file keys."""
@@ -243,10 +246,8 @@ def machine_metrics(damper_file, controller: str, gains: dict, settings: dict) -
     with tempfile.TemporaryDirectory(prefix="mrdesign-chain-") as tmp:
         machine = Path(tmp) / "machine.toml"
         machine.write_text(toml_text(point_design(base, values, Path(mc["file"]).parent)))
-        gains_file = Path(tmp) / "gains.toml"
-        gains_file.write_text(toml_text({controller: gains}))
         table, summary = run_case(Case(controller, machine=str(machine), damper=str(damper_file),
-                                       gains=str(gains_file), bearing=mc["bearing"], rtol=float(mc["rtol"]),
+                                       gains={controller: gains}, bearing=mc["bearing"], rtol=float(mc["rtol"]),
                                        control_rate_Hz=float(mc["control_rate_Hz"])))
     summary = {**summary, "windows": {**summary["windows"], "run": {"t_start_s": 0.0, "t_end_s": None}}}
     driver, resistance, _ = damper_electrics(str(damper_file))
@@ -348,12 +349,17 @@ def chain_optimise(study: ChainStudy, out, scheduler=None, n_workers=None, evalu
     compare : bool
         Run the optimum and the baseline on the machine file's full spin profile and compare them.
     progress : callable, optional
-        Called with one-line messages.
+        Called with one-line messages; the same messages go to the logger ``mrdesign.pipeline.chain`` at level
+        INFO (those of the search to ``mrdesign.pipeline.optimize``).
     """
     from .sweep import evaluate_point
 
     start = time.perf_counter()
-    say = progress or (lambda m: None)
+
+    def say(message):  # every message is logged; the caller's callback sees it too
+        log.info(message)
+        if progress is not None:
+            progress(message)
     evaluator = evaluator or chain_point
     recheck = recheck or evaluate_point
     out = Path(out)
@@ -473,14 +479,15 @@ def write_chain_optimum(result: ChainResult, study: ChainStudy, out) -> list:
     table = result.evaluations.drop(columns=[c for c in ("traceback",) if c in result.evaluations])
     with atomic_path(out / "evaluations.parquet") as tmp:
         table.to_parquet(tmp, index=False, engine="pyarrow")
-    plain = lambda d: {k: (v.item() if isinstance(v, np.generic) else v) for k, v in d.items()  # noqa: E731
+    plain = lambda d: {k: portable(v.item() if isinstance(v, np.generic) else v) for k, v in d.items()  # noqa: E731
                        if isinstance(v, (int, float, str, bool, np.generic))}
     fits = table[table["machine_run"]]
-    data = {"name": study.name, "design": str(study.design_file), "controller": study.controller,
-            "gains_file": str(study.gains_file), "variables": {k: list(v) for k, v in study.variables.items()},
+    data = {"name": study.name, "design": portable(study.design_file), "controller": study.controller,
+            "gains_file": portable(study.gains_file), "variables": {k: list(v) for k, v in study.variables.items()},
             "log": list(study.log), "integer": list(study.integer),
             "objective": {"J": "sum of weight * metric / scale", "terms": study.terms, "scales": result.scales},
-            "constraints": study.constraints, "machine": study.machine, "search": study.search,
+            "constraints": study.constraints, "machine": {**study.machine, "file": portable(study.machine["file"])},
+            "search": study.search,
             "optimum": result.values, "J_optimum": result.objective, "terms_optimum": result.terms,
             "J_baseline": objective_value(result.baseline, study.terms, result.scales),
             "margins": result.margins, "margins_recheck_minus_search": {
@@ -498,6 +505,17 @@ def write_chain_optimum(result: ChainResult, study: ChainStudy, out) -> list:
         files.append(write_text(out / "comparison.md", comparison_markdown(result.comparison)))
         files.append(plot_comparison(result, study, out / "chain-optimize.png"))
     return files
+
+
+def portable(value):
+    """A path under the working folder as a path relative to it (results name no machine's folders); any other
+    value as it is."""
+    if isinstance(value, (str, Path)) and Path(value).is_absolute():
+        try:
+            return Path(value).resolve().relative_to(Path.cwd().resolve()).as_posix()
+        except ValueError:
+            return str(value)
+    return value
 
 
 def comparison_markdown(table: pd.DataFrame) -> str:
