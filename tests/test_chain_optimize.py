@@ -8,6 +8,7 @@
    and J = sum w m / s composed by hand must equal the reported one.
 2. The real design chain's cache: two points with one design and different gains fit once and solve the FEM
    once (execution counts of the real FEM and of the fit), a second design fits again.
+3. One real chain point, FEM to machine, and a gain change on it served from the fit cache.
 """
 
 import math
@@ -174,11 +175,10 @@ def test_design_chain_cache_is_reused_across_gains(tmp_path, monkeypatch):
     assert gains_section(ROOT / "src/mrdesign/control/data/gains.toml", "pi", {"kp": 5})["kp"] == 5.0
 
 
-@pytest.mark.slow
 def test_one_real_chain_point_and_its_cached_gain_change(tmp_path):
     """The real chain on the washer design (coarse mesh, a 3 s spin-up): FEM, maps, virtual tests, step response,
     fit, machine with PI; then other gains on the same design: the fit from the cache, the machine again.
-    About 30-60 s on two cores, so left out of the default run (``python -m pytest -m slow``)."""
+    About 20 s on two cores (60 s with other jobs holding the load at 9)."""
     base = read_toml(ROOT / "geometry" / "washer.toml")
     base["mesh"]["gap_elements"] = 2
     design = apply_design(base, {"gap.height": 0.0008}, ROOT / "geometry")
