@@ -49,3 +49,27 @@ def test_controller_output_out_of_range_is_an_error():
         simulate(model, 0.1, controller=lambda s: np.array([3.0, 0.0]))
     with pytest.raises(InputError, match="integer multiple"):
         simulate(model, 0.1, controller=lambda s: np.zeros(2), control_rate=300.0, output_rate=200.0)
+
+
+def test_compiled_control_loop_gives_the_python_loop_bit_for_bit():
+    """A shipped controller runs inside the compiled loop; wrapped in a Python function it runs through the
+    interpreter, one call per sample. Both are the same law and must give identical commands and states."""
+    from mrdesign.control.controllers import Limits, PIDVoltage, Skyhook
+
+    model = build_model(spin_profile_fast(reference()), "composite")
+    for make in (lambda: PIDVoltage(kp=400.0, ki=2000.0, kd=1.0, limits=Limits(dt=1e-3)),
+                 lambda: Skyhook("continuous", gain=50.0, limits=Limits(dt=1e-3))):
+        compiled, interpreted = make(), make()
+        a = simulate(model, 2.0, controller=compiled)
+        b = simulate(model, 2.0, controller=lambda s: interpreted(s))
+        assert 0.0 < a.volts.max() and np.array_equal(a.volts, b.volts) and np.array_equal(a.states, b.states)
+        if isinstance(compiled, PIDVoltage):  # the compiled run leaves the controller's memory where the calls do
+            assert np.array_equal(compiled.integral, interpreted.integral) and np.any(compiled.integral > 0)
+
+
+def test_compiled_law_outside_the_machine_command_range_is_an_error():
+    from mrdesign.control.controllers import Limits, Passive
+
+    model = build_model(reference(), "revolute")
+    with pytest.raises(InputError, match=r"in \[0, 2.25\] V"):
+        simulate(model, 0.1, controller=Passive(3.0, Limits(v_max=3.0)))

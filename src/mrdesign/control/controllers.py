@@ -10,16 +10,23 @@ cannot be negative, and the driver accepts 0…2.25 V).
 Controllers keep their internal state (integrators, filters) between calls; ``reset()`` clears it.
 Motion signals are measured from the first reading after a reset, as a displacement sensor is zeroed with
 the machine at rest (its static stroke depends on the load and the accumulator force).
+
+Each shipped law is one compiled function of plain floats (:data:`LAW_SIGNATURE`): a call from Python and the
+simulator's compiled closed loop (:func:`mrdesign.machine.simulate.simulate`, which runs the whole sampled
+loop without returning to the interpreter when the controller offers :meth:`Controller.compiled_law`) run the
+same code, so both give the same commands to the last bit. The law's memory (sensor zeros, integrators, filters)
+is one float array, laid out as ``[4 zero flags | 4 × n zeros | the law's own states]``.
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..errors import InputError
+from ..machine.integrator import LAW_SIGNATURE, SIGNAL_ROWS
 
 V_MAX = 2.25
 """Largest command voltage of the Spencer et al. 1997 damper [V]."""
@@ -27,6 +34,9 @@ V_MAX = 2.25
 SIGNALS = ("stroke", "stroke_velocity", "tub_displacement", "tub_velocity")
 """Motion a feedback controller may act on, per damper: the damper's stroke [m] or its rate [m/s], or the
 magnitude of the tub attachment's displacement [m] or velocity [m/s]."""
+
+ROW_ACCEL, ROW_FORCE = 4, 5  # rows of SIGNAL_ROWS: case acceleration along each damper, damper force
+HEADER = 4  # zero flags, one per motion signal; then the zeros (4 × n dampers); then the law's own memory
 
 
 @dataclass(frozen=True)
@@ -67,18 +77,57 @@ def motion(sensors, signal: str) -> np.ndarray:
     raise InputError(f"unknown signal {signal!r}; allowed: {SIGNALS}", source="controller", field="signal")
 
 
-class Controller(ABC):
-    """Base class: a sampled controller with limits; subclasses implement ``command(sensors)``."""
+@njit(cache=True)
+def _measured(state, signals, row, n):
+    """Write into ``signals[row]`` the motion relative to its first reading since the reset (zeroing it then)."""
+    if state[row] == 0.0:
+        for i in range(n):
+            state[HEADER + row * n + i] = signals[row, i]
+        state[row] = 1.0
+    for i in range(n):
+        signals[row, i] -= state[HEADER + row * n + i]
+
+
+def _signals(sensors, needs_force=False) -> np.ndarray:
+    """The :data:`SIGNAL_ROWS` array of a :class:`~mrdesign.machine.simulate.Sensors`-like reading."""
+    n = len(sensors.stroke_m)
+    out = np.zeros((len(SIGNAL_ROWS), n))
+    out[0] = sensors.stroke_m
+    out[1] = sensors.stroke_velocity_m_s
+    out[2] = np.asarray(sensors.tub_displacement_m, dtype=float)[:, 1]
+    out[3] = np.asarray(sensors.tub_velocity_m_s, dtype=float)[:, 1]
+    if getattr(sensors, "case_accel_m_s2", None) is not None:
+        out[ROW_ACCEL] = sensors.case_accel_m_s2
+    force = getattr(sensors, "damper_force_N", None)
+    if force is not None:
+        out[ROW_FORCE] = force
+    elif needs_force:
+        raise InputError("the clipped-optimal law needs the measured damper force (sensors.damper_force_N)",
+                         source="controller", field="damper_force_N")
+    return out
+
+
+class Controller:
+    """Base class: a sampled controller with limits; subclasses implement ``command(sensors)``.
+
+    A subclass may instead give a compiled law (:data:`LAW_SIGNATURE`) as the class attribute ``law`` with its
+    parameters from ``law_parameters()`` and the size of its own memory from ``memory_size(n)``; ``command`` then
+    runs that law, and the simulator runs it inside its compiled loop.
+    """
 
     name = "controller"
+    law = None
+    needs_force = False
 
     def __init__(self, limits: Limits = Limits()):
         self.limits = limits
         self._zero = {}
+        self._state = None
 
     def reset(self):
         """Clear the internal state (integrators, filters, memories, sensor zeros)."""
         self._zero = {}
+        self._state = None
 
     def measure(self, sensors, signal: str) -> np.ndarray:
         """The motion ``signal`` per damper relative to its first reading since the last reset."""
@@ -86,16 +135,60 @@ class Controller(ABC):
         zero = self._zero.setdefault(signal, y.copy())
         return y - zero
 
-    @abstractmethod
+    def law_parameters(self) -> list:
+        """The law's own parameters (after v_min, v_max [V] and dt [s]) in the order its compiled law reads them."""
+        return []
+
+    def memory_size(self, n: int) -> int:
+        """Floats of the law's own memory for ``n`` dampers."""
+        return 0
+
+    def compiled_law(self, n: int):
+        """(law, parameters, memory) for ``n`` dampers, or None for a controller without a compiled law.
+
+        The memory array is the controller's own: a run that advances it leaves the controller where a run of
+        Python calls would.
+        """
+        if self.law is None:
+            return None
+        if self._state is None or self._state.size != HEADER + 4 * n + self.memory_size(n):
+            self._state = np.zeros(HEADER + 4 * n + self.memory_size(n))
+        lim = self.limits
+        par = np.array([lim.v_min, lim.v_max, lim.dt] + [float(p) for p in self.law_parameters()])
+        return self.law, par, self._state
+
     def command(self, sensors) -> np.ndarray:
         """The raw command [V] per damper, before the clip to the command range."""
+        if self.law is None:
+            raise NotImplementedError("a Controller subclass gives a compiled law or overrides command()")
+        signals = _signals(sensors, self.needs_force)
+        law, par, state = self.compiled_law(signals.shape[1])
+        out = np.empty(signals.shape[1])
+        law(par, state, float(sensors.t), float(sensors.drum_speed_rpm), signals, out)
+        return out
+
+    def _memory(self, k, n_fields=1):
+        """View of field ``k`` of the law's own memory (one value per damper), or None before the first call."""
+        if self._state is None:
+            return None
+        n = (self._state.size - HEADER - self.memory_size(0)) // (4 + n_fields)
+        base = HEADER + 4 * n + self.memory_size(0) + k * n
+        return self._state[base:base + n]
 
     def __call__(self, sensors) -> np.ndarray:
         return self.limits.clip(self.command(sensors))
 
 
+@njit(LAW_SIGNATURE, cache=True)
+def _passive_law(par, state, t, rpm, signals, out):
+    for i in range(out.shape[0]):
+        out[i] = par[3]
+
+
 class Passive(Controller):
     """A constant command: ``passive-off`` at 0 V, ``passive-on`` at 2.25 V."""
+
+    law = staticmethod(_passive_law)
 
     def __init__(self, voltage: float, limits: Limits = Limits()):
         super().__init__(limits)
@@ -105,8 +198,39 @@ class Passive(Controller):
         self.voltage = float(voltage)
         self.name = f"passive {voltage:g} V"
 
-    def command(self, sensors):
-        return np.full(len(sensors.stroke_m), self.voltage)
+    def law_parameters(self):
+        return [self.voltage]
+
+
+_SIGNAL_INDEX = {name: k for k, name in enumerate(SIGNALS)}
+
+
+@njit(LAW_SIGNATURE, cache=True)
+def _pid_law(par, state, t, rpm, signals, out):
+    """par: v_min, v_max, dt, kp, ki, kd, signal row, setpoint, tf; memory: started, integral (n), filtered (n)."""
+    v_min, v_max, dt, kp, ki, kd, setpoint, tf = par[0], par[1], par[2], par[3], par[4], par[5], par[7], par[8]
+    row = int(par[6])
+    n = out.shape[0]
+    _measured(state, signals, row, n)
+    m = HEADER + 4 * n
+    started = state[m] != 0.0
+    state[m] = 1.0
+    for i in range(n):
+        error = abs(signals[row, i]) - setpoint
+        ii, fi = m + 1 + i, m + 1 + n + i
+        if not started:
+            state[ii] = 0.0
+            state[fi] = error
+        previous = state[fi]
+        state[fi] = previous + dt / (tf + dt) * (error - previous)
+        derivative = (state[fi] - previous) / dt
+        unclipped = kp * error + ki * state[ii] + kd * derivative
+        pushing_out = (unclipped >= v_max and error > 0) or (unclipped <= v_min and error < 0)
+        if not pushing_out:
+            state[ii] += error * dt
+        if ki > 0:
+            state[ii] = min(max(state[ii], v_min / ki), v_max / ki)
+        out[i] = unclipped  # this sample's output uses the integral up to the previous sample
 
 
 class PIDVoltage(Controller):
@@ -136,6 +260,8 @@ class PIDVoltage(Controller):
         Time constant of the derivative filter [s].
     """
 
+    law = staticmethod(_pid_law)
+
     def __init__(self, kp, ki, kd=0.0, signal="stroke", setpoint=0.0, derivative_filter_s=5e-3,
                  limits: Limits = Limits()):
         super().__init__(limits)
@@ -149,26 +275,42 @@ class PIDVoltage(Controller):
         self.name = "PID" if kd > 0 else "PI"
         self.reset()
 
-    def reset(self):
-        super().reset()
-        self.integral = None
-        self.filtered = None
+    def law_parameters(self):
+        return [self.kp, self.ki, self.kd, _SIGNAL_INDEX[self.signal], self.setpoint, self.tf]
 
-    def command(self, sensors):
-        error = np.abs(self.measure(sensors, self.signal)) - self.setpoint
-        dt, lim = self.limits.dt, self.limits
-        if self.integral is None:
-            self.integral = np.zeros_like(error)
-            self.filtered = error.copy()
-        previous = self.filtered
-        self.filtered = previous + dt / (self.tf + dt) * (error - previous)
-        derivative = (self.filtered - previous) / dt
-        unclipped = self.kp * error + self.ki * self.integral + self.kd * derivative
-        pushing_out = ((unclipped >= lim.v_max) & (error > 0)) | ((unclipped <= lim.v_min) & (error < 0))
-        self.integral = np.where(pushing_out, self.integral, self.integral + error * dt)
-        if self.ki > 0:
-            self.integral = np.clip(self.integral, lim.v_min / self.ki, lim.v_max / self.ki)
-        return unclipped  # this sample's output uses the integral up to the previous sample
+    def memory_size(self, n):
+        return 1 + 2 * n
+
+    @property
+    def integral(self):
+        """The error integral per damper [unit s] (None before the first call)."""
+        return self._memory(0, 2)
+
+    @property
+    def filtered(self):
+        """The filtered error per damper [unit] (None before the first call)."""
+        return self._memory(1, 2)
+
+
+@njit(LAW_SIGNATURE, cache=True)
+def _clipped_optimal_law(par, state, t, rpm, signals, out):
+    """par: v_min, v_max, dt, kp, ki, signal row, leak [s], bound; memory: started, integral (n)."""
+    v_min, v_max, dt, kp, ki, leak, bound = par[0], par[1], par[2], par[3], par[4], par[6], par[7]
+    row = int(par[5])
+    n = out.shape[0]
+    _measured(state, signals, row, n)
+    m = HEADER + 4 * n
+    if state[m] == 0.0:
+        state[m] = 1.0
+        for i in range(n):
+            state[m + 1 + i] = 0.0
+    for i in range(n):
+        y = signals[row, i]
+        f = signals[ROW_FORCE, i]
+        integral = min(max(state[m + 1 + i] * (1 - dt / leak) + y * dt, -bound), bound)
+        state[m + 1 + i] = integral
+        demand = -(kp * y + ki * integral)
+        out[i] = v_max if (demand - f) * f > 0 else v_min
 
 
 class PIForceClippedOptimal(Controller):
@@ -195,6 +337,8 @@ class PIForceClippedOptimal(Controller):
     """
 
     name = "PI clipped-optimal"
+    law = staticmethod(_clipped_optimal_law)
+    needs_force = True
 
     def __init__(self, kp, ki, signal="stroke_velocity", leak_s=1.0, integral_limit=1.0, limits: Limits = Limits()):
         super().__init__(limits)
@@ -204,22 +348,28 @@ class PIForceClippedOptimal(Controller):
         self.leak, self.bound = float(leak_s), float(integral_limit)
         self.reset()
 
-    def reset(self):
-        super().reset()
-        self.integral = None
+    def law_parameters(self):
+        return [self.kp, self.ki, _SIGNAL_INDEX[self.signal], self.leak, self.bound]
 
-    def command(self, sensors):
-        y = self.measure(sensors, self.signal)
-        if getattr(sensors, "damper_force_N", None) is None:
-            raise InputError("the clipped-optimal law needs the measured damper force (sensors.damper_force_N)",
-                             source="controller", field="damper_force_N")
-        f = np.asarray(sensors.damper_force_N, dtype=float)
-        if self.integral is None:
-            self.integral = np.zeros_like(y)
-        dt = self.limits.dt
-        self.integral = np.clip(self.integral * (1 - dt / self.leak) + y * dt, -self.bound, self.bound)
-        demand = -(self.kp * y + self.ki * self.integral)
-        return np.where((demand - f) * f > 0, self.limits.v_max, self.limits.v_min)
+    def memory_size(self, n):
+        return 1 + n
+
+    @property
+    def integral(self):
+        """The leaky integral of the signal per damper [unit s] (None before the first call)."""
+        return self._memory(0, 1)
+
+
+@njit(LAW_SIGNATURE, cache=True)
+def _skyhook_law(par, state, t, rpm, signals, out):
+    """par: v_min, v_max, dt, continuous (0/1), gain [V s/m]."""
+    n = out.shape[0]
+    _measured(state, signals, 3, n)  # tub velocity
+    _measured(state, signals, 1, n)  # stroke velocity
+    for i in range(n):
+        v_abs, v_rel = signals[3, i], signals[1, i]
+        wanted = par[4] * abs(v_abs) if par[3] > 0.5 else par[1]
+        out[i] = wanted if v_abs * v_rel > 0 else par[0]
 
 
 class Skyhook(Controller):
@@ -238,6 +388,8 @@ class Skyhook(Controller):
         Command per absolute velocity for ``continuous`` [V s/m].
     """
 
+    law = staticmethod(_skyhook_law)
+
     def __init__(self, mode="on-off", gain=20.0, limits: Limits = Limits()):
         super().__init__(limits)
         if mode not in ("on-off", "continuous"):
@@ -247,12 +399,23 @@ class Skyhook(Controller):
         self.mode, self.gain = mode, float(gain)
         self.name = f"skyhook {mode}"
 
-    def command(self, sensors):
-        v_abs = self.measure(sensors, "tub_velocity")
-        v_rel = self.measure(sensors, "stroke_velocity")
-        engaged = v_abs * v_rel > 0
-        wanted = self.limits.v_max if self.mode == "on-off" else self.gain * np.abs(v_abs)
-        return np.where(engaged, wanted, self.limits.v_min)
+    def law_parameters(self):
+        return [1.0 if self.mode == "continuous" else 0.0, self.gain]
+
+
+@njit(LAW_SIGNATURE, cache=True)
+def _speed_scheduled_law(par, state, t, rpm, signals, out):
+    """par: v_min, v_max, dt, low, high, margin [rpm], v_in, v_out [V]; memory: inside (0/1)."""
+    low, high, margin = par[3], par[4], par[5]
+    n = out.shape[0]
+    m = HEADER + 4 * n
+    if state[m] > 0.5:
+        inside = low - margin <= rpm <= high + margin
+    else:
+        inside = low + margin <= rpm <= high - margin
+    state[m] = 1.0 if inside else 0.0
+    for i in range(n):
+        out[i] = par[6] if inside else par[7]
 
 
 class SpeedScheduled(Controller):
@@ -272,6 +435,7 @@ class SpeedScheduled(Controller):
     """
 
     name = "speed scheduled"
+    law = staticmethod(_speed_scheduled_law)
 
     def __init__(self, band_rpm=(60.0, 300.0), v_in=V_MAX, v_out=0.0, hysteresis_rpm=5.0, limits: Limits = Limits()):
         super().__init__(limits)
@@ -282,17 +446,39 @@ class SpeedScheduled(Controller):
         self.v_in, self.v_out = float(v_in), float(v_out)
         self.reset()
 
-    def reset(self):
-        super().reset()
-        self.inside = False
+    def law_parameters(self):
+        return [self.low, self.high, self.margin, self.v_in, self.v_out]
 
-    def command(self, sensors):
-        rpm = float(sensors.drum_speed_rpm)
-        if self.inside:
-            self.inside = self.low - self.margin <= rpm <= self.high + self.margin
-        else:
-            self.inside = self.low + self.margin <= rpm <= self.high - self.margin
-        return np.full(len(sensors.stroke_m), self.v_in if self.inside else self.v_out)
+    def memory_size(self, n):
+        return 1
+
+    @property
+    def inside(self) -> bool:
+        """Whether the last reading was inside the band."""
+        return self._state is not None and bool(self._state[-1] > 0.5)
+
+
+@njit(LAW_SIGNATURE, cache=True)
+def _vibration_scheduled_law(par, state, t, rpm, signals, out):
+    """par: v_min, v_max, dt, threshold [m], v_in, v_out [V], decay [s], release; memory: started, envelope (n),
+    on (n)."""
+    dt, threshold, v_in, v_out, decay, release = par[2], par[3], par[4], par[5], par[6], par[7]
+    n = out.shape[0]
+    _measured(state, signals, 0, n)
+    m = HEADER + 4 * n
+    started = state[m] != 0.0
+    state[m] = 1.0
+    fade = np.exp(-dt / decay)
+    for i in range(n):
+        amplitude = abs(signals[0, i])
+        ei, oi = m + 1 + i, m + 1 + n + i
+        if not started:
+            state[ei] = amplitude
+            state[oi] = 0.0
+        state[ei] = max(amplitude, state[ei] * fade)
+        on = state[ei] > (release * threshold if state[oi] > 0.5 else threshold)
+        state[oi] = 1.0 if on else 0.0
+        out[i] = v_in if on else v_out
 
 
 class VibrationScheduled(Controller):
@@ -314,6 +500,7 @@ class VibrationScheduled(Controller):
     """
 
     name = "vibration scheduled"
+    law = staticmethod(_vibration_scheduled_law)
 
     def __init__(self, threshold_m=0.004, v_in=V_MAX, v_out=0.0, decay_s=0.5, release=0.7, limits: Limits = Limits()):
         super().__init__(limits)
@@ -324,16 +511,13 @@ class VibrationScheduled(Controller):
         self.decay, self.release = float(decay_s), float(release)
         self.reset()
 
-    def reset(self):
-        super().reset()
-        self.envelope = None
-        self.on = None
+    def law_parameters(self):
+        return [self.threshold, self.v_in, self.v_out, self.decay, self.release]
 
-    def command(self, sensors):
-        amplitude = np.abs(self.measure(sensors, "stroke"))
-        if self.envelope is None:
-            self.envelope = amplitude.copy()
-            self.on = np.zeros(amplitude.shape, dtype=bool)
-        self.envelope = np.maximum(amplitude, self.envelope * np.exp(-self.limits.dt / self.decay))
-        self.on = np.where(self.on, self.envelope > self.release * self.threshold, self.envelope > self.threshold)
-        return np.where(self.on, self.v_in, self.v_out)
+    def memory_size(self, n):
+        return 1 + 2 * n
+
+    @property
+    def envelope(self):
+        """The peak-hold envelope of |stroke| per damper [m] (None before the first call)."""
+        return self._memory(0, 2)

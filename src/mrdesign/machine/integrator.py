@@ -22,11 +22,12 @@ E. Hairer, G. Wanner, Solving Ordinary Differential Equations II, Springer (1996
 
 from __future__ import annotations
 
+import numba
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from .forces import boucwen_relative_velocity, boucwen_zdot
-from .model import I_BEARING, I_DAMPER, damper_motion, project_constraints, rhs
+from .model import I_BEARING, I_DAMPER, damper_motion, project_constraints, rhs, sensor_signals, spin_state
 
 # Dormand-Prince 5(4) tableau
 C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
@@ -38,7 +39,7 @@ A61, A62, A63, A64, A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 
 B1, B3, B4, B5, B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
 E1, E3, E4, E5, E6, E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
 
-STATUS_OK, STATUS_MAX_STEPS, STATUS_STEP_TOO_SMALL, STATUS_NOT_FINITE = 0, 1, 2, 3
+STATUS_OK, STATUS_MAX_STEPS, STATUS_STEP_TOO_SMALL, STATUS_NOT_FINITE, STATUS_BAD_COMMAND = 0, 1, 2, 3, 4
 
 
 @njit(cache=True)
@@ -468,3 +469,86 @@ def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, m
             if composite:
                 worst = max(worst, project_constraints(te, y, par, ws, projection_iterations))
     return STATUS_OK, -1, h, worst
+
+
+SIGNAL_ROWS = ("stroke_m", "stroke_velocity_m_s", "tub_displacement_y_m", "tub_velocity_y_m_s", "case_accel_m_s2",
+               "damper_force_N")
+"""Rows of the signal array a compiled control law reads (one column per damper; see :func:`.model.sensor_signals`)."""
+
+LAW_SIGNATURE = types.void(types.float64[::1], types.float64[::1], types.float64, types.float64,
+                           types.float64[:, ::1], types.float64[::1])
+"""A compiled sampled control law ``law(par, memory, t, rpm, signals, out)``: its parameters, beginning with the
+command range and sample period ``[v_min, v_max, dt, ...]`` ([V], [V], [s]); its memory (updated in place); time
+[s]; drum speed [rpm]; the :data:`SIGNAL_ROWS` × dampers array (SI, the law may overwrite it); and ``out``, the raw
+command per damper [V] before the clip to [v_min, v_max]."""
+
+
+def _closed_loop(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, states, aux, volts_hist,
+                 implicit_method, projection_iterations, n_sub, law, law_par, memory, nodes, p0, i_stroke, i_accel,
+                 cmd_lo, cmd_hi):
+    """:func:`integrate_samples` with a compiled control law sampled ``n_sub`` times per output sample.
+
+    At each control sample the law reads the machine's signals (:func:`.model.sensor_signals`); its command, clipped
+    to the law's range [law_par[0], law_par[1]], is held until the next sample; ``volts_hist[k]`` records the command
+    of the first sample of output interval k. A command outside the machine's range [cmd_lo, cmd_hi] [V] (a law
+    that does not clip, or NaN) stops the loop with STATUS_BAD_COMMAND, the command left in ``volts``. Returns
+    (status, index of the failed sample or −1, proposed step, largest constraint violation [m]).
+    """
+    n = y.shape[0]
+    nd = volts.shape[0]
+    k1 = np.empty(n)
+    dy = np.empty(n)
+    aux_s = np.empty(aux.shape[1])
+    signals = np.empty((len(SIGNAL_ROWS), nd))
+    disp = np.empty((nd, 3))
+    vel = np.empty((nd, 3))
+    raw = np.empty(nd)
+    rpm_per_rad_s = 30.0 / np.pi
+    worst = 0.0
+    composite = par[0][I_BEARING] > 0.5
+    lo, hi = law_par[0], law_par[1]
+    for k in range(k0, k1_):
+        t = k * dt
+        rhs(t, y, dy, par, volts, ws, aux[k], True)
+        for i in range(n):
+            states[k, i] = y[i]
+        worst = max(worst, aux[k, aux.shape[1] - 1])
+        for j in range(n_sub):
+            ts = t + j * dt / n_sub
+            sensor_signals(ts, y, dy, volts, par, ws, aux_s, nodes, p0, i_stroke, i_accel, disp, vel, signals)
+            law(law_par, memory, ts, spin_state(par[10], ts)[1] * rpm_per_rad_s, signals, raw)
+            for i in range(nd):
+                v = raw[i]
+                v = lo if v < lo else hi if v > hi else v  # NaN stays NaN and fails the range check below
+                if not cmd_lo - 1e-12 <= v <= cmd_hi + 1e-12:
+                    volts[i] = v
+                    return STATUS_BAD_COMMAND, k, h, worst
+                volts[i] = min(max(v, cmd_lo), cmd_hi)
+            if j == 0:
+                for i in range(nd):
+                    volts_hist[k, i] = volts[i]
+            te = t + (j + 1) * dt / n_sub
+            status, h = integrate_span(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
+                                       implicit_method)
+            if status != STATUS_OK:
+                return status, k, h, worst
+            if composite:
+                worst = max(worst, project_constraints(te, y, par, ws, projection_iterations))
+    return STATUS_OK, -1, h, worst
+
+
+_CLOSED_LOOPS = {}
+
+
+def integrate_closed_loop(*args):
+    """Run :func:`_closed_loop` (same arguments), compiled for the argument types at the first call.
+
+    The law is a first-class function of :data:`LAW_SIGNATURE`, so one compiled (and disk-cached) loop serves every
+    law: the loop is compiled with an explicit signature, as numba types a law passed as an argument by its own
+    identity otherwise (a new compilation, not cached, per law).
+    """
+    sig = tuple(types.FunctionType(LAW_SIGNATURE) if i == 19 else numba.typeof(a) for i, a in enumerate(args))
+    loop = _CLOSED_LOOPS.get(sig)
+    if loop is None:
+        loop = _CLOSED_LOOPS[sig] = njit(sig, cache=True)(_closed_loop)
+    return loop(*args)

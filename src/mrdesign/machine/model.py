@@ -351,6 +351,28 @@ def tub_node_motion(y, nodes, p0, disp, vel):
 
 
 @njit(cache=True)
+def sensor_signals(t, y, dy, volts, par, ws, aux, nodes, p0, i_stroke, i_accel, disp, vel, signals):
+    """The signals a sampled controller reads at time ``t`` [s] in state ``y``, one column per damper.
+
+    Rows of ``signals``: stroke [m], stroke rate [m/s], vertical displacement from ``p0`` [m] and vertical velocity
+    [m/s] of each damper's tub node (``nodes``, body axes), case acceleration along each damper [m/s²] and damper
+    force [N] (as in :class:`mrdesign.machine.simulate.Sensors`). ``dy`` (the state's rate), ``aux`` (all outputs),
+    ``disp`` and ``vel`` (n, 3) are filled on the way; ``i_stroke`` and ``i_accel`` index the first damper's stroke
+    and acceleration in ``aux``.
+    """
+    rhs(t, y, dy, par, volts, ws, aux, True)
+    tub_node_motion(y, nodes, p0, disp, vel)
+    nd = nodes.shape[0]
+    for i in range(nd):
+        signals[0, i] = aux[i_stroke + i]
+        signals[1, i] = aux[i_stroke + nd + i]
+        signals[2, i] = disp[i, 1]
+        signals[3, i] = vel[i, 1]
+        signals[4, i] = aux[i_accel + i]
+        signals[5, i] = aux[i_stroke + 2 * nd + i]
+
+
+@njit(cache=True)
 def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     """Time derivative ``dy`` of the state ``y`` at time ``t`` [s] for damper commands ``volts`` [V].
 

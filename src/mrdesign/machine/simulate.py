@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import ConvergenceError, InputError
 from .equilibrium import static_equilibrium
-from .integrator import STATUS_OK, integrate_samples, integrate_span
+from .integrator import STATUS_BAD_COMMAND, STATUS_OK, integrate_closed_loop, integrate_samples, integrate_span
 from .model import Model, project_constraints, rhs, tub_node_motion
 from .modes import steady_spin_state
 
@@ -105,6 +105,9 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
         Constant command voltage of every damper [V] (ignored when a controller is given).
     controller : callable, optional
         ``controller(sensors) -> volts`` called at ``control_rate`` [Hz]; the result is held until the next sample.
+        A controller with a compiled law (``controller.compiled_law(n_dampers)`` returning ``(law, parameters,
+        memory)``, see :data:`.integrator.LAW_SIGNATURE`; the shipped controllers have one) runs inside the compiled
+        loop instead, with the same commands as its Python calls would give.
     rtol : float
         Relative tolerance of the integrator (absolute tolerances are rtol × the typical state magnitudes).
     output_rate : float
@@ -166,24 +169,34 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
     worst = 0.0
     next_report = 0.0
     sensor_ref = _SensorReference(model, y0) if controller is not None else None
-    if controller is None:
+    compiled = getattr(controller, "compiled_law", None)
+    compiled = compiled(nd) if compiled is not None else None
+    if controller is None or compiled is not None:
         # one compiled loop per chunk of samples (chunks only to report progress)
         chunks = np.linspace(0, n_out - 1, 101 if progress is not None else 2).round().astype(int)
         for k0, k1_ in zip(chunks[:-1], chunks[1:]):
             if progress is not None:
                 progress(k0 * dt_out, duration)
-            status, k_fail, h, w = integrate_samples(int(k0), int(k1_), dt_out, y, h, model.par, volts, ws, atol,
-                                                     rtol, model.n_bodies, max_steps_per_interval, stats, states, aux,
-                                                     method == "ark5", PROJECTION_ITERATIONS, n_sub)
+            common = (int(k0), int(k1_), dt_out, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
+                      max_steps_per_interval, stats, states, aux)
+            if compiled is None:
+                status, k_fail, h, w = integrate_samples(*common, method == "ark5", PROJECTION_ITERATIONS, n_sub)
+                volts_hist[k0:k1_] = volts
+            else:
+                status, k_fail, h, w = integrate_closed_loop(
+                    *common, volts_hist, method == "ark5", PROJECTION_ITERATIONS, n_sub, *compiled, sensor_ref.nodes,
+                    sensor_ref.p0, sensor_ref.i_stroke, sensor_ref.i_acc, float(cmd["v_min"]), float(cmd["v_max"]))
             worst = max(worst, w)
+            if status == STATUS_BAD_COMMAND:
+                _checked_volts(volts, cmd)
             if status != STATUS_OK:
                 _failed(status, k_fail * dt_out, h)
         k = n_out - 1
         rhs(k * dt_out, y, dy, model.par, volts, ws, aux[k], True)
         states[k] = y
         worst = max(worst, aux[k, -1])
-        volts_hist[:] = volts
-    for k in range(n_out if controller is not None else 0):
+        volts_hist[k] = volts
+    for k in range(n_out if controller is not None and compiled is None else 0):
         t = k * dt_out
         rhs(t, y, dy, model.par, volts, ws, aux[k], True)
         states[k] = y
