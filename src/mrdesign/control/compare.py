@@ -19,6 +19,7 @@ import pandas as pd
 
 from ..damper.electrics import CurrentDriver
 from ..io import read_toml
+from ..machine.simulate import DEFAULT_RTOL
 
 QUANTITIES = {
     "tub_lateral_m": "tub lateral displacement [mm]", "tub_vertical_m": "tub vertical displacement [mm]",
@@ -81,7 +82,7 @@ class Case:
     seed : int
         Seed of the sensor noise.
     rtol : float
-        Integrator tolerance [-].
+        Integrator tolerance [-] (default: the simulator's, :data:`mrdesign.machine.simulate.DEFAULT_RTOL`).
     """
 
     controller: str
@@ -94,7 +95,7 @@ class Case:
     noise: dict = field(default_factory=dict)
     delay_samples: int = 0
     seed: int = 0
-    rtol: float = 1e-7
+    rtol: float = DEFAULT_RTOL
 
 
 def run_case(case: Case):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 from pathlib import Path
 
 import matplotlib
@@ -65,12 +66,32 @@ def plot_panels(runs: dict, column: str, label: str, path):
     return _save(fig, path)
 
 
-def write_comparison_figures(runs: dict, out) -> list:
-    """Both figures for every compared quantity; returns the files written."""
+def write_comparison_figures(runs: dict, out, jobs: int = 2) -> list:
+    """Both figures for every compared quantity; returns the files written.
+
+    The figures are drawn ``jobs`` at a time in forked processes where the platform forks (Linux), which share the
+    runs without copying them; elsewhere, or with ``jobs=1``, one after the other. Drawing, not the data, is what a
+    figure costs here (about 0.2 s per set of axes), so the work splits evenly.
+    """
     out = Path(out)
-    files = []
+    tasks = []
     for column, label in comparison_quantities(next(iter(runs.values()))[0]).items():
         stem = column[:-2] if column.endswith("_m") else column[:-5]
-        files.append(plot_overlay(runs, column, label, out / f"{stem}.png"))
-        files.append(plot_panels(runs, column, label, out / f"{stem}_panels.png"))
-    return files
+        tasks += [("overlay", column, label, out / f"{stem}.png"), ("panels", column, label, out / f"{stem}_panels.png")]
+    if jobs > 1 and len(tasks) > 1 and "fork" in multiprocessing.get_all_start_methods():
+        global _RUNS
+        _RUNS = runs
+        try:
+            with multiprocessing.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
+                return pool.map(_draw, tasks)
+        finally:
+            _RUNS = None
+    return [_draw(task, runs) for task in tasks]
+
+
+_RUNS = None  # the runs a forked figure worker draws from (set only while the workers run)
+
+
+def _draw(task, runs=None):
+    kind, column, label, path = task
+    return (plot_overlay if kind == "overlay" else plot_panels)(_RUNS if runs is None else runs, column, label, path)
