@@ -25,7 +25,7 @@ def test_passive_off_costs_one_plus_w_through_an_independent_run(plant):
     """J(off) = 1 + W by construction; here the off run is repeated through compare.run_case, so this also
     checks that the reused model gives the same run as a freshly built one, to the last bit."""
     reference = plant.measures(make_controller("off", limits=plant.limits), SHORT)
-    table, summary = run_case(Case("off", duration_s=SHORT))
+    table, summary = run_case(Case("off", duration_s=SHORT, rtol=plant.rtol))
     assert summary["windows"]["resonance"]["t_start_s"] == plant.window["t_start_s"]
     assert summary["windows"]["resonance"]["t_end_s"] == plant.window["t_end_s"]
     again = passage_measures(table, plant.window)

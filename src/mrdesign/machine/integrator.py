@@ -43,7 +43,7 @@ STATUS_OK, STATUS_MAX_STEPS, STATUS_STEP_TOO_SMALL, STATUS_NOT_FINITE, STATUS_BA
 
 
 @njit(cache=True)
-def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats):
+def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv):
     """Integrate ``y`` in place from ``t0`` to ``t1`` [s] at constant damper commands ``volts`` [V].
 
     Parameters
@@ -57,7 +57,10 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
     k1 : ndarray
         Work array of the state size.
     stats : ndarray (4,) int64
-        Incremented: accepted steps, rejected steps, right-hand-side evaluations.
+        Incremented: accepted steps, rejected steps, right-hand-side evaluations (and, ARK, kinks located).
+    errv : ndarray
+        Output: per state, the last step's local error estimate over its tolerance [-] (for the diagnosis of a
+        failure).
 
     Returns
     -------
@@ -107,8 +110,8 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
         err = 0.0
         for i in range(n):
             e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
-            sc = atol[i] + rtol * max(abs(y[i]), abs(ynew[i]))
-            err += (e / sc) ** 2
+            errv[i] = e / (atol[i] + rtol * max(abs(y[i]), abs(ynew[i])))
+            err += errv[i] ** 2
         err = np.sqrt(err / n)
         if not np.isfinite(err):
             if h < 1e-12:
@@ -233,7 +236,7 @@ def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out, known_motion=Fals
 
 
 @njit(cache=True)
-def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats):
+def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv):
     """Integrate ``y`` in place from ``t0`` to ``t1`` [s]: additive Runge–Kutta, the dampers' z states implicit.
 
     Same arguments, returns and step control as :func:`integrate_interval`. The right-hand side is split into the
@@ -317,7 +320,9 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                 for m in range(nd):
                     jz = d0 + 3 * m + 1
                     K[s, jz] = (Yi[jz] - base[m]) / (h * _G)
-        if not solved:
+        if not solved:  # the stage moved the state so far that the hysteresis has no solution: report that move
+            for i in range(n):
+                errv[i] = (Yi[i] - y[i]) / (atol[i] + rtol * abs(y[i]))
             stats[1] += 1
             h *= 0.25
             if h < 1e-12:
@@ -335,8 +340,8 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                     est[i] += d * K[j, i]
         err = 0.0
         for i in range(n):
-            sc = atol[i] + rtol * max(abs(y[i]), abs(ynew[i]))
-            err += (est[i] / sc) ** 2
+            errv[i] = est[i] / (atol[i] + rtol * max(abs(y[i]), abs(ynew[i])))
+            err += errv[i] ** 2
         err = np.sqrt(err / n)
         if not np.isfinite(err):
             if h < 1e-12:
@@ -409,7 +414,8 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
 
 
 @njit(cache=True)
-def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, implicit_method):
+def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv,
+                   implicit_method):
     """Integrate from ``t0`` to ``t1`` [s] with the chosen method, split at the knots of the spin profile.
 
     The drive's acceleration jumps at a knot; a step across one would see the jump inside its stages and lose its
@@ -428,16 +434,17 @@ def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps
                 b = knot
                 break
         if implicit_method:
-            status, h = integrate_interval_imex(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats)
+            status, h = integrate_interval_imex(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
+                                               errv)
         else:
-            status, h = integrate_interval(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats)
+            status, h = integrate_interval(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv)
         if status != STATUS_OK or b >= t1:
             return status, h
         a = b
 
 
 @njit(cache=True)
-def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, states, aux,
+def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, errv, states, aux,
                       implicit_method, projection_iterations, n_sub=1):
     """Advance ``y`` over the output samples k0 … k1_−1 at constant commands, storing each sample's state and aux.
 
@@ -463,7 +470,7 @@ def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, m
             ts = t + j * dt / n_sub
             te = t + (j + 1) * dt / n_sub
             status, h = integrate_span(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
-                                       implicit_method)
+                                       errv, implicit_method)
             if status != STATUS_OK:
                 return status, k, h, worst
             if composite:
@@ -483,9 +490,9 @@ command range and sample period ``[v_min, v_max, dt, ...]`` ([V], [V], [s]); its
 command per damper [V] before the clip to [v_min, v_max]."""
 
 
-def _closed_loop(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, states, aux, volts_hist,
-                 implicit_method, projection_iterations, n_sub, law, law_par, memory, nodes, p0, i_stroke, i_accel,
-                 cmd_lo, cmd_hi):
+def _closed_loop(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, errv, states, aux,
+                 volts_hist, implicit_method, projection_iterations, n_sub, law, law_par, memory, nodes, p0, i_stroke,
+                 i_accel, cmd_lo, cmd_hi):
     """:func:`integrate_samples` with a compiled control law sampled ``n_sub`` times per output sample.
 
     At each control sample the law reads the machine's signals (:func:`.model.sensor_signals`); its command, clipped
@@ -529,7 +536,7 @@ def _closed_loop(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_st
                     volts_hist[k, i] = volts[i]
             te = t + (j + 1) * dt / n_sub
             status, h = integrate_span(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
-                                       implicit_method)
+                                       errv, implicit_method)
             if status != STATUS_OK:
                 return status, k, h, worst
             if composite:
@@ -547,7 +554,7 @@ def integrate_closed_loop(*args):
     law: the loop is compiled with an explicit signature, as numba types a law passed as an argument by its own
     identity otherwise (a new compilation, not cached, per law).
     """
-    sig = tuple(types.FunctionType(LAW_SIGNATURE) if i == 19 else numba.typeof(a) for i, a in enumerate(args))
+    sig = tuple(types.FunctionType(LAW_SIGNATURE) if i == 20 else numba.typeof(a) for i, a in enumerate(args))
     loop = _CLOSED_LOOPS.get(sig)
     if loop is None:
         loop = _CLOSED_LOOPS[sig] = njit(sig, cache=True)(_closed_loop)

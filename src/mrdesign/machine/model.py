@@ -29,6 +29,11 @@ from .rotation import add, cross, dot, mul, quat_rotate_body, rot, scale, sub, t
 BEARINGS = ("revolute", "composite")
 STANDARD_GRAVITY = 9.80665  # m/s^2 (CGPM 1901)
 BAUMGARTE_RATE = 200.0  # 1/s: well above the tub modes, well below the step-size limit
+PENETRATION_LIMIT_M = 0.02
+"""Deepest contact penetration a run may reach [m]: a foot 20 mm into the floor carries 10 kN on the shipped
+5e5 N/m (50 times its static load), a tub stop or drum rim 20 mm into its counterpart 2.8 kN on the shipped
+K = 1e6 N/m^1.5 (twice the 0.5 kg unbalance's force at 1000 rpm); beyond it the contact laws are outside their
+range and the run stops (:class:`mrdesign.machine.failures.ContactPenetrationError`)."""
 
 # indices into the scalar parameter vector P
 (I_G, I_CASE_M, I_CASE_J, I_TUB_M, I_DRUM_JA, I_DRUM_M, I_FLOOR, I_KN, I_CN, I_MUS, I_MUK, I_SIG0, I_SIG1, I_VS,
@@ -78,6 +83,16 @@ class Model:
 
     def workspace(self):
         return make_workspace(self.par[5].shape[0])
+
+    @property
+    def state_names(self) -> list:
+        """Name of each entry of the state vector (units as in the module docstring)."""
+        bodies = ("case", "tub", "drum")[:self.n_bodies]
+        names = [f"{b}_{q}" for b in bodies for q in ("x", "y", "z", "q0", "q1", "q2", "q3", "vx", "vy", "vz",
+                                                      "wx", "wy", "wz")]
+        names += [f"damper{i + 1}_{q}" for i in range(self.n_dampers) for q in ("y", "z", "u")]
+        names += [f"foot{i + 1}_bristle_{q}" for i in range(self.n_feet) for q in ("x", "z")]
+        return names + list(ACCUMULATORS)
 
     def derivative(self, t, y, volts, want_aux=False, at_rest=False):
         """(ẏ, aux) at time ``t`` [s] for command voltages ``volts`` [V] (one per damper).
@@ -191,7 +206,7 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
                  + [f"tub_cabinet_contact{i + 1}_N" for i in range(len(stations))] + ["tub_cabinet_contact_axial_N"]
                  + ["bearing_force_N", "tub_drum_contact_N", "drive_torque_Nm"]
                  + [f"case_accel_damper{i + 1}_m_s2" for i in range(nd)]
-                 + ["constraint_violation_m"])
+                 + ["max_penetration_m", "constraint_violation_m"])
     scales = state_scales(nb, nd, nf)
     return Model(cfg, bearing, damper if dmp["model"] == "boucwen" else None, par, nb, n_state, offsets,
                  aux_names, scales)
@@ -405,6 +420,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     w_damp = 0.0
     w_fric = 0.0
     w_other = 0.0
+    depth = 0.0  # deepest contact penetration [m]
     ia = 0  # running index into aux
     # top springs: tension T = k (L - L0) along the line of action
     for i in range(ns):
@@ -442,6 +458,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         Pf = add(rc, a)
         vf = add(vc, cross(Wc, a))
         delta = P[I_FLOOR] - Pf[1]
+        depth = max(depth, delta)
         fn, fel = foot_normal(P[I_KN], P[I_CN], delta, -vf[1])
         w_other += (fn - fel) * (-vf[1])
         j = B0 + 2 * i
@@ -472,6 +489,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         else:
             dist, clear = np.sqrt(u[0] ** 2 + u[1] ** 2), P[I_CLEAR_TC]
         fc = 0.0
+        depth = max(depth, dist - clear)
         if dist > clear:
             e = mul(Rc, (0.0, 0.0, 1.0 if u[2] > 0.0 else -1.0) if axial else (u[0] / dist, u[1] / dist, 0.0))
             vrel = sub(add(vt, cross(Wt, sub(Pt, rt))), add(vc, cross(Wc, sub(Pt, rc))))
@@ -497,6 +515,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         Pr = add(rd, mul(Rd, (0.0, 0.0, P[I_TD_Z])))
         u = tmul(Rt, sub(Pr, rt))
         rad = np.sqrt(u[0] ** 2 + u[1] ** 2)
+        depth = max(depth, rad - P[I_CLEAR_TD])
         if rad > P[I_CLEAR_TD]:
             en = mul(Rt, (u[0] / rad, u[1] / rad, 0.0))
             Pc = add(Pr, scale(P[I_DRUM_R], en))  # contact point on the rim
@@ -647,7 +666,8 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
             acc = add(ac, add(cross(dWc, a), cross(Wc, cross(Wc, a))))
             aux[ia + i] = dot(acc, e)
         ia += nd
-        aux[ia] = violation
+        aux[ia] = depth
+        aux[ia + 1] = violation
 
 
 @njit(cache=True)

@@ -14,10 +14,12 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import ConvergenceError, InputError
+from ..errors import InputError
 from .equilibrium import static_equilibrium
-from .integrator import STATUS_BAD_COMMAND, STATUS_OK, integrate_closed_loop, integrate_samples, integrate_span
-from .model import Model, project_constraints, rhs, tub_node_motion
+from .failures import ContactPenetrationError, IntegrationError, StepSizeCollapseError
+from .integrator import (STATUS_BAD_COMMAND, STATUS_OK, STATUS_STEP_TOO_SMALL, integrate_closed_loop, integrate_samples,
+                         integrate_span)
+from .model import PENETRATION_LIMIT_M, Model, project_constraints, rhs, tub_node_motion
 from .modes import steady_spin_state
 
 DEFAULT_RTOL = 1e-6  # errors against a tight run below those of rtol 1e-7 with the earlier explicit integrator (benchmarks/machine.py)
@@ -126,8 +128,13 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
     ------
     InputError
         On a bad duration, rate, tolerance or command voltage.
-    ConvergenceError
-        If the integrator cannot advance (step-size collapse or a non-finite state).
+    StepSizeCollapseError
+        If the step size falls below 1e-12 s (with the time, step, state and the states of largest error).
+    ContactPenetrationError
+        If a contact sinks deeper than :data:`.model.PENETRATION_LIMIT_M` into its counterpart.
+    IntegrationError
+        If the integrator cannot advance otherwise (too many steps in one interval, a non-finite state). All three
+        are :class:`mrdesign.errors.ConvergenceError`.
     """
     duration = _positive(duration, "duration", "s")
     output_rate = _positive(output_rate, "output_rate", "Hz")
@@ -160,6 +167,7 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
     ws = model.workspace()
     atol = rtol * model.scales
     stats = np.zeros(4, dtype=np.int64)
+    errv = np.zeros(model.n_state)
     k1 = np.empty(model.n_state)
     states = np.empty((n_out, model.n_state))
     aux = np.empty((n_out, len(model.aux_names)))
@@ -178,7 +186,7 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
             if progress is not None:
                 progress(k0 * dt_out, duration)
             common = (int(k0), int(k1_), dt_out, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
-                      max_steps_per_interval, stats, states, aux)
+                      max_steps_per_interval, stats, errv, states, aux)
             if compiled is None:
                 status, k_fail, h, w = integrate_samples(*common, method == "ark5", PROJECTION_ITERATIONS, n_sub)
                 volts_hist[k0:k1_] = volts
@@ -187,20 +195,23 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
                     *common, volts_hist, method == "ark5", PROJECTION_ITERATIONS, n_sub, *compiled, sensor_ref.nodes,
                     sensor_ref.p0, sensor_ref.i_stroke, sensor_ref.i_acc, float(cmd["v_min"]), float(cmd["v_max"]))
             worst = max(worst, w)
+            _check_penetration(model, states, aux, k0, k1_ if status == STATUS_OK else k_fail + 1, dt_out)
             if status == STATUS_BAD_COMMAND:
                 _checked_volts(volts, cmd)
             if status != STATUS_OK:
-                _failed(status, k_fail * dt_out, h)
+                _failed(model, status, k_fail * dt_out, h, states[k_fail], errv)
         k = n_out - 1
         rhs(k * dt_out, y, dy, model.par, volts, ws, aux[k], True)
         states[k] = y
         worst = max(worst, aux[k, -1])
         volts_hist[k] = volts
+        _check_penetration(model, states, aux, k, k + 1, dt_out)
     for k in range(n_out if controller is not None and compiled is None else 0):
         t = k * dt_out
         rhs(t, y, dy, model.par, volts, ws, aux[k], True)
         states[k] = y
         worst = max(worst, aux[k, -1])
+        _check_penetration(model, states, aux, k, k + 1, dt_out)
         if k == n_out - 1:
             volts_hist[k] = volts
             break
@@ -211,9 +222,9 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
                 volts_hist[k] = volts
             te = t + (j + 1) * dt_out / n_sub
             status, h = integrate_span(ts, te, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
-                                       max_steps_per_interval, k1, stats, method == "ark5")
+                                       max_steps_per_interval, k1, stats, errv, method == "ark5")
             if status != STATUS_OK:
-                _failed(status, ts, h)
+                _failed(model, status, ts, h, states[k], errv)
             if model.bearing == "composite":
                 worst = max(worst, project_constraints(te, y, model.par, ws, PROJECTION_ITERATIONS))
         if progress is not None and t >= next_report:
@@ -229,9 +240,21 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
     return result
 
 
-def _failed(status, t, h):
-    reason = {1: "too many steps", 2: "step size below 1e-12 s", 3: "non-finite state"}[status]
-    raise ConvergenceError(f"integration failed at t = {t:.6f} s: {reason} (last step {h:.3e} s)", [h])
+def _failed(model, status, t, h, state, errv):
+    """Raise the error of a failed integration status with the state at the start of the failed sample."""
+    reason = {1: "too many steps in one sample interval", 2: "step size below 1e-12 s", 3: "non-finite state"}[status]
+    kind = StepSizeCollapseError if status == STATUS_STEP_TOO_SMALL else IntegrationError
+    raise kind(reason, t, h, state, model.state_names, errv)
+
+
+def _check_penetration(model, states, aux, k0, k1, dt):
+    """Raise :class:`ContactPenetrationError` at the first of the samples k0 … k1−1 whose deepest contact
+    penetration exceeds the limit."""
+    depth = aux[k0:k1, -2]
+    bad = np.flatnonzero(depth > PENETRATION_LIMIT_M)
+    if bad.size:
+        k = k0 + int(bad[0])
+        raise ContactPenetrationError(k * dt, depth[bad[0]], PENETRATION_LIMIT_M, states[k], model.state_names)
 
 
 def _positive(value, name, unit):
