@@ -10,7 +10,13 @@ damper force and command, the energy the dampers dissipate and the electrical en
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
+import os
+import signal
+import sys
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -141,14 +147,54 @@ def run_case(case: Case):
 
 
 def run_cases(cases, jobs: int = 2) -> dict:
-    """Run cases, ``jobs`` at a time in separate processes; {controller name: (table, summary)}."""
+    """Run cases, ``jobs`` at a time in separate processes; {controller name: (table, summary)}.
+
+    The worker processes end with this one: killed by a signal (they are asked to receive SIGTERM when it dies)
+    or interrupted (an exception here, Ctrl-C included, terminates them before it propagates).
+    """
     cases = list(cases)
     if jobs <= 1 or len(cases) == 1:
         outputs = [run_case(c) for c in cases]
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=end_with_parent, initargs=(os.getpid(),))
+        try:
             outputs = list(pool.map(run_case, cases))
+        except BaseException:
+            for process in list(getattr(pool, "_processes", {}).values()):
+                process.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown()
     return {c.controller: out for c, out in zip(cases, outputs)}
+
+
+PR_SET_PDEATHSIG = 1  # prctl(2) option: the signal this process gets when its parent dies (Linux)
+
+
+def end_with_parent(parent_pid: int) -> None:
+    """Initializer of a worker process: make it end when the process ``parent_pid`` that started it ends.
+
+    On Linux the kernel sends it SIGTERM when the parent dies (prctl PR_SET_PDEATHSIG), whatever killed the parent;
+    elsewhere a daemon thread polls the parent every 0.2 s. Either way a parent gone before this call ends it at once.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl in this C library: poll instead
+            _watch_parent(parent_pid)
+    else:
+        _watch_parent(parent_pid)
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+def _watch_parent(parent_pid):
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def metrics(runs: dict, driver: CurrentDriver = CurrentDriver(), coil_resistance_ohm: float = RD1005_COIL_OHM,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing
+import os
 from pathlib import Path
 
 import matplotlib
@@ -13,7 +14,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from ..plots import _save  # noqa: E402
-from .compare import QUANTITIES  # noqa: E402
+from .compare import QUANTITIES, end_with_parent  # noqa: E402
 
 
 def comparison_quantities(table) -> dict:
@@ -77,12 +78,14 @@ def write_comparison_figures(runs: dict, out, jobs: int = 2) -> list:
     tasks = []
     for column, label in comparison_quantities(next(iter(runs.values()))[0]).items():
         stem = column[:-2] if column.endswith("_m") else column[:-5]
-        tasks += [("overlay", column, label, out / f"{stem}.png"), ("panels", column, label, out / f"{stem}_panels.png")]
+        tasks += [("overlay", column, label, out / f"{stem}.png"),
+                  ("panels", column, label, out / f"{stem}_panels.png")]
     if jobs > 1 and len(tasks) > 1 and "fork" in multiprocessing.get_all_start_methods():
         global _RUNS
         _RUNS = runs
         try:
-            with multiprocessing.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
+            fork = multiprocessing.get_context("fork")
+            with fork.Pool(min(jobs, len(tasks)), end_with_parent, (os.getpid(),)) as pool:
                 return pool.map(_draw, tasks)
         finally:
             _RUNS = None
