@@ -176,7 +176,10 @@ def end_with_parent(parent_pid: int) -> None:
 
     On Linux the kernel sends it SIGTERM when the parent dies (prctl PR_SET_PDEATHSIG), whatever killed the parent;
     elsewhere a daemon thread polls the parent every 0.2 s. Either way a parent gone before this call ends it at once.
+    SIGTERM gets its default action back (a forked worker inherits the command line's handler, which turns it into
+    KeyboardInterrupt, and a worker reports an exception of its task instead of ending).
     """
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if sys.platform.startswith("linux"):
         try:
             ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
