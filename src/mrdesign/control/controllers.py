@@ -27,6 +27,7 @@ from numba import njit
 
 from ..errors import InputError
 from ..machine.integrator import LAW_SIGNATURE, SIGNAL_ROWS
+from ..machine.kernel_cache import compiled, guard
 
 V_MAX = 2.25
 """Largest command voltage of the Spencer et al. 1997 damper [V]."""
@@ -86,6 +87,9 @@ def _measured(state, signals, row, n):
         state[row] = 1.0
     for i in range(n):
         signals[row, i] -= state[HEADER + row * n + i]
+
+
+guard(_measured)  # its cache entry loads through the guard too (the laws inline it)
 
 
 def _signals(sensors, needs_force=False) -> np.ndarray:
@@ -179,7 +183,6 @@ class Controller:
         return self.limits.clip(self.command(sensors))
 
 
-@njit(LAW_SIGNATURE, cache=True)
 def _passive_law(par, state, t, rpm, signals, out):
     for i in range(out.shape[0]):
         out[i] = par[3]
@@ -188,7 +191,7 @@ def _passive_law(par, state, t, rpm, signals, out):
 class Passive(Controller):
     """A constant command: ``passive-off`` at 0 V, ``passive-on`` at 2.25 V."""
 
-    law = staticmethod(_passive_law)
+    law = staticmethod(compiled(_passive_law, LAW_SIGNATURE))
 
     def __init__(self, voltage: float, limits: Limits = Limits()):
         super().__init__(limits)
@@ -205,7 +208,6 @@ class Passive(Controller):
 _SIGNAL_INDEX = {name: k for k, name in enumerate(SIGNALS)}
 
 
-@njit(LAW_SIGNATURE, cache=True)
 def _pid_law(par, state, t, rpm, signals, out):
     """par: v_min, v_max, dt, kp, ki, kd, signal row, setpoint, tf; memory: started, integral (n), filtered (n)."""
     v_min, v_max, dt, kp, ki, kd, setpoint, tf = par[0], par[1], par[2], par[3], par[4], par[5], par[7], par[8]
@@ -260,7 +262,7 @@ class PIDVoltage(Controller):
         Time constant of the derivative filter [s].
     """
 
-    law = staticmethod(_pid_law)
+    law = staticmethod(compiled(_pid_law, LAW_SIGNATURE))
 
     def __init__(self, kp, ki, kd=0.0, signal="stroke", setpoint=0.0, derivative_filter_s=5e-3,
                  limits: Limits = Limits()):
@@ -292,7 +294,6 @@ class PIDVoltage(Controller):
         return self._memory(1, 2)
 
 
-@njit(LAW_SIGNATURE, cache=True)
 def _clipped_optimal_law(par, state, t, rpm, signals, out):
     """par: v_min, v_max, dt, kp, ki, signal row, leak [s], bound; memory: started, integral (n)."""
     v_min, v_max, dt, kp, ki, leak, bound = par[0], par[1], par[2], par[3], par[4], par[6], par[7]
@@ -337,7 +338,7 @@ class PIForceClippedOptimal(Controller):
     """
 
     name = "PI clipped-optimal"
-    law = staticmethod(_clipped_optimal_law)
+    law = staticmethod(compiled(_clipped_optimal_law, LAW_SIGNATURE))
     needs_force = True
 
     def __init__(self, kp, ki, signal="stroke_velocity", leak_s=1.0, integral_limit=1.0, limits: Limits = Limits()):
@@ -360,7 +361,6 @@ class PIForceClippedOptimal(Controller):
         return self._memory(0, 1)
 
 
-@njit(LAW_SIGNATURE, cache=True)
 def _skyhook_law(par, state, t, rpm, signals, out):
     """par: v_min, v_max, dt, continuous (0/1), gain [V s/m]."""
     n = out.shape[0]
@@ -388,7 +388,7 @@ class Skyhook(Controller):
         Command per absolute velocity for ``continuous`` [V s/m].
     """
 
-    law = staticmethod(_skyhook_law)
+    law = staticmethod(compiled(_skyhook_law, LAW_SIGNATURE))
 
     def __init__(self, mode="on-off", gain=20.0, limits: Limits = Limits()):
         super().__init__(limits)
@@ -403,7 +403,6 @@ class Skyhook(Controller):
         return [1.0 if self.mode == "continuous" else 0.0, self.gain]
 
 
-@njit(LAW_SIGNATURE, cache=True)
 def _speed_scheduled_law(par, state, t, rpm, signals, out):
     """par: v_min, v_max, dt, low, high, margin [rpm], v_in, v_out [V]; memory: inside (0/1)."""
     low, high, margin = par[3], par[4], par[5]
@@ -435,7 +434,7 @@ class SpeedScheduled(Controller):
     """
 
     name = "speed scheduled"
-    law = staticmethod(_speed_scheduled_law)
+    law = staticmethod(compiled(_speed_scheduled_law, LAW_SIGNATURE))
 
     def __init__(self, band_rpm=(60.0, 300.0), v_in=V_MAX, v_out=0.0, hysteresis_rpm=5.0, limits: Limits = Limits()):
         super().__init__(limits)
@@ -458,7 +457,6 @@ class SpeedScheduled(Controller):
         return self._state is not None and bool(self._state[-1] > 0.5)
 
 
-@njit(LAW_SIGNATURE, cache=True)
 def _vibration_scheduled_law(par, state, t, rpm, signals, out):
     """par: v_min, v_max, dt, threshold [m], v_in, v_out [V], decay [s], release; memory: started, envelope (n),
     on (n)."""
@@ -500,7 +498,7 @@ class VibrationScheduled(Controller):
     """
 
     name = "vibration scheduled"
-    law = staticmethod(_vibration_scheduled_law)
+    law = staticmethod(compiled(_vibration_scheduled_law, LAW_SIGNATURE))
 
     def __init__(self, threshold_m=0.004, v_in=V_MAX, v_out=0.0, decay_s=0.5, release=0.7, limits: Limits = Limits()):
         super().__init__(limits)

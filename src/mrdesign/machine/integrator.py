@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit, types
 
 from .forces import boucwen_relative_velocity, boucwen_zdot
+from .kernel_cache import compiled
 from .model import I_BEARING, I_DAMPER, damper_motion, project_constraints, rhs, sensor_signals, spin_state
 
 # Dormand-Prince 5(4) tableau
@@ -551,11 +552,13 @@ def integrate_closed_loop(*args):
     """Run :func:`_closed_loop` (same arguments), compiled for the argument types at the first call.
 
     The law is a first-class function of :data:`LAW_SIGNATURE`, so one compiled (and disk-cached) loop serves every
-    law: the loop is compiled with an explicit signature, as numba types a law passed as an argument by its own
+    law: the loop is compiled for an explicit signature, as numba types a law passed as an argument by its own
     identity otherwise (a new compilation, not cached, per law).
     """
     sig = tuple(types.FunctionType(LAW_SIGNATURE) if i == 20 else numba.typeof(a) for i, a in enumerate(args))
     loop = _CLOSED_LOOPS.get(sig)
     if loop is None:
-        loop = _CLOSED_LOOPS[sig] = njit(sig, cache=True)(_closed_loop)
+        from . import KERNEL_CACHE_DIR  # it inlines the model: cached with the other kernels (see the package)
+
+        loop = _CLOSED_LOOPS[sig] = compiled(_closed_loop, sig, KERNEL_CACHE_DIR)
     return loop(*args)

@@ -1,0 +1,87 @@
+"""The on-disk cache of the compiled kernels: where it lives, and recovery from a corrupt entry.
+
+Numba keeps each cached function in an index file (``.nbi``) and one data file per signature (``.nbc``), both
+pickles. A truncated, emptied or overwritten file makes numba's loader raise (EOFError, UnpicklingError, ...) at
+the function's first call, in this run and every later one, until someone deletes the file by hand. Here every
+cached kernel of the machine (and of the control laws) loads through a guard instead: an entry that cannot be
+read is reported with a :class:`KernelCacheWarning`, its index cleared, and the kernel compiled again and saved
+over it, so only the run that finds it pays the compilation.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import warnings
+from pathlib import Path
+
+from numba import njit
+from numba.core.dispatcher import Dispatcher
+
+
+class KernelCacheWarning(RuntimeWarning):
+    """A cached compiled kernel could not be read; it is compiled again."""
+
+
+def kernel_cache_dir() -> str:
+    """The cache folder of the machine's kernels: named after a hash of this package's sources.
+
+    Numba's own cache only checks the file that defines a function, so a kernel that inlines code from another
+    module (the integrator inlines the model, the model the force laws) could otherwise be loaded stale after an
+    edit or an upgrade and silently compute with old physics.
+    """
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return str(root / "mrdesign" / "numba" / digest.hexdigest()[:16])
+
+
+def guard(dispatcher: Dispatcher) -> Dispatcher:
+    """Make ``dispatcher`` (a ``cache=True`` kernel) recompile, with a warning, when its cache entry is unreadable."""
+    cache = getattr(dispatcher, "_cache", None)
+    if cache is None or getattr(cache, "_mrdesign_guarded", False):
+        return dispatcher
+    load = cache.load_overload
+
+    def load_overload(sig, target_context):
+        try:
+            return load(sig, target_context)
+        except Exception as exc:  # any unreadable entry: numba raises what unpickling its bytes raises
+            warnings.warn(f"compiled-kernel cache of {dispatcher.py_func.__qualname__} in {cache.cache_path} is "
+                          f"unreadable ({type(exc).__name__}: {exc}); cleared, compiling it again",
+                          KernelCacheWarning, stacklevel=2)
+            try:
+                cache.flush()  # an empty index: the next save writes a whole new entry
+            except OSError:
+                cache.disable()  # a cache folder we cannot write: compile in memory only
+            return None
+
+    cache.load_overload = load_overload
+    cache._mrdesign_guarded = True
+    return dispatcher
+
+
+def guard_module(module) -> None:
+    """:func:`guard` every compiled kernel defined in ``module``."""
+    for value in vars(module).values():
+        if isinstance(value, Dispatcher) and value.py_func.__module__ == module.__name__:
+            guard(value)
+
+
+def compiled(py_func, signature, cache_dir=None) -> Dispatcher:
+    """``py_func`` compiled now for ``signature`` only (as ``njit(signature, cache=True)``), loaded through
+    :func:`guard`; in ``cache_dir`` if given (else numba's default folder)."""
+    import numba
+
+    previous = numba.config.CACHE_DIR
+    if cache_dir is not None and not os.environ.get("NUMBA_CACHE_DIR"):
+        numba.config.CACHE_DIR = cache_dir
+    try:
+        dispatcher = guard(njit(cache=True)(py_func))  # lazy: the guard is in place before the first load
+    finally:
+        numba.config.CACHE_DIR = previous
+    dispatcher.compile(signature)
+    dispatcher.disable_compile()  # arguments convert to this signature (a law's dispatcher to its function type)
+    return dispatcher
