@@ -194,3 +194,26 @@ def test_command_filter_follows_its_analytic_step_response():
     np.testing.assert_allclose(df.u_V, 2.25 * (1 - np.exp(-p.eta * t)), atol=1e-5)
     # the force follows the filtered command: it rises with it over the first few time constants
     assert df.F_N.iloc[-1] > df.F_N.iloc[10]
+
+
+def _published(p, y, z, u, x, xdot, v):
+    """Spencer et al. (1997), eqs. (5)-(10), written out here on their own, for a check of the compiled kernel."""
+    alpha, c0, c1 = p.alpha_a + p.alpha_b * u, p.c0a + p.c0b * u, p.c1a + p.c1b * u
+    ydot = (alpha * z + c0 * xdot + p.k0 * (x - y)) / (c0 + c1)
+    r = xdot - ydot
+    zdot = -p.gamma * abs(r) * z * abs(z) ** (p.n - 1) - p.beta * r * abs(z) ** p.n + p.A * r
+    return ydot, zdot, -p.eta * (u - v), c1 * ydot + p.k1 * (x - p.x0)
+
+
+@pytest.mark.parametrize("n", [2.0, 1.5, 3.0])
+def test_compiled_kernel_is_the_published_model(n):
+    """The one compiled kernel (used by state_rates, the fit's simulator and the machine) against the equations as
+    published, at the published exponent n = 2 (the kernel's power-free branch) and at two others."""
+    p = BoucWenParameters.thesis().replace(n=n)
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        y, z, x = rng.normal(0, 5e-3, 3)
+        u, v = rng.uniform(0, 2.25, 2)
+        xdot = rng.normal(0, 0.3)
+        assert state_rates(p, y, z, u, x, xdot, v) == pytest.approx(_published(p, y, z, u, x, xdot, v), rel=1e-12,
+                                                                    abs=1e-12)

@@ -1,4 +1,4 @@
-"""Static equilibrium against a hand calculation, the compiled Bouc–Wen law against the damper module, and the
+"""Static equilibrium against a hand calculation, the machine's dampers against the damper module, and the
 tub's bounce mode against the single-degree-of-freedom formula."""
 
 import numpy as np
@@ -7,11 +7,10 @@ from scipy.optimize import brentq
 
 from mrdesign.damper.boucwen import BoucWenParameters, state_rates
 from mrdesign.machine.equilibrium import static_equilibrium
-from mrdesign.machine.forces import BOUCWEN_ORDER, boucwen_rates
 from mrdesign.machine.model import STANDARD_GRAVITY, build_model
 from mrdesign.machine.modes import modal_analysis
 
-from machine_support import symmetric
+from machine_support import reference, symmetric
 
 G = STANDARD_GRAVITY
 
@@ -67,18 +66,29 @@ def test_accumulator_preload_enters_the_equilibrium():
     assert with_acc - without == pytest.approx(2 * 60.0 * 0.143 * 0.936 / 18000, rel=0.1)
 
 
-def test_compiled_boucwen_equals_damper_module():
-    p = BoucWenParameters.thesis()
-    bw = np.array([getattr(p, k) for k in BOUCWEN_ORDER])
+def test_machine_dampers_are_the_damper_modules_law():
+    """The rates of the machine's damper states and its damper forces are those of damper.boucwen.state_rates at
+    the stroke and stroke rate the machine reports: parameters packed, signs and command wired as the damper stage
+    has them (the machine's damper is the Spencer model scaled by dampers.force_scale)."""
+    cfg = reference()
+    model = build_model(cfg, "revolute")
+    p = BoucWenParameters.thesis().scaled(cfg["dampers"]["force_scale"])
+    y0 = static_equilibrium(model)
     rng = np.random.default_rng(1)
-    for _ in range(200):
-        y, z, x = rng.normal(0, 5e-3, 3)
-        u, v = rng.uniform(0, 2.25, 2)
-        xdot = rng.normal(0, 0.3)
-        ref = state_rates(p, y, z, u, x, xdot, v)
-        got = boucwen_rates(bw, y, z, u, x, xdot, v)
-        for a, b in zip(got, ref):
-            assert a == pytest.approx(b, rel=1e-13, abs=1e-13 * (abs(b) + 1e-9))
+    o, nd = model.offsets["damper"], model.n_dampers
+    names = model.aux_names
+    for _ in range(20):
+        y = y0.copy()
+        y[20:26] += rng.normal(0, 0.2, 6)                     # tub velocity and rate of turn
+        y[o:o + 3 * nd] += rng.normal(0, 3e-3, 3 * nd)         # damper y, z, u
+        volts = rng.uniform(0, 2.25, nd)
+        dy, aux = model.derivative(rng.uniform(0, 90), y, volts, want_aux=True)
+        for i in range(nd):
+            x = aux[names.index(f"damper{i + 1}_stroke_m")]
+            xdot = aux[names.index(f"damper{i + 1}_velocity_m_s")]
+            ref = state_rates(p, *y[o + 3 * i:o + 3 * i + 3], x, xdot, volts[i])
+            got = (*dy[o + 3 * i:o + 3 * i + 3], aux[names.index(f"damper{i + 1}_force_N")])
+            assert got == pytest.approx(ref, rel=1e-13, abs=1e-12)
 
 
 def test_bounce_mode_matches_hand_formula():

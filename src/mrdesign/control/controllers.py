@@ -27,7 +27,7 @@ from numba import njit
 
 from ..errors import InputError
 from ..machine.integrator import LAW_SIGNATURE, SIGNAL_ROWS
-from ..machine.kernel_cache import compiled, guard
+from ..damper.kernel_cache import compiled, guard
 
 V_MAX = 2.25
 """Largest command voltage of the Spencer et al. 1997 damper [V]."""

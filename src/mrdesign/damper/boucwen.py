@@ -27,11 +27,13 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from numba import njit
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from ..errors import ConvergenceError, InputError
 from ..io import read_toml
+from .kernel_cache import guard
 
 THESIS_FILE = Path(__file__).parent / "data" / "spencer1997.toml"
 
@@ -120,6 +122,7 @@ class BoucWenParameters:
         for name in FIELDS:
             value = getattr(self, name)
             object.__setattr__(self, name, check_parameter(name, value, self._source))
+        object.__setattr__(self, "_packed", np.array([getattr(self, k) for k in PACKED_ORDER], dtype=float))
         if not self.gamma + self.beta > 0:
             raise InputError(f"gamma + beta must be > 0 1/m^2 for a bounded hysteretic variable z, got "
                              f"gamma = {self.gamma!r}, beta = {self.beta!r}", source=self._source, field="beta")
@@ -227,6 +230,95 @@ class BoucWenParameters:
         """The constant accumulator force −k1·x0 at x = 0 [N]."""
         return -self.k1 * self.x0
 
+    def packed(self) -> np.ndarray:
+        """The model parameters as the float array the compiled kernels read (:data:`PACKED_ORDER`, SI)."""
+        return self._packed.copy()
+
+
+PACKED_ORDER = ("c0a", "c0b", "k0", "c1a", "c1b", "k1", "x0", "alpha_a", "alpha_b", "gamma", "beta", "A", "n", "eta")
+"""Order of the parameters in :meth:`BoucWenParameters.packed` (the compiled kernels' parameter vector)."""
+
+
+@njit(cache=True)
+def hysteresis(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
+    """The Spencer et al. (1997) internal dynamics at a fixed filtered command: the one compiled kernel.
+
+    Every simulation of the model (:func:`state_rates`, the fit's batch simulator, the washing machine's dampers)
+    evaluates the equations here; numba compiles it into each caller.
+
+    Parameters
+    ----------
+    alpha, c0, c1, k0 : float
+        α [N/m], c0 [N s/m], c1 [N s/m] at the filtered command, and k0 [N/m].
+    gamma, beta, A, n : float
+        Loop shape γ [1/m²], β [1/m²], A [-] and exponent n [-] (n = 2, the published value, avoids the power).
+    y, z : float
+        Internal displacement y [m] and hysteretic variable z [m].
+    x, xdot : float
+        Piston displacement [m] and velocity [m/s].
+
+    Returns
+    -------
+    ydot, zdot : float
+        ẏ [m/s] and ż [m/s].
+    dzdot_drel : float
+        ∂ż/∂(ẋ − ẏ) at fixed z [-].
+    dzdot_dz : float
+        ∂ż/∂z at fixed ẋ − ẏ [1/s] (:func:`hysteresis_jacobian` adds the dependence through ẏ).
+    """
+    den = c0 + c1
+    ydot = (alpha * z + c0 * xdot + k0 * (x - y)) / den
+    rel = xdot - ydot
+    az = abs(z)
+    azn1 = az if n == 2.0 else az ** (n - 1.0)  # |z|^(n-1)
+    azn = azn1 * az
+    sr = 1.0 if rel > 0.0 else (-1.0 if rel < 0.0 else 0.0)
+    sz = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
+    zdot = rel * (A - beta * azn) - gamma * abs(rel) * z * azn1
+    dzdot_drel = A - beta * azn - gamma * sr * z * azn1
+    dzdot_dz = -n * azn1 * (gamma * abs(rel) + beta * rel * sz)
+    return ydot, zdot, dzdot_drel, dzdot_dz
+
+
+@njit(cache=True)
+def hysteresis_jacobian(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
+    """ẏ [m/s], ż [m/s] and the Jacobian j11, j12, j21, j22 = ∂(ẏ, ż)/∂(y, z) [1/s] at a fixed command, from
+    :func:`hysteresis` by the chain rule through ẏ (same arguments)."""
+    ydot, zdot, dzr, dzz = hysteresis(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot)
+    den = c0 + c1
+    j11 = -k0 / den
+    j12 = alpha / den
+    return ydot, zdot, j11, j12, -dzr * j11, -dzr * j12 + dzz
+
+
+@njit(cache=True)
+def damper_rates(bw, y, z, u, x, xdot, v):
+    """(ẏ [m/s], ż [m/s], u̇ [V/s], F [N]) of one damper with the packed parameters ``bw`` (:data:`PACKED_ORDER`)
+    at command ``v`` [V]; F > 0 resists a positive (extending) piston velocity."""
+    c1 = bw[3] + bw[4] * u
+    ydot, zdot, _, _ = hysteresis(bw[7] + bw[8] * u, bw[0] + bw[1] * u, c1, bw[2], bw[9], bw[10], bw[11], bw[12],
+                                  y, z, x, xdot)
+    return ydot, zdot, -bw[13] * (u - v), c1 * ydot + bw[5] * (x - bw[6])
+
+
+@njit(cache=True)
+def damper_zdot(bw, y, z, u, x, xdot):
+    """ż [m/s], its derivative ∂ż/∂z [1/s] (through ẏ as well) and the relative velocity ẋ − ẏ [m/s], whose sign
+    changes are kinks of ż, of one damper with the packed parameters ``bw`` at fixed x, ẋ, y, u."""
+    ydot, zdot, _, _, _, j22 = hysteresis_jacobian(bw[7] + bw[8] * u, bw[0] + bw[1] * u, bw[3] + bw[4] * u, bw[2],
+                                                   bw[9], bw[10], bw[11], bw[12], y, z, x, xdot)
+    return zdot, j22, xdot - ydot
+
+
+@njit(cache=True)
+def _rates_many(bw, y, z, u, x, xdot, v, out):
+    for i in range(y.shape[0]):
+        out[0, i], out[1, i], out[2, i], out[3, i] = damper_rates(bw, y[i], z[i], u[i], x[i], xdot[i], v[i])
+
+
+for _kernel in (hysteresis, hysteresis_jacobian, damper_rates, damper_zdot, _rates_many):
+    guard(_kernel)  # an unreadable cache entry is recompiled with a warning (see .kernel_cache)
+
 
 def check_parameter(name, value, source, field=None) -> float:
     """Validate one parameter value; return it as float or raise :class:`InputError` naming the field."""
@@ -296,15 +388,16 @@ def state_rates(p: BoucWenParameters, y, z, u, x, xdot, v):
         If ``v`` lies outside [v_min, v_max].
     """
     check_command(p, v)
-    c0 = p.c0a + p.c0b * u
-    c1 = p.c1a + p.c1b * u
-    ydot = ((p.alpha_a + p.alpha_b * u) * z + c0 * xdot + p.k0 * (x - y)) / (c0 + c1)
-    rel = xdot - ydot
-    az = np.abs(z)
-    zdot = -p.gamma * np.abs(rel) * z * az ** (p.n - 1.0) - p.beta * rel * az ** p.n + p.A * rel
-    udot = -p.eta * (u - v)
-    force = c1 * ydot + p.k1 * (x - p.x0)
-    return ydot, zdot, udot, force
+    values = (y, z, u, x, xdot, v)
+    if all(isinstance(a, numbers.Real) for a in values):  # one point (an ODE solver's callback): no arrays
+        return damper_rates(p._packed, *(float(a) for a in values))
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in values))
+    shape = arrays[0].shape
+    out = np.empty((4, arrays[0].size))
+    _rates_many(p._packed, *(np.ascontiguousarray(a).ravel() for a in arrays), out)
+    if not shape:
+        return tuple(float(r[0]) for r in out)
+    return tuple(r.reshape(shape) for r in out)
 
 
 def state_jacobian(p: BoucWenParameters, y, z, u, x, xdot):
@@ -322,21 +415,14 @@ def state_jacobian(p: BoucWenParameters, y, z, u, x, xdot):
     ndarray, shape (3, 3)
         ∂(ydot, zdot, udot)/∂(y, z, u) in SI units.
     """
-    c0 = p.c0a + p.c0b * u
-    c1 = p.c1a + p.c1b * u
+    c0, c1, alpha = p.c0(u), p.c1(u), p.alpha(u)
+    ydot, _, dzr, dzz = hysteresis(alpha, c0, c1, p.k0, p.gamma, p.beta, p.A, p.n, y, z, x, xdot)
     den = c0 + c1
-    alpha = p.alpha_a + p.alpha_b * u
-    ydot = (alpha * z + c0 * xdot + p.k0 * (x - y)) / den
     dyd = np.array([-p.k0 / den, alpha / den, (p.alpha_b * z + p.c0b * xdot - ydot * (p.c0b + p.c1b)) / den])
-    rel = xdot - ydot
-    az = np.abs(z)
-    azn1 = az ** (p.n - 1.0)
-    dz_drel = p.A - p.beta * az ** p.n - p.gamma * np.sign(rel) * z * azn1
-    dz_dz = -p.n * azn1 * (p.gamma * np.abs(rel) + p.beta * rel * np.sign(z))
     jac = np.zeros((3, 3))
     jac[0] = dyd
-    jac[1] = -dz_drel * dyd
-    jac[1, 1] += dz_dz
+    jac[1] = -dzr * dyd
+    jac[1, 1] += dzz
     jac[2, 2] = -p.eta
     return jac
 

@@ -4,7 +4,8 @@ The identification evaluates the model for whole populations of parameter sets (
 finite-difference Jacobians), so one compiled loop runs over all (parameter set, test) lanes. At a constant
 command the filtered command u equals v and the states are (y, z) only (:func:`simulate_constant_command`); with a
 varying command (steps, ramps) u is integrated exactly for a command linear over each step and enters the (y, z)
-step as an input (:func:`simulate_command`). The equations are stiff (local
+step as an input (:func:`simulate_command`). The model's equations are the damper stage's compiled kernel
+(:func:`mrdesign.damper.boucwen.hysteresis_jacobian`), compiled into these loops. The equations are stiff (local
 eigenvalues ~1e4 1/s), so the step is the L-stable linearly implicit two-stage Rosenbrock method ROS2, which is
 second order for any approximation of the Jacobian (a W-method), so the inputs may be evaluated at the step ends
 without their time derivatives. It is checked against :func:`mrdesign.damper.boucwen.simulate` (Radau) in the
@@ -19,33 +20,19 @@ B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, J. Eng. Mech. 123(3) (1997
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from numba import njit
 
+from ..damper import boucwen
+from ..damper.boucwen import hysteresis_jacobian
+from ..damper.kernel_cache import guard, kernel_cache
+
 GAMMA_ROS2 = 1.0 + 1.0 / np.sqrt(2.0)
+KERNEL_SOURCES = (Path(__file__), Path(boucwen.__file__))  # the loops inline the damper's Bouc–Wen kernel
 
 
-@njit(cache=True)
-def internal_rates(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
-    """ẏ [m/s], ż [m/s] and the 2×2 Jacobian ∂(ẏ, ż)/∂(y, z) of one damper at a constant command."""
-    den = c0 + c1
-    ydot = (alpha * z + c0 * xdot + k0 * (x - y)) / den
-    rel = xdot - ydot
-    az = abs(z)
-    azn1 = az if n == 2.0 else az ** (n - 1.0)
-    azn = azn1 * az
-    sr = 1.0 if rel > 0 else (-1.0 if rel < 0 else 0.0)
-    sz = 1.0 if z > 0 else (-1.0 if z < 0 else 0.0)
-    zdot = rel * (A - beta * azn) - gamma * abs(rel) * z * azn1
-    dz_drel = A - beta * azn - gamma * sr * z * azn1
-    j11 = -k0 / den
-    j12 = alpha / den
-    j21 = -dz_drel * j11
-    j22 = -dz_drel * j12 - n * azn1 * (gamma * abs(rel) + beta * rel * sz)
-    return ydot, zdot, j11, j12, j21, j22
-
-
-@njit(cache=True)
 def _ros2_lanes(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0, out):
     g = 1.0 + 1.0 / np.sqrt(2.0)
     lanes, tests = alpha.shape
@@ -59,23 +46,23 @@ def _ros2_lanes(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0, out):
             for k in range(steps):
                 hk = h[j, k]
                 gh = g * hk
-                ydot, zdot, j11, j12, j21, j22 = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y, z, x[j, k],
-                                                                xdot[j, k])
+                ydot, zdot, j11, j12, j21, j22 = hysteresis_jacobian(a, b0, b1, s0, gm, bt, aa, n, y, z, x[j, k],
+                                                                     xdot[j, k])
                 out[lane, j, k] = ydot
                 # W = I - g h J, solved by Cramer's rule
                 w11, w12, w21, w22 = 1.0 - gh * j11, -gh * j12, -gh * j21, 1.0 - gh * j22
                 inv_det = 1.0 / (w11 * w22 - w12 * w21)
                 k1y = (w22 * ydot - w12 * zdot) * inv_det
                 k1z = (w11 * zdot - w21 * ydot) * inv_det
-                ydot2, zdot2, _, _, _, _ = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y + hk * k1y, z + hk * k1z,
-                                                          x[j, k + 1], xdot[j, k + 1])
+                ydot2, zdot2, _, _, _, _ = hysteresis_jacobian(a, b0, b1, s0, gm, bt, aa, n, y + hk * k1y,
+                                                               z + hk * k1z, x[j, k + 1], xdot[j, k + 1])
                 r2y, r2z = ydot2 - 2.0 * k1y, zdot2 - 2.0 * k1z
                 k2y = (w22 * r2y - w12 * r2z) * inv_det
                 k2z = (w11 * r2z - w21 * r2y) * inv_det
                 y += hk * (1.5 * k1y + 0.5 * k2y)
                 z += hk * (1.5 * k1z + 0.5 * k2z)
-            out[lane, j, steps] = internal_rates(a, b0, b1, s0, gm, bt, aa, n, y, z, x[j, steps],
-                                                 xdot[j, steps])[0]
+            out[lane, j, steps] = hysteresis_jacobian(a, b0, b1, s0, gm, bt, aa, n, y, z, x[j, steps],
+                                                      xdot[j, steps])[0]
 
 
 def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0=None):
@@ -115,7 +102,6 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
     return np.moveaxis(out, 2, 0).reshape((x.shape[0],) + shape)
 
 
-@njit(cache=True)
 def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
     """ROS2 over (lane, test) with a time-varying command filtered exactly: u̇ = −η (u − v), v linear per step.
 
@@ -139,27 +125,31 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
                 slope = (v[j, k + 1] - v[j, k]) / hk
                 decay = np.exp(-eta * hk)
                 u_next = v[j, k + 1] - slope / eta + (u - v[j, k] + slope / eta) * decay
-                ydot, zdot, j11, j12, j21, j22 = internal_rates(aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt,
-                                                                A, n, y, z, x[j, k], xdot[j, k])
+                ydot, zdot, j11, j12, j21, j22 = hysteresis_jacobian(aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0,
+                                                                     gm, bt, A, n, y, z, x[j, k], xdot[j, k])
                 out_ydot[lane, j, k] = ydot
                 out_u[lane, j, k] = u
                 w11, w12, w21, w22 = 1.0 - gh * j11, -gh * j12, -gh * j21, 1.0 - gh * j22
                 inv_det = 1.0 / (w11 * w22 - w12 * w21)
                 k1y = (w22 * ydot - w12 * zdot) * inv_det
                 k1z = (w11 * zdot - w21 * ydot) * inv_det
-                ydot2, zdot2, _, _, _, _ = internal_rates(aa + ab * u_next, c0a + c0b * u_next, c1a + c1b * u_next,
-                                                          k0, gm, bt, A, n, y + hk * k1y, z + hk * k1z,
-                                                          x[j, k + 1], xdot[j, k + 1])
+                ydot2, zdot2, _, _, _, _ = hysteresis_jacobian(aa + ab * u_next, c0a + c0b * u_next,
+                                                               c1a + c1b * u_next, k0, gm, bt, A, n, y + hk * k1y,
+                                                               z + hk * k1z, x[j, k + 1], xdot[j, k + 1])
                 r2y, r2z = ydot2 - 2.0 * k1y, zdot2 - 2.0 * k1z
                 k2y = (w22 * r2y - w12 * r2z) * inv_det
                 k2z = (w11 * r2z - w21 * r2y) * inv_det
                 y += hk * (1.5 * k1y + 0.5 * k2y)
                 z += hk * (1.5 * k1z + 0.5 * k2z)
                 u = u_next
-            out_ydot[lane, j, steps] = internal_rates(aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt, A, n, y,
-                                                      z, x[j, steps], xdot[j, steps])[0]
+            out_ydot[lane, j, steps] = hysteresis_jacobian(aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt, A,
+                                                           n, y, z, x[j, steps], xdot[j, steps])[0]
             out_u[lane, j, steps] = u
 
+
+with kernel_cache(KERNEL_SOURCES):  # cached with the sources they inline, read through the corrupt-entry guard
+    _ros2_lanes = guard(njit(cache=True)(_ros2_lanes))
+    _ros2_command_lanes = guard(njit(cache=True)(_ros2_command_lanes))
 
 LAW_ORDER = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta")
 

@@ -26,8 +26,8 @@ import numba
 import numpy as np
 from numba import njit, types
 
-from .forces import boucwen_relative_velocity, boucwen_zdot
-from .kernel_cache import compiled
+from ..damper.boucwen import damper_zdot
+from ..damper.kernel_cache import compiled
 from .model import I_BEARING, I_DAMPER, damper_motion, project_constraints, rhs, sensor_signals, spin_state
 
 # Dormand-Prince 5(4) tableau
@@ -200,7 +200,7 @@ def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol):
         tol = 1e-4 * atol[j]  # Newton converges quadratically: the error left is far smaller
         ok = False
         for _ in range(NEWTON_MAX):
-            zd, dzd = boucwen_zdot(bw, Yi[j - 1], z, Yi[j + 1], xs[i], xds[i])
+            zd, dzd, _ = damper_zdot(bw, Yi[j - 1], z, Yi[j + 1], xs[i], xds[i])
             g = z - base[i] - hg * zd
             dg = 1.0 - hg * dzd
             if not dg > 0.0:
@@ -232,7 +232,7 @@ def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out, known_motion=Fals
         damper_motion(Y, dampers, xs, xds)
     for i in range(nd):
         j = d0 + 3 * i
-        out[2 * i] = boucwen_relative_velocity(bw, Y[j], Y[j + 1], Y[j + 2], xs[i], xds[i])
+        out[2 * i] = damper_zdot(bw, Y[j], Y[j + 1], Y[j + 2], xs[i], xds[i])[2]
         out[2 * i + 1] = Y[j + 1]
 
 
@@ -558,7 +558,7 @@ def integrate_closed_loop(*args):
     sig = tuple(types.FunctionType(LAW_SIGNATURE) if i == 20 else numba.typeof(a) for i, a in enumerate(args))
     loop = _CLOSED_LOOPS.get(sig)
     if loop is None:
-        from . import KERNEL_CACHE_DIR  # it inlines the model: cached with the other kernels (see the package)
+        from . import KERNEL_SOURCES  # it inlines the model: cached with the other kernels (see the package)
 
-        loop = _CLOSED_LOOPS[sig] = compiled(_closed_loop, sig, KERNEL_CACHE_DIR)
+        loop = _CLOSED_LOOPS[sig] = compiled(_closed_loop, sig, KERNEL_SOURCES)
     return loop(*args)

@@ -18,12 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from ..damper.boucwen import BoucWenParameters
+from ..damper.boucwen import PACKED_ORDER, BoucWenParameters, damper_rates
 from ..errors import InputError
 from .bearings import N_COMPOSITE, composite_constraints, radial_bearing
 from .bodies import constrained_solve, spatial_solve
 from .config import MachineConfig, unbalance_masses
-from .forces import BOUCWEN_ORDER, boucwen_rates, foot_normal, hunt_crossley, lugre_rate
+from .forces import foot_normal, hunt_crossley, lugre_rate
 from .rotation import add, cross, dot, mul, quat_rotate_body, rot, scale, sub, tmul
 
 BEARINGS = ("revolute", "composite")
@@ -193,8 +193,7 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     spin = spin_table(cfg["spin_profile"]["t"], cfg["spin_profile"]["rpm"])
     if damper is None and dmp["model"] == "boucwen":
         damper = BoucWenParameters.thesis().scaled(dmp["force_scale"])
-    bw = (np.array([getattr(damper, k) for k in BOUCWEN_ORDER], float) if damper is not None
-          else np.zeros(len(BOUCWEN_ORDER)))
+    bw = damper.packed() if damper is not None else np.zeros(len(PACKED_ORDER))
     par = (P, Jt, Ct, Jd, Cd, unb if not composite else np.zeros((0, 4)), springs, dampers, feet_b, stations, spin, bw)
     nb = 3 if composite else 2
     nd, nf, ns = len(dampers), len(feet_b), len(springs)
@@ -441,7 +440,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         xdot = dot(e, sub(vb, va))
         j = D0 + 3 * i
         if boucwen:
-            ydot, zdot, udot, f = boucwen_rates(bw, y[j], y[j + 1], y[j + 2], x, xdot, volts[i])
+            ydot, zdot, udot, f = damper_rates(bw, y[j], y[j + 1], y[j + 2], x, xdot, volts[i])
             dy[j], dy[j + 1], dy[j + 2] = ydot, zdot, udot
         else:
             f = P[I_CLIN] * xdot

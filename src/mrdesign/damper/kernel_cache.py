@@ -1,4 +1,4 @@
-"""The on-disk cache of the compiled kernels: where it lives, and recovery from a corrupt entry.
+"""The on-disk cache of the compiled (numba) kernels: where it lives, and recovery from a corrupt entry.
 
 Numba keeps each cached function in an index file (``.nbi``) and one data file per signature (``.nbc``), both
 pickles. A truncated, emptied or overwritten file makes numba's loader raise (EOFError, UnpicklingError, ...) at
@@ -6,6 +6,11 @@ the function's first call, in this run and every later one, until someone delete
 cached kernel of the machine (and of the control laws) loads through a guard instead: an entry that cannot be
 read is reported with a :class:`KernelCacheWarning`, its index cleared, and the kernel compiled again and saved
 over it, so only the run that finds it pays the compilation.
+
+Numba's own cache only checks the file that defines a function, so a kernel that inlines code from another module
+(the machine's integrator inlines its model, the model and the fit's simulator the Bouc–Wen kernel of
+:mod:`.boucwen`) could be loaded stale after an edit or an upgrade and silently compute with old physics. Such
+kernels are cached in a folder named after a hash of all the sources they inline (:func:`kernel_cache`).
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import os
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 from numba import njit
@@ -23,19 +29,30 @@ class KernelCacheWarning(RuntimeWarning):
     """A cached compiled kernel could not be read; it is compiled again."""
 
 
-def kernel_cache_dir() -> str:
-    """The cache folder of the machine's kernels: named after a hash of this package's sources.
-
-    Numba's own cache only checks the file that defines a function, so a kernel that inlines code from another
-    module (the integrator inlines the model, the model the force laws) could otherwise be loaded stale after an
-    edit or an upgrade and silently compute with old physics.
-    """
+def kernel_cache_dir(sources) -> str:
+    """The cache folder for kernels compiled from the files ``sources``: named after a hash of their contents."""
     digest = hashlib.sha256()
-    for path in sorted(Path(__file__).parent.glob("*.py")):
+    for path in sorted(Path(p) for p in sources):
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return str(root / "mrdesign" / "numba" / digest.hexdigest()[:16])
+
+
+@contextmanager
+def kernel_cache(sources):
+    """Kernels decorated inside this block cache in :func:`kernel_cache_dir` of ``sources`` (unless the user set
+    NUMBA_CACHE_DIR); yields that folder."""
+    import numba
+
+    folder = kernel_cache_dir(sources)
+    previous = numba.config.CACHE_DIR
+    if not os.environ.get("NUMBA_CACHE_DIR"):  # a user's explicit choice wins
+        numba.config.CACHE_DIR = folder
+    try:
+        yield folder
+    finally:
+        numba.config.CACHE_DIR = previous
 
 
 def guard(dispatcher: Dispatcher) -> Dispatcher:
@@ -70,18 +87,14 @@ def guard_module(module) -> None:
             guard(value)
 
 
-def compiled(py_func, signature, cache_dir=None) -> Dispatcher:
+def compiled(py_func, signature, sources=None) -> Dispatcher:
     """``py_func`` compiled now for ``signature`` only (as ``njit(signature, cache=True)``), loaded through
-    :func:`guard`; in ``cache_dir`` if given (else numba's default folder)."""
-    import numba
-
-    previous = numba.config.CACHE_DIR
-    if cache_dir is not None and not os.environ.get("NUMBA_CACHE_DIR"):
-        numba.config.CACHE_DIR = cache_dir
-    try:
+    :func:`guard`; cached in :func:`kernel_cache_dir` of ``sources`` if given (else numba's default folder)."""
+    if sources is None:
         dispatcher = guard(njit(cache=True)(py_func))  # lazy: the guard is in place before the first load
-    finally:
-        numba.config.CACHE_DIR = previous
+    else:
+        with kernel_cache(sources):
+            dispatcher = guard(njit(cache=True)(py_func))
     dispatcher.compile(signature)
     dispatcher.disable_compile()  # arguments convert to this signature (a law's dispatcher to its function type)
     return dispatcher
