@@ -6,7 +6,8 @@ For each bearing model: the default run (the reference machine's 90 s spin profi
 tight-tolerance reference run with the other integrator (explicit Dormand–Prince at rtol 1e-10), against which each
 run's error is given: the largest difference of the tub and case displacement histories, and of the summary's peak
 and RMS tub displacements. Then the four-case comparison ``mrdesign machine --compare off,on,pi,pid`` (two at a
-time, as the command runs it) without its figures, and with them.
+time, as the command runs it) without its figures, and with them: wall time, and the CPU time of all its processes
+(on a shared machine wall time also counts the other processes' share).
 
 ``--before SRC`` times the same runs with another source tree of mrdesign (its ``src`` folder, e.g. an older
 checkout: ``git archive <commit> src | tar -x -C /tmp/old``) in subprocesses, interleaved with this version's runs
@@ -20,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -99,11 +101,19 @@ def before_run(src, bearing, duration, tmp):
     return info
 
 
+def _children_cpu():
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def compare_wall(src, tmp, figures=True):
+    """Wall time of the four-case comparison [s] and the CPU time of its whole process tree [s]."""
     out = Path(tmp) / f"compare_{'old' if src else 'new'}_{figures}"
     extra = [] if figures else ["--no-figures"]
+    cpu = _children_cpu()
     text = _python(src, _COMPARE, out, *extra)
-    return float([line for line in text.splitlines() if line.startswith("WALL")][-1].split()[1])
+    cpu = _children_cpu() - cpu
+    return float([line for line in text.splitlines() if line.startswith("WALL")][-1].split()[1]), cpu
 
 
 def main():
@@ -165,14 +175,18 @@ def main():
                 ratios.append(f"{bearing}: {c_old / cpu:.2f}x less CPU time than before ({c_old:.2f} s -> {cpu:.2f} s; "
                               f"median walls {w_old:.2f} s -> {wall:.2f} s)")
         if not args.no_compare:
+            compare_wall(None, tmp, False)  # warm-up: the closed loop and the control laws compiled and cached
             for figures in (False, True):
-                load = os.getloadavg()[0]
-                new = compare_wall(None, tmp, figures)
-                line = f"four-case comparison {'with' if figures else 'without'} figures: {new:.1f} s wall"
-                if args.before and figures:  # the earlier version writes its figures in any case
-                    old = compare_wall(args.before, tmp, figures)
-                    line += f" (before: {old:.1f} s, {old / new:.2f}x)"
-                print(line + f", load average {load:.1f} at its start")
+                for _ in range(args.repeat):
+                    load = os.getloadavg()[0]
+                    new, new_cpu = compare_wall(None, tmp, figures)
+                    line = (f"four-case comparison {'with' if figures else 'without'} figures: {new:.1f} s wall, "
+                            f"{new_cpu:.1f} s CPU (all processes)")
+                    if args.before:
+                        old, old_cpu = compare_wall(args.before, tmp, figures)
+                        line += (f"; before: {old:.1f} s wall, {old_cpu:.1f} s CPU ({old / new:.2f}x wall, "
+                                 f"{old_cpu / new_cpu:.2f}x CPU)")
+                    print(line + f", load average {load:.1f} at its start", flush=True)
     for r in ratios:
         print(r)
     print(f"load average at end {os.getloadavg()[0]:.1f}")
