@@ -8,12 +8,12 @@ default, so a plain piston file is a complete design; unknown keys are errors.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
-from ..geometry import design_path, load_piston
+from ..magnetics.cad import CadPiston
+from ..magnetics.geometry import PistonGeometry, design_path, load_piston
 from ..io import read_toml
 from .electrics import CurrentDriver
 
@@ -59,7 +59,7 @@ class Hydraulics:
         ``bingham`` (exact plates), ``approximate`` (Yang et al. 2002) or ``herschel-bulkley``.
     yield_model : str
         ``poles``: each pole an active length at the τy of its mean |B|, the rest of the gap field free;
-        ``profile``: τy(z) along the whole gap, fringing included (:mod:`.field_table`).
+        ``profile``: τy(z) along the whole gap, fringing included (:mod:`mrdesign.gapfield`).
     flow_index : float
         Herschel–Bulkley exponent m [-] (1 is Bingham).
     consistency_Pa_sm : float or None
@@ -124,15 +124,15 @@ class DamperDesign:
     Parameters
     ----------
     piston : Piston
-        Piston, gap, coil and materials: parametric (:class:`~mrdesign.geometry.PistonGeometry`) or from
-        CAD (:class:`~mrdesign.cad.CadPiston`).
+        Piston, gap, coil and materials: parametric (:class:`~mrdesign.magnetics.geometry.PistonGeometry`) or from
+        CAD (:class:`~mrdesign.magnetics.cad.CadPiston`).
     hydraulics : Hydraulics
         Stroke, friction, accumulator, compressibility and flow model.
     driver : CurrentDriver
         Command voltage → coil current.
     """
 
-    piston: object
+    piston: PistonGeometry | CadPiston
     hydraulics: Hydraulics = Hydraulics()
     driver: CurrentDriver = CurrentDriver()
 

@@ -9,8 +9,8 @@ both sides or neither, and the bore beyond it holds a chosen material (fluid by 
 Coordinates: r radial, z axial, origin on the axis at the middle of the piston; all lengths in metres.
 
 Nothing here solves anything: :meth:`PistonGeometry.build_gmsh_model` only adds geometry, named physical
-groups and a mesh-size field to the current gmsh model (see :mod:`mrdesign.mesh` to mesh it). A piston
-drawn in CAD instead is a :class:`mrdesign.cad.CadPiston`; both offer the interface of :class:`Piston`.
+groups and a mesh-size field to the current gmsh model (see :mod:`mrdesign.magnetics.mesh` to mesh it). A piston
+drawn in CAD instead is a :class:`mrdesign.magnetics.cad.CadPiston`; both offer the interface of :class:`Piston`.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from typing import Protocol
 
 import numpy as np
 
-from .errors import InputError
-from .io import read_toml
+from ..errors import InputError
+from ..io import read_toml
 
 BOUNDARY_GROUPS = ("axis", "far")
 DEFAULT_MATERIALS = {"core": "AISI 1018", "housing": "AISI 1018", "rod": "AISI 1018",
@@ -60,7 +60,7 @@ MAX_LENGTH = 2.0
 # Smallest non-zero size of a piston part [m]: far above the CAD kernel's tolerance (1e-7 m).
 MIN_LENGTH = 1e-5
 
-DESIGNS = Path(__file__).parent / "data" / "designs"
+DESIGNS = Path(__file__).parent.parent / "data" / "designs"
 """The shipped designs (package data; ``geometry/`` in the source tree points here)."""
 
 GROWTH = 0.25
@@ -79,7 +79,7 @@ class CoilRegion:
 class Piston(Protocol):
     """What the magnetic stage and the damper need of a piston, however it was drawn.
 
-    Implemented by :class:`PistonGeometry` (parametric) and :class:`mrdesign.cad.CadPiston` (a gmsh
+    Implemented by :class:`PistonGeometry` (parametric) and :class:`mrdesign.magnetics.cad.CadPiston` (a gmsh
     model). Lengths in metres; pole spans and the gap from the drawing, in z order.
     """
 
@@ -286,7 +286,7 @@ class PistonGeometry:
                        f"got {self.wire_resistivity!r}")
         if self.rod_sides not in ROD_SIDES:
             self._fail("piston.rod", f"must be one of {ROD_SIDES}, got {self.rod_sides!r}")
-        for i, turns in enumerate(self._per_coil("coil.turns", self.turns)):
+        for turns in self._per_coil("coil.turns", self.turns):
             if not isinstance(turns, int) or isinstance(turns, bool) or not 1 <= turns <= 100_000:
                 self._fail("coil.turns", f"must be a whole number in 1..100000, got {turns!r}")
         if not isinstance(self.gap_elements, int) or isinstance(self.gap_elements, bool) or not 1 <= self.gap_elements <= 50:
@@ -459,12 +459,12 @@ class PistonGeometry:
         return [f"pole_gap_{k + 1}" for k in range(len(self.pole_lengths))]
 
     def polygons(self) -> dict[str, list[list[tuple[float, float]]]]:
-        """The regions of the r–z half plane as disjoint polygons [(r, z), ...] [m], by mesh group.
+        """The regions of the r–z half plane as disjoint polygons, lists of (r, z) vertices [m], by mesh group.
 
         Material regions partition the device; the pole gaps (``pole_gap_k``) repeat parts of the fluid
         gap for post-processing. The air is what the polygons leave of the outer rectangle.
         """
-        R, g, c, t = self.radius, self.gap, self.chamfer, self.bridge_thickness
+        R, c, t = self.radius, self.chamfer, self.bridge_thickness
         r_in, r_out = self.housing_inner_radius, self.housing_outer_radius
         z_bot, z_top = self.gap_extent()
         z_lo, z_hi = z_bot - self.housing_extension, z_top + self.housing_extension
@@ -627,7 +627,7 @@ def design_path(spec) -> Path:
 
 def load_piston(spec):
     """Read a piston from a design file or shipped name: parametric, or a CAD model if it has a
-    ``[model]`` section (:class:`mrdesign.cad.CadPiston`)."""
+    ``[model]`` section (:class:`mrdesign.magnetics.cad.CadPiston`)."""
     path = design_path(spec)
     data = read_toml(path)
     if "model" in data:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import platform
 import shutil
 import time
@@ -24,9 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .errors import InputError
-from .io import read_toml, write_json
+from .. import __version__
+from ..errors import InputError
+from ..io import read_toml, write_json
+
+log = logging.getLogger(__name__)
 
 ORDER = ("fem", "map", "fit", "machine", "report")
 """The stages, in order; forcing one forces all after it."""
@@ -86,7 +89,7 @@ class Pipeline:
             raise InputError("must be a section [design] with one key: geometry (a design file relative to this "
                              "file, or a shipped design name)", source=src, field="design")
         design_file = _design_file(design["geometry"], path)
-        from .damper.design import DamperDesign
+        from ..damper.design import DamperDesign
 
         dd = DamperDesign.from_toml(design_file)
         i_max = dd.driver.current_max_A
@@ -117,7 +120,7 @@ class Pipeline:
 
 
 def _design_file(spec, pipeline_path: Path) -> Path:
-    from .geometry import design_path
+    from ..magnetics.geometry import design_path
 
     if not isinstance(spec, str):
         raise InputError(f"must be a file name or a shipped design name, got {spec!r}", source=str(pipeline_path),
@@ -172,7 +175,7 @@ def _fill_currents(settings, i_max, source, stage_currents):
 
 def _check(settings, design, source):
     """Ranges of the remaining settings."""
-    from .control.library import NAMES
+    from ..control.library import NAMES
 
     m, f, mc = settings["map"], settings["fit"], settings["machine"]
     half_stroke = design.hydraulics.stroke_m / 2
@@ -216,7 +219,7 @@ def file_sha256(path) -> str:
 
 def material_files(design_file: Path, piston) -> dict:
     """{part: file} of every material read from a file: user curves and the shipped tables alike."""
-    from .materials.library import DATA, FLUIDS, STEELS
+    from ..materials.library import DATA, FLUIDS, STEELS
 
     files = {}
     for part, spec in sorted(piston.materials.items()):
@@ -232,8 +235,8 @@ def material_files(design_file: Path, piston) -> dict:
 
 def stage_inputs(pipe: Pipeline) -> dict:
     """{stage: {component: value}}: what each stage's key is made of, before the upstream keys."""
-    from .damper.design import DamperDesign
-    from .damper.field_table import field_key
+    from ..damper.design import DamperDesign
+    from ..gapfield import field_key
 
     design = DamperDesign.from_toml(pipe.design_file)
     s = pipe.settings
@@ -257,7 +260,7 @@ def stage_inputs(pipe: Pipeline) -> dict:
 
 def input_files(pipe: Pipeline) -> dict:
     """{stage: {component: file path}} of the files each stage's key hashes (for the report)."""
-    from .damper.design import DamperDesign
+    from ..damper.design import DamperDesign
 
     design = DamperDesign.from_toml(pipe.design_file)
     fem = {f"material file {part}": str(f) for part, f in material_files(pipe.design_file, design.piston).items()}
@@ -364,11 +367,15 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
         Recompute this stage and all after it.
     progress : callable, optional
         Called with one-line messages.
+        The same messages go to the logger ``mrdesign.pipeline.run`` at level INFO.
     """
     from .stages import STAGES, Context
 
     out = Path(out)
-    say = progress or (lambda m: None)
+    def say(message):  # every message is logged; the caller's callback sees it too
+        log.info(message)
+        if progress is not None:
+            progress(message)
     dirs = {s: out / s for s in pipe.stages}
     result = RunResult(out)
     _, components = stage_keys(pipe)
