@@ -460,23 +460,38 @@ def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, m
     k1 = np.empty(n)
     dy = np.empty(n)
     worst = 0.0
-    composite = par[0][I_BEARING] > 0.5
     for k in range(k0, k1_):
         t = k * dt
-        rhs(t, y, dy, par, volts, ws, aux[k], True)
-        for i in range(n):
-            states[k, i] = y[i]
-        worst = max(worst, aux[k, aux.shape[1] - 1])
+        worst = _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst)
         for j in range(n_sub):
-            ts = t + j * dt / n_sub
-            te = t + (j + 1) * dt / n_sub
-            status, h = integrate_span(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
-                                       errv, implicit_method)
+            status, h, worst = _advance(t + j * dt / n_sub, t + (j + 1) * dt / n_sub, y, h, par, volts, ws, atol,
+                                        rtol, n_bodies, max_steps, k1, stats, errv, implicit_method,
+                                        projection_iterations, worst)
             if status != STATUS_OK:
                 return status, k, h, worst
-            if composite:
-                worst = max(worst, project_constraints(te, y, par, ws, projection_iterations))
     return STATUS_OK, -1, h, worst
+
+
+@njit(cache=True)
+def _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst):
+    """Store the state and the auxiliary outputs of output sample ``k`` at time ``t`` [s]; returns the largest
+    constraint violation [m] so far."""
+    rhs(t, y, dy, par, volts, ws, aux[k], True)
+    for i in range(y.shape[0]):
+        states[k, i] = y[i]
+    return max(worst, aux[k, aux.shape[1] - 1])
+
+
+@njit(cache=True)
+def _advance(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv, implicit_method,
+             projection_iterations, worst):
+    """Integrate from ``ts`` to ``te`` [s] (:func:`integrate_span`), then project a composite bearing's state onto
+    its constraints; returns (status, proposed step, largest constraint violation [m] so far)."""
+    status, h = integrate_span(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv,
+                               implicit_method)
+    if status == STATUS_OK and par[0][I_BEARING] > 0.5:
+        worst = max(worst, project_constraints(te, y, par, ws, projection_iterations))
+    return status, h, worst
 
 
 SIGNAL_ROWS = ("stroke_m", "stroke_velocity_m_s", "tub_displacement_y_m", "tub_velocity_y_m_s", "case_accel_m_s2",
@@ -513,14 +528,10 @@ def _closed_loop(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_st
     raw = np.empty(nd)
     rpm_per_rad_s = 30.0 / np.pi
     worst = 0.0
-    composite = par[0][I_BEARING] > 0.5
     lo, hi = law_par[0], law_par[1]
     for k in range(k0, k1_):
         t = k * dt
-        rhs(t, y, dy, par, volts, ws, aux[k], True)
-        for i in range(n):
-            states[k, i] = y[i]
-        worst = max(worst, aux[k, aux.shape[1] - 1])
+        worst = _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst)
         for j in range(n_sub):
             ts = t + j * dt / n_sub
             sensor_signals(ts, y, dy, volts, par, ws, aux_s, nodes, p0, i_stroke, i_accel, disp, vel, signals)
@@ -535,13 +546,10 @@ def _closed_loop(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_st
             if j == 0:
                 for i in range(nd):
                     volts_hist[k, i] = volts[i]
-            te = t + (j + 1) * dt / n_sub
-            status, h = integrate_span(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
-                                       errv, implicit_method)
+            status, h, worst = _advance(ts, t + (j + 1) * dt / n_sub, y, h, par, volts, ws, atol, rtol, n_bodies,
+                                        max_steps, k1, stats, errv, implicit_method, projection_iterations, worst)
             if status != STATUS_OK:
                 return status, k, h, worst
-            if composite:
-                worst = max(worst, project_constraints(te, y, par, ws, projection_iterations))
     return STATUS_OK, -1, h, worst
 
 
