@@ -111,12 +111,23 @@ def _signals(sensors, needs_force=False) -> np.ndarray:
     return out
 
 
+_COMPILED = {}
+
+
+def law_kernel(law):
+    """The compiled form (:data:`LAW_SIGNATURE`) of a law function, compiled (or loaded from the cache) at its first
+    use, so importing the controllers costs nothing."""
+    if law not in _COMPILED:
+        _COMPILED[law] = compiled(law, LAW_SIGNATURE)
+    return _COMPILED[law]
+
+
 class Controller:
     """Base class: a sampled controller with limits; subclasses implement ``command(sensors)``.
 
-    A subclass may instead give a compiled law (:data:`LAW_SIGNATURE`) as the class attribute ``law`` with its
-    parameters from ``law_parameters()`` and the size of its own memory from ``memory_size(n)``; ``command`` then
-    runs that law, and the simulator runs it inside its compiled loop.
+    A subclass may instead give a law (a numba-compilable function of :data:`LAW_SIGNATURE`) as the class attribute
+    ``law`` with its parameters from ``law_parameters()`` and the size of its own memory from ``memory_size(n)``;
+    ``command`` then runs that law compiled, and the simulator runs it inside its compiled loop.
     """
 
     name = "controller"
@@ -159,7 +170,7 @@ class Controller:
             self._state = np.zeros(HEADER + 4 * n + self.memory_size(n))
         lim = self.limits
         par = np.array([lim.v_min, lim.v_max, lim.dt] + [float(p) for p in self.law_parameters()])
-        return self.law, par, self._state
+        return law_kernel(self.law), par, self._state
 
     def command(self, sensors) -> np.ndarray:
         """The raw command [V] per damper, before the clip to the command range."""
@@ -191,7 +202,7 @@ def _passive_law(par, state, t, rpm, signals, out):
 class Passive(Controller):
     """A constant command: ``passive-off`` at 0 V, ``passive-on`` at 2.25 V."""
 
-    law = staticmethod(compiled(_passive_law, LAW_SIGNATURE))
+    law = staticmethod(_passive_law)
 
     def __init__(self, voltage: float, limits: Limits = Limits()):
         super().__init__(limits)
@@ -262,7 +273,7 @@ class PIDVoltage(Controller):
         Time constant of the derivative filter [s].
     """
 
-    law = staticmethod(compiled(_pid_law, LAW_SIGNATURE))
+    law = staticmethod(_pid_law)
 
     def __init__(self, kp, ki, kd=0.0, signal="stroke", setpoint=0.0, derivative_filter_s=5e-3,
                  limits: Limits = Limits()):
@@ -338,7 +349,7 @@ class PIForceClippedOptimal(Controller):
     """
 
     name = "PI clipped-optimal"
-    law = staticmethod(compiled(_clipped_optimal_law, LAW_SIGNATURE))
+    law = staticmethod(_clipped_optimal_law)
     needs_force = True
 
     def __init__(self, kp, ki, signal="stroke_velocity", leak_s=1.0, integral_limit=1.0, limits: Limits = Limits()):
@@ -388,7 +399,7 @@ class Skyhook(Controller):
         Command per absolute velocity for ``continuous`` [V s/m].
     """
 
-    law = staticmethod(compiled(_skyhook_law, LAW_SIGNATURE))
+    law = staticmethod(_skyhook_law)
 
     def __init__(self, mode="on-off", gain=20.0, limits: Limits = Limits()):
         super().__init__(limits)
@@ -434,7 +445,7 @@ class SpeedScheduled(Controller):
     """
 
     name = "speed scheduled"
-    law = staticmethod(compiled(_speed_scheduled_law, LAW_SIGNATURE))
+    law = staticmethod(_speed_scheduled_law)
 
     def __init__(self, band_rpm=(60.0, 300.0), v_in=V_MAX, v_out=0.0, hysteresis_rpm=5.0, limits: Limits = Limits()):
         super().__init__(limits)
@@ -498,7 +509,7 @@ class VibrationScheduled(Controller):
     """
 
     name = "vibration scheduled"
-    law = staticmethod(compiled(_vibration_scheduled_law, LAW_SIGNATURE))
+    law = staticmethod(_vibration_scheduled_law)
 
     def __init__(self, threshold_m=0.004, v_in=V_MAX, v_out=0.0, decay_s=0.5, release=0.7, limits: Limits = Limits()):
         super().__init__(limits)
