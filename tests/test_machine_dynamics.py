@@ -186,7 +186,9 @@ def test_small_amplitude_decay_with_boucwen_dampers_matches_damped_eigenvalue():
     y_eq = static_equilibrium(model)
     basis = constraint_basis(model, y_eq)
     lam, vecs = np.linalg.eig(small_amplitude_system(model, y_eq, basis))
-    k = min(np.nonzero(lam.imag > 0)[0], key=lambda i: lam[i].imag)
+    # oscillating modes only: the system also has a repeated zero eigenvalue, which the eigensolver may return as a
+    # pair of order ±1e-16 i depending on the last bit of the matrix (it does with the single Bouc-Wen kernel)
+    k = min(np.nonzero(lam.imag > 1e-9 * np.abs(lam).max())[0], key=lambda i: lam[i].imag)
     m, o = basis.shape[1], model.offsets["damper"]
     v = vecs[:, k].real / np.abs(vecs[:12, k]).max() * 1e-6
     dq, dv = basis @ v[:m], basis @ v[m:2 * m]
