@@ -18,17 +18,22 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from ..damper.boucwen import BoucWenParameters
+from ..damper.boucwen import PACKED_ORDER, BoucWenParameters, damper_rates
 from ..errors import InputError
 from .bearings import N_COMPOSITE, composite_constraints, radial_bearing
 from .bodies import constrained_solve, spatial_solve
 from .config import MachineConfig, unbalance_masses
-from .forces import BOUCWEN_ORDER, boucwen_rates, foot_normal, hunt_crossley, lugre_rate
+from .forces import foot_normal, hunt_crossley, lugre_rate
 from .rotation import add, cross, dot, mul, quat_rotate_body, rot, scale, sub, tmul
 
 BEARINGS = ("revolute", "composite")
 STANDARD_GRAVITY = 9.80665  # m/s^2 (CGPM 1901)
 BAUMGARTE_RATE = 200.0  # 1/s: well above the tub modes, well below the step-size limit
+PENETRATION_LIMIT_M = 0.02
+"""Deepest contact penetration a run may reach [m]: a foot 20 mm into the floor carries 10 kN on the shipped
+5e5 N/m (50 times its static load), a tub stop or drum rim 20 mm into its counterpart 2.8 kN on the shipped
+K = 1e6 N/m^1.5 (twice the 0.5 kg unbalance's force at 1000 rpm); beyond it the contact laws are outside their
+range and the run stops (:class:`mrdesign.machine.failures.ContactPenetrationError`)."""
 
 # indices into the scalar parameter vector P
 (I_G, I_CASE_M, I_CASE_J, I_TUB_M, I_DRUM_JA, I_DRUM_M, I_FLOOR, I_KN, I_CN, I_MUS, I_MUK, I_SIG0, I_SIG1, I_VS,
@@ -78,6 +83,16 @@ class Model:
 
     def workspace(self):
         return make_workspace(self.par[5].shape[0])
+
+    @property
+    def state_names(self) -> list:
+        """Name of each entry of the state vector (units as in the module docstring)."""
+        bodies = ("case", "tub", "drum")[:self.n_bodies]
+        names = [f"{b}_{q}" for b in bodies for q in ("x", "y", "z", "q0", "q1", "q2", "q3", "vx", "vy", "vz",
+                                                      "wx", "wy", "wz")]
+        names += [f"damper{i + 1}_{q}" for i in range(self.n_dampers) for q in ("y", "z", "u")]
+        names += [f"foot{i + 1}_bristle_{q}" for i in range(self.n_feet) for q in ("x", "z")]
+        return names + list(ACCUMULATORS)
 
     def derivative(self, t, y, volts, want_aux=False, at_rest=False):
         """(ẏ, aux) at time ``t`` [s] for command voltages ``volts`` [V] (one per damper).
@@ -178,8 +193,7 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     spin = spin_table(cfg["spin_profile"]["t"], cfg["spin_profile"]["rpm"])
     if damper is None and dmp["model"] == "boucwen":
         damper = BoucWenParameters.thesis().scaled(dmp["force_scale"])
-    bw = (np.array([getattr(damper, k) for k in BOUCWEN_ORDER], float) if damper is not None
-          else np.zeros(len(BOUCWEN_ORDER)))
+    bw = damper.packed() if damper is not None else np.zeros(len(PACKED_ORDER))
     par = (P, Jt, Ct, Jd, Cd, unb if not composite else np.zeros((0, 4)), springs, dampers, feet_b, stations, spin, bw)
     nb = 3 if composite else 2
     nd, nf, ns = len(dampers), len(feet_b), len(springs)
@@ -191,7 +205,7 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
                  + [f"tub_cabinet_contact{i + 1}_N" for i in range(len(stations))] + ["tub_cabinet_contact_axial_N"]
                  + ["bearing_force_N", "tub_drum_contact_N", "drive_torque_Nm"]
                  + [f"case_accel_damper{i + 1}_m_s2" for i in range(nd)]
-                 + ["constraint_violation_m"])
+                 + ["max_penetration_m", "constraint_violation_m"])
     scales = state_scales(nb, nd, nf)
     return Model(cfg, bearing, damper if dmp["model"] == "boucwen" else None, par, nb, n_state, offsets,
                  aux_names, scales)
@@ -351,6 +365,28 @@ def tub_node_motion(y, nodes, p0, disp, vel):
 
 
 @njit(cache=True)
+def sensor_signals(t, y, dy, volts, par, ws, aux, nodes, p0, i_stroke, i_accel, disp, vel, signals):
+    """The signals a sampled controller reads at time ``t`` [s] in state ``y``, one column per damper.
+
+    Rows of ``signals``: stroke [m], stroke rate [m/s], vertical displacement from ``p0`` [m] and vertical velocity
+    [m/s] of each damper's tub node (``nodes``, body axes), case acceleration along each damper [m/s²] and damper
+    force [N] (as in :class:`mrdesign.machine.simulate.Sensors`). ``dy`` (the state's rate), ``aux`` (all outputs),
+    ``disp`` and ``vel`` (n, 3) are filled on the way; ``i_stroke`` and ``i_accel`` index the first damper's stroke
+    and acceleration in ``aux``.
+    """
+    rhs(t, y, dy, par, volts, ws, aux, True)
+    tub_node_motion(y, nodes, p0, disp, vel)
+    nd = nodes.shape[0]
+    for i in range(nd):
+        signals[0, i] = aux[i_stroke + i]
+        signals[1, i] = aux[i_stroke + nd + i]
+        signals[2, i] = disp[i, 1]
+        signals[3, i] = vel[i, 1]
+        signals[4, i] = aux[i_accel + i]
+        signals[5, i] = aux[i_stroke + 2 * nd + i]
+
+
+@njit(cache=True)
 def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     """Time derivative ``dy`` of the state ``y`` at time ``t`` [s] for damper commands ``volts`` [V].
 
@@ -383,6 +419,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     w_damp = 0.0
     w_fric = 0.0
     w_other = 0.0
+    depth = 0.0  # deepest contact penetration [m]
     ia = 0  # running index into aux
     # top springs: tension T = k (L - L0) along the line of action
     for i in range(ns):
@@ -403,7 +440,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         xdot = dot(e, sub(vb, va))
         j = D0 + 3 * i
         if boucwen:
-            ydot, zdot, udot, f = boucwen_rates(bw, y[j], y[j + 1], y[j + 2], x, xdot, volts[i])
+            ydot, zdot, udot, f = damper_rates(bw, y[j], y[j + 1], y[j + 2], x, xdot, volts[i])
             dy[j], dy[j + 1], dy[j + 2] = ydot, zdot, udot
         else:
             f = P[I_CLIN] * xdot
@@ -420,6 +457,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         Pf = add(rc, a)
         vf = add(vc, cross(Wc, a))
         delta = P[I_FLOOR] - Pf[1]
+        depth = max(depth, delta)
         fn, fel = foot_normal(P[I_KN], P[I_CN], delta, -vf[1])
         w_other += (fn - fel) * (-vf[1])
         j = B0 + 2 * i
@@ -450,6 +488,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         else:
             dist, clear = np.sqrt(u[0] ** 2 + u[1] ** 2), P[I_CLEAR_TC]
         fc = 0.0
+        depth = max(depth, dist - clear)
         if dist > clear:
             e = mul(Rc, (0.0, 0.0, 1.0 if u[2] > 0.0 else -1.0) if axial else (u[0] / dist, u[1] / dist, 0.0))
             vrel = sub(add(vt, cross(Wt, sub(Pt, rt))), add(vc, cross(Wc, sub(Pt, rc))))
@@ -475,6 +514,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         Pr = add(rd, mul(Rd, (0.0, 0.0, P[I_TD_Z])))
         u = tmul(Rt, sub(Pr, rt))
         rad = np.sqrt(u[0] ** 2 + u[1] ** 2)
+        depth = max(depth, rad - P[I_CLEAR_TD])
         if rad > P[I_CLEAR_TD]:
             en = mul(Rt, (u[0] / rad, u[1] / rad, 0.0))
             Pc = add(Pr, scale(P[I_DRUM_R], en))  # contact point on the rim
@@ -625,7 +665,8 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
             acc = add(ac, add(cross(dWc, a), cross(Wc, cross(Wc, a))))
             aux[ia + i] = dot(acc, e)
         ia += nd
-        aux[ia] = violation
+        aux[ia] = depth
+        aux[ia + 1] = violation
 
 
 @njit(cache=True)
