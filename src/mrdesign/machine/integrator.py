@@ -22,11 +22,13 @@ E. Hairer, G. Wanner, Solving Ordinary Differential Equations II, Springer (1996
 
 from __future__ import annotations
 
+import numba
 import numpy as np
-from numba import njit
+from numba import njit, types
 
-from .forces import boucwen_relative_velocity, boucwen_zdot
-from .model import I_BEARING, I_DAMPER, damper_motion, project_constraints, rhs
+from ..damper.boucwen import damper_zdot
+from ..damper.kernel_cache import compiled
+from .model import I_BEARING, I_DAMPER, damper_motion, project_constraints, rhs, sensor_signals, spin_state
 
 # Dormand-Prince 5(4) tableau
 C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
@@ -38,11 +40,11 @@ A61, A62, A63, A64, A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 
 B1, B3, B4, B5, B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
 E1, E3, E4, E5, E6, E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
 
-STATUS_OK, STATUS_MAX_STEPS, STATUS_STEP_TOO_SMALL, STATUS_NOT_FINITE = 0, 1, 2, 3
+STATUS_OK, STATUS_MAX_STEPS, STATUS_STEP_TOO_SMALL, STATUS_NOT_FINITE, STATUS_BAD_COMMAND = 0, 1, 2, 3, 4
 
 
 @njit(cache=True)
-def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats):
+def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv):
     """Integrate ``y`` in place from ``t0`` to ``t1`` [s] at constant damper commands ``volts`` [V].
 
     Parameters
@@ -56,7 +58,10 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
     k1 : ndarray
         Work array of the state size.
     stats : ndarray (4,) int64
-        Incremented: accepted steps, rejected steps, right-hand-side evaluations.
+        Incremented: accepted steps, rejected steps, right-hand-side evaluations (and, ARK, kinks located).
+    errv : ndarray
+        Output: per state, the last step's local error estimate over its tolerance [-] (for the diagnosis of a
+        failure).
 
     Returns
     -------
@@ -106,8 +111,8 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
         err = 0.0
         for i in range(n):
             e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i])
-            sc = atol[i] + rtol * max(abs(y[i]), abs(ynew[i]))
-            err += (e / sc) ** 2
+            errv[i] = e / (atol[i] + rtol * max(abs(y[i]), abs(ynew[i])))
+            err += errv[i] ** 2
         err = np.sqrt(err / n)
         if not np.isfinite(err):
             if h < 1e-12:
@@ -195,7 +200,7 @@ def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol):
         tol = 1e-4 * atol[j]  # Newton converges quadratically: the error left is far smaller
         ok = False
         for _ in range(NEWTON_MAX):
-            zd, dzd = boucwen_zdot(bw, Yi[j - 1], z, Yi[j + 1], xs[i], xds[i])
+            zd, dzd, _ = damper_zdot(bw, Yi[j - 1], z, Yi[j + 1], xs[i], xds[i])
             g = z - base[i] - hg * zd
             dg = 1.0 - hg * dzd
             if not dg > 0.0:
@@ -227,12 +232,12 @@ def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out, known_motion=Fals
         damper_motion(Y, dampers, xs, xds)
     for i in range(nd):
         j = d0 + 3 * i
-        out[2 * i] = boucwen_relative_velocity(bw, Y[j], Y[j + 1], Y[j + 2], xs[i], xds[i])
+        out[2 * i] = damper_zdot(bw, Y[j], Y[j + 1], Y[j + 2], xs[i], xds[i])[2]
         out[2 * i + 1] = Y[j + 1]
 
 
 @njit(cache=True)
-def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats):
+def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv):
     """Integrate ``y`` in place from ``t0`` to ``t1`` [s]: additive Runge–Kutta, the dampers' z states implicit.
 
     Same arguments, returns and step control as :func:`integrate_interval`. The right-hand side is split into the
@@ -316,7 +321,9 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                 for m in range(nd):
                     jz = d0 + 3 * m + 1
                     K[s, jz] = (Yi[jz] - base[m]) / (h * _G)
-        if not solved:
+        if not solved:  # the stage moved the state so far that the hysteresis has no solution: report that move
+            for i in range(n):
+                errv[i] = (Yi[i] - y[i]) / (atol[i] + rtol * abs(y[i]))
             stats[1] += 1
             h *= 0.25
             if h < 1e-12:
@@ -334,8 +341,8 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                     est[i] += d * K[j, i]
         err = 0.0
         for i in range(n):
-            sc = atol[i] + rtol * max(abs(y[i]), abs(ynew[i]))
-            err += (est[i] / sc) ** 2
+            errv[i] = est[i] / (atol[i] + rtol * max(abs(y[i]), abs(ynew[i])))
+            err += errv[i] ** 2
         err = np.sqrt(err / n)
         if not np.isfinite(err):
             if h < 1e-12:
@@ -408,7 +415,8 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
 
 
 @njit(cache=True)
-def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, implicit_method):
+def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv,
+                   implicit_method):
     """Integrate from ``t0`` to ``t1`` [s] with the chosen method, split at the knots of the spin profile.
 
     The drive's acceleration jumps at a knot; a step across one would see the jump inside its stages and lose its
@@ -427,16 +435,17 @@ def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps
                 b = knot
                 break
         if implicit_method:
-            status, h = integrate_interval_imex(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats)
+            status, h = integrate_interval_imex(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
+                                               errv)
         else:
-            status, h = integrate_interval(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats)
+            status, h = integrate_interval(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv)
         if status != STATUS_OK or b >= t1:
             return status, h
         a = b
 
 
 @njit(cache=True)
-def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, states, aux,
+def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, errv, states, aux,
                       implicit_method, projection_iterations, n_sub=1):
     """Advance ``y`` over the output samples k0 … k1_−1 at constant commands, storing each sample's state and aux.
 
@@ -451,20 +460,113 @@ def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, m
     k1 = np.empty(n)
     dy = np.empty(n)
     worst = 0.0
-    composite = par[0][I_BEARING] > 0.5
     for k in range(k0, k1_):
         t = k * dt
-        rhs(t, y, dy, par, volts, ws, aux[k], True)
-        for i in range(n):
-            states[k, i] = y[i]
-        worst = max(worst, aux[k, aux.shape[1] - 1])
+        worst = _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst)
         for j in range(n_sub):
-            ts = t + j * dt / n_sub
-            te = t + (j + 1) * dt / n_sub
-            status, h = integrate_span(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
-                                       implicit_method)
+            status, h, worst = _advance(t + j * dt / n_sub, t + (j + 1) * dt / n_sub, y, h, par, volts, ws, atol,
+                                        rtol, n_bodies, max_steps, k1, stats, errv, implicit_method,
+                                        projection_iterations, worst)
             if status != STATUS_OK:
                 return status, k, h, worst
-            if composite:
-                worst = max(worst, project_constraints(te, y, par, ws, projection_iterations))
     return STATUS_OK, -1, h, worst
+
+
+@njit(cache=True)
+def _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst):
+    """Store the state and the auxiliary outputs of output sample ``k`` at time ``t`` [s]; returns the largest
+    constraint violation [m] so far."""
+    rhs(t, y, dy, par, volts, ws, aux[k], True)
+    for i in range(y.shape[0]):
+        states[k, i] = y[i]
+    return max(worst, aux[k, aux.shape[1] - 1])
+
+
+@njit(cache=True)
+def _advance(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv, implicit_method,
+             projection_iterations, worst):
+    """Integrate from ``ts`` to ``te`` [s] (:func:`integrate_span`), then project a composite bearing's state onto
+    its constraints; returns (status, proposed step, largest constraint violation [m] so far)."""
+    status, h = integrate_span(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv,
+                               implicit_method)
+    if status == STATUS_OK and par[0][I_BEARING] > 0.5:
+        worst = max(worst, project_constraints(te, y, par, ws, projection_iterations))
+    return status, h, worst
+
+
+SIGNAL_ROWS = ("stroke_m", "stroke_velocity_m_s", "tub_displacement_y_m", "tub_velocity_y_m_s", "case_accel_m_s2",
+               "damper_force_N")
+"""Rows of the signal array a compiled control law reads (one column per damper; see :func:`.model.sensor_signals`)."""
+
+LAW_SIGNATURE = types.void(types.float64[::1], types.float64[::1], types.float64, types.float64,
+                           types.float64[:, ::1], types.float64[::1])
+"""A compiled sampled control law ``law(par, memory, t, rpm, signals, out)``: its parameters, beginning with the
+command range and sample period ``[v_min, v_max, dt, ...]`` ([V], [V], [s]); its memory (updated in place); time
+[s]; drum speed [rpm]; the :data:`SIGNAL_ROWS` × dampers array (SI, the law may overwrite it); and ``out``, the raw
+command per damper [V] before the clip to [v_min, v_max]."""
+
+
+def _closed_loop(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, errv, states, aux,
+                 volts_hist, implicit_method, projection_iterations, n_sub, law, law_par, memory, nodes, p0, i_stroke,
+                 i_accel, cmd_lo, cmd_hi):
+    """:func:`integrate_samples` with a compiled control law sampled ``n_sub`` times per output sample.
+
+    At each control sample the law reads the machine's signals (:func:`.model.sensor_signals`); its command, clipped
+    to the law's range [law_par[0], law_par[1]], is held until the next sample; ``volts_hist[k]`` records the command
+    of the first sample of output interval k. A command outside the machine's range [cmd_lo, cmd_hi] [V] (a law
+    that does not clip, or NaN) stops the loop with STATUS_BAD_COMMAND, the command left in ``volts``. Returns
+    (status, index of the failed sample or −1, proposed step, largest constraint violation [m]).
+    """
+    n = y.shape[0]
+    nd = volts.shape[0]
+    k1 = np.empty(n)
+    dy = np.empty(n)
+    aux_s = np.empty(aux.shape[1])
+    signals = np.empty((len(SIGNAL_ROWS), nd))
+    disp = np.empty((nd, 3))
+    vel = np.empty((nd, 3))
+    raw = np.empty(nd)
+    rpm_per_rad_s = 30.0 / np.pi
+    worst = 0.0
+    lo, hi = law_par[0], law_par[1]
+    for k in range(k0, k1_):
+        t = k * dt
+        worst = _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst)
+        for j in range(n_sub):
+            ts = t + j * dt / n_sub
+            sensor_signals(ts, y, dy, volts, par, ws, aux_s, nodes, p0, i_stroke, i_accel, disp, vel, signals)
+            law(law_par, memory, ts, spin_state(par[10], ts)[1] * rpm_per_rad_s, signals, raw)
+            for i in range(nd):
+                v = raw[i]
+                v = lo if v < lo else hi if v > hi else v  # NaN stays NaN and fails the range check below
+                if not cmd_lo - 1e-12 <= v <= cmd_hi + 1e-12:
+                    volts[i] = v
+                    return STATUS_BAD_COMMAND, k, h, worst
+                volts[i] = min(max(v, cmd_lo), cmd_hi)
+            if j == 0:
+                for i in range(nd):
+                    volts_hist[k, i] = volts[i]
+            status, h, worst = _advance(ts, t + (j + 1) * dt / n_sub, y, h, par, volts, ws, atol, rtol, n_bodies,
+                                        max_steps, k1, stats, errv, implicit_method, projection_iterations, worst)
+            if status != STATUS_OK:
+                return status, k, h, worst
+    return STATUS_OK, -1, h, worst
+
+
+_CLOSED_LOOPS = {}
+
+
+def integrate_closed_loop(*args):
+    """Run :func:`_closed_loop` (same arguments), compiled for the argument types at the first call.
+
+    The law is a first-class function of :data:`LAW_SIGNATURE`, so one compiled (and disk-cached) loop serves every
+    law: the loop is compiled for an explicit signature, as numba types a law passed as an argument by its own
+    identity otherwise (a new compilation, not cached, per law).
+    """
+    sig = tuple(types.FunctionType(LAW_SIGNATURE) if i == 20 else numba.typeof(a) for i, a in enumerate(args))
+    loop = _CLOSED_LOOPS.get(sig)
+    if loop is None:
+        from . import KERNEL_SOURCES  # it inlines the model: cached with the other kernels (see the package)
+
+        loop = _CLOSED_LOOPS[sig] = compiled(_closed_loop, sig, KERNEL_SOURCES)
+    return loop(*args)
