@@ -9,7 +9,6 @@ import time
 from pathlib import Path
 
 from ..pipeline.memo import ORDER, unchanged_run
-from .options import check_outputs
 
 
 def add_parser(sub):
@@ -35,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
         if found is not None:
             return _print_unchanged(args, *found, start)
     from ..pipeline.run import Pipeline, plan, run_pipeline
+    from .options import check_outputs
 
     pipe = Pipeline.from_toml(args.pipeline)
     out = Path(args.out or Path("out") / pipe.name)
