@@ -53,13 +53,18 @@ def test_objects_and_files_give_the_same_machine_run(chain, tmp_path):
     damper_file.write_text("[parameters]\n" + "".join(f"{k} = {v!r}\n" for k, v in values.items())
                            + "[command]\n" + "".join(f"{k} = {v!r}\n" for k, v in command.items()))
     gains = read_toml(DEFAULT_GAINS)
-    by_objects = md.simulate_machine(damper=params, controller="pi", gains=gains, duration_s=3.0)
-    by_files = md.simulate_machine(damper=damper_file, controller="pi", gains=DEFAULT_GAINS, duration_s=3.0)
+    by_objects = md.simulate_machine(damper=params, controller="pi", gains=gains, duration_s=12.0, rtol=1e-6)
+    by_files = md.simulate_machine(damper=damper_file, controller="pi", gains=DEFAULT_GAINS, duration_s=12.0,
+                                   rtol=1e-6)
     assert by_objects.to_frame().equals(by_files.to_frame())
-    assert main(["machine", "--damper", str(damper_file), "--controller", "pi", "--duration", "3",
+    tub = by_objects.to_frame()["tub_rel_vertical_m"]
+    assert np.ptp(tub) > 1e-4  # the run moves: a weak excitation would make any two runs agree
+    other = md.simulate_machine(damper=params, controller="pi", gains=gains, duration_s=12.0, rtol=1e-8)
+    assert np.abs(other.to_frame()["tub_rel_vertical_m"] - tub).max() > 1e-11  # the tolerance below can tell
+    assert main(["machine", "--damper", str(damper_file), "--controller", "pi", "--duration", "12", "--rtol", "1e-6",
                  "--no-figures", "--out", str(tmp_path / "m")]) == 0
-    assert np.allclose(read_csv_column(tmp_path / "m" / "time_history.csv", "tub_rel_vertical_m"),
-                       by_objects.to_frame()["tub_rel_vertical_m"], rtol=0, atol=1e-12)
+    assert np.allclose(read_csv_column(tmp_path / "m" / "time_history.csv", "tub_rel_vertical_m"), tub, rtol=0,
+                       atol=1e-13)
 
 
 def read_csv_column(path, column):

@@ -43,6 +43,7 @@ from .fit.chain import DEFAULT_AMPLITUDES_M, DEFAULT_FREQUENCIES_HZ, default_cur
 from .fit.identify import FitOptions, FitResult, identify
 from .fit.testdata import default_driver, read_test_table, records_from_table, validate_table
 from .machine.config import MachineConfig
+from .machine.simulate import DEFAULT_RTOL
 from .magnetics.piston import DEFAULT_ORDER, PistonFieldResult, PistonModel
 from .magnetics.tables import sweep_table
 
@@ -438,7 +439,7 @@ def _cases(controllers, machine, damper, gains, bearing, duration_s, control_rat
 
 def simulate_machine(machine=None, damper=None, controller: str = "off", gains=None, bearing: str = "revolute",
                      duration_s: float | None = None, control_rate_Hz: float = 1000.0,
-                     rtol: float = 1e-7) -> MachineRun:
+                     rtol: float = DEFAULT_RTOL) -> MachineRun:
     """The washing machine over its spin profile with two MR dampers under one controller.
 
     Parameters
@@ -506,7 +507,7 @@ class Comparison:
 
 def compare(machine=None, damper=None, controllers=("off", "on", "pi", "pid"), gains=None,
             bearing: str = "revolute", duration_s: float | None = None, control_rate_Hz: float = 1000.0,
-            rtol: float = 1e-7, driver: CurrentDriver | None = None, coil_resistance_ohm: float | None = None,
+            rtol: float = DEFAULT_RTOL, driver: CurrentDriver | None = None, coil_resistance_ohm: float | None = None,
             jobs: int = 2) -> Comparison:
     """Run the machine under several controllers and compare them (the case study).
 
