@@ -136,12 +136,12 @@ def test_sigterm_becomes_a_clean_interrupt(tmp_path):
     import signal
     import subprocess
     import sys
-    import time
 
     proc = subprocess.Popen([sys.executable, "-m", "mrdesign", "fem", "--sweep", "0:2:0.01", "--order", "1",
                              "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path)],
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(6)
+    first = proc.stderr.readline()  # the first solved current: the command runs, its handlers are in place
+    assert "I =" in first, first
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
