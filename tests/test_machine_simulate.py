@@ -61,7 +61,7 @@ def test_compiled_control_loop_gives_the_python_loop_bit_for_bit():
                  lambda: Skyhook("continuous", gain=50.0, limits=Limits(dt=1e-3))):
         compiled, interpreted = make(), make()
         a = simulate(model, 2.0, controller=compiled)
-        b = simulate(model, 2.0, controller=lambda s: interpreted(s))
+        b = simulate(model, 2.0, controller=lambda s, law=interpreted: law(s))
         assert 0.0 < a.volts.max() and np.array_equal(a.volts, b.volts) and np.array_equal(a.states, b.states)
         if isinstance(compiled, PIDVoltage):  # the compiled run leaves the controller's memory where the calls do
             assert np.array_equal(compiled.integral, interpreted.integral) and np.any(compiled.integral > 0)

@@ -9,8 +9,8 @@ with the composite bearing the positions and velocities are projected back onto 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
