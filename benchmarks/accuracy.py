@@ -44,37 +44,88 @@ REFERENCE = (3, 0.35)  # (order, mesh_scale)
 CHECK = (3, 0.5)
 BOUND = 0.7 / (1 - 0.7)  # error left at 0.35 <= BOUND x |P3(0.5) - P3(0.35)| if it falls at least like h
 
-STEELS = {"core": "AISI 1018", "housing": "AISI 1018", "rod": "AISI 1018", "flange": "stainless 316",
-          "fluid": "MRF-132DG"}
+STEELS = {
+    "core": "AISI 1018",
+    "housing": "AISI 1018",
+    "rod": "AISI 1018",
+    "flange": "stainless 316",
+    "fluid": "MRF-132DG",
+}
 PISTONS = {
     # The piston issue 10 names: R 16 mm, gap 1 mm, poles 6 mm, coil 10 mm, a 0.5 mm steel bridge over the
     # coil; 400 turns of 0.28 mm wire (800 A-turns at 2 A: the bridge and the core neck saturate).
-    "bridge-16": PistonGeometry(radius=0.016, gap=0.001, pole_lengths=(0.006, 0.006), coil_length=0.010,
-                                coil_depth=0.004, bridge_thickness=0.0005, flange_length=0.002, rod_radius=0.005,
-                                housing_wall=0.0037, turns=400, wire_diameter=0.00028, name="bridge-16"),
+    "bridge-16": PistonGeometry(
+        radius=0.016,
+        gap=0.001,
+        pole_lengths=(0.006, 0.006),
+        coil_length=0.010,
+        coil_depth=0.004,
+        bridge_thickness=0.0005,
+        flange_length=0.002,
+        rod_radius=0.005,
+        housing_wall=0.0037,
+        turns=400,
+        wire_diameter=0.00028,
+        name="bridge-16",
+    ),
     # Two coils in series (alternating sense), three poles 4/7/4 mm, open grooves, a smaller piston.
-    "two-coil-12": PistonGeometry(radius=0.012, gap=0.0008, pole_lengths=(0.004, 0.007, 0.004),
-                                  coil_length=0.007, coil_depth=0.0035, flange_length=0.0015, rod_radius=0.004,
-                                  housing_wall=0.003, turns=320, wire_diameter=0.00025, name="two-coil-12"),
+    "two-coil-12": PistonGeometry(
+        radius=0.012,
+        gap=0.0008,
+        pole_lengths=(0.004, 0.007, 0.004),
+        coil_length=0.007,
+        coil_depth=0.0035,
+        flange_length=0.0015,
+        rod_radius=0.004,
+        housing_wall=0.003,
+        turns=320,
+        wire_diameter=0.00025,
+        name="two-coil-12",
+    ),
     # A big piston: R 25 mm, gap 1.5 mm, 10 mm poles with 1 mm chamfers, a through-rod, 1000 turns.
-    "big-25": PistonGeometry(radius=0.025, gap=0.0015, pole_lengths=(0.010, 0.010), coil_length=0.014,
-                             coil_depth=0.006, chamfer=0.001, flange_length=0.003, rod_radius=0.008,
-                             rod_sides="both", housing_wall=0.005, housing_extension=0.03, turns=1000,
-                             wire_diameter=0.0003, name="big-25"),
+    "big-25": PistonGeometry(
+        radius=0.025,
+        gap=0.0015,
+        pole_lengths=(0.010, 0.010),
+        coil_length=0.014,
+        coil_depth=0.006,
+        chamfer=0.001,
+        flange_length=0.003,
+        rod_radius=0.008,
+        rod_sides="both",
+        housing_wall=0.005,
+        housing_extension=0.03,
+        turns=1000,
+        wire_diameter=0.0003,
+        name="big-25",
+    ),
     # Two bridged coils, steel end flanges, no rod: every option at once.
-    "two-bridge-14": PistonGeometry(radius=0.014, gap=0.0009, pole_lengths=(0.005, 0.009, 0.005),
-                                    coil_length=0.008, coil_depth=0.004, bridge_thickness=0.0004, chamfer=0.0005,
-                                    flange_length=0.002, rod_sides="none", housing_wall=0.0035, turns=300,
-                                    wire_diameter=0.00028,
-                                    materials={**STEELS, "flange": "AISI 1010"}, name="two-bridge-14"),
+    "two-bridge-14": PistonGeometry(
+        radius=0.014,
+        gap=0.0009,
+        pole_lengths=(0.005, 0.009, 0.005),
+        coil_length=0.008,
+        coil_depth=0.004,
+        bridge_thickness=0.0004,
+        chamfer=0.0005,
+        flange_length=0.002,
+        rod_sides="none",
+        housing_wall=0.0035,
+        turns=300,
+        wire_diameter=0.00028,
+        materials={**STEELS, "flange": "AISI 1010"},
+        name="two-bridge-14",
+    ),
 }
 
 
 def describe(g) -> str:
     mm = lambda x: f"{x * 1e3:g}"  # noqa: E731
-    parts = [f"R {mm(g.radius)} mm, gap {mm(g.gap)} mm, poles {'/'.join(mm(p) for p in g.pole_lengths)} mm",
-             f"{g.n_coils} coil{'s' if g.n_coils > 1 else ''} {mm(g.coil_lengths[0])} x {mm(g.coil_depths[0])} mm, "
-             f"{'/'.join(str(n) for n in g.coil_turns)} turns"]
+    parts = [
+        f"R {mm(g.radius)} mm, gap {mm(g.gap)} mm, poles {'/'.join(mm(p) for p in g.pole_lengths)} mm",
+        f"{g.n_coils} coil{'s' if g.n_coils > 1 else ''} {mm(g.coil_lengths[0])} x {mm(g.coil_depths[0])} mm, "
+        f"{'/'.join(str(n) for n in g.coil_turns)} turns",
+    ]
     if g.bridge_thickness:
         parts.append(f"bridge {mm(g.bridge_thickness)} mm")
     if g.chamfer:
@@ -106,10 +157,16 @@ def run_task(task):
     for current in CURRENTS:
         A0 = None if previous is None else previous.solution.A + (current - previous.current_A) * previous.dA_dI
         res = model.solve(current, A0=A0, error_estimate=(kind == "default"))
-        record = {"mean_B_T": [p.mean_B_T for p in res.poles], "estimate_T": [p.mean_B_error_T for p in res.poles],
-                  "steel_B_max_T": res.steel_B_max_T, "steel_B_max_region": res.steel_B_max_region,
-                  "elements": res.n_elements, "dofs": res.n_dofs, "newton": res.newton.iterations,
-                  "bridge_B_max_T": None}
+        record = {
+            "mean_B_T": [p.mean_B_T for p in res.poles],
+            "estimate_T": [p.mean_B_error_T for p in res.poles],
+            "steel_B_max_T": res.steel_B_max_T,
+            "steel_B_max_region": res.steel_B_max_region,
+            "elements": res.n_elements,
+            "dofs": res.n_dofs,
+            "newton": res.newton.iterations,
+            "bridge_B_max_T": None,
+        }
         if "bridge" in model.piston_mesh.mesh.subdomains:
             b = element_fields(res.solution)["B_abs_T"]
             record["bridge_B_max_T"] = float(b[model.piston_mesh.mesh.subdomains["bridge"]].max())
@@ -126,67 +183,96 @@ def rows_of(name, runs):
         for j, b in enumerate(d["mean_B_T"]):
             b_ref, b_chk = ref["mean_B_T"][j], chk["mean_B_T"][j]
             true, est = b - b_ref, d["estimate_T"][j]
-            rows.append({
-                "piston": name, "current_A": current, "pole": j + 1,
-                "steel_B_max_T": d["steel_B_max_T"], "steel_B_max_region": d["steel_B_max_region"],
-                "bridge_B_max_T": d["bridge_B_max_T"],
-                "ref_mean_B_T": b_ref, "ref_check_rel": (b_chk - b_ref) / b_ref,
-                "ref_bound_rel": BOUND * abs(b_chk - b_ref) / b_ref,
-                "p3_07_rel": (p3["mean_B_T"][j] - b_ref) / b_ref,
-                "default_mean_B_T": b, "default_error_rel": true / b_ref,
-                "p1_mean_B_T": q["mean_B_T"][j], "p1_error_rel": (q["mean_B_T"][j] - b_ref) / b_ref,
-                "estimate_T": est, "true_error_T": true,
-                "true_over_estimate": abs(true) / est if est else float("nan"),
-                "default_elements": d["elements"], "reference_elements": ref["elements"],
-                "reference_dofs": ref["dofs"],
-            })
+            rows.append(
+                {
+                    "piston": name,
+                    "current_A": current,
+                    "pole": j + 1,
+                    "steel_B_max_T": d["steel_B_max_T"],
+                    "steel_B_max_region": d["steel_B_max_region"],
+                    "bridge_B_max_T": d["bridge_B_max_T"],
+                    "ref_mean_B_T": b_ref,
+                    "ref_check_rel": (b_chk - b_ref) / b_ref,
+                    "ref_bound_rel": BOUND * abs(b_chk - b_ref) / b_ref,
+                    "p3_07_rel": (p3["mean_B_T"][j] - b_ref) / b_ref,
+                    "default_mean_B_T": b,
+                    "default_error_rel": true / b_ref,
+                    "p1_mean_B_T": q["mean_B_T"][j],
+                    "p1_error_rel": (q["mean_B_T"][j] - b_ref) / b_ref,
+                    "estimate_T": est,
+                    "true_error_T": true,
+                    "true_over_estimate": abs(true) / est if est else float("nan"),
+                    "default_elements": d["elements"],
+                    "reference_elements": ref["elements"],
+                    "reference_dofs": ref["dofs"],
+                }
+            )
     return rows
 
 
 def markdown(table, seconds) -> str:
-    lines = ["# Accuracy of the default FEM solve (P2, mesh_scale 1) on pistons not among the shipped designs", "",
-             "Written by `benchmarks/accuracy.py`. Quantity: the volume-weighted (r dr dz) mean |B| over each pole",
-             f"gap (`mean_B_T`). Reference: P3 at mesh_scale {REFERENCE[1]}; its check: P3 at mesh_scale {CHECK[1]} "
-             "(`ref Δ` = P3(0.5)/P3(0.35) − 1; if the error falls at least like h from 0.5 to 0.35, the reference's "
-             "own error is below 2.33 |ref Δ|, the `ref bound`). Errors are signed, relative to the reference. "
-             "`P3 0.7 Δ` = P3(0.7)/P3(0.35) − 1. `estimate` is the default solve's `mean_B_error_T` (2.5 × |P3 − P2| on the same mesh); `true/est` the "
-             "ratio of the true error to it (< 1: the estimate is conservative).", "", "## Pistons", ""]
+    lines = [
+        "# Accuracy of the default FEM solve (P2, mesh_scale 1) on pistons not among the shipped designs",
+        "",
+        "Written by `benchmarks/accuracy.py`. Quantity: the volume-weighted (r dr dz) mean |B| over each pole",
+        f"gap (`mean_B_T`). Reference: P3 at mesh_scale {REFERENCE[1]}; its check: P3 at mesh_scale {CHECK[1]} "
+        "(`ref Δ` = P3(0.5)/P3(0.35) − 1; if the error falls at least like h from 0.5 to 0.35, the reference's "
+        "own error is below 2.33 |ref Δ|, the `ref bound`). Errors are signed, relative to the reference. "
+        "`P3 0.7 Δ` = P3(0.7)/P3(0.35) − 1. `estimate` is the default solve's `mean_B_error_T` (2.5 × |P3 − P2| on the same mesh); `true/est` the "
+        "ratio of the true error to it (< 1: the estimate is conservative).",
+        "",
+        "## Pistons",
+        "",
+    ]
     for name in table["piston"].unique():
         g = PISTONS[name]
         sub = table[table.piston == name]
-        lines.append(f"- **{name}**: {describe(g)}; default mesh {int(sub.default_elements.iloc[0])} triangles, "
-                     f"reference {int(sub.reference_elements.iloc[0])} (P3); wall time {seconds.get(name, float('nan')):.0f} s.")
+        lines.append(
+            f"- **{name}**: {describe(g)}; default mesh {int(sub.default_elements.iloc[0])} triangles, "
+            f"reference {int(sub.reference_elements.iloc[0])} (P3); wall time {seconds.get(name, float('nan')):.0f} s."
+        )
     worst = table.loc[table.default_error_rel.abs().idxmax()]
     previous = (table.p3_07_rel - table.ref_check_rel).abs()  # P3(0.7) - P3(0.5), relative
     successive = (table.ref_check_rel.abs() / previous).where(previous > 2e-5).to_numpy(dtype=float)
     big = table[table.default_error_rel.abs() > 1e-4]
     q = float(np.median(successive[np.isfinite(successive)]))
     ok = bool((table.default_error_rel.abs() < TARGET).all())
-    lines += ["", "## Summary", "",
-              f"- Default (P2, mesh_scale 1): largest |error| {abs(worst.default_error_rel) * 100:.3f} % "
-              f"({worst.piston}, {worst.current_A:g} A, pole {int(worst.pole)}); "
-              + ("**within the 0.2 % target at every current and pole.**" if ok else
-                 f"**misses the 0.2 % target at {int((table.default_error_rel.abs() >= TARGET).sum())} of {len(table)} points.**"),
-              f"- P1 on the same mesh: largest |error| {table.p1_error_rel.abs().max() * 100:.3f} %.",
-              f"- Reference: largest |P3(0.5)/P3(0.35) − 1| = {table.ref_check_rel.abs().max():.1e}, "
-              f"bound on its own error {table.ref_bound_rel.max():.1e} (vs the 2e-3 target).",
-              f"- The P3 sequence settles: the change from mesh_scale 0.5 to 0.35 is a median {q:.2f}x the change "
-              f"from 0.7 to 0.5 (error ~ h^p, p about {np.log(q) / np.log(0.7):.1f}), so the error left at 0.35 is "
-              f"about {q / (1 - q):.1f}x the last change: at most {q / (1 - q) * table.ref_check_rel.abs().max():.1e}, "
-              "inside the bound.",
-              f"- Error estimate: true/estimate from {table.true_over_estimate.min():.2f} to "
-              f"{table.true_over_estimate.max():.2f} (median {table.true_over_estimate.median():.2f}); where the error exceeds 0.01 % "
-              f"{big.true_over_estimate.min():.2f} to {big.true_over_estimate.max():.2f}: the estimate (|P3 − P2| on the "
-              "same mesh) is of the right size but not an upper bound; about 2.5x it is.",
-              "", "## Table", "",
-              "| piston | I [A] | pole | steel max [T] | ref mean B [T] | P3 0.7 Δ | ref Δ | default err % | P1 err % | "
-              "estimate [T] | true err [T] | true/est |",
-              "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines += [
+        "",
+        "## Summary",
+        "",
+        f"- Default (P2, mesh_scale 1): largest |error| {abs(worst.default_error_rel) * 100:.3f} % "
+        f"({worst.piston}, {worst.current_A:g} A, pole {int(worst.pole)}); "
+        + (
+            "**within the 0.2 % target at every current and pole.**"
+            if ok
+            else f"**misses the 0.2 % target at {int((table.default_error_rel.abs() >= TARGET).sum())} of {len(table)} points.**"
+        ),
+        f"- P1 on the same mesh: largest |error| {table.p1_error_rel.abs().max() * 100:.3f} %.",
+        f"- Reference: largest |P3(0.5)/P3(0.35) − 1| = {table.ref_check_rel.abs().max():.1e}, "
+        f"bound on its own error {table.ref_bound_rel.max():.1e} (vs the 2e-3 target).",
+        f"- The P3 sequence settles: the change from mesh_scale 0.5 to 0.35 is a median {q:.2f}x the change "
+        f"from 0.7 to 0.5 (error ~ h^p, p about {np.log(q) / np.log(0.7):.1f}), so the error left at 0.35 is "
+        f"about {q / (1 - q):.1f}x the last change: at most {q / (1 - q) * table.ref_check_rel.abs().max():.1e}, "
+        "inside the bound.",
+        f"- Error estimate: true/estimate from {table.true_over_estimate.min():.2f} to "
+        f"{table.true_over_estimate.max():.2f} (median {table.true_over_estimate.median():.2f}); where the error exceeds 0.01 % "
+        f"{big.true_over_estimate.min():.2f} to {big.true_over_estimate.max():.2f}: the estimate (|P3 − P2| on the "
+        "same mesh) is of the right size but not an upper bound; about 2.5x it is.",
+        "",
+        "## Table",
+        "",
+        "| piston | I [A] | pole | steel max [T] | ref mean B [T] | P3 0.7 Δ | ref Δ | default err % | P1 err % | "
+        "estimate [T] | true err [T] | true/est |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
     for _, r in table.iterrows():
         steel = f"{r.steel_B_max_T:.2f}" + (f" (bridge {r.bridge_B_max_T:.2f})" if pd.notna(r.bridge_B_max_T) else "")
-        lines.append(f"| {r.piston} | {r.current_A:g} | {int(r.pole)} | {steel} | {r.ref_mean_B_T:.5f} | "
-                     f"{r.p3_07_rel:+.1e} | {r.ref_check_rel:+.1e} | {r.default_error_rel * 100:+.4f} | {r.p1_error_rel * 100:+.3f} | "
-                     f"{r.estimate_T:.2e} | {r.true_error_T:+.2e} | {r.true_over_estimate:.2f} |")
+        lines.append(
+            f"| {r.piston} | {r.current_A:g} | {int(r.pole)} | {steel} | {r.ref_mean_B_T:.5f} | "
+            f"{r.p3_07_rel:+.1e} | {r.ref_check_rel:+.1e} | {r.default_error_rel * 100:+.4f} | {r.p1_error_rel * 100:+.3f} | "
+            f"{r.estimate_T:.2e} | {r.true_error_T:+.2e} | {r.true_over_estimate:.2f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -217,8 +303,21 @@ def main(argv=None):
             (cache / f"{name}.{cache_key(kind)}.json").write_text(json.dumps({"records": records, "seconds": s}))
             print(f"{name} {kind}: {s:.0f} s", flush=True)
     table = pd.DataFrame([r for name in names for r in rows_of(name, runs[name])])
-    show = table[["piston", "current_A", "pole", "steel_B_max_T", "ref_mean_B_T", "ref_check_rel",
-                  "default_error_rel", "p1_error_rel", "estimate_T", "true_error_T", "true_over_estimate"]]
+    show = table[
+        [
+            "piston",
+            "current_A",
+            "pole",
+            "steel_B_max_T",
+            "ref_mean_B_T",
+            "ref_check_rel",
+            "default_error_rel",
+            "p1_error_rel",
+            "estimate_T",
+            "true_error_T",
+            "true_over_estimate",
+        ]
+    ]
     print(show.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

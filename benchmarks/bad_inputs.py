@@ -39,8 +39,7 @@ DATA = ROOT / "src" / "mrdesign"
 MACHINE = (DATA / "machine" / "data" / "reference-machine.toml").read_text()
 DAMPER = (DATA / "damper" / "data" / "spencer1997.toml").read_text()
 GAINS = (DATA / "control" / "data" / "gains.toml").read_text()
-PIPELINE = (ROOT / "pipelines" / "washer-case-study.toml").read_text().replace(
-    '"../geometry/washer.toml"', '"washer"')
+PIPELINE = (ROOT / "pipelines" / "washer-case-study.toml").read_text().replace('"../geometry/washer.toml"', '"washer"')
 SWEEP = (ROOT / "pipelines" / "washer-gap-turns.toml").read_text().replace('"../geometry/washer.toml"', '"washer"')
 MSWEEP = (ROOT / "pipelines" / "unbalance-sweep.toml").read_text()
 STUDY = (ROOT / "pipelines" / "washer-optimize.toml").read_text().replace('"../geometry/washer.toml"', '"washer"')
@@ -102,11 +101,15 @@ def _toml_cases(category, option, base, command, edits, extra=(), out="--out"):
         a = argv or [*command, "{d}/f.toml", *extra, out, "{d}/o"]
         cases.append(Case(category, name, a, {"f.toml": text}))
     a = argv or [*command, "{d}/f.toml", *extra, out, "{d}/o"]
-    for name, content in (("UTF-16 file", UTF16), ("Latin-1 file", LATIN1), ("binary file", BINARY),
-                          ("empty file", ""), ("malformed TOML", "[section\nkey = = 1\n")):
+    for name, content in (
+        ("UTF-16 file", UTF16),
+        ("Latin-1 file", LATIN1),
+        ("binary file", BINARY),
+        ("empty file", ""),
+        ("malformed TOML", "[section\nkey = = 1\n"),
+    ):
         cases.append(Case(category, name, a, {"f.toml": content}))
-    cases.append(Case(category, "folder for the file", [x.replace("{d}/f.toml", "{d}/dir") for x in a],
-                      {"dir/": None}))
+    cases.append(Case(category, "folder for the file", [x.replace("{d}/f.toml", "{d}/dir") for x in a], {"dir/": None}))
     cases.append(Case(category, "missing file", [x.replace("{d}/f.toml", "{d}/none.toml") for x in a]))
     return cases
 
@@ -168,7 +171,7 @@ PIPELINE_EDITS = {
     "name as number": ('name = "washer-case-study"', "name = 5"),
     "unknown case": ('cases = ["off", "on", "pi", "pid"]', 'cases = ["off", "warp"]'),
     "duration 1e9 s": ("# duration_s = 90", "duration_s = 1e9"),
-    "rtol 1": ("bearing = \"revolute\"\n# duration_s", "rtol = 1.0\nbearing = \"revolute\"\n# duration_s"),
+    "rtol 1": ('bearing = "revolute"\n# duration_s', 'rtol = 1.0\nbearing = "revolute"\n# duration_s'),
     "zero grid step": ('velocities_m_s = "-0.25:0.25:0.0125"', 'velocities_m_s = "-0.25:0.25:0"'),
     "grid of 1e9 points": ('velocities_m_s = "-0.25:0.25:0.0125"', 'velocities_m_s = "0:1:1e-9"'),
     "NaN current": ("test_currents_A = [0.0, 0.5, 1.0]", "test_currents_A = [0.0, nan]"),
@@ -180,15 +183,19 @@ PIPELINE_EDITS = {
 }
 SWEEP_EDITS = {
     "combine unknown": ("[parameters]", 'combine = "cross"\n[parameters]'),
-    "empty parameters": ('"gap.height" = [0.0006, 0.0007, 0.0008, 0.0009, 0.0010, 0.0011]   # m\n'
-                         '"coil.turns" = [150, 200, 250, 300]', ""),
+    "empty parameters": (
+        '"gap.height" = [0.0006, 0.0007, 0.0008, 0.0009, 0.0010, 0.0011]   # m\n"coil.turns" = [150, 200, 250, 300]',
+        "",
+    ),
     "parameter not a list": ('"coil.turns" = [150, 200, 250, 300]', '"coil.turns" = 150'),
     "reference velocity -1": ("reference_velocity_m_s = 0.1", "reference_velocity_m_s = -1.0"),
     "unknown kind": ('name = "washer-gap-turns"', 'name = "washer-gap-turns"\nkind = "x"'),
     "name with /": ('name = "washer-gap-turns"', 'name = "a/../../b"'),
     "currents 1e6 A": ("currents_A = [0.0, 1.0]", "currents_A = [0.0, 1e6]"),
-    "grid of 1e12 points": ('"coil.turns" = [150, 200, 250, 300]',
-                            "\n".join(f'"coil.x{i}" = [{", ".join(["1"] * 40)}]' for i in range(8))),
+    "grid of 1e12 points": (
+        '"coil.turns" = [150, 200, 250, 300]',
+        "\n".join(f'"coil.x{i}" = [{", ".join(["1"] * 40)}]' for i in range(8)),
+    ),
 }
 MSWEEP_EDITS = {
     "duration -1": ('bearing = "revolute"', 'bearing = "revolute"\nduration_s = -1.0'),
@@ -205,8 +212,10 @@ STUDY_EDITS = {
     "name with ..": ('name = "washer-optimize"', 'name = "../x"'),
 }
 
+
 def _cell(row, column, value):
     """An edit of a test table: data row ``row`` (from 1), ``column``, set to the text ``value``."""
+
     def edit(text):
         lines = text.splitlines()
         cols = lines[0].split(",")
@@ -214,12 +223,14 @@ def _cell(row, column, value):
         cells[cols.index(column)] = value
         lines[row] = ",".join(cells)
         return "\n".join(lines) + "\n"
+
     return edit
 
 
 CSV_EDITS = {
-    "missing column": lambda t: "\n".join(",".join(row.split(",")[:3] + row.split(",")[4:])
-                                          for row in t.splitlines()) + "\n",
+    "missing column": lambda t: (
+        "\n".join(",".join(row.split(",")[:3] + row.split(",")[4:]) for row in t.splitlines()) + "\n"
+    ),
     "text in F_N": _cell(5, "F_N", "abc"),
     "NaN force": _cell(7, "F_N", "nan"),
     "inf time": _cell(3, "t_s", "inf"),
@@ -238,21 +249,31 @@ def cases() -> list:
     out = []
     out += _toml_cases("machine file", "--machine", MACHINE, ["machine", "--modes"], MACHINE_EDITS)
     out += _toml_cases("damper file", "--damper", DAMPER, ["machine", "--modes"], DAMPER_EDITS)
-    out += _toml_cases("gains file", "--gains", GAINS, ["machine", "--controller", "pi", "--duration", "0.2"],
-                       GAINS_EDITS)
+    out += _toml_cases(
+        "gains file", "--gains", GAINS, ["machine", "--controller", "pi", "--duration", "0.2"], GAINS_EDITS
+    )
     out += _toml_cases("pipeline file", None, PIPELINE, ["run"], PIPELINE_EDITS, extra=["--dry-run"])
     out += _toml_cases("sweep file", None, SWEEP, ["sweep"], SWEEP_EDITS, extra=["--scheduler", "in-process"])
-    out += [c for c in _toml_cases("machine sweep file", None, MSWEEP, ["sweep"], MSWEEP_EDITS,
-                                   extra=["--scheduler", "in-process"])][: len(MSWEEP_EDITS)]
+    out += [
+        c
+        for c in _toml_cases(
+            "machine sweep file", None, MSWEEP, ["sweep"], MSWEEP_EDITS, extra=["--scheduler", "in-process"]
+        )
+    ][: len(MSWEEP_EDITS)]
     out += _toml_cases("study file", None, STUDY, ["optimize"], STUDY_EDITS, extra=["--scheduler", "in-process"])
     fit = ["fit", "--data", "{d}/t.csv", "--out", "{d}/o/d.toml"]
     for name, edit in CSV_EDITS.items():
         out.append(Case("test CSV", name, fit, {"t.csv": _tests_csv(column_edit=edit)}))
-    for name, content in (("UTF-16 CSV", _tests_csv().encode("utf-16")), ("Latin-1 CSV", LATIN1),
-                          ("binary CSV", BINARY), ("empty CSV", "")):
+    for name, content in (
+        ("UTF-16 CSV", _tests_csv().encode("utf-16")),
+        ("Latin-1 CSV", LATIN1),
+        ("binary CSV", BINARY),
+        ("empty CSV", ""),
+    ):
         out.append(Case("test CSV", name, fit, {"t.csv": content}))
-    out.append(Case("test CSV", "folder for the CSV", ["fit", "--data", "{d}/dir", "--out", "{d}/o/d.toml"],
-                    {"dir/": None}))
+    out.append(
+        Case("test CSV", "folder for the CSV", ["fit", "--data", "{d}/dir", "--out", "{d}/o/d.toml"], {"dir/": None})
+    )
     m = ["machine"]
     options = [
         ("machine --duration 1e7", m + ["--duration", "1e7"]),
@@ -287,13 +308,20 @@ def cases() -> list:
         ("run --out an existing file", ["run", "{d}/p.toml", "--out", "{d}/file"]),
         ("sweep --workers 0", ["sweep", "{d}/s.toml", "--workers", "0", "--out", "{d}/o"]),
         ("sweep --out an existing file", ["sweep", "{d}/s.toml", "--scheduler", "in-process", "--out", "{d}/file"]),
-        ("optimize --out an existing file", ["optimize", "{d}/st.toml", "--scheduler", "in-process", "--out",
-                                             "{d}/file"]),
+        (
+            "optimize --out an existing file",
+            ["optimize", "{d}/st.toml", "--scheduler", "in-process", "--out", "{d}/file"],
+        ),
         ("fem --out an existing file", ["fem", "--out", "{d}/file"]),
         ("map --cache an existing file", ["map", "--cache", "{d}/file", "--out", "{d}/o"]),
     ]
-    files = {"t.csv": _tests_csv(), "file": "a file, not a folder\n", "p.toml": PIPELINE, "s.toml": SWEEP,
-             "st.toml": STUDY}
+    files = {
+        "t.csv": _tests_csv(),
+        "file": "a file, not a folder\n",
+        "p.toml": PIPELINE,
+        "s.toml": SWEEP,
+        "st.toml": STUDY,
+    }
     for name, argv in options:
         out.append(Case("command-line option", name, argv, dict(files)))
     return out
@@ -317,15 +345,27 @@ def run_case(case: Case, timeout: float) -> dict:
         start = time.perf_counter()
         env = {**os.environ, "PYTHONWARNINGS": "ignore", "MPLBACKEND": "Agg"}
         try:
-            proc = subprocess.run([sys.executable, "-m", "mrdesign", *argv], cwd=tmp, capture_output=True,
-                                  text=True, timeout=timeout, env=env, errors="replace")
+            proc = subprocess.run(
+                [sys.executable, "-m", "mrdesign", *argv],
+                cwd=tmp,
+                capture_output=True,
+                text=True,
+                timeout=timeout,
+                env=env,
+                errors="replace",
+            )
             code, err, timed_out = proc.returncode, proc.stderr, False
         except subprocess.TimeoutExpired as exc:
             code, timed_out = None, True
             err = exc.stderr.decode(errors="replace") if isinstance(exc.stderr, bytes) else (exc.stderr or "")
     lines = [line for line in err.strip().splitlines() if line.strip()]
-    return {"category": case.category, "case": case.name, "outcome": classify(code, err, timed_out),
-            "seconds": round(time.perf_counter() - start, 2), "message": lines[-1][:300] if lines else ""}
+    return {
+        "category": case.category,
+        "case": case.name,
+        "outcome": classify(code, err, timed_out),
+        "seconds": round(time.perf_counter() - start, 2),
+        "message": lines[-1][:300] if lines else "",
+    }
 
 
 def table(results: list) -> str:

@@ -29,8 +29,14 @@ from mrdesign.magnetics.geometry import PistonGeometry
 from mrdesign.magnetics.piston import PistonModel
 
 ROOT = Path(__file__).resolve().parents[1]
-GEOMETRY = next(p for p in (ROOT / "src" / "mrdesign" / "data" / "designs" / "rd1005-like.toml",
-                            ROOT / "geometry" / "rd1005-like.toml") if p.exists())
+GEOMETRY = next(
+    p
+    for p in (
+        ROOT / "src" / "mrdesign" / "data" / "designs" / "rd1005-like.toml",
+        ROOT / "geometry" / "rd1005-like.toml",
+    )
+    if p.exists()
+)
 
 
 def stats(values):
@@ -64,11 +70,21 @@ def one_solve(geometry, order, repeat, current=1.0):
         post.append(res.seconds_post)
     n = res.newton
     p1_steps = getattr(n, "start_iterations", 0)
-    return {"mesh": model.piston_mesh.seconds, "setup": built - model.piston_mesh.seconds,
-            "newton": stats(newton), "post": stats(post), "total": stats(total), "cpu": stats(cpu),
-            "iterations": n.iterations, "p1_steps": p1_steps, "factorizations": n.factorizations,
-            "residuals": getattr(n, "residual_evaluations", None), "elements": res.n_elements,
-            "dofs": res.n_dofs, "mean_B": res.poles[0].mean_B_T}
+    return {
+        "mesh": model.piston_mesh.seconds,
+        "setup": built - model.piston_mesh.seconds,
+        "newton": stats(newton),
+        "post": stats(post),
+        "total": stats(total),
+        "cpu": stats(cpu),
+        "iterations": n.iterations,
+        "p1_steps": p1_steps,
+        "factorizations": n.factorizations,
+        "residuals": getattr(n, "residual_evaluations", None),
+        "elements": res.n_elements,
+        "dofs": res.n_dofs,
+        "mean_B": res.poles[0].mean_B_T,
+    }
 
 
 def sweep(geometry, order, repeat):
@@ -80,10 +96,16 @@ def sweep(geometry, order, repeat):
         out = model.sweep(np.linspace(0.0, 2.0, 11))
         cpu.append(time.process_time() - c)
         return out
+
     times, results = timed(repeat, run)
-    return {"total": stats(times), "cpu": stats(cpu), "iterations": sum(r.newton.iterations for r in results),
-            "factorizations": sum(r.newton.factorizations for r in results),
-            "newton": sum(r.newton.seconds_total for r in results), "post": sum(r.seconds_post for r in results)}
+    return {
+        "total": stats(times),
+        "cpu": stats(cpu),
+        "iterations": sum(r.newton.iterations for r in results),
+        "factorizations": sum(r.newton.factorizations for r in results),
+        "newton": sum(r.newton.seconds_total for r in results),
+        "post": sum(r.seconds_post for r in results),
+    }
 
 
 def bridge_geometry(geometry):
@@ -129,8 +151,9 @@ def linalg_choice(geometry, repeat):
         rows.append(("QDLDL, update()", first, min(times), min(solve), x))
     except ImportError:
         pass
-    times, lu = timed(repeat, lambda: spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                                                 options={"SymmetricMode": True}))
+    times, lu = timed(
+        repeat, lambda: spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    )
     solve, x = timed(repeat, lambda: lu.solve(b))
     rows.append(("SuperLU symmetric mode (no reuse)", min(times), min(times), min(solve), x))
     return K, b, rows
@@ -145,22 +168,29 @@ def main():
     geometry = PistonGeometry.from_toml(GEOMETRY)
     PistonModel(geometry, order=1).solve(1.0)  # warm up imports and caches
     import mrdesign
+
     print(f"mrdesign from {Path(mrdesign.__file__).parent}")
     print(f"shipped default {geometry.name}, I = 1 A from A = 0; [s] as min / median of {args.repeat}\n")
-    print(f"{'':4}{'elements':>9}{'unknowns':>9}{'mesh':>7}{'setup':>7}{'Newton min/med':>16}{'steps':>6}"
-          f"{'(P1)':>5}{'fact':>5}{'resid':>6}{'post':>7}{'solve+post':>12}{'(CPU)':>8}{'pole-1 |B| [T]':>15}")
+    print(
+        f"{'':4}{'elements':>9}{'unknowns':>9}{'mesh':>7}{'setup':>7}{'Newton min/med':>16}{'steps':>6}"
+        f"{'(P1)':>5}{'fact':>5}{'resid':>6}{'post':>7}{'solve+post':>12}{'(CPU)':>8}{'pole-1 |B| [T]':>15}"
+    )
     for order in (1, 2):
         m = one_solve(geometry, order, args.repeat)
-        print(f"P{order:<3}{m['elements']:9d}{m['dofs']:9d}{m['mesh']:7.3f}{m['setup']:7.3f}"
-              f"{m['newton'][0]:8.3f}/{m['newton'][1]:.3f}{m['iterations']:6d}{m['p1_steps']:5d}"
-              f"{m['factorizations']:5d}{m['residuals'] if m['residuals'] is not None else '-':>6}"
-              f"{m['post'][0]:7.3f}{m['total'][0]:12.3f}{m['cpu'][0]:8.3f}{m['mean_B']:15.5f}")
+        print(
+            f"P{order:<3}{m['elements']:9d}{m['dofs']:9d}{m['mesh']:7.3f}{m['setup']:7.3f}"
+            f"{m['newton'][0]:8.3f}/{m['newton'][1]:.3f}{m['iterations']:6d}{m['p1_steps']:5d}"
+            f"{m['factorizations']:5d}{m['residuals'] if m['residuals'] is not None else '-':>6}"
+            f"{m['post'][0]:7.3f}{m['total'][0]:12.3f}{m['cpu'][0]:8.3f}{m['mean_B']:15.5f}"
+        )
     print("\n11-current sweep 0..2 A, warm starts, mesh and model set-up included:")
     for order in (1, 2):
         s = sweep(geometry, order, max(1, args.repeat // 2))
-        print(f"  P{order}: {s['total'][0]:.2f} s (median {s['total'][1]:.2f}, CPU {s['cpu'][0]:.2f}); "
-              f"{s['iterations']} Newton steps, "
-              f"{s['factorizations']} factorisations; Newton {s['newton']:.2f} s, post {s['post']:.2f} s")
+        print(
+            f"  P{order}: {s['total'][0]:.2f} s (median {s['total'][1]:.2f}, CPU {s['cpu'][0]:.2f}); "
+            f"{s['iterations']} Newton steps, "
+            f"{s['factorizations']} factorisations; Newton {s['newton']:.2f} s, post {s['post']:.2f} s"
+        )
 
     bridge = None if args.skip_bridge else bridge_geometry(geometry)
     if bridge is not None:
@@ -173,14 +203,17 @@ def main():
                 times, res = timed(max(1, args.repeat // 2), lambda: model.solve(current))
                 c = (time.process_time() - c) / max(1, args.repeat // 2)
                 n = res.newton
-                print(f"  P{order} {current:4.2f} A: {min(times):.3f} s (CPU {c:.3f}), {n.iterations} steps "
-                      f"(+{getattr(n, 'start_iterations', 0)} P1), {n.factorizations} factorisations, "
-                      f"pole-1 |B| {res.poles[0].mean_B_T:.4f} T")
+                print(
+                    f"  P{order} {current:4.2f} A: {min(times):.3f} s (CPU {c:.3f}), {n.iterations} steps "
+                    f"(+{getattr(n, 'start_iterations', 0)} P1), {n.factorizations} factorisations, "
+                    f"pole-1 |B| {res.poles[0].mean_B_T:.4f} T"
+                )
 
     if not args.skip_linalg:
         K, b, rows = linalg_choice(geometry, args.repeat)
-        print(f"\nsparse factorisation of the P2 tangent ({K.shape[0]} unknowns, {K.nnz} nonzeros), min of "
-              f"{args.repeat}:")
+        print(
+            f"\nsparse factorisation of the P2 tangent ({K.shape[0]} unknowns, {K.nnz} nonzeros), min of {args.repeat}:"
+        )
         print(f"  {'':36}{'first':>8}{'numeric':>9}{'solve':>8}{'rel. residual':>15}")
         for name, first, numeric, solve, x in rows:
             err = np.linalg.norm(K @ x - b) / np.linalg.norm(b)

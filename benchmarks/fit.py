@@ -38,9 +38,18 @@ def synthetic_records():
             t = np.linspace(0, 2.5 / f, int(2500 / f) + 1)
             sim = simulate(p, t, lambda s: amplitude * np.sin(w * s), v, xdot=lambda s: amplitude * w * np.cos(w * s))
             force = sim.F_N.to_numpy()
-            records.append(DamperRecord(f"{v}V_{f}Hz", t, sim.x_m.to_numpy(), sim.xdot_m_s.to_numpy(),
-                                        force + rng.normal(0, 0.02 * np.abs(force).max(), force.size), v, None,
-                                        "table"))
+            records.append(
+                DamperRecord(
+                    f"{v}V_{f}Hz",
+                    t,
+                    sim.x_m.to_numpy(),
+                    sim.xdot_m_s.to_numpy(),
+                    force + rng.normal(0, 0.02 * np.abs(force).max(), force.size),
+                    v,
+                    None,
+                    "table",
+                )
+            )
     return records
 
 
@@ -65,8 +74,13 @@ def time_cli(tree, data, out, repeat):
     for _ in range(repeat):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        run = subprocess.run([sys.executable, "-m", "mrdesign", "fit", "--data", str(data), "--out", str(out)],
-                             cwd=tree, capture_output=True, text=True, env=env)
+        run = subprocess.run(
+            [sys.executable, "-m", "mrdesign", "fit", "--data", str(data), "--out", str(out)],
+            cwd=tree,
+            capture_output=True,
+            text=True,
+            env=env,
+        )
         times.append(time.perf_counter() - start)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpu.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
@@ -92,16 +106,20 @@ def main():
     start = time.perf_counter()
     simulate_constant_command(alpha, p.c0a, p.c1a, p.k0, p.gamma, p.beta, p.A, 2.0, x, xd, 1e-3)
     elapsed = time.perf_counter() - start
-    print(f"fast simulator: {lanes} x {tests} lanes x {steps} steps in {1e3 * elapsed:.1f} ms "
-          f"({1e9 * elapsed / (lanes * tests * steps):.0f} ns per lane-step)")
+    print(
+        f"fast simulator: {lanes} x {tests} lanes x {steps} steps in {1e3 * elapsed:.1f} ms "
+        f"({1e9 * elapsed / (lanes * tests * steps):.0f} ns per lane-step)"
+    )
 
     start = time.perf_counter()
     records = synthetic_records()
     print(f"synthetic tests (LSODA): {len(records)} tests in {time.perf_counter() - start:.2f} s")
     result = identify(records, FitOptions(), progress=lambda m: print("  " + m))
     s = result.seconds
-    print(f"synthetic identification: per level {s['per_level']:.2f} s, joint {s['joint']:.2f} s, "
-          f"check {s['check']:.2f} s, total {s['total']:.2f} s; max NRMSE {100 * max(result.nrmse.values()):.2f} %")
+    print(
+        f"synthetic identification: per level {s['per_level']:.2f} s, joint {s['joint']:.2f} s, "
+        f"check {s['check']:.2f} s, total {s['total']:.2f} s; max NRMSE {100 * max(result.nrmse.values()):.2f} %"
+    )
 
     with tempfile.TemporaryDirectory() as tmp:
         data, rows = lab_programme(tmp)
@@ -112,13 +130,17 @@ def main():
                 continue
             times, cpu, stage = time_cli(tree, data, Path(tmp) / tag / "damper.toml", args.repeat)
             results[tag] = (float(np.median(times)), float(np.median(cpu)))
-            print(f"  {tag}: mrdesign fit --data end to end (figures included): wall median {results[tag][0]:.1f} s "
-                  f"of {', '.join(f'{t:.1f}' for t in times)} s; CPU median {results[tag][1]:.1f} s of "
-                  f"{', '.join(f'{t:.1f}' for t in cpu)} s; load average {os.getloadavg()[0]:.1f} on "
-                  f"{os.cpu_count()} cores\n    {stage}")
+            print(
+                f"  {tag}: mrdesign fit --data end to end (figures included): wall median {results[tag][0]:.1f} s "
+                f"of {', '.join(f'{t:.1f}' for t in times)} s; CPU median {results[tag][1]:.1f} s of "
+                f"{', '.join(f'{t:.1f}' for t in cpu)} s; load average {os.getloadavg()[0]:.1f} on "
+                f"{os.cpu_count()} cores\n    {stage}"
+            )
         if len(results) == 2:
-            print(f"  new / old = {results['new'][0] / results['old'][0]:.2f} (wall), "
-                  f"{results['new'][1] / results['old'][1]:.2f} (CPU)")
+            print(
+                f"  new / old = {results['new'][0] / results['old'][0]:.2f} (wall), "
+                f"{results['new'][1] / results['old'][1]:.2f} (CPU)"
+            )
         if args.skip_geometry:
             return
         start = time.perf_counter()

@@ -98,8 +98,23 @@ def one(args):
             env = {**os.environ, "PYTHONPATH": str(Path(tree) / "src")}
             stated = sensors.f_offset if (tag == "new" and sensors.f_offset) else 0.0
             extra = ["--force-offset", repr(stated)] if stated else []
-            run, seconds = run_fit([sys.executable, "-m", "mrdesign", "fit", "--data", str(data), "--out", str(out),
-                                    "--json", "--no-figures"] + extra, tree, env)
+            run, seconds = run_fit(
+                [
+                    sys.executable,
+                    "-m",
+                    "mrdesign",
+                    "fit",
+                    "--data",
+                    str(data),
+                    "--out",
+                    str(out),
+                    "--json",
+                    "--no-figures",
+                ]
+                + extra,
+                tree,
+                env,
+            )
             row[f"{tag}_exit"] = run.returncode
             row[f"{tag}_seconds"] = seconds
             if run.returncode:
@@ -153,8 +168,11 @@ def main():
     OUT.mkdir(parents=True, exist_ok=True)
     frame.to_csv(OUT / ("coverage.csv" if args.coverage_only else "study.csv"), index=False)
     # before/after table (seed 1 of each scenario)
-    lines = ["| scenario | code | α err | c0 err | c1 err | preload k1·x0 [N] | x0 [m] | held-out NRMSE max | "
-             "held-out > 2 % | fit time [s] |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| scenario | code | α err | c0 err | c1 err | preload k1·x0 [N] | x0 [m] | held-out NRMSE max | "
+        "held-out > 2 % | fit time [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for _, r in frame[frame.seed == 1].iterrows():
         for tag in ("old", "new"):
             if f"{tag}_exit" not in r or pd.isna(r.get(f"{tag}_exit")):
@@ -162,23 +180,35 @@ def main():
             if r[f"{tag}_exit"]:
                 lines.append(f"| {r.scenario} | {tag} | exit {int(r[f'{tag}_exit'])} | | | | | | | |")
                 continue
-            lines.append(f"| {r.scenario} | {tag} | {100 * r[f'{tag}_alpha_err']:.1f} % | "
-                         f"{100 * r[f'{tag}_c0_err']:.1f} % | {100 * r[f'{tag}_c1_err']:.1f} % | "
-                         f"{r[f'{tag}_preload_N']:.1f} | {r[f'{tag}_x0_m']:.4g} | "
-                         f"{100 * r[f'{tag}_heldout_max']:.2f} % | {int(r[f'{tag}_heldout_above_2pct'])}/5 | "
-                         f"{r[f'{tag}_seconds']:.1f} |")
+            lines.append(
+                f"| {r.scenario} | {tag} | {100 * r[f'{tag}_alpha_err']:.1f} % | "
+                f"{100 * r[f'{tag}_c0_err']:.1f} % | {100 * r[f'{tag}_c1_err']:.1f} % | "
+                f"{r[f'{tag}_preload_N']:.1f} | {r[f'{tag}_x0_m']:.4g} | "
+                f"{100 * r[f'{tag}_heldout_max']:.2f} % | {int(r[f'{tag}_heldout_above_2pct'])}/5 | "
+                f"{r[f'{tag}_seconds']:.1f} |"
+            )
     cover = frame[frame.scenario == "x, xdot noise"]
-    names = [c[len("cover_"):] for c in cover.columns if c.startswith("cover_")]
-    lines += ["", f"Coverage of the 95 % intervals over {len(cover)} noisy programmes (x, xdot noise):", "",
-              "| quantity | coverage | median half-width (relative) |", "|---|---|---|"]
+    names = [c[len("cover_") :] for c in cover.columns if c.startswith("cover_")]
+    lines += [
+        "",
+        f"Coverage of the 95 % intervals over {len(cover)} noisy programmes (x, xdot noise):",
+        "",
+        "| quantity | coverage | median half-width (relative) |",
+        "|---|---|---|",
+    ]
     for n in names:
-        lines.append(f"| {n} | {int(cover[f'cover_{n}'].sum())}/{len(cover)} | "
-                     f"{100 * float(cover[f'halfwidth_{n}'].median()):.2f} % |")
-    lines += ["", f"Largest α, c0, c1 error over the {len(cover)} programmes: "
-              f"{100 * cover.new_alpha_err.max():.2f} %, {100 * cover.new_c0_err.max():.2f} %, "
-              f"{100 * cover.new_c1_err.max():.2f} %; held-out NRMSE (measured force) at most "
-              f"{100 * cover.new_heldout_max.max():.2f} %, against the true force "
-              f"{100 * cover.new_heldout_true_max.max():.2f} %"]
+        lines.append(
+            f"| {n} | {int(cover[f'cover_{n}'].sum())}/{len(cover)} | "
+            f"{100 * float(cover[f'halfwidth_{n}'].median()):.2f} % |"
+        )
+    lines += [
+        "",
+        f"Largest α, c0, c1 error over the {len(cover)} programmes: "
+        f"{100 * cover.new_alpha_err.max():.2f} %, {100 * cover.new_c0_err.max():.2f} %, "
+        f"{100 * cover.new_c1_err.max():.2f} %; held-out NRMSE (measured force) at most "
+        f"{100 * cover.new_heldout_max.max():.2f} %, against the true force "
+        f"{100 * cover.new_heldout_true_max.max():.2f} %",
+    ]
     text = "\n".join(lines) + "\n"
     (OUT / ("coverage.md" if args.coverage_only else "study.md")).write_text(text)
     print(text)

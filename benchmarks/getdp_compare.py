@@ -50,8 +50,9 @@ def main(argv=None):
     parser.add_argument("--geometry", default=str(ROOT / "src" / "mrdesign" / "data" / "designs" / "rd1005-like.toml"))
     parser.add_argument("--current", type=float, default=1.0, help="coil current [A]")
     parser.add_argument("--repeat", type=int, default=5, help="solves per code and order")
-    parser.add_argument("--bridge", action="store_true",
-                        help="the harder case: gap 1 mm and a 0.5 mm steel bridge over the coil")
+    parser.add_argument(
+        "--bridge", action="store_true", help="the harder case: gap 1 mm and a 0.5 mm steel bridge over the coil"
+    )
     args = parser.parse_args(argv)
     if gs.getdp_executable() is None:
         sys.exit("getdp is not on PATH (Debian: apt-get install -y getdp)")
@@ -62,8 +63,10 @@ def main(argv=None):
     work = Path(tempfile.mkdtemp(prefix="getdp_compare_"))
     msh = work / "piston.msh"
     pm = mesh_geometry(g, mesh_scale=1.0, msh_path=msh)
-    print(f"geometry {g.name} ({args.geometry}), I = {args.current:g} A, GetDP {gs.getdp_version()}, "
-          f"rtol {RTOL:g} for both")
+    print(
+        f"geometry {g.name} ({args.geometry}), I = {args.current:g} A, GetDP {gs.getdp_version()}, "
+        f"rtol {RTOL:g} for both"
+    )
     print(f"mesh: {pm.n_elements} triangles, {pm.mesh.p.shape[1]} nodes (gmsh {pm.seconds:.2f} s, not timed)")
     print()
 
@@ -80,9 +83,20 @@ def main(argv=None):
             cpu.append(time.process_time() - c)
         n = res.newton
         steps = f"{n.iterations}+{getattr(n, 'start_iterations', 0)}P1" if order == 2 else f"{n.iterations}"
-        rows.append(dict(code="mrdesign", order=order, dofs=res.n_dofs, wall=wall, cpu=cpu, it=steps,
-                         fact=n.factorizations, br=np.array([p.flux_Br_T for p in res.poles]),
-                         mean_b=np.array([p.mean_B_T for p in res.poles]), lam=res.flux_linkage_Wb))
+        rows.append(
+            dict(
+                code="mrdesign",
+                order=order,
+                dofs=res.n_dofs,
+                wall=wall,
+                cpu=cpu,
+                it=steps,
+                fact=n.factorizations,
+                br=np.array([p.flux_Br_T for p in res.poles]),
+                mean_b=np.array([p.mean_B_T for p in res.poles]),
+                lam=res.flux_linkage_Wb,
+            )
+        )
         wall, cpu, whole = [], [], []
         for _ in range(args.repeat):
             c = child_cpu()
@@ -91,14 +105,30 @@ def main(argv=None):
             wall.append(out.raw.seconds_solve)
             whole.append(out.raw.seconds_total)
         m = re.search(r"System 1/1: (\d+) Dofs", out.raw.log)
-        rows.append(dict(code="GetDP", order=order, dofs=int(m.group(1)) if m else -1, wall=wall, cpu=cpu,
-                         whole=whole, it=str(out.raw.iterations), fact=out.raw.iterations,
-                         br=np.asarray(out.flux_Br_T), mean_b=np.asarray(out.mean_B_T), lam=out.flux_linkage_Wb))
+        rows.append(
+            dict(
+                code="GetDP",
+                order=order,
+                dofs=int(m.group(1)) if m else -1,
+                wall=wall,
+                cpu=cpu,
+                whole=whole,
+                it=str(out.raw.iterations),
+                fact=out.raw.iterations,
+                br=np.asarray(out.flux_Br_T),
+                mean_b=np.asarray(out.mean_B_T),
+                lam=out.flux_linkage_Wb,
+            )
+        )
 
-    print(f"{args.repeat} solves each; times [s] min / median; GetDP dofs exclude the Dirichlet nodes; "
-          "d = GetDP/mrdesign - 1")
-    head = (f"{'code':<9}{'order':>5}{'dofs':>7}{'wall':>15}{'CPU':>15}{'steps':>8}{'fact':>5}"
-            f"{'pole-1 |B|':>11}{'d|B|1':>10}{'dBr1':>10}{'dlambda':>10}")
+    print(
+        f"{args.repeat} solves each; times [s] min / median; GetDP dofs exclude the Dirichlet nodes; "
+        "d = GetDP/mrdesign - 1"
+    )
+    head = (
+        f"{'code':<9}{'order':>5}{'dofs':>7}{'wall':>15}{'CPU':>15}{'steps':>8}{'fact':>5}"
+        f"{'pole-1 |B|':>11}{'d|B|1':>10}{'dBr1':>10}{'dlambda':>10}"
+    )
     print(head)
     print("-" * len(head))
     ref = {}
@@ -108,19 +138,26 @@ def main(argv=None):
             ref[row["order"]] = row
         else:
             r0 = ref[row["order"]]
-            cells = [f"{row['mean_b'][0] / r0['mean_b'][0] - 1:+.1e}", f"{row['br'][0] / r0['br'][0] - 1:+.1e}",
-                     f"{row['lam'] / r0['lam'] - 1:+.1e}"]
+            cells = [
+                f"{row['mean_b'][0] / r0['mean_b'][0] - 1:+.1e}",
+                f"{row['br'][0] / r0['br'][0] - 1:+.1e}",
+                f"{row['lam'] / r0['lam'] - 1:+.1e}",
+            ]
         w, c = (min(row["wall"]), statistics.median(row["wall"])), (min(row["cpu"]), statistics.median(row["cpu"]))
-        print(f"{row['code']:<9}{'P' + str(row['order']):>5}{row['dofs']:>7}{w[0]:>8.3f}/{w[1]:<6.3f}"
-              f"{c[0]:>8.3f}/{c[1]:<6.3f}{row['it']:>8}{row['fact']:>5}{row['mean_b'][0]:>11.5f}"
-              + "".join(f"{x:>10}" for x in cells))
+        print(
+            f"{row['code']:<9}{'P' + str(row['order']):>5}{row['dofs']:>7}{w[0]:>8.3f}/{w[1]:<6.3f}"
+            f"{c[0]:>8.3f}/{c[1]:<6.3f}{row['it']:>8}{row['fact']:>5}{row['mean_b'][0]:>11.5f}"
+            + "".join(f"{x:>10}" for x in cells)
+        )
     print()
     for order in (1, 2):
         md, gd = ref[order], next(r for r in rows if r["code"] == "GetDP" and r["order"] == order)
-        print(f"P{order}: GetDP Resolution / mrdesign solve = {min(gd['wall']) / min(md['wall']):.1f}x (wall, "
-              f"min), {statistics.median(gd['wall']) / statistics.median(md['wall']):.1f}x (wall, median), "
-              f"{min(gd['cpu']) / min(md['cpu']):.1f}x (CPU, whole getdp process); whole getdp process "
-              f"{min(gd['whole']):.2f} s wall")
+        print(
+            f"P{order}: GetDP Resolution / mrdesign solve = {min(gd['wall']) / min(md['wall']):.1f}x (wall, "
+            f"min), {statistics.median(gd['wall']) / statistics.median(md['wall']):.1f}x (wall, median), "
+            f"{min(gd['cpu']) / min(md['cpu']):.1f}x (CPU, whole getdp process); whole getdp process "
+            f"{min(gd['whole']):.2f} s wall"
+        )
 
 
 if __name__ == "__main__":

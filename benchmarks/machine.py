@@ -89,8 +89,9 @@ def _python(src, code, *args):
     env = dict(os.environ)
     if src is not None:
         env["PYTHONPATH"] = str(Path(src).resolve()) + os.pathsep + env.get("PYTHONPATH", "")
-    done = subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, env=env,
-                          check=True)
+    done = subprocess.run(
+        [sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, env=env, check=True
+    )
     return done.stdout
 
 
@@ -120,19 +121,27 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--duration", type=float, default=90.0)
-    parser.add_argument("--before", default=None, metavar="SRC",
-                        help="source folder of another mrdesign version to time in the same run")
+    parser.add_argument(
+        "--before",
+        default=None,
+        metavar="SRC",
+        help="source folder of another mrdesign version to time in the same run",
+    )
     parser.add_argument("--no-compare", action="store_true", help="skip the four-case comparison")
     args = parser.parse_args()
     cfg = MachineConfig.reference()
-    print(f"machine simulator benchmark: {cfg.source}, {args.duration:g} s of the spin profile, "
-          f"{os.cpu_count()} cores, load average at start {os.getloadavg()[0]:.1f}")
+    print(
+        f"machine simulator benchmark: {cfg.source}, {args.duration:g} s of the spin profile, "
+        f"{os.cpu_count()} cores, load average at start {os.getloadavg()[0]:.1f}"
+    )
     if args.before:
         print(f"before: {args.before} (timed in subprocesses, interleaved with this version's runs)")
     print("x real time and us/rhs from CPU time (the load of other processes does not count); wall time beside")
-    print(f"{'bearing':>10} {'method':>7} {'rtol':>7} {'cpu [s]':>8} {'wall [s]':>9} {'x real time':>11} {'steps':>8} "
-          f"{'rhs evals':>10} {'us/rhs':>7} {'tub err [m]':>12} {'case err [m]':>12} {'peak/RMS err [mm]':>17} "
-          f"{'violation [m]':>13}")
+    print(
+        f"{'bearing':>10} {'method':>7} {'rtol':>7} {'cpu [s]':>8} {'wall [s]':>9} {'x real time':>11} {'steps':>8} "
+        f"{'rhs evals':>10} {'us/rhs':>7} {'tub err [m]':>12} {'case err [m]':>12} {'peak/RMS err [mm]':>17} "
+        f"{'violation [m]':>13}"
+    )
     ratios = []
     with tempfile.TemporaryDirectory() as tmp:
         for bearing in ("revolute", "composite"):
@@ -155,43 +164,58 @@ def main():
             reference, ref_cpu = timed(model, args.duration, rtol=TIGHT_RTOL, initial_state=y_eq, method="dopri5")
             fine, fine_cpu = timed(model, args.duration, rtol=FINE_RTOL, initial_state=y_eq)
             coarse, coarse_cpu = timed(model, args.duration, rtol=COARSE_RTOL, initial_state=y_eq)
-            rows = [("default", default, cpu, wall), ("finer", fine, fine_cpu, fine.wall_seconds),
-                    ("coarse", coarse, coarse_cpu, coarse.wall_seconds),
-                    ("reference", reference, ref_cpu, reference.wall_seconds)]
+            rows = [
+                ("default", default, cpu, wall),
+                ("finer", fine, fine_cpu, fine.wall_seconds),
+                ("coarse", coarse, coarse_cpu, coarse.wall_seconds),
+                ("reference", reference, ref_cpu, reference.wall_seconds),
+            ]
             for label, res, c, w in rows:
                 tub, case, summ = errors(res, reference, modes) if res is not reference else (0.0, 0.0, 0.0)
-                print(f"{bearing:>10} {('ark5' if res is not reference else 'dopri5'):>7} {res.rtol:7.0e} {c:8.2f} "
-                      f"{w:9.2f} {args.duration / c:11.1f} {res.steps:8d} {res.rhs_evaluations:10d} "
-                      f"{1e6 * c / res.rhs_evaluations:7.2f} {tub:12.2e} {case:12.2e} {summ:17.2e} "
-                      f"{res.max_violation_m:13.1e}   {label}")
+                print(
+                    f"{bearing:>10} {('ark5' if res is not reference else 'dopri5'):>7} {res.rtol:7.0e} {c:8.2f} "
+                    f"{w:9.2f} {args.duration / c:11.1f} {res.steps:8d} {res.rhs_evaluations:10d} "
+                    f"{1e6 * c / res.rhs_evaluations:7.2f} {tub:12.2e} {case:12.2e} {summ:17.2e} "
+                    f"{res.max_violation_m:13.1e}   {label}"
+                )
             if old is not None:
                 c_old, w_old = statistics.median(old_cpus), statistics.median(old_walls)
                 tub = np.max(np.abs(old["states"][:, 13:16] - reference.states[:, 13:16]))
                 case = np.max(np.abs(old["states"][:, 0:3] - reference.states[:, 0:3]))
-                print(f"{bearing:>10} {'before':>7} {old['rtol']:7.0e} {c_old:8.2f} {w_old:9.2f} "
-                      f"{args.duration / c_old:11.1f} {old['steps']:8d} {old['rhs']:10d} "
-                      f"{1e6 * c_old / old['rhs']:7.2f} {tub:12.2e} {case:12.2e} {'':>17} {'':>13}   "
-                      "before (default of that version)")
-                ratios.append(f"{bearing}: {c_old / cpu:.2f}x less CPU time than before ({c_old:.2f} s -> {cpu:.2f} s; "
-                              f"median walls {w_old:.2f} s -> {wall:.2f} s)")
+                print(
+                    f"{bearing:>10} {'before':>7} {old['rtol']:7.0e} {c_old:8.2f} {w_old:9.2f} "
+                    f"{args.duration / c_old:11.1f} {old['steps']:8d} {old['rhs']:10d} "
+                    f"{1e6 * c_old / old['rhs']:7.2f} {tub:12.2e} {case:12.2e} {'':>17} {'':>13}   "
+                    "before (default of that version)"
+                )
+                ratios.append(
+                    f"{bearing}: {c_old / cpu:.2f}x less CPU time than before ({c_old:.2f} s -> {cpu:.2f} s; "
+                    f"median walls {w_old:.2f} s -> {wall:.2f} s)"
+                )
         if not args.no_compare:
             compare_wall(None, tmp, False)  # warm-up: the closed loop and the control laws compiled and cached
             for figures in (False, True):
                 for _ in range(args.repeat):
                     load = os.getloadavg()[0]
                     new, new_cpu = compare_wall(None, tmp, figures)
-                    line = (f"four-case comparison {'with' if figures else 'without'} figures: {new:.1f} s wall, "
-                            f"{new_cpu:.1f} s CPU (all processes)")
+                    line = (
+                        f"four-case comparison {'with' if figures else 'without'} figures: {new:.1f} s wall, "
+                        f"{new_cpu:.1f} s CPU (all processes)"
+                    )
                     if args.before:
                         old, old_cpu = compare_wall(args.before, tmp, figures)
-                        line += (f"; before: {old:.1f} s wall, {old_cpu:.1f} s CPU ({old / new:.2f}x wall, "
-                                 f"{old_cpu / new_cpu:.2f}x CPU)")
+                        line += (
+                            f"; before: {old:.1f} s wall, {old_cpu:.1f} s CPU ({old / new:.2f}x wall, "
+                            f"{old_cpu / new_cpu:.2f}x CPU)"
+                        )
                     print(line + f", load average {load:.1f} at its start", flush=True)
     for r in ratios:
         print(r)
     print(f"load average at end {os.getloadavg()[0]:.1f}")
-    print(f"targets: >= 100x real time (revolute) and >= 50x (composite) at rtol = {DEFAULT_RTOL:g}, today's accuracy; "
-          "four-case comparison <= 10 s")
+    print(
+        f"targets: >= 100x real time (revolute) and >= 50x (composite) at rtol = {DEFAULT_RTOL:g}, today's accuracy; "
+        "four-case comparison <= 10 s"
+    )
 
 
 if __name__ == "__main__":

@@ -52,8 +52,10 @@ def main():
             runs.append(full_map(cache))
     median = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
     print(f"full map, 11 currents x 41 velocities + 5 virtual tests, cold cache (median of {args.repeat}):")
-    print("  FEM sweep {fem:.2f} s, steady map {map:.3f} s, virtual tests {virtual_tests:.2f} s, "
-          "total {total:.2f} s".format(**median))
+    print(
+        "  FEM sweep {fem:.2f} s, steady map {map:.3f} s, virtual tests {virtual_tests:.2f} s, "
+        "total {total:.2f} s".format(**median)
+    )
     with tempfile.TemporaryDirectory() as cache:
         full_map(cache)
         warm = full_map(cache)

@@ -32,10 +32,19 @@ def main():
         for scale in (1.0, 0.7, 0.5, 0.35):
             start = time.perf_counter()
             res = PistonModel(geometry, order=order, mesh_scale=scale).solve(1.0)
-            rows.append({"order": order, "mesh_scale": scale, "elements": res.n_elements, "dofs": res.n_dofs,
-                         "pole1_mean_B_T": res.poles[0].mean_B_T, "pole2_mean_B_T": res.poles[1].mean_B_T,
-                         "flux_linkage_Wb": res.flux_linkage_Wb, "newton_iterations": res.newton.iterations,
-                         "seconds": time.perf_counter() - start})
+            rows.append(
+                {
+                    "order": order,
+                    "mesh_scale": scale,
+                    "elements": res.n_elements,
+                    "dofs": res.n_dofs,
+                    "pole1_mean_B_T": res.poles[0].mean_B_T,
+                    "pole2_mean_B_T": res.poles[1].mean_B_T,
+                    "flux_linkage_Wb": res.flux_linkage_Wb,
+                    "newton_iterations": res.newton.iterations,
+                    "seconds": time.perf_counter() - start,
+                }
+            )
     table = pd.DataFrame(rows)
     reference = table["pole1_mean_B_T"].iloc[-1]
     table["pole1_change_vs_finest_P2"] = table["pole1_mean_B_T"] / reference - 1

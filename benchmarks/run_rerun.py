@@ -53,7 +53,7 @@ def imports(stderr: str):
     for line in stderr.splitlines():
         if not line.startswith("import time:") or "cumulative" in line:
             continue
-        self_us, _, name = line[len("import time:"):].split("|")
+        self_us, _, name = line[len("import time:") :].split("|")
         top = name.strip().split(".")[0]
         found[top] = found.get(top, 0.0) + int(self_us) / 1e6
         total += int(self_us) / 1e6
@@ -76,17 +76,24 @@ def main():
             wall, cpu, _ = one_run(src, args.pipeline, full_check=args.full_check)
             times[name].append((wall, cpu))
     load = os.getloadavg()[0]
-    print(f"no-change re-run of mrdesign run {args.pipeline}{' (full key check)' if args.full_check else ''}; "
-          f"median of {args.repeat}; load average {load:.1f}")
+    print(
+        f"no-change re-run of mrdesign run {args.pipeline}{' (full key check)' if args.full_check else ''}; "
+        f"median of {args.repeat}; load average {load:.1f}"
+    )
     for name, src in trees.items():
         wall = statistics.median(w for w, _ in times[name])
         cpu = statistics.median(c for _, c in times[name])
         found, total = imports(one_run(src, args.pipeline, importtime=True, full_check=args.full_check)[2])
         heavy = {k: v for k, v in found.items() if k in HEAVY and v > 0}
-        print(f"{name} ({src}): wall {wall:.2f} s, CPU {cpu:.2f} s (runs: "
-              + ", ".join(f"{w:.2f}" for w, _ in times[name]) + f" s); imports {total:.2f} s")
-        print("  heavy packages imported: " + (", ".join(f"{k} {v:.2f} s" for k, v in
-                                                        sorted(heavy.items(), key=lambda kv: -kv[1])) or "none"))
+        print(
+            f"{name} ({src}): wall {wall:.2f} s, CPU {cpu:.2f} s (runs: "
+            + ", ".join(f"{w:.2f}" for w, _ in times[name])
+            + f" s); imports {total:.2f} s"
+        )
+        print(
+            "  heavy packages imported: "
+            + (", ".join(f"{k} {v:.2f} s" for k, v in sorted(heavy.items(), key=lambda kv: -kv[1])) or "none")
+        )
     if args.old:
         old, new = (statistics.median(c for _, c in times[n]) for n in trees)
         print(f"CPU time ratio this/old: {new / old:.2f}")

@@ -35,14 +35,17 @@ def main():
     sweep = Sweep.from_toml(ROOT / "pipelines" / "washer-gap-turns.toml")
     sweep.evaluate["currents_A"] = [0.0, 0.5, 1.0]
     sweep.evaluate["map_velocities_m_s"] = [round(-0.25 + 0.025 * k, 12) for k in range(21)]
-    lines = [f"benchmarks/sweep.py: {len(sweep.points())}-point sweep of {sweep.design_file.name} "
-             f"({', '.join(sweep.parameters)}), FEM at {sweep.evaluate['currents_A']} A + a 21-velocity map per point; "
-             f"{os.cpu_count()} cores, load average before: {os.getloadavg()[0]:.1f}"]
+    lines = [
+        f"benchmarks/sweep.py: {len(sweep.points())}-point sweep of {sweep.design_file.name} "
+        f"({', '.join(sweep.parameters)}), FEM at {sweep.evaluate['currents_A']} A + a 21-velocity map per point; "
+        f"{os.cpu_count()} cores, load average before: {os.getloadavg()[0]:.1f}"
+    ]
     times, cpu_times = {}, {}
     for n in (int(x) for x in args.workers.split(",")):
         t0 = time.perf_counter()
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               host="127.0.0.1")
+        cluster = LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+        )
         client = Client(cluster)
         startup = time.perf_counter() - t0
         with tempfile.TemporaryDirectory() as tmp:
@@ -55,15 +58,19 @@ def main():
         cpu = float(result.table["cpu_seconds"].sum())
         times[n] = wall
         cpu_times[n] = cpu / (work / (n * wall))  # CPU seconds the points needed, per busy fraction
-        lines.append(f"{n} worker(s): {wall:6.1f} s for the points (cluster start-up {startup:.1f} s); sum of point "
-                     f"wall times {work:.1f} s, of their CPU times {cpu:.1f} s; workers busy {work / (n * wall):.0%} "
-                     f"of the time; {result.failed} failed; load average after {os.getloadavg()[0]:.1f}")
+        lines.append(
+            f"{n} worker(s): {wall:6.1f} s for the points (cluster start-up {startup:.1f} s); sum of point "
+            f"wall times {work:.1f} s, of their CPU times {cpu:.1f} s; workers busy {work / (n * wall):.0%} "
+            f"of the time; {result.failed} failed; load average after {os.getloadavg()[0]:.1f}"
+        )
     if 1 in times:
         for n, t in times.items():
             if n > 1:
-                lines.append(f"parallel efficiency on {n} workers: T1 / ({n} T{n}) = {times[1] / (n * t):.2f} "
-                             f"(speed-up {times[1] / t:.2f}); from the points' CPU times and the occupancy (what "
-                             f"it would be with a core per worker): {cpu_times[1] / cpu_times[n]:.2f}")
+                lines.append(
+                    f"parallel efficiency on {n} workers: T1 / ({n} T{n}) = {times[1] / (n * t):.2f} "
+                    f"(speed-up {times[1] / t:.2f}); from the points' CPU times and the occupancy (what "
+                    f"it would be with a core per worker): {cpu_times[1] / cpu_times[n]:.2f}"
+                )
     text = "\n".join(lines) + "\n"
     print(text, end="")
     write_text(args.out, text)

@@ -45,14 +45,23 @@ def run(params):
     t = table["t_s"].to_numpy()
     a, b = (np.searchsorted(t, x) for x in TOP_SPEED)
     b = min(b, len(t) - 1)
-    walk = np.hypot(table["case_walk_x_m"].iloc[b] - table["case_walk_x_m"].iloc[a],
-                    table["case_walk_z_m"].iloc[b] - table["case_walk_z_m"].iloc[a])
+    walk = np.hypot(
+        table["case_walk_x_m"].iloc[b] - table["case_walk_x_m"].iloc[a],
+        table["case_walk_z_m"].iloc[b] - table["case_walk_z_m"].iloc[a],
+    )
     turn = np.degrees(table["case_heading_rad"].iloc[b] - table["case_heading_rad"].iloc[a])
-    normal = table.filter(regex=r"^foot\d+_normal_N$").to_numpy()[a:b + 1]
-    return {"study": study, "mu_static": mu, "k_normal_N_m": k, "unbalance_kg": m_u,
-            "top_speed_walk_mm": 1e3 * walk, "top_speed_turn_deg": turn,
-            "min_foot_normal_N": float(normal.min()), "lift_off_fraction": float(np.mean(normal.min(axis=1) <= 0.0)),
-            "wall_s": result.wall_seconds}
+    normal = table.filter(regex=r"^foot\d+_normal_N$").to_numpy()[a : b + 1]
+    return {
+        "study": study,
+        "mu_static": mu,
+        "k_normal_N_m": k,
+        "unbalance_kg": m_u,
+        "top_speed_walk_mm": 1e3 * walk,
+        "top_speed_turn_deg": turn,
+        "min_foot_normal_N": float(normal.min()),
+        "lift_off_fraction": float(np.mean(normal.min(axis=1) <= 0.0)),
+        "wall_s": result.wall_seconds,
+    }
 
 
 def cases():
@@ -71,16 +80,24 @@ def figure(table, path):
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True, sharey=True)
-    for ax, (study, key, label, log) in zip(axes, (("friction", "mu_static", "foot friction μs [-]", False),
-                                                   ("stiffness", "k_normal_N_m", "foot stiffness [N/m]", True),
-                                                   ("unbalance", "unbalance_kg", "unbalance [kg]", False))):
+    for ax, (study, key, label, log) in zip(
+        axes,
+        (
+            ("friction", "mu_static", "foot friction μs [-]", False),
+            ("stiffness", "k_normal_N_m", "foot stiffness [N/m]", True),
+            ("unbalance", "unbalance_kg", "unbalance [kg]", False),
+        ),
+    ):
         part = table[table["study"] == study]
         ax.plot(part[key], part["top_speed_walk_mm"], "o-")
         ax.set(xlabel=label, xscale="log" if log else "linear")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("walk during 30 s at 1000 rpm [mm]")
-    fig.suptitle("Reference machine, passive-on (2.25 V): top-speed walking, one parameter varied at a time "
-                 "(shipped: μs = 0.4, 5e5 N/m, 0.5 kg)", fontsize=9)
+    fig.suptitle(
+        "Reference machine, passive-on (2.25 V): top-speed walking, one parameter varied at a time "
+        "(shipped: μs = 0.4, 5e5 N/m, 0.5 kg)",
+        fontsize=9,
+    )
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

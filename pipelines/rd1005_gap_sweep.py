@@ -42,15 +42,23 @@ def rate(gap_m: float, cache) -> list[dict]:
     piston = shipped.piston.replace(gap=gap_m, housing_wall=BODY_RADIUS_M - shipped.piston.radius - gap_m)
     rows = []
     for label, hydraulics in (("Spencer k1 x0 (0.91 MPa)", SPENCER_CHARGE), ("shipped 2.5 MPa", shipped.hydraulics)):
-        hydraulics = dataclasses.replace(hydraulics, stroke_m=shipped.hydraulics.stroke_m,
-                                         friction_N=shipped.hydraulics.friction_N)
+        hydraulics = dataclasses.replace(
+            hydraulics, stroke_m=shipped.hydraulics.stroke_m, friction_N=shipped.hydraulics.friction_N
+        )
         damper = MRDamper.from_design(DamperDesign(piston, hydraulics, shipped.driver), [0.0, 1.0], cache_dir=cache)
         on = damper.steady_force(0.0, np.array([-0.05, 0.05]), 1.0)
         off = damper.steady_force(0.0, np.array([-0.20, 0.20]), 0.0)
         tau = damper.field.pole_yield_stress(1.0)
-        rows.append({"gap_m": gap_m, "accumulator": label, "tau_y_1A_Pa": float(tau.mean()),
-                     "force_pp_1A_5cm_s_N": float(np.ptp(on.force_N)), "cavitating_1A": bool(on.cavitating.any()),
-                     "force_pp_0A_20cm_s_N": float(np.ptp(off.force_N))})
+        rows.append(
+            {
+                "gap_m": gap_m,
+                "accumulator": label,
+                "tau_y_1A_Pa": float(tau.mean()),
+                "force_pp_1A_5cm_s_N": float(np.ptp(on.force_N)),
+                "cavitating_1A": bool(on.cavitating.any()),
+                "force_pp_0A_20cm_s_N": float(np.ptp(off.force_N)),
+            }
+        )
     return rows
 
 

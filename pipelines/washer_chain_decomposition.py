@@ -34,19 +34,31 @@ def main():
     tuned = gains_section(study.gains_file, "pi", gain_values)
     full = {"machine": study.machine, "full_profile": True}
     hand, best = (ROOT / found[k]["damper_file"] for k in ("baseline", "results"))  # repo-relative or absolute
-    cases = {"hand-sized damper, shipped gains": (hand, shipped), "hand-sized damper, optimum gains": (hand, tuned),
-             "optimum damper, shipped gains": (best, shipped), "optimum damper, optimum gains": (best, tuned)}
+    cases = {
+        "hand-sized damper, shipped gains": (hand, shipped),
+        "hand-sized damper, optimum gains": (hand, tuned),
+        "optimum damper, shipped gains": (best, shipped),
+        "optimum damper, optimum gains": (best, tuned),
+    }
     with ProcessPoolExecutor(max_workers=2) as pool:
         rows = dict(zip(cases, pool.map(run, [(d, g, full) for d, g in cases.values()])))
     base = rows["hand-sized damper, shipped gains"][0]
     scales = term_scales(study.terms, base)  # the full-profile baseline: J(baseline) = sum of weights
-    lines = [f"Full spin profile of {Path(study.machine['file']).name}; J = sum of weight * metric / (hand-sized "
-             "design with shipped gains, full profile); weights " + ", ".join(f"{m} {t['weight']:g}"
-                                                                            for m, t in study.terms.items()) + ".", "",
-             "| case | " + " | ".join(study.terms) + " | J | CPU [s] |", "|---" * (len(study.terms) + 3) + "|"]
+    lines = [
+        f"Full spin profile of {Path(study.machine['file']).name}; J = sum of weight * metric / (hand-sized "
+        "design with shipped gains, full profile); weights "
+        + ", ".join(f"{m} {t['weight']:g}" for m, t in study.terms.items())
+        + ".",
+        "",
+        "| case | " + " | ".join(study.terms) + " | J | CPU [s] |",
+        "|---" * (len(study.terms) + 3) + "|",
+    ]
     for name, (row, cpu) in rows.items():
-        lines.append(f"| {name} | " + " | ".join(f"{row[m]:.4g}" for m in study.terms)
-                     + f" | {objective_value(row, study.terms, scales):.3f} | {cpu:.1f} |")
+        lines.append(
+            f"| {name} | "
+            + " | ".join(f"{row[m]:.4g}" for m in study.terms)
+            + f" | {objective_value(row, study.terms, scales):.3f} | {cpu:.1f} |"
+        )
     out = write_text(ROOT / "results" / study.name / "decomposition.md", "\n".join(lines) + "\n")
     print(out.read_text())
 

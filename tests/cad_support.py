@@ -40,8 +40,10 @@ def write_geo(g, path):
     for name, plist in regions.items():
         for poly in plist:
             rs, zs = [q[0] for q in poly], [q[1] for q in poly]
-            lines.append(f"{name}_() += Surface In BoundingBox{{{min(rs) - eps!r}, {min(zs) - eps!r}, -1, "
-                         f"{max(rs) + eps!r}, {max(zs) + eps!r}, 1}};")
+            lines.append(
+                f"{name}_() += Surface In BoundingBox{{{min(rs) - eps!r}, {min(zs) - eps!r}, -1, "
+                f"{max(rs) + eps!r}, {max(zs) + eps!r}, 1}};"
+            )
         lines.append(f'Physical Surface("{name}") = {{{name}_()}};')
         lines.append(f"air() -= {{{name}_()}};")
     lines.append('Physical Surface("air") = {air()};')

@@ -182,13 +182,12 @@ def linear_geometry(geometry, folder, mu=LINEAR_MU):
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     b = np.array([0.0, 1e6, 2e6, 4e6])
-    steel, fluid_csv, fluid = (folder / name for name in ("linear_steel.csv", "linear_fluid.csv",
-                                                          "linear_fluid.toml"))
+    steel, fluid_csv, fluid = (folder / name for name in ("linear_steel.csv", "linear_fluid.csv", "linear_fluid.toml"))
     steel.write_text("H_A_per_m,B_T\n" + "".join(f"{x / (mu[0] * MU0):.17g},{x:.17g}\n" for x in b))
-    fluid_csv.write_text("H_A_per_m,B_T,tau_y_Pa\n"
-                         + "".join(f"{x / (mu[1] * MU0):.17g},{x:.17g},{k:.1f}\n" for k, x in enumerate(b)))
-    fluid.write_text(f'name = "linear fluid"\ncurves = "{fluid_csv.name}"\nplastic_viscosity = 0.1\n'
-                     "density = 3000.0\n")
+    fluid_csv.write_text(
+        "H_A_per_m,B_T,tau_y_Pa\n" + "".join(f"{x / (mu[1] * MU0):.17g},{x:.17g},{k:.1f}\n" for k, x in enumerate(b))
+    )
+    fluid.write_text(f'name = "linear fluid"\ncurves = "{fluid_csv.name}"\nplastic_viscosity = 0.1\ndensity = 3000.0\n')
     materials = {}
     for key, spec in geometry.materials.items():
         obj = _resolve(geometry, spec)
@@ -232,7 +231,7 @@ def region_areas(msh_path):
             continue
         n_tags = int(f[2])
         phys = int(f[3])
-        v = index[np.array(f[3 + n_tags:6 + n_tags], dtype=int)]
+        v = index[np.array(f[3 + n_tags : 6 + n_tags], dtype=int)]
         (x0, y0), (x1, y1), (x2, y2) = xy[v]
         by_tag[phys] = by_tag.get(phys, 0.0) + 0.5 * abs((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0))
     return {name: by_tag.get(tag, 0.0) for name, (dim, tag) in physical_names(msh_path).items() if dim == 2}
@@ -253,8 +252,19 @@ def _list(values):
     return ", ".join(_fmt(v) for v in values)
 
 
-def problem_text(tags, materials, current_density, points, integrals=(), order=1, rtol=1e-10, max_iter=50,
-                 quadrature_points=6, interpolation="Akima", out_prefix="out"):
+def problem_text(
+    tags,
+    materials,
+    current_density,
+    points,
+    integrals=(),
+    order=1,
+    rtol=1e-10,
+    max_iter=50,
+    quadrature_points=6,
+    interpolation="Akima",
+    out_prefix="out",
+):
     """The text of a GetDP problem (see the module docstring for the formulation).
 
     Parameters
@@ -289,8 +299,9 @@ def problem_text(tags, materials, current_density, points, integrals=(), order=1
     missing = [name for name in list(regions) + list(current_density) + list(integrals) if name not in tags]
     if missing:
         raise ValueError(f"no physical group for {missing} in the mesh (has {sorted(tags)})")
-    extra = [name for name, (dim, _) in tags.items() if dim == 2 and name not in regions
-             and not name.startswith("pole_gap")]
+    extra = [
+        name for name, (dim, _) in tags.items() if dim == 2 and name not in regions and not name.startswith("pole_gap")
+    ]
     if extra:
         raise ValueError(f"no material for the mesh regions {extra}")
     nonlinear = [name for name in regions if isinstance(materials[name], BHTable)]
@@ -362,10 +373,15 @@ def problem_text(tags, materials, current_density, points, integrals=(), order=1
         " Entity NodesOf[All]; }",
     ]
     if order == 2:
-        lines.append(f"      {{ Name we; NameOfCoef psi_e; Function BF_PerpendicularEdge_2E; Support {support};"
-                     " Entity EdgesOf[All]; }")
-    lines += ["    }", "    Constraint {",
-              "      { NameOfCoef psi_n; EntityType NodesOf; NameOfConstraint Dirichlet_a; }"]
+        lines.append(
+            f"      {{ Name we; NameOfCoef psi_e; Function BF_PerpendicularEdge_2E; Support {support};"
+            " Entity EdgesOf[All]; }"
+        )
+    lines += [
+        "    }",
+        "    Constraint {",
+        "      { NameOfCoef psi_n; EntityType NodesOf; NameOfConstraint Dirichlet_a; }",
+    ]
     if order == 2:
         lines.append("      { NameOfCoef psi_e; EntityType EdgesOf; NameOfConstraint Dirichlet_a; }")
     lines += ["    }", "  }", "}", ""]
@@ -385,8 +401,14 @@ def problem_text(tags, materials, current_density, points, integrals=(), order=1
     lines += ["    }", "  }", "}", ""]
 
     # Resolution: one linear solve, or Newton on the relative residual.
-    lines += ["Resolution {", "  { Name Solve;", "    System { { Name S; NameOfFormulation MagSta; } }",
-              "    Operation {", "      InitSolution[S];", "      Evaluate[$t0 = GetWallClockTime[]];"]
+    lines += [
+        "Resolution {",
+        "  { Name Solve;",
+        "    System { { Name S; NameOfFormulation MagSta; } }",
+        "    Operation {",
+        "      InitSolution[S];",
+        "      Evaluate[$t0 = GetWallClockTime[]];",
+    ]
     if nonlinear:
         lines += [
             "      GenerateJac[S];",
@@ -424,17 +446,30 @@ def problem_text(tags, materials, current_density, points, integrals=(), order=1
             f"      {{ Name int_1; Value {{ Integral {{ [ 1 ]; In DomainP; {q} }} }} }}",
         ]
     if not nonlinear:
-        lines.append(f"      {{ Name energy; Value {{ Integral {{ [ 0.5 * nu[] * SquNorm[{{d a}}] ]; In Domain; {q} }} }} }}")
-    lines += ["    }", "  }", "}", "", "PostOperation {", "  { Name Post; NameOfPostProcessing Post;",
-              "    Operation {"]
+        lines.append(
+            f"      {{ Name energy; Value {{ Integral {{ [ 0.5 * nu[] * SquNorm[{{d a}}] ]; In Domain; {q} }} }} }}"
+        )
+    lines += [
+        "    }",
+        "  }",
+        "}",
+        "",
+        "PostOperation {",
+        "  { Name Post; NameOfPostProcessing Post;",
+        "    Operation {",
+    ]
     for k, (r, z) in enumerate(np.asarray(points, dtype=float).reshape(-1, 2)):
         redirect = ">" if k else ""
-        lines.append(f'      Print[ az, OnPoint {{{_fmt(r)}, {_fmt(z)}, 0}}, Format SimpleTable, '
-                     f'File {redirect} "{out_prefix}_points.txt" ];')
+        lines.append(
+            f"      Print[ az, OnPoint {{{_fmt(r)}, {_fmt(z)}, 0}}, Format SimpleTable, "
+            f'File {redirect} "{out_prefix}_points.txt" ];'
+        )
     for name in integrals:
         for quantity in ("int_a", "int_b", "int_1"):
-            lines.append(f'      Print[ {quantity}[R_{name}], OnGlobal, Format Table, '
-                         f'File "{out_prefix}_{quantity}_{name}.txt" ];')
+            lines.append(
+                f"      Print[ {quantity}[R_{name}], OnGlobal, Format Table, "
+                f'File "{out_prefix}_{quantity}_{name}.txt" ];'
+            )
     if not nonlinear:
         lines.append(f'      Print[ energy[Domain], OnGlobal, Format Table, File "{out_prefix}_energy.txt" ];')
     lines += ["    }", "  }", "}", ""]
@@ -487,8 +522,21 @@ def _read_last_value(path):
     return float(text[-1])
 
 
-def solve(msh_path, materials, current_density, points, integrals=(), order=1, rtol=1e-10, max_iter=50,
-          quadrature_points=6, interpolation="Akima", timeout=300, workdir=None, keep=False):
+def solve(
+    msh_path,
+    materials,
+    current_density,
+    points,
+    integrals=(),
+    order=1,
+    rtol=1e-10,
+    max_iter=50,
+    quadrature_points=6,
+    interpolation="Akima",
+    timeout=300,
+    workdir=None,
+    keep=False,
+):
     """Write the problem for ``msh_path``, run getdp on it and read the results back.
 
     Parameters are those of :func:`problem_text`, plus ``timeout`` [s] for the getdp process and
@@ -505,8 +553,18 @@ def solve(msh_path, materials, current_density, points, integrals=(), order=1, r
     tags = physical_names(msh_path)
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     integrals = list(dict.fromkeys(integrals))
-    text = problem_text(tags, materials, current_density, points, integrals=integrals, order=order, rtol=rtol,
-                        max_iter=max_iter, quadrature_points=quadrature_points, interpolation=interpolation)
+    text = problem_text(
+        tags,
+        materials,
+        current_density,
+        points,
+        integrals=integrals,
+        order=order,
+        rtol=rtol,
+        max_iter=max_iter,
+        quadrature_points=quadrature_points,
+        interpolation=interpolation,
+    )
     own = workdir is None
     work = Path(tempfile.mkdtemp(prefix="getdp_")) if own else Path(workdir)
     work.mkdir(parents=True, exist_ok=True)
@@ -523,8 +581,9 @@ def solve(msh_path, materials, current_density, points, integrals=(), order=1, r
         log = run.stdout + run.stderr
         if run.returncode != 0 or re.search(r"^Error", log, re.M):
             raise GetDPError(f"getdp failed (exit {run.returncode}):\n{log[-4000:]}")
-        values = [float(line.split()[-1]) for line in (work / "out_points.txt").read_text().splitlines()
-                  if line.strip()]
+        values = [
+            float(line.split()[-1]) for line in (work / "out_points.txt").read_text().splitlines() if line.strip()
+        ]
         if len(values) != len(points):
             raise GetDPError(f"expected {len(points)} point values, got {len(values)}:\n{log[-2000:]}")
         residuals = [float(m.group(2)) for m in re.finditer(r"MRD-NEWTON (\d+) (\S+)", log)]
@@ -535,8 +594,10 @@ def solve(msh_path, materials, current_density, points, integrals=(), order=1, r
         energy = None
         if (work / "out_energy.txt").exists():
             energy = 2 * np.pi * _read_last_value(work / "out_energy.txt")
-        read = {q: {name: _read_last_value(work / f"out_{q}_{name}.txt") for name in integrals}
-                for q in ("int_a", "int_b", "int_1")}
+        read = {
+            q: {name: _read_last_value(work / f"out_{q}_{name}.txt") for name in integrals}
+            for q in ("int_a", "int_b", "int_1")
+        }
         return GetDPResult(
             A=np.array(values),
             a_integral=read["int_a"],
@@ -620,15 +681,29 @@ def run_piston(geometry, msh_path, current=1.0, case="nonlinear", order=1, **kwa
     per_amp = coil_sources(geometry, msh_path)
     coils = list(per_amp)
     poles = list(geometry.pole_groups())
-    res = solve(msh_path, case_materials(geometry, case), {g: j * current for g, j in per_amp.items()},
-                probe_points(geometry), integrals=coils + poles, order=order, **kwargs)
+    res = solve(
+        msh_path,
+        case_materials(geometry, case),
+        {g: j * current for g, j in per_amp.items()},
+        probe_points(geometry),
+        integrals=coils + poles,
+        order=order,
+        **kwargs,
+    )
     br = pole_flux_br(geometry, res.A)
     rm = geometry.mid_gap_radius
     flux = np.array([2 * np.pi * rm * (zb - za) * b for b, (za, zb) in zip(br, geometry.pole_spans())])
     mean_b = np.array([res.b_integral[p] / res.r_integral[p] for p in poles])
     lam = 2 * np.pi * sum(per_amp[c] * res.a_integral[c] for c in coils)
-    return PistonGetDP(flux_Br_T=br, flux_Wb=flux, mean_B_T=mean_b, flux_linkage_Wb=float(lam),
-                       energy_J=res.energy, coil_r_integral={c: res.r_integral[c] for c in coils}, raw=res)
+    return PistonGetDP(
+        flux_Br_T=br,
+        flux_Wb=flux,
+        mean_B_T=mean_b,
+        flux_linkage_Wb=float(lam),
+        energy_J=res.energy,
+        coil_r_integral={c: res.r_integral[c] for c in coils},
+        raw=res,
+    )
 
 
 def run_case(geometry, msh_path, current=1.0, case="nonlinear", order=1, **kwargs):
@@ -647,8 +722,11 @@ def mrdesign_linear(geometry, mesh, order=1, current=1.0, mu=LINEAR_MU):
     from mrdesign.magnetics.solver import Solver
     from mrdesign.materials import LinearMaterial
 
-    mats = {name: LinearMaterial(m.mu_r, name) for name, m in materials_for(geometry, linear=mu).items()
-            if name in mesh.subdomains}
+    mats = {
+        name: LinearMaterial(m.mu_r, name)
+        for name, m in materials_for(geometry, linear=mu).items()
+        if name in mesh.subdomains
+    }
     solver = Solver(mesh, mats, order=order)
     p, t = mesh.p, mesh.t
     d1, d2 = p[:, t[1]] - p[:, t[0]], p[:, t[2]] - p[:, t[0]]

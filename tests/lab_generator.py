@@ -29,9 +29,22 @@ from scipy.integrate import solve_ivp
 
 # Spencer et al. (1997) Table 1 (N, cm, s, V) converted to SI by hand: N s/cm -> x100 N s/m, N/cm -> x100 N/m,
 # cm -> x0.01 m, cm^-2 -> x1e4 m^-2.
-SPENCER_SI = {"c0a": 2100.0, "c0b": 350.0, "k0": 4690.0, "c1a": 28300.0, "c1b": 295.0, "k1": 500.0, "x0": 0.143,
-              "alpha_a": 14000.0, "alpha_b": 69500.0, "gamma": 3.63e6, "beta": 3.63e6, "A": 301.0, "n": 2.0,
-              "eta": 190.0}
+SPENCER_SI = {
+    "c0a": 2100.0,
+    "c0b": 350.0,
+    "k0": 4690.0,
+    "c1a": 28300.0,
+    "c1b": 295.0,
+    "k1": 500.0,
+    "x0": 0.143,
+    "alpha_a": 14000.0,
+    "alpha_b": 69500.0,
+    "gamma": 3.63e6,
+    "beta": 3.63e6,
+    "A": 301.0,
+    "n": 2.0,
+    "eta": 190.0,
+}
 
 
 def spencer_rhs(p, x, xd, v):
@@ -113,8 +126,17 @@ def true_force(test: LabTest, t, p=SPENCER_SI, rtol=1e-8):
             return spencer_rhs(p, x, xd, v)(q)[0]
 
         inside = (t >= a) & (t <= b) if b == breaks[-1] else (t >= a) & (t < b)
-        sol = solve_ivp(f, (a, b), state, method="Radau", t_eval=t[inside], rtol=rtol, atol=atol,
-                        dense_output=True, max_step=0.25 / test.frequency / 10)
+        sol = solve_ivp(
+            f,
+            (a, b),
+            state,
+            method="Radau",
+            t_eval=t[inside],
+            rtol=rtol,
+            atol=atol,
+            dense_output=True,
+            max_step=0.25 / test.frequency / 10,
+        )
         assert sol.success, sol.message
         for k, s in zip(np.flatnonzero(inside), sol.y.T):
             force[k] = spencer_rhs(p, *test.motion_scalar(t[k]), v)(s)[1]
@@ -174,8 +196,7 @@ HELD_OUT = ((1.5, 0.0125, 0.375), (3.0, 0.0075, 1.125), (4.0, 0.006, 1.875), (2.
 
 
 def fit_programme(cycles=3.0):
-    return [LabTest(f"fit_{v:g}V_{f:g}Hz_{1e3 * a:g}mm", f, a, v, cycles) for v in FIT_VOLTAGES
-            for f, a in FIT_SINES]
+    return [LabTest(f"fit_{v:g}V_{f:g}Hz_{1e3 * a:g}mm", f, a, v, cycles) for v in FIT_VOLTAGES for f, a in FIT_SINES]
 
 
 def held_out_programme(cycles=3.0):
@@ -186,5 +207,7 @@ def step_programme():
     """Command steps within a 2.5 Hz, 1 cm test (how labs measure response time): 0 -> 2.25 -> 0.75 V, and
     2.25 -> 0 -> 1.5 V, steps placed at different phases of the stroke and between samples (a recorded step is
     located only to within a sample interval: 0.5 ms at 2 kHz is ~10 % of 1/η)."""
-    return [LabTest("step_up_down", 2.5, 0.010, 0.0, 3.0, steps=[(0.53037, 2.25), (0.93021, 0.75)]),
-            LabTest("step_down_up", 2.5, 0.010, 2.25, 3.0, steps=[(0.47011, 0.0), (0.87029, 1.5)])]
+    return [
+        LabTest("step_up_down", 2.5, 0.010, 0.0, 3.0, steps=[(0.53037, 2.25), (0.93021, 0.75)]),
+        LabTest("step_down_up", 2.5, 0.010, 2.25, 3.0, steps=[(0.47011, 0.0), (0.87029, 1.5)]),
+    ]

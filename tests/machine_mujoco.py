@@ -31,8 +31,15 @@ def _v(a):
 
 def machine_xml(cfg, damping, fixed_cabinet=True, timestep=2.5e-4, foot_radius=0.01, friction=None):
     """MJCF text of the machine ``cfg`` with linear dampers of ``damping`` [N s/m] each."""
-    cab, tub, drum, sp, dm, unb, feet = (cfg["cabinet"], cfg["tub"], cfg["drum"], cfg["springs"], cfg["dampers"],
-                                         cfg["unbalance"], cfg["feet"])
+    cab, tub, drum, sp, dm, unb, feet = (
+        cfg["cabinet"],
+        cfg["tub"],
+        cfg["drum"],
+        cfg["springs"],
+        cfg["dampers"],
+        cfg["unbalance"],
+        cfg["feet"],
+    )
     g = 9.80665
     masses = np.atleast_1d(unb["mass"])
     radii = np.broadcast_to(np.atleast_1d(unb["radius"]), masses.shape)
@@ -41,20 +48,28 @@ def machine_xml(cfg, damping, fixed_cabinet=True, timestep=2.5e-4, foot_radius=0
     unbalance = "".join(
         f'<body name="unbalance{i}" pos="{_v([r * np.cos(a), r * np.sin(a), z])}">'
         f'<inertial pos="0 0 0" mass="{m:.12g}" diaginertia="1e-9 1e-9 1e-9"/></body>'
-        for i, (m, r, a, z) in enumerate(zip(masses, radii, angles, zs)) if m > 0)
+        for i, (m, r, a, z) in enumerate(zip(masses, radii, angles, zs))
+        if m > 0
+    )
     tub_sites = "".join(f'<site name="ts{i}" pos="{_v(p)}"/>' for i, p in enumerate(sp["tub_nodes"]))
     tub_sites += "".join(f'<site name="td{i}" pos="{_v(p)}"/>' for i, p in enumerate(dm["tub_nodes"]))
     cg = np.asarray(cab["cg"], float)
-    cab_sites = "".join(f'<site name="cs{i}" pos="{_v(np.asarray(p) - (0 if fixed_cabinet else cg))}"/>'
-                        for i, p in enumerate(sp["cabinet_nodes"]))
-    cab_sites += "".join(f'<site name="cd{i}" pos="{_v(np.asarray(p) - (0 if fixed_cabinet else cg))}"/>'
-                         for i, p in enumerate(dm["cabinet_nodes"]))
-    tub_body = (f'<body name="tub" pos="0 0 0"><freejoint name="tub"/>'
-                f'<inertial pos="{_v(tub["cg"])}" mass="{tub["mass"]:.12g}" diaginertia="{_v(tub["inertia"])}"/>'
-                f'{tub_sites}'
-                f'<body name="drum" pos="0 0 0"><joint name="spin" type="hinge" axis="0 0 1" pos="0 0 0"/>'
-                f'<inertial pos="{_v(drum["cg"])}" mass="{drum["mass"]:.12g}" diaginertia="{_v(drum["inertia"])}"/>'
-                f'{unbalance}</body></body>')
+    cab_sites = "".join(
+        f'<site name="cs{i}" pos="{_v(np.asarray(p) - (0 if fixed_cabinet else cg))}"/>'
+        for i, p in enumerate(sp["cabinet_nodes"])
+    )
+    cab_sites += "".join(
+        f'<site name="cd{i}" pos="{_v(np.asarray(p) - (0 if fixed_cabinet else cg))}"/>'
+        for i, p in enumerate(dm["cabinet_nodes"])
+    )
+    tub_body = (
+        f'<body name="tub" pos="0 0 0"><freejoint name="tub"/>'
+        f'<inertial pos="{_v(tub["cg"])}" mass="{tub["mass"]:.12g}" diaginertia="{_v(tub["inertia"])}"/>'
+        f"{tub_sites}"
+        f'<body name="drum" pos="0 0 0"><joint name="spin" type="hinge" axis="0 0 1" pos="0 0 0"/>'
+        f'<inertial pos="{_v(drum["cg"])}" mass="{drum["mass"]:.12g}" diaginertia="{_v(drum["inertia"])}"/>'
+        f"{unbalance}</body></body>"
+    )
     impratio, noslip = 1.0, 0
     if fixed_cabinet:
         world = cab_sites + tub_body
@@ -65,23 +80,34 @@ def machine_xml(cfg, damping, fixed_cabinet=True, timestep=2.5e-4, foot_radius=0
         foot_geoms = "".join(
             f'<geom name="foot{i}" type="sphere" size="{foot_radius}" pos="{_v(np.asarray(p) - cg + [0, foot_radius, 0])}" '
             f'mass="0" friction="{mu:.6g} 0 0" solref="{CONTACT_TIME:.6g} 1"/>'
-            for i, p in enumerate(feet["positions"]))
+            for i, p in enumerate(feet["positions"])
+        )
         floor_y = float(np.min(np.asarray(feet["positions"])[:, 1]))
-        floor = (f'<geom name="floor" type="plane" size="5 5 0.1" pos="0 {floor_y:.12g} 0" '
-                 f'zaxis="0 1 0" friction="{mu:.6g} 0 0" solref="{CONTACT_TIME:.6g} 1"/>')
-        world = (floor + f'<body name="cabinet" pos="{_v(cg)}"><freejoint name="cabinet"/>'
-                 f'<inertial pos="0 0 0" mass="{cab["mass"]:.12g}" diaginertia="{_v(cab["inertia"])}"/>'
-                 f'{foot_geoms}{cab_sites}</body>' + tub_body)
-    springs = "".join(f'<spatial name="spring{i}" stiffness="{sp["stiffness"]:.12g}" '
-                      f'springlength="{sp["free_length"]:.12g}"><site site="cs{i}"/><site site="ts{i}"/></spatial>'
-                      for i in range(len(sp["tub_nodes"])))
-    dampers = "".join(f'<spatial name="damper{i}" damping="{damping:.12g}"><site site="cd{i}"/>'
-                      f'<site site="td{i}"/></spatial>' for i in range(len(dm["tub_nodes"])))
+        floor = (
+            f'<geom name="floor" type="plane" size="5 5 0.1" pos="0 {floor_y:.12g} 0" '
+            f'zaxis="0 1 0" friction="{mu:.6g} 0 0" solref="{CONTACT_TIME:.6g} 1"/>'
+        )
+        world = (
+            floor + f'<body name="cabinet" pos="{_v(cg)}"><freejoint name="cabinet"/>'
+            f'<inertial pos="0 0 0" mass="{cab["mass"]:.12g}" diaginertia="{_v(cab["inertia"])}"/>'
+            f"{foot_geoms}{cab_sites}</body>" + tub_body
+        )
+    springs = "".join(
+        f'<spatial name="spring{i}" stiffness="{sp["stiffness"]:.12g}" '
+        f'springlength="{sp["free_length"]:.12g}"><site site="cs{i}"/><site site="ts{i}"/></spatial>'
+        for i in range(len(sp["tub_nodes"]))
+    )
+    dampers = "".join(
+        f'<spatial name="damper{i}" damping="{damping:.12g}"><site site="cd{i}"/><site site="td{i}"/></spatial>'
+        for i in range(len(dm["tub_nodes"]))
+    )
     contact = '<contact><exclude body1="cabinet" body2="tub"/></contact>' if not fixed_cabinet else ""
-    return (f'<mujoco model="washing machine"><compiler angle="radian"/>'
-            f'<option timestep="{timestep:.12g}" integrator="RK4" gravity="0 {-g:.12g} 0" cone="elliptic" impratio="{impratio:.6g}" noslip_iterations="{noslip}"/>'
-            f'<worldbody>{world}</worldbody>{contact}<tendon>{springs}{dampers}</tendon>'
-            f'<actuator><velocity name="drive" joint="spin" kv="{SPIN_GAIN:.12g}"/></actuator></mujoco>')
+    return (
+        f'<mujoco model="washing machine"><compiler angle="radian"/>'
+        f'<option timestep="{timestep:.12g}" integrator="RK4" gravity="0 {-g:.12g} 0" cone="elliptic" impratio="{impratio:.6g}" noslip_iterations="{noslip}"/>'
+        f"<worldbody>{world}</worldbody>{contact}<tendon>{springs}{dampers}</tendon>"
+        f'<actuator><velocity name="drive" joint="spin" kv="{SPIN_GAIN:.12g}"/></actuator></mujoco>'
+    )
 
 
 class MujocoMachine:
@@ -91,8 +117,9 @@ class MujocoMachine:
         import mujoco
 
         self.mj = mujoco
-        self.model = mujoco.MjModel.from_xml_string(machine_xml(cfg, damping, fixed_cabinet, timestep,
-                                                                friction=friction))
+        self.model = mujoco.MjModel.from_xml_string(
+            machine_xml(cfg, damping, fixed_cabinet, timestep, friction=friction)
+        )
         self.data = mujoco.MjData(self.model)
         self.fixed = fixed_cabinet
         self.tub_q = self.model.jnt_qposadr[mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, "tub")]
@@ -108,9 +135,9 @@ class MujocoMachine:
         d = self.data
         d.qpos[:] = 0.0
         d.qvel[:] = 0.0
-        d.qpos[self.tub_q:self.tub_q + 7] = y[13:20]
+        d.qpos[self.tub_q : self.tub_q + 7] = y[13:20]
         if not self.fixed:
-            d.qpos[self.cab_q:self.cab_q + 7] = y[0:7]
+            d.qpos[self.cab_q : self.cab_q + 7] = y[0:7]
         self.set_speed(rpm)
         d.qvel[self.spin_v] = rpm * 2 * np.pi / 60
         self.mj.mj_forward(self.model, d)
@@ -127,8 +154,8 @@ class MujocoMachine:
         t0 = d.time
         for k in range(n + 1):
             t[k] = d.time - t0
-            tub[k] = d.qpos[self.tub_q:self.tub_q + 3]
-            cab[k] = d.qpos[self.cab_q:self.cab_q + 3] if not self.fixed else 0.0
+            tub[k] = d.qpos[self.tub_q : self.tub_q + 3]
+            cab[k] = d.qpos[self.cab_q : self.cab_q + 3] if not self.fixed else 0.0
             if k == n:
                 break
             if speed is not None:

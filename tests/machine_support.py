@@ -17,8 +17,9 @@ def symmetric(cfg=None, damper_model=None):
     nodes_c, nodes_t = d["cabinet_nodes"].copy(), d["tub_nodes"].copy()
     nodes_c[:, 2] = 0.0
     nodes_t[:, 2] = 0.0
-    cfg = cfg.replace("dampers", cabinet_nodes=nodes_c, tub_nodes=nodes_t, **({"model": damper_model}
-                                                                              if damper_model else {}))
+    cfg = cfg.replace(
+        "dampers", cabinet_nodes=nodes_c, tub_nodes=nodes_t, **({"model": damper_model} if damper_model else {})
+    )
     return cfg.replace("unbalance", mass=0.0)
 
 
@@ -37,8 +38,8 @@ def kick(model, y, v=(0.05, 0.03, 0.02), w=(0.2, 0.1, 0.15)):
     """A copy of state ``y`` with the tub (and drum) given a translational [m/s] and angular [rad/s] velocity."""
     y = y.copy()
     for b in range(1, model.n_bodies):
-        y[13 * b + 7:13 * b + 10] += v
-        y[13 * b + 10:13 * b + 13] += w
+        y[13 * b + 7 : 13 * b + 10] += v
+        y[13 * b + 10 : 13 * b + 13] += w
     if model.n_bodies == 3:  # the drum moves with the tub: same velocity of coincident points
         y[33:36] = y[20:23]
         y[36:39] = y[23:26]

@@ -24,8 +24,9 @@ def chain(tmp_path_factory):
     field = md.solve_field(design, current_A=0.5)
     dmap = md.force_velocity_map(design, velocities_m_s=np.linspace(-0.2, 0.2, 9), cache_dir=cache)
     tests = md.virtual_tests(design, amplitudes_m=[0.01], frequencies_Hz=[2.0], cache_dir=cache)
-    fit = md.fit_bouc_wen(tests, driver=design.driver, options=md.FitOptions(command="linearised", offsets="common",
-                                                                            maxiter=15))
+    fit = md.fit_bouc_wen(
+        tests, driver=design.driver, options=md.FitOptions(command="linearised", offsets="common", maxiter=15)
+    )
     run = md.simulate_machine(damper=fit.parameters, controller="pi", duration_s=3.0)
     return dict(design=design, field=field, dmap=dmap, tests=tests, fit=fit, run=run, cache=cache)
 
@@ -50,21 +51,42 @@ def test_objects_and_files_give_the_same_machine_run(chain, tmp_path):
     damper_file = tmp_path / "damper.toml"
     values = params.to_dict()
     command = {k: values.pop(k) for k in ("v_min", "v_max")}
-    damper_file.write_text("[parameters]\n" + "".join(f"{k} = {v!r}\n" for k, v in values.items())
-                           + "[command]\n" + "".join(f"{k} = {v!r}\n" for k, v in command.items()))
+    damper_file.write_text(
+        "[parameters]\n"
+        + "".join(f"{k} = {v!r}\n" for k, v in values.items())
+        + "[command]\n"
+        + "".join(f"{k} = {v!r}\n" for k, v in command.items())
+    )
     gains = read_toml(DEFAULT_GAINS)
     by_objects = md.simulate_machine(damper=params, controller="pi", gains=gains, duration_s=12.0, rtol=1e-6)
-    by_files = md.simulate_machine(damper=damper_file, controller="pi", gains=DEFAULT_GAINS, duration_s=12.0,
-                                   rtol=1e-6)
+    by_files = md.simulate_machine(damper=damper_file, controller="pi", gains=DEFAULT_GAINS, duration_s=12.0, rtol=1e-6)
     assert by_objects.to_frame().equals(by_files.to_frame())
     tub = by_objects.to_frame()["tub_rel_vertical_m"]
     assert np.ptp(tub) > 1e-4  # the run moves: a weak excitation would make any two runs agree
     other = md.simulate_machine(damper=params, controller="pi", gains=gains, duration_s=12.0, rtol=1e-8)
     assert np.abs(other.to_frame()["tub_rel_vertical_m"] - tub).max() > 1e-11  # the tolerance below can tell
-    assert main(["machine", "--damper", str(damper_file), "--controller", "pi", "--duration", "12", "--rtol", "1e-6",
-                 "--no-figures", "--out", str(tmp_path / "m")]) == 0
-    assert np.allclose(read_csv_column(tmp_path / "m" / "time_history.csv", "tub_rel_vertical_m"), tub, rtol=0,
-                       atol=1e-13)
+    assert (
+        main(
+            [
+                "machine",
+                "--damper",
+                str(damper_file),
+                "--controller",
+                "pi",
+                "--duration",
+                "12",
+                "--rtol",
+                "1e-6",
+                "--no-figures",
+                "--out",
+                str(tmp_path / "m"),
+            ]
+        )
+        == 0
+    )
+    assert np.allclose(
+        read_csv_column(tmp_path / "m" / "time_history.csv", "tub_rel_vertical_m"), tub, rtol=0, atol=1e-13
+    )
 
 
 def read_csv_column(path, column):
@@ -81,13 +103,16 @@ def test_compare_and_plots(chain):
     assert len(chain["dmap"].plot().lines) >= len(chain["dmap"].to_frame()["current_A"].unique())
 
 
-@pytest.mark.parametrize("call, field", [
-    (lambda: md.solve_field("washer", current_A=float("nan")), "current"),
-    (lambda: md.force_velocity_map("washer", velocities_m_s=[20.0]), "velocities_m_s"),
-    (lambda: md.simulate_machine(controller="fuzzy"), "controllers"),
-    (lambda: md.compare(controllers=("off", "off")), "controllers"),
-    (lambda: md.load_design("no-such-design"), None),
-])
+@pytest.mark.parametrize(
+    "call, field",
+    [
+        (lambda: md.solve_field("washer", current_A=float("nan")), "current"),
+        (lambda: md.force_velocity_map("washer", velocities_m_s=[20.0]), "velocities_m_s"),
+        (lambda: md.simulate_machine(controller="fuzzy"), "controllers"),
+        (lambda: md.compare(controllers=("off", "off")), "controllers"),
+        (lambda: md.load_design("no-such-design"), None),
+    ],
+)
 def test_bad_arguments_name_the_argument(call, field):
     with pytest.raises(InputError) as info:
         call()
@@ -137,9 +162,17 @@ def test_every_public_function_documents_its_arguments_and_result(obj):
         assert states_unit(name, params[name]), f"{obj.__name__}: argument {name!r} has no unit"
 
 
-@pytest.mark.parametrize("cls", [o for o in PUBLIC if inspect.isclass(o) and dataclasses.is_dataclass(o)
-                                 and o.__module__ in ("mrdesign.api", "mrdesign.magnetics.piston")],
-                         ids=lambda c: c.__name__)
+@pytest.mark.parametrize(
+    "cls",
+    [
+        o
+        for o in PUBLIC
+        if inspect.isclass(o)
+        and dataclasses.is_dataclass(o)
+        and o.__module__ in ("mrdesign.api", "mrdesign.magnetics.piston")
+    ],
+    ids=lambda c: c.__name__,
+)
 def test_every_result_field_is_documented_with_its_unit(cls):
     documented = {**documented_names(cls.__doc__, "Attributes"), **documented_names(cls.__doc__, "Parameters")}
     for f in dataclasses.fields(cls):
@@ -163,5 +196,6 @@ def test_the_meta_test_can_fail():
         -------
         float
         """
+
     with pytest.raises(AssertionError):
         test_every_public_function_documents_its_arguments_and_result(undocumented)

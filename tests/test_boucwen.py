@@ -5,15 +5,42 @@ import math
 import numpy as np
 import pytest
 
-from mrdesign.damper.boucwen import (FIELDS, BoucWenParameters, simulate, state_jacobian, state_rates)
+from mrdesign.damper.boucwen import FIELDS, BoucWenParameters, simulate, state_jacobian, state_rates
 from mrdesign.errors import InputError
 
 # Spencer, Dyke, Sain, Carlson, J. Eng. Mech. 123(3) (1997) 230-238, Table 1, in N, cm, s, V.
-SPENCER_TABLE1_CGS = {"c0a": 21.0, "c0b": 3.50, "k0": 46.9, "c1a": 283.0, "c1b": 2.95, "k1": 5.00, "x0": 14.3,
-                      "alpha_a": 140.0, "alpha_b": 695.0, "gamma": 363.0, "beta": 363.0, "A": 301.0, "n": 2.0,
-                      "eta": 190.0}
-CM_TO_SI = {"c0a": 100, "c0b": 100, "k0": 100, "c1a": 100, "c1b": 100, "k1": 100, "x0": 0.01, "alpha_a": 100,
-            "alpha_b": 100, "gamma": 1e4, "beta": 1e4, "A": 1, "n": 1, "eta": 1}
+SPENCER_TABLE1_CGS = {
+    "c0a": 21.0,
+    "c0b": 3.50,
+    "k0": 46.9,
+    "c1a": 283.0,
+    "c1b": 2.95,
+    "k1": 5.00,
+    "x0": 14.3,
+    "alpha_a": 140.0,
+    "alpha_b": 695.0,
+    "gamma": 363.0,
+    "beta": 363.0,
+    "A": 301.0,
+    "n": 2.0,
+    "eta": 190.0,
+}
+CM_TO_SI = {
+    "c0a": 100,
+    "c0b": 100,
+    "k0": 100,
+    "c1a": 100,
+    "c1b": 100,
+    "k1": 100,
+    "x0": 0.01,
+    "alpha_a": 100,
+    "alpha_b": 100,
+    "gamma": 1e4,
+    "beta": 1e4,
+    "A": 1,
+    "n": 1,
+    "eta": 1,
+}
 
 OMEGA, AMPLITUDE = 2 * np.pi * 2.5, 0.015  # the paper's identification test: 2.5 Hz, 1.5 cm
 
@@ -52,17 +79,20 @@ def test_from_toml_round_trip(tmp_path):
     assert p == BoucWenParameters.thesis()
 
 
-@pytest.mark.parametrize("text, field", [
-    (thesis_text().replace("k0 = 4690.0\n", ""), "parameters.k0"),
-    (thesis_text().replace("[command]", "bogus = 1.0\n[command]"), "parameters.bogus"),
-    (thesis_text(c0a=-1.0), "parameters.c0a"),
-    (thesis_text(n=0.5), "parameters.n"),
-    (thesis_text(eta=0.0), "parameters.eta"),
-    (thesis_text().replace("A = 301.0", "A = 'big'"), "parameters.A"),
-    (thesis_text(v_max=-1.0), "command.v_max"),
-    (thesis_text(gamma=0.0, beta=-1.0), "beta"),
-    (thesis_text() + "[extra]\na = 1\n", "extra"),
-])
+@pytest.mark.parametrize(
+    "text, field",
+    [
+        (thesis_text().replace("k0 = 4690.0\n", ""), "parameters.k0"),
+        (thesis_text().replace("[command]", "bogus = 1.0\n[command]"), "parameters.bogus"),
+        (thesis_text(c0a=-1.0), "parameters.c0a"),
+        (thesis_text(n=0.5), "parameters.n"),
+        (thesis_text(eta=0.0), "parameters.eta"),
+        (thesis_text().replace("A = 301.0", "A = 'big'"), "parameters.A"),
+        (thesis_text(v_max=-1.0), "command.v_max"),
+        (thesis_text(gamma=0.0, beta=-1.0), "beta"),
+        (thesis_text() + "[extra]\na = 1\n", "extra"),
+    ],
+)
 def test_from_toml_rejects_bad_files(tmp_path, text, field):
     with pytest.raises(InputError) as err:
         BoucWenParameters.from_toml(write_set(tmp_path, text))
@@ -84,8 +114,9 @@ def test_scaled_multiplies_the_force_for_the_same_motion():
 
 def test_state_rates_are_elementwise_and_check_the_command():
     p = BoucWenParameters.thesis()
-    y, z, u, x, xd, v = (np.array(a) for a in ([0.0, 1e-3], [2e-3, -5e-3], [0.2, 2.0], [4e-3, -1e-2], [0.1, -0.2],
-                                               [0.0, 2.25]))
+    y, z, u, x, xd, v = (
+        np.array(a) for a in ([0.0, 1e-3], [2e-3, -5e-3], [0.2, 2.0], [4e-3, -1e-2], [0.1, -0.2], [0.0, 2.25])
+    )
     arrays = state_rates(p, y, z, u, x, xd, v)
     for i in range(2):
         scalars = state_rates(p, float(y[i]), float(z[i]), float(u[i]), float(x[i]), float(xd[i]), float(v[i]))
@@ -106,7 +137,7 @@ def test_jacobian_matches_central_differences(z, xdot):
         h = 1e-6 * max(abs(q0[j]), 1e-3)
         e = np.zeros(3)
         e[j] = h
-        fd = (np.array(state_rates(p, *(q0 + e), x, xdot, v)[:3]) - np.array(state_rates(p, *(q0 - e), x, xdot, v)[:3]))
+        fd = np.array(state_rates(p, *(q0 + e), x, xdot, v)[:3]) - np.array(state_rates(p, *(q0 - e), x, xdot, v)[:3])
         np.testing.assert_allclose(jac[:, j], fd / (2 * h), rtol=1e-6, atol=1e-6 * np.abs(jac).max())
 
 
@@ -170,7 +201,7 @@ def test_published_identification_test_loop_shapes(spencer_loops):
     offset = -p.k1 * p.x0  # -71.5 N
     for v, df in spencer_loops.items():
         f, x, xd = df.F_N.to_numpy() - offset, df.x_m.to_numpy(), df.xdot_m_s.to_numpy()
-        acc = -OMEGA ** 2 * x  # acceleration of the sine
+        acc = -(OMEGA**2) * x  # acceleration of the sine
         peak = 0.5 * np.ptp(f)
         assert np.mean(f[:-1]) == pytest.approx(0.0, abs=0.02 * peak)
         half = (len(f) - 1) // 2  # half a period later the motion is mirrored, so is the force
@@ -215,5 +246,6 @@ def test_compiled_kernel_is_the_published_model(n):
         y, z, x = rng.normal(0, 5e-3, 3)
         u, v = rng.uniform(0, 2.25, 2)
         xdot = rng.normal(0, 0.3)
-        assert state_rates(p, y, z, u, x, xdot, v) == pytest.approx(_published(p, y, z, u, x, xdot, v), rel=1e-12,
-                                                                    abs=1e-12)
+        assert state_rates(p, y, z, u, x, xdot, v) == pytest.approx(
+            _published(p, y, z, u, x, xdot, v), rel=1e-12, abs=1e-12
+        )

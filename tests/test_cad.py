@@ -72,18 +72,27 @@ def test_same_shape_both_ways_agrees_within_the_discretisation_error(both):
     assert b.flux_linkage_Wb == pytest.approx(a.flux_linkage_Wb, rel=2e-4)
 
 
-@pytest.mark.parametrize("change, field, message", [
-    (("core = \"AISI 1018\"", "kore = \"AISI 1018\""), "regions.kore", "no surface named 'kore'"),
-    (("air = \"air\"\n", ""), "regions", "surfaces without a material: ['air']"),
-    (("regions = [\"pole_gap_1\", \"pole_gap_2\"]", "regions = [\"pole_gap_1\", \"housing\"]"), "gap.regions",
-     "annuli of one inner and one outer radius"),
-    (("regions = [\"pole_gap_1\", \"pole_gap_2\"]", "regions = [\"pole_gap_2\", \"pole_gap_1\"]"), "gap.regions",
-     "in order along z"),
-    (("file = \"piston.geo\"", "file = \"nothing.geo\""), "model.file", "file not found"),
-    (("file = \"piston.geo\"", "file = \"piston.iges\""), "model.file", "must be one of"),
-    (("direction = 1", "direction = 2"), "coils.coil_1.direction", "must be 1 or -1"),
-    (("turns = 300", "turns = 0"), "coils.coil_1.turns", "whole number in 1..100000"),
-])
+@pytest.mark.parametrize(
+    "change, field, message",
+    [
+        (('core = "AISI 1018"', 'kore = "AISI 1018"'), "regions.kore", "no surface named 'kore'"),
+        (('air = "air"\n', ""), "regions", "surfaces without a material: ['air']"),
+        (
+            ('regions = ["pole_gap_1", "pole_gap_2"]', 'regions = ["pole_gap_1", "housing"]'),
+            "gap.regions",
+            "annuli of one inner and one outer radius",
+        ),
+        (
+            ('regions = ["pole_gap_1", "pole_gap_2"]', 'regions = ["pole_gap_2", "pole_gap_1"]'),
+            "gap.regions",
+            "in order along z",
+        ),
+        (('file = "piston.geo"', 'file = "nothing.geo"'), "model.file", "file not found"),
+        (('file = "piston.geo"', 'file = "piston.iges"'), "model.file", "must be one of"),
+        (("direction = 1", "direction = 2"), "coils.coil_1.direction", "must be 1 or -1"),
+        (("turns = 300", "turns = 0"), "coils.coil_1.turns", "whole number in 1..100000"),
+    ],
+)
 def test_bad_cad_designs_name_the_field(both, change, field, message):
     _, folder = both
     path = folder / "bad.toml"

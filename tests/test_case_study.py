@@ -67,13 +67,17 @@ def test_machine_compare_command(tmp_path, capsys):
     assert "| metric | off | skyhook |" in capsys.readouterr().out
     table = pd.read_csv(out / "metrics.csv")
     assert set(table["case"]) == {"off", "skyhook"}
-    for name in ("metrics.md", "tub_vertical.png", "tub_vertical_panels.png", "case_accel_damper1.png",
-                 "summary_skyhook.json"):
+    for name in (
+        "metrics.md",
+        "tub_vertical.png",
+        "tub_vertical_panels.png",
+        "case_accel_damper1.png",
+        "summary_skyhook.json",
+    ):
         assert (out / name).exists()
     assert main(["machine", "--compare", "off,fuzzy", "--duration", "2", "--out", str(out)]) == 2
     assert "--compare" in capsys.readouterr().err
-    assert main(["machine", "--controller", "pi", "--noise", "stroke_m=abc", "--duration", "2",
-                 "--out", str(out)]) == 2
+    assert main(["machine", "--controller", "pi", "--noise", "stroke_m=abc", "--duration", "2", "--out", str(out)]) == 2
     assert "--noise" in capsys.readouterr().err
 
 
@@ -92,8 +96,25 @@ def test_design_chain_fits_once_per_design(tmp_path, monkeypatch):
 
     monkeypatch.setattr(chain, "fit_table", no_fit)
     assert chain.fitted_damper(washer, tmp_path) == path
-    assert main(["machine", "--geometry", str(washer), "--cache", str(tmp_path), "--controller", "on",
-                 "--duration", "1", "--out", str(tmp_path / "run"), "--no-figures"]) == 0
+    assert (
+        main(
+            [
+                "machine",
+                "--geometry",
+                str(washer),
+                "--cache",
+                str(tmp_path),
+                "--controller",
+                "on",
+                "--duration",
+                "1",
+                "--out",
+                str(tmp_path / "run"),
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
 
 
 def test_tub_motion_relative_to_the_case(resonance_runs):

@@ -25,8 +25,8 @@ from mrdesign.magnetics.piston import PistonModel
 from mrdesign.pipeline.chain import ChainStudy, apply_design, chain_optimise, chain_point, gains_section
 
 ROOT = Path(__file__).resolve().parents[1]
-F_T, G_STAR = 150.0, 1.0e-3          # N, m
-A_F = F_T * G_STAR ** 2              # N m^2
+F_T, G_STAR = 150.0, 1.0e-3  # N, m
+A_F = F_T * G_STAR**2  # N m^2
 KP0, R0, W0, G0 = 100.0, 8.0, 20.0, 0.9e-3  # V/m, mm, mm, m
 WEIGHTS = {"resonance_tub_rel_total_peak_mm": 1.0, "top_speed_walking_mm": 0.5, "run_coil_energy_J": 0.25}
 
@@ -57,12 +57,15 @@ tol = 1e-9
 
 def design_results(design):
     g = design["gap"]["height"]
-    return {"status": "ok", "error": "", "force_on_N": A_F / g ** 2}
+    return {"status": "ok", "error": "", "force_on_N": A_F / g**2}
 
 
 def machine(g, kp):
-    return {"resonance_tub_rel_total_peak_mm": R0 * (1 + math.log(kp / KP0) ** 2),
-            "top_speed_walking_mm": W0 * G0 / g, "run_coil_energy_J": 3.0}
+    return {
+        "resonance_tub_rel_total_peak_mm": R0 * (1 + math.log(kp / KP0) ** 2),
+        "top_speed_walking_mm": W0 * G0 / g,
+        "run_coil_energy_J": 3.0,
+    }
 
 
 def surrogate(design, gains, settings, label):
@@ -86,21 +89,26 @@ def test_surrogate_chain_finds_the_known_optimum(tmp_path):
         rechecked.append(design["gap"]["height"])
         return {**design_results(design), "rechecked": True}
 
-    result = chain_optimise(study, tmp_path / "out", scheduler="in-process", evaluator=surrogate, recheck=recheck,
-                            compare=False)
+    result = chain_optimise(
+        study, tmp_path / "out", scheduler="in-process", evaluator=surrogate, recheck=recheck, compare=False
+    )
     g, kp = result.values["gap.height"], result.values["gains.kp"]
     assert g == pytest.approx(G_STAR, rel=2e-3) and kp == pytest.approx(KP0, rel=2e-2)
     # objective composition by hand: baseline scales (the washer's 0.9 mm gap, the shipped kp = 314) and a fixed one
     base = machine(0.9e-3, 314.0)
-    expected = (machine(g, kp)["resonance_tub_rel_total_peak_mm"] / base["resonance_tub_rel_total_peak_mm"]
-                + 0.5 * machine(g, kp)["top_speed_walking_mm"] / base["top_speed_walking_mm"] + 0.25 * 3.0 / 4.0)
+    expected = (
+        machine(g, kp)["resonance_tub_rel_total_peak_mm"] / base["resonance_tub_rel_total_peak_mm"]
+        + 0.5 * machine(g, kp)["top_speed_walking_mm"] / base["top_speed_walking_mm"]
+        + 0.25 * 3.0 / 4.0
+    )
     assert result.objective == pytest.approx(expected, rel=1e-12)
-    assert result.scales == pytest.approx({**{k: base[k] for k in WEIGHTS if k != "run_coil_energy_J"},
-                                           "run_coil_energy_J": 4.0})
+    assert result.scales == pytest.approx(
+        {**{k: base[k] for k in WEIGHTS if k != "run_coil_energy_J"}, "run_coil_energy_J": 4.0}
+    )
     assert chain.objective_value(result.baseline, study.terms, result.scales) == pytest.approx(1 + 0.5 + 0.25 * 0.75)
     # the margins come from the independent re-evaluation of the optimum's design, not from the search's row
     assert rechecked == [g] and result.recheck["rechecked"]
-    assert result.margins == pytest.approx({"force_on_N >= 150": (A_F / g ** 2 - F_T) / F_T}, abs=1e-12)
+    assert result.margins == pytest.approx({"force_on_N >= 150": (A_F / g**2 - F_T) / F_T}, abs=1e-12)
     assert 0 <= result.margins["force_on_N >= 150"] < 5e-3  # active by construction
     assert result.margins == pytest.approx(result.margins_search, abs=1e-12)
     # infeasible points never ran the machine; every feasible one did
@@ -112,15 +120,16 @@ def test_surrogate_chain_finds_the_known_optimum(tmp_path):
 
 def test_bad_chain_study_files(tmp_path):
     path = tmp_path / "study.toml"
-    for change, field in ((('"gains.kp" = [10.0, 1000.0]', ""), "variables"),
-                          (('"gains.kp"', '"gains.kq"'), "variables.gains.kq"),
-                          (("resonance_tub_rel", "middle_tub_rel"), "objective.terms.middle_tub_rel_total_peak_mm"),
-                          (("weight = 0.5", "weight = -1"), "objective.terms.top_speed_walking_mm"),
-                          (('controller = "pi"', 'controller = "on"'), "gains.controller"),
-                          (('kind = "chain"', 'kind = "design"'), "kind"),
-                          (("[search]", "[machine]\nrtol = 1.0\n[search]"), "machine.rtol"),
-                          (("[search]", "[machine]\nspin_profile = {t = [0, 5, 4], rpm = [0, 9, 9]}\n[search]"),
-                           "machine.spin_profile")):
+    for change, field in (
+        (('"gains.kp" = [10.0, 1000.0]', ""), "variables"),
+        (('"gains.kp"', '"gains.kq"'), "variables.gains.kq"),
+        (("resonance_tub_rel", "middle_tub_rel"), "objective.terms.middle_tub_rel_total_peak_mm"),
+        (("weight = 0.5", "weight = -1"), "objective.terms.top_speed_walking_mm"),
+        (('controller = "pi"', 'controller = "on"'), "gains.controller"),
+        (('kind = "chain"', 'kind = "design"'), "kind"),
+        (("[search]", "[machine]\nrtol = 1.0\n[search]"), "machine.rtol"),
+        (("[search]", "[machine]\nspin_profile = {t = [0, 5, 4], rpm = [0, 9, 9]}\n[search]"), "machine.spin_profile"),
+    ):
         path.write_text(STUDY.replace(*change))
         with pytest.raises(InputError) as err:
             ChainStudy.from_toml(path)
@@ -158,9 +167,13 @@ def test_design_chain_cache_is_reused_across_gains(tmp_path, monkeypatch):
     base = read_toml(ROOT / "geometry" / "washer.toml")
     base["mesh"]["gap_elements"] = 2  # a coarse mesh: the counts, not the field, are tested
     design = apply_design(base, {"gap.height": 0.0008}, ROOT / "geometry")
-    settings = {"evaluate": {"currents_A": [0.0, 1.0], "reference_velocity_m_s": 0.1, "map_velocities_m_s": None},
-                "constraints": {"force_on_N": {"min": 50.0}}, "controller": "pi", "machine": {},
-                "cache_dir": str(tmp_path / "cache")}
+    settings = {
+        "evaluate": {"currents_A": [0.0, 1.0], "reference_velocity_m_s": 0.1, "map_velocities_m_s": None},
+        "constraints": {"force_on_N": {"min": 50.0}},
+        "controller": "pi",
+        "machine": {},
+        "cache_dir": str(tmp_path / "cache"),
+    }
     gains = read_toml(ROOT / "src/mrdesign/control/data/gains.toml")["pi"]
     rows = [chain_point(design, {**gains, "kp": kp}, settings) for kp in (100.0, 300.0)]
     assert all(r["status"] == "ok" and r["machine_run"] for r in rows), rows
@@ -184,10 +197,19 @@ def test_one_real_chain_point_and_its_cached_gain_change(tmp_path):
     design = apply_design(base, {"gap.height": 0.0008}, ROOT / "geometry")
     from mrdesign.machine.config import REFERENCE_MACHINE
 
-    settings = {"evaluate": {"currents_A": [0.0, 1.0], "reference_velocity_m_s": 0.1, "map_velocities_m_s": None},
-                "constraints": {"force_on_N": {"min": 100.0}}, "controller": "pi", "cache_dir": str(tmp_path),
-                "machine": {"file": str(REFERENCE_MACHINE), "spin_profile": {"t": [0.0, 3.0], "rpm": [0.0, 60.0]},
-                            "bearing": "revolute", "rtol": 1e-6, "control_rate_Hz": 1000.0}}
+    settings = {
+        "evaluate": {"currents_A": [0.0, 1.0], "reference_velocity_m_s": 0.1, "map_velocities_m_s": None},
+        "constraints": {"force_on_N": {"min": 100.0}},
+        "controller": "pi",
+        "cache_dir": str(tmp_path),
+        "machine": {
+            "file": str(REFERENCE_MACHINE),
+            "spin_profile": {"t": [0.0, 3.0], "rpm": [0.0, 60.0]},
+            "bearing": "revolute",
+            "rtol": 1e-6,
+            "control_rate_Hz": 1000.0,
+        },
+    }
     gains = read_toml(ROOT / "src/mrdesign/control/data/gains.toml")["pi"]
     first = chain_point(design, gains, settings)
     second = chain_point(design, {**gains, "kp": 3 * gains["kp"]}, settings)

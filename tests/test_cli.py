@@ -41,19 +41,21 @@ def test_fem_runs_from_any_folder_on_the_shipped_default(tmp_path, monkeypatch):
 
 def test_fem_off_state_writes_every_output(tmp_path):
     # I = 0 (the off state): a field-free solution; the flux plot used to crash on its empty contours
-    assert main(["fem", "--current", "0", "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path),
-                 "--order", "1"]) == 0
+    assert (
+        main(["fem", "--current", "0", "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path), "--order", "1"])
+        == 0
+    )
     summary = json.loads((tmp_path / "fem.json").read_text())
     assert all(p["mean_B_T"] == 0.0 for p in summary["poles"])
     assert (tmp_path / "fem_field.png").stat().st_size > 5_000
 
 
 def test_fem_json_flag_prints_machine_readable_summary(tmp_path, capsys):
-    assert main(["fem", "--current", "0.5", "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path),
-                 "--json"]) == 0
+    assert main(["fem", "--current", "0.5", "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path), "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
     assert printed["poles"][1]["flux_Br_T"] == pytest.approx(
-        json.loads((tmp_path / "fem.json").read_text())["poles"][1]["flux_Br_T"])
+        json.loads((tmp_path / "fem.json").read_text())["poles"][1]["flux_Br_T"]
+    )
 
 
 def test_sweep_writes_b_versus_current(tmp_path):
@@ -64,16 +66,19 @@ def test_sweep_writes_b_versus_current(tmp_path):
     assert (tmp_path / "b_vs_current.png").exists()
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--current", "nan"], "--current: must be a finite number"),
-    (["--current", "inf"], "--current: must be a finite number"),
-    (["--current", "99"], "--current: must be a finite number in [-20, 20] A"),
-    (["--sweep", "0:2"], "--sweep: must be START:STOP:STEP"),
-    (["--sweep", "0:2:0"], "--sweep: STEP must be a finite number > 0"),
-    (["--geometry", "no-such-file.toml"], "no-such-file.toml: file not found"),
-    (["--mesh-scale", "0"], "--mesh-scale: must be a number in [0.05, 20]"),
-    (["--saturation", "-1"], "--saturation: must be a number in (0, 3] T"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--current", "nan"], "--current: must be a finite number"),
+        (["--current", "inf"], "--current: must be a finite number"),
+        (["--current", "99"], "--current: must be a finite number in [-20, 20] A"),
+        (["--sweep", "0:2"], "--sweep: must be START:STOP:STEP"),
+        (["--sweep", "0:2:0"], "--sweep: STEP must be a finite number > 0"),
+        (["--geometry", "no-such-file.toml"], "no-such-file.toml: file not found"),
+        (["--mesh-scale", "0"], "--mesh-scale: must be a number in [0.05, 20]"),
+        (["--saturation", "-1"], "--saturation: must be a number in (0, 3] T"),
+    ],
+)
 def test_bad_command_line_values(tmp_path, capsys, args, message):
     assert main(["fem", "--out", str(tmp_path), "--geometry", str(DEFAULT_GEOMETRY), *args]) == 2
     assert message in capsys.readouterr().err
@@ -93,12 +98,22 @@ def test_bad_files_name_file_and_field_and_leave_outputs_alone(tmp_path, capsys)
     (out / "fem.json").write_text('{"earlier": "result"}')
     (tmp_path / "wavy.csv").write_text("H_A_per_m,B_T\n0,0\n100,0.8\n200,0.7\n")
     cases = [
-        (_geometry(tmp_path, 'core = "AISI 1018"', 'core = "wavy.csv"', "wavy.toml"),
-         ["wavy.toml", "materials.core", "wavy.csv", "data row 3", "B_T must increase"]),
-        (_geometry(tmp_path, 'core = "AISI 1018"', 'core = "missing.csv"', "missing.toml"),
-         ["materials.core", "missing.csv", "material file not found"]),
-        (_geometry(tmp_path, "coil_depth = 0.0040", "coil_depth = 0.0200", "overlap.toml"), ["overlap.toml", "piston.coil_depth", "overlaps"]),
-        (_geometry(tmp_path, "[gap]", "[gap]\nwidth = 1", "unknown.toml"), ["unknown.toml", "gap.width", "unknown key"]),
+        (
+            _geometry(tmp_path, 'core = "AISI 1018"', 'core = "wavy.csv"', "wavy.toml"),
+            ["wavy.toml", "materials.core", "wavy.csv", "data row 3", "B_T must increase"],
+        ),
+        (
+            _geometry(tmp_path, 'core = "AISI 1018"', 'core = "missing.csv"', "missing.toml"),
+            ["materials.core", "missing.csv", "material file not found"],
+        ),
+        (
+            _geometry(tmp_path, "coil_depth = 0.0040", "coil_depth = 0.0200", "overlap.toml"),
+            ["overlap.toml", "piston.coil_depth", "overlaps"],
+        ),
+        (
+            _geometry(tmp_path, "[gap]", "[gap]\nwidth = 1", "unknown.toml"),
+            ["unknown.toml", "gap.width", "unknown key"],
+        ),
     ]
     for path, fragments in cases:
         assert main(["fem", "--geometry", str(path), "--out", str(out)]) == 2

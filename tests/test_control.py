@@ -5,8 +5,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from mrdesign.control.controllers import (Limits, Passive, PIDVoltage, PIForceClippedOptimal, Skyhook,
-                                          SpeedScheduled, VibrationScheduled)
+from mrdesign.control.controllers import (
+    Limits,
+    Passive,
+    PIDVoltage,
+    PIForceClippedOptimal,
+    Skyhook,
+    SpeedScheduled,
+    VibrationScheduled,
+)
 from mrdesign.control.library import NAMES, make_controller
 from mrdesign.control.sensing import Sensed
 from mrdesign.errors import InputError
@@ -35,12 +42,16 @@ def zeroed(controller):
 
 
 def random_sensors(rng, scale):
-    return FakeSensors(t=rng.uniform(0, 90), drum_speed_rpm=rng.uniform(0, 1000),
-                       stroke_m=scale * rng.standard_normal(2), stroke_velocity_m_s=scale * rng.standard_normal(2),
-                       tub_displacement_m=scale * rng.standard_normal((2, 3)),
-                       tub_velocity_m_s=scale * rng.standard_normal((2, 3)),
-                       case_accel_m_s2=scale * rng.standard_normal(2),
-                       damper_force_N=1e3 * scale * rng.standard_normal(2))
+    return FakeSensors(
+        t=rng.uniform(0, 90),
+        drum_speed_rpm=rng.uniform(0, 1000),
+        stroke_m=scale * rng.standard_normal(2),
+        stroke_velocity_m_s=scale * rng.standard_normal(2),
+        tub_displacement_m=scale * rng.standard_normal((2, 3)),
+        tub_velocity_m_s=scale * rng.standard_normal((2, 3)),
+        case_accel_m_s2=scale * rng.standard_normal(2),
+        damper_force_N=1e3 * scale * rng.standard_normal(2),
+    )
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -57,7 +68,7 @@ def test_the_clip_is_what_keeps_the_command_in_range():
     """The raw law exceeds the range; the controller's output is exactly the clipped value."""
     pi = zeroed(PIDVoltage(kp=1000.0, ki=0.0, limits=Limits(dt=DT)))
     big = FakeSensors(stroke_m=np.array([0.01, -0.02]))
-    assert np.all(pi.command(big) > 2.25)            # 10 V and 20 V asked for
+    assert np.all(pi.command(big) > 2.25)  # 10 V and 20 V asked for
     assert np.array_equal(pi(big), [2.25, 2.25])
     low = zeroed(PIDVoltage(kp=1000.0, ki=0.0, setpoint=0.01, limits=Limits(dt=DT)))
     assert np.all(low.command(FakeSensors()) < 0) and np.array_equal(low(FakeSensors()), [0.0, 0.0])
@@ -74,10 +85,10 @@ def test_pi_integrates_a_constant_error_exactly_before_saturation():
 def test_anti_windup_bounds_the_integral_and_releases_at_once():
     kp, ki = 100.0, 500.0
     pi = zeroed(PIDVoltage(kp=kp, ki=ki, limits=Limits(dt=DT)))
-    large = FakeSensors(stroke_m=np.full(2, 0.05))       # 5 V proportional part alone: saturated
-    for _ in range(10000):                               # 10 s of saturation
+    large = FakeSensors(stroke_m=np.full(2, 0.05))  # 5 V proportional part alone: saturated
+    for _ in range(10000):  # 10 s of saturation
         assert np.all(pi(large) == 2.25)
-    assert np.all(pi.integral <= 2.25 / ki + 1e-15)      # would be 0.5 m s without anti-windup
+    assert np.all(pi.integral <= 2.25 / ki + 1e-15)  # would be 0.5 m s without anti-windup
     calm = FakeSensors(stroke_m=np.zeros(2), tub_displacement_m=np.zeros((2, 3)))
     # the vibration stops: a wound-up integrator (0.5 m s * 500 = 250 V) would hold 2.25 V for ~50 s;
     # with anti-windup the integral has not grown while saturated, so the command is below the limit now
@@ -95,7 +106,7 @@ def test_sensors_are_zeroed_at_the_first_reading():
 
 
 def test_pid_derivative_follows_a_ramp():
-    kd, slope, tf = 2.0, 0.1, 5e-3   # error rising at 0.1 m/s
+    kd, slope, tf = 2.0, 0.1, 5e-3  # error rising at 0.1 m/s
     pid = PIDVoltage(kp=0.0, ki=0.0, kd=kd, derivative_filter_s=tf, limits=Limits(dt=DT))
     for k in range(200):  # 40 filter time constants
         v = pid(FakeSensors(stroke_m=np.full(2, slope * k * DT)))
@@ -106,19 +117,19 @@ def test_clipped_optimal_law_table():
     """v = V_max H[(f_c − f) f], f_c = −(kp y + ki ∫y); Dyke et al. 1996."""
     law = PIForceClippedOptimal(kp=1000.0, ki=0.0, limits=Limits(dt=DT))
     law(FakeSensors(damper_force_N=np.zeros(2)))  # zeroed at rest
-    y = np.array([0.1, 0.1])                        # demand f_c = -100 N on both
-    cases = np.array([-50.0, -150.0])               # |f| below / above the demand, same sign
+    y = np.array([0.1, 0.1])  # demand f_c = -100 N on both
+    cases = np.array([-50.0, -150.0])  # |f| below / above the demand, same sign
     assert np.array_equal(law(FakeSensors(stroke_velocity_m_s=y, damper_force_N=cases)), [2.25, 0.0])
-    assert np.array_equal(law(FakeSensors(stroke_velocity_m_s=y, damper_force_N=np.array([50.0, 0.0]))),
-                          [0.0, 0.0])               # opposite sign, or no force at all
+    assert np.array_equal(
+        law(FakeSensors(stroke_velocity_m_s=y, damper_force_N=np.array([50.0, 0.0]))), [0.0, 0.0]
+    )  # opposite sign, or no force at all
     with pytest.raises(InputError, match="damper_force_N"):
         law(FakeSensors(stroke_velocity_m_s=y))
 
 
 def test_skyhook_switches_on_equal_signs():
     on_off = zeroed(Skyhook(limits=Limits(dt=DT)))
-    s = FakeSensors(stroke_velocity_m_s=np.array([0.1, -0.1]),
-                    tub_velocity_m_s=np.array([[0, 0.2, 0], [0, 0.2, 0]]))
+    s = FakeSensors(stroke_velocity_m_s=np.array([0.1, -0.1]), tub_velocity_m_s=np.array([[0, 0.2, 0], [0, 0.2, 0]]))
     assert np.array_equal(on_off(s), [2.25, 0.0])
     continuous = zeroed(Skyhook("continuous", gain=5.0, limits=Limits(dt=DT)))
     assert continuous(s) == pytest.approx([1.0, 0.0])
@@ -180,8 +191,12 @@ def synthetic_run(amplitude_m, volts, duration=10.0, rate=1000.0):
 
     t = np.arange(int(duration * rate) + 1) / rate
     wave = np.sin(2 * np.pi * 5.0 * t)  # 5 Hz: whole periods in each window below
-    cols = {"t_s": t, "drum_speed_rpm": 300.0 * np.ones_like(t), "case_walk_m": 1e-4 * t / duration,
-            "work_dampers_J": 3.0 * t}
+    cols = {
+        "t_s": t,
+        "drum_speed_rpm": 300.0 * np.ones_like(t),
+        "case_walk_m": 1e-4 * t / duration,
+        "work_dampers_J": 3.0 * t,
+    }
     for c in QUANTITIES:
         cols[c] = amplitude_m * wave
     for i in (1, 2):

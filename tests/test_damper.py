@@ -18,9 +18,9 @@ from mrdesign.damper.virtual_tests import SineTest, loop_energy, run_sine_test, 
 from mrdesign.errors import InputError
 
 # LORD RD-1005-3 nominal ratings (product bulletin values, as in ../shared/data/rd1005-3.toml).
-RD1005_PP_1A_5CM_S_MIN = 2224.0   # N peak-to-peak at 5 cm/s, 1 A
-RD1005_PP_0A_20CM_S_MAX = 667.0   # N peak-to-peak at 20 cm/s, 0 A
-RD1005_RESISTANCE = 5.0           # ohm at ambient temperature
+RD1005_PP_1A_5CM_S_MIN = 2224.0  # N peak-to-peak at 5 cm/s, 1 A
+RD1005_PP_0A_20CM_S_MAX = 667.0  # N peak-to-peak at 20 cm/s, 0 A
+RD1005_RESISTANCE = 5.0  # ohm at ambient temperature
 
 
 @pytest.fixture(scope="module")
@@ -52,15 +52,17 @@ def test_force_is_odd_in_velocity_without_preload(rd1005):
     f = damper.field
     tau = f.yield_stress(1.0)
     equal = np.array([[0.0, 0.0, 0.0], [tau[:2].mean(), tau[:2].mean(), 0.0]])
-    symmetric = MRDamper(design, damper.fluid, GapField(np.array([0.0, 1.0]), f.segment_lengths_m, equal, "poles",
-                                                        f.poles))
+    symmetric = MRDamper(
+        design, damper.fluid, GapField(np.array([0.0, 1.0]), f.segment_lengths_m, equal, "poles", f.poles)
+    )
     table = force_velocity_map(symmetric, [0.0, 1.0], np.r_[-v[::-1], v])
     for _, rows in table.groupby("current_A"):
         rows = rows.sort_values("velocity_m_s")
         f = (rows["force_N"] - rows["gas_force_N"]).to_numpy()
         assert np.allclose(f, -f[::-1], rtol=1e-12, atol=1e-9)
-        assert np.allclose(rows["gas_force_N"], -damper.rod_area_m2 * (design.hydraulics.gas_pressure_Pa
-                                                                      - ATMOSPHERE_PA))
+        assert np.allclose(
+            rows["gas_force_N"], -damper.rod_area_m2 * (design.hydraulics.gas_pressure_Pa - ATMOSPHERE_PA)
+        )
 
 
 def test_energy_per_cycle_equals_loop_area(rd1005):
@@ -139,8 +141,8 @@ def test_flow_models_agree_where_they_should(rd1005):
 
 
 def test_coil_electrics():
-    assert awg_diameter(28) == pytest.approx(0.321e-3, rel=2e-3)   # ASTM B258 table: 0.3211 mm
-    assert awg_diameter(30) == pytest.approx(0.255e-3, rel=2e-3)   # 0.2546 mm
+    assert awg_diameter(28) == pytest.approx(0.321e-3, rel=2e-3)  # ASTM B258 table: 0.3211 mm
+    assert awg_diameter(30) == pytest.approx(0.255e-3, rel=2e-3)  # 0.2546 mm
     # copper from 20 to 71 °C (RD-1005-3 maximum): +20 %
     assert copper_resistivity(71.0) / copper_resistivity(20.0) == pytest.approx(1.2004, rel=1e-4)
     coil = Coil(5.0, 0.15)
@@ -164,8 +166,9 @@ def test_coil_electrics():
     design = DamperDesign.from_toml(DEFAULT_GEOMETRY)
     g = design.piston
     hot = Coil.of_piston(g, 0.15, temperature_C=71.0)
-    assert hot.resistance_ohm == pytest.approx(1.2004 * g.wire_resistivity * g.wire_length
-                                               / (np.pi / 4 * g.wire_diameter**2), rel=1e-4)
+    assert hot.resistance_ohm == pytest.approx(
+        1.2004 * g.wire_resistivity * g.wire_length / (np.pi / 4 * g.wire_diameter**2), rel=1e-4
+    )
 
 
 def test_field_table_is_cached_per_geometry_and_material(tmp_path, monkeypatch, rd1005):
@@ -188,10 +191,8 @@ def test_field_table_is_cached_per_geometry_and_material(tmp_path, monkeypatch, 
 
 
 def test_virtual_test_table_format(tmp_path):
-    table = virtual_test_table(DEFAULT_GEOMETRY, [0.0, 1.0], [0.01], [2.0], cache_dir=tmp_path,
-                               samples_per_cycle=100)
-    assert list(table.columns) == ["test", "t_s", "x_m", "xdot_m_s", "F_N", "I_A", "V_V", "amplitude_m",
-                                   "frequency_Hz"]
+    table = virtual_test_table(DEFAULT_GEOMETRY, [0.0, 1.0], [0.01], [2.0], cache_dir=tmp_path, samples_per_cycle=100)
+    assert list(table.columns) == ["test", "t_s", "x_m", "xdot_m_s", "F_N", "I_A", "V_V", "amplitude_m", "frequency_Hz"]
     assert table["test"].nunique() == 2 and np.all(np.isfinite(table["F_N"]))
     assert np.allclose(table.loc[table.I_A == 1.0, "V_V"], 1.125)
     with pytest.raises(InputError, match="currents"):
@@ -221,8 +222,18 @@ def test_bad_inputs(tmp_path, rd1005):
 
 def test_map_command(tmp_path, capsys):
     out = tmp_path / "map"
-    args = ["map", "--currents", "0,1", "--velocities=-0.1:0.1:0.05", "--test-currents", "1",
-            "--out", str(out), "--cache", str(tmp_path / "cache")]
+    args = [
+        "map",
+        "--currents",
+        "0,1",
+        "--velocities=-0.1:0.1:0.05",
+        "--test-currents",
+        "1",
+        "--out",
+        str(out),
+        "--cache",
+        str(tmp_path / "cache"),
+    ]
     assert main(args) == 0
     assert "peak-to-peak force at 5 cm/s, 1 A" in capsys.readouterr().out
     table = pd.read_csv(out / "force_velocity.csv")
@@ -230,22 +241,42 @@ def test_map_command(tmp_path, capsys):
     for name in ("dynamic_range.csv", "virtual_tests.csv", "force_velocity.png", "virtual_tests.png", "map.json"):
         assert (out / name).exists()
     before = (out / "force_velocity.csv").read_bytes()
-    assert main(args[:2] + ["0,3"] + args[3:]) == 2          # beyond the driver's 2 A
+    assert main(args[:2] + ["0,3"] + args[3:]) == 2  # beyond the driver's 2 A
     assert "--currents" in capsys.readouterr().err
-    assert main(args[:3] + ["--velocities=0,nan"] + args[4:]) == 2        # NaN velocity
+    assert main(args[:3] + ["--velocities=0,nan"] + args[4:]) == 2  # NaN velocity
     assert "--velocities" in capsys.readouterr().err
     assert (out / "force_velocity.csv").read_bytes() == before  # nothing written on bad input
     washer = ROOT / "geometry" / "washer.toml"
-    assert main(["map", "--geometry", str(washer), "--currents", "0,1", "--velocities=-0.1,0.1",
-                 "--test-currents", "1", "--out", str(tmp_path / "w"), "--cache", str(tmp_path / "cache")]) == 0
+    assert (
+        main(
+            [
+                "map",
+                "--geometry",
+                str(washer),
+                "--currents",
+                "0,1",
+                "--velocities=-0.1,0.1",
+                "--test-currents",
+                "1",
+                "--out",
+                str(tmp_path / "w"),
+                "--cache",
+                str(tmp_path / "cache"),
+            ]
+        )
+        == 0
+    )
 
 
 def test_profile_yield_model_adds_the_fringing_field(rd1005, tmp_path):
     """τy(z) along the gap: over the pole faces it reproduces the per-pole model (mean of τy(|B|) against τy
     of the mean |B|, within 3 %); the fringing field beyond the pole edges adds to the yield drop."""
     design, damper = rd1005
-    profile = MRDamper.from_design(dataclasses.replace(design, hydraulics=dataclasses.replace(
-        design.hydraulics, yield_model="profile")), [0.0, 1.0], cache_dir=tmp_path)
+    profile = MRDamper.from_design(
+        dataclasses.replace(design, hydraulics=dataclasses.replace(design.hydraulics, yield_model="profile")),
+        [0.0, 1.0],
+        cache_dir=tmp_path,
+    )
     f = profile.field
     z = (np.cumsum(f.segment_lengths_m) - f.segment_lengths_m / 2) + design.piston.z_levels()[0]
     tau = f.yield_stress(1.0)

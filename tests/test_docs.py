@@ -23,8 +23,10 @@ FENCE = re.compile(r"^(?P<indent>[ \t]*)```(?P<info>[^\n`]*)\n(?P<code>.*?)^(?P=
 
 def code_blocks(text: str) -> list[tuple[int, str, str]]:
     """The fenced code blocks of a Markdown text: (line of the opening fence, info string, dedented code)."""
-    return [(text.count("\n", 0, m.start()) + 1, m["info"].strip(), textwrap.dedent(m["code"]))
-            for m in FENCE.finditer(text)]
+    return [
+        (text.count("\n", 0, m.start()) + 1, m["info"].strip(), textwrap.dedent(m["code"]))
+        for m in FENCE.finditer(text)
+    ]
 
 
 def runnable(info: str) -> bool:
@@ -43,11 +45,17 @@ PAGES_WITH_CODE = [p for p in pages() if any(runnable(info) for _, info, _ in co
 
 
 def test_the_block_finder_runs_python_skips_no_run_and_other_languages():
-    text = ("intro\n```python\nx = 1\n```\n\n```python no-run\nraise SystemExit\n```\n"
-            "```bash\nexit 1\n```\n- a list item\n\n    ```python\n    y = x + 1\n    ```\n")
+    text = (
+        "intro\n```python\nx = 1\n```\n\n```python no-run\nraise SystemExit\n```\n"
+        "```bash\nexit 1\n```\n- a list item\n\n    ```python\n    y = x + 1\n    ```\n"
+    )
     blocks = code_blocks(text)
-    assert [(line, info) for line, info, _ in blocks] == [(2, "python"), (6, "python no-run"), (9, "bash"),
-                                                        (14, "python")]
+    assert [(line, info) for line, info, _ in blocks] == [
+        (2, "python"),
+        (6, "python no-run"),
+        (9, "bash"),
+        (14, "python"),
+    ]
     assert [code for _, info, code in blocks if runnable(info)] == ["x = 1\n", "y = x + 1\n"]
 
 
@@ -71,9 +79,24 @@ def test_site_builds_with_warnings_as_errors(tmp_path):
     for module in ("mkdocs", "mkdocstrings", "mkdocstrings_handlers.python", "material"):
         pytest.importorskip(module, reason='the docs extra is not installed (pip install ".[docs]")')
     site = tmp_path / "site"
-    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--config-file",
-                           str(ROOT / "mkdocs.yml"), "--site-dir", str(site)], cwd=ROOT, capture_output=True,
-                          text=True, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"}, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mkdocs",
+            "build",
+            "--strict",
+            "--config-file",
+            str(ROOT / "mkdocs.yml"),
+            "--site-dir",
+            str(site),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-4000:]
     for page in ("index.html", "tutorials/chain/index.html", "theory/bouc-wen/index.html", "api/damper/index.html"):
         assert (site / page).is_file(), page

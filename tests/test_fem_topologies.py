@@ -80,15 +80,15 @@ TOPOLOGIES = {
     "steel_flanges": PistonGeometry(**BASE, materials={**STEELS, "flange": "AISI 1010"}, name="steel-flanges"),
     "steel_bore": PistonGeometry(**BASE, materials={**STEELS, "chamber": "AISI 1010"}, name="steel-bore"),
 }
-THREE_COILS = PistonGeometry(**dict(TWO, pole_lengths=(0.005, 0.008, 0.008, 0.005)), rod_sides="none",
-                             turns=(200, 300, 250), name="three-coils")
+THREE_COILS = PistonGeometry(
+    **dict(TWO, pole_lengths=(0.005, 0.008, 0.008, 0.005)), rod_sides="none", turns=(200, 300, 250), name="three-coils"
+)
 
 GETDP_SCALE = 3.0
 GETDP_TOL = {"mean_B": 5e-4, "flux_Br": 5e-4, "lambda": 3e-4}
 CURRENT = 1.0  # A
 
-needs_getdp = pytest.mark.skipif(gs.getdp_executable() is None,
-                                 reason="getdp not installed (apt-get install -y getdp)")
+needs_getdp = pytest.mark.skipif(gs.getdp_executable() is None, reason="getdp not installed (apt-get install -y getdp)")
 
 
 def rel(a, b):
@@ -96,8 +96,11 @@ def rel(a, b):
 
 
 def pole_arrays(result):
-    return (np.array([p.mean_B_T for p in result.poles]), np.array([p.flux_Br_T for p in result.poles]),
-            np.array([p.flux_Wb for p in result.poles]))
+    return (
+        np.array([p.mean_B_T for p in result.poles]),
+        np.array([p.flux_Br_T for p in result.poles]),
+        np.array([p.flux_Wb for p in result.poles]),
+    )
 
 
 def alternating(values):
@@ -205,8 +208,9 @@ def test_cad_piston_matches_getdp(folder):
 
 
 # --- (b) signs and symmetry ----------------------------------------------------------------------------------
-@pytest.mark.parametrize("geometry", [TOPOLOGIES["bridge"], TOPOLOGIES["two_coils"], THREE_COILS],
-                         ids=["one", "two", "three"])
+@pytest.mark.parametrize(
+    "geometry", [TOPOLOGIES["bridge"], TOPOLOGIES["two_coils"], THREE_COILS], ids=["one", "two", "three"]
+)
 def test_pole_fluxes_alternate_and_reverse_with_the_current(geometry):
     model = PistonModel(geometry, order=1, mesh_scale=2.0)
     up, down = model.solve(CURRENT), model.solve(-CURRENT)
@@ -231,10 +235,12 @@ def test_two_coils_middle_pole_carries_the_outer_ones():
     """Φ2 = −(Φ1 + Φ3) up to the flux that leaves by the piston's ends, which grows with the permeance
     beyond them: air bore without flanges < with flanges < fluid bore < steel bore."""
     leak = {}
-    for label, changes in (("air, no flange", dict(flange_length=0.0, materials={**STEELS, "chamber": "air"})),
-                           ("air", dict(materials={**STEELS, "chamber": "air"})),
-                           ("fluid", {}),
-                           ("steel", dict(materials={**STEELS, "chamber": "AISI 1010"}))):
+    for label, changes in (
+        ("air, no flange", dict(flange_length=0.0, materials={**STEELS, "chamber": "air"})),
+        ("air", dict(materials={**STEELS, "chamber": "air"})),
+        ("fluid", {}),
+        ("steel", dict(materials={**STEELS, "chamber": "AISI 1010"})),
+    ):
         mean_b, flux, leak[label] = two_coil_balance(**changes)
         assert flux[0] < 0 < flux[1] and flux[2] < 0
         # mirror-symmetric design: outer poles mirror-equal (the mesh is not symmetric)
@@ -294,8 +300,13 @@ def test_ampere_law_around_every_coil(name, folder):
 
 
 # measured |Σ Φ_k| / max |Φ_k| (P1, mesh scale 2, 1 A) and the tolerance
-BALANCE = {"bridge": (6.7e-3, 1.5e-2), "chamfer": (7.0e-3, 1.5e-2), "steel_flanges": (6.8e-2, 0.1),
-           "through_rod": (6.4e-6, 1e-3), "steel_bore": (1.4e-4, 1e-3)}
+BALANCE = {
+    "bridge": (6.7e-3, 1.5e-2),
+    "chamfer": (7.0e-3, 1.5e-2),
+    "steel_flanges": (6.8e-2, 0.1),
+    "through_rod": (6.4e-6, 1e-3),
+    "steel_bore": (1.4e-4, 1e-3),
+}
 
 
 @pytest.mark.parametrize("name", BALANCE)
@@ -353,17 +364,22 @@ def _measure():  # pragma: no cover - a report, not a test
             gd = gs.run_piston(g, msh, CURRENT, case=case, order=2)
             mean_b, flux_br, _ = pole_arrays(md)
             energy = f"{rel(gd.energy_J, md.energy_J):>10.1e}" if gd.energy_J else f"{'':>10}"
-            print(f"{name:<15}{case:<11}{pm.n_elements:>9}{rel(gd.mean_B_T, mean_b).max():>10.1e}"
-                  f"{rel(gd.flux_Br_T, flux_br).max():>10.1e}{rel(gd.flux_linkage_Wb, md.flux_linkage_Wb):>10.1e}"
-                  + energy)
+            print(
+                f"{name:<15}{case:<11}{pm.n_elements:>9}{rel(gd.mean_B_T, mean_b).max():>10.1e}"
+                f"{rel(gd.flux_Br_T, flux_br).max():>10.1e}{rel(gd.flux_linkage_Wb, md.flux_linkage_Wb):>10.1e}"
+                + energy
+            )
     print("\nflux balance |sum Phi| / max |Phi| (P1, mesh scale 2, 1 A):")
     for name in BALANCE:
         _, _, flux = pole_arrays(PistonModel(TOPOLOGIES[name], order=1, mesh_scale=2.0).solve(CURRENT))
         print(f"  {name:<15}{abs(flux.sum()) / np.abs(flux).max():.2e}  (tolerance {BALANCE[name][1]:g})")
     print("\ntwo coils, -Phi2/(Phi1 + Phi3) - 1 and outer-pole mirror difference:")
-    for label, changes in (("air, no flange", dict(flange_length=0.0, materials={**STEELS, "chamber": "air"})),
-                           ("air", dict(materials={**STEELS, "chamber": "air"})), ("fluid", {}),
-                           ("steel", dict(materials={**STEELS, "chamber": "AISI 1010"}))):
+    for label, changes in (
+        ("air, no flange", dict(flange_length=0.0, materials={**STEELS, "chamber": "air"})),
+        ("air", dict(materials={**STEELS, "chamber": "air"})),
+        ("fluid", {}),
+        ("steel", dict(materials={**STEELS, "chamber": "AISI 1010"})),
+    ):
         mean_b, flux, leak = two_coil_balance(**changes)
         print(f"  {label:<15}{leak:.4f}   mirror {abs(flux[0] / flux[2] - 1):.1e} {abs(mean_b[0] / mean_b[2] - 1):.1e}")
     for name in ("through_rod", "steel_bore"):
@@ -372,10 +388,11 @@ def _measure():  # pragma: no cover - a report, not a test
     print("\nAmpere (N I per coil - 1) and flux / (ideal-gap permeance x drop), steel mu_r 1e6, P2, scale 2:")
     for name in [n for n in ALL if n != "bridge"]:
         geometry, mu = ALL[name], (1e6, 5.0)
-        res = PistonModel(gs.linear_geometry(geometry, folder / "ideal", mu=mu), order=2,
-                          mesh_scale=2.0).solve(CURRENT)
+        res = PistonModel(gs.linear_geometry(geometry, folder / "ideal", mu=mu), order=2, mesh_scale=2.0).solve(CURRENT)
         drops = gap_drops(geometry, res, mu[1])
-        amp = [(drops[k + 1] - drops[k]) / (c.direction * c.turns * CURRENT) - 1 for k, c in enumerate(geometry.coils())]
+        amp = [
+            (drops[k + 1] - drops[k]) / (c.direction * c.turns * CURRENT) - 1 for k, c in enumerate(geometry.coils())
+        ]
         _, _, flux = pole_arrays(res)
         r_i, r_o = geometry.radius, geometry.housing_inner_radius
         perm = np.array([2 * np.pi * mu[1] * MU0 * (zb - za) / np.log(r_o / r_i) for za, zb in geometry.pole_spans()])

@@ -38,8 +38,11 @@ def synthetic():
             force = sim.F_N.to_numpy()
             noisy = force + rng.normal(0.0, 0.02 * np.abs(force).max(), force.size)
             name = f"{v}V_{f}Hz"
-            records.append(DamperRecord(name, sim.t_s.to_numpy(), sim.x_m.to_numpy(), sim.xdot_m_s.to_numpy(), noisy,
-                                      v, None, "table"))
+            records.append(
+                DamperRecord(
+                    name, sim.t_s.to_numpy(), sim.x_m.to_numpy(), sim.xdot_m_s.to_numpy(), noisy, v, None, "table"
+                )
+            )
             truth[name] = force
     return records, truth
 
@@ -54,13 +57,25 @@ def identified(synthetic):
 def test_fast_simulator_agrees_with_lsoda(v):
     """The fixed-step ROS2 simulator inside the objective against solve_ivp, and its error falls with the step."""
     sim = sine_test(THESIS, v, 2.5, 0.015)
-    record = DamperRecord("t", sim.t_s.to_numpy(), sim.x_m.to_numpy(), sim.xdot_m_s.to_numpy(), sim.F_N.to_numpy(),
-                        v, None, "table")
+    record = DamperRecord(
+        "t", sim.t_s.to_numpy(), sim.x_m.to_numpy(), sim.xdot_m_s.to_numpy(), sim.F_N.to_numpy(), v, None, "table"
+    )
     errors = []
     for resolution in (60, 250):
         grid = build_grid([record], resolution, 0.1)
-        ydot = simulate_constant_command(THESIS.alpha(v), THESIS.c0(v), THESIS.c1(v), THESIS.k0, THESIS.gamma,
-                                         THESIS.beta, THESIS.A, THESIS.n, grid.x, grid.xdot, grid.h)
+        ydot = simulate_constant_command(
+            THESIS.alpha(v),
+            THESIS.c0(v),
+            THESIS.c1(v),
+            THESIS.k0,
+            THESIS.gamma,
+            THESIS.beta,
+            THESIS.A,
+            THESIS.n,
+            grid.x,
+            grid.xdot,
+            grid.h,
+        )
         force = THESIS.c1(v) * ydot[:, 0] + THESIS.k1 * (grid.x[:, 0] - THESIS.x0)
         reference = simulate(THESIS, grid.t[:, 0], grid.x[:, 0], v, xdot=grid.xdot[:, 0], rtol=1e-9).F_N.to_numpy()
         keep = grid.weight[:, 0] > 0
@@ -101,8 +116,13 @@ def test_a_single_command_level_leaves_the_voltage_slopes_unidentifiable(synthet
 def test_the_fixed_a_is_structurally_unidentifiable():
     """The reason reported for fixing A: z -> s z with alpha/s, s A, gamma/s, beta/s (n = 2) gives the same force."""
     s = 3.7
-    q = THESIS.replace(alpha_a=THESIS.alpha_a / s, alpha_b=THESIS.alpha_b / s, A=THESIS.A * s,
-                       gamma=THESIS.gamma / s, beta=THESIS.beta / s)
+    q = THESIS.replace(
+        alpha_a=THESIS.alpha_a / s,
+        alpha_b=THESIS.alpha_b / s,
+        A=THESIS.A * s,
+        gamma=THESIS.gamma / s,
+        beta=THESIS.beta / s,
+    )
     a, b = sine_test(THESIS, 1.5, 2.5, 0.015, cycles=1), sine_test(q, 1.5, 2.5, 0.015, cycles=1)
     np.testing.assert_allclose(b.F_N, a.F_N, atol=1e-4 * np.abs(a.F_N).max())
     np.testing.assert_allclose(b.z_m, s * a.z_m, atol=1e-4 * s * THESIS.z_max)
@@ -127,8 +147,13 @@ def test_non_convergence_raises_with_the_best_residual(synthetic):
 def write_table(path, records, command="V_V", velocity=True):
     rows = []
     for r in records:
-        frame = {"test": r.name, "t_s": r.t, "x_m": r.x, "F_N": r.force, command: r.voltage if command == "V_V"
-                 else r.current}
+        frame = {
+            "test": r.name,
+            "t_s": r.t,
+            "x_m": r.x,
+            "F_N": r.force,
+            command: r.voltage if command == "V_V" else r.current,
+        }
         if velocity:
             frame["xdot_m_s"] = r.xdot
         rows.append(pd.DataFrame(frame))
@@ -138,17 +163,21 @@ def write_table(path, records, command="V_V", velocity=True):
 
 def good_table():
     t = np.linspace(0, 0.4, 41)
-    return pd.DataFrame({"test": "a", "t_s": t, "x_m": 0.01 * np.sin(2 * np.pi * 2.5 * t), "F_N": np.cos(t),
-                         "V_V": 1.0})
+    return pd.DataFrame(
+        {"test": "a", "t_s": t, "x_m": 0.01 * np.sin(2 * np.pi * 2.5 * t), "F_N": np.cos(t), "V_V": 1.0}
+    )
 
 
-@pytest.mark.parametrize("edit, field, message", [
-    (lambda d: d.drop(columns="F_N"), "F_N", "missing column"),
-    (lambda d: d.drop(columns="V_V"), "V_V", "missing the command column"),
-    (lambda d: d.assign(x_m=d.x_m.where(d.index != 5, np.nan)), "x_m", "data row 6"),
-    (lambda d: d.assign(t_s=d.t_s.where(d.index != 9, 0.0)), "t_s", "data row 10"),
-    (lambda d: d.assign(test=["a"] * 20 + ["b"] * 10 + ["a"] * 11), "test", "contiguous"),
-])
+@pytest.mark.parametrize(
+    "edit, field, message",
+    [
+        (lambda d: d.drop(columns="F_N"), "F_N", "missing column"),
+        (lambda d: d.drop(columns="V_V"), "V_V", "missing the command column"),
+        (lambda d: d.assign(x_m=d.x_m.where(d.index != 5, np.nan)), "x_m", "data row 6"),
+        (lambda d: d.assign(t_s=d.t_s.where(d.index != 9, 0.0)), "t_s", "data row 10"),
+        (lambda d: d.assign(test=["a"] * 20 + ["b"] * 10 + ["a"] * 11), "test", "contiguous"),
+    ],
+)
 def test_bad_tables_are_rejected_naming_column_and_row(tmp_path, edit, field, message):
     path = tmp_path / "tests.csv"
     edit(good_table()).to_csv(path, index=False)
@@ -195,8 +224,7 @@ def test_cli_fit_exit_codes(tmp_path, synthetic, capsys):
     assert "x_m" in capsys.readouterr().err
     records, _ = synthetic
     data = write_table(tmp_path / "tests.csv", records[:2])
-    assert main(["fit", "--data", str(data), "--out", str(tmp_path / "d.toml"), "--max-nfev", "1",
-                 "--no-figures"]) == 3
+    assert main(["fit", "--data", str(data), "--out", str(tmp_path / "d.toml"), "--max-nfev", "1", "--no-figures"]) == 3
     assert not (tmp_path / "d.toml").exists()
 
 
@@ -204,9 +232,25 @@ def test_cli_fit_geometry_runs_fem_maps_virtual_tests_and_fit(tmp_path):
     """``mrdesign fit --geometry``: the shipped design end to end on a small test set (two currents)."""
     out = tmp_path / "damper.toml"
     geometry = Path(__file__).resolve().parents[1] / "geometry" / "rd1005-like.toml"
-    code = main(["fit", "--geometry", str(geometry), "--currents", "0,2", "--amplitudes", "0.015",
-                 "--frequencies", "2.5", "--cache", str(tmp_path / "cache"), "--out", str(out), "--no-figures",
-                 "--json"])
+    code = main(
+        [
+            "fit",
+            "--geometry",
+            str(geometry),
+            "--currents",
+            "0,2",
+            "--amplitudes",
+            "0.015",
+            "--frequencies",
+            "2.5",
+            "--cache",
+            str(tmp_path / "cache"),
+            "--out",
+            str(out),
+            "--no-figures",
+            "--json",
+        ]
+    )
     assert code == 0
     fitted = BoucWenParameters.from_toml(out)
     assert fitted.alpha(fitted.v_max) > fitted.alpha(fitted.v_min)  # the energised damper is stronger
@@ -229,8 +273,18 @@ def test_linearised_command_recovers_a_saturating_damper():
             sim = sine_test(THESIS, u, f, amplitude)
             force = sim.F_N.to_numpy()
             noisy = force + rng.normal(0.0, 0.005 * np.abs(force).max(), force.size)
-            records.append(DamperRecord(f"{current}A_{f}Hz", sim.t_s.to_numpy(), sim.x_m.to_numpy(),
-                                        sim.xdot_m_s.to_numpy(), noisy, 2.25 * current / 2.0, current, "table"))
+            records.append(
+                DamperRecord(
+                    f"{current}A_{f}Hz",
+                    sim.t_s.to_numpy(),
+                    sim.x_m.to_numpy(),
+                    sim.xdot_m_s.to_numpy(),
+                    noisy,
+                    2.25 * current / 2.0,
+                    current,
+                    "table",
+                )
+            )
     linear = identify(records, FitOptions(command="as-given"))
     linearised = identify(records, FitOptions(command="linearised"))
     assert max(linearised.nrmse.values()) < 0.02

@@ -30,8 +30,9 @@ def law(p, name, v):
 
 def small_programme(cycles=2.0):
     """Four tests: 0 and 2.25 V x (2.5 Hz, 10 mm) and (5 Hz, 5 mm), faded in, damper starting at rest."""
-    return [lab.LabTest(f"{v:g}V_{f:g}Hz", f, a, v, cycles) for v in (0.0, 2.25) for f, a in ((2.5, 0.010),
-                                                                                               (5.0, 0.005))]
+    return [
+        lab.LabTest(f"{v:g}V_{f:g}Hz", f, a, v, cycles) for v in (0.0, 2.25) for f, a in ((2.5, 0.010), (5.0, 0.005))
+    ]
 
 
 @pytest.fixture(scope="module")
@@ -47,8 +48,15 @@ def test_generator_agrees_with_the_production_model():
     test = lab.LabTest("step", 2.5, 0.010, 0.0, 1.0, steps=[(0.21037, 2.25)])
     t = np.arange(801) / 2000.0
     reference = lab.true_force(test, t)
-    sim = simulate(THESIS, t, lambda s: test.motion(s)[0], lambda s: test.command(s), xdot=lambda s: test.motion(s)[1],
-                   rtol=1e-9, max_step=2e-4)
+    sim = simulate(
+        THESIS,
+        t,
+        lambda s: test.motion(s)[0],
+        lambda s: test.command(s),
+        xdot=lambda s: test.motion(s)[1],
+        rtol=1e-9,
+        max_step=2e-4,
+    )
     assert np.max(np.abs(sim.F_N.to_numpy() - reference)) < 1e-5 * np.ptp(reference)
 
 
@@ -75,7 +83,7 @@ def test_motion_estimate_with_a_fade_in_and_a_non_periodic_motion():
     est = estimate_motion(t, x + np.random.default_rng(2).normal(0, 2e-6, t.size))
     assert 0.15 < est.periodic_from <= 0.5  # the fade lasts 0.2 s
     assert np.max(np.abs(est.xdot - xd)) < 0.01 * np.abs(xd).max()
-    phase = 2 * np.pi * (1.0 * t + 2.0 * t ** 2)  # 1 Hz rising at 4 Hz/s
+    phase = 2 * np.pi * (1.0 * t + 2.0 * t**2)  # 1 Hz rising at 4 Hz/s
     chirp, chirp_rate = 0.01 * np.sin(phase), 0.01 * np.cos(phase) * 2 * np.pi * (1.0 + 4.0 * t)
     est = estimate_motion(t, chirp)
     assert "local polynomial" in est.method and "periodic model" not in est.method
@@ -88,15 +96,36 @@ def test_fast_simulator_with_a_command_step_against_lsoda(v):
     test = lab.LabTest("s", 2.5, 0.010, v, 1.0, steps=[(0.2103, 2.25 - v)], fade_in=False)
     t = np.arange(801) / 2000.0
     x, xd = test.motion(t)
-    record = records_from_table(pd.DataFrame({"test": "s", "t_s": t, "x_m": x, "xdot_m_s": xd, "F_N": np.cos(t),
-                                              "V_V": test.command(t)}), motion="as-recorded")[0]
+    record = records_from_table(
+        pd.DataFrame({"test": "s", "t_s": t, "x_m": x, "xdot_m_s": xd, "F_N": np.cos(t), "V_V": test.command(t)}),
+        motion="as-recorded",
+    )[0]
     grid = build_grid([record], 600, 0.0)
-    laws = [[THESIS.alpha_a, THESIS.alpha_b, THESIS.c0a, THESIS.c0b, THESIS.c1a, THESIS.c1b, THESIS.k0, THESIS.gamma,
-             THESIS.beta, THESIS.eta]]
+    laws = [
+        [
+            THESIS.alpha_a,
+            THESIS.alpha_b,
+            THESIS.c0a,
+            THESIS.c0b,
+            THESIS.c1a,
+            THESIS.c1b,
+            THESIS.k0,
+            THESIS.gamma,
+            THESIS.beta,
+            THESIS.eta,
+        ]
+    ]
     ydot, u = simulate_command(laws, THESIS.A, THESIS.n, grid.x, grid.xdot, grid.command, grid.h)
     force = (THESIS.c1a + THESIS.c1b * u[:, 0, 0]) * ydot[:, 0, 0] + THESIS.k1 * (grid.x[:, 0] - THESIS.x0)
-    ref = simulate(THESIS, grid.t[:, 0], lambda s: test.motion(s)[0], lambda s: np.interp(s, t, test.command(t)),
-                   xdot=lambda s: test.motion(s)[1], rtol=1e-9, max_step=2e-4).F_N.to_numpy()
+    ref = simulate(
+        THESIS,
+        grid.t[:, 0],
+        lambda s: test.motion(s)[0],
+        lambda s: np.interp(s, t, test.command(t)),
+        xdot=lambda s: test.motion(s)[1],
+        rtol=1e-9,
+        max_step=2e-4,
+    ).F_N.to_numpy()
     assert nrmse(force, ref) < 1e-3
 
 
@@ -120,9 +149,14 @@ def test_noisy_motion_no_longer_biases_the_fit(noisy_table):
     assert max(est.nrmse.values()) < 0.02
     # the intervals hold their estimate (their coverage of the truth is measured on 20 programmes of 12 tests by
     # benchmarks/fit_lab.py; four tests are too few for it)
-    truth = {"alpha(v_max)": law(TRUE, "alpha", 2.25), "c0(v_max)": law(TRUE, "c0", 2.25),
-             "c1(v_max)": law(TRUE, "c1", 2.25), "alpha(v_min)": law(TRUE, "alpha", 0.0),
-             "f0": TRUE["k1"] * TRUE["x0"], "k1": TRUE["k1"]}
+    truth = {
+        "alpha(v_max)": law(TRUE, "alpha", 2.25),
+        "c0(v_max)": law(TRUE, "c0", 2.25),
+        "c1(v_max)": law(TRUE, "c1", 2.25),
+        "alpha(v_min)": law(TRUE, "alpha", 0.0),
+        "f0": TRUE["k1"] * TRUE["x0"],
+        "k1": TRUE["k1"],
+    }
     for name, value in truth.items():
         box = est.intervals["values"][name]
         assert box["low"] <= box["value"] <= box["high"]
@@ -166,14 +200,29 @@ def sine_table(**scale):
     """One SI test table (2.5 Hz, 10 mm; force of a few hundred N; 1.2 A command)."""
     t = np.arange(1001) / 2000.0
     w = 2 * np.pi * 2.5
-    return pd.DataFrame({"test": "a", "t_s": t, "x_m": 0.01 * np.sin(w * t), "xdot_m_s": 0.01 * w * np.cos(w * t),
-                         "F_N": 800 * np.tanh(np.cos(w * t) / 0.1), "I_A": 1.2})
+    return pd.DataFrame(
+        {
+            "test": "a",
+            "t_s": t,
+            "x_m": 0.01 * np.sin(w * t),
+            "xdot_m_s": 0.01 * w * np.cos(w * t),
+            "F_N": 800 * np.tanh(np.cos(w * t) / 0.1),
+            "I_A": 1.2,
+        }
+    )
 
 
-@pytest.mark.parametrize("column, factor, likely", [
-    ("x_m", 1e3, "mm"), ("F_N", 1e-3, "kN"), ("t_s", 1e3, "ms"), ("xdot_m_s", 1e2, "cm/s"), ("xdot_m_s", 1e3, "mm/s"),
-    ("I_A", 1e3, "mA"),
-])
+@pytest.mark.parametrize(
+    "column, factor, likely",
+    [
+        ("x_m", 1e3, "mm"),
+        ("F_N", 1e-3, "kN"),
+        ("t_s", 1e3, "ms"),
+        ("xdot_m_s", 1e2, "cm/s"),
+        ("xdot_m_s", 1e3, "mm/s"),
+        ("I_A", 1e3, "mA"),
+    ],
+)
 def test_data_in_other_units_exit_2_naming_file_column_and_unit(tmp_path, capsys, column, factor, likely):
     table = sine_table()
     table[column] *= factor
@@ -190,14 +239,16 @@ def test_data_in_other_units_exit_2_naming_file_column_and_unit(tmp_path, capsys
 def test_stated_units_suffixes_and_a_unit_row_convert_to_si(tmp_path):
     """mm/kN/ms/mm/s/mA stated three ways read back as the SI table (factors exact powers of ten)."""
     si = sine_table()
-    scaled = si.assign(t_s=si.t_s * 1e3, x_m=si.x_m * 1e3, xdot_m_s=si.xdot_m_s * 1e3, F_N=si.F_N * 1e-3,
-                       I_A=si.I_A * 1e3)
+    scaled = si.assign(
+        t_s=si.t_s * 1e3, x_m=si.x_m * 1e3, xdot_m_s=si.xdot_m_s * 1e3, F_N=si.F_N * 1e-3, I_A=si.I_A * 1e3
+    )
     a = tmp_path / "a.csv"
     scaled.to_csv(a, index=False)
     by_option = read_test_table(a, units={"t": "ms", "x": "mm", "xdot": "mm/s", "F": "kN", "I": "mA"})
     b = tmp_path / "b.csv"
-    scaled.rename(columns={"t_s": "t_ms", "x_m": "x_mm", "xdot_m_s": "xdot_mm_s", "F_N": "F_kN", "I_A": "I_mA"}
-                  ).to_csv(b, index=False)
+    scaled.rename(columns={"t_s": "t_ms", "x_m": "x_mm", "xdot_m_s": "xdot_mm_s", "F_N": "F_kN", "I_A": "I_mA"}).to_csv(
+        b, index=False
+    )
     by_suffix = read_test_table(b)
     c = tmp_path / "c.csv"
     c.write_text("test,t_s,x_m,xdot_m_s,F_N,I_A\n-,ms,mm,mm/s,kN,mA\n" + scaled.to_csv(index=False, header=False))
@@ -228,8 +279,9 @@ def test_a_command_outside_the_range_names_the_option_and_a_single_test_fits_wit
     assert main(["fit", "--data", str(path), "--out", str(out), "--no-figures"]) == 2
     err = capsys.readouterr().err
     assert str(path) in err and "V_V" in err and "--command-range" in err
-    assert main(["fit", "--data", str(path), "--out", str(out), "--no-figures", "--command-range", "0:5",
-                 "--json"]) == 0
+    assert (
+        main(["fit", "--data", str(path), "--out", str(out), "--no-figures", "--command-range", "0:5", "--json"]) == 0
+    )
     err = capsys.readouterr().err
     assert "command dependence" in err and "unidentified" in err
     fitted = BoucWenParameters.from_toml(out)

@@ -60,8 +60,7 @@ def test_herschel_bulkley_power_law_limit(m):
 def test_shear_thinning_needs_less_pressure_at_high_flow():
     """Same consistency, m < 1: the apparent viscosity falls with shear rate (γ̇ ~ 1e4 1/s here)."""
     Q = 1e-4
-    assert (gf.herschel_bulkley_gradient(Q, 2e4, ETA, 0.8, W, G)
-            < gf.bingham_gradient(Q, 2e4, ETA, W, G))
+    assert gf.herschel_bulkley_gradient(Q, 2e4, ETA, 0.8, W, G) < gf.bingham_gradient(Q, 2e4, ETA, W, G)
 
 
 def test_approximation_within_3_percent_where_valid():
@@ -77,8 +76,11 @@ def test_approximation_within_3_percent_where_valid():
     assert np.max(np.abs(error)) < 0.03
     # outside it the approximation degrades: c -> 2.07 against the exact 2 as the flow stops
     Q_slow = Q[-1] * 1e-3
-    slow = gf.bingham_approximate_drop(Q_slow, tau_y, ETA, W, G, L, L, Rm) / (
-        gf.bingham_gradient(Q_slow, tau_y, ETA, W, G) * L) - 1
+    slow = (
+        gf.bingham_approximate_drop(Q_slow, tau_y, ETA, W, G, L, L, Rm)
+        / (gf.bingham_gradient(Q_slow, tau_y, ETA, W, G) * L)
+        - 1
+    )
     assert 0.03 < slow < 0.035
 
 

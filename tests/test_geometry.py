@@ -62,17 +62,20 @@ def _write(tmp_path, replace=None, append=""):
     return path
 
 
-@pytest.mark.parametrize("replace, field", [
-    ({"coil_depth = 0.0040": "coil_depth = 0.0170"}, "piston.coil_depth"),   # groove through the axis
-    ({"rod_radius = 0.0050": "rod_radius = 0.0165"}, "piston.rod_radius"),   # rod into the gap
-    ({"height = 0.0007": "height = 0.0200"}, "gap.height"),
-    ({"height = 0.0007": "height = -0.0010"}, "gap.height"),
-    ({"turns = 300": "turns = 900"}, "coil.turns"),                       # does not fit the groove
-    ({"turns = 300": "turns = 30.5"}, "coil.turns"),
-    ({"pole_lengths = [0.0060, 0.0060]": "pole_lengths = [0.0060]"}, "piston.pole_lengths"),
-    ({"wall = 0.0040": "wall = nan"}, "housing.wall"),
-    ({"gap_elements = 5": "gap_elements = 0"}, "mesh.gap_elements"),
-])
+@pytest.mark.parametrize(
+    "replace, field",
+    [
+        ({"coil_depth = 0.0040": "coil_depth = 0.0170"}, "piston.coil_depth"),  # groove through the axis
+        ({"rod_radius = 0.0050": "rod_radius = 0.0165"}, "piston.rod_radius"),  # rod into the gap
+        ({"height = 0.0007": "height = 0.0200"}, "gap.height"),
+        ({"height = 0.0007": "height = -0.0010"}, "gap.height"),
+        ({"turns = 300": "turns = 900"}, "coil.turns"),  # does not fit the groove
+        ({"turns = 300": "turns = 30.5"}, "coil.turns"),
+        ({"pole_lengths = [0.0060, 0.0060]": "pole_lengths = [0.0060]"}, "piston.pole_lengths"),
+        ({"wall = 0.0040": "wall = nan"}, "housing.wall"),
+        ({"gap_elements = 5": "gap_elements = 0"}, "mesh.gap_elements"),
+    ],
+)
 def test_invalid_geometry_names_file_and_field(tmp_path, replace, field):
     path = _write(tmp_path, replace)
     with pytest.raises(InputError) as err:

@@ -46,8 +46,7 @@ from mrdesign.magnetics.geometry import PistonGeometry  # noqa: E402
 from mrdesign.magnetics.piston import PistonModel  # noqa: E402
 from mrdesign.magnetics.mesh import mesh_geometry  # noqa: E402
 
-pytestmark = pytest.mark.skipif(gs.getdp_executable() is None,
-                                reason="getdp not installed (apt-get install -y getdp)")
+pytestmark = pytest.mark.skipif(gs.getdp_executable() is None, reason="getdp not installed (apt-get install -y getdp)")
 
 GEOMETRY = Path(__file__).resolve().parent / "data" / "rd1005-1mm-gap.toml"
 CURRENT = 1.0  # A

@@ -39,11 +39,14 @@ def test_a_file_name_becomes_a_safe_default_name(tmp_path):
     assert load_piston(path).name == "my-design-v2"
 
 
-@pytest.mark.parametrize("content, message", [
-    (b"name = \"caf\xe9\"\n", "not UTF-8 text"),                     # Latin-1
-    ("name = 'x'\n".encode("utf-16"), "not UTF-8 text"),            # UTF-16 with its byte-order mark
-    (bytes(range(256)), "not UTF-8 text"),                            # binary
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (b'name = "caf\xe9"\n', "not UTF-8 text"),  # Latin-1
+        ("name = 'x'\n".encode("utf-16"), "not UTF-8 text"),  # UTF-16 with its byte-order mark
+        (bytes(range(256)), "not UTF-8 text"),  # binary
+    ],
+)
 def test_non_text_design_files_are_clear_errors(tmp_path, capsys, content, message):
     path = tmp_path / "bad.toml"
     path.write_bytes(content)
@@ -66,12 +69,15 @@ def test_a_material_path_never_echoes_the_file(tmp_path, capsys):
     assert "materials.core" in err and "TOPSECRET" not in err and "missing column" in err
 
 
-@pytest.mark.parametrize("rows, message", [
-    ("0,0\n1000,0.0001\n2000,1.0\n", "relative permeability"),       # B < mu0 H: mu_r < 1
-    ("0,0\n1000,1.0\n2000,1000\n", "check the units"),               # 1000 T
-    ("0,0\n1000,1.0\n2000,nan\n", "not a finite number"),
-    ("0,0\n1000,1.0\n2000,abc\n", "not a finite number"),
-])
+@pytest.mark.parametrize(
+    "rows, message",
+    [
+        ("0,0\n1000,0.0001\n2000,1.0\n", "relative permeability"),  # B < mu0 H: mu_r < 1
+        ("0,0\n1000,1.0\n2000,1000\n", "check the units"),  # 1000 T
+        ("0,0\n1000,1.0\n2000,nan\n", "not a finite number"),
+        ("0,0\n1000,1.0\n2000,abc\n", "not a finite number"),
+    ],
+)
 def test_implausible_steel_curves_are_refused(tmp_path, capsys, rows, message):
     (tmp_path / "steel.csv").write_text("H_A_per_m,B_T\n" + rows)
     path = _design(tmp_path, 'core = "AISI 1018"', 'core = "steel.csv"')
@@ -83,8 +89,9 @@ def test_implausible_steel_curves_are_refused(tmp_path, capsys, rows, message):
 @pytest.mark.parametrize("tau, message", [("-5", "finite and >= 0"), ("nan", "finite and >= 0")])
 def test_implausible_fluid_yield_stress_is_refused(tmp_path, tau, message):
     (tmp_path / "curves.csv").write_text(f"H_A_per_m,B_T,tau_y_Pa\n0,0,0\n1000,0.01,{tau}\n100000,0.5,30000\n")
-    (tmp_path / "fluid.toml").write_text('name = "MyFluid"\ncurves = "curves.csv"\nplastic_viscosity = 0.1\n'
-                                         'density = 3000\n')
+    (tmp_path / "fluid.toml").write_text(
+        'name = "MyFluid"\ncurves = "curves.csv"\nplastic_viscosity = 0.1\ndensity = 3000\n'
+    )
     path = _design(tmp_path, 'fluid = "MRF-132DG"', 'fluid = "fluid.toml"')
     with pytest.raises(InputError, match=message):
         piston_materials(load_piston(path))
@@ -137,9 +144,24 @@ def test_sigterm_becomes_a_clean_interrupt(tmp_path):
     import subprocess
     import sys
 
-    proc = subprocess.Popen([sys.executable, "-m", "mrdesign", "fem", "--sweep", "0:2:0.01", "--order", "1",
-                             "--geometry", str(DEFAULT_GEOMETRY), "--out", str(tmp_path)],
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mrdesign",
+            "fem",
+            "--sweep",
+            "0:2:0.01",
+            "--order",
+            "1",
+            "--geometry",
+            str(DEFAULT_GEOMETRY),
+            "--out",
+            str(tmp_path),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     first = proc.stderr.readline()  # the first solved current: the command runs, its handlers are in place
     assert "I =" in first, first
     proc.send_signal(signal.SIGTERM)

@@ -26,8 +26,11 @@ from bad_inputs import DAMPER, GAINS, _tests_csv  # noqa: E402
 
 
 def test_schema_reports_every_problem_with_value_and_range():
-    spec = {"mass": Number("kg", low=0, high=1e3, low_open=True), "size": Number("m", low=0, high=5, shape="vec3"),
-            "turns": Number("-", low=1, high=1e5, integer=True)}
+    spec = {
+        "mass": Number("kg", low=0, high=1e3, low_open=True),
+        "size": Number("m", low=0, high=5, shape="vec3"),
+        "turns": Number("-", low=1, high=1e5, integer=True),
+    }
     problems = Problems("m.toml")
     check_table({"mass": -1.0, "size": [600, 850, 580], "turns": 2.5, "colour": "red"}, spec, problems, "tub")
     with pytest.raises(InputError) as err:
@@ -47,9 +50,13 @@ def test_schema_numbers_refuse_non_finite_huge_and_wrong_types(value):
 
 
 def test_a_machine_file_reports_all_its_problems_at_once(tmp_path):
-    text = (REFERENCE_MACHINE.read_text().replace("mass = 22.0", "mass = -22.0")
-            .replace("size = [0.60, 0.85, 0.58]", "size = [600, 850, 580]")  # millimetres
-            .replace("[tub]", "[tub]\ncolour = 'white'").replace("k_normal = 5.0e5", "k_normal = nan"))
+    text = (
+        REFERENCE_MACHINE.read_text()
+        .replace("mass = 22.0", "mass = -22.0")
+        .replace("size = [0.60, 0.85, 0.58]", "size = [600, 850, 580]")  # millimetres
+        .replace("[tub]", "[tub]\ncolour = 'white'")
+        .replace("k_normal = 5.0e5", "k_normal = nan")
+    )
     path = tmp_path / "m.toml"
     path.write_text(text)
     with pytest.raises(InputError) as err:
@@ -75,8 +82,12 @@ def test_programmatic_variants_keep_types_and_signs_without_file_bounds():
 
 def test_a_damper_file_reports_all_its_problems(tmp_path):
     path = tmp_path / "d.toml"
-    path.write_text(DAMPER.replace("c0a = 2100.0", "c0a = 2.1e10").replace("eta = 190.0", "eta = nan")
-                    .replace("A = 301.0", "A = 301.0\nB = 1") + "[extra]\n")
+    path.write_text(
+        DAMPER.replace("c0a = 2100.0", "c0a = 2.1e10")
+        .replace("eta = 190.0", "eta = nan")
+        .replace("A = 301.0", "A = 301.0\nB = 1")
+        + "[extra]\n"
+    )
     with pytest.raises(InputError) as err:
         BoucWenParameters.from_toml(path)
     assert {f for f, _ in err.value.problems} == {"parameters.c0a", "parameters.eta", "parameters.B", "extra"}
@@ -97,8 +108,12 @@ def test_every_damper_parameter_has_a_physical_upper_bound(tmp_path):
 
 def test_a_gains_file_reports_all_its_problems(tmp_path):
     path = tmp_path / "g.toml"
-    path.write_text(GAINS.replace("kp = 314.0", 'kp = "x"').replace("ki = 18.85", "ki = -1.0")
-                    .replace("band_rpm = [79.8, 248.3]", "band_rpm = [300.0, 60.0]") + "\n[fuzzy]\n")
+    path.write_text(
+        GAINS.replace("kp = 314.0", 'kp = "x"')
+        .replace("ki = 18.85", "ki = -1.0")
+        .replace("band_rpm = [79.8, 248.3]", "band_rpm = [300.0, 60.0]")
+        + "\n[fuzzy]\n"
+    )
     with pytest.raises(InputError) as err:
         make_controller("pid", path)  # any controller: the whole file is checked
     assert {f for f, _ in err.value.problems} == {"pi.kp", "pi.ki", "speed-scheduled.band_rpm", "fuzzy"}
@@ -145,15 +160,18 @@ def test_run_options_have_sample_budgets():
     assert err.value.source is None and "--" not in str(err.value)  # the library names no flag
 
 
-@pytest.mark.parametrize("argv, option", [
-    (["machine", "--duration", "1e7"], "--duration"),
-    (["machine", "--output-rate", "1e9", "--duration", "1"], "--output-rate"),
-    (["machine", "--controller", "pi", "--control-rate", "0"], "--control-rate"),
-    (["machine", "--controller", "pi", "--seed", "-1"], "--seed"),
-    (["fit", "--data", "x.csv", "--seed", "-1"], "--seed"),
-    (["fit", "--data", "x.csv", "--settle", "2"], "--settle"),
-    (["tune", "--controller", "pi", "--budget", "0"], "--budget"),
-])
+@pytest.mark.parametrize(
+    "argv, option",
+    [
+        (["machine", "--duration", "1e7"], "--duration"),
+        (["machine", "--output-rate", "1e9", "--duration", "1"], "--output-rate"),
+        (["machine", "--controller", "pi", "--control-rate", "0"], "--control-rate"),
+        (["machine", "--controller", "pi", "--seed", "-1"], "--seed"),
+        (["fit", "--data", "x.csv", "--seed", "-1"], "--seed"),
+        (["fit", "--data", "x.csv", "--settle", "2"], "--settle"),
+        (["tune", "--controller", "pi", "--budget", "0"], "--budget"),
+    ],
+)
 def test_absurd_options_name_the_option_and_range(argv, option, tmp_path, capsys):
     assert main([*argv, "--out", str(tmp_path / ("o.toml" if argv[0] in ("fit", "tune") else "o"))]) == 2
     err = capsys.readouterr().err
@@ -172,15 +190,21 @@ def test_an_unwritable_output_folder_is_refused_before_any_work(tmp_path, capsys
 
 def test_check_values_skips_what_is_not_given():
     assert check_values({"duration_s": None, "seed": 3}, {"duration_s": Number("s", low=0), "seed": Number()}) == {
-        "seed": 3.0}
+        "seed": 3.0
+    }
 
 
 # --- property-based: random values in every key never give a traceback ------------------------------------
 
-VALUES = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(min_value=-2**80, max_value=2**80),
-                   st.text(max_size=5), st.booleans(), st.lists(st.floats(allow_nan=True), max_size=4),
-                   st.lists(st.lists(st.integers(-5, 5), max_size=4), max_size=3),
-                   st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
+VALUES = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(2**80), max_value=2**80),
+    st.text(max_size=5),
+    st.booleans(),
+    st.lists(st.floats(allow_nan=True), max_size=4),
+    st.lists(st.lists(st.integers(-5, 5), max_size=4), max_size=3),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
 MACHINE_KEYS = [(s, k) for s, spec in SCHEMA.items() for k in spec]
 
 

@@ -20,4 +20,16 @@ def test_json_accepts_numpy_scalars(tmp_path):
     import numpy as np
 
     write_json(tmp_path / "a.json", {"n": np.int32(3), "x": np.float64(0.5), "v": np.arange(2)})
-    assert (tmp_path / "a.json").read_text().split() == ["{", '"n":', "3,", '"x":', "0.5,", '"v":', "[", "0,", "1", "]", "}"]
+    assert (tmp_path / "a.json").read_text().split() == [
+        "{",
+        '"n":',
+        "3,",
+        '"x":',
+        "0.5,",
+        '"v":',
+        "[",
+        "0,",
+        "1",
+        "]",
+        "}",
+    ]

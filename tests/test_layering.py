@@ -11,8 +11,23 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "mrdesign"
-ORDER = ["errors", "io", "schema", "plotting", "materials", "magnetics", "gapfield", "damper", "fit", "machine", "control",
-         "pipeline", "api", "cli", "__main__"]
+ORDER = [
+    "errors",
+    "io",
+    "schema",
+    "plotting",
+    "materials",
+    "magnetics",
+    "gapfield",
+    "damper",
+    "fit",
+    "machine",
+    "control",
+    "pipeline",
+    "api",
+    "cli",
+    "__main__",
+]
 SHARED = {"errors", "io", "schema", "plotting"}
 
 

@@ -16,8 +16,18 @@ def _records():
     records = []
     for v in (0.0, 2.25):
         sim = simulate(p, t, lambda s: 0.01 * np.sin(w * s), v, xdot=lambda s: 0.01 * w * np.cos(w * s))
-        records.append(DamperRecord(f"{v}V", sim.t_s.to_numpy(), sim.x_m.to_numpy(), sim.xdot_m_s.to_numpy(),
-                                    sim.F_N.to_numpy(), v, None, "table"))
+        records.append(
+            DamperRecord(
+                f"{v}V",
+                sim.t_s.to_numpy(),
+                sim.x_m.to_numpy(),
+                sim.xdot_m_s.to_numpy(),
+                sim.F_N.to_numpy(),
+                v,
+                None,
+                "table",
+            )
+        )
     return records
 
 

@@ -16,9 +16,19 @@ def test_machine_run_writes_table_summary_and_figures(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     table = pd.read_csv(out / "time_history.csv")
     assert len(table) == 4 * 200 + 1 and table["t_s"].iloc[-1] == 4.0
-    for column in ("tub_lateral_m", "tub_vertical_m", "tub_horizontal_m", "case_rot_y_rad", "damper1_force_N",
-                   "case_accel_damper2_m_s2", "spring1_force_N", "bearing_force_N", "foot4_slip_m_s",
-                   "tub_drum_contact_N", "work_drive_J"):
+    for column in (
+        "tub_lateral_m",
+        "tub_vertical_m",
+        "tub_horizontal_m",
+        "case_rot_y_rad",
+        "damper1_force_N",
+        "case_accel_damper2_m_s2",
+        "spring1_force_N",
+        "bearing_force_N",
+        "foot4_slip_m_s",
+        "tub_drum_contact_N",
+        "work_drive_J",
+    ):
         assert column in table
     # the summary is computed from the table
     assert summary["max_damper_force_N"][0] == max(abs(table["damper1_force_N"]))
@@ -41,8 +51,11 @@ def test_machine_bad_inputs_exit_2(tmp_path, capsys):
     assert main(["machine", "--voltage", "5", "--out", str(tmp_path)]) == 2
     assert "--voltage" in capsys.readouterr().err
     bad = tmp_path / "bad.toml"
-    bad.write_text(REFERENCE_MACHINE.read_text().replace("rpm = [0.0, 93.0, 93.0, 1000.0, 1000.0]",
-                                                          "rpm = [0.0, 93.0, -93.0, 1000.0, 1000.0]"))
+    bad.write_text(
+        REFERENCE_MACHINE.read_text().replace(
+            "rpm = [0.0, 93.0, 93.0, 1000.0, 1000.0]", "rpm = [0.0, 93.0, -93.0, 1000.0, 1000.0]"
+        )
+    )
     assert main(["machine", "--machine", str(bad), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "spin_profile.rpm" in err and "in [0, 10000] rpm" in err

@@ -41,22 +41,26 @@ def test_spring_that_would_push_is_rejected(tmp_path):
 
 
 def test_speed_profile_with_decreasing_time_is_rejected(tmp_path):
-    text = REFERENCE_MACHINE.read_text().replace("t = [0.0, 10.0, 20.0, 60.0, 90.0]",
-                                                 "t = [0.0, 10.0, 20.0, 15.0, 90.0]")
+    text = REFERENCE_MACHINE.read_text().replace(
+        "t = [0.0, 10.0, 20.0, 60.0, 90.0]", "t = [0.0, 10.0, 20.0, 15.0, 90.0]"
+    )
     with pytest.raises(InputError, match="strictly increasing") as err:
         MachineConfig.from_toml(_write(tmp_path, text))
     assert err.value.field == "spin_profile.t" and "entry 3" in str(err.value)
 
 
-@pytest.mark.parametrize("section, key, value, message", [
-    ("springs", "stiffness", -1.0, r"must be a number in \(0, 1e\+08\] N/m"),
-    ("feet", "mu_kinetic", 0.5, "must be <= feet.mu_static"),
-    ("unbalance", "radius", 0.3, "must be <= drum.radius"),
-    ("cabinet", "inertia", [1.0, 1.0, 3.0], "triangle inequality"),
-    ("dampers", "model", "magic", "must be one of 'boucwen', 'linear'"),
-    ("spin_profile", "rpm", [0.0, 93.0, 93.0, 1000.0], "as many entries"),
-    ("feet", "positions", [[0.1, 0.2]], "list of \\[x, y, z\\] points"),
-])
+@pytest.mark.parametrize(
+    "section, key, value, message",
+    [
+        ("springs", "stiffness", -1.0, r"must be a number in \(0, 1e\+08\] N/m"),
+        ("feet", "mu_kinetic", 0.5, "must be <= feet.mu_static"),
+        ("unbalance", "radius", 0.3, "must be <= drum.radius"),
+        ("cabinet", "inertia", [1.0, 1.0, 3.0], "triangle inequality"),
+        ("dampers", "model", "magic", "must be one of 'boucwen', 'linear'"),
+        ("spin_profile", "rpm", [0.0, 93.0, 93.0, 1000.0], "as many entries"),
+        ("feet", "positions", [[0.1, 0.2]], "list of \\[x, y, z\\] points"),
+    ],
+)
 def test_bad_values_name_field_and_range(section, key, value, message):
     data = read_toml(REFERENCE_MACHINE)
     data[section][key] = value

@@ -19,7 +19,7 @@ def generalised_coordinates(result):
     out = []
     for b in range(result.model.n_bodies):
         o = 13 * b
-        out += [S[:, o:o + 3] - y0[o:o + 3], _relative_rotation(S[:, o + 3:o + 7], y0[o + 3:o + 7])]
+        out += [S[:, o : o + 3] - y0[o : o + 3], _relative_rotation(S[:, o + 3 : o + 7], y0[o + 3 : o + 7])]
     return np.hstack(out)
 
 
@@ -30,7 +30,7 @@ def spectral_peak(x, rate):
     n = 16 * len(x)
     mag = np.abs(np.fft.rfft(x, n))
     k = int(np.argmax(mag[1:])) + 1
-    a, b, c = np.log(mag[k - 1:k + 2])
+    a, b, c = np.log(mag[k - 1 : k + 2])
     return (k + 0.5 * (a - c) / (a - 2 * b + c)) * rate / n
 
 
@@ -45,8 +45,9 @@ def test_free_vibration_spectrum_matches_linearised_modes(bearing):
     rate = 400.0
     for k, f in enumerate(modes.frequencies_hz):
         shape = modes.shapes[:, k]
-        result = simulate(model, 12.0, initial_state=displaced(model, y_eq, 1e-5 * shape, bristles_follow=True),
-                          output_rate=rate)
+        result = simulate(
+            model, 12.0, initial_state=displaced(model, y_eq, 1e-5 * shape, bristles_follow=True), output_rate=rate
+        )
         q = generalised_coordinates(result)[:, int(np.argmax(np.abs(shape)))]
         assert spectral_peak(q, rate) == pytest.approx(f, rel=0.01), modes.labels[k]
     # the suspension modes lie where the reference machine file expects them (swing ~1.1-1.4 Hz, bounce 2.7-3.4)
@@ -54,8 +55,9 @@ def test_free_vibration_spectrum_matches_linearised_modes(bearing):
     assert 1.0 < labels["tub x lateral" if bearing == "revolute" else "drum x lateral + tub x lateral"] < 1.4
 
 
-@pytest.mark.parametrize("bearing, speeds", [("revolute", (45.0, 100.0, 165.0, 250.0, 400.0)),
-                                             ("composite", (100.0, 165.0, 400.0, 1000.0))])
+@pytest.mark.parametrize(
+    "bearing, speeds", [("revolute", (45.0, 100.0, 165.0, 250.0, 400.0)), ("composite", (100.0, 165.0, 400.0, 1000.0))]
+)
 def test_forced_response_matches_linear_frequency_response(bearing, speeds):
     # 20 g unbalance, linear dampers, friction off (so that nothing but geometry is nonlinear); the run starts at
     # speed (with the composite bearing the drum body is already turning)
@@ -123,8 +125,9 @@ def test_balanced_pair_of_masses_cancels_the_unbalance_response():
     # two equal masses at opposite angles in one plane: no resultant force or moment (static and dynamic balance),
     # so the tub stays still; the same two masses on one side double the single-mass response (linear, small)
     base = reference().replace("dampers", model="linear", linear_damping=1000.0)
-    base = base.replace("feet", mu_static=0.0, mu_kinetic=0.0).replace("spin_profile", t=[0.0, 100.0],
-                                                                        rpm=[400.0, 400.0])
+    base = base.replace("feet", mu_static=0.0, mu_kinetic=0.0).replace(
+        "spin_profile", t=[0.0, 100.0], rpm=[400.0, 400.0]
+    )
     amplitude = {}
     for name, angles in (("balanced", [0.0, np.pi]), ("same side", [0.0, 0.0]), ("single", [0.0])):
         n = len(angles)
@@ -161,14 +164,15 @@ def test_tub_dropped_on_its_stops_rebounds_like_the_hunt_crossley_oscillator():
 
     def oscillator(t, s):
         d = -s[0] - clearance
-        force = max(K * d ** n * (1 - 1.5 * alpha * s[1]), 0.0) if d > 0 else 0.0
+        force = max(K * d**n * (1 - 1.5 * alpha * s[1]), 0.0) if d > 0 else 0.0
         return [s[1], -STANDARD_GRAVITY + 2 * force / mass]
 
     def touch(t, s):
         return -s[0] - clearance
 
-    ref = solve_ivp(oscillator, (0, 0.12), [0.0, 0.0], method="DOP853", rtol=1e-12, atol=1e-14, events=touch,
-                    max_step=1e-4)
+    ref = solve_ivp(
+        oscillator, (0, 0.12), [0.0, 0.0], method="DOP853", rtol=1e-12, atol=1e-14, events=touch, max_step=1e-4
+    )
     v_ref_in, v_ref_out = ref.y_events[0][:2, 1]
     assert -v_out / v_in == pytest.approx(-v_ref_out / v_ref_in, rel=2e-3)
     assert 0.8 < -v_out / v_in < 0.95  # a real loss: the coefficient of restitution of this contact law
@@ -191,12 +195,12 @@ def test_small_amplitude_decay_with_boucwen_dampers_matches_damped_eigenvalue():
     k = min(np.nonzero(lam.imag > 1e-9 * np.abs(lam).max())[0], key=lambda i: lam[i].imag)
     m, o = basis.shape[1], model.offsets["damper"]
     v = vecs[:, k].real / np.abs(vecs[:12, k]).max() * 1e-6
-    dq, dv = basis @ v[:m], basis @ v[m:2 * m]
+    dq, dv = basis @ v[:m], basis @ v[m : 2 * m]
     y0 = displaced(model, y_eq, dq, bristles_follow=True)
     for b in range(2):
-        y0[13 * b + 7:13 * b + 13] = dv[6 * b:6 * b + 6]
-    y0[o:o + 6:3] = y_eq[o:o + 6:3] + v[2 * m:2 * m + 2]
-    y0[o + 1:o + 6:3] = y_eq[o + 1:o + 6:3] + v[2 * m + 2:]
+        y0[13 * b + 7 : 13 * b + 13] = dv[6 * b : 6 * b + 6]
+    y0[o : o + 6 : 3] = y_eq[o : o + 6 : 3] + v[2 * m : 2 * m + 2]
+    y0[o + 1 : o + 6 : 3] = y_eq[o + 1 : o + 6 : 3] + v[2 * m + 2 :]
     result = simulate(model, 10.0, initial_state=y0)
     i = int(np.argmax(np.abs(dq[6:9])))  # the tub's dominant translation
     x = result.states[:, 13 + i] - y_eq[13 + i]

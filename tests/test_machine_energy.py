@@ -33,7 +33,7 @@ def test_energy_is_conserved_without_damping_friction_and_drive(bearing):
 def test_energy_balance_closes_with_drive_dampers_and_friction(bearing):
     model = build_model(spin_profile_fast(reference()), bearing)  # 0 -> 600 rpm in 6 s, Bouc-Wen dampers at 0 V
     result = simulate(model, 10.0)
-    work = result.states[-1, model.offsets["work"]:]
+    work = result.states[-1, model.offsets["work"] :]
     drive, absorbed = work[0], work[1:].sum()
     change = result.energy[-1] - result.energy[0]
     assert drive > 1000.0 and work[1] > 10.0  # J: the drive spins the drum up, the dampers absorb work
@@ -49,7 +49,7 @@ def test_drive_work_equals_spin_energy_for_a_balanced_drum_on_a_rigid_suspension
     model = build_model(cfg, "revolute")
     result = simulate(model, 10.0)
     omega = 600 * np.pi / 30
-    assert result.states[-1, model.offsets["work"]] == pytest.approx(0.5 * 0.55 * omega ** 2, rel=1e-4)
+    assert result.states[-1, model.offsets["work"]] == pytest.approx(0.5 * 0.55 * omega**2, rel=1e-4)
 
 
 def test_composite_bearing_constraints_hold_over_a_spin_up():
@@ -70,11 +70,10 @@ def test_energy_balance_closes_when_the_drum_rubs_on_the_tub():
     # a front bearing so soft (1e4 N/m) that the drum sags onto the tub (12 mm clearance) and rubs at the rim
     # (Hunt-Crossley contact with Coulomb friction, mu = 0.1) while it spins up to 300 rpm: the drive must pay for
     # the rubbing through the driving constraint's multiplier, and the books must still close
-    cfg = spin_profile_fast(reference(), rpm_top=300.0, t_top=2.0, t_end=4.0).replace("bearings",
-                                                                                      radial_stiffness=1e4)
+    cfg = spin_profile_fast(reference(), rpm_top=300.0, t_top=2.0, t_end=4.0).replace("bearings", radial_stiffness=1e4)
     model = build_model(cfg, "composite")
     result = simulate(model, 4.0)
-    work = result.states[-1, model.offsets["work"]:]
+    work = result.states[-1, model.offsets["work"] :]
     change = result.energy[-1] - result.energy[0]
     assert result.aux_column("tub_drum_contact_N").max() > 100.0  # N: the rim does touch
     assert work[3] > 50.0  # J: contact, friction and bearing damping absorb a good part of the drive's work

@@ -48,6 +48,8 @@ def test_cli_exits_3_on_a_failed_run(tmp_path, capsys):
     assert "k_normal = 5.0e5" in text
     machine = tmp_path / "soft-feet.toml"
     machine.write_text(text.replace("k_normal = 5.0e5", "k_normal = 100.0"))
-    assert main(["machine", "--machine", str(machine), "--duration", "1", "--out", str(tmp_path / "out"),
-                 "--no-figures"]) == 3
+    assert (
+        main(["machine", "--machine", str(machine), "--duration", "1", "--out", str(tmp_path / "out"), "--no-figures"])
+        == 3
+    )
     assert "contact penetration" in capsys.readouterr().err

@@ -39,8 +39,8 @@ def test_corrupt_kernel_cache_is_recompiled_with_a_warning(tmp_path):
         return found[0]
 
     data = entry("mechanical_energy", ".nbc")
-    data.write_bytes(data.read_bytes()[:100])              # truncated data file
-    entry("tub_node_motion", ".nbi").write_bytes(b"")      # empty index
+    data.write_bytes(data.read_bytes()[:100])  # truncated data file
+    entry("tub_node_motion", ".nbi").write_bytes(b"")  # empty index
     entry("spin_state", ".nbi").write_bytes(os.urandom(300))  # garbage index
     second, err = _run(tmp_path)
     assert second == first

@@ -32,9 +32,23 @@ def _alive(pid):
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_compare_workers_end_with_the_parent(tmp_path, sig):
-    parent = subprocess.Popen([sys.executable, "-m", "mrdesign", "machine", "--compare", "off,on,pi,pid",
-                               "--duration", "60", "--out", str(tmp_path), "--no-figures"],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    parent = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mrdesign",
+            "machine",
+            "--compare",
+            "off,on,pi,pid",
+            "--duration",
+            "60",
+            "--out",
+            str(tmp_path),
+            "--no-figures",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 120
         workers = set()

@@ -57,8 +57,10 @@ def test_compiled_control_loop_gives_the_python_loop_bit_for_bit():
     from mrdesign.control.controllers import Limits, PIDVoltage, Skyhook
 
     model = build_model(spin_profile_fast(reference()), "composite")
-    for make in (lambda: PIDVoltage(kp=400.0, ki=2000.0, kd=1.0, limits=Limits(dt=1e-3)),
-                 lambda: Skyhook("continuous", gain=50.0, limits=Limits(dt=1e-3))):
+    for make in (
+        lambda: PIDVoltage(kp=400.0, ki=2000.0, kd=1.0, limits=Limits(dt=1e-3)),
+        lambda: Skyhook("continuous", gain=50.0, limits=Limits(dt=1e-3)),
+    ):
         compiled, interpreted = make(), make()
         a = simulate(model, 2.0, controller=compiled)
         b = simulate(model, 2.0, controller=lambda s, law=interpreted: law(s))

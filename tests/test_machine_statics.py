@@ -60,8 +60,9 @@ def test_static_sag_matches_hand_calculation(bearing):
 def test_accumulator_preload_enters_the_equilibrium():
     cfg = symmetric()
     with_acc = static_equilibrium(build_model(cfg, "revolute"))[14]
-    without = static_equilibrium(build_model(cfg, "revolute", BoucWenParameters.thesis().scaled(0.12)
-                                             .replace(x0=0.0)))[14]
+    without = static_equilibrium(build_model(cfg, "revolute", BoucWenParameters.thesis().scaled(0.12).replace(x0=0.0)))[
+        14
+    ]
     # 2 dampers x k1 x0 = 2 x 8.58 N pushing up, against about 2 x 9 kN/m x cos^2 of vertical spring stiffness
     assert with_acc - without == pytest.approx(2 * 60.0 * 0.143 * 0.936 / 18000, rel=0.1)
 
@@ -79,15 +80,15 @@ def test_machine_dampers_are_the_damper_modules_law():
     names = model.aux_names
     for _ in range(20):
         y = y0.copy()
-        y[20:26] += rng.normal(0, 0.2, 6)                     # tub velocity and rate of turn
-        y[o:o + 3 * nd] += rng.normal(0, 3e-3, 3 * nd)         # damper y, z, u
+        y[20:26] += rng.normal(0, 0.2, 6)  # tub velocity and rate of turn
+        y[o : o + 3 * nd] += rng.normal(0, 3e-3, 3 * nd)  # damper y, z, u
         volts = rng.uniform(0, 2.25, nd)
         dy, aux = model.derivative(rng.uniform(0, 90), y, volts, want_aux=True)
         for i in range(nd):
             x = aux[names.index(f"damper{i + 1}_stroke_m")]
             xdot = aux[names.index(f"damper{i + 1}_velocity_m_s")]
-            ref = state_rates(p, *y[o + 3 * i:o + 3 * i + 3], x, xdot, volts[i])
-            got = (*dy[o + 3 * i:o + 3 * i + 3], aux[names.index(f"damper{i + 1}_force_N")])
+            ref = state_rates(p, *y[o + 3 * i : o + 3 * i + 3], x, xdot, volts[i])
+            got = (*dy[o + 3 * i : o + 3 * i + 3], aux[names.index(f"damper{i + 1}_force_N")])
             assert got == pytest.approx(ref, rel=1e-13, abs=1e-12)
 
 
@@ -108,7 +109,7 @@ def test_bounce_mode_matches_hand_formula():
         L = np.linalg.norm(d)
         ey = d[1] / L
         T = sp["stiffness"] * (L - sp["free_length"])
-        k_vert += sp["stiffness"] * ey ** 2 + T / L * (1 - ey ** 2)
+        k_vert += sp["stiffness"] * ey**2 + T / L * (1 - ey**2)
     f_hand = np.sqrt(k_vert / (cfg["tub"]["mass"] + cfg["drum"]["mass"])) / (2 * np.pi)
     assert bounce[0] == pytest.approx(f_hand, rel=1e-4)
     assert 2.0 < f_hand < 3.5  # the reference file expects bounce at 2.7-3.4 Hz

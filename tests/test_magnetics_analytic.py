@@ -90,9 +90,9 @@ def source_nonlinear(r, z, nu0, c):
 def unit_square(level):
     """init_symmetric (criss-cross) unit square refined `level` times (h ∝ 2^-level); axis r = 0, far = rest."""
     mesh = skfem.MeshTri.init_symmetric().refined(level)
-    return (mesh.with_subdomains({"all": lambda x: x[0] > -1.0})
-                .with_boundaries({"axis": lambda x: np.isclose(x[0], 0.0),
-                                  "far": lambda x: ~np.isclose(x[0], 0.0)}))
+    return mesh.with_subdomains({"all": lambda x: x[0] > -1.0}).with_boundaries(
+        {"axis": lambda x: np.isclose(x[0], 0.0), "far": lambda x: ~np.isclose(x[0], 0.0)}
+    )
 
 
 def manufactured_errors(sol, order):
@@ -159,8 +159,8 @@ def test_nonlinear_source_matches_finite_differences():
 def test_manufactured_nonlinear_rates_and_quadratic_newton(order):
     nu0, c = 1.0, 1.0  # |B| reaches 2 on the axis, so ν varies between 1 and 5 over the domain
     errors, rates, solutions = refinement_study(
-        QuadraticReluctivity(nu0, c), lambda r, z: source_nonlinear(r, z, nu0, c), order, LEVELS[order],
-        chord=False)
+        QuadraticReluctivity(nu0, c), lambda r, z: source_nonlinear(r, z, nu0, c), order, LEVELS[order], chord=False
+    )
     # measured: P1 rates L2 1.97 1.99 2.00, energy 0.99 1.00 1.00; P2 L2 2.95 2.99 2.99, energy 2.00 2.00 2.00
     assert rates[-1, 0] == pytest.approx(order + 1, abs=0.15)
     assert rates[-1, 1] == pytest.approx(order, abs=0.15)
@@ -215,9 +215,9 @@ def coil_mesh(h, far, growth=1.15, fine_end=0.030, core=None):
     regions = {"coil": in_coil, "air": lambda x: ~in_coil(x) & ~in_core(x)}
     if core:
         regions["core"] = in_core
-    return (mesh.with_subdomains(regions)
-                .with_boundaries({"axis": lambda x: np.abs(x[0]) < 1e-12,
-                                  "far": lambda x: np.abs(x[0]) >= 1e-12}))
+    return mesh.with_subdomains(regions).with_boundaries(
+        {"axis": lambda x: np.abs(x[0]) < 1e-12, "far": lambda x: np.abs(x[0]) >= 1e-12}
+    )
 
 
 def coil_solution(h, far, order=2):
@@ -233,8 +233,10 @@ def bz_axis_exact(z):
     integrated over r′ ∈ [a1, a2] and z′ ∈ [−L/2, L/2] (the standard closed form; at z = 0 it is
     D. B. Montgomery, Solenoid Magnet Design (Wiley, 1969), B0 = J a1 F(α, β) with the field factor F).
     Cross-checked against the loop sum in test_coil_reference_formulas_agree."""
+
     def term(u):
         return u * np.log((A2 + np.hypot(A2, u)) / (A1 + np.hypot(A1, u)))
+
     return MU0 * J0 / 2 * (term(z + LEN / 2) - term(z - LEN / 2))
 
 
@@ -280,15 +282,18 @@ def axis_bz_from_potential(sol, z, r0):
     (power series of a solution of curl curl(A e_φ) = 0 regular at r = 0), so f(r) = 2A(r, z)/r =
     B0 − r² B0″/8 + O(r⁴) is the mean B_z over the disk of radius r (flux / area, exact for the FE field).
     Richardson extrapolation of f(r0), f(2 r0) removes the r² term: B0 ≈ (4 f(r0) − f(2 r0)) / 3."""
+
     def f(r):
         return 2 * sol.potential_at(np.vstack([np.full_like(z, r), z])) / r
+
     return (4 * f(r0) - f(2 * r0)) / 3
 
 
 Z_AXIS = np.array([0.0, 0.005, LEN / 2, -LEN / 2, 0.015, 0.020, -0.030, 0.040])  # [m]
 # Off-axis targets outside the winding (bore, ends, outside, near a corner) [m]
-OFF_AXIS = np.array([[0.005, 0.015], [0.015, 0.015], [0.025, 0.012], [0.008, 0.005],
-                     [0.030, 0.030], [0.005, -0.012], [0.022, -0.011]]).T
+OFF_AXIS = np.array(
+    [[0.005, 0.015], [0.015, 0.015], [0.025, 0.012], [0.008, 0.005], [0.030, 0.030], [0.005, -0.012], [0.022, -0.011]]
+).T
 
 _CACHE = {}
 
@@ -373,8 +378,11 @@ def test_coil_off_axis_field_matches_loop_sum():
 @pytest.mark.parametrize("order", [1, 2])
 def test_linear_iron_core_energy_identity(order):
     mesh = coil_mesh(1e-3, 0.5, core=(0.008, 0.015))  # μr = 1000 core r < 8 mm, |z| < 15 mm
-    solver = Solver(mesh, {"coil": LinearMaterial(1.0), "core": LinearMaterial(1000.0, name="iron"),
-                           "air": LinearMaterial(1.0)}, order=order)
+    solver = Solver(
+        mesh,
+        {"coil": LinearMaterial(1.0), "core": LinearMaterial(1000.0, name="iron"), "air": LinearMaterial(1.0)},
+        order=order,
+    )
     J = np.zeros(mesh.t.shape[1])
     J[mesh.subdomains["coil"]] = J0
     energies = []
@@ -390,6 +398,7 @@ def test_linear_iron_core_energy_identity(order):
     assert energies[1] == pytest.approx(4.0 * energies[0], rel=1e-9)  # measured: exactly 4.0
 
     # the core raises the stored energy well above the air-cored coil's (measured ratio 2.59 P1, 2.62 P2)
-    air = Solver(mesh, {"coil": LinearMaterial(1.0), "core": LinearMaterial(1.0), "air": LinearMaterial(1.0)},
-                 order=order)
+    air = Solver(
+        mesh, {"coil": LinearMaterial(1.0), "core": LinearMaterial(1.0), "air": LinearMaterial(1.0)}, order=order
+    )
     assert energies[0] > 1.2 * air.energy(air.solve(J).A)

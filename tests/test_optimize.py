@@ -18,9 +18,9 @@ from mrdesign.pipeline.optimize import Study, margins, optimise, violation
 MU0 = 4e-7 * np.pi
 A_A, KAPPA, L_A, I_MAX = 3.1e-4, 2e5, 8e-3, 1.0  # m^2, Pa/T, m, A
 A = A_A * KAPPA * MU0 * I_MAX * L_A
-F_T, F_LIM, C = 150.0, 10.0, 10.0 * 0.8e-3 ** 3
+F_T, F_LIM, C = 150.0, 10.0, 10.0 * 0.8e-3**3
 G_STAR = (C / F_LIM) ** (1 / 3)
-N_STAR = F_T * G_STAR ** 2 / A
+N_STAR = F_T * G_STAR**2 / A
 OHM_PER_TURN = 3.386 / 200  # the washer coil's resistance per turn [ohm]
 
 STUDY = """
@@ -45,8 +45,12 @@ tol = 1e-8
 
 def surrogate(design, evaluate, label):
     g, n = design["gap"]["height"], design["coil"]["turns"]
-    return {"status": "ok", "force_on_N": A * n / g ** 2, "force_off_N": C / g ** 3,
-            "coil_power_on_W": OHM_PER_TURN * n * I_MAX ** 2}
+    return {
+        "status": "ok",
+        "force_on_N": A * n / g**2,
+        "force_off_N": C / g**3,
+        "coil_power_on_W": OHM_PER_TURN * n * I_MAX**2,
+    }
 
 
 def test_finds_the_known_optimum(tmp_path):
@@ -58,7 +62,7 @@ def test_finds_the_known_optimum(tmp_path):
     assert result.values["coil.turns"] == pytest.approx(N_STAR, rel=1e-2)
     # margins recomputed from the surrogate at the reported optimum, by hand: both constraints active
     g, n = result.values["gap.height"], result.values["coil.turns"]
-    f_on, f_off = A * n / g ** 2, C / g ** 3
+    f_on, f_off = A * n / g**2, C / g**3
     assert result.margins["force_on_N >= 150"] == pytest.approx((f_on - F_T) / F_T, abs=1e-12)
     assert result.margins["force_off_N <= 10"] == pytest.approx((F_LIM - f_off) / F_LIM, abs=1e-12)
     assert all(0 <= m < 0.02 for m in result.margins.values())
@@ -66,7 +70,9 @@ def test_finds_the_known_optimum(tmp_path):
 
 
 def test_integer_turns_and_feasibility_rule(tmp_path):
-    (tmp_path / "study.toml").write_text(STUDY.replace('name = "surrogate"', 'name = "surrogate"\ninteger = ["coil.turns"]'))
+    (tmp_path / "study.toml").write_text(
+        STUDY.replace('name = "surrogate"', 'name = "surrogate"\ninteger = ["coil.turns"]')
+    )
     result = optimise(Study.from_toml(tmp_path / "study.toml"), scheduler="in-process", evaluator=surrogate)
     assert float(result.values["coil.turns"]).is_integer()
     assert result.values["coil.turns"] == pytest.approx(np.ceil(N_STAR), abs=2)
@@ -79,9 +85,11 @@ def test_integer_turns_and_feasibility_rule(tmp_path):
 
 def test_bad_study_files(tmp_path):
     path = tmp_path / "study.toml"
-    for text, field in ((STUDY.replace("[0.0004, 0.0015]", "[0.0015, 0.0004]"), "variables.gap.height"),
-                        (STUDY.replace('minimise = "coil_power_on_W"', 'lowest = "x"'), "objective"),
-                        (STUDY.replace("{max = 10.0}", "{below = 10.0}"), "constraints.force_off_N")):
+    for text, field in (
+        (STUDY.replace("[0.0004, 0.0015]", "[0.0015, 0.0004]"), "variables.gap.height"),
+        (STUDY.replace('minimise = "coil_power_on_W"', 'lowest = "x"'), "objective"),
+        (STUDY.replace("{max = 10.0}", "{below = 10.0}"), "constraints.force_off_N"),
+    ):
         path.write_text(text)
         with pytest.raises(InputError) as err:
             Study.from_toml(path)

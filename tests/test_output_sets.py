@@ -15,8 +15,13 @@ from mrdesign.io import MANIFEST, output_set, write_text
 
 
 def _hidden(*folders):
-    return [p for f in folders if f.exists() for p in f.iterdir() if p.name.startswith(".") and p.name != MANIFEST
-            and not p.name.endswith(".outputs.json")]
+    return [
+        p
+        for f in folders
+        if f.exists()
+        for p in f.iterdir()
+        if p.name.startswith(".") and p.name != MANIFEST and not p.name.endswith(".outputs.json")
+    ]
 
 
 def _write_set(folder, names, text):
@@ -55,7 +60,10 @@ def test_named_sets_share_a_folder(tmp_path):
     with output_set(tmp_path, name="one") as outputs:  # a rerun of one without its report
         write_text(outputs.staging / "one.toml", "again")
     assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == [
-        "one.toml", "two.toml", "two_report.txt"]
+        "one.toml",
+        "two.toml",
+        "two_report.txt",
+    ]
     assert not _hidden(tmp_path)
 
 
@@ -127,8 +135,11 @@ def test_sigterm_during_a_command_keeps_its_previous_outputs(tmp_path):
     out = tmp_path / "machine"
     assert main(["machine", "--duration", "0.5", "--no-figures", "--out", str(out)]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    proc = subprocess.Popen([sys.executable, "-m", "mrdesign", "machine", "--duration", "60", "--no-figures",
-                             "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mrdesign", "machine", "--duration", "60", "--no-figures", "--out", str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     line = proc.stderr.readline()  # the first progress line: the run is under way
     assert "%" in line, line
     time.sleep(0.5)

@@ -70,7 +70,10 @@ def _tracked_text_files():
 
 def test_no_path_of_a_developer_machine_in_the_repository():
     pattern = re.compile(r"(?<![\w.])(/work/|/home/|/Users/|[A-Z]:\\Users\\)")
-    found = [f"{name}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(0)}"
-             for name, text in _tracked_text_files() if name != Path(__file__).relative_to(ROOT).as_posix()
-             for m in pattern.finditer(text)]
+    found = [
+        f"{name}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(0)}"
+        for name, text in _tracked_text_files()
+        if name != Path(__file__).relative_to(ROOT).as_posix()
+        for m in pattern.finditer(text)
+    ]
     assert not found, "\n".join(found)

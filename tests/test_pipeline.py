@@ -47,8 +47,7 @@ jobs = 1
 def make_project(tmp_path: Path) -> Path:
     """A copy of the washer design on a coarse mesh, its core and housing from a local B-H file."""
     text = (ROOT / "geometry" / "washer.toml").read_text()
-    text = text.replace('core = "AISI 1018"', 'core = "core-steel.csv"').replace("gap_elements = 5",
-                                                                                 "gap_elements = 2")
+    text = text.replace('core = "AISI 1018"', 'core = "core-steel.csv"').replace("gap_elements = 5", "gap_elements = 2")
     assert "core-steel.csv" in text and "gap_elements = 2" in text
     (tmp_path / "design.toml").write_text(text)
     shutil.copyfile(DATA / "steel_1018.csv", tmp_path / "core-steel.csv")
@@ -69,6 +68,7 @@ class Counters(dict):
         def wrapper(*args, **kwargs):
             self[name] += 1
             return fn(*args, **kwargs)
+
         return wrapper
 
 
@@ -112,17 +112,22 @@ def test_no_change_rerun_checks_keys_without_numerics(first_run, tmp_path):
 
     path, result, _ = first_run
     out = result.out
-    probe = ("import sys; from mrdesign.cli import main; code = main(['run', sys.argv[1], '--out', sys.argv[2]]); "
-             f"print('HEAVY', sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r})); sys.exit(code)")
-    done = subprocess.run([sys.executable, "-c", probe, str(path), str(out)], capture_output=True, text=True,
-                          timeout=60)
+    probe = (
+        "import sys; from mrdesign.cli import main; code = main(['run', sys.argv[1], '--out', sys.argv[2]]); "
+        f"print('HEAVY', sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r})); sys.exit(code)"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe, str(path), str(out)], capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 0, done.stderr
     assert "ran nothing" in done.stdout and "HEAVY []" in done.stdout, done.stdout
-    assert unchanged_run(path, out)[2] == {s: json.loads((out / s / "stage.json").read_text())["key"]
-                                           for s in Pipeline.from_toml(path).stages}
+    assert unchanged_run(path, out)[2] == {
+        s: json.loads((out / s / "stage.json").read_text())["key"] for s in Pipeline.from_toml(path).stages
+    }
     files = consulted_files(Pipeline.from_toml(path))
-    assert {"core-steel.csv", "design.toml", "tiny.toml", "mrf132dg.toml", "mrf132dg.csv"} <= {Path(f).name
-                                                                                              for f in files}
+    assert {"core-steel.csv", "design.toml", "tiny.toml", "mrf132dg.toml", "mrf132dg.csv"} <= {
+        Path(f).name for f in files
+    }
 
     # a copy elsewhere with one changed byte in the B-H file: the record no longer vouches for the keys
     for name in ("design.toml", "core-steel.csv", "tiny.toml"):
@@ -152,7 +157,7 @@ def test_changes_recompute_what_follows(first_run, tmp_path, monkeypatch):
         shutil.copyfile(src.parent / name, tmp_path / name)
     shutil.copytree(src.parent / "out", tmp_path / "out")
     path, out = tmp_path / "tiny.toml", tmp_path / "out"
-    path.write_text(PIPELINE[:PIPELINE.index("[machine]")])  # without the machine: fem, map, fit, report
+    path.write_text(PIPELINE[: PIPELINE.index("[machine]")])  # without the machine: fem, map, fit, report
     counters = Counters(monkeypatch)
     assert [p.run for p in plan(Pipeline.from_toml(path), out)] == [False, False, False, True]  # report lists stages
 
@@ -173,6 +178,7 @@ def test_changes_recompute_what_follows(first_run, tmp_path, monkeypatch):
     steel.write_text("\n".join(lines) + "\n")
     dry = plan(Pipeline.from_toml(path), out)
     assert all(p.run for p in dry) and "material file core" in dry[0].reason
+
     # ... and a run killed in the fit resumes there: FEM and map are not computed again
     def killed(*args, **kwargs):
         raise KeyboardInterrupt
@@ -222,8 +228,16 @@ def test_shipped_pipeline_parses():
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 # appended to a copy of the report only (the report itself has no script): after the load event, write each
 # image's decoded size and each section's id into the DOM, which --dump-dom then prints
 PROBE = """<script>window.addEventListener('load', function () {
@@ -252,15 +266,19 @@ def test_report_renders_in_headless_chromium(first_run, tmp_path):
     probe = tmp_path / "probe.html"
     probe.write_text(html.replace("</body>", PROBE + "</body>"))
     flags = CHROMIUM_FLAGS + [f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000"]
-    dom = subprocess.run([CHROMIUM, *flags, "--dump-dom", probe.as_uri()], capture_output=True, text=True,
-                         timeout=120).stdout
+    dom = subprocess.run(
+        [CHROMIUM, *flags, "--dump-dom", probe.as_uri()], capture_output=True, text=True, timeout=120
+    ).stdout
     images = re.findall(r"^img (\S+) (-?\d+)x(\d+)$", dom, flags=re.M)
     sections = re.findall(r"^section (\S+)$", dom, flags=re.M)
     assert sorted(name for name, _, _ in images) == sorted(figures)
     assert all(int(w) > 100 and int(h) > 100 for _, w, h in images)  # every PNG decoded to its real size
     assert {"summary", "inputs", "versions", *(f"stage-{s}" for s in ("fem", "map", "fit", "machine"))} <= set(sections)
     shot = tmp_path / "report.png"
-    subprocess.run([CHROMIUM, *flags, "--window-size=1280,2400", f"--screenshot={shot}", (out / "report.html").as_uri()],
-                   capture_output=True, timeout=120)
+    subprocess.run(
+        [CHROMIUM, *flags, "--window-size=1280,2400", f"--screenshot={shot}", (out / "report.html").as_uri()],
+        capture_output=True,
+        timeout=120,
+    )
     assert shot.stat().st_size > 20000
     shutil.copyfile(shot, out.parent / "report-screenshot.png")  # kept beside the run for a person to look at

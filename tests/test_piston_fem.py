@@ -13,8 +13,16 @@ from mrdesign.magnetics.mesh import mesh_geometry
 def _linear_solver(geometry, mu_iron=1000.0, mu_fluid=5.0):
     mesh = mesh_geometry(geometry).mesh
     iron, fluid, air = LinearMaterial(mu_iron), LinearMaterial(mu_fluid), LinearMaterial(1.0)
-    materials = {"core": iron, "coil_1": air, "flange": air, "fluid_gap": fluid, "fluid_chamber": fluid,
-                 "housing": iron, "rod": iron, "air": air}
+    materials = {
+        "core": iron,
+        "coil_1": air,
+        "flange": air,
+        "fluid_gap": fluid,
+        "fluid_chamber": fluid,
+        "housing": iron,
+        "rod": iron,
+        "air": air,
+    }
     solver = Solver(mesh, materials, order=1)
     coil = np.zeros(mesh.t.shape[1])
     coil[mesh.subdomains["coil_1"]] = geometry.turns / geometry.coil_area  # J per ampere [A/m^2]
@@ -55,8 +63,14 @@ def test_linear_flux_continuity_core_gap_housing(default_geometry):
     assert _flux_from_b(sol, (0.0, g.core_radius), zc) == pytest.approx(core, rel=2e-3)
     # everything that rises in the core crosses the gap cylinder r = r_m above the coil mid-plane
     gap = 2 * np.pi * rm * (A(rm, zc) - A(rm, z[5] + g.housing_extension))
-    housing = 2 * np.pi * (g.housing_outer_radius * A(g.housing_outer_radius, zc)
-                           - g.housing_inner_radius * A(g.housing_inner_radius, zc))
+    housing = (
+        2
+        * np.pi
+        * (
+            g.housing_outer_radius * A(g.housing_outer_radius, zc)
+            - g.housing_inner_radius * A(g.housing_inner_radius, zc)
+        )
+    )
     assert abs(gap - core) / core < 0.01
     # and returns through the cylinder wall; the rest (~1 %) leaks axially through the coil and the
     # fluid beside it, a parallel path of 10 mm at mu_r 5 against 2 x 1 mm gaps
@@ -137,8 +151,10 @@ def test_mesh_refinement_changes_gap_field_by_less_than_half_a_percent(default_g
 
 @pytest.mark.slow
 def test_deep_refinement_study(default_geometry):
-    values = [abs(PistonModel(default_geometry, order=2, mesh_scale=s).solve(1.0).poles[0].flux_Br_T)
-              for s in (1.0, 0.5, 0.35)]
+    values = [
+        abs(PistonModel(default_geometry, order=2, mesh_scale=s).solve(1.0).poles[0].flux_Br_T)
+        for s in (1.0, 0.5, 0.35)
+    ]
     assert abs(values[2] - values[1]) / values[2] < 0.001
 
 
@@ -165,9 +181,18 @@ def test_solver_reports_failure_with_its_residual_history(default_geometry):
     from mrdesign.errors import ConvergenceError
 
     solver, coil = _linear_solver(default_geometry)
-    broken = Solver(solver.basis.mesh, {**{k: LinearMaterial(1.0) for k in solver.basis.mesh.subdomains
-                                           if k not in ("pole_gap_1", "pole_gap_2", "core")},
-                                        "core": _BrokenMaterial()}, order=1)
+    broken = Solver(
+        solver.basis.mesh,
+        {
+            **{
+                k: LinearMaterial(1.0)
+                for k in solver.basis.mesh.subdomains
+                if k not in ("pole_gap_1", "pole_gap_2", "core")
+            },
+            "core": _BrokenMaterial(),
+        },
+        order=1,
+    )
     with pytest.raises(ConvergenceError, match="relative residual history") as err:
         broken.solve(coil * 5.0)
     assert len(err.value.history) >= 2 and err.value.history[0] == 1.0
@@ -186,7 +211,9 @@ def test_tangent_is_the_derivative_of_the_residual(default_geometry, order):
     direction = np.zeros(solver.n_dofs)
     direction[solver.free_dofs] = rng.standard_normal(solver.free_dofs.size) * np.abs(state.A).max() * 1e-2
     eps = 1e-4
-    fd = (solver.residual(state.A + eps * direction, load) - solver.residual(state.A - eps * direction, load)) / (2 * eps)
+    fd = (solver.residual(state.A + eps * direction, load) - solver.residual(state.A - eps * direction, load)) / (
+        2 * eps
+    )
     exact = solver.tangent(state.A) @ direction[solver.free_dofs]
     assert np.linalg.norm(fd[solver.free_dofs] - exact) / np.linalg.norm(exact) < 1e-6
 
@@ -226,12 +253,15 @@ def test_gap_profile_agrees_with_the_flux_defined_pole_field(default_model):
     assert outside["B_abs_T"].max() < 0.9 * min(abs(p.flux_Br_T) for p in result.poles)
 
 
-@pytest.mark.parametrize("changes", [
-    {"gap": 0.0005, "gap_elements": 4},
-    {"gap": 0.002, "pole_lengths": (0.003, 0.009)},
-    {"flange_length": 0.0, "housing_extension": 0.005},
-    {"coil_depth": 0.008, "coil_length": 0.016, "turns": 900, "radius": 0.02, "housing_wall": 0.005},
-])
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"gap": 0.0005, "gap_elements": 4},
+        {"gap": 0.002, "pole_lengths": (0.003, 0.009)},
+        {"flange_length": 0.0, "housing_extension": 0.005},
+        {"coil_depth": 0.008, "coil_length": 0.016, "turns": 900, "radius": 0.02, "housing_wall": 0.005},
+    ],
+)
 def test_varied_designs_mesh_and_solve(default_geometry, changes):
     geometry = default_geometry.replace(**changes)
     model = PistonModel(geometry)

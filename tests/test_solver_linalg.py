@@ -14,8 +14,7 @@ import scipy.sparse.linalg as spla
 import skfem
 
 from mrdesign.magnetics import Solver
-from mrdesign.magnetics.linalg import (CholeskyFactor, NotPositiveDefinite, TangentSolver, UpperMatrix,
-                                       UpperPattern)
+from mrdesign.magnetics.linalg import CholeskyFactor, NotPositiveDefinite, TangentSolver, UpperMatrix, UpperPattern
 
 from test_magnetics_analytic import QuadraticReluctivity, source_nonlinear, unit_square
 
@@ -116,8 +115,7 @@ LEVEL = 4
 
 
 def _manufactured(order, c=1.0):
-    solver = Solver(unit_square(LEVEL), {"all": QuadraticReluctivity(1.0, c)}, dirichlet=("axis", "far"),
-                    order=order)
+    solver = Solver(unit_square(LEVEL), {"all": QuadraticReluctivity(1.0, c)}, dirichlet=("axis", "far"), order=order)
     return solver, source_nonlinear(solver.radius, solver.height, 1.0, c)
 
 

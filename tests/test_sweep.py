@@ -82,12 +82,32 @@ def test_same_table_on_a_real_cluster(in_process, tmp_path):
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
     bindir = Path(sys.executable).parent
-    procs = [subprocess.Popen([str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs = [
+        subprocess.Popen(
+            [str(bindir / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     try:
-        procs.append(subprocess.Popen([str(bindir / "dask"), "worker", address, "--nworkers", "2", "--nthreads", "1",
-                                       "--no-dashboard", "--host", "127.0.0.1"],
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        procs.append(
+            subprocess.Popen(
+                [
+                    str(bindir / "dask"),
+                    "worker",
+                    address,
+                    "--nworkers",
+                    "2",
+                    "--nthreads",
+                    "1",
+                    "--no-dashboard",
+                    "--host",
+                    "127.0.0.1",
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
         from distributed import Client
 
         with Client(address, timeout=60) as client:
@@ -115,9 +135,11 @@ def test_same_table_on_a_real_cluster(in_process, tmp_path):
 
 def test_bad_sweep_files(tmp_path, capsys):
     path = make_sweep(tmp_path)
-    for text, field in ((SWEEP.replace('"gap.height"', '"gapheight"'), "parameters.gapheight"),
-                        (SWEEP.replace("[evaluate]", "[evaluate]\nspeed = 2"), "evaluate.speed"),
-                        (SWEEP.replace("[0.0008, -0.001, 0.0010]", "[]"), "parameters.gap.height")):
+    for text, field in (
+        (SWEEP.replace('"gap.height"', '"gapheight"'), "parameters.gapheight"),
+        (SWEEP.replace("[evaluate]", "[evaluate]\nspeed = 2"), "evaluate.speed"),
+        (SWEEP.replace("[0.0008, -0.001, 0.0010]", "[]"), "parameters.gap.height"),
+    ):
         path.write_text(text)
         with pytest.raises(InputError) as err:
             Sweep.from_toml(path)
@@ -155,7 +177,8 @@ def test_machine_scenario_sweep(tmp_path):
     assert list(t["status"]) == ["ok", "error"] and "unbalance.mass" in t.loc[1, "error"]
     # the point at the shipped value is the shipped machine: the same as running it directly
     table, summary = run_case(Case("off", duration_s=0.3))
-    assert t.loc[0, "tub_rel_vertical_peak_mm"] == pytest.approx(1e3 * np.abs(table["tub_rel_vertical_m"]).max(),
-                                                                 rel=1e-9)
+    assert t.loc[0, "tub_rel_vertical_peak_mm"] == pytest.approx(
+        1e3 * np.abs(table["tub_rel_vertical_m"]).max(), rel=1e-9
+    )
     assert t.loc[0, "walking_final_mm"] == pytest.approx(summary["walking"]["final_distance_mm"], rel=1e-9)
     assert (tmp_path / "out" / "sweep.png").is_file()

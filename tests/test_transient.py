@@ -19,17 +19,35 @@ def test_diffusion_into_a_conducting_cylinder_follows_the_bessel_series():
     # Mean flux density B/B_inf = 1 - sum 4/alpha_n^2 exp(-alpha_n^2 t/tau), alpha_n the zeros of J0,
     # tau = mu0 mu_r sigma a^2 (Carslaw & Jaeger, Conduction of Heat in Solids, 2nd ed., §7.4).
     a, mu_r, sigma, r1, r2, outer = 0.01, 100.0, 5e6, 0.012, 0.014, 0.03
-    rn = np.unique(np.concatenate([a * (1 - np.geomspace(1, 1e-3, 25)), np.linspace(0, a, 6), np.linspace(a, r1, 4),
-                                   np.linspace(r1, r2, 4), np.linspace(r2, outer, 6)]))
+    rn = np.unique(
+        np.concatenate(
+            [
+                a * (1 - np.geomspace(1, 1e-3, 25)),
+                np.linspace(0, a, 6),
+                np.linspace(a, r1, 4),
+                np.linspace(r1, r2, 4),
+                np.linspace(r2, outer, 6),
+            ]
+        )
+    )
     mesh = skfem.MeshTri.init_tensor(rn, np.linspace(0, 0.002, 3))
     r_mid = mesh.p[0, mesh.t].mean(axis=0)
-    mesh = mesh.with_subdomains({"cylinder": np.flatnonzero(r_mid < a), "gap": np.flatnonzero((r_mid > a) & (r_mid < r1)),
-                                 "winding": np.flatnonzero((r_mid > r1) & (r_mid < r2)),
-                                 "outside": np.flatnonzero(r_mid > r2)})
+    mesh = mesh.with_subdomains(
+        {
+            "cylinder": np.flatnonzero(r_mid < a),
+            "gap": np.flatnonzero((r_mid > a) & (r_mid < r1)),
+            "winding": np.flatnonzero((r_mid > r1) & (r_mid < r2)),
+            "outside": np.flatnonzero(r_mid > r2),
+        }
+    )
     mesh = mesh.with_boundaries({"axis": lambda x: x[0] < 1e-12})
     air = LinearMaterial(1.0)
-    solver = Solver(mesh, {"cylinder": LinearMaterial(mu_r), "gap": air, "winding": air, "outside": air},
-                    dirichlet=("axis",), order=2)
+    solver = Solver(
+        mesh,
+        {"cylinder": LinearMaterial(mu_r), "gap": air, "winding": air, "outside": air},
+        dirichlet=("axis",),
+        order=2,
+    )
     sheet = 1000.0  # surface current of the winding per ampere [A/m]
     density = np.zeros(mesh.t.shape[1])
     density[mesh.subdomains["winding"]] = sheet / (r2 - r1)
@@ -42,7 +60,7 @@ def test_diffusion_into_a_conducting_cylinder_follows_the_bessel_series():
     probe = solver.basis.probes(np.array([[a], [0.001]]))
     mean_b = np.array([2 * np.pi * a * (probe @ A)[0] / (np.pi * a**2) for A in history.potentials])
     alpha = jn_zeros(0, 2000)[:, None]
-    exact = 1 - np.sum(4 / alpha**2 * np.exp(-alpha**2 * t[None, :] / tau), axis=0)
+    exact = 1 - np.sum(4 / alpha**2 * np.exp(-(alpha**2) * t[None, :] / tau), axis=0)
     assert np.max(np.abs(mean_b / b_inf - exact)) < 5e-3  # measured 8e-4 (at the first step)
     # the current source supplies the eddy-current loss and the stored energy (measured 0.14 %)
     balance = history.energy_balance()
@@ -58,8 +76,13 @@ def test_without_conductivity_the_field_is_the_magnetostatic_one_at_each_current
     # sigma -> 0: the voltage step charges a nonlinear inductance; at every instant the field must be the
     # magnetostatic field of the instantaneous current
     R = default_geometry.coil_resistance
-    response = step_response(coarse_model, Drive("voltage", voltage_V=1.5 * R, resistance_ohm=R), 0.1, steps=80,
-                             conductivity={"core": 0.0, "housing": 0.0, "rod": 0.0, "flange": 0.0})
+    response = step_response(
+        coarse_model,
+        Drive("voltage", voltage_V=1.5 * R, resistance_ohm=R),
+        0.1,
+        steps=80,
+        conductivity={"core": 0.0, "housing": 0.0, "rod": 0.0, "flange": 0.0},
+    )
     h = response.history
     assert h.eddy_loss_W.max() == 0.0
     for k in (10, 40, 80):
@@ -76,8 +99,9 @@ def test_eddy_currents_slow_a_forced_step_and_balance_the_energy(coarse_model, d
     R = default_geometry.coil_resistance
     drive = Drive("regulator", current_A=1.0, supply_voltage_V=24.0, resistance_ohm=R)
     solid = step_response(coarse_model, drive, 0.06, steps=60)
-    ideal = step_response(coarse_model, drive, 0.06, steps=60,
-                          conductivity={"core": 0.0, "housing": 0.0, "rod": 0.0, "flange": 0.0})
+    ideal = step_response(
+        coarse_model, drive, 0.06, steps=60, conductivity={"core": 0.0, "housing": 0.0, "rod": 0.0, "flange": 0.0}
+    )
     t_solid, t_ideal = solid.rise_times(), ideal.rise_times()
     # eddy currents in the solid steel delay the gap field behind the coil current (the regulator holds
     # the current; the flux diffuses in), and more than without them
@@ -110,8 +134,28 @@ def test_fem_step_command_writes_histories_and_figures(tmp_path, capsys):
     from mrdesign.cli import main
     from conftest import DEFAULT_GEOMETRY
 
-    assert main(["fem", "--geometry", str(DEFAULT_GEOMETRY), "--step", "1.0", "--order", "1", "--mesh-scale", "2",
-                 "--duration", "0.04", "--steps", "30", "--out", str(tmp_path)]) == 0
+    assert (
+        main(
+            [
+                "fem",
+                "--geometry",
+                str(DEFAULT_GEOMETRY),
+                "--step",
+                "1.0",
+                "--order",
+                "1",
+                "--mesh-scale",
+                "2",
+                "--duration",
+                "0.04",
+                "--steps",
+                "30",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "pole1_mean_B" in text and "L_over_R" in text
     import json
@@ -123,8 +167,22 @@ def test_fem_step_command_writes_histories_and_figures(tmp_path, capsys):
     summary = json.loads((tmp_path / "step_response.json").read_text())
     assert summary["drive"]["kind"] == "regulator" and summary["drive"]["supply_voltage_V"] == 12.0  # [driver]
     assert (tmp_path / "eddy_currents.png").stat().st_size > 10_000
-    assert main(["fem", "--geometry", str(DEFAULT_GEOMETRY), "--step", "1.0", "--conductivity", "core=abc",
-                 "--out", str(tmp_path / "bad")]) == 2
+    assert (
+        main(
+            [
+                "fem",
+                "--geometry",
+                str(DEFAULT_GEOMETRY),
+                "--step",
+                "1.0",
+                "--conductivity",
+                "core=abc",
+                "--out",
+                str(tmp_path / "bad"),
+            ]
+        )
+        == 2
+    )
     assert "--conductivity" in capsys.readouterr().err and not (tmp_path / "bad").exists()
 
 

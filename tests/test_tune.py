@@ -8,8 +8,18 @@ import pytest
 from mrdesign.cli import main
 from mrdesign.control.compare import Case, run_case
 from mrdesign.control.library import DEFAULT_GAINS, make_controller
-from mrdesign.control.tune import (TUNABLE, Plant, cost, from_unit, passage_measures, replace_section,
-                                   section_values, to_unit, tune, tuned_gains_text)
+from mrdesign.control.tune import (
+    TUNABLE,
+    Plant,
+    cost,
+    from_unit,
+    passage_measures,
+    replace_section,
+    section_values,
+    to_unit,
+    tune,
+    tuned_gains_text,
+)
 from mrdesign.errors import InputError
 from mrdesign.io import read_toml
 
@@ -35,22 +45,27 @@ def test_passive_off_costs_one_plus_w_through_an_independent_run(plant):
     t = table["t_s"].to_numpy()
     sel = (t >= plant.window["t_start_s"]) & (t <= SHORT)
     d = np.sqrt(sum(table[f"tub_{n}_m"].to_numpy()[sel] ** 2 for n in ("lateral", "vertical", "horizontal")))
-    a = np.concatenate([table[c].to_numpy()[sel] - table[c].to_numpy()[sel].mean()
-                        for c in ("case_accel_damper1_m_s2", "case_accel_damper2_m_s2")])
+    a = np.concatenate(
+        [
+            table[c].to_numpy()[sel] - table[c].to_numpy()[sel].mean()
+            for c in ("case_accel_damper1_m_s2", "case_accel_damper2_m_s2")
+        ]
+    )
     assert again["tub_peak_m"] == pytest.approx(d.max(), rel=1e-14)
     assert again["case_accel_rms_m_s2"] == pytest.approx(np.sqrt(np.mean(a**2)), rel=1e-12)
     assert 1e-5 < again["tub_peak_m"] < 0.05
 
 
 def test_tuning_is_deterministic_and_never_ends_above_the_start():
-    runs = [tune("vibration-scheduled", duration=SHORT, budget=4, seed=3, method="differential-evolution",
-                 references=()) for _ in range(2)]
+    runs = [
+        tune("vibration-scheduled", duration=SHORT, budget=4, seed=3, method="differential-evolution", references=())
+        for _ in range(2)
+    ]
     assert runs[0].history == runs[1].history and runs[0].section == runs[1].section
     r = runs[0]
     assert r.evaluations == 4 == len(r.history)
     start = read_toml(DEFAULT_GAINS)["vibration-scheduled"]
-    assert r.history[0][0] == {"threshold_m": start["threshold_m"], "decay_s": start["decay_s"],
-                               "v_in": start["v_in"]}
+    assert r.history[0][0] == {"threshold_m": start["threshold_m"], "decay_s": start["decay_s"], "v_in": start["v_in"]}
     assert r.start["cost"] == r.history[0][1]
     assert r.best["cost"] == min(j for _, j in r.history) <= r.start["cost"]
     for values, _ in r.history:  # every trial inside its bounds
@@ -60,8 +75,24 @@ def test_tuning_is_deterministic_and_never_ends_above_the_start():
 
 def test_cli_writes_a_loadable_gains_file_that_reproduces_the_cost(tmp_path, capsys):
     out = tmp_path / "tuned.toml"
-    code = main(["tune", "--controller", "pi", "--duration", str(SHORT), "--budget", "4", "--weight", "0.5",
-                 "--method", "nelder-mead", "--out", str(out), "--quiet"])
+    code = main(
+        [
+            "tune",
+            "--controller",
+            "pi",
+            "--duration",
+            str(SHORT),
+            "--budget",
+            "4",
+            "--weight",
+            "0.5",
+            "--method",
+            "nelder-mead",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert code == 0
     summary = json.loads(out.with_suffix(".json").read_text())
     assert summary["evaluations"] == 4 and summary["weight"] == 0.5
@@ -85,8 +116,11 @@ def test_a_list_entry_is_tuned_in_place():
     band = r.section["band_rpm"]
     assert r.evaluations == 3 and len(band) == 2 and 10.0 <= band[0] <= 90.0 < 100.0 <= band[1] <= 400.0
     start = read_toml(DEFAULT_GAINS)["speed-scheduled"]  # the first evaluation is the file's start
-    assert r.history[0][0] == {"band_rpm[0]": start["band_rpm"][0], "band_rpm[1]": start["band_rpm"][1],
-                               "v_in": start["v_in"]}
+    assert r.history[0][0] == {
+        "band_rpm[0]": start["band_rpm"][0],
+        "band_rpm[1]": start["band_rpm"][1],
+        "v_in": start["v_in"],
+    }
     text = tuned_gains_text(r, DEFAULT_GAINS.read_text(), str(DEFAULT_GAINS))
     import tomllib
 
@@ -94,8 +128,10 @@ def test_a_list_entry_is_tuned_in_place():
 
 
 def test_replace_section_keeps_everything_else():
-    text = ('# header comment\n[a]\nx = 1.0  # unit\ny = "s#tring"\n\n[b]  # second\nx = 2.0\nz = [1.0, 2.0]  # pair\n'
-            '\n[c]\nx = 3\n')
+    text = (
+        '# header comment\n[a]\nx = 1.0  # unit\ny = "s#tring"\n\n[b]  # second\nx = 2.0\nz = [1.0, 2.0]  # pair\n'
+        "\n[c]\nx = 3\n"
+    )
     new = replace_section(text, "b", {"x": 2.5, "z": [1.0, 4.0], "w": 0.25}, note="test")
     assert new.startswith('# header comment\n[a]\nx = 1.0  # unit\ny = "s#tring"\n\n[b]  # second\n')
     assert "x = 2.5\nz = [1.0, 4.0]  # pair\n" in new and new.endswith("w = 0.25\n\n[c]\nx = 3\n")
@@ -131,16 +167,19 @@ def test_bounds_table_holds_the_shipped_start_and_the_controllers_accept_its_cor
     assert np.array_equal(from_unit([-1.0, 2.0], TUNABLE["pi-force"]), [50.0, 1e6])
 
 
-@pytest.mark.parametrize("argv, field", [
-    (["--controller", "fuzzy"], "--controller"),
-    (["--controller", "on"], "--controller"),
-    (["--controller", "pi", "--budget", "0"], "--budget"),
-    (["--controller", "pi", "--weight", "-1"], "--weight"),
-    (["--controller", "pi", "--weight", "nan"], "--weight"),
-    (["--controller", "pi", "--method", "annealing"], "--method"),
-    (["--controller", "pi", "--out", "gains.txt"], "--out"),
-    (["--controller", "pi", "--duration", "2"], "--duration"),  # ends before the window (3.0 s) starts
-])
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["--controller", "fuzzy"], "--controller"),
+        (["--controller", "on"], "--controller"),
+        (["--controller", "pi", "--budget", "0"], "--budget"),
+        (["--controller", "pi", "--weight", "-1"], "--weight"),
+        (["--controller", "pi", "--weight", "nan"], "--weight"),
+        (["--controller", "pi", "--method", "annealing"], "--method"),
+        (["--controller", "pi", "--out", "gains.txt"], "--out"),
+        (["--controller", "pi", "--duration", "2"], "--duration"),  # ends before the window (3.0 s) starts
+    ],
+)
 def test_bad_options_exit_2_naming_the_option(argv, field, tmp_path, capsys):
     assert main(["tune", *argv, "--out", str(tmp_path / "g.toml")] if "--out" not in argv else ["tune", *argv]) == 2
     assert field in capsys.readouterr().err

@@ -20,10 +20,31 @@ The stages, in data-flow order (a stage imports only from earlier ones):
 
 __version__ = "0.2.0"
 
-_API = ("BoucWenParameters", "Comparison", "DamperDesign", "DamperMap", "FieldSweep", "FitOptions", "FitResult",
-        "ForceStep", "MachineConfig", "MachineRun", "PistonFieldResult", "compare", "fit_bouc_wen",
-        "force_velocity_map", "load_design", "load_machine", "read_tests", "run_pipeline", "simulate_machine",
-        "solve_field", "step_response", "sweep_field", "virtual_tests")
+_API = (
+    "BoucWenParameters",
+    "Comparison",
+    "DamperDesign",
+    "DamperMap",
+    "FieldSweep",
+    "FitOptions",
+    "FitResult",
+    "ForceStep",
+    "MachineConfig",
+    "MachineRun",
+    "PistonFieldResult",
+    "compare",
+    "fit_bouc_wen",
+    "force_velocity_map",
+    "load_design",
+    "load_machine",
+    "read_tests",
+    "run_pipeline",
+    "simulate_machine",
+    "solve_field",
+    "step_response",
+    "sweep_field",
+    "virtual_tests",
+)
 
 __all__ = ["__version__", *_API]
 

@@ -47,10 +47,31 @@ from .machine.simulate import DEFAULT_RTOL
 from .magnetics.piston import DEFAULT_ORDER, PistonFieldResult, PistonModel
 from .magnetics.tables import sweep_table
 
-__all__ = ["BoucWenParameters", "Comparison", "DamperDesign", "DamperMap", "FieldSweep", "FitOptions", "FitResult",
-           "ForceStep", "MachineConfig", "MachineRun", "PistonFieldResult", "compare", "fit_bouc_wen",
-           "force_velocity_map", "load_design", "load_machine", "read_tests", "run_pipeline", "simulate_machine", "solve_field",
-           "step_response", "sweep_field", "virtual_tests"]
+__all__ = [
+    "BoucWenParameters",
+    "Comparison",
+    "DamperDesign",
+    "DamperMap",
+    "FieldSweep",
+    "FitOptions",
+    "FitResult",
+    "ForceStep",
+    "MachineConfig",
+    "MachineRun",
+    "PistonFieldResult",
+    "compare",
+    "fit_bouc_wen",
+    "force_velocity_map",
+    "load_design",
+    "load_machine",
+    "read_tests",
+    "run_pipeline",
+    "simulate_machine",
+    "solve_field",
+    "step_response",
+    "sweep_field",
+    "virtual_tests",
+]
 
 DEFAULT_VELOCITIES_M_S = np.linspace(-0.25, 0.25, 41)
 """Rod velocities of a default force–velocity map [m/s]."""
@@ -65,6 +86,7 @@ def _new_axes(ax):
 
 
 # --- design and FEM ------------------------------------------------------------------------------------------
+
 
 def load_design(design) -> DamperDesign:
     """A damper design: piston (parametric or CAD), hydraulics and driver.
@@ -86,8 +108,9 @@ def _model(design, order, mesh_scale) -> PistonModel:
     return PistonModel(load_design(design).piston, order=order, mesh_scale=mesh_scale)
 
 
-def solve_field(design, current_A: float = 1.0, order: int = DEFAULT_ORDER, mesh_scale: float = 1.0,
-                error_estimate: bool = True) -> PistonFieldResult:
+def solve_field(
+    design, current_A: float = 1.0, order: int = DEFAULT_ORDER, mesh_scale: float = 1.0, error_estimate: bool = True
+) -> PistonFieldResult:
     """The magnetostatic field of a piston at one coil current (nonlinear axisymmetric FEM).
 
     Parameters
@@ -133,7 +156,7 @@ class FieldSweep:
         return sweep_table(self.results)
 
     def plot(self, ax=None):
-        """"B vs I": mean |B| per pole [T] and τy [kPa] against current [A] on ``ax``; returns the Axes."""
+        """ "B vs I": mean |B| per pole [T] and τy [kPa] against current [A] on ``ax``; returns the Axes."""
         from .magnetics.plots import draw_b_vs_current
 
         return draw_b_vs_current(_new_axes(ax), self.to_frame(), self.fluid_name)
@@ -159,8 +182,15 @@ def sweep_field(design, currents_A, order: int = DEFAULT_ORDER, mesh_scale: floa
     return FieldSweep(model.sweep(np.atleast_1d(np.asarray(currents_A, dtype=float))), model.fluid.name)
 
 
-def step_response(design, current_A: float | None = None, drive: str = "regulator", duration_s: float = 0.1,
-                  steps: int = 60, conductivity=None, supply_voltage_V: float | None = None):
+def step_response(
+    design,
+    current_A: float | None = None,
+    drive: str = "regulator",
+    duration_s: float = 0.1,
+    steps: int = 60,
+    conductivity=None,
+    supply_voltage_V: float | None = None,
+):
     """The transient response of the coil and the gap field to a command step 0 → ``current_A``.
 
     Eddy currents in the conducting steel and the coil circuit included (:mod:`mrdesign.magnetics.transient`).
@@ -195,12 +225,14 @@ def step_response(design, current_A: float | None = None, drive: str = "regulato
     target = design.driver.current_max_A if current_A is None else float(current_A)
     resistance = design.piston.coil_resistance
     supply = design.driver.supply_voltage_V if supply_voltage_V is None else supply_voltage_V
-    source = Drive(drive, current_A=target, voltage_V=target * resistance, supply_voltage_V=supply,
-                   resistance_ohm=resistance)
+    source = Drive(
+        drive, current_A=target, voltage_V=target * resistance, supply_voltage_V=supply, resistance_ohm=resistance
+    )
     return _step(PistonModel(design.piston), source, duration_s, steps=steps, conductivity=conductivity or {})
 
 
 # --- damper --------------------------------------------------------------------------------------------------
+
 
 @dataclass
 class DamperMap:
@@ -247,8 +279,9 @@ class DamperMap:
         return draw_force_velocity(_new_axes(ax), self.table, f"{self.design.piston.name}: steady force")
 
 
-def force_velocity_map(design, currents_A=None, velocities_m_s=None, response_time: bool = False,
-                       extra_currents_A=(), cache_dir=None) -> DamperMap:
+def force_velocity_map(
+    design, currents_A=None, velocities_m_s=None, response_time: bool = False, extra_currents_A=(), cache_dir=None
+) -> DamperMap:
     """The steady force–velocity map F(v, I) of a damper, FEM included.
 
     Parameters
@@ -272,21 +305,31 @@ def force_velocity_map(design, currents_A=None, velocities_m_s=None, response_ti
     """
     design = load_design(design)
     i_max = design.driver.current_max_A
-    currents = np.linspace(0.0, i_max, 11) if currents_A is None else check_grid(currents_A, "currents_A", "A",
-                                                                                 0.0, i_max)
-    velocities = DEFAULT_VELOCITIES_M_S if velocities_m_s is None else check_grid(velocities_m_s, "velocities_m_s",
-                                                                                  "m/s", -10.0, 10.0)
-    extra = (check_grid(extra_currents_A, "extra_currents_A", "A", 0.0, i_max) if len(extra_currents_A)
-             else np.empty(0))
+    currents = (
+        np.linspace(0.0, i_max, 11) if currents_A is None else check_grid(currents_A, "currents_A", "A", 0.0, i_max)
+    )
+    velocities = (
+        DEFAULT_VELOCITIES_M_S
+        if velocities_m_s is None
+        else check_grid(velocities_m_s, "velocities_m_s", "m/s", -10.0, 10.0)
+    )
+    extra = check_grid(extra_currents_A, "extra_currents_A", "A", 0.0, i_max) if len(extra_currents_A) else np.empty(0)
     solved = np.unique(np.concatenate([currents, extra, rating_currents(design), [min(1.0, i_max)]]))
     damper = MRDamper.from_design(design, solved, cache_dir=cache_dir)
     table = _map_table(damper, currents, velocities)
-    return DamperMap(design, damper, table, dynamic_range(table), damper_ratings(design, damper),
-                     force_step(design) if response_time else None)
+    return DamperMap(
+        design,
+        damper,
+        table,
+        dynamic_range(table),
+        damper_ratings(design, damper),
+        force_step(design) if response_time else None,
+    )
 
 
-def virtual_tests(design, currents_A=None, amplitudes_m=DEFAULT_AMPLITUDES_M, frequencies_Hz=DEFAULT_FREQUENCIES_HZ,
-                  cache_dir=None) -> pd.DataFrame:
+def virtual_tests(
+    design, currents_A=None, amplitudes_m=DEFAULT_AMPLITUDES_M, frequencies_Hz=DEFAULT_FREQUENCIES_HZ, cache_dir=None
+) -> pd.DataFrame:
     """Sinusoidal virtual tests of a damper: the table a damper test rig would record.
 
     Parameters
@@ -314,6 +357,7 @@ def virtual_tests(design, currents_A=None, amplitudes_m=DEFAULT_AMPLITUDES_M, fr
 
 # --- fit -----------------------------------------------------------------------------------------------------
 
+
 def read_tests(path, units=None) -> pd.DataFrame:
     """Measured damper tests from a CSV file, validated, in SI units.
 
@@ -333,8 +377,13 @@ def read_tests(path, units=None) -> pd.DataFrame:
     return read_test_table(path, units=units)
 
 
-def fit_bouc_wen(tests: pd.DataFrame, driver: CurrentDriver | None = None, options: FitOptions | None = None,
-                 force_offset_N: float | None = None, motion: str = "estimated") -> FitResult:
+def fit_bouc_wen(
+    tests: pd.DataFrame,
+    driver: CurrentDriver | None = None,
+    options: FitOptions | None = None,
+    force_offset_N: float | None = None,
+    motion: str = "estimated",
+) -> FitResult:
     """Identify the modified Bouc–Wen model (Spencer et al. 1997) of a damper from its tests.
 
     Parameters
@@ -361,15 +410,25 @@ def fit_bouc_wen(tests: pd.DataFrame, driver: CurrentDriver | None = None, optio
     virtual = "amplitude_m" in tests.columns
     validate_table(tests, source="tests")
     if options is None:
-        options = (FitOptions(command="linearised", offsets="common") if virtual
-                   else FitOptions(command="as-given", offsets="per-test"))
+        options = (
+            FitOptions(command="linearised", offsets="common")
+            if virtual
+            else FitOptions(command="as-given", offsets="per-test")
+        )
     driver = driver or default_driver()
     records = records_from_table(tests, driver=driver, source="tests", motion=motion)
-    return identify(records, options, v_range=(driver.v_min, driver.v_max), base_driver=driver,
-                    force_offset=force_offset_N, sensor_offset_warning=not virtual)
+    return identify(
+        records,
+        options,
+        v_range=(driver.v_min, driver.v_max),
+        base_driver=driver,
+        force_offset=force_offset_N,
+        sensor_offset_warning=not virtual,
+    )
 
 
 # --- machine and control -------------------------------------------------------------------------------------
+
 
 def load_machine(machine=None) -> MachineConfig:
     """A washing machine: case, tub, drum, springs, dampers, feet, spin profile and unbalance.
@@ -433,13 +492,31 @@ def _cases(controllers, machine, damper, gains, bearing, duration_s, control_rat
     if not names or unknown or len(set(names)) != len(names):
         raise InputError(f"must be distinct names of {', '.join(CONTROLLERS)}, got {names!r}", field="controllers")
     machine, damper = machine_of(machine), damper_of(damper)
-    return [Case(n, machine=machine, damper=damper, bearing=bearing, duration_s=duration_s, gains=gains,
-                 control_rate_Hz=control_rate_Hz, rtol=rtol) for n in names]
+    return [
+        Case(
+            n,
+            machine=machine,
+            damper=damper,
+            bearing=bearing,
+            duration_s=duration_s,
+            gains=gains,
+            control_rate_Hz=control_rate_Hz,
+            rtol=rtol,
+        )
+        for n in names
+    ]
 
 
-def simulate_machine(machine=None, damper=None, controller: str = "off", gains=None, bearing: str = "revolute",
-                     duration_s: float | None = None, control_rate_Hz: float = 1000.0,
-                     rtol: float = DEFAULT_RTOL) -> MachineRun:
+def simulate_machine(
+    machine=None,
+    damper=None,
+    controller: str = "off",
+    gains=None,
+    bearing: str = "revolute",
+    duration_s: float | None = None,
+    control_rate_Hz: float = 1000.0,
+    rtol: float = DEFAULT_RTOL,
+) -> MachineRun:
     """The washing machine over its spin profile with two MR dampers under one controller.
 
     Parameters
@@ -505,10 +582,19 @@ class Comparison:
         return ax
 
 
-def compare(machine=None, damper=None, controllers=("off", "on", "pi", "pid"), gains=None,
-            bearing: str = "revolute", duration_s: float | None = None, control_rate_Hz: float = 1000.0,
-            rtol: float = DEFAULT_RTOL, driver: CurrentDriver | None = None, coil_resistance_ohm: float | None = None,
-            jobs: int = 2) -> Comparison:
+def compare(
+    machine=None,
+    damper=None,
+    controllers=("off", "on", "pi", "pid"),
+    gains=None,
+    bearing: str = "revolute",
+    duration_s: float | None = None,
+    control_rate_Hz: float = 1000.0,
+    rtol: float = DEFAULT_RTOL,
+    driver: CurrentDriver | None = None,
+    coil_resistance_ohm: float | None = None,
+    jobs: int = 2,
+) -> Comparison:
     """Run the machine under several controllers and compare them (the case study).
 
     Parameters
@@ -534,8 +620,9 @@ def compare(machine=None, damper=None, controllers=("off", "on", "pi", "pid"), g
     if not (isinstance(jobs, int) and jobs >= 1):
         raise InputError(f"must be a whole number >= 1, got {jobs!r}", field="jobs")
     runs = run_cases(cases, jobs=jobs)
-    table = metrics(runs, driver or CurrentDriver(), coil_resistance_ohm or RD1005_COIL_OHM,
-                    reference=cases[0].controller)
+    table = metrics(
+        runs, driver or CurrentDriver(), coil_resistance_ohm or RD1005_COIL_OHM, reference=cases[0].controller
+    )
     return Comparison({n: MachineRun(n, t, s) for n, (t, s) in runs.items()}, table, cases[0].controller)
 
 

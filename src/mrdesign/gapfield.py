@@ -31,8 +31,17 @@ from .io import write_csv, write_json
 from .magnetics.fields import flux_density_at
 from .magnetics.piston import DEFAULT_ORDER, PistonModel, piston_materials
 
-POLE_COLUMNS = ("current_A", "pole", "mean_B_T", "flux_Br_T", "tau_y_Pa", "flux_linkage_Wb",
-                "inductance_secant_H", "inductance_incremental_H", "steel_B_max_T")
+POLE_COLUMNS = (
+    "current_A",
+    "pole",
+    "mean_B_T",
+    "flux_Br_T",
+    "tau_y_Pa",
+    "flux_linkage_Wb",
+    "inductance_secant_H",
+    "inductance_incremental_H",
+    "steel_B_max_T",
+)
 PROFILE_COLUMNS = ("current_A", "z_m", "length_m", "tau_y_Pa")
 YIELD_MODELS = ("poles", "profile")
 PROFILE_SLICES = 120
@@ -75,9 +84,12 @@ class GapField:
         lo, hi = self.currents_A[0], self.currents_A[-1]
         bad = ~np.isfinite(current) | (current < lo - 1e-9) | (current > hi + 1e-9)
         if np.any(bad):
-            raise InputError(f"coil current must lie in the solved range {lo:g}…{hi:g} A, got "
-                             f"{float(np.atleast_1d(current)[np.atleast_1d(bad)][0]):g}", source="gap field",
-                             field="current")
+            raise InputError(
+                f"coil current must lie in the solved range {lo:g}…{hi:g} A, got "
+                f"{float(np.atleast_1d(current)[np.atleast_1d(bad)][0]):g}",
+                source="gap field",
+                field="current",
+            )
         if self.currents_A.size == 1:
             return np.broadcast_to(self.tau_y_Pa[0], current.shape + self.tau_y_Pa.shape[1:]).copy()
         return PchipInterpolator(self.currents_A, self.tau_y_Pa, axis=0)(np.clip(current, lo, hi))
@@ -97,14 +109,24 @@ def field_key(geometry, order: int = DEFAULT_ORDER, mesh_scale: float = 1.0) -> 
         "geometry": geometry.fingerprint(),
         "materials": {region: _material_fingerprint(m) for region, m in sorted(regions.items())},
         "fluid": _material_fingerprint(fluid) + _material_fingerprint(fluid.magnetic),
-        "order": order, "mesh_scale": mesh_scale, "version": __version__, "profile_slices": PROFILE_SLICES,
+        "order": order,
+        "mesh_scale": mesh_scale,
+        "version": __version__,
+        "profile_slices": PROFILE_SLICES,
     }
     text = json.dumps(description, sort_keys=True, default=_jsonable)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def gap_field(geometry, currents_A, yield_model: str = "poles", cache_dir=None, order: int = DEFAULT_ORDER,
-              mesh_scale: float = 1.0, progress=None) -> GapField:
+def gap_field(
+    geometry,
+    currents_A,
+    yield_model: str = "poles",
+    cache_dir=None,
+    order: int = DEFAULT_ORDER,
+    mesh_scale: float = 1.0,
+    progress=None,
+) -> GapField:
     """The gap field at the given currents, from the cache where it has them, else from the FEM.
 
     Parameters
@@ -124,8 +146,11 @@ def gap_field(geometry, currents_A, yield_model: str = "poles", cache_dir=None, 
         Called with each solved current [A].
     """
     if yield_model not in YIELD_MODELS:
-        raise InputError(f"must be one of {YIELD_MODELS}, got {yield_model!r}", source=geometry.source or
-                         geometry.name, field="damper.yield_model")
+        raise InputError(
+            f"must be one of {YIELD_MODELS}, got {yield_model!r}",
+            source=geometry.source or geometry.name,
+            field="damper.yield_model",
+        )
     currents = np.unique(np.round(np.asarray(currents_A, dtype=float), 12))
     poles, profile = _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress)
     if yield_model == "poles":
@@ -155,8 +180,9 @@ def _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress):
             cached = _read_checked(paths, key)
             if cached is not None:
                 poles, profile = cached
-    known = np.intersect1d(np.round(poles["current_A"].to_numpy(float), 12),
-                           np.round(profile["current_A"].to_numpy(float), 12))
+    known = np.intersect1d(
+        np.round(poles["current_A"].to_numpy(float), 12), np.round(profile["current_A"].to_numpy(float), 12)
+    )
     missing = [i for i in currents if not np.isclose(known, i, atol=1e-9).any()]
     if missing:
         new_poles, new_profile = _solve(geometry, missing, order, mesh_scale, progress)
@@ -166,8 +192,9 @@ def _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress):
             write_csv(paths[0], poles)
             write_csv(paths[1], profile)
             # the checksum last: an entry is trusted only when both tables match what was written
-            write_json(paths[2], {"key": key, "poles_sha256": file_sha256(paths[0]),
-                                  "profile_sha256": file_sha256(paths[1])})
+            write_json(
+                paths[2], {"key": key, "poles_sha256": file_sha256(paths[0]), "profile_sha256": file_sha256(paths[1])}
+            )
     return _select(poles, currents), _select(profile, currents)
 
 
@@ -182,18 +209,24 @@ def _read_checked(paths, key):
     poles_path, profile_path, sums_path = paths
     try:
         sums = json.loads(sums_path.read_text())
-        ok = (isinstance(sums, dict) and sums.get("key") == key
-              and sums.get("poles_sha256") == file_sha256(poles_path)
-              and sums.get("profile_sha256") == file_sha256(profile_path))
+        ok = (
+            isinstance(sums, dict)
+            and sums.get("key") == key
+            and sums.get("poles_sha256") == file_sha256(poles_path)
+            and sums.get("profile_sha256") == file_sha256(profile_path)
+        )
         if ok:
             poles, profile = pd.read_csv(poles_path), pd.read_csv(profile_path)
-            ok = (list(poles.columns) == list(POLE_COLUMNS) and list(profile.columns) == list(PROFILE_COLUMNS)
-                  and np.isfinite(poles.to_numpy(float)).all() and np.isfinite(profile.to_numpy(float)).all())
+            ok = (
+                list(poles.columns) == list(POLE_COLUMNS)
+                and list(profile.columns) == list(PROFILE_COLUMNS)
+                and np.isfinite(poles.to_numpy(float)).all()
+                and np.isfinite(profile.to_numpy(float)).all()
+            )
     except (OSError, ValueError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError):
         ok = False
     if not ok:
-        warnings.warn(f"FEM cache entry {poles_path.name} is corrupt or was edited: solving it again",
-                      stacklevel=3)
+        warnings.warn(f"FEM cache entry {poles_path.name} is corrupt or was edited: solving it again", stacklevel=3)
         return None
     return poles, profile
 
@@ -210,9 +243,19 @@ def _solve(geometry, currents, order, mesh_scale, progress):
     pole_rows, profile_rows = [], []
     for result in model.sweep(currents, progress=progress):
         for k, pole in enumerate(result.poles, start=1):
-            pole_rows.append((result.current_A, k, pole.mean_B_T, pole.flux_Br_T, pole.tau_y_Pa,
-                              result.flux_linkage_Wb, result.inductance_secant_H,
-                              result.inductance_incremental_H, result.steel_B_max_T))
+            pole_rows.append(
+                (
+                    result.current_A,
+                    k,
+                    pole.mean_B_T,
+                    pole.flux_Br_T,
+                    pole.tau_y_Pa,
+                    result.flux_linkage_Wb,
+                    result.inductance_secant_H,
+                    result.inductance_incremental_H,
+                    result.steel_B_max_T,
+                )
+            )
         br, bz = flux_density_at(result.solution, points)
         tau = model.fluid.yield_stress(np.hypot(br, bz)).reshape(radii.size, z_mid.size)
         mean_tau = gauss_w @ tau / 2.0

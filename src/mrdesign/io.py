@@ -56,8 +56,9 @@ def read_text(path, missing="file not found") -> str:
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        raise InputError(f"is not UTF-8 text (undecodable byte at offset {exc.start}); save it as UTF-8",
-                         source=str(path)) from None
+        raise InputError(
+            f"is not UTF-8 text (undecodable byte at offset {exc.start}); save it as UTF-8", source=str(path)
+        ) from None
     if "\x00" in text:
         raise InputError("is not a text file (it contains NUL bytes)", source=str(path))
     return text
@@ -168,8 +169,12 @@ def write_vtu(path, points, triangles, point_data=None, cell_data=None) -> Path:
 
     points = np.asarray(points, dtype=float)
     xyz = np.vstack([points, np.zeros((3 - points.shape[0], points.shape[1]))]).T
-    mesh = meshio.Mesh(xyz, [("triangle", np.asarray(triangles).T)], point_data=point_data or {},
-                       cell_data={k: [np.asarray(v)] for k, v in (cell_data or {}).items()})
+    mesh = meshio.Mesh(
+        xyz,
+        [("triangle", np.asarray(triangles).T)],
+        point_data=point_data or {},
+        cell_data={k: [np.asarray(v)] for k, v in (cell_data or {}).items()},
+    )
     with atomic_path(path) as tmp:
         meshio.write(tmp, mesh, file_format="vtu")
     return Path(path)
@@ -244,8 +249,11 @@ def output_set(folder, name=None, replace=False):
     manifest = f".{name}.outputs.json" if name else MANIFEST
     (where if name else where.parent).mkdir(parents=True, exist_ok=True)
     _remove_stale_staging(where, tag)
-    staging = Path(tempfile.mkdtemp(dir=where, prefix=f".{tag}.staging-{os.getpid()}-")) if name else \
-        Path(tempfile.mkdtemp(dir=where.parent, prefix=f".{tag}.staging-{os.getpid()}-"))
+    staging = (
+        Path(tempfile.mkdtemp(dir=where, prefix=f".{tag}.staging-{os.getpid()}-"))
+        if name
+        else Path(tempfile.mkdtemp(dir=where.parent, prefix=f".{tag}.staging-{os.getpid()}-"))
+    )
     try:
         yield OutputSet(folder, staging)
         with _signals_held():
@@ -312,7 +320,7 @@ def _signals_held():
 def _remove_stale_staging(folder: Path, tag: str) -> None:
     """Remove the staging folders of a set whose process is gone (a run killed with SIGKILL)."""
     for path in [*folder.parent.glob(f".{tag}.staging-*"), *folder.glob(f".{tag}.staging-*")]:
-        pid = path.name[len(f".{tag}.staging-"):].split("-")[0]
+        pid = path.name[len(f".{tag}.staging-") :].split("-")[0]
         if pid.isdigit() and not _alive(int(pid)):
             shutil.rmtree(path, ignore_errors=True)
 

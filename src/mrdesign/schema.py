@@ -63,7 +63,7 @@ class Problems:
         if not self.items:
             return
         if len(self.items) == 1:
-            (field, message), = self.items
+            ((field, message),) = self.items
             raise InputError(message, source=self.source, field=field)
         lines = "\n".join("  " + ": ".join(str(p) for p in (self.source, f, m) if p) for f, m in self.items)
         error = InputError(f"{len(self.items)} problems:\n{lines}", source=self.source)
@@ -81,8 +81,13 @@ class Field:
         raise NotImplementedError
 
 
-_SHAPES = {"scalar": "a number", "vec3": "a list of 3 numbers", "points": "a list of [x, y, z] points",
-           "list": "a non-empty list of numbers", "scalar-or-list": "a number or a list of numbers"}
+_SHAPES = {
+    "scalar": "a number",
+    "vec3": "a list of 3 numbers",
+    "points": "a list of [x, y, z] points",
+    "list": "a non-empty list of numbers",
+    "scalar-or-list": "a number or a list of numbers",
+}
 
 
 @dataclass(frozen=True)
@@ -128,13 +133,19 @@ class Number(Field):
         return f"finite{unit}"
 
     def check(self, value, name, problems):
-        kind = ("a whole number" if self.integer else _SHAPES[self.shape]) if self.shape == "scalar" else \
-            _SHAPES[self.shape]
+        kind = (
+            ("a whole number" if self.integer else _SHAPES[self.shape])
+            if self.shape == "scalar"
+            else _SHAPES[self.shape]
+        )
         wanted = f"must be {kind} {self.describe()}"
         scalar_only = self.shape == "scalar"
-        if isinstance(value, (bool, str, dict)) or value is None or (
-                isinstance(value, numbers.Real) and self.shape not in ("scalar", "scalar-or-list")) or (
-                scalar_only and not isinstance(value, numbers.Real)):
+        if (
+            isinstance(value, (bool, str, dict))
+            or value is None
+            or (isinstance(value, numbers.Real) and self.shape not in ("scalar", "scalar-or-list"))
+            or (scalar_only and not isinstance(value, numbers.Real))
+        ):
             problems.add(name, f"{wanted}, got {_show(value)}")
             return None
         try:
@@ -145,8 +156,13 @@ class Number(Field):
         if isinstance(value, list) and any(isinstance(v, (bool, str)) for v in np.array(value, dtype=object).flat):
             problems.add(name, f"{wanted}, got {_show(value)}")
             return None
-        ok = {"scalar": arr.ndim == 0, "vec3": arr.shape == (3,), "points": arr.ndim == 2 and arr.shape[1:] == (3,),
-              "list": arr.ndim == 1, "scalar-or-list": arr.ndim <= 1}[self.shape]
+        ok = {
+            "scalar": arr.ndim == 0,
+            "vec3": arr.shape == (3,),
+            "points": arr.ndim == 2 and arr.shape[1:] == (3,),
+            "list": arr.ndim == 1,
+            "scalar-or-list": arr.ndim <= 1,
+        }[self.shape]
         if not ok or (arr.ndim > 0 and not 0 < arr.shape[0] <= self.max_length):
             more = f" (at most {self.max_length} entries)" if arr.ndim > 0 and arr.shape[0] > self.max_length else ""
             problems.add(name, f"{wanted}{more}, got {_show(value)}")
@@ -206,10 +222,17 @@ class Slug(Field):
     default: object = REQUIRED
 
     def check(self, value, name, problems):
-        if (not isinstance(value, str) or not 0 < len(value) <= self.max_length or value.startswith(".")
-                or not all(c.isascii() and (c.isalnum() or c in "._-") for c in value)):
-            problems.add(name, f"must be a name of 1 to {self.max_length} letters, digits, '.', '_' or '-' (not "
-                               f"starting with '.'), got {_show(value)}")
+        if (
+            not isinstance(value, str)
+            or not 0 < len(value) <= self.max_length
+            or value.startswith(".")
+            or not all(c.isascii() and (c.isalnum() or c in "._-") for c in value)
+        ):
+            problems.add(
+                name,
+                f"must be a name of 1 to {self.max_length} letters, digits, '.', '_' or '-' (not "
+                f"starting with '.'), got {_show(value)}",
+            )
             return None
         return value
 
@@ -339,5 +362,19 @@ def _show(value) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
-__all__ = ["OMIT", "REQUIRED", "AnyTable", "Choice", "Custom", "Field", "Flag", "Number", "Problems", "Slug", "Table", "Text",
-           "check_table", "check_values"]
+__all__ = [
+    "OMIT",
+    "REQUIRED",
+    "AnyTable",
+    "Choice",
+    "Custom",
+    "Field",
+    "Flag",
+    "Number",
+    "Problems",
+    "Slug",
+    "Table",
+    "Text",
+    "check_table",
+    "check_values",
+]

@@ -25,8 +25,9 @@ def subcommand(name: str):
 
 def build_parser(only=None) -> argparse.ArgumentParser:
     """The argument parser with every subcommand, or only with the subcommand ``only``."""
-    parser = argparse.ArgumentParser(prog="mrdesign", description="MR-damper design from the piston "
-                                     "drawing to the vibration it removes.")
+    parser = argparse.ArgumentParser(
+        prog="mrdesign", description="MR-damper design from the piston drawing to the vibration it removes."
+    )
     parser.add_argument("--version", action="version", version=f"mrdesign {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in SUBCOMMANDS:
@@ -52,8 +53,10 @@ def main(argv=None) -> int:
     try:
         return subcommand(args.command).run(args)
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: atomic writers have removed their temporary files
-        print(f"mrdesign {args.command}: interrupted; outputs already written are complete, the rest not written",
-              file=sys.stderr)
+        print(
+            f"mrdesign {args.command}: interrupted; outputs already written are complete, the rest not written",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
     except ConvergenceError as exc:
         print(f"mrdesign {args.command}: solver did not converge: {exc}", file=sys.stderr)
@@ -84,6 +87,7 @@ def _as_option(exc: InputError, parser, command: str) -> InputError:
 def _terminate_as_interrupt():
     """Make SIGTERM raise KeyboardInterrupt (so ``finally`` blocks and atomic writers clean up) while a
     command runs in the main thread; returns the previous handler (None if it could not be set)."""
+
     def interrupt(signum, frame):
         raise KeyboardInterrupt
 

@@ -12,8 +12,15 @@ import numpy as np
 from ..errors import InputError
 from ..magnetics.geometry import load_piston, shipped_designs
 from ..io import check_output_folder, output_set
-from ..magnetics.piston import (DEFAULT_ORDER, MAX_CURRENT, SATURATION_WARNING, PistonModel, check_current,
-                                check_mesh_scale, check_saturation_threshold)
+from ..magnetics.piston import (
+    DEFAULT_ORDER,
+    MAX_CURRENT,
+    SATURATION_WARNING,
+    PistonModel,
+    check_current,
+    check_mesh_scale,
+    check_saturation_threshold,
+)
 from ..magnetics.outputs import fem_summary, write_fem_outputs, write_sweep_outputs
 
 DEFAULT_GEOMETRY = "rd1005-like"
@@ -22,38 +29,69 @@ DEFAULT_GEOMETRY = "rd1005-like"
 
 def add_parser(sub):
     """Register the ``fem`` subcommand."""
-    p = sub.add_parser("fem", help="flux density in the MR gap from the coil current (axisymmetric FEM)",
-                       description="Solve the nonlinear axisymmetric magnetostatics of a piston and report "
-                       "the gap flux density per pole, the steel peak, flux linkage, inductance and energy.")
-    p.add_argument("--current", type=str, default="1.0",
-                   help=f"coil current [A], |I| <= {MAX_CURRENT:g} (default 1.0)")
-    p.add_argument("--sweep", metavar="START:STOP:STEP",
-                   help="solve at currents START, START+STEP, ..., STOP [A] with warm starts; writes "
-                        "b_vs_current.csv/.png")
-    p.add_argument("--geometry", default=DEFAULT_GEOMETRY,
-                   help=f"design TOML file, parametric or [model] from CAD, or a shipped design by name "
-                        f"({', '.join(shipped_designs())}; default {DEFAULT_GEOMETRY})")
-    p.add_argument("--order", type=int, choices=(1, 2), default=DEFAULT_ORDER,
-                   help=f"element order (default {DEFAULT_ORDER})")
-    p.add_argument("--no-error-estimate", dest="error_estimate", action="store_false",
-                   help="skip the estimate of the gap field's discretisation error (a solve one order up)")
-    p.add_argument("--mesh-scale", type=float, default=1.0,
-                   help="factor on all element sizes, < 1 refines (default 1.0)")
-    p.add_argument("--saturation", type=float, default=SATURATION_WARNING,
-                   help=f"steel flux density that counts as saturated [T] (default {SATURATION_WARNING:g})")
+    p = sub.add_parser(
+        "fem",
+        help="flux density in the MR gap from the coil current (axisymmetric FEM)",
+        description="Solve the nonlinear axisymmetric magnetostatics of a piston and report "
+        "the gap flux density per pole, the steel peak, flux linkage, inductance and energy.",
+    )
+    p.add_argument("--current", type=str, default="1.0", help=f"coil current [A], |I| <= {MAX_CURRENT:g} (default 1.0)")
+    p.add_argument(
+        "--sweep",
+        metavar="START:STOP:STEP",
+        help="solve at currents START, START+STEP, ..., STOP [A] with warm starts; writes b_vs_current.csv/.png",
+    )
+    p.add_argument(
+        "--geometry",
+        default=DEFAULT_GEOMETRY,
+        help=f"design TOML file, parametric or [model] from CAD, or a shipped design by name "
+        f"({', '.join(shipped_designs())}; default {DEFAULT_GEOMETRY})",
+    )
+    p.add_argument(
+        "--order", type=int, choices=(1, 2), default=DEFAULT_ORDER, help=f"element order (default {DEFAULT_ORDER})"
+    )
+    p.add_argument(
+        "--no-error-estimate",
+        dest="error_estimate",
+        action="store_false",
+        help="skip the estimate of the gap field's discretisation error (a solve one order up)",
+    )
+    p.add_argument(
+        "--mesh-scale", type=float, default=1.0, help="factor on all element sizes, < 1 refines (default 1.0)"
+    )
+    p.add_argument(
+        "--saturation",
+        type=float,
+        default=SATURATION_WARNING,
+        help=f"steel flux density that counts as saturated [T] (default {SATURATION_WARNING:g})",
+    )
     step = p.add_argument_group("step response (transient magnetics: eddy currents and the coil circuit)")
-    step.add_argument("--step", metavar="CURRENT", help="command a current step 0 -> CURRENT [A] at t = 0 and "
-                      "write the time histories (step_response.csv/.json/.png, eddy_currents.png)")
-    step.add_argument("--drive", choices=("regulator", "voltage", "current"), default="regulator",
-                      help="regulator: current driver limited by its supply (default); voltage: a step of "
-                           "CURRENT x R across the coil; current: an ideal current source")
-    step.add_argument("--supply", type=float, help="supply voltage of the regulator [V] (default: the "
-                      "design's [driver] supply_voltage_V)")
+    step.add_argument(
+        "--step",
+        metavar="CURRENT",
+        help="command a current step 0 -> CURRENT [A] at t = 0 and "
+        "write the time histories (step_response.csv/.json/.png, eddy_currents.png)",
+    )
+    step.add_argument(
+        "--drive",
+        choices=("regulator", "voltage", "current"),
+        default="regulator",
+        help="regulator: current driver limited by its supply (default); voltage: a step of "
+        "CURRENT x R across the coil; current: an ideal current source",
+    )
+    step.add_argument(
+        "--supply",
+        type=float,
+        help="supply voltage of the regulator [V] (default: the design's [driver] supply_voltage_V)",
+    )
     step.add_argument("--duration", type=float, default=0.1, help="time simulated [s] (default 0.1)")
     step.add_argument("--steps", type=int, default=60, help="time steps, growing geometrically (default 60)")
-    step.add_argument("--conductivity", metavar="KEY=S_PER_M,...",
-                      help="override conductivities [S/m] by material key or region, e.g. core=1e5 for "
-                           "a laminated core (shipped steels have datasheet values)")
+    step.add_argument(
+        "--conductivity",
+        metavar="KEY=S_PER_M,...",
+        help="override conductivities [S/m] by material key or region, e.g. core=1e5 for "
+        "a laminated core (shipped steels have datasheet values)",
+    )
     p.add_argument("--out", default="out/fem", help="output folder (default out/fem)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     return p
@@ -64,11 +102,11 @@ def parse_sweep(text: str) -> np.ndarray:
     try:
         start, stop, step = (float(x) for x in text.split(":"))
     except ValueError:
-        raise InputError(f"must be START:STOP:STEP in amperes, e.g. 0:2:0.25, got {text!r}",
-                         source="command line", field="--sweep") from None
+        raise InputError(
+            f"must be START:STOP:STEP in amperes, e.g. 0:2:0.25, got {text!r}", source="command line", field="--sweep"
+        ) from None
     if not (np.isfinite(step) and step > 0):
-        raise InputError(f"STEP must be a finite number > 0 A, got {step!r}", source="command line",
-                         field="--sweep")
+        raise InputError(f"STEP must be a finite number > 0 A, got {step!r}", source="command line", field="--sweep")
     for value, name in ((start, "START"), (stop, "STOP")):
         checked(check_current, value, f"--sweep {name}")
     if stop < start:
@@ -103,26 +141,43 @@ def run(args: argparse.Namespace) -> int:
     if currents is None:
         result = model.solve(current, error_estimate=args.error_estimate)
         with output_set(args.out) as outputs:
-            files = outputs.final(write_fem_outputs(result, geometry, outputs.staging,
-                                                    gap_profile=model.gap_profile(result)))
+            files = outputs.final(
+                write_fem_outputs(result, geometry, outputs.staging, gap_profile=model.gap_profile(result))
+            )
         summary = fem_summary(result, geometry)
         summary["seconds"]["total"] = time.perf_counter() - start
         summary["files"] = [str(f) for f in files]
         print(json.dumps(summary, indent=2, default=float) if args.json else format_solve(summary))
         return 0
-    progress = None if args.json else (lambda r: print(f"  I = {r.current_A:7.3f} A   mean |B| = "
-                                                      + " / ".join(f"{p.mean_B_T:.4f}" for p in r.poles)
-                                                      + f" T   Newton {r.newton.iterations}", file=sys.stderr))
+    progress = (
+        None
+        if args.json
+        else (
+            lambda r: print(
+                f"  I = {r.current_A:7.3f} A   mean |B| = "
+                + " / ".join(f"{p.mean_B_T:.4f}" for p in r.poles)
+                + f" T   Newton {r.newton.iterations}",
+                file=sys.stderr,
+            )
+        )
+    )
     results = model.sweep(currents, progress=progress)
     with output_set(args.out) as outputs:
         files = outputs.final(write_sweep_outputs(results, geometry, outputs.staging, fluid_name=model.fluid.name))
     total = time.perf_counter() - start
     if args.json:
-        print(json.dumps({"points": [r.summary() for r in results], "seconds_total": total,
-                          "files": [str(f) for f in files]}, indent=2, default=float))
+        print(
+            json.dumps(
+                {"points": [r.summary() for r in results], "seconds_total": total, "files": [str(f) for f in files]},
+                indent=2,
+                default=float,
+            )
+        )
     else:
-        print(f"mrdesign fem sweep: {geometry.name}, {len(results)} currents, P{args.order}, "
-              f"{results[0].n_elements} elements; {total:.2f} s in all")
+        print(
+            f"mrdesign fem sweep: {geometry.name}, {len(results)} currents, P{args.order}, "
+            f"{results[0].n_elements} elements; {total:.2f} s in all"
+        )
         print("\n".join(f"wrote {f}" for f in files))
     return 0
 
@@ -137,8 +192,11 @@ def parse_conductivity(text) -> dict:
             if not (np.isfinite(out[key.strip()]) and 0 <= out[key.strip()] <= 1e9):
                 raise ValueError
         except ValueError:
-            raise InputError(f"must be KEY=S_PER_M pairs (0 to 1e9 S/m) separated by commas, got {item!r}",
-                             source="command line", field="--conductivity") from None
+            raise InputError(
+                f"must be KEY=S_PER_M pairs (0 to 1e9 S/m) separated by commas, got {item!r}",
+                source="command line",
+                field="--conductivity",
+            ) from None
     return out
 
 
@@ -146,14 +204,15 @@ def step_options(args) -> dict:
     """The ``--step`` options, validated before any work: target current [A], conductivities [S/m]."""
     target = checked(check_current, args.step, "--step")
     if not (isinstance(args.steps, int) and 2 <= args.steps <= 100_000):
-        raise InputError(f"must be a whole number in 2..100000, got {args.steps}", source="command line",
-                         field="--steps")
+        raise InputError(
+            f"must be a whole number in 2..100000, got {args.steps}", source="command line", field="--steps"
+        )
     if not (np.isfinite(args.duration) and 0 < args.duration <= 100):
-        raise InputError(f"must be a number in (0, 100] s, got {args.duration}", source="command line",
-                         field="--duration")
+        raise InputError(
+            f"must be a number in (0, 100] s, got {args.duration}", source="command line", field="--duration"
+        )
     if args.supply is not None and not (np.isfinite(args.supply) and 0 < args.supply <= 1000):
-        raise InputError(f"must be a number in (0, 1000] V, got {args.supply}", source="command line",
-                         field="--supply")
+        raise InputError(f"must be a number in (0, 1000] V, got {args.supply}", source="command line", field="--supply")
     return {"current_A": target, "conductivity": parse_conductivity(args.conductivity)}
 
 
@@ -167,8 +226,13 @@ def run_step(args, step, geometry, model, start) -> int:
     supply = args.supply if args.supply is not None else DamperDesign.from_toml(args.geometry).driver.supply_voltage_V
     resistance = geometry.coil_resistance
     try:
-        drive = Drive(args.drive, current_A=target, voltage_V=target * resistance, supply_voltage_V=supply,
-                      resistance_ohm=resistance)
+        drive = Drive(
+            args.drive,
+            current_A=target,
+            voltage_V=target * resistance,
+            supply_voltage_V=supply,
+            resistance_ohm=resistance,
+        )
     except InputError as exc:
         raise InputError(exc.message, source="command line", field=f"--{exc.field.split('_')[0]}") from None
     response = step_response(model, drive, args.duration, steps=args.steps, conductivity=step["conductivity"])
@@ -180,17 +244,22 @@ def run_step(args, step, geometry, model, start) -> int:
         print(json.dumps(summary, indent=2, default=float))
     else:
         rt = summary["rise_times_s"]
-        print(f"mrdesign fem --step: {geometry.name}, 0 -> {target:g} A, {args.drive} drive"
-              + (f" ({supply:g} V supply)" if args.drive == "regulator" else "")
-              + f", P{model.order}, {summary['steps']} steps, {summary['seconds']:.1f} s")
+        print(
+            f"mrdesign fem --step: {geometry.name}, 0 -> {target:g} A, {args.drive} drive"
+            + (f" ({supply:g} V supply)" if args.drive == "regulator" else "")
+            + f", P{model.order}, {summary['steps']} steps, {summary['seconds']:.1f} s"
+        )
         print(f"{'quantity':>16}  {'t63 [ms]':>9}  {'t90 [ms]':>9}")
-        names = ["current", "flux_linkage"] + [f"pole{k + 1}_{q}" for k in range(len(geometry.pole_spans()))
-                                               for q in ("mean_B", "tau_y")]
+        names = ["current", "flux_linkage"] + [
+            f"pole{k + 1}_{q}" for k in range(len(geometry.pole_spans())) for q in ("mean_B", "tau_y")
+        ]
         for name in names + (["L_over_R"] if "L_over_R_t63_s" in rt else []):
             print(f"{name:>16}  {1e3 * rt[name + '_t63_s']:9.2f}  {1e3 * rt[name + '_t90_s']:9.2f}")
         e = summary["energy_balance_J"]
-        print(f"energy: supplied {e['supplied_J']:.4g} J = ohmic {e['ohmic_J']:.4g} + eddy {e['eddy_J']:.4g} "
-              f"+ stored {e['stored_J']:.4g} J")
+        print(
+            f"energy: supplied {e['supplied_J']:.4g} J = ohmic {e['ohmic_J']:.4g} + eddy {e['eddy_J']:.4g} "
+            f"+ stored {e['stored_J']:.4g} J"
+        )
         print("\n".join(f"wrote {f}" for f in files))
     return 0
 
@@ -198,30 +267,39 @@ def run_step(args, step, geometry, model, start) -> int:
 def format_solve(s: dict) -> str:
     """The human summary of one solve."""
     g, mesh, sec = s["geometry"], s["mesh"], s["seconds"]
-    lines = [f"mrdesign fem: {g['name']}, I = {s['current_A']:g} A ({s['ampere_turns_A']:g} ampere-turns), "
-             f"P{mesh['order']}, {mesh['elements']} elements, {mesh['dofs']} unknowns",
-             "",
-             f"{'pole':>4}  {'z span [mm]':>15}  {'mean |B| [T]':>12}  {'est. error':>10}  {'flux Br [T]':>11}  "
-             f"{'H [kA/m]':>9}  {'tau_y [kPa]':>11}"]
+    lines = [
+        f"mrdesign fem: {g['name']}, I = {s['current_A']:g} A ({s['ampere_turns_A']:g} ampere-turns), "
+        f"P{mesh['order']}, {mesh['elements']} elements, {mesh['dofs']} unknowns",
+        "",
+        f"{'pole':>4}  {'z span [mm]':>15}  {'mean |B| [T]':>12}  {'est. error':>10}  {'flux Br [T]':>11}  "
+        f"{'H [kA/m]':>9}  {'tau_y [kPa]':>11}",
+    ]
     for p in s["poles"]:
         za, zb = (1e3 * z for z in p["z_span_m"])
         err = p["mean_B_error_estimate_T"]
         err = "-" if err is None else f"{100 * err / p['mean_B_T']:.3f} %" if p["mean_B_T"] > 0 else "0"
-        lines.append(f"{p['pole']:>4}  {za:7.2f}..{zb:6.2f}  {p['mean_B_T']:12.4f}  {err:>10}  {p['flux_Br_T']:11.4f}  "
-                     f"{p['H_A_per_m'] / 1e3:9.1f}  {p['tau_y_Pa'] / 1e3:11.2f}")
+        lines.append(
+            f"{p['pole']:>4}  {za:7.2f}..{zb:6.2f}  {p['mean_B_T']:12.4f}  {err:>10}  {p['flux_Br_T']:11.4f}  "
+            f"{p['H_A_per_m'] / 1e3:9.1f}  {p['tau_y_Pa'] / 1e3:11.2f}"
+        )
     r, z = (1e3 * x for x in s["steel_B_max_at_m"])
     flag = "SATURATED: above" if s["saturated"] else "below"
-    lines += ["",
-              f"steel |B| max   {s['steel_B_max_T']:.3f} T in the {s['steel_B_max_region']} at r = {r:.1f} mm, z = {z:.1f} mm "
-              f"({flag} the {s['saturation_threshold_T']:g} T threshold)",
-              *([f"core neck {s['core_neck_B_T']:.3f} T, housing wall {s['housing_B_T']:.3f} T (flux / cross-section)"]
-                if s["core_neck_B_T"] is not None else []),
-              f"flux linkage    {s['flux_linkage_Wb']:.4g} Wb;  L secant {1e3 * s['inductance_secant_H']:.1f} mH, "
-              f"incremental {1e3 * s['inductance_incremental_H']:.1f} mH;  energy {1e3 * s['energy_J']:.2f} mJ",
-              f"coil            R = {g['coil_resistance_ohm']:.2f} ohm, L/R = {1e3 * s['coil_time_constant_s']:.1f} ms",
-              f"Newton          {s['newton']['iterations']} iterations, final relative residual {s['newton']['residuals'][-1]:.1e}",
-              f"time            mesh {sec['mesh']:.2f} s, assembly {sec['assembly']:.2f} s, linear solves "
-              f"{sec['linear_solve']:.2f} s, error estimate {sec['error_estimate']:.2f} s, total {sec['total']:.2f} s",
-              ""]
+    lines += [
+        "",
+        f"steel |B| max   {s['steel_B_max_T']:.3f} T in the {s['steel_B_max_region']} at r = {r:.1f} mm, z = {z:.1f} mm "
+        f"({flag} the {s['saturation_threshold_T']:g} T threshold)",
+        *(
+            [f"core neck {s['core_neck_B_T']:.3f} T, housing wall {s['housing_B_T']:.3f} T (flux / cross-section)"]
+            if s["core_neck_B_T"] is not None
+            else []
+        ),
+        f"flux linkage    {s['flux_linkage_Wb']:.4g} Wb;  L secant {1e3 * s['inductance_secant_H']:.1f} mH, "
+        f"incremental {1e3 * s['inductance_incremental_H']:.1f} mH;  energy {1e3 * s['energy_J']:.2f} mJ",
+        f"coil            R = {g['coil_resistance_ohm']:.2f} ohm, L/R = {1e3 * s['coil_time_constant_s']:.1f} ms",
+        f"Newton          {s['newton']['iterations']} iterations, final relative residual {s['newton']['residuals'][-1]:.1e}",
+        f"time            mesh {sec['mesh']:.2f} s, assembly {sec['assembly']:.2f} s, linear solves "
+        f"{sec['linear_solve']:.2f} s, error estimate {sec['error_estimate']:.2f} s, total {sec['total']:.2f} s",
+        "",
+    ]
     lines += [f"wrote {f}" for f in s["files"]]
     return "\n".join(lines)

@@ -24,55 +24,105 @@ from .options import as_options, check_outputs
 
 def add_parser(sub):
     """Register the ``fit`` subcommand."""
-    p = sub.add_parser("fit", help="modified Bouc-Wen parameters from virtual tests of a design or measured tests",
-                       description="Identify the Spencer et al. (1997) modified Bouc-Wen parameters: per command "
-                       "level a global search and a bounded least-squares polish, then the linear laws in the "
-                       "command voltage and a joint refinement. Either from the virtual tests of a damper design "
-                       "(FEM -> maps -> virtual tests, --geometry) or from a measured-test table (--data).")
+    p = sub.add_parser(
+        "fit",
+        help="modified Bouc-Wen parameters from virtual tests of a design or measured tests",
+        description="Identify the Spencer et al. (1997) modified Bouc-Wen parameters: per command "
+        "level a global search and a bounded least-squares polish, then the linear laws in the "
+        "command voltage and a joint refinement. Either from the virtual tests of a damper design "
+        "(FEM -> maps -> virtual tests, --geometry) or from a measured-test table (--data).",
+    )
     src = p.add_mutually_exclusive_group()
     src.add_argument("--geometry", help=f"damper design file for virtual tests (default {DEFAULT_GEOMETRY})")
-    src.add_argument("--data", help="CSV of measured tests: test, t_s, x_m, F_N, V_V or I_A [, xdot_m_s]; "
-                     "separator , ; or tab (detected); units other than SI by column suffix (x_mm, F_kN, t_ms, ...), "
-                     "a unit row under the header, or --units")
-    p.add_argument("--currents", default=None, help="virtual-test coil currents [A] (default: five from 0 to the "
-                   "driver's largest, 0,0.5,1,1.5,2 for the shipped design)")
+    src.add_argument(
+        "--data",
+        help="CSV of measured tests: test, t_s, x_m, F_N, V_V or I_A [, xdot_m_s]; "
+        "separator , ; or tab (detected); units other than SI by column suffix (x_mm, F_kN, t_ms, ...), "
+        "a unit row under the header, or --units",
+    )
+    p.add_argument(
+        "--currents",
+        default=None,
+        help="virtual-test coil currents [A] (default: five from 0 to the "
+        "driver's largest, 0,0.5,1,1.5,2 for the shipped design)",
+    )
     p.add_argument("--amplitudes", default="0.015,0.0075", help="virtual-test amplitudes [m] (default 0.015,0.0075)")
     p.add_argument("--frequencies", default="2.5,1", help="virtual-test frequencies [Hz] (default 2.5,1)")
     p.add_argument("--cache", default="out/cache", help="FEM cache folder (default out/cache; 'none' disables)")
-    p.add_argument("--out", default="out/fit/damper.toml", help="parameter file to write (default out/fit/damper.toml); "
-                   "summary and figures go beside it")
-    p.add_argument("--current-max", type=float, default=None,
-                   help="--data with I_A: the driver's coil current at v_max [A] (default: the project driver's, "
-                   "2 A at 2.25 V)")
-    p.add_argument("--units", default=None,
-                   help="--data: units of the table's quantities, e.g. t=ms,x=mm,xdot=mm/s,F=kN,I=mA (t: s, ms; x: m, "
-                   "cm, mm, um; xdot: m/s, cm/s, mm/s; F: N, kN; V: V, mV; I: A, mA). A stated unit also switches "
-                   "off the plausibility check of that column")
-    p.add_argument("--command-range", default=None,
-                   help="--data: the driver's command range v_min:v_max [V] (default 0:2.25, Spencer et al. 1997)")
-    p.add_argument("--force-offset", type=float, default=None,
-                   help="--data: the force sensor's known offset [N] (a tare reading), taken out of the preload; "
-                   "without it the fitted constant force counts as preload (the two cannot be told apart)")
-    p.add_argument("--offsets", choices=("per-test", "common"), default=None,
-                   help="one force constant per test (a load cell re-zeroed between tests) or one for all "
-                   "(default: per-test with --data, common for virtual tests, which have no sensor)")
-    p.add_argument("--motion", choices=("estimated", "as-recorded"), default="estimated",
-                   help="estimated (default): each test's motion estimated from x (harmonic model, consistent x and "
-                   "xdot: noisy x/xdot do not bias the fit); as-recorded: the table's x and xdot as they are")
-    p.add_argument("--settle", type=float, default=FitOptions.settle_fraction,
-                   help=f"part of each test left out of the fit [-], 0..0.9 (default {FitOptions.settle_fraction:g})")
-    p.add_argument("--eta", type=float, default=FitOptions.eta,
-                   help=f"command-filter frequency eta [1/s]: recorded when all tests have a constant command, the "
-                   f"start of its identification when some have steps or ramps (default {FitOptions.eta:g}, "
-                   "Spencer et al. 1997)")
+    p.add_argument(
+        "--out",
+        default="out/fit/damper.toml",
+        help="parameter file to write (default out/fit/damper.toml); summary and figures go beside it",
+    )
+    p.add_argument(
+        "--current-max",
+        type=float,
+        default=None,
+        help="--data with I_A: the driver's coil current at v_max [A] (default: the project driver's, 2 A at 2.25 V)",
+    )
+    p.add_argument(
+        "--units",
+        default=None,
+        help="--data: units of the table's quantities, e.g. t=ms,x=mm,xdot=mm/s,F=kN,I=mA (t: s, ms; x: m, "
+        "cm, mm, um; xdot: m/s, cm/s, mm/s; F: N, kN; V: V, mV; I: A, mA). A stated unit also switches "
+        "off the plausibility check of that column",
+    )
+    p.add_argument(
+        "--command-range",
+        default=None,
+        help="--data: the driver's command range v_min:v_max [V] (default 0:2.25, Spencer et al. 1997)",
+    )
+    p.add_argument(
+        "--force-offset",
+        type=float,
+        default=None,
+        help="--data: the force sensor's known offset [N] (a tare reading), taken out of the preload; "
+        "without it the fitted constant force counts as preload (the two cannot be told apart)",
+    )
+    p.add_argument(
+        "--offsets",
+        choices=("per-test", "common"),
+        default=None,
+        help="one force constant per test (a load cell re-zeroed between tests) or one for all "
+        "(default: per-test with --data, common for virtual tests, which have no sensor)",
+    )
+    p.add_argument(
+        "--motion",
+        choices=("estimated", "as-recorded"),
+        default="estimated",
+        help="estimated (default): each test's motion estimated from x (harmonic model, consistent x and "
+        "xdot: noisy x/xdot do not bias the fit); as-recorded: the table's x and xdot as they are",
+    )
+    p.add_argument(
+        "--settle",
+        type=float,
+        default=FitOptions.settle_fraction,
+        help=f"part of each test left out of the fit [-], 0..0.9 (default {FitOptions.settle_fraction:g})",
+    )
+    p.add_argument(
+        "--eta",
+        type=float,
+        default=FitOptions.eta,
+        help=f"command-filter frequency eta [1/s]: recorded when all tests have a constant command, the "
+        f"start of its identification when some have steps or ramps (default {FitOptions.eta:g}, "
+        "Spencer et al. 1997)",
+    )
     p.add_argument("--seed", type=int, default=FitOptions.seed, help="seed of the global search (default 0)")
-    p.add_argument("--voltage-law", choices=("linearised", "as-given"), default=None,
-                   help="linearised: map the tests' coil currents onto 0..v_max through a calibrated driver that "
-                   "makes the hysteretic force linear in the command, so Spencer's linear laws hold through "
-                   "saturation (needs I_A); as-given: the commands as they are (default: linearised with "
-                   "--geometry, as-given with --data)")
-    p.add_argument("--max-nfev", type=int, default=FitOptions.max_nfev,
-                   help=f"residual evaluations per least-squares stage (default {FitOptions.max_nfev})")
+    p.add_argument(
+        "--voltage-law",
+        choices=("linearised", "as-given"),
+        default=None,
+        help="linearised: map the tests' coil currents onto 0..v_max through a calibrated driver that "
+        "makes the hysteretic force linear in the command, so Spencer's linear laws hold through "
+        "saturation (needs I_A); as-given: the commands as they are (default: linearised with "
+        "--geometry, as-given with --data)",
+    )
+    p.add_argument(
+        "--max-nfev",
+        type=int,
+        default=FitOptions.max_nfev,
+        help=f"residual evaluations per least-squares stage (default {FitOptions.max_nfev})",
+    )
     p.add_argument("--no-figures", action="store_true", help="skip the overlay figures")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
@@ -80,13 +130,26 @@ def add_parser(sub):
 
 def options_from(args) -> FitOptions:
     """Fit options from the command line; errors name the option."""
-    with as_options({"settle_fraction": "--settle", "current_max_A": "--current-max",
-                     "force_offset_N": "--force-offset"}):
-        check_fit_options(settle_fraction=args.settle, eta=args.eta, seed=args.seed, max_nfev=args.max_nfev,
-                          current_max_A=args.current_max, force_offset_N=args.force_offset)
+    with as_options(
+        {"settle_fraction": "--settle", "current_max_A": "--current-max", "force_offset_N": "--force-offset"}
+    ):
+        check_fit_options(
+            settle_fraction=args.settle,
+            eta=args.eta,
+            seed=args.seed,
+            max_nfev=args.max_nfev,
+            current_max_A=args.current_max,
+            force_offset_N=args.force_offset,
+        )
     command = args.voltage_law or ("as-given" if args.data else "linearised")
-    return FitOptions(settle_fraction=args.settle, eta=args.eta, seed=args.seed, max_nfev=args.max_nfev,
-                      command=command, offsets=args.offsets or ("per-test" if args.data else "common"))
+    return FitOptions(
+        settle_fraction=args.settle,
+        eta=args.eta,
+        seed=args.seed,
+        max_nfev=args.max_nfev,
+        command=command,
+        offsets=args.offsets or ("per-test" if args.data else "common"),
+    )
 
 
 def command_range(text):
@@ -94,11 +157,13 @@ def command_range(text):
     try:
         lo, hi = (float(p) for p in str(text).split(":"))
     except ValueError:
-        raise InputError(f"expected v_min:v_max in volts, e.g. 0:5, got {text!r}", source="command line",
-                         field="--command-range") from None
+        raise InputError(
+            f"expected v_min:v_max in volts, e.g. 0:5, got {text!r}", source="command line", field="--command-range"
+        ) from None
     if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
-        raise InputError(f"need 0 <= v_min < v_max, finite, got {text!r}", source="command line",
-                         field="--command-range")
+        raise InputError(
+            f"need 0 <= v_min < v_max, finite, got {text!r}", source="command line", field="--command-range"
+        )
     return lo, hi
 
 
@@ -118,8 +183,9 @@ def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     start = time.perf_counter()
     options = options_from(args)
-    check_outputs(folders=[(None if args.data or args.cache == "none" else args.cache, "--cache")],
-                  files=[(args.out, "--out")])
+    check_outputs(
+        folders=[(None if args.data or args.cache == "none" else args.cache, "--cache")], files=[(args.out, "--out")]
+    )
     say = (lambda m: None) if args.json else (lambda m: print(f"  {m}", file=sys.stderr))
     stages = {}
     if args.data:
@@ -131,12 +197,18 @@ def run(args: argparse.Namespace) -> int:
 
             lo, hi = command_range(args.command_range) if args.command_range else (0.0, 2.25)
             try:
-                driver = CurrentDriver(current_max_A=args.current_max or CurrentDriver.current_max_A, v_min=lo,
-                                       v_max=hi)
+                driver = CurrentDriver(
+                    current_max_A=args.current_max or CurrentDriver.current_max_A, v_min=lo, v_max=hi
+                )
             except InputError as exc:
                 raise InputError(exc.message, source="command line", field="--current-max") from None
-        source = {"kind": "measured tests", "file": str(args.data), "file_sha256": file_hash(args.data),
-                  "units": table.attrs.get("units", {}), "separator": table.attrs.get("separator", ",")}
+        source = {
+            "kind": "measured tests",
+            "file": str(args.data),
+            "file_sha256": file_hash(args.data),
+            "units": table.attrs.get("units", {}),
+            "separator": table.attrs.get("separator", ","),
+        }
     else:
         for option in ("units", "command_range", "force_offset"):
             if getattr(args, option) is not None:
@@ -144,24 +216,45 @@ def run(args: argparse.Namespace) -> int:
         table, driver, source = virtual_tests(args, say)
     stages["tests"] = time.perf_counter() - start
     if args.force_offset is not None and not np.isfinite(args.force_offset):
-        raise InputError(f"must be a finite force [N], got {args.force_offset!r}", source="command line",
-                         field="--force-offset")
+        raise InputError(
+            f"must be a finite force [N], got {args.force_offset!r}", source="command line", field="--force-offset"
+        )
     out = Path(args.out)
     with output_set(out.parent, name=out.stem) as outputs:  # the file and those beside it, as one set
-        result, metadata, files = fit_table(table, outputs.staging / out.name, source, driver=driver,
-                                            options=options, figures=not args.no_figures, progress=say,
-                                            force_offset=args.force_offset, motion=args.motion)
+        result, metadata, files = fit_table(
+            table,
+            outputs.staging / out.name,
+            source,
+            driver=driver,
+            options=options,
+            figures=not args.no_figures,
+            progress=say,
+            force_offset=args.force_offset,
+            motion=args.motion,
+        )
     files = outputs.final(files)
     for warning in result.warnings:
         print(f"mrdesign fit: warning: {warning}", file=sys.stderr)
     stages["fit"] = result.seconds["total"]
     stages["total"] = time.perf_counter() - start
     if args.json:
-        print(json.dumps({"parameters": result.parameters.to_dict(), "preload_f0_N": metadata["preload_f0_N"],
-                          "force_offset_N": metadata["force_offset_N"], "nrmse": result.nrmse,
-                          "intervals_95": metadata["intervals_95"], "warnings": result.warnings,
-                          "poorly_identifiable": metadata["poorly_identifiable"], "seconds": stages,
-                          "files": [str(f) for f in files]}, indent=2, default=float))
+        print(
+            json.dumps(
+                {
+                    "parameters": result.parameters.to_dict(),
+                    "preload_f0_N": metadata["preload_f0_N"],
+                    "force_offset_N": metadata["force_offset_N"],
+                    "nrmse": result.nrmse,
+                    "intervals_95": metadata["intervals_95"],
+                    "warnings": result.warnings,
+                    "poorly_identifiable": metadata["poorly_identifiable"],
+                    "seconds": stages,
+                    "files": [str(f) for f in files],
+                },
+                indent=2,
+                default=float,
+            )
+        )
     else:
         print(format_summary(result, metadata))
         print(f"\nstages: tests {stages['tests']:.1f} s, fit {stages['fit']:.1f} s, total {stages['total']:.1f} s")

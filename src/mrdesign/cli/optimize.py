@@ -14,11 +14,14 @@ from .sweep import add_cluster_options, check_cluster_options
 
 def add_parser(sub):
     """Register the ``optimize`` subcommand."""
-    p = sub.add_parser("optimize", help="optimal damper design (differential evolution, each generation a batch "
-                       "of Dask tasks)", description="Find the design-file values within their bounds that meet "
-                       "the study's constraints (force at full current, off-state force, envelope, L/R ...) and "
-                       "minimise or maximise its objective (dynamic range, coil power ...); report the optimum "
-                       "and each constraint's margin.")
+    p = sub.add_parser(
+        "optimize",
+        help="optimal damper design (differential evolution, each generation a batch of Dask tasks)",
+        description="Find the design-file values within their bounds that meet "
+        "the study's constraints (force at full current, off-state force, envelope, L/R ...) and "
+        "minimise or maximise its objective (dynamic range, coil power ...); report the optimum "
+        "and each constraint's margin.",
+    )
     p.add_argument("study", help="study TOML file, e.g. pipelines/washer-optimize.toml")
     p.add_argument("--out", default=None, help="output folder (default out/<study name>)")
     add_cluster_options(p)
@@ -41,13 +44,26 @@ def run(args: argparse.Namespace) -> int:
     with output_set(out) as outputs:
         files = outputs.final(write_optimum(result, study, outputs.staging))
     if args.json:
-        print(json.dumps({"optimum": result.values, "objective": result.row[study.objective],
-                          "margins": result.margins, "evaluations": len(result.evaluations),
-                          "seconds": result.seconds, "files": [str(f) for f in files]}, indent=2, default=float))
+        print(
+            json.dumps(
+                {
+                    "optimum": result.values,
+                    "objective": result.row[study.objective],
+                    "margins": result.margins,
+                    "evaluations": len(result.evaluations),
+                    "seconds": result.seconds,
+                    "files": [str(f) for f in files],
+                },
+                indent=2,
+                default=float,
+            )
+        )
         return 0
     sense = "minimised" if study.sense > 0 else "maximised"
-    print(f"mrdesign optimize: {study.name}: {len(result.evaluations)} designs in {result.generations} generations, "
-          f"{result.seconds:.1f} s; {study.objective} {sense}: {result.row[study.objective]:.4g}")
+    print(
+        f"mrdesign optimize: {study.name}: {len(result.evaluations)} designs in {result.generations} generations, "
+        f"{result.seconds:.1f} s; {study.objective} {sense}: {result.row[study.objective]:.4g}"
+    )
     _print_optimum(result.values, "constraint margins (relative to the limit; 0 = active):", result.margins, files)
     return 0
 
@@ -64,15 +80,32 @@ def _run_chain(args) -> int:
     with output_set(out) as outputs:  # the results as one set (the points' cache in out stays for resumes)
         files = outputs.final(write_chain_optimum(result, study, outputs.staging))
     if args.json:
-        print(json.dumps({"optimum": result.values, "J": result.objective, "margins": result.margins,
-                          "evaluations": len(result.evaluations), "seconds": result.seconds,
-                          "files": [str(f) for f in files]}, indent=2, default=float))
+        print(
+            json.dumps(
+                {
+                    "optimum": result.values,
+                    "J": result.objective,
+                    "margins": result.margins,
+                    "evaluations": len(result.evaluations),
+                    "seconds": result.seconds,
+                    "files": [str(f) for f in files],
+                },
+                indent=2,
+                default=float,
+            )
+        )
         return 0
-    print(f"mrdesign optimize: {study.name}: {len(result.evaluations)} points in {result.generations} generations, "
-          f"{result.seconds:.1f} s ({result.cpu_seconds:.0f} s CPU in the points); J = {result.objective:.4g} "
-          f"(baseline {sum(t['weight'] for t in study.terms.values()):g})")
-    _print_optimum(result.values, "constraint margins of the optimum, re-evaluated without the cache (0 = active):",
-                   result.margins, files)
+    print(
+        f"mrdesign optimize: {study.name}: {len(result.evaluations)} points in {result.generations} generations, "
+        f"{result.seconds:.1f} s ({result.cpu_seconds:.0f} s CPU in the points); J = {result.objective:.4g} "
+        f"(baseline {sum(t['weight'] for t in study.terms.values()):g})"
+    )
+    _print_optimum(
+        result.values,
+        "constraint margins of the optimum, re-evaluated without the cache (0 = active):",
+        result.margins,
+        files,
+    )
     return 0
 
 

@@ -15,6 +15,7 @@ from ..errors import InputError
 from ..io import check_output_folder
 from ..schema import Problems
 
+
 @contextlib.contextmanager
 def as_options(flags: dict):
     """Re-raise a library error about arguments as one about options: ``flags`` maps a parameter name to its

@@ -13,14 +13,22 @@ from ..pipeline.memo import ORDER, unchanged_run
 
 def add_parser(sub):
     """Register the ``run`` subcommand."""
-    p = sub.add_parser("run", help="run a pipeline file: FEM -> maps -> fit -> machine -> report.html, cached "
-                       "per stage", description="Run the stages of a pipeline file (pipelines/*.toml). Each "
-                       "stage's result is kept under a hash of its inputs (settings, file contents, version, "
-                       "earlier stages), so a re-run recomputes only what changed and an interrupted run resumes.")
+    p = sub.add_parser(
+        "run",
+        help="run a pipeline file: FEM -> maps -> fit -> machine -> report.html, cached per stage",
+        description="Run the stages of a pipeline file (pipelines/*.toml). Each "
+        "stage's result is kept under a hash of its inputs (settings, file contents, version, "
+        "earlier stages), so a re-run recomputes only what changed and an interrupted run resumes.",
+    )
     p.add_argument("pipeline", help="pipeline TOML file, e.g. pipelines/washer-case-study.toml")
     p.add_argument("--out", default=None, help="output folder (default out/<pipeline name>)")
-    p.add_argument("--force", choices=ORDER, default=None, metavar="STAGE",
-                   help=f"recompute this stage and all after it ({', '.join(ORDER)})")
+    p.add_argument(
+        "--force",
+        choices=ORDER,
+        default=None,
+        metavar="STAGE",
+        help=f"recompute this stage and all after it ({', '.join(ORDER)})",
+    )
     p.add_argument("--dry-run", action="store_true", help="print what would run and why, compute nothing")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
@@ -43,8 +51,11 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run:
         plans = plan(pipe, out, args.force)
         if args.json:
-            print(json.dumps([{"stage": p.stage, "run": p.run, "reason": p.reason, "key": p.key} for p in plans],
-                             indent=2))
+            print(
+                json.dumps(
+                    [{"stage": p.stage, "run": p.run, "reason": p.reason, "key": p.key} for p in plans], indent=2
+                )
+            )
         else:
             print(f"mrdesign run --dry-run: {pipe.name} -> {out}")
             for p in plans:
@@ -54,12 +65,24 @@ def run(args: argparse.Namespace) -> int:
     result = run_pipeline(pipe, out, force=args.force, progress=say)
     total = time.perf_counter() - start
     if args.json:
-        print(json.dumps({"out": str(out), "status": result.status, "seconds": result.seconds,
-                          "seconds_total": total, "report": str(result.report)}, indent=2))
+        print(
+            json.dumps(
+                {
+                    "out": str(out),
+                    "status": result.status,
+                    "seconds": result.seconds,
+                    "seconds_total": total,
+                    "report": str(result.report),
+                },
+                indent=2,
+            )
+        )
     else:
         ran = [s for s, v in result.status.items() if v == "ran"]
-        print(f"mrdesign run: {pipe.name}: ran {', '.join(ran) or 'nothing'}; cached "
-              f"{', '.join(s for s, v in result.status.items() if v == 'cached') or 'nothing'}; {total:.1f} s")
+        print(
+            f"mrdesign run: {pipe.name}: ran {', '.join(ran) or 'nothing'}; cached "
+            f"{', '.join(s for s, v in result.status.items() if v == 'cached') or 'nothing'}; {total:.1f} s"
+        )
         if result.report:
             print(f"wrote {result.report}")
     return 0
@@ -69,8 +92,11 @@ def _print_unchanged(args, out: Path, name: str, keys: dict, start: float) -> in
     """What a run or a dry run prints when every stage is finished under its current key."""
     if args.dry_run:
         if args.json:
-            print(json.dumps([{"stage": s, "run": False, "reason": "cached", "key": k} for s, k in keys.items()],
-                             indent=2))
+            print(
+                json.dumps(
+                    [{"stage": s, "run": False, "reason": "cached", "key": k} for s, k in keys.items()], indent=2
+                )
+            )
         else:
             print(f"mrdesign run --dry-run: {name} -> {out}")
             for stage, key in keys.items():
@@ -79,8 +105,18 @@ def _print_unchanged(args, out: Path, name: str, keys: dict, start: float) -> in
     report = out / "report.html" if "report" in keys else None
     total = time.perf_counter() - start
     if args.json:
-        print(json.dumps({"out": str(out), "status": {s: "cached" for s in keys}, "seconds": {},
-                          "seconds_total": total, "report": str(report)}, indent=2))
+        print(
+            json.dumps(
+                {
+                    "out": str(out),
+                    "status": {s: "cached" for s in keys},
+                    "seconds": {},
+                    "seconds_total": total,
+                    "report": str(report),
+                },
+                indent=2,
+            )
+        )
         return 0
     for stage, key in keys.items():
         print(f"  {stage}: cached ({key[:12]})", file=sys.stderr, flush=True)

@@ -28,9 +28,12 @@ from ..io import read_toml
 from ..machine.simulate import DEFAULT_RTOL
 
 QUANTITIES = {
-    "tub_lateral_m": "tub lateral displacement [mm]", "tub_vertical_m": "tub vertical displacement [mm]",
-    "tub_horizontal_m": "tub horizontal displacement [mm]", "case_lateral_m": "case lateral displacement [mm]",
-    "case_vertical_m": "case vertical displacement [mm]", "case_horizontal_m": "case horizontal displacement [mm]",
+    "tub_lateral_m": "tub lateral displacement [mm]",
+    "tub_vertical_m": "tub vertical displacement [mm]",
+    "tub_horizontal_m": "tub horizontal displacement [mm]",
+    "case_lateral_m": "case lateral displacement [mm]",
+    "case_vertical_m": "case vertical displacement [mm]",
+    "case_horizontal_m": "case horizontal displacement [mm]",
     "tub_rel_lateral_m": "tub lateral displacement relative to the case [mm]",
     "tub_rel_vertical_m": "tub vertical displacement relative to the case [mm]",
     "tub_rel_horizontal_m": "tub horizontal displacement relative to the case [mm]",
@@ -55,9 +58,14 @@ def damper_electrics(damper_file=None) -> tuple[CurrentDriver, float, str]:
     info, source = meta.get("driver", {}), meta.get("source", {})
     if "coil_resistance_ohm" not in source or "current_max_A" not in info:
         return default
-    driver = CurrentDriver(current_max_A=info["current_max_A"], v_min=info.get("v_min_V", 0.0),
-                           v_max=info.get("v_max_V", 2.25), calibration_V=tuple(info.get("calibration_V", ())),
-                           calibration_A=tuple(info.get("calibration_A", ())), source=str(damper_file))
+    driver = CurrentDriver(
+        current_max_A=info["current_max_A"],
+        v_min=info.get("v_min_V", 0.0),
+        v_max=info.get("v_max_V", 2.25),
+        calibration_V=tuple(info.get("calibration_V", ())),
+        calibration_A=tuple(info.get("calibration_A", ())),
+        source=str(damper_file),
+    )
     return driver, float(source["coil_resistance_ohm"]), f"coil and driver recorded in {damper_file}"
 
 
@@ -139,19 +147,31 @@ def run_case(case: Case):
         controller = Sensed(controller, case.noise, case.delay_samples, case.seed)
     duration = float(cfg["spin_profile"]["t"][-1]) if case.duration_s is None else case.duration_s
     n = model.n_dampers
-    at_rest = Sensors(**{f.name: (0.0 if f.type in ("float", float) else
-                                  np.zeros((n, 3)) if f.name.startswith("tub_") else np.zeros(n))
-                         for f in dataclasses.fields(Sensors)})
+    at_rest = Sensors(
+        **{
+            f.name: (
+                0.0 if f.type in ("float", float) else np.zeros((n, 3)) if f.name.startswith("tub_") else np.zeros(n)
+            )
+            for f in dataclasses.fields(Sensors)
+        }
+    )
     v0 = controller(at_rest)  # the equilibrium is taken at the controller's first command
     controller.reset()
     y_eq = static_equilibrium(model, v0)
     modes = modal_analysis(model, y_eq)
     if isinstance(controller, Passive):  # a constant command needs no sampled controller: one compiled loop
-        result = simulate(model, duration, voltage=v0, rtol=case.rtol, initial_state=y_eq,
-                          restart_rate=case.control_rate_Hz)
+        result = simulate(
+            model, duration, voltage=v0, rtol=case.rtol, initial_state=y_eq, restart_rate=case.control_rate_Hz
+        )
     else:
-        result = simulate(model, duration, controller=controller, rtol=case.rtol,
-                          control_rate=case.control_rate_Hz, initial_state=y_eq)
+        result = simulate(
+            model,
+            duration,
+            controller=controller,
+            rtol=case.rtol,
+            control_rate=case.control_rate_Hz,
+            initial_state=y_eq,
+        )
     table = time_history(result)
     summary = summarise(result, table, modes)
     summary["controller"] = case.controller
@@ -212,8 +232,12 @@ def _watch_parent(parent_pid):
     threading.Thread(target=watch, daemon=True).start()
 
 
-def metrics(runs: dict, driver: CurrentDriver = CurrentDriver(), coil_resistance_ohm: float = RD1005_COIL_OHM,
-            reference: str = "off") -> pd.DataFrame:
+def metrics(
+    runs: dict,
+    driver: CurrentDriver = CurrentDriver(),
+    coil_resistance_ohm: float = RD1005_COIL_OHM,
+    reference: str = "off",
+) -> pd.DataFrame:
     """The comparison table: one row per (case, window, metric), with the change against ``reference``.
 
     Parameters
@@ -250,8 +274,9 @@ def metrics(runs: dict, driver: CurrentDriver = CurrentDriver(), coil_resistance
                 values[f"{label}_peak_{unit}"] = scale * float(np.max(np.abs(x)))
                 values[f"{label}_rms_{unit}"] = scale * float(np.sqrt(np.mean((x - x.mean()) ** 2)))
             for body in ("tub", "case", "tub_rel"):  # the magnitude of the displacement vector
-                norm = np.sqrt(sum(part[f"{body}_{d}_m"].to_numpy() ** 2 for d in ("lateral", "vertical",
-                                                                                  "horizontal")))
+                norm = np.sqrt(
+                    sum(part[f"{body}_{d}_m"].to_numpy() ** 2 for d in ("lateral", "vertical", "horizontal"))
+                )
                 values[f"{body}_total_peak_mm"] = 1e3 * float(norm.max())
             forces = part.filter(regex=r"^damper\d+_force_N$").to_numpy()
             volts = part[dampers].to_numpy()
@@ -260,8 +285,9 @@ def metrics(runs: dict, driver: CurrentDriver = CurrentDriver(), coil_resistance
             values["command_mean_V"] = float(volts.mean())
             values["damper_dissipation_J"] = float(part["work_dampers_J"].iloc[-1] - part["work_dampers_J"].iloc[0])
             current = driver.current(np.clip(volts, driver.v_min, driver.v_max))
-            values["coil_energy_J"] = float(np.trapezoid(coil_resistance_ohm * np.sum(current**2, axis=1),
-                                                         part["t_s"].to_numpy()))
+            values["coil_energy_J"] = float(
+                np.trapezoid(coil_resistance_ohm * np.sum(current**2, axis=1), part["t_s"].to_numpy())
+            )
             values["walking_mm"] = 1e3 * float(part["case_walk_m"].iloc[-1])
             rows += [(name, window, k, v) for k, v in values.items()]
     result = pd.DataFrame(rows, columns=["case", "window", "metric", "value"])
@@ -280,8 +306,12 @@ def markdown(table: pd.DataFrame) -> str:
         wide = rows.pivot(index="metric", columns="case", values="value")
         change = rows.pivot(index="metric", columns="case", values="change_pct")
         cases = list(dict.fromkeys(rows["case"]))
-        lines = [f"### {window.replace('_', ' ')}", "", "| metric | " + " | ".join(cases) + " |",
-                 "| --- |" + " --- |" * len(cases)]
+        lines = [
+            f"### {window.replace('_', ' ')}",
+            "",
+            "| metric | " + " | ".join(cases) + " |",
+            "| --- |" + " --- |" * len(cases),
+        ]
         for metric in dict.fromkeys(rows["metric"]):
             cells = []
             for case in cases:

@@ -50,11 +50,11 @@ class Limits:
 
     def __post_init__(self):
         if not (np.isfinite(self.v_min) and np.isfinite(self.v_max) and 0 <= self.v_min < self.v_max):
-            raise InputError(f"need 0 <= v_min < v_max [V], got {self.v_min!r}, {self.v_max!r}", source="controller",
-                             field="v_max")
+            raise InputError(
+                f"need 0 <= v_min < v_max [V], got {self.v_min!r}, {self.v_max!r}", source="controller", field="v_max"
+            )
         if not (np.isfinite(self.dt) and 0 < self.dt <= 0.1):
-            raise InputError(f"sample period must be in (0, 0.1] s, got {self.dt!r}", source="controller",
-                             field="dt")
+            raise InputError(f"sample period must be in (0, 0.1] s, got {self.dt!r}", source="controller", field="dt")
 
     def clip(self, volts):
         """The command clipped to the range v_min…v_max [V]."""
@@ -106,8 +106,11 @@ def _signals(sensors, needs_force=False) -> np.ndarray:
     if force is not None:
         out[ROW_FORCE] = force
     elif needs_force:
-        raise InputError("the clipped-optimal law needs the measured damper force (sensors.damper_force_N)",
-                         source="controller", field="damper_force_N")
+        raise InputError(
+            "the clipped-optimal law needs the measured damper force (sensors.damper_force_N)",
+            source="controller",
+            field="damper_force_N",
+        )
     return out
 
 
@@ -188,7 +191,7 @@ class Controller:
             return None
         n = (self._state.size - HEADER - self.memory_size(0)) // (4 + n_fields)
         base = HEADER + 4 * n + self.memory_size(0) + k * n
-        return self._state[base:base + n]
+        return self._state[base : base + n]
 
     def __call__(self, sensors) -> np.ndarray:
         return self.limits.clip(self.command(sensors))
@@ -207,8 +210,11 @@ class Passive(Controller):
     def __init__(self, voltage: float, limits: Limits = Limits()):
         super().__init__(limits)
         if not (limits.v_min <= voltage <= limits.v_max):
-            raise InputError(f"must lie in {limits.v_min:g}…{limits.v_max:g} V, got {voltage!r}",
-                             source="controller", field="voltage")
+            raise InputError(
+                f"must lie in {limits.v_min:g}…{limits.v_max:g} V, got {voltage!r}",
+                source="controller",
+                field="voltage",
+            )
         self.voltage = float(voltage)
         self.name = f"passive {voltage:g} V"
 
@@ -275,8 +281,9 @@ class PIDVoltage(Controller):
 
     law = staticmethod(_pid_law)
 
-    def __init__(self, kp, ki, kd=0.0, signal="stroke", setpoint=0.0, derivative_filter_s=5e-3,
-                 limits: Limits = Limits()):
+    def __init__(
+        self, kp, ki, kd=0.0, signal="stroke", setpoint=0.0, derivative_filter_s=5e-3, limits: Limits = Limits()
+    ):
         super().__init__(limits)
         for label, value in (("kp", kp), ("ki", ki), ("kd", kd), ("setpoint", setpoint)):
             if not (np.isfinite(value) and value >= 0):
@@ -514,8 +521,9 @@ class VibrationScheduled(Controller):
     def __init__(self, threshold_m=0.004, v_in=V_MAX, v_out=0.0, decay_s=0.5, release=0.7, limits: Limits = Limits()):
         super().__init__(limits)
         if not (threshold_m > 0 and 0 < release <= 1 and decay_s > 0):
-            raise InputError("need threshold_m > 0, decay_s > 0 and 0 < release <= 1", source="controller",
-                             field="threshold_m")
+            raise InputError(
+                "need threshold_m > 0, decay_s > 0 and 0 < release <= 1", source="controller", field="threshold_m"
+            )
         self.threshold, self.v_in, self.v_out = float(threshold_m), float(v_in), float(v_out)
         self.decay, self.release = float(decay_s), float(release)
         self.reset()

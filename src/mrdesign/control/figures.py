@@ -15,8 +15,11 @@ from .compare import QUANTITIES, end_with_parent
 
 def comparison_quantities(table) -> dict:
     """{column: label} of the compared quantities present in a time history."""
-    accel = {c: f"case acceleration along damper {c[len('case_accel_damper'):-len('_m_s2')]} [m/s²]"
-             for c in table.columns if c.startswith("case_accel_damper")}
+    accel = {
+        c: f"case acceleration along damper {c[len('case_accel_damper') : -len('_m_s2')]} [m/s²]"
+        for c in table.columns
+        if c.startswith("case_accel_damper")
+    }
     return {**QUANTITIES, **accel}
 
 
@@ -74,8 +77,10 @@ def write_comparison_figures(runs: dict, out, jobs: int = 2) -> list:
     tasks = []
     for column, label in comparison_quantities(next(iter(runs.values()))[0]).items():
         stem = column[:-2] if column.endswith("_m") else column[:-5]
-        tasks += [("overlay", column, label, out / f"{stem}.png"),
-                  ("panels", column, label, out / f"{stem}_panels.png")]
+        tasks += [
+            ("overlay", column, label, out / f"{stem}.png"),
+            ("panels", column, label, out / f"{stem}_panels.png"),
+        ]
     if jobs > 1 and len(tasks) > 1 and "fork" in multiprocessing.get_all_start_methods():
         global _RUNS
         _RUNS = runs

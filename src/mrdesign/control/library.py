@@ -8,14 +8,29 @@ from pathlib import Path
 from ..errors import InputError
 from ..io import read_toml
 from ..schema import OMIT, AnyTable, Choice, Number, Problems, check_table
-from .controllers import (SIGNALS, V_MAX, Limits, Passive, PIDVoltage, PIForceClippedOptimal, Skyhook, SpeedScheduled,
-                          VibrationScheduled)
+from .controllers import (
+    SIGNALS,
+    V_MAX,
+    Limits,
+    Passive,
+    PIDVoltage,
+    PIForceClippedOptimal,
+    Skyhook,
+    SpeedScheduled,
+    VibrationScheduled,
+)
 
 DEFAULT_GAINS = Path(__file__).parent / "data" / "gains.toml"
 
-_CLASSES = {"pi": PIDVoltage, "pid": PIDVoltage, "pi-force": PIForceClippedOptimal, "skyhook": Skyhook,
-            "skyhook-continuous": Skyhook, "speed-scheduled": SpeedScheduled,
-            "vibration-scheduled": VibrationScheduled}
+_CLASSES = {
+    "pi": PIDVoltage,
+    "pid": PIDVoltage,
+    "pi-force": PIForceClippedOptimal,
+    "skyhook": Skyhook,
+    "skyhook-continuous": Skyhook,
+    "speed-scheduled": SpeedScheduled,
+    "vibration-scheduled": VibrationScheduled,
+}
 NAMES = ("off", "on") + tuple(_CLASSES)
 
 
@@ -23,20 +38,40 @@ def _gain(unit, high, low=0.0, low_open=False, shape="scalar"):
     return Number(unit, low=low, high=high, low_open=low_open, shape=shape, default=OMIT)
 
 
-_PID = {"kp": _gain("V/unit", 1e8), "ki": _gain("V/(unit s)", 1e10), "kd": _gain("V s/unit", 1e8),
-        "signal": Choice(options=SIGNALS, default=OMIT), "setpoint": _gain("unit", 10.0),
-        "derivative_filter_s": _gain("s", 100.0, low_open=True)}
+_PID = {
+    "kp": _gain("V/unit", 1e8),
+    "ki": _gain("V/(unit s)", 1e10),
+    "kd": _gain("V s/unit", 1e8),
+    "signal": Choice(options=SIGNALS, default=OMIT),
+    "setpoint": _gain("unit", 10.0),
+    "derivative_filter_s": _gain("s", 100.0, low_open=True),
+}
 _SKYHOOK = {"mode": Choice(options=("on-off", "continuous"), default=OMIT), "gain": _gain("V s/m", 1e8, low_open=True)}
 GAINS_SCHEMA = {
-    "pi": _PID, "pid": _PID,
-    "pi-force": {"kp": _gain("N s/m", 1e9), "ki": _gain("N/m", 1e10), "signal": Choice(options=SIGNALS, default=OMIT),
-                 "leak_s": _gain("s", 1e4, low_open=True), "integral_limit": _gain("unit s", 1e3, low_open=True)},
-    "skyhook": _SKYHOOK, "skyhook-continuous": _SKYHOOK,
-    "speed-scheduled": {"band_rpm": Number("rpm", low=0, high=1e5, shape="list", max_length=2, default=OMIT),
-                        "v_in": _gain("V", 1000.0), "v_out": _gain("V", 1000.0), "hysteresis_rpm": _gain("rpm", 1e4)},
-    "vibration-scheduled": {"threshold_m": _gain("m", 1.0, low_open=True), "v_in": _gain("V", 1000.0),
-                            "v_out": _gain("V", 1000.0), "decay_s": _gain("s", 1e4, low_open=True),
-                            "release": Number("-", low=0, high=1, low_open=True, default=OMIT)},
+    "pi": _PID,
+    "pid": _PID,
+    "pi-force": {
+        "kp": _gain("N s/m", 1e9),
+        "ki": _gain("N/m", 1e10),
+        "signal": Choice(options=SIGNALS, default=OMIT),
+        "leak_s": _gain("s", 1e4, low_open=True),
+        "integral_limit": _gain("unit s", 1e3, low_open=True),
+    },
+    "skyhook": _SKYHOOK,
+    "skyhook-continuous": _SKYHOOK,
+    "speed-scheduled": {
+        "band_rpm": Number("rpm", low=0, high=1e5, shape="list", max_length=2, default=OMIT),
+        "v_in": _gain("V", 1000.0),
+        "v_out": _gain("V", 1000.0),
+        "hysteresis_rpm": _gain("rpm", 1e4),
+    },
+    "vibration-scheduled": {
+        "threshold_m": _gain("m", 1.0, low_open=True),
+        "v_in": _gain("V", 1000.0),
+        "v_out": _gain("V", 1000.0),
+        "decay_s": _gain("s", 1e4, low_open=True),
+        "release": Number("-", low=0, high=1, low_open=True, default=OMIT),
+    },
 }
 """Controller section -> key -> :class:`~mrdesign.schema.Field`: the keys, units and ranges of a gains file
 (a missing key takes the controller's default)."""

@@ -14,8 +14,15 @@ import numpy as np
 from ..errors import InputError
 from .controllers import Controller
 
-NOISY_FIELDS = ("stroke_m", "stroke_velocity_m_s", "tub_displacement_m", "tub_velocity_m_s", "case_accel_m_s2",
-                "damper_force_N", "drum_speed_rpm")
+NOISY_FIELDS = (
+    "stroke_m",
+    "stroke_velocity_m_s",
+    "tub_displacement_m",
+    "tub_velocity_m_s",
+    "case_accel_m_s2",
+    "damper_force_N",
+    "drum_speed_rpm",
+)
 
 
 class Sensed(Controller):
@@ -41,11 +48,13 @@ class Sensed(Controller):
             if key not in NOISY_FIELDS:
                 raise InputError(f"unknown sensor; allowed: {NOISY_FIELDS}", source="sensor noise", field=key)
             if not (np.isfinite(sigma) and sigma >= 0):
-                raise InputError(f"standard deviation must be a finite number >= 0, got {sigma!r}",
-                                 source="sensor noise", field=key)
+                raise InputError(
+                    f"standard deviation must be a finite number >= 0, got {sigma!r}", source="sensor noise", field=key
+                )
         if int(delay_samples) != delay_samples or delay_samples < 0:
-            raise InputError(f"must be a whole number >= 0, got {delay_samples!r}", source="sensors",
-                             field="delay_samples")
+            raise InputError(
+                f"must be a whole number >= 0, got {delay_samples!r}", source="sensors", field="delay_samples"
+            )
         self.inner, self.noise, self.delay, self.seed = controller, noise, int(delay_samples), seed
         self.name = controller.name
         self.reset()

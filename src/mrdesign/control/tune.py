@@ -71,17 +71,27 @@ class Gain:
 TUNABLE = {
     # PI of the stroke amplitude above a setpoint, as the command voltage: 2.25 V at 0.2 mm .. 23 cm for kp
     "pi": (Gain("kp", 10.0, 1e4, "V/m"), Gain("ki", 1.0, 1e5, "V/(m s)"), Gain("setpoint", 1e-4, 1e-2, "m")),
-    "pid": (Gain("kp", 10.0, 1e4, "V/m"), Gain("ki", 1.0, 1e5, "V/(m s)"), Gain("kd", 1e-2, 100.0, "V s/m"),
-            Gain("setpoint", 1e-4, 1e-2, "m")),
+    "pid": (
+        Gain("kp", 10.0, 1e4, "V/m"),
+        Gain("ki", 1.0, 1e5, "V/(m s)"),
+        Gain("kd", 1e-2, 100.0, "V s/m"),
+        Gain("setpoint", 1e-4, 1e-2, "m"),
+    ),
     # force demand on the stroke velocity and its integral; the reference dampers give 10-300 N
     "pi-force": (Gain("kp", 50.0, 1e5, "N s/m"), Gain("ki", 100.0, 1e6, "N/m")),
     # full command from 2 mm/s (1000 V s/m) to 2 m/s (1 V s/m) of absolute tub velocity
     "skyhook-continuous": (Gain("gain", 1.0, 1000.0, "V s/m"),),
     # the band edges stay apart (low <= 90 < 100 <= high), so the band is never empty
-    "speed-scheduled": (Gain("band_rpm", 10.0, 90.0, "rpm", 0), Gain("band_rpm", 100.0, 400.0, "rpm", 1),
-                        Gain("v_in", 0.1, V_MAX, "V")),
-    "vibration-scheduled": (Gain("threshold_m", 2e-4, 2e-2, "m"), Gain("decay_s", 0.02, 5.0, "s"),
-                            Gain("v_in", 0.1, V_MAX, "V")),
+    "speed-scheduled": (
+        Gain("band_rpm", 10.0, 90.0, "rpm", 0),
+        Gain("band_rpm", 100.0, 400.0, "rpm", 1),
+        Gain("v_in", 0.1, V_MAX, "V"),
+    ),
+    "vibration-scheduled": (
+        Gain("threshold_m", 2e-4, 2e-2, "m"),
+        Gain("decay_s", 0.02, 5.0, "s"),
+        Gain("v_in", 0.1, V_MAX, "V"),
+    ),
 }
 """Tuned gains per controller with their search bounds (every other key of a section is kept as in the file)."""
 
@@ -92,8 +102,10 @@ PI clipped-optimal 3.888 -> 2.729 / 2.816 (Nelder-Mead); continuous skyhook (one
 Nelder-Mead converged in 16 simulations. The cost has plateaus (a setpoint the motion never reaches is
 passive-off, saturated gains are passive-on) where a local search can stall; a small seeded population
 does not."""
-COST = ("J = peak|tub displacement| / that of passive-off + W * RMS(case acceleration along the dampers) / that "
-        "of passive-off, over the resonance passage")
+COST = (
+    "J = peak|tub displacement| / that of passive-off + W * RMS(case acceleration along the dampers) / that "
+    "of passive-off, over the resonance passage"
+)
 DURATION_MARGIN_S = 0.5
 """Simulated time beyond the end of the resonance window by default [s]."""
 FAILED_COST = 1e3
@@ -118,24 +130,32 @@ def passage_measures(table, window) -> dict:
     t = table["t_s"].to_numpy()
     sel = (t >= window["t_start_s"]) & (t <= min(window["t_end_s"], t[-1]))
     if sel.sum() < 2:
-        raise InputError(f"the run ends at {t[-1]:g} s, before the resonance window "
-                         f"({window['t_start_s']:.3g}-{window['t_end_s']:.3g} s) has two samples", field="duration")
+        raise InputError(
+            f"the run ends at {t[-1]:g} s, before the resonance window "
+            f"({window['t_start_s']:.3g}-{window['t_end_s']:.3g} s) has two samples",
+            field="duration",
+        )
     d = table[["tub_lateral_m", "tub_vertical_m", "tub_horizontal_m"]].to_numpy()[sel]
     a = table.filter(regex=r"^case_accel_damper\d+_m_s2$").to_numpy()[sel]
-    return {"tub_peak_m": float(np.max(np.linalg.norm(d, axis=1))),
-            "case_accel_rms_m_s2": float(np.sqrt(np.mean((a - a.mean(axis=0)) ** 2)))}
+    return {
+        "tub_peak_m": float(np.max(np.linalg.norm(d, axis=1))),
+        "case_accel_rms_m_s2": float(np.sqrt(np.mean((a - a.mean(axis=0)) ** 2))),
+    }
 
 
 def cost(measures: dict, reference: dict, weight: float) -> float:
     """J = D / D_off + W · A / A_off [-] (see the module docstring); J(reference) = 1 + W exactly."""
-    return (measures["tub_peak_m"] / reference["tub_peak_m"]
-            + weight * measures["case_accel_rms_m_s2"] / reference["case_accel_rms_m_s2"])
+    return (
+        measures["tub_peak_m"] / reference["tub_peak_m"]
+        + weight * measures["case_accel_rms_m_s2"] / reference["case_accel_rms_m_s2"]
+    )
 
 
 def to_unit(values, gains) -> np.ndarray:
     """Gains [their units] -> normalised log coordinates u ∈ [0, 1] (values clipped into the bounds first)."""
-    return np.array([math.log(min(max(v, g.low), g.high) / g.low) / math.log(g.high / g.low)
-                     for v, g in zip(values, gains)])
+    return np.array(
+        [math.log(min(max(v, g.low), g.high) / g.low) / math.log(g.high / g.low) for v, g in zip(values, gains)]
+    )
 
 
 def from_unit(u, gains) -> np.ndarray:
@@ -168,13 +188,15 @@ def with_values(section: dict, gains, values) -> dict:
 
 # --- the gains file as text: one section replaced, everything else kept byte for byte --------------------------
 
+
 def toml_value(value) -> str:
     """A TOML literal for a float, int, bool, string or list of them (floats exact: repr round-trips)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (int, float)):
-        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else
-                                                         ("inf" if value > 0 else "-inf"))
+        return (
+            repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
+        )
     if isinstance(value, str):
         return json.dumps(value, ensure_ascii=False)  # JSON's escapes of a BMP string are TOML's
     if isinstance(value, (list, tuple)):
@@ -186,8 +208,9 @@ def _header_pattern(name: str):
     return re.compile(r'^\s*\[\s*(?:"' + re.escape(name) + r'"|' + re.escape(name) + r")\s*\]\s*(#.*)?$")
 
 
-def replace_section(text: str, name: str, section: dict, note: str = "", source: str = "gains file",
-                    comments=None) -> str:
+def replace_section(
+    text: str, name: str, section: dict, note: str = "", source: str = "gains file", comments=None
+) -> str:
     """The TOML ``text`` with the keys of section ``[name]`` set to ``section``'s values.
 
     Lines of keys whose value is unchanged, comments and every other section are kept as they are; a key the
@@ -200,14 +223,17 @@ def replace_section(text: str, name: str, section: dict, note: str = "", source:
     header = _header_pattern(name)
     start = next((i for i, line in enumerate(lines) if header.match(line)), None)
     if start is None:
-        raise InputError(f"no [{name}] table header to replace (inline or dotted tables are not supported)",
-                         source=source, field=name)
+        raise InputError(
+            f"no [{name}] table header to replace (inline or dotted tables are not supported)",
+            source=source,
+            field=name,
+        )
     end = next((i for i in range(start + 1, len(lines)) if lines[i].lstrip().startswith("[")), len(lines))
     while end > start + 1 and not lines[end - 1].strip():  # keep the blank lines before the next header
         end -= 1
     original = read_toml_text(text, source)[name]
     body, seen = [], set()
-    for line in lines[start + 1:end]:
+    for line in lines[start + 1 : end]:
         if line.strip().startswith("# tuned by mrdesign tune"):
             continue  # the note of an earlier tuning
         m = re.match(r"^(\s*)([A-Za-z0-9_-]+)(\s*=\s*)(.*)$", line)
@@ -217,19 +243,24 @@ def replace_section(text: str, name: str, section: dict, note: str = "", source:
             if section[key] != original.get(key):
                 # only numbers (and lists of them) are tuned, so a '#' in their line starts the comment
                 value, hash_, comment = m.group(4).partition("#")
-                pad = value[len(value.rstrip()):] or "  "
+                pad = value[len(value.rstrip()) :] or "  "
                 if key in comments:
                     hash_, comment = "#", " " + comments[key]
-                line = m.group(1) + key + m.group(3) + toml_value(section[key]) + (pad + hash_ + comment if hash_
-                                                                                    else "")
+                line = (
+                    m.group(1) + key + m.group(3) + toml_value(section[key]) + (pad + hash_ + comment if hash_ else "")
+                )
         body.append(line)
-    body += [f"{key} = {toml_value(value)}" + (f"  # {comments[key]}" if key in comments else "")
-             for key, value in section.items() if key not in seen]
+    body += [
+        f"{key} = {toml_value(value)}" + (f"  # {comments[key]}" if key in comments else "")
+        for key, value in section.items()
+        if key not in seen
+    ]
     head = [lines[start]] + ([f"# tuned by mrdesign tune: {note}"] if note else [])
     new = "\n".join(lines[:start] + head + body + lines[end:]) + "\n"
     parsed, before = read_toml_text(new, source), read_toml_text(text, source)
-    if parsed[name] != section or {k: v for k, v in parsed.items() if k != name} != \
-            {k: v for k, v in before.items() if k != name}:
+    if parsed[name] != section or {k: v for k, v in parsed.items() if k != name} != {
+        k: v for k, v in before.items() if k != name
+    }:
         raise InputError(f"could not rewrite [{name}] without changing other entries", source=source, field=name)
     return new
 
@@ -245,6 +276,7 @@ def read_toml_text(text: str, source: str) -> dict:
 
 
 # --- the tuning -------------------------------------------------------------------------------------------------
+
 
 @dataclass
 class TuneResult:
@@ -287,11 +319,25 @@ class TuneResult:
 
     def summary(self) -> dict:
         """A JSON-ready summary."""
-        return {"controller": self.controller, "cost": COST, "weight": self.weight, "window": self.window,
-                "duration_s": self.duration_s, "method": self.method, "seed": self.seed, "budget": self.budget,
-                "evaluations": self.evaluations, "failures": self.failures, "wall_s": self.wall_s,
-                "bounds": self.bounds, "reference": self.reference, "start": self.start, "best": self.best,
-                "section": self.section, "history": self.history}
+        return {
+            "controller": self.controller,
+            "cost": COST,
+            "weight": self.weight,
+            "window": self.window,
+            "duration_s": self.duration_s,
+            "method": self.method,
+            "seed": self.seed,
+            "budget": self.budget,
+            "evaluations": self.evaluations,
+            "failures": self.failures,
+            "wall_s": self.wall_s,
+            "bounds": self.bounds,
+            "reference": self.reference,
+            "start": self.start,
+            "best": self.best,
+            "section": self.section,
+            "history": self.history,
+        }
 
 
 class _Budget(Exception):
@@ -342,8 +388,11 @@ class Plant:
         # one window for every evaluation: that of passive-off, as the comparison's reference case has
         win = windows(self.cfg, modal_analysis(self.model, off))
         if "resonance" not in win:
-            raise InputError("the spin profile does not cross the suspension modes: no resonance passage to tune on",
-                             source=str(self.cfg.source), field="spin_profile")
+            raise InputError(
+                "the spin profile does not cross the suspension modes: no resonance passage to tune on",
+                source=str(self.cfg.source),
+                field="spin_profile",
+            )
         self.window = {k: win["resonance"][k] for k in ("t_start_s", "t_end_s", "rpm_band")}
 
     def equilibrium(self, volts):
@@ -362,13 +411,28 @@ class Plant:
         from ..machine.summary import time_history
 
         n = self.model.n_dampers
-        at_rest = Sensors(**{f.name: (0.0 if f.type in ("float", float) else
-                                      np.zeros((n, 3)) if f.name.startswith("tub_") else np.zeros(n))
-                             for f in dataclasses.fields(Sensors)})
+        at_rest = Sensors(
+            **{
+                f.name: (
+                    0.0
+                    if f.type in ("float", float)
+                    else np.zeros((n, 3))
+                    if f.name.startswith("tub_")
+                    else np.zeros(n)
+                )
+                for f in dataclasses.fields(Sensors)
+            }
+        )
         v0 = np.asarray(controller(at_rest), float)  # as run_case: the run starts at rest at the first command
         controller.reset()
-        result = simulate(self.model, duration, controller=controller, rtol=self.rtol, control_rate=self.rate,
-                          initial_state=self.equilibrium(v0))
+        result = simulate(
+            self.model,
+            duration,
+            controller=controller,
+            rtol=self.rtol,
+            control_rate=self.rate,
+            initial_state=self.equilibrium(v0),
+        )
         return passage_measures(time_history(result), self.window)
 
 
@@ -381,19 +445,37 @@ def check_options(controller, weight, budget, method, seed=None, duration=None) 
     """Check the settings of :func:`tune` before any work (an unknown controller or method, a budget, weight,
     seed or duration out of range); raises one :class:`InputError` (no source: the call's arguments) naming every bad
     parameter."""
-    check_values(dict(controller=controller, weight=weight, budget=budget, method=method, seed=seed,
-                      duration=duration), TUNE_OPTIONS)
+    check_values(
+        dict(controller=controller, weight=weight, budget=budget, method=method, seed=seed, duration=duration),
+        TUNE_OPTIONS,
+    )
 
 
-TUNE_OPTIONS = {"controller": Choice(options=tuple(TUNABLE)), "weight": Number("-", low=0, high=1e3),
-                "budget": Number("-", low=1, high=1e5, integer=True), "method": Choice(options=METHODS),
-                "seed": Number("-", low=0, high=2**32 - 1, integer=True),
-                "duration": Number("s", low=0, high=1e5, low_open=True)}
+TUNE_OPTIONS = {
+    "controller": Choice(options=tuple(TUNABLE)),
+    "weight": Number("-", low=0, high=1e3),
+    "budget": Number("-", low=1, high=1e5, integer=True),
+    "method": Choice(options=METHODS),
+    "seed": Number("-", low=0, high=2**32 - 1, integer=True),
+    "duration": Number("s", low=0, high=1e5, low_open=True),
+}
 """Settings of :func:`tune`: the controller, W, the number of simulations, the optimiser, its seed, the time [s]."""
 
 
-def tune(controller: str, gains_file=None, machine=None, damper=None, duration=None, weight=0.1, budget=30, seed=0,
-         method="differential-evolution", references=("on",), rtol=1e-7, progress=None) -> TuneResult:
+def tune(
+    controller: str,
+    gains_file=None,
+    machine=None,
+    damper=None,
+    duration=None,
+    weight=0.1,
+    budget=30,
+    seed=0,
+    method="differential-evolution",
+    references=("on",),
+    rtol=1e-7,
+    progress=None,
+) -> TuneResult:
     """Tune the gains of :data:`TUNABLE` ``[controller]`` to minimise J on the resonance passage.
 
     J = D/D_off + W·A/A_off (module docstring): D the peak tub displacement magnitude [m], A the RMS case
@@ -441,24 +523,33 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
     path = Path(gains_file) if gains_file else DEFAULT_GAINS
     data = read_toml(path)
     if controller not in data or not isinstance(data[controller], dict):
-        raise InputError(f"no [{controller}] section to start from in the gains file", source=str(path), field=controller)
+        raise InputError(
+            f"no [{controller}] section to start from in the gains file", source=str(path), field=controller
+        )
     base = data[controller]
     gains = TUNABLE[controller]
     start_values = section_values(base, gains)
     missing = [g.label for g, v in zip(gains, start_values) if not math.isfinite(v)]
     if missing:
-        raise InputError(f"no start value for {', '.join(missing)} in the gains file", source=str(path), field=controller)
+        raise InputError(
+            f"no start value for {', '.join(missing)} in the gains file", source=str(path), field=controller
+        )
 
     plant = Plant(machine, damper, rtol=rtol)
     profile_end = float(plant.cfg["spin_profile"]["t"][-1])
     duration = default_duration(plant.window, profile_end) if duration is None else float(duration)
     if not (math.isfinite(duration) and duration > plant.window["t_start_s"]):
-        raise InputError(f"must end after the resonance window starts ({plant.window['t_start_s']:.3g} s), got "
-                         f"{duration!r}", field="duration")
+        raise InputError(
+            f"must end after the resonance window starts ({plant.window['t_start_s']:.3g} s), got {duration!r}",
+            field="duration",
+        )
     reference = {"off": plant.measures(make_controller("off", limits=plant.limits), duration)}
     if not (reference["off"]["tub_peak_m"] > 0 and reference["off"]["case_accel_rms_m_s2"] > 0):
-        raise InputError("passive-off does not move the tub or the case in the resonance window: no cost to "
-                         "normalise by", source=str(plant.cfg.source), field="unbalance")
+        raise InputError(
+            "passive-off does not move the tub or the case in the resonance window: no cost to normalise by",
+            source=str(plant.cfg.source),
+            field="unbalance",
+        )
     for name in references:
         m = plant.measures(make_controller(name, limits=plant.limits), duration)
         reference[name] = {**m, "cost": cost(m, reference["off"], weight)}
@@ -493,6 +584,7 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
 
     def objective(u):
         return evaluate(start_key if np.array_equal(u, u0) else from_unit(u, gains))
+
     n = len(gains)
     try:
         objective(u0)
@@ -500,38 +592,79 @@ def tune(controller: str, gains_file=None, machine=None, damper=None, duration=N
             # the default simplex (5 % of each coordinate) is tiny near a lower bound; 15 % of the log range
             # spans a factor of 3 for a gain with three decades of range, away from the nearer bound
             simplex = [u0] + [u0 + np.eye(n)[i] * (0.15 if u0[i] <= 0.5 else -0.15) for i in range(n)]
-            optimize.minimize(objective, u0, method="Nelder-Mead", bounds=[(0, 1)] * n,
-                              options={"initial_simplex": np.array(simplex), "maxfev": 10 * budget,
-                                       "xatol": 1e-3, "fatol": 1e-4})
+            optimize.minimize(
+                objective,
+                u0,
+                method="Nelder-Mead",
+                bounds=[(0, 1)] * n,
+                options={"initial_simplex": np.array(simplex), "maxfev": 10 * budget, "xatol": 1e-3, "fatol": 1e-4},
+            )
         elif method == "powell":
-            optimize.minimize(objective, u0, method="Powell", bounds=[(0, 1)] * n,
-                              options={"maxfev": 10 * budget, "xtol": 1e-3, "ftol": 1e-4})
+            optimize.minimize(
+                objective,
+                u0,
+                method="Powell",
+                bounds=[(0, 1)] * n,
+                options={"maxfev": 10 * budget, "xtol": 1e-3, "ftol": 1e-4},
+            )
         else:
-            optimize.differential_evolution(objective, [(0, 1)] * n, popsize=max(2, min(5, budget // (3 * n))),
-                                            maxiter=budget, seed=seed, x0=u0, polish=False, init="sobol", tol=0)
+            optimize.differential_evolution(
+                objective,
+                [(0, 1)] * n,
+                popsize=max(2, min(5, budget // (3 * n))),
+                maxiter=budget,
+                seed=seed,
+                x0=u0,
+                polish=False,
+                init="sobol",
+                tol=0,
+            )
     except _Budget:
         pass
     best_key, best_cost, best_measures = state["best"]
     start_cost, start_measures = memo[start_key]
     label = lambda key: {g.label: v for g, v in zip(gains, key)}  # noqa: E731
-    return TuneResult(controller=controller, section=with_values(base, gains, best_key),
-                      start={"gains": label(start_key), "cost": start_cost, **start_measures},
-                      best={"gains": label(best_key), "cost": best_cost, **best_measures},
-                      reference=reference, weight=float(weight), window=plant.window, duration_s=duration,
-                      method=method, seed=int(seed), budget=int(budget), evaluations=len(history),
-                      failures=state["failures"], wall_s=time.perf_counter() - started,
-                      bounds={g.label: [g.low, g.high, g.unit] for g in gains}, history=history)
+    return TuneResult(
+        controller=controller,
+        section=with_values(base, gains, best_key),
+        start={"gains": label(start_key), "cost": start_cost, **start_measures},
+        best={"gains": label(best_key), "cost": best_cost, **best_measures},
+        reference=reference,
+        weight=float(weight),
+        window=plant.window,
+        duration_s=duration,
+        method=method,
+        seed=int(seed),
+        budget=int(budget),
+        evaluations=len(history),
+        failures=state["failures"],
+        wall_s=time.perf_counter() - started,
+        bounds={g.label: [g.low, g.high, g.unit] for g in gains},
+        history=history,
+    )
 
 
 def tuned_gains_text(result: TuneResult, text: str, source: str = "gains file") -> str:
     """The gains file ``text`` (the start file's) with the tuned controller's section replaced."""
-    note = (f"J {result.start['cost']:.4g} -> {result.best['cost']:.4g} (W = {result.weight:g}, "
-            f"{result.duration_s:g} s, {result.evaluations} simulations, {result.method})")
-    units = {g.key: f"{g.unit}, tuned in {g.low:g}-{g.high:g}" for g in TUNABLE[result.controller]
-             if g.index is None}
+    note = (
+        f"J {result.start['cost']:.4g} -> {result.best['cost']:.4g} (W = {result.weight:g}, "
+        f"{result.duration_s:g} s, {result.evaluations} simulations, {result.method})"
+    )
+    units = {g.key: f"{g.unit}, tuned in {g.low:g}-{g.high:g}" for g in TUNABLE[result.controller] if g.index is None}
     units.update({g.key: f"{g.unit}, tuned" for g in TUNABLE[result.controller] if g.index is not None})
     return replace_section(text, result.controller, result.section, note, source=source, comments=units)
 
 
-__all__ = ["COST", "METHODS", "TUNABLE", "Gain", "Plant", "TuneResult", "cost", "passage_measures", "replace_section",
-           "tune", "tuned_gains_text"]
+__all__ = [
+    "COST",
+    "METHODS",
+    "TUNABLE",
+    "Gain",
+    "Plant",
+    "TuneResult",
+    "cost",
+    "passage_measures",
+    "replace_section",
+    "tune",
+    "tuned_gains_text",
+]

@@ -62,26 +62,53 @@ MODEL_FIELDS = tuple(k for k in FIELDS if k not in COMMAND_FIELDS)
 # Parameters that multiply a force (scaled by BoucWenParameters.scaled).
 FORCE_FIELDS = ("c0a", "c0b", "k0", "c1a", "c1b", "k1", "alpha_a", "alpha_b")
 # Lower bounds (value, inclusive?) for the sign-constrained fields; the others need only be finite.
-_LOWER = {"c0a": (0.0, False), "c1a": (0.0, False), "c0b": (0.0, True), "c1b": (0.0, True), "k0": (0.0, True),
-          "k1": (0.0, True), "alpha_a": (0.0, True), "alpha_b": (0.0, True), "gamma": (0.0, True),
-          "A": (0.0, False), "eta": (0.0, False), "v_min": (0.0, True)}
+_LOWER = {
+    "c0a": (0.0, False),
+    "c1a": (0.0, False),
+    "c0b": (0.0, True),
+    "c1b": (0.0, True),
+    "k0": (0.0, True),
+    "k1": (0.0, True),
+    "alpha_a": (0.0, True),
+    "alpha_b": (0.0, True),
+    "gamma": (0.0, True),
+    "A": (0.0, False),
+    "eta": (0.0, False),
+    "v_min": (0.0, True),
+}
 N_RANGE = (1.0, 20.0)  # n < 1 makes the z equation non-Lipschitz at z = 0
 
 # Ranges of a parameter file: the lower bounds above and upper bounds far beyond any MR damper built (Spencer's
 # 1997 damper: c1a 2.8e4 N s/m, alpha_b 7e4 N/(m V), gamma 3.6e6 1/m^2), so a unit typo in a file is caught.
 _C_MAX, _K_MAX, _SHAPE_MAX, F0_MAX = 1e8, 1e9, 1e12, 1e7
-_FILE_RANGES = {"c0a": (0, _C_MAX, True), "c0b": (0, _C_MAX, False), "k0": (0, _K_MAX, False),
-                "c1a": (0, _C_MAX, True), "c1b": (0, _C_MAX, False), "k1": (0, _K_MAX, False),
-                "x0": (None, None, False),  # meaningless alone when k1 is small: the preload k1*x0 is bounded
-                "alpha_a": (0, _K_MAX, False), "alpha_b": (0, _K_MAX, False),
-                "gamma": (0, _SHAPE_MAX, False), "beta": (-_SHAPE_MAX, _SHAPE_MAX, False), "A": (0, 1e8, True),
-                "n": (*N_RANGE, False), "eta": (0, 1e6, True), "v_min": (0, 1000.0, False),
-                "v_max": (0, 1000.0, True)}
-FILE_SCHEMA = {k: Number(FIELDS[k][0], low=lo, high=hi, low_open=open_) for k, (lo, hi, open_) in
-               _FILE_RANGES.items() if k in MODEL_FIELDS}
+_FILE_RANGES = {
+    "c0a": (0, _C_MAX, True),
+    "c0b": (0, _C_MAX, False),
+    "k0": (0, _K_MAX, False),
+    "c1a": (0, _C_MAX, True),
+    "c1b": (0, _C_MAX, False),
+    "k1": (0, _K_MAX, False),
+    "x0": (None, None, False),  # meaningless alone when k1 is small: the preload k1*x0 is bounded
+    "alpha_a": (0, _K_MAX, False),
+    "alpha_b": (0, _K_MAX, False),
+    "gamma": (0, _SHAPE_MAX, False),
+    "beta": (-_SHAPE_MAX, _SHAPE_MAX, False),
+    "A": (0, 1e8, True),
+    "n": (*N_RANGE, False),
+    "eta": (0, 1e6, True),
+    "v_min": (0, 1000.0, False),
+    "v_max": (0, 1000.0, True),
+}
+FILE_SCHEMA = {
+    k: Number(FIELDS[k][0], low=lo, high=hi, low_open=open_)
+    for k, (lo, hi, open_) in _FILE_RANGES.items()
+    if k in MODEL_FIELDS
+}
 """The ``[parameters]`` table of a parameter file: unit and allowed range of every model field."""
-COMMAND_SCHEMA = {k: Number("V", low=lo, high=hi, low_open=open_, default=d) for (k, (lo, hi, open_)), d in
-                  zip(((k, _FILE_RANGES[k]) for k in COMMAND_FIELDS), (0.0, 2.25))}
+COMMAND_SCHEMA = {
+    k: Number("V", low=lo, high=hi, low_open=open_, default=d)
+    for (k, (lo, hi, open_)), d in zip(((k, _FILE_RANGES[k]) for k in COMMAND_FIELDS), (0.0, 2.25))
+}
 """The optional ``[command]`` table: the command voltage range [V] (default 0…2.25 V)."""
 
 
@@ -142,11 +169,16 @@ class BoucWenParameters:
             object.__setattr__(self, name, check_parameter(name, value, self._source))
         object.__setattr__(self, "_packed", np.array([getattr(self, k) for k in PACKED_ORDER], dtype=float))
         if not self.gamma + self.beta > 0:
-            raise InputError(f"gamma + beta must be > 0 1/m^2 for a bounded hysteretic variable z, got "
-                             f"gamma = {self.gamma!r}, beta = {self.beta!r}", source=self._source, field="beta")
+            raise InputError(
+                f"gamma + beta must be > 0 1/m^2 for a bounded hysteretic variable z, got "
+                f"gamma = {self.gamma!r}, beta = {self.beta!r}",
+                source=self._source,
+                field="beta",
+            )
         if not self.v_max > self.v_min:
-            raise InputError(f"must be > v_min = {self.v_min!r} V, got {self.v_max!r}", source=self._source,
-                             field="v_max")
+            raise InputError(
+                f"must be > v_min = {self.v_min!r} V, got {self.v_max!r}", source=self._source, field="v_max"
+            )
 
     # dataclasses.replace and the constructor do not know a source; from_toml sets it for messages.
     _source = None
@@ -169,8 +201,11 @@ class BoucWenParameters:
         source = str(path)
         data = read_toml(path)
         problems = Problems(source)
-        top = check_table(data, {"parameters": AnyTable(), "command": AnyTable(default={}),
-                                 "metadata": AnyTable(default={})}, problems)
+        top = check_table(
+            data,
+            {"parameters": AnyTable(), "command": AnyTable(default={}), "metadata": AnyTable(default={})},
+            problems,
+        )
         table = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}
         spec = dict(FILE_SCHEMA)
         if "f0" in table:  # the preload k1*x0 [N] instead of x0 (mrdesign fit writes it)
@@ -187,8 +222,11 @@ class BoucWenParameters:
                 problems.add("parameters.k1", f"a preload f0 needs k1 > 0 N/m (x0 = f0/k1), got k1 = {k1!r}")
             values["x0"] = f0 / k1 if k1 > 0 else 0.0
         elif "x0" in values and "k1" in values and abs(values["k1"] * values["x0"]) > F0_MAX:
-            problems.add("parameters.x0", f"the preload k1*x0 = {values['k1'] * values['x0']:.4g} N must be within "
-                                          f"+-{F0_MAX:g} N, got x0 = {values['x0']!r} m")
+            problems.add(
+                "parameters.x0",
+                f"the preload k1*x0 = {values['k1'] * values['x0']:.4g} N must be within "
+                f"+-{F0_MAX:g} N, got x0 = {values['x0']!r} m",
+            )
         problems.raise_if_any()
         obj = cls.__new__(cls)
         object.__setattr__(obj, "_source", source)
@@ -307,8 +345,9 @@ def damper_rates(bw, y, z, u, x, xdot, v):
     """(ẏ [m/s], ż [m/s], u̇ [V/s], F [N]) of one damper with the packed parameters ``bw`` (:data:`PACKED_ORDER`)
     at command ``v`` [V]; F > 0 resists a positive (extending) piston velocity."""
     c1 = bw[3] + bw[4] * u
-    ydot, zdot, _, _ = hysteresis(bw[7] + bw[8] * u, bw[0] + bw[1] * u, c1, bw[2], bw[9], bw[10], bw[11], bw[12],
-                                  y, z, x, xdot)
+    ydot, zdot, _, _ = hysteresis(
+        bw[7] + bw[8] * u, bw[0] + bw[1] * u, c1, bw[2], bw[9], bw[10], bw[11], bw[12], y, z, x, xdot
+    )
     return ydot, zdot, -bw[13] * (u - v), c1 * ydot + bw[5] * (x - bw[6])
 
 
@@ -316,8 +355,9 @@ def damper_rates(bw, y, z, u, x, xdot, v):
 def damper_zdot(bw, y, z, u, x, xdot):
     """ż [m/s], its derivative ∂ż/∂z [1/s] (through ẏ as well) and the relative velocity ẋ − ẏ [m/s], whose sign
     changes are kinks of ż, of one damper with the packed parameters ``bw`` at fixed x, ẋ, y, u."""
-    ydot, zdot, _, _, _, j22 = hysteresis_jacobian(bw[7] + bw[8] * u, bw[0] + bw[1] * u, bw[3] + bw[4] * u, bw[2],
-                                                   bw[9], bw[10], bw[11], bw[12], y, z, x, xdot)
+    ydot, zdot, _, _, _, j22 = hysteresis_jacobian(
+        bw[7] + bw[8] * u, bw[0] + bw[1] * u, bw[3] + bw[4] * u, bw[2], bw[9], bw[10], bw[11], bw[12], y, z, x, xdot
+    )
     return zdot, j22, xdot - ydot
 
 
@@ -363,8 +403,11 @@ def check_command(p: BoucWenParameters, v) -> None:
         ok = bool(np.all((v >= p.v_min - tol) & (v <= p.v_max + tol)))
     if not ok:
         bad = v if isinstance(v, numbers.Real) else v[~((v >= p.v_min - tol) & (v <= p.v_max + tol))].flat[0]
-        raise InputError(f"command voltage must be in [{p.v_min:g}, {p.v_max:g}] V (clip it before calling the "
-                         f"damper model), got {bad!r}", field="v")
+        raise InputError(
+            f"command voltage must be in [{p.v_min:g}, {p.v_max:g}] V (clip it before calling the "
+            f"damper model), got {bad!r}",
+            field="v",
+        )
 
 
 def state_rates(p: BoucWenParameters, y, z, u, x, xdot, v):
@@ -446,8 +489,10 @@ def _as_function(values, t, name):
     if arr.ndim == 0:
         return lambda s: float(arr)
     if arr.shape != t.shape:
-        raise InputError(f"must be a scalar, a callable or an array of {t.size} samples (one per time), got shape "
-                         f"{arr.shape}", field=name)
+        raise InputError(
+            f"must be a scalar, a callable or an array of {t.size} samples (one per time), got shape {arr.shape}",
+            field=name,
+        )
     if not np.all(np.isfinite(arr)):
         raise InputError(f"must be finite, NaN/inf at sample {int(np.flatnonzero(~np.isfinite(arr))[0])}", field=name)
     return lambda s: np.interp(s, t, arr)
@@ -462,8 +507,9 @@ def _motion(t, x, xdot):
         return x, _as_function(xdot, t, "xdot")
     x = np.asarray(x, dtype=float)
     if x.shape != t.shape:
-        raise InputError(f"must be a callable or an array of {t.size} samples (one per time), got shape {x.shape}",
-                         field="x")
+        raise InputError(
+            f"must be a callable or an array of {t.size} samples (one per time), got shape {x.shape}", field="x"
+        )
     if not np.all(np.isfinite(x)):
         raise InputError(f"must be finite, NaN/inf at sample {int(np.flatnonzero(~np.isfinite(x))[0])}", field="x")
     if xdot is None:
@@ -478,8 +524,9 @@ def _motion(t, x, xdot):
     return spline, spline.derivative()
 
 
-def simulate(p: BoucWenParameters, t, x, v, xdot=None, state0=None, method="LSODA", rtol=1e-7, atol=None,
-             max_step=None) -> pd.DataFrame:
+def simulate(
+    p: BoucWenParameters, t, x, v, xdot=None, state0=None, method="LSODA", rtol=1e-7, atol=None, max_step=None
+) -> pd.DataFrame:
     """Force of the damper for a displacement history x(t) and a command history v(t).
 
     Integrates the internal states with a stiff-capable scipy integrator (LSODA by default, with the analytic
@@ -528,8 +575,9 @@ def simulate(p: BoucWenParameters, t, x, v, xdot=None, state0=None, method="LSOD
     if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)):
         raise InputError("must be a 1-D array of at least 2 finite times [s]", field="t")
     if np.any(np.diff(t) <= 0):
-        raise InputError(f"must increase strictly; not at index {int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1}",
-                         field="t")
+        raise InputError(
+            f"must increase strictly; not at index {int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1}", field="t"
+        )
     x_of_t, xdot_of_t = _motion(t, x, xdot)
     v_of_t = _as_function(v, t, "v")
     if not callable(v):
@@ -553,13 +601,15 @@ def simulate(p: BoucWenParameters, t, x, v, xdot=None, state0=None, method="LSOD
         return state_jacobian(p, q[0], q[1], q[2], x_of_t(s), xdot_of_t(s))
 
     options = {"jac": jac} if method in ("Radau", "BDF", "LSODA") else {}
-    sol = solve_ivp(rhs, (t[0], t[-1]), state0, method=method, t_eval=t, rtol=rtol, atol=atol, max_step=max_step,
-                    **options)
+    sol = solve_ivp(
+        rhs, (t[0], t[-1]), state0, method=method, t_eval=t, rtol=rtol, atol=atol, max_step=max_step, **options
+    )
     if not sol.success:
-        raise ConvergenceError(f"Bouc-Wen integration ({method}) failed at t = {sol.t[-1] if sol.t.size else t[0]:g} "
-                               f"s: {sol.message}", history=[])
+        raise ConvergenceError(
+            f"Bouc-Wen integration ({method}) failed at t = {sol.t[-1] if sol.t.size else t[0]:g} s: {sol.message}",
+            history=[],
+        )
     y, z, u = sol.y
     xs, xds, vs = (np.asarray(f(t), dtype=float) * np.ones_like(t) for f in (x_of_t, xdot_of_t, v_of_t))
     _, _, _, force = state_rates(p, y, z, u, xs, xds, vs)
-    return pd.DataFrame({"t_s": t, "x_m": xs, "xdot_m_s": xds, "F_N": force, "y_m": y, "z_m": z, "u_V": u,
-                         "v_V": vs})
+    return pd.DataFrame({"t_s": t, "x_m": xs, "xdot_m_s": xds, "F_N": force, "y_m": y, "z_m": z, "u_V": u, "v_V": vs})

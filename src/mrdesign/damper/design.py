@@ -97,23 +97,31 @@ class Hydraulics:
             if not (np.isfinite(value) and value >= 0):
                 raise InputError(f"must be a finite number >= 0, got {value!r}", source=self.source, field=name)
         if not (1.0 <= self.polytropic_index <= 1.67):
-            raise InputError(f"must lie in 1…1.67, got {self.polytropic_index!r}", source=self.source,
-                             field="polytropic_index")
+            raise InputError(
+                f"must lie in 1…1.67, got {self.polytropic_index!r}", source=self.source, field="polytropic_index"
+            )
         if self.flow_model not in FLOW_MODELS:
-            raise InputError(f"must be one of {FLOW_MODELS}, got {self.flow_model!r}", source=self.source,
-                             field="flow_model")
+            raise InputError(
+                f"must be one of {FLOW_MODELS}, got {self.flow_model!r}", source=self.source, field="flow_model"
+            )
         if self.yield_model not in YIELD_MODELS:
-            raise InputError(f"must be one of {YIELD_MODELS}, got {self.yield_model!r}", source=self.source,
-                             field="yield_model")
+            raise InputError(
+                f"must be one of {YIELD_MODELS}, got {self.yield_model!r}", source=self.source, field="yield_model"
+            )
         if not (0.1 <= self.flow_index <= 2.0):
             raise InputError(f"must lie in 0.1…2, got {self.flow_index!r}", source=self.source, field="flow_index")
-        if self.consistency_Pa_sm is not None and not (np.isfinite(self.consistency_Pa_sm)
-                                                       and self.consistency_Pa_sm > 0):
-            raise InputError(f"must be a finite number > 0, got {self.consistency_Pa_sm!r}", source=self.source,
-                             field="consistency_Pa_sm")
+        if self.consistency_Pa_sm is not None and not (
+            np.isfinite(self.consistency_Pa_sm) and self.consistency_Pa_sm > 0
+        ):
+            raise InputError(
+                f"must be a finite number > 0, got {self.consistency_Pa_sm!r}",
+                source=self.source,
+                field="consistency_Pa_sm",
+            )
         if not (-40.0 <= self.temperature_C <= 150.0):
-            raise InputError(f"must lie in -40…150 °C, got {self.temperature_C!r}", source=self.source,
-                             field="temperature_C")
+            raise InputError(
+                f"must lie in -40…150 °C, got {self.temperature_C!r}", source=self.source, field="temperature_C"
+            )
         if self.gas_pressure_Pa <= self.vapour_pressure_Pa:
             raise InputError("must exceed vapour_pressure_Pa", source=self.source, field="gas_pressure_Pa")
 
@@ -145,8 +153,9 @@ class DamperDesign:
         data = read_toml(path)
         piston = load_piston(path)
         problems = Problems(str(path))
-        sections = {name: check_table(data.get(name, {}), spec, problems, section=name)
-                    for name, spec in SECTIONS.items()}
+        sections = {
+            name: check_table(data.get(name, {}), spec, problems, section=name) for name, spec in SECTIONS.items()
+        }
         problems.raise_if_any()
         hydraulics = Hydraulics(**sections["damper"], source=f"{path} [damper]")
         driver = CurrentDriver(**sections["driver"], source=f"{path} [driver]")
@@ -156,8 +165,7 @@ class DamperDesign:
 
 
 def _bulk_modulus(value) -> float:
-    if (isinstance(value, bool) or not isinstance(value, (int, float))
-            or not (value == np.inf or 0 < value <= 1e12)):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value == np.inf or 0 < value <= 1e12):
         raise InputError(f"must be a number in (0, 1e+12] Pa, or inf (incompressible), got {value!r}")
     return float(value)
 
@@ -167,15 +175,28 @@ def _n(unit, low, high, low_open=False):
 
 
 SECTIONS = {
-    "damper": {"stroke_m": _n("m", 0, 2, True), "dead_length_m": _n("m", 0, 1), "friction_N": _n("N", 0, 1e5),
-               "friction_velocity_m_s": _n("m/s", 0, 10, True), "gas_pressure_Pa": _n("Pa", 0, 1e8, True),
-               "gas_volume_m3": _n("m^3", 0, 1, True), "polytropic_index": _n("-", 1, 1.67),
-               "bulk_modulus_Pa": Custom(function=_bulk_modulus, default=OMIT),
-               "vapour_pressure_Pa": _n("Pa", 0, 1e7), "flow_model": Choice(options=FLOW_MODELS, default=OMIT),
-               "yield_model": Choice(options=YIELD_MODELS, default=OMIT), "flow_index": _n("-", 0.1, 2),
-               "consistency_Pa_sm": _n("Pa s^m", 0, 1e6, True), "temperature_C": _n("degC", -40, 150)},
-    "driver": {"current_max_A": _n("A", 0, 100, True), "v_min": _n("V", 0, 1000), "v_max": _n("V", 0, 1000, True),
-               "supply_voltage_V": _n("V", 0, 1000, True)},
+    "damper": {
+        "stroke_m": _n("m", 0, 2, True),
+        "dead_length_m": _n("m", 0, 1),
+        "friction_N": _n("N", 0, 1e5),
+        "friction_velocity_m_s": _n("m/s", 0, 10, True),
+        "gas_pressure_Pa": _n("Pa", 0, 1e8, True),
+        "gas_volume_m3": _n("m^3", 0, 1, True),
+        "polytropic_index": _n("-", 1, 1.67),
+        "bulk_modulus_Pa": Custom(function=_bulk_modulus, default=OMIT),
+        "vapour_pressure_Pa": _n("Pa", 0, 1e7),
+        "flow_model": Choice(options=FLOW_MODELS, default=OMIT),
+        "yield_model": Choice(options=YIELD_MODELS, default=OMIT),
+        "flow_index": _n("-", 0.1, 2),
+        "consistency_Pa_sm": _n("Pa s^m", 0, 1e6, True),
+        "temperature_C": _n("degC", -40, 150),
+    },
+    "driver": {
+        "current_max_A": _n("A", 0, 100, True),
+        "v_min": _n("V", 0, 1000),
+        "v_max": _n("V", 0, 1000, True),
+        "supply_voltage_V": _n("V", 0, 1000, True),
+    },
 }
 """The optional ``[damper]`` and ``[driver]`` sections of a design file: unit and range of every key (a missing
 key takes the default of :class:`Hydraulics` or :class:`~mrdesign.damper.electrics.CurrentDriver`)."""

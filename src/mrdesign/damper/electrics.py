@@ -104,18 +104,29 @@ class CurrentDriver:
             if not (np.isfinite(value) and value > 0):
                 raise InputError(f"must be a finite number > 0, got {value!r}", source=self.source, field=name)
         if not (np.isfinite(self.v_min) and np.isfinite(self.v_max) and self.v_max > self.v_min >= 0):
-            raise InputError(f"need 0 <= v_min < v_max, got {self.v_min!r}, {self.v_max!r}",
-                             source=self.source, field="v_max")
+            raise InputError(
+                f"need 0 <= v_min < v_max, got {self.v_min!r}, {self.v_max!r}", source=self.source, field="v_max"
+            )
         object.__setattr__(self, "calibration_V", tuple(float(v) for v in self.calibration_V))
         object.__setattr__(self, "calibration_A", tuple(float(i) for i in self.calibration_A))
         if self.calibration_V or self.calibration_A:
             v, i = np.array(self.calibration_V), np.array(self.calibration_A)
-            if not (v.size == i.size >= 2 and np.all(np.diff(v) > 0) and np.all(np.diff(i) > 0)
-                    and np.isclose(v[0], self.v_min) and np.isclose(v[-1], self.v_max)
-                    and np.isclose(i[0], 0.0) and np.isclose(i[-1], self.current_max_A)):
-                raise InputError("a calibration needs as many voltages as currents (at least 2), both strictly "
-                                 f"increasing, from {self.v_min:g} V at 0 A to {self.v_max:g} V at "
-                                 f"{self.current_max_A:g} A", source=self.source, field="calibration_V")
+            if not (
+                v.size == i.size >= 2
+                and np.all(np.diff(v) > 0)
+                and np.all(np.diff(i) > 0)
+                and np.isclose(v[0], self.v_min)
+                and np.isclose(v[-1], self.v_max)
+                and np.isclose(i[0], 0.0)
+                and np.isclose(i[-1], self.current_max_A)
+            ):
+                raise InputError(
+                    "a calibration needs as many voltages as currents (at least 2), both strictly "
+                    f"increasing, from {self.v_min:g} V at 0 A to {self.v_max:g} V at "
+                    f"{self.current_max_A:g} A",
+                    source=self.source,
+                    field="calibration_V",
+                )
 
     @property
     def transconductance_A_per_V(self) -> float:
@@ -131,8 +142,9 @@ class CurrentDriver:
 
     def voltage(self, current_A):
         """Command voltage [V] that gives the coil current ``current_A`` [A], in the range 0…current_max_A."""
-        i = _within(current_A, 0.0, self.current_max_A, "coil current (the driver's range)", "A", self.source,
-                    "current")
+        i = _within(
+            current_A, 0.0, self.current_max_A, "coil current (the driver's range)", "A", self.source, "current"
+        )
         if self.calibration_V:
             return np.interp(i, self.calibration_A, self.calibration_V)
         return self.v_min + i / self.transconductance_A_per_V
@@ -145,10 +157,13 @@ class CurrentDriver:
         """
         target = fraction * current_A * coil.resistance_ohm / self.supply_voltage_V
         if target >= 1:
-            raise InputError(f"the {self.supply_voltage_V:g} V supply drives at most "
-                             f"{self.supply_voltage_V / coil.resistance_ohm:.3g} A through "
-                             f"{coil.resistance_ohm:.3g} ohm, not {fraction * current_A:.3g} A",
-                             source=self.source, field="supply_voltage_V")
+            raise InputError(
+                f"the {self.supply_voltage_V:g} V supply drives at most "
+                f"{self.supply_voltage_V / coil.resistance_ohm:.3g} A through "
+                f"{coil.resistance_ohm:.3g} ohm, not {fraction * current_A:.3g} A",
+                source=self.source,
+                field="supply_voltage_V",
+            )
         return -coil.time_constant_s * np.log1p(-target)
 
     def step_response(self, coil: Coil, current_A: float, t_s):
@@ -183,9 +198,12 @@ def linearising_driver(currents_A, force_scale_N, driver: CurrentDriver) -> Curr
     i = np.asarray(currents_A, dtype=float)
     f = np.asarray(force_scale_N, dtype=float)
     if not (i.size >= 2 and i[0] == 0 and np.all(np.diff(i) > 0) and np.all(np.diff(f) > 0)):
-        raise InputError("a linearised command needs at least two currents from 0 A up, with a force that grows "
-                         f"with the current; got currents {i.tolist()} A and forces {np.round(f, 1).tolist()} N",
-                         source=driver.source, field="calibration_A")
+        raise InputError(
+            "a linearised command needs at least two currents from 0 A up, with a force that grows "
+            f"with the current; got currents {i.tolist()} A and forces {np.round(f, 1).tolist()} N",
+            source=driver.source,
+            field="calibration_A",
+        )
     v = driver.v_min + (driver.v_max - driver.v_min) * (f - f[0]) / (f[-1] - f[0])
     return dataclasses.replace(driver, current_max_A=float(i[-1]), calibration_V=tuple(v), calibration_A=tuple(i))
 
@@ -195,6 +213,9 @@ def _within(values, lo, hi, what, unit, source, field):
     x = np.asarray(values, dtype=float)
     bad = ~((x >= lo) & (x <= hi))
     if np.any(bad):
-        raise InputError(f"{what} must lie in {lo:g}…{hi:g} {unit}, got {float(np.atleast_1d(x)[np.atleast_1d(bad)][0]):g}",
-                         source=source, field=field)
+        raise InputError(
+            f"{what} must lie in {lo:g}…{hi:g} {unit}, got {float(np.atleast_1d(x)[np.atleast_1d(bad)][0]):g}",
+            source=source,
+            field=field,
+        )
     return x

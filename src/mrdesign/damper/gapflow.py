@@ -161,8 +161,7 @@ def herschel_bulkley_gradient(Q, tau_y, K, m, w, g):
         return herschel_bulkley_flow(G, ty, K, m, g) - qq
 
     bracket = elementwise.bracket_root(excess, lo + g_power, xmin=lo, args=(q_safe, tau_y))
-    res = elementwise.find_root(excess, bracket.bracket, args=(q_safe, tau_y),
-                                tolerances=dict(xrtol=1e-13, xatol=0.0))
+    res = elementwise.find_root(excess, bracket.bracket, args=(q_safe, tau_y), tolerances=dict(xrtol=1e-13, xatol=0.0))
     if not np.all(res.success):
         raise RuntimeError("Herschel-Bulkley gradient: root not found")
     return sign * np.where(flowing, res.x, 0.0)
@@ -203,8 +202,9 @@ def annulus_newtonian_gradient(Q, eta, r_inner, r_outer):
 
     Q = πG/(8η) · [(R₂⁴ − R₁⁴) − (R₂² − R₁²)² / ln(R₂/R₁)].
     """
-    conductance = np.pi / (8 * eta) * ((r_outer**4 - r_inner**4)
-                                       - (r_outer**2 - r_inner**2) ** 2 / np.log(r_outer / r_inner))
+    conductance = (
+        np.pi / (8 * eta) * ((r_outer**4 - r_inner**4) - (r_outer**2 - r_inner**2) ** 2 / np.log(r_outer / r_inner))
+    )
     return np.asarray(Q, dtype=float) / conductance
 
 
@@ -226,7 +226,10 @@ def check_plate_approximation(mean_radius, g, source="gap") -> float:
     """
     error = plate_model_error(mean_radius, g)
     if g / mean_radius > MAX_GAP_TO_RADIUS:
-        warnings.warn(f"{source}: gap/mean radius = {g / mean_radius:.3f} > {MAX_GAP_TO_RADIUS}: the annulus "
-                      f"is not thin, the parallel-plate flow model is approximate (Newtonian error "
-                      f"{100 * error:+.2f} %, larger with a yield stress)", stacklevel=2)
+        warnings.warn(
+            f"{source}: gap/mean radius = {g / mean_radius:.3f} > {MAX_GAP_TO_RADIUS}: the annulus "
+            f"is not thin, the parallel-plate flow model is approximate (Newtonian error "
+            f"{100 * error:+.2f} %, larger with a yield stress)",
+            stacklevel=2,
+        )
     return error

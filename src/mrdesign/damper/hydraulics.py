@@ -91,15 +91,17 @@ class MRDamper:
         self.segment_lengths_m = field.segment_lengths_m
         self.viscosity_Pa_s = fluid.plastic_viscosity
         self.consistency = h.consistency_Pa_sm or fluid.plastic_viscosity
-        self.plate_model_error = gapflow.check_plate_approximation(self.mean_radius_m, self.gap_m,
-                                                                   source=piston.source or piston.name)
+        self.plate_model_error = gapflow.check_plate_approximation(
+            self.mean_radius_m, self.gap_m, source=piston.source or piston.name
+        )
 
     @classmethod
     def from_design(cls, design: DamperDesign, currents_A, cache_dir=None, progress=None) -> "MRDamper":
         """The damper of a design, with its gap field solved (or read from the cache) at ``currents_A``."""
         fluid, _ = piston_materials(design.piston)
-        field = gap_field(design.piston, currents_A, yield_model=design.hydraulics.yield_model,
-                          cache_dir=cache_dir, progress=progress)
+        field = gap_field(
+            design.piston, currents_A, yield_model=design.hydraulics.yield_model, cache_dir=cache_dir, progress=progress
+        )
         return cls(design, fluid, field)
 
     # --- gap ---------------------------------------------------------------------------------------------
@@ -124,8 +126,7 @@ class MRDamper:
             elif h.flow_model == "herschel-bulkley":
                 gradient = gapflow.herschel_bulkley_gradient(Q, tau_k, self.consistency, h.flow_index, w, g)
             else:
-                drop = drop + gapflow.bingham_approximate_drop(Q, tau_k, eta, w, g, length, length,
-                                                               self.mean_radius_m)
+                drop = drop + gapflow.bingham_approximate_drop(Q, tau_k, eta, w, g, length, length, self.mean_radius_m)
                 continue
             drop = drop + gradient * length
         return drop
@@ -182,8 +183,12 @@ class MRDamper:
         half = self.hydraulics.stroke_m / 2
         x = np.asarray(x, dtype=float)
         if not np.all(np.isfinite(x)) or np.any(np.abs(x) > half * (1 + 1e-12)):
-            raise InputError(f"piston position must stay within ±{half:g} m (half the stroke), got up to "
-                             f"{np.nanmax(np.abs(x)):.4g} m", source=self.design.piston.name, field=field)
+            raise InputError(
+                f"piston position must stay within ±{half:g} m (half the stroke), got up to "
+                f"{np.nanmax(np.abs(x)):.4g} m",
+                source=self.design.piston.name,
+                field=field,
+            )
 
     def steady_force(self, x, v, current_A) -> SteadyForce:
         """Steady force of the incompressible damper at position x [m], velocity v [m/s] and coil current
@@ -199,5 +204,11 @@ class MRDamper:
         gap = self.annulus_area_m2 * drop
         gas = -self.rod_area_m2 * (p2 - ATMOSPHERE_PA)
         friction = h.friction_N * np.sign(v)
-        return SteadyForce(gap + gas + friction, gap, np.broadcast_to(gas, gap.shape),
-                           np.broadcast_to(friction, gap.shape), drop, cavitating)
+        return SteadyForce(
+            gap + gas + friction,
+            gap,
+            np.broadcast_to(gas, gap.shape),
+            np.broadcast_to(friction, gap.shape),
+            drop,
+            cavitating,
+        )

@@ -66,9 +66,12 @@ def guard(dispatcher: Dispatcher) -> Dispatcher:
         try:
             return load(sig, target_context)
         except Exception as exc:  # any unreadable entry: numba raises what unpickling its bytes raises
-            warnings.warn(f"compiled-kernel cache of {dispatcher.py_func.__qualname__} in {cache.cache_path} is "
-                          f"unreadable ({type(exc).__name__}: {exc}); cleared, compiling it again",
-                          KernelCacheWarning, stacklevel=2)
+            warnings.warn(
+                f"compiled-kernel cache of {dispatcher.py_func.__qualname__} in {cache.cache_path} is "
+                f"unreadable ({type(exc).__name__}: {exc}); cleared, compiling it again",
+                KernelCacheWarning,
+                stacklevel=2,
+            )
             try:
                 cache.flush()  # an empty index: the next save writes a whole new entry
             except OSError:

@@ -16,8 +16,11 @@ def check_grid(values, name: str, unit: str, low=-np.inf, high=np.inf) -> np.nda
         raise InputError("must be a non-empty list of numbers", source="grid", field=name)
     bad = ~np.isfinite(grid) | (grid < low) | (grid > high)
     if np.any(bad):
-        raise InputError(f"every value must be a finite number in {low:g}…{high:g} {unit}, got "
-                         f"{float(grid[bad][0]):g}", source="grid", field=name)
+        raise InputError(
+            f"every value must be a finite number in {low:g}…{high:g} {unit}, got {float(grid[bad][0]):g}",
+            source="grid",
+            field=name,
+        )
     return grid
 
 
@@ -44,16 +47,18 @@ def force_velocity_map(damper: MRDamper, currents_A, velocities_m_s, position_m=
     velocities = check_grid(velocities_m_s, "velocities", "m/s", -10.0, 10.0)
     f = damper.steady_force(position_m, velocities[None, :], currents[:, None])
     shape = (currents.size, velocities.size)
-    table = pd.DataFrame({
-        "current_A": np.repeat(currents, velocities.size),
-        "velocity_m_s": np.tile(velocities, currents.size),
-        "force_N": f.force_N.ravel(),
-        "gap_force_N": f.gap_force_N.ravel(),
-        "gas_force_N": np.broadcast_to(f.gas_force_N, shape).ravel(),
-        "friction_force_N": np.broadcast_to(f.friction_force_N, shape).ravel(),
-        "pressure_drop_Pa": f.pressure_drop_Pa.ravel(),
-        "cavitating": f.cavitating.ravel(),
-    })
+    table = pd.DataFrame(
+        {
+            "current_A": np.repeat(currents, velocities.size),
+            "velocity_m_s": np.tile(velocities, currents.size),
+            "force_N": f.force_N.ravel(),
+            "gap_force_N": f.gap_force_N.ravel(),
+            "gas_force_N": np.broadcast_to(f.gas_force_N, shape).ravel(),
+            "friction_force_N": np.broadcast_to(f.friction_force_N, shape).ravel(),
+            "pressure_drop_Pa": f.pressure_drop_Pa.ravel(),
+            "cavitating": f.cavitating.ravel(),
+        }
+    )
     tau = damper.field.pole_yield_stress(currents)
     for k in range(tau.shape[1]):
         table[f"tau_y_pole{k + 1}_Pa"] = np.repeat(tau[:, k], velocities.size)

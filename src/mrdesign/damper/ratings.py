@@ -43,8 +43,14 @@ def damper_ratings(design, damper) -> dict:
         if current > design.driver.current_max_A:
             continue
         f = damper.steady_force(0.0, np.array([-velocity, velocity]), current)
-        ratings.append({"velocity_m_s": velocity, "current_A": current, "force_pp_N": float(np.ptp(f.force_N)),
-                        "cavitating": bool(f.cavitating.any())})
+        ratings.append(
+            {
+                "velocity_m_s": velocity,
+                "current_A": current,
+                "force_pp_N": float(np.ptp(f.force_N)),
+                "cavitating": bool(f.cavitating.any()),
+            }
+        )
     poles = damper.field.poles
     one = poles[np.isclose(poles["current_A"], min(1.0, design.driver.current_max_A))].iloc[0]
     coil = Coil.of_piston(design.piston, float(one["inductance_secant_H"]), design.hydraulics.temperature_C)
@@ -52,15 +58,27 @@ def damper_ratings(design, damper) -> dict:
         "design": design.piston.name,
         "piston": design.piston.summary(),
         "areas_m2": {"annulus": damper.annulus_area_m2, "rod": damper.rod_area_m2, "bore": damper.full_area_m2},
-        "gap": {"height_m": damper.gap_m, "mean_radius_m": damper.mean_radius_m,
-                "pole_lengths_m": list(design.piston.pole_lengths), "length_m": design.piston.piston_length,
-                "yield_model": damper.field.yield_model, "plate_model_error": damper.plate_model_error},
+        "gap": {
+            "height_m": damper.gap_m,
+            "mean_radius_m": damper.mean_radius_m,
+            "pole_lengths_m": list(design.piston.pole_lengths),
+            "length_m": design.piston.piston_length,
+            "yield_model": damper.field.yield_model,
+            "plate_model_error": damper.plate_model_error,
+        },
         "ratings": ratings,
-        "coil": {"wire_length_m": design.piston.wire_length, "temperature_C": coil.temperature_C,
-                 "resistance_ohm": coil.resistance_ohm, "inductance_at_1A_H": coil.inductance_H,
-                 "time_constant_s": coil.time_constant_s,
-                 "rise_time_90pct_to_1A_s": design.driver.rise_time(coil, float(one["current_A"]))},
-        "driver": {"current_max_A": design.driver.current_max_A, "v_max": design.driver.v_max,
-                   "transconductance_A_per_V": design.driver.transconductance_A_per_V},
+        "coil": {
+            "wire_length_m": design.piston.wire_length,
+            "temperature_C": coil.temperature_C,
+            "resistance_ohm": coil.resistance_ohm,
+            "inductance_at_1A_H": coil.inductance_H,
+            "time_constant_s": coil.time_constant_s,
+            "rise_time_90pct_to_1A_s": design.driver.rise_time(coil, float(one["current_A"])),
+        },
+        "driver": {
+            "current_max_A": design.driver.current_max_A,
+            "v_max": design.driver.v_max,
+            "transconductance_A_per_V": design.driver.transconductance_A_per_V,
+        },
         "gas_force_N": float(-damper.rod_area_m2 * (design.hydraulics.gas_pressure_Pa - ATMOSPHERE_PA)),
     }

@@ -61,9 +61,13 @@ class ForceStep:
 
     def summary(self) -> dict:
         """JSON-ready rating: η, its residual, rise times, test velocity and final force."""
-        return {"eta_per_s": self.eta_per_s, "eta_residual": self.eta_residual,
-                "rise_times_s": self.rise_times_s, "velocity_m_s": self.velocity_m_s,
-                "final_force_N": float(self.force_N[-1])}
+        return {
+            "eta_per_s": self.eta_per_s,
+            "eta_residual": self.eta_residual,
+            "rise_times_s": self.rise_times_s,
+            "velocity_m_s": self.velocity_m_s,
+            "final_force_N": float(self.force_N[-1]),
+        }
 
 
 def fit_command_filter(t_s, force_N) -> tuple[float, float]:
@@ -79,8 +83,13 @@ def fit_command_filter(t_s, force_N) -> tuple[float, float]:
     return float(np.exp(fit.x[0])), float(np.sqrt(np.mean(fit.fun**2)))
 
 
-def force_step(design: DamperDesign, model: PistonModel | None = None, velocity_m_s: float = TEST_VELOCITY,
-               duration_s: float = 0.1, steps: int = 60) -> ForceStep:
+def force_step(
+    design: DamperDesign,
+    model: PistonModel | None = None,
+    velocity_m_s: float = TEST_VELOCITY,
+    duration_s: float = 0.1,
+    steps: int = 60,
+) -> ForceStep:
     """The damper's field-dependent force after a full-current command step of its driver.
 
     Parameters
@@ -97,14 +106,23 @@ def force_step(design: DamperDesign, model: PistonModel | None = None, velocity_
     piston = design.piston
     model = PistonModel(piston) if model is None else model
     target = design.driver.current_max_A
-    drive = Drive("regulator", current_A=target, supply_voltage_V=design.driver.supply_voltage_V,
-                  resistance_ohm=piston.coil_resistance)
+    drive = Drive(
+        "regulator",
+        current_A=target,
+        supply_voltage_V=design.driver.supply_voltage_V,
+        resistance_ohm=piston.coil_resistance,
+    )
     response = step_response(model, drive, duration_s, steps=steps)
     tau = response.pole_tau_y_Pa
     lengths = np.array([b - a for a, b in piston.pole_spans()])
     segments = np.column_stack([tau, np.zeros(len(tau))])  # the poles, then the field-free rest of the gap
-    field = GapField(np.array([target]), np.append(lengths, piston.piston_length - lengths.sum()),
-                     segments[-1:], "poles", pd.DataFrame())
+    field = GapField(
+        np.array([target]),
+        np.append(lengths, piston.piston_length - lengths.sum()),
+        segments[-1:],
+        "poles",
+        pd.DataFrame(),
+    )
     damper = MRDamper(design, piston_materials(piston)[0], field)
     flow = damper.annulus_area_m2 * velocity_m_s
     force = damper.annulus_area_m2 * damper.pressure_drop_at(flow, segments)
@@ -112,7 +130,11 @@ def force_step(design: DamperDesign, model: PistonModel | None = None, velocity_
     t = response.history.t_s
     eta, misfit = fit_command_filter(t, force)
     current = response.history.current_A
-    rises = {"force_t63_s": rise_time(t, force, 0.63), "force_t90_s": rise_time(t, force, 0.9),
-             "current_t63_s": rise_time(t, current, 0.63), "current_t90_s": rise_time(t, current, 0.9),
-             "filter_t63_s": 1.0 / eta}
+    rises = {
+        "force_t63_s": rise_time(t, force, 0.63),
+        "force_t90_s": rise_time(t, force, 0.9),
+        "current_t63_s": rise_time(t, current, 0.63),
+        "current_t90_s": rise_time(t, current, 0.9),
+        "filter_t63_s": 1.0 / eta,
+    }
     return ForceStep(t, current, force, velocity_m_s, eta, misfit, rises)

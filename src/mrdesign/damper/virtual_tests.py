@@ -106,15 +106,33 @@ def run_sine_test(damper: MRDamper, test: SineTest, rtol: float = 1e-8) -> pd.Da
             return [-q / v1_0, (damper.full_area_m2 * xdot_t - q) / vg_0]
 
         y0 = [1.0 + (h.gas_pressure_Pa - p_v) / beta, 1.0]
-        sol = solve_ivp(rates, (0.0, t_out[-1]), y0, method="LSODA", t_eval=t_out, rtol=rtol,
-                        atol=[1e-13, 1e-12], max_step=period / 200)
+        sol = solve_ivp(
+            rates,
+            (0.0, t_out[-1]),
+            y0,
+            method="LSODA",
+            t_eval=t_out,
+            rtol=rtol,
+            atol=[1e-13, 1e-12],
+            max_step=period / 200,
+        )
         if not sol.success:
             raise ConvergenceError(f"virtual test {test} did not integrate: {sol.message}", history=[])
         p1, p2 = pressures(sol.t, sol.y)
         flow = flow_law(p1 - p2)
-        force = (damper.annulus_area_m2 * (p1 - p2) - damper.rod_area_m2 * (p2 - ATMOSPHERE_PA) + friction)
-    return pd.DataFrame({"t_s": t_out - t_out[0], "x_m": x, "xdot_m_s": xdot, "F_N": force, "p1_Pa": p1,
-                         "p2_Pa": p2, "flow_m3_s": flow, "friction_N": friction})
+        force = damper.annulus_area_m2 * (p1 - p2) - damper.rod_area_m2 * (p2 - ATMOSPHERE_PA) + friction
+    return pd.DataFrame(
+        {
+            "t_s": t_out - t_out[0],
+            "x_m": x,
+            "xdot_m_s": xdot,
+            "F_N": force,
+            "p1_Pa": p1,
+            "p2_Pa": p2,
+            "flow_m3_s": flow,
+            "friction_N": friction,
+        }
+    )
 
 
 def loop_energy(x, force) -> float:
@@ -123,8 +141,16 @@ def loop_energy(x, force) -> float:
     return float(np.sum(0.5 * (force[1:] + force[:-1]) * np.diff(x)))
 
 
-def virtual_test_table(design, currents_A, amplitudes_m, frequencies_Hz, cache_dir=None, keep_cycles: int = 2,
-                       samples_per_cycle: int = 200, progress=None) -> pd.DataFrame:
+def virtual_test_table(
+    design,
+    currents_A,
+    amplitudes_m,
+    frequencies_Hz,
+    cache_dir=None,
+    keep_cycles: int = 2,
+    samples_per_cycle: int = 200,
+    progress=None,
+) -> pd.DataFrame:
     """Run every combination of current, amplitude and frequency; one tidy table of all tests.
 
     Parameters
@@ -161,13 +187,25 @@ def virtual_test_table(design, currents_A, amplitudes_m, frequencies_Hz, cache_d
     for current in currents:
         for amplitude in amplitudes:
             for frequency in frequencies:
-                test = SineTest(amplitude, frequency, current, cycles=keep_cycles + 2, keep_cycles=keep_cycles,
-                                samples_per_cycle=samples_per_cycle)
+                test = SineTest(
+                    amplitude,
+                    frequency,
+                    current,
+                    cycles=keep_cycles + 2,
+                    keep_cycles=keep_cycles,
+                    samples_per_cycle=samples_per_cycle,
+                )
                 frame = run_sine_test(damper, test)
                 name = f"I{current:.3g}A_X{amplitude * 1e3:.3g}mm_f{frequency:.3g}Hz"
-                frames.append(frame[["t_s", "x_m", "xdot_m_s", "F_N"]].assign(
-                    test=name, I_A=current, V_V=float(design.driver.voltage(current)), amplitude_m=amplitude,
-                    frequency_Hz=frequency))
+                frames.append(
+                    frame[["t_s", "x_m", "xdot_m_s", "F_N"]].assign(
+                        test=name,
+                        I_A=current,
+                        V_V=float(design.driver.voltage(current)),
+                        amplitude_m=amplitude,
+                        frequency_Hz=frequency,
+                    )
+                )
                 if progress is not None:
                     progress(name)
     if not frames:

@@ -38,8 +38,9 @@ def default_currents(design: DamperDesign) -> np.ndarray:
     return np.linspace(0.0, design.driver.current_max_A, DEFAULT_LEVELS)
 
 
-def design_tests(path, currents=None, amplitudes=DEFAULT_AMPLITUDES_M, frequencies=DEFAULT_FREQUENCIES_HZ,
-                 cache_dir=None):
+def design_tests(
+    path, currents=None, amplitudes=DEFAULT_AMPLITUDES_M, frequencies=DEFAULT_FREQUENCIES_HZ, cache_dir=None
+):
     """Virtual tests of a design file: (table, driver, source metadata for the parameter file)."""
     path = design_path(path)
     design = DamperDesign.from_toml(path)
@@ -49,16 +50,23 @@ def design_tests(path, currents=None, amplitudes=DEFAULT_AMPLITUDES_M, frequenci
     for part, spec in design.piston.materials.items():
         file = path.parent / str(spec)
         materials[part] = {"name": str(spec), **({"sha256": file_hash(file)} if file.is_file() else {})}
-    source = {"kind": "virtual tests", "geometry": str(path), "geometry_sha256": file_hash(path),
-              "materials": materials, "coil_resistance_ohm": design.piston.coil_resistance,
-              "currents_A": [float(c) for c in currents], "amplitudes_m": [float(a) for a in amplitudes],
-              "frequencies_Hz": [float(f) for f in frequencies]}
+    source = {
+        "kind": "virtual tests",
+        "geometry": str(path),
+        "geometry_sha256": file_hash(path),
+        "materials": materials,
+        "coil_resistance_ohm": design.piston.coil_resistance,
+        "currents_A": [float(c) for c in currents],
+        "amplitudes_m": [float(a) for a in amplitudes],
+        "frequencies_Hz": [float(f) for f in frequencies],
+    }
     validate_table(table, source=f"virtual tests of {path}")
     return table, design.driver, source
 
 
-def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="linearised", offsets="common"),
-                  progress=None) -> Path:
+def fitted_damper(
+    path, cache_dir, options: FitOptions = FitOptions(command="linearised", offsets="common"), progress=None
+) -> Path:
     """The fitted Bouc–Wen parameter file of a design, from the cache or made now [path].
 
     Its command filter η comes from the damper's transient step response (:mod:`mrdesign.damper.response`),
@@ -82,12 +90,16 @@ def fitted_damper(path, cache_dir, options: FitOptions = FitOptions(command="lin
         "field": field_key(design.piston),
         "hydraulics": {k: v for k, v in dataclasses.asdict(design.hydraulics).items() if k != "source"},
         "driver": {k: v for k, v in dataclasses.asdict(design.driver).items() if k != "source"},
-        "currents": default_currents(design).tolist(), "amplitudes": DEFAULT_AMPLITUDES_M,
-        "frequencies": DEFAULT_FREQUENCIES_HZ, "options": dataclasses.asdict(options), "version": __version__,
+        "currents": default_currents(design).tolist(),
+        "amplitudes": DEFAULT_AMPLITUDES_M,
+        "frequencies": DEFAULT_FREQUENCIES_HZ,
+        "options": dataclasses.asdict(options),
+        "version": __version__,
         "command_filter": "eta from the transient step response",  # fits cached before it are not reused
     }
     key = hashlib.sha256(json.dumps(description, sort_keys=True, default=str).encode()).hexdigest()[:16]
     out = Path(cache_dir) / f"fit-{design.piston.name}-{key}" / "damper.toml"
+
     def say(message):  # every message is logged; the caller's callback sees it too
         log.info(message)
         if progress is not None:
@@ -117,7 +129,11 @@ def command_filter_from_step(design, options: FitOptions):
             raise
         warnings.warn(f"{exc}; the command filter keeps eta = {options.eta:g} 1/s", stacklevel=2)
         return options, {"method": f"not computed ({exc.message})", "eta_per_s": options.eta}
-    record = {"method": "first-order lag fitted to the force after a full-current step (mrdesign.damper.response)",
-              "eta_per_s": step.eta_per_s, "rms_misfit": step.eta_residual,
-              "force_t63_s": step.rise_times_s["force_t63_s"], "force_t90_s": step.rise_times_s["force_t90_s"]}
+    record = {
+        "method": "first-order lag fitted to the force after a full-current step (mrdesign.damper.response)",
+        "eta_per_s": step.eta_per_s,
+        "rms_misfit": step.eta_residual,
+        "force_t63_s": step.rise_times_s["force_t63_s"],
+        "force_t90_s": step.rise_times_s["force_t90_s"],
+    }
     return dataclasses.replace(options, eta=step.eta_per_s), record

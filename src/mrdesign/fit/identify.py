@@ -59,10 +59,10 @@ log = logging.getLogger(__name__)
 LEVEL_NAMES = ("alpha", "c0", "c1", "k0", "k1", "x0", "gamma", "beta")
 FIXED_NOTES = {
     "A": "fixed: only alpha*z enters the force, and z -> s z, alpha -> alpha/s, A -> s A, gamma, beta -> "
-         "gamma/s^(n-1), beta/s^(n-1) leaves every force unchanged (structurally non-identifiable)",
+    "gamma/s^(n-1), beta/s^(n-1) leaves every force unchanged (structurally non-identifiable)",
     "n": "fixed (Spencer et al. 1997 use n = 2)",
     "eta": "not identifiable from constant-command tests; kept from the prior parameter set (tests with command "
-           "steps identify it)",
+    "steps identify it)",
 }
 
 
@@ -170,7 +170,7 @@ def _decode(theta, velocity, stroke, A, n):
     alpha = velocity * 10.0 ** th[0] / z_max
     c0 = 10.0 ** th[1]
     k0 = omega * 10.0 ** th[2]
-    total = A / z_max ** n
+    total = A / z_max**n
     return alpha, c0, k0, (1.0 - th[4]) * total, th[4] * total
 
 
@@ -180,7 +180,7 @@ def _project(ydot, grid: TestGrid, k1_min):
     ``ydot`` has shape (steps + 1, lanes, tests). Returns c1, k1, f0 (each (lanes,)) and the weighted residuals
     (steps + 1, lanes, tests).
     """
-    w2 = grid.weight ** 2
+    w2 = grid.weight**2
     x = grid.x[:, None, :]
     force = grid.force[:, None, :]
     cols = [ydot, np.broadcast_to(x, ydot.shape), np.ones_like(ydot)]
@@ -207,8 +207,7 @@ def _level_residuals(theta_batch, grid, velocity, stroke, options, k1_min):
     """Weighted residuals (points, lanes) and the projected (c1, k1, f0) for a batch of theta (5, lanes)."""
     alpha, c0, k0, gamma, beta = _decode(theta_batch, velocity, stroke, options.A, options.n)
     lane = lambda a: np.asarray(a)[:, None]  # noqa: E731  (lanes, 1) against (tests,)
-    ydot = grid.internal_velocity(lane(alpha), lane(c0), 1.0, lane(k0), lane(gamma), lane(beta), options.A,
-                                  options.n)
+    ydot = grid.internal_velocity(lane(alpha), lane(c0), 1.0, lane(k0), lane(gamma), lane(beta), options.A, options.n)
     c1, k1, f0, res = _project(ydot, grid, k1_min)
     res = np.where(np.isfinite(res), res, 1e3)
     res[:, c1 <= 0] = 1e3  # a negative force scale is not a damper
@@ -234,32 +233,56 @@ def fit_level(records, options: FitOptions = FitOptions()) -> LevelFit:
 
     def cost(theta_batch):
         res, _ = _level_residuals(np.atleast_2d(theta_batch.T).T, coarse, velocity, stroke, options, k1_min)
-        return np.sum(res ** 2, axis=0)
+        return np.sum(res**2, axis=0)
 
-    de = differential_evolution(cost, THETA_BOUNDS, popsize=options.popsize, maxiter=options.maxiter, tol=1e-3,
-                                seed=options.seed, polish=False, vectorized=True, updating="deferred",
-                                init="sobol")
+    de = differential_evolution(
+        cost,
+        THETA_BOUNDS,
+        popsize=options.popsize,
+        maxiter=options.maxiter,
+        tol=1e-3,
+        seed=options.seed,
+        polish=False,
+        vectorized=True,
+        updating="deferred",
+        init="sobol",
+    )
     fine = build_grid(records, options.level_resolution, options.settle_fraction)
     history = []
     lo, hi = np.array(THETA_BOUNDS).T
 
     def batch(lanes):
         res, _ = _level_residuals(lanes, fine, velocity, stroke, options, k1_min)
-        history.extend(np.sum(res ** 2, axis=0)[:1].tolist())
+        history.extend(np.sum(res**2, axis=0)[:1].tolist())
         return res
 
     theta0 = np.clip(de.x, lo + 1e-9, hi - 1e-9)
     ls = _least_squares(batch, theta0, (lo, hi), options)
     _check_converged(ls, history, f"Bouc-Wen fit at {records[0].voltage:g} V")
     res, (c1, k1, f0) = _level_residuals(ls.x[:, None], fine, velocity, stroke, options, k1_min)
-    alpha, c0, k0, gamma, beta = (float(np.ravel(a)[0]) for a in _decode(ls.x, velocity, stroke, options.A,
-                                                                          options.n))
+    alpha, c0, k0, gamma, beta = (float(np.ravel(a)[0]) for a in _decode(ls.x, velocity, stroke, options.A, options.n))
     c1, k1, f0 = float(c1[0]), float(k1[0]), float(f0[0])
-    values = {"alpha": alpha * c1, "c0": c0 * c1, "c1": c1, "k0": k0 * c1, "k1": k1, "x0": -f0 / k1,
-              "gamma": gamma, "beta": beta}
+    values = {
+        "alpha": alpha * c1,
+        "c0": c0 * c1,
+        "c1": c1,
+        "k0": k0 * c1,
+        "k1": k1,
+        "x0": -f0 / k1,
+        "gamma": gamma,
+        "beta": beta,
+    }
     nrmse = _nrmse_per_test(res[:, 0], fine)
-    return LevelFit(records[0].voltage, records[0].current, [r.name for r in records], values, nrmse, de.nit,
-                    history, time.perf_counter() - start)
+    return LevelFit(
+        records[0].voltage,
+        records[0].current,
+        [r.name for r in records],
+        values,
+        nrmse,
+        de.nit,
+        history,
+        time.perf_counter() - start,
+    )
 
 
 def _least_squares(batch, x0, bounds, options: FitOptions):
@@ -273,9 +296,17 @@ def _least_squares(batch, x0, bounds, options: FitOptions):
             cache[key] = _batched_jacobian(batch, x, 1e-6)
         return cache[key]
 
-    return least_squares(lambda x: evaluate(x)[1], x0, jac=lambda x: evaluate(x)[0], bounds=bounds,
-                         max_nfev=options.max_nfev, x_scale=1.0, ftol=options.tolerance, xtol=options.tolerance,
-                         gtol=options.tolerance)
+    return least_squares(
+        lambda x: evaluate(x)[1],
+        x0,
+        jac=lambda x: evaluate(x)[0],
+        bounds=bounds,
+        max_nfev=options.max_nfev,
+        x_scale=1.0,
+        ftol=options.tolerance,
+        xtol=options.tolerance,
+        gtol=options.tolerance,
+    )
 
 
 def _nrmse_per_test(weighted_residual, grid):
@@ -283,7 +314,7 @@ def _nrmse_per_test(weighted_residual, grid):
     keep = grid.weight > 0
     full = np.zeros(grid.weight.shape)
     full[keep] = weighted_residual
-    return np.sqrt(np.sum(full ** 2, axis=0))
+    return np.sqrt(np.sum(full**2, axis=0))
 
 
 def _check_converged(ls, history, what):
@@ -298,8 +329,11 @@ def _check_converged(ls, history, what):
     if finite and (ls.status > 0 or stationary):
         return
     best = min(history) if history else float("nan")
-    raise ConvergenceError(f"{what} did not converge ({ls.message}); best weighted sum of squared NRMSE "
-                           f"{best:.3e} after {ls.nfev} evaluations", history=history[-20:])
+    raise ConvergenceError(
+        f"{what} did not converge ({ls.message}); best weighted sum of squared NRMSE "
+        f"{best:.3e} after {ls.nfev} evaluations",
+        history=history[-20:],
+    )
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -322,8 +356,14 @@ def linear_laws(levels, options: FitOptions = FitOptions(), rescale: bool = True
         return (options.A / (gamma + beta)) ** (1 / options.n)
 
     common = z_max(start["gamma"], start["beta"])
-    per_level = {"alpha": np.array([lv.values["alpha"] * (z_max(lv.values["gamma"], lv.values["beta"]) / common
-                                                          if rescale else 1.0) for lv in levels])}
+    per_level = {
+        "alpha": np.array(
+            [
+                lv.values["alpha"] * (z_max(lv.values["gamma"], lv.values["beta"]) / common if rescale else 1.0)
+                for lv in levels
+            ]
+        )
+    }
     for name in ("c0", "c1"):
         per_level[name] = np.array([lv.values[name] for lv in levels])
     for name, (a, b) in {"alpha": ("alpha_a", "alpha_b"), "c0": ("c0a", "c0b"), "c1": ("c1a", "c1b")}.items():
@@ -383,7 +423,7 @@ class JointProblem:
         """The linear parameters k1 (>= k1_min) and the force constant of each group, per lane, by weighted least
         squares of F − c1(u)·ẏ ≈ k1·x + c_group (variable projection); returns k1 (lanes,), c (lanes, groups)."""
         grid = grid or self.grid
-        w2 = grid.weight ** 2
+        w2 = grid.weight**2
         target = grid.force[:, None, :] - dyn
         g = self.groups
         ngroups = int(g.max()) + 1
@@ -392,7 +432,7 @@ class JointProblem:
         xbar = member @ np.sum(w2 * grid.x, axis=0) / sw  # (groups,)
         tbar = np.einsum("kt,klt->lt", w2, target) @ member.T / sw  # (lanes, groups)
         xc = grid.x - xbar[g][None, :]
-        sxx = float(np.sum(w2 * xc ** 2))
+        sxx = float(np.sum(w2 * xc**2))
         sxt = np.einsum("kt,klt->l", w2 * xc, target - tbar[:, g][None, :, :])
         k1 = np.maximum(sxt / sxx if sxx > 0 else np.zeros_like(sxt), self.k1_min)
         c = tbar - k1[:, None] * xbar[None, :]
@@ -413,8 +453,9 @@ class JointProblem:
         return np.moveaxis(res, 1, 2)[grid.weight > 0], (k1, c)
 
 
-def joint_problem(records, start, options: FitOptions, free_eta: bool, free_slopes: bool,
-                  per_test_offsets: bool) -> tuple:
+def joint_problem(
+    records, start, options: FitOptions, free_eta: bool, free_slopes: bool, per_test_offsets: bool
+) -> tuple:
     grid = build_grid(records, options.fine_resolution, options.settle_fraction)
     stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
     force_scale = max(float(np.ptp(r.force)) for r in records)
@@ -451,8 +492,9 @@ def _good_enough(run, limit=0.02):
     return float(np.max(_nrmse_per_test(res[:, 0], problem.grid))) < limit
 
 
-def fit_joint(records, levels, options: FitOptions = FitOptions(), free_eta=False, free_slopes=True,
-              per_test_offsets=True):
+def fit_joint(
+    records, levels, options: FitOptions = FitOptions(), free_eta=False, free_slopes=True, per_test_offsets=True
+):
     """Stage 3: all parameters over all tests, from the linear laws of stage 2 (from the rescaled per-level α;
     if that does not converge to every test within 2 % NRMSE, also from the raw one, and the better wins).
 
@@ -518,10 +560,12 @@ def jackknife(jacobian, residual, test_of_row, groups, n_theta_nonlinear):
     """
     tests = int(test_of_row.max()) + 1
     out = np.full((tests, jacobian.shape[1]), np.nan)
-    grams = np.stack([np.einsum("ij,ik->jk", jacobian[test_of_row == j], jacobian[test_of_row == j])
-                      for j in range(tests)])
-    grads = np.stack([np.einsum("ij,i->j", jacobian[test_of_row == j], residual[test_of_row == j])
-                      for j in range(tests)])
+    grams = np.stack(
+        [np.einsum("ij,ik->jk", jacobian[test_of_row == j], jacobian[test_of_row == j]) for j in range(tests)]
+    )
+    grads = np.stack(
+        [np.einsum("ij,i->j", jacobian[test_of_row == j], residual[test_of_row == j]) for j in range(tests)]
+    )
     gram, grad = grams.sum(axis=0), grads.sum(axis=0)
     for j in range(tests):
         cols = np.ones(jacobian.shape[1], dtype=bool)
@@ -535,8 +579,9 @@ def jackknife(jacobian, residual, test_of_row, groups, n_theta_nonlinear):
     return out
 
 
-def identifiability(names, values, jacobian, residual, options: FitOptions, k1_floor: float = 0.0,
-                    fixed_notes=None) -> dict:
+def identifiability(
+    names, values, jacobian, residual, options: FitOptions, k1_floor: float = 0.0, fixed_notes=None
+) -> dict:
     """Sensitivities, Jacobian standard errors and correlations of the joint parameters at the optimum.
 
     Parameters
@@ -567,7 +612,7 @@ def identifiability(names, values, jacobian, residual, options: FitOptions, k1_f
     magnitude = np.where(np.abs(p) > 0, np.abs(p), 1.0)
     jr = jacobian * magnitude[None, :]
     dof = max(residual.size - p.size, 1)
-    sigma2 = float(np.sum(residual ** 2)) / dof
+    sigma2 = float(np.sum(residual**2)) / dof
     gram = np.einsum("ij,ik->jk", jr, jr)
     # normalise the columns so the eigen-analysis sees directions, not units; a (near-)null direction makes
     # every parameter that takes part in it unidentifiable (infinite variance), which a pseudo-inverse would hide
@@ -589,8 +634,13 @@ def identifiability(names, values, jacobian, residual, options: FitOptions, k1_f
             poor.append({"parameter": name, "reason": "at its lower bound (no evidence for a larger value)"})
         elif not std[i] <= 0.1:
             j = int(np.argmax(np.where(np.arange(p.size) == i, 0.0, np.abs(corr[i]))))
-            poor.append({"parameter": name, "reason": f"relative standard error {100 * std[i]:.3g} % (largest "
-                                                      f"|correlation| {abs(corr[i, j]):.3f}, with {names[j]})"})
+            poor.append(
+                {
+                    "parameter": name,
+                    "reason": f"relative standard error {100 * std[i]:.3g} % (largest "
+                    f"|correlation| {abs(corr[i, j]):.3f}, with {names[j]})",
+                }
+            )
         for j in range(i + 1, p.size):
             if abs(corr[i, j]) > 0.95 and not names[j].startswith("constant"):
                 pairs.append({"parameters": [name, names[j]], "correlation": float(corr[i, j])})
@@ -603,8 +653,9 @@ def identifiability(names, values, jacobian, residual, options: FitOptions, k1_f
         "collinearity_index": float(1.0 / np.sqrt(max(w.min(), 1e-300))),
         "poorly_identifiable": poor,
         "correlated_pairs": pairs,
-        "fixed": {k: {"value": getattr(options, k) if k in ("A", "n", "eta") else 0.0, "note": v}
-                  for k, v in notes.items()},
+        "fixed": {
+            k: {"value": getattr(options, k) if k in ("A", "n", "eta") else 0.0, "note": v} for k, v in notes.items()
+        },
     }
 
 
@@ -627,12 +678,16 @@ def linearise_command(records, levels, options: FitOptions, base_driver=None):
     if any(lv.current is None for lv in levels):
         raise InputError("a linearised command needs the coil current of every test (an I_A column)", field="I_A")
     if any(r.varying for r in records):
-        raise InputError("a linearised command needs constant-current tests (a test's current varies); fit the "
-                         "commands as given instead (FitOptions.command = 'as-given')", field="I_A")
+        raise InputError(
+            "a linearised command needs constant-current tests (a test's current varies); fit the "
+            "commands as given instead (FitOptions.command = 'as-given')",
+            field="I_A",
+        )
     driver = base_driver or CurrentDriver()
     ordered = sorted(levels, key=lambda lv: lv.current)
-    force = [lv.values["alpha"] * (options.A / (lv.values["gamma"] + lv.values["beta"])) ** (1 / options.n)
-             for lv in ordered]
+    force = [
+        lv.values["alpha"] * (options.A / (lv.values["gamma"] + lv.values["beta"])) ** (1 / options.n) for lv in ordered
+    ]
     driver = linearising_driver([lv.current for lv in ordered], force, driver)
     command = {round(lv.voltage, 9): float(driver.voltage(lv.current)) for lv in ordered}
     records = [dataclasses.replace(r, voltage=command[round(r.voltage, 9)]) for r in records]
@@ -661,8 +716,16 @@ def _t_quantile(dof):
     return float(student.ppf(0.975, max(dof, 1)))
 
 
-def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), progress=None,
-             base_driver=None, force_offset=None, per_test_offsets=None, sensor_offset_warning=True) -> FitResult:
+def identify(
+    records,
+    options: FitOptions = FitOptions(),
+    v_range=(0.0, 2.25),
+    progress=None,
+    base_driver=None,
+    force_offset=None,
+    per_test_offsets=None,
+    sensor_offset_warning=True,
+) -> FitResult:
     """Identify the Bouc–Wen parameters of a damper from its tests (constant commands, steps or ramps).
 
     Parameters
@@ -705,13 +768,17 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     for r in records:
         command = r.command_samples()
         if not (v_range[0] - 1e-9 <= command.min() and command.max() <= v_range[1] + 1e-9):
-            raise InputError(f"test {r.name!r}: command {r.voltage:g} V outside the driver range "
-                             f"{v_range[0]:g}..{v_range[1]:g} V", field="V_V")
+            raise InputError(
+                f"test {r.name!r}: command {r.voltage:g} V outside the driver range {v_range[0]:g}..{v_range[1]:g} V",
+                field="V_V",
+            )
     per_test = options.offsets == "per-test" if per_test_offsets is None else bool(per_test_offsets)
+
     def say(message):  # every message is logged; the caller's callback sees it too
         log.info(message)
         if progress is not None:
             progress(message)
+
     warnings = []
     seconds = {}
     t0 = time.perf_counter()
@@ -722,14 +789,18 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     for group in group_by_command(stage1):
         level = fit_level(group, options)
         levels.append(level)
-        say(f"level {level.voltage:g} V: {len(group)} test(s), NRMSE "
-            f"{', '.join(f'{100 * e:.2f} %' for e in level.nrmse)}, {level.seconds:.1f} s")
+        say(
+            f"level {level.voltage:g} V: {len(group)} test(s), NRMSE "
+            f"{', '.join(f'{100 * e:.2f} %' for e in level.nrmse)}, {level.seconds:.1f} s"
+        )
     seconds["per_level"] = time.perf_counter() - t0
     driver = None
     if options.command == "linearised":
         records, levels, driver = linearise_command(records, levels, options, base_driver)
-        say("linearised command: " + ", ".join(f"{i:g} A -> {v:.3f} V"
-                                                 for i, v in zip(driver.calibration_A, driver.calibration_V)))
+        say(
+            "linearised command: "
+            + ", ".join(f"{i:g} A -> {v:.3f} V" for i, v in zip(driver.calibration_A, driver.calibration_V))
+        )
     elif options.command != "as-given":
         raise InputError(f"must be 'as-given' or 'linearised', got {options.command!r}", field="command")
     commands = np.concatenate([r.command_samples() for r in records])
@@ -741,12 +812,16 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     if not free_slopes:
         for name in SLOPES:
             notes[name] = "fixed at 0: every test has the same command, so the command dependence is unidentified"
-        warnings.append(f"all {len(records)} test(s) at one command ({commands[0]:g} V): the command dependence of "
-                        "the damper (alpha_b, c0b, c1b) is unidentified; the file holds flat laws (slopes 0) valid "
-                        "at that command only")
+        warnings.append(
+            f"all {len(records)} test(s) at one command ({commands[0]:g} V): the command dependence of "
+            "the damper (alpha_b, c0b, c1b) is unidentified; the file holds flat laws (slopes 0) valid "
+            "at that command only"
+        )
     if len(records) == 1:
-        warnings.append("a single test: no held-out check of the model is possible, and the interval estimates "
-                        "need at least three tests (Jacobian standard errors only)")
+        warnings.append(
+            "a single test: no held-out check of the model is possible, and the interval estimates "
+            "need at least three tests (Jacobian standard errors only)"
+        )
     t1 = time.perf_counter()
     problem, q, (k1, constants), history = fit_joint(records, levels, options, free_eta, free_slopes, per_test)
     seconds["joint"] = time.perf_counter() - t1
@@ -756,14 +831,19 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     offset = float(force_offset) if offset_stated else 0.0
     f0 = offset - float(np.mean(constants))  # preload k1*x0 (the force at x = 0 is -f0 plus the sensor offset)
     if not offset_stated and sensor_offset_warning:
-        warnings.append(f"the fitted constant force ({-f0:+.4g} N at x = 0) is the accumulator preload plus any "
-                        "force-sensor offset: no motion can separate the two. It is written as the preload "
-                        "f0 = k1*x0 assuming a tared sensor; state the sensor's offset (force_offset) if it is not")
+        warnings.append(
+            f"the fitted constant force ({-f0:+.4g} N at x = 0) is the accumulator preload plus any "
+            "force-sensor offset: no motion can separate the two. It is written as the preload "
+            "f0 = k1*x0 assuming a tared sensor; state the sensor's offset (force_offset) if it is not"
+        )
     spencer = {k: values[k] for k in ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta")}
-    parameters = BoucWenParameters(**spencer, k1=k1, x0=f0 / k1, A=options.A, n=options.n, eta=values["eta"],
-                                   v_min=v_range[0], v_max=v_range[1])
-    say(f"joint fit: {len(problem.names) + 1 + constants.size} parameters over {len(records)} tests, "
-        f"{seconds['joint']:.1f} s")
+    parameters = BoucWenParameters(
+        **spencer, k1=k1, x0=f0 / k1, A=options.A, n=options.n, eta=values["eta"], v_min=v_range[0], v_max=v_range[1]
+    )
+    say(
+        f"joint fit: {len(problem.names) + 1 + constants.size} parameters over {len(records)} tests, "
+        f"{seconds['joint']:.1f} s"
+    )
 
     # check: the same model on a grid twice as fine (the error of the fast integrator) at every test
     t3 = time.perf_counter()
@@ -780,8 +860,9 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
         errors[r.name] = nrmse(model_check[keep_c, j], check_grid.force[keep_c, j])
         fast[r.name] = nrmse(model_fine[keep_f, j], problem.grid.force[keep_f, j])
         ref = np.interp(problem.grid.t[keep_f, j], check_grid.t[:, j], model_check[:, j])
-        integration[r.name] = float(np.sqrt(np.mean((model_fine[keep_f, j] - ref) ** 2))
-                                    / np.ptp(problem.grid.force[keep_f, j]))
+        integration[r.name] = float(
+            np.sqrt(np.mean((model_fine[keep_f, j] - ref) ** 2)) / np.ptp(problem.grid.force[keep_f, j])
+        )
         curves[r.name] = (check_grid.t[:, j], model_check[:, j])
     # the integration error of the fit's grid (Richardson, second order: 4/3 of its difference to the grid
     # twice as fine) at the fit's uniform points, which the finer grid contains
@@ -797,11 +878,13 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
     force_scale = max(float(np.ptp(r.force)) for r in records)
     ident_values = dict(zip(names, theta.tolist()))
-    ident = identifiability(names, ident_values, jac, res0, options, k1_floor=1.0001e-9 * force_scale / stroke,
-                            fixed_notes=notes)
+    ident = identifiability(
+        names, ident_values, jac, res0, options, k1_floor=1.0001e-9 * force_scale / stroke, fixed_notes=notes
+    )
     disc_residual = (disc * problem.grid.weight)[problem.grid.weight > 0]
-    intervals = _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset,
-                           disc_residual)
+    intervals = _intervals(
+        problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset, disc_residual
+    )
     seconds["uncertainty"] = time.perf_counter() - t2
 
     seconds["total"] = time.perf_counter() - t0
@@ -810,9 +893,13 @@ def identify(records, options: FitOptions = FitOptions(), v_range=(0.0, 2.25), p
     result.integration_error = integration
     result.warnings = warnings
     result.curves = curves
-    result.force = {"preload_f0_N": f0, "force_offset_N": offset, "force_offset_stated": offset_stated,
-                    "per_test_constants": per_test,
-                    "constant_N": dict(zip((r.name for r in records), constants[problem.groups].tolist()))}
+    result.force = {
+        "preload_f0_N": f0,
+        "force_offset_N": offset,
+        "force_offset_stated": offset_stated,
+        "per_test_constants": per_test,
+        "constant_N": dict(zip((r.name for r in records), constants[problem.groups].tolist())),
+    }
     result.eta_identified = free_eta
     return result
 
@@ -835,7 +922,7 @@ def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, cons
     def derived(vec):
         p = dict(problem.fixed)
         p.update(dict(zip(problem.names, vec[:nn])))
-        c = vec[nn + 1:]
+        c = vec[nn + 1 :]
         out = dict(zip(problem.names, vec[:nn]))
         out["k1"] = vec[nn]
         out["f0"] = offset - float(np.nanmean(c))
@@ -849,8 +936,10 @@ def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, cons
     # the parameter change the integration error of the fit's grid causes: one Gauss-Newton step on it
     gram = np.einsum("ij,ik->jk", jac, jac)
     norm = np.sqrt(np.clip(np.diag(gram), 1e-300, None))
-    shift = (np.linalg.pinv(gram / np.outer(norm, norm), rcond=1e-12, hermitian=True)
-             @ (np.einsum("ij,i->j", jac, disc_residual) / norm)) / norm
+    shift = (
+        np.linalg.pinv(gram / np.outer(norm, norm), rcond=1e-12, hermitian=True)
+        @ (np.einsum("ij,i->j", jac, disc_residual) / norm)
+    ) / norm
     moved = derived(theta + shift)
     allowance = {name: abs(moved[name] - estimate[name]) for name in estimate}
     result = {"method": None, "level": 0.95, "commands_V": list(map(float, voltage_span)), "values": {}}
@@ -858,28 +947,42 @@ def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, cons
         steps = jackknife(jac, res0, test_of_row, problem.groups, nn)
         loo = [derived(theta + np.nan_to_num(s)) for s in steps]
         t = _t_quantile(n_tests - 1)
-        result["method"] = (f"per-test jackknife (linearised: one Gauss-Newton step from the optimum without each "
-                            f"test), {n_tests} tests, Student t with {n_tests - 1} degrees of freedom; centred on the "
-                            "estimate corrected for the fast integrator's error (Richardson) and widened by that "
-                            "correction")
+        result["method"] = (
+            f"per-test jackknife (linearised: one Gauss-Newton step from the optimum without each "
+            f"test), {n_tests} tests, Student t with {n_tests - 1} degrees of freedom; centred on the "
+            "estimate corrected for the fast integrator's error (Richardson) and widened by that "
+            "correction"
+        )
         for name, value in estimate.items():
             samples = np.array([d[name] for d in loo])
             se = float(np.sqrt((n_tests - 1) / n_tests * np.sum((samples - samples.mean()) ** 2)))
             half = float(np.hypot(t * se, allowance[name]))
             centre = float(moved[name])
-            result["values"][name] = {"value": float(value), "std_error": se, "low": centre - half,
-                                      "high": centre + half, "integration_shift": centre - float(value)}
+            result["values"][name] = {
+                "value": float(value),
+                "std_error": se,
+                "low": centre - half,
+                "high": centre + half,
+                "integration_shift": centre - float(value),
+            }
     else:
         gram = np.einsum("ij,ik->jk", jac, jac)
         sigma2 = float(res0 @ res0) / max(res0.size - theta.size, 1)
         cov = sigma2 * np.linalg.pinv(gram)
-        result["method"] = "Jacobian standard errors (fewer than 3 tests: no jackknife); they assume independent " \
-                           "residuals and are optimistic"
+        result["method"] = (
+            "Jacobian standard errors (fewer than 3 tests: no jackknife); they assume independent "
+            "residuals and are optimistic"
+        )
         for i, name in enumerate(problem.names + ("k1",)):
             se = float(np.sqrt(max(cov[i, i], 0.0)))
             value = estimate[name]
             half = float(np.hypot(1.96 * se, allowance[name]))
             centre = float(moved[name])
-            result["values"][name] = {"value": float(value), "std_error": se, "low": centre - half,
-                                      "high": centre + half, "integration_shift": centre - float(value)}
+            result["values"][name] = {
+                "value": float(value),
+                "std_error": se,
+                "low": centre - half,
+                "high": centre + half,
+                "integration_shift": centre - float(value),
+            }
     return result

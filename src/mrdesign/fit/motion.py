@@ -138,7 +138,7 @@ def _local_polynomial(t, x, window):
 def _windowed_rms(r, width):
     width = max(int(width), 1)
     kernel = np.ones(width) / width
-    return np.sqrt(np.convolve(r ** 2, kernel, mode="same"))
+    return np.sqrt(np.convolve(r**2, kernel, mode="same"))
 
 
 def estimate_motion(t, x) -> MotionEstimate:
@@ -166,8 +166,16 @@ def estimate_motion(t, x) -> MotionEstimate:
     fallback_window = max(11, int(samples_per_period / 8))
     xs, xds = _local_polynomial(t, x, fallback_window)
     if not (periods >= 1.5 and samples_per_period >= 20):
-        return MotionEstimate(xs, xds, "local polynomial (Savitzky-Golay) of x", float("nan"), 0, sigma,
-                              float(np.sqrt(np.mean((x - xs) ** 2))), float("nan"))
+        return MotionEstimate(
+            xs,
+            xds,
+            "local polynomial (Savitzky-Golay) of x",
+            float("nan"),
+            0,
+            sigma,
+            float(np.sqrt(np.mean((x - xs) ** 2))),
+            float("nan"),
+        )
     period = 2 * np.pi / omega0
     # fit on the part after the first period when there are enough periods (the rig may fade the motion in)
     region = tau >= (period if periods >= 2.5 else 0.0)
@@ -177,8 +185,9 @@ def estimate_motion(t, x) -> MotionEstimate:
     def rss(omega, k=3):
         return _harmonic_fit(tau[region], x[region], omega, min(k, kmax))[1]
 
-    search = minimize_scalar(rss, bounds=(omega0 - bin_width, omega0 + bin_width), method="bounded",
-                             options={"xatol": 1e-7 * omega0})
+    search = minimize_scalar(
+        rss, bounds=(omega0 - bin_width, omega0 + bin_width), method="bounded", options={"xatol": 1e-7 * omega0}
+    )
     omega = float(search.x)
     m = int(region.sum())
     # nested models: one Cholesky factor of the largest design's Gram matrix gives the residual of every smaller
@@ -190,14 +199,19 @@ def estimate_motion(t, x) -> MotionEstimate:
     total = float(np.einsum("i,i->", x[region], x[region]))
     best = None
     for k in range(1, kmax + 1):
-        r = max(total - float(np.sum(proj[:2 * k + 1])), 1e-300)
+        r = max(total - float(np.sum(proj[: 2 * k + 1])), 1e-300)
         bic = m * np.log(r / m) + (2 * k + 2) * np.log(m)
         if best is None or bic < best[0]:
             best = (bic, k)
     _, k = best
-    omega = float(minimize_scalar(lambda w: _harmonic_fit(tau[region], x[region], w, k)[1],
-                                  bounds=(omega - 0.25 * bin_width, omega + 0.25 * bin_width), method="bounded",
-                                  options={"xatol": 1e-9 * omega}).x)
+    omega = float(
+        minimize_scalar(
+            lambda w: _harmonic_fit(tau[region], x[region], w, k)[1],
+            bounds=(omega - 0.25 * bin_width, omega + 0.25 * bin_width),
+            method="bounded",
+            options={"xatol": 1e-9 * omega},
+        ).x
+    )
     coef, _ = _harmonic_fit(tau[region], x[region], omega, k)
     xh, xdh = _harmonic_eval(tau, omega, coef)
     # where does the periodic model hold? windowed residual (an eighth of a period) against the noise of x
@@ -210,20 +224,30 @@ def estimate_motion(t, x) -> MotionEstimate:
     bad = np.flatnonzero(~good)
     start = 0 if bad.size == 0 else int(bad[-1] + 1)
     if bad.size and (bad.size > 0.5 * x.size or start > 0.5 * x.size):
-        return MotionEstimate(xs, xds, "local polynomial (Savitzky-Golay) of x (not periodic)", float("nan"), 0,
-                              sigma, float(np.sqrt(np.mean((x - xs) ** 2))), float("nan"))
+        return MotionEstimate(
+            xs,
+            xds,
+            "local polynomial (Savitzky-Golay) of x (not periodic)",
+            float("nan"),
+            0,
+            sigma,
+            float(np.sqrt(np.mean((x - xs) ** 2))),
+            float("nan"),
+        )
     if start > 0:  # blend from the local polynomial into the periodic model over an eighth of a period
         blend_end = min(x.size - 1, start + width)
         s = np.clip((tau - tau[start]) / max(tau[blend_end] - tau[start], 1e-12), 0.0, 1.0)
         w = 0.5 - 0.5 * np.cos(np.pi * s)
-        dw = np.where((s > 0) & (s < 1), 0.5 * np.pi * np.sin(np.pi * s) / max(tau[blend_end] - tau[start], 1e-12),
-                      0.0)
+        dw = np.where((s > 0) & (s < 1), 0.5 * np.pi * np.sin(np.pi * s) / max(tau[blend_end] - tau[start], 1e-12), 0.0)
         x_est = (1 - w) * xs + w * xh
         xd_est = (1 - w) * xds + w * xdh + dw * (xh - xs)
-        method = (f"periodic model ({k} harmonics of {omega / (2 * np.pi):.5g} Hz) from t = {t[start]:.4g} s, "
-                  "local polynomial (Savitzky-Golay) of x before")
+        method = (
+            f"periodic model ({k} harmonics of {omega / (2 * np.pi):.5g} Hz) from t = {t[start]:.4g} s, "
+            "local polynomial (Savitzky-Golay) of x before"
+        )
     else:
         x_est, xd_est = xh, xdh
         method = f"periodic model ({k} harmonics of {omega / (2 * np.pi):.5g} Hz) fitted to x"
-    return MotionEstimate(x_est, xd_est, method, omega / (2 * np.pi), k, sigma,
-                          float(np.sqrt(np.mean((x - x_est) ** 2))), float(t[start]))
+    return MotionEstimate(
+        x_est, xd_est, method, omega / (2 * np.pi), k, sigma, float(np.sqrt(np.mean((x - x_est) ** 2))), float(t[start])
+    )

@@ -28,7 +28,7 @@ def plot_level(records, parameters, path, settle_fraction, title, curves=None):
         else:
             model = simulate(parameters, r.t, r.x, r.command_samples(), xdot=r.xdot).F_N.to_numpy()
         keep = np.flatnonzero(keep)
-        keep = keep[::max(1, keep.size // MAX_POINTS)]  # the figure needs no more points than it has pixels
+        keep = keep[:: max(1, keep.size // MAX_POINTS)]  # the figure needs no more points than it has pixels
         for ax, (a, b) in zip(axes, ((r.t, r.force), (1e3 * r.x, r.force), (r.xdot, r.force))):
             ax.plot(a[keep], b[keep], ".", ms=2, color=colour, alpha=0.35)
         axes[0].plot(r.t[keep], model[keep], "-", color=colour, lw=1.2, label=r.name)

@@ -21,12 +21,18 @@ def parameter_file_text(result: FitResult, metadata: dict) -> str:
     f0 = p["k1"] * p["x0"]
     ident = result.identifiability
     k1_poor = any(d["parameter"] == "k1" for d in ident["poorly_identifiable"])
-    lines = ["# Modified Bouc-Wen damper model (Spencer et al., J. Eng. Mech. 123(3) (1997) 230-238),",
-             "# identified by mrdesign fit. Units: SI (see the comment on each value).", "", "[parameters]"]
+    lines = [
+        "# Modified Bouc-Wen damper model (Spencer et al., J. Eng. Mech. 123(3) (1997) 230-238),",
+        "# identified by mrdesign fit. Units: SI (see the comment on each value).",
+        "",
+        "[parameters]",
+    ]
     for k in MODEL_FIELDS:
         if k == "x0":
-            lines.append(f"f0 = {f0!r}  # N, accumulator preload k1*x0 (the force at x = 0 is -f0); x0 = f0/k1 = "
-                         f"{p['x0']:.6g} m" + (" (k1 poorly identified: x0 alone means nothing)" if k1_poor else ""))
+            lines.append(
+                f"f0 = {f0!r}  # N, accumulator preload k1*x0 (the force at x = 0 is -f0); x0 = f0/k1 = "
+                f"{p['x0']:.6g} m" + (" (k1 poorly identified: x0 alone means nothing)" if k1_poor else "")
+            )
         else:
             lines.append(f"{k} = {p[k]!r}  # {FIELDS[k][0]}")
     lines += ["", "[command]", f"v_min = {p['v_min']!r}  # V", f"v_max = {p['v_max']!r}  # V"]
@@ -52,16 +58,19 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
         "source": source,
         "driver": driver,
         "nrmse_definition": "RMS(model - measured) / peak-to-peak measured force, per test, after the first "
-                            f"{options.settle_fraction:g} of each test",
+        f"{options.settle_fraction:g} of each test",
         "nrmse": dict(result.nrmse),
         "nrmse_max": max(result.nrmse.values()),
         "accumulator_force_N": -result.parameters.k1 * result.parameters.x0,
         "preload_f0_N": result.parameters.k1 * result.parameters.x0,
         "force_offset_N": result.force.get("force_offset_N", 0.0),
-        "force_offset_note": ("stated (force_offset)" if result.force.get("force_offset_stated") else
-                              "assumed 0 N: a force-sensor offset cannot be told from the preload by any motion "
-                              "(both are one constant force); the preload holds any offset of a sensor that was "
-                              "not tared"),
+        "force_offset_note": (
+            "stated (force_offset)"
+            if result.force.get("force_offset_stated")
+            else "assumed 0 N: a force-sensor offset cannot be told from the preload by any motion "
+            "(both are one constant force); the preload holds any offset of a sensor that was "
+            "not tared"
+        ),
         "force_constants_N": result.force.get("constant_N", {}),
         "force_constants": "per test" if result.force.get("per_test_constants") else "common",
         "eta_identified": bool(result.eta_identified),
@@ -72,17 +81,34 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
         "integration_error_nrmse": dict(result.integration_error),
         "fixed": {k: v["note"] for k, v in ident["fixed"].items()},
         "poorly_identifiable": [f"{d['parameter']}: {d['reason']}" for d in ident["poorly_identifiable"]],
-        "correlated_pairs": [f"{a}/{b}: {r['correlation']:+.3f}" for r in ident["correlated_pairs"]
-                             for a, b in [r["parameters"]]],
+        "correlated_pairs": [
+            f"{a}/{b}: {r['correlation']:+.3f}" for r in ident["correlated_pairs"] for a, b in [r["parameters"]]
+        ],
         "relative_std_error": {_key_name(k): _number(v) for k, v in ident["relative_std_error"].items()},
-        "levels": {f"{lv.voltage:.6g} V": {**{k: float(v) for k, v in lv.values.items() if k != "x0"},
-                                           "f0": float(lv.values["k1"] * lv.values["x0"]),
-                                           "current_A": lv.current if lv.current is not None else "n/a",
-                                           "tests": lv.tests}
-                   for lv in result.levels},
-        "options": {k: getattr(options, k) for k in ("settle_fraction", "coarse_resolution", "fine_resolution",
-                                                     "popsize", "maxiter", "max_nfev", "tolerance", "seed",
-                                                     "offsets", "level_resolution")},
+        "levels": {
+            f"{lv.voltage:.6g} V": {
+                **{k: float(v) for k, v in lv.values.items() if k != "x0"},
+                "f0": float(lv.values["k1"] * lv.values["x0"]),
+                "current_A": lv.current if lv.current is not None else "n/a",
+                "tests": lv.tests,
+            }
+            for lv in result.levels
+        },
+        "options": {
+            k: getattr(options, k)
+            for k in (
+                "settle_fraction",
+                "coarse_resolution",
+                "fine_resolution",
+                "popsize",
+                "maxiter",
+                "max_nfev",
+                "tolerance",
+                "seed",
+                "offsets",
+                "level_resolution",
+            )
+        },
     }
 
 
@@ -95,12 +121,22 @@ def summary(result: FitResult, metadata: dict) -> dict:
     """The machine-readable summary (what ``--json`` prints and ``fit_summary.json`` holds)."""
     ident = result.identifiability
     ident = {**ident, "relative_std_error": {k: _number(v) for k, v in ident["relative_std_error"].items()}}
-    return {"parameters": result.parameters.to_dict(), "preload_f0_N": metadata["preload_f0_N"],
-            "force_offset_N": metadata["force_offset_N"], "intervals": result.intervals, "warnings": result.warnings,
-            "nrmse": result.nrmse, "nrmse_fit_grid": result.nrmse_fast,
-            "integration_error_nrmse": result.integration_error, "levels": metadata["levels"],
-            "identifiability": ident, "seconds": result.seconds, "source": metadata["source"],
-            "driver": metadata["driver"], "motion": metadata["motion"]}
+    return {
+        "parameters": result.parameters.to_dict(),
+        "preload_f0_N": metadata["preload_f0_N"],
+        "force_offset_N": metadata["force_offset_N"],
+        "intervals": result.intervals,
+        "warnings": result.warnings,
+        "nrmse": result.nrmse,
+        "nrmse_fit_grid": result.nrmse_fast,
+        "integration_error_nrmse": result.integration_error,
+        "levels": metadata["levels"],
+        "identifiability": ident,
+        "seconds": result.seconds,
+        "source": metadata["source"],
+        "driver": metadata["driver"],
+        "motion": metadata["motion"],
+    }
 
 
 def write_summary(path, data: dict):
@@ -113,22 +149,31 @@ def format_summary(result: FitResult, metadata: dict) -> str:
     ident = result.identifiability
     s = result.seconds
     intervals = result.intervals.get("values", {})
-    lines = [f"mrdesign fit: {len(result.nrmse)} tests at {len(result.levels)} command level(s), "
-             f"{s['total']:.1f} s (per level {s['per_level']:.1f} s, joint {s['joint']:.1f} s, uncertainty "
-             f"{s.get('uncertainty', 0.0):.1f} s, check {s['check']:.1f} s)", "",
-             f"{'parameter':>10}  {'value':>12}  {'unit':<10} {'95 % interval':>27} {'rel. std err':>12} "
-             f"{'sensitivity':>11}"]
+    lines = [
+        f"mrdesign fit: {len(result.nrmse)} tests at {len(result.levels)} command level(s), "
+        f"{s['total']:.1f} s (per level {s['per_level']:.1f} s, joint {s['joint']:.1f} s, uncertainty "
+        f"{s.get('uncertainty', 0.0):.1f} s, check {s['check']:.1f} s)",
+        "",
+        f"{'parameter':>10}  {'value':>12}  {'unit':<10} {'95 % interval':>27} {'rel. std err':>12} "
+        f"{'sensitivity':>11}",
+    ]
     shown = [n for n in ident["parameters"] if not n.startswith("constant")]
     for name in shown + ["f0"]:
         value, unit = (p.k1 * p.x0, "N") if name == "f0" else (getattr(p, name), FIELDS[name][0])
         err = ident["relative_std_error"].get(name, float("nan"))
         box = intervals.get(name)
         interval = f"[{box['low']:11.5g}, {box['high']:11.5g}]" if box else f"{'':27}"
-        rel = (f"{'at bound':>12}" if value == 0 and name != "f0" else (f"{100 * err:11.1f}%" if math.isfinite(err)
-                                                                       else f"{'none':>12}"))
+        rel = (
+            f"{'at bound':>12}"
+            if value == 0 and name != "f0"
+            else (f"{100 * err:11.1f}%" if math.isfinite(err) else f"{'none':>12}")
+        )
         sens = ident["sensitivity_per_percent"].get(name)
-        lines.append(f"{name:>10}  {value:12.5g}  {unit:<10} {interval:>27} " + rel
-                     + (f" {100 * sens:10.3f}%" if sens is not None else ""))
+        lines.append(
+            f"{name:>10}  {value:12.5g}  {unit:<10} {interval:>27} "
+            + rel
+            + (f" {100 * sens:10.3f}%" if sens is not None else "")
+        )
     lines.append(f"{'x0':>10}  {p.x0:12.5g}  {'m':<10} {'= f0/k1':>27}")
     for name in ident["fixed"]:
         lines.append(f"{name:>10}  {getattr(p, name):12.5g}  {FIELDS[name][0]:<10} {'fixed':>27}")
@@ -136,26 +181,36 @@ def format_summary(result: FitResult, metadata: dict) -> str:
         if name in intervals:
             box = intervals[name]
             lines.append(f"{name:>12}{box['value']:12.5g}  {'':<10}[{box['low']:11.5g}, {box['high']:11.5g}]")
-    lines += ["", f"intervals: {result.intervals.get('method')}",
-              f"f0 = k1*x0 is the accumulator preload; force-sensor offset {metadata['force_offset_N']:g} N "
-              f"({metadata['force_offset_note']})",
-              "sensitivity: change of the root of the summed squared NRMSE for a 1 % change of the parameter", "",
-              "level     alpha [N/m]   c0 [N s/m]   c1 [N s/m]  (per-level fit; the laws above are the joint fit)"]
+    lines += [
+        "",
+        f"intervals: {result.intervals.get('method')}",
+        f"f0 = k1*x0 is the accumulator preload; force-sensor offset {metadata['force_offset_N']:g} N "
+        f"({metadata['force_offset_note']})",
+        "sensitivity: change of the root of the summed squared NRMSE for a 1 % change of the parameter",
+        "",
+        "level     alpha [N/m]   c0 [N s/m]   c1 [N s/m]  (per-level fit; the laws above are the joint fit)",
+    ]
     for lv in result.levels:
-        lines.append(f"{lv.voltage:5.3g} V  {lv.values['alpha']:12.5g} {lv.values['c0']:12.5g} "
-                     f"{lv.values['c1']:12.5g}")
+        lines.append(f"{lv.voltage:5.3g} V  {lv.values['alpha']:12.5g} {lv.values['c0']:12.5g} {lv.values['c1']:12.5g}")
     worst = max(result.integration_error.values()) if result.integration_error else float("nan")
-    lines += ["", "test NRMSE (RMS error / peak-to-peak force after the settling part; fast simulator on a grid "
-              f"twice as fine as the fit's, whose integration error is at most "
-              f"{100 * worst:.2f} %):"]
+    lines += [
+        "",
+        "test NRMSE (RMS error / peak-to-peak force after the settling part; fast simulator on a grid "
+        f"twice as fine as the fit's, whose integration error is at most "
+        f"{100 * worst:.2f} %):",
+    ]
     lines += [f"  {name:<32} {100 * e:6.2f} %" for name, e in result.nrmse.items()]
     lines += ["", "poorly identifiable from these tests:"]
     lines += [f"  {d['parameter']}: {d['reason']}" for d in ident["poorly_identifiable"]] or ["  none"]
     lines += [f"  {k} {v['note']}" for k, v in ident["fixed"].items()]
     if ident["correlated_pairs"]:
-        lines += ["", "strongly correlated (|r| > 0.95): " + ", ".join(
-            f"{a}/{b} {r['correlation']:+.3f}" for r in ident["correlated_pairs"] for a, b in [r["parameters"]])]
+        lines += [
+            "",
+            "strongly correlated (|r| > 0.95): "
+            + ", ".join(
+                f"{a}/{b} {r['correlation']:+.3f}" for r in ident["correlated_pairs"] for a, b in [r["parameters"]]
+            ),
+        ]
     if result.warnings:
         lines += [""] + [f"warning: {w}" for w in result.warnings]
     return "\n".join(lines)
-

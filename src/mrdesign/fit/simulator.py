@@ -39,30 +39,40 @@ def _ros2_lanes(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0, out):
     steps = h.shape[1]
     for lane in range(lanes):
         for j in range(tests):
-            a, b0, b1, s0, gm, bt, aa = (alpha[lane, j], c0[lane, j], c1[lane, j], k0[lane, j], gamma[lane, j],
-                                         beta[lane, j], A[lane, j])
+            a, b0, b1, s0, gm, bt, aa = (
+                alpha[lane, j],
+                c0[lane, j],
+                c1[lane, j],
+                k0[lane, j],
+                gamma[lane, j],
+                beta[lane, j],
+                A[lane, j],
+            )
             y = y0[lane, j]
             z = 0.0
             for k in range(steps):
                 hk = h[j, k]
                 gh = g * hk
-                ydot, zdot, j11, j12, j21, j22 = hysteresis_jacobian(a, b0, b1, s0, gm, bt, aa, n, y, z, x[j, k],
-                                                                     xdot[j, k])
+                ydot, zdot, j11, j12, j21, j22 = hysteresis_jacobian(
+                    a, b0, b1, s0, gm, bt, aa, n, y, z, x[j, k], xdot[j, k]
+                )
                 out[lane, j, k] = ydot
                 # W = I - g h J, solved by Cramer's rule
                 w11, w12, w21, w22 = 1.0 - gh * j11, -gh * j12, -gh * j21, 1.0 - gh * j22
                 inv_det = 1.0 / (w11 * w22 - w12 * w21)
                 k1y = (w22 * ydot - w12 * zdot) * inv_det
                 k1z = (w11 * zdot - w21 * ydot) * inv_det
-                ydot2, zdot2, _, _, _, _ = hysteresis_jacobian(a, b0, b1, s0, gm, bt, aa, n, y + hk * k1y,
-                                                               z + hk * k1z, x[j, k + 1], xdot[j, k + 1])
+                ydot2, zdot2, _, _, _, _ = hysteresis_jacobian(
+                    a, b0, b1, s0, gm, bt, aa, n, y + hk * k1y, z + hk * k1z, x[j, k + 1], xdot[j, k + 1]
+                )
                 r2y, r2z = ydot2 - 2.0 * k1y, zdot2 - 2.0 * k1z
                 k2y = (w22 * r2y - w12 * r2z) * inv_det
                 k2z = (w11 * r2z - w21 * r2y) * inv_det
                 y += hk * (1.5 * k1y + 0.5 * k2y)
                 z += hk * (1.5 * k1z + 0.5 * k2z)
-            out[lane, j, steps] = hysteresis_jacobian(a, b0, b1, s0, gm, bt, aa, n, y, z, x[j, steps],
-                                                      xdot[j, steps])[0]
+            out[lane, j, steps] = hysteresis_jacobian(a, b0, b1, s0, gm, bt, aa, n, y, z, x[j, steps], xdot[j, steps])[
+                0
+            ]
 
 
 def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0=None):
@@ -97,8 +107,15 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
     steps = np.broadcast_to(np.asarray(h, dtype=float), (x.shape[0] - 1, tests))
     # time-contiguous per test inside the loop (the loop runs along time)
     out = np.empty((flat[0].shape[0], tests, x.shape[0]))
-    _ros2_lanes(*flat, float(n), np.ascontiguousarray(x.T), np.ascontiguousarray(np.asarray(xdot, dtype=float).T),
-                np.ascontiguousarray(steps.T), y_init, out)
+    _ros2_lanes(
+        *flat,
+        float(n),
+        np.ascontiguousarray(x.T),
+        np.ascontiguousarray(np.asarray(xdot, dtype=float).T),
+        np.ascontiguousarray(steps.T),
+        y_init,
+        out,
+    )
     return np.moveaxis(out, 2, 0).reshape((x.shape[0],) + shape)
 
 
@@ -111,9 +128,18 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
     lanes = laws.shape[0]
     tests, steps = h.shape
     for lane in range(lanes):
-        aa, ab, c0a, c0b, c1a, c1b, k0, gm, bt, eta = (laws[lane, 0], laws[lane, 1], laws[lane, 2], laws[lane, 3],
-                                                        laws[lane, 4], laws[lane, 5], laws[lane, 6], laws[lane, 7],
-                                                        laws[lane, 8], laws[lane, 9])
+        aa, ab, c0a, c0b, c1a, c1b, k0, gm, bt, eta = (
+            laws[lane, 0],
+            laws[lane, 1],
+            laws[lane, 2],
+            laws[lane, 3],
+            laws[lane, 4],
+            laws[lane, 5],
+            laws[lane, 6],
+            laws[lane, 7],
+            laws[lane, 8],
+            laws[lane, 9],
+        )
         for j in range(tests):
             y = y0[j]
             z = 0.0
@@ -125,25 +151,38 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
                 slope = (v[j, k + 1] - v[j, k]) / hk
                 decay = np.exp(-eta * hk)
                 u_next = v[j, k + 1] - slope / eta + (u - v[j, k] + slope / eta) * decay
-                ydot, zdot, j11, j12, j21, j22 = hysteresis_jacobian(aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0,
-                                                                     gm, bt, A, n, y, z, x[j, k], xdot[j, k])
+                ydot, zdot, j11, j12, j21, j22 = hysteresis_jacobian(
+                    aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt, A, n, y, z, x[j, k], xdot[j, k]
+                )
                 out_ydot[lane, j, k] = ydot
                 out_u[lane, j, k] = u
                 w11, w12, w21, w22 = 1.0 - gh * j11, -gh * j12, -gh * j21, 1.0 - gh * j22
                 inv_det = 1.0 / (w11 * w22 - w12 * w21)
                 k1y = (w22 * ydot - w12 * zdot) * inv_det
                 k1z = (w11 * zdot - w21 * ydot) * inv_det
-                ydot2, zdot2, _, _, _, _ = hysteresis_jacobian(aa + ab * u_next, c0a + c0b * u_next,
-                                                               c1a + c1b * u_next, k0, gm, bt, A, n, y + hk * k1y,
-                                                               z + hk * k1z, x[j, k + 1], xdot[j, k + 1])
+                ydot2, zdot2, _, _, _, _ = hysteresis_jacobian(
+                    aa + ab * u_next,
+                    c0a + c0b * u_next,
+                    c1a + c1b * u_next,
+                    k0,
+                    gm,
+                    bt,
+                    A,
+                    n,
+                    y + hk * k1y,
+                    z + hk * k1z,
+                    x[j, k + 1],
+                    xdot[j, k + 1],
+                )
                 r2y, r2z = ydot2 - 2.0 * k1y, zdot2 - 2.0 * k1z
                 k2y = (w22 * r2y - w12 * r2z) * inv_det
                 k2z = (w11 * r2z - w21 * r2y) * inv_det
                 y += hk * (1.5 * k1y + 0.5 * k2y)
                 z += hk * (1.5 * k1z + 0.5 * k2z)
                 u = u_next
-            out_ydot[lane, j, steps] = hysteresis_jacobian(aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt, A,
-                                                           n, y, z, x[j, steps], xdot[j, steps])[0]
+            out_ydot[lane, j, steps] = hysteresis_jacobian(
+                aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt, A, n, y, z, x[j, steps], xdot[j, steps]
+            )[0]
             out_u[lane, j, steps] = u
 
 
@@ -185,6 +224,17 @@ def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
     hh = np.ascontiguousarray(np.broadcast_to(np.asarray(h, dtype=float), (steps, tests)).T)
     out_y = np.empty((laws.shape[0], tests, steps + 1))
     out_u = np.empty_like(out_y)
-    _ros2_command_lanes(laws, float(A), float(n), np.ascontiguousarray(x.T), np.ascontiguousarray(np.asarray(
-        xdot, dtype=float).T), np.ascontiguousarray(v.T), hh, np.ascontiguousarray(x[0]), u_init, out_y, out_u)
+    _ros2_command_lanes(
+        laws,
+        float(A),
+        float(n),
+        np.ascontiguousarray(x.T),
+        np.ascontiguousarray(np.asarray(xdot, dtype=float).T),
+        np.ascontiguousarray(v.T),
+        hh,
+        np.ascontiguousarray(x[0]),
+        u_init,
+        out_y,
+        out_u,
+    )
     return np.moveaxis(out_y, 2, 0), np.moveaxis(out_u, 2, 0)

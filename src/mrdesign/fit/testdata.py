@@ -68,8 +68,7 @@ def parse_units(text, source="command line", field="--units") -> dict:
     units = {}
     for item in filter(None, (p.strip() for p in str(text).split(","))):
         if "=" not in item:
-            raise InputError(f"expected quantity=unit items like x=mm,F=kN, got {item!r}", source=source,
-                             field=field)
+            raise InputError(f"expected quantity=unit items like x=mm,F=kN, got {item!r}", source=source, field=field)
         q, u = (p.strip() for p in item.split("=", 1))
         units[q] = u
     return check_units(units, source, field)
@@ -161,9 +160,10 @@ def _column_units(table: pd.DataFrame, source: str) -> dict:
     returns ``{quantity: unit}`` of the stated ones. The unit row (if any) is removed."""
     stated = {}
     first = table.iloc[0] if len(table) else None
-    unit_row = (first is not None and any(isinstance(v, str) and v.strip() in {u for _, _, us in QUANTITIES.values()
-                                                                              for u in us} | {"um/s", "µm"}
-                                          for v in first.to_numpy()))
+    unit_row = first is not None and any(
+        isinstance(v, str) and v.strip() in {u for _, _, us in QUANTITIES.values() for u in us} | {"um/s", "µm"}
+        for v in first.to_numpy()
+    )
     rename = {}
     for col in table.columns:
         if col in CANONICAL:
@@ -254,12 +254,20 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
         hint = ""
         if len(table.columns) == 1 and any(s in table.columns[0] for s in (";", "\t", ",", " ")):
             hint = " (the header is one field: is the separator something other than , ; or tab?)"
-        raise InputError(f"missing column(s) {', '.join(missing)}; a test table needs test, t_s, x_m, F_N and "
-                         f"V_V or I_A (optional xdot_m_s), or the same quantities with a unit suffix (t_ms, x_mm, "
-                         f"F_kN, ...); found {list(table.columns)}{hint}", source=source, field=missing[0])
+        raise InputError(
+            f"missing column(s) {', '.join(missing)}; a test table needs test, t_s, x_m, F_N and "
+            f"V_V or I_A (optional xdot_m_s), or the same quantities with a unit suffix (t_ms, x_mm, "
+            f"F_kN, ...); found {list(table.columns)}{hint}",
+            source=source,
+            field=missing[0],
+        )
     if not any(c in table.columns for c in COMMANDS):
-        raise InputError("missing the command column: give V_V (command voltage) or I_A (coil current); found "
-                         f"{list(table.columns)}", source=source, field="V_V")
+        raise InputError(
+            "missing the command column: give V_V (command voltage) or I_A (coil current); found "
+            f"{list(table.columns)}",
+            source=source,
+            field="V_V",
+        )
     if len(table) == 0:
         raise InputError("the table has no data rows", source=source)
     problems = Problems(source)
@@ -269,8 +277,11 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
         bad = ~np.isfinite(values.to_numpy(dtype=float))
         if bad.any():
             rows = np.flatnonzero(bad)
-            problems.add(column, f"not a finite number in data row{'s' if rows.size > 1 else ''} "
-                                 f"{_rows(rows)}: {table[column].iloc[rows[0]]!r}")
+            problems.add(
+                column,
+                f"not a finite number in data row{'s' if rows.size > 1 else ''} "
+                f"{_rows(rows)}: {table[column].iloc[rows[0]]!r}",
+            )
             continue
         factor = QUANTITIES[CANONICAL[column]][2].get(units.get(CANONICAL[column], ""), 1.0)
         table[column] = values.astype(float) * factor
@@ -291,30 +302,37 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
         dt = np.diff(table["t_s"].to_numpy()[rows])
         if np.any(dt <= 0):
             row = int(rows[np.flatnonzero(dt <= 0)[0] + 1])
-            problems.add("t_s", f"time must increase strictly within test {name!r}; it does not at data row "
-                                f"{row + 1}")
+            problems.add("t_s", f"time must increase strictly within test {name!r}; it does not at data row {row + 1}")
         for column in COMMANDS:
             if column in table.columns:
                 values = table[column].to_numpy()[rows]
                 if values.min() < 0:
                     problems.add(column, f"must be >= 0 in test {name!r}, got {values.min()!r}")
     problems.raise_if_any()
-    table.attrs["units"] = {q: units.get(q, QUANTITIES[q][1]) for q in QUANTITIES
-                            if QUANTITIES[q][0] in table.columns}
+    table.attrs["units"] = {q: units.get(q, QUANTITIES[q][1]) for q in QUANTITIES if QUANTITIES[q][0] in table.columns}
     if check_plausibility:  # first: it names the likely unit of a column off by a unit factor
         check_plausibility_of(table, source, stated=set(units))
     for column in numeric:
         bound, unit = DATA_BOUNDS[column]
         too_big = np.flatnonzero(np.abs(table[column].to_numpy()) > bound)
         if too_big.size:
-            problems.add(column, f"must be within +-{bound:g} {unit} (in SI units), got "
-                                 f"{table[column].iloc[too_big[0]]:g} in data row{'s' if too_big.size > 1 else ''} "
-                                 f"{_rows(too_big)}")
+            problems.add(
+                column,
+                f"must be within +-{bound:g} {unit} (in SI units), got "
+                f"{table[column].iloc[too_big[0]]:g} in data row{'s' if too_big.size > 1 else ''} "
+                f"{_rows(too_big)}",
+            )
     problems.raise_if_any()
 
 
-DATA_BOUNDS = {"t_s": (1e6, "s"), "x_m": (10.0, "m"), "F_N": (1e7, "N"), "xdot_m_s": (100.0, "m/s"),
-               "V_V": (1000.0, "V"), "I_A": (1000.0, "A")}
+DATA_BOUNDS = {
+    "t_s": (1e6, "s"),
+    "x_m": (10.0, "m"),
+    "F_N": (1e7, "N"),
+    "xdot_m_s": (100.0, "m/s"),
+    "V_V": (1000.0, "V"),
+    "I_A": (1000.0, "A"),
+}
 """Largest magnitude of each column of a test table in SI units (beyond any damper test rig)."""
 
 
@@ -326,10 +344,13 @@ def _rows(rows, shown=5) -> str:
 
 def _unit_error(source, column, message, likely, quantity):
     suffix = f"{QUANTITIES[quantity][0].split('_')[0]}_{likely.split(' ')[0].replace('/', '_')}"
-    raise InputError(f"{message}; likely {likely}. State the unit with --units {quantity}=<unit> (or a unit "
-                     f"suffix such as {suffix}), or "
-                     f"--units {quantity}={QUANTITIES[quantity][1]} to accept the values as they are",
-                     source=source, field=column)
+    raise InputError(
+        f"{message}; likely {likely}. State the unit with --units {quantity}=<unit> (or a unit "
+        f"suffix such as {suffix}), or "
+        f"--units {quantity}={QUANTITIES[quantity][1]} to accept the values as they are",
+        source=source,
+        field=column,
+    )
 
 
 def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
@@ -340,21 +361,38 @@ def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
         dt = float(np.median(np.concatenate([np.diff(table["t_s"].to_numpy()[r]) for r in groups])))
         if dt > MAX_SAMPLE_INTERVAL_S:
             rate = 1.0 / dt
-            _unit_error(source, "t_s", f"the median sampling interval is {dt:.4g} s ({rate:.3g} Hz), implausible "
-                        f"for a damper test (rigs sample at {1 / MAX_SAMPLE_INTERVAL_S:g} Hz or faster); in "
-                        f"milliseconds it would be {1e3 * rate:.4g} Hz", "ms (milliseconds)", "t")
+            _unit_error(
+                source,
+                "t_s",
+                f"the median sampling interval is {dt:.4g} s ({rate:.3g} Hz), implausible "
+                f"for a damper test (rigs sample at {1 / MAX_SAMPLE_INTERVAL_S:g} Hz or faster); in "
+                f"milliseconds it would be {1e3 * rate:.4g} Hz",
+                "ms (milliseconds)",
+                "t",
+            )
     x = table["x_m"].to_numpy()
     half = max(0.5 * float(np.ptp(x[r])) for r in groups)
     if "x" not in stated and half > MAX_HALF_STROKE_M:
         likely = "mm (millimetres; or cm)" if half / 1e3 <= MAX_HALF_STROKE_M else "um (micrometres)"
-        _unit_error(source, "x_m", f"the largest half stroke is {half:.4g} m, implausible for a damper (at most "
-                    f"{MAX_HALF_STROKE_M:g} m); read as millimetres it would be {half / 1e3:.4g} m", likely, "x")
+        _unit_error(
+            source,
+            "x_m",
+            f"the largest half stroke is {half:.4g} m, implausible for a damper (at most "
+            f"{MAX_HALF_STROKE_M:g} m); read as millimetres it would be {half / 1e3:.4g} m",
+            likely,
+            "x",
+        )
     force = table["F_N"].to_numpy()
     peak = float(np.max(np.abs(force)))
     if "F" not in stated and peak < MIN_PEAK_FORCE_N:
-        _unit_error(source, "F_N", f"the largest force of all tests is {peak:.4g} N, implausible for an MR damper "
-                    f"(expected tens to thousands of N); read as kN it would be {1e3 * peak:.4g} N",
-                    "kN (kilonewtons)", "F")
+        _unit_error(
+            source,
+            "F_N",
+            f"the largest force of all tests is {peak:.4g} N, implausible for an MR damper "
+            f"(expected tens to thousands of N); read as kN it would be {1e3 * peak:.4g} N",
+            "kN (kilonewtons)",
+            "F",
+        )
     if "xdot_m_s" in table.columns and "xdot" not in stated:
         ratios = []
         for r in groups:
@@ -367,17 +405,31 @@ def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
             likely = {1e2: "cm/s", 1e3: "mm/s"}
             guess = [u for f, u in likely.items() if abs(ratio / f - 1) < VELOCITY_RATIO_TOLERANCE]
             if guess:
-                _unit_error(source, "xdot_m_s", f"the velocity column is {ratio:.4g} times the derivative of x_m",
-                            f"{guess[0]}", "xdot")
-            raise InputError(f"the velocity column is {ratio:.4g} times the derivative of x_m (expected 1): are the "
-                             "two columns in consistent units and of the same signal? State --units xdot=<unit>, "
-                             "or drop the column (the velocity is estimated from x)", source=source,
-                             field="xdot_m_s")
+                _unit_error(
+                    source,
+                    "xdot_m_s",
+                    f"the velocity column is {ratio:.4g} times the derivative of x_m",
+                    f"{guess[0]}",
+                    "xdot",
+                )
+            raise InputError(
+                f"the velocity column is {ratio:.4g} times the derivative of x_m (expected 1): are the "
+                "two columns in consistent units and of the same signal? State --units xdot=<unit>, "
+                "or drop the column (the velocity is estimated from x)",
+                source=source,
+                field="xdot_m_s",
+            )
     if "I_A" in table.columns and "I" not in stated:
         peak_i = float(table["I_A"].max())
         if peak_i > MAX_CURRENT_A:
-            _unit_error(source, "I_A", f"the largest coil current is {peak_i:.4g} A, implausible for an MR damper "
-                        f"coil (at most {MAX_CURRENT_A:g} A)", "mA (milliamperes)", "I")
+            _unit_error(
+                source,
+                "I_A",
+                f"the largest coil current is {peak_i:.4g} A, implausible for an MR damper "
+                f"coil (at most {MAX_CURRENT_A:g} A)",
+                "mA (milliamperes)",
+                "I",
+            )
 
 
 def velocity_from_displacement(t, x) -> np.ndarray:
@@ -388,13 +440,15 @@ def velocity_from_displacement(t, x) -> np.ndarray:
     dt = np.diff(t)
     if np.ptp(dt) > 1e-6 * dt.mean():  # non-uniform sampling: the spline derivative instead
         from scipy.interpolate import make_smoothing_spline
+
         return make_smoothing_spline(t, x).derivative()(t)
     window = min(11, x.size - (1 - x.size % 2))
     return savgol_filter(x, window, polyorder=3, deriv=1, delta=float(dt.mean()))
 
 
-def records_from_table(table: pd.DataFrame, driver=None, source: str = "test table", motion: str = "estimated",
-                       v_range=None) -> list[DamperRecord]:
+def records_from_table(
+    table: pd.DataFrame, driver=None, source: str = "test table", motion: str = "estimated", v_range=None
+) -> list[DamperRecord]:
     """Split a validated table into :class:`DamperRecord` objects, converting currents to commands.
 
     Parameters
@@ -437,23 +491,41 @@ def records_from_table(table: pd.DataFrame, driver=None, source: str = "test tab
                 tol = 1e-9 * max(abs(hi), 1.0)
                 out = (command < lo - tol) | (command > hi + tol)
                 if out.any():
-                    raise InputError(f"test {name!r}: command {command[out][0]:g} V outside the driver range "
-                                     f"{lo:g}..{hi:g} V (state another range with --command-range, e.g. "
-                                     f"--command-range 0:{max(5.0, float(np.ceil(command.max()))):g})",
-                                     source=source, field="V_V")
+                    raise InputError(
+                        f"test {name!r}: command {command[out][0]:g} V outside the driver range "
+                        f"{lo:g}..{hi:g} V (state another range with --command-range, e.g. "
+                        f"--command-range 0:{max(5.0, float(np.ceil(command.max()))):g})",
+                        source=source,
+                        field="V_V",
+                    )
         else:
             try:
                 command = np.asarray(driver.voltage(currents), dtype=float) * np.ones_like(t)
             except InputError as exc:
-                raise InputError(f"test {name!r}: {exc.message} (state the driver's largest current with "
-                                 "--current-max)", source=source, field="I_A") from None
+                raise InputError(
+                    f"test {name!r}: {exc.message} (state the driver's largest current with --current-max)",
+                    source=source,
+                    field="I_A",
+                ) from None
         spread = float(np.ptp(command))
         varying = spread > COMMAND_TOLERANCE * max(float(np.abs(command).max()), 1.0)
         mean = float(np.sum(0.5 * (command[1:] + command[:-1]) * np.diff(t)) / (t[-1] - t[0]))
         voltage = mean if varying else float(command[0])
         current = None if currents is None else (float(np.mean(currents)) if varying else float(currents[0]))
-        records.append(DamperRecord(str(name), t, x, xdot, rows["F_N"].to_numpy(dtype=float), voltage, current,
-                                    how, command if varying else None, x_measured))
+        records.append(
+            DamperRecord(
+                str(name),
+                t,
+                x,
+                xdot,
+                rows["F_N"].to_numpy(dtype=float),
+                voltage,
+                current,
+                how,
+                command if varying else None,
+                x_measured,
+            )
+        )
     return records
 
 

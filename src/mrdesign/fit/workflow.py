@@ -12,13 +12,15 @@ from .report import fit_metadata, format_summary, summary, write_parameter_file,
 from .testdata import default_driver, table_hash, records_from_table
 
 
-FIT_OPTIONS = {"settle_fraction": Number("-", low=0, high=0.9, high_open=True),
-               "eta": Number("1/s", low=0, high=1e7, low_open=True, high_open=True),
-               "seed": Number("-", low=0, high=2**32 - 1, integer=True),
-               "max_nfev": Number("-", low=1, high=1e6, integer=True),
-               "current_max_A": Number("A", low=0, high=1000, low_open=True),
-               "force_offset_N": Number("N", low=-1e7, high=1e7),
-               "motion": Choice(options=("estimated", "as-recorded"))}
+FIT_OPTIONS = {
+    "settle_fraction": Number("-", low=0, high=0.9, high_open=True),
+    "eta": Number("1/s", low=0, high=1e7, low_open=True, high_open=True),
+    "seed": Number("-", low=0, high=2**32 - 1, integer=True),
+    "max_nfev": Number("-", low=1, high=1e6, integer=True),
+    "current_max_A": Number("A", low=0, high=1000, low_open=True),
+    "force_offset_N": Number("N", low=-1e7, high=1e7),
+    "motion": Choice(options=("estimated", "as-recorded")),
+}
 """Settings of an identification (see :class:`~mrdesign.fit.identify.FitOptions` and :func:`fit_table`)."""
 
 
@@ -31,8 +33,12 @@ def check_fit_options(**values) -> dict:
 def driver_description(driver, table, calibrated=None) -> dict:
     """How the commands of the tests were obtained, for the metadata (with the calibration if linearised)."""
     used = calibrated or driver
-    info = {"v_min_V": used.v_min, "v_max_V": used.v_max, "current_max_A": used.current_max_A,
-            "model": type(used).__name__}
+    info = {
+        "v_min_V": used.v_min,
+        "v_max_V": used.v_max,
+        "current_max_A": used.current_max_A,
+        "model": type(used).__name__,
+    }
     if calibrated is not None:
         info["command_from"] = "I_A column through the linearising calibration"
         info["calibration_V"] = list(calibrated.calibration_V)
@@ -42,8 +48,17 @@ def driver_description(driver, table, calibrated=None) -> dict:
     return info
 
 
-def fit_table(table, out, source: dict, driver=None, options: FitOptions = FitOptions(), figures=True,
-              progress=None, force_offset=None, motion="estimated"):
+def fit_table(
+    table,
+    out,
+    source: dict,
+    driver=None,
+    options: FitOptions = FitOptions(),
+    figures=True,
+    progress=None,
+    force_offset=None,
+    motion="estimated",
+):
     """Identify the damper of a validated test table and write its files.
 
     Parameters
@@ -72,8 +87,15 @@ def fit_table(table, out, source: dict, driver=None, options: FitOptions = FitOp
     driver = driver or default_driver()
     name = source.get("file", "test table")
     records = records_from_table(table, driver=driver, source=name, motion=motion)
-    result = identify(records, options, v_range=(driver.v_min, driver.v_max), progress=progress, base_driver=driver,
-                      force_offset=force_offset, sensor_offset_warning=source.get("kind") != "virtual tests")
+    result = identify(
+        records,
+        options,
+        v_range=(driver.v_min, driver.v_max),
+        progress=progress,
+        base_driver=driver,
+        force_offset=force_offset,
+        sensor_offset_warning=source.get("kind") != "virtual tests",
+    )
     source = {**source, "table_sha256": table_hash(table)}
     metadata = fit_metadata(result, source, driver_description(driver, table, result.driver), options)
     files = [write_parameter_file(out, result, metadata)]
@@ -81,6 +103,7 @@ def fit_table(table, out, source: dict, driver=None, options: FitOptions = FitOp
     files.append(write_summary(out.with_name(f"{out.stem}_summary.json"), data))
     files.append(write_text(out.with_name(f"{out.stem}_report.txt"), format_summary(result, metadata) + "\n"))
     if figures:
-        files += plot_all_levels(result.records, result.parameters, out.parent, options.settle_fraction,
-                                 stem=out.stem, curves=result.curves)
+        files += plot_all_levels(
+            result.records, result.parameters, out.parent, options.settle_fraction, stem=out.stem, curves=result.curves
+        )
     return result, metadata, files

@@ -85,8 +85,13 @@ def composite_constraints(rt, Rt, vt, Wt, rd, Rd, vd, Wd, rear_z, front_z, th, t
     mpdot = sub(cross(Wt, mp), scale(thd, m))
     phi[3] = dot(a, m)
     phi_t[3] = thd * dot(a, mp)
-    gamma[3] = -(dot(cross(Wd, adot), m) + 2.0 * dot(adot, mdot) + dot(a, cross(Wt, mdot))
-                 + thdd * dot(a, mp) + thd * dot(a, mpdot))
+    gamma[3] = -(
+        dot(cross(Wd, adot), m)
+        + 2.0 * dot(adot, mdot)
+        + dot(a, cross(Wt, mdot))
+        + thdd * dot(a, mp)
+        + thd * dot(a, mpdot)
+    )
     b = tmul(Rt, cross(m, a))
     e = tmul(Rd, cross(a, m))
     for i in range(3):

@@ -151,7 +151,7 @@ def constrained_solve(mt, ct, Jt, md, cd, Jd, q, jac, rhs_c, n_c, S, Y, out):
         a2, w2 = spatial_solve(md, cd, Jd, (jac[k, 6], jac[k, 7], jac[k, 8]), (jac[k, 9], jac[k, 10], jac[k, 11]))
         for i in range(3):
             Y[i, k], Y[3 + i, k], Y[6 + i, k], Y[9 + i, k] = a1[i], w1[i], a2[i], w2[i]
-    lam = out[12:12 + n_c]
+    lam = out[12 : 12 + n_c]
     for k in range(n_c):
         s = -rhs_c[k]
         for j in range(12):

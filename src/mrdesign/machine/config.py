@@ -18,6 +18,7 @@ from ..schema import REQUIRED, Choice, Number, Problems, check_table, check_valu
 
 REFERENCE_MACHINE = Path(__file__).parent / "data" / "reference-machine.toml"
 
+
 def _num(unit, low=None, high=None, low_open=False, shape="scalar", default=REQUIRED, high_open=False):
     return Number(unit, low=low, high=high, low_open=low_open, high_open=high_open, shape=shape, default=default)
 
@@ -26,39 +27,78 @@ def _num(unit, low=None, high=None, low_open=False, shape="scalar", default=REQU
 # (mm for m, g for kg) is caught; coordinates lie within 5 m of the tub centre.
 _L, _M, _I = 5.0, 1000.0, 1000.0  # largest length [m], mass [kg], principal inertia [kg m^2]
 SCHEMA = {
-    "cabinet": {"size": _num("m", 0, _L, True, "vec3"), "mass": _num("kg", 0, _M, True),
-                "inertia": _num("kg m^2", 0, _I, True, "vec3"), "cg": _num("m", -_L, _L, shape="vec3")},
-    "feet": {"positions": _num("m", -_L, _L, shape="points"), "k_normal": _num("N/m", 0, 1e10, True),
-             "c_normal": _num("N s/m", 0, 1e7), "mu_static": _num("-", 0, 5), "mu_kinetic": _num("-", 0, 5),
-             "bristle_stiffness": _num("1/m", 0, 1e9, True), "bristle_damping": _num("s/m", 0, 1e6),
-             "stribeck_velocity": _num("m/s", 0, 10, True),
-             "breakaway_fraction": _num("-", 0, 1, default=0.5, high_open=True)},
-    "tub": {"mass": _num("kg", 0, _M, True), "inertia": _num("kg m^2", 0, _I, True, "vec3"),
-            "cg": _num("m", -_L, _L, shape="vec3")},
-    "drum": {"mass": _num("kg", 0, _M, True), "inertia": _num("kg m^2", 0, _I, True, "vec3"),
-             "radius": _num("m", 0, 2, True), "cg": _num("m", -_L, _L, shape="vec3")},
-    "bearings": {"front_z": _num("m", -_L, _L), "rear_z": _num("m", -_L, _L),
-                 "radial_stiffness": _num("N/m", 0, 1e12, True), "damping_ratio": _num("-", 0, 10)},
-    "unbalance": {"mass": _num("kg", 0, 100, shape="scalar-or-list"), "radius": _num("m", 0, 2, shape="scalar-or-list"),
-                  "z": _num("m", -_L, _L, shape="scalar-or-list"),
-                  "angle": _num("rad", -1e3, 1e3, shape="scalar-or-list", default=0.0)},
-    "springs": {"stiffness": _num("N/m", 0, 1e8, True), "free_length": _num("m", 0, _L, True),
-                "cabinet_nodes": _num("m", -_L, _L, shape="points"), "tub_nodes": _num("m", -_L, _L, shape="points")},
-    "dampers": {"cabinet_nodes": _num("m", -_L, _L, shape="points"), "tub_nodes": _num("m", -_L, _L, shape="points"),
-                "model": Choice(options=("boucwen", "linear"), default="boucwen"),
-                "force_scale": _num("-", 0, 1e3, True, default=1.0),
-                "linear_damping": _num("N s/m", 0, 1e7, default=0.0)},
+    "cabinet": {
+        "size": _num("m", 0, _L, True, "vec3"),
+        "mass": _num("kg", 0, _M, True),
+        "inertia": _num("kg m^2", 0, _I, True, "vec3"),
+        "cg": _num("m", -_L, _L, shape="vec3"),
+    },
+    "feet": {
+        "positions": _num("m", -_L, _L, shape="points"),
+        "k_normal": _num("N/m", 0, 1e10, True),
+        "c_normal": _num("N s/m", 0, 1e7),
+        "mu_static": _num("-", 0, 5),
+        "mu_kinetic": _num("-", 0, 5),
+        "bristle_stiffness": _num("1/m", 0, 1e9, True),
+        "bristle_damping": _num("s/m", 0, 1e6),
+        "stribeck_velocity": _num("m/s", 0, 10, True),
+        "breakaway_fraction": _num("-", 0, 1, default=0.5, high_open=True),
+    },
+    "tub": {
+        "mass": _num("kg", 0, _M, True),
+        "inertia": _num("kg m^2", 0, _I, True, "vec3"),
+        "cg": _num("m", -_L, _L, shape="vec3"),
+    },
+    "drum": {
+        "mass": _num("kg", 0, _M, True),
+        "inertia": _num("kg m^2", 0, _I, True, "vec3"),
+        "radius": _num("m", 0, 2, True),
+        "cg": _num("m", -_L, _L, shape="vec3"),
+    },
+    "bearings": {
+        "front_z": _num("m", -_L, _L),
+        "rear_z": _num("m", -_L, _L),
+        "radial_stiffness": _num("N/m", 0, 1e12, True),
+        "damping_ratio": _num("-", 0, 10),
+    },
+    "unbalance": {
+        "mass": _num("kg", 0, 100, shape="scalar-or-list"),
+        "radius": _num("m", 0, 2, shape="scalar-or-list"),
+        "z": _num("m", -_L, _L, shape="scalar-or-list"),
+        "angle": _num("rad", -1e3, 1e3, shape="scalar-or-list", default=0.0),
+    },
+    "springs": {
+        "stiffness": _num("N/m", 0, 1e8, True),
+        "free_length": _num("m", 0, _L, True),
+        "cabinet_nodes": _num("m", -_L, _L, shape="points"),
+        "tub_nodes": _num("m", -_L, _L, shape="points"),
+    },
+    "dampers": {
+        "cabinet_nodes": _num("m", -_L, _L, shape="points"),
+        "tub_nodes": _num("m", -_L, _L, shape="points"),
+        "model": Choice(options=("boucwen", "linear"), default="boucwen"),
+        "force_scale": _num("-", 0, 1e3, True, default=1.0),
+        "linear_damping": _num("N s/m", 0, 1e7, default=0.0),
+    },
     "command": {"v_min": _num("V", 0, 1000), "v_max": _num("V", 0, 1000)},
     "spin_profile": {"t": _num("s", 0, 1e5, shape="list"), "rpm": _num("rpm", 0, 1e4, shape="list")},
-    "contact": {"stiffness": _num("N/m^exponent", 0, 1e12, True), "exponent": _num("-", 0, 5, True),
-                "hc_alpha": _num("s/m", 0, 100), "friction": _num("-", 0, 5),
-                "tub_cabinet_clearance": _num("m", 0, 1, True), "tub_cabinet_z": _num("m", -_L, _L, shape="list"),
-                "tub_cabinet_axial_clearance": _num("m", 0, 1, True, default=0.02),
-                "tub_drum_clearance": _num("m", 0, 1, True), "tub_drum_z": _num("m", -_L, _L)},
+    "contact": {
+        "stiffness": _num("N/m^exponent", 0, 1e12, True),
+        "exponent": _num("-", 0, 5, True),
+        "hc_alpha": _num("s/m", 0, 100),
+        "friction": _num("-", 0, 5),
+        "tub_cabinet_clearance": _num("m", 0, 1, True),
+        "tub_cabinet_z": _num("m", -_L, _L, shape="list"),
+        "tub_cabinet_axial_clearance": _num("m", 0, 1, True, default=0.02),
+        "tub_drum_clearance": _num("m", 0, 1, True),
+        "tub_drum_z": _num("m", -_L, _L),
+    },
 }
 """section -> key -> :class:`~mrdesign.schema.Field`: type, unit, range and default of every machine-file key."""
-_UNBOUNDED = {name: {k: dataclasses.replace(f, high=None) if isinstance(f, Number) else f for k, f in spec.items()}
-              for name, spec in SCHEMA.items()}
+_UNBOUNDED = {
+    name: {k: dataclasses.replace(f, high=None) if isinstance(f, Number) else f for k, f in spec.items()}
+    for name, spec in SCHEMA.items()
+}
 
 
 @dataclass(frozen=True)
@@ -88,8 +128,7 @@ class MachineConfig:
             if name not in data:
                 problems.add(name, f"missing section [{name}] (keys: {', '.join(spec)})")
                 continue
-            checked[name] = check_table(data[name], spec if self.bounded else _UNBOUNDED[name], problems,
-                                        section=name)
+            checked[name] = check_table(data[name], spec if self.bounded else _UNBOUNDED[name], problems, section=name)
         problems.raise_if_any()  # the consistency checks below need every value
         object.__setattr__(self, "sections", checked)
         _check_consistency(self, problems)
@@ -122,8 +161,12 @@ class MachineConfig:
     @property
     def total_mass(self) -> float:
         """Mass of case, tub, drum and unbalance [kg]."""
-        return (self["cabinet"]["mass"] + self["tub"]["mass"] + self["drum"]["mass"]
-                + float(np.sum(self["unbalance"]["mass"])))
+        return (
+            self["cabinet"]["mass"]
+            + self["tub"]["mass"]
+            + self["drum"]["mass"]
+            + float(np.sum(self["unbalance"]["mass"]))
+        )
 
     def spin_rpm(self, t):
         """Drum speed [rpm] at times ``t`` [s] (piecewise linear, constant after the last point)."""
@@ -142,8 +185,11 @@ def _check_consistency(cfg: MachineConfig, problems: Problems):
     steps = np.diff(sp["t"])
     if np.any(steps <= 0):
         i = int(np.argmax(steps <= 0)) + 1
-        add("spin_profile.t", f"times must be strictly increasing [s]; entry {i} ({sp['t'][i]!r} s) is not after "
-                              f"entry {i - 1} ({sp['t'][i - 1]!r} s)")
+        add(
+            "spin_profile.t",
+            f"times must be strictly increasing [s]; entry {i} ({sp['t'][i]!r} s) is not after "
+            f"entry {i - 1} ({sp['t'][i - 1]!r} s)",
+        )
     for section in ("springs", "dampers"):
         a, b = cfg[section]["cabinet_nodes"], cfg[section]["tub_nodes"]
         if a.shape != b.shape:
@@ -155,8 +201,11 @@ def _check_consistency(cfg: MachineConfig, problems: Problems):
         free = cfg["springs"]["free_length"]
         if np.any(installed <= free):
             i = int(np.argmax(installed <= free))
-            add("springs.free_length", f"must be shorter than the installed length of every spring (spring {i}: "
-                                       f"{installed[i]:.4g} m), or the tension spring would push; got {free!r} m")
+            add(
+                "springs.free_length",
+                f"must be shorter than the installed length of every spring (spring {i}: "
+                f"{installed[i]:.4g} m), or the tension spring would push; got {free!r} m",
+            )
     ub = cfg["unbalance"]
     n = max(np.size(ub[k]) for k in ub)
     sizes_ok = True
@@ -183,14 +232,16 @@ def _check_consistency(cfg: MachineConfig, problems: Problems):
         add("bearings.front_z", "front and rear bearings must be at different axial positions [m]")
 
 
-RUN_OPTIONS = {"duration_s": Number("s", low=0, high=1e5, low_open=True),
-               "output_rate_Hz": Number("Hz", low=0, high=1e5, low_open=True),
-               "control_rate_Hz": Number("Hz", low=1, high=1e5),
-               "rtol": Number("-", low=1e-12, high=1e-2),
-               "seed": Number("-", low=0, high=2**32 - 1, integer=True),
-               "delay_samples": Number("-", low=0, high=1e5, integer=True),
-               "jobs": Number("-", low=1, high=256, integer=True),
-               "voltage_V": Number("V", low=0, high=1000)}
+RUN_OPTIONS = {
+    "duration_s": Number("s", low=0, high=1e5, low_open=True),
+    "output_rate_Hz": Number("Hz", low=0, high=1e5, low_open=True),
+    "control_rate_Hz": Number("Hz", low=1, high=1e5),
+    "rtol": Number("-", low=1e-12, high=1e-2),
+    "seed": Number("-", low=0, high=2**32 - 1, integer=True),
+    "delay_samples": Number("-", low=0, high=1e5, integer=True),
+    "jobs": Number("-", low=1, high=256, integer=True),
+    "voltage_V": Number("V", low=0, high=1000),
+}
 """Settings of a machine run: simulated time, sampling rates, tolerance, sensor seed and delay, parallel cases."""
 MAX_OUTPUT_SAMPLES = 2_000_000
 """Largest number of time-history samples of a run (duration × output rate): about 1 GB of table."""
@@ -208,11 +259,16 @@ def check_run_options(**values) -> dict:
     checked = check_values(values, RUN_OPTIONS)
     problems = Problems(None)
     duration = checked.get("duration_s")
-    for key, limit, what in (("output_rate_Hz", MAX_OUTPUT_SAMPLES, "time-history samples"),
-                             ("control_rate_Hz", MAX_CONTROL_STEPS, "controller samples")):
+    for key, limit, what in (
+        ("output_rate_Hz", MAX_OUTPUT_SAMPLES, "time-history samples"),
+        ("control_rate_Hz", MAX_CONTROL_STEPS, "controller samples"),
+    ):
         if duration is not None and checked.get(key) is not None and duration * checked[key] > limit:
-            problems.add(key, f"{duration:g} s at {checked[key]:g} Hz makes {duration * checked[key]:.3g} {what}; "
-                              f"at most {limit:.3g} (a shorter duration or a lower rate)")
+            problems.add(
+                key,
+                f"{duration:g} s at {checked[key]:g} Hz makes {duration * checked[key]:.3g} {what}; "
+                f"at most {limit:.3g} (a shorter duration or a lower rate)",
+            )
     problems.raise_if_any()
     return checked
 
@@ -227,10 +283,21 @@ def unbalance_masses(cfg: MachineConfig) -> np.ndarray:
 def with_unbalance(cfg: MachineConfig, mass, radius=None, z=None) -> MachineConfig:
     """A copy with one unbalance mass [kg] (radius [m] and axial position z [m] kept unless given)."""
     ub = cfg["unbalance"]
-    return cfg.replace("unbalance", mass=float(mass), radius=float(np.atleast_1d(ub["radius"])[0] if radius is None
-                                                                  else radius),
-                       z=float(np.atleast_1d(ub["z"])[0] if z is None else z), angle=0.0)
+    return cfg.replace(
+        "unbalance",
+        mass=float(mass),
+        radius=float(np.atleast_1d(ub["radius"])[0] if radius is None else radius),
+        z=float(np.atleast_1d(ub["z"])[0] if z is None else z),
+        angle=0.0,
+    )
 
 
-__all__ = ["MachineConfig", "REFERENCE_MACHINE", "RUN_OPTIONS", "SCHEMA", "check_run_options", "unbalance_masses",
-           "with_unbalance"]
+__all__ = [
+    "MachineConfig",
+    "REFERENCE_MACHINE",
+    "RUN_OPTIONS",
+    "SCHEMA",
+    "check_run_options",
+    "unbalance_masses",
+    "with_unbalance",
+]

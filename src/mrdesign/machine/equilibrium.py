@@ -28,7 +28,7 @@ def nominal_state(model: Model, volts=None) -> np.ndarray:
         y[13 * b + 3] = 1.0
     volts = np.zeros(model.n_dampers) if volts is None else np.asarray(volts, float)
     o = model.offsets["damper"]
-    y[o + 2:o + 3 * model.n_dampers:3] = volts
+    y[o + 2 : o + 3 * model.n_dampers : 3] = volts
     return y
 
 
@@ -45,17 +45,17 @@ def displaced(model: Model, base: np.ndarray, dq: np.ndarray, bristles_follow=Fa
     q = np.empty(4)
     for b in range(model.n_bodies):
         o = 13 * b
-        y[o:o + 3] += dq[6 * b:6 * b + 3]
-        quat_rotate_body(base[o + 3:o + 7].copy(), np.ascontiguousarray(dq[6 * b + 3:6 * b + 6]), q)
-        y[o + 3:o + 7] = q
+        y[o : o + 3] += dq[6 * b : 6 * b + 3]
+        quat_rotate_body(base[o + 3 : o + 7].copy(), np.ascontiguousarray(dq[6 * b + 3 : 6 * b + 6]), q)
+        y[o + 3 : o + 7] = q
     strokes = damper_strokes(model, y)
     if bristles_follow:
         o = model.offsets["bristle"]
         feet = foot_positions(model, y) - foot_positions(model, base)
-        y[o:o + 2 * model.n_feet] = base[o:o + 2 * model.n_feet] + feet[:, [0, 2]].ravel()
+        y[o : o + 2 * model.n_feet] = base[o : o + 2 * model.n_feet] + feet[:, [0, 2]].ravel()
     o = model.offsets["damper"]
-    y[o:o + 3 * model.n_dampers:3] = strokes
-    y[o + 1:o + 3 * model.n_dampers:3] = 0.0
+    y[o : o + 3 * model.n_dampers : 3] = strokes
+    y[o + 1 : o + 3 * model.n_dampers : 3] = 0.0
     return y
 
 
@@ -81,8 +81,8 @@ def accelerations(model: Model, y: np.ndarray, t=0.0, volts=None) -> np.ndarray:
     dy, _ = model.derivative(t, y, volts, at_rest=True)
     out = np.empty(6 * model.n_bodies)
     for b in range(model.n_bodies):
-        out[6 * b:6 * b + 3] = dy[13 * b + 7:13 * b + 10]
-        out[6 * b + 3:6 * b + 6] = dy[13 * b + 10:13 * b + 13]
+        out[6 * b : 6 * b + 3] = dy[13 * b + 7 : 13 * b + 10]
+        out[6 * b + 3 : 6 * b + 6] = dy[13 * b + 10 : 13 * b + 13]
     return out
 
 
@@ -111,16 +111,19 @@ def static_equilibrium(model: Model, volts=None, tol=1e-9) -> np.ndarray:
     # inside their smooth branch from the first Jacobian on
     x0 = np.zeros(len(free))
     if not model.fixed_cabinet:
-        x0[list(free).index(1)] = -model.config.total_mass * STANDARD_GRAVITY / (model.n_feet
-                                                                                 * model.config["feet"]["k_normal"])
+        x0[list(free).index(1)] = (
+            -model.config.total_mass * STANDARD_GRAVITY / (model.n_feet * model.config["feet"]["k_normal"])
+        )
     sol = root(residual, x0, method="hybr", options={"xtol": 1e-14, "maxfev": 4000})
     final = np.max(np.abs(residual(sol.x)))
     if not final < tol:  # Powell's hybrid method can stall on large pitch (strong accumulator preloads)
         sol = root(residual, x0, method="lm", options={"xtol": 1e-15, "ftol": 1e-15, "maxiter": 4000})
         final = np.max(np.abs(residual(sol.x)))
     if not final < tol:
-        raise ConvergenceError(f"static equilibrium not found ({sol.message}); largest acceleration {final:.3e} "
-                               f"m/s^2 > {tol:g}", history[-20:])
+        raise ConvergenceError(
+            f"static equilibrium not found ({sol.message}); largest acceleration {final:.3e} m/s^2 > {tol:g}",
+            history[-20:],
+        )
     dq = np.zeros(n)
     dq[free] = sol.x
     return displaced(model, base, dq)

@@ -50,9 +50,12 @@ class IntegrationError(ConvergenceError):
             self.worst = [(self.state_names[i], float(self.error_ratios[i])) for i in order]
         self.history = [] if step is None else [self.step]  # ConvergenceError's history: the last step [s]
         worst = ", ".join(f"{name} {ratio:.3g}" for name, ratio in self.worst)
-        RuntimeError.__init__(self, f"integration failed at t = {self.t:.6f} s: {reason}"
-                              + ("" if step is None else f" (last step {self.step:.3e} s)")
-                              + (f"; largest error / tolerance: {worst}" if worst else ""))
+        RuntimeError.__init__(
+            self,
+            f"integration failed at t = {self.t:.6f} s: {reason}"
+            + ("" if step is None else f" (last step {self.step:.3e} s)")
+            + (f"; largest error / tolerance: {worst}" if worst else ""),
+        )
 
 
 class StepSizeCollapseError(IntegrationError):
@@ -69,6 +72,11 @@ class ContactPenetrationError(IntegrationError):
 
     def __init__(self, t, depth, limit, state, state_names):
         self.depth, self.limit = float(depth), float(limit)
-        super().__init__(f"contact penetration {1e3 * depth:.1f} mm beyond the {1e3 * limit:g} mm any contact law "
-                         "here is meant for (a contact stiffness too low for the loads, or a wrong clearance)",
-                         t, None, state, state_names)
+        super().__init__(
+            f"contact penetration {1e3 * depth:.1f} mm beyond the {1e3 * limit:g} mm any contact law "
+            "here is meant for (a contact stiffness too low for the loads, or a wrong clearance)",
+            t,
+            None,
+            state,
+            state_names,
+        )

@@ -15,12 +15,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+
 @njit(cache=True)
 def hunt_crossley(stiffness, exponent, alpha, delta, delta_dot):
     """Contact force F = K δⁿ (1 + 3/2 α δ̇) for penetration δ > 0 [m], never pulling; returns (F, K δⁿ) [N]."""
     if delta <= 0.0:
         return 0.0, 0.0
-    elastic = stiffness * delta ** exponent
+    elastic = stiffness * delta**exponent
     force = elastic * (1.0 + 1.5 * alpha * delta_dot)
     return max(force, 0.0), elastic
 
@@ -53,7 +54,7 @@ def lugre_rate(mu_s, mu_k, v_stribeck, sigma0, breakaway, vx, vz, zx, zz):
     if mu_s <= 0.0:
         return 0.0, 0.0
     speed = np.sqrt(vx * vx + vz * vz)
-    g = mu_k + (mu_s - mu_k) * np.exp(-(speed / v_stribeck) ** 2)
+    g = mu_k + (mu_s - mu_k) * np.exp(-((speed / v_stribeck) ** 2))
     z_ss = g / sigma0
     z_ba = breakaway * z_ss
     zn = np.sqrt(zx * zx + zz * zz)

@@ -133,7 +133,7 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
             stats[0] += 1
             steps += 1
             # PI controller (Gustafsson): exponents 0.7/5 and 0.4/5
-            fac = 0.9 * max(err, 1e-10) ** (-0.14) * err_prev ** 0.08
+            fac = 0.9 * max(err, 1e-10) ** (-0.14) * err_prev**0.08
             fac = min(4.0, max(0.2, fac))
             err_prev = max(err, 1e-4)
             h = h_free if last and fac >= 1.0 else h * fac
@@ -149,38 +149,104 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
 # c, b and the embedded b̂ (Appl. Numer. Math. 44, 139-181, Table C; the coefficients as published there). Order
 # conditions of both tableaux to order 5 (b) and 4 (b̂) hold to round-off (checked in tests/test_machine_integrator.py).
 _G = 41.0 / 200.0
-ARK_C = np.array([0.0, 41.0 / 100.0, 2935347310677.0 / 11292855782101.0, 1426016391358.0 / 7196633302097.0,
-                  92.0 / 100.0, 24.0 / 100.0, 3.0 / 5.0, 1.0])
+ARK_C = np.array(
+    [
+        0.0,
+        41.0 / 100.0,
+        2935347310677.0 / 11292855782101.0,
+        1426016391358.0 / 7196633302097.0,
+        92.0 / 100.0,
+        24.0 / 100.0,
+        3.0 / 5.0,
+        1.0,
+    ]
+)
 ARK_AE = np.zeros((8, 8))
 ARK_AI = np.zeros((8, 8))
 ARK_AE[1, 0] = 41.0 / 100.0
 ARK_AE[2, :2] = (367902744464.0 / 2072280473677.0, 677623207551.0 / 8224143866563.0)
 ARK_AE[3, :3] = (1268023523408.0 / 10340822734521.0, 0.0, 1029933939417.0 / 13636558850479.0)
-ARK_AE[4, :4] = (14463281900351.0 / 6315353703477.0, 0.0, 66114435211212.0 / 5879490589093.0,
-                 -54053170152839.0 / 4284798021562.0)
-ARK_AE[5, :5] = (14090043504691.0 / 34967701212078.0, 0.0, 15191511035443.0 / 11219624916014.0,
-                 -18461159152457.0 / 12425892160975.0, -281667163811.0 / 9011619295870.0)
-ARK_AE[6, :6] = (19230459214898.0 / 13134317526959.0, 0.0, 21275331358303.0 / 2942455364971.0,
-                 -38145345988419.0 / 4862620318723.0, -1.0 / 8.0, -1.0 / 8.0)
-ARK_AE[7, :7] = (-19977161125411.0 / 11928030595625.0, 0.0, -40795976796054.0 / 6384907823539.0,
-                 177454434618887.0 / 12078138498510.0, 782672205425.0 / 8267701900261.0,
-                 -69563011059811.0 / 9646580694205.0, 7356628210526.0 / 4942186776405.0)
-ARK_B = np.array([-872700587467.0 / 9133579230613.0, 0.0, 0.0, 22348218063261.0 / 9555858737531.0,
-                  -1143369518992.0 / 8141816002931.0, -39379526789629.0 / 19018526304540.0,
-                  32727382324388.0 / 42900044865799.0, _G])
-ARK_BHAT = np.array([-975461918565.0 / 9796059967033.0, 0.0, 0.0, 78070527104295.0 / 32432590147079.0,
-                     -548382580838.0 / 3424219808633.0, -33438840321285.0 / 15594753105479.0,
-                     3629800801594.0 / 4656183773603.0, 4035322873751.0 / 18575991585200.0])
+ARK_AE[4, :4] = (
+    14463281900351.0 / 6315353703477.0,
+    0.0,
+    66114435211212.0 / 5879490589093.0,
+    -54053170152839.0 / 4284798021562.0,
+)
+ARK_AE[5, :5] = (
+    14090043504691.0 / 34967701212078.0,
+    0.0,
+    15191511035443.0 / 11219624916014.0,
+    -18461159152457.0 / 12425892160975.0,
+    -281667163811.0 / 9011619295870.0,
+)
+ARK_AE[6, :6] = (
+    19230459214898.0 / 13134317526959.0,
+    0.0,
+    21275331358303.0 / 2942455364971.0,
+    -38145345988419.0 / 4862620318723.0,
+    -1.0 / 8.0,
+    -1.0 / 8.0,
+)
+ARK_AE[7, :7] = (
+    -19977161125411.0 / 11928030595625.0,
+    0.0,
+    -40795976796054.0 / 6384907823539.0,
+    177454434618887.0 / 12078138498510.0,
+    782672205425.0 / 8267701900261.0,
+    -69563011059811.0 / 9646580694205.0,
+    7356628210526.0 / 4942186776405.0,
+)
+ARK_B = np.array(
+    [
+        -872700587467.0 / 9133579230613.0,
+        0.0,
+        0.0,
+        22348218063261.0 / 9555858737531.0,
+        -1143369518992.0 / 8141816002931.0,
+        -39379526789629.0 / 19018526304540.0,
+        32727382324388.0 / 42900044865799.0,
+        _G,
+    ]
+)
+ARK_BHAT = np.array(
+    [
+        -975461918565.0 / 9796059967033.0,
+        0.0,
+        0.0,
+        78070527104295.0 / 32432590147079.0,
+        -548382580838.0 / 3424219808633.0,
+        -33438840321285.0 / 15594753105479.0,
+        3629800801594.0 / 4656183773603.0,
+        4035322873751.0 / 18575991585200.0,
+    ]
+)
 ARK_AI[1, :2] = (_G, _G)
 ARK_AI[2, :3] = (41.0 / 400.0, -567603406766.0 / 11931857230679.0, _G)
 ARK_AI[3, :4] = (683785636431.0 / 9252920307686.0, 0.0, -110385047103.0 / 1367015193373.0, _G)
-ARK_AI[4, :5] = (3016520224154.0 / 10081342136671.0, 0.0, 30586259806659.0 / 12414158314087.0,
-                 -22760509404356.0 / 11113319521817.0, _G)
-ARK_AI[5, :6] = (218866479029.0 / 1489978393911.0, 0.0, 638256894668.0 / 5436446318841.0,
-                 -1179710474555.0 / 5321154724896.0, -60928119172.0 / 8023461067671.0, _G)
-ARK_AI[6, :7] = (1020004230633.0 / 5715676835656.0, 0.0, 25762820946817.0 / 25263940353407.0,
-                 -2161375909145.0 / 9755907335909.0, -211217309593.0 / 5846859502534.0,
-                 -4269925059573.0 / 7827059040749.0, _G)
+ARK_AI[4, :5] = (
+    3016520224154.0 / 10081342136671.0,
+    0.0,
+    30586259806659.0 / 12414158314087.0,
+    -22760509404356.0 / 11113319521817.0,
+    _G,
+)
+ARK_AI[5, :6] = (
+    218866479029.0 / 1489978393911.0,
+    0.0,
+    638256894668.0 / 5436446318841.0,
+    -1179710474555.0 / 5321154724896.0,
+    -60928119172.0 / 8023461067671.0,
+    _G,
+)
+ARK_AI[6, :7] = (
+    1020004230633.0 / 5715676835656.0,
+    0.0,
+    25762820946817.0 / 25263940353407.0,
+    -2161375909145.0 / 9755907335909.0,
+    -211217309593.0 / 5846859502534.0,
+    -4269925059573.0 / 7827059040749.0,
+    _G,
+)
 ARK_AI[7, :] = ARK_B
 ARK_STAGES = 8
 NEWTON_MAX = 25
@@ -395,7 +461,7 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                 stats[2] += 1
             stats[0] += 1
             steps += 1
-            fac = 0.9 * max(err, 1e-10) ** (-0.14) * err_prev ** 0.08
+            fac = 0.9 * max(err, 1e-10) ** (-0.14) * err_prev**0.08
             fac = min(4.0, max(0.2, fac))
             err_prev = max(err, 1e-4)
             if aiming:  # a step cut short to end on a kink: resume the size the controller had chosen
@@ -415,8 +481,7 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
 
 
 @njit(cache=True)
-def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv,
-                   implicit_method):
+def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv, implicit_method):
     """Integrate from ``t0`` to ``t1`` [s] with the chosen method, split at the knots of the spin profile.
 
     The drive's acceleration jumps at a knot; a step across one would see the jump inside its stages and lose its
@@ -435,8 +500,9 @@ def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps
                 b = knot
                 break
         if implicit_method:
-            status, h = integrate_interval_imex(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats,
-                                               errv)
+            status, h = integrate_interval_imex(
+                a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv
+            )
         else:
             status, h = integrate_interval(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv)
         if status != STATUS_OK or b >= t1:
@@ -445,8 +511,27 @@ def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps
 
 
 @njit(cache=True)
-def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, errv, states, aux,
-                      implicit_method, projection_iterations, n_sub=1):
+def integrate_samples(
+    k0,
+    k1_,
+    dt,
+    y,
+    h,
+    par,
+    volts,
+    ws,
+    atol,
+    rtol,
+    n_bodies,
+    max_steps,
+    stats,
+    errv,
+    states,
+    aux,
+    implicit_method,
+    projection_iterations,
+    n_sub=1,
+):
     """Advance ``y`` over the output samples k0 … k1_−1 at constant commands, storing each sample's state and aux.
 
     Sample k is at t = k·dt [s]; its state and auxiliary outputs go to ``states[k]`` and ``aux[k]`` before the step to
@@ -464,9 +549,25 @@ def integrate_samples(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, m
         t = k * dt
         worst = _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst)
         for j in range(n_sub):
-            status, h, worst = _advance(t + j * dt / n_sub, t + (j + 1) * dt / n_sub, y, h, par, volts, ws, atol,
-                                        rtol, n_bodies, max_steps, k1, stats, errv, implicit_method,
-                                        projection_iterations, worst)
+            status, h, worst = _advance(
+                t + j * dt / n_sub,
+                t + (j + 1) * dt / n_sub,
+                y,
+                h,
+                par,
+                volts,
+                ws,
+                atol,
+                rtol,
+                n_bodies,
+                max_steps,
+                k1,
+                stats,
+                errv,
+                implicit_method,
+                projection_iterations,
+                worst,
+            )
             if status != STATUS_OK:
                 return status, k, h, worst
     return STATUS_OK, -1, h, worst
@@ -483,32 +584,85 @@ def _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst):
 
 
 @njit(cache=True)
-def _advance(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv, implicit_method,
-             projection_iterations, worst):
+def _advance(
+    ts,
+    te,
+    y,
+    h,
+    par,
+    volts,
+    ws,
+    atol,
+    rtol,
+    n_bodies,
+    max_steps,
+    k1,
+    stats,
+    errv,
+    implicit_method,
+    projection_iterations,
+    worst,
+):
     """Integrate from ``ts`` to ``te`` [s] (:func:`integrate_span`), then project a composite bearing's state onto
     its constraints; returns (status, proposed step, largest constraint violation [m] so far)."""
-    status, h = integrate_span(ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv,
-                               implicit_method)
+    status, h = integrate_span(
+        ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv, implicit_method
+    )
     if status == STATUS_OK and par[0][I_BEARING] > 0.5:
         worst = max(worst, project_constraints(te, y, par, ws, projection_iterations))
     return status, h, worst
 
 
-SIGNAL_ROWS = ("stroke_m", "stroke_velocity_m_s", "tub_displacement_y_m", "tub_velocity_y_m_s", "case_accel_m_s2",
-               "damper_force_N")
+SIGNAL_ROWS = (
+    "stroke_m",
+    "stroke_velocity_m_s",
+    "tub_displacement_y_m",
+    "tub_velocity_y_m_s",
+    "case_accel_m_s2",
+    "damper_force_N",
+)
 """Rows of the signal array a compiled control law reads (one column per damper; see :func:`.model.sensor_signals`)."""
 
-LAW_SIGNATURE = types.void(types.float64[::1], types.float64[::1], types.float64, types.float64,
-                           types.float64[:, ::1], types.float64[::1])
+LAW_SIGNATURE = types.void(
+    types.float64[::1], types.float64[::1], types.float64, types.float64, types.float64[:, ::1], types.float64[::1]
+)
 """A compiled sampled control law ``law(par, memory, t, rpm, signals, out)``: its parameters, beginning with the
 command range and sample period ``[v_min, v_max, dt, ...]`` ([V], [V], [s]); its memory (updated in place); time
 [s]; drum speed [rpm]; the :data:`SIGNAL_ROWS` × dampers array (SI, the law may overwrite it); and ``out``, the raw
 command per damper [V] before the clip to [v_min, v_max]."""
 
 
-def _closed_loop(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, stats, errv, states, aux,
-                 volts_hist, implicit_method, projection_iterations, n_sub, law, law_par, memory, nodes, p0, i_stroke,
-                 i_accel, cmd_lo, cmd_hi):
+def _closed_loop(
+    k0,
+    k1_,
+    dt,
+    y,
+    h,
+    par,
+    volts,
+    ws,
+    atol,
+    rtol,
+    n_bodies,
+    max_steps,
+    stats,
+    errv,
+    states,
+    aux,
+    volts_hist,
+    implicit_method,
+    projection_iterations,
+    n_sub,
+    law,
+    law_par,
+    memory,
+    nodes,
+    p0,
+    i_stroke,
+    i_accel,
+    cmd_lo,
+    cmd_hi,
+):
     """:func:`integrate_samples` with a compiled control law sampled ``n_sub`` times per output sample.
 
     At each control sample the law reads the machine's signals (:func:`.model.sensor_signals`); its command, clipped
@@ -546,8 +700,25 @@ def _closed_loop(k0, k1_, dt, y, h, par, volts, ws, atol, rtol, n_bodies, max_st
             if j == 0:
                 for i in range(nd):
                     volts_hist[k, i] = volts[i]
-            status, h, worst = _advance(ts, t + (j + 1) * dt / n_sub, y, h, par, volts, ws, atol, rtol, n_bodies,
-                                        max_steps, k1, stats, errv, implicit_method, projection_iterations, worst)
+            status, h, worst = _advance(
+                ts,
+                t + (j + 1) * dt / n_sub,
+                y,
+                h,
+                par,
+                volts,
+                ws,
+                atol,
+                rtol,
+                n_bodies,
+                max_steps,
+                k1,
+                stats,
+                errv,
+                implicit_method,
+                projection_iterations,
+                worst,
+            )
             if status != STATUS_OK:
                 return status, k, h, worst
     return STATUS_OK, -1, h, worst

@@ -36,10 +36,39 @@ K = 1e6 N/m^1.5 (twice the 0.5 kg unbalance's force at 1000 rpm); beyond it the 
 range and the run stops (:class:`mrdesign.machine.failures.ContactPenetrationError`)."""
 
 # indices into the scalar parameter vector P
-(I_G, I_CASE_M, I_CASE_J, I_TUB_M, I_DRUM_JA, I_DRUM_M, I_FLOOR, I_KN, I_CN, I_MUS, I_MUK, I_SIG0, I_SIG1, I_VS,
- I_DAMPER, I_CLIN, I_CK, I_CEXP, I_CALPHA, I_CMU, I_CLEAR_TC, I_CLEAR_TD, I_TD_Z, I_FRONT_Z, I_REAR_Z, I_KB, I_CB,
- I_BEARING, I_BAUM, I_DRUM_R, I_CASE_CG) = (0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21,
-                                            22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
+(
+    I_G,
+    I_CASE_M,
+    I_CASE_J,
+    I_TUB_M,
+    I_DRUM_JA,
+    I_DRUM_M,
+    I_FLOOR,
+    I_KN,
+    I_CN,
+    I_MUS,
+    I_MUK,
+    I_SIG0,
+    I_SIG1,
+    I_VS,
+    I_DAMPER,
+    I_CLIN,
+    I_CK,
+    I_CEXP,
+    I_CALPHA,
+    I_CMU,
+    I_CLEAR_TC,
+    I_CLEAR_TD,
+    I_TD_Z,
+    I_FRONT_Z,
+    I_REAR_Z,
+    I_KB,
+    I_CB,
+    I_BEARING,
+    I_BAUM,
+    I_DRUM_R,
+    I_CASE_CG,
+) = (0, 1, 2, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32)
 I_DRUM_CGZ = 35
 I_BREAK = 36
 I_FIXED = 37
@@ -87,9 +116,12 @@ class Model:
     @property
     def state_names(self) -> list:
         """Name of each entry of the state vector (units as in the module docstring)."""
-        bodies = ("case", "tub", "drum")[:self.n_bodies]
-        names = [f"{b}_{q}" for b in bodies for q in ("x", "y", "z", "q0", "q1", "q2", "q3", "vx", "vy", "vz",
-                                                      "wx", "wy", "wz")]
+        bodies = ("case", "tub", "drum")[: self.n_bodies]
+        names = [
+            f"{b}_{q}"
+            for b in bodies
+            for q in ("x", "y", "z", "q0", "q1", "q2", "q3", "vx", "vy", "vz", "wx", "wy", "wz")
+        ]
         names += [f"damper{i + 1}_{q}" for i in range(self.n_dampers) for q in ("y", "z", "u")]
         names += [f"foot{i + 1}_bristle_{q}" for i in range(self.n_feet) for q in ("x", "z")]
         return names + list(ACCUMULATORS)
@@ -114,8 +146,9 @@ class Model:
         return mechanical_energy(float(t), np.asarray(y, float), self.par)
 
 
-def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameters | None = None,
-                fixed_cabinet=False, push_rate=0.0) -> Model:
+def build_model(
+    cfg: MachineConfig, bearing="revolute", damper: BoucWenParameters | None = None, fixed_cabinet=False, push_rate=0.0
+) -> Model:
     """Pack a machine into a :class:`Model`.
 
     Parameters
@@ -141,8 +174,8 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     P[I_G] = STANDARD_GRAVITY
     cab, feet, tub, drum, brg = cfg["cabinet"], cfg["feet"], cfg["tub"], cfg["drum"], cfg["bearings"]
     P[I_CASE_M] = cab["mass"]
-    P[I_CASE_J:I_CASE_J + 3] = cab["inertia"]
-    P[I_CASE_CG:I_CASE_CG + 3] = cab["cg"]
+    P[I_CASE_J : I_CASE_J + 3] = cab["inertia"]
+    P[I_CASE_CG : I_CASE_CG + 3] = cab["cg"]
     unb = unbalance_masses(cfg)
     # rigid part of the tub body: tub, plus the drum (axisymmetric, centre on the axis) with a revolute bearing
     Jt = np.diag(tub["inertia"]) + _parallel(tub["mass"], tub["cg"])
@@ -183,11 +216,21 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     P[I_PUSH] = float(push_rate)
     cg_case = cab["cg"]
     sp = cfg["springs"]
-    springs = np.column_stack([sp["cabinet_nodes"] - cg_case, sp["tub_nodes"],
-                               np.full(len(sp["tub_nodes"]), sp["stiffness"]),
-                               np.full(len(sp["tub_nodes"]), sp["free_length"])])
-    dampers = np.column_stack([dmp["cabinet_nodes"] - cg_case, dmp["tub_nodes"],
-                               np.linalg.norm(dmp["tub_nodes"] - dmp["cabinet_nodes"], axis=1)])
+    springs = np.column_stack(
+        [
+            sp["cabinet_nodes"] - cg_case,
+            sp["tub_nodes"],
+            np.full(len(sp["tub_nodes"]), sp["stiffness"]),
+            np.full(len(sp["tub_nodes"]), sp["free_length"]),
+        ]
+    )
+    dampers = np.column_stack(
+        [
+            dmp["cabinet_nodes"] - cg_case,
+            dmp["tub_nodes"],
+            np.linalg.norm(dmp["tub_nodes"] - dmp["cabinet_nodes"], axis=1),
+        ]
+    )
     feet_b = feet["positions"] - cg_case
     stations = np.asarray(con["tub_cabinet_z"], float)
     spin = spin_table(cfg["spin_profile"]["t"], cfg["spin_profile"]["rpm"])
@@ -199,16 +242,20 @@ def build_model(cfg: MachineConfig, bearing="revolute", damper: BoucWenParameter
     nd, nf, ns = len(dampers), len(feet_b), len(springs)
     offsets = {"damper": 13 * nb, "bristle": 13 * nb + 3 * nd, "work": 13 * nb + 3 * nd + 2 * nf}
     n_state = offsets["work"] + N_ACC
-    aux_names = ([f"spring{i + 1}_force_N" for i in range(ns)]
-                 + [f"damper{i + 1}_{q}" for q in ("stroke_m", "velocity_m_s", "force_N") for i in range(nd)]
-                 + [f"foot{i + 1}_{q}" for q in ("normal_N", "slip_m_s", "friction_N") for i in range(nf)]
-                 + [f"tub_cabinet_contact{i + 1}_N" for i in range(len(stations))] + ["tub_cabinet_contact_axial_N"]
-                 + ["bearing_force_N", "tub_drum_contact_N", "drive_torque_Nm"]
-                 + [f"case_accel_damper{i + 1}_m_s2" for i in range(nd)]
-                 + ["max_penetration_m", "constraint_violation_m"])
+    aux_names = (
+        [f"spring{i + 1}_force_N" for i in range(ns)]
+        + [f"damper{i + 1}_{q}" for q in ("stroke_m", "velocity_m_s", "force_N") for i in range(nd)]
+        + [f"foot{i + 1}_{q}" for q in ("normal_N", "slip_m_s", "friction_N") for i in range(nf)]
+        + [f"tub_cabinet_contact{i + 1}_N" for i in range(len(stations))]
+        + ["tub_cabinet_contact_axial_N"]
+        + ["bearing_force_N", "tub_drum_contact_N", "drive_torque_Nm"]
+        + [f"case_accel_damper{i + 1}_m_s2" for i in range(nd)]
+        + ["max_penetration_m", "constraint_violation_m"]
+    )
     scales = state_scales(nb, nd, nf)
-    return Model(cfg, bearing, damper if dmp["model"] == "boucwen" else None, par, nb, n_state, offsets,
-                 aux_names, scales)
+    return Model(
+        cfg, bearing, damper if dmp["model"] == "boucwen" else None, par, nb, n_state, offsets, aux_names, scales
+    )
 
 
 def _parallel(mass, s):
@@ -247,9 +294,18 @@ def spin_state(spin, t):
 
 def make_workspace(n_unbalance=0):
     """Scratch arrays for the compiled right-hand side (allocated once per integration)."""
-    return (np.zeros((16, 16)), np.zeros(16), np.zeros((N_COMPOSITE, 12)), np.zeros(N_COMPOSITE),
-            np.zeros(N_COMPOSITE), np.zeros(N_COMPOSITE), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)),
-            np.zeros((max(n_unbalance, 1), 9)))
+    return (
+        np.zeros((16, 16)),
+        np.zeros(16),
+        np.zeros((N_COMPOSITE, 12)),
+        np.zeros(N_COMPOSITE),
+        np.zeros(N_COMPOSITE),
+        np.zeros(N_COMPOSITE),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+        np.zeros((max(n_unbalance, 1), 9)),
+    )
 
 
 @njit(cache=True)
@@ -306,8 +362,11 @@ def _unbalance_kinematics(unb, th, thd, thdd, out):
         c, s = np.cos(th + ang), np.sin(th + ang)
         out[k, 0], out[k, 1], out[k, 2] = rad * c, rad * s, z
         out[k, 3], out[k, 4], out[k, 5] = -rad * s * thd, rad * c * thd, 0.0
-        out[k, 6], out[k, 7], out[k, 8] = (-rad * s * thdd - rad * c * thd * thd,
-                                           rad * c * thdd - rad * s * thd * thd, 0.0)
+        out[k, 6], out[k, 7], out[k, 8] = (
+            -rad * s * thdd - rad * c * thd * thd,
+            rad * c * thdd - rad * s * thd * thd,
+            0.0,
+        )
 
 
 @njit(cache=True)
@@ -335,8 +394,11 @@ def _tub_mass_properties(P, Jt0, Ct0, unb, ukin, J):
 
 @njit(cache=True)
 def _jmul(J, w):
-    return (J[0, 0] * w[0] + J[0, 1] * w[1] + J[0, 2] * w[2], J[1, 0] * w[0] + J[1, 1] * w[1] + J[1, 2] * w[2],
-            J[2, 0] * w[0] + J[2, 1] * w[1] + J[2, 2] * w[2])
+    return (
+        J[0, 0] * w[0] + J[0, 1] * w[1] + J[0, 2] * w[2],
+        J[1, 0] * w[0] + J[1, 1] * w[1] + J[1, 2] * w[2],
+        J[2, 0] * w[0] + J[2, 1] * w[1] + J[2, 2] * w[2],
+    )
 
 
 @njit(cache=True)
@@ -473,7 +535,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         if want_aux:
             aux[ia + i] = fn
             aux[ia + nf + i] = np.sqrt(vf[0] ** 2 + vf[2] ** 2)
-            aux[ia + 2 * nf + i] = np.sqrt(ftx ** 2 + ftz ** 2)
+            aux[ia + 2 * nf + i] = np.sqrt(ftx**2 + ftz**2)
     ia += 3 * nf
     # tub-cabinet stops: the tub axis point at each station may not move radially more than the clearance, the tub
     # origin not axially more than the axial clearance (Hunt-Crossley normal force, regularised Coulomb friction)
@@ -561,8 +623,10 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         for k in range(unb.shape[0]):
             mk = unb[k, 0]
             s = (ukin[k, 0], ukin[k, 1], ukin[k, 2])
-            rel = scale(mk, add(scale(2.0, cross(wt, (ukin[k, 3], ukin[k, 4], ukin[k, 5]))),
-                                (ukin[k, 6], ukin[k, 7], ukin[k, 8])))
+            rel = scale(
+                mk,
+                add(scale(2.0, cross(wt, (ukin[k, 3], ukin[k, 4], ukin[k, 5]))), (ukin[k, 6], ukin[k, 7], ukin[k, 8])),
+            )
             Ft = sub(Ft, rel)
             Mt = sub(Mt, cross(s, rel))
         ja = P[I_DRUM_JA]
@@ -577,11 +641,12 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
             Mo[2, i] += gd[i]
         Fd = sub(tmul(Rd, (F[2, 0], F[2, 1], F[2, 2])), cross(wd, cross(wd, cd)))
         Md_ = sub(tmul(Rd, (Mo[2, 0], Mo[2, 1], Mo[2, 2])), cross(wd, _jmul(Jd0, wd)))
-        composite_constraints(rt, Rt, vt, Wt, rd, Rd, vd, Wd, P[I_REAR_Z], P[I_FRONT_Z], th, thd, thdd,
-                              jac, gam, phi, phit)
+        composite_constraints(
+            rt, Rt, vt, Wt, rd, Rd, vd, Wd, P[I_REAR_Z], P[I_FRONT_Z], th, thd, thdd, jac, gam, phi, phit
+        )
         nu_ = (tmul(Rt, vt), wt, tmul(Rd, vd), wd)
         a_b = P[I_BAUM]
-        rhs_c = Mbig[0, 12:12 + N_COMPOSITE]
+        rhs_c = Mbig[0, 12 : 12 + N_COMPOSITE]
         for k in range(N_COMPOSITE):
             jv = 0.0
             for blk in range(4):
@@ -593,8 +658,9 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         q = Mbig[0]
         for i in range(3):
             q[i], q[3 + i], q[6 + i], q[9 + i] = Ft[i], Mt[i], Fd[i], Md_[i]
-        constrained_solve(mt, ct, Jtub, md, cd, Jd0, q, jac, rhs_c, N_COMPOSITE, Mbig[1:1 + N_COMPOSITE, :],
-                          Mbig[4:16, 4:8], bvec)
+        constrained_solve(
+            mt, ct, Jtub, md, cd, Jd0, q, jac, rhs_c, N_COMPOSITE, Mbig[1 : 1 + N_COMPOSITE, :], Mbig[4:16, 4:8], bvec
+        )
     else:
         At_, dwt_ = spatial_solve(mt, ct, Jtub, Ft, Mt)
         for i in range(3):
@@ -635,8 +701,16 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         for k in range(unb.shape[0]):
             mk = unb[k, 0]
             s = (ukin[k, 0], ukin[k, 1], ukin[k, 2])
-            acc = add(add(At, cross(dwt, s)), add(cross(wt, cross(wt, s)), add(
-                scale(2.0, cross(wt, (ukin[k, 3], ukin[k, 4], ukin[k, 5]))), (ukin[k, 6], ukin[k, 7], ukin[k, 8]))))
+            acc = add(
+                add(At, cross(dwt, s)),
+                add(
+                    cross(wt, cross(wt, s)),
+                    add(
+                        scale(2.0, cross(wt, (ukin[k, 3], ukin[k, 4], ukin[k, 5]))),
+                        (ukin[k, 6], ukin[k, 7], ukin[k, 8]),
+                    ),
+                ),
+            )
             f = scale(mk, sub(acc, gb))
             tau += cross(s, f)[2]
             fbx += f[0]
@@ -751,8 +825,25 @@ def project_constraints(t, y, par, ws, iterations):
         Rt = rot(y[16], y[17], y[18], y[19])
         rd, vd, wd = _vec(y, 26), _vec(y, 33), _vec(y, 36)
         Rd = rot(y[29], y[30], y[31], y[32])
-        composite_constraints(rt, Rt, vt, mul(Rt, wt), rd, Rd, vd, mul(Rd, wd), P[I_REAR_Z], P[I_FRONT_Z],
-                              th, thd, thdd, jac, gam, phi, phit)
+        composite_constraints(
+            rt,
+            Rt,
+            vt,
+            mul(Rt, wt),
+            rd,
+            Rd,
+            vd,
+            mul(Rd, wd),
+            P[I_REAR_Z],
+            P[I_FRONT_Z],
+            th,
+            thd,
+            thdd,
+            jac,
+            gam,
+            phi,
+            phit,
+        )
         worst = max(abs(phi[0]), abs(phi[1]), abs(phi[2]), abs(phi[3]) * P[I_DRUM_R])
         if it == iterations:
             break
@@ -773,8 +864,9 @@ def project_constraints(t, y, par, ws, iterations):
     Rt = rot(y[16], y[17], y[18], y[19])
     rd, vd, wd = _vec(y, 26), _vec(y, 33), _vec(y, 36)
     Rd = rot(y[29], y[30], y[31], y[32])
-    composite_constraints(rt, Rt, vt, mul(Rt, wt), rd, Rd, vd, mul(Rd, wd), P[I_REAR_Z], P[I_FRONT_Z],
-                          th, thd, thdd, jac, gam, phi, phit)
+    composite_constraints(
+        rt, Rt, vt, mul(Rt, wt), rd, Rd, vd, mul(Rd, wd), P[I_REAR_Z], P[I_FRONT_Z], th, thd, thdd, jac, gam, phi, phit
+    )
     nu_ = (tmul(Rt, vt), wt, tmul(Rd, vd), wd)
     for k in range(N_COMPOSITE):
         jv = phit[k]
@@ -799,5 +891,18 @@ def _projection_solve(P, Jt0, Ct0, Jd0, Cd0, jac, rhs_c, Mbig, out):
     q = Mbig[0]
     for i in range(12):
         q[i] = 0.0
-    constrained_solve(P[I_TUB_M], Ct0, Jt0, P[I_DRUM_M], Cd0, Jd0, q, jac, rhs_c, N_COMPOSITE,
-                      Mbig[1:1 + N_COMPOSITE, :], Mbig[4:16, 4:8], out)
+    constrained_solve(
+        P[I_TUB_M],
+        Ct0,
+        Jt0,
+        P[I_DRUM_M],
+        Cd0,
+        Jd0,
+        q,
+        jac,
+        rhs_c,
+        N_COMPOSITE,
+        Mbig[1 : 1 + N_COMPOSITE, :],
+        Mbig[4:16, 4:8],
+        out,
+    )

@@ -60,8 +60,10 @@ class ModalResult:
 
     def damped_table(self) -> list:
         """The small-amplitude damped eigenvalues: damped frequency [Hz] and damping ratio [-]."""
-        return [{"damped_frequency_hz": float(f), "damping_ratio": float(z)}
-                for f, z in zip(self.damped_frequencies_hz, self.damping_ratios)]
+        return [
+            {"damped_frequency_hz": float(f), "damping_ratio": float(z)}
+            for f, z in zip(self.damped_frequencies_hz, self.damping_ratios)
+        ]
 
 
 def constant_spin(model: Model, rpm: float, theta0=0.0) -> tuple:
@@ -73,16 +75,16 @@ def generalised_accelerations(model: Model, par, y_eq, dq, dv, t=0.0, volts=None
     """Accelerations (6 per body) at the state ``y_eq`` displaced by ``dq`` with generalised velocities ``dv``."""
     y = displaced(model, y_eq, dq, bristles_follow=True)
     for b in range(model.n_bodies):
-        y[13 * b + 7:13 * b + 10] = dv[6 * b:6 * b + 3]
-        y[13 * b + 10:13 * b + 13] = dv[6 * b + 3:6 * b + 6]
+        y[13 * b + 7 : 13 * b + 10] = dv[6 * b : 6 * b + 3]
+        y[13 * b + 10 : 13 * b + 13] = dv[6 * b + 3 : 6 * b + 6]
     dy = np.empty(model.n_state)
     aux = np.zeros(len(model.aux_names))
     volts = np.zeros(model.n_dampers) if volts is None else volts
     rhs(t, y, dy, par, volts, model.workspace(), aux, False)
     out = np.empty(6 * model.n_bodies)
     for b in range(model.n_bodies):
-        out[6 * b:6 * b + 3] = dy[13 * b + 7:13 * b + 10]
-        out[6 * b + 3:6 * b + 6] = dy[13 * b + 10:13 * b + 13]
+        out[6 * b : 6 * b + 3] = dy[13 * b + 7 : 13 * b + 10]
+        out[6 * b + 3 : 6 * b + 6] = dy[13 * b + 10 : 13 * b + 13]
     return out
 
 
@@ -97,8 +99,25 @@ def constraint_basis(model: Model, y_eq) -> np.ndarray:
     jac, gam, phi, phit = np.zeros((4, 12)), np.zeros(4), np.zeros(4), np.zeros(4)
     Rt, Rd = matrices(np.vstack([y_eq[16:20], y_eq[29:33]]))
     zero = (0.0, 0.0, 0.0)
-    composite_constraints(tuple(y_eq[13:16]), tuple(Rt.ravel()), zero, zero, tuple(y_eq[26:29]), tuple(Rd.ravel()),
-                          zero, zero, P[I_REAR_Z], P[I_FRONT_Z], 0.0, 0.0, 0.0, jac, gam, phi, phit)
+    composite_constraints(
+        tuple(y_eq[13:16]),
+        tuple(Rt.ravel()),
+        zero,
+        zero,
+        tuple(y_eq[26:29]),
+        tuple(Rd.ravel()),
+        zero,
+        zero,
+        P[I_REAR_Z],
+        P[I_FRONT_Z],
+        0.0,
+        0.0,
+        0.0,
+        jac,
+        gam,
+        phi,
+        phit,
+    )
     J = np.zeros((4, n))
     J[:, 6:9] = jac[:, 0:3] @ Rt.T  # body-frame linear columns to world translations
     J[:, 9:12] = jac[:, 3:6]
@@ -114,8 +133,11 @@ def linearise(model: Model, y_eq, spin_rpm=0.0, step_q=1e-7, step_v=1e-6) -> Lin
     in A_c); the unbalance is part of the model, so for a response analysis pass a model without it.
     """
     if model.bearing == "composite" and spin_rpm != 0.0:
-        raise InputError("the composite bearing is linearised at rest only (the spinning drum needs world-frame "
-                         "rotations: see unbalance_response)", field="spin_rpm")
+        raise InputError(
+            "the composite bearing is linearised at rest only (the spinning drum needs world-frame "
+            "rotations: see unbalance_response)",
+            field="spin_rpm",
+        )
     par = constant_spin(model, spin_rpm)
     N = constraint_basis(model, y_eq)
     n = 6 * model.n_bodies
@@ -124,10 +146,14 @@ def linearise(model: Model, y_eq, spin_rpm=0.0, step_q=1e-7, step_v=1e-6) -> Lin
     Ac = np.empty((n, N.shape[1]))
     for j in range(N.shape[1]):
         d = N[:, j]
-        Ak[:, j] = (generalised_accelerations(model, par, y_eq, step_q * d, zero)
-                    - generalised_accelerations(model, par, y_eq, -step_q * d, zero)) / (2 * step_q)
-        Ac[:, j] = (generalised_accelerations(model, par, y_eq, zero, step_v * d)
-                    - generalised_accelerations(model, par, y_eq, zero, -step_v * d)) / (2 * step_v)
+        Ak[:, j] = (
+            generalised_accelerations(model, par, y_eq, step_q * d, zero)
+            - generalised_accelerations(model, par, y_eq, -step_q * d, zero)
+        ) / (2 * step_q)
+        Ac[:, j] = (
+            generalised_accelerations(model, par, y_eq, zero, step_v * d)
+            - generalised_accelerations(model, par, y_eq, zero, -step_v * d)
+        ) / (2 * step_v)
     return Linearisation(N.T @ Ak, N.T @ Ac, N, float(spin_rpm))
 
 
@@ -170,22 +196,31 @@ def small_amplitude_system(model: Model, y_eq, basis, step=1e-7) -> np.ndarray:
     size = 2 * m + 2 * nd
 
     def derivative(s):
-        dq, dv = basis @ s[:m], basis @ s[m:2 * m]
+        dq, dv = basis @ s[:m], basis @ s[m : 2 * m]
         y = displaced(model, y_eq, dq, bristles_follow=True)
         for b in range(model.n_bodies):
-            y[13 * b + 7:13 * b + 10] = dv[6 * b:6 * b + 3]
-            y[13 * b + 10:13 * b + 13] = dv[6 * b + 3:6 * b + 6]
+            y[13 * b + 7 : 13 * b + 10] = dv[6 * b : 6 * b + 3]
+            y[13 * b + 10 : 13 * b + 13] = dv[6 * b + 3 : 6 * b + 6]
         if boucwen:
-            y[o:o + 3 * nd:3] = y_eq[o:o + 3 * nd:3] + s[2 * m:2 * m + nd]
-            y[o + 1:o + 3 * nd:3] = y_eq[o + 1:o + 3 * nd:3] + s[2 * m + nd:]
+            y[o : o + 3 * nd : 3] = y_eq[o : o + 3 * nd : 3] + s[2 * m : 2 * m + nd]
+            y[o + 1 : o + 3 * nd : 3] = y_eq[o + 1 : o + 3 * nd : 3] + s[2 * m + nd :]
         dy = np.empty(model.n_state)
-        rhs(0.0, y, dy, model.par_at_rest(), np.zeros(model.n_dampers), model.workspace(),
-            np.zeros(len(model.aux_names)), False)
-        acc = np.concatenate([np.r_[dy[13 * b + 7:13 * b + 10], dy[13 * b + 10:13 * b + 13]]
-                              for b in range(model.n_bodies)])
-        out = np.r_[s[m:2 * m], basis.T @ acc]
+        rhs(
+            0.0,
+            y,
+            dy,
+            model.par_at_rest(),
+            np.zeros(model.n_dampers),
+            model.workspace(),
+            np.zeros(len(model.aux_names)),
+            False,
+        )
+        acc = np.concatenate(
+            [np.r_[dy[13 * b + 7 : 13 * b + 10], dy[13 * b + 10 : 13 * b + 13]] for b in range(model.n_bodies)]
+        )
+        out = np.r_[s[m : 2 * m], basis.T @ acc]
         if boucwen:
-            out = np.r_[out, dy[o:o + 3 * nd:3], dy[o + 1:o + 3 * nd:3]]
+            out = np.r_[out, dy[o : o + 3 * nd : 3], dy[o + 1 : o + 3 * nd : 3]]
         return out
 
     A = np.empty((size, size))
@@ -238,7 +273,7 @@ def unbalance_response(model: Model, model_without: Model, y_eq, rpm) -> np.ndar
     omega = rpm * np.pi / 30.0
     F = lin.basis.T @ unbalance_forcing(model, model_without, y_eq, rpm)
     n = lin.stiffness.shape[0]
-    X = np.linalg.solve(-omega ** 2 * np.eye(n) - 1j * omega * lin.damping - lin.stiffness, F)
+    X = np.linalg.solve(-(omega**2) * np.eye(n) - 1j * omega * lin.damping - lin.stiffness, F)
     return lin.basis @ X
 
 
@@ -269,8 +304,8 @@ def _spinning_state(model: Model, y_eq, dq, dv, rpm, theta=0.0):
     y[26:29] = y_eq[26:29] + dq[12:15]
     y[29:33] = q / np.linalg.norm(q)
     for b in range(2):
-        y[13 * b + 7:13 * b + 10] = dv[6 * b:6 * b + 3]
-        y[13 * b + 10:13 * b + 13] = dv[6 * b + 3:6 * b + 6]
+        y[13 * b + 7 : 13 * b + 10] = dv[6 * b : 6 * b + 3]
+        y[13 * b + 10 : 13 * b + 13] = dv[6 * b + 3 : 6 * b + 6]
     Rd = matrices(y[29:33])[0]
     spin_axis = matrices(y_eq[29:33])[0][:, 2]  # the steady spin Ω₀ is about the drum axis at equilibrium
     y[33:36] = dv[12:15]
@@ -301,9 +336,25 @@ def _composite_unbalance_response(model, model_without, y_eq, rpm, step=1e-7):
         jac, gam, phi, phit = np.zeros((4, 12)), np.zeros(4), np.zeros(4), np.zeros(4)
         Rt, Rd = matrices(np.vstack([y[16:20], y[29:33]]))
         z3 = (0.0, 0.0, 0.0)
-        composite_constraints(tuple(y[13:16]), tuple(Rt.ravel()), z3, z3, tuple(y[26:29]), tuple(Rd.ravel()), z3,
-                              z3, model.par[0][I_REAR_Z], model.par[0][I_FRONT_Z], 0.0, 0.0, 0.0, jac, gam, phi,
-                              phit)
+        composite_constraints(
+            tuple(y[13:16]),
+            tuple(Rt.ravel()),
+            z3,
+            z3,
+            tuple(y[26:29]),
+            tuple(Rd.ravel()),
+            z3,
+            z3,
+            model.par[0][I_REAR_Z],
+            model.par[0][I_FRONT_Z],
+            0.0,
+            0.0,
+            0.0,
+            jac,
+            gam,
+            phi,
+            phit,
+        )
         return phi
 
     Jq = np.column_stack([(constraints(step * e) - constraints(-step * e)) / (2 * step) for e in np.eye(n)])
@@ -313,18 +364,24 @@ def _composite_unbalance_response(model, model_without, y_eq, rpm, step=1e-7):
     G = np.empty((2 * n, B.shape[1]))
     for j in range(B.shape[1]):
         d = B[:, j]
-        plus = _spinning_accelerations(model_without, par0, _spinning_state(model_without, y_eq, step * d[:n],
-                                                                            step * d[n:], rpm))
-        minus = _spinning_accelerations(model_without, par0, _spinning_state(model_without, y_eq, -step * d[:n],
-                                                                             -step * d[n:], rpm))
+        plus = _spinning_accelerations(
+            model_without, par0, _spinning_state(model_without, y_eq, step * d[:n], step * d[n:], rpm)
+        )
+        minus = _spinning_accelerations(
+            model_without, par0, _spinning_state(model_without, y_eq, -step * d[:n], -step * d[n:], rpm)
+        )
         G[:n, j] = K1 @ d[:n] + d[n:]
         G[n:, j] = (plus - minus) / (2 * step)
     f = []
     for th in (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi):
-        a = _spinning_accelerations(model, constant_spin(model, rpm, th), _spinning_state(model, y_eq, zero, zero,
-                                                                                           rpm, th))
-        b = _spinning_accelerations(model_without, constant_spin(model_without, rpm, th),
-                                    _spinning_state(model_without, y_eq, zero, zero, rpm, th))
+        a = _spinning_accelerations(
+            model, constant_spin(model, rpm, th), _spinning_state(model, y_eq, zero, zero, rpm, th)
+        )
+        b = _spinning_accelerations(
+            model_without,
+            constant_spin(model_without, rpm, th),
+            _spinning_state(model_without, y_eq, zero, zero, rpm, th),
+        )
         f.append(a - b)
     forcing = 0.5 * (f[0] - f[2]) - 0.5j * (f[1] - f[3])
     Fr = B.T @ G

@@ -30,7 +30,10 @@ def write_run(table: pd.DataFrame, summary: dict, out, n_dampers: int, compress=
 def write_modes(rows: list, out, damped=()) -> list:
     """Write the mode table as ``modes.csv`` and, with the damped eigenvalues, ``modes.json`` into ``out``."""
     out = Path(out)
-    table = pd.DataFrame([{k: (";".join(f"{x:.3f}" for x in v) if isinstance(v, list) else v) for k, v in r.items()}
-                          for r in rows])
-    return [write_csv(out / "modes.csv", table),
-            write_json(out / "modes.json", {"undamped": rows, "damped_small_amplitude": list(damped)})]
+    table = pd.DataFrame(
+        [{k: (";".join(f"{x:.3f}" for x in v) if isinstance(v, list) else v) for k, v in r.items()} for r in rows]
+    )
+    return [
+        write_csv(out / "modes.csv", table),
+        write_json(out / "modes.json", {"undamped": rows, "damped_small_amplitude": list(damped)}),
+    ]

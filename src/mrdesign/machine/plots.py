@@ -38,8 +38,7 @@ def plot_displacements(table, path, title=""):
 
 def plot_case_acceleration(table, path, n_dampers):
     """Case acceleration at each damper's cabinet node along the damper axis."""
-    fig, axes = subplots(n_dampers, 1, figsize=(10, 2.6 * n_dampers), sharex=True,
-                             squeeze=False)
+    fig, axes = subplots(n_dampers, 1, figsize=(10, 2.6 * n_dampers), sharex=True, squeeze=False)
     for i in range(n_dampers):
         ax = axes[i, 0]
         ax.plot(table["t_s"], table[f"case_accel_damper{i + 1}_m_s2"], lw=0.5)
@@ -122,9 +121,11 @@ def plot_walking(table, path):
 
 def plot_all(table, out, n_dampers, title=""):
     """Write every standard figure into the folder ``out``; return the paths."""
-    return [plot_displacements(table, out / "displacements.png", title),
-            plot_case_acceleration(table, out / "case_acceleration.png", n_dampers),
-            plot_dampers(table, out / "dampers.png", n_dampers),
-            plot_forces(table, out / "forces.png"),
-            plot_energy(table, out / "energy.png"),
-            plot_walking(table, out / "walking.png")]
+    return [
+        plot_displacements(table, out / "displacements.png", title),
+        plot_case_acceleration(table, out / "case_acceleration.png", n_dampers),
+        plot_dampers(table, out / "dampers.png", n_dampers),
+        plot_forces(table, out / "forces.png"),
+        plot_energy(table, out / "energy.png"),
+        plot_walking(table, out / "walking.png"),
+    ]

@@ -17,8 +17,14 @@ import numpy as np
 from ..errors import InputError
 from .equilibrium import static_equilibrium
 from .failures import ContactPenetrationError, IntegrationError, StepSizeCollapseError
-from .integrator import (STATUS_BAD_COMMAND, STATUS_OK, STATUS_STEP_TOO_SMALL, integrate_closed_loop, integrate_samples,
-                         integrate_span)
+from .integrator import (
+    STATUS_BAD_COMMAND,
+    STATUS_OK,
+    STATUS_STEP_TOO_SMALL,
+    integrate_closed_loop,
+    integrate_samples,
+    integrate_span,
+)
 from .model import PENETRATION_LIMIT_M, Model, project_constraints, rhs, tub_node_motion
 from .modes import steady_spin_state
 
@@ -91,10 +97,20 @@ class SimulationResult:
         return self.aux[:, self.model.aux_names.index(name)]
 
 
-def simulate(model: Model, duration: float, voltage=0.0, controller: Controller | None = None, rtol=DEFAULT_RTOL,
-             output_rate=DEFAULT_OUTPUT_RATE, control_rate=DEFAULT_CONTROL_RATE, initial_state=None,
-             progress: Callable[[float, float], None] | None = None, max_steps_per_interval=200000, method="ark5",
-             restart_rate=None):
+def simulate(
+    model: Model,
+    duration: float,
+    voltage=0.0,
+    controller: Controller | None = None,
+    rtol=DEFAULT_RTOL,
+    output_rate=DEFAULT_OUTPUT_RATE,
+    control_rate=DEFAULT_CONTROL_RATE,
+    initial_state=None,
+    progress: Callable[[float, float], None] | None = None,
+    max_steps_per_interval=200000,
+    method="ark5",
+    restart_rate=None,
+):
     """Integrate the machine for ``duration`` [s] from static equilibrium.
 
     Parameters
@@ -151,8 +167,10 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
         ratio = _positive(rate, "control_rate", "Hz") / output_rate
         n_sub = int(round(ratio))
         if n_sub < 1 or abs(ratio - n_sub) > 1e-9:
-            raise InputError(f"must be an integer multiple of output_rate = {output_rate:g} Hz, got {control_rate!r}",
-                             field="control_rate")
+            raise InputError(
+                f"must be an integer multiple of output_rate = {output_rate:g} Hz, got {control_rate!r}",
+                field="control_rate",
+            )
     dt_out = 1.0 / output_rate
     n_out = int(np.floor(duration * output_rate + 1e-9)) + 1
     start = time.perf_counter()
@@ -185,15 +203,42 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
         for k0, k1_ in zip(chunks[:-1], chunks[1:]):
             if progress is not None:
                 progress(k0 * dt_out, duration)
-            common = (int(k0), int(k1_), dt_out, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
-                      max_steps_per_interval, stats, errv, states, aux)
+            common = (
+                int(k0),
+                int(k1_),
+                dt_out,
+                y,
+                h,
+                model.par,
+                volts,
+                ws,
+                atol,
+                rtol,
+                model.n_bodies,
+                max_steps_per_interval,
+                stats,
+                errv,
+                states,
+                aux,
+            )
             if compiled is None:
                 status, k_fail, h, w = integrate_samples(*common, method == "ark5", PROJECTION_ITERATIONS, n_sub)
                 volts_hist[k0:k1_] = volts
             else:
                 status, k_fail, h, w = integrate_closed_loop(
-                    *common, volts_hist, method == "ark5", PROJECTION_ITERATIONS, n_sub, *compiled, sensor_ref.nodes,
-                    sensor_ref.p0, sensor_ref.i_stroke, sensor_ref.i_acc, float(cmd["v_min"]), float(cmd["v_max"]))
+                    *common,
+                    volts_hist,
+                    method == "ark5",
+                    PROJECTION_ITERATIONS,
+                    n_sub,
+                    *compiled,
+                    sensor_ref.nodes,
+                    sensor_ref.p0,
+                    sensor_ref.i_stroke,
+                    sensor_ref.i_acc,
+                    float(cmd["v_min"]),
+                    float(cmd["v_max"]),
+                )
             worst = max(worst, w)
             _check_penetration(model, states, aux, k0, k1_ if status == STATUS_OK else k_fail + 1, dt_out)
             if status == STATUS_BAD_COMMAND:
@@ -221,8 +266,23 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
             if j == 0:
                 volts_hist[k] = volts
             te = t + (j + 1) * dt_out / n_sub
-            status, h = integrate_span(ts, te, y, h, model.par, volts, ws, atol, rtol, model.n_bodies,
-                                       max_steps_per_interval, k1, stats, errv, method == "ark5")
+            status, h = integrate_span(
+                ts,
+                te,
+                y,
+                h,
+                model.par,
+                volts,
+                ws,
+                atol,
+                rtol,
+                model.n_bodies,
+                max_steps_per_interval,
+                k1,
+                stats,
+                errv,
+                method == "ark5",
+            )
             if status != STATUS_OK:
                 _failed(model, status, ts, h, states[k], errv)
             if model.bearing == "composite":
@@ -234,8 +294,9 @@ def simulate(model: Model, duration: float, voltage=0.0, controller: Controller 
     if progress is not None:
         progress(duration, duration)
     t_out = np.arange(n_out) * dt_out
-    result = SimulationResult(model, t_out, states, aux, volts_hist, y0, rtol, wall, int(stats[0]), int(stats[1]),
-                              int(stats[2]), worst)
+    result = SimulationResult(
+        model, t_out, states, aux, volts_hist, y0, rtol, wall, int(stats[0]), int(stats[1]), int(stats[2]), worst
+    )
     result.energy = np.array([model.energy(ti, yi) for ti, yi in zip(t_out, states)])
     return result
 
@@ -272,8 +333,11 @@ def _checked_volts(volts, cmd):
     values = volts.tolist() if volts.ndim == 1 else None
     # plain comparisons (NaN fails them): this runs at the control rate, where numpy's per-call cost would dominate
     if values is None or not all(lo - 1e-12 <= v <= hi + 1e-12 for v in values):
-        raise InputError(f"command voltages must be in [{lo:g}, {hi:g}] V (a controller clips "
-                         f"its own output), got {volts.tolist()!r}", field="voltage")
+        raise InputError(
+            f"command voltages must be in [{lo:g}, {hi:g}] V (a controller clips "
+            f"its own output), got {volts.tolist()!r}",
+            field="voltage",
+        )
     return np.array([min(max(v, lo), hi) for v in values])
 
 
@@ -306,7 +370,13 @@ class _SensorReference:
         tub_node_motion(y, self.nodes, self.p0, self.disp, self.vel)
         nd, i = self.nd, self.i_stroke
         a = self.aux
-        return Sensors(t=t, drum_speed_rpm=float(np.interp(t, self.spin_t, self.spin_rpm)),
-                       stroke_m=a[i:i + nd].copy(), stroke_velocity_m_s=a[i + nd:i + 2 * nd].copy(),
-                       tub_displacement_m=self.disp.copy(), tub_velocity_m_s=self.vel.copy(),
-                       case_accel_m_s2=a[self.i_acc:self.i_acc + nd].copy(), damper_force_N=a[i + 2 * nd:i + 3 * nd].copy())
+        return Sensors(
+            t=t,
+            drum_speed_rpm=float(np.interp(t, self.spin_t, self.spin_rpm)),
+            stroke_m=a[i : i + nd].copy(),
+            stroke_velocity_m_s=a[i + nd : i + 2 * nd].copy(),
+            tub_displacement_m=self.disp.copy(),
+            tub_velocity_m_s=self.vel.copy(),
+            case_accel_m_s2=a[self.i_acc : self.i_acc + nd].copy(),
+            damper_force_N=a[i + 2 * nd : i + 3 * nd].copy(),
+        )

@@ -39,10 +39,10 @@ def time_history(result) -> pd.DataFrame:
     for i in range(m.n_dampers):
         cols[f"damper{i + 1}_voltage_V"] = result.volts[:, i]
     for body, o in (("tub", 13), ("case", 0)):
-        d = S[:, o:o + 3] - y0[o:o + 3]
+        d = S[:, o : o + 3] - y0[o : o + 3]
         for name, k in DIRECTIONS:
             cols[f"{body}_{name}_m"] = d[:, k]
-        rv = _relative_rotation(S[:, o + 3:o + 7], y0[o + 3:o + 7])
+        rv = _relative_rotation(S[:, o + 3 : o + 7], y0[o + 3 : o + 7])
         for k, axis in enumerate("xyz"):
             cols[f"{body}_rot_{axis}_rad"] = rv[:, k]
     # the tub's reference point seen from the case, in the case's axes: what the suspension itself does,
@@ -59,7 +59,7 @@ def time_history(result) -> pd.DataFrame:
     for k, name in enumerate(m.aux_names):
         cols[name] = result.aux[:, k]
     cols["energy_J"] = result.energy - result.energy[0]
-    work = S[:, m.offsets["work"]:m.offsets["work"] + len(ACCUMULATORS)]
+    work = S[:, m.offsets["work"] : m.offsets["work"] + len(ACCUMULATORS)]
     for k, name in enumerate(ACCUMULATORS):
         cols[name] = work[:, k]
     return pd.DataFrame(cols)
@@ -78,8 +78,11 @@ def windows(config, modes=None) -> dict:
             tt = np.linspace(t[0], t[-1], 20001)
             inside = (np.interp(tt, t, rpm) >= lo) & (np.interp(tt, t, rpm) <= hi)
             if inside.any():
-                out["resonance"] = {"t_start_s": float(tt[inside][0]), "t_end_s": float(tt[inside][-1]),
-                                    "rpm_band": [float(lo), float(hi)]}
+                out["resonance"] = {
+                    "t_start_s": float(tt[inside][0]),
+                    "t_end_s": float(tt[inside][-1]),
+                    "rpm_band": [float(lo), float(hi)],
+                }
     top = rpm.max()
     if top > 0:
         i = int(np.argmax(rpm >= top))
@@ -95,10 +98,14 @@ def summarise(result, table: pd.DataFrame, modes=None) -> dict:
     source = m.config.source
     if source == str(REFERENCE_MACHINE):
         source = f"{REFERENCE_MACHINE.name} (shipped reference machine)"
-    summary = {"machine": source, "bearing": m.bearing,
-               "damper": "linear viscous" if m.config["dampers"]["model"] == "linear" else "Bouc-Wen (Spencer 1997)",
-               "duration_s": float(t[-1]), "voltage_V": np.unique(result.volts).tolist()[:8],
-               "displacements": {}}
+    summary = {
+        "machine": source,
+        "bearing": m.bearing,
+        "damper": "linear viscous" if m.config["dampers"]["model"] == "linear" else "Bouc-Wen (Spencer 1997)",
+        "duration_s": float(t[-1]),
+        "voltage_V": np.unique(result.volts).tolist()[:8],
+        "displacements": {},
+    }
     for key, w in win.items():
         end = w["t_end_s"] if w["t_end_s"] is not None else t[-1]
         sel = (t >= w["t_start_s"]) & (t <= end)
@@ -113,30 +120,40 @@ def summarise(result, table: pd.DataFrame, modes=None) -> dict:
         summary["displacements"][key] = block
     nd = m.n_dampers
     summary["max_damper_force_N"] = [float(np.max(np.abs(table[f"damper{i + 1}_force_N"]))) for i in range(nd)]
-    summary["max_damper_stroke_mm"] = [1e3 * float(np.max(np.abs(table[f"damper{i + 1}_stroke_m"])))
-                                       for i in range(nd)]
-    summary["max_case_accel_along_damper_m_s2"] = [float(np.max(np.abs(table[f"case_accel_damper{i + 1}_m_s2"])))
-                                                   for i in range(nd)]
+    summary["max_damper_stroke_mm"] = [1e3 * float(np.max(np.abs(table[f"damper{i + 1}_stroke_m"]))) for i in range(nd)]
+    summary["max_case_accel_along_damper_m_s2"] = [
+        float(np.max(np.abs(table[f"case_accel_damper{i + 1}_m_s2"]))) for i in range(nd)
+    ]
     summary["max_spring_force_N"] = float(np.max(table.filter(regex=r"^spring\d+_force_N$").to_numpy()))
     summary["max_bearing_force_N"] = float(table["bearing_force_N"].max())
     summary["max_tub_cabinet_contact_N"] = float(table.filter(regex="^tub_cabinet_contact").to_numpy().max())
     summary["max_tub_drum_contact_N"] = float(table["tub_drum_contact_N"].max())
     feet_n = table.filter(regex=r"^foot\d+_normal_N$").to_numpy()
     summary["min_foot_normal_N"] = float(feet_n.min())
-    summary["walking"] = {"final_distance_mm": 1e3 * float(table["case_walk_m"].iloc[-1]),
-                          "max_distance_mm": 1e3 * float(table["case_walk_m"].max()),
-                          "final_rotation_deg": float(np.degrees(table["case_heading_rad"].iloc[-1])),
-                          "max_rotation_deg": float(np.degrees(np.max(np.abs(table["case_heading_rad"]))))}
+    summary["walking"] = {
+        "final_distance_mm": 1e3 * float(table["case_walk_m"].iloc[-1]),
+        "max_distance_mm": 1e3 * float(table["case_walk_m"].max()),
+        "final_rotation_deg": float(np.degrees(table["case_heading_rad"].iloc[-1])),
+        "max_rotation_deg": float(np.degrees(np.max(np.abs(table["case_heading_rad"])))),
+    }
     w = {name: float(table[name].iloc[-1]) for name in ACCUMULATORS}
     dE = float(table["energy_J"].iloc[-1])
     absorbed = w["work_dampers_J"] + w["work_friction_J"] + w["work_other_J"]
-    summary["energy"] = {**w, "energy_change_J": dE,
-                         "balance_residual_J": w["work_drive_J"] - dE - absorbed,
-                         "balance_relative": (w["work_drive_J"] - dE - absorbed) / max(abs(w["work_drive_J"]), 1e-30)}
+    summary["energy"] = {
+        **w,
+        "energy_change_J": dE,
+        "balance_residual_J": w["work_drive_J"] - dE - absorbed,
+        "balance_relative": (w["work_drive_J"] - dE - absorbed) / max(abs(w["work_drive_J"]), 1e-30),
+    }
     summary["max_constraint_violation_m"] = float(result.max_violation_m)
-    summary["integration"] = {"rtol": result.rtol, "steps": result.steps, "rejected_steps": result.rejected,
-                              "rhs_evaluations": result.rhs_evaluations, "wall_s": result.wall_seconds,
-                              "real_time_factor": result.real_time_factor}
+    summary["integration"] = {
+        "rtol": result.rtol,
+        "steps": result.steps,
+        "rejected_steps": result.rejected,
+        "rhs_evaluations": result.rhs_evaluations,
+        "wall_s": result.wall_seconds,
+        "real_time_factor": result.real_time_factor,
+    }
     if modes is not None:
         summary["modes"] = modes.table(m.config["spin_profile"]["t"], m.config["spin_profile"]["rpm"])
         summary["damped_modes_small_amplitude"] = modes.damped_table()

@@ -38,13 +38,29 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .geometry import (CoilRegion, add_boundary_groups, add_size_field, check_conductivities, check_design_name,
-                       default_design_name)
+from .geometry import (
+    CoilRegion,
+    add_boundary_groups,
+    add_size_field,
+    check_conductivities,
+    check_design_name,
+    default_design_name,
+)
 
 SUFFIXES = (".geo", ".step", ".stp", ".brep")
-_SECTIONS = {"name": None, "model": {"file"}, "regions": None, "conductivity": None, "coils": None, "coil": {"wire_diameter", "resistivity"},
-             "gap": {"regions", "extent"}, "piston": {"rod_radius"}, "mesh": {"gap_elements"},
-             "damper": None, "driver": None}
+_SECTIONS = {
+    "name": None,
+    "model": {"file"},
+    "regions": None,
+    "conductivity": None,
+    "coils": None,
+    "coil": {"wire_diameter", "resistivity"},
+    "gap": {"regions", "extent"},
+    "piston": {"rod_radius"},
+    "mesh": {"gap_elements"},
+    "damper": None,
+    "driver": None,
+}
 
 
 @dataclass(frozen=True)
@@ -127,6 +143,7 @@ class CadPiston:
     @classmethod
     def from_dict(cls, data: dict, source: str = "", default_name: str = "cad-piston") -> "CadPiston":
         """Build from the contents of a design file with a ``[model]`` section."""
+
         def fail(where, message):
             raise InputError(message, source=source, field=where)
 
@@ -173,13 +190,16 @@ class CadPiston:
         if not isinstance(gap_regions, list) or not gap_regions or not all(isinstance(g, str) for g in gap_regions):
             fail("gap.regions", "must list the pole-gap surfaces in order along z")
         extent = gap.get("extent")
-        if extent is not None and not (isinstance(extent, list) and len(extent) == 2
-                                       and all(_number(x) for x in extent) and extent[0] < extent[1]):
+        if extent is not None and not (
+            isinstance(extent, list) and len(extent) == 2 and all(_number(x) for x in extent) and extent[0] < extent[1]
+        ):
             fail("gap.extent", f"must be [z_start, z_end] in metres with z_start < z_end, got {extent!r}")
         wire = data.get("coil", {})
         kwargs = {}
-        for key, attr, lo, hi in (("wire_diameter", "wire_diameter", 1e-6, 0.01),
-                                  ("resistivity", "wire_resistivity", 1e-9, 1e-5)):
+        for key, attr, lo, hi in (
+            ("wire_diameter", "wire_diameter", 1e-6, 0.01),
+            ("resistivity", "wire_resistivity", 1e-9, 1e-5),
+        ):
             if key in wire:
                 if not _number(wire[key]) or not lo <= wire[key] <= hi:
                     fail(f"coil.{key}", f"must be a number in [{lo:g}, {hi:g}], got {wire[key]!r}")
@@ -198,10 +218,19 @@ class CadPiston:
             if key not in regions:
                 fail(f"conductivity.{key}", f"no such region in [regions]: {sorted(regions)}")
         check_conductivities(conductivity, source)
-        piston = cls(model_file=str(path), regions=dict(regions), coil_specs=coils, gap_regions=tuple(gap_regions),
-                     conductivity=dict(conductivity),
-                     rod_radius_m=rod, gap_extent_m=tuple(extent) if extent else None, gap_elements=elements,
-                     name=name, source=source, **kwargs)
+        piston = cls(
+            model_file=str(path),
+            regions=dict(regions),
+            coil_specs=coils,
+            gap_regions=tuple(gap_regions),
+            conductivity=dict(conductivity),
+            rod_radius_m=rod,
+            gap_extent_m=tuple(extent) if extent else None,
+            gap_elements=elements,
+            name=name,
+            source=source,
+            **kwargs,
+        )
         piston._check()
         return piston
 
@@ -251,8 +280,10 @@ class CadPiston:
         for key in (*self.regions, *self.coil_specs, *self.gap_regions):
             if key not in found:
                 section = "regions" if key in self.regions else "coils" if key in self.coil_specs else "gap.regions"
-                self._fail(f"{section}.{key}" if section != "gap.regions" else section,
-                           f"no surface named {key!r} in {Path(self.model_file).name}; it has {names}")
+                self._fail(
+                    f"{section}.{key}" if section != "gap.regions" else section,
+                    f"no surface named {key!r} in {Path(self.model_file).name}; it has {names}",
+                )
         unassigned = [n for n in names if n not in self.regions and n not in self.coil_specs]
         if unassigned:
             self._fail("regions", f"surfaces without a material: {unassigned} (add them to [regions])")
@@ -260,8 +291,11 @@ class CadPiston:
         outer = [found[g].box[1] for g in self.gap_regions]
         tol = 1e-6 * max(outer)
         if np.ptp(inner) > tol or np.ptp(outer) > tol:
-            self._fail("gap.regions", "the gap regions must be annuli of one inner and one outer radius; found "
-                       f"inner radii {inner} m and outer radii {outer} m")
+            self._fail(
+                "gap.regions",
+                "the gap regions must be annuli of one inner and one outer radius; found "
+                f"inner radii {inner} m and outer radii {outer} m",
+            )
         spans = self.pole_spans()
         if any(b[0] < a[1] - tol for a, b in zip(spans, spans[1:])):
             self._fail("gap.regions", f"must be listed in order along z without overlap, got spans {spans} m")
@@ -319,8 +353,11 @@ class CadPiston:
             return self.gap_extent_m
         found, fluid = self.survey(), self.materials["fluid"]
         r0, r1, tol = self.radius, self.housing_inner_radius, 1e-6 * self.housing_inner_radius
-        boxes = [found[n].box for n, spec in self.regions.items()
-                 if spec == fluid and found[n].box[0] >= r0 - tol and found[n].box[1] <= r1 + tol]
+        boxes = [
+            found[n].box
+            for n, spec in self.regions.items()
+            if spec == fluid and found[n].box[0] >= r0 - tol and found[n].box[1] <= r1 + tol
+        ]
         return min(b[2] for b in boxes), max(b[3] for b in boxes)
 
     def pole_spans(self) -> list[tuple[float, float]]:
@@ -357,16 +394,28 @@ class CadPiston:
     def fingerprint(self) -> dict:
         """The model file's contents and every setting that changes the field (for cache keys)."""
         digest = hashlib.sha256(Path(self.model_file).read_bytes()).hexdigest()
-        return {"model_sha256": digest, "regions": self.regions, "coils": self.coil_specs,
-                "gap_regions": self.gap_regions, "gap_elements": self.gap_elements}
+        return {
+            "model_sha256": digest,
+            "regions": self.regions,
+            "coils": self.coil_specs,
+            "gap_regions": self.gap_regions,
+            "gap_elements": self.gap_elements,
+        }
 
     def summary(self) -> dict:
         """Key data of the design, SI units in the key names."""
-        return {"name": self.name, "kind": "cad", "model_file": self.model_file,
-                "model_sha256": self.fingerprint()["model_sha256"], "gap_inner_radius_m": self.radius,
-                "gap_m": self.gap, "pole_spans_m": [list(s) for s in self.pole_spans()],
-                "coils": {name: {"turns": t, "direction": d} for name, (t, d) in self.coil_specs.items()},
-                "coil_resistance_ohm": self.coil_resistance, "regions": self.regions}
+        return {
+            "name": self.name,
+            "kind": "cad",
+            "model_file": self.model_file,
+            "model_sha256": self.fingerprint()["model_sha256"],
+            "gap_inner_radius_m": self.radius,
+            "gap_m": self.gap,
+            "pole_spans_m": [list(s) for s in self.pole_spans()],
+            "coils": {name: {"turns": t, "direction": d} for name, (t, d) in self.coil_specs.items()},
+            "coil_resistance_ohm": self.coil_resistance,
+            "regions": self.regions,
+        }
 
     def build_gmsh_model(self, mesh_scale: float = 1.0) -> dict[str, int]:
         """Load the model into the current gmsh model, name its regions and set mrdesign's size field."""

@@ -21,8 +21,11 @@ def element_fields(solution: FieldSolution) -> dict[str, np.ndarray]:
     """Element means of B_r, B_z and |B| [T] (area-weighted over each triangle)."""
     br, bz = solution.flux_density()
     basis = solution.basis
-    return {"B_r_T": element_mean(basis, br), "B_z_T": element_mean(basis, bz),
-            "B_abs_T": element_mean(basis, np.sqrt(br**2 + bz**2))}
+    return {
+        "B_r_T": element_mean(basis, br),
+        "B_z_T": element_mean(basis, bz),
+        "B_abs_T": element_mean(basis, np.sqrt(br**2 + bz**2)),
+    }
 
 
 def flux_density_at(solution: FieldSolution, points) -> tuple[np.ndarray, np.ndarray]:

@@ -28,26 +28,41 @@ from ..errors import InputError
 from ..io import read_toml
 
 BOUNDARY_GROUPS = ("axis", "far")
-DEFAULT_MATERIALS = {"core": "AISI 1018", "housing": "AISI 1018", "rod": "AISI 1018",
-                     "flange": "stainless 316", "fluid": "MRF-132DG"}
+DEFAULT_MATERIALS = {
+    "core": "AISI 1018",
+    "housing": "AISI 1018",
+    "rod": "AISI 1018",
+    "flange": "stainless 316",
+    "fluid": "MRF-132DG",
+}
 # Optional material keys: the bridge defaults to the core's steel, the bore beyond the piston to the fluid.
 OPTIONAL_MATERIALS = ("bridge", "chamber")
 ROD_SIDES = ("upper", "both", "none")
 
 # Where each parameter lives in a geometry file: dataclass field -> (TOML section, key).
 _TOML_FIELDS = {
-    "radius": ("piston", "radius"), "pole_lengths": ("piston", "pole_lengths"),
-    "coil_length": ("piston", "coil_length"), "coil_depth": ("piston", "coil_depth"),
-    "flange_length": ("piston", "flange_length"), "rod_radius": ("piston", "rod_radius"),
-    "rod_sides": ("piston", "rod"), "bridge_thickness": ("piston", "bridge_thickness"),
+    "radius": ("piston", "radius"),
+    "pole_lengths": ("piston", "pole_lengths"),
+    "coil_length": ("piston", "coil_length"),
+    "coil_depth": ("piston", "coil_depth"),
+    "flange_length": ("piston", "flange_length"),
+    "rod_radius": ("piston", "rod_radius"),
+    "rod_sides": ("piston", "rod"),
+    "bridge_thickness": ("piston", "bridge_thickness"),
     "chamfer": ("piston", "chamfer"),
-    "gap": ("gap", "height"), "housing_wall": ("housing", "wall"), "housing_extension": ("housing", "extension"),
-    "turns": ("coil", "turns"), "wire_diameter": ("coil", "wire_diameter"),
-    "wire_resistivity": ("coil", "resistivity"), "gap_elements": ("mesh", "gap_elements"),
+    "gap": ("gap", "height"),
+    "housing_wall": ("housing", "wall"),
+    "housing_extension": ("housing", "extension"),
+    "turns": ("coil", "turns"),
+    "wire_diameter": ("coil", "wire_diameter"),
+    "wire_resistivity": ("coil", "resistivity"),
+    "gap_elements": ("mesh", "gap_elements"),
     "far_factor": ("mesh", "far_factor"),
 }
-_SECTIONS = {"materials": set(DEFAULT_MATERIALS) | set(OPTIONAL_MATERIALS),
-             "conductivity": set(DEFAULT_MATERIALS) | set(OPTIONAL_MATERIALS)}
+_SECTIONS = {
+    "materials": set(DEFAULT_MATERIALS) | set(OPTIONAL_MATERIALS),
+    "conductivity": set(DEFAULT_MATERIALS) | set(OPTIONAL_MATERIALS),
+}
 # Sections of a design file that the rest of the damper owns (read by mrdesign.damper.design).
 DAMPER_SECTIONS = ("damper", "driver")
 for _section, _key in _TOML_FIELDS.values():
@@ -105,8 +120,11 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,79}")
 def check_design_name(name, source="") -> str:
     """Validate a design name (letters, digits, ``.``, ``_``, ``-``; 1–80 characters, no leading dot)."""
     if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or ".." in name:
-        raise InputError(f"must be 1-80 letters, digits, '.', '_' or '-' (starting with a letter or digit, "
-                         f"no '..'), got {name!r}", source=source or None, field="name")
+        raise InputError(
+            f"must be 1-80 letters, digits, '.', '_' or '-' (starting with a letter or digit, no '..'), got {name!r}",
+            source=source or None,
+            field="name",
+        )
     return name
 
 
@@ -114,8 +132,11 @@ def check_conductivities(values: dict, source="") -> dict:
     """Validate a ``[conductivity]`` table: key → a number in [0, 1e9] S/m."""
     for key, value in values.items():
         if not _is_number(value) or not 0 <= value <= 1e9:
-            raise InputError(f"must be a conductivity in [0, 1e9] S/m (AISI 1018: 6.29e6), got {value!r}",
-                             source=source or None, field=f"conductivity.{key}")
+            raise InputError(
+                f"must be a conductivity in [0, 1e9] S/m (AISI 1018: 6.29e6), got {value!r}",
+                source=source or None,
+                field=f"conductivity.{key}",
+            )
     return values
 
 
@@ -231,19 +252,24 @@ class PistonGeometry:
                 continue
             if section not in _SECTIONS or not isinstance(value, dict):
                 kind = "section [" + section + "]" if isinstance(value, dict) else "key"
-                raise InputError(f"unknown {kind}; allowed: name and the sections "
-                                 f"{sorted(_SECTIONS) + list(DAMPER_SECTIONS)}",
-                                 source=source, field=section)
+                raise InputError(
+                    f"unknown {kind}; allowed: name and the sections {sorted(_SECTIONS) + list(DAMPER_SECTIONS)}",
+                    source=source,
+                    field=section,
+                )
             unknown = sorted(set(value) - _SECTIONS[section])
             if unknown:
-                raise InputError(f"unknown key; allowed in [{section}]: {sorted(_SECTIONS[section])}",
-                                 source=source, field=f"{section}.{unknown[0]}")
-        kwargs = {attr: data[section][key] for attr, (section, key) in _TOML_FIELDS.items()
-                  if key in data.get(section, {})}
+                raise InputError(
+                    f"unknown key; allowed in [{section}]: {sorted(_SECTIONS[section])}",
+                    source=source,
+                    field=f"{section}.{unknown[0]}",
+                )
+        kwargs = {
+            attr: data[section][key] for attr, (section, key) in _TOML_FIELDS.items() if key in data.get(section, {})
+        }
         materials = {**DEFAULT_MATERIALS, **data.get("materials", {})}
         name = check_design_name(data.get("name", default_design_name(default_name)), source)
-        return cls(**kwargs, materials=materials, conductivity=data.get("conductivity", {}), name=name,
-                   source=source)
+        return cls(**kwargs, materials=materials, conductivity=data.get("conductivity", {}), name=name, source=source)
 
     def replace(self, **changes) -> "PistonGeometry":
         """A copy with some parameters changed (validated again)."""
@@ -264,10 +290,17 @@ class PistonGeometry:
     def validate(self):
         """Check every parameter; raise :class:`InputError` naming the field and its allowed range."""
         if not isinstance(self.pole_lengths, tuple) or not 2 <= len(self.pole_lengths) <= 11:
-            self._fail("piston.pole_lengths", "must list 2 to 11 pole lengths [m] (N + 1 poles for N coils), "
-                       f"got {self.pole_lengths!r}")
-        lengths = {"piston.radius": self.radius, "gap.height": self.gap, "piston.rod_radius": self.rod_radius,
-                   "housing.wall": self.housing_wall, "coil.wire_diameter": self.wire_diameter}
+            self._fail(
+                "piston.pole_lengths",
+                f"must list 2 to 11 pole lengths [m] (N + 1 poles for N coils), got {self.pole_lengths!r}",
+            )
+        lengths = {
+            "piston.radius": self.radius,
+            "gap.height": self.gap,
+            "piston.rod_radius": self.rod_radius,
+            "housing.wall": self.housing_wall,
+            "coil.wire_diameter": self.wire_diameter,
+        }
         for i, value in enumerate(self.pole_lengths):
             lengths[f"piston.pole_lengths[{i}]"] = value
         for key, attr in (("coil_length", self.coil_length), ("coil_depth", self.coil_depth)):
@@ -276,51 +309,74 @@ class PistonGeometry:
         for name, value in lengths.items():
             if not _is_number(value) or not MIN_LENGTH <= value <= MAX_LENGTH:
                 self._fail(name, f"must be a length in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m, got {value!r}")
-        for name, value in (("piston.flange_length", self.flange_length),
-                            ("housing.extension", self.housing_extension),
-                            ("piston.bridge_thickness", self.bridge_thickness), ("piston.chamfer", self.chamfer)):
+        for name, value in (
+            ("piston.flange_length", self.flange_length),
+            ("housing.extension", self.housing_extension),
+            ("piston.bridge_thickness", self.bridge_thickness),
+            ("piston.chamfer", self.chamfer),
+        ):
             if not _is_number(value) or not (value == 0 or MIN_LENGTH <= value <= MAX_LENGTH):
                 self._fail(name, f"must be 0 or a length in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m, got {value!r}")
         if not _is_number(self.wire_resistivity) or not 1e-9 <= self.wire_resistivity <= 1e-5:
-            self._fail("coil.resistivity", f"must be a resistivity in [1e-9, 1e-5] ohm m (copper: 1.72e-8), "
-                       f"got {self.wire_resistivity!r}")
+            self._fail(
+                "coil.resistivity",
+                f"must be a resistivity in [1e-9, 1e-5] ohm m (copper: 1.72e-8), got {self.wire_resistivity!r}",
+            )
         if self.rod_sides not in ROD_SIDES:
             self._fail("piston.rod", f"must be one of {ROD_SIDES}, got {self.rod_sides!r}")
         for turns in self._per_coil("coil.turns", self.turns):
             if not isinstance(turns, int) or isinstance(turns, bool) or not 1 <= turns <= 100_000:
                 self._fail("coil.turns", f"must be a whole number in 1..100000, got {turns!r}")
-        if not isinstance(self.gap_elements, int) or isinstance(self.gap_elements, bool) or not 1 <= self.gap_elements <= 50:
+        if (
+            not isinstance(self.gap_elements, int)
+            or isinstance(self.gap_elements, bool)
+            or not 1 <= self.gap_elements <= 50
+        ):
             self._fail("mesh.gap_elements", f"must be a whole number in 1..50, got {self.gap_elements!r}")
         if not _is_number(self.far_factor) or not 2 <= self.far_factor <= 50:
-            self._fail("mesh.far_factor", f"must be a number in [2, 50] (outer boundary well away from the "
-                       f"housing), got {self.far_factor!r}")
+            self._fail(
+                "mesh.far_factor",
+                f"must be a number in [2, 50] (outer boundary well away from the housing), got {self.far_factor!r}",
+            )
         if self.gap >= self.radius - MIN_LENGTH:
             self._fail("gap.height", f"must be smaller than piston.radius {self.radius} m, got {self.gap} m")
         if self.gap < 1e-5:
             self._fail("gap.height", f"must be at least 1e-5 m (10 um), got {self.gap} m")
         if self.rod_radius >= self.radius - MIN_LENGTH:
-            self._fail("piston.rod_radius", f"rod overlaps the gap: must be < piston.radius {self.radius} m, "
-                       f"got {self.rod_radius} m")
+            self._fail(
+                "piston.rod_radius",
+                f"rod overlaps the gap: must be < piston.radius {self.radius} m, got {self.rod_radius} m",
+            )
         for depth in self.coil_depths:
             if depth >= self.radius - MIN_LENGTH:
-                self._fail("piston.coil_depth", f"coil groove overlaps the axis: depth {depth} m must be "
-                           f"< piston.radius {self.radius} m")
+                self._fail(
+                    "piston.coil_depth",
+                    f"coil groove overlaps the axis: depth {depth} m must be < piston.radius {self.radius} m",
+                )
             if self.bridge_thickness >= depth - MIN_LENGTH:
-                self._fail("piston.bridge_thickness", f"must be smaller than the groove depth {depth} m, got "
-                           f"{self.bridge_thickness} m")
+                self._fail(
+                    "piston.bridge_thickness",
+                    f"must be smaller than the groove depth {depth} m, got {self.bridge_thickness} m",
+                )
         if self.chamfer > 0:
             # a flat face of at least a fifth of the pole, and a chamfer within the groove's depth
             limit = min(0.4 * min(self.pole_lengths), 0.9 * (min(self.coil_depths) - self.bridge_thickness))
             if self.chamfer > limit:
-                self._fail("piston.chamfer", f"must be at most 0.4 x the shortest pole and 0.9 x the groove depth "
-                           f"below the bridge ({limit:g} m), got {self.chamfer} m")
+                self._fail(
+                    "piston.chamfer",
+                    f"must be at most 0.4 x the shortest pole and 0.9 x the groove depth "
+                    f"below the bridge ({limit:g} m), got {self.chamfer} m",
+                )
         wire_area = np.pi / 4 * self.wire_diameter**2
         for turns, area in zip(self.coil_turns, self.coil_areas):
             fill = turns * wire_area / area
             if fill > MAX_FILL_FACTOR:
-                self._fail("coil.turns", f"{turns} turns of {self.wire_diameter * 1e3:g} mm wire need a fill "
-                           f"factor {fill:.2f} > {MAX_FILL_FACTOR:.3f} (hexagonal packing) in the "
-                           f"{area * 1e6:g} mm^2 groove")
+                self._fail(
+                    "coil.turns",
+                    f"{turns} turns of {self.wire_diameter * 1e3:g} mm wire need a fill "
+                    f"factor {fill:.2f} > {MAX_FILL_FACTOR:.3f} (hexagonal packing) in the "
+                    f"{area * 1e6:g} mm^2 groove",
+                )
         check_design_name(self.name, self.source)
         check_conductivities(self.conductivity, self.source or self.name)
         missing = set(DEFAULT_MATERIALS) - set(self.materials)
@@ -375,8 +431,9 @@ class PistonGeometry:
     @property
     def coil_areas(self) -> tuple:
         """Cross-section of the winding of each coil in the r–z plane [m²] (groove minus bridge)."""
-        return tuple(length * (depth - self.bridge_thickness)
-                     for length, depth in zip(self.coil_lengths, self.coil_depths))
+        return tuple(
+            length * (depth - self.bridge_thickness) for length, depth in zip(self.coil_lengths, self.coil_depths)
+        )
 
     @property
     def coil_area(self) -> float:
@@ -392,8 +449,10 @@ class PistonGeometry:
     @property
     def wire_length(self) -> float:
         """Length of the coil wire, all coils in series [m]: turns times the mean turn of each winding."""
-        return sum(n * 2 * np.pi * (self.radius - (depth + self.bridge_thickness) / 2)
-                   for n, depth in zip(self.coil_turns, self.coil_depths))
+        return sum(
+            n * 2 * np.pi * (self.radius - (depth + self.bridge_thickness) / 2)
+            for n, depth in zip(self.coil_turns, self.coil_depths)
+        )
 
     @property
     def coil_resistance(self) -> float:
@@ -442,8 +501,9 @@ class PistonGeometry:
     def pole_spans(self) -> list[tuple[float, float]]:
         """Axial extent (z_start, z_end) of each pole's flat face, bottom up [m]."""
         poles = [(z0, z1) for kind, _, z0, z1 in self.sections() if kind == "pole"]
-        return [(z0 + self.chamfer * lo, z1 - self.chamfer * hi)
-                for (z0, z1), (lo, hi) in zip(poles, self._chamfered())]
+        return [
+            (z0 + self.chamfer * lo, z1 - self.chamfer * hi) for (z0, z1), (lo, hi) in zip(poles, self._chamfered())
+        ]
 
     def far_extent(self) -> tuple[float, float]:
         """Outer boundary of the model: (r_max, half height z_max) [m]."""
@@ -468,8 +528,10 @@ class PistonGeometry:
         r_in, r_out = self.housing_inner_radius, self.housing_outer_radius
         z_bot, z_top = self.gap_extent()
         z_lo, z_hi = z_bot - self.housing_extension, z_top + self.housing_extension
-        regions = {name: [] for name in ("core", "bridge", "flange", "fluid_gap", "fluid_pocket", "housing",
-                                         "rod", "fluid_chamber")}
+        regions = {
+            name: []
+            for name in ("core", "bridge", "flange", "fluid_gap", "fluid_pocket", "housing", "rod", "fluid_chamber")
+        }
         regions.update({coil.group: [] for coil in self.coils()})
         gap_levels = {z_bot, z_top}
         chamfers = iter(self._chamfered())
@@ -513,40 +575,66 @@ class PistonGeometry:
     def region_materials(self) -> dict[str, str]:
         """Material name or file of every material region of :meth:`polygons` (and ``air``)."""
         m = self.materials
-        specs = {"core": m["core"], "bridge": m.get("bridge", m["core"]), "flange": m["flange"],
-                 "fluid_gap": m["fluid"], "fluid_pocket": m["fluid"], "housing": m["housing"], "rod": m["rod"],
-                 "fluid_chamber": m.get("chamber", m["fluid"]), "air": "air"}
+        specs = {
+            "core": m["core"],
+            "bridge": m.get("bridge", m["core"]),
+            "flange": m["flange"],
+            "fluid_gap": m["fluid"],
+            "fluid_pocket": m["fluid"],
+            "housing": m["housing"],
+            "rod": m["rod"],
+            "fluid_chamber": m.get("chamber", m["fluid"]),
+            "air": "air",
+        }
         specs.update({coil.group: "copper" for coil in self.coils()})
         present = set(self.polygons()) | {"air"}
         return {name: spec for name, spec in specs.items() if name in present}
 
     def material_field(self, region: str) -> str:
         """The design-file key that sets the material of a mesh region (for messages)."""
-        return "materials." + {"fluid_gap": "fluid", "fluid_pocket": "fluid", "fluid_chamber": "chamber"}.get(region, region)
+        return "materials." + {"fluid_gap": "fluid", "fluid_pocket": "fluid", "fluid_chamber": "chamber"}.get(
+            region, region
+        )
 
     def probe_points(self) -> dict:
         """Points (r, z) [m] of the first coil's mid-plane at the core neck and the housing wall, where
         the analysis reads the axial fluxes."""
         kind_k = [(z0, z1) for kind, k, z0, z1 in self.sections() if kind == "coil"][0]
         zc = 0.5 * sum(kind_k)
-        return {"core": (self.core_radius, zc), "housing_in": (self.housing_inner_radius, zc),
-                "housing_out": (self.housing_outer_radius, zc)}
+        return {
+            "core": (self.core_radius, zc),
+            "housing_in": (self.housing_inner_radius, zc),
+            "housing_out": (self.housing_outer_radius, zc),
+        }
 
     def fingerprint(self) -> dict:
         """Everything of the drawing that determines the (magnetostatic) field, for cache keys."""
-        return {k: v for k, v in dataclasses.asdict(self).items()
-                if k not in ("name", "source", "materials", "conductivity")}
+        return {
+            k: v
+            for k, v in dataclasses.asdict(self).items()
+            if k not in ("name", "source", "materials", "conductivity")
+        }
 
     def summary(self) -> dict:
         """Key dimensions and coil data, SI units in the key names."""
         return {
-            "name": self.name, "kind": "parametric", "piston_radius_m": self.radius, "gap_m": self.gap,
-            "pole_lengths_m": list(self.pole_lengths), "coils": self.n_coils,
-            "coil_lengths_m": list(self.coil_lengths), "coil_depths_m": list(self.coil_depths),
-            "bridge_thickness_m": self.bridge_thickness, "chamfer_m": self.chamfer, "rod": self.rod_sides,
-            "core_radius_m": self.core_radius, "housing_outer_diameter_m": 2 * self.housing_outer_radius,
-            "piston_length_m": self.piston_length, "turns": list(self.coil_turns),
-            "fill_factor": round(self.fill_factor, 4), "coil_resistance_ohm": self.coil_resistance,
+            "name": self.name,
+            "kind": "parametric",
+            "piston_radius_m": self.radius,
+            "gap_m": self.gap,
+            "pole_lengths_m": list(self.pole_lengths),
+            "coils": self.n_coils,
+            "coil_lengths_m": list(self.coil_lengths),
+            "coil_depths_m": list(self.coil_depths),
+            "bridge_thickness_m": self.bridge_thickness,
+            "chamfer_m": self.chamfer,
+            "rod": self.rod_sides,
+            "core_radius_m": self.core_radius,
+            "housing_outer_diameter_m": 2 * self.housing_outer_radius,
+            "piston_length_m": self.piston_length,
+            "turns": list(self.coil_turns),
+            "fill_factor": round(self.fill_factor, 4),
+            "coil_resistance_ohm": self.coil_resistance,
             "materials": self.materials,
         }
 
@@ -592,17 +680,23 @@ class PistonGeometry:
         groups["air"] = [tag for _, tag in children[0] if tag not in owned]
         # The pole gaps are pieces of the fluid gap: find them by a point inside.
         for group, (za, zb) in zip(self.pole_groups(), self.pole_spans()):
-            groups[group] = [tag for tag in groups["fluid_gap"]
-                             if za < occ.getCenterOfMass(2, tag)[1] < zb]
-        tags = {name: gmsh.model.addPhysicalGroup(2, surfaces, name=name)
-                for name, surfaces in groups.items() if surfaces}
+            groups[group] = [tag for tag in groups["fluid_gap"] if za < occ.getCenterOfMass(2, tag)[1] < zb]
+        tags = {
+            name: gmsh.model.addPhysicalGroup(2, surfaces, name=name) for name, surfaces in groups.items() if surfaces
+        }
         tags.update(add_boundary_groups(1e-9 * r_far))
         h_gap = self.gap / self.gap_elements
         h_body = min(self.core_radius, self.housing_wall, min(self.pole_lengths)) / 4
         z0, z1 = self.gap_extent()
         ext = self.housing_extension
-        add_size_field(mesh_scale, [(h_gap, (self.radius, self.housing_inner_radius, z0, z1)),
-                                    (h_body, (0, self.housing_outer_radius, z0 - ext, z1 + ext))], r_far / 10)
+        add_size_field(
+            mesh_scale,
+            [
+                (h_gap, (self.radius, self.housing_inner_radius, z0, z1)),
+                (h_body, (0, self.housing_outer_radius, z0 - ext, z1 + ext)),
+            ],
+            r_far / 10,
+        )
         return tags
 
 
@@ -649,8 +743,10 @@ def add_boundary_groups(axis_tolerance: float) -> dict[str, int]:
         ends = gmsh.model.getBoundary([(1, abs(tag))], combined=False, oriented=False)
         on_axis = all(abs(gmsh.model.getValue(0, abs(p), [])[0]) < axis_tolerance for _, p in ends)
         (axis if on_axis else far).append(abs(tag))
-    return {"axis": gmsh.model.addPhysicalGroup(1, axis, name="axis"),
-            "far": gmsh.model.addPhysicalGroup(1, far, name="far")}
+    return {
+        "axis": gmsh.model.addPhysicalGroup(1, axis, name="axis"),
+        "far": gmsh.model.addPhysicalGroup(1, far, name="far"),
+    }
 
 
 def add_size_field(mesh_scale, sizes, h_far):
@@ -664,9 +760,17 @@ def add_size_field(mesh_scale, sizes, h_far):
     def box(size_in, r0, r1, z0, z1):
         tag = field_.add("Box")
         size_in, size_out = mesh_scale * size_in, mesh_scale * h_far
-        for key, value in (("VIn", size_in), ("VOut", size_out), ("XMin", r0), ("XMax", r1), ("YMin", z0),
-                           ("YMax", z1), ("ZMin", -1), ("ZMax", 1),
-                           ("Thickness", max(size_out - size_in, 0.0) / GROWTH)):
+        for key, value in (
+            ("VIn", size_in),
+            ("VOut", size_out),
+            ("XMin", r0),
+            ("XMax", r1),
+            ("YMin", z0),
+            ("YMax", z1),
+            ("ZMin", -1),
+            ("ZMax", 1),
+            ("Thickness", max(size_out - size_in, 0.0) / GROWTH),
+        ):
             field_.setNumber(tag, key, value)
         return tag
 

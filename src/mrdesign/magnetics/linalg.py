@@ -54,8 +54,9 @@ class SparseFactor:
     """
 
     def __init__(self, matrix):
-        self._lu = spla.splu(matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                             options={"SymmetricMode": True})
+        self._lu = spla.splu(
+            matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+        )
         self.shape = matrix.shape
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
@@ -87,8 +88,12 @@ class CholeskyFactor:
         self.nnz = int(indptr[-1])
         cols = np.repeat(np.arange(self.n), np.diff(indptr))
         # CVXOPT stores an spmatrix in compressed-column order, the order of ``values`` in factorize()
-        self._lower = spmatrix(matrix(np.ones(self.nnz)), matrix(np.asarray(indices, dtype=np.int64)),
-                               matrix(cols.astype(np.int64)), (self.n, self.n))
+        self._lower = spmatrix(
+            matrix(np.ones(self.nnz)),
+            matrix(np.asarray(indices, dtype=np.int64)),
+            matrix(cols.astype(np.int64)),
+            (self.n, self.n),
+        )
         self._symbolic = None
         self.shape = (self.n, self.n)
         self.analyses = 0  # symbolic analyses done (1 after the first factorisation, and it stays 1)
@@ -251,14 +256,14 @@ class UpperPattern:
 
     def assemble(self, pair_matrices) -> np.ndarray:
         """Upper-triangle values from element entries of shape (pairs, elements)."""
-        return np.bincount(self._slot, weights=np.asarray(pair_matrices).ravel()[self._keep],
-                           minlength=self.nnz)
+        return np.bincount(self._slot, weights=np.asarray(pair_matrices).ravel()[self._keep], minlength=self.nnz)
 
     def full(self, values) -> sp.csr_matrix:
         """The full symmetric matrix from upper-triangle values."""
         upper = sp.csr_matrix((values, self.indices, self.indptr), shape=(self.n, self.n))
-        strict = sp.csr_matrix((np.where(self.diagonal, 0.0, values), self.indices, self.indptr),
-                               shape=(self.n, self.n))
+        strict = sp.csr_matrix(
+            (np.where(self.diagonal, 0.0, values), self.indices, self.indptr), shape=(self.n, self.n)
+        )
         return (upper + strict.T).tocsr()
 
 

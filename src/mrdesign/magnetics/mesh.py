@@ -89,8 +89,10 @@ def mesh_geometry(geometry: Piston, mesh_scale: float = 1.0, msh_path=None) -> P
             geometry.build_gmsh_model(mesh_scale)
             gmsh.model.mesh.generate(2)
         except Exception as exc:  # gmsh raises plain Exceptions with its last error
-            raise InputError(f"gmsh could not build or mesh the design ({exc}); check for parts far thinner "
-                             "than the others", source=geometry.source or geometry.name) from None
+            raise InputError(
+                f"gmsh could not build or mesh the design ({exc}); check for parts far thinner than the others",
+                source=geometry.source or geometry.name,
+            ) from None
         mesh = _to_skfem(gmsh)
         if msh_path is not None:
             gmsh.option.setNumber("Mesh.MshFileVersion", 2.2)
@@ -135,6 +137,8 @@ def _to_skfem(gmsh) -> skfem.MeshTri:
 
     mesh = skfem.MeshTri(p, t)
     facet_id = {tuple(f): i for i, f in enumerate(np.sort(mesh.facets, axis=0).T)}
-    boundaries = {name: np.array([facet_id[tuple(sorted(e))] for e in edges], dtype=np.int64)
-                  for name, edges in boundary_edges.items()}
+    boundaries = {
+        name: np.array([facet_id[tuple(sorted(e))] for e in edges], dtype=np.int64)
+        for name, edges in boundary_edges.items()
+    }
     return mesh.with_subdomains(subdomains).with_boundaries(boundaries)

@@ -34,13 +34,19 @@ def write_fem_outputs(result, geometry, out, gap_profile=None) -> list[Path]:
     files = [
         write_json(out / "fem.json", fem_summary(result, geometry)),
         plots.plot_field(result, geometry, out / "fem_field.png"),
-        write_vtu(out / "fem_field.vtu", mesh.p, mesh.t,
-                  point_data={"A_phi_Wb_per_m": A, "flux_function_Wb_per_rad": mesh.p[0] * A},
-                  cell_data=fields),
+        write_vtu(
+            out / "fem_field.vtu",
+            mesh.p,
+            mesh.t,
+            point_data={"A_phi_Wb_per_m": A, "flux_function_Wb_per_rad": mesh.p[0] * A},
+            cell_data=fields,
+        ),
     ]
     if gap_profile is not None:
-        files += [write_csv(out / "gap_profile.csv", gap_profile),
-                  plots.plot_gap_profile(gap_profile, geometry, out / "gap_profile.png", result.current_A)]
+        files += [
+            write_csv(out / "gap_profile.csv", gap_profile),
+            plots.plot_gap_profile(gap_profile, geometry, out / "gap_profile.png", result.current_A),
+        ]
     return files
 
 
@@ -66,6 +72,5 @@ def write_sweep_outputs(results, geometry, out, fluid_name="MR fluid") -> list[P
     return [
         write_csv(out / "b_vs_current.csv", table),
         plots.plot_b_vs_current(table, out / "b_vs_current.png", fluid_name=fluid_name),
-        write_json(out / "sweep.json", {"geometry": geometry.summary(),
-                                        "points": [r.summary() for r in results]}),
+        write_json(out / "sweep.json", {"geometry": geometry.summary(), "points": [r.summary() for r in results]}),
     ]

@@ -156,10 +156,22 @@ class PistonFieldResult:
     def to_frame(self) -> pd.DataFrame:
         """One row per pole: ``pole``, ``z_start_m``, ``z_end_m``, ``mean_B_T``, ``mean_B_error_T``, ``flux_Wb``,
         ``flux_Br_T``, ``H_A_per_m``, ``tau_y_Pa``."""
-        return pd.DataFrame([{"pole": i + 1, "z_start_m": p.z_span_m[0], "z_end_m": p.z_span_m[1],
-                              "mean_B_T": p.mean_B_T, "mean_B_error_T": p.mean_B_error_T, "flux_Wb": p.flux_Wb,
-                              "flux_Br_T": p.flux_Br_T, "H_A_per_m": p.H_A_per_m, "tau_y_Pa": p.tau_y_Pa}
-                             for i, p in enumerate(self.poles)])
+        return pd.DataFrame(
+            [
+                {
+                    "pole": i + 1,
+                    "z_start_m": p.z_span_m[0],
+                    "z_end_m": p.z_span_m[1],
+                    "mean_B_T": p.mean_B_T,
+                    "mean_B_error_T": p.mean_B_error_T,
+                    "flux_Wb": p.flux_Wb,
+                    "flux_Br_T": p.flux_Br_T,
+                    "H_A_per_m": p.H_A_per_m,
+                    "tau_y_Pa": p.tau_y_Pa,
+                }
+                for i, p in enumerate(self.poles)
+            ]
+        )
 
     def to_dict(self) -> dict:
         """The scalar results, JSON-ready (as :meth:`summary`)."""
@@ -170,10 +182,19 @@ class PistonFieldResult:
         return {
             "current_A": self.current_A,
             "ampere_turns_A": self.ampere_turns_A,
-            "poles": [{"pole": i + 1, "z_span_m": list(p.z_span_m), "mean_B_T": p.mean_B_T,
-                       "mean_B_error_estimate_T": p.mean_B_error_T, "flux_Wb": p.flux_Wb,
-                       "flux_Br_T": p.flux_Br_T, "H_A_per_m": p.H_A_per_m, "tau_y_Pa": p.tau_y_Pa}
-                      for i, p in enumerate(self.poles)],
+            "poles": [
+                {
+                    "pole": i + 1,
+                    "z_span_m": list(p.z_span_m),
+                    "mean_B_T": p.mean_B_T,
+                    "mean_B_error_estimate_T": p.mean_B_error_T,
+                    "flux_Wb": p.flux_Wb,
+                    "flux_Br_T": p.flux_Br_T,
+                    "H_A_per_m": p.H_A_per_m,
+                    "tau_y_Pa": p.tau_y_Pa,
+                }
+                for i, p in enumerate(self.poles)
+            ],
             "steel_B_max_T": self.steel_B_max_T,
             "steel_B_max_at_m": list(self.steel_B_max_at_m),
             "steel_B_max_region": self.steel_B_max_region,
@@ -187,13 +208,22 @@ class PistonFieldResult:
             "housing_flux_Wb": self.housing_flux_Wb,
             "core_neck_B_T": self.core_neck_B_T,
             "housing_B_T": self.housing_B_T,
-            "newton": {"iterations": self.newton.iterations, "residuals": self.newton.residuals,
-                       "step_lengths": self.newton.step_lengths, "factorizations": self.newton.factorizations,
-                       "cg_iterations": self.newton.cg_iterations},
+            "newton": {
+                "iterations": self.newton.iterations,
+                "residuals": self.newton.residuals,
+                "step_lengths": self.newton.step_lengths,
+                "factorizations": self.newton.factorizations,
+                "cg_iterations": self.newton.cg_iterations,
+            },
             "mesh": {"elements": self.n_elements, "dofs": self.n_dofs, "order": self.order},
-            "seconds": {"mesh": self.seconds_mesh, "assembly": self.newton.seconds_assembly,
-                        "linear_solve": self.newton.seconds_linear_solve, "newton": self.newton.seconds_total,
-                        "post": self.seconds_post, "error_estimate": self.seconds_error_estimate},
+            "seconds": {
+                "mesh": self.seconds_mesh,
+                "assembly": self.newton.seconds_assembly,
+                "linear_solve": self.newton.seconds_linear_solve,
+                "newton": self.newton.seconds_total,
+                "post": self.seconds_post,
+                "error_estimate": self.seconds_error_estimate,
+            },
         }
 
 
@@ -202,11 +232,13 @@ def check_current(current, name="current") -> float:
     try:
         value = float(current)
     except (TypeError, ValueError):
-        raise InputError(f"must be a number in [-{MAX_CURRENT:g}, {MAX_CURRENT:g}] A, got {current!r}",
-                         field=name) from None
+        raise InputError(
+            f"must be a number in [-{MAX_CURRENT:g}, {MAX_CURRENT:g}] A, got {current!r}", field=name
+        ) from None
     if not np.isfinite(value) or abs(value) > MAX_CURRENT:
-        raise InputError(f"must be a finite number in [-{MAX_CURRENT:g}, {MAX_CURRENT:g}] A, got {current!r}",
-                         field=name)
+        raise InputError(
+            f"must be a finite number in [-{MAX_CURRENT:g}, {MAX_CURRENT:g}] A, got {current!r}", field=name
+        )
     return value
 
 
@@ -239,8 +271,13 @@ class PistonModel:
         Steel flux density that counts as saturated [T].
     """
 
-    def __init__(self, geometry, order: int = DEFAULT_ORDER, mesh_scale: float = 1.0,
-                 saturation_threshold: float = SATURATION_WARNING):
+    def __init__(
+        self,
+        geometry,
+        order: int = DEFAULT_ORDER,
+        mesh_scale: float = 1.0,
+        saturation_threshold: float = SATURATION_WARNING,
+    ):
         mesh_scale = check_mesh_scale(mesh_scale)
         self.geometry = geometry
         self.saturation_threshold = check_saturation_threshold(saturation_threshold)
@@ -249,9 +286,11 @@ class PistonModel:
         mesh = self.piston_mesh.mesh
         self.region_names = [name for name in region_material if name in mesh.subdomains]
         self._magnetic = {name: magnetic(region_material[name]) for name in self.region_names}
-        self.steel_regions = [name for name in self.region_names
-                              if isinstance(self._magnetic[name], BHCurve)
-                              and region_material[name] is not self.fluid]
+        self.steel_regions = [
+            name
+            for name in self.region_names
+            if isinstance(self._magnetic[name], BHCurve) and region_material[name] is not self.fluid
+        ]
         self.solver = Solver(mesh, self._magnetic, order=order)
         self.order = order
         self._higher = None  # the solver one order up, built when an error estimate is first asked for
@@ -262,8 +301,9 @@ class PistonModel:
         self.ampere_turns_per_A = 0.0
         for coil in geometry.coils():
             if coil.group not in mesh.subdomains:
-                raise InputError("no such region in the mesh", source=geometry.source or geometry.name,
-                                 field=f"coils.{coil.group}")
+                raise InputError(
+                    "no such region in the mesh", source=geometry.source or geometry.name, field=f"coils.{coil.group}"
+                )
             elems = mesh.subdomains[coil.group]
             self.turns_density[elems] += coil.direction * coil.turns / area[elems].sum()
             self.ampere_turns_per_A += coil.turns
@@ -326,8 +366,11 @@ class PistonModel:
         start = time.perf_counter()
         if self._higher is None:
             self._higher = Solver(self.solver.basis.mesh, self._magnetic, order=self.order + 1)
-        fine = self._higher.solve(self.turns_density * result.current_A, rtol=1e-6,
-                                  A0=_interpolate_up(self.solver.basis, self._higher.basis, result.solution.A))
+        fine = self._higher.solve(
+            self.turns_density * result.current_A,
+            rtol=1e-6,
+            A0=_interpolate_up(self.solver.basis, self._higher.basis, result.solution.A),
+        )
         for pole, b in zip(result.poles, self.pole_mean_b(fine)):
             pole.mean_B_error_T = ERROR_SAFETY_FACTOR * abs(b - pole.mean_B_T)
         result.seconds_error_estimate = time.perf_counter() - start
@@ -347,8 +390,9 @@ class PistonModel:
         pole = np.zeros(n, dtype=int)
         for k, (za, zb) in enumerate(g.pole_spans(), start=1):
             pole[(z >= za) & (z <= zb)] = k
-        return pd.DataFrame({"z_m": z, "B_r_T": br, "B_z_T": bz, "B_abs_T": b,
-                             "tau_y_Pa": self.fluid.yield_stress(b), "pole": pole})
+        return pd.DataFrame(
+            {"z_m": z, "B_r_T": br, "B_z_T": bz, "B_abs_T": b, "tau_y_Pa": self.fluid.yield_stress(b), "pole": pole}
+        )
 
     # --- post-processing ---------------------------------------------------------------------------------
     def pole_mean_b(self, solution: FieldSolution) -> list[float]:
@@ -371,10 +415,16 @@ class PistonModel:
         poles = []
         for k, ((za, zb), mean_b) in enumerate(zip(g.pole_spans(), self.pole_mean_b(solution))):
             flux = 2 * np.pi * rm * (a[f"pole{k}_start"] - a[f"pole{k}_end"])
-            poles.append(PoleResult(z_span_m=(float(za), float(zb)), mean_B_T=mean_b, flux_Wb=float(flux),
-                                    flux_Br_T=float(flux / (2 * np.pi * rm * (zb - za))),
-                                    H_A_per_m=float(self.fluid.field_strength(mean_b)),
-                                    tau_y_Pa=float(self.fluid.yield_stress(mean_b))))
+            poles.append(
+                PoleResult(
+                    z_span_m=(float(za), float(zb)),
+                    mean_B_T=mean_b,
+                    flux_Wb=float(flux),
+                    flux_Br_T=float(flux / (2 * np.pi * rm * (zb - za))),
+                    H_A_per_m=float(self.fluid.field_strength(mean_b)),
+                    tau_y_Pa=float(self.fluid.yield_stress(mean_b)),
+                )
+            )
         # Largest element-mean |B| in the steel, and where. (Pointwise values at re-entrant steel corners
         # grow without bound under refinement; element means grow only slowly.)
         b_elem = element_fields(solution)["B_abs_T"]
@@ -462,13 +512,16 @@ def piston_materials(geometry):
 
     fluid = load(geometry.materials["fluid"], "materials.fluid")
     if not isinstance(fluid, MRFluid):
-        raise InputError("must be an MR fluid (a shipped name or a .toml fluid file)", source=source,
-                         field="materials.fluid")
+        raise InputError(
+            "must be an MR fluid (a shipped name or a .toml fluid file)", source=source, field="materials.fluid"
+        )
     for key in ("core", "housing", "rod"):
-        if key in geometry.materials and not isinstance(magnetic(load(geometry.materials[key],
-                                                                      f"materials.{key}")), BHCurve):
-            raise InputError("must be a B-H curve (a steel name or a .csv file)", source=source,
-                             field=f"materials.{key}")
+        if key in geometry.materials and not isinstance(
+            magnetic(load(geometry.materials[key], f"materials.{key}")), BHCurve
+        ):
+            raise InputError(
+                "must be a B-H curve (a steel name or a .csv file)", source=source, field=f"materials.{key}"
+            )
     field_of = getattr(geometry, "material_field", lambda region: f"materials.{region}")
     regions = {name: load(spec, field_of(name)) for name, spec in geometry.region_materials().items()}
     return fluid, regions

@@ -68,8 +68,14 @@ def draw_b_vs_current(ax, table, fluid_name="MR fluid"):
     ax.set_ylabel("mean flux density in the pole gap [T]")
     ax.grid(alpha=0.3)
     ax2 = ax.twinx()
-    ax2.plot(table["current_A"], table["pole1_tau_y_Pa"] / 1e3, "s--", color="0.4", ms=3,
-             label=f"{fluid_name} \u03c4y (pole 1)")
+    ax2.plot(
+        table["current_A"],
+        table["pole1_tau_y_Pa"] / 1e3,
+        "s--",
+        color="0.4",
+        ms=3,
+        label=f"{fluid_name} \u03c4y (pole 1)",
+    )
     ax2.set_ylabel("yield stress \u03c4y [kPa]")
     lines = ax.get_legend_handles_labels()
     lines2 = ax2.get_legend_handles_labels()
@@ -88,8 +94,7 @@ def plot_gap_profile(profile, geometry, path, current_A):
     ax.axhline(0, color="0.5", linewidth=0.5)
     ax.set_xlabel("z [mm]")
     ax.set_ylabel("flux density at mid-gap radius [T]")
-    ax.set_title(f"{geometry.name}: I = {current_A:g} A, r = {geometry.mid_gap_radius * 1e3:.2f} mm",
-                 fontsize=9)
+    ax.set_title(f"{geometry.name}: I = {current_A:g} A, r = {geometry.mid_gap_radius * 1e3:.2f} mm", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)

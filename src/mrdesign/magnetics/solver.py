@@ -189,8 +189,9 @@ class Solver:
         self.material_index = np.full(n_el, -1)
         for k, name in enumerate(materials):
             if name not in mesh.subdomains:
-                raise InputError(f"no subdomain {name!r} in the mesh (has {sorted(mesh.subdomains)})",
-                                 field="materials")
+                raise InputError(
+                    f"no subdomain {name!r} in the mesh (has {sorted(mesh.subdomains)})", field="materials"
+                )
             elems = mesh.subdomains[name]
             if np.any(self.material_index[elems] >= 0):
                 raise InputError(f"subdomain {name!r} overlaps another material region", field="materials")
@@ -216,28 +217,40 @@ class Solver:
         # r and z at the quadrature points, shape (elements, points) [m]
         self.radius, self.height = np.asarray(self.basis.global_coordinates())
         # C(phi_i) = (-d phi_i/dz, d phi_i/dr + phi_i/r) at the quadrature points: (basis, 2, elements, points)
-        self._curl = np.array([[-phi.grad[1], phi.grad[0] + np.asarray(phi) / self.radius]
-                               for phi, *_ in self.basis.basis])
+        self._curl = np.array(
+            [[-phi.grad[1], phi.grad[0] + np.asarray(phi) / self.radius] for phi, *_ in self.basis.basis]
+        )
         self.weight = self.basis.dx * self.radius  # r dr dz of each quadrature point [m^3]
         self._dofs = self.basis.element_dofs
         nb, _, ne, nq = self._curl.shape
         # B at the quadrature points as one sparse product: rows (component, element, point), columns dofs
         self._to_b = sp.csr_matrix(
-            (self._curl.transpose(1, 2, 3, 0).ravel(),
-             np.broadcast_to(self._dofs.T[None, :, None, :], (2, ne, nq, nb)).ravel(),
-             np.arange(0, 2 * ne * nq * nb + 1, nb)), shape=(2 * ne * nq, self.n_dofs))
+            (
+                self._curl.transpose(1, 2, 3, 0).ravel(),
+                np.broadcast_to(self._dofs.T[None, :, None, :], (2, ne, nq, nb)).ravel(),
+                np.arange(0, 2 * ne * nq * nb + 1, nb),
+            ),
+            shape=(2 * ne * nq, self.n_dofs),
+        )
         # the source ∫ J φ_i r dr dz as one sparse product with J at the quadrature points
         values = np.array([np.asarray(phi) * self.weight for phi, *_ in self.basis.basis])  # (basis, el, pt)
         self._source = sp.csr_matrix(
-            (values.ravel(), (np.broadcast_to(self._dofs[:, :, None], values.shape).ravel(),
-                              np.broadcast_to(np.arange(ne * nq).reshape(ne, nq), values.shape).ravel())),
-            shape=(self.n_dofs, ne * nq))
+            (
+                values.ravel(),
+                (
+                    np.broadcast_to(self._dofs[:, :, None], values.shape).ravel(),
+                    np.broadcast_to(np.arange(ne * nq).reshape(ne, nq), values.shape).ravel(),
+                ),
+            ),
+            shape=(self.n_dofs, ne * nq),
+        )
         self._pattern = UpperPattern(self._dofs, self.free_dofs, self.n_dofs)
         self._curl_cols = tuple(np.ascontiguousarray(self._curl[:, k].transpose(1, 2, 0)) for k in range(2))
         self._pair_index = self._pattern.pairs[:, 0] * nb + self._pattern.pairs[:, 1]
         i, j = self._pattern.pairs.T  # C_i·C_j per element, pair and point: (elements, pairs, points)
         self._curl_products = np.ascontiguousarray(
-            (self._curl[i, 0] * self._curl[j, 0] + self._curl[i, 1] * self._curl[j, 1]).transpose(1, 0, 2))
+            (self._curl[i, 0] * self._curl[j, 0] + self._curl[i, 1] * self._curl[j, 1]).transpose(1, 0, 2)
+        )
         self.linear_solver = TangentSolver(self._pattern)
         self._p1 = None  # P1 solver on the same mesh, built at the first P2 solve that starts from it
         self.chord = True
@@ -344,8 +357,9 @@ class Solver:
         free = self.free_dofs
         J = np.asarray(current_density, dtype=float)
         if J.shape not in (self.radius.shape, self.radius.shape[:1]) or not np.all(np.isfinite(J)):
-            raise InputError(f"must be finite, of shape {self.radius.shape[:1]} or {self.radius.shape}",
-                             field="current_density")
+            raise InputError(
+                f"must be finite, of shape {self.radius.shape[:1]} or {self.radius.shape}", field="current_density"
+            )
         if start not in START_STRATEGIES:
             raise InputError(f"must be one of {START_STRATEGIES}, got {start!r}", field="start")
         load = self.load_vector(J)
@@ -373,11 +387,9 @@ class Solver:
         reuse = False  # a chord step next (the last factorisation reused); see CHORD_CONTRACTION
         while not res <= rtol:  # also catches a NaN residual
             if not np.isfinite(res):
-                raise ConvergenceError("the residual is not finite (a material returned NaN or inf?)",
-                                       report.residuals)
+                raise ConvergenceError("the residual is not finite (a material returned NaN or inf?)", report.residuals)
             if report.iterations >= max_iter:
-                raise ConvergenceError(f"Newton did not reach rtol={rtol:g} in {max_iter} steps",
-                                       report.residuals)
+                raise ConvergenceError(f"Newton did not reach rtol={rtol:g} in {max_iter} steps", report.residuals)
             chord = reuse and self.linear_solver.has_factor
             if not chord:
                 t = time.perf_counter()
@@ -431,8 +443,7 @@ class Solver:
                 alpha *= 0.5
             if not norm_try < norm:
                 report.residuals.append(norm_try / np.linalg.norm(load[free]))
-                raise ConvergenceError("line search found no decrease of the residual (stagnation)",
-                                       report.residuals)
+                raise ConvergenceError("line search found no decrease of the residual (stagnation)", report.residuals)
             return alpha, R_try
 
         lo, g_lo, R_lo = 0.0, g0, None  # largest α known to be short of the minimum
@@ -460,8 +471,11 @@ class Solver:
         if R_lo is not None:  # the longest step known to lower the energy
             return lo, R_lo
         report.residuals.append(np.linalg.norm(R_try[free]) / np.linalg.norm(load[free]))
-        reason = "the residual is not finite (a material returned NaN or inf?)" if not np.isfinite(g) else \
-            "no lower energy along the Newton step (stagnation)"
+        reason = (
+            "the residual is not finite (a material returned NaN or inf?)"
+            if not np.isfinite(g)
+            else "no lower energy along the Newton step (stagnation)"
+        )
         raise ConvergenceError(f"line search failed: {reason}", report.residuals)
 
     def _p1_start(self, J, report) -> np.ndarray:
@@ -505,15 +519,19 @@ class Solver:
         free = self.free_dofs
         linear = self.linear_solver
         # the last factorisation is one Newton step old only if this solve made it and ended on it
-        fresh = (solution.factorization == linear.factorizations and bool(solution.report.newton_steps)
-                 and solution.report.newton_steps[-1])
+        fresh = (
+            solution.factorization == linear.factorizations
+            and bool(solution.report.newton_steps)
+            and solution.report.newton_steps[-1]
+        )
         with serial_blas():
             K = UpperMatrix(self._pattern, self._tangent_values(solution.A))
             dA = np.zeros(self.n_dofs)
             if not fresh:  # stale (chord steps since, or another solve): the exact tangent, factorised
                 linear.factorize(K.values)
-            dA[free] = linear.refine_solve(K, np.asarray(dload, dtype=float)[free],
-                                           max_iterations=INCREMENTAL_CG_ITERATIONS)
+            dA[free] = linear.refine_solve(
+                K, np.asarray(dload, dtype=float)[free], max_iterations=INCREMENTAL_CG_ITERATIONS
+            )
         return dA
 
 

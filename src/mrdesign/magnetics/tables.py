@@ -18,10 +18,16 @@ def sweep_table(results) -> pd.DataFrame:
             row[f"pole{k}_flux_Br_T"] = pole.flux_Br_T
             row[f"pole{k}_H_A_per_m"] = pole.H_A_per_m
             row[f"pole{k}_tau_y_Pa"] = pole.tau_y_Pa
-        row.update(steel_B_max_T=res.steel_B_max_T, core_neck_B_T=res.core_neck_B_T,
-                   housing_B_T=res.housing_B_T, flux_linkage_Wb=res.flux_linkage_Wb,
-                   inductance_secant_H=res.inductance_secant_H,
-                   inductance_incremental_H=res.inductance_incremental_H, energy_J=res.energy_J,
-                   newton_iterations=res.newton.iterations, newton_seconds=res.newton.seconds_total)
+        row.update(
+            steel_B_max_T=res.steel_B_max_T,
+            core_neck_B_T=res.core_neck_B_T,
+            housing_B_T=res.housing_B_T,
+            flux_linkage_Wb=res.flux_linkage_Wb,
+            inductance_secant_H=res.inductance_secant_H,
+            inductance_incremental_H=res.inductance_incremental_H,
+            energy_J=res.energy_J,
+            newton_iterations=res.newton.iterations,
+            newton_seconds=res.newton.seconds_total,
+        )
         rows.append(row)
     return pd.DataFrame(rows)

@@ -105,10 +105,12 @@ class TransientHistory:
         """Energy supplied to the coil's terminals ∫ V i dt and where it went: ∫ R i² dt, the eddy-current
         loss ∫ P dt and the change of stored energy ΔW [J] (trapezoidal in time)."""
         t = self.t_s
-        return {"supplied_J": float(np.trapezoid(self.voltage_V * self.current_A, t)),
-                "ohmic_J": float(np.trapezoid(self.resistance_ohm * self.current_A**2, t)),
-                "eddy_J": float(np.trapezoid(self.eddy_loss_W, t)),
-                "stored_J": float(self.energy_J[-1] - self.energy_J[0])}
+        return {
+            "supplied_J": float(np.trapezoid(self.voltage_V * self.current_A, t)),
+            "ohmic_J": float(np.trapezoid(self.resistance_ohm * self.current_A**2, t)),
+            "eddy_J": float(np.trapezoid(self.eddy_loss_W, t)),
+            "stored_J": float(self.energy_J[-1] - self.energy_J[0]),
+        }
 
 
 def time_grid(duration_s: float, steps: int = 200, first_step_s: float | None = None) -> np.ndarray:
@@ -178,8 +180,7 @@ class TransientSolver:
         """2π ȦᵀMȦ [W] for the time derivative Ȧ of the potential on the free dofs [Wb/(m s)]."""
         return 2 * np.pi * float(A_dot @ (self.mass @ A_dot))
 
-    def run(self, drive: Drive, times_s, rtol: float = 1e-6, max_iter: int = 30,
-            progress=None) -> TransientHistory:
+    def run(self, drive: Drive, times_s, rtol: float = 1e-6, max_iter: int = 30, progress=None) -> TransientHistory:
         """Integrate from the magnetostatic state at ``drive.initial_current_A`` over ``times_s`` [s].
 
         Each step is converged to a relative residual ``rtol`` (1e-6 changes the rise times by 1e-8
@@ -201,12 +202,21 @@ class TransientSolver:
         solver, free, g = self.solver, self.free, self.g
         i_prev = drive.initial_current_A
         A = solver.solve(self.turns_density * i_prev).A if i_prev != 0 else np.zeros(solver.n_dofs)
-        scale = np.linalg.norm(g[free]) * max(abs(drive.current_A), abs(i_prev),
-                                              drive.voltage_V / drive.resistance_ohm if drive.kind == "voltage"
-                                              else drive.supply_voltage_V / drive.resistance_ohm, 1e-12)
-        history = {"A": [A.copy()], "i": [i_prev], "v": [drive.resistance_ohm * i_prev
-                                                          if drive.kind != "current" else 0.0],
-                   "loss": [0.0], "iters": [0]}
+        scale = np.linalg.norm(g[free]) * max(
+            abs(drive.current_A),
+            abs(i_prev),
+            drive.voltage_V / drive.resistance_ohm
+            if drive.kind == "voltage"
+            else drive.supply_voltage_V / drive.resistance_ohm,
+            1e-12,
+        )
+        history = {
+            "A": [A.copy()],
+            "i": [i_prev],
+            "v": [drive.resistance_ohm * i_prev if drive.kind != "current" else 0.0],
+            "loss": [0.0],
+            "iters": [0],
+        }
         A_older = None
         # the regulator forces its supply (sign +1/-1) until the current reaches the command, then holds it
         limited = int(np.sign(drive.current_A - i_prev)) if drive.kind == "regulator" else 0
@@ -225,21 +235,24 @@ class TransientSolver:
             forcing = drive.kind == "voltage" or (drive.kind == "regulator" and limited)
             if forcing:
                 volts = drive.voltage_V if drive.kind == "voltage" else limited * drive.supply_voltage_V
-                A_new, i_new, iters = self._step(guess, i_prev, h, a0, past, psi_past, resistance, volts,
-                                                 rtol, max_iter, scale)
+                A_new, i_new, iters = self._step(
+                    guess, i_prev, h, a0, past, psi_past, resistance, volts, rtol, max_iter, scale
+                )
                 if drive.kind == "regulator" and (i_new - drive.current_A) * limited >= 0:
                     forcing, limited = False, 0  # the current has reached the command: regulate it
             if not forcing:
-                A_new, i_new, iters = self._step(guess, drive.current_A, h, a0, past, psi_past, resistance, None,
-                                                 rtol, max_iter, scale)
+                A_new, i_new, iters = self._step(
+                    guess, drive.current_A, h, a0, past, psi_past, resistance, None, rtol, max_iter, scale
+                )
             # the terminal voltage R i + dψ/dt (for a current source, the voltage it must apply)
             v_new = resistance * i_new + (2 * np.pi * float(g @ (a0 * A_new - past))) / h
             if drive.kind == "regulator" and not forcing and abs(v_new) > drive.supply_voltage_V:
                 # the supply cannot hold the commanded current: the regulator forces ±V_s
                 limited = int(np.sign(v_new))
                 v_new = limited * drive.supply_voltage_V
-                A_new, i_new, more = self._step(guess, i_prev, h, a0, past, psi_past, resistance, v_new,
-                                                rtol, max_iter, scale)
+                A_new, i_new, more = self._step(
+                    guess, i_prev, h, a0, past, psi_past, resistance, v_new, rtol, max_iter, scale
+                )
                 iters += more
             elif forcing:
                 v_new = volts
@@ -254,12 +267,17 @@ class TransientSolver:
                 progress(n, t.size - 1)
         potentials = history["A"]
         return TransientHistory(
-            t_s=t, current_A=np.array(history["i"]), voltage_V=np.array(history["v"]),
+            t_s=t,
+            current_A=np.array(history["i"]),
+            voltage_V=np.array(history["v"]),
             flux_linkage_Wb=np.array([self.flux_linkage(a) for a in potentials]),
-            eddy_loss_W=np.array(history["loss"]), energy_J=np.array([solver.energy(a) for a in potentials]),
-            potentials=potentials, newton_iterations=np.array(history["iters"]),
+            eddy_loss_W=np.array(history["loss"]),
+            energy_J=np.array([solver.energy(a) for a in potentials]),
+            potentials=potentials,
+            newton_iterations=np.array(history["iters"]),
             resistance_ohm=drive.resistance_ohm if drive.kind != "current" else 0.0,
-            seconds=time.perf_counter() - start)
+            seconds=time.perf_counter() - start,
+        )
 
     def _step(self, A, i, h, a0, past, psi_past, resistance, voltage, rtol, max_iter, scale):
         """One implicit step by Newton: returns (A, i, iterations). With ``voltage`` None the current is
@@ -295,8 +313,7 @@ class TransientSolver:
             di = (-C - c * float(g[free] @ x)) / (c * float(g[free] @ y) + resistance)
             A[free] += x + di * y
             i += di
-        raise ConvergenceError(f"transient step of {h:.3g} s did not converge in {max_iter} Newton steps",
-                               residuals)
+        raise ConvergenceError(f"transient step of {h:.3g} s did not converge in {max_iter} Newton steps", residuals)
 
 
 def rise_time(t_s, values, fraction: float) -> float:
@@ -343,9 +360,16 @@ class StepResponse:
         import pandas as pd
 
         h = self.history
-        table = pd.DataFrame({"t_s": h.t_s, "current_A": h.current_A, "voltage_V": h.voltage_V,
-                              "flux_linkage_Wb": h.flux_linkage_Wb, "eddy_loss_W": h.eddy_loss_W,
-                              "energy_J": h.energy_J})
+        table = pd.DataFrame(
+            {
+                "t_s": h.t_s,
+                "current_A": h.current_A,
+                "voltage_V": h.voltage_V,
+                "flux_linkage_Wb": h.flux_linkage_Wb,
+                "eddy_loss_W": h.eddy_loss_W,
+                "energy_J": h.energy_J,
+            }
+        )
         for k in range(self.pole_mean_B_T.shape[1]):
             table[f"pole{k + 1}_mean_B_T"] = self.pole_mean_B_T[:, k]
             table[f"pole{k + 1}_tau_y_Pa"] = self.pole_tau_y_Pa[:, k]
@@ -359,8 +383,9 @@ class StepResponse:
         for k in range(self.pole_mean_B_T.shape[1]):
             series[f"pole{k + 1}_mean_B"] = self.pole_mean_B_T[:, k]
             series[f"pole{k + 1}_tau_y"] = self.pole_tau_y_Pa[:, k]
-        out = {f"{name}_t{int(100 * f)}_s": rise_time(t, values, f) for name, values in series.items()
-               for f in (0.63, 0.9)}
+        out = {
+            f"{name}_t{int(100 * f)}_s": rise_time(t, values, f) for name, values in series.items() for f in (0.63, 0.9)
+        }
         if self.time_constant_L_over_R_s is not None:
             out["L_over_R_t63_s"] = self.time_constant_L_over_R_s * -np.log(1 - 0.63)
             out["L_over_R_t90_s"] = self.time_constant_L_over_R_s * -np.log(1 - 0.9)
@@ -369,12 +394,17 @@ class StepResponse:
     def summary(self) -> dict:
         """JSON-ready: rise times, energy balance, final state, Newton work and time."""
         h = self.history
-        return {"rise_times_s": self.rise_times(), "energy_balance_J": h.energy_balance(),
-                "final_current_A": float(h.current_A[-1]), "final_flux_linkage_Wb": float(h.flux_linkage_Wb[-1]),
-                "final_pole_mean_B_T": self.pole_mean_B_T[-1].tolist(),
-                "time_constant_L_over_R_s": self.time_constant_L_over_R_s,
-                "steps": int(h.t_s.size - 1), "newton_iterations": int(h.newton_iterations.sum()),
-                "seconds": h.seconds}
+        return {
+            "rise_times_s": self.rise_times(),
+            "energy_balance_J": h.energy_balance(),
+            "final_current_A": float(h.current_A[-1]),
+            "final_flux_linkage_Wb": float(h.flux_linkage_Wb[-1]),
+            "final_pole_mean_B_T": self.pole_mean_B_T[-1].tolist(),
+            "time_constant_L_over_R_s": self.time_constant_L_over_R_s,
+            "steps": int(h.t_s.size - 1),
+            "newton_iterations": int(h.newton_iterations.sum()),
+            "seconds": h.seconds,
+        }
 
 
 def element_conductivity(model, overrides=None) -> np.ndarray:
@@ -396,18 +426,25 @@ def element_conductivity(model, overrides=None) -> np.ndarray:
         if value is None:
             value = 0.0 if region in coils else conductivity(specs[region])
         if value is None:
-            raise InputError(f"the conductivity of {specs[region]!r} is not known: give it in S/m (e.g. "
-                             f"[conductivity] {key} = 6.0e6)", source=geometry.source or geometry.name,
-                             field=f"conductivity.{key}")
+            raise InputError(
+                f"the conductivity of {specs[region]!r} is not known: give it in S/m (e.g. "
+                f"[conductivity] {key} = 6.0e6)",
+                source=geometry.source or geometry.name,
+                field=f"conductivity.{key}",
+            )
         if not (np.isfinite(value) and value >= 0):
-            raise InputError(f"must be a finite number >= 0 S/m, got {value!r}",
-                             source=geometry.source or geometry.name, field=f"conductivity.{key}")
+            raise InputError(
+                f"must be a finite number >= 0 S/m, got {value!r}",
+                source=geometry.source or geometry.name,
+                field=f"conductivity.{key}",
+            )
         sigma[mesh.subdomains[region]] = value
     return sigma
 
 
-def step_response(model, drive: Drive, duration_s: float, steps: int = 120, conductivity=None,
-                  first_step_s=None, progress=None) -> StepResponse:
+def step_response(
+    model, drive: Drive, duration_s: float, steps: int = 120, conductivity=None, first_step_s=None, progress=None
+) -> StepResponse:
     """The response of a meshed piston to a coil command step (eddy currents and circuit included).
 
     Parameters
@@ -428,8 +465,9 @@ def step_response(model, drive: Drive, duration_s: float, steps: int = 120, cond
     times = time_grid(duration_s, steps, first_step_s)
     solver = TransientSolver(model.solver, model.turns_density, element_conductivity(model, conductivity))
     history = solver.run(drive, times, progress=progress)
-    means = np.array([model.pole_mean_b(FieldSolution(model.solver.basis, A, None, None, model.solver))
-                      for A in history.potentials])
+    means = np.array(
+        [model.pole_mean_b(FieldSolution(model.solver.basis, A, None, None, model.solver)) for A in history.potentials]
+    )
     tau = model.fluid.yield_stress(means)
     l_over_r = None
     if drive.kind != "current" and history.current_A[-1] != 0:

@@ -4,5 +4,15 @@ from .bh import MU0, BHCurve, LinearMaterial, read_bh_table, validate_bh_points
 from .library import conductivity, magnetic, material, names
 from .mrfluid import MRFluid
 
-__all__ = ["MU0", "BHCurve", "LinearMaterial", "MRFluid", "conductivity", "magnetic", "material", "names",
-           "read_bh_table", "validate_bh_points"]
+__all__ = [
+    "MU0",
+    "BHCurve",
+    "LinearMaterial",
+    "MRFluid",
+    "conductivity",
+    "magnetic",
+    "material",
+    "names",
+    "read_bh_table",
+    "validate_bh_points",
+]

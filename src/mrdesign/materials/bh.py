@@ -62,13 +62,17 @@ def read_bh_table(path) -> pd.DataFrame:
     try:
         table = pd.read_csv(io.StringIO(text), comment="#", skipinitialspace=True)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError):
-        raise InputError("not a readable CSV table (expected a header line H_A_per_m,B_T and rows of numbers)",
-                         source=str(path)) from None
+        raise InputError(
+            "not a readable CSV table (expected a header line H_A_per_m,B_T and rows of numbers)", source=str(path)
+        ) from None
     for column in ("H_A_per_m", "B_T"):
         if column not in table.columns:
             # the header is not quoted: the path may point at a file that is not a material at all
-            raise InputError(f"missing column {column!r}: the header must name H_A_per_m and B_T "
-                             f"({len(table.columns)} columns found)", source=str(path))
+            raise InputError(
+                f"missing column {column!r}: the header must name H_A_per_m and B_T "
+                f"({len(table.columns)} columns found)",
+                source=str(path),
+            )
         values = pd.to_numeric(table[column], errors="coerce")
         bad = np.flatnonzero(~np.isfinite(values.to_numpy(dtype=float)))
         if bad.size:
@@ -90,26 +94,36 @@ def validate_bh_points(h, b, source="B-H curve"):
     if h.size < 3:
         raise InputError(f"needs at least 3 points (0,0 and two more), got {h.size}", source=source)
     if h[0] != 0.0 or b[0] != 0.0:
-        raise InputError(f"must start at H = 0 A/m, B = 0 T, starts at ({h[0]:g}, {b[0]:g})",
-                         source=source, field="data row 1")
+        raise InputError(
+            f"must start at H = 0 A/m, B = 0 T, starts at ({h[0]:g}, {b[0]:g})", source=source, field="data row 1"
+        )
     for name, values in (("H_A_per_m", h), ("B_T", b)):
         steps = np.diff(values)
         bad = np.flatnonzero(steps <= 0)
         if bad.size:
             row = bad[0] + 2
-            raise InputError(f"{name} must increase strictly: {values[row - 2]:g} then {values[row - 1]:g}",
-                             source=source, field=f"data row {row}")
+            raise InputError(
+                f"{name} must increase strictly: {values[row - 2]:g} then {values[row - 1]:g}",
+                source=source,
+                field=f"data row {row}",
+            )
     # physical plausibility: a magnetisable material (mu_r >= 1 at every point) of credible saturation
     below = np.flatnonzero(b[1:] < MU0 * h[1:] * (1 - 1e-9))
     if below.size:
         row = below[0] + 2
-        raise InputError(f"B = {b[row - 1]:g} T at H = {h[row - 1]:g} A/m is below mu0 H (relative permeability "
-                         "< 1): not a steel or an MR fluid; check the columns' order and units",
-                         source=source, field=f"data row {row}")
+        raise InputError(
+            f"B = {b[row - 1]:g} T at H = {h[row - 1]:g} A/m is below mu0 H (relative permeability "
+            "< 1): not a steel or an MR fluid; check the columns' order and units",
+            source=source,
+            field=f"data row {row}",
+        )
     if b[-1] > MAX_FLUX_DENSITY:
-        raise InputError(f"B reaches {b[-1]:g} T: no magnetic material saturates above {MAX_FLUX_DENSITY:g} T "
-                         "(pure iron 2.15 T, FeCo alloys 2.4 T); check the units (T, not mT or gauss)",
-                         source=source, field=f"data row {b.size}")
+        raise InputError(
+            f"B reaches {b[-1]:g} T: no magnetic material saturates above {MAX_FLUX_DENSITY:g} T "
+            "(pure iron 2.15 T, FeCo alloys 2.4 T); check the units (T, not mT or gauss)",
+            source=source,
+            field=f"data row {b.size}",
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,8 +171,9 @@ class BHCurve:
     def from_csv(cls, path, name=None) -> "BHCurve":
         """Load a curve from a CSV file with columns ``H_A_per_m,B_T``."""
         table = read_bh_table(path)
-        return cls(table["H_A_per_m"].to_numpy(), table["B_T"].to_numpy(),
-                   name=name or Path(path).stem, source=str(path))
+        return cls(
+            table["H_A_per_m"].to_numpy(), table["B_T"].to_numpy(), name=name or Path(path).stem, source=str(path)
+        )
 
     # --- the curve and its derivative, with the mu0 extension -------------------------------------------
     @property
@@ -173,8 +188,9 @@ class BHCurve:
         """Field strength H(b) [A/m] for flux density magnitudes ``b`` ≥ 0 [T]."""
         b = np.asarray(b, dtype=float)
         inside = b <= self.b_max
-        return np.where(inside, self._h_of_b(np.minimum(b, self.b_max)),
-                        self.h[-1] + (b - self.b_max) * self.last_slope)
+        return np.where(
+            inside, self._h_of_b(np.minimum(b, self.b_max)), self.h[-1] + (b - self.b_max) * self.last_slope
+        )
 
     def dh_db(self, b):
         """Differential reluctivity dH/dB [A/(m T)] at flux density magnitudes ``b`` [T]."""
@@ -246,8 +262,9 @@ class LinearMaterial:
 
     def __post_init__(self):
         if not (np.isfinite(self.mu_r) and self.mu_r > 0):
-            raise InputError(f"relative permeability must be a finite number > 0, got {self.mu_r!r}",
-                             field=f"{self.name}.mu_r")
+            raise InputError(
+                f"relative permeability must be a finite number > 0, got {self.mu_r!r}", field=f"{self.name}.mu_r"
+            )
 
     def nu(self, b2):
         """Reluctivity 1/(μr μ0) [m/H], the same at every b² [T²]."""

@@ -50,8 +50,9 @@ def _load(spec: str, base: str):
         return BHCurve.from_csv(path)
     if path.suffix.lower() == ".toml":
         return MRFluid.from_toml(path)
-    raise InputError(f"unknown material {spec!r}: use one of {names()} or a path to a .csv B-H curve "
-                     "or a .toml MR-fluid file")
+    raise InputError(
+        f"unknown material {spec!r}: use one of {names()} or a path to a .csv B-H curve or a .toml MR-fluid file"
+    )
 
 
 def material(spec: str, base=".") -> BHCurve | LinearMaterial | MRFluid:

@@ -74,11 +74,17 @@ class MRFluid:
         if "tau_y_Pa" not in table.columns:
             raise InputError("missing column 'tau_y_Pa'", source=str(curves))
         table["tau_y_Pa"] = pd.to_numeric(table["tau_y_Pa"], errors="coerce")
-        magnetic = BHCurve(table["H_A_per_m"].to_numpy(), table["B_T"].to_numpy(),
-                           name=data["name"], source=str(curves))
-        return cls(name=data["name"], magnetic=magnetic, b_points=magnetic.b,
-                   tau_points=table["tau_y_Pa"].to_numpy(dtype=float),
-                   plastic_viscosity=float(data["plastic_viscosity"]), density=float(data["density"]))
+        magnetic = BHCurve(
+            table["H_A_per_m"].to_numpy(), table["B_T"].to_numpy(), name=data["name"], source=str(curves)
+        )
+        return cls(
+            name=data["name"],
+            magnetic=magnetic,
+            b_points=magnetic.b,
+            tau_points=table["tau_y_Pa"].to_numpy(dtype=float),
+            plastic_viscosity=float(data["plastic_viscosity"]),
+            density=float(data["density"]),
+        )
 
     def yield_stress(self, b):
         """Yield stress τy [Pa] at flux density magnitude ``b`` [T]; constant above the table."""

@@ -108,8 +108,20 @@ class ChainStudy:
         path = Path(path)
         data = read_toml(path)
         src = str(path)
-        allowed = {"name", "kind", "design", "variables", "integer", "log", "gains", "objective", "constraints",
-                   "evaluate", "machine", "search"}
+        allowed = {
+            "name",
+            "kind",
+            "design",
+            "variables",
+            "integer",
+            "log",
+            "gains",
+            "objective",
+            "constraints",
+            "evaluate",
+            "machine",
+            "search",
+        }
         for key in data:
             if key not in allowed:
                 raise InputError(f"unknown key; allowed: {sorted(allowed)}", source=src, field=key)
@@ -119,20 +131,25 @@ class ChainStudy:
         plain = {k: v for k, v in data.items() if k in ("name", "design", "constraints", "evaluate", "search")}
         plain["variables"] = {k: v for k, v in data.get("variables", {}).items() if not k.startswith(GAIN_PREFIX)}
         plain["objective"] = {"minimise": "chain_cost"}
-        gains_given = {k[len(GAIN_PREFIX):]: v for k, v in data.get("variables", {}).items()
-                       if k.startswith(GAIN_PREFIX)}
+        gains_given = {
+            k[len(GAIN_PREFIX) :]: v for k, v in data.get("variables", {}).items() if k.startswith(GAIN_PREFIX)
+        }
         if not plain["variables"] or not gains_given:
-            raise InputError("needs design variables ('gap.height' = [low, high], ...) and gain variables "
-                             "('gains.kp' = [low, high], ...)", source=src, field="variables")
+            raise InputError(
+                "needs design variables ('gap.height' = [low, high], ...) and gain variables "
+                "('gains.kp' = [low, high], ...)",
+                source=src,
+                field="variables",
+            )
         study = Study.from_data(plain, path)
         gains_spec = data.get("gains", {})
         if not isinstance(gains_spec, dict) or set(gains_spec) - {"controller", "file"}:
-            raise InputError("must be a section [gains] with controller and optionally file", source=src,
-                             field="gains")
+            raise InputError("must be a section [gains] with controller and optionally file", source=src, field="gains")
         controller = gains_spec.get("controller", "pi")
         if controller not in NAMES or controller in ("off", "on"):
-            raise InputError(f"must be a controller with gains of {list(NAMES[2:])}", source=src,
-                             field="gains.controller")
+            raise InputError(
+                f"must be a controller with gains of {list(NAMES[2:])}", source=src, field="gains.controller"
+            )
         gains_file = (path.parent / gains_spec["file"]).resolve() if "file" in gains_spec else DEFAULT_GAINS
         if not gains_file.is_file():
             raise InputError(f"file not found: {gains_file}", source=src, field="gains.file")
@@ -142,9 +159,12 @@ class ChainStudy:
         gain_variables = {}
         for key, bounds in gains_given.items():
             if not valid_bounds(bounds) or key not in section:
-                raise InputError(f"must be [low, high] with low < high, for a key of [{controller}] in "
-                                 f"{gains_file.name} ({sorted(section)})", source=src,
-                                 field=f"variables.{GAIN_PREFIX}{key}")
+                raise InputError(
+                    f"must be [low, high] with low < high, for a key of [{controller}] in "
+                    f"{gains_file.name} ({sorted(section)})",
+                    source=src,
+                    field=f"variables.{GAIN_PREFIX}{key}",
+                )
             gain_variables[key] = (float(bounds[0]), float(bounds[1]))
         variables = {**study.variables, **{GAIN_PREFIX + k: v for k, v in gain_variables.items()}}
         integer = tuple(data.get("integer", []))
@@ -158,18 +178,32 @@ class ChainStudy:
         objective = data.get("objective", {})
         given = objective.get("terms", {}) if isinstance(objective, dict) else {}
         if not isinstance(objective, dict) or set(objective) - {"terms"} or not given:
-            raise InputError("must be a section [objective.terms]: metric = {weight = w, scale = s or 'baseline'}",
-                             source=src, field="objective")
+            raise InputError(
+                "must be a section [objective.terms]: metric = {weight = w, scale = s or 'baseline'}",
+                source=src,
+                field="objective",
+            )
         for metric, spec in given.items():
             window = next((w for w in WINDOWS if metric.startswith(w + "_")), None)
-            weight, scale = ((spec.get("weight"), spec.get("scale", "baseline")) if isinstance(spec, dict)
-                             else (None, None))
-            ok = (window is not None and isinstance(spec, dict) and not set(spec) - {"weight", "scale"}
-                  and isinstance(weight, (int, float)) and math.isfinite(weight) and weight > 0
-                  and (scale == "baseline" or isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0))
+            weight, scale = (
+                (spec.get("weight"), spec.get("scale", "baseline")) if isinstance(spec, dict) else (None, None)
+            )
+            ok = (
+                window is not None
+                and isinstance(spec, dict)
+                and not set(spec) - {"weight", "scale"}
+                and isinstance(weight, (int, float))
+                and math.isfinite(weight)
+                and weight > 0
+                and (scale == "baseline" or isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0)
+            )
             if not ok:
-                raise InputError(f"must be '<window>_<metric>' with a window of {list(WINDOWS)} = {{weight = w > 0, "
-                                 "scale = s > 0 or 'baseline'}", source=src, field=f"objective.terms.{metric}")
+                raise InputError(
+                    f"must be '<window>_<metric>' with a window of {list(WINDOWS)} = {{weight = w > 0, "
+                    "scale = s > 0 or 'baseline'}",
+                    source=src,
+                    field=f"objective.terms.{metric}",
+                )
             terms[metric] = {"weight": float(weight), "scale": scale if scale == "baseline" else float(scale)}
         machine = {**MACHINE_KEYS, **data.get("machine", {})}
         for key in machine:
@@ -182,22 +216,46 @@ class ChainStudy:
         if profile is not None:
             t, rpm = (profile.get(k) if isinstance(profile, dict) else None for k in ("t", "rpm"))
             numbers = all(isinstance(v, (int, float)) and math.isfinite(v) for v in [*(t or []), *(rpm or [])])
-            if not (isinstance(t, list) and isinstance(rpm, list) and numbers and len(t) == len(rpm) >= 2
-                    and all(b > a for a, b in zip(t, t[1:])) and min(rpm) >= 0 and t[0] == 0):
-                raise InputError("must be {t = [0, ...] increasing [s], rpm = [...] >= 0 [rpm]} of equal length",
-                                 source=src, field="machine.spin_profile")
+            if not (
+                isinstance(t, list)
+                and isinstance(rpm, list)
+                and numbers
+                and len(t) == len(rpm) >= 2
+                and all(b > a for a, b in zip(t, t[1:]))
+                and min(rpm) >= 0
+                and t[0] == 0
+            ):
+                raise InputError(
+                    "must be {t = [0, ...] increasing [s], rpm = [...] >= 0 [rpm]} of equal length",
+                    source=src,
+                    field="machine.spin_profile",
+                )
         if machine["bearing"] not in ("revolute", "composite"):
             raise InputError("must be 'revolute' or 'composite'", source=src, field="machine.bearing")
         for key, lo, hi in (("rtol", 1e-12, 1e-2), ("control_rate_Hz", 1.0, 1e5)):
             if not (isinstance(machine[key], (int, float)) and lo <= machine[key] <= hi):
                 raise InputError(f"must be a number in [{lo:g}, {hi:g}]", source=src, field=f"machine.{key}")
-        return cls(path, study.name, study.design_file, study.variables, gain_variables, integer, log, controller,
-                   gains_file, terms, study.constraints, study.evaluate, machine, study.search)
+        return cls(
+            path,
+            study.name,
+            study.design_file,
+            study.variables,
+            gain_variables,
+            integer,
+            log,
+            controller,
+            gains_file,
+            terms,
+            study.constraints,
+            study.evaluate,
+            machine,
+            study.search,
+        )
 
     def split(self, values: dict) -> tuple[dict, dict]:
         """({design key: value}, {gain key: value}) of a point's values by full name."""
         design = {k: v for k, v in values.items() if not k.startswith(GAIN_PREFIX)}
-        gains = {k[len(GAIN_PREFIX):]: v for k, v in values.items() if k.startswith(GAIN_PREFIX)}
+        gains = {k[len(GAIN_PREFIX) :]: v for k, v in values.items() if k.startswith(GAIN_PREFIX)}
         return design, gains
 
 
@@ -246,18 +304,34 @@ def machine_metrics(damper_file, controller: str, gains: dict, settings: dict) -
     with tempfile.TemporaryDirectory(prefix="mrdesign-chain-") as tmp:
         machine = Path(tmp) / "machine.toml"
         machine.write_text(toml_text(point_design(base, values, Path(mc["file"]).parent)))
-        table, summary = run_case(Case(controller, machine=str(machine), damper=str(damper_file),
-                                       gains={controller: gains}, bearing=mc["bearing"], rtol=float(mc["rtol"]),
-                                       control_rate_Hz=float(mc["control_rate_Hz"])))
+        table, summary = run_case(
+            Case(
+                controller,
+                machine=str(machine),
+                damper=str(damper_file),
+                gains={controller: gains},
+                bearing=mc["bearing"],
+                rtol=float(mc["rtol"]),
+                control_rate_Hz=float(mc["control_rate_Hz"]),
+            )
+        )
     summary = {**summary, "windows": {**summary["windows"], "run": {"t_start_s": 0.0, "t_end_s": None}}}
     driver, resistance, _ = damper_electrics(str(damper_file))
     table_m = metrics({"case": (table, summary)}, driver, resistance)
     row = {f"{r.window}_{r.metric}": float(r.value) for r in table_m.itertuples()}
     row["duration_s"] = float(table["t_s"].iloc[-1])
     if settings.get("keep_history"):
-        row["history"] = table[["t_s", "drum_speed_rpm", "tub_rel_lateral_m", "tub_rel_vertical_m",
-                                "tub_rel_horizontal_m", "case_walk_m",
-                                *[c for c in table.columns if c.endswith("_voltage_V")]]]
+        row["history"] = table[
+            [
+                "t_s",
+                "drum_speed_rpm",
+                "tub_rel_lateral_m",
+                "tub_rel_vertical_m",
+                "tub_rel_horizontal_m",
+                "case_walk_m",
+                *[c for c in table.columns if c.endswith("_voltage_V")],
+            ]
+        ]
     return row
 
 
@@ -302,8 +376,9 @@ def chain_point(design: dict, gains: dict, settings: dict, label: str = "chain p
             row["machine_run"] = True
         except Exception as exc:  # a failing point records why (its temporary file named by its label), and goes on
             message = str(exc).replace(str(file), label) if file else str(exc)
-            row.update(status="error", error=f"{type(exc).__name__}: {message}",
-                       traceback=traceback.format_exc(limit=3))
+            row.update(
+                status="error", error=f"{type(exc).__name__}: {message}", traceback=traceback.format_exc(limit=3)
+            )
     row["seconds"] = time.perf_counter() - start
     row["cpu_seconds"] = time.process_time() - cpu
     return row
@@ -330,8 +405,9 @@ class ChainResult:
     histories: dict = field(default_factory=dict)
 
 
-def chain_optimise(study: ChainStudy, out, scheduler=None, n_workers=None, evaluator=None, recheck=None,
-                   compare=True, progress=None) -> ChainResult:
+def chain_optimise(
+    study: ChainStudy, out, scheduler=None, n_workers=None, evaluator=None, recheck=None, compare=True, progress=None
+) -> ChainResult:
     """Optimise the design and gains of ``study`` together; see the module docstring.
 
     Parameters
@@ -360,13 +436,19 @@ def chain_optimise(study: ChainStudy, out, scheduler=None, n_workers=None, evalu
         log.info(message)
         if progress is not None:
             progress(message)
+
     evaluator = evaluator or chain_point
     recheck = recheck or evaluate_point
     out = Path(out)
     base = read_toml(study.design_file)
     names = list(study.variables)
-    settings = {"evaluate": study.evaluate, "constraints": study.constraints, "controller": study.controller,
-                "machine": study.machine, "cache_dir": str((out / "cache").resolve())}
+    settings = {
+        "evaluate": study.evaluate,
+        "constraints": study.constraints,
+        "controller": study.controller,
+        "machine": study.machine,
+        "cache_dir": str((out / "cache").resolve()),
+    }
 
     def values_of(x):
         vals = {}
@@ -377,24 +459,39 @@ def chain_optimise(study: ChainStudy, out, scheduler=None, n_workers=None, evalu
 
     def task(values, label):
         design_values, gain_values = study.split(values)
-        return (evaluator, (apply_design(base, design_values, study.design_file.parent),
-                            gains_section(study.gains_file, study.controller, gain_values), settings, label))
+        return (
+            evaluator,
+            (
+                apply_design(base, design_values, study.design_file.parent),
+                gains_section(study.gains_file, study.controller, gain_values),
+                settings,
+                label,
+            ),
+        )
 
     client, cleanup = _client(scheduler, n_workers)
     try:
         base_gains = {k: float(read_toml(study.gains_file)[study.controller][k]) for k in study.gain_variables}
-        base_values = {**{k: _base_value(base, k) for k in study.design_variables},
-                       **{GAIN_PREFIX + k: v for k, v in base_gains.items()}}
+        base_values = {
+            **{k: _base_value(base, k) for k in study.design_variables},
+            **{GAIN_PREFIX + k: v for k, v in base_gains.items()},
+        }
         say(f"baseline: {study.design_file.name} with the gains of {study.gains_file.name} [{study.controller}]")
         baseline = run_tasks(client, [task(base_values, "baseline")])[0]
         if baseline["status"] != "ok" or not baseline["machine_run"]:
             why = baseline.get("error") or margins(baseline, study.constraints)
-            raise InputError(f"the baseline does not evaluate or violates the constraints ({why})",
-                             source=str(study.path), field="design")
+            raise InputError(
+                f"the baseline does not evaluate or violates the constraints ({why})",
+                source=str(study.path),
+                field="design",
+            )
         scales = term_scales(study.terms, baseline)
         if not all(np.isfinite(s) and s > 0 for s in scales.values()):
-            raise InputError(f"a baseline scale is not > 0: {scales}; give a number instead", source=str(study.path),
-                             field="objective.terms")
+            raise InputError(
+                f"a baseline scale is not > 0: {scales}; give a number instead",
+                source=str(study.path),
+                field="objective.terms",
+            )
 
         def run_batch(todo):
             labels = ["chain point (" + ", ".join(f"{n} = {v:.6g}" for n, v in vals.items()) + ")" for vals in todo]
@@ -404,10 +501,21 @@ def chain_optimise(study: ChainStudy, out, scheduler=None, n_workers=None, evalu
                     r["chain_cost"] = objective_value(r, study.terms, scales)
             return rows
 
-        bounds = [tuple(math.log(b) for b in study.variables[k]) if k in study.log else study.variables[k]
-                  for k in names]
-        search = evolve(bounds, [k in study.integer for k in names], values_of, run_batch,
-                        lambda row: row["chain_cost"], 1, study.constraints, study.search, "J", progress)
+        bounds = [
+            tuple(math.log(b) for b in study.variables[k]) if k in study.log else study.variables[k] for k in names
+        ]
+        search = evolve(
+            bounds,
+            [k in study.integer for k in names],
+            values_of,
+            run_batch,
+            lambda row: row["chain_cost"],
+            1,
+            study.constraints,
+            study.search,
+            "J",
+            progress,
+        )
         best, table = best_feasible(search, study.constraints, lambda row: row["chain_cost"], study.path)
         values = {k: best[k] for k in names}
         design_values, gain_values = study.split(values)
@@ -418,23 +526,49 @@ def chain_optimise(study: ChainStudy, out, scheduler=None, n_workers=None, evalu
         if compare:
             say("the optimum and the baseline on the full spin profile")
             full = {**settings, "full_profile": True, "keep_history": True}
-            tasks = [(machine_metrics, (baseline["damper_file"], study.controller,
-                                        gains_section(study.gains_file, study.controller, {}), full)),
-                     (machine_metrics, (best["damper_file"], study.controller,
-                                        gains_section(study.gains_file, study.controller, gain_values), full))]
+            tasks = [
+                (
+                    machine_metrics,
+                    (
+                        baseline["damper_file"],
+                        study.controller,
+                        gains_section(study.gains_file, study.controller, {}),
+                        full,
+                    ),
+                ),
+                (
+                    machine_metrics,
+                    (
+                        best["damper_file"],
+                        study.controller,
+                        gains_section(study.gains_file, study.controller, gain_values),
+                        full,
+                    ),
+                ),
+            ]
             runs = dict(zip(("baseline", "optimum"), run_tasks(client, tasks)))
             histories = {k: r.pop("history") for k, r in runs.items()}
             comparison = comparison_table(runs, study, scales)
     finally:
         cleanup()
     rows = [baseline, *search.memo.values()]
-    return ChainResult(values=values, row=best, objective=float(best["chain_cost"]),
-                       terms={m: best[m] for m in study.terms}, scales=scales, baseline=baseline, recheck=fresh,
-                       margins=margins(fresh, study.constraints) if fresh.get("status") == "ok" else {},
-                       margins_search=margins(best, study.constraints), evaluations=table,
-                       generations=search.generations, seconds=time.perf_counter() - start,
-                       cpu_seconds=float(sum(r.get("cpu_seconds", 0.0) for r in rows)), comparison=comparison,
-                       histories=histories)
+    return ChainResult(
+        values=values,
+        row=best,
+        objective=float(best["chain_cost"]),
+        terms={m: best[m] for m in study.terms},
+        scales=scales,
+        baseline=baseline,
+        recheck=fresh,
+        margins=margins(fresh, study.constraints) if fresh.get("status") == "ok" else {},
+        margins_search=margins(best, study.constraints),
+        evaluations=table,
+        generations=search.generations,
+        seconds=time.perf_counter() - start,
+        cpu_seconds=float(sum(r.get("cpu_seconds", 0.0) for r in rows)),
+        comparison=comparison,
+        histories=histories,
+    )
 
 
 def _base_value(base: dict, key: str):
@@ -442,15 +576,25 @@ def _base_value(base: dict, key: str):
     value = base.get(section, {}).get(name)
     if isinstance(value, list):  # one number for all entries: the base value when they are equal
         if len(set(value)) != 1:
-            raise InputError(f"the base design's entries differ ({value}); one variable sets all of them",
-                             field=f"variables.{key}")
+            raise InputError(
+                f"the base design's entries differ ({value}); one variable sets all of them", field=f"variables.{key}"
+            )
         value = value[0]
     return value
 
 
-COMPARED = ("resonance_tub_rel_total_peak_mm", "resonance_tub_total_peak_mm", "resonance_case_accel_damper1_rms_m_s2",
-            "top_speed_damper_force_peak_N", "top_speed_case_accel_damper1_rms_m_s2", "top_speed_walking_mm",
-            "top_speed_tub_rel_total_peak_mm", "run_coil_energy_J", "run_damper_force_peak_N", "run_walking_mm")
+COMPARED = (
+    "resonance_tub_rel_total_peak_mm",
+    "resonance_tub_total_peak_mm",
+    "resonance_case_accel_damper1_rms_m_s2",
+    "top_speed_damper_force_peak_N",
+    "top_speed_case_accel_damper1_rms_m_s2",
+    "top_speed_walking_mm",
+    "top_speed_tub_rel_total_peak_mm",
+    "run_coil_energy_J",
+    "run_damper_force_peak_N",
+    "run_walking_mm",
+)
 
 
 def comparison_table(runs: dict, study: ChainStudy, scales: dict) -> pd.DataFrame:
@@ -460,16 +604,32 @@ def comparison_table(runs: dict, study: ChainStudy, scales: dict) -> pd.DataFram
     rows = []
     for m in metrics_:
         b, o = runs["baseline"].get(m, np.nan), runs["optimum"].get(m, np.nan)
-        rows.append({"metric": m, "baseline": b, "optimum": o,
-                     "change_pct": 100 * (o / b - 1) if np.isfinite(b) and b != 0 else np.nan,
-                     "in_objective": m in study.terms,
-                     "weight": study.terms.get(m, {}).get("weight", np.nan)})
+        rows.append(
+            {
+                "metric": m,
+                "baseline": b,
+                "optimum": o,
+                "change_pct": 100 * (o / b - 1) if np.isfinite(b) and b != 0 else np.nan,
+                "in_objective": m in study.terms,
+                "weight": study.terms.get(m, {}).get("weight", np.nan),
+            }
+        )
     full = term_scales(study.terms, runs["baseline"])
-    for label, s in (("J, scales of the search (reduced profile)", scales),
-                     ("J, scales of the baseline on the full profile", full)):
+    for label, s in (
+        ("J, scales of the search (reduced profile)", scales),
+        ("J, scales of the baseline on the full profile", full),
+    ):
         b, o = objective_value(runs["baseline"], study.terms, s), objective_value(runs["optimum"], study.terms, s)
-        rows.append({"metric": label, "baseline": b, "optimum": o, "change_pct": 100 * (o / b - 1),
-                     "in_objective": False, "weight": np.nan})
+        rows.append(
+            {
+                "metric": label,
+                "baseline": b,
+                "optimum": o,
+                "change_pct": 100 * (o / b - 1),
+                "in_objective": False,
+                "weight": np.nan,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -479,26 +639,45 @@ def write_chain_optimum(result: ChainResult, study: ChainStudy, out) -> list:
     table = result.evaluations.drop(columns=[c for c in ("traceback",) if c in result.evaluations])
     with atomic_path(out / "evaluations.parquet") as tmp:
         table.to_parquet(tmp, index=False, engine="pyarrow")
-    plain = lambda d: {k: portable(v.item() if isinstance(v, np.generic) else v) for k, v in d.items()  # noqa: E731
-                       if isinstance(v, (int, float, str, bool, np.generic))}
+
+    def plain(d):
+        return {
+            k: portable(v.item() if isinstance(v, np.generic) else v)
+            for k, v in d.items()
+            if isinstance(v, (int, float, str, bool, np.generic))
+        }
+
     fits = table[table["machine_run"]]
-    data = {"name": study.name, "design": portable(study.design_file), "controller": study.controller,
-            "gains_file": portable(study.gains_file), "variables": {k: list(v) for k, v in study.variables.items()},
-            "log": list(study.log), "integer": list(study.integer),
-            "objective": {"J": "sum of weight * metric / scale", "terms": study.terms, "scales": result.scales},
-            "constraints": study.constraints, "machine": {**study.machine, "file": portable(study.machine["file"])},
-            "search": study.search,
-            "optimum": result.values, "J_optimum": result.objective, "terms_optimum": result.terms,
-            "J_baseline": objective_value(result.baseline, study.terms, result.scales),
-            "margins": result.margins, "margins_recheck_minus_search": {
-                k: result.margins[k] - result.margins_search[k] for k in result.margins},
-            "margins_search": result.margins_search, "results": plain(result.row), "recheck": plain(result.recheck),
-            "baseline": plain(result.baseline), "evaluations": int(len(table)),
-            "designs_fitted": int(fits["damper_file"].nunique()) if "damper_file" in fits else 0,
-            "machine_runs": int(len(fits)),
-            "fits_from_cache": int(fits["fit_from_cache"].sum()) if "fit_from_cache" in fits else 0,
-            "generations": result.generations, "seconds": result.seconds,
-            "cpu_seconds_points": result.cpu_seconds}
+    data = {
+        "name": study.name,
+        "design": portable(study.design_file),
+        "controller": study.controller,
+        "gains_file": portable(study.gains_file),
+        "variables": {k: list(v) for k, v in study.variables.items()},
+        "log": list(study.log),
+        "integer": list(study.integer),
+        "objective": {"J": "sum of weight * metric / scale", "terms": study.terms, "scales": result.scales},
+        "constraints": study.constraints,
+        "machine": {**study.machine, "file": portable(study.machine["file"])},
+        "search": study.search,
+        "optimum": result.values,
+        "J_optimum": result.objective,
+        "terms_optimum": result.terms,
+        "J_baseline": objective_value(result.baseline, study.terms, result.scales),
+        "margins": result.margins,
+        "margins_recheck_minus_search": {k: result.margins[k] - result.margins_search[k] for k in result.margins},
+        "margins_search": result.margins_search,
+        "results": plain(result.row),
+        "recheck": plain(result.recheck),
+        "baseline": plain(result.baseline),
+        "evaluations": int(len(table)),
+        "designs_fitted": int(fits["damper_file"].nunique()) if "damper_file" in fits else 0,
+        "machine_runs": int(len(fits)),
+        "fits_from_cache": int(fits["fit_from_cache"].sum()) if "fit_from_cache" in fits else 0,
+        "generations": result.generations,
+        "seconds": result.seconds,
+        "cpu_seconds_points": result.cpu_seconds,
+    }
     files = [out / "evaluations.parquet", write_json(out / "optimum.json", data)]
     if result.comparison is not None:
         files.append(write_csv(out / "comparison.csv", result.comparison))
@@ -520,8 +699,10 @@ def portable(value):
 
 def comparison_markdown(table: pd.DataFrame) -> str:
     """The full-profile comparison as a Markdown table."""
-    lines = ["| metric | hand-sized washer, shipped gains | optimum | change | weight in J |",
-             "| --- | --- | --- | --- | --- |"]
+    lines = [
+        "| metric | hand-sized washer, shipped gains | optimum | change | weight in J |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for r in table.itertuples():
         change = f"{r.change_pct:+.0f} %" if np.isfinite(r.change_pct) else ""
         weight = f"{r.weight:g}" if np.isfinite(r.weight) else ""
@@ -561,5 +742,16 @@ def plot_comparison(result: ChainResult, study: ChainStudy, path) -> Path:
     return Path(path)
 
 
-__all__ = ["ChainResult", "ChainStudy", "apply_design", "chain_optimise", "chain_point", "comparison_table",
-           "gains_section", "machine_metrics", "objective_value", "term_scales", "write_chain_optimum"]
+__all__ = [
+    "ChainResult",
+    "ChainStudy",
+    "apply_design",
+    "chain_optimise",
+    "chain_point",
+    "comparison_table",
+    "gains_section",
+    "machine_metrics",
+    "objective_value",
+    "term_scales",
+    "write_chain_optimum",
+]

@@ -88,10 +88,15 @@ def record(pipe, out, keys: dict) -> Path:
     """Write ``<out>/stage-keys.json`` for a pipeline whose stages are now finished under ``keys``."""
     from ..io import write_json
 
-    data = {"pipeline": str(Path(pipe.path).resolve()), "name": pipe.name, "version": __version__,
-            "source": source_digest(),
-            "stages": list(pipe.stages), "keys": {s: keys[s] for s in pipe.stages},
-            "files": {f: file_digest(f) for f in consulted_files(pipe)}}
+    data = {
+        "pipeline": str(Path(pipe.path).resolve()),
+        "name": pipe.name,
+        "version": __version__,
+        "source": source_digest(),
+        "stages": list(pipe.stages),
+        "keys": {s: keys[s] for s in pipe.stages},
+        "files": {f: file_digest(f) for f in consulted_files(pipe)},
+    }
     return write_json(Path(out) / MEMO, data)
 
 

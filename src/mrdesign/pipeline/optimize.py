@@ -72,15 +72,25 @@ class Study:
 
         src = str(path)
         problems = Problems(src)
-        spec = {"name": Slug(default=_safe_stem(path)), "design": Table(fields={"geometry": Text()}),
-                "variables": AnyTable(), "integer": Custom(function=_names, default=()),
-                "objective": AnyTable(), "constraints": AnyTable(default={}),
-                "evaluate": Table(fields={
+        spec = {
+            "name": Slug(default=_safe_stem(path)),
+            "design": Table(fields={"geometry": Text()}),
+            "variables": AnyTable(),
+            "integer": Custom(function=_names, default=()),
+            "objective": AnyTable(),
+            "constraints": AnyTable(default={}),
+            "evaluate": Table(
+                fields={
                     "currents_A": Custom(function=lambda v: _grid(v, src, "evaluate.currents_A"), default=None),
                     "reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1),
-                    "map_velocities_m_s": Custom(function=lambda v: _grid(v, src, "evaluate.map_velocities_m_s"),
-                                                 default=None)}, default={}),
-                "search": Table(fields=SEARCH_SCHEMA, default={})}
+                    "map_velocities_m_s": Custom(
+                        function=lambda v: _grid(v, src, "evaluate.map_velocities_m_s"), default=None
+                    ),
+                },
+                default={},
+            ),
+            "search": Table(fields=SEARCH_SCHEMA, default={}),
+        }
         checked = check_table(data, spec, problems)
         design_file = None
         if "geometry" in checked.get("design", {}):
@@ -91,8 +101,10 @@ class Study:
         variables = {}
         for key, bounds in checked.get("variables", {}).items():
             if not valid_bounds(bounds) or "." not in key:
-                problems.add(f"variables.{key}", f"must be 'section.key' = [low, high] with low < high finite "
-                                                 f"numbers, got {bounds!r}")
+                problems.add(
+                    f"variables.{key}",
+                    f"must be 'section.key' = [low, high] with low < high finite numbers, got {bounds!r}",
+                )
                 continue
             variables[key] = (float(bounds[0]), float(bounds[1]))
         if "variables" in checked and not checked["variables"]:
@@ -103,19 +115,31 @@ class Study:
         obj = checked.get("objective")
         sense_name = objective = None
         if obj is not None:
-            if (len(obj) != 1 or next(iter(obj)) not in ("minimise", "maximise")
-                    or not isinstance(next(iter(obj.values())), str)):
-                problems.add("objective", "must be a section [objective] with one key: minimise or maximise = "
-                                          "'result name'")
+            if (
+                len(obj) != 1
+                or next(iter(obj)) not in ("minimise", "maximise")
+                or not isinstance(next(iter(obj.values())), str)
+            ):
+                problems.add(
+                    "objective", "must be a section [objective] with one key: minimise or maximise = 'result name'"
+                )
             else:
                 sense_name, objective = next(iter(obj.items()))
         constraints = {}
         for name, limits in checked.get("constraints", {}).items():
-            if not isinstance(limits, dict) or not limits or set(limits) - {"min", "max"} or not all(
+            if (
+                not isinstance(limits, dict)
+                or not limits
+                or set(limits) - {"min", "max"}
+                or not all(
                     isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v != 0
-                    for v in limits.values()):
-                problems.add(f"constraints.{name}", f"must be {{min = x}} and/or {{max = y}}, non-zero finite "
-                                                    f"numbers, got {limits!r}")
+                    for v in limits.values()
+                )
+            ):
+                problems.add(
+                    f"constraints.{name}",
+                    f"must be {{min = x}} and/or {{max = y}}, non-zero finite numbers, got {limits!r}",
+                )
                 continue
             constraints[name] = {k: float(v) for k, v in limits.items()}
         problems.raise_if_any()
@@ -125,23 +149,38 @@ class Study:
 
             ev["currents_A"] = [0.0, DamperDesign.from_toml(design_file).driver.current_max_A]
         search = {"popsize": 6, "maxiter": 12, "seed": 0, "tol": 1e-3, "recombination": 0.7, **checked["search"]}
-        return cls(path, checked["name"], design_file, variables, integer, objective,
-                   1 if sense_name == "minimise" else -1, constraints, ev, search)
+        return cls(
+            path,
+            checked["name"],
+            design_file,
+            variables,
+            integer,
+            objective,
+            1 if sense_name == "minimise" else -1,
+            constraints,
+            ev,
+            search,
+        )
 
 
-SEARCH_SCHEMA = {"popsize": Number("-", low=1, high=1000, integer=True, default=6),
-                 "maxiter": Number("-", low=1, high=10000, integer=True, default=12),
-                 "seed": Number("-", low=0, high=2**32 - 1, integer=True, default=0),
-                 "tol": Number("-", low=0, high=1, low_open=True, default=1e-3),
-                 "recombination": Number("-", low=0, high=1, default=0.7)}
+SEARCH_SCHEMA = {
+    "popsize": Number("-", low=1, high=1000, integer=True, default=6),
+    "maxiter": Number("-", low=1, high=10000, integer=True, default=12),
+    "seed": Number("-", low=0, high=2**32 - 1, integer=True, default=0),
+    "tol": Number("-", low=0, high=1, low_open=True, default=1e-3),
+    "recombination": Number("-", low=0, high=1, default=0.7),
+}
 """The ``[search]`` table of a study: differential-evolution settings (recombination: crossover probability)."""
 
 
 def valid_bounds(bounds) -> bool:
     """Whether ``bounds`` is ``[low, high]``, two finite numbers with low < high."""
-    return (isinstance(bounds, list) and len(bounds) == 2
-            and all(isinstance(b, (int, float)) and not isinstance(b, bool) and np.isfinite(b) for b in bounds)
-            and bounds[0] < bounds[1])
+    return (
+        isinstance(bounds, list)
+        and len(bounds) == 2
+        and all(isinstance(b, (int, float)) and not isinstance(b, bool) and np.isfinite(b) for b in bounds)
+        and bounds[0] < bounds[1]
+    )
 
 
 def _names(value):
@@ -220,22 +259,39 @@ def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progr
     client, cleanup = _client(scheduler, n_workers)
 
     def run_batch(todo):
-        tasks = [(evaluator, (point_design(base, vals, study.design_file.parent), study.evaluate,
-                              "design point (" + ", ".join(f"{n} = {v}" for n, v in vals.items()) + ")"))
-                 for vals in todo]
+        tasks = [
+            (
+                evaluator,
+                (
+                    point_design(base, vals, study.design_file.parent),
+                    study.evaluate,
+                    "design point (" + ", ".join(f"{n} = {v}" for n, v in vals.items()) + ")",
+                ),
+            )
+            for vals in todo
+        ]
         return run_tasks(client, tasks)
 
     try:
-        search = evolve([study.variables[k] for k in names], [k in study.integer for k in names], values_of, run_batch,
-                        lambda row: row[study.objective], study.sense, study.constraints, study.search,
-                        study.objective, progress)
+        search = evolve(
+            [study.variables[k] for k in names],
+            [k in study.integer for k in names],
+            values_of,
+            run_batch,
+            lambda row: row[study.objective],
+            study.sense,
+            study.constraints,
+            study.search,
+            study.objective,
+            progress,
+        )
     finally:
         cleanup()
-    best, table = best_feasible(search, study.constraints, lambda row: study.sense * row[study.objective],
-                                study.path)
+    best, table = best_feasible(search, study.constraints, lambda row: study.sense * row[study.objective], study.path)
     values = {k: best[k] for k in names}
-    return OptimumResult(values, best, margins(best, study.constraints), table, search.generations,
-                         time.perf_counter() - start)
+    return OptimumResult(
+        values, best, margins(best, study.constraints), table, search.generations, time.perf_counter() - start
+    )
 
 
 @dataclass
@@ -248,8 +304,18 @@ class Search:
     x: dict
 
 
-def evolve(bounds, integrality, values_of, run_batch, objective_of, sense, constraints, search, label="objective",
-           progress=None) -> Search:
+def evolve(
+    bounds,
+    integrality,
+    values_of,
+    run_batch,
+    objective_of,
+    sense,
+    constraints,
+    search,
+    label="objective",
+    progress=None,
+) -> Search:
     """Differential evolution (Storn & Price 1997) with the feasibility rule (Deb 2000), a generation per batch.
 
     Parameters
@@ -282,6 +348,7 @@ def evolve(bounds, integrality, values_of, run_batch, objective_of, sense, const
         log.info(message)
         if progress is not None:
             progress(message)
+
     scale = {"value": None}
     memo, rows, generation = {}, [], {"n": 0}
 
@@ -307,14 +374,26 @@ def evolve(bounds, integrality, values_of, run_batch, objective_of, sense, const
         generation["n"] += 1
         feasible = [r for r in memo.values() if violation(r, constraints) == 0]
         best = min((sense * objective_of(r) for r in feasible), default=float("nan")) * sense
-        say(f"generation {generation['n']}: {len(todo)} new points, {len(feasible)} feasible so far, best "
-            f"{label} = {best:.4g}")
+        say(
+            f"generation {generation['n']}: {len(todo)} new points, {len(feasible)} feasible so far, best "
+            f"{label} = {best:.4g}"
+        )
         return [func(x) for x in population]
 
-    res = differential_evolution(score, bounds, workers=mapper, updating="deferred", polish=False,
-                                 integrality=integrality, popsize=int(search["popsize"]),
-                                 maxiter=int(search["maxiter"]), seed=int(search["seed"]), tol=float(search["tol"]),
-                                 recombination=float(search.get("recombination", 0.7)), init="sobol")
+    res = differential_evolution(
+        score,
+        bounds,
+        workers=mapper,
+        updating="deferred",
+        polish=False,
+        integrality=integrality,
+        popsize=int(search["popsize"]),
+        maxiter=int(search["maxiter"]),
+        seed=int(search["seed"]),
+        tol=float(search["tol"]),
+        recombination=float(search.get("recombination", 0.7)),
+        init="sobol",
+    )
     assert _key(values_of(res.x)) in memo  # the optimiser's own answer was evaluated too
     return Search(memo, rows, generation["n"], values_of(res.x))
 
@@ -324,8 +403,11 @@ def best_feasible(search: Search, constraints: dict, rank, source) -> tuple[dict
     table = pd.DataFrame(search.rows)
     feasible = table[[violation(r, constraints) == 0 for r in table.to_dict(orient="records")]]
     if feasible.empty:
-        raise InputError("no evaluated design meets the constraints; widen the bounds or relax a limit",
-                         source=str(source), field="constraints")
+        raise InputError(
+            "no evaluated design meets the constraints; widen the bounds or relax a limit",
+            source=str(source),
+            field="constraints",
+        )
     ranks = [rank(r) for r in feasible.to_dict(orient="records")]
     return feasible.iloc[int(np.argmin(ranks))].to_dict(), table
 
@@ -348,8 +430,13 @@ def _client(scheduler, n_workers):
     from distributed import Client, LocalCluster
 
     if scheduler is None:
-        cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None, host="127.0.0.1")
+        cluster = LocalCluster(
+            n_workers=n_workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            host="127.0.0.1",
+        )
         client = Client(cluster)
         return client, lambda: (client.close(), cluster.close())
     if isinstance(scheduler, str):
@@ -363,12 +450,20 @@ def write_optimum(result: OptimumResult, study: Study, out) -> list:
     out = Path(out)
     with atomic_path(out / "evaluations.parquet") as tmp:
         result.evaluations.to_parquet(tmp, index=False, engine="pyarrow")
-    data = {"name": study.name, "design": str(study.design_file), "objective": study.objective,
-            "sense": "minimise" if study.sense > 0 else "maximise", "constraints": study.constraints,
-            "variables": {k: list(v) for k, v in study.variables.items()}, "optimum": result.values,
-            "results": {k: v for k, v in result.row.items() if isinstance(v, (int, float, str, bool))},
-            "margins": result.margins, "evaluations": int(len(result.evaluations)),
-            "generations": result.generations, "seconds": result.seconds}
+    data = {
+        "name": study.name,
+        "design": str(study.design_file),
+        "objective": study.objective,
+        "sense": "minimise" if study.sense > 0 else "maximise",
+        "constraints": study.constraints,
+        "variables": {k: list(v) for k, v in study.variables.items()},
+        "optimum": result.values,
+        "results": {k: v for k, v in result.row.items() if isinstance(v, (int, float, str, bool))},
+        "margins": result.margins,
+        "evaluations": int(len(result.evaluations)),
+        "generations": result.generations,
+        "seconds": result.seconds,
+    }
     files = [out / "evaluations.parquet", write_json(out / "optimum.json", data)]
 
     t = result.evaluations
@@ -379,13 +474,15 @@ def write_optimum(result: OptimumResult, study: Study, out) -> list:
     y = names[1] if len(names) > 1 else study.objective
     axes[0].scatter(t[x][~ok], t[y][~ok], s=12, c="0.7", label="infeasible")
     sc = axes[0].scatter(t[x][ok], t[y][ok], s=16, c=t[study.objective][ok], label="feasible")
-    axes[0].plot([result.values[x]], [result.values.get(y, result.row[study.objective])], "r*", ms=14,
-                 label="optimum")
+    axes[0].plot([result.values[x]], [result.values.get(y, result.row[study.objective])], "r*", ms=14, label="optimum")
     fig.colorbar(sc, ax=axes[0], label=study.objective)
     axes[0].set(xlabel=x, ylabel=y)
     axes[0].legend(fontsize=7)
-    best = t[ok].groupby("generation")[study.objective].agg("max" if study.sense < 0 else "min").cummax() \
-        if study.sense < 0 else t[ok].groupby("generation")[study.objective].min().cummin()
+    best = (
+        t[ok].groupby("generation")[study.objective].agg("max" if study.sense < 0 else "min").cummax()
+        if study.sense < 0
+        else t[ok].groupby("generation")[study.objective].min().cummin()
+    )
     axes[1].plot(best.index + 1, best.values, "o-")
     axes[1].set(xlabel="generation", ylabel=f"best feasible {study.objective}")
     for ax in axes:

@@ -12,8 +12,12 @@ from pathlib import Path
 
 from ..io import write_text
 
-TITLES = {"fem": "Magnetostatics (FEM)", "map": "Damper maps and virtual tests", "fit": "Bouc–Wen fit",
-          "machine": "Washing machine and control"}
+TITLES = {
+    "fem": "Magnetostatics (FEM)",
+    "map": "Damper maps and virtual tests",
+    "fit": "Bouc–Wen fit",
+    "machine": "Washing machine and control",
+}
 
 _CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:2em auto;max-width:1100px;
@@ -45,36 +49,63 @@ def write_report(out, pipe, stage_dirs: dict, folder) -> Path:
     records = {s: read_record(d) for s, d in stage_dirs.items() if s != "report"}
     title = pipe.settings["report"]["title"] or f"mrdesign run: {pipe.name}"
     now = datetime.now(timezone.utc).isoformat(timespec="seconds")
-    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{_e(title)}</title>"
-             f"<style>{_CSS}</style></head><body>",
-             f"<h1>{_e(title)}</h1>",
-             f"<p>Pipeline <code>{_e(pipe.path)}</code>, design <code>{_e(pipe.design_file)}</code>; "
-             f"report written {now}.</p>"]
+    parts = [
+        f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{_e(title)}</title>"
+        f"<style>{_CSS}</style></head><body>",
+        f"<h1>{_e(title)}</h1>",
+        f"<p>Pipeline <code>{_e(pipe.path)}</code>, design <code>{_e(pipe.design_file)}</code>; "
+        f"report written {now}.</p>",
+    ]
     warnings = [(s, w) for s, r in records.items() if r for w in r.get("warnings", [])]
     parts.append("<section id='summary'><h2>Summary</h2>")
-    parts.append(_table(["stage", "key", "computed", "seconds", "warnings"],
-                        [[s, (r or {}).get("key", "")[:12], (r or {}).get("finished_utc", "-"),
-                          f"{(r or {}).get('seconds', float('nan')):.2f}", len((r or {}).get("warnings", []))]
-                         for s, r in records.items()], left=3))
+    parts.append(
+        _table(
+            ["stage", "key", "computed", "seconds", "warnings"],
+            [
+                [
+                    s,
+                    (r or {}).get("key", "")[:12],
+                    (r or {}).get("finished_utc", "-"),
+                    f"{(r or {}).get('seconds', float('nan')):.2f}",
+                    len((r or {}).get("warnings", [])),
+                ]
+                for s, r in records.items()
+            ],
+            left=3,
+        )
+    )
     if warnings:
-        parts.append("<div class='warn'><b>Warnings</b><ul>" + "".join(
-            f"<li>{_e(s)}: {_e(w)}</li>" for s, w in warnings) + "</ul></div>")
+        parts.append(
+            "<div class='warn'><b>Warnings</b><ul>"
+            + "".join(f"<li>{_e(s)}: {_e(w)}</li>" for s, w in warnings)
+            + "</ul></div>"
+        )
     else:
         parts.append("<p class='ok'>No warnings.</p>")
     parts.append("</section>")
-    parts.append("<section id='inputs'><h2>Inputs and their hashes</h2><p>Each stage's key is the SHA-256 of "
-                 "these components (settings, file contents, version, the previous stage's key).</p>")
+    parts.append(
+        "<section id='inputs'><h2>Inputs and their hashes</h2><p>Each stage's key is the SHA-256 of "
+        "these components (settings, file contents, version, the previous stage's key).</p>"
+    )
     for s, r in records.items():
         if r:
             files = r.get("files", {})
-            parts.append(f"<h3>{_e(s)}</h3>" + _table(["component", "sha256", "file"],
-                                                      [[k, v, files.get(k, "")]
-                                                       for k, v in r["components"].items()], left=3))
+            parts.append(
+                f"<h3>{_e(s)}</h3>"
+                + _table(
+                    ["component", "sha256", "file"],
+                    [[k, v, files.get(k, "")] for k, v in r["components"].items()],
+                    left=3,
+                )
+            )
     parts.append("</section>")
     for stage, record in records.items():
         parts.append(_stage_section(stage, record, Path(stage_dirs[stage])))
-    parts.append("<section id='versions'><h2>Versions</h2>"
-                 + _table(["package", "version"], [[k, v] for k, v in versions().items()], left=2) + "</section>")
+    parts.append(
+        "<section id='versions'><h2>Versions</h2>"
+        + _table(["package", "version"], [[k, v] for k, v in versions().items()], left=2)
+        + "</section>"
+    )
     parts.append("</body></html>\n")
     return write_text(Path(folder) / "report.html", "\n".join(parts))
 
@@ -83,8 +114,11 @@ def _stage_section(stage, record, folder: Path) -> str:
     head = f"<section id='stage-{stage}' class='stage'><h2>{_e(TITLES.get(stage, stage))}</h2>"
     if record is None:
         return head + "<p class='warn'>This stage has no finished result.</p></section>"
-    parts = [head, f"<p>Computed {record['finished_utc']} in {record['seconds']:.2f} s "
-             f"(key <code>{record['key'][:12]}</code>).</p>"]
+    parts = [
+        head,
+        f"<p>Computed {record['finished_utc']} in {record['seconds']:.2f} s "
+        f"(key <code>{record['key'][:12]}</code>).</p>",
+    ]
     for w in record.get("warnings", []):
         parts.append(f"<p class='warn'>{_e(w)}</p>")
     metrics = record.get("metrics", {})
@@ -94,17 +128,28 @@ def _stage_section(stage, record, folder: Path) -> str:
         path = folder / name
         if path.is_file():
             data = base64.b64encode(path.read_bytes()).decode()
-            parts.append(f"<figure><img src='data:image/png;base64,{data}' alt='{_e(name)}'>"
-                         f"<figcaption>{_e(name)}</figcaption></figure>")
+            parts.append(
+                f"<figure><img src='data:image/png;base64,{data}' alt='{_e(name)}'>"
+                f"<figcaption>{_e(name)}</figcaption></figure>"
+            )
         else:
             parts.append(f"<p class='warn'>figure missing: {_e(name)}</p>")
     for title, rows in record.get("tables", {}).items():
         if rows:
             cols = list(rows[0])
-            parts.append(f"<h3>{_e(title)}</h3>" + _table(cols, [[_fmt(r.get(c)) for c in cols] for r in rows],
-                                                            left=1 if isinstance(rows[0][cols[0]], str) else 0))
-    parts.append("<details><summary>settings</summary><pre>" + _e(json.dumps(record.get("settings", {}), indent=1))
-                 + "</pre></details>")
+            parts.append(
+                f"<h3>{_e(title)}</h3>"
+                + _table(
+                    cols,
+                    [[_fmt(r.get(c)) for c in cols] for r in rows],
+                    left=1 if isinstance(rows[0][cols[0]], str) else 0,
+                )
+            )
+    parts.append(
+        "<details><summary>settings</summary><pre>"
+        + _e(json.dumps(record.get("settings", {}), indent=1))
+        + "</pre></details>"
+    )
     return "\n".join(parts) + "</section>"
 
 

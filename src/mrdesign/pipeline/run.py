@@ -34,17 +34,46 @@ log = logging.getLogger(__name__)
 
 _DEFAULTS = {
     "fem": {"currents_A": None, "field_current_A": None},
-    "map": {"currents_A": None, "velocities_m_s": "-0.25:0.25:0.0125", "test_currents_A": None,
-            "amplitudes_m": [0.015], "frequencies_Hz": [2.5], "reference_velocity_m_s": 0.1},
-    "fit": {"currents_A": None, "amplitudes_m": [0.015, 0.0075], "frequencies_Hz": [2.5, 1.0],
-            "command": "linearised", "seed": 0, "max_nfev": 100},
-    "machine": {"cases": ["off", "on", "pi", "pid"], "duration_s": None, "bearing": "revolute", "machine": None,
-                "gains": None, "control_rate_Hz": 1000.0, "rtol": 1e-7, "jobs": 2},
+    "map": {
+        "currents_A": None,
+        "velocities_m_s": "-0.25:0.25:0.0125",
+        "test_currents_A": None,
+        "amplitudes_m": [0.015],
+        "frequencies_Hz": [2.5],
+        "reference_velocity_m_s": 0.1,
+    },
+    "fit": {
+        "currents_A": None,
+        "amplitudes_m": [0.015, 0.0075],
+        "frequencies_Hz": [2.5, 1.0],
+        "command": "linearised",
+        "seed": 0,
+        "max_nfev": 100,
+    },
+    "machine": {
+        "cases": ["off", "on", "pi", "pid"],
+        "duration_s": None,
+        "bearing": "revolute",
+        "machine": None,
+        "gains": None,
+        "control_rate_Hz": 1000.0,
+        "rtol": 1e-7,
+        "jobs": 2,
+    },
     "report": {"title": None},
 }
-_GRIDS = {("fem", "currents_A"), ("fem", "field_current_A"), ("map", "currents_A"), ("map", "velocities_m_s"),
-          ("map", "test_currents_A"), ("map", "amplitudes_m"), ("map", "frequencies_Hz"), ("fit", "currents_A"),
-          ("fit", "amplitudes_m"), ("fit", "frequencies_Hz")}
+_GRIDS = {
+    ("fem", "currents_A"),
+    ("fem", "field_current_A"),
+    ("map", "currents_A"),
+    ("map", "velocities_m_s"),
+    ("map", "test_currents_A"),
+    ("map", "amplitudes_m"),
+    ("map", "frequencies_Hz"),
+    ("fit", "currents_A"),
+    ("fit", "amplitudes_m"),
+    ("fit", "frequencies_Hz"),
+}
 _FILES = {("machine", "machine"), ("machine", "gains")}
 
 
@@ -80,8 +109,11 @@ class Pipeline:
         data = read_toml(path)
         src = str(path)
         problems = Problems(src)
-        spec = {"name": Slug(default=_safe_stem(path)), "design": Table(fields={"geometry": Text()}),
-                **{stage: Table(fields=fields(path), default={}) for stage, fields in PIPELINE_SCHEMA.items()}}
+        spec = {
+            "name": Slug(default=_safe_stem(path)),
+            "design": Table(fields={"geometry": Text()}),
+            **{stage: Table(fields=fields(path), default={}) for stage, fields in PIPELINE_SCHEMA.items()},
+        }
         checked = check_table(data, spec, problems)
         design_file = None
         if "geometry" in checked.get("design", {}):
@@ -97,11 +129,25 @@ class Pipeline:
         settings = {}
         for stage, defaults in _DEFAULTS.items():
             given = checked.get(stage, {})
-            settings[stage] = {k: given[k] if k in given else _grid(v, src, f"{stage}.{k}")
-                               if (stage, k) in _GRIDS and v is not None else v for k, v in defaults.items()}
-        _fill_currents(settings, dd.driver.current_max_A, problems,
-                       stage_currents=[("fem", "currents_A"), ("map", "currents_A"), ("map", "test_currents_A"),
-                                       ("fit", "currents_A")])
+            settings[stage] = {
+                k: given[k]
+                if k in given
+                else _grid(v, src, f"{stage}.{k}")
+                if (stage, k) in _GRIDS and v is not None
+                else v
+                for k, v in defaults.items()
+            }
+        _fill_currents(
+            settings,
+            dd.driver.current_max_A,
+            problems,
+            stage_currents=[
+                ("fem", "currents_A"),
+                ("map", "currents_A"),
+                ("map", "test_currents_A"),
+                ("fit", "currents_A"),
+            ],
+        )
         _check(settings, dd, problems)
         problems.raise_if_any()
         stages = tuple(s for s in ORDER if s != "machine" or "machine" in data)
@@ -126,39 +172,50 @@ def _file_field(pipeline_path: Path):
         if not file.is_file():
             raise InputError(f"file not found: {file}")
         return str(file)
+
     return Custom(function=check, default=OMIT)
 
 
 def _cases(value):
     from ..control.library import NAMES
 
-    if (not isinstance(value, list) or not value or len(set(map(str, value))) != len(value)
-            or any(c not in NAMES for c in value)):
+    if (
+        not isinstance(value, list)
+        or not value
+        or len(set(map(str, value))) != len(value)
+        or any(c not in NAMES for c in value)
+    ):
         raise InputError(f"must be a list of distinct controller names of {list(NAMES)}, got {value!r}")
     return value
 
 
 def _stage_fields(stage):
     """The specification of one stage's table; a function of the pipeline file (grids and files name it)."""
+
     def build(path):
         src = str(path)
         grids = {key: _grid_field(src, f"{stage}.{key}") for s, key in _GRIDS if s == stage}
         files = {key: _file_field(path) for s, key in _FILES if s == stage}
         return {**grids, **files, **_SCALARS.get(stage, {})}
+
     return build
 
 
 _SCALARS = {
     "map": {"reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1)},
-    "fit": {"command": Choice(options=("linearised", "as-given"), default="linearised"),
-            "seed": Number("-", low=0, high=2**32 - 1, integer=True, default=0),
-            "max_nfev": Number("-", low=1, high=100000, integer=True, default=100)},
-    "machine": {"cases": Custom(function=_cases, default=["off", "on", "pi", "pid"]),
-                "duration_s": Number("s", low=0, high=3600, low_open=True, default=None),
-                "bearing": Choice(options=("revolute", "composite"), default="revolute"),
-                "control_rate_Hz": Number("Hz", low=1, high=1e5, default=1000.0),
-                "rtol": Number("-", low=1e-12, high=1e-2, default=1e-7),
-                "jobs": Number("-", low=1, high=256, integer=True, default=2)},
+    "fit": {
+        "command": Choice(options=("linearised", "as-given"), default="linearised"),
+        "seed": Number("-", low=0, high=2**32 - 1, integer=True, default=0),
+        "max_nfev": Number("-", low=1, high=100000, integer=True, default=100),
+    },
+    "machine": {
+        "cases": Custom(function=_cases, default=["off", "on", "pi", "pid"]),
+        "duration_s": Number("s", low=0, high=3600, low_open=True, default=None),
+        "bearing": Choice(options=("revolute", "composite"), default="revolute"),
+        "control_rate_Hz": Number("Hz", low=1, high=1e5, default=1000.0),
+        "rtol": Number("-", low=1e-12, high=1e-2, default=1e-7),
+        "jobs": Number("-", low=1, high=256, integer=True, default=2),
+    },
     "report": {"title": Text(default=None)},
 }
 PIPELINE_SCHEMA = {stage: _stage_fields(stage) for stage in _DEFAULTS}
@@ -169,8 +226,11 @@ def _design_file(spec, pipeline_path: Path) -> Path:
     from ..magnetics.geometry import design_path
 
     if not isinstance(spec, str):
-        raise InputError(f"must be a file name or a shipped design name, got {spec!r}", source=str(pipeline_path),
-                         field="design.geometry")
+        raise InputError(
+            f"must be a file name or a shipped design name, got {spec!r}",
+            source=str(pipeline_path),
+            field="design.geometry",
+        )
     local = pipeline_path.parent / spec
     if local.is_file():
         return local.resolve()
@@ -191,8 +251,11 @@ def _grid(value, source, name) -> list:
         else:
             values = np.atleast_1d(np.asarray(value, dtype=float))
     except (ValueError, TypeError):
-        raise InputError(f"must be a number, a list of numbers or 'START:STOP:STEP' (STEP > 0, at most 10000 "
-                         f"points), got {value!r}", source=source, field=name) from None
+        raise InputError(
+            f"must be a number, a list of numbers or 'START:STOP:STEP' (STEP > 0, at most 10000 points), got {value!r}",
+            source=source,
+            field=name,
+        ) from None
     if values.size == 0 or not np.all(np.isfinite(values)):
         raise InputError(f"must be finite numbers, got {value!r}", source=source, field=name)
     return [float(v) for v in np.round(values, 12)]
@@ -213,8 +276,11 @@ def _fill_currents(settings, i_max, problems, stage_currents):
     for stage, key in stage_currents + [("fem", "field_current_A")]:
         values = settings[stage][key]
         if min(values) < 0 or max(values) > i_max + 1e-9:
-            problems.add(f"{stage}.{key}", f"currents must lie in [0, {i_max:g}] A (the design's driver range), "
-                                           f"got {min(values):g}..{max(values):g}")
+            problems.add(
+                f"{stage}.{key}",
+                f"currents must lie in [0, {i_max:g}] A (the design's driver range), "
+                f"got {min(values):g}..{max(values):g}",
+            )
     if len(settings["fem"]["field_current_A"]) != 1:
         problems.add("fem.field_current_A", f"must be one current [A], got {settings['fem']['field_current_A']!r}")
     settings["fem"]["field_current_A"] = settings["fem"]["field_current_A"][0]
@@ -223,17 +289,20 @@ def _fill_currents(settings, i_max, problems, stage_currents):
 def _check(settings, design, problems):
     """Ranges of the grids that depend on the design (the stroke)."""
     half_stroke = design.hydraulics.stroke_m / 2
-    for stage, key, lo, hi, unit in (("map", "velocities_m_s", -10.0, 10.0, "m/s"),
-                                     ("map", "amplitudes_m", 1e-6, half_stroke, "m"),
-                                     ("map", "frequencies_Hz", 1e-3, 200.0, "Hz"),
-                                     ("fit", "amplitudes_m", 1e-6, half_stroke, "m"),
-                                     ("fit", "frequencies_Hz", 1e-3, 200.0, "Hz")):
+    for stage, key, lo, hi, unit in (
+        ("map", "velocities_m_s", -10.0, 10.0, "m/s"),
+        ("map", "amplitudes_m", 1e-6, half_stroke, "m"),
+        ("map", "frequencies_Hz", 1e-3, 200.0, "Hz"),
+        ("fit", "amplitudes_m", 1e-6, half_stroke, "m"),
+        ("fit", "frequencies_Hz", 1e-3, 200.0, "Hz"),
+    ):
         values = settings[stage][key]
         if min(values) < lo or max(values) > hi:
             problems.add(f"{stage}.{key}", f"must lie in [{lo:g}, {hi:g}] {unit}, got {min(values):g}..{max(values):g}")
 
 
 # --- keys ------------------------------------------------------------------------------------------------
+
 
 def file_sha256(path) -> str:
     """SHA-256 of a file's contents (hex)."""
@@ -263,11 +332,15 @@ def stage_inputs(pipe: Pipeline) -> dict:
 
     design = DamperDesign.from_toml(pipe.design_file)
     s = pipe.settings
-    fem_inputs = {"settings": s["fem"], "field": field_key(design.piston),
-                  "later currents": {"map": [s["map"]["currents_A"], s["map"]["test_currents_A"]],
-                                     "fit": s["fit"]["currents_A"]},
-                  **{f"material file {part}": file_sha256(f)
-                     for part, f in material_files(pipe.design_file, design.piston).items()}}
+    fem_inputs = {
+        "settings": s["fem"],
+        "field": field_key(design.piston),
+        "later currents": {"map": [s["map"]["currents_A"], s["map"]["test_currents_A"]], "fit": s["fit"]["currents_A"]},
+        **{
+            f"material file {part}": file_sha256(f)
+            for part, f in material_files(pipe.design_file, design.piston).items()
+        },
+    }
     model_file = getattr(design.piston, "model_file", None)
     if model_file:
         fem_inputs["CAD model file"] = file_sha256(model_file)
@@ -276,9 +349,13 @@ def stage_inputs(pipe: Pipeline) -> dict:
     for key in ("machine", "gains"):
         if s["machine"][key]:
             machine[f"{key} file"] = file_sha256(s["machine"][key])
-    return {"fem": fem_inputs, "map": {"settings": s["map"], "design file": design_hash},
-            "fit": {"settings": s["fit"], "design file": design_hash}, "machine": machine,
-            "report": {"settings": s["report"], "name": pipe.name}}
+    return {
+        "fem": fem_inputs,
+        "map": {"settings": s["map"], "design file": design_hash},
+        "fit": {"settings": s["fit"], "design file": design_hash},
+        "machine": machine,
+        "report": {"settings": s["report"], "name": pipe.name},
+    }
 
 
 def input_files(pipe: Pipeline) -> dict:
@@ -289,10 +366,16 @@ def input_files(pipe: Pipeline) -> dict:
     fem = {f"material file {part}": str(f) for part, f in material_files(pipe.design_file, design.piston).items()}
     if getattr(design.piston, "model_file", None):
         fem["CAD model file"] = str(design.piston.model_file)
-    machine = {f"{key} file": pipe.settings["machine"][key] for key in ("machine", "gains")
-               if pipe.settings["machine"][key]}
-    return {"fem": fem, "map": {"design file": str(pipe.design_file)}, "fit": {"design file": str(pipe.design_file)},
-            "machine": machine, "report": {}}
+    machine = {
+        f"{key} file": pipe.settings["machine"][key] for key in ("machine", "gains") if pipe.settings["machine"][key]
+    }
+    return {
+        "fem": fem,
+        "map": {"design file": str(pipe.design_file)},
+        "fit": {"design file": str(pipe.design_file)},
+        "machine": machine,
+        "report": {},
+    }
 
 
 def stage_keys(pipe: Pipeline) -> tuple[dict, dict]:
@@ -322,6 +405,7 @@ def _digest(value) -> str:
 
 # --- plan and run ----------------------------------------------------------------------------------------
 
+
 @dataclass
 class StagePlan:
     """Whether a stage runs, and why."""
@@ -336,10 +420,13 @@ def plan(pipe: Pipeline, out, force=None) -> list[StagePlan]:
     """What a run would do: for every stage whether it runs and why (nothing is computed)."""
     out = Path(out)
     if force is not None and force not in pipe.stages:
-        raise InputError(f"must be one of this pipeline's stages {list(pipe.stages)}, got {force!r}",
-                         source="command line", field="--force")
+        raise InputError(
+            f"must be one of this pipeline's stages {list(pipe.stages)}, got {force!r}",
+            source="command line",
+            field="--force",
+        )
     keys, components = stage_keys(pipe)
-    forced = set(pipe.stages[pipe.stages.index(force):]) if force else set()
+    forced = set(pipe.stages[pipe.stages.index(force) :]) if force else set()
     plans = []
     for stage in pipe.stages:
         record = read_record(out / stage)
@@ -395,10 +482,12 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
     from .stages import STAGES, Context
 
     out = Path(out)
+
     def say(message):  # every message is logged; the caller's callback sees it too
         log.info(message)
         if progress is not None:
             progress(message)
+
     dirs = {s: out / s for s in pipe.stages}
     result = RunResult(out)
     keys, components = stage_keys(pipe)
@@ -422,17 +511,29 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
                     found = STAGES[p.stage](Context(pipe.design_file, dirs), pipe.settings, tmp)
-                found.warnings += [m for m in dict.fromkeys(str(w.message) for w in caught
-                                                            if not issubclass(w.category, DeprecationWarning))
-                                   if m not in found.warnings]
+                found.warnings += [
+                    m
+                    for m in dict.fromkeys(
+                        str(w.message) for w in caught if not issubclass(w.category, DeprecationWarning)
+                    )
+                    if m not in found.warnings
+                ]
             seconds = time.perf_counter() - start
-            record = {"stage": p.stage, "key": p.key, "components": components[p.stage], "files": files[p.stage],
-                      "reason": p.reason,
-                      "seconds": seconds, "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-                      "versions": versions(), "settings": pipe.settings.get(p.stage, {})}
+            record = {
+                "stage": p.stage,
+                "key": p.key,
+                "components": components[p.stage],
+                "files": files[p.stage],
+                "reason": p.reason,
+                "seconds": seconds,
+                "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                "versions": versions(),
+                "settings": pipe.settings.get(p.stage, {}),
+            }
             if found is not None:
-                record.update(metrics=found.metrics, warnings=found.warnings, figures=found.figures,
-                              tables=found.tables)
+                record.update(
+                    metrics=found.metrics, warnings=found.warnings, figures=found.figures, tables=found.tables
+                )
             write_json(tmp / "stage.json", record)
         if p.stage == "report":
             (out / "report.html").unlink(missing_ok=True)
@@ -453,8 +554,18 @@ def versions() -> dict:
     from importlib import metadata
 
     found = {"python": platform.python_version(), "mrdesign": __version__}
-    for dist in ("numpy", "scipy", "scikit-fem", "gmsh", "numba", "pandas", "matplotlib", "dask", "distributed",
-                 "pyarrow"):
+    for dist in (
+        "numpy",
+        "scipy",
+        "scikit-fem",
+        "gmsh",
+        "numba",
+        "pandas",
+        "matplotlib",
+        "dask",
+        "distributed",
+        "pyarrow",
+    ):
         try:
             found[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:

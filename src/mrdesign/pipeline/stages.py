@@ -53,8 +53,13 @@ class Context:
 
 def all_fem_currents(design, settings: dict) -> np.ndarray:
     """Every coil current a later stage needs from the FEM [A], so that none of them solves again."""
-    parts = [settings["fem"]["currents_A"], settings["map"]["currents_A"], settings["map"]["test_currents_A"],
-             settings["fit"]["currents_A"], [settings["fem"]["field_current_A"]]]
+    parts = [
+        settings["fem"]["currents_A"],
+        settings["map"]["currents_A"],
+        settings["map"]["test_currents_A"],
+        settings["fit"]["currents_A"],
+        [settings["fem"]["field_current_A"]],
+    ]
     return np.unique(np.round(np.concatenate([np.asarray(p, dtype=float) for p in parts]), 12))
 
 
@@ -81,26 +86,33 @@ def fem_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
     write_fem_outputs(result, design.piston, folder / "field", gap_profile=model.gap_profile(result))
     out.figures = ["field/fem_field.png", "b_vs_current.png", "field/gap_profile.png"]
     top = poles[poles["current_A"] == poles["current_A"].max()]
-    out.metrics = {"currents_solved": int(currents.size), "current_max_A": float(top["current_A"].iloc[0]),
-                   **{f"pole{int(r.pole)}_mean_B_at_max_T": float(r.mean_B_T) for r in top.itertuples()},
-                   **{f"pole{int(r.pole)}_tau_y_at_max_Pa": float(r.tau_y_Pa) for r in top.itertuples()},
-                   "steel_B_max_T": float(poles["steel_B_max_T"].max()),
-                   "inductance_secant_at_max_H": float(top["inductance_secant_H"].iloc[0]),
-                   "coil_resistance_ohm": float(design.piston.coil_resistance),
-                   "field_plot_current_A": float(fem["field_current_A"])}
+    out.metrics = {
+        "currents_solved": int(currents.size),
+        "current_max_A": float(top["current_A"].iloc[0]),
+        **{f"pole{int(r.pole)}_mean_B_at_max_T": float(r.mean_B_T) for r in top.itertuples()},
+        **{f"pole{int(r.pole)}_tau_y_at_max_Pa": float(r.tau_y_Pa) for r in top.itertuples()},
+        "steel_B_max_T": float(poles["steel_B_max_T"].max()),
+        "inductance_secant_at_max_H": float(top["inductance_secant_H"].iloc[0]),
+        "coil_resistance_ohm": float(design.piston.coil_resistance),
+        "field_plot_current_A": float(fem["field_current_A"]),
+    }
     saturated = poles[poles["steel_B_max_T"] > SATURATION_T]
     if len(saturated):
-        out.warnings.append(f"steel above {SATURATION_T:g} T from {saturated['current_A'].min():g} A "
-                            f"(max {poles['steel_B_max_T'].max():.2f} T): saturated")
-    out.tables["gap field per pole"] = _rows(wide[["current_A", *[c for c in wide.columns if c.endswith(
-        "_mean_B_T") or c.endswith("_tau_y_Pa")]]])
+        out.warnings.append(
+            f"steel above {SATURATION_T:g} T from {saturated['current_A'].min():g} A "
+            f"(max {poles['steel_B_max_T'].max():.2f} T): saturated"
+        )
+    out.tables["gap field per pole"] = _rows(
+        wide[["current_A", *[c for c in wide.columns if c.endswith("_mean_B_T") or c.endswith("_tau_y_Pa")]]]
+    )
     return out
 
 
 def b_vs_current_table(poles: pd.DataFrame, currents_A) -> pd.DataFrame:
     """One row per current of the per-pole FEM table (``pole<k>_mean_B_T``, ``pole<k>_tau_y_Pa`` ...)."""
-    keep = np.isclose(poles["current_A"].to_numpy(float)[:, None], np.asarray(currents_A, float)[None, :],
-                      atol=1e-9).any(axis=1)
+    keep = np.isclose(
+        poles["current_A"].to_numpy(float)[:, None], np.asarray(currents_A, float)[None, :], atol=1e-9
+    ).any(axis=1)
     poles = poles[keep]
     wide = poles.pivot(index="current_A", columns="pole", values=["mean_B_T", "flux_Br_T", "tau_y_Pa"])
     wide.columns = [f"pole{int(p)}_{q}" for q, p in wide.columns]
@@ -135,15 +147,22 @@ def map_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
     off = damper.steady_force(0.0, np.array([-v_ref, v_ref]), float(currents.min()))
     row = ranges.iloc[(ranges["velocity_m_s"] - v_ref).abs().argmin()]
     out = StageOutput(figures=["force_velocity.png", "virtual_tests.png"])
-    out.metrics = {"reference_velocity_m_s": v_ref, "current_on_A": float(currents.max()),
-                   "force_on_extension_N": float(on.force_N[1]), "force_on_compression_N": float(on.force_N[0]),
-                   "force_off_extension_N": float(off.force_N[1]), "force_off_compression_N": float(off.force_N[0]),
-                   "dynamic_range_at_reference": float(row["dynamic_range"]),
-                   "map_points": int(len(table)), "virtual_tests": int(tests["test"].nunique())}
+    out.metrics = {
+        "reference_velocity_m_s": v_ref,
+        "current_on_A": float(currents.max()),
+        "force_on_extension_N": float(on.force_N[1]),
+        "force_on_compression_N": float(on.force_N[0]),
+        "force_off_extension_N": float(off.force_N[1]),
+        "force_off_compression_N": float(off.force_N[0]),
+        "dynamic_range_at_reference": float(row["dynamic_range"]),
+        "map_points": int(len(table)),
+        "virtual_tests": int(tests["test"].nunique()),
+    }
     if bool(table["cavitating"].any()):
         bad = table[table["cavitating"]]
-        out.warnings.append(f"the rebound chamber cavitates at {len(bad)} map points (from "
-                            f"{bad['current_A'].min():g} A)")
+        out.warnings.append(
+            f"the rebound chamber cavitates at {len(bad)} map points (from {bad['current_A'].min():g} A)"
+        )
     out.tables["dynamic range"] = _rows(ranges.iloc[:: max(1, len(ranges) // 9)])
     return out
 
@@ -156,21 +175,26 @@ def fit_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
     from ..fit.workflow import fit_table
 
     f = settings["fit"]
-    table, driver, source = design_tests(ctx.design_file, f["currents_A"], f["amplitudes_m"], f["frequencies_Hz"],
-                                         cache_dir=ctx.stage_dirs["fem"])
+    table, driver, source = design_tests(
+        ctx.design_file, f["currents_A"], f["amplitudes_m"], f["frequencies_Hz"], cache_dir=ctx.stage_dirs["fem"]
+    )
     options = FitOptions(command=f["command"], seed=int(f["seed"]), max_nfev=int(f["max_nfev"]))
     options, source["command_filter"] = command_filter_from_step(DamperDesign.from_toml(ctx.design_file), options)
-    result, metadata, files = fit_table(table, folder / "damper.toml", source, driver=driver, options=options,
-                                        figures=True)
+    result, metadata, files = fit_table(
+        table, folder / "damper.toml", source, driver=driver, options=options, figures=True
+    )
     out = StageOutput(warnings=list(result.warnings))
     out.figures = [Path(p).name for p in files if str(p).endswith(".png")]
     nrmse = {str(k): float(v) for k, v in result.nrmse.items()}
-    out.metrics = {"nrmse_max": max(nrmse.values()), "nrmse_mean": float(np.mean(list(nrmse.values()))),
-                   "tests": len(nrmse), "fit_seconds": float(result.seconds["total"]),
-                   "eta_from_step_response_per_s": source["command_filter"]["eta_per_s"],
-                   "force_t90_after_command_step_s": source["command_filter"].get("force_t90_s")}
-    out.tables["fitted parameters"] = [{"parameter": k, "value": v}
-                                       for k, v in result.parameters.to_dict().items()]
+    out.metrics = {
+        "nrmse_max": max(nrmse.values()),
+        "nrmse_mean": float(np.mean(list(nrmse.values()))),
+        "tests": len(nrmse),
+        "fit_seconds": float(result.seconds["total"]),
+        "eta_from_step_response_per_s": source["command_filter"]["eta_per_s"],
+        "force_t90_after_command_step_s": source["command_filter"].get("force_t90_s"),
+    }
+    out.tables["fitted parameters"] = [{"parameter": k, "value": v} for k, v in result.parameters.to_dict().items()]
     out.tables["NRMSE per test"] = [{"test": k, "nrmse_pct": 100 * v} for k, v in nrmse.items()]
     return out
 
@@ -184,21 +208,37 @@ def machine_stage(ctx: Context, settings: dict, folder: Path, design=None) -> St
     damper = Path(ctx.stage_dirs["fit"]) / "damper.toml"  # the published fit (this folder is renamed later)
     shutil.copyfile(damper, folder / "damper.toml")
     names = list(mc["cases"])
-    cases = [Case(name, machine=mc["machine"], damper=str(damper), bearing=mc["bearing"],
-                  duration_s=mc["duration_s"], gains=mc["gains"], control_rate_Hz=float(mc["control_rate_Hz"]),
-                  rtol=float(mc["rtol"])) for name in names]
+    cases = [
+        Case(
+            name,
+            machine=mc["machine"],
+            damper=str(damper),
+            bearing=mc["bearing"],
+            duration_s=mc["duration_s"],
+            gains=mc["gains"],
+            control_rate_Hz=float(mc["control_rate_Hz"]),
+            rtol=float(mc["rtol"]),
+        )
+        for name in names
+    ]
     runs = run_cases(cases, jobs=int(mc["jobs"]))
     driver, resistance, coil_note = damper_electrics(str(damper))
     table = metrics(runs, driver, resistance, reference=names[0])
     write_csv(folder / "metrics.csv", table)
-    write_text(folder / "metrics.md", f"Changes against {names[0]}; coil energy with the {coil_note}.\n\n"
-               + markdown(table))
+    write_text(
+        folder / "metrics.md", f"Changes against {names[0]}; coil energy with the {coil_note}.\n\n" + markdown(table)
+    )
     figures = write_comparison_figures(runs, folder)
     for name, (_, summary) in runs.items():
         write_json(folder / f"summary_{name}.json", summary)
     # the report shows the overlays (all cases on shared axes); the per-case panels stay in the folder
-    out = StageOutput(figures=[Path(p).relative_to(folder).as_posix() for p in figures
-                               if str(p).endswith(".png") and not str(p).endswith("_panels.png")])
+    out = StageOutput(
+        figures=[
+            Path(p).relative_to(folder).as_posix()
+            for p in figures
+            if str(p).endswith(".png") and not str(p).endswith("_panels.png")
+        ]
+    )
     out.tables["metrics"] = _rows(table)
     for name, (_, summary) in runs.items():
         out.metrics[f"{name}_walking_final_mm"] = float(summary["walking"]["final_distance_mm"])
@@ -208,8 +248,10 @@ def machine_stage(ctx: Context, settings: dict, folder: Path, design=None) -> St
 
 def _rows(table: pd.DataFrame) -> list:
     """A table as JSON-ready row dicts (numbers as floats)."""
-    return [{k: (v.item() if isinstance(v, np.generic) else v) for k, v in row.items()}
-            for row in table.to_dict(orient="records")]
+    return [
+        {k: (v.item() if isinstance(v, np.generic) else v) for k, v in row.items()}
+        for row in table.to_dict(orient="records")
+    ]
 
 
 STAGES = {"fem": fem_stage, "map": map_stage, "fit": fit_stage, "machine": machine_stage}

@@ -46,6 +46,7 @@ MAX_POINTS = 100000
 
 def _machine_fields(sweep_path: Path) -> dict:
     """The ``[machine]`` table of a machine sweep: files relative to the sweep file, run settings."""
+
     def file(value):
         if not isinstance(value, str):
             raise InputError(f"must be a file name (relative to this file), got {value!r}")
@@ -54,10 +55,13 @@ def _machine_fields(sweep_path: Path) -> dict:
             raise InputError(f"file not found: {resolved}")
         return str(resolved)
 
-    return {"file": Custom(function=file, default=None), "damper": Custom(function=file, default=None),
-            "duration_s": Number("s", low=0, high=3600, low_open=True, default=None),
-            "bearing": Choice(options=("revolute", "composite"), default="revolute"),
-            "rtol": Number("-", low=1e-12, high=1e-2, default=1e-7)}
+    return {
+        "file": Custom(function=file, default=None),
+        "damper": Custom(function=file, default=None),
+        "duration_s": Number("s", low=0, high=3600, low_open=True, default=None),
+        "bearing": Choice(options=("revolute", "composite"), default="revolute"),
+        "rtol": Number("-", low=1e-12, high=1e-2, default=1e-7),
+    }
 
 
 @dataclass
@@ -98,23 +102,32 @@ class Sweep:
         src = str(path)
         problems = Problems(src)
         kind = data.get("kind", "design")
-        spec = {"name": Slug(default=_safe_stem(path)),
-                "kind": Choice(options=("design", "machine"), default="design"),
-                "parameters": AnyTable(), "combine": Choice(options=("grid", "zip"), default="grid")}
+        spec = {
+            "name": Slug(default=_safe_stem(path)),
+            "kind": Choice(options=("design", "machine"), default="design"),
+            "parameters": AnyTable(),
+            "combine": Choice(options=("grid", "zip"), default="grid"),
+        }
         if kind == "machine":
             spec["machine"] = Table(fields=_machine_fields(path), default={})
         else:
             spec["design"] = Table(fields={"geometry": Text()})
-            spec["evaluate"] = Table(fields={
-                "currents_A": Custom(function=lambda v: _grid(v, src, "evaluate.currents_A"), default=None),
-                "reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1),
-                "map_velocities_m_s": Custom(function=lambda v: _grid(v, src, "evaluate.map_velocities_m_s"),
-                                             default=None)}, default={})
+            spec["evaluate"] = Table(
+                fields={
+                    "currents_A": Custom(function=lambda v: _grid(v, src, "evaluate.currents_A"), default=None),
+                    "reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1),
+                    "map_velocities_m_s": Custom(
+                        function=lambda v: _grid(v, src, "evaluate.map_velocities_m_s"), default=None
+                    ),
+                },
+                default={},
+            )
         checked = check_table(data, spec, problems)
         params = checked.get("parameters")
         if params is not None and not params:
-            problems.add("parameters", "needs a section [parameters] of keys to vary, e.g. \"gap.height\" = "
-                                       "[0.7e-3, 0.9e-3]")
+            problems.add(
+                "parameters", 'needs a section [parameters] of keys to vary, e.g. "gap.height" = [0.7e-3, 0.9e-3]'
+            )
         params = params or {}
         for key, values in params.items():
             if not isinstance(values, list) or not values:
@@ -124,8 +137,11 @@ class Sweep:
         if combine == "zip" and len({len(v) for v in lists}) > 1:
             problems.add("combine", "with combine = 'zip' every parameter needs as many values")
         elif combine == "grid" and lists and np.prod([float(len(v)) for v in lists]) > MAX_POINTS:
-            problems.add("parameters", f"the grid has {np.prod([float(len(v)) for v in lists]):.3g} points; at most "
-                                       f"{MAX_POINTS} (use combine = 'zip' or fewer values)")
+            problems.add(
+                "parameters",
+                f"the grid has {np.prod([float(len(v)) for v in lists]):.3g} points; at most "
+                f"{MAX_POINTS} (use combine = 'zip' or fewer values)",
+            )
         if kind == "machine":
             return cls._machine_sweep(path, checked, params, problems)
         design_file = None
@@ -149,8 +165,11 @@ class Sweep:
         if ev["currents_A"] is None:
             ev["currents_A"] = [0.0, float(i_max)]
         if min(ev["currents_A"]) < 0 or len(ev["currents_A"]) < 2 or max(ev["currents_A"]) > i_max + 1e-9:
-            problems.add("evaluate.currents_A", f"needs at least two currents in [0, {i_max:g}] A (the lowest is the "
-                                                f"off state, the highest full current), got {ev['currents_A']!r}")
+            problems.add(
+                "evaluate.currents_A",
+                f"needs at least two currents in [0, {i_max:g}] A (the lowest is the "
+                f"off state, the highest full current), got {ev['currents_A']!r}",
+            )
         problems.raise_if_any()
         return cls(path, checked["name"], design_file, dict(params), combine, ev)
 
@@ -160,8 +179,14 @@ class Sweep:
         from ..control.library import NAMES
         from ..machine.config import REFERENCE_MACHINE
 
-        settings = {"file": None, "damper": None, "duration_s": None, "bearing": "revolute", "rtol": 1e-7,
-                    **checked.get("machine", {})}
+        settings = {
+            "file": None,
+            "damper": None,
+            "duration_s": None,
+            "bearing": "revolute",
+            "rtol": 1e-7,
+            **checked.get("machine", {}),
+        }
         settings["file"] = settings["file"] or str(REFERENCE_MACHINE)
         base = read_toml(settings["file"])
         for key, values in params.items():
@@ -171,11 +196,12 @@ class Sweep:
                 continue
             section, _, name = key.partition(".")
             if not isinstance(base.get(section), dict) or name not in base[section]:
-                problems.add(f"parameters.{key}", "must be 'controller' or 'section.key' of the machine file, e.g. "
-                                                  "'unbalance.mass'")
+                problems.add(
+                    f"parameters.{key}",
+                    "must be 'controller' or 'section.key' of the machine file, e.g. 'unbalance.mass'",
+                )
         problems.raise_if_any()
-        return cls(path, checked["name"], None, dict(params), checked.get("combine", "grid"), {}, "machine",
-                   settings)
+        return cls(path, checked["name"], None, dict(params), checked.get("combine", "grid"), {}, "machine", settings)
 
     def points(self) -> list[dict]:
         """Every point as {parameter: value}, in order."""
@@ -188,6 +214,7 @@ class Sweep:
 
 
 # --- one point ---------------------------------------------------------------------------------------------
+
 
 def point_design(base: dict, values: dict, base_dir: Path) -> dict:
     """The design-file contents of one point: ``base`` with ``values`` set; relative material and CAD files
@@ -234,8 +261,11 @@ def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point", cac
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
         row, file = _evaluate(design, evaluate, label, cache_dir)
-    texts = dict.fromkeys(str(w.message).replace(str(file), label) if file else str(w.message) for w in seen
-                          if not issubclass(w.category, DeprecationWarning))
+    texts = dict.fromkeys(
+        str(w.message).replace(str(file), label) if file else str(w.message)
+        for w in seen
+        if not issubclass(w.category, DeprecationWarning)
+    )
     row["warnings"] = "; ".join(texts)
     row["seconds"] = time.perf_counter() - start
     row["cpu_seconds"] = time.process_time() - cpu
@@ -265,22 +295,36 @@ def _evaluate(design, evaluate, label, cache_dir=None):
         top = poles[np.isclose(poles["current_A"], i_on)]
         resistance = float(dd.piston.coil_resistance)
         inductance = float(top["inductance_secant_H"].iloc[0])
-        row = {"status": "ok", "error": "", "force_on_N": float(on.force_N[1]),
-               "force_on_compression_N": float(on.force_N[0]), "force_off_N": float(off.force_N[1]),
-               "gas_force_N": gas, "dynamic_range": float((on.force_N[1] - gas) / (off.force_N[1] - gas)),
-               "cavitating_on": bool(on.cavitating.any()), "mean_B_on_T": float(top["mean_B_T"].iloc[0]),
-               "steel_B_max_T": float(poles["steel_B_max_T"].max()), "coil_resistance_ohm": resistance,
-               "inductance_on_H": inductance, "time_constant_s": inductance / resistance,
-               "coil_power_on_W": resistance * i_on ** 2, "outer_radius_m": float(dd.piston.housing_outer_radius)
-               if hasattr(dd.piston, "housing_outer_radius") else float("nan"),
-               "piston_length_m": float(getattr(dd.piston, "piston_length", float("nan")))}
+        row = {
+            "status": "ok",
+            "error": "",
+            "force_on_N": float(on.force_N[1]),
+            "force_on_compression_N": float(on.force_N[0]),
+            "force_off_N": float(off.force_N[1]),
+            "gas_force_N": gas,
+            "dynamic_range": float((on.force_N[1] - gas) / (off.force_N[1] - gas)),
+            "cavitating_on": bool(on.cavitating.any()),
+            "mean_B_on_T": float(top["mean_B_T"].iloc[0]),
+            "steel_B_max_T": float(poles["steel_B_max_T"].max()),
+            "coil_resistance_ohm": resistance,
+            "inductance_on_H": inductance,
+            "time_constant_s": inductance / resistance,
+            "coil_power_on_W": resistance * i_on**2,
+            "outer_radius_m": float(dd.piston.housing_outer_radius)
+            if hasattr(dd.piston, "housing_outer_radius")
+            else float("nan"),
+            "piston_length_m": float(getattr(dd.piston, "piston_length", float("nan"))),
+        }
         if evaluate.get("map_velocities_m_s"):
             table = force_velocity_map(damper, currents, evaluate["map_velocities_m_s"])
             row["map_points"] = int(len(table))
     except Exception as exc:  # a failing point records why and the sweep goes on
         message = str(exc).replace(str(file), label) if file else str(exc)
-        row = {"status": "error", "error": f"{type(exc).__name__}: {message}",
-               "traceback": traceback.format_exc(limit=3)}
+        row = {
+            "status": "error",
+            "error": f"{type(exc).__name__}: {message}",
+            "traceback": traceback.format_exc(limit=3),
+        }
     return row, file
 
 
@@ -311,17 +355,26 @@ def evaluate_machine_point(machine: dict, controller: str, settings: dict, label
         with tempfile.TemporaryDirectory(prefix="mrdesign-machine-") as tmp:
             file = Path(tmp) / "machine.toml"
             file.write_text(toml_text(machine))
-            table, summary = run_case(Case(controller, machine=str(file), damper=settings["damper"],
-                                           bearing=settings["bearing"], duration_s=settings["duration_s"],
-                                           rtol=float(settings["rtol"])))
+            table, summary = run_case(
+                Case(
+                    controller,
+                    machine=str(file),
+                    damper=settings["damper"],
+                    bearing=settings["bearing"],
+                    duration_s=settings["duration_s"],
+                    rtol=float(settings["rtol"]),
+                )
+            )
         row = {"status": "ok", "error": ""}
         for d in ("lateral", "vertical", "horizontal"):
             row[f"tub_rel_{d}_peak_mm"] = float(1e3 * np.abs(table[f"tub_rel_{d}_m"]).max())
             block = summary["displacements"].get("resonance")
             row[f"resonance_tub_{d}_peak_mm"] = float(block[f"tub_{d}_peak_mm"]) if block else float("nan")
-        row.update(walking_final_mm=float(summary["walking"]["final_distance_mm"]),
-                   walking_max_mm=float(summary["walking"]["max_distance_mm"]),
-                   max_damper_force_N=float(max(summary["max_damper_force_N"])))
+        row.update(
+            walking_final_mm=float(summary["walking"]["final_distance_mm"]),
+            walking_max_mm=float(summary["walking"]["max_distance_mm"]),
+            max_damper_force_N=float(max(summary["max_damper_force_N"])),
+        )
     except Exception as exc:  # a failing point records why and the sweep goes on
         message = str(exc).replace(str(file), label) if file else str(exc)
         row = {"status": "error", "error": f"{type(exc).__name__}: {message}"}
@@ -332,10 +385,14 @@ def evaluate_machine_point(machine: dict, controller: str, settings: dict, label
 
 # --- the sweep --------------------------------------------------------------------------------------------
 
+
 def point_key(design: dict, evaluate: dict, material_hashes: dict) -> str:
     """Hash of a point's inputs: its design contents, the material files' contents, settings, version."""
-    text = json.dumps({"design": design, "evaluate": evaluate, "materials": material_hashes,
-                       "version": __version__}, sort_keys=True, default=str)
+    text = json.dumps(
+        {"design": design, "evaluate": evaluate, "materials": material_hashes, "version": __version__},
+        sort_keys=True,
+        default=str,
+    )
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -371,10 +428,12 @@ def run_sweep(sweep: Sweep, out, scheduler=None, n_workers=None, progress=None, 
     """
     start = time.perf_counter()
     out = Path(out)
+
     def say(message):  # every message is logged; the caller's callback sees it too
         log.info(message)
         if progress is not None:
             progress(message)
+
     points = sweep.points()
     tasks, keys = _tasks(sweep, points)
     folder = out / "points"
@@ -427,8 +486,10 @@ def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
     from ..damper.design import DamperDesign
 
     base = read_toml(sweep.design_file)
-    materials = {k: file_sha256(f) for k, f in material_files(sweep.design_file,
-                                                               DamperDesign.from_toml(sweep.design_file).piston).items()}
+    materials = {
+        k: file_sha256(f)
+        for k, f in material_files(sweep.design_file, DamperDesign.from_toml(sweep.design_file).piston).items()
+    }
     designs = [point_design(base, p, sweep.design_file.parent) for p in points]
     tasks = [(evaluate_point, (d, sweep.evaluate, _label(p))) for d, p in zip(designs, points)]
     return tasks, [point_key(d, sweep.evaluate, materials) for d in designs]
@@ -440,16 +501,23 @@ def _run_distributed(scheduler, n_workers, tasks, finished):
 
     cluster = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               dashboard_address=None, host="127.0.0.1")
+        cluster = LocalCluster(
+            n_workers=n_workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            host="127.0.0.1",
+        )
         client = Client(cluster)
     elif isinstance(scheduler, str):
         client = Client(scheduler)
     else:
         client = scheduler
     try:
-        futures = {client.submit(function, *args, pure=False, key=f"mrdesign-point-{i}-{time.time_ns()}"): i
-                   for i, function, args in tasks}
+        futures = {
+            client.submit(function, *args, pure=False, key=f"mrdesign-point-{i}-{time.time_ns()}"): i
+            for i, function, args in tasks
+        }
         for future in as_completed(futures):
             i = futures[future]
             try:
@@ -485,14 +553,23 @@ def write_sweep(table: pd.DataFrame, out, sweep: Sweep, figures=True) -> list:
     with atomic_path(out / "sweep.parquet") as tmp:
         table.to_parquet(tmp, index=False, engine="pyarrow")
     ok = table[table["status"] == "ok"]
-    summary = {"name": sweep.name, "kind": sweep.kind, "design": str(sweep.design_file), "machine": sweep.machine,
-               "points": int(len(table)),
-               "failed": [{"point": int(r.point), "error": r.error} for r in table[table["status"] != "ok"].itertuples()],
-               "parameters": sweep.parameters, "evaluate": sweep.evaluate}
+    summary = {
+        "name": sweep.name,
+        "kind": sweep.kind,
+        "design": str(sweep.design_file),
+        "machine": sweep.machine,
+        "points": int(len(table)),
+        "failed": [{"point": int(r.point), "error": r.error} for r in table[table["status"] != "ok"].itertuples()],
+        "parameters": sweep.parameters,
+        "evaluate": sweep.evaluate,
+    }
     if len(ok) and sweep.kind == "design":
         best = ok.loc[ok["dynamic_range"].idxmax()]
-        summary["largest_dynamic_range"] = {"point": int(best["point"]), "dynamic_range": float(best["dynamic_range"]),
-                                            **{k: best[k] for k in sweep.parameters}}
+        summary["largest_dynamic_range"] = {
+            "point": int(best["point"]),
+            "dynamic_range": float(best["dynamic_range"]),
+            **{k: best[k] for k in sweep.parameters},
+        }
     files = [out / "sweep.parquet", write_json(out / "sweep.json", summary)]
     if figures and len(ok):
         from .sweep_plots import plot_sweep

@@ -6,11 +6,18 @@ from __future__ import annotations
 from ..io import atomic_path
 from ..plotting import subplots
 
-PANELS = (("force_on_N", "force at full current [N]"), ("force_off_N", "off-state force [N]"),
-          ("dynamic_range", "dynamic range [-]"), ("time_constant_s", "coil L/R [ms]"))
-MACHINE_PANELS = (("tub_rel_vertical_peak_mm", "peak tub vertical displacement [mm]"),
-                  ("tub_rel_lateral_peak_mm", "peak tub lateral displacement [mm]"),
-                  ("walking_final_mm", "walking at the end [mm]"), ("max_damper_force_N", "peak damper force [N]"))
+PANELS = (
+    ("force_on_N", "force at full current [N]"),
+    ("force_off_N", "off-state force [N]"),
+    ("dynamic_range", "dynamic range [-]"),
+    ("time_constant_s", "coil L/R [ms]"),
+)
+MACHINE_PANELS = (
+    ("tub_rel_vertical_peak_mm", "peak tub vertical displacement [mm]"),
+    ("tub_rel_lateral_peak_mm", "peak tub lateral displacement [mm]"),
+    ("walking_final_mm", "walking at the end [mm]"),
+    ("max_damper_force_N", "peak damper force [N]"),
+)
 
 
 def plot_sweep(table, parameters, out, kind="design") -> list:
@@ -27,8 +34,10 @@ def plot_sweep(table, parameters, out, kind="design") -> list:
         for key, rows in parts:
             rows = rows.sort_values(x)
             key = key if isinstance(key, tuple) else (key,)
-            name = ", ".join(f"{g} = {v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else f"{g} = {v}"
-                             for g, v in zip(groups, key))
+            name = ", ".join(
+                f"{g} = {v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else f"{g} = {v}"
+                for g, v in zip(groups, key)
+            )
             ax.plot(rows[x], rows[column] * scale, "o-", ms=3, label=name or None)
         ax.set_xlabel(x)
         ax.set_ylabel(label)
