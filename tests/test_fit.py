@@ -9,7 +9,7 @@ import pytest
 
 from mrdesign.cli import main
 from mrdesign.damper.boucwen import BoucWenParameters, simulate
-from mrdesign.errors import ConvergenceError, InputError
+from mrdesign.errors import FitConvergenceError, InputError
 from mrdesign.fit.grid import build_grid
 from mrdesign.fit.identify import FitOptions, identify, nrmse
 from mrdesign.fit.simulator import simulate_constant_command
@@ -139,7 +139,7 @@ def test_identifiability_correlation_matrix_is_consistent(identified):
 
 def test_non_convergence_raises_with_the_best_residual(synthetic):
     records, _ = synthetic
-    with pytest.raises(ConvergenceError, match="best weighted sum of squared NRMSE") as err:
+    with pytest.raises(FitConvergenceError, match="best weighted sum of squared NRMSE") as err:
         identify(records[:2], FitOptions(max_nfev=1, maxiter=1, popsize=3))
     assert err.value.history
 

@@ -178,7 +178,7 @@ class _BrokenMaterial:
 
 
 def test_solver_reports_failure_with_its_residual_history(default_geometry):
-    from mrdesign.errors import ConvergenceError
+    from mrdesign.errors import NewtonDivergenceError
 
     solver, coil = _linear_solver(default_geometry)
     broken = Solver(
@@ -193,10 +193,10 @@ def test_solver_reports_failure_with_its_residual_history(default_geometry):
         },
         order=1,
     )
-    with pytest.raises(ConvergenceError, match="relative residual history") as err:
+    with pytest.raises(NewtonDivergenceError, match="relative residual history") as err:
         broken.solve(coil * 5.0)
     assert len(err.value.history) >= 2 and err.value.history[0] == 1.0
-    with pytest.raises(ConvergenceError, match="did not reach"):
+    with pytest.raises(NewtonDivergenceError, match="did not reach"):
         solver.solve(coil, max_iter=0, rtol=1e-30)
 
 

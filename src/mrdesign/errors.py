@@ -52,3 +52,13 @@ class ConvergenceError(MrDesignError, RuntimeError):
         self.history = list(history)
         trail = ", ".join(f"{r:.3e}" for r in self.history)
         super().__init__(f"{message}; relative residual history: [{trail}]")
+
+
+class NewtonDivergenceError(ConvergenceError):
+    """Newton's method of a field solve (magnetostatic or one transient step) did not converge; ``history``
+    holds its relative residuals."""
+
+
+class FitConvergenceError(ConvergenceError):
+    """A least-squares stage of the Bouc–Wen identification did not converge; ``history`` holds its last
+    costs (weighted sums of squared NRMSE)."""

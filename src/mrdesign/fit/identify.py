@@ -50,7 +50,7 @@ from scipy.optimize import differential_evolution, least_squares
 
 from ..damper.boucwen import BoucWenParameters
 from ..damper.electrics import CurrentDriver, linearising_driver
-from ..errors import ConvergenceError, InputError
+from ..errors import ConvergenceError, FitConvergenceError, InputError
 from .grid import START_SUBSTEPS, TestGrid, build_grid
 from .simulator import LAW_ORDER, simulate_command
 
@@ -329,7 +329,7 @@ def _check_converged(ls, history, what):
     if finite and (ls.status > 0 or stationary):
         return
     best = min(history) if history else float("nan")
-    raise ConvergenceError(
+    raise FitConvergenceError(
         f"{what} did not converge ({ls.message}); best weighted sum of squared NRMSE "
         f"{best:.3e} after {ls.nfev} evaluations",
         history=history[-20:],

@@ -39,7 +39,7 @@ import numpy as np
 import scipy.sparse as sp
 import skfem
 
-from ..errors import ConvergenceError, InputError
+from ..errors import InputError, NewtonDivergenceError
 from ..materials import LinearMaterial
 from .linalg import TangentSolver, UpperMatrix, UpperPattern, serial_blas
 
@@ -387,9 +387,11 @@ class Solver:
         reuse = False  # a chord step next (the last factorisation reused); see CHORD_CONTRACTION
         while not res <= rtol:  # also catches a NaN residual
             if not np.isfinite(res):
-                raise ConvergenceError("the residual is not finite (a material returned NaN or inf?)", report.residuals)
+                raise NewtonDivergenceError(
+                    "the residual is not finite (a material returned NaN or inf?)", report.residuals
+                )
             if report.iterations >= max_iter:
-                raise ConvergenceError(f"Newton did not reach rtol={rtol:g} in {max_iter} steps", report.residuals)
+                raise NewtonDivergenceError(f"Newton did not reach rtol={rtol:g} in {max_iter} steps", report.residuals)
             chord = reuse and self.linear_solver.has_factor
             if not chord:
                 t = time.perf_counter()
@@ -443,7 +445,9 @@ class Solver:
                 alpha *= 0.5
             if not norm_try < norm:
                 report.residuals.append(norm_try / np.linalg.norm(load[free]))
-                raise ConvergenceError("line search found no decrease of the residual (stagnation)", report.residuals)
+                raise NewtonDivergenceError(
+                    "line search found no decrease of the residual (stagnation)", report.residuals
+                )
             return alpha, R_try
 
         lo, g_lo, R_lo = 0.0, g0, None  # largest α known to be short of the minimum
@@ -476,7 +480,7 @@ class Solver:
             if not np.isfinite(g)
             else "no lower energy along the Newton step (stagnation)"
         )
-        raise ConvergenceError(f"line search failed: {reason}", report.residuals)
+        raise NewtonDivergenceError(f"line search failed: {reason}", report.residuals)
 
     def _p1_start(self, J, report) -> np.ndarray:
         """P2 starting guess: the P1 solution on the same mesh (to a loose tolerance), as a P2 field."""
@@ -487,7 +491,7 @@ class Solver:
         j = J if J.ndim == 1 else np.sum(J * self.weight, axis=1) / np.sum(self.weight, axis=1)
         try:
             p1 = self._p1.solve(j, rtol=P1_START_RTOL)
-        except ConvergenceError:  # P2 from zero can still succeed
+        except NewtonDivergenceError:  # P2 from zero can still succeed
             report.start, report.seconds_start = "zero", time.perf_counter() - t
             return np.zeros(self.n_dofs)
         report.start, report.start_iterations = "p1", p1.report.iterations

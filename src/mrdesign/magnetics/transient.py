@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ConvergenceError, InputError
+from ..errors import InputError, NewtonDivergenceError
 from .linalg import TangentSolver, UpperMatrix, serial_blas
 
 
@@ -313,7 +313,9 @@ class TransientSolver:
             di = (-C - c * float(g[free] @ x)) / (c * float(g[free] @ y) + resistance)
             A[free] += x + di * y
             i += di
-        raise ConvergenceError(f"transient step of {h:.3g} s did not converge in {max_iter} Newton steps", residuals)
+        raise NewtonDivergenceError(
+            f"transient step of {h:.3g} s did not converge in {max_iter} Newton steps", residuals
+        )
 
 
 def rise_time(t_s, values, fraction: float) -> float:
