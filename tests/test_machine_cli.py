@@ -3,6 +3,7 @@
 import json
 
 import pandas as pd
+import pytest
 
 from mrdesign.cli import main
 from mrdesign.machine.config import REFERENCE_MACHINE
@@ -73,3 +74,20 @@ def test_machine_takes_a_damper_file(tmp_path, capsys):
         assert main(["machine", "--duration", "3", "--no-figures", "--json", "--out", str(out)] + extra) == 0
         forces.append(json.loads(capsys.readouterr().out)["max_damper_force_N"][0])
     assert forces[1] > 3 * forces[0]
+
+
+@pytest.mark.parametrize(
+    "argv, option",
+    [
+        (["--noise", "stroke_m=1e-3"], "--noise"),  # a passive run has no sensor to add noise to
+        (["--delay", "3"], "--delay"),
+        (["--gains", "gains.toml"], "--gains"),
+        (["--control-rate", "500"], "--control-rate"),
+        (["--controller", "pi", "--voltage", "1.0"], "--voltage"),  # the controller sets the command
+    ],
+)
+def test_an_option_the_run_would_ignore_is_refused(tmp_path, capsys, argv, option):
+    assert main(["machine", "--duration", "1", "--out", str(tmp_path / "m"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert option in err and "Traceback" not in err
+    assert not (tmp_path / "m").exists()

@@ -121,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
                 else {}
             ),
         )
+    _check_no_ignored_options(args, controlled)
     check_outputs(folders=[(args.out, "--out"), (args.cache if args.geometry else None, "--cache")])
     if args.geometry:
         say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr))
@@ -179,6 +180,28 @@ def run(args: argparse.Namespace) -> int:
     summary["seconds_total"] = time.perf_counter() - start
     print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
     return 0
+
+
+# options that only a sampled controller uses, with their defaults
+_CONTROLLER_OPTIONS = {"noise": None, "delay": 0, "seed": 0, "gains": None, "control_rate": 1000.0, "jobs": 2}
+
+
+def _check_no_ignored_options(args, controlled: bool) -> None:
+    """Refuse an option the run would silently ignore (sensor noise on a passive run, a voltage under a controller)."""
+    if controlled:
+        if args.voltage != 0.0:
+            raise InputError(
+                "a controller sets the command: --voltage is for passive runs", source="command line", field="--voltage"
+            )
+        return
+    for name, default in _CONTROLLER_OPTIONS.items():
+        if getattr(args, name) != default:
+            option = "--" + name.replace("_", "-")
+            raise InputError(
+                "only with --controller or --compare (a constant --voltage has no controller to use it)",
+                source="command line",
+                field=option,
+            )
 
 
 def run_controlled(args, cfg) -> int:
