@@ -182,3 +182,12 @@ def test_machine_scenario_sweep(tmp_path):
     )
     assert t.loc[0, "walking_final_mm"] == pytest.approx(summary["walking"]["final_distance_mm"], rel=1e-9)
     assert (tmp_path / "out" / "sweep.png").is_file()
+
+
+def test_an_address_without_a_scheduler_is_a_clear_input_error():
+    from mrdesign.errors import InputError
+    from mrdesign.pipeline.sweep import connect
+
+    with pytest.raises(InputError, match="no Dask scheduler answers") as info:
+        connect("tcp://127.0.0.1:1")  # port 1: nothing listens there
+    assert info.value.field == "scheduler"

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -427,22 +426,9 @@ def _client(scheduler, n_workers):
     """(client or None, cleanup) for a scheduler spec as in :func:`mrdesign.pipeline.sweep.run_sweep`."""
     if scheduler == "in-process":
         return None, lambda: None
-    from distributed import Client, LocalCluster
+    from .sweep import connect
 
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=n_workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            host="127.0.0.1",
-        )
-        client = Client(cluster)
-        return client, lambda: (client.close(), cluster.close())
-    if isinstance(scheduler, str):
-        client = Client(scheduler)
-        return client, client.close
-    return scheduler, lambda: None
+    return connect(scheduler, n_workers)
 
 
 def write_optimum(result: OptimumResult, study: Study, out) -> list:

@@ -497,22 +497,9 @@ def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
 
 def _run_distributed(scheduler, n_workers, tasks, finished):
     """Submit the points to a Dask cluster and hand each result to ``finished`` as it arrives."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import as_completed
 
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=n_workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            host="127.0.0.1",
-        )
-        client = Client(cluster)
-    elif isinstance(scheduler, str):
-        client = Client(scheduler)
-    else:
-        client = scheduler
+    client, cleanup = connect(scheduler, n_workers)
     try:
         futures = {
             client.submit(function, *args, pure=False, key=f"mrdesign-point-{i}-{time.time_ns()}"): i
@@ -526,10 +513,41 @@ def _run_distributed(scheduler, n_workers, tasks, finished):
                 row = {"status": "error", "error": f"{type(exc).__name__}: {exc}", "seconds": float("nan")}
             finished(i, row)
     finally:
-        if client is not scheduler:
-            client.close()
-        if cluster is not None:
-            cluster.close()
+        cleanup()
+
+
+def connect(scheduler, n_workers=None):
+    """(Dask client, cleanup) for a scheduler spec: None for a local cluster of ``n_workers`` processes (one per
+    core by default), an address such as ``tcp://host:8786``, or a Client (left open by the cleanup).
+
+    Raises
+    ------
+    InputError
+        If no scheduler answers at the address (``field="scheduler"``).
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=n_workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            host="127.0.0.1",
+        )
+        client = Client(cluster)
+        return client, lambda: (client.close(), cluster.close())
+    if isinstance(scheduler, str):
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise InputError(
+                f"no Dask scheduler answers at {scheduler!r} ({exc}); start one (dask scheduler) or give its "
+                "address as tcp://HOST:PORT",
+                field="scheduler",
+            ) from None
+        return client, client.close
+    return scheduler, lambda: None
 
 
 def _label(point: dict) -> str:
