@@ -110,6 +110,9 @@ def test_compare_and_plots(chain):
         (lambda: md.force_velocity_map("washer", velocities_m_s=[20.0]), "velocities_m_s"),
         (lambda: md.simulate_machine(controller="fuzzy"), "controllers"),
         (lambda: md.compare(controllers=("off", "off")), "controllers"),
+        (lambda: md.simulate_machine(controller="pi", duration_s=1e7), "duration_s"),  # 656 GiB of history otherwise
+        (lambda: md.simulate_machine(controller="pi", control_rate_Hz=0.0), "control_rate_Hz"),
+        (lambda: md.simulate_machine(bearing="ball"), "bearing"),
         (lambda: md.load_design("no-such-design"), None),
     ],
 )

@@ -23,9 +23,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ..errors import InputError
 from ..damper.electrics import CurrentDriver
 from ..io import read_toml
-from ..machine.simulate import DEFAULT_RTOL
+from ..machine.simulate import DEFAULT_OUTPUT_RATE, DEFAULT_RTOL
 
 QUANTITIES = {
     "tub_lateral_m": "tub lateral displacement [mm]",
@@ -178,6 +179,24 @@ def run_case(case: Case):
     return table, summary
 
 
+def check_case(case: Case) -> None:
+    """Check a case's run settings (ranges and sample budgets of :func:`mrdesign.machine.config.check_run_options`)
+    and its bearing; raises :class:`~mrdesign.errors.InputError` naming the setting."""
+    from ..machine.config import check_run_options
+    from ..machine.model import BEARINGS
+
+    if case.bearing not in BEARINGS:
+        raise InputError(f"must be one of {', '.join(BEARINGS)}, got {case.bearing!r}", field="bearing")
+    check_run_options(
+        duration_s=case.duration_s,
+        output_rate_Hz=DEFAULT_OUTPUT_RATE,
+        control_rate_Hz=case.control_rate_Hz,
+        rtol=case.rtol,
+        seed=case.seed,
+        delay_samples=case.delay_samples,
+    )
+
+
 def run_cases(cases, jobs: int = 2) -> dict:
     """Run cases, ``jobs`` at a time in separate processes; {controller name: (table, summary)}.
 
@@ -185,6 +204,8 @@ def run_cases(cases, jobs: int = 2) -> dict:
     or interrupted (an exception here, Ctrl-C included, terminates them before it propagates).
     """
     cases = list(cases)
+    for case in cases:  # every setting checked here, before any work or worker process
+        check_case(case)
     if jobs <= 1 or len(cases) == 1:
         outputs = [run_case(c) for c in cases]
     else:
