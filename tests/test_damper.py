@@ -301,3 +301,16 @@ def test_calibrated_driver_round_trips_and_linearises():
         linearising_driver([0.0, 1.0, 2.0], [0.0, 900.0, 800.0], CurrentDriver())
     with pytest.raises(InputError, match="calibration"):
         CurrentDriver(calibration_V=(0.0, 1.0, 2.0), calibration_A=(0.0, 1.5, 2.0))  # ends at 2 V, not 2.25 V
+
+
+def test_a_test_grid_too_large_is_refused_before_the_fem(tmp_path, capsys, monkeypatch):
+    import mrdesign.gapfield as gapfield_module
+
+    def no_fem(*args, **kwargs):
+        raise AssertionError("the FEM ran before the options were checked")
+
+    monkeypatch.setattr(gapfield_module, "PistonModel", no_fem)
+    argv = ["map", "--amplitudes", "0.001:0.02:0.0001", "--frequencies", "0.5:50:0.01", "--out", str(tmp_path / "m")]
+    assert main(argv) == 2  # 5 x 191 x 4951 = 4.7 million tests
+    err = capsys.readouterr().err
+    assert "--frequencies" in err and "4728205 tests" in err

@@ -16,6 +16,7 @@ from ..damper.design import DamperDesign
 from ..damper.figures import plot_force_velocity, plot_virtual_tests
 from ..damper.maps import check_grid
 from ..damper.response import force_step
+from ..damper.virtual_tests import check_test_count
 from .fem import DEFAULT_GEOMETRY
 
 # The datasheet test points of the RD-1005-3 (LORD product bulletin): peak-to-peak force at 5 cm/s, 1 A and
@@ -101,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     )
     amplitudes = _option_grid(args.amplitudes, "--amplitudes", "m", 1e-6, design.hydraulics.stroke_m / 2)
     frequencies = _option_grid(args.frequencies, "--frequencies", "Hz", 1e-3, 200.0)
+    check_test_count(test_currents.size, amplitudes.size, frequencies.size)  # before the FEM
     if args.format == "parquet":
         _require_parquet()
     cache = None if args.cache.lower() == "none" else check_output_folder(args.cache, "--cache")

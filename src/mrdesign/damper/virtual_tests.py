@@ -22,6 +22,21 @@ from .hydraulics import MRDamper
 from .maps import check_grid
 
 
+MAX_TESTS = 2000
+"""Largest number of virtual tests in one table (currents × amplitudes × frequencies)."""
+
+
+def check_test_count(n_currents: int, n_amplitudes: int, n_frequencies: int) -> None:
+    """Refuse a test table of more than :data:`MAX_TESTS` tests (every combination of the three grids)."""
+    n_tests = n_currents * n_amplitudes * n_frequencies
+    if n_tests > MAX_TESTS:
+        raise InputError(
+            f"{n_currents} currents x {n_amplitudes} amplitudes x {n_frequencies} frequencies make {n_tests} "
+            f"tests; at most {MAX_TESTS} (each takes a fraction of a second)",
+            field="frequencies",
+        )
+
+
 @dataclass(frozen=True)
 class SineTest:
     """One sinusoidal test.
@@ -181,6 +196,7 @@ def virtual_test_table(
     currents = check_grid(currents_A, "currents", "A", 0.0, design.driver.current_max_A)
     amplitudes = check_grid(amplitudes_m, "amplitudes", "m", 1e-6, design.hydraulics.stroke_m / 2)
     frequencies = check_grid(frequencies_Hz, "frequencies", "Hz", 1e-3, 200.0)
+    check_test_count(currents.size, amplitudes.size, frequencies.size)
     if damper is None:
         damper = MRDamper.from_design(design, currents, cache_dir=cache_dir)
     frames = []
