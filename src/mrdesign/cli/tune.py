@@ -107,10 +107,15 @@ def run(args: argparse.Namespace) -> int:
         staged = outputs.staging / out.name
         files = outputs.final(
             [
-                write_text(staged, tuned_gains_text(result, gains_path.read_text(), str(gains_path))),
+                write_text(staged, tuned_gains_text(result, gains_path.read_text(), args.gains or "shipped gains")),
                 write_json(
                     staged.with_suffix(".json"),
-                    {**result.summary(), "gains_file": str(gains_path), "machine": args.machine, "damper": args.damper},
+                    {
+                        **result.summary(),
+                        "gains_file": args.gains or "shipped",
+                        "machine": args.machine,
+                        "damper": args.damper,
+                    },
                 ),
             ]
         )
