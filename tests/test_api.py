@@ -202,3 +202,9 @@ def test_the_meta_test_can_fail():
 
     with pytest.raises(AssertionError):
         test_every_public_function_documents_its_arguments_and_result(undocumented)
+
+
+def test_the_package_re_exports_exactly_the_api():
+    # mrdesign/__init__.py lists the API's names to load it lazily; the two lists must not drift apart
+    assert sorted(md._API) == sorted(api.__all__)
+    assert all(getattr(md, name) is getattr(api, name) for name in api.__all__)
