@@ -208,3 +208,16 @@ def test_the_package_re_exports_exactly_the_api():
     # mrdesign/__init__.py lists the API's names to load it lazily; the two lists must not drift apart
     assert sorted(md._API) == sorted(api.__all__)
     assert all(getattr(md, name) is getattr(api, name) for name in api.__all__)
+
+
+def test_fit_design_is_the_cached_chain_with_eta_from_the_step_response(tmp_path, monkeypatch):
+    from mrdesign.damper.response import force_step
+
+    damper = md.fit_design("washer", cache_dir=tmp_path)
+    # the command filter is the damper's own (transient magnetics), not the default of a constant-command fit
+    assert damper.eta == pytest.approx(force_step(md.load_design("washer")).eta_per_s, rel=1e-9)
+    assert damper.eta != md.FitOptions().eta
+    import mrdesign.fit.chain as chain
+
+    monkeypatch.setattr(chain, "design_tests", lambda *a, **k: pytest.fail("refitted instead of reading the cache"))
+    assert md.fit_design("washer", cache_dir=tmp_path) == damper

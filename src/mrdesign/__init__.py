@@ -34,6 +34,7 @@ _API = (
     "PistonFieldResult",
     "compare",
     "fit_bouc_wen",
+    "fit_design",
     "force_velocity_map",
     "load_design",
     "load_machine",

@@ -61,6 +61,7 @@ __all__ = [
     "PistonFieldResult",
     "compare",
     "fit_bouc_wen",
+    "fit_design",
     "force_velocity_map",
     "load_design",
     "load_machine",
@@ -425,6 +426,35 @@ def fit_bouc_wen(
         force_offset=force_offset_N,
         sensor_offset_warning=not virtual,
     )
+
+
+def fit_design(design, cache_dir=None) -> BoucWenParameters:
+    """The design chain in one call: FEM → maps → 20 virtual tests → Bouc–Wen fit, with the command filter η
+    from the damper's transient step response (what ``mrdesign machine --geometry`` runs).
+
+    Parameters
+    ----------
+    design : path or str
+        A design TOML file or a shipped design's name (the cache is keyed on the file's content).
+    cache_dir : path, optional
+        Cache folder of FEM tables and fitted dampers: a second call with the same design reads the fit back
+        (default: a temporary folder, nothing kept).
+
+    Returns
+    -------
+    BoucWenParameters
+        The fitted damper, command range [V] of the design's driver, ready for :func:`simulate_machine`.
+    """
+    import tempfile
+
+    from .fit.chain import fitted_damper
+
+    if isinstance(design, DamperDesign):
+        raise InputError("give the design's file or shipped name (the fit is cached on its content)", field="design")
+    if cache_dir is not None:
+        return BoucWenParameters.from_toml(fitted_damper(design, cache_dir))
+    with tempfile.TemporaryDirectory(prefix="mrdesign-fit-") as folder:
+        return BoucWenParameters.from_toml(fitted_damper(design, folder))
 
 
 # --- machine and control -------------------------------------------------------------------------------------
