@@ -70,9 +70,13 @@ def test_every_tutorial_has_code_that_runs():
 def test_page_code_runs(page, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     namespace = {"__name__": "__docs__"}
+    ran = 0
     for line, info, code in code_blocks(page.read_text("utf-8")):
         if runnable(info):
             exec(compile(code, f"{page.relative_to(ROOT)}:{line + 1}", "exec"), namespace)  # noqa: S102
+            ran += 1
+    assert ran >= 1, f"{page}: no runnable python block ran"
+    assert set(namespace) - {"__name__", "__builtins__"}, "the page's code defined nothing"
 
 
 def test_site_builds_with_warnings_as_errors(tmp_path):

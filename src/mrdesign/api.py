@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from . import _API
 from .control.compare import Case, damper_of, machine_of, markdown, metrics, run_cases
 from .control.library import NAMES as CONTROLLERS
 from .damper.boucwen import BoucWenParameters
@@ -47,32 +48,7 @@ from .machine.simulate import DEFAULT_RTOL
 from .magnetics.piston import DEFAULT_ORDER, PistonFieldResult, PistonModel
 from .magnetics.tables import sweep_table
 
-__all__ = [
-    "BoucWenParameters",
-    "Comparison",
-    "DamperDesign",
-    "DamperMap",
-    "FieldSweep",
-    "FitOptions",
-    "FitResult",
-    "ForceStep",
-    "MachineConfig",
-    "MachineRun",
-    "PistonFieldResult",
-    "compare",
-    "fit_bouc_wen",
-    "fit_design",
-    "force_velocity_map",
-    "load_design",
-    "load_machine",
-    "read_tests",
-    "run_pipeline",
-    "simulate_machine",
-    "solve_field",
-    "step_response",
-    "sweep_field",
-    "virtual_tests",
-]
+__all__ = list(_API)  # the names are listed once, in mrdesign/__init__.py, which loads this module lazily
 
 DEFAULT_VELOCITIES_M_S = np.linspace(-0.25, 0.25, 41)
 """Rod velocities of a default force–velocity map [m/s]."""

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,13 +73,14 @@ class Problems:
         raise error
 
 
-class Field:
+class Field(ABC):
     """Base of the field specifications; each has a ``default``, :data:`REQUIRED` when the key must be given."""
 
     default = REQUIRED
 
-    def check(self, value, name, problems: Problems):  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def check(self, value, name, problems: Problems):
+        """The checked value of key ``name``; a bad value adds its problem to ``problems`` (the result then unused)."""
 
 
 _SHAPES = {

@@ -178,7 +178,7 @@ class Controller:
     def command(self, sensors) -> np.ndarray:
         """The raw command [V] per damper, before the clip to the command range."""
         if self.law is None:
-            raise NotImplementedError("a Controller subclass gives a compiled law or overrides command()")
+            raise TypeError(f"{type(self).__name__} has no compiled law and does not override command()")
         signals = _signals(sensors, self.needs_force)
         law, par, state = self.compiled_law(signals.shape[1])
         out = np.empty(signals.shape[1])

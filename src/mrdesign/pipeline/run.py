@@ -164,7 +164,9 @@ def _grid_field(source, name):
     return Custom(function=lambda value: _grid(value, source, name), default=OMIT)
 
 
-def _file_field(pipeline_path: Path):
+def _file_field(pipeline_path: Path, default=OMIT):
+    """A file named relative to ``pipeline_path``'s folder, resolved and checked to exist."""
+
     def check(value):
         if not isinstance(value, str):
             raise InputError(f"must be a file name (relative to this file), got {value!r}")
@@ -173,7 +175,7 @@ def _file_field(pipeline_path: Path):
             raise InputError(f"file not found: {file}")
         return str(file)
 
-    return Custom(function=check, default=OMIT)
+    return Custom(function=check, default=default)
 
 
 def _cases(value):

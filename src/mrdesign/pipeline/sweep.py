@@ -46,18 +46,11 @@ MAX_POINTS = 100000
 
 def _machine_fields(sweep_path: Path) -> dict:
     """The ``[machine]`` table of a machine sweep: files relative to the sweep file, run settings."""
-
-    def file(value):
-        if not isinstance(value, str):
-            raise InputError(f"must be a file name (relative to this file), got {value!r}")
-        resolved = (sweep_path.parent / value).resolve()
-        if not resolved.is_file():
-            raise InputError(f"file not found: {resolved}")
-        return str(resolved)
+    from .run import _file_field
 
     return {
-        "file": Custom(function=file, default=None),
-        "damper": Custom(function=file, default=None),
+        "file": _file_field(sweep_path, default=None),
+        "damper": _file_field(sweep_path, default=None),
         "duration_s": Number("s", low=0, high=3600, low_open=True, default=None),
         "bearing": Choice(options=("revolute", "composite"), default="revolute"),
         "rtol": Number("-", low=1e-12, high=1e-2, default=1e-7),
