@@ -32,9 +32,11 @@ SHARED = {"errors", "io", "schema", "plotting"}
 
 
 def stage_of(module: str) -> str:
-    """The stage a module belongs to; ``__init__`` for the package root and its attributes (``__version__``)."""
+    """The stage a module belongs to; ``__init__`` for the package root and its attributes (``__version__``,
+    ``_API``)."""
     stage = module.split(".")[1] if "." in module else "__init__"
-    return "__init__" if stage.startswith("__") and stage != "__main__" else stage
+    is_module = (PACKAGE / f"{stage}.py").is_file() or (PACKAGE / stage).is_dir()
+    return stage if is_module else "__init__"
 
 
 def imports(path: Path):
