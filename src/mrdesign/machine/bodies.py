@@ -55,39 +55,76 @@ def inertia_about(mass_points, positions, J_out):
 
 
 @njit(cache=True)
-def solve_dense(A, b, n):
-    """Solve A[:n, :n] x = b[:n] in place by Gaussian elimination with partial pivoting; x is left in ``b``.
+def solve_spd(A, b, n):
+    """Solve A[:n, :n] x = b[:n] for a symmetric positive definite A by Cholesky factorisation; x is left in ``b``.
 
-    ``A`` is overwritten. Small systems only (n <= 20): the tub (6), or the constrained tub–drum pair (16).
+    Only the lower triangle of ``A`` is read, and it is overwritten by the factor. Small systems only (the Schur
+    complement of the constrained tub–drum pair, n = 4).
     """
-    for k in range(n):
-        p = k
-        big = abs(A[k, k])
-        for i in range(k + 1, n):
-            if abs(A[i, k]) > big:
-                big, p = abs(A[i, k]), i
-        if p != k:
-            for j in range(n):
-                A[k, j], A[p, j] = A[p, j], A[k, j]
-            b[k], b[p] = b[p], b[k]
-        inv = 1.0 / A[k, k]
-        for i in range(k + 1, n):
-            f = A[i, k] * inv
-            if f != 0.0:
-                for j in range(k + 1, n):
-                    A[i, j] -= f * A[k, j]
-                b[i] -= f * b[k]
-    for k in range(n - 1, -1, -1):
-        s = b[k]
-        for j in range(k + 1, n):
-            s -= A[k, j] * b[j]
-        b[k] = s / A[k, k]
+    for j in range(n):
+        d = A[j, j]
+        for k in range(j):
+            d -= A[j, k] * A[j, k]
+        d = np.sqrt(d)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
+    for i in range(n):  # L w = b
+        s = b[i]
+        for k in range(i):
+            s -= A[i, k] * b[k]
+        b[i] = s / A[i, i]
+    for i in range(n - 1, -1, -1):  # Lᵀ x = w
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= A[k, i] * b[k]
+        b[i] = s / A[i, i]
 
 
 def point_inertia(mass, s) -> np.ndarray:
     """Inertia [kg m²] of a point mass ``mass`` [kg] at ``s`` [m] about the origin, (3, 3)."""
     s = np.asarray(s, float)
     return mass * (np.dot(s, s) * np.eye(3) - np.outer(s, s))
+
+
+@njit(cache=True)
+def spatial_factor(mass, c, J):
+    """The parts of :func:`spatial_solve` that depend on the body only (mass [kg], first moment ``c`` [kg m], inertia
+    ``J`` about the reference point [kg m²]): 1/m, c, and the cofactors of J_G with 1/det J_G. Factor once, then
+    :func:`spatial_apply` solves for any number of loads (the constrained pair has five per body)."""
+    cx, cy, cz = c[0], c[1], c[2]
+    im = 1.0 / mass
+    a00 = J[0, 0] - (cy * cy + cz * cz) * im
+    a11 = J[1, 1] - (cx * cx + cz * cz) * im
+    a22 = J[2, 2] - (cx * cx + cy * cy) * im
+    a01 = J[0, 1] + cx * cy * im
+    a02 = J[0, 2] + cx * cz * im
+    a12 = J[1, 2] + cy * cz * im
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    idet = 1.0 / (a00 * c00 + a01 * c01 + a02 * c02)
+    return im, cx, cy, cz, c00, c01, c02, c11, c12, c22, idet
+
+
+@njit(cache=True)
+def spatial_apply(S, f, mo):
+    """(A, ω̇) of a body factored by :func:`spatial_factor` under force ``f`` [N] and moment ``mo`` [N m] (body frame)."""
+    im, cx, cy, cz, c00, c01, c02, c11, c12, c22, idet = S
+    r0 = mo[0] - (cy * f[2] - cz * f[1]) * im
+    r1 = mo[1] - (cz * f[0] - cx * f[2]) * im
+    r2 = mo[2] - (cx * f[1] - cy * f[0]) * im
+    w0 = (c00 * r0 + c01 * r1 + c02 * r2) * idet
+    w1 = (c01 * r0 + c11 * r1 + c12 * r2) * idet
+    w2 = (c02 * r0 + c12 * r1 + c22 * r2) * idet
+    A = ((f[0] + cy * w2 - cz * w1) * im, (f[1] + cz * w0 - cx * w2) * im, (f[2] + cx * w1 - cy * w0) * im)
+    return A, (w0, w1, w2)
 
 
 @njit(cache=True)
@@ -109,29 +146,7 @@ def spatial_solve(mass, c, J, f, mo):
     f, mo : 3-tuples
         Force [N] and moment about the reference point [N m], body frame.
     """
-    cx, cy, cz = c[0], c[1], c[2]
-    im = 1.0 / mass
-    a00 = J[0, 0] - (cy * cy + cz * cz) * im
-    a11 = J[1, 1] - (cx * cx + cz * cz) * im
-    a22 = J[2, 2] - (cx * cx + cy * cy) * im
-    a01 = J[0, 1] + cx * cy * im
-    a02 = J[0, 2] + cx * cz * im
-    a12 = J[1, 2] + cy * cz * im
-    r0 = mo[0] - (cy * f[2] - cz * f[1]) * im
-    r1 = mo[1] - (cz * f[0] - cx * f[2]) * im
-    r2 = mo[2] - (cx * f[1] - cy * f[0]) * im
-    c00 = a11 * a22 - a12 * a12
-    c01 = a02 * a12 - a01 * a22
-    c02 = a01 * a12 - a02 * a11
-    c11 = a00 * a22 - a02 * a02
-    c12 = a01 * a02 - a00 * a12
-    c22 = a00 * a11 - a01 * a01
-    idet = 1.0 / (a00 * c00 + a01 * c01 + a02 * c02)
-    w0 = (c00 * r0 + c01 * r1 + c02 * r2) * idet
-    w1 = (c01 * r0 + c11 * r1 + c12 * r2) * idet
-    w2 = (c02 * r0 + c12 * r1 + c22 * r2) * idet
-    A = ((f[0] + cy * w2 - cz * w1) * im, (f[1] + cz * w0 - cx * w2) * im, (f[2] + cx * w1 - cy * w0) * im)
-    return A, (w0, w1, w2)
+    return spatial_apply(spatial_factor(mass, c, J), f, mo)
 
 
 @njit(cache=True)
@@ -142,13 +157,14 @@ def constrained_solve(mt, ct, Jt, md, cd, Jd, q, jac, rhs_c, n_c, S, Y, out):
     Y = M⁻¹Jᵀ, (J Y) λ = J a0 − rhs_c, ν̇ = a0 − Y λ. ``q`` holds (f_t, m_t, f_d, m_d) (12,), ``jac`` the rows
     ∂Φ̇/∂ν (n_c, 12); ``S`` (≥ n_c × n_c) and ``Y`` (≥ 12 × n_c) are scratch; ``out`` receives (ν̇ (12), λ (n_c)).
     """
-    At, wt = spatial_solve(mt, ct, Jt, (q[0], q[1], q[2]), (q[3], q[4], q[5]))
-    Ad, wd = spatial_solve(md, cd, Jd, (q[6], q[7], q[8]), (q[9], q[10], q[11]))
+    St, Sd = spatial_factor(mt, ct, Jt), spatial_factor(md, cd, Jd)
+    At, wt = spatial_apply(St, (q[0], q[1], q[2]), (q[3], q[4], q[5]))
+    Ad, wd = spatial_apply(Sd, (q[6], q[7], q[8]), (q[9], q[10], q[11]))
     for i in range(3):
         out[i], out[3 + i], out[6 + i], out[9 + i] = At[i], wt[i], Ad[i], wd[i]
     for k in range(n_c):
-        a1, w1 = spatial_solve(mt, ct, Jt, (jac[k, 0], jac[k, 1], jac[k, 2]), (jac[k, 3], jac[k, 4], jac[k, 5]))
-        a2, w2 = spatial_solve(md, cd, Jd, (jac[k, 6], jac[k, 7], jac[k, 8]), (jac[k, 9], jac[k, 10], jac[k, 11]))
+        a1, w1 = spatial_apply(St, (jac[k, 0], jac[k, 1], jac[k, 2]), (jac[k, 3], jac[k, 4], jac[k, 5]))
+        a2, w2 = spatial_apply(Sd, (jac[k, 6], jac[k, 7], jac[k, 8]), (jac[k, 9], jac[k, 10], jac[k, 11]))
         for i in range(3):
             Y[i, k], Y[3 + i, k], Y[6 + i, k], Y[9 + i, k] = a1[i], w1[i], a2[i], w2[i]
     lam = out[12 : 12 + n_c]
@@ -157,12 +173,12 @@ def constrained_solve(mt, ct, Jt, md, cd, Jd, q, jac, rhs_c, n_c, S, Y, out):
         for j in range(12):
             s += jac[k, j] * out[j]
         lam[k] = s
-        for m in range(n_c):
+        for m in range(k + 1):  # S = J M⁻¹ Jᵀ is symmetric positive definite: its lower triangle suffices
             acc = 0.0
             for j in range(12):
                 acc += jac[k, j] * Y[j, m]
             S[k, m] = acc
-    solve_dense(S, lam, n_c)
+    solve_spd(S, lam, n_c)
     for j in range(12):
         acc = 0.0
         for k in range(n_c):

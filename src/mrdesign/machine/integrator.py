@@ -253,11 +253,13 @@ NEWTON_MAX = 25
 
 
 @njit(cache=True)
-def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol):
+def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol, switching):
     """Solve the implicit stage equations z = base + hγ ż(z) of the dampers' Bouc–Wen z states in place.
 
     Newton's method on each damper's scalar equation (ż depends on its own z only, at the stage's explicit body
-    and damper states). Returns False if an iteration fails to converge.
+    and damper states). Also fills ``switching`` with the stage's switching functions (as
+    :func:`_switching_functions`; ẋ − ẏ from the last iterate, off by α/(c0 + c1) times the last Newton update, far
+    below the 1e-4·atol the iteration ends at). Returns False if an iteration fails to converge.
     """
     damper_motion(Yi, dampers, xs, xds)
     for i in range(nd):
@@ -266,7 +268,7 @@ def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol):
         tol = 1e-4 * atol[j]  # Newton converges quadratically: the error left is far smaller
         ok = False
         for _ in range(NEWTON_MAX):
-            zd, dzd, _ = damper_zdot(bw, Yi[j - 1], z, Yi[j + 1], xs[i], xds[i])
+            zd, dzd, rel = damper_zdot(bw, Yi[j - 1], z, Yi[j + 1], xs[i], xds[i])
             g = z - base[i] - hg * zd
             dg = 1.0 - hg * dzd
             if not dg > 0.0:
@@ -279,6 +281,8 @@ def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol):
         if not ok:
             return False
         Yi[j] = z
+        switching[2 * i] = rel
+        switching[2 * i + 1] = z
     return True
 
 
@@ -289,13 +293,9 @@ ARK_ORDER = np.argsort(ARK_C, kind="stable")  # stages by their abscissa (0, 0.1
 
 
 @njit(cache=True)
-def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out, known_motion=False):
-    """Per damper: the relative velocity ẋ − ẏ and z, whose sign changes are kinks of ż (Bouc–Wen's |·| terms).
-
-    ``known_motion``: the strokes and rates of ``Y`` are already in ``xs``, ``xds``.
-    """
-    if not known_motion:
-        damper_motion(Y, dampers, xs, xds)
+def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out):
+    """Per damper: the relative velocity ẋ − ẏ and z, whose sign changes are kinks of ż (Bouc–Wen's |·| terms)."""
+    damper_motion(Y, dampers, xs, xds)
     for i in range(nd):
         j = d0 + 3 * i
         out[2 * i] = damper_zdot(bw, Y[j], Y[j + 1], Y[j + 2], xs[i], xds[i])[2]
@@ -377,10 +377,9 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                         acc += ARK_AI[s, j] * K[j, jz]
                     base[m] = y[jz] + h * acc
                     Yi[jz] = base[m] + h * _G * K[s - 1, jz]  # Newton's start: the last stage's rate
-                if not _solve_hysteresis(Yi, base, h * _G, dampers, bw, xs, xds, d0, nd, atol):
+                if not _solve_hysteresis(Yi, base, h * _G, dampers, bw, xs, xds, d0, nd, atol, G[s]):
                     solved = False
                     break
-                _switching_functions(Yi, dampers, bw, xs, xds, d0, nd, G[s], True)
             rhs(min(t + ARK_C[s] * h, t_end), Yi, K[s], par, volts, ws, aux, False)
             stats[2] += 1
             if implicit:  # the stage's implicit rate as the stage equation defines it (consistent to round-off)
