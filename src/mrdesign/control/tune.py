@@ -147,7 +147,7 @@ def cost(measures: dict, reference: dict, weight: float) -> float:
     """J = D / D_off + W · A / A_off [-] (see the module docstring); J(reference) = 1 + W exactly."""
     return (
         measures["tub_peak_m"] / reference["tub_peak_m"]
-        + weight * measures["case_accel_rms_m_s2"] / reference["case_accel_rms_m_s2"]
+        + weight * (measures["case_accel_rms_m_s2"] / reference["case_accel_rms_m_s2"])  # (w a)/a need not be w
     )
 
 
