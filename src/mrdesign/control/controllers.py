@@ -27,7 +27,7 @@ from numba import njit
 
 from ..errors import InputError
 from ..machine.integrator import LAW_SIGNATURE, SIGNAL_ROWS
-from ..damper.kernel_cache import compiled, guard
+from ..damper.kernel_cache import KERNEL_OPTIONS, compiled, guard
 
 V_MAX = 2.25
 """Largest command voltage of the Spencer et al. 1997 damper [V]."""
@@ -78,7 +78,7 @@ def motion(sensors, signal: str) -> np.ndarray:
     raise InputError(f"unknown signal {signal!r}; allowed: {SIGNALS}", source="controller", field="signal")
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _measured(state, signals, row, n):
     """Write into ``signals[row]`` the motion relative to its first reading since the reset (zeroing it then)."""
     if state[row] == 0.0:

@@ -34,7 +34,7 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline
 from ..errors import ConvergenceError, InputError
 from ..io import read_toml
 from ..schema import AnyTable, Number, Problems, check_table
-from .kernel_cache import guard
+from .kernel_cache import KERNEL_OPTIONS, guard
 
 THESIS_FILE = Path(__file__).parent / "data" / "spencer1997.toml"
 
@@ -288,7 +288,7 @@ PACKED_ORDER = ("c0a", "c0b", "k0", "c1a", "c1b", "k1", "x0", "alpha_a", "alpha_
 """Order of the parameters in :meth:`BoucWenParameters.packed` (the compiled kernels' parameter vector)."""
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def hysteresis(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
     """The Spencer et al. (1997) internal dynamics at a fixed filtered command: the one compiled kernel.
 
@@ -329,7 +329,7 @@ def hysteresis(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
     return ydot, zdot, dzdot_drel, dzdot_dz
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def hysteresis_jacobian(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
     """ẏ [m/s], ż [m/s] and the Jacobian j11, j12, j21, j22 = ∂(ẏ, ż)/∂(y, z) [1/s] at a fixed command, from
     :func:`hysteresis` by the chain rule through ẏ (same arguments)."""
@@ -340,7 +340,7 @@ def hysteresis_jacobian(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
     return ydot, zdot, j11, j12, -dzr * j11, -dzr * j12 + dzz
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def damper_rates(bw, y, z, u, x, xdot, v):
     """(ẏ [m/s], ż [m/s], u̇ [V/s], F [N]) of one damper with the packed parameters ``bw`` (:data:`PACKED_ORDER`)
     at command ``v`` [V]; F > 0 resists a positive (extending) piston velocity."""
@@ -351,7 +351,7 @@ def damper_rates(bw, y, z, u, x, xdot, v):
     return ydot, zdot, -bw[13] * (u - v), c1 * ydot + bw[5] * (x - bw[6])
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def damper_zdot(bw, y, z, u, x, xdot):
     """ż [m/s], its derivative ∂ż/∂z [1/s] (through ẏ as well) and the relative velocity ẋ − ẏ [m/s], whose sign
     changes are kinks of ż, of one damper with the packed parameters ``bw`` at fixed x, ẋ, y, u."""
@@ -361,7 +361,7 @@ def damper_zdot(bw, y, z, u, x, xdot):
     return zdot, j22, xdot - ydot
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _rates_many(bw, y, z, u, x, xdot, v, out):
     for i in range(y.shape[0]):
         out[0, i], out[1, i], out[2, i], out[3, i] = damper_rates(bw, y[i], z[i], u[i], x[i], xdot[i], v[i])

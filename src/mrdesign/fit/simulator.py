@@ -27,7 +27,7 @@ from numba import njit
 
 from ..damper import boucwen
 from ..damper.boucwen import hysteresis_jacobian
-from ..damper.kernel_cache import guard, kernel_cache
+from ..damper.kernel_cache import KERNEL_OPTIONS, guard, kernel_cache
 
 GAMMA_ROS2 = 1.0 + 1.0 / np.sqrt(2.0)
 KERNEL_SOURCES = (Path(__file__), Path(boucwen.__file__))  # the loops inline the damper's Bouc–Wen kernel
@@ -187,8 +187,8 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
 
 
 with kernel_cache(KERNEL_SOURCES):  # cached with the sources they inline, read through the corrupt-entry guard
-    _ros2_lanes = guard(njit(cache=True)(_ros2_lanes))
-    _ros2_command_lanes = guard(njit(cache=True)(_ros2_command_lanes))
+    _ros2_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_lanes))
+    _ros2_command_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_command_lanes))
 
 LAW_ORDER = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta")
 

@@ -26,12 +26,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..damper.kernel_cache import KERNEL_OPTIONS
+
 from .rotation import add, cross, dot, mul, scale, sub, tmul
 
 N_COMPOSITE = 4  # constraint equations of the composite pair (3) and the drive (1)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _axis_point_row(n, d, rho_d, Rt, Rd, row):
     """Jacobian row of φ = n·d in the body-frame velocities (A_t, ω_t, A_d, ω_d) of tub and drum."""
     a = tmul(Rt, scale(-1.0, n))
@@ -42,7 +44,7 @@ def _axis_point_row(n, d, rho_d, Rt, Rd, row):
         row[i], row[3 + i], row[6 + i], row[9 + i] = a[i], b[i], c[i], e[i]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def composite_constraints(rt, Rt, vt, Wt, rd, Rd, vd, Wd, rear_z, front_z, th, thd, thdd, jac, gamma, phi, phi_t):
     """Constraint values, Jacobian and acceleration right-hand side of the composite bearing and the drive.
 
@@ -98,7 +100,7 @@ def composite_constraints(rt, Rt, vt, Wt, rd, Rd, vd, Wd, rear_z, front_z, th, t
         jac[3, i], jac[3, 3 + i], jac[3, 6 + i], jac[3, 9 + i] = 0.0, b[i], 0.0, e[i]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def radial_bearing(rt, Rt, vt, wt, rd, Rd, vd, Wd, station_z, stiffness, damping):
     """Radial spring-damper between the drum's axis point at ``station_z`` and the tub axis.
 

@@ -19,8 +19,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..damper.kernel_cache import KERNEL_OPTIONS
 
-@njit(cache=True)
+
+@njit(**KERNEL_OPTIONS)
 def spatial_mass(mass, c, J, M, row0):
     """Write the 6×6 body-frame mass matrix of a body into ``M[row0:row0+6, row0:row0+6]``.
 
@@ -42,7 +44,7 @@ def spatial_mass(mass, c, J, M, row0):
             M[row0 + 3 + i, row0 + j] = skew[i][j]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def inertia_about(mass_points, positions, J_out):
     """Add Σ m (|s|² I − s sᵀ) of point masses to ``J_out`` (3, 3) [kg m²]."""
     for k in range(mass_points.shape[0]):
@@ -54,7 +56,7 @@ def inertia_about(mass_points, positions, J_out):
                 J_out[i, j] += m * ((s2 if i == j else 0.0) - s[i] * s[j])
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def solve_spd(A, b, n):
     """Solve A[:n, :n] x = b[:n] for a symmetric positive definite A by Cholesky factorisation; x is left in ``b``.
 
@@ -90,7 +92,7 @@ def point_inertia(mass, s) -> np.ndarray:
     return mass * (np.dot(s, s) * np.eye(3) - np.outer(s, s))
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def spatial_factor(mass, c, J):
     """The parts of :func:`spatial_solve` that depend on the body only (mass [kg], first moment ``c`` [kg m], inertia
     ``J`` about the reference point [kg m²]): 1/m, c, and the cofactors of J_G with 1/det J_G. Factor once, then
@@ -113,7 +115,7 @@ def spatial_factor(mass, c, J):
     return im, cx, cy, cz, c00, c01, c02, c11, c12, c22, idet
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def spatial_apply(S, f, mo):
     """(A, ω̇) of a body factored by :func:`spatial_factor` under force ``f`` [N] and moment ``mo`` [N m] (body frame)."""
     im, cx, cy, cz, c00, c01, c02, c11, c12, c22, idet = S
@@ -127,7 +129,7 @@ def spatial_apply(S, f, mo):
     return A, (w0, w1, w2)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def spatial_solve(mass, c, J, f, mo):
     """Solve the Newton–Euler equations of one body for (A, ω̇) in body coordinates.
 
@@ -149,7 +151,7 @@ def spatial_solve(mass, c, J, f, mo):
     return spatial_apply(spatial_factor(mass, c, J), f, mo)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def constrained_solve(mt, ct, Jt, md, cd, Jd, q, jac, rhs_c, n_c, S, Y, out):
     """Accelerations and multipliers of two bodies tied by ``n_c`` constraints: [M Jᵀ; J 0][ν̇; λ] = [q; rhs_c].
 

@@ -15,8 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..damper.kernel_cache import KERNEL_OPTIONS
 
-@njit(cache=True)
+
+@njit(**KERNEL_OPTIONS)
 def hunt_crossley(stiffness, exponent, alpha, delta, delta_dot):
     """Contact force F = K δⁿ (1 + 3/2 α δ̇) for penetration δ > 0 [m], never pulling; returns (F, K δⁿ) [N]."""
     if delta <= 0.0:
@@ -26,7 +28,7 @@ def hunt_crossley(stiffness, exponent, alpha, delta, delta_dot):
     return max(force, 0.0), elastic
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def foot_normal(stiffness, damping, delta, delta_dot):
     """Kelvin–Voigt floor contact F = k δ + c δ̇ for δ > 0 [m], unilateral (lift-off, never pulling);
     returns (F, k δ) [N]."""
@@ -36,7 +38,7 @@ def foot_normal(stiffness, damping, delta, delta_dot):
     return max(elastic + damping * delta_dot, 0.0), elastic
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def lugre_rate(mu_s, mu_k, v_stribeck, sigma0, breakaway, vx, vz, zx, zz):
     """Elasto-plastic LuGre bristle rate in the floor plane: ż = v − α(z, v) σ0 |v| z / g(v),
     g = μk + (μs − μk) exp(−(|v|/vs)²).

@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit, types
 
 from ..damper.boucwen import damper_zdot
-from ..damper.kernel_cache import compiled
+from ..damper.kernel_cache import KERNEL_OPTIONS, compiled
 from .model import I_BEARING, I_DAMPER, damper_motion, project_constraints, rhs, sensor_signals, spin_state
 
 # Dormand-Prince 5(4) tableau
@@ -43,7 +43,7 @@ E1, E3, E4, E5, E6, E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22
 STATUS_OK, STATUS_MAX_STEPS, STATUS_STEP_TOO_SMALL, STATUS_NOT_FINITE, STATUS_BAD_COMMAND = 0, 1, 2, 3, 4
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv):
     """Integrate ``y`` in place from ``t0`` to ``t1`` [s] at constant damper commands ``volts`` [V].
 
@@ -252,7 +252,7 @@ ARK_STAGES = 8
 NEWTON_MAX = 25
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol, switching):
     """Solve the implicit stage equations z = base + hγ ż(z) of the dampers' Bouc–Wen z states in place.
 
@@ -292,7 +292,7 @@ EVENT_TIME = 2e-7  # s: a kink of the hysteresis is located to this (its error t
 ARK_ORDER = np.argsort(ARK_C, kind="stable")  # stages by their abscissa (0, 0.198, 0.24, 0.26, 0.41, 0.6, 0.92, 1)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out):
     """Per damper: the relative velocity ẋ − ẏ and z, whose sign changes are kinks of ż (Bouc–Wen's |·| terms)."""
     damper_motion(Y, dampers, xs, xds)
@@ -302,7 +302,7 @@ def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out):
         out[2 * i + 1] = Y[j + 1]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv):
     """Integrate ``y`` in place from ``t0`` to ``t1`` [s]: additive Runge–Kutta, the dampers' z states implicit.
 
@@ -479,7 +479,7 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
     return STATUS_OK, h
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv, implicit_method):
     """Integrate from ``t0`` to ``t1`` [s] with the chosen method, split at the knots of the spin profile.
 
@@ -509,7 +509,7 @@ def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps
         a = b
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def integrate_samples(
     k0,
     k1_,
@@ -572,7 +572,7 @@ def integrate_samples(
     return STATUS_OK, -1, h, worst
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst):
     """Store the state and the auxiliary outputs of output sample ``k`` at time ``t`` [s]; returns the largest
     constraint violation [m] so far."""
@@ -582,7 +582,7 @@ def _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst):
     return max(worst, aux[k, aux.shape[1] - 1])
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _advance(
     ts,
     te,

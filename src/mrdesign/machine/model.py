@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from ..damper.kernel_cache import KERNEL_OPTIONS
+
 from ..damper.boucwen import PACKED_ORDER, BoucWenParameters, damper_rates
 from ..errors import InputError
 from .bearings import N_COMPOSITE, composite_constraints, radial_bearing
@@ -277,7 +279,7 @@ def state_scales(nb, nd, nf) -> np.ndarray:
     return np.array(per_body * nb + [0.01, 0.01, 1.0] * nd + [1e-3] * (2 * nf) + [100.0] * N_ACC)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def spin_state(spin, t):
     """Prescribed spin angle [rad], speed [rad/s] and acceleration [rad/s²] at time ``t`` [s]."""
     n = spin.shape[0]
@@ -308,12 +310,12 @@ def make_workspace(n_unbalance=0):
     )
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _vec(y, i):
     return (y[i], y[i + 1], y[i + 2])
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _case_and_tub(y):
     """Case and tub kinematics from the state: position, velocity, body-frame angular velocity, rotation
     matrix and world angular velocity of each."""
@@ -324,7 +326,7 @@ def _case_and_tub(y):
     return rc, vc, wc, Rc, mul(Rc, wc), rt, vt, wt, Rt, mul(Rt, wt)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _line(row, Rc, rc, Rt, rt):
     """A cabinet-to-tub element (row: cabinet node, tub node in body axes): the two arms, the two world points,
     the length and the unit vector from cabinet to tub."""
@@ -336,7 +338,7 @@ def _line(row, Rc, rc, Rt, rt):
     return a, pb, Pa, Pb, L, scale(1.0 / L, d)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _apply(F, Mo, b, rb, point, f):
     """Add the world force ``f`` acting at world ``point`` to body ``b`` (force and moment about its reference)."""
     arm = sub(point, rb)
@@ -346,7 +348,7 @@ def _apply(F, Mo, b, rb, point, f):
         Mo[b, i] += m[i]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _stop_friction(mu, fn, vrel, ddot, e):
     """Coulomb friction at a contact, regularised below 1 mm/s of slip: (force on the moving side, slip velocity)."""
     slip = sub(vrel, scale(ddot, e))
@@ -354,7 +356,7 @@ def _stop_friction(mu, fn, vrel, ddot, e):
     return scale(-mu * fn / speed, slip), slip
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _unbalance_kinematics(unb, th, thd, thdd, out):
     """Tub-frame position s, velocity ṡ and acceleration s̈ of each unbalance mass (revolute bearing), rows of 9."""
     for k in range(unb.shape[0]):
@@ -369,7 +371,7 @@ def _unbalance_kinematics(unb, th, thd, thdd, out):
         )
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _tub_mass_properties(P, Jt0, Ct0, unb, ukin, J):
     """Mass [kg], first moment [kg m] and inertia about the tub origin [kg m²] of the tub body (with unbalance)."""
     m = P[I_TUB_M]
@@ -392,7 +394,7 @@ def _tub_mass_properties(P, Jt0, Ct0, unb, ukin, J):
     return m, (cx, cy, cz)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _jmul(J, w):
     return (
         J[0, 0] * w[0] + J[0, 1] * w[1] + J[0, 2] * w[2],
@@ -401,7 +403,7 @@ def _jmul(J, w):
     )
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def damper_motion(y, dampers, x_out, xdot_out):
     """Stroke x [m] (from the installed length) and stroke rate ẋ [m/s] of each damper (rows of ``dampers``, as
     packed by :func:`build_model`) in state ``y``."""
@@ -412,7 +414,7 @@ def damper_motion(y, dampers, x_out, xdot_out):
         xdot_out[i] = dot(e, sub(add(vt, cross(Wt, pb)), add(vc, cross(Wc, a))))
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def tub_node_motion(y, nodes, p0, disp, vel):
     """World displacement from ``p0`` [m] and velocity [m/s] of tub-fixed points ``nodes`` (body axes) in state ``y``."""
     rt, vt, wt = _vec(y, 13), _vec(y, 20), _vec(y, 23)
@@ -426,7 +428,7 @@ def tub_node_motion(y, nodes, p0, disp, vel):
             vel[i, k] = v[k]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def sensor_signals(t, y, dy, volts, par, ws, aux, nodes, p0, i_stroke, i_accel, disp, vel, signals):
     """The signals a sampled controller reads at time ``t`` [s] in state ``y``, one column per damper.
 
@@ -448,7 +450,7 @@ def sensor_signals(t, y, dy, volts, par, ws, aux, nodes, p0, i_stroke, i_accel, 
         signals[5, i] = aux[i_stroke + 2 * nd + i]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def rhs(t, y, dy, par, volts, ws, aux, want_aux):
     """Time derivative ``dy`` of the state ``y`` at time ``t`` [s] for damper commands ``volts`` [V].
 
@@ -743,7 +745,7 @@ def rhs(t, y, dy, par, volts, ws, aux, want_aux):
         aux[ia + 1] = violation
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def mechanical_energy(t, y, par):
     """Kinetic energy + gravity potential + elastic energy of springs, feet, stops and bearing [J]."""
     P, Jt0, Ct0, Jd0, Cd0, unb, springs, dampers, feet, stations, spin, bw = par
@@ -806,7 +808,7 @@ def mechanical_energy(t, y, par):
     return e
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def project_constraints(t, y, par, ws, iterations):
     """Project positions and velocities of a composite-bearing state onto the constraint manifold (in place).
 
@@ -885,7 +887,7 @@ def project_constraints(t, y, par, ws, iterations):
     return worst
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def _projection_solve(P, Jt0, Ct0, Jd0, Cd0, jac, rhs_c, Mbig, out):
     """Least-change correction Δν = −M⁻¹Jᵀ(JM⁻¹Jᵀ)⁻¹(−rhs_c) of tub and drum (body frame) into ``out[:12]``."""
     q = Mbig[0]

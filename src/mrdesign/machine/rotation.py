@@ -14,8 +14,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..damper.kernel_cache import KERNEL_OPTIONS
 
-@njit(cache=True)
+
+@njit(**KERNEL_OPTIONS)
 def quat_to_matrix(q, out):
     """Write the body-to-world rotation matrix of the unit quaternion ``q`` (w, x, y, z) into ``out`` (3, 3)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -30,7 +32,7 @@ def quat_to_matrix(q, out):
     out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def quat_rate(q, omega_body, out):
     """q̇ = ½ q ⊗ (0, ω) for the body angular velocity ``omega_body`` [rad/s]; written into ``out`` (4,)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -41,7 +43,7 @@ def quat_rate(q, omega_body, out):
     out[3] = 0.5 * (w * s + x * r - y * p)
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def quat_multiply(a, b, out):
     """Hamilton product ``out = a ⊗ b``."""
     out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
@@ -50,7 +52,7 @@ def quat_multiply(a, b, out):
     out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def quat_rotate_body(q, phi, out):
     """``out = q ⊗ exp(φ/2)``: turn the orientation ``q`` by the body-frame rotation vector ``phi`` [rad]."""
     angle = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
@@ -86,7 +88,7 @@ def matrices(q) -> np.ndarray:
 # --- small fixed-size algebra on tuples (no heap allocation inside the compiled right-hand side) ---
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def rot(q0, q1, q2, q3):
     """Body-to-world rotation matrix of a unit quaternion as a row-major 9-tuple."""
     return (
@@ -102,7 +104,7 @@ def rot(q0, q1, q2, q3):
     )
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def mul(R, v):
     """R v for a row-major 9-tuple R and a 3-tuple v."""
     return (
@@ -112,7 +114,7 @@ def mul(R, v):
     )
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def tmul(R, v):
     """Rᵀ v for a row-major 9-tuple R and a 3-tuple v."""
     return (
@@ -122,26 +124,26 @@ def tmul(R, v):
     )
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def add(a, b):
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def sub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@njit(cache=True)
+@njit(**KERNEL_OPTIONS)
 def scale(s, a):
     return (s * a[0], s * a[1], s * a[2])
