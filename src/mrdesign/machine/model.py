@@ -30,7 +30,10 @@ from .rotation import add, cross, dot, mul, quat_rotate_body, rot, scale, sub, t
 
 BEARINGS = ("revolute", "composite")
 STANDARD_GRAVITY = 9.80665  # m/s^2 (CGPM 1901)
-BAUMGARTE_RATE = 200.0  # 1/s: well above the tub modes, well below the step-size limit
+# 1/s: above the tub modes (<= 18 rad/s). Faster constraint dynamics cost steps for little accuracy: at 200 1/s the
+# 90 s profile took 19 % more steps, for a tub error against a tight run of 3.0e-9 m instead of 2.4e-9 m (at 0.2 kg
+# unbalance 1.0e-9 instead of 3.3e-9 m; benchmarks/machine.py and the closing note of issue 16)
+BAUMGARTE_RATE = 50.0
 PENETRATION_LIMIT_M = 0.02
 """Deepest contact penetration a run may reach [m]: a foot 20 mm into the floor carries 10 kN on the shipped
 5e5 N/m (50 times its static load), a tub stop or drum rim 20 mm into its counterpart 2.8 kN on the shipped
