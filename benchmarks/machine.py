@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mrdesign.machine.config import MachineConfig
+from mrdesign.machine.config import MachineConfig, with_unbalance
 from mrdesign.machine.equilibrium import static_equilibrium
 from mrdesign.machine.model import build_model
 from mrdesign.machine.modes import modal_analysis
@@ -43,7 +43,7 @@ FINE_RTOL, COARSE_RTOL, TIGHT_RTOL = 1e-7, 1e-5, 1e-10
 # run in a subprocess with the other source tree first on the path: the default run of one bearing, timed
 _BEFORE_RUN = """
 import json, sys, time, numpy as np
-from mrdesign.machine.config import MachineConfig
+from mrdesign.machine.config import MachineConfig, with_unbalance
 from mrdesign.machine.equilibrium import static_equilibrium
 from mrdesign.machine.model import build_model
 from mrdesign.machine.simulate import simulate
@@ -117,6 +117,33 @@ def compare_wall(src, tmp, figures=True):
     return float([line for line in text.splitlines() if line.startswith("WALL")][-1].split()[1]), cpu
 
 
+OTHER_CASES = (
+    ("unbalance 0.2 kg", 0.2, 0.0),
+    ("unbalance 1.0 kg", 1.0, 0.0),
+    ("1 V", None, 1.0),
+    ("2.25 V", None, 2.25),
+)
+
+
+def other_cases(cfg, duration):
+    """× real time and error against a tight run of each bearing on :data:`OTHER_CASES` (label, unbalance [kg] or
+    None for the shipped one, command [V])."""
+    print("other cases (default integrator and rtol; errors against each case's own dopri5 rtol 1e-10 run):")
+    for bearing in ("revolute", "composite"):
+        for label, mass, volts in OTHER_CASES:
+            model = build_model(cfg if mass is None else with_unbalance(cfg, mass), bearing)
+            y_eq = static_equilibrium(model, np.full(model.n_dampers, volts))
+            run, cpu = timed(model, duration, voltage=volts, initial_state=y_eq)
+            reference, _ = timed(model, duration, voltage=volts, rtol=TIGHT_RTOL, initial_state=y_eq, method="dopri5")
+            tub = np.max(np.abs(run.states[:, 13:16] - reference.states[:, 13:16]))
+            case = np.max(np.abs(run.states[:, 0:3] - reference.states[:, 0:3]))
+            print(
+                f"{bearing:>10} {label:>17}: {cpu:6.2f} s CPU, {duration / cpu:6.1f}x real time, {run.steps:7d} steps, "
+                f"tub err {tub:.2e} m, case err {case:.2e} m",
+                flush=True,
+            )
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
@@ -128,6 +155,12 @@ def main():
         help="source folder of another mrdesign version to time in the same run",
     )
     parser.add_argument("--no-compare", action="store_true", help="skip the four-case comparison")
+    parser.add_argument(
+        "--other-cases",
+        action="store_true",
+        help="also time four cases the defaults were not tuned on (unbalance 0.2 and 1.0 kg; 1 V and 2.25 V), each "
+        "against its own tight-tolerance run",
+    )
     args = parser.parse_args()
     cfg = MachineConfig.reference()
     print(
@@ -192,6 +225,8 @@ def main():
                     f"{bearing}: {c_old / cpu:.2f}x less CPU time than before ({c_old:.2f} s -> {cpu:.2f} s; "
                     f"median walls {w_old:.2f} s -> {wall:.2f} s)"
                 )
+        if args.other_cases:
+            other_cases(cfg, args.duration)
         if not args.no_compare:
             compare_wall(None, tmp, False)  # warm-up: the closed loop and the control laws compiled and cached
             for figures in (False, True):

@@ -55,12 +55,14 @@ def lugre_rate(mu_s, mu_k, v_stribeck, sigma0, breakaway, vx, vz, zx, zz):
     """
     if mu_s <= 0.0:
         return 0.0, 0.0
+    zn = np.sqrt(zx * zx + zz * zz)
+    if zx * vx + zz * vz <= 0.0 or zn <= breakaway * min(mu_s, mu_k) / sigma0:
+        return vx, vz  # α = 0, known without g (g >= min(μs, μk)): the usual case of a standing foot
     speed = np.sqrt(vx * vx + vz * vz)
     g = mu_k + (mu_s - mu_k) * np.exp(-((speed / v_stribeck) ** 2))
     z_ss = g / sigma0
     z_ba = breakaway * z_ss
-    zn = np.sqrt(zx * zx + zz * zz)
-    if zx * vx + zz * vz <= 0.0 or zn <= z_ba:
+    if zn <= z_ba:
         alpha = 0.0
     elif zn >= z_ss:
         alpha = 1.0
