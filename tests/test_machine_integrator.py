@@ -5,7 +5,7 @@ import pytest
 
 from machine_support import reference, spin_profile_fast
 from mrdesign.machine.equilibrium import static_equilibrium
-from mrdesign.machine.integrator import ARK_AE, ARK_AI, ARK_B, ARK_BHAT, ARK_C
+from mrdesign.machine.integrator import ARK_AE, ARK_AI, ARK_B, ARK_BHAT, ARK_C, EVENT_TIME, _predicted_crossing
 from mrdesign.machine.model import build_model
 from mrdesign.machine.simulate import simulate
 
@@ -56,3 +56,19 @@ def test_implicit_hysteresis_takes_fewer_steps_at_the_same_solution():
     dopri = simulate(model, 6.0, initial_state=y0, rtol=1e-7, method="dopri5")
     assert np.max(np.abs(ark.states[:, 13:16] - tight.states[:, 13:16])) < 3e-8
     assert ark.steps < 0.6 * dopri.steps
+
+
+@pytest.mark.parametrize("phase", [0.3, 1.1, 2.0, 2.9])
+def test_kink_prediction_finds_the_next_zero_of_a_sine(phase):
+    """The cubic Hermite extrapolant from a step's two ends puts the next zero of sin(ωt) where it is (analytic
+    zero at t = (π − phase)/ω ahead) to far below EVENT_TIME, at the step sizes of the 1000 rpm spin (ωh ≈ 0.06)."""
+    omega, h = 2 * np.pi * 16.7, 6e-4  # 1000 rpm forcing, the ARK step there
+    t_zero = (np.pi - phase) / omega  # first zero of sin(phase + ω t) for t > 0
+    t0 = t_zero - 0.7 * h  # the step now starting has the zero 0.7 h ahead
+    g = lambda t: np.sin(phase + omega * t)  # noqa: E731
+    s = lambda t: omega * np.cos(phase + omega * t)  # noqa: E731
+    tau = _predicted_crossing(g(t0 - h), s(t0 - h), g(t0), s(t0), h, h)
+    assert abs(tau - 0.7 * h) < 0.05 * EVENT_TIME
+    # no zero within the coming step: no prediction
+    t0 = t_zero - 1.5 * h
+    assert _predicted_crossing(g(t0 - h), s(t0 - h), g(t0), s(t0), h, h) == -1.0

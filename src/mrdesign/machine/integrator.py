@@ -7,7 +7,8 @@ right-hand side, so a call integrates one sample interval (tens of steps) with n
   Carpenter (2003), the dampers' Bouc–Wen z states implicit. Those states are stiff — the local eigenvalue −∂ż/∂z
   grows with the stroke rate to about 2.4·10⁴ 1/s at 1000 rpm — so an explicit method runs at its stability limit
   there (h ≈ 1.5·10⁻⁴ s). Taken implicitly (a scalar Newton iteration per damper and stage), the step is set by
-  accuracy. The |·| terms of the hysteresis make ż kink where ẋ − ẏ or z change sign; the steps are ended there.
+  accuracy. The |·| terms of the hysteresis make ż kink where ẋ − ẏ or z change sign; the steps are ended there,
+  at a kink predicted by extrapolating the sign functions (most steps then end on it without first crossing it).
 * :func:`integrate_interval` (``method="dopri5"``): the explicit Dormand–Prince 5(4) pair of earlier versions.
 
 :func:`integrate_span` splits an interval at the knots of the spin profile (the drive's acceleration jumps there).
@@ -58,7 +59,8 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
     k1 : ndarray
         Work array of the state size.
     stats : ndarray (4,) int64
-        Incremented: accepted steps, rejected steps, right-hand-side evaluations (and, ARK, kinks located).
+        Incremented: accepted steps, rejected steps, right-hand-side evaluations (and, ARK, steps repeated to end on
+        a kink that was not predicted).
     errv : ndarray
         Output: per state, the last step's local error estimate over its tolerance [-] (for the diagnosis of a
         failure).
@@ -252,7 +254,7 @@ ARK_STAGES = 8
 NEWTON_MAX = 25
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(**KERNEL_OPTIONS, inline="always")
 def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol, switching):
     """Solve the implicit stage equations z = base + hγ ż(z) of the dampers' Bouc–Wen z states in place.
 
@@ -292,7 +294,7 @@ EVENT_TIME = 2e-7  # s: a kink of the hysteresis is located to this (its error t
 ARK_ORDER = np.argsort(ARK_C, kind="stable")  # stages by their abscissa (0, 0.198, 0.24, 0.26, 0.41, 0.6, 0.92, 1)
 
 
-@njit(**KERNEL_OPTIONS)
+@njit(**KERNEL_OPTIONS, inline="always")
 def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out):
     """Per damper: the relative velocity ẋ − ẏ and z, whose sign changes are kinks of ż (Bouc–Wen's |·| terms)."""
     damper_motion(Y, dampers, xs, xds)
@@ -300,6 +302,60 @@ def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out):
         j = d0 + 3 * i
         out[2 * i] = damper_zdot(bw, Y[j], Y[j + 1], Y[j + 2], xs[i], xds[i])[2]
         out[2 * i + 1] = Y[j + 1]
+
+
+PREDICTION_DT = 1e-7  # s: the step along the state's rate over which the switching functions' rates are taken
+
+
+@njit(**KERNEL_OPTIONS, inline="always")
+def _switching_rates(y, dy, y_ahead, dampers, bw, xs, xds, d0, nd, g, scratch, rates):
+    """Rates of the switching functions ``g`` (at ``y``, whose rate is ``dy``): a forward difference over
+    PREDICTION_DT along ``dy`` (accurate to about 1e-5 of the rate, ample for a prediction that is checked)."""
+    for i in range(y.shape[0]):
+        y_ahead[i] = y[i] + PREDICTION_DT * dy[i]
+    _switching_functions(y_ahead, dampers, bw, xs, xds, d0, nd, scratch)
+    for m in range(2 * nd):
+        rates[m] = (scratch[m] - g[m]) / PREDICTION_DT
+
+
+PREDICTION_SAMPLES = 8  # a predicted step is searched for a sign change at this many points, then bisected
+
+
+@njit(**KERNEL_OPTIONS)
+def _predicted_crossing(g_prev, s_prev, g_now, s_now, h_last, h):
+    """First time τ in (EVENT_TIME, h] [s] at which the cubic Hermite extrapolant of one switching function changes
+    sign, or −1.
+
+    The cubic matches the function's values ``g_prev``, ``g_now`` and rates ``s_prev``, ``s_now`` [1/s times its
+    unit] at the last step's start (τ = −``h_last``) and end (τ = 0). A step aimed at the predicted kink ends on it
+    without first taking the step across it (which is then thrown away); a poor prediction costs no more than that.
+    """
+    a = (g_prev - g_now + s_now * h_last) / (h_last * h_last)
+    b = (s_prev - s_now) / h_last
+    c2 = 3.0 * a + b
+    c3 = (b + 2.0 * a) / h_last
+    if abs(g_now) > h * (abs(s_now) + h * (abs(c2) + h * abs(c3))):
+        return -1.0  # |p| cannot fall to zero within h (the usual case: no search)
+    lo = EVENT_TIME
+    p_lo = g_now + lo * (s_now + lo * (c2 + lo * c3))
+    for k in range(1, PREDICTION_SAMPLES + 1):
+        hi = h * k / PREDICTION_SAMPLES
+        if hi <= lo:
+            continue
+        p_hi = g_now + hi * (s_now + hi * (c2 + hi * c3))
+        if p_lo * p_hi < 0.0:
+            for _ in range(40):  # bisection to far below EVENT_TIME
+                if hi - lo <= 0.05 * EVENT_TIME:
+                    break
+                mid = 0.5 * (lo + hi)
+                p_mid = g_now + mid * (s_now + mid * (c2 + mid * c3))
+                if p_lo * p_mid <= 0.0:
+                    hi = mid
+                else:
+                    lo, p_lo = mid, p_mid
+            return 0.5 * (lo + hi)
+        lo, p_lo = hi, p_hi
+    return -1.0
 
 
 @njit(**KERNEL_OPTIONS)
@@ -335,6 +391,13 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
     g0 = np.empty(max(2 * nd, 1))
     g1 = np.empty(max(2 * nd, 1))
     G = np.empty((ARK_STAGES, max(2 * nd, 1)))  # switching functions at the stages
+    s0 = np.empty(max(2 * nd, 1))  # their rates at the step's start
+    g_last = np.empty(max(2 * nd, 1))  # values and rates at the last step's start (for the kink prediction)
+    s_last = np.empty(max(2 * nd, 1))
+    y_ahead = np.empty(n)
+    h_last = 0.0
+    have_s0 = False  # s0 holds the rates at the step's start
+    have_pair = False  # g_last, s_last, g0 and s0 hold the ends of the last accepted step, of size h_last
     aiming = False  # the step was shortened to end on a kink
     h_free = h
     have_g0 = False  # g0 holds the switching functions at the step's start
@@ -344,6 +407,10 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
         Yi[i] = y[i]
     rhs(t, y, k1, par, volts, ws, aux, False)
     stats[2] += 1
+    if implicit:
+        _switching_functions(y, dampers, bw, xs, xds, d0, nd, g0)
+        _switching_rates(y, k1, y_ahead, dampers, bw, xs, xds, d0, nd, g0, g1, s0)
+        have_g0 = have_s0 = True
     err_prev = 1e-4
     steps = 0
     while t < t1:
@@ -352,6 +419,15 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
         last = False
         if not aiming:
             h_free = h
+            if have_pair:  # a kink predicted inside the coming step (from the last step's ends): end the step on it
+                tau = -1.0
+                for m in range(2 * nd):
+                    tm = _predicted_crossing(g_last[m], s_last[m], g0[m], s0[m], h_last, h)
+                    if tm > 0.0 and (tau < 0.0 or tm < tau):
+                        tau = tm
+                if tau > 0.0 and tau + EVENT_TIME < h:
+                    h = tau + 0.5 * EVENT_TIME
+                    aiming = True
         if t + h >= t1 - 1e-14 * max(1.0, abs(t1)):
             h = t1 - t
             last = True
@@ -445,11 +521,14 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
             t = t1 if last else t + h
             for i in range(n):
                 y[i] = ynew[i]
+            have_pair = False
             if implicit and h > EVENT_TIME:
                 for m in range(2 * nd):
+                    g_last[m], s_last[m] = g0[m], s0[m]
                     g0[m] = g1[m]
+                h_last = h
             else:
-                have_g0 = False
+                have_g0 = have_s0 = False
             for b in range(n_bodies):
                 o = 13 * b + 3
                 q = np.sqrt(y[o] ** 2 + y[o + 1] ** 2 + y[o + 2] ** 2 + y[o + 3] ** 2)
@@ -458,6 +537,10 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
             if not last:  # the next step's first stage (the caller re-evaluates at an interval's start)
                 rhs(min(t, t_end), y, k1, par, volts, ws, aux, False)
                 stats[2] += 1
+                if have_g0:
+                    _switching_rates(y, k1, y_ahead, dampers, bw, xs, xds, d0, nd, g0, g1, s0)
+                    have_pair = have_s0
+                    have_s0 = True
             stats[0] += 1
             steps += 1
             fac = 0.9 * max(err, 1e-10) ** (-0.14) * err_prev**0.08
