@@ -297,7 +297,7 @@ def cases() -> list:
         ("fit --eta 0", ["fit", "--data", "{d}/t.csv", "--eta", "0", "--out", "{d}/o/d.toml"]),
         ("fit --max-nfev 0", ["fit", "--data", "{d}/t.csv", "--max-nfev", "0", "--out", "{d}/o/d.toml"]),
         ("fit --current-max -1", ["fit", "--data", "{d}/t.csv", "--current-max", "-1", "--out", "{d}/o/d.toml"]),
-        ("fit --out a folder", ["fit", "--data", "{d}/t.csv", "--out", "{d}"]),
+        ("fit --out an existing file", ["fit", "--data", "{d}/t.csv", "--out", "{d}/file"]),  # was: a folder (0.1)
         ("fit --out unwritable", ["fit", "--data", "{d}/t.csv", "--out", "/proc/mrdesign/d.toml"]),
         ("fit --cache an existing file", ["fit", "--cache", "{d}/file", "--out", "{d}/o/d.toml"]),
         ("tune --budget 0", ["tune", "--controller", "pi", "--budget", "0", "--out", "{d}/g.toml"]),

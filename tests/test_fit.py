@@ -205,8 +205,8 @@ def test_currents_become_commands_through_the_driver():
 def test_cli_fit_data_writes_a_loadable_parameter_file(tmp_path, synthetic):
     records, _ = synthetic
     data = write_table(tmp_path / "tests.csv", [r for r in records if r.voltage in (0.0, 2.25)])
-    out = tmp_path / "out" / "damper.toml"
-    assert main(["fit", "--data", str(data), "--out", str(out), "--json"]) == 0
+    out = tmp_path / "out" / "damper.toml"  # --out names the folder; the file is damper.toml in it
+    assert main(["fit", "--data", str(data), "--out", str(out.parent), "--json"]) == 0
     fitted = BoucWenParameters.from_toml(out)
     assert fitted.alpha(2.25) == pytest.approx(THESIS.alpha(2.25), rel=0.1)
     text = out.read_text()

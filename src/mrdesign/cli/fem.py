@@ -22,6 +22,7 @@ from ..magnetics.piston import (
     check_saturation_threshold,
 )
 from ..magnetics.outputs import fem_summary, write_fem_outputs, write_sweep_outputs
+from .options import add_quiet_option
 
 DEFAULT_GEOMETRY = "rd1005-like"
 """The shipped default design (package data, found from any folder)."""
@@ -93,6 +94,8 @@ def add_parser(sub):
         "a laminated core (shipped steels have datasheet values)",
     )
     p.add_argument("--out", default="out/fem", help="output folder (default out/fem)")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    add_quiet_option(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON instead of a table")
     return p
 
@@ -142,7 +145,13 @@ def run(args: argparse.Namespace) -> int:
         result = model.solve(current, error_estimate=args.error_estimate)
         with output_set(args.out) as outputs:
             files = outputs.final(
-                write_fem_outputs(result, geometry, outputs.staging, gap_profile=model.gap_profile(result))
+                write_fem_outputs(
+                    result,
+                    geometry,
+                    outputs.staging,
+                    gap_profile=model.gap_profile(result),
+                    figures=not args.no_figures,
+                )
             )
         summary = fem_summary(result, geometry)
         summary["seconds"]["total"] = time.perf_counter() - start
@@ -151,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     progress = (
         None
-        if args.json
+        if args.json or args.quiet
         else (
             lambda r: print(
                 f"  I = {r.current_A:7.3f} A   mean |B| = "
@@ -163,7 +172,11 @@ def run(args: argparse.Namespace) -> int:
     )
     results = model.sweep(currents, progress=progress)
     with output_set(args.out) as outputs:
-        files = outputs.final(write_sweep_outputs(results, geometry, outputs.staging, fluid_name=model.fluid.name))
+        files = outputs.final(
+            write_sweep_outputs(
+                results, geometry, outputs.staging, fluid_name=model.fluid.name, figures=not args.no_figures
+            )
+        )
     total = time.perf_counter() - start
     if args.json:
         print(
@@ -237,7 +250,9 @@ def run_step(args, step, geometry, model, start) -> int:
         raise InputError(exc.message, source="command line", field=f"--{exc.field.split('_')[0]}") from None
     response = step_response(model, drive, args.duration, steps=args.steps, conductivity=step["conductivity"])
     with output_set(args.out) as outputs:
-        files = outputs.final(write_step_outputs(response, model, geometry, outputs.staging, drive))
+        files = outputs.final(
+            write_step_outputs(response, model, geometry, outputs.staging, drive, figures=not args.no_figures)
+        )
     summary = response.summary()
     summary["seconds_total"] = time.perf_counter() - start
     if args.json:

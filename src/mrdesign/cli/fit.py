@@ -19,7 +19,7 @@ from ..fit.testdata import file_hash, parse_units, read_test_table
 from ..fit.workflow import check_fit_options, fit_table
 from .fem import DEFAULT_GEOMETRY
 from .map import parse_grid
-from .options import as_options, check_outputs
+from .options import add_quiet_option, as_options, check_outputs, output_file, progress_printer
 
 
 def add_parser(sub):
@@ -51,8 +51,9 @@ def add_parser(sub):
     p.add_argument("--cache", default="out/cache", help="FEM cache folder (default out/cache; 'none' disables)")
     p.add_argument(
         "--out",
-        default="out/fit/damper.toml",
-        help="parameter file to write (default out/fit/damper.toml); summary and figures go beside it",
+        default="out/fit",
+        help="output folder (default out/fit): damper.toml, the summary and the figures; a path ending in .toml "
+        "names the parameter file instead, the rest goes beside it",
     )
     p.add_argument(
         "--current-max",
@@ -124,6 +125,7 @@ def add_parser(sub):
         help=f"residual evaluations per least-squares stage (default {FitOptions.max_nfev})",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the overlay figures")
+    add_quiet_option(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
@@ -183,10 +185,11 @@ def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     start = time.perf_counter()
     options = options_from(args)
+    out = output_file(args.out, "damper.toml")
     check_outputs(
-        folders=[(None if args.data or args.cache == "none" else args.cache, "--cache")], files=[(args.out, "--out")]
+        folders=[(None if args.data or args.cache == "none" else args.cache, "--cache")], files=[(out, "--out")]
     )
-    say = (lambda m: None) if args.json else (lambda m: print(f"  {m}", file=sys.stderr))
+    say = progress_printer(args) or (lambda m: None)
     stages = {}
     if args.data:
         units = parse_units(args.units) if args.units else None
@@ -219,7 +222,6 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(
             f"must be a finite force [N], got {args.force_offset!r}", source="command line", field="--force-offset"
         )
-    out = Path(args.out)
     with output_set(out.parent, name=out.stem) as outputs:  # the file and those beside it, as one set
         result, metadata, files = fit_table(
             table,

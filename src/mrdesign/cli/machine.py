@@ -24,7 +24,7 @@ from ..machine.modes import modal_analysis
 from ..machine.outputs import write_modes, write_run
 from ..machine.simulate import DEFAULT_OUTPUT_RATE, DEFAULT_RTOL, simulate
 from ..machine.summary import summarise, time_history
-from .options import as_options, check_outputs
+from .options import add_quiet_option, as_options, check_outputs, progress_printer
 
 
 def add_parser(sub):
@@ -93,6 +93,7 @@ def add_parser(sub):
     p.add_argument("--compress", action="store_true", help="write time_history.csv.gz instead of .csv")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--out", default="out/machine", help="output folder (default out/machine)")
+    add_quiet_option(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
@@ -124,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     _check_no_ignored_options(args, controlled)
     check_outputs(folders=[(args.out, "--out"), (args.cache if args.geometry else None, "--cache")])
     if args.geometry:
-        say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr))
+        say = progress_printer(args)
         args.damper = str(fitted_damper(args.geometry, args.cache, progress=say))
     if args.compare or args.controller:
         return run_controlled(args, cfg)
@@ -159,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
             print("\n".join(f"wrote {f}" for f in files))
         return 0
     duration = float(cfg["spin_profile"]["t"][-1]) if args.duration is None else args.duration
-    progress = None if args.json else _progress_line(start)
+    progress = None if args.json or args.quiet else _progress_line(start)
     result = simulate(
         model,
         duration,
@@ -240,8 +241,9 @@ def run_controlled(args, cfg) -> int:
         )
         for name in names
     ]
-    if not args.json:
-        print(f"  running {', '.join(names)} ({min(args.jobs, len(names))} at a time) ...", file=sys.stderr)
+    say = progress_printer(args)
+    if say:
+        say(f"running {', '.join(names)} ({min(args.jobs, len(names))} at a time) ...")
     runs = run_cases(cases, jobs=args.jobs)
     with output_set(args.out) as outputs:
         return _write_controlled(args, cfg, names, runs, outputs, start)

@@ -62,6 +62,7 @@ def add_parser(sub):
         help="skip the response-time rating (the transient step of the driver to full current, eddy "
         "currents included; writes force_step.csv)",
     )
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
@@ -125,9 +126,12 @@ def run(args: argparse.Namespace) -> int:
             _write_table(out / f"dynamic_range.{args.format}", ranges),
             _write_table(out / f"virtual_tests.{args.format}", tests),
             write_csv(out / "gap_field.csv", dmap.damper.field.poles),
-            plot_force_velocity(table, out / "force_velocity.png", title=f"{design.piston.name}: steady force"),
-            plot_virtual_tests(tests, out / "virtual_tests.png", title=f"{design.piston.name}: virtual tests"),
         ]
+        if not args.no_figures:
+            files += [
+                plot_force_velocity(table, out / "force_velocity.png", title=f"{design.piston.name}: steady force"),
+                plot_virtual_tests(tests, out / "virtual_tests.png", title=f"{design.piston.name}: virtual tests"),
+            ]
         summary = dict(dmap.ratings)
         if step is not None:
             summary["response_time"] = step.summary()

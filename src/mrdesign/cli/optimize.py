@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 from ..io import output_set, read_toml
-from .options import check_outputs
+from .options import add_quiet_option, check_outputs, progress_printer
 from .sweep import add_cluster_options, check_cluster_options
 
 
@@ -25,6 +24,7 @@ def add_parser(sub):
     p.add_argument("study", help="study TOML file, e.g. pipelines/washer-optimize.toml")
     p.add_argument("--out", default=None, help="output folder (default out/<study name>)")
     add_cluster_options(p)
+    add_quiet_option(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     study = Study.from_toml(args.study)
     out = Path(args.out or Path("out") / study.name)
     check_outputs(folders=[(out, "--out")])
-    say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
+    say = progress_printer(args)
     result = optimise(study, scheduler=args.scheduler, n_workers=args.workers, progress=say)
     with output_set(out) as outputs:
         files = outputs.final(write_optimum(result, study, outputs.staging))
@@ -75,7 +75,7 @@ def _run_chain(args) -> int:
     study = ChainStudy.from_toml(args.study)
     out = Path(args.out or Path("out") / study.name)
     check_outputs(folders=[(out, "--out")])
-    say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
+    say = progress_printer(args)
     result = chain_optimise(study, out, scheduler=args.scheduler, n_workers=args.workers, progress=say)
     with output_set(out) as outputs:  # the results as one set (the points' cache in out stays for resumes)
         files = outputs.final(write_chain_optimum(result, study, outputs.staging))

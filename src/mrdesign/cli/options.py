@@ -9,6 +9,7 @@ values (``mrdesign.cli.main`` maps a single one whose name is an option's).
 from __future__ import annotations
 
 import contextlib
+import sys
 from pathlib import Path
 
 from ..errors import InputError
@@ -43,3 +44,28 @@ def check_outputs(folders=(), files=()) -> None:
             if path.is_dir():
                 raise InputError(f"{path} is a folder: give a file name", source="command line", field=option)
             check_output_folder(path.parent, option)
+
+
+def output_file(text, name: str) -> Path:
+    """Where a command whose main output is one TOML file writes it: ``--out`` is the output folder, as for every
+    command, and the file is ``name`` inside it; a path ending in ``.toml`` names the file itself (the other
+    outputs go beside it). A new path with another suffix is refused."""
+    path = Path(text)
+    if path.suffix == ".toml":
+        return path
+    if path.suffix and not path.is_dir():  # "gains.txt" is a mistyped file name more likely than a new folder
+        raise InputError(f"must be a folder or a .toml file, got {str(text)!r}", source="command line", field="--out")
+    return path / name
+
+
+def add_quiet_option(p) -> None:
+    """``--quiet``, the same on every command that reports progress."""
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr (the summary is still printed)")
+
+
+def progress_printer(args):
+    """The progress callback of a command: one indented line per message on stderr, or None with --quiet or
+    --json (whose stdout is the summary alone)."""
+    if args.json or args.quiet:
+        return None
+    return lambda message: print(f"  {message}", file=sys.stderr, flush=True)

@@ -30,6 +30,9 @@ def add_parser(sub):
         help=f"recompute this stage and all after it ({', '.join(ORDER)})",
     )
     p.add_argument("--dry-run", action="store_true", help="print what would run and why, compute nothing")
+    p.add_argument(  # as options.add_quiet_option, which is not imported here: a no-change re-run stays light
+        "--quiet", action="store_true", help="no progress lines on stderr (the summary is still printed)"
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
@@ -42,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
         if found is not None:
             return _print_unchanged(args, *found, start)
     from ..pipeline.run import Pipeline, plan, run_pipeline
-    from .options import check_outputs
+    from .options import check_outputs, progress_printer
 
     pipe = Pipeline.from_toml(args.pipeline)
     out = Path(args.out or Path("out") / pipe.name)
@@ -61,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
             for p in plans:
                 print(f"  {p.stage:8} {'RUN ' if p.run else 'skip'}  {p.reason}  [{p.key[:12]}]")
         return 0
-    say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
+    say = progress_printer(args)
     result = run_pipeline(pipe, out, force=args.force, progress=say)
     total = time.perf_counter() - start
     if args.json:
@@ -118,7 +121,7 @@ def _print_unchanged(args, out: Path, name: str, keys: dict, start: float) -> in
             )
         )
         return 0
-    for stage, key in keys.items():
+    for stage, key in keys.items() if not args.quiet else ():
         print(f"  {stage}: cached ({key[:12]})", file=sys.stderr, flush=True)
     print(f"mrdesign run: {name}: ran nothing; cached {', '.join(keys)}; {total:.1f} s")
     if report:

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 from ..errors import InputError
 from ..pipeline.sweep import Sweep, run_sweep
-from .options import check_outputs
+from .options import add_quiet_option, check_outputs, progress_printer
 
 
 def add_parser(sub):
@@ -26,6 +25,7 @@ def add_parser(sub):
     p.add_argument("--out", default=None, help="output folder (default out/<sweep name>)")
     add_cluster_options(p)
     p.add_argument("--no-figures", action="store_true", help="skip the summary figures")
+    add_quiet_option(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     sweep = Sweep.from_toml(args.sweep)
     out = Path(args.out or Path("out") / sweep.name)
     check_outputs(folders=[(out, "--out")])
-    say = None if args.json else (lambda m: print(f"  {m}", file=sys.stderr, flush=True))
+    say = progress_printer(args)
     result = run_sweep(
         sweep, out, scheduler=args.scheduler, n_workers=args.workers, progress=say, figures=not args.no_figures
     )

@@ -10,7 +10,7 @@ from pathlib import Path
 from ..control.tune import COST, METHODS, TUNABLE, check_options, tune, tuned_gains_text
 from ..errors import InputError
 from ..io import output_set, write_json, write_text
-from .options import as_options, check_outputs
+from .options import add_quiet_option, as_options, check_outputs, output_file
 
 
 def add_parser(sub):
@@ -61,10 +61,11 @@ def add_parser(sub):
     p.add_argument("--seed", type=int, default=0, help="seed of differential-evolution's population (default 0)")
     p.add_argument(
         "--out",
-        default="out/tune/gains.toml",
-        help="gains file to write (default out/tune/gains.toml); the summary goes beside it as .json",
+        default="out/tune",
+        help="output folder (default out/tune): gains.toml and its summary gains.json; a path ending in .toml "
+        "names the gains file instead, the summary goes beside it",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress line per evaluation")
+    add_quiet_option(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
 
@@ -73,9 +74,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     from ..control.library import DEFAULT_GAINS
 
-    out = Path(args.out)
-    if out.suffix != ".toml":
-        raise InputError(f"must be a .toml file, got {args.out!r}", source="command line", field="--out")
+    out = output_file(args.out, "gains.toml")
     if args.gains and not Path(args.gains).is_file():
         raise InputError("file not found", source=str(args.gains), field="--gains")
     gains_path = Path(args.gains) if args.gains else DEFAULT_GAINS

@@ -21,9 +21,10 @@ def fem_summary(result, geometry) -> dict:
     return summary
 
 
-def write_fem_outputs(result, geometry, out, gap_profile=None) -> list[Path]:
+def write_fem_outputs(result, geometry, out, gap_profile=None, figures=True) -> list[Path]:
     """Write ``fem.json``, the flux-line figure ``fem_field.png``, the ParaView file ``fem_field.vtu`` and,
-    given the table of :meth:`~mrdesign.magnetics.piston.PistonModel.gap_profile`, ``gap_profile.csv``/``.png``.
+    given the table of :meth:`~mrdesign.magnetics.piston.PistonModel.gap_profile`, ``gap_profile.csv``/``.png``
+    (the figures only if ``figures``).
     """
     out = Path(out)
     solution = result.solution
@@ -33,7 +34,6 @@ def write_fem_outputs(result, geometry, out, gap_profile=None) -> list[Path]:
     fields["region"] = region_ids(mesh, result.region_names)
     files = [
         write_json(out / "fem.json", fem_summary(result, geometry)),
-        plots.plot_field(result, geometry, out / "fem_field.png"),
         write_vtu(
             out / "fem_field.vtu",
             mesh.p,
@@ -42,35 +42,39 @@ def write_fem_outputs(result, geometry, out, gap_profile=None) -> list[Path]:
             cell_data=fields,
         ),
     ]
+    if figures:
+        files.append(plots.plot_field(result, geometry, out / "fem_field.png"))
     if gap_profile is not None:
-        files += [
-            write_csv(out / "gap_profile.csv", gap_profile),
-            plots.plot_gap_profile(gap_profile, geometry, out / "gap_profile.png", result.current_A),
-        ]
+        files.append(write_csv(out / "gap_profile.csv", gap_profile))
+        if figures:
+            files.append(plots.plot_gap_profile(gap_profile, geometry, out / "gap_profile.png", result.current_A))
     return files
 
 
-def write_step_outputs(response, model, geometry, out, drive) -> list[Path]:
+def write_step_outputs(response, model, geometry, out, drive, figures=True) -> list[Path]:
     """Write ``step_response.csv`` (time histories), ``step_response.json`` (rise times, energy balance,
-    drive), ``step_response.png`` and ``eddy_currents.png`` for a transient step response."""
+    drive), ``step_response.png`` and ``eddy_currents.png`` (if ``figures``) for a transient step response."""
     from dataclasses import asdict
 
     out = Path(out)
     summary = {"geometry": geometry.summary(), "drive": asdict(drive), **response.summary()}
-    return [
-        write_csv(out / "step_response.csv", response.to_frame()),
-        write_json(out / "step_response.json", summary),
-        plots.plot_step_response(response, out / "step_response.png", title=f"{geometry.name}: {drive.kind} step"),
-        plots.plot_eddy_currents(response, model, geometry, out / "eddy_currents.png"),
-    ]
+    files = [write_csv(out / "step_response.csv", response.to_frame()), write_json(out / "step_response.json", summary)]
+    if figures:
+        files += [
+            plots.plot_step_response(response, out / "step_response.png", title=f"{geometry.name}: {drive.kind} step"),
+            plots.plot_eddy_currents(response, model, geometry, out / "eddy_currents.png"),
+        ]
+    return files
 
 
-def write_sweep_outputs(results, geometry, out, fluid_name="MR fluid") -> list[Path]:
-    """Write ``b_vs_current.csv``, ``b_vs_current.png`` and ``sweep.json`` for a current sweep."""
+def write_sweep_outputs(results, geometry, out, fluid_name="MR fluid", figures=True) -> list[Path]:
+    """Write ``b_vs_current.csv``, ``b_vs_current.png`` (if ``figures``) and ``sweep.json`` for a current sweep."""
     out = Path(out)
     table = sweep_table(results)
-    return [
+    files = [
         write_csv(out / "b_vs_current.csv", table),
-        plots.plot_b_vs_current(table, out / "b_vs_current.png", fluid_name=fluid_name),
         write_json(out / "sweep.json", {"geometry": geometry.summary(), "points": [r.summary() for r in results]}),
     ]
+    if figures:
+        files.append(plots.plot_b_vs_current(table, out / "b_vs_current.png", fluid_name=fluid_name))
+    return files
