@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import multiprocessing
 import os
 import signal
 import sys
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -209,15 +209,9 @@ def run_cases(cases, jobs: int = 2) -> dict:
     if jobs <= 1 or len(cases) == 1:
         outputs = [run_case(c) for c in cases]
     else:
-        pool = ProcessPoolExecutor(max_workers=jobs, initializer=end_with_parent, initargs=(os.getpid(),))
-        try:
-            outputs = list(pool.map(run_case, cases))
-        except BaseException:
-            for process in list(getattr(pool, "_processes", {}).values()):
-                process.terminate()
-            pool.shutdown(wait=False, cancel_futures=True)
-            raise
-        pool.shutdown()
+        # leaving the block terminates the workers, also when map raises (a worker's error, or Ctrl-C here)
+        with multiprocessing.Pool(jobs, end_with_parent, (os.getpid(),)) as pool:
+            outputs = pool.map(run_case, cases, chunksize=1)
     return {c.controller: out for c, out in zip(cases, outputs)}
 
 
