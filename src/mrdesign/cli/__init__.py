@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import signal
 import sys
 
@@ -30,9 +31,10 @@ def build_parser(only=None) -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"mrdesign {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser.commands = {}  # name -> its parser (argparse keeps them only in private attributes)
     for name in SUBCOMMANDS:
         if only is None or name == only:
-            subcommand(name).add_parser(sub)
+            parser.commands[name] = subcommand(name).add_parser(sub)
     return parser
 
 
@@ -78,9 +80,8 @@ def _as_option(exc: InputError, parser, command: str) -> InputError:
     if exc.source is not None or not exc.field:
         return exc
     option = "--" + str(exc.field).replace("_", "-")
-    sub = next(a for a in parser._subparsers._group_actions if a.dest == "command").choices[command]
-    if option not in sub._option_string_actions:
-        return exc
+    if not re.search(rf"(?<![\w-]){re.escape(option)}(?![\w-])", parser.commands[command].format_help()):
+        return exc  # not one of the command's options
     return InputError(exc.message, source="command line", field=option)
 
 
