@@ -29,7 +29,7 @@ KERNEL_OPTIONS = {"cache": True, "error_model": "numpy"}
 """The numba options of every compiled kernel: cached on disk, and numpy's error model, under which a float division
 by zero gives inf or nan (caught by the callers' finiteness checks: the integrators' error norms, the command range
 check) instead of a test before every division and a Python exception. The results are the same bit for bit; the
-machine's right-hand side runs 11 % faster."""
+machine runs 10-11 % faster (benchmarks/machine.py)."""
 
 
 class KernelCacheWarning(RuntimeWarning):
