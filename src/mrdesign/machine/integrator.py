@@ -321,6 +321,11 @@ def _switching_rates(y, dy, y_ahead, dampers, bw, xs, xds, d0, nd, g, scratch, r
 PREDICTION_SAMPLES = 8  # a predicted step is searched for a sign change at this many points, then bisected
 
 
+@njit(**KERNEL_OPTIONS, inline="always")
+def _cubic(x, c0, c1, c2, c3):
+    return c0 + x * (c1 + x * (c2 + x * c3))
+
+
 @njit(**KERNEL_OPTIONS)
 def _predicted_crossing(g_prev, s_prev, g_now, s_now, h_last, h):
     """First time τ in (EVENT_TIME, h] [s] at which the cubic Hermite extrapolant of one switching function changes
@@ -337,18 +342,18 @@ def _predicted_crossing(g_prev, s_prev, g_now, s_now, h_last, h):
     if abs(g_now) > h * (abs(s_now) + h * (abs(c2) + h * abs(c3))):
         return -1.0  # |p| cannot fall to zero within h (the usual case: no search)
     lo = EVENT_TIME
-    p_lo = g_now + lo * (s_now + lo * (c2 + lo * c3))
+    p_lo = _cubic(lo, g_now, s_now, c2, c3)
     for k in range(1, PREDICTION_SAMPLES + 1):
         hi = h * k / PREDICTION_SAMPLES
         if hi <= lo:
             continue
-        p_hi = g_now + hi * (s_now + hi * (c2 + hi * c3))
+        p_hi = _cubic(hi, g_now, s_now, c2, c3)
         if p_lo * p_hi < 0.0:
             for _ in range(40):  # bisection to far below EVENT_TIME
                 if hi - lo <= 0.05 * EVENT_TIME:
                     break
                 mid = 0.5 * (lo + hi)
-                p_mid = g_now + mid * (s_now + mid * (c2 + mid * c3))
+                p_mid = _cubic(mid, g_now, s_now, c2, c3)
                 if p_lo * p_mid <= 0.0:
                     hi = mid
                 else:
@@ -396,21 +401,16 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
     s_last = np.empty(max(2 * nd, 1))
     y_ahead = np.empty(n)
     h_last = 0.0
-    have_s0 = False  # s0 holds the rates at the step's start
     have_pair = False  # g_last, s_last, g0 and s0 hold the ends of the last accepted step, of size h_last
     aiming = False  # the step was shortened to end on a kink
     h_free = h
-    have_g0 = False  # g0 holds the switching functions at the step's start
+    have_g0 = False  # g0 and s0 hold the switching functions and their rates at the step's start
     t = t0
     t_end = t1 - 1e-12 * max(1.0, abs(t1))  # rates at the interval's end are its left limits (see integrate_span)
     for i in range(n):
         Yi[i] = y[i]
     rhs(t, y, k1, par, volts, ws, aux, False)
     stats[2] += 1
-    if implicit:
-        _switching_functions(y, dampers, bw, xs, xds, d0, nd, g0)
-        _switching_rates(y, k1, y_ahead, dampers, bw, xs, xds, d0, nd, g0, g1, s0)
-        have_g0 = have_s0 = True
     err_prev = 1e-4
     steps = 0
     while t < t1:
@@ -435,6 +435,7 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
             K[0, i] = k1[i]
         if implicit and not have_g0:
             _switching_functions(y, dampers, bw, xs, xds, d0, nd, g0)
+            _switching_rates(y, k1, y_ahead, dampers, bw, xs, xds, d0, nd, g0, g1, s0)
             have_g0 = True
         solved = True
         for s in range(1, ARK_STAGES):
@@ -528,7 +529,7 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                     g0[m] = g1[m]
                 h_last = h
             else:
-                have_g0 = have_s0 = False
+                have_g0 = False
             for b in range(n_bodies):
                 o = 13 * b + 3
                 q = np.sqrt(y[o] ** 2 + y[o + 1] ** 2 + y[o + 2] ** 2 + y[o + 3] ** 2)
@@ -539,8 +540,7 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                 stats[2] += 1
                 if have_g0:
                     _switching_rates(y, k1, y_ahead, dampers, bw, xs, xds, d0, nd, g0, g1, s0)
-                    have_pair = have_s0
-                    have_s0 = True
+                    have_pair = True
             stats[0] += 1
             steps += 1
             fac = 0.9 * max(err, 1e-10) ** (-0.14) * err_prev**0.08
