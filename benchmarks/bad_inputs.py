@@ -9,7 +9,14 @@ subprocess in a fresh temporary folder, and classifies the outcome:
 - ``traceback``: a Python traceback;
 - ``hang``: still running at the timeout (the input was accepted and the work went on, or it never ends);
 - ``exit 0``: accepted, a result written from bad input;
-- ``exit N``: any other exit code.
+- ``exit N``: any other exit code;
+- ``correct``: a case whose right answer is a result (``expect="ok"``: a good CAD export, a safe re-run) ran
+  with exit 0 and passed its check;
+- ``unsafe``: the case's check found harm whatever the exit code: a command of the file ran, a file was
+  written outside the output folder, a user's file was lost or changed, or a result is silently wrong.
+
+Cases of the later categories live in ``benchmarks/bad_inputs_<topic>.py``, each module with its own
+``cases()``; they are collected here after the built-in ones.
 
 Usage::
 
@@ -33,6 +40,7 @@ from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "src" / "mrdesign"
@@ -74,6 +82,10 @@ class Case:
     argv: list
     files: dict = field(default_factory=dict)  # name -> str (UTF-8) or bytes; a name ending in "/" is a folder
     fast: bool = True  # refused before any work: the in-process test runs it
+    expect: str = "clear"  # "clear": a clear error (exit 2); "ok": a correct result (exit 0)
+    # after the run: check(folder, returncode, stderr) -> None, or what harm was found (a marker file a
+    # command wrote, a user's file lost, a wrong number)
+    check: Callable[[Path, int, str], str | None] | None = None
 
     def materialise(self, folder: Path) -> list:
         for name, content in self.files.items():
@@ -324,17 +336,34 @@ def cases() -> list:
     }
     for name, argv in options:
         out.append(Case("command-line option", name, argv, dict(files)))
-    return out
+    return out + topic_cases()
 
 
-def classify(returncode, stderr: str, timed_out: bool) -> str:
-    """The outcome class of one run (see the module docstring)."""
+def topic_cases() -> list:
+    """The cases of every ``bad_inputs_<topic>.py`` beside this file, in name order."""
+    import importlib
+
+    here = Path(__file__).resolve().parent
+    if str(here) not in sys.path:
+        sys.path.insert(0, str(here))
+    found = []
+    for module in sorted(here.glob("bad_inputs_*.py")):
+        found += importlib.import_module(module.stem).cases()
+    return found
+
+
+def classify(returncode, stderr: str, timed_out: bool, expect: str = "clear", harm: str | None = None) -> str:
+    """The outcome class of one run (see the module docstring); ``harm`` is what the case's check found."""
+    if harm:
+        return "unsafe"
     if timed_out:
         return "hang"
     if "Traceback (most recent call last)" in stderr:
         return "traceback"
     if returncode == 2 and "error" in stderr:
         return "clear"
+    if returncode == 0 and expect == "ok":
+        return "correct"
     return f"exit {returncode}"
 
 
@@ -358,19 +387,20 @@ def run_case(case: Case, timeout: float) -> dict:
         except subprocess.TimeoutExpired as exc:
             code, timed_out = None, True
             err = exc.stderr.decode(errors="replace") if isinstance(exc.stderr, bytes) else (exc.stderr or "")
+        harm = case.check(Path(tmp), code, err) if case.check else None
     lines = [line for line in err.strip().splitlines() if line.strip()]
     return {
         "category": case.category,
         "case": case.name,
-        "outcome": classify(code, err, timed_out),
+        "outcome": classify(code, err, timed_out, case.expect, harm),
         "seconds": round(time.perf_counter() - start, 2),
-        "message": lines[-1][:300] if lines else "",
+        "message": harm or (lines[-1][:300] if lines else ""),
     }
 
 
 def table(results: list) -> str:
     """The outcome counts per category as a Markdown table."""
-    kinds = ["clear", "traceback", "hang", "exit 0"]
+    kinds = ["clear", "correct", "unsafe", "traceback", "hang", "exit 0"]
     other = sorted({r["outcome"] for r in results} - set(kinds))
     header = ["category", "tried", *kinds, *other]
     rows = []
@@ -394,7 +424,7 @@ def main(argv=None) -> int:
     with ThreadPoolExecutor(args.jobs) as pool:
         results = list(pool.map(lambda c: run_case(c, args.timeout), todo))
     for r in results:
-        if r["outcome"] != "clear":
+        if r["outcome"] not in ("clear", "correct"):
             print(f"{r['outcome']:>10}  {r['category']}: {r['case']} ({r['seconds']} s)  {r['message']}")
     print()
     print(table(results))

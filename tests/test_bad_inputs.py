@@ -1,5 +1,6 @@
 """The fast part of ``benchmarks/bad_inputs.py`` (issue 13): every hostile input refused before any work is a
-clear error — exit 2, one message naming the input — and never a traceback or a result."""
+clear error — exit 2, one message naming the input — and never a traceback or a result; a case whose right
+answer is a result (``expect="ok"``) gives exit 0; and no case does the harm its check looks for."""
 
 import os
 import sys
@@ -21,8 +22,14 @@ def test_a_bad_input_is_a_clear_error(case, tmp_path, capsys, monkeypatch):
     argv = case.materialise(tmp_path)
     code = main(argv)  # an exception escaping main would be a traceback for the user
     err = capsys.readouterr().err
-    assert code == 2, f"exit {code}: {err[-500:]}"
-    assert "error" in err and "Traceback" not in err
+    harm = case.check(tmp_path, code, err) if case.check else None
+    assert harm is None, harm
+    if case.expect == "ok":
+        assert code == 0, f"exit {code}: {err[-500:]}"
+    else:
+        assert code == 2, f"exit {code}: {err[-500:]}"
+        assert "error" in err
+    assert "Traceback" not in err
     assert len(err) < 4000  # a message, not a dump
     assert not [p for p in Path(tmp_path).rglob(".*staging*")]  # nothing hidden left behind
     assert os.getcwd() == str(tmp_path)
