@@ -9,7 +9,7 @@ from conftest import DEFAULT_GEOMETRY
 from mrdesign.cli import main
 
 DRAWS = {"fem", "map", "fit", "machine", "sweep"}
-REPORTS_PROGRESS = {"fem", "fit", "machine", "tune", "run", "sweep", "optimize"}
+REPORTS_PROGRESS = {"fem", "map", "fit", "machine", "tune", "run", "sweep", "optimize"}
 
 
 def _help(argv, capsys):

@@ -135,8 +135,22 @@ def run(args: argparse.Namespace) -> int:
     current = checked(check_current, args.current, "--current") if currents is None else None
     mesh_scale = checked(check_mesh_scale, args.mesh_scale, "--mesh-scale")
     saturation = checked(check_saturation_threshold, args.saturation, "--saturation")
+    if args.step is not None and args.sweep:
+        raise InputError(
+            "--step and --sweep cannot be combined (a step response is one transient run): give one of them",
+            source="command line",
+            field="--step",
+        )
+    if args.conductivity and args.step is None:
+        raise InputError(
+            "applies to the step response only (eddy currents): add --step CURRENT",
+            source="command line",
+            field="--conductivity",
+        )
     step = step_options(args) if args.step is not None else None
     geometry = load_piston(args.geometry)
+    if step is not None:
+        check_conductivity_keys(step["conductivity"], geometry)
     check_output_folder(args.out)
     model = PistonModel(geometry, order=args.order, mesh_scale=mesh_scale, saturation_threshold=saturation)
     if step is not None:
@@ -211,6 +225,20 @@ def parse_conductivity(text) -> dict:
                 field="--conductivity",
             ) from None
     return out
+
+
+def check_conductivity_keys(overrides: dict, geometry) -> None:
+    """Every ``--conductivity`` key names a region of the design or the design-file key of one (``core``,
+    ``housing`` ...); anything else would be ignored silently."""
+    regions = geometry.region_materials()
+    keys = set(regions) | {geometry.material_field(r).split(".", 1)[1] for r in regions}
+    unknown = sorted(set(overrides) - keys)
+    if unknown:
+        raise InputError(
+            f"no region or material key {', '.join(map(repr, unknown))} in this design; allowed: {sorted(keys)}",
+            source="command line",
+            field="--conductivity",
+        )
 
 
 def step_options(args) -> dict:

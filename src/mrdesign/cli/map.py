@@ -18,6 +18,7 @@ from ..damper.maps import check_grid
 from ..damper.response import force_step
 from ..damper.virtual_tests import check_test_count
 from .fem import DEFAULT_GEOMETRY
+from .options import add_quiet_option, progress_printer
 
 # The datasheet test points of the RD-1005-3 (LORD product bulletin): peak-to-peak force at 5 cm/s, 1 A and
 # at 20 cm/s, 0 A; reported for every design so that designs compare on the same footing.
@@ -64,6 +65,7 @@ def add_parser(sub):
     )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_quiet_option(p)
     return p
 
 
@@ -108,12 +110,17 @@ def run(args: argparse.Namespace) -> int:
         _require_parquet()
     cache = None if args.cache.lower() == "none" else check_output_folder(args.cache, "--cache")
     check_output_folder(args.out)
+    say = progress_printer(args) or (lambda message: None)
+    say(f"gap field at {np.union1d(currents, test_currents).size} currents (FEM, or the cache) and the steady map")
     t0 = time.perf_counter()
     dmap = force_velocity_map(design, currents, velocities, extra_currents_A=test_currents, cache_dir=cache)
     t_map = time.perf_counter() - t0
+    say(f"virtual tests: {test_currents.size * amplitudes.size * frequencies.size} sinusoidal programme(s)")
     t0 = time.perf_counter()
     tests = virtual_tests(dmap.damper, test_currents, amplitudes, frequencies)
     t_tests = time.perf_counter() - t0
+    if args.response_time:
+        say("response time: the driver's step to full current (transient FEM, about a minute)")
     t0 = time.perf_counter()
     step = force_step(design) if args.response_time else None
     t_step = time.perf_counter() - t0

@@ -48,12 +48,42 @@ def check_cluster_options(args):
         raise InputError(
             f"must be a whole number in [1, 1024], got {args.workers!r}", source="command line", field="--workers"
         )
-    if args.scheduler not in (None, "in-process") and "://" not in args.scheduler:
+    if args.scheduler not in (None, "in-process"):
+        check_scheduler_address(args.scheduler)
+
+
+SCHEDULER_SCHEMES = ("tcp", "tls")
+"""Address schemes of a remote Dask scheduler that mrdesign connects to (``inproc`` exists only inside one
+process; ``ucx`` and ``ws`` need extra packages)."""
+
+
+def check_scheduler_address(address: str) -> str:
+    """Refuse a ``--scheduler`` that is not ``tcp://HOST:PORT`` (or ``tls://``): scheme, host and port checked with
+    the standard library, before Dask is imported. IPv6 hosts go in brackets: ``tcp://[::1]:8786``."""
+    from urllib.parse import urlsplit
+
+    def refuse(why):
         raise InputError(
-            f"must be an address like tcp://127.0.0.1:8786 or 'in-process', got {args.scheduler!r}",
+            f"{why}; give an address like tcp://127.0.0.1:8786 (IPv6: tcp://[::1]:8786) or 'in-process', "
+            f"got {address!r}",
             source="command line",
             field="--scheduler",
         )
+
+    try:
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError as exc:  # unbalanced IPv6 brackets, a port that is not a number in 0..65535
+        refuse(f"not a valid address ({exc})")
+    if parts.scheme not in SCHEDULER_SCHEMES:
+        refuse(f"the scheme must be one of {list(SCHEDULER_SCHEMES)}, not {parts.scheme or 'missing'!r}")
+    if not parts.hostname:
+        refuse("the host is missing")
+    if port is None or not 1 <= port <= 65535:
+        refuse("the port must be a number in 1..65535")
+    if parts.path not in ("", "/") or parts.query or parts.fragment or parts.username or parts.password:
+        refuse("only tcp://HOST:PORT is allowed, without path, query or user")
+    return address
 
 
 def run(args: argparse.Namespace) -> int:

@@ -516,12 +516,13 @@ def tune(
     """
     from scipy import optimize
 
-    from .library import DEFAULT_GAINS, make_controller
+    from .library import DEFAULT_GAINS, check_gains, make_controller
 
     check_options(controller, weight, budget, method, seed, duration)
     started = time.perf_counter()
     path = Path(gains_file) if gains_file else DEFAULT_GAINS
     data = read_toml(path)
+    check_gains(data, str(path))  # every gain of its type and range, all problems at once, before any work
     if controller not in data or not isinstance(data[controller], dict):
         raise InputError(
             f"no [{controller}] section to start from in the gains file", source=str(path), field=controller

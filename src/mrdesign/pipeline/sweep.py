@@ -533,7 +533,7 @@ def connect(scheduler, n_workers=None):
     if isinstance(scheduler, str):
         try:
             client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:  # no answer, or an address Dask refuses
             raise InputError(
                 f"no Dask scheduler answers at {scheduler!r} ({exc}); start one (dask scheduler) or give its "
                 "address as tcp://HOST:PORT",
