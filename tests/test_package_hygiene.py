@@ -93,3 +93,21 @@ def test_committed_results_are_sized_for_reading():
     too_big = {name: size for name, size in sizes.items() if size > RESULTS_FILE_LIMIT_BYTES}
     assert not too_big, f"committed results above {RESULTS_FILE_LIMIT_BYTES} bytes: {too_big}"
     assert sum(sizes.values()) <= RESULTS_BUDGET_BYTES, f"results/ holds {sum(sizes.values())} bytes"
+
+
+def test_the_declared_floors_are_the_versions_ci_installs():
+    """pyproject's ``>=`` floors equal the pins of ``.ci/min-versions.txt``, which CI installs and tests."""
+    pins = {}
+    for line in (ROOT / ".ci" / "min-versions.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, version = line.split("==")
+            pins[name.strip()] = version.strip()
+    floors = {}
+    for requirement in PYPROJECT["project"]["dependencies"]:
+        if ";" in requirement:  # a back-port for old Pythons (tomli), not installed on the tested one
+            continue
+        name, version = requirement.split(">=")
+        base, _, extras = name.partition("[")
+        for dist in [base, *filter(None, extras.rstrip("]").split(","))]:
+            floors[dist.strip()] = version.strip()
+    assert floors == pins

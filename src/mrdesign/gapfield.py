@@ -216,7 +216,8 @@ def _read_checked(paths, key):
             and sums.get("profile_sha256") == file_sha256(profile_path)
         )
         if ok:
-            poles, profile = pd.read_csv(poles_path), pd.read_csv(profile_path)
+            # round_trip: every float read back bit for bit (the default parser of pandas < 3 is off by an ulp)
+            poles, profile = (pd.read_csv(p, float_precision="round_trip") for p in (poles_path, profile_path))
             ok = (
                 list(poles.columns) == list(POLE_COLUMNS)
                 and list(profile.columns) == list(PROFILE_COLUMNS)
