@@ -205,9 +205,18 @@ def test_the_meta_test_can_fail():
 
 
 def test_the_package_re_exports_exactly_the_api():
-    # mrdesign/__init__.py lists the API's names to load it lazily; the two lists must not drift apart
-    assert sorted(md._API) == sorted(api.__all__)
-    assert all(getattr(md, name) is getattr(api, name) for name in api.__all__)
+    """The names listed in mrdesign/__init__.py (to load the API lazily) are what api.py itself defines or
+    imports for its users: read from api.py's source, so a function added there but not listed, or a listed
+    name api.py lost, fails here."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(api))
+    defined = {n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    imported = {a.asname or a.name for n in tree.body if isinstance(n, ast.ImportFrom) for a in n.names}
+    assert set(md._API) <= defined | imported, set(md._API) - defined - imported
+    assert {name for name in defined if not name.startswith("_")} <= set(md._API)
+    assert all(getattr(md, name) is getattr(api, name) for name in md._API)
 
 
 def test_fit_design_is_the_cached_chain_with_eta_from_the_step_response(tmp_path, monkeypatch):
