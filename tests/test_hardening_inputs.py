@@ -69,7 +69,10 @@ def test_a_machine_file_reports_all_its_problems_at_once(tmp_path):
 def test_a_machine_file_unit_typo_is_caught(tmp_path):
     path = tmp_path / "m.toml"
     path.write_text(REFERENCE_MACHINE.read_text().replace("mass = 49.5", "mass = 49500.0"))  # grams
-    with pytest.raises(InputError, match=r"tub.mass: must be a number in \(0, 1000\] kg, got 49500.0"):
+    with pytest.raises(InputError, match=r"tub.mass: must be a number in \[0.1, 1000\] kg, got 49500.0"):
+        MachineConfig.from_toml(path)
+    path.write_text(REFERENCE_MACHINE.read_text().replace("mass = 49.5", "mass = 0.0495"))  # tonnes
+    with pytest.raises(InputError, match=r"tub.mass: must be a number in \[0.1, 1000\] kg, got 0.0495"):
         MachineConfig.from_toml(path)
 
 

@@ -1,7 +1,7 @@
 """The package layout states the data flow: no module imports from a later stage.
 
 Stages in order: materials → magnetics (FEM) → gapfield (the FEM → damper interface) → damper → fit →
-machine → control → pipeline → cli. ``errors``, ``io`` and ``plotting`` are shared by all and import no
+machine → control → pipeline → cli. ``errors``, ``io``, ``schema``, ``quality`` and ``plotting`` are shared by all and import no
 stage. Imports inside functions count too: a lazy import is still a dependency.
 """
 
@@ -15,6 +15,7 @@ ORDER = [
     "errors",
     "io",
     "schema",
+    "quality",
     "plotting",
     "materials",
     "magnetics",
@@ -28,7 +29,7 @@ ORDER = [
     "cli",
     "__main__",
 ]
-SHARED = {"errors", "io", "schema", "plotting"}
+SHARED = {"errors", "io", "schema", "quality", "plotting"}
 
 
 def stage_of(module: str) -> str:

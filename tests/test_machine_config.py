@@ -52,7 +52,9 @@ def test_speed_profile_with_decreasing_time_is_rejected(tmp_path):
 @pytest.mark.parametrize(
     "section, key, value, message",
     [
-        ("springs", "stiffness", -1.0, r"must be a number in \(0, 1e\+08\] N/m"),
+        ("springs", "stiffness", -1.0, r"must be a number in \[1, 1e\+08\] N/m"),
+        ("tub", "mass", 1e-9, r"must be a number in \[0.1, 1000\] kg"),  # a 1 ug tub (issue 21)
+        ("cabinet", "size", [0.6, 0.85, 5.8e-4], r"must be a list of 3 numbers in \[0.01, 5\] m"),  # mm read as m
         ("feet", "mu_kinetic", 0.5, "must be <= feet.mu_static"),
         ("unbalance", "radius", 0.3, "must be <= drum.radius"),
         ("cabinet", "inertia", [1.0, 1.0, 3.0], "triangle inequality"),

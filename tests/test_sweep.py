@@ -22,10 +22,13 @@ TIMES = ["seconds", "cpu_seconds"]  # wall and CPU time of each point: the only 
 
 SWEEP = """
 name = "tiny-sweep"
+combine = "zip"
 [design]
 geometry = "design.toml"
-[parameters]
-"gap.height" = [0.0008, -0.001, 0.0010]   # the second is not a length: that point must fail alone
+[parameters]   # every value fits the design alone; the second point's together do not: it must fail alone
+"gap.height" = [0.0008, 0.0009, 0.0010]
+"coil.turns" = [200, 400, 200]
+"coil.wire_diameter" = [0.000255, 0.0003, 0.000255]
 [evaluate]
 currents_A = [0.0, 1.0]
 """
@@ -55,7 +58,7 @@ def test_in_process_table(in_process):
     _, result = in_process
     t = result.table
     assert list(t["status"]) == ["ok", "error", "ok"] and result.failed == 1 and result.computed == 3
-    assert "gap.height" in t.loc[1, "error"] and "must be a length in [1e-05, 2] m" in t.loc[1, "error"]
+    assert "coil.turns" in t.loc[1, "error"] and "400 turns of 0.3 mm wire need a fill factor" in t.loc[1, "error"]
     ok = t[t["status"] == "ok"]
     # a wider gap lowers the yield force (tau_y L_a / g, with less field): monotone, and the range is as defined
     assert ok["force_on_N"].iloc[0] > ok["force_on_N"].iloc[1] > 0
@@ -138,7 +141,7 @@ def test_bad_sweep_files(tmp_path, capsys):
     for text, field in (
         (SWEEP.replace('"gap.height"', '"gapheight"'), "parameters.gapheight"),
         (SWEEP.replace("[evaluate]", "[evaluate]\nspeed = 2"), "evaluate.speed"),
-        (SWEEP.replace("[0.0008, -0.001, 0.0010]", "[]"), "parameters.gap.height"),
+        (SWEEP.replace("[0.0008, 0.0009, 0.0010]", "[]"), "parameters.gap.height"),
     ):
         path.write_text(text)
         with pytest.raises(InputError) as err:
@@ -160,11 +163,13 @@ def test_point_design_round_trips(tmp_path):
 MACHINE_SWEEP = """
 name = "unbalance"
 kind = "machine"
+combine = "zip"
 [machine]
 duration_s = 0.3
-[parameters]
-controller = ["off"]
-"unbalance.mass" = [0.5, -1.0]   # the reference machine's 0.5 kg, and a mass that must fail alone
+[parameters]   # the reference machine's feet; then friction values that each fit alone but not together
+controller = ["off", "off"]              # (kinetic above static): that point must fail alone
+"feet.mu_static" = [0.4, 0.35]
+"feet.mu_kinetic" = [0.3, 0.38]
 """
 
 
@@ -174,7 +179,7 @@ def test_machine_scenario_sweep(tmp_path):
     (tmp_path / "machine.toml").write_text(MACHINE_SWEEP)
     result = run_sweep(Sweep.from_toml(tmp_path / "machine.toml"), tmp_path / "out", scheduler="in-process")
     t = result.table
-    assert list(t["status"]) == ["ok", "error"] and "unbalance.mass" in t.loc[1, "error"]
+    assert list(t["status"]) == ["ok", "error"] and "feet.mu_kinetic: must be <= feet.mu_static" in t.loc[1, "error"]
     # the point at the shipped value is the shipped machine: the same as running it directly
     table, summary = run_case(Case("off", duration_s=0.3))
     assert t.loc[0, "tub_rel_vertical_peak_mm"] == pytest.approx(

@@ -12,6 +12,7 @@ import numpy as np
 from ..errors import InputError
 from ..magnetics.geometry import load_piston, shipped_designs
 from ..io import check_output_folder, output_set
+from ..quality import fem_warnings
 from ..magnetics.piston import (
     DEFAULT_ORDER,
     MAX_CURRENT,
@@ -156,7 +157,12 @@ def run(args: argparse.Namespace) -> int:
         summary = fem_summary(result, geometry)
         summary["seconds"]["total"] = time.perf_counter() - start
         summary["files"] = [str(f) for f in files]
+        summary["warnings"] = fem_warnings(  # the quality gates (mrdesign.quality)
+            (p["pole"], summary["current_A"], p["mean_B_T"], p["mean_B_error_estimate_T"]) for p in summary["poles"]
+        )
         print(json.dumps(summary, indent=2, default=float) if args.json else format_solve(summary))
+        for warning in summary["warnings"]:
+            print(f"mrdesign fem: warning: {warning}", file=sys.stderr)
         return 0
     progress = (
         None

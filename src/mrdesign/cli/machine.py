@@ -24,6 +24,7 @@ from ..machine.modes import modal_analysis
 from ..machine.outputs import write_modes, write_run
 from ..machine.simulate import DEFAULT_OUTPUT_RATE, DEFAULT_RTOL, simulate
 from ..machine.summary import summarise, time_history
+from ..quality import FIT_NRMSE_REFUSE, check_fit_for_machine
 from .options import add_quiet_option, as_options, check_outputs, progress_printer
 
 
@@ -90,6 +91,12 @@ def add_parser(sub):
         default=DEFAULT_OUTPUT_RATE,
         help=f"sampling rate of the time histories [Hz] (default {DEFAULT_OUTPUT_RATE:g})",
     )
+    p.add_argument(
+        "--accept",
+        action="store_true",
+        help=f"run with a fitted damper whose worst test misfits by more than {100 * FIT_NRMSE_REFUSE:g} %% NRMSE "
+        "(refused otherwise)",
+    )
     p.add_argument("--compress", action="store_true", help="write time_history.csv.gz instead of .csv")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--out", default="out/machine", help="output folder (default out/machine)")
@@ -127,6 +134,8 @@ def run(args: argparse.Namespace) -> int:
     if args.geometry:
         say = progress_printer(args)
         args.damper = str(fitted_damper(args.geometry, args.cache, progress=say))
+    if args.damper:  # a fit too poor to describe the damper is not simulated unless accepted (mrdesign.quality)
+        check_fit_for_machine(args.damper, accept=args.accept, field="--geometry" if args.geometry else "--damper")
     if args.compare or args.controller:
         return run_controlled(args, cfg)
     damper = None
@@ -180,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
     summary["files"] = [str(f) for f in files]
     summary["seconds_total"] = time.perf_counter() - start
     print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
+    _print_warnings({"": summary})
     return 0
 
 
@@ -279,6 +289,7 @@ def _write_controlled(args, cfg, names, runs, outputs, start) -> int:
                 json.dumps(
                     {
                         "metrics": table.to_dict(orient="records"),
+                        "warnings": {name: summary["warnings"] for name, (_, summary) in runs.items()},
                         "seconds_total": seconds,
                         "files": [str(f) for f in files],
                     },
@@ -290,6 +301,7 @@ def _write_controlled(args, cfg, names, runs, outputs, start) -> int:
             print(header + markdown(table))
             print(f"{len(names)} runs in {seconds:.1f} s")
             print("\n".join(f"wrote {f}" for f in files))
+        _print_warnings({name: summary for name, (_, summary) in runs.items()})
         return 0
     table, summary = runs[names[0]]
     files = outputs.final(
@@ -305,7 +317,15 @@ def _write_controlled(args, cfg, names, runs, outputs, start) -> int:
     summary["files"] = [str(f) for f in files]
     summary["seconds_total"] = time.perf_counter() - start
     print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
+    _print_warnings({"": summary})
     return 0
+
+
+def _print_warnings(summaries: dict) -> None:
+    """The quality gates' warnings of each run (``{case name or "": summary}``) on stderr."""
+    for name, summary in summaries.items():
+        for warning in summary.get("warnings", []):
+            print(f"mrdesign machine: warning: {name + ': ' if name else ''}{warning}", file=sys.stderr)
 
 
 def parse_noise(text):

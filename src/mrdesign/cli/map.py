@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import atomic_path, check_output_folder, output_set, write_csv, write_json
+from ..quality import map_warnings
 from ..api import force_velocity_map, virtual_tests
 from ..damper.design import DamperDesign
 from ..damper.figures import plot_force_velocity, plot_virtual_tests
@@ -133,6 +135,9 @@ def run(args: argparse.Namespace) -> int:
                 plot_virtual_tests(tests, out / "virtual_tests.png", title=f"{design.piston.name}: virtual tests"),
             ]
         summary = dict(dmap.ratings)
+        summary["warnings"] = map_warnings(  # the quality gates (mrdesign.quality)
+            zip(table["current_A"], table["velocity_m_s"], table["cavitating"])
+        )
         if step is not None:
             summary["response_time"] = step.summary()
             files.append(write_csv(out / "force_step.csv", step.to_frame()))
@@ -146,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
     files = outputs.final(files)
     summary["files"] = [str(f) for f in files]
     print(json.dumps(summary, indent=2, default=float) if args.json else _format(summary, ranges))
+    for warning in summary["warnings"]:
+        print(f"mrdesign map: warning: {warning}", file=sys.stderr)
     return 0
 
 

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
+from ..errors import InputError
 from ..io import output_set, read_toml
 from .options import add_quiet_option, check_outputs, progress_printer
 from .sweep import add_cluster_options, check_cluster_options
@@ -24,6 +26,12 @@ def add_parser(sub):
     p.add_argument("study", help="study TOML file, e.g. pipelines/washer-optimize.toml")
     p.add_argument("--out", default=None, help="output folder (default out/<study name>)")
     add_cluster_options(p)
+    p.add_argument(
+        "--accept",
+        action="store_true",
+        help="chain studies: score designs whose fit misfits by more than the quality gate's limit on the machine "
+        "(such points fail otherwise)",
+    )
     add_quiet_option(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     return p
@@ -37,6 +45,13 @@ def run(args: argparse.Namespace) -> int:
     from ..pipeline.optimize import Study, optimise, write_optimum
 
     study = Study.from_toml(args.study)
+    if args.accept:
+        raise InputError(
+            "only for chain studies (kind = 'chain'), whose points fit a damper",
+            source="command line",
+            field="--accept",
+        )
+    _print_warnings(study)
     out = Path(args.out or Path("out") / study.name)
     check_outputs(folders=[(out, "--out")])
     say = progress_printer(args)
@@ -73,6 +88,8 @@ def _run_chain(args) -> int:
     from ..pipeline.chain import ChainStudy, chain_optimise, write_chain_optimum
 
     study = ChainStudy.from_toml(args.study)
+    study.accept_poor_fit = args.accept
+    _print_warnings(study)
     out = Path(args.out or Path("out") / study.name)
     check_outputs(folders=[(out, "--out")])
     say = progress_printer(args)
@@ -107,6 +124,12 @@ def _run_chain(args) -> int:
         files,
     )
     return 0
+
+
+def _print_warnings(study) -> None:
+    """What the study's checks found worth saying before the work (a size that would take hours)."""
+    for warning in study.warnings:
+        print(f"mrdesign optimize: warning: {warning}", file=sys.stderr)
 
 
 def _print_optimum(values: dict, title: str, margins: dict, files: list) -> None:

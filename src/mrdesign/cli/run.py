@@ -30,6 +30,12 @@ def add_parser(sub):
         help=f"recompute this stage and all after it ({', '.join(ORDER)})",
     )
     p.add_argument("--dry-run", action="store_true", help="print what would run and why, compute nothing")
+    p.add_argument(
+        "--accept",
+        action="store_true",
+        help="feed the machine stage a fit whose worst test misfits by more than the quality gate's limit "
+        "(README: quality gates; as accept_poor_fit = true in [fit])",
+    )
     p.add_argument(  # as options.add_quiet_option, which is not imported here: a no-change re-run stays light
         "--quiet", action="store_true", help="no progress lines on stderr (the summary is still printed)"
     )
@@ -48,6 +54,9 @@ def run(args: argparse.Namespace) -> int:
     from .options import check_outputs, progress_printer
 
     pipe = Pipeline.from_toml(args.pipeline)
+    pipe.accept_poor_fit = pipe.accept_poor_fit or args.accept
+    for warning in pipe.warnings:  # found by the checks, before any work
+        print(f"mrdesign run: warning: {warning}", file=sys.stderr)
     out = Path(args.out or Path("out") / pipe.name)
     if not args.dry_run:
         check_outputs(folders=[(out, "--out")])
@@ -76,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
                     "seconds": result.seconds,
                     "seconds_total": total,
                     "report": str(result.report),
+                    "warnings": _stage_warnings(out, result.status),
                 },
                 indent=2,
             )
@@ -88,7 +98,28 @@ def run(args: argparse.Namespace) -> int:
         )
         if result.report:
             print(f"wrote {result.report}")
+        _print_stage_warnings(out, result.status)
     return 0
+
+
+def _print_stage_warnings(out: Path, stages) -> None:
+    for stage, warnings in _stage_warnings(out, stages).items():
+        for warning in warnings:
+            print(f"mrdesign run: warning: {stage}: {warning}", file=sys.stderr)
+
+
+def _stage_warnings(out: Path, stages) -> dict:
+    """{stage: its warnings} of the finished stages (the quality gates' among them), from their ``stage.json``
+    (read with the standard library: a no-change re-run stays light)."""
+    found = {}
+    for stage in stages:
+        try:
+            warnings = json.loads((out / stage / "stage.json").read_text()).get("warnings")
+        except (OSError, ValueError, AttributeError):
+            continue
+        if isinstance(warnings, list) and warnings:
+            found[stage] = [str(w) for w in warnings]
+    return found
 
 
 def _print_unchanged(args, out: Path, name: str, keys: dict, start: float) -> int:
@@ -116,6 +147,7 @@ def _print_unchanged(args, out: Path, name: str, keys: dict, start: float) -> in
                     "seconds": {},
                     "seconds_total": total,
                     "report": str(report),
+                    "warnings": _stage_warnings(out, keys),
                 },
                 indent=2,
             )
@@ -126,4 +158,5 @@ def _print_unchanged(args, out: Path, name: str, keys: dict, start: float) -> in
     print(f"mrdesign run: {name}: ran nothing; cached {', '.join(keys)}; {total:.1f} s")
     if report:
         print(f"wrote {report}")
+    _print_stage_warnings(out, keys)
     return 0

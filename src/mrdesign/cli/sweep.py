@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from ..errors import InputError
@@ -60,6 +61,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     check_cluster_options(args)
     sweep = Sweep.from_toml(args.sweep)
+    for warning in sweep.warnings:  # found by the checks, before any point
+        print(f"mrdesign sweep: warning: {warning}", file=sys.stderr)
     out = Path(args.out or Path("out") / sweep.name)
     check_outputs(folders=[(out, "--out")])
     say = progress_printer(args)
@@ -73,6 +76,12 @@ def run(args: argparse.Namespace) -> int:
         "failed": result.failed,
         "seconds": result.seconds,
         "files": [str(f) for f in result.files],
+        "warnings": sweep.warnings
+        + (
+            [f"{result.failed} of {len(result.table)} points failed (their errors: sweep.json)"]
+            if result.failed
+            else []
+        ),
     }
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -82,4 +91,6 @@ def run(args: argparse.Namespace) -> int:
             f"{result.cached} from the cache, {result.failed} failed) in {result.seconds:.1f} s"
         )
         print("\n".join(f"wrote {f}" for f in result.files))
+        if result.failed:
+            print(f"mrdesign sweep: warning: {summary['warnings'][-1]}", file=sys.stderr)
     return 0

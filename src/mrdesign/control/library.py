@@ -34,6 +34,11 @@ _CLASSES = {
 NAMES = ("off", "on") + tuple(_CLASSES)
 
 
+_T_MIN = 1e-5
+"""Shortest time constant of a controller [s]: one sample at the fastest control rate (1e5 Hz); a shorter one has no
+effect but through a typo."""
+
+
 def _gain(unit, high, low=0.0, low_open=False, shape="scalar"):
     return Number(unit, low=low, high=high, low_open=low_open, shape=shape, default=OMIT)
 
@@ -44,7 +49,7 @@ _PID = {
     "kd": _gain("V s/unit", 1e8),
     "signal": Choice(options=SIGNALS, default=OMIT),
     "setpoint": _gain("unit", 10.0),
-    "derivative_filter_s": _gain("s", 100.0, low_open=True),
+    "derivative_filter_s": _gain("s", 100.0, low=_T_MIN),
 }
 _SKYHOOK = {"mode": Choice(options=("on-off", "continuous"), default=OMIT), "gain": _gain("V s/m", 1e8, low_open=True)}
 GAINS_SCHEMA = {
@@ -54,7 +59,7 @@ GAINS_SCHEMA = {
         "kp": _gain("N s/m", 1e9),
         "ki": _gain("N/m", 1e10),
         "signal": Choice(options=SIGNALS, default=OMIT),
-        "leak_s": _gain("s", 1e4, low_open=True),
+        "leak_s": _gain("s", 1e4, low=_T_MIN),
         "integral_limit": _gain("unit s", 1e3, low_open=True),
     },
     "skyhook": _SKYHOOK,
@@ -69,7 +74,7 @@ GAINS_SCHEMA = {
         "threshold_m": _gain("m", 1.0, low_open=True),
         "v_in": _gain("V", 1000.0),
         "v_out": _gain("V", 1000.0),
-        "decay_s": _gain("s", 1e4, low_open=True),
+        "decay_s": _gain("s", 1e4, low=_T_MIN),
         "release": Number("-", low=0, high=1, low_open=True, default=OMIT),
     },
 }

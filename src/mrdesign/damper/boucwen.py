@@ -93,9 +93,9 @@ _FILE_RANGES = {
     "alpha_b": (0, _K_MAX, False),
     "gamma": (0, _SHAPE_MAX, False),
     "beta": (-_SHAPE_MAX, _SHAPE_MAX, False),
-    "A": (0, 1e8, True),
+    "A": (1e-3, 1e8, False),  # Spencer's 301: at 1e-3 the hysteresis has no force
     "n": (*N_RANGE, False),
-    "eta": (0, 1e6, True),
+    "eta": (0.1, 1e6, False),  # 1/s: a command filter slower than 10 s is a unit typo
     "v_min": (0, 1000.0, False),
     "v_max": (0, 1000.0, True),
 }

@@ -175,13 +175,13 @@ def _n(unit, low, high, low_open=False):
 
 
 SECTIONS = {
-    "damper": {
-        "stroke_m": _n("m", 0, 2, True),
+    "damper": {  # lower bounds beyond any damper, so that a unit typo (MPa for Pa, cm^3 for m^3) is caught
+        "stroke_m": _n("m", 1e-3, 2),
         "dead_length_m": _n("m", 0, 1),
         "friction_N": _n("N", 0, 1e5),
-        "friction_velocity_m_s": _n("m/s", 0, 10, True),
-        "gas_pressure_Pa": _n("Pa", 0, 1e8, True),
-        "gas_volume_m3": _n("m^3", 0, 1, True),
+        "friction_velocity_m_s": _n("m/s", 1e-7, 10),
+        "gas_pressure_Pa": _n("Pa", 1e4, 1e8),  # absolute: 0.1 bar
+        "gas_volume_m3": _n("m^3", 1e-8, 1),  # 10 mm^3
         "polytropic_index": _n("-", 1, 1.67),
         "bulk_modulus_Pa": Custom(function=_bulk_modulus, default=OMIT),
         "vapour_pressure_Pa": _n("Pa", 0, 1e7),
@@ -192,10 +192,10 @@ SECTIONS = {
         "temperature_C": _n("degC", -40, 150),
     },
     "driver": {
-        "current_max_A": _n("A", 0, 100, True),
+        "current_max_A": _n("A", 1e-3, 100),
         "v_min": _n("V", 0, 1000),
         "v_max": _n("V", 0, 1000, True),
-        "supply_voltage_V": _n("V", 0, 1000, True),
+        "supply_voltage_V": _n("V", 0.1, 1000),
     },
 }
 """The optional ``[damper]`` and ``[driver]`` sections of a design file: unit and range of every key (a missing

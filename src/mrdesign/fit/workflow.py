@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..io import write_text
+from ..quality import fit_warnings
 from ..schema import Choice, Number, check_values
 from .identify import FitOptions, identify
 from .plots import plot_all_levels
@@ -96,6 +97,11 @@ def fit_table(
         force_offset=force_offset,
         sensor_offset_warning=source.get("kind") != "virtual tests",
     )
+    result.warnings += [  # the quality gates (mrdesign.quality): in the summary, the JSON and the file's metadata
+        w
+        for w in fit_warnings(result.nrmse, result.identifiability["relative_std_error"], result.parameters.to_dict())
+        if w not in result.warnings
+    ]
     source = {**source, "table_sha256": table_hash(table)}
     metadata = fit_metadata(result, source, driver_description(driver, table, result.driver), options)
     files = [write_parameter_file(out, result, metadata)]

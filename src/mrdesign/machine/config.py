@@ -23,19 +23,22 @@ def _num(unit, low=None, high=None, low_open=False, shape="scalar", default=REQU
     return Number(unit, low=low, high=high, low_open=low_open, high_open=high_open, shape=shape, default=default)
 
 
-# Every value has a physical upper bound well beyond any household or laboratory machine, so that a unit typo
-# (mm for m, g for kg) is caught; coordinates lie within 5 m of the tub centre.
+# Every value has physical bounds well beyond any household or laboratory machine, so that a unit typo (mm for m,
+# g for kg, t for kg) is caught: coordinates lie within 5 m of the tub centre; a body weighs at least 0.1 kg (the
+# reference machine's lightest, the drum, is 10 kg: in tonnes it would be 0.01), a principal inertia is at least
+# 1e-5 kg m^2 (0.1 kg at 1 cm), a size at least 1 cm.
 _L, _M, _I = 5.0, 1000.0, 1000.0  # largest length [m], mass [kg], principal inertia [kg m^2]
+_L_MIN, _M_MIN, _I_MIN = 0.01, 0.1, 1e-5  # smallest size [m], body mass [kg], principal inertia [kg m^2]
 SCHEMA = {
     "cabinet": {
-        "size": _num("m", 0, _L, True, "vec3"),
-        "mass": _num("kg", 0, _M, True),
-        "inertia": _num("kg m^2", 0, _I, True, "vec3"),
+        "size": _num("m", _L_MIN, _L, False, "vec3"),
+        "mass": _num("kg", _M_MIN, _M),
+        "inertia": _num("kg m^2", _I_MIN, _I, False, "vec3"),
         "cg": _num("m", -_L, _L, shape="vec3"),
     },
     "feet": {
         "positions": _num("m", -_L, _L, shape="points"),
-        "k_normal": _num("N/m", 0, 1e10, True),
+        "k_normal": _num("N/m", 1e3, 1e10),  # below, the reference machine sinks 5 cm into its feet
         "c_normal": _num("N s/m", 0, 1e7),
         "mu_static": _num("-", 0, 5),
         "mu_kinetic": _num("-", 0, 5),
@@ -45,20 +48,20 @@ SCHEMA = {
         "breakaway_fraction": _num("-", 0, 1, default=0.5, high_open=True),
     },
     "tub": {
-        "mass": _num("kg", 0, _M, True),
-        "inertia": _num("kg m^2", 0, _I, True, "vec3"),
+        "mass": _num("kg", _M_MIN, _M),
+        "inertia": _num("kg m^2", _I_MIN, _I, False, "vec3"),
         "cg": _num("m", -_L, _L, shape="vec3"),
     },
     "drum": {
-        "mass": _num("kg", 0, _M, True),
-        "inertia": _num("kg m^2", 0, _I, True, "vec3"),
-        "radius": _num("m", 0, 2, True),
+        "mass": _num("kg", _M_MIN, _M),
+        "inertia": _num("kg m^2", _I_MIN, _I, False, "vec3"),
+        "radius": _num("m", _L_MIN, 2),
         "cg": _num("m", -_L, _L, shape="vec3"),
     },
     "bearings": {
         "front_z": _num("m", -_L, _L),
         "rear_z": _num("m", -_L, _L),
-        "radial_stiffness": _num("N/m", 0, 1e12, True),
+        "radial_stiffness": _num("N/m", 1e3, 1e12),
         "damping_ratio": _num("-", 0, 10),
     },
     "unbalance": {
@@ -68,8 +71,8 @@ SCHEMA = {
         "angle": _num("rad", -1e3, 1e3, shape="scalar-or-list", default=0.0),
     },
     "springs": {
-        "stiffness": _num("N/m", 0, 1e8, True),
-        "free_length": _num("m", 0, _L, True),
+        "stiffness": _num("N/m", 1.0, 1e8),
+        "free_length": _num("m", 1e-3, _L),
         "cabinet_nodes": _num("m", -_L, _L, shape="points"),
         "tub_nodes": _num("m", -_L, _L, shape="points"),
     },
@@ -77,7 +80,7 @@ SCHEMA = {
         "cabinet_nodes": _num("m", -_L, _L, shape="points"),
         "tub_nodes": _num("m", -_L, _L, shape="points"),
         "model": Choice(options=("boucwen", "linear"), default="boucwen"),
-        "force_scale": _num("-", 0, 1e3, True, default=1.0),
+        "force_scale": _num("-", 1e-3, 1e3, default=1.0),
         "linear_damping": _num("N s/m", 0, 1e7, default=0.0),
     },
     "command": {"v_min": _num("V", 0, 1000), "v_max": _num("V", 0, 1000)},
@@ -87,16 +90,21 @@ SCHEMA = {
         "exponent": _num("-", 0, 5, True),
         "hc_alpha": _num("s/m", 0, 100),
         "friction": _num("-", 0, 5),
-        "tub_cabinet_clearance": _num("m", 0, 1, True),
+        "tub_cabinet_clearance": _num("m", 1e-4, 1),
         "tub_cabinet_z": _num("m", -_L, _L, shape="list"),
-        "tub_cabinet_axial_clearance": _num("m", 0, 1, True, default=0.02),
-        "tub_drum_clearance": _num("m", 0, 1, True),
+        "tub_cabinet_axial_clearance": _num("m", 1e-4, 1, default=0.02),
+        "tub_drum_clearance": _num("m", 1e-4, 1),
         "tub_drum_z": _num("m", -_L, _L),
     },
 }
 """section -> key -> :class:`~mrdesign.schema.Field`: type, unit, range and default of every machine-file key."""
-_UNBOUNDED = {
-    name: {k: dataclasses.replace(f, high=None) if isinstance(f, Number) else f for k, f in spec.items()}
+_UNBOUNDED = {  # signs only: a value in memory may stand for a limit case (a rigid floor, a massless body)
+    name: {
+        k: dataclasses.replace(f, high=None, **({"low": 0.0, "low_open": True} if (f.low or 0) > 0 else {}))
+        if isinstance(f, Number)
+        else f
+        for k, f in spec.items()
+    }
     for name, spec in SCHEMA.items()
 }
 
@@ -108,7 +116,7 @@ class MachineConfig:
     All arrays are float64 in SI units ([m], [kg], [kg m^2], [N/m], [N s/m], [s], [rpm], [rad], [V]) in the
     machine frame described in the module docstring. Build it with :meth:`from_toml` or :meth:`reference`,
     and derive variants with :meth:`replace` (``cfg.replace("feet", mu_static=0.0)``). ``bounded`` applies the
-    physical upper bounds of :data:`SCHEMA` (files always; :meth:`replace` checks without them).
+    physical bounds of :data:`SCHEMA` (files always; :meth:`replace` checks only the signs).
     """
 
     sections: dict
@@ -149,7 +157,7 @@ class MachineConfig:
 
     def replace(self, section, **values) -> "MachineConfig":
         """A copy with some keys of one section changed, validated again (types, signs and consistency, without
-        the upper bounds of a file: a 1e6 kg cabinet stands for one fixed to the floor)."""
+        the physical bounds of a file: a 1e6 kg cabinet stands for one fixed to the floor)."""
         sections = {k: dict(v) for k, v in self.sections.items()}
         sections[section].update(values)
         return MachineConfig(sections, source=self.source, bounded=False)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..quality import machine_warnings
 from .config import REFERENCE_MACHINE
 from .equilibrium import foot_positions
 from .model import ACCUMULATORS
@@ -158,4 +159,5 @@ def summarise(result, table: pd.DataFrame, modes=None) -> dict:
         summary["modes"] = modes.table(m.config["spin_profile"]["t"], m.config["spin_profile"]["rpm"])
         summary["damped_modes_small_amplitude"] = modes.damped_table()
     summary["windows"] = win
+    summary["warnings"] = machine_warnings(summary)  # the quality gates (mrdesign.quality)
     return summary

@@ -46,14 +46,41 @@ import pandas as pd
 from ..errors import InputError
 from ..io import atomic_path, read_toml, write_csv, write_json, write_text
 from ..plotting import subplots
-from .optimize import _client, best_feasible, evolve, margins, run_tasks, valid_bounds, violation
+from ..fit.chain import DEFAULT_AMPLITUDES_M, DEFAULT_FREQUENCIES_HZ, DEFAULT_LEVELS
+from ..quality import FIT_SECONDS_PER_TEST, check_fit_for_machine, MACHINE_REAL_TIME_FACTOR, size_warnings
+from .optimize import _client, evaluations, best_feasible, evolve, margins, run_tasks, valid_bounds, violation
 
 log = logging.getLogger(__name__)
 
+FIT_TESTS = DEFAULT_LEVELS * len(DEFAULT_AMPLITUDES_M) * len(DEFAULT_FREQUENCIES_HZ)
+"""Virtual tests of a point's fit (:func:`mrdesign.fit.chain.fitted_damper`)."""
 GAIN_PREFIX = "gains."
 """Variables named ``gains.<key>`` are gains of the controller; all others are design-file keys."""
 WINDOWS = ("resonance", "top_speed", "run")
 """Windows of the machine metrics: the summary's two and the whole run."""
+
+
+def metric_names(n_dampers: int) -> tuple:
+    """The metrics :func:`mrdesign.control.compare.metrics` gives per window, for a machine of ``n_dampers``."""
+    from ..control.compare import QUANTITIES
+
+    names = []
+    for column in QUANTITIES:
+        names += [f"{column[:-2]}_peak_mm", f"{column[:-2]}_rms_mm"]
+    for i in range(1, n_dampers + 1):
+        names += [f"case_accel_damper{i}_peak_m_s2", f"case_accel_damper{i}_rms_m_s2"]
+    names += [f"{body}_total_peak_mm" for body in ("tub", "case", "tub_rel")]
+    return (
+        *names,
+        "damper_force_peak_N",
+        "command_peak_V",
+        "command_mean_V",
+        "damper_dissipation_J",
+        "coil_energy_J",
+        "walking_mm",
+    )
+
+
 MACHINE_KEYS = {"file": None, "spin_profile": None, "bearing": "revolute", "rtol": 1e-6, "control_rate_Hz": 1000.0}
 
 
@@ -92,6 +119,8 @@ class ChainStudy:
     evaluate: dict
     machine: dict
     search: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)  # found by the checks (a size that would take hours)
+    accept_poor_fit: bool = False  # score designs whose fit the quality gate refuses (mrdesign optimize --accept)
 
     @property
     def variables(self) -> dict:
@@ -101,8 +130,8 @@ class ChainStudy:
     @classmethod
     def from_toml(cls, path) -> "ChainStudy":
         """Read and check a chain study file; errors name the file and field."""
-        from ..control.library import DEFAULT_GAINS, NAMES
-        from ..machine.config import REFERENCE_MACHINE
+        from ..control.library import DEFAULT_GAINS, NAMES, read_gains
+        from ..machine.config import REFERENCE_MACHINE, MachineConfig
         from .optimize import Study
 
         path = Path(path)
@@ -141,7 +170,7 @@ class ChainStudy:
                 source=src,
                 field="variables",
             )
-        study = Study.from_data(plain, path)
+        study = Study.from_data(plain, path, objectives=("chain_cost",))
         gains_spec = data.get("gains", {})
         if not isinstance(gains_spec, dict) or set(gains_spec) - {"controller", "file"}:
             raise InputError("must be a section [gains] with controller and optionally file", source=src, field="gains")
@@ -153,7 +182,7 @@ class ChainStudy:
         gains_file = (path.parent / gains_spec["file"]).resolve() if "file" in gains_spec else DEFAULT_GAINS
         if not gains_file.is_file():
             raise InputError(f"file not found: {gains_file}", source=src, field="gains.file")
-        section = read_toml(gains_file).get(controller)
+        section = read_gains(gains_file).get(controller)
         if not isinstance(section, dict):
             raise InputError(f"no [{controller}] section", source=str(gains_file), field=controller)
         gain_variables = {}
@@ -174,6 +203,14 @@ class ChainStudy:
                 raise InputError(f"must name variables of {list(variables)}", source=src, field=name)
         if any(variables[k][0] <= 0 for k in log):
             raise InputError("log coordinates need bounds > 0", source=src, field="log")
+        machine = {**MACHINE_KEYS, **data.get("machine", {})}
+        for key in machine:
+            if key not in MACHINE_KEYS:
+                raise InputError(f"allowed in [machine]: {', '.join(MACHINE_KEYS)}", source=src, field=f"machine.{key}")
+        machine["file"] = str((path.parent / machine["file"]).resolve()) if machine["file"] else str(REFERENCE_MACHINE)
+        if not Path(machine["file"]).is_file():
+            raise InputError(f"file not found: {machine['file']}", source=src, field="machine.file")
+        config = MachineConfig.from_toml(machine["file"])  # checked with its schema before any work
         terms = {}
         objective = data.get("objective", {})
         given = objective.get("terms", {}) if isinstance(objective, dict) else {}
@@ -183,8 +220,9 @@ class ChainStudy:
                 source=src,
                 field="objective",
             )
+        metrics = metric_names(config.n_dampers)
         for metric, spec in given.items():
-            window = next((w for w in WINDOWS if metric.startswith(w + "_")), None)
+            window = next((w for w in WINDOWS if metric.startswith(w + "_") and metric[len(w) + 1 :] in metrics), None)
             weight, scale = (
                 (spec.get("weight"), spec.get("scale", "baseline")) if isinstance(spec, dict) else (None, None)
             )
@@ -199,19 +237,12 @@ class ChainStudy:
             )
             if not ok:
                 raise InputError(
-                    f"must be '<window>_<metric>' with a window of {list(WINDOWS)} = {{weight = w > 0, "
-                    "scale = s > 0 or 'baseline'}",
+                    f"must be '<window>_<metric>' with a window of {list(WINDOWS)} and a metric of "
+                    f"{', '.join(metrics)} = {{weight = w > 0, scale = s > 0 or 'baseline'}}",
                     source=src,
                     field=f"objective.terms.{metric}",
                 )
             terms[metric] = {"weight": float(weight), "scale": scale if scale == "baseline" else float(scale)}
-        machine = {**MACHINE_KEYS, **data.get("machine", {})}
-        for key in machine:
-            if key not in MACHINE_KEYS:
-                raise InputError(f"allowed in [machine]: {', '.join(MACHINE_KEYS)}", source=src, field=f"machine.{key}")
-        machine["file"] = str((path.parent / machine["file"]).resolve()) if machine["file"] else str(REFERENCE_MACHINE)
-        if not Path(machine["file"]).is_file():
-            raise InputError(f"file not found: {machine['file']}", source=src, field="machine.file")
         profile = machine["spin_profile"]
         if profile is not None:
             t, rpm = (profile.get(k) if isinstance(profile, dict) else None for k in ("t", "rpm"))
@@ -235,6 +266,10 @@ class ChainStudy:
         for key, lo, hi in (("rtol", 1e-12, 1e-2), ("control_rate_Hz", 1.0, 1e5)):
             if not (isinstance(machine[key], (int, float)) and lo <= machine[key] <= hi):
                 raise InputError(f"must be a number in [{lo:g}, {hi:g}]", source=src, field=f"machine.{key}")
+        duration = profile["t"][-1] if profile else float(config["spin_profile"]["t"][-1])
+        per_point = FIT_TESTS * FIT_SECONDS_PER_TEST + duration / MACHINE_REAL_TIME_FACTOR
+        seconds = evaluations(study.search, len(variables)) * per_point
+        warnings = size_warnings(seconds, f"chain study {path}")  # the design results of a point are cheaper
         return cls(
             path,
             study.name,
@@ -250,6 +285,7 @@ class ChainStudy:
             study.evaluate,
             machine,
             study.search,
+            warnings,
         )
 
     def split(self, values: dict) -> tuple[dict, dict]:
@@ -370,6 +406,8 @@ def chain_point(design: dict, gains: dict, settings: dict, label: str = "chain p
                 file.write_text(toml_text(design))
                 said = []
                 damper = fitted_damper(file, settings["cache_dir"], progress=said.append)
+            # a fit too poor to describe the damper is not scored on the machine unless accepted (mrdesign.quality)
+            check_fit_for_machine(damper, accept=settings.get("accept_poor_fit", False), field="fit")
             row["fit_from_cache"] = any("from the cache" in m for m in said)
             row["damper_file"] = str(damper)
             row.update(machine_metrics(damper, settings["controller"], gains, settings))
@@ -448,6 +486,7 @@ def chain_optimise(
         "controller": study.controller,
         "machine": study.machine,
         "cache_dir": str((out / "cache").resolve()),
+        "accept_poor_fit": study.accept_poor_fit,
     }
 
     def values_of(x):

@@ -35,6 +35,7 @@ import pandas as pd
 from ..errors import InputError
 from ..io import atomic_path, read_toml, write_json
 from ..plotting import subplots
+from ..quality import FEM_SECONDS_PER_CURRENT, size_warnings
 from ..schema import AnyTable, Custom, Number, Problems, Slug, Table, Text, check_table
 
 log = logging.getLogger(__name__)
@@ -57,6 +58,7 @@ class Study:
     constraints: dict  # result -> {"min": x} and/or {"max": y}
     evaluate: dict
     search: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)  # found by the checks (a size that would take hours)
 
     @classmethod
     def from_toml(cls, path) -> "Study":
@@ -64,9 +66,11 @@ class Study:
         return cls.from_data(read_toml(path), Path(path))
 
     @classmethod
-    def from_data(cls, data: dict, path: Path) -> "Study":
+    def from_data(cls, data: dict, path: Path, objectives=None) -> "Study":
         """Check the contents ``data`` of the study file ``path`` (files in it are relative to its folder); every
-        problem at once."""
+        problem at once. The objective and the constraints must name results of
+        :func:`~mrdesign.pipeline.sweep.evaluate_point` (:data:`~mrdesign.pipeline.sweep.RESULTS`; the objective
+        one of ``objectives`` when given)."""
         from .run import _design_file, _grid, _safe_stem
 
         src = str(path)
@@ -124,8 +128,16 @@ class Study:
                 )
             else:
                 sense_name, objective = next(iter(obj.items()))
+                allowed = objectives or _results(checked)
+                if objective not in allowed:
+                    problems.add(
+                        f"objective.{sense_name}", f"must name a result of {', '.join(allowed)}; got {objective!r}"
+                    )
         constraints = {}
         for name, limits in checked.get("constraints", {}).items():
+            if name not in _results(checked):
+                problems.add(f"constraints.{name}", f"must name a result of {', '.join(_results(checked))}")
+                continue
             if (
                 not isinstance(limits, dict)
                 or not limits
@@ -148,6 +160,7 @@ class Study:
 
             ev["currents_A"] = [0.0, DamperDesign.from_toml(design_file).driver.current_max_A]
         search = {"popsize": 6, "maxiter": 12, "seed": 0, "tol": 1e-3, "recombination": 0.7, **checked["search"]}
+        seconds = evaluations(search, len(variables)) * len(ev["currents_A"]) * FEM_SECONDS_PER_CURRENT
         return cls(
             path,
             checked["name"],
@@ -159,17 +172,32 @@ class Study:
             constraints,
             ev,
             search,
+            size_warnings(seconds, f"study {path}"),
         )
+
+
+def evaluations(search: dict, n_variables: int) -> int:
+    """Most points a search evaluates [-]: SciPy's population (popsize x variables) per generation, the first
+    included."""
+    return (int(search["maxiter"]) + 1) * int(search["popsize"]) * n_variables
 
 
 SEARCH_SCHEMA = {
     "popsize": Number("-", low=1, high=1000, integer=True, default=6),
     "maxiter": Number("-", low=1, high=10000, integer=True, default=12),
     "seed": Number("-", low=0, high=2**32 - 1, integer=True, default=0),
-    "tol": Number("-", low=0, high=1, low_open=True, default=1e-3),
+    "tol": Number("-", low=0, high=1, default=1e-3),  # 0: every generation runs (maxiter)
     "recombination": Number("-", low=0, high=1, default=0.7),
 }
 """The ``[search]`` table of a study: differential-evolution settings (recombination: crossover probability)."""
+
+
+def _results(checked: dict) -> tuple:
+    """The results a study may constrain or optimise: those of every point (``map_points`` with a map)."""
+    from .sweep import RESULTS
+
+    with_map = checked.get("evaluate", {}).get("map_velocities_m_s") is not None
+    return RESULTS + (("map_points",) if with_map else ())
 
 
 def valid_bounds(bounds) -> bool:

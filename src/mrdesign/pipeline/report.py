@@ -56,7 +56,17 @@ def write_report(out, pipe, stage_dirs: dict, folder) -> Path:
         f"<p>Pipeline <code>{_e(pipe.path)}</code>, design <code>{_e(pipe.design_file)}</code>; "
         f"report written {now}.</p>",
     ]
+    # every stage's warnings (the quality gates' among them) first, where the reader looks
     warnings = [(s, w) for s, r in records.items() if r for w in r.get("warnings", [])]
+    warnings += [(s, "this stage has no finished result") for s, r in records.items() if r is None]
+    if warnings:
+        parts.append(
+            f"<div class='warn' id='warnings'><b>{len(warnings)} warning{'s' if len(warnings) > 1 else ''}</b><ul>"
+            + "".join(f"<li>{_e(s)}: {_e(w)}</li>" for s, w in warnings)
+            + "</ul></div>"
+        )
+    else:
+        parts.append("<p class='ok' id='warnings'>No warnings.</p>")
     parts.append("<section id='summary'><h2>Summary</h2>")
     parts.append(
         _table(
@@ -74,14 +84,6 @@ def write_report(out, pipe, stage_dirs: dict, folder) -> Path:
             left=3,
         )
     )
-    if warnings:
-        parts.append(
-            "<div class='warn'><b>Warnings</b><ul>"
-            + "".join(f"<li>{_e(s)}: {_e(w)}</li>" for s, w in warnings)
-            + "</ul></div>"
-        )
-    else:
-        parts.append("<p class='ok'>No warnings.</p>")
     parts.append("</section>")
     parts.append(
         "<section id='inputs'><h2>Inputs and their hashes</h2><p>Each stage's key is the SHA-256 of "

@@ -27,7 +27,13 @@ import numpy as np
 from .. import __version__
 from ..errors import InputError
 from ..io import output_set, read_toml, write_json
-from ..schema import OMIT, Choice, Custom, Number, Problems, Slug, Table, Text, check_table
+from ..quality import (
+    FEM_SECONDS_PER_CURRENT,
+    FIT_SECONDS_PER_TEST,
+    MACHINE_REAL_TIME_FACTOR,
+    size_warnings,
+)
+from ..schema import OMIT, Choice, Custom, Flag, Number, Problems, Slug, Table, Text, check_table
 from .memo import ORDER  # the stages, in order; forcing one forces all after it
 
 log = logging.getLogger(__name__)
@@ -93,6 +99,11 @@ class Pipeline:
         Stage name -> its settings, defaults filled in, grids as lists of floats, files as absolute paths.
     stages : tuple of str
         The stages this pipeline runs, in order (``machine`` only with a ``[machine]`` section).
+    accept_poor_fit : bool
+        Feed the machine stage a fit the quality gate refuses (``[fit] accept_poor_fit``, or ``--accept``); not
+        part of any stage's key.
+    warnings : list of str
+        What the checks found worth saying before the run (a size that would take hours).
     """
 
     path: Path
@@ -100,11 +111,14 @@ class Pipeline:
     design_file: Path
     settings: dict
     stages: tuple
+    accept_poor_fit: bool = False
+    warnings: list = field(default_factory=list)
 
     @classmethod
     def from_toml(cls, path) -> "Pipeline":
-        """Read and check a pipeline file; every problem is reported at once, naming the file, the field and
-        what is allowed (:data:`PIPELINE_SCHEMA`)."""
+        """Read and check a pipeline file and every file it names (design, machine, gains) with its own schema,
+        before any work; every problem is reported at once, naming the file, the field and what is allowed
+        (:data:`PIPELINE_SCHEMA`)."""
         path = Path(path)
         data = read_toml(path)
         src = str(path)
@@ -121,11 +135,12 @@ class Pipeline:
                 design_file = _design_file(checked["design"]["geometry"], path)
             except InputError as exc:
                 problems.extend(exc)
-        if design_file is None:  # the checks below need the design
-            problems.raise_if_any()
         from ..damper.design import DamperDesign
 
-        dd = DamperDesign.from_toml(design_file)
+        dd = _named_file(DamperDesign.from_toml, design_file, "design.geometry", problems) if design_file else None
+        machine = _check_machine_files(checked.get("machine", {}), problems)
+        if dd is None:  # the checks below need the design
+            problems.raise_if_any()
         settings = {}
         for stage, defaults in _DEFAULTS.items():
             given = checked.get(stage, {})
@@ -151,7 +166,52 @@ class Pipeline:
         _check(settings, dd, problems)
         problems.raise_if_any()
         stages = tuple(s for s in ORDER if s != "machine" or "machine" in data)
-        return cls(path, checked["name"], design_file, settings, stages)
+        accept = bool(checked.get("fit", {}).get("accept_poor_fit", False))
+        found = size_warnings(_estimated_seconds(settings, stages, machine), f"pipeline {path}")
+        return cls(path, checked["name"], design_file, settings, stages, accept, found)
+
+
+def _named_file(read, file, field, problems):
+    """``read(file)``, or None with its error recorded under the pipeline's ``field`` (the message names the file)."""
+    try:
+        return read(file)
+    except InputError as exc:
+        problems.add(field, str(exc))
+        return None
+
+
+def _check_machine_files(machine: dict, problems):
+    """The machine file of ``[machine]`` (its :class:`~mrdesign.machine.config.MachineConfig`, the reference machine
+    when none is named) and its gains file, each checked with its own schema before the first stage."""
+    from ..control.library import read_gains
+    from ..machine.config import REFERENCE_MACHINE, MachineConfig
+
+    if machine.get("gains"):
+        _named_file(read_gains, machine["gains"], "machine.gains", problems)
+    return _named_file(
+        MachineConfig.from_toml, machine.get("machine") or REFERENCE_MACHINE, "machine.machine", problems
+    )
+
+
+def _estimated_seconds(settings: dict, stages, machine) -> float:
+    """Rough computing time of a whole run [s] from the project's benchmarks (:mod:`mrdesign.quality`)."""
+    fem_currents = {
+        round(float(i), 12)
+        for stage, key in (
+            ("fem", "currents_A"),
+            ("map", "currents_A"),
+            ("map", "test_currents_A"),
+            ("fit", "currents_A"),
+        )
+        for i in settings[stage][key]
+    }
+    fit = settings["fit"]
+    tests = len(fit["currents_A"]) * len(fit["amplitudes_m"]) * len(fit["frequencies_Hz"])
+    seconds = len(fem_currents) * FEM_SECONDS_PER_CURRENT + tests * FIT_SECONDS_PER_TEST
+    if "machine" in stages and machine is not None:
+        duration = settings["machine"]["duration_s"] or float(machine["spin_profile"]["t"][-1])
+        seconds += len(settings["machine"]["cases"]) * duration / MACHINE_REAL_TIME_FACTOR
+    return seconds
 
 
 def _safe_stem(path: Path) -> str:
@@ -206,6 +266,7 @@ def _stage_fields(stage):
 _SCALARS = {
     "map": {"reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1)},
     "fit": {
+        "accept_poor_fit": Flag(default=False),  # not in _DEFAULTS: not a setting of the fit (nor of its key)
         "command": Choice(options=("linearised", "as-given"), default="linearised"),
         "seed": Number("-", low=0, high=2**32 - 1, integer=True, default=0),
         "max_nfev": Number("-", low=1, high=100000, integer=True, default=100),
@@ -512,7 +573,7 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
             else:
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
-                    found = STAGES[p.stage](Context(pipe.design_file, dirs), pipe.settings, tmp)
+                    found = STAGES[p.stage](Context(pipe.design_file, dirs, pipe.accept_poor_fit), pipe.settings, tmp)
                 found.warnings += [
                     m
                     for m in dict.fromkeys(

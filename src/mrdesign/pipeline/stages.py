@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from ..io import write_csv, write_json, write_text
+from ..quality import check_fit_for_machine, fem_warnings, map_warnings
 
 SATURATION_T = 1.6
 """Steel flux density reported as saturated [T] (the ``mrdesign fem`` default)."""
@@ -45,10 +46,12 @@ class StageOutput:
 
 @dataclass(frozen=True)
 class Context:
-    """What every stage may read: the design, its file, and the published folders of earlier stages."""
+    """What every stage may read: the design, its file, and the published folders of earlier stages;
+    ``accept_poor_fit``: feed the machine a fit the quality gate refuses (:func:`mrdesign.quality.check_fit_for_machine`)."""
 
     design_file: Path
     stage_dirs: dict
+    accept_poor_fit: bool = False
 
 
 def all_fem_currents(design, settings: dict) -> np.ndarray:
@@ -82,7 +85,7 @@ def fem_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
     write_csv(folder / "b_vs_current.csv", wide)
     plot_b_vs_current(wide, folder / "b_vs_current.png")
     model = PistonModel(design.piston)
-    result = model.solve(float(fem["field_current_A"]), error_estimate=False)
+    result = model.solve(float(fem["field_current_A"]), error_estimate=True)  # the FEM's quality gate needs it
     write_fem_outputs(result, design.piston, folder / "field", gap_profile=model.gap_profile(result))
     out.figures = ["field/fem_field.png", "b_vs_current.png", "field/gap_profile.png"]
     top = poles[poles["current_A"] == poles["current_A"].max()]
@@ -95,7 +98,11 @@ def fem_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
         "inductance_secant_at_max_H": float(top["inductance_secant_H"].iloc[0]),
         "coil_resistance_ohm": float(design.piston.coil_resistance),
         "field_plot_current_A": float(fem["field_current_A"]),
+        **{f"pole{k}_mean_B_error_estimate_at_plot_T": p.mean_B_error_T for k, p in enumerate(result.poles, 1)},
     }
+    out.warnings += fem_warnings(
+        (k, result.current_A, p.mean_B_T, p.mean_B_error_T) for k, p in enumerate(result.poles, 1)
+    )
     saturated = poles[poles["steel_B_max_T"] > SATURATION_T]
     if len(saturated):
         out.warnings.append(
@@ -158,11 +165,7 @@ def map_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
         "map_points": int(len(table)),
         "virtual_tests": int(tests["test"].nunique()),
     }
-    if bool(table["cavitating"].any()):
-        bad = table[table["cavitating"]]
-        out.warnings.append(
-            f"the rebound chamber cavitates at {len(bad)} map points (from {bad['current_A'].min():g} A)"
-        )
+    out.warnings += map_warnings(zip(table["current_A"], table["velocity_m_s"], table["cavitating"]))
     out.tables["dynamic range"] = _rows(ranges.iloc[:: max(1, len(ranges) // 9)])
     return out
 
@@ -206,6 +209,9 @@ def machine_stage(ctx: Context, settings: dict, folder: Path, design=None) -> St
 
     mc = settings["machine"]
     damper = Path(ctx.stage_dirs["fit"]) / "damper.toml"  # the published fit (this folder is renamed later)
+    check_fit_for_machine(
+        damper, accept=ctx.accept_poor_fit, field="fit", how="mrdesign run --accept, or accept_poor_fit = true in [fit]"
+    )
     shutil.copyfile(damper, folder / "damper.toml")
     names = list(mc["cases"])
     cases = [
@@ -241,6 +247,7 @@ def machine_stage(ctx: Context, settings: dict, folder: Path, design=None) -> St
     )
     out.tables["metrics"] = _rows(table)
     for name, (_, summary) in runs.items():
+        out.warnings += [f"{name}: {w}" for w in summary.get("warnings", [])]
         out.metrics[f"{name}_walking_final_mm"] = float(summary["walking"]["final_distance_mm"])
         out.metrics[f"{name}_max_damper_force_N"] = float(max(summary["max_damper_force_N"]))
     return out

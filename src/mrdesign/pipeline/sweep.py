@@ -35,6 +35,7 @@ import pandas as pd
 from .. import __version__
 from ..errors import InputError
 from ..io import atomic_path, output_set, read_toml, toml_text, write_json
+from ..quality import FEM_SECONDS_PER_CURRENT, MACHINE_REAL_TIME_FACTOR, size_warnings
 from ..schema import AnyTable, Choice, Custom, Number, Problems, Slug, Table, Text, check_table
 
 log = logging.getLogger(__name__)
@@ -84,10 +85,13 @@ class Sweep:
     evaluate: dict = field(default_factory=dict)
     kind: str = "design"
     machine: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
 
     @classmethod
     def from_toml(cls, path) -> "Sweep":
-        """Read and check a sweep file; every problem is reported at once, naming the file and field."""
+        """Read and check a sweep file, the files it names and every value of every parameter (each applied to
+        the base file and checked with that file's schema) before any point runs; every problem is reported at
+        once, naming the file and field. File names among the values are relative to the sweep file."""
         from .run import _design_file, _grid, _safe_stem
 
         path = Path(path)
@@ -121,7 +125,7 @@ class Sweep:
             problems.add(
                 "parameters", 'needs a section [parameters] of keys to vary, e.g. "gap.height" = [0.7e-3, 0.9e-3]'
             )
-        params = params or {}
+        params = {key: _resolve_files(key, values, path.parent) for key, values in (params or {}).items()}
         for key, values in params.items():
             if not isinstance(values, list) or not values:
                 problems.add(f"parameters.{key}", f"must be a non-empty list of values, got {values!r}")
@@ -148,11 +152,23 @@ class Sweep:
         from ..damper.design import DamperDesign
 
         base = read_toml(design_file)
-        dd = DamperDesign.from_toml(design_file)
+        try:
+            dd = DamperDesign.from_toml(design_file)
+        except InputError as exc:
+            problems.add("design.geometry", str(exc))
+            problems.raise_if_any()
         for key in params:
             section, _, name = key.partition(".")
             if not name or not isinstance(base.get(section, {}), dict):
                 problems.add(f"parameters.{key}", "must be 'section.key' of the design file, e.g. 'gap.height'")
+        usable = _checkable(params, problems)
+        if usable:
+            _check_values(
+                usable,
+                cls(path, "", design_file, usable, combine).points(),
+                lambda values: _design_problem(point_design(base, values, design_file.parent)),
+                problems,
+            )
         ev = {**_EVALUATE, **checked.get("evaluate", {})}
         i_max = dd.driver.current_max_A
         if ev["currents_A"] is None:
@@ -164,13 +180,17 @@ class Sweep:
                 f"off state, the highest full current), got {ev['currents_A']!r}",
             )
         problems.raise_if_any()
-        return cls(path, checked["name"], design_file, dict(params), combine, ev)
+        sweep = cls(path, checked["name"], design_file, dict(params), combine, ev)
+        seconds = len(sweep.points()) * len(ev["currents_A"]) * FEM_SECONDS_PER_CURRENT
+        sweep.warnings = size_warnings(seconds, f"sweep {path}")
+        return sweep
 
     @classmethod
     def _machine_sweep(cls, path: Path, checked: dict, params: dict, problems: Problems) -> "Sweep":
         """A sweep of machine scenarios: ``controller`` and machine-file keys (``unbalance.mass`` ...)."""
         from ..control.library import NAMES
-        from ..machine.config import REFERENCE_MACHINE
+        from ..damper.boucwen import BoucWenParameters
+        from ..machine.config import REFERENCE_MACHINE, SCHEMA, MachineConfig
 
         settings = {
             "file": None,
@@ -181,6 +201,11 @@ class Sweep:
             **checked.get("machine", {}),
         }
         settings["file"] = settings["file"] or str(REFERENCE_MACHINE)
+        machine = _file_problem(MachineConfig.from_toml, settings["file"], "machine.file", problems)
+        if settings["damper"]:
+            _file_problem(BoucWenParameters.from_toml, settings["damper"], "machine.damper", problems)
+        if machine is None:
+            problems.raise_if_any()
         base = read_toml(settings["file"])
         for key, values in params.items():
             if key == "controller":
@@ -188,13 +213,21 @@ class Sweep:
                     problems.add("parameters.controller", f"must be names of {list(NAMES)}, got {values!r}")
                 continue
             section, _, name = key.partition(".")
-            if not isinstance(base.get(section), dict) or name not in base[section]:
+            if name not in SCHEMA.get(section, {}):
                 problems.add(
                     f"parameters.{key}",
                     "must be 'controller' or 'section.key' of the machine file, e.g. 'unbalance.mass'",
                 )
+        usable = _checkable({k: v for k, v in params.items() if k != "controller"}, problems)
+        if usable:
+            folder = Path(settings["file"]).parent
+            points = cls(path, "", None, usable, checked.get("combine", "grid")).points()
+            _check_values(usable, points, lambda v: _machine_problem(point_design(base, v, folder)), problems)
         problems.raise_if_any()
-        return cls(path, checked["name"], None, dict(params), checked.get("combine", "grid"), {}, "machine", settings)
+        sweep = cls(path, checked["name"], None, dict(params), checked.get("combine", "grid"), {}, "machine", settings)
+        duration = settings["duration_s"] or float(machine["spin_profile"]["t"][-1])
+        sweep.warnings = size_warnings(len(sweep.points()) * duration / MACHINE_REAL_TIME_FACTOR, f"sweep {path}")
+        return sweep
 
     def points(self) -> list[dict]:
         """Every point as {parameter: value}, in order."""
@@ -204,6 +237,95 @@ class Sweep:
         else:
             combos = itertools.product(*self.parameters.values())
         return [dict(zip(names, c)) for c in combos]
+
+
+# --- the checks before any point ---------------------------------------------------------------------------
+
+FILE_KEYS = ("model.file", "materials.", "regions.")
+"""Parameters whose values may name files (a CAD model, a material curve): relative to the sweep file."""
+
+
+def _resolve_files(key: str, values, folder: Path):
+    """``values`` of parameter ``key`` with relative file names made absolute against the sweep file's folder (a
+    material that is not a file there, such as a library name, is kept)."""
+    if not isinstance(values, list) or not any(key == k or (k.endswith(".") and key.startswith(k)) for k in FILE_KEYS):
+        return values
+    return [
+        str((folder / v).resolve())
+        if isinstance(v, str) and not Path(v).is_absolute() and (key == "model.file" or (folder / v).is_file())
+        else v
+        for v in values
+    ]
+
+
+def _checkable(params: dict, problems: Problems) -> dict:
+    """The parameters whose values can be checked: lists, with no problem of their own or of the whole grid."""
+    flagged = {f for f, _ in problems.items}
+    if flagged & {"parameters", "combine"}:
+        return {}
+    return {k: v for k, v in params.items() if isinstance(v, list) and v and f"parameters.{k}" not in flagged}
+
+
+CHECK_EVERY_POINT = 5000
+"""Largest grid whose every point is checked before the sweep (about 2 ms a point); larger grids check each value
+with the base file's other values only."""
+
+
+def _check_values(params: dict, points: list, problem_of, problems: Problems) -> None:
+    """Refuse each parameter value that cannot apply: it fails the base file's checks when set alone (the other
+    keys as the base has them), and no point of the grid with it passes (``problem_of(values) -> message or
+    None`` checks a whole point file). A value that fails only with some others is left to those points to
+    record. A parameter whose values all fail alike is one problem."""
+    passing = [problem_of(p) is None for p in points] if len(points) <= CHECK_EVERY_POINT else None
+    for key, values in params.items():
+        failures = {}
+        for value in values:
+            message = problem_of({key: value})
+            rescued = passing is not None and any(ok for p, ok in zip(points, passing) if p[key] == value)
+            if message and not rescued:
+                failures.setdefault(message, []).append(value)
+        for message, bad in failures.items():
+            which = "" if len(bad) == len(values) else f"value{'s' if len(bad) > 1 else ''} {bad!r}: "
+            problems.add(f"parameters.{key}", which + message)
+
+
+def _design_problem(design: dict) -> str | None:
+    """Why a point's design-file contents are refused (:meth:`DamperDesign.from_toml`), or None."""
+    from ..damper.design import DamperDesign
+
+    with tempfile.TemporaryDirectory(prefix="mrdesign-check-") as tmp:
+        file = Path(tmp) / "point.toml"
+        file.write_text(toml_text(design))
+        try:
+            DamperDesign.from_toml(file)
+        except InputError as exc:
+            return _without(str(exc), file)
+    return None
+
+
+def _machine_problem(machine: dict) -> str | None:
+    """Why a point's machine-file contents are refused (:class:`MachineConfig`), or None."""
+    from ..machine.config import MachineConfig
+
+    try:
+        MachineConfig(machine, source="")
+    except InputError as exc:
+        return str(exc)
+    return None
+
+
+def _without(message: str, file: Path) -> str:
+    """An error message of a temporary point file without the file's name."""
+    return message.replace(f"{file}: ", "").replace(str(file), "the point")
+
+
+def _file_problem(read, file, field, problems: Problems):
+    """``read(file)``, or None with its error recorded under the sweep's ``field`` (the message names the file)."""
+    try:
+        return read(file)
+    except InputError as exc:
+        problems.add(field, str(exc))
+        return None
 
 
 # --- one point ---------------------------------------------------------------------------------------------
@@ -223,6 +345,28 @@ def point_design(base: dict, values: dict, base_dir: Path) -> dict:
         section, _, name = key.partition(".")
         data.setdefault(section, {})[name] = value
     return data
+
+
+RESULTS = (
+    "force_on_N",
+    "force_on_compression_N",
+    "force_off_N",
+    "gas_force_N",
+    "dynamic_range",
+    "cavitating_on",
+    "mean_B_on_T",
+    "steel_B_max_T",
+    "coil_resistance_ohm",
+    "inductance_on_H",
+    "time_constant_s",
+    "coil_power_on_W",
+    "outer_radius_m",
+    "piston_length_m",
+    "seconds",
+    "cpu_seconds",
+)
+"""The numerical results of :func:`evaluate_point` (with map velocities also ``map_points``): what a study may
+constrain or optimise."""
 
 
 def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point", cache_dir=None) -> dict:

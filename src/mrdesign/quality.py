@@ -1,0 +1,230 @@
+"""Quality gates: when a result is not to be trusted, and the thresholds that say so, in one place.
+
+Each gate takes a result as plain numbers (no NumPy needed) and returns the warnings it raises, each naming the
+quantity, its value and the limit; an empty list means the result passes. The commands print these warnings in
+their console summary and put them in their JSON, and a pipeline shows them at the top of ``report.html``. One
+gate refuses: a fit whose worst test misfits by more than :data:`FIT_NRMSE_REFUSE` is not fed to the machine
+(:func:`check_fit_for_machine`) unless the user accepts it.
+
+The thresholds and why (README, "Quality gates"):
+
+- :data:`FIT_NRMSE_WARN`, :data:`FIT_NRMSE_REFUSE`: the fits of the shipped designs' virtual tests misfit by at
+  most 3.2 % (washer) and 3.6 % (rd1005-like) of the peak-to-peak force (``results/fit/*_summary.json``), and the
+  held-out tests of the synthetic laboratory programmes by at most 0.84 % (``results/fit/lab/README.md``); 10 %
+  is three times the worst verified fit, 25 % is a model whose force is wrong by a quarter of its range, no longer
+  a description of the damper.
+- :data:`FIT_RELATIVE_STD_ERROR_WARN`: a parameter whose standard error exceeds its own value is not determined
+  by the tests, not even in sign (the fit lists those above 10 % as poorly identifiable; this gate is the
+  unidentified ones).
+- :data:`ACCUMULATOR_X0_MAX_M`: the accumulator's x0 of Spencer et al. (1997) is a displacement of the gas
+  spring, of the order of the stroke (0.143 m for the RD-1005-3); beyond 1 m it only says that k1 is unidentified.
+- Cavitation (the ``cavitating`` column of a map): the rebound chamber's pressure reaches the vapour pressure, so
+  the computed force, which assumes a liquid-filled chamber, is not the damper's.
+- :data:`FEM_RELATIVE_ERROR_WARN`: the FEM's default solve is within 0.2 % of a refined reference on four
+  non-shipped pistons (``results/fem/accuracy.md``); an error estimate five times that target means a mesh or
+  geometry the default settings do not resolve.
+- :data:`WALKING_WARN_M`: a case that moves more than 10 mm on the floor has left its place (the shipped
+  reference machine's run walks 0.03 mm, ``results/machine/summary.json``).
+- :data:`CASE_ACCELERATION_WARN_M_S2`: 1 g along a damper: the dampers pull the case with about its weight, so
+  its feet unload and it hops; the passive-off case study peaks at 0.09 g.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .errors import InputError
+
+FIT_NRMSE_WARN = 0.10
+"""Largest NRMSE [-] of any fitted test (RMS misfit / peak-to-peak force) without a warning."""
+FIT_NRMSE_REFUSE = 0.25
+"""Largest NRMSE [-] of any fitted test for the fit to be fed to the machine without being accepted."""
+FIT_RELATIVE_STD_ERROR_WARN = 1.0
+"""Largest relative standard error [-] of a fitted parameter without a warning (1: the error equals the value)."""
+ACCUMULATOR_X0_MAX_M = 1.0
+"""Largest |x0| [m] of a fitted accumulator without a warning."""
+FEM_RELATIVE_ERROR_WARN = 0.01
+"""Largest estimated relative error [-] of a pole's mean |B| without a warning."""
+WALKING_WARN_M = 0.010
+"""Largest walking distance of the case [m] in a machine run without a warning."""
+STANDARD_GRAVITY_M_S2 = 9.80665
+CASE_ACCELERATION_WARN_M_S2 = STANDARD_GRAVITY_M_S2
+"""Largest case acceleration along a damper [m/s²] in a machine run without a warning (1 g)."""
+
+THRESHOLDS = {
+    "fit NRMSE, warning": FIT_NRMSE_WARN,
+    "fit NRMSE, refused for the machine": FIT_NRMSE_REFUSE,
+    "fit relative standard error": FIT_RELATIVE_STD_ERROR_WARN,
+    "fit accumulator |x0| [m]": ACCUMULATOR_X0_MAX_M,
+    "FEM relative error estimate of mean |B|": FEM_RELATIVE_ERROR_WARN,
+    "machine walking [m]": WALKING_WARN_M,
+    "machine case acceleration along a damper [m/s^2]": CASE_ACCELERATION_WARN_M_S2,
+}
+"""Every threshold by what it limits (for the documentation and the JSON of a command)."""
+
+
+def _worst(nrmse: dict) -> tuple[str, float]:
+    """(test, NRMSE) of the worst-fitted test; a non-finite NRMSE counts as the worst."""
+    name, value = max(nrmse.items(), key=lambda kv: math.inf if not math.isfinite(kv[1]) else kv[1])
+    return str(name), float(value)
+
+
+def fit_warnings(nrmse: dict, relative_std_error: dict, parameters: dict) -> list[str]:
+    """Warnings on a Bouc–Wen fit (Spencer et al. 1997): misfitted tests, unidentified parameters, an absurd x0.
+
+    Parameters
+    ----------
+    nrmse : dict
+        Test name -> NRMSE [-] (RMS misfit / peak-to-peak measured force).
+    relative_std_error : dict
+        Parameter -> relative standard error [-] (``inf``: not identifiable); ``constant...`` entries (force
+        offsets) are left out.
+    parameters : dict
+        The fitted parameters (SI), for x0 [m].
+    """
+    found = []
+    bad = {k: v for k, v in nrmse.items() if not (math.isfinite(v) and v <= FIT_NRMSE_WARN)}
+    if bad:
+        name, worst = _worst(bad)
+        found.append(
+            f"{len(bad)} of {len(nrmse)} tests misfit by more than {100 * FIT_NRMSE_WARN:g} % NRMSE (worst: "
+            f"{name}, {100 * worst:.3g} %); above {100 * FIT_NRMSE_REFUSE:g} % the fit is refused for the machine"
+        )
+    loose = {
+        k: v
+        for k, v in relative_std_error.items()
+        if not str(k).startswith("constant") and not (math.isfinite(v) and v <= FIT_RELATIVE_STD_ERROR_WARN)
+    }
+    if loose:
+        shown = ", ".join(
+            f"{k} ({'not identifiable' if not math.isfinite(v) else f'{100 * v:.3g} %'})" for k, v in loose.items()
+        )
+        found.append(
+            f"parameters not identified by these tests (relative standard error above "
+            f"{100 * FIT_RELATIVE_STD_ERROR_WARN:g} %): {shown}"
+        )
+    x0 = parameters.get("x0")
+    if x0 is not None and not (math.isfinite(x0) and abs(x0) <= ACCUMULATOR_X0_MAX_M):
+        found.append(
+            f"accumulator x0 = {x0:.3g} m, beyond any damper (|x0| <= {ACCUMULATOR_X0_MAX_M:g} m): k1 is not "
+            "identified, only the preload k1*x0 is"
+        )
+    return found
+
+
+def check_fit_for_machine(damper_file, accept: bool = False, field: str = "--damper", how: str = "--accept") -> None:
+    """Refuse a fitted damper file whose recorded NRMSE exceeds :data:`FIT_NRMSE_REFUSE` (unless ``accept``).
+
+    A file without a fit record (``[metadata] nrmse``, as ``mrdesign fit`` writes it), such as a published
+    parameter set, passes.
+
+    Parameters
+    ----------
+    damper_file : path
+        Bouc–Wen parameter file.
+    accept : bool
+        Use the fit anyway.
+    field, how : str
+        The option or setting that named the file, and the one that accepts the fit (for the message).
+
+    Raises
+    ------
+    InputError
+        Naming the file, the worst test's NRMSE and the limit.
+    """
+    from .io import read_toml
+
+    if accept:
+        return
+    metadata = read_toml(damper_file).get("metadata")
+    nrmse = metadata.get("nrmse") if isinstance(metadata, dict) else None
+    if not isinstance(nrmse, dict) or not nrmse:
+        return
+    values = {
+        k: float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan for k, v in nrmse.items()
+    }
+    name, worst = _worst(values)
+    if math.isfinite(worst) and worst <= FIT_NRMSE_REFUSE:
+        return
+    raise InputError(
+        f"the fit in {damper_file} misfits test {name} by {100 * worst:.3g} % NRMSE, above the limit of "
+        f"{100 * FIT_NRMSE_REFUSE:g} % for feeding it to the machine; improve the fit or accept it ({how})",
+        source=str(damper_file),
+        field=field,
+    )
+
+
+def map_warnings(points) -> list[str]:
+    """A warning when the rebound chamber cavitates at any map point.
+
+    Parameters
+    ----------
+    points : iterable of (current [A], velocity [m/s], cavitating [bool])
+    """
+    bad = [(float(i), float(v)) for i, v, c in points if c]
+    if not bad:
+        return []
+    currents = sorted({i for i, _ in bad})
+    speeds = [abs(v) for _, v in bad]
+    return [
+        f"the rebound chamber cavitates at {len(bad)} map points ({min(currents):g} to {max(currents):g} A, "
+        f"|v| {min(speeds):g} to {max(speeds):g} m/s): the force there assumes liquid that has boiled"
+    ]
+
+
+def fem_warnings(poles) -> list[str]:
+    """A warning per pole whose estimated error of mean |B| exceeds :data:`FEM_RELATIVE_ERROR_WARN`.
+
+    Parameters
+    ----------
+    poles : iterable of (pole, current [A], mean |B| [T], its error estimate [T] or None)
+    """
+    found = []
+    for pole, current, b, error in poles:
+        if error is None or not math.isfinite(b) or b <= 0:
+            continue
+        if not (math.isfinite(error) and error <= FEM_RELATIVE_ERROR_WARN * b):
+            found.append(
+                f"pole {pole} at {current:g} A: estimated error of mean |B| {error:.3g} T is "
+                f"{100 * error / b:.3g} % of {b:.4g} T, above {100 * FEM_RELATIVE_ERROR_WARN:g} % (refine the mesh)"
+            )
+    return found
+
+
+def machine_warnings(summary: dict) -> list[str]:
+    """Warnings on a machine run's summary (:func:`mrdesign.machine.summary.summarise`): walking, case acceleration."""
+    found = []
+    walk_mm = summary["walking"]["max_distance_mm"]
+    if not (math.isfinite(walk_mm) and walk_mm <= 1e3 * WALKING_WARN_M):
+        found.append(f"the case walks {walk_mm:.3g} mm on the floor (limit {1e3 * WALKING_WARN_M:g} mm)")
+    accel = max(summary["max_case_accel_along_damper_m_s2"], default=0.0)
+    if not (math.isfinite(accel) and accel <= CASE_ACCELERATION_WARN_M_S2):
+        found.append(
+            f"the case accelerates at {accel:.3g} m/s^2 ({accel / STANDARD_GRAVITY_M_S2:.2g} g) along a damper "
+            f"(limit {CASE_ACCELERATION_WARN_M_S2 / STANDARD_GRAVITY_M_S2:g} g: its feet unload)"
+        )
+    return found
+
+
+# --- size: work that would run for hours, estimated before it starts ---------------------------------------------
+
+SIZE_WARN_S = 3600.0
+"""Estimated run time [s] above which a pipeline, sweep or study warns before it starts."""
+FEM_SECONDS_PER_CURRENT = 0.4
+"""One FEM solve of a parametric piston [s], one core: ``benchmarks/sweep.py`` solved 24 washer designs at 3
+currents with a 21-velocity map each in 30 s (``results/sweep/benchmark.txt``)."""
+FIT_SECONDS_PER_TEST = 0.7
+"""Bouc–Wen identification per virtual test [s]: the washer's 20 tests in 13.5 s (``results/fit/washer_summary.json``)."""
+MACHINE_REAL_TIME_FACTOR = 60.0
+"""Simulated seconds per second of a machine run (composite bearing 63x, revolute 117x real time,
+``results/machine/benchmark.txt``)."""
+
+
+def size_warnings(seconds: float, what: str) -> list[str]:
+    """A warning when the estimated ``seconds`` of ``what`` exceed :data:`SIZE_WARN_S`."""
+    if seconds <= SIZE_WARN_S:
+        return []
+    return [
+        f"{what} would take about {seconds / 3600:.2g} h of computing (estimate from the project's benchmarks; "
+        f"divide by the number of workers): reduce it if that was not meant"
+    ]
