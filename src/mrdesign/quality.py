@@ -167,7 +167,8 @@ def map_warnings(points) -> list[str]:
     currents = sorted({i for i, _ in bad})
     speeds = [abs(v) for _, v in bad]
     return [
-        f"the rebound chamber cavitates at {len(bad)} map points ({min(currents):g} to {max(currents):g} A, "
+        f"the rebound chamber cavitates at {len(bad)} map point{'s' if len(bad) > 1 else ''} ({min(currents):g} to "
+        f"{max(currents):g} A, "
         f"|v| {min(speeds):g} to {max(speeds):g} m/s): the force there assumes liquid that has boiled"
     ]
 

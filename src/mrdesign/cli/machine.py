@@ -130,12 +130,13 @@ def run(args: argparse.Namespace) -> int:
             ),
         )
     _check_no_ignored_options(args, controlled)
+    if args.damper:  # a fit too poor to describe the damper is not simulated unless accepted (mrdesign.quality)
+        check_fit_for_machine(args.damper, accept=args.accept)
     check_outputs(folders=[(args.out, "--out"), (args.cache if args.geometry else None, "--cache")])
     if args.geometry:
         say = progress_printer(args)
         args.damper = str(fitted_damper(args.geometry, args.cache, progress=say))
-    if args.damper:  # a fit too poor to describe the damper is not simulated unless accepted (mrdesign.quality)
-        check_fit_for_machine(args.damper, accept=args.accept, field="--geometry" if args.geometry else "--damper")
+        check_fit_for_machine(args.damper, accept=args.accept, field="--geometry")
     if args.compare or args.controller:
         return run_controlled(args, cfg)
     damper = None
