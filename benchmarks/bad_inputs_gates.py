@@ -229,7 +229,7 @@ def cases() -> list:
             {"t.csv": _noise_tests_csv()},
             fast=False,
             expect="ok",
-            check=_says("NRMSE"),
+            check=_says("misfit by more than"),
         ),
         Case(low, "tub of 1 ug", [*modes, "--machine", "{d}/m.toml"], {"m.toml": TINY_MACHINE}),
         Case(
