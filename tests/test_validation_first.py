@@ -212,3 +212,15 @@ def test_a_chain_study_checks_its_metrics_machine_and_gains(tmp_path, old, new, 
     with pytest.raises(InputError) as err:
         ChainStudy.from_toml(tmp_path / "c.toml")
     assert err.value.field == field
+
+
+def test_the_results_a_study_may_name_are_those_a_point_computes():
+    from mrdesign.pipeline.sweep import RESULTS, evaluate_point
+
+    base = read_toml(ROOT / "geometry" / "washer.toml")
+    base["mesh"]["gap_elements"] = 2
+    row = evaluate_point(
+        point_design(base, {}, ROOT / "geometry"), {"currents_A": [0.0, 1.0], "reference_velocity_m_s": 0.1}
+    )
+    assert row["status"] == "ok", row["error"]
+    assert set(RESULTS) == {k for k, v in row.items() if isinstance(v, (int, float))}

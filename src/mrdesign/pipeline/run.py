@@ -172,7 +172,8 @@ class Pipeline:
 
 
 def _named_file(read, file, field, problems):
-    """``read(file)``, or None with its error recorded under the pipeline's ``field`` (the message names the file)."""
+    """``read(file)``, or None with its error recorded under ``field`` of the file that names it (the message names
+    the file read)."""
     try:
         return read(file)
     except InputError as exc:

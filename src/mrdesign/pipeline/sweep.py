@@ -92,7 +92,7 @@ class Sweep:
         """Read and check a sweep file, the files it names and every value of every parameter (each applied to
         the base file and checked with that file's schema) before any point runs; every problem is reported at
         once, naming the file and field. File names among the values are relative to the sweep file."""
-        from .run import _design_file, _grid, _safe_stem
+        from .run import _design_file, _grid, _named_file, _safe_stem
 
         path = Path(path)
         data = read_toml(path)
@@ -152,10 +152,8 @@ class Sweep:
         from ..damper.design import DamperDesign
 
         base = read_toml(design_file)
-        try:
-            dd = DamperDesign.from_toml(design_file)
-        except InputError as exc:
-            problems.add("design.geometry", str(exc))
+        dd = _named_file(DamperDesign.from_toml, design_file, "design.geometry", problems)
+        if dd is None:
             problems.raise_if_any()
         for key in params:
             section, _, name = key.partition(".")
@@ -191,6 +189,7 @@ class Sweep:
         from ..control.library import NAMES
         from ..damper.boucwen import BoucWenParameters
         from ..machine.config import REFERENCE_MACHINE, SCHEMA, MachineConfig
+        from .run import _named_file
 
         settings = {
             "file": None,
@@ -201,9 +200,9 @@ class Sweep:
             **checked.get("machine", {}),
         }
         settings["file"] = settings["file"] or str(REFERENCE_MACHINE)
-        machine = _file_problem(MachineConfig.from_toml, settings["file"], "machine.file", problems)
+        machine = _named_file(MachineConfig.from_toml, settings["file"], "machine.file", problems)
         if settings["damper"]:
-            _file_problem(BoucWenParameters.from_toml, settings["damper"], "machine.damper", problems)
+            _named_file(BoucWenParameters.from_toml, settings["damper"], "machine.damper", problems)
         if machine is None:
             problems.raise_if_any()
         base = read_toml(settings["file"])
@@ -317,15 +316,6 @@ def _machine_problem(machine: dict) -> str | None:
 def _without(message: str, file: Path) -> str:
     """An error message of a temporary point file without the file's name."""
     return message.replace(f"{file}: ", "").replace(str(file), "the point")
-
-
-def _file_problem(read, file, field, problems: Problems):
-    """``read(file)``, or None with its error recorded under the sweep's ``field`` (the message names the file)."""
-    try:
-        return read(file)
-    except InputError as exc:
-        problems.add(field, str(exc))
-        return None
 
 
 # --- one point ---------------------------------------------------------------------------------------------
