@@ -224,3 +224,15 @@ def test_the_results_a_study_may_name_are_those_a_point_computes():
     )
     assert row["status"] == "ok", row["error"]
     assert set(RESULTS) == {k for k, v in row.items() if isinstance(v, (int, float))}
+
+
+def test_a_study_variable_that_no_design_can_take_is_refused(tmp_path):
+    text = STUDY.replace('"gap.height" = [0.0006, 0.0012]', '"gap.colour" = [0.0006, 0.0012]')
+    text = text.replace('"piston.coil_length" = [0.006, 0.010]', '"piston.coil_length" = [2.5, 3.0]')  # m for mm
+    (tmp_path / "s.toml").write_text(text)
+    with pytest.raises(InputError) as err:
+        Study.from_toml(tmp_path / "s.toml")
+    assert [f for f, _ in err.value.problems] == ["variables.gap.colour", "variables.piston.coil_length"]
+    assert "gap.colour: unknown key" in str(err.value)
+    (tmp_path / "s.toml").write_text(STUDY.replace("[120, 300]", "[120, 600]"))  # 600 turns alone overfill the coil
+    assert Study.from_toml(tmp_path / "s.toml").variables["coil.turns"] == (120, 600)  # the search's to explore

@@ -160,6 +160,8 @@ class ChainStudy:
         plain = {k: v for k, v in data.items() if k in ("name", "design", "constraints", "evaluate", "search")}
         plain["variables"] = {k: v for k, v in data.get("variables", {}).items() if not k.startswith(GAIN_PREFIX)}
         plain["objective"] = {"minimise": "chain_cost"}
+        if isinstance(data.get("integer"), list):  # so the design's bounds are checked as the search rounds them
+            plain["integer"] = [k for k in data["integer"] if isinstance(k, str) and k in plain["variables"]]
         gains_given = {
             k[len(GAIN_PREFIX) :]: v for k, v in data.get("variables", {}).items() if k.startswith(GAIN_PREFIX)
         }
@@ -170,7 +172,7 @@ class ChainStudy:
                 source=src,
                 field="variables",
             )
-        study = Study.from_data(plain, path, objectives=("chain_cost",))
+        study = Study.from_data(plain, path, objectives=("chain_cost",), apply=apply_design)
         gains_spec = data.get("gains", {})
         if not isinstance(gains_spec, dict) or set(gains_spec) - {"controller", "file"}:
             raise InputError("must be a section [gains] with controller and optionally file", source=src, field="gains")

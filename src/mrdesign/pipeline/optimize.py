@@ -66,12 +66,14 @@ class Study:
         return cls.from_data(read_toml(path), Path(path))
 
     @classmethod
-    def from_data(cls, data: dict, path: Path, objectives=None) -> "Study":
+    def from_data(cls, data: dict, path: Path, objectives=None, apply=None) -> "Study":
         """Check the contents ``data`` of the study file ``path`` (files in it are relative to its folder); every
-        problem at once. The objective and the constraints must name results of
-        :func:`~mrdesign.pipeline.sweep.evaluate_point` (:data:`~mrdesign.pipeline.sweep.RESULTS`; the objective
-        one of ``objectives`` when given)."""
-        from .run import _design_file, _grid, _safe_stem
+        problem at once. The design file is checked with its schema, and so is each variable's bound applied to
+        it alone by ``apply(base, values, folder)`` (default :func:`~mrdesign.pipeline.sweep.point_design`). The
+        objective and the constraints must name results of :func:`~mrdesign.pipeline.sweep.evaluate_point`
+        (:data:`~mrdesign.pipeline.sweep.RESULTS`; the objective one of ``objectives`` when given)."""
+        from ..damper.design import DamperDesign
+        from .run import _design_file, _grid, _named_file, _safe_stem
 
         src = str(path)
         problems = Problems(src)
@@ -115,6 +117,9 @@ class Study:
         integer = tuple(checked.get("integer", ()))
         if variables and any(k not in variables for k in integer):
             problems.add("integer", f"must name variables of {list(variables)}, got {list(integer)!r}")
+        design = _named_file(DamperDesign.from_toml, design_file, "design.geometry", problems) if design_file else None
+        if design is not None:
+            _check_variables(variables, integer, read_toml(design_file), design_file.parent, apply, problems)
         obj = checked.get("objective")
         sense_name = objective = None
         if obj is not None:
@@ -156,9 +161,7 @@ class Study:
         problems.raise_if_any()
         ev = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None, **checked["evaluate"]}
         if ev["currents_A"] is None:
-            from ..damper.design import DamperDesign
-
-            ev["currents_A"] = [0.0, DamperDesign.from_toml(design_file).driver.current_max_A]
+            ev["currents_A"] = [0.0, design.driver.current_max_A]
         search = {"popsize": 6, "maxiter": 12, "seed": 0, "tol": 1e-3, "recombination": 0.7, **checked["search"]}
         seconds = evaluations(search, len(variables)) * len(ev["currents_A"]) * FEM_SECONDS_PER_CURRENT
         return cls(
@@ -174,6 +177,24 @@ class Study:
             search,
             size_warnings(seconds, f"study {path}"),
         )
+
+
+def _check_variables(variables: dict, integer, base: dict, folder: Path, apply, problems: Problems) -> None:
+    """Refuse a variable no value of whose range fits the base design: its bounds and their midpoint, each applied
+    alone (``apply(base, {key: value}, folder)``, default :func:`~mrdesign.pipeline.sweep.point_design`) and
+    checked as a design file, all fail (an unknown key, a range beyond the schema's); they are whole numbers for
+    an integer variable or a key the base file gives as one (``coil.turns``). A range that is partly infeasible
+    is the search's to explore."""
+    from .sweep import _design_problem, point_design
+
+    apply = apply or point_design
+    for key, (low, high) in variables.items():
+        section, _, name = key.partition(".")
+        whole = key in integer or isinstance(base.get(section, {}).get(name), int)
+        values = [int(round(v)) if whole else v for v in (low, (low + high) / 2, high)]
+        found = [_design_problem(apply(base, {key: v}, folder)) for v in values]
+        if all(found):
+            problems.add(f"variables.{key}", f"no value of [{low:g}, {high:g}] fits the design: {found[1]}")
 
 
 def evaluations(search: dict, n_variables: int) -> int:
