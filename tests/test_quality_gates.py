@@ -7,7 +7,6 @@ import re
 from pathlib import Path
 from types import SimpleNamespace
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -28,7 +27,7 @@ def test_the_washer_fit_warns_of_its_unidentified_parameters_not_of_its_misfit()
     # results/fit/washer_summary.json: NRMSE at most 3.2 %; beta's standard error 1e10 %, k1 at its lower bound
     # (standard error 3.7e7 %) so x0 = f0/k1 = 846 km: the case-study report said "No warnings." of this fit
     s = json.loads((ROOT / "results" / "fit" / "washer_summary.json").read_text())
-    assert max(s["nrmse"].values()) < quality.FIT_NRMSE_WARN
+    assert max(s["nrmse"].values()) < quality.FIT_NRMSE_WARN < quality.FIT_NRMSE_REFUSE
     found = quality.fit_warnings(s["nrmse"], s["identifiability"]["relative_std_error"], s["parameters"])
     assert len(found) == 2
     assert "beta (9.99e+09 %)" in found[0] and "k1 (3.67e+07 %)" in found[0] and "k0" not in found[0]  # k0: 36 %
@@ -169,8 +168,3 @@ def test_report_html_puts_every_warning_at_the_top(tmp_path):
     (dirs["machine"] / "stage.json").write_text(json.dumps(record([])))
     (dirs["fit"] / "stage.json").write_text(json.dumps(record([])))
     assert "No warnings." in write_report(tmp_path, pipe, dirs, tmp_path).read_text()
-
-
-def test_every_threshold_is_a_number_stated_once():
-    assert all(isinstance(v, float) and np.isfinite(v) and v > 0 for v in quality.THRESHOLDS.values())
-    assert quality.FIT_NRMSE_WARN < quality.FIT_NRMSE_REFUSE

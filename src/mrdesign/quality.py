@@ -6,7 +6,7 @@ their console summary and put them in their JSON, and a pipeline shows them at t
 gate refuses: a fit whose worst test misfits by more than :data:`FIT_NRMSE_REFUSE` is not fed to the machine
 (:func:`check_fit_for_machine`) unless the user accepts it.
 
-The thresholds and why (README, "Quality gates"):
+The thresholds and why (README, "Checks before the work, and quality gates"):
 
 - :data:`FIT_NRMSE_WARN`, :data:`FIT_NRMSE_REFUSE`: the fits of the shipped designs' virtual tests misfit by at
   most 3.2 % (washer) and 3.6 % (rd1005-like) of the peak-to-peak force (``results/fit/*_summary.json``), and the
@@ -50,17 +50,6 @@ WALKING_WARN_M = 0.010
 STANDARD_GRAVITY_M_S2 = 9.80665
 CASE_ACCELERATION_WARN_M_S2 = STANDARD_GRAVITY_M_S2
 """Largest case acceleration along a damper [m/s²] in a machine run without a warning (1 g)."""
-
-THRESHOLDS = {
-    "fit NRMSE, warning": FIT_NRMSE_WARN,
-    "fit NRMSE, refused for the machine": FIT_NRMSE_REFUSE,
-    "fit relative standard error": FIT_RELATIVE_STD_ERROR_WARN,
-    "fit accumulator |x0| [m]": ACCUMULATOR_X0_MAX_M,
-    "FEM relative error estimate of mean |B|": FEM_RELATIVE_ERROR_WARN,
-    "machine walking [m]": WALKING_WARN_M,
-    "machine case acceleration along a damper [m/s^2]": CASE_ACCELERATION_WARN_M_S2,
-}
-"""Every threshold by what it limits (for the documentation and the JSON of a command)."""
 
 
 def _worst(nrmse: dict) -> tuple[str, float]:
@@ -215,7 +204,8 @@ FEM_SECONDS_PER_CURRENT = 0.4
 """One FEM solve of a parametric piston [s], one core: ``benchmarks/sweep.py`` solved 24 washer designs at 3
 currents with a 21-velocity map each in 30 s (``results/sweep/benchmark.txt``)."""
 FIT_SECONDS_PER_TEST = 0.7
-"""Bouc–Wen identification per virtual test [s]: the washer's 20 tests in 13.5 s (``results/fit/washer_summary.json``)."""
+"""Bouc–Wen identification per virtual test [s]: the washer's 20 tests in 13.5 s
+(``results/fit/washer_summary.json``)."""
 MACHINE_REAL_TIME_FACTOR = 60.0
 """Simulated seconds per second of a machine run (composite bearing 63x, revolute 117x real time,
 ``results/machine/benchmark.txt``)."""

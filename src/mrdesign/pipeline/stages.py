@@ -47,7 +47,8 @@ class StageOutput:
 @dataclass(frozen=True)
 class Context:
     """What every stage may read: the design, its file, and the published folders of earlier stages;
-    ``accept_poor_fit``: feed the machine a fit the quality gate refuses (:func:`mrdesign.quality.check_fit_for_machine`)."""
+    ``accept_poor_fit``: feed the machine a fit the quality gate refuses
+    (:func:`mrdesign.quality.check_fit_for_machine`)."""
 
     design_file: Path
     stage_dirs: dict
