@@ -44,11 +44,11 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
+from ..fit.chain import DEFAULT_AMPLITUDES_M, DEFAULT_FREQUENCIES_HZ, DEFAULT_LEVELS
 from ..io import atomic_path, read_toml, write_csv, write_json, write_text
 from ..plotting import subplots
-from ..fit.chain import DEFAULT_AMPLITUDES_M, DEFAULT_FREQUENCIES_HZ, DEFAULT_LEVELS
-from ..quality import FIT_SECONDS_PER_TEST, check_fit_for_machine, MACHINE_REAL_TIME_FACTOR, size_warnings
-from .optimize import _client, evaluations, best_feasible, evolve, margins, run_tasks, valid_bounds, violation
+from ..quality import FIT_SECONDS_PER_TEST, MACHINE_REAL_TIME_FACTOR, check_fit_for_machine, size_warnings
+from .optimize import _client, best_feasible, evaluations, evolve, margins, run_tasks, valid_bounds, violation
 
 log = logging.getLogger(__name__)
 
@@ -409,7 +409,9 @@ def chain_point(design: dict, gains: dict, settings: dict, label: str = "chain p
                 said = []
                 damper = fitted_damper(file, settings["cache_dir"], progress=said.append)
             # a fit too poor to describe the damper is not scored on the machine unless accepted (mrdesign.quality)
-            check_fit_for_machine(damper, accept=settings.get("accept_poor_fit", False), field="fit")
+            check_fit_for_machine(
+                damper, accept=settings.get("accept_poor_fit", False), field="fit", how="mrdesign optimize --accept"
+            )
             row["fit_from_cache"] = any("from the cache" in m for m in said)
             row["damper_file"] = str(damper)
             row.update(machine_metrics(damper, settings["controller"], gains, settings))
