@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -42,6 +43,51 @@ def test_a_misfitted_fit_names_its_worst_test():
         "the machine"
     ]
     assert quality.fit_warnings({"a": float("nan")}, {"k1": float("inf")}, {})[0].startswith("1 of 1 tests")
+
+
+def test_a_real_fit_of_tests_no_damper_explains_warns_and_is_refused_for_the_machine(tmp_path, capsys):
+    # sinusoidal motion with a force of random sign, uncorrelated with it: no Bouc-Wen damper follows it, so the
+    # misfit is of the order of the force's own RMS over its range (1/2)
+    rng = np.random.default_rng(3)
+    t = np.arange(400) * 0.002
+    rows = [
+        pd.DataFrame(
+            {
+                "test": name,
+                "t_s": t,
+                "x_m": 0.01 * np.sin(5 * np.pi * t),
+                "F_N": rng.choice([-300.0, 300.0], t.size),
+                "V_V": volts,
+            }
+        )
+        for name, volts in (("a", 0.0), ("b", 2.0))
+    ]
+    pd.concat(rows).to_csv(tmp_path / "t.csv", index=False)
+    assert (
+        main(
+            [
+                "fit",
+                "--data",
+                str(tmp_path / "t.csv"),
+                "--no-figures",
+                "--quiet",
+                "--out",
+                str(tmp_path / "o"),
+                "--json",
+            ]
+        )
+        == 0
+    )
+    out, err = capsys.readouterr()
+    result = json.loads(out)
+    assert max(result["nrmse"].values()) > quality.FIT_NRMSE_REFUSE
+    misfit = [w for w in result["warnings"] if "misfit by more than 10 % NRMSE" in w]
+    assert len(misfit) == 1 and f"mrdesign fit: warning: {misfit[0]}" in err
+    assert misfit[0] in read_toml(tmp_path / "o" / "damper.toml")["metadata"]["warnings"]
+    assert (
+        main(["machine", "--damper", str(tmp_path / "o" / "damper.toml"), "--modes", "--out", str(tmp_path / "m")]) == 2
+    )
+    assert "above the limit of 25 %" in capsys.readouterr().err
 
 
 def poor_fit(folder: Path, worst=0.87) -> Path:
