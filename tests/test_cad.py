@@ -88,7 +88,7 @@ def test_same_shape_both_ways_agrees_within_the_discretisation_error(both):
             "in order along z",
         ),
         (('file = "piston.geo"', 'file = "nothing.geo"'), "model.file", "file not found"),
-        (('file = "piston.geo"', 'file = "piston.iges"'), "model.file", "must be one of"),
+        (('file = "piston.geo"', 'file = "piston.dxf"'), "model.file", "must be one of"),
         (("direction = 1", "direction = 2"), "coils.coil_1.direction", "must be 1 or -1"),
         (("turns = 300", "turns = 0"), "coils.coil_1.turns", "whole number in 1..100000"),
     ],

@@ -146,12 +146,12 @@ class DamperDesign:
     driver: CurrentDriver = CurrentDriver()
 
     @classmethod
-    def from_toml(cls, path) -> "DamperDesign":
-        """Read a design file (or a shipped design by name): piston sections, or a CAD ``[model]``, plus
-        optional ``[damper]`` and ``[driver]``."""
+    def from_toml(cls, path, model_folder=None) -> "DamperDesign":
+        """Read a design file (or a shipped design by name): piston sections, or a CAD ``[model]`` (its file in
+        ``model_folder``, default the design's folder), plus optional ``[damper]`` and ``[driver]``."""
         path = design_path(path)
         data = read_toml(path)
-        piston = load_piston(path)
+        piston = load_piston(path, model_folder=model_folder)
         problems = Problems(str(path))
         sections = {
             name: check_table(data.get(name, {}), spec, problems, section=name) for name, spec in SECTIONS.items()

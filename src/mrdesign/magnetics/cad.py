@@ -38,7 +38,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .cad_import import ReadModel, load_flat_model, read_model
 from .geometry import (
+    MAX_LENGTH,
+    MIN_LENGTH,
     CoilRegion,
     add_boundary_groups,
     add_size_field,
@@ -47,7 +50,7 @@ from .geometry import (
     default_design_name,
 )
 
-SUFFIXES = (".geo", ".step", ".stp", ".brep")
+SUFFIXES = (".geo", ".step", ".stp", ".iges", ".igs", ".brep")
 _SECTIONS = {
     "name": None,
     "model": {"file"},
@@ -61,42 +64,6 @@ _SECTIONS = {
     "damper": None,
     "driver": None,
 }
-
-
-@dataclass(frozen=True)
-class _Surface:
-    """What the survey of a model found about one named region: bounding box [m], area [m²] and the
-    mean radius of its area (its centroid's r) [m]."""
-
-    box: tuple
-    area: float
-    mean_radius: float
-
-
-def _load_into_gmsh(path: Path):
-    """Read the model file into the current gmsh model."""
-    import gmsh
-
-    if path.suffix.lower() == ".geo":
-        gmsh.merge(str(path))
-    else:
-        gmsh.option.setNumber("Geometry.OCCImportLabels", 1)
-        gmsh.option.setString("Geometry.OCCTargetUnit", "M")
-        gmsh.model.occ.importShapes(str(path))
-        gmsh.model.occ.synchronize()
-
-
-def _named_surfaces(gmsh) -> dict[str, list[int]]:
-    """Surface tags by name: the model's 2-D physical groups, else the names of its surfaces (STEP labels)."""
-    named = {}
-    for dim, tag in gmsh.model.getPhysicalGroups(2):
-        named[gmsh.model.getPhysicalName(dim, tag)] = [int(t) for t in gmsh.model.getEntitiesForPhysicalGroup(dim, tag)]
-    if not named:
-        for _, tag in gmsh.model.getEntities(2):
-            label = gmsh.model.getEntityName(2, tag).split("/")[-1]
-            if label:
-                named.setdefault(label, []).append(tag)
-    return named
 
 
 @dataclass(frozen=True)
@@ -137,12 +104,19 @@ class CadPiston:
     conductivity: dict = field(default_factory=dict)
     name: str = "cad-piston"
     source: str = ""
-    _survey: dict = field(default=None, repr=False, compare=False)
+    _model: ReadModel | None = field(default=None, repr=False, compare=False)
 
     # --- reading -------------------------------------------------------------------------------------
     @classmethod
-    def from_dict(cls, data: dict, source: str = "", default_name: str = "cad-piston") -> "CadPiston":
-        """Build from the contents of a design file with a ``[model]`` section."""
+    def from_dict(
+        cls, data: dict, source: str = "", default_name: str = "cad-piston", model_folder=None
+    ) -> "CadPiston":
+        """Build from the contents of a design file with a ``[model]`` section.
+
+        ``model.file`` must lie in ``model_folder`` (default: the design file's folder), symlinks resolved: a
+        design from someone else cannot make mrdesign read a file elsewhere. A caller that names a model
+        elsewhere explicitly passes its folder.
+        """
 
         def fail(where, message):
             raise InputError(message, source=source, field=where)
@@ -165,6 +139,13 @@ class CadPiston:
         path = path if path.is_absolute() else base / path
         if path.suffix.lower() not in SUFFIXES:
             fail("model.file", f"must be one of {SUFFIXES}, got {path.name!r}")
+        folder = Path(model_folder if model_folder is not None else base).resolve()
+        if not path.resolve().is_relative_to(folder):
+            fail(
+                "model.file",
+                f"must be a file in the design's folder {folder} (no '..', absolute path or symlink out of it), "
+                f"got {model['file']!r}",
+            )
         if not path.is_file():
             fail("model.file", f"file not found: {path}")
         regions = data.get("regions", {})
@@ -185,10 +166,21 @@ class CadPiston:
             coils[surface] = (turns, direction)
         if not coils:
             fail("coils", "at least one coil surface is needed: [coils.<surface>] with turns")
+        for surface in coils:
+            if surface in regions:
+                fail(
+                    f"regions.{surface}",
+                    f"{surface!r} is a coil ([coils.{surface}]): a coil surface is copper carrying current, "
+                    "not also a material region; remove it from [regions]",
+                )
         gap = data.get("gap", {})
         gap_regions = gap.get("regions")
         if not isinstance(gap_regions, list) or not gap_regions or not all(isinstance(g, str) for g in gap_regions):
             fail("gap.regions", "must list the pole-gap surfaces in order along z")
+        for g in gap_regions:
+            if g not in regions:
+                kind = "a coil" if g in coils else "not in [regions]"
+                fail("gap.regions", f"{g!r} is {kind}: the pole gaps are fluid regions listed in [regions]")
         extent = gap.get("extent")
         if extent is not None and not (
             isinstance(extent, list) and len(extent) == 2 and all(_number(x) for x in extent) and extent[0] < extent[1]
@@ -234,41 +226,15 @@ class CadPiston:
         piston._check()
         return piston
 
-    # --- the survey of the model (done once, without meshing it for the solver) ---------------------
+    # --- the survey of the model (done once, in an isolated process, without meshing it for the solver) -------
     def survey(self) -> dict:
-        """Named surfaces of the model with their bounding box, area and mean radius."""
-        if self._survey is None:
-            from .mesh import gmsh_session
+        """Named surfaces of the model (name → :class:`~mrdesign.magnetics.cad_import.Surface`)."""
+        return self._read().surfaces
 
-            with gmsh_session() as gmsh:
-                _load_into_gmsh(Path(self.model_file))
-                named = _named_surfaces(gmsh)
-                gmsh.model.mesh.generate(2)  # a coarse default mesh, only to measure the areas
-                found = {name: self._measure(gmsh, tags) for name, tags in named.items()}
-            object.__setattr__(self, "_survey", found)
-        return self._survey
-
-    @staticmethod
-    def _measure(gmsh, tags) -> _Surface:
-        node_tags, xyz, _ = gmsh.model.mesh.getNodes()
-        index = np.zeros(int(node_tags.max()) + 1, dtype=np.int64)
-        index[node_tags] = np.arange(node_tags.size)
-        xy = xyz.reshape(-1, 3)[:, :2]
-        area = moment = 0.0
-        corners = []
-        for tag in tags:
-            for etype, nodes in zip(*gmsh.model.mesh.getElements(2, tag)[::2]):
-                n = gmsh.model.mesh.getElementProperties(etype)[3]
-                p = xy[index[nodes.astype(np.int64)].reshape(-1, n)[:, :3]]  # corners of each triangle
-                d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-                a = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
-                area += a.sum()
-                moment += (a * p[:, :, 0].mean(axis=1)).sum()
-                corners.append(p.reshape(-1, 2))
-        # the box from the mesh vertices: exact for straight edges (OCC's own boxes carry a tolerance)
-        lo, hi = np.concatenate(corners).min(axis=0), np.concatenate(corners).max(axis=0)
-        box = (lo[0], hi[0], lo[1], hi[1])  # r0, r1, z0, z1
-        return _Surface(box=tuple(float(x) for x in box), area=float(area), mean_radius=float(moment / area))
+    def _read(self) -> ReadModel:
+        if self._model is None:
+            object.__setattr__(self, "_model", read_model(self.model_file))
+        return self._model
 
     def _fail(self, where, message):
         raise InputError(message, source=self.source or self.model_file, field=where)
@@ -287,6 +253,22 @@ class CadPiston:
         unassigned = [n for n in names if n not in self.regions and n not in self.coil_specs]
         if unassigned:
             self._fail("regions", f"surfaces without a material: {unassigned} (add them to [regions])")
+        gap = self.gap
+        if gap < MIN_LENGTH:
+            self._fail(
+                "gap.regions",
+                f"the gap is {gap:.3g} m, below {MIN_LENGTH:g} m (10 um): is the model's length unit right "
+                "(a .geo is read in metres; STEP states its unit)?",
+            )
+        extent = max(
+            max(s.box[1], s.box[3] - s.box[2]) for n, s in found.items() if self.region_materials()[n] != "air"
+        )
+        if extent > MAX_LENGTH:
+            self._fail(
+                "model.file",
+                f"the piston is {extent:.3g} m across, above {MAX_LENGTH:g} m: is the model's length unit right "
+                "(a .geo is read in metres; STEP states its unit)?",
+            )
         inner = [found[g].box[0] for g in self.gap_regions]
         outer = [found[g].box[1] for g in self.gap_regions]
         tol = 1e-6 * max(outer)
@@ -421,11 +403,7 @@ class CadPiston:
         """Load the model into the current gmsh model, name its regions and set mrdesign's size field."""
         import gmsh
 
-        _load_into_gmsh(Path(self.model_file))
-        named = _named_surfaces(gmsh)
-        if not gmsh.model.getPhysicalGroups(2):  # STEP labels: make the named surfaces physical groups
-            for name, tags in named.items():
-                gmsh.model.addPhysicalGroup(2, tags, name=name)
+        load_flat_model(self._read())
         curves = {gmsh.model.getPhysicalName(1, t) for _, t in gmsh.model.getPhysicalGroups(1)}
         boxes = np.array([gmsh.model.getBoundingBox(2, t)[:5] for _, t in gmsh.model.getEntities(2)])
         r_far = boxes[:, 3].max()

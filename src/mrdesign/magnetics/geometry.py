@@ -719,15 +719,16 @@ def design_path(spec) -> Path:
     raise InputError(f"file not found (shipped designs, usable by name: {shipped_designs()})", source=str(spec))
 
 
-def load_piston(spec):
+def load_piston(spec, model_folder=None):
     """Read a piston from a design file or shipped name: parametric, or a CAD model if it has a
-    ``[model]`` section (:class:`mrdesign.magnetics.cad.CadPiston`)."""
+    ``[model]`` section (:class:`mrdesign.magnetics.cad.CadPiston`; its model file must lie in
+    ``model_folder``, default the design file's folder)."""
     path = design_path(spec)
     data = read_toml(path)
     if "model" in data:
         from .cad import CadPiston
 
-        return CadPiston.from_dict(data, source=str(path), default_name=path.stem)
+        return CadPiston.from_dict(data, source=str(path), default_name=path.stem, model_folder=model_folder)
     return PistonGeometry.from_dict(data, source=str(path), default_name=path.stem)
 
 

@@ -1,0 +1,122 @@
+"""Reading a CAD model file safely: in an isolated process, into a flattened model and a survey of its regions.
+
+A model file comes from someone else, so it is data, never code. :func:`read_model`
+
+1. refuses a ``.geo`` script unless it only draws geometry (:func:`mrdesign.magnetics.geo_scan.scan_geo`);
+2. copies the file into an empty temporary folder and reads it there with gmsh in a child process
+   (:mod:`mrdesign.magnetics.cad_worker`) under a CPU-time, memory and file-size limit and a wall-clock timeout,
+   so that whatever the file holds cannot touch the user's files, end or hang the calling process or change
+   gmsh's options for it;
+3. takes back only data: the flattened model (``.xao``: OpenCASCADE BREP with the named groups), which the
+   mesher reads instead of the original, and the survey of the named regions (bounding box, area, mean radius).
+
+STEP/IGES/BREP files are healed and fragmented in the child (touching parts get shared edges; overlapping
+parts are refused), the length unit comes from the file. Every failure of the reader is an
+:class:`~mrdesign.errors.InputError` naming the file (and the line, where gmsh gives one).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import InputError
+from .geo_scan import scan_geo
+
+TIMEOUT_S = 120.0
+"""Wall-clock limit of one model read [s]; the CPU-time limit is the same."""
+MEMORY_BYTES = 4 * 2**30
+"""Address-space limit of the reading process [bytes]."""
+_WORKER = Path(__file__).with_name("cad_worker.py")
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A named region of the model: bounding box (r0, r1, z0, z1) [m], area [m²] and the area-weighted mean
+    radius (its centroid's r) [m]."""
+
+    box: tuple
+    area: float
+    mean_radius: float
+
+
+@dataclass(frozen=True)
+class ReadModel:
+    """What reading a model gave: the flattened model (``.xao`` bytes), its named regions, and the wall time of
+    the read [s]."""
+
+    xao: bytes
+    surfaces: dict
+    seconds: float
+
+
+def read_model(path, timeout_s: float = TIMEOUT_S) -> ReadModel:
+    """Read a .geo/.step/.stp/.iges/.igs/.brep model in an isolated process (module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+        The model file.
+    timeout_s : float
+        Wall-clock and CPU-time limit [s].
+
+    Returns
+    -------
+    ReadModel
+
+    Raises
+    ------
+    InputError
+        The file is refused by the scan, cannot be read, is not one connected domain of named surfaces, or the
+        reader ran out of time or memory; naming the file and, where known, the line.
+    """
+    path = Path(path)
+    start = time.perf_counter()
+    if path.suffix.lower() == ".geo":
+        scan_geo(path)
+    with tempfile.TemporaryDirectory(prefix="mrdesign-cad-") as tmp:
+        local = Path(tmp) / ("model" + path.suffix.lower())
+        shutil.copyfile(path, local)
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "HOME": tmp, "TMPDIR": tmp}
+        argv = [sys.executable, "-P", str(_WORKER), local.name, str(int(timeout_s) + 1), str(MEMORY_BYTES)]
+        try:
+            proc = subprocess.run(
+                argv, cwd=tmp, env=env, stdin=subprocess.DEVNULL, capture_output=True, timeout=timeout_s
+            )
+        except subprocess.TimeoutExpired:
+            raise InputError(
+                f"reading the model took longer than {timeout_s:g} s and was stopped", source=str(path)
+            ) from None
+        result_file = Path(tmp) / "result.json"
+        if proc.returncode != 0 or not result_file.is_file():
+            tail = proc.stderr.decode(errors="replace").strip().splitlines()[-1:] or [f"exit {proc.returncode}"]
+            why = "ran out of its time or memory limit" if proc.returncode < 0 else f"failed ({tail[0][:200]})"
+            raise InputError(f"the model reader {why}; is this a model file?", source=str(path))
+        result = json.loads(result_file.read_text())
+        if not result["ok"]:
+            message = result["error"].replace(f"'{local.name}'", path.name).replace(local.name, path.name)
+            field = f"line {result['line']}" if result.get("line") else result.get("field")
+            raise InputError(message, source=str(path), field=field)
+        xao = (Path(tmp) / "model.xao").read_bytes()
+    surfaces = {
+        name: Surface(box=tuple(s["box"]), area=s["area"], mean_radius=s["mean_radius"])
+        for name, s in result["surfaces"].items()
+    }
+    return ReadModel(xao=xao, surfaces=surfaces, seconds=time.perf_counter() - start)
+
+
+def load_flat_model(model: ReadModel) -> None:
+    """Load the flattened model into the current gmsh model (the mesher's; a data file, not the original)."""
+    import gmsh
+
+    with tempfile.TemporaryDirectory(prefix="mrdesign-xao-") as tmp:
+        file = Path(tmp) / "model.xao"
+        file.write_bytes(model.xao)
+        gmsh.merge(str(file))
