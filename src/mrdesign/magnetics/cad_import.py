@@ -7,7 +7,8 @@ A model file comes from someone else, so it is data, never code. :func:`read_mod
    (:mod:`mrdesign.magnetics.cad_worker`) under a CPU-time, memory and file-size limit and a wall-clock timeout,
    so that whatever the file holds cannot touch the user's files, end or hang the calling process or change
    gmsh's options for it;
-3. takes back only data: the flattened model (``.xao``: OpenCASCADE BREP with the named groups), which the
+3. takes back only data: the flattened model (``.xao``: OpenCASCADE BREP with the named groups; gmsh's
+   flattened ``.geo_unrolled`` for a built-in-kernel script), which the
    mesher reads instead of the original, and the survey of the named regions (bounding box, area, mean radius).
 
 STEP/IGES/BREP files are healed and fragmented in the child (touching parts get shared edges; overlapping
@@ -49,10 +50,11 @@ class Surface:
 
 @dataclass(frozen=True)
 class ReadModel:
-    """What reading a model gave: the flattened model (``.xao`` bytes), its named regions, and the wall time of
-    the read [s]."""
+    """What reading a model gave: the flattened model (the bytes of an ``.xao`` file, or of a ``.geo_unrolled``
+    for a built-in-kernel .geo), its named regions, and the wall time of the read [s]."""
 
-    xao: bytes
+    flat: bytes
+    flat_suffix: str
     surfaces: dict
     seconds: float
 
@@ -104,19 +106,21 @@ def read_model(path, timeout_s: float = TIMEOUT_S) -> ReadModel:
             message = result["error"].replace(f"'{local.name}'", path.name).replace(local.name, path.name)
             field = f"line {result['line']}" if result.get("line") else result.get("field")
             raise InputError(message, source=str(path), field=field)
-        xao = (Path(tmp) / "model.xao").read_bytes()
+        flat = (Path(tmp) / result["flat"]).read_bytes()
     surfaces = {
         name: Surface(box=tuple(s["box"]), area=s["area"], mean_radius=s["mean_radius"])
         for name, s in result["surfaces"].items()
     }
-    return ReadModel(xao=xao, surfaces=surfaces, seconds=time.perf_counter() - start)
+    return ReadModel(flat, Path(result["flat"]).suffix, surfaces, time.perf_counter() - start)
 
 
 def load_flat_model(model: ReadModel) -> None:
     """Load the flattened model into the current gmsh model (the mesher's; a data file, not the original)."""
     import gmsh
 
-    with tempfile.TemporaryDirectory(prefix="mrdesign-xao-") as tmp:
-        file = Path(tmp) / "model.xao"
-        file.write_bytes(model.xao)
+    with tempfile.TemporaryDirectory(prefix="mrdesign-flat-") as tmp:
+        file = Path(tmp) / ("model.xao" if model.flat_suffix == ".xao" else "model.geo")
+        file.write_bytes(model.flat)
+        if file.suffix == ".geo":
+            scan_geo(file)  # gmsh wrote it from an accepted model: plain geometry, checked all the same
         gmsh.merge(str(file))

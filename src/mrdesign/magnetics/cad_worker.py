@@ -4,7 +4,8 @@ Usage: ``python cad_worker.py MODEL CPU_SECONDS MEMORY_BYTES``, run in an empty 
 the model. It limits its own CPU time, memory and file sizes first, then reads the model with gmsh
 (OpenCASCADE for STEP/IGES/BREP: healed, fragmented so that touching parts share their edges, the length unit
 taken from the file and converted to metres), checks that the named surfaces tile one connected domain, and
-writes ``model.xao`` (the flattened model: BREP geometry with its named groups) and ``result.json`` (what the
+writes ``model.xao`` (the flattened model: BREP geometry with its named groups; ``model.geo_unrolled``
+for a built-in-kernel .geo) and ``result.json`` (what the
 survey found, or the error). It imports nothing of mrdesign, so it starts fast and the package's state is not
 in reach of the model.
 """
@@ -150,6 +151,17 @@ def _survey(gmsh, named) -> dict:
     from a coarse default mesh (straight edges: the box is exact; OCC's own boxes carry a tolerance)."""
     import numpy as np
 
+    # mesh sizes the model asks for (at its points, or an option the scan did not see) do not rule the survey
+    for option, value in (
+        ("Mesh.MeshSizeFromPoints", 0),
+        ("Mesh.MeshSizeFromCurvature", 0),
+        ("Mesh.MeshSizeExtendFromBoundary", 1),
+        ("Mesh.MeshSizeMin", 0),
+        ("Mesh.MeshSizeMax", 1e22),
+        ("Mesh.MeshSizeFactor", 1),
+        ("Mesh.Algorithm", 6),
+    ):
+        gmsh.option.setNumber(option, value)
     gmsh.model.mesh.generate(2)
     node_tags, xyz, _ = gmsh.model.mesh.getNodes()
     index = np.zeros(int(node_tags.max()) + 1, dtype=np.int64)
@@ -194,8 +206,10 @@ def main(argv) -> int:
         if gmsh.model.getEntities(3):
             raise ModelError("the model has volumes: draw the r-z half plane (r = x, z = y) as surfaces")
         _check_domain(gmsh, named)
-        gmsh.write("model.xao")
-        result = {"ok": True, "surfaces": _survey(gmsh, named)}
+        # OpenCASCADE models as BREP with their groups; built-in-kernel ones as gmsh's flattened script
+        flat = "model.xao" if gmsh.model.occ.getEntities(2) else "model.geo_unrolled"
+        gmsh.write(flat)
+        result = {"ok": True, "flat": flat, "surfaces": _survey(gmsh, named)}
     except ModelError as exc:
         result = {"ok": False, "error": str(exc), "field": exc.field}
     except Exception as exc:  # gmsh raises plain Exceptions with its last error

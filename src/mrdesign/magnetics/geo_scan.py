@@ -125,9 +125,13 @@ def scan_geo(path) -> None:
             f"is not UTF-8 text (byte {exc.start}); a gmsh .geo script is text", source=str(path)
         ) from None
     variables: set[str] = set()
+    count = 0
     for line, statement in _statements(text, path):
         if statement:
             _check_statement(statement, variables, path, line)
+            count += 1
+    if not count:
+        raise InputError("is empty: a .geo model draws the r-z half plane as named surfaces", source=str(path))
 
 
 def _fail(path, line, statement, why):

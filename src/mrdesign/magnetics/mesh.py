@@ -48,15 +48,22 @@ def gmsh_session():
 
     handlers = _signal_handlers()
     gmsh.initialize(interruptible=False)
+    # gmsh installs C-level handlers of its own for SIGTERM and others, which end the process without a word:
+    # Python's go back at once, so a signal while gmsh works is handled (the CLI's one-line message, exit 130)
+    # as soon as the gmsh call returns
+    _restore(handlers)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("mrdesign")
         yield gmsh
     finally:
         gmsh.finalize()
-        # gmsh installs C-level handlers of its own for SIGTERM and others: give Python's back
-        for signum, handler in handlers.items():
-            signal.signal(signum, handler)
+        _restore(handlers)
+
+
+def _restore(handlers: dict):
+    for signum, handler in handlers.items():
+        signal.signal(signum, handler)
 
 
 def _signal_handlers() -> dict:

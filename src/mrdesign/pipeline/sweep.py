@@ -217,11 +217,18 @@ def point_design(base: dict, values: dict, base_dir: Path) -> dict:
         for key, spec in data.get(section, {}).items():
             if isinstance(spec, str) and (base_dir / spec).is_file():
                 data[section][key] = str((base_dir / spec).resolve())
-    if "model" in data and "file" in data["model"]:
-        data["model"]["file"] = str((base_dir / data["model"]["file"]).resolve())
     for key, value in values.items():
         section, _, name = key.partition(".")
         data.setdefault(section, {})[name] = value
+    if isinstance(data.get("model"), dict) and isinstance(data["model"].get("file"), str):
+        model = (base_dir / data["model"]["file"]).resolve()
+        if not model.is_relative_to(Path(base_dir).resolve()):
+            raise InputError(
+                f"must be a file in the design's folder {Path(base_dir).resolve()} (no '..', absolute path or "
+                f"symlink out of it), got {data['model']['file']!r}",
+                field="model.file",
+            )
+        data["model"]["file"] = str(model)
     return data
 
 
@@ -276,7 +283,10 @@ def _evaluate(design, evaluate, label, cache_dir=None):
         with tempfile.TemporaryDirectory(prefix="mrdesign-point-") as tmp:
             file = Path(tmp) / f"{design.get('name', 'point')}.toml"
             file.write_text(toml_text(design))
-            dd = DamperDesign.from_toml(file)
+            # point_design made the CAD model's path absolute, checked inside the base design's folder
+            model = design.get("model", {}).get("file")
+            folder = Path(model).parent if isinstance(model, str) and Path(model).is_absolute() else None
+            dd = DamperDesign.from_toml(file, model_folder=folder)
             currents = np.asarray(evaluate["currents_A"], float)
             damper = MRDamper.from_design(dd, currents, cache_dir=cache_dir)
         v = float(evaluate["reference_velocity_m_s"])
