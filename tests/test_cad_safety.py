@@ -42,7 +42,7 @@ def hostile(tmp_path, request):
     design_dir, outside = tmp_path / "design", tmp_path / "outside"
     design_dir.mkdir()
     outside.mkdir()
-    (outside / "other.geo").write_text('SystemCall "touch {}/marker";\n'.format(outside))
+    (outside / "other.geo").write_text(f'SystemCall "touch {outside}/marker";\n')
     line = HOSTILE[request.param].format(d=design_dir, o=outside)
     (design_dir / "m.geo").write_text(line + "\n" + GEO)
     (design_dir / "d.toml").write_text(DESIGN)

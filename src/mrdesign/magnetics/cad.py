@@ -53,7 +53,7 @@ from .geometry import (
 SUFFIXES = (".geo", ".step", ".stp", ".iges", ".igs", ".brep")
 _SECTIONS = {
     "name": None,
-    "model": {"file"},
+    "model": {"file", "points"},
     "regions": None,
     "conductivity": None,
     "coils": None,
@@ -90,6 +90,8 @@ class CadPiston:
         Elements across the gap height [-].
     name, source : str
         Design name, and the design file it came from.
+    model_points : dict
+        Region name → (r, z) points [m] naming the faces of a STEP/IGES/BREP model that contain them.
     """
 
     model_file: str
@@ -104,6 +106,7 @@ class CadPiston:
     conductivity: dict = field(default_factory=dict)
     name: str = "cad-piston"
     source: str = ""
+    model_points: dict = field(default_factory=dict)
     _model: ReadModel | None = field(default=None, repr=False, compare=False)
 
     # --- reading -------------------------------------------------------------------------------------
@@ -148,6 +151,21 @@ class CadPiston:
             )
         if not path.is_file():
             fail("model.file", f"file not found: {path}")
+        points = model.get("points", {})
+        if points and path.suffix.lower() == ".geo":
+            fail("model.points", "names faces of STEP/IGES/BREP files; name a .geo's surfaces with Physical Surface")
+        if not isinstance(points, dict):
+            fail("model.points", "must be a table: region = [r, z] or [[r, z], ...] in metres")
+        points = dict(points)
+        for key, where in points.items():
+            where = [where] if isinstance(where, list) and len(where) == 2 and all(_number(x) for x in where) else where
+            if not (
+                isinstance(where, list)
+                and where
+                and all(isinstance(p, list) and len(p) == 2 and all(_number(x) for x in p) for p in where)
+            ):
+                fail(f"model.points.{key}", f"must be [r, z] or a list of [r, z] points in metres, got {where!r}")
+            points[key] = [tuple(float(x) for x in p) for p in where]
         regions = data.get("regions", {})
         if not isinstance(regions, dict) or not regions:
             fail("regions", "must map each named surface of the model to a material")
@@ -212,6 +230,7 @@ class CadPiston:
         check_conductivities(conductivity, source)
         piston = cls(
             model_file=str(path),
+            model_points=dict(points),
             regions=dict(regions),
             coil_specs=coils,
             gap_regions=tuple(gap_regions),
@@ -233,7 +252,7 @@ class CadPiston:
 
     def _read(self) -> ReadModel:
         if self._model is None:
-            object.__setattr__(self, "_model", read_model(self.model_file))
+            object.__setattr__(self, "_model", read_model(self.model_file, self.model_points))
         return self._model
 
     def _fail(self, where, message):
@@ -382,6 +401,7 @@ class CadPiston:
             "coils": self.coil_specs,
             "gap_regions": self.gap_regions,
             "gap_elements": self.gap_elements,
+            **({"model_points": self.model_points} if self.model_points else {}),
         }
 
     def summary(self) -> dict:

@@ -59,13 +59,16 @@ class ReadModel:
     seconds: float
 
 
-def read_model(path, timeout_s: float = TIMEOUT_S) -> ReadModel:
+def read_model(path, points: dict | None = None, timeout_s: float = TIMEOUT_S) -> ReadModel:
     """Read a .geo/.step/.stp/.iges/.igs/.brep model in an isolated process (module docstring).
 
     Parameters
     ----------
     path : str or Path
         The model file.
+    points : dict, optional
+        Region name → list of (r, z) points [m]: the faces of a STEP/IGES/BREP model that contain them get that
+        name (for files without face or part labels).
     timeout_s : float
         Wall-clock and CPU-time limit [s].
 
@@ -86,6 +89,7 @@ def read_model(path, timeout_s: float = TIMEOUT_S) -> ReadModel:
     with tempfile.TemporaryDirectory(prefix="mrdesign-cad-") as tmp:
         local = Path(tmp) / ("model" + path.suffix.lower())
         shutil.copyfile(path, local)
+        (Path(tmp) / "points.json").write_text(json.dumps(points or {}))
         env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "HOME": tmp, "TMPDIR": tmp}
         argv = [sys.executable, "-P", str(_WORKER), local.name, str(int(timeout_s) + 1), str(MEMORY_BYTES)]
         try:

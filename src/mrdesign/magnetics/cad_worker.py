@@ -1,7 +1,7 @@
 """Reads one CAD model in a process of its own (started by :mod:`mrdesign.magnetics.cad_import`; not imported).
 
 Usage: ``python cad_worker.py MODEL CPU_SECONDS MEMORY_BYTES``, run in an empty folder holding only the copy of
-the model. It limits its own CPU time, memory and file sizes first, then reads the model with gmsh
+the model and ``points.json`` (faces named by a point inside them). It limits its own CPU time, memory and file sizes first, then reads the model with gmsh
 (OpenCASCADE for STEP/IGES/BREP: healed, fragmented so that touching parts share their edges, the length unit
 taken from the file and converted to metres), checks that the named surfaces tile one connected domain, and
 writes ``model.xao`` (the flattened model: BREP geometry with its named groups; ``model.geo_unrolled``
@@ -40,8 +40,9 @@ class ModelError(Exception):
         self.field = field
 
 
-def _load(gmsh, model: str) -> dict[str, list[int]]:
-    """Read the model; return the named surfaces (name -> surface tags), made 2-D physical groups."""
+def _load(gmsh, model: str, points: dict) -> dict[str, list[int]]:
+    """Read the model; return the named surfaces (name -> surface tags), made 2-D physical groups. ``points``
+    names the faces of a STEP/IGES/BREP model that contain them (name -> list of (r, z) [m])."""
     if model.lower().endswith(".geo"):
         try:
             gmsh.merge(model)
@@ -79,6 +80,13 @@ def _load(gmsh, model: str) -> dict[str, list[int]]:
         for _, piece in out:
             owners.setdefault(piece, set()).add(labels.get(tag, ""))
     named: dict[str, list[int]] = {}
+    for name, where in points.items():
+        for r, z in where:
+            inside = [t for t, _ in owners.items() if gmsh.model.isInside(2, t, [r, z, 0.0])]
+            if len(inside) != 1:
+                why = "lies in no face of the model" if not inside else "lies on an edge between faces"
+                raise ModelError(f"the point ({r:g}, {z:g}) m {why}", field=f"model.points.{name}")
+            owners[inside[0]] = {name}  # the design's word over the file's label
     for piece, names in sorted(owners.items()):
         names.discard("")
         if len(names) > 1:
@@ -194,6 +202,8 @@ def _survey(gmsh, named) -> dict:
 
 def main(argv) -> int:
     model, cpu_seconds, memory_bytes = argv[1], int(argv[2]), int(argv[3])
+    with open("points.json") as fh:
+        points = json.load(fh)
     _limit(cpu_seconds, memory_bytes)
     import gmsh
 
@@ -202,7 +212,7 @@ def main(argv) -> int:
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.model.add("model")
-        named = _load(gmsh, model)
+        named = _load(gmsh, model, points)
         if gmsh.model.getEntities(3):
             raise ModelError("the model has volumes: draw the r-z half plane (r = x, z = y) as surfaces")
         _check_domain(gmsh, named)
