@@ -118,7 +118,10 @@ def _check_domain(gmsh, named):
     if not surfaces:
         raise ModelError("the model has no surfaces")
     if not named:
-        raise ModelError("the model has no named surfaces (physical surfaces in a .geo, face or part labels in STEP)")
+        raise ModelError(
+            "the model has no named surfaces (Physical Surface in a .geo; part labels or [model.points] for "
+            "STEP/IGES/BREP)"
+        )
     in_group = {t for tags in named.values() for t in tags}
     unnamed = [t for t in surfaces if t not in in_group]
     if unnamed:
