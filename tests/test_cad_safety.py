@@ -169,7 +169,7 @@ def test_gmsh_read_errors_name_the_file(tmp_path, content, message):
 @pytest.fixture
 def unscanned(monkeypatch):
     """The reader with the scan switched off, to test the isolation on its own."""
-    monkeypatch.setattr(cad_import, "scan_geo", lambda path: None)
+    monkeypatch.setattr(cad_import, "scan_geo", lambda *args: None)
 
 
 def test_isolation_a_model_that_exits_does_not_end_the_caller(tmp_path, unscanned):

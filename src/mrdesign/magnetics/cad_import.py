@@ -18,9 +18,9 @@ parts are refused), the length unit comes from the file. Every failure of the re
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -36,6 +36,8 @@ TIMEOUT_S = 120.0
 MEMORY_BYTES = 4 * 2**30
 """Address-space limit of the reading process [bytes]."""
 _WORKER = Path(__file__).with_name("cad_worker.py")
+_READ: dict = {}
+"""Models read in this process, by (SHA-256 of the file, suffix, points): at most 32, the oldest dropped first."""
 
 
 @dataclass(frozen=True)
@@ -84,11 +86,15 @@ def read_model(path, points: dict | None = None, timeout_s: float = TIMEOUT_S) -
     """
     path = Path(path)
     start = time.perf_counter()
+    content = path.read_bytes()
+    key = (hashlib.sha256(content).hexdigest(), path.suffix.lower(), json.dumps(points or {}, sort_keys=True))
+    if key in _READ:  # the same bytes read the same way give the same model: read once per process
+        return _READ[key]
     if path.suffix.lower() == ".geo":
-        scan_geo(path)
+        scan_geo(path, content)
     with tempfile.TemporaryDirectory(prefix="mrdesign-cad-") as tmp:
         local = Path(tmp) / ("model" + path.suffix.lower())
-        shutil.copyfile(path, local)
+        local.write_bytes(content)
         (Path(tmp) / "points.json").write_text(json.dumps(points or {}))
         env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "HOME": tmp, "TMPDIR": tmp}
         argv = [sys.executable, "-P", str(_WORKER), local.name, str(int(timeout_s) + 1), str(MEMORY_BYTES)]
@@ -115,7 +121,11 @@ def read_model(path, points: dict | None = None, timeout_s: float = TIMEOUT_S) -
         name: Surface(box=tuple(s["box"]), area=s["area"], mean_radius=s["mean_radius"])
         for name, s in result["surfaces"].items()
     }
-    return ReadModel(flat, Path(result["flat"]).suffix, surfaces, time.perf_counter() - start)
+    model = ReadModel(flat, Path(result["flat"]).suffix, surfaces, time.perf_counter() - start)
+    if len(_READ) >= 32:
+        _READ.pop(next(iter(_READ)))
+    _READ[key] = model
+    return model
 
 
 def load_flat_model(model: ReadModel) -> None:

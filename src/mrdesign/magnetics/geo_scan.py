@@ -98,13 +98,15 @@ _TOKEN = re.compile(
 )
 
 
-def scan_geo(path) -> None:
+def scan_geo(path, raw: bytes | None = None) -> None:
     """Refuse a .geo file unless it only draws a model (module docstring for what is accepted).
 
     Parameters
     ----------
     path : str or Path
         The .geo file.
+    raw : bytes, optional
+        Its contents, if already read (the bytes scanned are then the bytes that gmsh gets).
 
     Raises
     ------
@@ -113,7 +115,7 @@ def scan_geo(path) -> None:
         larger than :data:`MAX_BYTES`.
     """
     path = Path(path)
-    raw = path.read_bytes()
+    raw = path.read_bytes() if raw is None else raw
     if len(raw) > MAX_BYTES:
         raise InputError(f"a .geo model must be at most {MAX_BYTES} bytes, got {len(raw)}", source=str(path))
     if b"\0" in raw:
