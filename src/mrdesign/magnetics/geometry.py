@@ -744,9 +744,11 @@ def add_boundary_groups(axis_tolerance: float) -> dict[str, int]:
         ends = gmsh.model.getBoundary([(1, abs(tag))], combined=False, oriented=False)
         on_axis = all(abs(gmsh.model.getValue(0, abs(p), [])[0]) < axis_tolerance for _, p in ends)
         (axis if on_axis else far).append(abs(tag))
+    # tags unique over all dimensions (GetDP's regions are tags alone), also after a model file's own groups
+    top = max((tag for _, tag in gmsh.model.getPhysicalGroups()), default=0)
     return {
-        "axis": gmsh.model.addPhysicalGroup(1, axis, name="axis"),
-        "far": gmsh.model.addPhysicalGroup(1, far, name="far"),
+        "axis": gmsh.model.addPhysicalGroup(1, axis, tag=top + 1, name="axis"),
+        "far": gmsh.model.addPhysicalGroup(1, far, tag=top + 2, name="far"),
     }
 
 
