@@ -4,7 +4,9 @@ A design file names the model and maps its surfaces to materials::
 
     name = "my-piston"
     [model]
-    file = "piston.geo"            # gmsh .geo (metres), or .step/.stp/.brep (read by OpenCASCADE)
+    file = "piston.geo"            # in this file's folder: gmsh .geo (metres), or .step/.stp/.iges/.igs/.brep
+    [model.points]                 # optional, for STEP/IGES/BREP without labels: the faces containing these
+    core = [[0.008, -0.008], [0.008, 0.008]]   # (r, z) points [m] are the region `core`
     [regions]                      # every named physical surface (or STEP label) -> a material
     core = "AISI 1018"
     housing = "my-steel.csv"
@@ -26,6 +28,15 @@ are the axis and the rest of the outline is far. The gap regions must be annuli 
 inner and outer radius (the damper's flow gap). mrdesign meshes the model with its own size rules
 (:func:`mrdesign.magnetics.geometry.add_size_field`): ``gap_elements`` elements across the gap height in the gap
 regions, growing away from them.
+
+The model file comes from someone else, so it is data, never code (:mod:`mrdesign.magnetics.cad_import`): it
+must lie in the design's folder (symlinks resolved; a caller that means another folder passes it explicitly);
+a ``.geo`` must pass :func:`mrdesign.magnetics.geo_scan.scan_geo` (geometry statements only); every model is
+read by gmsh in an isolated child process (empty folder, CPU, memory and file-size limits, a timeout), healed
+and fragmented if it is STEP/IGES/BREP (the length unit from the file), checked to be one connected domain tiled
+by its named surfaces, and handed back flattened (``.xao``) with a survey of the regions. The mesher reads the
+flattened model, never the original. Sizes are checked as for parametric pistons: a gap below 10 µm or a piston
+above 2 m is refused as a unit error; a coil is copper and may not be a ``[regions]`` entry or a pole gap.
 """
 
 from __future__ import annotations
