@@ -240,3 +240,14 @@ def test_a_built_in_kernel_model_is_flattened_to_plain_geometry(tmp_path):
         cad_import.load_flat_model(model)
         gmsh.model.mesh.generate(2)
         assert [gmsh.model.getPhysicalName(*g) for g in gmsh.model.getPhysicalGroups(2)] == ["steel"]
+
+
+def test_a_reader_that_crashes_is_a_clear_error(tmp_path, monkeypatch):
+    """OpenCASCADE can crash on a malformed file; the crash stays in the child (here a stand-in that segfaults)."""
+    worker = tmp_path / "worker.py"
+    worker.write_text("import os, signal\nos.kill(os.getpid(), signal.SIGSEGV)\n")
+    monkeypatch.setattr(cad_import, "_WORKER", worker)
+    (tmp_path / "m.step").write_text("ISO-10303-21;\n")
+    with pytest.raises(InputError, match=r"the model reader crashed \(signal 11\)") as err:
+        cad_import.read_model(tmp_path / "m.step")
+    assert err.value.source == str(tmp_path / "m.step")

@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -109,7 +110,11 @@ def read_model(path, points: dict | None = None, timeout_s: float = TIMEOUT_S) -
         result_file = Path(tmp) / "result.json"
         if proc.returncode != 0 or not result_file.is_file():
             tail = proc.stderr.decode(errors="replace").strip().splitlines()[-1:] or [f"exit {proc.returncode}"]
-            why = "ran out of its time or memory limit" if proc.returncode < 0 else f"failed ({tail[0][:200]})"
+            stopped = {signal.SIGXCPU: "ran out of its CPU-time limit", signal.SIGKILL: "was killed (out of memory?)"}
+            if proc.returncode < 0:
+                why = stopped.get(-proc.returncode, f"crashed (signal {-proc.returncode})")
+            else:
+                why = f"failed ({tail[0][:200]})"
             raise InputError(f"the model reader {why}; is this a model file?", source=str(path))
         result = json.loads(result_file.read_text())
         if not result["ok"]:

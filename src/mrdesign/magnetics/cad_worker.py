@@ -65,11 +65,11 @@ def _load(gmsh, model: str, points: dict) -> dict[str, list[int]]:
     surfaces = gmsh.model.getEntities(2)
     if not surfaces:
         raise ModelError("the model has no surfaces (draw the r-z half plane as faces)")
-    labels = {t: gmsh.model.getEntityName(2, t).split("/")[-1] for _, t in surfaces}
     # heal (small edges, degenerate faces), then fragment: parts that touch get shared edges, overlaps are cut
     gmsh.model.occ.healShapes(sewFaces=False, makeSolids=False)
     gmsh.model.occ.synchronize()
     surfaces = gmsh.model.getEntities(2)
+    labels = {t: gmsh.model.getEntityName(2, t).split("/")[-1] for _, t in surfaces}  # as healing left them
     if len(surfaces) > 1:
         _, pieces = gmsh.model.occ.fragment(surfaces[:1], surfaces[1:])
         gmsh.model.occ.synchronize()
