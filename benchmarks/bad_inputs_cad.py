@@ -55,8 +55,13 @@ COMMANDS = {
     "fit --geometry": ["fit", "--geometry", "{d}/design/d.toml", "--out", "{d}/o/d.toml"],
     "run --dry-run": ["run", "{d}/design/p.toml", "--dry-run", "--out", "{d}/o"],
     "sweep": ["sweep", "{d}/design/s.toml", "--scheduler", "in-process", "--out", "{d}/o"],
+    "optimize": ["optimize", "{d}/design/st.toml", "--scheduler", "in-process", "--out", "{d}/o"],
 }
 PIPELINE = 'name = "p"\n[design]\ngeometry = "d.toml"\n'
+STUDY = (
+    'name = "st"\n[design]\ngeometry = "d.toml"\n[variables]\n"coil.wire_diameter" = [0.0003, 0.0004]\n'
+    '[objective]\nmaximise = "dynamic_range"\n[evaluate]\nreference_velocity_m_s = 0.1\n'
+)  # without currents_A the study reads its design when it is loaded (with them, only at the first point)
 SWEEP = (
     'name = "s"\n[design]\ngeometry = "d.toml"\n[parameters]\n"coil.wire_diameter" = [0.000321]\n'
     "[evaluate]\ncurrents_A = [0.0, 1.0]\nreference_velocity_m_s = 0.1\n"
@@ -72,6 +77,7 @@ def _files(geo, design=GEO_DESIGN, model="m.geo", **more):
         "design/d.toml": design,
         "design/p.toml": PIPELINE,
         "design/s.toml": SWEEP,
+        "design/st.toml": STUDY,
         "other.geo": OUTSIDE_GEO,
         "outside.geo": GEO,
     }

@@ -51,7 +51,7 @@ def hostile(tmp_path, request):
 
 def _unharmed(outside: Path, design_dir: Path):
     assert sorted(p.name for p in outside.iterdir()) == ["other.geo"]  # no marker, no file, no folder
-    assert sorted(p.name for p in design_dir.iterdir()) == ["d.toml", "m.geo"]
+    assert sorted(p.name for p in design_dir.iterdir()) == ["d.toml", "m.geo"]  # nothing written beside it
 
 
 def _assert_clear(code, err, design_dir):
@@ -76,7 +76,12 @@ COMMANDS = {
     "fit --geometry": lambda d, o: ["fit", "--geometry", str(d), "--out", str(o / "d.toml")],
     "run --dry-run": lambda d, o: ["run", str(d.parent / "p.toml"), "--dry-run", "--out", str(o)],
     "sweep": lambda d, o: ["sweep", str(d.parent / "s.toml"), "--scheduler", "in-process", "--out", str(o)],
+    "optimize": lambda d, o: ["optimize", str(d.parent / "st.toml"), "--scheduler", "in-process", "--out", str(o)],
 }
+STUDY = (
+    'name = "st"\n[design]\ngeometry = "d.toml"\n[variables]\n"coil.wire_diameter" = [0.0003, 0.0004]\n'
+    '[objective]\nmaximise = "dynamic_range"\n[evaluate]\nreference_velocity_m_s = 0.1\n'
+)  # without currents_A the study reads its design when it is loaded (with them, only at the first point)
 
 
 @pytest.mark.parametrize("command", list(COMMANDS))
@@ -88,6 +93,7 @@ def test_every_command_refuses_the_statement(hostile, command, tmp_path, capsys,
         'name = "s"\n[design]\ngeometry = "d.toml"\n[parameters]\n"coil.wire_diameter" = [0.000321]\n'
         "[evaluate]\ncurrents_A = [0.0, 1.0]\nreference_velocity_m_s = 0.1\n"
     )
+    (design.parent / "st.toml").write_text(STUDY)
     monkeypatch.chdir(tmp_path)
     code = main(COMMANDS[command](design, tmp_path / "out"))
     _assert_clear(code, capsys.readouterr().err, design.parent)

@@ -1,13 +1,12 @@
 """Reads one CAD model in a process of its own (started by :mod:`mrdesign.magnetics.cad_import`; not imported).
 
-Usage: ``python cad_worker.py MODEL CPU_SECONDS MEMORY_BYTES``, run in an empty folder holding only the copy of
-the model and ``points.json`` (faces named by a point inside them). It limits its own CPU time, memory and file sizes first, then reads the model with gmsh
-(OpenCASCADE for STEP/IGES/BREP: healed, fragmented so that touching parts share their edges, the length unit
-taken from the file and converted to metres), checks that the named surfaces tile one connected domain, and
-writes ``model.xao`` (the flattened model: BREP geometry with its named groups; ``model.geo_unrolled``
-for a built-in-kernel .geo) and ``result.json`` (what the
-survey found, or the error). It imports nothing of mrdesign, so it starts fast and the package's state is not
-in reach of the model.
+Usage: ``python cad_worker.py MODEL CPU_SECONDS MEMORY_BYTES``, run in an empty folder that holds only the copy of
+the model and ``points.json`` (faces named by a point inside them). It limits its own CPU time, memory and file
+sizes first, then reads the model with gmsh (OpenCASCADE for STEP/IGES/BREP: healed, fragmented so that touching
+parts share their edges, the length unit taken from the file and converted to metres), checks that the named
+surfaces tile one connected domain, and writes the flattened model (``model.xao``: BREP geometry with its named
+groups; ``model.geo_unrolled`` for a built-in-kernel .geo) and ``result.json`` (the survey, or the error). It
+imports nothing of mrdesign, so it starts fast and the package's state is out of the model's reach.
 """
 
 import json
