@@ -234,6 +234,7 @@ def test_a_built_in_kernel_model_is_flattened_to_plain_geometry(tmp_path):
         "lc = 0.01;\nPoint(1) = {0, 0, 0, lc}; Point(2) = {0.02, 0, 0, lc}; Point(3) = {0.02, 0.01, 0, lc};\n"
         "Point(4) = {0, 0.01, 0, lc};\nLine(1) = {1, 2}; Line(2) = {2, 3}; Line(3) = {3, 4}; Line(4) = {4, 1};\n"
         'Curve Loop(1) = {1, 2, 3, 4}; Plane Surface(1) = {1};\nPhysical Surface("steel") = {1};\n'
+        "Characteristic Length{1, 2} = lc / 2;\n"  # a point size: accepted, and ignored by mrdesign's mesher
     )
     model = cad_import.read_model(tmp_path / "m.geo")
     assert model.flat_suffix == ".geo_unrolled"
@@ -257,3 +258,22 @@ def test_a_reader_that_crashes_is_a_clear_error(tmp_path, monkeypatch):
     with pytest.raises(InputError, match=r"the model reader crashed \(signal 11\)") as err:
         cad_import.read_model(tmp_path / "m.step")
     assert err.value.source == str(tmp_path / "m.step")
+
+
+def test_the_scan_accepts_what_draws_a_model(tmp_path):
+    from mrdesign.magnetics.geo_scan import scan_geo
+
+    (tmp_path / "m.geo").write_text(
+        'SetFactory("OpenCASCADE");\n'
+        "/* dimensions [m] */ R = 0.016; g = R / 16; h = Sqrt(2) * g + Pi * 0 - Fabs(-1e-3) ^ 2;\n"
+        "p = newp; Point(p) = {0, 0, 0}; Point(p + 1) = {R, 0, 0}; Point(p + 2) = {R, R, 0};\n"
+        "Line(1) = {p, p + 1}; Circle(2) = {p + 1, p, p + 2}; Spline(3) = {p, p + 1, p + 2};\n"
+        "Rectangle(10) = {0, 0, 0, R, g}; Disk(11) = {R, R, 0, g};\n"
+        "Rectangle(12) = {0, -R, 0, R, g};\n"
+        "out() = BooleanFragments{ Surface{10}; Delete; }{ Surface{11}; Delete; };\n"
+        "BooleanDifference{ Surface{12}; Delete; }{ Surface{out(0)}; }\n"
+        "Translate {0, 2 * R, 0} { Surface{12}; }\n"
+        "n = #out(); all() = Surface In BoundingBox{-1, -1, -1, 1, 1, 1};\n"
+        'Physical Surface("core", 5) = {out(0)}; Physical Surface("air") = {all()}; Physical Curve("axis") = {1};\n'
+    )
+    scan_geo(tmp_path / "m.geo")  # raises on the first statement it refuses

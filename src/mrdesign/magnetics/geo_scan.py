@@ -12,6 +12,8 @@ comments, as in gmsh's grammar) and accepts only what draws a 2-D model:
   groups (named by a plain string);
 - OpenCASCADE's ``BooleanFragments``, ``BooleanUnion``, ``BooleanDifference``, ``BooleanIntersection`` and the
   transforms ``Translate``, ``Rotate``, ``Dilate``, ``Symmetry``, ``Duplicata``, ``Coherence``;
+- point mesh sizes (``MeshSize{...} = h``, ``Characteristic Length{...} = h``), which mrdesign ignores: it meshes
+  with its own size rules;
 - plain variables and lists: ``x = <arithmetic>``, ``air() = Surface{:}``, ``air() -= {1:16}``, with numbers,
   the variables already defined, gmsh's arithmetic functions, entity lists, ``In BoundingBox`` and ``new*``;
 - comments.
@@ -230,6 +232,10 @@ def _check_statement(statement: str, variables: set, path, line: int):
         _check_expression(m["rhs"], variables, path, line, s, allow_statements=True)
         return
     if re.fullmatch(r"Coherence", s):
+        return
+    if m := re.fullmatch(r"(?:MeshSize|Characteristic\s+Length)\s*\{(?P<ids>.*)\}\s*=\s*(?P<rhs>.*)", s, re.S):
+        _check_expression(m["ids"], variables, path, line, s)  # point sizes: mrdesign meshes with its own
+        _check_expression(m["rhs"], variables, path, line, s)
         return
     if m := re.fullmatch(
         r"(?P<lhs>[A-Za-z_]\w*)\s*(?P<list>\(\s*\)|\[\s*\])?\s*(?P<op>[-+*/]?=)\s*(?P<rhs>.*)", s, re.S
