@@ -65,18 +65,16 @@ def _faces(gmsh):
         loops = []
         for curves in curve_loops:
             ends = {}
-            for c in curves:
-                assert gmsh.model.getType(1, abs(int(c))) == "Line", "the writer draws straight edges only"
-                a, b = (abs(p) for _, p in gmsh.model.getBoundary([(1, abs(int(c)))], combined=False))
-                ends[abs(int(c))] = (a, b)
-            chain, at = [], None
-            order = [abs(int(c)) for c in curves]
-            first_a, first_b = ends[order[0]]
-            nxt = ends[order[1]] if len(order) > 1 else (first_b,)
-            at = first_a if first_b in nxt else first_b  # start so that the first edge leads into the second
+            for c in (abs(int(c)) for c in curves):
+                assert gmsh.model.getType(1, c) == "Line", "the writer draws straight edges only"
+                ends[c] = tuple(abs(p) for _, p in gmsh.model.getBoundary([(1, c)], combined=False))
+            order = list(ends)
+            # walk the loop from the end of the first edge that the second does not touch
+            a, b = ends[order[0]]
+            at = a if len(order) > 1 and b in ends[order[1]] else b
+            chain = []
             for c in order:
-                a, b = ends[c]
-                start, end = (a, b) if a == at else (b, a)
+                start, end = ends[c] if ends[c][0] == at else ends[c][::-1]
                 chain.append((c, start, end))
                 at = end
             loops.append(chain)
