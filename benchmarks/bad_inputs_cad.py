@@ -151,11 +151,25 @@ def _step_files() -> dict:
         return {n: ((Path(tmp) / f"{n}.step").read_text(), table if n.startswith("one") else "") for n in names}
 
 
-def _step_case(name, title, expect="ok"):
-    text, extra = _step_files()[name]
-    design = DESIGN.replace('file = "bridge-cad.geo"', f'file = "m.step"\n{extra}\n')
+class _StepFiles(dict):
+    """A STEP case's files, the export made when the case runs, not when the cases are listed (the fast
+    in-process test lists them all and runs none of these)."""
+
+    def __init__(self, export: str):
+        super().__init__(_files(None))
+        self.export = export
+
+    def items(self):
+        if "design/m.step" not in self:
+            text, extra = _step_files()[self.export]
+            self["design/d.toml"] = DESIGN.replace('file = "bridge-cad.geo"', f'file = "m.step"\n{extra}\n')
+            self["design/m.step"] = text
+        return super().items()
+
+
+def _step_case(export, title, expect="ok"):
     check = _same_as_geo if expect == "ok" else _harm
-    return Case(CATEGORY, title, _fem(), _files(None, design, **{"design/m.step": text}), False, expect, check)
+    return Case(CATEGORY, title, _fem(), _StepFiles(export), False, expect, check)
 
 
 def cases() -> list:
