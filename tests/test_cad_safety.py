@@ -1,7 +1,8 @@
 """A CAD design from someone else is data, never code (issue 21, item 1): a hostile .geo statement is refused, with
 the file and line, by every command that loads a design and by the API, before gmsh reads a byte of it; nothing
 runs, nothing is written outside, the process goes on. Behind the scan, the isolated reader keeps even a statement
-the scan would miss away from the user's files and the calling process."""
+the scan would miss from ending, hanging or retuning the calling process and from writing by a relative path
+beside the user's files."""
 
 import os
 import signal

@@ -5,8 +5,9 @@ A model file comes from someone else, so it is data, never code. :func:`read_mod
 1. refuses a ``.geo`` script unless it only draws geometry (:func:`mrdesign.magnetics.geo_scan.scan_geo`);
 2. copies the file into an empty temporary folder and reads it there with gmsh in a child process
    (:mod:`mrdesign.magnetics.cad_worker`) under a CPU-time, memory and file-size limit and a wall-clock timeout,
-   so that whatever the file holds cannot touch the user's files, end or hang the calling process or change
-   gmsh's options for it;
+   so that whatever the file holds cannot end or hang the calling process, change gmsh's options for it, or
+   write by a relative path anywhere but that folder (it is no sandbox for absolute paths: keeping those out is
+   the scan's job);
 3. takes back only data: the flattened model (``.xao``: OpenCASCADE BREP with the named groups; gmsh's
    flattened ``.geo_unrolled`` for a built-in-kernel script), which the
    mesher reads instead of the original, and the survey of the named regions (bounding box, area, mean radius).

@@ -22,7 +22,7 @@ Anything else is refused with an :class:`~mrdesign.errors.InputError` naming the
 statement: commands, file statements, includes, exit, loops, conditionals, macros, options, prints, mesh
 settings, strings outside a name. The scan runs before any gmsh work; the accepted script is then read by gmsh in
 an isolated subprocess (:mod:`mrdesign.magnetics.cad_import`), so a statement this scan let through still could
-not touch the user's files or the calling process.
+not end, hang or retune the calling process, nor write by a relative path outside an empty temporary folder.
 """
 
 from __future__ import annotations
