@@ -117,9 +117,10 @@ def test_a_sweep_point_evaluated_on_a_worker_refuses_the_statement(hostile):
 def test_a_sweep_parameter_cannot_point_the_model_outside(tmp_path):
     (tmp_path / "design").mkdir()
     base = {"model": {"file": "m.geo"}}
-    with pytest.raises(InputError, match="must be a file in the design's folder") as err:
-        point_design(base, {"model.file": "../outside.geo"}, tmp_path / "design")
-    assert err.value.field == "model.file"
+    for values_dir in (None, tmp_path / "design"):  # a swept value is held to the sweep file's folder
+        with pytest.raises(InputError, match="must be a file in the folder of the file that names it") as err:
+            point_design(base, {"model.file": "../outside.geo"}, tmp_path / "design", values_dir)
+        assert err.value.field == "model.file"
 
 
 def _design_dir(tmp_path, model_file):

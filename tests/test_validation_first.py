@@ -159,7 +159,7 @@ def test_a_relative_model_file_in_a_sweep_is_the_sweep_files(tmp_path):
     )
     sweep = Sweep.from_toml(tmp_path / "s.toml")
     assert sweep.parameters["model.file"] == [str((tmp_path / "other.geo").resolve())]
-    data = point_design(read_toml(design / "bridge-cad.toml"), sweep.points()[0], design)
+    data = point_design(read_toml(design / "bridge-cad.toml"), sweep.points()[0], design, tmp_path)
     assert data["model"]["file"] == str((tmp_path / "other.geo").resolve())
 
 

@@ -164,7 +164,7 @@ class Sweep:
             _check_values(
                 usable,
                 cls(path, "", design_file, usable, combine).points(),
-                lambda values: _design_problem(point_design(base, values, design_file.parent)),
+                lambda values: _design_problem(point_design(base, values, design_file.parent, path.parent)),
                 problems,
             )
         ev = {**_EVALUATE, **checked.get("evaluate", {})}
@@ -296,10 +296,17 @@ def _design_problem(design: dict) -> str | None:
         file = Path(tmp) / "point.toml"
         file.write_text(toml_text(design))
         try:
-            DamperDesign.from_toml(file)
+            DamperDesign.from_toml(file, model_folder=_model_folder(design))
         except InputError as exc:
             return _without(str(exc), file)
     return None
+
+
+def _model_folder(design: dict) -> Path | None:
+    """The folder of a point's CAD model, which :func:`point_design` made absolute after checking that it lies in
+    the folder of the file that names it (None for a parametric design)."""
+    model = design.get("model", {}).get("file") if isinstance(design.get("model"), dict) else None
+    return Path(model).parent if isinstance(model, str) and Path(model).is_absolute() else None
 
 
 def _machine_problem(machine: dict) -> str | None:
@@ -321,10 +328,15 @@ def _without(message: str, file: Path) -> str:
 # --- one point ---------------------------------------------------------------------------------------------
 
 
-def point_design(base: dict, values: dict, base_dir: Path) -> dict:
+def point_design(base: dict, values: dict, base_dir: Path, values_dir: Path | None = None) -> dict:
     """The design-file contents of one point: ``base`` with ``values`` set; relative material and CAD files
-    made absolute (the point's file is written elsewhere)."""
+    made absolute (the point's file is written elsewhere).
+
+    A CAD model must lie in the folder of the file that names it: ``base_dir`` (the base design's) for the
+    design's own ``model.file``, ``values_dir`` (the sweep or study file's, default ``base_dir``) when a
+    swept value sets it."""
     data = json.loads(json.dumps(base))
+    model_dir = Path(values_dir if values_dir is not None and "model.file" in values else base_dir).resolve()
     for section in ("materials", "regions"):
         for key, spec in data.get(section, {}).items():
             if isinstance(spec, str) and (base_dir / spec).is_file():
@@ -333,10 +345,10 @@ def point_design(base: dict, values: dict, base_dir: Path) -> dict:
         section, _, name = key.partition(".")
         data.setdefault(section, {})[name] = value
     if isinstance(data.get("model"), dict) and isinstance(data["model"].get("file"), str):
-        model = (base_dir / data["model"]["file"]).resolve()
-        if not model.is_relative_to(Path(base_dir).resolve()):
+        model = (model_dir / data["model"]["file"]).resolve()
+        if not model.is_relative_to(model_dir):
             raise InputError(
-                f"must be a file in the design's folder {Path(base_dir).resolve()} (no '..', absolute path or "
+                f"must be a file in the folder of the file that names it, {model_dir} (no '..', absolute path or "
                 f"symlink out of it), got {data['model']['file']!r}",
                 field="model.file",
             )
@@ -417,10 +429,7 @@ def _evaluate(design, evaluate, label, cache_dir=None):
         with tempfile.TemporaryDirectory(prefix="mrdesign-point-") as tmp:
             file = Path(tmp) / f"{design.get('name', 'point')}.toml"
             file.write_text(toml_text(design))
-            # point_design made the CAD model's path absolute, checked inside the base design's folder
-            model = design.get("model", {}).get("file")
-            folder = Path(model).parent if isinstance(model, str) and Path(model).is_absolute() else None
-            dd = DamperDesign.from_toml(file, model_folder=folder)
+            dd = DamperDesign.from_toml(file, model_folder=_model_folder(design))
             currents = np.asarray(evaluate["currents_A"], float)
             damper = MRDamper.from_design(dd, currents, cache_dir=cache_dir)
         v = float(evaluate["reference_velocity_m_s"])
@@ -627,7 +636,7 @@ def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
         k: file_sha256(f)
         for k, f in material_files(sweep.design_file, DamperDesign.from_toml(sweep.design_file).piston).items()
     }
-    designs = [point_design(base, p, sweep.design_file.parent) for p in points]
+    designs = [point_design(base, p, sweep.design_file.parent, sweep.path.parent) for p in points]
     tasks = [(evaluate_point, (d, sweep.evaluate, _label(p))) for d, p in zip(designs, points)]
     return tasks, [point_key(d, sweep.evaluate, materials) for d in designs]
 
