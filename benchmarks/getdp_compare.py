@@ -45,40 +45,24 @@ def child_cpu():
     return usage.ru_utime + usage.ru_stime
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--geometry", default=str(ROOT / "src" / "mrdesign" / "data" / "designs" / "rd1005-like.toml"))
-    parser.add_argument("--current", type=float, default=1.0, help="coil current [A]")
-    parser.add_argument("--repeat", type=int, default=5, help="solves per code and order")
-    parser.add_argument(
-        "--bridge", action="store_true", help="the harder case: gap 1 mm and a 0.5 mm steel bridge over the coil"
-    )
-    args = parser.parse_args(argv)
-    if gs.getdp_executable() is None:
-        sys.exit("getdp is not on PATH (Debian: apt-get install -y getdp)")
+def bridge_variant(geometry: PistonGeometry) -> PistonGeometry:
+    """The harder case: a 1 mm gap and a 0.5 mm steel bridge over the coil (a valid design name)."""
+    return geometry.replace(gap=0.001, bridge_thickness=0.0005, name=f"{geometry.name}_bridge-0.5mm")
 
-    g = PistonGeometry.from_toml(args.geometry)
-    if args.bridge:
-        g = g.replace(gap=0.001, bridge_thickness=0.0005, name=f"{g.name}+bridge-0.5mm")
-    work = Path(tempfile.mkdtemp(prefix="getdp_compare_"))
-    msh = work / "piston.msh"
-    pm = mesh_geometry(g, mesh_scale=1.0, msh_path=msh)
-    print(
-        f"geometry {g.name} ({args.geometry}), I = {args.current:g} A, GetDP {gs.getdp_version()}, "
-        f"rtol {RTOL:g} for both"
-    )
-    print(f"mesh: {pm.n_elements} triangles, {pm.mesh.p.shape[1]} nodes (gmsh {pm.seconds:.2f} s, not timed)")
-    print()
 
+def compare(g: PistonGeometry, mesh, msh: Path, current: float, repeat: int, orders=(1, 2)) -> list[dict]:
+    """Solve ``g`` with both codes on one mesh (``mesh``, skfem, written to ``msh`` for GetDP), ``repeat`` times
+    per code and order: one row of timings and pole fields each."""
     rows = []
-    for order in (1, 2):
+    for order in orders:
         model = PistonModel(g, order=order)
-        assert np.array_equal(model.piston_mesh.mesh.t, pm.mesh.t), "mrdesign meshed differently"
-        model.solve(args.current)  # lazy set-up (the P1 solver of the P2 start), not timed
+        if not np.array_equal(model.piston_mesh.mesh.t, mesh.t):
+            raise RuntimeError("mrdesign meshed differently")
+        model.solve(current)  # lazy set-up (the P1 solver of the P2 start), not timed
         wall, cpu = [], []
-        for _ in range(args.repeat):
+        for _ in range(repeat):
             w, c = time.perf_counter(), time.process_time()
-            res = model.solve(args.current)
+            res = model.solve(current)
             wall.append(time.perf_counter() - w)
             cpu.append(time.process_time() - c)
         n = res.newton
@@ -98,9 +82,9 @@ def main(argv=None):
             )
         )
         wall, cpu, whole = [], [], []
-        for _ in range(args.repeat):
+        for _ in range(repeat):
             c = child_cpu()
-            out = gs.run_piston(g, msh, args.current, case="nonlinear", order=order, rtol=RTOL)
+            out = gs.run_piston(g, msh, current, case="nonlinear", order=order, rtol=RTOL)
             cpu.append(child_cpu() - c)
             wall.append(out.raw.seconds_solve)
             whole.append(out.raw.seconds_total)
@@ -120,7 +104,35 @@ def main(argv=None):
                 lam=out.flux_linkage_Wb,
             )
         )
+    return rows
 
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--geometry", default=str(ROOT / "src" / "mrdesign" / "data" / "designs" / "rd1005-like.toml"))
+    parser.add_argument("--current", type=float, default=1.0, help="coil current [A]")
+    parser.add_argument("--repeat", type=int, default=5, help="solves per code and order")
+    parser.add_argument(
+        "--bridge", action="store_true", help="the harder case: gap 1 mm and a 0.5 mm steel bridge over the coil"
+    )
+    args = parser.parse_args(argv)
+    if gs.getdp_executable() is None:
+        sys.exit("getdp is not on PATH (Debian: apt-get install -y getdp)")
+
+    g = PistonGeometry.from_toml(args.geometry)
+    if args.bridge:
+        g = bridge_variant(g)
+    work = Path(tempfile.mkdtemp(prefix="getdp_compare_"))
+    msh = work / "piston.msh"
+    pm = mesh_geometry(g, mesh_scale=1.0, msh_path=msh)
+    print(
+        f"geometry {g.name} ({args.geometry}), I = {args.current:g} A, GetDP {gs.getdp_version()}, "
+        f"rtol {RTOL:g} for both"
+    )
+    print(f"mesh: {pm.n_elements} triangles, {pm.mesh.p.shape[1]} nodes (gmsh {pm.seconds:.2f} s, not timed)")
+    print()
+
+    rows = compare(g, pm.mesh, msh, args.current, args.repeat)
     print(
         f"{args.repeat} solves each; times [s] min / median; GetDP dofs exclude the Dirichlet nodes; "
         "d = GetDP/mrdesign - 1"

@@ -130,3 +130,18 @@ def test_nonlinear_matches_getdp(piston, models, order, tol_br, tol_lam):
     mean_b = [p.mean_B_T for p in result.poles]
     assert np.all(rel(gd.mean_B_T, mean_b) < tol_br), (mean_b, gd.mean_B_T)
     assert rel(gd.flux_linkage_Wb, result.flux_linkage_Wb) < tol_lam, (result.flux_linkage_Wb, gd.flux_linkage_Wb)
+
+
+def test_benchmark_core_runs_on_the_bridge_variant(tmp_path):
+    """benchmarks/getdp_compare.py --bridge crashed at once (its variant's name failed the design-name check);
+    its core, on the bridge piston at P1, gives the same pole |B| in both codes (P1 differences ~1e-3)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import getdp_compare
+
+    g = getdp_compare.bridge_variant(PistonGeometry.from_toml(GEOMETRY))
+    assert g.bridge_thickness == 0.0005 and g.gap == 0.001
+    pm = mesh_geometry(g, mesh_scale=1.0, msh_path=tmp_path / "piston.msh")
+    rows = getdp_compare.compare(g, pm.mesh, tmp_path / "piston.msh", CURRENT, repeat=1, orders=(1,))
+    md, gd = rows
+    assert (md["code"], gd["code"]) == ("mrdesign", "GetDP") and min(md["wall"]) > 0 and min(gd["wall"]) > 0
+    assert np.all(rel(gd["mean_b"], md["mean_b"]) < 5e-3), (md["mean_b"], gd["mean_b"])
