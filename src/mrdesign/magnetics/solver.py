@@ -404,7 +404,7 @@ class Solver:
             step[free] = self.linear_solver.solve(-R[free])
             report.seconds_linear_solve += time.perf_counter() - t
             t = time.perf_counter()
-            alpha, R = self._line_search(A, step, R, res * scale, load, report)
+            alpha, R = line_search(lambda x: self.residual(x, load), A, step, R, free, scale, report)
             report.seconds_assembly += time.perf_counter() - t
             A = A + alpha * step
             res, previous = np.linalg.norm(R[free]) / scale, res
@@ -416,71 +416,6 @@ class Solver:
         report.cg_iterations = self.linear_solver.cg_iterations - cg
         report.seconds_total = time.perf_counter() - clock
         return FieldSolution(self.basis, A, J, report, self, factorization=self.linear_solver.factorizations)
-
-    def _line_search(self, A, step, R, norm, load, report):
-        """Step length α along the Newton direction ``step`` and the residual there.
-
-        Looks for the minimum of the energy Π along the step, where the directional derivative
-        g(α) = R(A + α step)·step, negative at 0, changes sign: α = 1 first, then secant steps on g,
-        bracketing once a positive g is seen (g increases with α: Π is convex). Non-finite residuals
-        count as overshoot. When the tangent is not positive definite (g(0) ≥ 0, possible only with a
-        non-monotone material), it backtracks on ‖R‖ instead.
-        """
-        free = self.free_dofs
-        d = step[free]
-        g0 = R[free] @ d
-
-        def evaluate(alpha):
-            R_try = self.residual(A + alpha * step, load)
-            report.residual_evaluations += 1
-            return R_try, R_try[free] @ d
-
-        if not g0 < 0:  # not a descent direction of Π: backtrack on the residual norm
-            alpha = 1.0
-            while True:
-                R_try, _ = evaluate(alpha)
-                norm_try = np.linalg.norm(R_try[free])
-                if norm_try <= (1 - 1e-4 * alpha) * norm or alpha < 1e-3:
-                    break
-                alpha *= 0.5
-            if not norm_try < norm:
-                report.residuals.append(norm_try / np.linalg.norm(load[free]))
-                raise NewtonDivergenceError(
-                    "line search found no decrease of the residual (stagnation)", report.residuals
-                )
-            return alpha, R_try
-
-        lo, g_lo, R_lo = 0.0, g0, None  # largest α known to be short of the minimum
-        hi, g_hi = None, None  # smallest α known to be past it (g > 0, or not finite)
-        alpha = 1.0
-        for _ in range(LINE_SEARCH_TRIALS):
-            R_try, g = evaluate(alpha)
-            if np.isfinite(g) and abs(g) <= LINE_SEARCH_TOL * abs(g0):
-                return alpha, R_try
-            if np.isfinite(g) and g < 0:
-                lo, g_lo, R_lo = alpha, g, R_try
-            else:
-                hi, g_hi = alpha, (g if np.isfinite(g) else None)
-            if hi is None:  # still short of the minimum: extrapolate by the secant, at most 4x
-                slope = (g_lo - g0) / lo
-                guess = lo - g_lo / slope if slope > 0 else 4 * lo
-                alpha = min(max(guess, 1.5 * lo), 4 * lo, MAX_STEP_LENGTH)
-                if alpha <= lo:  # at the largest step allowed
-                    return lo, R_lo
-            elif g_hi is None:  # past a non-finite point: bisect
-                alpha = 0.5 * (lo + hi)
-            else:  # bracketed: secant (regula falsi), kept off the ends
-                guess = lo - g_lo * (hi - lo) / (g_hi - g_lo)
-                alpha = min(max(guess, lo + 0.1 * (hi - lo)), hi - 0.1 * (hi - lo))
-        if R_lo is not None:  # the longest step known to lower the energy
-            return lo, R_lo
-        report.residuals.append(np.linalg.norm(R_try[free]) / np.linalg.norm(load[free]))
-        reason = (
-            "the residual is not finite (a material returned NaN or inf?)"
-            if not np.isfinite(g)
-            else "no lower energy along the Newton step (stagnation)"
-        )
-        raise NewtonDivergenceError(f"line search failed: {reason}", report.residuals)
 
     def _p1_start(self, J, report) -> np.ndarray:
         """P2 starting guess: the P1 solution on the same mesh (to a loose tolerance), as a P2 field."""
@@ -537,6 +472,74 @@ class Solver:
                 K, np.asarray(dload, dtype=float)[free], max_iterations=INCREMENTAL_CG_ITERATIONS
             )
         return dA
+
+
+def line_search(residual, A, step, R, free, scale, report):
+    """Step length α along the Newton direction ``step`` and the residual there.
+
+    ``residual(A)`` is the gradient of a convex energy Π on all dofs (``R`` its value at ``A``), ``free``
+    the dofs it acts on, ``scale`` the norm that makes it relative (‖load‖) and ``report`` the
+    :class:`NewtonReport` that counts residual evaluations and receives the last residual on failure.
+
+    Looks for the minimum of the energy Π along the step, where the directional derivative
+    g(α) = R(A + α step)·step, negative at 0, changes sign: α = 1 first, then secant steps on g,
+    bracketing once a positive g is seen (g increases with α: Π is convex). Non-finite residuals
+    count as overshoot. When the tangent is not positive definite (g(0) ≥ 0, possible only with a
+    non-monotone material), it backtracks on ‖R‖ instead.
+    """
+    norm = np.linalg.norm(R[free])
+    d = step[free]
+    g0 = R[free] @ d
+
+    def evaluate(alpha):
+        R_try = residual(A + alpha * step)
+        report.residual_evaluations += 1
+        return R_try, R_try[free] @ d
+
+    if not g0 < 0:  # not a descent direction of Π: backtrack on the residual norm
+        alpha = 1.0
+        while True:
+            R_try, _ = evaluate(alpha)
+            norm_try = np.linalg.norm(R_try[free])
+            if norm_try <= (1 - 1e-4 * alpha) * norm or alpha < 1e-3:
+                break
+            alpha *= 0.5
+        if not norm_try < norm:
+            report.residuals.append(norm_try / scale)
+            raise NewtonDivergenceError("line search found no decrease of the residual (stagnation)", report.residuals)
+        return alpha, R_try
+
+    lo, g_lo, R_lo = 0.0, g0, None  # largest α known to be short of the minimum
+    hi, g_hi = None, None  # smallest α known to be past it (g > 0, or not finite)
+    alpha = 1.0
+    for _ in range(LINE_SEARCH_TRIALS):
+        R_try, g = evaluate(alpha)
+        if np.isfinite(g) and abs(g) <= LINE_SEARCH_TOL * abs(g0):
+            return alpha, R_try
+        if np.isfinite(g) and g < 0:
+            lo, g_lo, R_lo = alpha, g, R_try
+        else:
+            hi, g_hi = alpha, (g if np.isfinite(g) else None)
+        if hi is None:  # still short of the minimum: extrapolate by the secant, at most 4x
+            slope = (g_lo - g0) / lo
+            guess = lo - g_lo / slope if slope > 0 else 4 * lo
+            alpha = min(max(guess, 1.5 * lo), 4 * lo, MAX_STEP_LENGTH)
+            if alpha <= lo:  # at the largest step allowed
+                return lo, R_lo
+        elif g_hi is None:  # past a non-finite point: bisect
+            alpha = 0.5 * (lo + hi)
+        else:  # bracketed: secant (regula falsi), kept off the ends
+            guess = lo - g_lo * (hi - lo) / (g_hi - g_lo)
+            alpha = min(max(guess, lo + 0.1 * (hi - lo)), hi - 0.1 * (hi - lo))
+    if R_lo is not None:  # the longest step known to lower the energy
+        return lo, R_lo
+    report.residuals.append(np.linalg.norm(R_try[free]) / scale)
+    reason = (
+        "the residual is not finite (a material returned NaN or inf?)"
+        if not np.isfinite(g)
+        else "no lower energy along the Newton step (stagnation)"
+    )
+    raise NewtonDivergenceError(f"line search failed: {reason}", report.residuals)
 
 
 def p1_to_p2(p1, p2) -> sp.csr_matrix:

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..errors import InputError, NewtonDivergenceError
 from .linalg import TangentSolver, UpperMatrix, serial_blas
+from .solver import NewtonReport, line_search
 
 
 @dataclass(frozen=True)
@@ -86,8 +87,18 @@ class TransientHistory:
         A [Wb/m] at each time (all dofs), for field post-processing.
     newton_iterations : ndarray
         Newton iterations of each step.
+    resistance_ohm : float
+        Coil resistance in the circuit [Ω] (0 for a current source).
     seconds : float
         Wall time of the time loop [s].
+    ideal_step : bool
+        The current jumped at t = 0 (an ideal current source).
+    end_current_A : float
+        The current the drive settles to [A].
+    end_potential : ndarray
+        The magnetostatic A at that current [Wb/m]: the end state the response is measured against.
+    statistics : StepStatistics
+        Rejected steps, factorisations, whether the run settled.
     """
 
     t_s: np.ndarray
@@ -100,16 +111,46 @@ class TransientHistory:
     newton_iterations: np.ndarray = None
     resistance_ohm: float = 0.0
     seconds: float = 0.0
+    ideal_step: bool = False
+    end_current_A: float = 0.0
+    end_potential: np.ndarray = field(default=None, repr=False)
+    statistics: "StepStatistics" = None
 
     def energy_balance(self) -> dict:
-        """Energy supplied to the coil's terminals ∫ V i dt and where it went: ∫ R i² dt, the eddy-current
-        loss ∫ P dt and the change of stored energy ΔW [J] (trapezoidal in time)."""
-        t = self.t_s
+        """Energy at the coil's terminals and where it went [J], with second-order time quadratures.
+
+        ``supplied_J`` = ∫ R i² dt + ∫ i dψ, ``ohmic_J`` = ∫ R i² dt, ``eddy_J`` = ∫ P dt (trapezoids),
+        ``stored_J`` = W(T) − W(0) and ``residual_J`` = supplied − ohmic − eddy − stored, the balance's error
+        (``relative_residual`` of the supplied energy), which measures the time discretisation.
+
+        After an ideal current step (``ideal_step``) the first step is treated as the jump it is: the field of
+        the non-conducting parts appears at once (the conductors' potential cannot), so the loss P is
+        singular there (∝ t^(−1/2)); a trapezoid from P(0) = 0 would miss most of it. That step's eddy energy
+        is backward Euler's own, 2π ΔAᵀMΔA/h, and the energy supplied in it the field's W(h) − W(0) plus
+        that loss; ``ideal_step_J`` is what i Δψ counts beyond that (an ideal source's instantaneous jump of
+        ψ at full current; it tends to Iψ(0+) − W(0+) as the first step shrinks and is no loss).
+        """
+        t, i, psi, w, p = self.t_s, self.current_A, self.flux_linkage_Wb, self.energy_J, self.eddy_loss_W
+        dt = np.diff(t)
+        ohmic = float(np.sum(0.5 * self.resistance_ohm * (i[1:] ** 2 + i[:-1] ** 2) * dt))
+        work = 0.5 * (i[1:] + i[:-1]) * np.diff(psi)  # ∫ i dψ per step
+        eddy = 0.5 * (p[1:] + p[:-1]) * dt
+        jump = 0.0
+        if self.ideal_step:
+            eddy[0] = p[1] * dt[0]
+            jump = float(i[1] * (psi[1] - psi[0]) - eddy[0] - (w[1] - w[0]))
+            work[0] = eddy[0] + (w[1] - w[0])
+        supplied = ohmic + float(np.sum(work))
+        eddy_total, stored = float(np.sum(eddy)), float(w[-1] - w[0])
+        residual = supplied - ohmic - eddy_total - stored
         return {
-            "supplied_J": float(np.trapezoid(self.voltage_V * self.current_A, t)),
-            "ohmic_J": float(np.trapezoid(self.resistance_ohm * self.current_A**2, t)),
-            "eddy_J": float(np.trapezoid(self.eddy_loss_W, t)),
-            "stored_J": float(self.energy_J[-1] - self.energy_J[0]),
+            "supplied_J": supplied,
+            "ohmic_J": ohmic,
+            "eddy_J": eddy_total,
+            "stored_J": stored,
+            "residual_J": residual,
+            "relative_residual": residual / supplied if supplied else 0.0,
+            "ideal_step_J": jump,
         }
 
 
@@ -138,9 +179,94 @@ def time_grid(duration_s: float, steps: int = 200, first_step_s: float | None = 
 CHORD_CONTRACTION = 0.1
 """A Newton iteration that reduces the residual by less than this factor gets a fresh factorisation [-]."""
 
+TIME_TOLERANCE = 1e-4
+"""Default bound on the estimated local error of one adaptive time step, relative to the change from the
+initial to the end state (in ψ, the current and the steel's potential) [-]."""
+SETTLE_TOLERANCE = 1e-3
+"""Default tolerance of "settled": ψ, the current and the conductors' potential within this fraction of their
+change from the static end state [-]."""
+MAX_STEP_GROWTH = 2.0
+"""Largest ratio of two successive adaptive steps [-] (variable-step BDF2 is zero-stable below 1 + √2)."""
+MAX_ADAPTIVE_STEPS = 5000
+"""Accepted steps an adaptive run may take before it stops and reports the window as not settled [-]."""
+
+
+@dataclass
+class StepStatistics:
+    """What the time stepping did.
+
+    Attributes
+    ----------
+    rejected_error : int
+        Adaptive steps rejected because their estimated local error exceeded the tolerance [-].
+    rejected_newton : int
+        Steps rejected (and retried shorter) because Newton did not converge [-].
+    factorizations : int
+        Numeric factorisations of the step matrix [-].
+    settled : bool or None
+        Whether the end of the run is within ``settle_tolerance`` of the static end state (None if not checked).
+    settle_tolerance : float
+        The tolerance of ``settled`` [-].
+    extended_from_s : float or None
+        The requested duration, when the run went on past it to settle [s].
+    """
+
+    rejected_error: int = 0
+    rejected_newton: int = 0
+    factorizations: int = 0
+    settled: bool | None = None
+    settle_tolerance: float = SETTLE_TOLERANCE
+    extended_from_s: float | None = None
+
+
+@dataclass
+class _State:
+    """One accepted time level: time [s], potential [Wb/m], current [A], terminal voltage [V], eddy loss [W],
+    regulator state (+1/-1 forcing its supply, 0 regulating), Newton iterations."""
+
+    t: float
+    A: np.ndarray
+    i: float
+    v: float
+    loss: float = 0.0
+    limited: int = 0
+    iterations: int = 0
+
+
+def _bdf_coefficients(h, h_previous):
+    """(a0, a1, a2) of dA/dt ≈ (a0 A_n − a1 A_{n−1} + a2 A_{n−2}) / h: variable-step BDF2, or backward
+    Euler without a previous step."""
+    if h_previous is None:
+        return 1.0, 1.0, 0.0
+    w = h / h_previous
+    return (1 + 2 * w) / (1 + w), 1 + w, w * w / (1 + w)
+
+
+def _error_constants(h, h1, h2, a0, a1, a2):
+    """Local-error factor of BDF2 against its quadratic predictor: the corrector's error is about
+    c (corrector − predictor), from the two methods' error terms for a cubic (Milne's device)."""
+    corrector = (a1 * h**3 - a2 * (h + h1) ** 3) / (6 * a0)  # y − y_BDF2 for y = (t − t_n)³/6
+    predictor = h * (h + h1) * (h + h1 + h2) / 6  # y − extrapolation through the last three points
+    return corrector / (predictor - corrector)
+
+
+def _extrapolate(states, t):
+    """Quadratic extrapolation of (A, i, ψ-carrier) through the last three states to time ``t``."""
+    (t0, s0), (t1, s1), (t2, s2) = [(s.t, s) for s in states[-3:]]
+    l0 = (t - t1) * (t - t2) / ((t0 - t1) * (t0 - t2))
+    l1 = (t - t0) * (t - t2) / ((t1 - t0) * (t1 - t2))
+    l2 = (t - t0) * (t - t1) / ((t2 - t0) * (t2 - t1))
+    return l0 * s0.A + l1 * s1.A + l2 * s2.A, l0 * s0.i + l1 * s1.i + l2 * s2.i
+
 
 class TransientSolver:
     """Time stepping of the magnetodynamic problem on a magnetostatic solver's mesh and basis.
+
+    Each implicit step minimises a strictly convex energy (for monotone B-H curves): the magnetostatic Π plus
+    the eddy-current term (a0/2h) ‖A − past/a0‖²_M, and for a voltage drive the circuit's quadratic term with
+    the current eliminated. Newton's direction is a descent direction of it, and the step length is chosen by
+    the magnetostatic solver's line search (:func:`~mrdesign.magnetics.solver.line_search`), which makes
+    Newton converge from any starting guess; an ideal current step used to make plain Newton oscillate.
 
     Parameters
     ----------
@@ -180,8 +306,45 @@ class TransientSolver:
         """2π ȦᵀMȦ [W] for the time derivative Ȧ of the potential on the free dofs [Wb/(m s)]."""
         return 2 * np.pi * float(A_dot @ (self.mass @ A_dot))
 
-    def run(self, drive: Drive, times_s, rtol: float = 1e-6, max_iter: int = 30, progress=None) -> TransientHistory:
-        """Integrate from the magnetostatic state at ``drive.initial_current_A`` over ``times_s`` [s].
+    def _m_norm(self, A) -> float:
+        """√(2π AᵀMA) on the free dofs: the conductors' part of a potential [Wb √(S m)]."""
+        a = A[self.free]
+        return float(np.sqrt(max(2 * np.pi * float(a @ (self.mass @ a)), 0.0)))
+
+    def end_current(self, drive: Drive) -> float:
+        """The current the drive settles to [A]: the command, or V/R for a voltage step."""
+        return drive.voltage_V / drive.resistance_ohm if drive.kind == "voltage" else drive.current_A
+
+    def static_state(self, current_A: float) -> np.ndarray:
+        """The magnetostatic potential at a coil current [Wb/m] (the state a step settles to)."""
+        if current_A == 0:
+            return np.zeros(self.solver.n_dofs)
+        return self.solver.solve(self.turns_density * current_A).A
+
+    def run(
+        self,
+        drive: Drive,
+        times_s=None,
+        rtol: float = 1e-6,
+        max_iter: int = 30,
+        progress=None,
+        *,
+        duration_s: float | None = None,
+        time_tolerance: float = TIME_TOLERANCE,
+        first_step_s: float | None = None,
+        settle_tolerance: float = SETTLE_TOLERANCE,
+        max_duration_s: float | None = None,
+    ) -> TransientHistory:
+        """Integrate from the magnetostatic state at ``drive.initial_current_A``.
+
+        On a given grid ``times_s`` [s], or (``duration_s`` instead) with adaptive steps: each step's local
+        error, estimated from the difference between BDF2 and a quadratic extrapolation of the last three
+        states, is kept below ``time_tolerance`` times the change to the static end state (in ψ, the
+        current and the conductors' potential); a step above it, or whose Newton iteration does not
+        converge, is rejected and retried shorter (both counted in the history's ``statistics``). An
+        adaptive run goes on past ``duration_s`` until ψ, the current and the conductors' potential are
+        within ``settle_tolerance`` of the end state, up to ``max_duration_s`` (default 20 × duration;
+        ``duration_s`` itself to stop there); either way the history says whether it settled.
 
         Each step is converged to a relative residual ``rtol`` (1e-6 changes the rise times by 1e-8
         against 1e-8, at a quarter fewer Newton iterations).
@@ -189,132 +352,258 @@ class TransientSolver:
         Raises
         ------
         ConvergenceError
-            If a step's Newton iteration does not converge (with its residual history).
+            If a step's Newton iteration does not converge on a given grid, or an adaptive step does not
+            even at a step 1e-12 of the duration (with its residual history).
         """
         with serial_blas():  # small BLAS calls: threads only wait for each other (see linalg.serial_blas)
-            return self._run(drive, times_s, rtol, max_iter, progress)
+            return self._run(
+                drive,
+                times_s,
+                rtol,
+                max_iter,
+                progress,
+                duration_s,
+                time_tolerance,
+                first_step_s,
+                settle_tolerance,
+                max_duration_s,
+            )
 
-    def _run(self, drive, times_s, rtol, max_iter, progress) -> TransientHistory:
+    def _run(
+        self,
+        drive,
+        times_s,
+        rtol,
+        max_iter,
+        progress,
+        duration_s,
+        time_tolerance,
+        first_step_s,
+        settle_tolerance,
+        max_duration_s,
+    ) -> TransientHistory:
         start = time.perf_counter()
-        t = np.asarray(times_s, dtype=float)
-        if t.ndim != 1 or t.size < 2 or t[0] != 0.0 or np.any(np.diff(t) <= 0):
-            raise InputError("must start at 0 s and increase strictly", field="times_s")
-        solver, free, g = self.solver, self.free, self.g
-        i_prev = drive.initial_current_A
-        A = solver.solve(self.turns_density * i_prev).A if i_prev != 0 else np.zeros(solver.n_dofs)
-        scale = np.linalg.norm(g[free]) * max(
+        adaptive = times_s is None
+        if adaptive:
+            if duration_s is None or not (np.isfinite(duration_s) and duration_s > 0):
+                raise InputError(f"must be a finite number > 0 s, got {duration_s!r}", field="duration")
+            if not (np.isfinite(time_tolerance) and 1e-9 <= time_tolerance <= 0.1):
+                raise InputError(f"must be in 1e-9..0.1, got {time_tolerance!r}", field="time_tolerance")
+            t_grid = None
+        else:
+            t_grid = np.asarray(times_s, dtype=float)
+            if t_grid.ndim != 1 or t_grid.size < 2 or t_grid[0] != 0.0 or np.any(np.diff(t_grid) <= 0):
+                raise InputError("must start at 0 s and increase strictly", field="times_s")
+            duration_s = float(t_grid[-1])
+        if not (np.isfinite(settle_tolerance) and 0 < settle_tolerance < 1):
+            raise InputError(f"must be in (0, 1), got {settle_tolerance!r}", field="settle_tolerance")
+        solver, g = self.solver, self.g
+        factorizations = self.factorizations
+        i0 = drive.initial_current_A
+        A0 = self.static_state(i0)
+        i_end = self.end_current(drive)
+        A_end = self.static_state(i_end)
+        # scales of the change to the end state, for the error control and "settled"
+        refs = {
+            "A": self._m_norm(A_end - A0),
+            "i": abs(i_end - i0),
+            "psi": abs(self.flux_linkage(A_end) - self.flux_linkage(A0)),
+        }
+        scale = np.linalg.norm(g[self.free]) * max(
             abs(drive.current_A),
-            abs(i_prev),
+            abs(i0),
             drive.voltage_V / drive.resistance_ohm
             if drive.kind == "voltage"
             else drive.supply_voltage_V / drive.resistance_ohm,
             1e-12,
         )
-        history = {
-            "A": [A.copy()],
-            "i": [i_prev],
-            "v": [drive.resistance_ohm * i_prev if drive.kind != "current" else 0.0],
-            "loss": [0.0],
-            "iters": [0],
-        }
-        A_older = None
         # the regulator forces its supply (sign +1/-1) until the current reaches the command, then holds it
-        limited = int(np.sign(drive.current_A - i_prev)) if drive.kind == "regulator" else 0
-        for n in range(1, t.size):
-            h = t[n] - t[n - 1]
-            if A_older is None:  # backward Euler
-                a0, a1, a2 = 1.0, 1.0, 0.0
-            else:  # variable-step BDF2
-                w = h / (t[n - 1] - t[n - 2])
-                a0, a1, a2 = (1 + 2 * w) / (1 + w), 1 + w, w * w / (1 + w)
-            past = a1 * A - (a2 * A_older if A_older is not None else 0.0)  # dA/dt = (a0 A_new - past)/h
-            psi_past = 2 * np.pi * float(g @ past)
-            resistance = 0.0 if drive.kind == "current" else drive.resistance_ohm
-            # start Newton from the linear extrapolation of the last two states
-            guess = A if A_older is None else A + (h / (t[n - 1] - t[n - 2])) * (A - A_older)
-            forcing = drive.kind == "voltage" or (drive.kind == "regulator" and limited)
-            if forcing:
-                volts = drive.voltage_V if drive.kind == "voltage" else limited * drive.supply_voltage_V
-                A_new, i_new, iters = self._step(
-                    guess, i_prev, h, a0, past, psi_past, resistance, volts, rtol, max_iter, scale
+        limited = int(np.sign(drive.current_A - i0)) if drive.kind == "regulator" else 0
+        states = [_State(0.0, A0, i0, drive.resistance_ohm * i0 if drive.kind != "current" else 0.0, limited=limited)]
+        stats = StepStatistics(settle_tolerance=settle_tolerance)
+        t_stop = duration_s if adaptive else None
+        t_max = duration_s if not adaptive else (max_duration_s if max_duration_s is not None else 20 * duration_s)
+        h = first_step_s if first_step_s is not None else duration_s * 1e-5
+        jump = drive.kind == "current" and drive.current_A != i0
+        n = 0
+        while True:
+            if not adaptive:
+                n += 1
+                if n >= t_grid.size:
+                    break
+                states.append(self._advance(drive, states, t_grid[n] - t_grid[n - 1], rtol, max_iter, scale))
+                if progress is not None:
+                    progress(n, t_grid.size - 1)
+                continue
+            t_now = states[-1].t
+            if t_now >= t_stop:
+                if self._settled(states[-1], A_end, i_end, refs, settle_tolerance) or t_now >= t_max:
+                    break
+                if stats.extended_from_s is None:
+                    stats.extended_from_s = duration_s
+                t_stop = min(t_max, t_now + max(t_now - duration_s, 0.25 * duration_s))
+            if len(states) > MAX_ADAPTIVE_STEPS:
+                break
+            h = min(h, t_stop - t_now)
+            if h < 1e-12 * duration_s:
+                raise NewtonDivergenceError(
+                    f"adaptive time step fell below {1e-12 * duration_s:.3g} s at t = {t_now:.6g} s "
+                    f"({stats.rejected_newton} steps rejected by Newton, {stats.rejected_error} by the error "
+                    "control)",
+                    getattr(self, "_last_residuals", []),
                 )
-                if drive.kind == "regulator" and (i_new - drive.current_A) * limited >= 0:
-                    forcing, limited = False, 0  # the current has reached the command: regulate it
-            if not forcing:
-                A_new, i_new, iters = self._step(
-                    guess, drive.current_A, h, a0, past, psi_past, resistance, None, rtol, max_iter, scale
-                )
-            # the terminal voltage R i + dψ/dt (for a current source, the voltage it must apply)
-            v_new = resistance * i_new + (2 * np.pi * float(g @ (a0 * A_new - past))) / h
-            if drive.kind == "regulator" and not forcing and abs(v_new) > drive.supply_voltage_V:
-                # the supply cannot hold the commanded current: the regulator forces ±V_s
-                limited = int(np.sign(v_new))
-                v_new = limited * drive.supply_voltage_V
-                A_new, i_new, more = self._step(
-                    guess, i_prev, h, a0, past, psi_past, resistance, v_new, rtol, max_iter, scale
-                )
-                iters += more
-            elif forcing:
-                v_new = volts
-            A_dot = (a0 * A_new - past)[free] / h
-            history["A"].append(A_new.copy())
-            history["i"].append(i_new)
-            history["v"].append(v_new)
-            history["loss"].append(self.eddy_loss(A_dot))
-            history["iters"].append(iters)
-            A_older, A, i_prev = A, A_new, i_new
+            try:
+                new = self._advance(drive, states, h, rtol, max_iter, scale)
+            except NewtonDivergenceError as exc:
+                self._last_residuals = exc.history
+                stats.rejected_newton += 1
+                h *= 0.25
+                continue
+            # after an ideal current step the state at t = 0 is not on the smooth solution: no predictor through it
+            error = self._local_error(states[1:] if jump else states, new, refs)
+            if error is not None and error > time_tolerance:
+                stats.rejected_error += 1
+                h *= max(0.2, 0.9 * (time_tolerance / error) ** (1 / 3))
+                continue
+            states.append(new)
             if progress is not None:
-                progress(n, t.size - 1)
-        potentials = history["A"]
+                progress(new.t, t_stop)
+            growth = MAX_STEP_GROWTH if error is None or error == 0 else 0.9 * (time_tolerance / error) ** (1 / 3)
+            h *= min(MAX_STEP_GROWTH, max(0.2, growth))
+        stats.factorizations = self.factorizations - factorizations
+        stats.settled = bool(self._settled(states[-1], A_end, i_end, refs, settle_tolerance))
+        potentials = [s.A for s in states]
         return TransientHistory(
-            t_s=t,
-            current_A=np.array(history["i"]),
-            voltage_V=np.array(history["v"]),
+            t_s=np.array([s.t for s in states]),
+            current_A=np.array([s.i for s in states]),
+            voltage_V=np.array([s.v for s in states]),
             flux_linkage_Wb=np.array([self.flux_linkage(a) for a in potentials]),
-            eddy_loss_W=np.array(history["loss"]),
+            eddy_loss_W=np.array([s.loss for s in states]),
             energy_J=np.array([solver.energy(a) for a in potentials]),
             potentials=potentials,
-            newton_iterations=np.array(history["iters"]),
+            newton_iterations=np.array([s.iterations for s in states]),
             resistance_ohm=drive.resistance_ohm if drive.kind != "current" else 0.0,
             seconds=time.perf_counter() - start,
+            ideal_step=jump,
+            end_current_A=i_end,
+            end_potential=A_end,
+            statistics=stats,
         )
 
-    def _step(self, A, i, h, a0, past, psi_past, resistance, voltage, rtol, max_iter, scale):
-        """One implicit step by Newton: returns (A, i, iterations). With ``voltage`` None the current is
-        prescribed (``i``); else the circuit equation R i + dψ/dt = voltage is solved with it."""
+    def _settled(self, state, A_end, i_end, refs, tolerance) -> bool:
+        """ψ, the current and the conductors' potential within ``tolerance`` of their change to the end state."""
+        misses = {
+            "A": self._m_norm(state.A - A_end),
+            "i": abs(state.i - i_end),
+            "psi": abs(self.flux_linkage(state.A) - self.flux_linkage(A_end)),
+        }
+        return all(misses[k] <= tolerance * refs[k] for k in refs if refs[k] > 0)
+
+    def _local_error(self, states, new, refs):
+        """Estimated local error of the step that produced ``new``, relative to the change to the end state
+        (the largest of ψ, current and conductors' potential), or None when there is no estimate: on the
+        first two steps, whose backward Euler start the error control does not judge."""
+        if len(states) < 3:
+            return None
+        t0, t1, t2 = states[-3].t, states[-2].t, states[-1].t
+        h, h1, h2 = new.t - t2, t2 - t1, t1 - t0
+        c = _error_constants(h, h1, h2, *_bdf_coefficients(h, h1))
+        A_pred, i_pred = _extrapolate(states, new.t)
+        dA = c * (new.A - A_pred)
+        errors = {
+            "A": self._m_norm(dA),
+            "i": abs(c * (new.i - i_pred)),
+            "psi": abs(self.flux_linkage(dA)),
+        }
+        return max((errors[k] / refs[k] for k in refs if refs[k] > 0), default=0.0)
+
+    def _advance(self, drive, states, h, rtol, max_iter, scale) -> _State:
+        """One time step of length ``h`` from the last states: the drive's logic around :meth:`_step`."""
+        last = states[-1]
+        h_previous = last.t - states[-2].t if len(states) > 1 else None
+        a0, a1, a2 = _bdf_coefficients(h, h_previous)
+        A_older = states[-2].A if len(states) > 1 else None
+        past = a1 * last.A - (a2 * A_older if A_older is not None else 0.0)  # dA/dt = (a0 A_new - past)/h
+        resistance = 0.0 if drive.kind == "current" else drive.resistance_ohm
+        # start Newton from the linear extrapolation of the last two states
+        guess = last.A if A_older is None else last.A + (h / h_previous) * (last.A - A_older)
+        limited = last.limited if drive.kind == "regulator" else 0
+        forcing = drive.kind == "voltage" or (drive.kind == "regulator" and limited)
+        iters = 0
+        if forcing:
+            volts = drive.voltage_V if drive.kind == "voltage" else limited * drive.supply_voltage_V
+            A_new, i_new, iters = self._step(guess, last.i, h, a0, past, resistance, volts, rtol, max_iter, scale)
+            if drive.kind == "regulator" and (i_new - drive.current_A) * limited >= 0:
+                forcing, limited = False, 0  # the current has reached the command: regulate it
+        if not forcing:
+            A_new, i_new, more = self._step(
+                guess, drive.current_A, h, a0, past, resistance, None, rtol, max_iter, scale
+            )
+            iters += more
+        # the terminal voltage R i + dψ/dt (for a current source, the voltage it must apply)
+        v_new = resistance * i_new + self.flux_linkage(a0 * A_new - past) / h
+        if drive.kind == "regulator" and not forcing and abs(v_new) > drive.supply_voltage_V:
+            # the supply cannot hold the commanded current: the regulator forces ±V_s
+            limited = int(np.sign(v_new))
+            v_new = limited * drive.supply_voltage_V
+            A_new, i_new, more = self._step(guess, last.i, h, a0, past, resistance, v_new, rtol, max_iter, scale)
+            iters += more
+        elif forcing:
+            v_new = volts
+        A_dot = (a0 * A_new - past)[self.free] / h
+        return _State(last.t + h, A_new, i_new, v_new, self.eddy_loss(A_dot), limited, iters)
+
+    def _step(self, A, i, h, a0, past, resistance, voltage, rtol, max_iter, scale):
+        """One implicit step by Newton with a line search: returns (A, i, iterations). With ``voltage`` None
+        the current is prescribed (``i``); else the circuit equation R i + dψ/dt = voltage gives the
+        current as an affine function of A, i(A) = (voltage − (2π a0 gᵀA − ψ_past)/h)/R, and the step
+        minimises the field's energy with it eliminated (tangent K + a0 M/h + (2π a0/(h R)) g gᵀ, solved by
+        the Sherman–Morrison formula: two solves with one factorisation)."""
         solver, free, g, M = self.solver, self.free, self.g, self.mass
+        psi_past = self.flux_linkage(past)
+        g_free = g[free]
+
+        def current(A):
+            if voltage is None:
+                return i
+            return (voltage - (self.flux_linkage(A) * a0 - psi_past) / h) / resistance
+
+        def residual(A):  # the gradient of the step's energy, on all dofs (zero on the Dirichlet ones)
+            F = np.zeros_like(A)
+            F[free] = (M @ ((a0 * A - past)[free] / h)) + solver.residual(A, current(A) * g)[free]
+            return F
+
         A = A.copy()
-        residuals = []
+        report = NewtonReport()
+        F = residual(A)
         for iteration in range(max_iter + 1):
-            dA_dt = (a0 * A - past)[free] / h
-            F = (M @ dA_dt) + solver.residual(A, i * g)[free]
-            C = 0.0
-            if voltage is not None:
-                C = resistance * i + (2 * np.pi * float(g @ A) * a0 - psi_past) / h - voltage
-            norm = np.linalg.norm(F) / scale + (abs(C) / abs(voltage) if voltage else abs(C))
-            residuals.append(norm)
+            norm = np.linalg.norm(F[free]) / scale
+            report.residuals.append(norm)
             if norm <= rtol:
-                return A, i, iteration
+                return A, current(A), iteration
             if iteration == max_iter or not np.isfinite(norm):
                 break
             # chord steps: keep the factors (of an earlier tangent and step size) while Newton contracts
             # fast; refactorise when it slows down
-            slow = len(residuals) > 1 and norm > CHORD_CONTRACTION * residuals[-2]
+            slow = len(report.residuals) > 1 and norm > CHORD_CONTRACTION * report.residuals[-2]
             if self._factor_stale or slow or not self._factor.has_factor:
                 self._factor.factorize(solver._tangent_values(A) + (a0 / h) * self.mass_values)
                 self._factor_stale = False
                 self.factorizations += 1
-            x = self._factor.solve(-F)
-            if voltage is None:
-                A[free] += x
-                continue
-            y = self._factor.solve(g[free])
-            c = 2 * np.pi * a0 / h
-            di = (-C - c * float(g[free] @ x)) / (c * float(g[free] @ y) + resistance)
-            A[free] += x + di * y
-            i += di
+            x = self._factor.solve(-F[free])
+            if voltage is not None:  # rank-one term c g gᵀ of the eliminated current (Sherman–Morrison)
+                y = self._factor.solve(g_free)
+                c = 2 * np.pi * a0 / (h * resistance)
+                x -= (c * float(g_free @ x) / (1 + c * float(g_free @ y))) * y
+            step = np.zeros_like(A)
+            step[free] = x
+            try:
+                alpha, F = line_search(residual, A, step, F, free, scale, report)
+            except NewtonDivergenceError:
+                break
+            A = A + alpha * step
         raise NewtonDivergenceError(
-            f"transient step of {h:.3g} s did not converge in {max_iter} Newton steps", residuals
+            f"transient step of {h:.3g} s did not converge in {max_iter} Newton steps", report.residuals
         )
 
 
