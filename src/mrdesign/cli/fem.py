@@ -85,8 +85,18 @@ def add_parser(sub):
         type=float,
         help="supply voltage of the regulator [V] (default: the design's [driver] supply_voltage_V)",
     )
-    step.add_argument("--duration", type=float, default=0.1, help="time simulated [s] (default 0.1)")
-    step.add_argument("--steps", type=int, default=60, help="time steps, growing geometrically (default 60)")
+    step.add_argument(
+        "--duration",
+        type=float,
+        default=0.1,
+        help="time simulated [s] (default 0.1); adaptive steps go on (up to 20x) until the response has settled",
+    )
+    step.add_argument(
+        "--steps",
+        type=int,
+        help="fixed time steps growing geometrically, ending at --duration "
+        "(default: adaptive steps with error control, rejected steps reported)",
+    )
     step.add_argument(
         "--conductivity",
         metavar="KEY=S_PER_M,...",
@@ -216,7 +226,7 @@ def parse_conductivity(text) -> dict:
 def step_options(args) -> dict:
     """The ``--step`` options, validated before any work: target current [A], conductivities [S/m]."""
     target = checked(check_current, args.step, "--step")
-    if not (isinstance(args.steps, int) and 2 <= args.steps <= 100_000):
+    if args.steps is not None and not (isinstance(args.steps, int) and 2 <= args.steps <= 100_000):
         raise InputError(
             f"must be a whole number in 2..100000, got {args.steps}", source="command line", field="--steps"
         )
@@ -258,11 +268,27 @@ def run_step(args, step, geometry, model, start) -> int:
     if args.json:
         print(json.dumps(summary, indent=2, default=float))
     else:
-        rt = summary["rise_times_s"]
+        rt, rejected = summary["rise_times_s"], summary["rejected_steps"]
         print(
             f"mrdesign fem --step: {geometry.name}, 0 -> {target:g} A, {args.drive} drive"
             + (f" ({supply:g} V supply)" if args.drive == "regulator" else "")
-            + f", P{model.order}, {summary['steps']} steps, {summary['seconds']:.1f} s"
+            + f", P{model.order}, {summary['steps']} steps ({rejected['error']} rejected by the error control, "
+            f"{rejected['newton']} by Newton), {summary['seconds']:.1f} s"
+        )
+        fraction = summary["settled_fraction"][summary["least_settled"]]
+        print(
+            f"window {1e3 * summary['window_s']:.1f} ms"
+            + (
+                f" (extended from {1e3 * summary['extended_from_s']:.1f} ms to settle)"
+                if summary["extended_from_s"]
+                else ""
+            )
+            + (
+                f": settled to {summary['settle_tolerance']:g} of the static end state"
+                if summary["settled"]
+                else f": NOT settled, {summary['least_settled']} at {100 * fraction:.2f} % of its static end value"
+            )
+            + "; rise times against the static end state"
         )
         print(f"{'quantity':>16}  {'t63 [ms]':>9}  {'t90 [ms]':>9}")
         names = ["current", "flux_linkage"] + [
@@ -273,7 +299,8 @@ def run_step(args, step, geometry, model, start) -> int:
         e = summary["energy_balance_J"]
         print(
             f"energy: supplied {e['supplied_J']:.4g} J = ohmic {e['ohmic_J']:.4g} + eddy {e['eddy_J']:.4g} "
-            f"+ stored {e['stored_J']:.4g} J"
+            f"+ stored {e['stored_J']:.4g} J; residual {e['residual_J']:.2g} J ({100 * e['relative_residual']:+.3f} %)"
+            + (f"; the ideal step's jump {e['ideal_step_J']:.3g} J apart" if e["ideal_step_J"] else "")
         )
         print("\n".join(f"wrote {f}" for f in files))
     return 0

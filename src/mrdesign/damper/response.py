@@ -43,8 +43,10 @@ class ForceStep:
     eta_residual : float
         RMS misfit of that filter on the normalised force rise [-].
     rise_times_s : dict
-        ``force_t63_s``, ``force_t90_s``, ``current_t63_s``, ``current_t90_s`` and the filter's own
-        ``filter_t63_s`` = 1/η [s].
+        ``force_t63_s``, ``force_t90_s``, ``current_t63_s``, ``current_t90_s`` (against the static end
+        state) and the filter's own ``filter_t63_s`` = 1/η [s].
+    end_force_N : float
+        Field-dependent force of the static end state [N].
     """
 
     t_s: np.ndarray
@@ -54,6 +56,7 @@ class ForceStep:
     eta_per_s: float
     eta_residual: float
     rise_times_s: dict
+    end_force_N: float = None
 
     def to_frame(self) -> pd.DataFrame:
         """``t_s``, ``current_A``, ``force_N`` per time."""
@@ -67,13 +70,16 @@ class ForceStep:
             "rise_times_s": self.rise_times_s,
             "velocity_m_s": self.velocity_m_s,
             "final_force_N": float(self.force_N[-1]),
+            "end_force_N": self.end_force_N,
         }
 
 
-def fit_command_filter(t_s, force_N) -> tuple[float, float]:
-    """(η [1/s], RMS residual [-]) of F(t) = F_0 + ΔF (1 − e^(−η t)) fitted to a force rise."""
+def fit_command_filter(t_s, force_N, final_N=None) -> tuple[float, float]:
+    """(η [1/s], RMS residual [-]) of F(t) = F_0 + ΔF (1 − e^(−η t)) fitted to a force rise, ΔF the change to
+    ``final_N`` (the settled force; default the last sample) [N]."""
     t = np.asarray(t_s, dtype=float)
-    y = (np.asarray(force_N, dtype=float) - force_N[0]) / (force_N[-1] - force_N[0])
+    final = force_N[-1] if final_N is None else final_N
+    y = (np.asarray(force_N, dtype=float) - force_N[0]) / (final - force_N[0])
     guess = 1.0 / max(rise_time(t, y, 0.63), t[1])
 
     def residual(log_eta):
@@ -88,7 +94,7 @@ def force_step(
     model: PistonModel | None = None,
     velocity_m_s: float = TEST_VELOCITY,
     duration_s: float = 0.1,
-    steps: int = 60,
+    steps: int | None = None,
 ) -> ForceStep:
     """The damper's field-dependent force after a full-current command step of its driver.
 
@@ -101,7 +107,8 @@ def force_step(
     velocity_m_s : float
         Piston velocity at which the force is taken [m/s].
     duration_s, steps : float, int
-        Time simulated [s] and time steps.
+        Time simulated at least [s] (adaptive steps go on until the response has settled) and, optionally,
+        fixed time steps instead. Rise times and η are measured against the static end state.
     """
     piston = design.piston
     model = PistonModel(piston) if model is None else model
@@ -115,6 +122,7 @@ def force_step(
     response = step_response(model, drive, duration_s, steps=steps)
     tau = response.pole_tau_y_Pa
     lengths = np.array([b - a for a, b in piston.pole_spans()])
+    tau = np.vstack([tau, response.end_pole_tau_y_Pa])  # the history, then the static end state
     segments = np.column_stack([tau, np.zeros(len(tau))])  # the poles, then the field-free rest of the gap
     field = GapField(
         np.array([target]),
@@ -126,15 +134,15 @@ def force_step(
     damper = MRDamper(design, piston_materials(piston)[0], field)
     flow = damper.annulus_area_m2 * velocity_m_s
     force = damper.annulus_area_m2 * damper.pressure_drop_at(flow, segments)
-    force = force - force[0]
+    force, end_force = force[:-1] - force[0], force[-1] - force[0]
     t = response.history.t_s
-    eta, misfit = fit_command_filter(t, force)
+    eta, misfit = fit_command_filter(t, force, end_force)
     current = response.history.current_A
     rises = {
-        "force_t63_s": rise_time(t, force, 0.63),
-        "force_t90_s": rise_time(t, force, 0.9),
-        "current_t63_s": rise_time(t, current, 0.63),
-        "current_t90_s": rise_time(t, current, 0.9),
+        "force_t63_s": rise_time(t, force, 0.63, end_force),
+        "force_t90_s": rise_time(t, force, 0.9, end_force),
+        "current_t63_s": rise_time(t, current, 0.63, target),
+        "current_t90_s": rise_time(t, current, 0.9, target),
         "filter_t63_s": 1.0 / eta,
     }
-    return ForceStep(t, current, force, velocity_m_s, eta, misfit, rises)
+    return ForceStep(t, current, force, velocity_m_s, eta, misfit, rises, float(end_force))

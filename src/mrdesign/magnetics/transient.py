@@ -607,11 +607,11 @@ class TransientSolver:
         )
 
 
-def rise_time(t_s, values, fraction: float) -> float:
-    """First time [s] at which ``values`` has covered ``fraction`` of its change from the first to the
-    last sample (linear interpolation between samples); nan if it never does."""
+def rise_time(t_s, values, fraction: float, final=None) -> float:
+    """First time [s] at which ``values`` has covered ``fraction`` of its change from the first sample to
+    ``final`` (default: the last sample), by linear interpolation between samples; nan if it never does."""
     v = np.asarray(values, dtype=float)
-    change = v[-1] - v[0]
+    change = (v[-1] if final is None else final) - v[0]
     if change == 0:
         return float("nan")
     progress = (v - v[0]) / change
@@ -637,13 +637,21 @@ class StepResponse:
     pole_tau_y_Pa : ndarray, shape (n_t, n_poles)
         Fluid yield stress at that |B| [Pa].
     time_constant_L_over_R_s : float or None
-        L/R with the secant inductance of the final state, for comparison [s] (None for a current drive).
+        L/R with the secant inductance of the end state, for comparison [s] (None for a current drive).
+    end_pole_mean_B_T, end_pole_tau_y_Pa : ndarray, shape (n_poles,)
+        The same in the static end state (the magnetostatic field at the current the drive settles to)
+        [T], [Pa]: rise times are measured against these, not against the end of the window.
+    end_flux_linkage_Wb : float
+        ψ of the static end state [Wb].
     """
 
     history: TransientHistory
     pole_mean_B_T: np.ndarray
     pole_tau_y_Pa: np.ndarray
     time_constant_L_over_R_s: float | None
+    end_pole_mean_B_T: np.ndarray = None
+    end_pole_tau_y_Pa: np.ndarray = None
+    end_flux_linkage_Wb: float = None
 
     def to_frame(self):
         """One row per time: ``t_s``, ``current_A``, ``voltage_V``, ``flux_linkage_Wb``, ``eddy_loss_W``,
@@ -666,16 +674,35 @@ class StepResponse:
             table[f"pole{k + 1}_tau_y_Pa"] = self.pole_tau_y_Pa[:, k]
         return table
 
-    def rise_times(self) -> dict:
-        """63 % and 90 % times [s] of the current, the flux linkage and each pole's |B| and τy, and the
-        63 % and 90 % times of a first-order lag with time constant L/R."""
-        t, h = self.history.t_s, self.history
-        series = {"current": h.current_A, "flux_linkage": h.flux_linkage_Wb}
+    def _series(self) -> dict:
+        """name → (values against time, static end value)."""
+        h = self.history
+        series = {
+            "current": (h.current_A, h.end_current_A),
+            "flux_linkage": (h.flux_linkage_Wb, self.end_flux_linkage_Wb),
+        }
         for k in range(self.pole_mean_B_T.shape[1]):
-            series[f"pole{k + 1}_mean_B"] = self.pole_mean_B_T[:, k]
-            series[f"pole{k + 1}_tau_y"] = self.pole_tau_y_Pa[:, k]
+            series[f"pole{k + 1}_mean_B"] = (self.pole_mean_B_T[:, k], self.end_pole_mean_B_T[k])
+            series[f"pole{k + 1}_tau_y"] = (self.pole_tau_y_Pa[:, k], self.end_pole_tau_y_Pa[k])
+        return series
+
+    def settled_fractions(self) -> dict:
+        """How far each quantity got at the end of the window: (value(T) − value(0)) / (end − value(0)) [-]."""
+        out = {}
+        for name, (values, end) in self._series().items():
+            change = end - values[0]
+            out[name] = float((values[-1] - values[0]) / change) if change != 0 else 1.0
+        return out
+
+    def rise_times(self) -> dict:
+        """63 % and 90 % times [s] of the current, the flux linkage and each pole's |B| and τy, measured
+        against the static end state (nan for a fraction not reached in the window), and the 63 % and 90 %
+        times of a first-order lag with time constant L/R."""
+        t = self.history.t_s
         out = {
-            f"{name}_t{int(100 * f)}_s": rise_time(t, values, f) for name, values in series.items() for f in (0.63, 0.9)
+            f"{name}_t{int(100 * f)}_s": rise_time(t, values, f, final=end)
+            for name, (values, end) in self._series().items()
+            for f in (0.63, 0.9)
         }
         if self.time_constant_L_over_R_s is not None:
             out["L_over_R_t63_s"] = self.time_constant_L_over_R_s * -np.log(1 - 0.63)
@@ -683,16 +710,28 @@ class StepResponse:
         return out
 
     def summary(self) -> dict:
-        """JSON-ready: rise times, energy balance, final state, Newton work and time."""
-        h = self.history
+        """JSON-ready: rise times, how settled the window was, energy balance, final and end states,
+        time-stepping and Newton work, time."""
+        h, stats = self.history, self.history.statistics
+        fractions = self.settled_fractions()
         return {
             "rise_times_s": self.rise_times(),
+            "window_s": float(h.t_s[-1]),
+            "settled": stats.settled,
+            "settle_tolerance": stats.settle_tolerance,
+            "extended_from_s": stats.extended_from_s,
+            "settled_fraction": fractions,
+            "least_settled": min(fractions, key=lambda k: fractions[k]),
             "energy_balance_J": h.energy_balance(),
             "final_current_A": float(h.current_A[-1]),
             "final_flux_linkage_Wb": float(h.flux_linkage_Wb[-1]),
             "final_pole_mean_B_T": self.pole_mean_B_T[-1].tolist(),
+            "end_current_A": float(h.end_current_A),
+            "end_flux_linkage_Wb": self.end_flux_linkage_Wb,
+            "end_pole_mean_B_T": self.end_pole_mean_B_T.tolist(),
             "time_constant_L_over_R_s": self.time_constant_L_over_R_s,
             "steps": int(h.t_s.size - 1),
+            "rejected_steps": {"error": stats.rejected_error, "newton": stats.rejected_newton},
             "newton_iterations": int(h.newton_iterations.sum()),
             "seconds": h.seconds,
         }
@@ -734,7 +773,16 @@ def element_conductivity(model, overrides=None) -> np.ndarray:
 
 
 def step_response(
-    model, drive: Drive, duration_s: float, steps: int = 120, conductivity=None, first_step_s=None, progress=None
+    model,
+    drive: Drive,
+    duration_s: float,
+    steps: int | None = None,
+    conductivity=None,
+    first_step_s=None,
+    progress=None,
+    time_tolerance: float = TIME_TOLERANCE,
+    settle_tolerance: float = SETTLE_TOLERANCE,
+    extend: bool = True,
 ) -> StepResponse:
     """The response of a meshed piston to a coil command step (eddy currents and circuit included).
 
@@ -745,22 +793,53 @@ def step_response(
     drive : Drive
         The drive from t = 0 (starting from the magnetostatic state at ``drive.initial_current_A``).
     duration_s : float
-        Time simulated [s].
-    steps : int
-        Time steps (growing geometrically from ``first_step_s``, default duration/2000).
+        Time simulated at least [s].
+    steps : int, optional
+        Fixed time steps, growing geometrically from ``first_step_s`` (default duration/2000), ending at
+        ``duration_s``; without it, adaptive steps with error control (``time_tolerance``).
     conductivity : dict, optional
         Conductivity overrides by region or material key [S/m] (:func:`element_conductivity`).
+    time_tolerance : float
+        Local error per adaptive step, relative to the change to the end state [-].
+    settle_tolerance : float
+        Adaptive steps go on past ``duration_s`` (up to 20 times it) until the response is within this
+        fraction of its static end state; either way the response says how settled it is [-].
+    extend : bool
+        False to stop adaptive steps at ``duration_s`` whether settled or not.
     """
     from .solver import FieldSolution
 
-    times = time_grid(duration_s, steps, first_step_s)
     solver = TransientSolver(model.solver, model.turns_density, element_conductivity(model, conductivity))
-    history = solver.run(drive, times, progress=progress)
-    means = np.array(
-        [model.pole_mean_b(FieldSolution(model.solver.basis, A, None, None, model.solver)) for A in history.potentials]
-    )
-    tau = model.fluid.yield_stress(means)
+    if steps is not None:
+        history = solver.run(
+            drive, time_grid(duration_s, steps, first_step_s), progress=progress, settle_tolerance=settle_tolerance
+        )
+    else:
+        history = solver.run(
+            drive,
+            duration_s=duration_s,
+            time_tolerance=time_tolerance,
+            first_step_s=first_step_s,
+            settle_tolerance=settle_tolerance,
+            max_duration_s=None if extend else duration_s,
+            progress=progress,
+        )
+
+    def pole_means(A):
+        return model.pole_mean_b(FieldSolution(model.solver.basis, A, None, None, model.solver))
+
+    means = np.array([pole_means(A) for A in history.potentials])
+    end_means = np.asarray(pole_means(history.end_potential), dtype=float)
     l_over_r = None
-    if drive.kind != "current" and history.current_A[-1] != 0:
-        l_over_r = history.flux_linkage_Wb[-1] / history.current_A[-1] / drive.resistance_ohm
-    return StepResponse(history, means, np.asarray(tau), l_over_r)
+    end_psi = solver.flux_linkage(history.end_potential)
+    if drive.kind != "current" and history.end_current_A != 0:
+        l_over_r = end_psi / history.end_current_A / drive.resistance_ohm
+    return StepResponse(
+        history,
+        means,
+        np.asarray(model.fluid.yield_stress(means)),
+        l_over_r,
+        end_means,
+        np.asarray(model.fluid.yield_stress(end_means)),
+        end_psi,
+    )
