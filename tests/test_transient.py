@@ -4,6 +4,7 @@ balance of a piston's step response, and rise times."""
 import numpy as np
 import pytest
 import skfem
+from scipy.optimize import brentq
 from scipy.special import jn_zeros
 
 from mrdesign.errors import InputError
@@ -13,12 +14,17 @@ from mrdesign.magnetics.transient import Drive, TransientSolver, rise_time, step
 from mrdesign.materials import LinearMaterial
 
 
-def test_diffusion_into_a_conducting_cylinder_follows_the_bessel_series():
-    # A long solid cylinder (radius a, mu_r, sigma) inside a long solenoid whose current steps at t = 0:
-    # natural boundaries at the z ends and outside the winding (H_t = 0) make the problem the infinite one.
-    # Mean flux density B/B_inf = 1 - sum 4/alpha_n^2 exp(-alpha_n^2 t/tau), alpha_n the zeros of J0,
-    # tau = mu0 mu_r sigma a^2 (Carslaw & Jaeger, Conduction of Heat in Solids, 2nd ed., §7.4).
-    a, mu_r, sigma, r1, r2, outer = 0.01, 100.0, 5e6, 0.012, 0.014, 0.03
+A_CYL, MU_R, SIGMA, R1, R2, OUTER = 0.01, 100.0, 5e6, 0.012, 0.014, 0.03
+SHEET = 1000.0  # surface current of the winding per ampere [A/m]
+TAU = 4e-7 * np.pi * MU_R * SIGMA * A_CYL**2
+
+
+@pytest.fixture(scope="module")
+def cylinder():
+    """A long solid cylinder (radius a, mu_r, sigma) inside a long solenoid: natural boundaries at the z ends
+    and outside the winding (H_t = 0) make the problem the infinite one. Returns (solver, turns, sigma, mean_b)
+    with mean_b(A) the mean flux density over the cylinder's cross-section [T]."""
+    a, r1, r2, outer = A_CYL, R1, R2, OUTER
     rn = np.unique(
         np.concatenate(
             [
@@ -44,27 +50,69 @@ def test_diffusion_into_a_conducting_cylinder_follows_the_bessel_series():
     air = LinearMaterial(1.0)
     solver = Solver(
         mesh,
-        {"cylinder": LinearMaterial(mu_r), "gap": air, "winding": air, "outside": air},
+        {"cylinder": LinearMaterial(MU_R), "gap": air, "winding": air, "outside": air},
         dirichlet=("axis",),
         order=2,
     )
-    sheet = 1000.0  # surface current of the winding per ampere [A/m]
     density = np.zeros(mesh.t.shape[1])
-    density[mesh.subdomains["winding"]] = sheet / (r2 - r1)
+    density[mesh.subdomains["winding"]] = SHEET / (r2 - r1)
     sig = np.zeros(mesh.t.shape[1])
-    sig[mesh.subdomains["cylinder"]] = sigma
-    tau = 4e-7 * np.pi * mu_r * sigma * a**2
-    t = time_grid(tau, 200, 1e-5 * tau)
-    history = TransientSolver(solver, density, sig).run(Drive("current", current_A=1.0), t)
-    b_inf = 4e-7 * np.pi * mu_r * sheet
+    sig[mesh.subdomains["cylinder"]] = SIGMA
     probe = solver.basis.probes(np.array([[a], [0.001]]))
-    mean_b = np.array([2 * np.pi * a * (probe @ A)[0] / (np.pi * a**2) for A in history.potentials])
+
+    def mean_b(A):
+        return 2 * np.pi * a * (probe @ A)[0] / (np.pi * a**2)
+
+    return solver, density, sig, mean_b
+
+
+def bessel_mean_b(t):
+    """B/B_inf = 1 - sum 4/alpha_n^2 exp(-alpha_n^2 t/tau), alpha_n the zeros of J0 (Carslaw & Jaeger,
+    Conduction of Heat in Solids, 2nd ed., §7.4)."""
     alpha = jn_zeros(0, 2000)[:, None]
-    exact = 1 - np.sum(4 / alpha**2 * np.exp(-(alpha**2) * t[None, :] / tau), axis=0)
-    assert np.max(np.abs(mean_b / b_inf - exact)) < 5e-3  # measured 8e-4 (at the first step)
-    # the current source supplies the eddy-current loss and the stored energy (measured 0.14 %)
+    return 1 - np.sum(4 / alpha**2 * np.exp(-(alpha**2) * np.atleast_1d(t)[None, :] / TAU), axis=0)
+
+
+def test_diffusion_into_a_conducting_cylinder_follows_the_bessel_series(cylinder):
+    solver, density, sig, mean_b = cylinder
+    t = time_grid(TAU, 200, 1e-5 * TAU)
+    history = TransientSolver(solver, density, sig).run(Drive("current", current_A=1.0), t)
+    b_inf = 4e-7 * np.pi * MU_R * SHEET
+    b = np.array([mean_b(A) for A in history.potentials])
+    exact = bessel_mean_b(t)
+    assert np.max(np.abs(b / b_inf - exact)) < 5e-3  # measured 8e-4 (at the first step)
+    # the ideal source's energy i dψ goes into eddy currents and the field: the balance closes to its
+    # time discretisation (measured 1.3e-4; the trapezoid of P from P(0) = 0 left 2.8e-3 of the eddy energy out)
     balance = history.energy_balance()
-    assert balance["supplied_J"] == pytest.approx(balance["eddy_J"] + balance["stored_J"], rel=0.01)
+    assert abs(balance["relative_residual"]) < 1e-3
+    assert balance["supplied_J"] == pytest.approx(balance["eddy_J"] + balance["stored_J"] + balance["residual_J"])
+
+
+def test_rise_times_of_the_cylinder_are_the_bessel_series_ones_to_settling(cylinder):
+    # adaptive steps from a window of 0.2 tau (the field then at 61 % of its final value): the run goes on
+    # until settled, and the rise times measured against the static end state are the series' ones
+    solver, density, sig, mean_b = cylinder
+    transient = TransientSolver(solver, density, sig)
+    history = transient.run(Drive("current", current_A=1.0), duration_s=0.2 * TAU)
+    stats = history.statistics
+    assert stats.settled and stats.extended_from_s == pytest.approx(0.2 * TAU) and history.t_s[-1] > TAU
+    b = np.array([mean_b(A) for A in history.potentials])
+    b_end = mean_b(history.end_potential)
+    assert b_end == pytest.approx(4e-7 * np.pi * MU_R * SHEET, rel=1e-3)  # the solenoid's field (measured 5e-4)
+    assert abs(b[-1] / b_end - 1) <= 1e-3
+    # measured -1.4e-3, -1.5e-3, -4.9e-3 (the fixed grid of the test above: -7e-4, -9e-4, mostly the mesh's;
+    # the 99 % time moves with the 0.1 % to which the run settled)
+    for fraction, tol in ((0.63, 3e-3), (0.9, 3e-3), (0.99, 1e-2)):
+        exact = brentq(lambda x, f=fraction: bessel_mean_b(x)[0] - f, 1e-6 * TAU, 5 * TAU)
+        assert rise_time(history.t_s, b, fraction, final=b_end) == pytest.approx(exact, rel=tol)
+    assert abs(history.energy_balance()["relative_residual"]) < 1e-3
+    # not extended: the window ends unsettled and says so
+    short = transient.run(Drive("current", current_A=1.0), duration_s=0.2 * TAU, max_duration_s=0.2 * TAU)
+    assert short.t_s[-1] == pytest.approx(0.2 * TAU) and short.statistics.settled is False
+    assert short.statistics.extended_from_s is None
+    reached = mean_b(short.potentials[-1]) / b_end
+    assert reached == pytest.approx(bessel_mean_b(0.2 * TAU)[0], abs=2e-3)
+    assert np.isnan(rise_time(short.t_s, [mean_b(A) for A in short.potentials], 0.9, final=b_end))
 
 
 @pytest.fixture(scope="module")

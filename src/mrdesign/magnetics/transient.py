@@ -91,6 +91,9 @@ class TransientHistory:
         Coil resistance in the circuit [Ω] (0 for a current source).
     seconds : float
         Wall time of the time loop [s].
+    eddy_energy_J : ndarray
+        Eddy-current energy of the step ending at each time [J] (0 at t = 0): ∫ P dt with the scheme's own
+        interpolant of A over the step (quadratic for BDF2, linear for backward Euler), exact for it.
     ideal_step : bool
         The current jumped at t = 0 (an ideal current source).
     end_current_A : float
@@ -111,33 +114,35 @@ class TransientHistory:
     newton_iterations: np.ndarray = None
     resistance_ohm: float = 0.0
     seconds: float = 0.0
+    eddy_energy_J: np.ndarray = None
     ideal_step: bool = False
     end_current_A: float = 0.0
     end_potential: np.ndarray = field(default=None, repr=False)
     statistics: "StepStatistics" = None
 
     def energy_balance(self) -> dict:
-        """Energy at the coil's terminals and where it went [J], with second-order time quadratures.
+        """Energy at the coil's terminals and where it went [J].
 
-        ``supplied_J`` = ∫ R i² dt + ∫ i dψ, ``ohmic_J`` = ∫ R i² dt, ``eddy_J`` = ∫ P dt (trapezoids),
-        ``stored_J`` = W(T) − W(0) and ``residual_J`` = supplied − ohmic − eddy − stored, the balance's error
-        (``relative_residual`` of the supplied energy), which measures the time discretisation.
+        ``supplied_J`` = ∫ R i² dt + ∫ i dψ, ``ohmic_J`` = ∫ R i² dt (trapezoids), ``eddy_J`` = ∫ P dt of the
+        scheme's own interpolant (``eddy_energy_J``), ``stored_J`` = W(T) − W(0) and ``residual_J`` =
+        supplied − ohmic − eddy − stored, the balance's error (``relative_residual`` of the supplied energy),
+        which measures the time discretisation. ``eddy_trapezoid_J`` is the trapezoid of P(t) for comparison:
+        after an ideal current step P is singular at the start (∝ t^(−1/2)), and a trapezoid from P(0) = 0
+        misses most of the first step's loss.
 
-        After an ideal current step (``ideal_step``) the first step is treated as the jump it is: the field of
-        the non-conducting parts appears at once (the conductors' potential cannot), so the loss P is
-        singular there (∝ t^(−1/2)); a trapezoid from P(0) = 0 would miss most of it. That step's eddy energy
-        is backward Euler's own, 2π ΔAᵀMΔA/h, and the energy supplied in it the field's W(h) − W(0) plus
-        that loss; ``ideal_step_J`` is what i Δψ counts beyond that (an ideal source's instantaneous jump of
-        ψ at full current; it tends to Iψ(0+) − W(0+) as the first step shrinks and is no loss).
+        After an ideal current step (``ideal_step``) the field of the non-conducting parts appears at once
+        (the conductors' potential cannot jump), so the first step's ∫ i dψ is taken as what that step stores
+        and dissipates, W(h) − W(0) + its eddy energy; ``ideal_step_J`` is what i Δψ counts beyond that (an
+        ideal source's instantaneous jump of ψ at full current, Iψ(0+) − W(0+) as the first step shrinks,
+        which no physical source supplies: no loss of the model).
         """
-        t, i, psi, w, p = self.t_s, self.current_A, self.flux_linkage_Wb, self.energy_J, self.eddy_loss_W
+        t, i, psi, w = self.t_s, self.current_A, self.flux_linkage_Wb, self.energy_J
         dt = np.diff(t)
         ohmic = float(np.sum(0.5 * self.resistance_ohm * (i[1:] ** 2 + i[:-1] ** 2) * dt))
         work = 0.5 * (i[1:] + i[:-1]) * np.diff(psi)  # ∫ i dψ per step
-        eddy = 0.5 * (p[1:] + p[:-1]) * dt
+        eddy = self.eddy_energy_J[1:]
         jump = 0.0
         if self.ideal_step:
-            eddy[0] = p[1] * dt[0]
             jump = float(i[1] * (psi[1] - psi[0]) - eddy[0] - (w[1] - w[0]))
             work[0] = eddy[0] + (w[1] - w[0])
         supplied = ohmic + float(np.sum(work))
@@ -151,6 +156,7 @@ class TransientHistory:
             "residual_J": residual,
             "relative_residual": residual / supplied if supplied else 0.0,
             "ideal_step_J": jump,
+            "eddy_trapezoid_J": float(np.trapezoid(self.eddy_loss_W, t)),
         }
 
 
@@ -179,7 +185,7 @@ def time_grid(duration_s: float, steps: int = 200, first_step_s: float | None = 
 CHORD_CONTRACTION = 0.1
 """A Newton iteration that reduces the residual by less than this factor gets a fresh factorisation [-]."""
 
-TIME_TOLERANCE = 1e-4
+TIME_TOLERANCE = 5e-5
 """Default bound on the estimated local error of one adaptive time step, relative to the change from the
 initial to the end state (in ψ, the current and the steel's potential) [-]."""
 SETTLE_TOLERANCE = 1e-3
@@ -231,6 +237,7 @@ class _State:
     loss: float = 0.0
     limited: int = 0
     iterations: int = 0
+    eddy_J: float = 0.0  # ∫ P dt over the step that ended here [J]
 
 
 def _bdf_coefficients(h, h_previous):
@@ -296,6 +303,7 @@ class TransientSolver:
         self.mass = UpperMatrix(solver._pattern, self.mass_values)  # per radian [S m]
         self._factor = TangentSolver(solver._pattern)
         self._factor_stale = True
+        self._unit_response = None
         self.factorizations = 0
 
     def flux_linkage(self, A) -> float:
@@ -421,8 +429,7 @@ class TransientSolver:
         limited = int(np.sign(drive.current_A - i0)) if drive.kind == "regulator" else 0
         states = [_State(0.0, A0, i0, drive.resistance_ohm * i0 if drive.kind != "current" else 0.0, limited=limited)]
         stats = StepStatistics(settle_tolerance=settle_tolerance)
-        t_stop = duration_s if adaptive else None
-        t_max = duration_s if not adaptive else (max_duration_s if max_duration_s is not None else 20 * duration_s)
+        t_max = max_duration_s if max_duration_s is not None else 20 * duration_s
         h = first_step_s if first_step_s is not None else duration_s * 1e-5
         jump = drive.kind == "current" and drive.current_A != i0
         n = 0
@@ -431,20 +438,21 @@ class TransientSolver:
                 n += 1
                 if n >= t_grid.size:
                     break
-                states.append(self._advance(drive, states, t_grid[n] - t_grid[n - 1], rtol, max_iter, scale))
+                smooth = states[1:] if jump else states
+                states.append(self._advance(drive, states, t_grid[n] - t_grid[n - 1], rtol, max_iter, scale, smooth))
                 if progress is not None:
                     progress(n, t_grid.size - 1)
                 continue
             t_now = states[-1].t
-            if t_now >= t_stop:
-                if self._settled(states[-1], A_end, i_end, refs, settle_tolerance) or t_now >= t_max:
+            past_window = t_now >= duration_s * (1 - 1e-12)
+            if past_window:  # stop as soon as the response has settled, else go on to t_max
+                if t_now >= t_max * (1 - 1e-12) or self._settled(states[-1], A_end, i_end, refs, settle_tolerance):
                     break
                 if stats.extended_from_s is None:
                     stats.extended_from_s = duration_s
-                t_stop = min(t_max, t_now + max(t_now - duration_s, 0.25 * duration_s))
             if len(states) > MAX_ADAPTIVE_STEPS:
                 break
-            h = min(h, t_stop - t_now)
+            h = min(h, (t_max if past_window else duration_s) - t_now)
             if h < 1e-12 * duration_s:
                 raise NewtonDivergenceError(
                     f"adaptive time step fell below {1e-12 * duration_s:.3g} s at t = {t_now:.6g} s "
@@ -453,7 +461,7 @@ class TransientSolver:
                     getattr(self, "_last_residuals", []),
                 )
             try:
-                new = self._advance(drive, states, h, rtol, max_iter, scale)
+                new = self._advance(drive, states, h, rtol, max_iter, scale, states[1:] if jump else states)
             except NewtonDivergenceError as exc:
                 self._last_residuals = exc.history
                 stats.rejected_newton += 1
@@ -467,7 +475,7 @@ class TransientSolver:
                 continue
             states.append(new)
             if progress is not None:
-                progress(new.t, t_stop)
+                progress(new.t, duration_s)
             growth = MAX_STEP_GROWTH if error is None or error == 0 else 0.9 * (time_tolerance / error) ** (1 / 3)
             h *= min(MAX_STEP_GROWTH, max(0.2, growth))
         stats.factorizations = self.factorizations - factorizations
@@ -484,6 +492,7 @@ class TransientSolver:
             newton_iterations=np.array([s.iterations for s in states]),
             resistance_ohm=drive.resistance_ohm if drive.kind != "current" else 0.0,
             seconds=time.perf_counter() - start,
+            eddy_energy_J=np.array([s.eddy_J for s in states]),
             ideal_step=jump,
             end_current_A=i_end,
             end_potential=A_end,
@@ -517,16 +526,21 @@ class TransientSolver:
         }
         return max((errors[k] / refs[k] for k in refs if refs[k] > 0), default=0.0)
 
-    def _advance(self, drive, states, h, rtol, max_iter, scale) -> _State:
-        """One time step of length ``h`` from the last states: the drive's logic around :meth:`_step`."""
+    def _advance(self, drive, states, h, rtol, max_iter, scale, smooth=None) -> _State:
+        """One time step of length ``h`` from the last states: the drive's logic around :meth:`_step`.
+        ``smooth``: the states on the smooth solution (after an ideal step's jump), for Newton's first guess."""
         last = states[-1]
         h_previous = last.t - states[-2].t if len(states) > 1 else None
         a0, a1, a2 = _bdf_coefficients(h, h_previous)
         A_older = states[-2].A if len(states) > 1 else None
         past = a1 * last.A - (a2 * A_older if A_older is not None else 0.0)  # dA/dt = (a0 A_new - past)/h
         resistance = 0.0 if drive.kind == "current" else drive.resistance_ohm
-        # start Newton from the linear extrapolation of the last two states
-        guess = last.A if A_older is None else last.A + (h / h_previous) * (last.A - A_older)
+        # start Newton from the extrapolation of the last three states (two at first)
+        smooth = states if smooth is None else smooth
+        if len(smooth) >= 3:
+            guess = _extrapolate(smooth, last.t + h)[0]
+        else:
+            guess = last.A if len(smooth) < 2 else last.A + (h / h_previous) * (last.A - smooth[-2].A)
         limited = last.limited if drive.kind == "regulator" else 0
         forcing = drive.kind == "voltage" or (drive.kind == "regulator" and limited)
         iters = 0
@@ -551,7 +565,16 @@ class TransientSolver:
         elif forcing:
             v_new = volts
         A_dot = (a0 * A_new - past)[self.free] / h
-        return _State(last.t + h, A_new, i_new, v_new, self.eddy_loss(A_dot), limited, iters)
+        # the eddy energy of the step: ∫ P dt with the scheme's own interpolant of A (quadratic for BDF2, linear
+        # for backward Euler), whose derivative is linear in t: from Ȧ at the step's start to Ȧ_n = A_dot
+        if A_older is None:
+            eddy = h * self.eddy_loss(A_dot)
+        else:
+            h1 = h_previous
+            start = (-h / (h1 * (h1 + h))) * A_older + ((h - h1) / (h1 * h)) * last.A + (h1 / ((h1 + h) * h)) * A_new
+            a, Ma, Mb = start[self.free], self.mass @ start[self.free], self.mass @ A_dot
+            eddy = 2 * np.pi * h / 3 * float(a @ Ma + a @ Mb + A_dot @ Mb)
+        return _State(last.t + h, A_new, i_new, v_new, self.eddy_loss(A_dot), limited, iters, eddy)
 
     def _step(self, A, i, h, a0, past, resistance, voltage, rtol, max_iter, scale):
         """One implicit step by Newton with a line search: returns (A, i, iterations). With ``voltage`` None
@@ -590,9 +613,12 @@ class TransientSolver:
                 self._factor.factorize(solver._tangent_values(A) + (a0 / h) * self.mass_values)
                 self._factor_stale = False
                 self.factorizations += 1
+                self._unit_response = None  # K⁻¹ g of this factorisation, when the circuit needs it
             x = self._factor.solve(-F[free])
             if voltage is not None:  # rank-one term c g gᵀ of the eliminated current (Sherman–Morrison)
-                y = self._factor.solve(g_free)
+                if self._unit_response is None:
+                    self._unit_response = self._factor.solve(g_free)
+                y = self._unit_response
                 c = 2 * np.pi * a0 / (h * resistance)
                 x -= (c * float(g_free @ x) / (1 + c * float(g_free @ y))) * y
             step = np.zeros_like(A)
