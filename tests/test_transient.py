@@ -7,7 +7,7 @@ import skfem
 from scipy.optimize import brentq
 from scipy.special import jn_zeros
 
-from mrdesign.errors import InputError
+from mrdesign.errors import InputError, NewtonDivergenceError
 from mrdesign.magnetics.piston import PistonModel
 from mrdesign.magnetics.solver import Solver
 from mrdesign.magnetics.transient import Drive, TransientSolver, rise_time, step_response, time_grid
@@ -278,3 +278,53 @@ def test_a_steel_from_a_file_needs_its_conductivity(tmp_path, default_geometry):
     (tmp_path / "c.toml").write_text(text + "\n[conductivity]\ncore = -1\n")
     with pytest.raises(InputError, match="conductivity.core"):
         load_piston(tmp_path / "c.toml")
+
+
+@pytest.mark.parametrize(
+    "variant, current",
+    [("default", 1.0), ("bridge", 0.25), ("bridge", 2.0)],
+)
+def test_an_ideal_current_step_converges_and_settles_to_the_static_field(default_geometry, variant, current):
+    # Plain Newton oscillated on these steps and gave up at the second one (residuals 1e2 ... 1e4): an ideal
+    # step puts the whole current into the coil at once, and the first tangents of saturating steel overshoot.
+    geometry = default_geometry
+    if variant == "bridge":
+        geometry = geometry.replace(gap=0.001, bridge_thickness=0.0005, name="rd1005-like_bridge-0.5mm")
+    model = PistonModel(geometry, order=2, mesh_scale=3.0)
+    drive = Drive("current", current_A=current)
+    fixed = step_response(model, drive, 0.1, steps=10)  # the grid on which it failed
+    assert fixed.history.statistics.settled is not None
+    response = step_response(model, drive, 0.05)
+    summary = response.summary()
+    assert summary["settled"] and summary["window_s"] >= 0.05
+    # settled: the last field is the magnetostatic one of the same current, from the magnetostatic solver
+    static = model.solve(current, error_estimate=False)
+    for k, pole in enumerate(static.poles):
+        assert response.pole_mean_B_T[-1, k] == pytest.approx(pole.mean_B_T, rel=2e-3)
+        assert response.end_pole_mean_B_T[k] == pytest.approx(pole.mean_B_T, rel=1e-6)
+    assert response.end_flux_linkage_Wb == pytest.approx(static.flux_linkage_Wb, rel=1e-6)
+    balance = summary["energy_balance_J"]
+    assert balance["eddy_J"] > 0 and abs(balance["relative_residual"]) < 1e-3
+
+
+def test_steps_whose_newton_fails_are_retried_shorter_and_reported(coarse_model):
+    transient = TransientSolver(coarse_model.solver, coarse_model.turns_density, element_conductivity_of(coarse_model))
+    drive = Drive("current", current_A=1.0)
+    reference = transient.run(drive, duration_s=0.005, max_duration_s=0.005, time_tolerance=1e-3)
+    # two Newton steps allowed: the long steps fail, and are quartered until they converge
+    tight = transient.run(drive, duration_s=0.005, max_duration_s=0.005, time_tolerance=1e-3, max_iter=2)
+    assert tight.statistics.rejected_newton > 0 and reference.statistics.rejected_newton == 0
+    assert tight.flux_linkage_Wb[-1] == pytest.approx(reference.flux_linkage_Wb[-1], rel=2e-3)
+    # none allowed: the step shrinks to nothing and the run fails with its residual history
+    with pytest.raises(NewtonDivergenceError, match="fell below") as err:
+        transient.run(drive, duration_s=0.005, max_iter=0)
+    assert len(err.value.history) >= 1 and err.value.history[0] > 1e-6
+    # on a given grid, a step that does not converge fails at once
+    with pytest.raises(NewtonDivergenceError, match="did not converge in 1 Newton steps"):
+        transient.run(drive, time_grid(0.005, 10), max_iter=1)
+
+
+def element_conductivity_of(model):
+    from mrdesign.magnetics.transient import element_conductivity
+
+    return element_conductivity(model)
