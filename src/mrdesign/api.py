@@ -164,7 +164,7 @@ def step_response(
     current_A: float | None = None,
     drive: str = "regulator",
     duration_s: float = 0.1,
-    steps: int = 60,
+    steps: int | None = None,
     conductivity=None,
     supply_voltage_V: float | None = None,
 ):
@@ -181,9 +181,10 @@ def step_response(
     drive : {"regulator", "voltage", "current"}
         A current regulator limited by its supply, a voltage step of I·R, or an ideal current source.
     duration_s : float
-        Time simulated [s].
-    steps : int
-        Time steps (growing geometrically).
+        Time simulated at least [s]; adaptive steps go on (up to 20×) until the response has settled.
+    steps : int, optional
+        Fixed time steps growing geometrically, ending at ``duration_s`` (default: adaptive steps with error
+        control).
     conductivity : dict, optional
         Conductivity overrides by material key or region [S/m].
     supply_voltage_V : float, optional
@@ -192,8 +193,8 @@ def step_response(
     Returns
     -------
     StepResponse
-        Time histories of current [A], flux linkage [Wb], pole fields [T] and τy [Pa]; rise times [s] and the
-        energy balance [J] (``summary()``).
+        Time histories of current [A], flux linkage [Wb], pole fields [T] and τy [Pa]; rise times against the
+        static end state [s], how settled the window was and the energy balance [J] (``summary()``).
     """
     from .magnetics.transient import Drive
     from .magnetics.transient import step_response as _step

@@ -41,7 +41,8 @@ class ForceStep:
     eta_per_s : float
         Fitted corner frequency η of the first-order command filter [1/s].
     eta_residual : float
-        RMS misfit of that filter on the normalised force rise [-].
+        RMS misfit of that filter on the normalised force rise [-] (both on 401 uniform samples over the
+        requested duration).
     rise_times_s : dict
         ``force_t63_s``, ``force_t90_s``, ``current_t63_s``, ``current_t90_s`` (against the static end
         state) and the filter's own ``filter_t63_s`` = 1/η [s].
@@ -136,7 +137,10 @@ def force_step(
     force = damper.annulus_area_m2 * damper.pressure_drop_at(flow, segments)
     force, end_force = force[:-1] - force[0], force[-1] - force[0]
     t = response.history.t_s
-    eta, misfit = fit_command_filter(t, force, end_force)
+    # the filter is fitted on a uniform grid over the rating window: least squares on the adaptive steps
+    # (dense where the field changes fast, sparse once settled) would weight the early rise more
+    uniform = np.linspace(0.0, duration_s, 401)
+    eta, misfit = fit_command_filter(uniform, np.interp(uniform, t, force), end_force)
     current = response.history.current_A
     rises = {
         "force_t63_s": rise_time(t, force, 0.63, end_force),
