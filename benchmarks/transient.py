@@ -1,49 +1,68 @@
-"""Transient magnetics on the shipped default piston: the time of a 50 ms regulator step at the default
-accuracy (P2, default mesh), and the convergence of the rise times in the time step and the mesh.
+"""Transient magnetics on the shipped default piston: the time of a 50 ms step at the default accuracy (P2,
+default mesh), adaptive and on fixed grids, the convergence of the rise times in the time step and the mesh,
+and the energy balance of each run.
 
-    python benchmarks/transient.py
+    python benchmarks/transient.py [--fixed-only] [--drive regulator|current|voltage]
 
-Prints one line per run: steps, mesh scale, wall time, Newton iterations, factorisations and the 63 % /
-90 % times of the coil current and of pole 1's mean |B|.
+Prints one line per run: steps (rejected), window, wall and CPU time, Newton iterations, the 63 % / 90 % times
+of the coil current and of pole 1's mean |B| (against the static end state where the code measures so, else
+against the window's end), and the energy balance's relative residual. ``--fixed-only`` runs only the fixed
+grids, through calls that earlier versions have too (to measure "before" in the same session).
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 
 from mrdesign.magnetics.geometry import load_piston
 from mrdesign.magnetics.piston import PistonModel
-from mrdesign.magnetics.transient import Drive, TransientSolver, element_conductivity, step_response
+from mrdesign.magnetics.transient import Drive, step_response
 
 
-def run(model, geometry, steps, duration=0.05):
-    drive = Drive("regulator", current_A=1.0, supply_voltage_V=12.0, resistance_ohm=geometry.coil_resistance)
-    start = time.perf_counter()
-    response = step_response(model, drive, duration, steps=steps)
-    seconds = time.perf_counter() - start
-    rt = response.rise_times()
-    return seconds, int(response.history.newton_iterations.sum()), rt
-
-
-def main():
-    geometry = load_piston("rd1005-like")
+def run(model, drive, duration=0.05, **kwargs):
+    wall, cpu = time.perf_counter(), time.process_time()
+    response = step_response(model, drive, duration, **kwargs)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    summary = response.summary()
+    rt = summary["rise_times_s"]
+    rejected = summary.get("rejected_steps", {"error": 0, "newton": 0})
+    residual = summary["energy_balance_J"].get("relative_residual", float("nan"))
     print(
-        f"{'steps':>5} {'mesh':>5} {'wall [s]':>8} {'Newton':>6}  {'i t63':>7} {'i t90':>7} {'B t63':>7} {'B t90':>7}  [ms]"
+        f"{kwargs.get('steps') or 'adapt':>5} {summary['steps']:5d} {rejected['error'] + rejected['newton']:4d} "
+        f"{1e3 * response.history.t_s[-1]:7.1f} {wall:8.2f} {cpu:8.2f} {summary['newton_iterations']:6d}  "
+        f"{1e3 * rt['current_t63_s']:7.3f} {1e3 * rt['current_t90_s']:7.3f} {1e3 * rt['pole1_mean_B_t63_s']:7.3f} "
+        f"{1e3 * rt['pole1_mean_B_t90_s']:7.3f}  {residual:+.1e}",
+        flush=True,
+    )
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fixed-only", action="store_true", help="only the fixed grids (any version)")
+    parser.add_argument("--drive", default="regulator", choices=("regulator", "current", "voltage"))
+    args = parser.parse_args(argv)
+    geometry = load_piston("rd1005-like")
+    R = geometry.coil_resistance
+    drive = Drive(args.drive, current_A=1.0, voltage_V=R, supply_voltage_V=12.0, resistance_ohm=R)
+    print(f"{args.drive} step 0 -> 1 A (12 V supply), 50 ms asked")
+    print(
+        f"{'grid':>5} {'steps':>5} {'rej':>4} {'T [ms]':>7} {'wall [s]':>8} {'CPU [s]':>8} {'Newton':>6}  "
+        f"{'i t63':>7} {'i t90':>7} {'B t63':>7} {'B t90':>7}  [ms]  balance"
     )
     for scale in (1.0, 0.7):
         start = time.perf_counter()
         model = PistonModel(geometry, mesh_scale=scale)
         print(f"# mesh scale {scale}: {model.solver.n_dofs} P2 unknowns, set-up {time.perf_counter() - start:.2f} s")
-        for steps in (30, 60, 120, 240) if scale == 1.0 else (60,):
-            seconds, iterations, rt = run(model, geometry, steps)
-            print(
-                f"{steps:5d} {scale:5.2f} {seconds:8.2f} {iterations:6d}  {1e3 * rt['current_t63_s']:7.3f} "
-                f"{1e3 * rt['current_t90_s']:7.3f} {1e3 * rt['pole1_mean_B_t63_s']:7.3f} "
-                f"{1e3 * rt['pole1_mean_B_t90_s']:7.3f}"
-            )
-    model = PistonModel(geometry)
-    solver = TransientSolver(model.solver, model.turns_density, element_conductivity(model))
-    print(f"# conducting mass matrix: {solver.mass_values.size} pattern entries")
+        grids = (30, 60, 120, 240) if scale == 1.0 else (60,)
+        for steps in grids:
+            run(model, drive, steps=steps)
+        if args.fixed_only:
+            continue
+        run(model, drive, extend=False)  # adaptive, the 50 ms window only
+        if scale == 1.0:
+            run(model, drive)  # adaptive, extended until settled
+            run(model, drive, time_tolerance=1e-6)  # a tight reference
 
 
 if __name__ == "__main__":
