@@ -298,3 +298,27 @@ def test_outer_boundary_is_far_enough(default_geometry):
     near, far = (PistonModel(default_geometry.replace(far_factor=f)).solve(1.0) for f in (5.0, 20.0))
     assert near.poles[0].flux_Br_T == pytest.approx(far.poles[0].flux_Br_T, rel=2e-4)  # measured 6e-5
     assert near.flux_linkage_Wb == pytest.approx(far.flux_linkage_Wb, rel=2e-4)
+
+
+def test_flux_linkage_error_estimate_bounds_its_true_error():
+    # the flux linkage had no error estimate (and is 0.03-0.16 % low at P2 on the default mesh rule): it gets the
+    # pole field's, ERROR_SAFETY_FACTOR x its change one order up on the same mesh. Reference: P3 on a mesh
+    # refined 2x. Measured at 0.25 / 1 A: true error -3.0e-3 / -2.4e-3 (against P3 refined 4x: -3.4e-3 /
+    # -2.6e-3, the reference itself -4e-4 / -1.7e-4 off), estimates 5.4e-3 / 4.5e-3. On the 1 mm-gap test
+    # piston at the default mesh, against P3 at 0.35x (a run, not a test): true error -1.6e-3 / -9.3e-4 /
+    # -2.6e-4 at 0.25 / 1 / 2 A, estimates 2.6e-3 / 1.9e-3 / 4.9e-4.
+    from pathlib import Path
+
+    from mrdesign.magnetics.geometry import PistonGeometry
+
+    g = PistonGeometry.from_toml(Path(__file__).parent / "data" / "rd1005-1mm-gap.toml")
+    coarse = PistonModel(g, order=2, mesh_scale=2.0)
+    reference = PistonModel(g, order=3, mesh_scale=1.0)
+    for current in (0.25, 1.0):
+        result = coarse.solve(current, error_estimate=True)
+        exact = reference.solve(current).flux_linkage_Wb
+        true = abs(result.flux_linkage_Wb - exact)
+        estimate = result.flux_linkage_error_Wb
+        assert true <= estimate <= 10 * true, (current, true / exact, estimate / exact)
+        summary = result.summary()
+        assert summary["inductance_secant_error_estimate_H"] == pytest.approx(estimate / current)

@@ -335,7 +335,13 @@ def format_solve(s: dict) -> str:
             if s["core_neck_B_T"] is not None
             else []
         ),
-        f"flux linkage    {s['flux_linkage_Wb']:.4g} Wb;  L secant {1e3 * s['inductance_secant_H']:.1f} mH, "
+        f"flux linkage    {s['flux_linkage_Wb']:.4g} Wb"
+        + (
+            f" (est. error {100 * s['flux_linkage_error_estimate_Wb'] / abs(s['flux_linkage_Wb']):.3f} %)"
+            if s["flux_linkage_error_estimate_Wb"] is not None and s["flux_linkage_Wb"]
+            else ""
+        )
+        + f";  L secant {1e3 * s['inductance_secant_H']:.1f} mH, "
         f"incremental {1e3 * s['inductance_incremental_H']:.1f} mH;  energy {1e3 * s['energy_J']:.2f} mJ",
         f"coil            R = {g['coil_resistance_ohm']:.2f} ohm, L/R = {1e3 * s['coil_time_constant_s']:.1f} ms",
         f"Newton          {s['newton']['iterations']} iterations, final relative residual {s['newton']['residuals'][-1]:.1e}",

@@ -17,6 +17,8 @@ def fem_summary(result, geometry) -> dict:
     """The JSON document of one solve: geometry, coil electrics and field results."""
     summary = {"geometry": geometry.summary(), **result.summary()}
     summary["coil_time_constant_s"] = result.inductance_secant_H / geometry.coil_resistance
+    error = summary["inductance_secant_error_estimate_H"]
+    summary["coil_time_constant_error_estimate_s"] = None if error is None else error / geometry.coil_resistance
     summary["regions"] = list(result.region_names)
     return summary
 

@@ -106,6 +106,10 @@ class PistonFieldResult:
         |B| that counts as saturated [T]; :attr:`saturated` compares the steel peak with it.
     flux_linkage_Wb, inductance_secant_H, inductance_incremental_H, energy_J : float
         Flux linkage of the coil [Wb], secant and incremental inductance [H], stored magnetic energy [J].
+    flux_linkage_error_Wb : float or None
+        Estimated discretisation error of ``flux_linkage_Wb`` (:data:`ERROR_SAFETY_FACTOR` × its change one
+        order up) [Wb], None without an estimate; the secant inductance's is it / |I| [H] and the coil time
+        constant's that / R [s].
     core_flux_Wb, housing_flux_Wb, core_neck_B_T, housing_B_T : float or None
         Axial fluxes [Wb] and mean flux densities [T] of the core neck and cylinder wall (parametric pistons).
     newton : NewtonReport
@@ -144,6 +148,7 @@ class PistonFieldResult:
     seconds_mesh: float
     seconds_post: float
     seconds_error_estimate: float = 0.0
+    flux_linkage_error_Wb: float | None = None
     region_names: list = field(default_factory=list)
     solution: FieldSolution = field(repr=False, default=None)
     dA_dI: np.ndarray = field(repr=False, default=None)
@@ -201,7 +206,13 @@ class PistonFieldResult:
             "saturation_threshold_T": self.saturation_threshold_T,
             "saturated": self.saturated,
             "flux_linkage_Wb": self.flux_linkage_Wb,
+            "flux_linkage_error_estimate_Wb": self.flux_linkage_error_Wb,
             "inductance_secant_H": self.inductance_secant_H,
+            "inductance_secant_error_estimate_H": (
+                self.flux_linkage_error_Wb / abs(self.current_A)
+                if self.flux_linkage_error_Wb is not None and self.current_A != 0
+                else None
+            ),
             "inductance_incremental_H": self.inductance_incremental_H,
             "energy_J": self.energy_J,
             "core_flux_Wb": self.core_flux_Wb,
@@ -358,7 +369,7 @@ class PistonModel:
 
     def estimate_error(self, result: PistonFieldResult) -> PistonFieldResult:
         """Fill each pole's ``mean_B_error_T`` with :data:`ERROR_SAFETY_FACTOR` × |mean |B| one order up −
-        mean |B|| [T] (in place).
+        mean |B|| [T], and ``flux_linkage_error_Wb`` likewise from the flux linkage [Wb] (in place).
 
         The higher-order problem is solved on the same mesh, started from the lower-order field (which it
         represents exactly), to a relative residual of 1e-6.
@@ -373,6 +384,8 @@ class PistonModel:
         )
         for pole, b in zip(result.poles, self.pole_mean_b(fine)):
             pole.mean_B_error_T = ERROR_SAFETY_FACTOR * abs(b - pole.mean_B_T)
+        fine_psi = 2 * np.pi * float(self._higher.load_vector(self.turns_density) @ fine.A)
+        result.flux_linkage_error_Wb = ERROR_SAFETY_FACTOR * abs(fine_psi - result.flux_linkage_Wb)
         result.seconds_error_estimate = time.perf_counter() - start
         return result
 
