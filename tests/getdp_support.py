@@ -107,6 +107,17 @@ class BHTable:
         return np.r_[0.0, bb**2], np.r_[nu[0], nu]
 
 
+@dataclass(frozen=True)
+class Transient:
+    """A magnetodynamic run: conductivity per region [S/m], backward Euler from ``first_step_s`` [s] with steps
+    growing by ``growth`` [-] up to ``duration_s`` [s]."""
+
+    conductivity: dict
+    duration_s: float
+    first_step_s: float
+    growth: float = 1.0
+
+
 def table_from_curve(curve, name="resampled", n=400):
     """A dense :class:`BHTable` sampled from an object with ``h_of_b`` and ``b_max`` (e.g. mrdesign's
     :class:`~mrdesign.materials.bh.BHCurve`): GetDP then interpolates (almost) the same curve, which isolates
@@ -264,6 +275,7 @@ def problem_text(
     quadrature_points=6,
     interpolation="Akima",
     out_prefix="out",
+    transient=None,
 ):
     """The text of a GetDP problem (see the module docstring for the formulation).
 
@@ -288,6 +300,11 @@ def problem_text(
         Gauss points per triangle.
     interpolation : str
         'Akima' or 'Linear': GetDP's interpolation of ν(b²).
+    transient : Transient, optional
+        Magnetodynamics instead: σ ∂A/∂t added in the conducting regions, the sources switched on at t = 0
+        from A = 0 (an ideal current step), backward Euler (``TimeLoopTheta`` with θ = 1) on steps growing
+        geometrically, Newton as above in each; the integrals and the eddy loss ∫ σ (∂A/∂t)² r dr dz printed
+        at every step.
     """
     if order not in (1, 2):
         raise ValueError("order must be 1 or 2")
@@ -321,6 +338,9 @@ def problem_text(
         lines.append(f"  DomainS = Region[{{{', '.join('R_' + n for n in sources)}}}];")
     if integrals:
         lines.append(f"  DomainP = Region[{{{', '.join('R_' + n for n in integrals)}}}];")
+    conducting = {n: v for n, v in (transient.conductivity.items() if transient else ()) if v > 0}
+    if conducting:
+        lines.append(f"  DomainC = Region[{{{', '.join('R_' + n for n in conducting)}}}];")
     lines.append(f"  Fixed = Region[{{{', '.join('B_' + n for n in DIRICHLET_GROUPS)}}}];")
     lines.append("}")
     lines.append("")
@@ -343,6 +363,8 @@ def problem_text(
         lines.append(f"  nu[R_{name}] = {_fmt(1.0 / (materials[name].mu_r * MU0))};")
     for name, j in sources.items():
         lines.append(f"  js[R_{name}] = Vector[0, 0, {_fmt(j)}];")
+    for name, value in conducting.items():
+        lines.append(f"  sigma[R_{name}] = {_fmt(value)};")
     lines.append("}")
     lines.append("")
 
@@ -398,9 +420,11 @@ def problem_text(
         lines.append(f"      Integral {{ JacNL[ dhdb_nl[{{d a}}] * Dof{{d a}}, {{d a}} ]; In DomainNL; {q} }}")
     if sources:
         lines.append(f"      Integral {{ [ -js[], {{a}} ]; In DomainS; {q} }}")
+    if conducting:
+        lines.append(f"      Integral {{ DtDof [ sigma[] * Dof{{a}}, {{a}} ]; In DomainC; {q} }}")
     lines += ["    }", "  }", "}", ""]
 
-    # Resolution: one linear solve, or Newton on the relative residual.
+    # Resolution: one linear solve, or Newton on the relative residual (in each time step of a transient).
     lines += [
         "Resolution {",
         "  { Name Solve;",
@@ -409,23 +433,35 @@ def problem_text(
         "      InitSolution[S];",
         "      Evaluate[$t0 = GetWallClockTime[]];",
     ]
+    indent = "      "
+    if transient:
+        lines += [
+            f"      TimeLoopTheta[0, {_fmt(transient.duration_s)} * (1 + 1e-9), {_fmt(transient.first_step_s)}, 1] {{",
+        ]
+        indent = "        "
     if nonlinear:
         lines += [
-            "      GenerateJac[S];",
-            "      GetNormRightHandSide[S, $f];",
-            "      GetNormResidual[S, $r];",
-            "      Evaluate[$res = $r / $f, $it = 0];",
-            '      Print[{$it, $res}, Format "MRD-NEWTON %g %.12e"];',
-            f"      While[$res > {_fmt(rtol)} && $it < {int(max_iter)}] {{",
-            "        SolveJac[S];",
-            "        GenerateJac[S];",
-            "        GetNormResidual[S, $r];",
-            "        Evaluate[$res = $r / $f, $it = $it + 1];",
-            '        Print[{$it, $res}, Format "MRD-NEWTON %g %.12e"];',
-            "      }",
+            indent + "GenerateJac[S];",
+            indent + "GetNormRightHandSide[S, $f];",
+            indent + "GetNormResidual[S, $r];",
+            indent + "Evaluate[$res = $r / $f, $it = 0];",
+            indent + 'Print[{$it, $res}, Format "MRD-NEWTON %g %.12e"];',
+            indent + f"While[$res > {_fmt(rtol)} && $it < {int(max_iter)}] {{",
+            indent + "  SolveJac[S];",
+            indent + "  GenerateJac[S];",
+            indent + "  GetNormResidual[S, $r];",
+            indent + "  Evaluate[$res = $r / $f, $it = $it + 1];",
+            indent + '  Print[{$it, $res}, Format "MRD-NEWTON %g %.12e"];',
+            indent + "}",
         ]
     else:
-        lines += ["      Generate[S];", "      Solve[S];"]
+        lines += [indent + "Generate[S];", indent + "Solve[S];"]
+    if transient:
+        lines += [
+            "        SaveSolution[S];",
+            f"        SetDTime[$DTime * {_fmt(transient.growth)}];",
+            "      }",
+        ]
     lines += [
         "      Evaluate[$t1 = GetWallClockTime[]];",
         '      Print[{$t1 - $t0}, Format "MRD-SECONDS %.6f"];',
@@ -445,6 +481,10 @@ def problem_text(
             f"      {{ Name int_b; Value {{ Integral {{ [ Norm[{{d a}}] ]; In DomainP; {q} }} }} }}",
             f"      {{ Name int_1; Value {{ Integral {{ [ 1 ]; In DomainP; {q} }} }} }}",
         ]
+    if conducting:
+        lines.append(
+            f"      {{ Name eddy; Value {{ Integral {{ [ sigma[] * SquNorm[Dt[{{a}}]] ]; In DomainC; {q} }} }} }}"
+        )
     if not nonlinear:
         lines.append(
             f"      {{ Name energy; Value {{ Integral {{ [ 0.5 * nu[] * SquNorm[{{d a}}] ]; In Domain; {q} }} }} }}"
@@ -470,6 +510,8 @@ def problem_text(
                 f"      Print[ {quantity}[R_{name}], OnGlobal, Format Table, "
                 f'File "{out_prefix}_{quantity}_{name}.txt" ];'
             )
+    if conducting:
+        lines.append(f'      Print[ eddy[DomainC], OnGlobal, Format Table, File "{out_prefix}_eddy.txt" ];')
     if not nonlinear:
         lines.append(f'      Print[ energy[Domain], OnGlobal, Format Table, File "{out_prefix}_energy.txt" ];')
     lines += ["    }", "  }", "}", ""]
@@ -536,6 +578,7 @@ def solve(
     timeout=300,
     workdir=None,
     keep=False,
+    transient=None,
 ):
     """Write the problem for ``msh_path``, run getdp on it and read the results back.
 
@@ -564,6 +607,7 @@ def solve(
         max_iter=max_iter,
         quadrature_points=quadrature_points,
         interpolation=interpolation,
+        transient=transient,
     )
     own = workdir is None
     work = Path(tempfile.mkdtemp(prefix="getdp_")) if own else Path(workdir)
@@ -739,3 +783,93 @@ def mrdesign_linear(geometry, mesh, order=1, current=1.0, mu=LINEAR_MU):
     A = sol.potential_at(probe_points(geometry).T)
     lam = 2 * np.pi * float(solver.load_vector(coil) @ sol.A)
     return sol, pole_flux_br(geometry, A), lam, float(solver.energy(sol.A))
+
+
+# --- magnetodynamics: an ideal current step --------------------------------------------------------------------
+def _read_table(path):
+    """(times [s], values) of a GetDP ``Format Table`` file with one global value per time step."""
+    rows = np.array([line.split() for line in Path(path).read_text().splitlines() if line.strip()], dtype=float)
+    return rows[:, 0], rows[:, -1]
+
+
+def piston_conductivity(geometry):
+    """{region: σ [S/m]} of a piston as mrdesign's shipped materials give it (coils non-conducting): the input
+    both codes share, read from ``mrdesign.materials.conductivity`` and the design's ``[conductivity]``."""
+    from mrdesign.materials import conductivity
+
+    coils = {c.group for c in geometry.coils()}
+    own = getattr(geometry, "conductivity", {})
+    out = {}
+    for region, spec in geometry.region_materials().items():
+        value = 0.0 if region in coils else own.get(region, conductivity(spec))
+        out[region] = float(value or 0.0)
+    return out
+
+
+@dataclass
+class PistonStepGetDP:
+    """GetDP's response of a piston to an ideal current step, formed as mrdesign forms it.
+
+    Attributes
+    ----------
+    t_s : ndarray
+        Times, 0 first [s].
+    mean_B_T : ndarray, shape (n_t, n_poles)
+        Volume-mean |B| over each pole gap [T].
+    flux_linkage_Wb : ndarray
+        λ(t) [Wb].
+    eddy_loss_W : ndarray
+        2π ∫ σ (∂A/∂t)² r dr dz with backward Euler's ∂A/∂t [W].
+    eddy_J : float
+        Σ P_n h_n, the eddy energy of backward Euler's steps [J].
+    newton_iterations : int
+        Newton steps over all time steps.
+    """
+
+    t_s: np.ndarray
+    mean_B_T: np.ndarray
+    flux_linkage_Wb: np.ndarray
+    eddy_loss_W: np.ndarray
+    eddy_J: float
+    newton_iterations: int
+
+
+def run_piston_step(
+    geometry, msh_path, current, duration_s, first_step_s, steps, order=1, case="nonlinear", **kwargs
+) -> PistonStepGetDP:
+    """GetDP's magnetodynamics of a piston after an ideal current step 0 → ``current`` [A] at t = 0: backward
+    Euler on ``steps`` steps growing geometrically from ``first_step_s`` to ``duration_s`` [s]."""
+    q = _growth(duration_s, first_step_s, steps)
+    per_amp = coil_sources(geometry, msh_path)
+    coils, poles = list(per_amp), list(geometry.pole_groups())
+    work = Path(tempfile.mkdtemp(prefix="getdp_step_"))
+    try:
+        res = solve(
+            msh_path,
+            case_materials(geometry, case),
+            {g: j * current for g, j in per_amp.items()},
+            probe_points(geometry),
+            integrals=coils + poles,
+            order=order,
+            transient=Transient(piston_conductivity(geometry), duration_s, first_step_s, q),
+            workdir=work,
+            **kwargs,
+        )
+        t, _ = _read_table(work / "out_eddy.txt")
+        mean_b = np.column_stack(
+            [_read_table(work / f"out_int_b_{p}.txt")[1] / _read_table(work / f"out_int_1_{p}.txt")[1] for p in poles]
+        )
+        lam = 2 * np.pi * sum(per_amp[c] * _read_table(work / f"out_int_a_{c}.txt")[1] for c in coils)
+        loss = 2 * np.pi * _read_table(work / "out_eddy.txt")[1]
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return PistonStepGetDP(t, mean_b, lam, loss, float(np.sum(loss[1:] * np.diff(t))), res.iterations)
+
+
+def _growth(duration_s, first_step_s, steps):
+    """Ratio q of ``steps`` geometric steps from ``first_step_s`` summing to ``duration_s`` (bisection)."""
+    lo, hi = 1.0 + 1e-12, 2.0
+    for _ in range(200):
+        q = 0.5 * (lo + hi)
+        lo, hi = (lo, q) if first_step_s * (q**steps - 1) / (q - 1) > duration_s else (q, hi)
+    return q

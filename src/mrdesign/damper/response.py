@@ -81,7 +81,8 @@ def fit_command_filter(t_s, force_N, final_N=None) -> tuple[float, float]:
     t = np.asarray(t_s, dtype=float)
     final = force_N[-1] if final_N is None else final_N
     y = (np.asarray(force_N, dtype=float) - force_N[0]) / (final - force_N[0])
-    guess = 1.0 / max(rise_time(t, y, 0.63), t[1])
+    t63 = rise_time(t, y, 0.63, final=1.0)
+    guess = 1.0 / max(t63 if np.isfinite(t63) else t[-1], t[1])
 
     def residual(log_eta):
         return -np.expm1(-np.exp(log_eta[0]) * t) - y

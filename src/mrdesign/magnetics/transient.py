@@ -258,7 +258,7 @@ def _error_constants(h, h1, h2, a0, a1, a2):
 
 
 def _extrapolate(states, t):
-    """Quadratic extrapolation of (A, i, ψ-carrier) through the last three states to time ``t``."""
+    """Quadratic extrapolation of (A, i) through the last three states to time ``t``."""
     (t0, s0), (t1, s1), (t2, s2) = [(s.t, s) for s in states[-3:]]
     l0 = (t - t1) * (t - t2) / ((t0 - t1) * (t0 - t2))
     l1 = (t - t0) * (t - t2) / ((t1 - t0) * (t1 - t2))
@@ -355,7 +355,8 @@ class TransientSolver:
         ``duration_s`` itself to stop there); either way the history says whether it settled.
 
         Each step is converged to a relative residual ``rtol`` (1e-6 changes the rise times by 1e-8
-        against 1e-8, at a quarter fewer Newton iterations).
+        against 1e-8, at a quarter fewer Newton iterations). ``progress`` is called after each step as
+        ``progress(step, steps)`` on a grid, ``progress(t, duration_s)`` with adaptive steps.
 
         Raises
         ------
@@ -432,7 +433,7 @@ class TransientSolver:
         t_max = max_duration_s if max_duration_s is not None else 20 * duration_s
         h = first_step_s if first_step_s is not None else duration_s * 1e-5
         jump = drive.kind == "current" and drive.current_A != i0
-        n = 0
+        n, last_residuals = 0, []
         while True:
             if not adaptive:
                 n += 1
@@ -458,12 +459,12 @@ class TransientSolver:
                     f"adaptive time step fell below {1e-12 * duration_s:.3g} s at t = {t_now:.6g} s "
                     f"({stats.rejected_newton} steps rejected by Newton, {stats.rejected_error} by the error "
                     "control)",
-                    getattr(self, "_last_residuals", []),
+                    last_residuals,
                 )
             try:
                 new = self._advance(drive, states, h, rtol, max_iter, scale, states[1:] if jump else states)
             except NewtonDivergenceError as exc:
-                self._last_residuals = exc.history
+                last_residuals = exc.history
                 stats.rejected_newton += 1
                 h *= 0.25
                 continue
