@@ -8,14 +8,20 @@ semi-discrete system is
     M dA/dt + R(A) = i g                       (field; R the magnetostatic residual without load)
     V = R_c i + dψ/dt,   ψ = 2π gᵀA            (coil circuit: voltage drive through the resistance R_c)
 
-Time stepping: variable-step BDF2 (backward Euler for the first step), each step solved by Newton on
-(A, i) with the tangent of the magnetostatic solver plus M a0/h, the circuit row eliminated by a Schur
-complement (two solves with one factorisation). Drives: a prescribed current, a voltage step, or a
-current regulator with a supply limit (it holds the commanded current when the supply allows, else
-forces ±V_s), as :class:`mrdesign.damper.electrics.CurrentDriver` models it.
+Time stepping: variable-step BDF2 (backward Euler for the first step), on a given grid or with adaptive
+steps under local error control (Milne's device against a quadratic extrapolation), steps rejected by the
+error control or by Newton retried shorter and counted. Each step minimises a convex energy by Newton with
+the magnetostatic line search, the tangent that of the magnetostatic solver plus M a0/h; for a voltage
+drive the current is eliminated through the circuit equation (a rank-one term, two solves with one
+factorisation). Drives: a prescribed current, a voltage step, or a current regulator with a supply limit
+(it holds the commanded current when the supply allows, else forces ±V_s), as
+:class:`mrdesign.damper.electrics.CurrentDriver` models it. An adaptive run goes on until the response has
+settled to its static end state (the magnetostatic field at the current the drive settles to), against
+which rise times are measured.
 
-Eddy-current loss P = 2π ∫ σ (∂A/∂t)² r dr dz; the energy balance ∫ V i dt = ∫ R_c i² dt + ∫ P dt + W(t)
-holds to the time-discretisation error (a test checks it).
+Eddy-current loss P = 2π ∫ σ (∂A/∂t)² r dr dz, integrated exactly over the scheme's own interpolant of A;
+the energy balance ∫ R_c i² dt + ∫ i dψ = ∫ R_c i² dt + ∫ P dt + ΔW holds to the time-discretisation error
+(its residual is reported; tests check it).
 
 The model is pure numerics: a magnetostatic :class:`~mrdesign.magnetics.solver.Solver` and arrays in,
 time histories out.
