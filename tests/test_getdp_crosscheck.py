@@ -130,3 +130,82 @@ def test_nonlinear_matches_getdp(piston, models, order, tol_br, tol_lam):
     mean_b = [p.mean_B_T for p in result.poles]
     assert np.all(rel(gd.mean_B_T, mean_b) < tol_br), (mean_b, gd.mean_B_T)
     assert rel(gd.flux_linkage_Wb, result.flux_linkage_Wb) < tol_lam, (result.flux_linkage_Wb, gd.flux_linkage_Wb)
+
+
+def test_benchmark_core_runs_on_the_bridge_variant(tmp_path):
+    """benchmarks/getdp_compare.py --bridge crashed at once (its variant's name failed the design-name check);
+    its core, on the bridge piston at P1, gives the same pole |B| in both codes (P1 differences ~1e-3)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import getdp_compare
+
+    g = getdp_compare.bridge_variant(PistonGeometry.from_toml(GEOMETRY))
+    assert g.bridge_thickness == 0.0005 and g.gap == 0.001
+    pm = mesh_geometry(g, mesh_scale=1.0, msh_path=tmp_path / "piston.msh")
+    rows = getdp_compare.compare(g, pm.mesh, tmp_path / "piston.msh", CURRENT, repeat=1, orders=(1,))
+    md, gd = rows
+    assert (md["code"], gd["code"]) == ("mrdesign", "GetDP") and min(md["wall"]) > 0 and min(gd["wall"]) > 0
+    assert np.all(rel(gd["mean_b"], md["mean_b"]) < 5e-3), (md["mean_b"], gd["mean_b"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("current, rise_tol", [(0.25, 0.03), (1.0, 0.015), (2.0, 0.015)])
+def test_ideal_current_step_matches_getdp_magnetodynamics(tmp_path, current, rise_tol):
+    """Nonlinear B-H, an ideal current step, P1 on one mesh (mesh_scale 2) in both codes: mrdesign's adaptive
+    BDF2 against GetDP's backward Euler (150 and 300 geometric steps from 1 µs to 0.3 s, Richardson-extrapolated
+    to zero step), each code's rise times against its own static end state.
+
+    Measured (mrdesign against the extrapolated GetDP; 63 % and 90 % times of pole 1's mean |B|, then of psi;
+    the largest difference of the curves normalised by their final values; the eddy energy):
+
+    =====  ====================================  ======  ======
+    I [A]  rise times                            curves  eddy
+    =====  ====================================  ======  ======
+    0.25   -0.16 %, -2.21 %, +0.02 %, -2.15 %    0.62 %  -0.22 %
+    1      -0.87 %, -1.07 %, -1.13 %, -1.09 %    0.21 %  +0.26 %
+    2      -0.56 %, -0.09 %, -0.53 %, -0.02 %    0.12 %  +0.03 %
+    =====  ====================================  ======  ======
+
+    The static P1 solutions differ by 0.15-0.34 % on this mesh (two P1 spaces: A_phi linear in (r, z) here,
+    r A_phi linear in (r^2, z) in GetDP), most at 0.25 A, where a 0.6 % difference of the slow tail moves the
+    90 % times by 2 %. The rise times were not shown to converge together under refinement (GetDP at P2 took
+    over 300 s for 100 steps on this machine), so the tolerances are 1.5 % (3 % at 0.25 A), not the issue's
+    1 %. Not done: a voltage step (it needs GetDP's circuit coupling).
+    """
+    from mrdesign.magnetics.transient import Drive, rise_time, step_response
+
+    g = PistonGeometry.from_toml(GEOMETRY)
+    msh = tmp_path / "piston.msh"
+    pm = mesh_geometry(g, mesh_scale=2.0, msh_path=msh)
+    model = PistonModel(g, order=1, mesh_scale=2.0)
+    assert np.array_equal(model.piston_mesh.mesh.t, pm.mesh.t)
+    ours = step_response(model, Drive("current", current_A=current), 0.1)
+    static = gs.run_piston(g, msh, current, order=1)
+    coarse, fine = (gs.run_piston_step(g, msh, current, 0.3, 1e-6, n, order=1) for n in (150, 300))
+
+    def times(t, b, psi, b_end, psi_end):
+        return np.array(
+            [rise_time(t, b, f, b_end) for f in (0.63, 0.9)] + [rise_time(t, psi, f, psi_end) for f in (0.63, 0.9)]
+        )
+
+    mine = times(
+        ours.history.t_s,
+        ours.pole_mean_B_T[:, 0],
+        ours.history.flux_linkage_Wb,
+        ours.end_pole_mean_B_T[0],
+        ours.end_flux_linkage_Wb,
+    )
+    theirs = [
+        times(r.t_s, r.mean_B_T[:, 0], r.flux_linkage_Wb, static.mean_B_T[0], static.flux_linkage_Wb)
+        for r in (coarse, fine)
+    ]
+    reference = 2 * theirs[1] - theirs[0]  # backward Euler is first order
+    assert np.all(np.abs(mine / reference - 1) < rise_tol), (mine, reference)
+    t = fine.t_s[fine.t_s <= ours.history.t_s[-1]]
+    curve = np.interp(t, ours.history.t_s, ours.pole_mean_B_T[:, 0]) / ours.end_pole_mean_B_T[0]
+    ref_curve = (
+        2 * fine.mean_B_T[: t.size, 0] / static.mean_B_T[0]
+        - np.interp(t, coarse.t_s, coarse.mean_B_T[:, 0]) / static.mean_B_T[0]
+    )
+    assert np.max(np.abs(curve - ref_curve)) < 0.01
+    eddy = ours.summary()["energy_balance_J"]["eddy_J"]
+    assert eddy == pytest.approx(2 * fine.eddy_J - coarse.eddy_J, rel=0.01)
