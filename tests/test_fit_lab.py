@@ -14,13 +14,14 @@ from mrdesign.cli import main
 from mrdesign.damper.boucwen import BoucWenParameters, simulate
 from mrdesign.errors import InputError
 from mrdesign.fit.grid import build_grid
-from mrdesign.fit.identify import FitOptions, identify, jackknife, nrmse
+from mrdesign.fit.identify import FitOptions, identify, jackknife, nrmse, score
 from mrdesign.fit.motion import estimate_motion
 from mrdesign.fit.simulator import simulate_command
 from mrdesign.fit.testdata import read_test_table, records_from_table, validate_table
 
 TRUE = lab.SPENCER_SI
 THESIS = BoucWenParameters.thesis()
+TRUE_PARAMETERS = BoucWenParameters(**TRUE, v_min=0.0, v_max=2.25)  # the generator's set as the package's type
 
 
 def law(p, name, v):
@@ -76,7 +77,7 @@ def test_motion_estimate_of_a_noisy_quantised_sine():
 
 def test_motion_estimate_with_a_fade_in_and_a_non_periodic_motion():
     """Fade-in: the periodic model is used only after it, the local polynomial before (error within 1 % of the
-    peak velocity everywhere). A chirp is not periodic: the local polynomial alone, still accurate."""
+    peak velocity everywhere). A chirp is not periodic: the broadband estimate (unfiltered without noise), accurate."""
     test = lab.LabTest("fade", 2.5, 0.010, 0.0, 3.0)
     t = np.arange(2401) / 2000.0
     x, xd = test.motion(t)
@@ -86,7 +87,7 @@ def test_motion_estimate_with_a_fade_in_and_a_non_periodic_motion():
     phase = 2 * np.pi * (1.0 * t + 2.0 * t**2)  # 1 Hz rising at 4 Hz/s
     chirp, chirp_rate = 0.01 * np.sin(phase), 0.01 * np.cos(phase) * 2 * np.pi * (1.0 + 4.0 * t)
     est = estimate_motion(t, chirp)
-    assert "local polynomial" in est.method and "periodic model" not in est.method
+    assert "broadband" in est.method and "periodic model" not in est.method
     assert np.max(np.abs(est.xdot - chirp_rate)[20:-20]) < 2e-3 * np.abs(chirp_rate).max()
 
 
@@ -146,7 +147,13 @@ def test_noisy_motion_no_longer_biases_the_fit(noisy_table):
         for v in (0.0, 2.25):
             assert law(p_est, name, v) == pytest.approx(law(TRUE, name, v), rel=0.10), (name, v)
     assert est.force["preload_f0_N"] == pytest.approx(TRUE["k1"] * TRUE["x0"], abs=3.0)
-    assert max(est.nrmse.values()) < 0.02
+    # scored with the motion fitted to, the fit is at the noise level; with the recorded (noisy) motion its
+    # printed NRMSE is what the generator's own parameters score there, within 10 %
+    assert max(est.nrmse_fit_motion.values()) < 0.02
+    records = records_from_table(table)
+    floor = {r.name: score(TRUE_PARAMETERS, TRUE["k1"], est.force["constant_N"][r.name], r, 0.1) for r in records}
+    for name, value in est.nrmse.items():
+        assert value <= 1.1 * floor[name], (name, value, floor[name])
     # the intervals hold their estimate (their coverage of the truth is measured on 20 programmes of 12 tests by
     # benchmarks/fit_lab.py; four tests are too few for it)
     truth = {
@@ -173,7 +180,7 @@ def test_command_steps_identify_eta():
     assert result.eta_identified
     assert result.parameters.eta == pytest.approx(TRUE["eta"], rel=0.10)
     assert "eta" not in result.identifiability["fixed"]
-    assert max(result.nrmse.values()) < 0.02
+    assert max(result.nrmse_fit_motion.values()) < 0.02
 
 
 def test_jackknife_step_is_the_exact_leave_one_test_out_solution_of_a_linear_problem():

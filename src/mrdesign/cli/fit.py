@@ -95,6 +95,18 @@ def add_parser(sub):
         "xdot: noisy x/xdot do not bias the fit); as-recorded: the table's x and xdot as they are",
     )
     p.add_argument(
+        "--holdout",
+        type=float,
+        default=0.0,
+        help="--data: the last part of every test kept out of the fit and scored: the held-out NRMSE is printed, "
+        "written and in the report [-], 0..0.9 (default 0: none)",
+    )
+    p.add_argument(
+        "--holdout-tests",
+        default=None,
+        help="--data: tests kept out of the fit entirely and scored, comma-separated test ids",
+    )
+    p.add_argument(
         "--settle",
         type=float,
         default=FitOptions.settle_fraction,
@@ -133,9 +145,15 @@ def add_parser(sub):
 def options_from(args) -> FitOptions:
     """Fit options from the command line; errors name the option."""
     with as_options(
-        {"settle_fraction": "--settle", "current_max_A": "--current-max", "force_offset_N": "--force-offset"}
+        {
+            "settle_fraction": "--settle",
+            "current_max_A": "--current-max",
+            "force_offset_N": "--force-offset",
+            "holdout": "--holdout",
+        }
     ):
         check_fit_options(
+            holdout=args.holdout,
             settle_fraction=args.settle,
             eta=args.eta,
             seed=args.seed,
@@ -213,7 +231,7 @@ def run(args: argparse.Namespace) -> int:
             "separator": table.attrs.get("separator", ","),
         }
     else:
-        for option in ("units", "command_range", "force_offset"):
+        for option in ("units", "command_range", "force_offset", "holdout_tests"):
             if getattr(args, option) is not None:
                 raise InputError("only with --data", source="command line", field="--" + option.replace("_", "-"))
         table, driver, source = virtual_tests(args, say)
@@ -233,6 +251,8 @@ def run(args: argparse.Namespace) -> int:
             progress=say,
             force_offset=args.force_offset,
             motion=args.motion,
+            holdout=args.holdout,
+            holdout_tests=tuple(filter(None, (t.strip() for t in (args.holdout_tests or "").split(",")))),
         )
     files = outputs.final(files)
     for warning in result.warnings:
@@ -247,6 +267,7 @@ def run(args: argparse.Namespace) -> int:
                     "preload_f0_N": metadata["preload_f0_N"],
                     "force_offset_N": metadata["force_offset_N"],
                     "nrmse": result.nrmse,
+                    "nrmse_held_out": result.nrmse_held_out,
                     "intervals_95": metadata["intervals_95"],
                     "warnings": result.warnings,
                     "poorly_identifiable": metadata["poorly_identifiable"],

@@ -99,7 +99,11 @@ def build_grid(records, resolution: float, settle_fraction: float, steps: int | 
         spline = CubicHermiteSpline(r.t, r.x, r.xdot)  # the same motion the Radau simulation sees
         force = np.interp(t, r.t, r.force)
         keep = ((t - r.t[0]) >= settle_fraction * r.duration) & on_stride
-        span = float(np.ptp(r.force[(r.t - r.t[0]) >= settle_fraction * r.duration]))
+        counted = (r.t - r.t[0]) >= settle_fraction * r.duration
+        if r.valid is not None:  # sensor faults: grid points next to a faulty sample do not count
+            keep &= np.interp(t, r.t, r.valid.astype(float)) >= 1.0
+            counted &= r.valid
+        span = float(np.ptp(r.force[counted]))
         if span <= 0:
             raise InputError(f"test {r.name!r}: the force does not vary", field="F_N")
         columns["t"].append(t)

@@ -51,8 +51,9 @@ from scipy.optimize import differential_evolution, least_squares
 from ..damper.boucwen import BoucWenParameters
 from ..damper.electrics import CurrentDriver, linearising_driver
 from ..errors import ConvergenceError, FitConvergenceError, InputError
-from .grid import START_SUBSTEPS, TestGrid, build_grid
+from .grid import MAX_STEPS, MIN_STEPS, START_SUBSTEPS, TestGrid, build_grid
 from .simulator import LAW_ORDER, simulate_command
+from .testdata import recorded
 
 log = logging.getLogger(__name__)
 
@@ -131,8 +132,8 @@ class FitResult:
 
     parameters: BoucWenParameters
     levels: list
-    nrmse: dict  # test -> NRMSE of the final parameters (fast simulator on the check grid, 2x finer than the fit's)
-    nrmse_fast: dict  # test -> NRMSE of the final parameters on the fit's grid
+    nrmse: dict  # test -> NRMSE of the final parameters driven by the recorded motion, against the recorded force
+    nrmse_fast: dict  # test -> NRMSE of the final parameters on the fit's grid (the motion it was fitted to)
     identifiability: dict
     cost_history: list
     seconds: dict = field(default_factory=dict)
@@ -144,6 +145,8 @@ class FitResult:
     curves: dict = field(default_factory=dict)  # test -> (t [s], model force [N]) on the check grid
     force: dict = field(default_factory=dict)  # preload, sensor offset, per-test constants
     eta_identified: bool = False
+    nrmse_fit_motion: dict = field(default_factory=dict)  # test -> NRMSE with the motion fitted to (check grid)
+    nrmse_held_out: dict = field(default_factory=dict)  # held-out part -> NRMSE (recorded motion), see split_holdout
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -710,6 +713,80 @@ def settled(record, settle_fraction):
     return (record.t - record.t[0]) >= settle_fraction * record.duration
 
 
+def score(parameters: BoucWenParameters, k1, constant, record, settle_fraction, t_from=None) -> float:
+    """NRMSE of the model against a test's recorded force, driven by its recorded motion and command.
+
+    The model is the fitted one with the test's own force constant ``constant`` [N] (the preload and the sensor
+    offset) and accumulator stiffness ``k1`` [N/m], simulated by the fast integrator over the whole test on a
+    grid of twice the fit's finest resolution; the error counts after the settling part, or from ``t_from`` [s]
+    (a held-out part: the model's state there comes from the motion and command before it, not the force).
+    """
+    r = recorded(record)
+    half_stroke, peak = 0.5 * float(np.ptp(r.x)), float(np.max(np.abs(r.xdot)))
+    steps = int(np.clip(2 * FitOptions.fine_resolution * r.duration * peak / half_stroke, MIN_STEPS, 2 * MAX_STEPS))
+    grid = build_grid([r], 0.0, 0.0, steps=steps)
+    laws = np.array([[getattr(parameters, name) for name in LAW_ORDER]])
+    ydot, u = simulate_command(laws, parameters.A, parameters.n, grid.x, grid.xdot, grid.command, grid.h)
+    force = (laws[0, 4] + laws[0, 5] * u[:, 0, 0]) * ydot[:, 0, 0] + k1 * grid.x[:, 0] + constant
+    keep = settled(r, settle_fraction) if t_from is None else r.t > t_from
+    if r.valid is not None:
+        keep &= r.valid
+    return nrmse(np.interp(r.t[keep], grid.t[:, 0], force), r.force[keep])
+
+
+def split_holdout(records, fraction=0.0, tests=()):
+    """Records to fit and parts to score only: whole tests named in ``tests``, and of every other test the last
+    ``fraction`` of its duration (its first part is fitted).
+
+    Returns
+    -------
+    fit : list of DamperRecord
+    held_out : list of (DamperRecord, float or None)
+        The whole record and the time [s] after which it is scored (None: a whole test, after its settling part).
+    """
+    names = {r.name for r in records}
+    unknown = [t for t in tests if t not in names]
+    if unknown:
+        raise InputError(
+            f"no test {unknown[0]!r} to hold out; the tests are {', '.join(sorted(names))}", field="holdout_tests"
+        )
+    if not 0.0 <= fraction < 0.9:
+        raise InputError(f"must be in [0, 0.9), got {fraction!r}", field="holdout")
+    held = [(r, None) for r in records if r.name in tests]
+    fit = []
+    for r in records:
+        if r.name in tests:
+            continue
+        if fraction > 0:
+            t_split = float(r.t[0] + (1.0 - fraction) * r.duration)
+            head = r.t <= t_split
+            if head.sum() < MIN_SAMPLES_FIT:
+                raise InputError(
+                    f"test {r.name!r}: holding out {100 * fraction:g} % leaves {int(head.sum())} samples to fit "
+                    f"(at least {MIN_SAMPLES_FIT})",
+                    field="holdout",
+                )
+            held.append((r, t_split))
+            r = _head(r, head)
+        fit.append(r)
+    if not fit:
+        raise InputError("every test is held out: none is left to fit", field="holdout_tests")
+    return fit, held
+
+
+MIN_SAMPLES_FIT = 50
+
+
+def _head(record, keep):
+    """The record's samples where ``keep`` (a leading run) holds."""
+    arrays = {
+        k: getattr(record, k)[keep]
+        for k in ("t", "x", "xdot", "force", "command", "x_measured", "xdot_measured", "valid")
+        if getattr(record, k) is not None
+    }
+    return dataclasses.replace(record, **arrays)
+
+
 def _t_quantile(dof):
     from scipy.stats import t as student
 
@@ -725,6 +802,7 @@ def identify(
     force_offset=None,
     per_test_offsets=None,
     sensor_offset_warning=True,
+    held_out_tests=(),
 ) -> FitResult:
     """Identify the Bouc–Wen parameters of a damper from its tests (constant commands, steps or ramps).
 
@@ -751,6 +829,8 @@ def identify(
         then their mean) or one for all; default ``options.offsets``.
     sensor_offset_warning : bool
         Warn that an unstated sensor offset is in the preload (measured tests; not for virtual ones).
+    held_out_tests : sequence of (DamperRecord, float or None)
+        Tests (or their parts after a time [s]) not fitted, only scored (see :func:`split_holdout`).
 
     Returns
     -------
@@ -779,7 +859,7 @@ def identify(
         if progress is not None:
             progress(message)
 
-    warnings = []
+    warnings = [note for r in records for note in r.notes]
     seconds = {}
     t0 = time.perf_counter()
     constant = [r for r in records if not r.varying]
@@ -819,8 +899,8 @@ def identify(
         )
     if len(records) == 1:
         warnings.append(
-            "a single test: no held-out check of the model is possible, and the interval estimates "
-            "need at least three tests (Jacobian standard errors only)"
+            "a single test: the interval estimates need at least three tests (Jacobian standard errors only)"
+            + ("" if held_out_tests else "; no held-out check of the model (--holdout, --holdout-tests)")
         )
     t1 = time.perf_counter()
     problem, q, (k1, constants), history = fit_joint(records, levels, options, free_eta, free_slopes, per_test)
@@ -869,6 +949,15 @@ def identify(
     idx = np.arange(START_SUBSTEPS + 1, problem.grid.x.shape[0])
     disc = np.zeros_like(problem.grid.x)
     disc[idx] = 4.0 / 3.0 * (model_fine[idx] - model_check[2 * idx - (START_SUBSTEPS - 1)])
+    constant_of = dict(zip((r.name for r in records), constants[problem.groups].tolist()))
+    scored = {r.name: score(parameters, k1, constant_of[r.name], r, options.settle_fraction) for r in records}
+    held_out = {}
+    for r, t_from in held_out_tests or ():
+        constant = constant_of.get(r.name, float(np.mean(constants)))
+        label = r.name if t_from is None else f"{r.name} [t > {t_from:.6g} s]"
+        held_out[label] = score(parameters, k1, constant, r, options.settle_fraction, t_from)
+    if held_out:
+        say("held-out NRMSE (recorded motion): " + ", ".join(f"{k} {100 * v:.2f} %" for k, v in held_out.items()))
     seconds["check"] = time.perf_counter() - t3
     # uncertainty: Jacobian at the optimum, per-test jackknife
     t2 = time.perf_counter()
@@ -888,7 +977,9 @@ def identify(
     seconds["uncertainty"] = time.perf_counter() - t2
 
     seconds["total"] = time.perf_counter() - t0
-    result = FitResult(parameters, levels, errors, fast, ident, history, seconds, records, driver)
+    result = FitResult(parameters, levels, scored, fast, ident, history, seconds, records, driver)
+    result.nrmse_fit_motion = errors
+    result.nrmse_held_out = held_out
     result.intervals = intervals
     result.integration_error = integration
     result.warnings = warnings

@@ -12,8 +12,13 @@ estimate of the motion the rig imposed, from x alone:
    ω by a scalar search around the periodogram peak and K by the Bayesian information criterion (Schwarz 1978);
    ẋ is its exact derivative. It is used where its residual is at the noise level of x (it is not where the
    rig fades the motion in, or for a motion that is not periodic);
-2. elsewhere a local polynomial of x (Savitzky–Golay, quartic, window an eighth of a period or 11 samples)
-   and its derivative, blended smoothly into the periodic model.
+2. before the periodic part (the rig fading the motion in) a local polynomial of x (Savitzky–Golay, quartic,
+   window an eighth of a period) and its derivative, blended smoothly into the periodic model;
+3. a motion that is not periodic and broadband (random displacement, issue 22: its content reaches beyond 12
+   times its spectral peak; otherwise the local polynomial of 2.) is the recorded
+   x filtered only where it holds nothing but noise: its bandwidth is where its Welch spectrum falls to the
+   noise floor of x, and a zero-phase (forward and backward) 4th-order Butterworth low-pass at twice that
+   frequency removes the noise above it; ẋ is the derivative of the filtered x (Butterworth 1930; Welch 1967).
 
 The measured ẋ column is not fed to the model (it is only checked against the estimate, which catches velocity
 columns in other units); the force is then fitted as the output of the model driven by the estimated motion
@@ -22,6 +27,9 @@ columns in other units); the force is then fitted as the output of the model dri
 References
 ----------
 G. Schwarz, "Estimating the dimension of a model", Ann. Statist. 6(2) (1978) 461-464.
+S. Butterworth, "On the theory of filter amplifiers", Wireless Engineer 7 (1930) 536-541.
+P.D. Welch, "The use of fast Fourier transform for the estimation of power spectra", IEEE Trans. Audio
+Electroacoust. 15(2) (1967) 70-73.
 A. Savitzky, M.J.E. Golay, "Smoothing and differentiation of data by simplified least squares procedures",
 Anal. Chem. 36(8) (1964) 1627-1639.
 """
@@ -32,10 +40,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-from scipy.signal import savgol_filter
+from scipy.signal import butter, savgol_filter, sosfiltfilt, welch
 
 MAX_HARMONICS = 15
 VALID_NOISE_FACTOR = 4.0  # the periodic model holds where its windowed residual RMS is below this x the noise
+SIGNAL_OVER_NOISE = 10.0  # a broadband record's content ends where its spectrum falls below this x the noise floor
+BROADBAND_RATIO = 12.0  # a record whose content reaches this x its spectral peak is broadband
+CUTOFF_OVER_BANDWIDTH = 2.0  # the low-pass cut-off of a broadband record, in units of its bandwidth
 
 
 @dataclass(frozen=True)
@@ -141,6 +152,65 @@ def _windowed_rms(r, width):
     return np.sqrt(np.convolve(r**2, kernel, mode="same"))
 
 
+def bandwidth(t, x) -> tuple:
+    """Content bandwidth [Hz] of a record and the standard deviation [m] of its white noise.
+
+    The noise floor is the median of the Welch spectrum over the top quarter of the band (above 3/4 of the Nyquist
+    frequency, where a rig's motion has no content); the bandwidth is the highest frequency at which the spectrum
+    stands ``SIGNAL_OVER_NOISE`` times above it. A one-sided density D of white noise is σ² = D / (2 Δt).
+    """
+    dt = float(np.median(np.diff(t)))
+    freq, psd = welch(x - np.mean(x), fs=1.0 / dt, nperseg=min(x.size, 2048))
+    floor = float(np.median(psd[freq >= 0.75 * freq[-1]]))
+    above = np.flatnonzero(psd > SIGNAL_OVER_NOISE * floor)
+    band = float(freq[above[-1]]) if above.size else float(freq[1])
+    return band, float(np.sqrt(floor / (2.0 * dt)))
+
+
+def broadband_motion(t, x) -> MotionEstimate:
+    """The motion of a record that is not periodic: x zero-phase low-pass filtered above its bandwidth (twice
+    it, 4th-order Butterworth forward and backward: no delay, the band passed unchanged), ẋ its derivative
+    (fourth-order central differences, exact on the band-limited x to (ωΔt)⁴/30)."""
+    dt = float(np.median(np.diff(t)))
+    band, sigma = bandwidth(t, x)
+    cutoff = CUTOFF_OVER_BANDWIDTH * band
+    if cutoff < 0.45 / dt and x.size > 30:
+        xf = sosfiltfilt(butter(4, cutoff, fs=1.0 / dt, output="sos"), x)
+        how = (
+            f"broadband: x zero-phase low-pass filtered at {cutoff:.4g} Hz (content to {band:.4g} Hz above "
+            f"its noise of {1e6 * sigma:.3g} um), xdot its derivative"
+        )
+    else:
+        xf = x
+        how = "broadband: x as recorded (no noise above its content), xdot its derivative"
+    uniform = np.ptp(np.diff(t)) <= 1e-6 * dt
+    if uniform and x.size >= 5:
+        xdf = savgol_filter(xf, 5, 4, deriv=1, delta=dt)
+    else:
+        xdf = np.gradient(xf, t)
+    return MotionEstimate(xf, xdf, how, float("nan"), 0, sigma, float(np.sqrt(np.mean((x - xf) ** 2))), float("nan"))
+
+
+def _not_periodic(t, x, omega0, samples_per_period, sigma) -> MotionEstimate:
+    """A motion the periodic model does not hold for: broadband (content beyond ``BROADBAND_RATIO`` times the
+    spectral peak) filtered only above its content; else (a sine faded in over much of a short test) the local
+    polynomial of an eighth of a period."""
+    band, _ = bandwidth(t, x)
+    if band > BROADBAND_RATIO * omega0 / (2 * np.pi):
+        return broadband_motion(t, x)
+    xs, xds = _local_polynomial(t, x, max(11, int(samples_per_period / 8)))
+    return MotionEstimate(
+        xs,
+        xds,
+        "local polynomial (Savitzky-Golay) of x (not periodic)",
+        float("nan"),
+        0,
+        sigma,
+        float(np.sqrt(np.mean((x - xs) ** 2))),
+        float("nan"),
+    )
+
+
 def estimate_motion(t, x) -> MotionEstimate:
     """Estimate the imposed motion of one test from its sampled displacement (see the module docstring).
 
@@ -163,19 +233,8 @@ def estimate_motion(t, x) -> MotionEstimate:
     omega0 = _fundamental(tau, x)
     periods = duration * omega0 / (2 * np.pi)
     samples_per_period = x.size / max(periods, 1e-12)
-    fallback_window = max(11, int(samples_per_period / 8))
-    xs, xds = _local_polynomial(t, x, fallback_window)
     if not (periods >= 1.5 and samples_per_period >= 20):
-        return MotionEstimate(
-            xs,
-            xds,
-            "local polynomial (Savitzky-Golay) of x",
-            float("nan"),
-            0,
-            sigma,
-            float(np.sqrt(np.mean((x - xs) ** 2))),
-            float("nan"),
-        )
+        return _not_periodic(t, x, omega0, samples_per_period, sigma)
     period = 2 * np.pi / omega0
     # fit on the part after the first period when there are enough periods (the rig may fade the motion in)
     region = tau >= (period if periods >= 2.5 else 0.0)
@@ -224,17 +283,9 @@ def estimate_motion(t, x) -> MotionEstimate:
     bad = np.flatnonzero(~good)
     start = 0 if bad.size == 0 else int(bad[-1] + 1)
     if bad.size and (bad.size > 0.5 * x.size or start > 0.5 * x.size):
-        return MotionEstimate(
-            xs,
-            xds,
-            "local polynomial (Savitzky-Golay) of x (not periodic)",
-            float("nan"),
-            0,
-            sigma,
-            float(np.sqrt(np.mean((x - xs) ** 2))),
-            float("nan"),
-        )
+        return _not_periodic(t, x, omega0, samples_per_period, sigma)
     if start > 0:  # blend from the local polynomial into the periodic model over an eighth of a period
+        xs, xds = _local_polynomial(t, x, max(11, int(samples_per_period / 8)))
         blend_end = min(x.size - 1, start + width)
         s = np.clip((tau - tau[start]) / max(tau[blend_end] - tau[start], 1e-12), 0.0, 1.0)
         w = 0.5 - 0.5 * np.cos(np.pi * s)

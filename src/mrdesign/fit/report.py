@@ -61,6 +61,9 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
         f"{options.settle_fraction:g} of each test",
         "nrmse": dict(result.nrmse),
         "nrmse_max": max(result.nrmse.values()),
+        "nrmse_scored_with": "the recorded motion (x as recorded, xdot the table's or the Savitzky-Golay "
+        "derivative of x) and the recorded force, whatever motion was fitted",
+        "nrmse_held_out": dict(result.nrmse_held_out),
         "accumulator_force_N": -result.parameters.k1 * result.parameters.x0,
         "preload_f0_N": result.parameters.k1 * result.parameters.x0,
         "force_offset_N": result.force.get("force_offset_N", 0.0),
@@ -128,6 +131,8 @@ def summary(result: FitResult, metadata: dict) -> dict:
         "intervals": result.intervals,
         "warnings": result.warnings,
         "nrmse": result.nrmse,
+        "nrmse_held_out": result.nrmse_held_out,
+        "nrmse_fit_motion": result.nrmse_fit_motion,
         "nrmse_fit_grid": result.nrmse_fast,
         "integration_error_nrmse": result.integration_error,
         "levels": metadata["levels"],
@@ -195,11 +200,17 @@ def format_summary(result: FitResult, metadata: dict) -> str:
     worst = max(result.integration_error.values()) if result.integration_error else float("nan")
     lines += [
         "",
-        "test NRMSE (RMS error / peak-to-peak force after the settling part; fast simulator on a grid "
-        f"twice as fine as the fit's, whose integration error is at most "
-        f"{100 * worst:.2f} %):",
+        "test NRMSE (RMS error / peak-to-peak force after the settling part, the model driven by the recorded "
+        "motion; in brackets with the motion fitted to, on a grid twice as fine as the fit's, whose integration "
+        f"error is at most {100 * worst:.2f} %):",
     ]
-    lines += [f"  {name:<32} {100 * e:6.2f} %" for name, e in result.nrmse.items()]
+    motion = {r.name: r.velocity_source for r in result.records}
+    for name, e in result.nrmse.items():
+        fitted = result.nrmse_fit_motion.get(name, float("nan"))
+        lines.append(f"  {name:<32} {100 * e:6.2f} %  ({100 * fitted:.2f} %; motion: {motion.get(name, '?')})")
+    if result.nrmse_held_out:
+        lines += ["", "held-out NRMSE (not fitted; recorded motion, recorded force):"]
+        lines += [f"  {name:<32} {100 * e:6.2f} %" for name, e in result.nrmse_held_out.items()]
     lines += ["", "poorly identifiable from these tests:"]
     lines += [f"  {d['parameter']}: {d['reason']}" for d in ident["poorly_identifiable"]] or ["  none"]
     lines += [f"  {k} {v['note']}" for k, v in ident["fixed"].items()]

@@ -21,6 +21,7 @@ unit. Each test's motion is then estimated from its displacement (:mod:`mrdesign
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import re
@@ -34,6 +35,7 @@ from scipy.signal import savgol_filter
 from ..errors import InputError
 from ..io import read_text
 from ..schema import Problems
+from .faults import MAX_AFFECTED, find_faults, repair
 from .motion import estimate_motion
 
 REQUIRED = ("test", "t_s", "x_m", "F_N")
@@ -109,8 +111,13 @@ class DamperRecord:
         How ``x`` and ``xdot`` were obtained.
     command : ndarray or None
         Command voltage per sample [V] if it varies within the test (steps, ramps), else None.
-    x_measured : ndarray or None
-        The displacement as recorded [m] if ``x`` is an estimate.
+    x_measured, xdot_measured : ndarray or None
+        The motion as recorded: x [m] and ẋ [m/s] (the table's column, else the Savitzky–Golay derivative of
+        x); the fit is scored with them (:func:`recorded`).
+    notes : tuple of str
+        What was done to the test's data before the fit (a command clipped to its range, sensor faults).
+    valid : ndarray of bool or None
+        Samples that count in the fit and its error (False where a sensor fault was found); None: all.
     """
 
     name: str
@@ -123,6 +130,9 @@ class DamperRecord:
     velocity_source: str
     command: np.ndarray | None = None
     x_measured: np.ndarray | None = None
+    xdot_measured: np.ndarray | None = None
+    notes: tuple = ()
+    valid: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -137,6 +147,49 @@ class DamperRecord:
     def command_samples(self) -> np.ndarray:
         """Command voltage at every sample [V]."""
         return self.command if self.command is not None else np.full(self.t.shape, self.voltage)
+
+
+def recorded(record: DamperRecord) -> DamperRecord:
+    """The test driven by its motion as recorded (what a fit is scored with, whatever motion it was fitted to)."""
+    if record.x_measured is None:
+        return record
+    return dataclasses.replace(record, x=record.x_measured, xdot=record.xdot_measured)
+
+
+# A measured command may leave its nominal range by switching transients and noise (issue 22: -0.43..2.69 V on a
+# 0..2.25 V driver, 0.17 % of the samples below 0, half of them at 2.255 V): such samples are clipped. A command
+# further out, or many samples beyond the noise margin, means another range (or unit) and is refused.
+COMMAND_NOISE_MARGIN = 0.02  # of the range: beyond the range by less is noise (not counted)
+COMMAND_TRANSIENT_REACH = 0.35  # of the range: the farthest a transient may reach beyond the range
+COMMAND_TRANSIENT_SHARE = 0.05  # the largest share of samples beyond the noise margin
+
+
+def clip_command(values, lo, hi, unit, what, option):
+    """A measured command clipped to its nominal range ``lo..hi``, and a note of what was done (None if nothing).
+
+    Raises ValueError (with the message) if the excursions are implausible for transients or noise."""
+    span = hi - lo
+    below, above = lo - values, values - hi
+    beyond = np.maximum(below, above)
+    if not np.any(beyond > 0):
+        return values, None
+    outside = beyond > COMMAND_NOISE_MARGIN * span
+    share = float(np.mean(outside))
+    extremes = f"from {values.min():.4g} to {values.max():.4g} {unit}"
+    if float(beyond.max()) > COMMAND_TRANSIENT_REACH * span or share > COMMAND_TRANSIENT_SHARE:
+        raise ValueError(
+            f"{what} {extremes}, outside the nominal range {lo:g}..{hi:g} {unit} by more than switching "
+            f"transients or noise would ({100 * share:.3g} % of the samples beyond it by over "
+            f"{100 * COMMAND_NOISE_MARGIN:g} % of the range; transients may reach {100 * COMMAND_TRANSIENT_REACH:g} "
+            f"% of it and cover at most {100 * COMMAND_TRANSIENT_SHARE:g} % of the samples); state the range with "
+            f"{option}"
+        )
+    note = (
+        f"{what} {extremes} clipped to its nominal range {lo:g}..{hi:g} {unit}: "
+        f"{100 * float(np.mean(beyond > 0)):.3g} % of the samples outside it ({100 * share:.3g} % by more than "
+        f"{100 * COMMAND_NOISE_MARGIN:g} % of the range: switching transients or noise)"
+    )
+    return np.clip(values, lo, hi), note
 
 
 def _separator(text: str) -> str:
@@ -303,11 +356,6 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
         if np.any(dt <= 0):
             row = int(rows[np.flatnonzero(dt <= 0)[0] + 1])
             problems.add("t_s", f"time must increase strictly within test {name!r}; it does not at data row {row + 1}")
-        for column in COMMANDS:
-            if column in table.columns:
-                values = table[column].to_numpy()[rows]
-                if values.min() < 0:
-                    problems.add(column, f"must be >= 0 in test {name!r}, got {values.min()!r}")
     problems.raise_if_any()
     table.attrs["units"] = {q: units.get(q, QUANTITIES[q][1]) for q in QUANTITIES if QUANTITIES[q][0] in table.columns}
     if check_plausibility:  # first: it names the likely unit of a column off by a unit factor
@@ -447,7 +495,12 @@ def velocity_from_displacement(t, x) -> np.ndarray:
 
 
 def records_from_table(
-    table: pd.DataFrame, driver=None, source: str = "test table", motion: str = "estimated", v_range=None
+    table: pd.DataFrame,
+    driver=None,
+    source: str = "test table",
+    motion: str = "estimated",
+    v_range=None,
+    faults: bool = True,
 ) -> list[DamperRecord]:
     """Split a validated table into :class:`DamperRecord` objects, converting currents to commands.
 
@@ -463,7 +516,12 @@ def records_from_table(
         (:func:`mrdesign.fit.motion.estimate_motion`); ``"as-recorded"``: x as recorded and ẋ from the table (or
         the Savitzky–Golay derivative of x).
     v_range : tuple of float, optional
-        Command range (v_min, v_max) [V]; a V_V outside it is an input error naming the file and column.
+        Command range (v_min, v_max) [V]; a measured command that leaves it by switching transients or noise is
+        clipped to it (with a note), one further out is an input error naming the file and column.
+    faults : bool
+        Look for sensor faults in x and F (:mod:`mrdesign.fit.faults`): the faulty samples are excluded from the
+        fit and its error (a faulty x is interpolated over for the motion), with a note naming their time spans;
+        a test with more than 20 % of its samples faulty is an input error.
     """
     if motion not in ("estimated", "as-recorded"):
         raise InputError(f"must be 'estimated' or 'as-recorded', got {motion!r}", field="motion")
@@ -474,39 +532,38 @@ def records_from_table(
     records = []
     for name, rows in table.groupby("test", sort=False):
         t = rows["t_s"].to_numpy(dtype=float)
-        x = rows["x_m"].to_numpy(dtype=float)
-        x_measured = None
+        x_measured = rows["x_m"].to_numpy(dtype=float)
+        force = rows["F_N"].to_numpy(dtype=float)
+        notes, valid = [], None
+        if faults:
+            x_measured, valid, notes = _exclude_faults(t, x_measured, force, str(name), source)
+        if "xdot_m_s" in rows.columns:
+            xdot_measured = rows["xdot_m_s"].to_numpy(dtype=float)
+        else:
+            xdot_measured = velocity_from_displacement(t, x_measured)
         if motion == "estimated":
-            est = estimate_motion(t, x)
-            x_measured, x, xdot, how = x, est.x, est.xdot, est.method
-        elif "xdot_m_s" in rows.columns:
-            xdot, how = rows["xdot_m_s"].to_numpy(dtype=float), "table"
+            est = estimate_motion(t, x_measured)
+            x, xdot, how = est.x, est.xdot, est.method
         else:
-            xdot, how = velocity_from_displacement(t, x), "Savitzky-Golay derivative of x"
+            x, xdot = x_measured, xdot_measured
+            how = "table" if "xdot_m_s" in rows.columns else "Savitzky-Golay derivative of x"
         currents = rows["I_A"].to_numpy(dtype=float) if "I_A" in rows.columns else None
-        if "V_V" in rows.columns:
-            command = rows["V_V"].to_numpy(dtype=float)
-            if v_range is not None:
-                lo, hi = v_range
-                tol = 1e-9 * max(abs(hi), 1.0)
-                out = (command < lo - tol) | (command > hi + tol)
-                if out.any():
-                    raise InputError(
-                        f"test {name!r}: command {command[out][0]:g} V outside the driver range "
-                        f"{lo:g}..{hi:g} V (state another range with --command-range, e.g. "
-                        f"--command-range 0:{max(5.0, float(np.ceil(command.max()))):g})",
-                        source=source,
-                        field="V_V",
-                    )
-        else:
-            try:
+        try:
+            if "V_V" in rows.columns:
+                column = "V_V"
+                command = rows["V_V"].to_numpy(dtype=float)
+                if v_range is not None:
+                    command, note = clip_command(command, *v_range, "V", f"test {name!r}: command", "--command-range")
+                    notes += [note] if note else []
+            else:
+                column = "I_A"
+                currents, note = clip_command(
+                    currents, 0.0, driver.current_max_A, "A", f"test {name!r}: coil current", "--current-max"
+                )
+                notes += [note] if note else []
                 command = np.asarray(driver.voltage(currents), dtype=float) * np.ones_like(t)
-            except InputError as exc:
-                raise InputError(
-                    f"test {name!r}: {exc.message} (state the driver's largest current with --current-max)",
-                    source=source,
-                    field="I_A",
-                ) from None
+        except ValueError as exc:
+            raise InputError(str(exc), source=source, field=column) from None
         spread = float(np.ptp(command))
         varying = spread > COMMAND_TOLERANCE * max(float(np.abs(command).max()), 1.0)
         mean = float(np.sum(0.5 * (command[1:] + command[:-1]) * np.diff(t)) / (t[-1] - t[0]))
@@ -518,15 +575,43 @@ def records_from_table(
                 t,
                 x,
                 xdot,
-                rows["F_N"].to_numpy(dtype=float),
+                force,
                 voltage,
                 current,
                 how,
                 command if varying else None,
                 x_measured,
+                xdot_measured,
+                tuple(notes),
+                valid,
             )
         )
     return records
+
+
+def _exclude_faults(t, x, force, name, source):
+    """Sensor faults of one test: x repaired over its faulty samples, the mask of the samples that count, notes."""
+    found, bad, clock = find_faults(t, {"x_m": x, "F_N": force})
+    notes = [f"test {name!r}: {clock}"] if clock else []
+    if not found:
+        return x, None, notes
+    excluded = np.zeros(t.size, dtype=bool)
+    for mask in bad.values():
+        excluded |= mask
+    share = float(np.mean(excluded))
+    described = "; ".join(f.describe() for f in found)
+    if share > MAX_AFFECTED:
+        raise InputError(
+            f"test {name!r}: sensor faults affect {100 * share:.3g} % of the samples (at most "
+            f"{100 * MAX_AFFECTED:g} % can be left out): {described}",
+            source=source,
+            field=found[0].channel,
+        )
+    notes.append(
+        f"test {name!r}: sensor faults found and excluded from the fit and its NRMSE ({100 * share:.3g} % of the "
+        f"samples): {described}"
+    )
+    return repair(t, x, bad.get("x_m")), ~excluded, notes
 
 
 def default_driver():

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..io import write_text
 from ..schema import Choice, Number, check_values
-from .identify import FitOptions, identify
+from .identify import FitOptions, identify, split_holdout
 from .plots import plot_all_levels
 from .report import fit_metadata, format_summary, summary, write_parameter_file, write_summary
 from .testdata import default_driver, table_hash, records_from_table
@@ -20,6 +20,7 @@ FIT_OPTIONS = {
     "current_max_A": Number("A", low=0, high=1000, low_open=True),
     "force_offset_N": Number("N", low=-1e7, high=1e7),
     "motion": Choice(options=("estimated", "as-recorded")),
+    "holdout": Number("-", low=0, high=0.9, high_open=True),
 }
 """Settings of an identification (see :class:`~mrdesign.fit.identify.FitOptions` and :func:`fit_table`)."""
 
@@ -58,6 +59,8 @@ def fit_table(
     progress=None,
     force_offset=None,
     motion="estimated",
+    holdout=0.0,
+    holdout_tests=(),
 ):
     """Identify the damper of a validated test table and write its files.
 
@@ -76,6 +79,10 @@ def fit_table(
         Known force-sensor offset [N] (see :func:`mrdesign.fit.identify.identify`).
     motion : str
         ``estimated`` (default) or ``as-recorded`` (see :func:`mrdesign.fit.testdata.records_from_table`).
+    holdout : float
+        Last part of every test kept out of the fit and scored (held-out NRMSE) [-], 0 <= holdout < 0.9.
+    holdout_tests : sequence of str
+        Tests kept out of the fit entirely and scored.
 
     Returns
     -------
@@ -86,7 +93,9 @@ def fit_table(
     out = Path(out)
     driver = driver or default_driver()
     name = source.get("file", "test table")
-    records = records_from_table(table, driver=driver, source=name, motion=motion)
+    measured = source.get("kind") != "virtual tests"
+    records = records_from_table(table, driver=driver, source=name, motion=motion, faults=measured)
+    records, held_out = split_holdout(records, holdout, holdout_tests)
     result = identify(
         records,
         options,
@@ -94,7 +103,8 @@ def fit_table(
         progress=progress,
         base_driver=driver,
         force_offset=force_offset,
-        sensor_offset_warning=source.get("kind") != "virtual tests",
+        sensor_offset_warning=measured,
+        held_out_tests=held_out,
     )
     source = {**source, "table_sha256": table_hash(table)}
     metadata = fit_metadata(result, source, driver_description(driver, table, result.driver), options)

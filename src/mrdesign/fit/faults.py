@@ -1,0 +1,191 @@
+"""Sensor faults of a measured test, found before the fit so that they are excluded instead of fitted.
+
+A damper rig's channels fail in a few recognisable ways (issue 22):
+
+- **saturation**: a channel clipped at its full scale (a load cell or its amplifier) is flat at the channel's
+  largest or smallest value;
+- **dropouts**: a channel that holds its last value, or falls to 0, for a run of samples;
+- **spikes**: isolated samples far off both their neighbours in the same direction (electrical interference,
+  a bit error), against the channel's robust noise scale (the MAD of second differences; a test for single
+  outliers in the spirit of Hampel 1974 and Pearson 2002);
+- **an irregular clock**: gaps (missing samples, an interval over 1.5 times the median) and jitter.
+
+A flat run counts only where it is improbable for the channel: for a channel with noise it must last so long
+that identical consecutive values are implausible by chance (quantised noise repeats a value with probability
+about q / (2 σ √π)); a channel without noise (a model's output) is not checked for runs.
+
+References
+----------
+F.R. Hampel, "The influence curve and its role in robust estimation", J. Am. Stat. Assoc. 69 (1974) 383-393.
+R.K. Pearson, "Outliers in process modeling and identification", IEEE Trans. Control Syst. Technol. 10(1)
+(2002) 55-63.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .motion import noise_level
+
+MIN_FLAT_RUN = 5  # samples
+FALSE_ALARMS = 1e-4  # accepted expected number of chance flat runs per channel and record
+SPIKE_FACTOR = 8.0  # noise standard deviations off both neighbours
+SPIKE_MIN_SHARE = 0.02  # ... and at least this share of the channel's range
+GAP_FACTOR = 1.5  # a sample interval over this times the median is a gap
+JITTER = 0.01  # relative deviation of a sample interval from the median that counts as irregular
+MARGIN = 3  # samples excluded on either side of a fault
+MAX_AFFECTED = 0.2  # the largest share of a test's samples that may be excluded
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One fault of one channel.
+
+    Attributes
+    ----------
+    kind : str
+        ``saturated``, ``held``, ``spikes`` or ``clock gap``.
+    channel : str
+        Column name.
+    spans : list of (float, float)
+        Time spans [s] it covers.
+    samples : int
+        Number of samples affected.
+    detail : str
+        What was seen (the level of a flat top, the size of spikes).
+    """
+
+    kind: str
+    channel: str
+    spans: list
+    samples: int
+    detail: str
+
+    def describe(self, shown=4) -> str:
+        spans = ", ".join(f"{a:.4g}-{b:.4g} s" for a, b in self.spans[:shown])
+        more = f" and {len(self.spans) - shown} more" if len(self.spans) > shown else ""
+        return f"{self.channel} {self.kind} ({self.detail}): {self.samples} samples in {len(self.spans)} span(s) {spans}{more}"
+
+
+def _runs(mask):
+    """(start, stop) index pairs of the runs of True in ``mask`` (stop exclusive)."""
+    edges = np.diff(np.r_[0, mask.astype(np.int8), 0])
+    return np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+
+
+def _spans(t, mask):
+    starts, stops = _runs(mask)
+    return [(float(t[a]), float(t[b - 1])) for a, b in zip(starts, stops)]
+
+
+def flat_runs(t, y, channel) -> list:
+    """Saturation and held-value dropouts of one channel: runs of identical values improbable for its noise."""
+    sigma = noise_level(y)
+    if sigma <= 0 or y.size < 2 * MIN_FLAT_RUN:
+        return []
+    steps = np.abs(np.diff(y))
+    quantum = float(steps[steps > 0].min()) if np.any(steps > 0) else 0.0
+    repeat = min(0.9, quantum / (2.0 * np.sqrt(np.pi) * sigma))  # chance that a sample repeats its predecessor
+    length = MIN_FLAT_RUN
+    if repeat > 0:
+        length = max(MIN_FLAT_RUN, int(np.ceil(np.log(FALSE_ALARMS / y.size) / np.log(repeat))) + 1)
+    same = np.r_[False, np.diff(y) == 0]  # sample equal to its predecessor
+    starts, stops = _runs(same)
+    top, bottom = float(y.max()), float(y.min())
+    found = {}
+    for a, b in zip(starts, stops):
+        a -= 1  # the run's first sample is the one its repeats equal
+        if b - a < length:
+            continue
+        level = float(y[a])
+        kind = "saturated" if level in (top, bottom) else "held"
+        found.setdefault((kind, level), []).append((a, b))
+    faults = []
+    for (kind, level), runs in found.items():
+        mask = np.zeros(y.size, dtype=bool)
+        for a, b in runs:
+            mask[a:b] = True
+        detail = (
+            f"flat at {level:.6g}, the channel's {'largest' if level == top else 'smallest'} value"
+            if kind == "saturated"
+            else f"held at {level:.6g}"
+        )
+        faults.append(Fault(kind, channel, _spans(t, mask), int(mask.sum()), detail))
+    return faults
+
+
+def spikes(t, y, channel) -> list:
+    """Isolated outliers of one channel: a sample off both its neighbours, in the same direction, by more than
+    ``SPIKE_FACTOR`` times the channel's noise and ``SPIKE_MIN_SHARE`` of its range."""
+    if y.size < 3:
+        return []
+    before, after = y[1:-1] - y[:-2], y[1:-1] - y[2:]
+    excursion = np.where(np.sign(before) == np.sign(after), np.minimum(np.abs(before), np.abs(after)), 0.0)
+    limit = max(SPIKE_FACTOR * noise_level(y), SPIKE_MIN_SHARE * float(np.ptp(y)))
+    mask = np.r_[False, excursion > limit, False]
+    if not mask.any():
+        return []
+    detail = f"up to {float(excursion.max()):.4g} off both neighbours, limit {limit:.4g}"
+    return [Fault("spikes", channel, _spans(t, mask), int(mask.sum()), detail)]
+
+
+def clock_gaps(t) -> tuple:
+    """Gaps of the sample clock (a fault), and a note on its jitter (None if it is uniform)."""
+    dt = np.diff(t)
+    median = float(np.median(dt))
+    gap = dt > GAP_FACTOR * median
+    faults = []
+    if gap.any():
+        mask = np.zeros(t.size, dtype=bool)
+        mask[:-1] |= gap
+        mask[1:] |= gap
+        missing = int(np.sum(np.round(dt[gap] / median) - 1))
+        faults.append(Fault("clock gap", "t_s", _spans(t, mask), int(mask.sum()), f"about {missing} samples missing"))
+    irregular = np.abs(dt / median - 1) > JITTER
+    note = None
+    if np.any(irregular & ~gap):
+        note = (
+            f"the sample clock is not uniform: intervals {1e3 * dt.min():.4g}-{1e3 * dt.max():.4g} ms (median "
+            f"{1e3 * median:.4g} ms), {100 * float(np.mean(irregular & ~gap)):.3g} % of them off the median by "
+            f"over {100 * JITTER:g} %; the times are used as recorded"
+        )
+    return faults, note
+
+
+def find_faults(t, channels: dict) -> tuple:
+    """Faults of a test's channels.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times [s].
+    channels : dict
+        Column name -> samples (displacement and force; not a command, whose levels are flat by design).
+
+    Returns
+    -------
+    faults : list of Fault
+    bad : dict
+        Column name -> mask of its faulty samples (with a margin of ``MARGIN`` samples), ``"t_s"`` for gaps.
+    clock_note : str or None
+    """
+    faults, note = clock_gaps(t)
+    for name, y in channels.items():
+        faults += flat_runs(t, y, name) + spikes(t, y, name)
+    bad = {}
+    index = np.arange(t.size)
+    for fault in faults:
+        mask = bad.setdefault(fault.channel, np.zeros(t.size, dtype=bool))
+        for a, b in fault.spans:
+            lo, hi = np.searchsorted(t, a), np.searchsorted(t, b, side="right")
+            mask |= (index >= lo - MARGIN) & (index < hi + MARGIN)
+    return faults, bad, note
+
+
+def repair(t, y, bad):
+    """The channel with its faulty samples replaced by linear interpolation between the good ones."""
+    if bad is None or not bad.any() or bad.all():
+        return y
+    return np.where(bad, np.interp(t, t[~bad], y[~bad]), y)
