@@ -244,13 +244,15 @@ def test_data_in_other_units_exit_2_naming_file_column_and_unit(tmp_path, capsys
 
 
 def test_stated_units_suffixes_and_a_unit_row_convert_to_si(tmp_path):
-    """mm/kN/ms/mm/s/mA stated three ways read back as the SI table (factors exact powers of ten)."""
+    """mm/kN/ms/mm/s/mA stated three ways (bare DAQ names with --units, unit suffixes, bare names with a unit row)
+    read back as the SI table (factors exact powers of ten)."""
     si = sine_table()
     scaled = si.assign(
         t_s=si.t_s * 1e3, x_m=si.x_m * 1e3, xdot_m_s=si.xdot_m_s * 1e3, F_N=si.F_N * 1e-3, I_A=si.I_A * 1e3
     )
     a = tmp_path / "a.csv"
-    scaled.to_csv(a, index=False)
+    bare = {"t_s": "t", "x_m": "x", "xdot_m_s": "xdot", "F_N": "F", "I_A": "I"}  # a DAQ header without units
+    scaled.rename(columns=bare).to_csv(a, index=False)
     by_option = read_test_table(a, units={"t": "ms", "x": "mm", "xdot": "mm/s", "F": "kN", "I": "mA"})
     b = tmp_path / "b.csv"
     scaled.rename(columns={"t_s": "t_ms", "x_m": "x_mm", "xdot_m_s": "xdot_mm_s", "F_N": "F_kN", "I_A": "I_mA"}).to_csv(
@@ -258,7 +260,7 @@ def test_stated_units_suffixes_and_a_unit_row_convert_to_si(tmp_path):
     )
     by_suffix = read_test_table(b)
     c = tmp_path / "c.csv"
-    c.write_text("test,t_s,x_m,xdot_m_s,F_N,I_A\n-,ms,mm,mm/s,kN,mA\n" + scaled.to_csv(index=False, header=False))
+    c.write_text("test,t,x,xdot,F,I\n-,ms,mm,mm/s,kN,mA\n" + scaled.to_csv(index=False, header=False))
     by_row = read_test_table(c)
     for table in (by_option, by_suffix, by_row):
         for col in ("t_s", "x_m", "xdot_m_s", "F_N", "I_A"):

@@ -15,7 +15,7 @@ from ..io import output_set
 from ..fit.chain import design_tests
 from ..fit.identify import FitOptions
 from ..fit.report import format_summary
-from ..fit.testdata import file_hash, parse_units, read_test_table
+from ..fit.testdata import DATA_BOUNDS, file_hash, parse_units, read_test_table
 from ..fit.workflow import check_fit_options, fit_table
 from .fem import DEFAULT_GEOMETRY
 from .map import parse_grid
@@ -180,11 +180,16 @@ def command_range(text):
         raise InputError(
             f"expected v_min:v_max in volts, e.g. 0:5, got {text!r}", source="command line", field="--command-range"
         ) from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi <= MAX_COMMAND_V):
         raise InputError(
-            f"need 0 <= v_min < v_max, finite, got {text!r}", source="command line", field="--command-range"
+            f"need 0 <= v_min < v_max <= {MAX_COMMAND_V:g} V (a damper driver's command), got {text!r}",
+            source="command line",
+            field="--command-range",
         )
     return lo, hi
+
+
+MAX_COMMAND_V = DATA_BOUNDS["V_V"][0]  # the largest command a test table may hold
 
 
 def virtual_tests(args, say):
@@ -209,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
     )
     say = progress_printer(args) or (lambda m: None)
     stages = {}
+    notes = []
     if args.data:
         units = parse_units(args.units) if args.units else None
         table = read_test_table(args.data, units=units)
@@ -223,6 +229,12 @@ def run(args: argparse.Namespace) -> int:
                 )
             except InputError as exc:
                 raise InputError(exc.message, source="command line", field="--current-max") from None
+        if "I_A" in table.columns and "V_V" not in table.columns and args.command_range and not args.current_max:
+            notes.append(
+                f"the table gives coil currents (I_A) and --command-range {args.command_range} states the command "
+                f"range, but not the current at v_max: the driver's default ({driver.current_max_A:g} A at "
+                f"{driver.v_max:g} V) maps the currents onto it (is the range in amperes? state --current-max)"
+            )
         source = {
             "kind": "measured tests",
             "file": str(args.data),
@@ -252,6 +264,7 @@ def run(args: argparse.Namespace) -> int:
             force_offset=args.force_offset,
             motion=args.motion,
             holdout=args.holdout,
+            warnings=notes,
             holdout_tests=tuple(filter(None, (t.strip() for t in (args.holdout_tests or "").split(",")))),
         )
     files = outputs.final(files)

@@ -226,9 +226,16 @@ def _batched_jacobian(residual_batch, p, step):
     return (res[:, 1:] - res[:, :1]) / h[None, :], res[:, 0]
 
 
+SEARCH_SECONDS = 3.0
+
+
 def fit_level(records, options: FitOptions = FitOptions()) -> LevelFit:
-    """Stage 1: identify one command level's parameters from its tests (global search, then polish)."""
+    """Stage 1: identify one command level's parameters from its tests (global search, then polish; of a test
+    longer than ``SEARCH_SECONDS`` [s] its first part)."""
     start = time.perf_counter()
+    # a long record (broadband: 12 s at 3 kHz) holds far more than a start for the joint fit needs: the search
+    # and the polish see its first SEARCH_SECONDS only
+    records = [_head(r, r.t <= r.t[0] + SEARCH_SECONDS) if r.duration > SEARCH_SECONDS else r for r in records]
     velocity, stroke = _level_scales(records)
     coarse = build_grid(records, options.coarse_resolution, options.settle_fraction)
     force_scale = max(float(np.max(np.abs(r.force))) for r in records)

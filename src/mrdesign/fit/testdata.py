@@ -11,9 +11,11 @@ A test table has one row per sample and the columns
 - ``xdot_m_s``  (optional) piston velocity [m/s], only checked against the motion estimated from x.
 
 Other columns are ignored. The separator (``,``, ``;``, tab) is detected, and with ``;`` a decimal comma too.
-Units other than SI are stated in one of three ways: a column name with another unit suffix (``t_ms``, ``x_mm``,
-``x_cm``, ``F_kN``, ``xdot_mm_s``, ``xdot_cm_s``, ``I_mA``, ``V_mV``), a unit row under the header (``s, mm, kN,
-…``) or ``units={"x": "mm", …}`` (``mrdesign fit --units x=mm,F=kN``). Columns whose unit is not stated are
+Units other than SI are stated by a column name with another unit suffix (``t_ms``, ``x_mm``, ``x_cm``, ``F_kN``,
+``xdot_mm_s``, ``xdot_cm_s``, ``I_mA``, ``V_mV``) or by a unit row under the header (``s, mm, kN, …``); a DAQ
+header without units (``t, x, F``) takes them from its unit row or from ``units={"x": "mm", …}`` (``mrdesign fit
+--units x=mm,F=kN``), else SI. A stated unit that contradicts a column's name is an input error. Columns whose
+unit is not stated explicitly are
 checked for plausibility (sampling interval, stroke, force level, velocity against the derivative of x, current)
 and a table that looks like ms, mm, cm, kN, cm/s or mm/s is refused naming the file, the column and the likely
 unit. Each test's motion is then estimated from its displacement (:mod:`mrdesign.fit.motion`).
@@ -56,7 +58,9 @@ CANONICAL = {col: q for q, (col, _, _) in QUANTITIES.items()}
 # plausibility limits of a damper test in SI (outside them a unit is probably wrong)
 MAX_SAMPLE_INTERVAL_S = 0.02  # a rig samples at 50 Hz or faster
 MAX_HALF_STROKE_M = 0.25
-MIN_PEAK_FORCE_N = 5.0
+MIN_PEAK_FORCE_N = 50.0  # the smallest MR dampers give tens of N; in kN a 50 kN damper would still pass
+MIN_SAMPLE_INTERVAL_S = 1e-5  # no rig samples above 100 kHz
+MIN_HALF_STROKE_M = 2e-5  # 20 um: below the hysteresis' own turnover, nothing to fit
 MAX_CURRENT_A = 20.0
 VELOCITY_RATIO_TOLERANCE = 0.25  # |RMS(xdot column) / RMS(derivative of x) - 1| allowed
 
@@ -72,6 +76,10 @@ def parse_units(text, source="command line", field="--units") -> dict:
         if "=" not in item:
             raise InputError(f"expected quantity=unit items like x=mm,F=kN, got {item!r}", source=source, field=field)
         q, u = (p.strip() for p in item.split("=", 1))
+        if q in units:
+            raise InputError(
+                f"{q} is given twice ({q}={units[q]}, {q}={u}): state each unit once", source=source, field=field
+            )
         units[q] = u
     return check_units(units, source, field)
 
@@ -206,35 +214,60 @@ def _separator(text: str) -> str:
 
 
 _SUFFIX = re.compile(r"^(t|x|xdot|F|V|I)_(.+)$")
+BARE = ("t", "x", "xdot", "F", "V", "I")  # a DAQ header without units (t,x,F): the unit row or --units states them
 
 
-def _column_units(table: pd.DataFrame, source: str) -> dict:
-    """Units stated by the column names (``x_mm``) or a unit row; renames the columns to the SI names and
-    returns ``{quantity: unit}`` of the stated ones. The unit row (if any) is removed."""
-    stated = {}
+def _known_unit(q, text):
+    allowed = QUANTITIES[q][2]
+    key = _unit_key(text)
+    found = [k for k in allowed if k.lower() == key.lower()]
+    return found[0] if found else None
+
+
+def _column_units(table: pd.DataFrame, source: str):
+    """Units the file states for its columns, by name (``x_m``, ``x_mm``), by a unit row under the header, or
+    neither (a bare name ``x``); renames the columns to the SI names.
+
+    Returns ``named`` (quantity -> unit stated by the column's name or the unit row, the SI name's unit
+    included), ``explicit`` (the quantities whose unit is stated by a suffix other than SI's or by the unit row:
+    their plausibility check is off) and whether there is a unit row (to be removed). A unit row that contradicts
+    a column's name is an input error.
+    """
     first = table.iloc[0] if len(table) else None
     unit_row = first is not None and any(
         isinstance(v, str) and v.strip() in {u for _, _, us in QUANTITIES.values() for u in us} | {"um/s", "µm"}
         for v in first.to_numpy()
     )
-    rename = {}
+    named, explicit, rename = {}, set(), {}
     for col in table.columns:
         if col in CANONICAL:
-            q = CANONICAL[col]
-            if unit_row and isinstance(first[col], str) and first[col].strip():
-                stated[q] = check_units({q: first[col]}, source, f"{col} (unit row)")[q]
+            q, by_name = CANONICAL[col], QUANTITIES[CANONICAL[col]][1]
+        elif col in BARE:
+            q, by_name = col, None
+        elif (m := _SUFFIX.match(col)) and _known_unit(m.group(1), m.group(2)):
+            q, by_name = m.group(1), _known_unit(m.group(1), m.group(2))
+        else:
             continue
-        m = _SUFFIX.match(col)
-        if not m:
-            continue
-        q, unit = m.group(1), _unit_key(m.group(2))
-        allowed = QUANTITIES[q][2]
-        found = [k for k in allowed if k.lower() == unit.lower()]
-        if found and QUANTITIES[q][0] not in table.columns:
+        if QUANTITIES[q][0] != col:
+            if QUANTITIES[q][0] in table.columns or QUANTITIES[q][0] in rename.values():
+                continue  # the SI column is there too: this one is ignored as any other column
             rename[col] = QUANTITIES[q][0]
-            stated[q] = found[0]
+        by_row = None
+        if unit_row and isinstance(first[col], str) and first[col].strip() not in ("", "-"):
+            by_row = check_units({q: first[col]}, source, f"{col} (unit row)")[q]
+        if by_row and by_name and by_row != by_name:
+            raise InputError(
+                f"the unit row says {by_row} but the column's name says {by_name}: rename the column (e.g. "
+                f"{q}_{by_row.replace('/', '_')}) or correct the unit row",
+                source=source,
+                field=col,
+            )
+        if by_row or by_name:
+            named[q] = by_row or by_name
+        if by_row or (by_name and by_name != QUANTITIES[q][1]):
+            explicit.add(q)
     table.columns = [rename.get(c, c) for c in table.columns]
-    return stated, unit_row
+    return named, explicit, unit_row
 
 
 def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
@@ -245,8 +278,9 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
     path : path
         CSV file; ``#`` starts a comment line; ``,``, ``;`` or tab separated (detected).
     units : dict, optional
-        Units of quantities (``{"x": "mm", "F": "kN", "t": "ms"}``) stated by the caller; they override the
-        file's and switch that column's plausibility check off.
+        Units of quantities (``{"x": "mm", "F": "kN", "t": "ms"}``) stated by the caller, for columns whose name
+        has no unit (``t``, ``x``, ``F``, ...) or to confirm the unit of their name; they switch that column's
+        plausibility check off. One that contradicts the column's name or unit row is an input error.
     check_plausibility : bool
         Refuse tables whose values look like another unit than the one stated or implied.
 
@@ -269,10 +303,22 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
             decimal_comma = r"^\s*-?\d+,\d*([eE][-+]?\d+)?\s*$"
             if text_column and table[col].astype(str).str.match(decimal_comma).any():
                 table[col] = table[col].astype(str).str.replace(",", ".", regex=False)
-    stated, unit_row = _column_units(table, str(path)) if len(table) else ({}, False)
+    named, explicit, unit_row = _column_units(table, str(path)) if len(table) else ({}, set(), False)
     if unit_row:
         table = table.iloc[1:].reset_index(drop=True)
-    stated.update(check_units(units or {}, "command line", "--units"))
+    for q, unit in check_units(units or {}, "command line", "--units").items():
+        if q in named and named[q] != unit:
+            column = QUANTITIES[q][0]
+            raise InputError(
+                f"{q}={unit} contradicts {path}, whose column {column} is in {named[q]} (by its name or unit "
+                f"row): rename the column ({q}_{unit.replace('/', '_')}) or correct its unit row, or drop {q} from "
+                "--units",
+                source="command line",
+                field="--units",
+            )
+        named[q] = unit
+        explicit.add(q)
+    stated = {q: named[q] for q in explicit}
     table.attrs["separator"] = {"\t": "tab", r"\s+": "whitespace"}.get(sep, sep)
     validate_table(table, source=str(path), units=stated, check_plausibility=check_plausibility)
     return table
@@ -393,9 +439,20 @@ def _rows(rows, shown=5) -> str:
 def _unit_error(source, column, message, likely, quantity):
     suffix = f"{QUANTITIES[quantity][0].split('_')[0]}_{likely.split(' ')[0].replace('/', '_')}"
     raise InputError(
-        f"{message}; likely {likely}. State the unit with --units {quantity}=<unit> (or a unit "
-        f"suffix such as {suffix}), or "
-        f"--units {quantity}={QUANTITIES[quantity][1]} to accept the values as they are",
+        f"{message}; likely {likely}. Name the unit in the column (a suffix such as {suffix}, or a unit row; a "
+        f"bare column {quantity} takes --units {quantity}=<unit>), or state --units "
+        f"{quantity}={QUANTITIES[quantity][1]} to accept the values as they are",
+        source=source,
+        field=column,
+    )
+
+
+def _named_unit_error(source, quantity, unit, message, likely):
+    """A column whose stated unit makes its values implausible: probably the values are in SI (or ``likely``)."""
+    column = f"{quantity}_{unit.replace('/', '_')}"
+    raise InputError(
+        f"{message}; the column stated as {unit} ({column}, a unit row or --units) probably holds {likely}: "
+        f"correct its unit",
         source=source,
         field=column,
     )
@@ -405,6 +462,26 @@ def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
     """Refuse SI columns whose values look like another unit (ms, mm, cm, kN, cm/s, mm/s, mA), naming the file,
     column and the likely unit. Quantities in ``stated`` (their unit was given explicitly) are not checked."""
     groups = [np.asarray(rows) for rows in table.groupby("test", sort=False).groups.values()]
+    units = table.attrs.get("units", {})
+    dt = float(np.median(np.concatenate([np.diff(table["t_s"].to_numpy()[r]) for r in groups])))
+    if dt < MIN_SAMPLE_INTERVAL_S:  # whatever was stated: t_ms holding seconds
+        _named_unit_error(
+            source,
+            "t",
+            units.get("t", "s"),
+            f"the median sampling interval is {dt:.4g} s in SI ({1 / dt:.4g} Hz), faster than any damper rig "
+            f"(at most {1 / MIN_SAMPLE_INTERVAL_S:g} Hz)",
+            "seconds" if units.get("t", "s") != "s" else "another unit",
+        )
+    half_min = max(0.5 * float(np.ptp(table["x_m"].to_numpy()[r])) for r in groups)
+    if half_min < MIN_HALF_STROKE_M:  # x_mm holding metres
+        _named_unit_error(
+            source,
+            "x",
+            units.get("x", "m"),
+            f"the largest half stroke is {half_min:.4g} m in SI, below any damper test ({MIN_HALF_STROKE_M:g} m)",
+            "metres" if units.get("x", "m") != "m" else "another unit",
+        )
     if "t" not in stated:
         dt = float(np.median(np.concatenate([np.diff(table["t_s"].to_numpy()[r]) for r in groups])))
         if dt > MAX_SAMPLE_INTERVAL_S:
@@ -437,7 +514,7 @@ def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
             source,
             "F_N",
             f"the largest force of all tests is {peak:.4g} N, implausible for an MR damper "
-            f"(expected tens to thousands of N); read as kN it would be {1e3 * peak:.4g} N",
+            f"(expected at least {MIN_PEAK_FORCE_N:g} N); read as kN it would be {1e3 * peak:.4g} N",
             "kN (kilonewtons)",
             "F",
         )

@@ -61,6 +61,7 @@ def fit_table(
     motion="estimated",
     holdout=0.0,
     holdout_tests=(),
+    warnings=(),
 ):
     """Identify the damper of a validated test table and write its files.
 
@@ -83,6 +84,8 @@ def fit_table(
         Last part of every test kept out of the fit and scored (held-out NRMSE) [-], 0 <= holdout < 0.9.
     holdout_tests : sequence of str
         Tests kept out of the fit entirely and scored.
+    warnings : sequence of str
+        The caller's warnings about the inputs, reported with the fit's own.
 
     Returns
     -------
@@ -106,6 +109,7 @@ def fit_table(
         sensor_offset_warning=measured,
         held_out_tests=held_out,
     )
+    result.warnings[:0] = list(warnings)
     source = {**source, "table_sha256": table_hash(table)}
     metadata = fit_metadata(result, source, driver_description(driver, table, result.driver), options)
     files = [write_parameter_file(out, result, metadata)]
