@@ -196,8 +196,8 @@ def test_currents_become_commands_through_the_driver():
     (record,) = records_from_table(table, driver=driver)
     assert record.voltage == pytest.approx(float(driver.voltage(0.8)))
     assert record.current == 0.8
-    assert "broadband" in record.velocity_source  # under 1.5 periods: not fitted as periodic
-    # the derived velocity of a sampled noise-free sine (no filter, fourth-order differences) against the analytic one
+    assert "Savitzky" in record.velocity_source
+    # the derived velocity of a sampled sine (Savitzky-Golay) against the analytic one
     w = 2 * np.pi * 2.5
     np.testing.assert_allclose(record.xdot[5:-5], 0.01 * w * np.cos(w * record.t[5:-5]), rtol=0, atol=2e-3 * 0.01 * w)
 
