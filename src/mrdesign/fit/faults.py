@@ -30,6 +30,7 @@ import numpy as np
 from .motion import noise_level
 
 MIN_FLAT_RUN = 5  # samples
+SATURATION_BEYOND = 1e-3  # the largest share of samples beyond a flat level for it to be a full scale
 FALSE_ALARMS = 1e-4  # accepted expected number of chance flat runs per channel and record
 SPIKE_FACTOR = 8.0  # noise standard deviations off both neighbours
 SPIKE_MIN_SHARE = 0.02  # ... and at least this share of the channel's range
@@ -93,25 +94,24 @@ def flat_runs(t, y, channel) -> list:
         length = max(MIN_FLAT_RUN, int(np.ceil(np.log(FALSE_ALARMS / y.size) / np.log(repeat))) + 1)
     same = np.r_[False, np.diff(y) == 0]  # sample equal to its predecessor
     starts, stops = _runs(same)
-    top, bottom = float(y.max()), float(y.min())
     found = {}
     for a, b in zip(starts, stops):
         a -= 1  # the run's first sample is the one its repeats equal
         if b - a < length:
             continue
         level = float(y[a])
-        kind = "saturated" if level in (top, bottom) else "held"
+        # a full scale: (almost) nothing beyond it on its side (a spike may be)
+        beyond = np.mean(y > level) if level > np.median(y) else np.mean(y < level)
+        kind = "saturated" if beyond <= SATURATION_BEYOND else "held"
         found.setdefault((kind, level), []).append((a, b))
     faults = []
     for (kind, level), runs in found.items():
         mask = np.zeros(y.size, dtype=bool)
         for a, b in runs:
             mask[a:b] = True
-        detail = (
-            f"flat at {level:.6g}, the channel's {'largest' if level == top else 'smallest'} value"
-            if kind == "saturated"
-            else f"held at {level:.6g}"
-        )
+        if kind == "saturated":  # the full scale found, every sample at it is clipped (also the short touches)
+            mask |= y == level
+        detail = f"flat at the full scale {level:.6g}" if kind == "saturated" else f"held at {level:.6g}"
         faults.append(Fault(kind, channel, _spans(t, mask), int(mask.sum()), detail))
     return faults
 

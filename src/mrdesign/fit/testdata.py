@@ -593,7 +593,7 @@ def records_from_table(
         (:func:`mrdesign.fit.motion.estimate_motion`); ``"as-recorded"``: x as recorded and ẋ from the table (or
         the Savitzky–Golay derivative of x).
     v_range : tuple of float, optional
-        Command range (v_min, v_max) [V]; a measured command that leaves it by switching transients or noise is
+        Command range (v_min, v_max) [V], default the driver's; a measured command that leaves it by switching transients or noise is
         clipped to it (with a note), one further out is an input error naming the file and column.
     faults : bool
         Look for sensor faults in x and F (:mod:`mrdesign.fit.faults`): the faulty samples are excluded from the
@@ -602,9 +602,8 @@ def records_from_table(
     """
     if motion not in ("estimated", "as-recorded"):
         raise InputError(f"must be 'estimated' or 'as-recorded', got {motion!r}", field="motion")
-    if "V_V" not in table.columns and driver is None:
-        driver = default_driver()
-    if v_range is None and driver is not None:
+    driver = driver or default_driver()
+    if v_range is None:
         v_range = (driver.v_min, driver.v_max)
     records = []
     for name, rows in table.groupby("test", sort=False):
