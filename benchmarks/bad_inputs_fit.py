@@ -36,9 +36,15 @@ def _ringing(volts, i):
     return volts + (0.4 if volts else -0.3) * (i % 100 == 1) + 0.005 * math.sin(7.0 * i)
 
 
+def _noise(i):
+    """A deterministic stand-in for force-cell noise (+-10 N, no period the fit could follow)."""
+    return 10.0 * math.sin(0.37 * i * i)
+
+
 def _clipped_peak(force, i):
-    """A noisy force with a 10 % peak around sample 300 that a 1150 N load cell clips (about 20 samples of test b)."""
-    noisy = force * (1 + 0.1 * math.exp(-(((i - 300) / 15) ** 2))) + 10.0 * math.sin(0.37 * i * i)
+    """A noisy force with a 10 % peak around sample 400 (a force maximum) that a 1150 N load cell clips (about 40
+    samples of test b)."""
+    noisy = force * (1 + 0.1 * math.exp(-(((i - 400) / 15) ** 2))) + _noise(i)
     return max(min(noisy, 1150.0), -1150.0)
 
 
@@ -91,7 +97,7 @@ def cases() -> list:
             CATEGORY,
             "load cell saturated on half of a test",
             FIT,
-            {"t.csv": _table(force=lambda f, i: max(min(f, 250.0), -250.0))},
+            {"t.csv": _table(force=lambda f, i: max(min(f + _noise(i), 250.0), -250.0))},
         ),
         Case(
             CATEGORY,

@@ -146,6 +146,10 @@ def _truth_of(name):
         return TRUE[name]
     if name == "f0":
         return TRUE["k1"] * TRUE["x0"]
+    z_max = (TRUE["A"] / (TRUE["gamma"] + TRUE["beta"])) ** (1 / TRUE["n"])
+    for tag, v in (("min", 0.0), ("max", 2.25)):
+        if name == f"alpha*z_max(v_{tag})":
+            return (TRUE["alpha_a"] + TRUE["alpha_b"] * v) * z_max
     for law, (a, b) in LAWS.items():
         for tag, v in (("min", 0.0), ("max", 2.25)):
             if name == f"{law}(v_{tag})":

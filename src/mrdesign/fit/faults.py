@@ -83,7 +83,8 @@ def _spans(t, mask):
 
 def flat_runs(t, y, channel) -> list:
     """Saturation and held-value dropouts of one channel: runs of identical values improbable for its noise."""
-    sigma = noise_level(y)
+    moving = np.flatnonzero(np.diff(y) != 0)
+    sigma = noise_level(y[np.unique(np.r_[moving, moving + 1])])  # the noise where the channel is not flat
     if sigma <= 0 or y.size < 2 * MIN_FLAT_RUN:
         return []
     steps = np.abs(np.diff(y))

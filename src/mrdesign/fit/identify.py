@@ -904,6 +904,13 @@ def identify(
             "the damper (alpha_b, c0b, c1b) is unidentified; the file holds flat laws (slopes 0) valid "
             "at that command only"
         )
+    amplitudes = {round(0.5 * float(np.ptp(r.x)), 4) for r in constant}  # to 0.1 mm
+    if constant and not varying and (len(records) < 3 or len(amplitudes) == 1):
+        warnings.append(
+            f"a thin programme ({len(records)} test(s), {len(amplitudes)} amplitude(s)): the command slopes, k0 "
+            "and k1 rest on little evidence (two tests or one amplitude left c1b and k1 off by 50-150 % on "
+            "synthetic data without a remark); test at two or more amplitudes and three or more commands"
+        )
     if len(records) == 1:
         warnings.append(
             "a single test: the interval estimates need at least three tests (Jacobian standard errors only)"
@@ -1003,7 +1010,9 @@ def identify(
 
 
 def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset, disc_residual):
-    """95 % intervals of the parameters, the preload and the laws at v_min/v_max from the per-test jackknife.
+    """95 % intervals of the parameters, the preload and the laws at v_min/v_max from the per-test jackknife,
+    and of the hysteretic force α·z_max (z_max = (A/(γ + β))^(1/n)) at v_min/v_max: the combination the tests
+    identify, where α alone trades against γ and β (issue 22: α off by up to 9 % with α·z_max within 0.14 %).
 
     The jackknife replaces the residual-variance standard errors, which assume independent residuals: here the
     residuals of a test are correlated (model error, the noise of the motion estimate), and tests are the
@@ -1024,8 +1033,11 @@ def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, cons
         out = dict(zip(problem.names, vec[:nn]))
         out["k1"] = vec[nn]
         out["f0"] = offset - float(np.nanmean(c))
+        total = p["gamma"] + p["beta"]  # a jackknife step may leave gamma + beta > 0: no z_max then
+        z_max = (problem.options.A / total) ** (1.0 / problem.options.n) if total > 0 else float("nan")
         for v, tag in zip(voltage_span, ("min", "max")):
             out[f"alpha(v_{tag})"] = p["alpha_a"] + p["alpha_b"] * v
+            out[f"alpha*z_max(v_{tag})"] = out[f"alpha(v_{tag})"] * z_max
             out[f"c0(v_{tag})"] = p["c0a"] + p["c0b"] * v
             out[f"c1(v_{tag})"] = p["c1a"] + p["c1b"] * v
         return out

@@ -182,16 +182,19 @@ def format_summary(result: FitResult, metadata: dict) -> str:
     lines.append(f"{'x0':>10}  {p.x0:12.5g}  {'m':<10} {'= f0/k1':>27}")
     for name in ident["fixed"]:
         lines.append(f"{name:>10}  {getattr(p, name):12.5g}  {FIELDS[name][0]:<10} {'fixed':>27}")
-    for name in ("alpha(v_min)", "alpha(v_max)", "c0(v_min)", "c0(v_max)", "c1(v_min)", "c1(v_max)"):
+    combinations = ("alpha*z_max(v_min)", "alpha*z_max(v_max)")
+    for name in ("alpha(v_min)", "alpha(v_max)", "c0(v_min)", "c0(v_max)", "c1(v_min)", "c1(v_max)") + combinations:
         if name in intervals:
             box = intervals[name]
-            lines.append(f"{name:>12}{box['value']:12.5g}  {'':<10}[{box['low']:11.5g}, {box['high']:11.5g}]")
+            lines.append(f"{name:>18}{box['value']:12.5g}  [{box['low']:11.5g}, {box['high']:11.5g}]")
     lines += [
         "",
         f"intervals: {result.intervals.get('method')}",
         f"f0 = k1*x0 is the accumulator preload; force-sensor offset {metadata['force_offset_N']:g} N "
         f"({metadata['force_offset_note']})",
         "sensitivity: change of the root of the summed squared NRMSE for a 1 % change of the parameter",
+        "alpha*z_max [N]: the hysteretic force, z_max = (A/(gamma + beta))^(1/n); the tests identify it, while alpha "
+        "alone trades against gamma and beta (judge alpha by it)",
         "",
         "level     alpha [N/m]   c0 [N s/m]   c1 [N s/m]  (per-level fit; the laws above are the joint fit)",
     ]
