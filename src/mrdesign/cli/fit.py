@@ -98,7 +98,7 @@ def add_parser(sub):
         "--holdout",
         type=float,
         default=0.0,
-        help="--data: the last part of every test kept out of the fit and scored: the held-out NRMSE is printed, "
+        help="the last part of every test kept out of the fit and scored: the held-out NRMSE is printed, "
         "written and in the report [-], 0..0.9 (default 0: none)",
     )
     p.add_argument(

@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import binary_closing
 
 from .motion import noise_level
 
@@ -110,8 +111,11 @@ def flat_runs(t, y, channel) -> list:
         mask = np.zeros(y.size, dtype=bool)
         for a, b in runs:
             mask[a:b] = True
-        if kind == "saturated":  # the full scale found, every sample at it is clipped (also the short touches)
-            mask |= y == level
+        if kind == "saturated":  # the full scale found, every sample at it is clipped (also the short touches),
+            # and touches a few samples apart are one clipped span
+            mask = binary_closing(mask | (y == level), structure=np.ones(2 * MARGIN + 1, dtype=bool)) & (
+                np.abs(y - level) <= np.abs(level - np.median(y)) * 0.05
+            )
         detail = f"flat at the full scale {level:.6g}" if kind == "saturated" else f"held at {level:.6g}"
         faults.append(Fault(kind, channel, _spans(t, mask), int(mask.sum()), detail))
     return faults

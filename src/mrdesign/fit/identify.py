@@ -1033,7 +1033,7 @@ def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, cons
         out = dict(zip(problem.names, vec[:nn]))
         out["k1"] = vec[nn]
         out["f0"] = offset - float(np.nanmean(c))
-        total = p["gamma"] + p["beta"]  # a jackknife step may leave gamma + beta > 0: no z_max then
+        total = p["gamma"] + p["beta"]  # a jackknife step may leave gamma + beta <= 0: no z_max then
         z_max = (problem.options.A / total) ** (1.0 / problem.options.n) if total > 0 else float("nan")
         for v, tag in zip(voltage_span, ("min", "max")):
             out[f"alpha(v_{tag})"] = p["alpha_a"] + p["alpha_b"] * v

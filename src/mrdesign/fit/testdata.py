@@ -190,7 +190,8 @@ def clip_command(values, lo, hi, unit, what, option):
             f"transients or noise would ({100 * share:.3g} % of the samples beyond it by over "
             f"{100 * COMMAND_NOISE_MARGIN:g} % of the range; transients may reach {100 * COMMAND_TRANSIENT_REACH:g} "
             f"% of it and cover at most {100 * COMMAND_TRANSIENT_SHARE:g} % of the samples); state the range with "
-            f"{option}"
+            f"{option} (e.g. {option} {f'{lo:g}:' if option == '--command-range' else ''}"
+            f"{float(np.ceil(values.max())):g})"
         )
     note = (
         f"{what} {extremes} clipped to its nominal range {lo:g}..{hi:g} {unit}: "
@@ -593,8 +594,9 @@ def records_from_table(
         (:func:`mrdesign.fit.motion.estimate_motion`); ``"as-recorded"``: x as recorded and ẋ from the table (or
         the Savitzky–Golay derivative of x).
     v_range : tuple of float, optional
-        Command range (v_min, v_max) [V], default the driver's; a measured command that leaves it by switching transients or noise is
-        clipped to it (with a note), one further out is an input error naming the file and column.
+        Command range (v_min, v_max) [V], default the driver's; a measured command that leaves it by switching
+        transients or noise is clipped to it (with a note), one further out is an input error naming the file
+        and column.
     faults : bool
         Look for sensor faults in x and F (:mod:`mrdesign.fit.faults`): the faulty samples are excluded from the
         fit and its error (a faulty x is interpolated over for the motion), with a note naming their time spans;
