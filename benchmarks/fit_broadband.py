@@ -8,7 +8,8 @@ DAQ measures it (ringing by 0.43 V at every switch: -0.5..2.8 V). ``mrdesign fit
 options on the first record, the second held out (``--holdout-tests``).
 
 The fitted parameter file is then scored independently: the generator's equations integrated by scipy (LSODA)
-driven by the recorded x, its own central-difference derivative and the clipped recorded command, NRMSE =
+driven by the recorded x and its Savitzky-Golay derivative (cubic, 11 samples: what mrdesign calls the recorded
+velocity of a table without one), both linear between the samples, and the clipped recorded command, NRMSE =
 RMS(model - measured) / peak-to-peak measured after 0.5 s, as the issue measures it. The generator's own
 parameters scored the same way are the floor (the error of the true model on these noisy records).
 
@@ -32,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.signal import savgol_filter
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
@@ -45,7 +47,7 @@ SCORED_FROM_S = 0.5
 def independent_nrmse(p: dict, rows) -> float:
     """NRMSE of the parameter set ``p`` on one recorded test, by the generator's equations (see the docstring)."""
     t, x, force = (rows[c].to_numpy() for c in ("t_s", "x_m", "F_N"))
-    xd = np.gradient(x, t)
+    xd = savgol_filter(x, 11, 3, deriv=1, delta=1.0 / SENSORS.rate)  # mrdesign's definition of the recorded ẋ
     v = np.clip(rows["V_V"].to_numpy(), 0.0, 2.25)
 
     def rhs(s, q):
@@ -86,7 +88,7 @@ def run_fit(src: Path, data: Path, out: Path) -> tuple:
         one = data.with_name("r1.csv")
         one.write_text("".join(line for i, line in enumerate(data.open()) if i == 0 or line.startswith("r1,")))
         start = time.perf_counter()
-        proc = subprocess.run(argv[:4] + [str(one)] + argv[5:], capture_output=True, text=True, env=env)
+        proc = subprocess.run(argv[:5] + [str(one)] + argv[6:], capture_output=True, text=True, env=env)
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         return None, wall, proc.stderr.strip().splitlines()[-1]

@@ -62,7 +62,9 @@ class TestGrid:
         return simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, self.x, self.xdot, self.h)
 
 
-def build_grid(records, resolution: float, settle_fraction: float, steps: int | None = None) -> TestGrid:
+def build_grid(
+    records, resolution: float, settle_fraction: float, steps: int | None = None, linear: bool = False
+) -> TestGrid:
     """Resample ``records`` (:class:`~mrdesign.fit.testdata.DamperRecord`) on a common step count.
 
     Parameters
@@ -75,6 +77,10 @@ def build_grid(records, resolution: float, settle_fraction: float, steps: int | 
     steps : int, optional
         Number of uniform steps instead of the one ``resolution`` gives (a grid exactly twice as fine as another
         one, whose uniform points it then contains).
+    linear : bool
+        Interpolate x and ẋ linearly between the samples instead of by the cubic Hermite spline of (x, ẋ). For a
+        recorded, noisy motion: the spline's slope between samples carries the raw noise of x's differences
+        (5 um at 3 kHz: 30 mm/s), which the model, turning over ~20 um, follows.
     """
     if not 0 <= settle_fraction < 0.9:
         raise InputError(f"must be in [0, 0.9), got {settle_fraction!r}", field="settle_fraction")
@@ -96,7 +102,11 @@ def build_grid(records, resolution: float, settle_fraction: float, steps: int | 
     columns = {k: [] for k in ("t", "x", "xdot", "force", "weight", "command")}
     for r in records:
         t = r.t[0] + tau * r.duration
-        spline = CubicHermiteSpline(r.t, r.x, r.xdot)  # the same motion the Radau simulation sees
+        if linear:
+            x_grid, xdot_grid = np.interp(t, r.t, r.x), np.interp(t, r.t, r.xdot)
+        else:
+            spline = CubicHermiteSpline(r.t, r.x, r.xdot)  # the same motion the Radau simulation sees
+            x_grid, xdot_grid = spline(t), spline(t, 1)
         force = np.interp(t, r.t, r.force)
         keep = ((t - r.t[0]) >= settle_fraction * r.duration) & on_stride
         counted = (r.t - r.t[0]) >= settle_fraction * r.duration
@@ -107,8 +117,8 @@ def build_grid(records, resolution: float, settle_fraction: float, steps: int | 
         if span <= 0:
             raise InputError(f"test {r.name!r}: the force does not vary", field="F_N")
         columns["t"].append(t)
-        columns["x"].append(spline(t))
-        columns["xdot"].append(spline(t, 1))
+        columns["x"].append(x_grid)
+        columns["xdot"].append(xdot_grid)
         columns["force"].append(force)
         columns["command"].append(np.interp(t, r.t, r.command_samples()))
         columns["weight"].append(keep / (span * np.sqrt(keep.sum())))

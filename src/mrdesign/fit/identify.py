@@ -725,13 +725,13 @@ def score(parameters: BoucWenParameters, k1, constant, record, settle_fraction, 
 
     The model is the fitted one with the test's own force constant ``constant`` [N] (the preload and the sensor
     offset) and accumulator stiffness ``k1`` [N/m], simulated by the fast integrator over the whole test on a
-    grid of twice the fit's finest resolution; the error counts after the settling part, or from ``t_from`` [s]
+    grid of twice the fit's finest resolution, x and ẋ interpolated linearly between the samples; the error counts after the settling part, or from ``t_from`` [s]
     (a held-out part: the model's state there comes from the motion and command before it, not the force).
     """
     r = recorded(record)
     half_stroke, peak = 0.5 * float(np.ptp(r.x)), float(np.max(np.abs(r.xdot)))
     steps = int(np.clip(2 * FitOptions.fine_resolution * r.duration * peak / half_stroke, MIN_STEPS, 2 * MAX_STEPS))
-    grid = build_grid([r], 0.0, 0.0, steps=steps)
+    grid = build_grid([r], 0.0, 0.0, steps=steps, linear=True)  # the samples as they are, nothing between
     laws = np.array([[getattr(parameters, name) for name in LAW_ORDER]])
     ydot, u = simulate_command(laws, parameters.A, parameters.n, grid.x, grid.xdot, grid.command, grid.h)
     force = (laws[0, 4] + laws[0, 5] * u[:, 0, 0]) * ydot[:, 0, 0] + k1 * grid.x[:, 0] + constant
