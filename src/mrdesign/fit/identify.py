@@ -20,6 +20,9 @@ Stages
    Jacobian at the optimum, Student t), and the Jacobian's standard errors, correlations and sensitivities.
 5. A check of the fast integrator on a grid twice as fine (it replaces the LSODA simulation of every test,
    which took 36–75 % of the time).
+6. The score (:func:`score`): every test, and every held-out test or part (:func:`split_holdout`), simulated with
+   the final parameters driven by its *recorded* motion and compared with its recorded force, whatever motion
+   the fit was driven by: the NRMSE a user checking the parameters on the same records sees.
 
 What the tests cannot determine is fixed and reported: A (the force depends on α z only, and the scaling
 z → s z, α → α/s, A → s A, γ, β → γ/s^(n−1), β/s^(n−1) leaves it unchanged), the exponent n, the filter η
@@ -725,8 +728,9 @@ def score(parameters: BoucWenParameters, k1, constant, record, settle_fraction, 
 
     The model is the fitted one with the test's own force constant ``constant`` [N] (the preload and the sensor
     offset) and accumulator stiffness ``k1`` [N/m], simulated by the fast integrator over the whole test on a
-    grid of twice the fit's finest resolution, x and ẋ interpolated linearly between the samples; the error counts after the settling part, or from ``t_from`` [s]
-    (a held-out part: the model's state there comes from the motion and command before it, not the force).
+    grid of twice the fit's finest resolution, x and ẋ interpolated linearly between the samples; the error
+    counts after the settling part, or from ``t_from`` [s] (a held-out part: the model's state there comes from
+    the motion and command before it, not from the force).
     """
     r = recorded(record)
     half_stroke, peak = 0.5 * float(np.ptp(r.x)), float(np.max(np.abs(r.xdot)))
@@ -739,6 +743,9 @@ def score(parameters: BoucWenParameters, k1, constant, record, settle_fraction, 
     if r.valid is not None:
         keep &= r.valid
     return nrmse(np.interp(r.t[keep], grid.t[:, 0], force), r.force[keep])
+
+
+MIN_SAMPLES_FIT = 50  # the fewest samples a test's fitted part may keep
 
 
 def split_holdout(records, fraction=0.0, tests=()):
@@ -779,9 +786,6 @@ def split_holdout(records, fraction=0.0, tests=()):
     if not fit:
         raise InputError("every test is held out: none is left to fit", field="holdout_tests")
     return fit, held
-
-
-MIN_SAMPLES_FIT = 50
 
 
 def _head(record, keep):

@@ -62,7 +62,7 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
         "nrmse": dict(result.nrmse),
         "nrmse_max": max(result.nrmse.values()),
         "nrmse_scored_with": "the recorded motion (x as recorded, xdot the table's or the Savitzky-Golay "
-        "derivative of x) and the recorded force, whatever motion was fitted",
+        "derivative of x, both linear between the samples) and the recorded force, whatever motion was fitted",
         "nrmse_held_out": dict(result.nrmse_held_out),
         "accumulator_force_N": -result.parameters.k1 * result.parameters.x0,
         "preload_f0_N": result.parameters.k1 * result.parameters.x0,
