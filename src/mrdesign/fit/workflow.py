@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..io import write_text
+from ..quality import fit_warnings
 from ..schema import Choice, Number, check_values
 from .identify import FitOptions, identify, split_holdout
 from .plots import plot_all_levels
@@ -110,6 +111,11 @@ def fit_table(
         held_out_tests=held_out,
     )
     result.warnings[:0] = list(warnings)
+    result.warnings += [  # the quality gates (mrdesign.quality): in the summary, the JSON and the file's metadata
+        w
+        for w in fit_warnings(result.nrmse, result.identifiability["relative_std_error"], result.parameters.to_dict())
+        if w not in result.warnings
+    ]
     source = {**source, "table_sha256": table_hash(table)}
     metadata = fit_metadata(result, source, driver_description(driver, table, result.driver), options)
     files = [write_parameter_file(out, result, metadata)]

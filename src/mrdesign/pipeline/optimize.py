@@ -35,6 +35,7 @@ import pandas as pd
 from ..errors import InputError
 from ..io import atomic_path, read_toml, write_json
 from ..plotting import subplots
+from ..quality import FEM_SECONDS_PER_CURRENT, size_warnings
 from ..schema import AnyTable, Custom, Number, Problems, Slug, Table, Text, check_table
 
 log = logging.getLogger(__name__)
@@ -57,6 +58,7 @@ class Study:
     constraints: dict  # result -> {"min": x} and/or {"max": y}
     evaluate: dict
     search: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)  # found by the checks (a size that would take hours)
 
     @classmethod
     def from_toml(cls, path) -> "Study":
@@ -64,10 +66,14 @@ class Study:
         return cls.from_data(read_toml(path), Path(path))
 
     @classmethod
-    def from_data(cls, data: dict, path: Path) -> "Study":
+    def from_data(cls, data: dict, path: Path, objectives=None, apply=None) -> "Study":
         """Check the contents ``data`` of the study file ``path`` (files in it are relative to its folder); every
-        problem at once."""
-        from .run import _design_file, _grid, _safe_stem
+        problem at once. The design file is checked with its schema, and so is each variable's bound applied to
+        it alone by ``apply(base, values, folder)`` (default :func:`~mrdesign.pipeline.sweep.point_design`). The
+        objective and the constraints must name results of :func:`~mrdesign.pipeline.sweep.evaluate_point`
+        (:data:`~mrdesign.pipeline.sweep.RESULTS`; the objective one of ``objectives`` when given)."""
+        from ..damper.design import DamperDesign
+        from .run import _design_file, _grid, _named_file, _safe_stem
 
         src = str(path)
         problems = Problems(src)
@@ -111,6 +117,9 @@ class Study:
         integer = tuple(checked.get("integer", ()))
         if variables and any(k not in variables for k in integer):
             problems.add("integer", f"must name variables of {list(variables)}, got {list(integer)!r}")
+        design = _named_file(DamperDesign.from_toml, design_file, "design.geometry", problems) if design_file else None
+        if design is not None:
+            _check_variables(variables, integer, read_toml(design_file), design_file.parent, apply, problems)
         obj = checked.get("objective")
         sense_name = objective = None
         if obj is not None:
@@ -124,8 +133,16 @@ class Study:
                 )
             else:
                 sense_name, objective = next(iter(obj.items()))
+                allowed = objectives or _results(checked)
+                if objective not in allowed:
+                    problems.add(
+                        f"objective.{sense_name}", f"must name a result of {', '.join(allowed)}; got {objective!r}"
+                    )
         constraints = {}
         for name, limits in checked.get("constraints", {}).items():
+            if name not in _results(checked):
+                problems.add(f"constraints.{name}", f"must name a result of {', '.join(_results(checked))}")
+                continue
             if (
                 not isinstance(limits, dict)
                 or not limits
@@ -144,10 +161,9 @@ class Study:
         problems.raise_if_any()
         ev = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None, **checked["evaluate"]}
         if ev["currents_A"] is None:
-            from ..damper.design import DamperDesign
-
-            ev["currents_A"] = [0.0, DamperDesign.from_toml(design_file).driver.current_max_A]
+            ev["currents_A"] = [0.0, design.driver.current_max_A]
         search = {"popsize": 6, "maxiter": 12, "seed": 0, "tol": 1e-3, "recombination": 0.7, **checked["search"]}
+        seconds = evaluations(search, len(variables)) * len(ev["currents_A"]) * FEM_SECONDS_PER_CURRENT
         return cls(
             path,
             checked["name"],
@@ -159,17 +175,50 @@ class Study:
             constraints,
             ev,
             search,
+            size_warnings(seconds, f"study {path}"),
         )
+
+
+def _check_variables(variables: dict, integer, base: dict, folder: Path, apply, problems: Problems) -> None:
+    """Refuse a variable no value of whose range fits the base design: its bounds and their midpoint, each applied
+    alone (``apply(base, {key: value}, folder)``, default :func:`~mrdesign.pipeline.sweep.point_design`) and
+    checked as a design file, all fail (an unknown key, a range beyond the schema's); they are whole numbers for
+    an integer variable or a key the base file gives as one (``coil.turns``). A range that is partly infeasible
+    is the search's to explore."""
+    from .sweep import _design_problem, point_design
+
+    apply = apply or point_design
+    for key, (low, high) in variables.items():
+        section, _, name = key.partition(".")
+        whole = key in integer or isinstance(base.get(section, {}).get(name), int)
+        values = [int(round(v)) if whole else v for v in (low, (low + high) / 2, high)]
+        found = [_design_problem(apply(base, {key: v}, folder)) for v in values]
+        if all(found):
+            problems.add(f"variables.{key}", f"no value of [{low:g}, {high:g}] fits the design: {found[1]}")
+
+
+def evaluations(search: dict, n_variables: int) -> int:
+    """Most points a search evaluates [-]: SciPy's population (popsize x variables) per generation, the first
+    included."""
+    return (int(search["maxiter"]) + 1) * int(search["popsize"]) * n_variables
 
 
 SEARCH_SCHEMA = {
     "popsize": Number("-", low=1, high=1000, integer=True, default=6),
     "maxiter": Number("-", low=1, high=10000, integer=True, default=12),
     "seed": Number("-", low=0, high=2**32 - 1, integer=True, default=0),
-    "tol": Number("-", low=0, high=1, low_open=True, default=1e-3),
+    "tol": Number("-", low=0, high=1, default=1e-3),  # 0: every generation runs (maxiter)
     "recombination": Number("-", low=0, high=1, default=0.7),
 }
 """The ``[search]`` table of a study: differential-evolution settings (recombination: crossover probability)."""
+
+
+def _results(checked: dict) -> tuple:
+    """The results a study may constrain or optimise: those of every point (``map_points`` with a map)."""
+    from .sweep import RESULTS
+
+    with_map = checked.get("evaluate", {}).get("map_velocities_m_s") is not None
+    return RESULTS + (("map_points",) if with_map else ())
 
 
 def valid_bounds(bounds) -> bool:
