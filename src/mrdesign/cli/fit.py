@@ -15,7 +15,7 @@ from ..io import output_set
 from ..fit.chain import design_tests
 from ..fit.identify import FitOptions
 from ..fit.report import format_summary
-from ..fit.testdata import file_hash, parse_units, read_test_table
+from ..fit.testdata import DATA_BOUNDS, file_hash, parse_units, read_test_table
 from ..fit.workflow import check_fit_options, fit_table
 from .fem import DEFAULT_GEOMETRY
 from .map import parse_grid
@@ -95,6 +95,18 @@ def add_parser(sub):
         "xdot: noisy x/xdot do not bias the fit); as-recorded: the table's x and xdot as they are",
     )
     p.add_argument(
+        "--holdout",
+        type=float,
+        default=0.0,
+        help="the last part of every test kept out of the fit and scored: the held-out NRMSE is printed, "
+        "written and in the report [-], 0..0.9 (default 0: none)",
+    )
+    p.add_argument(
+        "--holdout-tests",
+        default=None,
+        help="--data: tests kept out of the fit entirely and scored, comma-separated test ids",
+    )
+    p.add_argument(
         "--settle",
         type=float,
         default=FitOptions.settle_fraction,
@@ -133,9 +145,15 @@ def add_parser(sub):
 def options_from(args) -> FitOptions:
     """Fit options from the command line; errors name the option."""
     with as_options(
-        {"settle_fraction": "--settle", "current_max_A": "--current-max", "force_offset_N": "--force-offset"}
+        {
+            "settle_fraction": "--settle",
+            "current_max_A": "--current-max",
+            "force_offset_N": "--force-offset",
+            "holdout": "--holdout",
+        }
     ):
         check_fit_options(
+            holdout=args.holdout,
             settle_fraction=args.settle,
             eta=args.eta,
             seed=args.seed,
@@ -162,11 +180,16 @@ def command_range(text):
         raise InputError(
             f"expected v_min:v_max in volts, e.g. 0:5, got {text!r}", source="command line", field="--command-range"
         ) from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi <= MAX_COMMAND_V):
         raise InputError(
-            f"need 0 <= v_min < v_max, finite, got {text!r}", source="command line", field="--command-range"
+            f"need 0 <= v_min < v_max <= {MAX_COMMAND_V:g} V (a damper driver's command), got {text!r}",
+            source="command line",
+            field="--command-range",
         )
     return lo, hi
+
+
+MAX_COMMAND_V = DATA_BOUNDS["V_V"][0]  # the largest command a test table may hold
 
 
 def virtual_tests(args, say):
@@ -191,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
     )
     say = progress_printer(args) or (lambda m: None)
     stages = {}
+    notes = []
     if args.data:
         units = parse_units(args.units) if args.units else None
         table = read_test_table(args.data, units=units)
@@ -205,6 +229,12 @@ def run(args: argparse.Namespace) -> int:
                 )
             except InputError as exc:
                 raise InputError(exc.message, source="command line", field="--current-max") from None
+        if "I_A" in table.columns and "V_V" not in table.columns and args.command_range and not args.current_max:
+            notes.append(
+                f"the table gives coil currents (I_A) and --command-range {args.command_range} states the command "
+                f"range, but not the current at v_max: the driver's default ({driver.current_max_A:g} A at "
+                f"{driver.v_max:g} V) maps the currents onto it (is the range in amperes? state --current-max)"
+            )
         source = {
             "kind": "measured tests",
             "file": str(args.data),
@@ -213,7 +243,7 @@ def run(args: argparse.Namespace) -> int:
             "separator": table.attrs.get("separator", ","),
         }
     else:
-        for option in ("units", "command_range", "force_offset"):
+        for option in ("units", "command_range", "force_offset", "holdout_tests"):
             if getattr(args, option) is not None:
                 raise InputError("only with --data", source="command line", field="--" + option.replace("_", "-"))
         table, driver, source = virtual_tests(args, say)
@@ -233,6 +263,9 @@ def run(args: argparse.Namespace) -> int:
             progress=say,
             force_offset=args.force_offset,
             motion=args.motion,
+            holdout=args.holdout,
+            warnings=notes,
+            holdout_tests=tuple(filter(None, (t.strip() for t in (args.holdout_tests or "").split(",")))),
         )
     files = outputs.final(files)
     for warning in result.warnings:
@@ -247,6 +280,7 @@ def run(args: argparse.Namespace) -> int:
                     "preload_f0_N": metadata["preload_f0_N"],
                     "force_offset_N": metadata["force_offset_N"],
                     "nrmse": result.nrmse,
+                    "nrmse_held_out": result.nrmse_held_out,
                     "intervals_95": metadata["intervals_95"],
                     "warnings": result.warnings,
                     "poorly_identifiable": metadata["poorly_identifiable"],

@@ -11,9 +11,11 @@ A test table has one row per sample and the columns
 - ``xdot_m_s``  (optional) piston velocity [m/s], only checked against the motion estimated from x.
 
 Other columns are ignored. The separator (``,``, ``;``, tab) is detected, and with ``;`` a decimal comma too.
-Units other than SI are stated in one of three ways: a column name with another unit suffix (``t_ms``, ``x_mm``,
-``x_cm``, ``F_kN``, ``xdot_mm_s``, ``xdot_cm_s``, ``I_mA``, ``V_mV``), a unit row under the header (``s, mm, kN,
-…``) or ``units={"x": "mm", …}`` (``mrdesign fit --units x=mm,F=kN``). Columns whose unit is not stated are
+Units other than SI are stated by a column name with another unit suffix (``t_ms``, ``x_mm``, ``x_cm``, ``F_kN``,
+``xdot_mm_s``, ``xdot_cm_s``, ``I_mA``, ``V_mV``) or by a unit row under the header (``s, mm, kN, …``); a DAQ
+header without units (``t, x, F``) takes them from its unit row or from ``units={"x": "mm", …}`` (``mrdesign fit
+--units x=mm,F=kN``), else SI. A stated unit that contradicts a column's name is an input error. Columns whose
+unit is not stated explicitly are
 checked for plausibility (sampling interval, stroke, force level, velocity against the derivative of x, current)
 and a table that looks like ms, mm, cm, kN, cm/s or mm/s is refused naming the file, the column and the likely
 unit. Each test's motion is then estimated from its displacement (:mod:`mrdesign.fit.motion`).
@@ -21,6 +23,7 @@ unit. Each test's motion is then estimated from its displacement (:mod:`mrdesign
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import io
 import re
@@ -34,6 +37,7 @@ from scipy.signal import savgol_filter
 from ..errors import InputError
 from ..io import read_text
 from ..schema import Problems
+from .faults import MAX_AFFECTED, find_faults, repair
 from .motion import estimate_motion
 
 REQUIRED = ("test", "t_s", "x_m", "F_N")
@@ -54,7 +58,9 @@ CANONICAL = {col: q for q, (col, _, _) in QUANTITIES.items()}
 # plausibility limits of a damper test in SI (outside them a unit is probably wrong)
 MAX_SAMPLE_INTERVAL_S = 0.02  # a rig samples at 50 Hz or faster
 MAX_HALF_STROKE_M = 0.25
-MIN_PEAK_FORCE_N = 5.0
+MIN_PEAK_FORCE_N = 50.0  # the smallest MR dampers give tens of N; in kN a 50 kN damper would still pass
+MIN_SAMPLE_INTERVAL_S = 1e-5  # no rig samples above 100 kHz
+MIN_HALF_STROKE_M = 2e-5  # 20 um: below the hysteresis' own turnover, nothing to fit
 MAX_CURRENT_A = 20.0
 VELOCITY_RATIO_TOLERANCE = 0.25  # |RMS(xdot column) / RMS(derivative of x) - 1| allowed
 
@@ -70,6 +76,10 @@ def parse_units(text, source="command line", field="--units") -> dict:
         if "=" not in item:
             raise InputError(f"expected quantity=unit items like x=mm,F=kN, got {item!r}", source=source, field=field)
         q, u = (p.strip() for p in item.split("=", 1))
+        if q in units:
+            raise InputError(
+                f"{q} is given twice ({q}={units[q]}, {q}={u}): state each unit once", source=source, field=field
+            )
         units[q] = u
     return check_units(units, source, field)
 
@@ -109,8 +119,13 @@ class DamperRecord:
         How ``x`` and ``xdot`` were obtained.
     command : ndarray or None
         Command voltage per sample [V] if it varies within the test (steps, ramps), else None.
-    x_measured : ndarray or None
-        The displacement as recorded [m] if ``x`` is an estimate.
+    x_measured, xdot_measured : ndarray or None
+        The motion as recorded: x [m] and ẋ [m/s] (the table's column, else the Savitzky–Golay derivative of
+        x); the fit is scored with them (:func:`recorded`).
+    notes : tuple of str
+        What was done to the test's data before the fit (a command clipped to its range, sensor faults).
+    valid : ndarray of bool or None
+        Samples that count in the fit and its error (False where a sensor fault was found); None: all.
     """
 
     name: str
@@ -123,6 +138,9 @@ class DamperRecord:
     velocity_source: str
     command: np.ndarray | None = None
     x_measured: np.ndarray | None = None
+    xdot_measured: np.ndarray | None = None
+    notes: tuple = ()
+    valid: np.ndarray | None = None
 
     @property
     def duration(self) -> float:
@@ -139,6 +157,50 @@ class DamperRecord:
         return self.command if self.command is not None else np.full(self.t.shape, self.voltage)
 
 
+def recorded(record: DamperRecord) -> DamperRecord:
+    """The test driven by its motion as recorded (what a fit is scored with, whatever motion it was fitted to)."""
+    if record.x_measured is None:
+        return record
+    return dataclasses.replace(record, x=record.x_measured, xdot=record.xdot_measured)
+
+
+# A measured command may leave its nominal range by switching transients and noise (issue 22: -0.43..2.69 V on a
+# 0..2.25 V driver, 0.17 % of the samples below 0, half of them at 2.255 V): such samples are clipped. A command
+# further out, or many samples beyond the noise margin, means another range (or unit) and is refused.
+COMMAND_NOISE_MARGIN = 0.02  # of the range: beyond the range by less is noise (not counted)
+COMMAND_TRANSIENT_REACH = 0.35  # of the range: the farthest a transient may reach beyond the range
+COMMAND_TRANSIENT_SHARE = 0.05  # the largest share of samples beyond the noise margin
+
+
+def clip_command(values, lo, hi, unit, what, option):
+    """A measured command clipped to its nominal range ``lo..hi``, and a note of what was done (None if nothing).
+
+    Raises ValueError (with the message) if the excursions are implausible for transients or noise."""
+    span = hi - lo
+    below, above = lo - values, values - hi
+    beyond = np.maximum(below, above)
+    if not np.any(beyond > 0):
+        return values, None
+    outside = beyond > COMMAND_NOISE_MARGIN * span
+    share = float(np.mean(outside))
+    extremes = f"from {values.min():.4g} to {values.max():.4g} {unit}"
+    if float(beyond.max()) > COMMAND_TRANSIENT_REACH * span or share > COMMAND_TRANSIENT_SHARE:
+        raise ValueError(
+            f"{what} {extremes}, outside the nominal range {lo:g}..{hi:g} {unit} by more than switching "
+            f"transients or noise would ({100 * share:.3g} % of the samples beyond it by over "
+            f"{100 * COMMAND_NOISE_MARGIN:g} % of the range; transients may reach {100 * COMMAND_TRANSIENT_REACH:g} "
+            f"% of it and cover at most {100 * COMMAND_TRANSIENT_SHARE:g} % of the samples); state the range with "
+            f"{option} (e.g. {option} {f'{lo:g}:' if option == '--command-range' else ''}"
+            f"{float(np.ceil(values.max())):g})"
+        )
+    note = (
+        f"{what} {extremes} clipped to its nominal range {lo:g}..{hi:g} {unit}: "
+        f"{100 * float(np.mean(beyond > 0)):.3g} % of the samples outside it ({100 * share:.3g} % by more than "
+        f"{100 * COMMAND_NOISE_MARGIN:g} % of the range: switching transients or noise)"
+    )
+    return np.clip(values, lo, hi), note
+
+
 def _separator(text: str) -> str:
     """The field separator of a CSV text: the most frequent of tab, ``;`` and ``,`` in its header line, else
     whitespace."""
@@ -153,35 +215,60 @@ def _separator(text: str) -> str:
 
 
 _SUFFIX = re.compile(r"^(t|x|xdot|F|V|I)_(.+)$")
+BARE = ("t", "x", "xdot", "F", "V", "I")  # a DAQ header without units (t,x,F): the unit row or --units states them
 
 
-def _column_units(table: pd.DataFrame, source: str) -> dict:
-    """Units stated by the column names (``x_mm``) or a unit row; renames the columns to the SI names and
-    returns ``{quantity: unit}`` of the stated ones. The unit row (if any) is removed."""
-    stated = {}
+def _known_unit(q, text):
+    allowed = QUANTITIES[q][2]
+    key = _unit_key(text)
+    found = [k for k in allowed if k.lower() == key.lower()]
+    return found[0] if found else None
+
+
+def _column_units(table: pd.DataFrame, source: str):
+    """Units the file states for its columns, by name (``x_m``, ``x_mm``), by a unit row under the header, or
+    neither (a bare name ``x``); renames the columns to the SI names.
+
+    Returns ``named`` (quantity -> unit stated by the column's name or the unit row, the SI name's unit
+    included), ``explicit`` (the quantities whose unit is stated by a suffix other than SI's or by the unit row:
+    their plausibility check is off) and whether there is a unit row (to be removed). A unit row that contradicts
+    a column's name is an input error.
+    """
     first = table.iloc[0] if len(table) else None
     unit_row = first is not None and any(
         isinstance(v, str) and v.strip() in {u for _, _, us in QUANTITIES.values() for u in us} | {"um/s", "µm"}
         for v in first.to_numpy()
     )
-    rename = {}
+    named, explicit, rename = {}, set(), {}
     for col in table.columns:
         if col in CANONICAL:
-            q = CANONICAL[col]
-            if unit_row and isinstance(first[col], str) and first[col].strip():
-                stated[q] = check_units({q: first[col]}, source, f"{col} (unit row)")[q]
+            q, by_name = CANONICAL[col], QUANTITIES[CANONICAL[col]][1]
+        elif col in BARE:
+            q, by_name = col, None
+        elif (m := _SUFFIX.match(col)) and _known_unit(m.group(1), m.group(2)):
+            q, by_name = m.group(1), _known_unit(m.group(1), m.group(2))
+        else:
             continue
-        m = _SUFFIX.match(col)
-        if not m:
-            continue
-        q, unit = m.group(1), _unit_key(m.group(2))
-        allowed = QUANTITIES[q][2]
-        found = [k for k in allowed if k.lower() == unit.lower()]
-        if found and QUANTITIES[q][0] not in table.columns:
+        if QUANTITIES[q][0] != col:
+            if QUANTITIES[q][0] in table.columns or QUANTITIES[q][0] in rename.values():
+                continue  # the SI column is there too: this one is ignored as any other column
             rename[col] = QUANTITIES[q][0]
-            stated[q] = found[0]
+        by_row = None
+        if unit_row and isinstance(first[col], str) and first[col].strip() not in ("", "-"):
+            by_row = check_units({q: first[col]}, source, f"{col} (unit row)")[q]
+        if by_row and by_name and by_row != by_name:
+            raise InputError(
+                f"the unit row says {by_row} but the column's name says {by_name}: rename the column (e.g. "
+                f"{q}_{by_row.replace('/', '_')}) or correct the unit row",
+                source=source,
+                field=col,
+            )
+        if by_row or by_name:
+            named[q] = by_row or by_name
+        if by_row or (by_name and by_name != QUANTITIES[q][1]):
+            explicit.add(q)
     table.columns = [rename.get(c, c) for c in table.columns]
-    return stated, unit_row
+    return named, explicit, unit_row
 
 
 def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
@@ -192,8 +279,9 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
     path : path
         CSV file; ``#`` starts a comment line; ``,``, ``;`` or tab separated (detected).
     units : dict, optional
-        Units of quantities (``{"x": "mm", "F": "kN", "t": "ms"}``) stated by the caller; they override the
-        file's and switch that column's plausibility check off.
+        Units of quantities (``{"x": "mm", "F": "kN", "t": "ms"}``) stated by the caller, for columns whose name
+        has no unit (``t``, ``x``, ``F``, ...) or to confirm the unit of their name; they switch that column's
+        plausibility check off. One that contradicts the column's name or unit row is an input error.
     check_plausibility : bool
         Refuse tables whose values look like another unit than the one stated or implied.
 
@@ -216,10 +304,22 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
             decimal_comma = r"^\s*-?\d+,\d*([eE][-+]?\d+)?\s*$"
             if text_column and table[col].astype(str).str.match(decimal_comma).any():
                 table[col] = table[col].astype(str).str.replace(",", ".", regex=False)
-    stated, unit_row = _column_units(table, str(path)) if len(table) else ({}, False)
+    named, explicit, unit_row = _column_units(table, str(path)) if len(table) else ({}, set(), False)
     if unit_row:
         table = table.iloc[1:].reset_index(drop=True)
-    stated.update(check_units(units or {}, "command line", "--units"))
+    for q, unit in check_units(units or {}, "command line", "--units").items():
+        if q in named and named[q] != unit:
+            column = QUANTITIES[q][0]
+            raise InputError(
+                f"{q}={unit} contradicts {path}, whose column {column} is in {named[q]} (by its name or unit "
+                f"row): rename the column ({q}_{unit.replace('/', '_')}) or correct its unit row, or drop {q} from "
+                "--units",
+                source="command line",
+                field="--units",
+            )
+        named[q] = unit
+        explicit.add(q)
+    stated = {q: named[q] for q in explicit}
     table.attrs["separator"] = {"\t": "tab", r"\s+": "whitespace"}.get(sep, sep)
     validate_table(table, source=str(path), units=stated, check_plausibility=check_plausibility)
     return table
@@ -303,11 +403,6 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
         if np.any(dt <= 0):
             row = int(rows[np.flatnonzero(dt <= 0)[0] + 1])
             problems.add("t_s", f"time must increase strictly within test {name!r}; it does not at data row {row + 1}")
-        for column in COMMANDS:
-            if column in table.columns:
-                values = table[column].to_numpy()[rows]
-                if values.min() < 0:
-                    problems.add(column, f"must be >= 0 in test {name!r}, got {values.min()!r}")
     problems.raise_if_any()
     table.attrs["units"] = {q: units.get(q, QUANTITIES[q][1]) for q in QUANTITIES if QUANTITIES[q][0] in table.columns}
     if check_plausibility:  # first: it names the likely unit of a column off by a unit factor
@@ -345,9 +440,20 @@ def _rows(rows, shown=5) -> str:
 def _unit_error(source, column, message, likely, quantity):
     suffix = f"{QUANTITIES[quantity][0].split('_')[0]}_{likely.split(' ')[0].replace('/', '_')}"
     raise InputError(
-        f"{message}; likely {likely}. State the unit with --units {quantity}=<unit> (or a unit "
-        f"suffix such as {suffix}), or "
-        f"--units {quantity}={QUANTITIES[quantity][1]} to accept the values as they are",
+        f"{message}; likely {likely}. Name the unit in the column (a suffix such as {suffix}, or a unit row; a "
+        f"bare column {quantity} takes --units {quantity}=<unit>), or state --units "
+        f"{quantity}={QUANTITIES[quantity][1]} to accept the values as they are",
+        source=source,
+        field=column,
+    )
+
+
+def _named_unit_error(source, quantity, unit, message, likely):
+    """A column whose stated unit makes its values implausible: probably the values are in SI (or ``likely``)."""
+    column = f"{quantity}_{unit.replace('/', '_')}"
+    raise InputError(
+        f"{message}; the column stated as {unit} ({column}, a unit row or --units) probably holds {likely}: "
+        f"correct its unit",
         source=source,
         field=column,
     )
@@ -357,6 +463,26 @@ def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
     """Refuse SI columns whose values look like another unit (ms, mm, cm, kN, cm/s, mm/s, mA), naming the file,
     column and the likely unit. Quantities in ``stated`` (their unit was given explicitly) are not checked."""
     groups = [np.asarray(rows) for rows in table.groupby("test", sort=False).groups.values()]
+    units = table.attrs.get("units", {})
+    dt = float(np.median(np.concatenate([np.diff(table["t_s"].to_numpy()[r]) for r in groups])))
+    if dt < MIN_SAMPLE_INTERVAL_S:  # whatever was stated: t_ms holding seconds
+        _named_unit_error(
+            source,
+            "t",
+            units.get("t", "s"),
+            f"the median sampling interval is {dt:.4g} s in SI ({1 / dt:.4g} Hz), faster than any damper rig "
+            f"(at most {1 / MIN_SAMPLE_INTERVAL_S:g} Hz)",
+            "seconds" if units.get("t", "s") != "s" else "another unit",
+        )
+    half_min = max(0.5 * float(np.ptp(table["x_m"].to_numpy()[r])) for r in groups)
+    if half_min < MIN_HALF_STROKE_M:  # x_mm holding metres
+        _named_unit_error(
+            source,
+            "x",
+            units.get("x", "m"),
+            f"the largest half stroke is {half_min:.4g} m in SI, below any damper test ({MIN_HALF_STROKE_M:g} m)",
+            "metres" if units.get("x", "m") != "m" else "another unit",
+        )
     if "t" not in stated:
         dt = float(np.median(np.concatenate([np.diff(table["t_s"].to_numpy()[r]) for r in groups])))
         if dt > MAX_SAMPLE_INTERVAL_S:
@@ -389,7 +515,7 @@ def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
             source,
             "F_N",
             f"the largest force of all tests is {peak:.4g} N, implausible for an MR damper "
-            f"(expected tens to thousands of N); read as kN it would be {1e3 * peak:.4g} N",
+            f"(expected at least {MIN_PEAK_FORCE_N:g} N); read as kN it would be {1e3 * peak:.4g} N",
             "kN (kilonewtons)",
             "F",
         )
@@ -447,7 +573,12 @@ def velocity_from_displacement(t, x) -> np.ndarray:
 
 
 def records_from_table(
-    table: pd.DataFrame, driver=None, source: str = "test table", motion: str = "estimated", v_range=None
+    table: pd.DataFrame,
+    driver=None,
+    source: str = "test table",
+    motion: str = "estimated",
+    v_range=None,
+    faults: bool = True,
 ) -> list[DamperRecord]:
     """Split a validated table into :class:`DamperRecord` objects, converting currents to commands.
 
@@ -463,50 +594,54 @@ def records_from_table(
         (:func:`mrdesign.fit.motion.estimate_motion`); ``"as-recorded"``: x as recorded and ẋ from the table (or
         the Savitzky–Golay derivative of x).
     v_range : tuple of float, optional
-        Command range (v_min, v_max) [V]; a V_V outside it is an input error naming the file and column.
+        Command range (v_min, v_max) [V], default the driver's; a measured command that leaves it by switching
+        transients or noise is clipped to it (with a note), one further out is an input error naming the file
+        and column.
+    faults : bool
+        Look for sensor faults in x and F (:mod:`mrdesign.fit.faults`): the faulty samples are excluded from the
+        fit and its error (a faulty x is interpolated over for the motion), with a note naming their time spans;
+        a test with more than 20 % of its samples faulty is an input error.
     """
     if motion not in ("estimated", "as-recorded"):
         raise InputError(f"must be 'estimated' or 'as-recorded', got {motion!r}", field="motion")
-    if "V_V" not in table.columns and driver is None:
-        driver = default_driver()
-    if v_range is None and driver is not None:
+    driver = driver or default_driver()
+    if v_range is None:
         v_range = (driver.v_min, driver.v_max)
     records = []
     for name, rows in table.groupby("test", sort=False):
         t = rows["t_s"].to_numpy(dtype=float)
-        x = rows["x_m"].to_numpy(dtype=float)
-        x_measured = None
+        x_measured = rows["x_m"].to_numpy(dtype=float)
+        force = rows["F_N"].to_numpy(dtype=float)
+        notes, valid = [], None
+        if faults:
+            x_measured, valid, notes = _exclude_faults(t, x_measured, force, str(name), source)
+        if "xdot_m_s" in rows.columns:
+            xdot_measured = rows["xdot_m_s"].to_numpy(dtype=float)
+        else:
+            xdot_measured = velocity_from_displacement(t, x_measured)
         if motion == "estimated":
-            est = estimate_motion(t, x)
-            x_measured, x, xdot, how = x, est.x, est.xdot, est.method
-        elif "xdot_m_s" in rows.columns:
-            xdot, how = rows["xdot_m_s"].to_numpy(dtype=float), "table"
+            est = estimate_motion(t, x_measured)
+            x, xdot, how = est.x, est.xdot, est.method
         else:
-            xdot, how = velocity_from_displacement(t, x), "Savitzky-Golay derivative of x"
+            x, xdot = x_measured, xdot_measured
+            how = "table" if "xdot_m_s" in rows.columns else "Savitzky-Golay derivative of x"
         currents = rows["I_A"].to_numpy(dtype=float) if "I_A" in rows.columns else None
-        if "V_V" in rows.columns:
-            command = rows["V_V"].to_numpy(dtype=float)
-            if v_range is not None:
-                lo, hi = v_range
-                tol = 1e-9 * max(abs(hi), 1.0)
-                out = (command < lo - tol) | (command > hi + tol)
-                if out.any():
-                    raise InputError(
-                        f"test {name!r}: command {command[out][0]:g} V outside the driver range "
-                        f"{lo:g}..{hi:g} V (state another range with --command-range, e.g. "
-                        f"--command-range 0:{max(5.0, float(np.ceil(command.max()))):g})",
-                        source=source,
-                        field="V_V",
-                    )
-        else:
-            try:
+        try:
+            if "V_V" in rows.columns:
+                column = "V_V"
+                command = rows["V_V"].to_numpy(dtype=float)
+                if v_range is not None:
+                    command, note = clip_command(command, *v_range, "V", f"test {name!r}: command", "--command-range")
+                    notes += [note] if note else []
+            else:
+                column = "I_A"
+                currents, note = clip_command(
+                    currents, 0.0, driver.current_max_A, "A", f"test {name!r}: coil current", "--current-max"
+                )
+                notes += [note] if note else []
                 command = np.asarray(driver.voltage(currents), dtype=float) * np.ones_like(t)
-            except InputError as exc:
-                raise InputError(
-                    f"test {name!r}: {exc.message} (state the driver's largest current with --current-max)",
-                    source=source,
-                    field="I_A",
-                ) from None
+        except ValueError as exc:
+            raise InputError(str(exc), source=source, field=column) from None
         spread = float(np.ptp(command))
         varying = spread > COMMAND_TOLERANCE * max(float(np.abs(command).max()), 1.0)
         mean = float(np.sum(0.5 * (command[1:] + command[:-1]) * np.diff(t)) / (t[-1] - t[0]))
@@ -518,15 +653,43 @@ def records_from_table(
                 t,
                 x,
                 xdot,
-                rows["F_N"].to_numpy(dtype=float),
+                force,
                 voltage,
                 current,
                 how,
                 command if varying else None,
                 x_measured,
+                xdot_measured,
+                tuple(notes),
+                valid,
             )
         )
     return records
+
+
+def _exclude_faults(t, x, force, name, source):
+    """Sensor faults of one test: x repaired over its faulty samples, the mask of the samples that count, notes."""
+    found, bad, clock = find_faults(t, {"x_m": x, "F_N": force})
+    notes = [f"test {name!r}: {clock}"] if clock else []
+    if not found:
+        return x, None, notes
+    excluded = np.zeros(t.size, dtype=bool)
+    for mask in bad.values():
+        excluded |= mask
+    share = float(np.mean(excluded))
+    described = "; ".join(f.describe() for f in found)
+    if share > MAX_AFFECTED:
+        raise InputError(
+            f"test {name!r}: sensor faults affect {100 * share:.3g} % of the samples (at most "
+            f"{100 * MAX_AFFECTED:g} % can be left out): {described}",
+            source=source,
+            field=found[0].channel,
+        )
+    notes.append(
+        f"test {name!r}: sensor faults found and excluded from the fit and its NRMSE ({100 * share:.3g} % of the "
+        f"samples): {described}"
+    )
+    return repair(t, x, bad.get("x_m")), ~excluded, notes
 
 
 def default_driver():

@@ -7,7 +7,7 @@ from pathlib import Path
 from ..io import write_text
 from ..quality import fit_warnings
 from ..schema import Choice, Number, check_values
-from .identify import FitOptions, identify
+from .identify import FitOptions, identify, split_holdout
 from .plots import plot_all_levels
 from .report import fit_metadata, format_summary, summary, write_parameter_file, write_summary
 from .testdata import default_driver, table_hash, records_from_table
@@ -21,6 +21,7 @@ FIT_OPTIONS = {
     "current_max_A": Number("A", low=0, high=1000, low_open=True),
     "force_offset_N": Number("N", low=-1e7, high=1e7),
     "motion": Choice(options=("estimated", "as-recorded")),
+    "holdout": Number("-", low=0, high=0.9, high_open=True),
 }
 """Settings of an identification (see :class:`~mrdesign.fit.identify.FitOptions` and :func:`fit_table`)."""
 
@@ -59,6 +60,9 @@ def fit_table(
     progress=None,
     force_offset=None,
     motion="estimated",
+    holdout=0.0,
+    holdout_tests=(),
+    warnings=(),
 ):
     """Identify the damper of a validated test table and write its files.
 
@@ -77,6 +81,12 @@ def fit_table(
         Known force-sensor offset [N] (see :func:`mrdesign.fit.identify.identify`).
     motion : str
         ``estimated`` (default) or ``as-recorded`` (see :func:`mrdesign.fit.testdata.records_from_table`).
+    holdout : float
+        Last part of every test kept out of the fit and scored (held-out NRMSE) [-], 0 <= holdout < 0.9.
+    holdout_tests : sequence of str
+        Tests kept out of the fit entirely and scored.
+    warnings : sequence of str
+        The caller's warnings about the inputs, reported with the fit's own.
 
     Returns
     -------
@@ -87,7 +97,9 @@ def fit_table(
     out = Path(out)
     driver = driver or default_driver()
     name = source.get("file", "test table")
-    records = records_from_table(table, driver=driver, source=name, motion=motion)
+    measured = source.get("kind") != "virtual tests"
+    records = records_from_table(table, driver=driver, source=name, motion=motion, faults=measured)
+    records, held_out = split_holdout(records, holdout, holdout_tests)
     result = identify(
         records,
         options,
@@ -95,8 +107,10 @@ def fit_table(
         progress=progress,
         base_driver=driver,
         force_offset=force_offset,
-        sensor_offset_warning=source.get("kind") != "virtual tests",
+        sensor_offset_warning=measured,
+        held_out_tests=held_out,
     )
+    result.warnings[:0] = list(warnings)
     result.warnings += [  # the quality gates (mrdesign.quality): in the summary, the JSON and the file's metadata
         w
         for w in fit_warnings(result.nrmse, result.identifiability["relative_std_error"], result.parameters.to_dict())
