@@ -112,7 +112,7 @@ def test_sigterm_mid_write_leaves_the_previous_set(tmp_path):
     assert not _hidden(out, tmp_path)
 
 
-def test_a_command_failing_mid_write_keeps_its_previous_outputs(tmp_path, monkeypatch):
+def test_a_command_failing_mid_write_keeps_its_previous_outputs(tmp_path, monkeypatch, capsys):
     out = tmp_path / "modes"
     assert main(["machine", "--modes", "--out", str(out)]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
@@ -125,8 +125,8 @@ def test_a_command_failing_mid_write_keeps_its_previous_outputs(tmp_path, monkey
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(cli_machine, "write_modes", failing)
-    with pytest.raises(OSError):
-        main(["machine", "--modes", "--out", str(out)])
+    assert main(["machine", "--modes", "--out", str(out)]) == 2  # a full disk is a clear error, not a traceback
+    assert "no space left on the device" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
     assert not _hidden(out, tmp_path)
 

@@ -9,6 +9,7 @@ moved in together at the end, so a failed or interrupted run leaves the previous
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import shutil
@@ -26,6 +27,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from .errors import InputError
+from .integrity import LOCK, file_sha256, output_lock, tree_checksums, tree_files
 
 
 MAX_INPUT_BYTES = 64 * 2**20
@@ -65,8 +67,9 @@ def read_text(path, missing="file not found") -> str:
 
 
 def check_output_folder(path, option="--out") -> Path:
-    """Check before any work that ``path`` can be an output folder: not an existing file, and writable
-    (created if missing). Raises :class:`InputError` naming the option."""
+    """Check before any work that ``path`` can be an output folder: not an existing file, writable (created if
+    missing) and with at least :data:`MIN_FREE_BYTES` free on its device. Raises :class:`InputError` naming the
+    option."""
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise InputError(f"{path} is an existing file: give a folder", source="command line", field=option)
@@ -74,8 +77,16 @@ def check_output_folder(path, option="--out") -> Path:
         path.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path, prefix=".write-check-"):
             pass
+        free = shutil.disk_usage(path).free
     except OSError as exc:
         raise InputError(f"cannot write into {path} ({exc.strerror})", source="command line", field=option) from None
+    if free < MIN_FREE_BYTES:
+        raise InputError(
+            f"only {free / 2**20:.1f} MiB free on the device of {path}; the outputs need at least "
+            f"{MIN_FREE_BYTES // 2**20} MiB: free some space or choose another folder",
+            source="command line",
+            field=option,
+        )
     return path
 
 
@@ -129,9 +140,15 @@ def atomic_path(path):
         yield Path(tmp)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.errno in DISK_ERRORS:
+            raise InputError(
+                f"cannot be written: {DISK_ERRORS[exc.errno]} (no half-written file was left); free some space "
+                "and run again",
+                source=str(path),
+            ) from None
         raise
 
 
@@ -194,7 +211,15 @@ def _json_default(value):
 
 
 MANIFEST = ".mrdesign-outputs.json"
-"""The manifest of a published output set in its folder: the files of the set, written last."""
+"""The manifest of a published output set in its folder: the files of the set with their checksums, written
+last. A command replaces or deletes only the files a manifest records, and only while their bytes are still
+the recorded ones."""
+
+MIN_FREE_BYTES = 50 * 2**20
+"""Free space an output folder needs before a command starts [bytes]: a conservative floor (a pipeline run's
+outputs are about 5 MB, a machine run's table at the default output rate a few MB)."""
+
+DISK_ERRORS = {errno.ENOSPC: "no space left on the device", errno.EDQUOT: "disk quota exceeded"}
 
 
 class OutputSet:
@@ -230,8 +255,13 @@ def output_set(folder, name=None, replace=False):
     ``folder``) receives every output; when the block succeeds, move them all into ``folder`` at once (signals
     held back meanwhile), remove the files of the previous set that the new one no longer has, and write the
     manifest :data:`MANIFEST` last. When the block fails or is interrupted (Ctrl-C, SIGTERM), the staging folder
-    is removed and ``folder`` keeps its previous set untouched. Files in ``folder`` that no set wrote are left
-    alone. Staging folders left by a killed run (its process gone) are removed on the next call.
+    is removed and ``folder`` keeps its previous set untouched. Staging folders left by a killed run (its process
+    gone) are removed on the next call.
+
+    Files that no set recorded are never replaced or removed: an output whose name is taken by such a file is an
+    :class:`InputError` (nothing published), and so is a ``replace`` folder holding one. The folder is locked
+    (:func:`mrdesign.integrity.output_lock`) while the set is written; the staging folder is on the device of the
+    real folder (a symbolic link followed), so the moves are renames. A full disk is an :class:`InputError`.
 
     Parameters
     ----------
@@ -244,30 +274,124 @@ def output_set(folder, name=None, replace=False):
         The folder belongs to the set alone (a pipeline stage's folder): it is replaced as a whole by renames.
     """
     folder = Path(folder)
-    where = folder.absolute()
+    where = Path(os.path.realpath(folder))
     tag = name or where.name
     manifest = f".{name}.outputs.json" if name else MANIFEST
     (where if name else where.parent).mkdir(parents=True, exist_ok=True)
-    _remove_stale_staging(where, tag)
-    staging = (
-        Path(tempfile.mkdtemp(dir=where, prefix=f".{tag}.staging-{os.getpid()}-"))
-        if name
-        else Path(tempfile.mkdtemp(dir=where.parent, prefix=f".{tag}.staging-{os.getpid()}-"))
-    )
+    with output_lock(where.parent if replace else where), _disk_errors(folder):
+        if replace:
+            refuse_foreign(where)
+        _remove_stale_staging(where, tag)
+        staging = Path(tempfile.mkdtemp(dir=where if name else where.parent, prefix=f".{tag}.staging-{os.getpid()}-"))
+        os.chmod(staging, 0o777 & ~_umask())  # mkdtemp makes 0700; a published folder gets the usual permissions
+        try:
+            yield OutputSet(folder, staging)
+            with _signals_held():
+                if replace:
+                    _replace(staging, where)
+                else:
+                    _publish(staging, where, manifest)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _disk_errors(folder):
+    """A full disk while a set is written or moved as an :class:`InputError` naming the folder."""
     try:
-        yield OutputSet(folder, staging)
-        with _signals_held():
-            if replace:
-                _replace(staging, where)
-            else:
-                _publish(staging, where, manifest)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        yield
+    except OSError as exc:
+        if exc.errno not in DISK_ERRORS:
+            raise
+        raise InputError(
+            f"{DISK_ERRORS[exc.errno]} while writing the outputs; nothing was published and the previous outputs "
+            "are unchanged: free some space and run again",
+            source=str(folder),
+        ) from None
+
+
+def read_manifest(folder, manifest=MANIFEST) -> dict | None:
+    """The manifest of the set in ``folder`` as ``{"files": [top-level names], "sha256": {relative path:
+    checksum}}``, or None if there is none or it cannot be read. A manifest without checksums (written before
+    they were recorded) gives ``"sha256": None``."""
+    try:
+        data = json.loads((Path(folder) / manifest).read_text())
+        files = [str(f) for f in data["files"]]
+        sums = data.get("sha256")
+        if sums is not None and not (isinstance(sums, dict) and all(isinstance(v, str) for v in sums.values())):
+            return None
+        return {"files": files, "sha256": sums}
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        return None
+
+
+def _recorded(rel: str, record: dict | None) -> bool:
+    """Whether the file ``rel`` (relative to its folder) belongs to the recorded set."""
+    if record is None:
+        return False
+    if record["sha256"] is not None:
+        return rel in record["sha256"]
+    return rel.split("/")[0] in record["files"]  # an older manifest: its top-level names cover what is below
+
+
+def foreign_files(folder, manifest=MANIFEST, under=None) -> list:
+    """Files under ``folder`` (or only under its entry ``under``) that its set's manifest does not record: a
+    user's files, which no command may replace or remove. A folder without a readable manifest holds only
+    foreign files; the manifest itself and mrdesign's hidden working files are not counted."""
+    folder = Path(folder)
+    if not folder.exists():
+        return []
+    if not folder.is_dir():
+        return [folder.name]
+    record = read_manifest(folder, manifest)
+    root = folder / under if under else folder
+    if not root.is_dir() or root.is_symlink():
+        rel = root.relative_to(folder).as_posix()
+        return [] if _recorded(rel, record) else [rel]
+    prefix = f"{under}/" if under else ""
+    return [
+        prefix + rel
+        for rel in tree_files(root)
+        if not _own(prefix + rel, manifest) and not _recorded(prefix + rel, record)
+    ]
+
+
+def _own(rel: str, manifest: str) -> bool:
+    """mrdesign's own bookkeeping in an output folder: the manifest, the lock, staging and old folders."""
+    top = rel.split("/")[0]
+    return rel in (manifest, LOCK) or top.startswith(".") and (".staging-" in top or ".old-" in top)
+
+
+def refuse_foreign(folder, manifest=MANIFEST, under=None, option="--out") -> None:
+    """An :class:`InputError` naming ``folder`` and its first foreign files (:func:`foreign_files`), if any."""
+    found = foreign_files(folder, manifest, under)
+    if found:
+        where = Path(folder) / under if under else Path(folder)
+        shown = ", ".join(found[:3]) + (f" and {len(found) - 3} more" if len(found) > 3 else "")
+        raise InputError(
+            f"{where} exists and holds files mrdesign did not write ({shown}); it would be replaced: move it away "
+            "or choose another output folder",
+            source="command line",
+            field=option,
+        )
+
+
+def _manifest_data(staging: Path, previous: dict | None = None) -> dict:
+    sums = tree_checksums(staging)
+    names = sorted(p.name for p in staging.iterdir())
+    if previous is None:
+        return {"files": names, "sha256": sums, "complete": True}
+    # while a set changes its manifest records the old and the new files: none of them counts as a user's
+    return {
+        "files": sorted(set(names) | set(previous["files"])),
+        "sha256": {**(previous["sha256"] or {}), **sums},
+        "complete": False,
+    }
 
 
 def _replace(staging: Path, folder: Path) -> None:
     """Put a whole staged folder in place of ``folder`` (renames only; the old one removed after)."""
-    write_json(staging / MANIFEST, {"files": sorted(p.name for p in staging.iterdir()), "complete": True})
+    write_json(staging / MANIFEST, _manifest_data(staging))
     old = None
     if folder.exists():
         old = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.old-"))
@@ -279,11 +403,12 @@ def _replace(staging: Path, folder: Path) -> None:
 
 def _publish(staging: Path, folder: Path, manifest: str) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    previous = []
-    with contextlib.suppress(OSError, ValueError, TypeError, AttributeError):
-        previous = list(json.loads((folder / manifest).read_text())["files"])
-    (folder / manifest).unlink(missing_ok=True)  # the set is not whole while it changes
+    previous = read_manifest(folder, manifest)
     names = sorted(p.name for p in staging.iterdir())
+    for name in names:  # before anything moves: a user's file in the way stops the publication
+        if (folder / name).exists() or (folder / name).is_symlink():
+            refuse_foreign(folder, manifest, under=name)
+    write_json(folder / manifest, _manifest_data(staging, previous or {"files": [], "sha256": {}}))
     for name in names:
         target = folder / name
         if target.is_dir() and not target.is_symlink():
@@ -293,14 +418,44 @@ def _publish(staging: Path, folder: Path, manifest: str) -> None:
             shutil.rmtree(old, ignore_errors=True)
         else:
             os.replace(staging / name, target)
-    for name in set(map(str, previous)) - set(names):
-        stale = folder / name
-        if name and "/" not in name and not name.startswith(".") and stale.parent == folder:
-            if stale.is_dir() and not stale.is_symlink():
-                shutil.rmtree(stale, ignore_errors=True)
-            else:
-                stale.unlink(missing_ok=True)
-    write_json(folder / manifest, {"files": names, "complete": True})
+    if previous is not None:
+        _remove_stale(folder, previous, set(names))
+    write_json(folder / manifest, _only(folder, names))
+
+
+def _only(folder: Path, names) -> dict:
+    """The manifest fields of the published entries ``names`` of ``folder``."""
+    sums = {}
+    for name in names:
+        path = folder / name
+        if path.is_dir() and not path.is_symlink():
+            sums.update({f"{name}/{rel}": digest for rel, digest in tree_checksums(path).items()})
+        elif path.is_file():
+            sums[name] = file_sha256(path)
+    return {"files": sorted(names), "sha256": sums, "complete": True}
+
+
+def _remove_stale(folder: Path, previous: dict, kept: set) -> None:
+    """Remove the files of the previous set that the new one does not have, each only if its bytes are still the
+    recorded ones (a manifest cannot make a command delete a file it did not write, nor one edited since)."""
+    sums = previous["sha256"] or {}
+    for rel, digest in sorted(sums.items()):
+        parts = Path(str(rel)).parts
+        if not parts or parts[0] in kept or ".." in parts or Path(str(rel)).is_absolute():
+            continue
+        path = folder / rel
+        with contextlib.suppress(OSError):
+            if path.is_file() and not path.is_symlink() and Path(os.path.realpath(path)).parent.is_relative_to(folder):
+                if file_sha256(path) == digest:
+                    path.unlink()
+    for name in {Path(str(r)).parts[0] for r in sums} - kept:  # folders the removals left empty
+        path = folder / name
+        if path.is_dir() and not path.is_symlink():
+            for sub in sorted((p for p in path.rglob("*") if p.is_dir()), key=lambda p: -len(p.parts)):
+                with contextlib.suppress(OSError):
+                    sub.rmdir()
+            with contextlib.suppress(OSError):
+                path.rmdir()
 
 
 @contextlib.contextmanager

@@ -1,0 +1,143 @@
+"""Checksums of the files mrdesign writes and reuses, and the lock of an output folder.
+
+One implementation for every place that keys or checks files: the FEM cache (:mod:`mrdesign.gapfield`), the
+stage keys and stage folders of a pipeline run, sweep points and the manifests of output sets
+(:mod:`mrdesign.io`). A checksum is the SHA-256 of a file's bytes, as ``sha256sum`` prints it.
+
+The lock serialises the commands that write into one output folder: an OS file lock (``fcntl.flock``) on a
+hidden file in the folder, released by the OS when the process ends however it ends, so a killed run never
+leaves a folder locked. A second command finding the folder locked is refused with a message naming the
+holder, instead of waiting for it (a wait could last hours, behind a long run).
+
+Standard library only: the no-change check of ``mrdesign run`` (:mod:`mrdesign.pipeline.memo`) uses it
+without importing the numerical libraries.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+from pathlib import Path
+
+from .errors import InputError
+
+LOCK = ".mrdesign.lock"
+"""The lock file of an output folder (removed when the command ends)."""
+
+_HELD = {}  # real path of a locked folder -> how many nested holders in this process
+
+
+def file_sha256(path) -> str:
+    """SHA-256 (hex) of a file's bytes; an ``OSError`` if it cannot be read."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        for block in iter(lambda: stream.read(2**20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def json_sha256(data) -> str:
+    """SHA-256 (hex) of a JSON-able value in canonical form (sorted keys): a checksum a JSON file can carry
+    of its own content."""
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def tree_files(folder, skip=()) -> list:
+    """Every regular file under ``folder`` as a POSIX path relative to it, sorted; names in ``skip`` (at the
+    top level) and symbolic links left out."""
+    folder = Path(folder)
+    found = []
+    for path in folder.rglob("*"):
+        rel = path.relative_to(folder).as_posix()
+        if rel not in skip and path.is_file() and not path.is_symlink():
+            found.append(rel)
+    return sorted(found)
+
+
+def tree_checksums(folder, skip=()) -> dict:
+    """{relative path: SHA-256} of every file under ``folder`` (:func:`tree_files`)."""
+    return {rel: file_sha256(Path(folder) / rel) for rel in tree_files(folder, skip)}
+
+
+def tree_problem(folder, checksums) -> str | None:
+    """What is wrong with ``folder`` against its recorded ``checksums`` ({relative path: SHA-256}), in a few
+    words naming the file, or None when every recorded file is there with its recorded bytes."""
+    if not isinstance(checksums, dict) or not checksums:
+        return "has no valid checksums recorded"
+    folder = Path(folder)
+    for rel, digest in sorted(checksums.items()):
+        path = folder / str(rel)
+        if not isinstance(rel, str) or rel.startswith("/") or ".." in Path(rel).parts:
+            return f"records a file outside itself ({rel!r})"
+        if not path.exists():
+            return f"{rel} is missing"
+        if not path.is_file():
+            return f"{rel} is not a file"
+        try:
+            if file_sha256(path) != digest:
+                return f"{rel} was changed after it was written (its checksum differs)"
+        except OSError as exc:
+            return f"{rel} cannot be read ({exc.strerror})"
+    return None
+
+
+@contextlib.contextmanager
+def output_lock(folder, what="the output folder"):
+    """Hold the lock of the output folder ``folder`` (created if missing) for the block.
+
+    Nested calls in one process for the same folder share the lock. Another process holding it is an
+    :class:`InputError` naming the folder and that process, raised before the block runs.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    real = os.path.realpath(folder)
+    if _HELD.get(real):
+        _HELD[real] += 1
+        try:
+            yield
+        finally:
+            _HELD[real] -= 1
+        return
+    fd = _acquire(Path(real) / LOCK, folder, what)
+    _HELD[real] = 1
+    try:
+        yield
+    finally:
+        del _HELD[real]
+        with contextlib.suppress(OSError):
+            os.unlink(Path(real) / LOCK)  # before the unlock: a process waiting on this file then retries
+        os.close(fd)
+
+
+def _acquire(path: Path, folder: Path, what: str) -> int:
+    """An open, locked descriptor of the lock file ``path``, which holds this process's id."""
+    import fcntl
+
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 200).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise InputError(
+                f"another mrdesign command ({holder}) is writing into {what} {folder}; wait until it has finished "
+                "or choose another output folder",
+                source="command line",
+                field="--out",
+            ) from None
+        # the holder before us may have removed the file after we opened it: lock the file that is there now
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"pid {os.getpid()}".encode())
+            return fd
+        os.close(fd)
+
+
+__all__ = ["LOCK", "file_sha256", "json_sha256", "output_lock", "tree_checksums", "tree_files", "tree_problem"]
