@@ -1,7 +1,7 @@
 """The package layout states the data flow: no module imports from a later stage.
 
 Stages in order: materials → magnetics (FEM) → gapfield (the FEM → damper interface) → damper → fit →
-machine → control → pipeline → cli. ``errors``, ``io`` and ``plotting`` are shared by all and import no
+machine → control → pipeline → cli. ``errors``, ``integrity``, ``io`` and ``plotting`` are shared by all and import no
 stage. Imports inside functions count too: a lazy import is still a dependency.
 """
 
@@ -13,6 +13,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "mrdesign"
 ORDER = [
     "errors",
+    "integrity",
     "io",
     "schema",
     "plotting",
@@ -28,7 +29,7 @@ ORDER = [
     "cli",
     "__main__",
 ]
-SHARED = {"errors", "io", "schema", "plotting"}
+SHARED = {"errors", "integrity", "io", "schema", "plotting"}
 
 
 def stage_of(module: str) -> str:

@@ -27,6 +27,7 @@ from scipy.interpolate import PchipInterpolator
 
 from . import __version__
 from .errors import InputError
+from .integrity import file_sha256
 from .io import write_csv, write_json
 from .magnetics.fields import flux_density_at
 from .magnetics.piston import DEFAULT_ORDER, PistonModel, piston_materials
@@ -196,11 +197,6 @@ def _cached_tables(geometry, currents, cache_dir, order, mesh_scale, progress):
                 paths[2], {"key": key, "poles_sha256": file_sha256(paths[0]), "profile_sha256": file_sha256(paths[1])}
             )
     return _select(poles, currents), _select(profile, currents)
-
-
-def file_sha256(path) -> str:
-    """SHA-256 of a file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _read_checked(paths, key):

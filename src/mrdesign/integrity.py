@@ -23,6 +23,11 @@ from pathlib import Path
 
 from .errors import InputError
 
+MANIFEST = ".mrdesign-outputs.json"
+"""The manifest of a published output set in its folder (:func:`mrdesign.io.output_set`): the files of the set
+with their checksums, written last. A command replaces or deletes only the files a manifest records, and only
+while their bytes are still the recorded ones."""
+
 LOCK = ".mrdesign.lock"
 """The lock file of an output folder (removed when the command ends)."""
 
@@ -83,6 +88,32 @@ def tree_problem(folder, checksums) -> str | None:
     return None
 
 
+def read_manifest(folder, manifest=MANIFEST) -> dict | None:
+    """The manifest of the set in ``folder`` as ``{"files": [top-level names], "sha256": {relative path:
+    checksum}}``, or None if there is none or it cannot be read. A manifest without checksums (written before
+    they were recorded) gives ``"sha256": None``."""
+    try:
+        data = json.loads((Path(folder) / manifest).read_text())
+        files = [str(f) for f in data["files"]]
+        sums = data.get("sha256")
+        if sums is not None and not (isinstance(sums, dict) and all(isinstance(v, str) for v in sums.values())):
+            return None
+        return {"files": files, "sha256": sums}
+    except (OSError, ValueError, TypeError, KeyError, AttributeError):
+        return None
+
+
+def set_problem(folder, manifest=MANIFEST) -> str | None:
+    """What is wrong with the published set in ``folder`` (a file missing, changed or unreadable; the manifest
+    missing or without checksums), or None when it is whole as written."""
+    record = read_manifest(folder, manifest)
+    if record is None:
+        return f"its manifest {manifest} is missing or unreadable"
+    if record["sha256"] is None:
+        return "its manifest records no checksums (written by an older version)"
+    return tree_problem(folder, record["sha256"])
+
+
 @contextlib.contextmanager
 def output_lock(folder, what="the output folder"):
     """Hold the lock of the output folder ``folder`` (created if missing) for the block.
@@ -140,4 +171,15 @@ def _acquire(path: Path, folder: Path, what: str) -> int:
         os.close(fd)
 
 
-__all__ = ["LOCK", "file_sha256", "json_sha256", "output_lock", "tree_checksums", "tree_files", "tree_problem"]
+__all__ = [
+    "LOCK",
+    "MANIFEST",
+    "file_sha256",
+    "json_sha256",
+    "output_lock",
+    "read_manifest",
+    "set_problem",
+    "tree_checksums",
+    "tree_files",
+    "tree_problem",
+]

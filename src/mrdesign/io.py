@@ -27,7 +27,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from .errors import InputError
-from .integrity import LOCK, file_sha256, output_lock, tree_checksums, tree_files
+from .integrity import LOCK, MANIFEST, file_sha256, output_lock, read_manifest, tree_checksums, tree_files
 
 
 MAX_INPUT_BYTES = 64 * 2**20
@@ -202,6 +202,12 @@ def write_json(path, data) -> Path:
     return write_text(path, json.dumps(data, indent=2, default=_json_default) + "\n")
 
 
+def json_ready(data):
+    """``data`` in JSON's own types, as :func:`write_json` writes it and ``json.load`` reads it back (NumPy scalars
+    and arrays as numbers and lists): what a checksum of a JSON file's content is taken over."""
+    return json.loads(json.dumps(data, default=_json_default))
+
+
 def _json_default(value):
     if isinstance(value, np.generic):
         return value.item()
@@ -209,11 +215,6 @@ def _json_default(value):
         return value.tolist()
     raise TypeError(f"cannot write {type(value).__name__} to JSON")
 
-
-MANIFEST = ".mrdesign-outputs.json"
-"""The manifest of a published output set in its folder: the files of the set with their checksums, written
-last. A command replaces or deletes only the files a manifest records, and only while their bytes are still
-the recorded ones."""
 
 MIN_FREE_BYTES = 50 * 2**20
 """Free space an output folder needs before a command starts [bytes]: a conservative floor (a pipeline run's
@@ -310,21 +311,6 @@ def _disk_errors(folder):
         ) from None
 
 
-def read_manifest(folder, manifest=MANIFEST) -> dict | None:
-    """The manifest of the set in ``folder`` as ``{"files": [top-level names], "sha256": {relative path:
-    checksum}}``, or None if there is none or it cannot be read. A manifest without checksums (written before
-    they were recorded) gives ``"sha256": None``."""
-    try:
-        data = json.loads((Path(folder) / manifest).read_text())
-        files = [str(f) for f in data["files"]]
-        sums = data.get("sha256")
-        if sums is not None and not (isinstance(sums, dict) and all(isinstance(v, str) for v in sums.values())):
-            return None
-        return {"files": files, "sha256": sums}
-    except (OSError, ValueError, TypeError, KeyError, AttributeError):
-        return None
-
-
 def _recorded(rel: str, record: dict | None) -> bool:
     """Whether the file ``rel`` (relative to its folder) belongs to the recorded set."""
     if record is None:
@@ -354,6 +340,16 @@ def foreign_files(folder, manifest=MANIFEST, under=None) -> list:
         for rel in tree_files(root)
         if not _own(prefix + rel, manifest) and not _recorded(prefix + rel, record)
     ]
+
+
+def recorded_in(folder, path) -> bool:
+    """Whether the file ``path`` lies in ``folder`` and the manifest of a set there records it (an output a command
+    writing into ``folder`` would replace or remove)."""
+    folder, path = Path(os.path.realpath(folder)), Path(os.path.realpath(path))
+    if not path.is_relative_to(folder):
+        return False
+    rel = path.relative_to(folder).as_posix()
+    return any(_recorded(rel, read_manifest(folder, m.name)) for m in folder.glob(".*outputs.json"))
 
 
 def _own(rel: str, manifest: str) -> bool:

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..magnetics.geometry import load_piston, shipped_designs
-from ..io import check_output_folder, output_set
+from ..io import output_set
 from ..magnetics.piston import (
     DEFAULT_ORDER,
     MAX_CURRENT,
@@ -22,7 +22,7 @@ from ..magnetics.piston import (
     check_saturation_threshold,
 )
 from ..magnetics.outputs import fem_summary, write_fem_outputs, write_sweep_outputs
-from .options import add_quiet_option
+from .options import add_quiet_option, check_outputs, input_files
 
 DEFAULT_GEOMETRY = "rd1005-like"
 """The shipped default design (package data, found from any folder)."""
@@ -137,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
     saturation = checked(check_saturation_threshold, args.saturation, "--saturation")
     step = step_options(args) if args.step is not None else None
     geometry = load_piston(args.geometry)
-    check_output_folder(args.out)
+    check_outputs(folders=[(args.out, "--out")], inputs=input_files(args))
     model = PistonModel(geometry, order=args.order, mesh_scale=mesh_scale, saturation_threshold=saturation)
     if step is not None:
         return run_step(args, step, geometry, model, start)

@@ -19,7 +19,7 @@ from ..fit.testdata import file_hash, parse_units, read_test_table
 from ..fit.workflow import check_fit_options, fit_table
 from .fem import DEFAULT_GEOMETRY
 from .map import parse_grid
-from .options import add_quiet_option, as_options, check_outputs, output_file, progress_printer
+from .options import add_quiet_option, as_options, check_outputs, input_files, output_file, progress_printer
 
 
 def add_parser(sub):
@@ -187,7 +187,9 @@ def run(args: argparse.Namespace) -> int:
     options = options_from(args)
     out = output_file(args.out, "damper.toml")
     check_outputs(
-        folders=[(None if args.data or args.cache == "none" else args.cache, "--cache")], files=[(out, "--out")]
+        folders=[(None if args.data or args.cache == "none" else args.cache, "--cache")],
+        files=[(out, "--out")],
+        inputs=input_files(args),
     )
     say = progress_printer(args) or (lambda m: None)
     stages = {}

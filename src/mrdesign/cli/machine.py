@@ -24,7 +24,7 @@ from ..machine.modes import modal_analysis
 from ..machine.outputs import write_modes, write_run
 from ..machine.simulate import DEFAULT_OUTPUT_RATE, DEFAULT_RTOL, simulate
 from ..machine.summary import summarise, time_history
-from .options import add_quiet_option, as_options, check_outputs, progress_printer
+from .options import add_quiet_option, as_options, check_outputs, input_files, progress_printer
 
 
 def add_parser(sub):
@@ -123,7 +123,9 @@ def run(args: argparse.Namespace) -> int:
             ),
         )
     _check_no_ignored_options(args, controlled)
-    check_outputs(folders=[(args.out, "--out"), (args.cache if args.geometry else None, "--cache")])
+    check_outputs(
+        folders=[(args.out, "--out"), (args.cache if args.geometry else None, "--cache")], inputs=input_files(args)
+    )
     if args.geometry:
         say = progress_printer(args)
         args.damper = str(fitted_damper(args.geometry, args.cache, progress=say))

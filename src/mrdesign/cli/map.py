@@ -18,6 +18,7 @@ from ..damper.maps import check_grid
 from ..damper.response import force_step
 from ..damper.virtual_tests import check_test_count
 from .fem import DEFAULT_GEOMETRY
+from .options import check_outputs, input_files
 
 # The datasheet test points of the RD-1005-3 (LORD product bulletin): peak-to-peak force at 5 cm/s, 1 A and
 # at 20 cm/s, 0 A; reported for every design so that designs compare on the same footing.
@@ -107,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "parquet":
         _require_parquet()
     cache = None if args.cache.lower() == "none" else check_output_folder(args.cache, "--cache")
-    check_output_folder(args.out)
+    check_outputs(folders=[(args.out, "--out")], inputs=input_files(args))
     t0 = time.perf_counter()
     dmap = force_velocity_map(design, currents, velocities, extra_currents_A=test_currents, cache_dir=cache)
     t_map = time.perf_counter() - t0

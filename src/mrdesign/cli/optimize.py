@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
 
     study = Study.from_toml(args.study)
     out = Path(args.out or Path("out") / study.name)
-    check_outputs(folders=[(out, "--out")])
+    check_outputs(folders=[(out, "--out")], inputs=[(args.study, "study"), (study.design_file, "design.geometry")])
     say = progress_printer(args)
     result = optimise(study, scheduler=args.scheduler, n_workers=args.workers, progress=say)
     with output_set(out) as outputs:
@@ -74,7 +74,7 @@ def _run_chain(args) -> int:
 
     study = ChainStudy.from_toml(args.study)
     out = Path(args.out or Path("out") / study.name)
-    check_outputs(folders=[(out, "--out")])
+    check_outputs(folders=[(out, "--out")], inputs=[(args.study, "study"), (study.design_file, "design.geometry")])
     say = progress_printer(args)
     result = chain_optimise(study, out, scheduler=args.scheduler, n_workers=args.workers, progress=say)
     with output_set(out) as outputs:  # the results as one set (the points' cache in out stays for resumes)

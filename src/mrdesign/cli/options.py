@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ..io import check_output_folder
+from ..io import check_output_folder, recorded_in
 from ..schema import Problems
 
 
@@ -32,18 +32,49 @@ def as_options(flags: dict):
         problems.raise_if_any()
 
 
-def check_outputs(folders=(), files=()) -> None:
+INPUT_OPTIONS = ("geometry", "machine", "damper", "gains", "data", "pipeline", "sweep", "study")
+"""The arguments that name a command's input files (those a command has)."""
+
+
+def input_files(args) -> list:
+    """``[(file, option)]`` of the input files named on a command line (:data:`INPUT_OPTIONS`)."""
+    found = []
+    for name in INPUT_OPTIONS:
+        value = getattr(args, name, None)
+        if isinstance(value, str) and Path(value).is_file():
+            found.append((value, name if name in ("pipeline", "sweep", "study") else f"--{name}"))
+    return found
+
+
+def check_outputs(folders=(), files=(), inputs=()) -> None:
     """Check up front that each ``(path, option)`` folder, and the folder of each ``(path, option)`` file, can
-    be written (created if missing); ``None`` paths are skipped."""
+    be written (created if missing), and that no output would overwrite one of the ``(path, option)`` input
+    files: an output file that is an input, or an input in an output folder that a set's manifest records there
+    (the command would replace it). ``None`` paths are skipped."""
+    folders = [(p, o) for p, o in folders if p is not None]
+    files = [(Path(p), o) for p, o in files if p is not None]
     for path, option in folders:
-        if path is not None:
-            check_output_folder(path, option)
+        check_output_folder(path, option)
     for path, option in files:
-        if path is not None:
-            path = Path(path)
-            if path.is_dir():
-                raise InputError(f"{path} is a folder: give a file name", source="command line", field=option)
-            check_output_folder(path.parent, option)
+        if path.is_dir():
+            raise InputError(f"{path} is a folder: give a file name", source="command line", field=option)
+        check_output_folder(path.parent, option)
+    for path, given in inputs:
+        for out, option in files:
+            if out.exists() and out.samefile(path):
+                raise InputError(
+                    f"{out} is the input file given as {given}: the output would overwrite it; choose another name",
+                    source="command line",
+                    field=option,
+                )
+        for out, option in folders + [(f.parent, o) for f, o in files]:
+            if recorded_in(out, path):
+                raise InputError(
+                    f"the input file {path} ({given}) is an output of an earlier command in {out}, which this "
+                    "command replaces: copy it elsewhere first or choose another output folder",
+                    source="command line",
+                    field=option,
+                )
 
 
 def output_file(text, name: str) -> Path:

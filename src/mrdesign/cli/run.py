@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
         found = unchanged_run(args.pipeline, args.out)  # standard library only: no numerics imported
         if found is not None:
             return _print_unchanged(args, *found, start)
-    from ..pipeline.run import Pipeline, plan, run_pipeline
+    from ..pipeline.run import Pipeline, check_out, plan, run_pipeline
     from .options import check_outputs, progress_printer
 
     pipe = Pipeline.from_toml(args.pipeline)
@@ -53,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
         check_outputs(folders=[(out, "--out")])
     if args.dry_run:
         plans = plan(pipe, out, args.force)
+        check_out(pipe, out, plans)  # what the run would refuse, the dry run refuses too
         if args.json:
             print(
                 json.dumps(

@@ -61,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     check_cluster_options(args)
     sweep = Sweep.from_toml(args.sweep)
     out = Path(args.out or Path("out") / sweep.name)
-    check_outputs(folders=[(out, "--out")])
+    inputs = [(args.sweep, "sweep"), *([(sweep.design_file, "design.geometry")] if sweep.design_file else [])]
+    check_outputs(folders=[(out, "--out")], inputs=inputs)
     say = progress_printer(args)
     result = run_sweep(
         sweep, out, scheduler=args.scheduler, n_workers=args.workers, progress=say, figures=not args.no_figures

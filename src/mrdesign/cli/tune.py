@@ -10,7 +10,7 @@ from pathlib import Path
 from ..control.tune import COST, METHODS, TUNABLE, check_options, tune, tuned_gains_text
 from ..errors import InputError
 from ..io import output_set, write_json, write_text
-from .options import add_quiet_option, as_options, check_outputs, output_file
+from .options import add_quiet_option, as_options, check_outputs, input_files, output_file
 
 
 def add_parser(sub):
@@ -80,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     gains_path = Path(args.gains) if args.gains else DEFAULT_GAINS
     with as_options({}):
         check_options(args.controller, args.weight, args.budget, args.method, args.seed, args.duration)
-    check_outputs(files=[(out, "--out")])
+    check_outputs(files=[(out, "--out")], inputs=input_files(args))
 
     def say(k, gains, cost, best):
         values = ", ".join(f"{key} {value:.4g}" for key, value in gains.items())

@@ -6,7 +6,8 @@ machine and gains files) and of the package's own code and data. Computing it pa
 materials (pandas, SciPy, the FEM package), which costs more than a second of imports. So after a run
 :func:`record` keeps ``<out>/stage-keys.json``: the keys, with the SHA-256 of every such file and of the
 package's source tree. :func:`unchanged_run` checks those digests and the finished stages' ``stage.json``
-keys with the standard library alone; when all match, nothing would run, and the command can say so without
+keys with the standard library alone, and that every stage folder is whole (:func:`finished_stage`: each file
+with the checksum its manifest recorded); when all match, nothing would run, and the command can say so without
 importing NumPy. Any difference (a file's contents, a file appearing or going, an edit of the package, another
 version) makes it return None, and the full check decides.
 
@@ -21,6 +22,7 @@ import sys
 from pathlib import Path
 
 from .. import __version__
+from ..integrity import file_sha256, set_problem
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -37,11 +39,44 @@ PACKAGE = Path(__file__).resolve().parents[1]
 
 
 def file_digest(path) -> str | None:
-    """SHA-256 (hex) of a file's contents, or None if it is not a file."""
+    """SHA-256 (hex) of a file's contents, or None if it is not a readable file."""
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError):
+        return file_sha256(path)
+    except OSError:
         return None
+
+
+def finished_stage(folder, stage: str):
+    """``(record, None)`` for the folder of a finished ``stage`` that is whole as written: every file its manifest
+    records present with its recorded checksum, and its ``stage.json`` a record of that stage; ``(None, what is
+    wrong)`` for a damaged one (one line naming the file); ``(None, None)`` when there is no folder."""
+    folder = Path(folder)
+    if not folder.exists() and not folder.is_symlink():
+        return None, None
+    if not folder.is_dir():
+        return None, "is not a folder"
+    problem = set_problem(folder)
+    if problem is None:
+        try:
+            record = json.loads((folder / "stage.json").read_text())
+        except (OSError, ValueError):
+            record = None
+        if not (
+            isinstance(record, dict)
+            and record.get("stage") == stage
+            and isinstance(record.get("key"), str)
+            and isinstance(record.get("components", {}), dict)
+        ):
+            problem = "stage.json is not the record of this stage"
+    if problem is None and stage == "report":
+        html = folder.parent / "report.html"
+        if not html.is_file():
+            problem = "report.html is missing"
+        elif record.get("report_html_sha256") != file_digest(html):
+            problem = "report.html was changed after it was written (its checksum differs)"
+    if problem is not None:
+        return None, f"{folder.name}/ is damaged: {problem}"
+    return record, None
 
 
 def source_digest() -> str:
@@ -102,11 +137,12 @@ def record(pipe, out, keys: dict) -> Path:
 
 def unchanged_run(pipeline_path, out=None):
     """(output folder, the run's name, recorded keys by stage) if a run of ``pipeline_path`` would compute nothing,
-    else None.
+        else None.
 
-    True only when the record of the last run matches: same pipeline file (path and bytes), the same bytes of
-    every file it consulted, the same package source and version, every stage's finished folder holding the
-    recorded key, and ``report.html`` in place. Standard library only.
+        True only when the record of the last run matches: same pipeline file (path and bytes), the same bytes of
+        every file it consulted, the same package source and version, every stage's finished folder holding the
+        recorded key and whole as written (:func:`finished_stage`), and ``report.html`` in place with its recorded
+    checksum. Standard library only.
     """
     path = Path(pipeline_path).resolve()
     try:
@@ -123,13 +159,21 @@ def unchanged_run(pipeline_path, out=None):
         if memo["source"] != source_digest():
             return None
         for stage in memo["stages"]:
-            if json.loads((out / stage / "stage.json").read_text()).get("key") != memo["keys"][stage]:
+            record, _ = finished_stage(out / stage, stage)  # a damaged stage: the full check says what and runs it
+            if record is None or record["key"] != memo["keys"][stage]:
                 return None
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        return None
-    if "report" in memo["stages"] and not (out / "report.html").is_file():
         return None
     return out, str(memo["name"]), {s: memo["keys"][s] for s in memo["stages"]}
 
 
-__all__ = ["MEMO", "ORDER", "consulted_files", "file_digest", "record", "source_digest", "unchanged_run"]
+__all__ = [
+    "MEMO",
+    "ORDER",
+    "consulted_files",
+    "file_digest",
+    "finished_stage",
+    "record",
+    "source_digest",
+    "unchanged_run",
+]

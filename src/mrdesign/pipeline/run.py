@@ -12,9 +12,8 @@ is always whole.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
+import os
 import platform
 import time
 import warnings
@@ -26,9 +25,10 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from ..io import output_set, read_toml, write_json
+from ..integrity import MANIFEST, file_sha256, json_sha256, output_lock
+from ..io import output_set, read_toml, refuse_foreign, write_json
 from ..schema import OMIT, Choice, Custom, Number, Problems, Slug, Table, Text, check_table
-from .memo import ORDER  # the stages, in order; forcing one forces all after it
+from .memo import ORDER, finished_stage  # ORDER: the stages, in order; forcing one forces all after it
 
 log = logging.getLogger(__name__)
 
@@ -306,11 +306,6 @@ def _check(settings, design, problems):
 # --- keys ------------------------------------------------------------------------------------------------
 
 
-def file_sha256(path) -> str:
-    """SHA-256 of a file's contents (hex)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def material_files(design_file: Path, piston) -> dict:
     """{part: file} of every material read from a file: user curves and the shipped tables alike."""
     from ..materials.library import DATA, FLUIDS, STEELS
@@ -402,7 +397,7 @@ def _is_digest(value) -> bool:
 
 
 def _digest(value) -> str:
-    return hashlib.sha256(json.dumps(value, sort_keys=True, default=str).encode()).hexdigest()
+    return json_sha256(value)
 
 
 # --- plan and run ----------------------------------------------------------------------------------------
@@ -418,8 +413,13 @@ class StagePlan:
     reason: str
 
 
-def plan(pipe: Pipeline, out, force=None) -> list[StagePlan]:
-    """What a run would do: for every stage whether it runs and why (nothing is computed)."""
+def plan(pipe: Pipeline, out, force=None, progress=None) -> list[StagePlan]:
+    """What a run would do: for every stage whether it runs and why (nothing is computed).
+
+    A stage folder is reused only when it is whole as written (:func:`mrdesign.pipeline.memo.finished_stage`):
+    a file of it deleted, edited or unreadable makes the stage run again, and the reason says which file; so a
+    later stage never reads a damaged one. ``progress``, if given, is called with that one line.
+    """
     out = Path(out)
     if force is not None and force not in pipe.stages:
         raise InputError(
@@ -431,17 +431,19 @@ def plan(pipe: Pipeline, out, force=None) -> list[StagePlan]:
     forced = set(pipe.stages[pipe.stages.index(force) :]) if force else set()
     plans = []
     for stage in pipe.stages:
-        record = read_record(out / stage)
+        record, problem = finished_stage(out / stage, stage)
         if stage in forced:
             reason = "forced" if stage == force else f"forced (after {force})"
+        elif problem is not None:
+            reason = problem
+            if progress is not None:
+                progress(f"{stage}: {problem}: computing it again")
         elif record is None:
             reason = "no finished result"
-        elif record.get("key") != keys[stage]:
-            old = record.get("components", {})
+        elif record["key"] != keys[stage]:
+            old = record["components"]
             changed = [k for k, v in components[stage].items() if old.get(k) != v]
             reason = "changed: " + ", ".join(changed or ["key"])
-        elif stage == "report" and not (out / "report.html").is_file():
-            reason = "report.html missing"
         else:
             reason = "cached"
         run = reason != "cached"
@@ -450,11 +452,40 @@ def plan(pipe: Pipeline, out, force=None) -> list[StagePlan]:
 
 
 def read_record(folder: Path):
-    """The ``stage.json`` of a finished stage folder, or None."""
-    try:
-        return json.loads((Path(folder) / "stage.json").read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
-        return None
+    """The ``stage.json`` of a finished stage folder that is whole as written, or None."""
+    folder = Path(folder)
+    return finished_stage(folder, folder.name)[0]
+
+
+def check_out(pipe: Pipeline, out, plans) -> None:
+    """Refuse, before any work, a run that would replace what it did not write or one of its own inputs: a stage
+    folder that would run but holds files no run recorded (a user's own ``fem/``), a ``report.html`` beside no
+    report folder of a run, or an input file inside a folder or at a path the run replaces."""
+    from .memo import MEMO, consulted_files
+
+    out = Path(out)
+    replaced = [out / p.stage for p in plans if p.run]
+    for folder in replaced:
+        refuse_foreign(folder)
+    html = out / "report.html"
+    if "report" in pipe.stages and html.exists() and (not html.is_file() or not (out / "report" / MANIFEST).is_file()):
+        raise InputError(
+            f"{html} exists and was not written by mrdesign run (no report/ folder of a run beside it); it would be "
+            "replaced: move it away or choose another output folder",
+            source="command line",
+            field="--out",
+        )
+    targets = [Path(os.path.realpath(p)) for p in replaced]
+    files = [Path(os.path.realpath(p)) for p in (out / MEMO, html)]
+    for file in [pipe.path, *consulted_files(pipe)]:
+        real = Path(os.path.realpath(file))
+        if real in files or any(real.is_relative_to(t) for t in targets):
+            raise InputError(
+                f"the input file {file} lies where this run writes its outputs ({out}); it would be overwritten: "
+                "choose another output folder",
+                source="command line",
+                field="--out",
+            )
 
 
 @dataclass
@@ -481,8 +512,6 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
         Called with one-line messages.
         The same messages go to the logger ``mrdesign.pipeline.run`` at level INFO.
     """
-    from .stages import STAGES, Context
-
     out = Path(out)
 
     def say(message):  # every message is logged; the caller's callback sees it too
@@ -492,9 +521,24 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
 
     dirs = {s: out / s for s in pipe.stages}
     result = RunResult(out)
+    with output_lock(out):  # one run at a time into one folder
+        plans = plan(pipe, out, force, progress=say)
+        check_out(pipe, out, plans)
+        _run_stages(pipe, out, plans, dirs, result, say)
+        if "report" in pipe.stages:
+            result.report = out / "report.html"
+        from .memo import record
+
+        record(pipe, out, stage_keys(pipe)[0])  # lets the next no-change run check its keys without the numerics
+    return result
+
+
+def _run_stages(pipe, out, plans, dirs, result, say):
+    from .stages import STAGES, Context
+
     keys, components = stage_keys(pipe)
     files = input_files(pipe)
-    for p in plan(pipe, out, force):
+    for p in plans:
         if not p.run:
             result.status[p.stage] = "cached"
             say(f"{p.stage}: cached ({p.key[:12]})")
@@ -508,6 +552,7 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
                 from .report import write_report
 
                 write_report(out, pipe, dirs, tmp)
+                report_sha256 = file_sha256(tmp / "report.html")
                 found = None
             else:
                 with warnings.catch_warnings(record=True) as caught:
@@ -536,19 +581,13 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
                 record.update(
                     metrics=found.metrics, warnings=found.warnings, figures=found.figures, tables=found.tables
                 )
+            else:  # the report is published beside the stage folders; its record keeps its checksum
+                record["report_html_sha256"] = report_sha256
+                os.replace(tmp / "report.html", out / "report.html")
             write_json(tmp / "stage.json", record)
-        if p.stage == "report":
-            (out / "report.html").unlink(missing_ok=True)
-            (dirs["report"] / "report.html").replace(out / "report.html")
         result.status[p.stage] = "ran"
         result.seconds[p.stage] = seconds
         say(f"{p.stage}: done in {seconds:.1f} s")
-    if "report" in pipe.stages:
-        result.report = out / "report.html"
-    from .memo import record
-
-    record(pipe, out, keys)  # lets the next no-change run check its keys without the numerics
-    return result
 
 
 def versions() -> dict:

@@ -12,7 +12,9 @@ Each point is a pure function of its inputs (:func:`evaluate_point`), so the poi
 cluster: a ``LocalCluster`` of processes (one per core) by default, or any scheduler by its address. A point
 that fails records its error and the sweep goes on. Every finished point is written at once to
 ``<out>/points/<key>.json`` (its key a hash of the design file's and materials' contents, the point's values,
-the evaluation settings and the version), so a killed sweep resumes from the points it had.
+the evaluation settings and the version) with a checksum of its content, so a killed sweep resumes from the
+points it had, and a point file edited or damaged since is reported and computed again, never used
+(:func:`read_point`). One sweep at a time writes into an output folder (a lock).
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ import pandas as pd
 
 from .. import __version__
 from ..errors import InputError
-from ..io import atomic_path, output_set, read_toml, toml_text, write_json
+from ..integrity import json_sha256, output_lock
+from ..io import atomic_path, json_ready, output_set, read_toml, toml_text, write_json
 from ..schema import AnyTable, Choice, Custom, Number, Problems, Slug, Table, Text, check_table
 
 log = logging.getLogger(__name__)
@@ -427,22 +430,32 @@ def run_sweep(sweep: Sweep, out, scheduler=None, n_workers=None, progress=None, 
         if progress is not None:
             progress(message)
 
+    with output_lock(out):  # one sweep at a time into one folder
+        return _run_locked(sweep, out, scheduler, n_workers, say, figures, start)
+
+
+def _run_locked(sweep, out, scheduler, n_workers, say, figures, start) -> SweepResult:
     points = sweep.points()
     tasks, keys = _tasks(sweep, points)
     folder = out / "points"
     results, todo = {}, []
     for i, key in enumerate(keys):
-        try:
-            results[i] = json.loads((folder / f"{key}.json").read_text())["result"]
-        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+        row, problem = read_point(folder / f"{key}.json", points[i])
+        if problem is not None:
+            say(f"points/{key}.json {problem}: computing the point again")
+        if row is None:
             todo.append(i)
+        else:
+            results[i] = row
     cached = len(results)
     if cached:
         say(f"{cached} of {len(points)} points from {folder}")
 
     def finished(i, row):
         results[i] = row
-        write_json(folder / f"{keys[i]}.json", {"point": points[i], "result": row})
+        _clear_folder(folder / f"{keys[i]}.json")
+        body = json_ready({"point": points[i], "result": row})
+        write_json(folder / f"{keys[i]}.json", {**body, "sha256": json_sha256(body)})
         state = "ok" if row["status"] == "ok" else f"FAILED ({row['error']})"
         values = ", ".join(f"{k}={v}" for k, v in points[i].items())
         say(f"[{len(results)}/{len(points)}] {values}: {state}, {row['seconds']:.1f} s")
@@ -461,9 +474,48 @@ def run_sweep(sweep: Sweep, out, scheduler=None, n_workers=None, progress=None, 
     return SweepResult(table, len(todo), cached, failed, time.perf_counter() - start, files)
 
 
+POINT_STATUS = ("ok", "error")
+
+
+def read_point(path: Path, point: dict) -> tuple[dict | None, str | None]:
+    """``(result, None)`` of a point file whole as written for ``point``; ``(None, what is wrong)`` of one that is
+    not (edited: its checksum differs; malformed: not JSON, not a point record, another point's); ``(None, None)``
+    when there is none. A point file is ``{"point", "result", "sha256"}``, the checksum over the first two."""
+    path = Path(path)
+    if not path.exists() and not path.is_symlink():
+        return None, None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):  # a folder, unreadable, binary, empty, truncated
+        return None, "is not a readable JSON file"
+    if not isinstance(data, dict) or set(data) != {"point", "result", "sha256"}:
+        return None, "is not a point record (it needs point, result and sha256)"
+    if data["sha256"] != json_sha256({"point": data["point"], "result": data["result"]}):
+        return None, "was changed after it was written (its checksum differs)"
+    result = data["result"]
+    if data["point"] != json_ready(point):
+        return None, "is the record of another point"
+    if not (isinstance(result, dict) and result.get("status") in POINT_STATUS and isinstance(result.get("error"), str)):
+        return None, "holds no valid result"
+    return result, None
+
+
+def _clear_folder(path: Path) -> None:
+    """Make room for a point file where an empty folder is (a file that was replaced by one); a folder holding
+    files is not ours to remove."""
+    if path.is_dir() and not path.is_symlink():
+        try:
+            path.rmdir()
+        except OSError:
+            raise InputError(
+                "is a folder holding files where this sweep keeps a point's result: move it away", source=str(path)
+            ) from None
+
+
 def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
     """([(function, args)] and [key] per point): what each point runs, and the hash of its inputs."""
-    from .run import file_sha256, material_files
+    from ..integrity import file_sha256
+    from .run import material_files
 
     if sweep.kind == "machine":
         base = read_toml(sweep.machine["file"])
