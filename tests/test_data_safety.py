@@ -355,6 +355,7 @@ def test_concurrent_runs_into_one_folder_are_serialised(tmp_path):
     assert codes[0] == 0 and set(codes) <= {0, 2}, results
     refused = [err for code, err in results if code == 2]
     assert all("another mrdesign command (pid" in err for err in refused), refused
+    assert sum(err.count("fem: running") for _, err in results) == 1  # computed once: the others refused or reused
     assert (out / "report.html").is_file() and not (out / LOCK).exists()
     assert not any(p.run for p in plan(Pipeline.from_toml(path), out))  # what is there is whole
 
