@@ -119,6 +119,11 @@ def test_run_refuses_a_users_report_html_and_files_added_to_a_stage_folder(proje
     assert main(["run", str(path), "--out", str(other)]) == 2
     assert "report.html exists and was not written by mrdesign run" in capsys.readouterr().err
     assert (other / "report.html").read_text() == "<p>my own report</p>" and ran == []
+    (other / "report.html").unlink()
+    (other / "stage-keys.json").write_text("my own keys")
+    assert main(["run", str(path), "--out", str(other)]) == 2
+    assert "stage-keys.json exists and is not the record of a run" in capsys.readouterr().err
+    assert (other / "stage-keys.json").read_text() == "my own keys" and ran == []
 
 
 def test_a_forged_manifest_cannot_delete_a_users_file(tmp_path):

@@ -6,12 +6,15 @@ stage. Every stage's result lives in its own folder ``<out>/<stage>/`` with a ``
 (design file, material curves, CAD model, machine and gains files), the package version and the keys of the
 stages before it. A stage runs only when no folder with its key exists (or when forced); so a re-run
 recomputes only what changed, and an interrupted run resumes after the last finished stage. A stage is built
-in a hidden folder beside its target and renamed into place when complete, so a folder with a ``stage.json``
-is always whole.
+in a hidden folder beside its target and renamed into place when complete, its manifest recording the checksum
+of every file; a folder is reused only while those checksums hold (:func:`plan`), so a file edited, deleted or
+damaged since is reported and its stage computed again before a later stage reads it. A run holds the lock of
+its output folder, and refuses before any work to replace what no run wrote there (:func:`check_out`).
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import platform
@@ -467,7 +470,7 @@ def check_out(pipe: Pipeline, out, plans) -> None:
     replaced = [out / p.stage for p in plans if p.run]
     for folder in replaced:
         refuse_foreign(folder)
-    html = out / "report.html"
+    html, memo = out / "report.html", out / MEMO
     if "report" in pipe.stages and html.exists() and (not html.is_file() or not (out / "report" / MANIFEST).is_file()):
         raise InputError(
             f"{html} exists and was not written by mrdesign run (no report/ folder of a run beside it); it would be "
@@ -475,8 +478,15 @@ def check_out(pipe: Pipeline, out, plans) -> None:
             source="command line",
             field="--out",
         )
+    if memo.exists() and not _is_memo(memo):
+        raise InputError(
+            f"{memo} exists and is not the record of a run; it would be replaced: move it away or choose another "
+            "output folder",
+            source="command line",
+            field="--out",
+        )
     targets = [Path(os.path.realpath(p)) for p in replaced]
-    files = [Path(os.path.realpath(p)) for p in (out / MEMO, html)]
+    files = [Path(os.path.realpath(p)) for p in (memo, html)]
     for file in [pipe.path, *consulted_files(pipe)]:
         real = Path(os.path.realpath(file))
         if real in files or any(real.is_relative_to(t) for t in targets):
@@ -531,6 +541,15 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
 
         record(pipe, out, stage_keys(pipe)[0])  # lets the next no-change run check its keys without the numerics
     return result
+
+
+def _is_memo(path: Path) -> bool:
+    """Whether ``path`` is a record of a run (:func:`mrdesign.pipeline.memo.record`), however stale."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and {"pipeline", "keys", "files"} <= set(data)
 
 
 def _run_stages(pipe, out, plans, dirs, result, say):
