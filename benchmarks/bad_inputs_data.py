@@ -128,11 +128,10 @@ class DamagedCase(Case):
 def _scale_alpha(folder):
     path = folder / "o" / "fit" / "damper.toml"
     lines = path.read_text().splitlines()
-    for i, line in enumerate(lines):
-        if line.strip().startswith("alpha_a"):
-            name, value = line.split("=")
-            lines[i] = f"{name}= {float(value) * 100!r}"
-    (folder / "edited-alpha").write_text(next(x for x in lines if x.strip().startswith("alpha_a")))
+    i = next(i for i, line in enumerate(lines) if line.startswith("alpha_a = ") and "[" not in line)
+    value = float(lines[i].split("=", 1)[1].split("#")[0])
+    lines[i] = f"alpha_a = {value * 100!r}"  # the fitted parameter, not the per-command lists below it
+    (folder / "edited-alpha").write_text(lines[i])
     path.write_text("\n".join(lines) + "\n")
 
 

@@ -372,22 +372,14 @@ def refuse_foreign(folder, manifest=MANIFEST, under=None, option="--out") -> Non
         )
 
 
-def _manifest_data(staging: Path, previous: dict | None = None) -> dict:
-    sums = tree_checksums(staging)
-    names = sorted(p.name for p in staging.iterdir())
-    if previous is None:
-        return {"files": names, "sha256": sums, "complete": True}
-    # while a set changes its manifest records the old and the new files: none of them counts as a user's
-    return {
-        "files": sorted(set(names) | set(previous["files"])),
-        "sha256": {**(previous["sha256"] or {}), **sums},
-        "complete": False,
-    }
+def _record(folder: Path) -> dict:
+    """The manifest of the set staged in ``folder``: its top-level names and the checksum of every file."""
+    return {"files": sorted(p.name for p in folder.iterdir()), "sha256": tree_checksums(folder), "complete": True}
 
 
 def _replace(staging: Path, folder: Path) -> None:
     """Put a whole staged folder in place of ``folder`` (renames only; the old one removed after)."""
-    write_json(staging / MANIFEST, _manifest_data(staging))
+    write_json(staging / MANIFEST, _record(staging))
     old = None
     if folder.exists():
         old = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}.old-"))
@@ -400,11 +392,15 @@ def _replace(staging: Path, folder: Path) -> None:
 def _publish(staging: Path, folder: Path, manifest: str) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     previous = read_manifest(folder, manifest)
-    names = sorted(p.name for p in staging.iterdir())
+    record = _record(staging)
+    names = record["files"]
     for name in names:  # before anything moves: a user's file in the way stops the publication
         if (folder / name).exists() or (folder / name).is_symlink():
             refuse_foreign(folder, manifest, under=name)
-    write_json(folder / manifest, _manifest_data(staging, previous or {"files": [], "sha256": {}}))
+    # while the set changes, its manifest records the old and the new files (a crash leaves none of them foreign)
+    old_files, old_sums = (previous["files"], previous["sha256"] or {}) if previous else ([], {})
+    interim = {"files": sorted({*names, *old_files}), "sha256": {**old_sums, **record["sha256"]}, "complete": False}
+    write_json(folder / manifest, interim)
     for name in names:
         target = folder / name
         if target.is_dir() and not target.is_symlink():
@@ -416,19 +412,7 @@ def _publish(staging: Path, folder: Path, manifest: str) -> None:
             os.replace(staging / name, target)
     if previous is not None:
         _remove_stale(folder, previous, set(names))
-    write_json(folder / manifest, _only(folder, names))
-
-
-def _only(folder: Path, names) -> dict:
-    """The manifest fields of the published entries ``names`` of ``folder``."""
-    sums = {}
-    for name in names:
-        path = folder / name
-        if path.is_dir() and not path.is_symlink():
-            sums.update({f"{name}/{rel}": digest for rel, digest in tree_checksums(path).items()})
-        elif path.is_file():
-            sums[name] = file_sha256(path)
-    return {"files": sorted(names), "sha256": sums, "complete": True}
+    write_json(folder / manifest, record)  # renames keep the bytes: the staged checksums are the published ones
 
 
 def _remove_stale(folder: Path, previous: dict, kept: set) -> None:
