@@ -46,11 +46,19 @@ frequencies_Hz = [2.5]
 """
 SWEEP = """name = "two"
 [design]
-geometry = "design.toml"
+geometry = "design-shipped.toml"
 [parameters]
 "coil.turns" = [150, 200]
 """
-PROJECT = {"design.toml": DESIGN, "core-steel.csv": STEEL, "p.toml": PIPELINE, "s.toml": SWEEP}
+# the sweep's design names only shipped materials: its point keys then hold no path of the project's folder, so a
+# copy of a finished sweep elsewhere reuses its points (a local file is made absolute in each point's design)
+PROJECT = {
+    "design.toml": DESIGN,
+    "design-shipped.toml": DESIGN.replace('core = "core-steel.csv"', 'core = "AISI 1018"'),
+    "core-steel.csv": STEEL,
+    "p.toml": PIPELINE,
+    "s.toml": SWEEP,
+}
 RUN = ["run", "{d}/p.toml", "--out", "{d}/o"]
 SWEEP_RUN = ["sweep", "{d}/s.toml", "--scheduler", "in-process", "--no-figures", "--out", "{d}/o"]
 

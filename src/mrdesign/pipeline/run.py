@@ -509,7 +509,8 @@ class RunResult:
 
 
 def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
-    """Run the stages that need it (see :func:`plan`) and publish each folder atomically.
+    """Run the stages that need it (see :func:`plan`) and publish each folder atomically, holding the lock of
+    ``out``; what :func:`check_out` refuses is refused before any work.
 
     Parameters
     ----------
@@ -534,12 +535,12 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
     with output_lock(out):  # one run at a time into one folder
         plans = plan(pipe, out, force, progress=say)
         check_out(pipe, out, plans)
-        _run_stages(pipe, out, plans, dirs, result, say)
+        keys = _run_stages(pipe, out, plans, dirs, result, say)
         if "report" in pipe.stages:
             result.report = out / "report.html"
         from .memo import record
 
-        record(pipe, out, stage_keys(pipe)[0])  # lets the next no-change run check its keys without the numerics
+        record(pipe, out, keys)  # lets the next no-change run check its keys without the numerics
     return result
 
 
@@ -552,7 +553,8 @@ def _is_memo(path: Path) -> bool:
     return isinstance(data, dict) and {"pipeline", "keys", "files"} <= set(data)
 
 
-def _run_stages(pipe, out, plans, dirs, result, say):
+def _run_stages(pipe, out, plans, dirs, result, say) -> dict:
+    """Run the stages ``plans`` says must run, each published as a whole; the stage keys."""
     from .stages import STAGES, Context
 
     keys, components = stage_keys(pipe)
@@ -607,6 +609,7 @@ def _run_stages(pipe, out, plans, dirs, result, say):
         result.status[p.stage] = "ran"
         result.seconds[p.stage] = seconds
         say(f"{p.stage}: done in {seconds:.1f} s")
+    return keys
 
 
 def versions() -> dict:
