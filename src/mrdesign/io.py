@@ -3,7 +3,9 @@
 Outputs are written to a temporary file in the target folder and renamed into place, so an interrupted
 or failed run never leaves a half-written or corrupted file where a good one was. A command's outputs as a
 whole are published by :func:`output_set`: written into a hidden staging folder beside the output folder and
-moved in together at the end, so a failed or interrupted run leaves the previous set intact and complete.
+moved in together at the end, so a failed or interrupted run leaves the previous set intact and complete. The
+set's manifest records the checksum of every file, and a command replaces or removes only files a manifest
+records (:func:`foreign_files`): a user's file is never lost to an output. A full disk is an :class:`InputError`.
 """
 
 from __future__ import annotations
