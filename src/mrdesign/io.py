@@ -344,14 +344,13 @@ def foreign_files(folder, manifest=MANIFEST, under=None) -> list:
     ]
 
 
-def recorded_in(folder, path) -> bool:
-    """Whether the file ``path`` lies in ``folder`` and the manifest of a set there records it (an output a command
-    writing into ``folder`` would replace or remove)."""
+def recorded_in(folder, path, manifest=MANIFEST) -> bool:
+    """Whether the file ``path`` lies in ``folder`` and the set with the manifest ``manifest`` there records it: an
+    output that the next set written there replaces or removes."""
     folder, path = Path(os.path.realpath(folder)), Path(os.path.realpath(path))
     if not path.is_relative_to(folder):
         return False
-    rel = path.relative_to(folder).as_posix()
-    return any(_recorded(rel, read_manifest(folder, m.name)) for m in folder.glob(".*outputs.json"))
+    return _recorded(path.relative_to(folder).as_posix(), read_manifest(folder, manifest))
 
 
 def _own(rel: str, manifest: str) -> bool:

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ..io import check_output_folder, recorded_in
+from ..io import MANIFEST, check_output_folder, recorded_in
 from ..schema import Problems
 
 
@@ -49,8 +49,8 @@ def input_files(args) -> list:
 def check_outputs(folders=(), files=(), inputs=()) -> None:
     """Check up front that each ``(path, option)`` folder, and the folder of each ``(path, option)`` file, can
     be written (created if missing), and that no output would overwrite one of the ``(path, option)`` input
-    files: an output file that is an input, or an input in an output folder that a set's manifest records there
-    (the command would replace it). ``None`` paths are skipped."""
+    files: an output file that is an input, or an input that the command's previous set in that folder recorded
+    (the new set replaces or removes it). ``None`` paths are skipped."""
     folders = [(p, o) for p, o in folders if p is not None]
     files = [(Path(p), o) for p, o in files if p is not None]
     for path, option in folders:
@@ -67,8 +67,9 @@ def check_outputs(folders=(), files=(), inputs=()) -> None:
                     source="command line",
                     field=option,
                 )
-        for out, option in folders + [(f.parent, o) for f, o in files]:
-            if recorded_in(out, path):
+        sets = [(p, MANIFEST, o) for p, o in folders] + [(f.parent, f".{f.stem}.outputs.json", o) for f, o in files]
+        for out, manifest, option in sets:
+            if recorded_in(out, path, manifest):
                 raise InputError(
                     f"the input file {path} ({given}) is an output of an earlier command in {out}, which this "
                     "command replaces: copy it elsewhere first or choose another output folder",
