@@ -323,6 +323,17 @@ def test_a_malformed_sweep_point_is_reported_and_recomputed(swept, damage):
     assert json.loads(file.read_text())["result"]["force_on_N"] == 300.0
 
 
+def test_a_folder_of_files_in_place_of_a_point_is_refused_before_any_work(swept):
+    sweep, out, evaluated = swept
+    file = _point_file(out, 150)
+    file.unlink()
+    file.mkdir()
+    (file / "mine.txt").write_text("the user's")
+    with pytest.raises(InputError, match="is a folder holding files where this sweep keeps a point's result"):
+        run_sweep(sweep, out, scheduler="in-process", figures=False)
+    assert evaluated == [] and (file / "mine.txt").read_text() == "the user's"
+
+
 # --- one writer at a time ------------------------------------------------------------------------------------
 
 RUNNER = """

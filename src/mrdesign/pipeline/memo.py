@@ -137,11 +137,11 @@ def record(pipe, out, keys: dict) -> Path:
 
 def unchanged_run(pipeline_path, out=None):
     """(output folder, the run's name, recorded keys by stage) if a run of ``pipeline_path`` would compute nothing,
-        else None.
+    else None.
 
-        True only when the record of the last run matches: same pipeline file (path and bytes), the same bytes of
-        every file it consulted, the same package source and version, every stage's finished folder holding the
-        recorded key and whole as written (:func:`finished_stage`), and ``report.html`` in place with its recorded
+    True only when the record of the last run matches: same pipeline file (path and bytes), the same bytes of
+    every file it consulted, the same package source and version, every stage's finished folder holding the
+    recorded key and whole as written (:func:`finished_stage`), and ``report.html`` in place with its recorded
     checksum. Standard library only.
     """
     path = Path(pipeline_path).resolve()

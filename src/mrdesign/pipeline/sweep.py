@@ -443,6 +443,7 @@ def _run_locked(sweep, out, scheduler, n_workers, say, figures, start) -> SweepR
         row, problem = read_point(folder / f"{key}.json", points[i])
         if problem is not None:
             say(f"points/{key}.json {problem}: computing the point again")
+            _clear_folder(folder / f"{key}.json")  # before any work: a folder in the way, removed or refused
         if row is None:
             todo.append(i)
         else:
@@ -453,7 +454,6 @@ def _run_locked(sweep, out, scheduler, n_workers, say, figures, start) -> SweepR
 
     def finished(i, row):
         results[i] = row
-        _clear_folder(folder / f"{keys[i]}.json")
         body = json_ready({"point": points[i], "result": row})
         write_json(folder / f"{keys[i]}.json", {**body, "sha256": json_sha256(body)})
         state = "ok" if row["status"] == "ok" else f"FAILED ({row['error']})"
