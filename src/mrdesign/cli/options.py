@@ -32,18 +32,17 @@ def as_options(flags: dict):
         problems.raise_if_any()
 
 
-INPUT_OPTIONS = ("geometry", "machine", "damper", "gains", "data", "pipeline", "sweep", "study")
-"""The arguments that name a command's input files (those a command has)."""
+INPUT_OPTIONS = ("geometry", "machine", "damper", "gains", "data")
+"""The options that name a command's input files (those of them a command has)."""
 
 
 def input_files(args) -> list:
-    """``[(file, option)]`` of the input files named on a command line (:data:`INPUT_OPTIONS`)."""
-    found = []
-    for name in INPUT_OPTIONS:
-        value = getattr(args, name, None)
-        if isinstance(value, str) and Path(value).is_file():
-            found.append((value, name if name in ("pipeline", "sweep", "study") else f"--{name}"))
-    return found
+    """``[(file, option)]`` of the input files named by options on a command line (:data:`INPUT_OPTIONS`)."""
+    return [
+        (getattr(args, name), f"--{name}")
+        for name in INPUT_OPTIONS
+        if isinstance(getattr(args, name, None), str) and Path(getattr(args, name)).is_file()
+    ]
 
 
 def check_outputs(folders=(), files=(), inputs=()) -> None:
