@@ -49,21 +49,20 @@ def json_sha256(data) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def tree_files(folder, skip=()) -> list:
-    """Every regular file under ``folder`` as a POSIX path relative to it, sorted; names in ``skip`` (at the
-    top level) and symbolic links left out."""
+def tree_files(folder) -> list:
+    """Every regular file under ``folder`` as a POSIX path relative to it, sorted; symbolic links left out."""
     folder = Path(folder)
     found = []
     for path in folder.rglob("*"):
         rel = path.relative_to(folder).as_posix()
-        if rel not in skip and path.is_file() and not path.is_symlink():
+        if path.is_file() and not path.is_symlink():
             found.append(rel)
     return sorted(found)
 
 
-def tree_checksums(folder, skip=()) -> dict:
+def tree_checksums(folder) -> dict:
     """{relative path: SHA-256} of every file under ``folder`` (:func:`tree_files`)."""
-    return {rel: file_sha256(Path(folder) / rel) for rel in tree_files(folder, skip)}
+    return {rel: file_sha256(Path(folder) / rel) for rel in tree_files(folder)}
 
 
 def tree_problem(folder, checksums) -> str | None:
@@ -73,9 +72,9 @@ def tree_problem(folder, checksums) -> str | None:
         return "has no valid checksums recorded"
     folder = Path(folder)
     for rel, digest in sorted(checksums.items()):
-        path = folder / str(rel)
-        if not isinstance(rel, str) or rel.startswith("/") or ".." in Path(rel).parts:
+        if rel.startswith("/") or ".." in Path(rel).parts:
             return f"records a file outside itself ({rel!r})"
+        path = folder / rel
         if not path.exists():
             return f"{rel} is missing"
         if not path.is_file():
@@ -115,7 +114,7 @@ def set_problem(folder, manifest=MANIFEST) -> str | None:
 
 
 @contextlib.contextmanager
-def output_lock(folder, what="the output folder"):
+def output_lock(folder):
     """Hold the lock of the output folder ``folder`` (created if missing) for the block.
 
     Nested calls in one process for the same folder share the lock. Another process holding it is an
@@ -131,7 +130,7 @@ def output_lock(folder, what="the output folder"):
         finally:
             _HELD[real] -= 1
         return
-    fd = _acquire(Path(real) / LOCK, folder, what)
+    fd = _acquire(Path(real) / LOCK, folder)
     _HELD[real] = 1
     try:
         yield
@@ -142,7 +141,7 @@ def output_lock(folder, what="the output folder"):
         os.close(fd)
 
 
-def _acquire(path: Path, folder: Path, what: str) -> int:
+def _acquire(path: Path, folder: Path) -> int:
     """An open, locked descriptor of the lock file ``path``, which holds this process's id."""
     import fcntl
 
@@ -154,8 +153,8 @@ def _acquire(path: Path, folder: Path, what: str) -> int:
             holder = os.read(fd, 200).decode(errors="replace").strip() or "another process"
             os.close(fd)
             raise InputError(
-                f"another mrdesign command ({holder}) is writing into {what} {folder}; wait until it has finished "
-                "or choose another output folder",
+                f"another mrdesign command ({holder}) is writing into the output folder {folder}; wait until it has "
+                "finished or choose another output folder",
                 source="command line",
                 field="--out",
             ) from None
