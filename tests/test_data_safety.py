@@ -465,3 +465,22 @@ def test_a_removed_and_recreated_stage_folder_is_not_a_users(project, capsys):
     (out / "map").mkdir()
     assert main(["run", str(path), "--out", str(out)]) == 0
     assert ran == ["map"]
+
+
+def test_a_move_across_file_systems_while_publishing_is_a_clear_error(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    with output_set(out) as outputs:
+        write_text(outputs.staging / "a.csv", "old")
+    real = os.replace
+
+    def cross_device(src, dst):
+        if ".staging-" in str(src):
+            raise OSError(errno.EXDEV, "Invalid cross-device link")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", cross_device)
+    with pytest.raises(InputError, match="cannot be moved into place across file systems"):
+        with output_set(out) as outputs:
+            write_text(outputs.staging / "a.csv", "new")
+    monkeypatch.setattr(os, "replace", real)
+    assert (out / "a.csv").read_text() == "old"

@@ -300,10 +300,17 @@ def output_set(folder, name=None, replace=False):
 
 @contextlib.contextmanager
 def _disk_errors(folder):
-    """A full disk while a set is written or moved as an :class:`InputError` naming the folder."""
+    """A full disk while a set is written or moved, or a move across file systems, as an :class:`InputError`
+    naming the folder."""
     try:
         yield
     except OSError as exc:
+        if exc.errno == errno.EXDEV:  # a mount point inside the folder: renames cannot cross it
+            raise InputError(
+                "the outputs cannot be moved into place across file systems (a mount point inside the output "
+                "folder?); the previous outputs are unchanged: choose an output folder on one file system",
+                source=str(folder),
+            ) from None
         if exc.errno not in DISK_ERRORS:
             raise
         raise InputError(
