@@ -416,12 +416,12 @@ class StagePlan:
     reason: str
 
 
-def plan(pipe: Pipeline, out, force=None, progress=None) -> list[StagePlan]:
+def plan(pipe: Pipeline, out, force=None) -> list[StagePlan]:
     """What a run would do: for every stage whether it runs and why (nothing is computed).
 
     A stage folder is reused only when it is whole as written (:func:`mrdesign.pipeline.memo.finished_stage`):
     a file of it deleted, edited or unreadable makes the stage run again, and the reason says which file; so a
-    later stage never reads a damaged one. ``progress``, if given, is called with that one line.
+    later stage never reads a damaged one.
     """
     out = Path(out)
     if force is not None and force not in pipe.stages:
@@ -439,8 +439,6 @@ def plan(pipe: Pipeline, out, force=None, progress=None) -> list[StagePlan]:
             reason = "forced" if stage == force else f"forced (after {force})"
         elif problem is not None:
             reason = problem
-            if progress is not None:
-                progress(f"{stage}: {problem}: computing it again")
         elif record is None:
             reason = "no finished result"
         elif record["key"] != keys[stage]:
@@ -533,7 +531,7 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
     dirs = {s: out / s for s in pipe.stages}
     result = RunResult(out)
     with output_lock(out):  # one run at a time into one folder
-        plans = plan(pipe, out, force, progress=say)
+        plans = plan(pipe, out, force)
         check_out(pipe, out, plans)
         keys = _run_stages(pipe, out, plans, dirs, result, say)
         if "report" in pipe.stages:
