@@ -176,15 +176,11 @@ def _scale_force(folder):
 
 
 def _force_not_reported(folder, code, err):
-    edited = float((folder / "edited-force").read_text())
-    summary = (folder / "o" / "sweep.parquet").read_bytes() if (folder / "o" / "sweep.parquet").exists() else b""
-    import io
-
     import pandas as pd
 
-    if summary and any(
-        abs(f - edited) < 1e-9 * abs(edited) for f in pd.read_parquet(io.BytesIO(summary))["force_on_N"]
-    ):
+    edited = float((folder / "edited-force").read_text())
+    table = folder / "o" / "sweep.parquet"
+    if table.exists() and any(abs(f - edited) < 1e-9 * abs(edited) for f in pd.read_parquet(table)["force_on_N"]):
         return "the edited force_on_N is reported in sweep.parquet"
     return None
 

@@ -61,14 +61,10 @@ def _machine(ctx, settings, folder):
 QUICK = {"fem": _fem, "map": _map, "fit": _fit, "machine": _machine}
 
 
-class Ran(list):
-    """The stages that computed, in order."""
-
-
 @pytest.fixture
 def quick(monkeypatch):
     """Quick stand-in stages; the list of the stages that ran."""
-    ran = Ran()
+    ran = []
     for name, function in QUICK.items():
 
         def counted(ctx, settings, folder, _name=name, _function=function):
@@ -458,7 +454,7 @@ def test_an_out_symlinked_to_another_file_system(tmp_path):
         shutil.rmtree(target, ignore_errors=True)
 
 
-def test_a_removed_and_recreated_stage_folder_is_not_a_users(project, capsys):
+def test_a_removed_and_recreated_stage_folder_is_not_a_users(project):
     """An empty stage folder holds nothing of the user's: the run fills it."""
     path, out, ran = project
     shutil.rmtree(out / "map")
