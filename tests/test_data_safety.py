@@ -15,6 +15,7 @@ import json
 import os
 import shutil
 import subprocess
+import time
 import sys
 from pathlib import Path
 
@@ -23,6 +24,7 @@ import pytest
 import mrdesign.pipeline.stages as stages
 import mrdesign.pipeline.sweep as sweep_mod
 from mrdesign.cli import main
+from mrdesign.cli.options import check_outputs
 from mrdesign.errors import InputError
 from mrdesign.integrity import LOCK, output_lock
 from mrdesign.io import MANIFEST, check_output_folder, output_set, write_text
@@ -337,6 +339,7 @@ import sys, time
 sys.path.insert(0, {tests!r})
 import mrdesign.pipeline.stages as stages
 from mrdesign.cli import main
+from mrdesign.cli.options import check_outputs
 from test_data_safety import QUICK
 
 def slow(function):
@@ -480,3 +483,20 @@ def test_a_move_across_file_systems_while_publishing_is_a_clear_error(tmp_path, 
             write_text(outputs.staging / "a.csv", "new")
     monkeypatch.setattr(os, "replace", real)
     assert (out / "a.csv").read_text() == "old"
+
+
+def test_fit_refuses_to_replace_a_users_file_of_its_output_name_before_any_work(tmp_path, capsys):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bad_inputs import _tests_csv
+
+    (tmp_path / "t.csv").write_text(_tests_csv())
+    mine = tmp_path / "damper.toml"
+    mine.write_text("[parameters]\n# my hand-made damper\n")
+    start = time.perf_counter()
+    assert main(["fit", "--data", str(tmp_path / "t.csv"), "--out", str(mine), "--no-figures"]) == 2
+    assert "damper.toml exists and was not written by mrdesign" in capsys.readouterr().err
+    assert mine.read_text() == "[parameters]\n# my hand-made damper\n" and time.perf_counter() - start < 5
+    mine.unlink()
+    with output_set(tmp_path, name="damper") as outputs:  # a file an earlier fit wrote is replaced, not refused
+        write_text(outputs.staging / "damper.toml", "[parameters]\n")
+    check_outputs(files=[(mine, "--out")])

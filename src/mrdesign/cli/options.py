@@ -49,7 +49,8 @@ def check_outputs(folders=(), files=(), inputs=()) -> None:
     """Check up front that each ``(path, option)`` folder, and the folder of each ``(path, option)`` file, can
     be written (created if missing), and that no output would overwrite one of the ``(path, option)`` input
     files: an output file that is an input, or an input that the command's previous set in that folder recorded
-    (the new set replaces or removes it). ``None`` paths are skipped."""
+    (the new set replaces or removes it); and that an output file does not replace a file of the user's. ``None``
+    paths are skipped."""
     folders = [(p, o) for p, o in folders if p is not None]
     files = [(Path(p), o) for p, o in files if p is not None]
     for path, option in folders:
@@ -75,6 +76,14 @@ def check_outputs(folders=(), files=(), inputs=()) -> None:
                     source="command line",
                     field=option,
                 )
+    for out, option in files:  # the output file's name is known: a user's file of that name is refused now
+        if (out.exists() or out.is_symlink()) and not recorded_in(out.parent, out, f".{out.stem}.outputs.json"):
+            raise InputError(
+                f"{out} exists and was not written by mrdesign; it would be replaced: move it away or choose "
+                "another name",
+                source="command line",
+                field=option,
+            )
 
 
 def output_file(text, name: str) -> Path:
