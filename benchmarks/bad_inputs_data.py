@@ -264,6 +264,16 @@ def cases() -> list:
             check=_unchanged(data),
         )
     )
+    mine = {"damper.toml": "[parameters]\n# my hand-made damper\n"}
+    out.append(
+        Case(
+            CATEGORY,
+            "fit --out over the user's damper.toml",
+            ["fit", "--data", "{d}/t.csv", "--out", "{d}/damper.toml"],
+            {"t.csv": _tests_csv(), **mine},
+            check=_unchanged(mine),
+        )
+    )
     gains = {"g.toml": GAINS}
     out.append(
         Case(
