@@ -187,13 +187,23 @@ def test_a_command_refuses_an_input_its_output_folder_would_replace(tmp_path, ca
     assert (out / "machine.toml").read_text() == machine.read_text() and not (out / "modes.csv").exists()
 
 
-def test_run_refuses_an_input_inside_a_stage_folder_it_replaces(project, capsys):
-    path, out, ran = project
-    shutil.copyfile(path.parent / "core-steel.csv", out / "fit" / "core-steel.csv")
-    design = path.parent / "design.toml"
+def test_run_refuses_an_input_inside_a_stage_folder_it_replaces(tmp_path, quick, monkeypatch, capsys):
+    path = make_project(tmp_path)
+
+    def fit_with_a_copy(ctx, settings, folder):  # a stage output that a design then names as its material
+        shutil.copyfile(tmp_path / "core-steel.csv", folder / "core-steel.csv")
+        return _fit(ctx, settings, folder)
+
+    monkeypatch.setitem(stages.STAGES, "fit", fit_with_a_copy)
+    out = tmp_path / "out"
+    run_pipeline(Pipeline.from_toml(path), out)
+    design = tmp_path / "design.toml"
     design.write_text(design.read_text().replace('"core-steel.csv"', '"out/fit/core-steel.csv"'))
-    assert main(["run", str(path), "--out", str(out)]) == 2
-    assert "holds files mrdesign did not write (core-steel.csv)" in capsys.readouterr().err and ran == []
+    quick.clear()
+    assert main(["run", str(path), "--out", str(out)]) == 2  # the design changed: the fit would run again
+    err = capsys.readouterr().err
+    assert f"the input file {out / 'fit' / 'core-steel.csv'} lies where this run writes its outputs" in err
+    assert quick == [] and (out / "fit" / "core-steel.csv").is_file()
 
 
 # --- integrity of stage folders ----------------------------------------------------------------------------
