@@ -1,8 +1,8 @@
 """The package layout states the data flow: no module imports from a later stage.
 
 Stages in order: materials → magnetics (FEM) → gapfield (the FEM → damper interface) → damper → fit →
-machine → control → pipeline → cli. ``errors``, ``integrity``, ``io`` and ``plotting`` are shared by all and import no
-stage. Imports inside functions count too: a lazy import is still a dependency.
+machine → control → pipeline → cli. ``errors``, ``integrity``, ``io``, ``schema``, ``quality`` and ``plotting`` are
+shared by all and import no stage. Imports inside functions count too: a lazy import is still a dependency.
 """
 
 import ast
@@ -16,6 +16,7 @@ ORDER = [
     "integrity",
     "io",
     "schema",
+    "quality",
     "plotting",
     "materials",
     "magnetics",
@@ -29,7 +30,7 @@ ORDER = [
     "cli",
     "__main__",
 ]
-SHARED = {"errors", "integrity", "io", "schema", "plotting"}
+SHARED = {"errors", "integrity", "io", "schema", "quality", "plotting"}
 
 
 def stage_of(module: str) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import atomic_path, check_output_folder, output_set, write_csv, write_json
+from ..quality import map_warnings
 from ..api import force_velocity_map, virtual_tests
 from ..damper.design import DamperDesign
 from ..damper.figures import plot_force_velocity, plot_virtual_tests
@@ -18,7 +20,7 @@ from ..damper.maps import check_grid
 from ..damper.response import force_step
 from ..damper.virtual_tests import check_test_count
 from .fem import DEFAULT_GEOMETRY
-from .options import check_outputs, input_files
+from .options import add_quiet_option, check_outputs, input_files, progress_printer
 
 # The datasheet test points of the RD-1005-3 (LORD product bulletin): peak-to-peak force at 5 cm/s, 1 A and
 # at 20 cm/s, 0 A; reported for every design so that designs compare on the same footing.
@@ -65,6 +67,7 @@ def add_parser(sub):
     )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_quiet_option(p)
     return p
 
 
@@ -109,12 +112,17 @@ def run(args: argparse.Namespace) -> int:
         _require_parquet()
     cache = None if args.cache.lower() == "none" else check_output_folder(args.cache, "--cache")
     check_outputs(folders=[(args.out, "--out")], inputs=input_files(args))
+    say = progress_printer(args) or (lambda message: None)
+    say(f"gap field at {np.union1d(currents, test_currents).size} currents (FEM, or the cache) and the steady map")
     t0 = time.perf_counter()
     dmap = force_velocity_map(design, currents, velocities, extra_currents_A=test_currents, cache_dir=cache)
     t_map = time.perf_counter() - t0
+    say(f"virtual tests: {test_currents.size * amplitudes.size * frequencies.size} sinusoidal programme(s)")
     t0 = time.perf_counter()
     tests = virtual_tests(dmap.damper, test_currents, amplitudes, frequencies)
     t_tests = time.perf_counter() - t0
+    if args.response_time:
+        say("response time: the driver's step to full current (transient FEM, about a minute)")
     t0 = time.perf_counter()
     step = force_step(design) if args.response_time else None
     t_step = time.perf_counter() - t0
@@ -134,6 +142,9 @@ def run(args: argparse.Namespace) -> int:
                 plot_virtual_tests(tests, out / "virtual_tests.png", title=f"{design.piston.name}: virtual tests"),
             ]
         summary = dict(dmap.ratings)
+        summary["warnings"] = map_warnings(  # the quality gates (mrdesign.quality)
+            zip(table["current_A"], table["velocity_m_s"], table["cavitating"])
+        )
         if step is not None:
             summary["response_time"] = step.summary()
             files.append(write_csv(out / "force_step.csv", step.to_frame()))
@@ -147,6 +158,8 @@ def run(args: argparse.Namespace) -> int:
     files = outputs.final(files)
     summary["files"] = [str(f) for f in files]
     print(json.dumps(summary, indent=2, default=float) if args.json else _format(summary, ranges))
+    for warning in summary["warnings"]:
+        print(f"mrdesign map: warning: {warning}", file=sys.stderr)
     return 0
 
 

@@ -719,15 +719,16 @@ def design_path(spec) -> Path:
     raise InputError(f"file not found (shipped designs, usable by name: {shipped_designs()})", source=str(spec))
 
 
-def load_piston(spec):
+def load_piston(spec, model_folder=None):
     """Read a piston from a design file or shipped name: parametric, or a CAD model if it has a
-    ``[model]`` section (:class:`mrdesign.magnetics.cad.CadPiston`)."""
+    ``[model]`` section (:class:`mrdesign.magnetics.cad.CadPiston`; its model file must lie in
+    ``model_folder``, default the design file's folder)."""
     path = design_path(spec)
     data = read_toml(path)
     if "model" in data:
         from .cad import CadPiston
 
-        return CadPiston.from_dict(data, source=str(path), default_name=path.stem)
+        return CadPiston.from_dict(data, source=str(path), default_name=path.stem, model_folder=model_folder)
     return PistonGeometry.from_dict(data, source=str(path), default_name=path.stem)
 
 
@@ -743,9 +744,11 @@ def add_boundary_groups(axis_tolerance: float) -> dict[str, int]:
         ends = gmsh.model.getBoundary([(1, abs(tag))], combined=False, oriented=False)
         on_axis = all(abs(gmsh.model.getValue(0, abs(p), [])[0]) < axis_tolerance for _, p in ends)
         (axis if on_axis else far).append(abs(tag))
+    # tags unique over all dimensions (GetDP's regions are tags alone), also after a model file's own groups
+    top = max((tag for _, tag in gmsh.model.getPhysicalGroups()), default=0)
     return {
-        "axis": gmsh.model.addPhysicalGroup(1, axis, name="axis"),
-        "far": gmsh.model.addPhysicalGroup(1, far, name="far"),
+        "axis": gmsh.model.addPhysicalGroup(1, axis, tag=top + 1, name="axis"),
+        "far": gmsh.model.addPhysicalGroup(1, far, tag=top + 2, name="far"),
     }
 
 
