@@ -25,7 +25,7 @@ from ..machine.outputs import write_modes, write_run
 from ..machine.simulate import DEFAULT_OUTPUT_RATE, DEFAULT_RTOL, simulate
 from ..machine.summary import summarise, time_history
 from ..quality import FIT_NRMSE_REFUSE, check_fit_for_machine
-from .options import add_quiet_option, as_options, check_outputs, progress_printer
+from .options import add_quiet_option, as_options, check_outputs, input_files, progress_printer
 
 
 def add_parser(sub):
@@ -132,7 +132,9 @@ def run(args: argparse.Namespace) -> int:
     _check_no_ignored_options(args, controlled)
     if args.damper:  # a fit too poor to describe the damper is not simulated unless accepted (mrdesign.quality)
         check_fit_for_machine(args.damper, accept=args.accept)
-    check_outputs(folders=[(args.out, "--out"), (args.cache if args.geometry else None, "--cache")])
+    check_outputs(
+        folders=[(args.out, "--out"), (args.cache if args.geometry else None, "--cache")], inputs=input_files(args)
+    )
     if args.geometry:
         say = progress_printer(args)
         args.damper = str(fitted_damper(args.geometry, args.cache, progress=say))

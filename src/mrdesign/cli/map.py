@@ -20,7 +20,7 @@ from ..damper.maps import check_grid
 from ..damper.response import force_step
 from ..damper.virtual_tests import check_test_count
 from .fem import DEFAULT_GEOMETRY
-from .options import add_quiet_option, progress_printer
+from .options import add_quiet_option, check_outputs, input_files, progress_printer
 
 # The datasheet test points of the RD-1005-3 (LORD product bulletin): peak-to-peak force at 5 cm/s, 1 A and
 # at 20 cm/s, 0 A; reported for every design so that designs compare on the same footing.
@@ -111,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "parquet":
         _require_parquet()
     cache = None if args.cache.lower() == "none" else check_output_folder(args.cache, "--cache")
-    check_output_folder(args.out)
+    check_outputs(folders=[(args.out, "--out")], inputs=input_files(args))
     say = progress_printer(args) or (lambda message: None)
     say(f"gap field at {np.union1d(currents, test_currents).size} currents (FEM, or the cache) and the steady map")
     t0 = time.perf_counter()

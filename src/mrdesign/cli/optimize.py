@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         )
     _print_warnings(study)
     out = Path(args.out or Path("out") / study.name)
-    check_outputs(folders=[(out, "--out")])
+    check_outputs(folders=[(out, "--out")], inputs=[(args.study, "study"), (study.design_file, "design.geometry")])
     say = progress_printer(args)
     result = optimise(study, scheduler=args.scheduler, n_workers=args.workers, progress=say)
     with output_set(out) as outputs:
@@ -91,7 +91,7 @@ def _run_chain(args) -> int:
     study.accept_poor_fit = args.accept
     _print_warnings(study)
     out = Path(args.out or Path("out") / study.name)
-    check_outputs(folders=[(out, "--out")])
+    check_outputs(folders=[(out, "--out")], inputs=[(args.study, "study"), (study.design_file, "design.geometry")])
     say = progress_printer(args)
     result = chain_optimise(study, out, scheduler=args.scheduler, n_workers=args.workers, progress=say)
     with output_set(out) as outputs:  # the results as one set (the points' cache in out stays for resumes)
