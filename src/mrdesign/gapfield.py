@@ -32,6 +32,10 @@ from .io import write_csv, write_json
 from .magnetics.fields import flux_density_at
 from .magnetics.piston import DEFAULT_ORDER, PistonModel, piston_materials
 
+# every float of the cache read back bit for bit: pandas < 3's default parser is off by an ulp, pandas 3's is exact
+# (and deprecates the option)
+_EXACT_FLOATS = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+
 POLE_COLUMNS = (
     "current_A",
     "pole",
@@ -212,8 +216,7 @@ def _read_checked(paths, key):
             and sums.get("profile_sha256") == file_sha256(profile_path)
         )
         if ok:
-            # round_trip: every float read back bit for bit (the default parser of pandas < 3 is off by an ulp)
-            poles, profile = (pd.read_csv(p, float_precision="round_trip") for p in (poles_path, profile_path))
+            poles, profile = (pd.read_csv(p, **_EXACT_FLOATS) for p in (poles_path, profile_path))
             ok = (
                 list(poles.columns) == list(POLE_COLUMNS)
                 and list(profile.columns) == list(PROFILE_COLUMNS)
