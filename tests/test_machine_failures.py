@@ -47,7 +47,7 @@ def test_cli_exits_3_on_a_failed_run(tmp_path, capsys):
     text = REFERENCE_MACHINE.read_text()
     assert "k_normal = 5.0e5" in text
     machine = tmp_path / "soft-feet.toml"
-    machine.write_text(text.replace("k_normal = 5.0e5", "k_normal = 100.0"))
+    machine.write_text(text.replace("k_normal = 5.0e5", "k_normal = 1000.0"))  # the softest feet the file allows
     assert (
         main(["machine", "--machine", str(machine), "--duration", "1", "--out", str(tmp_path / "out"), "--no-figures"])
         == 3

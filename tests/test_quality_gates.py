@@ -14,6 +14,7 @@ import pytest
 from mrdesign import quality
 from mrdesign.cli import main
 from mrdesign.errors import InputError
+from mrdesign.io import output_set
 from mrdesign.io import read_toml, toml_text
 from mrdesign.pipeline import stages
 from mrdesign.pipeline.report import write_report
@@ -185,8 +186,9 @@ def test_mrdesign_map_warns_when_the_rebound_chamber_cavitates(tmp_path, capsys)
     )
 
 
-def record(warnings):
+def record(warnings, stage):
     return {
+        "stage": stage,
         "key": "0" * 64,
         "components": {},
         "finished_utc": "2026-01-01T00:00:00+00:00",
@@ -200,17 +202,21 @@ def test_report_html_puts_every_warning_at_the_top(tmp_path):
         name="r", path=tmp_path / "p.toml", design_file=tmp_path / "d.toml", settings={"report": {"title": None}}
     )
     dirs = {}
+
+    def publish(stage, warnings):  # a stage folder as a run publishes it: its record and manifest
+        with output_set(dirs[stage], replace=True) as outputs:
+            (outputs.staging / "stage.json").write_text(json.dumps(record(warnings, stage)))
+
     for stage, warnings in (("fem", []), ("fit", ["parameters not identified: beta"]), ("machine", None)):
         dirs[stage] = tmp_path / stage
-        dirs[stage].mkdir()
         if warnings is not None:
-            (dirs[stage] / "stage.json").write_text(json.dumps(record(warnings)))
+            publish(stage, warnings)
     html = write_report(tmp_path, pipe, dirs, tmp_path).read_text()
     assert "No warnings." not in html
     top = html.index("id='warnings'")
     assert top < html.index("<section id='summary'>")
     assert html.index("fit: parameters not identified: beta") < html.index("<section id='summary'>")
     assert html.index("machine: this stage has no finished result") < html.index("<section id='summary'>")
-    (dirs["machine"] / "stage.json").write_text(json.dumps(record([])))
-    (dirs["fit"] / "stage.json").write_text(json.dumps(record([])))
+    publish("machine", [])
+    publish("fit", [])
     assert "No warnings." in write_report(tmp_path, pipe, dirs, tmp_path).read_text()
