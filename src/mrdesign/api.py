@@ -394,7 +394,8 @@ def fit_bouc_wen(
             else FitOptions(command="as-given", offsets="per-test")
         )
     driver = driver or default_driver()
-    records = records_from_table(tests, driver=driver, source="tests", motion=motion)
+    # virtual tests are noise-free: their flat Bingham plateaux are physics, not a saturated sensor
+    records = records_from_table(tests, driver=driver, source="tests", motion=motion, faults=not virtual)
     return identify(
         records,
         options,
