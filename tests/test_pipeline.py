@@ -22,6 +22,8 @@ from mrdesign.pipeline.run import Pipeline, plan, run_pipeline
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# The fit's programme is the smallest that determines the fit (three commands, two amplitudes): with two tests
+# the fit landed on 16 % NRMSE here and on 98 % with the oldest supported libraries (a quality gate refused it).
 PIPELINE = """
 name = "tiny"
 [design]
@@ -33,8 +35,8 @@ currents_A = [0.0, 1.0]
 velocities_m_s = "-0.1:0.1:0.05"
 test_currents_A = [1.0]
 [fit]
-currents_A = [0.0, 1.0]
-amplitudes_m = [0.015]
+currents_A = [0.0, 0.5, 1.0]
+amplitudes_m = [0.015, 0.0075]
 frequencies_Hz = [2.5]
 max_nfev = 100
 [machine]
@@ -87,8 +89,8 @@ def test_first_run_then_nothing(first_run, monkeypatch):
     path, result, counts = first_run
     assert Pipeline.from_toml(path).stages == ("fem", "map", "fit", "machine", "report")
     assert set(result.status.values()) == {"ran"}
-    # FEM: each current of the run (0 and 1 A) once, plus the flux plot at 1 A; later stages read its table
-    assert counts == {"fem_solves": 3, "fits": 1, "machine_cases": 1}
+    # FEM: each current of the run (0, 0.5 and 1 A) once, plus the flux plot at 1 A; later stages read its table
+    assert counts == {"fem_solves": 4, "fits": 1, "machine_cases": 1}
     out = result.out
     assert (out / "report.html").is_file() and (out / "fit" / "damper.toml").is_file()
     assert (out / "machine" / "damper.toml").read_text() == (out / "fit" / "damper.toml").read_text()
@@ -186,17 +188,17 @@ def test_changes_recompute_what_follows(first_run, tmp_path, monkeypatch):
     monkeypatch.setitem(stages.STAGES, "fit", killed)
     with pytest.raises(KeyboardInterrupt):
         run_pipeline(Pipeline.from_toml(path), out)
-    assert counters == {"fem_solves": 3, "fits": 1, "machine_cases": 0}
+    assert counters == {"fem_solves": 4, "fits": 1, "machine_cases": 0}
     monkeypatch.setitem(stages.STAGES, "fit", stages.fit_stage)
     resumed = run_pipeline(Pipeline.from_toml(path), out)
     assert resumed.status == {"fem": "cached", "map": "cached", "fit": "ran", "report": "ran"}
-    assert counters == {"fem_solves": 3, "fits": 2, "machine_cases": 0}
+    assert counters == {"fem_solves": 4, "fits": 2, "machine_cases": 0}
     assert not list(out.glob(".*"))  # the half-built fit folder is gone
 
     # --force fit: the fit and what follows, nothing before
     forced = run_pipeline(Pipeline.from_toml(path), out, force="fit")
     assert forced.status == {"fem": "cached", "map": "cached", "fit": "ran", "report": "ran"}
-    assert counters == {"fem_solves": 3, "fits": 3, "machine_cases": 0}
+    assert counters == {"fem_solves": 4, "fits": 3, "machine_cases": 0}
     assert json.loads((out / "fit" / "stage.json").read_text())["reason"] == "forced"
     assert not any(p.run for p in plan(Pipeline.from_toml(path), out))
 
