@@ -19,6 +19,8 @@ for that system rather than failing, and counts it.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -40,6 +42,17 @@ def serial_blas():
     if _blas_threads is None:
         _blas_threads = ThreadpoolController()
     return _blas_threads.limit(limits=1, user_api="blas")
+
+
+def with_serial_blas(function):
+    """``function`` run inside :func:`serial_blas` (a decorator)."""
+
+    @functools.wraps(function)
+    def wrapper(*args, **kwargs):
+        with serial_blas():
+            return function(*args, **kwargs)
+
+    return wrapper
 
 
 class SparseFactor:

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError, NewtonDivergenceError
-from .linalg import TangentSolver, UpperMatrix, serial_blas
+from .linalg import TangentSolver, UpperMatrix, with_serial_blas
 from .solver import NewtonReport, line_search
 
 
@@ -335,6 +335,7 @@ class TransientSolver:
             return np.zeros(self.solver.n_dofs)
         return self.solver.solve(self.turns_density * current_A).A
 
+    @with_serial_blas  # small BLAS calls: threads only wait for each other (see linalg.serial_blas)
     def run(
         self,
         drive: Drive,
@@ -370,33 +371,6 @@ class TransientSolver:
             If a step's Newton iteration does not converge on a given grid, or an adaptive step does not
             even at a step 1e-12 of the duration (with its residual history).
         """
-        with serial_blas():  # small BLAS calls: threads only wait for each other (see linalg.serial_blas)
-            return self._run(
-                drive,
-                times_s,
-                rtol,
-                max_iter,
-                progress,
-                duration_s,
-                time_tolerance,
-                first_step_s,
-                settle_tolerance,
-                max_duration_s,
-            )
-
-    def _run(
-        self,
-        drive,
-        times_s,
-        rtol,
-        max_iter,
-        progress,
-        duration_s,
-        time_tolerance,
-        first_step_s,
-        settle_tolerance,
-        max_duration_s,
-    ) -> TransientHistory:
         start = time.perf_counter()
         adaptive = times_s is None
         if adaptive:
