@@ -278,4 +278,6 @@ def test_the_scan_accepts_what_draws_a_model(tmp_path):
         "n = #out(); all() = Surface In BoundingBox{-1, -1, -1, 1, 1, 1};\n"
         'Physical Surface("core", 5) = {out(0)}; Physical Surface("air") = {all()}; Physical Curve("axis") = {1};\n'
     )
-    scan_geo(tmp_path / "m.geo")  # raises on the first statement it refuses
+    # all 22 statements accepted (a refusal raises): the Boolean and transform commands end at their braces,
+    # without a semicolon, as in gmsh's grammar; comments are not statements
+    assert scan_geo(tmp_path / "m.geo") == 22

@@ -100,7 +100,7 @@ _TOKEN = re.compile(
 )
 
 
-def scan_geo(path, raw: bytes | None = None) -> None:
+def scan_geo(path, raw: bytes | None = None) -> int:
     """Refuse a .geo file unless it only draws a model (module docstring for what is accepted).
 
     Parameters
@@ -109,6 +109,11 @@ def scan_geo(path, raw: bytes | None = None) -> None:
         The .geo file.
     raw : bytes, optional
         Its contents, if already read (the bytes scanned are then the bytes that gmsh gets).
+
+    Returns
+    -------
+    int
+        The number of statements accepted.
 
     Raises
     ------
@@ -136,6 +141,7 @@ def scan_geo(path, raw: bytes | None = None) -> None:
             count += 1
     if not count:
         raise InputError("is empty: a .geo model draws the r-z half plane as named surfaces", source=str(path))
+    return count
 
 
 def _fail(path, line, statement, why):
