@@ -15,7 +15,8 @@ from ..io import output_set
 from ..fit.chain import design_tests
 from ..fit.identify import FitOptions
 from ..fit.report import format_summary
-from ..fit.testdata import DATA_BOUNDS, file_hash, parse_units, read_test_table
+from ..fit.testdata import DATA_BOUNDS, parse_units, read_test_table
+from ..integrity import file_sha256
 from ..fit.workflow import check_fit_options, fit_table
 from .fem import DEFAULT_GEOMETRY
 from .map import parse_grid
@@ -240,7 +241,7 @@ def run(args: argparse.Namespace) -> int:
         source = {
             "kind": "measured tests",
             "file": str(args.data),
-            "file_sha256": file_hash(args.data),
+            "file_sha256": file_sha256(args.data),
             "units": table.attrs.get("units", {}),
             "separator": table.attrs.get("separator", ","),
         }

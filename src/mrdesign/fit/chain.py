@@ -23,7 +23,8 @@ from ..damper.virtual_tests import virtual_test_table
 from ..errors import InputError
 from ..magnetics.geometry import design_path
 from .identify import FitOptions
-from .testdata import file_hash, validate_table
+from ..integrity import file_sha256
+from .testdata import validate_table
 from .workflow import fit_table
 
 log = logging.getLogger(__name__)
@@ -49,11 +50,11 @@ def design_tests(
     materials = {}
     for part, spec in design.piston.materials.items():
         file = path.parent / str(spec)
-        materials[part] = {"name": str(spec), **({"sha256": file_hash(file)} if file.is_file() else {})}
+        materials[part] = {"name": str(spec), **({"sha256": file_sha256(file)} if file.is_file() else {})}
     source = {
         "kind": "virtual tests",
         "geometry": str(path),
-        "geometry_sha256": file_hash(path),
+        "geometry_sha256": file_sha256(path),
         "materials": materials,
         "coil_resistance_ohm": design.piston.coil_resistance,
         "currents_A": [float(c) for c in currents],

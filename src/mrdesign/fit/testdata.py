@@ -325,11 +325,6 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
     return table
 
 
-def file_hash(path) -> str:
-    """SHA-256 of a file's bytes (hex), recorded in the fitted parameter file."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def table_hash(table: pd.DataFrame) -> str:
     """SHA-256 of a table's CSV text, for tables that were never a file (virtual tests)."""
     return hashlib.sha256(table.to_csv(index=False).encode()).hexdigest()

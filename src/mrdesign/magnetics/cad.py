@@ -41,7 +41,6 @@ above 2 m is refused as a unit error; a coil is copper and may not be a ``[regio
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..integrity import file_sha256
 from .cad_import import ReadModel, load_flat_model, read_model
 from .geometry import (
     MAX_LENGTH,
@@ -405,7 +405,7 @@ class CadPiston:
 
     def fingerprint(self) -> dict:
         """The model file's contents and every setting that changes the field (for cache keys)."""
-        digest = hashlib.sha256(Path(self.model_file).read_bytes()).hexdigest()
+        digest = file_sha256(self.model_file)
         return {
             "model_sha256": digest,
             "regions": self.regions,
