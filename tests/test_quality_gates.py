@@ -46,6 +46,16 @@ def test_a_misfitted_fit_names_its_worst_test():
     assert quality.fit_warnings({"a": float("nan")}, {"k1": float("inf")}, {})[0].startswith("1 of 1 tests")
 
 
+def test_a_fit_that_does_not_predict_its_held_out_data_says_so():
+    # fitted tests at the noise level, the held-out quarter of one test 30 % off: the warning names it
+    found = quality.fit_warnings({"a": 0.02, "b": 0.03}, {}, {"x0": 0.1}, held_out={"a": 0.3, "b": 0.04})
+    assert found == [
+        "1 of 2 held-out parts misfit by more than 10 % NRMSE (worst: a, 30 %): the model does not predict data "
+        "it was not fitted on"
+    ]
+    assert quality.fit_warnings({"a": 0.02}, {}, {}, held_out={"a": 0.05}) == []
+
+
 def test_a_real_fit_of_tests_no_damper_explains_warns_and_is_refused_for_the_machine(tmp_path, capsys):
     # sinusoidal motion with a force of random sign, uncorrelated with it: no Bouc-Wen damper follows it, so the
     # misfit is of the order of the force's own RMS over its range (1/2)

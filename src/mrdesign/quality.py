@@ -58,7 +58,7 @@ def _worst(nrmse: dict) -> tuple[str, float]:
     return str(name), float(value)
 
 
-def fit_warnings(nrmse: dict, relative_std_error: dict, parameters: dict) -> list[str]:
+def fit_warnings(nrmse: dict, relative_std_error: dict, parameters: dict, held_out: dict | None = None) -> list[str]:
     """Warnings on a Bouc–Wen fit (Spencer et al. 1997): misfitted tests, unidentified parameters, an absurd x0.
 
     Parameters
@@ -70,8 +70,18 @@ def fit_warnings(nrmse: dict, relative_std_error: dict, parameters: dict) -> lis
         offsets) are left out.
     parameters : dict
         The fitted parameters (SI), for x0 [m].
+    held_out : dict, optional
+        Held-out part -> NRMSE [-] (``--holdout``, ``--holdout-tests``): data the fit did not see, held to the
+        same limit as the fitted tests.
     """
     found = []
+    unseen = {k: v for k, v in (held_out or {}).items() if not (math.isfinite(v) and v <= FIT_NRMSE_WARN)}
+    if unseen:
+        name, worst = _worst(unseen)
+        found.append(
+            f"{len(unseen)} of {len(held_out)} held-out parts misfit by more than {100 * FIT_NRMSE_WARN:g} % NRMSE "
+            f"(worst: {name}, {100 * worst:.3g} %): the model does not predict data it was not fitted on"
+        )
     bad = {k: v for k, v in nrmse.items() if not (math.isfinite(v) and v <= FIT_NRMSE_WARN)}
     if bad:
         name, worst = _worst(bad)

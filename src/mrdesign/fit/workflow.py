@@ -113,7 +113,12 @@ def fit_table(
     result.warnings[:0] = list(warnings)
     result.warnings += [  # the quality gates (mrdesign.quality): in the summary, the JSON and the file's metadata
         w
-        for w in fit_warnings(result.nrmse, result.identifiability["relative_std_error"], result.parameters.to_dict())
+        for w in fit_warnings(
+            result.nrmse,
+            result.identifiability["relative_std_error"],
+            result.parameters.to_dict(),
+            held_out=result.nrmse_held_out,
+        )
         if w not in result.warnings
     ]
     source = {**source, "table_sha256": table_hash(table)}
