@@ -14,6 +14,8 @@ theme:
 
 # docs/results links to the committed outputs (results/): only their figures belong to the site
 exclude_docs: |
+  /hooks.py
+  /griffe_values.py
   /results/**
   !/results/**/*.png
 
@@ -32,6 +34,12 @@ markdown_extensions:
   - pymdownx.superfences
   - pymdownx.highlight
 
+hooks:
+  - docs/hooks.py
+
+extra_css:
+  - stylesheets/extra.css
+
 plugins:
   - search
   - mkdocstrings:
@@ -40,6 +48,8 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              - docs/griffe_values.py:LiteralValuesOnly
             docstring_style: numpy
             show_source: false
             show_root_heading: true
@@ -54,6 +64,7 @@ plugins:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Design-file reference: design-file.md
   - Tutorials:
       - The FEM stage: tutorials/fem.md
       - Damper maps and virtual tests: tutorials/maps.md

@@ -53,7 +53,7 @@ MSWEEP = (ROOT / "pipelines" / "unbalance-sweep.toml").read_text()
 STUDY = (ROOT / "pipelines" / "washer-optimize.toml").read_text().replace('"../geometry/washer.toml"', '"washer"')
 
 
-def _tests_csv(rows=400, column_edit=None) -> str:
+def tests_csv(rows=400, column_edit=None) -> str:
     """A plausible measured-test table (two sinusoidal tests), optionally with one column's cells edited."""
     import math
 
@@ -68,7 +68,7 @@ def _tests_csv(rows=400, column_edit=None) -> str:
     return column_edit(text) if column_edit else text
 
 
-def _edit(text, old, new) -> str:
+def edit_once(text, old, new) -> str:
     assert old in text, old
     return text.replace(old, new, 1)
 
@@ -109,7 +109,7 @@ def _toml_cases(category, option, base, command, edits, extra=(), out="--out"):
     cases = []
     argv = [*command, option, "{d}/f.toml", *extra, out, "{d}/o"] if option else None
     for name, (old, new) in edits.items():
-        text = base + new if old is None else _edit(base, old, new)
+        text = base + new if old is None else edit_once(base, old, new)
         a = argv or [*command, "{d}/f.toml", *extra, out, "{d}/o"]
         cases.append(Case(category, name, a, {"f.toml": text}))
     a = argv or [*command, "{d}/f.toml", *extra, out, "{d}/o"]
@@ -275,9 +275,9 @@ def cases() -> list:
     out += _toml_cases("study file", None, STUDY, ["optimize"], STUDY_EDITS, extra=["--scheduler", "in-process"])
     fit = ["fit", "--data", "{d}/t.csv", "--out", "{d}/o/d.toml"]
     for name, edit in CSV_EDITS.items():
-        out.append(Case("test CSV", name, fit, {"t.csv": _tests_csv(column_edit=edit)}))
+        out.append(Case("test CSV", name, fit, {"t.csv": tests_csv(column_edit=edit)}))
     for name, content in (
-        ("UTF-16 CSV", _tests_csv().encode("utf-16")),
+        ("UTF-16 CSV", tests_csv().encode("utf-16")),
         ("Latin-1 CSV", LATIN1),
         ("binary CSV", BINARY),
         ("empty CSV", ""),
@@ -328,7 +328,7 @@ def cases() -> list:
         ("map --cache an existing file", ["map", "--cache", "{d}/file", "--out", "{d}/o"]),
     ]
     files = {
-        "t.csv": _tests_csv(),
+        "t.csv": tests_csv(),
         "file": "a file, not a folder\n",
         "p.toml": PIPELINE,
         "s.toml": SWEEP,

@@ -19,7 +19,8 @@ import tempfile
 import threading
 from pathlib import Path
 
-from bad_inputs import DATA, GAINS, MACHINE, ROOT, Case, _tests_csv
+from bad_inputs import DATA, GAINS, MACHINE, ROOT, Case
+from bad_inputs import tests_csv as _tests_csv
 
 CATEGORY = "data loss and integrity"
 

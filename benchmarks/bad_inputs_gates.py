@@ -20,7 +20,8 @@ import math
 import random
 from pathlib import Path
 
-from bad_inputs import DAMPER, GAINS, MACHINE, ROOT, STUDY, SWEEP, Case, _edit
+from bad_inputs import DAMPER, GAINS, MACHINE, ROOT, STUDY, SWEEP, Case
+from bad_inputs import edit_once as _edit
 
 WASHER = (ROOT / "geometry" / "washer.toml").read_text().replace("gap_elements = 5", "gap_elements = 2")
 FITTED = (ROOT / "results" / "case-study" / "washer-design" / "damper.toml").read_text()

@@ -6,19 +6,22 @@
 2. The 11-current sweep 0..2 A with warm starts, mesh included.
 3. A harder case: a piston with a 0.5 mm steel bridge over the coil (gap 1 mm), which saturates first
    and made the earlier Newton take 29 steps from zero; each current from zero.
-4. The sparse factorisations available on the P2 tangent (CHOLMOD through CVXOPT as used, QDLDL and
+4. A CAD piston with rounded pole edges (tests/data/filleted-cad.toml): P2 on curved (isoparametric) elements
+   and on straight-sided ones (the arcs cut by chords), the cost of the curved geometry.
+5. The sparse factorisations available on the P2 tangent (CHOLMOD through CVXOPT as used, QDLDL and
    SciPy's SuperLU when importable).
 
 Wall times; each is the minimum and the median of ``--repeat`` runs (the minimum is the figure least
 disturbed by other work on the machine). The same script runs on an older checkout for a before/after
 comparison in one session: ``PYTHONPATH=/path/to/old/src python benchmarks/fem.py``.
 
-    python benchmarks/fem.py [--repeat 5] [--skip-bridge] [--skip-linalg]
+    python benchmarks/fem.py [--repeat 5] [--skip-bridge] [--skip-curved] [--skip-linalg]
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import statistics
 import time
 from pathlib import Path
@@ -163,6 +166,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--skip-bridge", action="store_true")
+    parser.add_argument("--skip-curved", action="store_true")
     parser.add_argument("--skip-linalg", action="store_true")
     args = parser.parse_args()
     geometry = PistonGeometry.from_toml(GEOMETRY)
@@ -208,6 +212,28 @@ def main():
                     f"(+{getattr(n, 'start_iterations', 0)} P1), {n.factorizations} factorisations, "
                     f"pole-1 |B| {res.poles[0].mean_B_T:.4f} T"
                 )
+
+    filleted = ROOT / "tests" / "data" / "filleted-cad.toml"
+    if not args.skip_curved and filleted.exists():
+        from mrdesign.magnetics.geometry import load_piston
+
+        cad = load_piston(filleted)
+        print(f"\nCAD piston with rounded pole edges ({cad.name}), P2 at 1 A from A = 0:")
+        variants = [("curved", "auto"), ("chords", False)]
+        if "curved" not in inspect.signature(PistonModel).parameters:  # an older tree: chords only
+            variants = [("as meshed", None)]
+        for label, curved in variants:
+            start = time.perf_counter()
+            model = PistonModel(cad, order=2) if curved is None else PistonModel(cad, order=2, curved=curved)
+            built = time.perf_counter() - start
+            model.solve(1.0)
+            times, res = timed(args.repeat, lambda m=model: m.solve(1.0))
+            newton = res.newton.seconds_total
+            print(
+                f"  {label:9} {res.n_elements} elements, set-up {built - model.piston_mesh.seconds:.3f} s, "
+                f"solve {min(times):.3f} s (Newton {newton:.3f} s, {res.newton.iterations} steps), "
+                f"pole |B| {' '.join(f'{p.mean_B_T:.5f}' for p in res.poles)} T, psi {res.flux_linkage_Wb:.6f} Wb"
+            )
 
     if not args.skip_linalg:
         K, b, rows = linalg_choice(geometry, args.repeat)

@@ -9,6 +9,13 @@ parallel efficiency E = T1 / (n T_n). On a machine shared with other jobs E also
 points' own wall times grow while their CPU times do not); the occupancy does not.
 
     python benchmarks/sweep.py [--workers 1,2] [--out results/sweep/benchmark.txt]
+
+``--kind machine``: a small machine sweep instead (controller off/on x three unbalance masses, a short spin-up, the
+shipped washer fit as the damper file), in-process and on a LocalCluster of each ``--workers``, after one warm-up
+point (the simulator compiled and cached); with the time one read of the damper file costs, which a point no longer
+pays since the sweep passes the FittedDamper object. Run it with each tree's code on the path to compare them:
+
+    PYTHONPATH=/path/to/other/src python benchmarks/sweep.py --kind machine --out /tmp/other.txt
 """
 
 from __future__ import annotations
@@ -31,7 +38,12 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", default="1,2")
     parser.add_argument("--out", default=str(ROOT / "results" / "sweep" / "benchmark.txt"))
+    parser.add_argument("--kind", choices=("design", "machine"), default="design")
+    parser.add_argument("--duration", type=float, default=2.0, help="spin-up of a machine point [s]")
+    parser.add_argument("--repeat", type=int, default=1, help="in-process runs of the machine sweep")
     args = parser.parse_args()
+    if args.kind == "machine":
+        return machine_sweep(args)
     sweep = Sweep.from_toml(ROOT / "pipelines" / "washer-gap-turns.toml")
     sweep.evaluate["currents_A"] = [0.0, 0.5, 1.0]
     sweep.evaluate["map_velocities_m_s"] = [round(-0.25 + 0.025 * k, 12) for k in range(21)]
@@ -71,6 +83,69 @@ def main():
                     f"(speed-up {times[1] / t:.2f}); from the points' CPU times and the occupancy (what "
                     f"it would be with a core per worker): {cpu_times[1] / cpu_times[n]:.2f}"
                 )
+    text = "\n".join(lines) + "\n"
+    print(text, end="")
+    write_text(args.out, text)
+
+
+MACHINE_SWEEP = """
+name = "bench-machine"
+kind = "machine"
+[machine]
+damper = "{damper}"
+duration_s = {duration}
+[parameters]
+controller = ["off", "on"]
+"unbalance.mass" = [0.3, 0.5, 0.8]
+"""
+
+
+def machine_sweep(args):
+    import mrdesign
+    from mrdesign.damper.fitted import FittedDamper
+
+    damper = ROOT / "results" / "fit" / "washer.toml"
+    reads = 50
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(reads):
+        FittedDamper.from_toml(damper)
+    read_ms, read_cpu_ms = (1e3 * (time.perf_counter() - t0) / reads, 1e3 * (time.process_time() - c0) / reads)
+    lines = [
+        f"benchmarks/sweep.py --kind machine: mrdesign from {Path(mrdesign.__file__).parent}; 6 points (controller "
+        f"off/on x unbalance 0.3/0.5/0.8 kg), {args.duration:g} s spin-up each, damper {damper.name}; "
+        f"{os.cpu_count()} cores, load average before: {os.getloadavg()[0]:.1f}",
+        f"one read of the damper file (FittedDamper.from_toml, mean of {reads}): {read_ms:.2f} ms wall, "
+        f"{read_cpu_ms:.2f} ms CPU",
+    ]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        (tmp / "sweep.toml").write_text(MACHINE_SWEEP.format(damper=damper, duration=args.duration))
+        sweep = Sweep.from_toml(tmp / "sweep.toml")
+        warm = Sweep.from_toml(tmp / "sweep.toml")
+        warm.parameters = {"controller": ["off"], "unbalance.mass": [0.3]}
+        run_sweep(warm, tmp / "warm-up", scheduler="in-process", figures=False)  # compiles the simulator once
+        runs = ["in-process"] * args.repeat + [int(x) for x in args.workers.split(",") if x]
+        for k, n in enumerate(runs):
+            cluster = client = None
+            if n != "in-process":
+                cluster = LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, host="127.0.0.1"
+                )
+                client = Client(cluster)
+            t0 = time.perf_counter()
+            result = run_sweep(sweep, tmp / f"run{k}", scheduler=client or "in-process", figures=False)
+            wall = time.perf_counter() - t0
+            if client is not None:
+                client.close()
+                cluster.close()
+            work = float(result.table["seconds"].sum())
+            cpu = float(result.table["cpu_seconds"].sum())
+            where = "in-process" if n == "in-process" else f"{n} worker(s)"
+            lines.append(
+                f"{where}: {wall:6.2f} s for the sweep; per point {work / len(result.table):.3f} s wall, "
+                f"{cpu / len(result.table):.3f} s CPU; {result.failed} failed; load average after "
+                f"{os.getloadavg()[0]:.1f}"
+            )
     text = "\n".join(lines) + "\n"
     print(text, end="")
     write_text(args.out, text)

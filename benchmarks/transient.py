@@ -2,12 +2,15 @@
 default mesh), adaptive and on fixed grids, the convergence of the rise times in the time step and the mesh,
 and the energy balance of each run.
 
-    python benchmarks/transient.py [--fixed-only] [--drive regulator|current|voltage]
+    python benchmarks/transient.py [--fixed-only | --quick] [--drive regulator|current|voltage]
 
 Prints one line per run: steps (rejected), window, wall and CPU time, Newton iterations, the 63 % / 90 % times
 of the coil current and of pole 1's mean |B| (against the static end state where the code measures so, else
 against the window's end), and the energy balance's relative residual. ``--fixed-only`` runs only the fixed
-grids, through calls that earlier versions have too (to measure "before" in the same session).
+grids, through calls that earlier versions have too (to measure "before" in the same session). ``--quick`` runs
+only the 50 ms adaptive step of the targets (<= 10 s on two idle cores) and, in the same session, the median CPU time of
+one P2 magnetostatic solve at 1 A (target <= 0.3 s), and prints their ratio: on a loaded machine the ratio is the
+figure to compare (10 s / 0.3 s = 33 solves).
 """
 
 from __future__ import annotations
@@ -37,9 +40,27 @@ def run(model, drive, duration=0.05, **kwargs):
     )
 
 
+def quick(geometry, drive, repeat=5):
+    """The 50 ms adaptive step (window only) and the median CPU time of one P2 solve, in one session."""
+    model = PistonModel(geometry)
+    model.solve(1.0)  # lazy set-up
+    cpu = []
+    for _ in range(repeat):
+        c = time.process_time()
+        model.solve(1.0)
+        cpu.append(time.process_time() - c)
+    solve_cpu = sorted(cpu)[repeat // 2]
+    print(f"# one P2 solve at 1 A: median CPU {solve_cpu:.3f} s of {repeat} (min {min(cpu):.3f} s)")
+    wall, c = time.perf_counter(), time.process_time()
+    run(model, drive, extend=False)
+    wall, c = time.perf_counter() - wall, time.process_time() - c
+    print(f"# 50 ms step: {wall:.2f} s wall, {c:.2f} s CPU = {c / solve_cpu:.1f} P2 solves (target <= 33)")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fixed-only", action="store_true", help="only the fixed grids (any version)")
+    parser.add_argument("--quick", action="store_true", help="the 50 ms adaptive step and one P2 solve, their ratio")
     parser.add_argument("--drive", default="regulator", choices=("regulator", "current", "voltage"))
     args = parser.parse_args(argv)
     geometry = load_piston("rd1005-like")
@@ -50,6 +71,9 @@ def main(argv=None):
         f"{'grid':>5} {'steps':>5} {'rej':>4} {'T [ms]':>7} {'wall [s]':>8} {'CPU [s]':>8} {'Newton':>6}  "
         f"{'i t63':>7} {'i t90':>7} {'B t63':>7} {'B t90':>7}  [ms]  balance"
     )
+    if args.quick:
+        quick(geometry, drive)
+        return
     for scale in (1.0, 0.7):
         start = time.perf_counter()
         model = PistonModel(geometry, mesh_scale=scale)

@@ -116,6 +116,19 @@ class Transient:
     duration_s: float
     first_step_s: float
     growth: float = 1.0
+    method: str = "euler"
+    """``euler``: backward Euler on the geometric grid above; ``gear2``: GetDP's own adaptive BDF2
+    (``TimeLoopAdaptive`` with ``Gear_2``, its predictor-corrector estimate of the local error on all dofs held below
+    ``lte_tolerance`` relative, mean L2 norm), steps between ``first_step_s``/1e3 and ``max_step_s``."""
+    lte_tolerance: float = 1e-4
+    max_step_s: float | None = None
+    voltage_V: float | None = None
+    """A voltage step instead of a current step: the coil as a stranded conductor whose current is a global unknown
+    (``BF_RegionZ``), its terminal voltage fixed to this [V] from t = 0, with ``resistance_ohm`` [Ω] distributed
+    over its cross-section (one coil only)."""
+    resistance_ohm: float = 0.0
+    coil_r_integral: dict = field(default_factory=dict)
+    """∫ r dr dz of each coil [m³] (for the distributed resistance)."""
 
 
 def table_from_curve(curve, name="resampled", n=400):
@@ -225,9 +238,9 @@ def physical_names(msh_path):
     return names
 
 
-def region_areas(msh_path):
-    """{physical name: area [m²]} of the 2-D groups of an MSH 2.2 file, summed over its triangles in the
-    (r, z) plane. Read from the file, not from mrdesign: the coil current density N/A of the GetDP source."""
+def _triangle_sums(msh_path, integrand):
+    """{physical name: sum over the group's triangles of integrand(area [m²], centroid radius [m])} of the 2-D
+    groups of an MSH 2.2 file, read from the file (not from mrdesign)."""
     text = Path(msh_path).read_text()
     nodes_block = re.search(r"\$Nodes\s*\n\s*\d+\s*\n(.*?)\$EndNodes", text, re.S).group(1)
     nodes = np.array(nodes_block.split(), dtype=float).reshape(-1, 4)
@@ -241,11 +254,17 @@ def region_areas(msh_path):
         if len(f) < 3 or f[1] != "2":  # triangles only
             continue
         n_tags = int(f[2])
-        phys = int(f[3])
         v = index[np.array(f[3 + n_tags : 6 + n_tags], dtype=int)]
         (x0, y0), (x1, y1), (x2, y2) = xy[v]
-        by_tag[phys] = by_tag.get(phys, 0.0) + 0.5 * abs((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0))
+        area = 0.5 * abs((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0))
+        by_tag[int(f[3])] = by_tag.get(int(f[3]), 0.0) + integrand(area, (x0 + x1 + x2) / 3)
     return {name: by_tag.get(tag, 0.0) for name, (dim, tag) in physical_names(msh_path).items() if dim == 2}
+
+
+def region_areas(msh_path):
+    """{physical name: area [m²]} of the 2-D groups of an MSH 2.2 file, summed over its triangles in the
+    (r, z) plane. Read from the file, not from mrdesign: the coil current density N/A of the GetDP source."""
+    return _triangle_sums(msh_path, lambda area, r: area)
 
 
 def coil_sources(geometry, msh_path):
@@ -303,8 +322,9 @@ def problem_text(
     transient : Transient, optional
         Magnetodynamics instead: σ ∂A/∂t added in the conducting regions, the sources switched on at t = 0
         from A = 0 (an ideal current step), backward Euler (``TimeLoopTheta`` with θ = 1) on steps growing
-        geometrically, Newton as above in each; the integrals and the eddy loss ∫ σ (∂A/∂t)² r dr dz printed
-        at every step.
+        geometrically or GetDP's adaptive BDF2 (``method``), Newton as above in each; the integrals and the eddy
+        loss ∫ σ (∂A/∂t)² r dr dz printed at every step. With ``voltage_V`` the coil is a stranded conductor in a
+        circuit (a voltage step through its resistance), its current printed too.
     """
     if order not in (1, 2):
         raise ValueError("order must be 1 or 2")
@@ -361,8 +381,16 @@ def problem_text(
         lines.append(f"  dhdb_nl[R_{name}] = 2 * dnu_{key}[$1] * SquDyadicProduct[$1];")
     for name in linear:
         lines.append(f"  nu[R_{name}] = {_fmt(1.0 / (materials[name].mu_r * MU0))};")
+    circuit = transient is not None and transient.voltage_V is not None
+    if circuit and len(sources) != 1:
+        raise ValueError("a voltage drive needs exactly one coil")
     for name, j in sources.items():
-        lines.append(f"  js[R_{name}] = Vector[0, 0, {_fmt(j)}];")
+        if circuit:  # turns density per ampere and the resistivity that makes the coil's resistance R
+            rho = transient.resistance_ohm / (2 * np.pi * j**2 * transient.coil_r_integral[name])
+            lines.append(f"  dens[R_{name}] = {_fmt(j)};")
+            lines.append(f"  rho_c[R_{name}] = {_fmt(rho)};")
+        else:
+            lines.append(f"  js[R_{name}] = Vector[0, 0, {_fmt(j)}];")
     for name, value in conducting.items():
         lines.append(f"  sigma[R_{name}] = {_fmt(value)};")
     lines.append("}")
@@ -375,6 +403,11 @@ def problem_text(
     lines += [
         "Constraint {",
         "  { Name Dirichlet_a; Case { { Region Fixed; Value 0; } } }",
+        *(
+            [f"  {{ Name Voltage; Case {{ {{ Region DomainS; Value {_fmt(-transient.voltage_V)}; }} }} }}"]
+            if circuit
+            else []
+        ),
         "}",
         "",
         "Jacobian {",
@@ -406,19 +439,48 @@ def problem_text(
     ]
     if order == 2:
         lines.append("      { NameOfCoef psi_e; EntityType EdgesOf; NameOfConstraint Dirichlet_a; }")
-    lines += ["    }", "  }", "}", ""]
+    lines += ["    }", "  }"]
+    if circuit:  # the coil current: one global unknown, constant over the coil (GetDP's stranded-coil space)
+        lines += [
+            "  { Name Space_i; Type Vector;",
+            "    BasisFunction { { Name sr; NameOfCoef ir; Function BF_RegionZ; Support DomainS; Entity DomainS; } }",
+            "    GlobalQuantity { { Name Is; Type AliasOf; NameOfCoef ir; } "
+            "{ Name Us; Type AssociatedWith; NameOfCoef ir; } }",
+            "    Constraint { { NameOfCoef Us; EntityType Region; NameOfConstraint Voltage; } }",
+            "  }",
+        ]
+    lines += ["}", ""]
 
     q = "Jacobian JVol; Integration Quad;"
     lines += [
         "Formulation {",
         "  { Name MagSta; Type FemEquation;",
-        "    Quantity { { Name a; Type Local; NameOfSpace Space_a; } }",
+        "    Quantity { { Name a; Type Local; NameOfSpace Space_a; }",
+        *(
+            [
+                "      { Name ir; Type Local; NameOfSpace Space_i; }",
+                "      { Name Us; Type Global; NameOfSpace Space_i [Us]; }",
+                "      { Name Is; Type Global; NameOfSpace Space_i [Is]; }",
+            ]
+            if circuit
+            else []
+        ),
+        "    }",
         "    Equation {",
         f"      Integral {{ [ nu[{{d a}}] * Dof{{d a}}, {{d a}} ]; In Domain; {q} }}",
     ]
     if nonlinear:
         lines.append(f"      Integral {{ JacNL[ dhdb_nl[{{d a}}] * Dof{{d a}}, {{d a}} ]; In DomainNL; {q} }}")
-    if sources:
+    if sources and circuit:
+        # field source N/A I, circuit equation (per radian): d/dt ∫ N/A A + R I + U = 0, so U is constrained to −V
+        # for a source V driving I > 0 (checked: the current rises to +V/R and matches mrdesign's to 5e-6)
+        lines += [
+            f"      Integral {{ [ -dens[] * Dof{{ir}}, {{a}} ]; In DomainS; {q} }}",
+            f"      Integral {{ DtDof [ dens[] * Dof{{a}}, {{ir}} ]; In DomainS; {q} }}",
+            f"      Integral {{ [ dens[] * rho_c[] * dens[] * Dof{{ir}}, {{ir}} ]; In DomainS; {q} }}",
+            "      GlobalTerm { [ Dof{Us} / (2 * Pi), {Is} ]; In DomainS; }",
+        ]
+    elif sources:
         lines.append(f"      Integral {{ [ -js[], {{a}} ]; In DomainS; {q} }}")
     if conducting:
         lines.append(f"      Integral {{ DtDof [ sigma[] * Dof{{a}}, {{a}} ]; In DomainC; {q} }}")
@@ -433,14 +495,11 @@ def problem_text(
         "      InitSolution[S];",
         "      Evaluate[$t0 = GetWallClockTime[]];",
     ]
-    indent = "      "
-    if transient:
-        lines += [
-            f"      TimeLoopTheta[0, {_fmt(transient.duration_s)} * (1 + 1e-9), {_fmt(transient.first_step_s)}, 1] {{",
-        ]
-        indent = "        "
-    if nonlinear:
-        lines += [
+
+    def newton(indent):
+        if not nonlinear:
+            return [indent + "Generate[S];", indent + "Solve[S];"]
+        return [
             indent + "GenerateJac[S];",
             indent + "GetNormRightHandSide[S, $f];",
             indent + "GetNormResidual[S, $r];",
@@ -454,14 +513,34 @@ def problem_text(
             indent + '  Print[{$it, $res}, Format "MRD-NEWTON %g %.12e"];',
             indent + "}",
         ]
-    else:
-        lines += [indent + "Generate[S];", indent + "Solve[S];"]
-    if transient:
+
+    if transient and transient.method not in ("euler", "gear2"):
+        raise ValueError(f"unknown time method {transient.method!r}")
+    if transient and transient.method == "gear2":
+        # one backward-Euler step first: the predictor of the adaptive loop cannot cross the jump of an ideal
+        # current step at t = 0 (the non-conducting parts' field appears at once)
+        T, h0 = transient.duration_s, transient.first_step_s
+        h_max = transient.max_step_s or T / 20
+        lines += [f"      TimeLoopTheta[0, {_fmt(h0)} * (1 + 1e-9), {_fmt(h0)}, 1] {{"]
+        lines += newton("        ") + ["        SaveSolution[S];", "      }"]
+        lines += [
+            f"      TimeLoopAdaptive[{_fmt(h0)}, {_fmt(T)}, {_fmt(h0)}, {_fmt(h0 * 1e-3)}, {_fmt(h_max)}, "
+            f'"Gear_2", List[{{{_fmt(T)}}}], '
+            f"System {{ {{ S, {_fmt(transient.lte_tolerance)}, 1e-12, MeanL2Norm }} }} ] {{",
+        ]
+        lines += newton("        ") + ["      }", "      {", "        SaveSolution[S];", "      }"]
+    elif transient:
+        lines += [
+            f"      TimeLoopTheta[0, {_fmt(transient.duration_s)} * (1 + 1e-9), {_fmt(transient.first_step_s)}, 1] {{",
+        ]
+        lines += newton("        ")
         lines += [
             "        SaveSolution[S];",
             f"        SetDTime[$DTime * {_fmt(transient.growth)}];",
             "      }",
         ]
+    else:
+        lines += newton("      ")
     lines += [
         "      Evaluate[$t1 = GetWallClockTime[]];",
         '      Print[{$t1 - $t0}, Format "MRD-SECONDS %.6f"];',
@@ -485,6 +564,8 @@ def problem_text(
         lines.append(
             f"      {{ Name eddy; Value {{ Integral {{ [ sigma[] * SquNorm[Dt[{{a}}]] ]; In DomainC; {q} }} }} }}"
         )
+    if circuit:
+        lines.append("      { Name I; Value { Term { [ {Is} ]; In DomainS; } } }")
     if not nonlinear:
         lines.append(
             f"      {{ Name energy; Value {{ Integral {{ [ 0.5 * nu[] * SquNorm[{{d a}}] ]; In Domain; {q} }} }} }}"
@@ -512,6 +593,8 @@ def problem_text(
             )
     if conducting:
         lines.append(f'      Print[ eddy[DomainC], OnGlobal, Format Table, File "{out_prefix}_eddy.txt" ];')
+    if circuit:
+        lines.append(f'      Print[ I, OnRegion DomainS, Format Table, File "{out_prefix}_I.txt" ];')
     if not nonlinear:
         lines.append(f'      Print[ energy[Domain], OnGlobal, Format Table, File "{out_prefix}_energy.txt" ];')
     lines += ["    }", "  }", "}", ""]
@@ -819,11 +902,16 @@ class PistonStepGetDP:
     flux_linkage_Wb : ndarray
         λ(t) [Wb].
     eddy_loss_W : ndarray
-        2π ∫ σ (∂A/∂t)² r dr dz with backward Euler's ∂A/∂t [W].
+        2π ∫ σ (∂A/∂t)² r dr dz with GetDP's post-processed ∂A/∂t, the backward difference of the last step [W].
     eddy_J : float
-        Σ P_n h_n, the eddy energy of backward Euler's steps [J].
+        Σ P_n h_n [J]: exact for backward Euler's steps, and the midpoint rule of P for the adaptive BDF2's
+        (P_n belongs to the middle of its step).
     newton_iterations : int
         Newton steps over all time steps.
+    current_A : ndarray
+        Coil current [A].
+    eddy_trapezoid_J : float
+        The trapezoid of P(t) [J], for comparison (high by 4-5 % on the adaptive steps of the cross-check).
     """
 
     t_s: np.ndarray
@@ -832,26 +920,59 @@ class PistonStepGetDP:
     eddy_loss_W: np.ndarray
     eddy_J: float
     newton_iterations: int
+    current_A: np.ndarray = None
+    eddy_trapezoid_J: float = float("nan")
 
 
 def run_piston_step(
-    geometry, msh_path, current, duration_s, first_step_s, steps, order=1, case="nonlinear", **kwargs
+    geometry,
+    msh_path,
+    current,
+    duration_s,
+    first_step_s,
+    steps=None,
+    order=1,
+    case="nonlinear",
+    method="euler",
+    lte_tolerance=1e-4,
+    max_step_s=None,
+    voltage_V=None,
+    resistance_ohm=0.0,
+    **kwargs,
 ) -> PistonStepGetDP:
-    """GetDP's magnetodynamics of a piston after an ideal current step 0 → ``current`` [A] at t = 0: backward
-    Euler on ``steps`` steps growing geometrically from ``first_step_s`` to ``duration_s`` [s]."""
-    q = _growth(duration_s, first_step_s, steps)
+    """GetDP's magnetodynamics of a piston after a step at t = 0 from rest: an ideal current step 0 → ``current``
+    [A], or (``voltage_V`` [V] given) a voltage step across the coil and its resistance ``resistance_ohm`` [Ω].
+
+    ``method`` ``euler``: backward Euler on ``steps`` steps growing geometrically from ``first_step_s`` to
+    ``duration_s`` [s]; ``gear2``: GetDP's adaptive BDF2 from ``first_step_s`` with local error ``lte_tolerance``
+    (see `Transient`). The returned ``current_A`` is the coil current at each time (the prescribed one for a
+    current step)."""
+    q = _growth(duration_s, first_step_s, steps) if method == "euler" else 1.0
     per_amp = coil_sources(geometry, msh_path)
     coils, poles = list(per_amp), list(geometry.pole_groups())
+    circuit = voltage_V is not None
+    transient = Transient(
+        piston_conductivity(geometry),
+        duration_s,
+        first_step_s,
+        q,
+        method=method,
+        lte_tolerance=lte_tolerance,
+        max_step_s=max_step_s,
+        voltage_V=voltage_V,
+        resistance_ohm=resistance_ohm,
+        coil_r_integral=region_r_integrals(msh_path) if circuit else {},
+    )
     work = Path(tempfile.mkdtemp(prefix="getdp_step_"))
     try:
         res = solve(
             msh_path,
             case_materials(geometry, case),
-            {g: j * current for g, j in per_amp.items()},
+            {g: j * (1.0 if circuit else current) for g, j in per_amp.items()},
             probe_points(geometry),
             integrals=coils + poles,
             order=order,
-            transient=Transient(piston_conductivity(geometry), duration_s, first_step_s, q),
+            transient=transient,
             workdir=work,
             **kwargs,
         )
@@ -861,9 +982,17 @@ def run_piston_step(
         )
         lam = 2 * np.pi * sum(per_amp[c] * _read_table(work / f"out_int_a_{c}.txt")[1] for c in coils)
         loss = 2 * np.pi * _read_table(work / "out_eddy.txt")[1]
+        i = _read_table(work / "out_I.txt")[1] if circuit else np.full(t.size, float(current))
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    return PistonStepGetDP(t, mean_b, lam, loss, float(np.sum(loss[1:] * np.diff(t))), res.iterations)
+    eddy = float(np.sum(loss[1:] * np.diff(t)))
+    return PistonStepGetDP(t, mean_b, lam, loss, eddy, res.iterations, i, float(np.trapezoid(loss, t)))
+
+
+def region_r_integrals(msh_path):
+    """{physical name: ∫ r dr dz [m³]} of the 2-D groups of an MSH 2.2 file (area × centroid radius per
+    triangle, exact for straight triangles), read from the file."""
+    return _triangle_sums(msh_path, lambda area, r: area * r)
 
 
 def _growth(duration_s, first_step_s, steps):

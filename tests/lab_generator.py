@@ -48,7 +48,8 @@ SPENCER_SI = {
 
 
 def spencer_rhs(p, x, xd, v):
-    """The right-hand side (ẏ, ż, u̇) and force of Spencer's model as a function of the states, written out."""
+    """The right-hand side (ẏ, ż, u̇) and force of Spencer's model as a function of the states, written out
+    (``eta_fall`` in ``p``: the filter falls at that rate, the asymmetric extension)."""
     a_a, a_b, c0a, c0b, c1a, c1b = p["alpha_a"], p["alpha_b"], p["c0a"], p["c0b"], p["c1a"], p["c1b"]
     k0, k1, x0, gam, bet, aa, n, eta = p["k0"], p["k1"], p["x0"], p["gamma"], p["beta"], p["A"], p["n"], p["eta"]
 
@@ -60,7 +61,7 @@ def spencer_rhs(p, x, xd, v):
         ydot = (alpha * z + c0 * xd + k0 * (x - y)) / (c0 + c1)
         r = xd - ydot
         zdot = -gam * abs(r) * z * abs(z) ** (n - 1) - bet * r * abs(z) ** n + aa * r
-        udot = -eta * (u - v)
+        udot = -(eta if v >= u else p.get("eta_fall", eta)) * (u - v)
         return (ydot, zdot, udot), c1 * ydot + k1 * (x - x0)
 
     return rhs

@@ -32,42 +32,42 @@ def _v(a):
 def machine_xml(cfg, damping, fixed_cabinet=True, timestep=2.5e-4, foot_radius=0.01, friction=None):
     """MJCF text of the machine ``cfg`` with linear dampers of ``damping`` [N s/m] each."""
     cab, tub, drum, sp, dm, unb, feet = (
-        cfg["cabinet"],
-        cfg["tub"],
-        cfg["drum"],
-        cfg["springs"],
-        cfg["dampers"],
-        cfg["unbalance"],
-        cfg["feet"],
+        cfg.cabinet,
+        cfg.tub,
+        cfg.drum,
+        cfg.springs,
+        cfg.dampers,
+        cfg.unbalance,
+        cfg.feet,
     )
     g = 9.80665
-    masses = np.atleast_1d(unb["mass"])
-    radii = np.broadcast_to(np.atleast_1d(unb["radius"]), masses.shape)
-    angles = np.broadcast_to(np.atleast_1d(unb.get("angle", 0.0)), masses.shape)
-    zs = np.broadcast_to(np.atleast_1d(unb["z"]), masses.shape)
+    masses = np.atleast_1d(unb.mass)
+    radii = np.broadcast_to(np.atleast_1d(unb.radius), masses.shape)
+    angles = np.broadcast_to(np.atleast_1d(unb.angle), masses.shape)
+    zs = np.broadcast_to(np.atleast_1d(unb.z), masses.shape)
     unbalance = "".join(
         f'<body name="unbalance{i}" pos="{_v([r * np.cos(a), r * np.sin(a), z])}">'
         f'<inertial pos="0 0 0" mass="{m:.12g}" diaginertia="1e-9 1e-9 1e-9"/></body>'
         for i, (m, r, a, z) in enumerate(zip(masses, radii, angles, zs))
         if m > 0
     )
-    tub_sites = "".join(f'<site name="ts{i}" pos="{_v(p)}"/>' for i, p in enumerate(sp["tub_nodes"]))
-    tub_sites += "".join(f'<site name="td{i}" pos="{_v(p)}"/>' for i, p in enumerate(dm["tub_nodes"]))
-    cg = np.asarray(cab["cg"], float)
+    tub_sites = "".join(f'<site name="ts{i}" pos="{_v(p)}"/>' for i, p in enumerate(sp.tub_nodes))
+    tub_sites += "".join(f'<site name="td{i}" pos="{_v(p)}"/>' for i, p in enumerate(dm.tub_nodes))
+    cg = np.asarray(cab.cg, float)
     cab_sites = "".join(
         f'<site name="cs{i}" pos="{_v(np.asarray(p) - (0 if fixed_cabinet else cg))}"/>'
-        for i, p in enumerate(sp["cabinet_nodes"])
+        for i, p in enumerate(sp.cabinet_nodes)
     )
     cab_sites += "".join(
         f'<site name="cd{i}" pos="{_v(np.asarray(p) - (0 if fixed_cabinet else cg))}"/>'
-        for i, p in enumerate(dm["cabinet_nodes"])
+        for i, p in enumerate(dm.cabinet_nodes)
     )
     tub_body = (
         f'<body name="tub" pos="0 0 0"><freejoint name="tub"/>'
-        f'<inertial pos="{_v(tub["cg"])}" mass="{tub["mass"]:.12g}" diaginertia="{_v(tub["inertia"])}"/>'
+        f'<inertial pos="{_v(tub.cg)}" mass="{tub.mass:.12g}" diaginertia="{_v(tub.inertia)}"/>'
         f"{tub_sites}"
         f'<body name="drum" pos="0 0 0"><joint name="spin" type="hinge" axis="0 0 1" pos="0 0 0"/>'
-        f'<inertial pos="{_v(drum["cg"])}" mass="{drum["mass"]:.12g}" diaginertia="{_v(drum["inertia"])}"/>'
+        f'<inertial pos="{_v(drum.cg)}" mass="{drum.mass:.12g}" diaginertia="{_v(drum.inertia)}"/>'
         f"{unbalance}</body></body>"
     )
     impratio, noslip = 1.0, 0
@@ -75,31 +75,31 @@ def machine_xml(cfg, damping, fixed_cabinet=True, timestep=2.5e-4, foot_radius=0
         world = cab_sites + tub_body
         floor = ""
     else:
-        mu = feet["mu_static"] if friction is None else friction
+        mu = feet.mu_static if friction is None else friction
         impratio, noslip = 10.0, 50  # stiff friction cone and the no-slip pass: no creep while sticking
         foot_geoms = "".join(
             f'<geom name="foot{i}" type="sphere" size="{foot_radius}" pos="{_v(np.asarray(p) - cg + [0, foot_radius, 0])}" '
             f'mass="0" friction="{mu:.6g} 0 0" solref="{CONTACT_TIME:.6g} 1"/>'
-            for i, p in enumerate(feet["positions"])
+            for i, p in enumerate(feet.positions)
         )
-        floor_y = float(np.min(np.asarray(feet["positions"])[:, 1]))
+        floor_y = float(np.min(np.asarray(feet.positions)[:, 1]))
         floor = (
             f'<geom name="floor" type="plane" size="5 5 0.1" pos="0 {floor_y:.12g} 0" '
             f'zaxis="0 1 0" friction="{mu:.6g} 0 0" solref="{CONTACT_TIME:.6g} 1"/>'
         )
         world = (
             floor + f'<body name="cabinet" pos="{_v(cg)}"><freejoint name="cabinet"/>'
-            f'<inertial pos="0 0 0" mass="{cab["mass"]:.12g}" diaginertia="{_v(cab["inertia"])}"/>'
+            f'<inertial pos="0 0 0" mass="{cab.mass:.12g}" diaginertia="{_v(cab.inertia)}"/>'
             f"{foot_geoms}{cab_sites}</body>" + tub_body
         )
     springs = "".join(
-        f'<spatial name="spring{i}" stiffness="{sp["stiffness"]:.12g}" '
-        f'springlength="{sp["free_length"]:.12g}"><site site="cs{i}"/><site site="ts{i}"/></spatial>'
-        for i in range(len(sp["tub_nodes"]))
+        f'<spatial name="spring{i}" stiffness="{sp.stiffness:.12g}" '
+        f'springlength="{sp.free_length:.12g}"><site site="cs{i}"/><site site="ts{i}"/></spatial>'
+        for i in range(len(sp.tub_nodes))
     )
     dampers = "".join(
         f'<spatial name="damper{i}" damping="{damping:.12g}"><site site="cd{i}"/><site site="td{i}"/></spatial>'
-        for i in range(len(dm["tub_nodes"]))
+        for i in range(len(dm.tub_nodes))
     )
     contact = '<contact><exclude body1="cabinet" body2="tub"/></contact>' if not fixed_cabinet else ""
     return (

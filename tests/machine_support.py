@@ -13,8 +13,8 @@ def symmetric(cfg=None, damper_model=None):
     """The reference machine made mirror-symmetric about x = 0 and z = 0: dampers moved into the springs' plane
     z = 0, no unbalance mass. Its static sag is then purely vertical and its bounce mode decouples."""
     cfg = cfg or reference()
-    d = cfg["dampers"]
-    nodes_c, nodes_t = d["cabinet_nodes"].copy(), d["tub_nodes"].copy()
+    d = cfg.dampers
+    nodes_c, nodes_t = d.cabinet_nodes.copy(), d.tub_nodes.copy()
     nodes_c[:, 2] = 0.0
     nodes_t[:, 2] = 0.0
     cfg = cfg.replace(

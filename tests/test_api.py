@@ -223,10 +223,15 @@ def test_fit_design_is_the_cached_chain_with_eta_from_the_step_response(tmp_path
     from mrdesign.damper.response import force_step
 
     damper = md.fit_design("washer", cache_dir=tmp_path)
+    design = md.load_design("washer")
     # the command filter is the damper's own (transient magnetics), not the default of a constant-command fit
-    assert damper.eta == pytest.approx(force_step(md.load_design("washer")).eta_per_s, rel=1e-9)
-    assert damper.eta != md.FitOptions().eta
+    assert damper.parameters.eta == pytest.approx(force_step(design).eta_per_s, rel=1e-9)
+    assert damper.parameters.eta != md.FitOptions().eta
+    # the design's coil and driver come with it (the coil energy of md.compare), not the RD-1005-3's 5 ohm
+    assert damper.coil_resistance_ohm == design.piston.coil_resistance != 5.0
+    assert damper.driver.current_max_A == design.driver.current_max_A and damper.driver.calibration_V
     import mrdesign.fit.chain as chain
 
     monkeypatch.setattr(chain, "design_tests", lambda *a, **k: pytest.fail("refitted instead of reading the cache"))
     assert md.fit_design("washer", cache_dir=tmp_path) == damper
+    assert md.fit_design(design, cache_dir=tmp_path) == damper  # a design object: the cache is keyed on content

@@ -227,6 +227,20 @@ def test_command_filter_follows_its_analytic_step_response():
     assert df.F_N.iloc[-1] > df.F_N.iloc[10]
 
 
+def test_asymmetric_filter_rises_at_eta_and_falls_at_eta_fall(tmp_path):
+    """The extension u' = -eta_fall (u - v) while v < u: 2.25 -> 0 V gives u = 2.25 exp(-eta_fall t), a rise
+    still 1 - exp(-eta t); a file without eta_fall is Spencer's model (eta_fall = eta)."""
+    p = BoucWenParameters.thesis().replace(eta_fall=600.0)
+    t = np.linspace(0, 0.02, 201)
+    down = simulate(p, t, sine, lambda s: 0.0, xdot=sine_rate, state0=(0.0, 0.0, 2.25))
+    np.testing.assert_allclose(down.u_V, 2.25 * np.exp(-600.0 * t), atol=1e-5)
+    up = simulate(p, t, sine, lambda s: 2.25, xdot=sine_rate, state0=(0.0, 0.0, 0.0))
+    np.testing.assert_allclose(up.u_V, 2.25 * (1 - np.exp(-p.eta * t)), atol=1e-5)
+    assert state_rates(p, 0.0, 0.0, 1.0, 0.0, 0.0, 0.5)[2] == pytest.approx(-600.0 * 0.5)
+    assert state_rates(p, 0.0, 0.0, 1.0, 0.0, 0.0, 1.5)[2] == pytest.approx(p.eta * 0.5)
+    assert BoucWenParameters.thesis().eta_fall == BoucWenParameters.thesis().eta
+
+
 def _published(p, y, z, u, x, xdot, v):
     """Spencer et al. (1997), eqs. (5)-(10), written out here on their own, for a check of the compiled kernel."""
     alpha, c0, c1 = p.alpha_a + p.alpha_b * u, p.c0a + p.c0b * u, p.c1a + p.c1b * u

@@ -100,3 +100,28 @@ def test_bad_cad_designs_name_the_field(both, change, field, message):
     with pytest.raises(InputError, match=re.escape(message)) as err:
         load_piston(path)
     assert err.value.field == field and err.value.source == str(path)
+
+
+def test_every_problem_of_a_cad_design_is_reported_at_once(both):
+    _, folder = both
+    path = folder / "many.toml"
+    text = DESIGN.replace('file = "piston.geo"', 'file = "piston.dxf"').replace("direction = 1", "direction = 2")
+    text = text.replace("wire_diameter = 0.000321", "wire_diameter = 0.321")  # mm given as m
+    text = text.replace("rod_radius = 0.005", "rod_radius = -0.005\nradius = 0.016") + "[mesh]\ngap_elements = 0\n"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        load_piston(path)
+    assert [f for f, _ in err.value.problems] == [
+        "coil.wire_diameter",
+        "piston.radius",
+        "piston.rod_radius",
+        "mesh.gap_elements",
+        "model.file",
+        "coils.coil_1.direction",
+    ]
+    message = str(err.value)
+    assert "coil.wire_diameter: must be a number in [1e-06, 0.01] m, got 0.321" in message
+    assert "piston.radius: unknown key; allowed in [piston]: rod_radius" in message
+    assert "piston.rod_radius: must be a number in [0, 2] m, got -0.005" in message
+    assert "mesh.gap_elements: must be a whole number in 1..50, got 0" in message
+    assert "model.file: must be one of" in message and "coils.coil_1.direction: must be 1 or -1, got 2" in message

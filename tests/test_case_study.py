@@ -81,40 +81,48 @@ def test_machine_compare_command(tmp_path, capsys):
     assert "--noise" in capsys.readouterr().err
 
 
-def test_design_chain_fits_once_per_design(tmp_path, monkeypatch):
-    """``mrdesign machine --geometry``: FEM -> maps -> virtual tests -> fit, then reused from the cache."""
-    from mrdesign.damper.boucwen import BoucWenParameters
+def test_design_chain_fits_once_and_the_api_and_cli_compare_alike(tmp_path, monkeypatch, capsys):
+    """``mrdesign machine --geometry``: FEM -> maps -> virtual tests -> fit, then reused from the cache; and
+    ``md.compare(damper=md.fit_design(d))`` gives the metrics of ``mrdesign machine --geometry d --compare``, coil
+    energy included: both take the design's coil and driver from the one FittedDamper."""
+    import json
+
+    import mrdesign as md
+    from mrdesign.damper.fitted import FittedDamper
     from mrdesign.fit import chain
 
     washer = ROOT / "geometry" / "washer.toml"
-    path = chain.fitted_damper(washer, tmp_path)
-    fitted = BoucWenParameters.from_toml(path)
-    assert fitted.alpha(2.25) > fitted.alpha(0.0)
+    damper = chain.fitted_damper(washer, tmp_path)
+    assert isinstance(damper, FittedDamper)
+    assert damper.parameters.alpha(2.25) > damper.parameters.alpha(0.0)
 
     def no_fit(*args, **kwargs):
         raise AssertionError("refitted a design that is in the cache")
 
     monkeypatch.setattr(chain, "fit_table", no_fit)
-    assert chain.fitted_damper(washer, tmp_path) == path
-    assert (
-        main(
-            [
-                "machine",
-                "--geometry",
-                str(washer),
-                "--cache",
-                str(tmp_path),
-                "--controller",
-                "on",
-                "--duration",
-                "1",
-                "--out",
-                str(tmp_path / "run"),
-                "--no-figures",
-            ]
-        )
-        == 0
+    assert chain.fitted_damper(washer, tmp_path) == damper
+    # 4 s: the resonance window of the reference machine opens at 3.0 s, so it holds a second of each run
+    api = md.compare(
+        damper=md.fit_design(washer, cache_dir=tmp_path), controllers=("off", "on"), duration_s=4.0, jobs=1
     )
+    argv = ["machine", "--geometry", str(washer), "--cache", str(tmp_path), "--compare", "off,on", "--duration", "4"]
+    capsys.readouterr()
+    assert main([*argv, "--jobs", "1", "--out", str(tmp_path / "run"), "--no-figures", "--json"]) == 0
+    cli = pd.DataFrame(json.loads(capsys.readouterr().out)["metrics"])
+    mine = api.metrics.reset_index(drop=True)
+    assert len(mine) > 20 and list(cli.columns) == list(mine.columns)
+    pd.testing.assert_frame_equal(cli, mine, check_exact=True)  # JSON floats are exact (repr round trip)
+    # the coil energy is the design's coil, R I_max^2 per damper while passive-on holds v_max (trapezoid of a
+    # constant over the window's samples), not the RD-1005-3's 5 ohm
+    design = md.load_design(washer)
+    t = api.runs["on"].table["t_s"].to_numpy()
+    window = api.runs["on"].summary["windows"]["resonance"]
+    inside = t[(t >= window["t_start_s"]) & (t <= min(window["t_end_s"], t[-1]))]
+    expected = 2 * design.piston.coil_resistance * design.driver.current_max_A**2 * (inside[-1] - inside[0])
+    energy = mine[(mine.case == "on") & (mine.window == "resonance") & (mine.metric == "coil_energy_J")]["value"]
+    assert float(energy.iloc[0]) == pytest.approx(expected, rel=1e-9)
+    assert design.piston.coil_resistance != pytest.approx(5.0, rel=0.05)
+    assert (tmp_path / "run" / "damper.toml").is_file()  # the damper beside the results it made
 
 
 def test_tub_motion_relative_to_the_case(resonance_runs):

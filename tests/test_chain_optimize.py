@@ -137,8 +137,8 @@ def test_bad_chain_study_files(tmp_path):
 
 
 def test_design_chain_cache_is_reused_across_gains(tmp_path, monkeypatch):
-    """Execution counts: the real FEM (PistonModel.solve) and the fit (fit_table, the virtual tests and the step
-    response replaced by cheap stand-ins) run once per design, the machine once per point."""
+    """Execution counts: the real FEM (PistonModel.solve) and the fit (fit_virtual_tests: the virtual tests, the step
+    response and the identification, replaced by a cheap stand-in) run once per design, the machine once per point."""
     counts = {"fem": 0, "tests": 0, "fits": 0, "machine": []}
     solve = PistonModel.solve
 
@@ -146,23 +146,18 @@ def test_design_chain_cache_is_reused_across_gains(tmp_path, monkeypatch):
         counts["fem"] += 1
         return solve(self, *args, **kwargs)
 
-    def fake_tests(path, cache_dir=None):
+    def fake_fit(design, out, **kwargs):  # the virtual tests, the step response and the identification
         counts["tests"] += 1
-        return None, None, {}
-
-    def fake_fit(table, out, source, **kwargs):
         counts["fits"] += 1
         Path(out).parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(ROOT / "results" / "fit" / "washer.toml", out)
 
-    def fake_machine(damper_file, controller, gains, settings):
-        counts["machine"].append((str(damper_file), gains["kp"]))
+    def fake_machine(damper, controller, gains, settings):
+        counts["machine"].append((damper.file, gains["kp"]))  # the FittedDamper read from the fit cache
         return {"resonance_tub_rel_total_peak_mm": gains["kp"]}
 
     monkeypatch.setattr(PistonModel, "solve", counting_solve)
-    monkeypatch.setattr(fit_chain, "design_tests", fake_tests)
-    monkeypatch.setattr(fit_chain, "fit_table", fake_fit)
-    monkeypatch.setattr(fit_chain, "command_filter_from_step", lambda design, options: (options, {}))
+    monkeypatch.setattr(fit_chain, "fit_virtual_tests", fake_fit)
     monkeypatch.setattr(chain, "machine_metrics", fake_machine)
     base = read_toml(ROOT / "geometry" / "washer.toml")
     base["mesh"]["gap_elements"] = 2  # a coarse mesh: the counts, not the field, are tested
@@ -220,3 +215,121 @@ def test_one_real_chain_point_and_its_cached_gain_change(tmp_path):
     assert not first["fit_from_cache"] and second["fit_from_cache"] and second["damper_file"] == first["damper_file"]
     assert second["cpu_seconds"] < 0.5 * first["cpu_seconds"]  # the gain change costs the machine run alone
     assert second["run_coil_energy_J"] != first["run_coil_energy_J"]  # the gains reached the controller
+
+
+def test_every_problem_of_a_chain_study_is_reported_at_once(tmp_path):
+    path = tmp_path / "study.toml"
+    text = STUDY.replace('"gains.kp" = [10.0, 1000.0]', '"gains.kq" = [10.0, 1000.0]\n"gap.colour" = [1, 2]')
+    text = text.replace("weight = 0.5", "weight = -1").replace("[search]", "[machine]\nrtol = 1.0\n[search]")
+    path.write_text("colour = 'red'\n" + text.replace('log = ["gains.kp"]', 'log = ["gains.kp"]\ninteger = "all"'))
+    with pytest.raises(InputError) as err:
+        ChainStudy.from_toml(path)
+    assert [f for f, _ in err.value.problems] == [
+        "colour",
+        "integer",
+        "machine.rtol",
+        "variables.gap.colour",
+        "variables.gains.kq",
+        "log",
+        "objective.terms.top_speed_walking_mm",
+    ]
+    message = str(err.value)
+    assert f"{path}: machine.rtol: must be a number in [1e-12, 0.01], got 1.0" in message
+    assert "integer: must be a list of variable names, got 'all'" in message
+    assert "variables.gains.kq: must be [low, high] with low < high, for a key of [pi] in gains.toml" in message
+    assert "log: must name variables of ['gap.height', 'gains.kq', 'gap.colour'], got ['gains.kp']" in message
+    assert "top_speed_walking_mm: must be {weight = w > 0, scale = s > 0 or 'baseline'}, got {'weight': -1" in message
+
+
+def test_the_optimiser_passes_each_designs_fit_on(tmp_path, monkeypatch):
+    """A design's FittedDamper, made (or read from the cache) by its first point, is handed as the object to its
+    later points and to the full-profile comparison, never read from a file again. A whole-number design variable
+    over three values makes the designs repeat; the evaluator stands in for the chain (it records what it was
+    given) and the comparison's machine run records its dampers."""
+    import dataclasses
+
+    from mrdesign.damper.fitted import FittedDamper
+
+    made, given = {}, []  # turns -> the object its first point made; (turns, the object a point was given)
+
+    def evaluator(design, gains, settings, label, damper=None):
+        turns = design["coil"]["turns"]
+        given.append((turns, damper))
+        if damper is None:
+            damper = made.setdefault(turns, dataclasses.replace(FittedDamper.thesis(), provenance={"turns": turns}))
+        row = {"status": "ok", "error": "", "force_on_N": 1e3, "machine_run": True, "damper": damper}
+        return {**row, **machine(0.9e-3, gains["kp"])}
+
+    compared = []
+
+    def fake_machine(damper, controller, gains, settings):
+        compared.append(damper)
+        return {**machine(0.9e-3, gains["kp"]), "history": None}
+
+    reads = []
+    monkeypatch.setattr(FittedDamper, "from_toml", classmethod(lambda cls, path: reads.append(path)))
+    monkeypatch.setattr(chain, "machine_metrics", fake_machine)
+    text = STUDY.replace('"gap.height" = [0.0006, 0.0015]', '"coil.turns" = [199, 201]')
+    text = text.replace('log = ["gains.kp"]', 'log = ["gains.kp"]\ninteger = ["coil.turns"]')
+    (tmp_path / "study.toml").write_text(text.replace("maxiter = 80", "maxiter = 3"))
+    study = ChainStudy.from_toml(tmp_path / "study.toml")
+    result = chain_optimise(
+        study, tmp_path / "out", scheduler="in-process", evaluator=evaluator, recheck=lambda *a: {"status": "error"}
+    )
+    assert len(given) > 10 and set(made) == {199, 200, 201}
+    # the points of a design in the batch that first meets it fit (a batch runs at once); every later one gets the
+    # object that fit made
+    for turns in made:
+        passed = [d for t, d in given if t == turns]
+        fitted = passed.index(next(d for d in passed if d is not None))
+        assert fitted >= 1 and all(d is made[turns] for d in passed[fitted:]), turns
+    assert [d for t, d in given if t == 200][:2] == [None, made[200]]  # the baseline fits alone, in its own batch
+    assert compared[0] is made[200] and compared[1] is made[result.values["coil.turns"]]  # baseline, optimum
+    assert reads == [] and "damper" not in result.evaluations  # no file read; the objects stay out of the table
+    assert "damper" not in result.baseline
+
+
+def test_a_fit_passed_on_scores_as_the_cached_fit(tmp_path, monkeypatch):
+    """The machine metrics of a point given its design's FittedDamper equal, to the last bit, those of the point that
+    read the fit from the cache (a real 1 s machine run of the shipped washer fit, the fit itself a copy of it), and
+    the point given the object reads no parameter file."""
+    from mrdesign.damper.fitted import FittedDamper
+    from mrdesign.machine.config import REFERENCE_MACHINE
+
+    def fake_fit(design, out, **kwargs):
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(ROOT / "results" / "fit" / "washer.toml", out)
+
+    monkeypatch.setattr(fit_chain, "fit_virtual_tests", fake_fit)
+    base = read_toml(ROOT / "geometry" / "washer.toml")
+    base["mesh"]["gap_elements"] = 2
+    design = apply_design(base, {"gap.height": 0.0008}, ROOT / "geometry")
+    machine_settings = {
+        "file": str(REFERENCE_MACHINE),
+        "spin_profile": {"t": [0.0, 1.0], "rpm": [0.0, 30.0]},
+        "bearing": "revolute",
+        "rtol": 1e-6,
+        "control_rate_Hz": 1000.0,
+    }
+    settings = {
+        "evaluate": {"currents_A": [0.0, 1.0], "reference_velocity_m_s": 0.1, "map_velocities_m_s": None},
+        "constraints": {"force_on_N": {"min": 50.0}},
+        "controller": "pi",
+        "cache_dir": str(tmp_path),
+        "machine": machine_settings,
+    }
+    gains = read_toml(ROOT / "src/mrdesign/control/data/gains.toml")["pi"]
+    from_cache = chain_point(design, gains, settings)
+    assert from_cache["status"] == "ok" and from_cache["machine_run"], from_cache.get("error")
+    damper = from_cache.pop("damper")
+    assert damper.file == from_cache["damper_file"]  # the cache's copy of the shipped fit
+    assert damper.parameters == FittedDamper.from_toml(ROOT / "results" / "fit" / "washer.toml").parameters
+    reads = []
+    real = FittedDamper.from_toml.__func__
+    monkeypatch.setattr(FittedDamper, "from_toml", classmethod(lambda cls, p: reads.append(p) or real(cls, p)))
+    with_configs = {**settings, "machine_configs": {"search": chain.machine_config(machine_settings)}}
+    passed = chain_point(design, gains, with_configs, damper=damper)
+    assert passed.pop("damper") is damper and reads == []
+    metrics = [k for k in from_cache if k.startswith(("resonance_", "top_speed_", "run_"))]
+    assert len(metrics) > 30 and all(passed[k] == from_cache[k] for k in metrics)
+    assert passed["fit_from_cache"] and passed["damper_file"] == from_cache["damper_file"]

@@ -167,7 +167,7 @@ def test_an_edited_output_of_the_set_is_replaced_but_a_users_edit_of_a_stale_one
 
 def test_fit_refuses_to_write_over_its_data(tmp_path, capsys):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from bad_inputs import _tests_csv
+    from bad_inputs import tests_csv as _tests_csv
 
     data = tmp_path / "d.toml"
     data.write_text(_tests_csv())
@@ -497,7 +497,7 @@ def test_a_move_across_file_systems_while_publishing_is_a_clear_error(tmp_path, 
 
 def test_fit_refuses_to_replace_a_users_file_of_its_output_name_before_any_work(tmp_path, capsys):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from bad_inputs import _tests_csv
+    from bad_inputs import tests_csv as _tests_csv
 
     (tmp_path / "t.csv").write_text(_tests_csv())
     mine = tmp_path / "damper.toml"

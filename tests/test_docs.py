@@ -107,3 +107,49 @@ def test_site_builds_with_warnings_as_errors(tmp_path):
     # the API reference is generated from the docstrings, not left empty
     api = (site / "api" / "damper" / "index.html").read_text("utf-8")
     assert "force_velocity_map" in api and "Bouc" in api
+    _check_the_built_site_reads_clean(site)
+
+
+RAW_ROLE = re.compile(r":(?:class|func|mod|data|meth|attr|exc|obj):")
+PRIVATE_NAME = re.compile(r"(?<![\w.])_[A-Z][A-Z0-9_]+\b")  # a module's private constant, e.g. _GAS_PRESSURE
+
+
+def _page_text(path: Path) -> str:
+    """The visible text of a built page (tags dropped, entities decoded)."""
+    import html
+
+    return html.unescape(re.sub(r"<[^>]+>", "", path.read_text("utf-8")))
+
+
+def _check_the_built_site_reads_clean(site: Path):
+    """No Sphinx role left raw and no private name (as a default or a value) on any page; the design-file page
+    lists every key the readers accept."""
+    from test_design_reference import accepted_keys
+
+    faults = []
+    for page in sorted(site.rglob("*.html")):
+        text = _page_text(page)
+        for pattern in (RAW_ROLE, PRIVATE_NAME):
+            faults += [f"{page.relative_to(site)}: {m.group()}" for m in pattern.finditer(text)]
+    assert not faults, "\n".join(sorted(set(faults))[:40])
+    reference = _page_text(site / "design-file" / "index.html")
+    for section, key in sorted(accepted_keys()):
+        assert f"[{section}]" in reference and key in reference, (section, key)
+
+
+def test_the_site_checks_catch_raw_roles_and_private_names():
+    text = "see :class:`Hydraulics`; gas_pressure_Pa: float = _RD1005_GAS_PRESSURE; i_MAX, TEST_VELOCITY, a._B"
+    assert [m.group() for m in RAW_ROLE.finditer(text)] == [":class:"]
+    assert [m.group() for m in PRIVATE_NAME.finditer(text)] == ["_RD1005_GAS_PRESSURE"]
+
+
+def test_docstrings_use_markdown_not_sphinx_roles():
+    """mkdocstrings renders the docstrings as Markdown: a Sphinx role (``:class:`X```) would show as raw text."""
+    role = re.compile(r":(?:py:)?(?:class|func|mod|data|meth|attr|exc|obj|const):`")
+    found = [
+        f"{path.relative_to(ROOT)}:{n}"
+        for path in sorted((ROOT / "src").rglob("*.py"))
+        for n, line in enumerate(path.read_text("utf-8").splitlines(), 1)
+        if role.search(line)
+    ]
+    assert not found, "\n".join(found)

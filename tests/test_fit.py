@@ -243,6 +243,8 @@ def test_cli_fit_geometry_runs_fem_maps_virtual_tests_and_fit(tmp_path):
             "0.015",
             "--frequencies",
             "2.5",
+            "--eta",  # stated: the transient step response (the default, tens of seconds) is tested elsewhere
+            "300",
             "--cache",
             str(tmp_path / "cache"),
             "--out",
@@ -256,6 +258,7 @@ def test_cli_fit_geometry_runs_fem_maps_virtual_tests_and_fit(tmp_path):
     assert fitted.alpha(fitted.v_max) > fitted.alpha(fitted.v_min)  # the energised damper is stronger
     text = out.read_text()
     assert "geometry_sha256" in text and "virtual tests" in text
+    assert fitted.eta == 300.0 and 'method = "stated"' in text  # where eta came from is recorded
 
 
 def test_linearised_command_recovers_a_saturating_damper():

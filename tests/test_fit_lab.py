@@ -5,6 +5,8 @@ by Radau, with the rig's sensors), never from the code under test; the analytic 
 each tolerance.
 """
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -13,11 +15,15 @@ import lab_generator as lab
 from mrdesign.cli import main
 from mrdesign.damper.boucwen import BoucWenParameters, simulate
 from mrdesign.errors import InputError
-from mrdesign.fit.grid import build_grid
-from mrdesign.fit.identify import FitOptions, identify, jackknife, nrmse, score
+from mrdesign.fit.grid import build_grid, command_nodes
+from mrdesign.fit import plots
+from mrdesign.fit.identify import FitOptions, group_by_command, identify, nrmse, score
+from mrdesign.fit.identify import scored_force as score_force
 from mrdesign.fit.motion import estimate_motion
 from mrdesign.fit.simulator import simulate_command
 from mrdesign.fit.testdata import read_test_table, records_from_table, validate_table
+from mrdesign.fit.uncertainty import jackknife
+from mrdesign.plotting import subplots
 
 TRUE = lab.SPENCER_SI
 THESIS = BoucWenParameters.thesis()
@@ -93,7 +99,8 @@ def test_motion_estimate_with_a_fade_in_and_a_non_periodic_motion():
 
 @pytest.mark.parametrize("v", [0.0, 2.25])
 def test_fast_simulator_with_a_command_step_against_lsoda(v):
-    """The ROS2 simulator with the exactly filtered command against LSODA at rtol 1e-9 through a command step."""
+    """The ROS2 simulator with the exactly filtered command against LSODA at rtol 1e-9 through a command step
+    (both read the sampled command the same way: :func:`mrdesign.fit.grid.command_nodes`)."""
     test = lab.LabTest("s", 2.5, 0.010, v, 1.0, steps=[(0.2103, 2.25 - v)], fade_in=False)
     t = np.arange(801) / 2000.0
     x, xd = test.motion(t)
@@ -122,7 +129,7 @@ def test_fast_simulator_with_a_command_step_against_lsoda(v):
         THESIS,
         grid.t[:, 0],
         lambda s: test.motion(s)[0],
-        lambda s: np.interp(s, t, test.command(t)),
+        lambda s: np.interp(s, *command_nodes(t, test.command(t))),
         xdot=lambda s: test.motion(s)[1],
         rtol=1e-9,
         max_step=2e-4,
@@ -147,6 +154,8 @@ def test_noisy_motion_no_longer_biases_the_fit(noisy_table):
         for v in (0.0, 2.25):
             assert law(p_est, name, v) == pytest.approx(law(TRUE, name, v), rel=0.10), (name, v)
     assert est.force["preload_f0_N"] == pytest.approx(TRUE["k1"] * TRUE["x0"], abs=3.0)
+    assert est.exponent["n_suggested"] == pytest.approx(TRUE["n"], abs=0.2)  # the generator's n = 2 is kept
+    assert not any("exponent" in w for w in est.warnings)
     # scored with the motion fitted to, the fit is at the noise level; with the recorded (noisy) motion its
     # printed NRMSE is what the generator's own parameters score there, within 10 %
     assert max(est.nrmse_fit_motion.values()) < 0.02
@@ -180,6 +189,7 @@ def test_command_steps_identify_eta():
     assert result.eta_identified
     assert result.parameters.eta == pytest.approx(TRUE["eta"], rel=0.10)
     assert "eta" not in result.identifiability["fixed"]
+    assert result.filter_selection["chosen"] == "symmetric"  # the generator's filter falls as it rises
     assert max(result.nrmse_fit_motion.values()) < 0.02
 
 
@@ -322,3 +332,92 @@ def test_parameter_file_preload_is_backward_compatible(tmp_path):
     with pytest.raises(InputError, match="k1 > 0") as err:
         BoucWenParameters.from_toml(zero)
     assert err.value.field == "parameters.k1"
+
+
+def test_a_step_between_two_samples_is_read_as_a_step():
+    """A jump of the command from rest is a zero-order hold at the sample where the new value appears; a slow
+    ramp and noise stay linear."""
+    t = np.arange(6) * 1e-3
+    nodes_t, nodes_v = command_nodes(t, np.array([0.0, 0.0, 0.0, 2.25, 2.25, 2.25]))
+    assert np.interp(2.999e-3, nodes_t, nodes_v) == 0.0  # the old value up to the new sample
+    assert np.interp(3e-3, nodes_t, nodes_v) == 2.25
+    t_ramp = np.arange(30) * 1e-3
+    ramp = np.clip(np.linspace(-0.5, 2.75, 30), 0.0, 2.25)  # from rest, 0.11 V a sample: 5 % of the span
+    assert np.array_equal(command_nodes(t_ramp, ramp)[0], t_ramp)  # a ramp is not a step
+
+
+def test_command_steps_at_samples_identify_eta_without_a_half_sample_bias():
+    """Steps that happen at a sample (a digitally generated command, 1 kHz logging) with η = 100 1/s: read as
+    ramps between the samples, the fit gave η = 93.5 1/s (the response starts half a sample early: η·h/2 = 5 %);
+    read as steps, within 3 % (the generator's η is the reference)."""
+    rate, eta = 1000.0, 100.0
+    at_sample = lambda s: round(s * rate) / rate  # noqa: E731
+    tests = [lab.LabTest(f"{v:g}V", 2.5, 0.010, v, 2.0) for v in (0.0, 2.25)] + [
+        lab.LabTest("up", 2.5, 0.010, 0.0, 3.0, steps=[(at_sample(0.53037), 2.25), (at_sample(0.93021), 0.75)]),
+        lab.LabTest("down", 2.5, 0.010, 2.25, 3.0, steps=[(at_sample(0.47011), 0.0), (at_sample(0.87029), 1.5)]),
+    ]
+    table, _ = lab.run_programme(tests, lab.Sensors(rate=rate), p={**lab.SPENCER_SI, "eta": eta}, seed=4)
+    result = identify(records_from_table(table), FitOptions(eta=60.0, maxiter=25))
+    assert result.parameters.eta == pytest.approx(eta, rel=0.03)
+
+
+def test_a_fixed_exponent_the_data_contradict_is_flagged():
+    """The generator's damper with n = 1.5 (γ, β rescaled to Spencer's z_max) fitted with n fixed at 2: α comes
+    out several % low; the score test at the optimum points to n ≈ 1.4 and the fit says so."""
+    z_max = (TRUE["A"] / (TRUE["gamma"] + TRUE["beta"])) ** 0.5
+    factor = TRUE["A"] / z_max**1.5 / (TRUE["gamma"] + TRUE["beta"])
+    p = {**TRUE, "n": 1.5, "gamma": TRUE["gamma"] * factor, "beta": TRUE["beta"] * factor}
+    table, _ = lab.run_programme(small_programme(), lab.Sensors(), p=p, seed=3)
+    result = identify(records_from_table(table), FitOptions(maxiter=25))
+    assert result.exponent["n_suggested"] == pytest.approx(1.5, abs=0.2)
+    assert any("fixed at n = 2 but the data point to n of about 1." in w for w in result.warnings)
+
+
+def test_a_filter_that_falls_faster_than_it_rises_is_identified(tmp_path, monkeypatch):
+    """The generator's damper with the asymmetric filter (rises at 120 1/s, falls at 500 1/s; its own equations,
+    Radau) under command steps up and down between samples at 5 kHz: Spencer's single η misfits the falls, the
+    default fit finds both rates within 10 % (a step is located to within a sample, 0.2 ms: 10 % of 1/500 s)."""
+    p = {**TRUE, "eta": 120.0, "eta_fall": 500.0}
+    tests = [lab.LabTest(f"{v:g}V", 2.5, 0.010, v, 2.0) for v in (0.0, 2.25)] + lab.step_programme()
+    table, _ = lab.run_programme(tests, lab.Sensors(rate=5000.0), p=p, seed=4)
+    records = records_from_table(table)
+    asymmetric = identify(records, FitOptions(eta=60.0, maxiter=25))
+    symmetric = identify(records, FitOptions(eta=60.0, maxiter=25, filter="symmetric"))
+    assert asymmetric.parameters.eta == pytest.approx(120.0, rel=0.10)
+    assert asymmetric.parameters.eta_fall == pytest.approx(500.0, rel=0.10)
+    assert asymmetric.filter_selection["chosen"] == "asymmetric"
+    steps = [r.name for r in records if r.varying]
+    assert max(asymmetric.nrmse_fit_motion[s] for s in steps) < 0.8 * max(symmetric.nrmse_fit_motion[s] for s in steps)
+    assert_figures_draw_the_scored_model(asymmetric, tmp_path, monkeypatch)
+
+
+def assert_figures_draw_the_scored_model(result, folder, monkeypatch):
+    """The overlay figures draw the model the fit scored (`scored_force`: recorded motion, the chosen filter, the
+    test's force constant; its NRMSE is the printed one), and Spencer's single η (the filter the fit did not
+    choose) drawn instead would differ visibly."""
+    figures = []
+
+    def capture(*args, **kwargs):
+        fig, axes = subplots(*args, **kwargs)
+        figures.append(fig)
+        return fig, axes
+
+    monkeypatch.setattr(plots, "subplots", capture)
+    plots.plot_all_levels(result.records, result.parameters, folder, 0.1, curves=result.curves)
+    groups = group_by_command(result.records)
+    assert len(figures) == len(groups)
+    for fig, group in zip(figures, groups):
+        lines = fig.axes[0].lines  # per test: the measured dots, then the model line (then the legend's proxies)
+        for k, r in enumerate(group):
+            model = lines[2 * k + 1]
+            samples = np.isin(r.t, model.get_xdata())
+            constant = result.force["constant_N"][r.name]
+            scored = score_force(result.parameters, result.parameters.k1, constant, r)
+            assert score(result.parameters, result.parameters.k1, constant, r, 0.1) == pytest.approx(
+                result.nrmse[r.name], rel=1e-9
+            )
+            np.testing.assert_allclose(model.get_ydata(), scored[samples], rtol=0, atol=1e-9 * np.ptp(r.force))
+            if r.varying:
+                spencer = dataclasses.replace(result.parameters, eta_fall=None)
+                other = score_force(spencer, spencer.k1, constant, r)[samples]
+                assert np.max(np.abs(other - model.get_ydata())) > 0.01 * np.ptp(r.force)

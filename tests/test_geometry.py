@@ -105,3 +105,39 @@ def test_zero_flange_length_meshes_without_slivers(default_geometry):
     assert z1 - z0 == pytest.approx(sum(g.pole_lengths) + g.coil_length, rel=1e-12)
     mesh = mesh_geometry(g).mesh
     assert "flange" not in mesh.subdomains and mesh.subdomains["pole_gap_1"].size > 0
+
+
+def test_every_problem_of_a_geometry_file_is_reported_at_once(tmp_path):
+    # five independent mistakes: an unknown key, a negative wall, a fractional turn count, a wire unit typo
+    # (3.21 m) and an outer boundary inside the housing; each is named with its field and what is allowed, at once
+    path = _write(
+        tmp_path,
+        {
+            "radius = 0.0160": "radiuss = 0.0160",
+            "wall = 0.0040": "wall = -0.004",
+            "turns = 300": "turns = 30.5",
+            "wire_diameter = 0.000321": "wire_diameter = 3.21",
+            "far_factor = 5.0": "far_factor = 1.0",
+        },
+    )
+    with pytest.raises(InputError) as err:
+        PistonGeometry.from_toml(path)
+    fields = [f for f, _ in err.value.problems]
+    assert fields == ["piston.radiuss", "housing.wall", "coil.turns", "coil.wire_diameter", "mesh.far_factor"]
+    message = str(err.value)
+    assert "5 problems" in message and str(path) in message
+    assert "housing.wall: must be a length in [1e-05, 2] m, got -0.004" in message
+    assert "coil.turns: must be a whole number in 1..100000, got 30.5" in message
+    assert "coil.wire_diameter: must be a length in [1e-05, 2] m, got 3.21" in message
+    assert "mesh.far_factor: must be a number in [2, 50]" in message
+
+
+def test_a_relation_is_checked_only_between_valid_parts():
+    # a bad radius is one problem, not also "the gap must be smaller than the radius"; two valid parts that do
+    # not fit together (rod into the gap, groove through the axis) are both reported
+    with pytest.raises(InputError) as err:
+        PistonGeometry(radius=-0.016, gap=0.02)
+    assert [f for f, _ in err.value.problems] == ["piston.radius"]
+    with pytest.raises(InputError) as err:
+        PistonGeometry(radius=0.016, rod_radius=0.0165, coil_depth=0.017)
+    assert [f for f, _ in err.value.problems] == ["piston.rod_radius", "piston.coil_depth"]

@@ -169,7 +169,13 @@ def test_ideal_current_step_matches_getdp_magnetodynamics(tmp_path, current, ris
     r A_phi linear in (r^2, z) in GetDP), most at 0.25 A, where a 0.6 % difference of the slow tail moves the
     90 % times by 2 %. The rise times were not shown to converge together under refinement (GetDP at P2 took
     over 300 s for 100 steps on this machine), so the tolerances are 1.5 % (3 % at 0.25 A), not the issue's
-    1 %. Not done: a voltage step (it needs GetDP's circuit coupling).
+    1 %.
+
+    This is the reference study behind the default run's `test_step_matches_getdp_magnetodynamics` (a coarse mesh,
+    GetDP's adaptive BDF2, a voltage step too). How its reference is converged: in time, GetDP's first-order
+    backward Euler on 150 and 300 geometric steps (1 µs first step, 0.3 s window), Richardson-extrapolated to zero
+    step; in the mesh, not: both codes on the same mesh (mesh_scale 2, P1), so what it checks is that the two codes
+    discretise the same problem alike, and the P1 space difference above is what separates them.
     """
     from mrdesign.magnetics.transient import Drive, rise_time, step_response
 
@@ -209,3 +215,124 @@ def test_ideal_current_step_matches_getdp_magnetodynamics(tmp_path, current, ris
     assert np.max(np.abs(curve - ref_curve)) < 0.01
     eddy = ours.summary()["energy_balance_J"]["eddy_J"]
     assert eddy == pytest.approx(2 * fine.eddy_J - coarse.eddy_J, rel=0.01)
+
+
+# --- magnetodynamics in the default run: a coarse mesh, P1, GetDP's own adaptive BDF2 ------------------------------
+FAST_MESH_SCALE = 8.0
+FAST_CASES = [
+    ("current", 0.25, 0.06, 0.025),
+    ("current", 1.0, 0.06, 0.015),
+    ("current", 2.0, 0.06, 0.01),
+    ("voltage", 1.0, 0.12, 0.01),
+]
+"""(drive, current the drive settles to [A], window [s], tolerance on the rise times [-]): windows past every
+90 % time of the case; the tolerances from what is measured (see the test)."""
+
+
+def _fast_geometry():
+    # coarse on purpose (2126 triangles): two elements across the gap, the outer boundary at twice the housing
+    return PistonGeometry.from_toml(GEOMETRY).replace(gap_elements=2, far_factor=2.0)
+
+
+def _step_times(t, b, psi, b_end, psi_end):
+    from mrdesign.magnetics.transient import rise_time
+
+    return np.array(
+        [rise_time(t, b, f, b_end) for f in (0.63, 0.9)] + [rise_time(t, psi, f, psi_end) for f in (0.63, 0.9)]
+    )
+
+
+@pytest.fixture(scope="module")
+def fast_runs(tmp_path_factory):
+    """GetDP's runs of the four cases and its static end states, in parallel threads (each a getdp subprocess)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    g = _fast_geometry()
+    msh = tmp_path_factory.mktemp("getdp_fast") / "piston.msh"
+    mesh_geometry(g, mesh_scale=FAST_MESH_SCALE, msh_path=msh)
+    resistance = g.coil_resistance
+
+    def dynamic(case):
+        kind, current, window, _ = case
+        return gs.run_piston_step(
+            g,
+            msh,
+            current,
+            window,
+            1e-6,
+            method="gear2",
+            lte_tolerance=1e-2,
+            rtol=1e-7,
+            voltage_V=current * resistance if kind == "voltage" else None,
+            resistance_ohm=resistance,
+            timeout=900,
+        )
+
+    with ThreadPoolExecutor(max_workers=len(FAST_CASES)) as pool:
+        steps = list(pool.map(dynamic, FAST_CASES))
+        currents = (0.25, 1.0, 2.0)
+        statics = dict(zip(currents, pool.map(lambda i: gs.run_piston(g, msh, i, order=1), currents)))
+    return g, dict(zip(FAST_CASES, steps)), statics
+
+
+@pytest.mark.parametrize("case", FAST_CASES, ids=[f"{k}-{i:g}A" for k, i, *_ in FAST_CASES])
+def test_step_matches_getdp_magnetodynamics(fast_runs, case):
+    """Nonlinear B-H (AISI 1018, MRF-132DG), P1 on one coarse mesh (2126 triangles) in both codes: mrdesign's
+    adaptive BDF2 against GetDP's adaptive BDF2 (``TimeLoopAdaptive`` with ``Gear_2``, its own step control); ideal
+    current steps, and a voltage step V = R_c x 1 A through the coil's resistance (in GetDP the coil is a stranded
+    conductor whose current is a global unknown under GetDP's own circuit equation). Each code's rise times are
+    measured against its own static end state, over the same window; the eddy energy is GetDP's sum of P_n h_n with
+    its backward-difference dA/dt (its trapezoid is 4-5 % high at these steps).
+
+    GetDP's time discretisation is converged for the rise times: its local-error tolerance 1e-2, 1e-3, 1e-4 (115,
+    209, 365 steps at 1 A) moves them by < 0.04 %. Measured (mrdesign against GetDP; 63 % and 90 % times of pole
+    1's mean |B|, then of psi; the largest difference of the |B|, psi and current curves normalised by their end
+    values; the eddy energy over the window):
+
+    =========  =====================================  ======  ======
+    case       rise times                             curves  eddy
+    =========  =====================================  ======  ======
+    0.25 A     -1.62 %, -1.84 %, -1.47 %, -2.11 %     0.33 %  -0.44 %
+    1 A        -0.76 %, -1.13 %, -0.81 %, -0.93 %     0.17 %  +0.06 %
+    2 A        -0.21 %, -0.03 %, -0.30 %, -0.25 %     0.11 %  -0.08 %
+    V = R_c    -0.53 %, -0.62 %, -0.47 %, -0.54 %     0.20 %  +0.62 %
+    =========  =====================================  ======  ======
+
+    The voltage step's current at 0.12 s agrees to 5e-6 (0.98602 A in both). What is left in the rise times is the
+    two P1 spaces (A_phi linear in (r, z) here, r A_phi linear in (r^2, z) in GetDP), which differ by 0.27-0.32 % in
+    the static end states on this mesh; most at 0.25 A, where the slow tail is longest. So the issue's 1 % holds
+    for 2 A and the voltage step; the tolerances at 0.25 and 1 A are 2.5 % and 1.5 %. P2 would remove the space
+    difference (the static P2 states agree to 2e-5), but GetDP's P2 transient takes minutes here (a voltage step at
+    P2 timed out at 300 s on this machine).
+    """
+    from mrdesign.magnetics.transient import Drive, step_response
+
+    g, steps, statics = fast_runs
+    kind, current, window, rise_tol = case
+    theirs, static = steps[case], statics[current]
+    model = PistonModel(g, order=1, mesh_scale=FAST_MESH_SCALE)
+    R = g.coil_resistance
+    if kind == "voltage":
+        drive = Drive("voltage", voltage_V=current * R, resistance_ohm=R)
+    else:
+        drive = Drive("current", current_A=current)
+    ours = step_response(model, drive, window, extend=False)
+    h = ours.history
+    mine = _step_times(
+        h.t_s, ours.pole_mean_B_T[:, 0], h.flux_linkage_Wb, ours.end_pole_mean_B_T[0], ours.end_flux_linkage_Wb
+    )
+    ref = _step_times(
+        theirs.t_s, theirs.mean_B_T[:, 0], theirs.flux_linkage_Wb, static.mean_B_T[0], static.flux_linkage_Wb
+    )
+    assert np.all(np.isfinite(ref)) and np.all(np.abs(mine / ref - 1) < rise_tol), (mine, ref)
+    t = theirs.t_s[1:]
+    pairs = [
+        (ours.pole_mean_B_T[:, 0] / ours.end_pole_mean_B_T[0], theirs.mean_B_T[1:, 0] / static.mean_B_T[0]),
+        (h.flux_linkage_Wb / ours.end_flux_linkage_Wb, theirs.flux_linkage_Wb[1:] / static.flux_linkage_Wb),
+        (h.current_A / current, theirs.current_A[1:] / current),
+    ]
+    deviations = [float(np.max(np.abs(np.interp(t, h.t_s, a) - b))) for a, b in pairs]
+    assert max(deviations) < 0.01, deviations
+    assert float(np.sum(h.eddy_energy_J)) == pytest.approx(theirs.eddy_J, rel=0.01)
+    if kind == "voltage":  # the circuit: the same current at the end of the window, positive, below V/R
+        assert 0 < theirs.current_A[-1] < current and h.current_A[-1] == pytest.approx(theirs.current_A[-1], rel=1e-3)

@@ -162,8 +162,10 @@ def test_sigterm_becomes_a_clean_interrupt(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    first = proc.stderr.readline()  # the first solved current: the command runs, its handlers are in place
-    assert "I =" in first, first
+    lines = []  # up to the first solved current (after the mesh line): the command runs, its handlers are in place
+    while len(lines) < 20 and not (lines and "I =" in lines[-1]):
+        lines.append(proc.stderr.readline())
+    assert "I =" in lines[-1], lines
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

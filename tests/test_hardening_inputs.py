@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from bad_inputs import DAMPER, GAINS, _tests_csv  # noqa: E402
+from bad_inputs import DAMPER, GAINS, tests_csv as _tests_csv  # noqa: E402
 
 
 def test_schema_reports_every_problem_with_value_and_range():
@@ -78,7 +78,7 @@ def test_a_machine_file_unit_typo_is_caught(tmp_path):
 
 def test_programmatic_variants_keep_types_and_signs_without_file_bounds():
     cfg = MachineConfig.reference()
-    assert cfg.replace("cabinet", mass=1e6, inertia=[1e6, 1e6, 1e6])["cabinet"]["mass"] == 1e6  # a fixed cabinet
+    assert cfg.replace("cabinet", mass=1e6, inertia=[1e6, 1e6, 1e6]).cabinet.mass == 1e6  # a fixed cabinet
     with pytest.raises(InputError, match="cabinet.mass"):
         cfg.replace("cabinet", mass=-1.0)
 
@@ -234,7 +234,7 @@ def test_any_value_in_any_damper_key_is_accepted_or_named(key, value, tmp_path_f
     try:
         path.write_text(toml_text(data))
     except (TypeError, ValueError):
-        return  # not representable in TOML (e.g. a dict key tomli-w refuses)
+        return  # not representable in TOML (e.g. a dict key the TOML writer refuses)
     try:
         p = BoucWenParameters.from_toml(path)
         assert np.isfinite(getattr(p, key))

@@ -36,7 +36,7 @@ def test_identify_logs_each_stage_and_still_calls_the_callback(caplog):
     with caplog.at_level(logging.INFO, logger="mrdesign.fit.identify"):
         identify(_records(), FitOptions(maxiter=3, popsize=4, max_nfev=20), progress=seen.append)
     logged = [r.getMessage() for r in caplog.records if r.name == "mrdesign.fit.identify"]
-    assert seen and logged == seen
+    assert logged and all(m in seen for m in logged)  # the callback also sees the task lines (start, ETA)
     assert any(m.startswith("level 0 V:") for m in logged) and any(m.startswith("joint fit:") for m in logged)
 
 

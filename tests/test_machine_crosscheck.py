@@ -65,7 +65,7 @@ def test_walking_onset_force_matches_mujoco():
     """
     cfg = reference().replace("dampers", model="linear", linear_damping=DAMPING)
     cfg = cfg.replace("spin_profile", t=[0.0, 1000.0], rpm=[0.0, 0.0])
-    mu, W = cfg["feet"]["mu_static"], cfg.total_mass * 9.80665
+    mu, W = cfg.feet.mu_static, cfg.total_mass * 9.80665
     rate = 0.2 * mu * W  # N/s: 1.2 μs W after 6 s
     model = build_model(cfg, "revolute", push_rate=rate)
     y0 = static_equilibrium(model)

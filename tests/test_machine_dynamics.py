@@ -8,7 +8,7 @@ from mrdesign.machine.equilibrium import displaced, static_equilibrium
 from mrdesign.machine.model import STANDARD_GRAVITY, build_model
 from mrdesign.machine.modes import modal_analysis, unbalance_response
 from mrdesign.machine.simulate import simulate
-from mrdesign.machine.summary import _relative_rotation, time_history
+from mrdesign.machine.summary import relative_rotation, time_history
 
 from machine_support import conservative, reference, symmetric
 
@@ -19,7 +19,7 @@ def generalised_coordinates(result):
     out = []
     for b in range(result.model.n_bodies):
         o = 13 * b
-        out += [S[:, o : o + 3] - y0[o : o + 3], _relative_rotation(S[:, o + 3 : o + 7], y0[o + 3 : o + 7])]
+        out += [S[:, o : o + 3] - y0[o : o + 3], relative_rotation(S[:, o + 3 : o + 7], y0[o + 3 : o + 7])]
     return np.hstack(out)
 
 
@@ -110,7 +110,7 @@ def test_sliding_machine_decelerates_at_mu_g():
     y = static_equilibrium(model)
     y[7] = y[20] = 0.2
     result = simulate(model, 0.3, initial_state=y, output_rate=1000.0)
-    masses = np.array([cfg["cabinet"]["mass"], cfg["tub"]["mass"] + cfg["drum"]["mass"]])
+    masses = np.array([cfg.cabinet.mass, cfg.tub.mass + cfg.drum.mass])
     v_com = (masses[0] * result.states[:, 7] + masses[1] * result.states[:, 20]) / masses.sum()
     window = (result.t >= 0.02) & (result.t <= 0.09)
     slip = time_history(result).filter(regex=r"^foot\d+_slip_m_s$").to_numpy()[window]
@@ -160,7 +160,7 @@ def test_tub_dropped_on_its_stops_rebounds_like_the_hunt_crossley_oscillator():
     touching = np.nonzero(result.aux_column("tub_cabinet_contact1_N") > 0)[0]
     v_in, v_out = result.states[touching[0] - 1, 21], result.states[touching[-1] + 1, 21]
     assert v_in == pytest.approx(-np.sqrt(2 * STANDARD_GRAVITY * clearance), rel=1e-3)
-    mass = cfg["tub"]["mass"] + cfg["drum"]["mass"]
+    mass = cfg.tub.mass + cfg.drum.mass
 
     def oscillator(t, s):
         d = -s[0] - clearance

@@ -5,7 +5,7 @@ import pytest
 
 from machine_support import reference, spin_profile_fast
 from mrdesign.machine.equilibrium import static_equilibrium
-from mrdesign.machine.integrator import ARK_AE, ARK_AI, ARK_B, ARK_BHAT, ARK_C, EVENT_TIME, _predicted_crossing
+from mrdesign.machine.integrator import ARK_AE, ARK_AI, ARK_B, ARK_BHAT, ARK_C, EVENT_TIME, predicted_crossing
 from mrdesign.machine.model import build_model
 from mrdesign.machine.simulate import simulate
 
@@ -67,8 +67,8 @@ def test_kink_prediction_finds_the_next_zero_of_a_sine(phase):
     t0 = t_zero - 0.7 * h  # the step now starting has the zero 0.7 h ahead
     g = lambda t: np.sin(phase + omega * t)  # noqa: E731
     s = lambda t: omega * np.cos(phase + omega * t)  # noqa: E731
-    tau = _predicted_crossing(g(t0 - h), s(t0 - h), g(t0), s(t0), h, h)
+    tau = predicted_crossing(g(t0 - h), s(t0 - h), g(t0), s(t0), h, h)
     assert abs(tau - 0.7 * h) < 0.05 * EVENT_TIME
     # no zero within the coming step: no prediction
     t0 = t_zero - 1.5 * h
-    assert _predicted_crossing(g(t0 - h), s(t0 - h), g(t0), s(t0), h, h) == -1.0
+    assert predicted_crossing(g(t0 - h), s(t0 - h), g(t0), s(t0), h, h) == -1.0

@@ -1,4 +1,4 @@
-"""``mrdesign machine --compare`` stopped by a signal takes its worker processes with it."""
+"""``mrdesign machine --compare`` stopped by a signal, even one it cannot catch, takes its worker processes with it."""
 
 import os
 import signal
@@ -30,7 +30,9 @@ def _alive(pid):
     return state != "Z"  # a zombie has ended (it waits only for its exit status to be read)
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+@pytest.mark.parametrize(
+    "sig", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL], ids=["SIGTERM", "SIGINT", "SIGKILL"]
+)  # SIGKILL: the parent runs no code at all, the workers see it gone (`mrdesign.parallel`)
 def test_compare_workers_end_with_the_parent(tmp_path, sig):
     parent = subprocess.Popen(
         [

@@ -1,5 +1,8 @@
 """B-H curves, reluctivity, MR-fluid yield stress: interpolation properties and published values."""
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -100,3 +103,26 @@ def test_unsaturated_table_is_extended_with_the_vacuum_slope(tmp_path):
     assert curve.h_of_b(1.5) == pytest.approx(800 + 0.5 / MU0)
     b = np.linspace(0, 2, 4001)
     assert np.all(np.diff(curve.h_of_b(b)) > 0) and np.all(curve.dh_db(b) > 0)
+
+
+def test_an_edited_curve_file_is_read_again(tmp_path):
+    # a notebook session: a user's B-H curve loaded, edited on disk, loaded again by the same path
+    path = _write(tmp_path, "H_A_per_m,B_T\n0,0\n400,0.5\n800,1.0\n")
+    first = material("curve.csv", base=tmp_path)
+    assert material("curve.csv", base=tmp_path) is first  # unchanged: the loaded curve itself
+    path.write_text("H_A_per_m,B_T\n0,0\n400,0.6\n800,1.1\n")
+    stat = path.stat()
+    os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))  # a later modification time on any filesystem
+    again = material("curve.csv", base=tmp_path)
+    assert again.b_of_h(400.0) == pytest.approx(0.6, rel=1e-12) and first.b_of_h(400.0) == pytest.approx(0.5, rel=1e-12)
+
+
+def test_an_edited_curves_file_of_a_fluid_is_read_again(tmp_path):
+    data = Path(__file__).resolve().parents[1] / "src/mrdesign/materials/data"
+    (tmp_path / "fluid.toml").write_text((data / "mrf132dg.toml").read_text())
+    curves = tmp_path / "mrf132dg.csv"
+    curves.write_text((data / "mrf132dg.csv").read_text())
+    first = material("fluid.toml", base=tmp_path)
+    assert material("fluid.toml", base=tmp_path) is first
+    curves.write_text(curves.read_text() + "\n")  # same curves, one byte more: a changed file
+    assert material("fluid.toml", base=tmp_path) is not first

@@ -13,7 +13,17 @@ import numpy as np
 import pytest
 
 from mrdesign.errors import InputError
-from mrdesign.pipeline.optimize import Study, margins, optimise, violation
+from mrdesign.io import read_toml
+from mrdesign.pipeline.optimize import (
+    Study,
+    budget_search,
+    evaluations,
+    margins,
+    optimise,
+    population,
+    violation,
+    with_search,
+)
 
 MU0 = 4e-7 * np.pi
 A_A, KAPPA, L_A, I_MAX = 3.1e-4, 2e5, 8e-3, 1.0  # m^2, Pa/T, m, A
@@ -94,3 +104,86 @@ def test_bad_study_files(tmp_path):
         with pytest.raises(InputError) as err:
             Study.from_toml(path)
         assert err.value.field == field and err.value.source == str(path)
+
+
+def test_evaluations_counts_what_scipy_evaluates(tmp_path):
+    """`evaluations` against the evaluator's own count: with tol = 0 every generation runs, and continuous
+    variables never repeat a point, so the two must agree exactly (SciPy rounds a Sobol' population up to a
+    power of two: popsize 3 x 2 variables = 6 -> 8 points a generation)."""
+    (tmp_path / "study.toml").write_text(
+        STUDY.replace("popsize = 15", "popsize = 3").replace("maxiter = 150", "maxiter = 4").replace("1e-8", "0")
+    )
+    study = Study.from_toml(tmp_path / "study.toml")
+    calls = []
+    optimise(study, scheduler="in-process", evaluator=lambda *a: calls.append(1) or surrogate(*a))
+    assert population(3, 2) == 8
+    assert len(calls) == evaluations(study.search, 2) == 5 * 8
+
+
+def test_a_budget_cuts_generations_then_the_population(tmp_path):
+    search = {"popsize": 15, "maxiter": 150, "seed": 1, "tol": 0.0}
+    assert evaluations(search, 2) == 151 * 32
+    cut = budget_search(search, 2, budget=100)
+    assert cut["popsize"] == 15 and cut["maxiter"] == 2 and evaluations(cut, 2) <= 100  # 3 x 32 = 96
+    small = budget_search(search, 2, budget=20)
+    # the largest popsize of the least population: 4 x 2 variables = 8 points, 2 generations = 16
+    assert small["maxiter"] == 1 and small["popsize"] == 4 and evaluations(small, 2) == 16
+    assert budget_search(search, 2, maxiter=3, popsize=2) == {**search, "maxiter": 3, "popsize": 2}
+    with pytest.raises(InputError) as err:
+        budget_search(search, 2, budget=15)  # two generations of the least population (8) are 16
+    assert err.value.field == "--budget" and "16" in str(err.value)
+    (tmp_path / "study.toml").write_text(STUDY.replace("tol = 1e-8", "tol = 0"))
+    study = Study.from_toml(tmp_path / "study.toml")
+    result = optimise(with_search(study, cut), scheduler="in-process", evaluator=surrogate)
+    assert len(result.evaluations) <= 100 and result.generations == 3
+
+
+def test_optimize_budget_on_the_command_line_and_the_optimum_as_a_design_file(tmp_path, monkeypatch):
+    """``mrdesign optimize --budget`` (the points by the surrogate, so the test is fast) writes ``optimum.toml``,
+    which ``mrdesign fem --geometry`` reads back with the optimum's values."""
+    import json
+
+    from mrdesign.cli import main
+    from mrdesign.pipeline import sweep
+
+    monkeypatch.setattr(sweep, "evaluate_point", surrogate)
+    (tmp_path / "study.toml").write_text(
+        STUDY.replace('name = "surrogate"', 'name = "surrogate"\ninteger = ["coil.turns"]')
+    )
+    out = tmp_path / "out"
+    args = ["optimize", str(tmp_path / "study.toml"), "--scheduler", "in-process", "--out", str(out), "--quiet"]
+    assert main([*args, "--budget", "12"]) == 2  # below two generations of the least population
+    assert main([*args, "--budget", "40"]) == 0
+    optimum = json.loads((out / "optimum.json").read_text())
+    assert optimum["evaluations"] <= 40
+    design = read_toml(out / "optimum.toml")
+    assert design["gap"]["height"] == optimum["optimum"]["gap.height"]
+    assert design["coil"]["turns"] == optimum["optimum"]["coil.turns"]
+    assert design["name"] == "surrogate-optimum"
+    fem = tmp_path / "fem"
+    assert main(["fem", "--geometry", str(out / "optimum.toml"), "--order", "1", "--no-error-estimate",
+                 "--no-figures", "--out", str(fem), "--json"]) == 0  # fmt: skip
+    solved = json.loads((fem / "fem.json").read_text())
+    geometry = solved["geometry"]
+    assert geometry["name"] == "surrogate-optimum"
+    assert geometry["gap_m"] == optimum["optimum"]["gap.height"]
+    assert geometry["turns"] == [optimum["optimum"]["coil.turns"]]
+
+
+def test_a_chain_optimum_is_written_as_a_design_file_too(tmp_path):
+    """``mrdesign optimize`` on a chain study writes the optimum's design keys (not its gains) as ``optimum.toml``,
+    a design file every command reads (`write_optimum_design` with a `ChainStudy`)."""
+    from test_chain_optimize import STUDY as CHAIN_STUDY
+
+    from mrdesign.damper.design import DamperDesign
+    from mrdesign.pipeline.chain import ChainStudy
+    from mrdesign.pipeline.optimize import write_optimum_design
+
+    (tmp_path / "study.toml").write_text(CHAIN_STUDY)
+    study = ChainStudy.from_toml(tmp_path / "study.toml")
+    # one number for a list-valued key sets every entry, as the chain's points read it
+    path = write_optimum_design({"gap.height": 0.00105, "piston.pole_lengths": 0.004}, study, tmp_path, "J = 0.9")
+    design = DamperDesign.from_toml(path)
+    assert design.piston.gap == 0.00105 and design.piston.name == "surrogate-chain-optimum"
+    assert all(length == 0.004 for length in design.piston.pole_lengths) and len(design.piston.pole_lengths) > 1
+    assert "gains" not in read_toml(path) and "J = 0.9" in path.read_text()

@@ -90,9 +90,9 @@ def test_sigterm_mid_write_leaves_the_previous_set(tmp_path):
     _write_set(out, names, "old")
     script = textwrap.dedent(f"""
         import sys, time
-        from mrdesign.cli import _terminate_as_interrupt
+        from mrdesign.cli import terminate_as_interrupt
         from mrdesign.io import output_set, write_text
-        _terminate_as_interrupt()
+        terminate_as_interrupt()
         try:
             with output_set({str(out)!r}) as outputs:
                 for name in {names!r}:
@@ -116,15 +116,15 @@ def test_a_command_failing_mid_write_keeps_its_previous_outputs(tmp_path, monkey
     out = tmp_path / "modes"
     assert main(["machine", "--modes", "--out", str(out)]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    import mrdesign.cli.machine as cli_machine
+    import mrdesign.machine.outputs as machine_outputs  # the command imports it when it runs
 
-    real = cli_machine.write_modes
+    real = machine_outputs.write_modes
 
     def failing(rows, folder, damped):
         real(rows, folder, damped)  # every file written into the staging folder, then a failure
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(cli_machine, "write_modes", failing)
+    monkeypatch.setattr(machine_outputs, "write_modes", failing)
     assert main(["machine", "--modes", "--out", str(out)]) == 2  # a full disk is a clear error, not a traceback
     assert "no space left on the device" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
@@ -140,8 +140,10 @@ def test_sigterm_during_a_command_keeps_its_previous_outputs(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    line = proc.stderr.readline()  # the first progress line: the run is under way
-    assert "%" in line, line
+    line = ""
+    while "%" not in line and line is not None:  # the first progress line with a share done: the run is under way
+        line = proc.stderr.readline() or None
+    assert line is not None and "%" in line, line
     time.sleep(0.5)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)

@@ -1,8 +1,8 @@
 """``mrdesign run``: per-stage caching checked by counting what actually executes, not by timings.
 
 The counters wrap the library functions the stages call (every FEM solve goes through
-``PistonModel.solve``, every identification through ``fit.workflow.fit_table``, every machine case through
-``control.compare.run_case``), so a stage that claims to be cached but computes is caught.
+``PistonModel.solve``, every identification through ``fit_table`` as the design chain calls it
+(``fit.chain.fit_virtual_tests``), every machine case through ``control.compare.run_case``), so a stage that claims to be cached but computes is caught.
 """
 
 import json
@@ -11,8 +11,12 @@ from pathlib import Path
 
 import pytest
 
+from mrdesign.progress import LineProgress
+
+from browser_support import CHROMIUM, CHROMIUM_FLAGS
+
 import mrdesign.control.compare as compare
-import mrdesign.fit.workflow as workflow
+import mrdesign.fit.chain as fit_chain
 import mrdesign.pipeline.stages as stages
 from mrdesign.cli import main
 from mrdesign.errors import InputError
@@ -63,7 +67,7 @@ class Counters(dict):
     def __init__(self, monkeypatch):
         super().__init__(fem_solves=0, fits=0, machine_cases=0)
         monkeypatch.setattr(PistonModel, "solve", self._counting("fem_solves", PistonModel.solve))
-        monkeypatch.setattr(workflow, "fit_table", self._counting("fits", workflow.fit_table))
+        monkeypatch.setattr(fit_chain, "fit_table", self._counting("fits", fit_chain.fit_table))
         monkeypatch.setattr(compare, "run_case", self._counting("machine_cases", compare.run_case))
 
     def _counting(self, name, fn):
@@ -81,12 +85,13 @@ def first_run(tmp_path_factory):
     path = make_project(tmp)
     with pytest.MonkeyPatch.context() as mp:
         counts = Counters(mp)
-        result = run_pipeline(Pipeline.from_toml(path), tmp / "out")
-    return path, result, dict(counts)
+        lines = []
+        result = run_pipeline(Pipeline.from_toml(path), tmp / "out", progress=LineProgress(lines.append))
+    return path, result, dict(counts), lines
 
 
 def test_first_run_then_nothing(first_run, monkeypatch):
-    path, result, counts = first_run
+    path, result, counts, _ = first_run
     assert Pipeline.from_toml(path).stages == ("fem", "map", "fit", "machine", "report")
     assert set(result.status.values()) == {"ran"}
     # FEM: each current of the run (0, 0.5 and 1 A) once, plus the flux plot at 1 A; later stages read its table
@@ -101,6 +106,16 @@ def test_first_run_then_nothing(first_run, monkeypatch):
     assert set(second.status.values()) == {"cached"} and counters == {"fem_solves": 0, "fits": 0, "machine_cases": 0}
 
 
+def test_every_long_stage_of_a_run_reports_progress(first_run):
+    """The machine stage ran silently for minutes in `mrdesign run` (issue 23): each long stage reports a task."""
+    lines = first_run[3]
+    for k, stage in ((1, "fem"), (3, "fit"), (4, "machine")):
+        start = lines.index(f"[{k}/5] {stage}: running (first run here: no earlier result to reuse)")
+        end = next(i for i, line in enumerate(lines) if line.startswith(f"[{k}/5] {stage}: done"))
+        counted = [line for line in lines[start:end] if line.endswith("left") and "%" in line]  # task lines, ETA
+        assert counted, (stage, lines[start:end])
+
+
 HEAVY = ("numpy", "pandas", "scipy", "skfem", "numba", "matplotlib", "gmsh", "dask", "distributed", "pyarrow")
 
 
@@ -112,7 +127,7 @@ def test_no_change_rerun_checks_keys_without_numerics(first_run, tmp_path):
 
     from mrdesign.pipeline.memo import consulted_files, unchanged_run
 
-    path, result, _ = first_run
+    path, result, _, _ = first_run
     out = result.out
     probe = (
         "import sys; from mrdesign.cli import main; code = main(['run', sys.argv[1], '--out', sys.argv[2]]); "
@@ -154,7 +169,7 @@ def test_no_change_rerun_checks_keys_without_numerics(first_run, tmp_path):
 
 
 def test_changes_recompute_what_follows(first_run, tmp_path, monkeypatch):
-    src, _, _ = first_run
+    src, _, _, _ = first_run
     for name in ("design.toml", "core-steel.csv"):
         shutil.copyfile(src.parent / name, tmp_path / name)
     shutil.copytree(src.parent / "out", tmp_path / "out")
@@ -207,7 +222,7 @@ def test_cli_dry_run_and_bad_input(tmp_path, capsys):
     path = make_project(tmp_path)
     assert main(["run", str(path), "--out", str(tmp_path / "out"), "--dry-run"]) == 0
     text = capsys.readouterr().out
-    assert all(f"{s}" in text for s in ("fem", "map", "fit", "machine", "report")) and "no finished result" in text
+    assert all(f"{s}" in text for s in ("fem", "map", "fit", "machine", "report")) and "first run here" in text
     assert not (tmp_path / "out").exists()  # a dry run writes nothing
 
     bad = tmp_path / "bad.toml"
@@ -229,17 +244,6 @@ def test_shipped_pipeline_parses():
     assert pipe.settings["fem"]["currents_A"][-1] == 1.0 and len(pipe.settings["fem"]["currents_A"]) == 11
 
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 # appended to a copy of the report only (the report itself has no script): after the load event, write each
 # image's decoded size and each section's id into the DOM, which --dump-dom then prints
 PROBE = """<script>window.addEventListener('load', function () {
@@ -273,7 +277,7 @@ def test_report_renders_in_headless_chromium(first_run, tmp_path):
     ).stdout
     images = re.findall(r"^img (\S+) (-?\d+)x(\d+)$", dom, flags=re.M)
     sections = re.findall(r"^section (\S+)$", dom, flags=re.M)
-    assert sorted(name for name, _, _ in images) == sorted(figures)
+    assert set(figures) <= {name for name, _, _ in images}  # and the piston drawing and the per-law panels
     assert all(int(w) > 100 and int(h) > 100 for _, w, h in images)  # every PNG decoded to its real size
     assert {"summary", "inputs", "versions", *(f"stage-{s}" for s in ("fem", "map", "fit", "machine"))} <= set(sections)
     shot = tmp_path / "report.png"

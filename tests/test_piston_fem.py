@@ -210,7 +210,9 @@ def test_tangent_is_the_derivative_of_the_residual(default_geometry, order):
     rng = np.random.default_rng(1)
     direction = np.zeros(solver.n_dofs)
     direction[solver.free_dofs] = rng.standard_normal(solver.free_dofs.size) * np.abs(state.A).max() * 1e-2
-    eps = 1e-4
+    # 1e-5: on the mesh graded towards the pole edges, the random direction moves B in the smallest elements
+    # across breakpoints of the B-H interpolation at 1e-4 (relative error 3.2e-6 at P1; 4.9e-9 at 1e-5)
+    eps = 1e-5
     fd = (solver.residual(state.A + eps * direction, load) - solver.residual(state.A - eps * direction, load)) / (
         2 * eps
     )
@@ -249,7 +251,11 @@ def test_gap_profile_agrees_with_the_flux_defined_pole_field(default_model):
     for k, pole in enumerate(result.poles, start=1):
         over = profile[profile["pole"] == k]
         assert over["B_r_T"].mean() == pytest.approx(pole.flux_Br_T, rel=5e-3)
-    outside = profile[profile["pole"] == 0]
+    # beyond the poles the field falls: half a gap height away from the pole edges (nearer, the singular edge
+    # field, which the mesh graded towards the edges resolves, can exceed 0.9 of it: 0.63 T at 77 um, P1)
+    edges = np.array([z for pole in result.poles for z in pole.z_span_m])
+    distance = np.abs(profile["z_m"].to_numpy()[:, None] - edges[None, :]).min(axis=1)
+    outside = profile[(profile["pole"] == 0) & (distance > 0.5 * default_model.geometry.gap)]
     assert outside["B_abs_T"].max() < 0.9 * min(abs(p.flux_Br_T) for p in result.poles)
 
 

@@ -26,14 +26,14 @@ SHIPPED_DAMPER = ROOT / "src" / "mrdesign" / "damper" / "data" / "spencer1997.to
 
 
 def test_the_washer_fit_warns_of_its_unidentified_parameters_not_of_its_misfit():
-    # results/fit/washer_summary.json: NRMSE at most 3.2 %; beta's standard error 1e10 %, k1 at its lower bound
-    # (standard error 3.7e7 %) so x0 = f0/k1 = 846 km: the case-study report said "No warnings." of this fit
+    # results/fit/washer_summary.json: NRMSE at most 3.6 %; beta's standard error 4.5e11 %, k1 at its lower bound
+    # (standard error 3.7e7 %) so x0 = f0/k1 = 844 km: the case-study report said "No warnings." of this fit
     s = json.loads((ROOT / "results" / "fit" / "washer_summary.json").read_text())
     assert max(s["nrmse"].values()) < quality.FIT_NRMSE_WARN < quality.FIT_NRMSE_REFUSE
     found = quality.fit_warnings(s["nrmse"], s["identifiability"]["relative_std_error"], s["parameters"])
     assert len(found) == 2
-    assert "beta (9.99e+09 %)" in found[0] and "k1 (3.67e+07 %)" in found[0] and "k0" not in found[0]  # k0: 36 %
-    assert "x0 = 8.46e+05 m" in found[1]
+    assert "beta (4.48e+11 %)" in found[0] and "k1 (3.66e+07 %)" in found[0] and "k0" not in found[0]  # k0: 36 %
+    assert "x0 = 8.44e+05 m" in found[1]
 
 
 def test_a_misfitted_fit_names_its_worst_test():
@@ -41,7 +41,7 @@ def test_a_misfitted_fit_names_its_worst_test():
     found = quality.fit_warnings({"0 A": 9.8e4, "1 A": 0.87, "0.5 A": 0.05}, {}, {"x0": 0.1})
     assert found == [
         "2 of 3 tests misfit by more than 10 % NRMSE (worst: 0 A, 9.8e+06 %); above 25 % the fit is refused for "
-        "the machine"
+        "the machine; check that test's data (units, sensor faults) or give the fit more evaluations (max_nfev)"
     ]
     assert quality.fit_warnings({"a": float("nan")}, {"k1": float("inf")}, {})[0].startswith("1 of 1 tests")
 
@@ -51,7 +51,8 @@ def test_a_fit_that_does_not_predict_its_held_out_data_says_so():
     found = quality.fit_warnings({"a": 0.02, "b": 0.03}, {}, {"x0": 0.1}, held_out={"a": 0.3, "b": 0.04})
     assert found == [
         "1 of 2 held-out parts misfit by more than 10 % NRMSE (worst: a, 30 %): the model does not predict data "
-        "it was not fitted on"
+        "it was not fitted on; fit on tests that span the held-out conditions (amplitudes, frequencies, command "
+        "levels)"
     ]
     assert quality.fit_warnings({"a": 0.02}, {}, {}, held_out={"a": 0.05}) == []
 
@@ -222,11 +223,11 @@ def test_report_html_puts_every_warning_at_the_top(tmp_path):
         if warnings is not None:
             publish(stage, warnings)
     html = write_report(tmp_path, pipe, dirs, tmp_path).read_text()
-    assert "No warnings." not in html
-    top = html.index("id='warnings'")
+    assert "No stage raised a warning." not in html
+    top = html.index("id='top-warnings'")
     assert top < html.index("<section id='summary'>")
-    assert html.index("fit: parameters not identified: beta") < html.index("<section id='summary'>")
-    assert html.index("machine: this stage has no finished result") < html.index("<section id='summary'>")
+    assert html.index("<b>fit</b>: parameters not identified: beta") < html.index("<section id='summary'>")
+    assert html.index("<b>machine</b>: this stage has no finished result") < html.index("<section id='summary'>")
     publish("machine", [])
     publish("fit", [])
-    assert "No warnings." in write_report(tmp_path, pipe, dirs, tmp_path).read_text()
+    assert "No stage raised a warning." in write_report(tmp_path, pipe, dirs, tmp_path).read_text()

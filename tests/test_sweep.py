@@ -14,7 +14,8 @@ import pytest
 import mrdesign.pipeline.sweep as sweep_module
 from mrdesign.cli import main
 from mrdesign.errors import InputError
-from mrdesign.pipeline.sweep import Sweep, point_design, run_sweep, toml_text
+from mrdesign.io import toml_text
+from mrdesign.pipeline.sweep import Sweep, point_design, run_sweep
 from mrdesign.io import read_toml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -196,3 +197,42 @@ def test_an_address_without_a_scheduler_is_a_clear_input_error():
     with pytest.raises(InputError, match="no Dask scheduler answers") as info:
         connect("tcp://127.0.0.1:1")  # port 1: nothing listens there
     assert info.value.field == "scheduler"
+
+
+def test_a_machine_sweep_reads_its_damper_once(tmp_path, monkeypatch):
+    """The damper file of a machine sweep is read once, before the points, and every point gets the FittedDamper
+    object (picklable: Dask ships it as it is): no point reads the file, and each point's results equal, to the
+    last bit, a run given the file itself (`run_case` reading it)."""
+    import pickle
+
+    from mrdesign.control.compare import Case, run_case
+    from mrdesign.damper.fitted import FittedDamper
+
+    shutil.copyfile(ROOT / "results" / "fit" / "washer.toml", tmp_path / "damper.toml")
+    text = MACHINE_SWEEP.replace("duration_s = 0.3", 'duration_s = 0.3\ndamper = "damper.toml"')
+    (tmp_path / "machine.toml").write_text(
+        text.replace('"feet.mu_kinetic" = [0.3, 0.38]', '"feet.mu_kinetic" = [0.3, 0.3]')
+    )
+    sweep = Sweep.from_toml(tmp_path / "machine.toml")
+    damper = FittedDamper.from_toml(tmp_path / "damper.toml")
+    assert pickle.loads(pickle.dumps(damper)) == damper and damper.provenance  # its fit record travels with it
+    reads = []
+    real = FittedDamper.from_toml.__func__
+    monkeypatch.setattr(FittedDamper, "from_toml", classmethod(lambda cls, p: reads.append(p) or real(cls, p)))
+    result = run_sweep(sweep, tmp_path / "out", scheduler="in-process", figures=False)
+    assert reads == [str(tmp_path / "damper.toml")]  # once, for all points
+    t = result.table
+    assert list(t["status"]) == ["ok", "ok"], list(t["error"])
+    # the point given the file, as points were before: the same results to the last bit
+    machine = point_design(read_toml(sweep.machine["file"]), {"feet.mu_static": 0.35, "feet.mu_kinetic": 0.3}, ROOT)
+    by_file = sweep_module.evaluate_machine_point(machine, "off", sweep.machine)
+    assert sweep.machine["damper"] == str(tmp_path / "damper.toml")
+    for column, value in by_file.items():
+        if column not in TIMES:
+            np.testing.assert_equal(t.loc[1, column], value, err_msg=column)  # NaN equal to NaN
+    # and the shipped machine's point is the shipped machine run directly with that damper file
+    table, summary = run_case(Case("off", damper=str(tmp_path / "damper.toml"), duration_s=0.3))
+    assert t.loc[0, "tub_rel_vertical_peak_mm"] == pytest.approx(
+        1e3 * np.abs(table["tub_rel_vertical_m"]).max(), rel=1e-9
+    )
+    assert t.loc[0, "max_damper_force_N"] == pytest.approx(max(summary["max_damper_force_N"]), rel=1e-9)

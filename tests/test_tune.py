@@ -34,7 +34,7 @@ def plant():
 def test_passive_off_costs_one_plus_w_through_an_independent_run(plant):
     """J(off) = 1 + W by construction; here the off run is repeated through compare.run_case, so this also
     checks that the reused model gives the same run as a freshly built one, to the last bit."""
-    reference = plant.measures(make_controller("off", limits=plant.limits), SHORT)
+    reference = plant.measures("off", SHORT)
     table, summary = run_case(Case("off", duration_s=SHORT, rtol=plant.rtol))
     assert summary["windows"]["resonance"]["t_start_s"] == plant.window["t_start_s"]
     assert summary["windows"]["resonance"]["t_end_s"] == plant.window["t_end_s"]
@@ -198,3 +198,20 @@ def test_a_gains_file_without_the_section_is_an_input_error(tmp_path, capsys):
     with pytest.raises(InputError, match="ki, setpoint"):
         tune("pi", gains, budget=1)
     assert main(["tune", "--controller", "pi", "--gains", str(tmp_path / "none.toml")]) == 2
+
+
+def test_every_simulation_of_the_tuner_goes_through_the_comparison_run_path(monkeypatch):
+    from mrdesign.control import compare
+
+    cases, real = [], compare.simulate_setup
+
+    def counted(setup, progress=None):
+        cases.append(setup.case)
+        return real(setup, progress)
+
+    monkeypatch.setattr(compare, "simulate_setup", counted)
+    r = tune("pi", duration=SHORT, budget=2, method="nelder-mead", references=("on",))
+    assert [c.controller for c in cases] == ["off", "on", "pi", "pi"] and r.evaluations == 2
+    assert all(c.duration_s == SHORT and c.rtol == 1e-7 for c in cases)
+    start = {g.key: read_toml(DEFAULT_GAINS)["pi"][g.key] for g in TUNABLE["pi"]}
+    assert {k: cases[2].gains["pi"][k] for k in start} == start  # the first trial is the file's start point

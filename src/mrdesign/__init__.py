@@ -1,21 +1,21 @@
 """mrdesign: magnetorheological damper design, from the piston drawing to the vibration it removes.
 
-The scripting API (:mod:`mrdesign.api`) is importable from here: ``import mrdesign as md`` then
+The scripting API (`mrdesign.api`) is importable from here: ``import mrdesign as md`` then
 ``md.solve_field(...)``, ``md.force_velocity_map(...)``, ``md.fit_bouc_wen(...)``, ``md.simulate_machine(...)``,
 ``md.compare(...)``. It is loaded on first use, so that ``import mrdesign`` (and the command line's start)
 stays light.
 
 The stages, in data-flow order (a stage imports only from earlier ones):
 
-- :mod:`mrdesign.materials`   B-H curves, MR-fluid yield stress and viscosity, conductivities
-- :mod:`mrdesign.magnetics`   the FEM stage: pistons (parametric and CAD), meshing, nonlinear and transient
+- `mrdesign.materials`   B-H curves, MR-fluid yield stress and viscosity, conductivities
+- `mrdesign.magnetics`   the FEM stage: pistons (parametric and CAD), meshing, nonlinear and transient
   axisymmetric magnetics, post-processing
-- :mod:`mrdesign.gapfield`    the FEM → damper interface: yield stress of the gap against coil current
-- :mod:`mrdesign.damper`      gap flow, hydraulics, electrics, force–velocity maps, virtual tests, Bouc–Wen model
-- :mod:`mrdesign.fit`         identification of the Bouc–Wen parameters from tests
-- :mod:`mrdesign.machine`     the compiled washing-machine multibody model
-- :mod:`mrdesign.control`     semi-active controllers, comparison and tuning
-- :mod:`mrdesign.pipeline`    declared runs of the chain, sweeps and optimisation on Dask
+- `mrdesign.gapfield`    the FEM → damper interface: yield stress of the gap against coil current
+- `mrdesign.damper`      gap flow, hydraulics, electrics, force–velocity maps, virtual tests, Bouc–Wen model
+- `mrdesign.fit`         identification of the Bouc–Wen parameters from tests
+- `mrdesign.machine`     the compiled washing-machine multibody model
+- `mrdesign.control`     semi-active controllers, comparison and tuning
+- `mrdesign.pipeline`    declared runs of the chain, sweeps and optimisation on Dask
 """
 
 __version__ = "0.2.0"
@@ -28,6 +28,7 @@ _API = (
     "FieldSweep",
     "FitOptions",
     "FitResult",
+    "FittedDamper",
     "ForceStep",
     "MachineConfig",
     "MachineRun",

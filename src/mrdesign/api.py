@@ -13,10 +13,10 @@ A session in a notebook or a script (the same calls the command line makes)::
     run = md.simulate_machine(damper=fit.parameters, controller="pi", duration_s=20)
     table = md.compare(damper=fit.parameters, controllers=("off", "on", "pi", "pid"))
 
-Every call validates its arguments (an :class:`~mrdesign.errors.InputError` names the argument and the
+Every call validates its arguments (an `InputError` names the argument and the
 allowed range), writes nothing, and returns a documented result object; tables come as pandas DataFrames
 (``to_frame()``), JSON-ready summaries as ``to_dict()``, and ``plot(ax=None)`` draws on a matplotlib Axes
-and returns it. Writing files is the command line's job (:mod:`mrdesign.cli`).
+and returns it. Writing files is the command line's job (`mrdesign.cli`).
 """
 
 from __future__ import annotations
@@ -27,12 +27,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import _API
-from .control.compare import Case, damper_of, machine_of, markdown, metrics, run_cases
+from . import __all__ as _exported
+from .control.compare import Case, check_case, compare_cases, machine_of, markdown, run_case
 from .control.library import NAMES as CONTROLLERS
-from .damper.boucwen import BoucWenParameters
+from .damper.boucwen import BoucWenParameters  # noqa: F401 (re-exported: mrdesign.BoucWenParameters)
 from .damper.design import DamperDesign
 from .damper.electrics import CurrentDriver
+from .damper.fitted import FittedDamper
 from .damper.hydraulics import MRDamper
 from .damper.maps import check_grid, dynamic_range
 from .damper.maps import force_velocity_map as _map_table
@@ -48,7 +49,7 @@ from .machine.simulate import DEFAULT_RTOL
 from .magnetics.piston import DEFAULT_ORDER, PistonFieldResult, PistonModel
 from .magnetics.tables import sweep_table
 
-__all__ = list(_API)  # the names are listed once, in mrdesign/__init__.py, which loads this module lazily
+__all__ = [n for n in _exported if n != "__version__"]  # listed once, in mrdesign/__init__.py (loads this lazily)
 
 DEFAULT_VELOCITIES_M_S = np.linspace(-0.25, 0.25, 41)
 """Rod velocities of a default force–velocity map [m/s]."""
@@ -93,7 +94,7 @@ def solve_field(
     Parameters
     ----------
     design : DamperDesign, path or str
-        See :func:`load_design`.
+        See `load_design`.
     current_A : float
         Coil current [A].
     order : int
@@ -145,11 +146,11 @@ def sweep_field(design, currents_A, order: int = DEFAULT_ORDER, mesh_scale: floa
     Parameters
     ----------
     design : DamperDesign, path or str
-        See :func:`load_design`.
+        See `load_design`.
     currents_A : array_like
         Coil currents [A], solved in the given order with warm starts.
     order, mesh_scale
-        As :func:`solve_field`.
+        As `solve_field`.
 
     Returns
     -------
@@ -170,12 +171,12 @@ def step_response(
 ):
     """The transient response of the coil and the gap field to a command step 0 → ``current_A``.
 
-    Eddy currents in the conducting steel and the coil circuit included (:mod:`mrdesign.magnetics.transient`).
+    Eddy currents in the conducting steel and the coil circuit included (`mrdesign.magnetics.transient`).
 
     Parameters
     ----------
     design : DamperDesign, path or str
-        See :func:`load_design`.
+        See `load_design`.
     current_A : float, optional
         Commanded current [A] (default: the driver's largest).
     drive : {"regulator", "voltage", "current"}
@@ -230,7 +231,7 @@ class DamperMap:
         F_on / F_off [-] per velocity, the accumulator force removed.
     ratings : dict
         Forces at the RD-1005-3 datasheet points [N], coil electrics and key figures
-        (:func:`mrdesign.damper.ratings.damper_ratings`).
+        (`mrdesign.damper.ratings.damper_ratings`).
     response : ForceStep or None
         The force after a full-current command step (eddy currents included), with the command filter η [1/s].
     """
@@ -243,7 +244,7 @@ class DamperMap:
     response: ForceStep | None = None
 
     def to_frame(self) -> pd.DataFrame:
-        """The force–velocity table (see :attr:`table`)."""
+        """The force–velocity table (see `table`)."""
         return self.table
 
     def to_dict(self) -> dict:
@@ -258,14 +259,20 @@ class DamperMap:
 
 
 def force_velocity_map(
-    design, currents_A=None, velocities_m_s=None, response_time: bool = False, extra_currents_A=(), cache_dir=None
+    design,
+    currents_A=None,
+    velocities_m_s=None,
+    response_time: bool = False,
+    extra_currents_A=(),
+    cache_dir=None,
+    progress=None,
 ) -> DamperMap:
     """The steady force–velocity map F(v, I) of a damper, FEM included.
 
     Parameters
     ----------
     design : DamperDesign, path or str
-        See :func:`load_design`.
+        See `load_design`.
     currents_A : array_like, optional
         Coil currents [A] within the driver's range (default: 11 from 0 to its largest).
     velocities_m_s : array_like, optional
@@ -273,9 +280,11 @@ def force_velocity_map(
     response_time : bool
         Also rate the response time: the transient step of the driver to full current (a few seconds).
     extra_currents_A : array_like
-        Further currents to solve the gap field at [A] (e.g. those of virtual tests to run on :attr:`damper`).
+        Further currents to solve the gap field at [A] (e.g. those of virtual tests to run on `damper`).
     cache_dir : path, optional
         Cache folder of the FEM gap field (None: solve every time).
+    progress : mrdesign.progress.Progress, callable, optional
+        Where the FEM solves and the transient report (`mrdesign.progress`).
 
     Returns
     -------
@@ -293,7 +302,7 @@ def force_velocity_map(
     )
     extra = check_grid(extra_currents_A, "extra_currents_A", "A", 0.0, i_max) if len(extra_currents_A) else np.empty(0)
     solved = np.unique(np.concatenate([currents, extra, rating_currents(design), [min(1.0, i_max)]]))
-    damper = MRDamper.from_design(design, solved, cache_dir=cache_dir)
+    damper = MRDamper.from_design(design, solved, cache_dir=cache_dir, progress=progress)
     table = _map_table(damper, currents, velocities)
     return DamperMap(
         design,
@@ -301,36 +310,43 @@ def force_velocity_map(
         table,
         dynamic_range(table),
         damper_ratings(design, damper),
-        force_step(design) if response_time else None,
+        force_step(design, progress=progress) if response_time else None,
     )
 
 
 def virtual_tests(
-    design, currents_A=None, amplitudes_m=DEFAULT_AMPLITUDES_M, frequencies_Hz=DEFAULT_FREQUENCIES_HZ, cache_dir=None
+    design,
+    currents_A=None,
+    amplitudes_m=DEFAULT_AMPLITUDES_M,
+    frequencies_Hz=DEFAULT_FREQUENCIES_HZ,
+    cache_dir=None,
+    progress=None,
 ) -> pd.DataFrame:
     """Sinusoidal virtual tests of a damper: the table a damper test rig would record.
 
     Parameters
     ----------
     design : DamperDesign, MRDamper, path or str
-        A design (see :func:`load_design`), or a damper whose gap field covers the currents.
+        A design (see `load_design`), or a damper whose gap field covers the currents.
     currents_A : array_like, optional
         Coil currents [A] (default: five from 0 to the driver's largest).
     amplitudes_m, frequencies_Hz : array_like
         Displacement amplitudes [m] and frequencies [Hz]; every combination is run.
     cache_dir : path, optional
         FEM cache folder.
+    progress : mrdesign.progress.Progress, callable, optional
+        Where the tests are counted (`mrdesign.progress`).
 
     Returns
     -------
     DataFrame
-        ``test, t_s, x_m, xdot_m_s, F_N, I_A, V_V, amplitude_m, frequency_Hz``; the input of :func:`fit_bouc_wen`.
+        ``test, t_s, x_m, xdot_m_s, F_N, I_A, V_V, amplitude_m, frequency_Hz``; the input of `fit_bouc_wen`.
     """
     if not isinstance(design, MRDamper):
         design = load_design(design)
     base = design.design if isinstance(design, MRDamper) else design
     currents = default_currents(base) if currents_A is None else currents_A
-    return virtual_test_table(design, currents, amplitudes_m, frequencies_Hz, cache_dir=cache_dir)
+    return virtual_test_table(design, currents, amplitudes_m, frequencies_Hz, cache_dir=cache_dir, progress=progress)
 
 
 # --- fit -----------------------------------------------------------------------------------------------------
@@ -350,7 +366,7 @@ def read_tests(path, units=None) -> pd.DataFrame:
     Returns
     -------
     DataFrame
-        The tests in SI units, ready for :func:`fit_bouc_wen`.
+        The tests in SI units, ready for `fit_bouc_wen`.
     """
     return read_test_table(path, units=units)
 
@@ -367,7 +383,7 @@ def fit_bouc_wen(
     Parameters
     ----------
     tests : DataFrame
-        From :func:`virtual_tests` or :func:`read_tests`.
+        From `virtual_tests` or `read_tests`.
     driver : CurrentDriver, optional
         Command voltage ↔ coil current and the command range [V] (default: 2 A at 0…2.25 V).
     options : FitOptions, optional
@@ -406,33 +422,35 @@ def fit_bouc_wen(
     )
 
 
-def fit_design(design, cache_dir=None) -> BoucWenParameters:
+def fit_design(design, cache_dir=None) -> FittedDamper:
     """The design chain in one call: FEM → maps → 20 virtual tests → Bouc–Wen fit, with the command filter η
-    from the damper's transient step response (what ``mrdesign machine --geometry`` runs).
+    from the damper's transient step response (what ``mrdesign machine --geometry`` and ``mrdesign fit --geometry``
+    run, and the pipeline's fit stage).
 
     Parameters
     ----------
-    design : path or str
-        A design TOML file or a shipped design's name (the cache is keyed on the file's content).
+    design : DamperDesign, path or str
+        A design (see `load_design`); the cache is keyed on its content.
     cache_dir : path, optional
         Cache folder of FEM tables and fitted dampers: a second call with the same design reads the fit back
         (default: a temporary folder, nothing kept).
 
     Returns
     -------
-    BoucWenParameters
-        The fitted damper, command range [V] of the design's driver, ready for :func:`simulate_machine`.
+    FittedDamper
+        The fitted damper: Bouc–Wen parameters (``.parameters``, command range [V] of the design's driver), the
+        driver with its linearising calibration (``.driver``), the coil's resistance [Ω] and the fit's metadata
+        (``.provenance``), ready for `simulate_machine` and `compare`, which take the coil energy from it.
     """
     import tempfile
 
     from .fit.chain import fitted_damper
 
-    if isinstance(design, DamperDesign):
-        raise InputError("give the design's file or shipped name (the fit is cached on its content)", field="design")
+    design = load_design(design)
     if cache_dir is not None:
-        return BoucWenParameters.from_toml(fitted_damper(design, cache_dir))
+        return fitted_damper(design, cache_dir)
     with tempfile.TemporaryDirectory(prefix="mrdesign-fit-") as folder:
-        return BoucWenParameters.from_toml(fitted_damper(design, folder))
+        return fitted_damper(design, folder)
 
 
 # --- machine and control -------------------------------------------------------------------------------------
@@ -475,11 +493,11 @@ class MachineRun:
     summary: dict
 
     def to_frame(self) -> pd.DataFrame:
-        """The time history (see :attr:`table`)."""
+        """The time history (see `table`)."""
         return self.table
 
     def to_dict(self) -> dict:
-        """The summary (see :attr:`summary`)."""
+        """The summary (see `summary`)."""
         return self.summary
 
     def plot(self, column: str = "tub_rel_vertical_m", ax=None):
@@ -499,7 +517,7 @@ def _cases(controllers, machine, damper, gains, bearing, duration_s, control_rat
     unknown = [n for n in names if n not in CONTROLLERS]
     if not names or unknown or len(set(names)) != len(names):
         raise InputError(f"must be distinct names of {', '.join(CONTROLLERS)}, got {names!r}", field="controllers")
-    machine, damper = machine_of(machine), damper_of(damper)
+    machine, damper = machine_of(machine), FittedDamper.of(damper)
     return [
         Case(
             n,
@@ -530,11 +548,12 @@ def simulate_machine(
     Parameters
     ----------
     machine : MachineConfig, path or None
-        See :func:`load_machine`.
-    damper : BoucWenParameters, path or None
-        The dampers' Bouc–Wen parameters (e.g. ``fit.parameters``), or their file; None: the machine file's.
+        See `load_machine`.
+    damper : FittedDamper, BoucWenParameters, path or None
+        The dampers: a fitted damper (`fit_design`), bare Bouc–Wen parameters (e.g. ``fit.parameters``, with
+        the RD-1005-3's driver and coil), or their file; None: the machine file's.
     controller : str
-        ``off`` (0 V), ``on`` (v_max), ``pi``, ``pid``, ``skyhook``, ... (:data:`mrdesign.control.library.NAMES`).
+        ``off`` (0 V), ``on`` (v_max), ``pi``, ``pid``, ``skyhook``, ... (`mrdesign.control.library.NAMES`).
     gains : mapping or path, optional
         Controller gains ``{controller: {gain: value}}`` or a gains file (default: the shipped gains).
     bearing : {"revolute", "composite"}
@@ -551,7 +570,8 @@ def simulate_machine(
     MachineRun
     """
     (case,) = _cases(controller, machine, damper, gains, bearing, duration_s, control_rate_Hz, rtol)
-    table, summary = run_cases([case], jobs=1)[case.controller]
+    check_case(case)
+    table, summary = run_case(case)
     return MachineRun(case.controller, table, summary)
 
 
@@ -574,7 +594,7 @@ class Comparison:
     reference: str = field(default="off")
 
     def to_frame(self) -> pd.DataFrame:
-        """The metrics table (see :attr:`metrics`)."""
+        """The metrics table (see `metrics`)."""
         return self.metrics
 
     def markdown(self) -> str:
@@ -608,13 +628,13 @@ def compare(
     Parameters
     ----------
     machine, damper, gains, bearing, duration_s, control_rate_Hz, rtol
-        As :func:`simulate_machine`.
+        As `simulate_machine`.
     controllers : sequence of str
         Distinct controller names; the first is the reference of the changes.
     driver : CurrentDriver, optional
-        The dampers' driver, for the coil energy (default: 2 A at 2.25 V, LORD RD-1005-3).
+        The dampers' driver, for the coil energy (default: the fitted damper's, else 2 A at 2.25 V, LORD RD-1005-3).
     coil_resistance_ohm : float, optional
-        The coil's resistance [Ω] for the coil energy (default: the RD-1005-3's 5 Ω).
+        The coil's resistance [Ω] for the coil energy (default: the fitted damper's, else the RD-1005-3's 5 Ω).
     jobs : int
         Runs in parallel processes.
 
@@ -622,15 +642,11 @@ def compare(
     -------
     Comparison
     """
-    from .control.compare import RD1005_COIL_OHM
-
     cases = _cases(controllers, machine, damper, gains, bearing, duration_s, control_rate_Hz, rtol)
     if not (isinstance(jobs, int) and jobs >= 1):
         raise InputError(f"must be a whole number >= 1, got {jobs!r}", field="jobs")
-    runs = run_cases(cases, jobs=jobs)
-    table = metrics(
-        runs, driver or CurrentDriver(), coil_resistance_ohm or RD1005_COIL_OHM, reference=cases[0].controller
-    )
+    compared = compare_cases(cases, jobs=jobs, driver=driver, coil_resistance_ohm=coil_resistance_ohm)
+    runs, table = compared.runs, compared.metrics
     return Comparison({n: MachineRun(n, t, s) for n, (t, s) in runs.items()}, table, cases[0].controller)
 
 

@@ -4,9 +4,26 @@ Every error about user input names the file (when there is one), the field and t
 that the command line can print it as is and exit with a non-zero code.
 """
 
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
 
 class MrDesignError(Exception):
     """Base class of all errors mrdesign raises on purpose."""
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # raised in a worker process (a comparison's case, a sweep point), it reaches the parent whole: pickle
+        # would rebuild it by calling the constructor with the formatted message alone, which fails or loses fields
+        return (_restore, (type(self), self.args, dict(self.__dict__)))
+
+
+def _restore(cls: type[MrDesignError], args: tuple[Any, ...], state: dict[str, Any]) -> MrDesignError:
+    error = cls.__new__(cls, *args)
+    error.args = args
+    error.__dict__.update(state)
+    return error
 
 
 class InputError(MrDesignError, ValueError):
@@ -24,15 +41,15 @@ class InputError(MrDesignError, ValueError):
     Attributes
     ----------
     problems : list of (str or None, str)
-        Every (field, message) of the file when several were found at once (:mod:`mrdesign.schema`);
+        Every (field, message) of the file when several were found at once (`mrdesign.schema`);
         ``[(field, message)]`` otherwise.
     """
 
-    def __init__(self, message, source=None, field=None):
+    def __init__(self, message: str, source: str | None = None, field: str | None = None):
         self.message = message
         self.source = source
         self.field = field
-        self.problems = [(field, message)]
+        self.problems: list[tuple[str | None, str]] = [(field, message)]
         where = ": ".join(str(p) for p in (source, field) if p)
         super().__init__(f"{where}: {message}" if where else message)
 
@@ -48,7 +65,7 @@ class ConvergenceError(MrDesignError, RuntimeError):
         The relative residual norm after each iteration, so the failure can be diagnosed.
     """
 
-    def __init__(self, message, history):
+    def __init__(self, message: str, history: Iterable[float]):
         self.history = list(history)
         trail = ", ".join(f"{r:.3e}" for r in self.history)
         super().__init__(f"{message}; relative residual history: [{trail}]")

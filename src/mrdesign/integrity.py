@@ -1,15 +1,15 @@
 """Checksums of the files mrdesign writes and reuses, and the lock of an output folder.
 
-One implementation for every place that keys or checks files: the FEM cache (:mod:`mrdesign.gapfield`), the
+One implementation for every place that keys or checks files: the FEM cache (`mrdesign.gapfield`), the
 stage keys and stage folders of a pipeline run, sweep points and the manifests of output sets
-(:mod:`mrdesign.io`). A checksum is the SHA-256 of a file's bytes, as ``sha256sum`` prints it.
+(`mrdesign.io`). A checksum is the SHA-256 of a file's bytes, as ``sha256sum`` prints it.
 
 The lock serialises the commands that write into one output folder: an OS file lock (``fcntl.flock``) on a
 hidden file in the folder, released by the OS when the process ends however it ends, so a killed run never
 leaves a folder locked. A second command finding the folder locked is refused with a message naming the
 holder, instead of waiting for it (a wait could last hours, behind a long run).
 
-Standard library only: the no-change check of ``mrdesign run`` (:mod:`mrdesign.pipeline.memo`) uses it
+Standard library only: the no-change check of ``mrdesign run`` (`mrdesign.pipeline.memo`) uses it
 without importing the numerical libraries.
 """
 
@@ -19,22 +19,27 @@ import contextlib
 import hashlib
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any, TypeAlias
 
 from .errors import InputError
 
+StrPath: TypeAlias = "str | os.PathLike[str]"
+"""A file or folder path: a string or a `pathlib.Path` (any ``os.PathLike`` of text)."""
+
 MANIFEST = ".mrdesign-outputs.json"
-"""The manifest of a published output set in its folder (:func:`mrdesign.io.output_set`): the files of the set
+"""The manifest of a published output set in its folder (`mrdesign.io.output_set`): the files of the set
 with their checksums, written last. A command replaces or deletes only the files a manifest records, and only
 while their bytes are still the recorded ones."""
 
 LOCK = ".mrdesign.lock"
 """The lock file of an output folder (removed when the command ends)."""
 
-_HELD = {}  # real path of a locked folder -> how many nested holders in this process
+_HELD: dict[str, int] = {}  # real path of a locked folder -> how many nested holders in this process
 
 
-def file_sha256(path) -> str:
+def file_sha256(path: StrPath) -> str:
     """SHA-256 (hex) of a file's bytes; an ``OSError`` if it cannot be read."""
     digest = hashlib.sha256()
     with open(path, "rb") as stream:
@@ -43,13 +48,19 @@ def file_sha256(path) -> str:
     return digest.hexdigest()
 
 
-def json_sha256(data) -> str:
-    """SHA-256 (hex) of a JSON-able value in canonical form (sorted keys): a checksum a JSON file can carry
-    of its own content."""
-    return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()
+def json_sha256(data: Any) -> str:
+    """SHA-256 (hex) of a JSON-able value in canonical form (sorted keys; NumPy values as the numbers and lists
+    JSON reads back, any other object by its ``str``): a checksum a JSON file can carry of its own content, and
+    the keys of `mrdesign.cache`."""
+    return hashlib.sha256(json.dumps(data, sort_keys=True, default=_canonical).encode()).hexdigest()
 
 
-def tree_files(folder) -> list:
+def _canonical(value: Any) -> Any:
+    # NumPy arrays and scalars by duck typing: this module imports no NumPy
+    return value.tolist() if hasattr(value, "tolist") else str(value)
+
+
+def tree_files(folder: StrPath) -> list[str]:
     """Every regular file under ``folder`` as a POSIX path relative to it, sorted; symbolic links left out."""
     folder = Path(folder)
     found = []
@@ -60,12 +71,12 @@ def tree_files(folder) -> list:
     return sorted(found)
 
 
-def tree_checksums(folder) -> dict:
-    """{relative path: SHA-256} of every file under ``folder`` (:func:`tree_files`)."""
+def tree_checksums(folder: StrPath) -> dict[str, str]:
+    """{relative path: SHA-256} of every file under ``folder`` (`tree_files`)."""
     return {rel: file_sha256(Path(folder) / rel) for rel in tree_files(folder)}
 
 
-def tree_problem(folder, checksums) -> str | None:
+def tree_problem(folder: StrPath, checksums: object) -> str | None:
     """What is wrong with ``folder`` against its recorded ``checksums`` ({relative path: SHA-256}), in a few
     words naming the file, or None when every recorded file is there with its recorded bytes."""
     if not isinstance(checksums, dict) or not checksums:
@@ -87,7 +98,7 @@ def tree_problem(folder, checksums) -> str | None:
     return None
 
 
-def read_manifest(folder, manifest=MANIFEST) -> dict | None:
+def read_manifest(folder: StrPath, manifest: str = MANIFEST) -> dict[str, Any] | None:
     """The manifest of the set in ``folder`` as ``{"files": [top-level names], "sha256": {relative path:
     checksum}}``, or None if there is none or it cannot be read. A manifest without checksums (written before
     they were recorded) gives ``"sha256": None``."""
@@ -102,7 +113,7 @@ def read_manifest(folder, manifest=MANIFEST) -> dict | None:
         return None
 
 
-def set_problem(folder, manifest=MANIFEST) -> str | None:
+def set_problem(folder: StrPath, manifest: str = MANIFEST) -> str | None:
     """What is wrong with the published set in ``folder`` (a file missing, changed or unreadable; the manifest
     missing or without checksums), or None when it is whole as written."""
     record = read_manifest(folder, manifest)
@@ -114,11 +125,11 @@ def set_problem(folder, manifest=MANIFEST) -> str | None:
 
 
 @contextlib.contextmanager
-def output_lock(folder):
+def output_lock(folder: StrPath) -> Iterator[None]:
     """Hold the lock of the output folder ``folder`` (created if missing) for the block.
 
     Nested calls in one process for the same folder share the lock. Another process holding it is an
-    :class:`InputError` naming the folder and that process, raised before the block runs.
+    `InputError` naming the folder and that process, raised before the block runs.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -173,6 +184,7 @@ def _acquire(path: Path, folder: Path) -> int:
 __all__ = [
     "LOCK",
     "MANIFEST",
+    "StrPath",
     "file_sha256",
     "json_sha256",
     "output_lock",

@@ -2,10 +2,10 @@
 
 Outputs are written to a temporary file in the target folder and renamed into place, so an interrupted
 or failed run never leaves a half-written or corrupted file where a good one was. A command's outputs as a
-whole are published by :func:`output_set`: written into a hidden staging folder beside the output folder and
+whole are published by `output_set`: written into a hidden staging folder beside the output folder and
 moved in together at the end, so a failed or interrupted run leaves the previous set intact and complete. The
 set's manifest records the checksum of every file, and a command replaces or removes only files a manifest
-records (:func:`foreign_files`): a user's file is never lost to an output. A full disk is an :class:`InputError`.
+records (`foreign_files`): a user's file is never lost to an output. A full disk is an `InputError`.
 """
 
 from __future__ import annotations
@@ -19,9 +19,12 @@ import signal
 import sys
 import tempfile
 import threading
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -29,18 +32,30 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from .errors import InputError
-from .integrity import LOCK, MANIFEST, file_sha256, output_lock, read_manifest, tree_checksums, tree_files
+from .integrity import (
+    LOCK,
+    MANIFEST,
+    StrPath,
+    file_sha256,
+    output_lock,
+    read_manifest,
+    tree_checksums,
+    tree_files,
+)
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 MAX_INPUT_BYTES = 64 * 2**20
 """Largest text input file read [bytes] (a design, material or table file is far smaller)."""
 
 
-def read_text(path, missing="file not found") -> str:
+def read_text(path: StrPath, missing: str = "file not found") -> str:
     """The text of a user's file, UTF-8 (a byte-order mark allowed).
 
     A missing path, a folder, a special file, an oversized file or one that is not UTF-8 text is an
-    :class:`InputError` naming the file; its content is never quoted in the message.
+    `InputError` naming the file; its content is never quoted in the message.
     """
     path = Path(path)
     try:
@@ -68,9 +83,9 @@ def read_text(path, missing="file not found") -> str:
     return text
 
 
-def check_output_folder(path, option="--out") -> Path:
+def check_output_folder(path: StrPath, option: str = "--out") -> Path:
     """Check before any work that ``path`` can be an output folder: not an existing file, writable (created if
-    missing) and with at least :data:`MIN_FREE_BYTES` free on its device. Raises :class:`InputError` naming the
+    missing) and with at least `MIN_FREE_BYTES` free on its device. Raises `InputError` naming the
     option."""
     path = Path(path)
     if path.exists() and not path.is_dir():
@@ -92,32 +107,39 @@ def check_output_folder(path, option="--out") -> Path:
     return path
 
 
-def read_toml(path) -> dict:
-    """Read a TOML file, turning a missing file, a non-text file or a syntax error into an :class:`InputError`."""
+def read_toml(path: StrPath) -> dict[str, Any]:
+    """Read a TOML file, turning a missing file, a non-text file or a syntax error into an `InputError`."""
     path = Path(path)
-    text = read_text(path)
+    return parse_toml(read_text(path), str(path))
+
+
+def parse_toml(text: str, source: str = "text") -> dict[str, Any]:
+    """Parse TOML text, turning a syntax error into an `InputError` naming ``source``."""
     try:
-        return tomllib.loads(text)
+        data: dict[str, Any] = tomllib.loads(text)
+        return data
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML ({exc})", source=str(path)) from None
+        raise InputError(f"not valid TOML ({exc})", source=source) from None
 
 
-def toml_text(data: dict) -> str:
-    """TOML for a dict of TOML-able values (tomli-w); NumPy scalars and arrays become Python numbers and lists.
+def toml_text(data: dict[str, Any]) -> str:
+    """TOML for a dict of TOML-able values (tomlkit, the package's one TOML writer, which also edits a user's file
+    keeping its comments: `mrdesign.control.tune.replace_section`); NumPy scalars and arrays become Python
+    numbers and lists.
 
     Non-finite floats are written as TOML's ``inf``, ``-inf`` and ``nan``.
     """
-    import tomli_w
+    import tomlkit
 
-    return tomli_w.dumps(_plain(data))
+    return tomlkit.dumps(_plain(data))
 
 
-def write_toml(path, data: dict) -> Path:
-    """Write ``data`` as TOML (:func:`toml_text`) to ``path`` atomically and return the path."""
+def write_toml(path: StrPath, data: dict[str, Any]) -> Path:
+    """Write ``data`` as TOML (`toml_text`) to ``path`` atomically and return the path."""
     return write_text(path, toml_text(data))
 
 
-def _plain(value):
+def _plain(value: Any) -> Any:
     if isinstance(value, dict):
         return {str(k): _plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple, np.ndarray)):
@@ -128,7 +150,7 @@ def _plain(value):
 
 
 @contextlib.contextmanager
-def atomic_path(path):
+def atomic_path(path: StrPath) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` only if the block succeeds.
 
     The temporary name keeps the suffix of ``path`` so that writers that choose the format by suffix
@@ -160,19 +182,25 @@ def _umask() -> int:
     return mask
 
 
-def write_text(path, text: str) -> Path:
+def write_text(path: StrPath, text: str) -> Path:
     """Write ``text`` to ``path`` atomically and return the path."""
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)
 
 
-def write_csv(path, table) -> Path:
+def write_csv(path: StrPath, table: pd.DataFrame) -> Path:
     """Write a pandas DataFrame to ``path`` as CSV (no index) atomically and return the path."""
     return write_text(path, table.to_csv(index=False))
 
 
-def write_vtu(path, points, triangles, point_data=None, cell_data=None) -> Path:
+def write_vtu(
+    path: StrPath,
+    points: npt.ArrayLike,
+    triangles: npt.ArrayLike,
+    point_data: Mapping[str, npt.ArrayLike] | None = None,
+    cell_data: Mapping[str, npt.ArrayLike] | None = None,
+) -> Path:
     """Write a triangle mesh with fields to a VTU file (ParaView) through meshio, atomically.
 
     Parameters
@@ -199,18 +227,18 @@ def write_vtu(path, points, triangles, point_data=None, cell_data=None) -> Path:
     return Path(path)
 
 
-def write_json(path, data) -> Path:
+def write_json(path: StrPath, data: Any) -> Path:
     """Write ``data`` as indented JSON to ``path`` atomically and return the path."""
     return write_text(path, json.dumps(data, indent=2, default=_json_default) + "\n")
 
 
-def json_ready(data):
-    """``data`` in JSON's own types, as :func:`write_json` writes it and ``json.load`` reads it back (NumPy scalars
+def json_ready(data: Any) -> Any:
+    """``data`` in JSON's own types, as `write_json` writes it and ``json.load`` reads it back (NumPy scalars
     and arrays as numbers and lists): what a checksum of a JSON file's content is taken over."""
     return json.loads(json.dumps(data, default=_json_default))
 
 
-def _json_default(value):
+def _json_default(value: object) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):
@@ -226,8 +254,8 @@ DISK_ERRORS = {errno.ENOSPC: "no space left on the device", errno.EDQUOT: "disk 
 
 
 class OutputSet:
-    """A set of outputs being written into :attr:`staging` and published into :attr:`folder` by
-    :func:`output_set`.
+    """A set of outputs being written into `staging` and published into `folder` by
+    `output_set`.
 
     Attributes
     ----------
@@ -240,7 +268,7 @@ class OutputSet:
     def __init__(self, folder: Path, staging: Path):
         self.folder, self.staging = folder, staging
 
-    def final(self, paths):
+    def final(self, paths: Iterable[StrPath]) -> list[Path]:
         """The published path of each staged path (others unchanged), for messages and summaries."""
         out = []
         for p in paths:
@@ -253,18 +281,18 @@ class OutputSet:
 
 
 @contextlib.contextmanager
-def output_set(folder, name=None, replace=False):
-    """Write a command's outputs as one set: yield an :class:`OutputSet` whose ``staging`` folder (hidden, beside
+def output_set(folder: StrPath, name: str | None = None, replace: bool = False) -> Iterator[OutputSet]:
+    """Write a command's outputs as one set: yield an `OutputSet` whose ``staging`` folder (hidden, beside
     ``folder``) receives every output; when the block succeeds, move them all into ``folder`` at once (signals
     held back meanwhile), remove the files of the previous set that the new one no longer has, and write the
-    manifest :data:`MANIFEST` last. When the block fails or is interrupted (Ctrl-C, SIGTERM), the staging folder
+    manifest `MANIFEST` last. When the block fails or is interrupted (Ctrl-C, SIGTERM), the staging folder
     is removed and ``folder`` keeps its previous set untouched. Staging folders left by a killed run (its process
     gone) are removed on the next call.
 
     Files that no set recorded are never replaced or removed: an output whose name is taken by such a file is an
-    :class:`InputError` (nothing published), and so is a ``replace`` folder holding one. The folder is locked
-    (:func:`mrdesign.integrity.output_lock`) while the set is written; the staging folder is on the device of the
-    real folder (a symbolic link followed), so the moves are renames. A full disk is an :class:`InputError`.
+    `InputError` (nothing published), and so is a ``replace`` folder holding one. The folder is locked
+    (`mrdesign.integrity.output_lock`) while the set is written; the staging folder is on the device of the
+    real folder (a symbolic link followed), so the moves are renames. A full disk is an `InputError`.
 
     Parameters
     ----------
@@ -272,7 +300,7 @@ def output_set(folder, name=None, replace=False):
         The output folder.
     name : str, optional
         The set's name when several sets share a folder (``mrdesign fit --out my.toml`` writes the set ``my``
-        beside other files): its manifest is ``.<name>.outputs.json`` instead of :data:`MANIFEST`.
+        beside other files): its manifest is ``.<name>.outputs.json`` instead of `MANIFEST`.
     replace : bool
         The folder belongs to the set alone (a pipeline stage's folder): it is replaced as a whole by renames.
     """
@@ -299,8 +327,8 @@ def output_set(folder, name=None, replace=False):
 
 
 @contextlib.contextmanager
-def _disk_errors(folder):
-    """A full disk while a set is written or moved, or a move across file systems, as an :class:`InputError`
+def _disk_errors(folder: StrPath) -> Iterator[None]:
+    """A full disk while a set is written or moved, or a move across file systems, as an `InputError`
     naming the folder."""
     try:
         yield
@@ -320,7 +348,7 @@ def _disk_errors(folder):
         ) from None
 
 
-def _recorded(rel: str, record: dict | None) -> bool:
+def _recorded(rel: str, record: dict[str, Any] | None) -> bool:
     """Whether the file ``rel`` (relative to its folder) belongs to the recorded set."""
     if record is None:
         return False
@@ -329,7 +357,7 @@ def _recorded(rel: str, record: dict | None) -> bool:
     return rel.split("/")[0] in record["files"]  # an older manifest: its top-level names cover what is below
 
 
-def foreign_files(folder, manifest=MANIFEST, under=None) -> list:
+def foreign_files(folder: StrPath, manifest: str = MANIFEST, under: str | None = None) -> list[str]:
     """Files under ``folder`` (or only under its entry ``under``) that its set's manifest does not record: a
     user's files, which no command may replace or remove. A folder without a readable manifest holds only
     foreign files; the manifest itself and mrdesign's hidden working files are not counted."""
@@ -351,7 +379,7 @@ def foreign_files(folder, manifest=MANIFEST, under=None) -> list:
     ]
 
 
-def recorded_in(folder, path, manifest=MANIFEST) -> bool:
+def recorded_in(folder: StrPath, path: StrPath, manifest: str = MANIFEST) -> bool:
     """Whether the file ``path`` lies in ``folder`` and the set with the manifest ``manifest`` there records it: an
     output that the next set written there replaces or removes."""
     folder, path = Path(os.path.realpath(folder)), Path(os.path.realpath(path))
@@ -366,8 +394,8 @@ def _own(rel: str, manifest: str) -> bool:
     return rel in (manifest, LOCK) or top.startswith(".") and (".staging-" in top or ".old-" in top)
 
 
-def refuse_foreign(folder, manifest=MANIFEST, under=None, option="--out") -> None:
-    """An :class:`InputError` naming ``folder`` and its first foreign files (:func:`foreign_files`), if any."""
+def refuse_foreign(folder: StrPath, manifest: str = MANIFEST, under: str | None = None, option: str = "--out") -> None:
+    """An `InputError` naming ``folder`` and its first foreign files (`foreign_files`), if any."""
     found = foreign_files(folder, manifest, under)
     if found:
         where = Path(folder) / under if under else Path(folder)
@@ -380,7 +408,7 @@ def refuse_foreign(folder, manifest=MANIFEST, under=None, option="--out") -> Non
         )
 
 
-def _record(folder: Path) -> dict:
+def _record(folder: Path) -> dict[str, Any]:
     """The manifest of the set staged in ``folder``: its top-level names and the checksum of every file."""
     return {"files": sorted(p.name for p in folder.iterdir()), "sha256": tree_checksums(folder), "complete": True}
 
@@ -423,7 +451,7 @@ def _publish(staging: Path, folder: Path, manifest: str) -> None:
     write_json(folder / manifest, record)  # renames keep the bytes: the staged checksums are the published ones
 
 
-def _remove_stale(folder: Path, previous: dict, kept: set) -> None:
+def _remove_stale(folder: Path, previous: dict[str, Any], kept: set[str]) -> None:
     """Remove the files of the previous set that the new one does not have, each only if its bytes are still the
     recorded ones (a manifest cannot make a command delete a file it did not write, nor one edited since)."""
     sums = previous["sha256"] or {}
@@ -447,7 +475,7 @@ def _remove_stale(folder: Path, previous: dict, kept: set) -> None:
 
 
 @contextlib.contextmanager
-def _signals_held():
+def _signals_held() -> Iterator[None]:
     """Hold SIGINT and SIGTERM back while a set is moved into place (main thread only); they arrive after."""
     if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
         yield

@@ -1,11 +1,11 @@
 """One validation layer for the TOML files a user gives: declarative field specifications, every problem of a
 file collected and reported at once.
 
-A loader describes each table as ``{key: Field}`` and calls :func:`check_table`, which checks the types, the
+A loader describes each table as ``{key: Field}`` and calls `check_table`, which checks the types, the
 ranges (with physical upper bounds, so a unit typo is caught), finiteness, unknown and missing keys, and adds
-each problem to a :class:`Problems` collector instead of stopping at the first. ``Problems.raise_if_any``
-then raises one :class:`~mrdesign.errors.InputError` that lists every problem, each naming the key, the value
-found and what is allowed. The module is shared by all stages: it imports only :mod:`mrdesign.errors` (and
+each problem to a `Problems` collector instead of stopping at the first. ``Problems.raise_if_any``
+then raises one `InputError` that lists every problem, each naming the key, the value
+found and what is allowed. The module is shared by all stages: it imports only `mrdesign.errors` (and
 NumPy), so importing it costs nothing at start-up.
 
 Examples
@@ -24,8 +24,11 @@ import math
 import numbers
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from typing import Any
+from collections.abc import Callable, Mapping
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .errors import InputError
 
@@ -44,23 +47,32 @@ class Problems:
         The file (or ``"command line"``) the values came from; every message names it.
     """
 
-    def __init__(self, source):
+    def __init__(self, source: object):
         self.source = str(source) if source is not None else None
         self.items: list[tuple[str | None, str]] = []
 
-    def add(self, field, message) -> None:
+    def add(self, field: str | None, message: str) -> None:
         """Record that ``field`` (``"section.key"``, ``"row 7"``, or None for the whole file) is wrong."""
         self.items.append((field, message))
 
     def extend(self, error: InputError) -> None:
-        """Record the problems of an :class:`InputError` raised by a lower-level check."""
+        """Record the problems of an `InputError` raised by a lower-level check."""
         self.items.extend(error.problems)
+
+    def read(self, read: Callable[[Any], Any], file: Any, field: str | None) -> Any:
+        """``read(file)`` for a file this one names, or None with its error recorded under ``field`` (the message
+        names the file read and its own field)."""
+        try:
+            return read(file)
+        except InputError as exc:
+            self.add(field, str(exc))
+            return None
 
     def __bool__(self) -> bool:
         return bool(self.items)
 
     def raise_if_any(self) -> None:
-        """Raise one :class:`InputError` with every problem recorded (nothing when there is none)."""
+        """Raise one `InputError` with every problem recorded (nothing when there is none)."""
         if not self.items:
             return
         if len(self.items) == 1:
@@ -74,12 +86,12 @@ class Problems:
 
 
 class Field(ABC):
-    """Base of the field specifications; each has a ``default``, :data:`REQUIRED` when the key must be given."""
+    """Base of the field specifications; each has a ``default``, `REQUIRED` when the key must be given."""
 
     default = REQUIRED
 
     @abstractmethod
-    def check(self, value, name, problems: Problems):
+    def check(self, value: Any, name: str, problems: Problems) -> Any:
         """The checked value of key ``name``; a bad value adds its problem to ``problems`` (the result then unused)."""
 
 
@@ -108,8 +120,11 @@ class Number(Field):
         Whole numbers only (returned as int for a scalar).
     shape : str
         ``scalar``, ``vec3``, ``points`` (rows of 3), ``list`` (non-empty 1-D), ``scalar-or-list``.
-    max_length : int
-        Largest number of entries of a list.
+    min_length, max_length : int
+        Smallest and largest number of entries of a list.
+    text : str, optional
+        What is allowed, said as the users of this key know it (``"a length in [1e-05, 2] m"``), in place of
+        the generated ``"a number in [low, high] unit"``; the checks are still the fields'.
     """
 
     unit: str = "-"
@@ -119,7 +134,9 @@ class Number(Field):
     high_open: bool = False
     integer: bool = False
     shape: str = "scalar"
+    min_length: int = 1
     max_length: int = 10000
+    text: str | None = None
     default: object = REQUIRED
 
     def describe(self) -> str:
@@ -134,13 +151,13 @@ class Number(Field):
             return f"{'<' if self.high_open else '<='} {high}{unit}"
         return f"finite{unit}"
 
-    def check(self, value, name, problems):
+    def check(self, value: Any, name: str, problems: Problems) -> Any:
         kind = (
             ("a whole number" if self.integer else _SHAPES[self.shape])
             if self.shape == "scalar"
             else _SHAPES[self.shape]
         )
-        wanted = f"must be {kind} {self.describe()}"
+        wanted = f"must be {self.text}" if self.text else f"must be {kind} {self.describe()}"
         scalar_only = self.shape == "scalar"
         if (
             isinstance(value, (bool, str, dict))
@@ -155,7 +172,9 @@ class Number(Field):
         except (TypeError, ValueError, OverflowError):
             problems.add(name, f"{wanted}, got {_show(value)}")
             return None
-        if isinstance(value, list) and any(isinstance(v, (bool, str)) for v in np.array(value, dtype=object).flat):
+        if isinstance(value, (list, tuple)) and any(
+            isinstance(v, (bool, str)) for v in np.array(value, dtype=object).flat
+        ):
             problems.add(name, f"{wanted}, got {_show(value)}")
             return None
         ok = {
@@ -165,12 +184,18 @@ class Number(Field):
             "list": arr.ndim == 1,
             "scalar-or-list": arr.ndim <= 1,
         }[self.shape]
-        if not ok or (arr.ndim > 0 and not 0 < arr.shape[0] <= self.max_length):
-            more = f" (at most {self.max_length} entries)" if arr.ndim > 0 and arr.shape[0] > self.max_length else ""
+        if not ok or (arr.ndim > 0 and not max(self.min_length, 1) <= arr.shape[0] <= self.max_length):
+            count = f"{self.min_length} to {self.max_length}" if self.min_length > 1 else f"at most {self.max_length}"
+            more = (
+                f" ({count} entries)"
+                if arr.ndim > 0 and not self.text and not self.min_length <= arr.shape[0] <= self.max_length
+                else ""
+            )
             problems.add(name, f"{wanted}{more}, got {_show(value)}")
             return None
         if not np.all(np.isfinite(arr)):
-            problems.add(name, f"must be finite [{self.unit}] and {self.describe()}, got {_show(value)}")
+            finite = f"must be {self.text}" if self.text else f"must be finite [{self.unit}] and {self.describe()}"
+            problems.add(name, f"{finite}, got {_show(value)}")
             return None
         bad = np.zeros(arr.shape, dtype=bool)
         if self.low is not None:
@@ -191,10 +216,10 @@ class Number(Field):
 class Choice(Field):
     """One of a fixed set of strings."""
 
-    options: tuple = ()
+    options: tuple[str, ...] = ()
     default: object = REQUIRED
 
-    def check(self, value, name, problems):
+    def check(self, value: Any, name: str, problems: Problems) -> Any:
         if not isinstance(value, str) or value not in self.options:
             problems.add(name, f"must be one of {', '.join(repr(o) for o in self.options)}, got {_show(value)}")
             return None
@@ -208,7 +233,7 @@ class Text(Field):
     max_length: int = 200
     default: object = REQUIRED
 
-    def check(self, value, name, problems):
+    def check(self, value: Any, name: str, problems: Problems) -> Any:
         if not isinstance(value, str) or not value.isprintable() or not 0 < len(value) <= self.max_length:
             problems.add(name, f"must be a printable text of 1 to {self.max_length} characters, got {_show(value)}")
             return None
@@ -223,7 +248,7 @@ class Slug(Field):
     max_length: int = 80
     default: object = REQUIRED
 
-    def check(self, value, name, problems):
+    def check(self, value: Any, name: str, problems: Problems) -> Any:
         if (
             not isinstance(value, str)
             or not 0 < len(value) <= self.max_length
@@ -245,7 +270,7 @@ class Flag(Field):
 
     default: object = REQUIRED
 
-    def check(self, value, name, problems):
+    def check(self, value: Any, name: str, problems: Problems) -> Any:
         if not isinstance(value, bool):
             problems.add(name, f"must be true or false, got {_show(value)}")
             return None
@@ -254,13 +279,13 @@ class Flag(Field):
 
 @dataclass(frozen=True)
 class Custom(Field):
-    """A value checked by a function ``check(value) -> cleaned`` that raises :class:`InputError` (or
+    """A value checked by a function ``check(value) -> cleaned`` that raises `InputError` (or
     ``ValueError``/``TypeError`` with a message saying what is allowed)."""
 
-    function: object = None
+    function: Callable[[Any], Any] = None  # type: ignore[assignment]  # every Custom is given one
     default: object = REQUIRED
 
-    def check(self, value, name, problems):
+    def check(self, value: Any, name: str, problems: Problems) -> Any:
         try:
             return self.function(value)
         except InputError as exc:
@@ -274,10 +299,10 @@ class Custom(Field):
 class Table(Field):
     """A sub-table with its own specification."""
 
-    fields: dict = field(default_factory=dict)
+    fields: Mapping[str, Field] = field(default_factory=dict)
     default: object = REQUIRED
 
-    def check(self, value, name, problems):
+    def check(self, value: Any, name: str, problems: Problems) -> Any:
         return check_table(value, self.fields, problems, section=name)
 
 
@@ -287,14 +312,20 @@ class AnyTable(Field):
 
     default: object = REQUIRED
 
-    def check(self, value, name, problems):
+    def check(self, value: Any, name: str, problems: Problems) -> Any:
         if not isinstance(value, dict):
             problems.add(name, f"must be a table [{name}], got {_show(value)}")
             return None
         return value
 
 
-def check_table(table, spec: dict, problems: Problems, section: str | None = None, allow_unknown=False) -> dict:
+def check_table(
+    table: object,
+    spec: Mapping[str, Field],
+    problems: Problems,
+    section: str | None = None,
+    allow_unknown: bool = False,
+) -> dict[str, Any]:
     """Check the keys and values of one TOML table against ``spec`` (``{key: Field}``).
 
     Every problem (not a table, unknown key, missing key, wrong type, out of range, non-finite) goes to
@@ -323,7 +354,7 @@ def check_table(table, spec: dict, problems: Problems, section: str | None = Non
     if not allow_unknown:
         for key in sorted(set(table) - set(spec)):
             problems.add(_join(section, key), f"unknown key; allowed in {where}: {', '.join(spec)}")
-    out = {}
+    out: dict[str, Any] = {}
     for key, fld in spec.items():
         name = _join(section, key)
         if key not in table:
@@ -339,12 +370,12 @@ def check_table(table, spec: dict, problems: Problems, section: str | None = Non
     return out
 
 
-def check_values(values: dict, spec: dict, source=None) -> dict:
+def check_values(values: Mapping[str, Any], spec: Mapping[str, Field], source: str | None = None) -> dict[str, Any]:
     """Check keyword values of a library function against ``spec`` (``{name: Field}``); ``None`` means "not
-    given" and is skipped. Raises one :class:`InputError` naming every bad value by its parameter name, with no
+    given" and is skipped. Raises one `InputError` naming every bad value by its parameter name, with no
     source (a call's arguments: the command line maps those names to its options)."""
     problems = Problems(source)
-    out = {}
+    out: dict[str, Any] = {}
     for key, value in values.items():
         if value is not None:
             out[key] = spec[key].check(value, key, problems)
@@ -352,11 +383,36 @@ def check_values(values: dict, spec: dict, source=None) -> dict:
     return out
 
 
-def _join(section, key) -> str:
+MAX_GRID_POINTS = 10001
+"""Most points of a grid given as ``START:STOP:STEP``, 10000 steps (a unit typo in STEP would otherwise mean
+millions; a pipeline with that many points is accepted with its time estimate)."""
+
+
+def grid_range(text: str) -> NDArray[np.float64]:
+    """The grid ``START:STOP:STEP``: START, START + STEP, ... up to STOP (included when on the grid, within
+    1e-9 of a step), at most `MAX_GRID_POINTS` points; one parser for files and command lines.
+
+    Raises
+    ------
+    InputError
+        STEP not > 0, STOP < START or too many points (the message says which; no source or field: the caller's).
+    ValueError
+        Not three numbers separated by ``:``.
+    """
+    start, stop, step = (float(x) for x in text.split(":"))
+    if not (np.isfinite([start, stop, step]).all() and step > 0 and stop >= start):
+        raise InputError("need STEP > 0 and STOP >= START")
+    n = int(np.floor((stop - start) / step + 1e-9)) + 1
+    if n > MAX_GRID_POINTS:
+        raise InputError(f"{n} points: at most {MAX_GRID_POINTS} allowed")
+    return start + step * np.arange(n, dtype=np.float64)
+
+
+def _join(section: str | None, key: object) -> str:
     return f"{section}.{key}" if section else str(key)
 
 
-def _show(value) -> str:
+def _show(value: object) -> str:
     """A value for a message, cut short (a file's value is the user's own; never a whole file)."""
     if isinstance(value, float) and math.isnan(value):
         return "nan"
@@ -372,6 +428,7 @@ __all__ = [
     "Custom",
     "Field",
     "Flag",
+    "MAX_GRID_POINTS",
     "Number",
     "Problems",
     "Slug",
@@ -379,4 +436,5 @@ __all__ = [
     "Text",
     "check_table",
     "check_values",
+    "grid_range",
 ]

@@ -1,9 +1,19 @@
-"""The ``mrdesign`` command line: ``main(argv) -> exit code``, one module per subcommand."""
+"""The ``mrdesign`` command line: ``main(argv) -> exit code``, one module per subcommand.
+
+Building the parsers imports no numerical package (each subcommand module imports its library in ``run``;
+the values its help shows come from `.constants`), so ``--help`` and ``--version`` answer at once.
+
+Errors print one line on stderr; under ``--json`` stdout also receives one JSON object instead of the summary,
+``{"error": {"kind", "message", "field", "source", "problems", "exit_code", "command", ...}}`` (see
+`error_record`), so that stdout under ``--json`` is always exactly one JSON document. Exit codes: 0 done,
+2 bad input or usage, 3 a solver did not converge, 130 interrupted.
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import re
 import signal
 import sys
@@ -13,10 +23,33 @@ from ..errors import ConvergenceError, InputError, MrDesignError
 
 SUBCOMMANDS = ("fem", "map", "machine", "fit", "tune", "run", "sweep", "optimize")
 """One module per subcommand, each with add_parser(sub) and run(args) -> exit code. A module is imported only
-when its subcommand is parsed (all of them for ``--help`` or a bad command), so a command does not pay for
-the numerical libraries of the others."""
+when its subcommand is parsed (all of them for ``--help`` or a bad command, which stays light: a module imports
+its numerical libraries in ``run``)."""
 
 EXIT_INPUT, EXIT_CONVERGENCE, EXIT_INTERRUPTED = 2, 3, 130
+
+
+class UsageError(MrDesignError):
+    """A command line argparse refused (unknown option, missing argument, bad choice); ``field`` is the option
+    it names, if any."""
+
+    def __init__(self, message: str, parser: argparse.ArgumentParser):
+        self.message, self.parser = message, parser
+        match = (
+            re.match(r"argument ([^:\s]+)", message)
+            or re.search(r"required: (\S+?)(?:,|$)", message)
+            or re.search(r"unrecognized arguments: (\S+)", message)
+        )
+        self.field = match.group(1).split("/")[0] if match else None
+        super().__init__(message)
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors raise `UsageError` (so ``main`` can report them under
+    ``--json`` too) instead of printing and exiting."""
+
+    def error(self, message):
+        raise UsageError(message, self)
 
 
 def subcommand(name: str):
@@ -26,7 +59,7 @@ def subcommand(name: str):
 
 def build_parser(only=None) -> argparse.ArgumentParser:
     """The argument parser with every subcommand, or only with the subcommand ``only``."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="mrdesign", description="MR-damper design from the piston drawing to the vibration it removes."
     )
     parser.add_argument("--version", action="version", version=f"mrdesign {__version__}")
@@ -44,34 +77,83 @@ def _command_in(argv) -> str | None:
     return argv[0] if argv and argv[0] in SUBCOMMANDS else None
 
 
+def error_record(exc: BaseException, exit_code: int, command: str | None) -> dict:
+    """The JSON object printed on stdout for an error under ``--json``.
+
+    ``kind`` is ``usage`` (the command line did not parse), ``input`` (a bad value or file: ``field`` and
+    ``source`` name it, ``problems`` lists every ``{field, message}`` found at once), ``convergence`` (with the
+    solver's ``residual_history``) or ``interrupted``; ``message`` is the line printed on stderr without the
+    ``mrdesign <command>:`` prefix.
+    """
+    record = {"kind": "error", "message": str(exc), "field": None, "source": None, "problems": []}
+    if isinstance(exc, UsageError):
+        record.update(
+            kind="usage",
+            message=exc.message,
+            field=exc.field,
+            source="command line",
+            problems=[{"field": exc.field, "message": exc.message}],
+        )
+    elif isinstance(exc, InputError):
+        record.update(
+            kind="input",
+            message=exc.message,
+            field=None if exc.field is None else str(exc.field),
+            source=exc.source,
+            problems=[{"field": None if f is None else str(f), "message": m} for f, m in exc.problems],
+        )
+    elif isinstance(exc, ConvergenceError):
+        record.update(kind="convergence", residual_history=[float(r) for r in exc.history])
+    elif isinstance(exc, KeyboardInterrupt):
+        record.update(kind="interrupted", message="interrupted; outputs already written are complete")
+    record.update(exit_code=exit_code, command=command)
+    return {"error": record}
+
+
 def main(argv=None) -> int:
-    """Run the command line; return 0 on success, 2 on bad input, 3 if a solver did not converge."""
-    parser = build_parser(only=_command_in(argv))
+    """Run the command line; return 0 on success, 2 on bad input, 3 if a solver did not converge, 130 if
+    interrupted. Under ``--json`` an error is also printed on stdout as `error_record`."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = _command_in(argv)
+    as_json = "--json" in argv[: argv.index("--")] if "--" in argv else "--json" in argv
     try:
+        parser = build_parser(only=command)
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+    except SystemExit as exc:  # argparse: --help or --version (0)
         return int(exc.code or 0)
-    previous = _terminate_as_interrupt()
+    except UsageError as exc:
+        exc.parser.print_usage(sys.stderr)
+        print(f"{exc.parser.prog}: error: {exc.message}", file=sys.stderr)
+        return _report_json(exc, EXIT_INPUT, command) if as_json else EXIT_INPUT
+    as_json = bool(getattr(args, "json", False))
+    previous = terminate_as_interrupt()
     try:
         return subcommand(args.command).run(args)
-    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: atomic writers have removed their temporary files
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: atomic writers have removed their temporary files
         print(
             f"mrdesign {args.command}: interrupted; outputs already written are complete, the rest not written",
             file=sys.stderr,
         )
-        return EXIT_INTERRUPTED
+        return _report_json(exc, EXIT_INTERRUPTED, args.command) if as_json else EXIT_INTERRUPTED
     except ConvergenceError as exc:
         print(f"mrdesign {args.command}: solver did not converge: {exc}", file=sys.stderr)
-        return EXIT_CONVERGENCE
+        return _report_json(exc, EXIT_CONVERGENCE, args.command) if as_json else EXIT_CONVERGENCE
     except InputError as exc:
-        print(f"mrdesign {args.command}: error: {_as_option(exc, parser, args.command)}", file=sys.stderr)
-        return EXIT_INPUT
+        exc = _as_option(exc, parser, args.command)
+        print(f"mrdesign {args.command}: error: {exc}", file=sys.stderr)
+        return _report_json(exc, EXIT_INPUT, args.command) if as_json else EXIT_INPUT
     except MrDesignError as exc:
         print(f"mrdesign {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
+        return _report_json(exc, EXIT_INPUT, args.command) if as_json else EXIT_INPUT
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _report_json(exc: BaseException, exit_code: int, command: str | None) -> int:
+    """Print the error record of ``exc`` on stdout; return ``exit_code``."""
+    print(json.dumps(error_record(exc, exit_code, command), indent=2, default=str), flush=True)
+    return exit_code
 
 
 def _as_option(exc: InputError, parser, command: str) -> InputError:
@@ -85,7 +167,7 @@ def _as_option(exc: InputError, parser, command: str) -> InputError:
     return InputError(exc.message, source="command line", field=option)
 
 
-def _terminate_as_interrupt():
+def terminate_as_interrupt():
     """Make SIGTERM raise KeyboardInterrupt (so ``finally`` blocks and atomic writers clean up) while a
     command runs in the main thread; returns the previous handler (None if it could not be set)."""
 

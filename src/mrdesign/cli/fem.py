@@ -7,23 +7,10 @@ import json
 import sys
 import time
 
-import numpy as np
-
 from ..errors import InputError
-from ..magnetics.geometry import load_piston, shipped_designs
-from ..io import output_set
-from ..quality import fem_warnings
-from ..magnetics.piston import (
-    DEFAULT_ORDER,
-    MAX_CURRENT,
-    SATURATION_WARNING,
-    PistonModel,
-    check_current,
-    check_mesh_scale,
-    check_saturation_threshold,
-)
-from ..magnetics.outputs import fem_summary, write_fem_outputs, write_sweep_outputs
-from .options import add_quiet_option, check_outputs, input_files
+from .constants import DEFAULT_ORDER, SATURATION_WARNING_T, shipped_designs
+from .constants import MAX_CURRENT_A as MAX_CURRENT
+from .options import add_quiet_option, check_outputs, input_files, progress_printer
 
 DEFAULT_GEOMETRY = "rd1005-like"
 """The shipped default design (package data, found from any folder)."""
@@ -64,8 +51,8 @@ def add_parser(sub):
     p.add_argument(
         "--saturation",
         type=float,
-        default=SATURATION_WARNING,
-        help=f"steel flux density that counts as saturated [T] (default {SATURATION_WARNING:g})",
+        default=SATURATION_WARNING_T,
+        help=f"steel flux density that counts as saturated [T] (default {SATURATION_WARNING_T:g})",
     )
     step = p.add_argument_group("step response (transient magnetics: eddy currents and the coil circuit)")
     step.add_argument(
@@ -111,8 +98,12 @@ def add_parser(sub):
     return p
 
 
-def parse_sweep(text: str) -> np.ndarray:
-    """Currents [A] from ``START:STOP:STEP`` (STOP included when it lies on the grid)."""
+def parse_sweep(text: str):
+    """Currents [A] from ``START:STOP:STEP`` (STOP included when it lies on the grid), an array."""
+    import numpy as np
+
+    from ..magnetics.piston import check_current
+
     try:
         start, stop, step = (float(x) for x in text.split(":"))
     except ValueError:
@@ -141,6 +132,13 @@ def checked(check, value, option):
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
+    from ..io import output_set
+    from ..magnetics.geometry import load_piston
+    from ..magnetics.outputs import fem_summary, write_fem_outputs, write_sweep_outputs
+    from ..magnetics.piston import PistonModel, check_current, check_mesh_scale, check_saturation_threshold
+    from ..progress import as_progress
+    from ..quality import fem_warnings
+
     start = time.perf_counter()
     currents = parse_sweep(args.sweep) if args.sweep else None
     current = checked(check_current, args.current, "--current") if currents is None else None
@@ -163,11 +161,17 @@ def run(args: argparse.Namespace) -> int:
     if step is not None:
         check_conductivity_keys(step["conductivity"], geometry)
     check_outputs(folders=[(args.out, "--out")], inputs=input_files(args))
-    model = PistonModel(geometry, order=args.order, mesh_scale=mesh_scale, saturation_threshold=saturation)
+    progress = as_progress(progress_printer(args))
+    with progress.task(f"mesh of {geometry.name}"):
+        model = PistonModel(geometry, order=args.order, mesh_scale=mesh_scale, saturation_threshold=saturation)
     if step is not None:
-        return run_step(args, step, geometry, model, start)
+        return run_step(args, step, geometry, model, start, progress)
     if currents is None:
-        result = model.solve(current, error_estimate=args.error_estimate)
+        with progress.task(f"FEM solve at {current:g} A (P{model.order})"):
+            result = model.solve(current)
+        if args.error_estimate:  # as long as a few solves: the same mesh one order up (--no-error-estimate)
+            with progress.task(f"error estimate: the same mesh at P{model.order + 1}"):
+                model.estimate_error(result)
         with output_set(args.out) as outputs:
             files = outputs.final(
                 write_fem_outputs(
@@ -188,18 +192,6 @@ def run(args: argparse.Namespace) -> int:
         for warning in summary["warnings"]:
             print(f"mrdesign fem: warning: {warning}", file=sys.stderr)
         return 0
-    progress = (
-        None
-        if args.json or args.quiet
-        else (
-            lambda r: print(
-                f"  I = {r.current_A:7.3f} A   mean |B| = "
-                + " / ".join(f"{p.mean_B_T:.4f}" for p in r.poles)
-                + f" T   Newton {r.newton.iterations}",
-                file=sys.stderr,
-            )
-        )
-    )
     results = model.sweep(currents, progress=progress)
     with output_set(args.out) as outputs:
         files = outputs.final(
@@ -227,6 +219,8 @@ def run(args: argparse.Namespace) -> int:
 
 def parse_conductivity(text) -> dict:
     """``key=value,...`` → {key: conductivity [S/m]}."""
+    import numpy as np
+
     out = {}
     for item in filter(None, (text or "").split(",")):
         key, _, value = item.partition("=")
@@ -259,6 +253,10 @@ def check_conductivity_keys(overrides: dict, geometry) -> None:
 
 def step_options(args) -> dict:
     """The ``--step`` options, validated before any work: target current [A], conductivities [S/m]."""
+    import numpy as np
+
+    from ..magnetics.piston import check_current
+
     target = checked(check_current, args.step, "--step")
     if args.steps is not None and not (isinstance(args.steps, int) and 2 <= args.steps <= 100_000):
         raise InputError(
@@ -273,11 +271,12 @@ def step_options(args) -> dict:
     return {"current_A": target, "conductivity": parse_conductivity(args.conductivity)}
 
 
-def run_step(args, step, geometry, model, start) -> int:
+def run_step(args, step, geometry, model, start, progress=None) -> int:
     """``--step``: the transient response to a coil command step."""
     from ..damper.design import DamperDesign
-    from ..magnetics.transient import Drive, step_response
+    from ..io import output_set
     from ..magnetics.outputs import write_step_outputs
+    from ..magnetics.transient import Drive, step_response
 
     target = step["current_A"]
     supply = args.supply if args.supply is not None else DamperDesign.from_toml(args.geometry).driver.supply_voltage_V
@@ -291,8 +290,11 @@ def run_step(args, step, geometry, model, start) -> int:
             resistance_ohm=resistance,
         )
     except InputError as exc:
-        raise InputError(exc.message, source="command line", field=f"--{exc.field.split('_')[0]}") from None
-    response = step_response(model, drive, args.duration, steps=args.steps, conductivity=step["conductivity"])
+        option = f"--{exc.field.split('_')[0]}" if exc.field else "--step"  # current_A -> --current
+        raise InputError(exc.message, source="command line", field=option) from None
+    response = step_response(
+        model, drive, args.duration, steps=args.steps, conductivity=step["conductivity"], progress=progress
+    )
     with output_set(args.out) as outputs:
         files = outputs.final(
             write_step_outputs(response, model, geometry, outputs.staging, drive, figures=not args.no_figures)

@@ -8,16 +8,16 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import InputError
-from ..io import output_set
-from ..fit.chain import design_tests
-from ..fit.identify import FitOptions
-from ..fit.report import format_summary
-from ..fit.testdata import DATA_BOUNDS, parse_units, read_test_table
-from ..integrity import file_sha256
-from ..fit.workflow import check_fit_options, fit_table
+from .constants import (
+    FIT_ETA_PER_S,
+    FIT_EXPONENT_N,
+    FIT_FILTER,
+    FIT_MAX_NFEV,
+    FIT_SEED,
+    FIT_SETTLE_FRACTION,
+    MAX_COMMAND_V,
+)
 from .fem import DEFAULT_GEOMETRY
 from .map import parse_grid
 from .options import add_quiet_option, as_options, check_outputs, input_files, output_file, progress_printer
@@ -110,18 +110,33 @@ def add_parser(sub):
     p.add_argument(
         "--settle",
         type=float,
-        default=FitOptions.settle_fraction,
-        help=f"part of each test left out of the fit [-], 0..0.9 (default {FitOptions.settle_fraction:g})",
+        default=FIT_SETTLE_FRACTION,
+        help=f"part of each test left out of the fit [-], 0..0.9 (default {FIT_SETTLE_FRACTION:g})",
     )
     p.add_argument(
         "--eta",
         type=float,
-        default=FitOptions.eta,
-        help=f"command-filter frequency eta [1/s]: recorded when all tests have a constant command, the "
-        f"start of its identification when some have steps or ramps (default {FitOptions.eta:g}, "
-        "Spencer et al. 1997)",
+        default=None,
+        help="command-filter frequency eta [1/s]: recorded when all tests have a constant command, the "
+        "start of its identification when some have steps or ramps (default: with --geometry the design's own, "
+        "from its transient step response, as the pipeline and `machine --geometry` use; with --data "
+        f"{FIT_ETA_PER_S:g}, Spencer et al. 1997)",
     )
-    p.add_argument("--seed", type=int, default=FitOptions.seed, help="seed of the global search (default 0)")
+    p.add_argument(
+        "--exponent",
+        type=float,
+        default=FIT_EXPONENT_N,
+        help=f"Bouc-Wen exponent n, held fixed [-], 1..20 (default {FIT_EXPONENT_N:g}, Spencer et al. 1997; the fit "
+        "warns when the data point to another n)",
+    )
+    p.add_argument(
+        "--filter",
+        choices=("asymmetric", "symmetric"),
+        default=FIT_FILTER,
+        help="command filter: asymmetric (default) identifies the rate at which it falls (eta_fall) beside the "
+        "one at which it rises (eta) when the tests' commands rise and fall; symmetric: Spencer's single eta",
+    )
+    p.add_argument("--seed", type=int, default=FIT_SEED, help="seed of the global search (default 0)")
     p.add_argument(
         "--voltage-law",
         choices=("linearised", "as-given"),
@@ -134,8 +149,8 @@ def add_parser(sub):
     p.add_argument(
         "--max-nfev",
         type=int,
-        default=FitOptions.max_nfev,
-        help=f"residual evaluations per least-squares stage (default {FitOptions.max_nfev})",
+        default=FIT_MAX_NFEV,
+        help=f"residual evaluations per least-squares stage (default {FIT_MAX_NFEV})",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the overlay figures")
     add_quiet_option(p)
@@ -143,20 +158,25 @@ def add_parser(sub):
     return p
 
 
-def options_from(args) -> FitOptions:
-    """Fit options from the command line; errors name the option."""
+def options_from(args):
+    """Fit options from the command line (a `mrdesign.fit.identify.FitOptions`); errors name the option."""
+    from ..fit.identify import FitOptions
+    from ..fit.workflow import check_fit_options
+
     with as_options(
         {
             "settle_fraction": "--settle",
             "current_max_A": "--current-max",
             "force_offset_N": "--force-offset",
             "holdout": "--holdout",
+            "n": "--exponent",
         }
     ):
         check_fit_options(
             holdout=args.holdout,
             settle_fraction=args.settle,
             eta=args.eta,
+            n=args.exponent,
             seed=args.seed,
             max_nfev=args.max_nfev,
             current_max_A=args.current_max,
@@ -165,7 +185,9 @@ def options_from(args) -> FitOptions:
     command = args.voltage_law or ("as-given" if args.data else "linearised")
     return FitOptions(
         settle_fraction=args.settle,
-        eta=args.eta,
+        eta=FitOptions.eta if args.eta is None else args.eta,
+        n=args.exponent,
+        filter=args.filter,
         seed=args.seed,
         max_nfev=args.max_nfev,
         command=command,
@@ -175,6 +197,8 @@ def options_from(args) -> FitOptions:
 
 def command_range(text):
     """``"0:5"`` -> (0.0, 5.0) [V], or an InputError naming --command-range."""
+    import numpy as np
+
     try:
         lo, hi = (float(p) for p in str(text).split(":"))
     except ValueError:
@@ -190,23 +214,28 @@ def command_range(text):
     return lo, hi
 
 
-MAX_COMMAND_V = DATA_BOUNDS["V_V"][0]  # the largest command a test table may hold
-
-
-def virtual_tests(args, say):
-    """FEM -> maps -> virtual tests of a design file: the table, its driver and the source metadata."""
-    path = Path(args.geometry or DEFAULT_GEOMETRY)
-    currents = parse_grid(args.currents, "--currents", "A") if args.currents else None
-    amplitudes = parse_grid(args.amplitudes, "--amplitudes", "m")
-    frequencies = parse_grid(args.frequencies, "--frequencies", "Hz")
-    cache = None if args.cache == "none" else Path(args.cache)
-    table, driver, source = design_tests(path, currents, amplitudes, frequencies, cache_dir=cache)
-    say(f"virtual tests: {table['test'].nunique()} tests of {path}")
-    return table, driver, source
+def virtual_test_settings(args) -> dict:
+    """The virtual tests of ``--geometry`` from the command line: the design and its test grids."""
+    return {
+        "design": args.geometry or DEFAULT_GEOMETRY,
+        "currents": parse_grid(args.currents, "--currents", "A") if args.currents else None,
+        "amplitudes": parse_grid(args.amplitudes, "--amplitudes", "m"),
+        "frequencies": parse_grid(args.frequencies, "--frequencies", "Hz"),
+    }
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
+    import numpy as np
+
+    from ..fit.chain import fit_virtual_tests
+    from ..fit.report import format_summary
+    from ..fit.testdata import parse_units, read_test_table
+    from ..fit.workflow import fit_table
+    from ..integrity import file_sha256
+    from ..io import output_set
+    from ..progress import as_progress
+
     start = time.perf_counter()
     options = options_from(args)
     out = output_file(args.out, "damper.toml")
@@ -215,7 +244,7 @@ def run(args: argparse.Namespace) -> int:
         files=[(out, "--out")],
         inputs=input_files(args),
     )
-    say = progress_printer(args) or (lambda m: None)
+    say = as_progress(progress_printer(args))
     stages = {}
     notes = []
     if args.data:
@@ -249,31 +278,44 @@ def run(args: argparse.Namespace) -> int:
         for option in ("units", "command_range", "force_offset", "holdout_tests"):
             if getattr(args, option) is not None:
                 raise InputError("only with --data", source="command line", field="--" + option.replace("_", "-"))
-        table, driver, source = virtual_tests(args, say)
+        virtual = virtual_test_settings(args)
     stages["tests"] = time.perf_counter() - start
     if args.force_offset is not None and not np.isfinite(args.force_offset):
         raise InputError(
             f"must be a finite force [N], got {args.force_offset!r}", source="command line", field="--force-offset"
         )
+    common = dict(figures=not args.no_figures, progress=say, motion=args.motion, holdout=args.holdout, warnings=notes)
     with output_set(out.parent, name=out.stem) as outputs:  # the file and those beside it, as one set
-        result, metadata, files = fit_table(
-            table,
-            outputs.staging / out.name,
-            source,
-            driver=driver,
-            options=options,
-            figures=not args.no_figures,
-            progress=say,
-            force_offset=args.force_offset,
-            motion=args.motion,
-            holdout=args.holdout,
-            warnings=notes,
-            holdout_tests=tuple(filter(None, (t.strip() for t in (args.holdout_tests or "").split(",")))),
-        )
+        if args.data:
+            result, metadata, files = fit_table(
+                table,
+                outputs.staging / out.name,
+                source,
+                driver=driver,
+                options=options,
+                force_offset=args.force_offset,
+                holdout_tests=tuple(filter(None, (t.strip() for t in (args.holdout_tests or "").split(",")))),
+                **common,
+            )
+        else:  # the design chain's own identification: eta from the step response unless --eta states it
+            result, metadata, files = fit_virtual_tests(
+                virtual["design"],
+                outputs.staging / out.name,
+                virtual["currents"],
+                virtual["amplitudes"],
+                virtual["frequencies"],
+                options=options,
+                eta_per_s=args.eta,
+                cache_dir=None if args.cache == "none" else Path(args.cache),
+                step_cache_dir=None if args.cache == "none" else Path(args.cache),
+                **common,
+            )
     files = outputs.final(files)
     for warning in result.warnings:
         print(f"mrdesign fit: warning: {warning}", file=sys.stderr)
     stages["fit"] = result.seconds["total"]
+    if not args.data:  # the virtual tests and the step response ran inside the design chain's fit
+        stages["tests"] = time.perf_counter() - start - stages["fit"]
     stages["total"] = time.perf_counter() - start
     if args.json:
         print(

@@ -6,26 +6,12 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
 
-import numpy as np
-
-from ..control.compare import Case, damper_electrics, markdown, metrics, run_cases
-from ..control.figures import write_comparison_figures
-from ..control.library import NAMES as CONTROLLERS
-from ..damper.boucwen import BoucWenParameters
-from ..fit.chain import fitted_damper
 from ..errors import InputError
-from ..io import output_set, write_csv, write_json, write_text
-from ..machine.config import REFERENCE_MACHINE, MachineConfig, check_run_options
-from ..machine.equilibrium import static_equilibrium
-from ..machine.model import BEARINGS, build_model
-from ..machine.modes import modal_analysis
-from ..machine.outputs import write_modes, write_run
-from ..machine.simulate import DEFAULT_OUTPUT_RATE, DEFAULT_RTOL, simulate
-from ..machine.summary import summarise, time_history
 from ..quality import FIT_NRMSE_REFUSE, check_fit_for_machine
-from .options import add_quiet_option, as_options, check_outputs, input_files, progress_printer
+from .constants import BEARINGS, CONTROLLERS, DEFAULT_RTOL
+from .constants import DEFAULT_OUTPUT_RATE_HZ as DEFAULT_OUTPUT_RATE
+from .options import add_quiet_option, as_options, check_outputs, input_files
 
 
 def add_parser(sub):
@@ -107,7 +93,17 @@ def add_parser(sub):
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
-    cfg = MachineConfig.from_toml(args.machine) if args.machine else MachineConfig.from_toml(REFERENCE_MACHINE)
+    import numpy as np
+
+    from ..control.compare import Case, check_case, machine_of, prepare, run_case
+    from ..damper.fitted import FittedDamper
+    from ..fit.chain import fitted_damper
+    from ..io import output_set
+    from ..machine.config import check_run_options
+    from ..machine.outputs import write_modes, write_run
+    from ..progress import ConsoleProgress
+
+    cfg = machine_of(args.machine)
     controlled = bool(args.compare or args.controller)
     with as_options(
         {
@@ -119,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         }
     ):
         check_run_options(
-            duration_s=float(cfg["spin_profile"]["t"][-1]) if args.duration is None else args.duration,
+            duration_s=float(cfg.spin_profile.t[-1]) if args.duration is None else args.duration,
             output_rate_Hz=args.output_rate,
             rtol=args.rtol,
             voltage_V=args.voltage,
@@ -135,32 +131,39 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(
         folders=[(args.out, "--out"), (args.cache if args.geometry else None, "--cache")], inputs=input_files(args)
     )
-    if args.geometry:
-        say = progress_printer(args)
-        args.damper = str(fitted_damper(args.geometry, args.cache, progress=say))
-        check_fit_for_machine(args.damper, accept=args.accept, field="--geometry")
-    if args.compare or args.controller:
-        return run_controlled(args, cfg)
-    damper = None
-    if args.damper:
-        if cfg["dampers"]["model"] != "boucwen":
-            raise InputError(
-                "--damper needs dampers.model = 'boucwen' in the machine file", source="command line", field="--damper"
-            )
-        damper = BoucWenParameters.from_toml(args.damper)
-    model = build_model(cfg, args.bearing, damper)
-    cmd = cfg["command"]
-    if not (np.isfinite(args.voltage) and cmd["v_min"] <= args.voltage <= cmd["v_max"]):
+    if (args.damper or args.geometry) and cfg.dampers.model != "boucwen":
         raise InputError(
-            f"must be in [{cmd['v_min']:g}, {cmd['v_max']:g}] V, got {args.voltage!r}",
+            "needs dampers.model = 'boucwen' in the machine file",
+            source="command line",
+            field="--damper" if args.damper else "--geometry",
+        )
+    progress = None if args.json or args.quiet else ConsoleProgress()
+    damper = FittedDamper.of(args.damper)
+    if args.geometry:  # the design chain, as md.fit_design runs it
+        damper = fitted_damper(args.geometry, args.cache, progress=progress)
+        check_fit_for_machine(damper, accept=args.accept, field="--geometry")
+    if controlled:
+        return run_controlled(args, cfg, damper, progress)
+    cmd = cfg.command
+    if not (np.isfinite(args.voltage) and cmd.v_min <= args.voltage <= cmd.v_max):
+        raise InputError(
+            f"must be in [{cmd.v_min:g}, {cmd.v_max:g}] V, got {args.voltage!r}",
             source="command line",
             field="--voltage",
         )
     start = time.perf_counter()
-    y_eq = static_equilibrium(model, np.full(model.n_dampers, args.voltage))
-    modes = modal_analysis(model, y_eq)
-    rows = modes.table(cfg["spin_profile"]["t"], cfg["spin_profile"]["rpm"])
+    case = Case(
+        machine=cfg,
+        damper=damper,
+        bearing=args.bearing,
+        duration_s=args.duration,
+        rtol=args.rtol,
+        voltage_V=args.voltage,
+        output_rate_Hz=args.output_rate,
+    )
     if args.modes:
+        modes = prepare(case).modes
+        rows = modes.table(cfg.spin_profile.t, cfg.spin_profile.rpm)
         with output_set(args.out) as outputs:
             files = outputs.final(write_modes(rows, outputs.staging, modes.damped_table()))
         if args.json:
@@ -171,24 +174,14 @@ def run(args: argparse.Namespace) -> int:
             print(format_modes(rows, cfg.source, args.bearing, modes.damped_table()))
             print("\n".join(f"wrote {f}" for f in files))
         return 0
-    duration = float(cfg["spin_profile"]["t"][-1]) if args.duration is None else args.duration
-    progress = None if args.json or args.quiet else _progress_line(start)
-    result = simulate(
-        model,
-        duration,
-        voltage=args.voltage,
-        rtol=args.rtol,
-        output_rate=args.output_rate,
-        initial_state=y_eq,
-        progress=progress,
-    )
-    table = time_history(result)
-    summary = summarise(result, table, modes)
+    check_case(case)
+    table, summary = run_case(case, progress)
     with output_set(args.out) as outputs:
         files = write_run(
-            table, summary, outputs.staging, model.n_dampers, compress=args.compress, figures=not args.no_figures
+            table, summary, outputs.staging, case.machine.n_dampers, compress=args.compress, figures=not args.no_figures
         )
-        files = outputs.final(files + write_modes(rows, outputs.staging, modes.damped_table()))
+        modes = write_modes(summary["modes"], outputs.staging, summary["damped_modes_small_amplitude"])
+        files = outputs.final(files + modes)
     summary["files"] = [str(f) for f in files]
     summary["seconds_total"] = time.perf_counter() - start
     print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
@@ -218,8 +211,13 @@ def _check_no_ignored_options(args, controlled: bool) -> None:
             )
 
 
-def run_controlled(args, cfg) -> int:
+def run_controlled(args, cfg, damper, progress) -> int:
     """``--controller`` (one run) or ``--compare`` (several, side by side, with the metrics table)."""
+    from ..control.compare import Case, check_case, compare_cases, markdown, run_case
+    from ..control.outputs import write_comparison
+    from ..io import output_set
+    from ..machine.outputs import write_run
+
     start = time.perf_counter()
     names = [n.strip() for n in args.compare.split(",")] if args.compare else [args.controller]
     unknown = [n for n in names if n not in CONTROLLERS]
@@ -234,15 +232,11 @@ def run_controlled(args, cfg) -> int:
         raise InputError(
             "must be a whole number >= " + ("1" if field == "--jobs" else "0"), source="command line", field=field
         )
-    if args.damper and cfg["dampers"]["model"] != "boucwen":
-        raise InputError(
-            "--damper needs dampers.model = 'boucwen' in the machine file", source="command line", field="--damper"
-        )
     cases = [
         Case(
             name,
-            machine=args.machine,
-            damper=args.damper,
+            machine=cfg,
+            damper=damper,
             bearing=args.bearing,
             duration_s=args.duration,
             gains=args.gains,
@@ -254,73 +248,46 @@ def run_controlled(args, cfg) -> int:
         )
         for name in names
     ]
-    say = progress_printer(args)
-    if say:
-        say(f"running {', '.join(names)} ({min(args.jobs, len(names))} at a time) ...")
-    runs = run_cases(cases, jobs=args.jobs)
-    with output_set(args.out) as outputs:
-        return _write_controlled(args, cfg, names, runs, outputs, start)
-
-
-def _write_controlled(args, cfg, names, runs, outputs, start) -> int:
-    """Write the outputs of ``--controller`` or ``--compare`` into the staging folder of ``outputs``."""
-    out = outputs.staging
-    files = []
-    if args.compare:
-        driver, resistance, coil_note = damper_electrics(args.damper)
-        table = metrics(runs, driver, resistance, reference=names[0])
-        machine = args.machine or "the shipped reference machine"
-        if args.geometry:  # keep the fitted damper beside the results it made
-            files.append(write_text(out / "damper.toml", Path(args.damper).read_text()))
-            damper = f"fitted from {args.geometry} (damper.toml here)"
-            coil_note = f"coil and driver of {args.geometry}"
-        else:
-            damper = args.damper or f"shipped Spencer 1997 set x {cfg['dampers']['force_scale']}"
-        header = (
-            f"Controllers compared on {machine}, damper {damper}, {args.bearing} bearing; coil energy with "
-            f"the {coil_note}; changes against {names[0]}.\n\n"
-        )
-        files += [write_csv(out / "metrics.csv", table), write_text(out / "metrics.md", header + markdown(table))]
-        if not args.no_figures:
-            files += write_comparison_figures(runs, out)
-        for name, (_, summary) in runs.items():
-            files.append(write_json(out / f"summary_{name}.json", summary))
-        seconds = time.perf_counter() - start
-        files = outputs.final(files)
-        if args.json:
-            print(
-                json.dumps(
-                    {
-                        "metrics": table.to_dict(orient="records"),
-                        "warnings": {name: summary["warnings"] for name, (_, summary) in runs.items()},
-                        "seconds_total": seconds,
-                        "files": [str(f) for f in files],
-                    },
-                    indent=2,
-                    default=float,
-                )
-            )
-        else:
-            print(header + markdown(table))
-            print(f"{len(names)} runs in {seconds:.1f} s")
-            print("\n".join(f"wrote {f}" for f in files))
-        _print_warnings({name: summary for name, (_, summary) in runs.items()})
+    if not args.compare:
+        check_case(cases[0])
+        table, summary = run_case(cases[0], progress)
+        with output_set(args.out) as outputs:
+            n = cases[0].machine.n_dampers
+            files = write_run(table, summary, outputs.staging, n, compress=args.compress, figures=not args.no_figures)
+            files = outputs.final(files)
+        summary["files"] = [str(f) for f in files]
+        summary["seconds_total"] = time.perf_counter() - start
+        print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
+        _print_warnings({"": summary})
         return 0
-    table, summary = runs[names[0]]
-    files = outputs.final(
-        write_run(
-            table,
-            summary,
-            out,
-            int(table.filter(regex=r"^damper\d+_voltage_V$").shape[1]),
-            compress=args.compress,
-            figures=not args.no_figures,
+    compared = compare_cases(cases, jobs=args.jobs, progress=progress)
+    machine = args.machine or "the shipped reference machine"
+    if args.geometry:
+        what = f"fitted from {args.geometry} (damper.toml here)"
+    else:
+        what = args.damper or f"shipped Spencer 1997 set x {cfg.dampers.force_scale}"
+    header = compared.header(machine, what)
+    with output_set(args.out) as outputs:
+        files = outputs.final(write_comparison(outputs.staging, compared, header, figures=not args.no_figures))
+    seconds = time.perf_counter() - start
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "metrics": compared.metrics.to_dict(orient="records"),
+                    "warnings": {name: summary["warnings"] for name, (_, summary) in compared.runs.items()},
+                    "seconds_total": seconds,
+                    "files": [str(f) for f in files],
+                },
+                indent=2,
+                default=float,
+            )
         )
-    )
-    summary["files"] = [str(f) for f in files]
-    summary["seconds_total"] = time.perf_counter() - start
-    print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
-    _print_warnings({"": summary})
+    else:
+        print(header + markdown(compared.metrics))
+        print(f"{len(names)} runs in {seconds:.1f} s")
+        print("\n".join(f"wrote {f}" for f in files))
+    _print_warnings({name: summary for name, (_, summary) in compared.runs.items()})
     return 0
 
 
@@ -345,26 +312,6 @@ def parse_noise(text):
                 f"must be FIELD=SIGMA,... with numbers, got {item!r}", source="command line", field="--noise"
             ) from None
     return noise
-
-
-def _progress_line(start):
-    """A progress bar on a terminal (redrawn in place), else one line per 10 %."""
-    tty = sys.stderr.isatty()
-    state = {"next": 0.0}
-
-    def report(t, duration):
-        frac = t / duration
-        if not tty and frac < state["next"] and frac < 1.0:
-            return
-        state["next"] = np.floor(frac * 10 + 1e-9) / 10 + 0.1
-        bar = "#" * int(30 * frac)
-        text = (
-            f"  [{bar:<30}] {100 * frac:5.1f} %  {t:6.1f} / {duration:g} s simulated, "
-            f"{time.perf_counter() - start:5.1f} s wall"
-        )
-        print(("\r" + text) if tty else text, end="\n" if (frac >= 1.0 or not tty) else "", file=sys.stderr, flush=True)
-
-    return report
 
 
 def format_modes(rows, source, bearing, damped=()) -> str:

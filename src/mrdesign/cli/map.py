@@ -8,23 +8,9 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import InputError
-from ..io import atomic_path, check_output_folder, output_set, write_csv, write_json
-from ..quality import map_warnings
-from ..api import force_velocity_map, virtual_tests
-from ..damper.design import DamperDesign
-from ..damper.figures import plot_force_velocity, plot_virtual_tests
-from ..damper.maps import check_grid
-from ..damper.response import force_step
-from ..damper.virtual_tests import check_test_count
 from .fem import DEFAULT_GEOMETRY
 from .options import add_quiet_option, check_outputs, input_files, progress_printer
-
-# The datasheet test points of the RD-1005-3 (LORD product bulletin): peak-to-peak force at 5 cm/s, 1 A and
-# at 20 cm/s, 0 A; reported for every design so that designs compare on the same footing.
-RATING_POINTS = ((0.05, 1.0), (0.20, 0.0))
 
 
 def add_parser(sub):
@@ -71,20 +57,16 @@ def add_parser(sub):
     return p
 
 
-def parse_grid(text: str, option: str, unit: str) -> np.ndarray:
-    """Values from ``START:STOP:STEP`` (STOP included when on the grid) or a comma-separated list."""
+def parse_grid(text: str, option: str, unit: str):
+    """Values from ``START:STOP:STEP`` (STOP included when on the grid) or a comma-separated list, an array."""
+    import numpy as np
+
+    from ..schema import grid_range
+
     try:
-        if ":" in text:
-            start, stop, step = (float(x) for x in text.split(":"))
-            if not (np.isfinite(step) and step > 0) or not stop >= start:
-                raise InputError(
-                    f"need STEP > 0 and STOP >= START [{unit}], got {text!r}", source="command line", field=option
-                )
-            n = int(np.floor((stop - start) / step + 1e-9)) + 1
-            if n > 10000:
-                raise InputError(f"{n} points: at most 10000 allowed", source="command line", field=option)
-            return start + step * np.arange(n)
-        return np.array([float(x) for x in text.split(",")])
+        return grid_range(text) if ":" in text else np.array([float(x) for x in text.split(",")])
+    except InputError as exc:
+        raise InputError(f"{exc.message} [{unit}], got {text!r}", source="command line", field=option) from None
     except ValueError:
         raise InputError(
             f"must be START:STOP:STEP or a,b,c in {unit}, got {text!r}", source="command line", field=option
@@ -93,6 +75,17 @@ def parse_grid(text: str, option: str, unit: str) -> np.ndarray:
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
+    import numpy as np
+
+    from ..api import force_velocity_map, virtual_tests
+    from ..damper.design import DamperDesign
+    from ..damper.figures import plot_force_velocity, plot_virtual_tests
+    from ..damper.response import force_step
+    from ..damper.virtual_tests import check_test_count
+    from ..io import check_output_folder, output_set, write_csv, write_json
+    from ..progress import as_progress
+    from ..quality import map_warnings
+
     start = time.perf_counter()
     design = DamperDesign.from_toml(args.geometry)
     i_max = design.driver.current_max_A
@@ -112,19 +105,20 @@ def run(args: argparse.Namespace) -> int:
         _require_parquet()
     cache = None if args.cache.lower() == "none" else check_output_folder(args.cache, "--cache")
     check_outputs(folders=[(args.out, "--out")], inputs=input_files(args))
-    say = progress_printer(args) or (lambda message: None)
-    say(f"gap field at {np.union1d(currents, test_currents).size} currents (FEM, or the cache) and the steady map")
+    progress = as_progress(progress_printer(args))
+    progress.note(
+        f"gap field at {np.union1d(currents, test_currents).size} currents (FEM, or the cache) and the steady map"
+    )
     t0 = time.perf_counter()
-    dmap = force_velocity_map(design, currents, velocities, extra_currents_A=test_currents, cache_dir=cache)
+    dmap = force_velocity_map(
+        design, currents, velocities, extra_currents_A=test_currents, cache_dir=cache, progress=progress
+    )
     t_map = time.perf_counter() - t0
-    say(f"virtual tests: {test_currents.size * amplitudes.size * frequencies.size} sinusoidal programme(s)")
     t0 = time.perf_counter()
-    tests = virtual_tests(dmap.damper, test_currents, amplitudes, frequencies)
+    tests = virtual_tests(dmap.damper, test_currents, amplitudes, frequencies, progress=progress)
     t_tests = time.perf_counter() - t0
-    if args.response_time:
-        say("response time: the driver's step to full current (transient FEM, about a minute)")
     t0 = time.perf_counter()
-    step = force_step(design) if args.response_time else None
+    step = force_step(design, progress=progress) if args.response_time else None
     t_step = time.perf_counter() - t0
 
     table, ranges = dmap.table, dmap.dynamic_range
@@ -200,6 +194,8 @@ def _format(s: dict, ranges) -> str:
 
 
 def _option_grid(text, option, unit, low, high):
+    from ..damper.maps import check_grid
+
     grid = parse_grid(text, option, unit)
     try:
         return check_grid(grid, option, unit, low, high)
@@ -219,6 +215,8 @@ def _require_parquet():
 
 
 def _write_table(path: Path, table) -> Path:
+    from ..io import atomic_path, write_csv
+
     if path.suffix == ".parquet":
         with atomic_path(path) as tmp:
             table.to_parquet(tmp, index=False)

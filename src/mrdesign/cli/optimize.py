@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ..io import output_set, read_toml
 from .options import add_quiet_option, check_outputs, progress_printer
 from .sweep import add_cluster_options, check_cluster_options
 
@@ -25,6 +24,16 @@ def add_parser(sub):
     )
     p.add_argument("study", help="study TOML file, e.g. pipelines/washer-optimize.toml")
     p.add_argument("--out", default=None, help="output folder (default out/<study name>)")
+    p.add_argument(
+        "--budget",
+        type=int,
+        default=None,
+        metavar="N",
+        help="evaluate at most N design points: fewer generations, then a smaller population, than the "
+        "study's [search] (to try a study small without editing it)",
+    )
+    p.add_argument("--maxiter", type=int, default=None, help="generations after the first (overrides [search])")
+    p.add_argument("--popsize", type=int, default=None, help="population per variable (overrides [search])")
     add_cluster_options(p)
     p.add_argument(
         "--accept",
@@ -39,12 +48,15 @@ def add_parser(sub):
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
+    from ..io import output_set, read_toml
+
     check_cluster_options(args)
     if read_toml(args.study).get("kind") == "chain":
         return _run_chain(args)
-    from ..pipeline.optimize import Study, optimise, write_optimum
+    from ..pipeline.optimize import Study, optimise, with_search, write_optimum
 
     study = Study.from_toml(args.study)
+    study = with_search(study, _search(args, study))
     if args.accept:
         raise InputError(
             "only for chain studies (kind = 'chain'), whose points fit a damper",
@@ -85,9 +97,12 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_chain(args) -> int:
     """A chain study: design and controller gains together, scored on the machine."""
+    from ..io import output_set
     from ..pipeline.chain import ChainStudy, chain_optimise, write_chain_optimum
+    from ..pipeline.optimize import write_optimum_design
 
     study = ChainStudy.from_toml(args.study)
+    study.search = _search(args, study)
     study.accept_poor_fit = args.accept
     _print_warnings(study)
     out = Path(args.out or Path("out") / study.name)
@@ -95,7 +110,13 @@ def _run_chain(args) -> int:
     say = progress_printer(args)
     result = chain_optimise(study, out, scheduler=args.scheduler, n_workers=args.workers, progress=say)
     with output_set(out) as outputs:  # the results as one set (the points' cache in out stays for resumes)
-        files = outputs.final(write_chain_optimum(result, study, outputs.staging))
+        design = {k: v for k, v in result.values.items() if k in study.design_variables}
+        written = write_chain_optimum(result, study, outputs.staging)
+        written.append(write_optimum_design(design, study, outputs.staging, f"J = {result.objective:.6g}"))
+        from ..pipeline.report_study import write_study_report  # the study's page, as a run's report.html
+
+        written.append(write_study_report(outputs.staging))
+        files = outputs.final(written)
     if args.json:
         print(
             json.dumps(
@@ -124,6 +145,24 @@ def _run_chain(args) -> int:
         files,
     )
     return 0
+
+
+def _search(args, study) -> dict:
+    """The study's ``[search]`` with ``--maxiter``/``--popsize`` applied and cut to ``--budget``; says what a budget
+    changed."""
+    from ..pipeline.optimize import budget_search, evaluations
+
+    try:
+        search = budget_search(study.search, len(study.variables), args.budget, args.maxiter, args.popsize)
+    except InputError as exc:
+        raise InputError(exc.message, source="command line", field=exc.field) from None
+    if args.budget is not None and not args.quiet and not args.json:
+        print(
+            f"mrdesign optimize: budget {args.budget}: popsize {search['popsize']}, maxiter {search['maxiter']}, "
+            f"at most {evaluations(search, len(study.variables))} design evaluations",
+            file=sys.stderr,
+        )
+    return search
 
 
 def _print_warnings(study) -> None:

@@ -1,20 +1,17 @@
 """Command-line options checked by the library's own specifications, before any work starts.
 
 The library validates the values of its functions under their parameter names (``duration_s``,
-``output_rate_Hz``; no source, see :func:`mrdesign.schema.check_values`) and never names a command-line flag;
-:func:`as_options` turns such an error, with all its problems, into one about the options that carried the
+``output_rate_Hz``; no source, see `mrdesign.schema.check_values`) and never names a command-line flag;
+`as_options` turns such an error, with all its problems, into one about the options that carried the
 values (``mrdesign.cli.main`` maps a single one whose name is an option's).
 """
 
 from __future__ import annotations
 
 import contextlib
-import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ..io import MANIFEST, check_output_folder, recorded_in
-from ..schema import Problems
 
 
 @contextlib.contextmanager
@@ -26,6 +23,8 @@ def as_options(flags: dict):
     except InputError as exc:
         if exc.source is not None:  # a file's error, not the arguments'
             raise
+        from ..schema import Problems
+
         problems = Problems("command line")
         for field, message in exc.problems:
             problems.add(flags.get(field) or "--" + str(field).replace("_", "-"), message)
@@ -37,7 +36,7 @@ INPUT_OPTIONS = ("geometry", "machine", "damper", "gains", "data")
 
 
 def input_files(args) -> list:
-    """``[(file, option)]`` of the input files named by options on a command line (:data:`INPUT_OPTIONS`)."""
+    """``[(file, option)]`` of the input files named by options on a command line (`INPUT_OPTIONS`)."""
     return [
         (getattr(args, name), f"--{name}")
         for name in INPUT_OPTIONS
@@ -51,6 +50,8 @@ def check_outputs(folders=(), files=(), inputs=()) -> None:
     files: an output file that is an input, or an input that the command's previous set in that folder recorded
     (the new set replaces or removes it); and that an output file does not replace a file of the user's. ``None``
     paths are skipped."""
+    from ..io import MANIFEST, check_output_folder, recorded_in
+
     folders = [(p, o) for p, o in folders if p is not None]
     files = [(Path(p), o) for p, o in files if p is not None]
     for path, option in folders:
@@ -104,8 +105,11 @@ def add_quiet_option(p) -> None:
 
 
 def progress_printer(args):
-    """The progress callback of a command: one indented line per message on stderr, or None with --quiet or
-    --json (whose stdout is the summary alone)."""
-    if args.json or args.quiet:
+    """The progress of a command (`mrdesign.progress.ConsoleProgress` on stderr: a bar with the time left
+    on a terminal, indented lines with an ETA on a pipe), or None with --quiet or --json (whose stdout is the
+    summary alone)."""
+    if getattr(args, "json", False) or getattr(args, "quiet", False):
         return None
-    return lambda message: print(f"  {message}", file=sys.stderr, flush=True)
+    from ..progress import ConsoleProgress
+
+    return ConsoleProgress()

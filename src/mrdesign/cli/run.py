@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..pipeline.memo import ORDER, unchanged_run
+from .constants import STAGES as ORDER
 
 
 def add_parser(sub):
@@ -45,6 +45,8 @@ def add_parser(sub):
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
+    from ..pipeline.memo import unchanged_run
+
     start = time.perf_counter()
     if args.force is None:
         found = unchanged_run(args.pipeline, args.out)  # standard library only: no numerics imported

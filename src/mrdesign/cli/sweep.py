@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ..pipeline.sweep import Sweep, run_sweep
 from .options import add_quiet_option, check_outputs, progress_printer
 
 
@@ -89,6 +88,8 @@ def check_scheduler_address(address: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
+    from ..pipeline.sweep import Sweep, run_sweep
+
     check_cluster_options(args)
     sweep = Sweep.from_toml(args.sweep)
     for warning in sweep.warnings:  # found by the checks, before any point

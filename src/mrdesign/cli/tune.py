@@ -7,27 +7,22 @@ import json
 import sys
 from pathlib import Path
 
-from ..control.tune import COST, METHODS, TUNABLE, check_options, tune, tuned_gains_text
 from ..errors import InputError
-from ..io import output_set, write_json, write_text
-from .options import add_quiet_option, as_options, check_outputs, input_files, output_file
+from .constants import TUNABLE_CONTROLLERS, TUNE_BOUNDS, TUNE_COST, TUNE_METHODS
+from .options import add_quiet_option, as_options, check_outputs, input_files, output_file, progress_printer
 
 
 def add_parser(sub):
     """Register the ``tune`` subcommand."""
-    table = "; ".join(
-        f"{name}: " + ", ".join(f"{g.label} {g.low:g}-{g.high:g} {g.unit}" for g in gains)
-        for name, gains in TUNABLE.items()
-    )
     p = sub.add_parser(
         "tune",
         help="optimise a controller's gains on the resonance passage",
         description="Tune the gains of one controller by bounded optimisation in log-gain space, "
-        f"each cost evaluation one simulation of the machine. Cost: {COST} (so passive-off scores "
+        f"each cost evaluation one simulation of the machine. Cost: {TUNE_COST} (so passive-off scores "
         "1 + W). Writes the gains file with only that controller's section replaced, and a JSON "
-        f"summary beside it. Tuned gains and bounds: {table}.",
+        f"summary beside it. Tuned gains and bounds: {TUNE_BOUNDS}.",
     )
-    p.add_argument("--controller", required=True, help=f"controller to tune: {', '.join(TUNABLE)}")
+    p.add_argument("--controller", required=True, help=f"controller to tune: {', '.join(TUNABLE_CONTROLLERS)}")
     p.add_argument("--machine", default=None, help="machine TOML file (default: the shipped reference machine)")
     p.add_argument("--damper", default=None, help="Bouc-Wen parameter file (default: the machine file's damper)")
     p.add_argument(
@@ -57,7 +52,9 @@ def add_parser(sub):
         help="simulations of the tuned controller allowed, the start included (default 30); passive-off and "
         "passive-on cost one more each",
     )
-    p.add_argument("--method", default=METHODS[0], help=f"optimiser: {', '.join(METHODS)} (default {METHODS[0]})")
+    p.add_argument(
+        "--method", default=TUNE_METHODS[0], help=f"optimiser: {', '.join(TUNE_METHODS)} (default {TUNE_METHODS[0]})"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of differential-evolution's population (default 0)")
     p.add_argument(
         "--out",
@@ -73,6 +70,8 @@ def add_parser(sub):
 def run(args: argparse.Namespace) -> int:
     """Run the subcommand; return the exit code."""
     from ..control.library import DEFAULT_GAINS
+    from ..control.tune import COST, check_options, tune, tuned_gains_text
+    from ..io import output_set, write_json, write_text
 
     out = output_file(args.out, "gains.toml")
     if args.gains and not Path(args.gains).is_file():
@@ -82,12 +81,8 @@ def run(args: argparse.Namespace) -> int:
         check_options(args.controller, args.weight, args.budget, args.method, args.seed, args.duration)
     check_outputs(files=[(out, "--out")], inputs=input_files(args))
 
-    def say(k, gains, cost, best):
-        values = ", ".join(f"{key} {value:.4g}" for key, value in gains.items())
-        print(f"  {k:3d}  J {cost:.4f}  (best {best:.4f})  {values}", file=sys.stderr, flush=True)
-
-    quiet = args.quiet or args.json
-    if not quiet:
+    progress = progress_printer(args)
+    if progress is not None:
         print(f"mrdesign tune {args.controller}: {COST}, W = {args.weight:g}", file=sys.stderr)
     with as_options({}):  # the library names its parameters: controller -> --controller, ...
         result = tune(
@@ -100,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
             budget=args.budget,
             seed=args.seed,
             method=args.method,
-            progress=None if quiet else say,
+            progress=progress,
         )
     with output_set(out.parent, name=out.stem) as outputs:
         staged = outputs.staging / out.name
@@ -128,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
 
 def format_result(r) -> str:
     """The human summary of a tuning."""
+    from ..control.tune import COST, TUNABLE
+
     w = r.window
     lines = [
         f"mrdesign tune {r.controller}: {COST}, W = {r.weight:g}",

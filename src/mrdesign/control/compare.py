@@ -2,7 +2,7 @@
 
 A case is one controller (or passive command) over the machine's spin profile; cases are independent,
 so they run in parallel processes. The comparison reads each run's tidy time history
-(:func:`mrdesign.machine.summary.time_history`) over the two windows of the summary — the resonance
+(`mrdesign.machine.summary.time_history`) over the two windows of the summary — the resonance
 passage and top speed — and reports, per case and window, the peak and RMS of the tub and case
 displacements and of the case acceleration along each damper, their change against passive-off, the peak
 damper force and command, the energy the dampers dissipate and the electrical energy of the coils.
@@ -10,23 +10,19 @@ damper force and command, the energy the dampers dissipate and the electrical en
 
 from __future__ import annotations
 
-import ctypes
+import contextlib
 import dataclasses
-import multiprocessing
-import os
-import signal
-import sys
-import threading
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
-from ..errors import InputError
 from ..damper.electrics import CurrentDriver
-from ..io import read_toml
+from ..damper.fitted import RD1005_COIL_OHM, FittedDamper
+from ..errors import InputError
 from ..machine.simulate import DEFAULT_OUTPUT_RATE, DEFAULT_RTOL
+from ..parallel import map_in_processes, report
+from ..progress import Silent, as_progress
 
 QUANTITIES = {
     "tub_lateral_m": "tub lateral displacement [mm]",
@@ -41,62 +37,41 @@ QUANTITIES = {
 }
 """Displacement columns of a time history and their labels (plotted in mm)."""
 
-RD1005_COIL_OHM = 5.0
-"""Coil resistance of the Spencer et al. 1997 damper (LORD RD-1005-3 bulletin, ambient) [Ω]."""
-
-
-def damper_electrics(damper_file=None) -> tuple[CurrentDriver, float, str]:
-    """(driver, coil resistance [Ω], where they come from) of a damper parameter file.
-
-    A file written by ``mrdesign fit --geometry`` records its driver (with the linearising calibration)
-    and its coil's resistance; otherwise — the shipped Spencer et al. 1997 damper, or a file without them —
-    the RD-1005-3's: 2 A at 2.25 V and 5 Ω (LORD bulletin).
-    """
-    default = CurrentDriver(), RD1005_COIL_OHM, "RD-1005-3 coil (5 ohm) and a 2 A at 2.25 V driver"
-    if damper_file is None:
-        return default
-    meta = read_toml(damper_file).get("metadata", {})
-    info, source = meta.get("driver", {}), meta.get("source", {})
-    if "coil_resistance_ohm" not in source or "current_max_A" not in info:
-        return default
-    driver = CurrentDriver(
-        current_max_A=info["current_max_A"],
-        v_min=info.get("v_min_V", 0.0),
-        v_max=info.get("v_max_V", 2.25),
-        calibration_V=tuple(info.get("calibration_V", ())),
-        calibration_A=tuple(info.get("calibration_A", ())),
-        source=str(damper_file),
-    )
-    return driver, float(source["coil_resistance_ohm"]), f"coil and driver recorded in {damper_file}"
-
 
 def machine_of(spec):
-    """A :class:`~mrdesign.machine.config.MachineConfig` from itself, a machine TOML file or None (the shipped
+    """A `MachineConfig` from itself, a machine TOML file or None (the shipped
     reference machine)."""
     from ..machine.config import REFERENCE_MACHINE, MachineConfig
 
     return spec if isinstance(spec, MachineConfig) else MachineConfig.from_toml(spec or REFERENCE_MACHINE)
 
 
-def damper_of(spec):
-    """Bouc–Wen parameters from themselves, a parameter file, or None (the machine file's damper)."""
-    from ..damper.boucwen import BoucWenParameters
+def damper_of(spec) -> FittedDamper | None:
+    """A `mrdesign.damper.fitted.FittedDamper` from itself, Bouc–Wen parameters, a parameter file, or None
+    (the machine file's damper)."""
+    return FittedDamper.of(spec)
 
-    return spec if spec is None or isinstance(spec, BoucWenParameters) else BoucWenParameters.from_toml(spec)
+
+def electrics_of(damper: FittedDamper | None) -> tuple[CurrentDriver, float, str]:
+    """(driver, coil resistance [Ω], where they come from) of a case's damper, for the coil energy; the
+    RD-1005-3's (2 A at 2.25 V, 5 Ω) for the machine file's own damper (None)."""
+    damper = damper or FittedDamper.thesis()
+    return damper.driver, damper.coil_resistance_ohm, damper.electrics_source
 
 
 @dataclass(frozen=True)
 class Case:
-    """One run of the comparison.
+    """One run of the machine: the one description the command line, the API, the comparison, the tuner, sweeps
+    and pipelines run it from (`run_case`).
 
     Parameters
     ----------
     controller : str
-        A name of :data:`mrdesign.control.library.NAMES`.
+        A name of `mrdesign.control.library.NAMES`.
     machine : MachineConfig, path or None
-        The machine, or its TOML file (None: the shipped reference machine).
-    damper : BoucWenParameters, path or None
-        The damper, or its Bouc–Wen parameter file (None: the machine file's damper).
+        The machine, or its TOML file, read here (None: the shipped reference machine).
+    damper : FittedDamper, BoucWenParameters, path or None
+        The damper, or its Bouc–Wen parameter file, read here (None: the machine file's damper).
     bearing : str
         ``revolute`` or ``composite``.
     duration_s : float or None
@@ -106,16 +81,22 @@ class Case:
     control_rate_Hz : float
         Sampling rate of the controller [Hz].
     noise : dict
-        Sensor noise standard deviations (see :class:`mrdesign.control.sensing.Sensed`).
+        Sensor noise standard deviations (see `mrdesign.control.sensing.Sensed`).
     delay_samples : int
         Sensor delay [samples].
     seed : int
         Seed of the sensor noise.
     rtol : float
-        Integrator tolerance [-] (default: the simulator's, :data:`mrdesign.machine.simulate.DEFAULT_RTOL`).
+        Integrator tolerance [-] (default: the simulator's, `mrdesign.machine.simulate.DEFAULT_RTOL`).
+    voltage_V : float or None
+        A constant command [V] instead of ``controller`` (``mrdesign machine --voltage``): the plain passive run,
+        its integration intervals at the output rate (the comparison's ``off`` and ``on`` restart at the control
+        rate instead, to equal a sampled constant controller bit for bit).
+    output_rate_Hz : float
+        Sampling rate of the time history [Hz].
     """
 
-    controller: str
+    controller: str = "off"
     machine: object = None
     damper: object = None
     bearing: str = "revolute"
@@ -126,62 +107,151 @@ class Case:
     delay_samples: int = 0
     seed: int = 0
     rtol: float = DEFAULT_RTOL
+    voltage_V: float | None = None
+    output_rate_Hz: float = DEFAULT_OUTPUT_RATE
+
+    def __post_init__(self):  # files are read once, here: a run takes the objects
+        object.__setattr__(self, "machine", machine_of(self.machine))
+        object.__setattr__(self, "damper", damper_of(self.damper))
+
+    @property
+    def name(self) -> str:
+        """The controller, or the constant command (``1.5 V``)."""
+        return self.controller if self.voltage_V is None else f"{self.voltage_V:g} V"
+
+    @property
+    def duration(self) -> float:
+        """Simulated time [s]."""
+        return float(self.machine.spin_profile.t[-1]) if self.duration_s is None else float(self.duration_s)
 
 
-def run_case(case: Case):
-    """Simulate one case; return (time history, summary) with the controller's name in the summary."""
-    from ..machine.equilibrium import static_equilibrium
+@dataclass
+class Setup:
+    """A case made ready to run: its machine model, controller and starting state."""
+
+    case: Case
+    model: object
+    controller: object
+    start_command_V: np.ndarray
+    equilibrium: np.ndarray
+    modes: object
+
+
+def build_machine(machine, damper, bearing: str = "revolute"):
+    """The compiled machine model of a machine (object or file) with a damper (FittedDamper, parameters, file or
+    None: the machine file's)."""
     from ..machine.model import build_model
-    from ..machine.modes import modal_analysis
-    from ..machine.simulate import Sensors, simulate
-    from ..machine.summary import summarise, time_history
-    from .controllers import Limits, Passive
-    from .library import make_controller
-    from .sensing import Sensed
 
-    cfg = machine_of(case.machine)
-    model = build_model(cfg, case.bearing, damper_of(case.damper))
-    cmd = cfg["command"]
-    limits = Limits(cmd["v_min"], cmd["v_max"], 1.0 / case.control_rate_Hz)
-    controller = make_controller(case.controller, case.gains, limits)
-    if case.noise or case.delay_samples:
-        controller = Sensed(controller, case.noise, case.delay_samples, case.seed)
-    duration = float(cfg["spin_profile"]["t"][-1]) if case.duration_s is None else case.duration_s
-    n = model.n_dampers
+    damper = damper_of(damper)
+    return build_model(machine_of(machine), bearing, None if damper is None else damper.parameters)
+
+
+def start_command(controller, n_dampers: int) -> np.ndarray:
+    """The controller's first command [V], at rest (every sensor zero); the controller is reset after it. A run
+    starts at the static equilibrium under it."""
+    from ..machine.simulate import Sensors
+
     at_rest = Sensors(
         **{
             f.name: (
-                0.0 if f.type in ("float", float) else np.zeros((n, 3)) if f.name.startswith("tub_") else np.zeros(n)
+                0.0
+                if f.type in ("float", float)
+                else np.zeros((n_dampers, 3))
+                if f.name.startswith("tub_")
+                else np.zeros(n_dampers)
             )
             for f in dataclasses.fields(Sensors)
         }
     )
-    v0 = controller(at_rest)  # the equilibrium is taken at the controller's first command
+    volts = np.broadcast_to(np.asarray(controller(at_rest), float), (n_dampers,)).copy()
     controller.reset()
-    y_eq = static_equilibrium(model, v0)
-    modes = modal_analysis(model, y_eq)
-    if isinstance(controller, Passive):  # a constant command needs no sampled controller: one compiled loop
-        result = simulate(
-            model, duration, voltage=v0, rtol=case.rtol, initial_state=y_eq, restart_rate=case.control_rate_Hz
-        )
+    return volts
+
+
+def prepare(case: Case, model=None, equilibrium=None, modes: bool = True) -> Setup:
+    """Build a case's machine and controller, and find its static equilibrium and modes (no simulation).
+
+    Parameters
+    ----------
+    case : Case
+    model : Model, optional
+        The case's machine model already built (`build_machine` of its machine, damper and bearing), reused by
+        a caller that runs many cases of one machine (the tuner); default: built here.
+    equilibrium : callable, optional
+        ``equilibrium(volts)`` -> the static equilibrium state under the command ``volts`` [V] (a cache of
+        `mrdesign.machine.equilibrium.static_equilibrium` on ``model``); default: computed here.
+    modes : bool
+        Whether to compute the modes about the equilibrium (the summary's resonance window needs them).
+    """
+    from ..machine.equilibrium import static_equilibrium
+    from ..machine.modes import modal_analysis
+    from .controllers import Limits, Passive
+    from .library import make_controller
+    from .sensing import Sensed
+
+    cfg = case.machine
+    model = build_machine(cfg, case.damper, case.bearing) if model is None else model
+    cmd = cfg.command
+    limits = Limits(cmd.v_min, cmd.v_max, 1.0 / case.control_rate_Hz)
+    if case.voltage_V is None:
+        controller = make_controller(case.controller, case.gains, limits)
     else:
-        result = simulate(
-            model,
-            duration,
-            controller=controller,
-            rtol=case.rtol,
-            control_rate=case.control_rate_Hz,
-            initial_state=y_eq,
-        )
+        controller = Passive(case.voltage_V, limits)
+    if case.noise or case.delay_samples:
+        controller = Sensed(controller, case.noise, case.delay_samples, case.seed)
+    v0 = start_command(controller, model.n_dampers)
+    y_eq = static_equilibrium(model, v0) if equilibrium is None else equilibrium(v0)
+    return Setup(case, model, controller, v0, y_eq, modal_analysis(model, y_eq) if modes else None)
+
+
+def simulate_setup(setup: Setup, progress=None):
+    """Simulate a prepared case over its duration from its equilibrium; the `mrdesign.machine.simulate`
+    result. The one place a case is simulated (`run_case`, the tuner).
+
+    Parameters
+    ----------
+    setup : Setup
+    progress : Progress or callable, optional
+        A task ``machine: <case>`` counting the simulated time [s] (`mrdesign.progress`).
+    """
+    from ..machine.simulate import simulate
+    from .controllers import Passive
+
+    case = setup.case
+    progress = as_progress(progress)
+    duration = case.duration
+    with progress.task(f"machine: {case.name}", total=duration, unit="s") as task:
+        report = None if isinstance(progress, Silent) else (lambda t, _total: task.update(t))
+        common = dict(rtol=case.rtol, output_rate=case.output_rate_Hz, initial_state=setup.equilibrium, progress=report)
+        if isinstance(setup.controller, Passive):  # a constant command needs no sampled controller: one compiled loop
+            restart = None if case.voltage_V is not None else case.control_rate_Hz
+            return simulate(setup.model, duration, voltage=setup.start_command_V, restart_rate=restart, **common)
+        return simulate(setup.model, duration, controller=setup.controller, control_rate=case.control_rate_Hz, **common)
+
+
+def run_case(case: Case, progress=None):
+    """Simulate one case (`prepare`, then `simulate_setup` over the spin profile); return (time history,
+    summary) with the case's name in the summary (``controller``).
+
+    Parameters
+    ----------
+    case : Case
+    progress : Progress or callable, optional
+        A task ``machine: <case>`` counting the simulated time [s] (`mrdesign.progress`).
+    """
+    from ..machine.summary import summarise, time_history
+
+    setup = prepare(case)
+    result = simulate_setup(setup, progress)
     table = time_history(result)
-    summary = summarise(result, table, modes)
-    summary["controller"] = case.controller
+    summary = summarise(result, table, setup.modes)
+    summary["controller"] = case.name
     return table, summary
 
 
 def check_case(case: Case) -> None:
-    """Check a case's run settings (ranges and sample budgets of :func:`mrdesign.machine.config.check_run_options`)
-    and its bearing; raises :class:`~mrdesign.errors.InputError` naming the setting."""
+    """Check a case's run settings (ranges and sample budgets of `mrdesign.machine.config.check_run_options`)
+    and its bearing; raises `InputError` naming the setting."""
     from ..machine.config import check_run_options
     from ..machine.model import BEARINGS
 
@@ -189,7 +259,7 @@ def check_case(case: Case) -> None:
         raise InputError(f"must be one of {', '.join(BEARINGS)}, got {case.bearing!r}", field="bearing")
     check_run_options(
         duration_s=case.duration_s,
-        output_rate_Hz=DEFAULT_OUTPUT_RATE,
+        output_rate_Hz=case.output_rate_Hz,
         control_rate_Hz=case.control_rate_Hz,
         rtol=case.rtol,
         seed=case.seed,
@@ -197,54 +267,61 @@ def check_case(case: Case) -> None:
     )
 
 
-def run_cases(cases, jobs: int = 2) -> dict:
-    """Run cases, ``jobs`` at a time in separate processes; {controller name: (table, summary)}.
+def run_cases(cases, jobs: int = 2, progress=None) -> dict:
+    """Run cases, ``jobs`` at a time in separate processes; {case name: (table, summary)}.
 
-    The worker processes end with this one: killed by a signal (they are asked to receive SIGTERM when it dies)
-    or interrupted (an exception here, Ctrl-C included, terminates them before it propagates).
+    Progress (`mrdesign.progress`): a task per case counting its simulated time [s], or, when cases run in
+    parallel, one task over all of them (the workers report their simulated time to it).
+
+    The worker processes (`mrdesign.parallel.map_in_processes`) end with this one, whatever ends it.
     """
     cases = list(cases)
     for case in cases:  # every setting checked here, before any work or worker process
         check_case(case)
+    progress = as_progress(progress)
     if jobs <= 1 or len(cases) == 1:
-        outputs = [run_case(c) for c in cases]
+        outputs = [run_case(c, progress) for c in cases]
+    elif isinstance(progress, Silent):
+        outputs = map_in_processes(run_case, cases, jobs)
     else:
-        # leaving the block terminates the workers, also when map raises (a worker's error, or Ctrl-C here)
-        with multiprocessing.Pool(jobs, end_with_parent, (os.getpid(),)) as pool:
-            outputs = pool.map(run_case, cases, chunksize=1)
-    return {c.controller: out for c, out in zip(cases, outputs)}
+        done = [0.0] * len(cases)
+        label = f"machine: {', '.join(c.name for c in cases)} ({min(jobs, len(cases))} at a time)"
+        with progress.task(label, total=sum(c.duration for c in cases), unit="s") as task:
+
+            def simulated(index, t):
+                done[index] = t
+                task.update(sum(done))
+
+            outputs = map_in_processes(_run_reporting, cases, jobs, on_report=simulated)
+            task.update(sum(c.duration for c in cases))
+    return {c.name: out for c, out in zip(cases, outputs)}
 
 
-PR_SET_PDEATHSIG = 1  # prctl(2) option: the signal this process gets when its parent dies (Linux)
+class _ReportedTask:
+    """A task in a worker: its simulated time [s] goes to the parent (`mrdesign.parallel.report`)."""
+
+    def __init__(self):
+        self.completed = 0.0
+
+    def advance(self, amount=1.0):
+        self.update(self.completed + amount)
+
+    def update(self, completed):
+        self.completed = float(completed)
+        report(self.completed)
 
 
-def end_with_parent(parent_pid: int) -> None:
-    """Initializer of a worker process: make it end when the process ``parent_pid`` that started it ends.
+class _ReportedProgress:
+    def note(self, message):
+        pass
 
-    On Linux the kernel sends it SIGTERM when the parent dies (prctl PR_SET_PDEATHSIG), whatever killed the parent;
-    elsewhere a daemon thread polls the parent every 0.2 s. Either way a parent gone before this call ends it at once.
-    SIGTERM gets its default action back (a forked worker inherits the command line's handler, which turns it into
-    KeyboardInterrupt, and a worker reports an exception of its task instead of ending).
-    """
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-        except (OSError, AttributeError):  # no prctl in this C library: poll instead
-            _watch_parent(parent_pid)
-    else:
-        _watch_parent(parent_pid)
-    if os.getppid() != parent_pid:
-        os._exit(1)
+    @contextlib.contextmanager
+    def task(self, description, total=None, unit=""):
+        yield _ReportedTask()
 
 
-def _watch_parent(parent_pid):
-    def watch():
-        while os.getppid() == parent_pid:
-            time.sleep(0.2)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
+def _run_reporting(case):
+    return run_case(case, _ReportedProgress())
 
 
 def metrics(
@@ -258,7 +335,7 @@ def metrics(
     Parameters
     ----------
     runs : dict
-        {case name: (time history, summary)} from :func:`run_cases`.
+        {case name: (time history, summary)} from `run_cases`.
     driver : CurrentDriver
         Command voltage → coil current, for the electrical energy.
     coil_resistance_ohm : float
@@ -312,6 +389,69 @@ def metrics(
     with np.errstate(divide="ignore", invalid="ignore"):
         result["change_pct"] = np.where(np.abs(ref) > 0, 100.0 * (result["value"].to_numpy() / ref - 1.0), np.nan)
     return result
+
+
+@dataclass
+class Compared:
+    """Cases run side by side and their metrics: what ``mrdesign machine --compare``, the pipeline's machine stage
+    and `mrdesign.api.compare` all make (`compare_cases`).
+
+    Attributes
+    ----------
+    cases : list of Case
+    runs : dict
+        {case name: (time history, summary)}.
+    metrics : DataFrame
+        `metrics`, changes against `reference`.
+    reference : str
+        The case the changes are taken against (the first).
+    coil_note : str
+        Where the driver and coil of the coil energy come from, in words.
+    """
+
+    cases: list
+    runs: dict
+    metrics: pd.DataFrame
+    reference: str
+    coil_note: str
+
+    def header(self, machine: str | None = None, damper: str | None = None) -> str:
+        """One sentence on what was compared (the first line of ``metrics.md``)."""
+        case = self.cases[0]
+        machine = machine or (case.machine.source if case.machine.source != "<memory>" else "a machine in memory")
+        if damper is None:
+            d = case.damper
+            damper = (
+                "the machine file's damper"
+                if d is None
+                else f"fitted from {d.provenance['source'].get('geometry')}"
+                if isinstance(d.provenance.get("source"), dict) and d.provenance["source"].get("geometry")
+                else "a Bouc-Wen damper"
+            )
+        return (
+            f"Controllers compared on {machine}, damper {damper}, {case.bearing} bearing; coil energy with the "
+            f"{self.coil_note}; changes against {self.reference}.\n\n"
+        )
+
+
+def compare_cases(
+    cases, jobs: int = 2, progress=None, driver: CurrentDriver | None = None, coil_resistance_ohm: float | None = None
+) -> Compared:
+    """Run cases (`run_cases`) and compare them (`metrics`) against the first, the coil energy with the
+    driver and coil of their damper (that of the first case) (`electrics_of`) unless ``driver`` or ``coil_resistance_ohm`` [Ω] are
+    given."""
+    cases = list(cases)
+    runs = run_cases(cases, jobs=jobs, progress=progress)
+    own_driver, own_coil, note = electrics_of(cases[0].damper)
+    if driver is not None or coil_resistance_ohm is not None:
+        note = "driver and coil given by the caller"
+    table = metrics(
+        runs,
+        driver or own_driver,
+        own_coil if coil_resistance_ohm is None else coil_resistance_ohm,
+        reference=cases[0].name,
+    )
+    return Compared(cases, runs, table, cases[0].name, note)
 
 
 def markdown(table: pd.DataFrame) -> str:

@@ -1,7 +1,7 @@
 """Semi-active controllers for MR dampers, sampled at a fixed rate (the simulator holds the output).
 
 Every controller is called once per sample with the sensor readings a real machine could have — the
-fields of :class:`mrdesign.machine.simulate.Sensors`: ``t``, ``drum_speed_rpm``, ``stroke_m`` and
+fields of `mrdesign.machine.simulate.Sensors`: ``t``, ``drum_speed_rpm``, ``stroke_m`` and
 ``stroke_velocity_m_s`` (per damper), ``tub_displacement_m`` and ``tub_velocity_m_s`` (per damper
 attachment, world x, y, z), ``case_accel_m_s2`` and, for force feedback, ``damper_force_N`` — and returns
 one command voltage per damper, always within [v_min, v_max] (an MR damper can only dissipate: its command
@@ -11,9 +11,9 @@ Controllers keep their internal state (integrators, filters) between calls; ``re
 Motion signals are measured from the first reading after a reset, as a displacement sensor is zeroed with
 the machine at rest (its static stroke depends on the load and the accumulator force).
 
-Each shipped law is one compiled function of plain floats (:data:`LAW_SIGNATURE`): a call from Python and the
-simulator's compiled closed loop (:func:`mrdesign.machine.simulate.simulate`, which runs the whole sampled
-loop without returning to the interpreter when the controller offers :meth:`Controller.compiled_law`) run the
+Each shipped law is one compiled function of plain floats (`LAW_SIGNATURE`): a call from Python and the
+simulator's compiled closed loop (`mrdesign.machine.simulate.simulate`, which runs the whole sampled
+loop without returning to the interpreter when the controller offers `Controller.compiled_law`) run the
 same code, so both give the same commands to the last bit. The law's memory (sensor zeros, integrators, filters)
 is one float array, laid out as ``[4 zero flags | 4 × n zeros | the law's own states]``.
 """
@@ -27,9 +27,10 @@ from numba import njit
 
 from ..errors import InputError
 from ..machine.integrator import LAW_SIGNATURE, SIGNAL_ROWS
-from ..damper.kernel_cache import KERNEL_OPTIONS, compiled, guard
+from ..damper.electrics import COMMAND_MAX_V
+from ..numba_cache import KERNEL_OPTIONS, compiled, guard
 
-V_MAX = 2.25
+V_MAX = COMMAND_MAX_V
 """Largest command voltage of the Spencer et al. 1997 damper [V]."""
 
 SIGNALS = ("stroke", "stroke_velocity", "tub_displacement", "tub_velocity")
@@ -62,7 +63,7 @@ class Limits:
 
 
 def motion(sensors, signal: str) -> np.ndarray:
-    """The per-damper motion ``signal`` (one of :data:`SIGNALS`) as a signed scalar per damper.
+    """The per-damper motion ``signal`` (one of `SIGNALS`) as a signed scalar per damper.
 
     Stroke and its rate are signed (extension positive); the tub attachment's displacement and velocity are
     their vertical components (y up), the direction the near-vertical dampers act in.
@@ -93,7 +94,7 @@ guard(_measured)  # its cache entry loads through the guard too (the laws inline
 
 
 def _signals(sensors, needs_force=False) -> np.ndarray:
-    """The :data:`SIGNAL_ROWS` array of a :class:`~mrdesign.machine.simulate.Sensors`-like reading."""
+    """The `SIGNAL_ROWS` array of a `Sensors`-like reading."""
     n = len(sensors.stroke_m)
     out = np.zeros((len(SIGNAL_ROWS), n))
     out[0] = sensors.stroke_m
@@ -118,7 +119,7 @@ _COMPILED = {}
 
 
 def law_kernel(law):
-    """The compiled form (:data:`LAW_SIGNATURE`) of a law function, compiled (or loaded from the cache) at its first
+    """The compiled form (`LAW_SIGNATURE`) of a law function, compiled (or loaded from the cache) at its first
     use, so importing the controllers costs nothing."""
     if law not in _COMPILED:
         _COMPILED[law] = compiled(law, LAW_SIGNATURE)
@@ -128,7 +129,7 @@ def law_kernel(law):
 class Controller:
     """Base class: a sampled controller with limits; subclasses implement ``command(sensors)``.
 
-    A subclass may instead give a law (a numba-compilable function of :data:`LAW_SIGNATURE`) as the class attribute
+    A subclass may instead give a law (a numba-compilable function of `LAW_SIGNATURE`) as the class attribute
     ``law`` with its parameters from ``law_parameters()`` and the size of its own memory from ``memory_size(n)``;
     ``command`` then runs that law compiled, and the simulator runs it inside its compiled loop.
     """
@@ -272,7 +273,7 @@ class PIDVoltage(Controller):
     kd : float
         Derivative gain [V s/unit]; 0 makes it a PI controller.
     signal : str
-        Motion fed back (:data:`SIGNALS`).
+        Motion fed back (`SIGNALS`).
     setpoint : float
         Vibration level below which no damping is asked for [unit of the signal].
     derivative_filter_s : float
@@ -348,7 +349,7 @@ class PIForceClippedOptimal(Controller):
     ki : float
         Force per unit of its integral [N/(unit s)].
     signal : str
-        Motion fed back (:data:`SIGNALS`).
+        Motion fed back (`SIGNALS`).
     leak_s : float
         Time constant of the integrator's leak [s].
     integral_limit : float

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import multiprocessing
-import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from ..plotting import save_figure as _save, subplots
-from .compare import QUANTITIES, end_with_parent
+from ..parallel import can_fork, map_in_processes, shared
+from .compare import QUANTITIES
 
 
 def comparison_quantities(table) -> dict:
@@ -81,21 +80,11 @@ def write_comparison_figures(runs: dict, out, jobs: int = 2) -> list:
             ("overlay", column, label, out / f"{stem}.png"),
             ("panels", column, label, out / f"{stem}_panels.png"),
         ]
-    if jobs > 1 and len(tasks) > 1 and "fork" in multiprocessing.get_all_start_methods():
-        global _RUNS
-        _RUNS = runs
-        try:
-            fork = multiprocessing.get_context("fork")
-            with fork.Pool(min(jobs, len(tasks)), end_with_parent, (os.getpid(),)) as pool:
-                return pool.map(_draw, tasks)
-        finally:
-            _RUNS = None
-    return [_draw(task, runs) for task in tasks]
+    if not can_fork():  # a spawned worker would get a copy of every run
+        jobs = 1
+    return map_in_processes(_draw, tasks, jobs, share=runs, start_method="fork" if jobs > 1 else None)
 
 
-_RUNS = None  # the runs a forked figure worker draws from (set only while the workers run)
-
-
-def _draw(task, runs=None):
+def _draw(task):
     kind, column, label, path = task
-    return (plot_overlay if kind == "overlay" else plot_panels)(_RUNS if runs is None else runs, column, label, path)
+    return (plot_overlay if kind == "overlay" else plot_panels)(shared(), column, label, path)

@@ -78,19 +78,19 @@ GAINS_SCHEMA = {
         "release": Number("-", low=0, high=1, low_open=True, default=OMIT),
     },
 }
-"""Controller section -> key -> :class:`~mrdesign.schema.Field`: the keys, units and ranges of a gains file
+"""Controller section -> key -> `Field`: the keys, units and ranges of a gains file
 (a missing key takes the controller's default)."""
 
 
 def read_gains(path) -> dict:
-    """Read and check a gains file (:func:`check_gains`)."""
+    """Read and check a gains file (`check_gains`)."""
     return check_gains(read_toml(path), str(path))
 
 
 def check_gains(data, source="gains") -> dict:
-    """Check gains: every section a controller name, every gain of its type and range (:data:`GAINS_SCHEMA`).
+    """Check gains: every section a controller name, every gain of its type and range (`GAINS_SCHEMA`).
 
-    Returns ``{section: {key: value}}``, lists as lists; raises one :class:`InputError` with every problem.
+    Returns ``{section: {key: value}}``, lists as lists; raises one `InputError` with every problem.
     """
     problems = Problems(source)
     sections = check_table(data, {name: AnyTable(default=OMIT) for name in GAINS_SCHEMA}, problems)
@@ -106,7 +106,7 @@ def check_gains(data, source="gains") -> dict:
 
 
 def make_controller(name: str, gains=None, limits: Limits = Limits()):
-    """The controller ``name`` (one of :data:`NAMES`) with the gains of its section in ``gains``.
+    """The controller ``name`` (one of `NAMES`) with the gains of its section in ``gains``.
 
     Parameters
     ----------

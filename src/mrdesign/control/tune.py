@@ -1,22 +1,23 @@
 """Tuning a controller's gains on the resonance passage of the washing machine (``mrdesign tune``).
 
 The cost of a controller C over the resonance window [t_a, t_b] of the run (from
-:func:`mrdesign.machine.summary.windows`, clipped to the simulated time) is
+`mrdesign.machine.summary.windows`, clipped to the simulated time) is
 
     J(C) = D(C) / D(off) + W · A(C) / A(off)
 
 with D the peak magnitude of the tub reference point's displacement from static equilibrium,
 max_t sqrt(x² + y² + z²) [m], and A the RMS of the case acceleration along the dampers about its window mean,
 pooled over the dampers [m/s²], both read from the tidy time history
-(:func:`mrdesign.machine.summary.time_history`); "off" is passive-off (0 V) on the same model, duration and
+(`mrdesign.machine.summary.time_history`); "off" is passive-off (0 V) on the same model, duration and
 window. So J(off) = 1 + W exactly, and J < 1 + W means the controller beats passive-off on the weighted
 sum. W ≥ 0 sets how much transmitted vibration weighs against tub travel.
 
-The tuned gains and their bounds are in :data:`TUNABLE`. The search runs in normalised log-gain space,
+The tuned gains and their bounds are in `TUNABLE`. The search runs in normalised log-gain space,
 u = ln(g / g_low) / ln(g_high / g_low) ∈ [0, 1], so a step means the same relative change of every gain and
-the bounds are the box [0, 1]ⁿ. Every cost evaluation is one simulation with a fresh controller made by
-:func:`mrdesign.control.library.make_controller` from a gains file written for it, so the file the
-command writes is the file that was evaluated. The budget counts those simulations (the start point is
+the bounds are the box [0, 1]ⁿ. Every cost evaluation is one run of the comparison's run path
+(`mrdesign.control.compare.prepare` and `mrdesign.control.compare.simulate_setup`) with a fresh controller made by
+`mrdesign.control.library.make_controller` from the gains written for it, so the file the command writes is the
+file that was evaluated. The budget counts those simulations (the start point is
 the first); the best point seen is returned, so the final cost never exceeds the start's.
 
 The cost only sees the resonance passage: high damping above it (where it transmits more force to the
@@ -25,10 +26,7 @@ case) is not penalised unless the window reaches there.
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import math
-import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConvergenceError, InputError
+from ..progress import as_progress
 from ..io import read_toml
 from ..schema import Choice, Number, check_values
 from .controllers import V_MAX
@@ -118,7 +117,7 @@ def passage_measures(table, window) -> dict:
     Parameters
     ----------
     table : DataFrame
-        Time history of :func:`mrdesign.machine.summary.time_history`.
+        Time history of `mrdesign.machine.summary.time_history`.
     window : dict
         ``t_start_s`` and ``t_end_s`` [s]; the end is clipped to the table's last time.
 
@@ -188,85 +187,77 @@ def with_values(section: dict, gains, values) -> dict:
 
 # --- the gains file as text: one section replaced, everything else kept byte for byte --------------------------
 
-
-def toml_value(value) -> str:
-    """A TOML literal for a float, int, bool, string or list of them (floats exact: repr round-trips)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return (
-            repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else ("inf" if value > 0 else "-inf"))
-        )
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)  # JSON's escapes of a BMP string are TOML's
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    raise InputError(f"cannot write a {type(value).__name__} to a gains file", field="gains")
-
-
-def _header_pattern(name: str):
-    return re.compile(r'^\s*\[\s*(?:"' + re.escape(name) + r'"|' + re.escape(name) + r")\s*\]\s*(#.*)?$")
+NOTE = "tuned by mrdesign tune"
+"""The start of the comment line `replace_section` writes under the section's header."""
 
 
 def replace_section(
     text: str, name: str, section: dict, note: str = "", source: str = "gains file", comments=None
 ) -> str:
-    """The TOML ``text`` with the keys of section ``[name]`` set to ``section``'s values.
+    """The TOML ``text`` with the keys of section ``[name]`` set to ``section``'s values (tomlkit, which keeps a
+    document's layout and comments).
 
     Lines of keys whose value is unchanged, comments and every other section are kept as they are; a key the
     section lacked is appended. A changed key gets the trailing comment ``comments[key]`` if given (the old
     comment may describe the old value), else keeps its own. ``note`` (one line) is written as a comment under
-    the header. The result is parsed back and checked.
+    the header, in place of an earlier tuning's. The result is parsed back and checked.
     """
+    import tomlkit
+    from tomlkit.container import Container
+    from tomlkit.items import Comment, Table, Whitespace
+
     comments = comments or {}
-    lines = text.splitlines()
-    header = _header_pattern(name)
-    start = next((i for i, line in enumerate(lines) if header.match(line)), None)
-    if start is None:
+    before = read_toml_text(text, source)
+    doc = tomlkit.parse(text)
+    old = doc.get(name)
+    if not isinstance(old, Table) or old.is_super_table():
         raise InputError(
             f"no [{name}] table header to replace (inline or dotted tables are not supported)",
             source=source,
             field=name,
         )
-    end = next((i for i in range(start + 1, len(lines)) if lines[i].lstrip().startswith("[")), len(lines))
-    while end > start + 1 and not lines[end - 1].strip():  # keep the blank lines before the next header
+    body = [(k, item) for k, item in old.value.body if not (isinstance(item, Comment) and NOTE in item.as_string())]
+    end = len(body)
+    while end and isinstance(body[end - 1][1], Whitespace):  # the blank lines before the next header stay last
         end -= 1
-    original = read_toml_text(text, source)[name]
-    body, seen = [], set()
-    for line in lines[start + 1 : end]:
-        if line.strip().startswith("# tuned by mrdesign tune"):
-            continue  # the note of an earlier tuning
-        m = re.match(r"^(\s*)([A-Za-z0-9_-]+)(\s*=\s*)(.*)$", line)
-        key = m.group(2) if m else None
-        if key in section and key not in seen:
-            seen.add(key)
-            if section[key] != original.get(key):
-                # only numbers (and lists of them) are tuned, so a '#' in their line starts the comment
-                value, hash_, comment = m.group(4).partition("#")
-                pad = value[len(value.rstrip()) :] or "  "
-                if key in comments:
-                    hash_, comment = "#", " " + comments[key]
-                line = (
-                    m.group(1) + key + m.group(3) + toml_value(section[key]) + (pad + hash_ + comment if hash_ else "")
-                )
-        body.append(line)
-    body += [
-        f"{key} = {toml_value(value)}" + (f"  # {comments[key]}" if key in comments else "")
-        for key, value in section.items()
-        if key not in seen
-    ]
-    head = [lines[start]] + ([f"# tuned by mrdesign tune: {note}"] if note else [])
-    new = "\n".join(lines[:start] + head + body + lines[end:]) + "\n"
-    parsed, before = read_toml_text(new, source), read_toml_text(text, source)
+    new = Table(Container(), old.trivia, False)
+    if note:
+        new.add(tomlkit.comment(f"{NOTE}: {note}"))
+
+    def changed(key, item=None):
+        value = tomlkit.item(section[key])
+        comment = comments.get(key)
+        if comment is None and item is not None and item.trivia.comment:
+            value.trivia.comment_ws, value.trivia.comment = item.trivia.comment_ws, item.trivia.comment
+        elif comment is not None:
+            value.comment(comment)
+            value.trivia.comment_ws = "  "
+        return value
+
+    for key, item in body[:end]:
+        if key is None:
+            new.add(item)
+        elif key.key in section and section[key.key] != before[name].get(key.key):
+            new.add(key.key, changed(key.key, item))
+        else:
+            new.add(key.key, item)
+    for key in section:
+        if key not in old:
+            new.add(key, changed(key))
+    for _, item in body[end:]:
+        new.add(item)
+    doc[name] = new
+    result = tomlkit.dumps(doc)
+    parsed = read_toml_text(result, source)
     if parsed[name] != section or {k: v for k, v in parsed.items() if k != name} != {
         k: v for k, v in before.items() if k != name
     }:
         raise InputError(f"could not rewrite [{name}] without changing other entries", source=source, field=name)
-    return new
+    return result
 
 
 def read_toml_text(text: str, source: str) -> dict:
-    """Parse TOML text, a syntax error becoming an :class:`InputError` naming ``source``."""
+    """Parse TOML text, a syntax error becoming an `InputError` naming ``source``."""
     from ..io import tomllib
 
     try:
@@ -280,7 +271,7 @@ def read_toml_text(text: str, source: str) -> dict:
 
 @dataclass
 class TuneResult:
-    """Outcome of :func:`tune`.
+    """Outcome of `tune`.
 
     Attributes
     ----------
@@ -295,7 +286,7 @@ class TuneResult:
     evaluations : int
         Simulations of the tuned controller, the start included.
     failures : int
-        Simulations that did not complete (scored :data:`FAILED_COST`).
+        Simulations that did not complete (scored `FAILED_COST`).
     history : list
         (gains by label, cost) per evaluation, in order.
     """
@@ -347,14 +338,15 @@ class _Budget(Exception):
 class Plant:
     """One built machine reused for every simulation of a tuning (model, static equilibria, resonance window).
 
-    The runs are those of :func:`mrdesign.control.compare.run_case` (same model, start at the static equilibrium
-    of the controller's first command, same integrator settings) without rebuilding the model each time.
+    Each run is a `mrdesign.control.compare.Case` prepared and simulated by the comparison's run path
+    (`mrdesign.control.compare.prepare`, `mrdesign.control.compare.simulate_setup`), given the model built
+    once and the static equilibria found once per starting command, so a trial costs its simulation only.
 
     Parameters
     ----------
     machine, damper : optional
-        The machine (MachineConfig or TOML file) and the damper (BoucWenParameters or parameter file); default
-        the shipped reference machine and its damper.
+        The machine (MachineConfig or TOML file) and the damper (FittedDamper, BoucWenParameters or parameter
+        file); default the shipped reference machine and its damper.
     bearing : str
         ``revolute`` or ``composite``.
     rtol : float
@@ -364,6 +356,8 @@ class Plant:
 
     Attributes
     ----------
+    case : Case
+        The passive-off case of this machine; every run is a copy with its controller, gains and duration.
     window : dict
         The resonance window of passive-off: ``t_start_s``, ``t_end_s`` [s] and ``rpm_band`` [rpm].
     limits : Limits
@@ -371,22 +365,22 @@ class Plant:
     """
 
     def __init__(self, machine=None, damper=None, bearing="revolute", rtol=1e-7, control_rate_Hz=1000.0):
-        from ..machine.model import build_model
-        from ..machine.modes import modal_analysis
         from ..machine.summary import windows
+        from .compare import Case, build_machine, prepare
         from .controllers import Limits
 
-        from .compare import damper_of, machine_of
-
-        self.cfg = machine_of(machine)
-        self.model = build_model(self.cfg, bearing, damper_of(damper))
-        cmd = self.cfg["command"]
-        self.limits = Limits(cmd["v_min"], cmd["v_max"], 1.0 / control_rate_Hz)
+        self.case = Case(
+            "off", machine=machine, damper=damper, bearing=bearing, rtol=rtol, control_rate_Hz=control_rate_Hz
+        )
+        self.cfg = self.case.machine
+        self.model = build_machine(self.cfg, self.case.damper, bearing)
+        cmd = self.cfg.command
+        self.limits = Limits(cmd.v_min, cmd.v_max, 1.0 / control_rate_Hz)
         self.rtol, self.rate = rtol, control_rate_Hz
         self._equilibria = {}
-        off = self.equilibrium(np.full(self.model.n_dampers, self.limits.v_min))
         # one window for every evaluation: that of passive-off, as the comparison's reference case has
-        win = windows(self.cfg, modal_analysis(self.model, off))
+        off = prepare(self.case, model=self.model, equilibrium=self.equilibrium)
+        win = windows(self.cfg, off.modes)
         if "resonance" not in win:
             raise InputError(
                 "the spin profile does not cross the suspension modes: no resonance passage to tune on",
@@ -404,46 +398,28 @@ class Plant:
             self._equilibria[key] = static_equilibrium(self.model, np.asarray(volts, float))
         return self._equilibria[key]
 
-    def measures(self, controller, duration) -> dict:
-        """Simulate ``duration`` [s] under ``controller`` from the equilibrium at its first command; return the
-        :func:`passage_measures` of the run over :attr:`window`."""
-        from ..machine.simulate import Sensors, simulate
-        from ..machine.summary import time_history
+    def measures(self, controller: str, duration, gains=None) -> dict:
+        """Simulate ``duration`` [s] under the controller named ``controller`` with ``gains`` (``{controller:
+        {gain: value}}``, a gains file, or None: the shipped gains) from the equilibrium at its first command;
+        return the `passage_measures` of the run over `window`."""
+        import dataclasses
 
-        n = self.model.n_dampers
-        at_rest = Sensors(
-            **{
-                f.name: (
-                    0.0
-                    if f.type in ("float", float)
-                    else np.zeros((n, 3))
-                    if f.name.startswith("tub_")
-                    else np.zeros(n)
-                )
-                for f in dataclasses.fields(Sensors)
-            }
-        )
-        v0 = np.asarray(controller(at_rest), float)  # as run_case: the run starts at rest at the first command
-        controller.reset()
-        result = simulate(
-            self.model,
-            duration,
-            controller=controller,
-            rtol=self.rtol,
-            control_rate=self.rate,
-            initial_state=self.equilibrium(v0),
-        )
-        return passage_measures(time_history(result), self.window)
+        from ..machine.summary import time_history
+        from .compare import prepare, simulate_setup
+
+        case = dataclasses.replace(self.case, controller=controller, gains=gains, duration_s=float(duration))
+        setup = prepare(case, model=self.model, equilibrium=self.equilibrium, modes=False)
+        return passage_measures(time_history(simulate_setup(setup)), self.window)
 
 
 def default_duration(window: dict, profile_end: float) -> float:
-    """End of the resonance window plus :data:`DURATION_MARGIN_S`, within the spin profile [s]."""
+    """End of the resonance window plus `DURATION_MARGIN_S`, within the spin profile [s]."""
     return min(math.ceil(10 * (window["t_end_s"] + DURATION_MARGIN_S)) / 10, profile_end)
 
 
 def check_options(controller, weight, budget, method, seed=None, duration=None) -> None:
-    """Check the settings of :func:`tune` before any work (an unknown controller or method, a budget, weight,
-    seed or duration out of range); raises one :class:`InputError` (no source: the call's arguments) naming every bad
+    """Check the settings of `tune` before any work (an unknown controller or method, a budget, weight,
+    seed or duration out of range); raises one `InputError` (no source: the call's arguments) naming every bad
     parameter."""
     check_values(
         dict(controller=controller, weight=weight, budget=budget, method=method, seed=seed, duration=duration),
@@ -459,7 +435,7 @@ TUNE_OPTIONS = {
     "seed": Number("-", low=0, high=2**32 - 1, integer=True),
     "duration": Number("s", low=0, high=1e5, low_open=True),
 }
-"""Settings of :func:`tune`: the controller, W, the number of simulations, the optimiser, its seed, the time [s]."""
+"""Settings of `tune`: the controller, W, the number of simulations, the optimiser, its seed, the time [s]."""
 
 
 def tune(
@@ -476,7 +452,7 @@ def tune(
     rtol=1e-7,
     progress=None,
 ) -> TuneResult:
-    """Tune the gains of :data:`TUNABLE` ``[controller]`` to minimise J on the resonance passage.
+    """Tune the gains of `TUNABLE` ``[controller]`` to minimise J on the resonance passage.
 
     J = D/D_off + W·A/A_off (module docstring): D the peak tub displacement magnitude [m], A the RMS case
     acceleration along the dampers [m/s²], both over the resonance window, "off" passive-off.
@@ -484,13 +460,13 @@ def tune(
     Parameters
     ----------
     controller : str
-        A key of :data:`TUNABLE`.
+        A key of `TUNABLE`.
     gains_file : path, optional
         Gains file with the start values (default: the shipped ``control/data/gains.toml``).
     machine, damper : optional
-        As :class:`Plant`: objects or files (default: the shipped reference machine and its damper).
+        As `Plant`: objects or files (default: the shipped reference machine and its damper).
     duration : float, optional
-        Simulated time of every evaluation [s] (default: :func:`default_duration`); the window is clipped to it.
+        Simulated time of every evaluation [s] (default: `default_duration`); the window is clipped to it.
     weight : float
         W ≥ 0, the weight of the case acceleration [-].
     budget : int
@@ -501,13 +477,14 @@ def tune(
     method : str
         ``differential-evolution`` (default: Sobol population of 2-5 members per gain, seeded by ``seed``,
         the file's values as one member, no polish), ``nelder-mead`` (from the file's values, initial simplex
-        15 % of each log range) or ``powell`` (bounded, from the file's values); see :data:`METHODS`.
+        15 % of each log range) or ``powell`` (bounded, from the file's values); see `METHODS`.
     references : tuple of str
         Further passive cases to report the cost of (``"on"``), one simulation each.
     rtol : float
         Integrator tolerance [-].
-    progress : callable, optional
-        ``progress(evaluation, gains, cost, best)`` after each simulation.
+    progress : mrdesign.progress.Progress, callable, optional
+        Where the simulations are counted (against the budget) and each one's gains and cost noted
+        (`mrdesign.progress.as_progress`).
 
     Raises
     ------
@@ -516,7 +493,7 @@ def tune(
     """
     from scipy import optimize
 
-    from .library import DEFAULT_GAINS, check_gains, make_controller
+    from .library import DEFAULT_GAINS, check_gains
 
     check_options(controller, weight, budget, method, seed, duration)
     started = time.perf_counter()
@@ -537,14 +514,19 @@ def tune(
         )
 
     plant = Plant(machine, damper, rtol=rtol)
-    profile_end = float(plant.cfg["spin_profile"]["t"][-1])
+    profile_end = float(plant.cfg.spin_profile.t[-1])
     duration = default_duration(plant.window, profile_end) if duration is None else float(duration)
     if not (math.isfinite(duration) and duration > plant.window["t_start_s"]):
         raise InputError(
             f"must end after the resonance window starts ({plant.window['t_start_s']:.3g} s), got {duration!r}",
             field="duration",
         )
-    reference = {"off": plant.measures(make_controller("off", limits=plant.limits), duration)}
+    progress = as_progress(progress)
+    progress.note(
+        f"tune {controller}: passive-off{''.join(', ' + r for r in references)} first, then at most {budget} "
+        "simulations"
+    )
+    reference = {"off": plant.measures("off", duration)}
     if not (reference["off"]["tub_peak_m"] > 0 and reference["off"]["case_accel_rms_m_s2"] > 0):
         raise InputError(
             "passive-off does not move the tub or the case in the resonance window: no cost to normalise by",
@@ -552,76 +534,78 @@ def tune(
             field="unbalance",
         )
     for name in references:
-        m = plant.measures(make_controller(name, limits=plant.limits), duration)
+        m = plant.measures(name, duration)
         reference[name] = {**m, "cost": cost(m, reference["off"], weight)}
 
-    history, memo, state = [], {}, {"failures": 0, "best": None}
+    with progress.task(f"tune {controller}", total=budget, unit="simulations") as task:  # at most budget
+        history, memo, state = [], {}, {"failures": 0, "best": None}
 
-    def evaluate(values):
-        key = tuple(float(v) for v in values)
-        if key in memo:
-            return memo[key][0]
-        if len(history) >= budget:
-            raise _Budget
-        trial = {controller: with_values(base, gains, key)}
+        def evaluate(values):
+            key = tuple(float(v) for v in values)
+            if key in memo:
+                return memo[key][0]
+            if len(history) >= budget:
+                raise _Budget
+            trial = {controller: with_values(base, gains, key)}
+            try:
+                m = plant.measures(controller, duration, trial)
+                j = cost(m, reference["off"], weight)
+            except ConvergenceError:
+                state["failures"] += 1
+                m, j = {"tub_peak_m": math.nan, "case_accel_rms_m_s2": math.nan}, FAILED_COST
+            labelled = {g.label: v for g, v in zip(gains, key)}
+            memo[key] = (j, m)
+            history.append((labelled, j))
+            if state["best"] is None or j < state["best"][1]:
+                state["best"] = (key, j, m)
+            values = ", ".join(f"{key} {value:.4g}" for key, value in labelled.items())
+            progress.note(f"{len(history):3d}  J {j:.4f}  (best {state['best'][1]:.4f})  {values}")
+            task.advance()
+            return j
+
+        u0 = to_unit(start_values, gains)
+        # the start exactly as in the file (clipped into the bounds), not as exp(log(.)) rounds it
+        start_key = tuple(min(max(v, g.low), g.high) for v, g in zip(start_values, gains))
+
+        def objective(u):
+            return evaluate(start_key if np.array_equal(u, u0) else from_unit(u, gains))
+
+        n = len(gains)
         try:
-            m = plant.measures(make_controller(controller, trial, plant.limits), duration)
-            j = cost(m, reference["off"], weight)
-        except ConvergenceError:
-            state["failures"] += 1
-            m, j = {"tub_peak_m": math.nan, "case_accel_rms_m_s2": math.nan}, FAILED_COST
-        labelled = {g.label: v for g, v in zip(gains, key)}
-        memo[key] = (j, m)
-        history.append((labelled, j))
-        if state["best"] is None or j < state["best"][1]:
-            state["best"] = (key, j, m)
-        if progress is not None:
-            progress(len(history), labelled, j, state["best"][1])
-        return j
-
-    u0 = to_unit(start_values, gains)
-    # the start exactly as in the file (clipped into the bounds), not as exp(log(.)) rounds it
-    start_key = tuple(min(max(v, g.low), g.high) for v, g in zip(start_values, gains))
-
-    def objective(u):
-        return evaluate(start_key if np.array_equal(u, u0) else from_unit(u, gains))
-
-    n = len(gains)
-    try:
-        objective(u0)
-        if method == "nelder-mead":
-            # the default simplex (5 % of each coordinate) is tiny near a lower bound; 15 % of the log range
-            # spans a factor of 3 for a gain with three decades of range, away from the nearer bound
-            simplex = [u0] + [u0 + np.eye(n)[i] * (0.15 if u0[i] <= 0.5 else -0.15) for i in range(n)]
-            optimize.minimize(
-                objective,
-                u0,
-                method="Nelder-Mead",
-                bounds=[(0, 1)] * n,
-                options={"initial_simplex": np.array(simplex), "maxfev": 10 * budget, "xatol": 1e-3, "fatol": 1e-4},
-            )
-        elif method == "powell":
-            optimize.minimize(
-                objective,
-                u0,
-                method="Powell",
-                bounds=[(0, 1)] * n,
-                options={"maxfev": 10 * budget, "xtol": 1e-3, "ftol": 1e-4},
-            )
-        else:
-            optimize.differential_evolution(
-                objective,
-                [(0, 1)] * n,
-                popsize=max(2, min(5, budget // (3 * n))),
-                maxiter=budget,
-                seed=seed,
-                x0=u0,
-                polish=False,
-                init="sobol",
-                tol=0,
-            )
-    except _Budget:
-        pass
+            objective(u0)
+            if method == "nelder-mead":
+                # the default simplex (5 % of each coordinate) is tiny near a lower bound; 15 % of the log range
+                # spans a factor of 3 for a gain with three decades of range, away from the nearer bound
+                simplex = [u0] + [u0 + np.eye(n)[i] * (0.15 if u0[i] <= 0.5 else -0.15) for i in range(n)]
+                optimize.minimize(
+                    objective,
+                    u0,
+                    method="Nelder-Mead",
+                    bounds=[(0, 1)] * n,
+                    options={"initial_simplex": np.array(simplex), "maxfev": 10 * budget, "xatol": 1e-3, "fatol": 1e-4},
+                )
+            elif method == "powell":
+                optimize.minimize(
+                    objective,
+                    u0,
+                    method="Powell",
+                    bounds=[(0, 1)] * n,
+                    options={"maxfev": 10 * budget, "xtol": 1e-3, "ftol": 1e-4},
+                )
+            else:
+                optimize.differential_evolution(
+                    objective,
+                    [(0, 1)] * n,
+                    popsize=max(2, min(5, budget // (3 * n))),
+                    maxiter=budget,
+                    seed=seed,
+                    x0=u0,
+                    polish=False,
+                    init="sobol",
+                    tol=0,
+                )
+        except _Budget:
+            pass
     best_key, best_cost, best_measures = state["best"]
     start_cost, start_measures = memo[start_key]
     label = lambda key: {g.label: v for g, v in zip(gains, key)}  # noqa: E731

@@ -12,6 +12,12 @@ The damper force for a piston displacement history x(t) and a command voltage v(
 with the linear laws α(u) = α_a + α_b u, c0(u) = c0a + c0b u, c1(u) = c1a + c1b u in the filtered command u.
 Each damper carries three internal states: y [m], z [m] and u [V].
 
+An optional extension lets the command filter fall at another rate than it rises, u̇ = −η_fall (u − v) while
+v < u: an MR damper's field builds up through the coil's L/R against the driver's voltage limit but decays
+through the driver's discharge path, so switching on and off need not take the same time (measured response
+times of MR dampers: Koo, Goncalves & Ahmadian, Smart Mater. Struct. 15 (2006) 351-358). Without it
+(``eta_fall`` = ``eta``, the default) the model is Spencer's.
+
 References
 ----------
 B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, "Phenomenological model for magnetorheological
@@ -33,8 +39,9 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from ..errors import ConvergenceError, InputError
 from ..io import read_toml
-from ..schema import AnyTable, Number, Problems, check_table
-from .kernel_cache import KERNEL_OPTIONS, guard
+from ..schema import OMIT, AnyTable, Number, Problems, check_table
+from .electrics import COMMAND_MAX_V
+from ..numba_cache import KERNEL_OPTIONS, guard
 
 THESIS_FILE = Path(__file__).parent / "data" / "spencer1997.toml"
 
@@ -56,6 +63,7 @@ FIELDS = {
     "eta": ("1/s", "corner frequency of the first-order command filter"),
     "v_min": ("V", "lowest command voltage"),
     "v_max": ("V", "highest command voltage"),
+    "eta_fall": ("1/s", "corner frequency of the command filter while u falls (default: eta)"),
 }
 COMMAND_FIELDS = ("v_min", "v_max")
 MODEL_FIELDS = tuple(k for k in FIELDS if k not in COMMAND_FIELDS)
@@ -74,6 +82,7 @@ _LOWER = {
     "gamma": (0.0, True),
     "A": (0.0, False),
     "eta": (0.0, False),
+    "eta_fall": (0.0, False),
     "v_min": (0.0, True),
 }
 N_RANGE = (1.0, 20.0)  # n < 1 makes the z equation non-Lipschitz at z = 0
@@ -96,18 +105,20 @@ _FILE_RANGES = {
     "A": (1e-3, 1e8, False),  # Spencer's 301: at 1e-3 the hysteresis has no force
     "n": (*N_RANGE, False),
     "eta": (0.1, 1e6, False),  # 1/s: a command filter slower than 10 s is a unit typo
+    "eta_fall": (0.1, 1e6, False),
     "v_min": (0, 1000.0, False),
     "v_max": (0, 1000.0, True),
 }
+OPTIONAL_FIELDS = ("eta_fall",)  # a file without them is Spencer's model (eta_fall = eta)
 FILE_SCHEMA = {
-    k: Number(FIELDS[k][0], low=lo, high=hi, low_open=open_)
+    k: Number(FIELDS[k][0], low=lo, high=hi, low_open=open_, **({"default": OMIT} if k in OPTIONAL_FIELDS else {}))
     for k, (lo, hi, open_) in _FILE_RANGES.items()
     if k in MODEL_FIELDS
 }
 """The ``[parameters]`` table of a parameter file: unit and allowed range of every model field."""
 COMMAND_SCHEMA = {
     k: Number("V", low=lo, high=hi, low_open=open_, default=d)
-    for (k, (lo, hi, open_)), d in zip(((k, _FILE_RANGES[k]) for k in COMMAND_FIELDS), (0.0, 2.25))
+    for (k, (lo, hi, open_)), d in zip(((k, _FILE_RANGES[k]) for k in COMMAND_FIELDS), (0.0, COMMAND_MAX_V))
 }
 """The optional ``[command]`` table: the command voltage range [V] (default 0…2.25 V)."""
 
@@ -137,9 +148,11 @@ class BoucWenParameters:
     n : float
         Bouc–Wen exponent [-], 1 <= n <= 20.
     eta : float
-        Corner frequency of the command filter u̇ = −η(u − v) [1/s].
+        Corner frequency of the command filter u̇ = −η(u − v) [1/s] (while u rises, with ``eta_fall``).
     v_min, v_max : float
         Range of the command voltage v [V], 0 <= v_min < v_max.
+    eta_fall : float, optional
+        Corner frequency of the command filter while u falls (v < u) [1/s]; default ``eta`` (Spencer's model).
 
     References
     ----------
@@ -161,9 +174,12 @@ class BoucWenParameters:
     n: float
     eta: float
     v_min: float = 0.0
-    v_max: float = 2.25
+    v_max: float = COMMAND_MAX_V
+    eta_fall: float | None = None
 
     def __post_init__(self):
+        if self.eta_fall is None:
+            object.__setattr__(self, "eta_fall", self.eta)
         for name in FIELDS:
             value = getattr(self, name)
             object.__setattr__(self, name, check_parameter(name, value, self._source))
@@ -189,7 +205,7 @@ class BoucWenParameters:
         table (v_min, v_max [V]) and an optional free-form ``[metadata]`` table. Instead of ``x0`` the table may
         give the accumulator preload ``f0 = k1·x0`` [N] (with k1 > 0), the combination a fit identifies.
 
-        Every value has a physical upper bound (:data:`FILE_SCHEMA`, beyond any damper built, so a unit typo
+        Every value has a physical upper bound (`FILE_SCHEMA`, beyond any damper built, so a unit typo
         is caught); all problems of the file are reported at once.
 
         Raises
@@ -198,8 +214,12 @@ class BoucWenParameters:
             On a missing or unknown section or key, a non-numeric value or a value out of its range.
         """
         path = Path(path)
-        source = str(path)
-        data = read_toml(path)
+        return cls.from_dict(read_toml(path), str(path))
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "parameters") -> "BoucWenParameters":
+        """The parameters of a parameter file's contents (``[parameters]``, ``[command]``, ``[metadata]`` as nested
+        dictionaries; see `from_toml`); ``source`` names them in messages."""
         problems = Problems(source)
         top = check_table(
             data,
@@ -239,7 +259,7 @@ class BoucWenParameters:
         return cls.from_toml(THESIS_FILE)
 
     def to_dict(self) -> dict:
-        """All fields as a plain ``{name: float}`` dictionary (SI units, see :data:`FIELDS`)."""
+        """All fields as a plain ``{name: float}`` dictionary (SI units, see `FIELDS`)."""
         return {name: float(getattr(self, name)) for name in FIELDS}
 
     def replace(self, **changes) -> "BoucWenParameters":
@@ -280,19 +300,21 @@ class BoucWenParameters:
         return -self.k1 * self.x0
 
     def packed(self) -> np.ndarray:
-        """The model parameters as the float array the compiled kernels read (:data:`PACKED_ORDER`, SI)."""
+        """The model parameters as the float array the compiled kernels read (`PACKED_ORDER`, SI)."""
         return self._packed.copy()
 
 
-PACKED_ORDER = ("c0a", "c0b", "k0", "c1a", "c1b", "k1", "x0", "alpha_a", "alpha_b", "gamma", "beta", "A", "n", "eta")
-"""Order of the parameters in :meth:`BoucWenParameters.packed` (the compiled kernels' parameter vector)."""
+PACKED_ORDER = (
+    "c0a", "c0b", "k0", "c1a", "c1b", "k1", "x0", "alpha_a", "alpha_b", "gamma", "beta", "A", "n", "eta", "eta_fall"
+)  # fmt: skip
+"""Order of the parameters in `BoucWenParameters.packed` (the compiled kernels' parameter vector)."""
 
 
 @njit(**KERNEL_OPTIONS)
 def hysteresis(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
     """The Spencer et al. (1997) internal dynamics at a fixed filtered command: the one compiled kernel.
 
-    Every simulation of the model (:func:`state_rates`, the fit's batch simulator, the washing machine's dampers)
+    Every simulation of the model (`state_rates`, the fit's batch simulator, the washing machine's dampers)
     evaluates the equations here; numba compiles it into each caller.
 
     Parameters
@@ -313,7 +335,7 @@ def hysteresis(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
     dzdot_drel : float
         ∂ż/∂(ẋ − ẏ) at fixed z [-].
     dzdot_dz : float
-        ∂ż/∂z at fixed ẋ − ẏ [1/s] (:func:`hysteresis_jacobian` adds the dependence through ẏ).
+        ∂ż/∂z at fixed ẋ − ẏ [1/s] (`hysteresis_jacobian` adds the dependence through ẏ).
     """
     den = c0 + c1
     ydot = (alpha * z + c0 * xdot + k0 * (x - y)) / den
@@ -332,7 +354,7 @@ def hysteresis(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
 @njit(**KERNEL_OPTIONS)
 def hysteresis_jacobian(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
     """ẏ [m/s], ż [m/s] and the Jacobian j11, j12, j21, j22 = ∂(ẏ, ż)/∂(y, z) [1/s] at a fixed command, from
-    :func:`hysteresis` by the chain rule through ẏ (same arguments)."""
+    `hysteresis` by the chain rule through ẏ (same arguments)."""
     ydot, zdot, dzr, dzz = hysteresis(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot)
     den = c0 + c1
     j11 = -k0 / den
@@ -342,13 +364,14 @@ def hysteresis_jacobian(alpha, c0, c1, k0, gamma, beta, A, n, y, z, x, xdot):
 
 @njit(**KERNEL_OPTIONS)
 def damper_rates(bw, y, z, u, x, xdot, v):
-    """(ẏ [m/s], ż [m/s], u̇ [V/s], F [N]) of one damper with the packed parameters ``bw`` (:data:`PACKED_ORDER`)
+    """(ẏ [m/s], ż [m/s], u̇ [V/s], F [N]) of one damper with the packed parameters ``bw`` (`PACKED_ORDER`)
     at command ``v`` [V]; F > 0 resists a positive (extending) piston velocity."""
     c1 = bw[3] + bw[4] * u
     ydot, zdot, _, _ = hysteresis(
         bw[7] + bw[8] * u, bw[0] + bw[1] * u, c1, bw[2], bw[9], bw[10], bw[11], bw[12], y, z, x, xdot
     )
-    return ydot, zdot, -bw[13] * (u - v), c1 * ydot + bw[5] * (x - bw[6])
+    eta = bw[13] if v >= u else bw[14]  # the filter rises at eta, falls at eta_fall
+    return ydot, zdot, -eta * (u - v), c1 * ydot + bw[5] * (x - bw[6])
 
 
 @njit(**KERNEL_OPTIONS)
@@ -368,11 +391,11 @@ def _rates_many(bw, y, z, u, x, xdot, v, out):
 
 
 for _kernel in (hysteresis, hysteresis_jacobian, damper_rates, damper_zdot, _rates_many):
-    guard(_kernel)  # an unreadable cache entry is recompiled with a warning (see .kernel_cache)
+    guard(_kernel)  # an unreadable cache entry is recompiled with a warning (see mrdesign.numba_cache)
 
 
 def check_parameter(name, value, source, field=None) -> float:
-    """Validate one parameter value; return it as float or raise :class:`InputError` naming the field."""
+    """Validate one parameter value; return it as float or raise `InputError` naming the field."""
     field = field or name
     unit = FIELDS.get(name, ("-",))[0]
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -391,7 +414,7 @@ def check_parameter(name, value, source, field=None) -> float:
 
 
 def check_command(p: BoucWenParameters, v) -> None:
-    """Raise :class:`InputError` if a command voltage lies outside [v_min, v_max] (or is NaN).
+    """Raise `InputError` if a command voltage lies outside [v_min, v_max] (or is NaN).
 
     The caller clips the command (a controller's saturation is part of the controller, not of the damper).
     """
@@ -454,7 +477,7 @@ def state_rates(p: BoucWenParameters, y, z, u, x, xdot, v):
     return tuple(r.reshape(shape) for r in out)
 
 
-def state_jacobian(p: BoucWenParameters, y, z, u, x, xdot):
+def state_jacobian(p: BoucWenParameters, y, z, u, x, xdot, v=None):
     """Jacobian of (ydot, zdot, udot) with respect to the states (y, z, u), for one damper.
 
     Parameters
@@ -463,6 +486,8 @@ def state_jacobian(p: BoucWenParameters, y, z, u, x, xdot):
         The damper.
     y, z, u, x, xdot : float
         States [m], [m], [V] and piston displacement [m] and velocity [m/s].
+    v : float, optional
+        Command [V]: the filter's rate is ``eta_fall`` while v < u (default: ``eta``).
 
     Returns
     -------
@@ -477,7 +502,7 @@ def state_jacobian(p: BoucWenParameters, y, z, u, x, xdot):
     jac[0] = dyd
     jac[1] = -dzr * dyd
     jac[1, 1] += dzz
-    jac[2, 2] = -p.eta
+    jac[2, 2] = -(p.eta_fall if v is not None and v < u else p.eta)
     return jac
 
 
@@ -530,7 +555,7 @@ def simulate(
     """Force of the damper for a displacement history x(t) and a command history v(t).
 
     Integrates the internal states with a stiff-capable scipy integrator (LSODA by default, with the analytic
-    Jacobian :func:`state_jacobian`).
+    Jacobian `state_jacobian`).
 
     Parameters
     ----------
@@ -598,7 +623,7 @@ def simulate(
         return np.array([ydot, zdot, udot])
 
     def jac(s, q):
-        return state_jacobian(p, q[0], q[1], q[2], x_of_t(s), xdot_of_t(s))
+        return state_jacobian(p, q[0], q[1], q[2], x_of_t(s), xdot_of_t(s), v_of_t(s))
 
     options = {"jac": jac} if method in ("Radau", "BDF", "LSODA") else {}
     sol = solve_ivp(

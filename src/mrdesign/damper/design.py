@@ -8,24 +8,28 @@ default, so a plain piston file is a complete design; unknown keys are errors.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
+from ..gapfield import YIELD_MODELS
 from ..magnetics.cad import CadPiston
-from ..magnetics.geometry import PistonGeometry, design_path, load_piston
+from ..magnetics.geometry import PistonGeometry, design_path
+from ..integrity import StrPath
 from ..io import read_toml
-from ..schema import OMIT, Choice, Custom, Number, Problems, check_table
+from ..schema import OMIT, Choice, Custom, Field, Number, Problems, check_table
 from .electrics import CurrentDriver
 
 ATMOSPHERE_PA = 101325.0
 FLOW_MODELS = ("bingham", "approximate", "herschel-bulkley")
-YIELD_MODELS = ("poles", "profile")
 
 # The RD-1005-3 accumulator seen through Spencer et al. 1997: k1 x0 = 71.5 N on a 10 mm rod, k1 = 500 N/m.
 _RD1005_ROD_AREA = np.pi * 0.005**2
-_RD1005_GAS_PRESSURE = ATMOSPHERE_PA + 71.5 / _RD1005_ROD_AREA
-_RD1005_GAS_VOLUME = _RD1005_GAS_PRESSURE * _RD1005_ROD_AREA**2 / 500.0  # isothermal: k = p A² / V
+RD1005_GAS_PRESSURE_PA = ATMOSPHERE_PA + 71.5 / _RD1005_ROD_AREA
+"""Absolute gas pressure of the RD-1005-3 accumulator at mid-stroke, 1.012e6 Pa [Pa] (Spencer et al. 1997)."""
+RD1005_GAS_VOLUME_M3 = RD1005_GAS_PRESSURE_PA * _RD1005_ROD_AREA**2 / 500.0  # isothermal: k = p A² / V
+"""Gas volume of the RD-1005-3 accumulator at mid-stroke, 1.25e-5 m³ [m³] (Spencer et al. 1997)."""
 
 
 @dataclass(frozen=True)
@@ -60,7 +64,7 @@ class Hydraulics:
         ``bingham`` (exact plates), ``approximate`` (Yang et al. 2002) or ``herschel-bulkley``.
     yield_model : str
         ``poles``: each pole an active length at the τy of its mean |B|, the rest of the gap field free;
-        ``profile``: τy(z) along the whole gap, fringing included (:mod:`mrdesign.gapfield`).
+        ``profile``: τy(z) along the whole gap, fringing included (`mrdesign.gapfield`).
     flow_index : float
         Herschel–Bulkley exponent m [-] (1 is Bingham).
     consistency_Pa_sm : float or None
@@ -74,8 +78,8 @@ class Hydraulics:
     dead_length_m: float = 0.005
     friction_N: float = 15.0
     friction_velocity_m_s: float = 1e-3
-    gas_pressure_Pa: float = _RD1005_GAS_PRESSURE
-    gas_volume_m3: float = _RD1005_GAS_VOLUME
+    gas_pressure_Pa: float = RD1005_GAS_PRESSURE_PA
+    gas_volume_m3: float = RD1005_GAS_VOLUME_M3
     polytropic_index: float = 1.0
     bulk_modulus_Pa: float = 1.0e9
     vapour_pressure_Pa: float = 0.0
@@ -86,7 +90,7 @@ class Hydraulics:
     temperature_C: float = 20.0
     source: str = field(default="damper", compare=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         positive = ("stroke_m", "gas_pressure_Pa", "gas_volume_m3", "friction_velocity_m_s", "bulk_modulus_Pa")
         for name in positive:
             value = getattr(self, name)
@@ -133,8 +137,8 @@ class DamperDesign:
     Parameters
     ----------
     piston : Piston
-        Piston, gap, coil and materials: parametric (:class:`~mrdesign.magnetics.geometry.PistonGeometry`) or from
-        CAD (:class:`~mrdesign.magnetics.cad.CadPiston`).
+        Piston, gap, coil and materials: parametric (`PistonGeometry`) or from
+        CAD (`CadPiston`).
     hydraulics : Hydraulics
         Stroke, friction, accumulator, compressibility and flow model.
     driver : CurrentDriver
@@ -146,13 +150,31 @@ class DamperDesign:
     driver: CurrentDriver = CurrentDriver()
 
     @classmethod
-    def from_toml(cls, path, model_folder=None) -> "DamperDesign":
+    def from_toml(cls, path: StrPath, model_folder: StrPath | None = None) -> DamperDesign:
         """Read a design file (or a shipped design by name): piston sections, or a CAD ``[model]`` (its file in
         ``model_folder``, default the design's folder), plus optional ``[damper]`` and ``[driver]``."""
         path = design_path(path)
-        data = read_toml(path)
-        piston = load_piston(path, model_folder=model_folder)
-        problems = Problems(str(path))
+        return cls.from_dict(read_toml(path), str(path), path.stem, model_folder=model_folder)
+
+    @classmethod
+    def from_dict(
+        cls,
+        data: dict[str, Any],
+        source: str = "",
+        default_name: str = "design",
+        model_folder: StrPath | None = None,
+    ) -> DamperDesign:
+        """A design from a design file's contents (sections as nested dictionaries), e.g. a sweep point's: relative
+        material and model files resolve against the folder of ``source`` (a file's path; "" for the working
+        folder), a CAD model must lie in ``model_folder`` (default that folder); ``default_name`` names a design
+        without ``name``; ``source`` names it in messages."""
+        piston: PistonGeometry | CadPiston
+        if "model" in data:
+            piston = CadPiston.from_dict(data, source=source, default_name=default_name, model_folder=model_folder)
+        else:
+            piston = PistonGeometry.from_dict(data, source=source, default_name=default_name)
+        path = source or default_name  # for the records' sources; messages name ``source`` only
+        problems = Problems(source)
         sections = {
             name: check_table(data.get(name, {}), spec, problems, section=name) for name, spec in SECTIONS.items()
         }
@@ -160,21 +182,21 @@ class DamperDesign:
         hydraulics = Hydraulics(**sections["damper"], source=f"{path} [damper]")
         driver = CurrentDriver(**sections["driver"], source=f"{path} [driver]")
         if piston.rod_radius >= piston.housing_inner_radius:
-            raise InputError("the rod must be thinner than the bore", source=str(path), field="piston.rod_radius")
+            raise InputError("the rod must be thinner than the bore", source=source or None, field="piston.rod_radius")
         return cls(piston, hydraulics, driver)
 
 
-def _bulk_modulus(value) -> float:
+def _bulk_modulus(value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value == np.inf or 0 < value <= 1e12):
         raise InputError(f"must be a number in (0, 1e+12] Pa, or inf (incompressible), got {value!r}")
     return float(value)
 
 
-def _n(unit, low, high, low_open=False):
+def _n(unit: str, low: float, high: float, low_open: bool = False) -> Number:
     return Number(unit, low=low, high=high, low_open=low_open, default=OMIT)
 
 
-SECTIONS = {
+SECTIONS: dict[str, dict[str, Field]] = {
     "damper": {  # lower bounds beyond any damper, so that a unit typo (MPa for Pa, cm^3 for m^3) is caught
         "stroke_m": _n("m", 1e-3, 2),
         "dead_length_m": _n("m", 0, 1),
@@ -199,4 +221,4 @@ SECTIONS = {
     },
 }
 """The optional ``[damper]`` and ``[driver]`` sections of a design file: unit and range of every key (a missing
-key takes the default of :class:`Hydraulics` or :class:`~mrdesign.damper.electrics.CurrentDriver`)."""
+key takes the default of `Hydraulics` or `CurrentDriver`); the site's design-file reference lists them."""

@@ -10,10 +10,19 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
+
+if TYPE_CHECKING:
+    from ..gapfield import AnyPiston
+
+COMMAND_MAX_V = 2.25
+"""Largest command voltage [V] of the driver of Spencer et al. (1997) (0…2.25 V): the default command range of
+a driver, a parameter set, the fit and the controllers."""
 
 COPPER_RESISTIVITY_20C = 1.7241e-8
 """Resistivity of annealed copper at 20 °C [Ω m] (IEC 60028, 100 % IACS)."""
@@ -24,7 +33,7 @@ COPPER_TEMPERATURE_COEFFICIENT = 0.00393
 
 def awg_diameter(gauge: int) -> float:
     """Bare diameter of American Wire Gauge ``gauge`` [m]: 0.127 mm · 92^((36 − n)/39) (ASTM B258)."""
-    return 0.127e-3 * 92.0 ** ((36 - gauge) / 39)
+    return 0.127e-3 * float(92.0 ** ((36 - gauge) / 39))
 
 
 def copper_resistivity(temperature_C: float = 20.0) -> float:
@@ -51,7 +60,7 @@ class Coil:
     temperature_C: float = 20.0
 
     @classmethod
-    def of_piston(cls, geometry, inductance_H: float, temperature_C: float = 20.0) -> "Coil":
+    def of_piston(cls, geometry: AnyPiston, inductance_H: float, temperature_C: float = 20.0) -> Coil:
         """The coil of a piston: R from its wire (resistivity given at 20 °C), L from the FEM [H]."""
         return cls(geometry.coil_resistance, inductance_H, 20.0).at_temperature(temperature_C)
 
@@ -73,7 +82,7 @@ class CurrentDriver:
     A calibration is a monotone table of command voltages and coil currents, interpolated linearly. The
     fit uses one to *linearise* the command: the currents at which the damper's yield force grows by equal
     steps get equally spaced voltages, so that Spencer's laws, linear in the command, hold over the whole
-    range although the steel saturates (:func:`linearising_driver`).
+    range although the steel saturates (`linearising_driver`).
 
     Parameters
     ----------
@@ -92,13 +101,13 @@ class CurrentDriver:
 
     current_max_A: float = 2.0
     v_min: float = 0.0
-    v_max: float = 2.25
+    v_max: float = COMMAND_MAX_V
     supply_voltage_V: float = 12.0
-    calibration_V: tuple = ()
-    calibration_A: tuple = ()
+    calibration_V: tuple[float, ...] = ()
+    calibration_A: tuple[float, ...] = ()
     source: str = "driver"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("current_max_A", "supply_voltage_V"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
@@ -133,14 +142,14 @@ class CurrentDriver:
         """Steady-state gain dI/dv [A/V] (its mean over the range for a calibrated driver)."""
         return self.current_max_A / (self.v_max - self.v_min)
 
-    def current(self, voltage_V):
+    def current(self, voltage_V: ArrayLike) -> NDArray[np.float64]:
         """Steady coil current [A] for a command voltage [V] in the range v_min…v_max."""
         v = _within(voltage_V, self.v_min, self.v_max, "command voltage", "V", self.source, "voltage")
         if self.calibration_V:
             return np.interp(v, self.calibration_V, self.calibration_A)
         return (v - self.v_min) * self.transconductance_A_per_V
 
-    def voltage(self, current_A):
+    def voltage(self, current_A: ArrayLike) -> NDArray[np.float64]:
         """Command voltage [V] that gives the coil current ``current_A`` [A], in the range 0…current_max_A."""
         i = _within(
             current_A, 0.0, self.current_max_A, "coil current (the driver's range)", "A", self.source, "current"
@@ -164,20 +173,20 @@ class CurrentDriver:
                 source=self.source,
                 field="supply_voltage_V",
             )
-        return -coil.time_constant_s * np.log1p(-target)
+        return -coil.time_constant_s * float(np.log1p(-target))
 
-    def step_response(self, coil: Coil, current_A: float, t_s):
+    def step_response(self, coil: Coil, current_A: float, t_s: ArrayLike) -> NDArray[np.float64]:
         """Coil current [A] after a 0 → ``current_A`` command step at t = 0, times ``t_s`` [s].
 
         The output stage forces the full supply until the current reaches its target and then holds it
         (an ideal current regulator limited by its supply voltage).
         """
-        t = np.maximum(np.asarray(t_s, dtype=float), 0.0)
+        t = np.maximum(np.asarray(t_s, dtype=np.float64), 0.0)
         forced = self.supply_voltage_V / coil.resistance_ohm * -np.expm1(-t / coil.time_constant_s)
         return np.minimum(forced, current_A)
 
 
-def linearising_driver(currents_A, force_scale_N, driver: CurrentDriver) -> CurrentDriver:
+def linearising_driver(currents_A: ArrayLike, force_scale_N: ArrayLike, driver: CurrentDriver) -> CurrentDriver:
     """The driver, calibrated so that ``force_scale_N`` grows linearly with the command voltage.
 
     Parameters
@@ -195,8 +204,8 @@ def linearising_driver(currents_A, force_scale_N, driver: CurrentDriver) -> Curr
     CurrentDriver with the calibration v_k = v_min + (v_max − v_min)(F_k − F_0)/(F_N − F_0) at I_k, whose
     largest current is the last of ``currents_A``.
     """
-    i = np.asarray(currents_A, dtype=float)
-    f = np.asarray(force_scale_N, dtype=float)
+    i = np.asarray(currents_A, dtype=np.float64)
+    f = np.asarray(force_scale_N, dtype=np.float64)
     if not (i.size >= 2 and i[0] == 0 and np.all(np.diff(i) > 0) and np.all(np.diff(f) > 0)):
         raise InputError(
             "a linearised command needs at least two currents from 0 A up, with a force that grows "
@@ -208,9 +217,11 @@ def linearising_driver(currents_A, force_scale_N, driver: CurrentDriver) -> Curr
     return dataclasses.replace(driver, current_max_A=float(i[-1]), calibration_V=tuple(v), calibration_A=tuple(i))
 
 
-def _within(values, lo, hi, what, unit, source, field):
+def _within(
+    values: ArrayLike, lo: float, hi: float, what: str, unit: str, source: str, field: str
+) -> NDArray[np.float64]:
     """``values`` as an array, or an InputError naming the first one outside [lo, hi]."""
-    x = np.asarray(values, dtype=float)
+    x = np.asarray(values, dtype=np.float64)
     bad = ~((x >= lo) & (x <= hi))
     if np.any(bad):
         raise InputError(

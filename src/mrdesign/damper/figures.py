@@ -3,20 +3,22 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 from matplotlib import colormaps
+from matplotlib.axes import Axes
 
-from ..plotting import save_figure as _save, subplots
+from ..plotting import P, save_figure as _save, subplots
 
 
-def plot_force_velocity(table, path, title=""):
+def plot_force_velocity(table: pd.DataFrame, path: P, title: str = "") -> P:
     """The classic figure: steady force against velocity, one curve per coil current; written to ``path``."""
     fig, ax = subplots(figsize=(6.5, 4.5))
     draw_force_velocity(ax, table, title)
     return _save(fig, path)
 
 
-def draw_force_velocity(ax, table, title=""):
-    """Draw a force–velocity map (:func:`mrdesign.damper.maps.force_velocity_map`) on ``ax``; returns ``ax``.
+def draw_force_velocity(ax: Axes, table: pd.DataFrame, title: str = "") -> Axes:
+    """Draw a force–velocity map (`mrdesign.damper.maps.force_velocity_map`) on ``ax``; returns ``ax``.
 
     Velocity in [cm/s], force in [N], one curve per coil current; crosses mark a cavitating rebound chamber.
     """
@@ -35,7 +37,7 @@ def draw_force_velocity(ax, table, title=""):
     return ax
 
 
-def plot_virtual_tests(table, path, title=""):
+def plot_virtual_tests(table: pd.DataFrame, path: P, title: str = "") -> P:
     """Force–time, force–displacement and force–velocity loops of sinusoidal tests, one colour per current."""
     fig, axes = subplots(1, 3, figsize=(13, 4))
     currents = np.sort(table["I_A"].unique())

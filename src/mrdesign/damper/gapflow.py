@@ -20,9 +20,9 @@ Models
   q = 2 K^(−1/m) / G² · [S^(2+1/m)/(2+1/m) + τy S^(1+1/m)/(1+1/m)], S = G g/2 − τy ≥ 0,
   inverted for G by a bracketing root finder.
 
-The annulus is treated as plates, which holds for g ≪ R_m; :func:`plate_model_error` gives the error of
+The annulus is treated as plates, which holds for g ≪ R_m; `plate_model_error` gives the error of
 that approximation for Newtonian flow against the exact annular Poiseuille solution, and
-:func:`check_plate_approximation` warns when g/R_m > 0.1.
+`check_plate_approximation` warns when g/R_m > 0.1.
 """
 
 from __future__ import annotations
@@ -30,18 +30,19 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import elementwise
 
 MAX_GAP_TO_RADIUS = 0.1
 """Largest gap height / mean radius for which the annulus is treated as plates without a warning [-]."""
 
 
-def _odd(Q):
-    Q = np.asarray(Q, dtype=float)
+def _odd(Q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    Q = np.asarray(Q, dtype=np.float64)
     return np.sign(Q), np.abs(Q)
 
 
-def newtonian_gradient(Q, eta, w, g):
+def newtonian_gradient(Q: ArrayLike, eta: float, w: float, g: float) -> NDArray[np.float64]:
     """Pressure gradient of Newtonian plane Poiseuille flow, 12 η Q / (w g³) [Pa/m].
 
     Parameters
@@ -53,10 +54,10 @@ def newtonian_gradient(Q, eta, w, g):
     w, g : float
         Gap width (perimeter) and height [m].
     """
-    return 12.0 * eta * np.asarray(Q, dtype=float) / (w * g**3)
+    return 12.0 * eta * np.asarray(Q, dtype=np.float64) / (w * g**3)
 
 
-def plug_fraction(Q, tau_y, eta, w, g):
+def plug_fraction(Q: ArrayLike, tau_y: ArrayLike, eta: float, w: float, g: float) -> NDArray[np.float64]:
     """Plug thickness as a fraction of the gap, δ/g [-] (1 when the fluid is at rest).
 
     With ε = g²τy/(6ηq), q = |Q|/w, the plug cubic becomes φ(d) = ε(1 − 3d/2 + d³/2) − d = 0 for
@@ -74,8 +75,8 @@ def plug_fraction(Q, tau_y, eta, w, g):
     w, g : float
         Gap width (perimeter) and height [m].
     """
-    q = np.abs(np.asarray(Q, dtype=float)) / w
-    q, tau_y = np.broadcast_arrays(q, np.asarray(tau_y, dtype=float))
+    q = np.abs(np.asarray(Q, dtype=np.float64)) / w
+    q, tau_y = np.broadcast_arrays(q, np.asarray(tau_y, dtype=np.float64))
     flowing = q > 0
     eps = np.where(flowing, g**2 * tau_y / (6.0 * eta * np.where(flowing, q, 1.0)), 0.0)
     d = np.zeros_like(eps)
@@ -90,21 +91,21 @@ def plug_fraction(Q, tau_y, eta, w, g):
     return np.where(flowing, d, 1.0)
 
 
-def bingham_gradient(Q, tau_y, eta, w, g):
+def bingham_gradient(Q: ArrayLike, tau_y: ArrayLike, eta: float, w: float, g: float) -> NDArray[np.float64]:
     """Pressure gradient [Pa/m] of Bingham-plastic flow between plates, exact.
 
     From the plug fraction d = δ/g, P′ = 12ηQ/(w g³) / ((1 − d)²(1 + d/2)) (Buckingham's slit relation),
     which equals 2τy/δ and is the root of the plug cubic of the module docstring. The parameters are
-    those of :func:`plug_fraction`.
+    those of `plug_fraction`.
     """
     d = plug_fraction(Q, tau_y, eta, w, g)
-    Q = np.asarray(Q, dtype=float)
+    Q = np.asarray(Q, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         p = newtonian_gradient(Q, eta, w, g) / ((1 - d) ** 2 * (1 + d / 2))
     return np.where(Q != 0, p, 0.0)
 
 
-def herschel_bulkley_flow(G, tau_y, K, m, g):
+def herschel_bulkley_flow(G: ArrayLike, tau_y: ArrayLike, K: float, m: float, g: float) -> NDArray[np.float64]:
     """Flow per unit width q [m²/s] of a Herschel–Bulkley fluid between plates at gradient G [Pa/m].
 
     Parameters
@@ -120,7 +121,8 @@ def herschel_bulkley_flow(G, tau_y, K, m, g):
     g : float
         Gap height [m].
     """
-    G = np.asarray(G, dtype=float)
+    G = np.asarray(G, dtype=np.float64)
+    tau_y = np.asarray(tau_y, dtype=np.float64)
     S = np.maximum(G * g / 2.0 - tau_y, 0.0)
     n = 1.0 / m
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -128,7 +130,9 @@ def herschel_bulkley_flow(G, tau_y, K, m, g):
     return np.where(G > 0, q, 0.0)
 
 
-def herschel_bulkley_gradient(Q, tau_y, K, m, w, g):
+def herschel_bulkley_gradient(
+    Q: ArrayLike, tau_y: ArrayLike, K: float, m: float, w: float, g: float
+) -> NDArray[np.float64]:
     """Pressure gradient [Pa/m] of Herschel–Bulkley flow between plates for a volume flow Q [m³/s].
 
     The flow q(G) grows monotonically from 0 at G = 2τy/g, so G is bracketed between the yield gradient
@@ -150,14 +154,14 @@ def herschel_bulkley_gradient(Q, tau_y, K, m, w, g):
     if not (0 < m <= 2):
         raise ValueError(f"flow index m must be in (0, 2], got {m!r}")
     sign, q = _odd(Q)
-    q, tau_y = np.broadcast_arrays(q / w, np.asarray(tau_y, dtype=float))
+    q, tau_y = np.broadcast_arrays(q / w, np.asarray(tau_y, dtype=np.float64))
     flowing = q > 0
     q_safe = np.where(flowing, q, 1.0)
     lo = 2.0 * tau_y / g  # the yield gradient: no flow below it
     # Power-law gradient that alone carries q (τy = 0): q = 2 K^(-1/m) (g/2)^(2+1/m) G^(1/m) / (2+1/m).
     g_power = K * (q_safe * (2 + 1 / m) / (2 * (g / 2) ** (2 + 1 / m))) ** m
 
-    def excess(G, qq, ty):
+    def excess(G: ArrayLike, qq: NDArray[np.float64], ty: NDArray[np.float64]) -> NDArray[np.float64]:
         return herschel_bulkley_flow(G, ty, K, m, g) - qq
 
     bracket = elementwise.bracket_root(excess, lo + g_power, xmin=lo, args=(q_safe, tau_y))
@@ -167,7 +171,16 @@ def herschel_bulkley_gradient(Q, tau_y, K, m, w, g):
     return sign * np.where(flowing, res.x, 0.0)
 
 
-def bingham_approximate_drop(Q, tau_y, eta, w, g, length, active_length, mean_radius):
+def bingham_approximate_drop(
+    Q: ArrayLike,
+    tau_y: ArrayLike,
+    eta: float,
+    w: float,
+    g: float,
+    length: float,
+    active_length: float,
+    mean_radius: float,
+) -> NDArray[np.float64]:
     """Pressure drop [Pa] by the engineering approximation ΔP = 12ηQL/(wg³) + c τy L_a / g.
 
     c = 2.07 + 12Qη / (12Qη + 0.8πR_m g² τy), which runs from 2.07 (yield dominated) to 3.07
@@ -189,7 +202,7 @@ def bingham_approximate_drop(Q, tau_y, eta, w, g, length, active_length, mean_ra
         Mean radius of the annulus R_m [m].
     """
     sign, q = _odd(Q)
-    tau_y = np.asarray(tau_y, dtype=float)
+    tau_y = np.asarray(tau_y, dtype=np.float64)
     viscous = 12.0 * eta * q
     with np.errstate(invalid="ignore", divide="ignore"):
         c = 2.07 + np.where(viscous > 0, viscous / (viscous + 0.8 * np.pi * mean_radius * g**2 * tau_y), 0.0)
@@ -197,18 +210,18 @@ def bingham_approximate_drop(Q, tau_y, eta, w, g, length, active_length, mean_ra
     return sign * np.where(q > 0, drop, 0.0)
 
 
-def annulus_newtonian_gradient(Q, eta, r_inner, r_outer):
+def annulus_newtonian_gradient(Q: ArrayLike, eta: float, r_inner: float, r_outer: float) -> NDArray[np.float64]:
     """Exact pressure gradient [Pa/m] of Newtonian Poiseuille flow in an annulus (Bird et al., §2.4).
 
     Q = πG/(8η) · [(R₂⁴ − R₁⁴) − (R₂² − R₁²)² / ln(R₂/R₁)].
     """
-    conductance = (
+    conductance: float = (
         np.pi / (8 * eta) * ((r_outer**4 - r_inner**4) - (r_outer**2 - r_inner**2) ** 2 / np.log(r_outer / r_inner))
     )
-    return np.asarray(Q, dtype=float) / conductance
+    return np.asarray(Q, dtype=np.float64) / conductance
 
 
-def plate_model_error(mean_radius, g):
+def plate_model_error(mean_radius: float, g: float) -> float:
     """Relative error of the parallel-plate gradient against the exact annulus, Newtonian flow [-].
 
     Positive when the plate model overestimates the pressure drop.
@@ -218,7 +231,7 @@ def plate_model_error(mean_radius, g):
     return float(plate / annulus_newtonian_gradient(1.0, 1.0, r1, r2) - 1.0)
 
 
-def check_plate_approximation(mean_radius, g, source="gap") -> float:
+def check_plate_approximation(mean_radius: float, g: float, source: str = "gap") -> float:
     """Warn when g ≪ R_m does not hold (g/R_m > 0.1); return the Newtonian plate-model error [-].
 
     The Newtonian error is small even at g/R_m = 0.5 (0.4 %), but the plug of a yield-stress fluid

@@ -24,9 +24,11 @@ its geometric volume; m1 < V1 is a vapour cavity.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import PchipInterpolator
 
 from ..errors import InputError
@@ -35,6 +37,8 @@ from ..materials.mrfluid import MRFluid
 from . import gapflow
 from .design import ATMOSPHERE_PA, DamperDesign
 from ..gapfield import GapField, gap_field
+from ..integrity import StrPath
+from ..progress import Progress
 
 
 @dataclass(frozen=True)
@@ -57,12 +61,12 @@ class SteadyForce:
         Where the rebound chamber would fall below the vapour pressure.
     """
 
-    force_N: np.ndarray
-    gap_force_N: np.ndarray
-    gas_force_N: np.ndarray
-    friction_force_N: np.ndarray
-    pressure_drop_Pa: np.ndarray
-    cavitating: np.ndarray
+    force_N: NDArray[np.float64]
+    gap_force_N: NDArray[np.float64]
+    gas_force_N: NDArray[np.float64]
+    friction_force_N: NDArray[np.float64]
+    pressure_drop_Pa: NDArray[np.float64]
+    cavitating: NDArray[np.bool_]
 
 
 class MRDamper:
@@ -75,7 +79,7 @@ class MRDamper:
     fluid : MRFluid
         The fluid in the gap (its plastic viscosity is the Bingham η and the default Herschel–Bulkley K).
     field : GapField
-        Yield stress of the gap's segments against coil current (:mod:`mrdesign.gapfield`).
+        Yield stress of the gap's segments against coil current (`mrdesign.gapfield`).
     """
 
     def __init__(self, design: DamperDesign, fluid: MRFluid, field: GapField):
@@ -96,7 +100,13 @@ class MRDamper:
         )
 
     @classmethod
-    def from_design(cls, design: DamperDesign, currents_A, cache_dir=None, progress=None) -> "MRDamper":
+    def from_design(
+        cls,
+        design: DamperDesign,
+        currents_A: ArrayLike,
+        cache_dir: StrPath | None = None,
+        progress: Progress | Callable[[str], None] | None = None,
+    ) -> MRDamper:
         """The damper of a design, with its gap field solved (or read from the cache) at ``currents_A``."""
         fluid, _ = piston_materials(design.piston)
         field = gap_field(
@@ -105,7 +115,7 @@ class MRDamper:
         return cls(design, fluid, field)
 
     # --- gap ---------------------------------------------------------------------------------------------
-    def pressure_drop(self, Q, current_A):
+    def pressure_drop(self, Q: ArrayLike, current_A: ArrayLike) -> NDArray[np.float64]:
         """Pressure drop over the whole gap p1 − p2 [Pa] for a flow Q [m³/s] from chamber 1 to 2.
 
         The segments of the gap field are in series, each with its own yield stress at ``current_A`` [A]
@@ -113,12 +123,12 @@ class MRDamper:
         """
         return self.pressure_drop_at(Q, self.field.yield_stress(current_A))
 
-    def pressure_drop_at(self, Q, tau_segments):
+    def pressure_drop_at(self, Q: ArrayLike, tau_segments: ArrayLike) -> NDArray[np.float64]:
         """Pressure drop [Pa] for a flow Q [m³/s] and given yield stresses, shape (..., n_segments) [Pa]."""
-        Q = np.asarray(Q, dtype=float)
-        tau = np.asarray(tau_segments, dtype=float)
+        Q = np.asarray(Q, dtype=np.float64)
+        tau = np.asarray(tau_segments, dtype=np.float64)
         eta, w, g, h = self.viscosity_Pa_s, self.width_m, self.gap_m, self.hydraulics
-        drop = 0.0
+        drop: NDArray[np.float64] = np.zeros(Q.shape)  # plus each segment's (broadcast with the yield stresses)
         for k, length in enumerate(self.segment_lengths_m):
             tau_k = tau[..., k]
             if h.flow_model == "bingham":
@@ -131,11 +141,11 @@ class MRDamper:
             drop = drop + gradient * length
         return drop
 
-    def yield_pressure_drop(self, current_A):
+    def yield_pressure_drop(self, current_A: ArrayLike) -> NDArray[np.float64]:
         """The drop below which the fluid does not flow, Σ 2 τy L / g [Pa] (exact plates)."""
         return 2.0 * self.field.yield_stress(current_A) @ self.segment_lengths_m / self.gap_m
 
-    def flow_law(self, current_A: float, max_flow_m3_s: float):
+    def flow_law(self, current_A: float, max_flow_m3_s: float) -> Callable[[ArrayLike], NDArray[np.float64]]:
         """Q(Δp): the flow through the gap for a pressure difference at a coil current [m³/s].
 
         Tabulated on a geometric flow grid up to ``max_flow_m3_s`` and interpolated monotonically
@@ -153,35 +163,36 @@ class MRDamper:
         yield_drop, top = drop[0], drop[keep][-1]
         end_slope = float(inverse.derivative()(top))
 
-        def flow(dp):
-            dp = np.asarray(dp, dtype=float)
+        def flow(dp: ArrayLike) -> NDArray[np.float64]:
+            dp = np.asarray(dp, dtype=np.float64)
             magnitude = np.abs(dp)
             inside = inverse(np.clip(magnitude, yield_drop, top))
             beyond = max_flow_m3_s + (magnitude - top) * end_slope
             q_of_dp = np.where(magnitude > top, beyond, np.where(magnitude > yield_drop, inside, 0.0))
-            return np.sign(dp) * q_of_dp
+            signed: NDArray[np.float64] = np.sign(dp) * q_of_dp  # NumPy's ufuncs are typed to return Any
+            return signed
 
         return flow
 
     # --- accumulator and force ---------------------------------------------------------------------------
-    def gas_pressure(self, gas_volume_m3):
+    def gas_pressure(self, gas_volume_m3: ArrayLike) -> NDArray[np.float64]:
         """Absolute gas pressure at a gas volume, p0 (V0/V)^κ [Pa]."""
         h = self.hydraulics
-        return h.gas_pressure_Pa * (h.gas_volume_m3 / np.asarray(gas_volume_m3, dtype=float)) ** h.polytropic_index
+        return h.gas_pressure_Pa * (h.gas_volume_m3 / np.asarray(gas_volume_m3, dtype=np.float64)) ** h.polytropic_index
 
-    def gas_volume(self, x):
+    def gas_volume(self, x: ArrayLike) -> NDArray[np.float64]:
         """Gas volume [m³] at extension x [m] with incompressible fluid: the rod leaves, the gas expands."""
-        return self.hydraulics.gas_volume_m3 + self.rod_area_m2 * np.asarray(x, dtype=float)
+        return self.hydraulics.gas_volume_m3 + self.rod_area_m2 * np.asarray(x, dtype=np.float64)
 
-    def rebound_volume(self, x):
+    def rebound_volume(self, x: ArrayLike) -> NDArray[np.float64]:
         """Geometric volume of the rebound (rod-side) chamber at extension x [m³]."""
         h = self.hydraulics
-        return self.annulus_area_m2 * (h.stroke_m / 2 + h.dead_length_m - np.asarray(x, dtype=float))
+        return self.annulus_area_m2 * (h.stroke_m / 2 + h.dead_length_m - np.asarray(x, dtype=np.float64))
 
-    def check_position(self, x, field="displacement"):
+    def check_position(self, x: ArrayLike, field: str = "displacement") -> None:
         """Raise unless every |x| stays within half the stroke [m]."""
         half = self.hydraulics.stroke_m / 2
-        x = np.asarray(x, dtype=float)
+        x = np.asarray(x, dtype=np.float64)
         if not np.all(np.isfinite(x)) or np.any(np.abs(x) > half * (1 + 1e-12)):
             raise InputError(
                 f"piston position must stay within ±{half:g} m (half the stroke), got up to "
@@ -190,11 +201,11 @@ class MRDamper:
                 field=field,
             )
 
-    def steady_force(self, x, v, current_A) -> SteadyForce:
+    def steady_force(self, x: ArrayLike, v: ArrayLike, current_A: ArrayLike) -> SteadyForce:
         """Steady force of the incompressible damper at position x [m], velocity v [m/s] and coil current
         [A], all broadcast together."""
         h = self.hydraulics
-        x, v = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(v, dtype=float))
+        x, v = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(v, dtype=np.float64))
         self.check_position(x)
         p2 = self.gas_pressure(self.gas_volume(x))
         drop = self.pressure_drop(self.annulus_area_m2 * v, current_A)

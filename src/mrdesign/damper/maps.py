@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
 from .hydraulics import MRDamper
 
 
-def check_grid(values, name: str, unit: str, low=-np.inf, high=np.inf) -> np.ndarray:
+def check_grid(
+    values: ArrayLike, name: str, unit: str, low: float = -np.inf, high: float = np.inf
+) -> NDArray[np.float64]:
     """A 1-D grid of finite values within [low, high], or an InputError naming ``name``."""
-    grid = np.atleast_1d(np.asarray(values, dtype=float))
+    grid = np.atleast_1d(np.asarray(values, dtype=np.float64))
     if grid.ndim != 1 or grid.size == 0:
         raise InputError("must be a non-empty list of numbers", source="grid", field=name)
     bad = ~np.isfinite(grid) | (grid < low) | (grid > high)
@@ -24,7 +27,9 @@ def check_grid(values, name: str, unit: str, low=-np.inf, high=np.inf) -> np.nda
     return grid
 
 
-def force_velocity_map(damper: MRDamper, currents_A, velocities_m_s, position_m=0.0) -> pd.DataFrame:
+def force_velocity_map(
+    damper: MRDamper, currents_A: ArrayLike, velocities_m_s: ArrayLike, position_m: float = 0.0
+) -> pd.DataFrame:
     """The steady force at each (current, velocity), one tidy row per pair.
 
     Parameters

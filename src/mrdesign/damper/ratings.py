@@ -6,21 +6,26 @@ The test points are those of the LORD RD-1005-3 product bulletin (peak-to-peak f
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
-from .design import ATMOSPHERE_PA
+from .design import ATMOSPHERE_PA, DamperDesign
 from .electrics import Coil
+
+if TYPE_CHECKING:
+    from .hydraulics import MRDamper
 
 RATING_POINTS = ((0.05, 1.0), (0.20, 0.0))
 """(velocity [m/s], current [A]) of the RD-1005-3 bulletin's test points."""
 
 
-def rating_currents(design) -> list:
-    """The currents of :data:`RATING_POINTS` the design's driver reaches [A]."""
+def rating_currents(design: DamperDesign) -> list[float]:
+    """The currents of `RATING_POINTS` the design's driver reaches [A]."""
     return [c for _, c in RATING_POINTS if c <= design.driver.current_max_A]
 
 
-def damper_ratings(design, damper) -> dict:
+def damper_ratings(design: DamperDesign, damper: MRDamper) -> dict[str, Any]:
     """Ratings at the datasheet points, coil electrics and the damper's key figures (JSON-ready, SI units).
 
     Parameters
@@ -28,7 +33,7 @@ def damper_ratings(design, damper) -> dict:
     design : DamperDesign
         The design (piston, hydraulics, driver).
     damper : MRDamper
-        Its physical damper, with the gap field solved at least at :func:`rating_currents` and at
+        Its physical damper, with the gap field solved at least at `rating_currents` and at
         min(1 A, the driver's largest current).
 
     Returns

@@ -2,7 +2,7 @@
 first-order command filter of the Bouc–Wen model fitted to it.
 
 The coil is driven by the design's current driver (full current, limited by its supply), the gap field
-follows through the eddy currents of the solid steel (:mod:`mrdesign.magnetics.transient`), and at a
+follows through the eddy currents of the solid steel (`mrdesign.magnetics.transient`), and at a
 piston velocity v the field-dependent force is F(t) = A_a ΔP(A_a v, τ_y(t)) with τ_y per pole (the
 ``poles`` yield model). The modified Bouc–Wen model of Spencer et al. (1997) delays the command through
 u̇ = −η (u − v); with its force close to linear in u, a step gives F(t) ≈ F_∞ (1 − e^(−η t)), which is
@@ -12,10 +12,13 @@ change) says how far the real rise is from a first-order lag (the eddy-current d
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
 from ..magnetics.piston import PistonModel, piston_materials
@@ -23,6 +26,7 @@ from ..magnetics.transient import Drive, rise_time, step_response
 from .design import DamperDesign
 from ..gapfield import GapField
 from .hydraulics import MRDamper
+from ..progress import Progress
 
 TEST_VELOCITY = 0.05
 """Piston velocity of the response-time rating [m/s] (the RD-1005-3's 5 cm/s rating point)."""
@@ -50,20 +54,20 @@ class ForceStep:
         Field-dependent force of the static end state [N].
     """
 
-    t_s: np.ndarray
-    current_A: np.ndarray
-    force_N: np.ndarray
+    t_s: NDArray[np.float64]
+    current_A: NDArray[np.float64]
+    force_N: NDArray[np.float64]
     velocity_m_s: float
     eta_per_s: float
     eta_residual: float
-    rise_times_s: dict
-    end_force_N: float = None
+    rise_times_s: dict[str, float]
+    end_force_N: float | None = None
 
     def to_frame(self) -> pd.DataFrame:
         """``t_s``, ``current_A``, ``force_N`` per time."""
         return pd.DataFrame({"t_s": self.t_s, "current_A": self.current_A, "force_N": self.force_N})
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """JSON-ready rating: η, its residual, rise times, test velocity and final force."""
         return {
             "eta_per_s": self.eta_per_s,
@@ -75,17 +79,20 @@ class ForceStep:
         }
 
 
-def fit_command_filter(t_s, force_N, final_N=None) -> tuple[float, float]:
+def fit_command_filter(
+    t_s: ArrayLike, force_N: NDArray[np.float64], final_N: float | None = None
+) -> tuple[float, float]:
     """(η [1/s], RMS residual [-]) of F(t) = F_0 + ΔF (1 − e^(−η t)) fitted to a force rise, ΔF the change to
     ``final_N`` (the settled force; default the last sample) [N]."""
-    t = np.asarray(t_s, dtype=float)
+    t = np.asarray(t_s, dtype=np.float64)
     final = force_N[-1] if final_N is None else final_N
-    y = (np.asarray(force_N, dtype=float) - force_N[0]) / (final - force_N[0])
+    y = (np.asarray(force_N, dtype=np.float64) - force_N[0]) / (final - force_N[0])
     t63 = rise_time(t, y, 0.63, final=1.0)
     guess = 1.0 / max(t63 if np.isfinite(t63) else t[-1], t[1])
 
-    def residual(log_eta):
-        return -np.expm1(-np.exp(log_eta[0]) * t) - y
+    def residual(log_eta: NDArray[np.float64]) -> NDArray[np.float64]:
+        misfit: NDArray[np.float64] = -np.expm1(-np.exp(log_eta[0]) * t) - y  # NumPy's ufuncs return Any
+        return misfit
 
     fit = least_squares(residual, [np.log(guess)])
     return float(np.exp(fit.x[0])), float(np.sqrt(np.mean(fit.fun**2)))
@@ -97,6 +104,7 @@ def force_step(
     velocity_m_s: float = TEST_VELOCITY,
     duration_s: float = 0.1,
     steps: int | None = None,
+    progress: Progress | Callable[[str], None] | None = None,
 ) -> ForceStep:
     """The damper's field-dependent force after a full-current command step of its driver.
 
@@ -111,6 +119,8 @@ def force_step(
     duration_s, steps : float, int
         Time simulated at least [s] (adaptive steps go on until the response has settled) and, optionally,
         fixed time steps instead. Rise times and η are measured against the static end state.
+    progress : mrdesign.progress.Progress, callable or None
+        Where the transient reports (`mrdesign.progress.as_progress`).
     """
     piston = design.piston
     model = PistonModel(piston) if model is None else model
@@ -121,7 +131,7 @@ def force_step(
         supply_voltage_V=design.driver.supply_voltage_V,
         resistance_ohm=piston.coil_resistance,
     )
-    response = step_response(model, drive, duration_s, steps=steps)
+    response = step_response(model, drive, duration_s, steps=steps, progress=progress)
     tau = response.pole_tau_y_Pa
     lengths = np.array([b - a for a, b in piston.pole_spans()])
     tau = np.vstack([tau, response.end_pole_tau_y_Pa])  # the history, then the static end state

@@ -2,21 +2,26 @@
 
 A test drives the rod with x(t) = X sin(2πft) at a constant coil current, as a damper test rig does
 (Spencer et al. 1997 identified their model on 2.5 Hz, 1.5 cm tests). With a finite bulk modulus the
-rebound-chamber pressure and the gas volume are integrated in time (see :mod:`.hydraulics`), which gives
+rebound-chamber pressure and the gas volume are integrated in time (see `.hydraulics`), which gives
 the pre-yield stiffness and the hysteresis of real dampers; with ``bulk_modulus_Pa = inf`` the force is
 the steady force at each instant.
 """
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
 from ..errors import ConvergenceError, InputError
+from ..integrity import StrPath
+from ..progress import Progress, as_progress
 from .design import ATMOSPHERE_PA, DamperDesign
 from .hydraulics import MRDamper
 from .maps import check_grid
@@ -27,7 +32,7 @@ MAX_TESTS = 2000
 
 
 def check_test_count(n_currents: int, n_amplitudes: int, n_frequencies: int) -> None:
-    """Refuse a test table of more than :data:`MAX_TESTS` tests (every combination of the three grids)."""
+    """Refuse a test table of more than `MAX_TESTS` tests (every combination of the three grids)."""
     n_tests = n_currents * n_amplitudes * n_frequencies
     if n_tests > MAX_TESTS:
         raise InputError(
@@ -67,7 +72,7 @@ class SineTest:
     @property
     def peak_velocity_m_s(self) -> float:
         """2πfX [m/s]."""
-        return 2 * np.pi * self.frequency_Hz * self.amplitude_m
+        return float(2 * np.pi * self.frequency_Hz * self.amplitude_m)
 
 
 def run_sine_test(damper: MRDamper, test: SineTest, rtol: float = 1e-8) -> pd.DataFrame:
@@ -108,13 +113,15 @@ def run_sine_test(damper: MRDamper, test: SineTest, rtol: float = 1e-8) -> pd.Da
         v1_0, vg_0 = damper.rebound_volume(0.0), h.gas_volume_m3
         beta, p_v = h.bulk_modulus_Pa, h.vapour_pressure_Pa
 
-        def pressures(t, y):
+        def pressures(
+            t: float | NDArray[np.float64], y: NDArray[np.float64]
+        ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
             xt = test.amplitude_m * np.sin(omega * t)
             v1 = damper.rebound_volume(xt)
             p1 = p_v + beta * np.maximum(y[0] * v1_0 - v1, 0.0) / v1
             return p1, damper.gas_pressure(y[1] * vg_0)
 
-        def rates(t, y):
+        def rates(t: float, y: NDArray[np.float64]) -> list[NDArray[np.float64]]:
             p1, p2 = pressures(t, y)
             q = flow_law(p1 - p2)
             xdot_t = test.amplitude_m * omega * np.cos(omega * t)
@@ -150,21 +157,21 @@ def run_sine_test(damper: MRDamper, test: SineTest, rtol: float = 1e-8) -> pd.Da
     )
 
 
-def loop_energy(x, force) -> float:
+def loop_energy(x: ArrayLike, force: ArrayLike) -> float:
     """Energy dissipated over a closed F–x loop, ∮F dx, by the trapezoidal rule [J]."""
-    x, force = np.asarray(x, dtype=float), np.asarray(force, dtype=float)
+    x, force = np.asarray(x, dtype=np.float64), np.asarray(force, dtype=np.float64)
     return float(np.sum(0.5 * (force[1:] + force[:-1]) * np.diff(x)))
 
 
 def virtual_test_table(
-    design,
-    currents_A,
-    amplitudes_m,
-    frequencies_Hz,
-    cache_dir=None,
+    design: MRDamper | DamperDesign | StrPath,
+    currents_A: ArrayLike,
+    amplitudes_m: ArrayLike,
+    frequencies_Hz: ArrayLike,
+    cache_dir: StrPath | None = None,
     keep_cycles: int = 2,
     samples_per_cycle: int = 200,
-    progress=None,
+    progress: Progress | Callable[[str], None] | None = None,
 ) -> pd.DataFrame:
     """Run every combination of current, amplitude and frequency; one tidy table of all tests.
 
@@ -177,20 +184,20 @@ def virtual_test_table(
     amplitudes_m, frequencies_Hz : array_like
         Displacement amplitudes [m] and frequencies [Hz].
     cache_dir : path or None
-        FEM cache folder (see :func:`mrdesign.gapfield.gap_field`); unused when a damper is given.
+        FEM cache folder (see `mrdesign.gapfield.gap_field`); unused when a damper is given.
     keep_cycles, samples_per_cycle : int
         Cycles kept per test and samples per cycle.
-    progress : callable or None
-        Called with a short description of each finished test.
+    progress : mrdesign.progress.Progress, callable or None
+        Where the count of finished tests goes (`mrdesign.progress.as_progress`).
 
     Returns
     -------
     DataFrame with test, t_s, x_m, xdot_m_s, F_N, I_A, V_V, amplitude_m, frequency_Hz (the measured-test
     format ``mrdesign fit --data`` reads, plus the command voltage the driver needs for each current).
     """
-    damper = design if isinstance(design, MRDamper) else None
-    if damper is not None:
-        design = damper.design
+    damper: MRDamper | None = None
+    if isinstance(design, MRDamper):
+        damper, design = design, design.design
     elif not isinstance(design, DamperDesign):
         design = DamperDesign.from_toml(Path(design))
     currents = check_grid(currents_A, "currents", "A", 0.0, design.driver.current_max_A)
@@ -200,30 +207,29 @@ def virtual_test_table(
     if damper is None:
         damper = MRDamper.from_design(design, currents, cache_dir=cache_dir)
     frames = []
-    for current in currents:
-        for amplitude in amplitudes:
-            for frequency in frequencies:
-                test = SineTest(
-                    amplitude,
-                    frequency,
-                    current,
-                    cycles=keep_cycles + 2,
-                    keep_cycles=keep_cycles,
-                    samples_per_cycle=samples_per_cycle,
+    progress = as_progress(progress)
+    with progress.task("virtual tests", total=currents.size * amplitudes.size * frequencies.size, unit="tests") as task:
+        for current, amplitude, frequency in itertools.product(currents, amplitudes, frequencies):
+            test = SineTest(
+                amplitude,
+                frequency,
+                current,
+                cycles=keep_cycles + 2,
+                keep_cycles=keep_cycles,
+                samples_per_cycle=samples_per_cycle,
+            )
+            frame = run_sine_test(damper, test)
+            name = f"I{current:.3g}A_X{amplitude * 1e3:.3g}mm_f{frequency:.3g}Hz"
+            frames.append(
+                frame[["t_s", "x_m", "xdot_m_s", "F_N"]].assign(
+                    test=name,
+                    I_A=current,
+                    V_V=float(design.driver.voltage(current)),
+                    amplitude_m=amplitude,
+                    frequency_Hz=frequency,
                 )
-                frame = run_sine_test(damper, test)
-                name = f"I{current:.3g}A_X{amplitude * 1e3:.3g}mm_f{frequency:.3g}Hz"
-                frames.append(
-                    frame[["t_s", "x_m", "xdot_m_s", "F_N"]].assign(
-                        test=name,
-                        I_A=current,
-                        V_V=float(design.driver.voltage(current)),
-                        amplitude_m=amplitude,
-                        frequency_Hz=frequency,
-                    )
-                )
-                if progress is not None:
-                    progress(name)
+            )
+            task.advance()
     if not frames:
         raise InputError("no test to run", source="virtual tests", field="currents")
     table = pd.concat(frames, ignore_index=True)

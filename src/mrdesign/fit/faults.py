@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import binary_closing
+from scipy.optimize import linprog
 
 from .motion import noise_level
 
@@ -35,6 +36,7 @@ SATURATION_BEYOND = 1e-3  # the largest share of samples beyond a flat level for
 FALSE_ALARMS = 1e-4  # accepted expected number of chance flat runs per channel and record
 SPIKE_FACTOR = 8.0  # noise standard deviations off both neighbours
 SPIKE_MIN_SHARE = 0.02  # ... and at least this share of the channel's range
+SPIKE_STEP_RATIO = 2.0  # a glitch jumps far more than the signal steps beside it; a turn's flanks are as steep
 GAP_FACTOR = 1.5  # a sample interval over this times the median is a gap
 JITTER = 0.01  # relative deviation of a sample interval from the median that counts as irregular
 MARGIN = 3  # samples excluded on either side of a fault
@@ -123,17 +125,80 @@ def flat_runs(t, y, channel) -> list:
 
 def spikes(t, y, channel) -> list:
     """Isolated outliers of one channel: a sample off both its neighbours, in the same direction, by more than
-    ``SPIKE_FACTOR`` times the channel's noise and ``SPIKE_MIN_SHARE`` of its range."""
+    ``SPIKE_FACTOR`` times the channel's noise, ``SPIKE_MIN_SHARE`` of its range and ``SPIKE_STEP_RATIO`` times
+    the steps the signal makes just beside it (from the second neighbour to the first, on either side). The last
+    condition keeps the signal's sharp turns and its ringing, whose flanks are as steep as the turn: on the
+    NEES-2012-1158 white-noise records a force that rises 300 N a sample to a peak, or rings -1115, -1008,
+    -1103 N after a command switch, is the damper, not a glitch of the sensor."""
     if y.size < 3:
         return []
     before, after = y[1:-1] - y[:-2], y[1:-1] - y[2:]
     excursion = np.where(np.sign(before) == np.sign(after), np.minimum(np.abs(before), np.abs(after)), 0.0)
     limit = max(SPIKE_FACTOR * noise_level(y), SPIKE_MIN_SHARE * float(np.ptp(y)))
-    mask = np.r_[False, excursion > limit, False]
+    steps = np.r_[0.0, np.abs(np.diff(y)), 0.0]  # steps[k]: |y[k] - y[k-1]|, none beyond the ends
+    beside = np.maximum(steps[:-3], steps[3:])  # for inner sample i: the steps i-2 -> i-1 and i+1 -> i+2
+    mask = np.r_[False, (excursion > limit) & (excursion > SPIKE_STEP_RATIO * beside), False]
     if not mask.any():
         return []
     detail = f"up to {float(excursion.max()):.4g} off both neighbours, limit {limit:.4g}"
     return [Fault("spikes", channel, _spans(t, mask), int(mask.sum()), detail)]
+
+
+def printed_digit(t) -> np.ndarray:
+    """The last printed decimal digit of each value [same unit as t]: 1e-3 for 12.346, 0 beyond 12 decimals."""
+    t = np.asarray(t, dtype=float)
+    quantum = np.zeros(t.size)
+    open_ = np.ones(t.size, dtype=bool)
+    for d in range(13):
+        scaled = t[open_] * 10.0**d
+        exact = np.abs(scaled - np.round(scaled)) <= 8 * np.finfo(float).eps * np.abs(scaled) + 1e-12
+        index = np.flatnonzero(open_)[exact]
+        quantum[index] = 10.0**-d
+        open_[index] = False
+        if not open_.any():
+            break
+    return quantum
+
+
+def printed_clock(t) -> tuple:
+    """A clock irregular only by the rounding of its printed time stamps, read as the uniform clock it is.
+
+    DAQ exports often print t to a few significant digits (12.346 s at 3 kHz): the intervals then jump between
+    multiples of the last digit, and a velocity differentiated over such times carries the rounding as noise
+    (10-15 % of the velocity on the NEES-2012-1158 white-noise records of Spencer's damper). When every stamp
+    lies within half its last printed digit of a straight line in the sample index, that line is the clock.
+
+    Returns
+    -------
+    t : ndarray
+        The uniform clock [s], or the times as given when their irregularity is more than rounding.
+    note : str or None
+        What was done, None if nothing.
+    """
+    t = np.asarray(t, dtype=float)
+    if t.size < 3:
+        return t, None
+    dt = np.diff(t)
+    if np.ptp(dt) <= 1e-9 * abs(float(dt.mean())):
+        return t, None
+    # Is there a uniform clock a + b i that every stamp rounds to (within half its last digit)? A linear programme
+    # in (a, b, s): the smallest excess s over the rounding bound; s = 0 means yes.
+    half_digit = 0.5 * printed_digit(t)
+    u = np.arange(t.size) / (t.size - 1)
+    ones = np.ones_like(u)
+    rows = np.block([[-ones[:, None], -u[:, None], -ones[:, None]], [ones[:, None], u[:, None], -ones[:, None]]])
+    bounds = [(None, None), (None, None), (0, None)]
+    lp = linprog([0, 0, 1], A_ub=rows, b_ub=np.r_[half_digit - t, half_digit + t], bounds=bounds, method="highs")
+    if not lp.success or lp.x[2] > 1e-6 * float(np.median(dt)):
+        return t, None
+    start, span = lp.x[0], lp.x[1]
+    slope = span / (t.size - 1)
+    line = start + span * u
+    note = (
+        f"the time stamps are rounded (typically to {float(np.median(printed_digit(t))):.0e} s): read as the "
+        f"uniform clock of {1e3 * slope:.5g} ms they round ({1e-3 / slope:.5g} kHz)"
+    )
+    return line, note
 
 
 def clock_gaps(t) -> tuple:

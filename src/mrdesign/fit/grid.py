@@ -20,6 +20,7 @@ from scipy.interpolate import CubicHermiteSpline
 from ..errors import InputError
 from .simulator import simulate_constant_command
 
+STEP_FRACTION = 0.1  # of a test's command span: a jump between two samples larger than this, from rest, is a step
 START_SUBSTEPS = 24
 MIN_STEPS = 200
 MAX_STEPS = 40000
@@ -62,10 +63,42 @@ class TestGrid:
         return simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, self.x, self.xdot, self.h)
 
 
+def command_nodes(t, v, lead: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes (times [s], voltages [V]) of a sampled command, to interpolate linearly between.
+
+    Between samples the command is linear, except across a step: a jump between two samples by more than
+    `STEP_FRACTION` of the test's command span, from a command at rest (the increment before it below a
+    quarter of the jump). A step is read as a zero-order hold — the old value up to the sample where the new
+    one appears, as a logged digital command changes at its sample — instead of a ramp over the sample
+    interval, which would start the damper's response half a sample early and bias the command filter's η low
+    by η·h/2 (5 % at 1 kHz and 100 1/s). An analog command that stepped between two samples is located to within
+    that interval either way; ``lead`` places the steps that fraction of the sample interval before the sample
+    (0.5: an analog step, on average; the fit's intervals allow for either reading).
+    """
+    t, v = np.asarray(t, dtype=float), np.asarray(v, dtype=float)
+    span = float(np.ptp(v))
+    if t.size < 3 or span <= 0:
+        return t, v
+    jump = np.diff(v)
+    before = np.r_[0.0, jump[:-1]]
+    step = (np.abs(jump) > STEP_FRACTION * span) & (np.abs(before) < 0.25 * np.abs(jump))
+    k = np.flatnonzero(step) + 1  # samples where a new value appears
+    if k.size == 0:
+        return t, v
+    h = t[k] - t[k - 1]
+    at = t[k] - lead * h
+    if lead == 0.0:
+        return np.insert(t, k, at - 1e-9 * h), np.insert(v, k, v[k - 1])
+    # the new value from ``at`` on: nodes (at - eps, old), (at, new) between samples k - 1 and k
+    times = np.insert(t, np.repeat(k, 2), np.column_stack([at - 1e-9 * h, at]).ravel())
+    values = np.insert(v, np.repeat(k, 2), np.column_stack([v[k - 1], v[k]]).ravel())
+    return times, values
+
+
 def build_grid(
     records, resolution: float, settle_fraction: float, steps: int | None = None, linear: bool = False
 ) -> TestGrid:
-    """Resample ``records`` (:class:`~mrdesign.fit.testdata.DamperRecord`) on a common step count.
+    """Resample ``records`` (`DamperRecord`) on a common step count.
 
     Parameters
     ----------
@@ -120,7 +153,7 @@ def build_grid(
         columns["x"].append(x_grid)
         columns["xdot"].append(xdot_grid)
         columns["force"].append(force)
-        columns["command"].append(np.interp(t, r.t, r.command_samples()))
+        columns["command"].append(np.interp(t, *command_nodes(r.t, r.command_samples())))
         columns["weight"].append(keep / (span * np.sqrt(keep.sum())))
     arrays = {k: np.column_stack(v) for k, v in columns.items()}
     return TestGrid(h=np.diff(arrays["t"], axis=0), voltage=np.array([r.voltage for r in records]), **arrays)

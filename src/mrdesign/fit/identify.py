@@ -2,7 +2,7 @@
 
 Stages
 ------
-0. (:mod:`mrdesign.fit.testdata`, :mod:`mrdesign.fit.motion`) Each test's imposed motion is estimated from its
+0. (`mrdesign.fit.testdata`, `mrdesign.fit.motion`) Each test's imposed motion is estimated from its
    measured displacement, so that the model is driven by one smooth, consistent x(t), ẋ(t) and the force is
    fitted as its output (output error): noise in the recorded x and ẋ no longer biases the parameters.
 1. Per command level (constant-command tests), a global search (scipy differential evolution, vectorised over
@@ -16,11 +16,12 @@ Stages
    α_a, α_b, c0a, c0b, c1a, c1b, k0, γ, β and, when some test's command varies, the command filter η; the
    accumulator stiffness k1 and the force constants (one per test by default, or one for all) are projected
    out linearly. The preload f0 = k1·x0 is minus the mean constant, plus a sensor offset when one is stated.
-4. Uncertainty: 95 % intervals from a per-test jackknife (the linearised leave-one-test-out solutions from the
-   Jacobian at the optimum, Student t), and the Jacobian's standard errors, correlations and sensitivities.
+4. Uncertainty (`mrdesign.fit.uncertainty`): 95 % intervals from a per-test jackknife and a moving-block
+   bootstrap (both linearised at the optimum), of the parameters and of the combinations the tests identify
+   (α·z_max, the yield force); the Jacobian's standard errors, correlations and sensitivities.
 5. A check of the fast integrator on a grid twice as fine (it replaces the LSODA simulation of every test,
    which took 36–75 % of the time).
-6. The score (:func:`score`): every test, and every held-out test or part (:func:`split_holdout`), simulated with
+6. The score (`score`): every test, and every held-out test or part (`split_holdout`), simulated with
    the final parameters driven by its *recorded* motion and compared with its recorded force, whatever motion
    the fit was driven by: the NRMSE a user checking the parameters on the same records sees.
 
@@ -51,11 +52,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import differential_evolution, least_squares
 
-from ..damper.boucwen import BoucWenParameters
-from ..damper.electrics import CurrentDriver, linearising_driver
+from ..damper.boucwen import N_RANGE, BoucWenParameters
+from ..damper.electrics import COMMAND_MAX_V, CurrentDriver, linearising_driver
 from ..errors import ConvergenceError, FitConvergenceError, InputError
-from .grid import MAX_STEPS, MIN_STEPS, START_SUBSTEPS, TestGrid, build_grid
+from ..progress import as_progress
+from .grid import MAX_STEPS, MIN_STEPS, START_SUBSTEPS, TestGrid, build_grid, command_nodes
 from .simulator import LAW_ORDER, simulate_command
+from . import uncertainty
 from .testdata import recorded
 
 log = logging.getLogger(__name__)
@@ -91,10 +94,14 @@ class FitOptions:
         ftol, xtol and gtol of the least-squares stages (the data are noisy: tighter buys nothing).
     seed : int
         Seed of the global search (the result is reproducible).
+    filter : str
+        ``asymmetric`` (default): when the tests' commands both rise and fall, a command filter that falls at
+        its own η_fall is fitted too and kept if it earns its place (`choose_filter`: held-out error, else BIC);
+        ``symmetric``: Spencer's filter, one η (see `mrdesign.damper.boucwen`).
     command : str
         ``as-given``: the tests' command voltages as they are; ``linearised``: the tests' coil currents
         mapped onto 0…v_max through a calibrated driver whose command makes the hysteretic force α z_max of
-        the per-level fits grow linearly (see :func:`mrdesign.damper.electrics.linearising_driver`), so
+        the per-level fits grow linearly (see `mrdesign.damper.electrics.linearising_driver`), so
         that Spencer's linear laws hold although the steel saturates.
     """
 
@@ -113,6 +120,7 @@ class FitOptions:
     command: str = "as-given"
     offsets: str = "per-test"
     identify_eta: bool = True
+    filter: str = "asymmetric"
 
 
 @dataclass
@@ -142,14 +150,16 @@ class FitResult:
     seconds: dict = field(default_factory=dict)
     records: list = field(default_factory=list)  # the tests as fitted (commands linearised if asked)
     driver: object = None  # the calibrated driver of a linearised command, else None
-    intervals: dict = field(default_factory=dict)  # 95 % intervals (per-test jackknife), see identify()
+    intervals: dict = field(default_factory=dict)  # 95 % intervals, see mrdesign.fit.uncertainty
     integration_error: dict = field(default_factory=dict)  # test -> NRMSE between the fit grid and a 2x finer one
     warnings: list = field(default_factory=list)
-    curves: dict = field(default_factory=dict)  # test -> (t [s], model force [N]) on the check grid
+    curves: dict = field(default_factory=dict)  # test -> (t [s], model force [N]) at its samples: the scored model
     force: dict = field(default_factory=dict)  # preload, sensor offset, per-test constants
     eta_identified: bool = False
     nrmse_fit_motion: dict = field(default_factory=dict)  # test -> NRMSE with the motion fitted to (check grid)
     nrmse_held_out: dict = field(default_factory=dict)  # held-out part -> NRMSE (recorded motion), see split_holdout
+    exponent: dict = field(default_factory=dict)  # what freeing the fixed n would do (exponent_check)
+    filter_selection: dict = field(default_factory=dict)  # one or two filter rates, and why (choose_filter)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -395,7 +405,7 @@ def linear_laws(levels, options: FitOptions = FitOptions(), rescale: bool = True
 # --------------------------------------------------------------------------------------------------------------
 # stage 3: joint refinement (output error over all tests, command filter and force constants included)
 
-NONLINEAR_NAMES = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta")
+NONLINEAR_NAMES = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta", "eta_fall")
 SLOPES = ("alpha_b", "c0b", "c1b")
 
 
@@ -414,12 +424,15 @@ class JointProblem:
     options: FitOptions
 
     def laws(self, lanes):
-        """(lanes, 10) parameter rows in :data:`LAW_ORDER` from scaled free parameters (free, lanes)."""
+        """(lanes, 11) parameter rows in `LAW_ORDER` from scaled free parameters (free, lanes); a filter
+        whose fall is not free falls at its rise's rate (Spencer's model)."""
         rows = np.empty((lanes.shape[1], len(LAW_ORDER)))
         for k, name in enumerate(LAW_ORDER):
             if name in self.names:
                 i = self.names.index(name)
                 rows[:, k] = lanes[i] * self.scale[i]
+            elif name == "eta_fall":
+                rows[:, k] = rows[:, LAW_ORDER.index("eta")]
             else:
                 rows[:, k] = self.fixed[name]
         return rows
@@ -467,16 +480,23 @@ class JointProblem:
 
 
 def joint_problem(
-    records, start, options: FitOptions, free_eta: bool, free_slopes: bool, per_test_offsets: bool
+    records, start, options: FitOptions, free_eta: bool, free_slopes: bool, per_test_offsets: bool, free_fall=False
 ) -> tuple:
     grid = build_grid(records, options.fine_resolution, options.settle_fraction)
     stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
     force_scale = max(float(np.ptp(r.force)) for r in records)
     k1_min = 1e-9 * force_scale / stroke
-    names = tuple(n for n in NONLINEAR_NAMES if (n != "eta" or free_eta) and (n not in SLOPES or free_slopes))
+    names = tuple(
+        n
+        for n in NONLINEAR_NAMES
+        if (n != "eta" or free_eta)
+        and (n != "eta_fall" or (free_eta and free_fall))
+        and (n not in SLOPES or free_slopes)
+    )
     fixed = {"eta": options.eta, **{n: 0.0 for n in SLOPES}}
     fixed = {k: v for k, v in fixed.items() if k not in names}
     values = {**start, "eta": start.get("eta", options.eta)}
+    values["eta_fall"] = start.get("eta_fall", values["eta"])
     scale = np.array([abs(values[k]) or 1.0 for k in names])
     for a, b in (("alpha_a", "alpha_b"), ("c0a", "c0b"), ("c1a", "c1b")):  # a zero slope scaled like its law
         if b in names:
@@ -486,7 +506,7 @@ def joint_problem(
     for k, name in enumerate(names):
         if name in ("c0a", "c1a"):
             lower[k] = 1e-6 * max(values["c1a"], 1.0)
-        if name == "eta":
+        if name in ("eta", "eta_fall"):
             lower[k], upper[k] = 1.0, 1e5
     groups = np.arange(len(records)) if per_test_offsets else np.zeros(len(records), dtype=int)
     problem = JointProblem(grid, names, fixed, scale, lower, upper, k1_min, groups, options)
@@ -506,7 +526,13 @@ def _good_enough(run, limit=0.02):
 
 
 def fit_joint(
-    records, levels, options: FitOptions = FitOptions(), free_eta=False, free_slopes=True, per_test_offsets=True
+    records,
+    levels,
+    options: FitOptions = FitOptions(),
+    free_eta=False,
+    free_slopes=True,
+    per_test_offsets=True,
+    free_fall=False,
 ):
     """Stage 3: all parameters over all tests, from the linear laws of stage 2 (from the rescaled per-level α;
     if that does not converge to every test within 2 % NRMSE, also from the raw one, and the better wins).
@@ -518,7 +544,7 @@ def fit_joint(
         if runs and _good_enough(runs[0]):
             break  # the rescaled start converged to a fit at the level of the per-level fits: no second start
         start = linear_laws(levels, options, rescale)
-        problem, q0 = joint_problem(records, start, options, free_eta, free_slopes, per_test_offsets)
+        problem, q0 = joint_problem(records, start, options, free_eta, free_slopes, per_test_offsets, free_fall)
         history = []
 
         def batch(lanes, problem=problem, history=history):
@@ -565,31 +591,79 @@ def full_jacobian(problem: JointProblem, q, linear):
     return np.column_stack([jac_n, col_k1, cols_c]), res[:, 0], test_of_row
 
 
-def jackknife(jacobian, residual, test_of_row, groups, n_theta_nonlinear):
-    """Linearised per-test jackknife: the Gauss–Newton step from the optimum without each test's rows.
+EXPONENT_STEP = 0.05  # dn of the finite difference of the residuals in the Bouc-Wen exponent
+EXPONENT_WARN_SHIFT = 0.2  # warn when the data point to an n this far from the fixed one [-], every test agreeing
 
-    Returns the leave-one-out parameter steps (tests, parameters) in SI, NaN for the constant of the left-out
-    test's own group when that group has no other test. Normal equations per test (einsum, no threaded BLAS).
+
+def exponent_check(problem: JointProblem, q, linear, jacobian, residual, test_of_row) -> dict:
+    """What freeing the fixed Bouc–Wen exponent n would do: a score test at the optimum.
+
+    The residuals' derivative in n is taken at constant z_max = (A/(γ+β))^(1/n) (γ and β rescaled together),
+    so it is the change of the loop's shape, not of its size; projected off the span of the fitted parameters'
+    Jacobian, one Gauss–Newton step gives the n the data point to (on synthetic programmes: 1.40 for a true
+    1.5, 2.43 for 2.5, 1.99 for 2.0, fitted with n = 2), the fraction of the squared error it would remove, the
+    same step per test, and the jackknife standard error of the step over the tests.
+
+    Returns
+    -------
+    dict
+        ``n`` fixed, ``n_suggested``, ``n_std_error`` and ``n_suggested_per_test`` [-]; ``cost_gain``: predicted
+        fraction of the squared error removed [-].
     """
+    n = problem.options.n
+    lanes = q[:, None].copy()
+    sum_gb = sum(problem.laws(lanes)[0, LAW_ORDER.index(k)] for k in ("gamma", "beta"))
+    z_max = (problem.options.A / sum_gb) ** (1.0 / n)
+    factor = problem.options.A / z_max ** (n + EXPONENT_STEP) / sum_gb  # (gamma+beta) at n + dn, same z_max
+    shifted = dataclasses.replace(
+        problem,
+        options=dataclasses.replace(problem.options, n=n + EXPONENT_STEP),
+        fixed={k: v * factor if k in ("gamma", "beta") else v for k, v in problem.fixed.items()},
+    )
+    for k in ("gamma", "beta"):
+        if k in problem.names:
+            lanes[problem.names.index(k)] *= factor
+    res_n, _ = shifted.residuals(lanes, linear=linear)
+    d = (res_n[:, 0] - residual) / EXPONENT_STEP
+    d_perp = d - jacobian @ np.linalg.lstsq(jacobian, d, rcond=None)[0]
     tests = int(test_of_row.max()) + 1
-    out = np.full((tests, jacobian.shape[1]), np.nan)
-    grams = np.stack(
-        [np.einsum("ij,ik->jk", jacobian[test_of_row == j], jacobian[test_of_row == j]) for j in range(tests)]
+    slope = np.bincount(test_of_row, d_perp * residual, tests)
+    curvature = np.bincount(test_of_row, d_perp**2, tests)
+    cost = float(residual @ residual)
+    if not (curvature.sum() > 0 and cost > 0):
+        return {"n": n, "n_suggested": n, "n_std_error": float("inf"), "cost_gain": 0.0, "n_suggested_per_test": []}
+    step = -slope.sum() / curvature.sum()
+    std_error = float("inf")
+    if tests >= 3:
+        loo = -(slope.sum() - slope) / np.maximum(curvature.sum() - curvature, 1e-300)
+        std_error = float(np.sqrt((tests - 1) / tests * np.sum((loo - loo.mean()) ** 2)))
+    gain = slope.sum() ** 2 / curvature.sum() / cost
+    per_test = -slope / np.maximum(curvature, 1e-300)
+    return {
+        "n": n,
+        "n_suggested": n + float(step),
+        "n_std_error": std_error,
+        "cost_gain": float(gain),
+        "n_suggested_per_test": (n + per_test).tolist(),
+    }
+
+
+def exponent_warning(check: dict) -> str | None:
+    """The warning of `exponent_check` when the data point away from the fixed n — by at least
+    `EXPONENT_WARN_SHIFT`, every test on the same side (a true n = 1.5: four tests at 1.28-1.83) — else None.
+    """
+    shift, per_test = check["n_suggested"] - check["n"], np.asarray(check["n_suggested_per_test"]) - check["n"]
+    if abs(shift) < EXPONENT_WARN_SHIFT or not np.all(np.sign(per_test) == np.sign(shift)):
+        return None
+    suggested = float(np.clip(check["n_suggested"], *N_RANGE))
+    low, high = (float(np.clip(f(check["n_suggested_per_test"]), *N_RANGE)) for f in (np.min, np.max))
+    return (
+        f"the Bouc-Wen exponent is fixed at n = {check['n']:g} but the data point to n of about {suggested:.2g} "
+        f"({low:.2g}-{high:.2g} test by test; freeing n would remove about {100 * check['cost_gain']:.2g} % of "
+        f"the squared error of the fit): alpha, gamma and beta trade against n (a true n = 1.5 fitted with n = 2 "
+        f"gave alpha 7-9 % low), so refit with --exponent {suggested:.2g} and keep it only if the held-out error "
+        f"falls (on measured records it often does not: the model form, not n, limits the fit)"
     )
-    grads = np.stack(
-        [np.einsum("ij,i->j", jacobian[test_of_row == j], residual[test_of_row == j]) for j in range(tests)]
-    )
-    gram, grad = grams.sum(axis=0), grads.sum(axis=0)
-    for j in range(tests):
-        cols = np.ones(jacobian.shape[1], dtype=bool)
-        g = groups[j]
-        if np.sum(groups == g) == 1:  # its constant has no other test
-            cols[n_theta_nonlinear + 1 + g] = False
-        gj = (gram - grams[j])[np.ix_(cols, cols)]
-        bj = (grad - grads[j])[cols]
-        norm = np.sqrt(np.clip(np.diag(gj), 1e-300, None))
-        out[j, cols] = -(np.linalg.pinv(gj / np.outer(norm, norm), rcond=1e-12, hermitian=True) @ (bj / norm)) / norm
-    return out
 
 
 def identifiability(
@@ -708,6 +782,21 @@ def linearise_command(records, levels, options: FitOptions, base_driver=None):
     return records, levels, driver
 
 
+def falls_and_rises(records, fraction=0.05) -> bool:
+    """Whether the commands of ``records`` both rise and fall by more than ``fraction`` of their span between
+    samples or over a test (what identifies a filter's two rates)."""
+    rises = falls = False
+    for r in records:
+        v = r.command_samples()
+        span = float(np.ptp(v))
+        if span <= 0:
+            continue
+        d = np.diff(v)
+        rises |= bool(np.any(d > fraction * span)) or bool(np.argmax(v) > np.argmin(v))
+        falls |= bool(np.any(d < -fraction * span)) or bool(np.argmax(v) < np.argmin(v))
+    return rises and falls
+
+
 def group_by_command(records) -> list:
     """Tests grouped by command voltage (within 1e-9 V), in increasing voltage; a varying-command test is a
     group of its own."""
@@ -723,14 +812,14 @@ def settled(record, settle_fraction):
     return (record.t - record.t[0]) >= settle_fraction * record.duration
 
 
-def score(parameters: BoucWenParameters, k1, constant, record, settle_fraction, t_from=None) -> float:
-    """NRMSE of the model against a test's recorded force, driven by its recorded motion and command.
+def scored_force(parameters: BoucWenParameters, k1, constant, record) -> np.ndarray:
+    """The model force [N] at a test's samples, driven by its recorded motion and command: the model `score`
+    scores and the figures draw.
 
     The model is the fitted one with the test's own force constant ``constant`` [N] (the preload and the sensor
-    offset) and accumulator stiffness ``k1`` [N/m], simulated by the fast integrator over the whole test on a
-    grid of twice the fit's finest resolution, x and ẋ interpolated linearly between the samples; the error
-    counts after the settling part, or from ``t_from`` [s] (a held-out part: the model's state there comes from
-    the motion and command before it, not from the force).
+    offset) and accumulator stiffness ``k1`` [N/m], its command filter as fitted (one η or a fall rate of its
+    own), simulated by the fast integrator over the whole test on a grid of twice the fit's finest resolution,
+    x and ẋ linear between the samples, a command jump read as a step (`mrdesign.fit.grid.command_nodes`).
     """
     r = recorded(record)
     half_stroke, peak = 0.5 * float(np.ptp(r.x)), float(np.max(np.abs(r.xdot)))
@@ -739,10 +828,19 @@ def score(parameters: BoucWenParameters, k1, constant, record, settle_fraction, 
     laws = np.array([[getattr(parameters, name) for name in LAW_ORDER]])
     ydot, u = simulate_command(laws, parameters.A, parameters.n, grid.x, grid.xdot, grid.command, grid.h)
     force = (laws[0, 4] + laws[0, 5] * u[:, 0, 0]) * ydot[:, 0, 0] + k1 * grid.x[:, 0] + constant
-    keep = settled(r, settle_fraction) if t_from is None else r.t > t_from
-    if r.valid is not None:
-        keep &= r.valid
-    return nrmse(np.interp(r.t[keep], grid.t[:, 0], force), r.force[keep])
+    return np.interp(r.t, grid.t[:, 0], force)
+
+
+def score(parameters: BoucWenParameters, k1, constant, record, settle_fraction, t_from=None, force=None) -> float:
+    """NRMSE of the model (`scored_force`, or ``force`` [N] at the samples if given) against a test's recorded
+    force; the error counts after the settling part, or from ``t_from`` [s] (a held-out part: the model's state
+    there comes from the motion and command before it, not from the force), at the valid samples only.
+    """
+    model = scored_force(parameters, k1, constant, record) if force is None else force
+    keep = settled(record, settle_fraction) if t_from is None else record.t > t_from
+    if record.valid is not None:
+        keep &= record.valid
+    return nrmse(model[keep], record.force[keep])
 
 
 MIN_SAMPLES_FIT = 50  # the fewest samples a test's fitted part may keep
@@ -798,16 +896,10 @@ def _head(record, keep):
     return dataclasses.replace(record, **arrays)
 
 
-def _t_quantile(dof):
-    from scipy.stats import t as student
-
-    return float(student.ppf(0.975, max(dof, 1)))
-
-
 def identify(
     records,
     options: FitOptions = FitOptions(),
-    v_range=(0.0, 2.25),
+    v_range=(0.0, COMMAND_MAX_V),
     progress=None,
     base_driver=None,
     force_offset=None,
@@ -820,14 +912,15 @@ def identify(
     Parameters
     ----------
     records : list of DamperRecord
-        The tests (see :mod:`mrdesign.fit.testdata`).
+        The tests (see `mrdesign.fit.testdata`).
     options : FitOptions
         Identification settings.
     v_range : tuple of float
         Command range (v_min, v_max) [V] of the fitted damper (the driver's).
-    progress : callable, optional
-        Called with a one-line message after each stage.
-        The same messages go to the logger ``mrdesign.fit.identify`` at level INFO.
+    progress : mrdesign.progress.Progress, callable, optional
+        Where the command levels are counted (with the time left) and a one-line note goes after each stage
+        (`mrdesign.progress.as_progress`). The notes go to the logger ``mrdesign.fit.identify`` at
+        level INFO too.
     base_driver : CurrentDriver, optional
         Range and supply of the driver to calibrate for ``options.command = "linearised"`` (default: the
         project's driver over ``v_range``).
@@ -841,7 +934,7 @@ def identify(
     sensor_offset_warning : bool
         Warn that an unstated sensor offset is in the preload (measured tests; not for virtual ones).
     held_out_tests : sequence of (DamperRecord, float or None)
-        Tests (or their parts after a time [s]) not fitted, only scored (see :func:`split_holdout`).
+        Tests (or their parts after a time [s]) not fitted, only scored (see `split_holdout`).
 
     Returns
     -------
@@ -865,10 +958,11 @@ def identify(
             )
     per_test = options.offsets == "per-test" if per_test_offsets is None else bool(per_test_offsets)
 
-    def say(message):  # every message is logged; the caller's callback sees it too
+    progress = as_progress(progress)
+
+    def say(message):  # every message is logged; the caller's progress sees it too
         log.info(message)
-        if progress is not None:
-            progress(message)
+        progress.note(message)
 
     warnings = [note for r in records for note in r.notes]
     seconds = {}
@@ -877,13 +971,16 @@ def identify(
     varying = [r for r in records if r.varying]
     levels = []
     stage1 = constant or [dataclasses.replace(r, command=None) for r in varying]  # rough start from mean commands
-    for group in group_by_command(stage1):
-        level = fit_level(group, options)
-        levels.append(level)
-        say(
-            f"level {level.voltage:g} V: {len(group)} test(s), NRMSE "
-            f"{', '.join(f'{100 * e:.2f} %' for e in level.nrmse)}, {level.seconds:.1f} s"
-        )
+    groups = group_by_command(stage1)
+    with progress.task("fit: command levels", total=len(groups), unit="levels") as task:
+        for group in groups:
+            level = fit_level(group, options)
+            levels.append(level)
+            say(
+                f"level {level.voltage:g} V: {len(group)} test(s), NRMSE "
+                f"{', '.join(f'{100 * e:.2f} %' for e in level.nrmse)}, {level.seconds:.1f} s"
+            )
+            task.advance()
     seconds["per_level"] = time.perf_counter() - t0
     driver = None
     if options.command == "linearised":
@@ -897,6 +994,7 @@ def identify(
     commands = np.concatenate([r.command_samples() for r in records])
     free_slopes = bool(np.ptp(commands) > 1e-6 * max(v_range[1], 1.0))
     free_eta = bool(varying) and options.identify_eta
+    free_fall = free_eta and options.filter == "asymmetric" and falls_and_rises(varying)
     notes = dict(FIXED_NOTES)
     if free_eta:
         notes.pop("eta")
@@ -921,12 +1019,22 @@ def identify(
             + ("" if held_out_tests else "; no held-out check of the model (--holdout, --holdout-tests)")
         )
     t1 = time.perf_counter()
-    problem, q, (k1, constants), history = fit_joint(records, levels, options, free_eta, free_slopes, per_test)
+    offset_stated = force_offset is not None
+    offset = float(force_offset) if offset_stated else 0.0
+    with progress.task(f"fit: joint refinement over {len(records)} tests"):
+        joint = fit_joint(records, levels, options, free_eta, free_slopes, per_test)
+    selection = {}
+    if free_fall:  # the filter's fall rate: kept only if it earns its place (held-out error, else BIC)
+        with progress.task("fit: joint refinement with the filter's fall rate free"):
+            both = fit_joint(records, levels, options, free_eta, free_slopes, per_test, free_fall=True)
+        joint, selection = choose_filter(
+            {"symmetric": joint, "asymmetric": both}, records, held_out_tests, options, offset, v_range
+        )
+        say(selection["reason"])
+    problem, q, (k1, constants), history = joint
     seconds["joint"] = time.perf_counter() - t1
     values = dict(problem.fixed)
     values.update({name: float(q[i] * problem.scale[i]) for i, name in enumerate(problem.names)})
-    offset_stated = force_offset is not None
-    offset = float(force_offset) if offset_stated else 0.0
     f0 = offset - float(np.mean(constants))  # preload k1*x0 (the force at x = 0 is -f0 plus the sensor offset)
     if not offset_stated and sensor_offset_warning:
         warnings.append(
@@ -934,10 +1042,7 @@ def identify(
             "force-sensor offset: no motion can separate the two. It is written as the preload "
             "f0 = k1*x0 assuming a tared sensor; state the sensor's offset (force_offset) if it is not"
         )
-    spencer = {k: values[k] for k in ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta")}
-    parameters = BoucWenParameters(
-        **spencer, k1=k1, x0=f0 / k1, A=options.A, n=options.n, eta=values["eta"], v_min=v_range[0], v_max=v_range[1]
-    )
+    parameters = joint_parameters(problem, q, k1, constants, offset, options, v_range)
     say(
         f"joint fit: {len(problem.names) + 1 + constants.size} parameters over {len(records)} tests, "
         f"{seconds['joint']:.1f} s"
@@ -961,14 +1066,17 @@ def identify(
         integration[r.name] = float(
             np.sqrt(np.mean((model_fine[keep_f, j] - ref) ** 2)) / np.ptp(problem.grid.force[keep_f, j])
         )
-        curves[r.name] = (check_grid.t[:, j], model_check[:, j])
     # the integration error of the fit's grid (Richardson, second order: 4/3 of its difference to the grid
     # twice as fine) at the fit's uniform points, which the finer grid contains
     idx = np.arange(START_SUBSTEPS + 1, problem.grid.x.shape[0])
     disc = np.zeros_like(problem.grid.x)
     disc[idx] = 4.0 / 3.0 * (model_fine[idx] - model_check[2 * idx - (START_SUBSTEPS - 1)])
     constant_of = dict(zip((r.name for r in records), constants[problem.groups].tolist()))
-    scored = {r.name: score(parameters, k1, constant_of[r.name], r, options.settle_fraction) for r in records}
+    curves = {r.name: (r.t, scored_force(parameters, k1, constant_of[r.name], r)) for r in records}
+    scored = {
+        r.name: score(parameters, k1, constant_of[r.name], r, options.settle_fraction, force=curves[r.name][1])
+        for r in records
+    }
     held_out = {}
     for r, t_from in held_out_tests or ():
         constant = constant_of.get(r.name, float(np.mean(constants)))
@@ -977,7 +1085,7 @@ def identify(
     if held_out:
         say("held-out NRMSE (recorded motion): " + ", ".join(f"{k} {100 * v:.2f} %" for k, v in held_out.items()))
     seconds["check"] = time.perf_counter() - t3
-    # uncertainty: Jacobian at the optimum, per-test jackknife
+    # uncertainty: Jacobian at the optimum, per-test jackknife and block bootstrap
     t2 = time.perf_counter()
     jac, res0, test_of_row = full_jacobian(problem, q, (k1, constants))
     names = list(problem.names) + ["k1"] + [f"constant[{i}]" for i in range(constants.size)]
@@ -988,10 +1096,12 @@ def identify(
     ident = identifiability(
         names, ident_values, jac, res0, options, k1_floor=1.0001e-9 * force_scale / stroke, fixed_notes=notes
     )
+    exponent = exponent_check(problem, q, (k1, constants), jac, res0, test_of_row)
+    if (note := exponent_warning(exponent)) is not None:
+        warnings.append(note)
     disc_residual = (disc * problem.grid.weight)[problem.grid.weight > 0]
-    intervals = _intervals(
-        problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset, disc_residual
-    )
+    timing_residual = _step_timing_residual(problem, q, (k1, constants), res0, records)
+    intervals = _intervals(problem, theta, jac, res0, test_of_row, records, offset, disc_residual, timing_residual)
     seconds["uncertainty"] = time.perf_counter() - t2
 
     seconds["total"] = time.perf_counter() - t0
@@ -1010,93 +1120,113 @@ def identify(
         "constant_N": dict(zip((r.name for r in records), constants[problem.groups].tolist())),
     }
     result.eta_identified = free_eta
+    result.exponent = exponent
+    result.filter_selection = selection
     return result
 
 
-def _intervals(problem, theta, jac, res0, test_of_row, records, values, k1, constants, offset, disc_residual):
-    """95 % intervals of the parameters, the preload and the laws at v_min/v_max from the per-test jackknife,
-    and of the hysteretic force α·z_max (z_max = (A/(γ + β))^(1/n)) at v_min/v_max: the combination the tests
-    identify, where α alone trades against γ and β (issue 22: α off by up to 9 % with α·z_max within 0.14 %).
+def joint_parameters(problem: JointProblem, q, k1, constants, offset, options: FitOptions, v_range):
+    """The `BoucWenParameters` of a joint optimum (the preload f0 = offset − mean force constant)."""
+    values = dict(problem.fixed)
+    values.update({name: float(q[i] * problem.scale[i]) for i, name in enumerate(problem.names)})
+    f0 = offset - float(np.mean(constants))
+    spencer = {k: values[k] for k in ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta")}
+    return BoucWenParameters(
+        **spencer,
+        k1=k1,
+        x0=f0 / k1,
+        A=options.A,
+        n=options.n,
+        eta=values["eta"],
+        eta_fall=values.get("eta_fall"),
+        v_min=v_range[0],
+        v_max=v_range[1],
+    )
 
-    The jackknife replaces the residual-variance standard errors, which assume independent residuals: here the
-    residuals of a test are correlated (model error, the noise of the motion estimate), and tests are the
-    independent units of a programme. The fast integrator's own error biases the weakly identified parameters
-    (k0, k1, the preload: by 1.7 %, 13 % and 0.05 % on noise-free data): its Richardson estimate
-    (``disc_residual``, the weighted residual change on an exact integrator) moves the parameters by one
-    Gauss–Newton step Δ; an interval is centred on θ̂ + Δ with half-width hypot(t·se, |Δ|), so it holds θ̂ and
-    allows for a correction that is itself only an estimate.
+
+def choose_filter(candidates: dict, records, held_out_tests, options: FitOptions, offset, v_range) -> tuple:
+    """The joint fit to keep of ``{"symmetric": run, "asymmetric": run}`` (runs of `fit_joint`), and why.
+
+    With held-out data the filter whose mean held-out NRMSE is lower wins (the asymmetric one only by more than
+    1 %: one more parameter must pay); without, the Bayesian information criterion N ln(S) + p ln(N) over the N
+    scored samples of the fitted tests, S the fit's sum of squared normalised residuals.
     """
-    n_tests = len(records)
-    nn = len(problem.names)
-    voltage_span = (min(r.command_samples().min() for r in records), max(r.command_samples().max() for r in records))
-
-    def derived(vec):
-        p = dict(problem.fixed)
-        p.update(dict(zip(problem.names, vec[:nn])))
-        c = vec[nn + 1 :]
-        out = dict(zip(problem.names, vec[:nn]))
-        out["k1"] = vec[nn]
-        out["f0"] = offset - float(np.nanmean(c))
-        total = p["gamma"] + p["beta"]  # a jackknife step may leave gamma + beta <= 0: no z_max then
-        z_max = (problem.options.A / total) ** (1.0 / problem.options.n) if total > 0 else float("nan")
-        for v, tag in zip(voltage_span, ("min", "max")):
-            out[f"alpha(v_{tag})"] = p["alpha_a"] + p["alpha_b"] * v
-            out[f"alpha*z_max(v_{tag})"] = out[f"alpha(v_{tag})"] * z_max
-            out[f"c0(v_{tag})"] = p["c0a"] + p["c0b"] * v
-            out[f"c1(v_{tag})"] = p["c1a"] + p["c1b"] * v
-        return out
-
-    estimate = derived(theta)
-    # the parameter change the integration error of the fit's grid causes: one Gauss-Newton step on it
-    gram = np.einsum("ij,ik->jk", jac, jac)
-    norm = np.sqrt(np.clip(np.diag(gram), 1e-300, None))
-    shift = (
-        np.linalg.pinv(gram / np.outer(norm, norm), rcond=1e-12, hermitian=True)
-        @ (np.einsum("ij,i->j", jac, disc_residual) / norm)
-    ) / norm
-    moved = derived(theta + shift)
-    allowance = {name: abs(moved[name] - estimate[name]) for name in estimate}
-    result = {"method": None, "level": 0.95, "commands_V": list(map(float, voltage_span)), "values": {}}
-    if n_tests >= 3:
-        steps = jackknife(jac, res0, test_of_row, problem.groups, nn)
-        loo = [derived(theta + np.nan_to_num(s)) for s in steps]
-        t = _t_quantile(n_tests - 1)
-        result["method"] = (
-            f"per-test jackknife (linearised: one Gauss-Newton step from the optimum without each "
-            f"test), {n_tests} tests, Student t with {n_tests - 1} degrees of freedom; centred on the "
-            "estimate corrected for the fast integrator's error (Richardson) and widened by that "
-            "correction"
+    summary, kept_parameters = {}, {}
+    for name, (problem, q, (k1, constants), _) in candidates.items():
+        res, _ = problem.residuals(q[:, None], linear=(k1, constants))
+        parameters = joint_parameters(problem, q, k1, constants, offset, options, v_range)
+        kept_parameters[name] = parameters
+        entry = {"cost": float(np.sum(res[:, 0] ** 2)), "parameters": len(problem.names)}
+        if held_out_tests:
+            constant_of = dict(zip((r.name for r in records), constants[problem.groups].tolist()))
+            mean_constant = float(np.mean(constants))
+            scores = [
+                score(parameters, k1, constant_of.get(r.name, mean_constant), r, options.settle_fraction, t_from)
+                for r, t_from in held_out_tests
+            ]
+            entry["held_out_nrmse"] = float(np.mean(scores))
+        entry["eta_fall_per_s"] = float(parameters.eta_fall)
+        summary[name] = entry
+    sym, asym = summary["symmetric"], summary["asymmetric"]
+    if held_out_tests:
+        keep = "asymmetric" if asym["held_out_nrmse"] < 0.99 * sym["held_out_nrmse"] else "symmetric"
+        how = (
+            f"held-out NRMSE {100 * asym['held_out_nrmse']:.2f} % with a fall rate of its own against "
+            f"{100 * sym['held_out_nrmse']:.2f} % with one"
         )
-        for name, value in estimate.items():
-            samples = np.array([d[name] for d in loo])
-            se = float(np.sqrt((n_tests - 1) / n_tests * np.sum((samples - samples.mean()) ** 2)))
-            half = float(np.hypot(t * se, allowance[name]))
-            centre = float(moved[name])
-            result["values"][name] = {
-                "value": float(value),
-                "std_error": se,
-                "low": centre - half,
-                "high": centre + half,
-                "integration_shift": centre - float(value),
-            }
     else:
-        gram = np.einsum("ij,ik->jk", jac, jac)
-        sigma2 = float(res0 @ res0) / max(res0.size - theta.size, 1)
-        cov = sigma2 * np.linalg.pinv(gram)
-        result["method"] = (
-            "Jacobian standard errors (fewer than 3 tests: no jackknife); they assume independent "
-            "residuals and are optimistic"
+        n = sum(int(np.count_nonzero(settled(r, options.settle_fraction))) for r in records)
+        bic = {k: n * np.log(max(v["cost"], 1e-300)) + v["parameters"] * np.log(n) for k, v in summary.items()}
+        keep = "asymmetric" if bic["asymmetric"] < bic["symmetric"] else "symmetric"
+        how = f"BIC {bic['asymmetric'] - bic['symmetric']:+.4g} for a fall rate of its own over {n} samples"
+        for k in summary:
+            summary[k]["bic"] = float(bic[k])
+    chosen, kept = candidates[keep], kept_parameters[keep]
+    if keep == "asymmetric":
+        reason = f"command filter: falls at eta_fall = {kept.eta_fall:.4g} 1/s, rises at eta = {kept.eta:.4g} 1/s"
+    else:
+        reason = (
+            f"command filter: one eta = {kept.eta:.4g} 1/s (a fall rate of its own, "
+            f"{asym['eta_fall_per_s']:.4g} 1/s, did not pay)"
         )
-        for i, name in enumerate(problem.names + ("k1",)):
-            se = float(np.sqrt(max(cov[i, i], 0.0)))
-            value = estimate[name]
-            half = float(np.hypot(1.96 * se, allowance[name]))
-            centre = float(moved[name])
-            result["values"][name] = {
-                "value": float(value),
-                "std_error": se,
-                "low": centre - half,
-                "high": centre + half,
-                "integration_shift": centre - float(value),
-            }
-    return result
+    reason += f" ({how})"
+    return chosen, {"chosen": keep, "reason": reason, "candidates": summary}
+
+
+def _step_timing_residual(problem: JointProblem, q, linear, residual, records):
+    """The change of the weighted residuals if every command step happened half a sample before the sample that
+    shows it (an analog step between samples, on average) instead of at it (a digital command): None without
+    steps. The data cannot tell the two apart, so the intervals hold both readings."""
+    grid = problem.grid
+    columns, moved = [], False
+    for j, r in enumerate(records):
+        t, v = r.t, r.command_samples()
+        nodes = command_nodes(t, v, lead=0.5)
+        moved |= nodes[0].size > t.size  # a step was found
+        columns.append(np.interp(grid.t[:, j], *nodes))
+    if not moved:
+        return None
+    shifted = dataclasses.replace(grid, command=np.column_stack(columns))
+    res, _ = problem.residuals(q[:, None], linear=linear, grid=shifted)
+    return res[:, 0] - residual
+
+
+def _intervals(problem, theta, jac, res0, test_of_row, records, offset, disc_residual, timing_residual=None):
+    """95 % intervals (`mrdesign.fit.uncertainty.intervals`) over the tests' command range."""
+    commands = (min(r.command_samples().min() for r in records), max(r.command_samples().max() for r in records))
+    return uncertainty.intervals(
+        theta,
+        jac,
+        res0,
+        test_of_row,
+        problem.groups,
+        problem.names,
+        problem.fixed,
+        offset,
+        problem.options.A,
+        problem.options.n,
+        commands,
+        uncertainty.gauss_newton_shift(jac, -disc_residual),  # exact integration removes the error estimate
+        len(records),
+        None if timing_residual is None else uncertainty.gauss_newton_shift(jac, timing_residual),
+    )

@@ -7,10 +7,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import welch
 
-from ..damper.boucwen import simulate
 from ..io import atomic_path
 from ..plotting import subplots
-from .identify import group_by_command, settled
+from .identify import group_by_command, scored_force, settled
 
 
 MAX_POINTS = 1200  # per test and panel
@@ -19,29 +18,33 @@ SCATTER_POINTS = 6000
 
 
 def plot_level(records, parameters, path, settle_fraction, title, curves=None):
-    """Force–time, force–displacement and force–velocity of a level's tests: measured (dots) vs fit (line).
+    """Force–time, force–displacement and force–velocity of a level's tests: measured (light dots, one colour per
+    test) against the fit (a dark line over each), displacement in [mm] and velocity in [mm/s].
 
-    ``curves`` maps a test name to the fit's model force (t [s], F [N]) (from the fast simulator, interpolated to
-    the samples); without it each test is simulated with LSODA.
+    ``curves`` maps a test name to the fit's model force (t [s], F [N]) at its samples, the model the fit scored
+    (`mrdesign.fit.identify.scored_force`: the recorded motion, the command as fitted, the test's own force
+    constant); without it each test is simulated the same way with the file's preload.
     """
-    fig, axes = subplots(1, 3, figsize=(13, 4))
+    fig, axes = subplots(1, 3, figsize=(13, 4.4))
     for i, r in enumerate(records):
         colour = f"C{i % 10}"
         keep = settled(r, settle_fraction)
         model = _model_force(r, parameters, curves)
         keep = np.flatnonzero(keep)
         keep = keep[:: max(1, keep.size // MAX_POINTS)]  # the figure needs no more points than it has pixels
-        for ax, (a, b) in zip(axes, ((r.t, r.force), (1e3 * r.x, r.force), (r.xdot, r.force))):
-            ax.plot(a[keep], b[keep], ".", ms=2, color=colour, alpha=0.35)
-        axes[0].plot(r.t[keep], model[keep], "-", color=colour, lw=1.2, label=r.name)
-        axes[1].plot(1e3 * r.x[keep], model[keep], "-", color=colour, lw=1.2)
-        axes[2].plot(r.xdot[keep], model[keep], "-", color=colour, lw=1.2)
-    for ax, label in zip(axes, ("time [s]", "displacement [mm]", "velocity [m/s]")):
+        xs = (r.t, 1e3 * r.x, 1e3 * r.xdot)
+        for ax, a in zip(axes, xs):
+            # measured under the model: big pale dots the line can be seen through
+            ax.plot(a[keep], r.force[keep], "o", ms=3.5, mew=0, color=colour, alpha=0.3, zorder=1)
+            ax.plot(a[keep], model[keep], "-", color="0.1", lw=0.9, zorder=2)
+        axes[0].plot([], [], "o", ms=5, mew=0, color=colour, alpha=0.6, label=f"{r.name} (measured)")
+    axes[0].plot([], [], "-", color="0.1", lw=1.2, label="fitted model")
+    for ax, label in zip(axes, ("time [s]", "displacement [mm]", "velocity [mm/s]")):
         ax.set_xlabel(label)
         ax.set_ylabel("force [N]")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{title}: test (dots) vs fitted Bouc-Wen model (lines)")
+    fig.legend(fontsize=8, loc="outside lower center", ncols=len(records) + 1, frameon=False)
+    fig.suptitle(f"{title}: tests (coloured dots) and the fitted Bouc-Wen model (dark lines)")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=130)
     return path
@@ -50,7 +53,7 @@ def plot_level(records, parameters, path, settle_fraction, title, curves=None):
 def _model_force(record, parameters, curves):
     if curves and record.name in curves:
         return np.interp(record.t, *curves[record.name])
-    return simulate(parameters, record.t, record.x, record.command_samples(), xdot=record.xdot).F_N.to_numpy()
+    return scored_force(parameters, parameters.k1, -parameters.k1 * parameters.x0, record)
 
 
 def plot_broadband(record, parameters, path, settle_fraction, curves=None):

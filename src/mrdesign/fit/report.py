@@ -6,38 +6,16 @@ import datetime as _dt
 import math
 
 from .. import __version__
-from ..damper.boucwen import FIELDS, MODEL_FIELDS
-from ..io import toml_text, write_json, write_text
+from ..damper.boucwen import FIELDS
+from ..damper.fitted import FittedDamper
+from ..io import write_json, write_text
 from .identify import FitResult
 
 
 def parameter_file_text(result: FitResult, metadata: dict) -> str:
-    """The fitted damper as a TOML parameter file that :meth:`BoucWenParameters.from_toml` reads back.
-
-    The accumulator is written as its stiffness k1 and preload f0 = k1·x0, the combination the tests identify
-    (x0 = f0/k1 alone is meaningless when k1 is poorly identified).
-    """
-    p = result.parameters.to_dict()
-    f0 = p["k1"] * p["x0"]
-    ident = result.identifiability
-    k1_poor = any(d["parameter"] == "k1" for d in ident["poorly_identifiable"])
-    lines = [
-        "# Modified Bouc-Wen damper model (Spencer et al., J. Eng. Mech. 123(3) (1997) 230-238),",
-        "# identified by mrdesign fit. Units: SI (see the comment on each value).",
-        "",
-        "[parameters]",
-    ]
-    for k in MODEL_FIELDS:
-        if k == "x0":
-            lines.append(
-                f"f0 = {f0!r}  # N, accumulator preload k1*x0 (the force at x = 0 is -f0); x0 = f0/k1 = "
-                f"{p['x0']:.6g} m" + (" (k1 poorly identified: x0 alone means nothing)" if k1_poor else "")
-            )
-        else:
-            lines.append(f"{k} = {p[k]!r}  # {FIELDS[k][0]}")
-    lines += ["", "[command]", f"v_min = {p['v_min']!r}  # V", f"v_max = {p['v_max']!r}  # V"]
-    lines += ["", toml_text({"metadata": metadata}).rstrip("\n")]
-    return "\n".join(lines) + "\n"
+    """The fitted damper as a TOML parameter file that `FittedDamper.from_toml` reads back (written by
+    `mrdesign.damper.fitted.FittedDamper.toml_text`, the one parameter-file writer)."""
+    return FittedDamper.recorded(result.parameters, metadata).toml_text()
 
 
 def _key_name(name: str) -> str:
@@ -110,6 +88,8 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
                 "seed",
                 "offsets",
                 "level_resolution",
+                "filter",
+                "n",
             )
         },
     }
@@ -133,6 +113,8 @@ def summary(result: FitResult, metadata: dict) -> dict:
         "nrmse": result.nrmse,
         "nrmse_held_out": result.nrmse_held_out,
         "nrmse_fit_motion": result.nrmse_fit_motion,
+        "exponent_check": result.exponent,
+        "filter_selection": result.filter_selection,
         "nrmse_fit_grid": result.nrmse_fast,
         "integration_error_nrmse": result.integration_error,
         "levels": metadata["levels"],
@@ -182,7 +164,7 @@ def format_summary(result: FitResult, metadata: dict) -> str:
     lines.append(f"{'x0':>10}  {p.x0:12.5g}  {'m':<10} {'= f0/k1':>27}")
     for name in ident["fixed"]:
         lines.append(f"{name:>10}  {getattr(p, name):12.5g}  {FIELDS[name][0]:<10} {'fixed':>27}")
-    combinations = ("alpha*z_max(v_min)", "alpha*z_max(v_max)")
+    combinations = ("alpha*z_max(v_min)", "alpha*z_max(v_max)", "F_yield(v_min)", "F_yield(v_max)")
     for name in ("alpha(v_min)", "alpha(v_max)", "c0(v_min)", "c0(v_max)", "c1(v_min)", "c1(v_max)") + combinations:
         if name in intervals:
             box = intervals[name]
@@ -194,7 +176,8 @@ def format_summary(result: FitResult, metadata: dict) -> str:
         f"({metadata['force_offset_note']})",
         "sensitivity: change of the root of the summed squared NRMSE for a 1 % change of the parameter",
         "alpha*z_max [N]: the hysteretic force, z_max = (A/(gamma + beta))^(1/n); the tests identify it, while alpha "
-        "alone trades against gamma and beta (judge alpha by it)",
+        "alone trades against gamma and beta (judge alpha by it); F_yield [N] = c1*alpha*z_max/(c0 + c1): the "
+        "force intercept of the post-yield branch",
         "",
         "level     alpha [N/m]   c0 [N s/m]   c1 [N s/m]  (per-level fit; the laws above are the joint fit)",
     ]

@@ -2,13 +2,13 @@
 
 The identification evaluates the model for whole populations of parameter sets (differential evolution,
 finite-difference Jacobians), so one compiled loop runs over all (parameter set, test) lanes. At a constant
-command the filtered command u equals v and the states are (y, z) only (:func:`simulate_constant_command`); with a
+command the filtered command u equals v and the states are (y, z) only (`simulate_constant_command`); with a
 varying command (steps, ramps) u is integrated exactly for a command linear over each step and enters the (y, z)
-step as an input (:func:`simulate_command`). The model's equations are the damper stage's compiled kernel
-(:func:`mrdesign.damper.boucwen.hysteresis_jacobian`), compiled into these loops. The equations are stiff (local
+step as an input (`simulate_command`). The model's equations are the damper stage's compiled kernel
+(`mrdesign.damper.boucwen.hysteresis_jacobian`), compiled into these loops. The equations are stiff (local
 eigenvalues ~1e4 1/s), so the step is the L-stable linearly implicit two-stage Rosenbrock method ROS2, which is
 second order for any approximation of the Jacobian (a W-method), so the inputs may be evaluated at the step ends
-without their time derivatives. It is checked against :func:`mrdesign.damper.boucwen.simulate` (Radau) in the
+without their time derivatives. It is checked against `mrdesign.damper.boucwen.simulate` (Radau) in the
 tests.
 
 References
@@ -27,7 +27,7 @@ from numba import njit
 
 from ..damper import boucwen
 from ..damper.boucwen import hysteresis_jacobian
-from ..damper.kernel_cache import KERNEL_OPTIONS, guard, kernel_cache
+from ..numba_cache import KERNEL_OPTIONS, guard, kernel_cache
 
 GAMMA_ROS2 = 1.0 + 1.0 / np.sqrt(2.0)
 KERNEL_SOURCES = (Path(__file__), Path(boucwen.__file__))  # the loops inline the damper's Bouc–Wen kernel
@@ -120,15 +120,16 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
 
 
 def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
-    """ROS2 over (lane, test) with a time-varying command filtered exactly: u̇ = −η (u − v), v linear per step.
+    """ROS2 over (lane, test) with a time-varying command filtered exactly: u̇ = −η (u − v), v linear per step,
+    η = eta while the command is above u at the step's end (rising), else eta_fall.
 
-    ``laws`` has shape (lanes, 10): alpha_a, alpha_b, c0a, c0b, c1a, c1b, k0, gamma, beta, eta.
+    ``laws`` has shape (lanes, 11): alpha_a, alpha_b, c0a, c0b, c1a, c1b, k0, gamma, beta, eta, eta_fall.
     """
     g = 1.0 + 1.0 / np.sqrt(2.0)
     lanes = laws.shape[0]
     tests, steps = h.shape
     for lane in range(lanes):
-        aa, ab, c0a, c0b, c1a, c1b, k0, gm, bt, eta = (
+        aa, ab, c0a, c0b, c1a, c1b, k0, gm, bt, eta_rise, eta_fall = (
             laws[lane, 0],
             laws[lane, 1],
             laws[lane, 2],
@@ -139,6 +140,7 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
             laws[lane, 7],
             laws[lane, 8],
             laws[lane, 9],
+            laws[lane, 10],
         )
         for j in range(tests):
             y = y0[j]
@@ -149,6 +151,7 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
                 gh = g * hk
                 # the filter, exact for a command linear over the step
                 slope = (v[j, k + 1] - v[j, k]) / hk
+                eta = eta_rise if v[j, k + 1] >= u else eta_fall
                 decay = np.exp(-eta * hk)
                 u_next = v[j, k + 1] - slope / eta + (u - v[j, k] + slope / eta) * decay
                 ydot, zdot, j11, j12, j21, j22 = hysteresis_jacobian(
@@ -190,7 +193,7 @@ with kernel_cache(KERNEL_SOURCES):  # cached with the sources they inline, read 
     _ros2_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_lanes))
     _ros2_command_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_command_lanes))
 
-LAW_ORDER = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta")
+LAW_ORDER = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta", "eta_fall")
 
 
 def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
@@ -198,9 +201,10 @@ def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
 
     Parameters
     ----------
-    laws : ndarray, shape (sets, 10)
+    laws : ndarray, shape (sets, 11)
         Per set: alpha_a [N/m], alpha_b [N/(m V)], c0a [N s/m], c0b [N s/(m V)], c1a [N s/m], c1b [N s/(m V)],
-        k0 [N/m], gamma [1/m²], beta [1/m²], eta [1/s] (:data:`LAW_ORDER`).
+        k0 [N/m], gamma [1/m²], beta [1/m²], eta and eta_fall [1/s] (`LAW_ORDER`; a set of 10 is Spencer's
+        model: eta_fall = eta).
     A, n : float
         Bouc–Wen shape parameter [-] and exponent [-].
     x, xdot, v : ndarray, shape (steps + 1, tests)
@@ -216,7 +220,10 @@ def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
     ydot, u : ndarray, shape (steps + 1, sets, tests)
         ẏ [m/s] and u [V]; the force is (c1a + c1b u)·ẏ + k1·(x − x0).
     """
-    laws = np.ascontiguousarray(np.atleast_2d(np.asarray(laws, dtype=float)))
+    laws = np.atleast_2d(np.asarray(laws, dtype=float))
+    if laws.shape[1] == len(LAW_ORDER) - 1:  # Spencer's filter: it falls as it rises
+        laws = np.column_stack([laws, laws[:, -1]])
+    laws = np.ascontiguousarray(laws)
     x = np.asarray(x, dtype=float)
     steps, tests = x.shape[0] - 1, x.shape[1]
     v = np.asarray(v, dtype=float)

@@ -18,7 +18,7 @@ header without units (``t, x, F``) takes them from its unit row or from ``units=
 unit is not stated explicitly are
 checked for plausibility (sampling interval, stroke, force level, velocity against the derivative of x, current)
 and a table that looks like ms, mm, cm, kN, cm/s or mm/s is refused naming the file, the column and the likely
-unit. Each test's motion is then estimated from its displacement (:mod:`mrdesign.fit.motion`).
+unit. Each test's motion is then estimated from its displacement (`mrdesign.fit.motion`).
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from scipy.signal import savgol_filter
 from ..errors import InputError
 from ..io import read_text
 from ..schema import Problems
-from .faults import MAX_AFFECTED, find_faults, repair
+from .faults import MAX_AFFECTED, find_faults, printed_clock, repair
 from .motion import estimate_motion
 
 REQUIRED = ("test", "t_s", "x_m", "F_N")
@@ -70,7 +70,7 @@ def _unit_key(unit: str) -> str:
 
 
 def parse_units(text, source="command line", field="--units") -> dict:
-    """``"x=mm,F=kN"`` -> ``{"x": "mm", "F": "kN"}``, checked against :data:`QUANTITIES`."""
+    """``"x=mm,F=kN"`` -> ``{"x": "mm", "F": "kN"}``, checked against `QUANTITIES`."""
     units = {}
     for item in filter(None, (p.strip() for p in str(text).split(","))):
         if "=" not in item:
@@ -110,7 +110,7 @@ class DamperRecord:
     t, x, xdot, force : ndarray
         Time [s], displacement [m], velocity [m/s] and measured force [N] per sample.
         ``x`` and ``xdot`` are what the model is driven with: the motion estimated from the measured
-        displacement (see :mod:`mrdesign.fit.motion`), or the table's columns as recorded.
+        displacement (see `mrdesign.fit.motion`), or the table's columns as recorded.
     voltage : float
         Command voltage [V] (a varying command: its time average, used only to group tests).
     current : float or None
@@ -121,7 +121,7 @@ class DamperRecord:
         Command voltage per sample [V] if it varies within the test (steps, ramps), else None.
     x_measured, xdot_measured : ndarray or None
         The motion as recorded: x [m] and ẋ [m/s] (the table's column, else the Savitzky–Golay derivative of
-        x); the fit is scored with them (:func:`recorded`).
+        x); the fit is scored with them (`recorded`).
     notes : tuple of str
         What was done to the test's data before the fit (a command clipped to its range, sensor faults).
     valid : ndarray of bool or None
@@ -272,7 +272,7 @@ def _column_units(table: pd.DataFrame, source: str):
 
 
 def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
-    """Read a test table from CSV and validate it (see the module docstring and :func:`validate_table`).
+    """Read a test table from CSV and validate it (see the module docstring and `validate_table`).
 
     Parameters
     ----------
@@ -331,16 +331,16 @@ def table_hash(table: pd.DataFrame) -> str:
 
 
 def validate_table(table: pd.DataFrame, source: str = "test table", units=None, check_plausibility=False) -> None:
-    """Check columns, numbers and time order; convert stated units to SI; raise :class:`InputError` naming the
+    """Check columns, numbers and time order; convert stated units to SI; raise `InputError` naming the
     column and data row (data rows are numbered from 1, the first row after the header).
 
     Parameters
     ----------
     units : dict, optional
-        ``{quantity: unit}`` the values are in (see :data:`QUANTITIES`); they are converted to SI in place.
+        ``{quantity: unit}`` the values are in (see `QUANTITIES`); they are converted to SI in place.
     check_plausibility : bool
         Check the columns whose unit is not stated for values that look like another unit
-        (:func:`check_plausibility`).
+        (`check_plausibility`).
     """
     table.columns = [str(c).strip() for c in table.columns]
     units = dict(units or {})
@@ -575,25 +575,25 @@ def records_from_table(
     v_range=None,
     faults: bool = True,
 ) -> list[DamperRecord]:
-    """Split a validated table into :class:`DamperRecord` objects, converting currents to commands.
+    """Split a validated table into `DamperRecord` objects, converting currents to commands.
 
     Parameters
     ----------
     table : pandas.DataFrame
-        A table that passed :func:`validate_table`.
+        A table that passed `validate_table`.
     driver : object, optional
         The current driver (``voltage(I_A)`` and ``current(V_V)``), used when the table gives ``I_A`` but not
-        ``V_V``. Default: :class:`mrdesign.damper.electrics.CurrentDriver` with its defaults.
+        ``V_V``. Default: `mrdesign.damper.electrics.CurrentDriver` with its defaults.
     motion : str
         ``"estimated"`` (default): x and ẋ from the motion estimated from the measured x
-        (:func:`mrdesign.fit.motion.estimate_motion`); ``"as-recorded"``: x as recorded and ẋ from the table (or
+        (`mrdesign.fit.motion.estimate_motion`); ``"as-recorded"``: x as recorded and ẋ from the table (or
         the Savitzky–Golay derivative of x).
     v_range : tuple of float, optional
         Command range (v_min, v_max) [V], default the driver's; a measured command that leaves it by switching
         transients or noise is clipped to it (with a note), one further out is an input error naming the file
         and column.
     faults : bool
-        Look for sensor faults in x and F (:mod:`mrdesign.fit.faults`): the faulty samples are excluded from the
+        Look for sensor faults in x and F (`mrdesign.fit.faults`): the faulty samples are excluded from the
         fit and its error (a faulty x is interpolated over for the motion), with a note naming their time spans;
         a test with more than 20 % of its samples faulty is an input error.
     """
@@ -604,12 +604,13 @@ def records_from_table(
         v_range = (driver.v_min, driver.v_max)
     records = []
     for name, rows in table.groupby("test", sort=False):
-        t = rows["t_s"].to_numpy(dtype=float)
+        t, clock_note = printed_clock(rows["t_s"].to_numpy(dtype=float))
         x_measured = rows["x_m"].to_numpy(dtype=float)
         force = rows["F_N"].to_numpy(dtype=float)
-        notes, valid = [], None
+        notes, valid = ([f"test {name!r}: {clock_note}"] if clock_note else []), None
         if faults:
-            x_measured, valid, notes = _exclude_faults(t, x_measured, force, str(name), source)
+            x_measured, valid, fault_notes = _exclude_faults(t, x_measured, force, str(name), source)
+            notes += fault_notes
         if "xdot_m_s" in rows.columns:
             xdot_measured = rows["xdot_m_s"].to_numpy(dtype=float)
         else:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..damper.boucwen import N_RANGE
 from ..io import write_text
 from ..quality import fit_warnings
 from ..schema import Choice, Number, check_values
@@ -16,6 +17,7 @@ from .testdata import default_driver, table_hash, records_from_table
 FIT_OPTIONS = {
     "settle_fraction": Number("-", low=0, high=0.9, high_open=True),
     "eta": Number("1/s", low=0, high=1e7, low_open=True, high_open=True),
+    "n": Number("-", low=N_RANGE[0], high=N_RANGE[1]),
     "seed": Number("-", low=0, high=2**32 - 1, integer=True),
     "max_nfev": Number("-", low=1, high=1e6, integer=True),
     "current_max_A": Number("A", low=0, high=1000, low_open=True),
@@ -23,12 +25,12 @@ FIT_OPTIONS = {
     "motion": Choice(options=("estimated", "as-recorded")),
     "holdout": Number("-", low=0, high=0.9, high_open=True),
 }
-"""Settings of an identification (see :class:`~mrdesign.fit.identify.FitOptions` and :func:`fit_table`)."""
+"""Settings of an identification (see `FitOptions` and `fit_table`)."""
 
 
 def check_fit_options(**values) -> dict:
-    """Check identification settings (:data:`FIT_OPTIONS`; ``None`` = not given) before any work; raises one
-    :class:`~mrdesign.errors.InputError` (no source: the call's arguments) naming every bad parameter."""
+    """Check identification settings (`FIT_OPTIONS`; ``None`` = not given) before any work; raises one
+    `InputError` (no source: the call's arguments) naming every bad parameter."""
     return check_values(values, FIT_OPTIONS)
 
 
@@ -69,7 +71,7 @@ def fit_table(
     Parameters
     ----------
     table : pandas.DataFrame
-        Tests (see :mod:`mrdesign.fit.testdata`), already validated.
+        Tests (see `mrdesign.fit.testdata`), already validated.
     out : path
         Parameter file to write (TOML); the summary (``<stem>_summary.json``, ``<stem>_report.txt``) and the
         figures (``<stem>_<v>V.png``) go beside it.
@@ -78,9 +80,9 @@ def fit_table(
     driver : CurrentDriver, optional
         Command voltage ↔ coil current and the command range; default the project's default driver.
     force_offset : float, optional
-        Known force-sensor offset [N] (see :func:`mrdesign.fit.identify.identify`).
+        Known force-sensor offset [N] (see `mrdesign.fit.identify.identify`).
     motion : str
-        ``estimated`` (default) or ``as-recorded`` (see :func:`mrdesign.fit.testdata.records_from_table`).
+        ``estimated`` (default) or ``as-recorded`` (see `mrdesign.fit.testdata.records_from_table`).
     holdout : float
         Last part of every test kept out of the fit and scored (held-out NRMSE) [-], 0 <= holdout < 0.9.
     holdout_tests : sequence of str

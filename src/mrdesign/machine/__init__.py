@@ -2,7 +2,7 @@
 
 The compiled kernels (numba, ``cache=True``) are cached in a folder named after a hash of this package's sources
 and of the Bouc–Wen kernel they inline, and recompiled, with a warning, when an entry is unreadable
-(:mod:`mrdesign.damper.kernel_cache`).
+(`mrdesign.numba_cache`).
 """
 
 from __future__ import annotations
@@ -10,15 +10,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..damper import boucwen
-from ..damper.kernel_cache import guard_module, kernel_cache
+from ..numba_cache import guard_module, kernel_cache
 
 KERNEL_SOURCES = sorted(Path(__file__).parent.glob("*.py")) + [Path(boucwen.__file__)]
 
 
 def _import_kernels():
     with kernel_cache(KERNEL_SOURCES):
-        from . import bearings, bodies, forces, integrator, model, rotation
-    for module in (bearings, bodies, forces, integrator, model, rotation):
+        from . import bearings, bodies, forces, integrator, layout, model, rotation
+    for module in (bearings, bodies, forces, integrator, layout, model, rotation):
         guard_module(module)
 
 

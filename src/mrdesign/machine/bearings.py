@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..damper.kernel_cache import KERNEL_OPTIONS
+from ..numba_cache import KERNEL_OPTIONS
 
 from .rotation import add, cross, dot, mul, scale, sub, tmul
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..damper.kernel_cache import KERNEL_OPTIONS
+from ..numba_cache import KERNEL_OPTIONS
 
 
 @njit(**KERNEL_OPTIONS)
@@ -94,9 +94,9 @@ def point_inertia(mass, s) -> np.ndarray:
 
 @njit(**KERNEL_OPTIONS)
 def spatial_factor(mass, c, J):
-    """The parts of :func:`spatial_solve` that depend on the body only (mass [kg], first moment ``c`` [kg m], inertia
+    """The parts of `spatial_solve` that depend on the body only (mass [kg], first moment ``c`` [kg m], inertia
     ``J`` about the reference point [kg m²]): 1/m, c, and the cofactors of J_G with 1/det J_G. Factor once, then
-    :func:`spatial_apply` solves for any number of loads (the constrained pair has five per body)."""
+    `spatial_apply` solves for any number of loads (the constrained pair has five per body)."""
     cx, cy, cz = c[0], c[1], c[2]
     im = 1.0 / mass
     a00 = J[0, 0] - (cy * cy + cz * cz) * im
@@ -117,7 +117,7 @@ def spatial_factor(mass, c, J):
 
 @njit(**KERNEL_OPTIONS)
 def spatial_apply(S, f, mo):
-    """(A, ω̇) of a body factored by :func:`spatial_factor` under force ``f`` [N] and moment ``mo`` [N m] (body frame)."""
+    """(A, ω̇) of a body factored by `spatial_factor` under force ``f`` [N] and moment ``mo`` [N m] (body frame)."""
     im, cx, cy, cz, c00, c01, c02, c11, c12, c22, idet = S
     r0 = mo[0] - (cy * f[2] - cz * f[1]) * im
     r1 = mo[1] - (cz * f[0] - cx * f[2]) * im
@@ -155,7 +155,7 @@ def spatial_solve(mass, c, J, f, mo):
 def constrained_solve(mt, ct, Jt, md, cd, Jd, q, jac, rhs_c, n_c, S, Y, out):
     """Accelerations and multipliers of two bodies tied by ``n_c`` constraints: [M Jᵀ; J 0][ν̇; λ] = [q; rhs_c].
 
-    Schur complement on the block-diagonal mass matrix (two :func:`spatial_solve` blocks): a0 = M⁻¹q,
+    Schur complement on the block-diagonal mass matrix (two `spatial_solve` blocks): a0 = M⁻¹q,
     Y = M⁻¹Jᵀ, (J Y) λ = J a0 − rhs_c, ν̇ = a0 − Y λ. ``q`` holds (f_t, m_t, f_d, m_d) (12,), ``jac`` the rows
     ∂Φ̇/∂ν (n_c, 12); ``S`` (≥ n_c × n_c) and ``Y`` (≥ 12 × n_c) are scratch; ``out`` receives (ν̇ (12), λ (n_c)).
     """

@@ -1,4 +1,4 @@
-"""The washing-machine description: a strict TOML schema, validated into one frozen :class:`MachineConfig`.
+"""The washing-machine description: a strict TOML schema, validated into one frozen `MachineConfig`.
 
 Frame (as in the shipped reference machine): origin at the tub centre on the drum axis, x lateral (to the right,
 facing the door), y up, z along the drum axis toward the door. Every coordinate in the file is in this frame at the
@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..io import read_toml
 from ..schema import REQUIRED, Choice, Number, Problems, check_table, check_values
 
@@ -97,7 +98,7 @@ SCHEMA = {
         "tub_drum_z": _num("m", -_L, _L),
     },
 }
-"""section -> key -> :class:`~mrdesign.schema.Field`: type, unit, range and default of every machine-file key."""
+"""section -> key -> `Field`: type, unit, range and default of every machine-file key."""
 _UNBOUNDED = {  # signs only: a value in memory may stand for a limit case (a rigid floor, a massless body)
     name: {
         k: dataclasses.replace(f, high=None, **({"low": 0.0, "low_open": True} if (f.low or 0) > 0 else {}))
@@ -109,45 +110,343 @@ _UNBOUNDED = {  # signs only: a value in memory may stand for a limit case (a ri
 }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
+class Cabinet:
+    """The cabinet (case): one rigid body standing on its feet.
+
+    Attributes
+    ----------
+    size : ndarray, shape (3,)
+        Width, height and depth [m].
+    mass : float
+        Mass [kg].
+    inertia : ndarray, shape (3,)
+        Principal moments of inertia about the centre of mass, about x, y and z [kg m^2].
+    cg : ndarray, shape (3,)
+        Centre of mass in the machine frame [m].
+    """
+
+    size: np.ndarray
+    mass: float
+    inertia: np.ndarray
+    cg: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Feet:
+    """The feet: penalty contact with the floor and LuGre friction (Canudas de Wit et al. 1995, IEEE TAC 40:419;
+    elasto-plastic breakaway after Dupont et al. 2002, IEEE TAC 47:787).
+
+    Attributes
+    ----------
+    positions : ndarray, shape (n, 3)
+        Contact points in the machine frame [m]; the floor is at the lowest.
+    k_normal : float
+        Normal stiffness of each foot [N/m].
+    c_normal : float
+        Normal damping of each foot [N s/m].
+    mu_static : float
+        Static friction coefficient [-].
+    mu_kinetic : float
+        Kinetic (Coulomb) friction coefficient [-].
+    bristle_stiffness : float
+        LuGre bristle stiffness sigma0 per unit normal force [1/m].
+    bristle_damping : float
+        LuGre bristle damping sigma1 per unit normal force [s/m].
+    stribeck_velocity : float
+        LuGre Stribeck velocity [m/s].
+    breakaway_fraction : float
+        Elasto-plastic breakaway deflection as a fraction of the sliding deflection [-].
+    """
+
+    positions: np.ndarray
+    k_normal: float
+    c_normal: float
+    mu_static: float
+    mu_kinetic: float
+    bristle_stiffness: float
+    bristle_damping: float
+    stribeck_velocity: float
+    breakaway_fraction: float
+
+
+@dataclass(frozen=True, eq=False)
+class Tub:
+    """The tub with its counterweights and the motor stator.
+
+    Attributes
+    ----------
+    mass : float
+        Mass [kg].
+    inertia : ndarray, shape (3,)
+        Principal moments of inertia about the centre of mass (transverse, transverse, axial) [kg m^2].
+    cg : ndarray, shape (3,)
+        Centre of mass in the machine frame [m].
+    """
+
+    mass: float
+    inertia: np.ndarray
+    cg: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Drum:
+    """The drum with its spider, shaft and rotor (axisymmetric).
+
+    Attributes
+    ----------
+    mass : float
+        Mass [kg].
+    inertia : ndarray, shape (3,)
+        Principal moments of inertia about the centre of mass (transverse, transverse, axial) [kg m^2].
+    radius : float
+        Inner radius, the largest radius of an unbalance mass [m].
+    cg : ndarray, shape (3,)
+        Centre of mass on the drum axis [m].
+    """
+
+    mass: float
+    inertia: np.ndarray
+    radius: float
+    cg: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Bearings:
+    """The drum-tub bearings (used as springs by the composite bearing model).
+
+    Attributes
+    ----------
+    front_z, rear_z : float
+        Axial positions of the front and rear bearings [m].
+    radial_stiffness : float
+        Radial stiffness of each bearing [N/m].
+    damping_ratio : float
+        Damping ratio of the drum's radial mode on the bearings [-].
+    """
+
+    front_z: float
+    rear_z: float
+    radial_stiffness: float
+    damping_ratio: float
+
+
+@dataclass(frozen=True, eq=False)
+class Unbalance:
+    """The unbalance point masses in the drum frame (each key a number or one entry per mass).
+
+    Attributes
+    ----------
+    mass : float or ndarray
+        Masses [kg].
+    radius : float or ndarray
+        Radii from the drum axis [m].
+    z : float or ndarray
+        Axial positions [m].
+    angle : float or ndarray
+        Angles about the drum axis at zero drum rotation [rad].
+    """
+
+    mass: float | np.ndarray
+    radius: float | np.ndarray
+    z: float | np.ndarray
+    angle: float | np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Springs:
+    """The suspension springs (tension springs, cabinet node to tub node).
+
+    Attributes
+    ----------
+    stiffness : float
+        Stiffness of each spring [N/m].
+    free_length : float
+        Free length of each spring [m].
+    cabinet_nodes, tub_nodes : ndarray, shape (n, 3)
+        End points on the cabinet and on the tub at the nominal position [m].
+    """
+
+    stiffness: float
+    free_length: float
+    cabinet_nodes: np.ndarray
+    tub_nodes: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Dampers:
+    """The dampers between cabinet and tub: the Bouc-Wen law of Spencer et al. 1997 (J. Eng. Mech. 123:230) or a
+    linear viscous one.
+
+    Attributes
+    ----------
+    cabinet_nodes, tub_nodes : ndarray, shape (n, 3)
+        End points on the cabinet and on the tub at the nominal position [m].
+    model : str
+        ``"boucwen"`` or ``"linear"``.
+    force_scale : float
+        Factor on the shipped Spencer 1997 force parameters when no damper is given [-].
+    linear_damping : float
+        Viscous coefficient of the linear model [N s/m].
+    """
+
+    cabinet_nodes: np.ndarray
+    tub_nodes: np.ndarray
+    model: str
+    force_scale: float
+    linear_damping: float
+
+
+@dataclass(frozen=True, eq=False)
+class Command:
+    """The range of the damper command voltage.
+
+    Attributes
+    ----------
+    v_min, v_max : float
+        Lowest and highest command [V].
+    """
+
+    v_min: float
+    v_max: float
+
+
+@dataclass(frozen=True, eq=False)
+class SpinProfile:
+    """The drum speed program, piecewise linear in time and constant after the last point.
+
+    Attributes
+    ----------
+    t : ndarray
+        Times, from 0, strictly increasing [s].
+    rpm : ndarray
+        Drum speeds at those times [rpm].
+    """
+
+    t: np.ndarray
+    rpm: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Contact:
+    """The tub-cabinet and tub-drum contacts, Hunt-Crossley law (Hunt & Crossley 1975, J. Appl. Mech. 42:440).
+
+    Attributes
+    ----------
+    stiffness : float
+        Contact stiffness [N/m^exponent].
+    exponent : float
+        Exponent of the penetration [-].
+    hc_alpha : float
+        Hunt-Crossley damping factor [s/m].
+    friction : float
+        Friction coefficient at the contacts [-].
+    tub_cabinet_clearance : float
+        Radial clearance between tub and cabinet [m].
+    tub_cabinet_z : ndarray
+        Axial stations of the tub where it can hit the cabinet [m].
+    tub_cabinet_axial_clearance : float
+        Axial travel of the tub before it meets the front or back panel [m].
+    tub_drum_clearance : float
+        Radial clearance between the drum rim and the tub (composite bearing only) [m].
+    tub_drum_z : float
+        Axial station of the drum's front rim [m].
+    """
+
+    stiffness: float
+    exponent: float
+    hc_alpha: float
+    friction: float
+    tub_cabinet_clearance: float
+    tub_cabinet_z: np.ndarray
+    tub_cabinet_axial_clearance: float
+    tub_drum_clearance: float
+    tub_drum_z: float
+
+
+SECTIONS = {
+    "cabinet": Cabinet,
+    "feet": Feet,
+    "tub": Tub,
+    "drum": Drum,
+    "bearings": Bearings,
+    "unbalance": Unbalance,
+    "springs": Springs,
+    "dampers": Dampers,
+    "command": Command,
+    "spin_profile": SpinProfile,
+    "contact": Contact,
+}
+"""section name -> its frozen dataclass; the fields are the keys of `SCHEMA` (checked at import)."""
+
+
+def _check_sections_match_schema():
+    """One source of truth: every section class has exactly the keys of its `SCHEMA` table, in order."""
+    if list(SECTIONS) != list(SCHEMA):
+        raise AssertionError(f"machine sections {list(SECTIONS)} differ from SCHEMA {list(SCHEMA)}")
+    for name, kind in SECTIONS.items():
+        fields = [f.name for f in dataclasses.fields(kind)]
+        if fields != list(SCHEMA[name]):
+            raise AssertionError(f"{kind.__name__} fields {fields} differ from SCHEMA[{name!r}] {list(SCHEMA[name])}")
+
+
+_check_sections_match_schema()
+
+
+@dataclass(frozen=True, eq=False, init=False)
 class MachineConfig:
     """A validated washing machine; see the shipped ``data/reference-machine.toml`` for every field.
 
-    All arrays are float64 in SI units ([m], [kg], [kg m^2], [N/m], [N s/m], [s], [rpm], [rad], [V]) in the
-    machine frame described in the module docstring. Build it with :meth:`from_toml` or :meth:`reference`,
-    and derive variants with :meth:`replace` (``cfg.replace("feet", mu_static=0.0)``). ``bounded`` applies the
-    physical bounds of :data:`SCHEMA` (files always; :meth:`replace` checks only the signs).
+    Each section of the file is a frozen dataclass (`Cabinet`, `Feet`, ...; see `SECTIONS`) with named fields in SI
+    units ([m], [kg], [kg m^2], [N/m], [N s/m], [s], [rpm], [rad], [V]) in the machine frame described in the module
+    docstring: ``cfg.feet.k_normal``, ``cfg.spin_profile.t``. Build it with `from_toml`, `reference` or from the
+    file's contents (``MachineConfig({"cabinet": {...}, ...}, source=...)``, validated: every problem at once), and
+    derive variants with `replace` (``cfg.replace("feet", mu_static=0.0)``). ``bounded`` applies the physical
+    bounds of `SCHEMA` (files always; `replace` checks only the signs).
     """
 
-    sections: dict
-    source: str = "<memory>"
-    bounded: bool = True
+    cabinet: Cabinet
+    feet: Feet
+    tub: Tub
+    drum: Drum
+    bearings: Bearings
+    unbalance: Unbalance
+    springs: Springs
+    dampers: Dampers
+    command: Command
+    spin_profile: SpinProfile
+    contact: Contact
+    source: str
+    bounded: bool
 
-    def __post_init__(self):
-        problems = Problems(self.source)
-        data = self.sections
-        if not isinstance(data, dict):
+    def __init__(self, sections: dict, source: str = "<memory>", bounded: bool = True):
+        problems = Problems(source)
+        if not isinstance(sections, dict):
             problems.add(None, "must be a table of sections")
             problems.raise_if_any()
-        for name in sorted(set(data) - set(SCHEMA)):
+        for name in sorted(set(sections) - set(SCHEMA)):
             problems.add(name, f"unknown section; allowed: {', '.join(SCHEMA)}")
         checked = {}
         for name, spec in SCHEMA.items():
-            if name not in data:
+            if name not in sections:
                 problems.add(name, f"missing section [{name}] (keys: {', '.join(spec)})")
                 continue
-            checked[name] = check_table(data[name], spec if self.bounded else _UNBOUNDED[name], problems, section=name)
+            checked[name] = check_table(sections[name], spec if bounded else _UNBOUNDED[name], problems, section=name)
         problems.raise_if_any()  # the consistency checks below need every value
-        object.__setattr__(self, "sections", checked)
+        for name, kind in SECTIONS.items():
+            object.__setattr__(self, name, kind(**checked[name]))
+        object.__setattr__(self, "source", source)
+        object.__setattr__(self, "bounded", bounded)
         _check_consistency(self, problems)
         problems.raise_if_any()
 
-    def __getitem__(self, section) -> dict:
-        return self.sections[section]
+    def to_dict(self) -> dict:
+        """The checked contents as ``{section: {key: value}}`` (defaults filled in; arrays as NumPy arrays)."""
+        return {name: dict(vars(getattr(self, name))) for name in SECTIONS}
 
     @classmethod
     def from_toml(cls, path) -> "MachineConfig":
-        """Read and validate a machine file; raises :class:`InputError` naming the file, field and range."""
+        """Read and validate a machine file; raises `InputError` naming the file, field and range."""
         return cls(read_toml(path), source=str(path))
 
     @classmethod
@@ -158,55 +457,52 @@ class MachineConfig:
     def replace(self, section, **values) -> "MachineConfig":
         """A copy with some keys of one section changed, validated again (types, signs and consistency, without
         the physical bounds of a file: a 1e6 kg cabinet stands for one fixed to the floor)."""
-        sections = {k: dict(v) for k, v in self.sections.items()}
+        sections = self.to_dict()
+        if section not in sections:
+            raise InputError(f"unknown section; allowed: {', '.join(SCHEMA)}", source=self.source, field=section)
         sections[section].update(values)
         return MachineConfig(sections, source=self.source, bounded=False)
 
     @property
     def n_dampers(self) -> int:
-        return len(self["dampers"]["cabinet_nodes"])
+        return len(self.dampers.cabinet_nodes)
 
     @property
     def total_mass(self) -> float:
         """Mass of case, tub, drum and unbalance [kg]."""
-        return (
-            self["cabinet"]["mass"]
-            + self["tub"]["mass"]
-            + self["drum"]["mass"]
-            + float(np.sum(self["unbalance"]["mass"]))
-        )
+        return self.cabinet.mass + self.tub.mass + self.drum.mass + float(np.sum(self.unbalance.mass))
 
     def spin_rpm(self, t):
         """Drum speed [rpm] at times ``t`` [s] (piecewise linear, constant after the last point)."""
-        sp = self["spin_profile"]
-        return np.interp(t, sp["t"], sp["rpm"])
+        return np.interp(t, self.spin_profile.t, self.spin_profile.rpm)
 
 
 def _check_consistency(cfg: MachineConfig, problems: Problems):
-    """Relations between keys (each key's own range is checked by :data:`SCHEMA`); problems are collected."""
+    """Relations between keys (each key's own range is checked by `SCHEMA`); problems are collected."""
     add = problems.add
-    sp = cfg["spin_profile"]
-    if sp["t"].shape != sp["rpm"].shape:
-        add("spin_profile.rpm", f"must have as many entries as spin_profile.t ({sp['t'].size}), got {sp['rpm'].size}")
-    if sp["t"][0] != 0.0:
-        add("spin_profile.t", f"must start at 0 s, got {sp['t'][0]!r}")
-    steps = np.diff(sp["t"])
+    sp = cfg.spin_profile
+    if sp.t.shape != sp.rpm.shape:
+        add("spin_profile.rpm", f"must have as many entries as spin_profile.t ({sp.t.size}), got {sp.rpm.size}")
+    if sp.t[0] != 0.0:
+        add("spin_profile.t", f"must start at 0 s, got {sp.t[0]!r}")
+    steps = np.diff(sp.t)
     if np.any(steps <= 0):
         i = int(np.argmax(steps <= 0)) + 1
         add(
             "spin_profile.t",
-            f"times must be strictly increasing [s]; entry {i} ({sp['t'][i]!r} s) is not after "
-            f"entry {i - 1} ({sp['t'][i - 1]!r} s)",
+            f"times must be strictly increasing [s]; entry {i} ({sp.t[i]!r} s) is not after "
+            f"entry {i - 1} ({sp.t[i - 1]!r} s)",
         )
-    for section in ("springs", "dampers"):
-        a, b = cfg[section]["cabinet_nodes"], cfg[section]["tub_nodes"]
+    for section, links in (("springs", cfg.springs), ("dampers", cfg.dampers)):
+        a, b = links.cabinet_nodes, links.tub_nodes
         if a.shape != b.shape:
             add(f"{section}.tub_nodes", f"must have as many nodes as {section}.cabinet_nodes ({len(a)}), got {len(b)}")
         elif np.any(np.linalg.norm(b - a, axis=1) < 1e-3):
             add(f"{section}.tub_nodes", "cabinet and tub nodes must be at least 1 mm apart")
-    if cfg["springs"]["tub_nodes"].shape == cfg["springs"]["cabinet_nodes"].shape:
-        installed = np.linalg.norm(cfg["springs"]["tub_nodes"] - cfg["springs"]["cabinet_nodes"], axis=1)
-        free = cfg["springs"]["free_length"]
+    springs = cfg.springs
+    if springs.tub_nodes.shape == springs.cabinet_nodes.shape:
+        installed = np.linalg.norm(springs.tub_nodes - springs.cabinet_nodes, axis=1)
+        free = springs.free_length
         if np.any(installed <= free):
             i = int(np.argmax(installed <= free))
             add(
@@ -214,29 +510,29 @@ def _check_consistency(cfg: MachineConfig, problems: Problems):
                 f"must be shorter than the installed length of every spring (spring {i}: "
                 f"{installed[i]:.4g} m), or the tension spring would push; got {free!r} m",
             )
-    ub = cfg["unbalance"]
-    n = max(np.size(ub[k]) for k in ub)
+    ub = vars(cfg.unbalance)
+    n = max(np.size(v) for v in ub.values())
     sizes_ok = True
-    for k in ub:
-        if np.size(ub[k]) not in (1, n):
+    for k, v in ub.items():
+        if np.size(v) not in (1, n):
             sizes_ok = False
-            add(f"unbalance.{k}", f"must have 1 or {n} entries like the other unbalance keys, got {np.size(ub[k])}")
-    if sizes_ok and np.any(np.broadcast_to(ub["radius"], (n,)) > cfg["drum"]["radius"]):
-        add("unbalance.radius", f"must be <= drum.radius = {cfg['drum']['radius']:g} m")
-    if abs(cfg["drum"]["cg"][0]) > 0 or abs(cfg["drum"]["cg"][1]) > 0:
+            add(f"unbalance.{k}", f"must have 1 or {n} entries like the other unbalance keys, got {np.size(v)}")
+    if sizes_ok and np.any(np.broadcast_to(cfg.unbalance.radius, (n,)) > cfg.drum.radius):
+        add("unbalance.radius", f"must be <= drum.radius = {cfg.drum.radius:g} m")
+    if abs(cfg.drum.cg[0]) > 0 or abs(cfg.drum.cg[1]) > 0:
         add("drum.cg", "the drum's centre of mass must lie on its axis (x = y = 0) [m]")
-    dr, ti = cfg["drum"]["inertia"], cfg["tub"]["inertia"]
+    dr = cfg.drum.inertia
     if dr[0] != dr[1]:
         add("drum.inertia", "the drum must be axisymmetric: the two transverse inertias must be equal [kg m^2]")
-    for name, inertia in (("cabinet", cfg["cabinet"]["inertia"]), ("tub", ti), ("drum", dr)):
+    for name, inertia in (("cabinet", cfg.cabinet.inertia), ("tub", cfg.tub.inertia), ("drum", dr)):
         a, b, c = inertia
         if a + b < c or b + c < a or a + c < b:
             add(f"{name}.inertia", "principal inertias must satisfy the triangle inequality [kg m^2]")
-    if cfg["feet"]["mu_kinetic"] > cfg["feet"]["mu_static"]:
-        add("feet.mu_kinetic", f"must be <= feet.mu_static = {cfg['feet']['mu_static']:g}")
-    if not cfg["command"]["v_max"] > cfg["command"]["v_min"]:
-        add("command.v_max", f"must be > command.v_min = {cfg['command']['v_min']:g} V")
-    if cfg["bearings"]["front_z"] == cfg["bearings"]["rear_z"]:
+    if cfg.feet.mu_kinetic > cfg.feet.mu_static:
+        add("feet.mu_kinetic", f"must be <= feet.mu_static = {cfg.feet.mu_static:g}")
+    if not cfg.command.v_max > cfg.command.v_min:
+        add("command.v_max", f"must be > command.v_min = {cfg.command.v_min:g} V")
+    if cfg.bearings.front_z == cfg.bearings.rear_z:
         add("bearings.front_z", "front and rear bearings must be at different axial positions [m]")
 
 
@@ -258,11 +554,11 @@ MAX_CONTROL_STEPS = 20_000_000
 
 
 def check_run_options(**values) -> dict:
-    """Check the settings of a machine run (:data:`RUN_OPTIONS`; ``None`` = not given) before any work.
+    """Check the settings of a machine run (`RUN_OPTIONS`; ``None`` = not given) before any work.
 
     Besides each value's range, the time history (duration × output rate) and the controller samples
-    (duration × control rate) must stay within :data:`MAX_OUTPUT_SAMPLES` and :data:`MAX_CONTROL_STEPS`.
-    Raises one :class:`InputError` (no source: the call's arguments) naming every bad parameter.
+    (duration × control rate) must stay within `MAX_OUTPUT_SAMPLES` and `MAX_CONTROL_STEPS`.
+    Raises one `InputError` (no source: the call's arguments) naming every bad parameter.
     """
     checked = check_values(values, RUN_OPTIONS)
     problems = Problems(None)
@@ -283,28 +579,41 @@ def check_run_options(**values) -> dict:
 
 def unbalance_masses(cfg: MachineConfig) -> np.ndarray:
     """The unbalance point masses as rows (mass [kg], radius [m], angle [rad], z [m]) in the drum frame."""
-    ub = cfg["unbalance"]
-    n = max(np.size(ub[k]) for k in ub)
-    return np.column_stack([np.broadcast_to(np.asarray(ub[k], float), (n,)) for k in ("mass", "radius", "angle", "z")])
+    ub = cfg.unbalance
+    columns = [ub.mass, ub.radius, ub.angle, ub.z]
+    n = max(np.size(c) for c in columns)
+    return np.column_stack([np.broadcast_to(np.asarray(c, float), (n,)) for c in columns])
 
 
 def with_unbalance(cfg: MachineConfig, mass, radius=None, z=None) -> MachineConfig:
     """A copy with one unbalance mass [kg] (radius [m] and axial position z [m] kept unless given)."""
-    ub = cfg["unbalance"]
+    ub = cfg.unbalance
     return cfg.replace(
         "unbalance",
         mass=float(mass),
-        radius=float(np.atleast_1d(ub["radius"])[0] if radius is None else radius),
-        z=float(np.atleast_1d(ub["z"])[0] if z is None else z),
+        radius=float(np.atleast_1d(ub.radius)[0] if radius is None else radius),
+        z=float(np.atleast_1d(ub.z)[0] if z is None else z),
         angle=0.0,
     )
 
 
 __all__ = [
+    "SECTIONS",
+    "Bearings",
+    "Cabinet",
+    "Command",
+    "Contact",
+    "Dampers",
+    "Drum",
+    "Feet",
     "MachineConfig",
     "REFERENCE_MACHINE",
     "RUN_OPTIONS",
     "SCHEMA",
+    "SpinProfile",
+    "Springs",
+    "Tub",
+    "Unbalance",
     "check_run_options",
     "unbalance_masses",
     "with_unbalance",

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.optimize import root
 
 from ..errors import ConvergenceError
+from .layout import CABINET_NODE, CASE, DAMPER_INSTALLED_LENGTH, GEN_SIZE, TUB, TUB_NODE
 from .model import STANDARD_GRAVITY, Model
 from .rotation import matrices
 
@@ -22,13 +23,13 @@ PINNED_CASE = (0, 2, 4)  # case x, z and rotation about the vertical axis
 
 def nominal_state(model: Model, volts=None) -> np.ndarray:
     """The as-drawn state at rest: case at its centre of mass, tub and drum at the origin, all unrotated."""
+    lay = model.layout
     y = np.zeros(model.n_state)
-    y[0:3] = model.config["cabinet"]["cg"]
+    y[lay.position(CASE)] = model.config.cabinet.cg
     for b in range(model.n_bodies):
-        y[13 * b + 3] = 1.0
+        y[lay.quaternion(b).start] = 1.0
     volts = np.zeros(model.n_dampers) if volts is None else np.asarray(volts, float)
-    o = model.offsets["damper"]
-    y[o + 2 : o + 3 * model.n_dampers : 3] = volts
+    y[lay.damper("u")] = volts
     return y
 
 
@@ -41,37 +42,36 @@ def displaced(model: Model, base: np.ndarray, dq: np.ndarray, bristles_follow=Fa
     """
     from .rotation import quat_rotate_body
 
+    lay = model.layout
     y = base.copy()
     q = np.empty(4)
     for b in range(model.n_bodies):
-        o = 13 * b
-        y[o : o + 3] += dq[6 * b : 6 * b + 3]
-        quat_rotate_body(base[o + 3 : o + 7].copy(), np.ascontiguousarray(dq[6 * b + 3 : 6 * b + 6]), q)
-        y[o + 3 : o + 7] = q
+        y[lay.position(b)] += dq[lay.generalised(b, "translation")]
+        quat_rotate_body(base[lay.quaternion(b)].copy(), np.ascontiguousarray(dq[lay.generalised(b, "rotation")]), q)
+        y[lay.quaternion(b)] = q
     strokes = damper_strokes(model, y)
     if bristles_follow:
-        o = model.offsets["bristle"]
         feet = foot_positions(model, y) - foot_positions(model, base)
-        y[o : o + 2 * model.n_feet] = base[o : o + 2 * model.n_feet] + feet[:, [0, 2]].ravel()
-    o = model.offsets["damper"]
-    y[o : o + 3 * model.n_dampers : 3] = strokes
-    y[o + 1 : o + 3 * model.n_dampers : 3] = 0.0
+        y[lay.bristles()] = base[lay.bristles()] + feet[:, [0, 2]].ravel()  # floor-plane (x, z) per foot
+    y[lay.damper("y")] = strokes
+    y[lay.damper("z")] = 0.0
     return y
 
 
 def damper_strokes(model: Model, y: np.ndarray) -> np.ndarray:
     """Stroke x = L − L_installed of each damper [m] in the state ``y``."""
-    dampers = model.par[7]
-    Rc, Rt = matrices(np.vstack([y[3:7], y[16:20]]))
-    pa = y[0:3] + dampers[:, 0:3] @ Rc.T
-    pb = y[13:16] + dampers[:, 3:6] @ Rt.T
-    return np.linalg.norm(pb - pa, axis=1) - dampers[:, 6]
+    lay, dampers = model.layout, model.par.dampers
+    Rc, Rt = matrices(np.vstack([y[lay.quaternion(CASE)], y[lay.quaternion(TUB)]]))
+    pa = y[lay.position(CASE)] + dampers[:, CABINET_NODE] @ Rc.T
+    pb = y[lay.position(TUB)] + dampers[:, TUB_NODE] @ Rt.T
+    return np.linalg.norm(pb - pa, axis=1) - dampers[:, DAMPER_INSTALLED_LENGTH]
 
 
 def foot_positions(model: Model, y: np.ndarray) -> np.ndarray:
     """World positions of the feet [m], (n_feet, 3)."""
-    Rc = matrices(y[3:7])[0]
-    return y[0:3] + model.par[8] @ Rc.T
+    lay = model.layout
+    Rc = matrices(y[lay.quaternion(CASE)])[0]
+    return y[lay.position(CASE)] + model.par.feet @ Rc.T
 
 
 def accelerations(model: Model, y: np.ndarray, t=0.0, volts=None) -> np.ndarray:
@@ -79,11 +79,7 @@ def accelerations(model: Model, y: np.ndarray, t=0.0, volts=None) -> np.ndarray:
     the drum held at rest (θ = 0)."""
     volts = np.zeros(model.n_dampers) if volts is None else np.asarray(volts, float)
     dy, _ = model.derivative(t, y, volts, at_rest=True)
-    out = np.empty(6 * model.n_bodies)
-    for b in range(model.n_bodies):
-        out[6 * b : 6 * b + 3] = dy[13 * b + 7 : 13 * b + 10]
-        out[6 * b + 3 : 6 * b + 6] = dy[13 * b + 10 : 13 * b + 13]
-    return out
+    return model.layout.generalised_rates(dy)
 
 
 def static_equilibrium(model: Model, volts=None, tol=1e-9) -> np.ndarray:
@@ -95,7 +91,7 @@ def static_equilibrium(model: Model, volts=None, tol=1e-9) -> np.ndarray:
         If the residual (largest body acceleration) does not fall below ``tol`` [m/s²].
     """
     base = nominal_state(model, volts)
-    n = 6 * model.n_bodies
+    n = GEN_SIZE * model.n_bodies
     pinned = range(6) if model.fixed_cabinet else PINNED_CASE
     free = np.array([i for i in range(n) if i not in pinned])
     history = []
@@ -112,7 +108,7 @@ def static_equilibrium(model: Model, volts=None, tol=1e-9) -> np.ndarray:
     x0 = np.zeros(len(free))
     if not model.fixed_cabinet:
         x0[list(free).index(1)] = (
-            -model.config.total_mass * STANDARD_GRAVITY / (model.n_feet * model.config["feet"]["k_normal"])
+            -model.config.total_mass * STANDARD_GRAVITY / (model.n_feet * model.config.feet.k_normal)
         )
     sol = root(residual, x0, method="hybr", options={"xtol": 1e-14, "maxfev": 4000})
     final = np.max(np.abs(residual(sol.x)))

@@ -1,6 +1,6 @@
 """Errors of a machine run that cannot go on, each carrying the state where it stopped.
 
-Both are :class:`mrdesign.errors.ConvergenceError` (the command line exits with 3 on them): the run is not
+Both are `mrdesign.errors.ConvergenceError` (the command line exits with 3 on them): the run is not
 reported as a result, since its numbers past that point would be meaningless.
 """
 
@@ -65,7 +65,7 @@ class StepSizeCollapseError(IntegrationError):
 
 class ContactPenetrationError(IntegrationError):
     """A contact (foot on the floor, tub stop, drum rim) sank deeper than
-    :data:`mrdesign.machine.model.PENETRATION_LIMIT_M` into its counterpart.
+    `mrdesign.machine.model.PENETRATION_LIMIT_M` into its counterpart.
 
     Additional attributes: ``depth`` [m], the penetration reached, and ``limit`` [m].
     """

@@ -1,6 +1,6 @@
 """Force-element laws (compiled): linear spring, Kelvin–Voigt foot, elasto-plastic LuGre friction, Hunt–Crossley
 contact. Each returns forces and the elastic part, so the model can book the absorbed power. The dampers' Spencer
-Bouc–Wen law is the damper stage's own kernel (:func:`mrdesign.damper.boucwen.damper_rates`).
+Bouc–Wen law is the damper stage's own kernel (`mrdesign.damper.boucwen.damper_rates`).
 
 References
 ----------
@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..damper.kernel_cache import KERNEL_OPTIONS
+from ..numba_cache import KERNEL_OPTIONS
 
 
 @njit(**KERNEL_OPTIONS)

@@ -3,15 +3,15 @@
 Two methods, both with PI step control (Hairer & Wanner II, §IV.2) and the step loop compiled together with the
 right-hand side, so a call integrates one sample interval (tens of steps) with no Python overhead:
 
-* :func:`integrate_interval_imex` (default, ``method="ark5"``): the additive pair ARK5(4)8L[2]SA of Kennedy &
+* `integrate_interval_imex` (default, ``method="ark5"``): the additive pair ARK5(4)8L[2]SA of Kennedy &
   Carpenter (2003), the dampers' Bouc–Wen z states implicit. Those states are stiff — the local eigenvalue −∂ż/∂z
   grows with the stroke rate to about 2.4·10⁴ 1/s at 1000 rpm — so an explicit method runs at its stability limit
   there (h ≈ 1.5·10⁻⁴ s). Taken implicitly (a scalar Newton iteration per damper and stage), the step is set by
   accuracy. The |·| terms of the hysteresis make ż kink where ẋ − ẏ or z change sign; the steps are ended there,
   at a kink predicted by extrapolating the sign functions (most steps then end on it without first crossing it).
-* :func:`integrate_interval` (``method="dopri5"``): the explicit Dormand–Prince 5(4) pair of earlier versions.
+* `integrate_interval` (``method="dopri5"``): the explicit Dormand–Prince 5(4) pair of earlier versions.
 
-:func:`integrate_span` splits an interval at the knots of the spin profile (the drive's acceleration jumps there).
+`integrate_span` splits an interval at the knots of the spin profile (the drive's acceleration jumps there).
 
 References
 ----------
@@ -23,13 +23,16 @@ E. Hairer, G. Wanner, Solving Ordinary Differential Equations II, Springer (1996
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numba
 import numpy as np
 from numba import njit, types
 
 from ..damper.boucwen import damper_zdot
-from ..damper.kernel_cache import KERNEL_OPTIONS, compiled
-from .model import I_BEARING, I_DAMPER, damper_motion, project_constraints, rhs, sensor_signals, spin_state
+from ..numba_cache import KERNEL_OPTIONS, compiled
+from .layout import DAMPER_U, DAMPER_Y, DAMPER_Z, I_BEARING, I_DAMPER, SPIN_OMEGA, damper_start, normalise_quaternions
+from .model import damper_motion, project_constraints, rhs, sensor_signals, spin_state
 
 # Dormand-Prince 5(4) tableau
 C2, C3, C4, C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
@@ -43,9 +46,26 @@ E1, E3, E4, E5, E6, E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22
 
 STATUS_OK, STATUS_MAX_STEPS, STATUS_STEP_TOO_SMALL, STATUS_NOT_FINITE, STATUS_BAD_COMMAND = 0, 1, 2, 3, 4
 
+Solver = namedtuple("Solver", ("atol", "rtol", "n_bodies", "max_steps", "implicit", "projection_iterations"))
+"""Integration settings: absolute tolerance per state (array), relative tolerance, number of bodies, largest number
+of steps per interval, ``implicit`` (the ARK5 pair with the dampers' z implicit, else explicit Dormand–Prince) and the
+position iterations of the composite bearing's constraint projection."""
+
+Samples = namedtuple("Samples", ("first", "stop", "dt", "n_sub"))
+"""Output samples ``first`` … ``stop``−1 at t = k·dt [s], each interval integrated (or controlled) in ``n_sub``
+parts."""
+
+Recording = namedtuple("Recording", ("states", "aux", "volts", "stats", "errv"))
+"""Where a run records: states, auxiliary outputs and commands [V] per output sample; the step counters (accepted,
+rejected, right-hand sides, repeated for a kink; int64) and the last step's error ratios per state."""
+
+Control = namedtuple("Control", ("parameters", "memory", "v_min", "v_max"))
+"""A compiled control law's parameters (from ``[v_min, v_max, dt, ...]`` of the law) and memory, and the machine's
+command range [V] its clipped commands must lie in."""
+
 
 @njit(**KERNEL_OPTIONS)
-def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv):
+def integrate_interval(t0, t1, y, h, par, volts, ws, solver, k1, stats, errv):
     """Integrate ``y`` in place from ``t0`` to ``t1`` [s] at constant damper commands ``volts`` [V].
 
     Parameters
@@ -54,8 +74,8 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
         State at t0, overwritten by the state at t1.
     h : float
         Initial step [s] (the last accepted step of the previous interval).
-    atol : ndarray
-        Absolute tolerance per state; ``rtol`` relative tolerance.
+    solver : Solver
+        Tolerances, number of bodies and the largest number of steps.
     k1 : ndarray
         Work array of the state size.
     stats : ndarray (4,) int64
@@ -73,6 +93,7 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
         Proposed next step [s].
     """
     n = y.shape[0]
+    atol, rtol, max_steps = solver.atol, solver.rtol, solver.max_steps
     aux = np.zeros(1)
     k2, k3, k4, k5, k6, k7 = (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n))
     yt = np.empty(n)
@@ -127,11 +148,7 @@ def integrate_interval(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_s
             for i in range(n):
                 y[i] = ynew[i]
                 k1[i] = k7[i]
-            for b in range(n_bodies):  # keep the quaternions unit (drift is of the order of the local error)
-                o = 13 * b + 3
-                s = np.sqrt(y[o] ** 2 + y[o + 1] ** 2 + y[o + 2] ** 2 + y[o + 3] ** 2)
-                for i in range(4):
-                    y[o + i] /= s
+            normalise_quaternions(y, solver.n_bodies)
             stats[0] += 1
             steps += 1
             # PI controller (Gustafsson): exponents 0.7/5 and 0.4/5
@@ -255,22 +272,22 @@ NEWTON_MAX = 25
 
 
 @njit(**KERNEL_OPTIONS, inline="always")
-def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol, switching):
+def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, nb, nd, atol, switching):
     """Solve the implicit stage equations z = base + hγ ż(z) of the dampers' Bouc–Wen z states in place.
 
     Newton's method on each damper's scalar equation (ż depends on its own z only, at the stage's explicit body
     and damper states). Also fills ``switching`` with the stage's switching functions (as
-    :func:`_switching_functions`; ẋ − ẏ from the last iterate, off by α/(c0 + c1) times the last Newton update, far
+    `_switching_functions`; ẋ − ẏ from the last iterate, off by α/(c0 + c1) times the last Newton update, far
     below the 1e-4·atol the iteration ends at). Returns False if an iteration fails to converge.
     """
     damper_motion(Yi, dampers, xs, xds)
     for i in range(nd):
-        j = d0 + 3 * i + 1
-        z = Yi[j]
-        tol = 1e-4 * atol[j]  # Newton converges quadratically: the error left is far smaller
+        j = damper_start(nb, i)
+        z = Yi[j + DAMPER_Z]
+        tol = 1e-4 * atol[j + DAMPER_Z]  # Newton converges quadratically: the error left is far smaller
         ok = False
         for _ in range(NEWTON_MAX):
-            zd, dzd, rel = damper_zdot(bw, Yi[j - 1], z, Yi[j + 1], xs[i], xds[i])
+            zd, dzd, rel = damper_zdot(bw, Yi[j + DAMPER_Y], z, Yi[j + DAMPER_U], xs[i], xds[i])
             g = z - base[i] - hg * zd
             dg = 1.0 - hg * dzd
             if not dg > 0.0:
@@ -282,7 +299,7 @@ def _solve_hysteresis(Yi, base, hg, dampers, bw, xs, xds, d0, nd, atol, switchin
                 break
         if not ok:
             return False
-        Yi[j] = z
+        Yi[j + DAMPER_Z] = z
         switching[2 * i] = rel
         switching[2 * i + 1] = z
     return True
@@ -295,25 +312,25 @@ ARK_ORDER = np.argsort(ARK_C, kind="stable")  # stages by their abscissa (0, 0.1
 
 
 @njit(**KERNEL_OPTIONS, inline="always")
-def _switching_functions(Y, dampers, bw, xs, xds, d0, nd, out):
+def _switching_functions(Y, dampers, bw, xs, xds, nb, nd, out):
     """Per damper: the relative velocity ẋ − ẏ and z, whose sign changes are kinks of ż (Bouc–Wen's |·| terms)."""
     damper_motion(Y, dampers, xs, xds)
     for i in range(nd):
-        j = d0 + 3 * i
-        out[2 * i] = damper_zdot(bw, Y[j], Y[j + 1], Y[j + 2], xs[i], xds[i])[2]
-        out[2 * i + 1] = Y[j + 1]
+        j = damper_start(nb, i)
+        out[2 * i] = damper_zdot(bw, Y[j + DAMPER_Y], Y[j + DAMPER_Z], Y[j + DAMPER_U], xs[i], xds[i])[2]
+        out[2 * i + 1] = Y[j + DAMPER_Z]
 
 
 PREDICTION_DT = 1e-7  # s: the step along the state's rate over which the switching functions' rates are taken
 
 
 @njit(**KERNEL_OPTIONS, inline="always")
-def _switching_rates(y, dy, y_ahead, dampers, bw, xs, xds, d0, nd, g, scratch, rates):
+def _switching_rates(y, dy, y_ahead, dampers, bw, xs, xds, nb, nd, g, scratch, rates):
     """Rates of the switching functions ``g`` (at ``y``, whose rate is ``dy``): a forward difference over
     PREDICTION_DT along ``dy`` (accurate to about 1e-5 of the rate, ample for a prediction that is checked)."""
     for i in range(y.shape[0]):
         y_ahead[i] = y[i] + PREDICTION_DT * dy[i]
-    _switching_functions(y_ahead, dampers, bw, xs, xds, d0, nd, scratch)
+    _switching_functions(y_ahead, dampers, bw, xs, xds, nb, nd, scratch)
     for m in range(2 * nd):
         rates[m] = (scratch[m] - g[m]) / PREDICTION_DT
 
@@ -327,7 +344,7 @@ def _cubic(x, c0, c1, c2, c3):
 
 
 @njit(**KERNEL_OPTIONS)
-def _predicted_crossing(g_prev, s_prev, g_now, s_now, h_last, h):
+def predicted_crossing(g_prev, s_prev, g_now, s_now, h_last, h):
     """First time τ in (EVENT_TIME, h] [s] at which the cubic Hermite extrapolant of one switching function changes
     sign, or −1.
 
@@ -364,10 +381,10 @@ def _predicted_crossing(g_prev, s_prev, g_now, s_now, h_last, h):
 
 
 @njit(**KERNEL_OPTIONS)
-def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv):
+def integrate_interval_imex(t0, t1, y, h, par, volts, ws, solver, k1, stats, errv):
     """Integrate ``y`` in place from ``t0`` to ``t1`` [s]: additive Runge–Kutta, the dampers' z states implicit.
 
-    Same arguments, returns and step control as :func:`integrate_interval`. The right-hand side is split into the
+    Same arguments, returns and step control as `integrate_interval`. The right-hand side is split into the
     stiff part — the Bouc–Wen hysteretic rates ż of the dampers, whose local eigenvalue −∂ż/∂z reaches 2·10⁴ 1/s at
     top speed — taken by the L-stable ESDIRK tableau, and everything else taken by the explicit tableau of the same
     pair (Kennedy & Carpenter 2003, ARK5(4)8L[2]SA). The implicit stage equations are scalar per damper (Newton on
@@ -380,16 +397,15 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
     Appl. Numer. Math. 44 (2003) 139-181.
     """
     n = y.shape[0]
+    atol, rtol, max_steps, nb = solver.atol, solver.rtol, solver.max_steps, solver.n_bodies
     aux = np.zeros(1)
     K = np.empty((ARK_STAGES, n))
     Yi = np.empty(n)
     ynew = np.empty(n)
     est = np.empty(n)
-    P = par[0]
-    dampers, bw = par[7], par[11]
+    dampers, bw = par.dampers, par.boucwen
     nd = dampers.shape[0]
-    d0 = 13 * n_bodies
-    implicit = P[I_DAMPER] > 0.5 and nd > 0
+    implicit = par.scalars[I_DAMPER] > 0.5 and nd > 0
     base = np.empty(max(nd, 1))
     xs = np.empty(max(nd, 1))
     xds = np.empty(max(nd, 1))
@@ -422,7 +438,7 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
             if have_pair:  # a kink predicted inside the coming step (from the last step's ends): end the step on it
                 tau = -1.0
                 for m in range(2 * nd):
-                    tm = _predicted_crossing(g_last[m], s_last[m], g0[m], s0[m], h_last, h)
+                    tm = predicted_crossing(g_last[m], s_last[m], g0[m], s0[m], h_last, h)
                     if tm > 0.0 and (tau < 0.0 or tm < tau):
                         tau = tm
                 if tau > 0.0 and tau + EVENT_TIME < h:
@@ -434,8 +450,8 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
         for i in range(n):
             K[0, i] = k1[i]
         if implicit and not have_g0:
-            _switching_functions(y, dampers, bw, xs, xds, d0, nd, g0)
-            _switching_rates(y, k1, y_ahead, dampers, bw, xs, xds, d0, nd, g0, g1, s0)
+            _switching_functions(y, dampers, bw, xs, xds, nb, nd, g0)
+            _switching_rates(y, k1, y_ahead, dampers, bw, xs, xds, nb, nd, g0, g1, s0)
             have_g0 = True
         solved = True
         for s in range(1, ARK_STAGES):
@@ -448,20 +464,20 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                         Yi[i] += a * K[j, i]
             if implicit:
                 for m in range(nd):
-                    jz = d0 + 3 * m + 1
+                    jz = damper_start(nb, m) + DAMPER_Z
                     acc = 0.0
                     for j in range(s):
                         acc += ARK_AI[s, j] * K[j, jz]
                     base[m] = y[jz] + h * acc
                     Yi[jz] = base[m] + h * _G * K[s - 1, jz]  # Newton's start: the last stage's rate
-                if not _solve_hysteresis(Yi, base, h * _G, dampers, bw, xs, xds, d0, nd, atol, G[s]):
+                if not _solve_hysteresis(Yi, base, h * _G, dampers, bw, xs, xds, nb, nd, atol, G[s]):
                     solved = False
                     break
             rhs(min(t + ARK_C[s] * h, t_end), Yi, K[s], par, volts, ws, aux, False)
             stats[2] += 1
             if implicit:  # the stage's implicit rate as the stage equation defines it (consistent to round-off)
                 for m in range(nd):
-                    jz = d0 + 3 * m + 1
+                    jz = damper_start(nb, m) + DAMPER_Z
                     K[s, jz] = (Yi[jz] - base[m]) / (h * _G)
         if not solved:  # the stage moved the state so far that the hysteresis has no solution: report that move
             for i in range(n):
@@ -497,7 +513,7 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
             # crossing is bracketed by the stage values in the order of their abscissae (which also finds a pair
             # of crossings that leaves the end sign unchanged), located by linear interpolation, and the step is
             # repeated until the crossing lies within EVENT_TIME of the step's end.
-            _switching_functions(ynew, dampers, bw, xs, xds, d0, nd, g1)
+            _switching_functions(ynew, dampers, bw, xs, xds, nb, nd, g1)
             theta = 2.0
             for m in range(2 * nd):
                 c_prev, g_prev = 0.0, g0[m]
@@ -530,16 +546,12 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
                 h_last = h
             else:
                 have_g0 = False
-            for b in range(n_bodies):
-                o = 13 * b + 3
-                q = np.sqrt(y[o] ** 2 + y[o + 1] ** 2 + y[o + 2] ** 2 + y[o + 3] ** 2)
-                for i in range(4):
-                    y[o + i] /= q
+            normalise_quaternions(y, solver.n_bodies)
             if not last:  # the next step's first stage (the caller re-evaluates at an interval's start)
                 rhs(min(t, t_end), y, k1, par, volts, ws, aux, False)
                 stats[2] += 1
                 if have_g0:
-                    _switching_rates(y, k1, y_ahead, dampers, bw, xs, xds, d0, nd, g0, g1, s0)
+                    _switching_rates(y, k1, y_ahead, dampers, bw, xs, xds, nb, nd, g0, g1, s0)
                     have_pair = True
             stats[0] += 1
             steps += 1
@@ -563,15 +575,15 @@ def integrate_interval_imex(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, 
 
 
 @njit(**KERNEL_OPTIONS)
-def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv, implicit_method):
-    """Integrate from ``t0`` to ``t1`` [s] with the chosen method, split at the knots of the spin profile.
+def integrate_span(t0, t1, y, h, par, volts, ws, solver, k1, stats, errv):
+    """Integrate from ``t0`` to ``t1`` [s] with the solver's method, split at the knots of the spin profile.
 
     The drive's acceleration jumps at a knot; a step across one would see the jump inside its stages and lose its
     order (the error control then shrinks the step onto it at the cost of rejected steps). Splitting there makes the
     forcing smooth within every step: each part evaluates its end-point rates as left limits, and the next part starts
     with the right limit. Returns (status, proposed step).
     """
-    spin = par[10]
+    spin = par.spin
     status = STATUS_OK
     a = t0
     while True:
@@ -581,74 +593,37 @@ def integrate_span(t0, t1, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps
             if a + 1e-12 * max(1.0, abs(a)) < knot < b - 1e-12 * max(1.0, abs(b)):
                 b = knot
                 break
-        if implicit_method:
-            status, h = integrate_interval_imex(
-                a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv
-            )
+        if solver.implicit:
+            status, h = integrate_interval_imex(a, b, y, h, par, volts, ws, solver, k1, stats, errv)
         else:
-            status, h = integrate_interval(a, b, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv)
+            status, h = integrate_interval(a, b, y, h, par, volts, ws, solver, k1, stats, errv)
         if status != STATUS_OK or b >= t1:
             return status, h
         a = b
 
 
 @njit(**KERNEL_OPTIONS)
-def integrate_samples(
-    k0,
-    k1_,
-    dt,
-    y,
-    h,
-    par,
-    volts,
-    ws,
-    atol,
-    rtol,
-    n_bodies,
-    max_steps,
-    stats,
-    errv,
-    states,
-    aux,
-    implicit_method,
-    projection_iterations,
-    n_sub=1,
-):
-    """Advance ``y`` over the output samples k0 … k1_−1 at constant commands, storing each sample's state and aux.
+def integrate_samples(samples, y, h, par, volts, ws, solver, rec):
+    """Advance ``y`` over the output samples at constant commands, recording each sample's state, aux and command.
 
-    Sample k is at t = k·dt [s]; its state and auxiliary outputs go to ``states[k]`` and ``aux[k]`` before the step to
-    sample k + 1. Compiled as one loop, so a run without a controller has no per-sample interpreter cost. Each sample
-    interval is integrated in ``n_sub`` parts, as a controller sampled ``n_sub`` times per output sample would split
-    it (so a constant controller's run is reproduced bit for bit). With the composite bearing the constraints are
-    projected after every part. Returns (status, index of the failed
-    sample or −1, proposed step, largest constraint violation [m]).
+    Sample k is at t = k·dt [s]; its state, auxiliary outputs and command go to ``rec.states[k]``, ``rec.aux[k]`` and
+    ``rec.volts[k]`` before the step to sample k + 1. Compiled as one loop, so a run without a controller has no
+    per-sample interpreter cost. Each sample interval is integrated in ``samples.n_sub`` parts, as a controller
+    sampled ``n_sub`` times per output sample would split it (so a constant controller's run is reproduced bit for
+    bit). With the composite bearing the constraints are projected after every part. Returns (status, index of the
+    failed sample or −1, proposed step, largest constraint violation [m]).
     """
     n = y.shape[0]
     k1 = np.empty(n)
     dy = np.empty(n)
     worst = 0.0
-    for k in range(k0, k1_):
+    dt, n_sub = samples.dt, samples.n_sub
+    for k in range(samples.first, samples.stop):
         t = k * dt
-        worst = _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst)
+        worst = _record_sample(t, k, y, dy, par, volts, ws, rec, worst)
         for j in range(n_sub):
             status, h, worst = _advance(
-                t + j * dt / n_sub,
-                t + (j + 1) * dt / n_sub,
-                y,
-                h,
-                par,
-                volts,
-                ws,
-                atol,
-                rtol,
-                n_bodies,
-                max_steps,
-                k1,
-                stats,
-                errv,
-                implicit_method,
-                projection_iterations,
-                worst,
+                t + j * dt / n_sub, t + (j + 1) * dt / n_sub, y, h, par, volts, ws, solver, k1, rec, worst
             )
             if status != STATUS_OK:
                 return status, k, h, worst
@@ -656,42 +631,25 @@ def integrate_samples(
 
 
 @njit(**KERNEL_OPTIONS)
-def _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst):
-    """Store the state and the auxiliary outputs of output sample ``k`` at time ``t`` [s]; returns the largest
-    constraint violation [m] so far."""
+def _record_sample(t, k, y, dy, par, volts, ws, rec, worst):
+    """Store the state, the auxiliary outputs and the command of output sample ``k`` at time ``t`` [s]; returns the
+    largest constraint violation [m] so far."""
+    aux = rec.aux
     rhs(t, y, dy, par, volts, ws, aux[k], True)
     for i in range(y.shape[0]):
-        states[k, i] = y[i]
+        rec.states[k, i] = y[i]
+    for i in range(volts.shape[0]):
+        rec.volts[k, i] = volts[i]
     return max(worst, aux[k, aux.shape[1] - 1])
 
 
 @njit(**KERNEL_OPTIONS)
-def _advance(
-    ts,
-    te,
-    y,
-    h,
-    par,
-    volts,
-    ws,
-    atol,
-    rtol,
-    n_bodies,
-    max_steps,
-    k1,
-    stats,
-    errv,
-    implicit_method,
-    projection_iterations,
-    worst,
-):
-    """Integrate from ``ts`` to ``te`` [s] (:func:`integrate_span`), then project a composite bearing's state onto
+def _advance(ts, te, y, h, par, volts, ws, solver, k1, rec, worst):
+    """Integrate from ``ts`` to ``te`` [s] (`integrate_span`), then project a composite bearing's state onto
     its constraints; returns (status, proposed step, largest constraint violation [m] so far)."""
-    status, h = integrate_span(
-        ts, te, y, h, par, volts, ws, atol, rtol, n_bodies, max_steps, k1, stats, errv, implicit_method
-    )
-    if status == STATUS_OK and par[0][I_BEARING] > 0.5:
-        worst = max(worst, project_constraints(te, y, par, ws, projection_iterations))
+    status, h = integrate_span(ts, te, y, h, par, volts, ws, solver, k1, rec.stats, rec.errv)
+    if status == STATUS_OK and par.scalars[I_BEARING] > 0.5:
+        worst = max(worst, project_constraints(te, y, par, ws, solver.projection_iterations))
     return status, h, worst
 
 
@@ -703,53 +661,24 @@ SIGNAL_ROWS = (
     "case_accel_m_s2",
     "damper_force_N",
 )
-"""Rows of the signal array a compiled control law reads (one column per damper; see :func:`.model.sensor_signals`)."""
+"""Rows of the signal array a compiled control law reads (one column per damper; see `.model.sensor_signals`)."""
 
 LAW_SIGNATURE = types.void(
     types.float64[::1], types.float64[::1], types.float64, types.float64, types.float64[:, ::1], types.float64[::1]
 )
 """A compiled sampled control law ``law(par, memory, t, rpm, signals, out)``: its parameters, beginning with the
 command range and sample period ``[v_min, v_max, dt, ...]`` ([V], [V], [s]); its memory (updated in place); time
-[s]; drum speed [rpm]; the :data:`SIGNAL_ROWS` × dampers array (SI, the law may overwrite it); and ``out``, the raw
+[s]; drum speed [rpm]; the `SIGNAL_ROWS` × dampers array (SI, the law may overwrite it); and ``out``, the raw
 command per damper [V] before the clip to [v_min, v_max]."""
 
 
-def _closed_loop(
-    k0,
-    k1_,
-    dt,
-    y,
-    h,
-    par,
-    volts,
-    ws,
-    atol,
-    rtol,
-    n_bodies,
-    max_steps,
-    stats,
-    errv,
-    states,
-    aux,
-    volts_hist,
-    implicit_method,
-    projection_iterations,
-    n_sub,
-    law,
-    law_par,
-    memory,
-    nodes,
-    p0,
-    i_stroke,
-    i_accel,
-    cmd_lo,
-    cmd_hi,
-):
-    """:func:`integrate_samples` with a compiled control law sampled ``n_sub`` times per output sample.
+def _closed_loop(law, samples, y, h, par, volts, ws, solver, rec, control, sensing):
+    """`integrate_samples` with the compiled control ``law`` sampled ``samples.n_sub`` times per output sample.
 
-    At each control sample the law reads the machine's signals (:func:`.model.sensor_signals`); its command, clipped
-    to the law's range [law_par[0], law_par[1]], is held until the next sample; ``volts_hist[k]`` records the command
-    of the first sample of output interval k. A command outside the machine's range [cmd_lo, cmd_hi] [V] (a law
+    At each control sample the law reads the machine's signals (`.model.sensor_signals` with ``sensing``, a
+    `.layout.Sensing`); its command, clipped to the law's range [parameters[0], parameters[1]] of
+    ``control`` (a `Control`), is held until the next sample; ``rec.volts[k]`` records the command of the first
+    sample of output interval k. A command outside the machine's range [control.v_min, control.v_max] [V] (a law
     that does not clip, or NaN) stops the loop with STATUS_BAD_COMMAND, the command left in ``volts``. Returns
     (status, index of the failed sample or −1, proposed step, largest constraint violation [m]).
     """
@@ -757,21 +686,24 @@ def _closed_loop(
     nd = volts.shape[0]
     k1 = np.empty(n)
     dy = np.empty(n)
-    aux_s = np.empty(aux.shape[1])
+    aux_s = np.empty(rec.aux.shape[1])
     signals = np.empty((len(SIGNAL_ROWS), nd))
     disp = np.empty((nd, 3))
     vel = np.empty((nd, 3))
     raw = np.empty(nd)
     rpm_per_rad_s = 30.0 / np.pi
     worst = 0.0
+    law_par, memory = control.parameters, control.memory
     lo, hi = law_par[0], law_par[1]
-    for k in range(k0, k1_):
+    cmd_lo, cmd_hi = control.v_min, control.v_max
+    dt, n_sub = samples.dt, samples.n_sub
+    for k in range(samples.first, samples.stop):
         t = k * dt
-        worst = _record_sample(t, k, y, dy, par, volts, ws, states, aux, worst)
+        worst = _record_sample(t, k, y, dy, par, volts, ws, rec, worst)
         for j in range(n_sub):
             ts = t + j * dt / n_sub
-            sensor_signals(ts, y, dy, volts, par, ws, aux_s, nodes, p0, i_stroke, i_accel, disp, vel, signals)
-            law(law_par, memory, ts, spin_state(par[10], ts)[1] * rpm_per_rad_s, signals, raw)
+            sensor_signals(ts, y, dy, volts, par, ws, aux_s, sensing, disp, vel, signals)
+            law(law_par, memory, ts, spin_state(par.spin, ts)[SPIN_OMEGA] * rpm_per_rad_s, signals, raw)
             for i in range(nd):
                 v = raw[i]
                 v = lo if v < lo else hi if v > hi else v  # NaN stays NaN and fails the range check below
@@ -781,26 +713,8 @@ def _closed_loop(
                 volts[i] = min(max(v, cmd_lo), cmd_hi)
             if j == 0:
                 for i in range(nd):
-                    volts_hist[k, i] = volts[i]
-            status, h, worst = _advance(
-                ts,
-                t + (j + 1) * dt / n_sub,
-                y,
-                h,
-                par,
-                volts,
-                ws,
-                atol,
-                rtol,
-                n_bodies,
-                max_steps,
-                k1,
-                stats,
-                errv,
-                implicit_method,
-                projection_iterations,
-                worst,
-            )
+                    rec.volts[k, i] = volts[i]
+            status, h, worst = _advance(ts, t + (j + 1) * dt / n_sub, y, h, par, volts, ws, solver, k1, rec, worst)
             if status != STATUS_OK:
                 return status, k, h, worst
     return STATUS_OK, -1, h, worst
@@ -809,17 +723,18 @@ def _closed_loop(
 _CLOSED_LOOPS = {}
 
 
-def integrate_closed_loop(*args):
-    """Run :func:`_closed_loop` (same arguments), compiled for the argument types at the first call.
+def integrate_closed_loop(law, samples, y, h, par, volts, ws, solver, rec, control, sensing):
+    """Run `_closed_loop` (same arguments), compiled for the argument types at the first call.
 
-    The law is a first-class function of :data:`LAW_SIGNATURE`, so one compiled (and disk-cached) loop serves every
+    The law is a first-class function of `LAW_SIGNATURE`, so one compiled (and disk-cached) loop serves every
     law: the loop is compiled for an explicit signature, as numba types a law passed as an argument by its own
     identity otherwise (a new compilation, not cached, per law).
     """
-    sig = tuple(types.FunctionType(LAW_SIGNATURE) if i == 20 else numba.typeof(a) for i, a in enumerate(args))
+    rest = (samples, y, h, par, volts, ws, solver, rec, control, sensing)
+    sig = (types.FunctionType(LAW_SIGNATURE),) + tuple(numba.typeof(a) for a in rest)
     loop = _CLOSED_LOOPS.get(sig)
     if loop is None:
         from . import KERNEL_SOURCES  # it inlines the model: cached with the other kernels (see the package)
 
         loop = _CLOSED_LOOPS[sig] = compiled(_closed_loop, sig, KERNEL_SOURCES)
-    return loop(*args)
+    return loop(law, *rest)

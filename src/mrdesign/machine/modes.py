@@ -18,6 +18,7 @@ import scipy.linalg
 from ..errors import InputError
 from .bearings import composite_constraints
 from .equilibrium import displaced
+from .layout import CASE, DRUM, GEN_SIZE, I_FRONT_Z, I_REAR_Z, TUB
 from .model import Model, rhs
 from .rotation import matrices
 
@@ -68,43 +69,35 @@ class ModalResult:
 
 def constant_spin(model: Model, rpm: float, theta0=0.0) -> tuple:
     """Model parameters with the spin profile replaced by a constant speed ``rpm`` from θ = ``theta0`` at t = 0."""
-    return model.par[:10] + (np.array([[0.0, rpm * np.pi / 30.0, theta0]]),) + model.par[11:]
+    return model.par._replace(spin=np.array([[0.0, rpm * np.pi / 30.0, theta0]]))
 
 
 def generalised_accelerations(model: Model, par, y_eq, dq, dv, t=0.0, volts=None) -> np.ndarray:
     """Accelerations (6 per body) at the state ``y_eq`` displaced by ``dq`` with generalised velocities ``dv``."""
     y = displaced(model, y_eq, dq, bristles_follow=True)
-    for b in range(model.n_bodies):
-        y[13 * b + 7 : 13 * b + 10] = dv[6 * b : 6 * b + 3]
-        y[13 * b + 10 : 13 * b + 13] = dv[6 * b + 3 : 6 * b + 6]
+    model.layout.set_generalised_velocities(y, dv)
     dy = np.empty(model.n_state)
     aux = np.zeros(len(model.aux_names))
     volts = np.zeros(model.n_dampers) if volts is None else volts
     rhs(t, y, dy, par, volts, model.workspace(), aux, False)
-    out = np.empty(6 * model.n_bodies)
-    for b in range(model.n_bodies):
-        out[6 * b : 6 * b + 3] = dy[13 * b + 7 : 13 * b + 10]
-        out[6 * b + 3 : 6 * b + 6] = dy[13 * b + 10 : 13 * b + 13]
-    return out
+    return model.layout.generalised_rates(dy)
 
 
 def constraint_basis(model: Model, y_eq) -> np.ndarray:
     """Orthonormal basis of the generalised displacements that keep the constraints (identity if none)."""
-    n = 6 * model.n_bodies
+    n = GEN_SIZE * model.n_bodies
     if model.bearing != "composite":
         return np.eye(n)
-    P = model.par[0]
-    from .model import I_FRONT_Z, I_REAR_Z
-
+    P, lay = model.par.scalars, model.layout
     jac, gam, phi, phit = np.zeros((4, 12)), np.zeros(4), np.zeros(4), np.zeros(4)
-    Rt, Rd = matrices(np.vstack([y_eq[16:20], y_eq[29:33]]))
+    Rt, Rd = matrices(np.vstack([y_eq[lay.quaternion(TUB)], y_eq[lay.quaternion(DRUM)]]))
     zero = (0.0, 0.0, 0.0)
     composite_constraints(
-        tuple(y_eq[13:16]),
+        tuple(y_eq[lay.position(TUB)]),
         tuple(Rt.ravel()),
         zero,
         zero,
-        tuple(y_eq[26:29]),
+        tuple(y_eq[lay.position(DRUM)]),
         tuple(Rd.ravel()),
         zero,
         zero,
@@ -118,12 +111,18 @@ def constraint_basis(model: Model, y_eq) -> np.ndarray:
         phi,
         phit,
     )
-    J = np.zeros((4, n))
-    J[:, 6:9] = jac[:, 0:3] @ Rt.T  # body-frame linear columns to world translations
-    J[:, 9:12] = jac[:, 3:6]
-    J[:, 12:15] = jac[:, 6:9] @ Rd.T
-    J[:, 15:18] = jac[:, 9:12]
-    return scipy.linalg.null_space(J)
+    return scipy.linalg.null_space(_generalised_jacobian(lay, jac, Rt, Rd))
+
+
+def _generalised_jacobian(lay, jac, Rt, Rd) -> np.ndarray:
+    """The constraint Jacobian ``jac`` (columns: tub linear, tub angular, drum linear, drum angular, body axes) in
+    the generalised coordinates (world translations, body rotation vectors) of all bodies."""
+    J = np.zeros((jac.shape[0], GEN_SIZE * lay.n_bodies))
+    for k, (b, R) in enumerate(((TUB, Rt), (DRUM, Rd))):
+        lin, ang = jac[:, 6 * k : 6 * k + 3], jac[:, 6 * k + 3 : 6 * k + 6]
+        J[:, lay.generalised(b, "translation")] = lin @ R.T  # body-frame linear columns to world translations
+        J[:, lay.generalised(b, "rotation")] = ang
+    return J
 
 
 def linearise(model: Model, y_eq, spin_rpm=0.0, step_q=1e-7, step_v=1e-6) -> Linearisation:
@@ -140,7 +139,7 @@ def linearise(model: Model, y_eq, spin_rpm=0.0, step_q=1e-7, step_v=1e-6) -> Lin
         )
     par = constant_spin(model, spin_rpm)
     N = constraint_basis(model, y_eq)
-    n = 6 * model.n_bodies
+    n = GEN_SIZE * model.n_bodies
     zero = np.zeros(n)
     Ak = np.empty((n, N.shape[1]))
     Ac = np.empty((n, N.shape[1]))
@@ -192,18 +191,17 @@ def small_amplitude_system(model: Model, y_eq, basis, step=1e-7) -> np.ndarray:
     m = basis.shape[1]
     boucwen = model.damper is not None
     nd = model.n_dampers if boucwen else 0
-    o = model.offsets["damper"]
+    lay = model.layout
+    dy_, dz_ = lay.damper("y"), lay.damper("z")
     size = 2 * m + 2 * nd
 
     def derivative(s):
         dq, dv = basis @ s[:m], basis @ s[m : 2 * m]
         y = displaced(model, y_eq, dq, bristles_follow=True)
-        for b in range(model.n_bodies):
-            y[13 * b + 7 : 13 * b + 10] = dv[6 * b : 6 * b + 3]
-            y[13 * b + 10 : 13 * b + 13] = dv[6 * b + 3 : 6 * b + 6]
+        lay.set_generalised_velocities(y, dv)
         if boucwen:
-            y[o : o + 3 * nd : 3] = y_eq[o : o + 3 * nd : 3] + s[2 * m : 2 * m + nd]
-            y[o + 1 : o + 3 * nd : 3] = y_eq[o + 1 : o + 3 * nd : 3] + s[2 * m + nd :]
+            y[dy_] = y_eq[dy_] + s[2 * m : 2 * m + nd]
+            y[dz_] = y_eq[dz_] + s[2 * m + nd :]
         dy = np.empty(model.n_state)
         rhs(
             0.0,
@@ -215,12 +213,9 @@ def small_amplitude_system(model: Model, y_eq, basis, step=1e-7) -> np.ndarray:
             np.zeros(len(model.aux_names)),
             False,
         )
-        acc = np.concatenate(
-            [np.r_[dy[13 * b + 7 : 13 * b + 10], dy[13 * b + 10 : 13 * b + 13]] for b in range(model.n_bodies)]
-        )
-        out = np.r_[s[m : 2 * m], basis.T @ acc]
+        out = np.r_[s[m : 2 * m], basis.T @ lay.generalised_rates(dy)]
         if boucwen:
-            out = np.r_[out, dy[o : o + 3 * nd : 3], dy[o + 1 : o + 3 * nd : 3]]
+            out = np.r_[out, dy[dy_], dy[dz_]]
         return out
 
     A = np.empty((size, size))
@@ -245,7 +240,7 @@ def crossing_times(t, rpm, target) -> list:
 def unbalance_forcing(model: Model, model_without: Model, y_eq, rpm) -> np.ndarray:
     """Complex amplitude F̂ of the generalised acceleration the unbalance adds at constant speed ``rpm``, such that
     the forcing is Re(F̂ e^{iθ(t)}): evaluated at θ = 0, π/2, π, 3π/2 (exact for the first harmonic)."""
-    n = 6 * model.n_bodies
+    n = GEN_SIZE * model.n_bodies
     zero = np.zeros(n)
     f = []
     for th in (0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi):
@@ -282,7 +277,8 @@ def steady_spin_state(model: Model, y_eq, rpm) -> np.ndarray:
     velocity; revolute: nothing to change, the spin is prescribed), for runs that start at speed."""
     if model.bearing != "composite":
         return np.array(y_eq, float)
-    return _spinning_state(model, y_eq, np.zeros(18), np.zeros(18), rpm)
+    n = GEN_SIZE * model.n_bodies
+    return _spinning_state(model, y_eq, np.zeros(n), np.zeros(n), rpm)
 
 
 def _spinning_state(model: Model, y_eq, dq, dv, rpm, theta=0.0):
@@ -290,63 +286,68 @@ def _spinning_state(model: Model, y_eq, dq, dv, rpm, theta=0.0):
     ``dq`` and with velocities ``dv`` (drum rotation and angular velocity as world-frame vectors)."""
     from .rotation import quat_multiply
 
-    base = np.zeros(18)
-    base[:12] = dq[:12]
+    lay = model.layout
+    drum_lin, drum_rot = lay.generalised(DRUM, "translation"), lay.generalised(DRUM, "rotation")
+    base = np.zeros(len(dq))
+    base[: drum_lin.start] = dq[: drum_lin.start]  # case and tub
     y = displaced(model, y_eq, base, bristles_follow=True)
     spin = np.array([np.cos(theta / 2), 0.0, 0.0, np.sin(theta / 2)])
     q_eq = np.empty(4)
-    quat_multiply(y_eq[29:33].copy(), spin, q_eq)
-    phi = dq[15:18]
+    quat_multiply(y_eq[lay.quaternion(DRUM)].copy(), spin, q_eq)
+    phi = dq[drum_rot]
     angle = np.linalg.norm(phi)
     half = np.r_[np.cos(angle / 2), (np.sin(angle / 2) / angle if angle > 0 else 0.5) * phi]
     q = np.empty(4)
     quat_multiply(half, q_eq, q)
-    y[26:29] = y_eq[26:29] + dq[12:15]
-    y[29:33] = q / np.linalg.norm(q)
-    for b in range(2):
-        y[13 * b + 7 : 13 * b + 10] = dv[6 * b : 6 * b + 3]
-        y[13 * b + 10 : 13 * b + 13] = dv[6 * b + 3 : 6 * b + 6]
-    Rd = matrices(y[29:33])[0]
-    spin_axis = matrices(y_eq[29:33])[0][:, 2]  # the steady spin Ω₀ is about the drum axis at equilibrium
-    y[33:36] = dv[12:15]
-    y[36:39] = Rd.T @ (rpm * np.pi / 30.0 * spin_axis + dv[15:18])
+    y[lay.position(DRUM)] = y_eq[lay.position(DRUM)] + dq[drum_lin]
+    y[lay.quaternion(DRUM)] = q / np.linalg.norm(q)
+    for b in (CASE, TUB):
+        y[lay.velocity(b)] = dv[lay.generalised(b, "translation")]
+        y[lay.angular_velocity(b)] = dv[lay.generalised(b, "rotation")]
+    Rd = matrices(y[lay.quaternion(DRUM)])[0]
+    spin_axis = matrices(y_eq[lay.quaternion(DRUM)])[0][:, 2]  # the steady spin Ω₀ is about the drum axis at rest
+    y[lay.velocity(DRUM)] = dv[drum_lin]
+    y[lay.angular_velocity(DRUM)] = Rd.T @ (rpm * np.pi / 30.0 * spin_axis + dv[drum_rot])
     return y
 
 
 def _spinning_accelerations(model: Model, par, y):
     dy = np.empty(model.n_state)
     rhs(0.0, y, dy, par, np.zeros(model.n_dampers), model.workspace(), np.zeros(len(model.aux_names)), False)
-    Rd = matrices(y[29:33])[0]
-    return np.r_[dy[7:13], dy[20:26], dy[33:36], Rd @ dy[36:39]]
+    lay = model.layout
+    acc = lay.generalised_rates(dy)
+    rot = lay.generalised(DRUM, "rotation")
+    acc[rot] = matrices(y[lay.quaternion(DRUM)])[0] @ acc[rot]  # the drum's angular acceleration in world axes
+    return acc
 
 
 def _composite_unbalance_response(model, model_without, y_eq, rpm, step=1e-7):
-    from .model import I_FRONT_Z, I_REAR_Z
-
+    lay = model.layout
     omega = rpm * np.pi / 30.0
-    n = 18
-    Rd_eq = matrices(y_eq[29:33])[0]
+    n = GEN_SIZE * model.n_bodies
+    Rd_eq = matrices(y_eq[lay.quaternion(DRUM)])[0]
     axis = omega * Rd_eq[:, 2]
     K1 = np.zeros((n, n))
-    K1[15:18, 15:18] = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    rot = lay.generalised(DRUM, "rotation")
+    K1[rot, rot] = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     zero = np.zeros(n)
 
     def constraints(dq):
         y = _spinning_state(model_without, y_eq, dq, zero, rpm)
         jac, gam, phi, phit = np.zeros((4, 12)), np.zeros(4), np.zeros(4), np.zeros(4)
-        Rt, Rd = matrices(np.vstack([y[16:20], y[29:33]]))
+        Rt, Rd = matrices(np.vstack([y[lay.quaternion(TUB)], y[lay.quaternion(DRUM)]]))
         z3 = (0.0, 0.0, 0.0)
         composite_constraints(
-            tuple(y[13:16]),
+            tuple(y[lay.position(TUB)]),
             tuple(Rt.ravel()),
             z3,
             z3,
-            tuple(y[26:29]),
+            tuple(y[lay.position(DRUM)]),
             tuple(Rd.ravel()),
             z3,
             z3,
-            model.par[0][I_REAR_Z],
-            model.par[0][I_FRONT_Z],
+            model.par.scalars[I_REAR_Z],
+            model.par.scalars[I_FRONT_Z],
             0.0,
             0.0,
             0.0,

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..damper.kernel_cache import KERNEL_OPTIONS
+from ..numba_cache import KERNEL_OPTIONS
 
 
 @njit(**KERNEL_OPTIONS)

@@ -2,7 +2,7 @@
 
 The run starts from static equilibrium at rest. The dampers' command voltages are held constant between samples
 (zero-order hold); a controller, if given, is called at a fixed rate with the sensor signals of that instant and
-returns the next command. Between samples the compiled adaptive integrator (:mod:`.integrator`) advances the state;
+returns the next command. Between samples the compiled adaptive integrator (`.integrator`) advances the state;
 with the composite bearing the positions and velocities are projected back onto the constraints after each sample.
 """
 
@@ -21,10 +21,15 @@ from .integrator import (
     STATUS_BAD_COMMAND,
     STATUS_OK,
     STATUS_STEP_TOO_SMALL,
+    Control,
+    Recording,
+    Samples,
+    Solver,
     integrate_closed_loop,
     integrate_samples,
     integrate_span,
 )
+from .layout import TUB, TUB_NODE, Sensing
 from .model import PENETRATION_LIMIT_M, Model, project_constraints, rhs, tub_node_motion
 from .modes import steady_spin_state
 
@@ -116,7 +121,7 @@ def simulate(
     Parameters
     ----------
     model : Model
-        From :func:`mrdesign.machine.model.build_model`.
+        From `mrdesign.machine.model.build_model`.
     duration : float
         Simulated time [s] > 0.
     voltage : float or array
@@ -124,7 +129,7 @@ def simulate(
     controller : callable, optional
         ``controller(sensors) -> volts`` called at ``control_rate`` [Hz]; the result is held until the next sample.
         A controller with a compiled law (``controller.compiled_law(n_dampers)`` returning ``(law, parameters,
-        memory)``, see :data:`.integrator.LAW_SIGNATURE`; the shipped controllers have one) runs inside the compiled
+        memory)``, see `.integrator.LAW_SIGNATURE`; the shipped controllers have one) runs inside the compiled
         loop instead, with the same commands as its Python calls would give.
     rtol : float
         Relative tolerance of the integrator (absolute tolerances are rtol × the typical state magnitudes).
@@ -135,7 +140,7 @@ def simulate(
     progress : callable, optional
         ``progress(t, duration)`` called about 100 times during the run.
     method : {"ark5", "dopri5"}
-        Integrator (:data:`METHODS`).
+        Integrator (`METHODS`).
     restart_rate : float, optional
         Without a controller: end the integration intervals at this rate [Hz] (a multiple of ``output_rate``), as a
         controller sampled at that rate would; the run then equals a constant controller's bit for bit.
@@ -147,10 +152,10 @@ def simulate(
     StepSizeCollapseError
         If the step size falls below 1e-12 s (with the time, step, state and the states of largest error).
     ContactPenetrationError
-        If a contact sinks deeper than :data:`.model.PENETRATION_LIMIT_M` into its counterpart.
+        If a contact sinks deeper than `.model.PENETRATION_LIMIT_M` into its counterpart.
     IntegrationError
         If the integrator cannot advance otherwise (too many steps in one interval, a non-finite state). All three
-        are :class:`mrdesign.errors.ConvergenceError`.
+        are `mrdesign.errors.ConvergenceError`.
     """
     duration = _positive(duration, "duration", "s")
     output_rate = _positive(output_rate, "output_rate", "Hz")
@@ -159,7 +164,7 @@ def simulate(
     if method not in METHODS:
         raise InputError(f"must be one of {', '.join(METHODS)}, got {method!r}", field="method")
     nd = model.n_dampers
-    cmd = model.config["command"]
+    cmd = model.config.command
     volts = _checked_volts(np.broadcast_to(np.asarray(voltage, float), (nd,)).copy(), cmd)
     n_sub = 1
     if controller is not None or restart_rate is not None:
@@ -183,13 +188,21 @@ def simulate(
         y = np.array(initial_state, float)
     y0 = y.copy()
     ws = model.workspace()
-    atol = rtol * model.scales
+    solver = Solver(
+        rtol * model.scales,
+        float(rtol),
+        model.n_bodies,
+        int(max_steps_per_interval),
+        method == "ark5",
+        PROJECTION_ITERATIONS,
+    )
     stats = np.zeros(4, dtype=np.int64)
     errv = np.zeros(model.n_state)
     k1 = np.empty(model.n_state)
     states = np.empty((n_out, model.n_state))
     aux = np.empty((n_out, len(model.aux_names)))
     volts_hist = np.empty((n_out, nd))
+    rec = Recording(states, aux, volts_hist, stats, errv)
     dy = np.empty(model.n_state)
     h = 1e-5
     worst = 0.0
@@ -203,41 +216,14 @@ def simulate(
         for k0, k1_ in zip(chunks[:-1], chunks[1:]):
             if progress is not None:
                 progress(k0 * dt_out, duration)
-            common = (
-                int(k0),
-                int(k1_),
-                dt_out,
-                y,
-                h,
-                model.par,
-                volts,
-                ws,
-                atol,
-                rtol,
-                model.n_bodies,
-                max_steps_per_interval,
-                stats,
-                errv,
-                states,
-                aux,
-            )
+            samples = Samples(int(k0), int(k1_), dt_out, n_sub)
             if compiled is None:
-                status, k_fail, h, w = integrate_samples(*common, method == "ark5", PROJECTION_ITERATIONS, n_sub)
-                volts_hist[k0:k1_] = volts
+                status, k_fail, h, w = integrate_samples(samples, y, h, model.par, volts, ws, solver, rec)
             else:
+                law, law_par, memory = compiled
+                control = Control(law_par, memory, float(cmd.v_min), float(cmd.v_max))
                 status, k_fail, h, w = integrate_closed_loop(
-                    *common,
-                    volts_hist,
-                    method == "ark5",
-                    PROJECTION_ITERATIONS,
-                    n_sub,
-                    *compiled,
-                    sensor_ref.nodes,
-                    sensor_ref.p0,
-                    sensor_ref.i_stroke,
-                    sensor_ref.i_acc,
-                    float(cmd["v_min"]),
-                    float(cmd["v_max"]),
+                    law, samples, y, h, model.par, volts, ws, solver, rec, control, sensor_ref.sensing
                 )
             worst = max(worst, w)
             _check_penetration(model, states, aux, k0, k1_ if status == STATUS_OK else k_fail + 1, dt_out)
@@ -266,23 +252,7 @@ def simulate(
             if j == 0:
                 volts_hist[k] = volts
             te = t + (j + 1) * dt_out / n_sub
-            status, h = integrate_span(
-                ts,
-                te,
-                y,
-                h,
-                model.par,
-                volts,
-                ws,
-                atol,
-                rtol,
-                model.n_bodies,
-                max_steps_per_interval,
-                k1,
-                stats,
-                errv,
-                method == "ark5",
-            )
+            status, h = integrate_span(ts, te, y, h, model.par, volts, ws, solver, k1, stats, errv)
             if status != STATUS_OK:
                 _failed(model, status, ts, h, states[k], errv)
             if model.bearing == "composite":
@@ -309,7 +279,7 @@ def _failed(model, status, t, h, state, errv):
 
 
 def _check_penetration(model, states, aux, k0, k1, dt):
-    """Raise :class:`ContactPenetrationError` at the first of the samples k0 … k1−1 whose deepest contact
+    """Raise `ContactPenetrationError` at the first of the samples k0 … k1−1 whose deepest contact
     penetration exceeds the limit."""
     depth = aux[k0:k1, -2]
     bad = np.flatnonzero(depth > PENETRATION_LIMIT_M)
@@ -329,7 +299,7 @@ def _positive(value, name, unit):
 
 
 def _checked_volts(volts, cmd):
-    lo, hi = cmd["v_min"], cmd["v_max"]
+    lo, hi = cmd.v_min, cmd.v_max
     values = volts.tolist() if volts.ndim == 1 else None
     # plain comparisons (NaN fails them): this runs at the control rate, where numpy's per-call cost would dominate
     if values is None or not all(lo - 1e-12 <= v <= hi + 1e-12 for v in values):
@@ -342,27 +312,29 @@ def _checked_volts(volts, cmd):
 
 
 class _SensorReference:
-    """Computes :class:`Sensors` from a state, relative to the start state."""
+    """Computes `Sensors` from a state, relative to the start state."""
 
     def __init__(self, model: Model, y0):
         from .rotation import matrices
 
         self.model = model
         self._matrices = matrices
-        self.nodes = np.ascontiguousarray(model.par[7][:, 3:6])
-        Rt = matrices(y0[16:20])[0]
-        self.p0 = y0[13:16] + self.nodes @ Rt.T
+        lay = model.layout
+        self.nodes = np.ascontiguousarray(model.par.dampers[:, TUB_NODE])
+        Rt = matrices(y0[lay.quaternion(TUB)])[0]
+        self.p0 = y0[lay.position(TUB)] + self.nodes @ Rt.T
         names = model.aux_names
         nd = model.n_dampers
         self.i_stroke = names.index("damper1_stroke_m")
         self.i_acc = names.index("case_accel_damper1_m_s2")
+        self.sensing = Sensing(self.nodes, self.p0, self.i_stroke, self.i_acc)
         self.nd = nd
         self.aux = np.zeros(len(names))
         self.dy = np.empty(model.n_state)
         self.disp = np.empty((nd, 3))
         self.vel = np.empty((nd, 3))
-        sp = model.config["spin_profile"]
-        self.spin_t, self.spin_rpm = np.asarray(sp["t"], float), np.asarray(sp["rpm"], float)
+        sp = model.config.spin_profile
+        self.spin_t, self.spin_rpm = np.asarray(sp.t, float), np.asarray(sp.rpm, float)
 
     def sensors(self, t, y, volts, ws) -> Sensors:
         m = self.model

@@ -16,7 +16,7 @@ import pandas as pd
 from ..quality import machine_warnings
 from .config import REFERENCE_MACHINE
 from .equilibrium import foot_positions
-from .model import ACCUMULATORS
+from .layout import ACCUMULATORS, CASE, TUB
 from .rotation import matrices, rotation_vector
 
 DIRECTIONS = (("lateral", 0), ("vertical", 1), ("horizontal", 2))
@@ -24,7 +24,7 @@ SUSPENSION_MODE_LIMIT_HZ = 10.0  # modes below this are the tub's suspension mod
 RESONANCE_MARGIN = 0.2  # the resonance window spans the suspension modes' speeds ±20 %
 
 
-def _relative_rotation(q, q0):
+def relative_rotation(q, q0):
     """Rotation vectors [rad] of conj(q0) ⊗ q (body-frame rotation from the static orientation), shape (n, 3)."""
     w0, v0 = q0[0], -np.asarray(q0[1:])
     w, v = q[:, 0], q[:, 1:]
@@ -39,17 +39,20 @@ def time_history(result) -> pd.DataFrame:
     cols = {"t_s": result.t, "drum_speed_rpm": m.config.spin_rpm(result.t)}
     for i in range(m.n_dampers):
         cols[f"damper{i + 1}_voltage_V"] = result.volts[:, i]
-    for body, o in (("tub", 13), ("case", 0)):
-        d = S[:, o : o + 3] - y0[o : o + 3]
+    lay = m.layout
+    for body, b in (("tub", TUB), ("case", CASE)):
+        d = S[:, lay.position(b)] - y0[lay.position(b)]
         for name, k in DIRECTIONS:
             cols[f"{body}_{name}_m"] = d[:, k]
-        rv = _relative_rotation(S[:, o + 3 : o + 7], y0[o + 3 : o + 7])
+        rv = relative_rotation(S[:, lay.quaternion(b)], y0[lay.quaternion(b)])
         for k, axis in enumerate("xyz"):
             cols[f"{body}_rot_{axis}_rad"] = rv[:, k]
     # the tub's reference point seen from the case, in the case's axes: what the suspension itself does,
     # free of the case's walking and turning (world-frame displacements include them)
-    R = matrices(S[:, 3:7])
-    rel = np.einsum("nji,nj->ni", R, S[:, 13:16] - S[:, 0:3]) - matrices(y0[3:7])[0].T @ (y0[13:16] - y0[0:3])
+    R = matrices(S[:, lay.quaternion(CASE)])
+    r_tc = S[:, lay.position(TUB)] - S[:, lay.position(CASE)]
+    r_tc0 = y0[lay.position(TUB)] - y0[lay.position(CASE)]
+    rel = np.einsum("nji,nj->ni", R, r_tc) - matrices(y0[lay.quaternion(CASE)])[0].T @ r_tc0
     for name, k in DIRECTIONS:
         cols[f"tub_rel_{name}_m"] = rel[:, k]
     feet0 = foot_positions(m, y0).mean(axis=0)
@@ -60,7 +63,7 @@ def time_history(result) -> pd.DataFrame:
     for k, name in enumerate(m.aux_names):
         cols[name] = result.aux[:, k]
     cols["energy_J"] = result.energy - result.energy[0]
-    work = S[:, m.offsets["work"] : m.offsets["work"] + len(ACCUMULATORS)]
+    work = S[:, lay.work()]
     for k, name in enumerate(ACCUMULATORS):
         cols[name] = work[:, k]
     return pd.DataFrame(cols)
@@ -69,8 +72,7 @@ def time_history(result) -> pd.DataFrame:
 def windows(config, modes=None) -> dict:
     """Time windows [s]: the resonance passage (speeds within ±20 % of the suspension modes' crossing speeds, during
     the spin-up) and top speed (the profile at its highest speed)."""
-    sp = config["spin_profile"]
-    t, rpm = sp["t"], sp["rpm"]
+    t, rpm = config.spin_profile.t, config.spin_profile.rpm
     out = {}
     if modes is not None and len(modes.frequencies_hz):
         f = modes.frequencies_hz[modes.frequencies_hz < SUSPENSION_MODE_LIMIT_HZ]
@@ -102,7 +104,7 @@ def summarise(result, table: pd.DataFrame, modes=None) -> dict:
     summary = {
         "machine": source,
         "bearing": m.bearing,
-        "damper": "linear viscous" if m.config["dampers"]["model"] == "linear" else "Bouc-Wen (Spencer 1997)",
+        "damper": "linear viscous" if m.config.dampers.model == "linear" else "Bouc-Wen (Spencer 1997)",
         "duration_s": float(t[-1]),
         "voltage_V": np.unique(result.volts).tolist()[:8],
         "displacements": {},
@@ -156,7 +158,7 @@ def summarise(result, table: pd.DataFrame, modes=None) -> dict:
         "real_time_factor": result.real_time_factor,
     }
     if modes is not None:
-        summary["modes"] = modes.table(m.config["spin_profile"]["t"], m.config["spin_profile"]["rpm"])
+        summary["modes"] = modes.table(m.config.spin_profile.t, m.config.spin_profile.rpm)
         summary["damped_modes_small_amplitude"] = modes.damped_table()
     summary["windows"] = win
     summary["warnings"] = machine_warnings(summary)  # the quality gates (mrdesign.quality)

@@ -26,12 +26,12 @@ A design file names the model and maps its surfaces to materials::
 Curves named ``axis`` (r = 0) and ``far`` (A = 0) close the problem; without them the curves on r = 0
 are the axis and the rest of the outline is far. The gap regions must be annuli r ∈ [r_i, r_o] of one
 inner and outer radius (the damper's flow gap). mrdesign meshes the model with its own size rules
-(:func:`mrdesign.magnetics.geometry.add_size_field`): ``gap_elements`` elements across the gap height in the gap
+(`mrdesign.magnetics.geometry.add_size_field`): ``gap_elements`` elements across the gap height in the gap
 regions, growing away from them.
 
-The model file comes from someone else, so it is data, never code (:mod:`mrdesign.magnetics.cad_import`): it
+The model file comes from someone else, so it is data, never code (`mrdesign.magnetics.cad_import`): it
 must lie in the design's folder (symlinks resolved; a caller that means another folder passes it explicitly);
-a ``.geo`` must pass :func:`mrdesign.magnetics.geo_scan.scan_geo` (geometry statements only); every model is
+a ``.geo`` must pass `mrdesign.magnetics.geo_scan.scan_geo` (geometry statements only); every model is
 read by gmsh in an isolated child process (empty folder, CPU, memory and file-size limits, a timeout), healed
 and fragmented if it is STEP/IGES/BREP (the length unit from the file), checked to be one connected domain tiled
 by its named surfaces, and handed back flattened (``.xao``) with a survey of the regions. The mesher reads the
@@ -41,16 +41,19 @@ above 2 m is refused as a unit error; a coil is copper and may not be a ``[regio
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
 from ..integrity import file_sha256
+from ..schema import OMIT, AnyTable, Custom, Number, Problems, Table, check_table
 from .cad_import import ReadModel, load_flat_model, read_model
 from .geometry import (
+    FIELDS,
+    MATERIAL,
     MAX_LENGTH,
     MIN_LENGTH,
     CoilRegion,
@@ -62,19 +65,58 @@ from .geometry import (
 )
 
 SUFFIXES = (".geo", ".step", ".stp", ".iges", ".igs", ".brep")
-_SECTIONS = {
-    "name": None,
-    "model": {"file", "points"},
-    "regions": None,
-    "conductivity": None,
-    "coils": None,
-    "coil": {"wire_diameter", "resistivity"},
-    "gap": {"regions", "extent"},
-    "piston": {"rod_radius"},
-    "mesh": {"gap_elements"},
-    "damper": None,
-    "driver": None,
+
+
+def _model_file(value) -> str:
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"must name the gmsh model file ({', '.join(SUFFIXES)})")
+    return value
+
+
+def _surfaces(value) -> list:
+    if not isinstance(value, list) or not value or not all(isinstance(g, str) for g in value):
+        raise ValueError("must list the pole-gap surfaces in order along z")
+    return value
+
+
+def _extent(value) -> tuple:
+    if not (isinstance(value, list) and len(value) == 2 and all(_number(x) for x in value) and value[0] < value[1]):
+        raise ValueError("must be [z_start, z_end] in metres with z_start < z_end")
+    return (float(value[0]), float(value[1]))
+
+
+def _direction(value) -> int:
+    if isinstance(value, bool) or value not in (1, -1):
+        raise ValueError("must be 1 or -1")
+    return int(value)
+
+
+COIL = {
+    "turns": dataclasses.replace(FIELDS["turns"][2], shape="scalar"),
+    "direction": Custom(function=_direction, default=1),
 }
+"""One ``[coils.<surface>]`` table: turns and winding sense (+1: current along +e_phi)."""
+SCHEMA = {
+    "name": Custom(function=check_design_name, default=OMIT),
+    "model": Table(fields={"file": Custom(function=_model_file), "points": AnyTable(default={})}),
+    "regions": AnyTable(),
+    "conductivity": AnyTable(default={}),
+    "coils": AnyTable(default={}),
+    "coil": Table(
+        fields={
+            "wire_diameter": Number("m", low=1e-6, high=0.01, default=OMIT),
+            "resistivity": dataclasses.replace(FIELDS["wire_resistivity"][2], default=OMIT),
+        },
+        default={},
+    ),
+    "gap": Table(fields={"regions": Custom(function=_surfaces), "extent": Custom(function=_extent, default=OMIT)}),
+    "piston": Table(fields={"rod_radius": Number("m", low=0, high=MAX_LENGTH, default=OMIT)}, default={}),
+    "mesh": Table(fields={"gap_elements": dataclasses.replace(FIELDS["gap_elements"][2], default=OMIT)}, default={}),
+    "damper": AnyTable(default=OMIT),
+    "driver": AnyTable(default=OMIT),
+}
+"""A CAD design file (module docstring); the keys of ``[regions]``, ``[coils]`` and ``[conductivity]`` are the
+model's surface names, checked against each other here and against the model by the survey."""
 
 
 @dataclass(frozen=True)
@@ -132,133 +174,78 @@ class CadPiston:
         elsewhere explicitly passes its folder.
         """
 
-        def fail(where, message):
-            raise InputError(message, source=source, field=where)
-
-        for section, value in data.items():
-            if section not in _SECTIONS:
-                fail(section, f"unknown section or key; allowed in a CAD design: {sorted(_SECTIONS)}")
-            allowed = _SECTIONS[section]
-            if allowed is not None:
-                if not isinstance(value, dict):
-                    fail(section, "must be a section")
-                for key in value:
-                    if key not in allowed:
-                        fail(f"{section}.{key}", f"unknown key; allowed in [{section}]: {sorted(allowed)}")
+        problems = Problems(source or None)
+        checked = check_table(data, SCHEMA, problems)
         base = Path(source).parent if source else Path(".")
-        model = data["model"]
-        if "file" not in model or not isinstance(model["file"], str):
-            fail("model.file", "must name the gmsh model file (.geo, .step, .stp or .brep)")
-        path = Path(model["file"])
-        path = path if path.is_absolute() else base / path
-        if path.suffix.lower() not in SUFFIXES:
-            fail("model.file", f"must be one of {SUFFIXES}, got {path.name!r}")
-        folder = Path(model_folder if model_folder is not None else base).resolve()
-        if not path.resolve().is_relative_to(folder):
-            fail(
-                "model.file",
-                f"must be a file in the design's folder {folder} (no '..', absolute path or symlink out of it), "
-                f"got {model['file']!r}",
+        model = checked.get("model", {})
+        path = None
+        if "file" in model:
+            path = _model_path(model["file"], base, model_folder, problems)
+        points = {}
+        if model.get("points") and path is not None and path.suffix.lower() == ".geo":
+            problems.add(
+                "model.points", "names faces of STEP/IGES/BREP files; name a .geo's surfaces with Physical Surface"
             )
-        if not path.is_file():
-            fail("model.file", f"file not found: {path}")
-        points = model.get("points", {})
-        if points and path.suffix.lower() == ".geo":
-            fail("model.points", "names faces of STEP/IGES/BREP files; name a .geo's surfaces with Physical Surface")
-        if not isinstance(points, dict):
-            fail("model.points", "must be a table: region = [r, z] or [[r, z], ...] in metres")
-        points = dict(points)
-        for key, where in points.items():
+        for key, where in model.get("points", {}).items():
             where = [where] if isinstance(where, list) and len(where) == 2 and all(_number(x) for x in where) else where
             if not (
                 isinstance(where, list)
                 and where
                 and all(isinstance(p, list) and len(p) == 2 and all(_number(x) for x in p) for p in where)
             ):
-                fail(f"model.points.{key}", f"must be [r, z] or a list of [r, z] points in metres, got {where!r}")
+                problems.add(
+                    f"model.points.{key}", f"must be [r, z] or a list of [r, z] points in metres, got {where!r}"
+                )
+                continue
             points[key] = [tuple(float(x) for x in p) for p in where]
-        regions = data.get("regions", {})
-        if not isinstance(regions, dict) or not regions:
-            fail("regions", "must map each named surface of the model to a material")
-        for key, spec in regions.items():
-            if not isinstance(spec, str) or not spec:
-                fail(f"regions.{key}", f"must be a material name or file, got {spec!r}")
+        regions = {}
+        if "regions" in checked and not checked["regions"]:
+            problems.add("regions", "must map each named surface of the model to a material")
+        for key, spec in checked.get("regions", {}).items():
+            regions[key] = MATERIAL.check(spec, f"regions.{key}", problems)
         coils = {}
-        for surface, spec in data.get("coils", {}).items():
-            if not isinstance(spec, dict) or set(spec) - {"turns", "direction"} or "turns" not in spec:
-                fail(f"coils.{surface}", "must be a table with turns (and direction = 1 or -1)")
-            turns, direction = spec["turns"], spec.get("direction", 1)
-            if not isinstance(turns, int) or isinstance(turns, bool) or not 1 <= turns <= 100_000:
-                fail(f"coils.{surface}.turns", f"must be a whole number in 1..100000, got {turns!r}")
-            if direction not in (1, -1) or isinstance(direction, bool):
-                fail(f"coils.{surface}.direction", f"must be 1 or -1, got {direction!r}")
-            coils[surface] = (turns, direction)
-        if not coils:
-            fail("coils", "at least one coil surface is needed: [coils.<surface>] with turns")
+        for surface, spec in checked.get("coils", {}).items():
+            coil = check_table(spec, COIL, problems, section=f"coils.{surface}")
+            if "turns" in coil and "direction" in coil:
+                coils[surface] = (coil["turns"], coil["direction"])
+        if not checked.get("coils"):
+            problems.add("coils", "at least one coil surface is needed: [coils.<surface>] with turns")
         for surface in coils:
             if surface in regions:
-                fail(
+                problems.add(
                     f"regions.{surface}",
                     f"{surface!r} is a coil ([coils.{surface}]): a coil surface is copper carrying current, "
                     "not also a material region; remove it from [regions]",
                 )
-        gap = data.get("gap", {})
-        gap_regions = gap.get("regions")
-        if not isinstance(gap_regions, list) or not gap_regions or not all(isinstance(g, str) for g in gap_regions):
-            fail("gap.regions", "must list the pole-gap surfaces in order along z")
-        for g in gap_regions:
+        gap = checked.get("gap", {})
+        for g in gap.get("regions", []) if regions else []:
             if g not in regions:
                 kind = "a coil" if g in coils else "not in [regions]"
-                fail("gap.regions", f"{g!r} is {kind}: the pole gaps are fluid regions listed in [regions]")
-        extent = gap.get("extent")
-        if extent is not None and not (
-            isinstance(extent, list) and len(extent) == 2 and all(_number(x) for x in extent) and extent[0] < extent[1]
-        ):
-            fail("gap.extent", f"must be [z_start, z_end] in metres with z_start < z_end, got {extent!r}")
-        wire = data.get("coil", {})
-        kwargs = {}
-        for key, attr, lo, hi in (
-            ("wire_diameter", "wire_diameter", 1e-6, 0.01),
-            ("resistivity", "wire_resistivity", 1e-9, 1e-5),
-        ):
-            if key in wire:
-                if not _number(wire[key]) or not lo <= wire[key] <= hi:
-                    fail(f"coil.{key}", f"must be a number in [{lo:g}, {hi:g}], got {wire[key]!r}")
-                kwargs[attr] = float(wire[key])
-        rod = data.get("piston", {}).get("rod_radius")
-        if rod is not None and (not _number(rod) or not 0 <= rod <= 2.0):
-            fail("piston.rod_radius", f"must be a length in [0, 2] m, got {rod!r}")
-        elements = data.get("mesh", {}).get("gap_elements", 5)
-        if not isinstance(elements, int) or isinstance(elements, bool) or not 1 <= elements <= 50:
-            fail("mesh.gap_elements", f"must be a whole number in 1..50, got {elements!r}")
-        name = check_design_name(data.get("name", default_design_name(default_name)), source)
-        conductivity = data.get("conductivity", {})
-        if not isinstance(conductivity, dict):
-            fail("conductivity", "must be a section: region = conductivity [S/m]")
-        for key in conductivity:
-            if key not in regions:
-                fail(f"conductivity.{key}", f"no such region in [regions]: {sorted(regions)}")
-        check_conductivities(conductivity, source)
+                problems.add("gap.regions", f"{g!r} is {kind}: the pole gaps are fluid regions listed in [regions]")
+        conductivity = check_conductivities(checked.get("conductivity", {}), list(regions), problems)
+        problems.raise_if_any()
+        wire = checked["coil"]
         piston = cls(
             model_file=str(path),
-            model_points=dict(points),
-            regions=dict(regions),
+            model_points=points,
+            regions=regions,
             coil_specs=coils,
-            gap_regions=tuple(gap_regions),
-            conductivity=dict(conductivity),
-            rod_radius_m=rod,
-            gap_extent_m=tuple(extent) if extent else None,
-            gap_elements=elements,
-            name=name,
+            gap_regions=tuple(gap["regions"]),
+            conductivity=conductivity,
+            rod_radius_m=checked["piston"].get("rod_radius"),
+            gap_extent_m=gap.get("extent"),
+            gap_elements=checked["mesh"].get("gap_elements", 5),
+            name=checked.get("name", default_design_name(default_name)),
             source=source,
-            **kwargs,
+            **({"wire_diameter": wire["wire_diameter"]} if "wire_diameter" in wire else {}),
+            **({"wire_resistivity": wire["resistivity"]} if "resistivity" in wire else {}),
         )
         piston._check()
         return piston
 
     # --- the survey of the model (done once, in an isolated process, without meshing it for the solver) -------
     def survey(self) -> dict:
-        """Named surfaces of the model (name → :class:`~mrdesign.magnetics.cad_import.Surface`)."""
+        """Named surfaces of the model (name → `Surface`)."""
         return self._read().surfaces
 
     def _read(self) -> ReadModel:
@@ -266,26 +253,26 @@ class CadPiston:
             object.__setattr__(self, "_model", read_model(self.model_file, self.model_points))
         return self._model
 
-    def _fail(self, where, message):
-        raise InputError(message, source=self.source or self.model_file, field=where)
-
     def _check(self):
-        """Every named region has a material, every named key exists, the gap regions form one annulus."""
+        """Every named region has a material, every named key exists, the gap regions form one annulus, the
+        sizes are those of a piston in metres; every problem at once."""
         found = self.survey()
         names = sorted(found)
+        problems = Problems(self.source or self.model_file)
         for key in (*self.regions, *self.coil_specs, *self.gap_regions):
             if key not in found:
                 section = "regions" if key in self.regions else "coils" if key in self.coil_specs else "gap.regions"
-                self._fail(
+                problems.add(
                     f"{section}.{key}" if section != "gap.regions" else section,
                     f"no surface named {key!r} in {Path(self.model_file).name}; it has {names}",
                 )
         unassigned = [n for n in names if n not in self.regions and n not in self.coil_specs]
         if unassigned:
-            self._fail("regions", f"surfaces without a material: {unassigned} (add them to [regions])")
+            problems.add("regions", f"surfaces without a material: {unassigned} (add them to [regions])")
+        problems.raise_if_any()  # the sizes below need every region found
         gap = self.gap
         if gap < MIN_LENGTH:
-            self._fail(
+            problems.add(
                 "gap.regions",
                 f"the gap is {gap:.3g} m, below {MIN_LENGTH:g} m (10 um): is the model's length unit right "
                 "(a .geo is read in metres; STEP states its unit)?",
@@ -294,7 +281,7 @@ class CadPiston:
             max(s.box[1], s.box[3] - s.box[2]) for n, s in found.items() if self.region_materials()[n] != "air"
         )
         if extent > MAX_LENGTH:
-            self._fail(
+            problems.add(
                 "model.file",
                 f"the piston is {extent:.3g} m across, above {MAX_LENGTH:g} m: is the model's length unit right "
                 "(a .geo is read in metres; STEP states its unit)?",
@@ -303,14 +290,16 @@ class CadPiston:
         outer = [found[g].box[1] for g in self.gap_regions]
         tol = 1e-6 * max(outer)
         if np.ptp(inner) > tol or np.ptp(outer) > tol:
-            self._fail(
+            problems.add(
                 "gap.regions",
                 "the gap regions must be annuli of one inner and one outer radius; found "
                 f"inner radii {inner} m and outer radii {outer} m",
             )
-        spans = self.pole_spans()
-        if any(b[0] < a[1] - tol for a, b in zip(spans, spans[1:])):
-            self._fail("gap.regions", f"must be listed in order along z without overlap, got spans {spans} m")
+        else:
+            spans = self.pole_spans()
+            if any(b[0] < a[1] - tol for a, b in zip(spans, spans[1:])):
+                problems.add("gap.regions", f"must be listed in order along z without overlap, got spans {spans} m")
+        problems.raise_if_any()
 
     # --- the Piston interface --------------------------------------------------------------------------
     @property
@@ -458,6 +447,26 @@ class CadPiston:
                 sizes.append((max(h_gap, thickness / 2), found[name].box))
         add_size_field(mesh_scale, sizes, (boxes[:, 4].max() - boxes[:, 1].min()) / 20)
         return {}
+
+
+def _model_path(name: str, base: Path, model_folder, problems: Problems) -> Path | None:
+    """The model file ``name`` of a design in folder ``base``, if it is a model file inside ``model_folder``
+    (default ``base``; symlinks resolved) and exists; else None, with the problem added."""
+    path = Path(name)
+    path = path if path.is_absolute() else base / path
+    folder = Path(model_folder if model_folder is not None else base).resolve()
+    if path.suffix.lower() not in SUFFIXES:
+        problems.add("model.file", f"must be one of {SUFFIXES}, got {path.name!r}")
+    elif not path.resolve().is_relative_to(folder):
+        problems.add(
+            "model.file",
+            f"must be a file in the design's folder {folder} (no '..', absolute path or symlink out of it), got {name!r}",
+        )
+    elif not path.is_file():
+        problems.add("model.file", f"file not found: {path}")
+    else:
+        return path
+    return None
 
 
 def _number(value) -> bool:

@@ -1,10 +1,10 @@
 """Reading a CAD model file safely: in an isolated process, into a flattened model and a survey of its regions.
 
-A model file comes from someone else, so it is data, never code. :func:`read_model`
+A model file comes from someone else, so it is data, never code. `read_model`
 
-1. refuses a ``.geo`` script unless it only draws geometry (:func:`mrdesign.magnetics.geo_scan.scan_geo`);
+1. refuses a ``.geo`` script unless it only draws geometry (`mrdesign.magnetics.geo_scan.scan_geo`);
 2. copies the file into an empty temporary folder and reads it there with gmsh in a child process
-   (:mod:`mrdesign.magnetics.cad_worker`) under a CPU-time, memory and file-size limit and a wall-clock timeout,
+   (`mrdesign.magnetics.cad_worker`) under a CPU-time, memory and file-size limit and a wall-clock timeout,
    so that whatever the file holds cannot end or hang the calling process, change gmsh's options for it, or
    write by a relative path anywhere but that folder (it is no sandbox for absolute paths: keeping those out is
    the scan's job);
@@ -14,7 +14,7 @@ A model file comes from someone else, so it is data, never code. :func:`read_mod
 
 STEP/IGES/BREP files are healed and fragmented in the child (touching parts get shared edges; overlapping
 parts are refused), the length unit comes from the file. Every failure of the reader is an
-:class:`~mrdesign.errors.InputError` naming the file (and the line, where gmsh gives one).
+`InputError` naming the file (and the line, where gmsh gives one).
 """
 
 from __future__ import annotations

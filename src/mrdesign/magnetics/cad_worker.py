@@ -1,4 +1,4 @@
-"""Reads one CAD model in a process of its own (started by :mod:`mrdesign.magnetics.cad_import`; not imported).
+"""Reads one CAD model in a process of its own (started by `mrdesign.magnetics.cad_import`; not imported).
 
 Usage: ``python cad_worker.py MODEL CPU_SECONDS MEMORY_BYTES``, run in an empty folder that holds only the copy of
 the model and ``points.json`` (faces named by a point inside them). It limits its own CPU time, memory and file

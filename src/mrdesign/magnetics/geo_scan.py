@@ -3,7 +3,7 @@
 A ``.geo`` file is a script in gmsh's language, which can run shell commands (``SystemCall``), write and create
 files (``Printf > file``, ``CreateDir``, ``Save``), read others (``Include``, ``Merge``), end the process (``Exit``),
 loop forever (``For``, ``While``, macros) and retune gmsh for whoever reads it next (``Mesh.*``, ``General.*``).
-:func:`scan_geo` reads the script statement by statement (statements end with ``;`` outside braces, strings and
+`scan_geo` reads the script statement by statement (statements end with ``;`` outside braces, strings and
 comments, as in gmsh's grammar) and accepts only what draws a 2-D model:
 
 - ``SetFactory("OpenCASCADE")`` or ``SetFactory("Built-in")``;
@@ -18,10 +18,10 @@ comments, as in gmsh's grammar) and accepts only what draws a 2-D model:
   the variables already defined, gmsh's arithmetic functions, entity lists, ``In BoundingBox`` and ``new*``;
 - comments.
 
-Anything else is refused with an :class:`~mrdesign.errors.InputError` naming the file, the line and the
+Anything else is refused with an `InputError` naming the file, the line and the
 statement: commands, file statements, includes, exit, loops, conditionals, macros, options, prints, mesh
 settings, strings outside a name. The scan runs before any gmsh work; the accepted script is then read by gmsh in
-an isolated subprocess (:mod:`mrdesign.magnetics.cad_import`), so a statement this scan let through still could
+an isolated subprocess (`mrdesign.magnetics.cad_import`), so a statement this scan let through still could
 not end, hang or retune the calling process, nor write by a relative path outside an empty temporary folder.
 """
 
@@ -119,7 +119,7 @@ def scan_geo(path, raw: bytes | None = None) -> int:
     ------
     InputError
         Naming the file, the line (``field``) and the statement refused; or the file is not UTF-8 text, or
-        larger than :data:`MAX_BYTES`.
+        larger than `MAX_BYTES`.
     """
     path = Path(path)
     raw = path.read_bytes() if raw is None else raw

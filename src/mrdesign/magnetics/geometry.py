@@ -8,15 +8,14 @@ housing) with an annular MR-fluid gap between pole faces and cylinder; a rod lea
 both sides or neither, and the bore beyond it holds a chosen material (fluid by default).
 Coordinates: r radial, z axial, origin on the axis at the middle of the piston; all lengths in metres.
 
-Nothing here solves anything: :meth:`PistonGeometry.build_gmsh_model` only adds geometry, named physical
-groups and a mesh-size field to the current gmsh model (see :mod:`mrdesign.magnetics.mesh` to mesh it). A piston
-drawn in CAD instead is a :class:`mrdesign.magnetics.cad.CadPiston`; both offer the interface of :class:`Piston`.
+Nothing here solves anything: `PistonGeometry.build_gmsh_model` only adds geometry, named physical
+groups and a mesh-size field to the current gmsh model (see `mrdesign.magnetics.mesh` to mesh it). A piston
+drawn in CAD instead is a `mrdesign.magnetics.cad.CadPiston`; both offer the interface of `Piston`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +25,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import read_toml
+from ..schema import OMIT, REQUIRED, Choice, Custom, Field, Number, Problems, check_table
 
 BOUNDARY_GROUPS = ("axis", "far")
 DEFAULT_MATERIALS = {
@@ -39,34 +39,8 @@ DEFAULT_MATERIALS = {
 OPTIONAL_MATERIALS = ("bridge", "chamber")
 ROD_SIDES = ("upper", "both", "none")
 
-# Where each parameter lives in a geometry file: dataclass field -> (TOML section, key).
-_TOML_FIELDS = {
-    "radius": ("piston", "radius"),
-    "pole_lengths": ("piston", "pole_lengths"),
-    "coil_length": ("piston", "coil_length"),
-    "coil_depth": ("piston", "coil_depth"),
-    "flange_length": ("piston", "flange_length"),
-    "rod_radius": ("piston", "rod_radius"),
-    "rod_sides": ("piston", "rod"),
-    "bridge_thickness": ("piston", "bridge_thickness"),
-    "chamfer": ("piston", "chamfer"),
-    "gap": ("gap", "height"),
-    "housing_wall": ("housing", "wall"),
-    "housing_extension": ("housing", "extension"),
-    "turns": ("coil", "turns"),
-    "wire_diameter": ("coil", "wire_diameter"),
-    "wire_resistivity": ("coil", "resistivity"),
-    "gap_elements": ("mesh", "gap_elements"),
-    "far_factor": ("mesh", "far_factor"),
-}
-_SECTIONS = {
-    "materials": set(DEFAULT_MATERIALS) | set(OPTIONAL_MATERIALS),
-    "conductivity": set(DEFAULT_MATERIALS) | set(OPTIONAL_MATERIALS),
-}
 # Sections of a design file that the rest of the damper owns (read by mrdesign.damper.design).
 DAMPER_SECTIONS = ("damper", "driver")
-for _section, _key in _TOML_FIELDS.values():
-    _SECTIONS.setdefault(_section, set()).add(_key)
 
 # Densest packing of round wires in a rectangle (hexagonal): pi / (2 sqrt 3).
 MAX_FILL_FACTOR = np.pi / (2 * np.sqrt(3))
@@ -81,6 +55,95 @@ DESIGNS = Path(__file__).parent.parent / "data" / "designs"
 GROWTH = 0.25
 """Largest growth of the element size per unit distance away from the gap and the body [-]."""
 
+_LENGTH = Number("m", low=MIN_LENGTH, high=MAX_LENGTH, text=f"a length in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m")
+_LENGTHS = Number(
+    "m",
+    low=MIN_LENGTH,
+    high=MAX_LENGTH,
+    shape="scalar-or-list",
+    max_length=10,
+    text=f"a length in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m, or a list of them (one per coil)",
+)
+_TURNS = Number(
+    integer=True, low=1, high=100_000, shape="scalar-or-list", max_length=10, text="a whole number in 1..100000"
+)
+
+
+_ZERO_OR_LENGTH = Number(
+    "m", low=MIN_LENGTH, high=MAX_LENGTH, text=f"0 or a length in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m"
+)
+
+
+@dataclass(frozen=True)
+class LengthOrZero(Field):
+    """0 (the part left out) or a length in [`MIN_LENGTH`, `MAX_LENGTH`] m."""
+
+    default: object = REQUIRED
+
+    def check(self, value, name, problems):
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0:
+            return 0.0
+        return _ZERO_OR_LENGTH.check(value, name, problems)
+
+
+def _material(value) -> str:
+    if not isinstance(value, str) or not value or len(value) > 4096:
+        raise ValueError("must be a material name or file path")
+    return value
+
+
+FIELDS = {
+    "radius": ("piston", "radius", _LENGTH),
+    "pole_lengths": (
+        "piston",
+        "pole_lengths",
+        Number(
+            "m",
+            low=MIN_LENGTH,
+            high=MAX_LENGTH,
+            shape="list",
+            min_length=2,
+            max_length=11,
+            text=f"a list of 2 to 11 pole lengths in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m (N + 1 poles for N coils)",
+        ),
+    ),
+    "coil_length": ("piston", "coil_length", _LENGTHS),
+    "coil_depth": ("piston", "coil_depth", _LENGTHS),
+    "flange_length": ("piston", "flange_length", LengthOrZero()),
+    "rod_radius": ("piston", "rod_radius", _LENGTH),
+    "rod_sides": ("piston", "rod", Choice(options=ROD_SIDES)),
+    "bridge_thickness": ("piston", "bridge_thickness", LengthOrZero()),
+    "chamfer": ("piston", "chamfer", LengthOrZero()),
+    "gap": ("gap", "height", _LENGTH),
+    "housing_wall": ("housing", "wall", _LENGTH),
+    "housing_extension": ("housing", "extension", LengthOrZero()),
+    "turns": ("coil", "turns", _TURNS),
+    "wire_diameter": ("coil", "wire_diameter", _LENGTH),
+    "wire_resistivity": (
+        "coil",
+        "resistivity",
+        Number("ohm m", low=1e-9, high=1e-5, text="a resistivity in [1e-9, 1e-5] ohm m (copper: 1.72e-8)"),
+    ),
+    "gap_elements": ("mesh", "gap_elements", Number(integer=True, low=1, high=50, text="a whole number in 1..50")),
+    "far_factor": (
+        "mesh",
+        "far_factor",
+        Number(low=2, high=50, text="a number in [2, 50] (outer boundary well away from the housing)"),
+    ),
+}
+"""Each parameter of `PistonGeometry`: attribute -> (section, key, `mrdesign.schema` field) of its
+design file; the one table both the file reader and `PistonGeometry.validate` check against."""
+CONDUCTIVITY = Number("S/m", low=0, high=1e9, text="a conductivity in [0, 1e9] S/m (AISI 1018: 6.29e6)")
+"""The electrical conductivity of a region, for transient magnetics (``[conductivity]`` of a design file)."""
+MATERIAL = Custom(function=_material)
+"""A material name of the library or a B-H file path."""
+_MATERIALS = {
+    **dict.fromkeys(DEFAULT_MATERIALS, MATERIAL),
+    **dict.fromkeys(OPTIONAL_MATERIALS, dataclasses.replace(MATERIAL, default=OMIT)),
+}
+_GIVEN = Custom(function=lambda value: value, default=OMIT)
+"""Any value: the file reader checks which keys there are, the constructor their values."""
+
 
 @dataclass(frozen=True)
 class CoilRegion:
@@ -94,7 +157,7 @@ class CoilRegion:
 class Piston(Protocol):
     """What the magnetic stage and the damper need of a piston, however it was drawn.
 
-    Implemented by :class:`PistonGeometry` (parametric) and :class:`mrdesign.magnetics.cad.CadPiston` (a gmsh
+    Implemented by `PistonGeometry` (parametric) and `mrdesign.magnetics.cad.CadPiston` (a gmsh
     model). Lengths in metres; pole spans and the gap from the drawing, in z order.
     """
 
@@ -128,16 +191,11 @@ def check_design_name(name, source="") -> str:
     return name
 
 
-def check_conductivities(values: dict, source="") -> dict:
-    """Validate a ``[conductivity]`` table: key → a number in [0, 1e9] S/m."""
-    for key, value in values.items():
-        if not _is_number(value) or not 0 <= value <= 1e9:
-            raise InputError(
-                f"must be a conductivity in [0, 1e9] S/m (AISI 1018: 6.29e6), got {value!r}",
-                source=source or None,
-                field=f"conductivity.{key}",
-            )
-    return values
+def check_conductivities(values, keys, problems: Problems) -> dict:
+    """Check a ``[conductivity]`` table: each key one of ``keys``, each value a conductivity in [0, 1e9] S/m
+    (`CONDUCTIVITY`); the problems go to ``problems``. Returns the valid entries."""
+    optional = dataclasses.replace(CONDUCTIVITY, default=OMIT)
+    return check_table(values, dict.fromkeys(keys, optional), problems, section="conductivity")
 
 
 def default_design_name(stem: str) -> str:
@@ -148,10 +206,6 @@ def default_design_name(stem: str) -> str:
 
 def _rect(r0, r1, z0, z1):
     return [(r0, z0), (r1, z0), (r1, z1), (r0, z1)]
-
-
-def _is_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass(frozen=True)
@@ -236,6 +290,9 @@ class PistonGeometry:
         object.__setattr__(self, "materials", dict(self.materials))
         object.__setattr__(self, "conductivity", dict(self.conductivity))
         self.validate()
+        # a whole number given as 300.0 passes the check; the coils count turns as int
+        turns = self.turns
+        object.__setattr__(self, "turns", tuple(int(t) for t in turns) if isinstance(turns, tuple) else int(turns))
 
     # --- reading -------------------------------------------------------------------------------------
     @classmethod
@@ -246,123 +303,118 @@ class PistonGeometry:
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "", default_name: str = "piston") -> "PistonGeometry":
-        """Build from the contents of a geometry file (sections as nested dictionaries)."""
+        """Build from the contents of a geometry file (sections as nested dictionaries); every problem of the
+        file (unknown sections and keys, bad values, parts that do not fit together) in one `InputError`."""
+        problems = Problems(source or None)
+        sections: dict = {}
+        for section, key, _ in FIELDS.values():
+            sections.setdefault(section, {})[key] = _GIVEN
+        sections.update(materials=_GIVEN, conductivity=_GIVEN)
         for section, value in data.items():
             if section == "name" or section in DAMPER_SECTIONS:
                 continue
-            if section not in _SECTIONS or not isinstance(value, dict):
+            if section not in sections or not isinstance(value, dict):
                 kind = "section [" + section + "]" if isinstance(value, dict) else "key"
-                raise InputError(
-                    f"unknown {kind}; allowed: name and the sections {sorted(_SECTIONS) + list(DAMPER_SECTIONS)}",
-                    source=source,
-                    field=section,
+                problems.add(
+                    section,
+                    f"unknown {kind}; allowed: name and the sections {sorted(sections) + list(DAMPER_SECTIONS)}",
                 )
-            unknown = sorted(set(value) - _SECTIONS[section])
-            if unknown:
-                raise InputError(
-                    f"unknown key; allowed in [{section}]: {sorted(_SECTIONS[section])}",
-                    source=source,
-                    field=f"{section}.{unknown[0]}",
-                )
+            elif isinstance(sections[section], dict):  # the keys here, the values by the constructor
+                check_table(value, {k: _GIVEN for k in sections[section]}, problems, section=section)
+        given = {s: v for s, v in data.items() if isinstance(v, dict)}
         kwargs = {
-            attr: data[section][key] for attr, (section, key) in _TOML_FIELDS.items() if key in data.get(section, {})
+            attr: given[section][key] for attr, (section, key, _) in FIELDS.items() if key in given.get(section, {})
         }
-        materials = {**DEFAULT_MATERIALS, **data.get("materials", {})}
-        name = check_design_name(data.get("name", default_design_name(default_name)), source)
-        return cls(**kwargs, materials=materials, conductivity=data.get("conductivity", {}), name=name, source=source)
+        try:
+            geometry = cls(
+                **kwargs,
+                materials={**DEFAULT_MATERIALS, **given.get("materials", {})},
+                conductivity=given.get("conductivity", {}),
+                name=data.get("name", default_design_name(default_name)),
+                source=source,
+            )
+        except InputError as exc:
+            problems.extend(exc)
+        problems.raise_if_any()
+        return geometry
 
     def replace(self, **changes) -> "PistonGeometry":
         """A copy with some parameters changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
     # --- validation ----------------------------------------------------------------------------------
-    def _fail(self, field_name, message):
-        raise InputError(message, source=self.source or self.name, field=field_name)
-
-    def _per_coil(self, name, value, kind=float):
+    def _per_coil(self, name, value):
         """A per-coil parameter as a tuple of N values (a single value applies to every coil)."""
         n = self.n_coils
         values = value if isinstance(value, tuple) else (value,) * n
         if len(values) != n:
-            self._fail(name, f"must be one value or a list of {n} (one per coil), got {len(values)}")
+            raise InputError(
+                f"must be one value or a list of {n} (one per coil), got {len(values)}",
+                source=self.source or self.name,
+                field=name,
+            )
         return values
 
     def validate(self):
-        """Check every parameter; raise :class:`InputError` naming the field and its allowed range."""
-        if not isinstance(self.pole_lengths, tuple) or not 2 <= len(self.pole_lengths) <= 11:
-            self._fail(
-                "piston.pole_lengths",
-                f"must list 2 to 11 pole lengths [m] (N + 1 poles for N coils), got {self.pole_lengths!r}",
-            )
-        lengths = {
-            "piston.radius": self.radius,
-            "gap.height": self.gap,
-            "piston.rod_radius": self.rod_radius,
-            "housing.wall": self.housing_wall,
-            "coil.wire_diameter": self.wire_diameter,
-        }
-        for i, value in enumerate(self.pole_lengths):
-            lengths[f"piston.pole_lengths[{i}]"] = value
-        for key, attr in (("coil_length", self.coil_length), ("coil_depth", self.coil_depth)):
-            for i, value in enumerate(self._per_coil(f"piston.{key}", attr)):
-                lengths[f"piston.{key}" + (f"[{i}]" if isinstance(attr, tuple) else "")] = value
-        for name, value in lengths.items():
-            if not _is_number(value) or not MIN_LENGTH <= value <= MAX_LENGTH:
-                self._fail(name, f"must be a length in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m, got {value!r}")
-        for name, value in (
-            ("piston.flange_length", self.flange_length),
-            ("housing.extension", self.housing_extension),
-            ("piston.bridge_thickness", self.bridge_thickness),
-            ("piston.chamfer", self.chamfer),
-        ):
-            if not _is_number(value) or not (value == 0 or MIN_LENGTH <= value <= MAX_LENGTH):
-                self._fail(name, f"must be 0 or a length in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m, got {value!r}")
-        if not _is_number(self.wire_resistivity) or not 1e-9 <= self.wire_resistivity <= 1e-5:
-            self._fail(
-                "coil.resistivity",
-                f"must be a resistivity in [1e-9, 1e-5] ohm m (copper: 1.72e-8), got {self.wire_resistivity!r}",
-            )
-        if self.rod_sides not in ROD_SIDES:
-            self._fail("piston.rod", f"must be one of {ROD_SIDES}, got {self.rod_sides!r}")
-        for turns in self._per_coil("coil.turns", self.turns):
-            if not isinstance(turns, int) or isinstance(turns, bool) or not 1 <= turns <= 100_000:
-                self._fail("coil.turns", f"must be a whole number in 1..100000, got {turns!r}")
-        if (
-            not isinstance(self.gap_elements, int)
-            or isinstance(self.gap_elements, bool)
-            or not 1 <= self.gap_elements <= 50
-        ):
-            self._fail("mesh.gap_elements", f"must be a whole number in 1..50, got {self.gap_elements!r}")
-        if not _is_number(self.far_factor) or not 2 <= self.far_factor <= 50:
-            self._fail(
-                "mesh.far_factor",
-                f"must be a number in [2, 50] (outer boundary well away from the housing), got {self.far_factor!r}",
-            )
+        """Check every parameter against `FIELDS`, then the parts against each other; raise one
+        `InputError` naming each bad field and its allowed range (a relation between parts is checked
+        only when its parts are themselves valid, so each problem is reported once, where it is)."""
+        problems = Problems(self.source or self.name)
+        bad = set()
+        for attr, (section, key, spec) in FIELDS.items():
+            before = len(problems.items)
+            spec.check(getattr(self, attr), f"{section}.{key}", problems)
+            if len(problems.items) > before:
+                bad.add(attr)
+        Custom(function=check_design_name).check(self.name, "name", problems)
+        check_table(self.materials, _MATERIALS, problems, section="materials")
+        check_conductivities(self.conductivity, list(_MATERIALS), problems)
+        if "pole_lengths" not in bad:
+            n = len(self.pole_lengths) - 1
+            for attr in ("coil_length", "coil_depth", "turns"):
+                value = getattr(self, attr)
+                if attr not in bad and isinstance(value, tuple) and len(value) != n:
+                    section, key, _ = FIELDS[attr]
+                    problems.add(
+                        f"{section}.{key}", f"must be one value or a list of {n} (one per coil), got {len(value)}"
+                    )
+                    bad.add(attr)
+        else:
+            bad.update(("coil_length", "coil_depth", "turns"))
+        if not bad:
+            self._check_fit(problems)
+        problems.raise_if_any()
+
+    def _check_fit(self, problems: Problems) -> None:
+        """The relations between valid parameters: the parts fit inside each other and the coil in its groove."""
         if self.gap >= self.radius - MIN_LENGTH:
-            self._fail("gap.height", f"must be smaller than piston.radius {self.radius} m, got {self.gap} m")
-        if self.gap < 1e-5:
-            self._fail("gap.height", f"must be at least 1e-5 m (10 um), got {self.gap} m")
+            problems.add("gap.height", f"must be smaller than piston.radius {self.radius} m, got {self.gap} m")
         if self.rod_radius >= self.radius - MIN_LENGTH:
-            self._fail(
+            problems.add(
                 "piston.rod_radius",
                 f"rod overlaps the gap: must be < piston.radius {self.radius} m, got {self.rod_radius} m",
             )
+        depths_ok = True
         for depth in self.coil_depths:
             if depth >= self.radius - MIN_LENGTH:
-                self._fail(
+                depths_ok = False
+                problems.add(
                     "piston.coil_depth",
                     f"coil groove overlaps the axis: depth {depth} m must be < piston.radius {self.radius} m",
                 )
             if self.bridge_thickness >= depth - MIN_LENGTH:
-                self._fail(
+                depths_ok = False
+                problems.add(
                     "piston.bridge_thickness",
                     f"must be smaller than the groove depth {depth} m, got {self.bridge_thickness} m",
                 )
+        if not depths_ok:
+            return
         if self.chamfer > 0:
             # a flat face of at least a fifth of the pole, and a chamfer within the groove's depth
             limit = min(0.4 * min(self.pole_lengths), 0.9 * (min(self.coil_depths) - self.bridge_thickness))
             if self.chamfer > limit:
-                self._fail(
+                problems.add(
                     "piston.chamfer",
                     f"must be at most 0.4 x the shortest pole and 0.9 x the groove depth "
                     f"below the bridge ({limit:g} m), got {self.chamfer} m",
@@ -371,20 +423,12 @@ class PistonGeometry:
         for turns, area in zip(self.coil_turns, self.coil_areas):
             fill = turns * wire_area / area
             if fill > MAX_FILL_FACTOR:
-                self._fail(
+                problems.add(
                     "coil.turns",
                     f"{turns} turns of {self.wire_diameter * 1e3:g} mm wire need a fill "
                     f"factor {fill:.2f} > {MAX_FILL_FACTOR:.3f} (hexagonal packing) in the "
                     f"{area * 1e6:g} mm^2 groove",
                 )
-        check_design_name(self.name, self.source)
-        check_conductivities(self.conductivity, self.source or self.name)
-        missing = set(DEFAULT_MATERIALS) - set(self.materials)
-        if missing:
-            self._fail("materials", f"missing {sorted(missing)}")
-        for key, spec in self.materials.items():
-            if not isinstance(spec, str) or not spec:
-                self._fail(f"materials.{key}", f"must be a material name or file path, got {spec!r}")
 
     # --- derived quantities --------------------------------------------------------------------------
     @property
@@ -573,7 +617,7 @@ class PistonGeometry:
         return {name: polys for name, polys in regions.items() if polys}
 
     def region_materials(self) -> dict[str, str]:
-        """Material name or file of every material region of :meth:`polygons` (and ``air``)."""
+        """Material name or file of every material region of `polygons` (and ``air``)."""
         m = self.materials
         specs = {
             "core": m["core"],
@@ -644,7 +688,7 @@ class PistonGeometry:
 
         Creates one surface per polygon, named 2-D physical groups (the material regions, which partition
         the domain, and the pole gaps), 1-D groups ``axis`` (r = 0) and ``far`` (outer boundary), and a
-        background mesh-size field (:func:`add_size_field`).
+        background mesh-size field (`add_size_field`).
 
         Parameters
         ----------
@@ -721,7 +765,7 @@ def design_path(spec) -> Path:
 
 def load_piston(spec, model_folder=None):
     """Read a piston from a design file or shipped name: parametric, or a CAD model if it has a
-    ``[model]`` section (:class:`mrdesign.magnetics.cad.CadPiston`; its model file must lie in
+    ``[model]`` section (`mrdesign.magnetics.cad.CadPiston`; its model file must lie in
     ``model_folder``, default the design file's folder)."""
     path = design_path(spec)
     data = read_toml(path)
@@ -754,7 +798,7 @@ def add_boundary_groups(axis_tolerance: float) -> dict[str, int]:
 
 def add_size_field(mesh_scale, sizes, h_far):
     """Background mesh size: in each box of ``sizes``, a list of (size [m], (r0, r1, z0, z1) [m]), its size,
-    growing linearly by :data:`GROWTH` per unit distance away from it, up to ``h_far`` [m]; the smallest
+    growing linearly by `GROWTH` per unit distance away from it, up to ``h_far`` [m]; the smallest
     wins; every size is multiplied by ``mesh_scale``."""
     import gmsh
 

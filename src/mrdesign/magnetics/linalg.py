@@ -2,7 +2,7 @@
 
 Every tangent of a mesh has the same sparsity pattern, so the symbolic analysis of a sparse Cholesky
 factorisation (fill-reducing ordering, elimination tree, supernodes) is done once per solver and only
-the numeric factorisation is repeated for each Newton step and each current. :class:`CholeskyFactor` is
+the numeric factorisation is repeated for each Newton step and each current. `CholeskyFactor` is
 CHOLMOD's supernodal LLᵀ (through CVXOPT, whose wheels bundle SuiteSparse and OpenBLAS for Linux,
 macOS and Windows) with that reuse; the matrix values are passed in place as the lower triangle in
 compressed-column order.
@@ -13,7 +13,7 @@ QDLDL's numeric refactorisation (non-supernodal LDLᵀ) and 0.090 s for SciPy's 
 which redoes its ordering and symbolic work at every call. Solves take 1–2 ms with any of them.
 
 A tangent that is not positive definite (a material whose ν(b²) is not monotone enough, passed through
-the API) makes CHOLMOD stop; :class:`TangentSolver` then falls back to an LU factorisation (SuperLU)
+the API) makes CHOLMOD stop; `TangentSolver` then falls back to an LU factorisation (SuperLU)
 for that system rather than failing, and counts it.
 """
 
@@ -45,7 +45,7 @@ def serial_blas():
 
 
 def with_serial_blas(function):
-    """``function`` run inside :func:`serial_blas` (a decorator)."""
+    """``function`` run inside `serial_blas` (a decorator)."""
 
     @functools.wraps(function)
     def wrapper(*args, **kwargs):
@@ -58,7 +58,7 @@ def with_serial_blas(function):
 class SparseFactor:
     """LU factors (SuperLU, symmetric mode) of a sparse matrix, reusable for several right-hand sides.
 
-    The fallback of :class:`TangentSolver` for a tangent that is not positive definite.
+    The fallback of `TangentSolver` for a tangent that is not positive definite.
 
     Parameters
     ----------
@@ -92,7 +92,7 @@ class CholeskyFactor:
 
     Notes
     -----
-    The symbolic analysis runs at the first :meth:`factorize`, on the pattern alone, and is kept.
+    The symbolic analysis runs at the first `factorize`, on the pattern alone, and is kept.
     """
 
     def __init__(self, indptr, indices):
@@ -158,7 +158,7 @@ class TangentSolver:
     lu_fallbacks : int
         Of those, LU factorisations of tangents that were not positive definite [-].
     cg_iterations : int
-        Conjugate-gradient iterations (only in :meth:`refine_solve`) [-].
+        Conjugate-gradient iterations (only in `refine_solve`) [-].
     """
 
     def __init__(self, upper):
@@ -245,7 +245,7 @@ class UpperPattern:
 
     Notes
     -----
-    Element matrices are given for the basis pairs i ≤ j (:attr:`pairs`) only: the entry (i, j) of an
+    Element matrices are given for the basis pairs i ≤ j (`pairs`) only: the entry (i, j) of an
     element lands on the upper-triangle slot of its two global unknowns, whatever their order.
     """
 
@@ -281,7 +281,7 @@ class UpperPattern:
 
 
 class UpperMatrix:
-    """A symmetric matrix held as its upper-triangle values on an :class:`UpperPattern`; ``@`` multiplies."""
+    """A symmetric matrix held as its upper-triangle values on an `UpperPattern`; ``@`` multiplies."""
 
     def __init__(self, pattern: UpperPattern, values):
         self.pattern, self.values = pattern, values

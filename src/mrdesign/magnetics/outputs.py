@@ -1,6 +1,6 @@
 """Writing the results of the stages to an output folder: JSON summaries, CSV tables, figures, VTU fields.
 
-Every file is written atomically (see :mod:`mrdesign.io`).
+Every file is written atomically (see `mrdesign.io`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ def fem_summary(result, geometry) -> dict:
 
 def write_fem_outputs(result, geometry, out, gap_profile=None, figures=True) -> list[Path]:
     """Write ``fem.json``, the flux-line figure ``fem_field.png``, the ParaView file ``fem_field.vtu`` and,
-    given the table of :meth:`~mrdesign.magnetics.piston.PistonModel.gap_profile`, ``gap_profile.csv``/``.png``
+    given the table of `gap_profile`, ``gap_profile.csv``/``.png``
     (the figures only if ``figures``).
     """
     out = Path(out)
@@ -38,9 +38,9 @@ def write_fem_outputs(result, geometry, out, gap_profile=None, figures=True) -> 
         write_json(out / "fem.json", fem_summary(result, geometry)),
         write_vtu(
             out / "fem_field.vtu",
-            mesh.p,
+            mesh.p[:, : A.size],  # the vertices (a curved mesh's p also holds its mid-edge nodes)
             mesh.t,
-            point_data={"A_phi_Wb_per_m": A, "flux_function_Wb_per_rad": mesh.p[0] * A},
+            point_data={"A_phi_Wb_per_m": A, "flux_function_Wb_per_rad": mesh.p[0, : A.size] * A},
             cell_data=fields,
         ),
     ]

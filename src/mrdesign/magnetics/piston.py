@@ -1,5 +1,5 @@
-"""Magnetostatic analysis of an MR piston: from a piston (parametric :class:`~mrdesign.magnetics.geometry.PistonGeometry`
-or a CAD model, :class:`~mrdesign.magnetics.cad.CadPiston`) and a coil current to the flux density in each pole gap,
+"""Magnetostatic analysis of an MR piston: from a piston (parametric `PistonGeometry`
+or a CAD model, `CadPiston`) and a coil current to the flux density in each pole gap,
 the flux linkage, inductances and stored energy.
 
 Definitions (DESIGN.md §3.1), per pole gap of axial extent [z_a, z_b] and mid-gap radius r_m:
@@ -13,7 +13,7 @@ Definitions (DESIGN.md §3.1), per pole gap of axial extent [z_a, z_b] and mid-g
   L = λ/I; incremental L = dλ/dI from the converged Newton tangent; stored energy W = 2π ∫ w(|B|) r dr dz.
 
 Discretisation error: with ``error_estimate=True`` the solve is repeated one element order up (P3 on the
-same mesh, started from the solution) and :data:`ERROR_SAFETY_FACTOR` times the change of each pole's
+same mesh, started from the solution) and `ERROR_SAFETY_FACTOR` times the change of each pole's
 mean |B| is reported as the estimated error of the lower-order value.
 """
 
@@ -25,11 +25,13 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import scipy.sparse as sp
 
 from ..errors import InputError
+from ..progress import as_progress
 from ..materials import BHCurve, MRFluid, magnetic, material
 from .mesh import PistonMesh, mesh_geometry
-from .fields import element_fields, flux_density_at
+from .fields import flux_density_at
 from .solver import FieldSolution, NewtonReport, Solver
 
 MAX_CURRENT = 20.0
@@ -44,6 +46,18 @@ ERROR_SAFETY_FACTOR = 2.5
 the corner-limited error, and the true error of P2 was 0.5–2.2× that change on four non-shipped pistons
 at 0.1–2 A wherever it exceeded 1e-5 of the field (results/fem/accuracy.md), like the safety factor of
 a grid-convergence index (Roache 1994)."""
+
+STEEL_PEAK_RADIUS = 1.0
+"""Radius of the disc over which the steel peak ``steel_B_max_T`` averages |B|, in gap heights [-]: a length
+of the design, not of the mesh, so that the peak converges under refinement (the field is singular at steel
+corners, where the mesh is graded; element means there grow without bound as the elements shrink). On the
+shipped default at 0.5 / 1 / 3 A: 1.24 / 1.52 / 2.00 T at the default mesh and at 0.7× (P2; the element means
+before the grading were 1.27 / 1.57 / 2.15 T, and 1.42 / 1.84 / 2.40 T at 0.5×)."""
+
+ERROR_FLOOR = 1e-5
+"""Smallest error estimate, relative to the value [-]: below about 1e-5 the change one order up no longer
+tracks the error (the P3 solve's own tolerance, non-nested meshes); on a CAD piston at 0.25 A the pole field
+was 1.1e-6 and 4.2e-6 off where 2.5× the change was 0.8e-6 and 2.8e-6 (benchmarks/refinement.py)."""
 
 SATURATION_WARNING = 1.6
 """Default flux density [T] above which steel counts as saturated (knee of AISI 1018: 1.5–1.7 T)."""
@@ -68,7 +82,7 @@ class PoleResult:
     tau_y_Pa : float
         Fluid yield stress at ``mean_B_T`` [Pa].
     mean_B_error_T : float or None
-        Estimated discretisation error of ``mean_B_T`` (:data:`ERROR_SAFETY_FACTOR` × the difference to
+        Estimated discretisation error of ``mean_B_T`` (`ERROR_SAFETY_FACTOR` × the difference to
         one order up) [T], if computed.
     """
 
@@ -85,7 +99,8 @@ class PoleResult:
 class PistonFieldResult:
     """Everything one magnetostatic solve of a piston yields (SI units in the names).
 
-    ``steel_B_max_T`` is the largest element-mean |B| in the ferromagnetic regions other than the fluid.
+    ``steel_B_max_T`` is the largest local mean |B| (over a disc of `STEEL_PEAK_RADIUS` gap heights) in
+    the ferromagnetic regions other than the fluid.
     For parametric pistons ``core_flux_Wb`` and ``housing_flux_Wb`` are the axial fluxes through the core
     neck and the cylinder wall at the first coil's mid-plane, and ``core_neck_B_T``, ``housing_B_T`` those
     fluxes over the cross-sections (None for CAD models).
@@ -97,17 +112,17 @@ class PistonFieldResult:
     poles : list of PoleResult
         The field over each pole face, bottom up.
     steel_B_max_T : float
-        Largest element-mean |B| in the steel [T].
+        Largest local mean |B| in the steel (over a disc of `STEEL_PEAK_RADIUS` gap heights) [T].
     steel_B_max_at_m : tuple of float
         Where it is: (r, z) [m].
     steel_B_max_region : str
         The region it is in.
     saturation_threshold_T : float
-        |B| that counts as saturated [T]; :attr:`saturated` compares the steel peak with it.
+        |B| that counts as saturated [T]; `saturated` compares the steel peak with it.
     flux_linkage_Wb, inductance_secant_H, inductance_incremental_H, energy_J : float
         Flux linkage of the coil [Wb], secant and incremental inductance [H], stored magnetic energy [J].
     flux_linkage_error_Wb : float or None
-        Estimated discretisation error of ``flux_linkage_Wb`` (:data:`ERROR_SAFETY_FACTOR` × its change one
+        Estimated discretisation error of ``flux_linkage_Wb`` (`ERROR_SAFETY_FACTOR` × its change one
         order up) [Wb], None without an estimate; the secant inductance's is it / |I| [H] and the coil time
         constant's that / R [s].
     core_flux_Wb, housing_flux_Wb, core_neck_B_T, housing_B_T : float or None
@@ -179,7 +194,7 @@ class PistonFieldResult:
         )
 
     def to_dict(self) -> dict:
-        """The scalar results, JSON-ready (as :meth:`summary`)."""
+        """The scalar results, JSON-ready (as `summary`)."""
         return self.summary()
 
     def summary(self) -> dict:
@@ -239,7 +254,7 @@ class PistonFieldResult:
 
 
 def check_current(current, name="current") -> float:
-    """Validate a coil current [A]: finite and within ±:data:`MAX_CURRENT`."""
+    """Validate a coil current [A]: finite and within ±`MAX_CURRENT`."""
     try:
         value = float(current)
     except (TypeError, ValueError):
@@ -275,11 +290,14 @@ class PistonModel:
     geometry : Piston
         The design, parametric or from CAD (materials are resolved relative to its file).
     order : int
-        Element order, 1 or 2 (default :data:`DEFAULT_ORDER`).
+        Element order, 1 or 2 (default `DEFAULT_ORDER`).
     mesh_scale : float
         Factor on the target element sizes (< 1 refines) [-].
     saturation_threshold : float
         Steel flux density that counts as saturated [T].
+    curved : {"auto", True, False}
+        Curved (isoparametric) elements along the model's curved edges: ``"auto"`` where it has any
+        (`mesh_geometry`); False cuts arcs by chords (for comparisons).
     """
 
     def __init__(
@@ -288,12 +306,13 @@ class PistonModel:
         order: int = DEFAULT_ORDER,
         mesh_scale: float = 1.0,
         saturation_threshold: float = SATURATION_WARNING,
+        curved="auto",
     ):
         mesh_scale = check_mesh_scale(mesh_scale)
         self.geometry = geometry
         self.saturation_threshold = check_saturation_threshold(saturation_threshold)
         self.fluid, region_material = piston_materials(geometry)
-        self.piston_mesh: PistonMesh = mesh_geometry(geometry, mesh_scale)
+        self.piston_mesh: PistonMesh = mesh_geometry(geometry, mesh_scale, curved=curved)
         mesh = self.piston_mesh.mesh
         self.region_names = [name for name in region_material if name in mesh.subdomains]
         self._magnetic = {name: magnetic(region_material[name]) for name in self.region_names}
@@ -304,10 +323,11 @@ class PistonModel:
         ]
         self.solver = Solver(mesh, self._magnetic, order=order)
         self.order = order
+        self._steel_elements, self._steel_disc = _steel_discs(self.solver, self.steel_regions, geometry)
         self._higher = None  # the solver one order up, built when an error estimate is first asked for
         # Current density per ampere of each element [1/m²]: d_k N_k / A_k in coil k (A_k its meshed area,
         # so the discrete ampere-turns are exact).
-        area = _element_areas(mesh)
+        area = np.sum(self.solver.basis.dx, axis=1)  # [m²], of the curved elements too
         self.turns_density = np.zeros(mesh.t.shape[1])
         self.ampere_turns_per_A = 0.0
         for coil in geometry.coils():
@@ -351,25 +371,34 @@ class PistonModel:
         ----------
         currents : sequence of float
             Coil currents [A].
-        progress : callable, optional
-            Called with each result as it is obtained (e.g. to advance a progress bar).
+        progress : mrdesign.progress.Progress, callable, optional
+            Where the solved currents are counted and each one's pole fields and Newton iterations noted
+            (`mrdesign.progress.as_progress`).
         """
         results, previous = [], None
-        for current in currents:
-            current = check_current(current)
-            A0 = None
-            if previous is not None:
-                A0 = previous.solution.A + (current - previous.current_A) * previous.dA_dI
-            result = self.solve(current, A0=A0)
-            results.append(result)
-            previous = result
-            if progress is not None:
-                progress(result)
+        currents = list(currents)
+        progress = as_progress(progress)
+        with progress.task(f"FEM {self.geometry.name}", total=len(currents), unit="currents") as task:
+            for current in currents:
+                current = check_current(current)
+                A0 = None
+                if previous is not None:
+                    A0 = previous.solution.A + (current - previous.current_A) * previous.dA_dI
+                result = self.solve(current, A0=A0)
+                results.append(result)
+                previous = result
+                progress.note(
+                    f"I = {result.current_A:7.3f} A   mean |B| = "
+                    + " / ".join(f"{p.mean_B_T:.4f}" for p in result.poles)
+                    + f" T   Newton {result.newton.iterations}"
+                )
+                task.advance()
         return results
 
     def estimate_error(self, result: PistonFieldResult) -> PistonFieldResult:
-        """Fill each pole's ``mean_B_error_T`` with :data:`ERROR_SAFETY_FACTOR` × |mean |B| one order up −
-        mean |B|| [T], and ``flux_linkage_error_Wb`` likewise from the flux linkage [Wb] (in place).
+        """Fill each pole's ``mean_B_error_T`` with `ERROR_SAFETY_FACTOR` × |mean |B| one order up −
+        mean |B|| [T], and ``flux_linkage_error_Wb`` likewise from the flux linkage [Wb] (in place); at least
+        `ERROR_FLOOR` of the value.
 
         The higher-order problem is solved on the same mesh, started from the lower-order field (which it
         represents exactly), to a relative residual of 1e-6.
@@ -383,9 +412,11 @@ class PistonModel:
             A0=_interpolate_up(self.solver.basis, self._higher.basis, result.solution.A),
         )
         for pole, b in zip(result.poles, self.pole_mean_b(fine)):
-            pole.mean_B_error_T = ERROR_SAFETY_FACTOR * abs(b - pole.mean_B_T)
+            pole.mean_B_error_T = max(ERROR_SAFETY_FACTOR * abs(b - pole.mean_B_T), ERROR_FLOOR * abs(pole.mean_B_T))
         fine_psi = 2 * np.pi * float(self._higher.load_vector(self.turns_density) @ fine.A)
-        result.flux_linkage_error_Wb = ERROR_SAFETY_FACTOR * abs(fine_psi - result.flux_linkage_Wb)
+        result.flux_linkage_error_Wb = max(
+            ERROR_SAFETY_FACTOR * abs(fine_psi - result.flux_linkage_Wb), ERROR_FLOOR * abs(result.flux_linkage_Wb)
+        )
         result.seconds_error_estimate = time.perf_counter() - start
         return result
 
@@ -438,16 +469,18 @@ class PistonModel:
                     tau_y_Pa=float(self.fluid.yield_stress(mean_b)),
                 )
             )
-        # Largest element-mean |B| in the steel, and where. (Pointwise values at re-entrant steel corners
-        # grow without bound under refinement; element means grow only slowly.)
-        b_elem = element_fields(solution)["B_abs_T"]
+        # Largest local mean |B| in the steel, and where (STEEL_PEAK_RADIUS: pointwise values and the means
+        # of ever smaller elements at a steel corner grow without bound under refinement)
         steel_max, where, region = -1.0, (float("nan"), float("nan")), "none"
-        for name in self.steel_regions:
-            elems = mesh.subdomains[name]
-            i = elems[np.argmax(b_elem[elems])]
-            if b_elem[i] > steel_max:
-                steel_max, region = float(b_elem[i]), name
-                where = tuple(float(x) for x in mesh.p[:, mesh.t[:, i]].mean(axis=1))
+        if self._steel_elements.size:
+            b = np.sqrt(sum(c**2 for c in solution.flux_density()))[self._steel_elements]
+            w = solution.solver.weight[self._steel_elements]  # r dr dz
+            local = (self._steel_disc @ np.sum(b * w, axis=1)) / (self._steel_disc @ np.sum(w, axis=1))
+            k = int(np.argmax(local))
+            i = self._steel_elements[k]
+            steel_max = float(local[k])
+            region = next(name for name in self.steel_regions if i in set(mesh.subdomains[name]))
+            where = tuple(float(x) for x in mesh.p[:, mesh.t[:, i]].mean(axis=1))
         # Flux linkage and inductances: lambda = 2 pi g.A with g the load per ampere.
         flux_linkage = 2 * np.pi * float(self._unit_load @ A)
         dA_dI = solver.incremental_response(solution, self._unit_load)
@@ -498,11 +531,22 @@ def _interpolate_up(basis, higher, A) -> np.ndarray:
     return out
 
 
-def _element_areas(mesh) -> np.ndarray:
-    """Area of every triangle [m²]."""
-    p, t = mesh.p, mesh.t
-    d1, d2 = p[:, t[1]] - p[:, t[0]], p[:, t[2]] - p[:, t[0]]
-    return 0.5 * np.abs(d1[0] * d2[1] - d1[1] * d2[0])
+def _steel_discs(solver, steel_regions, geometry):
+    """The steel elements, and the matrix that sums over the steel elements whose centroids lie within
+    `STEEL_PEAK_RADIUS` gap heights of each one's centroid (itself included): rows and columns the steel
+    elements."""
+    from scipy.spatial import cKDTree
+
+    mesh = solver.basis.mesh
+    elems = np.sort(np.concatenate([mesh.subdomains[n] for n in steel_regions] or [np.zeros(0, dtype=np.int64)]))
+    if not elems.size:
+        return elems, None
+    tree = cKDTree(mesh.p[:, mesh.t[:, elems]].mean(axis=1).T)
+    near = tree.sparse_distance_matrix(tree, STEEL_PEAK_RADIUS * geometry.gap, output_type="coo_matrix")
+    rows, cols = np.concatenate([near.row, np.arange(elems.size)]), np.concatenate([near.col, np.arange(elems.size)])
+    disc = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(elems.size, elems.size))
+    disc.data[:] = 1.0  # each element once (its own distance 0 may or may not be listed)
+    return elems, disc
 
 
 def piston_materials(geometry):

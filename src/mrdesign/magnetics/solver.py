@@ -19,7 +19,7 @@ scikit-fem supplies the mesh, the Lagrange basis and the quadrature. The operato
 from the basis curls C(φ_i) at the quadrature points, kept from the start: B at the quadrature points
 is one sparse product with A, the residual one with its transpose, and the tangent's element matrices
 one batched matrix product per Newton step, summed into the upper triangle of a pattern fixed once
-(:class:`~mrdesign.magnetics.linalg.UpperPattern`), on which the Cholesky analysis is reused.
+(`UpperPattern`), on which the Cholesky analysis is reused.
 
 A P2 solve without a starting guess first solves P1 on the same mesh (a quarter of the unknowns, about
 four times cheaper per Newton step), which does the damped global phase of Newton; P2 then mostly needs
@@ -95,7 +95,7 @@ class NewtonReport:
         Wall time of the P1 start [s] (part of ``seconds_total``).
     seconds_assembly, seconds_linear_solve, seconds_total : float
         Wall time in assembly (tangents and residuals), in sparse factorisations/solves, and in all of
-        :meth:`Solver.solve` [s].
+        `Solver.solve` [s].
     """
 
     residuals: list = field(default_factory=list)
@@ -135,7 +135,7 @@ class FieldSolution:
         The solver that produced it (for tangents, energies and further solves).
     factorization : int, optional
         Serial number of the solver's last factorisation when this solve ended (that of the tangent one
-        Newton step before convergence), which :meth:`Solver.incremental_response` reuses while it is
+        Newton step before convergence), which `Solver.incremental_response` reuses while it is
         still the current one.
     """
 
@@ -441,14 +441,14 @@ class Solver:
         conjugate gradients on K (one to three iterations); otherwise (a chord step last, another solve
         in between, no Newton step) K itself is factorised, which also leaves the exact tangent for the
         next solve. Either way the answer is verified to a relative residual of 1e-10, CG falling back
-        to a factorisation after :data:`INCREMENTAL_CG_ITERATIONS`.
+        to a factorisation after `INCREMENTAL_CG_ITERATIONS`.
 
         Parameters
         ----------
         solution : FieldSolution
             A converged state of this solver.
         dload : ndarray
-            Load increment on all dofs, e.g. :meth:`load_vector` of the current density per ampere [A].
+            Load increment on all dofs, e.g. `load_vector` of the current density per ampere [A].
 
         Returns
         -------
@@ -479,7 +479,7 @@ def line_search(residual, A, step, R, free, scale, report):
 
     ``residual(A)`` is the gradient of a convex energy Π on all dofs (``R`` its value at ``A``), ``free``
     the dofs it acts on, ``scale`` the norm that makes it relative (‖load‖) and ``report`` the
-    :class:`NewtonReport` that counts residual evaluations and receives the last residual on failure.
+    `NewtonReport` that counts residual evaluations and receives the last residual on failure.
 
     Looks for the minimum of the energy Π along the step, where the directional derivative
     g(α) = R(A + α step)·step, negative at 0, changes sign: α = 1 first, then secant steps on g,
@@ -543,7 +543,8 @@ def line_search(residual, A, step, R, free, scale, report):
 
 
 def p1_to_p2(p1, p2) -> sp.csr_matrix:
-    """Interpolation of a P1 field into P2 on the same mesh: vertex values, and edge means at mid-edges.
+    """Interpolation of a P1 field into P2 on the same mesh: vertex values, and edge means at mid-edges
+    (exact on curved, isoparametric elements too: both fields are polynomials of the reference coordinates).
 
     Parameters
     ----------
@@ -552,7 +553,7 @@ def p1_to_p2(p1, p2) -> sp.csr_matrix:
     """
     mesh = p1.mesh
     vertex = p1.nodal_dofs[0]
-    n_v, n_f = mesh.p.shape[1], mesh.facets.shape[1]
+    n_v, n_f = vertex.size, mesh.facets.shape[1]  # (mesh.p of a quadratic mesh holds its mid-edge nodes too)
     rows = np.concatenate([p2.nodal_dofs[0], p2.facet_dofs[0], p2.facet_dofs[0]])
     cols = np.concatenate([vertex, vertex[mesh.facets[0]], vertex[mesh.facets[1]]])
     vals = np.concatenate([np.ones(n_v), np.full(2 * n_f, 0.5)])

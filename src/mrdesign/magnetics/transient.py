@@ -15,7 +15,7 @@ the magnetostatic line search, the tangent that of the magnetostatic solver plus
 drive the current is eliminated through the circuit equation (a rank-one term, two solves with one
 factorisation). Drives: a prescribed current, a voltage step, or a current regulator with a supply limit
 (it holds the commanded current when the supply allows, else forces ±V_s), as
-:class:`mrdesign.damper.electrics.CurrentDriver` models it. An adaptive run goes on until the response has
+`mrdesign.damper.electrics.CurrentDriver` models it. An adaptive run goes on until the response has
 settled to its static end state (the magnetostatic field at the current the drive settles to), against
 which rise times are measured.
 
@@ -23,7 +23,7 @@ Eddy-current loss P = 2π ∫ σ (∂A/∂t)² r dr dz, integrated exactly over 
 the energy balance ∫ R_c i² dt + ∫ i dψ = ∫ R_c i² dt + ∫ P dt + ΔW holds to the time-discretisation error
 (its residual is reported; tests check it).
 
-The model is pure numerics: a magnetostatic :class:`~mrdesign.magnetics.solver.Solver` and arrays in,
+The model is pure numerics: a magnetostatic `Solver` and arrays in,
 time histories out.
 """
 
@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError, NewtonDivergenceError
+from ..progress import as_progress
 from .linalg import TangentSolver, UpperMatrix, with_serial_blas
 from .solver import NewtonReport, line_search
 
@@ -166,6 +167,20 @@ class TransientHistory:
         }
 
 
+def _log_time_percent(t_s: float, duration_s: float, first_step_s: float) -> float:
+    """How far an adaptive run is, for its ETA [%]: log(t / h0) / log(T / h0), clipped to 0..100.
+
+    The steps grow about geometrically from ``first_step_s`` h0, so the wall time follows the number of steps and
+    that follows log(t) far better than t. On the response-time transients of the shipped designs (rd1005-like,
+    washer; 128 and 157 steps, ``benchmarks/progress_eta.py``) the time left estimated from it was 0.16 and 0.72
+    times the true time left (medians over the middle 90 % of the run; range 0.12-2.2): too short near the end,
+    where the error control keeps the steps short; estimated from t it was 4.7 and 32 times too long.
+    """
+    if t_s <= first_step_s:
+        return 0.0
+    return float(min(100.0, 100.0 * np.log(t_s / first_step_s) / np.log(max(duration_s / first_step_s, 1.0 + 1e-12))))
+
+
 def time_grid(duration_s: float, steps: int = 200, first_step_s: float | None = None) -> np.ndarray:
     """Times 0 … duration with steps growing geometrically from ``first_step_s`` (default duration/2000):
     fine where a step response changes fastest [s]."""
@@ -278,7 +293,7 @@ class TransientSolver:
     Each implicit step minimises a strictly convex energy (for monotone B-H curves): the magnetostatic Π plus
     the eddy-current term (a0/2h) ‖A − past/a0‖²_M, and for a voltage drive the circuit's quadratic term with
     the current eliminated. Newton's direction is a descent direction of it, and the step length is chosen by
-    the magnetostatic solver's line search (:func:`~mrdesign.magnetics.solver.line_search`), which makes
+    the magnetostatic solver's line search (`line_search`), which makes
     Newton converge from any starting guess; an ideal current step used to make plain Newton oscillate.
 
     Parameters
@@ -362,8 +377,9 @@ class TransientSolver:
         ``duration_s`` itself to stop there); either way the history says whether it settled.
 
         Each step is converged to a relative residual ``rtol`` (1e-6 changes the rise times by 1e-8
-        against 1e-8, at a quarter fewer Newton iterations). ``progress`` is called after each step as
-        ``progress(step, steps)`` on a grid, ``progress(t, duration_s)`` with adaptive steps.
+        against 1e-8, at a quarter fewer Newton iterations). ``progress`` (a `mrdesign.progress.Progress`, a
+        callable or None) counts the steps on a grid, and with adaptive steps the simulated time on a log scale
+        from the first step to ``duration_s`` (`_log_time_percent`).
 
         Raises
         ------
@@ -413,52 +429,63 @@ class TransientSolver:
         t_max = max_duration_s if max_duration_s is not None else 20 * duration_s
         h = first_step_s if first_step_s is not None else duration_s * 1e-5
         jump = drive.kind == "current" and drive.current_A != i0
-        n, last_residuals = 0, []
-        while True:
-            if not adaptive:
-                n += 1
-                if n >= t_grid.size:
+        progress = as_progress(progress)
+        if adaptive:  # steps grow about geometrically: log(t) tracks the work better than t (_log_time_percent)
+            task_cm = progress.task(f"transient to {1e3 * duration_s:g} ms (log time)", total=100.0, unit="%")
+        else:
+            task_cm = progress.task("transient", total=t_grid.size - 1, unit="steps")
+        h_first = h
+        with task_cm as task:
+            n, last_residuals = 0, []
+            while True:
+                if not adaptive:
+                    n += 1
+                    if n >= t_grid.size:
+                        break
+                    smooth = states[1:] if jump else states
+                    states.append(
+                        self._advance(drive, states, t_grid[n] - t_grid[n - 1], rtol, max_iter, scale, smooth)
+                    )
+                    task.advance()
+                    continue
+                t_now = states[-1].t
+                past_window = t_now >= duration_s * (1 - 1e-12)
+                if past_window:  # stop as soon as the response has settled, else go on to t_max
+                    if t_now >= t_max * (1 - 1e-12) or self._settled(states[-1], A_end, i_end, refs, settle_tolerance):
+                        break
+                    if stats.extended_from_s is None:
+                        stats.extended_from_s = duration_s
+                        progress.note(
+                            f"transient: not settled at {1e3 * duration_s:g} ms, going on until it settles "
+                            f"(at most {1e3 * t_max:g} ms)"
+                        )
+                if len(states) > MAX_ADAPTIVE_STEPS:
                     break
-                smooth = states[1:] if jump else states
-                states.append(self._advance(drive, states, t_grid[n] - t_grid[n - 1], rtol, max_iter, scale, smooth))
-                if progress is not None:
-                    progress(n, t_grid.size - 1)
-                continue
-            t_now = states[-1].t
-            past_window = t_now >= duration_s * (1 - 1e-12)
-            if past_window:  # stop as soon as the response has settled, else go on to t_max
-                if t_now >= t_max * (1 - 1e-12) or self._settled(states[-1], A_end, i_end, refs, settle_tolerance):
-                    break
-                if stats.extended_from_s is None:
-                    stats.extended_from_s = duration_s
-            if len(states) > MAX_ADAPTIVE_STEPS:
-                break
-            h = min(h, (t_max if past_window else duration_s) - t_now)
-            if h < 1e-12 * duration_s:
-                raise NewtonDivergenceError(
-                    f"adaptive time step fell below {1e-12 * duration_s:.3g} s at t = {t_now:.6g} s "
-                    f"({stats.rejected_newton} steps rejected by Newton, {stats.rejected_error} by the error "
-                    "control)",
-                    last_residuals,
-                )
-            try:
-                new = self._advance(drive, states, h, rtol, max_iter, scale, states[1:] if jump else states)
-            except NewtonDivergenceError as exc:
-                last_residuals = exc.history
-                stats.rejected_newton += 1
-                h *= 0.25
-                continue
-            # after an ideal current step the state at t = 0 is not on the smooth solution: no predictor through it
-            error = self._local_error(states[1:] if jump else states, new, refs)
-            if error is not None and error > time_tolerance:
-                stats.rejected_error += 1
-                h *= max(0.2, 0.9 * (time_tolerance / error) ** (1 / 3))
-                continue
-            states.append(new)
-            if progress is not None:
-                progress(new.t, duration_s)
-            growth = MAX_STEP_GROWTH if error is None or error == 0 else 0.9 * (time_tolerance / error) ** (1 / 3)
-            h *= min(MAX_STEP_GROWTH, max(0.2, growth))
+                h = min(h, (t_max if past_window else duration_s) - t_now)
+                if h < 1e-12 * duration_s:
+                    raise NewtonDivergenceError(
+                        f"adaptive time step fell below {1e-12 * duration_s:.3g} s at t = {t_now:.6g} s "
+                        f"({stats.rejected_newton} steps rejected by Newton, {stats.rejected_error} by the error "
+                        "control)",
+                        last_residuals,
+                    )
+                try:
+                    new = self._advance(drive, states, h, rtol, max_iter, scale, states[1:] if jump else states)
+                except NewtonDivergenceError as exc:
+                    last_residuals = exc.history
+                    stats.rejected_newton += 1
+                    h *= 0.25
+                    continue
+                # after an ideal current step the state at t = 0 is not on the smooth solution: no predictor through it
+                error = self._local_error(states[1:] if jump else states, new, refs)
+                if error is not None and error > time_tolerance:
+                    stats.rejected_error += 1
+                    h *= max(0.2, 0.9 * (time_tolerance / error) ** (1 / 3))
+                    continue
+                states.append(new)
+                task.update(_log_time_percent(new.t, duration_s, h_first))
+                growth = MAX_STEP_GROWTH if error is None or error == 0 else 0.9 * (time_tolerance / error) ** (1 / 3)
+                h *= min(MAX_STEP_GROWTH, max(0.2, growth))
         stats.factorizations = self.factorizations - factorizations
         stats.settled = bool(self._settled(states[-1], A_end, i_end, refs, settle_tolerance))
         potentials = [s.A for s in states]
@@ -508,7 +535,7 @@ class TransientSolver:
         return max((errors[k] / refs[k] for k in refs if refs[k] > 0), default=0.0)
 
     def _advance(self, drive, states, h, rtol, max_iter, scale, smooth=None) -> _State:
-        """One time step of length ``h`` from the last states: the drive's logic around :meth:`_step`.
+        """One time step of length ``h`` from the last states: the drive's logic around `_step`.
         ``smooth``: the states on the smooth solution (after an ideal step's jump), for Newton's first guess."""
         last = states[-1]
         h_previous = last.t - states[-2].t if len(states) > 1 else None
@@ -707,13 +734,13 @@ class StepResponse:
         times of a first-order lag with time constant L/R."""
         t = self.history.t_s
         out = {
-            f"{name}_t{int(100 * f)}_s": rise_time(t, values, f, final=end)
+            f"{name}_t{int(100 * f)}_s": float(rise_time(t, values, f, final=end))
             for name, (values, end) in self._series().items()
             for f in (0.63, 0.9)
         }
         if self.time_constant_L_over_R_s is not None:
-            out["L_over_R_t63_s"] = self.time_constant_L_over_R_s * -np.log(1 - 0.63)
-            out["L_over_R_t90_s"] = self.time_constant_L_over_R_s * -np.log(1 - 0.9)
+            out["L_over_R_t63_s"] = float(self.time_constant_L_over_R_s * -np.log(1 - 0.63))
+            out["L_over_R_t90_s"] = float(self.time_constant_L_over_R_s * -np.log(1 - 0.9))
         return out
 
     def summary(self) -> dict:
@@ -745,7 +772,7 @@ class StepResponse:
 
 
 def element_conductivity(model, overrides=None) -> np.ndarray:
-    """Conductivity of every element of a :class:`~mrdesign.magnetics.piston.PistonModel` [S/m]: the
+    """Conductivity of every element of a `PistonModel` [S/m]: the
     shipped materials' values (``materials/data/conductivity.csv``), coils and fluid non-conducting, a
     region or material key in ``overrides`` (S/m) taking precedence (e.g. an effective value for a
     laminated or slit part), after the design's own ``[conductivity]`` table."""
@@ -805,7 +832,7 @@ def step_response(
         Fixed time steps, growing geometrically from ``first_step_s`` (default duration/2000), ending at
         ``duration_s``; without it, adaptive steps with error control (``time_tolerance``).
     conductivity : dict, optional
-        Conductivity overrides by region or material key [S/m] (:func:`element_conductivity`).
+        Conductivity overrides by region or material key [S/m] (`element_conductivity`).
     time_tolerance : float
         Local error per adaptive step, relative to the change to the end state [-].
     settle_tolerance : float

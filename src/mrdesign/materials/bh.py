@@ -23,12 +23,15 @@ from __future__ import annotations
 import io
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
 from ..errors import InputError
+from ..integrity import StrPath
 from ..io import read_text
 
 MU0 = 4e-7 * np.pi
@@ -39,7 +42,14 @@ MAX_FLUX_DENSITY = 5.0
 with Js ≤ 2.45 T for any known material (Fe-Co alloys); 5 T allows the μ0 H tail of a measured curve."""
 
 
-def read_bh_table(path) -> pd.DataFrame:
+class Interpolant(Protocol):
+    """What the curves use of a SciPy piecewise polynomial (``CubicHermiteSpline``, ``PchipInterpolator``, their
+    antiderivatives): its values, or its ``nu``-th derivative, at ``x``."""
+
+    def __call__(self, x: ArrayLike, nu: int = 0) -> NDArray[np.float64]: ...
+
+
+def read_bh_table(path: StrPath) -> pd.DataFrame:
     """Read a B-H CSV file with columns ``H_A_per_m,B_T`` (more columns allowed, ``#`` comments allowed).
 
     Parameters
@@ -81,7 +91,7 @@ def read_bh_table(path) -> pd.DataFrame:
     return table
 
 
-def validate_bh_points(h, b, source="B-H curve"):
+def validate_bh_points(h: ArrayLike, b: ArrayLike, source: str = "B-H curve") -> None:
     """Check that (H, B) points start at (0, 0) and increase strictly in both H and B.
 
     Raises
@@ -89,8 +99,8 @@ def validate_bh_points(h, b, source="B-H curve"):
     InputError
         Naming the source and the first offending data row (1-based, header excluded).
     """
-    h = np.asarray(h, dtype=float)
-    b = np.asarray(b, dtype=float)
+    h = np.asarray(h, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
     if h.size < 3:
         raise InputError(f"needs at least 3 points (0,0 and two more), got {h.size}", source=source)
     if h[0] != 0.0 or b[0] != 0.0:
@@ -142,16 +152,16 @@ class BHCurve:
         Where the points come from (file path or citation).
     """
 
-    h: np.ndarray
-    b: np.ndarray
+    h: NDArray[np.float64]
+    b: NDArray[np.float64]
     name: str = "B-H curve"
     source: str = ""
-    _h_of_b: CubicHermiteSpline = field(init=False, repr=False)
-    _w_of_b: object = field(init=False, repr=False)
+    _h_of_b: Interpolant = field(init=False, repr=False)
+    _w_of_b: Interpolant = field(init=False, repr=False)
 
-    def __post_init__(self):
-        h = np.asarray(self.h, dtype=float)
-        b = np.asarray(self.b, dtype=float)
+    def __post_init__(self) -> None:
+        h = np.asarray(self.h, dtype=np.float64)
+        b = np.asarray(self.b, dtype=np.float64)
         validate_bh_points(h, b, source=self.source or self.name)
         slopes = PchipInterpolator(b, h).derivative()(b)
         # End the spline with the slope 1/mu0 of the extension, unless the Fritsch-Carlson bound
@@ -168,7 +178,7 @@ class BHCurve:
             raise InputError("interpolated B-H curve is not strictly monotone", source=self.source or self.name)
 
     @classmethod
-    def from_csv(cls, path, name=None) -> "BHCurve":
+    def from_csv(cls, path: StrPath, name: str | None = None) -> BHCurve:
         """Load a curve from a CSV file with columns ``H_A_per_m,B_T``."""
         table = read_bh_table(path)
         return cls(
@@ -184,28 +194,29 @@ class BHCurve:
     last_slope = 1.0 / MU0
     """dH/dB beyond the last tabulated point [A/(m T)]: the slope of vacuum."""
 
-    def h_of_b(self, b):
+    def h_of_b(self, b: ArrayLike) -> NDArray[np.float64]:
         """Field strength H(b) [A/m] for flux density magnitudes ``b`` ≥ 0 [T]."""
-        b = np.asarray(b, dtype=float)
+        b = np.asarray(b, dtype=np.float64)
         inside = b <= self.b_max
         return np.where(
             inside, self._h_of_b(np.minimum(b, self.b_max)), self.h[-1] + (b - self.b_max) * self.last_slope
         )
 
-    def dh_db(self, b):
+    def dh_db(self, b: ArrayLike) -> NDArray[np.float64]:
         """Differential reluctivity dH/dB [A/(m T)] at flux density magnitudes ``b`` [T]."""
-        b = np.asarray(b, dtype=float)
+        b = np.asarray(b, dtype=np.float64)
         return np.where(b <= self.b_max, self._h_of_b(np.minimum(b, self.b_max), 1), self.last_slope)
 
-    def b_of_h(self, h):
-        """Flux density B(h) [T] for field strengths ``h`` ≥ 0 [A/m] (inverse of :meth:`h_of_b`)."""
-        h = np.asarray(h, dtype=float)
-        b_ext = self.b_max + (h - self.h[-1]) / self.last_slope
-        inside = h <= self.h[-1]
+    def b_of_h(self, h: ArrayLike) -> NDArray[np.float64]:
+        """Flux density B(h) [T] for field strengths ``h`` ≥ 0 [A/m] (inverse of `h_of_b`)."""
+        h = np.asarray(h, dtype=np.float64)
+        h_max = float(self.h[-1])
+        b_ext = self.b_max + (h - h_max) / self.last_slope
+        inside = h <= h_max
         if not np.any(inside):
             return b_ext
         # Invert the monotone spline segment by segment with a few safeguarded Newton steps.
-        hh = np.minimum(h, self.h[-1])
+        hh = np.minimum(h, h_max)
         b = np.interp(hh, self.h, self.b)
         for _ in range(30):
             step = (self._h_of_b(b) - hh) / self._h_of_b(b, 1)
@@ -215,27 +226,26 @@ class BHCurve:
         return np.where(inside, b, b_ext)
 
     # --- what the solver uses ---------------------------------------------------------------------------
-    def nu(self, b2):
+    def nu(self, b2: ArrayLike) -> NDArray[np.float64]:
         """Reluctivity ν = H/B [m/H] as a function of b² = |B|² [T²]; ν(0) = dH/dB at 0."""
-        b = np.sqrt(np.asarray(b2, dtype=float))
+        b = np.sqrt(np.asarray(b2, dtype=np.float64))
         small = b < 1e-9
         safe = np.where(small, 1.0, b)
         return np.where(small, self.dh_db(0.0), self.h_of_b(safe) / safe)
 
-    def dnu_db2(self, b2):
-        """Derivative dν/d(b²) [m/(H T²)], consistent with :meth:`nu`.
+    def dnu_db2(self, b2: ArrayLike) -> NDArray[np.float64]:
+        """Derivative dν/d(b²) [m/(H T²)], consistent with `nu`.
 
         It behaves like 1/b as b → 0 (H(b) has a quadratic term), but the Newton tangent term
         2 ν′ B Bᵀ it multiplies stays bounded and tends to zero.
         """
-        b2 = np.asarray(b2, dtype=float)
-        b = np.sqrt(b2)
+        b = np.sqrt(np.asarray(b2, dtype=np.float64))
         safe = np.maximum(b, 1e-9)
         return (self.dh_db(safe) - self.h_of_b(safe) / safe) / (2.0 * safe**2)
 
-    def energy_density(self, b2):
+    def energy_density(self, b2: ArrayLike) -> NDArray[np.float64]:
         """Stored magnetic energy density w = ∫₀ᵇ H db′ [J/m³] as a function of b² [T²]."""
-        b = np.sqrt(np.asarray(b2, dtype=float))
+        b = np.sqrt(np.asarray(b2, dtype=np.float64))
         inside = b <= self.b_max
         bi = np.minimum(b, self.b_max)
         w_in = self._w_of_b(bi) - self._w_of_b(0.0)
@@ -260,24 +270,24 @@ class LinearMaterial:
     mu_r: float = 1.0
     name: str = "air"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (np.isfinite(self.mu_r) and self.mu_r > 0):
             raise InputError(
                 f"relative permeability must be a finite number > 0, got {self.mu_r!r}", field=f"{self.name}.mu_r"
             )
 
-    def nu(self, b2):
+    def nu(self, b2: ArrayLike) -> NDArray[np.float64]:
         """Reluctivity 1/(μr μ0) [m/H], the same at every b² [T²]."""
-        return np.full_like(np.asarray(b2, dtype=float), 1.0 / (self.mu_r * MU0))
+        return np.full_like(np.asarray(b2, dtype=np.float64), 1.0 / (self.mu_r * MU0))
 
-    def dnu_db2(self, b2):
+    def dnu_db2(self, b2: ArrayLike) -> NDArray[np.float64]:
         """Zero: the reluctivity does not depend on the field."""
-        return np.zeros_like(np.asarray(b2, dtype=float))
+        return np.zeros_like(np.asarray(b2, dtype=np.float64))
 
-    def energy_density(self, b2):
+    def energy_density(self, b2: ArrayLike) -> NDArray[np.float64]:
         """Energy density ½ ν b² [J/m³]."""
-        return 0.5 * self.nu(b2) * np.asarray(b2, dtype=float)
+        return 0.5 * self.nu(b2) * np.asarray(b2, dtype=np.float64)
 
-    def h_of_b(self, b):
+    def h_of_b(self, b: ArrayLike) -> NDArray[np.float64]:
         """Field strength ν b [A/m]."""
-        return np.asarray(b, dtype=float) / (self.mu_r * MU0)
+        return np.asarray(b, dtype=np.float64) / (self.mu_r * MU0)

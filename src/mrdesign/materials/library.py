@@ -1,11 +1,16 @@
-"""The shipped materials, looked up by name, and user-supplied curves, looked up by path."""
+"""The shipped materials, looked up by name, and user-supplied curves, looked up by path (and read again when
+their file changes)."""
 
 from __future__ import annotations
 
+import os
+from collections.abc import Sequence
 from functools import cache
 from pathlib import Path
 
 from ..errors import InputError
+from ..integrity import StrPath
+from ..io import read_toml
 from .bh import BHCurve, LinearMaterial
 from .mrfluid import MRFluid
 
@@ -36,38 +41,69 @@ def names() -> list[str]:
 
 
 @cache
-def _load(spec: str, base: str):
+def _shipped(spec: str) -> BHCurve | LinearMaterial | MRFluid:
     if spec in STEELS:
         return BHCurve.from_csv(DATA / STEELS[spec], name=spec)
     if spec in FLUIDS:
         return MRFluid.from_toml(DATA / FLUIDS[spec])
-    if spec in LINEAR:
-        return LinearMaterial(LINEAR[spec], name=spec)
+    return LinearMaterial(LINEAR[spec], name=spec)
+
+
+_Stamps = tuple[tuple[int, int], ...]
+_FROM_FILES: dict[tuple[str, str], tuple[list[Path], _Stamps | None, BHCurve | MRFluid]] = {}
+"""(spec, base folder) -> (the files read, their stamps, the material) of the materials loaded from files."""
+
+
+def _stamps(files: Sequence[StrPath]) -> _Stamps | None:
+    """(modification time [ns], size [bytes]) of each file, None if one cannot be read: what says that a file was
+    edited since it was loaded."""
+    try:
+        return tuple((os.stat(f).st_mtime_ns, os.stat(f).st_size) for f in files)
+    except OSError:
+        return None
+
+
+def _from_file(spec: str, base: str) -> BHCurve | MRFluid:
     path = Path(spec)
     if not path.is_absolute():
         path = Path(base) / path
-    if path.suffix.lower() == ".csv":
-        return BHCurve.from_csv(path)
-    if path.suffix.lower() == ".toml":
-        return MRFluid.from_toml(path)
-    raise InputError(
-        f"unknown material {spec!r}: use one of {names()} or a path to a .csv B-H curve or a .toml MR-fluid file"
-    )
+    kind = path.suffix.lower()
+    if kind not in (".csv", ".toml"):
+        raise InputError(
+            f"unknown material {spec!r}: use one of {names()} or a path to a .csv B-H curve or a .toml MR-fluid file"
+        )
+    loaded = _FROM_FILES.get((spec, base))
+    if loaded is not None and _stamps(loaded[0]) == loaded[1]:
+        return loaded[2]
+    files = [path]
+    if kind == ".toml":  # a fluid file names its curves file, relative to itself
+        curves = read_toml(path).get("curves")
+        files += [path.parent / curves] if isinstance(curves, str) else []
+    stamps = _stamps(files)
+    result: BHCurve | MRFluid = BHCurve.from_csv(path) if kind == ".csv" else MRFluid.from_toml(path)
+    _FROM_FILES[(spec, base)] = (files, stamps, result)
+    return result
 
 
-def material(spec: str, base=".") -> BHCurve | LinearMaterial | MRFluid:
+def material(spec: str, base: StrPath = ".") -> BHCurve | LinearMaterial | MRFluid:
     """Return the material called ``spec``, or loaded from the file ``spec`` (relative to ``base``).
+
+    A shipped material is read once; one from a file is read again when the file (or the curves file a fluid
+    file names) was modified since, so an edited B-H curve takes effect in a running session (a notebook).
 
     Parameters
     ----------
     spec : str
-        A shipped name (see :func:`names`) or a path to a ``.csv`` B-H curve or ``.toml`` MR-fluid file.
+        A shipped name (see `names`) or a path to a ``.csv`` B-H curve or ``.toml`` MR-fluid file.
     base : str or Path
         Folder against which a relative path is resolved (the folder of the geometry file).
     """
-    return _load(str(spec), str(Path(base).resolve()))
+    spec = str(spec)
+    if spec in STEELS or spec in FLUIDS or spec in LINEAR:
+        return _shipped(spec)
+    return _from_file(spec, str(Path(base).resolve()))
 
 
-def magnetic(mat):
+def magnetic(mat: BHCurve | LinearMaterial | MRFluid) -> BHCurve | LinearMaterial:
     """The magnetic part of a material: the B-H curve of an MR fluid, the material itself otherwise."""
     return mat.magnetic if isinstance(mat, MRFluid) else mat

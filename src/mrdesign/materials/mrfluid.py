@@ -8,16 +8,18 @@ viscosity and density. The FEM gives the flux density B in the gap, so the yield
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import PchipInterpolator
 
 from ..errors import InputError
+from ..integrity import StrPath
 from ..io import read_toml
-from .bh import BHCurve, read_bh_table
+from .bh import BHCurve, Interpolant, read_bh_table
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,13 +42,14 @@ class MRFluid:
 
     name: str
     magnetic: BHCurve
-    b_points: np.ndarray
-    tau_points: np.ndarray
+    b_points: NDArray[np.float64]
+    tau_points: NDArray[np.float64]
     plastic_viscosity: float
     density: float
+    _tau_of_b: Interpolant = field(init=False, repr=False)
 
-    def __post_init__(self):
-        tau = np.asarray(self.tau_points, dtype=float)
+    def __post_init__(self) -> None:
+        tau = np.asarray(self.tau_points, dtype=np.float64)
         if not np.all(np.isfinite(tau)) or np.any(tau < 0):
             raise InputError("tau_y_Pa must be finite and >= 0", source=self.magnetic.source)
         if np.any(np.diff(tau) < 0):
@@ -57,7 +60,7 @@ class MRFluid:
                 raise InputError(f"must be a finite number > 0, got {value!r}", source=self.name, field=name)
 
     @classmethod
-    def from_toml(cls, path) -> "MRFluid":
+    def from_toml(cls, path: StrPath) -> MRFluid:
         """Load a fluid from its TOML description (which names its CSV curves file, relative to it)."""
         path = Path(path)
         data = read_toml(path)
@@ -86,11 +89,11 @@ class MRFluid:
             density=float(data["density"]),
         )
 
-    def yield_stress(self, b):
+    def yield_stress(self, b: ArrayLike) -> NDArray[np.float64]:
         """Yield stress τy [Pa] at flux density magnitude ``b`` [T]; constant above the table."""
-        b = np.clip(np.abs(np.asarray(b, dtype=float)), 0.0, self.b_points[-1])
+        b = np.clip(np.abs(np.asarray(b, dtype=np.float64)), 0.0, self.b_points[-1])
         return self._tau_of_b(b)
 
-    def field_strength(self, b):
+    def field_strength(self, b: ArrayLike) -> NDArray[np.float64]:
         """Field strength H [A/m] in the fluid at flux density magnitude ``b`` [T]."""
-        return self.magnetic.h_of_b(np.abs(np.asarray(b, dtype=float)))
+        return self.magnetic.h_of_b(np.abs(np.asarray(b, dtype=np.float64)))

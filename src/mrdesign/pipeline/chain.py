@@ -5,15 +5,16 @@ file and its variables, split by name: design-file keys (``"gap.height"``, ``"co
 such as ``"piston.pole_lengths"`` given one number sets every entry) and gains of one controller
 (``"gains.kp"``, ``"gains.ki"`` of the ``[gains] controller`` section of a gains file). Each point is
 
-1. the design's own results (:func:`mrdesign.pipeline.sweep.evaluate_point`: FEM at the study's currents, steady
+1. the design's own results (`mrdesign.pipeline.sweep.evaluate_point`: FEM at the study's currents, steady
    force off and on, coil, envelope), checked against the ``[constraints]``; a design that violates one stops
    here (the feasibility rule ranks it by its violation alone, so the chain below is never needed for it);
-2. the design chain FEM → maps → virtual tests → Bouc–Wen fit (:func:`mrdesign.fit.chain.fitted_damper`), cached
+2. the design chain FEM → maps → virtual tests → Bouc–Wen fit (`mrdesign.fit.chain.fitted_damper`), cached
    under a key of the design alone (piston, materials, hydraulics, driver, fit settings), so every gain setting
-   of one design reuses the same fit and FEM;
+   of one design reuses the same fit and FEM; the `FittedDamper` a design's first points made is handed, as the
+   object, to its later points and to the final comparison (no cached fit is read again);
 3. the washing machine with those dampers under the controller with the point's gains, over the study's spin
-   profile (:func:`mrdesign.control.compare.run_case`), and the comparison metrics of
-   :func:`mrdesign.control.compare.metrics` per window (``resonance``, ``top_speed`` and the whole ``run``).
+   profile (`mrdesign.control.compare.run_case`), and the comparison metrics of
+   `mrdesign.control.compare.metrics` per window (``resonance``, ``top_speed`` and the whole ``run``).
 
 The objective is a weighted sum of machine metrics, each divided by its scale,
 
@@ -22,7 +23,7 @@ The objective is a weighted sum of machine metrics, each divided by its scale,
 with ``[objective.terms]`` giving for each term the metric (``"<window>_<metric>"``, e.g.
 ``resonance_tub_rel_total_peak_mm``), its weight w_k [-] and its scale s_k in the metric's unit, or
 ``"baseline"`` for the value of the baseline (the base design with the gains file's own gains) on the same
-profile, so that J(baseline) = sum_k w_k. The search is that of :mod:`mrdesign.pipeline.optimize` (differential
+profile, so that J(baseline) = sum_k w_k. The search is that of `mrdesign.pipeline.optimize` (differential
 evolution, one batch of Dask tasks per generation, Deb's feasibility rule). Gains may be searched in log
 coordinates (``log = ["gains.kp", ...]``).
 
@@ -33,9 +34,9 @@ machine file's own (full) spin profile and are compared on the same metrics.
 
 from __future__ import annotations
 
+import json
 import logging
 import math
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,16 +45,18 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
+from ..schema import OMIT, AnyTable, Choice, Custom, Number, Problems, Table, Text, check_table
 from ..fit.chain import DEFAULT_AMPLITUDES_M, DEFAULT_FREQUENCIES_HZ, DEFAULT_LEVELS
+from ..damper.fitted import FittedDamper
 from ..io import atomic_path, read_toml, write_csv, write_json, write_text
 from ..plotting import subplots
 from ..quality import FIT_SECONDS_PER_TEST, MACHINE_REAL_TIME_FACTOR, check_fit_for_machine, size_warnings
-from .optimize import _client, best_feasible, evaluations, evolve, margins, run_tasks, valid_bounds, violation
+from .optimize import best_feasible, evaluations, evolve, margins, optional_client, run_tasks, valid_bounds, violation
 
 log = logging.getLogger(__name__)
 
 FIT_TESTS = DEFAULT_LEVELS * len(DEFAULT_AMPLITUDES_M) * len(DEFAULT_FREQUENCIES_HZ)
-"""Virtual tests of a point's fit (:func:`mrdesign.fit.chain.fitted_damper`)."""
+"""Virtual tests of a point's fit (`mrdesign.fit.chain.fitted_damper`)."""
 GAIN_PREFIX = "gains."
 """Variables named ``gains.<key>`` are gains of the controller; all others are design-file keys."""
 WINDOWS = ("resonance", "top_speed", "run")
@@ -61,7 +64,7 @@ WINDOWS = ("resonance", "top_speed", "run")
 
 
 def metric_names(n_dampers: int) -> tuple:
-    """The metrics :func:`mrdesign.control.compare.metrics` gives per window, for a machine of ``n_dampers``."""
+    """The metrics `mrdesign.control.compare.metrics` gives per window, for a machine of ``n_dampers``."""
     from ..control.compare import QUANTITIES
 
     names = []
@@ -82,6 +85,96 @@ def metric_names(n_dampers: int) -> tuple:
 
 
 MACHINE_KEYS = {"file": None, "spin_profile": None, "bearing": "revolute", "rtol": 1e-6, "control_rate_Hz": 1000.0}
+
+
+def _kind(value):
+    if value != "chain":
+        raise ValueError("a chain study has kind = 'chain'")
+    return value
+
+
+def _names(value) -> tuple:
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise ValueError("must be a list of variable names")
+    return tuple(value)
+
+
+def _controller(value) -> str:
+    from ..control.library import NAMES
+
+    if value not in NAMES[2:]:
+        raise ValueError(f"must be a controller with gains of {list(NAMES[2:])}")
+    return value
+
+
+def _spin_profile(value) -> dict:
+    t, rpm = (value.get(k) if isinstance(value, dict) else None for k in ("t", "rpm"))
+    numbers = all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in [*(t or []), *(rpm or [])]
+    )
+    if not (
+        isinstance(t, list)
+        and isinstance(rpm, list)
+        and set(value) == {"t", "rpm"}
+        and numbers
+        and len(t) == len(rpm) >= 2
+        and all(b > a for a, b in zip(t, t[1:]))
+        and min(rpm) >= 0
+        and t[0] == 0
+    ):
+        raise ValueError("must be {t = [0, ...] increasing [s], rpm = [...] >= 0 [rpm]} of equal length")
+    return value
+
+
+def _term(metric: str, spec, metrics) -> dict:
+    """A term ``{weight, scale}`` of the objective; ``metrics``: the metric names, or None when the machine file
+    could not be read to know them. Raises ValueError saying what is allowed."""
+    if metrics is not None and not any(metric.startswith(w + "_") and metric[len(w) + 1 :] in metrics for w in WINDOWS):
+        raise ValueError(
+            f"must be '<window>_<metric>' with a window of {list(WINDOWS)} and a metric of {', '.join(metrics)}"
+        )
+    weight, scale = (spec.get("weight"), spec.get("scale", "baseline")) if isinstance(spec, dict) else (None, None)
+    positive = [weight] + ([scale] if scale != "baseline" else [])
+    if (
+        not isinstance(spec, dict)
+        or set(spec) - {"weight", "scale"}
+        or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0 for v in positive
+        )
+    ):
+        raise ValueError(f"must be {{weight = w > 0, scale = s > 0 or 'baseline'}}, got {spec!r}")
+    return {"weight": float(weight), "scale": scale if scale == "baseline" else float(scale)}
+
+
+_GIVEN = Custom(function=lambda value: value, default=OMIT)
+CHAIN_SCHEMA = {
+    "name": _GIVEN,
+    "kind": Custom(function=_kind),
+    "design": _GIVEN,
+    "variables": AnyTable(),
+    "integer": Custom(function=_names, default=()),
+    "log": Custom(function=_names, default=()),
+    "gains": Table(
+        fields={"controller": Custom(function=_controller, default="pi"), "file": Text(max_length=4096, default=OMIT)},
+        default={"controller": "pi"},
+    ),
+    "objective": Table(fields={"terms": AnyTable()}),
+    "constraints": _GIVEN,
+    "evaluate": _GIVEN,
+    "machine": Table(
+        fields={
+            "file": Text(max_length=4096, default=OMIT),
+            "spin_profile": Custom(function=_spin_profile, default=OMIT),
+            "bearing": Choice(options=("revolute", "composite"), default=OMIT),
+            "rtol": Number(low=1e-12, high=1e-2, default=OMIT),
+            "control_rate_Hz": Number("Hz", low=1.0, high=1e5, default=OMIT),
+        },
+        default={},
+    ),
+    "search": _GIVEN,
+}
+"""A chain study file; the parts an ordinary study has (name, design, constraints, evaluate, search) are checked
+by `mrdesign.pipeline.optimize.Study.from_data`."""
 
 
 @dataclass
@@ -129,147 +222,96 @@ class ChainStudy:
 
     @classmethod
     def from_toml(cls, path) -> "ChainStudy":
-        """Read and check a chain study file; errors name the file and field."""
-        from ..control.library import DEFAULT_GAINS, NAMES, read_gains
+        """Read and check a chain study file; every problem of the file (and of the files it names) at once, each
+        naming the file and field."""
+        from ..control.library import DEFAULT_GAINS, read_gains
         from ..machine.config import REFERENCE_MACHINE, MachineConfig
         from .optimize import Study
 
         path = Path(path)
         data = read_toml(path)
         src = str(path)
-        allowed = {
-            "name",
-            "kind",
-            "design",
-            "variables",
-            "integer",
-            "log",
-            "gains",
-            "objective",
-            "constraints",
-            "evaluate",
-            "machine",
-            "search",
-        }
-        for key in data:
-            if key not in allowed:
-                raise InputError(f"unknown key; allowed: {sorted(allowed)}", source=src, field=key)
-        if data.get("kind") != "chain":
-            raise InputError("a chain study has kind = 'chain'", source=src, field="kind")
+        problems = Problems(src)
+        named = []  # errors of the files the study names: one that is all there is, raised as it is
+
+        def read(reader, file, field):
+            try:
+                return reader(file)
+            except InputError as exc:
+                named.append(exc)
+                problems.add(field, str(exc))
+                return None
+
+        checked = check_table(data, CHAIN_SCHEMA, problems)
+        given = checked.get("variables", {})
         # the design part (design file, variables, constraints, evaluation, search) as an ordinary study reads it
         plain = {k: v for k, v in data.items() if k in ("name", "design", "constraints", "evaluate", "search")}
-        plain["variables"] = {k: v for k, v in data.get("variables", {}).items() if not k.startswith(GAIN_PREFIX)}
+        plain["variables"] = {k: v for k, v in given.items() if not k.startswith(GAIN_PREFIX)}
         plain["objective"] = {"minimise": "chain_cost"}
-        if isinstance(data.get("integer"), list):  # so the design's bounds are checked as the search rounds them
-            plain["integer"] = [k for k in data["integer"] if isinstance(k, str) and k in plain["variables"]]
-        gains_given = {
-            k[len(GAIN_PREFIX) :]: v for k, v in data.get("variables", {}).items() if k.startswith(GAIN_PREFIX)
-        }
-        if not plain["variables"] or not gains_given:
-            raise InputError(
+        plain["integer"] = [k for k in checked.get("integer", ()) if k in plain["variables"]]  # checked as rounded
+        gains_given = {k[len(GAIN_PREFIX) :]: v for k, v in given.items() if k.startswith(GAIN_PREFIX)}
+        if "variables" in checked and (not plain["variables"] or not gains_given):
+            problems.add(
+                "variables",
                 "needs design variables ('gap.height' = [low, high], ...) and gain variables "
                 "('gains.kp' = [low, high], ...)",
-                source=src,
-                field="variables",
             )
-        study = Study.from_data(plain, path, objectives=("chain_cost",), apply=apply_design)
-        gains_spec = data.get("gains", {})
-        if not isinstance(gains_spec, dict) or set(gains_spec) - {"controller", "file"}:
-            raise InputError("must be a section [gains] with controller and optionally file", source=src, field="gains")
-        controller = gains_spec.get("controller", "pi")
-        if controller not in NAMES or controller in ("off", "on"):
-            raise InputError(
-                f"must be a controller with gains of {list(NAMES[2:])}", source=src, field="gains.controller"
-            )
-        gains_file = (path.parent / gains_spec["file"]).resolve() if "file" in gains_spec else DEFAULT_GAINS
+        study = None
+        try:
+            study = Study.from_data(plain, path, objectives=("chain_cost",), apply=apply_design)
+        except InputError as exc:  # its "no variables" is said above, for both kinds
+            problems.items += [p for p in exc.problems if p[0] != "variables" or plain["variables"]]
+        # the gains of the controller, each variable a key of its section in the gains file
+        spec = checked.get("gains", {"controller": "pi"})
+        controller = spec.get("controller")  # None: refused above
+        gains_file = (path.parent / spec["file"]).resolve() if "file" in spec else DEFAULT_GAINS
+        section = None
         if not gains_file.is_file():
-            raise InputError(f"file not found: {gains_file}", source=src, field="gains.file")
-        section = read_gains(gains_file).get(controller)
-        if not isinstance(section, dict):
-            raise InputError(f"no [{controller}] section", source=str(gains_file), field=controller)
+            problems.add("gains.file", f"file not found: {gains_file}")
+        elif controller is not None:
+            gains = read(read_gains, gains_file, "gains.file")
+            section = None if gains is None else gains.get(controller)
+            if gains is not None and section is None:
+                problems.add("gains.controller", f"no [{controller}] section in {gains_file}")
         gain_variables = {}
         for key, bounds in gains_given.items():
-            if not valid_bounds(bounds) or key not in section:
-                raise InputError(
+            if not valid_bounds(bounds) or (section is not None and key not in section):
+                problems.add(
+                    f"variables.{GAIN_PREFIX}{key}",
                     f"must be [low, high] with low < high, for a key of [{controller}] in "
-                    f"{gains_file.name} ({sorted(section)})",
-                    source=src,
-                    field=f"variables.{GAIN_PREFIX}{key}",
+                    f"{gains_file.name} ({sorted(section or ())})",
                 )
+                continue
             gain_variables[key] = (float(bounds[0]), float(bounds[1]))
-        variables = {**study.variables, **{GAIN_PREFIX + k: v for k, v in gain_variables.items()}}
-        integer = tuple(data.get("integer", []))
-        log = tuple(data.get("log", []))
+        integer, log = tuple(checked.get("integer", ())), tuple(checked.get("log", ()))
         for name, chosen in (("integer", integer), ("log", log)):
-            if any(k not in variables for k in chosen):
-                raise InputError(f"must name variables of {list(variables)}", source=src, field=name)
-        if any(variables[k][0] <= 0 for k in log):
-            raise InputError("log coordinates need bounds > 0", source=src, field="log")
-        machine = {**MACHINE_KEYS, **data.get("machine", {})}
-        for key in machine:
-            if key not in MACHINE_KEYS:
-                raise InputError(f"allowed in [machine]: {', '.join(MACHINE_KEYS)}", source=src, field=f"machine.{key}")
+            if given and any(k not in given for k in chosen):
+                problems.add(name, f"must name variables of {list(given)}, got {list(chosen)}")
+        if any(k in given and valid_bounds(given[k]) and given[k][0] <= 0 for k in log):
+            problems.add("log", "log coordinates need bounds > 0")
+        # the machine: its file checked with its schema before any work, the spin profile of the search
+        machine = {**MACHINE_KEYS, **checked.get("machine", {})}
         machine["file"] = str((path.parent / machine["file"]).resolve()) if machine["file"] else str(REFERENCE_MACHINE)
-        if not Path(machine["file"]).is_file():
-            raise InputError(f"file not found: {machine['file']}", source=src, field="machine.file")
-        config = MachineConfig.from_toml(machine["file"])  # checked with its schema before any work
+        config = read(MachineConfig.from_toml, machine["file"], "machine.file")
         terms = {}
-        objective = data.get("objective", {})
-        given = objective.get("terms", {}) if isinstance(objective, dict) else {}
-        if not isinstance(objective, dict) or set(objective) - {"terms"} or not given:
-            raise InputError(
-                "must be a section [objective.terms]: metric = {weight = w, scale = s or 'baseline'}",
-                source=src,
-                field="objective",
+        metrics = metric_names(config.n_dampers) if config is not None else None
+        for metric, term in checked.get("objective", {}).get("terms", {}).items():
+            try:
+                terms[metric] = _term(metric, term, metrics)
+            except ValueError as exc:
+                problems.add(f"objective.terms.{metric}", str(exc))
+                terms[metric] = None
+        if "objective" in checked and not terms:
+            problems.add(
+                "objective", "must be a section [objective.terms]: metric = {weight = w, scale = s or 'baseline'}"
             )
-        metrics = metric_names(config.n_dampers)
-        for metric, spec in given.items():
-            window = next((w for w in WINDOWS if metric.startswith(w + "_") and metric[len(w) + 1 :] in metrics), None)
-            weight, scale = (
-                (spec.get("weight"), spec.get("scale", "baseline")) if isinstance(spec, dict) else (None, None)
-            )
-            ok = (
-                window is not None
-                and isinstance(spec, dict)
-                and not set(spec) - {"weight", "scale"}
-                and isinstance(weight, (int, float))
-                and math.isfinite(weight)
-                and weight > 0
-                and (scale == "baseline" or isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0)
-            )
-            if not ok:
-                raise InputError(
-                    f"must be '<window>_<metric>' with a window of {list(WINDOWS)} and a metric of "
-                    f"{', '.join(metrics)} = {{weight = w > 0, scale = s > 0 or 'baseline'}}",
-                    source=src,
-                    field=f"objective.terms.{metric}",
-                )
-            terms[metric] = {"weight": float(weight), "scale": scale if scale == "baseline" else float(scale)}
+        if len(named) == len(problems.items) == 1:
+            raise named[0]
+        problems.raise_if_any()
         profile = machine["spin_profile"]
-        if profile is not None:
-            t, rpm = (profile.get(k) if isinstance(profile, dict) else None for k in ("t", "rpm"))
-            numbers = all(isinstance(v, (int, float)) and math.isfinite(v) for v in [*(t or []), *(rpm or [])])
-            if not (
-                isinstance(t, list)
-                and isinstance(rpm, list)
-                and numbers
-                and len(t) == len(rpm) >= 2
-                and all(b > a for a, b in zip(t, t[1:]))
-                and min(rpm) >= 0
-                and t[0] == 0
-            ):
-                raise InputError(
-                    "must be {t = [0, ...] increasing [s], rpm = [...] >= 0 [rpm]} of equal length",
-                    source=src,
-                    field="machine.spin_profile",
-                )
-        if machine["bearing"] not in ("revolute", "composite"):
-            raise InputError("must be 'revolute' or 'composite'", source=src, field="machine.bearing")
-        for key, lo, hi in (("rtol", 1e-12, 1e-2), ("control_rate_Hz", 1.0, 1e5)):
-            if not (isinstance(machine[key], (int, float)) and lo <= machine[key] <= hi):
-                raise InputError(f"must be a number in [{lo:g}, {hi:g}]", source=src, field=f"machine.{key}")
-        duration = profile["t"][-1] if profile else float(config["spin_profile"]["t"][-1])
+        duration = profile["t"][-1] if profile else float(config.spin_profile.t[-1])
         per_point = FIT_TESTS * FIT_SECONDS_PER_TEST + duration / MACHINE_REAL_TIME_FACTOR
+        variables = {**study.variables, **{GAIN_PREFIX + k: v for k, v in gain_variables.items()}}
         seconds = evaluations(study.search, len(variables)) * per_point
         warnings = size_warnings(seconds, f"chain study {path}")  # the design results of a point are cheaper
         return cls(
@@ -298,16 +340,10 @@ class ChainStudy:
 
 
 def apply_design(base: dict, values: dict, base_dir: Path) -> dict:
-    """The design-file contents of a point (:func:`mrdesign.pipeline.sweep.point_design`); a list-valued key
-    given one number sets every entry (``piston.pole_lengths = 0.004``: both poles 4 mm)."""
+    """The design-file contents of a point (`mrdesign.pipeline.sweep.point_design`)."""
     from .sweep import point_design
 
-    expanded = {}
-    for key, value in values.items():
-        section, _, name = key.partition(".")
-        old = base.get(section, {}).get(name)
-        expanded[key] = [value] * len(old) if isinstance(old, list) and not isinstance(value, list) else value
-    return point_design(base, expanded, base_dir)
+    return point_design(base, values, base_dir)
 
 
 def gains_section(gains_file, controller: str, values: dict) -> dict:
@@ -327,34 +363,42 @@ def objective_value(row: dict, terms: dict, scales: dict) -> float:
     return float(sum(spec["weight"] * row[metric] / scales[metric] for metric, spec in terms.items()))
 
 
-def machine_metrics(damper_file, controller: str, gains: dict, settings: dict) -> dict:
-    """Machine metrics of one damper file and one gains section: ``<window>_<metric>`` for the windows of
-    :data:`WINDOWS` and the metrics of :func:`mrdesign.control.compare.metrics` (``tub_rel_total_peak_mm``,
+def machine_config(machine: dict, full_profile: bool = False):
+    """The `mrdesign.machine.config.MachineConfig` of a study's ``machine`` settings (`ChainStudy.machine`): its
+    file with the search's spin profile, or the file's own (full) profile with ``full_profile``."""
+    from ..machine.config import MachineConfig
+    from .sweep import point_design
+
+    base = read_toml(machine["file"])
+    profile = None if full_profile else machine["spin_profile"]
+    values = {} if profile is None else {"spin_profile.t": list(profile["t"]), "spin_profile.rpm": list(profile["rpm"])}
+    return MachineConfig(point_design(base, values, Path(machine["file"]).parent), source=str(machine["file"]))
+
+
+def machine_metrics(damper, controller: str, gains: dict, settings: dict) -> dict:
+    """Machine metrics of one fitted damper and one gains section: ``<window>_<metric>`` for the windows of
+    `WINDOWS` and the metrics of `mrdesign.control.compare.metrics` (``tub_rel_total_peak_mm``,
     ``damper_force_peak_N``, ``walking_mm``, ``coil_energy_J``, ...), over ``settings["machine"]`` (the study's
-    spin profile unless ``settings["full_profile"]``)."""
-    from ..control.compare import Case, damper_electrics, metrics, run_case
-    from .sweep import point_design, toml_text
+    spin profile unless ``settings["full_profile"]``); the coil energy with the damper's own driver and coil.
+    The machine is ``settings["machine_configs"]["search"]`` (or ``["full"]``) when the caller built it once
+    (`machine_config`), else it is read here."""
+    from ..control.compare import Case, electrics_of, metrics, run_case
 
     mc = settings["machine"]
-    base = read_toml(mc["file"])
-    profile = None if settings.get("full_profile") else mc["spin_profile"]
-    values = {} if profile is None else {"spin_profile.t": list(profile["t"]), "spin_profile.rpm": list(profile["rpm"])}
-    with tempfile.TemporaryDirectory(prefix="mrdesign-chain-") as tmp:
-        machine = Path(tmp) / "machine.toml"
-        machine.write_text(toml_text(point_design(base, values, Path(mc["file"]).parent)))
-        table, summary = run_case(
-            Case(
-                controller,
-                machine=str(machine),
-                damper=str(damper_file),
-                gains={controller: gains},
-                bearing=mc["bearing"],
-                rtol=float(mc["rtol"]),
-                control_rate_Hz=float(mc["control_rate_Hz"]),
-            )
-        )
+    full = bool(settings.get("full_profile"))
+    machine = settings.get("machine_configs", {}).get("full" if full else "search") or machine_config(mc, full)
+    case = Case(
+        controller,
+        machine=machine,
+        damper=damper,
+        gains={controller: gains},
+        bearing=mc["bearing"],
+        rtol=float(mc["rtol"]),
+        control_rate_Hz=float(mc["control_rate_Hz"]),
+    )
+    table, summary = run_case(case)
     summary = {**summary, "windows": {**summary["windows"], "run": {"t_start_s": 0.0, "t_end_s": None}}}
-    driver, resistance, _ = damper_electrics(str(damper_file))
+    driver, resistance, _ = electrics_of(case.damper)
     table_m = metrics({"case": (table, summary)}, driver, resistance)
     row = {f"{r.window}_{r.metric}": float(r.value) for r in table_m.itertuples()}
     row["duration_s"] = float(table["t_s"].iloc[-1])
@@ -373,29 +417,37 @@ def machine_metrics(damper_file, controller: str, gains: dict, settings: dict) -
     return row
 
 
-def chain_point(design: dict, gains: dict, settings: dict, label: str = "chain point") -> dict:
+def chain_point(design: dict, gains: dict, settings: dict, label: str = "chain point", damper=None) -> dict:
     """One point of the chain: the design's results, and if it meets the constraints its machine metrics.
 
     Parameters
     ----------
     design : dict
-        Design-file contents (:func:`apply_design`).
+        Design-file contents (`apply_design`).
     gains : dict
-        The controller's gains section (:func:`gains_section`).
+        The controller's gains section (`gains_section`).
     settings : dict
-        ``evaluate`` (as :func:`mrdesign.pipeline.sweep.evaluate_point`), ``constraints``, ``controller``,
-        ``machine`` (:attr:`ChainStudy.machine`), ``cache_dir`` (FEM and fits, shared by all points).
+        ``evaluate`` (as `mrdesign.pipeline.sweep.evaluate_point`), ``constraints``, ``controller``,
+        ``machine`` (`ChainStudy.machine`), ``cache_dir`` (FEM and fits, shared by all points), optionally
+        ``machine_configs`` (`machine_metrics`).
+    label : str
+        Names the point in messages.
+    damper : FittedDamper, optional
+        This design's fitted damper, when an earlier point made it (`chain_optimise` passes it on): used as it
+        is, neither fitted nor read from the cache again.
 
     Returns
     -------
     dict: the design results (``force_on_N``, ``outer_radius_m``, ...), ``machine_run`` (whether the machine
-    ran), ``fit_from_cache``, the machine metrics ``<window>_<metric>`` when it ran, ``status``, ``error``,
-    ``seconds``, ``cpu_seconds`` (the whole point) [s].
+    ran), ``fit_from_cache`` (the fit was not made at this point: read from the cache or passed in), the machine
+    metrics ``<window>_<metric>`` when it ran, ``damper_file`` (the cached parameter file) and ``damper`` (the
+    `FittedDamper` object, for the caller to pass on; not a result), ``status``, ``error``, ``seconds``,
+    ``cpu_seconds`` (the whole point) [s].
     """
     import traceback
 
     from ..fit.chain import fitted_damper
-    from .sweep import evaluate_point, toml_text
+    from .sweep import evaluate_point, point_damper_design
 
     start, cpu = time.perf_counter(), time.process_time()
     file = None
@@ -403,17 +455,16 @@ def chain_point(design: dict, gains: dict, settings: dict, label: str = "chain p
     row["machine_run"], row["fit_from_cache"] = False, False
     if row["status"] == "ok" and violation(row, settings["constraints"]) == 0:
         try:
-            with tempfile.TemporaryDirectory(prefix="mrdesign-chain-") as tmp:
-                file = Path(tmp) / f"{design.get('name', 'point')}.toml"
-                file.write_text(toml_text(design))
-                said = []
-                damper = fitted_damper(file, settings["cache_dir"], progress=said.append)
+            said, passed = [], damper is not None
+            if not passed:
+                damper = fitted_damper(point_damper_design(design, label), settings["cache_dir"], progress=said.append)
             # a fit too poor to describe the damper is not scored on the machine unless accepted (mrdesign.quality)
             check_fit_for_machine(
                 damper, accept=settings.get("accept_poor_fit", False), field="fit", how="mrdesign optimize --accept"
             )
-            row["fit_from_cache"] = any("from the cache" in m for m in said)
-            row["damper_file"] = str(damper)
+            row["fit_from_cache"] = passed or any("from the cache" in m for m in said)
+            row["damper_file"] = str(damper.file)  # the cached parameter file, for the record
+            row["damper"] = damper
             row.update(machine_metrics(damper, settings["controller"], gains, settings))
             row["machine_run"] = True
         except Exception as exc:  # a failing point records why (its temporary file named by its label), and goes on
@@ -458,12 +509,12 @@ def chain_optimise(
     out : path
         Output folder; ``cache/`` there holds the FEM tables and fitted dampers of every design.
     scheduler, n_workers
-        As :func:`mrdesign.pipeline.optimize.optimise`.
+        As `mrdesign.pipeline.optimize.optimise`.
     evaluator : callable, optional
-        ``evaluator(design_dict, gains_section, settings, label) -> row``; default :func:`chain_point`.
+        ``evaluator(design_dict, gains_section, settings, label) -> row``; default `chain_point`.
     recheck : callable, optional
         ``recheck(design_dict, evaluate, label) -> row`` of the optimum's design results for its margins,
-        computed again from nothing; default :func:`mrdesign.pipeline.sweep.evaluate_point` without a cache.
+        computed again from nothing; default `mrdesign.pipeline.sweep.evaluate_point` without a cache.
     compare : bool
         Run the optimum and the baseline on the machine file's full spin profile and compare them.
     progress : callable, optional
@@ -491,7 +542,20 @@ def chain_optimise(
         "machine": study.machine,
         "cache_dir": str((out / "cache").resolve()),
         "accept_poor_fit": study.accept_poor_fit,
+        "machine_configs": {"search": machine_config(study.machine)},  # read once, shipped with every point
     }
+    fits = {}  # design -> its FittedDamper, made (or read from the cache) by the first point of that design
+
+    def design_of(values):
+        design = apply_design(base, study.split(values)[0], study.design_file.parent)
+        return design, json.dumps(design, sort_keys=True)
+
+    def keep_fit(values, row):
+        """The row without its damper object (rows are tables); the object kept for the design's later points."""
+        damper = row.pop("damper", None)
+        if damper is not None:
+            fits.setdefault(design_of(values)[1], damper)
+        return row
 
     def values_of(x):
         vals = {}
@@ -501,18 +565,11 @@ def chain_optimise(
         return vals
 
     def task(values, label):
-        design_values, gain_values = study.split(values)
-        return (
-            evaluator,
-            (
-                apply_design(base, design_values, study.design_file.parent),
-                gains_section(study.gains_file, study.controller, gain_values),
-                settings,
-                label,
-            ),
-        )
+        design, key = design_of(values)
+        args = (design, gains_section(study.gains_file, study.controller, study.split(values)[1]), settings, label)
+        return evaluator, args + ((fits[key],) if key in fits else ())  # the fit passed on, not read again
 
-    client, cleanup = _client(scheduler, n_workers)
+    client, cleanup = optional_client(scheduler, n_workers)
     try:
         base_gains = {k: float(read_toml(study.gains_file)[study.controller][k]) for k in study.gain_variables}
         base_values = {
@@ -520,7 +577,7 @@ def chain_optimise(
             **{GAIN_PREFIX + k: v for k, v in base_gains.items()},
         }
         say(f"baseline: {study.design_file.name} with the gains of {study.gains_file.name} [{study.controller}]")
-        baseline = run_tasks(client, [task(base_values, "baseline")])[0]
+        baseline = keep_fit(base_values, run_tasks(client, [task(base_values, "baseline")])[0])
         if baseline["status"] != "ok" or not baseline["machine_run"]:
             why = baseline.get("error") or margins(baseline, study.constraints)
             raise InputError(
@@ -539,6 +596,7 @@ def chain_optimise(
         def run_batch(todo):
             labels = ["chain point (" + ", ".join(f"{n} = {v:.6g}" for n, v in vals.items()) + ")" for vals in todo]
             rows = run_tasks(client, [task(vals, label) for vals, label in zip(todo, labels)])
+            rows = [keep_fit(vals, r) for vals, r in zip(todo, rows)]
             for r in rows:
                 if r.get("machine_run"):
                     r["chain_cost"] = objective_value(r, study.terms, scales)
@@ -568,27 +626,16 @@ def chain_optimise(
         comparison, histories = None, {}
         if compare:
             say("the optimum and the baseline on the full spin profile")
-            full = {**settings, "full_profile": True, "keep_history": True}
-            tasks = [
-                (
-                    machine_metrics,
-                    (
-                        baseline["damper_file"],
-                        study.controller,
-                        gains_section(study.gains_file, study.controller, {}),
-                        full,
-                    ),
-                ),
-                (
-                    machine_metrics,
-                    (
-                        best["damper_file"],
-                        study.controller,
-                        gains_section(study.gains_file, study.controller, gain_values),
-                        full,
-                    ),
-                ),
-            ]
+            full = {
+                **settings,
+                "full_profile": True,
+                "keep_history": True,
+                "machine_configs": {"full": machine_config(study.machine, full_profile=True)},
+            }
+            dampers = [fits.get(design_of(v)[1]) for v in (base_values, values)]  # the objects the search made
+            dampers = [d or FittedDamper.from_toml(r["damper_file"]) for d, r in zip(dampers, (baseline, best))]
+            gains = [gains_section(study.gains_file, study.controller, g) for g in ({}, gain_values)]
+            tasks = [(machine_metrics, (d, study.controller, g, full)) for d, g in zip(dampers, gains)]
             runs = dict(zip(("baseline", "optimum"), run_tasks(client, tasks)))
             histories = {k: r.pop("history") for k, r in runs.items()}
             comparison = comparison_table(runs, study, scales)

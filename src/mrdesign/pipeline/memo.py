@@ -1,12 +1,12 @@
 """The no-change check of ``mrdesign run`` without the numerical libraries.
 
-A stage's key (:func:`mrdesign.pipeline.run.stage_keys`) is a pure function of the bytes of the files the key
+A stage's key (`mrdesign.pipeline.run.stage_keys`) is a pure function of the bytes of the files the key
 computation reads (the pipeline file, the design file, material curves and the files they name, a CAD model,
 machine and gains files) and of the package's own code and data. Computing it parses the design and its
 materials (pandas, SciPy, the FEM package), which costs more than a second of imports. So after a run
-:func:`record` keeps ``<out>/stage-keys.json``: the keys, with the SHA-256 of every such file and of the
-package's source tree. :func:`unchanged_run` checks those digests and the finished stages' ``stage.json``
-keys with the standard library alone, and that every stage folder is whole (:func:`finished_stage`: each file
+`record` keeps ``<out>/stage-keys.json``: the keys, with the SHA-256 of every such file and of the
+package's source tree. `unchanged_run` checks those digests and the finished stages' ``stage.json``
+keys with the standard library alone, and that every stage folder is whole (`finished_stage`: each file
 with the checksum its manifest recorded); when all match, nothing would run, and the command can say so without
 importing NumPy. Any difference (a file's contents, a file appearing or going, an edit of the package, another
 version) makes it return None, and the full check decides.
@@ -95,7 +95,7 @@ def default_out(pipeline_path, data: dict) -> Path:
 
 
 def consulted_files(pipe) -> list:
-    """Every file whose bytes the stage keys of ``pipe`` (a :class:`mrdesign.pipeline.run.Pipeline`) depend on,
+    """Every file whose bytes the stage keys of ``pipe`` (a `mrdesign.pipeline.run.Pipeline`) depend on,
     beyond the package's own: the pipeline file, the local candidate of the design name and the design file,
     the material files and every file a material TOML names relative to itself, a CAD model, machine and gains
     files."""
@@ -141,7 +141,7 @@ def unchanged_run(pipeline_path, out=None):
 
     True only when the record of the last run matches: same pipeline file (path and bytes), the same bytes of
     every file it consulted, the same package source and version, every stage's finished folder holding the
-    recorded key and whole as written (:func:`finished_stage`), and ``report.html`` in place with its recorded
+    recorded key and whole as written (`finished_stage`), and ``report.html`` in place with its recorded
     checksum. Standard library only.
     """
     path = Path(pipeline_path).resolve()

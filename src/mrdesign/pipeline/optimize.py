@@ -4,7 +4,7 @@ current and an off-state limit inside an envelope, maximising dynamic range (or 
 A study file (TOML, see ``pipelines/washer-optimize.toml``) names the base design, the design-file keys to vary
 with their bounds (``"gap.height" = [0.6e-3, 1.2e-3]``; ``integer = ["coil.turns"]`` for whole numbers), the
 objective (``maximise = "dynamic_range"`` or ``minimise = "coil_power_on_W"``, any result of
-:func:`mrdesign.pipeline.sweep.evaluate_point`) and constraints on those results (``force_on_N = {min = 150}``,
+`mrdesign.pipeline.sweep.evaluate_point`) and constraints on those results (``force_on_N = {min = 150}``,
 ``force_off_N = {max = 15}``, ``outer_radius_m = {max = 0.013}``, ``time_constant_s = {max = 0.015}``).
 
 The search is SciPy's differential evolution with its population evaluated as one batch of Dask tasks per
@@ -23,8 +23,10 @@ Eng. 186, 311–338.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,10 +35,11 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
-from ..io import atomic_path, read_toml, write_json
-from ..plotting import subplots
+from ..io import atomic_path, read_toml, toml_text, write_json, write_text
+from ..progress import as_progress
 from ..quality import FEM_SECONDS_PER_CURRENT, size_warnings
 from ..schema import AnyTable, Custom, Number, Problems, Slug, Table, Text, check_table
+from .inputs import evaluate_fields, named_file, resolve_design_file, safe_stem
 
 log = logging.getLogger(__name__)
 
@@ -69,38 +72,28 @@ class Study:
     def from_data(cls, data: dict, path: Path, objectives=None, apply=None) -> "Study":
         """Check the contents ``data`` of the study file ``path`` (files in it are relative to its folder); every
         problem at once. The design file is checked with its schema, and so is each variable's bound applied to
-        it alone by ``apply(base, values, folder)`` (default :func:`~mrdesign.pipeline.sweep.point_design`). The
-        objective and the constraints must name results of :func:`~mrdesign.pipeline.sweep.evaluate_point`
-        (:data:`~mrdesign.pipeline.sweep.RESULTS`; the objective one of ``objectives`` when given)."""
+        it alone by ``apply(base, values, folder)`` (default `point_design`). The
+        objective and the constraints must name results of `evaluate_point`
+        (`RESULTS`; the objective one of ``objectives`` when given)."""
         from ..damper.design import DamperDesign
-        from .run import _design_file, _grid, _named_file, _safe_stem
 
         src = str(path)
         problems = Problems(src)
         spec = {
-            "name": Slug(default=_safe_stem(path)),
+            "name": Slug(default=safe_stem(path)),
             "design": Table(fields={"geometry": Text()}),
             "variables": AnyTable(),
             "integer": Custom(function=_names, default=()),
             "objective": AnyTable(),
             "constraints": AnyTable(default={}),
-            "evaluate": Table(
-                fields={
-                    "currents_A": Custom(function=lambda v: _grid(v, src, "evaluate.currents_A"), default=None),
-                    "reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1),
-                    "map_velocities_m_s": Custom(
-                        function=lambda v: _grid(v, src, "evaluate.map_velocities_m_s"), default=None
-                    ),
-                },
-                default={},
-            ),
+            "evaluate": Table(fields=evaluate_fields(src), default={}),
             "search": Table(fields=SEARCH_SCHEMA, default={}),
         }
         checked = check_table(data, spec, problems)
         design_file = None
         if "geometry" in checked.get("design", {}):
             try:
-                design_file = _design_file(checked["design"]["geometry"], path)
+                design_file = resolve_design_file(checked["design"]["geometry"], path)
             except InputError as exc:
                 problems.extend(exc)
         variables = {}
@@ -117,7 +110,7 @@ class Study:
         integer = tuple(checked.get("integer", ()))
         if variables and any(k not in variables for k in integer):
             problems.add("integer", f"must name variables of {list(variables)}, got {list(integer)!r}")
-        design = _named_file(DamperDesign.from_toml, design_file, "design.geometry", problems) if design_file else None
+        design = named_file(DamperDesign.from_toml, design_file, "design.geometry", problems) if design_file else None
         if design is not None:
             _check_variables(variables, integer, read_toml(design_file), design_file.parent, apply, problems)
         obj = checked.get("objective")
@@ -181,26 +174,81 @@ class Study:
 
 def _check_variables(variables: dict, integer, base: dict, folder: Path, apply, problems: Problems) -> None:
     """Refuse a variable no value of whose range fits the base design: its bounds and their midpoint, each applied
-    alone (``apply(base, {key: value}, folder)``, default :func:`~mrdesign.pipeline.sweep.point_design`) and
+    alone (``apply(base, {key: value}, folder)``, default `point_design`) and
     checked as a design file, all fail (an unknown key, a range beyond the schema's); they are whole numbers for
     an integer variable or a key the base file gives as one (``coil.turns``). A range that is partly infeasible
     is the search's to explore."""
-    from .sweep import _design_problem, point_design
+    from .sweep import design_problem, point_design
 
     apply = apply or point_design
     for key, (low, high) in variables.items():
         section, _, name = key.partition(".")
         whole = key in integer or isinstance(base.get(section, {}).get(name), int)
         values = [int(round(v)) if whole else v for v in (low, (low + high) / 2, high)]
-        found = [_design_problem(apply(base, {key: v}, folder)) for v in values]
+        found = [design_problem(apply(base, {key: v}, folder)) for v in values]
         if all(found):
             problems.add(f"variables.{key}", f"no value of [{low:g}, {high:g}] fits the design: {found[1]}")
 
 
+def population(popsize: int, n_variables: int) -> int:
+    """Points per generation of SciPy's differential evolution as `evolve` calls it [-]: popsize x variables, at
+    least 5, rounded up to a power of two (its Sobol' initialisation needs one)."""
+    return int(2 ** math.ceil(math.log2(max(5, int(popsize) * max(1, n_variables)))))
+
+
 def evaluations(search: dict, n_variables: int) -> int:
-    """Most points a search evaluates [-]: SciPy's population (popsize x variables) per generation, the first
-    included."""
-    return (int(search["maxiter"]) + 1) * int(search["popsize"]) * n_variables
+    """Most points a search evaluates [-]: `population` per generation, the first included (fewer when it
+    converges by ``tol`` earlier or whole-number variables repeat a point)."""
+    return (int(search["maxiter"]) + 1) * population(search["popsize"], n_variables)
+
+
+def budget_search(search: dict, n_variables: int, budget=None, maxiter=None, popsize=None) -> dict:
+    """The ``[search]`` settings with ``maxiter``/``popsize`` overridden, then cut to at most ``budget`` design
+    evaluations (`evaluations`): generations first, down to one after the initial population, then the
+    population.
+
+    Parameters
+    ----------
+    search : dict
+        The study's ``[search]`` settings (``popsize``, ``maxiter``, ...).
+    n_variables : int
+        Number of variables searched [-].
+    budget : int, optional
+        Most design points to evaluate [-] (``--budget``).
+    maxiter, popsize : int, optional
+        Generations after the first and population per variable [-] (``--maxiter``, ``--popsize``).
+
+    Raises
+    ------
+    InputError
+        A budget below two generations of the smallest population, naming ``--budget`` and the least allowed.
+    """
+    out = dict(search)
+    for name, value, high in (("maxiter", maxiter, 10000), ("popsize", popsize, 1000)):
+        if value is not None:
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
+                raise InputError(f"must be a whole number in 1..{high}, got {value!r}", field=f"--{name}")
+            out[name] = value
+    if budget is None:
+        return out
+    least = 2 * population(1, n_variables)
+    if isinstance(budget, bool) or not isinstance(budget, int) or not least <= budget <= 10_000_000:
+        raise InputError(
+            f"must be a whole number of design evaluations in {least}..10000000 (two generations of the smallest "
+            f"population for {n_variables} variables), got {budget!r}",
+            field="--budget",
+        )
+    if evaluations(out, n_variables) > budget:
+        out["maxiter"] = max(1, budget // population(out["popsize"], n_variables) - 1)
+    while evaluations(out, n_variables) > budget and out["popsize"] > 1:
+        out["popsize"] -= 1
+    return out
+
+
+def with_search(study: Study, search: dict) -> Study:
+    """The study with other ``[search]`` settings, its size warnings recomputed for them."""
+    seconds = evaluations(search, len(study.variables)) * len(study.evaluate["currents_A"]) * FEM_SECONDS_PER_CURRENT
+    return dataclasses.replace(study, search=search, warnings=size_warnings(seconds, f"study {study.path}"))
 
 
 SEARCH_SCHEMA = {
@@ -284,15 +332,22 @@ def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progr
     ----------
     study : Study
     scheduler : str, distributed.Client or None
-        As :func:`mrdesign.pipeline.sweep.run_sweep`: None for a local cluster, ``"in-process"``, an address or a Client.
+        As `mrdesign.pipeline.sweep.run_sweep`: None for a local cluster, ``"in-process"``, an address or a Client.
     n_workers : int, optional
         Workers of the local cluster.
     evaluator : callable, optional
-        ``evaluator(design_dict, evaluate, label) -> row``; default :func:`mrdesign.pipeline.sweep.evaluate_point`
+        ``evaluator(design_dict, evaluate, label) -> row``; default `mrdesign.pipeline.sweep.evaluate_point`
         (a test may pass a surrogate with a known optimum).
-    progress : callable, optional
-        Called with one line per generation.
-        The same messages go to the logger ``mrdesign.pipeline.optimize`` at level INFO.
+    progress : mrdesign.progress.Progress, callable, optional
+        Where the points are counted against the most the search evaluates (with the time left), the Dask
+        workers noted and a line per generation (`mrdesign.progress.as_progress`). The lines go to the
+        logger ``mrdesign.pipeline.optimize`` at level INFO too.
+
+    Raises
+    ------
+    InputError
+        If no feasible design was found, or no Dask worker is connected for
+        `mrdesign.pipeline.sweep.NO_WORKER_TIMEOUT_S` (``field="scheduler"``).
     """
     from .sweep import evaluate_point, point_design
 
@@ -304,7 +359,7 @@ def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progr
     def values_of(x):
         return {k: (int(round(v)) if k in study.integer else float(v)) for k, v in zip(names, x)}
 
-    client, cleanup = _client(scheduler, n_workers)
+    client, cleanup = optional_client(scheduler, n_workers)
 
     def run_batch(todo):
         tasks = [
@@ -318,7 +373,7 @@ def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progr
             )
             for vals in todo
         ]
-        return run_tasks(client, tasks)
+        return run_tasks(client, tasks, progress)
 
     try:
         search = evolve(
@@ -344,7 +399,7 @@ def optimise(study: Study, scheduler=None, n_workers=None, evaluator=None, progr
 
 @dataclass
 class Search:
-    """What :func:`evolve` evaluated: {point key: row}, one record per new point, generations, SciPy's answer."""
+    """What `evolve` evaluated: {point key: row}, one record per new point, generations, SciPy's answer."""
 
     memo: dict
     rows: list
@@ -381,21 +436,23 @@ def evolve(
     sense : int
         +1 to minimise, -1 to maximise.
     constraints : dict
-        As :attr:`Study.constraints`, checked on the rows by :func:`violation`.
+        As `Study.constraints`, checked on the rows by `violation`.
     search : dict
         ``popsize``, ``maxiter``, ``seed``, ``tol`` and ``recombination`` (the crossover probability) of SciPy's
         ``differential_evolution``.
     label : str
         Name of the objective in the progress lines.
-    progress : callable, optional
-        Called with one line per generation.
+    progress : mrdesign.progress.Progress, callable, optional
+        Where the points are counted (against `evaluations`, the most the search takes) and a line per
+        generation goes.
     """
     from scipy.optimize import differential_evolution
 
-    def say(message):  # every message is logged; the caller's callback sees it too
+    progress = as_progress(progress)
+
+    def say(message):  # every message is logged; the caller's progress sees it too
         log.info(message)
-        if progress is not None:
-            progress(message)
+        progress.note(message)
 
     scale = {"value": None}
     memo, rows, generation = {}, [], {"n": 0}
@@ -419,6 +476,7 @@ def evolve(
         for (k, vals), row in zip(todo.items(), run_batch(list(todo.values()))):
             memo[k] = row
             rows.append({"generation": generation["n"], **vals, **{c: v for c, v in row.items() if c != "traceback"}})
+        count.advance(len(todo))
         generation["n"] += 1
         feasible = [r for r in memo.values() if violation(r, constraints) == 0]
         best = min((sense * objective_of(r) for r in feasible), default=float("nan")) * sense
@@ -428,20 +486,22 @@ def evolve(
         )
         return [func(x) for x in population]
 
-    res = differential_evolution(
-        score,
-        bounds,
-        workers=mapper,
-        updating="deferred",
-        polish=False,
-        integrality=integrality,
-        popsize=int(search["popsize"]),
-        maxiter=int(search["maxiter"]),
-        seed=int(search["seed"]),
-        tol=float(search["tol"]),
-        recombination=float(search.get("recombination", 0.7)),
-        init="sobol",
-    )
+    most = evaluations(search, len(bounds))
+    with progress.task(f"optimise: points (at most {most})", total=most, unit="points") as count:
+        res = differential_evolution(
+            score,
+            bounds,
+            workers=mapper,
+            updating="deferred",
+            polish=False,
+            integrality=integrality,
+            popsize=int(search["popsize"]),
+            maxiter=int(search["maxiter"]),
+            seed=int(search["seed"]),
+            tol=float(search["tol"]),
+            recombination=float(search.get("recombination", 0.7)),
+            init="sobol",
+        )
     assert _key(values_of(res.x)) in memo  # the optimiser's own answer was evaluated too
     return Search(memo, rows, generation["n"], values_of(res.x))
 
@@ -460,19 +520,27 @@ def best_feasible(search: Search, constraints: dict, rank, source) -> tuple[dict
     return feasible.iloc[int(np.argmin(ranks))].to_dict(), table
 
 
-def run_tasks(client, tasks: list) -> list:
-    """Results of ``[(function, args)]``: here one after the other (client None), or as Dask tasks."""
+def run_tasks(client, tasks: list, progress=None) -> list:
+    """Results of ``[(function, args)]``: here one after the other (client None), or as Dask tasks, watched
+    for workers (`mrdesign.pipeline.sweep.watch`: the workers noted, an error if none is left); a task's
+    exception is raised."""
     if client is None:
         return [function(*args) for function, args in tasks]
-    return client.gather([client.submit(function, *args, pure=False) for function, args in tasks])
+    from .sweep import watch
+
+    futures = [client.submit(function, *args, pure=False) for function, args in tasks]
+    watch(client, futures, lambda future: None, progress)
+    return [future.result() for future in futures]
 
 
 def _key(values: dict) -> str:
     return json.dumps(values, sort_keys=True)
 
 
-def _client(scheduler, n_workers):
-    """(client or None, cleanup) for a scheduler spec as in :func:`mrdesign.pipeline.sweep.run_sweep`."""
+def optional_client(scheduler, n_workers):
+    """(Dask client or None, cleanup) for a scheduler spec as in `mrdesign.pipeline.sweep.run_sweep`: None for
+    ``"in-process"`` (`run_tasks` then runs the tasks here, one after the other), else
+    `mrdesign.pipeline.sweep.connect`."""
     if scheduler == "in-process":
         return None, lambda: None
     from .sweep import connect
@@ -480,8 +548,42 @@ def _client(scheduler, n_workers):
     return connect(scheduler, n_workers)
 
 
+def optimum_design(values: dict, study) -> dict:
+    """The design-file contents of the optimum: the study's base design with ``values`` set (its material and
+    CAD files made absolute, so the file works from any folder), named ``<study>-optimum``."""
+    from .sweep import point_design
+
+    data = point_design(read_toml(study.design_file), values, study.design_file.parent)
+    data["name"] = f"{study.name}-optimum"[:80]
+    return data
+
+
+def write_optimum_design(values: dict, study, out, summary: str = "") -> Path:
+    """``optimum.toml``: the optimum as a design file (`optimum_design`), for ``mrdesign fem --geometry`` and
+    every other command that takes a design.
+
+    Parameters
+    ----------
+    values : dict
+        The optimum's design-file values, ``{"section.key": value}`` (controller gains left out).
+    study : Study or ChainStudy
+        Gives ``name`` and the base ``design_file``.
+    out : path
+        Output folder.
+    summary : str
+        A line on what the optimum achieves, written as a comment at the top.
+    """
+    header = (
+        f"# The optimum of study {study.name} (mrdesign optimize): {Path(study.design_file).name} with\n"
+        + "".join(f"#   {k} = {v:.6g}\n" for k, v in values.items())
+        + (f"# {summary}\n" if summary else "")
+    )
+    return write_text(Path(out) / "optimum.toml", header + toml_text(optimum_design(values, study)))
+
+
 def write_optimum(result: OptimumResult, study: Study, out) -> list:
-    """``optimum.json`` (values, results, margins), ``evaluations.parquet`` and ``optimize.png``."""
+    """``optimum.json`` (values, results, margins), ``optimum.toml`` (the optimum as a design file),
+    ``evaluations.parquet``, ``optimize.png`` and ``report.html``."""
     out = Path(out)
     with atomic_path(out / "evaluations.parquet") as tmp:
         result.evaluations.to_parquet(tmp, index=False, engine="pyarrow")
@@ -499,30 +601,74 @@ def write_optimum(result: OptimumResult, study: Study, out) -> list:
         "generations": result.generations,
         "seconds": result.seconds,
     }
-    files = [out / "evaluations.parquet", write_json(out / "optimum.json", data)]
+    files = [
+        out / "evaluations.parquet",
+        write_json(out / "optimum.json", data),
+        write_optimum_design(result.values, study, out, f"{study.objective} = {result.row[study.objective]:.6g}"),
+    ]
 
-    t = result.evaluations
-    ok = np.array([violation(r, study.constraints) == 0 for r in t.to_dict(orient="records")])
-    names = list(study.variables)
-    fig, axes = subplots(1, 2, figsize=(10, 4))
-    x = names[0]
-    y = names[1] if len(names) > 1 else study.objective
-    axes[0].scatter(t[x][~ok], t[y][~ok], s=12, c="0.7", label="infeasible")
-    sc = axes[0].scatter(t[x][ok], t[y][ok], s=16, c=t[study.objective][ok], label="feasible")
-    axes[0].plot([result.values[x]], [result.values.get(y, result.row[study.objective])], "r*", ms=14, label="optimum")
-    fig.colorbar(sc, ax=axes[0], label=study.objective)
-    axes[0].set(xlabel=x, ylabel=y)
-    axes[0].legend(fontsize=7)
-    best = (
-        t[ok].groupby("generation")[study.objective].agg("max" if study.sense < 0 else "min").cummax()
-        if study.sense < 0
-        else t[ok].groupby("generation")[study.objective].min().cummin()
-    )
-    axes[1].plot(best.index + 1, best.values, "o-")
-    axes[1].set(xlabel="generation", ylabel=f"best feasible {study.objective}")
-    for ax in axes:
-        ax.grid(alpha=0.3)
+    fig = plot_optimum(result, study)
     with atomic_path(out / "optimize.png") as tmp:
         fig.savefig(tmp, dpi=110)
     files.append(out / "optimize.png")
+    from .report_study import write_study_report  # the study's page, as a run's report.html
+
+    files.append(write_study_report(out))
     return files
+
+
+def plot_optimum(result: OptimumResult, study: Study):
+    """The figure of a search, in engineering units (mm, ms): the evaluated designs over the first two variables
+    coloured by the objective, the best feasible objective per generation, and one panel per constraint (its
+    result against the objective, the limit drawn, the allowed side shaded); the optimum starred in each."""
+    from matplotlib.figure import Figure
+
+    from .sweep_plots import axis
+
+    t = result.evaluations
+    ok = np.array([violation(r, study.constraints) == 0 for r in t.to_dict(orient="records")], dtype=bool)
+    names = list(study.variables)
+    x = names[0]
+    y = names[1] if len(names) > 1 else study.objective
+    (xlabel, xs), (ylabel, ys), (olabel, os) = axis(x), axis(y), axis(study.objective)
+    n = len(study.constraints)
+    fig = Figure(figsize=(11, 8.5 if n else 4.2), layout="constrained")
+    top, bottom = fig.subfigures(2, 1, height_ratios=[1, 0.9]) if n else (fig, None)
+    axes = top.subplots(1, 2)
+    star = {"marker": "*", "color": "red", "ms": 15, "mec": "darkred", "ls": "none", "zorder": 5}
+    axes[0].scatter(t[x][~ok] * xs, t[y][~ok] * ys, s=12, c="0.75", label="infeasible")
+    sc = axes[0].scatter(t[x][ok] * xs, t[y][ok] * ys, s=18, c=t[study.objective][ok] * os, label="feasible")
+    optimum_y = result.values.get(y, result.row[study.objective])
+    axes[0].plot([result.values[x] * xs], [optimum_y * ys], label="optimum", **star)
+    top.colorbar(sc, ax=axes[0], label=olabel)
+    axes[0].set(xlabel=xlabel, ylabel=ylabel, title="evaluated designs")
+    axes[0].legend(fontsize=7)
+    best = (
+        t[ok].groupby("generation")[study.objective].max().cummax()
+        if study.sense < 0
+        else t[ok].groupby("generation")[study.objective].min().cummin()
+    )
+    axes[1].plot(best.index + 1, best.values * os, "o-")
+    axes[1].set(xlabel="generation", ylabel=f"best feasible {olabel}", title="convergence")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    if n:
+        panels = np.atleast_1d(bottom.subplots(1, n))
+        for ax, (name, limits) in zip(panels, study.constraints.items()):
+            clabel, cs = axis(name)
+            ax.scatter(t[study.objective][~ok] * os, t[name][~ok] * cs, s=10, c="0.75")
+            ax.scatter(t[study.objective][ok] * os, t[name][ok] * cs, s=14, c="C0")
+            ax.plot([result.row[study.objective] * os], [result.row[name] * cs], **star)
+            low, high = ax.get_ylim()
+            for side, limit in limits.items():
+                ax.axhline(limit * cs, color="C3", ls="--", lw=1.2)
+                ax.axhspan(*((limit * cs, high) if side == "min" else (low, limit * cs)), color="C2", alpha=0.08)
+            ax.set_ylim(min(low, *(v * cs for v in limits.values())), max(high, *(v * cs for v in limits.values())))
+            unit = clabel.rpartition("[")[2].rstrip("]") if clabel.endswith("]") else ""
+            bounds = " and ".join(f"{'≥' if s == 'min' else '≤'} {v * cs:g} {unit}" for s, v in limits.items())
+            ax.set(xlabel=olabel, ylabel=clabel, title=f"constraint: {bounds}")
+            ax.title.set_fontsize(9)
+            ax.grid(alpha=0.3)
+        bottom.suptitle("constraints (dashed: the limit; shaded: allowed; grey: infeasible designs)", fontsize=9)
+    fig.suptitle(f"{study.name}: {'maximise' if study.sense < 0 else 'minimise'} {olabel}", fontsize=10)
+    return fig

@@ -7,9 +7,9 @@ stage. Every stage's result lives in its own folder ``<out>/<stage>/`` with a ``
 stages before it. A stage runs only when no folder with its key exists (or when forced); so a re-run
 recomputes only what changed, and an interrupted run resumes after the last finished stage. A stage is built
 in a hidden folder beside its target and renamed into place when complete, its manifest recording the checksum
-of every file; a folder is reused only while those checksums hold (:func:`plan`), so a file edited, deleted or
+of every file; a folder is reused only while those checksums hold (`plan`), so a file edited, deleted or
 damaged since is reported and its stage computed again before a later stage reads it. A run holds the lock of
-its output folder, and refuses before any work to replace what no run wrote there (:func:`check_out`).
+its output folder, and refuses before any work to replace what no run wrote there (`check_out`).
 """
 
 from __future__ import annotations
@@ -30,13 +30,16 @@ from .. import __version__
 from ..errors import InputError
 from ..integrity import MANIFEST, file_sha256, json_sha256, output_lock
 from ..io import output_set, read_toml, refuse_foreign, write_json
+from ..progress import as_progress
 from ..quality import (
     FEM_SECONDS_PER_CURRENT,
     FIT_SECONDS_PER_TEST,
     MACHINE_REAL_TIME_FACTOR,
     size_warnings,
 )
-from ..schema import OMIT, Choice, Custom, Flag, Number, Problems, Slug, Table, Text, check_table
+from ..schema import Choice, Custom, Flag, Number, Problems, Slug, Table, Text, check_table
+from .datasheet import TARGET_FIELDS
+from .inputs import file_field, grid, grid_field, named_file, resolve_design_file, safe_stem
 from .memo import ORDER, finished_stage  # ORDER: the stages, in order; forcing one forces all after it
 
 log = logging.getLogger(__name__)
@@ -69,7 +72,7 @@ _DEFAULTS = {
         "rtol": 1e-7,
         "jobs": 2,
     },
-    "report": {"title": None},
+    "report": {"title": None, "targets": {}},
 }
 _GRIDS = {
     ("fem", "currents_A"),
@@ -121,13 +124,13 @@ class Pipeline:
     def from_toml(cls, path) -> "Pipeline":
         """Read and check a pipeline file and every file it names (design, machine, gains) with its own schema,
         before any work; every problem is reported at once, naming the file, the field and what is allowed
-        (:data:`PIPELINE_SCHEMA`)."""
+        (`PIPELINE_SCHEMA`)."""
         path = Path(path)
         data = read_toml(path)
         src = str(path)
         problems = Problems(src)
         spec = {
-            "name": Slug(default=_safe_stem(path)),
+            "name": Slug(default=safe_stem(path)),
             "design": Table(fields={"geometry": Text()}),
             **{stage: Table(fields=fields(path), default={}) for stage, fields in PIPELINE_SCHEMA.items()},
         }
@@ -135,12 +138,12 @@ class Pipeline:
         design_file = None
         if "geometry" in checked.get("design", {}):
             try:
-                design_file = _design_file(checked["design"]["geometry"], path)
+                design_file = resolve_design_file(checked["design"]["geometry"], path)
             except InputError as exc:
                 problems.extend(exc)
         from ..damper.design import DamperDesign
 
-        dd = _named_file(DamperDesign.from_toml, design_file, "design.geometry", problems) if design_file else None
+        dd = named_file(DamperDesign.from_toml, design_file, "design.geometry", problems) if design_file else None
         machine = _check_machine_files(checked.get("machine", {}), problems)
         if dd is None:  # the checks below need the design
             problems.raise_if_any()
@@ -150,7 +153,7 @@ class Pipeline:
             settings[stage] = {
                 k: given[k]
                 if k in given
-                else _grid(v, src, f"{stage}.{k}")
+                else grid(v, src, f"{stage}.{k}")
                 if (stage, k) in _GRIDS and v is not None
                 else v
                 for k, v in defaults.items()
@@ -174,31 +177,19 @@ class Pipeline:
         return cls(path, checked["name"], design_file, settings, stages, accept, found)
 
 
-def _named_file(read, file, field, problems):
-    """``read(file)``, or None with its error recorded under ``field`` of the file that names it (the message names
-    the file read)."""
-    try:
-        return read(file)
-    except InputError as exc:
-        problems.add(field, str(exc))
-        return None
-
-
 def _check_machine_files(machine: dict, problems):
-    """The machine file of ``[machine]`` (its :class:`~mrdesign.machine.config.MachineConfig`, the reference machine
+    """The machine file of ``[machine]`` (its `MachineConfig`, the reference machine
     when none is named) and its gains file, each checked with its own schema before the first stage."""
     from ..control.library import read_gains
     from ..machine.config import REFERENCE_MACHINE, MachineConfig
 
     if machine.get("gains"):
-        _named_file(read_gains, machine["gains"], "machine.gains", problems)
-    return _named_file(
-        MachineConfig.from_toml, machine.get("machine") or REFERENCE_MACHINE, "machine.machine", problems
-    )
+        named_file(read_gains, machine["gains"], "machine.gains", problems)
+    return named_file(MachineConfig.from_toml, machine.get("machine") or REFERENCE_MACHINE, "machine.machine", problems)
 
 
 def _estimated_seconds(settings: dict, stages, machine) -> float:
-    """Rough computing time of a whole run [s] from the project's benchmarks (:mod:`mrdesign.quality`)."""
+    """Rough computing time of a whole run [s] from the project's benchmarks (`mrdesign.quality`)."""
     fem_currents = {
         round(float(i), 12)
         for stage, key in (
@@ -213,33 +204,9 @@ def _estimated_seconds(settings: dict, stages, machine) -> float:
     tests = len(fit["currents_A"]) * len(fit["amplitudes_m"]) * len(fit["frequencies_Hz"])
     seconds = len(fem_currents) * FEM_SECONDS_PER_CURRENT + tests * FIT_SECONDS_PER_TEST
     if "machine" in stages and machine is not None:
-        duration = settings["machine"]["duration_s"] or float(machine["spin_profile"]["t"][-1])
+        duration = settings["machine"]["duration_s"] or float(machine.spin_profile.t[-1])
         seconds += len(settings["machine"]["cases"]) * duration / MACHINE_REAL_TIME_FACTOR
     return seconds
-
-
-def _safe_stem(path: Path) -> str:
-    """A file's stem as a safe default run name (what :class:`~mrdesign.schema.Slug` allows)."""
-    slug = "".join(c if c.isascii() and (c.isalnum() or c in "._-") else "-" for c in path.stem).strip("-.")
-    return slug[:80] or "run"
-
-
-def _grid_field(source, name):
-    return Custom(function=lambda value: _grid(value, source, name), default=OMIT)
-
-
-def _file_field(pipeline_path: Path, default=OMIT):
-    """A file named relative to ``pipeline_path``'s folder, resolved and checked to exist."""
-
-    def check(value):
-        if not isinstance(value, str):
-            raise InputError(f"must be a file name (relative to this file), got {value!r}")
-        file = (pipeline_path.parent / value).resolve()
-        if not file.is_file():
-            raise InputError(f"file not found: {file}")
-        return str(file)
-
-    return Custom(function=check, default=default)
 
 
 def _cases(value):
@@ -260,8 +227,8 @@ def _stage_fields(stage):
 
     def build(path):
         src = str(path)
-        grids = {key: _grid_field(src, f"{stage}.{key}") for s, key in _GRIDS if s == stage}
-        files = {key: _file_field(path) for s, key in _FILES if s == stage}
+        grids = {key: grid_field(src, f"{stage}.{key}") for s, key in _GRIDS if s == stage}
+        files = {key: file_field(path) for s, key in _FILES if s == stage}
         return {**grids, **files, **_SCALARS.get(stage, {})}
 
     return build
@@ -283,61 +250,22 @@ _SCALARS = {
         "rtol": Number("-", low=1e-12, high=1e-2, default=1e-7),
         "jobs": Number("-", low=1, high=256, integer=True, default=2),
     },
-    "report": {"title": Text(default=None)},
+    "report": {"title": Text(default=None), "targets": Table(fields=TARGET_FIELDS, default={})},
 }
 PIPELINE_SCHEMA = {stage: _stage_fields(stage) for stage in _DEFAULTS}
 """Stage -> a function of the pipeline file's path giving that stage's ``{key: Field}`` (types, units, ranges)."""
 
 
-def _design_file(spec, pipeline_path: Path) -> Path:
-    from ..magnetics.geometry import design_path
-
-    if not isinstance(spec, str):
-        raise InputError(
-            f"must be a file name or a shipped design name, got {spec!r}",
-            source=str(pipeline_path),
-            field="design.geometry",
-        )
-    local = pipeline_path.parent / spec
-    if local.is_file():
-        return local.resolve()
-    try:
-        return design_path(spec).resolve()
-    except InputError as exc:
-        raise InputError(exc.message, source=str(pipeline_path), field="design.geometry") from None
-
-
-def _grid(value, source, name) -> list:
-    """A grid from a number, a list of numbers or ``"START:STOP:STEP"`` (STOP included when on the grid)."""
-    try:
-        if isinstance(value, str):
-            start, stop, step = (float(x) for x in value.split(":"))
-            if not (step > 0 and stop >= start) or (stop - start) / step > 10000:
-                raise ValueError
-            values = start + step * np.arange(int(np.floor((stop - start) / step + 1e-9)) + 1)
-        else:
-            values = np.atleast_1d(np.asarray(value, dtype=float))
-    except (ValueError, TypeError):
-        raise InputError(
-            f"must be a number, a list of numbers or 'START:STOP:STEP' (STEP > 0, at most 10000 points), got {value!r}",
-            source=source,
-            field=name,
-        ) from None
-    if values.size == 0 or not np.all(np.isfinite(values)):
-        raise InputError(f"must be finite numbers, got {value!r}", source=source, field=name)
-    return [float(v) for v in np.round(values, 12)]
-
-
 def _fill_currents(settings, i_max, problems, stage_currents):
     source = problems.source
     if settings["fem"]["currents_A"] is None:
-        settings["fem"]["currents_A"] = _grid(list(np.linspace(0.0, i_max, 11)), source, "fem.currents_A")
+        settings["fem"]["currents_A"] = grid(list(np.linspace(0.0, i_max, 11)), source, "fem.currents_A")
     if settings["map"]["currents_A"] is None:
         settings["map"]["currents_A"] = list(settings["fem"]["currents_A"])
     if settings["map"]["test_currents_A"] is None:
-        settings["map"]["test_currents_A"] = _grid(list(np.linspace(0.0, i_max, 5)), source, "map.test_currents_A")
+        settings["map"]["test_currents_A"] = grid(list(np.linspace(0.0, i_max, 5)), source, "map.test_currents_A")
     if settings["fit"]["currents_A"] is None:
-        settings["fit"]["currents_A"] = _grid(list(np.linspace(0.0, i_max, 5)), source, "fit.currents_A")
+        settings["fit"]["currents_A"] = grid(list(np.linspace(0.0, i_max, 5)), source, "fit.currents_A")
     if settings["fem"]["field_current_A"] is None:
         settings["fem"]["field_current_A"] = [float(max(settings["fem"]["currents_A"]))]
     for stage, key in stage_currents + [("fem", "field_current_A")]:
@@ -481,7 +409,7 @@ class StagePlan:
 def plan(pipe: Pipeline, out, force=None) -> list[StagePlan]:
     """What a run would do: for every stage whether it runs and why (nothing is computed).
 
-    A stage folder is reused only when it is whole as written (:func:`mrdesign.pipeline.memo.finished_stage`):
+    A stage folder is reused only when it is whole as written (`mrdesign.pipeline.memo.finished_stage`):
     a file of it deleted, edited or unreadable makes the stage run again, and the reason says which file; so a
     later stage never reads a damaged one.
     """
@@ -502,7 +430,7 @@ def plan(pipe: Pipeline, out, force=None) -> list[StagePlan]:
         elif problem is not None:
             reason = problem
         elif record is None:
-            reason = "no finished result"
+            reason = "first run here: no earlier result to reuse"
         elif record["key"] != keys[stage]:
             old = record["components"]
             changed = [k for k, v in components[stage].items() if old.get(k) != v]
@@ -569,8 +497,8 @@ class RunResult:
 
 
 def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
-    """Run the stages that need it (see :func:`plan`) and publish each folder atomically, holding the lock of
-    ``out``; what :func:`check_out` refuses is refused before any work.
+    """Run the stages that need it (see `plan`) and publish each folder atomically, holding the lock of
+    ``out``; what `check_out` refuses is refused before any work.
 
     Parameters
     ----------
@@ -579,23 +507,24 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
         Output folder: one sub-folder per stage and ``report.html``.
     force : str, optional
         Recompute this stage and all after it.
-    progress : callable, optional
-        Called with one-line messages.
-        The same messages go to the logger ``mrdesign.pipeline.run`` at level INFO.
+    progress : mrdesign.progress.Progress, callable, optional
+        Where a line per stage goes (``[2/5] map: running (why)``, ``... done in 12.3 s``) and the stages' long
+        steps report (`mrdesign.progress.as_progress`). The stage lines go to the logger
+        ``mrdesign.pipeline.run`` at level INFO too.
     """
     out = Path(out)
+    progress = as_progress(progress)
 
-    def say(message):  # every message is logged; the caller's callback sees it too
+    def say(message):  # every message is logged; the caller's progress sees it too
         log.info(message)
-        if progress is not None:
-            progress(message)
+        progress.note(message)
 
     dirs = {s: out / s for s in pipe.stages}
     result = RunResult(out)
     with output_lock(out):  # one run at a time into one folder
         plans = plan(pipe, out, force)
         check_out(pipe, out, plans)
-        keys = _run_stages(pipe, out, plans, dirs, result, say)
+        keys = _run_stages(pipe, out, plans, dirs, result, say, progress)
         if "report" in pipe.stages:
             result.report = out / "report.html"
         from .memo import record
@@ -605,7 +534,7 @@ def run_pipeline(pipe: Pipeline, out, force=None, progress=None) -> RunResult:
 
 
 def _is_memo(path: Path) -> bool:
-    """Whether ``path`` is a record of a run (:func:`mrdesign.pipeline.memo.record`), however stale."""
+    """Whether ``path`` is a record of a run (`mrdesign.pipeline.memo.record`), however stale."""
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError):
@@ -613,18 +542,19 @@ def _is_memo(path: Path) -> bool:
     return isinstance(data, dict) and {"pipeline", "keys", "files"} <= set(data)
 
 
-def _run_stages(pipe, out, plans, dirs, result, say) -> dict:
+def _run_stages(pipe, out, plans, dirs, result, say, progress=None) -> dict:
     """Run the stages ``plans`` says must run, each published as a whole; the stage keys."""
     from .stages import STAGES, Context
 
     keys, components = stage_keys(pipe)
     files = input_files(pipe)
-    for p in plans:
+    for k, p in enumerate(plans, start=1):
+        step = f"[{k}/{len(plans)}] {p.stage}"
         if not p.run:
             result.status[p.stage] = "cached"
-            say(f"{p.stage}: cached ({p.key[:12]})")
+            say(f"{step}: cached, unchanged inputs ({p.key[:12]})")
             continue
-        say(f"{p.stage}: running ({p.reason})")
+        say(f"{step}: running ({p.reason})")
         start = time.perf_counter()
         out.mkdir(parents=True, exist_ok=True)
         with output_set(dirs[p.stage], replace=True) as outputs:  # removed if the stage fails or is interrupted
@@ -638,7 +568,8 @@ def _run_stages(pipe, out, plans, dirs, result, say) -> dict:
             else:
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always")
-                    found = STAGES[p.stage](Context(pipe.design_file, dirs, pipe.accept_poor_fit), pipe.settings, tmp)
+                    context = Context(pipe.design_file, dirs, pipe.accept_poor_fit, progress)
+                    found = STAGES[p.stage](context, pipe.settings, tmp)
                 found.warnings += [
                     m
                     for m in dict.fromkeys(
@@ -668,7 +599,7 @@ def _run_stages(pipe, out, plans, dirs, result, say) -> dict:
             write_json(tmp / "stage.json", record)
         result.status[p.stage] = "ran"
         result.seconds[p.stage] = seconds
-        say(f"{p.stage}: done in {seconds:.1f} s")
+        say(f"{step}: done in {seconds:.1f} s")
     return keys
 
 

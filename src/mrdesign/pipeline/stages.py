@@ -2,20 +2,19 @@
 
 Every stage is a function ``stage(ctx, settings, folder) -> StageOutput`` that calls the library as the
 subcommands do (``mrdesign fem``, ``map``, ``fit``, ``machine --compare``) and writes its files into
-``folder``; :mod:`mrdesign.pipeline.run` decides whether it runs, hashes its inputs and publishes the folder
+``folder``; `mrdesign.pipeline.run` decides whether it runs, hashes its inputs and publishes the folder
 atomically. Nothing here prints.
 """
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from ..io import write_csv, write_json, write_text
+from ..io import write_csv
 from ..quality import check_fit_for_machine, fem_warnings, map_warnings
 
 SATURATION_T = 1.6
@@ -48,11 +47,12 @@ class StageOutput:
 class Context:
     """What every stage may read: the design, its file, and the published folders of earlier stages;
     ``accept_poor_fit``: feed the machine a fit the quality gate refuses
-    (:func:`mrdesign.quality.check_fit_for_machine`)."""
+    (`mrdesign.quality.check_fit_for_machine`); ``progress``: where long steps report (`mrdesign.progress`)."""
 
     design_file: Path
     stage_dirs: dict
     accept_poor_fit: bool = False
+    progress: object = None
 
 
 def all_fem_currents(design, settings: dict) -> np.ndarray:
@@ -79,7 +79,9 @@ def fem_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
     design = design or DamperDesign.from_toml(ctx.design_file)
     fem = settings["fem"]
     currents = all_fem_currents(design, settings)
-    field = gap_field(design.piston, currents, yield_model=design.hydraulics.yield_model, cache_dir=folder)
+    field = gap_field(
+        design.piston, currents, yield_model=design.hydraulics.yield_model, cache_dir=folder, progress=ctx.progress
+    )
     poles = field.poles
     wide = b_vs_current_table(poles, fem["currents_A"])
     out = StageOutput()
@@ -140,10 +142,12 @@ def map_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
     m = settings["map"]
     currents = np.asarray(m["currents_A"], float)
     tests_I = np.asarray(m["test_currents_A"], float)
-    damper = MRDamper.from_design(design, np.union1d(currents, tests_I), cache_dir=ctx.stage_dirs["fem"])
+    damper = MRDamper.from_design(
+        design, np.union1d(currents, tests_I), cache_dir=ctx.stage_dirs["fem"], progress=ctx.progress
+    )
     table = force_velocity_map(damper, currents, m["velocities_m_s"])
     ranges = dynamic_range(table)
-    tests = virtual_test_table(damper, tests_I, m["amplitudes_m"], m["frequencies_Hz"])
+    tests = virtual_test_table(damper, tests_I, m["amplitudes_m"], m["frequencies_Hz"], progress=ctx.progress)
     write_csv(folder / "force_velocity.csv", table)
     write_csv(folder / "dynamic_range.csv", ranges)
     write_csv(folder / "virtual_tests.csv", tests)
@@ -173,20 +177,27 @@ def map_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
 
 def fit_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageOutput:
     """Fit: the modified Bouc–Wen parameters from the design's virtual tests (``damper.toml``)."""
-    from ..damper.design import DamperDesign
-    from ..fit.chain import command_filter_from_step, design_tests
-    from ..fit.identify import FitOptions
-    from ..fit.workflow import fit_table
+    import dataclasses
+
+    from ..fit.chain import VIRTUAL_TEST_OPTIONS, fit_virtual_tests
 
     f = settings["fit"]
-    table, driver, source = design_tests(
-        ctx.design_file, f["currents_A"], f["amplitudes_m"], f["frequencies_Hz"], cache_dir=ctx.stage_dirs["fem"]
+    # the same identification as `mrdesign fit --geometry` and the machine's design chain (fit.chain), eta from
+    # the design's step response
+    options = dataclasses.replace(
+        VIRTUAL_TEST_OPTIONS, command=f["command"], seed=int(f["seed"]), max_nfev=int(f["max_nfev"])
     )
-    options = FitOptions(command=f["command"], seed=int(f["seed"]), max_nfev=int(f["max_nfev"]))
-    options, source["command_filter"] = command_filter_from_step(DamperDesign.from_toml(ctx.design_file), options)
-    result, metadata, files = fit_table(
-        table, folder / "damper.toml", source, driver=driver, options=options, figures=True
+    result, metadata, files = fit_virtual_tests(
+        design or ctx.design_file,
+        folder / "damper.toml",
+        f["currents_A"],
+        f["amplitudes_m"],
+        f["frequencies_Hz"],
+        options=options,
+        cache_dir=ctx.stage_dirs["fem"],
+        progress=ctx.progress,
     )
+    source = metadata["source"]
     out = StageOutput(warnings=list(result.warnings))
     out.figures = [Path(p).name for p in files if str(p).endswith(".png")]
     nrmse = {str(k): float(v) for k, v in result.nrmse.items()}
@@ -205,39 +216,37 @@ def fit_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageO
 
 def machine_stage(ctx: Context, settings: dict, folder: Path, design=None) -> StageOutput:
     """Machine: the controller comparison with the fitted damper (``mrdesign machine --compare``)."""
-    from ..control.compare import Case, damper_electrics, markdown, metrics, run_cases
-    from ..control.figures import write_comparison_figures
+    from ..control.compare import Case, compare_cases
+    from ..control.outputs import write_comparison
+    from ..damper.fitted import FittedDamper
 
     mc = settings["machine"]
-    damper = Path(ctx.stage_dirs["fit"]) / "damper.toml"  # the published fit (this folder is renamed later)
+    published = Path(ctx.stage_dirs["fit"]) / "damper.toml"  # the published fit (this folder is renamed later)
     check_fit_for_machine(
-        damper, accept=ctx.accept_poor_fit, field="fit", how="mrdesign run --accept, or accept_poor_fit = true in [fit]"
+        published,
+        accept=ctx.accept_poor_fit,
+        field="fit",
+        how="mrdesign run --accept, or accept_poor_fit = true in [fit]",
     )
-    shutil.copyfile(damper, folder / "damper.toml")
-    names = list(mc["cases"])
+    damper = FittedDamper.from_toml(published)  # read once: the cases take the object
     cases = [
         Case(
             name,
             machine=mc["machine"],
-            damper=str(damper),
+            damper=damper,
             bearing=mc["bearing"],
             duration_s=mc["duration_s"],
             gains=mc["gains"],
             control_rate_Hz=float(mc["control_rate_Hz"]),
             rtol=float(mc["rtol"]),
         )
-        for name in names
+        for name in mc["cases"]
     ]
-    runs = run_cases(cases, jobs=int(mc["jobs"]))
-    driver, resistance, coil_note = damper_electrics(str(damper))
-    table = metrics(runs, driver, resistance, reference=names[0])
-    write_csv(folder / "metrics.csv", table)
-    write_text(
-        folder / "metrics.md", f"Changes against {names[0]}; coil energy with the {coil_note}.\n\n" + markdown(table)
-    )
-    figures = write_comparison_figures(runs, folder)
-    for name, (_, summary) in runs.items():
-        write_json(folder / f"summary_{name}.json", summary)
+    compared = compare_cases(cases, jobs=int(mc["jobs"]), progress=ctx.progress)
+    runs = compared.runs
+    table = compared.metrics
+    written = write_comparison(folder, compared)
+    figures = [p for p in written if str(p).endswith(".png")]
     # the report shows the overlays (all cases on shared axes); the per-case panels stay in the folder
     out = StageOutput(
         figures=[
@@ -263,4 +272,4 @@ def _rows(table: pd.DataFrame) -> list:
 
 
 STAGES = {"fem": fem_stage, "map": map_stage, "fit": fit_stage, "machine": machine_stage}
-"""The computing stages in order; ``report`` follows them (:mod:`mrdesign.pipeline.report`)."""
+"""The computing stages in order; ``report`` follows them (`mrdesign.pipeline.report`)."""

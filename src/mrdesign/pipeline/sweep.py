@@ -6,40 +6,41 @@ to vary (``"gap.height" = [...]``, ``"coil.turns" = [...]``; every combination, 
 velocity off and at full current, the dynamic range, the coil's resistance, inductance and L/R, and
 optionally the full force–velocity map. A machine sweep (``kind = "machine"``, see
 ``pipelines/unbalance-sweep.toml``) varies ``controller`` and machine-file keys (``"unbalance.mass"``, ...) and runs
-the machine at each point (:func:`evaluate_machine_point`).
+the machine at each point (`evaluate_machine_point`).
 
-Each point is a pure function of its inputs (:func:`evaluate_point`), so the points run as tasks on a Dask
+Each point is a pure function of its inputs (`evaluate_point`), so the points run as tasks on a Dask
 cluster: a ``LocalCluster`` of processes (one per core) by default, or any scheduler by its address. A point
 that fails records its error and the sweep goes on. Every finished point is written at once to
 ``<out>/points/<key>.json`` (its key a hash of the design file's and materials' contents, the point's values,
 the evaluation settings and the version) with a checksum of its content, so a killed sweep resumes from the
 points it had, and a point file edited or damaged since is reported and computed again, never used
-(:func:`read_point`). One sweep at a time writes into an output folder (a lock).
+(`read_point`). One sweep at a time writes into an output folder (a lock).
 """
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import json
 import logging
 import os
-import tempfile
 import time
 import traceback
 import warnings
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .. import __version__
+from .. import __version__, cache
 from ..errors import InputError
 from ..integrity import json_sha256, output_lock
-from ..io import atomic_path, json_ready, output_set, read_toml, toml_text, write_json
+from ..io import atomic_path, json_ready, output_set, read_toml, write_json
+from ..progress import as_progress
 from ..quality import FEM_SECONDS_PER_CURRENT, MACHINE_REAL_TIME_FACTOR, size_warnings
-from ..schema import AnyTable, Choice, Custom, Number, Problems, Slug, Table, Text, check_table
+from ..schema import AnyTable, Choice, Number, Problems, Slug, Table, Text, check_table
+from .inputs import evaluate_fields, file_field, named_file, resolve_design_file, safe_stem
 
 log = logging.getLogger(__name__)
 
@@ -50,11 +51,9 @@ MAX_POINTS = 100000
 
 def _machine_fields(sweep_path: Path) -> dict:
     """The ``[machine]`` table of a machine sweep: files relative to the sweep file, run settings."""
-    from .run import _file_field
-
     return {
-        "file": _file_field(sweep_path, default=None),
-        "damper": _file_field(sweep_path, default=None),
+        "file": file_field(sweep_path, default=None),
+        "damper": file_field(sweep_path, default=None),
         "duration_s": Number("s", low=0, high=3600, low_open=True, default=None),
         "bearing": Choice(options=("revolute", "composite"), default="revolute"),
         "rtol": Number("-", low=1e-12, high=1e-2, default=1e-7),
@@ -95,15 +94,13 @@ class Sweep:
         """Read and check a sweep file, the files it names and every value of every parameter (each applied to
         the base file and checked with that file's schema) before any point runs; every problem is reported at
         once, naming the file and field. File names among the values are relative to the sweep file."""
-        from .run import _design_file, _grid, _named_file, _safe_stem
-
         path = Path(path)
         data = read_toml(path)
         src = str(path)
         problems = Problems(src)
         kind = data.get("kind", "design")
         spec = {
-            "name": Slug(default=_safe_stem(path)),
+            "name": Slug(default=safe_stem(path)),
             "kind": Choice(options=("design", "machine"), default="design"),
             "parameters": AnyTable(),
             "combine": Choice(options=("grid", "zip"), default="grid"),
@@ -112,16 +109,7 @@ class Sweep:
             spec["machine"] = Table(fields=_machine_fields(path), default={})
         else:
             spec["design"] = Table(fields={"geometry": Text()})
-            spec["evaluate"] = Table(
-                fields={
-                    "currents_A": Custom(function=lambda v: _grid(v, src, "evaluate.currents_A"), default=None),
-                    "reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1),
-                    "map_velocities_m_s": Custom(
-                        function=lambda v: _grid(v, src, "evaluate.map_velocities_m_s"), default=None
-                    ),
-                },
-                default={},
-            )
+            spec["evaluate"] = Table(fields=evaluate_fields(src), default={})
         checked = check_table(data, spec, problems)
         params = checked.get("parameters")
         if params is not None and not params:
@@ -147,7 +135,7 @@ class Sweep:
         design_file = None
         if "geometry" in checked.get("design", {}):
             try:
-                design_file = _design_file(checked["design"]["geometry"], path)
+                design_file = resolve_design_file(checked["design"]["geometry"], path)
             except InputError as exc:
                 problems.extend(exc)
         if design_file is None:
@@ -155,7 +143,7 @@ class Sweep:
         from ..damper.design import DamperDesign
 
         base = read_toml(design_file)
-        dd = _named_file(DamperDesign.from_toml, design_file, "design.geometry", problems)
+        dd = named_file(DamperDesign.from_toml, design_file, "design.geometry", problems)
         if dd is None:
             problems.raise_if_any()
         for key in params:
@@ -167,7 +155,7 @@ class Sweep:
             _check_values(
                 usable,
                 cls(path, "", design_file, usable, combine).points(),
-                lambda values: _design_problem(point_design(base, values, design_file.parent, path.parent)),
+                lambda values: design_problem(point_design(base, values, design_file.parent, path.parent)),
                 problems,
             )
         ev = {**_EVALUATE, **checked.get("evaluate", {})}
@@ -190,9 +178,8 @@ class Sweep:
     def _machine_sweep(cls, path: Path, checked: dict, params: dict, problems: Problems) -> "Sweep":
         """A sweep of machine scenarios: ``controller`` and machine-file keys (``unbalance.mass`` ...)."""
         from ..control.library import NAMES
-        from ..damper.boucwen import BoucWenParameters
+        from ..damper.fitted import FittedDamper
         from ..machine.config import REFERENCE_MACHINE, SCHEMA, MachineConfig
-        from .run import _named_file
 
         settings = {
             "file": None,
@@ -203,9 +190,9 @@ class Sweep:
             **checked.get("machine", {}),
         }
         settings["file"] = settings["file"] or str(REFERENCE_MACHINE)
-        machine = _named_file(MachineConfig.from_toml, settings["file"], "machine.file", problems)
+        machine = named_file(MachineConfig.from_toml, settings["file"], "machine.file", problems)
         if settings["damper"]:
-            _named_file(BoucWenParameters.from_toml, settings["damper"], "machine.damper", problems)
+            named_file(FittedDamper.from_toml, settings["damper"], "machine.damper", problems)
         if machine is None:
             problems.raise_if_any()
         base = read_toml(settings["file"])
@@ -227,7 +214,7 @@ class Sweep:
             _check_values(usable, points, lambda v: _machine_problem(point_design(base, v, folder)), problems)
         problems.raise_if_any()
         sweep = cls(path, checked["name"], None, dict(params), checked.get("combine", "grid"), {}, "machine", settings)
-        duration = settings["duration_s"] or float(machine["spin_profile"]["t"][-1])
+        duration = settings["duration_s"] or float(machine.spin_profile.t[-1])
         sweep.warnings = size_warnings(len(sweep.points()) * duration / MACHINE_REAL_TIME_FACTOR, f"sweep {path}")
         return sweep
 
@@ -291,29 +278,38 @@ def _check_values(params: dict, points: list, problem_of, problems: Problems) ->
             problems.add(f"parameters.{key}", which + message)
 
 
-def _design_problem(design: dict) -> str | None:
-    """Why a point's design-file contents are refused (:meth:`DamperDesign.from_toml`), or None."""
+def design_problem(design: dict) -> str | None:
+    """Why a point's design-file contents are refused (`DamperDesign.from_toml`), or None."""
     from ..damper.design import DamperDesign
 
-    with tempfile.TemporaryDirectory(prefix="mrdesign-check-") as tmp:
-        file = Path(tmp) / "point.toml"
-        file.write_text(toml_text(design))
-        try:
-            DamperDesign.from_toml(file, model_folder=_model_folder(design))
-        except InputError as exc:
-            return _without(str(exc), file)
+    try:
+        DamperDesign.from_dict(design, _POINT, "point", model_folder=_model_folder(design))
+    except InputError as exc:  # the message without the point's stand-in name (the caller names the parameter)
+        return str(exc).replace(f"{_POINT}: ", "").replace(_POINT, "the point")
     return None
 
 
+_POINT = "<point>"
+"""Stands for a checked point in messages while its design is built from its contents."""
+
+
+def point_damper_design(design: dict, label: str = "sweep point"):
+    """The `mrdesign.damper.design.DamperDesign` of a point's design-file contents (`point_design`),
+    named ``label`` in messages."""
+    from ..damper.design import DamperDesign
+
+    return DamperDesign.from_dict(design, label, design.get("name", "point"), model_folder=_model_folder(design))
+
+
 def _model_folder(design: dict) -> Path | None:
-    """The folder of a point's CAD model, which :func:`point_design` made absolute after checking that it lies in
+    """The folder of a point's CAD model, which `point_design` made absolute after checking that it lies in
     the folder of the file that names it (None for a parametric design)."""
     model = design.get("model", {}).get("file") if isinstance(design.get("model"), dict) else None
     return Path(model).parent if isinstance(model, str) and Path(model).is_absolute() else None
 
 
 def _machine_problem(machine: dict) -> str | None:
-    """Why a point's machine-file contents are refused (:class:`MachineConfig`), or None."""
+    """Why a point's machine-file contents are refused (`MachineConfig`), or None."""
     from ..machine.config import MachineConfig
 
     try:
@@ -323,17 +319,13 @@ def _machine_problem(machine: dict) -> str | None:
     return None
 
 
-def _without(message: str, file: Path) -> str:
-    """An error message of a temporary point file without the file's name."""
-    return message.replace(f"{file}: ", "").replace(str(file), "the point")
-
-
 # --- one point ---------------------------------------------------------------------------------------------
 
 
 def point_design(base: dict, values: dict, base_dir: Path, values_dir: Path | None = None) -> dict:
     """The design-file contents of one point: ``base`` with ``values`` set; relative material and CAD files
-    made absolute (the point's file is written elsewhere).
+    made absolute (the point's file is written elsewhere). A list-valued key given one number sets every entry
+    (``piston.pole_lengths = 0.004``: every pole 4 mm).
 
     A CAD model must lie in the folder of the file that names it: ``base_dir`` (the base design's) for the
     design's own ``model.file``, ``values_dir`` (the sweep or study file's, default ``base_dir``) when a
@@ -346,7 +338,10 @@ def point_design(base: dict, values: dict, base_dir: Path, values_dir: Path | No
                 data[section][key] = str((base_dir / spec).resolve())
     for key, value in values.items():
         section, _, name = key.partition(".")
-        data.setdefault(section, {})[name] = value
+        old = data.get(section, {}).get(name)
+        data.setdefault(section, {})[name] = (
+            [value] * len(old) if isinstance(old, list) and not isinstance(value, list) else value
+        )
     if isinstance(data.get("model"), dict) and isinstance(data["model"].get("file"), str):
         model = (model_dir / data["model"]["file"]).resolve()
         if not model.is_relative_to(model_dir):
@@ -377,7 +372,7 @@ RESULTS = (
     "seconds",
     "cpu_seconds",
 )
-"""The numerical results of :func:`evaluate_point` (with map velocities also ``map_points``): what a study may
+"""The numerical results of `evaluate_point` (with map velocities also ``map_points``): what a study may
 constrain or optimise."""
 
 
@@ -387,13 +382,13 @@ def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point", cac
     Parameters
     ----------
     design : dict
-        Design-file contents (see :func:`point_design`).
+        Design-file contents (see `point_design`).
     evaluate : dict
         ``currents_A`` [A], ``reference_velocity_m_s`` [m/s], ``map_velocities_m_s`` [m/s] or None.
     label : str
         Names the point in errors and warnings (instead of its temporary file).
     cache_dir : path, optional
-        FEM cache folder (:func:`mrdesign.gapfield.gap_field`); None solves every current afresh.
+        FEM cache folder (`mrdesign.gapfield.gap_field`); None solves every current afresh.
 
     Returns
     -------
@@ -422,19 +417,15 @@ def evaluate_point(design: dict, evaluate: dict, label: str = "sweep point", cac
 
 
 def _evaluate(design, evaluate, label, cache_dir=None):
-    """(row, temporary design file) of :func:`evaluate_point`, errors caught into the row."""
-    file = None
+    """(row, temporary design file) of `evaluate_point`, errors caught into the row."""
+    file = None  # the point is passed as its contents, not a file: messages name it by ``label``
     try:
-        from ..damper.design import DamperDesign
         from ..damper.hydraulics import MRDamper
         from ..damper.maps import force_velocity_map
 
-        with tempfile.TemporaryDirectory(prefix="mrdesign-point-") as tmp:
-            file = Path(tmp) / f"{design.get('name', 'point')}.toml"
-            file.write_text(toml_text(design))
-            dd = DamperDesign.from_toml(file, model_folder=_model_folder(design))
-            currents = np.asarray(evaluate["currents_A"], float)
-            damper = MRDamper.from_design(dd, currents, cache_dir=cache_dir)
+        dd = point_damper_design(design, label)
+        currents = np.asarray(evaluate["currents_A"], float)
+        damper = MRDamper.from_design(dd, currents, cache_dir=cache_dir)
         v = float(evaluate["reference_velocity_m_s"])
         i_on, i_off = float(currents.max()), float(currents.min())
         on = damper.steady_force(0.0, np.array([-v, v]), i_on)
@@ -478,7 +469,7 @@ def _evaluate(design, evaluate, label, cache_dir=None):
 
 
 def evaluate_machine_point(machine: dict, controller: str, settings: dict, label: str = "sweep point") -> dict:
-    """One machine run (:func:`mrdesign.control.compare.run_case`); its key results, or its error.
+    """One machine run (`mrdesign.control.compare.run_case`); its key results, or its error.
 
     Parameters
     ----------
@@ -487,7 +478,8 @@ def evaluate_machine_point(machine: dict, controller: str, settings: dict, label
     controller : str
         Controller name.
     settings : dict
-        ``damper`` (Bouc–Wen file or None), ``duration_s``, ``bearing``, ``rtol``.
+        ``damper`` (a `mrdesign.damper.fitted.FittedDamper`, its parameter file, or None for the machine file's
+        own), ``duration_s`` [s], ``bearing``, ``rtol`` [-].
 
     Returns
     -------
@@ -497,23 +489,21 @@ def evaluate_machine_point(machine: dict, controller: str, settings: dict, label
     ``walking_max_mm``, ``max_damper_force_N``, ``seconds``, ``cpu_seconds``.
     """
     from ..control.compare import Case, run_case
+    from ..machine.config import MachineConfig
 
     start, cpu = time.perf_counter(), time.process_time()
-    file = None
+    file = None  # the machine is passed as its contents, not a file: messages name it by ``label``
     try:
-        with tempfile.TemporaryDirectory(prefix="mrdesign-machine-") as tmp:
-            file = Path(tmp) / "machine.toml"
-            file.write_text(toml_text(machine))
-            table, summary = run_case(
-                Case(
-                    controller,
-                    machine=str(file),
-                    damper=settings["damper"],
-                    bearing=settings["bearing"],
-                    duration_s=settings["duration_s"],
-                    rtol=float(settings["rtol"]),
-                )
+        table, summary = run_case(
+            Case(
+                controller,
+                machine=MachineConfig(machine, source=label),
+                damper=settings["damper"],
+                bearing=settings["bearing"],
+                duration_s=settings["duration_s"],
+                rtol=float(settings["rtol"]),
             )
+        )
         row = {"status": "ok", "error": ""}
         for d in ("lateral", "vertical", "horizontal"):
             row[f"tub_rel_{d}_peak_mm"] = float(1e3 * np.abs(table[f"tub_rel_{d}_m"]).max())
@@ -537,12 +527,7 @@ def evaluate_machine_point(machine: dict, controller: str, settings: dict, label
 
 def point_key(design: dict, evaluate: dict, material_hashes: dict) -> str:
     """Hash of a point's inputs: its design contents, the material files' contents, settings, version."""
-    text = json.dumps(
-        {"design": design, "evaluate": evaluate, "materials": material_hashes, "version": __version__},
-        sort_keys=True,
-        default=str,
-    )
-    return hashlib.sha256(text.encode()).hexdigest()[:20]
+    return cache.key({"design": design, "evaluate": evaluate, "materials": material_hashes, "version": __version__}, 20)
 
 
 @dataclass
@@ -571,23 +556,30 @@ def run_sweep(sweep: Sweep, out, scheduler=None, n_workers=None, progress=None, 
         (``tcp://host:port``): that cluster's scheduler; or a connected ``Client``.
     n_workers : int, optional
         Workers of the local cluster.
-    progress : callable, optional
-        Called with one line per finished point.
-        The same messages go to the logger ``mrdesign.pipeline.sweep`` at level INFO.
+    progress : mrdesign.progress.Progress, callable, optional
+        Where the points are counted (with the time left), the Dask workers connected and each finished point
+        noted (`mrdesign.progress.as_progress`). The notes go to the logger ``mrdesign.pipeline.sweep`` at
+        level INFO too.
+
+    Raises
+    ------
+    InputError
+        If no scheduler answers, or no Dask worker is connected for `NO_WORKER_TIMEOUT_S` (none started,
+        or all of them died): ``field="scheduler"``.
     """
     start = time.perf_counter()
     out = Path(out)
+    progress = as_progress(progress)
 
-    def say(message):  # every message is logged; the caller's callback sees it too
+    def say(message):  # every message is logged; the caller's progress sees it too
         log.info(message)
-        if progress is not None:
-            progress(message)
+        progress.note(message)
 
     with output_lock(out):  # one sweep at a time into one folder
-        return _run_locked(sweep, out, scheduler, n_workers, say, figures, start)
+        return _run_locked(sweep, out, scheduler, n_workers, say, figures, start, progress)
 
 
-def _run_locked(sweep, out, scheduler, n_workers, say, figures, start) -> SweepResult:
+def _run_locked(sweep, out, scheduler, n_workers, say, figures, start, progress) -> SweepResult:
     points = sweep.points()
     tasks, keys = _tasks(sweep, points)
     folder = out / "points"
@@ -605,21 +597,24 @@ def _run_locked(sweep, out, scheduler, n_workers, say, figures, start) -> SweepR
     if cached:
         say(f"{cached} of {len(points)} points from {folder}")
 
-    def finished(i, row):
+    def finished(i, row, task):
         results[i] = row
         body = json_ready({"point": points[i], "result": row})
         write_json(folder / f"{keys[i]}.json", {**body, "sha256": json_sha256(body)})
         state = "ok" if row["status"] == "ok" else f"FAILED ({row['error']})"
         values = ", ".join(f"{k}={v}" for k, v in points[i].items())
         say(f"[{len(results)}/{len(points)}] {values}: {state}, {row['seconds']:.1f} s")
+        task.advance()
 
     if todo:
-        if scheduler == "in-process":
-            for i in todo:
-                function, args = tasks[i]
-                finished(i, function(*args))
-        else:
-            _run_distributed(scheduler, n_workers, [(i, *tasks[i]) for i in todo], finished)
+        with progress.task(f"sweep {sweep.name}", total=len(todo), unit="points") as task:
+            if scheduler == "in-process":
+                for i in todo:
+                    function, args = tasks[i]
+                    finished(i, function(*args), task)
+            else:
+                tasks = [(i, *tasks[i]) for i in todo]
+                _run_distributed(scheduler, n_workers, tasks, lambda i, row: finished(i, row, task), progress)
     table = sweep_table(points, [results[i] for i in range(len(points))], keys)
     with output_set(out) as outputs:  # the table, summary and figures as one set (points/ stays for resumes)
         files = outputs.final(write_sweep(table, outputs.staging, sweep, figures=figures))
@@ -671,14 +666,19 @@ def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
     from .run import material_files
 
     if sweep.kind == "machine":
+        from ..damper.fitted import FittedDamper
+
         base = read_toml(sweep.machine["file"])
         damper = {"damper": file_sha256(sweep.machine["damper"])} if sweep.machine["damper"] else {}
+        # the damper read once, here: every point gets the object (Dask pickles it), none reads the file again
+        fitted = FittedDamper.from_toml(sweep.machine["damper"]) if sweep.machine["damper"] else None
+        settings = {**sweep.machine, "damper": fitted}
         tasks, keys = [], []
         for p in points:
             values = {k: v for k, v in p.items() if k != "controller"}
             machine = point_design(base, values, Path(sweep.machine["file"]).parent)
             controller = p.get("controller", "off")
-            tasks.append((evaluate_machine_point, (machine, controller, sweep.machine, _label(p))))
+            tasks.append((evaluate_machine_point, (machine, controller, settings, _label(p))))
             keys.append(point_key(machine, {**sweep.machine, "controller": controller}, damper))
         return tasks, keys
     from ..damper.design import DamperDesign
@@ -693,25 +693,86 @@ def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
     return tasks, [point_key(d, sweep.evaluate, materials) for d in designs]
 
 
-def _run_distributed(scheduler, n_workers, tasks, finished):
+def _run_distributed(scheduler, n_workers, tasks, finished, progress=None):
     """Submit the points to a Dask cluster and hand each result to ``finished`` as it arrives."""
-    from distributed import as_completed
-
     client, cleanup = connect(scheduler, n_workers)
     try:
         futures = {
             client.submit(function, *args, pure=False, key=f"mrdesign-point-{i}-{time.time_ns()}"): i
             for i, function, args in tasks
         }
-        for future in as_completed(futures):
-            i = futures[future]
+
+        def arrived(future):
             try:
                 row = future.result()
             except Exception as exc:  # a worker died or the task could not run: record it, go on
                 row = {"status": "error", "error": f"{type(exc).__name__}: {exc}", "seconds": float("nan")}
-            finished(i, row)
+            finished(futures[future], row)
+
+        watch(client, list(futures), arrived, progress)
     finally:
         cleanup()
+
+
+NO_WORKER_TIMEOUT_S = 60.0
+"""How long a sweep or an optimisation waits with no Dask worker connected (none started yet, or all died)
+before it stops with an error [s]."""
+WATCH_INTERVAL_S = 1.0
+"""How often the scheduler is asked how many workers it has while results are awaited [s]."""
+_workers_seen: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # client -> workers last noted
+
+
+def workers_connected(client) -> int:
+    """The number of workers the scheduler of ``client`` has now (asked of the scheduler, not a cached view)."""
+    return len(client.nthreads())
+
+
+def watch(client, futures, arrived, progress=None, timeout_s=None) -> None:
+    """Wait for Dask ``futures``, calling ``arrived(future)`` as each finishes, and keep an eye on the workers.
+
+    The number of workers connected is noted at the start and whenever it changes; with none, a note says how
+    long it waits, and after ``timeout_s`` (default `NO_WORKER_TIMEOUT_S`) without any worker the unfinished
+    futures are cancelled and an `mrdesign.errors.InputError` (``field="scheduler"``) says so, instead
+    of waiting for ever.
+    """
+    from distributed import wait
+
+    progress = as_progress(progress)
+    timeout_s = NO_WORKER_TIMEOUT_S if timeout_s is None else timeout_s
+    address = getattr(client.scheduler, "address", None) or "the scheduler"
+    pending, alone_since = set(futures), None
+    workers = _workers_seen.get(client)  # noted once per client, not again for every batch of an optimisation
+    while pending:
+        now = workers_connected(client)
+        if now != workers:
+            if now:
+                progress.note(f"{now} Dask worker{'s' if now != 1 else ''} connected to {address}")
+            else:
+                progress.note(
+                    f"no Dask worker connected to {address}"
+                    + (" any more (all of them died or left)" if workers else "")
+                    + f": waiting up to {timeout_s:g} s for one (start one with: dask worker {address})"
+                )
+            workers = _workers_seen[client] = now
+        if now:
+            alone_since = None
+        elif alone_since is None:
+            alone_since = time.monotonic()
+        elif time.monotonic() - alone_since > timeout_s:
+            client.cancel(list(pending))
+            raise InputError(
+                f"no Dask worker connected to {address} for {timeout_s:g} s ({len(pending)} of {len(futures)} "
+                "tasks unfinished; finished points are kept for a resume): start workers (dask worker "
+                f"{address}), or run without --scheduler for a local cluster",
+                field="scheduler",
+            )
+        try:
+            done, _ = wait(list(pending), timeout=WATCH_INTERVAL_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:  # none finished within the interval: look at the workers again
+            continue
+        for future in done:
+            pending.discard(future)
+            arrived(future)
 
 
 def connect(scheduler, n_workers=None):
@@ -791,4 +852,7 @@ def write_sweep(table: pd.DataFrame, out, sweep: Sweep, figures=True) -> list:
         from .sweep_plots import plot_sweep
 
         files += plot_sweep(ok, list(sweep.parameters), out, kind=sweep.kind)
+    from .report_study import write_study_report  # the study's page, as a run's report.html
+
+    files.append(write_study_report(out))
     return files

@@ -5,7 +5,7 @@ yield stresses at 0 and 1 A; the steady force then gives the two LORD RD-1005-3 
 force at 5 cm/s and 1 A (≥ 2224 N) and at 20 cm/s and 0 A (≤ 667 N) — once with the accumulator charge
 that Spencer et al.'s k1·x0 implies (0.91 MPa gauge) and once with the shipped 2.5 MPa.
 
-    python pipelines/rd1005_gap_sweep.py [--out results/map] [--cache out/cache] [--jobs 2]
+    python examples/rd1005_gap_sweep.py [--out results/map] [--cache out/cache] [--jobs 2] [--gaps-mm 0.5,0.9]
 
 Writes ``gap_sweep.csv`` and ``gap_sweep.png``. Designs run in parallel processes (``--jobs``).
 """
@@ -67,9 +67,11 @@ def main():
     parser.add_argument("--out", default=str(ROOT / "results" / "map"))
     parser.add_argument("--cache", default=str(ROOT / "out" / "cache"))
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--gaps-mm", help="gap heights [mm], comma-separated (default 0.5..1.2 by 0.1)")
     args = parser.parse_args()
+    gaps = GAPS_M if args.gaps_mm is None else [1e-3 * float(g) for g in args.gaps_mm.split(",")]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        table = pd.DataFrame([row for rows in pool.map(rate, GAPS_M, [args.cache] * len(GAPS_M)) for row in rows])
+        table = pd.DataFrame([row for rows in pool.map(rate, gaps, [args.cache] * len(gaps)) for row in rows])
     out = Path(args.out)
     write_csv(out / "gap_sweep.csv", table)
 

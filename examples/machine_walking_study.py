@@ -7,7 +7,9 @@ floor-plane distance the feet's centroid moves during the top-speed window (60-9
 vertical, the smallest foot load (0 = a foot lifts), and whether the case hops. Writes
 ``results/machine/walking_study.csv`` and ``walking_study.png``.
 
-    python pipelines/machine_walking_study.py [--out results/machine] [--jobs 2]
+    python examples/machine_walking_study.py [--out results/machine] [--jobs 2] [--quick]
+
+``--quick`` (what the test runs): two friction values over the first 3 s, the walk measured over 1-3 s.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ STIFFNESS = (1e5, 2.5e5, 5e5, 1e6, 2e6)  # N/m per foot
 UNBALANCE = (0.25, 0.5, 0.75, 1.0)  # kg
 
 
-def run(params):
+def run(params, duration_s=90.0, window_s=TOP_SPEED):
     from mrdesign.machine.config import MachineConfig
     from mrdesign.machine.equilibrium import static_equilibrium
     from mrdesign.machine.model import build_model
@@ -34,16 +36,16 @@ def run(params):
 
     mu, k, m_u, study = params
     cfg = MachineConfig.reference()
-    feet = cfg["feet"]
-    c = feet["c_normal"] * np.sqrt(k / feet["k_normal"])  # same damping ratio of the foot contact
+    feet = cfg.feet
+    c = feet.c_normal * np.sqrt(k / feet.k_normal)  # same damping ratio of the foot contact
     cfg = cfg.replace("feet", mu_static=mu, mu_kinetic=0.75 * mu, k_normal=k, c_normal=c)
     cfg = cfg.replace("unbalance", mass=m_u)
     model = build_model(cfg, "revolute")
     y0 = static_equilibrium(model, [2.25, 2.25])
-    result = simulate(model, 90.0, voltage=2.25, initial_state=y0)
+    result = simulate(model, duration_s, voltage=2.25, initial_state=y0)
     table = time_history(result)
     t = table["t_s"].to_numpy()
-    a, b = (np.searchsorted(t, x) for x in TOP_SPEED)
+    a, b = (np.searchsorted(t, x) for x in window_s)
     b = min(b, len(t) - 1)
     walk = np.hypot(
         table["case_walk_x_m"].iloc[b] - table["case_walk_x_m"].iloc[a],
@@ -106,13 +108,18 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/machine")
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--quick", action="store_true", help="two cases over 3 s (a smoke run)")
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     todo = cases()
+    duration, window = 90.0, TOP_SPEED
+    if args.quick:
+        todo, duration, window = [c for c in todo if c[3] == "friction"][:2], 3.0, (1.0, 3.0)
     unique = list(dict.fromkeys((mu, k, m) for mu, k, m, _ in todo))
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        done = dict(zip(unique, pool.map(run, [(mu, k, m, "") for mu, k, m in unique])))
+        params = [(mu, k, m, "") for mu, k, m in unique]
+        done = dict(zip(unique, pool.map(run, params, [duration] * len(params), [window] * len(params))))
     rows = [{**done[(mu, k, m)], "study": study} for mu, k, m, study in todo]
     table = pd.DataFrame(rows)
     table.to_csv(out / "walking_study.csv", index=False, float_format="%.6g")
