@@ -1,6 +1,7 @@
 """The physical damper: ratings, energy, symmetry, compressibility, electrics, caching and bad input."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pandas as pd
@@ -233,6 +234,7 @@ def test_map_command(tmp_path, capsys):
         str(out),
         "--cache",
         str(tmp_path / "cache"),
+        "--no-response-time",  # the response rating is checked on the washer below (one transient, not two)
     ]
     assert main(args) == 0
     assert "peak-to-peak force at 5 cm/s, 1 A" in capsys.readouterr().out
@@ -266,6 +268,10 @@ def test_map_command(tmp_path, capsys):
         )
         == 0
     )
+    assert not (out / "force_step.csv").exists()
+    step = pd.read_csv(tmp_path / "w" / "force_step.csv")  # the force rises after the full-current command
+    rating = json.loads((tmp_path / "w" / "map.json").read_text())["response_time"]
+    assert step["force_N"].iloc[-1] == pytest.approx(rating["final_force_N"]) and rating["eta_per_s"] > 0
 
 
 def test_profile_yield_model_adds_the_fringing_field(rd1005, tmp_path):

@@ -195,7 +195,7 @@ def test_an_address_without_a_scheduler_is_a_clear_input_error():
     from mrdesign.pipeline.sweep import connect
 
     with pytest.raises(InputError, match="no Dask scheduler answers") as info:
-        connect("tcp://127.0.0.1:1")  # port 1: nothing listens there
+        connect("tcp://127.0.0.1:1", timeout_s=1.0)  # port 1: nothing listens there
     assert info.value.field == "scheduler"
 
 

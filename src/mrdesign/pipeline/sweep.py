@@ -775,9 +775,10 @@ def watch(client, futures, arrived, progress=None, timeout_s=None) -> None:
             arrived(future)
 
 
-def connect(scheduler, n_workers=None):
+def connect(scheduler, n_workers=None, timeout_s=10.0):
     """(Dask client, cleanup) for a scheduler spec: None for a local cluster of ``n_workers`` processes (one per
-    core by default), an address such as ``tcp://host:8786``, or a Client (left open by the cleanup).
+    core by default), an address such as ``tcp://host:8786`` (answering within ``timeout_s`` [s]), or a Client
+    (left open by the cleanup).
 
     Raises
     ------
@@ -798,7 +799,7 @@ def connect(scheduler, n_workers=None):
         return client, lambda: (client.close(), cluster.close())
     if isinstance(scheduler, str):
         try:
-            client = Client(scheduler, timeout="10s")
+            client = Client(scheduler, timeout=f"{timeout_s:g}s")
         except (OSError, TimeoutError, ValueError, TypeError) as exc:  # no answer, or an address Dask refuses
             raise InputError(
                 f"no Dask scheduler answers at {scheduler!r} ({exc}); start one (dask scheduler) or give its "
