@@ -9,7 +9,7 @@ gate refuses: a fit whose worst test misfits by more than `FIT_NRMSE_REFUSE` is 
 The thresholds and why (README, "Checks before the work, and quality gates"):
 
 - `FIT_NRMSE_WARN`, `FIT_NRMSE_REFUSE`: the fits of the shipped designs' virtual tests misfit by at
-  most 3.2 % (washer) and 3.6 % (rd1005-like) of the peak-to-peak force (``results/fit/*_summary.json``), and the
+  most 3.6 % (washer, rd1005-like) of the peak-to-peak force (``results/fit/*_summary.json``), and the
   held-out tests of the synthetic laboratory programmes by at most 0.84 % (``results/fit/lab/README.md``); 10 %
   is three times the worst verified fit, 25 % is a model whose force is wrong by a quarter of its range, no longer
   a description of the damper.
@@ -261,9 +261,9 @@ SIZE_WARN_S = 3600.0
 FEM_SECONDS_PER_CURRENT = 0.4
 """One FEM solve of a parametric piston [s], one core: ``benchmarks/sweep.py`` solved 24 washer designs at 3
 currents with a 21-velocity map each in 30 s (``results/sweep/benchmark.txt``)."""
-FIT_SECONDS_PER_TEST = 0.7
-"""Bouc–Wen identification per virtual test [s]: the washer's 20 tests in 13.5 s
-(``results/fit/washer_summary.json``)."""
+FIT_SECONDS_PER_TEST = 0.9
+"""Bouc–Wen identification per virtual test [s]: the rd1005-like's 20 tests in 18.5 s
+(``results/fit/rd1005-like_summary.json``; the washer's in 180 s there, on two cores shared by six jobs)."""
 MACHINE_REAL_TIME_FACTOR = 60.0
 """Simulated seconds per second of a machine run (composite bearing 63x, revolute 117x real time,
 ``results/machine/benchmark.txt``)."""
