@@ -83,3 +83,25 @@ def test_a_progress_is_also_a_legacy_callback():
     for progress in (LineProgress(lines.append), ConsoleProgress(io.StringIO()), Silent()):
         progress("a message")  # code written for progress(message) callbacks keeps working
     assert lines == ["a message"]
+
+
+def test_machine_kernels_cached_reads_the_kernel_folder(tmp_path, monkeypatch):
+    from mrdesign.machine import kernels_cached
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert not kernels_cached()  # an empty folder: the first run compiles
+    (tmp_path / "machine_x").mkdir()
+    (tmp_path / "machine_x" / "integrator.integrate_interval-67.py311.nbi").write_bytes(b"")
+    assert kernels_cached()
+
+
+def test_pooled_machine_runs_say_first_that_the_workers_compile(monkeypatch):
+    """Without compiled kernels on disk the pooled comparison's first progress line would come only after every
+    worker compiled (~2 min): a note says so at once."""
+    import mrdesign.machine
+    from mrdesign.control.compare import Case, run_cases
+
+    monkeypatch.setattr(mrdesign.machine, "kernels_cached", lambda: False)
+    lines = []
+    run_cases([Case("off", duration_s=0.2), Case("on", duration_s=0.2)], jobs=2, progress=LineProgress(lines.append))
+    assert "compile" in lines[0] and lines[1].startswith("machine: off, on")

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..damper import boucwen
-from ..numba_cache import guard_module, kernel_cache
+from ..numba_cache import guard_module, kernel_cache, kernel_cache_dir
 
 KERNEL_SOURCES = sorted(Path(__file__).parent.glob("*.py")) + [Path(boucwen.__file__)]
 
@@ -23,3 +23,12 @@ def _import_kernels():
 
 
 _import_kernels()
+
+
+def kernels_cached() -> bool:
+    """Whether the machine's compiled kernels are on disk already (else the first run compiles them: about two
+    minutes on two cores, in every worker process)."""
+    import os
+
+    folder = Path(os.environ.get("NUMBA_CACHE_DIR") or kernel_cache_dir(KERNEL_SOURCES))
+    return folder.is_dir() and any(folder.rglob("integrator.*.nbi"))
