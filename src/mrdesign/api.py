@@ -402,7 +402,7 @@ def fit_bouc_wen(
         ``parameters`` (BoucWenParameters), NRMSE per test, 95 % intervals, identifiability, warnings.
     """
     virtual = "amplitude_m" in tests.columns
-    validate_table(tests, source="tests")
+    tests = validate_table(tests, source="tests")
     if options is None:
         options = (
             FitOptions(command="linearised", offsets="common")

@@ -37,9 +37,10 @@ def add_parser(sub):
     src.add_argument("--geometry", help=f"damper design file for virtual tests (default {DEFAULT_GEOMETRY})")
     src.add_argument(
         "--data",
-        help="CSV of measured tests: test, t_s, x_m, F_N, V_V or I_A [, xdot_m_s]; "
-        "separator , ; or tab (detected); units other than SI by column suffix (x_mm, F_kN, t_ms, ...), "
-        "a unit row under the header, or --units",
+        help="CSV of measured tests: test, t_s, x_m, F_N, V_V or I_A [, xdot_m_s] (without test: one record; "
+        "headers such as 'Force (kN)' read as F_kN); separator , ; or tab (detected); units other than SI by "
+        "column suffix (x_mm, F_kN, t_ms, ...), a unit row under the header, or --units; empty cells are a "
+        "dropout (left out as missing samples)",
     )
     p.add_argument(
         "--currents",

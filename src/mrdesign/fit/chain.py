@@ -76,7 +76,7 @@ def design_tests(
         "amplitudes_m": [float(a) for a in amplitudes],
         "frequencies_Hz": [float(f) for f in frequencies],
     }
-    validate_table(table, source=f"virtual tests of {origin or design.piston.name}")
+    table = validate_table(table, source=f"virtual tests of {origin or design.piston.name}")
     return table, design.driver, source
 
 

@@ -181,6 +181,9 @@ def printed_clock(t) -> tuple:
     dt = np.diff(t)
     if np.ptp(dt) <= 1e-9 * abs(float(dt.mean())):
         return t, None
+    regular = dt <= GAP_FACTOR * float(np.median(dt))
+    if np.ptp(dt[regular]) <= 1e-9 * abs(float(dt[regular].mean())):
+        return t, None  # a uniform clock with samples missing: a gap (`clock_gaps`), which no rounding explains
     # Is there a uniform clock a + b i that every stamp rounds to (within half its last digit)? A linear programme
     # in (a, b, s): the smallest excess s over the rounding bound; s = 0 means yes.
     half_digit = 0.5 * printed_digit(t)

@@ -10,6 +10,11 @@ A test table has one row per sample and the columns
   (steps, ramps: the command filter η is then identified),
 - ``xdot_m_s``  (optional) piston velocity [m/s], only checked against the motion estimated from x.
 
+Without a ``test`` column the file is one record, named after the file. Spreadsheet and DAQ headers that name
+the quantity in words with the unit in brackets (``Time (s)``, ``Displacement [mm]``, ``Force (kN)``,
+``Voltage (V)``, `WORDS`) read as the suffixes below. Empty cells (``NA``, ``#N/A``) in a measured column are a
+recorder's dropout: their rows are left out and the missing samples treated as a clock gap.
+
 Other columns are ignored. The separator (``,``, ``;``, tab) is detected, and with ``;`` a decimal comma too.
 Units other than SI are stated by a column name with another unit suffix (``t_ms``, ``x_mm``, ``x_cm``, ``F_kN``,
 ``xdot_mm_s``, ``xdot_cm_s``, ``I_mA``, ``V_mV``) or by a unit row under the header (``s, mm, kN, …``); a DAQ
@@ -216,6 +221,33 @@ def _separator(text: str) -> str:
 
 _SUFFIX = re.compile(r"^(t|x|xdot|F|V|I)_(.+)$")
 BARE = ("t", "x", "xdot", "F", "V", "I")  # a DAQ header without units (t,x,F): the unit row or --units states them
+WORDS = {
+    "test": "test",
+    "time": "t",
+    "displacement": "x",
+    "position": "x",
+    "velocity": "xdot",
+    "force": "F",
+    "voltage": "V",
+    "command": "V",
+    "current": "I",
+}
+"""Header words of spreadsheet and DAQ exports (``Time (s)``, ``Force [kN]``, ``Displacement``) and the quantity
+they name; the unit in brackets or parentheses is read as a suffix would be. Bare letters stay as `BARE` (``V``
+is the command voltage, as in ``V_V``)."""
+_WORDED = re.compile(r"^(?P<word>[A-Za-z]+)\s*(?:[(\[]\s*(?P<unit>[^()\[\]]+?)\s*[)\]])?$")
+
+
+def _plain_header(column: str) -> str:
+    """A descriptive header in the table's own vocabulary: ``Force (kN)`` -> ``F_kN``, ``Time`` -> ``t``,
+    ``Test`` -> ``test``; any other name as it is."""
+    m = _WORDED.match(column.strip())
+    if not m or m.group("word").lower() not in WORDS:
+        return column
+    q = WORDS[m.group("word").lower()]
+    if q == "test" or not m.group("unit"):
+        return q
+    return f"{q}_{m.group('unit')}"
 
 
 def _known_unit(q, text):
@@ -298,6 +330,12 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
     except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise InputError(f"not a readable CSV table ({exc})", source=str(path)) from None
     table.columns = [str(c).strip() for c in table.columns]
+    plain = [_plain_header(c) for c in table.columns]
+    if len(set(plain)) == len(plain):  # two headers naming one quantity are left as they are (and reported)
+        table.columns = plain
+    single_record = "test" not in table.columns
+    if single_record:  # a single record (a DAQ export): one test, named after the file
+        table.insert(0, "test", path.stem)
     if sep == ";":  # a decimal comma goes with the semicolon
         for col in table.columns:
             text_column = not pd.api.types.is_numeric_dtype(table[col])
@@ -321,8 +359,9 @@ def read_test_table(path, units=None, check_plausibility=True) -> pd.DataFrame:
         explicit.add(q)
     stated = {q: named[q] for q in explicit}
     table.attrs["separator"] = {"\t": "tab", r"\s+": "whitespace"}.get(sep, sep)
-    validate_table(table, source=str(path), units=stated, check_plausibility=check_plausibility)
-    return table
+    return validate_table(
+        table, source=str(path), units=stated, check_plausibility=check_plausibility, single_record=single_record
+    )
 
 
 def table_hash(table: pd.DataFrame) -> str:
@@ -330,9 +369,20 @@ def table_hash(table: pd.DataFrame) -> str:
     return hashlib.sha256(table.to_csv(index=False).encode()).hexdigest()
 
 
-def validate_table(table: pd.DataFrame, source: str = "test table", units=None, check_plausibility=False) -> None:
+def validate_table(
+    table: pd.DataFrame, source: str = "test table", units=None, check_plausibility=False, single_record=False
+) -> pd.DataFrame:
     """Check columns, numbers and time order; convert stated units to SI; raise `InputError` naming the
     column and data row (data rows are numbered from 1, the first row after the header).
+
+    Rows with an empty measured cell (a recorder's dropout) are removed: the test then has missing samples, which
+    the fit treats as a clock gap (excluded, with its time span, `mrdesign.fit.faults`); a test that loses more
+    than `MAX_AFFECTED` of its rows is an input error. ``table.attrs["dropouts"]`` lists what was removed.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table, validated in place (columns converted to SI), or without the dropout rows when there are some.
 
     Parameters
     ----------
@@ -341,6 +391,8 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
     check_plausibility : bool
         Check the columns whose unit is not stated for values that look like another unit
         (`check_plausibility`).
+    single_record : bool
+        The table had no test column and is read as one test (its time-order error says so).
     """
     table.columns = [str(c).strip() for c in table.columns]
     units = dict(units or {})
@@ -366,16 +418,21 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
     if len(table) == 0:
         raise InputError("the table has no data rows", source=source)
     problems = Problems(source)
+    if "xdot_m_s" in table.columns and table["xdot_m_s"].isna().all():
+        del table["xdot_m_s"]  # an empty optional column: as if it were not there
     numeric = [c for c in ("t_s", "x_m", "F_N", "xdot_m_s") + COMMANDS if c in table.columns]
+    empty = np.zeros(len(table), dtype=bool)  # rows with an empty cell (or NA, #N/A): a dropout of the recorder
     for column in numeric:
+        missing = table[column].isna().to_numpy()
         values = pd.to_numeric(table[column], errors="coerce")
-        bad = ~np.isfinite(values.to_numpy(dtype=float))
+        bad = ~np.isfinite(values.to_numpy(dtype=float)) & ~missing
+        empty |= missing
         if bad.any():
             rows = np.flatnonzero(bad)
             problems.add(
                 column,
                 f"not a finite number in data row{'s' if rows.size > 1 else ''} "
-                f"{_rows(rows)}: {table[column].iloc[rows[0]]!r}",
+                f"{_rows(rows)}: '{table[column].iloc[rows[0]]}'",
             )
             continue
         factor = QUANTITIES[CANONICAL[column]][2].get(units.get(CANONICAL[column], ""), 1.0)
@@ -383,6 +440,9 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
     if table["test"].isna().any():
         problems.add("test", f"empty test id in data rows {_rows(np.flatnonzero(table['test'].isna().to_numpy()))}")
     problems.raise_if_any()  # the per-test checks need numbers and test ids
+    if empty.any():
+        table = _without_empty_rows(table, empty, numeric, problems)
+        problems.raise_if_any()
     table["test"] = table["test"].astype(str)
     ids = table["test"].to_numpy()
     starts = np.r_[True, ids[1:] != ids[:-1]]
@@ -397,7 +457,14 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
         dt = np.diff(table["t_s"].to_numpy()[rows])
         if np.any(dt <= 0):
             row = int(rows[np.flatnonzero(dt <= 0)[0] + 1])
-            problems.add("t_s", f"time must increase strictly within test {name!r}; it does not at data row {row + 1}")
+            hint = (
+                " (the file has no test column, so it is read as one record: a file of several tests needs one)"
+                if single_record
+                else ""
+            )
+            problems.add(
+                "t_s", f"time must increase strictly within test {name!r}; it does not at data row {row + 1}{hint}"
+            )
     problems.raise_if_any()
     table.attrs["units"] = {q: units.get(q, QUANTITIES[q][1]) for q in QUANTITIES if QUANTITIES[q][0] in table.columns}
     if check_plausibility:  # first: it names the likely unit of a column off by a unit factor
@@ -413,6 +480,33 @@ def validate_table(table: pd.DataFrame, source: str = "test table", units=None, 
                 f"{_rows(too_big)}",
             )
     problems.raise_if_any()
+    return table
+
+
+def _without_empty_rows(table: pd.DataFrame, empty, columns, problems: Problems) -> pd.DataFrame:
+    """The table without its rows with an empty measured cell, noted per test in ``attrs["dropouts"]``; a test
+    that would lose more than `MAX_AFFECTED` of its rows is a problem instead."""
+    dropouts = {}
+    for name, rows in table.groupby("test", sort=False).groups.items():
+        rows = np.asarray(rows)
+        lost = rows[empty[rows]]
+        if not lost.size:
+            continue
+        where = ", ".join(c for c in columns if table[c].iloc[lost].isna().any())
+        if lost.size > MAX_AFFECTED * rows.size:
+            problems.add(
+                where.split(", ")[0],
+                f"test {name!r}: {lost.size} of {rows.size} rows have empty cells ({where}), more than "
+                f"{100 * MAX_AFFECTED:g} % can be left out; data rows {_rows(lost)}",
+            )
+            continue
+        rows_word = "row" if lost.size == 1 else "rows"
+        dropouts[str(name)] = (
+            f"{lost.size} {rows_word} with empty cells ({where}) left out, data {rows_word} {_rows(lost)}"
+        )
+    kept = table[~empty].reset_index(drop=True)
+    kept.attrs["dropouts"] = dropouts
+    return kept
 
 
 DATA_BOUNDS = {
@@ -608,6 +702,8 @@ def records_from_table(
         x_measured = rows["x_m"].to_numpy(dtype=float)
         force = rows["F_N"].to_numpy(dtype=float)
         notes, valid = ([f"test {name!r}: {clock_note}"] if clock_note else []), None
+        if str(name) in table.attrs.get("dropouts", {}):
+            notes.append(f"test {name!r}: {table.attrs['dropouts'][str(name)]} (read as missing samples)")
         if faults:
             x_measured, valid, fault_notes = _exclude_faults(t, x_measured, force, str(name), source)
             notes += fault_notes
