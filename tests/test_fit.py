@@ -173,7 +173,8 @@ def good_table():
     [
         (lambda d: d.drop(columns="F_N"), "F_N", "missing column"),
         (lambda d: d.drop(columns="V_V"), "V_V", "missing the command column"),
-        (lambda d: d.assign(x_m=d.x_m.where(d.index != 5, np.nan)), "x_m", "data row 6"),
+        # (an empty cell is a dropout, left out: tests/test_table_formats.py; an infinite value is refused)
+        (lambda d: d.assign(x_m=d.x_m.where(d.index != 5, np.inf)), "x_m", "data row 6"),
         (lambda d: d.assign(t_s=d.t_s.where(d.index != 9, 0.0)), "t_s", "data row 10"),
         (lambda d: d.assign(test=["a"] * 20 + ["b"] * 10 + ["a"] * 11), "test", "contiguous"),
     ],

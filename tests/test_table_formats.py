@@ -92,3 +92,9 @@ def test_a_uniform_clock_with_a_missing_sample_is_not_read_as_rounding():
     true = np.arange(3000) / 3004.8
     clock, note = printed_clock(np.round(true, 4))
     assert note and np.max(np.abs(clock - true)) < 1e-6
+
+
+def test_a_dead_channel_is_refused_naming_the_file_and_test(tmp_path):
+    dead = pd.concat([_record("live"), _record("dead").assign(F_N=0.0)])
+    with pytest.raises(InputError, match=r"dead.csv: F_N: test 'dead': the force does not vary"):
+        read_test_table(_write(tmp_path / "dead.csv", dead))

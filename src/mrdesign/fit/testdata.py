@@ -454,6 +454,9 @@ def validate_table(
         if rows.size < MIN_SAMPLES:
             problems.add("test", f"test {name!r} has {rows.size} samples, at least {MIN_SAMPLES} are needed")
             continue
+        for column, what in (("x_m", "displacement"), ("F_N", "force")):
+            if np.ptp(table[column].to_numpy()[rows]) == 0:
+                problems.add(column, f"test {name!r}: the {what} does not vary (a dead or unconnected channel?)")
         dt = np.diff(table["t_s"].to_numpy()[rows])
         if np.any(dt <= 0):
             row = int(rows[np.flatnonzero(dt <= 0)[0] + 1])
