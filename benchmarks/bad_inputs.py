@@ -239,12 +239,24 @@ def _cell(row, column, value):
     return edit
 
 
+def _column(column, value):
+    """An edit of a test table: every data row's ``column`` set to the text ``value``."""
+
+    def edit(text):
+        lines = text.splitlines()
+        k = lines[0].split(",").index(column)
+        rows = [line.split(",") for line in lines[1:]]
+        return "\n".join([lines[0]] + [",".join(r[:k] + [value] + r[k + 1 :]) for r in rows]) + "\n"
+
+    return edit
+
+
 CSV_EDITS = {
     "missing column": lambda t: (
         "\n".join(",".join(row.split(",")[:3] + row.split(",")[4:]) for row in t.splitlines()) + "\n"
     ),
     "text in F_N": _cell(5, "F_N", "abc"),
-    "NaN force": _cell(7, "F_N", "nan"),
+    "NaN force in every row": _column("F_N", "nan"),  # one empty or NaN cell is a dropout, left out
     "inf time": _cell(3, "t_s", "inf"),
     "time backwards": _cell(4, "t_s", "0.001"),
     "negative voltage": lambda t: t.replace(",2.0\n", ",-2.0\n"),
