@@ -45,18 +45,21 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ..integrity import file_sha256
+from ..integrity import StrPath, file_sha256
 from ..schema import OMIT, AnyTable, Custom, Number, Problems, Table, check_table
-from .cad_import import ReadModel, load_flat_model, read_model
+from .cad_import import ReadModel, Surface, load_flat_model, read_model
 from .geometry import (
     FIELDS,
     MATERIAL,
     MAX_LENGTH,
     MIN_LENGTH,
+    TURNS,
     CoilRegion,
+    Span,
     add_boundary_groups,
     add_size_field,
     check_conductivities,
@@ -67,32 +70,32 @@ from .geometry import (
 SUFFIXES = (".geo", ".step", ".stp", ".iges", ".igs", ".brep")
 
 
-def _model_file(value) -> str:
+def _model_file(value: object) -> str:
     if not isinstance(value, str) or not value:
         raise ValueError(f"must name the gmsh model file ({', '.join(SUFFIXES)})")
     return value
 
 
-def _surfaces(value) -> list:
+def _surfaces(value: object) -> list[str]:
     if not isinstance(value, list) or not value or not all(isinstance(g, str) for g in value):
         raise ValueError("must list the pole-gap surfaces in order along z")
     return value
 
 
-def _extent(value) -> tuple:
+def _extent(value: object) -> Span:
     if not (isinstance(value, list) and len(value) == 2 and all(_number(x) for x in value) and value[0] < value[1]):
         raise ValueError("must be [z_start, z_end] in metres with z_start < z_end")
     return (float(value[0]), float(value[1]))
 
 
-def _direction(value) -> int:
+def _direction(value: object) -> int:
     if isinstance(value, bool) or value not in (1, -1):
         raise ValueError("must be 1 or -1")
-    return int(value)
+    return 1 if value == 1 else -1
 
 
 COIL = {
-    "turns": dataclasses.replace(FIELDS["turns"][2], shape="scalar"),
+    "turns": dataclasses.replace(TURNS, shape="scalar"),
     "direction": Custom(function=_direction, default=1),
 }
 """One ``[coils.<surface>]`` table: turns and winding sense (+1: current along +e_phi)."""
@@ -148,24 +151,28 @@ class CadPiston:
     """
 
     model_file: str
-    regions: dict
-    coil_specs: dict
-    gap_regions: tuple
+    regions: dict[str, str]
+    coil_specs: dict[str, tuple[int, int]]
+    gap_regions: tuple[str, ...]
     wire_diameter: float = 0.000321
     wire_resistivity: float = 1.72e-8
     rod_radius_m: float | None = None
-    gap_extent_m: tuple | None = None
+    gap_extent_m: Span | None = None
     gap_elements: int = 5
-    conductivity: dict = field(default_factory=dict)
+    conductivity: dict[str, float] = field(default_factory=dict)
     name: str = "cad-piston"
     source: str = ""
-    model_points: dict = field(default_factory=dict)
+    model_points: dict[str, list[tuple[float, ...]]] = field(default_factory=dict)
     _model: ReadModel | None = field(default=None, repr=False, compare=False)
 
     # --- reading -------------------------------------------------------------------------------------
     @classmethod
     def from_dict(
-        cls, data: dict, source: str = "", default_name: str = "cad-piston", model_folder=None
+        cls,
+        data: dict[str, Any],
+        source: str = "",
+        default_name: str = "cad-piston",
+        model_folder: StrPath | None = None,
     ) -> "CadPiston":
         """Build from the contents of a design file with a ``[model]`` section.
 
@@ -178,10 +185,10 @@ class CadPiston:
         checked = check_table(data, SCHEMA, problems)
         base = Path(source).parent if source else Path(".")
         model = checked.get("model", {})
-        path = None
+        path: Path | None = None
         if "file" in model:
             path = _model_path(model["file"], base, model_folder, problems)
-        points = {}
+        points: dict[str, list[tuple[float, ...]]] = {}
         if model.get("points") and path is not None and path.suffix.lower() == ".geo":
             problems.add(
                 "model.points", "names faces of STEP/IGES/BREP files; name a .geo's surfaces with Physical Surface"
@@ -198,12 +205,12 @@ class CadPiston:
                 )
                 continue
             points[key] = [tuple(float(x) for x in p) for p in where]
-        regions = {}
+        regions: dict[str, str] = {}
         if "regions" in checked and not checked["regions"]:
             problems.add("regions", "must map each named surface of the model to a material")
         for key, spec in checked.get("regions", {}).items():
             regions[key] = MATERIAL.check(spec, f"regions.{key}", problems)
-        coils = {}
+        coils: dict[str, tuple[int, int]] = {}
         for surface, spec in checked.get("coils", {}).items():
             coil = check_table(spec, COIL, problems, section=f"coils.{surface}")
             if "turns" in coil and "direction" in coil:
@@ -244,16 +251,18 @@ class CadPiston:
         return piston
 
     # --- the survey of the model (done once, in an isolated process, without meshing it for the solver) -------
-    def survey(self) -> dict:
+    def survey(self) -> dict[str, Surface]:
         """Named surfaces of the model (name → `Surface`)."""
         return self._read().surfaces
 
     def _read(self) -> ReadModel:
         if self._model is None:
-            object.__setattr__(self, "_model", read_model(self.model_file, self.model_points))
+            model = read_model(self.model_file, self.model_points)
+            object.__setattr__(self, "_model", model)
+            return model
         return self._model
 
-    def _check(self):
+    def _check(self) -> None:
         """Every named region has a material, every named key exists, the gap regions form one annulus, the
         sizes are those of a piston in metres; every problem at once."""
         found = self.survey()
@@ -332,7 +341,7 @@ class CadPiston:
         return rod.box[1] if rod is not None else 0.0
 
     @property
-    def materials(self) -> dict:
+    def materials(self) -> dict[str, str]:
         """``fluid`` (the material of the gap regions) and each region's material."""
         return {"fluid": self.regions[self.gap_regions[0]], **self.regions}
 
@@ -343,7 +352,7 @@ class CadPiston:
         return z1 - z0
 
     @property
-    def pole_lengths(self) -> tuple:
+    def pole_lengths(self) -> tuple[float, ...]:
         """Axial length of each pole gap [m]."""
         return tuple(b - a for a, b in self.pole_spans())
 
@@ -392,7 +401,7 @@ class CadPiston:
         """DC resistance of the coils in series [Ω]."""
         return self.wire_resistivity * self.wire_length / (np.pi / 4 * self.wire_diameter**2)
 
-    def fingerprint(self) -> dict:
+    def fingerprint(self) -> dict[str, Any]:
         """The model file's contents and every setting that changes the field (for cache keys)."""
         digest = file_sha256(self.model_file)
         return {
@@ -404,7 +413,7 @@ class CadPiston:
             **({"model_points": self.model_points} if self.model_points else {}),
         }
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """Key data of the design, SI units in the key names."""
         return {
             "name": self.name,
@@ -449,7 +458,7 @@ class CadPiston:
         return {}
 
 
-def _model_path(name: str, base: Path, model_folder, problems: Problems) -> Path | None:
+def _model_path(name: str, base: Path, model_folder: StrPath | None, problems: Problems) -> Path | None:
     """The model file ``name`` of a design in folder ``base``, if it is a model file inside ``model_folder``
     (default ``base``; symlinks resolved) and exists; else None, with the problem added."""
     path = Path(name)
@@ -469,5 +478,5 @@ def _model_path(name: str, base: Path, model_folder, problems: Problems) -> Path
     return None
 
 
-def _number(value) -> bool:
+def _number(value: object) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

@@ -29,8 +29,11 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from ..errors import InputError
+from ..integrity import StrPath
 from .geo_scan import scan_geo
 
 TIMEOUT_S = 120.0
@@ -38,7 +41,7 @@ TIMEOUT_S = 120.0
 MEMORY_BYTES = 4 * 2**30
 """Address-space limit of the reading process [bytes]."""
 _WORKER = Path(__file__).with_name("cad_worker.py")
-_READ: dict = {}
+_READ: dict[tuple[str, str, str], ReadModel] = {}
 """Models read in this process, by (SHA-256 of the file, suffix, points): at most 32, the oldest dropped first."""
 
 
@@ -47,7 +50,7 @@ class Surface:
     """A named region of the model: bounding box (r0, r1, z0, z1) [m], area [m²] and the area-weighted mean
     radius (its centroid's r) [m]."""
 
-    box: tuple
+    box: tuple[float, float, float, float]
     area: float
     mean_radius: float
 
@@ -59,11 +62,13 @@ class ReadModel:
 
     flat: bytes
     flat_suffix: str
-    surfaces: dict
+    surfaces: dict[str, Surface]
     seconds: float
 
 
-def read_model(path, points: dict | None = None, timeout_s: float = TIMEOUT_S) -> ReadModel:
+def read_model(
+    path: StrPath, points: Mapping[str, Sequence[Sequence[float]]] | None = None, timeout_s: float = TIMEOUT_S
+) -> ReadModel:
     """Read a .geo/.step/.stp/.iges/.igs/.brep model in an isolated process (module docstring).
 
     Parameters
@@ -86,16 +91,16 @@ def read_model(path, points: dict | None = None, timeout_s: float = TIMEOUT_S) -
         The file is refused by the scan, cannot be read, is not one connected domain of named surfaces, or the
         reader ran out of time or memory; naming the file and, where known, the line.
     """
-    path = Path(path)
+    file = Path(path)
     start = time.perf_counter()
-    content = path.read_bytes()
-    key = (hashlib.sha256(content).hexdigest(), path.suffix.lower(), json.dumps(points or {}, sort_keys=True))
+    content = file.read_bytes()
+    key = (hashlib.sha256(content).hexdigest(), file.suffix.lower(), json.dumps(points or {}, sort_keys=True))
     if key in _READ:  # the same bytes read the same way give the same model: read once per process
         return _READ[key]
-    if path.suffix.lower() == ".geo":
-        scan_geo(path, content)
+    if file.suffix.lower() == ".geo":
+        scan_geo(file, content)
     with tempfile.TemporaryDirectory(prefix="mrdesign-cad-") as tmp:
-        local = Path(tmp) / ("model" + path.suffix.lower())
+        local = Path(tmp) / ("model" + file.suffix.lower())
         local.write_bytes(content)
         (Path(tmp) / "points.json").write_text(json.dumps(points or {}))
         env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "HOME": tmp, "TMPDIR": tmp}
@@ -106,27 +111,30 @@ def read_model(path, points: dict | None = None, timeout_s: float = TIMEOUT_S) -
             )
         except subprocess.TimeoutExpired:
             raise InputError(
-                f"reading the model took longer than {timeout_s:g} s and was stopped", source=str(path)
+                f"reading the model took longer than {timeout_s:g} s and was stopped", source=str(file)
             ) from None
         result_file = Path(tmp) / "result.json"
         if proc.returncode != 0 or not result_file.is_file():
             tail = proc.stderr.decode(errors="replace").strip().splitlines()[-1:] or [f"exit {proc.returncode}"]
-            stopped = {signal.SIGXCPU: "ran out of its CPU-time limit", signal.SIGKILL: "was killed (out of memory?)"}
+            stopped: dict[int, str] = {
+                signal.SIGXCPU: "ran out of its CPU-time limit",
+                signal.SIGKILL: "was killed (out of memory?)",
+            }
             if proc.returncode < 0:
                 why = stopped.get(-proc.returncode, f"crashed (signal {-proc.returncode})")
             else:
                 why = f"failed ({tail[0][:200]})"
-            raise InputError(f"the model reader {why}; is this a model file?", source=str(path))
-        result = json.loads(result_file.read_text())
+            raise InputError(f"the model reader {why}; is this a model file?", source=str(file))
+        result: dict[str, Any] = json.loads(result_file.read_text())
         if not result["ok"]:
-            message = result["error"].replace(f"'{local.name}'", path.name).replace(local.name, path.name)
+            message = result["error"].replace(f"'{local.name}'", file.name).replace(local.name, file.name)
             field = f"line {result['line']}" if result.get("line") else result.get("field")
-            raise InputError(message, source=str(path), field=field)
+            raise InputError(message, source=str(file), field=field)
         flat = (Path(tmp) / result["flat"]).read_bytes()
-    surfaces = {
-        name: Surface(box=tuple(s["box"]), area=s["area"], mean_radius=s["mean_radius"])
-        for name, s in result["surfaces"].items()
-    }
+    surfaces = {}
+    for name, s in result["surfaces"].items():
+        r0, r1, z0, z1 = s["box"]
+        surfaces[name] = Surface(box=(r0, r1, z0, z1), area=s["area"], mean_radius=s["mean_radius"])
     model = ReadModel(flat, Path(result["flat"]).suffix, surfaces, time.perf_counter() - start)
     if len(_READ) >= 32:
         _READ.pop(next(iter(_READ)))

@@ -12,9 +12,13 @@ imports nothing of mrdesign, so it starts fast and the package's state is out of
 import json
 import re
 import sys
+from typing import Any
+
+Named = dict[str, list[int]]
+"""Named surfaces of the model: region name -> gmsh surface tags."""
 
 
-def _limit(cpu_seconds: int, memory_bytes: int):
+def _limit(cpu_seconds: int, memory_bytes: int) -> None:
     try:
         import resource
     except ImportError:  # not POSIX: the wall-clock timeout of the parent still holds
@@ -34,12 +38,12 @@ def _limit(cpu_seconds: int, memory_bytes: int):
 class ModelError(Exception):
     """A problem of the model, reported to the parent as an input error (``field`` names the design key)."""
 
-    def __init__(self, message, field=None):
+    def __init__(self, message: str, field: str | None = None):
         super().__init__(message)
         self.field = field
 
 
-def _load(gmsh, model: str, points: dict) -> dict[str, list[int]]:
+def _load(gmsh: Any, model: str, points: dict[str, list[list[float]]]) -> Named:
     """Read the model; return the named surfaces (name -> surface tags), made 2-D physical groups. ``points``
     names the faces of a STEP/IGES/BREP model that contain them (name -> list of (r, z) [m])."""
     if model.lower().endswith(".geo"):
@@ -47,13 +51,13 @@ def _load(gmsh, model: str, points: dict) -> dict[str, list[int]]:
             gmsh.merge(model)
         except Exception as exc:
             raise ModelError(f"gmsh could not read the model: {exc}") from None
-        named = {}
+        from_geo: Named = {}
         for dim, tag in gmsh.model.getPhysicalGroups(2):
-            named[gmsh.model.getPhysicalName(dim, tag)] = [
+            from_geo[gmsh.model.getPhysicalName(dim, tag)] = [
                 int(t) for t in gmsh.model.getEntitiesForPhysicalGroup(dim, tag)
             ]
-        _check_disjoint(named)
-        return named
+        _check_disjoint(from_geo)
+        return from_geo
     gmsh.option.setNumber("Geometry.OCCImportLabels", 1)
     gmsh.option.setString("Geometry.OCCTargetUnit", "M")  # OCC converts from the unit the file states
     try:
@@ -74,11 +78,11 @@ def _load(gmsh, model: str, points: dict) -> dict[str, list[int]]:
         gmsh.model.occ.synchronize()
     else:
         pieces = [surfaces]
-    owners: dict[int, set] = {}
+    owners: dict[int, set[str]] = {}
     for (_, tag), out in zip(surfaces, pieces):
         for _, piece in out:
             owners.setdefault(piece, set()).add(labels.get(tag, ""))
-    named: dict[str, list[int]] = {}
+    named: Named = {}
     for name, where in points.items():
         for r, z in where:
             inside = [t for t, _ in owners.items() if gmsh.model.isInside(2, t, [r, z, 0.0])]
@@ -102,8 +106,8 @@ def _load(gmsh, model: str, points: dict) -> dict[str, list[int]]:
     return named
 
 
-def _check_disjoint(named):
-    seen = {}
+def _check_disjoint(named: Named) -> None:
+    seen: dict[int, str] = {}
     for name, tags in named.items():
         for tag in tags:
             if tag in seen and seen[tag] != name:
@@ -111,7 +115,7 @@ def _check_disjoint(named):
             seen[tag] = name
 
 
-def _check_domain(gmsh, named):
+def _check_domain(gmsh: Any, named: Named) -> None:
     """One connected domain, every surface named: else the field is wrong without any error."""
     surfaces = [t for _, t in gmsh.model.getEntities(2)]
     if not surfaces:
@@ -132,18 +136,18 @@ def _check_domain(gmsh, named):
     # connected through shared edges (union-find over the surfaces)
     parent = {t: t for t in surfaces}
 
-    def root(t):
+    def root(t: int) -> int:
         while parent[t] != t:
             parent[t] = parent[parent[t]]
             t = parent[t]
         return t
 
-    by_curve = {}
+    by_curve: dict[int, int] = {}
     for t in surfaces:
         for _, c in gmsh.model.getBoundary([(2, t)], combined=False, oriented=False):
             other = by_curve.setdefault(abs(c), t)
             parent[root(t)] = root(other)
-    parts = {}
+    parts: dict[int, set[str]] = {}
     for name, tags in named.items():
         for t in tags:
             parts.setdefault(root(t), set()).add(name)
@@ -156,7 +160,7 @@ def _check_domain(gmsh, named):
         )
 
 
-def _survey(gmsh, named) -> dict:
+def _survey(gmsh: Any, named: Named) -> dict[str, dict[str, Any]]:
     """Bounding box (r0, r1, z0, z1) [m], area [m^2] and area-weighted mean radius [m] of each named region,
     from a coarse default mesh (straight edges: the box is exact; OCC's own boxes carry a tolerance)."""
     import numpy as np
@@ -177,7 +181,7 @@ def _survey(gmsh, named) -> dict:
     index = np.zeros(int(node_tags.max()) + 1, dtype=np.int64)
     index[node_tags] = np.arange(node_tags.size)
     xy = xyz.reshape(-1, 3)[:, :2]
-    found = {}
+    found: dict[str, dict[str, Any]] = {}
     for name, tags in named.items():
         area = moment = 0.0
         corners = []
@@ -202,14 +206,14 @@ def _survey(gmsh, named) -> dict:
     return found
 
 
-def main(argv) -> int:
+def main(argv: list[str]) -> int:
     model, cpu_seconds, memory_bytes = argv[1], int(argv[2]), int(argv[3])
     with open("points.json") as fh:
         points = json.load(fh)
     _limit(cpu_seconds, memory_bytes)
     import gmsh
 
-    result = {"ok": False, "error": "the reader stopped without a result", "field": None, "line": None}
+    result: dict[str, Any] = {"ok": False, "error": "the reader stopped without a result", "field": None, "line": None}
     gmsh.initialize(interruptible=False)
     try:
         gmsh.option.setNumber("General.Terminal", 0)

@@ -8,7 +8,12 @@ shown by the FEM figures instead (`can_draw`).
 
 from __future__ import annotations
 
-from ..plotting import save_figure, subplots
+from typing import Literal
+
+from matplotlib.axes import Axes
+
+from ..plotting import P, save_figure, subplots
+from .geometry import PistonGeometry
 
 # Fill colour of each kind of region (steel grey, copper, fluid amber, stainless light grey).
 _COLOURS = {
@@ -23,15 +28,15 @@ _COLOURS = {
 }
 _COIL = "#c8783c"
 
+_Side = Literal["center", "left", "right"]
 
-def can_draw(piston) -> bool:
+
+def can_draw(piston: object) -> bool:
     """Whether `draw_piston` can dimension ``piston`` (a parametric piston, not a CAD model)."""
-    from .geometry import PistonGeometry
-
     return isinstance(piston, PistonGeometry)
 
 
-def diameters_mm(geometry) -> dict:
+def diameters_mm(geometry: PistonGeometry) -> dict[str, float]:
     """The diameters the drawing dimensions [mm]: housing (outer), bore, poles, core neck and rod (if any)."""
     g = geometry
     found = {
@@ -45,7 +50,7 @@ def diameters_mm(geometry) -> dict:
     return found
 
 
-def draw_piston(geometry, path, title: str | None = None):
+def draw_piston(geometry: PistonGeometry, path: P, title: str | None = None) -> P:
     """Draw the dimensioned section of a parametric piston and write it as PNG atomically.
 
     Parameters
@@ -95,7 +100,7 @@ def draw_piston(geometry, path, title: str | None = None):
     row1, row2 = top * 1.22 + 0.5, top * 1.62 + 0.8
     for kind, k, z0, z1 in sections:
         label = {"pole": f"pole {k + 1}", "coil": f"coil {k + 1}" if g.n_coils > 1 else "coil", "flange": ""}[kind]
-        side = "center" if kind != "flange" else ("right" if k == 0 else "left")
+        side: _Side = "center" if kind != "flange" else ("right" if k == 0 else "left")
         _dimension(ax, z0 * mm, z1 * mm, row1, f"{(z1 - z0) * mm:.3g}", label, side)
     _dimension(ax, z_bot * mm, z_top * mm, row2, f"{(z_top - z_bot) * mm:.3g}", "piston length")
     for z in (z_bot, z_top):
@@ -141,7 +146,7 @@ def draw_piston(geometry, path, title: str | None = None):
     return save_figure(fig, path)
 
 
-def _dimension(ax, x0, x1, y, text, label="", side="center"):
+def _dimension(ax: Axes, x0: float, x1: float, y: float, text: str, label: str = "", side: _Side = "center") -> None:
     """A horizontal dimension line from ``x0`` to ``x1`` at height ``y`` with its value (and a label below);
     ``side`` puts the value outside a short dimension (``left`` of ``x0`` or ``right`` of ``x1``... as aligned)."""
     ax.annotate("", (x0, y), (x1, y), arrowprops=dict(arrowstyle="<->", lw=0.6, shrinkA=0, shrinkB=0))
@@ -151,7 +156,7 @@ def _dimension(ax, x0, x1, y, text, label="", side="center"):
         ax.text(0.5 * (x0 + x1), y, label, ha="center", va="top", fontsize=6.5, color="0.35")
 
 
-def _diameter(ax, x, radius, text):
+def _diameter(ax: Axes, x: float, radius: float, text: str) -> None:
     """A vertical diameter dimension through the axis at ``x``, its text across the lower half."""
     ax.annotate("", (x, -radius), (x, radius), arrowprops=dict(arrowstyle="<->", lw=0.6, shrinkA=0, shrinkB=0))
     ax.text(

@@ -28,9 +28,12 @@ not end, hang or retune the calling process, nor write by a relative path outsid
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from pathlib import Path
+from typing import NoReturn
 
 from ..errors import InputError
+from ..integrity import StrPath
 
 MAX_BYTES = 2_000_000
 """Largest .geo file read [bytes]: a drawn 2-D piston is a few kB."""
@@ -100,7 +103,7 @@ _TOKEN = re.compile(
 )
 
 
-def scan_geo(path, raw: bytes | None = None) -> int:
+def scan_geo(path: StrPath, raw: bytes | None = None) -> int:
     """Refuse a .geo file unless it only draws a model (module docstring for what is accepted).
 
     Parameters
@@ -144,7 +147,7 @@ def scan_geo(path, raw: bytes | None = None) -> int:
     return count
 
 
-def _fail(path, line, statement, why):
+def _fail(path: Path, line: int, statement: str, why: str) -> NoReturn:
     shown = " ".join(statement.split())
     shown = shown if len(shown) <= 80 else shown[:77] + "..."
     raise InputError(
@@ -155,10 +158,11 @@ def _fail(path, line, statement, why):
     )
 
 
-def _statements(text: str, path):
+def _statements(text: str, path: Path) -> Iterator[tuple[int, str]]:
     """(line number, text) of each statement: split at ``;`` outside braces, brackets, strings and comments."""
-    depth, line, start_line, i = 0, 1, None, 0
-    chars = []
+    depth, line, i = 0, 1, 0
+    start_line: int | None = None
+    chars: list[str] = []
     while i < len(text):
         c = text[i]
         if text.startswith("//", i):
@@ -199,7 +203,8 @@ def _statements(text: str, path):
             chars.append(c)
             # a Boolean operation or transform without assignment ends at its last brace (gmsh's grammar)
             if c == "}" and depth == 0 and re.match(rf"\s*(?:{_BOOLEAN}|{_TRANSFORM})\b", "".join(chars)):
-                after = re.match(r"(?:\s|//[^\n]*|/\*.*?\*/)*(.?)", text[i + 1 :], re.S).group(1)
+                gap = re.match(r"(?:\s|//[^\n]*|/\*.*?\*/)*(.?)", text[i + 1 :], re.S)  # matches always
+                after = gap.group(1) if gap else ""
                 if after not in ("{", ";"):
                     yield start_line or line, "".join(chars).strip()
                     chars, start_line = [], None
@@ -209,7 +214,7 @@ def _statements(text: str, path):
         _fail(path, start_line or line, rest, "is not a complete statement (each ends with ';')")
 
 
-def _check_statement(statement: str, variables: set, path, line: int):
+def _check_statement(statement: str, variables: set[str], path: Path, line: int) -> None:
     head = re.match(r"[A-Za-z_]\w*", statement)
     word = head.group(0) if head else ""
     if word in _REFUSED:
@@ -257,19 +262,21 @@ def _check_statement(statement: str, variables: set, path, line: int):
     _fail(path, line, s, "is not a geometry statement mrdesign reads")
 
 
-def _check_name(name, path, line, statement):
+def _check_name(name: str, path: Path, line: int, statement: str) -> None:
     if name in _REFUSED or name in FUNCTIONS or name in _WORDS:
         _fail(path, line, statement, f"uses the reserved word {name!r} as a variable")
 
 
-def _check_expression(text: str, variables: set, path, line: int, statement: str, allow_statements=False):
+def _check_expression(
+    text: str, variables: set[str], path: Path, line: int, statement: str, allow_statements: bool = False
+) -> None:
     """Numbers, operators, known variables, functions and entity-list words; ``Delete;`` and nested ``;`` only
     inside the bodies of Boolean operations and transforms."""
     if allow_statements:
         text = re.sub(r"\bDelete\s*;", " ", text)
         text = text.replace(";", ",")
     pos = 0
-    previous = None
+    previous: tuple[str, str | None] | None = None
     while pos < len(text):
         if text[pos:].strip() == "":
             break

@@ -19,13 +19,20 @@ import dataclasses
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import InputError
+from ..integrity import StrPath
 from ..io import read_toml
 from ..schema import OMIT, REQUIRED, Choice, Custom, Field, Number, Problems, check_table
+
+if TYPE_CHECKING:
+    from .cad import CadPiston
+
+_T = TypeVar("_T", int, float)
 
 BOUNDARY_GROUPS = ("axis", "far")
 DEFAULT_MATERIALS = {
@@ -64,9 +71,10 @@ _LENGTHS = Number(
     max_length=10,
     text=f"a length in [{MIN_LENGTH:g}, {MAX_LENGTH:g}] m, or a list of them (one per coil)",
 )
-_TURNS = Number(
+TURNS = Number(
     integer=True, low=1, high=100_000, shape="scalar-or-list", max_length=10, text="a whole number in 1..100000"
 )
+"""The turns of a coil, or one number per coil [-]."""
 
 
 _ZERO_OR_LENGTH = Number(
@@ -80,19 +88,19 @@ class LengthOrZero(Field):
 
     default: object = REQUIRED
 
-    def check(self, value, name, problems):
+    def check(self, value: Any, name: str, problems: Problems) -> Any:
         if isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0:
             return 0.0
         return _ZERO_OR_LENGTH.check(value, name, problems)
 
 
-def _material(value) -> str:
+def _material(value: object) -> str:
     if not isinstance(value, str) or not value or len(value) > 4096:
         raise ValueError("must be a material name or file path")
     return value
 
 
-FIELDS = {
+FIELDS: dict[str, tuple[str, str, Number | LengthOrZero | Choice]] = {
     "radius": ("piston", "radius", _LENGTH),
     "pole_lengths": (
         "piston",
@@ -117,7 +125,7 @@ FIELDS = {
     "gap": ("gap", "height", _LENGTH),
     "housing_wall": ("housing", "wall", _LENGTH),
     "housing_extension": ("housing", "extension", LengthOrZero()),
-    "turns": ("coil", "turns", _TURNS),
+    "turns": ("coil", "turns", TURNS),
     "wire_diameter": ("coil", "wire_diameter", _LENGTH),
     "wire_resistivity": (
         "coil",
@@ -154,6 +162,12 @@ class CoilRegion:
     direction: int
 
 
+Point = tuple[float, float]
+"""A point (r, z) of the r–z half plane [m]."""
+Span = tuple[float, float]
+"""An axial extent (z_start, z_end) [m]."""
+
+
 class Piston(Protocol):
     """What the magnetic stage and the damper need of a piston, however it was drawn.
 
@@ -161,26 +175,38 @@ class Piston(Protocol):
     model). Lengths in metres; pole spans and the gap from the drawing, in z order.
     """
 
-    name: str
-    source: str
-    materials: dict
-    gap_elements: int
+    @property
+    def name(self) -> str: ...
+    @property
+    def source(self) -> str: ...
+    @property
+    def materials(self) -> dict[str, str]: ...
+    @property
+    def gap_elements(self) -> int: ...
+    @property
+    def radius(self) -> float: ...
+    @property
+    def gap(self) -> float: ...
+    @property
+    def mid_gap_radius(self) -> float: ...
+    @property
+    def coil_resistance(self) -> float: ...
 
-    def region_materials(self) -> dict: ...
-    def coils(self) -> list: ...
-    def pole_groups(self) -> list: ...
-    def pole_spans(self) -> list: ...
-    def gap_extent(self) -> tuple: ...
-    def build_gmsh_model(self, mesh_scale: float = 1.0) -> dict: ...
-    def fingerprint(self) -> dict: ...
-    def summary(self) -> dict: ...
+    def region_materials(self) -> dict[str, str]: ...
+    def coils(self) -> list[CoilRegion]: ...
+    def pole_groups(self) -> list[str]: ...
+    def pole_spans(self) -> list[Span]: ...
+    def gap_extent(self) -> Span: ...
+    def build_gmsh_model(self, mesh_scale: float = 1.0) -> dict[str, int]: ...
+    def fingerprint(self) -> dict[str, Any]: ...
+    def summary(self) -> dict[str, Any]: ...
 
 
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,79}")
 """Design names: a safe slug, since cache and output file names are made from them."""
 
 
-def check_design_name(name, source="") -> str:
+def check_design_name(name: object, source: str = "") -> str:
     """Validate a design name (letters, digits, ``.``, ``_``, ``-``; 1–80 characters, no leading dot)."""
     if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or ".." in name:
         raise InputError(
@@ -191,7 +217,7 @@ def check_design_name(name, source="") -> str:
     return name
 
 
-def check_conductivities(values, keys, problems: Problems) -> dict:
+def check_conductivities(values: object, keys: list[str], problems: Problems) -> dict[str, Any]:
     """Check a ``[conductivity]`` table: each key one of ``keys``, each value a conductivity in [0, 1e9] S/m
     (`CONDUCTIVITY`); the problems go to ``problems``. Returns the valid entries."""
     optional = dataclasses.replace(CONDUCTIVITY, default=OMIT)
@@ -204,7 +230,7 @@ def default_design_name(stem: str) -> str:
     return slug[:80] or "design"
 
 
-def _rect(r0, r1, z0, z1):
+def _rect(r0: float, r1: float, z0: float, z1: float) -> list[Point]:
     return [(r0, z0), (r1, z0), (r1, z1), (r0, z1)]
 
 
@@ -262,9 +288,9 @@ class PistonGeometry:
 
     radius: float = 0.016
     gap: float = 0.001
-    pole_lengths: tuple = (0.006, 0.006)
-    coil_length: float | tuple = 0.010
-    coil_depth: float | tuple = 0.004
+    pole_lengths: tuple[float, ...] = (0.006, 0.006)
+    coil_length: float | tuple[float, ...] = 0.010
+    coil_depth: float | tuple[float, ...] = 0.004
     flange_length: float = 0.002
     rod_radius: float = 0.005
     rod_sides: str = "upper"
@@ -272,17 +298,17 @@ class PistonGeometry:
     chamfer: float = 0.0
     housing_wall: float = 0.0037
     housing_extension: float = 0.025
-    turns: int | tuple = 300
+    turns: int | tuple[int, ...] = 300
     wire_diameter: float = 0.000321
     wire_resistivity: float = 1.72e-8
-    materials: dict = field(default_factory=lambda: dict(DEFAULT_MATERIALS))
-    conductivity: dict = field(default_factory=dict)
+    materials: dict[str, str] = field(default_factory=lambda: dict(DEFAULT_MATERIALS))
+    conductivity: dict[str, float] = field(default_factory=dict)
     gap_elements: int = 5
     far_factor: float = 5.0
     name: str = "piston"
     source: str = ""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name in ("pole_lengths", "coil_length", "coil_depth", "turns"):
             value = getattr(self, name)
             if isinstance(value, (list, tuple)):
@@ -296,17 +322,17 @@ class PistonGeometry:
 
     # --- reading -------------------------------------------------------------------------------------
     @classmethod
-    def from_toml(cls, path) -> "PistonGeometry":
+    def from_toml(cls, path: StrPath) -> "PistonGeometry":
         """Read a geometry file (see ``geometry/rd1005-like.toml`` for the format); unknown keys are errors."""
         path = Path(path)
         return cls.from_dict(read_toml(path), source=str(path), default_name=path.stem)
 
     @classmethod
-    def from_dict(cls, data: dict, source: str = "", default_name: str = "piston") -> "PistonGeometry":
+    def from_dict(cls, data: dict[str, Any], source: str = "", default_name: str = "piston") -> "PistonGeometry":
         """Build from the contents of a geometry file (sections as nested dictionaries); every problem of the
         file (unknown sections and keys, bad values, parts that do not fit together) in one `InputError`."""
         problems = Problems(source or None)
-        sections: dict = {}
+        sections: dict[str, Any] = {}
         for section, key, _ in FIELDS.values():
             sections.setdefault(section, {})[key] = _GIVEN
         sections.update(materials=_GIVEN, conductivity=_GIVEN)
@@ -338,12 +364,12 @@ class PistonGeometry:
         problems.raise_if_any()
         return geometry
 
-    def replace(self, **changes) -> "PistonGeometry":
+    def replace(self, **changes: Any) -> "PistonGeometry":
         """A copy with some parameters changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
     # --- validation ----------------------------------------------------------------------------------
-    def _per_coil(self, name, value):
+    def _per_coil(self, name: str, value: _T | tuple[_T, ...]) -> tuple[_T, ...]:
         """A per-coil parameter as a tuple of N values (a single value applies to every coil)."""
         n = self.n_coils
         values = value if isinstance(value, tuple) else (value,) * n
@@ -355,12 +381,12 @@ class PistonGeometry:
             )
         return values
 
-    def validate(self):
+    def validate(self) -> None:
         """Check every parameter against `FIELDS`, then the parts against each other; raise one
         `InputError` naming each bad field and its allowed range (a relation between parts is checked
         only when its parts are themselves valid, so each problem is reported once, where it is)."""
         problems = Problems(self.source or self.name)
-        bad = set()
+        bad: set[str] = set()
         for attr, (section, key, spec) in FIELDS.items():
             before = len(problems.items)
             spec.check(getattr(self, attr), f"{section}.{key}", problems)
@@ -437,17 +463,17 @@ class PistonGeometry:
         return len(self.pole_lengths) - 1
 
     @property
-    def coil_lengths(self) -> tuple:
+    def coil_lengths(self) -> tuple[float, ...]:
         """Axial length of each coil groove [m]."""
         return self._per_coil("piston.coil_length", self.coil_length)
 
     @property
-    def coil_depths(self) -> tuple:
+    def coil_depths(self) -> tuple[float, ...]:
         """Radial depth of each coil groove, bridge included [m]."""
         return self._per_coil("piston.coil_depth", self.coil_depth)
 
     @property
-    def coil_turns(self) -> tuple:
+    def coil_turns(self) -> tuple[int, ...]:
         """Turns of each coil [-]."""
         return self._per_coil("coil.turns", self.turns)
 
@@ -473,7 +499,7 @@ class PistonGeometry:
         return z1 - z0
 
     @property
-    def coil_areas(self) -> tuple:
+    def coil_areas(self) -> tuple[float, ...]:
         """Cross-section of the winding of each coil in the r–z plane [m²] (groove minus bridge)."""
         return tuple(
             length * (depth - self.bridge_thickness) for length, depth in zip(self.coil_lengths, self.coil_depths)
@@ -529,7 +555,7 @@ class PistonGeometry:
         sections = self.sections()
         return sections[0][2], sections[-1][3]
 
-    def z_levels(self) -> np.ndarray:
+    def z_levels(self) -> NDArray[np.float64]:
         """Axial section boundaries, bottom up [m]."""
         sections = self.sections()
         return np.array([s[2] for s in sections] + [sections[-1][3]])
@@ -562,7 +588,7 @@ class PistonGeometry:
         """Mesh groups of the gap over each pole face, bottom up."""
         return [f"pole_gap_{k + 1}" for k in range(len(self.pole_lengths))]
 
-    def polygons(self) -> dict[str, list[list[tuple[float, float]]]]:
+    def polygons(self) -> dict[str, list[list[Point]]]:
         """The regions of the r–z half plane as disjoint polygons, lists of (r, z) vertices [m], by mesh group.
 
         Material regions partition the device; the pole gaps (``pole_gap_k``) repeat parts of the fluid
@@ -572,7 +598,7 @@ class PistonGeometry:
         r_in, r_out = self.housing_inner_radius, self.housing_outer_radius
         z_bot, z_top = self.gap_extent()
         z_lo, z_hi = z_bot - self.housing_extension, z_top + self.housing_extension
-        regions = {
+        regions: dict[str, list[list[Point]]] = {
             name: []
             for name in ("core", "bridge", "flange", "fluid_gap", "fluid_pocket", "housing", "rod", "fluid_chamber")
         }
@@ -591,7 +617,7 @@ class PistonGeometry:
                     regions["bridge"].append(_rect(R - t, R, z0, z1))
             else:
                 lo, hi = next(chamfers)
-                outline = [(0, z0), (R - c, z0) if lo else (R, z0)]
+                outline: list[Point] = [(0, z0), (R - c, z0) if lo else (R, z0)]
                 outline += [(R, z0 + c)] if lo else []
                 outline += [(R, z1 - c), (R - c, z1)] if hi else [(R, z1)]
                 outline += [(0, z1)]
@@ -640,7 +666,7 @@ class PistonGeometry:
             region, region
         )
 
-    def probe_points(self) -> dict:
+    def probe_points(self) -> dict[str, Point]:
         """Points (r, z) [m] of the first coil's mid-plane at the core neck and the housing wall, where
         the analysis reads the axial fluxes."""
         kind_k = [(z0, z1) for kind, k, z0, z1 in self.sections() if kind == "coil"][0]
@@ -651,7 +677,7 @@ class PistonGeometry:
             "housing_out": (self.housing_outer_radius, zc),
         }
 
-    def fingerprint(self) -> dict:
+    def fingerprint(self) -> dict[str, Any]:
         """Everything of the drawing that determines the (magnetostatic) field, for cache keys."""
         return {
             k: v
@@ -659,7 +685,7 @@ class PistonGeometry:
             if k not in ("name", "source", "materials", "conductivity")
         }
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """Key dimensions and coil data, SI units in the key names."""
         return {
             "name": self.name,
@@ -706,7 +732,8 @@ class PistonGeometry:
         r_far, z_far = self.far_extent()
         polygons = self.polygons()
         materials = [name for name in polygons if not name.startswith("pole_gap")]
-        owners, pieces = [], []
+        owners: list[str] = []
+        pieces: list[int] = []
         for name in materials:
             for poly in polygons[name]:
                 points = [occ.addPoint(r, z, 0) for r, z in poly]
@@ -716,8 +743,8 @@ class PistonGeometry:
         outer = occ.addRectangle(0, -z_far, 0, r_far, 2 * z_far)
         _, children = occ.fragment([(2, outer)], [(2, tag) for tag in pieces])
         occ.synchronize()
-        groups = {name: [] for name in (*materials, "air", *self.pole_groups())}
-        owned = set()
+        groups: dict[str, list[int]] = {name: [] for name in (*materials, "air", *self.pole_groups())}
+        owned: set[int] = set()
         for name, kids in zip(owners, children[1:]):
             groups[name] += [tag for _, tag in kids]
             owned.update(tag for _, tag in kids)
@@ -749,7 +776,7 @@ def shipped_designs() -> list[str]:
     return sorted(p.stem for p in DESIGNS.glob("*.toml"))
 
 
-def design_path(spec) -> Path:
+def design_path(spec: StrPath) -> Path:
     """The design file ``spec`` names: an existing path, else a shipped design by name (``washer``,
     ``rd1005-like``; also ``geometry/washer.toml`` outside a checkout)."""
     path = Path(spec)
@@ -763,7 +790,7 @@ def design_path(spec) -> Path:
     raise InputError(f"file not found (shipped designs, usable by name: {shipped_designs()})", source=str(spec))
 
 
-def load_piston(spec, model_folder=None):
+def load_piston(spec: StrPath, model_folder: StrPath | None = None) -> PistonGeometry | CadPiston:
     """Read a piston from a design file or shipped name: parametric, or a CAD model if it has a
     ``[model]`` section (`mrdesign.magnetics.cad.CadPiston`; its model file must lie in
     ``model_folder``, default the design file's folder)."""
@@ -782,7 +809,8 @@ def add_boundary_groups(axis_tolerance: float) -> dict[str, int]:
     import gmsh
 
     outline = gmsh.model.getBoundary(gmsh.model.getEntities(2), combined=True, oriented=False)
-    axis, far = [], []
+    axis: list[int] = []
+    far: list[int] = []
     for _, tag in outline:
         # by the curve's end points (exact; OCC's bounding boxes are padded by its tolerance)
         ends = gmsh.model.getBoundary([(1, abs(tag))], combined=False, oriented=False)
@@ -796,7 +824,9 @@ def add_boundary_groups(axis_tolerance: float) -> dict[str, int]:
     }
 
 
-def add_size_field(mesh_scale, sizes, h_far):
+def add_size_field(
+    mesh_scale: float, sizes: list[tuple[float, tuple[float, float, float, float]]], h_far: float
+) -> None:
     """Background mesh size: in each box of ``sizes``, a list of (size [m], (r0, r1, z0, z1) [m]), its size,
     growing linearly by `GROWTH` per unit distance away from it, up to ``h_far`` [m]; the smallest
     wins; every size is multiplied by ``mesh_scale``."""
@@ -804,7 +834,7 @@ def add_size_field(mesh_scale, sizes, h_far):
 
     field_ = gmsh.model.mesh.field
 
-    def box(size_in, r0, r1, z0, z1):
+    def box(size_in: float, r0: float, r1: float, z0: float, z1: float) -> int:
         tag = field_.add("Box")
         size_in, size_out = mesh_scale * size_in, mesh_scale * h_far
         for key, value in (
@@ -819,7 +849,8 @@ def add_size_field(mesh_scale, sizes, h_far):
             ("Thickness", max(size_out - size_in, 0.0) / GROWTH),
         ):
             field_.setNumber(tag, key, value)
-        return tag
+        tag_: int = tag
+        return tag_
 
     boxes = [box(size, *b) for size, b in sizes]
     smallest = field_.add("Min")

@@ -20,17 +20,23 @@ for that system rather than failing, and counts it.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
+from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from cvxopt import cholmod, matrix, spmatrix
-from threadpoolctl import ThreadpoolController
+from numpy.typing import ArrayLike, NDArray
+from threadpoolctl import ThreadpoolController  # type: ignore[import-untyped]  # threadpoolctl ships no type hints
 
-_blas_threads = None
+_blas_threads: Any = None  # the ThreadpoolController (untyped), created at the first call
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
 
 
-def serial_blas():
+def serial_blas() -> Any:
     """A context in which BLAS libraries run on one thread.
 
     The solver's BLAS calls are small (vector products, the dense blocks of a 2-D supernodal
@@ -44,11 +50,11 @@ def serial_blas():
     return _blas_threads.limit(limits=1, user_api="blas")
 
 
-def with_serial_blas(function):
+def with_serial_blas(function: Callable[_P, _R]) -> Callable[_P, _R]:
     """``function`` run inside `serial_blas` (a decorator)."""
 
     @functools.wraps(function)
-    def wrapper(*args, **kwargs):
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
         with serial_blas():
             return function(*args, **kwargs)
 
@@ -66,15 +72,16 @@ class SparseFactor:
         Square and non-singular (symmetric positive definite in normal use).
     """
 
-    def __init__(self, matrix):
+    def __init__(self, matrix: Any):
         self._lu = spla.splu(
             matrix.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
         )
         self.shape = matrix.shape
 
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
+    def solve(self, rhs: ArrayLike) -> NDArray[np.float64]:
         """Solve for one right-hand side (or several, as columns)."""
-        return self._lu.solve(np.asarray(rhs, dtype=float))
+        x: NDArray[np.float64] = self._lu.solve(np.asarray(rhs, dtype=float))
+        return x
 
 
 class NotPositiveDefinite(ArithmeticError):
@@ -95,7 +102,7 @@ class CholeskyFactor:
     The symbolic analysis runs at the first `factorize`, on the pattern alone, and is kept.
     """
 
-    def __init__(self, indptr, indices):
+    def __init__(self, indptr: ArrayLike, indices: ArrayLike):
         indptr = np.asarray(indptr, dtype=np.int64)
         self.n = indptr.size - 1
         self.nnz = int(indptr[-1])
@@ -107,11 +114,12 @@ class CholeskyFactor:
             matrix(cols.astype(np.int64)),
             (self.n, self.n),
         )
-        self._symbolic = None
+        self._symbolic: Any = None  # CHOLMOD's symbolic factor (cvxopt is untyped)
+        self._valid = False
         self.shape = (self.n, self.n)
         self.analyses = 0  # symbolic analyses done (1 after the first factorisation, and it stays 1)
 
-    def factorize(self, values) -> None:
+    def factorize(self, values: ArrayLike) -> None:
         """Numeric factorisation for new values of the lower triangle (compressed-column order).
 
         Raises
@@ -119,10 +127,10 @@ class CholeskyFactor:
         NotPositiveDefinite
             If the matrix is not (numerically) positive definite; the previous factors are then invalid.
         """
-        values = np.ascontiguousarray(values, dtype=float)
-        if values.shape != (self.nnz,):
-            raise ValueError(f"expected {self.nnz} values, got {values.shape}")
-        self._lower.V = matrix(values)
+        array = np.ascontiguousarray(values, dtype=float)
+        if array.shape != (self.nnz,):
+            raise ValueError(f"expected {self.nnz} values, got {array.shape}")
+        self._lower.V = matrix(array)
         if self._symbolic is None:
             self._symbolic = cholmod.symbolic(self._lower)
             self.analyses += 1
@@ -133,14 +141,14 @@ class CholeskyFactor:
             raise NotPositiveDefinite(f"Cholesky factorisation failed at column {exc}") from None
         self._valid = True
 
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
+    def solve(self, rhs: ArrayLike) -> NDArray[np.float64]:
         """Solve K x = rhs with the current factors (one right-hand side or several as columns)."""
         if self._symbolic is None or not self._valid:
             raise RuntimeError("no valid factorisation")
-        rhs = np.asarray(rhs, dtype=float)
-        b = matrix(rhs.reshape(self.n, -1))
+        array = np.asarray(rhs, dtype=float)
+        b = matrix(array.reshape(self.n, -1))
         cholmod.solve(self._symbolic, b)
-        return np.array(b).reshape(rhs.shape)
+        return np.array(b, dtype=float).reshape(array.shape)
 
 
 class TangentSolver:
@@ -161,16 +169,16 @@ class TangentSolver:
         Conjugate-gradient iterations (only in `refine_solve`) [-].
     """
 
-    def __init__(self, upper):
+    def __init__(self, upper: UpperPattern):
         self.upper = upper
         self._cholesky = CholeskyFactor(upper.indptr, upper.indices)
-        self._lu = None
+        self._lu: SparseFactor | None = None
         self.factorizations = 0
         self.lu_fallbacks = 0
         self.cg_iterations = 0
         self.has_factor = False
 
-    def factorize(self, upper_values) -> None:
+    def factorize(self, upper_values: NDArray[np.float64]) -> None:
         """Factorise the tangent given by the values of its upper triangle (row-compressed order)."""
         self.factorizations += 1
         self.has_factor = False
@@ -183,13 +191,15 @@ class TangentSolver:
             self._lu = SparseFactor(self.upper.full(upper_values))
         self.has_factor = True
 
-    def solve(self, rhs) -> np.ndarray:
+    def solve(self, rhs: ArrayLike) -> NDArray[np.float64]:
         """Solve with the last factorisation."""
         if not self.has_factor:
             raise RuntimeError("no factorisation")
         return self._lu.solve(rhs) if self._lu is not None else self._cholesky.solve(rhs)
 
-    def refine_solve(self, matrix, rhs, rtol=1e-10, max_iterations=10) -> np.ndarray:
+    def refine_solve(
+        self, matrix: UpperMatrix, rhs: ArrayLike, rtol: float = 1e-10, max_iterations: int = 10
+    ) -> NDArray[np.float64]:
         """Solve ``matrix @ x = rhs`` for a matrix close to the factorised one, by conjugate gradients
         preconditioned with the last factors; the answer is verified, else the matrix is factorised.
 
@@ -204,13 +214,13 @@ class TangentSolver:
         max_iterations : int
             CG iterations before the matrix is factorised instead.
         """
-        rhs = np.asarray(rhs, dtype=float)
-        norm = np.linalg.norm(rhs)
+        b = np.asarray(rhs, dtype=float)
+        norm = np.linalg.norm(b)
         if norm == 0.0:
-            return np.zeros_like(rhs)
+            return np.zeros_like(b)
         if self.has_factor:
-            x = self.solve(rhs)
-            r = rhs - matrix @ x
+            x = self.solve(b)
+            r = b - matrix @ x
             z = self.solve(r)
             p = z.copy()
             rz = r @ z
@@ -228,7 +238,7 @@ class TangentSolver:
             if np.linalg.norm(r) <= rtol * norm:
                 return x
         self.factorize(matrix.values)
-        return self.solve(rhs)
+        return self.solve(b)
 
 
 class UpperPattern:
@@ -249,7 +259,7 @@ class UpperPattern:
     element lands on the upper-triangle slot of its two global unknowns, whatever their order.
     """
 
-    def __init__(self, element_dofs, free_dofs, n_dofs):
+    def __init__(self, element_dofs: NDArray[np.int64], free_dofs: NDArray[np.int64], n_dofs: int):
         nb, ne = element_dofs.shape
         index = np.full(n_dofs, -1, dtype=np.int64)
         index[free_dofs] = np.arange(free_dofs.size)
@@ -267,11 +277,12 @@ class UpperPattern:
         self.diagonal = self.rows == self.indices
         self.nnz = keys.size
 
-    def assemble(self, pair_matrices) -> np.ndarray:
+    def assemble(self, pair_matrices: ArrayLike) -> NDArray[np.float64]:
         """Upper-triangle values from element entries of shape (pairs, elements)."""
-        return np.bincount(self._slot, weights=np.asarray(pair_matrices).ravel()[self._keep], minlength=self.nnz)
+        weights = np.asarray(pair_matrices).ravel()[self._keep]
+        return np.asarray(np.bincount(self._slot, weights=weights, minlength=self.nnz), dtype=np.float64)
 
-    def full(self, values) -> sp.csr_matrix:
+    def full(self, values: NDArray[np.float64]) -> sp.csr_matrix:
         """The full symmetric matrix from upper-triangle values."""
         upper = sp.csr_matrix((values, self.indices, self.indptr), shape=(self.n, self.n))
         strict = sp.csr_matrix(
@@ -283,12 +294,13 @@ class UpperPattern:
 class UpperMatrix:
     """A symmetric matrix held as its upper-triangle values on an `UpperPattern`; ``@`` multiplies."""
 
-    def __init__(self, pattern: UpperPattern, values):
+    def __init__(self, pattern: UpperPattern, values: NDArray[np.float64]):
         self.pattern, self.values = pattern, values
         self._upper = sp.csr_matrix((values, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
         self._diag = np.zeros(pattern.n)
         self._diag[pattern.rows[pattern.diagonal]] = values[pattern.diagonal]
 
-    def __matmul__(self, x):
+    def __matmul__(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         # K x = U x + Uᵀ x − diag(U) x
-        return self._upper @ x + self._upper.T @ x - self._diag * x
+        product: NDArray[np.float64] = self._upper @ x + self._upper.T @ x - self._diag * x
+        return product

@@ -16,14 +16,23 @@ import contextlib
 import signal
 import threading
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from types import FrameType
+from typing import Any
 
 import numpy as np
 import skfem
+from numpy.typing import NDArray
 from skfem.mapping import MappingIsoparametric
+
+from ..integrity import StrPath
 
 from ..errors import InputError
 from .geometry import Piston
+
+_Handler = Callable[[int, FrameType | None], Any] | int | None
+"""A Python signal handler, as `signal.getsignal` returns it."""
 
 
 @dataclass
@@ -45,7 +54,8 @@ class PistonMesh:
     @property
     def n_elements(self) -> int:
         """Number of triangles."""
-        return self.mesh.t.shape[1]
+        n: int = self.mesh.t.shape[1]
+        return n
 
     @property
     def curved(self) -> bool:
@@ -68,18 +78,18 @@ CORNER_GROWTH = 0.5
 layers of elements per decade of distance."""
 
 
-class CurvedMesh(skfem.MeshTri2):
+class CurvedMesh(skfem.MeshTri2):  # type: ignore[misc]  # scikit-fem ships no type hints
     """Quadratic triangles (`skfem.MeshTri2`, isoparametric P2 geometry) whose ``element_finder`` works:
     scikit-fem's quadratic meshes have none. Points are located in the straight-sided triangles of the same
     vertices, then, where that triangle or a neighbour has a curved edge, in whichever of them the inverse of
     the quadratic mapping puts them."""
 
-    def _mapping(self):
+    def _mapping(self) -> _CurvedMapping:
         if not hasattr(self, "_cached_mapping"):
             self._cached_mapping = _CurvedMapping(self, self.elem(), self.bndelem)
         return self._cached_mapping
 
-    def element_finder(self, mapping=None):
+    def element_finder(self, mapping: Any = None) -> Callable[[NDArray[np.float64], NDArray[np.float64]], Any]:
         mapping = self._mapping() if mapping is None else mapping
         nv = int(self.t.max()) + 1
         straight = skfem.MeshTri(np.ascontiguousarray(self.doflocs[:, :nv]), self.t).element_finder()
@@ -93,7 +103,7 @@ class CurvedMesh(skfem.MeshTri2):
         own = np.arange(self.t.shape[1])
         neighbours = np.where(both[0] == own, both[1], both[0])  # (3, elements), -1 on the outline
 
-        def finder(x, y):
+        def finder(x: NDArray[np.float64], y: NDArray[np.float64]) -> Any:
             cells = straight(x, y)
             for k in range(cells.size):
                 near = [int(cells[k]), *(int(c) for c in neighbours[:, cells[k]] if c >= 0)]
@@ -113,12 +123,14 @@ class CurvedMesh(skfem.MeshTri2):
         return finder
 
 
-class _CurvedMapping(MappingIsoparametric):
+class _CurvedMapping(MappingIsoparametric):  # type: ignore[misc]  # scikit-fem ships no type hints
     """The quadratic mapping, with an inverse that works for every element: Newton from the straight-sided
     triangle's (affine) inverse, unclipped. scikit-fem's starts at (0.5, 0.5) and clips to the unit square,
     which fails to converge on strongly curved elements and outside the element."""
 
-    def invF(self, x, tind=None, newton_max_iters=30, newton_tol=1e-10):
+    def invF(
+        self, x: NDArray[np.float64], tind: Any = None, newton_max_iters: int = 30, newton_tol: float = 1e-10
+    ) -> NDArray[np.float64]:
         # (the tolerance is on reference coordinates: round-off of r, z [m] over a 10 µm element is ~1e-12)
         mesh = self.mesh
         tind = np.arange(mesh.t.shape[1]) if tind is None else np.asarray(tind)
@@ -126,7 +138,7 @@ class _CurvedMapping(MappingIsoparametric):
         d1, d2 = v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
         det = d1[0] * d2[1] - d1[1] * d2[0]
         inverse = np.array([[d2[1], -d2[0]], [-d1[1], d1[0]]]) / det  # (2, 2, elements)
-        X = np.einsum("ije,jek->iek", inverse, x - v[:, 0][:, :, None])
+        X: NDArray[np.float64] = np.einsum("ije,jek->iek", inverse, x - v[:, 0][:, :, None])
         for _ in range(newton_max_iters):
             step = np.einsum("ijkl,jkl->ikl", self.invDF(X, tind), x - self.F(X, tind))
             X = X + step
@@ -138,7 +150,7 @@ class _CurvedMapping(MappingIsoparametric):
 
 
 @contextlib.contextmanager
-def gmsh_session():
+def gmsh_session() -> Iterator[Any]:
     """Initialise gmsh quietly for the duration of a block and finalise it afterwards."""
     import gmsh
 
@@ -157,19 +169,21 @@ def gmsh_session():
         _restore(handlers)
 
 
-def _restore(handlers: dict):
+def _restore(handlers: dict[int, _Handler]) -> None:
     for signum, handler in handlers.items():
         signal.signal(signum, handler)
 
 
-def _signal_handlers() -> dict:
+def _signal_handlers() -> dict[int, _Handler]:
     """Python's handlers of the termination signals (empty outside the main thread)."""
     if threading.current_thread() is not threading.main_thread():
         return {}
     return {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT) if signal.getsignal(s) is not None}
 
 
-def mesh_geometry(geometry: Piston, mesh_scale: float = 1.0, msh_path=None, curved="auto") -> PistonMesh:
+def mesh_geometry(
+    geometry: Piston, mesh_scale: float = 1.0, msh_path: StrPath | None = None, curved: str | bool = "auto"
+) -> PistonMesh:
     """Mesh ``geometry`` with triangles: straight-sided ones, or curved (quadratic) ones where the model has
     curved edges.
 
@@ -215,7 +229,7 @@ def mesh_geometry(geometry: Piston, mesh_scale: float = 1.0, msh_path=None, curv
     return PistonMesh(mesh=mesh, seconds=time.perf_counter() - start)
 
 
-def _grade_corners(gmsh, geometry: Piston, mesh_scale: float) -> None:
+def _grade_corners(gmsh: Any, geometry: Piston, mesh_scale: float) -> None:
     """Refine the mesh towards the model's points near the gap (within a gap height of its inner wall and
     ends: the pole edges, a bridge's corners), from `CORNER_SIZE` × the gap height there, growing by
     `CORNER_GROWTH` per unit distance; combined with the model's own size field by taking the smaller."""
@@ -240,10 +254,10 @@ def _grade_corners(gmsh, geometry: Piston, mesh_scale: float) -> None:
     field_.setAsBackgroundMesh(capped)
 
 
-def _background_field(field_) -> int | None:
+def _background_field(field_: Any) -> int | None:
     """The model's size field: the one field no other combines (gmsh has no call that returns it)."""
     tags = [int(t) for t in field_.list()]
-    used = set()
+    used: set[int] = set()
     for tag in tags:
         if field_.getType(tag) in ("Min", "Max"):
             used.update(int(t) for t in field_.getNumbers(tag, "FieldsList"))
@@ -251,12 +265,12 @@ def _background_field(field_) -> int | None:
     return top[0] if len(top) == 1 else None
 
 
-def _curved_curves(gmsh) -> list[int]:
+def _curved_curves(gmsh: Any) -> list[int]:
     """Tags of the model's curves that are not straight lines."""
     return [tag for _, tag in gmsh.model.getEntities(1) if gmsh.model.getType(1, tag) != "Line"]
 
 
-def _to_skfem(gmsh, quadratic=False) -> skfem.MeshTri:
+def _to_skfem(gmsh: Any, quadratic: bool = False) -> skfem.MeshTri:
     """Convert the current gmsh 2-D mesh and its physical groups into a scikit-fem mesh (a `CurvedMesh`
     from a second-order gmsh mesh with ``quadratic``)."""
     node_tags, coords, _ = gmsh.model.mesh.getNodes()
@@ -279,10 +293,11 @@ def _to_skfem(gmsh, quadratic=False) -> skfem.MeshTri:
     t[1, clockwise], t[2, clockwise] = t[2, clockwise], t[1, clockwise].copy()
     elem_index = {int(tag): i for i, tag in enumerate(tri_tags)}
 
-    subdomains, boundary_edges = {}, {}
+    subdomains: dict[str, NDArray[np.int64]] = {}
+    boundary_edges: dict[str, NDArray[np.int64]] = {}
     for dim, ptag in gmsh.model.getPhysicalGroups():
         name = gmsh.model.getPhysicalName(dim, ptag)
-        members = []
+        members: list[Any] = []  # element indices (dim 2) or arrays of edge vertices (dim 1)
         for entity in gmsh.model.getEntitiesForPhysicalGroup(dim, ptag):
             _, etags, enodes = gmsh.model.mesh.getElements(dim, entity)
             if dim == 2:
@@ -305,14 +320,17 @@ def _to_skfem(gmsh, quadratic=False) -> skfem.MeshTri:
     return mesh.with_subdomains(subdomains).with_boundaries(boundaries)
 
 
-def _quadratic(mesh: skfem.MeshTri, vertices, mid_nodes) -> CurvedMesh:
+def _quadratic(mesh: skfem.MeshTri, vertices: NDArray[np.int64], mid_nodes: NDArray[np.float64]) -> CurvedMesh:
     """The quadratic mesh of ``mesh``'s triangles with gmsh's mid-edge nodes: ``vertices`` (elements × 3) the
     vertex indices of each triangle in gmsh's order, ``mid_nodes`` (elements × 3, 2) [m] the nodes on its edges
     (0, 1), (1, 2), (2, 0) (scikit-fem sorts each triangle's vertices, so they are matched by facet)."""
-    nv = mesh.p.shape[1]
+    nv: int = mesh.p.shape[1]
     doflocs = np.zeros((2, nv + mesh.facets.shape[1]))
     doflocs[:, :nv] = mesh.p
-    key = lambda a, b: np.minimum(a, b) * nv + np.maximum(a, b)  # noqa: E731
+
+    def key(a: NDArray[np.int64], b: NDArray[np.int64]) -> NDArray[np.int64]:
+        return np.minimum(a, b) * nv + np.maximum(a, b)
+
     facet_keys = key(mesh.facets[0], mesh.facets[1])
     order = np.argsort(facet_keys)
     mids = mid_nodes.reshape(-1, 3, 2)

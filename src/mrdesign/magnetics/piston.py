@@ -20,16 +20,20 @@ mean |B| is reported as the estimated error of the lower-order value.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
-from ..progress import as_progress
-from ..materials import BHCurve, MRFluid, magnetic, material
+from ..progress import Progress, as_progress
+from ..materials import BHCurve, LinearMaterial, MRFluid, magnetic, material
+from .geometry import Piston, PistonGeometry, Point, Span
 from .mesh import PistonMesh, mesh_geometry
 from .fields import flux_density_at
 from .solver import FieldSolution, NewtonReport, Solver
@@ -86,7 +90,7 @@ class PoleResult:
         one order up) [T], if computed.
     """
 
-    z_span_m: tuple
+    z_span_m: Span
     mean_B_T: float
     flux_Wb: float
     flux_Br_T: float
@@ -143,9 +147,9 @@ class PistonFieldResult:
 
     current_A: float
     ampere_turns_A: float
-    poles: list
+    poles: list[PoleResult]
     steel_B_max_T: float
-    steel_B_max_at_m: tuple
+    steel_B_max_at_m: Point
     steel_B_max_region: str
     saturation_threshold_T: float
     flux_linkage_Wb: float
@@ -164,9 +168,9 @@ class PistonFieldResult:
     seconds_post: float
     seconds_error_estimate: float = 0.0
     flux_linkage_error_Wb: float | None = None
-    region_names: list = field(default_factory=list)
-    solution: FieldSolution = field(repr=False, default=None)
-    dA_dI: np.ndarray = field(repr=False, default=None)
+    region_names: list[str] = field(default_factory=list)
+    solution: FieldSolution = field(repr=False, kw_only=True)
+    dA_dI: NDArray[np.float64] = field(repr=False, kw_only=True)
 
     @property
     def saturated(self) -> bool:
@@ -193,11 +197,11 @@ class PistonFieldResult:
             ]
         )
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The scalar results, JSON-ready (as `summary`)."""
         return self.summary()
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """A JSON-ready dictionary of the scalar results."""
         return {
             "current_A": self.current_A,
@@ -253,10 +257,10 @@ class PistonFieldResult:
         }
 
 
-def check_current(current, name="current") -> float:
+def check_current(current: object, name: str = "current") -> float:
     """Validate a coil current [A]: finite and within ±`MAX_CURRENT`."""
     try:
-        value = float(current)
+        value = float(current)  # type: ignore[arg-type]  # any object: a TypeError or ValueError is the answer
     except (TypeError, ValueError):
         raise InputError(
             f"must be a number in [-{MAX_CURRENT:g}, {MAX_CURRENT:g}] A, got {current!r}", field=name
@@ -268,14 +272,14 @@ def check_current(current, name="current") -> float:
     return value
 
 
-def check_mesh_scale(value, name="mesh_scale") -> float:
+def check_mesh_scale(value: object, name: str = "mesh_scale") -> float:
     """Validate a mesh-size factor: finite, in [0.05, 20]."""
     if not (isinstance(value, (int, float)) and np.isfinite(value) and 0.05 <= value <= 20):
         raise InputError(f"must be a number in [0.05, 20], got {value!r}", field=name)
     return float(value)
 
 
-def check_saturation_threshold(value, name="saturation_threshold") -> float:
+def check_saturation_threshold(value: object, name: str = "saturation_threshold") -> float:
     """Validate a saturation flux density [T]: finite, in (0, 3]."""
     if not (isinstance(value, (int, float)) and np.isfinite(value) and 0 < value <= 3):
         raise InputError(f"must be a number in (0, 3] T, got {value!r}", field=name)
@@ -302,11 +306,11 @@ class PistonModel:
 
     def __init__(
         self,
-        geometry,
+        geometry: Piston,
         order: int = DEFAULT_ORDER,
         mesh_scale: float = 1.0,
         saturation_threshold: float = SATURATION_WARNING,
-        curved="auto",
+        curved: str | bool = "auto",
     ):
         mesh_scale = check_mesh_scale(mesh_scale)
         self.geometry = geometry
@@ -324,7 +328,7 @@ class PistonModel:
         self.solver = Solver(mesh, self._magnetic, order=order)
         self.order = order
         self._steel_elements, self._steel_disc = _steel_discs(self.solver, self.steel_regions, geometry)
-        self._higher = None  # the solver one order up, built when an error estimate is first asked for
+        self._higher: Solver | None = None  # the solver one order up, built when an error estimate is first asked for
         # Current density per ampere of each element [1/m²]: d_k N_k / A_k in coil k (A_k its meshed area,
         # so the discrete ampere-turns are exact).
         area = np.sum(self.solver.basis.dx, axis=1)  # [m²], of the curved elements too
@@ -340,7 +344,7 @@ class PistonModel:
             self.ampere_turns_per_A += coil.turns
         self._unit_load = self.solver.load_vector(self.turns_density)
         self.mid_gap_radius = geometry.mid_gap_radius
-        points = {}
+        points: dict[str, Point] = {}
         for k, (za, zb) in enumerate(geometry.pole_spans()):
             points[f"pole{k}_start"], points[f"pole{k}_end"] = (self.mid_gap_radius, za), (self.mid_gap_radius, zb)
         probe = getattr(geometry, "probe_points", None)
@@ -349,7 +353,7 @@ class PistonModel:
         self._probes = self.solver.basis.probes(np.array(list(points.values())).T)
 
     # --- solving -----------------------------------------------------------------------------------------
-    def solve(self, current: float, A0=None, error_estimate: bool = False) -> PistonFieldResult:
+    def solve(self, current: float, A0: ArrayLike | None = None, error_estimate: bool = False) -> PistonFieldResult:
         """Solve at coil current ``current`` [A], optionally warm-started from ``A0`` [Wb/m].
 
         With ``error_estimate`` the pole figures carry the difference to a solve one order up.
@@ -361,7 +365,9 @@ class PistonModel:
             self.estimate_error(result)
         return result
 
-    def sweep(self, currents, progress=None) -> list[PistonFieldResult]:
+    def sweep(
+        self, currents: Iterable[float], progress: Progress | Callable[[str], None] | None = None
+    ) -> list[PistonFieldResult]:
         """Solve at each current in turn, warm-starting each solve from the previous one.
 
         The start is the tangent predictor A(I) ≈ A(I_prev) + (I − I_prev) dA/dI, which leaves Newton only
@@ -375,19 +381,20 @@ class PistonModel:
             Where the solved currents are counted and each one's pole fields and Newton iterations noted
             (`mrdesign.progress.as_progress`).
         """
-        results, previous = [], None
+        results: list[PistonFieldResult] = []
+        previous: PistonFieldResult | None = None
         currents = list(currents)
-        progress = as_progress(progress)
-        with progress.task(f"FEM {self.geometry.name}", total=len(currents), unit="currents") as task:
+        report = as_progress(progress)
+        with report.task(f"FEM {self.geometry.name}", total=len(currents), unit="currents") as task:
             for current in currents:
                 current = check_current(current)
-                A0 = None
+                A0: NDArray[np.float64] | None = None
                 if previous is not None:
                     A0 = previous.solution.A + (current - previous.current_A) * previous.dA_dI
                 result = self.solve(current, A0=A0)
                 results.append(result)
                 previous = result
-                progress.note(
+                report.note(
                     f"I = {result.current_A:7.3f} A   mean |B| = "
                     + " / ".join(f"{p.mean_B_T:.4f}" for p in result.poles)
                     + f" T   Newton {result.newton.iterations}"
@@ -444,19 +451,19 @@ class PistonModel:
         br, bz = solution.flux_density()
         b = np.sqrt(br**2 + bz**2)
         weight, subdomains = solution.solver.weight, solution.basis.mesh.subdomains
-        means = []
+        means: list[float] = []
         for group in self.geometry.pole_groups():
             elems = subdomains[group]
             means.append(float(np.sum(b[elems] * weight[elems]) / np.sum(weight[elems])))
         return means
 
-    def _post_process(self, current, solution: FieldSolution) -> PistonFieldResult:
+    def _post_process(self, current: float, solution: FieldSolution) -> PistonFieldResult:
         start = time.perf_counter()
         g, solver, mesh = self.geometry, self.solver, self.solver.basis.mesh
         A = solution.A
         a = dict(zip(self._probe_names, self._probes @ A))
         rm = self.mid_gap_radius
-        poles = []
+        poles: list[PoleResult] = []
         for k, ((za, zb), mean_b) in enumerate(zip(g.pole_spans(), self.pole_mean_b(solution))):
             flux = 2 * np.pi * rm * (a[f"pole{k}_start"] - a[f"pole{k}_end"])
             poles.append(
@@ -471,7 +478,8 @@ class PistonModel:
             )
         # Largest local mean |B| in the steel, and where (STEEL_PEAK_RADIUS: pointwise values and the means
         # of ever smaller elements at a steel corner grow without bound under refinement)
-        steel_max, where, region = -1.0, (float("nan"), float("nan")), "none"
+        steel_max, region = -1.0, "none"
+        where: Point = (float("nan"), float("nan"))
         if self._steel_elements.size:
             b = np.sqrt(sum(c**2 for c in solution.flux_density()))[self._steel_elements]
             w = solution.solver.weight[self._steel_elements]  # r dr dz
@@ -480,17 +488,19 @@ class PistonModel:
             i = self._steel_elements[k]
             steel_max = float(local[k])
             region = next(name for name in self.steel_regions if i in set(mesh.subdomains[name]))
-            where = tuple(float(x) for x in mesh.p[:, mesh.t[:, i]].mean(axis=1))
+            r, z = (float(x) for x in mesh.p[:, mesh.t[:, i]].mean(axis=1))
+            where = (r, z)
         # Flux linkage and inductances: lambda = 2 pi g.A with g the load per ampere.
         flux_linkage = 2 * np.pi * float(self._unit_load @ A)
         dA_dI = solver.incremental_response(solution, self._unit_load)
         l_inc = 2 * np.pi * float(self._unit_load @ dA_dI)
         core_flux = housing_flux = core_b = housing_b = None
-        if "core" in a:
+        if "core" in a and isinstance(g, PistonGeometry):  # its probe points (a CAD model has none)
             rc, ri, ro = g.core_radius, g.housing_inner_radius, g.housing_outer_radius
             core_flux = float(2 * np.pi * rc * a["core"])  # axial, through the core neck at the coil mid-plane
             housing_flux = float(2 * np.pi * (ro * a["housing_out"] - ri * a["housing_in"]))  # through the wall
-            core_b, housing_b = abs(core_flux) / (np.pi * rc**2), abs(housing_flux) / (np.pi * (ro**2 - ri**2))
+            core_b = float(abs(core_flux) / (np.pi * rc**2))
+            housing_b = float(abs(housing_flux) / (np.pi * (ro**2 - ri**2)))
         result = PistonFieldResult(
             current_A=current,
             ampere_turns_A=current * self.ampere_turns_per_A,
@@ -521,7 +531,7 @@ class PistonModel:
         return result
 
 
-def _interpolate_up(basis, higher, A) -> np.ndarray:
+def _interpolate_up(basis: Any, higher: Any, A: NDArray[np.float64]) -> NDArray[np.float64]:
     """Degrees of freedom in the higher-order Lagrange basis ``higher`` of the field ``A`` of ``basis``
     (same mesh): the lower-order polynomials evaluated at the higher-order element's nodes (exact)."""
     nodes = higher.elem.doflocs.T  # reference coordinates of the higher-order nodes
@@ -531,7 +541,7 @@ def _interpolate_up(basis, higher, A) -> np.ndarray:
     return out
 
 
-def _steel_discs(solver, steel_regions, geometry):
+def _steel_discs(solver: Solver, steel_regions: list[str], geometry: Piston) -> tuple[NDArray[np.int64], Any]:
     """The steel elements, and the matrix that sums over the steel elements whose centroids lie within
     `STEEL_PEAK_RADIUS` gap heights of each one's centroid (itself included): rows and columns the steel
     elements."""
@@ -549,7 +559,7 @@ def _steel_discs(solver, steel_regions, geometry):
     return elems, disc
 
 
-def piston_materials(geometry):
+def piston_materials(geometry: Piston) -> tuple[MRFluid, dict[str, BHCurve | LinearMaterial | MRFluid]]:
     """Resolve the materials a piston names: (its MR fluid, material of every mesh region).
 
     Relative file names resolve against the geometry file's folder; errors name ``materials.<part>``
@@ -557,9 +567,9 @@ def piston_materials(geometry):
     """
     source = geometry.source or geometry.name
     base = Path(geometry.source).parent if geometry.source else Path(".")
-    resolved = {}
+    resolved: dict[str, BHCurve | LinearMaterial | MRFluid] = {}
 
-    def load(spec, field_name):
+    def load(spec: str, field_name: str) -> BHCurve | LinearMaterial | MRFluid:
         if spec not in resolved:
             try:
                 resolved[spec] = material(spec, base)
@@ -579,6 +589,6 @@ def piston_materials(geometry):
             raise InputError(
                 "must be a B-H curve (a steel name or a .csv file)", source=source, field=f"materials.{key}"
             )
-    field_of = getattr(geometry, "material_field", lambda region: f"materials.{region}")
+    field_of: Callable[[str], str] = getattr(geometry, "material_field", lambda region: f"materials.{region}")
     regions = {name: load(spec, field_of(name)) for name, spec in geometry.region_materials().items()}
     return fluid, regions

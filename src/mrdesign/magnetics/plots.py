@@ -2,17 +2,29 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import matplotlib.tri as mtri
 import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
 from matplotlib import patheffects
 from matplotlib.collections import LineCollection
 from scipy.spatial import cKDTree
 
-from ..plotting import save_figure as _save, subplots
+from ..plotting import P, save_figure as _save, subplots
 from .fields import element_fields, element_mean, region_boundaries, vertex_potential
+from .geometry import Piston
+
+if TYPE_CHECKING:
+    from .piston import PistonFieldResult, PistonModel
+    from .transient import StepResponse
+
+_View = tuple[tuple[float, float], tuple[float, float]]
+"""((r_min, r_max), (z_min, z_max)) of a figure's view [mm]."""
 
 
-def plot_field(result, geometry, path, n_lines=18):
+def plot_field(result: PistonFieldResult, geometry: Piston, path: P, n_lines: int = 18) -> P:
     """Flux lines (contours of the flux function r·A_φ) over |B| per element, near the piston, regions named.
 
     The classic "flux lines" and "nodal solution" figures in one: lines of constant r·A are flux lines
@@ -43,7 +55,7 @@ def plot_field(result, geometry, path, n_lines=18):
     return _save(fig, path)
 
 
-def _view(mesh, geometry):
+def _view(mesh: Any, geometry: Piston) -> _View:
     """The view of the piston [mm]: axially the gap's length and 60 % of it beyond each end, radially 1.25
     times the outermost solid (non-air) part within that span."""
     z0, z1 = geometry.gap_extent()
@@ -51,12 +63,14 @@ def _view(mesh, geometry):
     z_of = mesh.p[1, mesh.t]
     window = (z_of.min(axis=0) < z1 + margin) & (z_of.max(axis=0) > z0 - margin)
     window[mesh.subdomains.get("air", [])] = False
-    return (0.0, 1.25 * mesh.p[0, mesh.t[:, window]].max() * 1e3), ((z0 - margin) * 1e3, (z1 + margin) * 1e3)
+    r_max = float(1.25 * mesh.p[0, mesh.t[:, window]].max() * 1e3)
+    return (0.0, r_max), ((z0 - margin) * 1e3, (z1 + margin) * 1e3)
 
 
-def _piston_frame(ax, mesh, geometry, region_names, color):
+def _piston_frame(ax: Axes, mesh: Any, geometry: Piston, region_names: list[str], color: str) -> None:
     """Region boundaries, and the view of the piston (`_view`)."""
-    ax.add_collection(LineCollection(region_boundaries(mesh, region_names) * 1e3, colors=color, linewidths=0.5))
+    segments = list(region_boundaries(mesh, region_names) * 1e3)  # (2, 2) arrays of ((r, z), (r, z)) [mm]
+    ax.add_collection(LineCollection(segments, colors=color, linewidths=0.5))
     xlim, ylim = _view(mesh, geometry)
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
@@ -67,13 +81,13 @@ def _piston_frame(ax, mesh, geometry, region_names, color):
 _LABELS = {"fluid_gap": "gap", "fluid_chamber": "fluid", "fluid_pocket": None, "air": None}
 
 
-def _label_regions(ax, mesh, geometry):
+def _label_regions(ax: Axes, mesh: Any, geometry: Piston) -> None:
     """The name of each region in view, on its most interior element (along a tall narrow region); the thin gap is named at the figure's right edge, with an arrow to its uppermost pole."""
     (r0, r1), (z0, z1) = _view(mesh, geometry)
     centres = mesh.p[:, mesh.t].mean(axis=1) * 1e3  # element centroids [mm], shape (2, n)
     inside = (centres[0] > r0) & (centres[0] < r1) & (centres[1] > z0) & (centres[1] < z1)
     outline = [patheffects.withStroke(linewidth=2, foreground="black")]
-    style = {"fontsize": 8, "color": "white", "path_effects": outline}
+    style: dict[str, Any] = {"fontsize": 8, "color": "white", "path_effects": outline}
     coils = [n for n in mesh.subdomains if n.startswith("coil")]
     for name, elements in mesh.subdomains.items():
         label = "coil" if coils == [name] else _LABELS.get(name, name.replace("_", " "))
@@ -101,17 +115,19 @@ def _label_regions(ax, mesh, geometry):
         depth = np.minimum(depth, np.min([c[0] - r0, r1 - c[0], c[1] - z0, z1 - c[1]], axis=0))  # and the frame
         pick = elements[np.argmax(depth)]
         tall = np.ptp(c[1]) > 2.5 * np.ptp(c[0])
-        ax.text(*centres[:, pick], label, ha="center", va="center", rotation=90 if tall else 0, **style)
+        ax.text(
+            centres[0, pick], centres[1, pick], label, ha="center", va="center", rotation=90 if tall else 0, **style
+        )
 
 
-def plot_b_vs_current(table, path, fluid_name="MR fluid"):
+def plot_b_vs_current(table: pd.DataFrame, path: P, fluid_name: str = "MR fluid") -> P:
     """Mean radial gap flux density of each pole and the yield stress versus coil current ("B vs I")."""
     fig, ax = subplots(figsize=(6, 4))
     draw_b_vs_current(ax, table, fluid_name)
     return _save(fig, path)
 
 
-def draw_b_vs_current(ax, table, fluid_name="MR fluid"):
+def draw_b_vs_current(ax: Axes, table: pd.DataFrame, fluid_name: str = "MR fluid") -> Axes:
     """Draw "B vs I" of a sweep table (`mrdesign.magnetics.tables.sweep_table`) on ``ax``: mean |B| per
     pole [T] and the fluid's yield stress at pole 1 [kPa] (right axis) against coil current [A]; returns ``ax``."""
     poles = sorted(int(c[4:-9]) for c in table.columns if c.startswith("pole") and c.endswith("_mean_B_T"))
@@ -136,7 +152,7 @@ def draw_b_vs_current(ax, table, fluid_name="MR fluid"):
     return ax
 
 
-def plot_gap_profile(profile, geometry, path, current_A):
+def plot_gap_profile(profile: pd.DataFrame, geometry: Piston, path: P, current_A: float) -> P:
     """|B|, B_r and B_z along the middle of the gap versus z, and the fluid's yield stress τy there (right axis,
     [kPa]), with the pole faces shaded ("B along the gap")."""
     fig, ax = subplots(figsize=(7.5, 4.2))
@@ -168,7 +184,7 @@ def plot_gap_profile(profile, geometry, path, current_A):
     return _save(fig, path)
 
 
-def plot_step_response(response, path, title="step response"):
+def plot_step_response(response: StepResponse, path: P, title: str = "step response") -> P:
     """Coil current and voltage, gap |B| and τy per pole against time after a command step, with the
     first-order lag of time constant L/R for comparison."""
     h = response.history
@@ -195,7 +211,13 @@ def plot_step_response(response, path, title="step response"):
     return _save(fig, path)
 
 
-def plot_eddy_currents(response, model, geometry, path, fractions=(0.02, 0.1, 0.4)):
+def plot_eddy_currents(
+    response: StepResponse,
+    model: PistonModel,
+    geometry: Piston,
+    path: P,
+    fractions: tuple[float, ...] = (0.02, 0.1, 0.4),
+) -> P:
     """The eddy-current density |σ ∂A/∂t| in the conductors (element means) at a few instants."""
     from .transient import element_conductivity
 

@@ -33,11 +33,14 @@ The solver is pure numerics: arrays and scikit-fem objects in, arrays out; no pr
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.sparse as sp
 import skfem
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError, NewtonDivergenceError
 from ..materials import LinearMaterial
@@ -70,6 +73,18 @@ CHORD_BELOW = 1e-2
 INCREMENTAL_CG_ITERATIONS = 4
 
 
+class MagneticMaterial(Protocol):
+    """What the solver uses of a material (`mrdesign.materials.BHCurve`, `LinearMaterial` or one of the
+    caller's): the reluctivity ν(b²) [m/H], its derivative dν/d(b²) [m/(H T²)] and the energy density
+    w(b²) [J/m³], each at flux densities squared b² [T²]."""
+
+    def nu(self, b2: ArrayLike) -> NDArray[np.float64]: ...
+
+    def dnu_db2(self, b2: ArrayLike) -> NDArray[np.float64]: ...
+
+    def energy_density(self, b2: ArrayLike) -> NDArray[np.float64]: ...
+
+
 @dataclass
 class NewtonReport:
     """What the Newton iteration did.
@@ -98,9 +113,9 @@ class NewtonReport:
         `Solver.solve` [s].
     """
 
-    residuals: list = field(default_factory=list)
-    step_lengths: list = field(default_factory=list)
-    newton_steps: list = field(default_factory=list)
+    residuals: list[float] = field(default_factory=list)
+    step_lengths: list[float] = field(default_factory=list)
+    newton_steps: list[bool] = field(default_factory=list)
     factorizations: int = 0
     cg_iterations: int = 0
     residual_evaluations: int = 0
@@ -140,19 +155,20 @@ class FieldSolution:
     """
 
     basis: skfem.CellBasis
-    A: np.ndarray
-    current_density: np.ndarray
+    A: NDArray[np.float64]
+    current_density: NDArray[np.float64]
     report: NewtonReport
     solver: "Solver"
     factorization: int | None = None
 
-    def flux_density(self):
+    def flux_density(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(B_r, B_z) at the quadrature points, each of shape (elements, points) [T]."""
         return self.solver.flux_density(self.A)
 
-    def potential_at(self, points):
+    def potential_at(self, points: ArrayLike) -> NDArray[np.float64]:
         """A_φ [Wb/m] at points given as an array of shape (2, n) of (r, z) [m]."""
-        return self.basis.probes(np.asarray(points, dtype=float)) @ self.A
+        values: NDArray[np.float64] = self.basis.probes(np.asarray(points, dtype=float)) @ self.A
+        return values
 
 
 class Solver:
@@ -177,7 +193,13 @@ class Solver:
         plain Newton with a factorisation at every step, e.g. to observe its quadratic convergence.
     """
 
-    def __init__(self, mesh, materials, dirichlet=("axis", "far"), order=1):
+    def __init__(
+        self,
+        mesh: Any,
+        materials: Mapping[str, MagneticMaterial],
+        dirichlet: Sequence[str] = ("axis", "far"),
+        order: int = 1,
+    ):
         if order not in ELEMENTS:
             raise InputError(f"must be one of {sorted(ELEMENTS)}, got {order!r}", field="order")
         self.order = order
@@ -202,7 +224,7 @@ class Solver:
         # For Newton: the reluctivity of linear materials once, and the regions of each nonlinear
         # material object merged (one curve evaluation per steel, however many regions it fills).
         self._linear_nu = np.zeros(n_el)
-        merged = {}
+        merged: dict[int, tuple[MagneticMaterial, list[NDArray[np.int64]]]] = {}
         for mat, elems in zip(self.materials, self._groups):
             if isinstance(mat, LinearMaterial):
                 self._linear_nu[elems] = mat.nu(np.zeros(1))[0]
@@ -252,21 +274,22 @@ class Solver:
             (self._curl[i, 0] * self._curl[j, 0] + self._curl[i, 1] * self._curl[j, 1]).transpose(1, 0, 2)
         )
         self.linear_solver = TangentSolver(self._pattern)
-        self._p1 = None  # P1 solver on the same mesh, built at the first P2 solve that starts from it
+        self._p1: Solver | None = None  # P1 solver on the same mesh, built at the first P2 solve that starts from it
         self.chord = True
 
     @property
     def n_dofs(self) -> int:
         """Number of degrees of freedom, boundary ones included."""
-        return self.basis.N
+        n: int = self.basis.N
+        return n
 
     # --- fields and material evaluation ----------------------------------------------------------------
-    def flux_density(self, A):
+    def flux_density(self, A: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(B_r, B_z) [T] at quadrature points, arrays of shape (elements, points)."""
         b = (self._to_b @ np.asarray(A, dtype=float)).reshape(2, *self.radius.shape)
         return b[0], b[1]
 
-    def material_fields(self, b2, *methods):
+    def material_fields(self, b2: NDArray[np.float64], *methods: str) -> list[NDArray[np.float64]]:
         """Evaluate material methods (e.g. ``"nu"``) on b² [T²] at the quadrature points, region by region."""
         out = [np.empty_like(b2) for _ in methods]
         for mat, elems in zip(self.materials, self._groups):
@@ -274,35 +297,43 @@ class Solver:
                 arr[elems] = getattr(mat, method)(b2[elems])
         return out
 
-    def _nu(self, b2, derivative=False):
-        """ν(b²) at the quadrature points [m/H], and dν/d(b²) with ``derivative`` (as material_fields)."""
+    def _nu(self, b2: NDArray[np.float64]) -> NDArray[np.float64]:
+        """ν(b²) at the quadrature points [m/H]."""
         nu = np.repeat(self._linear_nu[:, None], b2.shape[1], axis=1)
-        dnu = np.zeros_like(b2) if derivative else None
+        for mat, elems in self._nonlinear:
+            nu[elems] = mat.nu(b2[elems])
+        return nu
+
+    def _nu_dnu(self, b2: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """ν(b²) [m/H] and dν/d(b²) [m/(H T²)] at the quadrature points."""
+        nu = np.repeat(self._linear_nu[:, None], b2.shape[1], axis=1)
+        dnu = np.zeros_like(b2)
         for mat, elems in self._nonlinear:
             part = b2[elems]
             nu[elems] = mat.nu(part)
-            if derivative:
-                dnu[elems] = mat.dnu_db2(part)
-        return (nu, dnu) if derivative else nu
+            dnu[elems] = mat.dnu_db2(part)
+        return nu, dnu
 
-    def load_vector(self, current_density):
+    def load_vector(self, current_density: ArrayLike) -> NDArray[np.float64]:
         """Source vector ∫ J v r [A] for a current density [A/m²] per element, shape (elements,), or at
         the quadrature points, shape (elements, points)."""
         j = np.asarray(current_density, dtype=float)
         if j.ndim == 1:
             j = j[:, None]
-        return self._source @ np.broadcast_to(j, self.radius.shape).ravel()
+        load: NDArray[np.float64] = self._source @ np.broadcast_to(j, self.radius.shape).ravel()
+        return load
 
-    def residual(self, A, load):
+    def residual(self, A: NDArray[np.float64], load: NDArray[np.float64]) -> NDArray[np.float64]:
         """Residual R(A) = ∫ ν B·C(φ_i) r − load of the weak form, per radian, on all dofs."""
         br, bz = self.flux_density(A)
         h = self._nu(br**2 + bz**2) * self.weight  # ν r dr dz: R = Σ_q h B·C(φ_i)
-        return self._to_b.T @ np.concatenate([(h * br).ravel(), (h * bz).ravel()]) - load
+        r: NDArray[np.float64] = self._to_b.T @ np.concatenate([(h * br).ravel(), (h * bz).ravel()]) - load
+        return r
 
-    def _tangent_values(self, A) -> np.ndarray:
+    def _tangent_values(self, A: NDArray[np.float64]) -> NDArray[np.float64]:
         """The tangent at A as the values of its upper triangle on the fixed pattern."""
         br, bz = self.flux_density(A)
-        nu, dnu = self._nu(br**2 + bz**2, derivative=True)
+        nu, dnu = self._nu_dnu(br**2 + bz**2)
         a, d = nu * self.weight, 2.0 * dnu * self.weight
         # element entry (i, j) = Σ_q a (C_i·C_j) + d (B·C_i)(B·C_j), the first with the products C_i·C_j
         # kept per point, the second as a small matrix product per element; both batched over elements
@@ -313,18 +344,25 @@ class Solver:
         local += np.matmul(bc.transpose(0, 2, 1), d[:, :, None] * bc).reshape(ne, -1)[:, self._pair_index]
         return self._pattern.assemble(local.T)
 
-    def tangent(self, A) -> sp.csr_matrix:
+    def tangent(self, A: NDArray[np.float64]) -> sp.csr_matrix:
         """Newton tangent at A on the free dofs (symmetric positive definite for monotone curves)."""
         return self._pattern.full(self._tangent_values(A))
 
-    def energy(self, A):
+    def energy(self, A: NDArray[np.float64]) -> float:
         """Stored magnetic energy 2π ∫ w(|B|) r dr dz [J]."""
         br, bz = self.flux_density(A)
         (w,) = self.material_fields(br**2 + bz**2, "energy_density")
         return 2 * np.pi * float(np.sum(w * self.weight))
 
     # --- Newton ------------------------------------------------------------------------------------------
-    def solve(self, current_density, A0=None, rtol=1e-8, max_iter=40, start="auto") -> FieldSolution:
+    def solve(
+        self,
+        current_density: ArrayLike,
+        A0: ArrayLike | None = None,
+        rtol: float = 1e-8,
+        max_iter: int = 40,
+        start: str = "auto",
+    ) -> FieldSolution:
         """Solve for A given the per-element azimuthal current density.
 
         Parameters
@@ -351,7 +389,9 @@ class Solver:
         with serial_blas():
             return self._solve(current_density, A0, rtol, max_iter, start)
 
-    def _solve(self, current_density, A0, rtol, max_iter, start) -> FieldSolution:
+    def _solve(
+        self, current_density: ArrayLike, A0: ArrayLike | None, rtol: float, max_iter: int, start: str
+    ) -> FieldSolution:
         clock = time.perf_counter()
         report = NewtonReport()
         free = self.free_dofs
@@ -363,7 +403,7 @@ class Solver:
         if start not in START_STRATEGIES:
             raise InputError(f"must be one of {START_STRATEGIES}, got {start!r}", field="start")
         load = self.load_vector(J)
-        scale = np.linalg.norm(load[free])
+        scale = float(np.linalg.norm(load[free]))
         if scale == 0.0:
             report.residuals.append(0.0)
             report.start = "given" if A0 is not None else "zero"
@@ -417,7 +457,7 @@ class Solver:
         report.seconds_total = time.perf_counter() - clock
         return FieldSolution(self.basis, A, J, report, self, factorization=self.linear_solver.factorizations)
 
-    def _p1_start(self, J, report) -> np.ndarray:
+    def _p1_start(self, J: NDArray[np.float64], report: NewtonReport) -> NDArray[np.float64]:
         """P2 starting guess: the P1 solution on the same mesh (to a loose tolerance), as a P2 field."""
         t = time.perf_counter()
         if self._p1 is None:
@@ -431,9 +471,10 @@ class Solver:
             return np.zeros(self.n_dofs)
         report.start, report.start_iterations = "p1", p1.report.iterations
         report.seconds_start = time.perf_counter() - t
-        return self._p1_to_p2 @ p1.A
+        p2: NDArray[np.float64] = self._p1_to_p2 @ p1.A
+        return p2
 
-    def incremental_response(self, solution: FieldSolution, dload):
+    def incremental_response(self, solution: FieldSolution, dload: ArrayLike) -> NDArray[np.float64]:
         """dA for a load increment ``dload`` at the converged state: the linearised problem K dA = dF.
 
         K is the tangent at ``solution.A``. When the solve ended on a Newton step and nothing was
@@ -474,7 +515,15 @@ class Solver:
         return dA
 
 
-def line_search(residual, A, step, R, free, scale, report):
+def line_search(
+    residual: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    A: NDArray[np.float64],
+    step: NDArray[np.float64],
+    R: NDArray[np.float64],
+    free: NDArray[np.int64],
+    scale: float,
+    report: NewtonReport,
+) -> tuple[float, NDArray[np.float64]]:
     """Step length α along the Newton direction ``step`` and the residual there.
 
     ``residual(A)`` is the gradient of a convex energy Π on all dofs (``R`` its value at ``A``), ``free``
@@ -489,12 +538,12 @@ def line_search(residual, A, step, R, free, scale, report):
     """
     norm = np.linalg.norm(R[free])
     d = step[free]
-    g0 = R[free] @ d
+    g0 = float(R[free] @ d)
 
-    def evaluate(alpha):
+    def evaluate(alpha: float) -> tuple[NDArray[np.float64], float]:
         R_try = residual(A + alpha * step)
         report.residual_evaluations += 1
-        return R_try, R_try[free] @ d
+        return R_try, float(R_try[free] @ d)
 
     if not g0 < 0:  # not a descent direction of Π: backtrack on the residual norm
         alpha = 1.0
@@ -509,8 +558,10 @@ def line_search(residual, A, step, R, free, scale, report):
             raise NewtonDivergenceError("line search found no decrease of the residual (stagnation)", report.residuals)
         return alpha, R_try
 
-    lo, g_lo, R_lo = 0.0, g0, None  # largest α known to be short of the minimum
-    hi, g_hi = None, None  # smallest α known to be past it (g > 0, or not finite)
+    lo, g_lo = 0.0, g0  # largest α known to be short of the minimum
+    R_lo: NDArray[np.float64] | None = None
+    hi: float | None = None  # smallest α known to be past it (g > 0, or not finite)
+    g_hi: float | None = None
     alpha = 1.0
     for _ in range(LINE_SEARCH_TRIALS):
         R_try, g = evaluate(alpha)
@@ -525,6 +576,7 @@ def line_search(residual, A, step, R, free, scale, report):
             guess = lo - g_lo / slope if slope > 0 else 4 * lo
             alpha = min(max(guess, 1.5 * lo), 4 * lo, MAX_STEP_LENGTH)
             if alpha <= lo:  # at the largest step allowed
+                assert R_lo is not None  # lo > 0 here: a step short of the minimum was evaluated
                 return lo, R_lo
         elif g_hi is None:  # past a non-finite point: bisect
             alpha = 0.5 * (lo + hi)
@@ -542,7 +594,7 @@ def line_search(residual, A, step, R, free, scale, report):
     raise NewtonDivergenceError(f"line search failed: {reason}", report.residuals)
 
 
-def p1_to_p2(p1, p2) -> sp.csr_matrix:
+def p1_to_p2(p1: skfem.CellBasis, p2: skfem.CellBasis) -> sp.csr_matrix:
     """Interpolation of a P1 field into P2 on the same mesh: vertex values, and edge means at mid-edges
     (exact on curved, isoparametric elements too: both fields are polynomials of the reference coordinates).
 

@@ -2,17 +2,23 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
+
 import pandas as pd
 
+if TYPE_CHECKING:
+    from .piston import PistonFieldResult
 
-def sweep_table(results) -> pd.DataFrame:
+
+def sweep_table(results: Iterable[PistonFieldResult]) -> pd.DataFrame:
     """One row per current of a sweep: gap fields per pole, steel peak, flux linkage, inductances, energy.
 
     Column names carry their SI unit.
     """
     rows = []
     for res in results:
-        row = {"current_A": res.current_A}
+        row: dict[str, Any] = {"current_A": res.current_A}
         for k, pole in enumerate(res.poles, start=1):
             row[f"pole{k}_mean_B_T"] = pole.mean_B_T
             row[f"pole{k}_flux_Br_T"] = pole.flux_Br_T
