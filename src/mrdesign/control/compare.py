@@ -12,17 +12,33 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
+from ..damper.boucwen import BoucWenParameters
 from ..damper.electrics import CurrentDriver
 from ..damper.fitted import RD1005_COIL_OHM, FittedDamper
 from ..errors import InputError
+from ..integrity import StrPath
 from ..machine.simulate import DEFAULT_OUTPUT_RATE, DEFAULT_RTOL
 from ..parallel import map_in_processes, report
-from ..progress import Silent, as_progress
+from ..progress import Progress, Silent, as_progress
+
+if TYPE_CHECKING:
+    from ..machine.config import MachineConfig
+    from ..machine.model import Model
+    from ..machine.modes import ModalResult
+    from ..machine.simulate import SimulationResult
+    from .controllers import Controller
+
+Run = tuple[pd.DataFrame, dict[str, Any]]
+"""What one case's run gives: its time history and its summary."""
+ProgressArg = Progress | Callable[[str], None] | None
+"""A ``progress=`` argument (`mrdesign.progress.as_progress`)."""
 
 QUANTITIES = {
     "tub_lateral_m": "tub lateral displacement [mm]",
@@ -38,7 +54,7 @@ QUANTITIES = {
 """Displacement columns of a time history and their labels (plotted in mm)."""
 
 
-def machine_of(spec):
+def machine_of(spec: MachineConfig | StrPath | None) -> MachineConfig:
     """A `MachineConfig` from itself, a machine TOML file or None (the shipped
     reference machine)."""
     from ..machine.config import REFERENCE_MACHINE, MachineConfig
@@ -46,7 +62,7 @@ def machine_of(spec):
     return spec if isinstance(spec, MachineConfig) else MachineConfig.from_toml(spec or REFERENCE_MACHINE)
 
 
-def damper_of(spec) -> FittedDamper | None:
+def damper_of(spec: FittedDamper | BoucWenParameters | StrPath | None) -> FittedDamper | None:
     """A `mrdesign.damper.fitted.FittedDamper` from itself, Bouc–Wen parameters, a parameter file, or None
     (the machine file's damper)."""
     return FittedDamper.of(spec)
@@ -97,22 +113,32 @@ class Case:
     """
 
     controller: str = "off"
-    machine: object = None
-    damper: object = None
+    machine: MachineConfig | StrPath | None = None
+    damper: FittedDamper | BoucWenParameters | StrPath | None = None
     bearing: str = "revolute"
     duration_s: float | None = None
-    gains: object = None
+    gains: StrPath | Mapping[str, Any] | None = None
     control_rate_Hz: float = 1000.0
-    noise: dict = field(default_factory=dict)
+    noise: dict[str, float] = field(default_factory=dict)
     delay_samples: int = 0
     seed: int = 0
     rtol: float = DEFAULT_RTOL
     voltage_V: float | None = None
     output_rate_Hz: float = DEFAULT_OUTPUT_RATE
 
-    def __post_init__(self):  # files are read once, here: a run takes the objects
+    def __post_init__(self) -> None:  # files are read once, here: a run takes the objects
         object.__setattr__(self, "machine", machine_of(self.machine))
         object.__setattr__(self, "damper", damper_of(self.damper))
+
+    @property
+    def config(self) -> MachineConfig:
+        """The machine (``machine`` as read by the constructor)."""
+        return machine_of(self.machine)
+
+    @property
+    def fitted(self) -> FittedDamper | None:
+        """The damper (``damper`` as read by the constructor; None: the machine file's)."""
+        return damper_of(self.damper)
 
     @property
     def name(self) -> str:
@@ -122,7 +148,7 @@ class Case:
     @property
     def duration(self) -> float:
         """Simulated time [s]."""
-        return float(self.machine.spin_profile.t[-1]) if self.duration_s is None else float(self.duration_s)
+        return float(self.config.spin_profile.t[-1]) if self.duration_s is None else float(self.duration_s)
 
 
 @dataclass
@@ -130,29 +156,33 @@ class Setup:
     """A case made ready to run: its machine model, controller and starting state."""
 
     case: Case
-    model: object
-    controller: object
+    model: Model
+    controller: Controller
     start_command_V: np.ndarray
     equilibrium: np.ndarray
-    modes: object
+    modes: ModalResult | None
 
 
-def build_machine(machine, damper, bearing: str = "revolute"):
+def build_machine(
+    machine: MachineConfig | StrPath | None,
+    damper: FittedDamper | BoucWenParameters | StrPath | None,
+    bearing: str = "revolute",
+) -> Model:
     """The compiled machine model of a machine (object or file) with a damper (FittedDamper, parameters, file or
     None: the machine file's)."""
     from ..machine.model import build_model
 
-    damper = damper_of(damper)
-    return build_model(machine_of(machine), bearing, None if damper is None else damper.parameters)
+    fitted = damper_of(damper)
+    return build_model(machine_of(machine), bearing, None if fitted is None else fitted.parameters)
 
 
-def start_command(controller, n_dampers: int) -> np.ndarray:
+def start_command(controller: Controller, n_dampers: int) -> np.ndarray:
     """The controller's first command [V], at rest (every sensor zero); the controller is reset after it. A run
     starts at the static equilibrium under it."""
     from ..machine.simulate import Sensors
 
     at_rest = Sensors(
-        **{
+        **{  # type: ignore[arg-type]  # each field's zero: a float, or an array of one value per damper
             f.name: (
                 0.0
                 if f.type in ("float", float)
@@ -163,12 +193,17 @@ def start_command(controller, n_dampers: int) -> np.ndarray:
             for f in dataclasses.fields(Sensors)
         }
     )
-    volts = np.broadcast_to(np.asarray(controller(at_rest), float), (n_dampers,)).copy()
+    volts: np.ndarray = np.broadcast_to(np.asarray(controller(at_rest), float), (n_dampers,)).copy()
     controller.reset()
     return volts
 
 
-def prepare(case: Case, model=None, equilibrium=None, modes: bool = True) -> Setup:
+def prepare(
+    case: Case,
+    model: Model | None = None,
+    equilibrium: Callable[[np.ndarray], np.ndarray] | None = None,
+    modes: bool = True,
+) -> Setup:
     """Build a case's machine and controller, and find its static equilibrium and modes (no simulation).
 
     Parameters
@@ -189,10 +224,11 @@ def prepare(case: Case, model=None, equilibrium=None, modes: bool = True) -> Set
     from .library import make_controller
     from .sensing import Sensed
 
-    cfg = case.machine
-    model = build_machine(cfg, case.damper, case.bearing) if model is None else model
+    cfg = case.config
+    model = build_machine(cfg, case.fitted, case.bearing) if model is None else model
     cmd = cfg.command
     limits = Limits(cmd.v_min, cmd.v_max, 1.0 / case.control_rate_Hz)
+    controller: Controller
     if case.voltage_V is None:
         controller = make_controller(case.controller, case.gains, limits)
     else:
@@ -204,7 +240,7 @@ def prepare(case: Case, model=None, equilibrium=None, modes: bool = True) -> Set
     return Setup(case, model, controller, v0, y_eq, modal_analysis(model, y_eq) if modes else None)
 
 
-def simulate_setup(setup: Setup, progress=None):
+def simulate_setup(setup: Setup, progress: ProgressArg = None) -> SimulationResult:
     """Simulate a prepared case over its duration from its equilibrium; the `mrdesign.machine.simulate`
     result. The one place a case is simulated (`run_case`, the tuner).
 
@@ -218,18 +254,27 @@ def simulate_setup(setup: Setup, progress=None):
     from .controllers import Passive
 
     case = setup.case
-    progress = as_progress(progress)
+    shown = as_progress(progress)
     duration = case.duration
-    with progress.task(f"machine: {case.name}", total=duration, unit="s") as task:
-        report = None if isinstance(progress, Silent) else (lambda t, _total: task.update(t))
-        common = dict(rtol=case.rtol, output_rate=case.output_rate_Hz, initial_state=setup.equilibrium, progress=report)
+    with shown.task(f"machine: {case.name}", total=duration, unit="s") as task:
+        report: Callable[[float, float], None] | None = (
+            None if isinstance(shown, Silent) else (lambda t, _total: task.update(t))
+        )
+        common: dict[str, Any] = dict(
+            rtol=case.rtol, output_rate=case.output_rate_Hz, initial_state=setup.equilibrium, progress=report
+        )
+        result: SimulationResult
         if isinstance(setup.controller, Passive):  # a constant command needs no sampled controller: one compiled loop
             restart = None if case.voltage_V is not None else case.control_rate_Hz
-            return simulate(setup.model, duration, voltage=setup.start_command_V, restart_rate=restart, **common)
-        return simulate(setup.model, duration, controller=setup.controller, control_rate=case.control_rate_Hz, **common)
+            result = simulate(setup.model, duration, voltage=setup.start_command_V, restart_rate=restart, **common)
+        else:
+            result = simulate(
+                setup.model, duration, controller=setup.controller, control_rate=case.control_rate_Hz, **common
+            )
+        return result
 
 
-def run_case(case: Case, progress=None):
+def run_case(case: Case, progress: ProgressArg = None) -> Run:
     """Simulate one case (`prepare`, then `simulate_setup` over the spin profile); return (time history,
     summary) with the case's name in the summary (``controller``).
 
@@ -267,7 +312,7 @@ def check_case(case: Case) -> None:
     )
 
 
-def run_cases(cases, jobs: int = 2, progress=None) -> dict:
+def run_cases(cases: Iterable[Case], jobs: int = 2, progress: ProgressArg = None) -> dict[str, Run]:
     """Run cases, ``jobs`` at a time in separate processes; {case name: (table, summary)}.
 
     Progress (`mrdesign.progress`): a task per case counting its simulated time [s], or, when cases run in
@@ -278,10 +323,11 @@ def run_cases(cases, jobs: int = 2, progress=None) -> dict:
     cases = list(cases)
     for case in cases:  # every setting checked here, before any work or worker process
         check_case(case)
-    progress = as_progress(progress)
+    shown = as_progress(progress)
+    outputs: list[Run]
     if jobs <= 1 or len(cases) == 1:
-        outputs = [run_case(c, progress) for c in cases]
-    elif isinstance(progress, Silent):
+        outputs = [run_case(c, shown) for c in cases]
+    elif isinstance(shown, Silent):
         outputs = map_in_processes(run_case, cases, jobs)
     else:
         from ..machine import kernels_cached
@@ -290,9 +336,9 @@ def run_cases(cases, jobs: int = 2, progress=None) -> dict:
             progress.note("machine: the workers compile the machine's kernels first (once per install, ~2 min)")
         done = [0.0] * len(cases)
         label = f"machine: {', '.join(c.name for c in cases)} ({min(jobs, len(cases))} at a time)"
-        with progress.task(label, total=sum(c.duration for c in cases), unit="s") as task:
+        with shown.task(label, total=sum(c.duration for c in cases), unit="s") as task:
 
-            def simulated(index, t):
+            def simulated(index: int, t: float) -> None:
                 done[index] = t
                 task.update(sum(done))
 
@@ -304,32 +350,32 @@ def run_cases(cases, jobs: int = 2, progress=None) -> dict:
 class _ReportedTask:
     """A task in a worker: its simulated time [s] goes to the parent (`mrdesign.parallel.report`)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.completed = 0.0
 
-    def advance(self, amount=1.0):
+    def advance(self, amount: float = 1.0) -> None:
         self.update(self.completed + amount)
 
-    def update(self, completed):
+    def update(self, completed: float) -> None:
         self.completed = float(completed)
         report(self.completed)
 
 
 class _ReportedProgress:
-    def note(self, message):
+    def note(self, message: str) -> None:
         pass
 
     @contextlib.contextmanager
-    def task(self, description, total=None, unit=""):
+    def task(self, description: str, total: float | None = None, unit: str = "") -> Iterator[_ReportedTask]:
         yield _ReportedTask()
 
 
-def _run_reporting(case):
+def _run_reporting(case: Case) -> Run:
     return run_case(case, _ReportedProgress())
 
 
 def metrics(
-    runs: dict,
+    runs: Mapping[str, Run],
     driver: CurrentDriver = CurrentDriver(),
     coil_resistance_ohm: float = RD1005_COIL_OHM,
     reference: str = "off",
@@ -351,7 +397,7 @@ def metrics(
     -------
     DataFrame with case, window, metric, value, change_pct.
     """
-    rows = []
+    rows: list[tuple[str, str, str, float]] = []
     for name, (table, summary) in runs.items():
         t = table["t_s"].to_numpy()
         dampers = sorted(c for c in table.columns if c.startswith("damper") and c.endswith("_voltage_V"))
@@ -361,7 +407,7 @@ def metrics(
             if sel.sum() < 2:
                 continue
             part = table[sel]
-            values = {}
+            values: dict[str, float] = {}
             for column in list(QUANTITIES) + [c for c in table.columns if c.startswith("case_accel_damper")]:
                 x = part[column].to_numpy()
                 scale = 1e3 if column.endswith("_m") else 1.0
@@ -413,8 +459,8 @@ class Compared:
         Where the driver and coil of the coil energy come from, in words.
     """
 
-    cases: list
-    runs: dict
+    cases: list[Case]
+    runs: dict[str, Run]
     metrics: pd.DataFrame
     reference: str
     coil_note: str
@@ -422,9 +468,10 @@ class Compared:
     def header(self, machine: str | None = None, damper: str | None = None) -> str:
         """One sentence on what was compared (the first line of ``metrics.md``)."""
         case = self.cases[0]
-        machine = machine or (case.machine.source if case.machine.source != "<memory>" else "a machine in memory")
+        cfg = case.config
+        machine = machine or (cfg.source if cfg.source != "<memory>" else "a machine in memory")
         if damper is None:
-            d = case.damper
+            d = case.fitted
             damper = (
                 "the machine file's damper"
                 if d is None
@@ -439,14 +486,18 @@ class Compared:
 
 
 def compare_cases(
-    cases, jobs: int = 2, progress=None, driver: CurrentDriver | None = None, coil_resistance_ohm: float | None = None
+    cases: Iterable[Case],
+    jobs: int = 2,
+    progress: ProgressArg = None,
+    driver: CurrentDriver | None = None,
+    coil_resistance_ohm: float | None = None,
 ) -> Compared:
     """Run cases (`run_cases`) and compare them (`metrics`) against the first, the coil energy with the
     driver and coil of their damper (that of the first case) (`electrics_of`) unless ``driver`` or ``coil_resistance_ohm`` [Ω] are
     given."""
     cases = list(cases)
     runs = run_cases(cases, jobs=jobs, progress=progress)
-    own_driver, own_coil, note = electrics_of(cases[0].damper)
+    own_driver, own_coil, note = electrics_of(cases[0].fitted)
     if driver is not None or coil_resistance_ohm is not None:
         note = "driver and coil given by the caller"
     table = metrics(
@@ -460,7 +511,7 @@ def compare_cases(
 
 def markdown(table: pd.DataFrame) -> str:
     """The metrics as Markdown, one table per window: metrics down, cases across (value and change)."""
-    parts = []
+    parts: list[str] = []
     for window, rows in table.groupby("window", sort=False):
         wide = rows.pivot(index="metric", columns="case", values="value")
         change = rows.pivot(index="metric", columns="case", values="change_pct")

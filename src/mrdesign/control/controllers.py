@@ -20,15 +20,26 @@ is one float array, laid out as ``[4 zero flags | 4 × n zeros | the law's own s
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
 from ..machine.integrator import LAW_SIGNATURE, SIGNAL_ROWS
 from ..damper.electrics import COMMAND_MAX_V
 from ..numba_cache import KERNEL_OPTIONS, compiled, guard
+
+if TYPE_CHECKING:
+    from ..machine.simulate import Sensors
+
+Floats = NDArray[np.float64]
+"""An array of float64 values."""
+Law = Callable[[Floats, Floats, float, float, Floats, Floats], None]
+"""A sampled control law ``law(par, memory, t, rpm, signals, out)`` (`LAW_SIGNATURE` when compiled)."""
 
 V_MAX = COMMAND_MAX_V
 """Largest command voltage of the Spencer et al. 1997 damper [V]."""
@@ -49,7 +60,7 @@ class Limits:
     v_max: float = V_MAX
     dt: float = 1e-3
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if not (np.isfinite(self.v_min) and np.isfinite(self.v_max) and 0 <= self.v_min < self.v_max):
             raise InputError(
                 f"need 0 <= v_min < v_max [V], got {self.v_min!r}, {self.v_max!r}", source="controller", field="v_max"
@@ -57,12 +68,13 @@ class Limits:
         if not (np.isfinite(self.dt) and 0 < self.dt <= 0.1):
             raise InputError(f"sample period must be in (0, 0.1] s, got {self.dt!r}", source="controller", field="dt")
 
-    def clip(self, volts):
+    def clip(self, volts: ArrayLike) -> Floats:
         """The command clipped to the range v_min…v_max [V]."""
-        return np.clip(volts, self.v_min, self.v_max)
+        clipped: Floats = np.clip(volts, self.v_min, self.v_max)
+        return clipped
 
 
-def motion(sensors, signal: str) -> np.ndarray:
+def motion(sensors: Sensors, signal: str) -> Floats:
     """The per-damper motion ``signal`` (one of `SIGNALS`) as a signed scalar per damper.
 
     Stroke and its rate are signed (extension positive); the tub attachment's displacement and velocity are
@@ -80,7 +92,7 @@ def motion(sensors, signal: str) -> np.ndarray:
 
 
 @njit(**KERNEL_OPTIONS)
-def _measured(state, signals, row, n):
+def _measured(state: Floats, signals: Floats, row: int, n: int) -> None:
     """Write into ``signals[row]`` the motion relative to its first reading since the reset (zeroing it then)."""
     if state[row] == 0.0:
         for i in range(n):
@@ -93,7 +105,7 @@ def _measured(state, signals, row, n):
 guard(_measured)  # its cache entry loads through the guard too (the laws inline it)
 
 
-def _signals(sensors, needs_force=False) -> np.ndarray:
+def _signals(sensors: Sensors, needs_force: bool = False) -> Floats:
     """The `SIGNAL_ROWS` array of a `Sensors`-like reading."""
     n = len(sensors.stroke_m)
     out = np.zeros((len(SIGNAL_ROWS), n))
@@ -115,10 +127,11 @@ def _signals(sensors, needs_force=False) -> np.ndarray:
     return out
 
 
-_COMPILED = {}
+_COMPILED: dict[Law, Any] = {}
+"""The compiled laws (numba dispatchers), by law function."""
 
 
-def law_kernel(law):
+def law_kernel(law: Law) -> Any:
     """The compiled form (`LAW_SIGNATURE`) of a law function, compiled (or loaded from the cache) at its first
     use, so importing the controllers costs nothing."""
     if law not in _COMPILED:
@@ -135,26 +148,26 @@ class Controller:
     """
 
     name = "controller"
-    law = None
+    law: ClassVar[staticmethod[[Floats, Floats, float, float, Floats, Floats], None] | None] = None
     needs_force = False
 
     def __init__(self, limits: Limits = Limits()):
         self.limits = limits
-        self._zero = {}
-        self._state = None
+        self._zero: dict[str, Floats] = {}
+        self._state: Floats | None = None
 
-    def reset(self):
+    def reset(self) -> None:
         """Clear the internal state (integrators, filters, memories, sensor zeros)."""
         self._zero = {}
         self._state = None
 
-    def measure(self, sensors, signal: str) -> np.ndarray:
+    def measure(self, sensors: Sensors, signal: str) -> Floats:
         """The motion ``signal`` per damper relative to its first reading since the last reset."""
         y = motion(sensors, signal)
         zero = self._zero.setdefault(signal, y.copy())
         return y - zero
 
-    def law_parameters(self) -> list:
+    def law_parameters(self) -> list[float]:
         """The law's own parameters (after v_min, v_max [V] and dt [s]) in the order its compiled law reads them."""
         return []
 
@@ -162,7 +175,7 @@ class Controller:
         """Floats of the law's own memory for ``n`` dampers."""
         return 0
 
-    def compiled_law(self, n: int):
+    def compiled_law(self, n: int) -> tuple[Any, Floats, Floats] | None:
         """(law, parameters, memory) for ``n`` dampers, or None for a controller without a compiled law.
 
         The memory array is the controller's own: a run that advances it leaves the controller where a run of
@@ -176,17 +189,19 @@ class Controller:
         par = np.array([lim.v_min, lim.v_max, lim.dt] + [float(p) for p in self.law_parameters()])
         return law_kernel(self.law), par, self._state
 
-    def command(self, sensors) -> np.ndarray:
+    def command(self, sensors: Sensors) -> Floats:
         """The raw command [V] per damper, before the clip to the command range."""
         if self.law is None:
             raise TypeError(f"{type(self).__name__} has no compiled law and does not override command()")
         signals = _signals(sensors, self.needs_force)
-        law, par, state = self.compiled_law(signals.shape[1])
+        kernel = self.compiled_law(signals.shape[1])
+        assert kernel is not None  # there is a law
+        law, par, state = kernel
         out = np.empty(signals.shape[1])
         law(par, state, float(sensors.t), float(sensors.drum_speed_rpm), signals, out)
         return out
 
-    def _memory(self, k, n_fields=1):
+    def _memory(self, k: int, n_fields: int = 1) -> Floats | None:
         """View of field ``k`` of the law's own memory (one value per damper), or None before the first call."""
         if self._state is None:
             return None
@@ -194,11 +209,11 @@ class Controller:
         base = HEADER + 4 * n + self.memory_size(0) + k * n
         return self._state[base : base + n]
 
-    def __call__(self, sensors) -> np.ndarray:
+    def __call__(self, sensors: Sensors) -> Floats:
         return self.limits.clip(self.command(sensors))
 
 
-def _passive_law(par, state, t, rpm, signals, out):
+def _passive_law(par: Floats, state: Floats, t: float, rpm: float, signals: Floats, out: Floats) -> None:
     for i in range(out.shape[0]):
         out[i] = par[3]
 
@@ -219,14 +234,14 @@ class Passive(Controller):
         self.voltage = float(voltage)
         self.name = f"passive {voltage:g} V"
 
-    def law_parameters(self):
+    def law_parameters(self) -> list[float]:
         return [self.voltage]
 
 
 _SIGNAL_INDEX = {name: k for k, name in enumerate(SIGNALS)}
 
 
-def _pid_law(par, state, t, rpm, signals, out):
+def _pid_law(par: Floats, state: Floats, t: float, rpm: float, signals: Floats, out: Floats) -> None:
     """par: v_min, v_max, dt, kp, ki, kd, signal row, setpoint, tf; memory: started, integral (n), filtered (n)."""
     v_min, v_max, dt, kp, ki, kd, setpoint, tf = par[0], par[1], par[2], par[3], par[4], par[5], par[7], par[8]
     row = int(par[6])
@@ -283,7 +298,14 @@ class PIDVoltage(Controller):
     law = staticmethod(_pid_law)
 
     def __init__(
-        self, kp, ki, kd=0.0, signal="stroke", setpoint=0.0, derivative_filter_s=5e-3, limits: Limits = Limits()
+        self,
+        kp: float,
+        ki: float,
+        kd: float = 0.0,
+        signal: str = "stroke",
+        setpoint: float = 0.0,
+        derivative_filter_s: float = 5e-3,
+        limits: Limits = Limits(),
     ):
         super().__init__(limits)
         for label, value in (("kp", kp), ("ki", ki), ("kd", kd), ("setpoint", setpoint)):
@@ -296,24 +318,24 @@ class PIDVoltage(Controller):
         self.name = "PID" if kd > 0 else "PI"
         self.reset()
 
-    def law_parameters(self):
+    def law_parameters(self) -> list[float]:
         return [self.kp, self.ki, self.kd, _SIGNAL_INDEX[self.signal], self.setpoint, self.tf]
 
-    def memory_size(self, n):
+    def memory_size(self, n: int) -> int:
         return 1 + 2 * n
 
     @property
-    def integral(self):
+    def integral(self) -> Floats | None:
         """The error integral per damper [unit s] (None before the first call)."""
         return self._memory(0, 2)
 
     @property
-    def filtered(self):
+    def filtered(self) -> Floats | None:
         """The filtered error per damper [unit] (None before the first call)."""
         return self._memory(1, 2)
 
 
-def _clipped_optimal_law(par, state, t, rpm, signals, out):
+def _clipped_optimal_law(par: Floats, state: Floats, t: float, rpm: float, signals: Floats, out: Floats) -> None:
     """par: v_min, v_max, dt, kp, ki, signal row, leak [s], bound; memory: started, integral (n)."""
     v_min, v_max, dt, kp, ki, leak, bound = par[0], par[1], par[2], par[3], par[4], par[6], par[7]
     row = int(par[5])
@@ -360,7 +382,15 @@ class PIForceClippedOptimal(Controller):
     law = staticmethod(_clipped_optimal_law)
     needs_force = True
 
-    def __init__(self, kp, ki, signal="stroke_velocity", leak_s=1.0, integral_limit=1.0, limits: Limits = Limits()):
+    def __init__(
+        self,
+        kp: float,
+        ki: float,
+        signal: str = "stroke_velocity",
+        leak_s: float = 1.0,
+        integral_limit: float = 1.0,
+        limits: Limits = Limits(),
+    ):
         super().__init__(limits)
         if signal not in SIGNALS:
             raise InputError(f"unknown signal {signal!r}; allowed: {SIGNALS}", source="controller", field="signal")
@@ -368,19 +398,19 @@ class PIForceClippedOptimal(Controller):
         self.leak, self.bound = float(leak_s), float(integral_limit)
         self.reset()
 
-    def law_parameters(self):
+    def law_parameters(self) -> list[float]:
         return [self.kp, self.ki, _SIGNAL_INDEX[self.signal], self.leak, self.bound]
 
-    def memory_size(self, n):
+    def memory_size(self, n: int) -> int:
         return 1 + n
 
     @property
-    def integral(self):
+    def integral(self) -> Floats | None:
         """The leaky integral of the signal per damper [unit s] (None before the first call)."""
         return self._memory(0, 1)
 
 
-def _skyhook_law(par, state, t, rpm, signals, out):
+def _skyhook_law(par: Floats, state: Floats, t: float, rpm: float, signals: Floats, out: Floats) -> None:
     """par: v_min, v_max, dt, continuous (0/1), gain [V s/m]."""
     n = out.shape[0]
     _measured(state, signals, 3, n)  # tub velocity
@@ -409,7 +439,7 @@ class Skyhook(Controller):
 
     law = staticmethod(_skyhook_law)
 
-    def __init__(self, mode="on-off", gain=20.0, limits: Limits = Limits()):
+    def __init__(self, mode: str = "on-off", gain: float = 20.0, limits: Limits = Limits()):
         super().__init__(limits)
         if mode not in ("on-off", "continuous"):
             raise InputError(f"must be 'on-off' or 'continuous', got {mode!r}", source="controller", field="mode")
@@ -418,11 +448,11 @@ class Skyhook(Controller):
         self.mode, self.gain = mode, float(gain)
         self.name = f"skyhook {mode}"
 
-    def law_parameters(self):
+    def law_parameters(self) -> list[float]:
         return [1.0 if self.mode == "continuous" else 0.0, self.gain]
 
 
-def _speed_scheduled_law(par, state, t, rpm, signals, out):
+def _speed_scheduled_law(par: Floats, state: Floats, t: float, rpm: float, signals: Floats, out: Floats) -> None:
     """par: v_min, v_max, dt, low, high, margin [rpm], v_in, v_out [V]; memory: inside (0/1)."""
     low, high, margin = par[3], par[4], par[5]
     n = out.shape[0]
@@ -455,7 +485,14 @@ class SpeedScheduled(Controller):
     name = "speed scheduled"
     law = staticmethod(_speed_scheduled_law)
 
-    def __init__(self, band_rpm=(60.0, 300.0), v_in=V_MAX, v_out=0.0, hysteresis_rpm=5.0, limits: Limits = Limits()):
+    def __init__(
+        self,
+        band_rpm: tuple[float, float] = (60.0, 300.0),
+        v_in: float = V_MAX,
+        v_out: float = 0.0,
+        hysteresis_rpm: float = 5.0,
+        limits: Limits = Limits(),
+    ):
         super().__init__(limits)
         low, high = (float(x) for x in band_rpm)
         if not (0 <= low < high):
@@ -464,10 +501,10 @@ class SpeedScheduled(Controller):
         self.v_in, self.v_out = float(v_in), float(v_out)
         self.reset()
 
-    def law_parameters(self):
+    def law_parameters(self) -> list[float]:
         return [self.low, self.high, self.margin, self.v_in, self.v_out]
 
-    def memory_size(self, n):
+    def memory_size(self, n: int) -> int:
         return 1
 
     @property
@@ -476,7 +513,7 @@ class SpeedScheduled(Controller):
         return self._state is not None and bool(self._state[-1] > 0.5)
 
 
-def _vibration_scheduled_law(par, state, t, rpm, signals, out):
+def _vibration_scheduled_law(par: Floats, state: Floats, t: float, rpm: float, signals: Floats, out: Floats) -> None:
     """par: v_min, v_max, dt, threshold [m], v_in, v_out [V], decay [s], release; memory: started, envelope (n),
     on (n)."""
     dt, threshold, v_in, v_out, decay, release = par[2], par[3], par[4], par[5], par[6], par[7]
@@ -519,7 +556,15 @@ class VibrationScheduled(Controller):
     name = "vibration scheduled"
     law = staticmethod(_vibration_scheduled_law)
 
-    def __init__(self, threshold_m=0.004, v_in=V_MAX, v_out=0.0, decay_s=0.5, release=0.7, limits: Limits = Limits()):
+    def __init__(
+        self,
+        threshold_m: float = 0.004,
+        v_in: float = V_MAX,
+        v_out: float = 0.0,
+        decay_s: float = 0.5,
+        release: float = 0.7,
+        limits: Limits = Limits(),
+    ):
         super().__init__(limits)
         if not (threshold_m > 0 and 0 < release <= 1 and decay_s > 0):
             raise InputError(
@@ -529,13 +574,13 @@ class VibrationScheduled(Controller):
         self.decay, self.release = float(decay_s), float(release)
         self.reset()
 
-    def law_parameters(self):
+    def law_parameters(self) -> list[float]:
         return [self.threshold, self.v_in, self.v_out, self.decay, self.release]
 
-    def memory_size(self, n):
+    def memory_size(self, n: int) -> int:
         return 1 + 2 * n
 
     @property
-    def envelope(self):
+    def envelope(self) -> Floats | None:
         """The peak-hold envelope of |stroke| per damper [m] (None before the first call)."""
         return self._memory(0, 2)

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from ..errors import InputError
+from ..integrity import StrPath
 from ..io import read_toml
-from ..schema import OMIT, AnyTable, Choice, Number, Problems, check_table
+from ..schema import OMIT, AnyTable, Choice, Field, Number, Problems, check_table
 from .controllers import (
     SIGNALS,
     V_MAX,
+    Controller,
     Limits,
     Passive,
     PIDVoltage,
@@ -22,7 +25,7 @@ from .controllers import (
 
 DEFAULT_GAINS = Path(__file__).parent / "data" / "gains.toml"
 
-_CLASSES = {
+_CLASSES: dict[str, type[Controller]] = {
     "pi": PIDVoltage,
     "pid": PIDVoltage,
     "pi-force": PIForceClippedOptimal,
@@ -39,11 +42,11 @@ _T_MIN = 1e-5
 effect but through a typo."""
 
 
-def _gain(unit, high, low=0.0, low_open=False, shape="scalar"):
+def _gain(unit: str, high: float, low: float = 0.0, low_open: bool = False, shape: str = "scalar") -> Number:
     return Number(unit, low=low, high=high, low_open=low_open, shape=shape, default=OMIT)
 
 
-_PID = {
+_PID: dict[str, Field] = {
     "kp": _gain("V/unit", 1e8),
     "ki": _gain("V/(unit s)", 1e10),
     "kd": _gain("V s/unit", 1e8),
@@ -51,8 +54,11 @@ _PID = {
     "setpoint": _gain("unit", 10.0),
     "derivative_filter_s": _gain("s", 100.0, low=_T_MIN),
 }
-_SKYHOOK = {"mode": Choice(options=("on-off", "continuous"), default=OMIT), "gain": _gain("V s/m", 1e8, low_open=True)}
-GAINS_SCHEMA = {
+_SKYHOOK: dict[str, Field] = {
+    "mode": Choice(options=("on-off", "continuous"), default=OMIT),
+    "gain": _gain("V s/m", 1e8, low_open=True),
+}
+GAINS_SCHEMA: dict[str, dict[str, Field]] = {
     "pi": _PID,
     "pid": _PID,
     "pi-force": {
@@ -82,19 +88,19 @@ GAINS_SCHEMA = {
 (a missing key takes the controller's default)."""
 
 
-def read_gains(path) -> dict:
+def read_gains(path: StrPath) -> dict[str, dict[str, Any]]:
     """Read and check a gains file (`check_gains`)."""
     return check_gains(read_toml(path), str(path))
 
 
-def check_gains(data, source="gains") -> dict:
+def check_gains(data: object, source: str = "gains") -> dict[str, dict[str, Any]]:
     """Check gains: every section a controller name, every gain of its type and range (`GAINS_SCHEMA`).
 
     Returns ``{section: {key: value}}``, lists as lists; raises one `InputError` with every problem.
     """
     problems = Problems(source)
     sections = check_table(data, {name: AnyTable(default=OMIT) for name in GAINS_SCHEMA}, problems)
-    gains = {}
+    gains: dict[str, dict[str, Any]] = {}
     for name, table in sections.items():
         values = check_table(table, GAINS_SCHEMA[name], problems, section=name)
         gains[name] = {k: (v.tolist() if hasattr(v, "tolist") else v) for k, v in values.items()}
@@ -105,7 +111,9 @@ def check_gains(data, source="gains") -> dict:
     return gains
 
 
-def make_controller(name: str, gains=None, limits: Limits = Limits()):
+def make_controller(
+    name: str, gains: StrPath | Mapping[str, Any] | None = None, limits: Limits = Limits()
+) -> Controller:
     """The controller ``name`` (one of `NAMES`) with the gains of its section in ``gains``.
 
     Parameters
@@ -125,14 +133,14 @@ def make_controller(name: str, gains=None, limits: Limits = Limits()):
     if name not in _CLASSES:
         raise InputError(f"unknown controller {name!r}; allowed: {', '.join(NAMES)}", field="controller")
     if isinstance(gains, Mapping):
-        source, gains = "gains", check_gains(gains)
+        source, checked = "gains", check_gains(gains)
     else:
         path = Path(gains) if gains else DEFAULT_GAINS
-        source, gains = str(path), read_gains(path)
-    if not isinstance(gains.get(name), Mapping):
+        source, checked = str(path), read_gains(path)
+    if not isinstance(checked.get(name), Mapping):
         raise InputError(f"no [{name}] section", source=source, field=name)
     try:
-        controller = _CLASSES[name](**gains[name], limits=limits)
+        controller = _CLASSES[name](**checked[name], limits=limits)
     except TypeError as exc:
         raise InputError(f"bad gains: {exc}", source=source, field=name) from None
     controller.name = name

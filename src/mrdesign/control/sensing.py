@@ -8,11 +8,16 @@ from __future__ import annotations
 
 import dataclasses
 from collections import deque
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import InputError
-from .controllers import Controller
+from .controllers import Controller, Floats
+
+if TYPE_CHECKING:
+    from ..machine.simulate import Sensors
 
 NOISY_FIELDS = (
     "stroke_m",
@@ -41,7 +46,9 @@ class Sensed(Controller):
         Seed of the noise generator.
     """
 
-    def __init__(self, controller: Controller, noise=None, delay_samples: int = 0, seed: int = 0):
+    def __init__(
+        self, controller: Controller, noise: Mapping[str, float] | None = None, delay_samples: int = 0, seed: int = 0
+    ):
         super().__init__(controller.limits)
         noise = dict(noise or {})
         for key, sigma in noise.items():
@@ -59,14 +66,14 @@ class Sensed(Controller):
         self.name = controller.name
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         super().reset()
         self.inner.reset()
         self.rng = np.random.default_rng(self.seed)
-        self.line = deque(maxlen=self.delay + 1)
+        self.line: deque[Sensors] = deque(maxlen=self.delay + 1)
 
-    def command(self, sensors):
-        changes = {}
+    def command(self, sensors: Sensors) -> Floats:
+        changes: dict[str, Any] = {}
         for key, sigma in self.noise.items():
             value = getattr(sensors, key, None)
             if value is not None and sigma > 0:

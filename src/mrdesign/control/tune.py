@@ -28,16 +28,26 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import ConvergenceError, InputError
-from ..progress import as_progress
-from ..io import read_toml
+from ..integrity import StrPath
+from ..progress import Progress, as_progress
+from ..io import parse_toml, read_toml
 from ..schema import Choice, Number, check_values
 from .controllers import V_MAX
+
+if TYPE_CHECKING:
+    from ..damper.boucwen import BoucWenParameters
+    from ..damper.fitted import FittedDamper
+    from ..machine.config import MachineConfig
 
 
 @dataclass(frozen=True)
@@ -67,7 +77,7 @@ class Gain:
         return self.key if self.index is None else f"{self.key}[{self.index}]"
 
 
-TUNABLE = {
+TUNABLE: dict[str, tuple[Gain, ...]] = {
     # PI of the stroke amplitude above a setpoint, as the command voltage: 2.25 V at 0.2 mm .. 23 cm for kp
     "pi": (Gain("kp", 10.0, 1e4, "V/m"), Gain("ki", 1.0, 1e5, "V/(m s)"), Gain("setpoint", 1e-4, 1e-2, "m")),
     "pid": (
@@ -111,7 +121,7 @@ FAILED_COST = 1e3
 """Cost of gains whose simulation fails (far above any J of a running machine) [-]."""
 
 
-def passage_measures(table, window) -> dict:
+def passage_measures(table: pd.DataFrame, window: Mapping[str, Any]) -> dict[str, float]:
     """Peak tub displacement and RMS case acceleration along the dampers within ``window``.
 
     Parameters
@@ -142,28 +152,29 @@ def passage_measures(table, window) -> dict:
     }
 
 
-def cost(measures: dict, reference: dict, weight: float) -> float:
+def cost(measures: Mapping[str, float], reference: Mapping[str, float], weight: float) -> float:
     """J = D / D_off + W · A / A_off [-] (see the module docstring); J(reference) = 1 + W exactly."""
-    return (
+    j: float = (
         measures["tub_peak_m"] / reference["tub_peak_m"]
         + weight * (measures["case_accel_rms_m_s2"] / reference["case_accel_rms_m_s2"])  # (w a)/a need not be w
     )
+    return j
 
 
-def to_unit(values, gains) -> np.ndarray:
+def to_unit(values: Iterable[float], gains: Sequence[Gain]) -> NDArray[np.float64]:
     """Gains [their units] -> normalised log coordinates u ∈ [0, 1] (values clipped into the bounds first)."""
     return np.array(
         [math.log(min(max(v, g.low), g.high) / g.low) / math.log(g.high / g.low) for v, g in zip(values, gains)]
     )
 
 
-def from_unit(u, gains) -> np.ndarray:
+def from_unit(u: ArrayLike, gains: Sequence[Gain]) -> NDArray[np.float64]:
     """Normalised log coordinates -> gains [their units]; u is clipped to [0, 1], so the bounds always hold."""
-    u = np.clip(np.asarray(u, float), 0.0, 1.0)
-    return np.array([min(max(g.low * (g.high / g.low) ** x, g.low), g.high) for x, g in zip(u, gains)])
+    clipped = np.clip(np.asarray(u, float), 0.0, 1.0)
+    return np.array([min(max(g.low * (g.high / g.low) ** x, g.low), g.high) for x, g in zip(clipped, gains)])
 
 
-def section_values(section: dict, gains) -> list:
+def section_values(section: Mapping[str, Any], gains: Sequence[Gain]) -> list[float]:
     """The current values of the tuned entries in a gains section (NaN where a key is absent)."""
     out = []
     for g in gains:
@@ -174,7 +185,7 @@ def section_values(section: dict, gains) -> list:
     return out
 
 
-def with_values(section: dict, gains, values) -> dict:
+def with_values(section: Mapping[str, Any], gains: Sequence[Gain], values: Iterable[float]) -> dict[str, Any]:
     """A copy of ``section`` with the tuned entries set to ``values`` (plain floats)."""
     out = {k: (list(v) if isinstance(v, list) else v) for k, v in section.items()}
     for g, v in zip(gains, values):
@@ -192,7 +203,12 @@ NOTE = "tuned by mrdesign tune"
 
 
 def replace_section(
-    text: str, name: str, section: dict, note: str = "", source: str = "gains file", comments=None
+    text: str,
+    name: str,
+    section: Mapping[str, Any],
+    note: str = "",
+    source: str = "gains file",
+    comments: Mapping[str, str] | None = None,
 ) -> str:
     """The TOML ``text`` with the keys of section ``[name]`` set to ``section``'s values (tomlkit, which keeps a
     document's layout and comments).
@@ -204,10 +220,10 @@ def replace_section(
     """
     import tomlkit
     from tomlkit.container import Container
-    from tomlkit.items import Comment, Table, Whitespace
+    from tomlkit.items import Comment, Item, Table, Whitespace
 
     comments = comments or {}
-    before = read_toml_text(text, source)
+    before = parse_toml(text, source)
     doc = tomlkit.parse(text)
     old = doc.get(name)
     if not isinstance(old, Table) or old.is_super_table():
@@ -224,8 +240,8 @@ def replace_section(
     if note:
         new.add(tomlkit.comment(f"{NOTE}: {note}"))
 
-    def changed(key, item=None):
-        value = tomlkit.item(section[key])
+    def changed(key: str, item: Item | None = None) -> Item:
+        value: Item = tomlkit.item(section[key])
         comment = comments.get(key)
         if comment is None and item is not None and item.trivia.comment:
             value.trivia.comment_ws, value.trivia.comment = item.trivia.comment_ws, item.trivia.comment
@@ -236,34 +252,26 @@ def replace_section(
 
     for key, item in body[:end]:
         if key is None:
+            assert isinstance(item, (Comment, Whitespace))  # tomlkit keeps nothing else without a key
             new.add(item)
         elif key.key in section and section[key.key] != before[name].get(key.key):
             new.add(key.key, changed(key.key, item))
         else:
             new.add(key.key, item)
-    for key in section:
-        if key not in old:
-            new.add(key, changed(key))
+    for added in section:
+        if added not in old:
+            new.add(added, changed(added))
     for _, item in body[end:]:
+        assert isinstance(item, Whitespace)  # the blank lines kept last above
         new.add(item)
     doc[name] = new
     result = tomlkit.dumps(doc)
-    parsed = read_toml_text(result, source)
+    parsed = parse_toml(result, source)
     if parsed[name] != section or {k: v for k, v in parsed.items() if k != name} != {
         k: v for k, v in before.items() if k != name
     }:
         raise InputError(f"could not rewrite [{name}] without changing other entries", source=source, field=name)
     return result
-
-
-def read_toml_text(text: str, source: str) -> dict:
-    """Parse TOML text, a syntax error becoming an `InputError` naming ``source``."""
-    from ..io import tomllib
-
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML ({exc})", source=source) from None
 
 
 # --- the tuning -------------------------------------------------------------------------------------------------
@@ -292,12 +300,12 @@ class TuneResult:
     """
 
     controller: str
-    section: dict
-    start: dict
-    best: dict
-    reference: dict
+    section: dict[str, Any]
+    start: dict[str, Any]
+    best: dict[str, Any]
+    reference: dict[str, dict[str, float]]
     weight: float
-    window: dict
+    window: dict[str, Any]
     duration_s: float
     method: str
     seed: int
@@ -305,10 +313,10 @@ class TuneResult:
     evaluations: int
     failures: int
     wall_s: float
-    bounds: dict
-    history: list = field(default_factory=list)
+    bounds: dict[str, list[float | str]]
+    history: list[tuple[dict[str, float], float]] = field(default_factory=list)
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """A JSON-ready summary."""
         return {
             "controller": self.controller,
@@ -364,7 +372,14 @@ class Plant:
         Command range of the machine file and the controller's sample period.
     """
 
-    def __init__(self, machine=None, damper=None, bearing="revolute", rtol=1e-7, control_rate_Hz=1000.0):
+    def __init__(
+        self,
+        machine: MachineConfig | StrPath | None = None,
+        damper: FittedDamper | BoucWenParameters | StrPath | None = None,
+        bearing: str = "revolute",
+        rtol: float = 1e-7,
+        control_rate_Hz: float = 1000.0,
+    ):
         from ..machine.summary import windows
         from .compare import Case, build_machine, prepare
         from .controllers import Limits
@@ -372,12 +387,12 @@ class Plant:
         self.case = Case(
             "off", machine=machine, damper=damper, bearing=bearing, rtol=rtol, control_rate_Hz=control_rate_Hz
         )
-        self.cfg = self.case.machine
-        self.model = build_machine(self.cfg, self.case.damper, bearing)
+        self.cfg = self.case.config
+        self.model = build_machine(self.cfg, self.case.fitted, bearing)
         cmd = self.cfg.command
         self.limits = Limits(cmd.v_min, cmd.v_max, 1.0 / control_rate_Hz)
         self.rtol, self.rate = rtol, control_rate_Hz
-        self._equilibria = {}
+        self._equilibria: dict[tuple[float, ...], NDArray[np.float64]] = {}
         # one window for every evaluation: that of passive-off, as the comparison's reference case has
         off = prepare(self.case, model=self.model, equilibrium=self.equilibrium)
         win = windows(self.cfg, off.modes)
@@ -389,16 +404,18 @@ class Plant:
             )
         self.window = {k: win["resonance"][k] for k in ("t_start_s", "t_end_s", "rpm_band")}
 
-    def equilibrium(self, volts):
+    def equilibrium(self, volts: NDArray[np.float64]) -> NDArray[np.float64]:
         """Static equilibrium at rest under the command ``volts`` [V], computed once per command."""
         from ..machine.equilibrium import static_equilibrium
 
-        key = tuple(np.round(volts, 12))
+        key = tuple(float(v) for v in np.round(volts, 12))
         if key not in self._equilibria:
             self._equilibria[key] = static_equilibrium(self.model, np.asarray(volts, float))
         return self._equilibria[key]
 
-    def measures(self, controller: str, duration, gains=None) -> dict:
+    def measures(
+        self, controller: str, duration: float, gains: StrPath | Mapping[str, Any] | None = None
+    ) -> dict[str, float]:
         """Simulate ``duration`` [s] under the controller named ``controller`` with ``gains`` (``{controller:
         {gain: value}}``, a gains file, or None: the shipped gains) from the equilibrium at its first command;
         return the `passage_measures` of the run over `window`."""
@@ -412,12 +429,20 @@ class Plant:
         return passage_measures(time_history(simulate_setup(setup)), self.window)
 
 
-def default_duration(window: dict, profile_end: float) -> float:
+def default_duration(window: Mapping[str, Any], profile_end: float) -> float:
     """End of the resonance window plus `DURATION_MARGIN_S`, within the spin profile [s]."""
-    return min(math.ceil(10 * (window["t_end_s"] + DURATION_MARGIN_S)) / 10, profile_end)
+    end: float = min(math.ceil(10 * (window["t_end_s"] + DURATION_MARGIN_S)) / 10, profile_end)
+    return end
 
 
-def check_options(controller, weight, budget, method, seed=None, duration=None) -> None:
+def check_options(
+    controller: object,
+    weight: object,
+    budget: object,
+    method: object,
+    seed: object = None,
+    duration: object = None,
+) -> None:
     """Check the settings of `tune` before any work (an unknown controller or method, a budget, weight,
     seed or duration out of range); raises one `InputError` (no source: the call's arguments) naming every bad
     parameter."""
@@ -440,17 +465,17 @@ TUNE_OPTIONS = {
 
 def tune(
     controller: str,
-    gains_file=None,
-    machine=None,
-    damper=None,
-    duration=None,
-    weight=0.1,
-    budget=30,
-    seed=0,
-    method="differential-evolution",
-    references=("on",),
-    rtol=1e-7,
-    progress=None,
+    gains_file: StrPath | None = None,
+    machine: MachineConfig | StrPath | None = None,
+    damper: FittedDamper | BoucWenParameters | StrPath | None = None,
+    duration: float | None = None,
+    weight: float = 0.1,
+    budget: int = 30,
+    seed: int = 0,
+    method: str = "differential-evolution",
+    references: tuple[str, ...] = ("on",),
+    rtol: float = 1e-7,
+    progress: Progress | Callable[[str], None] | None = None,
 ) -> TuneResult:
     """Tune the gains of `TUNABLE` ``[controller]`` to minimise J on the resonance passage.
 
@@ -515,18 +540,18 @@ def tune(
 
     plant = Plant(machine, damper, rtol=rtol)
     profile_end = float(plant.cfg.spin_profile.t[-1])
-    duration = default_duration(plant.window, profile_end) if duration is None else float(duration)
-    if not (math.isfinite(duration) and duration > plant.window["t_start_s"]):
+    run_s = default_duration(plant.window, profile_end) if duration is None else float(duration)
+    if not (math.isfinite(run_s) and run_s > plant.window["t_start_s"]):
         raise InputError(
-            f"must end after the resonance window starts ({plant.window['t_start_s']:.3g} s), got {duration!r}",
+            f"must end after the resonance window starts ({plant.window['t_start_s']:.3g} s), got {run_s!r}",
             field="duration",
         )
-    progress = as_progress(progress)
-    progress.note(
+    shown = as_progress(progress)
+    shown.note(
         f"tune {controller}: passive-off{''.join(', ' + r for r in references)} first, then at most {budget} "
         "simulations"
     )
-    reference = {"off": plant.measures("off", duration)}
+    reference = {"off": plant.measures("off", run_s)}
     if not (reference["off"]["tub_peak_m"] > 0 and reference["off"]["case_accel_rms_m_s2"] > 0):
         raise InputError(
             "passive-off does not move the tub or the case in the resonance window: no cost to normalise by",
@@ -534,13 +559,18 @@ def tune(
             field="unbalance",
         )
     for name in references:
-        m = plant.measures(name, duration)
+        m = plant.measures(name, run_s)
         reference[name] = {**m, "cost": cost(m, reference["off"], weight)}
 
-    with progress.task(f"tune {controller}", total=budget, unit="simulations") as task:  # at most budget
-        history, memo, state = [], {}, {"failures": 0, "best": None}
+    Key = tuple[float, ...]
+    history: list[tuple[dict[str, float], float]] = []
+    memo: dict[Key, tuple[float, dict[str, float]]] = {}
+    failures = 0
+    best: tuple[Key, float, dict[str, float]] | None = None
+    with shown.task(f"tune {controller}", total=budget, unit="simulations") as task:  # at most budget
 
-        def evaluate(values):
+        def evaluate(values: Iterable[float]) -> float:
+            nonlocal failures, best
             key = tuple(float(v) for v in values)
             if key in memo:
                 return memo[key][0]
@@ -548,18 +578,18 @@ def tune(
                 raise _Budget
             trial = {controller: with_values(base, gains, key)}
             try:
-                m = plant.measures(controller, duration, trial)
+                m = plant.measures(controller, run_s, trial)
                 j = cost(m, reference["off"], weight)
             except ConvergenceError:
-                state["failures"] += 1
+                failures += 1
                 m, j = {"tub_peak_m": math.nan, "case_accel_rms_m_s2": math.nan}, FAILED_COST
             labelled = {g.label: v for g, v in zip(gains, key)}
             memo[key] = (j, m)
             history.append((labelled, j))
-            if state["best"] is None or j < state["best"][1]:
-                state["best"] = (key, j, m)
-            values = ", ".join(f"{key} {value:.4g}" for key, value in labelled.items())
-            progress.note(f"{len(history):3d}  J {j:.4f}  (best {state['best'][1]:.4f})  {values}")
+            if best is None or j < best[1]:
+                best = (key, j, m)
+            shown_values = ", ".join(f"{k} {value:.4g}" for k, value in labelled.items())
+            shown.note(f"{len(history):3d}  J {j:.4f}  (best {best[1]:.4f})  {shown_values}")
             task.advance()
             return j
 
@@ -567,7 +597,7 @@ def tune(
         # the start exactly as in the file (clipped into the bounds), not as exp(log(.)) rounds it
         start_key = tuple(min(max(v, g.low), g.high) for v, g in zip(start_values, gains))
 
-        def objective(u):
+        def objective(u: NDArray[np.float64]) -> float:
             return evaluate(start_key if np.array_equal(u, u0) else from_unit(u, gains))
 
         n = len(gains)
@@ -606,9 +636,13 @@ def tune(
                 )
         except _Budget:
             pass
-    best_key, best_cost, best_measures = state["best"]
+    assert best is not None  # the start point was evaluated first
+    best_key, best_cost, best_measures = best
     start_cost, start_measures = memo[start_key]
-    label = lambda key: {g.label: v for g, v in zip(gains, key)}  # noqa: E731
+
+    def label(key: Key) -> dict[str, float]:
+        return {g.label: v for g, v in zip(gains, key)}
+
     return TuneResult(
         controller=controller,
         section=with_values(base, gains, best_key),
@@ -617,12 +651,12 @@ def tune(
         reference=reference,
         weight=float(weight),
         window=plant.window,
-        duration_s=duration,
+        duration_s=run_s,
         method=method,
         seed=int(seed),
         budget=int(budget),
         evaluations=len(history),
-        failures=state["failures"],
+        failures=failures,
         wall_s=time.perf_counter() - started,
         bounds={g.label: [g.low, g.high, g.unit] for g in gains},
         history=history,
