@@ -15,7 +15,7 @@ from ..numba_cache import guard_module, kernel_cache, kernel_cache_dir
 KERNEL_SOURCES = sorted(Path(__file__).parent.glob("*.py")) + [Path(boucwen.__file__)]
 
 
-def _import_kernels():
+def _import_kernels() -> None:
     with kernel_cache(KERNEL_SOURCES):
         from . import bearings, bodies, forces, integrator, layout, model, rotation
     for module in (bearings, bodies, forces, integrator, layout, model, rotation):

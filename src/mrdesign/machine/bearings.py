@@ -28,13 +28,13 @@ from numba import njit
 
 from ..numba_cache import KERNEL_OPTIONS
 
-from .rotation import add, cross, dot, mul, scale, sub, tmul
+from .rotation import Floats, Mat3, Vec3, Vector, add, cross, dot, mul, scale, sub, tmul
 
 N_COMPOSITE = 4  # constraint equations of the composite pair (3) and the drive (1)
 
 
 @njit(**KERNEL_OPTIONS)
-def _axis_point_row(n, d, rho_d, Rt, Rd, row):
+def _axis_point_row(n: Vec3, d: Vec3, rho_d: Vec3, Rt: Mat3, Rd: Mat3, row: Floats) -> None:
     """Jacobian row of φ = n·d in the body-frame velocities (A_t, ω_t, A_d, ω_d) of tub and drum."""
     a = tmul(Rt, scale(-1.0, n))
     b = tmul(Rt, cross(n, d))
@@ -45,7 +45,25 @@ def _axis_point_row(n, d, rho_d, Rt, Rd, row):
 
 
 @njit(**KERNEL_OPTIONS)
-def composite_constraints(rt, Rt, vt, Wt, rd, Rd, vd, Wd, rear_z, front_z, th, thd, thdd, jac, gamma, phi, phi_t):
+def composite_constraints(
+    rt: Vector,
+    Rt: Mat3,
+    vt: Vector,
+    Wt: Vector,
+    rd: Vector,
+    Rd: Mat3,
+    vd: Vector,
+    Wd: Vector,
+    rear_z: float,
+    front_z: float,
+    th: float,
+    thd: float,
+    thdd: float,
+    jac: Floats,
+    gamma: Floats,
+    phi: Floats,
+    phi_t: Floats,
+) -> None:
     """Constraint values, Jacobian and acceleration right-hand side of the composite bearing and the drive.
 
     Parameters
@@ -101,7 +119,19 @@ def composite_constraints(rt, Rt, vt, Wt, rd, Rd, vd, Wd, rear_z, front_z, th, t
 
 
 @njit(**KERNEL_OPTIONS)
-def radial_bearing(rt, Rt, vt, wt, rd, Rd, vd, Wd, station_z, stiffness, damping):
+def radial_bearing(
+    rt: Vector,
+    Rt: Mat3,
+    vt: Vector,
+    wt: Vector,
+    rd: Vector,
+    Rd: Mat3,
+    vd: Vector,
+    Wd: Vector,
+    station_z: float,
+    stiffness: float,
+    damping: float,
+) -> tuple[Vec3, Vec3, float, float]:
     """Radial spring-damper between the drum's axis point at ``station_z`` and the tub axis.
 
     Returns the world force on the drum (3-tuple) [N], the world application point, the elastic energy [J] and the

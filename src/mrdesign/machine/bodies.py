@@ -18,12 +18,17 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from ..numba_cache import KERNEL_OPTIONS
+from .rotation import Floats, Vec3, Vector
+
+SpatialFactor = tuple[float, float, float, float, float, float, float, float, float, float, float]
+"""What `spatial_factor` keeps of a body: 1/m, the first moment c, the cofactors of J_G and 1/det J_G."""
 
 
 @njit(**KERNEL_OPTIONS)
-def spatial_mass(mass, c, J, M, row0):
+def spatial_mass(mass: float, c: Vector, J: Floats, M: Floats, row0: int) -> None:
     """Write the 6×6 body-frame mass matrix of a body into ``M[row0:row0+6, row0:row0+6]``.
 
     ``c`` is the first moment (3,) [kg m] and ``J`` the inertia about the reference point (3, 3) [kg m²].
@@ -45,7 +50,7 @@ def spatial_mass(mass, c, J, M, row0):
 
 
 @njit(**KERNEL_OPTIONS)
-def inertia_about(mass_points, positions, J_out):
+def inertia_about(mass_points: Floats, positions: Floats, J_out: Floats) -> None:
     """Add Σ m (|s|² I − s sᵀ) of point masses to ``J_out`` (3, 3) [kg m²]."""
     for k in range(mass_points.shape[0]):
         m = mass_points[k]
@@ -57,7 +62,7 @@ def inertia_about(mass_points, positions, J_out):
 
 
 @njit(**KERNEL_OPTIONS)
-def solve_spd(A, b, n):
+def solve_spd(A: Floats, b: Floats, n: int) -> None:
     """Solve A[:n, :n] x = b[:n] for a symmetric positive definite A by Cholesky factorisation; x is left in ``b``.
 
     Only the lower triangle of ``A`` is read, and it is overwritten by the factor. Small systems only (the Schur
@@ -86,14 +91,15 @@ def solve_spd(A, b, n):
         b[i] = s / A[i, i]
 
 
-def point_inertia(mass, s) -> np.ndarray:
+def point_inertia(mass: float, s: ArrayLike) -> Floats:
     """Inertia [kg m²] of a point mass ``mass`` [kg] at ``s`` [m] about the origin, (3, 3)."""
-    s = np.asarray(s, float)
-    return mass * (np.dot(s, s) * np.eye(3) - np.outer(s, s))
+    r = np.asarray(s, float)
+    inertia: Floats = mass * (np.dot(r, r) * np.eye(3) - np.outer(r, r))
+    return inertia
 
 
 @njit(**KERNEL_OPTIONS)
-def spatial_factor(mass, c, J):
+def spatial_factor(mass: float, c: Vector, J: Floats) -> SpatialFactor:
     """The parts of `spatial_solve` that depend on the body only (mass [kg], first moment ``c`` [kg m], inertia
     ``J`` about the reference point [kg m²]): 1/m, c, and the cofactors of J_G with 1/det J_G. Factor once, then
     `spatial_apply` solves for any number of loads (the constrained pair has five per body)."""
@@ -116,7 +122,7 @@ def spatial_factor(mass, c, J):
 
 
 @njit(**KERNEL_OPTIONS)
-def spatial_apply(S, f, mo):
+def spatial_apply(S: SpatialFactor, f: Vector, mo: Vector) -> tuple[Vec3, Vec3]:
     """(A, ω̇) of a body factored by `spatial_factor` under force ``f`` [N] and moment ``mo`` [N m] (body frame)."""
     im, cx, cy, cz, c00, c01, c02, c11, c12, c22, idet = S
     r0 = mo[0] - (cy * f[2] - cz * f[1]) * im
@@ -130,7 +136,7 @@ def spatial_apply(S, f, mo):
 
 
 @njit(**KERNEL_OPTIONS)
-def spatial_solve(mass, c, J, f, mo):
+def spatial_solve(mass: float, c: Vector, J: Floats, f: Vector, mo: Vector) -> tuple[Vec3, Vec3]:
     """Solve the Newton–Euler equations of one body for (A, ω̇) in body coordinates.
 
     Block elimination of the spatial mass matrix: ω̇ = J_G⁻¹ (M_O − c × f / m) with J_G = J + [c]×[c]× / m the inertia
@@ -152,7 +158,21 @@ def spatial_solve(mass, c, J, f, mo):
 
 
 @njit(**KERNEL_OPTIONS)
-def constrained_solve(mt, ct, Jt, md, cd, Jd, q, jac, rhs_c, n_c, S, Y, out):
+def constrained_solve(
+    mt: float,
+    ct: Vector,
+    Jt: Floats,
+    md: float,
+    cd: Vector,
+    Jd: Floats,
+    q: Floats,
+    jac: Floats,
+    rhs_c: Floats,
+    n_c: int,
+    S: Floats,
+    Y: Floats,
+    out: Floats,
+) -> None:
     """Accelerations and multipliers of two bodies tied by ``n_c`` constraints: [M Jᵀ; J 0][ν̇; λ] = [q; rhs_c].
 
     Schur complement on the block-diagonal mass matrix (two `spatial_solve` blocks): a0 = M⁻¹q,

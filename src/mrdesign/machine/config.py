@@ -11,16 +11,28 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import InputError
+from ..integrity import StrPath
 from ..io import read_toml
-from ..schema import REQUIRED, Choice, Number, Problems, check_table, check_values
+from ..schema import REQUIRED, Choice, Field, Number, Problems, check_table, check_values
 
 REFERENCE_MACHINE = Path(__file__).parent / "data" / "reference-machine.toml"
 
 
-def _num(unit, low=None, high=None, low_open=False, shape="scalar", default=REQUIRED, high_open=False):
+def _num(
+    unit: str,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    shape: str = "scalar",
+    default: object = REQUIRED,
+    high_open: bool = False,
+) -> Number:
     return Number(unit, low=low, high=high, low_open=low_open, high_open=high_open, shape=shape, default=default)
 
 
@@ -30,7 +42,7 @@ def _num(unit, low=None, high=None, low_open=False, shape="scalar", default=REQU
 # 1e-5 kg m^2 (0.1 kg at 1 cm), a size at least 1 cm.
 _L, _M, _I = 5.0, 1000.0, 1000.0  # largest length [m], mass [kg], principal inertia [kg m^2]
 _L_MIN, _M_MIN, _I_MIN = 0.01, 0.1, 1e-5  # smallest size [m], body mass [kg], principal inertia [kg m^2]
-SCHEMA = {
+SCHEMA: dict[str, dict[str, Field]] = {
     "cabinet": {
         "size": _num("m", _L_MIN, _L, False, "vec3"),
         "mass": _num("kg", _M_MIN, _M),
@@ -99,9 +111,10 @@ SCHEMA = {
     },
 }
 """section -> key -> `Field`: type, unit, range and default of every machine-file key."""
-_UNBOUNDED = {  # signs only: a value in memory may stand for a limit case (a rigid floor, a massless body)
+_UNBOUNDED: dict[str, dict[str, Field]] = {  # signs only: a value in memory may stand for a limit case (a rigid
+    # floor, a massless body)
     name: {
-        k: dataclasses.replace(f, high=None, **({"low": 0.0, "low_open": True} if (f.low or 0) > 0 else {}))
+        k: (dataclasses.replace(f, high=None, low=0.0, low_open=True) if (f.low or 0) > 0 else dataclasses.replace(f, high=None))
         if isinstance(f, Number)
         else f
         for k, f in spec.items()
@@ -380,7 +393,7 @@ SECTIONS = {
 """section name -> its frozen dataclass; the fields are the keys of `SCHEMA` (checked at import)."""
 
 
-def _check_sections_match_schema():
+def _check_sections_match_schema() -> None:
     """One source of truth: every section class has exactly the keys of its `SCHEMA` table, in order."""
     if list(SECTIONS) != list(SCHEMA):
         raise AssertionError(f"machine sections {list(SECTIONS)} differ from SCHEMA {list(SCHEMA)}")
@@ -419,14 +432,14 @@ class MachineConfig:
     source: str
     bounded: bool
 
-    def __init__(self, sections: dict, source: str = "<memory>", bounded: bool = True):
+    def __init__(self, sections: dict[str, Any], source: str = "<memory>", bounded: bool = True):
         problems = Problems(source)
         if not isinstance(sections, dict):
             problems.add(None, "must be a table of sections")
             problems.raise_if_any()
         for name in sorted(set(sections) - set(SCHEMA)):
             problems.add(name, f"unknown section; allowed: {', '.join(SCHEMA)}")
-        checked = {}
+        checked: dict[str, dict[str, Any]] = {}
         for name, spec in SCHEMA.items():
             if name not in sections:
                 problems.add(name, f"missing section [{name}] (keys: {', '.join(spec)})")
@@ -440,12 +453,12 @@ class MachineConfig:
         _check_consistency(self, problems)
         problems.raise_if_any()
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, dict[str, Any]]:
         """The checked contents as ``{section: {key: value}}`` (defaults filled in; arrays as NumPy arrays)."""
         return {name: dict(vars(getattr(self, name))) for name in SECTIONS}
 
     @classmethod
-    def from_toml(cls, path) -> "MachineConfig":
+    def from_toml(cls, path: StrPath) -> "MachineConfig":
         """Read and validate a machine file; raises `InputError` naming the file, field and range."""
         return cls(read_toml(path), source=str(path))
 
@@ -454,7 +467,7 @@ class MachineConfig:
         """The shipped reference front-loader (``data/reference-machine.toml``)."""
         return cls.from_toml(REFERENCE_MACHINE)
 
-    def replace(self, section, **values) -> "MachineConfig":
+    def replace(self, section: str, **values: Any) -> "MachineConfig":
         """A copy with some keys of one section changed, validated again (types, signs and consistency, without
         the physical bounds of a file: a 1e6 kg cabinet stands for one fixed to the floor)."""
         sections = self.to_dict()
@@ -465,6 +478,7 @@ class MachineConfig:
 
     @property
     def n_dampers(self) -> int:
+        """Number of dampers [-]."""
         return len(self.dampers.cabinet_nodes)
 
     @property
@@ -472,12 +486,13 @@ class MachineConfig:
         """Mass of case, tub, drum and unbalance [kg]."""
         return self.cabinet.mass + self.tub.mass + self.drum.mass + float(np.sum(self.unbalance.mass))
 
-    def spin_rpm(self, t):
+    def spin_rpm(self, t: float | NDArray[np.float64]) -> NDArray[np.float64]:
         """Drum speed [rpm] at times ``t`` [s] (piecewise linear, constant after the last point)."""
-        return np.interp(t, self.spin_profile.t, self.spin_profile.rpm)
+        rpm: NDArray[np.float64] = np.interp(t, self.spin_profile.t, self.spin_profile.rpm)
+        return rpm
 
 
-def _check_consistency(cfg: MachineConfig, problems: Problems):
+def _check_consistency(cfg: MachineConfig, problems: Problems) -> None:
     """Relations between keys (each key's own range is checked by `SCHEMA`); problems are collected."""
     add = problems.add
     sp = cfg.spin_profile
@@ -553,7 +568,7 @@ MAX_CONTROL_STEPS = 20_000_000
 """Largest number of controller samples of a run (duration × control rate)."""
 
 
-def check_run_options(**values) -> dict:
+def check_run_options(**values: Any) -> dict[str, Any]:
     """Check the settings of a machine run (`RUN_OPTIONS`; ``None`` = not given) before any work.
 
     Besides each value's range, the time history (duration × output rate) and the controller samples
@@ -585,7 +600,9 @@ def unbalance_masses(cfg: MachineConfig) -> np.ndarray:
     return np.column_stack([np.broadcast_to(np.asarray(c, float), (n,)) for c in columns])
 
 
-def with_unbalance(cfg: MachineConfig, mass, radius=None, z=None) -> MachineConfig:
+def with_unbalance(
+    cfg: MachineConfig, mass: float, radius: float | None = None, z: float | None = None
+) -> MachineConfig:
     """A copy with one unbalance mass [kg] (radius [m] and axial position z [m] kept unless given)."""
     ub = cfg.unbalance
     return cfg.replace(

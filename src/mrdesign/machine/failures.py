@@ -6,7 +6,10 @@ reported as a result, since its numbers past that point would be meaningless.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ConvergenceError
 
@@ -38,17 +41,26 @@ class IntegrationError(ConvergenceError):
         The states with the largest error ratios, largest first.
     """
 
-    def __init__(self, reason, t, step, state, state_names, error_ratios=None):
-        self.reason, self.t, self.step = reason, float(t), None if step is None else float(step)
+    def __init__(
+        self,
+        reason: str,
+        t: float,
+        step: float | None,
+        state: ArrayLike,
+        state_names: Sequence[str],
+        error_ratios: ArrayLike | None = None,
+    ):
+        self.reason, self.t = reason, float(t)
+        self.step: float | None = None if step is None else float(step)
         self.state = np.array(state, dtype=float)
         self.state_names = list(state_names)
         self.error_ratios = None if error_ratios is None else np.array(error_ratios, dtype=float)
-        self.worst = []
+        self.worst: list[tuple[str, float]] = []
         if self.error_ratios is not None:
             ratios = np.where(np.isfinite(self.error_ratios), np.abs(self.error_ratios), np.inf)
             order = np.argsort(-ratios, kind="stable")[:N_WORST]
             self.worst = [(self.state_names[i], float(self.error_ratios[i])) for i in order]
-        self.history = [] if step is None else [self.step]  # ConvergenceError's history: the last step [s]
+        self.history = [] if step is None else [float(step)]  # ConvergenceError's history: the last step [s]
         worst = ", ".join(f"{name} {ratio:.3g}" for name, ratio in self.worst)
         RuntimeError.__init__(
             self,
@@ -70,7 +82,7 @@ class ContactPenetrationError(IntegrationError):
     Additional attributes: ``depth`` [m], the penetration reached, and ``limit`` [m].
     """
 
-    def __init__(self, t, depth, limit, state, state_names):
+    def __init__(self, t: float, depth: float, limit: float, state: ArrayLike, state_names: Sequence[str]):
         self.depth, self.limit = float(depth), float(limit)
         super().__init__(
             f"contact penetration {1e3 * depth:.1f} mm beyond the {1e3 * limit:g} mm any contact law "

@@ -19,7 +19,9 @@ from ..numba_cache import KERNEL_OPTIONS
 
 
 @njit(**KERNEL_OPTIONS)
-def hunt_crossley(stiffness, exponent, alpha, delta, delta_dot):
+def hunt_crossley(
+    stiffness: float, exponent: float, alpha: float, delta: float, delta_dot: float
+) -> tuple[float, float]:
     """Contact force F = K δⁿ (1 + 3/2 α δ̇) for penetration δ > 0 [m], never pulling; returns (F, K δⁿ) [N]."""
     if delta <= 0.0:
         return 0.0, 0.0
@@ -29,7 +31,7 @@ def hunt_crossley(stiffness, exponent, alpha, delta, delta_dot):
 
 
 @njit(**KERNEL_OPTIONS)
-def foot_normal(stiffness, damping, delta, delta_dot):
+def foot_normal(stiffness: float, damping: float, delta: float, delta_dot: float) -> tuple[float, float]:
     """Kelvin–Voigt floor contact F = k δ + c δ̇ for δ > 0 [m], unilateral (lift-off, never pulling);
     returns (F, k δ) [N]."""
     if delta <= 0.0:
@@ -39,7 +41,17 @@ def foot_normal(stiffness, damping, delta, delta_dot):
 
 
 @njit(**KERNEL_OPTIONS)
-def lugre_rate(mu_s, mu_k, v_stribeck, sigma0, breakaway, vx, vz, zx, zz):
+def lugre_rate(
+    mu_s: float,
+    mu_k: float,
+    v_stribeck: float,
+    sigma0: float,
+    breakaway: float,
+    vx: float,
+    vz: float,
+    zx: float,
+    zz: float,
+) -> tuple[float, float]:
     """Elasto-plastic LuGre bristle rate in the floor plane: ż = v − α(z, v) σ0 |v| z / g(v),
     g = μk + (μs − μk) exp(−(|v|/vs)²).
 
@@ -72,6 +84,6 @@ def lugre_rate(mu_s, mu_k, v_stribeck, sigma0, breakaway, vx, vz, zx, zz):
     return vx - k * zx, vz - k * zz
 
 
-def spring_energy(stiffness, free_length, length):
+def spring_energy(stiffness: float, free_length: float, length: float) -> float:
     """Elastic energy ½ k (L − L0)² of a linear spring [J]."""
     return 0.5 * stiffness * (length - free_length) ** 2

@@ -15,21 +15,32 @@ through the small helpers below, which LLVM inlines; the Python side uses the sl
 from __future__ import annotations
 
 from collections import namedtuple
+from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numba import njit
 
-from ..numba_cache import KERNEL_OPTIONS
+from ..numba_cache import KERNEL_OPTIONS, KernelOptions
+from .rotation import Floats, Quat, Vec3
 
-INLINE = {**KERNEL_OPTIONS, "inline": "always"}
+class InlineOptions(KernelOptions):
+    """`KERNEL_OPTIONS` with numba's ``inline`` option."""
+
+    inline: Literal["never", "always"]
+
+
+INLINE: InlineOptions = {**KERNEL_OPTIONS, "inline": "always"}
 """Options of the small accessors and stage helpers: inlined into their callers in numba's own IR (left to LLVM,
 the calls across the new functions cost the machine 30 % of its speed; benchmarks/machine_kernel.py)."""
 
 
-def _offsets(fields) -> dict:
+
+def _offsets(fields: Iterable[tuple[str, int]]) -> dict[str, int]:
     """Offsets of consecutive fields ``(name, size)``, and the total under ``"size"``."""
-    out, at = {}, 0
+    out: dict[str, int] = {}
+    at = 0
     for name, size in fields:
         out[name] = at
         at += size
@@ -91,24 +102,24 @@ class StateLayout:
     def size(self) -> int:
         return self.work_start + N_ACC
 
-    def body(self, b) -> slice:
+    def body(self, b: int) -> slice:
         """All 13 states of body ``b``."""
         return slice(BODY_SIZE * b, BODY_SIZE * (b + 1))
 
-    def _field(self, b, start, size) -> slice:
+    def _field(self, b: int, start: int, size: int) -> slice:
         o = BODY_SIZE * b + start
         return slice(o, o + size)
 
-    def position(self, b) -> slice:
+    def position(self, b: int) -> slice:
         return self._field(b, POSITION, 3)
 
-    def quaternion(self, b) -> slice:
+    def quaternion(self, b: int) -> slice:
         return self._field(b, QUATERNION, 4)
 
-    def velocity(self, b) -> slice:
+    def velocity(self, b: int) -> slice:
         return self._field(b, VELOCITY, 3)
 
-    def angular_velocity(self, b) -> slice:
+    def angular_velocity(self, b: int) -> slice:
         return self._field(b, OMEGA, 3)
 
     def damper(self, field: str) -> slice:
@@ -126,9 +137,9 @@ class StateLayout:
     def work(self) -> slice:
         return slice(self.work_start, self.size)
 
-    def views(self) -> dict:
+    def views(self) -> dict[str, slice]:
         """Every named field of the state: {name: slice}; together they cover the state exactly once."""
-        out = {}
+        out: dict[str, slice] = {}
         for b in range(self.n_bodies):
             for name, _ in BODY_FIELDS:
                 out[f"{BODIES[b]}_{name}"] = getattr(self, name)(b)
@@ -138,14 +149,14 @@ class StateLayout:
         out["work"] = self.work()
         return out
 
-    def names(self) -> list:
+    def names(self) -> list[str]:
         """Name of each entry of the state vector (units as in the module docstring)."""
         names = [f"{BODIES[b]}_{q}" for b in range(self.n_bodies) for q in BODY_COMPONENTS]
         names += [f"damper{i + 1}_{q}" for i in range(self.n_dampers) for q in DAMPER_FIELDS]
         names += [f"foot{i + 1}_bristle_{q}" for i in range(self.n_feet) for q in FOOT_FIELDS]
         return names + list(ACCUMULATORS)
 
-    def scales(self) -> np.ndarray:
+    def scales(self) -> Floats:
         """Typical magnitude of each state (absolute tolerance = rtol × scale)."""
         return np.array(
             list(BODY_SCALES) * self.n_bodies
@@ -154,7 +165,7 @@ class StateLayout:
             + [WORK_SCALE] * N_ACC
         )
 
-    def generalised_rates(self, dy) -> np.ndarray:
+    def generalised_rates(self, dy: Floats) -> Floats:
         """The accelerations in ``dy`` (a state's rate) as generalised rates: per body the world linear [m/s²], then
         the body angular acceleration [rad/s²]."""
         out = np.empty(GEN_SIZE * self.n_bodies)
@@ -163,14 +174,14 @@ class StateLayout:
             out[self.generalised(b, "rotation")] = dy[self.angular_velocity(b)]
         return out
 
-    def set_generalised_velocities(self, y, dv) -> None:
+    def set_generalised_velocities(self, y: Floats, dv: Floats) -> None:
         """Write the generalised velocities ``dv`` (6 per body: world linear [m/s], body angular [rad/s]) into the
         state ``y`` (in place)."""
         for b in range(self.n_bodies):
             y[self.velocity(b)] = dv[self.generalised(b, "translation")]
             y[self.angular_velocity(b)] = dv[self.generalised(b, "rotation")]
 
-    def generalised(self, b, part: str) -> slice:
+    def generalised(self, b: int, part: str) -> slice:
         """``"translation"`` or ``"rotation"`` of body ``b`` in the generalised coordinates (6 per body)."""
         o = GEN_SIZE * b + (0 if part == "translation" else 3)
         return slice(o, o + 3)
@@ -178,63 +189,63 @@ class StateLayout:
 
 # ---- compiled accessors (offsets of the blocks for nb bodies, nd dampers) -------------------------------------------
 @njit(**INLINE)
-def body_start(b):
+def body_start(b: int) -> int:
     return BODY_SIZE * b
 
 
 @njit(**INLINE)
-def damper_start(nb, i):
+def damper_start(nb: int, i: int) -> int:
     """Index of damper ``i``'s first internal state (y)."""
     return BODY_SIZE * nb + DAMPER_SIZE * i
 
 
 @njit(**INLINE)
-def foot_start(nb, nd, i):
+def foot_start(nb: int, nd: int, i: int) -> int:
     """Index of foot ``i``'s bristle deflection x."""
     return BODY_SIZE * nb + DAMPER_SIZE * nd + FOOT_SIZE * i
 
 
 @njit(**INLINE)
-def work_start(nb, nd, nf):
+def work_start(nb: int, nd: int, nf: int) -> int:
     return BODY_SIZE * nb + DAMPER_SIZE * nd + FOOT_SIZE * nf
 
 
 @njit(**INLINE)
-def vec3(y, i):
+def vec3(y: Floats, i: int) -> Vec3:
     return (y[i], y[i + 1], y[i + 2])
 
 
 @njit(**INLINE)
-def body_position(y, b):
+def body_position(y: Floats, b: int) -> Vec3:
     return vec3(y, BODY_SIZE * b + POSITION)
 
 
 @njit(**INLINE)
-def body_velocity(y, b):
+def body_velocity(y: Floats, b: int) -> Vec3:
     return vec3(y, BODY_SIZE * b + VELOCITY)
 
 
 @njit(**INLINE)
-def body_omega(y, b):
+def body_omega(y: Floats, b: int) -> Vec3:
     """Angular velocity in body axes [rad/s]."""
     return vec3(y, BODY_SIZE * b + OMEGA)
 
 
 @njit(**INLINE)
-def body_quaternion(y, b):
+def body_quaternion(y: Floats, b: int) -> Quat:
     o = BODY_SIZE * b + QUATERNION
     return (y[o], y[o + 1], y[o + 2], y[o + 3])
 
 
 @njit(**INLINE)
-def set_body_quaternion(y, b, q):
+def set_body_quaternion(y: Floats, b: int, q: Quat | Floats) -> None:
     o = BODY_SIZE * b + QUATERNION
     for i in range(4):
         y[o + i] = q[i]
 
 
 @njit(**INLINE)
-def normalise_quaternions(y, nb):
+def normalise_quaternions(y: Floats, nb: int) -> None:
     """Scale each body's quaternion to unit length (integration drift is of the order of the local error)."""
     for b in range(nb):
         o = BODY_SIZE * b + QUATERNION

@@ -3,24 +3,30 @@ along the dampers, damper behaviour, forces, energy balance and walking."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from ..plotting import save_figure, subplots
 from .summary import DIRECTIONS
 
 
-def _save(fig, path):
+def _save(fig: Figure, path: Path) -> Path:
     return save_figure(fig, path, dpi=130)
 
 
-def _speed_axis(ax, table):
+def _speed_axis(ax: Axes, table: pd.DataFrame) -> Any:
     twin = ax.twinx()
     twin.plot(table["t_s"], table["drum_speed_rpm"], color="0.6", lw=0.8, ls="--")
     twin.set_ylabel("drum speed [rpm]", color="0.4")
     return twin
 
 
-def plot_displacements(table, path, title=""):
+def plot_displacements(table: pd.DataFrame, path: Path, title: str = "") -> Path:
     """Tub and case displacement (lateral, vertical, horizontal) from static equilibrium vs time."""
     fig, axes = subplots(3, 2, figsize=(11, 7.5), sharex=True)
     for col, body in enumerate(("tub", "case")):
@@ -36,7 +42,7 @@ def plot_displacements(table, path, title=""):
     return _save(fig, path)
 
 
-def plot_case_acceleration(table, path, n_dampers):
+def plot_case_acceleration(table: pd.DataFrame, path: Path, n_dampers: int) -> Path:
     """Case acceleration at each damper's cabinet node along the damper axis."""
     fig, axes = subplots(n_dampers, 1, figsize=(10, 2.6 * n_dampers), sharex=True, squeeze=False)
     for i in range(n_dampers):
@@ -49,7 +55,7 @@ def plot_case_acceleration(table, path, n_dampers):
     return _save(fig, path)
 
 
-def plot_dampers(table, path, n_dampers):
+def plot_dampers(table: pd.DataFrame, path: Path, n_dampers: int) -> Path:
     """Damper force vs stroke velocity (the hysteresis loops) and force vs time."""
     fig, (a, b) = subplots(1, 2, figsize=(11, 4.2))
     for i in range(n_dampers):
@@ -65,7 +71,7 @@ def plot_dampers(table, path, n_dampers):
     return _save(fig, path)
 
 
-def plot_forces(table, path):
+def plot_forces(table: pd.DataFrame, path: Path) -> Path:
     """Spring, bearing, contact and foot normal forces vs time."""
     fig, axes = subplots(3, 1, figsize=(10, 7.5), sharex=True)
     for name in table.filter(regex=r"^spring\d+_force_N$").columns:
@@ -86,7 +92,7 @@ def plot_forces(table, path):
     return _save(fig, path)
 
 
-def plot_energy(table, path):
+def plot_energy(table: pd.DataFrame, path: Path) -> Path:
     """Work of the drive against the change of mechanical energy plus the absorbed work."""
     fig, ax = subplots(figsize=(9, 4.5))
     t = table["t_s"]
@@ -103,7 +109,7 @@ def plot_energy(table, path):
     return _save(fig, path)
 
 
-def plot_walking(table, path):
+def plot_walking(table: pd.DataFrame, path: Path) -> Path:
     """The case's floor-plane track (feet centroid) and heading."""
     fig, (a, b) = subplots(1, 2, figsize=(10, 4.2))
     a.plot(1e3 * table["case_walk_x_m"], 1e3 * table["case_walk_z_m"], lw=0.6)
@@ -119,7 +125,7 @@ def plot_walking(table, path):
     return _save(fig, path)
 
 
-def plot_all(table, out, n_dampers, title=""):
+def plot_all(table: pd.DataFrame, out: Path, n_dampers: int, title: str = "") -> list[Path]:
     """Write every standard figure into the folder ``out``; return the paths."""
     return [
         plot_displacements(table, out / "displacements.png", title),

@@ -13,12 +13,24 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike, NDArray
 
 from ..numba_cache import KERNEL_OPTIONS
 
+Floats = NDArray[np.float64]
+"""An array of float64 values (a state, a parameter table, a scratch array of a kernel)."""
+Vec3 = tuple[float, float, float]
+"""A 3-vector as the compiled kernels pass it (a tuple: no heap allocation)."""
+Quat = tuple[float, float, float, float]
+"""A quaternion (w, x, y, z) as a tuple."""
+Mat3 = tuple[float, float, float, float, float, float, float, float, float]
+"""A 3 × 3 matrix as a row-major 9-tuple."""
+Vector = Vec3 | Floats
+"""A 3-vector, as a tuple or an array of 3."""
+
 
 @njit(**KERNEL_OPTIONS)
-def quat_to_matrix(q, out):
+def quat_to_matrix(q: Floats, out: Floats) -> None:
     """Write the body-to-world rotation matrix of the unit quaternion ``q`` (w, x, y, z) into ``out`` (3, 3)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
@@ -33,7 +45,7 @@ def quat_to_matrix(q, out):
 
 
 @njit(**KERNEL_OPTIONS)
-def quat_rate(q, omega_body, out):
+def quat_rate(q: Floats, omega_body: Vector, out: Floats) -> None:
     """q̇ = ½ q ⊗ (0, ω) for the body angular velocity ``omega_body`` [rad/s]; written into ``out`` (4,)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     p, r, s = omega_body[0], omega_body[1], omega_body[2]
@@ -44,7 +56,7 @@ def quat_rate(q, omega_body, out):
 
 
 @njit(**KERNEL_OPTIONS)
-def quat_multiply(a, b, out):
+def quat_multiply(a: Floats, b: Floats, out: Floats) -> None:
     """Hamilton product ``out = a ⊗ b``."""
     out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
     out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
@@ -53,7 +65,7 @@ def quat_multiply(a, b, out):
 
 
 @njit(**KERNEL_OPTIONS)
-def quat_rotate_body(q, phi, out):
+def quat_rotate_body(q: Floats, phi: Vector, out: Floats) -> None:
     """``out = q ⊗ exp(φ/2)``: turn the orientation ``q`` by the body-frame rotation vector ``phi`` [rad]."""
     angle = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
     d = np.empty(4)
@@ -66,22 +78,23 @@ def quat_rotate_body(q, phi, out):
         out[i] /= n
 
 
-def rotation_vector(q) -> np.ndarray:
+def rotation_vector(q: ArrayLike) -> Floats:
     """The rotation vector [rad] (axis × angle, |angle| <= π) of the unit quaternion ``q``; shape (..., 3)."""
-    q = np.asarray(q, dtype=float)
-    q = np.where(q[..., :1] < 0, -q, q)  # the shorter of the two equivalent rotations
-    s = np.linalg.norm(q[..., 1:], axis=-1)
-    angle = 2.0 * np.arctan2(s, q[..., 0])
+    p = np.asarray(q, dtype=float)
+    p = np.where(p[..., :1] < 0, -p, p)  # the shorter of the two equivalent rotations
+    s = np.linalg.norm(p[..., 1:], axis=-1)
+    angle = 2.0 * np.arctan2(s, p[..., 0])
     scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
-    return q[..., 1:] * scale[..., None]
+    vectors: Floats = p[..., 1:] * scale[..., None]
+    return vectors
 
 
-def matrices(q) -> np.ndarray:
+def matrices(q: ArrayLike) -> Floats:
     """Rotation matrices of quaternions ``q`` of shape (n, 4), as (n, 3, 3) (plain numpy, for post-processing)."""
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    out = np.empty((len(q), 3, 3))
-    for i in range(len(q)):
-        quat_to_matrix(q[i], out[i])
+    qs = np.atleast_2d(np.asarray(q, dtype=float))
+    out = np.empty((len(qs), 3, 3))
+    for i in range(len(qs)):
+        quat_to_matrix(qs[i], out[i])
     return out
 
 
@@ -89,7 +102,7 @@ def matrices(q) -> np.ndarray:
 
 
 @njit(**KERNEL_OPTIONS)
-def rot(q0, q1, q2, q3):
+def rot(q0: float, q1: float, q2: float, q3: float) -> Mat3:
     """Body-to-world rotation matrix of a unit quaternion as a row-major 9-tuple."""
     return (
         1.0 - 2.0 * (q2 * q2 + q3 * q3),
@@ -105,7 +118,7 @@ def rot(q0, q1, q2, q3):
 
 
 @njit(**KERNEL_OPTIONS)
-def mul(R, v):
+def mul(R: Mat3, v: Vector) -> Vec3:
     """R v for a row-major 9-tuple R and a 3-tuple v."""
     return (
         R[0] * v[0] + R[1] * v[1] + R[2] * v[2],
@@ -115,7 +128,7 @@ def mul(R, v):
 
 
 @njit(**KERNEL_OPTIONS)
-def tmul(R, v):
+def tmul(R: Mat3, v: Vector) -> Vec3:
     """Rᵀ v for a row-major 9-tuple R and a 3-tuple v."""
     return (
         R[0] * v[0] + R[3] * v[1] + R[6] * v[2],
@@ -125,25 +138,25 @@ def tmul(R, v):
 
 
 @njit(**KERNEL_OPTIONS)
-def cross(a, b):
+def cross(a: Vector, b: Vector) -> Vec3:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 @njit(**KERNEL_OPTIONS)
-def dot(a, b):
+def dot(a: Vector, b: Vector) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 @njit(**KERNEL_OPTIONS)
-def add(a, b):
+def add(a: Vector, b: Vector) -> Vec3:
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
 @njit(**KERNEL_OPTIONS)
-def sub(a, b):
+def sub(a: Vector, b: Vector) -> Vec3:
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
 @njit(**KERNEL_OPTIONS)
-def scale(s, a):
+def scale(s: float, a: Vector) -> Vec3:
     return (s * a[0], s * a[1], s * a[2])

@@ -10,8 +10,11 @@ heading change about the vertical.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 import pandas as pd
+from numpy.typing import ArrayLike, NDArray
 
 from ..quality import machine_warnings
 from .config import REFERENCE_MACHINE
@@ -19,20 +22,26 @@ from .equilibrium import foot_positions
 from .layout import ACCUMULATORS, CASE, TUB
 from .rotation import matrices, rotation_vector
 
+if TYPE_CHECKING:
+    from .config import MachineConfig
+    from .modes import ModalResult
+    from .simulate import SimulationResult
+
 DIRECTIONS = (("lateral", 0), ("vertical", 1), ("horizontal", 2))
 SUSPENSION_MODE_LIMIT_HZ = 10.0  # modes below this are the tub's suspension modes (case modes are above 20 Hz)
 RESONANCE_MARGIN = 0.2  # the resonance window spans the suspension modes' speeds ±20 %
 
 
-def relative_rotation(q, q0):
+def relative_rotation(q: NDArray[np.float64], q0: ArrayLike) -> NDArray[np.float64]:
     """Rotation vectors [rad] of conj(q0) ⊗ q (body-frame rotation from the static orientation), shape (n, 3)."""
-    w0, v0 = q0[0], -np.asarray(q0[1:])
+    q0 = np.asarray(q0, dtype=float)
+    w0, v0 = q0[0], -q0[1:]
     w, v = q[:, 0], q[:, 1:]
     rel = np.column_stack([w0 * w - v @ v0, w0 * v + w[:, None] * v0 + np.cross(v0, v)])
     return rotation_vector(rel)
 
 
-def time_history(result) -> pd.DataFrame:
+def time_history(result: SimulationResult) -> pd.DataFrame:
     """The run as a table, one row per output sample, one column per quantity (units in the names)."""
     m = result.model
     S, y0 = result.states, result.initial_state
@@ -69,11 +78,11 @@ def time_history(result) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
-def windows(config, modes=None) -> dict:
+def windows(config: MachineConfig, modes: ModalResult | None = None) -> dict[str, dict[str, Any]]:
     """Time windows [s]: the resonance passage (speeds within ±20 % of the suspension modes' crossing speeds, during
     the spin-up) and top speed (the profile at its highest speed)."""
     t, rpm = config.spin_profile.t, config.spin_profile.rpm
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     if modes is not None and len(modes.frequencies_hz):
         f = modes.frequencies_hz[modes.frequencies_hz < SUSPENSION_MODE_LIMIT_HZ]
         if len(f):
@@ -93,7 +102,7 @@ def windows(config, modes=None) -> dict:
     return out
 
 
-def summarise(result, table: pd.DataFrame, modes=None) -> dict:
+def summarise(result: SimulationResult, table: pd.DataFrame, modes: ModalResult | None = None) -> dict[str, Any]:
     """The run's summary: peak and RMS displacements per window, extreme forces, walking, energy, performance."""
     m = result.model
     win = windows(m.config, modes)
@@ -101,7 +110,7 @@ def summarise(result, table: pd.DataFrame, modes=None) -> dict:
     source = m.config.source
     if source == str(REFERENCE_MACHINE):
         source = f"{REFERENCE_MACHINE.name} (shipped reference machine)"
-    summary = {
+    summary: dict[str, Any] = {
         "machine": source,
         "bearing": m.bearing,
         "damper": "linear viscous" if m.config.dampers.model == "linear" else "Bouc-Wen (Spencer 1997)",
@@ -114,7 +123,7 @@ def summarise(result, table: pd.DataFrame, modes=None) -> dict:
         sel = (t >= w["t_start_s"]) & (t <= end)
         if sel.sum() < 2:
             continue
-        block = {"t_start_s": w["t_start_s"], "t_end_s": float(min(end, t[-1]))}
+        block: dict[str, float] = {"t_start_s": w["t_start_s"], "t_end_s": float(min(end, t[-1]))}
         for body in ("tub", "case"):
             for name, _ in DIRECTIONS:
                 d = table[f"{body}_{name}_m"].to_numpy()[sel]
