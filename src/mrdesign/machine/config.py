@@ -114,7 +114,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
 _UNBOUNDED: dict[str, dict[str, Field]] = {  # signs only: a value in memory may stand for a limit case (a rigid
     # floor, a massless body)
     name: {
-        k: (dataclasses.replace(f, high=None, low=0.0, low_open=True) if (f.low or 0) > 0 else dataclasses.replace(f, high=None))
+        k: (
+            dataclasses.replace(f, high=None, low=0.0, low_open=True)
+            if (f.low or 0) > 0
+            else dataclasses.replace(f, high=None)
+        )
         if isinstance(f, Number)
         else f
         for k, f in spec.items()

@@ -10,30 +10,31 @@ set to their static values (y = x, z = 0: the Bouc–Wen force is then k1 (x −
 
 from __future__ import annotations
 
+
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import root
 
 from ..errors import ConvergenceError
 from .layout import CABINET_NODE, CASE, DAMPER_INSTALLED_LENGTH, GEN_SIZE, TUB, TUB_NODE
 from .model import STANDARD_GRAVITY, Model
-from .rotation import matrices
+from .rotation import Floats, matrices
 
 PINNED_CASE = (0, 2, 4)  # case x, z and rotation about the vertical axis
 
 
-def nominal_state(model: Model, volts=None) -> np.ndarray:
+def nominal_state(model: Model, volts: ArrayLike | None = None) -> Floats:
     """The as-drawn state at rest: case at its centre of mass, tub and drum at the origin, all unrotated."""
     lay = model.layout
     y = np.zeros(model.n_state)
     y[lay.position(CASE)] = model.config.cabinet.cg
     for b in range(model.n_bodies):
         y[lay.quaternion(b).start] = 1.0
-    volts = np.zeros(model.n_dampers) if volts is None else np.asarray(volts, float)
-    y[lay.damper("u")] = volts
+    y[lay.damper("u")] = np.zeros(model.n_dampers) if volts is None else np.asarray(volts, float)
     return y
 
 
-def displaced(model: Model, base: np.ndarray, dq: np.ndarray, bristles_follow=False) -> np.ndarray:
+def displaced(model: Model, base: Floats, dq: Floats, bristles_follow: bool = False) -> Floats:
     """``base`` moved by the generalised displacement ``dq`` (6 per body: Δr world [m], body rotation vector [rad]),
     with the dampers' internal states at their static values for the new geometry.
 
@@ -43,7 +44,7 @@ def displaced(model: Model, base: np.ndarray, dq: np.ndarray, bristles_follow=Fa
     from .rotation import quat_rotate_body
 
     lay = model.layout
-    y = base.copy()
+    y: Floats = base.copy()
     q = np.empty(4)
     for b in range(model.n_bodies):
         y[lay.position(b)] += dq[lay.generalised(b, "translation")]
@@ -58,31 +59,33 @@ def displaced(model: Model, base: np.ndarray, dq: np.ndarray, bristles_follow=Fa
     return y
 
 
-def damper_strokes(model: Model, y: np.ndarray) -> np.ndarray:
+def damper_strokes(model: Model, y: Floats) -> Floats:
     """Stroke x = L − L_installed of each damper [m] in the state ``y``."""
     lay, dampers = model.layout, model.par.dampers
     Rc, Rt = matrices(np.vstack([y[lay.quaternion(CASE)], y[lay.quaternion(TUB)]]))
     pa = y[lay.position(CASE)] + dampers[:, CABINET_NODE] @ Rc.T
     pb = y[lay.position(TUB)] + dampers[:, TUB_NODE] @ Rt.T
-    return np.linalg.norm(pb - pa, axis=1) - dampers[:, DAMPER_INSTALLED_LENGTH]
+    strokes: Floats = np.linalg.norm(pb - pa, axis=1) - dampers[:, DAMPER_INSTALLED_LENGTH]
+    return strokes
 
 
-def foot_positions(model: Model, y: np.ndarray) -> np.ndarray:
+def foot_positions(model: Model, y: Floats) -> Floats:
     """World positions of the feet [m], (n_feet, 3)."""
     lay = model.layout
     Rc = matrices(y[lay.quaternion(CASE)])[0]
-    return y[lay.position(CASE)] + model.par.feet @ Rc.T
+    feet: Floats = y[lay.position(CASE)] + model.par.feet @ Rc.T
+    return feet
 
 
-def accelerations(model: Model, y: np.ndarray, t=0.0, volts=None) -> np.ndarray:
+def accelerations(model: Model, y: Floats, t: float = 0.0, volts: ArrayLike | None = None) -> Floats:
     """Generalised accelerations (6 per body: world linear [m/s²], body angular [rad/s²]) at state ``y`` with
     the drum held at rest (θ = 0)."""
-    volts = np.zeros(model.n_dampers) if volts is None else np.asarray(volts, float)
-    dy, _ = model.derivative(t, y, volts, at_rest=True)
+    command = np.zeros(model.n_dampers) if volts is None else np.asarray(volts, float)
+    dy, _ = model.derivative(t, y, command, at_rest=True)
     return model.layout.generalised_rates(dy)
 
 
-def static_equilibrium(model: Model, volts=None, tol=1e-9) -> np.ndarray:
+def static_equilibrium(model: Model, volts: ArrayLike | None = None, tol: float = 1e-9) -> Floats:
     """The state at rest in static equilibrium (zero velocities, t = 0).
 
     Raises
@@ -94,12 +97,12 @@ def static_equilibrium(model: Model, volts=None, tol=1e-9) -> np.ndarray:
     n = GEN_SIZE * model.n_bodies
     pinned = range(6) if model.fixed_cabinet else PINNED_CASE
     free = np.array([i for i in range(n) if i not in pinned])
-    history = []
+    history: list[float] = []
 
-    def residual(x):
+    def residual(x: Floats) -> Floats:
         dq = np.zeros(n)
         dq[free] = x
-        r = accelerations(model, displaced(model, base, dq), volts=volts)[free]
+        r: Floats = accelerations(model, displaced(model, base, dq), volts=volts)[free]
         history.append(float(np.max(np.abs(r))))
         return r
 

@@ -25,6 +25,7 @@ from numba import njit
 from ..numba_cache import KERNEL_OPTIONS, KernelOptions
 from .rotation import Floats, Quat, Vec3
 
+
 class InlineOptions(KernelOptions):
     """`KERNEL_OPTIONS` with numba's ``inline`` option."""
 
@@ -34,7 +35,6 @@ class InlineOptions(KernelOptions):
 INLINE: InlineOptions = {**KERNEL_OPTIONS, "inline": "always"}
 """Options of the small accessors and stage helpers: inlined into their callers in numba's own IR (left to LLVM,
 the calls across the new functions cost the machine 30 % of its speed; benchmarks/machine_kernel.py)."""
-
 
 
 def _offsets(fields: Iterable[tuple[str, int]]) -> dict[str, int]:

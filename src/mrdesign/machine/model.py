@@ -19,12 +19,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from ..numba_cache import KERNEL_OPTIONS
 from ..damper.boucwen import PACKED_ORDER, BoucWenParameters, damper_rates
 from ..errors import InputError
 from .bearings import N_COMPOSITE, composite_constraints, radial_bearing
-from .bodies import constrained_solve, spatial_solve
+from .bodies import constrained_solve, point_inertia, spatial_solve
 from .config import MachineConfig, unbalance_masses
 from .forces import foot_normal, hunt_crossley, lugre_rate
 from .layout import (
@@ -106,7 +107,7 @@ from .layout import (
     set_body_quaternion,
     work_start,
 )
-from .rotation import add, cross, dot, mul, quat_rotate_body, rot, scale, sub, tmul
+from .rotation import Floats, add, cross, dot, mul, quat_rotate_body, rot, scale, sub, tmul
 
 BEARINGS = ("revolute", "composite")
 STANDARD_GRAVITY = 9.80665  # m/s^2 (CGPM 1901)
@@ -135,7 +136,7 @@ class Model:
     damper: BoucWenParameters | None
     par: Parameters
     layout: StateLayout
-    aux_names: list = field(default_factory=list)
+    aux_names: list[str] = field(default_factory=list)
 
     @property
     def n_bodies(self) -> int:
@@ -154,7 +155,7 @@ class Model:
         return self.layout.n_feet
 
     @property
-    def offsets(self) -> dict:
+    def offsets(self) -> dict[str, int]:
         """First index of the dampers' internal states, the feet's bristles and the work accumulators."""
         lay = self.layout
         return {"damper": lay.dampers_start, "bristle": lay.bristles_start, "work": lay.work_start}
@@ -173,11 +174,13 @@ class Model:
         return make_workspace(self.par.unbalance.shape[0])
 
     @property
-    def state_names(self) -> list:
+    def state_names(self) -> list[str]:
         """Name of each entry of the state vector (units as in `.layout`)."""
         return self.layout.names()
 
-    def derivative(self, t, y, volts, want_aux=False, at_rest=False):
+    def derivative(
+        self, t: float, y: ArrayLike, volts: ArrayLike, want_aux: bool = False, at_rest: bool = False
+    ) -> tuple[Floats, Floats]:
         """(ẏ, aux) at time ``t`` [s] for command voltages ``volts`` [V] (one per damper).
 
         ``at_rest=True`` evaluates with the drum held still (no spin speed or acceleration), for statics.
@@ -192,13 +195,18 @@ class Model:
         """The parameters with the spin profile replaced by a drum at rest at θ = 0."""
         return self.par._replace(spin=np.zeros((1, 3)))
 
-    def energy(self, t, y) -> float:
+    def energy(self, t: float, y: ArrayLike) -> float:
         """Mechanical energy (kinetic + gravity + elastic) [J]."""
-        return mechanical_energy(float(t), np.asarray(y, float), self.par)
+        energy: float = mechanical_energy(float(t), np.asarray(y, float), self.par)
+        return energy
 
 
 def build_model(
-    cfg: MachineConfig, bearing="revolute", damper: BoucWenParameters | None = None, fixed_cabinet=False, push_rate=0.0
+    cfg: MachineConfig,
+    bearing: str = "revolute",
+    damper: BoucWenParameters | None = None,
+    fixed_cabinet: bool = False,
+    push_rate: float = 0.0,
 ) -> Model:
     """Pack a machine into a `Model`.
 
@@ -229,16 +237,16 @@ def build_model(
     P[I_CASE_CG : I_CASE_CG + 3] = cab.cg
     unb = unbalance_masses(cfg)
     # rigid part of the tub body: tub, plus the drum (axisymmetric, centre on the axis) with a revolute bearing
-    Jt = np.diag(tub.inertia) + _parallel(tub.mass, tub.cg)
+    Jt = np.diag(tub.inertia) + point_inertia(tub.mass, tub.cg)
     Ct = tub.mass * tub.cg
     Mt = tub.mass
-    Jd = np.diag(drum.inertia) + _parallel(drum.mass, drum.cg)
+    Jd = np.diag(drum.inertia) + point_inertia(drum.mass, drum.cg)
     Cd = drum.mass * drum.cg
     Md = drum.mass
     if composite:
         for m, rad, ang, z in unb:  # the unbalance turns with the drum body
             s = np.array([rad * np.cos(ang), rad * np.sin(ang), z])
-            Jd += _parallel(m, s)
+            Jd += point_inertia(m, s)
             Cd = Cd + m * s
             Md += m
     else:
@@ -307,21 +315,16 @@ def build_model(
     return Model(cfg, bearing, model_damper, par, StateLayout(nb, nd, nf), aux_names)
 
 
-def _parallel(mass, s):
-    s = np.asarray(s, float)
-    return mass * (np.dot(s, s) * np.eye(3) - np.outer(s, s))
-
-
-def spin_table(t, rpm) -> np.ndarray:
+def spin_table(t: ArrayLike, rpm: ArrayLike) -> Floats:
     """Rows (t [s], Ω [rad/s], θ [rad]) at the knots of a piecewise-linear speed profile (θ integrated exactly)."""
-    t = np.asarray(t, float)
+    times = np.asarray(t, float)
     w = np.asarray(rpm, float) * (2 * np.pi / 60.0)
-    theta = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))])
-    return np.column_stack([t, w, theta])
+    theta = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(times))])
+    return np.column_stack([times, w, theta])
 
 
 @njit(**KERNEL_OPTIONS)
-def spin_state(spin, t):
+def spin_state(spin: Floats, t: float) -> tuple[float, float, float]:
     """Prescribed spin angle [rad], speed [rad/s] and acceleration [rad/s²] at time ``t`` [s]."""
     T, W, TH = SPIN_T, SPIN_OMEGA, SPIN_THETA
     n = spin.shape[0]
@@ -336,7 +339,7 @@ def spin_state(spin, t):
     return spin[k, TH] + spin[k, W] * tau + 0.5 * acc * tau * tau, spin[k, W] + acc * tau, acc
 
 
-def make_workspace(n_unbalance=0) -> Workspace:
+def make_workspace(n_unbalance: int = 0) -> Workspace:
     """Scratch arrays for the compiled right-hand side (allocated once per integration; see `.Workspace`)."""
     return Workspace(
         np.zeros((16, 16)),

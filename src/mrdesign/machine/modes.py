@@ -11,16 +11,22 @@ c0 c1/(c0 + c1) to A_c; the undamped modes come from A_k alone, the damped ones 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError
 from .bearings import composite_constraints
 from .equilibrium import displaced
 from .layout import CASE, DRUM, GEN_SIZE, I_FRONT_Z, I_REAR_Z, TUB
+from .layout import Parameters, StateLayout
 from .model import Model, rhs
-from .rotation import matrices
+from .rotation import Floats, matrices
+
+Complexes = NDArray[np.complex128]
+"""An array of complex amplitudes."""
 
 DOF_NAMES = ("x lateral", "y vertical", "z axial", "rot x (pitch)", "rot y (yaw)", "rot z (roll)")
 BODY_NAMES = ("case", "tub", "drum")
@@ -44,22 +50,27 @@ class ModalResult:
 
     frequencies_hz: np.ndarray
     shapes: np.ndarray  # (6 n_bodies, n_modes), largest weighted component = 1
-    labels: list
+    labels: list[str]
     damped_frequencies_hz: np.ndarray  # all oscillatory eigenvalues, ascending
     damping_ratios: np.ndarray
 
-    def table(self, spin_t=None, spin_rpm=None) -> list:
+    def table(self, spin_t: ArrayLike | None = None, spin_rpm: ArrayLike | None = None) -> list[dict[str, Any]]:
         """One dict per undamped mode with the spin speed [rpm] and profile times [s] at which the unbalance
         crosses it."""
-        rows = []
+        rows: list[dict[str, Any]] = []
         for i, f in enumerate(self.frequencies_hz):
-            row = {"mode": i + 1, "frequency_hz": float(f), "crossing_rpm": float(60.0 * f), "motion": self.labels[i]}
-            if spin_t is not None:
+            row: dict[str, Any] = {
+                "mode": i + 1,
+                "frequency_hz": float(f),
+                "crossing_rpm": float(60.0 * f),
+                "motion": self.labels[i],
+            }
+            if spin_t is not None and spin_rpm is not None:
                 row["crossing_times_s"] = crossing_times(spin_t, spin_rpm, 60.0 * f)
             rows.append(row)
         return rows
 
-    def damped_table(self) -> list:
+    def damped_table(self) -> list[dict[str, float]]:
         """The small-amplitude damped eigenvalues: damped frequency [Hz] and damping ratio [-]."""
         return [
             {"damped_frequency_hz": float(f), "damping_ratio": float(z)}
@@ -67,23 +78,32 @@ class ModalResult:
         ]
 
 
-def constant_spin(model: Model, rpm: float, theta0=0.0) -> tuple:
+def constant_spin(model: Model, rpm: float, theta0: float = 0.0) -> Parameters:
     """Model parameters with the spin profile replaced by a constant speed ``rpm`` from θ = ``theta0`` at t = 0."""
-    return model.par._replace(spin=np.array([[0.0, rpm * np.pi / 30.0, theta0]]))
+    par: Parameters = model.par._replace(spin=np.array([[0.0, rpm * np.pi / 30.0, theta0]]))
+    return par
 
 
-def generalised_accelerations(model: Model, par, y_eq, dq, dv, t=0.0, volts=None) -> np.ndarray:
+def generalised_accelerations(
+    model: Model,
+    par: Parameters,
+    y_eq: Floats,
+    dq: Floats,
+    dv: Floats,
+    t: float = 0.0,
+    volts: Floats | None = None,
+) -> Floats:
     """Accelerations (6 per body) at the state ``y_eq`` displaced by ``dq`` with generalised velocities ``dv``."""
     y = displaced(model, y_eq, dq, bristles_follow=True)
     model.layout.set_generalised_velocities(y, dv)
     dy = np.empty(model.n_state)
     aux = np.zeros(len(model.aux_names))
-    volts = np.zeros(model.n_dampers) if volts is None else volts
-    rhs(t, y, dy, par, volts, model.workspace(), aux, False)
+    command = np.zeros(model.n_dampers) if volts is None else volts
+    rhs(t, y, dy, par, command, model.workspace(), aux, False)
     return model.layout.generalised_rates(dy)
 
 
-def constraint_basis(model: Model, y_eq) -> np.ndarray:
+def constraint_basis(model: Model, y_eq: Floats) -> Floats:
     """Orthonormal basis of the generalised displacements that keep the constraints (identity if none)."""
     n = GEN_SIZE * model.n_bodies
     if model.bearing != "composite":
@@ -111,10 +131,11 @@ def constraint_basis(model: Model, y_eq) -> np.ndarray:
         phi,
         phit,
     )
-    return scipy.linalg.null_space(_generalised_jacobian(lay, jac, Rt, Rd))
+    basis: Floats = scipy.linalg.null_space(_generalised_jacobian(lay, jac, Rt, Rd))
+    return basis
 
 
-def _generalised_jacobian(lay, jac, Rt, Rd) -> np.ndarray:
+def _generalised_jacobian(lay: StateLayout, jac: Floats, Rt: Floats, Rd: Floats) -> Floats:
     """The constraint Jacobian ``jac`` (columns: tub linear, tub angular, drum linear, drum angular, body axes) in
     the generalised coordinates (world translations, body rotation vectors) of all bodies."""
     J = np.zeros((jac.shape[0], GEN_SIZE * lay.n_bodies))
@@ -125,7 +146,9 @@ def _generalised_jacobian(lay, jac, Rt, Rd) -> np.ndarray:
     return J
 
 
-def linearise(model: Model, y_eq, spin_rpm=0.0, step_q=1e-7, step_v=1e-6) -> Linearisation:
+def linearise(
+    model: Model, y_eq: Floats, spin_rpm: float = 0.0, step_q: float = 1e-7, step_v: float = 1e-6
+) -> Linearisation:
     """Central-difference linearisation of the accelerations about the equilibrium state ``y_eq``.
 
     ``spin_rpm`` > 0 linearises with the drum turning at that constant speed (gyroscopic terms of the drum's spin
@@ -156,7 +179,7 @@ def linearise(model: Model, y_eq, spin_rpm=0.0, step_q=1e-7, step_v=1e-6) -> Lin
     return Linearisation(N.T @ Ak, N.T @ Ac, N, float(spin_rpm))
 
 
-def modal_analysis(model: Model, y_eq) -> ModalResult:
+def modal_analysis(model: Model, y_eq: Floats) -> ModalResult:
     """Undamped natural frequencies and mode shapes, and damped frequencies and damping ratios, at rest."""
     lin = linearise(model, y_eq)
     vals, vecs = np.linalg.eig(lin.stiffness)
@@ -168,7 +191,7 @@ def modal_analysis(model: Model, y_eq) -> ModalResult:
     freqs = np.sqrt(omega2) / (2 * np.pi)
     shapes = lin.basis @ vecs
     weights = np.tile(np.r_[np.ones(3), np.full(3, ROTATION_ARM)], model.n_bodies)
-    labels = []
+    labels: list[str] = []
     for k in range(shapes.shape[1]):
         w = np.abs(shapes[:, k]) * weights
         i = int(np.argmax(w))
@@ -181,7 +204,7 @@ def modal_analysis(model: Model, y_eq) -> ModalResult:
     return ModalResult(freqs, shapes, labels, lam.imag / (2 * np.pi), -lam.real / np.abs(lam))
 
 
-def small_amplitude_system(model: Model, y_eq, basis, step=1e-7) -> np.ndarray:
+def small_amplitude_system(model: Model, y_eq: Floats, basis: Floats, step: float = 1e-7) -> Floats:
     """First-order system matrix of small motions about rest: states (q_r, q̇_r) in ``basis`` plus each Bouc–Wen
     damper's internal y [m] and z [m] (their linearisation at z = 0: ż = A (ẋ − ẏ), the pre-yield regime).
 
@@ -195,7 +218,7 @@ def small_amplitude_system(model: Model, y_eq, basis, step=1e-7) -> np.ndarray:
     dy_, dz_ = lay.damper("y"), lay.damper("z")
     size = 2 * m + 2 * nd
 
-    def derivative(s):
+    def derivative(s: Floats) -> Floats:
         dq, dv = basis @ s[:m], basis @ s[m : 2 * m]
         y = displaced(model, y_eq, dq, bristles_follow=True)
         lay.set_generalised_velocities(y, dv)
@@ -213,7 +236,7 @@ def small_amplitude_system(model: Model, y_eq, basis, step=1e-7) -> np.ndarray:
             np.zeros(len(model.aux_names)),
             False,
         )
-        out = np.r_[s[m : 2 * m], basis.T @ lay.generalised_rates(dy)]
+        out: Floats = np.r_[s[m : 2 * m], basis.T @ lay.generalised_rates(dy)]
         if boucwen:
             out = np.r_[out, dy[dy_], dy[dz_]]
         return out
@@ -226,18 +249,18 @@ def small_amplitude_system(model: Model, y_eq, basis, step=1e-7) -> np.ndarray:
     return A
 
 
-def crossing_times(t, rpm, target) -> list:
+def crossing_times(t: ArrayLike, rpm: ArrayLike, target: float) -> list[float]:
     """Times [s] at which the piecewise-linear speed profile (t [s], rpm) passes ``target`` [rpm]."""
-    t, rpm = np.asarray(t, float), np.asarray(rpm, float)
-    out = []
-    for k in range(len(t) - 1):
-        a, b = rpm[k], rpm[k + 1]
+    times, speeds = np.asarray(t, float), np.asarray(rpm, float)
+    out: list[float] = []
+    for k in range(len(times) - 1):
+        a, b = speeds[k], speeds[k + 1]
         if a != b and min(a, b) <= target <= max(a, b):
-            out.append(float(t[k] + (target - a) / (b - a) * (t[k + 1] - t[k])))
+            out.append(float(times[k] + (target - a) / (b - a) * (times[k + 1] - times[k])))
     return out
 
 
-def unbalance_forcing(model: Model, model_without: Model, y_eq, rpm) -> np.ndarray:
+def unbalance_forcing(model: Model, model_without: Model, y_eq: Floats, rpm: float) -> Complexes:
     """Complex amplitude F̂ of the generalised acceleration the unbalance adds at constant speed ``rpm``, such that
     the forcing is Re(F̂ e^{iθ(t)}): evaluated at θ = 0, π/2, π, 3π/2 (exact for the first harmonic)."""
     n = GEN_SIZE * model.n_bodies
@@ -249,10 +272,11 @@ def unbalance_forcing(model: Model, model_without: Model, y_eq, rpm) -> np.ndarr
         f.append(a - b)
     cos_part = 0.5 * (f[0] - f[2])
     sin_part = 0.5 * (f[1] - f[3])
-    return cos_part - 1j * sin_part
+    forcing: Complexes = cos_part - 1j * sin_part
+    return forcing
 
 
-def unbalance_response(model: Model, model_without: Model, y_eq, rpm) -> np.ndarray:
+def unbalance_response(model: Model, model_without: Model, y_eq: Floats, rpm: float) -> Complexes:
     """Steady-state complex amplitude of the generalised coordinates (6 per body) under the rotating unbalance of
     ``model`` at constant speed ``rpm``, from the linearisation of ``model_without`` (same machine, no unbalance)
     at that speed: X̂ = (−Ω² I − iΩ A_c − A_k)⁻¹ F̂.
@@ -269,10 +293,11 @@ def unbalance_response(model: Model, model_without: Model, y_eq, rpm) -> np.ndar
     F = lin.basis.T @ unbalance_forcing(model, model_without, y_eq, rpm)
     n = lin.stiffness.shape[0]
     X = np.linalg.solve(-(omega**2) * np.eye(n) - 1j * omega * lin.damping - lin.stiffness, F)
-    return lin.basis @ X
+    response: Complexes = lin.basis @ X
+    return response
 
 
-def steady_spin_state(model: Model, y_eq, rpm) -> np.ndarray:
+def steady_spin_state(model: Model, y_eq: Floats, rpm: float) -> Floats:
     """The state ``y_eq`` with the drum already turning at ``rpm`` (composite bearing: the drum body's angular
     velocity; revolute: nothing to change, the spin is prescribed), for runs that start at speed."""
     if model.bearing != "composite":
@@ -281,7 +306,7 @@ def steady_spin_state(model: Model, y_eq, rpm) -> np.ndarray:
     return _spinning_state(model, y_eq, np.zeros(n), np.zeros(n), rpm)
 
 
-def _spinning_state(model: Model, y_eq, dq, dv, rpm, theta=0.0):
+def _spinning_state(model: Model, y_eq: Floats, dq: Floats, dv: Floats, rpm: float, theta: float = 0.0) -> Floats:
     """State of a composite-bearing model with the drum spinning steadily at ``rpm`` (angle ``theta``), displaced by
     ``dq`` and with velocities ``dv`` (drum rotation and angular velocity as world-frame vectors)."""
     from .rotation import quat_multiply
@@ -311,7 +336,7 @@ def _spinning_state(model: Model, y_eq, dq, dv, rpm, theta=0.0):
     return y
 
 
-def _spinning_accelerations(model: Model, par, y):
+def _spinning_accelerations(model: Model, par: Parameters, y: Floats) -> Floats:
     dy = np.empty(model.n_state)
     rhs(0.0, y, dy, par, np.zeros(model.n_dampers), model.workspace(), np.zeros(len(model.aux_names)), False)
     lay = model.layout
@@ -321,7 +346,9 @@ def _spinning_accelerations(model: Model, par, y):
     return acc
 
 
-def _composite_unbalance_response(model, model_without, y_eq, rpm, step=1e-7):
+def _composite_unbalance_response(
+    model: Model, model_without: Model, y_eq: Floats, rpm: float, step: float = 1e-7
+) -> Complexes:
     lay = model.layout
     omega = rpm * np.pi / 30.0
     n = GEN_SIZE * model.n_bodies
@@ -332,7 +359,7 @@ def _composite_unbalance_response(model, model_without, y_eq, rpm, step=1e-7):
     K1[rot, rot] = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     zero = np.zeros(n)
 
-    def constraints(dq):
+    def constraints(dq: Floats) -> Floats:
         y = _spinning_state(model_without, y_eq, dq, zero, rpm)
         jac, gam, phi, phit = np.zeros((4, 12)), np.zeros(4), np.zeros(4), np.zeros(4)
         Rt, Rd = matrices(np.vstack([y[lay.quaternion(TUB)], y[lay.quaternion(DRUM)]]))
@@ -387,4 +414,5 @@ def _composite_unbalance_response(model, model_without, y_eq, rpm, step=1e-7):
     forcing = 0.5 * (f[0] - f[2]) - 0.5j * (f[1] - f[3])
     Fr = B.T @ G
     Z = np.linalg.solve(1j * omega * np.eye(Fr.shape[0]) - Fr, B.T @ np.r_[np.zeros(n), forcing])
-    return (B @ Z)[:n]
+    response: Complexes = (B @ Z)[:n]
+    return response

@@ -30,7 +30,7 @@ Vector = Vec3 | Floats
 
 
 @njit(**KERNEL_OPTIONS)
-def quat_to_matrix(q: Floats, out: Floats) -> None:
+def quat_to_matrix(q: Quat | Floats, out: Floats) -> None:
     """Write the body-to-world rotation matrix of the unit quaternion ``q`` (w, x, y, z) into ``out`` (3, 3)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
@@ -45,7 +45,7 @@ def quat_to_matrix(q: Floats, out: Floats) -> None:
 
 
 @njit(**KERNEL_OPTIONS)
-def quat_rate(q: Floats, omega_body: Vector, out: Floats) -> None:
+def quat_rate(q: Quat | Floats, omega_body: Vector, out: Floats) -> None:
     """q̇ = ½ q ⊗ (0, ω) for the body angular velocity ``omega_body`` [rad/s]; written into ``out`` (4,)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     p, r, s = omega_body[0], omega_body[1], omega_body[2]
@@ -56,7 +56,7 @@ def quat_rate(q: Floats, omega_body: Vector, out: Floats) -> None:
 
 
 @njit(**KERNEL_OPTIONS)
-def quat_multiply(a: Floats, b: Floats, out: Floats) -> None:
+def quat_multiply(a: Quat | Floats, b: Quat | Floats, out: Floats) -> None:
     """Hamilton product ``out = a ⊗ b``."""
     out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
     out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
@@ -65,7 +65,7 @@ def quat_multiply(a: Floats, b: Floats, out: Floats) -> None:
 
 
 @njit(**KERNEL_OPTIONS)
-def quat_rotate_body(q: Floats, phi: Vector, out: Floats) -> None:
+def quat_rotate_body(q: Quat | Floats, phi: Vector, out: Floats) -> None:
     """``out = q ⊗ exp(φ/2)``: turn the orientation ``q`` by the body-frame rotation vector ``phi`` [rad]."""
     angle = np.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
     d = np.empty(4)
