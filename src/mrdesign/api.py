@@ -21,11 +21,15 @@ and returns it. Writing files is the command line's job (`mrdesign.cli`).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
+from matplotlib.axes import Axes
+from numpy.typing import ArrayLike, NDArray
 
 from . import __all__ as _exported
 from .control.compare import Case, check_case, compare_cases, machine_of, markdown, run_case
@@ -48,6 +52,23 @@ from .machine.config import MachineConfig
 from .machine.simulate import DEFAULT_RTOL
 from .magnetics.piston import DEFAULT_ORDER, PistonFieldResult, PistonModel
 from .magnetics.tables import sweep_table
+from .integrity import StrPath
+from .progress import Progress
+
+if TYPE_CHECKING:
+    from .magnetics.transient import StepResponse
+    from .pipeline.run import RunResult
+
+ProgressArg = Progress | Callable[[str], None] | None
+"""A ``progress=`` argument (`mrdesign.progress.as_progress`)."""
+DesignArg = DamperDesign | StrPath
+"""A design: the object, a design TOML file or a shipped design's name."""
+MachineArg = MachineConfig | StrPath | None
+"""A machine: the object, a machine TOML file or None (the shipped reference machine)."""
+DamperArg = FittedDamper | BoucWenParameters | StrPath | None
+"""A damper: fitted, bare Bouc-Wen parameters, their file, or None (the machine file's)."""
+GainsArg = StrPath | Mapping[str, Any] | None
+"""Controller gains: a gains file, its content ``{controller: {gain: value}}`` or None (the shipped gains)."""
 
 __all__ = [n for n in _exported if n != "__version__"]  # listed once, in mrdesign/__init__.py (loads this lazily)
 
@@ -55,18 +76,20 @@ DEFAULT_VELOCITIES_M_S = np.linspace(-0.25, 0.25, 41)
 """Rod velocities of a default force–velocity map [m/s]."""
 
 
-def _new_axes(ax):
+def _new_axes(ax: Axes | None) -> Axes:
     if ax is None:
         from .plotting import subplots
 
-        _, ax = subplots(figsize=(6.5, 4.5))
+        _, one = subplots(figsize=(6.5, 4.5))
+        new: Axes = one  # one row, one column: a single Axes
+        return new
     return ax
 
 
 # --- design and FEM ------------------------------------------------------------------------------------------
 
 
-def load_design(design) -> DamperDesign:
+def load_design(design: DesignArg) -> DamperDesign:
     """A damper design: piston (parametric or CAD), hydraulics and driver.
 
     Parameters
@@ -82,12 +105,16 @@ def load_design(design) -> DamperDesign:
     return design if isinstance(design, DamperDesign) else DamperDesign.from_toml(design)
 
 
-def _model(design, order, mesh_scale) -> PistonModel:
+def _model(design: DesignArg, order: int, mesh_scale: float) -> PistonModel:
     return PistonModel(load_design(design).piston, order=order, mesh_scale=mesh_scale)
 
 
 def solve_field(
-    design, current_A: float = 1.0, order: int = DEFAULT_ORDER, mesh_scale: float = 1.0, error_estimate: bool = True
+    design: DesignArg,
+    current_A: float = 1.0,
+    order: int = DEFAULT_ORDER,
+    mesh_scale: float = 1.0,
+    error_estimate: bool = True,
 ) -> PistonFieldResult:
     """The magnetostatic field of a piston at one coil current (nonlinear axisymmetric FEM).
 
@@ -125,7 +152,7 @@ class FieldSweep:
         The MR fluid in the gap (for labels).
     """
 
-    results: list
+    results: list[PistonFieldResult]
     fluid_name: str = "MR fluid"
 
     def to_frame(self) -> pd.DataFrame:
@@ -133,14 +160,16 @@ class FieldSweep:
         linkage [Wb], inductances [H], energy [J]."""
         return sweep_table(self.results)
 
-    def plot(self, ax=None):
+    def plot(self, ax: Axes | None = None) -> Axes:
         """ "B vs I": mean |B| per pole [T] and τy [kPa] against current [A] on ``ax``; returns the Axes."""
         from .magnetics.plots import draw_b_vs_current
 
         return draw_b_vs_current(_new_axes(ax), self.to_frame(), self.fluid_name)
 
 
-def sweep_field(design, currents_A, order: int = DEFAULT_ORDER, mesh_scale: float = 1.0) -> FieldSweep:
+def sweep_field(
+    design: DesignArg, currents_A: ArrayLike, order: int = DEFAULT_ORDER, mesh_scale: float = 1.0
+) -> FieldSweep:
     """The field at several coil currents ("B vs I").
 
     Parameters
@@ -161,14 +190,14 @@ def sweep_field(design, currents_A, order: int = DEFAULT_ORDER, mesh_scale: floa
 
 
 def step_response(
-    design,
+    design: DesignArg,
     current_A: float | None = None,
     drive: str = "regulator",
     duration_s: float = 0.1,
     steps: int | None = None,
-    conductivity=None,
+    conductivity: Mapping[str, float] | None = None,
     supply_voltage_V: float | None = None,
-):
+) -> StepResponse:
     """The transient response of the coil and the gap field to a command step 0 → ``current_A``.
 
     Eddy currents in the conducting steel and the coil circuit included (`mrdesign.magnetics.transient`).
@@ -200,14 +229,14 @@ def step_response(
     from .magnetics.transient import Drive
     from .magnetics.transient import step_response as _step
 
-    design = load_design(design)
-    target = design.driver.current_max_A if current_A is None else float(current_A)
-    resistance = design.piston.coil_resistance
-    supply = design.driver.supply_voltage_V if supply_voltage_V is None else supply_voltage_V
+    damper = load_design(design)
+    target = damper.driver.current_max_A if current_A is None else float(current_A)
+    resistance = damper.piston.coil_resistance
+    supply = damper.driver.supply_voltage_V if supply_voltage_V is None else supply_voltage_V
     source = Drive(
         drive, current_A=target, voltage_V=target * resistance, supply_voltage_V=supply, resistance_ohm=resistance
     )
-    return _step(PistonModel(design.piston), source, duration_s, steps=steps, conductivity=conductivity or {})
+    return _step(PistonModel(damper.piston), source, duration_s, steps=steps, conductivity=conductivity or {})
 
 
 # --- damper --------------------------------------------------------------------------------------------------
@@ -240,18 +269,18 @@ class DamperMap:
     damper: MRDamper
     table: pd.DataFrame
     dynamic_range: pd.DataFrame
-    ratings: dict
+    ratings: dict[str, Any]
     response: ForceStep | None = None
 
     def to_frame(self) -> pd.DataFrame:
         """The force–velocity table (see `table`)."""
         return self.table
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Ratings and, when computed, the response-time rating, JSON-ready (SI units)."""
         return {**self.ratings, **({"response_time": self.response.summary()} if self.response else {})}
 
-    def plot(self, ax=None):
+    def plot(self, ax: Axes | None = None) -> Axes:
         """Force [N] against velocity [cm/s], one curve per current, on ``ax``; returns the Axes."""
         from .damper.figures import draw_force_velocity
 
@@ -259,13 +288,13 @@ class DamperMap:
 
 
 def force_velocity_map(
-    design,
-    currents_A=None,
-    velocities_m_s=None,
+    design: DesignArg,
+    currents_A: ArrayLike | None = None,
+    velocities_m_s: ArrayLike | None = None,
     response_time: bool = False,
-    extra_currents_A=(),
-    cache_dir=None,
-    progress=None,
+    extra_currents_A: Sequence[float] | NDArray[np.float64] = (),
+    cache_dir: StrPath | None = None,
+    progress: ProgressArg = None,
 ) -> DamperMap:
     """The steady force–velocity map F(v, I) of a damper, FEM included.
 
@@ -290,8 +319,8 @@ def force_velocity_map(
     -------
     DamperMap
     """
-    design = load_design(design)
-    i_max = design.driver.current_max_A
+    damper_design = load_design(design)
+    i_max = damper_design.driver.current_max_A
     currents = (
         np.linspace(0.0, i_max, 11) if currents_A is None else check_grid(currents_A, "currents_A", "A", 0.0, i_max)
     )
@@ -301,26 +330,26 @@ def force_velocity_map(
         else check_grid(velocities_m_s, "velocities_m_s", "m/s", -10.0, 10.0)
     )
     extra = check_grid(extra_currents_A, "extra_currents_A", "A", 0.0, i_max) if len(extra_currents_A) else np.empty(0)
-    solved = np.unique(np.concatenate([currents, extra, rating_currents(design), [min(1.0, i_max)]]))
-    damper = MRDamper.from_design(design, solved, cache_dir=cache_dir, progress=progress)
+    solved = np.unique(np.concatenate([currents, extra, rating_currents(damper_design), [min(1.0, i_max)]]))
+    damper = MRDamper.from_design(damper_design, solved, cache_dir=cache_dir, progress=progress)
     table = _map_table(damper, currents, velocities)
     return DamperMap(
-        design,
+        damper_design,
         damper,
         table,
         dynamic_range(table),
-        damper_ratings(design, damper),
-        force_step(design, progress=progress) if response_time else None,
+        damper_ratings(damper_design, damper),
+        force_step(damper_design, progress=progress) if response_time else None,
     )
 
 
 def virtual_tests(
-    design,
-    currents_A=None,
-    amplitudes_m=DEFAULT_AMPLITUDES_M,
-    frequencies_Hz=DEFAULT_FREQUENCIES_HZ,
-    cache_dir=None,
-    progress=None,
+    design: DesignArg | MRDamper,
+    currents_A: ArrayLike | None = None,
+    amplitudes_m: ArrayLike = DEFAULT_AMPLITUDES_M,
+    frequencies_Hz: ArrayLike = DEFAULT_FREQUENCIES_HZ,
+    cache_dir: StrPath | None = None,
+    progress: ProgressArg = None,
 ) -> pd.DataFrame:
     """Sinusoidal virtual tests of a damper: the table a damper test rig would record.
 
@@ -342,17 +371,16 @@ def virtual_tests(
     DataFrame
         ``test, t_s, x_m, xdot_m_s, F_N, I_A, V_V, amplitude_m, frequency_Hz``; the input of `fit_bouc_wen`.
     """
-    if not isinstance(design, MRDamper):
-        design = load_design(design)
-    base = design.design if isinstance(design, MRDamper) else design
+    tested = design if isinstance(design, MRDamper) else load_design(design)
+    base = tested.design if isinstance(tested, MRDamper) else tested
     currents = default_currents(base) if currents_A is None else currents_A
-    return virtual_test_table(design, currents, amplitudes_m, frequencies_Hz, cache_dir=cache_dir, progress=progress)
+    return virtual_test_table(tested, currents, amplitudes_m, frequencies_Hz, cache_dir=cache_dir, progress=progress)
 
 
 # --- fit -----------------------------------------------------------------------------------------------------
 
 
-def read_tests(path, units=None) -> pd.DataFrame:
+def read_tests(path: StrPath, units: Mapping[str, str] | None = None) -> pd.DataFrame:
     """Measured damper tests from a CSV file, validated, in SI units.
 
     Parameters
@@ -368,7 +396,8 @@ def read_tests(path, units=None) -> pd.DataFrame:
     DataFrame
         The tests in SI units, ready for `fit_bouc_wen`.
     """
-    return read_test_table(path, units=units)
+    table: pd.DataFrame = read_test_table(path, units=units)
+    return table
 
 
 def fit_bouc_wen(
@@ -422,7 +451,7 @@ def fit_bouc_wen(
     )
 
 
-def fit_design(design, cache_dir=None) -> FittedDamper:
+def fit_design(design: DesignArg, cache_dir: StrPath | None = None) -> FittedDamper:
     """The design chain in one call: FEM → maps → 20 virtual tests → Bouc–Wen fit, with the command filter η
     from the damper's transient step response (what ``mrdesign machine --geometry`` and ``mrdesign fit --geometry``
     run, and the pipeline's fit stage).
@@ -446,17 +475,17 @@ def fit_design(design, cache_dir=None) -> FittedDamper:
 
     from .fit.chain import fitted_damper
 
-    design = load_design(design)
+    damper_design = load_design(design)
     if cache_dir is not None:
-        return fitted_damper(design, cache_dir)
+        return fitted_damper(damper_design, cache_dir)
     with tempfile.TemporaryDirectory(prefix="mrdesign-fit-") as folder:
-        return fitted_damper(design, folder)
+        return fitted_damper(damper_design, folder)
 
 
 # --- machine and control -------------------------------------------------------------------------------------
 
 
-def load_machine(machine=None) -> MachineConfig:
+def load_machine(machine: MachineArg = None) -> MachineConfig:
     """A washing machine: case, tub, drum, springs, dampers, feet, spin profile and unbalance.
 
     Parameters
@@ -490,39 +519,48 @@ class MachineRun:
 
     controller: str
     table: pd.DataFrame
-    summary: dict
+    summary: dict[str, Any]
 
     def to_frame(self) -> pd.DataFrame:
         """The time history (see `table`)."""
         return self.table
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """The summary (see `summary`)."""
         return self.summary
 
-    def plot(self, column: str = "tub_rel_vertical_m", ax=None):
+    def plot(self, column: str = "tub_rel_vertical_m", ax: Axes | None = None) -> Axes:
         """One column of the time history against time [s] on ``ax`` (lengths in [mm]); returns the Axes."""
         if column not in self.table:
             raise InputError(f"no column {column!r}; columns: {', '.join(self.table.columns)}", field="column")
-        ax = _new_axes(ax)
+        axes = _new_axes(ax)
         scale = 1e3 if column.endswith("_m") else 1.0
-        ax.plot(self.table["t_s"], self.table[column] * scale, lw=0.6, label=self.controller)
-        ax.set(xlabel="time [s]", ylabel=column[:-2] + " [mm]" if scale != 1.0 else column)
-        ax.grid(alpha=0.3)
-        return ax
+        axes.plot(self.table["t_s"], self.table[column] * scale, lw=0.6, label=self.controller)
+        axes.set(xlabel="time [s]", ylabel=column[:-2] + " [mm]" if scale != 1.0 else column)
+        axes.grid(alpha=0.3)
+        return axes
 
 
-def _cases(controllers, machine, damper, gains, bearing, duration_s, control_rate_Hz, rtol) -> list:
+def _cases(
+    controllers: str | Iterable[str],
+    machine: MachineArg,
+    damper: DamperArg,
+    gains: GainsArg,
+    bearing: str,
+    duration_s: float | None,
+    control_rate_Hz: float,
+    rtol: float,
+) -> list[Case]:
     names = [controllers] if isinstance(controllers, str) else list(controllers)
     unknown = [n for n in names if n not in CONTROLLERS]
     if not names or unknown or len(set(names)) != len(names):
         raise InputError(f"must be distinct names of {', '.join(CONTROLLERS)}, got {names!r}", field="controllers")
-    machine, damper = machine_of(machine), FittedDamper.of(damper)
+    config, fitted = machine_of(machine), FittedDamper.of(damper)
     return [
         Case(
             n,
-            machine=machine,
-            damper=damper,
+            machine=config,
+            damper=fitted,
             bearing=bearing,
             duration_s=duration_s,
             gains=gains,
@@ -534,10 +572,10 @@ def _cases(controllers, machine, damper, gains, bearing, duration_s, control_rat
 
 
 def simulate_machine(
-    machine=None,
-    damper=None,
+    machine: MachineArg = None,
+    damper: DamperArg = None,
     controller: str = "off",
-    gains=None,
+    gains: GainsArg = None,
     bearing: str = "revolute",
     duration_s: float | None = None,
     control_rate_Hz: float = 1000.0,
@@ -589,7 +627,7 @@ class Comparison:
         The case the changes are taken against.
     """
 
-    runs: dict
+    runs: dict[str, MachineRun]
     metrics: pd.DataFrame
     reference: str = field(default="off")
 
@@ -601,20 +639,20 @@ class Comparison:
         """The metrics as a Markdown table."""
         return markdown(self.metrics)
 
-    def plot(self, column: str = "tub_rel_vertical_m", ax=None):
+    def plot(self, column: str = "tub_rel_vertical_m", ax: Axes | None = None) -> Axes:
         """One column of every run's time history against time on shared axes; returns the Axes."""
-        ax = _new_axes(ax)
+        axes = _new_axes(ax)
         for run in self.runs.values():
-            run.plot(column, ax)
-        ax.legend(fontsize=8)
-        return ax
+            run.plot(column, axes)
+        axes.legend(fontsize=8)
+        return axes
 
 
 def compare(
-    machine=None,
-    damper=None,
-    controllers=("off", "on", "pi", "pid"),
-    gains=None,
+    machine: MachineArg = None,
+    damper: DamperArg = None,
+    controllers: str | Iterable[str] = ("off", "on", "pi", "pid"),
+    gains: GainsArg = None,
     bearing: str = "revolute",
     duration_s: float | None = None,
     control_rate_Hz: float = 1000.0,
@@ -650,7 +688,7 @@ def compare(
     return Comparison({n: MachineRun(n, t, s) for n, (t, s) in runs.items()}, table, cases[0].controller)
 
 
-def run_pipeline(path, out, force: str | None = None):
+def run_pipeline(path: StrPath, out: StrPath, force: str | None = None) -> RunResult:
     """Run a declared pipeline (``pipelines/<name>.toml``) into ``out``, recomputing only what changed.
 
     Parameters
