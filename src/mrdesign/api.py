@@ -24,7 +24,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 import pandas as pd
@@ -59,15 +59,15 @@ if TYPE_CHECKING:
     from .magnetics.transient import StepResponse
     from .pipeline.run import RunResult
 
-ProgressArg = Progress | Callable[[str], None] | None
+ProgressArg: TypeAlias = "Progress | Callable[[str], None] | None"
 """A ``progress=`` argument (`mrdesign.progress.as_progress`)."""
-DesignArg = DamperDesign | StrPath
+DesignArg: TypeAlias = "DamperDesign | StrPath"
 """A design: the object, a design TOML file or a shipped design's name."""
-MachineArg = MachineConfig | StrPath | None
+MachineArg: TypeAlias = "MachineConfig | StrPath | None"
 """A machine: the object, a machine TOML file or None (the shipped reference machine)."""
-DamperArg = FittedDamper | BoucWenParameters | StrPath | None
+DamperArg: TypeAlias = "FittedDamper | BoucWenParameters | StrPath | None"
 """A damper: fitted, bare Bouc-Wen parameters, their file, or None (the machine file's)."""
-GainsArg = StrPath | Mapping[str, Any] | None
+GainsArg: TypeAlias = "StrPath | Mapping[str, Any] | None"
 """Controller gains: a gains file, its content ``{controller: {gain: value}}`` or None (the shipped gains)."""
 
 __all__ = [n for n in _exported if n != "__version__"]  # listed once, in mrdesign/__init__.py (loads this lazily)
