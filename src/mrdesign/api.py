@@ -28,7 +28,6 @@ from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 import pandas as pd
-from matplotlib.axes import Axes
 from numpy.typing import ArrayLike, NDArray
 
 from . import __all__ as _exported
@@ -56,6 +55,8 @@ from .integrity import StrPath
 from .progress import Progress
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
     from .magnetics.transient import StepResponse
     from .pipeline.run import RunResult
 
