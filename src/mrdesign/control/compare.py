@@ -333,7 +333,7 @@ def run_cases(cases: Iterable[Case], jobs: int = 2, progress: ProgressArg = None
         from ..machine import kernels_cached
 
         if not kernels_cached():  # else the first progress line waits for the workers' compilation
-            progress.note("machine: the workers compile the machine's kernels first (once per install, ~2 min)")
+            shown.note("machine: the workers compile the machine's kernels first (once per install, ~2 min)")
         done = [0.0] * len(cases)
         label = f"machine: {', '.join(c.name for c in cases)} ({min(jobs, len(cases))} at a time)"
         with shown.task(label, total=sum(c.duration for c in cases), unit="s") as task:
