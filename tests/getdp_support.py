@@ -207,11 +207,14 @@ def linear_geometry(geometry, folder, mu=LINEAR_MU):
     folder.mkdir(parents=True, exist_ok=True)
     b = np.array([0.0, 1e6, 2e6, 4e6])
     steel, fluid_csv, fluid = (folder / name for name in ("linear_steel.csv", "linear_fluid.csv", "linear_fluid.toml"))
-    steel.write_text("H_A_per_m,B_T\n" + "".join(f"{x / (mu[0] * MU0):.17g},{x:.17g}\n" for x in b))
+    steel.write_text("H_A_per_m,B_T\n" + "".join(f"{x / (mu[0] * MU0):.17g},{x:.17g}\n" for x in b), newline="\n")
     fluid_csv.write_text(
-        "H_A_per_m,B_T,tau_y_Pa\n" + "".join(f"{x / (mu[1] * MU0):.17g},{x:.17g},{k:.1f}\n" for k, x in enumerate(b))
+        "H_A_per_m,B_T,tau_y_Pa\n" + "".join(f"{x / (mu[1] * MU0):.17g},{x:.17g},{k:.1f}\n" for k, x in enumerate(b)),
+        newline="\n",
     )
-    fluid.write_text(f'name = "linear fluid"\ncurves = "{fluid_csv.name}"\nplastic_viscosity = 0.1\ndensity = 3000.0\n')
+    fluid.write_text(f'name = "linear fluid"\ncurves = "{fluid_csv.name}"\nplastic_viscosity = 0.1\ndensity = 3000.0\n',
+        newline="\n",
+    )
     materials = {}
     for key, spec in geometry.materials.items():
         obj = _resolve(geometry, spec)
@@ -697,7 +700,7 @@ def solve(
     work.mkdir(parents=True, exist_ok=True)
     try:
         pro = work / "magsta.pro"
-        pro.write_text(text)
+        pro.write_text(text, newline="\n")  # "\n" line endings on every platform
         cmd = [exe, pro.name, "-msh", str(msh_path), "-solve", "Solve", "-pos", "Post", "-v", "4"]
         start = time.perf_counter()
         try:
