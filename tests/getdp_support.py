@@ -212,7 +212,8 @@ def linear_geometry(geometry, folder, mu=LINEAR_MU):
         "H_A_per_m,B_T,tau_y_Pa\n" + "".join(f"{x / (mu[1] * MU0):.17g},{x:.17g},{k:.1f}\n" for k, x in enumerate(b)),
         newline="\n",
     )
-    fluid.write_text(f'name = "linear fluid"\ncurves = "{fluid_csv.name}"\nplastic_viscosity = 0.1\ndensity = 3000.0\n',
+    fluid.write_text(
+        f'name = "linear fluid"\ncurves = "{fluid_csv.name}"\nplastic_viscosity = 0.1\ndensity = 3000.0\n',
         newline="\n",
     )
     materials = {}

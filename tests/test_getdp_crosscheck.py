@@ -81,8 +81,9 @@ def rel(a, b):
     return np.abs(np.asarray(a) / np.asarray(b) - 1.0)
 
 
-def test_same_mesh_and_axisymmetric_measure(piston, models):
-    """Both codes see the same triangles, and GetDP's VolAxiSqu integrals are ∫ r dr dz per radian."""
+def test_same_mesh_and_axisymmetric_measure(piston, models, tmp_path):
+    """Both codes see the same triangles, GetDP's VolAxiSqu integrals are ∫ r dr dz per radian, and the problem
+    file has LF line endings only (no CR)."""
     g, pm, msh = piston
     for model in models.values():
         mesh = model.piston_mesh.mesh
@@ -90,7 +91,9 @@ def test_same_mesh_and_axisymmetric_measure(piston, models):
     tags = gs.physical_names(msh)
     assert set(g.region_materials()) | set(g.pole_groups()) | set(gs.DIRICHLET_GROUPS) <= set(tags)
     assert gs.region_areas(msh)["coil_1"] == pytest.approx(g.coil_area, rel=1e-12)
-    res = gs.run_piston(g, msh, CURRENT, case="linear")
+    res = gs.run_piston(g, msh, CURRENT, case="linear", workdir=tmp_path)
+    pro = (tmp_path / "magsta.pro").read_bytes()
+    assert b"\r" not in pro and pro.count(b"\n") > 100
     rc, rp = g.core_radius, g.radius
     expected = 0.5 * (rp**2 - rc**2) * g.coil_length  # coil rectangle r in [rc, rp], length coil_length
     assert res.coil_r_integral["coil_1"] == pytest.approx(expected, rel=1e-12)
@@ -148,80 +151,29 @@ def test_benchmark_core_runs_on_the_bridge_variant(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("current, rise_tol", [(0.25, 0.03), (1.0, 0.015), (2.0, 0.015)])
-def test_ideal_current_step_matches_getdp_magnetodynamics(tmp_path, current, rise_tol):
-    """Nonlinear B-H, an ideal current step, P1 on one mesh (mesh_scale 2) in both codes: mrdesign's adaptive
-    BDF2 against GetDP's backward Euler (150 and 300 geometric steps from 1 µs to 0.3 s, Richardson-extrapolated
-    to zero step), each code's rise times against its own static end state.
+def test_the_transient_reference_is_getdps(tmp_path):
+    """The converged reference of tests/test_transient_reference.py (0.25 A) is what GetDP gives: the finest mesh of
+    benchmarks/getdp_transient.py (P1, mesh_scale 0.5, 25 250 triangles, adaptive BDF2 at local error 1e-3,
+    mrdesign's curves resampled) rerun here; about 2-5 min. How that reference is converged is said there."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import getdp_transient
+    import test_transient_reference as ref
 
-    Measured (mrdesign against the extrapolated GetDP; 63 % and 90 % times of pole 1's mean |B|, then of psi;
-    the largest difference of the curves normalised by their final values; the eddy energy):
-
-    =====  ====================================  ======  ======
-    I [A]  rise times                            curves  eddy
-    =====  ====================================  ======  ======
-    0.25   -0.16 %, -2.21 %, +0.02 %, -2.15 %    0.62 %  -0.22 %
-    1      -0.87 %, -1.07 %, -1.13 %, -1.09 %    0.21 %  +0.26 %
-    2      -0.56 %, -0.09 %, -0.53 %, -0.02 %    0.12 %  +0.03 %
-    =====  ====================================  ======  ======
-
-    The static P1 solutions differ by 0.15-0.34 % on this mesh (two P1 spaces: A_phi linear in (r, z) here,
-    r A_phi linear in (r^2, z) in GetDP), most at 0.25 A, where a 0.6 % difference of the slow tail moves the
-    90 % times by 2 %. The rise times were not shown to converge together under refinement (GetDP at P2 took
-    over 300 s for 100 steps on this machine), so the tolerances are 1.5 % (3 % at 0.25 A), not the issue's
-    1 %.
-
-    This is the reference study behind the default run's `test_step_matches_getdp_magnetodynamics` (a coarse mesh,
-    GetDP's adaptive BDF2, a voltage step too). How its reference is converged: in time, GetDP's first-order
-    backward Euler on 150 and 300 geometric steps (1 µs first step, 0.3 s window), Richardson-extrapolated to zero
-    step; in the mesh, not: both codes on the same mesh (mesh_scale 2, P1), so what it checks is that the two codes
-    discretise the same problem alike, and the P1 space difference above is what separates them.
-    """
-    from mrdesign.magnetics.transient import Drive, rise_time, step_response
-
-    g = PistonGeometry.from_toml(GEOMETRY)
-    msh = tmp_path / "piston.msh"
-    pm = mesh_geometry(g, mesh_scale=2.0, msh_path=msh)
-    model = PistonModel(g, order=1, mesh_scale=2.0)
-    assert np.array_equal(model.piston_mesh.mesh.t, pm.mesh.t)
-    ours = step_response(model, Drive("current", current_A=current), 0.1)
-    static = gs.run_piston(g, msh, current, order=1)
-    coarse, fine = (gs.run_piston_step(g, msh, current, 0.3, 1e-6, n, order=1) for n in (150, 300))
-
-    def times(t, b, psi, b_end, psi_end):
-        return np.array(
-            [rise_time(t, b, f, b_end) for f in (0.63, 0.9)] + [rise_time(t, psi, f, psi_end) for f in (0.63, 0.9)]
-        )
-
-    mine = times(
-        ours.history.t_s,
-        ours.pole_mean_B_T[:, 0],
-        ours.history.flux_linkage_Wb,
-        ours.end_pole_mean_B_T[0],
-        ours.end_flux_linkage_Wb,
+    current = 0.25
+    rise_ms, eddy_mJ, curves = ref.REFERENCE[current]
+    triangles, _, rise_s, eddy_J, got_curves = getdp_transient.getdp_times(
+        getdp_transient.geometry(), 0.5, current, ref.WINDOW_S, 1e-3, tmp_path, "resampled"
     )
-    theirs = [
-        times(r.t_s, r.mean_B_T[:, 0], r.flux_linkage_Wb, static.mean_B_T[0], static.flux_linkage_Wb)
-        for r in (coarse, fine)
-    ]
-    reference = 2 * theirs[1] - theirs[0]  # backward Euler is first order
-    assert np.all(np.abs(mine / reference - 1) < rise_tol), (mine, reference)
-    t = fine.t_s[fine.t_s <= ours.history.t_s[-1]]
-    curve = np.interp(t, ours.history.t_s, ours.pole_mean_B_T[:, 0]) / ours.end_pole_mean_B_T[0]
-    ref_curve = (
-        2 * fine.mean_B_T[: t.size, 0] / static.mean_B_T[0]
-        - np.interp(t, coarse.t_s, coarse.mean_B_T[:, 0]) / static.mean_B_T[0]
-    )
-    assert np.max(np.abs(curve - ref_curve)) < 0.01
-    eddy = ours.summary()["energy_balance_J"]["eddy_J"]
-    assert eddy == pytest.approx(2 * fine.eddy_J - coarse.eddy_J, rel=0.01)
+    assert triangles == 25250
+    np.testing.assert_allclose(1e3 * rise_s, rise_ms, rtol=2e-3)
+    assert 1e3 * eddy_J == pytest.approx(eddy_mJ, rel=2e-3)
+    np.testing.assert_allclose(got_curves, curves, atol=2e-3)
+    assert ref.SAMPLE_TIMES_S == getdp_transient.SAMPLE_TIMES_S and ref.MESH_SCALE == 8.0
 
 
 # --- magnetodynamics in the default run: a coarse mesh, P1, GetDP's own adaptive BDF2 ------------------------------
 FAST_MESH_SCALE = 8.0
 FAST_CASES = [
-    ("current", 0.25, 0.06, 0.025),
-    ("current", 1.0, 0.06, 0.015),
     ("current", 2.0, 0.06, 0.01),
     ("voltage", 1.0, 0.12, 0.01),
 ]
@@ -270,7 +222,7 @@ def fast_runs(tmp_path_factory):
 
     with ThreadPoolExecutor(max_workers=len(FAST_CASES)) as pool:
         steps = list(pool.map(dynamic, FAST_CASES))
-        currents = (0.25, 1.0, 2.0)
+        currents = sorted({current for _, current, *_ in FAST_CASES})
         statics = dict(zip(currents, pool.map(lambda i: gs.run_piston(g, msh, i, order=1), currents)))
     return g, dict(zip(FAST_CASES, steps)), statics
 
@@ -298,12 +250,13 @@ def test_step_matches_getdp_magnetodynamics(fast_runs, case):
     V = R_c    -0.53 %, -0.62 %, -0.47 %, -0.54 %     0.20 %  +0.62 %
     =========  =====================================  ======  ======
 
-    The voltage step's current at 0.12 s agrees to 5e-6 (0.98602 A in both). What is left in the rise times is the
-    two P1 spaces (A_phi linear in (r, z) here, r A_phi linear in (r^2, z) in GetDP), which differ by 0.27-0.32 % in
-    the static end states on this mesh; most at 0.25 A, where the slow tail is longest. So the issue's 1 % holds
-    for 2 A and the voltage step; the tolerances at 0.25 and 1 A are 2.5 % and 1.5 %. P2 would remove the space
-    difference (the static P2 states agree to 2e-5), but GetDP's P2 transient takes minutes here (a voltage step at
-    P2 timed out at 300 s on this machine).
+    The voltage step's current at 0.12 s agrees to 5e-6 (0.98602 A in both). Only the 2 A and voltage steps run
+    here, each within the issue's 1 %: at 0.25 and 1 A two things separate the codes on this mesh, GetDP's own
+    interpolation of the raw B-H points (Akima of nu(b^2), nu(0) = nu(b_1): +1.6 % in GetDP's 90 % times at 0.25 A
+    against the same run on mrdesign's curves) and the two P1 spaces (A_phi linear in (r, z) here, r A_phi linear in
+    (r^2, z) in GetDP). Those two steps are checked to 1 % against a reference converged in mesh and time step
+    instead (tests/test_transient_reference.py, from benchmarks/getdp_transient.py; the slow
+    `test_the_transient_reference_is_getdps` reruns GetDP's side of it).
     """
     from mrdesign.magnetics.transient import Drive, step_response
 
