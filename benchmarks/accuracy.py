@@ -210,7 +210,7 @@ def rows_of(name, runs):
     return rows
 
 
-def markdown(table, seconds) -> str:
+def markdown(table, seconds, reused=None) -> str:
     lines = [
         "# Accuracy of the default FEM solve (P2, mesh_scale 1) on pistons not among the shipped designs",
         "",
@@ -220,6 +220,17 @@ def markdown(table, seconds) -> str:
         "own error is below 2.33 |ref Δ|, the `ref bound`). Errors are signed, relative to the reference. "
         "`P3 0.7 Δ` = P3(0.7)/P3(0.35) − 1. `estimate` is the default solve's `mean_B_error_T` (2.5 × |P3 − P2| on the same mesh); `true/est` the "
         "ratio of the true error to it (< 1: the estimate is conservative).",
+        *(
+            [
+                "",
+                f"The reference columns (`ref mean B`, `ref Δ`, `P3 0.7 Δ`) are read from an earlier run ({reused}), "
+                "not recomputed: P3 on meshes of that day, solutions of the same problem whose own error bound is "
+                "the `ref bound` of that run; the default and P1 columns are today's, on today's meshes. The wall "
+                "times are this run's (default and P1 only).",
+            ]
+            if reused
+            else []
+        ),
         "",
         "## Pistons",
         "",
@@ -256,9 +267,26 @@ def markdown(table, seconds) -> str:
         f"about {q / (1 - q):.1f}x the last change: at most {q / (1 - q) * table.ref_check_rel.abs().max():.1e}, "
         "inside the bound.",
         f"- Error estimate: true/estimate from {table.true_over_estimate.min():.2f} to "
-        f"{table.true_over_estimate.max():.2f} (median {table.true_over_estimate.median():.2f}); where the error exceeds 0.01 % "
-        f"{big.true_over_estimate.min():.2f} to {big.true_over_estimate.max():.2f}: the estimate (|P3 − P2| on the "
-        "same mesh) is of the right size but not an upper bound; about 2.5x it is.",
+        f"{table.true_over_estimate.max():.2f} (median {table.true_over_estimate.median():.2f})"
+        + (
+            f"; where the error exceeds 0.01 % {big.true_over_estimate.min():.2f} to {big.true_over_estimate.max():.2f}"
+            if len(big)
+            else "; the error exceeds 0.01 % nowhere"
+        )
+        + f". The estimate is at or above the true error at {int((table.true_over_estimate <= 1).sum())} of "
+        f"{len(table)} points"
+        + (
+            f" (the others below {table.default_error_rel.abs()[table.true_over_estimate > 1].max():.1e} relative)."
+            if (table.true_over_estimate > 1).any()
+            else "."
+        )
+        + (
+            f" The default's largest error ({table.default_error_rel.abs().max():.1e}) is below the reference's own "
+            f"error bound ({table.ref_bound_rel.max():.1e}): the table bounds the default's error by about that "
+            "much, but the true errors and their ratios to the estimate are not resolved by this reference."
+            if table.default_error_rel.abs().max() < table.ref_bound_rel.max()
+            else ""
+        ),
         "",
         "## Table",
         "",
@@ -276,20 +304,54 @@ def markdown(table, seconds) -> str:
     return "\n".join(lines) + "\n"
 
 
+def references_from(csv_path, names) -> dict:
+    """{piston: {kind: records}} of the reference, check and P3-0.7 sweeps, rebuilt from an earlier accuracy.csv
+    (its ref_mean_B_T, ref_check_rel, p3_07_rel, reference_elements and reference_dofs columns)."""
+    old = pd.read_csv(csv_path)
+    out = {}
+    for name in names:
+        sub = old[old.piston == name]
+        if sorted(sub.current_A.unique()) != sorted(CURRENTS):
+            raise SystemExit(f"{csv_path}: no rows for {name} at every current of {CURRENTS}")
+        kinds = {"reference": [], "check": [], "p3_07": []}
+        for current in CURRENTS:
+            rows = sub[sub.current_A == current].sort_values("pole")
+            ref = rows.ref_mean_B_T.to_numpy()
+            common = {"elements": int(rows.reference_elements.iloc[0]), "dofs": int(rows.reference_dofs.iloc[0])}
+            kinds["reference"].append({"mean_B_T": list(ref), **common})
+            kinds["check"].append({"mean_B_T": list(ref * (1 + rows.ref_check_rel.to_numpy())), **common})
+            kinds["p3_07"].append({"mean_B_T": list(ref * (1 + rows.p3_07_rel.to_numpy())), **common})
+        out[name] = kinds
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pistons", default=",".join(PISTONS))
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--cache", default=str(ROOT / "out" / "accuracy-cache"))
     parser.add_argument("--out", default=str(ROOT / "results" / "fem"))
+    parser.add_argument(
+        "--reference-from",
+        metavar="CSV",
+        help="read the P3 reference, check and 0.7 columns from an earlier accuracy.csv instead of solving them "
+        "(they take nearly all of the 30 min of CPU); the default and P1 columns are solved",
+    )
     args = parser.parse_args(argv)
     names = args.pistons.split(",")
     cache = Path(args.cache)
     cache.mkdir(parents=True, exist_ok=True)
     runs, seconds, todo = {name: {} for name in names}, {name: 0.0 for name in names}, []
+    reused = None
+    if args.reference_from:
+        reused = f"`{args.reference_from}` as it was before this run, see its git history"
+        for name, kinds in references_from(args.reference_from, names).items():
+            runs[name].update(kinds)
     for kind in ("reference", "check", "p3_07", "default", "p1"):  # longest first
         for name in names:
             f = cache / f"{name}.{cache_key(kind)}.json"
+            if kind in runs[name]:
+                continue
             if f.exists():
                 data = json.loads(f.read_text())
                 runs[name][kind] = data["records"]
@@ -322,7 +384,7 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     table.to_csv(out / "accuracy.csv", index=False)
-    (out / "accuracy.md").write_text(markdown(table, seconds))
+    (out / "accuracy.md").write_text(markdown(table, seconds, reused))
     print(f"\nwrote {out / 'accuracy.csv'} and {out / 'accuracy.md'}")
 
 
