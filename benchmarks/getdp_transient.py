@@ -65,10 +65,17 @@ def curves(t, b, psi) -> np.ndarray:
     return np.array([np.interp(SAMPLE_TIMES_S, t, b), np.interp(SAMPLE_TIMES_S, t, psi)])
 
 
-def mrdesign_times(g, scale, order, current, window):
+def drive(g, current, voltage=False) -> Drive:
+    """An ideal current step to ``current`` [A], or a voltage step R_c x ``current`` through the coil's resistance."""
+    R = g.coil_resistance
+    return Drive("voltage", voltage_V=current * R, resistance_ohm=R) if voltage else Drive("current", current_A=current)
+
+
+def mrdesign_times(g, scale, order, current, window, voltage=False):
+    """(triangles, wall [s], rise times [s], eddy energy [J], curves) of mrdesign's step response."""
     model = PistonModel(g, order=order, mesh_scale=scale)
     start = time.perf_counter()
-    r = step_response(model, Drive("current", current_A=current), window, extend=False)
+    r = step_response(model, drive(g, current, voltage), window, extend=False)
     wall = time.perf_counter() - start
     h = r.history
     return (
@@ -80,13 +87,26 @@ def mrdesign_times(g, scale, order, current, window):
     )
 
 
-def getdp_times(g, scale, current, window, lte=1e-3, folder=None, case="nonlinear"):
+def getdp_times(g, scale, current, window, lte=1e-3, folder=None, case="nonlinear", voltage=False):
+    """As `mrdesign_times`, GetDP's (P1, adaptive BDF2 at local error ``lte``, curves ``case``)."""
+    R = g.coil_resistance
     msh = Path(folder) / f"piston-{scale:g}.msh"
     pm = mesh_geometry(g, mesh_scale=scale, msh_path=msh)
     start = time.perf_counter()
     static = gs.run_piston(g, msh, current, order=1, case=case)
     step = gs.run_piston_step(
-        g, msh, current, window, 1e-6, case=case, method="gear2", lte_tolerance=lte, rtol=1e-7, timeout=3600
+        g,
+        msh,
+        current,
+        window,
+        1e-6,
+        case=case,
+        method="gear2",
+        lte_tolerance=lte,
+        rtol=1e-7,
+        timeout=3600,
+        voltage_V=current * R if voltage else None,
+        resistance_ohm=R,
     )
     wall = time.perf_counter() - start
     return (
@@ -100,7 +120,9 @@ def getdp_times(g, scale, current, window, lte=1e-3, folder=None, case="nonlinea
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--currents", default="0.25,1")
+    parser.add_argument(
+        "--currents", default="0.25,1", help="ideal current steps [A]; vI for a voltage step R_c x I (twice the window)"
+    )
     parser.add_argument("--scales", default="2,1,0.5", help="mesh scales of the P1 runs")
     parser.add_argument("--p2-scales", default="8,2,1,0.5", help="mesh scales of mrdesign's P2 runs")
     parser.add_argument("--window", type=float, default=0.06, help="window [s]")
@@ -117,15 +139,17 @@ def main(argv=None):
     p2_scales = [float(s) for s in args.p2_scales.split(",") if s]
     folder = tempfile.mkdtemp(prefix="getdp_transient_")
     try:
-        for current in (float(c) for c in args.currents.split(",")):
-            study(g, current, scales, p2_scales, args, folder)
+        for spec in args.currents.split(","):
+            study(g, float(spec.lstrip("v")), scales, p2_scales, args, folder, voltage=spec.startswith("v"))
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def study(g, current, scales, p2_scales, args, folder):
-    """The refinement study of one ideal current step (see the module docstring), printed."""
-    print(f"\n# ideal current step 0 -> {current:g} A, {1e3 * args.window:g} ms window", flush=True)
+def study(g, current, scales, p2_scales, args, folder, voltage=False):
+    """The refinement study of one step (see the module docstring), printed."""
+    window = 2 * args.window if voltage else args.window
+    what = f"voltage step R_c x {current:g} A" if voltage else f"ideal current step 0 -> {current:g} A"
+    print(f"\n# {what}, {1e3 * window:g} ms window", flush=True)
     print(
         f"{'code':9} {'P':>1} {'scale':>5} {'tri':>6} {'wall s':>7}  "
         + " ".join(f"{x:>8}" for x in LABELS)
@@ -143,10 +167,10 @@ def study(g, current, scales, p2_scales, args, folder):
         runs.setdefault((code, order), []).append(row)
 
     for scale in scales:
-        show("GetDP", 1, scale, getdp_times(g, scale, current, args.window, args.lte, folder, args.curve))
-        show("mrdesign", 1, scale, mrdesign_times(g, scale, 1, current, args.window))
+        show("GetDP", 1, scale, getdp_times(g, scale, current, window, args.lte, folder, args.curve, voltage))
+        show("mrdesign", 1, scale, mrdesign_times(g, scale, 1, current, window, voltage))
     for scale in p2_scales:
-        show("mrdesign", 2, scale, mrdesign_times(g, scale, 2, current, args.window))
+        show("mrdesign", 2, scale, mrdesign_times(g, scale, 2, current, window, voltage))
     gd = runs[("GetDP", 1)]
     print(
         "# GetDP on the finest mesh: the eddy energy "

@@ -52,11 +52,11 @@ WINDOW_S = 0.06
 SAMPLE_TIMES_S = (0.5e-3, 1e-3, 2e-3, 5e-3, 10e-3, 20e-3, 40e-3)
 
 REFERENCE = {
-    # current [A]: (63 % / 90 % times of pole 1's mean |B|, then of psi [ms]; eddy energy over the window [mJ];
+    # (drive, current it settles to [A]): (63 % / 90 % times of pole 1's mean |B|, then of psi [ms]; eddy energy over the window [mJ];
     #               |B| / |B|_end and psi / psi_end at SAMPLE_TIMES_S). GetDP 3.2.0, P1, mesh_scale 0.5 (25 250
     #               triangles), adaptive BDF2 at local error 1e-3, mrdesign's curves resampled:
     #               benchmarks/getdp_transient.py, 2026-12-25.
-    0.25: (
+    ("current", 0.25): (
         (4.1495, 23.3459, 4.2867, 24.0646),
         6.65004,
         (
@@ -64,7 +64,7 @@ REFERENCE = {
             (0.28682, 0.38042, 0.49249, 0.65827, 0.77908, 0.87838, 0.94698),
         ),
     ),
-    1.0: (
+    ("current", 1.0): (
         (4.2382, 19.2474, 4.8434, 21.3975),
         86.05886,
         (
@@ -81,11 +81,17 @@ def model():
     return PistonModel(g, order=2, mesh_scale=MESH_SCALE)
 
 
-@pytest.mark.parametrize("current", sorted(REFERENCE))
-def test_ideal_current_step_matches_the_converged_reference(model, current):
+@pytest.mark.parametrize("case", sorted(REFERENCE), ids=[f"{k}-{i:g}A" for k, i in sorted(REFERENCE)])
+def test_step_matches_the_converged_reference(model, case):
     """Rise times within 1 %, the |B| and psi curves within 1 % of their end values, the eddy energy within 1 %."""
-    rise_ms, eddy_mJ, curves = REFERENCE[current]
-    r = step_response(model, Drive("current", current_A=current), WINDOW_S, extend=False)
+    kind, current = case
+    rise_ms, eddy_mJ, curves = REFERENCE[case]
+    R = model.geometry.coil_resistance
+    if kind == "voltage":  # a voltage step R_c x I through the coil's resistance, over twice the window
+        drive, window = Drive("voltage", voltage_V=current * R, resistance_ohm=R), 2 * WINDOW_S
+    else:
+        drive, window = Drive("current", current_A=current), WINDOW_S
+    r = step_response(model, drive, window, extend=False)
     h = r.history
     b = r.pole_mean_B_T[:, 0] / r.end_pole_mean_B_T[0]
     psi = h.flux_linkage_Wb / r.end_flux_linkage_Wb
