@@ -173,10 +173,7 @@ def test_the_transient_reference_is_getdps(tmp_path):
 
 # --- magnetodynamics in the default run: a coarse mesh, P1, GetDP's own adaptive BDF2 ------------------------------
 FAST_MESH_SCALE = 8.0
-FAST_CASES = [
-    ("current", 2.0, 0.06, 0.01),
-    ("voltage", 1.0, 0.12, 0.01),
-]
+FAST_CASES = [("voltage", 1.0, 0.12, 0.01)]
 """(drive, current the drive settles to [A], window [s], tolerance on the rise times [-]): windows past every
 90 % time of the case; the tolerances from what is measured (see the test)."""
 
@@ -250,13 +247,13 @@ def test_step_matches_getdp_magnetodynamics(fast_runs, case):
     V = R_c    -0.53 %, -0.62 %, -0.47 %, -0.54 %     0.20 %  +0.62 %
     =========  =====================================  ======  ======
 
-    The voltage step's current at 0.12 s agrees to 5e-6 (0.98602 A in both). Only the 2 A and voltage steps run
-    here, each within the issue's 1 %: at 0.25 and 1 A two things separate the codes on this mesh, GetDP's own
-    interpolation of the raw B-H points (Akima of nu(b^2), nu(0) = nu(b_1): +1.6 % in GetDP's 90 % times at 0.25 A
-    against the same run on mrdesign's curves) and the two P1 spaces (A_phi linear in (r, z) here, r A_phi linear in
-    (r^2, z) in GetDP). Those two steps are checked to 1 % against a reference converged in mesh and time step
-    instead (tests/test_transient_reference.py, from benchmarks/getdp_transient.py; the slow
-    `test_the_transient_reference_is_getdps` reruns GetDP's side of it).
+    The voltage step's current at 0.12 s agrees to 5e-6 (0.98602 A in both). Only the voltage step runs here now
+    (GetDP's circuit equation, the cheapest of the four): at 0.25 and 1 A two things separate the codes on this mesh,
+    GetDP's own interpolation of the raw B-H points (Akima of nu(b^2), nu(0) = nu(b_1): +1.6 % in GetDP's 90 % times
+    at 0.25 A against the same run on mrdesign's curves) and the two P1 spaces (A_phi linear in (r, z) here, r A_phi
+    linear in (r^2, z) in GetDP). All four steps are checked to 1 % against a reference converged in mesh and time
+    step instead (tests/test_transient_reference.py, from benchmarks/getdp_transient.py; the slow
+    `test_the_transient_reference_is_getdps` reruns GetDP's side of it at 0.25 A).
     """
     from mrdesign.magnetics.transient import Drive, step_response
 

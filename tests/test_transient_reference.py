@@ -1,6 +1,7 @@
-"""The nonlinear transient against a reference converged in mesh and time step: ideal current steps of 0.25 and 1 A
-on the GetDP cross-check's piston (tests/data/rd1005-1mm-gap.toml, two elements across the gap at mesh_scale 1, the
-outer boundary at twice the housing), mrdesign at P2 on the coarse mesh (mesh_scale 8, 2126 triangles).
+"""The nonlinear transient against a reference converged in mesh and time step: ideal current steps of 0.25, 1 and
+2 A and a voltage step R_c x 1 A through the coil's resistance (twice the window), on the GetDP cross-check's piston
+(tests/data/rd1005-1mm-gap.toml, two elements across the gap at mesh_scale 1, the outer boundary at twice the
+housing), mrdesign at P2 on the coarse mesh (mesh_scale 8, 2126 triangles).
 
 The reference is GetDP 3.2.0's magnetodynamics (tests/getdp_support.py: its own assembly, function space and time
 integration), printed by ``python benchmarks/getdp_transient.py`` (2026-12-25):
@@ -13,23 +14,25 @@ integration), printed by ``python benchmarks/getdp_transient.py`` (2026-12-25):
 - converged in time: GetDP's adaptive BDF2 (``TimeLoopAdaptive``, ``Gear_2``) at local error 1e-3; 1e-4 moves
   the rise times by < 0.1 % (scale 2, 0.25 A, raw points: 4.1807/4.1805, 23.668/23.672, 4.3175/4.3186, 24.415/24.437
   ms); mrdesign's own time tolerance at 5e-6 instead of its default 5e-5 moves its rise times by <= 0.11 %;
-- converged in the mesh: P1 on three meshes, every target element size halved (mesh_scale 2, 1, 0.5: 4442, 9079, 25 250
-  triangles); the values below are the finest. The last refinement moved the rise times by 0.03-0.54 % at 0.25 A
-  (4.1721 -> 4.1495 ms, the largest) and 0.01-0.15 % at 1 A, the curves by 0.24 % of the end value at most and the
-  eddy energy by 0.16 % and 0.13 %. (Not monotone enough for a Richardson extrapolation: GetDP's t63 at 0.25 A went
-  4.167, 4.172, 4.150 ms.) mrdesign's P2 on the same three meshes moves by < 0.1 %, and its P1 approaches the
-  reference as the mesh is refined (at 0.25 A, B t90 -0.79 %, -0.38 %, -0.09 %). Each code measures against its own
-  static end state on its mesh.
+- converged in the mesh: P1 on three meshes, every target element size halved (mesh_scale 2, 1, 0.5: 4442, 9079,
+  25 250 triangles); the values below are the finest. The last refinement moved the rise times by 0.03-0.54 % at 0.25 A
+  (4.1721 -> 4.1495 ms, the largest), 0.01-0.15 % at 1 A, 0.07-0.20 % at 2 A and 0.06-0.20 % for the voltage step,
+  the curves by 0.24 % of the end value at most and the eddy energy by 0.02-0.16 %. (Not monotone enough for a
+  Richardson extrapolation: GetDP's t63 at 0.25 A went 4.167, 4.172, 4.150 ms.) mrdesign's P2 on the same three
+  meshes moves by < 0.1 %, and its P1 approaches the reference as the mesh is refined (at 0.25 A, B t90 -0.79 %,
+  -0.38 %, -0.09 %). Each code measures against its own static end state on its mesh.
 
-mrdesign at P2 on the coarse mesh against this reference (measured with this test's run, 1.2 s and 1.8 s of
-stepping):
+mrdesign at P2 on the coarse mesh against this reference (measured with this test's runs, 0.6-1.5 s of stepping
+each):
 
-=====  ====================================  ======  ======
-I [A]  rise times: B t63, t90, psi t63, t90  curves  eddy
-=====  ====================================  ======  ======
-0.25   -0.43 %, +0.00 %, -0.32 %, +0.08 %    0.31 %  +0.13 %
-1      -0.11 %, +0.01 %, +0.01 %, +0.07 %    0.06 %  +0.10 %
-=====  ====================================  ======  ======
+=========  ====================================  ======  ======
+case       rise times: B t63, t90, psi t63, t90  curves  eddy
+=========  ====================================  ======  ======
+0.25 A     -0.43 %, +0.00 %, -0.32 %, +0.08 %    0.31 %  +0.13 %
+1 A        -0.11 %, +0.01 %, +0.01 %, +0.07 %    0.06 %  +0.10 %
+2 A        -0.15 %, -0.07 %, -0.04 %, -0.05 %    0.04 %  +0.08 %
+V = R_c    +0.04 %, +0.17 %, +0.09 %, +0.30 %    0.06 %  -0.03 %
+=========  ====================================  ======  ======
 
 (curves: the largest difference of |B| / |B|_end and psi / psi_end at the sample times.) So the issue's 1 % holds
 with the reference's own mesh uncertainty (<= 0.54 %) inside it. The test needs no GetDP: the numbers are
@@ -52,10 +55,10 @@ WINDOW_S = 0.06
 SAMPLE_TIMES_S = (0.5e-3, 1e-3, 2e-3, 5e-3, 10e-3, 20e-3, 40e-3)
 
 REFERENCE = {
-    # (drive, current it settles to [A]): (63 % / 90 % times of pole 1's mean |B|, then of psi [ms]; eddy energy over the window [mJ];
-    #               |B| / |B|_end and psi / psi_end at SAMPLE_TIMES_S). GetDP 3.2.0, P1, mesh_scale 0.5 (25 250
-    #               triangles), adaptive BDF2 at local error 1e-3, mrdesign's curves resampled:
-    #               benchmarks/getdp_transient.py, 2026-12-25.
+    # (drive, current it settles to [A]): (63 % / 90 % times of pole 1's mean |B|, then of psi [ms]; eddy energy
+    # over the window [mJ]; |B| / |B|_end and psi / psi_end at SAMPLE_TIMES_S). GetDP 3.2.0, P1, mesh_scale 0.5
+    # (25 250 triangles), adaptive BDF2 at local error 1e-3, mrdesign's curves resampled: benchmarks/getdp_transient.py
+    # --currents 0.25,1,2,v1, 2026-12-25.
     ("current", 0.25): (
         (4.1495, 23.3459, 4.2867, 24.0646),
         6.65004,
@@ -70,6 +73,22 @@ REFERENCE = {
         (
             (0.27090, 0.36541, 0.48278, 0.66359, 0.79846, 0.90471, 0.96713),
             (0.25680, 0.34556, 0.45786, 0.63651, 0.77586, 0.89095, 0.96165),
+        ),
+    ),
+    ("current", 2.0): (
+        (3.1302, 13.2409, 3.9632, 15.5368),
+        268.41340,
+        (
+            (0.30546, 0.41088, 0.53884, 0.72656, 0.85658, 0.94898, 0.99202),
+            (0.27586, 0.37093, 0.49086, 0.67977, 0.82343, 0.93410, 0.98941),
+        ),
+    ),
+    ("voltage", 1.0): (
+        (26.2302, 62.6933, 28.2005, 66.3349),
+        16.98402,
+        (
+            (0.01925, 0.03815, 0.07469, 0.17535, 0.31836, 0.53288, 0.77711),
+            (0.01820, 0.03581, 0.06984, 0.16399, 0.29922, 0.50684, 0.75484),
         ),
     ),
 }
