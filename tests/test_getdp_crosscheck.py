@@ -160,7 +160,7 @@ def test_the_transient_reference_is_getdps(tmp_path):
     import test_transient_reference as ref
 
     current = 0.25
-    rise_ms, eddy_mJ, curves = ref.REFERENCE[current]
+    rise_ms, eddy_mJ, curves = ref.REFERENCE[("current", current)]
     triangles, _, rise_s, eddy_J, got_curves = getdp_transient.getdp_times(
         getdp_transient.geometry(), 0.5, current, ref.WINDOW_S, 1e-3, tmp_path, "resampled"
     )
