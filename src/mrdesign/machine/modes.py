@@ -108,16 +108,24 @@ def constraint_basis(model: Model, y_eq: Floats) -> Floats:
     n = GEN_SIZE * model.n_bodies
     if model.bearing != "composite":
         return np.eye(n)
-    P, lay = model.par.scalars, model.layout
+    jac, _, Rt, Rd = _composite_at_rest(model, y_eq)
+    basis: Floats = scipy.linalg.null_space(_generalised_jacobian(model.layout, jac, Rt, Rd))
+    return basis
+
+
+def _composite_at_rest(model: Model, y: Floats) -> tuple[Floats, Floats, Floats, Floats]:
+    """(constraint Jacobian (4, 12), violations phi (4,), tub and drum rotation matrices) of the composite
+    bearing at the positions of state ``y``, the bodies at rest."""
+    lay, P = model.layout, model.par.scalars
     jac, gam, phi, phit = np.zeros((4, 12)), np.zeros(4), np.zeros(4), np.zeros(4)
-    Rt, Rd = matrices(np.vstack([y_eq[lay.quaternion(TUB)], y_eq[lay.quaternion(DRUM)]]))
+    Rt, Rd = matrices(np.vstack([y[lay.quaternion(TUB)], y[lay.quaternion(DRUM)]]))
     zero = (0.0, 0.0, 0.0)
     composite_constraints(
-        tuple(y_eq[lay.position(TUB)]),
+        tuple(y[lay.position(TUB)]),
         tuple(Rt.ravel()),
         zero,
         zero,
-        tuple(y_eq[lay.position(DRUM)]),
+        tuple(y[lay.position(DRUM)]),
         tuple(Rd.ravel()),
         zero,
         zero,
@@ -131,8 +139,7 @@ def constraint_basis(model: Model, y_eq: Floats) -> Floats:
         phi,
         phit,
     )
-    basis: Floats = scipy.linalg.null_space(_generalised_jacobian(lay, jac, Rt, Rd))
-    return basis
+    return jac, phi, Rt, Rd
 
 
 def _generalised_jacobian(lay: StateLayout, jac: Floats, Rt: Floats, Rd: Floats) -> Floats:
@@ -360,30 +367,7 @@ def _composite_unbalance_response(
     zero = np.zeros(n)
 
     def constraints(dq: Floats) -> Floats:
-        y = _spinning_state(model_without, y_eq, dq, zero, rpm)
-        jac, gam, phi, phit = np.zeros((4, 12)), np.zeros(4), np.zeros(4), np.zeros(4)
-        Rt, Rd = matrices(np.vstack([y[lay.quaternion(TUB)], y[lay.quaternion(DRUM)]]))
-        z3 = (0.0, 0.0, 0.0)
-        composite_constraints(
-            tuple(y[lay.position(TUB)]),
-            tuple(Rt.ravel()),
-            z3,
-            z3,
-            tuple(y[lay.position(DRUM)]),
-            tuple(Rd.ravel()),
-            z3,
-            z3,
-            model.par.scalars[I_REAR_Z],
-            model.par.scalars[I_FRONT_Z],
-            0.0,
-            0.0,
-            0.0,
-            jac,
-            gam,
-            phi,
-            phit,
-        )
-        return phi
+        return _composite_at_rest(model, _spinning_state(model_without, y_eq, dq, zero, rpm))[1]
 
     Jq = np.column_stack([(constraints(step * e) - constraints(-step * e)) / (2 * step) for e in np.eye(n)])
     C = np.block([[Jq, np.zeros_like(Jq)], [Jq @ K1, Jq]])
