@@ -6,7 +6,9 @@ dampers", J. Eng. Mech. 123(3) (1997) 230-238:
     F = c1 ẏ + k1 (x - x0);  ẏ = (α z + c0 ẋ + k0 (x - y)) / (c0 + c1);
     ż = -γ |ẋ - ẏ| z |z|^(n-1) - β (ẋ - ẏ) |z|^n + A (ẋ - ẏ);  u̇ = -η (u - v);  α, c0, c1 = a + b u,
 
-with the asymmetric command filter's fall rate ``eta_fall`` when a parameter set has one, and the preload written
+with the asymmetric command filter's fall rate ``eta_fall`` when a parameter set has one, the filter's rate held
+within ±``slew_rate`` [V/s] when a set has one (u̇ = clip(-η (u - v), -r, r): a driver's slew limit), and the
+preload written
 either as x0 [m] or as mrdesign writes it, f0 = k1 x0 [N]. Two integrations: scipy's LSODA (`model_force_scipy`,
 the reference; slow: a python right-hand side and a kink of the inputs at every sample) and a compiled classic
 Runge-Kutta of order 4 (`model_force`) with fixed substeps inside each sample interval, where the inputs are
@@ -41,7 +43,7 @@ PUBLISHED = {
         "eta": 190.0,
     }
 }
-MODEL_KEYS = set(PUBLISHED["spencer1997"]) | {"eta_fall", "f0", "v_min", "v_max"}
+MODEL_KEYS = set(PUBLISHED["spencer1997"]) | {"eta_fall", "slew_rate", "f0", "v_min", "v_max"}
 
 
 def _law_vector(p: dict) -> np.ndarray:
@@ -50,18 +52,22 @@ def _law_vector(p: dict) -> np.ndarray:
         raise ValueError(f"parameter set has model terms this scorer does not implement: {sorted(unknown)}")
     f_const = -p["f0"] if "f0" in p else -p["k1"] * p["x0"]  # mrdesign writes the preload f0 = k1 x0
     keys = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "k1", "gamma", "beta", "A", "n", "eta")
-    return np.array([p[k] for k in keys] + [p.get("eta_fall", p["eta"]), f_const], float)
+    return np.array([p[k] for k in keys] + [p.get("eta_fall", p["eta"]), f_const, p.get("slew_rate", np.inf)], float)
 
 
 @numba.njit(cache=True)
 def _rates(y, z, u, xs, xds, vs, law):
-    a_a, a_b, c0a, c0b, c1a, c1b, k0, _, gam, bet, big_a, n, eta_up, eta_down, _ = law
+    a_a, a_b, c0a, c0b, c1a, c1b, k0, _, gam, bet, big_a, n, eta_up, eta_down, _, slew = law
     c = c0a + c0b * u + c1a + c1b * u
     yd = ((a_a + a_b * u) * z + (c0a + c0b * u) * xds + k0 * (xs - y)) / c
     r = xds - yd
     az = abs(z)
     zd = -gam * abs(r) * z * az ** (n - 1.0) - bet * r * az**n + big_a * r
     ud = -(eta_up if vs >= u else eta_down) * (u - vs)
+    if ud > slew:
+        ud = slew
+    elif ud < -slew:
+        ud = -slew
     return yd, zd, ud
 
 

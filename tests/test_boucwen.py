@@ -163,7 +163,8 @@ def test_simulate_accepts_sampled_histories_and_rejects_bad_ones():
     with pytest.raises(InputError) as err:
         simulate(p, t, sine(t), 3.0)
     assert err.value.field == "v"
-    assert set(FIELDS) == set(p.to_dict())
+    assert set(FIELDS) - {"slew_rate"} == set(p.to_dict())  # no slew limit: the optional field is left out
+    assert set(FIELDS) == set(p.replace(slew_rate=300.0).to_dict())
 
 
 @pytest.fixture(scope="module")
@@ -239,6 +240,33 @@ def test_asymmetric_filter_rises_at_eta_and_falls_at_eta_fall(tmp_path):
     assert state_rates(p, 0.0, 0.0, 1.0, 0.0, 0.0, 0.5)[2] == pytest.approx(-600.0 * 0.5)
     assert state_rates(p, 0.0, 0.0, 1.0, 0.0, 0.0, 1.5)[2] == pytest.approx(p.eta * 0.5)
     assert BoucWenParameters.thesis().eta_fall == BoucWenParameters.thesis().eta
+
+
+def test_slew_limited_filter_ramps_at_its_rate_then_lags_at_eta(tmp_path):
+    """The extension u' = clip(-eta (u - v), -r, r): a 0 -> 2.25 V step with r = 150 V/s < eta 2.25 V = 427.5 V/s
+    gives the ramp u = r t until eta (2.25 - u) = r, at u* = 2.25 - r/eta and t* = u*/r, then the lag
+    u = 2.25 - (r/eta) exp(-eta (t - t*)) (the analytic solution of the clipped linear ODE); a parameter file
+    round-trips the limit, and one without it has none (Spencer's model)."""
+    r = 150.0
+    p = BoucWenParameters.thesis().replace(slew_rate=r)
+    t = np.linspace(0, 0.03, 601)
+    up = simulate(p, t, sine, lambda s: 2.25, xdot=sine_rate, state0=(0.0, 0.0, 0.0), rtol=1e-9)
+    u_star = 2.25 - r / p.eta
+    t_star = u_star / r
+    exact = np.where(t < t_star, r * t, 2.25 - r / p.eta * np.exp(-p.eta * (t - t_star)))
+    np.testing.assert_allclose(up.u_V, exact, atol=1e-4)
+    assert state_rates(p, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0)[2] == pytest.approx(-r)  # -eta*2 = -380 V/s, clipped
+    assert state_rates(p, 0.0, 0.0, 2.0, 0.0, 0.0, 1.9)[2] == pytest.approx(-p.eta * 0.1)  # within the limit
+    assert state_jacobian(p, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0)[2, 2] == 0.0
+    assert np.isinf(BoucWenParameters.thesis().slew_rate)
+    file = tmp_path / "slew.toml"
+    values = {k: v for k, v in p.to_dict().items() if k not in ("v_min", "v_max")}
+    file.write_text("[parameters]\n" + "\n".join(f"{k} = {v!r}" for k, v in values.items()) + "\n")
+    assert BoucWenParameters.from_toml(file).slew_rate == r
+    file.write_text(file.read_text().replace(f"slew_rate = {r!r}", "slew_rate = 0.0"))
+    with pytest.raises(InputError) as err:
+        BoucWenParameters.from_toml(file)
+    assert err.value.field == "parameters.slew_rate" or "slew_rate" in str(err.value)
 
 
 def _published(p, y, z, u, x, xdot, v):

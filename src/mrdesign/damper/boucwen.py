@@ -18,6 +18,12 @@ through the driver's discharge path, so switching on and off need not take the s
 times of MR dampers: Koo, Goncalves & Ahmadian, Smart Mater. Struct. 15 (2006) 351-358). Without it
 (``eta_fall`` = ``eta``, the default) the model is Spencer's.
 
+A second optional extension limits the rate of the filtered command, u̇ = clip(−η (u − v), −r, r) with r the
+``slew_rate`` [V/s]: a current driver with a voltage supply V_s raises the coil current no faster than V_s/L, so
+a large command step is followed at a bounded rate before the first-order lag takes over (the driver-limited
+current rise of Yang, Spencer, Jung & Carlson, J. Eng. Mech. 130(9) (2004) 1107-1114). It adds no state; without
+it (no limit, the default) the model is Spencer's.
+
 References
 ----------
 B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, "Phenomenological model for magnetorheological
@@ -64,6 +70,7 @@ FIELDS = {
     "v_min": ("V", "lowest command voltage"),
     "v_max": ("V", "highest command voltage"),
     "eta_fall": ("1/s", "corner frequency of the command filter while u falls (default: eta)"),
+    "slew_rate": ("V/s", "largest rate of change of the filtered command (default: no limit)"),
 }
 COMMAND_FIELDS = ("v_min", "v_max")
 MODEL_FIELDS = tuple(k for k in FIELDS if k not in COMMAND_FIELDS)
@@ -83,6 +90,7 @@ _LOWER = {
     "A": (0.0, False),
     "eta": (0.0, False),
     "eta_fall": (0.0, False),
+    "slew_rate": (0.0, False),
     "v_min": (0.0, True),
 }
 N_RANGE = (1.0, 20.0)  # n < 1 makes the z equation non-Lipschitz at z = 0
@@ -106,10 +114,11 @@ _FILE_RANGES = {
     "n": (*N_RANGE, False),
     "eta": (0.1, 1e6, False),  # 1/s: a command filter slower than 10 s is a unit typo
     "eta_fall": (0.1, 1e6, False),
+    "slew_rate": (1e-3, 1e9, False),  # V/s; absent: no limit (math.inf in the dataclass)
     "v_min": (0, 1000.0, False),
     "v_max": (0, 1000.0, True),
 }
-OPTIONAL_FIELDS = ("eta_fall",)  # a file without them is Spencer's model (eta_fall = eta)
+OPTIONAL_FIELDS = ("eta_fall", "slew_rate")  # a file without them is Spencer's model (eta_fall = eta, no limit)
 FILE_SCHEMA = {
     k: Number(FIELDS[k][0], low=lo, high=hi, low_open=open_, **({"default": OMIT} if k in OPTIONAL_FIELDS else {}))
     for k, (lo, hi, open_) in _FILE_RANGES.items()
@@ -153,6 +162,8 @@ class BoucWenParameters:
         Range of the command voltage v [V], 0 <= v_min < v_max.
     eta_fall : float, optional
         Corner frequency of the command filter while u falls (v < u) [1/s]; default ``eta`` (Spencer's model).
+    slew_rate : float, optional
+        Largest rate |u̇| of the filtered command [V/s]; default ``inf``, no limit (Spencer's model).
 
     References
     ----------
@@ -176,13 +187,17 @@ class BoucWenParameters:
     v_min: float = 0.0
     v_max: float = COMMAND_MAX_V
     eta_fall: float | None = None
+    slew_rate: float | None = None
 
     def __post_init__(self):
         if self.eta_fall is None:
             object.__setattr__(self, "eta_fall", self.eta)
+        if self.slew_rate is None or self.slew_rate == np.inf:
+            object.__setattr__(self, "slew_rate", np.inf)
         for name in FIELDS:
             value = getattr(self, name)
-            object.__setattr__(self, name, check_parameter(name, value, self._source))
+            if not (name == "slew_rate" and value == np.inf):
+                object.__setattr__(self, name, check_parameter(name, value, self._source))
         object.__setattr__(self, "_packed", np.array([getattr(self, k) for k in PACKED_ORDER], dtype=float))
         if not self.gamma + self.beta > 0:
             raise InputError(
@@ -259,8 +274,9 @@ class BoucWenParameters:
         return cls.from_toml(THESIS_FILE)
 
     def to_dict(self) -> dict:
-        """All fields as a plain ``{name: float}`` dictionary (SI units, see `FIELDS`)."""
-        return {name: float(getattr(self, name)) for name in FIELDS}
+        """All fields as a plain ``{name: float}`` dictionary (SI units, see `FIELDS`); ``slew_rate`` only when
+        the filter has a limit (a finite value)."""
+        return {name: float(getattr(self, name)) for name in FIELDS if np.isfinite(getattr(self, name))}
 
     def replace(self, **changes) -> "BoucWenParameters":
         """A copy with some fields changed (validated like the constructor)."""
@@ -305,7 +321,8 @@ class BoucWenParameters:
 
 
 PACKED_ORDER = (
-    "c0a", "c0b", "k0", "c1a", "c1b", "k1", "x0", "alpha_a", "alpha_b", "gamma", "beta", "A", "n", "eta", "eta_fall"
+    "c0a", "c0b", "k0", "c1a", "c1b", "k1", "x0", "alpha_a", "alpha_b", "gamma", "beta", "A", "n", "eta", "eta_fall",
+    "slew_rate",
 )  # fmt: skip
 """Order of the parameters in `BoucWenParameters.packed` (the compiled kernels' parameter vector)."""
 
@@ -371,7 +388,8 @@ def damper_rates(bw, y, z, u, x, xdot, v):
         bw[7] + bw[8] * u, bw[0] + bw[1] * u, c1, bw[2], bw[9], bw[10], bw[11], bw[12], y, z, x, xdot
     )
     eta = bw[13] if v >= u else bw[14]  # the filter rises at eta, falls at eta_fall
-    return ydot, zdot, -eta * (u - v), c1 * ydot + bw[5] * (x - bw[6])
+    udot = min(max(-eta * (u - v), -bw[15]), bw[15])  # at most the slew rate (inf: no limit)
+    return ydot, zdot, udot, c1 * ydot + bw[5] * (x - bw[6])
 
 
 @njit(**KERNEL_OPTIONS)
@@ -487,7 +505,8 @@ def state_jacobian(p: BoucWenParameters, y, z, u, x, xdot, v=None):
     y, z, u, x, xdot : float
         States [m], [m], [V] and piston displacement [m] and velocity [m/s].
     v : float, optional
-        Command [V]: the filter's rate is ``eta_fall`` while v < u (default: ``eta``).
+        Command [V]: the filter's rate is ``eta_fall`` while v < u (default: ``eta``), and u̇ does not depend on
+        u while it runs at the slew rate.
 
     Returns
     -------
@@ -502,7 +521,9 @@ def state_jacobian(p: BoucWenParameters, y, z, u, x, xdot, v=None):
     jac[0] = dyd
     jac[1] = -dzr * dyd
     jac[1, 1] += dzz
-    jac[2, 2] = -(p.eta_fall if v is not None and v < u else p.eta)
+    eta = p.eta_fall if v is not None and v < u else p.eta
+    limited = v is not None and abs(eta * (u - v)) > p.slew_rate
+    jac[2, 2] = 0.0 if limited else -eta
     return jac
 
 

@@ -222,7 +222,7 @@ class FittedDamper:
                     f"f0 = {f0!r}  # N, accumulator preload k1*x0 (the force at x = 0 is -f0); x0 = f0/k1 = "
                     f"{p['x0']:.6g} m" + (" (k1 poorly identified: x0 alone means nothing)" if k1_poor else "")
                 )
-            else:
+            elif k in p:  # an optional field at its default (no slew limit) is left out
                 lines.append(f"{k} = {p[k]!r}  # {FIELDS[k][0]}")
         lines += ["", "[command]", f"v_min = {p['v_min']!r}  # V", f"v_max = {p['v_max']!r}  # V"]
         lines += ["", toml_text({"metadata": self.metadata()}).rstrip("\n")]

@@ -98,6 +98,9 @@ class FitOptions:
         ``asymmetric`` (default): when the tests' commands both rise and fall, a command filter that falls at
         its own η_fall is fitted too and kept if it earns its place (`choose_filter`: held-out error, else BIC);
         ``symmetric``: Spencer's filter, one η (see `mrdesign.damper.boucwen`).
+    slew : bool
+        With tests whose command varies, also fit a filter whose rate is limited (u̇ within ±slew_rate, a current
+        driver's V_supply/L) on top of the filter chosen above, and keep it if it earns its place (`choose_filter`).
     command : str
         ``as-given``: the tests' command voltages as they are; ``linearised``: the tests' coil currents
         mapped onto 0…v_max through a calibrated driver whose command makes the hysteretic force α z_max of
@@ -121,6 +124,7 @@ class FitOptions:
     offsets: str = "per-test"
     identify_eta: bool = True
     filter: str = "asymmetric"
+    slew: bool = True
 
 
 @dataclass
@@ -159,7 +163,7 @@ class FitResult:
     nrmse_fit_motion: dict = field(default_factory=dict)  # test -> NRMSE with the motion fitted to (check grid)
     nrmse_held_out: dict = field(default_factory=dict)  # held-out part -> NRMSE (recorded motion), see split_holdout
     exponent: dict = field(default_factory=dict)  # what freeing the fixed n would do (exponent_check)
-    filter_selection: dict = field(default_factory=dict)  # one or two filter rates, and why (choose_filter)
+    filter_selection: dict = field(default_factory=dict)  # the command filter's form, and why (choose_filter)
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -405,7 +409,9 @@ def linear_laws(levels, options: FitOptions = FitOptions(), rescale: bool = True
 # --------------------------------------------------------------------------------------------------------------
 # stage 3: joint refinement (output error over all tests, command filter and force constants included)
 
-NONLINEAR_NAMES = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta", "eta_fall")
+NONLINEAR_NAMES = (
+    "alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta", "eta_fall", "slew_rate"
+)  # fmt: skip
 SLOPES = ("alpha_b", "c0b", "c1b")
 
 
@@ -424,8 +430,9 @@ class JointProblem:
     options: FitOptions
 
     def laws(self, lanes):
-        """(lanes, 11) parameter rows in `LAW_ORDER` from scaled free parameters (free, lanes); a filter
-        whose fall is not free falls at its rise's rate (Spencer's model)."""
+        """(lanes, 12) parameter rows in `LAW_ORDER` from scaled free parameters (free, lanes); a filter
+        whose fall is not free falls at its rise's rate, one whose slew rate is not free has no limit (Spencer's
+        model)."""
         rows = np.empty((lanes.shape[1], len(LAW_ORDER)))
         for k, name in enumerate(LAW_ORDER):
             if name in self.names:
@@ -433,6 +440,8 @@ class JointProblem:
                 rows[:, k] = lanes[i] * self.scale[i]
             elif name == "eta_fall":
                 rows[:, k] = rows[:, LAW_ORDER.index("eta")]
+            elif name == "slew_rate":
+                rows[:, k] = np.inf
             else:
                 rows[:, k] = self.fixed[name]
         return rows
@@ -480,7 +489,14 @@ class JointProblem:
 
 
 def joint_problem(
-    records, start, options: FitOptions, free_eta: bool, free_slopes: bool, per_test_offsets: bool, free_fall=False
+    records,
+    start,
+    options: FitOptions,
+    free_eta: bool,
+    free_slopes: bool,
+    per_test_offsets: bool,
+    free_fall=False,
+    free_slew=False,
 ) -> tuple:
     grid = build_grid(records, options.fine_resolution, options.settle_fraction)
     stroke = max(0.5 * float(np.ptp(r.x)) for r in records)
@@ -491,12 +507,16 @@ def joint_problem(
         for n in NONLINEAR_NAMES
         if (n != "eta" or free_eta)
         and (n != "eta_fall" or (free_eta and free_fall))
+        and (n != "slew_rate" or (free_eta and free_slew))
         and (n not in SLOPES or free_slopes)
     )
     fixed = {"eta": options.eta, **{n: 0.0 for n in SLOPES}}
     fixed = {k: v for k, v in fixed.items() if k not in names}
     values = {**start, "eta": start.get("eta", options.eta)}
     values["eta_fall"] = start.get("eta_fall", values["eta"])
+    if not np.isfinite(values.get("slew_rate", np.inf)):  # a limit the filter meets after a full-range step
+        span = max(float(np.ptp(np.concatenate([r.command_samples() for r in records]))), 1e-6)
+        values["slew_rate"] = 0.5 * values["eta"] * span
     scale = np.array([abs(values[k]) or 1.0 for k in names])
     for a, b in (("alpha_a", "alpha_b"), ("c0a", "c0b"), ("c1a", "c1b")):  # a zero slope scaled like its law
         if b in names:
@@ -508,6 +528,8 @@ def joint_problem(
             lower[k] = 1e-6 * max(values["c1a"], 1.0)
         if name in ("eta", "eta_fall"):
             lower[k], upper[k] = 1.0, 1e5
+        if name == "slew_rate":
+            lower[k], upper[k] = 1e-3, 1e9
     groups = np.arange(len(records)) if per_test_offsets else np.zeros(len(records), dtype=int)
     problem = JointProblem(grid, names, fixed, scale, lower, upper, k1_min, groups, options)
     q0 = np.clip(np.array([values[k] for k in names]) / scale, lower / scale + 1e-12, upper / scale - 1e-12)
@@ -533,18 +555,24 @@ def fit_joint(
     free_slopes=True,
     per_test_offsets=True,
     free_fall=False,
+    free_slew=False,
+    start=None,
 ):
     """Stage 3: all parameters over all tests, from the linear laws of stage 2 (from the rescaled per-level α;
-    if that does not converge to every test within 2 % NRMSE, also from the raw one, and the better wins).
+    if that does not converge to every test within 2 % NRMSE, also from the raw one, and the better wins), or
+    from ``start`` (nonlinear parameters by name, e.g. an earlier joint optimum) alone.
 
     Returns the problem, the scaled optimum q, the linear parameters (k1, constants) and the cost history.
     """
     runs = []
-    for rescale in (True, False):  # two readings of the per-level α (see linear_laws)
+    readings = (True, False) if start is None else (None,)
+    for rescale in readings:  # two readings of the per-level α (see linear_laws)
         if runs and _good_enough(runs[0]):
             break  # the rescaled start converged to a fit at the level of the per-level fits: no second start
-        start = linear_laws(levels, options, rescale)
-        problem, q0 = joint_problem(records, start, options, free_eta, free_slopes, per_test_offsets, free_fall)
+        values = linear_laws(levels, options, rescale) if start is None else start
+        problem, q0 = joint_problem(
+            records, values, options, free_eta, free_slopes, per_test_offsets, free_fall, free_slew
+        )
         history = []
 
         def batch(lanes, problem=problem, history=history):
@@ -1024,12 +1052,30 @@ def identify(
     with progress.task(f"fit: joint refinement over {len(records)} tests"):
         joint = fit_joint(records, levels, options, free_eta, free_slopes, per_test)
     selection = {}
+    candidates = {"symmetric": joint}
     if free_fall:  # the filter's fall rate: kept only if it earns its place (held-out error, else BIC)
         with progress.task("fit: joint refinement with the filter's fall rate free"):
             both = fit_joint(records, levels, options, free_eta, free_slopes, per_test, free_fall=True)
-        joint, selection = choose_filter(
-            {"symmetric": joint, "asymmetric": both}, records, held_out_tests, options, offset, v_range
-        )
+        candidates["asymmetric"] = both
+    if free_eta and options.slew:  # a slew-rate limit on the filter kept so far, from its optimum
+        base, kept = joint, "symmetric"
+        if free_fall:
+            base, first = choose_filter(candidates, records, held_out_tests, options, offset, v_range)
+            kept = first["chosen"]
+        with progress.task("fit: joint refinement with a slew-rate limit"):
+            candidates["slew-limited"] = fit_joint(
+                records,
+                levels,
+                options,
+                free_eta,
+                free_slopes,
+                per_test,
+                free_fall=kept == "asymmetric",
+                free_slew=True,
+                start=joint_values(base[0], base[1]),
+            )
+    if len(candidates) > 1:
+        joint, selection = choose_filter(candidates, records, held_out_tests, options, offset, v_range)
         say(selection["reason"])
     problem, q, (k1, constants), history = joint
     seconds["joint"] = time.perf_counter() - t1
@@ -1125,10 +1171,16 @@ def identify(
     return result
 
 
-def joint_parameters(problem: JointProblem, q, k1, constants, offset, options: FitOptions, v_range):
-    """The `BoucWenParameters` of a joint optimum (the preload f0 = offset − mean force constant)."""
+def joint_values(problem: JointProblem, q) -> dict:
+    """The nonlinear parameters (free and fixed) of a joint optimum, by name (SI)."""
     values = dict(problem.fixed)
     values.update({name: float(q[i] * problem.scale[i]) for i, name in enumerate(problem.names)})
+    return values
+
+
+def joint_parameters(problem: JointProblem, q, k1, constants, offset, options: FitOptions, v_range):
+    """The `BoucWenParameters` of a joint optimum (the preload f0 = offset − mean force constant)."""
+    values = joint_values(problem, q)
     f0 = offset - float(np.mean(constants))
     spencer = {k: values[k] for k in ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta")}
     return BoucWenParameters(
@@ -1139,24 +1191,29 @@ def joint_parameters(problem: JointProblem, q, k1, constants, offset, options: F
         n=options.n,
         eta=values["eta"],
         eta_fall=values.get("eta_fall"),
+        slew_rate=values.get("slew_rate"),
         v_min=v_range[0],
         v_max=v_range[1],
     )
 
 
 def choose_filter(candidates: dict, records, held_out_tests, options: FitOptions, offset, v_range) -> tuple:
-    """The joint fit to keep of ``{"symmetric": run, "asymmetric": run}`` (runs of `fit_joint`), and why.
+    """The joint fit to keep of ``{"symmetric": run, "asymmetric": run, "slew-limited": run}`` (runs of
+    `fit_joint`, any of the last two may be missing; each extends the one before it), and why.
 
-    With held-out data the filter whose mean held-out NRMSE is lower wins (the asymmetric one only by more than
-    1 %: one more parameter must pay); without, the Bayesian information criterion N ln(S) + p ln(N) over the N
-    scored samples of the fitted tests, S the fit's sum of squared normalised residuals.
+    Going from the simplest form up, a richer form replaces the kept one if it earns its extra parameter: with
+    held-out data, a mean held-out NRMSE lower by more than 1 %; without, a lower Bayesian information criterion
+    N ln(S) + p ln(N) over the N scored samples of the fitted tests, S the fit's sum of squared normalised
+    residuals.
     """
     summary, kept_parameters = {}, {}
+    n = sum(int(np.count_nonzero(settled(r, options.settle_fraction))) for r in records)
     for name, (problem, q, (k1, constants), _) in candidates.items():
         res, _ = problem.residuals(q[:, None], linear=(k1, constants))
         parameters = joint_parameters(problem, q, k1, constants, offset, options, v_range)
         kept_parameters[name] = parameters
         entry = {"cost": float(np.sum(res[:, 0] ** 2)), "parameters": len(problem.names)}
+        entry["bic"] = float(n * np.log(max(entry["cost"], 1e-300)) + entry["parameters"] * np.log(n))
         if held_out_tests:
             constant_of = dict(zip((r.name for r in records), constants[problem.groups].tolist()))
             mean_constant = float(np.mean(constants))
@@ -1165,32 +1222,33 @@ def choose_filter(candidates: dict, records, held_out_tests, options: FitOptions
                 for r, t_from in held_out_tests
             ]
             entry["held_out_nrmse"] = float(np.mean(scores))
+        entry["eta_per_s"] = float(parameters.eta)
         entry["eta_fall_per_s"] = float(parameters.eta_fall)
+        if np.isfinite(parameters.slew_rate):
+            entry["slew_rate_V_s"] = float(parameters.slew_rate)
         summary[name] = entry
-    sym, asym = summary["symmetric"], summary["asymmetric"]
-    if held_out_tests:
-        keep = "asymmetric" if asym["held_out_nrmse"] < 0.99 * sym["held_out_nrmse"] else "symmetric"
-        how = (
-            f"held-out NRMSE {100 * asym['held_out_nrmse']:.2f} % with a fall rate of its own against "
-            f"{100 * sym['held_out_nrmse']:.2f} % with one"
-        )
-    else:
-        n = sum(int(np.count_nonzero(settled(r, options.settle_fraction))) for r in records)
-        bic = {k: n * np.log(max(v["cost"], 1e-300)) + v["parameters"] * np.log(n) for k, v in summary.items()}
-        keep = "asymmetric" if bic["asymmetric"] < bic["symmetric"] else "symmetric"
-        how = f"BIC {bic['asymmetric'] - bic['symmetric']:+.4g} for a fall rate of its own over {n} samples"
-        for k in summary:
-            summary[k]["bic"] = float(bic[k])
-    chosen, kept = candidates[keep], kept_parameters[keep]
-    if keep == "asymmetric":
-        reason = f"command filter: falls at eta_fall = {kept.eta_fall:.4g} 1/s, rises at eta = {kept.eta:.4g} 1/s"
-    else:
-        reason = (
-            f"command filter: one eta = {kept.eta:.4g} 1/s (a fall rate of its own, "
-            f"{asym['eta_fall_per_s']:.4g} 1/s, did not pay)"
-        )
-    reason += f" ({how})"
-    return chosen, {"chosen": keep, "reason": reason, "candidates": summary}
+    names = list(candidates)
+    keep, hows = names[0], []
+    for name in names[1:]:
+        richer, kept = summary[name], summary[keep]
+        if held_out_tests:
+            better = richer["held_out_nrmse"] < 0.99 * kept["held_out_nrmse"]
+            hows.append(
+                f"{name}: held-out NRMSE {100 * richer['held_out_nrmse']:.2f} % against {100 * kept['held_out_nrmse']:.2f} % {keep}"
+            )
+        else:
+            better = richer["bic"] < kept["bic"]
+            hows.append(f"{name}: BIC {richer['bic'] - kept['bic']:+.4g} against {keep} over {n} samples")
+        if better:
+            keep = name
+    kept = kept_parameters[keep]
+    reason = f"command filter: {keep}, eta = {kept.eta:.4g} 1/s"
+    if kept.eta_fall != kept.eta:
+        reason += f", falls at eta_fall = {kept.eta_fall:.4g} 1/s"
+    if np.isfinite(kept.slew_rate):
+        reason += f", rate limited to {kept.slew_rate:.4g} V/s"
+    reason += " (" + "; ".join(hows) + ")"
+    return candidates[keep], {"chosen": keep, "reason": reason, "candidates": summary}
 
 
 def _step_timing_residual(problem: JointProblem, q, linear, residual, records):

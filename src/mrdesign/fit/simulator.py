@@ -121,15 +121,17 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
 
 def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
     """ROS2 over (lane, test) with a time-varying command filtered exactly: u̇ = −η (u − v), v linear per step,
-    η = eta while the command is above u at the step's end (rising), else eta_fall.
+    η = eta while the command is above u at the step's end (rising), else eta_fall; the step's change of u is then
+    held within ±slew_rate·h (exact while the limit holds over the whole step or not at all; first order over
+    the one step where the filter enters or leaves the limit).
 
-    ``laws`` has shape (lanes, 11): alpha_a, alpha_b, c0a, c0b, c1a, c1b, k0, gamma, beta, eta, eta_fall.
+    ``laws`` has shape (lanes, 12): alpha_a, alpha_b, c0a, c0b, c1a, c1b, k0, gamma, beta, eta, eta_fall, slew_rate.
     """
     g = 1.0 + 1.0 / np.sqrt(2.0)
     lanes = laws.shape[0]
     tests, steps = h.shape
     for lane in range(lanes):
-        aa, ab, c0a, c0b, c1a, c1b, k0, gm, bt, eta_rise, eta_fall = (
+        aa, ab, c0a, c0b, c1a, c1b, k0, gm, bt, eta_rise, eta_fall, slew = (
             laws[lane, 0],
             laws[lane, 1],
             laws[lane, 2],
@@ -141,6 +143,7 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
             laws[lane, 8],
             laws[lane, 9],
             laws[lane, 10],
+            laws[lane, 11],
         )
         for j in range(tests):
             y = y0[j]
@@ -154,6 +157,7 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
                 eta = eta_rise if v[j, k + 1] >= u else eta_fall
                 decay = np.exp(-eta * hk)
                 u_next = v[j, k + 1] - slope / eta + (u - v[j, k] + slope / eta) * decay
+                u_next = min(max(u_next, u - slew * hk), u + slew * hk)
                 ydot, zdot, j11, j12, j21, j22 = hysteresis_jacobian(
                     aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt, A, n, y, z, x[j, k], xdot[j, k]
                 )
@@ -193,7 +197,7 @@ with kernel_cache(KERNEL_SOURCES):  # cached with the sources they inline, read 
     _ros2_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_lanes))
     _ros2_command_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_command_lanes))
 
-LAW_ORDER = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta", "eta_fall")
+LAW_ORDER = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta", "eta_fall", "slew_rate")
 
 
 def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
@@ -201,10 +205,10 @@ def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
 
     Parameters
     ----------
-    laws : ndarray, shape (sets, 11)
+    laws : ndarray, shape (sets, 12)
         Per set: alpha_a [N/m], alpha_b [N/(m V)], c0a [N s/m], c0b [N s/(m V)], c1a [N s/m], c1b [N s/(m V)],
-        k0 [N/m], gamma [1/m²], beta [1/m²], eta and eta_fall [1/s] (`LAW_ORDER`; a set of 10 is Spencer's
-        model: eta_fall = eta).
+        k0 [N/m], gamma [1/m²], beta [1/m²], eta and eta_fall [1/s], slew_rate [V/s] (`LAW_ORDER`; a set of 10
+        is Spencer's model: eta_fall = eta and no slew limit; a set of 11 has no slew limit).
     A, n : float
         Bouc–Wen shape parameter [-] and exponent [-].
     x, xdot, v : ndarray, shape (steps + 1, tests)
@@ -221,8 +225,10 @@ def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
         ẏ [m/s] and u [V]; the force is (c1a + c1b u)·ẏ + k1·(x − x0).
     """
     laws = np.atleast_2d(np.asarray(laws, dtype=float))
-    if laws.shape[1] == len(LAW_ORDER) - 1:  # Spencer's filter: it falls as it rises
+    if laws.shape[1] == len(LAW_ORDER) - 2:  # Spencer's filter: it falls as it rises
         laws = np.column_stack([laws, laws[:, -1]])
+    if laws.shape[1] == len(LAW_ORDER) - 1:  # no slew limit
+        laws = np.column_stack([laws, np.full(laws.shape[0], np.inf)])
     laws = np.ascontiguousarray(laws)
     x = np.asarray(x, dtype=float)
     steps, tests = x.shape[0] - 1, x.shape[1]
