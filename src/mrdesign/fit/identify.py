@@ -1055,7 +1055,16 @@ def identify(
     candidates = {"symmetric": joint}
     if free_fall:  # the filter's fall rate: kept only if it earns its place (held-out error, else BIC)
         with progress.task("fit: joint refinement with the filter's fall rate free"):
-            both = fit_joint(records, levels, options, free_eta, free_slopes, per_test, free_fall=True)
+            both = fit_joint(
+                records,
+                levels,
+                options,
+                free_eta,
+                free_slopes,
+                per_test,
+                free_fall=True,
+                start=joint_values(joint[0], joint[1]),  # from Spencer's optimum: one more parameter to move
+            )
         candidates["asymmetric"] = both
     if free_eta and options.slew:  # a slew-rate limit on the filter kept so far, from its optimum
         base, kept = joint, "symmetric"
