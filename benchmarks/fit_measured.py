@@ -129,7 +129,11 @@ def run_fit(table: pd.DataFrame, held_tests, holdout: float, extra, tmp: Path):
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         raise SystemExit(f"mrdesign fit failed ({proc.returncode}): {proc.stderr.strip()[-2000:]}")
-    return json.loads(proc.stdout), out, wall
+    summary = json.loads(proc.stdout)
+    written = out.with_name(f"{out.stem}_summary.json")  # the full summary: the filter candidates and their scores
+    if written.exists():
+        summary["filter_selection"] = json.loads(written.read_text()).get("filter_selection", {})
+    return summary, out, wall
 
 
 PRINTED_WINDOW = "held out, after its first 10 % (the printed window)"
@@ -240,6 +244,17 @@ def main():
     print(f"printed NRMSE (fitted part): {summary.get('nrmse')}")
     print(f"printed held-out NRMSE: {summary.get('nrmse_held_out')}")
     print("fitted:", {k: f"{v:.4g}" for k, v in fitted.items()})
+    selection = summary.get("filter_selection") or {}
+    if selection:
+        print(f"\n{selection['reason']}")
+        print("| command filter | parameters | held-out NRMSE (mean, printed) | BIC |\n| --- | --- | --- | --- |")
+        for form, entry in selection["candidates"].items():
+            held = entry.get("held_out_nrmse")
+            print(
+                f"| {form}{' (chosen)' if form == selection['chosen'] else ''} | {entry['parameters']} | "
+                + (f"{100 * held:.2f} %" if held is not None else "-")
+                + f" | {entry['bic']:.6g} |"
+            )
     results = {}
     for kind, scores in score_sets(sets, records, splits).items():
         results[kind] = {" | ".join(k): v for k, v in scores.items()}
@@ -261,6 +276,7 @@ def main():
                     "fit_args": args.fit_args,
                     "wall_s": wall,
                     "printed": {"nrmse": summary.get("nrmse"), "held_out": summary.get("nrmse_held_out")},
+                    "filter_selection": selection,
                     "fitted": fitted,
                     "independent": results,
                     "probes": probes,

@@ -89,6 +89,7 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
                 "offsets",
                 "level_resolution",
                 "filter",
+                "slew",
                 "n",
             )
         },
@@ -197,6 +198,8 @@ def format_summary(result: FitResult, metadata: dict) -> str:
     if result.nrmse_held_out:
         lines += ["", "held-out NRMSE (not fitted; recorded motion, recorded force):"]
         lines += [f"  {name:<32} {100 * e:6.2f} %" for name, e in result.nrmse_held_out.items()]
+    if result.filter_selection:  # which command-filter form was kept, and the scores that chose it
+        lines += ["", result.filter_selection["reason"]]
     lines += ["", "poorly identifiable from these tests:"]
     lines += [f"  {d['parameter']}: {d['reason']}" for d in ident["poorly_identifiable"]] or ["  none"]
     lines += [f"  {k} {v['note']}" for k, v in ident["fixed"].items()]
