@@ -291,3 +291,20 @@ def test_compiled_kernel_is_the_published_model(n):
         assert state_rates(p, y, z, u, x, xdot, v) == pytest.approx(
             _published(p, y, z, u, x, xdot, v), rel=1e-12, abs=1e-12
         )
+
+
+def test_the_machine_simulates_the_slew_limited_filter():
+    """The machine's dampers run the fitted form: switched on from rest with a slew limit of 20 V/s (eta 2.25 V =
+    427.5 V/s would be faster), each damper's filtered command is the ramp u = 20 t [V] (analytic) up to 0.1 s."""
+    from mrdesign.machine.config import MachineConfig
+    from mrdesign.machine.equilibrium import static_equilibrium
+    from mrdesign.machine.model import build_model
+    from mrdesign.machine.simulate import simulate
+
+    cfg = MachineConfig.reference()
+    damper = BoucWenParameters.thesis().scaled(0.12).replace(slew_rate=20.0)
+    model = build_model(cfg, "revolute", damper=damper)
+    run = simulate(model, 0.1, voltage=cfg.command.v_max, initial_state=static_equilibrium(model))
+    u = run.states[:, model.layout.damper("u")]  # the filtered command of every damper
+    assert u.shape[1] == model.layout.n_dampers >= 2
+    np.testing.assert_allclose(u, 20.0 * run.t[:, None] * np.ones_like(u), atol=1e-9)

@@ -100,7 +100,9 @@ def test_a_damper_file_reports_all_its_problems(tmp_path):
 def test_every_damper_parameter_has_a_physical_upper_bound(tmp_path):
     assert all(f.high is not None for k, f in FILE_SCHEMA.items() if k != "x0")  # x0: the preload k1*x0 is
     thesis = BoucWenParameters.thesis().to_dict()
-    assert all(FILE_SCHEMA[k].high > abs(thesis[k]) for k in FILE_SCHEMA if k != "x0" and k in thesis)  # slew_rate: none
+    assert all(
+        FILE_SCHEMA[k].high > abs(thesis[k]) for k in FILE_SCHEMA if k != "x0" and k in thesis
+    )  # slew_rate: none
     path = tmp_path / "d.toml"
     path.write_text(DAMPER.replace("x0 = 0.143", "x0 = 6e5").replace("k1 = 500.0", "k1 = 1e-4"))
     assert BoucWenParameters.from_toml(path).x0 == 6e5  # a fit's poorly identified k1: a large x0 is fine
