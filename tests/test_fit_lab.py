@@ -20,7 +20,7 @@ from mrdesign.fit import plots
 from mrdesign.fit.identify import FitOptions, group_by_command, identify, nrmse, score
 from mrdesign.fit.identify import scored_force as score_force
 from mrdesign.fit.motion import estimate_motion
-from mrdesign.fit.simulator import simulate_command
+from mrdesign.fit.simulator import LAW_ORDER, simulate_command
 from mrdesign.fit.testdata import read_test_table, records_from_table, validate_table
 from mrdesign.fit.uncertainty import jackknife
 from mrdesign.plotting import subplots
@@ -421,3 +421,26 @@ def assert_figures_draw_the_scored_model(result, folder, monkeypatch):
                 spencer = dataclasses.replace(result.parameters, eta_fall=None)
                 other = score_force(spencer, spencer.k1, constant, r)[samples]
                 assert np.max(np.abs(other - model.get_ydata())) > 0.01 * np.ptp(r.force)
+
+
+def test_the_fit_simulator_filters_a_slew_limited_command_exactly():
+    """The fit's filter step for u' = clip(eta (v - u), -r, r) with v linear between samples against the same ODE
+    integrated by explicit Euler at 4000 substeps per sample (first order: its own error ~1e-5 V here): a step up
+    and a step down between samples at 3 kHz, each first at the limit (r = 200 V/s against eta 2.25 V = 675 V/s)
+    and then in the exponential lag. (With eta_fall != eta the fit takes the rate of the step's end over the one
+    step in which v crosses u: 5e-4 V off here, the asymmetric filter's approximation, not the limit's.)"""
+    h = 1.0 / 3000.0
+    v = np.where((np.arange(61) > 5) & (np.arange(61) <= 40), 2.25, 0.0)
+    eta, eta_fall, slew = 300.0, 300.0, 200.0
+    laws = [[*(getattr(THESIS, k) for k in LAW_ORDER[:9]), eta, eta_fall, slew]]
+    zeros = np.zeros((v.size, 1))
+    _, u = simulate_command(laws, THESIS.A, THESIS.n, zeros, zeros, v[:, None], np.full((v.size - 1, 1), h))
+    ref, state, sub = [0.0], 0.0, 4000
+    for k in range(v.size - 1):
+        for i in range(sub):
+            vs = v[k] + (v[k + 1] - v[k]) * (i + 0.5) / sub
+            rate = (eta if vs >= state else eta_fall) * (vs - state)
+            state += h / sub * min(max(rate, -slew), slew)
+        ref.append(state)
+    np.testing.assert_allclose(u[:, 0, 0], ref, atol=5e-5)
+    assert 2.25 - slew / eta < u[40, 0, 0] < 2.25  # the rise went past the limit into the lag before the fall

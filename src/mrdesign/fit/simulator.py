@@ -119,11 +119,36 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
     return np.moveaxis(out, 2, 0).reshape((x.shape[0],) + shape)
 
 
+def _filter_step(u, v0, v1, h, eta, slew):
+    """u after one step h [s] of u̇ = clip(η (v − u), −r, r) [V/s] with v linear from v0 to v1 [V], exactly: the
+    error e = v − u runs at the limit (ė = v̇ ∓ r, linear in time) while η|e| > r, else relaxes exponentially
+    towards v̇/η; each phase change within the step is located in closed form (r = inf: the plain filter)."""
+    slope = (v1 - v0) / h
+    t = 0.0
+    e = v0 - u
+    if eta * abs(e) > slew:  # at the limit from the start of the step
+        s = 1.0 if e > 0.0 else -1.0
+        de = slope - s * slew  # ė at the limit
+        if s * de >= 0.0:
+            return u + s * slew * h  # |e| does not shrink: at the limit all step long
+        t = (slew / eta - s * e) / (s * de)  # η |e(t)| = r
+        if t >= h:
+            return u + s * slew * h
+        u += s * slew * t
+    rest = h - t
+    vt = v0 + slope * t
+    u_next = v1 - slope / eta + (u - vt + slope / eta) * np.exp(-eta * rest)
+    if abs(slope) > slew and eta * abs(v1 - u_next) > slew:  # a command ramp faster than r: the limit reached
+        s = 1.0 if slope > 0.0 else -1.0
+        t_in = -np.log((s * slew - slope) / (eta * (vt - u) - slope)) / eta
+        return vt + slope * t_in - s * slew / eta + s * slew * (rest - t_in)
+    return u_next
+
+
 def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
     """ROS2 over (lane, test) with a time-varying command filtered exactly: u̇ = −η (u − v), v linear per step,
-    η = eta while the command is above u at the step's end (rising), else eta_fall; the step's change of u is then
-    held within ±slew_rate·h (exact while the limit holds over the whole step or not at all; first order over
-    the one step where the filter enters or leaves the limit).
+    η = eta while the command is above u at the step's end (rising), else eta_fall, and u̇ within ±slew_rate
+    (`_filter_step`, exact too).
 
     ``laws`` has shape (lanes, 12): alpha_a, alpha_b, c0a, c0b, c1a, c1b, k0, gamma, beta, eta, eta_fall, slew_rate.
     """
@@ -153,11 +178,8 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
                 hk = h[j, k]
                 gh = g * hk
                 # the filter, exact for a command linear over the step
-                slope = (v[j, k + 1] - v[j, k]) / hk
                 eta = eta_rise if v[j, k + 1] >= u else eta_fall
-                decay = np.exp(-eta * hk)
-                u_next = v[j, k + 1] - slope / eta + (u - v[j, k] + slope / eta) * decay
-                u_next = min(max(u_next, u - slew * hk), u + slew * hk)
+                u_next = _filter_step(u, v[j, k], v[j, k + 1], hk, eta, slew)
                 ydot, zdot, j11, j12, j21, j22 = hysteresis_jacobian(
                     aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt, A, n, y, z, x[j, k], xdot[j, k]
                 )
@@ -194,6 +216,7 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
 
 
 with kernel_cache(KERNEL_SOURCES):  # cached with the sources they inline, read through the corrupt-entry guard
+    _filter_step = guard(njit(**KERNEL_OPTIONS)(_filter_step))
     _ros2_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_lanes))
     _ros2_command_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_command_lanes))
 
