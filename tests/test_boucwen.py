@@ -163,7 +163,8 @@ def test_simulate_accepts_sampled_histories_and_rejects_bad_ones():
     with pytest.raises(InputError) as err:
         simulate(p, t, sine(t), 3.0)
     assert err.value.field == "v"
-    assert set(FIELDS) == set(p.to_dict())
+    assert set(FIELDS) - {"slew_rate"} == set(p.to_dict())  # no slew limit: the optional field is left out
+    assert set(FIELDS) == set(p.replace(slew_rate=300.0).to_dict())
 
 
 @pytest.fixture(scope="module")
@@ -241,6 +242,33 @@ def test_asymmetric_filter_rises_at_eta_and_falls_at_eta_fall(tmp_path):
     assert BoucWenParameters.thesis().eta_fall == BoucWenParameters.thesis().eta
 
 
+def test_slew_limited_filter_ramps_at_its_rate_then_lags_at_eta(tmp_path):
+    """The extension u' = clip(-eta (u - v), -r, r): a 0 -> 2.25 V step with r = 150 V/s < eta 2.25 V = 427.5 V/s
+    gives the ramp u = r t until eta (2.25 - u) = r, at u* = 2.25 - r/eta and t* = u*/r, then the lag
+    u = 2.25 - (r/eta) exp(-eta (t - t*)) (the analytic solution of the clipped linear ODE); a parameter file
+    round-trips the limit, and one without it has none (Spencer's model)."""
+    r = 150.0
+    p = BoucWenParameters.thesis().replace(slew_rate=r)
+    t = np.linspace(0, 0.03, 601)
+    up = simulate(p, t, sine, lambda s: 2.25, xdot=sine_rate, state0=(0.0, 0.0, 0.0), rtol=1e-9)
+    u_star = 2.25 - r / p.eta
+    t_star = u_star / r
+    exact = np.where(t < t_star, r * t, 2.25 - r / p.eta * np.exp(-p.eta * (t - t_star)))
+    np.testing.assert_allclose(up.u_V, exact, atol=1e-4)
+    assert state_rates(p, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0)[2] == pytest.approx(-r)  # -eta*2 = -380 V/s, clipped
+    assert state_rates(p, 0.0, 0.0, 2.0, 0.0, 0.0, 1.9)[2] == pytest.approx(-p.eta * 0.1)  # within the limit
+    assert state_jacobian(p, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0)[2, 2] == 0.0
+    assert np.isinf(BoucWenParameters.thesis().slew_rate)
+    file = tmp_path / "slew.toml"
+    values = {k: v for k, v in p.to_dict().items() if k not in ("v_min", "v_max")}
+    file.write_text("[parameters]\n" + "\n".join(f"{k} = {v!r}" for k, v in values.items()) + "\n")
+    assert BoucWenParameters.from_toml(file).slew_rate == r
+    file.write_text(file.read_text().replace(f"slew_rate = {r!r}", "slew_rate = 0.0"))
+    with pytest.raises(InputError) as err:
+        BoucWenParameters.from_toml(file)
+    assert err.value.field == "parameters.slew_rate" or "slew_rate" in str(err.value)
+
+
 def _published(p, y, z, u, x, xdot, v):
     """Spencer et al. (1997), eqs. (5)-(10), written out here on their own, for a check of the compiled kernel."""
     alpha, c0, c1 = p.alpha_a + p.alpha_b * u, p.c0a + p.c0b * u, p.c1a + p.c1b * u
@@ -263,3 +291,20 @@ def test_compiled_kernel_is_the_published_model(n):
         assert state_rates(p, y, z, u, x, xdot, v) == pytest.approx(
             _published(p, y, z, u, x, xdot, v), rel=1e-12, abs=1e-12
         )
+
+
+def test_the_machine_simulates_the_slew_limited_filter():
+    """The machine's dampers run the fitted form: switched on from rest with a slew limit of 20 V/s (eta 2.25 V =
+    427.5 V/s would be faster), each damper's filtered command is the ramp u = 20 t [V] (analytic) up to 0.1 s."""
+    from mrdesign.machine.config import MachineConfig
+    from mrdesign.machine.equilibrium import static_equilibrium
+    from mrdesign.machine.model import build_model
+    from mrdesign.machine.simulate import simulate
+
+    cfg = MachineConfig.reference()
+    damper = BoucWenParameters.thesis().scaled(0.12).replace(slew_rate=20.0)
+    model = build_model(cfg, "revolute", damper=damper)
+    run = simulate(model, 0.1, voltage=cfg.command.v_max, initial_state=static_equilibrium(model))
+    u = run.states[:, model.layout.damper("u")]  # the filtered command of every damper
+    assert u.shape[1] == model.layout.n_dampers >= 2
+    np.testing.assert_allclose(u, 20.0 * run.t[:, None] * np.ones_like(u), atol=1e-9)

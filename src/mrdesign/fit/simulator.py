@@ -119,17 +119,44 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
     return np.moveaxis(out, 2, 0).reshape((x.shape[0],) + shape)
 
 
+def _filter_step(u, v0, v1, h, eta, slew):
+    """u after one step h [s] of u̇ = clip(η (v − u), −r, r) [V/s] with v linear from v0 to v1 [V], exactly: the
+    error e = v − u runs at the limit (ė = v̇ ∓ r, linear in time) while η|e| > r, else relaxes exponentially
+    towards v̇/η; each phase change within the step is located in closed form (r = inf: the plain filter)."""
+    slope = (v1 - v0) / h
+    t = 0.0
+    e = v0 - u
+    if eta * abs(e) > slew:  # at the limit from the start of the step
+        s = 1.0 if e > 0.0 else -1.0
+        de = slope - s * slew  # ė at the limit
+        if s * de >= 0.0:
+            return u + s * slew * h  # |e| does not shrink: at the limit all step long
+        t = (slew / eta - s * e) / (s * de)  # η |e(t)| = r
+        if t >= h:
+            return u + s * slew * h
+        u += s * slew * t
+    rest = h - t
+    vt = v0 + slope * t
+    u_next = v1 - slope / eta + (u - vt + slope / eta) * np.exp(-eta * rest)
+    if abs(slope) > slew and eta * abs(v1 - u_next) > slew:  # a command ramp faster than r: the limit reached
+        s = 1.0 if slope > 0.0 else -1.0
+        t_in = -np.log((s * slew - slope) / (eta * (vt - u) - slope)) / eta
+        return vt + slope * t_in - s * slew / eta + s * slew * (rest - t_in)
+    return u_next
+
+
 def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
     """ROS2 over (lane, test) with a time-varying command filtered exactly: u̇ = −η (u − v), v linear per step,
-    η = eta while the command is above u at the step's end (rising), else eta_fall.
+    η = eta while the command is above u at the step's end (rising), else eta_fall, and u̇ within ±slew_rate
+    (`_filter_step`, exact too).
 
-    ``laws`` has shape (lanes, 11): alpha_a, alpha_b, c0a, c0b, c1a, c1b, k0, gamma, beta, eta, eta_fall.
+    ``laws`` has shape (lanes, 12): alpha_a, alpha_b, c0a, c0b, c1a, c1b, k0, gamma, beta, eta, eta_fall, slew_rate.
     """
     g = 1.0 + 1.0 / np.sqrt(2.0)
     lanes = laws.shape[0]
     tests, steps = h.shape
     for lane in range(lanes):
-        aa, ab, c0a, c0b, c1a, c1b, k0, gm, bt, eta_rise, eta_fall = (
+        aa, ab, c0a, c0b, c1a, c1b, k0, gm, bt, eta_rise, eta_fall, slew = (
             laws[lane, 0],
             laws[lane, 1],
             laws[lane, 2],
@@ -141,6 +168,7 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
             laws[lane, 8],
             laws[lane, 9],
             laws[lane, 10],
+            laws[lane, 11],
         )
         for j in range(tests):
             y = y0[j]
@@ -150,10 +178,8 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
                 hk = h[j, k]
                 gh = g * hk
                 # the filter, exact for a command linear over the step
-                slope = (v[j, k + 1] - v[j, k]) / hk
                 eta = eta_rise if v[j, k + 1] >= u else eta_fall
-                decay = np.exp(-eta * hk)
-                u_next = v[j, k + 1] - slope / eta + (u - v[j, k] + slope / eta) * decay
+                u_next = _filter_step(u, v[j, k], v[j, k + 1], hk, eta, slew)
                 ydot, zdot, j11, j12, j21, j22 = hysteresis_jacobian(
                     aa + ab * u, c0a + c0b * u, c1a + c1b * u, k0, gm, bt, A, n, y, z, x[j, k], xdot[j, k]
                 )
@@ -190,10 +216,11 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
 
 
 with kernel_cache(KERNEL_SOURCES):  # cached with the sources they inline, read through the corrupt-entry guard
+    _filter_step = guard(njit(**KERNEL_OPTIONS)(_filter_step))
     _ros2_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_lanes))
     _ros2_command_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_command_lanes))
 
-LAW_ORDER = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta", "eta_fall")
+LAW_ORDER = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta", "eta_fall", "slew_rate")
 
 
 def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
@@ -201,10 +228,10 @@ def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
 
     Parameters
     ----------
-    laws : ndarray, shape (sets, 11)
+    laws : ndarray, shape (sets, 12)
         Per set: alpha_a [N/m], alpha_b [N/(m V)], c0a [N s/m], c0b [N s/(m V)], c1a [N s/m], c1b [N s/(m V)],
-        k0 [N/m], gamma [1/m²], beta [1/m²], eta and eta_fall [1/s] (`LAW_ORDER`; a set of 10 is Spencer's
-        model: eta_fall = eta).
+        k0 [N/m], gamma [1/m²], beta [1/m²], eta and eta_fall [1/s], slew_rate [V/s] (`LAW_ORDER`; a set of 10
+        is Spencer's model: eta_fall = eta and no slew limit; a set of 11 has no slew limit).
     A, n : float
         Bouc–Wen shape parameter [-] and exponent [-].
     x, xdot, v : ndarray, shape (steps + 1, tests)
@@ -221,8 +248,10 @@ def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
         ẏ [m/s] and u [V]; the force is (c1a + c1b u)·ẏ + k1·(x − x0).
     """
     laws = np.atleast_2d(np.asarray(laws, dtype=float))
-    if laws.shape[1] == len(LAW_ORDER) - 1:  # Spencer's filter: it falls as it rises
+    if laws.shape[1] == len(LAW_ORDER) - 2:  # Spencer's filter: it falls as it rises
         laws = np.column_stack([laws, laws[:, -1]])
+    if laws.shape[1] == len(LAW_ORDER) - 1:  # no slew limit
+        laws = np.column_stack([laws, np.full(laws.shape[0], np.inf)])
     laws = np.ascontiguousarray(laws)
     x = np.asarray(x, dtype=float)
     steps, tests = x.shape[0] - 1, x.shape[1]
