@@ -310,8 +310,8 @@ class Solver:
         dnu = np.zeros_like(b2)
         for mat, elems in self._nonlinear:
             part = b2[elems]
-            nu[elems] = mat.nu(part)
-            dnu[elems] = mat.dnu_db2(part)
+            both = getattr(mat, "nu_dnu_db2", None)  # one curve evaluation for both (BHCurve has it)
+            nu[elems], dnu[elems] = both(part) if both is not None else (mat.nu(part), mat.dnu_db2(part))
         return nu, dnu
 
     def load_vector(self, current_density: ArrayLike) -> NDArray[np.float64]:

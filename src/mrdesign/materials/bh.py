@@ -239,9 +239,17 @@ class BHCurve:
         It behaves like 1/b as b → 0 (H(b) has a quadratic term), but the Newton tangent term
         2 ν′ B Bᵀ it multiplies stays bounded and tends to zero.
         """
+        return self.nu_dnu_db2(b2)[1]
+
+    def nu_dnu_db2(self, b2: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """`nu` [m/H] and `dnu_db2` [m/(H T²)] together, from one evaluation of H(b) and one of dH/dB (the
+        Newton tangent needs both; apart they take three)."""
         b = np.sqrt(np.asarray(b2, dtype=np.float64))
         safe = np.maximum(b, 1e-9)
-        return (self.dh_db(safe) - self.h_of_b(safe) / safe) / (2.0 * safe**2)
+        ratio = self.h_of_b(safe) / safe
+        # below 1e-9 T, nu takes its limit dH/dB(0); dnu_db2 keeps its value at 1e-9 T
+        nu = np.where(b < 1e-9, self.dh_db(0.0), ratio)
+        return nu, (self.dh_db(safe) - ratio) / (2.0 * safe**2)
 
     def energy_density(self, b2: ArrayLike) -> NDArray[np.float64]:
         """Stored magnetic energy density w = ∫₀ᵇ H db′ [J/m³] as a function of b² [T²]."""
