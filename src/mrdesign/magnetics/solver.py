@@ -149,9 +149,8 @@ class FieldSolution:
     solver : Solver
         The solver that produced it (for tangents, energies and further solves).
     factorization : int, optional
-        Serial number of the solver's last factorisation when this solve ended (that of the tangent one
-        Newton step before convergence), which `Solver.incremental_response` reuses while it is
-        still the current one.
+        Serial number of the solver's last factorisation when this solve ended (that of the tangent at its
+        last Newton step), which `Solver.incremental_response` reuses while it is still the current one.
     """
 
     basis: skfem.CellBasis
@@ -477,12 +476,11 @@ class Solver:
     def incremental_response(self, solution: FieldSolution, dload: ArrayLike) -> NDArray[np.float64]:
         """dA for a load increment ``dload`` at the converged state: the linearised problem K dA = dF.
 
-        K is the tangent at ``solution.A``. When the solve ended on a Newton step and nothing was
-        factorised since, its factorisation (of the tangent one step before convergence) preconditions
-        conjugate gradients on K (one to three iterations); otherwise (a chord step last, another solve
-        in between, no Newton step) K itself is factorised, which also leaves the exact tangent for the
-        next solve. Either way the answer is verified to a relative residual of 1e-10, CG falling back
-        to a factorisation after `INCREMENTAL_CG_ITERATIONS`.
+        K is the tangent at ``solution.A``. While the last factorisation is still the one this solve made
+        (of the tangent one Newton step before convergence, or a few chord steps before), it preconditions
+        conjugate gradients on K (two to four iterations on the shipped piston); otherwise (another solve in
+        between, or no Newton step) K itself is factorised. Either way the answer is verified to a relative
+        residual of 1e-10, CG falling back to a factorisation of K after `INCREMENTAL_CG_ITERATIONS`.
 
         Parameters
         ----------
@@ -498,16 +496,13 @@ class Solver:
         """
         free = self.free_dofs
         linear = self.linear_solver
-        # the last factorisation is one Newton step old only if this solve made it and ended on it
-        fresh = (
-            solution.factorization == linear.factorizations
-            and bool(solution.report.newton_steps)
-            and solution.report.newton_steps[-1]
-        )
+        # the last factorisation is close to K only if this solve made it (chord steps since are fine:
+        # they contracted the residual by CHORD_CONTRACTION or more, so it is within that of K)
+        fresh = solution.factorization == linear.factorizations and any(solution.report.newton_steps)
         with serial_blas():
             K = UpperMatrix(self._pattern, self._tangent_values(solution.A))
             dA = np.zeros(self.n_dofs)
-            if not fresh:  # stale (chord steps since, or another solve): the exact tangent, factorised
+            if not fresh:  # stale (another solve since, or none made here): the exact tangent, factorised
                 linear.factorize(K.values)
             dA[free] = linear.refine_solve(
                 K, np.asarray(dload, dtype=float)[free], max_iterations=INCREMENTAL_CG_ITERATIONS
