@@ -59,8 +59,10 @@ LINE_SEARCH_TOL = 0.25
 LINE_SEARCH_TRIALS = 10
 MAX_STEP_LENGTH = 8.0
 # Tolerance of the P1 solve that starts P2: its answer differs from P2's by the P1 discretisation error
-# (~1 %), so a tighter one buys nothing.
-P1_START_RTOL = 1e-4
+# (~1 %), so a tighter one buys nothing. Measured (P2 from P1 on the shipped piston and on the 0.5 mm bridge
+# piston, 0.1-2 A): 1e-2 saves 1-2 P1 steps against 1e-4 with the same P2 factorisations and P2 steps equal
+# or fewer; the converged pole |B| agree to 2e-12 relative.
+P1_START_RTOL = 1e-2
 # Chord steps: after a full step that cut the residual by a factor CHORD_CONTRACTION or more, below
 # CHORD_BELOW, the next step reuses the last factorisation (one solve and one residual instead of a
 # tangent assembly and a factorisation, about a sixth of the cost for P2); the tangent is factorised
