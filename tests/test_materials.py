@@ -34,6 +34,11 @@ def test_reluctivity_derivative_is_consistent(name):
     np.testing.assert_allclose(curve.dnu_db2(b2), fd, rtol=1e-5)
     # the Newton tangent dH/dB = nu + 2 b^2 nu' equals the slope of the curve
     np.testing.assert_allclose(curve.nu(b2) + 2 * b2 * curve.dnu_db2(b2), curve.dh_db(np.sqrt(b2)), rtol=1e-10)
+    # the tangent's pair (one curve pass) gives nu() to the last bit, at b = 0 and below 1e-9 T too
+    both = np.concatenate([[0.0, 1e-20], b2])
+    nu, dnu = curve.nu_dnu_db2(both)
+    np.testing.assert_array_equal(nu, curve.nu(both))
+    np.testing.assert_array_equal(dnu[2:], curve.dnu_db2(b2))
 
 
 @pytest.mark.parametrize("name", STEELS)
