@@ -78,7 +78,8 @@ INCREMENTAL_CG_ITERATIONS = 4
 class MagneticMaterial(Protocol):
     """What the solver uses of a material (`mrdesign.materials.BHCurve`, `LinearMaterial` or one of the
     caller's): the reluctivity ν(b²) [m/H], its derivative dν/d(b²) [m/(H T²)] and the energy density
-    w(b²) [J/m³], each at flux densities squared b² [T²]."""
+    w(b²) [J/m³], each at flux densities squared b² [T²]. A material may also offer ``nu_dnu_db2(b2)``, the
+    first two at once (as `BHCurve` does, from one evaluation of its curve), which the tangent then uses."""
 
     def nu(self, b2: ArrayLike) -> NDArray[np.float64]: ...
 
