@@ -17,6 +17,7 @@ import json
 import re
 import signal
 import sys
+from typing import Any
 
 from .. import __version__
 from ..errors import ConvergenceError, InputError, MrDesignError
@@ -48,6 +49,8 @@ class Parser(argparse.ArgumentParser):
     """An argument parser whose usage errors raise `UsageError` (so ``main`` can report them under
     ``--json`` too) instead of printing and exiting."""
 
+    commands: dict[str, argparse.ArgumentParser]  # name -> its parser (set by build_parser)
+
     def error(self, message):
         raise UsageError(message, self)
 
@@ -57,7 +60,7 @@ def subcommand(name: str):
     return importlib.import_module(f".{name}", __name__)
 
 
-def build_parser(only=None) -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> Parser:
     """The argument parser with every subcommand, or only with the subcommand ``only``."""
     parser = Parser(
         prog="mrdesign", description="MR-damper design from the piston drawing to the vibration it removes."
@@ -85,7 +88,7 @@ def error_record(exc: BaseException, exit_code: int, command: str | None) -> dic
     solver's ``residual_history``) or ``interrupted``; ``message`` is the line printed on stderr without the
     ``mrdesign <command>:`` prefix.
     """
-    record = {"kind": "error", "message": str(exc), "field": None, "source": None, "problems": []}
+    record: dict[str, Any] = {"kind": "error", "message": str(exc), "field": None, "source": None, "problems": []}
     if isinstance(exc, UsageError):
         record.update(
             kind="usage",

@@ -167,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
     if step is not None:
         return run_step(args, step, geometry, model, start, progress)
     if currents is None:
+        assert current is not None  # checked above when there is no sweep
         with progress.task(f"FEM solve at {current:g} A (P{model.order})"):
             result = model.solve(current)
         if args.error_estimate:  # as long as a few solves: the same mesh one order up (--no-error-estimate)

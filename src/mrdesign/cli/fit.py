@@ -262,7 +262,13 @@ def run(args: argparse.Namespace) -> int:
                 )
             except InputError as exc:
                 raise InputError(exc.message, source="command line", field="--current-max") from None
-        if "I_A" in table.columns and "V_V" not in table.columns and args.command_range and not args.current_max:
+        if (
+            driver is not None  # built from --command-range
+            and "I_A" in table.columns
+            and "V_V" not in table.columns
+            and args.command_range
+            and not args.current_max
+        ):
             notes.append(
                 f"the table gives coil currents (I_A) and --command-range {args.command_range} states the command "
                 f"range, but not the current at v_max: the driver's default ({driver.current_max_A:g} A at "

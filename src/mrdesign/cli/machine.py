@@ -162,7 +162,8 @@ def run(args: argparse.Namespace) -> int:
         output_rate_Hz=args.output_rate,
     )
     if args.modes:
-        modes = prepare(case).modes
+        modes = prepare(case, modes=True).modes
+        assert modes is not None  # prepare(modes=True) computes them
         rows = modes.table(cfg.spin_profile.t, cfg.spin_profile.rpm)
         with output_set(args.out) as outputs:
             files = outputs.final(write_modes(rows, outputs.staging, modes.damped_table()))
@@ -178,10 +179,10 @@ def run(args: argparse.Namespace) -> int:
     table, summary = run_case(case, progress)
     with output_set(args.out) as outputs:
         files = write_run(
-            table, summary, outputs.staging, case.machine.n_dampers, compress=args.compress, figures=not args.no_figures
+            table, summary, outputs.staging, case.config.n_dampers, compress=args.compress, figures=not args.no_figures
         )
-        modes = write_modes(summary["modes"], outputs.staging, summary["damped_modes_small_amplitude"])
-        files = outputs.final(files + modes)
+        mode_files = write_modes(summary["modes"], outputs.staging, summary["damped_modes_small_amplitude"])
+        files = outputs.final(files + mode_files)
     summary["files"] = [str(f) for f in files]
     summary["seconds_total"] = time.perf_counter() - start
     print(json.dumps(summary, indent=2, default=float) if args.json else format_run(summary))
@@ -252,7 +253,7 @@ def run_controlled(args, cfg, damper, progress) -> int:
         check_case(cases[0])
         table, summary = run_case(cases[0], progress)
         with output_set(args.out) as outputs:
-            n = cases[0].machine.n_dampers
+            n = cases[0].config.n_dampers
             files = write_run(table, summary, outputs.staging, n, compress=args.compress, figures=not args.no_figures)
             files = outputs.final(files)
         summary["files"] = [str(f) for f in files]

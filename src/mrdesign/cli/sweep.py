@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from ..errors import InputError
 from .options import add_quiet_option, check_outputs, progress_printer
@@ -101,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     result = run_sweep(
         sweep, out, scheduler=args.scheduler, n_workers=args.workers, progress=say, figures=not args.no_figures
     )
-    summary = {
+    summary: dict[str, Any] = {
         "points": len(result.table),
         "computed": result.computed,
         "cached": result.cached,

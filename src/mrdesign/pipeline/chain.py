@@ -143,7 +143,7 @@ def _term(metric: str, spec, metrics) -> dict:
         )
     ):
         raise ValueError(f"must be {{weight = w > 0, scale = s > 0 or 'baseline'}}, got {spec!r}")
-    return {"weight": float(weight), "scale": scale if scale == "baseline" else float(scale)}
+    return {"weight": float(spec["weight"]), "scale": scale if scale == "baseline" else float(spec["scale"])}
 
 
 _GIVEN = Custom(function=lambda value: value, default=OMIT)
@@ -293,7 +293,7 @@ class ChainStudy:
         machine = {**MACHINE_KEYS, **checked.get("machine", {})}
         machine["file"] = str((path.parent / machine["file"]).resolve()) if machine["file"] else str(REFERENCE_MACHINE)
         config = read(MachineConfig.from_toml, machine["file"], "machine.file")
-        terms = {}
+        terms: dict[str, dict | None] = {}  # None: a term refused (said in problems)
         metrics = metric_names(config.n_dampers) if config is not None else None
         for metric, term in checked.get("objective", {}).get("terms", {}).items():
             try:
@@ -308,6 +308,7 @@ class ChainStudy:
         if len(named) == len(problems.items) == 1:
             raise named[0]
         problems.raise_if_any()
+        assert study is not None  # a study that could not be read has its problems raised above
         profile = machine["spin_profile"]
         duration = profile["t"][-1] if profile else float(config.spin_profile.t[-1])
         per_point = FIT_TESTS * FIT_SECONDS_PER_TEST + duration / MACHINE_REAL_TIME_FACTOR
@@ -398,7 +399,7 @@ def machine_metrics(damper, controller: str, gains: dict, settings: dict) -> dic
     )
     table, summary = run_case(case)
     summary = {**summary, "windows": {**summary["windows"], "run": {"t_start_s": 0.0, "t_end_s": None}}}
-    driver, resistance, _ = electrics_of(case.damper)
+    driver, resistance, _ = electrics_of(case.fitted)
     table_m = metrics({"case": (table, summary)}, driver, resistance)
     row = {f"{r.window}_{r.metric}": float(r.value) for r in table_m.itertuples()}
     row["duration_s"] = float(table["t_s"].iloc[-1])
@@ -455,7 +456,8 @@ def chain_point(design: dict, gains: dict, settings: dict, label: str = "chain p
     row["machine_run"], row["fit_from_cache"] = False, False
     if row["status"] == "ok" and violation(row, settings["constraints"]) == 0:
         try:
-            said, passed = [], damper is not None
+            said: list[str] = []
+            passed = damper is not None
             if not passed:
                 damper = fitted_damper(point_damper_design(design, label), settings["cache_dir"], progress=said.append)
             # a fit too poor to describe the damper is not scored on the machine unless accepted (mrdesign.quality)
@@ -544,7 +546,7 @@ def chain_optimise(
         "accept_poor_fit": study.accept_poor_fit,
         "machine_configs": {"search": machine_config(study.machine)},  # read once, shipped with every point
     }
-    fits = {}  # design -> its FittedDamper, made (or read from the cache) by the first point of that design
+    fits: dict[str, FittedDamper] = {}  # design -> its FittedDamper, made (or read from the cache) by its first point
 
     def design_of(values):
         design = apply_design(base, study.split(values)[0], study.design_file.parent)

@@ -20,6 +20,7 @@ import hashlib
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from .. import __version__
 from ..integrity import file_sha256, set_problem
@@ -113,8 +114,9 @@ def consulted_files(pipe) -> list:
             for value in tomllib.loads(Path(file).read_text()).values():
                 if isinstance(value, str) and (Path(file).parent / value).is_file():
                     files.append((Path(file).parent / value).resolve())
-    if getattr(design.piston, "model_file", None):
-        files.append(Path(design.piston.model_file))
+    model_file = getattr(design.piston, "model_file", None)  # a CAD piston's model
+    if model_file:
+        files.append(Path(model_file))
     files += [Path(pipe.settings["machine"][k]) for k in ("machine", "gains") if pipe.settings["machine"][k]]
     return list(dict.fromkeys(str(Path(f)) for f in files))
 
@@ -135,7 +137,7 @@ def record(pipe, out, keys: dict) -> Path:
     return write_json(Path(out) / MEMO, data)
 
 
-def unchanged_run(pipeline_path, out=None):
+def unchanged_run(pipeline_path: str | Path, out: str | Path | None = None) -> tuple[Path, str, dict[str, Any]] | None:
     """(output folder, the run's name, recorded keys by stage) if a run of ``pipeline_path`` would compute nothing,
     else None.
 

@@ -111,7 +111,7 @@ class Study:
         if variables and any(k not in variables for k in integer):
             problems.add("integer", f"must name variables of {list(variables)}, got {list(integer)!r}")
         design = named_file(DamperDesign.from_toml, design_file, "design.geometry", problems) if design_file else None
-        if design is not None:
+        if design is not None and design_file is not None:
             _check_variables(variables, integer, read_toml(design_file), design_file.parent, apply, problems)
         obj = checked.get("objective")
         sense_name = objective = None
@@ -152,6 +152,7 @@ class Study:
                 continue
             constraints[name] = {k: float(v) for k, v in limits.items()}
         problems.raise_if_any()
+        assert design is not None and design_file is not None and objective is not None  # else problems raised above
         ev = {"currents_A": None, "reference_velocity_m_s": 0.1, "map_velocities_m_s": None, **checked["evaluate"]}
         if ev["currents_A"] is None:
             ev["currents_A"] = [0.0, design.driver.current_max_A]
@@ -455,7 +456,9 @@ def evolve(
         progress.note(message)
 
     scale = {"value": None}
-    memo, rows, generation = {}, [], {"n": 0}
+    memo: dict[str, dict] = {}  # the rows by their values' key
+    rows: list[dict] = []
+    generation = {"n": 0}
 
     def score(x):
         row = memo[_key(values_of(x))]
@@ -621,7 +624,7 @@ def plot_optimum(result: OptimumResult, study: Study):
     """The figure of a search, in engineering units (mm, ms): the evaluated designs over the first two variables
     coloured by the objective, the best feasible objective per generation, and one panel per constraint (its
     result against the objective, the limit drawn, the allowed side shaded); the optimum starred in each."""
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure, SubFigure
 
     from .sweep_plots import axis
 
@@ -633,7 +636,10 @@ def plot_optimum(result: OptimumResult, study: Study):
     (xlabel, xs), (ylabel, ys), (olabel, os) = axis(x), axis(y), axis(study.objective)
     n = len(study.constraints)
     fig = Figure(figsize=(11, 8.5 if n else 4.2), layout="constrained")
-    top, bottom = fig.subfigures(2, 1, height_ratios=[1, 0.9]) if n else (fig, None)
+    top: Figure | SubFigure = fig
+    bottom: SubFigure | None = None
+    if n:
+        top, bottom = fig.subfigures(2, 1, height_ratios=[1, 0.9], squeeze=False)[:, 0]
     axes = top.subplots(1, 2)
     star = {"marker": "*", "color": "red", "ms": 15, "mec": "darkred", "ls": "none", "zorder": 5}
     axes[0].scatter(t[x][~ok] * xs, t[y][~ok] * ys, s=12, c="0.75", label="infeasible")
@@ -652,7 +658,7 @@ def plot_optimum(result: OptimumResult, study: Study):
     axes[1].set(xlabel="generation", ylabel=f"best feasible {olabel}", title="convergence")
     for ax in axes:
         ax.grid(alpha=0.3)
-    if n:
+    if bottom is not None:  # the constraints' panels
         panels = np.atleast_1d(bottom.subplots(1, n))
         for ax, (name, limits) in zip(panels, study.constraints.items()):
             clabel, cs = axis(name)

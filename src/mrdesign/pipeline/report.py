@@ -130,7 +130,7 @@ def _window_text(window: str, summaries: dict) -> str:
     """A machine target's window in words, with its times from the machine summaries: "resonance passage,
     3.0–24.9 s"."""
     words = WINDOW_WORDS.get(window, window)
-    first = next(iter(summaries.values()), {}) if summaries else {}
+    first: dict = next(iter(summaries.values()), {}) if summaries else {}
     if window == "run" and isinstance(first.get("duration_s"), (int, float)):
         return f"{words}, 0–{first['duration_s']:.3g} s"
     span = (first.get("windows") or {}).get(window) or {}
@@ -320,7 +320,8 @@ def _targets(targets, design, records, rows, summaries) -> str:
         + " (the pipeline file's <code>[report.targets]</code>).</p>",
     ]
 
-    def verdict(value, ok, unit):
+    def verdict(result, unit):
+        value, ok = result  # (value, passed), passed None: not computed
         if ok is None:
             return "not computed"
         mark = "<span class='pass'>pass</span>" if ok else "<span class='fail'>FAIL</span>"
@@ -332,7 +333,7 @@ def _targets(targets, design, records, rows, summaries) -> str:
     if damper:
         body = "".join(
             f"<tr><td class='l'>{e(c['quantity'])}</td><td>{e(bound(c))}</td>"
-            f"<td>{verdict(*c['results']['damper'], c['unit'])}</td></tr>"
+            f"<td>{verdict(c['results']['damper'], c['unit'])}</td></tr>"
             for c in damper
         )
         parts.append(
@@ -344,7 +345,7 @@ def _targets(targets, design, records, rows, summaries) -> str:
         body = "".join(
             f"<tr><td class='l'>{e(c['quantity'])}</td><td class='l'>{e(_window_text(c['window'], summaries))}</td>"
             f"<td>{e(bound(c))}</td>"
-            + "".join(f"<td>{verdict(*c['results'].get(case, (None, None)), c['unit'])}</td>" for case in cases)
+            + "".join(f"<td>{verdict(c['results'].get(case, (None, None)), c['unit'])}</td>" for case in cases)
             + "</tr>"
             for c in machine
         )

@@ -140,7 +140,7 @@ def _row(table, start):
 
 def _best(h: Headline) -> str:
     finite = {c: v for c, v in h.values.items() if v is not None and math.isfinite(v)}
-    return min(finite, key=finite.get) if finite else ""
+    return min(finite, key=finite.__getitem__) if finite else ""
 
 
 def _each(h: Headline, reference: str, cases) -> str:

@@ -23,6 +23,7 @@ import warnings
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -44,7 +45,7 @@ from .memo import ORDER, finished_stage  # ORDER: the stages, in order; forcing 
 
 log = logging.getLogger(__name__)
 
-_DEFAULTS = {
+_DEFAULTS: dict[str, dict[str, Any]] = {
     "fem": {"currents_A": None, "field_current_A": None},
     "map": {
         "currents_A": None,
@@ -147,6 +148,7 @@ class Pipeline:
         machine = _check_machine_files(checked.get("machine", {}), problems)
         if dd is None:  # the checks below need the design
             problems.raise_if_any()
+        assert dd is not None and design_file is not None  # else [design] had problems, raised above
         settings = {}
         for stage, defaults in _DEFAULTS.items():
             given = checked.get(stage, {})
@@ -234,7 +236,7 @@ def _stage_fields(stage):
     return build
 
 
-_SCALARS = {
+_SCALARS: dict[str, dict[str, Any]] = {
     "map": {"reference_velocity_m_s": Number("m/s", low=0, high=10, low_open=True, default=0.1)},
     "fit": {
         "accept_poor_fit": Flag(default=False),  # not in _DEFAULTS: not a setting of the fit (nor of its key)
@@ -354,8 +356,9 @@ def input_files(pipe: Pipeline) -> dict:
 
     design = DamperDesign.from_toml(pipe.design_file)
     fem = {f"material file {part}": str(f) for part, f in material_files(pipe.design_file, design.piston).items()}
-    if getattr(design.piston, "model_file", None):
-        fem["CAD model file"] = str(design.piston.model_file)
+    model_file = getattr(design.piston, "model_file", None)  # a CAD piston's model
+    if model_file:
+        fem["CAD model file"] = str(model_file)
     machine = {
         f"{key} file": pipe.settings["machine"][key] for key in ("machine", "gains") if pipe.settings["machine"][key]
     }
@@ -371,7 +374,9 @@ def input_files(pipe: Pipeline) -> dict:
 def stage_keys(pipe: Pipeline) -> tuple[dict, dict]:
     """({stage: key}, {stage: components}); each key also covers the version and the previous stage's key."""
     inputs = stage_inputs(pipe)
-    keys, components, previous = {}, {}, None
+    keys: dict[str, str] = {}
+    components: dict[str, dict] = {}
+    previous = None
     for stage in pipe.stages:
         comp = {**inputs[stage], "mrdesign version": __version__}
         if previous:

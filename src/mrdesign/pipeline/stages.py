@@ -8,6 +8,7 @@ atomically. Nothing here prints.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from ..io import write_csv
+from ..progress import Progress
 from ..quality import check_fit_for_machine, fem_warnings, map_warnings
 
 SATURATION_T = 1.6
@@ -52,7 +54,7 @@ class Context:
     design_file: Path
     stage_dirs: dict
     accept_poor_fit: bool = False
-    progress: object = None
+    progress: Progress | Callable[[str], None] | None = None
 
 
 def all_fem_currents(design, settings: dict) -> np.ndarray:

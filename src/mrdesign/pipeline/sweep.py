@@ -27,8 +27,10 @@ import time
 import traceback
 import warnings
 import weakref
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -140,6 +142,7 @@ class Sweep:
                 problems.extend(exc)
         if design_file is None:
             problems.raise_if_any()
+        assert design_file is not None  # else [design] had problems, raised above
         from ..damper.design import DamperDesign
 
         base = read_toml(design_file)
@@ -221,6 +224,7 @@ class Sweep:
     def points(self) -> list[dict]:
         """Every point as {parameter: value}, in order."""
         names = list(self.parameters)
+        combos: Iterable[tuple]
         if self.combine == "zip":
             combos = zip(*self.parameters.values())
         else:
@@ -267,7 +271,7 @@ def _check_values(params: dict, points: list, problem_of, problems: Problems) ->
     record. A parameter whose values all fail alike is one problem."""
     passing = [problem_of(p) is None for p in points] if len(points) <= CHECK_EVERY_POINT else None
     for key, values in params.items():
-        failures = {}
+        failures: dict[str, list] = {}  # message -> the values refused with it
         for value in values:
             message = problem_of({key: value})
             rescued = passing is not None and any(ok for p, ok in zip(points, passing) if p[key] == value)
@@ -504,7 +508,7 @@ def evaluate_machine_point(machine: dict, controller: str, settings: dict, label
                 rtol=float(settings["rtol"]),
             )
         )
-        row = {"status": "ok", "error": ""}
+        row: dict[str, Any] = {"status": "ok", "error": ""}
         for d in ("lateral", "vertical", "horizontal"):
             row[f"tub_rel_{d}_peak_mm"] = float(1e3 * np.abs(table[f"tub_rel_{d}_m"]).max())
             block = summary["displacements"].get("resonance")
@@ -673,7 +677,8 @@ def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
         # the damper read once, here: every point gets the object (Dask pickles it), none reads the file again
         fitted = FittedDamper.from_toml(sweep.machine["damper"]) if sweep.machine["damper"] else None
         settings = {**sweep.machine, "damper": fitted}
-        tasks, keys = [], []
+        tasks: list[tuple[Callable[..., dict], tuple]] = []
+        keys: list[str] = []
         for p in points:
             values = {k: v for k, v in p.items() if k != "controller"}
             machine = point_design(base, values, Path(sweep.machine["file"]).parent)
@@ -683,6 +688,7 @@ def _tasks(sweep: Sweep, points: list) -> tuple[list, list]:
         return tasks, keys
     from ..damper.design import DamperDesign
 
+    assert sweep.design_file is not None  # a design sweep names its design file
     base = read_toml(sweep.design_file)
     materials = {
         k: file_sha256(f)
