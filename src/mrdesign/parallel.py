@@ -93,7 +93,7 @@ def map_in_processes(
     with context.Pool(min(jobs, len(items)), _start_worker, (queue, share)) as pool:
         pending = pool.map_async(_indexed, [(function, i, item) for i, item in enumerate(items)], chunksize=1)
         while not pending.ready():
-            if queue is None:
+            if queue is None or on_report is None:  # no reports asked for (queue is None exactly then)
                 pending.wait(0.2)
                 continue
             try:
@@ -102,7 +102,7 @@ def map_in_processes(
                 continue
             on_report(index, value)
         results = pending.get()  # the first task's exception, if any; leaving the block terminates the workers
-    if queue is not None:  # reports sent just before the last task ended
+    if queue is not None and on_report is not None:  # reports sent just before the last task ended
         while True:
             try:
                 index, value = queue.get_nowait()
@@ -137,7 +137,9 @@ def _start_worker(queue, share) -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _STATE.update(queue=queue, share=share, on_report=None)
-    sentinel = multiprocessing.parent_process().sentinel  # readable at once if the parent has already gone
+    parent = multiprocessing.parent_process()
+    assert parent is not None  # a pool's worker
+    sentinel = parent.sentinel  # readable at once if the parent has already gone
 
     def watch():
         multiprocessing.connection.wait([sentinel])

@@ -98,7 +98,7 @@ def flat_runs(t, y, channel) -> list:
         length = max(MIN_FLAT_RUN, int(np.ceil(np.log(FALSE_ALARMS / y.size) / np.log(repeat))) + 1)
     same = np.r_[False, np.diff(y) == 0]  # sample equal to its predecessor
     starts, stops = _runs(same)
-    found = {}
+    found: dict[tuple[str, float], list[tuple[int, int]]] = {}  # (kind, level) -> its runs' sample spans
     for a, b in zip(starts, stops):
         a -= 1  # the run's first sample is the one its repeats equal
         if b - a < length:
@@ -247,7 +247,7 @@ def find_faults(t, channels: dict) -> tuple:
     faults, note = clock_gaps(t)
     for name, y in channels.items():
         faults += flat_runs(t, y, name) + spikes(t, y, name)
-    bad = {}
+    bad: dict[str, np.ndarray] = {}  # channel -> its faulty samples
     index = np.arange(t.size)
     for fault in faults:
         mask = bad.setdefault(fault.channel, np.zeros(t.size, dtype=bool))

@@ -52,7 +52,7 @@ class TestGrid:
     h: np.ndarray
     weight: np.ndarray
     voltage: np.ndarray
-    command: np.ndarray = None
+    command: np.ndarray
 
     @property
     def n_tests(self) -> int:
@@ -132,7 +132,7 @@ def build_grid(
     # residuals no denser than the data: the fine grid is for the integration, not for the comparison
     stride = max(1, tau.size // max(r.t.size for r in records))
     on_stride = np.arange(tau.size) % stride == 0
-    columns = {k: [] for k in ("t", "x", "xdot", "force", "weight", "command")}
+    columns: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "x", "xdot", "force", "weight", "command")}
     for r in records:
         t = r.t[0] + tau * r.duration
         if linear:

@@ -262,6 +262,7 @@ def estimate_motion(t, x) -> MotionEstimate:
         bic = m * np.log(r / m) + (2 * k + 2) * np.log(m)
         if best is None or bic < best[0]:
             best = (bic, k)
+    assert best is not None  # kmax >= 1
     _, k = best
     omega = float(
         minimize_scalar(

@@ -76,7 +76,7 @@ def _unit_key(unit: str) -> str:
 
 def parse_units(text, source="command line", field="--units") -> dict:
     """``"x=mm,F=kN"`` -> ``{"x": "mm", "F": "kN"}``, checked against `QUANTITIES`."""
-    units = {}
+    units: dict[str, str] = {}
     for item in filter(None, (p.strip() for p in str(text).split(","))):
         if "=" not in item:
             raise InputError(f"expected quantity=unit items like x=mm,F=kN, got {item!r}", source=source, field=field)
@@ -164,7 +164,7 @@ class DamperRecord:
 
 def recorded(record: DamperRecord) -> DamperRecord:
     """The test driven by its motion as recorded (what a fit is scored with, whatever motion it was fitted to)."""
-    if record.x_measured is None:
+    if record.x_measured is None or record.xdot_measured is None:  # both or neither
         return record
     return dataclasses.replace(record, x=record.x_measured, xdot=record.xdot_measured)
 
@@ -212,7 +212,7 @@ def _separator(text: str) -> str:
     for line in text.splitlines():
         if line.strip() and not line.lstrip().startswith("#"):
             counts = {sep: line.count(sep) for sep in ("\t", ";", ",")}
-            best = max(counts, key=counts.get)
+            best = max(counts, key=counts.__getitem__)
             if counts[best]:
                 return best
             return r"\s+" if len(line.split()) > 1 else ","  # whitespace-aligned columns
@@ -271,7 +271,9 @@ def _column_units(table: pd.DataFrame, source: str):
         isinstance(v, str) and v.strip() in {u for _, _, us in QUANTITIES.values() for u in us} | {"um/s", "µm"}
         for v in first.to_numpy()
     )
-    named, explicit, rename = {}, set(), {}
+    named: dict[str, str] = {}
+    explicit: set[str] = set()
+    rename: dict[str, str] = {}
     for col in table.columns:
         if col in CANONICAL:
             q, by_name = CANONICAL[col], QUANTITIES[CANONICAL[col]][1]
@@ -286,7 +288,7 @@ def _column_units(table: pd.DataFrame, source: str):
                 continue  # the SI column is there too: this one is ignored as any other column
             rename[col] = QUANTITIES[q][0]
         by_row = None
-        if unit_row and isinstance(first[col], str) and first[col].strip() not in ("", "-"):
+        if unit_row and first is not None and isinstance(first[col], str) and first[col].strip() not in ("", "-"):
             by_row = check_units({q: first[col]}, source, f"{col} (unit row)")[q]
         if by_row and by_name and by_row != by_name:
             raise InputError(
@@ -295,8 +297,9 @@ def _column_units(table: pd.DataFrame, source: str):
                 source=source,
                 field=col,
             )
-        if by_row or by_name:
-            named[q] = by_row or by_name
+        stated = by_row or by_name
+        if stated:
+            named[q] = stated
         if by_row or (by_name and by_name != QUANTITIES[q][1]):
             explicit.add(q)
     table.columns = [rename.get(c, c) for c in table.columns]
@@ -620,8 +623,8 @@ def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
             ratios.append(np.sqrt(np.mean(vr[keep] ** 2)) / max(np.sqrt(np.mean(d[keep] ** 2)), 1e-300))
         ratio = float(np.median(ratios))
         if abs(ratio - 1) > VELOCITY_RATIO_TOLERANCE:
-            likely = {1e2: "cm/s", 1e3: "mm/s"}
-            guess = [u for f, u in likely.items() if abs(ratio / f - 1) < VELOCITY_RATIO_TOLERANCE]
+            factors = {1e2: "cm/s", 1e3: "mm/s"}
+            guess = [u for f, u in factors.items() if abs(ratio / f - 1) < VELOCITY_RATIO_TOLERANCE]
             if guess:
                 _unit_error(
                     source,
@@ -726,7 +729,8 @@ def records_from_table(
                 column = "V_V"
                 command = rows["V_V"].to_numpy(dtype=float)
                 if v_range is not None:
-                    command, note = clip_command(command, *v_range, "V", f"test {name!r}: command", "--command-range")
+                    lo, hi = v_range
+                    command, note = clip_command(command, lo, hi, "V", f"test {name!r}: command", "--command-range")
                     notes += [note] if note else []
             else:
                 column = "I_A"

@@ -37,6 +37,8 @@ B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, J. Eng. Mech. 123(3) (1997
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.stats import t as student
 
@@ -311,14 +313,14 @@ def intervals(
     for name, value in estimate.items():
         centre = float(moved[name])
         allowance = abs(centre - value)
-        entry = {"value": float(value), "integration_shift": centre - float(value)}
+        entry: dict[str, Any] = {"value": float(value), "integration_shift": centre - float(value)}
         lo_c, hi_c = sorted((centre, float(other[name]) if np.isfinite(other[name]) else centre))
         if timing is not None:
             entry["step_timing_shift"] = float(other[name]) - centre
         half = float(np.hypot(block_half[name], allowance))
         entry["block"] = [lo_c - half, hi_c + half]
         boxes = [(block_se[name], half)]
-        if loo is not None:
+        if loo is not None and t_jack is not None:  # both set together, with three tests or more
             samples = _finite([d[name] for d in loo])
             if samples.size > 1:
                 se = float(np.sqrt((samples.size - 1) / samples.size * np.sum((samples - samples.mean()) ** 2)))

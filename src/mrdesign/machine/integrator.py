@@ -24,6 +24,7 @@ E. Hairer, G. Wanner, Solving Ordinary Differential Equations II, Springer (1996
 from __future__ import annotations
 
 from collections import namedtuple
+from typing import Any
 
 import numba
 import numpy as np
@@ -720,7 +721,7 @@ def _closed_loop(law, samples, y, h, par, volts, ws, solver, rec, control, sensi
     return STATUS_OK, -1, h, worst
 
 
-_CLOSED_LOOPS = {}
+_CLOSED_LOOPS: dict[tuple, Any] = {}  # the compiled closed loop by its signature
 
 
 def integrate_closed_loop(law, samples, y, h, par, volts, ws, solver, rec, control, sensing):

@@ -91,7 +91,7 @@ class SimulationResult:
     rejected: int
     rhs_evaluations: int
     max_violation_m: float = 0.0
-    energy: np.ndarray = field(default=None)
+    energy: np.ndarray = field(default_factory=lambda: np.empty(0))  # mechanical energy at each sample [J]
 
     @property
     def real_time_factor(self) -> float:
@@ -221,6 +221,7 @@ def simulate(
                 status, k_fail, h, w = integrate_samples(samples, y, h, model.par, volts, ws, solver, rec)
             else:
                 law, law_par, memory = compiled
+                assert sensor_ref is not None  # a compiled law is a controller's
                 control = Control(law_par, memory, float(cmd.v_min), float(cmd.v_max))
                 status, k_fail, h, w = integrate_closed_loop(
                     law, samples, y, h, model.par, volts, ws, solver, rec, control, sensor_ref.sensing
@@ -238,6 +239,7 @@ def simulate(
         volts_hist[k] = volts
         _check_penetration(model, states, aux, k, k + 1, dt_out)
     for k in range(n_out if controller is not None and compiled is None else 0):
+        assert controller is not None and sensor_ref is not None  # this loop runs a Python controller only
         t = k * dt_out
         rhs(t, y, dy, model.par, volts, ws, aux[k], True)
         states[k] = y

@@ -78,7 +78,7 @@ CORNER_GROWTH = 0.5
 layers of elements per decade of distance."""
 
 
-class CurvedMesh(skfem.MeshTri2):  # type: ignore[misc]  # scikit-fem ships no type hints
+class CurvedMesh(skfem.MeshTri2):  # type: ignore[misc, unused-ignore]  # scikit-fem ships no type hints (strict)
     """Quadratic triangles (`skfem.MeshTri2`, isoparametric P2 geometry) whose ``element_finder`` works:
     scikit-fem's quadratic meshes have none. Points are located in the straight-sided triangles of the same
     vertices, then, where that triangle or a neighbour has a curved edge, in whichever of them the inverse of
@@ -123,7 +123,7 @@ class CurvedMesh(skfem.MeshTri2):  # type: ignore[misc]  # scikit-fem ships no t
         return finder
 
 
-class _CurvedMapping(MappingIsoparametric):  # type: ignore[misc]  # scikit-fem ships no type hints
+class _CurvedMapping(MappingIsoparametric):  # type: ignore[misc, unused-ignore]  # skfem has no type hints (strict)
     """The quadratic mapping, with an inverse that works for every element: Newton from the straight-sided
     triangle's (affine) inverse, unclipped. scikit-fem's starts at (0.5, 0.5) and clips to the unit square,
     which fails to converge on strongly curved elements and outside the element."""

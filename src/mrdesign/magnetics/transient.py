@@ -118,14 +118,14 @@ class TransientHistory:
     eddy_loss_W: np.ndarray
     energy_J: np.ndarray
     potentials: list = field(repr=False)
-    newton_iterations: np.ndarray = None
+    newton_iterations: np.ndarray
+    eddy_energy_J: np.ndarray
+    end_potential: np.ndarray = field(repr=False)
+    statistics: "StepStatistics"
     resistance_ohm: float = 0.0
     seconds: float = 0.0
-    eddy_energy_J: np.ndarray = None
     ideal_step: bool = False
     end_current_A: float = 0.0
-    end_potential: np.ndarray = field(default=None, repr=False)
-    statistics: "StepStatistics" = None
 
     def energy_balance(self) -> dict:
         """Energy at the coil's terminals and where it went [J].
@@ -430,15 +430,16 @@ class TransientSolver:
         h = first_step_s if first_step_s is not None else duration_s * 1e-5
         jump = drive.kind == "current" and drive.current_A != i0
         progress = as_progress(progress)
-        if adaptive:  # steps grow about geometrically: log(t) tracks the work better than t (_log_time_percent)
+        if t_grid is None:  # adaptive: steps grow about geometrically, log(t) tracks the work (_log_time_percent)
             task_cm = progress.task(f"transient to {1e3 * duration_s:g} ms (log time)", total=100.0, unit="%")
         else:
             task_cm = progress.task("transient", total=t_grid.size - 1, unit="steps")
         h_first = h
         with task_cm as task:
-            n, last_residuals = 0, []
+            n = 0
+            last_residuals: list[float] = []
             while True:
-                if not adaptive:
+                if t_grid is not None:  # the times given
                     n += 1
                     if n >= t_grid.size:
                         break
@@ -683,9 +684,9 @@ class StepResponse:
     pole_mean_B_T: np.ndarray
     pole_tau_y_Pa: np.ndarray
     time_constant_L_over_R_s: float | None
-    end_pole_mean_B_T: np.ndarray = None
-    end_pole_tau_y_Pa: np.ndarray = None
-    end_flux_linkage_Wb: float = None
+    end_pole_mean_B_T: np.ndarray
+    end_pole_tau_y_Pa: np.ndarray
+    end_flux_linkage_Wb: float
 
     def to_frame(self):
         """One row per time: ``t_s``, ``current_A``, ``voltage_V``, ``flux_linkage_Wb``, ``eddy_loss_W``,
@@ -860,7 +861,8 @@ def step_response(
         )
 
     def pole_means(A):
-        return model.pole_mean_b(FieldSolution(model.solver.basis, A, None, None, model.solver))
+        # pole_mean_b reads the basis and the potential only: no current density, no Newton report
+        return model.pole_mean_b(FieldSolution(model.solver.basis, A, None, None, model.solver))  # type: ignore[arg-type]
 
     means = np.array([pole_means(A) for A in history.potentials])
     end_means = np.asarray(pole_means(history.end_potential), dtype=float)
