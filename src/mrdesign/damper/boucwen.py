@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import numbers
 from dataclasses import dataclass
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -120,7 +121,11 @@ _FILE_RANGES = {
 }
 OPTIONAL_FIELDS = ("eta_fall", "slew_rate")  # a file without them is Spencer's model (eta_fall = eta, no limit)
 FILE_SCHEMA = {
-    k: Number(FIELDS[k][0], low=lo, high=hi, low_open=open_, **({"default": OMIT} if k in OPTIONAL_FIELDS else {}))
+    k: (
+        Number(FIELDS[k][0], low=lo, high=hi, low_open=open_, default=OMIT)
+        if k in OPTIONAL_FIELDS
+        else Number(FIELDS[k][0], low=lo, high=hi, low_open=open_)
+    )
     for k, (lo, hi, open_) in _FILE_RANGES.items()
     if k in MODEL_FIELDS
 }
@@ -241,7 +246,8 @@ class BoucWenParameters:
             {"parameters": AnyTable(), "command": AnyTable(default={}), "metadata": AnyTable(default={})},
             problems,
         )
-        table = data.get("parameters") if isinstance(data.get("parameters"), dict) else {}
+        given = data.get("parameters")
+        table: dict[str, Any] = given if isinstance(given, dict) else {}
         spec = dict(FILE_SCHEMA)
         if "f0" in table:  # the preload k1*x0 [N] instead of x0 (mrdesign fit writes it)
             spec.pop("x0")
@@ -265,7 +271,7 @@ class BoucWenParameters:
         problems.raise_if_any()
         obj = cls.__new__(cls)
         object.__setattr__(obj, "_source", source)
-        obj.__init__(**values)
+        cls.__init__(obj, **values)
         return obj
 
     @classmethod
@@ -317,7 +323,8 @@ class BoucWenParameters:
 
     def packed(self) -> np.ndarray:
         """The model parameters as the float array the compiled kernels read (`PACKED_ORDER`, SI)."""
-        return self._packed.copy()
+        packed: np.ndarray = getattr(self, "_packed")  # noqa: B009 (set in __post_init__, not a declared field)
+        return packed.copy()
 
 
 PACKED_ORDER = (
@@ -438,7 +445,7 @@ def check_command(p: BoucWenParameters, v) -> None:
     """
     tol = 1e-12 * max(abs(p.v_max), 1.0)
     if isinstance(v, numbers.Real):
-        ok = p.v_min - tol <= v <= p.v_max + tol
+        ok = p.v_min - tol <= float(v) <= p.v_max + tol
     else:
         v = np.asarray(v, dtype=float)
         ok = bool(np.all((v >= p.v_min - tol) & (v <= p.v_max + tol)))
@@ -484,12 +491,14 @@ def state_rates(p: BoucWenParameters, y, z, u, x, xdot, v):
     """
     check_command(p, v)
     values = (y, z, u, x, xdot, v)
+    packed = getattr(p, "_packed")  # noqa: B009 (undeclared: the kernels' array, uncopied; packed() copies)
     if all(isinstance(a, numbers.Real) for a in values):  # one point (an ODE solver's callback): no arrays
-        return damper_rates(p._packed, *(float(a) for a in values))
+        return damper_rates(packed, *(float(a) for a in values))
     arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in values))
     shape = arrays[0].shape
     out = np.empty((4, arrays[0].size))
-    _rates_many(p._packed, *(np.ascontiguousarray(a).ravel() for a in arrays), out)
+    lanes = [np.ascontiguousarray(a).ravel() for a in arrays]
+    _rates_many(packed, *lanes, out)  # type: ignore[call-arg]  # numba's Dispatcher stub takes no arguments
     if not shape:
         return tuple(float(r[0]) for r in out)
     return tuple(r.reshape(shape) for r in out)
@@ -521,7 +530,7 @@ def state_jacobian(p: BoucWenParameters, y, z, u, x, xdot, v=None):
     jac[0] = dyd
     jac[1] = -dzr * dyd
     jac[1, 1] += dzz
-    eta = p.eta_fall if v is not None and v < u else p.eta
+    eta = p.eta_fall if v is not None and v < u and p.eta_fall is not None else p.eta
     limited = v is not None and abs(eta * (u - v)) > p.slew_rate
     jac[2, 2] = 0.0 if limited else -eta
     return jac

@@ -48,6 +48,7 @@ import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.optimize import differential_evolution, least_squares
@@ -314,7 +315,7 @@ def fit_level(records, options: FitOptions = FitOptions()) -> LevelFit:
 
 def _least_squares(batch, x0, bounds, options: FitOptions):
     """Bounded least squares whose residual and forward-difference Jacobian come from one batched call."""
-    cache = {}
+    cache: dict[bytes, Any] = {}
 
     def evaluate(x):
         key = x.tobytes()
@@ -564,8 +565,8 @@ def fit_joint(
 
     Returns the problem, the scaled optimum q, the linear parameters (k1, constants) and the cost history.
     """
-    runs = []
-    readings = (True, False) if start is None else (None,)
+    runs: list[Any] = []
+    readings = (True, False) if start is None else (True,)  # with a given start the reading is not used
     for rescale in readings:  # two readings of the per-level α (see linear_laws)
         if runs and _good_enough(runs[0]):
             break  # the rescaled start converged to a fit at the level of the per-level fits: no second start
@@ -573,7 +574,7 @@ def fit_joint(
         problem, q0 = joint_problem(
             records, values, options, free_eta, free_slopes, per_test_offsets, free_fall, free_slew
         )
-        history = []
+        history: list[float] = []
 
         def batch(lanes, problem=problem, history=history):
             res, _ = problem.residuals(lanes)
@@ -828,7 +829,7 @@ def falls_and_rises(records, fraction=0.05) -> bool:
 def group_by_command(records) -> list:
     """Tests grouped by command voltage (within 1e-9 V), in increasing voltage; a varying-command test is a
     group of its own."""
-    groups = {}
+    groups: dict[Any, list[Any]] = {}
     for r in records:
         key = (round(r.voltage, 9), r.name if r.varying else "")
         groups.setdefault(key, []).append(r)
@@ -892,7 +893,7 @@ def split_holdout(records, fraction=0.0, tests=()):
         )
     if not 0.0 <= fraction < 0.9:
         raise InputError(f"must be in [0, 0.9), got {fraction!r}", field="holdout")
-    held = [(r, None) for r in records if r.name in tests]
+    held: list[tuple[Any, float | None]] = [(r, None) for r in records if r.name in tests]
     fit = []
     for r in records:
         if r.name in tests:

@@ -107,8 +107,15 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
     steps = np.broadcast_to(np.asarray(h, dtype=float), (x.shape[0] - 1, tests))
     # time-contiguous per test inside the loop (the loop runs along time)
     out = np.empty((flat[0].shape[0], tests, x.shape[0]))
+    alpha_, c0_, c1_, k0_, gamma_, beta_, A_ = flat
     _ros2_lanes(
-        *flat,
+        alpha_,
+        c0_,
+        c1_,
+        k0_,
+        gamma_,
+        beta_,
+        A_,
         float(n),
         np.ascontiguousarray(x.T),
         np.ascontiguousarray(np.asarray(xdot, dtype=float).T),
