@@ -45,6 +45,7 @@ from spencer_reference import PUBLISHED, model_force  # noqa: E402
 
 SCORED_FROM_S = 0.5  # issue 22: the first 0.5 s of a record (the model's start from rest) are not scored
 SATURATION_RUN = 20  # samples in a row at a flat top make a saturated stretch
+WORST_WINDOW_S = 0.5  # [s] the residual probe's window: the held-out stretch holding the most squared residual
 V_RANGE = (0.0, 2.25)  # the driver's nominal command range [V] (Spencer et al. 1997)
 
 
@@ -153,7 +154,9 @@ def residual_probes(p: dict, records: dict, fitted_name: str, t_split) -> list:
     milliseconds after a command switch, and the held-out NRMSE after adding an inertia term m ẍ whose mass is
     least-squares fitted to the residual of the fitted part only (ẍ: cubic Savitzky-Golay, 21 samples), a force
     the modified Bouc-Wen model lacks (the moving mass between load cell and fluid, or the fluid's inertia: Yang
-    et al., J. Eng. Mech. 130(9) (2004) 1107-1114)."""
+    et al., J. Eng. Mech. 130(9) (2004) 1107-1114). Also the 0.5 s of each held-out window that holds the most
+    squared residual (an event no damper model follows, e.g. the piston at its stroke end) and the NRMSE without
+    it: a short event with large forces raises the peak-to-peak normaliser and can flatter the NRMSE."""
     lines, residuals, accel = [], {}, {}
     for name, c in records.items():
         residuals[name] = c["F"] - model_force(p, c["t"], c["x"], c["xdot"], c["V"])
@@ -184,6 +187,19 @@ def residual_probes(p: dict, records: dict, fitted_name: str, t_split) -> list:
             f"{name} (held out): NRMSE {100 * np.sqrt(np.mean(before**2)) / np.ptp(c2['F'][m]):.2f} % -> "
             f"{100 * np.sqrt(np.mean(with_mass**2)) / np.ptp(c2['F'][m]):.2f} % with an inertia term m = {mass:.2f} kg "
             "fitted to the residual of the fitted part"
+        )
+        tt, sq = c2["t"][m], before**2
+        first = np.searchsorted(tt, tt + WORST_WINDOW_S)  # the window [tt[i], tt[i] + 0.5 s) ends before first[i]
+        cumulative = np.r_[0.0, np.cumsum(sq)]
+        i = int(np.argmax(cumulative[first] - cumulative[: tt.size]))
+        rest = np.ones(tt.size, bool)
+        rest[i : first[i]] = False
+        x_in = c2["x"][m][i : first[i]]
+        lines.append(
+            f"{name} (held out): its worst {WORST_WINDOW_S} s, {tt[i]:.2f}..{tt[first[i] - 1]:.2f} s (x "
+            f"{1e3 * x_in.min():.1f}..{1e3 * x_in.max():.1f} mm, F {c2['F'][m][i : first[i]].min():.0f}.."
+            f"{c2['F'][m][i : first[i]].max():.0f} N), holds {100 * sq[~rest].sum() / sq.sum():.0f} % of the squared "
+            f"residual; NRMSE without it {100 * np.sqrt(np.mean(before[rest] ** 2)) / np.ptp(c2['F'][m][rest]):.2f} %"
         )
     return lines
 
