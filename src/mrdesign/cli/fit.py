@@ -253,9 +253,9 @@ def run(args: argparse.Namespace) -> int:
         table = read_test_table(args.data, units=units)
         driver = None
         if args.current_max is not None or args.command_range is not None:
-            from ..damper.electrics import CurrentDriver
+            from ..damper.electrics import COMMAND_MAX_V, CurrentDriver
 
-            lo, hi = command_range(args.command_range) if args.command_range else (0.0, 2.25)
+            lo, hi = command_range(args.command_range) if args.command_range else (0.0, COMMAND_MAX_V)
             try:
                 driver = CurrentDriver(
                     current_max_A=args.current_max or CurrentDriver.current_max_A, v_min=lo, v_max=hi
