@@ -98,3 +98,16 @@ def test_a_dead_channel_is_refused_naming_the_file_and_test(tmp_path):
     dead = pd.concat([_record("live"), _record("dead").assign(F_N=0.0)])
     with pytest.raises(InputError, match=r"dead.csv: F_N: test 'dead': the force does not vary"):
         read_test_table(_write(tmp_path / "dead.csv", dead))
+
+
+def test_swapped_displacement_and_force_columns_are_named_as_swapped(tmp_path):
+    """No unit makes a 'stroke' of 6 m and a 'force' of 0.01 N plausible; exchanging the two columns does."""
+    record = _record()
+    swapped = record.assign(x_m=record["F_N"], F_N=record["x_m"])
+    with pytest.raises(InputError, match="x_m and F_N look swapped") as info:
+        read_test_table(_write(tmp_path / "swapped.csv", swapped))
+    assert info.value.field == "x_m"
+    # a table in mm and kN (both off by a unit, not swapped) still gets the unit advice
+    in_mm = record.assign(x_m=1e3 * record["x_m"])
+    with pytest.raises(InputError, match="likely mm"):
+        read_test_table(_write(tmp_path / "mm.csv", in_mm))

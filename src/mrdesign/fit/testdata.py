@@ -593,6 +593,22 @@ def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
             )
     x = table["x_m"].to_numpy()
     half = max(0.5 * float(np.ptp(x[r])) for r in groups)
+    peak = float(np.max(np.abs(table["F_N"].to_numpy())))
+    swapped_half = max(0.5 * float(np.ptp(table["F_N"].to_numpy()[r])) for r in groups)
+    if (
+        not {"x", "F"} & set(stated)
+        and half > MAX_HALF_STROKE_M
+        and peak < MIN_PEAK_FORCE_N
+        and MIN_HALF_STROKE_M <= swapped_half <= MAX_HALF_STROKE_M
+        and float(np.max(np.abs(x))) >= MIN_PEAK_FORCE_N
+    ):  # no unit makes both plausible, but exchanging them does
+        raise InputError(
+            f"x_m and F_N look swapped: x_m reaches {half:.4g} m of half stroke (at most {MAX_HALF_STROKE_M:g}) and "
+            f"F_N only {peak:.4g} N (at least {MIN_PEAK_FORCE_N:g}), while the other way round they are a "
+            f"{swapped_half:.4g} m half stroke and {float(np.max(np.abs(x))):.4g} N; check the header's order",
+            source=source,
+            field="x_m",
+        )
     if "x" not in stated and half > MAX_HALF_STROKE_M:
         likely = "mm (millimetres; or cm)" if half / 1e3 <= MAX_HALF_STROKE_M else "um (micrometres)"
         _unit_error(
@@ -603,8 +619,6 @@ def check_plausibility_of(table: pd.DataFrame, source: str, stated=()) -> None:
             likely,
             "x",
         )
-    force = table["F_N"].to_numpy()
-    peak = float(np.max(np.abs(force)))
     if "F" not in stated and peak < MIN_PEAK_FORCE_N:
         _unit_error(
             source,
