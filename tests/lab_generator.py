@@ -187,19 +187,25 @@ def run_programme(tests, sensors: Sensors = Sensors(), p=SPENCER_SI, seed=0, rto
         force = true_force(test, t, p, rtol, method)
         v = test.command(t)
         truth[test.name] = pd.DataFrame({"t_s": t, "x_m": x, "xdot_m_s": xd, "F_N": force, "V_V": v})
-        xm = x + sensors.x_offset + rng.normal(0, sensors.x_noise, n)
-        if sensors.x_quantum:
-            xm = sensors.x_quantum * np.round(xm / sensors.x_quantum)
-        frame = {"test": test.name, "t_s": t, "x_m": xm}
-        if sensors.velocity_column:
-            frame["xdot_m_s"] = xd + rng.normal(0, sensors.v_noise * np.abs(xd).max(), n)
-        frame["F_N"] = force + sensors.f_offset + rng.normal(0, sensors.f_noise * np.abs(force).max(), n)
-        if sensors.command_noise or sensors.command_overshoot:
-            frame["V_V"] = measured_command(t, v, rng, sensors.command_noise, sensors.command_overshoot)
-        else:
-            frame["V_V"] = v
-        frames.append(pd.DataFrame(frame))
+        frames.append(recorded_frame(test.name, t, x, xd, force, v, sensors, rng))
     return pd.concat(frames, ignore_index=True), truth
+
+
+def recorded_frame(name, t, x, xd, force, v, sensors: Sensors, rng) -> pd.DataFrame:
+    """One test as the rig's sensors record its exact motion, force and command (noise, quantisation, offsets)."""
+    n = t.size
+    xm = x + sensors.x_offset + rng.normal(0, sensors.x_noise, n)
+    if sensors.x_quantum:
+        xm = sensors.x_quantum * np.round(xm / sensors.x_quantum)
+    frame = {"test": name, "t_s": t, "x_m": xm}
+    if sensors.velocity_column:
+        frame["xdot_m_s"] = xd + rng.normal(0, sensors.v_noise * np.abs(xd).max(), n)
+    frame["F_N"] = force + sensors.f_offset + rng.normal(0, sensors.f_noise * np.abs(force).max(), n)
+    if sensors.command_noise or sensors.command_overshoot:
+        frame["V_V"] = measured_command(t, v, rng, sensors.command_noise, sensors.command_overshoot)
+    else:
+        frame["V_V"] = v
+    return pd.DataFrame(frame)
 
 
 # The issue's programme: 12 fitting tests, 0-2.25 V, 0.5-1.5 cm, 1-5 Hz; held-out tests at other amplitudes,

@@ -172,16 +172,5 @@ def run_programme(tests, sensors: lab.Sensors, damper: MismatchDamper = Mismatch
         force, current = true_force(test, t, damper, rtol)
         v = test.command(t)
         truth[test.name] = pd.DataFrame({"t_s": t, "x_m": x, "xdot_m_s": xd, "F_N": force, "V_V": v, "I_A": current})
-        xm = x + sensors.x_offset + rng.normal(0, sensors.x_noise, n)
-        if sensors.x_quantum:
-            xm = sensors.x_quantum * np.round(xm / sensors.x_quantum)
-        frame = {"test": test.name, "t_s": t, "x_m": xm}
-        if sensors.velocity_column:
-            frame["xdot_m_s"] = xd + rng.normal(0, sensors.v_noise * np.abs(xd).max(), n)
-        frame["F_N"] = force + sensors.f_offset + rng.normal(0, sensors.f_noise * np.abs(force).max(), n)
-        if sensors.command_noise or sensors.command_overshoot:
-            frame["V_V"] = lab.measured_command(t, v, rng, sensors.command_noise, sensors.command_overshoot)
-        else:
-            frame["V_V"] = v
-        frames.append(pd.DataFrame(frame))
+        frames.append(lab.recorded_frame(test.name, t, x, xd, force, v, sensors, rng))
     return pd.concat(frames, ignore_index=True), truth
