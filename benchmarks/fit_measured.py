@@ -6,7 +6,8 @@ others are held out whole (``--holdout-tests``). The fitted parameter file is th
 implementation of the modified Bouc-Wen model of Spencer et al. (1997), ``tests/spencer_reference.py`` (it
 imports nothing from mrdesign; a compiled RK4 checked against scipy's LSODA): driven by the recorded x and ẋ (the
 record's velocity column, else the cubic 11-sample Savitzky-Golay derivative of x) and the recorded command
-clipped to the driver's range, all linear between the samples. NRMSE = RMS(model - measured) / peak-to-peak
+clipped to the driver's range, all linear between the samples, the motion re-timed by the lag of the motion
+channels the fit removed (``motion_lag_s`` in the file's metadata: x(t + lag), ẋ(t + lag), cubic splines). NRMSE = RMS(model - measured) / peak-to-peak
 measured, as issue 22 measures it (after the first 0.5 s of a record; a held-out tail from its split time, the
 model state carried through the part before it). Scored too: the published parameter set of the damper
 (``--published spencer1997``: Spencer et al. 1997 Table 1, the damper of the NEES records below).
@@ -37,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy.interpolate import CubicSpline
 from scipy.signal import savgol_filter
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -108,9 +110,27 @@ def saturated(force) -> np.ndarray:
 
 # ------------------------------------------------------------------------------------------------------- fit
 def fitted_parameters(path: Path) -> dict:
-    """The model of a mrdesign parameter file, in this scorer's terms."""
-    data = tomllib.loads(path.read_text())["parameters"]
-    return {k: float(v) for k, v in data.items() if isinstance(v, (int, float))}
+    """The model of a mrdesign parameter file, in this scorer's terms (``motion_lag_s``: the lag of the motion
+    channels the fit removed, from its metadata; 0 if none)."""
+    data = tomllib.loads(path.read_text())
+    p = {k: float(v) for k, v in data["parameters"].items() if isinstance(v, (int, float))}
+    p["motion_lag_s"] = float(data.get("metadata", {}).get("motion_lag_s", 0.0))
+    return p
+
+
+def damper(p: dict) -> dict:
+    """The damper model's parameters of a set (without the record's motion lag)."""
+    return {k: v for k, v in p.items() if k != "motion_lag_s"}
+
+
+def retime(cols: dict, lag: float) -> dict:
+    """The record with x and ẋ moved ``lag`` [s] earlier: x(t + lag), ẋ(t + lag) (scipy's not-a-knot cubic
+    spline of each; held at the last sample past the end)."""
+    if not lag:
+        return cols
+    t = cols["t"]
+    at = np.clip(t + lag, t[0], t[-1])
+    return {**cols, "x": CubicSpline(t, cols["x"])(at), "xdot": CubicSpline(t, cols["xdot"])(at)}
 
 
 def run_fit(table: pd.DataFrame, held_tests, holdout: float, extra, tmp: Path):
@@ -133,7 +153,9 @@ def run_fit(table: pd.DataFrame, held_tests, holdout: float, extra, tmp: Path):
     summary = json.loads(proc.stdout)
     written = out.with_name(f"{out.stem}_summary.json")  # the full summary: the filter candidates and their scores
     if written.exists():
-        summary["filter_selection"] = json.loads(written.read_text()).get("filter_selection", {})
+        full = json.loads(written.read_text())
+        summary["filter_selection"] = full.get("filter_selection", {})
+        summary["motion_lag"] = full.get("motion_lag", {})
     return summary, out, wall
 
 
@@ -158,8 +180,9 @@ def residual_probes(p: dict, records: dict, fitted_name: str, t_split) -> list:
     squared residual (an event no damper model follows, e.g. the piston at its stroke end) and the NRMSE without
     it: a short event with large forces raises the peak-to-peak normaliser and can flatter the NRMSE."""
     lines, residuals, accel = [], {}, {}
+    records = {name: retime(c, p.get("motion_lag_s", 0.0)) for name, c in records.items()}
     for name, c in records.items():
-        residuals[name] = c["F"] - model_force(p, c["t"], c["x"], c["xdot"], c["V"])
+        residuals[name] = c["F"] - model_force(damper(p), c["t"], c["x"], c["xdot"], c["V"])
         accel[name] = savgol_filter(c["x"], 21, 3, deriv=2, delta=float(np.mean(np.diff(c["t"]))))
         on = c["V"] > 0.5 * V_RANGE[1]
         switches = c["t"][1:][on[1:] != on[:-1]]
@@ -211,7 +234,8 @@ def score_sets(sets: dict, records: dict, splits: dict) -> dict:
     scores = {"as written": {}, "offset-free": {}}
     for label, p in sets.items():
         for name, cols in records.items():
-            model = model_force(p, cols["t"], cols["x"], cols["xdot"], cols["V"])
+            cols = retime(cols, p.get("motion_lag_s", 0.0))
+            model = model_force(damper(p), cols["t"], cols["x"], cols["xdot"], cols["V"])
             ok = ~saturated(cols["F"])
             for window, mask in windows(cols["t"], splits.get(name)).items():
                 m = mask & ok
@@ -256,10 +280,15 @@ def main():
     t_fit = records[fitted_name]["t"]
     splits = {fitted_name: float(t_fit[0] + (1 - args.holdout) * (t_fit[-1] - t_fit[0]))} if args.holdout else {}
     sets = {"default fit": fitted, f"published ({args.published})": PUBLISHED[args.published]}
+    if fitted["motion_lag_s"]:  # what a scorer that ignores the lag would see
+        sets["default fit, channels as recorded"] = {**fitted, "motion_lag_s": 0.0}
     print(f"mrdesign fit {args.fit_args or '(default options)'}: {wall:.1f} s wall, fit {summary['seconds']}")
     print(f"printed NRMSE (fitted part): {summary.get('nrmse')}")
     print(f"printed held-out NRMSE: {summary.get('nrmse_held_out')}")
     print("fitted:", {k: f"{v:.4g}" for k, v in fitted.items()})
+    if summary.get("motion_lag", {}).get("reason"):
+        print(f"\n{summary['motion_lag']['reason']}")
+        print("lag profile (fit NRMSE):", summary["motion_lag"].get("profile_nrmse"))
     selection = summary.get("filter_selection") or {}
     if selection:
         print(f"\n{selection['reason']}")

@@ -332,3 +332,31 @@ def with_faults(table, saturate_N=None, spikes=(), held=(), gap=None, seed=0):
     if gap is not None:
         out = out[(t < gap[0]) | (t >= gap[1])].reset_index(drop=True)
     return out
+
+
+def sines_record(truth, seed, duration=1.5, rate=3000.0, motion_lag_s=0.0, noise=0.01):
+    """A broadband record of the damper ``truth`` from the independent model (tests/spencer_reference.py, RK4 to
+    1e-5 of the force range): x a sum of 12 sines of 2-45 Hz (+-6 mm), the command switched between 0 and 2.25 V
+    at random about 40 times a second, ``noise`` force noise (of its range); no velocity column, the mrdesign
+    test-table columns. ``motion_lag_s`` [s]: the x channel records the motion that late (a transducer's signal
+    conditioning delay), x_recorded(t) = x(t - lag), exactly (the sines evaluated there)."""
+    import spencer_reference
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration, 1.0 / rate)
+    freq, phase = rng.uniform(2.0, 45.0, 12), rng.uniform(0, 2 * np.pi, 12)
+    amp = 1.5e-3 / np.sqrt(freq / 10.0)
+
+    def motion(at):
+        arg = 2 * np.pi * freq[:, None] * at + phase[:, None]
+        return np.sum(amp[:, None] * np.sin(arg), axis=0), np.sum(
+            (amp * 2 * np.pi * freq)[:, None] * np.cos(arg), axis=0
+        )
+
+    x, xdot = motion(t)
+    switches = np.sort(rng.uniform(0, duration, int(40 * duration)))
+    v = 2.25 * (np.searchsorted(switches, t) % 2)
+    force = spencer_reference.model_force(truth, t, x, xdot, v)
+    force = force + noise * np.ptp(force) * rng.standard_normal(t.size)
+    x_recorded = motion(t - motion_lag_s)[0] if motion_lag_s else x
+    return pd.DataFrame({"test": f"rec{seed}", "t_s": t, "x_m": x_recorded, "F_N": force, "V_V": v})

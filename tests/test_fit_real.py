@@ -15,7 +15,6 @@ import pandas as pd
 import pytest
 
 import lab_generator as lab
-import spencer_reference
 from mrdesign.cli import main
 from mrdesign.damper.boucwen import BoucWenParameters
 from mrdesign.errors import InputError
@@ -233,29 +232,12 @@ def test_records_keep_the_recorded_motion_for_scoring():
     assert dataclasses.replace(record, x_measured=None).x_measured is None
 
 
-def _slew_limited_records(truth, seed, duration=1.5, rate=3000.0):
-    """A broadband record of the damper ``truth`` from the independent model (tests/spencer_reference.py, RK4 to
-    1e-5 of the force range): x a sum of 12 sines of 2-45 Hz (+-6 mm), the command switched between 0 and 2.25 V
-    at random about 40 times a second, 1 % force noise; no velocity column, the mrdesign test-table columns."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(0.0, duration, 1.0 / rate)
-    freq, phase = rng.uniform(2.0, 45.0, 12), rng.uniform(0, 2 * np.pi, 12)
-    amp = 1.5e-3 / np.sqrt(freq / 10.0)
-    x = np.sum(amp[:, None] * np.sin(2 * np.pi * freq[:, None] * t + phase[:, None]), axis=0)
-    xdot = np.sum((amp * 2 * np.pi * freq)[:, None] * np.cos(2 * np.pi * freq[:, None] * t + phase[:, None]), axis=0)
-    switches = np.sort(rng.uniform(0, duration, int(40 * duration)))
-    v = 2.25 * (np.searchsorted(switches, t) % 2)
-    force = spencer_reference.model_force(truth, t, x, xdot, v)
-    force = force + 0.01 * np.ptp(force) * rng.standard_normal(t.size)
-    return pd.DataFrame({"test": f"rec{seed}", "t_s": t, "x_m": x, "F_N": force, "V_V": v})
-
-
 def test_a_slew_limited_driver_is_identified_and_chosen_on_held_out_data():
     """Records from the independent model with a slew-limited command filter (u' = clip(-eta (u - v), -r, r),
     eta 300 1/s, r = 250 V/s: a full step starts at r, 2.7 times slower than eta 2.25 V): the default fit keeps
     the slew-limited form (held-out error) and recovers eta and r within 10 %."""
     truth = {**TRUE, "eta": 300.0, "slew_rate": 250.0}
-    table = pd.concat([_slew_limited_records(truth, 1), _slew_limited_records(truth, 2)], ignore_index=True)
+    table = pd.concat([lab.sines_record(truth, 1), lab.sines_record(truth, 2)], ignore_index=True)
     fit, held = split_holdout(records_from_table(table), tests=("rec2",))
     result = identify(fit, FitOptions(), held_out_tests=held)
     assert result.filter_selection["chosen"] == "slew-limited", result.filter_selection["reason"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import argparse
 import json
 import sys
@@ -137,6 +139,14 @@ def add_parser(sub):
         help="command filter: asymmetric (default) identifies the rate at which it falls (eta_fall) beside the "
         "one at which it rises (eta) when the tests' commands rise and fall; symmetric: Spencer's single eta",
     )
+    p.add_argument(
+        "--motion-lag",
+        default="auto",
+        help="--data: lag of the motion channels (x, xdot) behind the force and the command [s], a delay of their "
+        "signal conditioning, removed before the fit: auto (default) identifies it from broadband tests and keeps "
+        "it if it lowers the held-out (else the fit's) NRMSE by more than 1 %%; a number states it, -0.05..0.05; "
+        "0 takes the channels as recorded",
+    )
     p.add_argument("--seed", type=int, default=FIT_SEED, help="seed of the global search (default 0)")
     p.add_argument(
         "--voltage-law",
@@ -171,8 +181,16 @@ def options_from(args):
             "force_offset_N": "--force-offset",
             "holdout": "--holdout",
             "n": "--exponent",
+            "motion_lag_s": "--motion-lag",
         }
     ):
+        text = str(args.motion_lag).strip()
+        lag: Any = None
+        if text.lower() != "auto":
+            try:
+                lag = float(text)
+            except ValueError:
+                lag = text  # named by check_fit_options below
         check_fit_options(
             holdout=args.holdout,
             settle_fraction=args.settle,
@@ -182,6 +200,7 @@ def options_from(args):
             max_nfev=args.max_nfev,
             current_max_A=args.current_max,
             force_offset_N=args.force_offset,
+            motion_lag_s=lag,
         )
     command = args.voltage_law or ("as-given" if args.data else "linearised")
     return FitOptions(
@@ -193,6 +212,7 @@ def options_from(args):
         max_nfev=args.max_nfev,
         command=command,
         offsets=args.offsets or ("per-test" if args.data else "common"),
+        motion_lag=None if lag is None else float(lag),
     )
 
 

@@ -213,9 +213,15 @@ class FittedDamper:
         lines = [
             "# Modified Bouc-Wen damper model (Spencer et al., J. Eng. Mech. 123(3) (1997) 230-238),",
             f"# {made}. Units: SI (see the comment on each value).",
-            "",
-            "[parameters]",
         ]
+        lag = self.provenance.get("motion_lag_s", 0.0)
+        if isinstance(lag, (int, float)) and lag:  # a property of the records, not of the damper: said first
+            lines += [
+                f"# The records' motion channels lagged their force and command by {1e3 * lag:.4g} ms ([metadata]",
+                "# motion_lag_s), a delay of their signal conditioning, removed before the fit: these parameters",
+                "# describe the damper. A check of them against those records drives the model with x(t + motion_lag_s).",
+            ]
+        lines += ["", "[parameters]"]
         for k in MODEL_FIELDS:
             if k == "x0":
                 lines.append(

@@ -60,9 +60,11 @@ from ..progress import as_progress
 from .grid import MAX_STEPS, MIN_STEPS, START_SUBSTEPS, TestGrid, build_grid, command_nodes
 from .simulator import LAW_ORDER, simulate_command
 from . import uncertainty
+from .skew import MIN_GAIN, broadband, minimise_lag, retimed
 from .testdata import recorded
 
 log = logging.getLogger(__name__)
+
 
 LEVEL_NAMES = ("alpha", "c0", "c1", "k0", "k1", "x0", "gamma", "beta")
 FIXED_NOTES = {
@@ -102,6 +104,10 @@ class FitOptions:
     slew : bool
         With tests whose command varies, also fit a filter whose rate is limited (u̇ within ±slew_rate, a current
         driver's V_supply/L) on top of the filter chosen above, and keep it if it earns its place (`choose_filter`).
+    motion_lag : float or None
+        Lag [s] of the motion channels (x, ẋ) behind the force and the command (`mrdesign.fit.skew`): a number
+        states it (0: the channels as recorded), None identifies it from broadband tests and keeps it if it lowers
+        the held-out NRMSE (else the fit's) by more than 1 %.
     command : str
         ``as-given``: the tests' command voltages as they are; ``linearised``: the tests' coil currents
         mapped onto 0…v_max through a calibrated driver whose command makes the hysteretic force α z_max of
@@ -126,6 +132,7 @@ class FitOptions:
     identify_eta: bool = True
     filter: str = "asymmetric"
     slew: bool = True
+    motion_lag: float | None = None
 
 
 @dataclass
@@ -165,6 +172,7 @@ class FitResult:
     nrmse_held_out: dict = field(default_factory=dict)  # held-out part -> NRMSE (recorded motion), see split_holdout
     exponent: dict = field(default_factory=dict)  # what freeing the fixed n would do (exponent_check)
     filter_selection: dict = field(default_factory=dict)  # the command filter's form, and why (choose_filter)
+    motion_lag: dict = field(default_factory=dict)  # the motion channels' lag removed before the fit, and why
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -366,6 +374,25 @@ def _check_converged(ls, history, what):
 
 # --------------------------------------------------------------------------------------------------------------
 # stage 2: linear laws in the command voltage
+
+
+def fit_levels(records, options: FitOptions, progress=None, say=None) -> list:
+    """Stage 1 for every command level of ``records`` (the constant-command tests; without any, every test at its
+    mean command: a rough start), counted on ``progress`` with a line per level through ``say``."""
+    stage1 = [r for r in records if not r.varying] or [dataclasses.replace(r, command=None) for r in records]
+    groups = group_by_command(stage1)
+    levels = []
+    with as_progress(progress).task("fit: command levels", total=len(groups), unit="levels") as task:
+        for group in groups:
+            level = fit_level(group, options)
+            levels.append(level)
+            if say is not None:
+                say(
+                    f"level {level.voltage:g} V: {len(group)} test(s), NRMSE "
+                    f"{', '.join(f'{100 * e:.2f} %' for e in level.nrmse)}, {level.seconds:.1f} s"
+                )
+            task.advance()
+    return levels
 
 
 def linear_laws(levels, options: FitOptions = FitOptions(), rescale: bool = True) -> dict:
@@ -986,6 +1013,12 @@ def identify(
                 field="V_V",
             )
     per_test = options.offsets == "per-test" if per_test_offsets is None else bool(per_test_offsets)
+    held_out_tests = list(held_out_tests or ())
+    lag_info: dict = {}
+    if options.motion_lag is not None:  # stated: the motion re-timed before anything is fitted
+        records = [retimed(r, options.motion_lag) for r in records]
+        held_out_tests = [(retimed(r, options.motion_lag), t) for r, t in held_out_tests]
+        lag_info = {"lag_s": float(options.motion_lag), "how": "stated (0: the channels as recorded)"}
 
     progress = as_progress(progress)
 
@@ -998,18 +1031,7 @@ def identify(
     t0 = time.perf_counter()
     constant = [r for r in records if not r.varying]
     varying = [r for r in records if r.varying]
-    levels = []
-    stage1 = constant or [dataclasses.replace(r, command=None) for r in varying]  # rough start from mean commands
-    groups = group_by_command(stage1)
-    with progress.task("fit: command levels", total=len(groups), unit="levels") as task:
-        for group in groups:
-            level = fit_level(group, options)
-            levels.append(level)
-            say(
-                f"level {level.voltage:g} V: {len(group)} test(s), NRMSE "
-                f"{', '.join(f'{100 * e:.2f} %' for e in level.nrmse)}, {level.seconds:.1f} s"
-            )
-            task.advance()
+    levels = fit_levels(records, options, progress, say)
     seconds["per_level"] = time.perf_counter() - t0
     driver = None
     if options.command == "linearised":
@@ -1052,6 +1074,29 @@ def identify(
     offset = float(force_offset) if offset_stated else 0.0
     with progress.task(f"fit: joint refinement over {len(records)} tests"):
         joint = fit_joint(records, levels, options, free_eta, free_slopes, per_test)
+    if options.motion_lag is None:
+        if any(broadband(r) for r in records):
+            with progress.task("fit: the lag of the motion channels"):
+                joint, records, held_out_tests, lag_info = identify_lag(
+                    joint,
+                    records,
+                    held_out_tests,
+                    levels,
+                    options,
+                    free_eta,
+                    free_slopes,
+                    per_test,
+                    (offset, v_range),
+                    relevel=(lambda moved: fit_levels(moved, options)) if options.command == "as-given" else None,
+                )
+            say(lag_info["reason"])
+            if lag_info["lag_s"]:
+                warnings.append(lag_info["reason"])
+        else:
+            lag_info = {
+                "lag_s": 0.0,
+                "how": "not identified: no broadband test (at one frequency a lag is a phase the loop shape absorbs)",
+            }
     selection = {}
     candidates = {"symmetric": joint}
     if free_fall:  # the filter's fall rate: kept only if it earns its place (held-out error, else BIC)
@@ -1178,7 +1223,102 @@ def identify(
     result.eta_identified = free_eta
     result.exponent = exponent
     result.filter_selection = selection
+    result.motion_lag = lag_info
     return result
+
+
+def _fit_cost(run) -> float:
+    """The weighted sum of squared residuals of a joint run (the sum of its tests' squared NRMSE)."""
+    problem, q, linear, _ = run
+    res, _ = problem.residuals(q[:, None], linear=linear)
+    return float(np.sum(res[:, 0] ** 2))
+
+
+def held_out_nrmse(run, records, held_out_tests, options: FitOptions, offset, v_range) -> float:
+    """The mean held-out NRMSE of a joint run's model (each held-out test with its own force constant if it was
+    fitted in part, else the mean constant)."""
+    problem, q, (k1, constants), _ = run
+    parameters = joint_parameters(problem, q, k1, constants, offset, options, v_range)
+    constant_of = dict(zip((r.name for r in records), constants[problem.groups].tolist()))
+    mean_constant = float(np.mean(constants))
+    scores = [
+        score(parameters, k1, constant_of.get(r.name, mean_constant), r, options.settle_fraction, t_from)
+        for r, t_from in held_out_tests
+    ]
+    return float(np.mean(scores))
+
+
+def identify_lag(joint, records, held_out_tests, levels, options, free_eta, free_slopes, per_test, scoring, relevel):
+    """The lag of the motion channels behind force and command (`mrdesign.fit.skew`), from Spencer's joint fit.
+
+    A joint fit started from the optimum without lag stays near it (on records of the independent model whose x
+    lags by 1 ms it found 0.74 ms and missed the damper): the trial fits there (`minimise_lag`, from ±1 ms) only
+    locate the lag roughly. Then the whole identification is redone with the motion re-timed by that lag
+    (``relevel``: the per-level global searches from the re-timed records; skipped if None) and the lag refined
+    by trial fits from that optimum, ±0.25 ms around it. The lag of the lowest cost is kept if it lowers the mean
+    held-out NRMSE, or without held-out data the fit's NRMSE, by more than `MIN_GAIN`.
+
+    Returns the joint run, records and held-out tests to go on with (re-timed if the lag is kept) and a dict:
+    lag_s (0 if not kept), identified_s, the cost profile, the scores that decided and a sentence ``reason``.
+    """
+    offset, v_range = scoring
+    runs = {0.0: joint}
+
+    def trials(levels, start):
+        def cost(lag):
+            moved = [retimed(r, lag) for r in records]
+            runs[lag] = fit_joint(moved, levels, options, free_eta, free_slopes, per_test, start=start)
+            return _fit_cost(runs[lag])
+
+        return cost
+
+    lag, profile = minimise_lag(
+        trials(levels, joint_values(joint[0], joint[1])), known={0.0: _fit_cost(joint)}, evaluations=4
+    )
+    if lag != 0.0 and relevel is not None:
+        moved = [retimed(r, lag) for r in records]
+        again = relevel(moved)
+        runs[lag] = fit_joint(moved, again, options, free_eta, free_slopes, per_test)
+        refined = trials(again, joint_values(runs[lag][0], runs[lag][1]))
+        lag, near = minimise_lag(refined, known={lag: _fit_cost(runs[lag])}, centre=lag, step_s=0.25e-3, evaluations=4)
+        profile |= near
+    moved = [retimed(r, lag) for r in records]
+    moved_held = [(retimed(r, lag), t) for r, t in held_out_tests]
+    final = runs[lag]
+    tests = len(records)
+    if held_out_tests:
+        basis = "mean held-out NRMSE"
+        before = held_out_nrmse(joint, records, held_out_tests, options, offset, v_range)
+        after = held_out_nrmse(final, moved, moved_held, options, offset, v_range)
+    else:
+        basis = "fit NRMSE (RMS over the tests)"
+        before, after = np.sqrt(_fit_cost(joint) / tests), np.sqrt(_fit_cost(final) / tests)
+    keep = bool(after < (1.0 - MIN_GAIN) * before)
+    dt = float(np.median(np.diff(records[0].t)))
+    size = f"{1e3 * lag:.3g} ms ({lag / dt:.2g} samples)"
+    scores = f"{basis} {100 * after:.2f} % against {100 * before:.2f} % with the channels as recorded"
+    if keep:
+        reason = (
+            f"the motion channels lag the force and the command by {size}: removed before the fit ({scores}); "
+            f"the parameters describe the damper without it, so a check of this model against these records must "
+            f"drive it with x(t + {1e3 * lag:.3g} ms) (a transducer's signal conditioning delays its signal: a "
+            "two-pole low-pass at 250 Hz by 0.9 ms)"
+        )
+    else:
+        reason = f"motion channels' lag: none removed (the best, {size}, gives {scores}: less than 1 % better)"
+    info = {
+        "lag_s": lag if keep else 0.0,
+        "how": "identified" if keep else "identified, not kept",
+        "identified_s": lag,
+        "basis": basis,
+        "nrmse_with_lag": float(after),
+        "nrmse_as_recorded": float(before),
+        "profile_nrmse": {f"{1e3 * k:.4g} ms": float(np.sqrt(v / tests)) for k, v in sorted(profile.items())},
+        "reason": reason,
+    }
+    if not keep:
+        return joint, records, held_out_tests, info
+    return final, moved, moved_held, info
 
 
 def joint_values(problem: JointProblem, q) -> dict:
@@ -1225,13 +1365,9 @@ def choose_filter(candidates: dict, records, held_out_tests, options: FitOptions
         entry = {"cost": float(np.sum(res[:, 0] ** 2)), "parameters": len(problem.names)}
         entry["bic"] = float(n * np.log(max(entry["cost"], 1e-300)) + entry["parameters"] * np.log(n))
         if held_out_tests:
-            constant_of = dict(zip((r.name for r in records), constants[problem.groups].tolist()))
-            mean_constant = float(np.mean(constants))
-            scores = [
-                score(parameters, k1, constant_of.get(r.name, mean_constant), r, options.settle_fraction, t_from)
-                for r, t_from in held_out_tests
-            ]
-            entry["held_out_nrmse"] = float(np.mean(scores))
+            entry["held_out_nrmse"] = held_out_nrmse(
+                candidates[name], records, held_out_tests, options, offset, v_range
+            )
         entry["eta_per_s"] = float(parameters.eta)
         entry["eta_fall_per_s"] = float(parameters.eta_fall)
         if np.isfinite(parameters.slew_rate):

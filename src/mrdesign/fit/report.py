@@ -40,8 +40,11 @@ def fit_metadata(result: FitResult, source: dict, driver: dict, options) -> dict
         "nrmse": dict(result.nrmse),
         "nrmse_max": max(result.nrmse.values()),
         "nrmse_scored_with": "the recorded motion (x as recorded, xdot the table's or the Savitzky-Golay "
-        "derivative of x, both linear between the samples) and the recorded force, whatever motion was fitted",
+        "derivative of x, both linear between the samples, re-timed by motion_lag_s: x(t + motion_lag_s)) and the "
+        "recorded force, whatever motion was fitted",
         "nrmse_held_out": dict(result.nrmse_held_out),
+        "motion_lag_s": float(result.motion_lag.get("lag_s", 0.0)),
+        "motion_lag": {k: v for k, v in result.motion_lag.items() if k != "lag_s"},
         "accumulator_force_N": -result.parameters.k1 * result.parameters.x0,
         "preload_f0_N": result.parameters.k1 * result.parameters.x0,
         "force_offset_N": result.force.get("force_offset_N", 0.0),
@@ -116,6 +119,7 @@ def summary(result: FitResult, metadata: dict) -> dict:
         "nrmse_fit_motion": result.nrmse_fit_motion,
         "exponent_check": result.exponent,
         "filter_selection": result.filter_selection,
+        "motion_lag": result.motion_lag,
         "nrmse_fit_grid": result.nrmse_fast,
         "integration_error_nrmse": result.integration_error,
         "levels": metadata["levels"],
@@ -198,6 +202,8 @@ def format_summary(result: FitResult, metadata: dict) -> str:
     if result.nrmse_held_out:
         lines += ["", "held-out NRMSE (not fitted; recorded motion, recorded force):"]
         lines += [f"  {name:<32} {100 * e:6.2f} %" for name, e in result.nrmse_held_out.items()]
+    if result.motion_lag.get("reason"):  # the motion channels' lag: removed or not, and the scores that decided
+        lines += ["", result.motion_lag["reason"]]
     if result.filter_selection:  # which command-filter form was kept, and the scores that chose it
         lines += ["", result.filter_selection["reason"]]
     lines += ["", "poorly identifiable from these tests:"]

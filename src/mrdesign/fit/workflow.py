@@ -24,6 +24,7 @@ FIT_OPTIONS = {
     "force_offset_N": Number("N", low=-1e7, high=1e7),
     "motion": Choice(options=("estimated", "as-recorded")),
     "holdout": Number("-", low=0, high=0.9, high_open=True),
+    "motion_lag_s": Number("s", low=-0.05, high=0.05),
 }
 """Settings of an identification (see `FitOptions` and `fit_table`)."""
 
