@@ -108,6 +108,26 @@ def saturated(force) -> np.ndarray:
     return bad
 
 
+def accelerometer_lead(path: Path):
+    """How much the displacement channel lags the accelerometer of a NEES record [s], by no damper model: the lag
+    that maximises the correlation of the ``A`` column with the second derivative of ``D`` (cubic Savitzky-Golay,
+    31 samples), to a fraction of a sample (a parabola through the peak); None for other files."""
+    raw = pd.read_csv(path)
+    if not {"t", "D", "A"} <= set(raw.columns):
+        return None
+    t, d, a = (raw[c].to_numpy(float) for c in ("t", "D", "A"))
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    dd = savgol_filter(d, 31, 3, deriv=2, delta=dt)
+    a, dd = (a - a.mean()) / a.std(), (dd - dd.mean()) / dd.std()
+    lags = np.arange(-30, 31)
+    corr = np.array([np.mean(dd[30 + k : dd.size - 30 + k] * a[30 : a.size - 30]) for k in lags])
+    i = int(np.argmax(corr))
+    shift = (
+        0.5 * (corr[i - 1] - corr[i + 1]) / (corr[i - 1] - 2 * corr[i] + corr[i + 1]) if 0 < i < lags.size - 1 else 0
+    )
+    return float((lags[i] + shift) * dt), float(corr[i])
+
+
 # ------------------------------------------------------------------------------------------------------- fit
 def fitted_parameters(path: Path) -> dict:
     """The model of a mrdesign parameter file, in this scorer's terms (``motion_lag_s``: the lag of the motion
@@ -269,6 +289,13 @@ def main():
             f"{1e3 * cols['x'].max():.2f} mm, F {cols['F'].min():.0f}..{cols['F'].max():.0f} N, "
             f"saturated force samples left out of the independent score: {int(sat.sum())}"
         )
+    for path in args.records:
+        lead = accelerometer_lead(path)
+        if lead is not None:
+            print(
+                f"{path.stem}: the displacement channel lags the accelerometer by {1e3 * lead[0]:.2f} ms "
+                f"(correlation {lead[1]:.2f} of A with the second derivative of D; no damper model)"
+            )
     if args.parameters is not None:  # a fit made before: its summary beside it, if any
         summary_path = args.parameters.with_name(args.parameters.stem + "_summary.json")
         summary = json.loads(summary_path.read_text()) if summary_path.exists() else {"seconds": {}}
