@@ -8,7 +8,13 @@ A damper rig's channels fail in a few recognisable ways (issue 22):
 - **spikes**: isolated samples far off both their neighbours in the same direction (electrical interference,
   a bit error), against the channel's robust noise scale (the MAD of second differences; a test for single
   outliers in the spirit of Hampel 1974 and Pearson 2002);
-- **an irregular clock**: gaps (missing samples, an interval over 1.5 times the median) and jitter.
+- **an irregular clock**: gaps (missing samples, an interval over 1.5 times the median) and jitter;
+- **stroke-end contact**: the piston against an end stop of the rig or the damper. The displacement sits at the
+  record's extreme while the actuator pushes: the load cell then reads the stop's reaction on top of the damper,
+  a force far beyond what the damper gives at that speed anywhere else in the record (on the NEES-2012-1158
+  record ransim_u, 2-4.5 kN with the piston held at 11 mm, where the rest of the record gives at most 1.15 kN at
+  low speed). A sine's turning points also lie at the stroke's extreme, at low speed, but with the damper's force
+  there: no more than the damper gives at a higher speed elsewhere.
 
 A flat run counts only where it is improbable for the channel: for a channel with noise it must last so long
 that identical consecutive values are implausible by chance (quantised noise repeats a value with probability
@@ -41,6 +47,11 @@ GAP_FACTOR = 1.5  # a sample interval over this times the median is a gap
 JITTER = 0.01  # relative deviation of a sample interval from the median that counts as irregular
 MARGIN = 3  # samples excluded on either side of a fault
 MAX_AFFECTED = 0.2  # the largest share of a test's samples that may be excluded
+STROKE_END_BAND = 0.05  # share of the displacement range at either end of the record where a stop can hold it
+CONTACT_FACTOR = 1.5  # a stop's force: this many times the damper's force envelope at that speed, or more
+ENVELOPE_QUANTILE = 99.0  # [%] of |F| in a speed bin: the damper's force envelope there
+SPEED_BINS = 20  # the most speed bins of the envelope (equal counts of samples) ...
+BIN_SAMPLES = 100  # ... with at least this many samples each
 
 
 @dataclass(frozen=True)
@@ -50,7 +61,7 @@ class Fault:
     Attributes
     ----------
     kind : str
-        ``saturated``, ``held``, ``spikes`` or ``clock gap``.
+        ``saturated``, ``held``, ``spikes``, ``clock gap`` or ``stroke-end contact``.
     channel : str
         Column name.
     spans : list of (float, float)
@@ -144,6 +155,96 @@ def spikes(t, y, channel) -> list:
     return [Fault("spikes", channel, _spans(t, mask), int(mask.sum()), detail)]
 
 
+def force_envelope(speed, force, bins=SPEED_BINS) -> tuple:
+    """The damper's force envelope against speed from samples of it: the straight line F_y + c |v| through the
+    ``ENVELOPE_QUANTILE`` percentile of abs(force) in bins of equal sample counts, fitted over the bins of the
+    faster half of the samples (least squares): a Bingham plastic, the force of a yield stress and a viscosity
+    (Stanway, Sproston, Stevens 1987), the upper bound of the damper's force over its post-yield branch, and
+    extrapolated to zero speed its yield force. Below the yield (a reversal, a damper starting from rest) the
+    force is less; a shear-thinning fluid's curve lies below the line at high speed, so the line fitted to the
+    faster half holds the slower samples under it too.
+
+    Parameters
+    ----------
+    speed, force : ndarray
+        abs(velocity) [m/s] and force [N] of the samples that describe the damper.
+    bins : int
+        Largest number of speed bins (each keeps at least ``BIN_SAMPLES`` samples).
+
+    Returns
+    -------
+    yield_force : float
+        F_y [N], the line at zero speed (at least 0), or None with fewer than 4 bins of samples.
+    slope : float
+        c [N s/m] (at least 0).
+
+    References
+    ----------
+    R. Stanway, J.L. Sproston, N.G. Stevens, "Non-linear modelling of an electro-rheological vibration damper",
+    J. Electrostatics 20 (1987) 167-184.
+    """
+    bins = min(bins, speed.size // BIN_SAMPLES)
+    if bins < 4:
+        return None, 0.0
+    groups = np.array_split(np.argsort(speed), bins)
+    middle = np.array([np.median(speed[g]) for g in groups])
+    level = np.array([np.percentile(np.abs(force[g]), ENVELOPE_QUANTILE) for g in groups])
+    faster = slice(bins // 2, bins)
+    slope = max(float(np.polyfit(middle[faster], level[faster], 1)[0]), 0.0)
+    return max(float(np.max(level - slope * middle)), 0.0), slope
+
+
+def stroke_end_contacts(t, x, force, usable=None) -> list:
+    """Spans where the piston is against an end stop: runs of samples within ``STROKE_END_BAND`` of the
+    displacement range from the record's largest (or smallest) x in which at least ``MIN_FLAT_RUN`` samples carry
+    a force over ``CONTACT_FACTOR`` times the damper's force envelope at their speed (`force_envelope` of the
+    samples away from both ends: the yield force and the viscous force at that speed). The whole run is the contact (the force passes through zero on it too, as the
+    actuator's push changes sign against the stop).
+
+    Parameters
+    ----------
+    t, x, force : ndarray
+        Sample times [s], displacement [m] and force [N] of one test.
+    usable : ndarray of bool, optional
+        Samples free of other faults (only these describe the damper and can flag a contact).
+
+    Returns
+    -------
+    list of Fault
+        One per end of the stroke with a contact, on the force channel ``F_N`` (the displacement is right).
+    """
+    usable = np.ones(t.size, dtype=bool) if usable is None else usable
+    span = float(np.ptp(x[usable])) if usable.any() else 0.0
+    if span <= 0 or t.size < 3:
+        return []
+    speed = np.abs(np.gradient(x, t))
+    top, bottom = float(x[usable].max()), float(x[usable].min())
+    ends = {"top": x >= top - STROKE_END_BAND * span, "bottom": x <= bottom + STROKE_END_BAND * span}
+    inner = usable & ~ends["top"] & ~ends["bottom"]
+    yield_force, slope = force_envelope(speed[inner], force[inner])
+    if yield_force is None:
+        return []
+    reference = np.maximum(yield_force + slope * speed, np.finfo(float).tiny)
+    beyond = usable & (np.abs(force) > CONTACT_FACTOR * reference)
+    faults = []
+    for side, at_end in ends.items():
+        mask = np.zeros(t.size, dtype=bool)
+        for a, b in zip(*_runs(at_end)):
+            if np.count_nonzero(beyond[a:b]) >= MIN_FLAT_RUN:
+                mask[a:b] = True
+        if not mask.any():
+            continue
+        level = top if side == "top" else bottom
+        ratio = float(np.max(np.abs(force[mask & usable]) / reference[mask & usable]))
+        detail = (
+            f"x within {1e3 * STROKE_END_BAND * span:.3g} mm of its {'largest' if side == 'top' else 'smallest'} "
+            f"value {1e3 * level:.4g} mm, the force up to {ratio:.3g} times the damper's at that speed elsewhere "
+            "in the record: the piston against an end stop"
+        )
+        faults.append(Fault("stroke-end contact", "F_N", _spans(t, mask), int(mask.sum()), detail))
+    return faults
+
+
 def printed_digit(t) -> np.ndarray:
     """The last printed decimal digit of each value [same unit as t]: 1e-3 for 12.346, 0 beyond 12 decimals."""
     t = np.asarray(t, dtype=float)
@@ -235,7 +336,9 @@ def find_faults(t, channels: dict) -> tuple:
     t : ndarray
         Sample times [s].
     channels : dict
-        Column name -> samples (displacement and force; not a command, whose levels are flat by design).
+        Column name -> samples (displacement and force; not a command, whose levels are flat by design). With
+        both ``x_m`` and ``F_N``, stroke-end contacts are looked for too (`stroke_end_contacts`, on the samples
+        free of the other faults, x repaired over its own).
 
     Returns
     -------
@@ -247,14 +350,27 @@ def find_faults(t, channels: dict) -> tuple:
     faults, note = clock_gaps(t)
     for name, y in channels.items():
         faults += flat_runs(t, y, name) + spikes(t, y, name)
-    bad: dict[str, np.ndarray] = {}  # channel -> its faulty samples
+    bad = _masks(t, faults)
+    if "x_m" in channels and "F_N" in channels:
+        usable = ~np.any(list(bad.values()), axis=0) if bad else None
+        x = repair(t, channels["x_m"], bad.get("x_m"))
+        contacts = stroke_end_contacts(t, x, channels["F_N"], usable)
+        faults += contacts
+        for channel, mask in _masks(t, contacts).items():
+            bad[channel] = bad[channel] | mask if channel in bad else mask
+    return faults, bad, note
+
+
+def _masks(t, faults) -> dict:
+    """Channel -> mask of the samples of its faults, with a margin of ``MARGIN`` samples."""
+    bad: dict[str, np.ndarray] = {}
     index = np.arange(t.size)
     for fault in faults:
         mask = bad.setdefault(fault.channel, np.zeros(t.size, dtype=bool))
         for a, b in fault.spans:
             lo, hi = np.searchsorted(t, a), np.searchsorted(t, b, side="right")
             mask |= (index >= lo - MARGIN) & (index < hi + MARGIN)
-    return faults, bad, note
+    return bad
 
 
 def repair(t, y, bad):
