@@ -17,7 +17,9 @@ converted files of the NEES white-noise characterisation tests of Spencer and Dy
 (S.J. Dyke, "Prototype MR damper characterization tests using white noise", NEES-2012-1158, DesignSafe-CI,
 doi:10.4231/D3V11VM6X): columns ``t`` [s], ``D`` [cm], ``F`` [N], ``Y`` (command) [V], ``V`` [cm/s], ``A``.
 Samples where the force sits at a flat top (a saturated load cell, within 0.05 % of the record's extreme for
-more than ``SATURATION_RUN`` samples in a row) are left out of the independent score and reported.
+more than ``SATURATION_RUN`` samples in a row) are left out of the independent score and reported, and so are
+the samples with the piston against an end stop (`stroke_end_contact`: the rule mrdesign.fit.faults states,
+written out again here on the record's own velocity channel).
 
     python benchmarks/fit_measured.py ranran_50_converted.csv ransim_u_converted.csv [--holdout 0.5]
         [--fit-args "--motion as-recorded"] [--no-velocity] [--uniform-clock] [--parameters FILE] [--json OUT]
@@ -128,6 +130,42 @@ def accelerometer_lead(path: Path):
     return float((lags[i] + shift) * dt), float(corr[i])
 
 
+STROKE_END_BAND = 0.05  # share of the x range at either end of a record where an end stop can hold the piston
+CONTACT_FACTOR = 1.5  # a stop's force: over this many times the damper's force envelope at that speed
+CONTACT_SAMPLES = 5  # ... at this many samples of a run at the stroke's end, at least
+
+
+def stroke_end_contact(x, xdot, force, usable) -> np.ndarray:
+    """Samples with the piston against an end stop: the runs of samples within ``STROKE_END_BAND`` of the x range
+    from the record's largest (or smallest) x holding ``CONTACT_SAMPLES`` samples whose |F| exceeds
+    ``CONTACT_FACTOR`` times the damper's force envelope at their speed |ẋ|. The envelope is a Bingham line
+    F_y + c |ẋ| from the ``usable`` samples away from both ends: in 20 speed bins of equal counts the 99th
+    percentile of |F|, c the least-squares slope over the faster 10 bins, F_y the least intercept that keeps
+    every bin under the line."""
+    span = np.ptp(x[usable])
+    top, bottom = x >= x[usable].max() - STROKE_END_BAND * span, x <= x[usable].min() + STROKE_END_BAND * span
+    inner = usable & ~top & ~bottom
+    speed = np.abs(xdot)
+    groups = np.array_split(np.flatnonzero(inner)[np.argsort(speed[inner])], 20)
+    middle = np.array([np.median(speed[g]) for g in groups])
+    level = np.array([np.percentile(np.abs(force[g]), 99.0) for g in groups])
+    slope = max(np.polyfit(middle[10:], level[10:], 1)[0], 0.0)
+    beyond = usable & (np.abs(force) > CONTACT_FACTOR * (np.max(level - slope * middle) + slope * speed))
+    contact = np.zeros(force.size, bool)
+    for end in (top, bottom):
+        edges = np.flatnonzero(np.diff(np.r_[0, end.astype(int), 0]))
+        for a, b in zip(edges[::2], edges[1::2]):
+            if beyond[a:b].sum() >= CONTACT_SAMPLES:
+                contact[a:b] = True
+    return contact
+
+
+def spans(t, mask) -> str:
+    """The runs of ``mask`` as time spans [s], as text."""
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(int), 0]))
+    return ", ".join(f"{t[a]:.3f}-{t[b - 1]:.3f} s" for a, b in zip(edges[::2], edges[1::2])) or "none"
+
+
 # ------------------------------------------------------------------------------------------------------- fit
 def fitted_parameters(path: Path) -> dict:
     """The model of a mrdesign parameter file, in this scorer's terms (``motion_lag_s``: the lag of the motion
@@ -208,7 +246,7 @@ def residual_probes(p: dict, records: dict, fitted_name: str, t_split) -> list:
         switches = c["t"][1:][on[1:] != on[:-1]]
         since = c["t"] - switches[np.clip(np.searchsorted(switches, c["t"], "right") - 1, 0, None)]
         since[c["t"] < switches[0]] = np.inf
-        keep = (c["t"] >= c["t"][0] + SCORED_FROM_S) & ~saturated(c["F"])
+        keep = (c["t"] >= c["t"][0] + SCORED_FROM_S) & ~c["left_out"]
         sse = residuals[name][keep] ** 2
         early = since[keep] < 0.015
         lines.append(
@@ -224,7 +262,7 @@ def residual_probes(p: dict, records: dict, fitted_name: str, t_split) -> list:
         after = c2["t"] > t_split if name == fitted_name and t_split is not None else c2["t"] >= c2["t"][0] + 0.5
         if name == fitted_name and t_split is None:
             continue
-        m = after & ~saturated(c2["F"])
+        m = after & ~c2["left_out"]
         before, with_mass = residuals[name][m], residuals[name][m] - mass * accel[name][m]
         lines.append(
             f"{name} (held out): NRMSE {100 * np.sqrt(np.mean(before**2)) / np.ptp(c2['F'][m]):.2f} % -> "
@@ -256,7 +294,7 @@ def score_sets(sets: dict, records: dict, splits: dict) -> dict:
         for name, cols in records.items():
             cols = retime(cols, p.get("motion_lag_s", 0.0))
             model = model_force(damper(p), cols["t"], cols["x"], cols["xdot"], cols["V"])
-            ok = ~saturated(cols["F"])
+            ok = ~cols["left_out"]
             for window, mask in windows(cols["t"], splits.get(name)).items():
                 m = mask & ok
                 err = model[m] - cols["F"][m]
@@ -282,12 +320,15 @@ def main():
     names = list(dict.fromkeys(table["test"]))
     fitted_name, others = names[0], names[1:]
     records = {n: si_columns(table[table["test"] == n]) for n in names}
-    for n, cols in records.items():
+    for n, cols in records.items():  # the samples the independent score leaves out, on the record as recorded
         sat = saturated(cols["F"])
+        contact = stroke_end_contact(cols["x"], cols["xdot"], cols["F"], ~sat)
+        cols["left_out"] = sat | contact
         print(
             f"{n}: {cols['t'].size} samples, {cols['t'][-1] - cols['t'][0]:.2f} s, x {1e3 * cols['x'].min():.2f}.."
-            f"{1e3 * cols['x'].max():.2f} mm, F {cols['F'].min():.0f}..{cols['F'].max():.0f} N, "
-            f"saturated force samples left out of the independent score: {int(sat.sum())}"
+            f"{1e3 * cols['x'].max():.2f} mm, F {cols['F'].min():.0f}..{cols['F'].max():.0f} N, left out of the "
+            f"independent score: saturated force {int(sat.sum())} samples, stroke-end contact {int(contact.sum())} "
+            f"({spans(cols['t'], contact)}), together {int(cols['left_out'].sum())}"
         )
     for path in args.records:
         lead = accelerometer_lead(path)
@@ -312,6 +353,8 @@ def main():
     print(f"mrdesign fit {args.fit_args or '(default options)'}: {wall:.1f} s wall, fit {summary['seconds']}")
     print(f"printed NRMSE (fitted part): {summary.get('nrmse')}")
     print(f"printed held-out NRMSE: {summary.get('nrmse_held_out')}")
+    faults = [w for w in summary.get("warnings", []) if "faults found and excluded" in w]
+    print("the fit's exclusions:", "\n  ".join([""] + faults) if faults else "none reported")
     print("fitted:", {k: f"{v:.4g}" for k, v in fitted.items()})
     if summary.get("motion_lag", {}).get("reason"):
         print(f"\n{summary['motion_lag']['reason']}")

@@ -1,4 +1,5 @@
-"""Sensor faults of a measured test, found before the fit so that they are excluded instead of fitted.
+"""Sensor faults of a measured test, and the piston against its end stop, found before the fit so that they are
+excluded instead of fitted.
 
 A damper rig's channels fail in a few recognisable ways (issue 22):
 
@@ -12,9 +13,9 @@ A damper rig's channels fail in a few recognisable ways (issue 22):
 - **stroke-end contact**: the piston against an end stop of the rig or the damper. The displacement sits at the
   record's extreme while the actuator pushes: the load cell then reads the stop's reaction on top of the damper,
   a force far beyond what the damper gives at that speed anywhere else in the record (on the NEES-2012-1158
-  record ransim_u, 2-4.5 kN with the piston held at 11 mm, where the rest of the record gives at most 1.15 kN at
-  low speed). A sine's turning points also lie at the stroke's extreme, at low speed, but with the damper's force
-  there: no more than the damper gives at a higher speed elsewhere.
+  record ransim_u, -2.7 to over 4.5 kN with the piston held at 10.6-11 mm and nearly still, where the rest of
+  the record stays under the line 1.11 kN + 4.9 kN s/m |v|). A sine's turning points also lie at the stroke's
+  extreme, at low speed, but with the damper's force there, which the damper also gives at higher speeds.
 
 A flat run counts only where it is improbable for the channel: for a channel with noise it must last so long
 that identical consecutive values are implausible by chance (quantised noise repeats a value with probability
@@ -156,13 +157,12 @@ def spikes(t, y, channel) -> list:
 
 
 def force_envelope(speed, force, bins=SPEED_BINS) -> tuple:
-    """The damper's force envelope against speed from samples of it: the straight line F_y + c |v| through the
-    ``ENVELOPE_QUANTILE`` percentile of abs(force) in bins of equal sample counts, fitted over the bins of the
-    faster half of the samples (least squares): a Bingham plastic, the force of a yield stress and a viscosity
-    (Stanway, Sproston, Stevens 1987), the upper bound of the damper's force over its post-yield branch, and
-    extrapolated to zero speed its yield force. Below the yield (a reversal, a damper starting from rest) the
-    force is less; a shear-thinning fluid's curve lies below the line at high speed, so the line fitted to the
-    faster half holds the slower samples under it too.
+    """The damper's force envelope against speed from samples of it: a Bingham plastic's force F_y + c |v| (a
+    yield stress and a viscosity; Stanway, Sproston, Stevens 1987) laid over the samples. In bins of equal sample
+    counts the ``ENVELOPE_QUANTILE`` percentile of abs(force); c the least-squares slope of those levels over the
+    faster half of the bins (the post-yield branch), F_y the least intercept that keeps every bin's level under
+    the line. Below the yield (a reversal, a damper starting from rest) the force is less; a shear-thinning
+    fluid's curve bends below a line at high speed.
 
     Parameters
     ----------
@@ -198,8 +198,9 @@ def stroke_end_contacts(t, x, force, usable=None) -> list:
     """Spans where the piston is against an end stop: runs of samples within ``STROKE_END_BAND`` of the
     displacement range from the record's largest (or smallest) x in which at least ``MIN_FLAT_RUN`` samples carry
     a force over ``CONTACT_FACTOR`` times the damper's force envelope at their speed (`force_envelope` of the
-    samples away from both ends: the yield force and the viscous force at that speed). The whole run is the contact (the force passes through zero on it too, as the
-    actuator's push changes sign against the stop).
+    samples away from both ends; the speed is the central difference of x). The whole run is the contact: the
+    force passes through zero on it too, as the actuator's push changes against the stop. A light touch, whose
+    force stays within the damper's, cannot be told from the damper and is not found.
 
     Parameters
     ----------
