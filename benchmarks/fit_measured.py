@@ -353,7 +353,7 @@ def main():
     print(f"mrdesign fit {args.fit_args or '(default options)'}: {wall:.1f} s wall, fit {summary['seconds']}")
     print(f"printed NRMSE (fitted part): {summary.get('nrmse')}")
     print(f"printed held-out NRMSE: {summary.get('nrmse_held_out')}")
-    faults = [w for w in summary.get("warnings", []) if "faults found and excluded" in w]
+    faults = [w for w in summary.get("warnings", []) if "found and excluded from the fit" in w]
     print("the fit's exclusions:", "\n  ".join([""] + faults) if faults else "none reported")
     print("fitted:", {k: f"{v:.4g}" for k, v in fitted.items()})
     if summary.get("motion_lag", {}).get("reason"):

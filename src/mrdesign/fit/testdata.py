@@ -781,7 +781,8 @@ def records_from_table(
 
 
 def _exclude_faults(t, x, force, name, source):
-    """Sensor faults of one test: x repaired over its faulty samples, the mask of the samples that count, notes."""
+    """Sensor faults of one test and the piston against its end stop (`mrdesign.fit.faults`): x repaired over its
+    faulty samples, the mask of the samples that count, notes."""
     found, bad, clock = find_faults(t, {"x_m": x, "F_N": force})
     notes = [f"test {name!r}: {clock}"] if clock else []
     if not found:
@@ -791,15 +792,19 @@ def _exclude_faults(t, x, force, name, source):
         excluded |= mask
     share = float(np.mean(excluded))
     described = "; ".join(f.describe() for f in found)
+    contact = {f.kind == "stroke-end contact" for f in found}  # the piston against a stop: the rig, not a sensor
+    label = " and ".join(
+        text for kind, text in ((False, "sensor faults"), (True, "stroke-end contacts")) if kind in contact
+    )
     if share > MAX_AFFECTED:
         raise InputError(
-            f"test {name!r}: sensor faults affect {100 * share:.3g} % of the samples (at most "
+            f"test {name!r}: {label} affect {100 * share:.3g} % of the samples (at most "
             f"{100 * MAX_AFFECTED:g} % can be left out): {described}",
             source=source,
             field=found[0].channel,
         )
     notes.append(
-        f"test {name!r}: sensor faults found and excluded from the fit and its NRMSE ({100 * share:.3g} % of the "
+        f"test {name!r}: {label} found and excluded from the fit and its NRMSE ({100 * share:.3g} % of the "
         f"samples): {described}"
     )
     return repair(t, x, bad.get("x_m")), ~excluded, notes
