@@ -57,6 +57,21 @@ def test_a_fit_that_does_not_predict_its_held_out_data_says_so():
     assert quality.fit_warnings({"a": 0.02}, {}, {}, held_out={"a": 0.05}) == []
 
 
+def test_a_fit_its_integrator_cannot_follow_says_so():
+    # benchmarks/fit_lag.py, a periodic programme whose x lags by 1 ms (not searched): the fit absorbed the lag into
+    # a near-Coulomb loop (beta 1.8e11 1/m^2); the fit's grid missed its twice-finer grid by 11.2 % of the force
+    # range on a test of 18 % NRMSE, and the printed held-out NRMSE was 21.4 % against 3.12 % independently
+    found = quality.fit_warnings({"0V": 0.180, "2V": 0.05}, {}, {}, integration_error={"0V": 0.112, "2V": 1e-4})
+    stiff = [w for w in found if "integrator" in w]  # beside it, the misfit warning of the 18 % test
+    assert len(stiff) == 1 and "misses by 11.2 % of the force range on test 0V" in stiff[0]
+    assert "1 test(s)" in stiff[0] and "--motion-lag" in stiff[0]
+    s = json.loads((ROOT / "results" / "fit" / "washer_summary.json").read_text())  # a sound fit: no such warning
+    assert not any(
+        "integrator" in w
+        for w in quality.fit_warnings(s["nrmse"], {}, {}, integration_error=s["integration_error_nrmse"])
+    )
+
+
 def test_a_real_fit_of_tests_no_damper_explains_warns_and_is_refused_for_the_machine(tmp_path, capsys):
     # sinusoidal motion with a force of random sign, uncorrelated with it: no Bouc-Wen damper follows it, so the
     # misfit is of the order of the force's own RMS over its range (1/2)

@@ -47,6 +47,9 @@ FIT_RELATIVE_STD_ERROR_WARN = 1.0
 """Largest relative standard error [-] of a fitted parameter without a warning (1: the error equals the value)."""
 ACCUMULATOR_X0_MAX_M = 1.0
 """Largest |x0| [m] of a fitted accumulator without a warning."""
+FIT_INTEGRATION_SHARE_WARN = 0.25
+"""A test's integration error (the fit's grid against one twice as fine) above this share of its NRMSE makes the
+NRMSE and the parameters a property of the integrator, not of the damper: warned."""
 FEM_RELATIVE_ERROR_WARN = 0.01
 """Largest estimated relative error [-] of a pole's mean |B| without a warning."""
 WALKING_WARN_M = 0.010
@@ -67,6 +70,7 @@ def fit_warnings(
     relative_std_error: Mapping[str, float],
     parameters: Mapping[str, float],
     held_out: Mapping[str, float] | None = None,
+    integration_error: Mapping[str, float] | None = None,
 ) -> list[str]:
     """Warnings on a Bouc–Wen fit (Spencer et al. 1997): misfitted tests, unidentified parameters, an absurd x0.
 
@@ -82,8 +86,25 @@ def fit_warnings(
     held_out : dict, optional
         Held-out part -> NRMSE [-] (``--holdout``, ``--holdout-tests``): data the fit did not see, held to the
         same limit as the fitted tests.
+    integration_error : dict, optional
+        Test name -> NRMSE between the fit's grid and a grid twice as fine [-] (the fast integrator's error).
     """
     found = []
+    stiff = {
+        k: v
+        for k, v in (integration_error or {}).items()
+        if not (math.isfinite(v) and v <= FIT_INTEGRATION_SHARE_WARN * max(nrmse.get(k, 0.0), 1e-3))
+    }
+    if stiff:
+        name, worst = _worst(stiff)
+        found.append(
+            f"the fit's integrator misses by {100 * worst:.3g} % of the force range on test {name} (NRMSE "
+            f"{100 * nrmse.get(name, float('nan')):.3g} %; {len(stiff)} test(s) above "
+            f"{100 * FIT_INTEGRATION_SHARE_WARN:g} % of their NRMSE): the fitted hysteresis is too stiff to integrate "
+            "on the fit's grid, so these parameters and their NRMSE describe the integrator as much as the damper "
+            "(often a lag of the motion channels absorbed into the loop: state it with --motion-lag, or check the "
+            "records' timing)"
+        )
     held_out = held_out or {}
     unseen = {k: v for k, v in held_out.items() if not (math.isfinite(v) and v <= FIT_NRMSE_WARN)}
     if unseen:

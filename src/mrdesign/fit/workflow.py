@@ -121,6 +121,7 @@ def fit_table(
             result.identifiability["relative_std_error"],
             result.parameters.to_dict(),
             held_out=result.nrmse_held_out,
+            integration_error=result.integration_error,
         )
         if w not in result.warnings
     ]
