@@ -56,6 +56,7 @@ from scipy.optimize import differential_evolution, least_squares
 from ..damper.boucwen import N_RANGE, BoucWenParameters
 from ..damper.electrics import COMMAND_MAX_V, CurrentDriver, linearising_driver
 from ..errors import ConvergenceError, FitConvergenceError, InputError
+from ..magnetics.linalg import with_serial_blas
 from ..progress import as_progress
 from .grid import MAX_STEPS, MIN_STEPS, START_SUBSTEPS, TestGrid, build_grid, command_nodes
 from .simulator import LAW_ORDER, simulate_command
@@ -952,6 +953,7 @@ def _head(record, keep):
     return dataclasses.replace(record, **arrays)
 
 
+@with_serial_blas  # least squares' SVDs of tall Jacobians (40 000 x 14): 9 ms on one thread, 40-140 ms on two
 def identify(
     records,
     options: FitOptions = FitOptions(),

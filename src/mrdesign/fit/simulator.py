@@ -20,8 +20,11 @@ B.F. Spencer Jr., S.J. Dyke, M.K. Sain, J.D. Carlson, J. Eng. Mech. 123(3) (1997
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -31,6 +34,34 @@ from ..numba_cache import KERNEL_OPTIONS, guard, kernel_cache
 
 GAMMA_ROS2 = 1.0 + 1.0 / np.sqrt(2.0)
 KERNEL_SOURCES = (Path(__file__), Path(boucwen.__file__))  # the loops inline the damper's Bouc–Wen kernel
+MAX_THREADS = 8  # the most threads the lanes are shared among (the Jacobians have 6-15 lanes)
+_pools: dict[int, ThreadPoolExecutor] = {}  # thread count -> its pool, made at the first use
+if hasattr(os, "register_at_fork"):  # a forked process has none of its parent's threads: its own pools then
+    os.register_at_fork(after_in_child=_pools.clear)
+
+
+def threads() -> int:
+    """The number of threads the lanes of one simulation are shared among: numba's thread count (the cores this
+    process may use, or the environment's NUMBA_NUM_THREADS), at most `MAX_THREADS`."""
+    return max(1, min(int(numba.config.NUMBA_NUM_THREADS), MAX_THREADS))
+
+
+def _over_lanes(run, lanes: int) -> None:
+    """``run(lane_slice)`` for consecutive slices of ``lanes`` lanes, one per thread (`threads`).
+
+    The compiled loops release the GIL (nogil) and every lane is independent of the others, so the lanes of a
+    population or of a finite-difference Jacobian simulate on all cores, with the results of one thread bit for
+    bit (each lane is the same sequence of operations wherever it runs)."""
+    count = min(threads(), lanes)
+    if count <= 1:
+        run(slice(0, lanes))
+        return
+    if count not in _pools:
+        _pools[count] = ThreadPoolExecutor(count, "mrdesign-fit")
+    pool = _pools[count]
+    edges = np.linspace(0, lanes, count + 1).round().astype(int)
+    for future in [pool.submit(run, slice(a, b)) for a, b in zip(edges[:-1], edges[1:])]:
+        future.result()
 
 
 def _ros2_lanes(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, y0, out):
@@ -107,21 +138,10 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
     steps = np.broadcast_to(np.asarray(h, dtype=float), (x.shape[0] - 1, tests))
     # time-contiguous per test inside the loop (the loop runs along time)
     out = np.empty((flat[0].shape[0], tests, x.shape[0]))
-    alpha_, c0_, c1_, k0_, gamma_, beta_, A_ = flat
-    _ros2_lanes(
-        alpha_,
-        c0_,
-        c1_,
-        k0_,
-        gamma_,
-        beta_,
-        A_,
-        float(n),
-        np.ascontiguousarray(x.T),
-        np.ascontiguousarray(np.asarray(xdot, dtype=float).T),
-        np.ascontiguousarray(steps.T),
-        y_init,
-        out,
+    x_t, xdot_t = np.ascontiguousarray(x.T), np.ascontiguousarray(np.asarray(xdot, dtype=float).T)
+    h_t = np.ascontiguousarray(steps.T)
+    _over_lanes(
+        lambda s: _ros2_lanes(*(a[s] for a in flat), float(n), x_t, xdot_t, h_t, y_init[s], out[s]), out.shape[0]
     )
     return np.moveaxis(out, 2, 0).reshape((x.shape[0],) + shape)
 
@@ -224,8 +244,8 @@ def _ros2_command_lanes(laws, A, n, x, xdot, v, h, y0, u0, out_ydot, out_u):
 
 with kernel_cache(KERNEL_SOURCES):  # cached with the sources they inline, read through the corrupt-entry guard
     _filter_step = guard(njit(**KERNEL_OPTIONS)(_filter_step))
-    _ros2_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_lanes))
-    _ros2_command_lanes = guard(njit(**KERNEL_OPTIONS)(_ros2_command_lanes))
+    _ros2_lanes = guard(njit(**KERNEL_OPTIONS, nogil=True)(_ros2_lanes))  # nogil: lanes on all cores (_over_lanes)
+    _ros2_command_lanes = guard(njit(**KERNEL_OPTIONS, nogil=True)(_ros2_command_lanes))
 
 LAW_ORDER = ("alpha_a", "alpha_b", "c0a", "c0b", "c1a", "c1b", "k0", "gamma", "beta", "eta", "eta_fall", "slew_rate")
 
@@ -267,17 +287,12 @@ def simulate_command(laws, A, n, x, xdot, v, h, u0=None):
     hh = np.ascontiguousarray(np.broadcast_to(np.asarray(h, dtype=float), (steps, tests)).T)
     out_y = np.empty((laws.shape[0], tests, steps + 1))
     out_u = np.empty_like(out_y)
-    _ros2_command_lanes(
-        laws,
-        float(A),
-        float(n),
-        np.ascontiguousarray(x.T),
-        np.ascontiguousarray(np.asarray(xdot, dtype=float).T),
-        np.ascontiguousarray(v.T),
-        hh,
-        np.ascontiguousarray(x[0]),
-        u_init,
-        out_y,
-        out_u,
+    x_t, xdot_t = np.ascontiguousarray(x.T), np.ascontiguousarray(np.asarray(xdot, dtype=float).T)
+    v_t, y_init = np.ascontiguousarray(v.T), np.ascontiguousarray(x[0])
+    _over_lanes(
+        lambda s: _ros2_command_lanes(
+            laws[s], float(A), float(n), x_t, xdot_t, v_t, hh, y_init, u_init, out_y[s], out_u[s]
+        ),
+        laws.shape[0],
     )
     return np.moveaxis(out_y, 2, 0), np.moveaxis(out_u, 2, 0)
