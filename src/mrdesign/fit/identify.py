@@ -244,15 +244,6 @@ def _level_residuals(theta_batch, grid, velocity, stroke, options, k1_min):
     return np.moveaxis(res, 1, 2)[grid.weight > 0], (c1, k1, f0)
 
 
-def _batched_jacobian(residual_batch, p, step):
-    """Forward-difference Jacobian, all perturbed points simulated in one batch."""
-    lanes = np.repeat(p[:, None], p.size + 1, axis=1)
-    h = step * np.maximum(1.0, np.abs(p))
-    lanes[np.arange(p.size), np.arange(1, p.size + 1)] += h
-    res = residual_batch(lanes)
-    return (res[:, 1:] - res[:, :1]) / h[None, :], res[:, 0]
-
-
 SEARCH_SECONDS = 3.0
 
 
@@ -289,12 +280,10 @@ def fit_level(records, options: FitOptions = FitOptions()) -> LevelFit:
     lo, hi = np.array(THETA_BOUNDS).T
 
     def batch(lanes):
-        res, _ = _level_residuals(lanes, fine, velocity, stroke, options, k1_min)
-        history.extend(np.sum(res**2, axis=0)[:1].tolist())
-        return res
+        return _level_residuals(lanes, fine, velocity, stroke, options, k1_min)[0]
 
     theta0 = np.clip(de.x, lo + 1e-9, hi - 1e-9)
-    ls = _least_squares(batch, theta0, (lo, hi), options)
+    ls = _least_squares(batch, theta0, (lo, hi), options, history)
     _check_converged(ls, history, f"Bouc-Wen fit at {records[0].voltage:g} V")
     res, (c1, k1, f0) = _level_residuals(ls.x[:, None], fine, velocity, stroke, options, k1_min)
     alpha, c0, k0, gamma, beta = (float(np.ravel(a)[0]) for a in _decode(ls.x, velocity, stroke, options.A, options.n))
@@ -322,21 +311,32 @@ def fit_level(records, options: FitOptions = FitOptions()) -> LevelFit:
     )
 
 
-def _least_squares(batch, x0, bounds, options: FitOptions):
-    """Bounded least squares whose residual and forward-difference Jacobian come from one batched call."""
-    cache: dict[bytes, Any] = {}
+def _least_squares(batch, x0, bounds, options: FitOptions, history: list):
+    """Bounded least squares of the residuals ``batch(lanes)`` (points, lanes) of parameter sets (parameters,
+    lanes): each evaluation simulates its point alone, and the forward-difference Jacobian's perturbed points
+    are simulated in one batch when least squares asks for it, after an accepted step (a rejected step costs
+    one lane, not a Jacobian: a quarter of the joint fits' simulations). The cost of every evaluation is
+    appended to ``history``."""
+    last: dict[bytes, np.ndarray] = {}
 
-    def evaluate(x):
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = _batched_jacobian(batch, x, 1e-6)
-        return cache[key]
+    def residual(x):
+        res = batch(x[:, None])[:, 0]
+        history.append(float(np.sum(res**2)))
+        last.clear()
+        last[x.tobytes()] = res
+        return res
+
+    def jacobian(x):
+        base = last[x.tobytes()] if x.tobytes() in last else residual(x)
+        lanes = np.repeat(x[:, None], x.size, axis=1)
+        h = 1e-6 * np.maximum(1.0, np.abs(x))
+        lanes[np.arange(x.size), np.arange(x.size)] += h
+        return (batch(lanes) - base[:, None]) / h[None, :]
 
     return least_squares(
-        lambda x: evaluate(x)[1],
+        residual,
         x0,
-        jac=lambda x: evaluate(x)[0],
+        jac=jacobian,
         bounds=bounds,
         max_nfev=options.max_nfev,
         x_scale=1.0,
@@ -604,13 +604,8 @@ def fit_joint(
         )
         history: list[float] = []
 
-        def batch(lanes, problem=problem, history=history):
-            res, _ = problem.residuals(lanes)
-            history.append(float(np.sum(res[:, 0] ** 2)))
-            return res
-
         lo, hi = problem.lower / problem.scale, problem.upper / problem.scale
-        ls = _least_squares(batch, q0, (lo, hi), options)
+        ls = _least_squares(lambda lanes, problem=problem: problem.residuals(lanes)[0], q0, (lo, hi), options, history)
         runs.append((ls, history, problem))
     converged = []
     for run in runs:
