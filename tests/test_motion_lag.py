@@ -13,9 +13,11 @@ import pandas as pd
 import pytest
 
 import lab_generator as lab
+import numba
 import spencer_reference
 from mrdesign.cli import main
 from mrdesign.fit.identify import FitOptions, identify, split_holdout
+from mrdesign.fit.simulator import LAW_ORDER, simulate_command, simulate_constant_command, threads
 from mrdesign.fit.skew import MAX_LAG_S, broadband, minimise_lag, retimed
 from mrdesign.fit.testdata import records_from_table
 
@@ -129,3 +131,25 @@ def test_a_stated_lag_is_removed_without_a_search():
     result = identify(records_from_table(table), FitOptions(motion_lag=LAG, slew=False, filter="symmetric"))
     assert result.motion_lag == {"lag_s": LAG, "how": "stated (0: the channels as recorded)"}
     assert result.nrmse["rec1"] < 1.15 * NOISE
+
+
+def test_lanes_simulated_on_several_threads_are_the_lanes_simulated_alone(monkeypatch):
+    """The lag search's trial fits simulate the lanes of their Jacobians and populations on all cores, a slice of
+    lanes per thread (here 3 threads for 7 lanes, whatever the machine): every lane bit for bit as alone."""
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 3)
+    assert threads() == 3
+    t = np.linspace(0.0, 0.2, 601)[:, None] * np.ones(2)
+    x, xdot = 0.005 * np.sin(2 * np.pi * 15 * t), 0.005 * 2 * np.pi * 15 * np.cos(2 * np.pi * 15 * t)
+    v, h = 2.25 * (np.sin(2 * np.pi * 40 * t) > 0), np.diff(t, axis=0)
+    base = np.array([TRUE[name] for name in LAW_ORDER[:10]])
+    laws = base * np.linspace(0.7, 1.3, 7)[:, None]
+    ydot, u = simulate_command(laws, TRUE["A"], TRUE["n"], x, xdot, v, h)
+    for lane, law in enumerate(laws):
+        alone = simulate_command(law[None, :], TRUE["A"], TRUE["n"], x, xdot, v, h)
+        assert np.array_equal(ydot[:, lane], alone[0][:, 0]) and np.array_equal(u[:, lane], alone[1][:, 0])
+    alpha = TRUE["alpha_a"] * np.linspace(0.5, 1.5, 14).reshape(7, 2)  # (lanes, tests)
+    shape = [TRUE[k] for k in ("c0a", "c1a", "k0", "gamma", "beta", "A", "n")]
+    together = simulate_constant_command(alpha, *shape[:5], shape[5], shape[6], x, xdot, h)
+    for lane in range(7):
+        alone = simulate_constant_command(alpha[lane], *shape[:5], shape[5], shape[6], x, xdot, h)
+        assert np.array_equal(together[:, lane], alone)

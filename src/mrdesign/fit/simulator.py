@@ -9,7 +9,9 @@ step as an input (`simulate_command`). The model's equations are the damper stag
 eigenvalues ~1e4 1/s), so the step is the L-stable linearly implicit two-stage Rosenbrock method ROS2, which is
 second order for any approximation of the Jacobian (a W-method), so the inputs may be evaluated at the step ends
 without their time derivatives. It is checked against `mrdesign.damper.boucwen.simulate` (Radau) in the
-tests.
+tests. The lanes are independent: the compiled loops release the GIL and a call shares its lanes among
+`threads` threads (numba's thread count: the cores the process may use, or NUMBA_NUM_THREADS), each lane's
+result bit for bit the same on any number of threads.
 
 References
 ----------
