@@ -276,7 +276,7 @@ def fit_level(records, options: FitOptions = FitOptions()) -> LevelFit:
         init="sobol",
     )
     fine = build_grid(records, options.level_resolution, options.settle_fraction)
-    history = []
+    history: list[float] = []
     lo, hi = np.array(THETA_BOUNDS).T
 
     def batch(lanes):

@@ -25,6 +25,7 @@ from __future__ import annotations
 import os
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numba
 import numpy as np
@@ -45,7 +46,8 @@ if hasattr(os, "register_at_fork"):  # a forked process has none of its parent's
 def threads() -> int:
     """The number of threads the lanes of one simulation are shared among: numba's thread count (the cores this
     process may use, or the environment's NUMBA_NUM_THREADS), at most `MAX_THREADS`."""
-    return max(1, min(int(numba.config.NUMBA_NUM_THREADS), MAX_THREADS))
+    config: Any = numba.config  # its settings come from the environment at run time: not in numba's stubs
+    return max(1, min(int(config.NUMBA_NUM_THREADS), MAX_THREADS))
 
 
 def _over_lanes(run, lanes: int) -> None:
@@ -142,8 +144,12 @@ def simulate_constant_command(alpha, c0, c1, k0, gamma, beta, A, n, x, xdot, h, 
     out = np.empty((flat[0].shape[0], tests, x.shape[0]))
     x_t, xdot_t = np.ascontiguousarray(x.T), np.ascontiguousarray(np.asarray(xdot, dtype=float).T)
     h_t = np.ascontiguousarray(steps.T)
+    alpha_, c0_, c1_, k0_, gamma_, beta_, A_ = flat
     _over_lanes(
-        lambda s: _ros2_lanes(*(a[s] for a in flat), float(n), x_t, xdot_t, h_t, y_init[s], out[s]), out.shape[0]
+        lambda s: _ros2_lanes(
+            alpha_[s], c0_[s], c1_[s], k0_[s], gamma_[s], beta_[s], A_[s], float(n), x_t, xdot_t, h_t, y_init[s], out[s]
+        ),
+        out.shape[0],
     )
     return np.moveaxis(out, 2, 0).reshape((x.shape[0],) + shape)
 
