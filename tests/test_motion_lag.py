@@ -6,6 +6,7 @@ the displacement channel recording the motion exactly ``lag`` late, as a transdu
 1.3 ms, and the accelerometer on the same actuator leads the displacement's second derivative by 0.8 ms).
 """
 
+import multiprocessing
 import tomllib
 
 import numpy as np
@@ -153,3 +154,28 @@ def test_lanes_simulated_on_several_threads_are_the_lanes_simulated_alone(monkey
     for lane in range(7):
         alone = simulate_constant_command(alpha[lane], *shape[:5], shape[5], shape[6], x, xdot, h)
         assert np.array_equal(together[:, lane], alone)
+
+
+def _simulate_in_child(queue, laws, x, xdot, v, h):
+    queue.put(simulate_command(laws, TRUE["A"], TRUE["n"], x, xdot, v, h)[0])
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="no fork on this platform")
+def test_a_forked_process_simulates_on_threads_of_its_own():
+    """A process forked after the fit's threads started (a process pool of the machine comparison) has none of
+    them: it starts its own instead of waiting for ever on its parent's (which it did before the at-fork reset)."""
+    t = np.linspace(0.0, 0.1, 301)[:, None]
+    x, xdot, v, h = 0.005 * np.sin(60 * t), 0.3 * np.cos(60 * t), 1.0 + 0 * t, np.diff(t, axis=0)
+    laws = np.array([TRUE[name] for name in LAW_ORDER[:10]]) * np.linspace(0.8, 1.2, 6)[:, None]
+    here = simulate_command(laws, TRUE["A"], TRUE["n"], x, xdot, v, h)[0]  # the threads exist now
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_simulate_in_child, args=(queue, laws, x, xdot, v, h))
+    child.start()
+    try:
+        there = queue.get(timeout=60)  # before join: a child blocks until its queue is read
+    finally:
+        child.join(5)
+        if child.is_alive():
+            child.kill()
+    assert child.exitcode == 0 and np.array_equal(there, here)
