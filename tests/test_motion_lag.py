@@ -6,6 +6,7 @@ the displacement channel recording the motion exactly ``lag`` late, as a transdu
 1.3 ms, and the accelerometer on the same actuator leads the displacement's second derivative by 0.8 ms).
 """
 
+import multiprocessing
 import tomllib
 
 import numpy as np
@@ -13,9 +14,11 @@ import pandas as pd
 import pytest
 
 import lab_generator as lab
+import numba
 import spencer_reference
 from mrdesign.cli import main
 from mrdesign.fit.identify import FitOptions, identify, split_holdout
+from mrdesign.fit.simulator import LAW_ORDER, simulate_command, simulate_constant_command, threads
 from mrdesign.fit.skew import MAX_LAG_S, broadband, minimise_lag, retimed
 from mrdesign.fit.testdata import records_from_table
 
@@ -129,3 +132,50 @@ def test_a_stated_lag_is_removed_without_a_search():
     result = identify(records_from_table(table), FitOptions(motion_lag=LAG, slew=False, filter="symmetric"))
     assert result.motion_lag == {"lag_s": LAG, "how": "stated (0: the channels as recorded)"}
     assert result.nrmse["rec1"] < 1.15 * NOISE
+
+
+def test_lanes_simulated_on_several_threads_are_the_lanes_simulated_alone(monkeypatch):
+    """The lag search's trial fits simulate the lanes of their Jacobians and populations on all cores, a slice of
+    lanes per thread (here 3 threads for 7 lanes, whatever the machine): every lane bit for bit as alone."""
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 3)
+    assert threads() == 3
+    t = np.linspace(0.0, 0.2, 601)[:, None] * np.ones(2)
+    x, xdot = 0.005 * np.sin(2 * np.pi * 15 * t), 0.005 * 2 * np.pi * 15 * np.cos(2 * np.pi * 15 * t)
+    v, h = 2.25 * (np.sin(2 * np.pi * 40 * t) > 0), np.diff(t, axis=0)
+    base = np.array([TRUE[name] for name in LAW_ORDER[:10]])
+    laws = base * np.linspace(0.7, 1.3, 7)[:, None]
+    ydot, u = simulate_command(laws, TRUE["A"], TRUE["n"], x, xdot, v, h)
+    for lane, law in enumerate(laws):
+        alone = simulate_command(law[None, :], TRUE["A"], TRUE["n"], x, xdot, v, h)
+        assert np.array_equal(ydot[:, lane], alone[0][:, 0]) and np.array_equal(u[:, lane], alone[1][:, 0])
+    alpha = TRUE["alpha_a"] * np.linspace(0.5, 1.5, 14).reshape(7, 2)  # (lanes, tests)
+    shape = [TRUE[k] for k in ("c0a", "c1a", "k0", "gamma", "beta", "A", "n")]
+    together = simulate_constant_command(alpha, *shape[:5], shape[5], shape[6], x, xdot, h)
+    for lane in range(7):
+        alone = simulate_constant_command(alpha[lane], *shape[:5], shape[5], shape[6], x, xdot, h)
+        assert np.array_equal(together[:, lane], alone)
+
+
+def _simulate_in_child(queue, laws, x, xdot, v, h):
+    queue.put(simulate_command(laws, TRUE["A"], TRUE["n"], x, xdot, v, h)[0])
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="no fork on this platform")
+def test_a_forked_process_simulates_on_threads_of_its_own():
+    """A process forked after the fit's threads started (a process pool of the machine comparison) has none of
+    them: it starts its own instead of waiting for ever on its parent's (which it did before the at-fork reset)."""
+    t = np.linspace(0.0, 0.1, 301)[:, None]
+    x, xdot, v, h = 0.005 * np.sin(60 * t), 0.3 * np.cos(60 * t), 1.0 + 0 * t, np.diff(t, axis=0)
+    laws = np.array([TRUE[name] for name in LAW_ORDER[:10]]) * np.linspace(0.8, 1.2, 6)[:, None]
+    here = simulate_command(laws, TRUE["A"], TRUE["n"], x, xdot, v, h)[0]  # the threads exist now
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_simulate_in_child, args=(queue, laws, x, xdot, v, h))
+    child.start()
+    try:
+        there = queue.get(timeout=60)  # before join: a child blocks until its queue is read
+    finally:
+        child.join(5)
+        if child.is_alive():
+            child.kill()
+    assert child.exitcode == 0 and np.array_equal(there, here)
