@@ -1245,40 +1245,67 @@ def held_out_nrmse(run, records, held_out_tests, options: FitOptions, offset, v_
     return float(np.mean(scores))
 
 
+REFINE_STEP_S = 0.25e-3  # [s] the refinement's first step either side of the rough lag
+REFINE_ROUNDS = 3  # whole identifications redone while the refined lag moves by a refinement step or more
+PROBE_S = -0.5e-3  # [s] where the identification is redone when the trial fits find no lag (at -1 ms it missed -0.7)
+
+
 def identify_lag(joint, records, held_out_tests, levels, options, free_eta, free_slopes, per_test, scoring, relevel):
     """The lag of the motion channels behind force and command (`mrdesign.fit.skew`), from Spencer's joint fit.
 
     A joint fit started from the optimum without lag stays near it (on records of the independent model whose x
-    lags by 1 ms it found 0.74 ms and missed the damper): the trial fits there (`minimise_lag`, from ±1 ms) only
-    locate the lag roughly. Then the whole identification is redone with the motion re-timed by that lag
-    (``relevel``: the per-level global searches from the re-timed records; skipped if None) and the lag refined
-    by trial fits from that optimum, ±0.25 ms around it. The lag of the lowest cost is kept if it lowers the mean
-    held-out NRMSE, or without held-out data the fit's NRMSE, by more than `MIN_GAIN`.
+    lags by 1 ms it found 0.74 ms and missed the damper; a force channel 0.7 ms late it missed): the trial fits
+    from there (`minimise_lag`, from ±1 ms) only locate a lag roughly, and when they find none the whole
+    identification is redone once at `PROBE_S` (``relevel``: the per-level global searches from the re-timed records;
+    skipped if None). Then the identification is redone at the rough lag and the lag refined by trial fits from
+    that optimum, ±0.25 ms around it, again from the refined lag while it moves by 0.25 ms or more (at most
+    `REFINE_ROUNDS`). A trial fit that does not converge counts as no candidate. The lag of the lowest cost is
+    kept if it lowers the mean held-out NRMSE, or without held-out data the fit's NRMSE, by more than `MIN_GAIN`.
 
     Returns the joint run, records and held-out tests to go on with (re-timed if the lag is kept) and a dict:
     lag_s (0 if not kept), identified_s, the cost profile, the scores that decided and a sentence ``reason``.
     """
     offset, v_range = scoring
     runs = {0.0: joint}
+    fresh: dict = {}  # lag -> the per-level fits of the identification redone with the motion re-timed by it
 
     def trials(levels, start):
         def cost(lag):
             moved = [retimed(r, lag) for r in records]
-            runs[lag] = fit_joint(moved, levels, options, free_eta, free_slopes, per_test, start=start)
+            try:
+                runs[lag] = fit_joint(moved, levels, options, free_eta, free_slopes, per_test, start=start)
+            except ConvergenceError:
+                return np.inf
             return _fit_cost(runs[lag])
 
         return cost
 
+    def redone(lag):  # the whole identification with the motion re-timed by ``lag``: its cost
+        runs.pop(lag, None)  # a warm trial's run at this lag is replaced, or gone if this one fails
+        fresh[lag] = relevel([retimed(r, lag) for r in records])
+        return trials(fresh[lag], None)(lag)
+
     lag, profile = minimise_lag(
         trials(levels, joint_values(joint[0], joint[1])), known={0.0: _fit_cost(joint)}, evaluations=4
     )
-    if lag != 0.0 and relevel is not None:
-        moved = [retimed(r, lag) for r in records]
-        again = relevel(moved)
-        runs[lag] = fit_joint(moved, again, options, free_eta, free_slopes, per_test)
-        refined = trials(again, joint_values(runs[lag][0], runs[lag][1]))
-        lag, near = minimise_lag(refined, known={lag: _fit_cost(runs[lag])}, centre=lag, step_s=0.25e-3, evaluations=4)
-        profile |= near
+    if relevel is not None:
+        if lag == 0.0:  # none found from the optimum without lag: a force channel later than the motion, once
+            profile[PROBE_S] = min(profile.get(PROBE_S, np.inf), redone(PROBE_S))
+            lag = min(profile, key=lambda k: profile[k])
+        for _ in range(REFINE_ROUNDS if lag != 0.0 else 0):
+            centre = lag
+            if lag not in fresh:
+                profile[lag] = redone(lag)
+            if lag not in runs:  # the identification at the rough lag did not converge: no lag
+                lag = 0.0
+                break
+            refined = trials(fresh[lag], joint_values(runs[lag][0], runs[lag][1]))
+            lag, near = minimise_lag(
+                refined, known={lag: _fit_cost(runs[lag])}, centre=lag, step_s=REFINE_STEP_S, evaluations=4
+            )
+            profile |= near
+            if abs(lag - centre) < REFINE_STEP_S - 1e-12:  # bracketed within a step of the redone identification
+                break
     moved = [retimed(r, lag) for r in records]
     moved_held = [(retimed(r, lag), t) for r, t in held_out_tests]
     final = runs[lag]
@@ -1310,7 +1337,9 @@ def identify_lag(joint, records, held_out_tests, levels, options, free_eta, free
         "basis": basis,
         "nrmse_with_lag": float(after),
         "nrmse_as_recorded": float(before),
-        "profile_nrmse": {f"{1e3 * k:.4g} ms": float(np.sqrt(v / tests)) for k, v in sorted(profile.items())},
+        "profile_nrmse": {
+            f"{1e3 * k:.4g} ms": float(np.sqrt(v / tests)) for k, v in sorted(profile.items()) if np.isfinite(v)
+        },
         "reason": reason,
     }
     if not keep:

@@ -64,7 +64,10 @@ def retimed(record: DamperRecord, lag_s: float) -> DamperRecord:
 
 
 def _vertex(points) -> float | None:
-    """The minimum of the parabola through three (lag, cost) points of increasing lag; None if it opens down."""
+    """The minimum of the parabola through three (lag, cost) points of increasing lag; None if it opens down (or
+    fewer than three finite points are given)."""
+    if len(points) < 3 or not all(np.isfinite(f) for _, f in points):
+        return None
     (a, fa), (b, fb), (c, fc) = points
     curvature = ((fc - fb) / (c - b) - (fb - fa) / (b - a)) / (c - a)
     if curvature <= 0:
