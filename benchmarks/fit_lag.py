@@ -14,7 +14,8 @@ default options through the command line, ``mrdesign fit --data FILE --holdout-t
   command held out) with no lag and with 1 ms: the lag is not searched there by design.
 
 Every fitted parameter file is scored on the held-out record by the independent model
-(``spencer_reference.model_force``) driven by the recorded x re-timed by the file's ``motion_lag_s``, x(t + lag),
+(``spencer_reference.model_force``, or its LSODA integration where a fitted set is too stiff for the
+fixed-step RK4 to settle) driven by the recorded x re-timed by the file's ``motion_lag_s``, x(t + lag),
 and its Savitzky-Golay derivative (cubic, 11 samples, as mrdesign derives a velocity), both by cubic splines of
 the samples, and the recorded command, with the file's preload; NRMSE = RMS(model - measured) / peak-to-peak
 measured, after the first 10 % of the record and where t + lag lies inside it, as mrdesign prints it. The floor is
@@ -135,7 +136,11 @@ def independent_nrmse(p: dict, rows: pd.DataFrame, lag_s: float) -> float:
     t, x, force, v = (rows[c].to_numpy() for c in ("t_s", "x_m", "F_N", "V_V"))
     xdot = savgol_filter(x, 11, 3, deriv=1, delta=float(np.mean(np.diff(t))))
     at = np.clip(t + lag_s, t[0], t[-1])
-    model = spencer_reference.model_force(p, t, CubicSpline(t, x)(at), CubicSpline(t, xdot)(at), v)
+    inputs = (t, CubicSpline(t, x)(at), CubicSpline(t, xdot)(at), v)
+    try:
+        model = spencer_reference.model_force(p, *inputs)
+    except RuntimeError:  # a stiff parameter set the fixed-step RK4 does not settle on: scipy's LSODA instead
+        model = spencer_reference.model_force_scipy(p, *inputs)
     keep = (t >= t[0] + SETTLE * (t[-1] - t[0])) & (t + lag_s >= t[0]) & (t + lag_s <= t[-1])
     return float(np.sqrt(np.mean((model[keep] - force[keep]) ** 2)) / np.ptp(force[keep]))
 
@@ -207,6 +212,11 @@ def ms(value) -> str:
     return "-" if value is None else f"{1e3 * value:+.2f}"
 
 
+def pair(errors: dict, name: str) -> str:
+    """The relative errors of one combination at both ends of the command."""
+    return " / ".join(f"{100 * errors[f'{name}({v:g} V)']:+.1f} %" for v in V_ENDS)
+
+
 def table_lines(rows) -> list:
     lines = [
         "| case | lag true [ms] | identified [ms] | in the file [ms] | held out printed | independent | floor | "
@@ -218,7 +228,6 @@ def table_lines(rows) -> list:
             lines.append(f"| {r['case']} | refused: {r['error']} |" + " |" * 12)
             continue
         e = r["relative_errors"]
-        pair = lambda name: " / ".join(f"{100 * e[f'{name}({v:g} V)']:+.1f} %" for v in V_ENDS)  # noqa: E731
         cells = [
             r["case"],
             ms(r["lag_true_s"]),
@@ -228,9 +237,7 @@ def table_lines(rows) -> list:
             f"{100 * r['held_out_independent']:.2f} %",
             f"{100 * r['floor']:.2f} %",
             f"{r['held_out_independent'] / r['floor']:.2f}",
-            pair("alpha*z_max"),
-            pair("c0"),
-            pair("c1"),
+            *(pair(e, name) for name in ("alpha*z_max", "c0", "c1")),
             r["filter"],
             f"{r['wall_s']:.0f}",
             "; ".join(r["flags"]) or "-",
