@@ -11,7 +11,8 @@ default options through the command line, ``mrdesign fit --data FILE --holdout-t
 - with 1 ms: a small damper (Spencer's alpha, c0, c1, k0 times 0.3, n = 1.5, gamma/beta = 1/3 at Spencer's
   z_max: fitted with mrdesign's default n = 2) and a slew-limited command filter (eta 300 1/s, 250 V/s);
 - a periodic programme (four constant-command sine tests fitted, one at another frequency, amplitude and
-  command held out) with no lag and with 1 ms: the lag is not searched there by design.
+  command held out, 5 um displacement noise and 1 um quantisation) of 3 cycles per test with no lag and with
+  1 ms: the lag is not searched there by design; and of 2 cycles per test with 1 ms.
 
 Every fitted parameter file is scored on the held-out record by the independent model
 (``spencer_reference.model_force``, or its LSODA integration where a fitted set is too stiff for the
@@ -80,10 +81,12 @@ class Case:
     rate: float = 3000.0
     noise: float = 0.01  # force noise, RMS over the noise-free force's peak-to-peak
     x_noise: float = 0.0  # [m] RMS displacement noise
+    x_quantum: float = 0.0  # [m] displacement quantisation
+    cycles: float = 0.0  # the periodic programme's cycles per test; 0: the broadband pair of records
     truth: dict = field(default_factory=lambda: TRUE)
-    periodic: bool = False
 
 
+PERIODIC_SENSORS = {"x_noise": 5e-6, "x_quantum": 1e-6}  # lab_generator.Sensors' displacement channel
 CASES = [
     Case("lag 0", lag_s=0.0),
     Case("lag +0.3 ms", lag_s=0.3e-3),
@@ -91,20 +94,24 @@ CASES = [
     Case("lag +2.5 ms", lag_s=2.5e-3),
     Case("lag -0.7 ms", lag_s=-0.7e-3),
     Case("1 kHz", rate=1000.0),
+    Case("1 kHz, lag 0", rate=1000.0, lag_s=0.0),
     Case("5 kHz", rate=5000.0),
     Case("force noise 0.5 %", noise=0.005),
     Case("force noise 3 %", noise=0.03),
     Case("x noise 5 um", x_noise=5e-6),
     Case("small damper, n 1.5", truth=SMALL),
     Case("slew-limited filter", truth=SLEW),
-    Case("periodic, lag 0", lag_s=0.0, periodic=True),
-    Case("periodic, lag +1 ms", periodic=True),
+    Case("periodic 3 cycles, lag 0", lag_s=0.0, **PERIODIC_SENSORS, cycles=3.0),
+    Case("periodic 3 cycles, lag +1 ms", **PERIODIC_SENSORS, cycles=3.0),
+    Case("periodic 2 cycles, lag +1 ms", **PERIODIC_SENSORS, cycles=2.0),
 ]
 
-# the periodic programme: constant commands at both ends x two sines, 2 cycles (benchmarks/fit_coverage.py's
-# "sines"), and a held-out test at another frequency, amplitude and command
-PERIODIC_FIT = [lab.LabTest(f"{v:g}V_{f:g}Hz", f, a, v, 2.0) for v in V_ENDS for f, a in ((2.5, 0.010), (5.0, 0.005))]
-PERIODIC_HELD = lab.LabTest("rec2", 3.5, 0.0075, 1.125, 2.0)
+
+def periodic_programme(cycles: float) -> list:
+    """Constant commands at both ends x two sines (benchmarks/fit_coverage.py's "sines"), faded in over their first
+    half cycle, and a held-out test ``rec2`` at another frequency, amplitude and command."""
+    tests = [lab.LabTest(f"{v:g}V_{f:g}Hz", f, a, v, cycles) for v in V_ENDS for f, a in ((2.5, 0.010), (5.0, 0.005))]
+    return tests + [lab.LabTest("rec2", 3.5, 0.0075, 1.125, cycles)]
 
 
 def periodic_record(test: lab.LabTest, case: Case, rng) -> pd.DataFrame:
@@ -120,14 +127,16 @@ def periodic_record(test: lab.LabTest, case: Case, rng) -> pd.DataFrame:
 
 def records(case: Case, duration: float) -> pd.DataFrame:
     """The case's table: rec1 (or the periodic tests) to fit, rec2 to hold out."""
-    if case.periodic:
+    if case.cycles:
         rng = np.random.default_rng(5)
-        frames = [periodic_record(test, case, rng) for test in PERIODIC_FIT + [PERIODIC_HELD]]
+        frames = [periodic_record(test, case, rng) for test in periodic_programme(case.cycles)]
     else:
         frames = [lab.sines_record(case.truth, s, duration, case.rate, case.lag_s, case.noise) for s in (1, 2)]
     table = pd.concat(frames, ignore_index=True)
     if case.x_noise:
         table["x_m"] += np.random.default_rng(9).normal(0.0, case.x_noise, len(table))
+    if case.x_quantum:
+        table["x_m"] = case.x_quantum * np.round(table["x_m"] / case.x_quantum)
     return table
 
 
@@ -182,12 +191,13 @@ def run_case(case: Case, duration: float, folder: Path) -> dict:
         "lag_true_s": case.lag_s,
         "lag_identified_s": meta["motion_lag"].get("identified_s"),
         "lag_file_s": lag_file,
-        "lag_how": meta["motion_lag"].get("how"),
+        "lag_how": "not searched" if meta["motion_lag"].get("how", "").startswith("not") else meta["motion_lag"]["how"],
         "lag_profile": meta["motion_lag"].get("profile_nrmse"),
         "held_out_printed": float(next(iter(meta["nrmse_held_out"].values()))),
         "held_out_independent": independent_nrmse(p, held, lag_file),
         "floor": independent_nrmse(case.truth, held, case.lag_s),
         "relative_errors": errors,
+        "motion": sorted(set(meta.get("motion", {}).values())),
         "filter": p.get("slew_rate") and "slew-limited" or ("eta_fall" in p and "asymmetric" or "symmetric"),
         "eta": p["eta"],
         "eta_fall": p.get("eta_fall"),
@@ -195,7 +205,7 @@ def run_case(case: Case, duration: float, folder: Path) -> dict:
         "warnings": meta.get("warnings", []),
         "wall_s": wall,
     }
-    if case.periodic and case.lag_s:  # what the lag did: the held-out record scored as if the lag were known
+    if case.cycles and case.lag_s:  # what the lag did: the held-out record scored as if the lag were known
         row["held_out_independent_with_true_lag"] = independent_nrmse(p, held, case.lag_s)
     flags = []
     if abs(lag_file - case.lag_s) > LAG_TOLERANCE_S:
@@ -206,6 +216,9 @@ def run_case(case: Case, duration: float, folder: Path) -> dict:
         flags.append(f"held out {row['held_out_independent'] / row['floor']:.2f} x floor")
     row["flags"] = flags
     return row
+
+
+SEARCH = {"identified": "kept", "identified, not kept": "not kept"}
 
 
 def ms(value) -> str:
@@ -219,13 +232,13 @@ def pair(errors: dict, name: str) -> str:
 
 def table_lines(rows) -> list:
     lines = [
-        "| case | lag true [ms] | identified [ms] | in the file [ms] | held out printed | independent | floor | "
+        "| case | lag true [ms] | identified [ms] | in the file [ms] | search | held out printed | independent | floor | "
         "ratio | alpha z_max 0 / 2.25 V | c0 0 / 2.25 V | c1 0 / 2.25 V | filter | fit wall [s] | flags |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['case']} | refused: {r['error']} |" + " |" * 12)
+            lines.append(f"| {r['case']} | refused: {r['error']} |" + " |" * 13)
             continue
         e = r["relative_errors"]
         cells = [
@@ -233,6 +246,7 @@ def table_lines(rows) -> list:
             ms(r["lag_true_s"]),
             ms(r["lag_identified_s"]),
             ms(r["lag_file_s"]),
+            SEARCH.get(r["lag_how"], r["lag_how"]),
             f"{100 * r['held_out_printed']:.2f} %",
             f"{100 * r['held_out_independent']:.2f} %",
             f"{100 * r['floor']:.2f} %",
