@@ -6,7 +6,7 @@ from the independent generators (``tests/lab_generator.py``: ``sines_record`` th
 ``tests/spencer_reference.py``, which import nothing from mrdesign), ``rec1`` fitted and ``rec2`` held out, with
 default options through the command line, ``mrdesign fit --data FILE --holdout-tests rec2`` (in process):
 
-- the lag of the x channel: 0, +0.3, +1, +2.5 ms and -0.7 ms (the force channel later than the motion);
+- the lag of the x channel: 0, +0.3, +1, +2.5, +4 ms and -0.7 ms (the force channel later than the motion);
 - with 1 ms: the sample rate 1 kHz and 5 kHz; the force noise 0.5 % and 3 %; 5 um displacement noise;
 - with 1 ms: a small damper (Spencer's alpha, c0, c1, k0 times 0.3, n = 1.5, gamma/beta = 1/3 at Spencer's
   z_max: fitted with mrdesign's default n = 2) and a slew-limited command filter (eta 300 1/s, 250 V/s);
@@ -92,6 +92,7 @@ CASES = [
     Case("lag +0.3 ms", lag_s=0.3e-3),
     Case("lag +1 ms (designed on)"),
     Case("lag +2.5 ms", lag_s=2.5e-3),
+    Case("lag +4 ms", lag_s=4e-3),
     Case("lag -0.7 ms", lag_s=-0.7e-3),
     Case("1 kHz", rate=1000.0),
     Case("1 kHz, lag 0", rate=1000.0, lag_s=0.0),
@@ -175,10 +176,16 @@ def run_case(case: Case, duration: float, folder: Path) -> dict:
     argv = ["fit", "--data", str(data), "--holdout-tests", "rec2", "--out", str(out), "--no-figures", "--quiet"]
     start = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()) as err:
-        code = main(argv)
+        try:
+            code = main(argv)
+        except Exception as exc:  # noqa: BLE001  a crash is a result here: say it and go on
+            code, crash = 1, f"crashed: {type(exc).__name__}: {exc}"
+        else:
+            crash = ""
     wall = time.perf_counter() - start
     if code != 0:
-        return {"case": case.name, "error": err.getvalue().strip().splitlines()[-1], "wall_s": wall}
+        message = crash or err.getvalue().strip().splitlines()[-1]
+        return {"case": case.name, "error": message, "wall_s": wall, "flags": [message]}
     data_out = tomllib.loads(out.read_text())
     meta = data_out["metadata"]
     p = {k: float(v) for k, v in data_out["parameters"].items()}
