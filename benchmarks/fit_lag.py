@@ -12,7 +12,7 @@ default options through the command line, ``mrdesign fit --data FILE --holdout-t
   z_max: fitted with mrdesign's default n = 2) and a slew-limited command filter (eta 300 1/s, 250 V/s);
 - a periodic programme (four constant-command sine tests fitted, one at another frequency, amplitude and
   command held out, 5 um displacement noise and 1 um quantisation) of 3 cycles per test with no lag and with
-  1 ms: the lag is not searched there by design; and of 2 cycles per test with 1 ms.
+  1 ms: the lag is not searched there by design; and of 2 cycles per test, with no lag and with 1 ms.
 
 Every fitted parameter file is scored on the held-out record by the independent model
 (``spencer_reference.model_force``, or its LSODA integration where a fitted set is too stiff for the
@@ -104,6 +104,7 @@ CASES = [
     Case("slew-limited filter", truth=SLEW),
     Case("periodic 3 cycles, lag 0", lag_s=0.0, **PERIODIC_SENSORS, cycles=3.0),
     Case("periodic 3 cycles, lag +1 ms", **PERIODIC_SENSORS, cycles=3.0),
+    Case("periodic 2 cycles, lag 0", lag_s=0.0, **PERIODIC_SENSORS, cycles=2.0),
     Case("periodic 2 cycles, lag +1 ms", **PERIODIC_SENSORS, cycles=2.0),
 ]
 
@@ -210,6 +211,8 @@ def run_case(case: Case, duration: float, folder: Path) -> dict:
         "eta_fall": p.get("eta_fall"),
         "slew_rate": p.get("slew_rate"),
         "warnings": meta.get("warnings", []),
+        "nrmse_fitted_printed": meta.get("nrmse", {}),
+        "integration_error_nrmse": meta.get("integration_error_nrmse", {}),
         "wall_s": wall,
     }
     if case.cycles and case.lag_s:  # what the lag did: the held-out record scored as if the lag were known
