@@ -93,6 +93,7 @@ def test_broadband_fit_recovers_the_damper_and_scores_the_unseen_record_at_its_f
         assert printed <= 1.1 * floor, (r.name, printed, floor)
     assert set(result.nrmse_held_out) == {"rec2"}
     assert any("clipped" in w for w in result.warnings)
+    assert any("'rec2'" in w and "clipped" in w for w in result.warnings)  # the held-out record's notes too
 
 
 def test_holdout_fraction_fits_the_head_and_scores_the_tail(broadband):

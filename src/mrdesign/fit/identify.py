@@ -1023,7 +1023,8 @@ def identify(
         log.info(message)
         progress.note(message)
 
-    warnings = [note for r in records for note in r.notes]
+    warnings = [note for r in records for note in r.notes]  # what was done to the data: fitted and held out
+    warnings += [note for r, _ in held_out_tests for note in r.notes if note not in warnings]
     seconds = {}
     t0 = time.perf_counter()
     constant = [r for r in records if not r.varying]
