@@ -864,6 +864,10 @@ def settled(record, settle_fraction):
     return (record.t - record.t[0]) >= settle_fraction * record.duration
 
 
+SCORE_TOLERANCE = 1e-3  # of a test's force range: the scored model's change when its grid is halved, at most
+SCORE_DOUBLINGS = 3  # the most times the scoring grid is refined beyond its first to meet SCORE_TOLERANCE
+
+
 def scored_force(parameters: BoucWenParameters, k1, constant, record) -> np.ndarray:
     """The model force [N] at a test's samples, driven by its recorded motion and command: the model `score`
     scores and the figures draw.
@@ -871,16 +875,29 @@ def scored_force(parameters: BoucWenParameters, k1, constant, record) -> np.ndar
     The model is the fitted one with the test's own force constant ``constant`` [N] (the preload and the sensor
     offset) and accumulator stiffness ``k1`` [N/m], its command filter as fitted (one η or a fall rate of its
     own), simulated by the fast integrator over the whole test on a grid of twice the fit's finest resolution,
-    x and ẋ linear between the samples, a command jump read as a step (`mrdesign.fit.grid.command_nodes`).
+    refined (up to `SCORE_DOUBLINGS` times) until halving it moves the force by at most `SCORE_TOLERANCE` of its
+    range (RMS): a stiff fitted hysteresis is scored as it is, not as a coarse grid integrates it. x and ẋ are
+    linear between the samples, a command jump read as a step (`mrdesign.fit.grid.command_nodes`).
     """
     r = recorded(record)
     half_stroke, peak = 0.5 * float(np.ptp(r.x)), float(np.max(np.abs(r.xdot)))
     steps = int(np.clip(2 * FitOptions.fine_resolution * r.duration * peak / half_stroke, MIN_STEPS, 2 * MAX_STEPS))
-    grid = build_grid([r], 0.0, 0.0, steps=steps, linear=True)  # the samples as they are, nothing between
     laws = np.array([[getattr(parameters, name) for name in LAW_ORDER]])
-    ydot, u = simulate_command(laws, parameters.A, parameters.n, grid.x, grid.xdot, grid.command, grid.h)
-    force = (laws[0, 4] + laws[0, 5] * u[:, 0, 0]) * ydot[:, 0, 0] + k1 * grid.x[:, 0] + constant
-    return np.interp(r.t, grid.t[:, 0], force)
+
+    def on_grid(steps):
+        grid = build_grid([r], 0.0, 0.0, steps=steps, linear=True)  # the samples as they are, nothing between
+        ydot, u = simulate_command(laws, parameters.A, parameters.n, grid.x, grid.xdot, grid.command, grid.h)
+        force = (laws[0, 4] + laws[0, 5] * u[:, 0, 0]) * ydot[:, 0, 0] + k1 * grid.x[:, 0] + constant
+        return np.interp(r.t, grid.t[:, 0], force)
+
+    coarse, fine = on_grid(steps // 2), on_grid(steps)
+    span = float(np.ptp(r.force))
+    for _ in range(SCORE_DOUBLINGS):
+        if np.sqrt(np.mean((fine - coarse) ** 2)) <= SCORE_TOLERANCE * span:
+            break
+        steps *= 2
+        coarse, fine = fine, on_grid(steps)
+    return fine
 
 
 def score(parameters: BoucWenParameters, k1, constant, record, settle_fraction, t_from=None, force=None) -> float:
