@@ -864,7 +864,7 @@ def settled(record, settle_fraction):
     return (record.t - record.t[0]) >= settle_fraction * record.duration
 
 
-SCORE_TOLERANCE = 1e-3  # of a test's force range: the scored model's change when its grid is halved, at most
+SCORE_TOLERANCE = 1e-2  # of a test's force range: the scored model's change when its grid is halved, at most
 SCORE_DOUBLINGS = 3  # the most times the scoring grid is refined beyond its first to meet SCORE_TOLERANCE
 
 
