@@ -204,7 +204,7 @@ def main():
             model.solve(0.1)
             for current in (0.25, 0.5, 1.0, 2.0):
                 c = time.process_time()
-                times, res = timed(max(1, args.repeat // 2), lambda: model.solve(current))
+                times, res = timed(max(1, args.repeat // 2), lambda model=model, current=current: model.solve(current))
                 c = (time.process_time() - c) / max(1, args.repeat // 2)
                 n = res.newton
                 print(

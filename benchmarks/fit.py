@@ -36,7 +36,13 @@ def synthetic_records():
         for f, amplitude in ((2.5, 0.015), (1.0, 0.010)):
             w = 2 * np.pi * f
             t = np.linspace(0, 2.5 / f, int(2500 / f) + 1)
-            sim = simulate(p, t, lambda s: amplitude * np.sin(w * s), v, xdot=lambda s: amplitude * w * np.cos(w * s))
+            sim = simulate(
+                p,
+                t,
+                lambda s, a=amplitude, w=w: a * np.sin(w * s),
+                v,
+                xdot=lambda s, a=amplitude, w=w: a * w * np.cos(w * s),
+            )
             force = sim.F_N.to_numpy()
             records.append(
                 DamperRecord(

@@ -66,7 +66,9 @@ def held_out_nrmse(parameter_file, sensors, seed, stated_offset=0.0):
     for test in lab.held_out_programme():
         rows = table[table.test == test.name]
         t = rows.t_s.to_numpy()
-        sim = simulate(p, t, lambda s: test.motion(s)[0], test.voltage, xdot=lambda s: test.motion(s)[1])
+        sim = simulate(
+            p, t, lambda s, test=test: test.motion(s)[0], test.voltage, xdot=lambda s, test=test: test.motion(s)[1]
+        )
         keep = t >= 0.1 * t[-1]
         model = sim.F_N.to_numpy()[keep] + stated_offset  # the rig's offset, when the fit was told it
         f = rows.F_N.to_numpy()[keep]
