@@ -158,10 +158,9 @@ def independent_nrmse(p: dict, rows: pd.DataFrame, lag_s: float) -> float:
 
 def combinations(p: dict) -> dict:
     """alpha z_max, c0 and c1 at both ends of the command [N, N s/m]."""
-    z_max = (p["A"] / (p["gamma"] + p["beta"])) ** (1.0 / p["n"])
     out = {}
     for v in V_ENDS:
-        out[f"alpha*z_max({v:g} V)"] = (p["alpha_a"] + p["alpha_b"] * v) * z_max
+        out[f"alpha*z_max({v:g} V)"] = spencer_reference.hysteretic_force(p, v)
         out[f"c0({v:g} V)"] = p["c0a"] + p["c0b"] * v
         out[f"c1({v:g} V)"] = p["c1a"] + p["c1b"] * v
     return out

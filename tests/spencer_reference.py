@@ -46,6 +46,12 @@ PUBLISHED = {
 MODEL_KEYS = set(PUBLISHED["spencer1997"]) | {"eta_fall", "slew_rate", "f0", "v_min", "v_max"}
 
 
+def hysteretic_force(p: dict, v: float) -> float:
+    """alpha(v) z_max [N] with z_max = (A / (gamma + beta))^(1/n): the hysteretic force a fit identifies (alpha,
+    gamma and beta alone trade against each other), at command ``v`` [V]."""
+    return (p["alpha_a"] + p["alpha_b"] * v) * (p["A"] / (p["gamma"] + p["beta"])) ** (1 / p["n"])
+
+
 def _law_vector(p: dict) -> np.ndarray:
     unknown = set(p) - MODEL_KEYS
     if unknown:

@@ -147,10 +147,9 @@ def test_the_fit_recovers_the_damper_as_if_the_stop_were_not_there(stopped):
     assert score(TRUE_PARAMETERS, TRUE["k1"], -TRUE["k1"] * TRUE["x0"], counted, 0.1) > 5 * floor
     result = identify([record], FitOptions(motion_lag=0.0))  # the record's channels have no lag
     p = result.parameters.to_dict()
-    z_max = (TRUE["A"] / (TRUE["gamma"] + TRUE["beta"])) ** (1 / TRUE["n"])
     for v in (0.0, 2.25):
-        hysteretic = (p["alpha_a"] + p["alpha_b"] * v) * (p["A"] / (p["gamma"] + p["beta"])) ** (1 / p["n"])
-        assert hysteretic == pytest.approx((TRUE["alpha_a"] + TRUE["alpha_b"] * v) * z_max, rel=0.10), v
+        hysteretic = spencer_reference.hysteretic_force(p, v)
+        assert hysteretic == pytest.approx(spencer_reference.hysteretic_force(TRUE, v), rel=0.10), v
         for a, b in (("c0a", "c0b"), ("c1a", "c1b")):
             assert p[a] + p[b] * v == pytest.approx(TRUE[a] + TRUE[b] * v, rel=0.10), (a, v)
     assert p["eta"] == pytest.approx(TRUE["eta"], rel=0.10)

@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 
 import lab_generator as lab
+from spencer_reference import hysteretic_force
 from mrdesign.cli import main
 from mrdesign.damper.boucwen import BoucWenParameters
 from mrdesign.errors import InputError
@@ -33,11 +34,6 @@ def broadband():
     """Two 1.5 s broadband records of the same damper (a fit record and an unseen one) and their truths."""
     tests = [lab.BroadbandTest("rec1", duration=1.5, seed=1), lab.BroadbandTest("rec2", duration=1.5, seed=2)]
     return lab.run_programme(tests, SENSORS, seed=5, rtol=1e-9, method="LSODA")
-
-
-def hysteretic_force(p, v):
-    """alpha(v) z_max with z_max = (A / (gamma + beta))^(1/n): what the force depends on (alpha alone is not)."""
-    return (p["alpha_a"] + p["alpha_b"] * v) * (p["A"] / (p["gamma"] + p["beta"])) ** (1 / p["n"])
 
 
 def test_the_measured_command_is_accepted_with_a_note_and_an_implausible_one_refused(broadband):

@@ -16,6 +16,7 @@ import pytest
 import lab_generator as lab
 import numba
 import spencer_reference
+from spencer_reference import hysteretic_force
 from mrdesign.cli import main
 from mrdesign.fit.identify import FitOptions, identify, split_holdout
 from mrdesign.fit.simulator import LAW_ORDER, simulate_command, simulate_constant_command, threads
@@ -25,11 +26,6 @@ from mrdesign.fit.testdata import records_from_table
 TRUE = lab.SPENCER_SI
 NOISE = 0.01  # the records' force noise, RMS / peak-to-peak of the noise-free force: the NRMSE floor
 LAG = 1.0e-3  # [s]
-
-
-def hysteretic_force(p, v):
-    """alpha(v) z_max, z_max = (A / (gamma + beta))^(1/n): the identified combination (alpha alone is not)."""
-    return (p["alpha_a"] + p["alpha_b"] * v) * (p["A"] / (p["gamma"] + p["beta"])) ** (1 / p["n"])
 
 
 def test_retimed_moves_the_motion_earlier_and_keeps_the_force_clock():

@@ -1303,12 +1303,11 @@ def identify_lag(joint, records, held_out_tests, levels, options, free_eta, free
         fresh[lag] = relevel([retimed(r, lag) for r in records])
         return trials(fresh[lag], None)(lag)
 
-    lag, profile = minimise_lag(
-        trials(levels, joint_values(joint[0], joint[1])), known={0.0: _fit_cost(joint)}, evaluations=4
-    )
+    cost0 = _fit_cost(joint)
+    lag, profile = minimise_lag(trials(levels, joint_values(joint[0], joint[1])), known={0.0: cost0}, evaluations=4)
     if relevel is not None:
         if lag == 0.0:  # none found from the optimum without lag: a force channel later than the motion, once
-            profile[PROBE_S] = min(profile.get(PROBE_S, np.inf), redone(PROBE_S))
+            profile[PROBE_S] = redone(PROBE_S)
             lag = min(profile, key=lambda k: profile[k])
         for _ in range(REFINE_ROUNDS if lag != 0.0 else 0):
             centre = lag
@@ -1334,7 +1333,7 @@ def identify_lag(joint, records, held_out_tests, levels, options, free_eta, free
         after = held_out_nrmse(final, moved, moved_held, options, offset, v_range)
     else:
         basis = "fit NRMSE (RMS over the tests)"
-        before, after = np.sqrt(_fit_cost(joint) / tests), np.sqrt(_fit_cost(final) / tests)
+        before, after = np.sqrt(cost0 / tests), np.sqrt(profile[lag] / tests)
     keep = bool(after < (1.0 - MIN_GAIN) * before)
     dt = float(np.median(np.diff(records[0].t)))
     size = f"{1e3 * lag:.3g} ms ({lag / dt:.2g} samples)"
